@@ -325,3 +325,79 @@ def test_errors():
         compute_curvature(pts, neighbors_knn(pts[:5], 3))
     with pytest.raises(ValueError, match=r"`points` must have shape \(N, 3\); got \(6, 2\)"):
         compute_curvature(pts[:, :2], neighbors_knn(pts, 3))
+
+
+# ------------------------------------------------- image windows (running moments)
+
+
+def _grid_cloud(seed, h, w, invalid=0.2, offset=0.0):
+    """A bumpy depth-camera-like grid, some pixels invalid (NaN), shifted by ``offset``."""
+    rng = np.random.default_rng(seed)
+    v, u = np.mgrid[0:h, 0:w].astype(float)
+    z = 1.0 + 0.05 * np.sin(u / 3.0) * np.cos(v / 4.0) + 1e-3 * rng.standard_normal((h, w))
+    z[rng.random((h, w)) < 0.05] += 0.3  # depth jumps: isolated pixels far behind
+    pts = np.stack([(u - w / 2) * z / 500, (v - h / 2) * z / 500, z], axis=-1).reshape(-1, 3) + offset
+    valid = rng.random(h * w) >= invalid
+    pts[~valid] = np.nan
+    return pts, valid
+
+
+@pytest.mark.parametrize("seed, h, w, window", [(0, 17, 23, 3), (1, 30, 41, 5), (2, 25, 19, 11),
+                                                (3, 9, 14, 21), (4, 1, 12, 3), (5, 40, 7, 7)])
+def test_window_moments_match_numpy_eigh(seed, h, w, window):
+    from curvskel.neighbors import neighbors_window
+
+    pts, valid = _grid_cloud(seed, h, w)
+    nb = neighbors_window(valid, (h, w), window)
+    field = compute_curvature(pts, nb)
+    # the oracle gathers each window explicitly (the lists are built on demand)
+    curv, evals, normals = _reference(pts, nb)
+    np.testing.assert_allclose(field.curvature, curv, rtol=0, atol=1e-9)
+    ok = np.isfinite(curv)
+    np.testing.assert_allclose(field.eigenvalues[ok], evals[ok], rtol=1e-9, atol=1e-15)
+    sep = ok & (evals[:, 1] - evals[:, 0] > 1e-6 * evals[:, 2])  # the normal is defined
+    _assert_same_axis(field.normals[sep], normals[sep], atol=1e-9)
+    np.testing.assert_array_equal(nb.sizes, np.diff(nb.indptr))
+
+
+def test_window_moments_exact_at_large_coordinate_offsets():
+    from curvskel.neighbors import neighbors_window
+
+    base, valid = _grid_cloud(6, 36, 48)
+    base = np.round(base * 2**30) / 2**30  # dyadic: adding 1e6 is exact (see above)
+    nb = neighbors_window(valid, (36, 48), 7)
+    ref = compute_curvature(base, nb)
+    far = compute_curvature(base + np.array([1e6, -1e6, 1e6]), nb)
+    np.testing.assert_allclose(far.curvature, ref.curvature, rtol=0, atol=1e-9)
+    curv, _, _ = _reference(base + np.array([1e6, -1e6, 1e6]), nb)
+    np.testing.assert_allclose(far.curvature, curv, rtol=0, atol=1e-9)
+
+
+def test_closed_form_eigen_solver_matches_eigh_on_hard_matrices():
+    # Covariances whose spectra stress the closed form: far apart, a double
+    # smallest (line-like), a double largest (flat disc), triple, rank 1 and 2,
+    # diagonal, tiny and huge scales: point sets with exactly these covariances.
+    rng = np.random.default_rng(11)
+    spectra = [(1e-8, 1.0, 2.0), (1.0, 1.0 + 1e-9, 3.0), (1e-6, 1.0, 1.0), (1.0, 1.0, 1.0),
+               (0.0, 0.0, 1.0), (0.0, 1.0, 2.0), (1e-3, 2e-3, 5.0), (2.0, 2.0 + 1e-5, 2.0 + 2e-5)]
+    rows, pts = [], []
+    for scale in (1e-6, 1.0, 1e4):
+        for spec in spectra:
+            for axis_aligned in (True, False):
+                q = np.eye(3) if axis_aligned else np.linalg.qr(rng.standard_normal((3, 3)))[0]
+                # 6 points +-sqrt(3 l_k) e_k have covariance diag(l) exactly
+                e = np.sqrt(3.0 * np.asarray(spec) * scale)[:, None] * q.T
+                block = np.concatenate([e, -e]) + rng.random(3)
+                rows += [list(range(len(pts) * 6, len(pts) * 6 + 6))] * 6  # each point: its block
+                pts.append(block)
+    pts = np.concatenate(pts)
+    field = compute_curvature(pts, _csr(rows))
+    curv, evals, normals = _reference(pts, _csr(rows))
+    # rank 1 (0, 0, 1) is collinear: NaN, as everywhere else
+    ok = evals[:, 1] > 1e-9 * evals[:, 2]
+    np.testing.assert_array_equal(np.isfinite(field.curvature), ok)
+    np.testing.assert_allclose(field.curvature[ok], curv[ok], rtol=0, atol=1e-12)
+    trace = evals.sum(axis=1, keepdims=True)
+    np.testing.assert_allclose(field.eigenvalues[ok] / trace[ok], evals[ok] / trace[ok], rtol=0, atol=1e-13)
+    sep = ok & (evals[:, 1] - evals[:, 0] > 1e-6 * evals[:, 2])
+    _assert_same_axis(field.normals[sep], normals[sep], atol=1e-9)

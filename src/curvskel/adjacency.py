@@ -158,14 +158,69 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     return _symmetric(pts, idx[rows], idx[cols], n, MIN_EDGE_FRACTION * leaf)
 
 
-def _row_nanmedian(a):
-    """Median of each row ignoring NaN (NaN for an all-NaN row); a sort, not masked arrays."""
-    srt = np.sort(a, axis=1)  # NaN sort last
-    count = np.isfinite(a).sum(axis=1)
-    rows = np.arange(len(a))
-    lo = srt[rows, np.maximum((count - 1) // 2, 0)]
-    hi = srt[rows, np.maximum(count // 2, 0)]
-    return np.where(count > 0, 0.5 * (lo + hi), np.nan)
+#: The 8 pixel neighbours in increasing index order (so CSR rows come out sorted), with their step lengths.
+_DR = np.array([-1, -1, -1, 0, 0, 1, 1, 1], dtype=np.int64)
+_DC = np.array([-1, 0, 1, -1, 1, -1, 0, 1], dtype=np.int64)
+_STEP = np.array([np.sqrt(2), 1.0, np.sqrt(2), 1.0, 1.0, np.sqrt(2), 1.0, np.sqrt(2)])
+
+
+@numba.njit(cache=True, inline="always")
+def _pixel_distance(points, i, j):  # pragma: no cover - compiled
+    dx = points[i, 0] - points[j, 0]
+    dy = points[i, 1] - points[j, 1]
+    dz = points[i, 2] - points[j, 2]
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@numba.njit(parallel=True, cache=True)
+def _grid_spacing(points, valid, h, w, out):  # pragma: no cover - compiled
+    """Median distance per pixel step to the valid 8-neighbours (NaN without any)."""
+    for r in numba.prange(h):
+        buf = np.empty(8)
+        for c in range(w):
+            i = r * w + c
+            out[i] = np.nan
+            if not valid[i]:
+                continue
+            m = 0
+            for k in range(8):
+                rr, cc = r + _DR[k], c + _DC[k]
+                if 0 <= rr < h and 0 <= cc < w and valid[rr * w + cc]:
+                    x = _pixel_distance(points, i, rr * w + cc) / _STEP[k]
+                    t = m  # insertion sort: at most 8 values
+                    while t > 0 and buf[t - 1] > x:
+                        buf[t] = buf[t - 1]
+                        t -= 1
+                    buf[t] = x
+                    m += 1
+            if m:
+                out[i] = 0.5 * (buf[(m - 1) // 2] + buf[m // 2])
+
+
+@numba.njit(parallel=True, cache=True)
+def _grid_edges(points, valid, spacing, h, w, jump, floor, indptr, indices, data, fill):  # pragma: no cover
+    """Count (``fill`` False) or write (True) the kept 8-neighbour edges of every pixel."""
+    for r in numba.prange(h):
+        for c in range(w):
+            i = r * w + c
+            if not valid[i]:
+                continue
+            p = indptr[i] if fill else 0
+            for k in range(8):
+                rr, cc = r + _DR[k], c + _DC[k]
+                if not (0 <= rr < h and 0 <= cc < w):
+                    continue
+                j = rr * w + cc
+                if not valid[j]:
+                    continue
+                d = _pixel_distance(points, i, j)
+                if d <= jump * min(spacing[i], spacing[j]) * _STEP[k]:
+                    if fill:
+                        indices[p] = j
+                        data[p] = max(d, floor)
+                    p += 1
+            if not fill:
+                indptr[i + 1] = p
 
 
 def adjacency_grid(points, shape: tuple[int, int], *, valid=None,
@@ -198,41 +253,24 @@ def adjacency_grid(points, shape: tuple[int, int], *, valid=None,
     jump_ratio = check_positive(jump_ratio, "jump_ratio")
     if valid is not None and np.size(valid) != h * w:
         raise ValueError(f"`valid` must have {h * w} entries for shape {(h, w)}; got {np.size(valid)}")
-    ok = np.isfinite(pts).all(axis=1) if valid is None else np.asarray(valid, dtype=bool).reshape(-1)
-    grid = pts.reshape(h, w, 3)
-    okg = ok.reshape(h, w)
-    ids = np.arange(h * w).reshape(h, w)
-
-    def pairs(dy, dx):
-        a = (slice(0, h - dy), slice(max(0, -dx), w - max(0, dx)))
-        b = (slice(dy, h), slice(max(0, dx), w - max(0, -dx)))
-        both = okg[a] & okg[b]
-        d = np.linalg.norm(grid[a] - grid[b], axis=-1)
-        return ids[a][both], ids[b][both], d[both]
-
+    ok = np.isfinite(pts).all(axis=1)
+    if valid is not None:
+        ok &= np.asarray(valid, dtype=bool).reshape(-1)
     # Local spacing: median over the (up to 8) neighbours of each pixel of the
     # distance divided by the pixel step (1 or sqrt 2), so that a pixel whose
     # only valid neighbours are diagonal still has one.
-    directions = ((0, 1, 1.0), (1, 0, 1.0), (1, 1, np.sqrt(2)), (1, -1, np.sqrt(2)))
-    found = [pairs(dy, dx) for dy, dx, _ in directions]
-    steps = np.full((h * w, 8), np.nan)
-    for col, ((ia, ib, d), (_, _, factor)) in enumerate(zip(found, directions, strict=True)):
-        steps[ia, 2 * col] = d / factor
-        steps[ib, 2 * col + 1] = d / factor
-    spacing = _row_nanmedian(steps)
-    rows, cols, lens = [], [], []
-    for (ia, ib, d), (_, _, factor) in zip(found, directions, strict=True):
-        local = np.fmin(spacing[ia], spacing[ib]) * factor
-        keep = d <= jump_ratio * local
-        rows.append(ia[keep])
-        cols.append(ib[keep])
-        lens.append(d[keep])
-    rows = np.concatenate(rows)
-    cols = np.concatenate(cols)
-    d = np.concatenate(lens)
-    floor = MIN_EDGE_FRACTION * (np.nanmedian(spacing) if np.isfinite(spacing).any() else 1.0)
-    d = np.maximum(d, floor)
-    g = sp.csr_matrix((np.concatenate([d, d]), (np.concatenate([rows, cols]), np.concatenate([cols, rows]))),
-                      shape=(h * w, h * w))
-    g.sum_duplicates()
+    spacing = np.empty(h * w)
+    _grid_spacing(pts, ok, h, w, spacing)
+    finite = spacing[np.isfinite(spacing)]
+    floor = MIN_EDGE_FRACTION * (float(np.median(finite)) if finite.size else 1.0)
+    # one compiled pass counts each row's kept edges, a second writes them:
+    # rows come out sorted and symmetric (the test is symmetric in i and j)
+    indptr = np.zeros(h * w + 1, dtype=np.int64)
+    _grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, np.empty(0, np.int32), np.empty(0), False)
+    np.cumsum(indptr, out=indptr)
+    indices = np.empty(int(indptr[-1]), dtype=np.int32 if h * w < 2**31 else np.int64)
+    data = np.empty(int(indptr[-1]))
+    _grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, indices, data, True)
+    g = sp.csr_matrix((data, indices, indptr), shape=(h * w, h * w))
+    g.has_sorted_indices = True
     return g

@@ -49,7 +49,12 @@ BOUNDARY_SEED_FRACTION = 0.05
 #: A user-given neighbourhood in which the noise alone would give more curvature
 #: than this earns a warning (the automatic scale aims at NOISE_CURVATURE_TARGET).
 NOISE_WARNING_CURVATURE = 4 * NOISE_CURVATURE_TARGET
+#: Curvature below this is float64 round-off on a plane (the eigen-solver is
+#: exact to ~1e-15 of the trace): the automatic seed threshold is at least this,
+#: so a noise-free flat sheet has no deformation.
+ROUNDOFF_CURVATURE = 1e-12
 _PLANE_SAMPLE = 200_000
+_REACH_SAMPLE = 20_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,11 +234,15 @@ def _neighborhoods(cloud: PointCloud, k, radius, window, rng):
     return nb, choice
 
 
-def _neighborhood_reach(points, nb: Neighborhoods) -> float:
-    """Typical radius of the neighbourhoods (the scale the curvature sees)."""
+def _neighborhood_reach(points, nb: Neighborhoods, sizes, rng) -> float:
+    """Typical radius of the neighbourhoods (the scale the curvature sees):
+    the median farthest-neighbour distance, over at most ``_REACH_SAMPLE`` rows."""
     if nb.method == "radius":
         return float(nb.parameters["radius"])
-    return float(np.median(nb.radii(points)[nb.sizes >= 3]))
+    rows = np.flatnonzero(sizes >= 3)
+    if len(rows) > _REACH_SAMPLE:
+        rows = np.sort(np.random.default_rng(rng).choice(rows, _REACH_SAMPLE, replace=False))
+    return float(np.median(nb.radii(points, rows)[rows]))
 
 
 def reference_surface(data, *, k=None, radius=None, window=None, viewpoint=None, direction=None,
@@ -274,7 +283,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         spacing and noise (:func:`curvskel.scale.choose_radius`).
     seed_threshold : float, optional
         Curvature a critical point must reach. Default: the larger of Otsu's
-        threshold and ``SEED_MADS`` robust deviations above the median.
+        threshold and ``SEED_MADS`` robust deviations above the median (and
+        at least ``ROUNDOFF_CURVATURE``).
     boundary_threshold : float, optional
         Curvature down to which regions grow (the boundary level). Default:
         the noise floor (:func:`curvskel.threshold.threshold_noise_floor`), but
@@ -386,7 +396,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     otsu = threshold_otsu(hist)
     floor = threshold_noise_floor(c)
     seed_floor = threshold_noise_floor(c, n_mad=SEED_MADS)
-    seed = seed_threshold if seed_threshold is not None else max(otsu, seed_floor)
+    seed = seed_threshold if seed_threshold is not None else max(otsu, seed_floor, ROUNDOFF_CURVATURE)
     if boundary_threshold is not None:
         boundary = boundary_threshold
     else:
@@ -419,7 +429,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         timings["reference"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    reach = _neighborhood_reach(pts, nb)
+    sizes = nb.sizes
+    reach = _neighborhood_reach(pts, nb, sizes, rng)
     noise = choice.noise if choice is not None else estimate_noise(pts, valid=valid, rng=rng)
     noise_curvature = 2.0 * noise * noise / (reach * reach) if reach > 0 else float("inf")
     if choice is None and noise_curvature > NOISE_WARNING_CURVATURE:
@@ -435,7 +446,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     timings["regions"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    areas = point_areas(pts, nb)
+    areas = point_areas(pts, nb, rows=np.concatenate([r.indices for r in search.regions] + [[]]).astype(np.int64))
     deformations = []
     region_labels = np.full(cloud.n_points, -1, dtype=np.int32)
     boundary_mask = np.zeros(cloud.n_points, dtype=bool)
@@ -454,7 +465,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     nb_params = {"method": nb.method, "value": next(iter(nb.parameters.values())),
                  "search": nb.parameters.get("search"),
                  "automatic": choice is not None, "reach": reach,
-                 "median_size": float(np.median(nb.sizes[valid]))}
+                 "median_size": float(np.median(sizes[valid]))}
     if choice is not None:
         nb_params["choice"] = choice.to_dict()
     parameters = {

@@ -8,6 +8,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ._eigen import eig3
 from ._validation import as_points
 from .neighbors import Neighborhoods
 
@@ -17,10 +18,6 @@ __all__ = ["CurvatureField", "compute_curvature", "COLLINEAR_RTOL"]
 #: largest is collinear (or has fewer than 3 distinct points): no plane and no
 #: curvature can be fitted to it, and it gets NaN.
 COLLINEAR_RTOL = 1e-10
-
-#: Jacobi sweeps for a 3x3 symmetric matrix; 4-5 reach float64 precision.
-_JACOBI_SWEEPS = 12
-
 
 @dataclass(frozen=True, eq=False)
 class CurvatureField:
@@ -51,32 +48,6 @@ class CurvatureField:
     def defined(self) -> NDArray[np.bool_]:
         """Points with a finite curvature."""
         return np.isfinite(self.curvature)
-
-
-@numba.njit(cache=True, inline="always")
-def _rotate(a, v, p, q):  # pragma: no cover - compiled
-    """One Jacobi rotation zeroing a[p, q] of the symmetric 3x3 ``a``; ``v`` collects the rotations."""
-    apq = a[p, q]
-    if apq == 0.0:
-        return
-    theta = (a[q, q] - a[p, p]) / (2.0 * apq)
-    t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
-    if theta < 0.0:
-        t = -t
-    c = 1.0 / np.sqrt(t * t + 1.0)
-    s = t * c
-    a[p, p] -= t * apq
-    a[q, q] += t * apq
-    a[p, q] = 0.0
-    a[q, p] = 0.0
-    r = 3 - p - q
-    arp, arq = a[r, p], a[r, q]
-    a[r, p] = a[p, r] = c * arp - s * arq
-    a[r, q] = a[q, r] = s * arp + c * arq
-    for k in range(3):
-        vkp, vkq = v[k, p], v[k, q]
-        v[k, p] = c * vkp - s * vkq
-        v[k, q] = s * vkp + c * vkq
 
 
 @numba.njit(parallel=True, cache=True)
@@ -122,35 +93,7 @@ def _pca(points, indptr, indices, evals, normals):  # pragma: no cover - compile
             a[0, 0], a[0, 1], a[0, 2] = sxx / m, sxy / m, sxz / m
             a[1, 0], a[1, 1], a[1, 2] = sxy / m, syy / m, syz / m
             a[2, 0], a[2, 1], a[2, 2] = sxz / m, syz / m, szz / m
-            for r in range(3):
-                for c in range(3):
-                    v[r, c] = 1.0 if r == c else 0.0
-            # Cyclic Jacobi: eigenvalues and eigenvectors to full float64
-            # accuracy, also for the tiny lambda_0 of a near-flat patch.
-            scale = abs(a[0, 0]) + abs(a[1, 1]) + abs(a[2, 2])
-            for _ in range(_JACOBI_SWEEPS):
-                off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
-                if off <= (1e-18 * scale) ** 2:
-                    break
-                _rotate(a, v, 0, 1)
-                _rotate(a, v, 0, 2)
-                _rotate(a, v, 1, 2)
-            # sort ascending
-            i0, i1, i2 = 0, 1, 2
-            if a[i0, i0] > a[i1, i1]:
-                i0, i1 = i1, i0
-            if a[i1, i1] > a[i2, i2]:
-                i1, i2 = i2, i1
-            if a[i0, i0] > a[i1, i1]:
-                i0, i1 = i1, i0
-            evals[i, 0] = max(a[i0, i0], 0.0)  # round-off can push lambda_0 a hair below 0
-            evals[i, 1] = max(a[i1, i1], 0.0)
-            evals[i, 2] = max(a[i2, i2], 0.0)
-            nx, ny, nz = v[0, i0], v[1, i0], v[2, i0]
-            norm = np.sqrt(nx * nx + ny * ny + nz * nz)
-            normals[i, 0] = nx / norm
-            normals[i, 1] = ny / norm
-            normals[i, 2] = nz / norm
+            eig3(a, v, evals, normals, i)
 
 
 def compute_curvature(points, neighborhoods: Neighborhoods, *, viewpoint=None,
@@ -191,11 +134,15 @@ def compute_curvature(points, neighborhoods: Neighborhoods, *, viewpoint=None,
     exactly the ``curvature`` of PCL's ``NormalEstimation``. It is 0 on a
     plane and at most 1/3 (isotropic scatter). The Turk-Pentland trick of
     Eq. (2)-(4) of [1]_ pays only for large matrices; for 3x3 a direct
-    symmetric eigen-solver is exact and cheap: here a compiled cyclic Jacobi
-    solver, accurate to float64 round-off for eigenvalues and eigenvectors
-    alike (it agrees with LAPACK's ``numpy.linalg.eigh`` to about 1e-15).
-    Coordinates are centred on the neighbourhood centroid and accumulated in
-    float64. Neighbourhoods with fewer than 3 points, or
+    symmetric eigen-solver is exact and cheap: here a compiled closed-form
+    solver with a Jacobi fallback where two eigenvalues close up, accurate to
+    float64 round-off for eigenvalues and eigenvectors alike (it agrees with
+    LAPACK's ``numpy.linalg.eigh`` to about 1e-15). Coordinates are centred on
+    the neighbourhood centroid and accumulated in float64. Image windows
+    (:func:`~curvskel.neighbors.neighbors_window`) are not gathered point by
+    point: their moments come from running, centred window statistics in O(1)
+    per pixel whatever the window size, equal to the gathered result to
+    round-off. Neighbourhoods with fewer than 3 points, or
     whose :math:`\\lambda_1 \\le` ``COLLINEAR_RTOL`` :math:`\\lambda_2`
     (collinear or coincident points), get NaN and are counted in
     ``n_degenerate``.
@@ -225,10 +172,16 @@ def compute_curvature(points, neighborhoods: Neighborhoods, *, viewpoint=None,
     n = len(pts)
     if neighborhoods.n_points != n:
         raise ValueError(f"`neighborhoods` has {neighborhoods.n_points} rows but `points` has {n} points")
-    evals = np.empty((n, 3))
-    normals = np.empty((n, 3))
-    _pca(pts, neighborhoods.indptr, neighborhoods.indices, evals, normals)
-    sizes = neighborhoods.sizes
+    if neighborhoods.grid is not None:
+        from ._window import window_pca
+
+        valid, shape = neighborhoods.grid
+        evals, normals, sizes = window_pca(pts, valid, shape, neighborhoods.parameters["window"])
+    else:
+        evals = np.empty((n, 3))
+        normals = np.empty((n, 3))
+        _pca(pts, neighborhoods.indptr, neighborhoods.indices, evals, normals)
+        sizes = neighborhoods.sizes
     ok = sizes >= 3
 
     degenerate = ok & ~(evals[:, 1] > COLLINEAR_RTOL * evals[:, 2])

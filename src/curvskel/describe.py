@@ -146,7 +146,7 @@ def _nan_list(a):
     return [None if not np.isfinite(v) else float(v) for v in a]
 
 
-def point_areas(points, neighborhoods: Neighborhoods) -> NDArray[np.float64]:
+def point_areas(points, neighborhoods: Neighborhoods, *, rows=None) -> NDArray[np.float64]:
     """Surface area each point stands for, from its neighbourhood's density.
 
     For a fixed radius ``r`` a neighbourhood with ``n`` points covers a disc
@@ -154,17 +154,19 @@ def point_areas(points, neighborhoods: Neighborhoods) -> NDArray[np.float64]:
     For k nearest neighbours and windows the disc reaches the farthest
     neighbour at distance :math:`\\rho`, with :math:`n - 1` points strictly
     inside, the usual unbiased density estimate: :math:`\\pi \\rho^2 / (n - 1)`.
-    NaN where the neighbourhood has fewer than 3 points.
+    NaN where the neighbourhood has fewer than 3 points, and outside
+    ``rows`` (indices) when given.
     """
     sizes = neighborhoods.sizes
     out = np.full(len(sizes), np.nan)
-    ok = sizes >= 3
+    rows = np.arange(len(sizes)) if rows is None else np.asarray(rows, dtype=np.int64)
+    rows = rows[sizes[rows] >= 3]
     if neighborhoods.method == "radius":
         r = neighborhoods.parameters["radius"]
-        out[ok] = np.pi * r * r / sizes[ok]
+        out[rows] = np.pi * r * r / sizes[rows]
         return out
-    rho = neighborhoods.radii(points)
-    out[ok] = np.pi * rho[ok] ** 2 / (sizes[ok] - 1)
+    rho = neighborhoods.radii(points, rows)
+    out[rows] = np.pi * rho[rows] ** 2 / (sizes[rows] - 1)
     return out
 
 

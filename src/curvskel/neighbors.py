@@ -7,8 +7,6 @@ rows and never appear as anyone's neighbour).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numba
 import numpy as np
 from numpy.typing import NDArray
@@ -31,7 +29,6 @@ SPACING_SAMPLE = 20_000
 _QUERY_BLOCK = 65_536
 
 
-@dataclass(frozen=True, eq=False)
 class Neighborhoods:
     """Per-point neighbour lists in compressed sparse row form.
 
@@ -47,36 +44,89 @@ class Neighborhoods:
     parameters : dict
         The parameter that built it (``{"k": 30}``, ``{"radius": 0.01}``,
         ``{"window": 5}``).
+    grid : tuple or None
+        For image windows, ``(valid, (H, W))``: the rows are implied by the
+        grid, so :func:`~curvskel.curvature.compute_curvature`, ``sizes`` and
+        ``radii`` work from it directly, and ``indptr``/``indices`` are only
+        built when first asked for (a 21 x 21 window on a 640 x 480 frame
+        would list 135 million neighbours).
     """
 
-    indptr: NDArray[np.int64]
-    indices: NDArray[np.integer]
-    method: str
-    parameters: dict
+    __slots__ = ("_indptr", "_indices", "method", "parameters", "grid")
+
+    def __init__(self, indptr, indices, method: str, parameters: dict, *, grid=None):
+        self._indptr = indptr
+        self._indices = indices
+        self.method = method
+        self.parameters = parameters
+        self.grid = grid
+
+    def _build(self):
+        valid, (h, w) = self.grid
+        indptr = np.concatenate([[0], np.cumsum(self.sizes)])
+        indices = np.empty(int(indptr[-1]), dtype=_index_dtype(h * w))
+        _window_fill(valid, h, w, self.parameters["window"] // 2, indptr, indices)
+        self._indptr, self._indices = indptr, indices
+
+    @property
+    def indptr(self) -> NDArray[np.int64]:
+        if self._indptr is None:
+            self._build()
+        return self._indptr
+
+    @property
+    def indices(self) -> NDArray[np.integer]:
+        if self._indices is None:
+            self._build()
+        return self._indices
 
     @property
     def n_points(self) -> int:
-        return int(self.indptr.shape[0] - 1)
+        if self.grid is not None:
+            return int(self.grid[0].shape[0])
+        return int(self._indptr.shape[0] - 1)
 
     @property
     def sizes(self) -> NDArray[np.int64]:
         """Number of neighbours of each point (itself included)."""
-        return np.diff(self.indptr)
+        if self._indptr is None:
+            from ._window import window_counts
+
+            valid, (h, w) = self.grid
+            counts = np.zeros(h * w, dtype=np.int64)
+            window_counts(valid, h, w, self.parameters["window"] // 2, counts)
+            return counts
+        return np.diff(self._indptr)
 
     def __getitem__(self, i: int) -> NDArray[np.integer]:
         return self.indices[self.indptr[i]:self.indptr[i + 1]]
 
-    def radii(self, points) -> NDArray[np.float64]:
-        """Distance from each point to its farthest neighbour (0 for empty rows)."""
+    def radii(self, points, rows=None) -> NDArray[np.float64]:
+        """Distance from each point to its farthest neighbour (0 for empty rows).
+
+        With ``rows`` (indices), only those rows are measured (the others are NaN).
+        """
         pts = np.ascontiguousarray(points, dtype=np.float64)
-        out = np.zeros(self.n_points)
-        _farthest(pts, self.indptr, self.indices, out)
+        if rows is None:
+            rows = np.arange(self.n_points)
+            out = np.zeros(self.n_points)
+        else:
+            rows = np.asarray(rows, dtype=np.int64)
+            out = np.full(self.n_points, np.nan)
+        if self._indptr is None:
+            from ._window import window_radii
+
+            valid, (h, w) = self.grid
+            window_radii(pts, valid, h, w, self.parameters["window"] // 2, rows, out)
+        else:
+            _farthest(pts, self._indptr, self._indices, rows, out)
         return out
 
 
 @numba.njit(parallel=True, cache=True)
-def _farthest(points, indptr, indices, out):  # pragma: no cover - compiled
-    for i in numba.prange(indptr.shape[0] - 1):
+def _farthest(points, indptr, indices, rows, out):  # pragma: no cover - compiled
+    for t in numba.prange(rows.shape[0]):
+        i = rows[t]
         best = 0.0
         for j in range(indptr[i], indptr[i + 1]):
             q = indices[j]
@@ -271,20 +321,6 @@ def neighbors_radius(points, radius: float, *, valid=None, shape=None) -> Neighb
 
 
 @numba.njit(cache=True)
-def _window_counts(valid, h, w, half, counts):  # pragma: no cover - compiled
-    for r in range(h):
-        for c in range(w):
-            i = r * w + c
-            if not valid[i]:
-                continue
-            n = 0
-            for rr in range(max(0, r - half), min(h, r + half + 1)):
-                for cc in range(max(0, c - half), min(w, c + half + 1)):
-                    n += valid[rr * w + cc]
-            counts[i] = n
-
-
-@numba.njit(cache=True)
 def _window_fill(valid, h, w, half, indptr, out):  # pragma: no cover - compiled
     for r in range(h):
         for c in range(w):
@@ -315,21 +351,19 @@ def neighbors_window(valid, shape: tuple[int, int], window: int) -> Neighborhood
     Returns
     -------
     Neighborhoods
-        Rows list neighbours in row-major order.
+        Rows list neighbours in row-major order. They are implied by the
+        grid and only listed when ``indptr``/``indices`` are first used;
+        :func:`~curvskel.curvature.compute_curvature` never needs them (it
+        takes window moments in O(1) per pixel, whatever the window size).
     """
     h, w = check_shape(shape)
     window = check_positive_int(window, "window", minimum=3)
     if window % 2 == 0:
         raise ValueError(f"`window` must be odd (3, 5, 7 ...); got {window}")
-    valid = np.asarray(valid, dtype=bool).reshape(-1)
+    valid = np.array(valid, dtype=bool).reshape(-1)  # a copy: the rows are built from it later
     if valid.shape != (h * w,):
         raise ValueError(f"`valid` must have {h * w} entries for shape {(h, w)}; got {valid.shape[0]}")
-    counts = np.zeros(h * w, dtype=np.int64)
-    _window_counts(valid, h, w, window // 2, counts)
-    indptr = np.concatenate([[0], np.cumsum(counts)])
-    indices = np.empty(int(indptr[-1]), dtype=_index_dtype(h * w))
-    _window_fill(valid, h, w, window // 2, indptr, indices)
-    return Neighborhoods(indptr, indices, "window", {"window": window})
+    return Neighborhoods(None, None, "window", {"window": window}, grid=(valid, (h, w)))
 
 
 def point_spacing(points, *, valid=None, rng=0) -> float:

@@ -1,0 +1,242 @@
+"""Square-window neighbourhoods of organized clouds without neighbour lists.
+
+The covariance of every ``w x w`` pixel window comes from running moment
+statistics in O(1) per pixel, whatever ``w``: each image row is cut into
+blocks of ``w`` pixels, and inside every block the prefix and suffix
+statistics (count, mean, centred second moments) are accumulated with
+Welford's update; any window of ``w`` consecutive pixels is then one suffix
+merged with the next block's prefix (the van Herk / Gil-Werman trick, here for
+moments instead of a minimum). The same is done down the columns on the row
+results. Merging uses Chan et al.'s pairwise formula, so every statistic stays
+centred on its own mean: no sum of squared coordinates is ever formed and
+nothing cancels, which is what keeps the result equal to the direct two-pass
+computation to float64 round-off.
+
+References
+----------
+.. [1] Chan, T. F., Golub, G. H., LeVeque, R. J.: Updating formulae and a
+   pairwise algorithm for computing sample variances. COMPSTAT 1982, 30-41.
+   :doi:`10.1007/978-3-642-51461-6_3`
+.. [2] van Herk, M.: A fast algorithm for local minimum and maximum filters on
+   rectangular and octagonal kernels. Pattern Recognition Letters 13 (1992),
+   517-521. :doi:`10.1016/0167-8655(92)90069-C`
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from ._eigen import eig3
+
+#: Statistics per pixel: count, mean (3), centred second moments (xx, xy, xz, yy, yz, zz).
+_NSTAT = 10
+#: Columns per parallel task of the vertical pass (its scratch stays in cache).
+_COLUMN_CHUNK = 16
+
+
+@numba.njit(cache=True, inline="always")
+def _merge(x, y, out):  # pragma: no cover - compiled
+    """Statistics of the union of two disjoint point sets (Chan et al.); ``out`` may alias ``x`` or ``y``."""
+    nx = x[0]
+    ny = y[0]
+    if ny == 0.0:
+        for k in range(_NSTAT):
+            out[k] = x[k]
+        return
+    if nx == 0.0:
+        for k in range(_NSTAT):
+            out[k] = y[k]
+        return
+    n = nx + ny
+    f = ny / n
+    dx = y[1] - x[1]
+    dy = y[2] - x[2]
+    dz = y[3] - x[3]
+    w = nx * f
+    m0 = x[1] + dx * f
+    m1 = x[2] + dy * f
+    m2 = x[3] + dz * f
+    s0 = x[4] + y[4] + dx * dx * w
+    s1 = x[5] + y[5] + dx * dy * w
+    s2 = x[6] + y[6] + dx * dz * w
+    s3 = x[7] + y[7] + dy * dy * w
+    s4 = x[8] + y[8] + dy * dz * w
+    s5 = x[9] + y[9] + dz * dz * w
+    out[0] = n
+    out[1] = m0
+    out[2] = m1
+    out[3] = m2
+    out[4] = s0
+    out[5] = s1
+    out[6] = s2
+    out[7] = s3
+    out[8] = s4
+    out[9] = s5
+
+
+@numba.njit(cache=True, inline="always")
+def _window_of(pre, suf, lo, hi, block, out):  # pragma: no cover - compiled
+    """Statistics of elements lo..hi (at most one block long) from the block prefixes and suffixes."""
+    if lo // block == hi // block:
+        # inside one block: it starts the block (a prefix) or was clipped at
+        # the image edge, where it ends the last block (a suffix)
+        if lo % block == 0:
+            for k in range(_NSTAT):
+                out[k] = pre[hi, k]
+        else:
+            for k in range(_NSTAT):
+                out[k] = suf[lo, k]
+    else:
+        _merge(suf[lo], pre[hi], out)
+
+
+@numba.njit(cache=True, inline="always")
+def _point(points, valid, centre, i, out):  # pragma: no cover - compiled
+    """Statistics of the single pixel ``i`` (empty if invalid), coordinates relative to ``centre``."""
+    for k in range(_NSTAT):
+        out[k] = 0.0
+    if valid[i]:
+        out[0] = 1.0
+        out[1] = points[i, 0] - centre[0]
+        out[2] = points[i, 1] - centre[1]
+        out[3] = points[i, 2] - centre[2]
+
+
+@numba.njit(parallel=True, cache=True)
+def _row_pass(points, valid, centre, h, w, half, out):  # pragma: no cover - compiled
+    block = 2 * half + 1
+    for r in numba.prange(h):
+        pre = np.zeros((w, _NSTAT))
+        suf = np.zeros((w, _NSTAT))
+        one = np.zeros(_NSTAT)
+        for c in range(w):
+            _point(points, valid, centre, r * w + c, one)
+            if c % block == 0:
+                pre[c, :] = one
+            else:
+                _merge(pre[c - 1], one, pre[c])
+        for c in range(w - 1, -1, -1):
+            _point(points, valid, centre, r * w + c, one)
+            if c % block == block - 1 or c == w - 1:
+                suf[c, :] = one
+            else:
+                _merge(one, suf[c + 1], suf[c])
+        for c in range(w):
+            _window_of(pre, suf, max(c - half, 0), min(c + half, w - 1), block, out[r * w + c])
+
+
+@numba.njit(parallel=True, cache=True)
+def _column_pass(rows, valid, h, w, half, evals, normals, counts):  # pragma: no cover - compiled
+    block = 2 * half + 1
+    n_chunks = (w + _COLUMN_CHUNK - 1) // _COLUMN_CHUNK
+    for chunk in numba.prange(n_chunks):
+        c0 = chunk * _COLUMN_CHUNK
+        m = min(w, c0 + _COLUMN_CHUNK) - c0
+        # (row, column, statistic): the inner loops run along image rows
+        pre = np.zeros((h, m, _NSTAT))
+        suf = np.zeros((h, m, _NSTAT))
+        s = np.zeros(_NSTAT)
+        a = np.empty((3, 3))
+        v = np.empty((3, 3))
+        for r in range(h):
+            for j in range(m):
+                if r % block == 0:
+                    pre[r, j, :] = rows[r * w + c0 + j]
+                else:
+                    _merge(pre[r - 1, j], rows[r * w + c0 + j], pre[r, j])
+        for r in range(h - 1, -1, -1):
+            for j in range(m):
+                if r % block == block - 1 or r == h - 1:
+                    suf[r, j, :] = rows[r * w + c0 + j]
+                else:
+                    _merge(rows[r * w + c0 + j], suf[r + 1, j], suf[r, j])
+        for r in range(h):
+            lo = max(r - half, 0)
+            hi = min(r + half, h - 1)
+            one_block = lo // block == hi // block
+            for j in range(m):
+                i = r * w + c0 + j
+                if not valid[i]:
+                    continue
+                if not one_block:
+                    _merge(suf[lo, j], pre[hi, j], s)
+                elif lo % block == 0:
+                    s[:] = pre[hi, j]
+                else:
+                    s[:] = suf[lo, j]
+                n = s[0]
+                counts[i] = int(n)
+                if n < 3.0:
+                    continue
+                a[0, 0], a[0, 1], a[0, 2] = s[4] / n, s[5] / n, s[6] / n
+                a[1, 0], a[1, 1], a[1, 2] = s[5] / n, s[7] / n, s[8] / n
+                a[2, 0], a[2, 1], a[2, 2] = s[6] / n, s[8] / n, s[9] / n
+                eig3(a, v, evals, normals, i)
+
+
+def window_pca(points, valid, shape, window):
+    """Eigenvalues, smallest-eigenvalue eigenvectors and sizes of every pixel's window.
+
+    ``points`` (H*W, 3) float64, ``valid`` (H*W,) bool, ``window`` odd. Rows of
+    invalid pixels are left NaN; the eigenvectors are not yet oriented.
+    """
+    h, w = shape
+    n = h * w
+    evals = np.full((n, 3), np.nan)
+    normals = np.full((n, 3), np.nan)
+    counts = np.zeros(n, dtype=np.int64)
+    if not valid.any():
+        return evals, normals, counts
+    # One shift for the whole frame keeps the running statistics in metres of
+    # the scene, not of a survey datum (coordinates of 1e6 m); the covariance
+    # does not depend on it.
+    centre = points[np.flatnonzero(valid)[0]].copy()
+    rows = np.empty((n, _NSTAT))
+    _row_pass(points, valid, centre, h, w, window // 2, rows)
+    _column_pass(rows, valid, h, w, window // 2, evals, normals, counts)
+    return evals, normals, counts
+
+
+@numba.njit(cache=True)
+def window_counts(valid, h, w, half, counts):  # pragma: no cover - compiled
+    """Valid pixels in each valid pixel's window, from an integral image (exact integers)."""
+    integral = np.zeros((h + 1, w + 1), dtype=np.int64)
+    for r in range(h):
+        run = 0
+        for c in range(w):
+            run += valid[r * w + c]
+            integral[r + 1, c + 1] = integral[r, c + 1] + run
+    for r in range(h):
+        r0 = max(0, r - half)
+        r1 = min(h, r + half + 1)
+        for c in range(w):
+            i = r * w + c
+            if not valid[i]:
+                continue
+            c0 = max(0, c - half)
+            c1 = min(w, c + half + 1)
+            counts[i] = integral[r1, c1] - integral[r0, c1] - integral[r1, c0] + integral[r0, c0]
+
+
+@numba.njit(parallel=True, cache=True)
+def window_radii(points, valid, h, w, half, rows, out):  # pragma: no cover - compiled
+    """Distance from each listed pixel to the farthest valid pixel of its window."""
+    for t in numba.prange(rows.shape[0]):
+        i = rows[t]
+        if not valid[i]:
+            out[i] = 0.0
+            continue
+        r, c = i // w, i % w
+        best = 0.0
+        for rr in range(max(0, r - half), min(h, r + half + 1)):
+            for cc in range(max(0, c - half), min(w, c + half + 1)):
+                j = rr * w + cc
+                if valid[j]:
+                    dx = points[j, 0] - points[i, 0]
+                    dy = points[j, 1] - points[i, 1]
+                    dz = points[j, 2] - points[i, 2]
+                    d = dx * dx + dy * dy + dz * dz
+                    if d > best:
+                        best = d
+        out[i] = np.sqrt(best)
