@@ -54,20 +54,41 @@ class _Smoother:
 
     One pass averages a point with its graph neighbours (about 10-20 points);
     more passes reach the ring's ring and beyond, cutting the noise further
-    while blurring over only a few point spacings. The matrix is built once.
+    while blurring over only a few point spacings. :meth:`local` computes it
+    on a part of the graph only: exact at every point whose ``passes``-ring
+    lies inside that part (the operator is local), and the cost of a small
+    deformation does not grow with the size of the cloud.
     """
 
     def __init__(self, adjacency, passes: int = 1):
-        a = sp.csr_matrix(adjacency).astype(bool).astype(np.float64)
-        a = a + sp.identity(a.shape[0], format="csr")
-        deg = np.asarray(a.sum(axis=1)).ravel()
-        self.m = (sp.diags(1.0 / deg) @ a).tocsr()
+        self.graph = sp.csr_matrix(adjacency)
+        self.degree = np.diff(self.graph.indptr).astype(np.float64) + 1.0  # the point itself counts
         self.passes = passes
 
-    def __call__(self, values):
+    def local(self, values, idx):
+        """Smoothed ``values`` (given on ``idx``) on ``idx``, exact where the ``passes``-ring is inside ``idx``."""
+        sub = self.graph[idx][:, idx]
+        sub.data = np.ones_like(sub.data)
+        m = (sp.diags(1.0 / self.degree[idx]) @ (sub + sp.identity(len(idx), format="csr"))).tocsr()
         for _ in range(self.passes):
-            values = self.m @ values
+            values = m @ values
         return values
+
+    def __call__(self, values):
+        return self.local(values, np.arange(self.graph.shape[0]))
+
+    def expand(self, idx):
+        """``idx`` and every point within ``passes`` graph steps of it (sorted)."""
+        mask = np.zeros(self.graph.shape[0], dtype=bool)
+        mask[np.asarray(idx, dtype=np.int64)] = True
+        frontier = np.flatnonzero(mask)
+        for _ in range(self.passes):
+            if frontier.size == 0:
+                break
+            ring = self.graph[frontier].indices
+            frontier = ring[~mask[ring]]
+            mask[frontier] = True
+        return np.flatnonzero(mask)
 
 
 def _largest_component(mask, adjacency, must_contain=None):
@@ -83,7 +104,7 @@ def _largest_component(mask, adjacency, must_contain=None):
     return idx[comp == np.bincount(comp).argmax()]
 
 
-def _measure(pts, ok, safe_pts, c, graph, ring_mean, members, scale, ring_width, cell, up,
+def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
              footprint_fraction, min_depth, heights):
     """Reference plane, depth and footprint of one curvature candidate (or a rejection reason).
 
@@ -91,39 +112,54 @@ def _measure(pts, ok, safe_pts, c, graph, ring_mean, members, scale, ring_width,
     decays slowly, as 1/r): while displaced points continue beyond it, the
     search area is widened by another ``scale`` around the footprint and the
     reference ring moves out with it, up to ``MAX_GROWTH`` times.
+
+    Everything is computed on the points the search reaches (plus the
+    smoothing's reach around them), never on the whole cloud; the full-size
+    arrays returned are NaN elsewhere.
     """
+    n = len(pts)
     grow_from = members
-    area = np.zeros(len(pts), dtype=bool)
+    area = np.zeros(n, dtype=bool)
     inner = members
+    # the smoothing at a point within the search reads values up to this far out
+    margin = ring_mean.passes * (float(graph.data.max()) if graph.nnz else 0.0)
+    reach = scale + ring_width
     for step in range(MAX_GROWTH + 1):
-        dist = dijkstra(graph, directed=False, indices=grow_from, limit=scale + ring_width, min_only=True)
+        # the graph is symmetric: read as directed it is used as is (undirected would
+        # first add its transpose, a pass over the whole cloud)
+        dist = dijkstra(graph, directed=True, indices=grow_from, limit=reach + margin, min_only=True)
         widened = (dist <= scale) | area
         # a flat-bottomed deformation (a punch, a pothole) curves only at its walls:
         # what the widened candidate encloses belongs to it too
         enclosed = _enclosed(pts, ok, widened, cell, scale)
         area = widened | enclosed
-        rim = np.isfinite(dist) & ~area & ok
+        rim = (dist <= reach) & ~area & ok
         if rim.sum() < _MIN_RIM_POINTS:
             return "no_rim"
         try:
             plane = fit_plane(pts[rim], up=up)
         except ValueError:
             return "no_rim"
+        inner = np.union1d(inner, np.flatnonzero(enclosed))
+        local = np.union1d(np.flatnonzero(np.isfinite(dist)), ring_mean.expand(np.union1d(inner, np.flatnonzero(area))))
+        local = local[ok[local]]
+        h = np.full(n, np.nan)
+        hs = np.full(n, np.nan)
         if heights is None:
-            h = np.where(ok, (safe_pts - plane.origin) @ plane.normal, 0.0)
+            h[local] = (pts[local] - plane.origin) @ plane.normal
             noise = plane.residual
         else:
-            h = heights
+            h[local] = heights[local]
             noise = _MAD_TO_SIGMA * float(np.median(np.abs(h[rim] - np.median(h[rim]))))
-        hs = ring_mean(h)
+        hs[local] = ring_mean.local(h[local], local)
         rim_hs = hs[rim]
         noise_s = _MAD_TO_SIGMA * float(np.median(np.abs(rim_hs - np.median(rim_hs))))
         # points sharing an octree leaf have the same graph ring, hence the same
         # smoothed height: break such ties by the raw height, not by point order
-        inner = np.union1d(inner, np.flatnonzero(enclosed))
         top = np.abs(hs[inner])
+        top = np.where(np.isfinite(top), top, -np.inf)
         tied = inner[top >= top.max() * (1 - 1e-9)]
-        deepest = int(tied[np.argmax(np.abs(h[tied]))])
+        deepest = int(tied[np.argmax(np.abs(np.nan_to_num(h[tied])))])
         sign = 1 if hs[deepest] > 0 else -1
         nb = _two_ring(graph, deepest)
         depth = _quadric_value(plane.project(pts[nb]) - plane.project(pts[[deepest]]), h[nb])
@@ -141,7 +177,8 @@ def _measure(pts, ok, safe_pts, c, graph, ring_mean, members, scale, ring_width,
             return "too_shallow"
         # the smoothed heights carry less noise than the raw ones: never test below 3 of their sigmas
         tau = max(footprint_fraction * abs(depth), FOOTPRINT_SIGMAS * noise, 3.0 * noise_s)
-        moved = ok & (sign * hs >= tau)
+        with np.errstate(invalid="ignore"):
+            moved = ok & (sign * hs >= tau)
         foot = _largest_component(area & moved, graph, must_contain=deepest)
         beyond = (rim & moved).astype(np.float64)
         if step == MAX_GROWTH or foot.size == 0 or not (graph[foot] @ beyond > 0).any():

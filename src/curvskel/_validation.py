@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numbers
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -17,6 +18,7 @@ __all__ = [
     "check_positive_int",
     "check_fraction",
     "check_shape",
+    "count_duplicates",
 ]
 
 
@@ -88,3 +90,37 @@ def check_shape(shape, name: str = "shape") -> tuple[int, int]:
     except (TypeError, ValueError):
         raise ValueError(f"`{name}` must be a pair (H, W) of positive integers; got {shape!r}") from None
     return check_positive_int(h, name), check_positive_int(w, name)
+
+
+@numba.njit(cache=True)
+def _duplicates(points):  # pragma: no cover - compiled
+    """Rows equal to an earlier row, by an open-addressing hash of their coordinates."""
+    n = points.shape[0]
+    size = 1
+    while size < 2 * n:
+        size *= 2
+    table = np.full(size, -1, dtype=np.int64)
+    bits = points.view(np.uint64)
+    count = 0
+    for i in range(n):
+        hsh = np.uint64(1469598103934665603)
+        for k in range(3):
+            hsh = (hsh ^ bits[i, k]) * np.uint64(1099511628211)
+            hsh ^= hsh >> np.uint64(29)
+        slot = np.int64(hsh & np.uint64(size - 1))
+        while True:
+            j = table[slot]
+            if j < 0:
+                table[slot] = i
+                break
+            if points[j, 0] == points[i, 0] and points[j, 1] == points[i, 1] and points[j, 2] == points[i, 2]:
+                count += 1
+                break
+            slot = (slot + 1) & (size - 1)
+    return count
+
+
+def count_duplicates(points) -> int:
+    """How many rows of the finite (M, 3) ``points`` repeat an earlier row exactly (-0.0 == 0.0)."""
+    pts = np.ascontiguousarray(points, dtype=np.float64) + 0.0  # -0.0 -> 0.0: one bit pattern per value
+    return int(_duplicates(pts))

@@ -240,3 +240,35 @@ def window_radii(points, valid, h, w, half, rows, out):  # pragma: no cover - co
                     if d > best:
                         best = d
         out[i] = np.sqrt(best)
+
+
+@numba.njit(parallel=True, cache=True)
+def window_knn(points, valid, h, w, centres, k, half, nn, dist):  # pragma: no cover - compiled
+    """The ``k`` nearest valid pixels (itself included) to each centre within its
+    ``(2 half + 1)^2`` window; rows with fewer valid pixels are padded with -1 / inf."""
+    for t in numba.prange(centres.shape[0]):
+        i = centres[t]
+        r, c = i // w, i % w
+        for q in range(k):
+            nn[t, q] = -1
+            dist[t, q] = np.inf
+        for rr in range(max(0, r - half), min(h, r + half + 1)):
+            for cc in range(max(0, c - half), min(w, c + half + 1)):
+                j = rr * w + cc
+                if not valid[j]:
+                    continue
+                dx = points[j, 0] - points[i, 0]
+                dy = points[j, 1] - points[i, 1]
+                dz = points[j, 2] - points[i, 2]
+                d = dx * dx + dy * dy + dz * dz
+                if d >= dist[t, k - 1]:
+                    continue
+                q = k - 1  # insertion into the sorted k-buffer
+                while q > 0 and dist[t, q - 1] > d:
+                    dist[t, q] = dist[t, q - 1]
+                    nn[t, q] = nn[t, q - 1]
+                    q -= 1
+                dist[t, q] = d
+                nn[t, q] = j
+        for q in range(k):
+            dist[t, q] = np.sqrt(dist[t, q])

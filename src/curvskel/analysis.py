@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import __version__
-from ._validation import check_fraction, check_positive, check_positive_int
+from ._validation import check_fraction, check_positive, check_positive_int, count_duplicates
 from .adjacency import adjacency_grid, adjacency_voxel
 from .cloud import PointCloud, as_cloud
 from .curvature import CurvatureField, compute_curvature
@@ -53,7 +53,7 @@ NOISE_WARNING_CURVATURE = 4 * NOISE_CURVATURE_TARGET
 #: exact to ~1e-15 of the trace): the automatic seed threshold is at least this,
 #: so a noise-free flat sheet has no deformation.
 ROUNDOFF_CURVATURE = 1e-12
-_PLANE_SAMPLE = 200_000
+_PLANE_SAMPLE = 20_000
 _REACH_SAMPLE = 20_000
 
 
@@ -227,7 +227,7 @@ def _neighborhoods(cloud: PointCloud, k, radius, window, rng):
         nb = neighbors_window(cloud.valid, cloud.shape, window)
     else:
         if radius is None:
-            choice = choose_radius(cloud.points, valid=cloud.valid, rng=rng)
+            choice = choose_radius(cloud.points, valid=cloud.valid, rng=rng, shape=cloud.shape)
             radius = choice.radius
         radius = check_positive(radius, "radius")
         nb = neighbors_radius(cloud.points, radius, valid=cloud.valid, shape=cloud.shape)
@@ -354,8 +354,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     pts = cloud.points
     valid = cloud.valid
     vpts = pts[valid]
-    # rows as 24-byte records: one byte-wise sort, twice as fast as unique(axis=0)
-    n_dup = int(len(vpts) - len(np.unique(np.ascontiguousarray(vpts + 0.0).view(np.dtype((np.void, 24))))))
+    n_dup = count_duplicates(vpts)
     if n_dup:
         warnings.warn(f"the cloud has {n_dup} duplicate point(s); they add no information and "
                       "can make small neighbourhoods degenerate", stacklevel=2)
@@ -408,7 +407,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     timings["threshold"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    spacing = choice.spacing if choice is not None else point_spacing(pts, valid=valid, rng=rng)
+    spacing = choice.spacing if choice is not None else point_spacing(pts, valid=valid, rng=rng, shape=cloud.shape)
     if cloud.organized:
         graph = adjacency_grid(pts, cloud.shape, valid=valid)
         leaf_used = None
@@ -431,7 +430,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     t = time.perf_counter()
     sizes = nb.sizes
     reach = _neighborhood_reach(pts, nb, sizes, rng)
-    noise = choice.noise if choice is not None else estimate_noise(pts, valid=valid, rng=rng)
+    noise = choice.noise if choice is not None else estimate_noise(pts, valid=valid, rng=rng, shape=cloud.shape)
     noise_curvature = 2.0 * noise * noise / (reach * reach) if reach > 0 else float("inf")
     if choice is None and noise_curvature > NOISE_WARNING_CURVATURE:
         warnings.warn(

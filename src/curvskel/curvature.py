@@ -96,6 +96,36 @@ def _pca(points, indptr, indices, evals, normals):  # pragma: no cover - compile
             eig3(a, v, evals, normals, i)
 
 
+@numba.njit(parallel=True, cache=True)
+def _finish(points, sizes, evals, normals, target, towards, curvature):  # pragma: no cover - compiled
+    """Curvature from the eigenvalues, NaN for degenerate rows, normals oriented.
+
+    ``towards``: flip each normal to face the point ``target`` (a viewpoint),
+    else to have a non-negative component along the direction ``target``.
+    Returns the number of degenerate (non-empty) rows.
+    """
+    n = sizes.shape[0]
+    bad = np.zeros(n, dtype=np.int64)
+    for i in numba.prange(n):
+        m = sizes[i]
+        if m >= 3 and evals[i, 1] > COLLINEAR_RTOL * evals[i, 2]:
+            curvature[i] = evals[i, 0] / (evals[i, 0] + evals[i, 1] + evals[i, 2])
+            if towards:
+                dot = (normals[i, 0] * (target[0] - points[i, 0]) + normals[i, 1] * (target[1] - points[i, 1])
+                       + normals[i, 2] * (target[2] - points[i, 2]))
+            else:
+                dot = normals[i, 0] * target[0] + normals[i, 1] * target[1] + normals[i, 2] * target[2]
+            if dot < 0:
+                for k in range(3):
+                    normals[i, k] = -normals[i, k]
+        else:
+            curvature[i] = np.nan
+            for k in range(3):
+                normals[i, k] = np.nan
+            bad[i] = 1 if m > 0 else 0
+    return bad.sum()
+
+
 def compute_curvature(points, neighborhoods: Neighborhoods, *, viewpoint=None,
                       direction=None) -> CurvatureField:
     """PCA curvature and normal of every point from its neighbourhood.
@@ -182,21 +212,11 @@ def compute_curvature(points, neighborhoods: Neighborhoods, *, viewpoint=None,
         normals = np.empty((n, 3))
         _pca(pts, neighborhoods.indptr, neighborhoods.indices, evals, normals)
         sizes = neighborhoods.sizes
-    ok = sizes >= 3
-
-    degenerate = ok & ~(evals[:, 1] > COLLINEAR_RTOL * evals[:, 2])
-    n_degenerate = int(np.count_nonzero(degenerate | ((sizes > 0) & (sizes < 3))))
-    good = ok & ~degenerate
-    curvature = np.full(n, np.nan)
-    curvature[good] = evals[good, 0] / evals[good].sum(axis=1)
-    normals[~good] = np.nan
-
+    curvature = np.empty(n)
     if viewpoint is not None:
-        vp = np.asarray(viewpoint, dtype=np.float64).reshape(3)
-        towards = vp[None, :] - pts
-        flip = np.einsum("ij,ij->i", normals, towards) < 0
+        target, towards = np.asarray(viewpoint, dtype=np.float64).reshape(3), True
     else:
         d = np.array([0.0, 0.0, 1.0]) if direction is None else np.asarray(direction, float).reshape(3)
-        flip = normals @ d < 0
-    normals[flip] *= -1.0
+        target, towards = d, False
+    n_degenerate = _finish(pts, sizes, evals, normals, target, towards, curvature)
     return CurvatureField(curvature, normals, evals, n_degenerate)

@@ -25,6 +25,8 @@ __all__ = [
 
 #: Points sampled (seeded) to estimate the spacing of a large cloud.
 SPACING_SAMPLE = 20_000
+#: Pixel window in which organized clouds look for a point's nearest neighbour.
+SPACING_WINDOW = 5
 #: kd-tree queries per block (bounds the temporary arrays of a k-NN search).
 _QUERY_BLOCK = 65_536
 
@@ -366,11 +368,30 @@ def neighbors_window(valid, shape: tuple[int, int], window: int) -> Neighborhood
     return Neighborhoods(None, None, "window", {"window": window}, grid=(valid, (h, w)))
 
 
-def point_spacing(points, *, valid=None, rng=0) -> float:
+def _window_nearest(points, valid, shape, centres, k, half):
+    """k nearest valid pixels of each centre inside its pixel window (organized clouds)."""
+    from ._window import window_knn
+
+    h, w = check_shape(shape)
+    if h * w != len(points):
+        raise ValueError(f"`shape` {(h, w)} does not match the {len(points)} points")
+    ok = np.zeros(len(points), dtype=bool)
+    ok[valid] = True
+    nn = np.empty((len(centres), k), dtype=np.int64)
+    dist = np.empty((len(centres), k))
+    window_knn(points, ok, h, w, np.asarray(centres, dtype=np.int64), k, half, nn, dist)
+    return nn, dist
+
+
+def point_spacing(points, *, valid=None, rng=0, shape=None) -> float:
     """Median distance from a point to its nearest other point.
 
     Estimated on at most ``SPACING_SAMPLE`` points drawn with ``rng`` so the
     cost stays small on big clouds; duplicate points (distance 0) are skipped.
+    On an organized cloud (``shape`` given) the nearest point is looked for
+    among the pixels of a 5 x 5 window (``SPACING_WINDOW``) rather than with a
+    kd-tree of the whole frame; on a range image the nearest point in space is
+    a neighbouring pixel.
 
     Returns
     -------
@@ -383,13 +404,15 @@ def point_spacing(points, *, valid=None, rng=0) -> float:
         If fewer than 2 distinct valid points exist.
     """
     pts, idx = _valid_subset(points, valid)
-    sub = pts[idx]
-    if len(sub) < 2:
-        raise ValueError(f"at least 2 valid points are needed to measure the spacing; got {len(sub)}")
-    tree = cKDTree(sub)
+    if len(idx) < 2:
+        raise ValueError(f"at least 2 valid points are needed to measure the spacing; got {len(idx)}")
     gen = np.random.default_rng(rng)
-    probe = sub if len(sub) <= SPACING_SAMPLE else sub[gen.choice(len(sub), SPACING_SAMPLE, replace=False)]
-    dist, _ = tree.query(probe, k=min(8, len(sub)), workers=-1)
+    probe = idx if len(idx) <= SPACING_SAMPLE else idx[gen.choice(len(idx), SPACING_SAMPLE, replace=False)]
+    k = min(8, len(idx))
+    if shape is not None:
+        _, dist = _window_nearest(pts, idx, shape, probe, k, SPACING_WINDOW // 2)
+    else:
+        dist, _ = cKDTree(pts[idx]).query(pts[probe], k=k, workers=-1)
     dist = np.where(dist > 0, dist, np.inf).min(axis=1)
     dist = dist[np.isfinite(dist)]
     if dist.size == 0:

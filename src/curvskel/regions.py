@@ -274,7 +274,6 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                               boundary_threshold=boundary_threshold)
     rejected = {"too_small": 0, "too_shallow": 0, "merged": 0, "no_rim": 0}
     graph = sp.csr_matrix(adjacency)
-    safe_pts = np.where(ok[:, None], pts, 0.0)
     claimed = np.full(n, -1, dtype=np.int64)
     accepted: list[dict] = []
     ring_mean = _Smoother(graph, SMOOTHING_PASSES)
@@ -283,8 +282,9 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         candidates = _displacement_candidates(candidates, ring_mean(h_ref), ok, graph, min_points)
     n_cand = int(candidates.max()) + 1 if candidates.size else 0
     sizes = np.bincount(candidates[candidates >= 0], minlength=n_cand)
-    cell = ENCLOSURE_CELL_EDGES * float(np.median(graph.data)) if graph.nnz else scale
-    ring_width = scale + 3.0 * float(np.median(graph.data)) if graph.nnz else 2 * scale
+    edge = float(np.median(graph.data)) if graph.nnz else None
+    cell = ENCLOSURE_CELL_EDGES * edge if edge else scale
+    ring_width = scale + 3.0 * edge if edge else 2 * scale
 
     for label in range(n_cand):
         if sizes[label] < min_points:
@@ -292,7 +292,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
             continue
         members = np.flatnonzero(candidates == label)
         seed = int(members[np.nanargmax(c[members])])
-        measured = _measure(pts, ok, safe_pts, c, graph, ring_mean, members, scale, ring_width, cell, up,
+        measured = _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
                             footprint_fraction, min_depth, h_ref)
         if isinstance(measured, str):
             rejected[measured] += 1

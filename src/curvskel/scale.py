@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .curvature import _pca
 from .neighbors import point_spacing
 
 __all__ = ["ScaleChoice", "estimate_noise", "choose_radius",
@@ -26,6 +27,8 @@ MAX_RADIUS_SPACINGS = 12.0
 #: Neighbourhood size of the small-scale fit that measures the noise.
 NOISE_K = 12
 _SAMPLE = 20_000
+#: Pixel window searched for the NOISE_K nearest points on organized clouds.
+NOISE_WINDOW = 7
 
 
 @dataclass(frozen=True)
@@ -56,7 +59,7 @@ class ScaleChoice:
                 "radius_bounds_spacings": [MIN_RADIUS_SPACINGS, MAX_RADIUS_SPACINGS]}
 
 
-def estimate_noise(points, *, valid=None, rng=0) -> float:
+def estimate_noise(points, *, valid=None, rng=0, shape=None) -> float:
     """Standard deviation of the points about a locally flat surface.
 
     The median smallest eigenvalue of ``NOISE_K``-point neighbourhoods is the
@@ -64,26 +67,37 @@ def estimate_noise(points, *, valid=None, rng=0) -> float:
     bending adds almost nothing, so it measures the sensor noise. The median
     of the k-point sample variance of a Gaussian is scaled up by
     ``k / (k - 3)`` for the three degrees of freedom the plane fit removes.
-    Computed on at most 20 000 points drawn with ``rng``.
+    Computed on at most 20 000 points drawn with ``rng``. On an organized
+    cloud (``shape`` given) the ``NOISE_K`` nearest points are looked for in a
+    7 x 7 pixel window (``NOISE_WINDOW``) instead of a kd-tree of the frame.
     """
     pts = np.asarray(points, dtype=np.float64)
     ok = np.isfinite(pts).all(axis=1) if valid is None else np.asarray(valid, dtype=bool)
-    sub = pts[ok]
-    k = min(NOISE_K, len(sub))
+    idx = np.flatnonzero(ok)
+    k = min(NOISE_K, len(idx))
     if k < 4:
         return 0.0
-    centres = sub
-    if len(sub) > _SAMPLE:  # whole neighbourhoods are needed: sample the centres, search all points
-        centres = sub[np.random.default_rng(rng).choice(len(sub), _SAMPLE, replace=False)]
-    _, nn = cKDTree(sub).query(centres, k=k, workers=-1)
-    hoods = sub[nn]
-    hoods = hoods - hoods.mean(axis=1, keepdims=True)
-    cov = np.einsum("mki,mkj->mij", hoods, hoods) / k
-    lam0 = np.linalg.eigvalsh(cov)[:, 0]
+    centres = idx
+    if len(idx) > _SAMPLE:  # whole neighbourhoods are needed: sample the centres, search all points
+        centres = idx[np.random.default_rng(rng).choice(len(idx), _SAMPLE, replace=False)]
+    if shape is not None:
+        from .neighbors import _window_nearest
+
+        nn, _ = _window_nearest(pts, idx, shape, centres, k, NOISE_WINDOW // 2)
+        nn = nn[(nn >= 0).all(axis=1)]
+    else:
+        _, nn = cKDTree(pts[idx]).query(pts[centres], k=k, workers=-1)
+        nn = idx[nn]
+    if len(nn) == 0:
+        return 0.0
+    evals = np.empty((len(nn), 3))
+    _pca(np.ascontiguousarray(pts), np.arange(0, nn.size + 1, k, dtype=np.int64), nn.reshape(-1),
+         evals, np.empty((len(nn), 3)))
+    lam0 = evals[:, 0]
     return float(np.sqrt(max(np.median(lam0), 0.0) * k / (k - 3)))
 
 
-def choose_radius(points, *, valid=None, rng=0) -> ScaleChoice:
+def choose_radius(points, *, valid=None, rng=0, shape=None) -> ScaleChoice:
     """Neighbourhood radius for the curvature, from spacing and noise.
 
     Notes
@@ -100,8 +114,8 @@ def choose_radius(points, *, valid=None, rng=0) -> ScaleChoice:
 
     clipped to ``[MIN_RADIUS_SPACINGS, MAX_RADIUS_SPACINGS]`` point spacings.
     """
-    spacing = point_spacing(points, valid=valid, rng=rng)
-    noise = estimate_noise(points, valid=valid, rng=rng)
+    spacing = point_spacing(points, valid=valid, rng=rng, shape=shape)
+    noise = estimate_noise(points, valid=valid, rng=rng, shape=shape)
     r = noise * np.sqrt(2.0 / NOISE_CURVATURE_TARGET)
     lo, hi = MIN_RADIUS_SPACINGS * spacing, MAX_RADIUS_SPACINGS * spacing
     limited = "noise"

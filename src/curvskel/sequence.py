@@ -339,7 +339,7 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
     chosen = None
     if not scale_given and not per_frame_scale:
         base = ref_cloud if ref_cloud is not None else load(0)
-        chosen = choose_radius(base.points, valid=base.valid, rng=rng)
+        chosen = choose_radius(base.points, valid=base.valid, rng=rng, shape=base.shape)
         shared["radius"] = chosen.radius
 
     surface = None
