@@ -127,7 +127,7 @@ def _row_pass(points, valid, centre, h, w, half, out):  # pragma: no cover - com
 
 
 @numba.njit(parallel=True, cache=True)
-def _column_pass(rows, valid, h, w, half, evals, normals, counts):  # pragma: no cover - compiled
+def _column_pass(rows, valid, h, w, half, centre, evals, normals, counts, means):  # pragma: no cover - compiled
     block = 2 * half + 1
     n_chunks = (w + _COLUMN_CHUNK - 1) // _COLUMN_CHUNK
     for chunk in numba.prange(n_chunks):
@@ -167,6 +167,9 @@ def _column_pass(rows, valid, h, w, half, evals, normals, counts):  # pragma: no
                     s[:] = suf[lo, j]
                 n = s[0]
                 counts[i] = int(n)
+                if means.shape[0]:
+                    for k in range(3):
+                        means[i, k] = s[1 + k] + centre[k]
                 if n < 3.0:
                     continue
                 a[0, 0], a[0, 1], a[0, 2] = s[4] / n, s[5] / n, s[6] / n
@@ -175,8 +178,9 @@ def _column_pass(rows, valid, h, w, half, evals, normals, counts):  # pragma: no
                 eig3(a, v, evals, normals, i)
 
 
-def window_pca(points, valid, shape, window):
-    """Eigenvalues, smallest-eigenvalue eigenvectors and sizes of every pixel's window.
+def window_pca(points, valid, shape, window, *, means=False):
+    """Eigenvalues, smallest-eigenvalue eigenvectors and sizes of every pixel's window
+    (and, with ``means``, the window centroids as a fourth result).
 
     ``points`` (H*W, 3) float64, ``valid`` (H*W,) bool, ``window`` odd. Rows of
     invalid pixels are left NaN; the eigenvectors are not yet oriented.
@@ -186,16 +190,16 @@ def window_pca(points, valid, shape, window):
     evals = np.full((n, 3), np.nan)
     normals = np.full((n, 3), np.nan)
     counts = np.zeros(n, dtype=np.int64)
-    if not valid.any():
-        return evals, normals, counts
-    # One shift for the whole frame keeps the running statistics in metres of
-    # the scene, not of a survey datum (coordinates of 1e6 m); the covariance
-    # does not depend on it.
-    centre = points[np.flatnonzero(valid)[0]].copy()
-    rows = np.empty((n, _NSTAT))
-    _row_pass(points, valid, centre, h, w, window // 2, rows)
-    _column_pass(rows, valid, h, w, window // 2, evals, normals, counts)
-    return evals, normals, counts
+    centroids = np.full((n if means else 0, 3), np.nan)
+    if valid.any():
+        # One shift for the whole frame keeps the running statistics in metres of
+        # the scene, not of a survey datum (coordinates of 1e6 m); the covariance
+        # does not depend on it.
+        centre = points[np.flatnonzero(valid)[0]].copy()
+        rows = np.empty((n, _NSTAT))
+        _row_pass(points, valid, centre, h, w, window // 2, rows)
+        _column_pass(rows, valid, h, w, window // 2, centre, evals, normals, counts, centroids)
+    return (evals, normals, counts, centroids) if means else (evals, normals, counts)
 
 
 @numba.njit(cache=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -25,7 +26,13 @@ from .neighbors import (
 )
 from .reference import Plane, ReferenceSurface, fit_plane
 from .regions import FOOTPRINT_FRACTION, MIN_REGION_POINTS, Region, find_regions
-from .scale import NOISE_CURVATURE_TARGET, ScaleChoice, choose_radius, estimate_noise
+from .scale import (
+    NOISE_CURVATURE_TARGET,
+    ScaleChoice,
+    choose_radius,
+    estimate_noise,
+    window_for_radius,
+)
 from .skeleton import N_PATHS, Skeleton, curvature_skeleton
 from .threshold import (
     SEED_MADS,
@@ -224,6 +231,12 @@ def _neighborhoods(cloud: PointCloud, k, radius, window, rng):
     elif window is not None:
         if not cloud.organized:
             raise ValueError("`window` needs an organized cloud (a depth-camera grid); use `k` or `radius`")
+        if isinstance(window, str):
+            if window != "auto":
+                raise ValueError(f"`window` must be an odd number of pixels or 'auto'; got {window!r}")
+            choice = choose_radius(cloud.points, valid=cloud.valid, rng=rng, shape=cloud.shape)
+            choice = dataclasses.replace(choice, window=window_for_radius(choice.radius, choice.spacing))
+            window = choice.window
         nb = neighbors_window(cloud.valid, cloud.shape, window)
     else:
         if radius is None:
@@ -261,7 +274,7 @@ def reference_surface(data, *, k=None, radius=None, window=None, viewpoint=None,
     return ReferenceSurface.build(cloud.points, nb, field_.normals, source=cloud.source)
 
 
-def analyze(data, *, k: int | None = None, radius: float | None = None, window: int | None = None,
+def analyze(data, *, k: int | None = None, radius: float | None = None, window: int | str | None = None,
             seed_threshold: float | None = None, boundary_threshold: float | None = None,
             bins: int = 256, n_levels: int = 8, n_paths: int = N_PATHS,
             min_points: int = MIN_REGION_POINTS, min_depth: float | None = None,
@@ -277,8 +290,12 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         k-nearest-neighbour neighbourhoods (the point itself counts, as in PCL).
     radius : float, optional
         Fixed-radius neighbourhoods, in the cloud's units.
-    window : int, optional
-        Odd square pixel window, organized clouds only.
+    window : int or "auto", optional
+        Odd square pixel window, organized clouds only; ``"auto"``: the
+        window spanning the automatic radius
+        (:func:`curvskel.scale.window_for_radius`). Windows are the fast path
+        for depth-camera frames: their covariances cost O(1) per pixel
+        whatever the size, where a radius search costs the ball's points.
         With none of ``k``, ``radius``, ``window``: a radius chosen from the
         spacing and noise (:func:`curvskel.scale.choose_radius`).
     seed_threshold : float, optional

@@ -25,11 +25,28 @@ def _fail(message: str) -> None:
     sys.exit(EXIT_USAGE)
 
 
+class _WindowType(click.ParamType):
+    name = "N|auto"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, int) or value == "auto":
+            return value
+        try:
+            return int(value)
+        except ValueError:
+            self.fail(f"expected an odd number of pixels or 'auto'; got {value!r}", param, ctx)
+
+
+_WINDOW = _WindowType()
+
+
 def _analysis_options(f):
     opts = [
         click.option("--k", "k", type=int, default=None, help="k nearest neighbours (the point itself counts)."),
         click.option("--radius", type=float, default=None, help="Fixed neighbourhood radius, in the cloud's units."),
-        click.option("--window", type=int, default=None, help="Odd pixel window (organized clouds only)."),
+        click.option("--window", type=_WINDOW, default=None,
+                     help="Odd pixel window, or 'auto' for the window spanning the automatic radius "
+                          "(organized clouds only; the fast path for depth frames)."),
         click.option("--seed-threshold", type=float, default=None,
                      help="Curvature a critical point must reach (default: max of Otsu and the noise rule)."),
         click.option("--boundary-threshold", type=float, default=None,

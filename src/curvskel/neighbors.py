@@ -103,6 +103,23 @@ class Neighborhoods:
     def __getitem__(self, i: int) -> NDArray[np.integer]:
         return self.indices[self.indptr[i]:self.indptr[i + 1]]
 
+    def means(self, points) -> NDArray[np.float64]:
+        """Centroid of each point's neighbourhood (NaN for empty rows)."""
+        pts = np.ascontiguousarray(points, dtype=np.float64)
+        if self.grid is not None:
+            from ._window import window_pca
+
+            valid, shape = self.grid
+            return window_pca(pts, valid, shape, self.parameters["window"], means=True)[3]
+        import scipy.sparse as sp
+
+        sizes = self.sizes
+        weights = np.repeat(1.0 / np.maximum(sizes, 1), sizes)
+        mean = sp.csr_matrix((weights, self.indices, self.indptr), shape=(len(pts), len(pts)))
+        out = mean @ np.where(np.isfinite(pts), pts, 0.0)
+        out[sizes == 0] = np.nan
+        return out
+
     def radii(self, points, rows=None) -> NDArray[np.float64]:
         """Distance from each point to its farthest neighbour (0 for empty rows).
 

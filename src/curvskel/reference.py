@@ -155,17 +155,11 @@ class ReferenceSurface:
         the fitted tangent plane and averages the sensor noise away, so the
         displacement measured from it is only as noisy as the deformed cloud.
         """
-        import scipy.sparse as sp
-
-        pts = np.asarray(points, dtype=np.float64)
         ok = np.isfinite(np.asarray(normals)).all(axis=1)
         if ok.sum() < 3:
             raise ValueError("the reference cloud has fewer than 3 points with a defined normal; "
                              "is it the undeformed scan of the same surface?")
-        sizes = neighborhoods.sizes
-        weights = np.repeat(1.0 / np.maximum(sizes, 1), sizes)
-        mean = sp.csr_matrix((weights, neighborhoods.indices, neighborhoods.indptr), shape=(len(pts), len(pts)))
-        centroids = mean @ np.where(np.isfinite(pts), pts, 0.0)
+        centroids = neighborhoods.means(points)
         return cls(centroids[ok], np.asarray(normals, dtype=np.float64)[ok], source)
 
     def displacement(self, points, valid=None) -> NDArray[np.float64]:

@@ -259,7 +259,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
        ``min_points``; a flat noisy sheet gives no region.
     5. *Critical point*: the footprint's maximum-curvature point (the paper).
     Candidates whose footprint lies mostly (``MERGE_OVERLAP``) inside an
-    earlier one are merged into it. Last, a footprint whose smoothed
+    earlier one, or holds most of it, are merged into it. Last, a footprint whose smoothed
     displacement has several basins separated by saddles at least
     ``LOBE_PROMINENCE`` of the depth deep (several fingers of a grasp) is
     split into one region per basin.
@@ -303,8 +303,11 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
             continue
         overlap = claimed[foot]
         taken = overlap >= 0
-        if taken.mean() >= MERGE_OVERLAP:
-            owner = np.bincount(overlap[taken]).argmax()
+        owner = np.bincount(overlap[taken]).argmax() if taken.any() else -1
+        # the same deformation when either footprint lies mostly inside the other
+        # (the bottom and the rim of one dent, seen as two curvature candidates)
+        if owner >= 0 and np.count_nonzero(overlap == owner) >= MERGE_OVERLAP * min(
+                foot.size, np.asarray(accepted[owner]["indices"]).size):
             acc = accepted[owner]
             acc["indices"] = np.union1d(acc["indices"], foot)
             claimed[acc["indices"]] = owner

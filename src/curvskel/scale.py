@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 from .curvature import _pca
 from .neighbors import point_spacing
 
-__all__ = ["ScaleChoice", "estimate_noise", "choose_radius",
+__all__ = ["ScaleChoice", "estimate_noise", "choose_radius", "window_for_radius",
            "NOISE_CURVATURE_TARGET", "MIN_RADIUS_SPACINGS", "MAX_RADIUS_SPACINGS", "NOISE_K"]
 
 #: The radius is chosen so that pure sensor noise alone would give a curvature
@@ -46,16 +46,21 @@ class ScaleChoice:
     limited_by : str
         ``"noise"`` (the noise rule set the radius), ``"min_spacing"`` or
         ``"max_spacing"`` (a bound did).
+    window : int or None
+        For ``window="auto"`` on an organized cloud: the odd pixel window
+        that spans the radius (:func:`window_for_radius`).
     """
 
     radius: float
     spacing: float
     noise: float
     limited_by: str
+    window: int | None = None
 
     def to_dict(self) -> dict:
         return {"radius": self.radius, "spacing": self.spacing, "noise": self.noise,
-                "limited_by": self.limited_by, "noise_curvature_target": NOISE_CURVATURE_TARGET,
+                "limited_by": self.limited_by, "window": self.window,
+                "noise_curvature_target": NOISE_CURVATURE_TARGET,
                 "radius_bounds_spacings": [MIN_RADIUS_SPACINGS, MAX_RADIUS_SPACINGS]}
 
 
@@ -124,3 +129,23 @@ def choose_radius(points, *, valid=None, rng=0, shape=None) -> ScaleChoice:
     elif r > hi:
         r, limited = hi, "max_spacing"
     return ScaleChoice(float(r), float(spacing), float(noise), limited)
+
+
+def window_for_radius(radius: float, spacing: float) -> int:
+    """Odd pixel window whose half-width is ``radius`` in pixels of ``spacing``.
+
+    On a range image with pixel spacing :math:`s` (the median distance
+    between neighbouring points) a ball of radius :math:`r` spans about
+    :math:`r / s` pixels each way, so the square window of side
+    :math:`2 \\operatorname{round}(r / s) + 1` (at least 3) sees the same scale
+    at the typical depth: the automatic scale, at the cost of an image
+    window, which :func:`curvskel.curvature.compute_curvature` takes in O(1)
+    per pixel.
+
+    Examples
+    --------
+    >>> window_for_radius(0.01, 0.001)
+    21
+    """
+    half = max(1, int(round(float(radius) / float(spacing))))
+    return 2 * half + 1

@@ -12,7 +12,7 @@ import glob as _glob
 import os
 import warnings
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +22,7 @@ from scipy.optimize import linear_sum_assignment
 from . import __version__
 from .analysis import Analysis, analyze, reference_surface
 from .cloud import PointCloud, as_cloud
-from .scale import choose_radius
+from .scale import choose_radius, window_for_radius
 
 __all__ = [
     "FrameSummary",
@@ -276,9 +276,9 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
         depths are measured on that displacement (see ``reference`` of
         :func:`~curvskel.analyze`). ``"first"`` uses frame 0; an int, that frame.
     per_frame_scale : bool, optional
-        Choose the automatic neighbourhood radius on every frame. By default
-        it is chosen once, on the reference (or first) frame, and shared, so
-        that frames are comparable.
+        Choose the automatic neighbourhood radius (or ``window="auto"``) on
+        every frame. By default it is chosen once, on the reference (or
+        first) frame, and shared, so that frames are comparable.
     keep_analyses : bool, optional
         Keep every frame's :class:`~curvskel.Analysis` in the result (memory!).
     on_frame : callable, optional
@@ -334,13 +334,18 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
     elif reference is not None:
         ref_cloud = as_cloud(reference)
 
-    scale_given = any(options.get(k) is not None for k in ("k", "radius", "window"))
+    auto_window = options.get("window") == "auto"
+    scale_given = any(options.get(k) is not None for k in ("k", "radius", "window")) and not auto_window
     shared = dict(options)
     chosen = None
     if not scale_given and not per_frame_scale:
         base = ref_cloud if ref_cloud is not None else load(0)
         chosen = choose_radius(base.points, valid=base.valid, rng=rng, shape=base.shape)
-        shared["radius"] = chosen.radius
+        if auto_window:  # the window spanning the radius, chosen once too
+            chosen = replace(chosen, window=window_for_radius(chosen.radius, chosen.spacing))
+            shared["window"] = chosen.window
+        else:
+            shared["radius"] = chosen.radius
 
     surface = None
     if ref_cloud is not None:
