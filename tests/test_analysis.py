@@ -363,3 +363,57 @@ def test_small_user_scale_on_noisy_data_warns():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         analyze(scene.cloud)  # the automatic scale does not warn
+
+
+def test_count_duplicates_matches_numpy_unique():
+    from curvskel._validation import count_duplicates
+
+    rng = np.random.default_rng(4)
+    pts = rng.random((5000, 3))
+    pts = np.vstack([pts, pts[rng.integers(0, 5000, 700)], [[0.0, 0.0, 0.0], [-0.0, 0.0, -0.0]]])
+    expected = len(pts) - len(np.unique(pts + 0.0, axis=0))  # 700 repeats (some twice) + the signed zero
+    assert count_duplicates(pts) == expected
+    assert count_duplicates(rng.random((1000, 3))) == 0
+
+
+@pytest.fixture(scope="module")
+def camera_press():
+    from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence
+
+    traj = Trajectory(n_frames=8, approach=2, press=3, hold=2, release=1, max_depth=0.008)
+    return simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
+                             camera=Camera(depth_noise=1.5e-3), rng=5)
+
+
+def test_window_auto_spans_the_automatic_radius(camera_press):
+    from curvskel.scale import window_for_radius
+
+    frame = camera_press.frames[5]
+    result = _quiet_analyze(frame.cloud, window="auto")
+    nb = result.parameters["neighborhood"]
+    choice = nb["choice"]
+    assert nb["method"] == "window" and nb["automatic"]
+    assert nb["value"] == choice["window"] == window_for_radius(choice["radius"], choice["spacing"])
+    # half-width in pixels = radius / pixel spacing, rounded; odd
+    assert nb["value"] == 2 * round(choice["radius"] / choice["spacing"]) + 1
+    with pytest.raises(ValueError, match="odd number of pixels or 'auto'"):
+        analyze(frame.cloud, window="big")
+
+
+def test_window_auto_measures_a_camera_press_like_the_radius(camera_press):
+    """The fast path (image windows) against the truth of a simulated depth camera, and
+    against the default automatic radius on the same frame."""
+    first, peak = camera_press.frames[0], camera_press.frames[5]
+    truth = peak.labels >= 0
+    ious = {}
+    for name, kw in (("window", {"window": "auto"}), ("radius", {})):
+        result = _quiet_analyze(peak.cloud, reference=first.cloud, **kw)
+        assert result.n_deformations == 1, name
+        d = result.deformations[0]
+        found = _mask(len(truth), d.region.indices)
+        ious[name] = (found & truth).sum() / (found | truth).sum()
+        assert d.description.depth == pytest.approx(peak.truth["deformations"][0]["depth"], rel=0.1), name
+    assert ious["window"] >= 0.8
+    assert ious["window"] >= ious["radius"] - 0.05
+    # before contact: nothing
+    assert _quiet_analyze(camera_press.frames[1].cloud, reference=first.cloud, window="auto").n_deformations == 0

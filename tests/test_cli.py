@@ -104,6 +104,12 @@ def test_organized_npy_keeps_pixel_order(tmp_path):
     assert doc["input"]["organized"] and doc["input"]["shape"] == [side, side]
     assert doc["parameters"]["adjacency"]["method"] == "pixel-8"
     assert doc["n_deformations"] == 1
+    # the fast path: a pixel window spanning the automatic radius
+    fast = tmp_path / "w"
+    assert main(["analyze", str(path), "--window", "auto", "--out", str(fast), "--quiet"]) == 0
+    nb = json.loads((fast / "analysis.json").read_text())["parameters"]["neighborhood"]
+    assert nb["method"] == "window" and nb["value"] == nb["choice"]["window"] and nb["value"] % 2 == 1
+    assert json.loads((fast / "analysis.json").read_text())["n_deformations"] == 1
 
 
 @pytest.mark.parametrize("args, message", [
@@ -216,3 +222,11 @@ def test_output_never_overwrites_the_input(tmp_path, xyz_file, capsys):
     assert main(["analyze", str(src), "--out", str(tmp_path)]) == 2
     assert "would overwrite the input" in capsys.readouterr().err
     assert src.read_bytes() == before
+
+
+def test_window_option_takes_a_number_or_auto(tmp_path, xyz_file, capsys):
+    # a usage error, reported by click before anything runs
+    assert main(["analyze", str(xyz_file[0]), "--window", "wide", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "Invalid value for '--window'" in err and "odd number of pixels or 'auto'" in err
+    assert not (tmp_path / "o").exists()

@@ -341,3 +341,46 @@ def test_degenerate_cell_grid_falls_back_to_kdtree():
     nb = neighbors_radius(pts, 1e-7)
     assert nb.parameters["search"] == "kd-tree"
     assert set(nb[0].tolist()) == {0, 1} and nb.sizes[2] == 1
+
+
+# ------------------------------------------------------ windows without neighbour lists
+
+
+def _camera_frame():
+    from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence
+
+    traj = Trajectory(n_frames=3, approach=1, press=1, hold=1, release=0, max_depth=0.006)
+    seq = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
+                            camera=Camera(width=96, height=72, fx=86.0, distance=0.3), rng=2)
+    return seq.frames[-1].cloud
+
+
+def test_window_rows_are_implied_and_match_the_listed_rows():
+    cloud = _camera_frame()
+    pts = cloud.points
+    lazy = neighbors_window(cloud.valid, cloud.shape, 7)
+    listed = neighbors_window(cloud.valid, cloud.shape, 7)
+    listed.indptr  # noqa: B018 - build the lists on this one only
+    brute = _brute_window(cloud.valid, cloud.shape, 7)
+    np.testing.assert_array_equal(lazy.sizes, [len(r) for r in brute])
+    rows = np.flatnonzero(cloud.valid)[::7]
+    far = lazy.radii(pts, rows)
+    ref = np.array([np.linalg.norm(pts[brute[i]] - pts[i], axis=1).max() for i in rows])
+    np.testing.assert_allclose(far[rows], ref, rtol=1e-12)
+    assert np.isnan(np.delete(far, rows)).all()
+    ok = cloud.valid
+    means = neighbors_window(cloud.valid, cloud.shape, 7).means(pts)
+    ref_means = np.array([pts[brute[i]].mean(axis=0) for i in np.flatnonzero(ok)])
+    np.testing.assert_allclose(means[ok], ref_means, rtol=0, atol=1e-12)
+    assert np.isnan(means[~ok]).all()
+    np.testing.assert_allclose(listed.means(pts)[ok], ref_means, rtol=0, atol=1e-12)
+
+
+def test_organized_spacing_and_noise_match_the_kdtree():
+    from curvskel.scale import estimate_noise
+
+    cloud = _camera_frame()
+    kd = point_spacing(cloud.points, valid=cloud.valid)
+    assert point_spacing(cloud.points, valid=cloud.valid, shape=cloud.shape) == pytest.approx(kd, rel=1e-12)
+    noise_kd = estimate_noise(cloud.points, valid=cloud.valid)
+    assert estimate_noise(cloud.points, valid=cloud.valid, shape=cloud.shape) == pytest.approx(noise_kd, rel=0.02)

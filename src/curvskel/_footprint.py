@@ -49,6 +49,19 @@ _MAD_TO_SIGMA = 1.4826
 _MIN_RIM_POINTS = 12
 
 
+@numba.njit(parallel=True, cache=True)
+def _ring_mean_pass(indptr, indices, rows, pos, degree, values, out):  # pragma: no cover - compiled
+    """One pass of the ring mean on the points ``rows`` (``pos``: global -> position in rows, or -1)."""
+    for t in numba.prange(rows.shape[0]):
+        i = rows[t]
+        acc = values[t]
+        for e in range(indptr[i], indptr[i + 1]):
+            p = pos[indices[e]]
+            if p >= 0:
+                acc += values[p]
+        out[t] = acc / degree[i]
+
+
 class _Smoother:
     """Mean of each point's values over its graph ring, applied ``passes`` times.
 
@@ -64,31 +77,36 @@ class _Smoother:
         self.graph = sp.csr_matrix(adjacency)
         self.degree = np.diff(self.graph.indptr).astype(np.float64) + 1.0  # the point itself counts
         self.passes = passes
+        self._pos = np.full(self.graph.shape[0], -1, dtype=np.int64)
 
     def local(self, values, idx):
         """Smoothed ``values`` (given on ``idx``) on ``idx``, exact where the ``passes``-ring is inside ``idx``."""
-        sub = self.graph[idx][:, idx]
-        sub.data = np.ones_like(sub.data)
-        m = (sp.diags(1.0 / self.degree[idx]) @ (sub + sp.identity(len(idx), format="csr"))).tocsr()
-        for _ in range(self.passes):
-            values = m @ values
-        return values
+        idx = np.asarray(idx, dtype=np.int64)
+        self._pos[idx] = np.arange(len(idx))
+        try:
+            cur = np.array(values, dtype=np.float64)  # a copy: the passes write into it
+            nxt = np.empty_like(cur)
+            for _ in range(self.passes):
+                _ring_mean_pass(self.graph.indptr, self.graph.indices, idx, self._pos, self.degree, cur, nxt)
+                cur, nxt = nxt, cur
+        finally:
+            self._pos[idx] = -1
+        return cur
 
     def __call__(self, values):
         return self.local(values, np.arange(self.graph.shape[0]))
 
-    def expand(self, idx):
-        """``idx`` and every point within ``passes`` graph steps of it (sorted)."""
-        mask = np.zeros(self.graph.shape[0], dtype=bool)
-        mask[np.asarray(idx, dtype=np.int64)] = True
+    def expand(self, mask):
+        """``mask`` grown by ``passes`` graph steps (a new boolean array)."""
+        mask = np.array(mask, dtype=bool)
         frontier = np.flatnonzero(mask)
         for _ in range(self.passes):
             if frontier.size == 0:
                 break
             ring = self.graph[frontier].indices
-            frontier = ring[~mask[ring]]
+            frontier = np.unique(ring[~mask[ring]])
             mask[frontier] = True
-        return np.flatnonzero(mask)
+        return mask
 
 
 def _largest_component(mask, adjacency, must_contain=None):
@@ -120,7 +138,8 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
     n = len(pts)
     grow_from = members
     area = np.zeros(n, dtype=bool)
-    inner = members
+    inner_mask = np.zeros(n, dtype=bool)
+    inner_mask[members] = True
     # the smoothing at a point within the search reads values up to this far out
     margin = ring_mean.passes * (float(graph.data.max()) if graph.nnz else 0.0)
     reach = scale + ring_width
@@ -140,9 +159,9 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
             plane = fit_plane(pts[rim], up=up)
         except ValueError:
             return "no_rim"
-        inner = np.union1d(inner, np.flatnonzero(enclosed))
-        local = np.union1d(np.flatnonzero(np.isfinite(dist)), ring_mean.expand(np.union1d(inner, np.flatnonzero(area))))
-        local = local[ok[local]]
+        inner_mask |= enclosed
+        inner = np.flatnonzero(inner_mask)
+        local = np.flatnonzero((np.isfinite(dist) | ring_mean.expand(inner_mask | area)) & ok)
         h = np.full(n, np.nan)
         hs = np.full(n, np.nan)
         if heights is None:
@@ -323,7 +342,12 @@ def _enclosed(pts, ok, mask, cell, scale):
     if not holes.any():
         return out
     h_sub = (sub - origin) @ vt[2]
-    cand = np.flatnonzero(ok & ~mask)
+    # A hole point projects inside the raster and lies within 2 * scale of the
+    # heights' span: it is inside the mask's bounding box widened by that span,
+    # 2 * scale and the raster's slack, which rules out most of the cloud cheaply.
+    pad = float(np.ptp(h_sub)) + 2 * scale + 4 * cell
+    box = np.all((pts >= sub.min(axis=0) - pad) & (pts <= sub.max(axis=0) + pad), axis=1)
+    cand = np.flatnonzero(box & ok & ~mask)
     rel = pts[cand] - origin
     cij = np.floor((rel @ vt[:2].T - lo) / cell).astype(np.int64) + 2
     hc = rel @ vt[2]
