@@ -384,3 +384,18 @@ def test_organized_spacing_and_noise_match_the_kdtree():
     assert point_spacing(cloud.points, valid=cloud.valid, shape=cloud.shape) == pytest.approx(kd, rel=1e-12)
     noise_kd = estimate_noise(cloud.points, valid=cloud.valid)
     assert estimate_noise(cloud.points, valid=cloud.valid, shape=cloud.shape) == pytest.approx(noise_kd, rel=0.02)
+
+
+def test_spacing_and_noise_read_an_existing_knn_table():
+    from curvskel.scale import estimate_noise
+
+    rng = np.random.default_rng(8)
+    pts = np.column_stack([rng.random((3000, 2)), 1e-3 * rng.standard_normal(3000)])
+    valid = rng.random(3000) > 0.1
+    nb = neighbors_knn(pts, 16, valid=valid)
+    assert point_spacing(pts, valid=valid, neighborhoods=nb) == point_spacing(pts, valid=valid)
+    assert estimate_noise(pts, valid=valid, neighborhoods=nb) == pytest.approx(
+        estimate_noise(pts, valid=valid), rel=1e-12)
+    # a table too small for the noise fit (k < NOISE_K) is not used: same answer
+    small = neighbors_knn(pts, 5, valid=valid)
+    assert estimate_noise(pts, valid=valid, neighborhoods=small) == estimate_noise(pts, valid=valid)

@@ -424,7 +424,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     timings["threshold"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    spacing = choice.spacing if choice is not None else point_spacing(pts, valid=valid, rng=rng, shape=cloud.shape)
+    spacing = (choice.spacing if choice is not None else
+               point_spacing(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
     if cloud.organized:
         graph = adjacency_grid(pts, cloud.shape, valid=valid)
         leaf_used = None
@@ -447,7 +448,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     t = time.perf_counter()
     sizes = nb.sizes
     reach = _neighborhood_reach(pts, nb, sizes, rng)
-    noise = choice.noise if choice is not None else estimate_noise(pts, valid=valid, rng=rng, shape=cloud.shape)
+    noise = (choice.noise if choice is not None else
+             estimate_noise(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
     noise_curvature = 2.0 * noise * noise / (reach * reach) if reach > 0 else float("inf")
     if choice is None and noise_curvature > NOISE_WARNING_CURVATURE:
         warnings.warn(

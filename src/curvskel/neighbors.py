@@ -400,7 +400,16 @@ def _window_nearest(points, valid, shape, centres, k, half):
     return nn, dist
 
 
-def point_spacing(points, *, valid=None, rng=0, shape=None) -> float:
+def _knn_rows(neighborhoods, n, rows, k):
+    """The ``k`` nearest neighbours (sorted by distance) of ``rows`` from a k-NN table, or None."""
+    if neighborhoods is None or neighborhoods.method != "knn" or neighborhoods.parameters["k"] < k:
+        return None
+    if neighborhoods.n_points != n:
+        raise ValueError(f"`neighborhoods` has {neighborhoods.n_points} rows but `points` has {n} points")
+    return neighborhoods.indices[neighborhoods.indptr[rows][:, None] + np.arange(k)]
+
+
+def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) -> float:
     """Median distance from a point to its nearest other point.
 
     Estimated on at most ``SPACING_SAMPLE`` points drawn with ``rng`` so the
@@ -408,7 +417,8 @@ def point_spacing(points, *, valid=None, rng=0, shape=None) -> float:
     On an organized cloud (``shape`` given) the nearest point is looked for
     among the pixels of a 5 x 5 window (``SPACING_WINDOW``) rather than with a
     kd-tree of the whole frame; on a range image the nearest point in space is
-    a neighbouring pixel.
+    a neighbouring pixel. With ``neighborhoods`` from :func:`neighbors_knn`
+    (``k >= 8``) its sorted rows are read instead of searching again.
 
     Returns
     -------
@@ -426,7 +436,10 @@ def point_spacing(points, *, valid=None, rng=0, shape=None) -> float:
     gen = np.random.default_rng(rng)
     probe = idx if len(idx) <= SPACING_SAMPLE else idx[gen.choice(len(idx), SPACING_SAMPLE, replace=False)]
     k = min(8, len(idx))
-    if shape is not None:
+    table = _knn_rows(neighborhoods, len(pts), probe, k)
+    if table is not None:
+        dist = np.linalg.norm(pts[table] - pts[probe][:, None, :], axis=2)
+    elif shape is not None:
         _, dist = _window_nearest(pts, idx, shape, probe, k, SPACING_WINDOW // 2)
     else:
         dist, _ = cKDTree(pts[idx]).query(pts[probe], k=k, workers=-1)

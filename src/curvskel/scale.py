@@ -64,7 +64,7 @@ class ScaleChoice:
                 "radius_bounds_spacings": [MIN_RADIUS_SPACINGS, MAX_RADIUS_SPACINGS]}
 
 
-def estimate_noise(points, *, valid=None, rng=0, shape=None) -> float:
+def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None) -> float:
     """Standard deviation of the points about a locally flat surface.
 
     The median smallest eigenvalue of ``NOISE_K``-point neighbourhoods is the
@@ -74,7 +74,9 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None) -> float:
     ``k / (k - 3)`` for the three degrees of freedom the plane fit removes.
     Computed on at most 20 000 points drawn with ``rng``. On an organized
     cloud (``shape`` given) the ``NOISE_K`` nearest points are looked for in a
-    7 x 7 pixel window (``NOISE_WINDOW``) instead of a kd-tree of the frame.
+    7 x 7 pixel window (``NOISE_WINDOW``) instead of a kd-tree of the frame;
+    with ``neighborhoods`` from :func:`~curvskel.neighbors.neighbors_knn`
+    (``k >= NOISE_K``) the first ``NOISE_K`` of each sorted row are used.
     """
     pts = np.asarray(points, dtype=np.float64)
     ok = np.isfinite(pts).all(axis=1) if valid is None else np.asarray(valid, dtype=bool)
@@ -85,8 +87,12 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None) -> float:
     centres = idx
     if len(idx) > _SAMPLE:  # whole neighbourhoods are needed: sample the centres, search all points
         centres = idx[np.random.default_rng(rng).choice(len(idx), _SAMPLE, replace=False)]
-    if shape is not None:
-        from .neighbors import _window_nearest
+    from .neighbors import _knn_rows, _window_nearest
+
+    table = _knn_rows(neighborhoods, len(pts), centres, k)
+    if table is not None:
+        nn = table
+    elif shape is not None:
 
         nn, _ = _window_nearest(pts, idx, shape, centres, k, NOISE_WINDOW // 2)
         nn = nn[(nn >= 0).all(axis=1)]
