@@ -22,74 +22,49 @@ MIN_EDGE_FRACTION = 1e-9
 JUMP_EDGE_RATIO = 4.0
 
 
-@numba.njit(cache=True)
-def _count_pairs(keys_u, starts, counts, offsets, out_counts):  # pragma: no cover - compiled
-    nv = keys_u.shape[0]
-    for a in range(nv):
-        total = counts[a] * (counts[a] - 1) // 2
-        for o in range(offsets.shape[0]):
-            kb = keys_u[a] + offsets[o]
-            b = np.searchsorted(keys_u, kb)
-            if b < nv and keys_u[b] == kb:
-                total += counts[a] * counts[b]
-        out_counts[a] = total
+@numba.njit(parallel=True, cache=True)
+def _voxel_rows(points, keys_u, starts, counts, order, offsets, indptr, indices, data, floor,
+                fill):  # pragma: no cover - compiled
+    """Count (``fill`` False: each point's degree into ``indptr[point + 1]``) or write
+    (True) every point's row: the other points of its voxel and of the 26 around it.
 
-
-@numba.njit(cache=True)
-def _fill_pairs(keys_u, starts, counts, offsets, order, pos, rows, cols):  # pragma: no cover
-    nv = keys_u.shape[0]
-    for a in range(nv):
-        p = pos[a]
-        sa = starts[a]
-        for i in range(counts[a]):
-            for j in range(i + 1, counts[a]):
-                rows[p] = order[sa + i]
-                cols[p] = order[sa + j]
-                p += 1
-        for o in range(offsets.shape[0]):
-            kb = keys_u[a] + offsets[o]
-            b = np.searchsorted(keys_u, kb)
-            if b < nv and keys_u[b] == kb:
-                sb = starts[b]
-                for i in range(counts[a]):
-                    for j in range(counts[b]):
-                        rows[p] = order[sa + i]
-                        cols[p] = order[sb + j]
-                        p += 1
-
-
-@numba.njit(cache=True)
-def _csr_fill(points, rows, cols, indptr, indices, data, floor):  # pragma: no cover - compiled
-    fill = indptr[:-1].copy()
-    for e in range(rows.shape[0]):
-        a = rows[e]
-        b = cols[e]
-        dx = points[a, 0] - points[b, 0]
-        dy = points[a, 1] - points[b, 1]
-        dz = points[a, 2] - points[b, 2]
-        d = max(np.sqrt(dx * dx + dy * dy + dz * dz), floor)
-        indices[fill[a]] = b
-        data[fill[a]] = d
-        fill[a] += 1
-        indices[fill[b]] = a
-        data[fill[b]] = d
-        fill[b] += 1
-
-
-def _symmetric(points, rows, cols, n, floor):
-    """The symmetric CSR matrix of the unique pairs ``(rows, cols)``, Euclidean weights.
-
-    Built directly (a counting sort in compiled code): the COO route costs
-    several copies of the pair lists, the memory peak of a million-point cloud.
+    One voxel per task, and a point's row is written only by its own voxel's
+    task, so the rows need no pair list and no locking.
     """
-    counts = np.bincount(rows, minlength=n) + np.bincount(cols, minlength=n)
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(counts, out=indptr[1:])
-    dtype = np.int32 if n < np.iinfo(np.int32).max else np.int64
-    indices = np.empty(int(indptr[-1]), dtype=dtype)
-    data = np.empty(int(indptr[-1]))
-    _csr_fill(np.ascontiguousarray(points, dtype=np.float64), rows, cols, indptr, indices, data, float(floor))
-    return sp.csr_matrix((data, indices, indptr.astype(dtype)), shape=(n, n))
+    nv = keys_u.shape[0]
+    for a in numba.prange(nv):
+        sa = starts[a]
+        ca = counts[a]
+        if not fill:
+            degree = ca - 1
+            for o in range(offsets.shape[0]):
+                kb = keys_u[a] + offsets[o]
+                b = np.searchsorted(keys_u, kb)
+                if b < nv and keys_u[b] == kb:
+                    degree += counts[b]
+            for i in range(ca):
+                indptr[order[sa + i] + 1] = degree
+            continue
+        for i in range(ca):
+            pi = order[sa + i]
+            p = indptr[pi]
+            for o in range(-1, offsets.shape[0]):
+                b = np.int64(a)  # the point's own voxel first
+                if o >= 0:
+                    kb = keys_u[a] + offsets[o]
+                    b = np.int64(np.searchsorted(keys_u, kb))
+                    if b >= nv or keys_u[b] != kb:
+                        continue
+                for j in range(counts[b]):
+                    pj = order[starts[b] + j]
+                    if pj == pi:
+                        continue
+                    dx = points[pi, 0] - points[pj, 0]
+                    dy = points[pi, 1] - points[pj, 1]
+                    dz = points[pi, 2] - points[pj, 2]
+                    indices[p] = pj
+                    data[p] = max(np.sqrt(dx * dx + dy * dy + dz * dz), floor)
+                    p += 1
 
 
 def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
@@ -117,8 +92,8 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     so the "Initialization" loop of the paper's algorithm (every leaf and
     its 3x3x3 block of neighbours, 26-adjacency) is built on the grid
     directly: the points are sorted by voxel key and each non-empty voxel
-    looks up its 13 "forward" neighbours by binary search, so every pair is
-    found once.
+    looks up its 26 neighbours by binary search; each point's row (the
+    other points of its voxel and of those 26) is written directly.
     """
     pts = as_points(points, allow_nonfinite=valid is not None)
     leaf = check_positive(leaf, "leaf")
@@ -143,19 +118,25 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     order = np.argsort(keys, kind="stable")
     keys_sorted = keys[order]
     keys_u, starts, counts = np.unique(keys_sorted, return_index=True, return_counts=True)
-    # the 13 forward offsets of the 26-neighbourhood (the other 13 are their mirrors)
     offs = [(dx * dims[1] + dy) * dims[2] + dz
-            for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
-            if (dx, dy, dz) > (0, 0, 0)]
+            for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1) if (dx, dy, dz) != (0, 0, 0)]
     offsets = np.array(offs, dtype=np.int64)
-    per_voxel = np.empty(len(keys_u), dtype=np.int64)
-    _count_pairs(keys_u, starts, counts, offsets, per_voxel)
-    pos = np.concatenate([[0], np.cumsum(per_voxel)])
-    rows = np.empty(pos[-1], dtype=np.int64)
-    cols = np.empty(pos[-1], dtype=np.int64)
-    _fill_pairs(keys_u, starts.astype(np.int64), counts.astype(np.int64), offsets,
-                order.astype(np.int64), pos, rows, cols)
-    return _symmetric(pts, idx[rows], idx[cols], n, MIN_EDGE_FRACTION * leaf)
+    # rows written straight from the voxels: a counting pass, then a filling one
+    # (no list of pairs, which was the memory peak of a million-point cloud)
+    dtype = np.int32 if n < np.iinfo(np.int32).max else np.int64
+    point_ids = idx[order].astype(np.int64)
+    starts = starts.astype(np.int64)
+    counts = counts.astype(np.int64)
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    pts = np.ascontiguousarray(pts)
+    _voxel_rows(pts, keys_u, starts, counts, point_ids, offsets, indptr, np.empty(0, dtype), np.empty(0),
+                0.0, False)
+    np.cumsum(indptr, out=indptr)
+    indices = np.empty(int(indptr[-1]), dtype=dtype)
+    data = np.empty(int(indptr[-1]))
+    _voxel_rows(pts, keys_u, starts, counts, point_ids, offsets, indptr, indices, data,
+                MIN_EDGE_FRACTION * leaf, True)
+    return sp.csr_matrix((data, indices, indptr.astype(dtype) if dtype == np.int32 else indptr), shape=(n, n))
 
 
 #: The 8 pixel neighbours in increasing index order (so CSR rows come out sorted), with their step lengths.
