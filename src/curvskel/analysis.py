@@ -395,7 +395,6 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         field_ = compute_curvature(pts, nb, viewpoint=cloud.viewpoint)
     else:
         field_ = compute_curvature(pts, nb, direction=plane.normal)
-    timings["curvature"] = time.perf_counter() - t
     defined = field_.defined
     if not defined.any():
         raise ValueError(
@@ -405,6 +404,20 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     if field_.n_degenerate > 0.5 * cloud.n_valid:
         warnings.warn(f"{field_.n_degenerate} of {cloud.n_valid} neighbourhoods are degenerate "
                       "(collinear or fewer than 3 points); increase `k` or `radius`", stacklevel=2)
+    # what the later stages need of the neighbourhoods, taken now: listed ones
+    # (k-NN, radius) are then freed before the adjacency graph is built
+    sizes = nb.sizes
+    reach = _neighborhood_reach(pts, nb, sizes, rng)
+    spacing = (choice.spacing if choice is not None else
+               point_spacing(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
+    noise = (choice.noise if choice is not None else
+             estimate_noise(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
+    nb_method, nb_parameters = nb.method, nb.parameters
+    areas = None
+    if nb.grid is None:
+        areas = point_areas(pts, nb)
+        nb = None
+    timings["curvature"] = time.perf_counter() - t
 
     t = time.perf_counter()
     c = field_.curvature
@@ -424,8 +437,6 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     timings["threshold"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    spacing = (choice.spacing if choice is not None else
-               point_spacing(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
     if cloud.organized:
         graph = adjacency_grid(pts, cloud.shape, valid=valid)
         leaf_used = None
@@ -439,17 +450,13 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         t = time.perf_counter()
         if not isinstance(reference, ReferenceSurface):
             # the same neighbourhoods as this cloud's: {"k": .}, {"radius": .} or {"window": .}
-            scale_kw = {key: v for key, v in nb.parameters.items() if key in ("k", "radius", "window")}
+            scale_kw = {key: v for key, v in nb_parameters.items() if key in ("k", "radius", "window")}
             reference = reference_surface(reference, direction=plane.normal, viewpoint=cloud.viewpoint,
                                           units=cloud.units, **scale_kw)
         displacement = reference.displacement(pts, valid)
         timings["reference"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    sizes = nb.sizes
-    reach = _neighborhood_reach(pts, nb, sizes, rng)
-    noise = (choice.noise if choice is not None else
-             estimate_noise(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
     noise_curvature = 2.0 * noise * noise / (reach * reach) if reach > 0 else float("inf")
     if choice is None and noise_curvature > NOISE_WARNING_CURVATURE:
         warnings.warn(
@@ -464,7 +471,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     timings["regions"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    areas = point_areas(pts, nb, rows=np.concatenate([r.indices for r in search.regions] + [[]]).astype(np.int64))
+    if areas is None:  # image windows: only the deformations' points are measured
+        areas = point_areas(pts, nb, rows=np.concatenate([r.indices for r in search.regions] + [[]]).astype(np.int64))
     deformations = []
     region_labels = np.full(cloud.n_points, -1, dtype=np.int32)
     boundary_mask = np.zeros(cloud.n_points, dtype=bool)
@@ -480,8 +488,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
 
     height = np.full(cloud.n_points, np.nan)
     height[valid] = plane.height(pts[valid])
-    nb_params = {"method": nb.method, "value": next(iter(nb.parameters.values())),
-                 "search": nb.parameters.get("search"),
+    nb_params = {"method": nb_method, "value": next(iter(nb_parameters.values())),
+                 "search": nb_parameters.get("search"),
                  "automatic": choice is not None, "reach": reach,
                  "median_size": float(np.median(sizes[valid]))}
     if choice is not None:
