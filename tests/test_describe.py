@@ -127,3 +127,19 @@ def test_region_descriptors_of_an_elliptic_plateau():
     assert not desc.homogeneous  # 30 vs 12 mm paths
     lengths = np.sort(desc.path_lengths)
     assert lengths[0] == pytest.approx(b, rel=0.15) and lengths[-1] == pytest.approx(a, rel=0.15)
+
+
+def test_fit_plane_against_svd_and_collinear_points():
+    # the plane of a noisy, tilted patch: the normal is the SVD's least singular vector
+    rng = np.random.default_rng(12)
+    uv = rng.random((500, 2))
+    pts = np.column_stack([uv, 0.3 * uv[:, 0] - 0.2 * uv[:, 1] + 1e-4 * rng.standard_normal(500)]) + 1e3
+    plane = fit_plane(pts)
+    ref = np.linalg.svd(pts - pts.mean(axis=0))[2][2]
+    assert abs(abs(plane.normal @ ref) - 1.0) < 1e-9
+    # a thin but real strip (1e-4 aspect) is a plane; points on a line are not
+    strip = np.column_stack([rng.random(200), 1e-4 * rng.random(200), np.zeros(200)])
+    fit_plane(strip)
+    line = np.outer(rng.random(50), [1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="collinear"):
+        fit_plane(line)

@@ -57,9 +57,18 @@ class Plane:
 
 
 def _pca_plane(pts):
+    """Centroid, normal and in-plane axes (largest spread first) of ``pts``.
+
+    From the eigenvectors of the centred 3 x 3 scatter matrix (one pass over
+    the points, where an SVD of the N x 3 matrix costs several); axis signs
+    are fixed so that each axis's largest component is positive.
+    """
     origin = pts.mean(axis=0)
-    _, _, vt = np.linalg.svd(pts - origin, full_matrices=False)
-    return origin, vt[2], vt[:2]
+    d = pts - origin
+    _, vecs = np.linalg.eigh(d.T @ d)
+    axes = vecs[:, ::-1].T.copy()  # rows: largest, middle, smallest spread
+    axes *= np.where(axes[np.arange(3), np.abs(axes).argmax(axis=1)] < 0, -1.0, 1.0)[:, None]
+    return origin, axes[2], axes[:2]
 
 
 def fit_plane(points, *, up=None, trim_sigmas: float = PLANE_TRIM_SIGMAS) -> Plane:
@@ -101,14 +110,17 @@ def fit_plane(points, *, up=None, trim_sigmas: float = PLANE_TRIM_SIGMAS) -> Pla
     origin, normal, axes = _pca_plane(pts)
     for _ in range(_PLANE_ITERATIONS):
         h = (pts - origin) @ normal
-        sigma = _MAD_TO_SIGMA * float(np.median(np.abs(h[keep] - np.median(h[keep]))))
-        new_keep = np.abs(h - np.median(h[keep])) <= max(trim_sigmas * sigma, 1e-12 * scale)
+        centre = np.median(h[keep])
+        sigma = _MAD_TO_SIGMA * float(np.median(np.abs(h[keep] - centre)))
+        new_keep = np.abs(h - centre) <= max(trim_sigmas * sigma, 1e-12 * scale)
         if new_keep.sum() < 3 or np.array_equal(new_keep, keep):
             break
         keep = new_keep
         origin, normal, axes = _pca_plane(pts[keep])
-    sv = np.linalg.svd(pts[keep] - origin, compute_uv=False)
-    if len(sv) < 2 or sv[1] <= 1e-12 * max(sv[0], 1e-300):
+    d = pts[keep] - origin
+    spread = np.linalg.eigvalsh(d.T @ d)[::-1]
+    # collinear: the second spread is round-off of the first (~1e-16 of it)
+    if spread[1] <= 1e-12 * max(spread[0], 1e-300):
         raise ValueError("the points are collinear (or coincide); no plane can be fitted")
     up_vec = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, dtype=np.float64).reshape(3)
     if normal @ up_vec < 0:
