@@ -54,19 +54,22 @@ SAMPLINGS = [
 ]
 
 
-def run(frames: int, rows: list, work: Path) -> None:
+def run(frames: int, rows: list, work: Path, window=None, only=None) -> None:
     traj = Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
                       release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
     for name, make in INDENTERS.items():
         for label, sampling, kw in SAMPLINGS:
+            if only is not None and sampling != only:
+                continue
             t0 = time.perf_counter()
             seq = simulate_sequence(make(), traj, sheet=Sheet(size=(0.2, 0.2)), sampling=sampling, rng=1, **kw)
             scene = write_sequence(seq, work / f"{len(rows)}" / "scene")
             result = work / f"{len(rows)}" / "result"
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
+                options = {"window": window} if window is not None and sampling == "camera" else {}
                 analysis = analyze_sequence(
-                    list_frames(scene), reference="first",
+                    list_frames(scene), reference="first", **options,
                     on_frame=lambda i, lab, res, summ, disp, out=result: write_results(res, out / "frames" / f"{i:04d}"))
             write_sequence_results(analysis, result)
             s = evaluate(result, scene).summary
@@ -83,20 +86,29 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--out", default=str(Path(__file__).with_name("SCENES.md")))
+    ap.add_argument("--window", default=None,
+                    help="pixel window for the camera rows (an odd number or 'auto'); default the automatic radius")
+    ap.add_argument("--only", choices=["poisson", "camera"], default=None, help="one sampling only")
     args = ap.parse_args()
+    if args.window not in (None, "auto"):
+        args.window = int(args.window)
     rows: list = []
     start = datetime.now(timezone.utc)
     with tempfile.TemporaryDirectory() as tmp:
-        run(args.frames, rows, Path(tmp))
+        run(args.frames, rows, Path(tmp), window=args.window, only=args.only)
     lines = [
         "# curvskel against simulated pressing sequences",
         "",
-        f"Written by `benchmarks/evaluate_scenes.py --frames {args.frames}` on {start:%Y-%m-%d %H:%M} UTC, "
+        f"Written by `benchmarks/evaluate_scenes.py --frames {args.frames}"
+        f"{'' if args.window is None else f' --window {args.window}'}{'' if args.only is None else f' --only {args.only}'}"
+        f"` on {start:%Y-%m-%d %H:%M} UTC, "
         f"curvskel {__version__}, Python {platform.python_version()}, {platform.machine()}.",
         "",
         "Each row: one sequence of the indenter pressing a 20 × 20 cm elastic sheet 8 mm deep "
         "(approach, press, hold, release; elastic half-space contact: Hertz / Boussinesq closed "
-        "forms or the FFT boundary-element solver), analysed with `analyze_sequence(reference=\"first\")` "
+        "forms or the FFT boundary-element solver), analysed with `analyze_sequence(reference=\"first\""
+        f"{'' if args.window is None else f', window={args.window!r}'})` "
+        f"{'' if args.window is None else '(the window for the camera rows only) '}"
         "and scored by `curvskel.evaluate` over every frame. Truth footprint: where the displacement "
         "exceeds 10 % of the depth and 2 noise sigmas; true deformations with an empty footprint "
         "(pressed less than the noise) are not scored. Centre error: critical point to contact centre.",

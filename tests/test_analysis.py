@@ -413,6 +413,9 @@ def test_window_auto_measures_a_camera_press_like_the_radius(camera_press):
         found = _mask(len(truth), d.region.indices)
         ious[name] = (found & truth).sum() / (found | truth).sum()
         assert d.description.depth == pytest.approx(peak.truth["deformations"][0]["depth"], rel=0.1), name
+        # the area of what was found, in m^2: pixel cells for windows, pi r^2 / n for the radius
+        found_area = peak.truth["deformations"][0]["area"] * found.sum() / truth.sum()
+        assert d.description.area == pytest.approx(found_area, rel=0.15), name
     assert ious["window"] >= 0.8
     assert ious["window"] >= ious["radius"] - 0.05
     # before contact: nothing

@@ -100,6 +100,28 @@ def test_point_areas_on_a_regular_grid():
         assert np.median(areas[inner]) == pytest.approx(H * H, rel=0.05)
 
 
+def test_point_areas_of_image_windows_are_pixel_cells():
+    from curvskel import neighbors_window
+
+    # a plane z = 0.5 x sampled on a grid of step H: every pixel stands for H * H * sqrt(1 + 0.5^2)
+    pts, shape = _grid(41, lambda x, y: 0.5 * x)
+    valid = np.ones(len(pts), dtype=bool)
+    valid[5] = False
+    for window in (5, 25):
+        areas = point_areas(pts, neighbors_window(valid, shape, window))
+        ok = np.flatnonzero(valid)
+        np.testing.assert_allclose(areas[ok], H * H * np.sqrt(1.25), rtol=1e-9)
+        assert np.isnan(areas[5])
+    # a depth jump on one side of a pixel is not counted: the shorter step is taken
+    jumped = pts.copy()
+    jumped[:, 2] += np.where(np.arange(len(pts)) % shape[1] >= shape[1] // 2, 0.2, 0.0)
+    areas = point_areas(jumped, neighbors_window(valid, shape, 5))
+    np.testing.assert_allclose(areas[ok], H * H * np.sqrt(1.25), rtol=1e-9)
+    # only the rows asked for
+    some = point_areas(pts, neighbors_window(valid, shape, 5), rows=[0, 7])
+    assert np.isfinite(some[[0, 7]]).all() and np.isnan(np.delete(some, [0, 7])).all()
+
+
 def test_region_descriptors_of_an_elliptic_plateau():
     # a flat-topped elliptic dent of depth 5 mm, semi-axes 30 x 12 mm: area pi a b, volume -area * 5 mm
     a, b, depth = 0.030, 0.012, -0.005

@@ -345,3 +345,39 @@ def _direct_pass(points, valid, h, w, half, evals, normals, counts):  # pragma: 
             a[1, 0], a[1, 1], a[1, 2] = sxy / m, syy / m, syz / m
             a[2, 0], a[2, 1], a[2, 2] = sxz / m, syz / m, szz / m
             eig3(a, v, evals, normals, i)
+
+
+@numba.njit(cache=True, inline="always")
+def _step(points, valid, i, j, k, out):  # pragma: no cover - compiled
+    """The shorter of the one-sided grid steps from pixel i to its valid neighbours j and k."""
+    best = np.inf
+    for q in (j, k):
+        if q < 0 or not valid[q]:
+            continue
+        dx = points[q, 0] - points[i, 0]
+        dy = points[q, 1] - points[i, 1]
+        dz = points[q, 2] - points[i, 2]
+        d = dx * dx + dy * dy + dz * dz
+        if d < best:
+            best = d
+            out[0], out[1], out[2] = dx, dy, dz
+    return best < np.inf
+
+
+@numba.njit(parallel=True, cache=True)
+def pixel_areas(points, valid, h, w, rows, out):  # pragma: no cover - compiled
+    """Surface area of each listed pixel: |du x dv| of its grid steps (NaN if it has none)."""
+    for t in numba.prange(rows.shape[0]):
+        i = rows[t]
+        r, c = i // w, i % w
+        du = np.empty(3)
+        dv = np.empty(3)
+        ok_u = _step(points, valid, i, i - 1 if c > 0 else -1, i + 1 if c < w - 1 else -1, du)
+        ok_v = _step(points, valid, i, i - w if r > 0 else -1, i + w if r < h - 1 else -1, dv)
+        if not (valid[i] and ok_u and ok_v):
+            out[i] = np.nan
+            continue
+        x = du[1] * dv[2] - du[2] * dv[1]
+        y = du[2] * dv[0] - du[0] * dv[2]
+        z = du[0] * dv[1] - du[1] * dv[0]
+        out[i] = np.sqrt(x * x + y * y + z * z)

@@ -61,7 +61,7 @@ NOISE_WARNING_CURVATURE = 4 * NOISE_CURVATURE_TARGET
 #: so a noise-free flat sheet has no deformation.
 ROUNDOFF_CURVATURE = 1e-12
 _PLANE_SAMPLE = 20_000
-_REACH_SAMPLE = 20_000
+_REACH_SAMPLE = 5_000
 
 
 @dataclass(frozen=True, eq=False)

@@ -151,16 +151,27 @@ def point_areas(points, neighborhoods: Neighborhoods, *, rows=None) -> NDArray[n
 
     For a fixed radius ``r`` a neighbourhood with ``n`` points covers a disc
     of area :math:`\\pi r^2`, so each point stands for :math:`\\pi r^2 / n`.
-    For k nearest neighbours and windows the disc reaches the farthest
-    neighbour at distance :math:`\\rho`, with :math:`n - 1` points strictly
-    inside, the usual unbiased density estimate: :math:`\\pi \\rho^2 / (n - 1)`.
-    NaN where the neighbourhood has fewer than 3 points, and outside
+    For k nearest neighbours the disc reaches the farthest neighbour at
+    distance :math:`\\rho`, with :math:`n - 1` points strictly inside, the
+    usual unbiased density estimate: :math:`\\pi \\rho^2 / (n - 1)`. An image
+    window is a square, not a disc (that estimate would be :math:`\\pi/2` too
+    large), and a grid knows its own cells: a pixel stands for
+    :math:`|\\Delta_u \\times \\Delta_v|`, its steps to the next pixel along
+    the row and the column (the shorter side, so a depth jump on one side is
+    not counted). NaN where the neighbourhood has fewer than 3 points (or a
+    pixel has no valid neighbour along a row or a column), and outside
     ``rows`` (indices) when given.
     """
     sizes = neighborhoods.sizes
     out = np.full(len(sizes), np.nan)
     rows = np.arange(len(sizes)) if rows is None else np.asarray(rows, dtype=np.int64)
     rows = rows[sizes[rows] >= 3]
+    if neighborhoods.grid is not None:
+        from ._window import pixel_areas
+
+        valid, (h, w) = neighborhoods.grid
+        pixel_areas(np.ascontiguousarray(points, dtype=np.float64), valid, h, w, rows, out)
+        return out
     if neighborhoods.method == "radius":
         r = neighborhoods.parameters["radius"]
         out[rows] = np.pi * r * r / sizes[rows]
