@@ -117,6 +117,15 @@ def test_point_areas_of_image_windows_are_pixel_cells():
     jumped[:, 2] += np.where(np.arange(len(pts)) % shape[1] >= shape[1] // 2, 0.2, 0.0)
     areas = point_areas(jumped, neighbors_window(valid, shape, 5))
     np.testing.assert_allclose(areas[ok], H * H * np.sqrt(1.25), rtol=1e-9)
+    # noise along z tilts single cells; on the fitted tangent plane (the window normals) the
+    # cells of a noisy level grid add up to the flat area again
+    level, _ = _grid(41, lambda x, y: np.zeros_like(x))
+    noisy = level + np.column_stack([np.zeros((len(level), 2)), 0.5 * H * np.random.default_rng(3).standard_normal(len(level))])
+    nb = neighbors_window(np.ones(len(level), bool), shape, 9)
+    raw = point_areas(noisy, nb)
+    flat = point_areas(noisy, nb, normals=np.tile([0.0, 0.0, 1.0], (len(level), 1)))
+    assert np.mean(raw) > 1.1 * H * H  # |du x dv| of tilted cells
+    assert np.mean(flat) == pytest.approx(H * H, rel=0.05)
     # only the rows asked for
     some = point_areas(pts, neighbors_window(valid, shape, 5), rows=[0, 7])
     assert np.isfinite(some[[0, 7]]).all() and np.isnan(np.delete(some, [0, 7])).all()

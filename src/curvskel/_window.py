@@ -365,8 +365,9 @@ def _step(points, valid, i, j, k, out):  # pragma: no cover - compiled
 
 
 @numba.njit(parallel=True, cache=True)
-def pixel_areas(points, valid, h, w, rows, out):  # pragma: no cover - compiled
-    """Surface area of each listed pixel: |du x dv| of its grid steps (NaN if it has none)."""
+def pixel_areas(points, valid, h, w, rows, normals, out):  # pragma: no cover - compiled
+    """Surface area of each listed pixel: |du x dv| of its grid steps, or its component
+    along the pixel's normal when ``normals`` has rows (NaN without steps)."""
     for t in numba.prange(rows.shape[0]):
         i = rows[t]
         r, c = i // w, i % w
@@ -380,4 +381,7 @@ def pixel_areas(points, valid, h, w, rows, out):  # pragma: no cover - compiled
         x = du[1] * dv[2] - du[2] * dv[1]
         y = du[2] * dv[0] - du[0] * dv[2]
         z = du[0] * dv[1] - du[1] * dv[0]
-        out[i] = np.sqrt(x * x + y * y + z * z)
+        if normals.shape[0] and np.isfinite(normals[i, 0]):
+            out[i] = abs(x * normals[i, 0] + y * normals[i, 1] + z * normals[i, 2])
+        else:
+            out[i] = np.sqrt(x * x + y * y + z * z)

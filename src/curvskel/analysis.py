@@ -472,7 +472,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
 
     t = time.perf_counter()
     if areas is None:  # image windows: only the deformations' points are measured
-        areas = point_areas(pts, nb, rows=np.concatenate([r.indices for r in search.regions] + [[]]).astype(np.int64))
+        areas = point_areas(pts, nb, rows=np.concatenate([r.indices for r in search.regions] + [[]]).astype(np.int64),
+                            normals=field_.normals)
     deformations = []
     region_labels = np.full(cloud.n_points, -1, dtype=np.int32)
     boundary_mask = np.zeros(cloud.n_points, dtype=bool)

@@ -146,7 +146,7 @@ def _nan_list(a):
     return [None if not np.isfinite(v) else float(v) for v in a]
 
 
-def point_areas(points, neighborhoods: Neighborhoods, *, rows=None) -> NDArray[np.float64]:
+def point_areas(points, neighborhoods: Neighborhoods, *, rows=None, normals=None) -> NDArray[np.float64]:
     """Surface area each point stands for, from its neighbourhood's density.
 
     For a fixed radius ``r`` a neighbourhood with ``n`` points covers a disc
@@ -158,7 +158,9 @@ def point_areas(points, neighborhoods: Neighborhoods, *, rows=None) -> NDArray[n
     large), and a grid knows its own cells: a pixel stands for
     :math:`|\\Delta_u \\times \\Delta_v|`, its steps to the next pixel along
     the row and the column (the shorter side, so a depth jump on one side is
-    not counted). NaN where the neighbourhood has fewer than 3 points (or a
+    not counted), projected on the pixel's fitted tangent plane when its
+    ``normals`` are given (sensor noise tilts single cells and would add
+    area). NaN where the neighbourhood has fewer than 3 points (or a
     pixel has no valid neighbour along a row or a column), and outside
     ``rows`` (indices) when given.
     """
@@ -170,7 +172,8 @@ def point_areas(points, neighborhoods: Neighborhoods, *, rows=None) -> NDArray[n
         from ._window import pixel_areas
 
         valid, (h, w) = neighborhoods.grid
-        pixel_areas(np.ascontiguousarray(points, dtype=np.float64), valid, h, w, rows, out)
+        nrm = np.empty((0, 3)) if normals is None else np.ascontiguousarray(normals, dtype=np.float64)
+        pixel_areas(np.ascontiguousarray(points, dtype=np.float64), valid, h, w, rows, nrm, out)
         return out
     if neighborhoods.method == "radius":
         r = neighborhoods.parameters["radius"]
