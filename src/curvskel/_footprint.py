@@ -312,6 +312,19 @@ def _displacement_candidates(candidates, hs, ok, graph, min_points):
     return out
 
 
+@numba.njit(cache=True)
+def _in_box(pts, keep, lo, hi):  # pragma: no cover - compiled
+    """Indices of the ``keep`` points inside the axis-aligned box [lo, hi]."""
+    out = np.empty(pts.shape[0], dtype=np.int64)
+    m = 0
+    for i in range(pts.shape[0]):
+        if (keep[i] and lo[0] <= pts[i, 0] <= hi[0] and lo[1] <= pts[i, 1] <= hi[1]
+                and lo[2] <= pts[i, 2] <= hi[2]):
+            out[m] = i
+            m += 1
+    return out[:m]
+
+
 def _enclosed(pts, ok, mask, cell, scale):
     """Valid points outside ``mask`` that ``mask`` surrounds, seen along its mean plane.
 
@@ -346,8 +359,7 @@ def _enclosed(pts, ok, mask, cell, scale):
     # heights' span: it is inside the mask's bounding box widened by that span,
     # 2 * scale and the raster's slack, which rules out most of the cloud cheaply.
     pad = float(np.ptp(h_sub)) + 2 * scale + 4 * cell
-    box = np.all((pts >= sub.min(axis=0) - pad) & (pts <= sub.max(axis=0) + pad), axis=1)
-    cand = np.flatnonzero(box & ok & ~mask)
+    cand = _in_box(pts, ok & ~mask, sub.min(axis=0) - pad, sub.max(axis=0) + pad)
     rel = pts[cand] - origin
     cij = np.floor((rel @ vt[:2].T - lo) / cell).astype(np.int64) + 2
     hc = rel @ vt[2]
