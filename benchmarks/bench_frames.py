@@ -232,13 +232,14 @@ def write(args, start, info, stage, o3d, runs, real):
         "",
         "## Curvature stage (per frame, median over frames of the median of repeats)",
         "",
-        "Simulated pressing frames (sheet filling part of the view). *Running moments*: "
+        "Simulated pressing frames (sheet filling part of the view). *Window path*: "
         "`compute_curvature(points, neighbors_window(...))`, curvature + normals + eigenvalues of every "
-        "valid pixel; *gathered*: the same windows listed and gathered point by point (curvskel's "
-        "CSR kernel, same eigen-solver). Accuracy: max |Δcurvature| against numpy `eigvalsh` of the "
+        "valid pixel (windows up to 7 x 7 read directly, wider ones by running moments); *gathered*: the "
+        "same windows listed and gathered point by point (curvskel's CSR kernel, same eigen-solver; "
+        "listing them is not timed). Accuracy: max |Δcurvature| against numpy `eigvalsh` of the "
         "centred window covariance, 2 000 pixels per frame.",
         "",
-        "| window | valid pixels | running moments ms | gathered ms | ratio | max \\|Δc\\| vs numpy |",
+        "| window | valid pixels | window path ms | gathered ms | ratio | max \\|Δc\\| vs numpy |",
         "|---:|---:|---:|---:|---:|---:|",
     ]
     for r in stage:

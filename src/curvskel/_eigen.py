@@ -1,4 +1,9 @@
-"""The compiled symmetric 3x3 eigen-solver shared by the curvature kernels."""
+"""The compiled symmetric 3x3 eigen-solver shared by the curvature kernels.
+
+Called, not inlined, by the kernels: inlining it into each parallel kernel
+made the first (compiling) run after installation 2.5 times longer (10.2 s ->
+4.2 s for the k-NN kernel) and the warm runs no faster.
+"""
 
 from __future__ import annotations
 
@@ -38,7 +43,7 @@ def _rotate(a, v, p, q):  # pragma: no cover - compiled
         v[k, q] = s * vkp + c * vkq
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _jacobi(a, v, evals, normals, i):  # pragma: no cover - compiled
     """Cyclic Jacobi: eigenvalues and eigenvectors to full float64 accuracy,
     also for clustered eigenvalues; ``a`` is destroyed, ``v`` is scratch."""
@@ -70,7 +75,7 @@ def _jacobi(a, v, evals, normals, i):  # pragma: no cover - compiled
     normals[i, 2] = nz / norm
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def eig3(a, v, evals, normals, i):  # pragma: no cover - compiled
     """Eigenvalues (ascending, into ``evals[i]``) and the unit eigenvector of the
     smallest (into ``normals[i]``) of the symmetric 3x3 ``a``, which may be destroyed.
@@ -135,3 +140,12 @@ def eig3(a, v, evals, normals, i):  # pragma: no cover - compiled
     normals[i, 0] = e0 / norm
     normals[i, 1] = e1 / norm
     normals[i, 2] = e2 / norm
+
+
+@numba.njit(cache=True, inline="always")
+def eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i):  # pragma: no cover - compiled
+    """:func:`eig3` of the covariance whose centred second moments (sums) over ``m`` points are given."""
+    a[0, 0], a[0, 1], a[0, 2] = sxx / m, sxy / m, sxz / m
+    a[1, 0], a[1, 1], a[1, 2] = sxy / m, syy / m, syz / m
+    a[2, 0], a[2, 1], a[2, 2] = sxz / m, syz / m, szz / m
+    eig3(a, v, evals, normals, i)

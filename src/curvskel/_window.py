@@ -27,7 +27,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ._eigen import eig3
+from ._eigen import eig3_moments
 
 #: Statistics per pixel: count, mean (3), centred second moments (xx, xy, xz, yy, yz, zz).
 _NSTAT = 10
@@ -77,6 +77,15 @@ def _merge(x, y, out):  # pragma: no cover - compiled
     out[7] = s3
     out[8] = s4
     out[9] = s5
+
+
+@numba.njit(cache=True, inline="always")
+def _clear(evals, normals, counts, i):  # pragma: no cover - compiled
+    """Row ``i`` empty: no neighbours, NaN eigenvalues and normal (until computed)."""
+    counts[i] = 0
+    for k in range(3):
+        evals[i, k] = np.nan
+        normals[i, k] = np.nan
 
 
 @numba.njit(cache=True, inline="always")
@@ -161,10 +170,7 @@ def _column_pass(rows, valid, h, w, half, centre, evals, normals, counts, means)
             one_block = lo // block == hi // block
             for j in range(m):
                 i = r * w + c0 + j
-                counts[i] = 0
-                for k in range(3):
-                    evals[i, k] = np.nan
-                    normals[i, k] = np.nan
+                _clear(evals, normals, counts, i)
                 if not valid[i]:
                     continue
                 if not one_block:
@@ -180,10 +186,7 @@ def _column_pass(rows, valid, h, w, half, centre, evals, normals, counts, means)
                         means[i, k] = s[1 + k] + centre[k]
                 if n < 3.0:
                     continue
-                a[0, 0], a[0, 1], a[0, 2] = s[4] / n, s[5] / n, s[6] / n
-                a[1, 0], a[1, 1], a[1, 2] = s[5] / n, s[7] / n, s[8] / n
-                a[2, 0], a[2, 1], a[2, 2] = s[6] / n, s[8] / n, s[9] / n
-                eig3(a, v, evals, normals, i)
+                eig3_moments(s[4], s[5], s[6], s[7], s[8], s[9], n, a, v, evals, normals, i)
 
 
 def window_pca(points, valid, shape, window, *, means=False):
@@ -304,10 +307,7 @@ def _direct_pass(points, valid, h, w, half, evals, normals, counts):  # pragma: 
         r0, r1 = max(0, r - half), min(h, r + half + 1)
         for c in range(w):
             i = r * w + c
-            counts[i] = 0
-            for k in range(3):
-                evals[i, k] = np.nan
-                normals[i, k] = np.nan
+            _clear(evals, normals, counts, i)
             if not valid[i]:
                 continue
             c0, c1 = max(0, c - half), min(w, c + half + 1)
@@ -341,10 +341,7 @@ def _direct_pass(points, valid, h, w, half, evals, normals, counts):  # pragma: 
                         syy += dy * dy
                         syz += dy * dz
                         szz += dz * dz
-            a[0, 0], a[0, 1], a[0, 2] = sxx / m, sxy / m, sxz / m
-            a[1, 0], a[1, 1], a[1, 2] = sxy / m, syy / m, syz / m
-            a[2, 0], a[2, 1], a[2, 2] = sxz / m, syz / m, szz / m
-            eig3(a, v, evals, normals, i)
+            eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i)
 
 
 @numba.njit(cache=True, inline="always")

@@ -8,7 +8,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from ._eigen import eig3
+from ._eigen import eig3_moments
 from ._validation import as_points
 from .neighbors import Neighborhoods
 
@@ -90,10 +90,7 @@ def _pca(points, indptr, indices, evals, normals):  # pragma: no cover - compile
                 syy += dy * dy
                 syz += dy * dz
                 szz += dz * dz
-            a[0, 0], a[0, 1], a[0, 2] = sxx / m, sxy / m, sxz / m
-            a[1, 0], a[1, 1], a[1, 2] = sxy / m, syy / m, syz / m
-            a[2, 0], a[2, 1], a[2, 2] = sxz / m, syz / m, szz / m
-            eig3(a, v, evals, normals, i)
+            eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i)
 
 
 @numba.njit(parallel=True, cache=True)

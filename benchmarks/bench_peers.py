@@ -1,0 +1,170 @@
+"""curvskel against every peer installed here, side by side: normals + curvature, k = 30 (run by hand).
+
+    python benchmarks/bench_peers.py [--sizes 100000 1000000] [--repeat 3] [--out benchmarks/PEERS.md]
+
+The seeded sheet of ``bench_analyze.py`` (random point order), k = 30 with the
+point itself counted, each (tool, repeat) in a fresh process, repeats
+interleaved. Timed from coordinates to curvature and normals:
+
+* curvskel: ``neighbors_knn`` + ``compute_curvature`` (float64);
+* pgeof (nanoflann + Eigen, float32 only): ``knn_search`` + ``compute_features``.
+  Its ``curvature`` is another quantity, √λ_min / (Σ√λ + 1e-3) (square-rooted
+  eigenvalues, and 1e-3 added in the cloud's units), so its accuracy is taken
+  against that formula evaluated on the float64 reference eigenvalues;
+* Open3D: ``estimate_normals`` + ``estimate_covariances`` + ``eigvalsh`` of the
+  covariances (it returns no curvature).
+
+PCL is not on PyPI for this Python; the tools missing here are reported as
+such. Accuracy: max |Δcurvature| and max normal angle on 2 000 points against
+the float64 numpy reference of ``bench_analyze.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_analyze import accuracy, machine_info, make_sheet  # noqa: E402
+
+K = 30
+TOOLS = ("curvskel", "pgeof", "open3d")
+
+
+def reference(points, subset):
+    """Float64 numpy reference of ``points[subset]``: surface variation, pgeof's curvature, normals."""
+    from scipy.spatial import cKDTree
+
+    _, nn = cKDTree(points).query(points[subset], k=K)
+    hoods = points[nn] - points[nn].mean(axis=1, keepdims=True)
+    w, v = np.linalg.eigh(np.einsum("mki,mkj->mij", hoods, hoods) / K)
+    root = np.sqrt(np.maximum(w, 0.0))
+    return w[:, 0] / w.sum(axis=1), root[:, 0] / (root.sum(axis=1) + 1e-3), v[:, :, 0]
+
+
+def _run_tool(tool: str, pts: np.ndarray):
+    if tool == "curvskel":
+        from curvskel import compute_curvature, neighbors_knn
+
+        compute_curvature(pts[:20_000], neighbors_knn(pts[:20_000], K))  # load the compiled code
+        t = time.perf_counter()
+        field = compute_curvature(pts, neighbors_knn(pts, K))
+        return time.perf_counter() - t, field.curvature, field.normals
+    if tool == "pgeof":
+        import pgeof
+
+        xyz = np.ascontiguousarray(pts, dtype=np.float32)
+        t = time.perf_counter()
+        nn, _ = pgeof.knn_search(xyz, xyz, K)
+        ptr = np.arange(0, nn.size + 1, K, dtype=np.uint32)
+        feats = pgeof.compute_features(xyz, nn.reshape(-1).astype(np.uint32), ptr, k_min=3)
+        secs = time.perf_counter() - t
+        return secs, feats[:, 10].astype(np.float64), feats[:, 4:7].astype(np.float64)
+    if tool == "open3d":
+        import open3d as o3d
+
+        t = time.perf_counter()
+        pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+        param = o3d.geometry.KDTreeSearchParamKNN(K)
+        pc.estimate_normals(param)
+        pc.estimate_covariances(param)
+        lam = np.linalg.eigvalsh(np.asarray(pc.covariances))
+        curv = lam[:, 0] / lam.sum(axis=1)
+        secs = time.perf_counter() - t
+        return secs, curv, np.asarray(pc.normals)
+    raise ValueError(tool)
+
+
+def child(tool: str, n: int, out: Path) -> None:
+    pts = make_sheet(n, seed=0)
+    secs, curv, normals = _run_tool(tool, pts)
+    subset = np.random.default_rng(1).choice(n, 2000, replace=False)
+    np.savez(out, curvature=curv[subset], normals=normals[subset])
+    print(json.dumps({"s": secs}))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--out", default=str(Path(__file__).with_name("PEERS.md")))
+    ap.add_argument("--child", nargs=3, default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        child(args.child[0], int(args.child[1]), Path(args.child[2]))
+        return
+    import tempfile
+
+    start = datetime.now(timezone.utc)
+    results: dict = {}
+    versions = {}
+    for tool in TOOLS:
+        probe = subprocess.run([sys.executable, "-c", f"import {tool}; from importlib.metadata import version; "
+                                f"print(version({tool!r}))"], capture_output=True, text=True)
+        versions[tool] = probe.stdout.strip() if probe.returncode == 0 else None
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in args.sizes:
+            pts = make_sheet(n, seed=0)
+            subset = np.random.default_rng(1).choice(n, 2000, replace=False)
+            ref_c, ref_pgeof, ref_n = reference(pts, subset)
+            for r in range(args.repeat):
+                for tool in TOOLS:
+                    if versions[tool] is None:
+                        continue
+                    path = Path(tmp) / f"{tool}_{n}_{r}.npz"
+                    done = subprocess.run([sys.executable, __file__, "--child", tool, str(n), str(path)],
+                                          capture_output=True, text=True, timeout=600)
+                    entry = results.setdefault((n, tool), {"s": [], "acc": None, "error": None})
+                    if done.returncode != 0:
+                        entry["error"] = (done.stderr.strip().splitlines() or ["failed"])[-1]
+                        continue
+                    entry["s"].append(json.loads(done.stdout.strip().splitlines()[-1])["s"])
+                    entry["acc"] = accuracy(path, ref_pgeof if tool == "pgeof" else ref_c, ref_n)
+                    print(n, tool, entry["s"][-1], entry["acc"], flush=True)
+    info = machine_info()
+    lines = [
+        "# curvskel and its peers: normals + curvature, k = 30",
+        "",
+        f"Written by `benchmarks/bench_peers.py --sizes {' '.join(map(str, args.sizes))} --repeat {args.repeat}`, "
+        f"started {start:%Y-%m-%d %H:%M} UTC. Machine: {info['cpu']}, {info['usable_cores']} usable cores, "
+        f"{info['ram_gib']:.1f} GiB RAM, Python {info['python']}. Versions: "
+        + ", ".join(f"{t} {v or 'not installed'}" for t, v in versions.items()) + "; PCL: not on PyPI here.",
+        "",
+        "Each cell: one fresh process per (tool, repeat), repeats interleaved; wall seconds from coordinates "
+        "to curvature and normals, median and min–max. Accuracy on 2 000 points against the float64 numpy "
+        "reference (cKDTree k = 30, `eigh` of the centred covariance); for pgeof against its own curvature "
+        "formula √λ0 / (Σ√λ + 1e-3) on the reference eigenvalues (it is not the surface variation λ0 / Σλ).",
+        "",
+        "| N | tool | median s | min–max s | ratio to curvskel | max \\|Δcurvature\\| | max normal angle (°) |",
+        "|---:|---|---:|---:|---:|---:|---:|",
+    ]
+    for n in args.sizes:
+        base = results.get((n, "curvskel"), {}).get("s")
+        for tool in TOOLS:
+            e = results.get((n, tool))
+            if e is None:
+                lines.append(f"| {n:,} | {tool} | not installed | | | | |")
+                continue
+            if not e["s"]:
+                lines.append(f"| {n:,} | {tool} | failed: {e['error']} | | | | |")
+                continue
+            med = float(np.median(e["s"]))
+            ratio = med / float(np.median(base)) if base else float("nan")
+            lines.append(f"| {n:,} | {tool} | {med:.3f} | {min(e['s']):.3f}–{max(e['s']):.3f} | {ratio:.2f} | "
+                         f"{e['acc']['max_dcurv']:.1e} | {e['acc']['max_angle_deg']:.1e} |")
+    Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
