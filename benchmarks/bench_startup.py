@@ -1,6 +1,6 @@
 """Start-up: `curvskel analyze` on a 10 000-point file from a new process (run by hand).
 
-    python benchmarks/bench_startup.py [--repeat 7] [--out benchmarks/STARTUP.md]
+    NUMBA_CACHE_DIR=$(mktemp -d) python benchmarks/bench_startup.py [--repeat 9] [--out benchmarks/STARTUP.md]
 
 Writes a seeded 10 201-point sheet (``dented_sheet``, 0.2 x 0.2 m at 2 mm) as
 XYZ, runs the command once to fill numba's cache (the first run after an
@@ -13,6 +13,7 @@ alone.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import statistics
 import subprocess
@@ -35,7 +36,7 @@ def _wall(cmd) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--repeat", type=int, default=9)
     ap.add_argument("--out", default=str(Path(__file__).with_name("STARTUP.md")))
     args = ap.parse_args()
     import numpy as np
@@ -63,7 +64,9 @@ def main() -> None:
         "",
         f"Written by `benchmarks/bench_startup.py --repeat {args.repeat}`, started {start:%Y-%m-%d %H:%M} UTC. "
         f"Machine: {info['cpu']}, {info['usable_cores']} usable cores; Python {info['python']}, "
-        f"numba {info['versions']['numba']}.",
+        f"numba {info['versions']['numba']}; `NUMBA_CACHE_DIR` "
+        f"{os.environ.get('NUMBA_CACHE_DIR', 'unset (caches beside the sources)')}: run with an empty one "
+        "to see the first run's compilation.",
         "",
         f"`curvskel analyze sheet.xyz --out DIR --quiet` on a {n_points:,}-point XYZ file, each run a new "
         "process (interpreter start, imports, reading, analysis, the three result files).",

@@ -420,3 +420,19 @@ def test_window_auto_measures_a_camera_press_like_the_radius(camera_press):
     assert ious["window"] >= ious["radius"] - 0.05
     # before contact: nothing
     assert _quiet_analyze(camera_press.frames[1].cloud, reference=first.cloud, window="auto").n_deformations == 0
+
+
+def test_sequence_chooses_the_auto_window_once(camera_press):
+    from curvskel.sequence import analyze_sequence
+
+    clouds = [f.cloud for f in camera_press.frames]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        seq = analyze_sequence(clouds, reference="first", window="auto", keep_analyses=True)
+    window = seq.parameters["options"]["window"]
+    assert isinstance(window, int) and window % 2 == 1
+    assert seq.parameters["scale_choice"]["window"] == window
+    assert {a.parameters["neighborhood"]["value"] for a in seq.analyses} == {window}
+    assert all(a.parameters["neighborhood"]["method"] == "window" for a in seq.analyses)
+    # the press is found, and nothing before contact
+    assert seq.frames[5].n_deformations == 1 and seq.frames[0].n_deformations == 0
