@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import dataclasses
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -235,7 +234,7 @@ def _neighborhoods(cloud: PointCloud, k, radius, window, rng):
             if window != "auto":
                 raise ValueError(f"`window` must be an odd number of pixels or 'auto'; got {window!r}")
             choice = choose_radius(cloud.points, valid=cloud.valid, rng=rng, shape=cloud.shape)
-            choice = dataclasses.replace(choice, window=window_for_radius(choice.radius, choice.spacing))
+            choice = replace(choice, window=window_for_radius(choice.radius, choice.spacing))
             window = choice.window
         nb = neighbors_window(cloud.valid, cloud.shape, window)
     else:
