@@ -93,7 +93,7 @@ def _pca(points, indptr, indices, evals, normals):  # pragma: no cover - compile
             eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i)
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def _finish(points, sizes, evals, normals, target, towards, curvature):  # pragma: no cover - compiled
     """Curvature from the eigenvalues, NaN for degenerate rows, normals oriented.
 
@@ -101,9 +101,11 @@ def _finish(points, sizes, evals, normals, target, towards, curvature):  # pragm
     else to have a non-negative component along the direction ``target``.
     Returns the number of degenerate (non-empty) rows.
     """
+    # one light pass: serial (a parallel kernel would cost more to compile, on
+    # the first run after installing, than it saves on a million points)
     n = sizes.shape[0]
-    bad = np.zeros(n, dtype=np.int64)
-    for i in numba.prange(n):
+    bad = 0
+    for i in range(n):
         m = sizes[i]
         if m >= 3 and evals[i, 1] > COLLINEAR_RTOL * evals[i, 2]:
             curvature[i] = evals[i, 0] / (evals[i, 0] + evals[i, 1] + evals[i, 2])
@@ -119,8 +121,9 @@ def _finish(points, sizes, evals, normals, target, towards, curvature):  # pragm
             curvature[i] = np.nan
             for k in range(3):
                 normals[i, k] = np.nan
-            bad[i] = 1 if m > 0 else 0
-    return bad.sum()
+            if m > 0:
+                bad += 1
+    return bad
 
 
 def compute_curvature(points, neighborhoods: Neighborhoods, *, viewpoint=None,
