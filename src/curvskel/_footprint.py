@@ -77,6 +77,8 @@ class _Smoother:
         self.graph = sp.csr_matrix(adjacency)
         self.degree = np.diff(self.graph.indptr).astype(np.float64) + 1.0  # the point itself counts
         self.passes = passes
+        #: how far (along the graph) the smoothed value of a point reads raw values
+        self.margin = passes * (float(self.graph.data.max()) if self.graph.nnz else 0.0)
         self._pos = np.full(self.graph.shape[0], -1, dtype=np.int64)
 
     def local(self, values, idx):
@@ -140,9 +142,8 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
     area = np.zeros(n, dtype=bool)
     inner_mask = np.zeros(n, dtype=bool)
     inner_mask[members] = True
-    # the smoothing at a point within the search reads values up to this far out
-    margin = ring_mean.passes * (float(graph.data.max()) if graph.nnz else 0.0)
     reach = scale + ring_width
+    margin = ring_mean.margin  # the smoothing within the search reads values this far out
     for step in range(MAX_GROWTH + 1):
         # the graph is symmetric: read as directed it is used as is (undirected would
         # first add its transpose, a pass over the whole cloud)

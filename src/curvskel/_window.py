@@ -167,18 +167,12 @@ def _column_pass(rows, valid, h, w, half, centre, evals, normals, counts, means)
         for r in range(h):
             lo = max(r - half, 0)
             hi = min(r + half, h - 1)
-            one_block = lo // block == hi // block
             for j in range(m):
                 i = r * w + c0 + j
                 _clear(evals, normals, counts, i)
                 if not valid[i]:
                     continue
-                if not one_block:
-                    _merge(suf[lo, j], pre[hi, j], s)
-                elif lo % block == 0:
-                    s[:] = pre[hi, j]
-                else:
-                    s[:] = suf[lo, j]
+                _window_of(pre[:, j], suf[:, j], lo, hi, block, s)
                 n = s[0]
                 counts[i] = int(n)
                 if means.shape[0]:
@@ -190,8 +184,8 @@ def _column_pass(rows, valid, h, w, half, centre, evals, normals, counts, means)
 
 
 def window_pca(points, valid, shape, window, *, means=False):
-    """Eigenvalues, smallest-eigenvalue eigenvectors and sizes of every pixel's window
-    (and, with ``means``, the window centroids as a fourth result).
+    """Eigenvalues, smallest-eigenvalue eigenvectors, sizes and (with ``means``;
+    else an empty (0, 3) array) centroids of every pixel's window.
 
     Running moments for windows wider than ``DIRECT_WINDOW``, direct
     two-pass sums below; both are the centred float64 computation.
@@ -219,7 +213,7 @@ def window_pca(points, valid, shape, window, *, means=False):
         rows = np.empty((n, _NSTAT))
         _row_pass(points, valid, centre, h, w, window // 2, rows)
         _column_pass(rows, valid, h, w, window // 2, centre, evals, normals, counts, centroids)
-    return (evals, normals, counts, centroids) if means else (evals, normals, counts)
+    return evals, normals, counts, centroids
 
 
 @numba.njit(cache=True)

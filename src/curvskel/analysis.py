@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,8 +29,8 @@ from .scale import (
     NOISE_CURVATURE_TARGET,
     ScaleChoice,
     choose_radius,
+    choose_window,
     estimate_noise,
-    window_for_radius,
 )
 from .skeleton import N_PATHS, Skeleton, curvature_skeleton
 from .threshold import (
@@ -233,8 +233,7 @@ def _neighborhoods(cloud: PointCloud, k, radius, window, rng):
         if isinstance(window, str):
             if window != "auto":
                 raise ValueError(f"`window` must be an odd number of pixels or 'auto'; got {window!r}")
-            choice = choose_radius(cloud.points, valid=cloud.valid, rng=rng, shape=cloud.shape)
-            choice = replace(choice, window=window_for_radius(choice.radius, choice.spacing))
+            choice = choose_window(cloud.points, valid=cloud.valid, rng=rng, shape=cloud.shape)
             window = choice.window
         nb = neighbors_window(cloud.valid, cloud.shape, window)
     else:

@@ -206,7 +206,7 @@ def compute_curvature(points, neighborhoods: Neighborhoods, *, viewpoint=None,
         from ._window import window_pca
 
         valid, shape = neighborhoods.grid
-        evals, normals, sizes = window_pca(pts, valid, shape, neighborhoods.parameters["window"])
+        evals, normals, sizes, _ = window_pca(pts, valid, shape, neighborhoods.parameters["window"])
     else:
         evals = np.empty((n, 3))
         normals = np.empty((n, 3))

@@ -54,11 +54,12 @@ class Neighborhoods:
         would list 135 million neighbours).
     """
 
-    __slots__ = ("_indptr", "_indices", "method", "parameters", "grid")
+    __slots__ = ("_indptr", "_indices", "_sizes", "method", "parameters", "grid")
 
     def __init__(self, indptr, indices, method: str, parameters: dict, *, grid=None):
         self._indptr = indptr
         self._indices = indices
+        self._sizes = None
         self.method = method
         self.parameters = parameters
         self.grid = grid
@@ -90,15 +91,19 @@ class Neighborhoods:
 
     @property
     def sizes(self) -> NDArray[np.int64]:
-        """Number of neighbours of each point (itself included)."""
-        if self._indptr is None:
+        """Number of neighbours of each point (itself included); read-only for image windows,
+        whose counts are taken once from the grid."""
+        if self.grid is None:
+            return np.diff(self._indptr)
+        if self._sizes is None:
             from ._window import window_counts
 
             valid, (h, w) = self.grid
             counts = np.zeros(h * w, dtype=np.int64)
             window_counts(valid, h, w, self.parameters["window"] // 2, counts)
-            return counts
-        return np.diff(self._indptr)
+            counts.flags.writeable = False
+            self._sizes = counts
+        return self._sizes
 
     def __getitem__(self, i: int) -> NDArray[np.integer]:
         return self.indices[self.indptr[i]:self.indptr[i + 1]]

@@ -2,15 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .curvature import _pca
-from .neighbors import point_spacing
+from .neighbors import _knn_rows, _window_nearest, point_spacing
 
-__all__ = ["ScaleChoice", "estimate_noise", "choose_radius", "window_for_radius",
+__all__ = ["ScaleChoice", "estimate_noise", "choose_radius", "choose_window", "window_for_radius",
            "NOISE_CURVATURE_TARGET", "MIN_RADIUS_SPACINGS", "MAX_RADIUS_SPACINGS", "NOISE_K"]
 
 #: The radius is chosen so that pure sensor noise alone would give a curvature
@@ -87,8 +87,6 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None)
     centres = idx
     if len(idx) > _SAMPLE:  # whole neighbourhoods are needed: sample the centres, search all points
         centres = idx[np.random.default_rng(rng).choice(len(idx), _SAMPLE, replace=False)]
-    from .neighbors import _knn_rows, _window_nearest
-
     table = _knn_rows(neighborhoods, len(pts), centres, k)
     if table is not None:
         nn = table
@@ -135,6 +133,13 @@ def choose_radius(points, *, valid=None, rng=0, shape=None) -> ScaleChoice:
     elif r > hi:
         r, limited = hi, "max_spacing"
     return ScaleChoice(float(r), float(spacing), float(noise), limited)
+
+
+def choose_window(points, *, valid=None, rng=0, shape=None) -> ScaleChoice:
+    """:func:`choose_radius`, with the odd pixel window spanning that radius
+    (:func:`window_for_radius`) recorded in ``ScaleChoice.window``: ``window="auto"``."""
+    choice = choose_radius(points, valid=valid, rng=rng, shape=shape)
+    return replace(choice, window=window_for_radius(choice.radius, choice.spacing))
 
 
 def window_for_radius(radius: float, spacing: float) -> int:

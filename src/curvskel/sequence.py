@@ -12,7 +12,7 @@ import glob as _glob
 import os
 import warnings
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +22,7 @@ from scipy.optimize import linear_sum_assignment
 from . import __version__
 from .analysis import Analysis, analyze, reference_surface
 from .cloud import PointCloud, as_cloud
-from .scale import choose_radius, window_for_radius
+from .scale import choose_radius, choose_window
 
 __all__ = [
     "FrameSummary",
@@ -340,11 +340,11 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
     chosen = None
     if not scale_given and not per_frame_scale:
         base = ref_cloud if ref_cloud is not None else load(0)
-        chosen = choose_radius(base.points, valid=base.valid, rng=rng, shape=base.shape)
         if auto_window:  # the window spanning the radius, chosen once too
-            chosen = replace(chosen, window=window_for_radius(chosen.radius, chosen.spacing))
+            chosen = choose_window(base.points, valid=base.valid, rng=rng, shape=base.shape)
             shared["window"] = chosen.window
         else:
+            chosen = choose_radius(base.points, valid=base.valid, rng=rng, shape=base.shape)
             shared["radius"] = chosen.radius
 
     surface = None
