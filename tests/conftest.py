@@ -18,3 +18,15 @@ def shared_data() -> Path:
     if not path.is_dir():
         pytest.skip(f"shared data directory {path} not available")
     return path
+
+
+@pytest.fixture(scope="session")
+def analysis():
+    """One round dent 10 mm deep on a 12 x 12 cm noisy sheet (3721 points), analysed once
+    for the figure and report tests."""
+    from curvskel import analyze
+    from curvskel.simulate import dented_sheet
+
+    result = analyze(dented_sheet(size=(0.12, 0.12), rng=1).cloud)
+    assert result.n_deformations == 1
+    return result

@@ -31,14 +31,6 @@ from curvskel.simulate import Bump, dented_sheet  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def analysis():
-    """One round dent 10 mm deep on a 12 x 12 cm noisy sheet (3721 points)."""
-    result = analyze(dented_sheet(size=(0.12, 0.12), rng=1).cloud)
-    assert result.n_deformations == 1
-    return result
-
-
-@pytest.fixture(scope="module")
 def two_dents():
     scene = dented_sheet([Bump((-0.035, 0.0), -0.008, (0.01, 0.01)),
                           Bump((0.035, 0.0), -0.008, (0.013, 0.007), angle=0.4)],

@@ -39,13 +39,6 @@ _DEPTHS = (0.0, -0.006, -0.010)
 
 
 @pytest.fixture(scope="module")
-def analysis():
-    result = analyze(dented_sheet(size=(0.12, 0.12), rng=1).cloud)
-    assert result.n_deformations == 1
-    return result
-
-
-@pytest.fixture(scope="module")
 def folder(analysis, tmp_path_factory):
     out = tmp_path_factory.mktemp("result")
     write_results(analysis, out)
