@@ -62,6 +62,133 @@ def _ring_mean_pass(indptr, indices, rows, pos, degree, values, out):  # pragma:
         out[t] = acc / degree[i]
 
 
+@numba.njit(cache=True)
+def _sift_up(keys, nodes, where, k):  # pragma: no cover - compiled
+    key, node = keys[k], nodes[k]
+    while k > 0:
+        parent = (k - 1) >> 1
+        if keys[parent] <= key:
+            break
+        keys[k], nodes[k] = keys[parent], nodes[parent]
+        where[nodes[k]] = k
+        k = parent
+    keys[k], nodes[k] = key, node
+    where[node] = k
+
+
+@numba.njit(cache=True)
+def _sift_down(keys, nodes, where, size, k):  # pragma: no cover - compiled
+    key, node = keys[k], nodes[k]
+    while True:
+        child = 2 * k + 1
+        if child >= size:
+            break
+        if child + 1 < size and keys[child + 1] < keys[child]:
+            child += 1
+        if keys[child] >= key:
+            break
+        keys[k], nodes[k] = keys[child], nodes[child]
+        where[nodes[k]] = k
+        k = child
+    keys[k], nodes[k] = key, node
+    where[node] = k
+
+
+@numba.njit(cache=True)
+def _bounded_dijkstra(indptr, indices, weights, sources, limit, dist):  # pragma: no cover - compiled
+    """Multi-source shortest distances along the graph, up to ``limit``.
+
+    ``dist`` (all +inf on entry) gets the distance from the nearest source of
+    every point within ``limit``; points farther stay +inf (scipy's
+    ``dijkstra(..., limit=, min_only=True)``). Indexed binary heap with
+    decrease-key: only the points reached are touched, so the cost is that
+    of the ball, not of the graph.
+    """
+    n = dist.shape[0]
+    where = np.full(n, -1, dtype=np.int64)  # position in the heap; -2 once settled
+    keys = np.empty(n)
+    nodes = np.empty(n, dtype=np.int64)
+    size = 0
+    for s in sources:
+        if where[s] == -1:
+            dist[s] = 0.0
+            keys[size], nodes[size] = 0.0, s
+            where[s] = size
+            size += 1
+    while size > 0:
+        d, i = keys[0], nodes[0]
+        where[i] = -2
+        size -= 1
+        if size > 0:
+            keys[0], nodes[0] = keys[size], nodes[size]
+            where[nodes[0]] = 0
+            _sift_down(keys, nodes, where, size, 0)
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            if where[j] == -2:
+                continue
+            nd = d + weights[e]
+            if nd < dist[j] and nd <= limit:
+                dist[j] = nd
+                if where[j] == -1:
+                    keys[size], nodes[size] = nd, j
+                    size += 1
+                    _sift_up(keys, nodes, where, size - 1)
+                else:
+                    keys[where[j]] = nd
+                    _sift_up(keys, nodes, where, where[j])
+
+
+@numba.njit(cache=True)
+def _component_of(indptr, indices, mask, start, seen):  # pragma: no cover - compiled
+    """Sorted points of ``mask`` connected to ``start`` through ``mask`` (``seen``: all False, restored)."""
+    if not mask[start]:
+        return np.empty(0, dtype=np.int64)
+    out = [np.int64(start)]
+    seen[start] = True
+    head = 0
+    while head < len(out):
+        i = out[head]
+        head += 1
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            if mask[j] and not seen[j]:
+                seen[j] = True
+                out.append(np.int64(j))
+    res = np.array(out)
+    for i in res:
+        seen[i] = False
+    res.sort()
+    return res
+
+
+@numba.njit(cache=True)
+def _grow_mask(indptr, indices, mask, steps):  # pragma: no cover - compiled
+    """``mask`` (changed in place) grown by ``steps`` graph steps."""
+    frontier = np.flatnonzero(mask)
+    for _ in range(steps):
+        if frontier.size == 0:
+            break
+        nxt = []
+        for i in frontier:
+            for e in range(indptr[i], indptr[i + 1]):
+                j = indices[e]
+                if not mask[j]:
+                    mask[j] = True
+                    nxt.append(j)
+        frontier = np.array(nxt, dtype=np.int64)
+
+
+@numba.njit(cache=True)
+def _any_edge_into(indptr, indices, rows, mask):  # pragma: no cover - compiled
+    """Whether any of ``rows`` has a graph neighbour in ``mask``."""
+    for i in rows:
+        for e in range(indptr[i], indptr[i + 1]):
+            if mask[indices[e]]:
+                return True
+    return False
+
+
 class _Smoother:
     """Mean of each point's values over its graph ring, applied ``passes`` times.
 
@@ -80,6 +207,7 @@ class _Smoother:
         #: how far (along the graph) the smoothed value of a point reads raw values
         self.margin = passes * (float(self.graph.data.max()) if self.graph.nnz else 0.0)
         self._pos = np.full(self.graph.shape[0], -1, dtype=np.int64)
+        self._seen = np.zeros(self.graph.shape[0], dtype=bool)
 
     def local(self, values, idx):
         """Smoothed ``values`` (given on ``idx``) on ``idx``, exact where the ``passes``-ring is inside ``idx``."""
@@ -101,26 +229,27 @@ class _Smoother:
     def expand(self, mask):
         """``mask`` grown by ``passes`` graph steps (a new boolean array)."""
         mask = np.array(mask, dtype=bool)
-        frontier = np.flatnonzero(mask)
-        for _ in range(self.passes):
-            if frontier.size == 0:
-                break
-            ring = self.graph[frontier].indices
-            frontier = np.unique(ring[~mask[ring]])
-            mask[frontier] = True
+        _grow_mask(self.graph.indptr, self.graph.indices, mask, self.passes)
         return mask
 
+    def distances(self, sources, limit):
+        """Distances along the graph from the nearest of ``sources``, +inf beyond ``limit``."""
+        dist = np.full(self.graph.shape[0], np.inf)
+        _bounded_dijkstra(self.graph.indptr, self.graph.indices, self.graph.data,
+                          np.asarray(sources, dtype=np.int64), float(limit), dist)
+        return dist
 
-def _largest_component(mask, adjacency, must_contain=None):
+    def component(self, mask, start):
+        """Sorted points of ``mask`` connected to ``start`` within it (empty if ``start`` is not in it)."""
+        return _component_of(self.graph.indptr, self.graph.indices, mask, int(start), self._seen)
+
+
+def _largest_component(mask, adjacency):
     idx = np.flatnonzero(mask)
     if idx.size == 0:
         return idx
     sub = sp.csr_matrix(adjacency)[idx][:, idx]
     _, comp = connected_components(sub, directed=False)
-    if must_contain is not None:
-        pos = np.searchsorted(idx, must_contain)
-        if pos < idx.size and idx[pos] == must_contain:
-            return idx[comp == comp[pos]]
     return idx[comp == np.bincount(comp).argmax()]
 
 
@@ -145,9 +274,7 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
     reach = scale + ring_width
     margin = ring_mean.margin  # the smoothing within the search reads values this far out
     for step in range(MAX_GROWTH + 1):
-        # the graph is symmetric: read as directed it is used as is (undirected would
-        # first add its transpose, a pass over the whole cloud)
-        dist = dijkstra(graph, directed=True, indices=grow_from, limit=reach + margin, min_only=True)
+        dist = ring_mean.distances(grow_from, reach + margin)
         widened = (dist <= scale) | area
         # a flat-bottomed deformation (a punch, a pothole) curves only at its walls:
         # what the widened candidate encloses belongs to it too
@@ -199,9 +326,11 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
         tau = max(footprint_fraction * abs(depth), FOOTPRINT_SIGMAS * noise, 3.0 * noise_s)
         with np.errstate(invalid="ignore"):
             moved = ok & (sign * hs >= tau)
-        foot = _largest_component(area & moved, graph, must_contain=deepest)
-        beyond = (rim & moved).astype(np.float64)
-        if step == MAX_GROWTH or foot.size == 0 or not (graph[foot] @ beyond > 0).any():
+        foot = ring_mean.component(area & moved, deepest)
+        if foot.size == 0:  # the deepest point is not displaced enough itself
+            foot = _largest_component(area & moved, graph)
+        if step == MAX_GROWTH or foot.size == 0 or not _any_edge_into(
+                graph.indptr, graph.indices, foot, rim & moved):
             break
         grow_from = foot
     return foot, plane, sign, depth, noise, sign * hs, h, 4.0 * noise_s

@@ -219,11 +219,24 @@ class Analysis:
         }
 
 
-def _neighborhoods(cloud: PointCloud, k, radius, window, rng):
+def _neighborhoods(cloud: PointCloud, k, radius, window, rng, scale: ScaleChoice | None = None):
     given = [(name, v) for name, v in (("k", k), ("radius", radius), ("window", window)) if v is not None]
     if len(given) > 1:
         raise ValueError(f"give at most one of `k`, `radius` and `window`; got {', '.join(n for n, _ in given)}")
     choice: ScaleChoice | None = None
+    if scale is not None:
+        if not isinstance(scale, ScaleChoice):
+            raise TypeError(f"`scale` must be a ScaleChoice (from choose_radius or choose_window); "
+                            f"got {type(scale).__name__}")
+        if given:
+            raise ValueError(f"give either `scale` or `{given[0][0]}`, not both")
+        if scale.window is not None:
+            if not cloud.organized:
+                raise ValueError("`scale` holds a pixel window, which needs an organized cloud; "
+                                 "choose it with choose_radius for unstructured clouds")
+            return neighbors_window(cloud.valid, cloud.shape, scale.window), scale
+        return neighbors_radius(cloud.points, check_positive(scale.radius, "scale.radius"), valid=cloud.valid,
+                                shape=cloud.shape), scale
     if k is not None:
         k = check_positive_int(k, "k", minimum=3)
         nb = neighbors_knn(cloud.points, k, valid=cloud.valid)
@@ -277,7 +290,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             bins: int = 256, n_levels: int = 8, n_paths: int = N_PATHS,
             min_points: int = MIN_REGION_POINTS, min_depth: float | None = None,
             footprint_fraction: float = FOOTPRINT_FRACTION, leaf: float | None = None,
-            reference=None, rng: int = 0) -> Analysis:
+            reference=None, scale: ScaleChoice | None = None, rng: int = 0) -> Analysis:
     """Find the deformations of a mostly flat surface and their curvature skeletons.
 
     Parameters
@@ -328,6 +341,12 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         holds the per-point displacement. A cloud is analysed with the same
         neighbourhood settings to get its normals; pass a
         :class:`~curvskel.reference.ReferenceSurface` to reuse one.
+    scale : ScaleChoice, optional
+        An automatic scale chosen beforehand (:func:`curvskel.scale.choose_radius`
+        or :func:`~curvskel.scale.choose_window`), instead of ``k``, ``radius``
+        or ``window``: its window (if set) or radius is used, and its spacing
+        and noise are taken as this cloud's rather than measured again.
+        :func:`~curvskel.sequence.analyze_sequence` chooses one per sequence.
     rng : int, optional
         Seed of the subsampling used by the automatic choices.
 
@@ -376,7 +395,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     if np.ptp(vpts, axis=0).max() <= 0:
         raise ValueError("all valid points coincide; there is no surface to analyse")
 
-    nb, choice = _neighborhoods(cloud, k, radius, window, rng)
+    nb, choice = _neighborhoods(cloud, k, radius, window, rng, scale)
     timings["neighborhoods"] = time.perf_counter() - t0
 
     t = time.perf_counter()

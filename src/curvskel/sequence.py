@@ -22,7 +22,7 @@ from scipy.optimize import linear_sum_assignment
 from . import __version__
 from .analysis import Analysis, analyze, reference_surface
 from .cloud import PointCloud, as_cloud
-from .scale import choose_radius, choose_window
+from .scale import ScaleChoice, choose_radius, choose_window
 
 __all__ = [
     "FrameSummary",
@@ -335,10 +335,15 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
         ref_cloud = as_cloud(reference)
 
     auto_window = options.get("window") == "auto"
-    scale_given = any(options.get(k) is not None for k in ("k", "radius", "window")) and not auto_window
-    shared = dict(options)
-    chosen = None
-    if not scale_given and not per_frame_scale:
+    scale_given = any(options.get(k) is not None for k in ("k", "radius", "window", "scale")) and not auto_window
+    shared = dict(options)  # the options every frame is analysed with, as recorded
+    per_frame = dict(options)  # ... as passed to analyze
+    chosen = shared.pop("scale", None)  # given: recorded as the scale choice
+    if chosen is not None:
+        if not isinstance(chosen, ScaleChoice):
+            raise TypeError(f"`scale` must be a ScaleChoice (from choose_radius or choose_window); "
+                            f"got {type(chosen).__name__}")
+    elif not scale_given and not per_frame_scale:
         base = ref_cloud if ref_cloud is not None else load(0)
         if auto_window:  # the window spanning the radius, chosen once too
             chosen = choose_window(base.points, valid=base.valid, rng=rng, shape=base.shape)
@@ -346,10 +351,13 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
         else:
             chosen = choose_radius(base.points, valid=base.valid, rng=rng, shape=base.shape)
             shared["radius"] = chosen.radius
+        # its spacing and noise hold for every frame of the camera: not measured again per frame
+        per_frame.pop("window", None)
+        per_frame["scale"] = chosen
 
     surface = None
     if ref_cloud is not None:
-        first = analyze(ref_cloud, rng=rng, **shared)
+        first = analyze(ref_cloud, rng=rng, **per_frame)
         nb_opts = {key: shared[key] for key in ("k", "radius", "window") if shared.get(key) is not None}
         surface = reference_surface(ref_cloud, direction=first.plane.normal, rng=rng, **nb_opts)
 
@@ -360,7 +368,7 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
     try:
         for i in range(len(items)):
             cloud = load(i)
-            result = analyze(cloud, rng=rng, reference=surface, **shared)
+            result = analyze(cloud, rng=rng, reference=surface, **per_frame)
             if tracker is None:
                 tracker = _Tracker(TRACK_GATE_RADII * result.parameters["neighborhood"]["reach"])
             defs = _summaries(result)
