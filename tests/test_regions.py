@@ -189,3 +189,70 @@ def test_boundary_points_explicit_zero_and_whole_graph():
     np.testing.assert_array_equal(boundary_points([False, True, False], a), [False, True, False])
     # a mask covering everything has no boundary
     assert not boundary_points(np.ones(3, bool), a).any()
+
+
+# ------------------------------------------- compiled graph primitives of the footprint search
+
+
+@given(seed=seeds, n=st.integers(1, 80), degree=st.floats(0.0, 6.0), n_src=st.integers(1, 5),
+       limit=st.floats(0.1, 5.0))
+@settings(max_examples=60)
+def test_bounded_distances_equal_scipy_dijkstra(seed, n, degree, n_src, limit):
+    from scipy.sparse.csgraph import dijkstra
+
+    from curvskel._footprint import _Smoother
+
+    rng = np.random.default_rng(seed)
+    a = random_graph(rng, n, degree)
+    a.data = rng.uniform(0.1, 2.0, a.nnz)
+    a = sp.csr_matrix(a.maximum(a.T))  # symmetric weights, as the adjacency builders make them
+    sources = rng.integers(0, n, n_src)
+    expected = dijkstra(a, directed=False, indices=sources, limit=limit, min_only=True)
+    got = _Smoother(a, 1).distances(sources, limit)
+    np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
+    np.testing.assert_allclose(got[np.isfinite(got)], expected[np.isfinite(expected)], rtol=1e-14)
+
+
+@given(seed=seeds, n=st.integers(1, 80), degree=st.floats(0.0, 4.0), p=st.floats(0.0, 1.0),
+       steps=st.integers(0, 4))
+@settings(max_examples=60)
+def test_component_and_expand_equal_scipy(seed, n, degree, p, steps):
+    from scipy.sparse.csgraph import connected_components
+
+    from curvskel._footprint import _Smoother
+
+    rng = np.random.default_rng(seed)
+    a = random_graph(rng, n, degree)
+    mask = rng.random(n) < p
+    start = int(rng.integers(0, n))
+    smoother = _Smoother(a, steps)
+    got = smoother.component(mask, start)
+    if not mask[start]:
+        assert got.size == 0
+    else:
+        idx = np.flatnonzero(mask)
+        _, comp = connected_components(a[idx][:, idx], directed=False)
+        np.testing.assert_array_equal(got, idx[comp == comp[np.searchsorted(idx, start)]])
+    # steps graph steps out of the mask: every point within `steps` hops (matrix powers)
+    reach = mask.astype(np.float64)
+    hop = (a != 0).astype(np.float64)
+    for _ in range(steps):
+        reach = reach + hop @ reach
+    np.testing.assert_array_equal(smoother.expand(mask), reach > 0)
+    assert not smoother._seen.any()  # the component search leaves its scratch clean
+
+
+@pytest.mark.parametrize("kind", ["uniform", "few_values", "outliers", "lognormal"])
+def test_exact_median_selection_equals_numpy(kind, monkeypatch):
+    from curvskel import _footprint
+
+    monkeypatch.setattr(_footprint, "_SELECT_COPY", 0)  # always the compiled selection
+    rng = np.random.default_rng(3)
+    make = {"uniform": lambda n: rng.random(n), "few_values": lambda n: rng.integers(0, 5, n).astype(float),
+            "outliers": lambda n: np.concatenate([np.ones(n), [0.0, 1e9]]),
+            "lognormal": lambda n: np.exp(rng.normal(0, 10, n))}[kind]
+    for n in (1, 2, 3, 1000, 65537, 200001, 200002):
+        v = make(n)
+        before = v.copy()
+        assert _footprint._median(v) == float(np.median(v))
+        np.testing.assert_array_equal(v, before)  # the values (a graph's weights) are not reordered

@@ -189,6 +189,73 @@ def _any_edge_into(indptr, indices, rows, mask):  # pragma: no cover - compiled
     return False
 
 
+@numba.njit(parallel=True, cache=True)
+def _on_boundary(indptr, indices, weights, rows, mask, out):  # pragma: no cover - compiled
+    """``out[t]``: whether ``rows[t]`` has a neighbour outside ``mask`` (edges of weight 0 do not count)."""
+    for t in numba.prange(rows.shape[0]):
+        i = rows[t]
+        hit = False
+        for e in range(indptr[i], indptr[i + 1]):
+            if weights[e] != 0 and not mask[indices[e]]:
+                hit = True
+                break
+        out[t] = hit
+
+
+_SELECT_BINS = 4096
+_SELECT_SORT = 65536
+_SELECT_COPY = 4_000_000
+
+
+@numba.njit(cache=True)
+def _select(values, k):  # pragma: no cover - compiled
+    """The ``k``-th smallest (0-based) of finite ``values``, exactly, without copying them all.
+
+    Histogram the values over their range, keep only the bin holding the
+    ``k``-th, repeat on it until it is small enough to sort (each round
+    narrows the range ``_SELECT_BINS`` times).
+    """
+    cur = values
+    first = True
+    while True:
+        lo, hi = cur.min(), cur.max()
+        if lo == hi:
+            return lo
+        if cur.shape[0] <= _SELECT_SORT:
+            buf = np.sort(cur) if not first else np.sort(cur.copy())
+            return buf[k]
+        inv = _SELECT_BINS / (hi - lo)
+        counts = np.zeros(_SELECT_BINS, dtype=np.int64)
+        for v in cur:
+            counts[min(int((v - lo) * inv), _SELECT_BINS - 1)] += 1
+        below = 0
+        b = 0
+        while below + counts[b] <= k:
+            below += counts[b]
+            b += 1
+        nxt = np.empty(counts[b], dtype=cur.dtype)
+        m = 0
+        for v in cur:
+            if min(int((v - lo) * inv), _SELECT_BINS - 1) == b:
+                nxt[m] = v
+                m += 1
+        cur = nxt
+        k -= below
+        first = False
+
+
+def _median(values):
+    """``np.median`` of finite ``values``; above ``_SELECT_COPY`` values without its partitioned
+    copy (a million-point octree graph's edge lengths are 130 MB), below it numpy's (faster)."""
+    values = np.ascontiguousarray(values)
+    m = values.size
+    if m <= _SELECT_COPY:
+        return float(np.median(values))
+    if m % 2:
+        return float(_select(values, m // 2))
+    return float((_select(values, m // 2 - 1) + _select(values, m // 2)) / 2)
+
+
 class _Smoother:
     """Mean of each point's values over its graph ring, applied ``passes`` times.
 

@@ -118,6 +118,7 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     order = np.argsort(keys, kind="stable")
     keys_sorted = keys[order]
     keys_u, starts, counts = np.unique(keys_sorted, return_index=True, return_counts=True)
+    del sub, scaled, cell, keys, keys_sorted  # 100 MB on a million points, not needed by the row passes
     offs = [(dx * dims[1] + dy) * dims[2] + dz
             for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1) if (dx, dy, dz) != (0, 0, 0)]
     offsets = np.array(offs, dtype=np.int64)

@@ -27,6 +27,8 @@ from ._footprint import (  # noqa: F401 - the constants are part of this module'
     _displacement_candidates,
     _largest_component,
     _measure,
+    _median,
+    _on_boundary,
     _quadric_value,
     _Smoother,
     _split_lobes,
@@ -187,8 +189,14 @@ def boundary_points(mask, adjacency) -> NDArray[np.bool_]:
     """
     m = np.asarray(mask, dtype=bool).reshape(-1)
     a = sp.csr_matrix(adjacency)
-    outside_neighbours = a.astype(bool).astype(np.int32) @ (~m).astype(np.int32)
-    return m & (outside_neighbours > 0)
+    if a.shape != (m.size, m.size):
+        raise ValueError(f"`adjacency` must have shape ({m.size}, {m.size}); got {a.shape}")
+    rows = np.flatnonzero(m)
+    hit = np.empty(rows.size, dtype=bool)
+    _on_boundary(a.indptr, a.indices, a.data, rows, m, hit)  # only the mask's rows are read
+    out = np.zeros(m.size, dtype=bool)
+    out[rows[hit]] = True
+    return out
 
 
 def find_regions(points, curvature, adjacency, *, seed_threshold: float,
@@ -282,7 +290,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         candidates = _displacement_candidates(candidates, ring_mean(h_ref), ok, graph, min_points)
     n_cand = int(candidates.max()) + 1 if candidates.size else 0
     sizes = np.bincount(candidates[candidates >= 0], minlength=n_cand)
-    edge = float(np.median(graph.data)) if graph.nnz else None
+    edge = _median(graph.data) if graph.nnz else None
     cell = ENCLOSURE_CELL_EDGES * edge if edge else scale
     ring_width = scale + 3.0 * edge if edge else 2 * scale
 
