@@ -135,10 +135,11 @@ def _open3d_main(paths, repeat):
 def sustained(clouds, **options):
     from curvskel.sequence import analyze_sequence
 
-    stamps = []
+    stamps, stages = [], []
 
-    def tick(*_):
+    def tick(_index, _label, analysis, *_):
         stamps.append(time.perf_counter())
+        stages.append(analysis.timings)
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -150,7 +151,9 @@ def sustained(clouds, **options):
     return {"median_ms": 1e3 * float(np.median(per_frame)), "p90_ms": 1e3 * float(np.percentile(per_frame, 90)),
             "fps": 1.0 / float(np.median(per_frame)), "frames": len(per_frame), "with_deformation": found,
             "onset": seq.onset, "peak": seq.peak,
-            "window": seq.parameters["options"].get("window")}
+            "window": seq.parameters["options"].get("window"),
+            "stages_ms": {k: round(1e3 * float(np.median([t.get(k, 0.0) for t in stages[1:]])), 1)
+                          for k in stages[-1]}}
 
 
 def real_frames(repeat):
@@ -263,6 +266,9 @@ def write(args, start, info, stage, o3d, runs, real):
     for name, r in runs.items():
         lines.append(f"| {name} | {r['frames']} | {r['median_ms']:.0f} | {r['p90_ms']:.0f} | {r['fps']:.1f} | "
                      f"{r['with_deformation']} | {r['onset']} / {r['peak']} |")
+    lines += ["", "Median stage times per frame (ms; `analyze`'s own timings, so tracking is outside them): "
+              + "; ".join(f"{name}: " + ", ".join(f"{k} {v}" for k, v in r["stages_ms"].items())
+                          for name, r in runs.items())]
     lines += [
         "",
         "## Real frames",

@@ -392,7 +392,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     if n_dup:
         warnings.warn(f"the cloud has {n_dup} duplicate point(s); they add no information and "
                       "can make small neighbourhoods degenerate", stacklevel=2)
-    if np.ptp(vpts, axis=0).max() <= 0:
+    if n_dup == len(vpts) - 1:  # every point repeats the first
         raise ValueError("all valid points coincide; there is no surface to analyse")
 
     nb, choice = _neighborhoods(cloud, k, radius, window, rng, scale)
