@@ -342,13 +342,18 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
     margin = ring_mean.margin  # the smoothing within the search reads values this far out
     for step in range(MAX_GROWTH + 1):
         dist = ring_mean.distances(grow_from, reach + margin)
-        widened = (dist <= scale) | area
+        # the per-step sets are index arrays into the points the search reached
+        # (sorted, as boolean masks would give them): no pass over the whole cloud each
+        reached = np.flatnonzero(dist < np.inf)
+        d_reached = dist[reached]
+        widened = area.copy()
+        widened[reached[d_reached <= scale]] = True
         # a flat-bottomed deformation (a punch, a pothole) curves only at its walls:
         # what the widened candidate encloses belongs to it too
         enclosed = _enclosed(pts, ok, widened, cell, scale)
         area = widened | enclosed
-        rim = (dist <= reach) & ~area & ok
-        if rim.sum() < _MIN_RIM_POINTS:
+        rim = reached[(d_reached <= reach) & ~area[reached] & ok[reached]]
+        if rim.size < _MIN_RIM_POINTS:
             return "no_rim"
         try:
             plane = fit_plane(pts[rim], up=up)
@@ -356,7 +361,9 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
             return "no_rim"
         inner_mask |= enclosed
         inner = np.flatnonzero(inner_mask)
-        local = np.flatnonzero((np.isfinite(dist) | ring_mean.expand(inner_mask | area)) & ok)
+        near = ring_mean.expand(inner_mask | area)
+        near[reached] = True
+        local = np.flatnonzero(near & ok)
         h = np.full(n, np.nan)
         hs = np.full(n, np.nan)
         if heights is None:
@@ -391,13 +398,14 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
             return "too_shallow"
         # the smoothed heights carry less noise than the raw ones: never test below 3 of their sigmas
         tau = max(footprint_fraction * abs(depth), FOOTPRINT_SIGMAS * noise, 3.0 * noise_s)
-        with np.errstate(invalid="ignore"):
-            moved = ok & (sign * hs >= tau)
+        moved = np.zeros(n, dtype=bool)  # hs is defined (finite) on `local` only
+        moved[local[sign * hs[local] >= tau]] = True
         foot = ring_mean.component(area & moved, deepest)
         if foot.size == 0:  # the deepest point is not displaced enough itself
             foot = _largest_component(area & moved, graph)
-        if step == MAX_GROWTH or foot.size == 0 or not _any_edge_into(
-                graph.indptr, graph.indices, foot, rim & moved):
+        rim_moved = np.zeros(n, dtype=bool)
+        rim_moved[rim[moved[rim]]] = True
+        if step == MAX_GROWTH or foot.size == 0 or not _any_edge_into(graph.indptr, graph.indices, foot, rim_moved):
             break
         grow_from = foot
     return foot, plane, sign, depth, noise, sign * hs, h, 4.0 * noise_s
