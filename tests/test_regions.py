@@ -243,10 +243,9 @@ def test_component_and_expand_equal_scipy(seed, n, degree, p, steps):
 
 
 @pytest.mark.parametrize("kind", ["uniform", "few_values", "outliers", "lognormal"])
-def test_exact_median_selection_equals_numpy(kind, monkeypatch):
-    from curvskel import _footprint
+def test_exact_median_selection_equals_numpy(kind):
+    from curvskel._stats import median
 
-    monkeypatch.setattr(_footprint, "_SELECT_COPY", 0)  # always the compiled selection
     rng = np.random.default_rng(3)
     make = {"uniform": lambda n: rng.random(n), "few_values": lambda n: rng.integers(0, 5, n).astype(float),
             "outliers": lambda n: np.concatenate([np.ones(n), [0.0, 1e9]]),
@@ -254,5 +253,5 @@ def test_exact_median_selection_equals_numpy(kind, monkeypatch):
     for n in (1, 2, 3, 1000, 65537, 200001, 200002):
         v = make(n)
         before = v.copy()
-        assert _footprint._median(v) == float(np.median(v))
+        assert median(v) == float(np.median(v))
         np.testing.assert_array_equal(v, before)  # the values (a graph's weights) are not reordered

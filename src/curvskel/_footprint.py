@@ -140,43 +140,50 @@ def _bounded_dijkstra(indptr, indices, weights, sources, limit, dist):  # pragma
 
 
 @numba.njit(cache=True)
-def _component_of(indptr, indices, mask, start, seen):  # pragma: no cover - compiled
-    """Sorted points of ``mask`` connected to ``start`` through ``mask`` (``seen``: all False, restored)."""
+def _component_of(indptr, indices, mask, start, seen, queue):  # pragma: no cover - compiled
+    """Points of ``mask`` connected to ``start`` through ``mask``, in visiting order, written to
+    ``queue``; returns their number. ``seen`` (all False) is restored."""
     if not mask[start]:
-        return np.empty(0, dtype=np.int64)
-    out = [np.int64(start)]
+        return 0
+    queue[0] = start
     seen[start] = True
-    head = 0
-    while head < len(out):
-        i = out[head]
+    head, tail = 0, 1
+    while head < tail:
+        i = queue[head]
         head += 1
         for e in range(indptr[i], indptr[i + 1]):
             j = indices[e]
             if mask[j] and not seen[j]:
                 seen[j] = True
-                out.append(np.int64(j))
-    res = np.array(out)
-    for i in res:
-        seen[i] = False
-    res.sort()
-    return res
+                queue[tail] = j
+                tail += 1
+    for t in range(tail):
+        seen[queue[t]] = False
+    return tail
 
 
 @numba.njit(cache=True)
-def _grow_mask(indptr, indices, mask, steps):  # pragma: no cover - compiled
-    """``mask`` (changed in place) grown by ``steps`` graph steps."""
-    frontier = np.flatnonzero(mask)
+def _grow_mask(indptr, indices, mask, steps, frontier, nxt):  # pragma: no cover - compiled
+    """``mask`` (changed in place) grown by ``steps`` graph steps; ``frontier``, ``nxt``: scratch."""
+    size = 0
+    for i in range(mask.shape[0]):
+        if mask[i]:
+            frontier[size] = i
+            size += 1
     for _ in range(steps):
-        if frontier.size == 0:
-            break
-        nxt = []
-        for i in frontier:
+        m = 0
+        for t in range(size):
+            i = frontier[t]
             for e in range(indptr[i], indptr[i + 1]):
                 j = indices[e]
                 if not mask[j]:
                     mask[j] = True
-                    nxt.append(j)
-        frontier = np.array(nxt, dtype=np.int64)
+                    nxt[m] = j
+                    m += 1
+        if m == 0:
+            break
+        frontier, nxt = nxt, frontier
+        size = m
 
 
 @numba.njit(cache=True)
@@ -189,10 +196,10 @@ def _any_edge_into(indptr, indices, rows, mask):  # pragma: no cover - compiled
     return False
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def _on_boundary(indptr, indices, weights, rows, mask, out):  # pragma: no cover - compiled
     """``out[t]``: whether ``rows[t]`` has a neighbour outside ``mask`` (edges of weight 0 do not count)."""
-    for t in numba.prange(rows.shape[0]):
+    for t in range(rows.shape[0]):
         i = rows[t]
         hit = False
         for e in range(indptr[i], indptr[i + 1]):
@@ -200,60 +207,6 @@ def _on_boundary(indptr, indices, weights, rows, mask, out):  # pragma: no cover
                 hit = True
                 break
         out[t] = hit
-
-
-_SELECT_BINS = 4096
-_SELECT_SORT = 65536
-_SELECT_COPY = 4_000_000
-
-
-@numba.njit(cache=True)
-def _select(values, k):  # pragma: no cover - compiled
-    """The ``k``-th smallest (0-based) of finite ``values``, exactly, without copying them all.
-
-    Histogram the values over their range, keep only the bin holding the
-    ``k``-th, repeat on it until it is small enough to sort (each round
-    narrows the range ``_SELECT_BINS`` times).
-    """
-    cur = values
-    first = True
-    while True:
-        lo, hi = cur.min(), cur.max()
-        if lo == hi:
-            return lo
-        if cur.shape[0] <= _SELECT_SORT:
-            buf = np.sort(cur) if not first else np.sort(cur.copy())
-            return buf[k]
-        inv = _SELECT_BINS / (hi - lo)
-        counts = np.zeros(_SELECT_BINS, dtype=np.int64)
-        for v in cur:
-            counts[min(int((v - lo) * inv), _SELECT_BINS - 1)] += 1
-        below = 0
-        b = 0
-        while below + counts[b] <= k:
-            below += counts[b]
-            b += 1
-        nxt = np.empty(counts[b], dtype=cur.dtype)
-        m = 0
-        for v in cur:
-            if min(int((v - lo) * inv), _SELECT_BINS - 1) == b:
-                nxt[m] = v
-                m += 1
-        cur = nxt
-        k -= below
-        first = False
-
-
-def _median(values):
-    """``np.median`` of finite ``values``; above ``_SELECT_COPY`` values without its partitioned
-    copy (a million-point octree graph's edge lengths are 130 MB), below it numpy's (faster)."""
-    values = np.ascontiguousarray(values)
-    m = values.size
-    if m <= _SELECT_COPY:
-        return float(np.median(values))
-    if m % 2:
-        return float(_select(values, m // 2))
-    return float((_select(values, m // 2 - 1) + _select(values, m // 2)) / 2)
 
 
 class _Smoother:
@@ -296,7 +249,9 @@ class _Smoother:
     def expand(self, mask):
         """``mask`` grown by ``passes`` graph steps (a new boolean array)."""
         mask = np.array(mask, dtype=bool)
-        _grow_mask(self.graph.indptr, self.graph.indices, mask, self.passes)
+        n = mask.size
+        _grow_mask(self.graph.indptr, self.graph.indices, mask, self.passes, np.empty(n, dtype=np.int64),
+                   np.empty(n, dtype=np.int64))
         return mask
 
     def distances(self, sources, limit):
@@ -308,7 +263,9 @@ class _Smoother:
 
     def component(self, mask, start):
         """Sorted points of ``mask`` connected to ``start`` within it (empty if ``start`` is not in it)."""
-        return _component_of(self.graph.indptr, self.graph.indices, mask, int(start), self._seen)
+        queue = np.empty(mask.size, dtype=np.int64)
+        m = _component_of(self.graph.indptr, self.graph.indices, mask, int(start), self._seen, queue)
+        return np.sort(queue[:m])
 
 
 def _largest_component(mask, adjacency):

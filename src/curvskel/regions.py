@@ -27,13 +27,13 @@ from ._footprint import (  # noqa: F401 - the constants are part of this module'
     _displacement_candidates,
     _largest_component,
     _measure,
-    _median,
     _on_boundary,
     _quadric_value,
     _Smoother,
     _split_lobes,
     _two_ring,
 )
+from ._stats import median
 from ._validation import check_positive, check_positive_int
 from .reference import Plane
 
@@ -290,7 +290,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         candidates = _displacement_candidates(candidates, ring_mean(h_ref), ok, graph, min_points)
     n_cand = int(candidates.max()) + 1 if candidates.size else 0
     sizes = np.bincount(candidates[candidates >= 0], minlength=n_cand)
-    edge = _median(graph.data) if graph.nnz else None
+    edge = median(graph.data) if graph.nnz else None
     cell = ENCLOSURE_CELL_EDGES * edge if edge else scale
     ring_width = scale + 3.0 * edge if edge else 2 * scale
 

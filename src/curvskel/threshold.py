@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ._stats import median
 from ._validation import check_positive, check_positive_int
 
 __all__ = [
@@ -155,6 +156,6 @@ def threshold_noise_floor(curvature, *, n_mad: float = NOISE_FLOOR_MADS) -> floa
     """
     c = _finite(curvature)
     n_mad = check_positive(n_mad, "n_mad")
-    med = float(np.median(c))
-    mad = float(np.median(np.abs(c - med)))
+    med = median(c)
+    mad = median(np.abs(c - med))
     return med + n_mad * _MAD_TO_SIGMA * mad
