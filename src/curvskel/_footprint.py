@@ -224,8 +224,6 @@ class _Smoother:
         self.graph = sp.csr_matrix(adjacency)
         self.degree = np.diff(self.graph.indptr).astype(np.float64) + 1.0  # the point itself counts
         self.passes = passes
-        #: how far (along the graph) the smoothed value of a point reads raw values
-        self.margin = passes * (float(self.graph.data.max()) if self.graph.nnz else 0.0)
         self._pos = np.full(self.graph.shape[0], -1, dtype=np.int64)
         self._seen = np.zeros(self.graph.shape[0], dtype=bool)
 
@@ -296,9 +294,8 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
     inner_mask = np.zeros(n, dtype=bool)
     inner_mask[members] = True
     reach = scale + ring_width
-    margin = ring_mean.margin  # the smoothing within the search reads values this far out
     for step in range(MAX_GROWTH + 1):
-        dist = ring_mean.distances(grow_from, reach + margin)
+        dist = ring_mean.distances(grow_from, reach)
         # the per-step sets are index arrays into the points the search reached
         # (sorted, as boolean masks would give them): no pass over the whole cloud each
         reached = np.flatnonzero(dist < np.inf)
@@ -318,9 +315,12 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
             return "no_rim"
         inner_mask |= enclosed
         inner = np.flatnonzero(inner_mask)
-        near = ring_mean.expand(inner_mask | area)
-        near[reached] = True
-        local = np.flatnonzero(near & ok)
+        # the smoothed heights are needed on the area, the candidate and the rim; there
+        # they read raw heights up to `passes` graph steps out (a bound in steps, not in
+        # length: one long edge across a depth jump would make a length bound span the frame)
+        near = inner_mask | area
+        near[rim] = True
+        local = np.flatnonzero(ring_mean.expand(near) & ok)
         h = np.full(n, np.nan)
         hs = np.full(n, np.nan)
         if heights is None:
