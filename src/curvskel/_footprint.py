@@ -475,16 +475,28 @@ def _displacement_candidates(candidates, hs, ok, graph, min_points):
 
 
 @numba.njit(cache=True)
-def _in_box(pts, keep, lo, hi):  # pragma: no cover - compiled
-    """Indices of the ``keep`` points inside the axis-aligned box [lo, hi]."""
-    out = np.empty(pts.shape[0], dtype=np.int64)
-    m = 0
+def _mark_holes(pts, keep, box_lo, box_hi, origin, axes, uv_lo, cell, h_lo, h_hi, holes, out):  # pragma: no cover
+    """``out[i] = True`` for the ``keep`` points that fall in a hole cell of the raster.
+
+    A point of the axis-aligned box [box_lo, box_hi] (a cheap prefilter) is
+    projected on the raster's plane (``axes``: its two in-plane axes and its
+    normal, through ``origin``); it is in a hole when its cell (``cell`` wide,
+    from ``uv_lo``, offset 2 as the raster) is a hole and its height lies in
+    [h_lo, h_hi].
+    """
+    ni, nj = holes.shape
     for i in range(pts.shape[0]):
-        if (keep[i] and lo[0] <= pts[i, 0] <= hi[0] and lo[1] <= pts[i, 1] <= hi[1]
-                and lo[2] <= pts[i, 2] <= hi[2]):
-            out[m] = i
-            m += 1
-    return out[:m]
+        if not (keep[i] and box_lo[0] <= pts[i, 0] <= box_hi[0] and box_lo[1] <= pts[i, 1] <= box_hi[1]
+                and box_lo[2] <= pts[i, 2] <= box_hi[2]):
+            continue
+        rx, ry, rz = pts[i, 0] - origin[0], pts[i, 1] - origin[1], pts[i, 2] - origin[2]
+        hc = rx * axes[2, 0] + ry * axes[2, 1] + rz * axes[2, 2]
+        if hc < h_lo or hc > h_hi:
+            continue
+        ci = np.floor((rx * axes[0, 0] + ry * axes[0, 1] + rz * axes[0, 2] - uv_lo[0]) / cell) + 2
+        cj = np.floor((rx * axes[1, 0] + ry * axes[1, 1] + rz * axes[1, 2] - uv_lo[1]) / cell) + 2
+        if 0 <= ci < ni and 0 <= cj < nj and holes[int(ci), int(cj)]:
+            out[i] = True
 
 
 def _enclosed(pts, ok, mask, cell, scale):
@@ -521,14 +533,8 @@ def _enclosed(pts, ok, mask, cell, scale):
     # heights' span: it is inside the mask's bounding box widened by that span,
     # 2 * scale and the raster's slack, which rules out most of the cloud cheaply.
     pad = float(np.ptp(h_sub)) + 2 * scale + 4 * cell
-    cand = _in_box(pts, ok & ~mask, sub.min(axis=0) - pad, sub.max(axis=0) + pad)
-    rel = pts[cand] - origin
-    cij = np.floor((rel @ vt[:2].T - lo) / cell).astype(np.int64) + 2
-    hc = rel @ vt[2]
-    inside = ((cij >= 0).all(axis=1) & (cij[:, 0] < shape[0]) & (cij[:, 1] < shape[1])
-              & (hc >= h_sub.min() - 2 * scale) & (hc <= h_sub.max() + 2 * scale))
-    cand, cij = cand[inside], cij[inside]
-    out[cand[holes[cij[:, 0], cij[:, 1]]]] = True
+    _mark_holes(pts, ok & ~mask, sub.min(axis=0) - pad, sub.max(axis=0) + pad, origin, np.ascontiguousarray(vt),
+                lo, float(cell), float(h_sub.min() - 2 * scale), float(h_sub.max() + 2 * scale), holes, out)
     return out
 
 
