@@ -108,13 +108,21 @@ def _bounded_dijkstra(indptr, indices, weights, sources, limit, dist):  # pragma
     where = np.full(n, -1, dtype=np.int64)  # position in the heap; -2 once settled
     keys = np.empty(n)
     nodes = np.empty(n, dtype=np.int64)
+    for s in sources:
+        dist[s] = 0.0
+        where[s] = -2
+    # only sources on the edge of the source set relax anything: the others
+    # (inside a footprint, most of them) are settled at 0 and never enter the heap
     size = 0
     for s in sources:
-        if where[s] == -1:
-            dist[s] = 0.0
-            keys[size], nodes[size] = 0.0, s
-            where[s] = size
-            size += 1
+        if where[s] != -2:
+            continue  # a repeated source, already in the heap
+        for e in range(indptr[s], indptr[s + 1]):
+            if dist[indices[e]] != 0.0:
+                keys[size], nodes[size] = 0.0, s
+                where[s] = size
+                size += 1
+                break
     while size > 0:
         d, i = keys[0], nodes[0]
         where[i] = -2
