@@ -255,3 +255,18 @@ def test_exact_median_selection_equals_numpy(kind):
         before = v.copy()
         assert median(v) == float(np.median(v))
         np.testing.assert_array_equal(v, before)  # the values (a graph's weights) are not reordered
+
+
+def test_column_bounds_and_mean_equal_numpy_bit_for_bit():
+    from curvskel._stats import bounds, column_mean
+
+    rng = np.random.default_rng(4)
+    for n in (1, 2, 17, 5000, 40001):
+        # survey-scale offsets: the summation order shows in the last bits
+        p = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-3, 4) + rng.normal(size=3) * 1e6
+        lo, hi = bounds(p)
+        np.testing.assert_array_equal(lo, p.min(axis=0))
+        np.testing.assert_array_equal(hi, p.max(axis=0))
+        np.testing.assert_array_equal(column_mean(p), p.mean(axis=0))
+        ij = np.floor(p[:, :2]).astype(np.int64)
+        np.testing.assert_array_equal(bounds(ij)[1], ij.max(axis=0))

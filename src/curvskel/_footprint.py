@@ -13,6 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components, dijkstra
 
+from ._stats import bounds, column_mean, median
 from .reference import fit_plane
 
 #: A footprint is where the surface is displaced by at least this fraction
@@ -336,10 +337,10 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
             noise = plane.residual
         else:
             h[local] = heights[local]
-            noise = _MAD_TO_SIGMA * float(np.median(np.abs(h[rim] - np.median(h[rim]))))
+            noise = _MAD_TO_SIGMA * median(np.abs(h[rim] - median(h[rim])))
         hs[local] = ring_mean.local(h[local], local)
         rim_hs = hs[rim]
-        noise_s = _MAD_TO_SIGMA * float(np.median(np.abs(rim_hs - np.median(rim_hs))))
+        noise_s = _MAD_TO_SIGMA * median(np.abs(rim_hs - median(rim_hs)))
         # points sharing an octree leaf have the same graph ring, hence the same
         # smoothed height: break such ties by the raw height, not by point order
         top = np.abs(hs[inner])
@@ -460,8 +461,8 @@ def _displacement_candidates(candidates, hs, ok, graph, min_points):
     a reference scan, the displacement sees it first.
     """
     v = hs[ok]
-    med = float(np.median(v))
-    sigma = _MAD_TO_SIGMA * float(np.median(np.abs(v - med)))
+    med = median(v)
+    sigma = _MAD_TO_SIGMA * median(np.abs(v - med))
     if sigma <= 0:
         return candidates
     out = candidates.copy()
@@ -522,12 +523,12 @@ def _enclosed(pts, ok, mask, cell, scale):
     if idx.size < 3:
         return out
     sub = pts[idx]
-    origin = sub.mean(axis=0)
+    origin = column_mean(sub)
     _, _, vt = np.linalg.svd(sub - origin, full_matrices=False)
     uv = (sub - origin) @ vt[:2].T
-    lo = uv.min(axis=0)
+    lo = bounds(uv)[0]
     ij = np.floor((uv - lo) / cell).astype(np.int64) + 2
-    shape = tuple(ij.max(axis=0) + 3)
+    shape = tuple(bounds(ij)[1] + 3)
     if shape[0] * shape[1] > 50_000_000:  # a degenerate cell size; no enclosure test
         return out
     raster = np.zeros(shape, dtype=bool)
@@ -541,7 +542,8 @@ def _enclosed(pts, ok, mask, cell, scale):
     # heights' span: it is inside the mask's bounding box widened by that span,
     # 2 * scale and the raster's slack, which rules out most of the cloud cheaply.
     pad = float(np.ptp(h_sub)) + 2 * scale + 4 * cell
-    _mark_holes(pts, ok & ~mask, sub.min(axis=0) - pad, sub.max(axis=0) + pad, origin, np.ascontiguousarray(vt),
+    box_lo, box_hi = bounds(sub)
+    _mark_holes(pts, ok & ~mask, box_lo - pad, box_hi + pad, origin, np.ascontiguousarray(vt),
                 lo, float(cell), float(h_sub.min() - 2 * scale), float(h_sub.max() + 2 * scale), holes, out)
     return out
 

@@ -1,4 +1,7 @@
-"""Exact order statistics of large arrays without numpy's full partitioned copy (private)."""
+"""Exact statistics of point arrays, faster than numpy's generic reductions (private).
+
+Medians without numpy's partitioned copy; column bounds and means in one pass.
+"""
 
 from __future__ import annotations
 
@@ -45,12 +48,41 @@ def _select(values, k):
 
 
 def median(values) -> float:
-    """``np.median`` of finite ``values``, exactly, without its partitioned copy of them all
-    (a million-point octree graph's edge lengths are 130 MB) and 2-3 times faster on them."""
+    """``np.median(values)``, exactly: without its partitioned copy of large arrays (a
+    million-point octree graph's edge lengths are 130 MB), 2-4 times faster at every size."""
     values = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
     m = values.size
     if m == 0:
         return float("nan")
+    if not np.isfinite(values).all():
+        return float(np.median(values))  # NaN in, NaN out, as numpy
     if m % 2:
         return _select(values, m // 2)
     return (_select(values, m // 2 - 1) + _select(values, m // 2)) / 2
+
+
+@numba.njit(cache=True)
+def bounds(points):  # pragma: no cover - compiled
+    """Column minima and maxima of a 2-D array in one pass (numpy's ``min(axis=0)`` on an
+    (N, 3) array walks it column by column, ~10 times slower)."""
+    lo = points[0].copy()
+    hi = points[0].copy()
+    for i in range(1, points.shape[0]):
+        for j in range(points.shape[1]):
+            v = points[i, j]
+            if v < lo[j]:
+                lo[j] = v
+            elif v > hi[j]:
+                hi[j] = v
+    return lo, hi
+
+
+@numba.njit(cache=True)
+def column_mean(points):  # pragma: no cover - compiled
+    """``points.mean(axis=0)`` of a C-contiguous 2-D array, bit for bit (numpy sums an axis-0
+    reduction row after row, as here), in one pass instead of numpy's strided column walks."""
+    acc = np.zeros(points.shape[1])
+    for i in range(points.shape[0]):
+        for j in range(points.shape[1]):
+            acc[j] += points[i, j]
+    return acc / points.shape[0]

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ._stats import bounds, column_mean, median
 from ._validation import as_points, check_positive
 
 __all__ = ["Plane", "ReferenceSurface", "fit_plane", "PLANE_TRIM_SIGMAS"]
@@ -63,7 +64,7 @@ def _pca_plane(pts):
     the points, where an SVD of the N x 3 matrix costs several); axis signs
     are fixed so that each axis's largest component is positive.
     """
-    origin = pts.mean(axis=0)
+    origin = column_mean(pts)
     d = pts - origin
     _, vecs = np.linalg.eigh(d.T @ d)
     axes = vecs[:, ::-1].T.copy()  # rows: largest, middle, smallest spread
@@ -105,13 +106,14 @@ def fit_plane(points, *, up=None, trim_sigmas: float = PLANE_TRIM_SIGMAS) -> Pla
     trim_sigmas = check_positive(trim_sigmas, "trim_sigmas")
     if len(pts) < 3:
         raise ValueError(f"a plane needs at least 3 points; got {len(pts)}")
-    scale = float(np.ptp(pts, axis=0).max())
+    lo, hi = bounds(pts)
+    scale = float((hi - lo).max())
     keep = np.ones(len(pts), dtype=bool)
     origin, normal, axes = _pca_plane(pts)
     for _ in range(_PLANE_ITERATIONS):
         h = (pts - origin) @ normal
-        centre = np.median(h[keep])
-        sigma = _MAD_TO_SIGMA * float(np.median(np.abs(h[keep] - centre)))
+        centre = median(h[keep])
+        sigma = _MAD_TO_SIGMA * median(np.abs(h[keep] - centre))
         new_keep = np.abs(h - centre) <= max(trim_sigmas * sigma, 1e-12 * scale)
         if new_keep.sum() < 3 or np.array_equal(new_keep, keep):
             break
@@ -129,7 +131,7 @@ def fit_plane(points, *, up=None, trim_sigmas: float = PLANE_TRIM_SIGMAS) -> Pla
     u /= np.linalg.norm(u)
     v = np.cross(normal, u)
     h = (pts[keep] - origin) @ normal
-    residual = _MAD_TO_SIGMA * float(np.median(np.abs(h - np.median(h))))
+    residual = _MAD_TO_SIGMA * median(np.abs(h - median(h)))
     return Plane(origin, normal, np.vstack([u, v]), residual, int(keep.sum()))
 
 
