@@ -10,6 +10,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
+from ._stats import median
 from ._validation import as_points, check_positive, check_shape
 
 __all__ = ["adjacency_voxel", "adjacency_grid", "MIN_EDGE_FRACTION", "JUMP_EDGE_RATIO"]
@@ -244,7 +245,7 @@ def adjacency_grid(points, shape: tuple[int, int], *, valid=None,
     spacing = np.empty(h * w)
     _grid_spacing(pts, ok, h, w, spacing)
     finite = spacing[np.isfinite(spacing)]
-    floor = MIN_EDGE_FRACTION * (float(np.median(finite)) if finite.size else 1.0)
+    floor = MIN_EDGE_FRACTION * (median(finite) if finite.size else 1.0)
     # one compiled pass counts each row's kept edges, a second writes them:
     # rows come out sorted and symmetric (the test is symmetric in i and j)
     indptr = np.zeros(h * w + 1, dtype=np.int64)

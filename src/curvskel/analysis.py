@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import __version__
+from ._stats import median
 from ._validation import check_fraction, check_positive, check_positive_int, count_duplicates
 from .adjacency import adjacency_grid, adjacency_voxel
 from .cloud import PointCloud, as_cloud
@@ -266,7 +267,7 @@ def _neighborhood_reach(points, nb: Neighborhoods, sizes, rng) -> float:
     rows = np.flatnonzero(sizes >= 3)
     if len(rows) > _REACH_SAMPLE:
         rows = np.sort(np.random.default_rng(rng).choice(rows, _REACH_SAMPLE, replace=False))
-    return float(np.median(nb.radii(points, rows)[rows]))
+    return median(nb.radii(points, rows)[rows])
 
 
 def reference_surface(data, *, k=None, radius=None, window=None, viewpoint=None, direction=None,
@@ -509,7 +510,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     nb_params = {"method": nb_method, "value": next(iter(nb_parameters.values())),
                  "search": nb_parameters.get("search"),
                  "automatic": choice is not None, "reach": reach,
-                 "median_size": float(np.median(sizes[valid]))}
+                 "median_size": median(sizes[valid])}
     if choice is not None:
         nb_params["choice"] = choice.to_dict()
     parameters = {

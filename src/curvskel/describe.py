@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from ._stats import median
 from .neighbors import Neighborhoods
 from .regions import Region
 from .skeleton import Skeleton
@@ -240,7 +241,7 @@ def describe_paths(points, curvature, skeleton: Skeleton, plane, *, scale: float
     tails = np.array([r[4] for r in raw], dtype=float)
     groups, _ = _groups(tails) if raw else (np.zeros(0, int), [])
     lengths = np.array([r[1][-1] for r in raw])
-    med = float(np.median(lengths)) if lengths.size else 0.0
+    med = median(lengths) if lengths.size else 0.0
     out = []
     for i, (path, dist, curv, height, tail) in enumerate(raw):
         run = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(plane.project(pts[path]), axis=0), axis=1))])

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from ._stats import median
 from ._validation import as_points, check_positive, check_positive_int, check_shape
 
 __all__ = [
@@ -452,4 +453,4 @@ def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) 
     dist = dist[np.isfinite(dist)]
     if dist.size == 0:
         raise ValueError("all valid points coincide; the spacing is undefined")
-    return float(np.median(dist))
+    return median(dist)

@@ -7,6 +7,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ._stats import median
 from .curvature import _pca
 from .neighbors import _knn_rows, _window_nearest, point_spacing
 
@@ -103,7 +104,7 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None)
     _pca(np.ascontiguousarray(pts), np.arange(0, nn.size + 1, k, dtype=np.int64), nn.reshape(-1),
          evals, np.empty((len(nn), 3)))
     lam0 = evals[:, 0]
-    return float(np.sqrt(max(np.median(lam0), 0.0) * k / (k - 3)))
+    return float(np.sqrt(max(median(lam0), 0.0) * k / (k - 3)))
 
 
 def choose_radius(points, *, valid=None, rng=0, shape=None) -> ScaleChoice:
