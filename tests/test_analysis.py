@@ -436,3 +436,40 @@ def test_sequence_chooses_the_auto_window_once(camera_press):
     assert all(a.parameters["neighborhood"]["method"] == "window" for a in seq.analyses)
     # the press is found, and nothing before contact
     assert seq.frames[5].n_deformations == 1 and seq.frames[0].n_deformations == 0
+
+
+def test_scale_chosen_beforehand_equals_the_auto_window_and_is_reused(camera_press):
+    """analyze(scale=choice) is analyze(window=choice.window) with the choice's spacing and
+    noise recorded instead of measured again (what analyze_sequence does for every frame)."""
+    from curvskel.scale import choose_window
+
+    first, peak = camera_press.frames[0].cloud, camera_press.frames[5].cloud
+    choice = choose_window(first.points, valid=first.valid, shape=first.shape)
+    given = _quiet_analyze(peak, scale=choice)
+    plain = _quiet_analyze(peak, window=choice.window)
+    assert given.n_deformations == plain.n_deformations == 1
+    np.testing.assert_array_equal(given.deformations[0].region.indices, plain.deformations[0].region.indices)
+    assert given.deformations[0].description.depth == plain.deformations[0].description.depth
+    np.testing.assert_array_equal(given.curvature.curvature, plain.curvature.curvature)
+    nb = given.parameters["neighborhood"]
+    assert nb["automatic"] and nb["choice"]["window"] == choice.window
+    assert given.parameters["spacing"] == choice.spacing and given.parameters["noise"] == choice.noise
+    # the frame's own estimates differ from the reference frame's (other pixels, other noise draw)
+    assert plain.parameters["noise"] != choice.noise
+
+
+def test_scale_errors(camera_press):
+    from curvskel.scale import choose_radius, choose_window
+
+    cloud = camera_press.frames[0].cloud
+    choice = choose_window(cloud.points, valid=cloud.valid, shape=cloud.shape)
+    with pytest.raises(ValueError, match="either `scale` or `k`"):
+        analyze(cloud, scale=choice, k=10)
+    with pytest.raises(TypeError, match="ScaleChoice"):
+        analyze(cloud, scale=0.01)
+    flat = cloud.points[cloud.valid]
+    with pytest.raises(ValueError, match="pixel window, which needs an organized cloud"):
+        analyze(flat, scale=choice)
+    # a radius choice works on the unstructured points
+    radius = choose_radius(flat)
+    assert _quiet_analyze(flat, scale=radius).parameters["neighborhood"]["value"] == radius.radius

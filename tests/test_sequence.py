@@ -181,3 +181,18 @@ def test_cli_sweep(tmp_path):
     # Fig. 5: too small a neighbourhood measures the noise and misses the dent
     assert [p["n_deformations"] for p in doc["sweep"]] == [0, 1]
     assert main(["sweep", str(path), "--radii", "a,b", "--out", str(out)]) == 2
+
+
+def test_sequence_takes_a_given_scale(scenes):
+    from curvskel.scale import choose_radius
+
+    frames = [s.cloud for s in scenes[:3]]
+    choice = choose_radius(frames[0].points)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        seq = analyze_sequence(frames, scale=choice, keep_analyses=True)
+    assert seq.parameters["scale_choice"] == choice.to_dict()
+    assert {a.parameters["neighborhood"]["value"] for a in seq.analyses} == {choice.radius}
+    assert {a.parameters["spacing"] for a in seq.analyses} == {choice.spacing}
+    with pytest.raises(TypeError, match="ScaleChoice"):
+        analyze_sequence(frames, scale={"radius": 0.01})
