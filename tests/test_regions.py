@@ -194,7 +194,7 @@ def test_boundary_points_explicit_zero_and_whole_graph():
 # ------------------------------------------- compiled graph primitives of the footprint search
 
 
-@given(seed=seeds, n=st.integers(1, 80), degree=st.floats(0.0, 6.0), n_src=st.integers(1, 5),
+@given(seed=seeds, n=st.integers(1, 80), degree=st.floats(0.0, 6.0), n_src=st.integers(1, 60),
        limit=st.floats(0.1, 5.0))
 @settings(max_examples=60)
 def test_bounded_distances_equal_scipy_dijkstra(seed, n, degree, n_src, limit):
@@ -206,7 +206,7 @@ def test_bounded_distances_equal_scipy_dijkstra(seed, n, degree, n_src, limit):
     a = random_graph(rng, n, degree)
     a.data = rng.uniform(0.1, 2.0, a.nnz)
     a = sp.csr_matrix(a.maximum(a.T))  # symmetric weights, as the adjacency builders make them
-    sources = rng.integers(0, n, n_src)
+    sources = rng.integers(0, n, n_src)  # repeated ones, and (many of them) sources inside the source set
     expected = dijkstra(a, directed=False, indices=sources, limit=limit, min_only=True)
     got = _Smoother(a, 1).distances(sources, limit)
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
