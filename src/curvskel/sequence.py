@@ -278,7 +278,11 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
     per_frame_scale : bool, optional
         Choose the automatic neighbourhood radius (or ``window="auto"``) on
         every frame. By default it is chosen once, on the reference (or
-        first) frame, and shared, so that frames are comparable.
+        first) frame, and shared with its spacing and noise (``analyze``'s
+        ``scale=``; on unstructured frames the spacing sets the octree
+        leaf), so that frames are comparable and those estimates are not
+        repeated per frame. A ``scale=`` given in ``options`` is shared the
+        same way.
     keep_analyses : bool, optional
         Keep every frame's :class:`~curvskel.Analysis` in the result (memory!).
     on_frame : callable, optional
