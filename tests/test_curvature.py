@@ -401,3 +401,33 @@ def test_closed_form_eigen_solver_matches_eigh_on_hard_matrices():
     np.testing.assert_allclose(field.eigenvalues[ok] / trace[ok], evals[ok] / trace[ok], rtol=0, atol=1e-13)
     sep = ok & (evals[:, 1] - evals[:, 0] > 1e-6 * evals[:, 2])
     _assert_same_axis(field.normals[sep], normals[sep], atol=1e-9)
+
+
+@pytest.mark.parametrize("radius", [0.004, 0.01, 0.03])
+def test_radius_cells_curvature_equals_the_gathered_lists_bit_for_bit(radius):
+    """Radius rows implied by the cell grid (nothing listed) give exactly the curvature of the
+    listed rows through the gathered kernel: same membership, same summation order; at survey
+    offsets, in random point order, with invalid points, rows from 1 to ~700 neighbours."""
+    from curvskel.curvature import _pca
+    from curvskel.simulate import dented_sheet
+
+    rng = np.random.default_rng(5)
+    pts = dented_sheet(rng=1).cloud.points + np.array([1e6, -2e6, 300.0])
+    pts = pts[rng.permutation(len(pts))]
+    valid = rng.random(len(pts)) > 0.05
+    pts[~valid] = np.nan
+    nb = neighbors_radius(pts, radius, valid=valid)
+    assert nb.parameters["search"] == "cell-grid"
+    field = compute_curvature(pts, nb)
+    assert nb._indptr is None  # the curvature listed nothing
+    sizes = nb.sizes.copy()
+    evals = np.empty((len(pts), 3))
+    normals = np.empty((len(pts), 3))
+    _pca(pts, nb.indptr, nb.indices, evals, normals)  # now listed: the gathered reference
+    np.testing.assert_array_equal(sizes, np.diff(nb.indptr))
+    np.testing.assert_array_equal(field.eigenvalues, evals)
+    listed = compute_curvature(pts, nb)
+    np.testing.assert_array_equal(field.curvature, listed.curvature)
+    np.testing.assert_array_equal(field.normals, listed.normals)
+    assert field.n_degenerate == listed.n_degenerate
+    assert np.isnan(field.curvature[~valid]).all()

@@ -4,7 +4,9 @@ Cells of edge ``radius``: every neighbour of a point lies in its own cell or
 one of the 26 around it. Points are sorted by cell, each cell found by
 binary search, and the CSR rows are written in two compiled passes (count,
 then fill), so the only large array is the result itself (a kd-tree's
-``query_pairs`` holds every pair twice in int64 first).
+``query_pairs`` holds every pair twice in int64 first). The curvature needs
+no lists at all: :meth:`RadiusCells.pca` sums each neighbourhood straight
+from the cells.
 """
 
 from __future__ import annotations
@@ -12,7 +14,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["radius_cells"]
+from ._eigen import eig3_moments
+
+__all__ = ["RadiusCells"]
 
 
 @numba.njit(cache=True, inline="always")
@@ -59,15 +63,138 @@ def _scan(sorted_pts, cells, keys_u, starts, stops, offsets, r2, row_start, rela
         counts[s] = n_found + 1
 
 
-def radius_cells(points, radius):
-    """CSR ``(indptr, local_indices)`` of the radius neighbourhoods of ``points`` (all valid).
+@numba.njit(parallel=True, cache=True)
+def _moments(sorted_pts, cells, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts):  # pragma: no cover
+    """PCA of every point's radius neighbourhood straight from the cells, nothing listed.
 
-    Rows and indices are positions in ``points``; each row starts with the
-    point itself. Returns None when the grid would be degenerate (radius tiny
-    against the extent), so the caller can fall back to a kd-tree.
+    Membership is decided on ``sorted_pts`` exactly as :func:`_scan` does, and
+    the neighbours are visited in the order its rows are written (the point
+    itself, then the 27 cells in ``offsets`` order; the cells are scanned
+    twice, once per centred pass), so the sums over ``coords`` (the
+    coordinates in the sorted order; row ``gid[s]`` of the output) are those
+    of the gathered kernel (``curvature._pca`` on the listed rows), bit for
+    bit. ``counts[gid[s]]``: the row sizes.
     """
-    pts = np.asarray(points, dtype=np.float64)
-    n = len(pts)
+    n = sorted_pts.shape[0]
+    for s in numba.prange(n):
+        a = np.empty((3, 3))
+        v = np.empty((3, 3))
+        px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
+        base = cells[s]
+        g = gid[s]
+        # the gathered kernel's sums start at 0.0 and take the point itself first
+        mx, my, mz = 0.0 + coords[s, 0], 0.0 + coords[s, 1], 0.0 + coords[s, 2]
+        m = 1
+        for o in range(offsets.shape[0]):
+            c = _find(keys_u, base + offsets[o])
+            if c < 0:
+                continue
+            for t in range(starts[c], stops[c]):
+                if t == s:
+                    continue
+                dx = sorted_pts[t, 0] - px
+                dy = sorted_pts[t, 1] - py
+                dz = sorted_pts[t, 2] - pz
+                if dx * dx + dy * dy + dz * dz <= r2:
+                    mx += coords[t, 0]
+                    my += coords[t, 1]
+                    mz += coords[t, 2]
+                    m += 1
+        counts[g] = m
+        if m < 3:
+            for k in range(3):
+                evals[g, k] = np.nan
+                normals[g, k] = np.nan
+            continue
+        mx /= m
+        my /= m
+        mz /= m
+        ex = coords[s, 0] - mx
+        ey = coords[s, 1] - my
+        ez = coords[s, 2] - mz
+        sxx, sxy, sxz = 0.0 + ex * ex, 0.0 + ex * ey, 0.0 + ex * ez
+        syy, syz, szz = 0.0 + ey * ey, 0.0 + ey * ez, 0.0 + ez * ez
+        for o in range(offsets.shape[0]):
+            c = _find(keys_u, base + offsets[o])
+            if c < 0:
+                continue
+            for t in range(starts[c], stops[c]):
+                if t == s:
+                    continue
+                dx = sorted_pts[t, 0] - px
+                dy = sorted_pts[t, 1] - py
+                dz = sorted_pts[t, 2] - pz
+                if dx * dx + dy * dy + dz * dz <= r2:
+                    ex = coords[t, 0] - mx
+                    ey = coords[t, 1] - my
+                    ez = coords[t, 2] - mz
+                    sxx += ex * ex
+                    sxy += ex * ey
+                    sxz += ex * ez
+                    syy += ey * ey
+                    syz += ey * ez
+                    szz += ez * ez
+        eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, g)
+
+
+class RadiusCells:
+    """The radius neighbourhoods of a cloud's valid points, implied by a hashed cell grid.
+
+    Nothing is listed until :meth:`lists` is called: :meth:`pca` computes each
+    neighbourhood's covariance eigen-decomposition straight from the cells
+    (the default scale of an unstructured cloud lists ~100-200 neighbours a
+    point: 0.5-0.8 GB for a million points). Rows, membership and sums are
+    those of the listed rows.
+    """
+
+    def __init__(self, grid, idx, n):
+        self._grid = grid
+        self.idx = idx  # valid points, in the caller's indexing
+        self.n = n  # rows, valid or not
+
+    @classmethod
+    def build(cls, points, idx, radius, n):
+        """For the points ``points[idx]`` (all valid) of an ``n``-row cloud; None if the grid is degenerate."""
+        grid = _prepare(np.asarray(points, dtype=np.float64)[idx], radius)
+        return None if grid is None else cls(grid, idx, n)
+
+    def lists(self):
+        """CSR ``(indptr, indices)`` over all ``n`` rows (invalid rows empty), in the caller's indexing."""
+        local_ptr, local = _fill(self._grid)
+        counts = np.zeros(self.n, dtype=np.int64)
+        counts[self.idx] = np.diff(local_ptr)
+        indptr = np.concatenate([[0], np.cumsum(counts)])
+        indices = self.idx.astype(local.dtype)[local] if len(self.idx) != self.n else local
+        return indptr, indices
+
+    def counts(self):
+        """Row sizes (the point itself included; 0 for invalid rows), without listing the rows."""
+        sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, order = self._grid
+        found = np.empty(len(sorted_pts), dtype=np.int64)
+        _scan(sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, np.zeros(0, dtype=np.int64),
+              order.astype(np.int64), np.zeros(1, dtype=np.int64), found)
+        out = np.zeros(self.n, dtype=np.int64)
+        out[self.idx[order]] = found
+        return out
+
+    def pca(self, points):
+        """Eigenvalues (ascending), unoriented smallest-eigenvalue eigenvectors and sizes of every
+        row, from the coordinates ``points`` (NaN rows where fewer than 3 neighbours, or invalid)."""
+        sorted_pts, keys_sorted, keys_u, starts, stops, offsets, r2, order = self._grid
+        evals = np.full((self.n, 3), np.nan)
+        normals = np.full((self.n, 3), np.nan)
+        counts = np.zeros(self.n, dtype=np.int64)
+        gid = self.idx[order].astype(np.int64)
+        # gathered once into the cells' order: the scans then read neighbours from memory
+        # nearby, not at random places of a randomly ordered cloud
+        coords = np.ascontiguousarray(np.asarray(points, dtype=np.float64)[gid])
+        _moments(sorted_pts, keys_sorted, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts)
+        return evals, normals, counts
+
+
+def _prepare(pts, radius):
+    """Points sorted by their cell of edge ``radius``, the cells' keys and ranges, the 27 key
+    offsets; None when the grid would be degenerate (radius tiny against the extent)."""
     lo = pts.min(axis=0)
     cell = np.floor((pts - lo) / radius).astype(np.int64) + 1
     dims = cell.max(axis=0) + 2
@@ -81,11 +208,17 @@ def radius_cells(points, radius):
     offsets = np.array([(dx * dims[1] + dy) * dims[2] + dz
                         for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)], dtype=np.int64)
     sorted_pts = np.ascontiguousarray(pts[order])
+    r2 = float(radius) * float(radius)
+    return sorted_pts, keys_sorted, keys_u, starts.astype(np.int64), stops.astype(np.int64), offsets, r2, order
+
+
+def _fill(grid):
+    """CSR rows of the prepared grid, in the order of ``points`` given to :func:`_prepare`."""
+    sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, order = grid
+    n = len(sorted_pts)
     dtype = np.int32 if n < np.iinfo(np.int32).max else np.int64
     counts = np.empty(n, dtype=np.int64)
-    r2 = float(radius) * float(radius)
     relabel = order.astype(dtype)
-    st, sp_ = starts.astype(np.int64), stops.astype(np.int64)
     _scan(sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, np.zeros(0, dtype=np.int64), relabel,
           np.zeros(1, dtype=dtype), counts)
     # rows in the caller's order: row of point order[s] holds counts[s] entries

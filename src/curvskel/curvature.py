@@ -202,11 +202,9 @@ def compute_curvature(points, neighborhoods: Neighborhoods, *, viewpoint=None,
     n = len(pts)
     if neighborhoods.n_points != n:
         raise ValueError(f"`neighborhoods` has {neighborhoods.n_points} rows but `points` has {n} points")
-    if neighborhoods.grid is not None:
-        from ._window import window_pca
-
-        valid, shape = neighborhoods.grid
-        evals, normals, sizes, _ = window_pca(pts, valid, shape, neighborhoods.parameters["window"])
+    implied = neighborhoods.implied_pca(pts)  # image windows, radius cells: nothing gathered
+    if implied is not None:
+        evals, normals, sizes = implied
     else:
         evals = np.empty((n, 3))
         normals = np.empty((n, 3))

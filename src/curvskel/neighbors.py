@@ -53,24 +53,49 @@ class Neighborhoods:
         ``radii`` work from it directly, and ``indptr``/``indices`` are only
         built when first asked for (a 21 x 21 window on a 640 x 480 frame
         would list 135 million neighbours).
+    cells : RadiusCells or None
+        For radius neighbourhoods of an unstructured cloud: the rows are
+        implied by a hashed cell grid in the same way (the automatic radius
+        lists 100-200 neighbours a point: 0.5-0.8 GB for a million points);
+        the curvature and ``sizes`` come from it, the lists only on demand.
     """
 
-    __slots__ = ("_indptr", "_indices", "_sizes", "method", "parameters", "grid")
+    __slots__ = ("_indptr", "_indices", "_sizes", "method", "parameters", "grid", "cells")
 
-    def __init__(self, indptr, indices, method: str, parameters: dict, *, grid=None):
+    def __init__(self, indptr, indices, method: str, parameters: dict, *, grid=None, cells=None):
         self._indptr = indptr
         self._indices = indices
         self._sizes = None
         self.method = method
         self.parameters = parameters
         self.grid = grid
+        self.cells = cells
 
     def _build(self):
+        if self.cells is not None:
+            self._indptr, self._indices = self.cells.lists()
+            return
         valid, (h, w) = self.grid
         indptr = np.concatenate([[0], np.cumsum(self.sizes)])
         indices = np.empty(int(indptr[-1]), dtype=_index_dtype(h * w))
         _window_fill(valid, h, w, self.parameters["window"] // 2, indptr, indices)
         self._indptr, self._indices = indptr, indices
+
+    def implied_pca(self, points):
+        """``(eigenvalues, normals, sizes)`` of rows implied by a grid or cells and not listed
+        (see :func:`~curvskel.curvature.compute_curvature`); None for listed rows."""
+        if self._indptr is not None:
+            return None
+        if self.grid is not None:
+            from ._window import window_pca
+
+            valid, shape = self.grid
+            return window_pca(points, valid, shape, self.parameters["window"])[:3]
+        evals, normals, sizes = self.cells.pca(points)
+        if self._sizes is None:
+            sizes.flags.writeable = False
+            self._sizes = sizes
+        return evals, normals, sizes
 
     @property
     def indptr(self) -> NDArray[np.int64]:
@@ -88,14 +113,22 @@ class Neighborhoods:
     def n_points(self) -> int:
         if self.grid is not None:
             return int(self.grid[0].shape[0])
+        if self.cells is not None:
+            return int(self.cells.n)
         return int(self._indptr.shape[0] - 1)
 
     @property
     def sizes(self) -> NDArray[np.int64]:
-        """Number of neighbours of each point (itself included); read-only for image windows,
-        whose counts are taken once from the grid."""
+        """Number of neighbours of each point (itself included); read-only for image windows
+        and cells, whose counts are taken once from the grid."""
+        if self.cells is not None and self._indptr is None:
+            if self._sizes is None:
+                counts = self.cells.counts()
+                counts.flags.writeable = False
+                self._sizes = counts
+            return self._sizes
         if self.grid is None:
-            return np.diff(self._indptr)
+            return np.diff(self.indptr)
         if self._sizes is None:
             from ._window import window_counts
 
@@ -138,13 +171,13 @@ class Neighborhoods:
         else:
             rows = np.asarray(rows, dtype=np.int64)
             out = np.full(self.n_points, np.nan)
-        if self._indptr is None:
+        if self.grid is not None and self._indptr is None:
             from ._window import window_radii
 
             valid, (h, w) = self.grid
             window_radii(pts, valid, h, w, self.parameters["window"] // 2, rows, out)
         else:
-            _farthest(pts, self._indptr, self._indices, rows, out)
+            _farthest(pts, self.indptr, self.indices, rows, out)
         return out
 
 
@@ -304,8 +337,10 @@ def neighbors_radius(points, radius: float, *, valid=None, shape=None) -> Neighb
         Each row starts with the point itself; the others follow in no
         particular order. ``parameters["search"]`` says how they were found
         (``"pixel-window"`` on pinhole views, else ``"cell-grid"``: a hashed
-        grid of radius-sized cells scanned in compiled code, with only the
-        result held in memory; ``"kd-tree"`` where the grid would be degenerate).
+        grid of radius-sized cells scanned in compiled code; its rows are
+        implied, not listed: the curvature is summed straight from the cells
+        and ``indptr``/``indices`` are built only when asked for;
+        ``"kd-tree"`` where the grid would be degenerate).
     """
     pts, idx = _valid_subset(points, valid)
     radius = check_positive(radius, "radius")
@@ -322,16 +357,11 @@ def neighbors_radius(points, radius: float, *, valid=None, shape=None) -> Neighb
             found = radius_windows(pts, ok, (h, w), radius, camera, _index_dtype(len(pts)))
             if found is not None:
                 return Neighborhoods(found[0], found[1], "radius", {"radius": radius, "search": "pixel-window"})
-    from ._cellgrid import radius_cells
+    from ._cellgrid import RadiusCells
 
-    found = radius_cells(pts[idx], radius)
-    if found is not None:
-        local_ptr, local = found
-        counts = np.zeros(len(pts), dtype=np.int64)
-        counts[idx] = np.diff(local_ptr)
-        indptr = np.concatenate([[0], np.cumsum(counts)])
-        indices = idx.astype(local.dtype)[local] if len(idx) != len(pts) else local
-        return Neighborhoods(indptr, indices, "radius", {"radius": radius, "search": "cell-grid"})
+    cells = RadiusCells.build(pts, idx, radius, len(pts))
+    if cells is not None:  # rows implied by the cells: listed only if asked for
+        return Neighborhoods(None, None, "radius", {"radius": radius, "search": "cell-grid"}, cells=cells)
     order = morton_order(pts[idx])
     pairs = order[_tree(pts[idx[order]]).query_pairs(radius, output_type="ndarray")]
     m = len(idx)
