@@ -171,8 +171,9 @@ class RadiusCells:
         """Row sizes (the point itself included; 0 for invalid rows), without listing the rows."""
         sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, order = self._grid
         found = np.empty(len(sorted_pts), dtype=np.int64)
+        dtype = _index_dtype(len(sorted_pts))  # the signature _fill compiles
         _scan(sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, np.zeros(0, dtype=np.int64),
-              order.astype(np.int64), np.zeros(1, dtype=np.int64), found)
+              order.astype(dtype), np.zeros(1, dtype=dtype), found)
         out = np.zeros(self.n, dtype=np.int64)
         out[self.idx[order]] = found
         return out
@@ -190,6 +191,11 @@ class RadiusCells:
         coords = np.ascontiguousarray(np.asarray(points, dtype=np.float64)[gid])
         _moments(sorted_pts, keys_sorted, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts)
         return evals, normals, counts
+
+
+def _index_dtype(n: int):
+    """Index dtype of CSR rows over ``n`` points."""
+    return np.int32 if n < np.iinfo(np.int32).max else np.int64
 
 
 def _prepare(pts, radius):
@@ -216,7 +222,7 @@ def _fill(grid):
     """CSR rows of the prepared grid, in the order of ``points`` given to :func:`_prepare`."""
     sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, order = grid
     n = len(sorted_pts)
-    dtype = np.int32 if n < np.iinfo(np.int32).max else np.int64
+    dtype = _index_dtype(n)
     counts = np.empty(n, dtype=np.int64)
     relabel = order.astype(dtype)
     _scan(sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, np.zeros(0, dtype=np.int64), relabel,

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from ._cellgrid import RadiusCells, _index_dtype
 from ._stats import median
 from ._validation import as_points, check_positive, check_positive_int, check_shape
 
@@ -229,10 +230,6 @@ def _tree(points):
     return cKDTree(points, balanced_tree=False, compact_nodes=False)
 
 
-def _index_dtype(n: int):
-    return np.int32 if n < np.iinfo(np.int32).max else np.int64
-
-
 def _valid_subset(points, valid):
     pts = as_points(points, allow_nonfinite=valid is not None)
     if valid is None:
@@ -357,8 +354,6 @@ def neighbors_radius(points, radius: float, *, valid=None, shape=None) -> Neighb
             found = radius_windows(pts, ok, (h, w), radius, camera, _index_dtype(len(pts)))
             if found is not None:
                 return Neighborhoods(found[0], found[1], "radius", {"radius": radius, "search": "pixel-window"})
-    from ._cellgrid import RadiusCells
-
     cells = RadiusCells.build(pts, idx, radius, len(pts))
     if cells is not None:  # rows implied by the cells: listed only if asked for
         return Neighborhoods(None, None, "radius", {"radius": radius, "search": "cell-grid"}, cells=cells)
