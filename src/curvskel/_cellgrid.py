@@ -142,8 +142,8 @@ class RadiusCells:
 
     Nothing is listed until :meth:`lists` is called: :meth:`pca` computes each
     neighbourhood's covariance eigen-decomposition straight from the cells
-    (the default scale of an unstructured cloud lists ~100-200 neighbours a
-    point: 0.5-0.8 GB for a million points). Rows, membership and sums are
+    (the default scale of an unstructured cloud lists 100-450 neighbours a
+    point: 0.5 GB and more for a million points). Rows, membership and sums are
     those of the listed rows.
     """
 

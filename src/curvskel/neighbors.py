@@ -57,7 +57,7 @@ class Neighborhoods:
     cells : RadiusCells or None
         For radius neighbourhoods of an unstructured cloud: the rows are
         implied by a hashed cell grid in the same way (the automatic radius
-        lists 100-200 neighbours a point: 0.5-0.8 GB for a million points);
+        lists 100-450 neighbours a point: 0.5 GB and more for a million points);
         the curvature and ``sizes`` come from it, the lists only on demand.
     """
 
