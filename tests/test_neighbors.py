@@ -399,3 +399,30 @@ def test_spacing_and_noise_read_an_existing_knn_table():
     # a table too small for the noise fit (k < NOISE_K) is not used: same answer
     small = neighbors_knn(pts, 5, valid=valid)
     assert estimate_noise(pts, valid=valid, neighborhoods=small) == estimate_noise(pts, valid=valid)
+
+
+@pytest.mark.parametrize("radius", [0.004, 0.012, 0.03])
+def test_pixel_window_radius_rows_are_implied_and_bit_identical_to_the_lists(radius):
+    """On a pinhole frame the radius rows are implied by the pixel windows: the curvature is
+    summed from the windows (nothing listed) and equals the gathered kernel on the listed
+    rows bit for bit; sizes, lists and the kd-tree's sets agree."""
+    from curvskel.curvature import _pca, compute_curvature
+
+    cloud = _camera_frame()
+    pts, ok = cloud.points, cloud.valid
+    nb = neighbors_radius(pts, radius, valid=ok, shape=cloud.shape)
+    assert nb.parameters["search"] == "pixel-window"
+    field = compute_curvature(pts, nb)
+    assert nb._indptr is None  # the curvature listed nothing
+    sizes = nb.sizes.copy()
+    evals = np.empty((len(pts), 3))
+    normals = np.empty((len(pts), 3))
+    _pca(pts, nb.indptr, nb.indices, evals, normals)
+    np.testing.assert_array_equal(sizes, np.diff(nb.indptr))
+    np.testing.assert_array_equal(field.eigenvalues, evals)
+    listed = compute_curvature(pts, nb)
+    np.testing.assert_array_equal(field.curvature, listed.curvature)
+    np.testing.assert_array_equal(field.normals, listed.normals)
+    kd = neighbors_radius(pts, radius, valid=ok)  # no shape: the cell grid
+    for i in np.flatnonzero(ok)[::37]:
+        assert set(nb[i]) == set(kd[i])

@@ -12,7 +12,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["fit_pinhole", "radius_windows", "PINHOLE_TOLERANCE_PX"]
+from ._cellgrid import _index_dtype
+from ._eigen import eig3_moments
+
+__all__ = ["fit_pinhole", "RadiusPixels", "PINHOLE_TOLERANCE_PX"]
 
 #: The cloud is a pinhole view when the fitted projection reproduces every
 #: valid pixel's column and row to within this many pixels.
@@ -82,22 +85,126 @@ def _scan(points, valid, h, w, r, fx, fy, indptr, out, counts):  # pragma: no co
         counts[i] = n
 
 
-def radius_windows(points, valid, shape, radius, camera, index_dtype):
-    """CSR ``(indptr, indices)`` of the radius neighbourhoods, or None if the camera is too close.
+@numba.njit(parallel=True, cache=True)
+def _moments(points, valid, h, w, r, fx, fy, coords, evals, normals, counts):  # pragma: no cover - compiled
+    """PCA of every valid pixel's radius neighbourhood straight from its pixel window.
 
-    ``camera`` is ``(fx, fy, cx, cy)`` from :func:`fit_pinhole`. The bound on
-    the pixel window needs every point deeper than ``radius``.
+    Membership is decided on ``points`` exactly as :func:`_scan` does and the
+    neighbours are visited in the order it writes them (the pixel itself,
+    then the window row by row), twice, once per centred pass; the sums over
+    ``coords`` are those of the gathered kernel (``curvature._pca`` on the
+    listed rows), bit for bit.
     """
-    h, w = shape
-    pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-    ok = np.ascontiguousarray(valid, dtype=np.bool_).reshape(-1)
-    if not (pts[ok, 2] > radius).all():
-        return None
-    fx, fy, _, _ = camera  # the window bound needs the focal lengths only
-    counts = np.zeros(h * w, dtype=np.int64)
-    _scan(pts, ok, h, w, float(radius), fx, fy, np.zeros(0, dtype=np.int64), np.zeros(1, dtype=index_dtype),
-          counts)
-    indptr = np.concatenate([[0], np.cumsum(counts)])
-    indices = np.empty(int(indptr[-1]), dtype=index_dtype)
-    _scan(pts, ok, h, w, float(radius), fx, fy, indptr, indices, counts)
-    return indptr, indices
+    r2 = r * r
+    for i in numba.prange(h * w):
+        if not valid[i]:
+            continue
+        a = np.empty((3, 3))
+        v = np.empty((3, 3))
+        row, col = i // w, i % w
+        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+        zmin = pz - r
+        hu = int(np.ceil(fx * r * (pz + abs(px)) / (pz * zmin))) + 1
+        hv = int(np.ceil(fy * r * (pz + abs(py)) / (pz * zmin))) + 1
+        r0, r1 = max(0, row - hv), min(h, row + hv + 1)
+        c0, c1 = max(0, col - hu), min(w, col + hu + 1)
+        # the gathered kernel's sums start at 0.0 and take the point itself first
+        mx, my, mz = 0.0 + coords[i, 0], 0.0 + coords[i, 1], 0.0 + coords[i, 2]
+        m = 1
+        for rr in range(r0, r1):
+            for cc in range(c0, c1):
+                j = rr * w + cc
+                if j != i and valid[j]:
+                    dx = points[j, 0] - px
+                    dy = points[j, 1] - py
+                    dz = points[j, 2] - pz
+                    if dx * dx + dy * dy + dz * dz <= r2:
+                        mx += coords[j, 0]
+                        my += coords[j, 1]
+                        mz += coords[j, 2]
+                        m += 1
+        counts[i] = m
+        if m < 3:
+            for k in range(3):
+                evals[i, k] = np.nan
+                normals[i, k] = np.nan
+            continue
+        mx /= m
+        my /= m
+        mz /= m
+        ex = coords[i, 0] - mx
+        ey = coords[i, 1] - my
+        ez = coords[i, 2] - mz
+        sxx, sxy, sxz = 0.0 + ex * ex, 0.0 + ex * ey, 0.0 + ex * ez
+        syy, syz, szz = 0.0 + ey * ey, 0.0 + ey * ez, 0.0 + ez * ez
+        for rr in range(r0, r1):
+            for cc in range(c0, c1):
+                j = rr * w + cc
+                if j != i and valid[j]:
+                    dx = points[j, 0] - px
+                    dy = points[j, 1] - py
+                    dz = points[j, 2] - pz
+                    if dx * dx + dy * dy + dz * dz <= r2:
+                        ex = coords[j, 0] - mx
+                        ey = coords[j, 1] - my
+                        ez = coords[j, 2] - mz
+                        sxx += ex * ex
+                        sxy += ex * ey
+                        sxz += ex * ez
+                        syy += ey * ey
+                        syz += ey * ez
+                        szz += ez * ez
+        eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i)
+
+
+class RadiusPixels:
+    """The radius neighbourhoods of a pinhole frame, implied by the pixel windows that hold them.
+
+    As :class:`curvskel._cellgrid.RadiusCells`: :meth:`pca` sums each ball
+    straight from its window, :meth:`lists` writes the CSR rows only when
+    asked for. ``points`` (kept) decides membership.
+    """
+
+    def __init__(self, points, valid, shape, radius, camera):
+        self._points = points
+        self._valid = valid
+        self.shape = shape
+        self.radius = float(radius)
+        self._f = camera[:2]  # the window bound needs the focal lengths only
+        self.n = shape[0] * shape[1]
+
+    @classmethod
+    def build(cls, points, valid, shape, radius, camera):
+        """None if the camera is too close (the window bound needs every point deeper than ``radius``)."""
+        pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        ok = np.ascontiguousarray(valid, dtype=np.bool_).reshape(-1)
+        if not (pts[ok, 2] > radius).all():
+            return None
+        return cls(pts, ok, tuple(shape), radius, camera)
+
+    def counts(self):
+        """Row sizes (the pixel itself included; 0 for invalid pixels), without listing the rows."""
+        h, w = self.shape
+        counts = np.zeros(self.n, dtype=np.int64)
+        _scan(self._points, self._valid, h, w, self.radius, *self._f, np.zeros(0, dtype=np.int64),
+              np.zeros(1, dtype=_index_dtype(self.n)), counts)
+        return counts
+
+    def lists(self):
+        """CSR ``(indptr, indices)``, each row led by its own pixel."""
+        h, w = self.shape
+        counts = self.counts()
+        indptr = np.concatenate([[0], np.cumsum(counts)])
+        indices = np.empty(int(indptr[-1]), dtype=_index_dtype(self.n))
+        _scan(self._points, self._valid, h, w, self.radius, *self._f, indptr, indices, counts)
+        return indptr, indices
+
+    def pca(self, points):
+        """Eigenvalues (ascending), unoriented normals and sizes of every pixel's ball, from ``points``."""
+        h, w = self.shape
+        evals = np.full((self.n, 3), np.nan)
+        normals = np.full((self.n, 3), np.nan)
+        counts = np.zeros(self.n, dtype=np.int64)
+        _moments(self._points, self._valid, h, w, self.radius, *self._f,
+                 np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3), evals, normals, counts)
+        return evals, normals, counts

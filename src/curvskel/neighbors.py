@@ -54,27 +54,29 @@ class Neighborhoods:
         ``radii`` work from it directly, and ``indptr``/``indices`` are only
         built when first asked for (a 21 x 21 window on a 640 x 480 frame
         would list 135 million neighbours).
-    cells : RadiusCells or None
-        For radius neighbourhoods of an unstructured cloud: the rows are
-        implied by a hashed cell grid in the same way (the automatic radius
-        lists 100-450 neighbours a point: 0.5 GB and more for a million points);
-        the curvature and ``sizes`` come from it, the lists only on demand.
+    balls : RadiusCells, RadiusPixels or None
+        For radius neighbourhoods: the rows are implied by the search that
+        finds them (a hashed cell grid, or the pixel windows that provably
+        hold the balls of a pinhole frame) in the same way (the automatic
+        radius lists 100-450 neighbours a point: 0.5 GB and more for a million
+        points); the curvature and ``sizes`` come from it, the lists only on
+        demand.
     """
 
-    __slots__ = ("_indptr", "_indices", "_sizes", "method", "parameters", "grid", "cells")
+    __slots__ = ("_indptr", "_indices", "_sizes", "method", "parameters", "grid", "balls")
 
-    def __init__(self, indptr, indices, method: str, parameters: dict, *, grid=None, cells=None):
+    def __init__(self, indptr, indices, method: str, parameters: dict, *, grid=None, balls=None):
         self._indptr = indptr
         self._indices = indices
         self._sizes = None
         self.method = method
         self.parameters = parameters
         self.grid = grid
-        self.cells = cells
+        self.balls = balls
 
     def _build(self):
-        if self.cells is not None:
-            self._indptr, self._indices = self.cells.lists()
+        if self.balls is not None:
+            self._indptr, self._indices = self.balls.lists()
             return
         valid, (h, w) = self.grid
         indptr = np.concatenate([[0], np.cumsum(self.sizes)])
@@ -83,7 +85,7 @@ class Neighborhoods:
         self._indptr, self._indices = indptr, indices
 
     def implied_pca(self, points):
-        """``(eigenvalues, normals, sizes)`` of rows implied by a grid or cells and not listed
+        """``(eigenvalues, normals, sizes)`` of rows implied by a grid or a radius search and not listed
         (see :func:`~curvskel.curvature.compute_curvature`); None for listed rows."""
         if self._indptr is not None:
             return None
@@ -92,7 +94,7 @@ class Neighborhoods:
 
             valid, shape = self.grid
             return window_pca(points, valid, shape, self.parameters["window"])[:3]
-        evals, normals, sizes = self.cells.pca(points)
+        evals, normals, sizes = self.balls.pca(points)
         if self._sizes is None:
             sizes.flags.writeable = False
             self._sizes = sizes
@@ -114,17 +116,17 @@ class Neighborhoods:
     def n_points(self) -> int:
         if self.grid is not None:
             return int(self.grid[0].shape[0])
-        if self.cells is not None:
-            return int(self.cells.n)
+        if self.balls is not None:
+            return int(self.balls.n)
         return int(self._indptr.shape[0] - 1)
 
     @property
     def sizes(self) -> NDArray[np.int64]:
         """Number of neighbours of each point (itself included); read-only for image windows
-        and cells, whose counts are taken once from the grid."""
-        if self.cells is not None and self._indptr is None:
+        and radius searches, whose counts are taken once."""
+        if self.balls is not None and self._indptr is None:
             if self._sizes is None:
-                counts = self.cells.counts()
+                counts = self.balls.counts()
                 counts.flags.writeable = False
                 self._sizes = counts
             return self._sizes
@@ -334,15 +336,15 @@ def neighbors_radius(points, radius: float, *, valid=None, shape=None) -> Neighb
         Each row starts with the point itself; the others follow in no
         particular order. ``parameters["search"]`` says how they were found
         (``"pixel-window"`` on pinhole views, else ``"cell-grid"``: a hashed
-        grid of radius-sized cells scanned in compiled code; its rows are
-        implied, not listed: the curvature is summed straight from the cells
-        and ``indptr``/``indices`` are built only when asked for;
-        ``"kd-tree"`` where the grid would be degenerate).
+        grid of radius-sized cells scanned in compiled code; ``"kd-tree"``
+        where the grid would be degenerate). The rows of the first two are
+        implied, not listed: the curvature is summed straight from the scan
+        and ``indptr``/``indices`` are built only when asked for.
     """
     pts, idx = _valid_subset(points, valid)
     radius = check_positive(radius, "radius")
     if shape is not None:
-        from ._organized import fit_pinhole, radius_windows
+        from ._organized import RadiusPixels, fit_pinhole
 
         h, w = check_shape(shape)
         if h * w != len(pts):
@@ -351,12 +353,12 @@ def neighbors_radius(points, radius: float, *, valid=None, shape=None) -> Neighb
         ok[idx] = True
         camera = fit_pinhole(pts, ok, (h, w))
         if camera is not None:
-            found = radius_windows(pts, ok, (h, w), radius, camera, _index_dtype(len(pts)))
-            if found is not None:
-                return Neighborhoods(found[0], found[1], "radius", {"radius": radius, "search": "pixel-window"})
+            balls = RadiusPixels.build(pts, ok, (h, w), radius, camera)
+            if balls is not None:  # rows implied by the pixel windows: listed only if asked for
+                return Neighborhoods(None, None, "radius", {"radius": radius, "search": "pixel-window"}, balls=balls)
     cells = RadiusCells.build(pts, idx, radius, len(pts))
     if cells is not None:  # rows implied by the cells: listed only if asked for
-        return Neighborhoods(None, None, "radius", {"radius": radius, "search": "cell-grid"}, cells=cells)
+        return Neighborhoods(None, None, "radius", {"radius": radius, "search": "cell-grid"}, balls=cells)
     order = morton_order(pts[idx])
     pairs = order[_tree(pts[idx[order]]).query_pairs(radius, output_type="ndarray")]
     m = len(idx)
