@@ -176,8 +176,9 @@ class RadiusPixels:
     @classmethod
     def build(cls, points, valid, shape, radius, camera):
         """None if the camera is too close (the window bound needs every point deeper than ``radius``)."""
-        pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-        ok = np.ascontiguousarray(valid, dtype=np.bool_).reshape(-1)
+        # copies: the rows are listed later, from the cloud as it is now
+        pts = np.array(points, dtype=np.float64).reshape(-1, 3)
+        ok = np.array(valid, dtype=np.bool_).reshape(-1)
         if not (pts[ok, 2] > radius).all():
             return None
         return cls(pts, ok, tuple(shape), radius, camera)
