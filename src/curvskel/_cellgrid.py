@@ -14,7 +14,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ._eigen import eig3_moments
+from ._eigen import NO_MOMENTS, add_centred, eig3_moments
 
 __all__ = ["RadiusCells"]
 
@@ -109,11 +109,7 @@ def _moments(sorted_pts, cells, keys_u, starts, stops, offsets, r2, gid, coords,
         mx /= m
         my /= m
         mz /= m
-        ex = coords[s, 0] - mx
-        ey = coords[s, 1] - my
-        ez = coords[s, 2] - mz
-        sxx, sxy, sxz = 0.0 + ex * ex, 0.0 + ex * ey, 0.0 + ex * ez
-        syy, syz, szz = 0.0 + ey * ey, 0.0 + ey * ez, 0.0 + ez * ez
+        sums = add_centred(NO_MOMENTS, coords, s, mx, my, mz)  # the point itself first
         for o in range(offsets.shape[0]):
             c = _find(keys_u, base + offsets[o])
             if c < 0:
@@ -125,16 +121,8 @@ def _moments(sorted_pts, cells, keys_u, starts, stops, offsets, r2, gid, coords,
                 dy = sorted_pts[t, 1] - py
                 dz = sorted_pts[t, 2] - pz
                 if dx * dx + dy * dy + dz * dz <= r2:
-                    ex = coords[t, 0] - mx
-                    ey = coords[t, 1] - my
-                    ez = coords[t, 2] - mz
-                    sxx += ex * ex
-                    sxy += ex * ey
-                    sxz += ex * ez
-                    syy += ey * ey
-                    syz += ey * ez
-                    szz += ez * ez
-        eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, g)
+                    sums = add_centred(sums, coords, t, mx, my, mz)
+        eig3_moments(sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], m, a, v, evals, normals, g)
 
 
 class RadiusCells:

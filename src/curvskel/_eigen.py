@@ -142,6 +142,23 @@ def eig3(a, v, evals, normals, i):  # pragma: no cover - compiled
     normals[i, 2] = e2 / norm
 
 
+#: Second-moment sums (sxx, sxy, sxz, syy, syz, szz) of no point yet.
+NO_MOMENTS = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@numba.njit(cache=True, inline="always")
+def add_centred(s, points, q, mx, my, mz):  # pragma: no cover - compiled
+    """The second-moment sums ``s`` plus point ``points[q]`` centred on (mx, my, mz).
+
+    The second pass of every centred covariance here (gathered rows, image
+    windows, radius balls), so all of them sum in the same order.
+    """
+    dx = points[q, 0] - mx
+    dy = points[q, 1] - my
+    dz = points[q, 2] - mz
+    return (s[0] + dx * dx, s[1] + dx * dy, s[2] + dx * dz, s[3] + dy * dy, s[4] + dy * dz, s[5] + dz * dz)
+
+
 @numba.njit(cache=True, inline="always")
 def eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i):  # pragma: no cover - compiled
     """:func:`eig3` of the covariance whose centred second moments (sums) over ``m`` points are given."""

@@ -13,7 +13,7 @@ import numba
 import numpy as np
 
 from ._cellgrid import _index_dtype
-from ._eigen import eig3_moments
+from ._eigen import NO_MOMENTS, add_centred, eig3_moments
 
 __all__ = ["fit_pinhole", "RadiusPixels", "PINHOLE_TOLERANCE_PX"]
 
@@ -132,11 +132,7 @@ def _moments(points, valid, h, w, r, fx, fy, coords, evals, normals, counts):  #
         mx /= m
         my /= m
         mz /= m
-        ex = coords[i, 0] - mx
-        ey = coords[i, 1] - my
-        ez = coords[i, 2] - mz
-        sxx, sxy, sxz = 0.0 + ex * ex, 0.0 + ex * ey, 0.0 + ex * ez
-        syy, syz, szz = 0.0 + ey * ey, 0.0 + ey * ez, 0.0 + ez * ez
+        s = add_centred(NO_MOMENTS, coords, i, mx, my, mz)  # the point itself first
         for rr in range(r0, r1):
             for cc in range(c0, c1):
                 j = rr * w + cc
@@ -145,16 +141,8 @@ def _moments(points, valid, h, w, r, fx, fy, coords, evals, normals, counts):  #
                     dy = points[j, 1] - py
                     dz = points[j, 2] - pz
                     if dx * dx + dy * dy + dz * dz <= r2:
-                        ex = coords[j, 0] - mx
-                        ey = coords[j, 1] - my
-                        ez = coords[j, 2] - mz
-                        sxx += ex * ex
-                        sxy += ex * ey
-                        sxz += ex * ez
-                        syy += ey * ey
-                        syz += ey * ez
-                        szz += ez * ez
-        eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i)
+                        s = add_centred(s, coords, j, mx, my, mz)
+        eig3_moments(s[0], s[1], s[2], s[3], s[4], s[5], m, a, v, evals, normals, i)
 
 
 class RadiusPixels:

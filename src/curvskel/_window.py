@@ -27,7 +27,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ._eigen import eig3_moments
+from ._eigen import NO_MOMENTS, add_centred, eig3_moments
 
 #: Statistics per pixel: count, mean (3), centred second moments (xx, xy, xz, yy, yz, zz).
 _NSTAT = 10
@@ -321,21 +321,13 @@ def _direct_pass(points, valid, h, w, half, evals, normals, counts):  # pragma: 
             mx /= m
             my /= m
             mz /= m
-            sxx = sxy = sxz = syy = syz = szz = 0.0
+            s = NO_MOMENTS
             for rr in range(r0, r1):
                 for cc in range(c0, c1):
                     j = rr * w + cc
                     if valid[j]:
-                        dx = points[j, 0] - mx
-                        dy = points[j, 1] - my
-                        dz = points[j, 2] - mz
-                        sxx += dx * dx
-                        sxy += dx * dy
-                        sxz += dx * dz
-                        syy += dy * dy
-                        syz += dy * dz
-                        szz += dz * dz
-            eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i)
+                        s = add_centred(s, points, j, mx, my, mz)
+            eig3_moments(s[0], s[1], s[2], s[3], s[4], s[5], m, a, v, evals, normals, i)
 
 
 @numba.njit(cache=True, inline="always")

@@ -8,7 +8,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from ._eigen import eig3_moments
+from ._eigen import NO_MOMENTS, add_centred, eig3_moments
 from ._validation import as_points
 from .neighbors import Neighborhoods
 
@@ -78,19 +78,10 @@ def _pca(points, indptr, indices, evals, normals):  # pragma: no cover - compile
             mx /= m
             my /= m
             mz /= m
-            sxx = sxy = sxz = syy = syz = szz = 0.0
+            s = NO_MOMENTS
             for j in range(start, stop):
-                q = indices[j]
-                dx = points[q, 0] - mx
-                dy = points[q, 1] - my
-                dz = points[q, 2] - mz
-                sxx += dx * dx
-                sxy += dx * dy
-                sxz += dx * dz
-                syy += dy * dy
-                syz += dy * dz
-                szz += dz * dz
-            eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i)
+                s = add_centred(s, points, indices[j], mx, my, mz)
+            eig3_moments(s[0], s[1], s[2], s[3], s[4], s[5], m, a, v, evals, normals, i)
 
 
 @numba.njit(cache=True)
