@@ -93,9 +93,10 @@ class Neighborhoods:
             from ._window import window_pca
 
             valid, shape = self.grid
-            return window_pca(points, valid, shape, self.parameters["window"])[:3]
-        evals, normals, sizes = self.balls.pca(points)
-        if self._sizes is None:
+            evals, normals, sizes, _ = window_pca(points, valid, shape, self.parameters["window"])
+        else:
+            evals, normals, sizes = self.balls.pca(points)
+        if self._sizes is None:  # the rows' sizes depend on the grid or search only: kept for `sizes`
             sizes.flags.writeable = False
             self._sizes = sizes
         return evals, normals, sizes
