@@ -231,13 +231,15 @@ def _neighborhoods(cloud: PointCloud, k, radius, window, rng, scale: ScaleChoice
                             f"got {type(scale).__name__}")
         if given:
             raise ValueError(f"give either `scale` or `{given[0][0]}`, not both")
+        if scale.window is not None and not cloud.organized:
+            raise ValueError("`scale` holds a pixel window, which needs an organized cloud; "
+                             "choose it with choose_radius for unstructured clouds")
+        # the chosen window or radius, built below as if given
+        choice = scale
         if scale.window is not None:
-            if not cloud.organized:
-                raise ValueError("`scale` holds a pixel window, which needs an organized cloud; "
-                                 "choose it with choose_radius for unstructured clouds")
-            return neighbors_window(cloud.valid, cloud.shape, scale.window), scale
-        return neighbors_radius(cloud.points, check_positive(scale.radius, "scale.radius"), valid=cloud.valid,
-                                shape=cloud.shape), scale
+            window = scale.window
+        else:
+            radius = scale.radius
     if k is not None:
         k = check_positive_int(k, "k", minimum=3)
         nb = neighbors_knn(cloud.points, k, valid=cloud.valid)
