@@ -431,3 +431,8 @@ def test_radius_cells_curvature_equals_the_gathered_lists_bit_for_bit(radius):
     np.testing.assert_array_equal(field.normals, listed.normals)
     assert field.n_degenerate == listed.n_degenerate
     assert np.isnan(field.curvature[~valid]).all()
+    # other coordinates than the grid was built from (membership stays the built one): the sums
+    # are taken over the given coordinates, as the gathered kernel does with the same rows
+    moved = pts * 1.001 + 0.25
+    _pca(moved, nb.indptr, nb.indices, evals, normals)
+    np.testing.assert_array_equal(compute_curvature(moved, nb).eigenvalues, evals)

@@ -343,6 +343,30 @@ def test_degenerate_cell_grid_falls_back_to_kdtree():
     assert set(nb[0].tolist()) == {0, 1} and nb.sizes[2] == 1
 
 
+
+@pytest.mark.parametrize("edge", [0.05, 0.3, 2.0])
+def test_sort_cells_groups_points_by_their_numpy_cell(edge):
+    """The compiled cell keys equal the plain numpy formula (floor of the offset from the lowest
+    corner, cells numbered from 1), at a survey offset and on a subset; each cell's run holds
+    exactly the points with its key, in input order within the cell."""
+    from curvskel._cellgrid import sort_cells
+
+    rng = np.random.default_rng(3)
+    pts = rng.random((3000, 3)) * [4.0, 3.0, 0.2] + [5e5, -2e6, 80.0]
+    idx = np.flatnonzero(rng.random(3000) > 0.2)
+    order, keys_sorted, keys_u, starts, stops, dims = sort_cells(pts, idx, edge)
+    sub = pts[idx]
+    cell = np.floor((sub - sub.min(axis=0)) / edge).astype(np.int64) + 1
+    np.testing.assert_array_equal(dims, cell.max(axis=0) + 2)
+    keys = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
+    np.testing.assert_array_equal(keys_sorted, keys[order])
+    np.testing.assert_array_equal(order, np.argsort(keys, kind="stable"))
+    np.testing.assert_array_equal(keys_u, np.unique(keys))
+    for c in range(len(keys_u)):
+        np.testing.assert_array_equal(np.sort(order[starts[c]:stops[c]]), np.flatnonzero(keys == keys_u[c]))
+    assert sort_cells(pts, idx, 1e-14) is None  # more than 2**62 cells
+
+
 # ------------------------------------------------------ windows without neighbour lists
 
 

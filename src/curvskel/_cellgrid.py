@@ -16,7 +16,7 @@ import numpy as np
 
 from ._eigen import NO_MOMENTS, add_centred, eig3_moments
 
-__all__ = ["RadiusCells"]
+__all__ = ["RadiusCells", "sort_cells"]
 
 
 @numba.njit(cache=True, inline="always")
@@ -125,6 +125,16 @@ def _moments(sorted_pts, cells, keys_u, starts, stops, offsets, r2, gid, coords,
         eig3_moments(sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], m, a, v, evals, normals, g)
 
 
+@numba.njit(cache=True)
+def _same_rows(points, rows, block):  # pragma: no cover - compiled
+    """Whether ``points[rows]`` equals ``block`` (NaN-free), without gathering it."""
+    for s in range(rows.shape[0]):
+        for a in range(3):
+            if points[rows[s], a] != block[s, a]:
+                return False
+    return True
+
+
 class RadiusCells:
     """The radius neighbourhoods of a cloud's valid points, implied by a hashed cell grid.
 
@@ -143,7 +153,7 @@ class RadiusCells:
     @classmethod
     def build(cls, points, idx, radius, n):
         """For the points ``points[idx]`` (all valid) of an ``n``-row cloud; None if the grid is degenerate."""
-        grid = _prepare(np.asarray(points, dtype=np.float64)[idx], radius)
+        grid = _prepare(np.ascontiguousarray(points, dtype=np.float64), np.asarray(idx, dtype=np.int64), radius)
         return None if grid is None else cls(grid, idx, n)
 
     def lists(self):
@@ -174,11 +184,66 @@ class RadiusCells:
         normals = np.full((self.n, 3), np.nan)
         counts = np.zeros(self.n, dtype=np.int64)
         gid = self.idx[order].astype(np.int64)
-        # gathered once into the cells' order: the scans then read neighbours from memory
-        # nearby, not at random places of a randomly ordered cloud
-        coords = np.ascontiguousarray(np.asarray(points, dtype=np.float64)[gid])
+        pts = np.ascontiguousarray(points, dtype=np.float64)
+        # in the cells' order, so that the scans read neighbours from memory nearby, not at
+        # random places of a randomly ordered cloud: the grid's own copy when the coordinates
+        # are those it was built from (the usual case: no second copy of the cloud)
+        coords = sorted_pts if _same_rows(pts, gid, sorted_pts) else pts[gid]
         _moments(sorted_pts, keys_sorted, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts)
         return evals, normals, counts
+
+
+@numba.njit(cache=True)
+def _extent(points, idx, edge):  # pragma: no cover - compiled
+    """Lowest corner of ``points[idx]`` and the largest cell number ``floor((p - lo) / edge)`` per axis."""
+    lo = np.empty(3)
+    top = np.zeros(3)
+    for a in range(3):
+        lo[a] = points[idx[0], a]
+    for i in idx:
+        for a in range(3):
+            lo[a] = min(lo[a], points[i, a])
+    for i in idx:
+        for a in range(3):
+            top[a] = max(top[a], np.floor((points[i, a] - lo[a]) / edge))
+    return lo, top
+
+
+@numba.njit(parallel=True, cache=True)
+def _keys(points, idx, lo, edge, d1, d2, out):  # pragma: no cover - compiled
+    for s in numba.prange(idx.shape[0]):
+        i = idx[s]
+        c0 = np.int64(np.floor((points[i, 0] - lo[0]) / edge)) + 1  # +1: room for the -1 offset
+        c1 = np.int64(np.floor((points[i, 1] - lo[1]) / edge)) + 1
+        c2 = np.int64(np.floor((points[i, 2] - lo[2]) / edge)) + 1
+        out[s] = (c0 * d1 + c1) * d2 + c2
+
+
+def sort_cells(points, idx, edge):
+    """The points ``points[idx]`` (finite, at least one) grouped by their cell of a grid of cubes of edge ``edge``.
+
+    Returns ``(order, keys_sorted, keys_u, starts, stops, dims)``: ``idx[order]`` are the points in
+    cell order, ``keys_sorted`` their cell keys ``(i * dims[1] + j) * dims[2] + k`` (cell numbers
+    from 1, so that the key offsets of the 26 cells around any cell stay in the grid), ``keys_u``
+    the occupied cells, holding the sorted points ``starts[c]:stops[c]``. None when the grid
+    would have more than 2**62 cells (``edge`` tiny against the extent). The keys are computed
+    in one compiled pass (a million points: 8 MB, where the coordinates' floor and integer
+    copies were 80 MB of temporaries).
+    """
+    lo, top = _extent(points, idx, float(edge))
+    dims_f = top + 3  # in float, before an int64 cast could overflow
+    if float(dims_f[0]) * float(dims_f[1]) * float(dims_f[2]) > 2.0**62:
+        return None
+    dims = top.astype(np.int64) + 3
+    keys = np.empty(len(idx), dtype=np.int64)
+    _keys(points, idx, lo, float(edge), dims[1], dims[2], keys)
+    order = np.argsort(keys, kind="stable")
+    keys_sorted = keys[order]
+    del keys
+    first = np.flatnonzero(keys_sorted[1:] != keys_sorted[:-1]) + 1
+    starts = np.concatenate([[0], first]).astype(np.int64)
+    stops = np.concatenate([first, [len(keys_sorted)]]).astype(np.int64)
+    return order, keys_sorted, keys_sorted[starts], starts, stops, dims
 
 
 def _index_dtype(n: int):
@@ -186,24 +251,18 @@ def _index_dtype(n: int):
     return np.int32 if n < np.iinfo(np.int32).max else np.int64
 
 
-def _prepare(pts, radius):
-    """Points sorted by their cell of edge ``radius``, the cells' keys and ranges, the 27 key
-    offsets; None when the grid would be degenerate (radius tiny against the extent)."""
-    lo = pts.min(axis=0)
-    cell = np.floor((pts - lo) / radius).astype(np.int64) + 1
-    dims = cell.max(axis=0) + 2
-    if float(dims[0]) * float(dims[1]) * float(dims[2]) > 2.0**62:
+def _prepare(points, idx, radius):
+    """Points ``points[idx]`` sorted by their cell of edge ``radius``, the cells' keys and ranges,
+    the 27 key offsets; None when the grid would be degenerate (radius tiny against the extent)."""
+    cells = sort_cells(points, idx, radius)
+    if cells is None:
         return None
-    key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
-    order = np.argsort(key, kind="stable")
-    keys_sorted = key[order]
-    keys_u, starts, counts_u = np.unique(keys_sorted, return_index=True, return_counts=True)
-    stops = starts + counts_u
+    order, keys_sorted, keys_u, starts, stops, dims = cells
     offsets = np.array([(dx * dims[1] + dy) * dims[2] + dz
                         for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)], dtype=np.int64)
-    sorted_pts = np.ascontiguousarray(pts[order])
+    sorted_pts = np.ascontiguousarray(points[idx[order]])
     r2 = float(radius) * float(radius)
-    return sorted_pts, keys_sorted, keys_u, starts.astype(np.int64), stops.astype(np.int64), offsets, r2, order
+    return sorted_pts, keys_sorted, keys_u, starts, stops, offsets, r2, order
 
 
 def _fill(grid):

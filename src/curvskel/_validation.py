@@ -93,19 +93,19 @@ def check_shape(shape, name: str = "shape") -> tuple[int, int]:
 
 
 @numba.njit(cache=True)
-def _duplicates(points):  # pragma: no cover - compiled
-    """Rows equal to an earlier row, by an open-addressing hash of their coordinates."""
+def _duplicates(points, table):  # pragma: no cover - compiled
+    """Rows equal to an earlier row, by an open-addressing hash of their coordinates
+    (``table``: a power of two of at least twice the rows, filled with -1)."""
     n = points.shape[0]
-    size = 1
-    while size < 2 * n:
-        size *= 2
-    table = np.full(size, -1, dtype=np.int64)
-    bits = points.view(np.uint64)
+    size = table.shape[0]
+    value = np.empty(3)
+    bits = value.view(np.uint64)
     count = 0
     for i in range(n):
         hsh = np.uint64(1469598103934665603)
         for k in range(3):
-            hsh = (hsh ^ bits[i, k]) * np.uint64(1099511628211)
+            value[k] = points[i, k] + 0.0  # -0.0 -> 0.0: one bit pattern per value
+            hsh = (hsh ^ bits[k]) * np.uint64(1099511628211)
             hsh ^= hsh >> np.uint64(29)
         slot = np.int64(hsh & np.uint64(size - 1))
         while True:
@@ -122,5 +122,7 @@ def _duplicates(points):  # pragma: no cover - compiled
 
 def count_duplicates(points) -> int:
     """How many rows of the finite (M, 3) ``points`` repeat an earlier row exactly (-0.0 == 0.0)."""
-    pts = np.ascontiguousarray(points, dtype=np.float64) + 0.0  # -0.0 -> 0.0: one bit pattern per value
-    return int(_duplicates(pts))
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    size = 1 << max(1, 2 * len(pts) - 1).bit_length()  # a power of two >= 2 M
+    table = np.full(size, -1, dtype=np.int32 if size < 2**31 else np.int64)
+    return int(_duplicates(pts, table))

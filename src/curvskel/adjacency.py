@@ -10,6 +10,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
+from ._cellgrid import sort_cells
 from ._stats import median
 from ._validation import as_points, check_positive, check_shape
 
@@ -96,7 +97,7 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     looks up its 26 neighbours by binary search; each point's row (the
     other points of its voxel and of those 26) is written directly.
     """
-    pts = as_points(points, allow_nonfinite=valid is not None)
+    pts = np.ascontiguousarray(as_points(points, allow_nonfinite=valid is not None))
     leaf = check_positive(leaf, "leaf")
     n = len(pts)
     if valid is not None and np.shape(valid) != (n,):
@@ -104,22 +105,13 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     idx = np.arange(n) if valid is None else np.flatnonzero(np.asarray(valid, dtype=bool))
     if idx.size == 0:
         return sp.csr_matrix((n, n))
-    sub = pts[idx]
-    scaled = np.floor((sub - sub.min(axis=0)) / leaf)
-    # check the extent in float, before the int64 cast can overflow
-    dims_f = scaled.max(axis=0) + 3
-    if float(dims_f[0]) * float(dims_f[1]) * float(dims_f[2]) > 2.0**62:
+    cells = sort_cells(pts, idx.astype(np.int64), leaf)
+    if cells is None:
         raise ValueError(
-            f"`leaf` = {leaf:g} is too small for a cloud of extent {np.ptp(sub, axis=0)}; "
+            f"`leaf` = {leaf:g} is too small for a cloud of extent {np.ptp(pts[idx], axis=0)}; "
             "use a leaf tied to the point spacing"
         )
-    cell = scaled.astype(np.int64) + 1  # +1: room for the -1 offset
-    dims = cell.max(axis=0) + 2
-    keys = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
-    order = np.argsort(keys, kind="stable")
-    keys_sorted = keys[order]
-    keys_u, starts, counts = np.unique(keys_sorted, return_index=True, return_counts=True)
-    del sub, scaled, cell, keys, keys_sorted  # 100 MB on a million points, not needed by the row passes
+    order, keys_u, starts, stops, dims = (cells[i] for i in (0, 2, 3, 4, 5))
     offs = [(dx * dims[1] + dy) * dims[2] + dz
             for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1) if (dx, dy, dz) != (0, 0, 0)]
     offsets = np.array(offs, dtype=np.int64)
@@ -127,10 +119,9 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     # (no list of pairs, which was the memory peak of a million-point cloud)
     dtype = np.int32 if n < np.iinfo(np.int32).max else np.int64
     point_ids = idx[order].astype(np.int64)
-    starts = starts.astype(np.int64)
-    counts = counts.astype(np.int64)
+    counts = stops - starts
+    del cells, order, stops
     indptr = np.zeros(n + 1, dtype=np.int64)
-    pts = np.ascontiguousarray(pts)
     _voxel_rows(pts, keys_u, starts, counts, point_ids, offsets, indptr, np.empty(0, dtype), np.empty(0),
                 0.0, False)
     np.cumsum(indptr, out=indptr)

@@ -62,6 +62,7 @@ NOISE_WARNING_CURVATURE = 4 * NOISE_CURVATURE_TARGET
 ROUNDOFF_CURVATURE = 1e-12
 _PLANE_SAMPLE = 20_000
 _REACH_SAMPLE = 5_000
+_HEIGHT_BLOCK = 65_536
 
 
 @dataclass(frozen=True, eq=False)
@@ -390,7 +391,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             check_positive(v, name)
     pts = cloud.points
     valid = cloud.valid
-    vpts = pts[valid]
+    vpts = pts if cloud.n_valid == cloud.n_points else pts[valid]
     n_dup = count_duplicates(vpts)
     if n_dup:
         warnings.warn(f"the cloud has {n_dup} duplicate point(s); they add no information and "
@@ -508,7 +509,9 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     timings["total"] = time.perf_counter() - t0
 
     height = np.full(cloud.n_points, np.nan)
-    height[valid] = plane.height(pts[valid])
+    for start in range(0, cloud.n_points, _HEIGHT_BLOCK):  # no (N, 3) temporaries at the call's end
+        block = slice(start, start + _HEIGHT_BLOCK)
+        height[block] = np.where(valid[block], plane.height(pts[block]), np.nan)
     nb_params = {"method": nb_method, "value": next(iter(nb_parameters.values())),
                  "search": nb_parameters.get("search"),
                  "automatic": choice is not None, "reach": reach,
