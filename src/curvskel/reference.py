@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -135,6 +136,16 @@ def fit_plane(points, *, up=None, trim_sigmas: float = PLANE_TRIM_SIGMAS) -> Pla
     return Plane(origin, normal, np.vstack([u, v]), residual, int(keep.sum()))
 
 
+@numba.njit(parallel=True, cache=True)
+def _along_normals(points, rows, ref_points, ref_normals, nearest, out):  # pragma: no cover - compiled
+    """``out[rows[t]]``: the offset of that point from reference point ``nearest[t]`` along its normal."""
+    for t in numba.prange(rows.shape[0]):
+        i, j = rows[t], nearest[t]
+        out[i] = ((points[i, 0] - ref_points[j, 0]) * ref_normals[j, 0]
+                  + (points[i, 1] - ref_points[j, 1]) * ref_normals[j, 1]
+                  + (points[i, 2] - ref_points[j, 2]) * ref_normals[j, 2])
+
+
 @dataclass(frozen=True, eq=False)
 class ReferenceSurface:
     """An undeformed scan of the same surface, to measure displacement from.
@@ -157,9 +168,18 @@ class ReferenceSurface:
     source: str | None = None
 
     def __post_init__(self):
-        from scipy.spatial import cKDTree
+        from ._nearest import ColumnGrid
 
-        object.__setattr__(self, "_tree", cKDTree(self.points))
+        pts = as_points(self.points, name="points")
+        normals = as_points(self.normals, name="normals")
+        if normals.shape != pts.shape:
+            raise ValueError(f"`normals` must have the shape of `points` {pts.shape}; got {normals.shape}")
+        if len(pts) == 0:
+            raise ValueError("a reference surface needs at least one point")
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "normals", normals)
+        # built once, read by every frame's displacement
+        object.__setattr__(self, "_search", ColumnGrid(self.points))
 
     @classmethod
     def build(cls, points, neighborhoods, normals, *, source=None) -> ReferenceSurface:
@@ -181,12 +201,13 @@ class ReferenceSurface:
 
         The point-to-plane distance to the nearest reference point, along that
         point's normal: positive towards the sensor / up, negative into the
-        surface. NaN for invalid points.
+        surface. NaN for invalid points. The nearest points are exact (those
+        of a kd-tree, up to exact ties), found on a grid of columns over the
+        reference's plane (:class:`curvskel._nearest.ColumnGrid`).
         """
         pts = np.asarray(points, dtype=np.float64)
         ok = np.isfinite(pts).all(axis=1) if valid is None else np.asarray(valid, dtype=bool)
         out = np.full(len(pts), np.nan)
         idx = np.flatnonzero(ok)
-        _, nn = self._tree.query(pts[idx], k=1, workers=-1)
-        out[idx] = np.einsum("ij,ij->i", pts[idx] - self.points[nn], self.normals[nn])
+        _along_normals(np.ascontiguousarray(pts), idx, self.points, self.normals, self._search.nearest(pts, idx), out)
         return out
