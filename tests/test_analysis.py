@@ -445,6 +445,7 @@ def test_scale_chosen_beforehand_equals_the_auto_window_and_is_reused(camera_pre
 
     first, peak = camera_press.frames[0].cloud, camera_press.frames[5].cloud
     choice = choose_window(first.points, valid=first.valid, shape=first.shape)
+    assert choose_window(first) == choice  # a PointCloud gives its own points, validity and shape
     given = _quiet_analyze(peak, scale=choice)
     plain = _quiet_analyze(peak, window=choice.window)
     assert given.n_deformations == plain.n_deformations == 1
@@ -473,3 +474,5 @@ def test_scale_errors(camera_press):
     # a radius choice works on the unstructured points
     radius = choose_radius(flat)
     assert _quiet_analyze(flat, scale=radius).parameters["neighborhood"]["value"] == radius.radius
+    with pytest.raises(ValueError, match="come from the PointCloud"):
+        choose_radius(cloud, shape=cloud.shape)

@@ -107,8 +107,23 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None)
     return float(np.sqrt(max(median(lam0), 0.0) * k / (k - 3)))
 
 
+def _cloud_arrays(points, valid, shape):
+    """A :class:`~curvskel.cloud.PointCloud`'s points, validity and grid shape, as
+    :func:`~curvskel.analysis.analyze` passes them; arrays are returned as given."""
+    from .cloud import PointCloud
+
+    if isinstance(points, PointCloud):
+        if valid is not None or shape is not None:
+            raise ValueError("`valid` and `shape` come from the PointCloud; give them only with an array")
+        return points.points, points.valid, points.shape
+    return points, valid, shape
+
+
 def choose_radius(points, *, valid=None, rng=0, shape=None) -> ScaleChoice:
     """Neighbourhood radius for the curvature, from spacing and noise.
+
+    ``points`` is an ``(N, 3)`` array (with ``valid`` and, for an organized
+    cloud, its ``(H, W)`` ``shape``) or a :class:`~curvskel.cloud.PointCloud`.
 
     Notes
     -----
@@ -124,6 +139,7 @@ def choose_radius(points, *, valid=None, rng=0, shape=None) -> ScaleChoice:
 
     clipped to ``[MIN_RADIUS_SPACINGS, MAX_RADIUS_SPACINGS]`` point spacings.
     """
+    points, valid, shape = _cloud_arrays(points, valid, shape)
     spacing = point_spacing(points, valid=valid, rng=rng, shape=shape)
     noise = estimate_noise(points, valid=valid, rng=rng, shape=shape)
     r = noise * np.sqrt(2.0 / NOISE_CURVATURE_TARGET)
