@@ -203,3 +203,31 @@ def test_grid_errors():
         adjacency_grid(pts, (0, 4))
     with pytest.raises(ValueError, match=r"`valid` must have 12 entries for shape \(3, 4\); got 11"):
         adjacency_grid(pts, (3, 4), valid=np.ones(11, bool))
+
+
+def test_grid_spacing_is_the_median_step_length_of_the_valid_neighbours():
+    """The compiled median (a sorting network) against numpy's median, pixel by pixel, on a
+    rough grid with invalid pixels (so pixels have 0 to 8 valid neighbours)."""
+    from curvskel.adjacency import _DC, _DR, _SORT8, _STEP, _grid_spacing
+
+    # the network sorts every 0/1 input, hence every input (the 0-1 principle)
+    for bits in range(256):
+        v = [(bits >> k) & 1 for k in range(8)]
+        for a, b in _SORT8:
+            v[a], v[b] = min(v[a], v[b]), max(v[a], v[b])
+        assert v == sorted(v)
+    rng = np.random.default_rng(2)
+    h, w = 23, 31
+    pts = _grid_points(h, w) + np.column_stack([np.zeros((h * w, 2)), 0.004 * rng.normal(size=h * w)])
+    valid = rng.random(h * w) > 0.35
+    out = np.empty(h * w)
+    _grid_spacing(pts, valid, h, w, out)
+    for i in range(h * w):
+        r, c = divmod(i, w)
+        steps = [np.linalg.norm(pts[i] - pts[(r + dr) * w + c + dc]) / s
+                 for dr, dc, s in zip(_DR, _DC, _STEP, strict=True)
+                 if 0 <= r + dr < h and 0 <= c + dc < w and valid[(r + dr) * w + c + dc]]
+        if not valid[i] or not steps:
+            assert np.isnan(out[i])
+        else:
+            assert out[i] == pytest.approx(np.median(steps), rel=1e-14)

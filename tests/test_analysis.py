@@ -376,6 +376,19 @@ def test_count_duplicates_matches_numpy_unique():
     assert count_duplicates(rng.random((1000, 3))) == 0
 
 
+def test_finite_rows_matches_numpy():
+    from curvskel._validation import finite_rows
+
+    rng = np.random.default_rng(9)
+    pts = rng.normal(size=(3000, 3))
+    flat = pts.reshape(-1)
+    flat[rng.integers(0, flat.size, 400)] = rng.choice([np.nan, np.inf, -np.inf], 400)
+    np.testing.assert_array_equal(finite_rows(pts), np.isfinite(pts).all(axis=1))
+    view = pts[::3, [2, 0, 1]]  # not contiguous
+    np.testing.assert_array_equal(finite_rows(view), np.isfinite(view).all(axis=1))
+    assert finite_rows(np.empty((0, 3))).shape == (0,)
+
+
 @pytest.fixture(scope="module")
 def camera_press():
     from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence

@@ -12,7 +12,7 @@ import scipy.sparse as sp
 
 from ._cellgrid import sort_cells
 from ._stats import median
-from ._validation import as_points, check_positive, check_shape
+from ._validation import as_points, check_positive, check_shape, finite_rows
 
 __all__ = ["adjacency_voxel", "adjacency_grid", "MIN_EDGE_FRACTION", "JUMP_EDGE_RATIO"]
 
@@ -146,6 +146,12 @@ def _pixel_distance(points, i, j):  # pragma: no cover - compiled
     return np.sqrt(dx * dx + dy * dy + dz * dz)
 
 
+#: Batcher's odd-even merge sort of 8 values: 19 compare-exchanges, no data-dependent branch
+#: (an insertion sort of the up to 8 neighbour distances mispredicted most of its branches).
+_SORT8 = np.array([(0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (1, 2), (5, 6),
+                   (0, 4), (1, 5), (2, 6), (3, 7), (2, 4), (3, 5), (1, 2), (3, 4), (5, 6)], dtype=np.int64)
+
+
 @numba.njit(parallel=True, cache=True)
 def _grid_spacing(points, valid, h, w, out):  # pragma: no cover - compiled
     """Median distance per pixel step to the valid 8-neighbours (NaN without any)."""
@@ -160,14 +166,15 @@ def _grid_spacing(points, valid, h, w, out):  # pragma: no cover - compiled
             for k in range(8):
                 rr, cc = r + _DR[k], c + _DC[k]
                 if 0 <= rr < h and 0 <= cc < w and valid[rr * w + cc]:
-                    x = _pixel_distance(points, i, rr * w + cc) / _STEP[k]
-                    t = m  # insertion sort: at most 8 values
-                    while t > 0 and buf[t - 1] > x:
-                        buf[t] = buf[t - 1]
-                        t -= 1
-                    buf[t] = x
+                    buf[m] = _pixel_distance(points, i, rr * w + cc) / _STEP[k]
                     m += 1
             if m:
+                for k in range(m, 8):
+                    buf[k] = np.inf  # absent neighbours sort last
+                for t in range(_SORT8.shape[0]):
+                    a, b = buf[_SORT8[t, 0]], buf[_SORT8[t, 1]]
+                    buf[_SORT8[t, 0]] = min(a, b)
+                    buf[_SORT8[t, 1]] = max(a, b)
                 out[i] = 0.5 * (buf[(m - 1) // 2] + buf[m // 2])
 
 
@@ -227,7 +234,7 @@ def adjacency_grid(points, shape: tuple[int, int], *, valid=None,
     jump_ratio = check_positive(jump_ratio, "jump_ratio")
     if valid is not None and np.size(valid) != h * w:
         raise ValueError(f"`valid` must have {h * w} entries for shape {(h, w)}; got {np.size(valid)}")
-    ok = np.isfinite(pts).all(axis=1)
+    ok = finite_rows(pts)
     if valid is not None:
         ok &= np.asarray(valid, dtype=bool).reshape(-1)
     # Local spacing: median over the (up to 8) neighbours of each pixel of the

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validation import as_points
+from ._validation import as_points, finite_rows
 
 __all__ = ["PointCloud", "as_cloud"]
 
@@ -102,7 +102,7 @@ class PointCloud:
             raise ValueError(f"`grid` must have shape (H, W, 3); got {arr.shape}")
         h, w = arr.shape[:2]
         pts = np.array(arr.reshape(h * w, 3), dtype=np.float64, copy=True)
-        valid = np.isfinite(pts).all(axis=1)
+        valid = finite_rows(pts)
         pts[~valid] = np.nan
         return cls(points=pts, valid=valid, shape=(h, w), fields=_check_fields(fields, h * w),
                    units=units, source=source,

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._stats import bounds, column_mean, median
-from ._validation import as_points, check_positive
+from ._validation import as_points, check_positive, finite_rows
 
 __all__ = ["Plane", "ReferenceSurface", "fit_plane", "PLANE_TRIM_SIGMAS"]
 
@@ -189,7 +189,7 @@ class ReferenceSurface:
         the fitted tangent plane and averages the sensor noise away, so the
         displacement measured from it is only as noisy as the deformed cloud.
         """
-        ok = np.isfinite(np.asarray(normals)).all(axis=1)
+        ok = finite_rows(normals)
         if ok.sum() < 3:
             raise ValueError("the reference cloud has fewer than 3 points with a defined normal; "
                              "is it the undeformed scan of the same surface?")
@@ -206,7 +206,7 @@ class ReferenceSurface:
         reference's plane (:class:`curvskel._nearest.ColumnGrid`).
         """
         pts = np.asarray(points, dtype=np.float64)
-        ok = np.isfinite(pts).all(axis=1) if valid is None else np.asarray(valid, dtype=bool)
+        ok = finite_rows(pts) if valid is None else np.asarray(valid, dtype=bool)
         out = np.full(len(pts), np.nan)
         idx = np.flatnonzero(ok)
         _along_normals(np.ascontiguousarray(pts), idx, self.points, self.normals, self._search.nearest(pts, idx), out)

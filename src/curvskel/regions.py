@@ -34,7 +34,7 @@ from ._footprint import (  # noqa: F401 - the constants are part of this module'
     _two_ring,
 )
 from ._stats import median
-from ._validation import check_positive, check_positive_int
+from ._validation import check_positive, check_positive_int, finite_rows
 from .reference import Plane
 
 __all__ = [
@@ -277,7 +277,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     n = len(pts)
     scale = check_positive(scale, "scale")
     min_points = check_positive_int(min_points, "min_points", minimum=1)
-    ok = np.isfinite(pts).all(axis=1) if valid is None else np.asarray(valid, dtype=bool)
+    ok = finite_rows(pts) if valid is None else np.asarray(valid, dtype=bool)
     candidates = grow_regions(c, adjacency, seed_threshold=seed_threshold,
                               boundary_threshold=boundary_threshold)
     rejected = {"too_small": 0, "too_shallow": 0, "merged": 0, "no_rim": 0}

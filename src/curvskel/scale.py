@@ -8,6 +8,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ._stats import median
+from ._validation import finite_rows
 from .curvature import _pca
 from .neighbors import _knn_rows, _window_nearest, point_spacing
 
@@ -80,7 +81,7 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None)
     (``k >= NOISE_K``) the first ``NOISE_K`` of each sorted row are used.
     """
     pts = np.asarray(points, dtype=np.float64)
-    ok = np.isfinite(pts).all(axis=1) if valid is None else np.asarray(valid, dtype=bool)
+    ok = finite_rows(pts) if valid is None else np.asarray(valid, dtype=bool)
     idx = np.flatnonzero(ok)
     k = min(NOISE_K, len(idx))
     if k < 4:

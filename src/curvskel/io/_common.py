@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from .._validation import finite_rows
 from ..cloud import PointCloud
 from ..errors import CloudFormatError
 
@@ -84,7 +85,7 @@ def unstructured_cloud(points: NDArray, fields: dict[str, np.ndarray], *, source
         If no point with finite coordinates is left.
     """
     pts = np.asarray(points, dtype=np.float64)
-    finite = np.isfinite(pts).all(axis=1)
+    finite = finite_rows(pts)
     n_bad = int(pts.shape[0] - np.count_nonzero(finite))
     if n_bad:
         warnings.warn(
