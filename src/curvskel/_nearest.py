@@ -31,11 +31,6 @@ POINTS_PER_COLUMN = 2.0
 _COLUMNS_PER_POINT = 4.0
 
 
-@numba.njit(cache=True)
-def _column_of(u, v, lo0, lo1, edge):  # pragma: no cover - compiled
-    return np.floor((u - lo0) / edge), np.floor((v - lo1) / edge)
-
-
 @numba.njit(parallel=True, cache=True)
 def _nearest(queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, slack, out):  # pragma: no cover
     """Index (into ``pts``) of the nearest point of every ``queries[rows[t]]``; -1 if not
@@ -46,7 +41,7 @@ def _nearest(queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, sla
         dx, dy, dz = qx - origin[0], qy - origin[1], qz - origin[2]
         u = dx * axes[0, 0] + dy * axes[0, 1] + dz * axes[0, 2]
         v = dx * axes[1, 0] + dy * axes[1, 1] + dz * axes[1, 2]
-        fx, fy = _column_of(u, v, lo0, lo1, edge)
+        fx, fy = np.floor((u - lo0) / edge), np.floor((v - lo1) / edge)
         # far outside the grid: straight to the kd-tree (also keeps the casts in range)
         if not (-MAX_RINGS - 1.0 <= fx <= nx + MAX_RINGS and -MAX_RINGS - 1.0 <= fy <= ny + MAX_RINGS):
             out[t] = -1
