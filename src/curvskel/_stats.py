@@ -34,16 +34,42 @@ def _narrow(values, k, lo, hi):  # pragma: no cover - compiled
     return out, k - below
 
 
-def _select(values, k):
-    """The ``k``-th smallest (0-based) of finite ``values``, exactly, without copying them all:
-    histogram the values over their range, keep the bin holding the ``k``-th, repeat on it until
-    it is small enough to sort (each round narrows the range ``_SELECT_BINS`` times)."""
+@numba.njit(cache=True)
+def _range(values):  # pragma: no cover - compiled
+    """Minimum and maximum of ``values`` in one pass; NaN, NaN if any is not finite."""
+    lo = np.inf
+    hi = -np.inf
+    for v in values:
+        if not np.isfinite(v):
+            return np.nan, np.nan
+        lo = min(lo, v)
+        hi = max(hi, v)
+    return lo, hi
+
+
+@numba.njit(cache=True)
+def _next_up(values, x, k):  # pragma: no cover - compiled
+    """The ``k + 1``-th smallest of ``values`` given that ``x`` is the ``k``-th (0-based)."""
+    at_most = 0
+    above = np.inf
+    for v in values:  # branch-free: half the values fall on either side
+        le = v <= x
+        at_most += le
+        above = min(above, np.inf if le else v)
+    return x if at_most > k + 1 else above
+
+
+def _select(values, k, lo, hi):
+    """The ``k``-th smallest (0-based) of finite ``values`` (range ``lo``..``hi``), exactly,
+    without copying them all: histogram the values over their range, keep the bin holding
+    the ``k``-th, repeat on it until it is small enough to sort (each round narrows the range
+    ``_SELECT_BINS`` times)."""
     cur = values
     while cur.size > _SELECT_SORT:
-        lo, hi = float(cur.min()), float(cur.max())
         if lo == hi:
             return lo
         cur, k = _narrow(cur, k, lo, hi)
+        lo, hi = _range(cur)
     return float(np.partition(cur, k)[k])  # a copy of the small bin (never of `values` itself)
 
 
@@ -54,11 +80,13 @@ def median(values) -> float:
     m = values.size
     if m == 0:
         return float("nan")
-    if not np.isfinite(values).all():
+    lo, hi = _range(values)
+    if not np.isfinite(lo):
         return float(np.median(values))  # NaN in, NaN out, as numpy
     if m % 2:
-        return _select(values, m // 2)
-    return (_select(values, m // 2 - 1) + _select(values, m // 2)) / 2
+        return _select(values, m // 2, lo, hi)
+    lower = _select(values, m // 2 - 1, lo, hi)
+    return (lower + float(_next_up(values, lower, m // 2 - 1))) / 2
 
 
 @numba.njit(cache=True)
