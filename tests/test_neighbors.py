@@ -354,17 +354,39 @@ def test_sort_cells_groups_points_by_their_numpy_cell(edge):
     rng = np.random.default_rng(3)
     pts = rng.random((3000, 3)) * [4.0, 3.0, 0.2] + [5e5, -2e6, 80.0]
     idx = np.flatnonzero(rng.random(3000) > 0.2)
-    order, keys_sorted, keys_u, starts, stops, dims = sort_cells(pts, idx, edge)
+    order, keys_u, starts, stops, dims = sort_cells(pts, idx, edge)
     sub = pts[idx]
     cell = np.floor((sub - sub.min(axis=0)) / edge).astype(np.int64) + 1
     np.testing.assert_array_equal(dims, cell.max(axis=0) + 2)
     keys = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
-    np.testing.assert_array_equal(keys_sorted, keys[order])
     np.testing.assert_array_equal(order, np.argsort(keys, kind="stable"))
     np.testing.assert_array_equal(keys_u, np.unique(keys))
     for c in range(len(keys_u)):
         np.testing.assert_array_equal(np.sort(order[starts[c]:stops[c]]), np.flatnonzero(keys == keys_u[c]))
     assert sort_cells(pts, idx, 1e-14) is None  # more than 2**62 cells
+
+
+
+def test_cells_around_equal_a_plain_lookup():
+    """The run-continuing lookup of the 27 (or 1 + 26) cells around a cell finds exactly the
+    occupied ones, in offsets order, including runs that end past the last key."""
+    from curvskel._cellgrid import _around
+
+    rng = np.random.default_rng(6)
+    for trial in range(30):
+        keys = np.unique(rng.integers(0, 400, rng.integers(1, 200)))
+        dims = (1, 7, 5) if trial % 2 else (1, 10, 9)
+        offs = [(dx * dims[1] + dy) * dims[2] + dz
+                for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)]
+        if trial % 3 == 0:  # the voxel adjacency's order: the cell itself, then the 26
+            offs = [0] + [o for o in offs if o != 0]
+        offsets = np.array(offs, dtype=np.int64)
+        where = {int(k): i for i, k in enumerate(keys)}
+        out = np.empty(27, dtype=np.int64)
+        for c in range(len(keys)):
+            m = _around(keys, c, offsets, out)
+            expected = [where[int(keys[c] + o)] for o in offs if int(keys[c] + o) in where]
+            assert out[:m].tolist() == expected
 
 
 # ------------------------------------------------------ windows without neighbour lists

@@ -20,51 +20,72 @@ __all__ = ["RadiusCells", "sort_cells"]
 
 
 @numba.njit(cache=True, inline="always")
-def _find(keys, key):  # pragma: no cover - compiled
-    i = np.searchsorted(keys, key)
-    if i < keys.shape[0] and keys[i] == key:
-        return i
-    return -1
+def _around(keys_u, c, offsets, out):  # pragma: no cover - compiled
+    """The occupied cells among those at ``keys_u[c] + offsets`` (the 27 around cell ``c``), in
+    ``offsets`` order, into ``out``; returns how many.
+
+    A key one above the previous one needs no search: in the sorted, unique
+    ``keys_u`` it can only sit right at the previous key's insertion point, or
+    just after the previous key itself (the three cells of a column along the
+    last axis are such runs, so 9 binary searches serve 27 cells).
+    """
+    nv = keys_u.shape[0]
+    m = 0
+    pos = 0
+    prev = keys_u[c] + offsets[0] - 2  # no run to continue at the start
+    for o in range(offsets.shape[0]):
+        key = keys_u[c] + offsets[o]
+        if key == prev + 1:
+            if pos < nv and keys_u[pos] == prev:
+                pos += 1  # past the previous key, found
+        else:
+            pos = np.searchsorted(keys_u, key)
+        if pos < nv and keys_u[pos] == key:
+            out[m] = pos
+            m += 1
+        prev = key
+    return m
 
 
 @numba.njit(parallel=True, cache=True)
-def _scan(sorted_pts, cells, keys_u, starts, stops, offsets, r2, row_start, relabel, out, counts):  # pragma: no cover
+def _scan(sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, out, counts):  # pragma: no cover
     """Count (``row_start`` empty) or write the neighbours of every point.
 
-    Points are visited in cell order (``sorted_pts``); the row of sorted point
-    ``s`` starts at ``row_start[s]`` and its entries are ``relabel`` (the
-    caller's indices), so the result is written once, in place.
+    Points are visited in cell order (``sorted_pts``), one cell at a time (its
+    27 cells looked up once for all its points); the row of sorted point ``s``
+    starts at ``row_start[s]`` and its entries are ``relabel`` (the caller's
+    indices), so the result is written once, in place.
     """
     n = sorted_pts.shape[0]
     fill = row_start.shape[0] == n
-    for s in numba.prange(n):
-        px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
-        base = cells[s]
-        p = row_start[s] if fill else 0
-        if fill:
-            out[p] = relabel[s]  # the point itself first
-            p += 1
-        n_found = 0
-        for o in range(offsets.shape[0]):
-            c = _find(keys_u, base + offsets[o])
-            if c < 0:
-                continue
-            for t in range(starts[c], stops[c]):
-                if t == s:
-                    continue
-                dx = sorted_pts[t, 0] - px
-                dy = sorted_pts[t, 1] - py
-                dz = sorted_pts[t, 2] - pz
-                if dx * dx + dy * dy + dz * dz <= r2:
-                    if fill:
-                        out[p] = relabel[t]
-                        p += 1
-                    n_found += 1
-        counts[s] = n_found + 1
+    for c in numba.prange(keys_u.shape[0]):
+        around = np.empty(offsets.shape[0], dtype=np.int64)
+        m = _around(keys_u, c, offsets, around)
+        for s in range(starts[c], stops[c]):
+            px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
+            p = row_start[s] if fill else 0
+            if fill:
+                out[p] = relabel[s]  # the point itself first
+                p += 1
+            n_found = 0
+            for q in range(m):
+                d = around[q]
+                for t in range(starts[d], stops[d]):
+                    if t == s:
+                        continue
+                    dx = sorted_pts[t, 0] - px
+                    dy = sorted_pts[t, 1] - py
+                    dz = sorted_pts[t, 2] - pz
+                    if dx * dx + dy * dy + dz * dz <= r2:
+                        if fill:
+                            out[p] = relabel[t]
+                            p += 1
+                        n_found += 1
+            counts[s] = n_found + 1
 
 
 @numba.njit(parallel=True, cache=True)
-def _moments(sorted_pts, cells, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts):  # pragma: no cover
+def _moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts):  # pragma: no cover
     """PCA of every point's radius neighbourhood straight from the cells, nothing listed.
 
     Membership is decided on ``sorted_pts`` exactly as :func:`_scan` does, and
@@ -75,54 +96,51 @@ def _moments(sorted_pts, cells, keys_u, starts, stops, offsets, r2, gid, coords,
     of the gathered kernel (``curvature._pca`` on the listed rows), bit for
     bit. ``counts[gid[s]]``: the row sizes.
     """
-    n = sorted_pts.shape[0]
-    for s in numba.prange(n):
+    for c in numba.prange(keys_u.shape[0]):
+        around = np.empty(offsets.shape[0], dtype=np.int64)
+        m_cells = _around(keys_u, c, offsets, around)
         a = np.empty((3, 3))
         v = np.empty((3, 3))
-        px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
-        base = cells[s]
-        g = gid[s]
-        # the gathered kernel's sums start at 0.0 and take the point itself first
-        mx, my, mz = 0.0 + coords[s, 0], 0.0 + coords[s, 1], 0.0 + coords[s, 2]
-        m = 1
-        for o in range(offsets.shape[0]):
-            c = _find(keys_u, base + offsets[o])
-            if c < 0:
+        for s in range(starts[c], stops[c]):
+            px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
+            g = gid[s]
+            # the gathered kernel's sums start at 0.0 and take the point itself first
+            mx, my, mz = 0.0 + coords[s, 0], 0.0 + coords[s, 1], 0.0 + coords[s, 2]
+            m = 1
+            for q in range(m_cells):
+                d = around[q]
+                for t in range(starts[d], stops[d]):
+                    if t == s:
+                        continue
+                    dx = sorted_pts[t, 0] - px
+                    dy = sorted_pts[t, 1] - py
+                    dz = sorted_pts[t, 2] - pz
+                    if dx * dx + dy * dy + dz * dz <= r2:
+                        mx += coords[t, 0]
+                        my += coords[t, 1]
+                        mz += coords[t, 2]
+                        m += 1
+            counts[g] = m
+            if m < 3:
+                for k in range(3):
+                    evals[g, k] = np.nan
+                    normals[g, k] = np.nan
                 continue
-            for t in range(starts[c], stops[c]):
-                if t == s:
-                    continue
-                dx = sorted_pts[t, 0] - px
-                dy = sorted_pts[t, 1] - py
-                dz = sorted_pts[t, 2] - pz
-                if dx * dx + dy * dy + dz * dz <= r2:
-                    mx += coords[t, 0]
-                    my += coords[t, 1]
-                    mz += coords[t, 2]
-                    m += 1
-        counts[g] = m
-        if m < 3:
-            for k in range(3):
-                evals[g, k] = np.nan
-                normals[g, k] = np.nan
-            continue
-        mx /= m
-        my /= m
-        mz /= m
-        sums = add_centred(NO_MOMENTS, coords, s, mx, my, mz)  # the point itself first
-        for o in range(offsets.shape[0]):
-            c = _find(keys_u, base + offsets[o])
-            if c < 0:
-                continue
-            for t in range(starts[c], stops[c]):
-                if t == s:
-                    continue
-                dx = sorted_pts[t, 0] - px
-                dy = sorted_pts[t, 1] - py
-                dz = sorted_pts[t, 2] - pz
-                if dx * dx + dy * dy + dz * dz <= r2:
-                    sums = add_centred(sums, coords, t, mx, my, mz)
-        eig3_moments(sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], m, a, v, evals, normals, g)
+            mx /= m
+            my /= m
+            mz /= m
+            sums = add_centred(NO_MOMENTS, coords, s, mx, my, mz)  # the point itself first
+            for q in range(m_cells):
+                d = around[q]
+                for t in range(starts[d], stops[d]):
+                    if t == s:
+                        continue
+                    dx = sorted_pts[t, 0] - px
+                    dy = sorted_pts[t, 1] - py
+                    dz = sorted_pts[t, 2] - pz
+                    if dx * dx + dy * dy + dz * dz <= r2:
+                        sums = add_centred(sums, coords, t, mx, my, mz)
+            eig3_moments(sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], m, a, v, evals, normals, g)
 
 
 @numba.njit(cache=True)
@@ -167,10 +185,10 @@ class RadiusCells:
 
     def counts(self):
         """Row sizes (the point itself included; 0 for invalid rows), without listing the rows."""
-        sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, order = self._grid
+        sorted_pts, keys_u, st, sp_, offsets, r2, order = self._grid
         found = np.empty(len(sorted_pts), dtype=np.int64)
         dtype = _index_dtype(len(sorted_pts))  # the signature _fill compiles
-        _scan(sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, np.zeros(0, dtype=np.int64),
+        _scan(sorted_pts, keys_u, st, sp_, offsets, r2, np.zeros(0, dtype=np.int64),
               order.astype(dtype), np.zeros(1, dtype=dtype), found)
         out = np.zeros(self.n, dtype=np.int64)
         out[self.idx[order]] = found
@@ -179,7 +197,7 @@ class RadiusCells:
     def pca(self, points):
         """Eigenvalues (ascending), unoriented smallest-eigenvalue eigenvectors and sizes of every
         row, from the coordinates ``points`` (NaN rows where fewer than 3 neighbours, or invalid)."""
-        sorted_pts, keys_sorted, keys_u, starts, stops, offsets, r2, order = self._grid
+        sorted_pts, keys_u, starts, stops, offsets, r2, order = self._grid
         evals = np.full((self.n, 3), np.nan)
         normals = np.full((self.n, 3), np.nan)
         counts = np.zeros(self.n, dtype=np.int64)
@@ -189,7 +207,7 @@ class RadiusCells:
         # random places of a randomly ordered cloud: the grid's own copy when the coordinates
         # are those it was built from (the usual case: no second copy of the cloud)
         coords = sorted_pts if _same_rows(pts, gid, sorted_pts) else pts[gid]
-        _moments(sorted_pts, keys_sorted, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts)
+        _moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts)
         return evals, normals, counts
 
 
@@ -222,10 +240,10 @@ def _keys(points, idx, lo, edge, d1, d2, out):  # pragma: no cover - compiled
 def sort_cells(points, idx, edge):
     """The points ``points[idx]`` (finite, at least one) grouped by their cell of a grid of cubes of edge ``edge``.
 
-    Returns ``(order, keys_sorted, keys_u, starts, stops, dims)``: ``idx[order]`` are the points in
-    cell order, ``keys_sorted`` their cell keys ``(i * dims[1] + j) * dims[2] + k`` (cell numbers
-    from 1, so that the key offsets of the 26 cells around any cell stay in the grid), ``keys_u``
-    the occupied cells, holding the sorted points ``starts[c]:stops[c]``. None when the grid
+    Returns ``(order, keys_u, starts, stops, dims)``: ``idx[order]`` are the points in cell
+    order; ``keys_u`` the occupied cells' keys ``(i * dims[1] + j) * dims[2] + k`` (cell numbers
+    from 1, so that the key offsets of the 26 cells around any cell stay in the grid), cell
+    ``c`` holding the sorted points ``starts[c]:stops[c]``. None when the grid
     would have more than 2**62 cells (``edge`` tiny against the extent). The keys are computed
     in one compiled pass (a million points: 8 MB, where the coordinates' floor and integer
     copies were 80 MB of temporaries).
@@ -243,7 +261,7 @@ def sort_cells(points, idx, edge):
     first = np.flatnonzero(keys_sorted[1:] != keys_sorted[:-1]) + 1
     starts = np.concatenate([[0], first]).astype(np.int64)
     stops = np.concatenate([first, [len(keys_sorted)]]).astype(np.int64)
-    return order, keys_sorted, keys_sorted[starts], starts, stops, dims
+    return order, keys_sorted[starts], starts, stops, dims
 
 
 def _index_dtype(n: int):
@@ -257,22 +275,22 @@ def _prepare(points, idx, radius):
     cells = sort_cells(points, idx, radius)
     if cells is None:
         return None
-    order, keys_sorted, keys_u, starts, stops, dims = cells
+    order, keys_u, starts, stops, dims = cells
     offsets = np.array([(dx * dims[1] + dy) * dims[2] + dz
                         for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)], dtype=np.int64)
     sorted_pts = np.ascontiguousarray(points[idx[order]])
     r2 = float(radius) * float(radius)
-    return sorted_pts, keys_sorted, keys_u, starts, stops, offsets, r2, order
+    return sorted_pts, keys_u, starts, stops, offsets, r2, order
 
 
 def _fill(grid):
     """CSR rows of the prepared grid, in the order of ``points`` given to :func:`_prepare`."""
-    sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, order = grid
+    sorted_pts, keys_u, st, sp_, offsets, r2, order = grid
     n = len(sorted_pts)
     dtype = _index_dtype(n)
     counts = np.empty(n, dtype=np.int64)
     relabel = order.astype(dtype)
-    _scan(sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, np.zeros(0, dtype=np.int64), relabel,
+    _scan(sorted_pts, keys_u, st, sp_, offsets, r2, np.zeros(0, dtype=np.int64), relabel,
           np.zeros(1, dtype=dtype), counts)
     # rows in the caller's order: row of point order[s] holds counts[s] entries
     counts_orig = np.empty(n, dtype=np.int64)
@@ -280,5 +298,5 @@ def _fill(grid):
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts_orig, out=indptr[1:])
     out = np.empty(int(indptr[-1]), dtype=dtype)
-    _scan(sorted_pts, keys_sorted, keys_u, st, sp_, offsets, r2, indptr[:-1][order], relabel, out, counts)
+    _scan(sorted_pts, keys_u, st, sp_, offsets, r2, indptr[:-1][order], relabel, out, counts)
     return indptr, out

@@ -10,7 +10,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from ._cellgrid import sort_cells
+from ._cellgrid import _around, sort_cells
 from ._stats import median
 from ._validation import as_points, check_positive, check_shape, finite_rows
 
@@ -24,39 +24,39 @@ MIN_EDGE_FRACTION = 1e-9
 JUMP_EDGE_RATIO = 4.0
 
 
+#: Voxels per parallel task of the row passes (each task keeps one scratch list of
+#: neighbour voxels).
+_VOXEL_CHUNK = 256
+
+
 @numba.njit(parallel=True, cache=True)
 def _voxel_rows(points, keys_u, starts, counts, order, offsets, indptr, indices, data, floor,
                 fill):  # pragma: no cover - compiled
     """Count (``fill`` False: each point's degree into ``indptr[point + 1]``) or write
     (True) every point's row: the other points of its voxel and of the 26 around it.
 
-    One voxel per task, and a point's row is written only by its own voxel's
-    task, so the rows need no pair list and no locking.
+    One voxel at a time (``offsets`` starts with 0, the voxel itself, so its
+    points come first in a row), and a point's row is written only by its own
+    voxel's task, so the rows need no pair list and no locking. The occupied
+    voxels around a voxel are looked up once for all its points.
     """
-    nv = keys_u.shape[0]
-    for a in numba.prange(nv):
+    for a in numba.prange(keys_u.shape[0]):
+        around = np.empty(offsets.shape[0], dtype=np.int64)
+        m = _around(keys_u, a, offsets, around)
         sa = starts[a]
         ca = counts[a]
         if not fill:
-            degree = ca - 1
-            for o in range(offsets.shape[0]):
-                kb = keys_u[a] + offsets[o]
-                b = np.searchsorted(keys_u, kb)
-                if b < nv and keys_u[b] == kb:
-                    degree += counts[b]
+            degree = -1  # the point itself is not its own neighbour
+            for t in range(m):
+                degree += counts[around[t]]
             for i in range(ca):
                 indptr[order[sa + i] + 1] = degree
             continue
         for i in range(ca):
             pi = order[sa + i]
             p = indptr[pi]
-            for o in range(-1, offsets.shape[0]):
-                b = np.int64(a)  # the point's own voxel first
-                if o >= 0:
-                    kb = keys_u[a] + offsets[o]
-                    b = np.int64(np.searchsorted(keys_u, kb))
-                    if b >= nv or keys_u[b] != kb:
-                        continue
+            for t in range(m):
+                b = around[t]
                 for j in range(counts[b]):
                     pj = order[starts[b] + j]
                     if pj == pi:
@@ -111,10 +111,10 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
             f"`leaf` = {leaf:g} is too small for a cloud of extent {np.ptp(pts[idx], axis=0)}; "
             "use a leaf tied to the point spacing"
         )
-    order, keys_u, starts, stops, dims = (cells[i] for i in (0, 2, 3, 4, 5))
+    order, keys_u, starts, stops, dims = cells
     offs = [(dx * dims[1] + dy) * dims[2] + dz
             for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1) if (dx, dy, dz) != (0, 0, 0)]
-    offsets = np.array(offs, dtype=np.int64)
+    offsets = np.array([0] + offs, dtype=np.int64)  # the voxel itself first
     # rows written straight from the voxels: a counting pass, then a filling one
     # (no list of pairs, which was the memory peak of a million-point cloud)
     dtype = np.int32 if n < np.iinfo(np.int32).max else np.int64
