@@ -106,6 +106,43 @@ def test_knn_property_distances_are_the_k_smallest(cloud, k):
         np.testing.assert_allclose(np.sort(d_nb), d_all[:k], rtol=1e-12, atol=1e-15)
 
 
+
+@pytest.mark.parametrize("kind", ["survey_sheet", "blob", "clusters", "line", "grid_ties"])
+def test_knn_cell_grid_equals_kdtree(kind):
+    """The cell-grid k-NN against scipy's kd-tree on whole clouds: a sheet at survey offsets,
+    a 3-D blob with sparse tails (rows the grid cannot settle go to the kd-tree), dense
+    clusters (more candidates than the filter's buffer), a line, an exact grid (ties)."""
+    from scipy.spatial import cKDTree
+
+    from curvskel._cellgrid import knn_rows
+
+    rng = np.random.default_rng(11)
+    k = 12
+    if kind == "survey_sheet":
+        pts = np.column_stack([rng.random((4000, 2)), 0.002 * rng.normal(size=4000)]) + [4e5, 5e6, 90.0]
+    elif kind == "blob":
+        pts = rng.normal(size=(4000, 3))
+    elif kind == "clusters":
+        pts = np.vstack([rng.random((3000, 3)), 0.5 + 1e-4 * rng.normal(size=(600, 3))])
+    elif kind == "line":
+        pts = np.column_stack([rng.random(2000), np.zeros(2000), np.zeros(2000)])
+    else:
+        g = np.stack(np.meshgrid(np.arange(40.0), np.arange(50.0)), -1).reshape(-1, 2)
+        pts = np.column_stack([g, np.zeros(len(g))]) * 0.01
+    nb = neighbors_knn(pts, k)
+    table = nb.indices.reshape(-1, k)
+    dist, index = cKDTree(pts).query(pts, k=k + 1)
+    np.testing.assert_array_equal(table[:, 0], np.arange(len(pts)))  # the point itself first
+    got = np.linalg.norm(pts[table] - pts[:, None], axis=2)
+    np.testing.assert_array_equal(got, dist[:, :k])  # the k smallest distances, in order
+    if kind != "grid_ties":  # no ties: the same points in the same order as the kd-tree
+        np.testing.assert_array_equal(table, index[:, :k])
+    out = np.empty((len(pts), k), dtype=np.int32)
+    rest = knn_rows(pts, np.arange(len(pts)), k, out)
+    # the grid settles nearly every row itself (a Gaussian blob's sparse tails go to the tree)
+    assert rest.size < (0.15 if kind == "blob" else 0.05) * len(pts)
+
+
 # -------------------------------------------------------------------------- radius
 
 

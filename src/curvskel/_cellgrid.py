@@ -6,7 +6,7 @@ binary search, and the CSR rows are written in two compiled passes (count,
 then fill), so the only large array is the result itself (a kd-tree's
 ``query_pairs`` holds every pair twice in int64 first). The curvature needs
 no lists at all: :meth:`RadiusCells.pca` sums each neighbourhood straight
-from the cells.
+from the cells. :func:`knn_rows` finds exact k nearest neighbours on the same grid.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 
 from ._eigen import NO_MOMENTS, add_centred, eig3_moments
 
-__all__ = ["RadiusCells", "sort_cells"]
+__all__ = ["RadiusCells", "knn_rows", "sort_cells"]
 
 
 @numba.njit(cache=True, inline="always")
@@ -143,6 +143,203 @@ def _moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals,
             eig3_moments(sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], m, a, v, evals, normals, g)
 
 
+@numba.njit(cache=True, inline="always")
+def _sift_down_max(keys, vals, size, key, val):  # pragma: no cover - compiled
+    """Put (key, val) at the root of the max-heap ``keys[:size]`` and sift it down."""
+    j = 0
+    while True:
+        child = 2 * j + 1
+        if child >= size:
+            break
+        if child + 1 < size and keys[child + 1] > keys[child]:
+            child += 1
+        if keys[child] <= key:
+            break
+        keys[j] = keys[child]
+        vals[j] = vals[child]
+        j = child
+    keys[j] = key
+    vals[j] = val
+
+
+@numba.njit(cache=True, inline="always")
+def _partial_sort(keys, vals, n, m):  # pragma: no cover - compiled
+    """The ``m`` smallest of ``keys[:n]`` (with their ``vals``) sorted into ``keys[:m]``:
+    insertion into the sorted head, each value after the head compared with its last."""
+    for i in range(n):
+        key, val = keys[i], vals[i]
+        if i >= m:
+            if key >= keys[m - 1]:
+                continue
+            j = m - 1
+        else:
+            j = i
+        while j > 0 and keys[j - 1] > key:
+            keys[j] = keys[j - 1]
+            vals[j] = vals[j - 1]
+            j -= 1
+        keys[j] = key
+        vals[j] = val
+
+
+@numba.njit(cache=True)
+def _heap_select(sorted_pts, starts, stops, around, m, s, need, out_d, out_t):  # pragma: no cover
+    """The ``need`` nearest to sorted point ``s`` among the cells ``around[:m]``, sorted, by a
+    max-heap over every candidate (for cells denser than the filter's buffer)."""
+    px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
+    found = 0
+    for q in range(m):
+        d = around[q]
+        for t in range(starts[d], stops[d]):
+            if t == s:
+                continue
+            dx = sorted_pts[t, 0] - px
+            dy = sorted_pts[t, 1] - py
+            dz = sorted_pts[t, 2] - pz
+            d2 = dx * dx + dy * dy + dz * dz
+            if found < need:
+                j = found
+                found += 1
+                while j > 0 and out_d[(j - 1) >> 1] < d2:
+                    out_d[j] = out_d[(j - 1) >> 1]
+                    out_t[j] = out_t[(j - 1) >> 1]
+                    j = (j - 1) >> 1
+                out_d[j] = d2
+                out_t[j] = t
+            elif d2 < out_d[0]:
+                _sift_down_max(out_d, out_t, need, d2, t)
+    for size in range(found - 1, 0, -1):  # heap sort: the largest to the end
+        d_top, t_top = out_d[0], out_t[0]
+        _sift_down_max(out_d, out_t, size, out_d[size], out_t[size])
+        out_d[size], out_t[size] = d_top, t_top
+    return found
+
+
+@numba.njit(parallel=True, cache=True)
+def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, rowpos, out,
+         settled):  # pragma: no cover - compiled
+    """The ``k`` nearest points of every sorted point among the 27 cells around its own.
+
+    Row ``rowpos[s]`` of ``out`` gets the point itself, then the ``k - 1``
+    nearest others by increasing distance (equal distances in no set order), as
+    ``relabel`` indices. ``settled[s]``: whether the ``k``-th is provably
+    nearer than anything outside those cells (the border of the 3 x 3 x 3
+    block lies at least one cell edge away; no border is needed on a side
+    beyond which no cell is occupied).
+    """
+    need = k - 1
+    for c in numba.prange(keys_u.shape[0]):
+        around = np.empty(offsets.shape[0], dtype=np.int64)
+        m = _around(keys_u, c, offsets, around)
+        cap = 4 * k + 64
+        buf_d = np.empty(cap)
+        buf_t = np.empty(cap, dtype=np.int64)
+        best_t = np.empty(max(need, 1), dtype=np.int64)
+        guess = np.inf  # the previous point's k-th distance (squared), widened: a filter
+        for s in range(starts[c], stops[c]):
+            px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
+            found = 0
+            worst = np.inf
+            for attempt in range(2):
+                # candidates within the guess go to the buffer, then the need nearest are
+                # sorted out of it; too few (or too many) within it: once more, unfiltered
+                limit = guess if attempt == 0 else np.inf
+                nbuf = 0
+                overflow = False
+                for q in range(m):
+                    d = around[q]
+                    for t in range(starts[d], stops[d]):
+                        if t == s:
+                            continue
+                        dx = sorted_pts[t, 0] - px
+                        dy = sorted_pts[t, 1] - py
+                        dz = sorted_pts[t, 2] - pz
+                        d2 = dx * dx + dy * dy + dz * dz
+                        if d2 <= limit:
+                            if nbuf == cap:
+                                overflow = True
+                                break
+                            buf_d[nbuf] = d2
+                            buf_t[nbuf] = t
+                            nbuf += 1
+                    if overflow:
+                        break
+                if overflow and attempt == 0:
+                    continue
+                if nbuf >= need or attempt == 1:
+                    break
+            if overflow:  # a dense spot: the heap over every candidate
+                found = _heap_select(sorted_pts, starts, stops, around, m, s, need, buf_d, best_t)
+            else:
+                found = min(nbuf, need)
+                if found > 0:
+                    _partial_sort(buf_d, buf_t, nbuf, found)
+                for j in range(found):
+                    best_t[j] = buf_t[j]
+            if found == need and need > 0:
+                worst = buf_d[need - 1]
+                guess = worst * 1.5625  # 1.25 x the distance
+            g = np.inf
+            for a in range(3):
+                x = sorted_pts[s, a]
+                cell = np.int64(np.floor((x - lo[a]) / edge)) + 1  # as _keys numbers it
+                if cell - 1 > 1:
+                    g = min(g, x - (lo[a] + (cell - 2) * edge))
+                if cell + 1 < top[a] + 1:
+                    g = min(g, lo[a] + (cell + 1) * edge - x)
+            g -= slack
+            ok = found == need and (need == 0 or g == np.inf or (g > 0.0 and worst <= g * g))
+            settled[s] = ok
+            if ok:
+                r = rowpos[s]
+                out[r, 0] = relabel[s]
+                for j in range(need):
+                    out[r, j + 1] = relabel[best_t[j]]
+
+
+def knn_rows(points, idx, k, out):
+    """Exact k nearest neighbours of the points ``points[idx]`` (finite) among themselves,
+    on a hashed cell grid, into ``out`` (``(len(idx), k)``, caller's indices, the point
+    itself first, then by increasing distance).
+
+    The cell edge is chosen for about ``0.75 k`` points per occupied cell, which
+    puts the ``k``-th neighbour of a point on a surface or in a volume within
+    the 27 cells around its own. Returns the positions (into ``idx``) of the
+    points whose rows could not be settled there (left unwritten: a sparse
+    corner, an outlier), or None when the grid would be degenerate.
+    """
+    lo, hi, _ = _extent(points, idx, 1.0)
+    n = len(idx)
+    dims = np.sort(hi - lo)[::-1]
+    target = 0.75 * k
+    # a first edge as if the points filled the two largest extents (a scan of a surface),
+    # then one correction from the cells actually occupied
+    area = float(dims[0] * dims[1]) if dims[1] > 0 else float(dims[0] ** 2)
+    edge = float(np.sqrt(target * max(area, 1e-300) / n)) if area > 0 else 1.0
+    for _ in range(2):
+        cells = sort_cells(points, idx, edge)
+        if cells is None:
+            return None
+        per_cell = n / len(cells[1])
+        if 0.5 * target <= per_cell <= 2.0 * target:
+            break
+        edge *= float(np.sqrt(target / per_cell))
+    else:
+        cells = sort_cells(points, idx, edge)
+        if cells is None:
+            return None
+    order, keys_u, starts, stops, dims_ = cells
+    offsets = np.array([(dx * dims_[1] + dy) * dims_[2] + dz
+                        for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)], dtype=np.int64)
+    lo, hi, top = _extent(points, idx, edge)
+    sorted_pts = np.ascontiguousarray(points[idx[order]])
+    slack = 1e-12 * (float((hi - lo).max()) + edge)
+    relabel = idx[order].astype(out.dtype)
+    settled = np.empty(n, dtype=np.bool_)
+    _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, order, out, settled)
+    return np.sort(order[~settled])
+
+
 @numba.njit(cache=True)
 def _same_rows(points, rows, block):  # pragma: no cover - compiled
     """Whether ``points[rows]`` equals ``block`` (NaN-free), without gathering it."""
@@ -213,18 +410,21 @@ class RadiusCells:
 
 @numba.njit(cache=True)
 def _extent(points, idx, edge):  # pragma: no cover - compiled
-    """Lowest corner of ``points[idx]`` and the largest cell number ``floor((p - lo) / edge)`` per axis."""
+    """Lowest and highest corners of ``points[idx]`` and the largest cell number
+    ``floor((p - lo) / edge)`` per axis."""
     lo = np.empty(3)
+    hi = np.empty(3)
     top = np.zeros(3)
     for a in range(3):
-        lo[a] = points[idx[0], a]
+        lo[a] = hi[a] = points[idx[0], a]
     for i in idx:
         for a in range(3):
             lo[a] = min(lo[a], points[i, a])
+            hi[a] = max(hi[a], points[i, a])
     for i in idx:
         for a in range(3):
             top[a] = max(top[a], np.floor((points[i, a] - lo[a]) / edge))
-    return lo, top
+    return lo, hi, top
 
 
 @numba.njit(parallel=True, cache=True)
@@ -248,7 +448,7 @@ def sort_cells(points, idx, edge):
     in one compiled pass (a million points: 8 MB, where the coordinates' floor and integer
     copies were 80 MB of temporaries).
     """
-    lo, top = _extent(points, idx, float(edge))
+    lo, _, top = _extent(points, idx, float(edge))
     dims_f = top + 3  # in float, before an int64 cast could overflow
     if float(dims_f[0]) * float(dims_f[1]) * float(dims_f[2]) > 2.0**62:
         return None
