@@ -256,6 +256,33 @@ def test_point_spacing_sampled_large_grid_and_duplicates():
     assert point_spacing(np.vstack([small, small])) == pytest.approx(0.5, rel=1e-12)
 
 
+def test_spacing_and_noise_from_the_cell_grid_equal_the_kdtree_computation():
+    """The sampled nearest neighbours of the scale estimates come from the cell grid (outliers
+    far off the sheet from the kd-tree): the same numbers as the plain kd-tree computation."""
+    from scipy.spatial import cKDTree
+
+    from curvskel.curvature import _pca
+    from curvskel.neighbors import SPACING_SAMPLE, nearest_rows
+    from curvskel.scale import NOISE_K, estimate_noise
+
+    rng = np.random.default_rng(12)
+    n = SPACING_SAMPLE + 5000
+    pts = np.column_stack([rng.random((n, 2)), 0.001 * rng.normal(size=n)]) + [3e5, 2e6, 40.0]
+    pts[:50] += rng.normal(size=(50, 3))  # outliers: rows the grid leaves to the kd-tree
+    idx = np.arange(n)
+    at = np.random.default_rng(0).choice(n, SPACING_SAMPLE, replace=False)
+    dist, _ = cKDTree(pts).query(pts[at], k=8)
+    want = np.median(np.where(dist > 0, dist, np.inf).min(axis=1))
+    assert point_spacing(pts, rng=0) == want
+    centres = np.random.default_rng(0).choice(n, 20_000, replace=False)
+    _, nn = cKDTree(pts).query(pts[centres], k=NOISE_K)
+    evals = np.empty((len(nn), 3))
+    _pca(pts, np.arange(0, nn.size + 1, NOISE_K), nn.reshape(-1), evals, np.empty((len(nn), 3)))
+    assert estimate_noise(pts, rng=0) == np.sqrt(np.median(evals[:, 0]) * NOISE_K / (NOISE_K - 3))
+    rows = nearest_rows(pts, idx, np.arange(50), NOISE_K)  # the outliers themselves
+    np.testing.assert_array_equal(rows, cKDTree(pts).query(pts[:50], k=NOISE_K)[1])
+
+
 def test_point_spacing_uses_only_valid_points():
     pts = np.array([[0.0, 0, 0], [1.0, 0, 0], [1.1, 0, 0], [np.nan, 0, 0]])
     valid = np.array([True, True, False, False])

@@ -216,9 +216,10 @@ def _heap_select(sorted_pts, starts, stops, around, m, s, need, out_d, out_t):  
 
 
 @numba.njit(parallel=True, cache=True)
-def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, rowpos, out,
+def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, cells, rowpos, out,
          settled):  # pragma: no cover - compiled
-    """The ``k`` nearest points of every sorted point among the 27 cells around its own.
+    """The ``k`` nearest points of the sorted points in ``cells`` among the 27 cells around
+    their own (those with ``rowpos[s] >= 0``; the others are skipped).
 
     Row ``rowpos[s]`` of ``out`` gets the point itself, then the ``k - 1``
     nearest others by increasing distance (equal distances in no set order), as
@@ -228,7 +229,8 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
     beyond which no cell is occupied).
     """
     need = k - 1
-    for c in numba.prange(keys_u.shape[0]):
+    for task in numba.prange(cells.shape[0]):
+        c = cells[task]
         around = np.empty(offsets.shape[0], dtype=np.int64)
         m = _around(keys_u, c, offsets, around)
         cap = 4 * k + 64
@@ -237,6 +239,8 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
         best_t = np.empty(max(need, 1), dtype=np.int64)
         guess = np.inf  # the previous point's k-th distance (squared), widened: a filter
         for s in range(starts[c], stops[c]):
+            if rowpos[s] < 0:
+                continue
             px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
             found = 0
             worst = np.inf
@@ -297,16 +301,17 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
                     out[r, j + 1] = relabel[best_t[j]]
 
 
-def knn_rows(points, idx, k, out):
+def knn_rows(points, idx, k, out, probes=None):
     """Exact k nearest neighbours of the points ``points[idx]`` (finite) among themselves,
-    on a hashed cell grid, into ``out`` (``(len(idx), k)``, caller's indices, the point
-    itself first, then by increasing distance).
+    on a hashed cell grid, into ``out`` (caller's indices, the point itself first, then by
+    increasing distance): row ``j`` for ``idx[j]``, or with ``probes`` (positions into
+    ``idx``) row ``j`` for ``idx[probes[j]]`` only.
 
     The cell edge is chosen for about ``0.75 k`` points per occupied cell, which
     puts the ``k``-th neighbour of a point on a surface or in a volume within
-    the 27 cells around its own. Returns the positions (into ``idx``) of the
-    points whose rows could not be settled there (left unwritten: a sparse
-    corner, an outlier), or None when the grid would be degenerate.
+    the 27 cells around its own. Returns the rows of ``out`` that could not be
+    settled there (left unwritten: a sparse corner, an outlier), or None when
+    the grid would be degenerate.
     """
     lo, hi, _ = _extent(points, idx, 1.0)
     n = len(idx)
@@ -335,9 +340,19 @@ def knn_rows(points, idx, k, out):
     sorted_pts = np.ascontiguousarray(points[idx[order]])
     slack = 1e-12 * (float((hi - lo).max()) + edge)
     relabel = idx[order].astype(out.dtype)
-    settled = np.empty(n, dtype=np.bool_)
-    _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, order, out, settled)
-    return np.sort(order[~settled])
+    settled = np.ones(n, dtype=np.bool_)
+    if probes is None:
+        rowpos, todo = order, np.arange(len(keys_u))
+    else:
+        sorted_of = np.empty(n, dtype=np.int64)
+        sorted_of[order] = np.arange(n)
+        at = sorted_of[np.asarray(probes, dtype=np.int64)]
+        rowpos = np.full(n, -1, dtype=np.int64)
+        rowpos[at] = np.arange(len(at))
+        todo = np.unique(np.searchsorted(starts, at, side="right") - 1)  # the probes' cells
+    _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, todo, rowpos, out,
+         settled)
+    return np.sort(rowpos[~settled])
 
 
 @numba.njit(cache=True)

@@ -457,6 +457,23 @@ def _knn_rows(neighborhoods, n, rows, k):
     return neighborhoods.indices[neighborhoods.indptr[rows][:, None] + np.arange(k)]
 
 
+def nearest_rows(points, idx, at, k):
+    """The ``k`` nearest of the valid points ``idx`` (the point itself first, then by
+    distance; the caller's indices) to each of the points ``idx[at]``: from the cell grid
+    of :func:`neighbors_knn`, the kd-tree for rows the grid cannot settle."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    idx = np.asarray(idx, dtype=np.int64)
+    at = np.asarray(at, dtype=np.int64)
+    nn = np.empty((len(at), k), dtype=np.int64)
+    rest = knn_rows(pts, idx, k, nn, probes=at)
+    if rest is None:
+        rest = np.arange(len(at))
+    if rest.size:
+        _, found = cKDTree(pts[idx]).query(pts[idx[at[rest]]], k=k, workers=-1)
+        nn[rest] = idx[found]
+    return nn
+
+
 def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) -> float:
     """Median distance from a point to its nearest other point.
 
@@ -482,15 +499,16 @@ def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) 
     if len(idx) < 2:
         raise ValueError(f"at least 2 valid points are needed to measure the spacing; got {len(idx)}")
     gen = np.random.default_rng(rng)
-    probe = idx if len(idx) <= SPACING_SAMPLE else idx[gen.choice(len(idx), SPACING_SAMPLE, replace=False)]
+    at = np.arange(len(idx)) if len(idx) <= SPACING_SAMPLE else gen.choice(len(idx), SPACING_SAMPLE, replace=False)
+    probe = idx[at]
     k = min(8, len(idx))
     table = _knn_rows(neighborhoods, len(pts), probe, k)
-    if table is not None:
-        dist = np.linalg.norm(pts[table] - pts[probe][:, None, :], axis=2)
-    elif shape is not None:
+    if table is None and shape is not None:
         _, dist = _window_nearest(pts, idx, shape, probe, k, SPACING_WINDOW // 2)
     else:
-        dist, _ = cKDTree(pts[idx]).query(pts[probe], k=k, workers=-1)
+        if table is None:
+            table = nearest_rows(pts, idx, at, k)
+        dist = np.linalg.norm(pts[table] - pts[probe][:, None, :], axis=2)
     dist = np.where(dist > 0, dist, np.inf).min(axis=1)
     dist = dist[np.isfinite(dist)]
     if dist.size == 0:

@@ -5,12 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ._stats import median
 from ._validation import finite_rows
 from .curvature import _pca
-from .neighbors import _knn_rows, _window_nearest, point_spacing
+from .neighbors import _knn_rows, _window_nearest, nearest_rows, point_spacing
 
 __all__ = ["ScaleChoice", "estimate_noise", "choose_radius", "choose_window", "window_for_radius",
            "NOISE_CURVATURE_TARGET", "MIN_RADIUS_SPACINGS", "MAX_RADIUS_SPACINGS", "NOISE_K"]
@@ -86,19 +85,18 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None)
     k = min(NOISE_K, len(idx))
     if k < 4:
         return 0.0
-    centres = idx
+    at = np.arange(len(idx))
     if len(idx) > _SAMPLE:  # whole neighbourhoods are needed: sample the centres, search all points
-        centres = idx[np.random.default_rng(rng).choice(len(idx), _SAMPLE, replace=False)]
+        at = np.random.default_rng(rng).choice(len(idx), _SAMPLE, replace=False)
+    centres = idx[at]
     table = _knn_rows(neighborhoods, len(pts), centres, k)
     if table is not None:
         nn = table
     elif shape is not None:
-
         nn, _ = _window_nearest(pts, idx, shape, centres, k, NOISE_WINDOW // 2)
         nn = nn[(nn >= 0).all(axis=1)]
     else:
-        _, nn = cKDTree(pts[idx]).query(pts[centres], k=k, workers=-1)
-        nn = idx[nn]
+        nn = nearest_rows(pts, idx, at, k)
     if len(nn) == 0:
         return 0.0
     evals = np.empty((len(nn), 3))
