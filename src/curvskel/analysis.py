@@ -35,10 +35,11 @@ from .scale import (
 )
 from .skeleton import N_PATHS, Skeleton, curvature_skeleton
 from .threshold import (
+    NOISE_FLOOR_MADS,
     SEED_MADS,
     CurvatureHistogram,
     curvature_histogram,
-    threshold_noise_floor,
+    noise_floors,
     threshold_otsu,
 )
 
@@ -444,8 +445,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     c = field_.curvature
     hist = curvature_histogram(c, bins=bins)
     otsu = threshold_otsu(hist)
-    floor = threshold_noise_floor(c)
-    seed_floor = threshold_noise_floor(c, n_mad=SEED_MADS)
+    floor, seed_floor = noise_floors(c, (NOISE_FLOOR_MADS, SEED_MADS))
     seed = seed_threshold if seed_threshold is not None else max(otsu, seed_floor, ROUNDOFF_CURVATURE)
     if boundary_threshold is not None:
         boundary = boundary_threshold

@@ -15,6 +15,7 @@ __all__ = [
     "curvature_histogram",
     "threshold_otsu",
     "threshold_noise_floor",
+    "noise_floors",
     "NOISE_FLOOR_MADS",
     "SEED_MADS",
 ]
@@ -154,8 +155,13 @@ def threshold_noise_floor(curvature, *, n_mad: float = NOISE_FLOOR_MADS) -> floa
     deformations do, so a value far above this floor is a real change of
     shape. The rule assumes deformations cover less than half the surface.
     """
+    return noise_floors(curvature, (n_mad,))[0]
+
+
+def noise_floors(curvature, n_mads) -> list[float]:
+    """:func:`threshold_noise_floor` for several ``n_mads`` at once (one median and MAD)."""
     c = _finite(curvature)
-    n_mad = check_positive(n_mad, "n_mad")
+    n_mads = [check_positive(v, "n_mad") for v in n_mads]
     med = median(c)
     mad = median(np.abs(c - med))
-    return med + n_mad * _MAD_TO_SIGMA * mad
+    return [med + v * _MAD_TO_SIGMA * mad for v in n_mads]
