@@ -304,7 +304,7 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
 def knn_rows(points, idx, k, out, probes=None):
     """Exact k nearest neighbours of the points ``points[idx]`` (finite) among themselves,
     on a hashed cell grid, into ``out`` (caller's indices, the point itself first, then by
-    increasing distance): row ``j`` for ``idx[j]``, or with ``probes`` (positions into
+    increasing distance): row ``j`` for ``idx[j]``, or with ``probes`` (distinct positions into
     ``idx``) row ``j`` for ``idx[probes[j]]`` only.
 
     The cell edge is chosen for about ``0.75 k`` points per occupied cell, which
@@ -318,7 +318,7 @@ def knn_rows(points, idx, k, out, probes=None):
     dims = np.sort(hi - lo)[::-1]
     target = 0.75 * k
     # a first edge as if the points filled the two largest extents (a scan of a surface),
-    # then one correction from the cells actually occupied
+    # then up to two corrections from the cells actually occupied
     area = float(dims[0] * dims[1]) if dims[1] > 0 else float(dims[0] ** 2)
     edge = float(np.sqrt(target * max(area, 1e-300) / n)) if area > 0 else 1.0
     for _ in range(2):
