@@ -50,6 +50,23 @@ def fit_pinhole(points, valid, shape):
     return fx, fy, cx, cy
 
 
+@numba.njit(cache=True, inline="always")
+def _half_window(px, py, pz, r, fx, fy):  # pragma: no cover - compiled
+    """Half-widths (columns, rows) of the pixel window holding every point within ``r`` of
+    (px, py, pz), for depths above ``r``.
+
+    A neighbour q = p + d, |d| <= r, has depth Z_q >= pz - r > 0, and its column
+    u = fx X/Z + cx moves from p's by fx |dX pz - px dZ| / (Z_q pz), at most
+    fx r sqrt(pz^2 + px^2) / ((pz - r) pz) (Cauchy-Schwarz on (dX, dZ)); rows
+    likewise with fy and py. One pixel more covers the pinhole fit's residual
+    (``PINHOLE_TOLERANCE_PX``) at both ends and the round-off.
+    """
+    scale = r / ((pz - r) * pz)
+    hu = int(np.ceil(fx * scale * np.sqrt(pz * pz + px * px))) + 1
+    hv = int(np.ceil(fy * scale * np.sqrt(pz * pz + py * py))) + 1
+    return hu, hv
+
+
 @numba.njit(parallel=True, cache=True)
 def _scan(points, valid, h, w, r, fx, fy, indptr, out, counts):  # pragma: no cover - compiled
     """Count (``indptr`` empty) or write each valid pixel's neighbours, itself first."""
@@ -60,11 +77,7 @@ def _scan(points, valid, h, w, r, fx, fy, indptr, out, counts):  # pragma: no co
             continue
         row, col = i // w, i % w
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-        # A neighbour q has |q - p| <= r and depth >= pz - r > 0; its column
-        # u = fx X/Z + cx moves from p's by at most fx r (pz + |px|) / (pz (pz - r)).
-        zmin = pz - r
-        hu = int(np.ceil(fx * r * (pz + abs(px)) / (pz * zmin))) + 1
-        hv = int(np.ceil(fy * r * (pz + abs(py)) / (pz * zmin))) + 1
+        hu, hv = _half_window(px, py, pz, r, fx, fy)
         p = indptr[i] if fill else 0
         if fill:
             out[p] = i  # the point itself first, as in the other searches
@@ -103,9 +116,7 @@ def _moments(points, valid, h, w, r, fx, fy, coords, evals, normals, counts):  #
         v = np.empty((3, 3))
         row, col = i // w, i % w
         px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-        zmin = pz - r
-        hu = int(np.ceil(fx * r * (pz + abs(px)) / (pz * zmin))) + 1
-        hv = int(np.ceil(fy * r * (pz + abs(py)) / (pz * zmin))) + 1
+        hu, hv = _half_window(px, py, pz, r, fx, fy)
         r0, r1 = max(0, row - hv), min(h, row + hv + 1)
         c0, c1 = max(0, col - hu), min(w, col + hu + 1)
         # the gathered kernel's sums start at 0.0 and take the point itself first
