@@ -182,39 +182,6 @@ def _partial_sort(keys, vals, n, m):  # pragma: no cover - compiled
         vals[j] = val
 
 
-@numba.njit(cache=True)
-def _heap_select(sorted_pts, starts, stops, around, m, s, need, out_d, out_t):  # pragma: no cover
-    """The ``need`` nearest to sorted point ``s`` among the cells ``around[:m]``, sorted, by a
-    max-heap over every candidate (for cells denser than the filter's buffer)."""
-    px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
-    found = 0
-    for q in range(m):
-        d = around[q]
-        for t in range(starts[d], stops[d]):
-            if t == s:
-                continue
-            dx = sorted_pts[t, 0] - px
-            dy = sorted_pts[t, 1] - py
-            dz = sorted_pts[t, 2] - pz
-            d2 = dx * dx + dy * dy + dz * dz
-            if found < need:
-                j = found
-                found += 1
-                while j > 0 and out_d[(j - 1) >> 1] < d2:
-                    out_d[j] = out_d[(j - 1) >> 1]
-                    out_t[j] = out_t[(j - 1) >> 1]
-                    j = (j - 1) >> 1
-                out_d[j] = d2
-                out_t[j] = t
-            elif d2 < out_d[0]:
-                _sift_down_max(out_d, out_t, need, d2, t)
-    for size in range(found - 1, 0, -1):  # heap sort: the largest to the end
-        d_top, t_top = out_d[0], out_t[0]
-        _sift_down_max(out_d, out_t, size, out_d[size], out_t[size])
-        out_d[size], out_t[size] = d_top, t_top
-    return found
-
-
 @numba.njit(parallel=True, cache=True)
 def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, cells, rowpos, out,
          settled):  # pragma: no cover - compiled
@@ -244,9 +211,10 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
             px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
             found = 0
             worst = np.inf
-            for attempt in range(2):
-                # candidates within the guess go to the buffer, then the need nearest are
-                # sorted out of it; too few (or too many) within it: once more, unfiltered
+            # 0: candidates within the guess into the buffer, the need nearest sorted out of
+            # it; 1: too few (or too many) within it, once more unfiltered; 2: a dense spot
+            # overflowing the buffer, a max-heap of the need nearest over every candidate
+            for attempt in range(3):
                 limit = guess if attempt == 0 else np.inf
                 nbuf = 0
                 overflow = False
@@ -259,7 +227,19 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
                         dy = sorted_pts[t, 1] - py
                         dz = sorted_pts[t, 2] - pz
                         d2 = dx * dx + dy * dy + dz * dz
-                        if d2 <= limit:
+                        if attempt == 2:
+                            if found < need:  # filling the heap
+                                j = found
+                                found += 1
+                                while j > 0 and buf_d[(j - 1) >> 1] < d2:
+                                    buf_d[j] = buf_d[(j - 1) >> 1]
+                                    buf_t[j] = buf_t[(j - 1) >> 1]
+                                    j = (j - 1) >> 1
+                                buf_d[j] = d2
+                                buf_t[j] = t
+                            elif d2 < buf_d[0]:  # nearer than the worst kept: it replaces it
+                                _sift_down_max(buf_d, buf_t, need, d2, t)
+                        elif d2 <= limit:
                             if nbuf == cap:
                                 overflow = True
                                 break
@@ -268,18 +248,21 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
                             nbuf += 1
                     if overflow:
                         break
-                if overflow and attempt == 0:
+                if attempt == 2:
+                    for size in range(found - 1, 0, -1):  # heap sort: the largest to the end
+                        d_top, t_top = buf_d[0], buf_t[0]
+                        _sift_down_max(buf_d, buf_t, size, buf_d[size], buf_t[size])
+                        buf_d[size], buf_t[size] = d_top, t_top
+                    break
+                if overflow:
                     continue
                 if nbuf >= need or attempt == 1:
+                    found = min(nbuf, need)
+                    if found > 0:
+                        _partial_sort(buf_d, buf_t, nbuf, found)
                     break
-            if overflow:  # a dense spot: the heap over every candidate
-                found = _heap_select(sorted_pts, starts, stops, around, m, s, need, buf_d, best_t)
-            else:
-                found = min(nbuf, need)
-                if found > 0:
-                    _partial_sort(buf_d, buf_t, nbuf, found)
-                for j in range(found):
-                    best_t[j] = buf_t[j]
+            for j in range(found):
+                best_t[j] = buf_t[j]
             if found == need and need > 0:
                 worst = buf_d[need - 1]
                 guess = worst * 1.5625  # 1.25 x the distance
