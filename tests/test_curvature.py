@@ -408,6 +408,7 @@ def test_radius_cells_curvature_equals_the_gathered_lists_bit_for_bit(radius):
     """Radius rows implied by the cell grid (nothing listed) give exactly the curvature of the
     listed rows through the gathered kernel: same membership, same summation order; at survey
     offsets, in random point order, with invalid points, rows from 1 to ~700 neighbours."""
+    from checks import assert_implied_rows_match_the_lists
     from curvskel.curvature import _pca
     from curvskel.simulate import dented_sheet
 
@@ -418,21 +419,10 @@ def test_radius_cells_curvature_equals_the_gathered_lists_bit_for_bit(radius):
     pts[~valid] = np.nan
     nb = neighbors_radius(pts, radius, valid=valid)
     assert nb.parameters["search"] == "cell-grid"
-    field = compute_curvature(pts, nb)
-    assert nb._indptr is None  # the curvature listed nothing
-    sizes = nb.sizes.copy()
-    evals = np.empty((len(pts), 3))
-    normals = np.empty((len(pts), 3))
-    _pca(pts, nb.indptr, nb.indices, evals, normals)  # now listed: the gathered reference
-    np.testing.assert_array_equal(sizes, np.diff(nb.indptr))
-    np.testing.assert_array_equal(field.eigenvalues, evals)
-    listed = compute_curvature(pts, nb)
-    np.testing.assert_array_equal(field.curvature, listed.curvature)
-    np.testing.assert_array_equal(field.normals, listed.normals)
-    assert field.n_degenerate == listed.n_degenerate
+    field, evals = assert_implied_rows_match_the_lists(pts, nb)
     assert np.isnan(field.curvature[~valid]).all()
     # other coordinates than the grid was built from (membership stays the built one): the sums
     # are taken over the given coordinates, as the gathered kernel does with the same rows
     moved = pts * 1.001 + 0.25
-    _pca(moved, nb.indptr, nb.indices, evals, normals)
+    _pca(moved, nb.indptr, nb.indices, evals, np.empty((len(pts), 3)))
     np.testing.assert_array_equal(compute_curvature(moved, nb).eigenvalues, evals)

@@ -279,7 +279,7 @@ def test_spacing_and_noise_from_the_cell_grid_equal_the_kdtree_computation():
     evals = np.empty((len(nn), 3))
     _pca(pts, np.arange(0, nn.size + 1, NOISE_K), nn.reshape(-1), evals, np.empty((len(nn), 3)))
     assert estimate_noise(pts, rng=0) == np.sqrt(np.median(evals[:, 0]) * NOISE_K / (NOISE_K - 3))
-    rows = nearest_rows(pts, idx, np.arange(50), NOISE_K)  # the outliers themselves
+    rows = nearest_rows(pts, idx, NOISE_K, np.empty((50, NOISE_K), dtype=np.int64), np.arange(50))  # outliers
     np.testing.assert_array_equal(rows, cKDTree(pts).query(pts[:50], k=NOISE_K)[1])
 
 
@@ -418,8 +418,9 @@ def test_sort_cells_groups_points_by_their_numpy_cell(edge):
     rng = np.random.default_rng(3)
     pts = rng.random((3000, 3)) * [4.0, 3.0, 0.2] + [5e5, -2e6, 80.0]
     idx = np.flatnonzero(rng.random(3000) > 0.2)
-    order, keys_u, starts, stops, dims = sort_cells(pts, idx, edge)
+    order, keys_u, starts, stops, dims, lo = sort_cells(pts, idx, edge)
     sub = pts[idx]
+    np.testing.assert_array_equal(lo, sub.min(axis=0))
     cell = np.floor((sub - sub.min(axis=0)) / edge).astype(np.int64) + 1
     np.testing.assert_array_equal(dims, cell.max(axis=0) + 2)
     keys = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
@@ -516,23 +517,13 @@ def test_pixel_window_radius_rows_are_implied_and_bit_identical_to_the_lists(rad
     """On a pinhole frame the radius rows are implied by the pixel windows: the curvature is
     summed from the windows (nothing listed) and equals the gathered kernel on the listed
     rows bit for bit; sizes, lists and the kd-tree's sets agree."""
-    from curvskel.curvature import _pca, compute_curvature
+    from checks import assert_implied_rows_match_the_lists
 
     cloud = _camera_frame()
     pts, ok = cloud.points, cloud.valid
     nb = neighbors_radius(pts, radius, valid=ok, shape=cloud.shape)
     assert nb.parameters["search"] == "pixel-window"
-    field = compute_curvature(pts, nb)
-    assert nb._indptr is None  # the curvature listed nothing
-    sizes = nb.sizes.copy()
-    evals = np.empty((len(pts), 3))
-    normals = np.empty((len(pts), 3))
-    _pca(pts, nb.indptr, nb.indices, evals, normals)
-    np.testing.assert_array_equal(sizes, np.diff(nb.indptr))
-    np.testing.assert_array_equal(field.eigenvalues, evals)
-    listed = compute_curvature(pts, nb)
-    np.testing.assert_array_equal(field.curvature, listed.curvature)
-    np.testing.assert_array_equal(field.normals, listed.normals)
+    assert_implied_rows_match_the_lists(pts, nb)
     kd = neighbors_radius(pts, radius, valid=ok)  # no shape: the cell grid
     for i in np.flatnonzero(ok)[::37]:
         assert set(nb[i]) == set(kd[i])

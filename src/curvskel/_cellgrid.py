@@ -1,9 +1,10 @@
-"""Exact fixed-radius neighbourhoods of an unstructured cloud on a hashed cell grid.
+"""Exact fixed-radius and k-nearest neighbourhoods of an unstructured cloud on a hashed cell grid.
 
 Cells of edge ``radius``: every neighbour of a point lies in its own cell or
-one of the 26 around it. Points are sorted by cell, each cell found by
-binary search, and the CSR rows are written in two compiled passes (count,
-then fill), so the only large array is the result itself (a kd-tree's
+one of the 26 around it. Points are sorted by cell, the 27 cells around a
+cell are looked up once for all its points (:func:`_around`), and the CSR
+rows are written in two compiled passes (count, then fill), so the only
+large array is the result itself (a kd-tree's
 ``query_pairs`` holds every pair twice in int64 first). The curvature needs
 no lists at all: :meth:`RadiusCells.pca` sums each neighbourhood straight
 from the cells. :func:`knn_rows` finds exact k nearest neighbours on the same grid.
@@ -16,7 +17,7 @@ import numpy as np
 
 from ._eigen import NO_MOMENTS, add_centred, eig3_moments
 
-__all__ = ["RadiusCells", "knn_rows", "sort_cells"]
+__all__ = ["RadiusCells", "cell_offsets", "knn_rows", "sort_cells"]
 
 
 @numba.njit(cache=True, inline="always")
@@ -298,11 +299,11 @@ def knn_rows(points, idx, k, out, probes=None):
     """
     lo, hi, _ = _extent(points, idx, 1.0)
     n = len(idx)
-    dims = np.sort(hi - lo)[::-1]
+    spans = np.sort(hi - lo)[::-1]
     target = 0.75 * k
     # a first edge as if the points filled the two largest extents (a scan of a surface),
     # then up to two corrections from the cells actually occupied
-    area = float(dims[0] * dims[1]) if dims[1] > 0 else float(dims[0] ** 2)
+    area = float(spans[0] * spans[1]) if spans[1] > 0 else float(spans[0] ** 2)
     edge = float(np.sqrt(target * max(area, 1e-300) / n)) if area > 0 else 1.0
     for _ in range(2):
         cells = sort_cells(points, idx, edge)
@@ -316,10 +317,9 @@ def knn_rows(points, idx, k, out, probes=None):
         cells = sort_cells(points, idx, edge)
         if cells is None:
             return None
-    order, keys_u, starts, stops, dims_ = cells
-    offsets = np.array([(dx * dims_[1] + dy) * dims_[2] + dz
-                        for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)], dtype=np.int64)
-    lo, hi, top = _extent(points, idx, edge)
+    order, keys_u, starts, stops, dims, lo = cells
+    offsets = cell_offsets(dims)
+    top = (dims - 3).astype(np.float64)  # sort_cells' largest cell numbers
     sorted_pts = np.ascontiguousarray(points[idx[order]])
     slack = 1e-12 * (float((hi - lo).max()) + edge)
     relabel = idx[order].astype(out.dtype)
@@ -380,13 +380,9 @@ class RadiusCells:
 
     def counts(self):
         """Row sizes (the point itself included; 0 for invalid rows), without listing the rows."""
-        sorted_pts, keys_u, st, sp_, offsets, r2, order = self._grid
-        found = np.empty(len(sorted_pts), dtype=np.int64)
-        dtype = _index_dtype(len(sorted_pts))  # the signature _fill compiles
-        _scan(sorted_pts, keys_u, st, sp_, offsets, r2, np.zeros(0, dtype=np.int64),
-              order.astype(dtype), np.zeros(1, dtype=dtype), found)
+        found, _ = _count(self._grid)
         out = np.zeros(self.n, dtype=np.int64)
-        out[self.idx[order]] = found
+        out[self.idx[self._grid[-1]]] = found
         return out
 
     def pca(self, points):
@@ -438,10 +434,11 @@ def _keys(points, idx, lo, edge, d1, d2, out):  # pragma: no cover - compiled
 def sort_cells(points, idx, edge):
     """The points ``points[idx]`` (finite, at least one) grouped by their cell of a grid of cubes of edge ``edge``.
 
-    Returns ``(order, keys_u, starts, stops, dims)``: ``idx[order]`` are the points in cell
+    Returns ``(order, keys_u, starts, stops, dims, lo)``: ``idx[order]`` are the points in cell
     order; ``keys_u`` the occupied cells' keys ``(i * dims[1] + j) * dims[2] + k`` (cell numbers
     from 1, so that the key offsets of the 26 cells around any cell stay in the grid), cell
-    ``c`` holding the sorted points ``starts[c]:stops[c]``. None when the grid
+    ``c`` holding the sorted points ``starts[c]:stops[c]``; ``lo`` the grid's lowest corner
+    (cell numbers ``floor((p - lo) / edge) + 1``, at most ``dims - 2``). None when the grid
     would have more than 2**62 cells (``edge`` tiny against the extent). The keys are computed
     in one compiled pass (a million points: 8 MB, where the coordinates' floor and integer
     copies were 80 MB of temporaries).
@@ -459,7 +456,14 @@ def sort_cells(points, idx, edge):
     first = np.flatnonzero(keys_sorted[1:] != keys_sorted[:-1]) + 1
     starts = np.concatenate([[0], first]).astype(np.int64)
     stops = np.concatenate([first, [len(keys_sorted)]]).astype(np.int64)
-    return order, keys_sorted[starts], starts, stops, dims
+    return order, keys_sorted[starts], starts, stops, dims, lo
+
+
+def cell_offsets(dims):
+    """Key offsets of the 27 cells around a cell (itself included) of a grid of ``dims``,
+    in (x, y, z) order with z fastest."""
+    return np.array([(dx * dims[1] + dy) * dims[2] + dz
+                     for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)], dtype=np.int64)
 
 
 def _index_dtype(n: int):
@@ -473,28 +477,35 @@ def _prepare(points, idx, radius):
     cells = sort_cells(points, idx, radius)
     if cells is None:
         return None
-    order, keys_u, starts, stops, dims = cells
-    offsets = np.array([(dx * dims[1] + dy) * dims[2] + dz
-                        for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)], dtype=np.int64)
+    order, keys_u, starts, stops, dims, _ = cells
+    offsets = cell_offsets(dims)
     sorted_pts = np.ascontiguousarray(points[idx[order]])
     r2 = float(radius) * float(radius)
     return sorted_pts, keys_u, starts, stops, offsets, r2, order
+
+
+def _count(grid):
+    """Row sizes of the sorted points of the prepared grid (the counting pass of :func:`_scan`)
+    and the caller's indices of the sorted points, in the CSR index dtype."""
+    sorted_pts, keys_u, st, sp_, offsets, r2, order = grid
+    dtype = _index_dtype(len(sorted_pts))
+    counts = np.empty(len(sorted_pts), dtype=np.int64)
+    relabel = order.astype(dtype)
+    _scan(sorted_pts, keys_u, st, sp_, offsets, r2, np.zeros(0, dtype=np.int64), relabel,
+          np.zeros(1, dtype=dtype), counts)
+    return counts, relabel
 
 
 def _fill(grid):
     """CSR rows of the prepared grid, in the order of ``points`` given to :func:`_prepare`."""
     sorted_pts, keys_u, st, sp_, offsets, r2, order = grid
     n = len(sorted_pts)
-    dtype = _index_dtype(n)
-    counts = np.empty(n, dtype=np.int64)
-    relabel = order.astype(dtype)
-    _scan(sorted_pts, keys_u, st, sp_, offsets, r2, np.zeros(0, dtype=np.int64), relabel,
-          np.zeros(1, dtype=dtype), counts)
+    counts, relabel = _count(grid)
     # rows in the caller's order: row of point order[s] holds counts[s] entries
     counts_orig = np.empty(n, dtype=np.int64)
     counts_orig[order] = counts
     indptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts_orig, out=indptr[1:])
-    out = np.empty(int(indptr[-1]), dtype=dtype)
+    out = np.empty(int(indptr[-1]), dtype=relabel.dtype)
     _scan(sorted_pts, keys_u, st, sp_, offsets, r2, indptr[:-1][order], relabel, out, counts)
     return indptr, out

@@ -10,7 +10,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from ._cellgrid import _around, sort_cells
+from ._cellgrid import _around, _index_dtype, cell_offsets, sort_cells
 from ._stats import median
 from ._validation import as_points, check_positive, check_shape, finite_rows
 
@@ -111,13 +111,12 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
             f"`leaf` = {leaf:g} is too small for a cloud of extent {np.ptp(pts[idx], axis=0)}; "
             "use a leaf tied to the point spacing"
         )
-    order, keys_u, starts, stops, dims = cells
-    offs = [(dx * dims[1] + dy) * dims[2] + dz
-            for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1) if (dx, dy, dz) != (0, 0, 0)]
-    offsets = np.array([0] + offs, dtype=np.int64)  # the voxel itself first
+    order, keys_u, starts, stops, dims, _ = cells
+    around = cell_offsets(dims)
+    offsets = np.concatenate([[0], around[around != 0]])  # the voxel itself first
     # rows written straight from the voxels: a counting pass, then a filling one
     # (no list of pairs, which was the memory peak of a million-point cloud)
-    dtype = np.int32 if n < np.iinfo(np.int32).max else np.int64
+    dtype = _index_dtype(n)
     point_ids = idx[order].astype(np.int64)
     counts = stops - starts
     del cells, order, stops
@@ -249,7 +248,7 @@ def adjacency_grid(points, shape: tuple[int, int], *, valid=None,
     indptr = np.zeros(h * w + 1, dtype=np.int64)
     _grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, np.empty(0, np.int32), np.empty(0), False)
     np.cumsum(indptr, out=indptr)
-    indices = np.empty(int(indptr[-1]), dtype=np.int32 if h * w < 2**31 else np.int64)
+    indices = np.empty(int(indptr[-1]), dtype=_index_dtype(h * w))
     data = np.empty(int(indptr[-1]))
     _grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, indices, data, True)
     g = sp.csr_matrix((data, indices, indptr), shape=(h * w, h * w))

@@ -287,24 +287,7 @@ def neighbors_knn(points, k: int, *, valid=None) -> Neighborhoods:
     k = check_positive_int(k, "k", minimum=3)
     if k > len(idx):
         raise ValueError(f"`k` must not exceed the number of valid points ({len(idx)}); got {k}")
-    dtype = _index_dtype(len(pts))
-    nn = np.empty((len(idx), k), dtype=dtype)
-    # a cell grid settles (nearly) every row exactly; the kd-tree answers the rest
-    rest = knn_rows(pts, idx.astype(np.int64), k, nn)
-    if rest is None:
-        rest = np.arange(len(idx))
-    if rest.size:
-        order = morton_order(pts[idx])
-        sub = pts[idx[order]]
-        tree = _tree(sub)
-        # query in blocks into the final table: the distances and int64 indices
-        # the kd-tree returns never exist for the whole cloud at once
-        back = order.astype(dtype)
-        target = idx.astype(dtype)
-        for start in range(0, len(rest), _QUERY_BLOCK):
-            rows = rest[start:start + _QUERY_BLOCK]
-            _, found = tree.query(pts[idx[rows]], k=k, workers=-1)
-            nn[rows] = target[back[found]]
+    nn = nearest_rows(pts, idx, k, np.empty((len(idx), k), dtype=_index_dtype(len(pts))))
     counts = np.zeros(len(pts), dtype=np.int64)
     counts[idx] = k
     indptr = np.concatenate([[0], np.cumsum(counts)])
@@ -457,21 +440,30 @@ def _knn_rows(neighborhoods, n, rows, k):
     return neighborhoods.indices[neighborhoods.indptr[rows][:, None] + np.arange(k)]
 
 
-def nearest_rows(points, idx, at, k):
+def nearest_rows(points, idx, k, out, at=None):
     """The ``k`` nearest of the valid points ``idx`` (the point itself first, then by
-    distance; the caller's indices) to each of the points ``idx[at]``: from the cell grid
-    of :func:`neighbors_knn`, the kd-tree for rows the grid cannot settle."""
+    distance; the caller's indices) into ``out``: row ``j`` for ``idx[j]``, or with ``at``
+    (distinct positions into ``idx``) for ``idx[at[j]]``. Returns ``out``.
+
+    A cell grid settles (nearly) every row exactly (``_cellgrid.knn_rows``); a
+    kd-tree of the valid points answers the rest, in blocks, so that the
+    distances and int64 indices it returns never exist for the whole cloud.
+    """
     pts = np.ascontiguousarray(points, dtype=np.float64)
     idx = np.asarray(idx, dtype=np.int64)
-    at = np.asarray(at, dtype=np.int64)
-    nn = np.empty((len(at), k), dtype=np.int64)
-    rest = knn_rows(pts, idx, k, nn, probes=at)
+    rest = knn_rows(pts, idx, k, out, probes=None if at is None else np.asarray(at, dtype=np.int64))
     if rest is None:
-        rest = np.arange(len(at))
+        rest = np.arange(len(out))
     if rest.size:
-        _, found = cKDTree(pts[idx]).query(pts[idx[at[rest]]], k=k, workers=-1)
-        nn[rest] = idx[found]
-    return nn
+        order = morton_order(pts[idx])
+        tree = _tree(pts[idx[order]])
+        back = order.astype(out.dtype)
+        target = idx.astype(out.dtype)
+        for start in range(0, len(rest), _QUERY_BLOCK):
+            rows = rest[start:start + _QUERY_BLOCK]
+            _, found = tree.query(pts[idx[rows if at is None else at[rows]]], k=k, workers=-1)
+            out[rows] = target[back[found]]
+    return out
 
 
 def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) -> float:
@@ -507,7 +499,7 @@ def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) 
         _, dist = _window_nearest(pts, idx, shape, probe, k, SPACING_WINDOW // 2)
     else:
         if table is None:
-            table = nearest_rows(pts, idx, at, k)
+            table = nearest_rows(pts, idx, k, np.empty((len(at), k), dtype=np.int64), at)
         dist = np.linalg.norm(pts[table] - pts[probe][:, None, :], axis=2)
     dist = np.where(dist > 0, dist, np.inf).min(axis=1)
     dist = dist[np.isfinite(dist)]

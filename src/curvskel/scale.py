@@ -96,7 +96,7 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None)
         nn, _ = _window_nearest(pts, idx, shape, centres, k, NOISE_WINDOW // 2)
         nn = nn[(nn >= 0).all(axis=1)]
     else:
-        nn = nearest_rows(pts, idx, at, k)
+        nn = nearest_rows(pts, idx, k, np.empty((len(at), k), dtype=np.int64), at)
     if len(nn) == 0:
         return 0.0
     evals = np.empty((len(nn), 3))
