@@ -49,13 +49,13 @@ REAL_FRAMES = ["pcl_data_mosd/test0.pcd", "pcl_data_mosd/test9.pcd", "pcl_data_m
 
 
 def simulate(frames: int):
+    """The benchmark's pressing sequence (a ``SimSequence``: clouds and ground truth)."""
     from curvskel.simulate import Camera, Sphere, Trajectory, simulate_sequence
 
     traj = Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
                       release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
-    seq = simulate_sequence(Sphere(0.03), traj, sampling="camera",
-                            camera=Camera(width=640, height=480, fx=570.0, depth_noise=1.5e-3), rng=0)
-    return [f.cloud for f in seq.frames]
+    return simulate_sequence(Sphere(0.03), traj, sampling="camera",
+                             camera=Camera(width=640, height=480, fx=570.0, depth_noise=1.5e-3), rng=0)
 
 
 def _median_time(fn, repeat, *args, **kwargs):
@@ -135,11 +135,12 @@ def _open3d_main(paths, repeat):
 def sustained(clouds, **options):
     from curvskel.sequence import analyze_sequence
 
-    stamps, stages = [], []
+    stamps, stages, found = [], [], []
 
     def tick(_index, _label, analysis, *_):
         stamps.append(time.perf_counter())
         stages.append(analysis.timings)
+        found.append(analysis.deformations)  # small: footprints, skeletons, descriptors
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -147,13 +148,40 @@ def sustained(clouds, **options):
         seq = analyze_sequence(clouds, on_frame=tick, **options)
     # the first interval also holds the one-off choices: the scale, the reference frame's analysis
     per_frame = np.diff([t0] + stamps)[1:]
-    found = sum(1 for f in seq.frames if f.n_deformations)
     return {"median_ms": 1e3 * float(np.median(per_frame)), "p90_ms": 1e3 * float(np.percentile(per_frame, 90)),
-            "fps": 1.0 / float(np.median(per_frame)), "frames": len(per_frame), "with_deformation": found,
+            "fps": 1.0 / float(np.median(per_frame)), "frames": len(per_frame),
+            "with_deformation": sum(1 for f in seq.frames if f.n_deformations), "deformations": found,
             "onset": seq.onset, "peak": seq.peak,
             "window": seq.parameters["options"].get("window"),
             "stages_ms": {k: round(1e3 * float(np.median([t.get(k, 0.0) for t in stages[1:]])), 1)
                           for k in stages[-1]}}
+
+
+def decimated(sim, steps):
+    """``sustained`` on every frame decimated by each step, scored against the simulation's truth
+    at the kept pixels: depth of the deepest detection, footprint IoU, frames whose verdict
+    (a deformation or none) matches the truth."""
+    h, w = sim.frames[0].cloud.shape
+    rows = []
+    for step in steps:
+        clouds = [f.cloud.decimate(step) for f in sim.frames]
+        row = sustained(clouds, window="auto", reference="first")
+        depth_err, ious, agree = [], [], 0
+        for frame, found_here in zip(sim.frames, row.pop("deformations"), strict=True):
+            truths = frame.truth["deformations"]
+            agree += bool(truths) == bool(found_here)
+            if not (truths and found_here):
+                continue
+            d = max(found_here, key=lambda x: abs(x.description.depth))
+            depth_err.append(abs(abs(d.description.depth) - abs(truths[0]["depth"])))
+            truth = (frame.labels.reshape(h, w)[::step, ::step] >= 0).ravel()
+            found = np.zeros(truth.size, dtype=bool)
+            found[d.region.indices] = True
+            ious.append((found & truth).sum() / max((found | truth).sum(), 1))
+        rows.append(dict(row, step=step, shape=clouds[0].shape, valid=int(np.median([c.n_valid for c in clouds])),
+                         depth_err_mm=1e3 * float(np.median(depth_err)), depth_err_max_mm=1e3 * float(np.max(depth_err)),
+                         iou=float(np.median(ious)), agree=agree, n_frames=len(sim.frames)))
+    return rows
 
 
 def real_frames(repeat):
@@ -196,7 +224,8 @@ def main() -> None:
 
     from curvskel import analyze
 
-    clouds = simulate(args.frames)
+    sim = simulate(args.frames)
+    clouds = [f.cloud for f in sim.frames]
     with warnings.catch_warnings():  # warm-up: load or compile every kernel once
         warnings.simplefilter("ignore")
         analyze(clouds[len(clouds) // 2], window="auto")
@@ -217,12 +246,15 @@ def main() -> None:
         "automatic radius, reference first (12 frames)": sustained(
             clouds[::max(1, len(clouds) // 12)], reference="first"),
     }
+    for r in runs.values():
+        r.pop("deformations")
+    steps = decimated(sim, (1, 2, 3, 4))
     real = real_frames(args.repeat)
     info = machine_info()
-    write(args, start, info, stage, o3d, runs, real)
+    write(args, start, info, stage, o3d, runs, steps, real)
 
 
-def write(args, start, info, stage, o3d, runs, real):
+def write(args, start, info, stage, o3d, runs, steps, real):
     v = info["versions"]
     lines = [
         "# curvskel on depth-camera frames (640 x 480)",
@@ -269,6 +301,23 @@ def write(args, start, info, stage, o3d, runs, real):
     lines += ["", "Median stage times per frame (ms; `analyze`'s own timings, so tracking is outside them): "
               + "; ".join(f"{name}: " + ", ".join(f"{k} {v}" for k, v in r["stages_ms"].items())
                           for name, r in runs.items())]
+    lines += [
+        "",
+        "## Decimated frames: resolution for frame rate",
+        "",
+        "The same sequence with `PointCloud.decimate(step)` (every step-th pixel of every step-th row) "
+        "before the analysis, `window=\"auto\"`, `reference=\"first\"`; scored against the "
+        "simulation's ground truth at the kept pixels: depth error of the deepest detection (median and "
+        "max over the frames where both the truth and the analysis have a deformation), footprint IoU "
+        "(median), and the frames whose verdict (a deformation, or none) matches the truth.",
+        "",
+        "| step | grid | valid pixels | window | median ms | frames/s | depth error mm (max) | IoU | verdict right |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in steps:
+        lines.append(f"| {r['step']} | {r['shape'][0]} x {r['shape'][1]} | {r['valid']} | {r['window']} | "
+                     f"{r['median_ms']:.0f} | {r['fps']:.1f} | {r['depth_err_mm']:.2f} ({r['depth_err_max_mm']:.2f}) | "
+                     f"{r['iou']:.2f} | {r['agree']} / {r['n_frames']} |")
     lines += [
         "",
         "## Real frames",

@@ -489,3 +489,62 @@ def test_scale_errors(camera_press):
     assert _quiet_analyze(flat, scale=radius).parameters["neighborhood"]["value"] == radius.radius
     with pytest.raises(ValueError, match="come from the PointCloud"):
         choose_radius(cloud, shape=cloud.shape)
+
+
+def test_decimate_keeps_every_step_th_pixel_and_its_fields(camera_press):
+    from curvskel import PointCloud
+
+    frame = camera_press.frames[5].cloud
+    h, w = frame.shape
+    rng = np.random.default_rng(0)
+    fields = {"intensity": rng.random(h * w), "rgb": rng.integers(0, 255, (h * w, 3))}
+    cloud = PointCloud(points=frame.points, valid=frame.valid, shape=frame.shape, fields=fields,
+                       units="m", source="frame 5", viewpoint=frame.viewpoint)
+    before = cloud.points.copy()
+    for step in (2, 3, 7):
+        small = cloud.decimate(step)
+        rows, cols = len(range(0, h, step)), len(range(0, w, step))
+        assert small.shape == (rows, cols) and small.decimation == step
+        np.testing.assert_array_equal(small.grid, frame.grid[::step, ::step])
+        np.testing.assert_array_equal(small.valid, frame.valid.reshape(h, w)[::step, ::step].ravel())
+        np.testing.assert_array_equal(small.fields["rgb"], fields["rgb"].reshape(h, w, 3)[::step, ::step].reshape(-1, 3))
+        np.testing.assert_array_equal(small.fields["intensity"], fields["intensity"].reshape(h, w)[::step, ::step].ravel())
+        assert small.describe()["decimation"] == step and small.source == "frame 5"
+        np.testing.assert_array_equal(small.viewpoint, frame.viewpoint)
+        # a result index maps back to the sensor pixel of the same point
+        i = np.flatnonzero(small.valid)[::997]
+        full = step * (i // cols) * w + step * (i % cols)
+        np.testing.assert_array_equal(small.points[i], frame.points[full])
+    assert cloud.decimate(2).decimate(3).decimation == 6
+    assert cloud.decimate(1) is cloud
+    np.testing.assert_array_equal(cloud.points, before)  # the input is left alone
+    for bad in (0, -2, 2.0, True, "2"):
+        with pytest.raises(ValueError, match="whole number of pixels"):
+            cloud.decimate(bad)
+    with pytest.raises(ValueError, match="less than 2 pixels"):
+        cloud.decimate(min(h, w))
+    with pytest.raises(ValueError, match="only an organized"):
+        PointCloud.from_points(frame.points[frame.valid]).decimate(2)
+
+
+def test_decimated_frames_measure_the_press_like_the_full_frame(camera_press):
+    """Every second pixel: the depth and the footprint against the simulation's truth, taken at
+    the same pixels, and against the full-resolution analysis of the same frame."""
+    first, peak = camera_press.frames[0], camera_press.frames[5]
+    true_depth = peak.truth["deformations"][0]["depth"]
+    full = _quiet_analyze(peak.cloud, reference=first.cloud, window="auto")
+    small_peak, small_first = peak.cloud.decimate(2), first.cloud.decimate(2)
+    result = _quiet_analyze(small_peak, reference=small_first, window="auto")
+    assert result.n_deformations == 1 and result.cloud.decimation == 2
+    assert result.to_dict()["input"]["decimation"] == 2  # recorded with the result
+    d = result.deformations[0]
+    assert d.description.depth == pytest.approx(true_depth, rel=0.1)
+    assert d.description.depth == pytest.approx(full.deformations[0].description.depth, rel=0.05)
+    # a pixel of the decimated grid stands for step^2 sensor pixels: the same area
+    assert d.description.area == pytest.approx(full.deformations[0].description.area, rel=0.15)
+    h, w = peak.cloud.shape
+    truth = (peak.labels.reshape(h, w)[::2, ::2] >= 0).ravel()
+    found = _mask(truth.size, d.region.indices)
+    assert (found & truth).sum() / (found | truth).sum() >= 0.75
+    assert _quiet_analyze(camera_press.frames[1].cloud.decimate(2), reference=small_first,
+                          window="auto").n_deformations == 0

@@ -61,6 +61,8 @@ def lead(v: ResultView) -> str:
 def _input_rows(v: ResultView):
     i = v.input
     structure = f"organized {i['shape'][0]} × {i['shape'][1]}" if i.get("organized") else "unstructured"
+    if i.get("decimation", 1) > 1:
+        structure += f", 1 pixel in {i['decimation']} × {i['decimation']} of the sensor grid"
     rows = [("source", i.get("source") or v.origin), ("points", f"{i['n_valid']} valid of {i['n_points']}"),
             ("structure", structure), ("units", i.get("units", "m"))]
     if i.get("fields"):

@@ -37,6 +37,9 @@ class PointCloud:
     viewpoint : (3,) ndarray of float64 or None
         Sensor position used to orient normals; the camera origin for clouds
         read from a depth camera, ``None`` when unknown.
+    decimation : int
+        Pixel step this organized cloud was taken from its sensor grid with
+        (:meth:`decimate`; 1 for the full grid). Recorded in every result.
     """
 
     points: NDArray[np.float64]
@@ -46,6 +49,7 @@ class PointCloud:
     units: str = "m"
     source: str | None = None
     viewpoint: NDArray[np.float64] | None = None
+    decimation: int = 1
 
     @property
     def organized(self) -> bool:
@@ -80,7 +84,56 @@ class PointCloud:
             "units": self.units,
             "fields": sorted(self.fields),
             "viewpoint": None if self.viewpoint is None else [float(v) for v in self.viewpoint],
+            "decimation": self.decimation,
         }
+
+    def decimate(self, step: int) -> PointCloud:
+        """Every ``step``-th pixel of every ``step``-th row of an organized cloud.
+
+        The way to trade resolution for frame rate on depth frames: the
+        analysis costs about the number of pixels, so ``step=2`` runs about
+        3.5 times faster on a 640 x 480 frame and ``step=4`` about 8 times
+        (``benchmarks/FRAMES.md``, with the accuracy against the simulated
+        ground truth). Pixels are kept, not averaged: an average across a
+        depth edge would invent points between the foreground and the
+        background, and the kept pixels keep the sensor's noise, which the
+        automatic scale and thresholds are measured on. Pixel ``(r, c)`` of
+        the result is pixel ``(step r, step c)`` of this cloud, so a result
+        index ``i`` maps back to ``step * (i // W') * W + step * (i % W')``
+        (``W'``: the decimated width).
+
+        Parameters
+        ----------
+        step : int
+            Pixel step, at least 1 (1 returns the cloud itself).
+
+        Returns
+        -------
+        PointCloud
+            Organized, ``(ceil(H / step), ceil(W / step))``, with the fields
+            taken at the same pixels and ``decimation`` multiplied by ``step``.
+        """
+        if self.shape is None:
+            raise ValueError("only an organized (pixel-grid) cloud can be decimated; this cloud is unstructured "
+                             "(thin an unstructured cloud with a voxel filter before loading it)")
+        if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 1:
+            raise ValueError(f"`step` must be a whole number of pixels >= 1; got {step!r}")
+        step = int(step)
+        h, w = self.shape
+        if step >= min(h, w):
+            raise ValueError(f"`step` = {step} leaves less than 2 pixels along a side of the {h} x {w} grid; "
+                             f"use a step below {min(h, w)}")
+        if step == 1:
+            return self
+
+        def take(values):
+            grid = values.reshape((h, w) + values.shape[1:])[::step, ::step]
+            return np.ascontiguousarray(grid).reshape((-1,) + values.shape[1:])
+
+        rows, cols = -(-h // step), -(-w // step)
+        return PointCloud(points=take(self.points), valid=take(self.valid), shape=(rows, cols),
+                          fields={name: take(v) for name, v in self.fields.items()}, units=self.units,
+                          source=self.source, viewpoint=self.viewpoint, decimation=self.decimation * step)
 
     @classmethod
     def from_points(cls, points, *, units: str = "m", source: str | None = None,
