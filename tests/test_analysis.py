@@ -548,3 +548,19 @@ def test_decimated_frames_measure_the_press_like_the_full_frame(camera_press):
     assert (found & truth).sum() / (found | truth).sum() >= 0.75
     assert _quiet_analyze(camera_press.frames[1].cloud.decimate(2), reference=small_first,
                           window="auto").n_deformations == 0
+
+
+def test_sequence_decimates_every_frame_and_the_reference(camera_press):
+    from curvskel.sequence import analyze_sequence
+
+    clouds = [f.cloud for f in camera_press.frames[:6]]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        seq = analyze_sequence(clouds, reference=clouds[0], window="auto", decimate=2, keep_analyses=True)
+    assert seq.parameters["decimate"] == 2
+    h, w = clouds[0].shape
+    assert {a.cloud.shape for a in seq.analyses} == {((h + 1) // 2, (w + 1) // 2)}
+    assert seq.frames[5].n_deformations == 1 and seq.frames[0].n_deformations == 0
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="whole number of pixels"):
+            analyze_sequence(clouds, decimate=bad)

@@ -204,6 +204,31 @@ def test_simulate_sequence_evaluate_report(tmp_path, capsys):
     assert "<html" in html.lower() and 'src="http' not in html
 
 
+def test_decimated_camera_sequence_is_scored_at_the_kept_pixels(tmp_path, capsys, xyz_file):
+    scene = tmp_path / "scene"
+    assert main(["simulate", "--frames", "8", "--sampling", "camera", "--out", str(scene)]) == 0
+    capsys.readouterr()
+    scores = {}
+    for step in (1, 2):
+        result = tmp_path / f"r{step}"
+        assert main(["sequence", str(scene), "--out", str(result), "--reference", "first", "--window", "auto",
+                     "--decimate", str(step), "--quiet"]) == 0
+        assert json.loads((result / "sequence.json").read_text())["parameters"]["decimate"] == step
+        frame = json.loads((result / "frames" / "0005" / "analysis.json").read_text())["input"]
+        assert frame["decimation"] == step
+        h, w = frame["shape"]
+        assert np.load(result / "frames" / "0005" / "points.npz")["region"].size == h * w
+        assert main(["evaluate", str(result), str(scene), "--json"]) == 0
+        scores[step] = json.loads(capsys.readouterr().out)["summary"]
+    assert scores[2]["recall"] == scores[1]["recall"] == 1.0
+    assert scores[2]["mean_iou"] >= max(0.7, scores[1]["mean_iou"] - 0.1)
+    assert scores[2]["detected_onset"] == scores[2]["true_onset"]
+    # an unstructured file cannot be decimated: a clear error, nothing written
+    assert main(["analyze", str(xyz_file[0]), "--decimate", "2", "--out", str(tmp_path / "no")]) == 2
+    assert "only an organized" in capsys.readouterr().err and not (tmp_path / "no").exists()
+    assert main(["analyze", str(xyz_file[0]), "--decimate", "0"]) == 2
+
+
 def test_report_needs_out(tmp_path, xyz_file, capsys):
     assert main(["analyze", str(xyz_file[0]), "--report"]) == 2
     assert "--report needs --out" in capsys.readouterr().err

@@ -83,6 +83,9 @@ def _depth_intrinsics(intrinsics, fx, fy, cx, cy, depth_scale):
 
 def _camera_options(f):
     opts = [
+        click.option("--decimate", type=click.IntRange(min=1), default=1, show_default=True,
+                     help="Organized clouds: analyse every Nth pixel of every Nth row (about N^2 times "
+                          "faster; per-point outputs are on the decimated grid)."),
         click.option("--intrinsics", type=click.Path(path_type=Path), default=None,
                      help="Depth images: JSON or PCL XML file with fx, fy, cx, cy (and depth scale)."),
         click.option("--fx", type=float, default=None),
@@ -143,8 +146,8 @@ def _brief(result) -> dict:
               help="Also write report.html into --out (needs curvskel[report]).")
 @_camera_options
 @_analysis_options
-def analyze(path, out, fmt, units, intrinsics, fx, fy, cx, cy, depth_scale, as_json, quiet, with_report,
-            **options):
+def analyze(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy, depth_scale, as_json, quiet,
+            with_report, **options):
     """Analyse one point cloud file: deformations, skeletons, descriptors."""
     from .io import read_cloud
 
@@ -158,6 +161,8 @@ def analyze(path, out, fmt, units, intrinsics, fx, fy, cx, cy, depth_scale, as_j
             _fail(f"--out {str(out)!r} would overwrite the input {str(path)!r} with its {clash[0]}; "
                   "choose another output folder")
     cloud = read_cloud(path, format=fmt, intrinsics=intr, units=units)
+    if decimate > 1:
+        cloud = cloud.decimate(decimate)
     if with_report and out is None:
         _fail("--report needs --out DIR (the report is written beside the results)")
     _run(cloud, out, as_json, options, quiet)
@@ -177,8 +182,8 @@ def analyze(path, out, fmt, units, intrinsics, fx, fy, cx, cy, depth_scale, as_j
 @click.option("--report", "with_report", is_flag=True, help="Also write sequence_report.html (needs curvskel[report]).")
 @_camera_options
 @_analysis_options
-def sequence(source, out, reference, per_frame_scale, no_frames, quiet, with_report, intrinsics, fx, fy, cx,
-             cy, depth_scale, **options):
+def sequence(source, out, reference, per_frame_scale, no_frames, quiet, with_report, decimate, intrinsics, fx,
+             fy, cx, cy, depth_scale, **options):
     """Analyse a sequence of frames (a folder or a glob such as 'frames/*.pcd')."""
     from .sequence import list_frames
 
@@ -186,6 +191,8 @@ def sequence(source, out, reference, per_frame_scale, no_frames, quiet, with_rep
     intr = _depth_intrinsics(intrinsics, fx, fy, cx, cy, depth_scale)
     if intr is not None:
         options["intrinsics"] = intr
+    if decimate > 1:
+        options["decimate"] = decimate
     if reference is not None and reference != "first":
         try:
             reference = int(reference)
@@ -247,7 +254,7 @@ def _echo_report(out: Path, quiet: bool) -> Path | None:
 @click.option("--out", type=click.Path(path_type=Path), required=True, help="Folder for sweep.json and sweep.csv.")
 @click.option("--quiet", is_flag=True)
 @_camera_options
-def sweep(path, radii, out, quiet, intrinsics, fx, fy, cx, cy, depth_scale):
+def sweep(path, radii, out, quiet, decimate, intrinsics, fx, fy, cx, cy, depth_scale):
     """Analyse one cloud at several neighbourhood radii (how detection depends on the scale)."""
     import dataclasses
 
@@ -260,6 +267,8 @@ def sweep(path, radii, out, quiet, intrinsics, fx, fy, cx, cy, depth_scale):
     except ValueError:
         _fail(f"--radii must be numbers separated by commas, e.g. 0.005,0.01,0.02; got {radii!r}")
     cloud = read_cloud(path, intrinsics=_depth_intrinsics(intrinsics, fx, fy, cx, cy, depth_scale))
+    if decimate > 1:
+        cloud = cloud.decimate(decimate)
     points = radius_sweep(cloud, values)
     rows = [dataclasses.asdict(p) for p in points]
     write_text_atomic(out / "sweep.json", json.dumps({"curvskel_version": __version__, "input": cloud.describe(),

@@ -160,6 +160,16 @@ def _truth_arrays(truth_dir: Path, index: int, name: str | None):
     raise CurvskelError(f"no ground truth for frame {index} in {str(truth_dir)!r} (looked for {candidates[-1].name})")
 
 
+def _at_kept_pixels(labels, truth: dict, step: int, index: int):
+    """The truth labels of a camera frame at the pixels a ``decimate(step)`` result kept."""
+    camera = (truth.get("parameters") or {}).get("camera") or {}
+    h, w = camera.get("height"), camera.get("width")
+    if not h or not w or labels.size != h * w:
+        raise CurvskelError(f"frame {index}: the result was decimated (1 pixel in {step} x {step}) but the truth is not a "
+                            "camera pixel grid; analyse the frames without --decimate to score them")
+    return np.ascontiguousarray(labels.reshape(h, w)[::step, ::step]).ravel()
+
+
 def _mean(values):
     v = [x for x in values if np.isfinite(x)]
     return float(np.mean(v)) if v else None
@@ -171,7 +181,8 @@ def evaluate(result_dir, truth_dir) -> Evaluation:
     Parameters
     ----------
     result_dir : str or os.PathLike
-        Output of ``curvskel sequence --out`` or ``curvskel analyze --out``.
+        Output of ``curvskel sequence --out`` or ``curvskel analyze --out``
+        (decimated camera frames are scored at the pixels they kept).
     truth_dir : str or os.PathLike
         Output of :func:`curvskel.simulate.write_sequence`.
 
@@ -208,6 +219,9 @@ def evaluate(result_dir, truth_dir) -> Evaluation:
         region = np.load(folder / "points.npz")["region"]
         arrays = _truth_arrays(truth_dir, index, label)
         labels = arrays["labels"]
+        step = int((analysis.get("input") or {}).get("decimation", 1))
+        if step > 1:
+            labels = _at_kept_pixels(labels, truth, step, index)
         # a true deformation whose footprint holds no point (pressed less than the noise)
         # cannot be seen in this frame: it is counted apart, not as missed
         truths = true_frames[index].get("deformations", [])

@@ -261,7 +261,7 @@ def _events(frames: list[FrameSummary]):
 
 def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool = False,
                      keep_analyses: bool = False, on_frame: Callable | None = None,
-                     rng: int = 0, **options) -> SequenceAnalysis:
+                     rng: int = 0, decimate: int = 1, **options) -> SequenceAnalysis:
     """Analyse every frame of a sequence with the same parameters and follow the deformations.
 
     Parameters
@@ -292,6 +292,11 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
         the reference, or None without one.
     rng : int, optional
         Seed of the automatic choices.
+    decimate : int, optional
+        Analyse every ``decimate``-th pixel of every ``decimate``-th row of
+        each (organized) frame and of the reference
+        (:meth:`~curvskel.PointCloud.decimate`): resolution traded for frame
+        rate. Per-point results refer to the decimated grids.
     **options
         Passed to :func:`~curvskel.analyze` for every frame (``k``, ``radius``,
         ``window``, thresholds ...).
@@ -316,13 +321,18 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
     labels = [str(Path(x).name) if isinstance(x, (str, os.PathLike)) else f"frame {i}"
               for i, x in enumerate(items)]
 
+    if isinstance(decimate, bool) or not isinstance(decimate, (int, np.integer)) or decimate < 1:
+        raise ValueError(f"`decimate` must be a whole number of pixels >= 1; got {decimate!r}")
+
     def load(i):
         x = items[i]
         if isinstance(x, (str, os.PathLike)):
             from .io import read_cloud
 
-            return read_cloud(x, **({"intrinsics": options["intrinsics"]} if "intrinsics" in options else {}))
-        return as_cloud(x)
+            cloud = read_cloud(x, **({"intrinsics": options["intrinsics"]} if "intrinsics" in options else {}))
+        else:
+            cloud = as_cloud(x)
+        return cloud.decimate(decimate) if decimate > 1 else cloud
 
     options = dict(options)
     options.pop("intrinsics", None)
@@ -337,6 +347,8 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
         ref_cloud = load(int(reference))
     elif reference is not None:
         ref_cloud = as_cloud(reference)
+        if decimate > 1:
+            ref_cloud = ref_cloud.decimate(decimate)
 
     auto_window = options.get("window") == "auto"
     scale_given = any(options.get(k) is not None for k in ("k", "radius", "window", "scale")) and not auto_window
@@ -396,7 +408,7 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
                   (reference if isinstance(reference, (str, int)) else "cloud"),
                   "scale_choice": chosen.to_dict() if chosen is not None else None,
                   "onset_persistence": ONSET_PERSISTENCE, "track_gate_radii": TRACK_GATE_RADII,
-                  "rng": rng}
+                  "rng": rng, "decimate": int(decimate)}
     return SequenceAnalysis(summaries, parameters, onset, peak, release,
                             tracker.tracks if tracker else {}, interrupted, analyses)
 
