@@ -213,6 +213,26 @@ def test_bounded_distances_equal_scipy_dijkstra(seed, n, degree, n_src, limit):
     np.testing.assert_allclose(got[np.isfinite(got)], expected[np.isfinite(expected)], rtol=1e-14)
 
 
+@given(seed=seeds, n=st.integers(1, 80), degree=st.floats(0.0, 6.0), passes=st.integers(0, 4))
+@settings(max_examples=60)
+def test_ring_mean_equals_the_sparse_matrix_average(seed, n, degree, passes):
+    from curvskel._footprint import _Smoother
+
+    rng = np.random.default_rng(seed)
+    a = random_graph(rng, n, degree)
+    values = rng.normal(size=n) * 10.0 ** rng.integers(-3, 4)
+    smoother = _Smoother(a, passes)
+    got = smoother(values)
+    # the mean over the point and its graph ring, `passes` times: (I + pattern) / (degree + 1)
+    ring = (sp.eye(n) + (a != 0)).tocsr()
+    expected = values.copy()
+    for _ in range(passes):
+        expected = (ring @ expected) / np.asarray(ring.sum(axis=1)).ravel()
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * np.abs(values).max())
+    # the whole cloud at once gives exactly what the same computation on all its points gives
+    np.testing.assert_array_equal(got, smoother.local(values, np.arange(n)))
+
+
 @given(seed=seeds, n=st.integers(1, 80), degree=st.floats(0.0, 4.0), p=st.floats(0.0, 1.0),
        steps=st.integers(0, 4))
 @settings(max_examples=60)

@@ -51,6 +51,17 @@ _MIN_RIM_POINTS = 12
 
 
 @numba.njit(parallel=True, cache=True)
+def _ring_mean_all(indptr, indices, degree, values, out):  # pragma: no cover - compiled
+    """One pass of the ring mean on every point (:func:`_ring_mean_pass` on all rows, without
+    the position map: the same sums in the same order)."""
+    for i in numba.prange(values.shape[0]):
+        acc = values[i]
+        for e in range(indptr[i], indptr[i + 1]):
+            acc += values[indices[e]]
+        out[i] = acc / degree[i]
+
+
+@numba.njit(parallel=True, cache=True)
 def _ring_mean_pass(indptr, indices, rows, pos, degree, values, out):  # pragma: no cover - compiled
     """One pass of the ring mean on the points ``rows`` (``pos``: global -> position in rows, or -1)."""
     for t in numba.prange(rows.shape[0]):
@@ -259,7 +270,13 @@ class _Smoother:
         return cur
 
     def __call__(self, values):
-        return self.local(values, np.arange(self.graph.shape[0]))
+        """Smoothed ``values`` (given on every point) on every point."""
+        cur = np.array(values, dtype=np.float64)  # a copy: the passes write into it
+        nxt = np.empty_like(cur)
+        for _ in range(self.passes):
+            _ring_mean_all(self.graph.indptr, self.graph.indices, self.degree, cur, nxt)
+            cur, nxt = nxt, cur
+        return cur
 
     def expand(self, mask):
         """``mask`` grown by ``passes`` graph steps (a new boolean array)."""
