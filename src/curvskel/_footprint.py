@@ -310,7 +310,7 @@ def _largest_component(mask, adjacency):
 
 
 def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
-             footprint_fraction, min_depth, heights):
+             footprint_fraction, min_depth, heights, smoothed=None):
     """Reference plane, depth and footprint of one curvature candidate (or a rejection reason).
 
     The footprint may run past the widened candidate (a sphere's displacement
@@ -320,7 +320,11 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
 
     Everything is computed on the points the search reaches (plus the
     smoothing's reach around them), never on the whole cloud; the full-size
-    arrays returned are NaN elsewhere.
+    arrays returned are NaN elsewhere. With ``heights`` (a displacement from a
+    reference, the same for every candidate) ``smoothed`` may hold their ring
+    mean over the whole cloud (:class:`_Smoother`), computed once for all the
+    candidates: it equals, bit for bit, the local smoothing on every point the
+    search reads (each lies ``passes`` graph steps inside the smoothed part).
     """
     n = len(pts)
     grow_from = members
@@ -354,16 +358,16 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
         # length: one long edge across a depth jump would make a length bound span the frame)
         near = inner_mask | area
         near[rim] = True
-        local = np.flatnonzero(ring_mean.expand(near) & ok)
-        h = np.full(n, np.nan)
-        hs = np.full(n, np.nan)
-        if heights is None:
-            h[local] = (pts[local] - plane.origin) @ plane.normal
-            noise = plane.residual
+        if smoothed is None:
+            local = np.flatnonzero(ring_mean.expand(near) & ok)
+            h = np.full(n, np.nan)
+            hs = np.full(n, np.nan)
+            h[local] = (pts[local] - plane.origin) @ plane.normal if heights is None else heights[local]
+            hs[local] = ring_mean.local(h[local], local)
         else:
-            h[local] = heights[local]
-            noise = _MAD_TO_SIGMA * median(np.abs(h[rim] - median(h[rim])))
-        hs[local] = ring_mean.local(h[local], local)
+            local = np.flatnonzero(near & ok)  # the points read below
+            h, hs = heights, smoothed
+        noise = plane.residual if heights is None else _MAD_TO_SIGMA * median(np.abs(h[rim] - median(h[rim])))
         rim_hs = hs[rim]
         noise_s = _MAD_TO_SIGMA * median(np.abs(rim_hs - median(rim_hs)))
         # points sharing an octree leaf have the same graph ring, hence the same
@@ -389,7 +393,7 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
             return "too_shallow"
         # the smoothed heights carry less noise than the raw ones: never test below 3 of their sigmas
         tau = max(footprint_fraction * abs(depth), FOOTPRINT_SIGMAS * noise, 3.0 * noise_s)
-        moved = np.zeros(n, dtype=bool)  # hs is defined (finite) on `local` only
+        moved = np.zeros(n, dtype=bool)  # hs is read on `local` only (defined there)
         moved[local[sign * hs[local] >= tau]] = True
         foot = ring_mean.component(area & moved, deepest)
         if foot.size == 0:  # the deepest point is not displaced enough itself

@@ -286,8 +286,10 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     accepted: list[dict] = []
     ring_mean = _Smoother(graph, SMOOTHING_PASSES)
     h_ref = None if heights is None else np.where(ok, np.nan_to_num(np.asarray(heights, dtype=np.float64)), 0.0)
+    hs_ref = None  # the smoothed displacement, once for the seeds and every candidate's footprint
     if h_ref is not None:
-        candidates = _displacement_candidates(candidates, ring_mean(h_ref), ok, graph, min_points)
+        hs_ref = ring_mean(h_ref)
+        candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points)
     n_cand = int(candidates.max()) + 1 if candidates.size else 0
     sizes = np.bincount(candidates[candidates >= 0], minlength=n_cand)
     edge = median(graph.data) if graph.nnz else None
@@ -301,7 +303,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         members = np.flatnonzero(candidates == label)
         seed = int(members[np.nanargmax(c[members])])
         measured = _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
-                            footprint_fraction, min_depth, h_ref)
+                            footprint_fraction, min_depth, h_ref, hs_ref)
         if isinstance(measured, str):
             rejected[measured] += 1
             continue
