@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from scipy.sparse.csgraph import connected_components
 
 from curvskel.adjacency import MIN_EDGE_FRACTION, adjacency_grid, adjacency_voxel
-from strategies import clouds
+from strategies import clouds, random_graph, seeds
 
 
 def _edges(g) -> set[tuple[int, int]]:
@@ -231,3 +231,25 @@ def test_grid_spacing_is_the_median_step_length_of_the_valid_neighbours():
             assert np.isnan(out[i])
         else:
             assert out[i] == pytest.approx(np.median(steps), rel=1e-14)
+
+
+@given(seed=seeds, n=st.integers(1, 60), degree=st.floats(0.0, 8.0), p=st.floats(0.0, 1.0),
+       shuffle=st.booleans())
+@settings(max_examples=80)
+def test_induced_subgraph_equals_scipy_fancy_indexing(seed, n, degree, p, shuffle):
+    from curvskel.adjacency import _induced_subgraph
+
+    rng = np.random.default_rng(seed)
+    a = random_graph(rng, n, degree)
+    a.data = rng.uniform(0.0, 2.0, a.nnz)
+    a.data[rng.random(a.nnz) < 0.1] = 0.0  # explicit zeros are kept, as scipy keeps them
+    idx = np.flatnonzero(rng.random(n) < p)
+    if shuffle:
+        idx = rng.permutation(idx)
+    expected = a[idx][:, idx]
+    for given_as in (a, a.tocoo()):
+        got = _induced_subgraph(given_as, idx)
+        assert got.shape == expected.shape
+        np.testing.assert_array_equal(got.indptr, expected.indptr)
+        np.testing.assert_array_equal(got.indices, expected.indices)  # the same entry order
+        np.testing.assert_array_equal(got.data, expected.data)

@@ -14,6 +14,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components, dijkstra
 
 from ._stats import bounds, column_mean, median
+from .adjacency import _induced_subgraph
 from .reference import fit_plane
 
 #: A footprint is where the surface is displaced by at least this fraction
@@ -304,7 +305,7 @@ def _largest_component(mask, adjacency):
     idx = np.flatnonzero(mask)
     if idx.size == 0:
         return idx
-    sub = sp.csr_matrix(adjacency)[idx][:, idx]
+    sub = _induced_subgraph(adjacency, idx)
     _, comp = connected_components(sub, directed=False)
     return idx[comp == np.bincount(comp).argmax()]
 
@@ -456,7 +457,7 @@ def _split_lobes(foot, v, graph, prominence, min_points):
     """
     if foot.size < 2 * min_points:
         return [foot]
-    sub = graph[foot][:, foot].tocsr()
+    sub = _induced_subgraph(graph, foot)
     vals = np.ascontiguousarray(v[foot], dtype=np.float64)
     # compared within the smoothed field itself (smoothing lowers bottoms and saddles alike)
     prominence = max(prominence, LOBE_PROMINENCE * float(vals.max()))
@@ -501,7 +502,7 @@ def _displacement_candidates(candidates, hs, ok, graph, min_points):
         idx = np.flatnonzero(mask)
         if idx.size < min_points:
             continue
-        sub = graph[idx][:, idx]
+        sub = _induced_subgraph(graph, idx)
         _, comp = connected_components(sub, directed=False)
         for k in np.flatnonzero(np.bincount(comp) >= min_points):
             members = idx[comp == k]

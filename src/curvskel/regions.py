@@ -35,6 +35,7 @@ from ._footprint import (  # noqa: F401 - the constants are part of this module'
 )
 from ._stats import median
 from ._validation import check_positive, check_positive_int, finite_rows
+from .adjacency import _induced_subgraph
 from .reference import Plane
 
 __all__ = [
@@ -158,7 +159,7 @@ def grow_regions(curvature, adjacency, *, seed_threshold: float, boundary_thresh
     idx = np.flatnonzero(grow)
     if idx.size == 0:
         return labels
-    sub = sp.csr_matrix(adjacency)[idx][:, idx]
+    sub = _induced_subgraph(adjacency, idx)
     sub.eliminate_zeros()  # csgraph counts stored zeros as edges; here only non-zeros are
     _, comp = connected_components(sub, directed=False)
     has_seed = np.zeros(comp.max() + 1, dtype=bool)

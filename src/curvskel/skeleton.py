@@ -5,11 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
 from ._validation import check_positive_int
+from .adjacency import _induced_subgraph
 
 __all__ = ["Skeleton", "curvature_skeleton", "N_PATHS"]
 
@@ -141,7 +141,7 @@ def curvature_skeleton(points, adjacency, region, critical: int, boundary, *, n_
     pos_c = np.searchsorted(region, critical)
     if pos_c >= region.size or region[pos_c] != critical:
         raise ValueError(f"the critical point {critical} is not in the region")
-    sub = sp.csr_matrix(adjacency)[region][:, region]
+    sub = _induced_subgraph(adjacency, region)
     dist, pred = dijkstra(sub, directed=False, indices=int(pos_c), return_predecessors=True)
     predecessor = np.where(pred >= 0, region[np.maximum(pred, 0)], -1).astype(np.int64)
     bpos = np.searchsorted(region, boundary)
