@@ -31,8 +31,10 @@ from ._eigen import NO_MOMENTS, add_centred, eig3_moments
 
 #: Statistics per pixel: count, mean (3), centred second moments (xx, xy, xz, yy, yz, zz).
 _NSTAT = 10
-#: Columns per parallel task of the vertical pass (its scratch stays in cache).
-_COLUMN_CHUNK = 16
+#: Columns per parallel task of the vertical pass: each row of a task reads this many pixels'
+#: statistics in one run (640 x 480 frame, 25 x 25 window, same session: 16 columns 16.2-17.6 ms,
+#: 32 13.0-13.5 ms, 64 12.7 ms; 32 keeps 10 tasks on a 320-pixel-wide decimated frame).
+_COLUMN_CHUNK = 32
 #: Windows up to this side are read pixel by pixel (two centred passes), which
 #: beats the running moments while a window holds fewer than ~60 pixels
 #: (measured on a 640 x 480 frame: 5 x 5 direct 13.5 ms, running 22.6 ms; equal near 9 x 9).
