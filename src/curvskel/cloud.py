@@ -91,10 +91,12 @@ class PointCloud:
         """Every ``step``-th pixel of every ``step``-th row of an organized cloud.
 
         The way to trade resolution for frame rate on depth frames: the
-        analysis costs about the number of pixels, so ``step=2`` runs about
-        3.5 times faster on a 640 x 480 frame and ``step=4`` about 8 times
-        (``benchmarks/FRAMES.md``, with the accuracy against the simulated
-        ground truth). Pixels are kept, not averaged: an average across a
+        analysis costs about the number of pixels, so on a 640 x 480 pressing
+        sequence ``step=2`` runs 3 times faster, ``step=3`` 5 times (30
+        frames/s on a 2-core laptop-class machine) and ``step=4`` 10 times,
+        with the depth within about 0.1 mm of the simulated truth at every step
+        (``benchmarks/FRAMES.md``). Accuracy falls once a deformation covers
+        only a few hundred of the kept pixels. Pixels are kept, not averaged: an average across a
         depth edge would invent points between the foreground and the
         background, and the kept pixels keep the sensor's noise, which the
         automatic scale and thresholds are measured on. Pixel ``(r, c)`` of
