@@ -12,10 +12,13 @@ interleaved. Timed from coordinates to curvature and normals:
   eigenvalues, and 1e-3 added in the cloud's units), so its accuracy is taken
   against that formula evaluated on the float64 reference eigenvalues;
 * Open3D: ``estimate_normals`` + ``estimate_covariances`` + ``eigvalsh`` of the
-  covariances (it returns no curvature).
+  covariances (it returns no curvature);
+* PCL (Debian's ``pcl-tools``, where installed): ``pcl_normal_estimation -k 30``,
+  ``NormalEstimation`` with its kd-tree, one thread, on the points as float32
+  (PCL's ``PointXYZ``); its time is the one it prints for the computation, the
+  PCD files it reads and writes not included.
 
-PCL is not on PyPI for this Python; the tools missing here are reported as
-such. Accuracy: max |Δcurvature| and max normal angle on 2 000 points against
+Tools missing here are reported as such. Accuracy: max |Δcurvature| and max normal angle on 2 000 points against
 the float64 numpy reference of ``bench_analyze.py``.
 """
 
@@ -38,7 +41,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_analyze import accuracy, machine_info, make_sheet  # noqa: E402
 
 K = 30
-TOOLS = ("curvskel", "pgeof", "open3d")
+TOOLS = ("curvskel", "pgeof", "open3d", "pcl")
+PCL_TOOL = "pcl_normal_estimation"
 
 
 def reference(points, subset):
@@ -82,7 +86,47 @@ def _run_tool(tool: str, pts: np.ndarray):
         curv = lam[:, 0] / lam.sum(axis=1)
         secs = time.perf_counter() - t
         return secs, curv, np.asarray(pc.normals)
+    if tool == "pcl":
+        return _run_pcl(pts)
     raise ValueError(tool)
+
+
+def _run_pcl(pts: np.ndarray):
+    """``pcl_normal_estimation`` on a binary PCD of ``pts``: (seconds it reports, curvature, normals)."""
+    import re
+    import tempfile
+
+    from curvskel.io import read_cloud
+
+    xyz = np.ascontiguousarray(pts, dtype=np.float32)
+    n = len(xyz)
+    header = (f"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\n"
+              f"HEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n")
+    with tempfile.TemporaryDirectory() as tmp:
+        src, dst = Path(tmp) / "in.pcd", Path(tmp) / "out.pcd"
+        src.write_bytes(header.encode() + xyz.tobytes())
+        done = subprocess.run([PCL_TOOL, str(src), str(dst), "-k", str(K)], capture_output=True, text=True,
+                              timeout=900)
+        found = re.search(r"Computed normals in ([0-9.eE+-]+) ms", done.stdout + done.stderr)
+        if done.returncode != 0 or found is None:
+            raise RuntimeError(f"{PCL_TOOL} failed: {(done.stdout + done.stderr).strip()[-200:]}")
+        out = read_cloud(dst)
+    normals = np.column_stack([out.fields[f"normal_{a}"] for a in "xyz"]).astype(np.float64)
+    return float(found.group(1)) / 1e3, out.fields["curvature"].astype(np.float64), normals
+
+
+def _version(tool: str):
+    """Installed version of ``tool``, or None."""
+    if tool == "pcl":
+        import shutil
+
+        if shutil.which(PCL_TOOL) is None:
+            return None
+        dpkg = subprocess.run(["dpkg-query", "-W", "-f=${Version}", "pcl-tools"], capture_output=True, text=True)
+        return dpkg.stdout.strip() if dpkg.returncode == 0 and dpkg.stdout.strip() else "installed"
+    probe = subprocess.run([sys.executable, "-c", f"import {tool}; from importlib.metadata import version; "
+                            f"print(version({tool!r}))"], capture_output=True, text=True)
+    return probe.stdout.strip() if probe.returncode == 0 else None
 
 
 def child(tool: str, n: int, out: Path) -> None:
@@ -109,9 +153,7 @@ def main() -> None:
     results: dict = {}
     versions = {}
     for tool in TOOLS:
-        probe = subprocess.run([sys.executable, "-c", f"import {tool}; from importlib.metadata import version; "
-                                f"print(version({tool!r}))"], capture_output=True, text=True)
-        versions[tool] = probe.stdout.strip() if probe.returncode == 0 else None
+        versions[tool] = _version(tool)
     with tempfile.TemporaryDirectory() as tmp:
         for n in args.sizes:
             pts = make_sheet(n, seed=0)
@@ -138,12 +180,14 @@ def main() -> None:
         f"Written by `benchmarks/bench_peers.py --sizes {' '.join(map(str, args.sizes))} --repeat {args.repeat}`, "
         f"started {start:%Y-%m-%d %H:%M} UTC. Machine: {info['cpu']}, {info['usable_cores']} usable cores, "
         f"{info['ram_gib']:.1f} GiB RAM, Python {info['python']}. Versions: "
-        + ", ".join(f"{t} {v or 'not installed'}" for t, v in versions.items()) + "; PCL: not on PyPI here.",
+        + ", ".join(f"{t} {v or 'not installed'}" for t, v in versions.items()) + ".",
         "",
         "Each cell: one fresh process per (tool, repeat), repeats interleaved; wall seconds from coordinates "
         "to curvature and normals, median and min–max. Accuracy on 2 000 points against the float64 numpy "
         "reference (cKDTree k = 30, `eigh` of the centred covariance); for pgeof against its own curvature "
-        "formula √λ0 / (Σ√λ + 1e-3) on the reference eigenvalues (it is not the surface variation λ0 / Σλ).",
+        "formula √λ0 / (Σ√λ + 1e-3) on the reference eigenvalues (it is not the surface variation λ0 / Σλ). "
+        "PCL: `pcl_normal_estimation -k 30` (NormalEstimation, one thread, float32 points), the computing "
+        "time it prints (its PCD reading and writing excluded).",
         "",
         "| N | tool | median s | min–max s | ratio to curvskel | max \\|Δcurvature\\| | max normal angle (°) |",
         "|---:|---|---:|---:|---:|---:|---:|",
