@@ -519,12 +519,14 @@ def test_decimate_keeps_every_step_th_pixel_and_its_fields(camera_press):
     assert cloud.decimate(1) is cloud
     np.testing.assert_array_equal(cloud.points, before)  # the input is left alone
     for bad in (0, -2, 2.0, True, "2"):
-        with pytest.raises(ValueError, match="whole number of pixels"):
+        with pytest.raises((ValueError, TypeError), match="`step` must be an integer >= 1"):
             cloud.decimate(bad)
     with pytest.raises(ValueError, match="less than 2 pixels"):
         cloud.decimate(min(h, w))
     with pytest.raises(ValueError, match="only an organized"):
         PointCloud.from_points(frame.points[frame.valid]).decimate(2)
+    flat = PointCloud.from_points(frame.points[frame.valid])
+    assert flat.decimate(1) is flat  # a no-op for any cloud
 
 
 def test_decimated_frames_measure_the_press_like_the_full_frame(camera_press):
@@ -562,5 +564,5 @@ def test_sequence_decimates_every_frame_and_the_reference(camera_press):
     assert {a.cloud.shape for a in seq.analyses} == {((h + 1) // 2, (w + 1) // 2)}
     assert seq.frames[5].n_deformations == 1 and seq.frames[0].n_deformations == 0
     for bad in (0, 1.5, True):
-        with pytest.raises(ValueError, match="whole number of pixels"):
+        with pytest.raises((ValueError, TypeError), match="`decimate` must be an integer >= 1"):
             analyze_sequence(clouds, decimate=bad)

@@ -76,8 +76,8 @@ def _ring_mean_pass(indptr, indices, rows, pos, degree, values, out):  # pragma:
 
 
 #: Children per node of the Dijkstra heap: a 4-ary heap is half as deep as a binary one, and
-#: its four children lie side by side in memory (pressed frame: the footprint search's distances 10-15 %
-#: faster, the same distances).
+#: its four children lie side by side in memory (pressed frame: the footprint search's distances
+#: 10-13 % faster, the same distances).
 _HEAP_ARITY = 4
 
 

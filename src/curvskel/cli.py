@@ -84,8 +84,8 @@ def _depth_intrinsics(intrinsics, fx, fy, cx, cy, depth_scale):
 def _camera_options(f):
     opts = [
         click.option("--decimate", type=click.IntRange(min=1), default=1, show_default=True,
-                     help="Organized clouds: analyse every Nth pixel of every Nth row (about N^2 times "
-                          "faster; per-point outputs are on the decimated grid)."),
+                     help="Organized clouds: analyse every Nth pixel of every Nth row (2: about 3 times "
+                          "faster, 3: about 5 times; per-point outputs are on the decimated grid)."),
         click.option("--intrinsics", type=click.Path(path_type=Path), default=None,
                      help="Depth images: JSON or PCL XML file with fx, fy, cx, cy (and depth scale)."),
         click.option("--fx", type=float, default=None),
@@ -160,9 +160,7 @@ def analyze(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy, depth_s
         if clash:
             _fail(f"--out {str(out)!r} would overwrite the input {str(path)!r} with its {clash[0]}; "
                   "choose another output folder")
-    cloud = read_cloud(path, format=fmt, intrinsics=intr, units=units)
-    if decimate > 1:
-        cloud = cloud.decimate(decimate)
+    cloud = read_cloud(path, format=fmt, intrinsics=intr, units=units).decimate(decimate)
     if with_report and out is None:
         _fail("--report needs --out DIR (the report is written beside the results)")
     _run(cloud, out, as_json, options, quiet)
@@ -191,8 +189,7 @@ def sequence(source, out, reference, per_frame_scale, no_frames, quiet, with_rep
     intr = _depth_intrinsics(intrinsics, fx, fy, cx, cy, depth_scale)
     if intr is not None:
         options["intrinsics"] = intr
-    if decimate > 1:
-        options["decimate"] = decimate
+    options["decimate"] = decimate
     if reference is not None and reference != "first":
         try:
             reference = int(reference)
@@ -266,9 +263,7 @@ def sweep(path, radii, out, quiet, decimate, intrinsics, fx, fy, cx, cy, depth_s
         values = [float(r) for r in radii.split(",") if r.strip()]
     except ValueError:
         _fail(f"--radii must be numbers separated by commas, e.g. 0.005,0.01,0.02; got {radii!r}")
-    cloud = read_cloud(path, intrinsics=_depth_intrinsics(intrinsics, fx, fy, cx, cy, depth_scale))
-    if decimate > 1:
-        cloud = cloud.decimate(decimate)
+    cloud = read_cloud(path, intrinsics=_depth_intrinsics(intrinsics, fx, fy, cx, cy, depth_scale)).decimate(decimate)
     points = radius_sweep(cloud, values)
     rows = [dataclasses.asdict(p) for p in points]
     write_text_atomic(out / "sweep.json", json.dumps({"curvskel_version": __version__, "input": cloud.describe(),

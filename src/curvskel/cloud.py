@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validation import as_points, finite_rows
+from ._validation import as_points, check_positive_int, finite_rows
 
 __all__ = ["PointCloud", "as_cloud"]
 
@@ -91,13 +91,13 @@ class PointCloud:
         """Every ``step``-th pixel of every ``step``-th row of an organized cloud.
 
         The way to trade resolution for frame rate on depth frames: the
-        analysis costs about the number of pixels, so on a 640 x 480 pressing
-        sequence ``step=2`` runs 3 times faster, ``step=3`` 5 times (30
-        frames/s on a 2-core laptop-class machine) and ``step=4`` 10 times,
-        with the depth within about 0.1 mm of the simulated truth at every step
-        (``benchmarks/FRAMES.md``). Accuracy falls once a deformation covers
-        only a few hundred of the kept pixels. Pixels are kept, not averaged: an average across a
-        depth edge would invent points between the foreground and the
+        analysis costs about the number of pixels, so on the 640 x 480 pressing
+        sequence of ``benchmarks/FRAMES.md`` ``step=2`` runs 2.6-3 times faster,
+        ``step=3`` about 5 times (30-39 frames/s on its 2-core machine) and
+        ``step=4`` 7-10 times, the depth staying within about 0.1 mm of the
+        simulated truth; accuracy falls once a deformation covers only a few
+        hundred of the kept pixels. Pixels are kept, not averaged: an average
+        across a depth edge would invent points between the foreground and the
         background, and the kept pixels keep the sensor's noise, which the
         automatic scale and thresholds are measured on. Pixel ``(r, c)`` of
         the result is pixel ``(step r, step c)`` of this cloud, so a result
@@ -107,7 +107,7 @@ class PointCloud:
         Parameters
         ----------
         step : int
-            Pixel step, at least 1 (1 returns the cloud itself).
+            Pixel step, at least 1 (1 returns the cloud itself, organized or not).
 
         Returns
         -------
@@ -115,18 +115,16 @@ class PointCloud:
             Organized, ``(ceil(H / step), ceil(W / step))``, with the fields
             taken at the same pixels and ``decimation`` multiplied by ``step``.
         """
+        step = check_positive_int(step, "step")
+        if step == 1:
+            return self
         if self.shape is None:
             raise ValueError("only an organized (pixel-grid) cloud can be decimated; this cloud is unstructured "
                              "(thin an unstructured cloud with a voxel filter before loading it)")
-        if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 1:
-            raise ValueError(f"`step` must be a whole number of pixels >= 1; got {step!r}")
-        step = int(step)
         h, w = self.shape
         if step >= min(h, w):
             raise ValueError(f"`step` = {step} leaves less than 2 pixels along a side of the {h} x {w} grid; "
                              f"use a step below {min(h, w)}")
-        if step == 1:
-            return self
 
         def take(values):
             grid = values.reshape((h, w) + values.shape[1:])[::step, ::step]

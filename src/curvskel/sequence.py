@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
 from . import __version__
+from ._validation import check_positive_int
 from .analysis import Analysis, analyze, reference_surface
 from .cloud import PointCloud, as_cloud
 from .scale import ScaleChoice, choose_radius, choose_window
@@ -321,8 +322,7 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
     labels = [str(Path(x).name) if isinstance(x, (str, os.PathLike)) else f"frame {i}"
               for i, x in enumerate(items)]
 
-    if isinstance(decimate, bool) or not isinstance(decimate, (int, np.integer)) or decimate < 1:
-        raise ValueError(f"`decimate` must be a whole number of pixels >= 1; got {decimate!r}")
+    decimate = check_positive_int(decimate, "decimate")
 
     def load(i):
         x = items[i]
@@ -332,7 +332,7 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
             cloud = read_cloud(x, **({"intrinsics": options["intrinsics"]} if "intrinsics" in options else {}))
         else:
             cloud = as_cloud(x)
-        return cloud.decimate(decimate) if decimate > 1 else cloud
+        return cloud.decimate(decimate)
 
     options = dict(options)
     options.pop("intrinsics", None)
@@ -346,9 +346,7 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
             raise ValueError(f"`reference` frame {reference} is outside the sequence (0..{len(items) - 1})")
         ref_cloud = load(int(reference))
     elif reference is not None:
-        ref_cloud = as_cloud(reference)
-        if decimate > 1:
-            ref_cloud = ref_cloud.decimate(decimate)
+        ref_cloud = as_cloud(reference).decimate(decimate)
 
     auto_window = options.get("window") == "auto"
     scale_given = any(options.get(k) is not None for k in ("k", "radius", "window", "scale")) and not auto_window
@@ -408,7 +406,7 @@ def analyze_sequence(frames: Iterable, *, reference=None, per_frame_scale: bool 
                   (reference if isinstance(reference, (str, int)) else "cloud"),
                   "scale_choice": chosen.to_dict() if chosen is not None else None,
                   "onset_persistence": ONSET_PERSISTENCE, "track_gate_radii": TRACK_GATE_RADII,
-                  "rng": rng, "decimate": int(decimate)}
+                  "rng": rng, "decimate": decimate}
     return SequenceAnalysis(summaries, parameters, onset, peak, release,
                             tracker.tracks if tracker else {}, interrupted, analyses)
 
