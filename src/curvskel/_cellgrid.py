@@ -48,6 +48,16 @@ def _around(keys_u, c, offsets, out):  # pragma: no cover - compiled
     return m
 
 
+@numba.njit(cache=True, inline="always")
+def in_ball(pts, t, px, py, pz, r2):  # pragma: no cover - compiled
+    """Whether point ``pts[t]`` lies within sqrt(``r2``) of (px, py, pz): the one membership test of
+    every radius search here (listed rows and implied PCA alike), so their rows agree exactly."""
+    dx = pts[t, 0] - px
+    dy = pts[t, 1] - py
+    dz = pts[t, 2] - pz
+    return dx * dx + dy * dy + dz * dz <= r2
+
+
 @numba.njit(parallel=True, cache=True)
 def _scan(sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, out, counts):  # pragma: no cover
     """Count (``row_start`` empty) or write the neighbours of every point.
@@ -74,10 +84,7 @@ def _scan(sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, ou
                 for t in range(starts[d], stops[d]):
                     if t == s:
                         continue
-                    dx = sorted_pts[t, 0] - px
-                    dy = sorted_pts[t, 1] - py
-                    dz = sorted_pts[t, 2] - pz
-                    if dx * dx + dy * dy + dz * dz <= r2:
+                    if in_ball(sorted_pts, t, px, py, pz, r2):
                         if fill:
                             out[p] = relabel[t]
                             p += 1
@@ -113,10 +120,7 @@ def _moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals,
                 for t in range(starts[d], stops[d]):
                     if t == s:
                         continue
-                    dx = sorted_pts[t, 0] - px
-                    dy = sorted_pts[t, 1] - py
-                    dz = sorted_pts[t, 2] - pz
-                    if dx * dx + dy * dy + dz * dz <= r2:
+                    if in_ball(sorted_pts, t, px, py, pz, r2):
                         mx += coords[t, 0]
                         my += coords[t, 1]
                         mz += coords[t, 2]
@@ -136,10 +140,7 @@ def _moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals,
                 for t in range(starts[d], stops[d]):
                     if t == s:
                         continue
-                    dx = sorted_pts[t, 0] - px
-                    dy = sorted_pts[t, 1] - py
-                    dz = sorted_pts[t, 2] - pz
-                    if dx * dx + dy * dy + dz * dz <= r2:
+                    if in_ball(sorted_pts, t, px, py, pz, r2):
                         sums = add_centred(sums, coords, t, mx, my, mz)
             eig3_moments(sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], m, a, v, evals, normals, g)
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ._cellgrid import _index_dtype
+from ._cellgrid import _index_dtype, in_ball
 from ._eigen import NO_MOMENTS, add_centred, eig3_moments
 
 __all__ = ["fit_pinhole", "RadiusPixels", "PINHOLE_TOLERANCE_PX"]
@@ -86,15 +86,11 @@ def _scan(points, valid, h, w, r, fx, fy, indptr, out, counts):  # pragma: no co
         for rr in range(max(0, row - hv), min(h, row + hv + 1)):
             for cc in range(max(0, col - hu), min(w, col + hu + 1)):
                 j = rr * w + cc
-                if j != i and valid[j]:
-                    dx = points[j, 0] - px
-                    dy = points[j, 1] - py
-                    dz = points[j, 2] - pz
-                    if dx * dx + dy * dy + dz * dz <= r2:
-                        if fill:
-                            out[p] = j
-                            p += 1
-                        n += 1
+                if j != i and valid[j] and in_ball(points, j, px, py, pz, r2):
+                    if fill:
+                        out[p] = j
+                        p += 1
+                    n += 1
         counts[i] = n
 
 
@@ -125,15 +121,11 @@ def _moments(points, valid, h, w, r, fx, fy, coords, evals, normals, counts):  #
         for rr in range(r0, r1):
             for cc in range(c0, c1):
                 j = rr * w + cc
-                if j != i and valid[j]:
-                    dx = points[j, 0] - px
-                    dy = points[j, 1] - py
-                    dz = points[j, 2] - pz
-                    if dx * dx + dy * dy + dz * dz <= r2:
-                        mx += coords[j, 0]
-                        my += coords[j, 1]
-                        mz += coords[j, 2]
-                        m += 1
+                if j != i and valid[j] and in_ball(points, j, px, py, pz, r2):
+                    mx += coords[j, 0]
+                    my += coords[j, 1]
+                    mz += coords[j, 2]
+                    m += 1
         counts[i] = m
         if m < 3:
             for k in range(3):
@@ -147,12 +139,8 @@ def _moments(points, valid, h, w, r, fx, fy, coords, evals, normals, counts):  #
         for rr in range(r0, r1):
             for cc in range(c0, c1):
                 j = rr * w + cc
-                if j != i and valid[j]:
-                    dx = points[j, 0] - px
-                    dy = points[j, 1] - py
-                    dz = points[j, 2] - pz
-                    if dx * dx + dy * dy + dz * dz <= r2:
-                        s = add_centred(s, coords, j, mx, my, mz)
+                if j != i and valid[j] and in_ball(points, j, px, py, pz, r2):
+                    s = add_centred(s, coords, j, mx, my, mz)
         eig3_moments(s[0], s[1], s[2], s[3], s[4], s[5], m, a, v, evals, normals, i)
 
 
