@@ -47,6 +47,10 @@ LOBE_PROMINENCE = 0.2
 SMOOTHING_PASSES = 4
 #: Raster cell of the enclosure test, in median graph edges.
 ENCLOSURE_CELL_EDGES = 1.5
+#: The reference ring must be one surface: the spread of its heights (5th to
+#: 95th percentile about the fit) at most this fraction of the depth. A ring
+#: straddling a table and the top of a box on it spreads by the whole step.
+RIM_SPREAD_DEPTH = 0.5
 _MAD_TO_SIGMA = 1.4826
 _MIN_RIM_POINTS = 12
 
@@ -352,6 +356,7 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
             plane = fit_plane(pts[rim], up=up)
         except ValueError:
             return "no_rim"
+
         inner_mask |= enclosed
         inner = np.flatnonzero(inner_mask)
         # the smoothed heights are needed on the area, the candidate and the rim; there
@@ -392,6 +397,10 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
             limit = DISPLACEMENT_SEED_SIGMAS * noise_s
         if abs(depth) < limit:
             return "too_shallow"
+        lo_q, hi_q = np.percentile(h[rim], [5.0, 95.0]) if heights is None else (0.0, 0.0)
+        if hi_q - lo_q > RIM_SPREAD_DEPTH * abs(depth):
+            # no one surface around to measure a deformation from
+            return "rim_not_one_surface"
         # the smoothed heights carry less noise than the raw ones: never test below 3 of their sigmas
         tau = max(footprint_fraction * abs(depth), FOOTPRINT_SIGMAS * noise, 3.0 * noise_s)
         moved = np.zeros(n, dtype=bool)  # hs is read on `local` only (defined there)

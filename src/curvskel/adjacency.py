@@ -6,15 +6,19 @@ are the Euclidean lengths of the edges, ready for ``scipy.sparse.csgraph``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numba
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 from ._cellgrid import _around, _index_dtype, cell_offsets, sort_cells
 from ._stats import median
 from ._validation import as_points, check_positive, check_shape, finite_rows
 
-__all__ = ["adjacency_voxel", "adjacency_grid", "MIN_EDGE_FRACTION", "JUMP_EDGE_RATIO"]
+__all__ = ["adjacency_voxel", "adjacency_connected", "ConnectedAdjacency", "adjacency_grid",
+           "MIN_EDGE_FRACTION", "JUMP_EDGE_RATIO", "CONNECTED_FRACTION", "MAX_LEAF_GROWTH"]
 
 #: Coincident points are joined by an edge this fraction of the leaf size
 #: long, because csgraph drops explicit zero weights.
@@ -22,6 +26,13 @@ MIN_EDGE_FRACTION = 1e-9
 #: On organized clouds an 8-neighbour edge longer than this many times the
 #: local pixel spacing crosses a depth discontinuity (a jump edge) and is cut.
 JUMP_EDGE_RATIO = 4.0
+#: The automatic octree leaf grows until the largest connected piece of the
+#: graph holds at least this fraction of the valid points ...
+CONNECTED_FRACTION = 0.99
+#: ... by a factor sqrt(2) a step, up to this many times the first leaf, and
+#: only while a step still joins pieces (the largest grows by LEAF_STEP_GAIN).
+MAX_LEAF_GROWTH = 4.0
+LEAF_STEP_GAIN = 1.02
 
 
 #: Voxels per parallel task of the row passes (each task keeps one scratch list of
@@ -129,6 +140,87 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     _voxel_rows(pts, keys_u, starts, counts, point_ids, offsets, indptr, indices, data,
                 MIN_EDGE_FRACTION * leaf, True)
     return sp.csr_matrix((data, indices, indptr.astype(dtype) if dtype == np.int32 else indptr), shape=(n, n))
+
+
+@dataclass(frozen=True, eq=False)
+class ConnectedAdjacency:
+    """The octree adjacency at the smallest leaf that keeps the surface in one piece.
+
+    Attributes
+    ----------
+    graph : scipy.sparse.csr_matrix
+        :func:`adjacency_voxel` at ``leaf``.
+    leaf : float
+        The leaf used, in the cloud's units.
+    largest_fraction : float
+        Fraction of the valid points in the graph's largest connected piece.
+    tried : list of (float, float)
+        Every leaf built and its largest fraction, in order.
+    """
+
+    graph: sp.csr_matrix
+    leaf: float
+    largest_fraction: float
+    tried: list
+
+
+def _largest_fraction(graph, n_valid) -> float:
+    if n_valid == 0:
+        return 0.0
+    _, comp = connected_components(graph, directed=False)
+    # invalid points are isolated components of their own; the largest piece is valid
+    return float(np.bincount(comp).max()) / n_valid
+
+
+def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CONNECTED_FRACTION,
+                        max_growth: float = MAX_LEAF_GROWTH) -> ConnectedAdjacency:
+    """:func:`adjacency_voxel` with the leaf grown until the surface is one piece.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like of float
+    leaf : float
+        First leaf to try (``LEAF_SPACINGS`` mean spacings in :func:`~curvskel.analysis.analyze`).
+    valid : (N,) array_like of bool, optional
+    fraction : float, optional
+        The largest connected piece must hold this fraction of the valid points.
+    max_growth : float, optional
+        Largest leaf, as a multiple of ``leaf``.
+
+    Returns
+    -------
+    ConnectedAdjacency
+
+    Notes
+    -----
+    Two points closer than the leaf are always adjacent, so a leaf of a
+    spacing or two connects a surface sampled evenly. Uneven samplings do
+    not connect so: uniformly random points are at the percolation threshold
+    of the 26-connected leaves when the leaf is 0.75 of their mean spacing,
+    scan lines need a leaf as wide as the gap between lines, a density
+    gradient the spacing of its sparsest part. The leaf is therefore grown by
+    :math:`\\sqrt 2` while the largest piece holds less than ``fraction`` of
+    the points and the step joined pieces (the largest grew by at least
+    ``LEAF_STEP_GAIN``); a cloud of truly separate surfaces keeps its first
+    leaf. Only clouds that need it pay for the wider leaf, whose graph ring
+    (and so the height smoothing) is wider too.
+    """
+    pts = as_points(points, allow_nonfinite=valid is not None)
+    leaf = check_positive(leaf, "leaf")
+    n_valid = len(pts) if valid is None else int(np.count_nonzero(valid))
+    graph = adjacency_voxel(pts, leaf, valid=valid)
+    best = (graph, leaf, _largest_fraction(graph, n_valid))
+    tried = [(leaf, best[2])]
+    step = leaf
+    while best[2] < fraction and step * np.sqrt(2.0) <= max_growth * leaf * (1 + 1e-12):
+        step *= np.sqrt(2.0)
+        g = adjacency_voxel(pts, step, valid=valid)
+        f = _largest_fraction(g, n_valid)
+        tried.append((step, f))
+        if f < LEAF_STEP_GAIN * best[2]:
+            break  # the pieces stay apart: separate surfaces, not a sparse sampling
+        best = (g, step, f)
+    return ConnectedAdjacency(best[0], float(best[1]), best[2], tried)
 
 
 @numba.njit(cache=True)

@@ -12,11 +12,12 @@ from numpy.typing import NDArray
 from . import __version__
 from ._stats import median
 from ._validation import check_fraction, check_positive, check_positive_int, count_duplicates
-from .adjacency import adjacency_grid, adjacency_voxel
+from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
 from .cloud import PointCloud, as_cloud
 from .curvature import CurvatureField, compute_curvature
 from .describe import DeformationDescription, describe_region, point_areas
 from .levels import curvature_levels, level_edges
+from .multiscale import MAX_OCTAVES, curvature_scales
 from .neighbors import (
     Neighborhoods,
     neighbors_knn,
@@ -34,33 +35,25 @@ from .scale import (
     estimate_noise,
 )
 from .skeleton import N_PATHS, Skeleton, curvature_skeleton
-from .threshold import (
-    NOISE_FLOOR_MADS,
-    SEED_MADS,
+from .threshold import (  # noqa: F401 - the two constants were defined here first
+    BOUNDARY_SEED_FRACTION,
+    ROUNDOFF_CURVATURE,
     CurvatureHistogram,
-    curvature_histogram,
-    noise_floors,
-    threshold_otsu,
+    hysteresis_thresholds,
 )
 
 __all__ = ["Analysis", "Deformation", "analyze", "reference_surface", "MIN_CLOUD_POINTS", "LEAF_SPACINGS"]
 
 #: Fewer valid points than this cannot describe a surface with a deformation on it.
 MIN_CLOUD_POINTS = 20
-#: Octree leaf size, in point spacings: leaves of 1.5 spacings connect every
-#: point to its nearest neighbours even on jittered or Poisson samplings.
-LEAF_SPACINGS = 1.5
-#: On clean (noise-free) clouds the noise floor is ~0 and every point of the
-#: sheet would join one region: the boundary level is at least this fraction
-#: of the seed threshold.
-BOUNDARY_SEED_FRACTION = 0.05
+#: Octree leaf size, in mean point spacings: leaves of 1.5 spacings connect
+#: every point to its nearest neighbours on even samplings (grids, jittered
+#: grids, Poisson-disk, random points); uneven ones grow it until the surface
+#: is one piece (:func:`curvskel.adjacency.adjacency_connected`).
+LEAF_SPACINGS = 1.25
 #: A user-given neighbourhood in which the noise alone would give more curvature
 #: than this earns a warning (the automatic scale aims at NOISE_CURVATURE_TARGET).
 NOISE_WARNING_CURVATURE = 4 * NOISE_CURVATURE_TARGET
-#: Curvature below this is float64 round-off on a plane (the eigen-solver is
-#: exact to ~1e-15 of the trace): the automatic seed threshold is at least this,
-#: so a noise-free flat sheet has no deformation.
-ROUNDOFF_CURVATURE = 1e-12
 _PLANE_SAMPLE = 20_000
 _REACH_SAMPLE = 5_000
 _HEIGHT_BLOCK = 65_536
@@ -101,6 +94,8 @@ class Deformation:
             "critical_point": {"index": int(r.critical), "xyz": points[r.critical].tolist(),
                                "curvature": float(curvature[r.critical])},
             "seed_index": int(r.seed),
+            "scale": {"value": r.scale, "unit": units},
+            "significance": r.significance,
             "boundary_indices": r.boundary.tolist(),
             "n_boundary": int(r.boundary.size),
             "depth": {"value": d.depth, "unit": units},
@@ -295,7 +290,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             bins: int = 256, n_levels: int = 8, n_paths: int = N_PATHS,
             min_points: int = MIN_REGION_POINTS, min_depth: float | None = None,
             footprint_fraction: float = FOOTPRINT_FRACTION, leaf: float | None = None,
-            reference=None, scale: ScaleChoice | None = None, rng: int = 0) -> Analysis:
+            reference=None, scale: ScaleChoice | None = None, octaves: int | None = None,
+            rng: int = 0) -> Analysis:
     """Find the deformations of a mostly flat surface and their curvature skeletons.
 
     Parameters
@@ -338,7 +334,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         the deformation's depth.
     leaf : float, optional
         Octree leaf size for the adjacency of unstructured clouds; default
-        ``LEAF_SPACINGS`` point spacings.
+        ``LEAF_SPACINGS`` mean point spacings, grown where the sampling
+        leaves the surface in pieces (:func:`~curvskel.adjacency.adjacency_connected`).
     reference : PointCloud, array_like or ReferenceSurface, optional
         An undeformed scan of the same surface (in the same frame). Footprints
         and depths are then measured as displacement from it rather than from
@@ -352,6 +349,11 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         or ``window``: its window (if set) or radius is used, and its spacing
         and noise are taken as this cloud's rather than measured again.
         :func:`~curvskel.sequence.analyze_sequence` chooses one per sequence.
+    octaves : int, optional
+        Coarser curvature scales searched above the first, each twice the
+        radius of the one before (:mod:`curvskel.multiscale`). Default
+        ``MAX_OCTAVES`` with the automatic scale (``scale`` included), 0 with
+        a given ``k``, ``radius`` or ``window`` (the paper's single scale).
     rng : int, optional
         Seed of the subsampling used by the automatic choices.
 
@@ -386,6 +388,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     n_paths = check_positive_int(n_paths, "n_paths", minimum=1)
     min_points = check_positive_int(min_points, "min_points", minimum=1)
     footprint_fraction = check_fraction(footprint_fraction, "footprint_fraction")
+    octaves = check_positive_int(octaves, "octaves", minimum=0, allow_none=True)
     min_depth = check_positive(min_depth, "min_depth", allow_none=True)
     for name, v in (("seed_threshold", seed_threshold), ("boundary_threshold", boundary_threshold)):
         if v is not None:
@@ -443,27 +446,26 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
 
     t = time.perf_counter()
     c = field_.curvature
-    hist = curvature_histogram(c, bins=bins)
-    otsu = threshold_otsu(hist)
-    floor, seed_floor = noise_floors(c, (NOISE_FLOOR_MADS, SEED_MADS))
-    seed = seed_threshold if seed_threshold is not None else max(otsu, seed_floor, ROUNDOFF_CURVATURE)
-    if boundary_threshold is not None:
-        boundary = boundary_threshold
-    else:
-        boundary = min(max(floor, BOUNDARY_SEED_FRACTION * seed), seed)
-    if boundary > seed:
-        raise ValueError(f"`boundary_threshold` ({boundary:g}) must not exceed the seed threshold ({seed:g})")
-    boundary = max(boundary, np.finfo(float).tiny)
+    rule = hysteresis_thresholds(c, bins=bins, seed_threshold=seed_threshold,
+                                 boundary_threshold=boundary_threshold)
+    hist, otsu, floor, seed_floor = rule["histogram"], rule["otsu"], rule["noise_floor"], rule["seed_floor"]
+    seed, boundary = rule["seed"], rule["boundary"]
     levels = curvature_levels(c, boundary, n_levels=n_levels)
     timings["threshold"] = time.perf_counter() - t
 
     t = time.perf_counter()
+    adjacency_info: dict = {"method": "pixel-8" if cloud.organized else "octree-26", "leaf": None}
     if cloud.organized:
         graph = adjacency_grid(pts, cloud.shape, valid=valid)
-        leaf_used = None
+    elif leaf is not None:
+        adjacency_info["leaf"] = check_positive(leaf, "leaf")
+        graph = adjacency_voxel(pts, adjacency_info["leaf"], valid=valid)
     else:
-        leaf_used = check_positive(leaf, "leaf") if leaf is not None else LEAF_SPACINGS * spacing
-        graph = adjacency_voxel(pts, leaf_used, valid=valid)
+        # the leaf that keeps the surface in one piece on this sampling
+        connected = adjacency_connected(pts, LEAF_SPACINGS * spacing, valid=valid)
+        graph = connected.graph
+        adjacency_info.update(leaf=connected.leaf, largest_fraction=connected.largest_fraction,
+                              leaves_tried=[list(t) for t in connected.tried])
     timings["adjacency"] = time.perf_counter() - t
 
     displacement = None
@@ -486,9 +488,20 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             f"deformations drown in it (the paper's Fig. 5); use a larger radius or k, or leave them "
             f"out for the automatic scale", stacklevel=2)
     up_dir = plane.normal
+    if octaves is None:
+        octaves = MAX_OCTAVES if choice is not None else 0
+    scales = []
+    if octaves:
+        uv = plane.project(sample)
+        extent = float(min(np.ptp(uv[:, 0]), np.ptp(uv[:, 1])))
+        scales = curvature_scales(cloud, reach, spacing, extent=extent,
+                                  window=nb_parameters.get("window"), direction=plane.normal,
+                                  octaves=octaves, bins=bins)
+    timings["scales"] = time.perf_counter() - t
     search = find_regions(pts, c, graph, seed_threshold=seed, boundary_threshold=boundary, scale=reach,
                           valid=valid, up=up_dir, footprint_fraction=footprint_fraction,
-                          min_points=min_points, min_depth=min_depth, heights=displacement)
+                          min_points=min_points, min_depth=min_depth, heights=displacement,
+                          scales=scales)
     timings["regions"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -522,13 +535,15 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         "curvskel_version": __version__,
         "neighborhood": nb_params,
         "spacing": spacing,
-        "adjacency": {"method": "pixel-8" if cloud.organized else "octree-26", "leaf": leaf_used},
+        "adjacency": adjacency_info,
         "bins": bins, "n_levels": n_levels, "n_paths": n_paths, "min_points": min_points,
         "min_depth": min_depth, "footprint_fraction": footprint_fraction,
         "seed_threshold": seed_threshold, "boundary_threshold": boundary_threshold, "rng": rng,
         "n_duplicates": n_dup,
         "noise": noise, "noise_curvature": noise_curvature,
         "reference": None if reference is None else (reference.source or "given"),
+        "octaves": octaves,
+        "scales": [{"radius": reach, "step": 1}] + [sc.to_dict() for sc in scales],
     }
     thresholds = {"otsu": otsu, "noise_floor": floor, "seed_floor": seed_floor, "seed": float(seed),
                   "boundary": float(boundary), "levels": level_edges(c, boundary, n_levels).tolist(),

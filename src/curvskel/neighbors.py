@@ -23,12 +23,21 @@ __all__ = [
     "neighbors_radius",
     "neighbors_window",
     "point_spacing",
+    "planar_rows",
 ]
 
 #: Points sampled (seeded) to estimate the spacing of a large cloud.
 SPACING_SAMPLE = 20_000
-#: Pixel window in which organized clouds look for a point's nearest neighbour.
+#: Pixel window in which organized clouds look for a point's neighbours.
 SPACING_WINDOW = 5
+#: Neighbours (the point itself included) whose farthest one measures the
+#: local density behind the spacing (the 5 x 5 window holds 25 pixels).
+SPACING_K = 25
+#: A neighbourhood is two-dimensional, not a scan line, when its middle
+#: principal variance is at least this fraction of its largest.
+PLANAR_RATIO = 0.6
+#: Largest neighbourhood :func:`planar_rows` grows to.
+MAX_PLANAR_K = 385
 #: kd-tree queries per block (bounds the temporary arrays of a k-NN search).
 _QUERY_BLOCK = 65_536
 
@@ -467,15 +476,14 @@ def nearest_rows(points, idx, k, out, at=None):
 
 
 def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) -> float:
-    """Median distance from a point to its nearest other point.
+    """Mean point spacing, :math:`1 / \\sqrt{\\rho}` for the local density :math:`\\rho`.
 
     Estimated on at most ``SPACING_SAMPLE`` points drawn with ``rng`` so the
-    cost stays small on big clouds; duplicate points (distance 0) are skipped.
-    On an organized cloud (``shape`` given) the nearest point is looked for
-    among the pixels of a 5 x 5 window (``SPACING_WINDOW``) rather than with a
-    kd-tree of the whole frame; on a range image the nearest point in space is
-    a neighbouring pixel. With ``neighborhoods`` from :func:`neighbors_knn`
-    (``k >= 8``) its sorted rows are read instead of searching again.
+    cost stays small on big clouds. On an organized cloud (``shape`` given)
+    the neighbours are looked for among the pixels of a 5 x 5 window
+    (``SPACING_WINDOW``) rather than in the whole frame; with
+    ``neighborhoods`` from :func:`neighbors_knn` (``k >= SPACING_K``) its
+    sorted rows are read instead of searching again.
 
     Returns
     -------
@@ -486,6 +494,25 @@ def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) 
     ------
     ValueError
         If fewer than 2 distinct valid points exist.
+
+    Notes
+    -----
+    The nearest-neighbour distance depends on how the surface was sampled,
+    not only on how densely: at the same density it is the grid step on a
+    grid, about 0.86 of the mean spacing on a Poisson-disk sample and 0.5 on
+    uniformly random points. The distance :math:`d_m` to the ``m``-th
+    neighbour does not: for points of density :math:`\\rho` on a surface,
+    :math:`\\rho \\pi d_m^2` is the count of a disc, Gamma(m)-distributed
+    for random points, whose median is about :math:`m - 1/3`, so
+
+    .. math:: s = \\sqrt{\\pi \\operatorname{median}(d_m^2) / (m - 1/3)}
+
+    with ``m = SPACING_K - 1`` (measured within 4 % of
+    :math:`\\sqrt{A / N}` on grids, jittered grids, Poisson-disk and random
+    samples). A scan-line sampling (dense along lines far apart) has
+    collinear neighbourhoods: ``m`` is doubled until the typical
+    neighbourhood is two-dimensional (:func:`planar_rows`). Duplicate points
+    count as points.
     """
     pts, idx = _valid_subset(points, valid)
     if len(idx) < 2:
@@ -493,16 +520,62 @@ def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) 
     gen = np.random.default_rng(rng)
     at = np.arange(len(idx)) if len(idx) <= SPACING_SAMPLE else gen.choice(len(idx), SPACING_SAMPLE, replace=False)
     probe = idx[at]
-    k = min(8, len(idx))
-    table = _knn_rows(neighborhoods, len(pts), probe, k)
-    if table is None and shape is not None:
+    k = min(SPACING_K, len(idx))
+    if shape is not None and _knn_rows(neighborhoods, len(pts), probe, k) is None:
         _, dist = _window_nearest(pts, idx, shape, probe, k, SPACING_WINDOW // 2)
+        # rows cut by the frame's edge or invalid pixels hold fewer neighbours
+        m = np.count_nonzero(np.isfinite(dist), axis=1) - 1
+        far = np.where(m >= 1, dist[np.arange(len(dist)), np.maximum(m, 0)], np.nan)
     else:
+        table, _, k = planar_rows(pts, idx, at, k, neighborhoods=neighborhoods)
+        far = np.linalg.norm(pts[table[:, -1]] - pts[probe], axis=1)
+        m = np.full(len(far), k - 1)
+    use = np.isfinite(far) & (far > 0) & (m >= 3)
+    if not use.any():
+        dist = np.linalg.norm(pts[idx] - pts[idx[0]], axis=1)
+        if not (dist > 0).any():
+            raise ValueError("all valid points coincide; the spacing is undefined")
+        # too few points for a density: the one distance there is
+        return float(dist[dist > 0].min())
+    return float(np.sqrt(np.pi * median(far[use] ** 2 / (m[use] - 1.0 / 3.0))))
+
+
+def planar_rows(points, idx, at, k, *, neighborhoods=None):
+    """The ``k`` nearest valid points of the probes ``idx[at]`` (the probe first),
+    with ``k`` doubled until the typical probe's neighbourhood is two-dimensional.
+
+    A neighbourhood is two-dimensional when its middle principal variance is
+    at least ``PLANAR_RATIO`` of its largest (a disc of random points gives
+    0.65-0.9, a disc of a grid 1); the median probe decides, so the border of
+    a sheet (half discs) does not. Points along scan lines far apart have
+    collinear small neighbourhoods, whose spacing or noise would measure one
+    line only. ``k`` stops at ``MAX_PLANAR_K`` or the number of points.
+
+    Returns
+    -------
+    table : (P, k) ndarray of int64
+        Neighbours, nearest first.
+    evals : (P, 3) ndarray of float64
+        Eigenvalues of each row's covariance, ascending (NaN for < 3 points).
+    k : int
+        The neighbourhood size reached.
+    """
+    from .curvature import _pca
+
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    at = np.asarray(at, dtype=np.int64)
+    while True:
+        table = _knn_rows(neighborhoods, len(pts), idx[at], k)
         if table is None:
             table = nearest_rows(pts, idx, k, np.empty((len(at), k), dtype=np.int64), at)
-        dist = np.linalg.norm(pts[table] - pts[probe][:, None, :], axis=2)
-    dist = np.where(dist > 0, dist, np.inf).min(axis=1)
-    dist = dist[np.isfinite(dist)]
-    if dist.size == 0:
-        raise ValueError("all valid points coincide; the spacing is undefined")
-    return median(dist)
+        table = np.asarray(table, dtype=np.int64)
+        evals = np.empty((len(table), 3))
+        _pca(pts, np.arange(0, table.size + 1, k, dtype=np.int64), table.reshape(-1), evals,
+             np.empty((len(table), 3)))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = evals[:, 1] / evals[:, 2]
+        ratio = ratio[np.isfinite(ratio)]
+        top = min(MAX_PLANAR_K, len(idx))
+        if k >= top or (ratio.size and median(ratio) >= PLANAR_RATIO):
+            return table, evals, k
+        k = min(2 * k - 1, top)

@@ -78,6 +78,13 @@ class Region:
         Robust standard deviation of the raw heights on the surrounding ring.
     seed : int
         The seed the region grew from (maximum curvature of its candidate).
+    scale : float
+        Neighbourhood radius of the curvature scale whose candidate found it
+        (the first, or a coarser one of :mod:`curvskel.multiscale`).
+    significance : float
+        Its candidate's peak curvature above that scale's median, in robust
+        deviations (inf where the scale's curvature has no spread; NaN for
+        a candidate of the displacement from a reference).
     """
 
     indices: NDArray[np.int64]
@@ -88,6 +95,8 @@ class Region:
     depth: float
     noise: float
     seed: int
+    scale: float = float("nan")
+    significance: float = float("nan")
 
 
 @dataclass(frozen=True, eq=False)
@@ -203,7 +212,7 @@ def boundary_points(mask, adjacency) -> NDArray[np.bool_]:
 def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                  boundary_threshold: float, scale: float, valid=None, up=None,
                  footprint_fraction: float = FOOTPRINT_FRACTION, min_points: int = MIN_REGION_POINTS,
-                 min_depth: float | None = None, heights=None) -> RegionSearch:
+                 min_depth: float | None = None, heights=None, scales=()) -> RegionSearch:
     """Deformations of the surface: curvature candidates turned into measured footprints.
 
     Parameters
@@ -236,6 +245,9 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         footprints and depths are measured on it instead of on a plane fitted
         to the ring around each deformation; this sees the far, faint part of
         a deformation that also moved the ring (a sphere's 1/r tail).
+    scales : sequence of CurvatureScale, optional
+        Coarser curvature scales (:func:`curvskel.multiscale.curvature_scales`):
+        their candidates join the first scale's, each measured at its own radius.
 
     Returns
     -------
@@ -267,8 +279,12 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
        candidate must also be deeper than ``min_depth`` and larger than
        ``min_points``; a flat noisy sheet gives no region.
     5. *Critical point*: the footprint's maximum-curvature point (the paper).
-    Candidates whose footprint lies mostly (``MERGE_OVERLAP``) inside an
-    earlier one, or holds most of it, are merged into it. Last, a footprint whose smoothed
+    Candidates of every scale are measured in decreasing order of
+    significance (their peak curvature above their scale's median, in robust
+    deviations): a deformation is found at the scale where it stands out
+    most. Candidates whose footprint lies mostly (``MERGE_OVERLAP``) inside an
+    earlier one, or holds most of it, are merged into it (the same
+    deformation seen at two scales, or its bottom and its rim). Last, a footprint whose smoothed
     displacement has several basins separated by saddles at least
     ``LOBE_PROMINENCE`` of the depth deep (several fingers of a grasp) is
     split into one region per basin.
@@ -288,25 +304,32 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     ring_mean = _Smoother(graph, SMOOTHING_PASSES)
     h_ref = None if heights is None else np.where(ok, np.nan_to_num(np.asarray(heights, dtype=np.float64)), 0.0)
     hs_ref = None  # the smoothed displacement, once for the seeds and every candidate's footprint
+    n_curv = int(candidates.max()) + 1 if candidates.size else 0
     if h_ref is not None:
         hs_ref = ring_mean(h_ref)
         candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points)
-    n_cand = int(candidates.max()) + 1 if candidates.size else 0
-    sizes = np.bincount(candidates[candidates >= 0], minlength=n_cand)
     edge = median(graph.data) if graph.nnz else None
-    cell = ENCLOSURE_CELL_EDGES * edge if edge else scale
-    ring_width = scale + 3.0 * edge if edge else 2 * scale
+    queue = _candidates(c, candidates, n_curv, scale)
+    for level in scales:
+        labels = grow_regions(level.curvature, graph, seed_threshold=level.seed,
+                              boundary_threshold=level.boundary)
+        queue += _candidates(level.curvature, labels, int(labels.max()) + 1 if labels.size else 0,
+                             level.radius, level.median, level.sigma)
+    # the most significant first; the displacement's candidates (NaN) after the curvature's
+    queue.sort(key=lambda q: (np.isnan(q[0]), -q[0] if not np.isnan(q[0]) else 0.0))
 
-    for label in range(n_cand):
-        if sizes[label] < min_points:
+    for significance, members, r, peak in queue:
+        if members.size < min_points:
             rejected["too_small"] += 1
             continue
-        members = np.flatnonzero(candidates == label)
-        seed = int(members[np.nanargmax(c[members])])
-        measured = _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
+        cell = ENCLOSURE_CELL_EDGES * edge if edge else r
+        ring_width = r + 3.0 * edge if edge else 2 * r
+        at = peak[members]
+        seed = int(members[np.argmax(np.where(np.isfinite(at), at, -np.inf))])
+        measured = _measure(pts, ok, c, graph, ring_mean, members, r, ring_width, cell, up,
                             footprint_fraction, min_depth, h_ref, hs_ref)
         if isinstance(measured, str):
-            rejected[measured] += 1
+            rejected[measured] = rejected.get(measured, 0) + 1
             continue
         foot, plane, sign, depth, noise, v, h, prominence = measured
         if foot.size < min_points:
@@ -316,12 +339,16 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         taken = overlap >= 0
         owner = np.bincount(overlap[taken]).argmax() if taken.any() else -1
         # the same deformation when either footprint lies mostly inside the other
-        # (the bottom and the rim of one dent, seen as two curvature candidates)
+        # (the bottom and the rim of one dent, or one dent seen at two scales)
         if owner >= 0 and np.count_nonzero(overlap == owner) >= MERGE_OVERLAP * min(
                 foot.size, np.asarray(accepted[owner]["indices"]).size):
             acc = accepted[owner]
-            acc["indices"] = np.union1d(acc["indices"], foot)
-            claimed[acc["indices"]] = owner
+            if r == acc["scale"]:
+                # one scale's partial views of one deformation (its bottom and its rim) add
+                # up; never the points of another deformation: two close dents stay two
+                acc["indices"] = np.union1d(acc["indices"], foot[(overlap < 0) | (overlap == owner)])
+                claimed[acc["indices"]] = owner
+            # seen at another scale: the footprint of the scale where it stands out most stays
             rejected["merged"] += 1
             continue
         foot = foot[~taken]
@@ -334,7 +361,8 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                 continue
         claimed[foot] = len(accepted)
         accepted.append({"indices": foot, "plane": plane, "sign": sign, "depth": depth,
-                         "noise": noise, "seed": seed, "v": v, "h": h, "prominence": prominence})
+                         "noise": noise, "seed": seed, "v": v, "h": h, "prominence": prominence,
+                         "scale": r, "significance": significance})
 
     # several contacts close together (a grasp) displace one connected patch: split it
     # into its prominent lobes, one deformation per pressing finger
@@ -366,5 +394,33 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         boundary = np.flatnonzero(boundary_points(mask, graph))
         critical = int(foot[np.nanargmax(np.where(np.isfinite(c[foot]), c[foot], -np.inf))])
         regions.append(Region(foot, boundary, critical, acc["plane"], acc["sign"], acc["depth"],
-                              acc["noise"], acc["seed"]))
+                              acc["noise"], acc["seed"], float(acc["scale"]), float(acc["significance"])))
     return RegionSearch(regions, candidates, rejected)
+
+
+def _candidates(curvature, labels, n_curvature, radius, median_c=None, sigma=None):
+    """``(significance, members, radius, curvature)`` of each candidate of one scale.
+
+    Labels from ``n_curvature`` on are the displacement's candidates (NaN
+    significance). The median and robust deviation of the scale's curvature
+    are computed here when not given.
+    """
+    if median_c is None:
+        finite = curvature[np.isfinite(curvature)]
+        median_c = median(finite) if finite.size else 0.0
+        sigma = 1.4826 * median(np.abs(finite - median_c)) if finite.size else 0.0
+    out = []
+    if labels.size == 0 or labels.max() < 0:
+        return out
+    inside = np.flatnonzero(labels >= 0)
+    order = inside[np.argsort(labels[inside], kind="stable")]
+    bounds_ = np.searchsorted(labels[order], np.arange(int(labels.max()) + 2))
+    for label in range(int(labels.max()) + 1):
+        members = order[bounds_[label]:bounds_[label + 1]]
+        if label >= n_curvature:
+            out.append((float("nan"), members, radius, curvature))
+            continue
+        peak = np.nanmax(curvature[members]) if members.size else -np.inf
+        z = (peak - median_c) / sigma if sigma > 0 else float("inf")
+        out.append((float(z), members, radius, curvature))
+    return out

@@ -9,7 +9,7 @@ import numpy as np
 from ._stats import median
 from ._validation import finite_rows
 from .curvature import _pca
-from .neighbors import _knn_rows, _window_nearest, nearest_rows, point_spacing
+from .neighbors import _knn_rows, _window_nearest, planar_rows, point_spacing
 
 __all__ = ["ScaleChoice", "estimate_noise", "choose_radius", "choose_window", "window_for_radius",
            "NOISE_CURVATURE_TARGET", "MIN_RADIUS_SPACINGS", "MAX_RADIUS_SPACINGS", "NOISE_K"]
@@ -21,10 +21,10 @@ NOISE_CURVATURE_TARGET = 1.25e-3
 #: grows as r^2 and the noise's falls as 1/r^2, so a wide neighbourhood
 #: detects best; its blur does not matter for the footprint, which is
 #: measured on the heights (see curvskel.regions.find_regions) ...
-MIN_RADIUS_SPACINGS = 8.0
+MIN_RADIUS_SPACINGS = 6.5
 #: ... and at most this many, which bounds the work (about pi * 12^2 ~ 450
 #: points per neighbourhood) on very noisy clouds.
-MAX_RADIUS_SPACINGS = 12.0
+MAX_RADIUS_SPACINGS = 10.0
 #: Neighbourhood size of the small-scale fit that measures the noise.
 NOISE_K = 12
 _SAMPLE = 20_000
@@ -73,6 +73,9 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None)
     bending adds almost nothing, so it measures the sensor noise. The median
     of the k-point sample variance of a Gaussian is scaled up by
     ``k / (k - 3)`` for the three degrees of freedom the plane fit removes.
+    Where the typical ``NOISE_K``-point neighbourhood is collinear (scan
+    lines: points dense along lines far apart), ``k`` is doubled until it is
+    two-dimensional (:func:`~curvskel.neighbors.planar_rows`).
     Computed on at most 20 000 points drawn with ``rng``. On an organized
     cloud (``shape`` given) the ``NOISE_K`` nearest points are looked for in a
     7 x 7 pixel window (``NOISE_WINDOW``) instead of a kd-tree of the frame;
@@ -89,19 +92,17 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None)
     if len(idx) > _SAMPLE:  # whole neighbourhoods are needed: sample the centres, search all points
         at = np.random.default_rng(rng).choice(len(idx), _SAMPLE, replace=False)
     centres = idx[at]
-    table = _knn_rows(neighborhoods, len(pts), centres, k)
-    if table is not None:
-        nn = table
-    elif shape is not None:
+    if shape is not None and _knn_rows(neighborhoods, len(pts), centres, k) is None:
         nn, _ = _window_nearest(pts, idx, shape, centres, k, NOISE_WINDOW // 2)
         nn = nn[(nn >= 0).all(axis=1)]
+        if len(nn) == 0:
+            return 0.0
+        evals = np.empty((len(nn), 3))
+        _pca(np.ascontiguousarray(pts), np.arange(0, nn.size + 1, k, dtype=np.int64), nn.reshape(-1),
+             evals, np.empty((len(nn), 3)))
     else:
-        nn = nearest_rows(pts, idx, k, np.empty((len(at), k), dtype=np.int64), at)
-    if len(nn) == 0:
-        return 0.0
-    evals = np.empty((len(nn), 3))
-    _pca(np.ascontiguousarray(pts), np.arange(0, nn.size + 1, k, dtype=np.int64), nn.reshape(-1),
-         evals, np.empty((len(nn), 3)))
+        # scan lines: a small neighbourhood along one line measures no noise at all
+        _, evals, k = planar_rows(pts, idx, at, k, neighborhoods=neighborhoods)
     lam0 = evals[:, 0]
     return float(np.sqrt(max(median(lam0), 0.0) * k / (k - 3)))
 

@@ -16,8 +16,11 @@ __all__ = [
     "threshold_otsu",
     "threshold_noise_floor",
     "noise_floors",
+    "hysteresis_thresholds",
     "NOISE_FLOOR_MADS",
     "SEED_MADS",
+    "BOUNDARY_SEED_FRACTION",
+    "ROUNDOFF_CURVATURE",
 ]
 
 #: The boundary level (the "no curvature" side) sits this many robust
@@ -26,6 +29,14 @@ NOISE_FLOOR_MADS = 3.0
 #: A seed (a deformation's critical point) must lie this many robust
 #: standard deviations above the median curvature, as well as above Otsu's.
 SEED_MADS = 10.0
+#: On clean (noise-free) clouds the noise floor is ~0 and every point of the
+#: sheet would join one region: the boundary level is at least this fraction
+#: of the seed threshold.
+BOUNDARY_SEED_FRACTION = 0.05
+#: Curvature below this is float64 round-off on a plane (the eigen-solver is
+#: exact to ~1e-15 of the trace): the automatic seed threshold is at least this,
+#: so a noise-free flat sheet has no deformation.
+ROUNDOFF_CURVATURE = 1e-12
 _MAD_TO_SIGMA = 1.4826
 
 
@@ -165,3 +176,49 @@ def noise_floors(curvature, n_mads) -> list[float]:
     med = median(c)
     mad = median(np.abs(c - med))
     return [med + v * _MAD_TO_SIGMA * mad for v in n_mads]
+
+
+def hysteresis_thresholds(curvature, *, bins: int = 256, seed_threshold: float | None = None,
+                          boundary_threshold: float | None = None) -> dict:
+    """The seed and boundary levels of the region growing, with what they came from.
+
+    Parameters
+    ----------
+    curvature : (N,) array_like of float
+        NaN = undefined, left out.
+    bins : int, optional
+        Histogram bins for Otsu's threshold.
+    seed_threshold, boundary_threshold : float, optional
+        Given levels; the automatic ones otherwise.
+
+    Returns
+    -------
+    dict
+        ``otsu``, ``noise_floor`` and ``seed_floor`` (``NOISE_FLOOR_MADS`` and
+        ``SEED_MADS`` robust deviations above the median), ``median`` and
+        ``sigma`` (1.4826 MAD), and the pair used: ``seed`` (the larger of
+        Otsu's threshold and the seed floor, at least ``ROUNDOFF_CURVATURE``)
+        and ``boundary`` (the noise floor, at least ``BOUNDARY_SEED_FRACTION``
+        of the seed, at most the seed). ``histogram`` is the
+        :class:`CurvatureHistogram` Otsu's threshold was taken on.
+
+    Raises
+    ------
+    ValueError
+        If a given ``boundary_threshold`` exceeds the seed threshold.
+    """
+    c = _finite(curvature)
+    hist = curvature_histogram(c, bins=bins)
+    otsu = threshold_otsu(hist)
+    med = median(c)
+    sigma = _MAD_TO_SIGMA * median(np.abs(c - med))
+    floor, seed_floor = med + NOISE_FLOOR_MADS * sigma, med + SEED_MADS * sigma
+    seed = seed_threshold if seed_threshold is not None else max(otsu, seed_floor, ROUNDOFF_CURVATURE)
+    if boundary_threshold is not None:
+        boundary = boundary_threshold
+    else:
+        boundary = min(max(floor, BOUNDARY_SEED_FRACTION * seed), seed)
+    if boundary > seed:
+        raise ValueError(f"`boundary_threshold` ({boundary:g}) must not exceed the seed threshold ({seed:g})")
+    return {"otsu": otsu, "noise_floor": floor, "seed_floor": seed_floor, "median": med, "sigma": sigma,
+            "seed": float(seed), "boundary": float(max(boundary, np.finfo(float).tiny)), "histogram": hist}

@@ -1,0 +1,193 @@
+"""Coarser curvature scales: an octave ladder above the automatic radius.
+
+A bend of curvature :math:`\\kappa` seen by a neighbourhood of radius
+:math:`r` gives a PCA curvature of about :math:`\\kappa^2 r^2 / 24`, the
+sensor noise :math:`2\\sigma^2 / r^2`: the signal-to-noise ratio grows as
+:math:`r^4` until the neighbourhood is as wide as the deformation, and falls
+beyond. No single radius serves a 1 cm dent and a 20 cm one, so
+:func:`curvature_scales` measures the curvature again at twice, four times ...
+the automatic radius, each on a cloud thinned to keep about the same number of
+points per neighbourhood (the work of all the coarser scales together is about
+a third of the first). Every scale has its own thresholds, from its own
+curvature distribution, and :func:`curvskel.regions.find_regions` takes the
+candidates of all of them, the most significant first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .curvature import compute_curvature
+from .neighbors import neighbors_radius, neighbors_window
+from .threshold import hysteresis_thresholds
+
+__all__ = ["CurvatureScale", "curvature_scales", "scale_radii", "MAX_OCTAVES", "MAX_RADIUS_EXTENT",
+           "MIN_SCALE_POINTS"]
+
+#: Coarser scales searched above the automatic radius, each twice the one before ...
+MAX_OCTAVES = 4
+#: ... while the radius is at most this fraction of the surface's smaller
+#: in-plane extent (a neighbourhood wider than that sees the whole sheet's
+#: border, not a deformation on it) ...
+MAX_RADIUS_EXTENT = 1.0 / 6.0
+#: ... and the thinned cloud keeps at least this many points.
+MIN_SCALE_POINTS = 400
+
+
+@dataclass(frozen=True, eq=False)
+class CurvatureScale:
+    """The curvature of the cloud at one coarser scale of the ladder.
+
+    Attributes
+    ----------
+    radius : float
+        Neighbourhood radius, in cloud units (for a pixel window, the radius
+        the window spans at the frame's typical depth).
+    curvature : (N,) ndarray of float64
+        Per point of the cloud: the curvature of the thinned cloud's point
+        that stands for it (its voxel's, or its nearest kept pixel's); NaN
+        where invalid or undefined.
+    seed, boundary : float
+        Hysteresis thresholds of this scale
+        (:func:`curvskel.threshold.hysteresis_thresholds` of its own curvature).
+    median, sigma : float
+        Median and robust deviation (1.4826 MAD) of this scale's curvature:
+        a candidate's significance is its peak's distance from the median in
+        sigmas.
+    step : float
+        Thinning: voxel edge in cloud units, or the pixel step of an organized cloud.
+    n_points : int
+        Valid points of the thinned cloud.
+    """
+
+    radius: float
+    curvature: NDArray[np.float64]
+    seed: float
+    boundary: float
+    median: float
+    sigma: float
+    step: float
+    n_points: int
+
+    def to_dict(self) -> dict:
+        return {"radius": self.radius, "seed": self.seed, "boundary": self.boundary,
+                "median": self.median, "sigma": self.sigma, "step": self.step, "n_points": self.n_points}
+
+
+def scale_radii(radius: float, extent: float, *, octaves: int = MAX_OCTAVES) -> list[float]:
+    """The coarser radii ``radius * 2**j``, ``j = 1 .. octaves``, that fit ``MAX_RADIUS_EXTENT * extent``.
+
+    Examples
+    --------
+    >>> scale_radii(0.01, 0.3)
+    [0.02, 0.04]
+    """
+    out = []
+    for j in range(1, int(octaves) + 1):
+        r = float(radius) * 2.0**j
+        if r > MAX_RADIUS_EXTENT * float(extent):
+            break
+        out.append(r)
+    return out
+
+
+def _voxel_groups(points, cell):
+    """One representative per voxel of edge ``cell`` (the first point in index
+    order) and, for each point, the position of its voxel's representative."""
+    lo = points.min(axis=0)
+    keys = np.floor((points - lo) / cell).astype(np.int64)
+    dims = keys.max(axis=0) + 1
+    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
+    _, first, inverse = np.unique(flat, return_index=True, return_inverse=True)
+    return first, inverse.reshape(-1)
+
+
+def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, window: int | None = None,
+                     direction=None, octaves: int = MAX_OCTAVES, bins: int = 256) -> list[CurvatureScale]:
+    """The cloud's curvature at the coarser scales of the ladder (:func:`scale_radii`).
+
+    Parameters
+    ----------
+    cloud : PointCloud
+    radius : float
+        The first (automatic) radius; the ladder doubles it.
+    spacing : float
+        Mean point spacing; scale ``j`` thins the cloud to ``spacing * 2**j``.
+    extent : float
+        Smaller in-plane extent of the surface, which bounds the ladder.
+    window : int, optional
+        Organized clouds analysed with pixel windows: each scale uses the
+        same window on the grid decimated by ``2**j``; otherwise radius
+        neighbourhoods of ``radius * 2**j``.
+    direction : (3,) array_like, optional
+        Normal orientation for unstructured clouds (organized ones face their viewpoint).
+    octaves : int, optional
+        Most coarser scales.
+    bins : int, optional
+        Histogram bins of each scale's Otsu threshold.
+
+    Returns
+    -------
+    list of CurvatureScale
+        Coarsest last; scales whose thinned cloud keeps fewer than
+        ``MIN_SCALE_POINTS`` points are left out.
+
+    Notes
+    -----
+    Thinning keeps real points (one per voxel, or every ``2**j``-th pixel of
+    every ``2**j``-th row), never averages, so the noise the thresholds are
+    measured against is the sensor's. At twice the radius and twice the
+    spacing a neighbourhood holds as many points as at the first scale, and
+    its noise curvature is a quarter (:math:`2\\sigma^2 / r^2`).
+    """
+    n = cloud.n_points
+    valid = cloud.valid
+    vidx = np.flatnonzero(valid)
+    out: list[CurvatureScale] = []
+    reps = np.arange(vidx.size)  # positions into vidx of the current thinned cloud
+    owner = np.arange(vidx.size)  # for each valid point, its representative's position in `reps`
+    for j, r in enumerate(scale_radii(radius, extent, octaves=octaves), start=1):
+        step = 2**j
+        if cloud.organized:
+            h, w = cloud.shape
+            if step >= min(h, w):
+                break
+            sub = cloud.decimate(step)
+            if sub.n_valid < MIN_SCALE_POINTS:
+                break
+            hs, ws = sub.shape
+            nb = (neighbors_window(sub.valid, sub.shape, window) if window is not None
+                  else neighbors_radius(sub.points, r, valid=sub.valid, shape=sub.shape))
+            field = compute_curvature(sub.points, nb, viewpoint=cloud.viewpoint) if cloud.viewpoint is not None \
+                else compute_curvature(sub.points, nb, direction=direction)
+            # every pixel takes the curvature of the nearest kept pixel
+            rows = np.minimum((np.arange(h) + step // 2) // step, hs - 1)
+            cols = np.minimum((np.arange(w) + step // 2) // step, ws - 1)
+            c = field.curvature.reshape(hs, ws)[rows[:, None], cols[None, :]].reshape(-1)
+            c = np.where(valid, c, np.nan)
+            sub_c = field.curvature[sub.valid]
+            thinned, n_sub = float(step), sub.n_valid
+        else:
+            cell = spacing * step
+            pts = cloud.points[vidx[reps]]
+            first, inverse = _voxel_groups(pts, cell)
+            if first.size < MIN_SCALE_POINTS:
+                break
+            reps = reps[first]
+            owner = inverse[owner]
+            sub_pts = cloud.points[vidx[reps]]
+            nb = neighbors_radius(sub_pts, r)
+            field = compute_curvature(sub_pts, nb, direction=direction)
+            c = np.full(n, np.nan)
+            c[vidx] = field.curvature[owner]
+            sub_c = field.curvature
+            thinned, n_sub = cell, int(reps.size)
+        if not np.isfinite(sub_c).any():
+            break
+        rule = hysteresis_thresholds(sub_c, bins=bins)
+        out.append(CurvatureScale(r, c, rule["seed"], rule["boundary"], rule["median"], rule["sigma"],
+                                  thinned, n_sub))
+    return out
