@@ -15,7 +15,7 @@ from scipy.sparse.csgraph import connected_components, dijkstra
 
 from ._stats import bounds, column_mean, median
 from .adjacency import _induced_subgraph
-from .reference import fit_plane
+from .reference import fit_plane, fit_quadric
 
 #: A footprint is where the surface is displaced by at least this fraction
 #: of the deformation's depth ...
@@ -51,6 +51,11 @@ ENCLOSURE_CELL_EDGES = 1.5
 #: 95th percentile about the fit) at most this fraction of the depth. A ring
 #: straddling a table and the top of a box on it spreads by the whole step.
 RIM_SPREAD_DEPTH = 0.5
+#: The reference ring is curved (a panel, a pipe) when its plane leaves more
+#: residual than this many deviations of the sensor noise ...
+CURVED_RIM_SIGMAS = 1.5
+#: ... and a quadric leaves at most this fraction of the plane's (half its variance).
+QUADRIC_RESIDUAL_RATIO = 0.7
 _MAD_TO_SIGMA = 1.4826
 _MIN_RIM_POINTS = 12
 
@@ -315,7 +320,7 @@ def _largest_component(mask, adjacency):
 
 
 def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
-             footprint_fraction, min_depth, heights, smoothed=None):
+             footprint_fraction, min_depth, heights, smoothed=None, sensor_noise=0.0):
     """Reference plane, depth and footprint of one curvature candidate (or a rejection reason).
 
     The footprint may run past the widened candidate (a sphere's displacement
@@ -330,6 +335,8 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
     mean over the whole cloud (:class:`_Smoother`), computed once for all the
     candidates: it equals, bit for bit, the local smoothing on every point the
     search reads (each lies ``passes`` graph steps inside the smoothed part).
+    Without ``heights`` the reference is the ring's plane, or its quadric
+    where the ring is curved (:func:`_local_reference`).
     """
     n = len(pts)
     grow_from = members
@@ -356,6 +363,8 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
             plane = fit_plane(pts[rim], up=up)
         except ValueError:
             return "no_rim"
+        if heights is None:
+            plane = _local_reference(pts[rim], plane, sensor_noise)
 
         inner_mask |= enclosed
         inner = np.flatnonzero(inner_mask)
@@ -368,7 +377,7 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
             local = np.flatnonzero(ring_mean.expand(near) & ok)
             h = np.full(n, np.nan)
             hs = np.full(n, np.nan)
-            h[local] = (pts[local] - plane.origin) @ plane.normal if heights is None else heights[local]
+            h[local] = plane.height(pts[local]) if heights is None else heights[local]
             hs[local] = ring_mean.local(h[local], local)
         else:
             local = np.flatnonzero(near & ok)  # the points read below
@@ -413,7 +422,7 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
         if step == MAX_GROWTH or foot.size == 0 or not _any_edge_into(graph.indptr, graph.indices, foot, rim_moved):
             break
         grow_from = foot
-    return foot, plane, sign, depth, noise, sign * hs, h, 4.0 * noise_s
+    return foot, plane, sign, depth, noise, sign * hs, h, 4.0 * noise_s, rim
 
 
 @numba.njit(cache=True)
@@ -585,6 +594,19 @@ def _enclosed(pts, ok, mask, cell, scale):
     _mark_holes(pts, ok & ~mask, box_lo - pad, box_hi + pad, origin, np.ascontiguousarray(vt),
                 lo, float(cell), float(h_sub.min() - 2 * scale), float(h_sub.max() + 2 * scale), holes, out)
     return out
+
+
+def _local_reference(rim_pts, plane, sensor_noise):
+    """The ring's plane, or its quadric (:func:`curvskel.reference.fit_quadric`) where the
+    ring is curved: the plane leaves more than ``CURVED_RIM_SIGMAS`` sensor-noise deviations
+    of residual and the quadric removes at least half its residual variance."""
+    if plane.residual <= CURVED_RIM_SIGMAS * sensor_noise or len(rim_pts) < 4 * _MIN_RIM_POINTS:
+        return plane
+    try:
+        quad = fit_quadric(rim_pts, plane)
+    except ValueError:
+        return plane
+    return quad if quad.residual <= QUADRIC_RESIDUAL_RATIO * plane.residual else plane
 
 
 def _two_ring(graph, i):

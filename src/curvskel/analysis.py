@@ -501,7 +501,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     search = find_regions(pts, c, graph, seed_threshold=seed, boundary_threshold=boundary, scale=reach,
                           valid=valid, up=up_dir, footprint_fraction=footprint_fraction,
                           min_points=min_points, min_depth=min_depth, heights=displacement,
-                          scales=scales)
+                          scales=scales, noise=noise)
     timings["regions"] = time.perf_counter() - t
 
     t = time.perf_counter()

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from ._stats import bounds, column_mean, median
 from ._validation import as_points, check_positive, finite_rows
 
-__all__ = ["Plane", "ReferenceSurface", "fit_plane", "PLANE_TRIM_SIGMAS"]
+__all__ = ["Plane", "ReferenceSurface", "fit_plane", "fit_quadric", "PLANE_TRIM_SIGMAS"]
 
 #: Robust plane fit: points farther than this many robust standard
 #: deviations from the current plane are left out of the next refit.
@@ -37,6 +37,11 @@ class Plane:
         Robust standard deviation (1.4826 MAD) of the inliers' heights.
     n_inliers : int
         Points used by the final fit.
+    quadric : (6,) ndarray of float64 or None
+        A curved reference (:func:`fit_quadric`): coefficients
+        ``c0 + c1 u + c2 v + c3 u^2 + c4 u v + c5 v^2`` of the surface's height
+        over the plane at in-plane coordinates ``(u, v)``; heights are then
+        measured from that surface. None: the plane itself.
     """
 
     origin: NDArray[np.float64]
@@ -44,10 +49,16 @@ class Plane:
     axes: NDArray[np.float64]
     residual: float
     n_inliers: int
+    quadric: NDArray[np.float64] | None = None
 
     def height(self, points) -> NDArray[np.float64]:
-        """Signed distance of ``points`` from the plane (positive on the normal's side)."""
-        return (np.asarray(points, dtype=np.float64) - self.origin) @ self.normal
+        """Signed distance of ``points`` from the plane (positive on the normal's side), or
+        with a ``quadric`` their height above that surface along the plane's normal."""
+        pts = np.asarray(points, dtype=np.float64)
+        h = (pts - self.origin) @ self.normal
+        if self.quadric is not None:
+            h = h - _quadric_design(self.project(pts)) @ self.quadric
+        return h
 
     def project(self, points) -> NDArray[np.float64]:
         """In-plane coordinates ``(u, v)`` of ``points``, shape ``(N, 2)``."""
@@ -55,7 +66,74 @@ class Plane:
 
     def to_dict(self) -> dict:
         return {"origin": self.origin.tolist(), "normal": self.normal.tolist(),
-                "residual": self.residual, "n_inliers": self.n_inliers}
+                "residual": self.residual, "n_inliers": self.n_inliers,
+                "quadric": None if self.quadric is None else self.quadric.tolist()}
+
+
+def _quadric_design(uv):
+    u, v = uv[:, 0], uv[:, 1]
+    return np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v])
+
+
+def fit_quadric(points, plane: Plane, *, trim_sigmas: float = PLANE_TRIM_SIGMAS) -> Plane:
+    """The quadric height field over ``plane`` that best fits ``points``, refit without outliers.
+
+    Parameters
+    ----------
+    points : (N, 3) array_like of float
+        At least 12 points spread over the plane (a ring around a deformation).
+    plane : Plane
+        The frame: heights along its normal, over its in-plane axes.
+    trim_sigmas : float, optional
+        Outlier cut for the refits, in robust standard deviations.
+
+    Returns
+    -------
+    Plane
+        ``plane`` with :attr:`Plane.quadric` set and the residual and inliers of the quadric fit.
+
+    Raises
+    ------
+    ValueError
+        If fewer than 12 points are given or they do not determine a quadric.
+
+    Notes
+    -----
+    A panel, a door or a pipe is curved: over a ring of radius :math:`\rho`
+    a cylinder of radius :math:`R` departs from its best plane by about
+    :math:`\rho^2 / (4R)`, which a plane reference adds to every depth. Locally
+    any smooth surface is a quadric over its tangent plane (second-order
+    Taylor expansion), so the ring's quadric follows the base where a plane
+    cannot. Least squares in coordinates scaled by the ring's extent (the
+    normal equations stay well conditioned at survey offsets), trimmed as
+    :func:`fit_plane`.
+    """
+    pts = as_points(points)
+    trim_sigmas = check_positive(trim_sigmas, "trim_sigmas")
+    if len(pts) < 12:
+        raise ValueError(f"a quadric needs at least 12 points; got {len(pts)}")
+    uv = plane.project(pts)
+    h = (pts - plane.origin) @ plane.normal
+    span = float(np.abs(uv).max())
+    if not span > 0:
+        raise ValueError("the points do not spread over the plane; no quadric can be fitted")
+    design = _quadric_design(uv / span)
+    keep = np.ones(len(pts), dtype=bool)
+    for _ in range(_PLANE_ITERATIONS):
+        coef, _, rank, _ = np.linalg.lstsq(design[keep], h[keep], rcond=None)
+        if rank < 6:
+            raise ValueError("the points do not determine a quadric (too few or on a line)")
+        r = h - design @ coef
+        centre = median(r[keep])
+        sigma = _MAD_TO_SIGMA * median(np.abs(r[keep] - centre))
+        new_keep = np.abs(r - centre) <= max(trim_sigmas * sigma, 1e-12 * span)
+        if new_keep.sum() < 12 or np.array_equal(new_keep, keep):
+            break
+        keep = new_keep
+    r = h - design @ coef
+    residual = _MAD_TO_SIGMA * median(np.abs(r[keep] - median(r[keep])))
+    scale = np.array([1.0, span, span, span * span, span * span, span * span])
+    return Plane(plane.origin, plane.normal, plane.axes, float(residual), int(keep.sum()), coef / scale)
 
 
 def _pca_plane(pts):

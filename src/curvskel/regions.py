@@ -34,6 +34,10 @@ from ._footprint import (  # noqa: F401 - the constants are part of this module'
     _two_ring,
 )
 from ._stats import median
+
+#: A finer scale's reference ring is outside a coarser footprint when at most
+#: this fraction of its points lies in it (the footprint edge is noisy).
+RING_INSIDE_FRACTION = 0.1
 from ._validation import check_positive, check_positive_int, finite_rows
 from .adjacency import _induced_subgraph
 from .reference import Plane
@@ -79,12 +83,12 @@ class Region:
     seed : int
         The seed the region grew from (maximum curvature of its candidate).
     scale : float
-        Neighbourhood radius of the curvature scale whose candidate found it
-        (the first, or a coarser one of :mod:`curvskel.multiscale`).
+        Neighbourhood radius of the curvature scale whose candidate measured
+        the footprint (the first, or a coarser one of :mod:`curvskel.multiscale`).
     significance : float
-        Its candidate's peak curvature above that scale's median, in robust
-        deviations (inf where the scale's curvature has no spread; NaN for
-        a candidate of the displacement from a reference).
+        The peak curvature of the candidate that found it, above its scale's
+        median, in robust deviations (inf where the scale's curvature has no
+        spread; NaN for a candidate of the displacement from a reference).
     """
 
     indices: NDArray[np.int64]
@@ -212,7 +216,7 @@ def boundary_points(mask, adjacency) -> NDArray[np.bool_]:
 def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                  boundary_threshold: float, scale: float, valid=None, up=None,
                  footprint_fraction: float = FOOTPRINT_FRACTION, min_points: int = MIN_REGION_POINTS,
-                 min_depth: float | None = None, heights=None, scales=()) -> RegionSearch:
+                 min_depth: float | None = None, heights=None, scales=(), noise: float = 0.0) -> RegionSearch:
     """Deformations of the surface: curvature candidates turned into measured footprints.
 
     Parameters
@@ -248,6 +252,11 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     scales : sequence of CurvatureScale, optional
         Coarser curvature scales (:func:`curvskel.multiscale.curvature_scales`):
         their candidates join the first scale's, each measured at its own radius.
+    noise : float, optional
+        Sensor noise (standard deviation, cloud units;
+        :func:`curvskel.scale.estimate_noise`): a reference ring whose plane
+        leaves much more residual than this is curved, and the reference is
+        its quadric instead (``CURVED_RIM_SIGMAS``).
 
     Returns
     -------
@@ -284,7 +293,11 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     deviations): a deformation is found at the scale where it stands out
     most. Candidates whose footprint lies mostly (``MERGE_OVERLAP``) inside an
     earlier one, or holds most of it, are merged into it (the same
-    deformation seen at two scales, or its bottom and its rim). Last, a footprint whose smoothed
+    deformation seen at two scales, or its bottom and its rim); a finer
+    scale whose reference ring lies outside a coarser one's footprint (at
+    most ``RING_INSIDE_FRACTION`` of it inside: the edge's noise) measures it
+    instead, from that nearer ring; a finer ring inside the footprint is on
+    the deformation itself and measures only part of it. Last, a footprint whose smoothed
     displacement has several basins separated by saddles at least
     ``LOBE_PROMINENCE`` of the depth deep (several fingers of a grasp) is
     split into one region per basin.
@@ -327,11 +340,11 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         at = peak[members]
         seed = int(members[np.argmax(np.where(np.isfinite(at), at, -np.inf))])
         measured = _measure(pts, ok, c, graph, ring_mean, members, r, ring_width, cell, up,
-                            footprint_fraction, min_depth, h_ref, hs_ref)
+                            footprint_fraction, min_depth, h_ref, hs_ref, float(noise))
         if isinstance(measured, str):
             rejected[measured] = rejected.get(measured, 0) + 1
             continue
-        foot, plane, sign, depth, noise, v, h, prominence = measured
+        foot, plane, sign, depth, noise, v, h, prominence, rim = measured
         if foot.size < min_points:
             rejected["too_small"] += 1
             continue
@@ -343,12 +356,19 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         if owner >= 0 and np.count_nonzero(overlap == owner) >= MERGE_OVERLAP * min(
                 foot.size, np.asarray(accepted[owner]["indices"]).size):
             acc = accepted[owner]
+            mine = foot[(overlap < 0) | (overlap == owner)]  # never another deformation's points
             if r == acc["scale"]:
-                # one scale's partial views of one deformation (its bottom and its rim) add
-                # up; never the points of another deformation: two close dents stay two
-                acc["indices"] = np.union1d(acc["indices"], foot[(overlap < 0) | (overlap == owner)])
+                # one scale's partial views of one deformation (its bottom and its rim) add up
+                acc["indices"] = np.union1d(acc["indices"], mine)
                 claimed[acc["indices"]] = owner
-            # seen at another scale: the footprint of the scale where it stands out most stays
+            elif r < acc["scale"] and np.count_nonzero(claimed[rim] == owner) <= RING_INSIDE_FRACTION * rim.size:
+                # a finer scale measures the same deformation from a ring nearer to it (less
+                # bent by the shape of the surface around) that lies outside the coarser
+                # footprint, so outside the deformation: its footprint and depth stay
+                claimed[acc["indices"]] = -1
+                acc.update(indices=mine, plane=plane, sign=sign, depth=depth, noise=noise, v=v, h=h,
+                           prominence=prominence, scale=r)
+                claimed[mine] = owner
             rejected["merged"] += 1
             continue
         foot = foot[~taken]
