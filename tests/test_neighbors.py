@@ -236,12 +236,18 @@ def test_window_property_brute_force(seed, h, w, window):
 # ------------------------------------------------------------------------- spacing
 
 
+#: Interior point of a square grid of step h: its 24 nearest others are the rest of
+#: its 5 x 5 block, the farthest a corner at sqrt(8) h, so the density estimate
+#: pi d^2 / (24 - 1/3) per point gives a spacing of sqrt(8 pi / (24 - 1/3)) h = 1.031 h
+#: (the points of the border, with larger discs, are fewer than half).
+GRID_SPACING_FACTOR = np.sqrt(8 * np.pi / (24 - 1 / 3))
+
+
 @pytest.mark.parametrize("h", [0.013, 1.0, 250.0])
 def test_point_spacing_regular_grid(h):
-    # nearest other point of a square grid is at one grid step
     ii, jj = np.meshgrid(np.arange(25), np.arange(30), indexing="ij")
     pts = np.column_stack([ii.ravel() * h, jj.ravel() * h, np.full(ii.size, 3.0)])
-    assert point_spacing(pts) == pytest.approx(h, rel=1e-12)
+    assert point_spacing(pts) == pytest.approx(GRID_SPACING_FACTOR * h, rel=1e-12)
 
 
 def test_point_spacing_sampled_large_grid_and_duplicates():
@@ -250,10 +256,54 @@ def test_point_spacing_sampled_large_grid_and_duplicates():
     ii, jj = np.meshgrid(np.arange(side), np.arange(side), indexing="ij")
     pts = np.column_stack([ii.ravel() * 0.5, jj.ravel() * 0.5, np.zeros(ii.size)])
     assert len(pts) > SPACING_SAMPLE
-    assert point_spacing(pts) == pytest.approx(0.5, rel=1e-12)
-    # duplicated points (distance 0) are skipped, so the spacing is unchanged
-    small = pts[:400]
-    assert point_spacing(np.vstack([small, small])) == pytest.approx(0.5, rel=1e-12)
+    assert point_spacing(pts) == pytest.approx(GRID_SPACING_FACTOR * 0.5, rel=1e-12)
+    # every point twice: duplicates count as points, twice the density. The 24 nearest
+    # others are the twin, 8 + 8 at steps 1 and sqrt(2), and 7 of the 8 at step 2, so
+    # the spacing is sqrt(4 pi / (24 - 1/3)) h = 0.729 h (~ 1.031 h / sqrt(2)).
+    ii, jj = np.meshgrid(np.arange(20), np.arange(20), indexing="ij")
+    small = np.column_stack([ii.ravel() * 0.5, jj.ravel() * 0.5, np.zeros(ii.size)])
+    assert point_spacing(np.vstack([small, small])) == pytest.approx(
+        np.sqrt(4 * np.pi / (24 - 1 / 3)) * 0.5, rel=1e-12)
+
+
+@pytest.mark.parametrize("sampling", ["grid", "jittered", "poisson", "random"])
+def test_point_spacing_does_not_depend_on_the_sampling_pattern(sampling):
+    """The same density sampled four ways: the mean spacing sqrt(A / N) within 4 %,
+    where the nearest-neighbour distance ranges from 0.5 (random) to 1 (grid) of it."""
+    from curvskel._camera import sample_poisson, sample_uniform
+
+    gen = np.random.default_rng(4)
+    size, s = 0.3, 0.002
+    if sampling in ("grid", "jittered"):
+        g = (np.arange(int(size / s)) + 0.5) * s
+        x, y = np.meshgrid(g, g)
+        xy = np.column_stack([x.ravel(), y.ravel()])
+        if sampling == "jittered":
+            xy = xy + gen.uniform(-0.5, 0.5, xy.shape) * s
+    else:
+        xy = (sample_poisson if sampling == "poisson" else sample_uniform)((size, size), s, gen)
+    pts = np.column_stack([xy, 1e-4 * gen.standard_normal(len(xy))])
+    truth = np.sqrt(size * size / len(pts))
+    assert point_spacing(pts) == pytest.approx(truth, rel=0.04)
+
+
+def test_scan_lines_spacing_and_noise_are_measured_on_two_dimensional_neighbourhoods():
+    """Points 0.3 mm apart along lines 3 mm apart: the 25 and 12 nearest points lie on one
+    line (collinear), so both estimates grow the neighbourhood until it spans several lines."""
+    from curvskel.neighbors import planar_rows
+    from curvskel.scale import estimate_noise
+
+    gen = np.random.default_rng(2)
+    lines = [np.column_stack([np.full(400, x), np.arange(400) * 3e-4]) for x in np.arange(40) * 3e-3]
+    xy = np.vstack(lines)
+    sigma = 5e-5
+    pts = np.column_stack([xy, sigma * gen.standard_normal(len(xy))])
+    truth = np.sqrt(np.ptp(xy[:, 0]) * np.ptp(xy[:, 1]) / len(pts))  # 0.949 mm
+    assert point_spacing(pts) == pytest.approx(truth, rel=0.06)
+    # the 12-point fit along one line sees no noise at all (the old failure)
+    assert estimate_noise(pts) == pytest.approx(sigma, rel=0.1)
+    _, _, k = planar_rows(pts, np.arange(len(pts)), np.arange(0, len(pts), 7), 12)
+    assert k > 12
 
 
 def test_spacing_and_noise_from_the_cell_grid_equal_the_kdtree_computation():
@@ -262,7 +312,7 @@ def test_spacing_and_noise_from_the_cell_grid_equal_the_kdtree_computation():
     from scipy.spatial import cKDTree
 
     from curvskel.curvature import _pca
-    from curvskel.neighbors import SPACING_SAMPLE, nearest_rows
+    from curvskel.neighbors import PLANAR_RATIO, SPACING_K, SPACING_SAMPLE, nearest_rows
     from curvskel.scale import NOISE_K, estimate_noise
 
     rng = np.random.default_rng(12)
@@ -270,15 +320,27 @@ def test_spacing_and_noise_from_the_cell_grid_equal_the_kdtree_computation():
     pts = np.column_stack([rng.random((n, 2)), 0.001 * rng.normal(size=n)]) + [3e5, 2e6, 40.0]
     pts[:50] += rng.normal(size=(50, 3))  # outliers: rows the grid leaves to the kd-tree
     idx = np.arange(n)
+    tree = cKDTree(pts)
+
+    def planar(centres, k):
+        # the rule of planar_rows, on kd-tree rows: k doubled (2k - 1) until the median
+        # middle-to-largest principal variance reaches PLANAR_RATIO
+        while True:
+            _, nn = tree.query(pts[centres], k=k)
+            evals = np.empty((len(nn), 3))
+            _pca(pts, np.arange(0, nn.size + 1, k), nn.reshape(-1), evals, np.empty((len(nn), 3)))
+            if np.median(evals[:, 1] / evals[:, 2]) >= PLANAR_RATIO:
+                return nn, evals, k
+            k = 2 * k - 1
+
     at = np.random.default_rng(0).choice(n, SPACING_SAMPLE, replace=False)
-    dist, _ = cKDTree(pts).query(pts[at], k=8)
-    want = np.median(np.where(dist > 0, dist, np.inf).min(axis=1))
-    assert point_spacing(pts, rng=0) == want
+    nn, _, k = planar(at, SPACING_K)
+    far = np.linalg.norm(pts[nn[:, -1]] - pts[at], axis=1)
+    want = np.sqrt(np.pi * np.median(far**2 / (k - 1 - 1 / 3)))
+    assert point_spacing(pts, rng=0) == pytest.approx(want, rel=1e-12)
     centres = np.random.default_rng(0).choice(n, 20_000, replace=False)
-    _, nn = cKDTree(pts).query(pts[centres], k=NOISE_K)
-    evals = np.empty((len(nn), 3))
-    _pca(pts, np.arange(0, nn.size + 1, NOISE_K), nn.reshape(-1), evals, np.empty((len(nn), 3)))
-    assert estimate_noise(pts, rng=0) == np.sqrt(np.median(evals[:, 0]) * NOISE_K / (NOISE_K - 3))
+    _, evals, k = planar(centres, NOISE_K)
+    assert estimate_noise(pts, rng=0) == pytest.approx(np.sqrt(np.median(evals[:, 0]) * k / (k - 3)), rel=1e-12)
     rows = nearest_rows(pts, idx, NOISE_K, np.empty((50, NOISE_K), dtype=np.int64), np.arange(50))  # outliers
     np.testing.assert_array_equal(rows, cKDTree(pts).query(pts[:50], k=NOISE_K)[1])
 
@@ -492,7 +554,8 @@ def test_organized_spacing_and_noise_match_the_kdtree():
 
     cloud = _camera_frame()
     kd = point_spacing(cloud.points, valid=cloud.valid)
-    assert point_spacing(cloud.points, valid=cloud.valid, shape=cloud.shape) == pytest.approx(kd, rel=1e-12)
+    # the 5 x 5 window holds the 25 nearest pixels of a frame's flat sheet, near enough
+    assert point_spacing(cloud.points, valid=cloud.valid, shape=cloud.shape) == pytest.approx(kd, rel=0.03)
     noise_kd = estimate_noise(cloud.points, valid=cloud.valid)
     assert estimate_noise(cloud.points, valid=cloud.valid, shape=cloud.shape) == pytest.approx(noise_kd, rel=0.02)
 

@@ -39,8 +39,8 @@ MAX_GROWTH = 6
 #: this deep in the smoothed displacement's noise.
 DISPLACEMENT_SEED_SIGMAS = 6.0
 #: A footprint splits into lobes (one per contact of a grasp) where a lobe's
-#: bottom lies this fraction of the depth below the saddle joining it to a
-#: deeper one (both in the smoothed displacement).
+#: bottom lies this fraction of its own depth below the saddle joining it to
+#: a deeper one (both in the smoothed displacement).
 LOBE_PROMINENCE = 0.2
 #: Heights are averaged over the graph ring this many times before the
 #: footprint test (see _Smoother).
@@ -426,7 +426,7 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
 
 
 @numba.njit(cache=True)
-def _flood(order, indptr, indices, v, prominence, root):  # pragma: no cover - compiled
+def _flood(order, indptr, indices, v, prominence, fraction, root):  # pragma: no cover - compiled
     """Priority flood from the highest value down; basins merge unless both are prominent.
 
     ``root`` (out) gets each node's basin representative. Union-find with the
@@ -455,7 +455,7 @@ def _flood(order, indptr, indices, v, prominence, root):  # pragma: no cover - c
                 continue
             # i is a saddle between two basins: the shallower one survives only if prominent
             lo, hi = (ri, rj) if peak[ri] < peak[rj] else (rj, ri)
-            if peak[lo] - v[i] < prominence:
+            if peak[lo] - v[i] < max(prominence, fraction * peak[lo]):
                 parent[lo] = hi
     for i in range(m):
         r = i
@@ -468,8 +468,8 @@ def _split_lobes(foot, v, graph, prominence, min_points):
     """Split a footprint at saddles of the (signed, smoothed) displacement ``v``.
 
     A lobe is a basin around a maximum of ``v`` that stands at least
-    ``max(prominence, LOBE_PROMINENCE * max(v))`` above the saddle to any
-    deeper basin (``prominence`` is the noise floor) and holds at least
+    ``max(prominence, LOBE_PROMINENCE * its own bottom)`` above the saddle to
+    any deeper basin (``prominence`` is the noise floor) and holds at least
     ``min_points``; every point then goes to the lobe whose bottom is nearest
     along the surface. Returns a list of index arrays.
     """
@@ -478,10 +478,10 @@ def _split_lobes(foot, v, graph, prominence, min_points):
     sub = _induced_subgraph(graph, foot)
     vals = np.ascontiguousarray(v[foot], dtype=np.float64)
     # compared within the smoothed field itself (smoothing lowers bottoms and saddles alike)
-    prominence = max(prominence, LOBE_PROMINENCE * float(vals.max()))
     order = np.argsort(-vals, kind="stable").astype(np.int64)
     root = np.empty(foot.size, dtype=np.int64)
-    _flood(order, sub.indptr.astype(np.int64), sub.indices.astype(np.int64), vals, float(prominence), root)
+    _flood(order, sub.indptr.astype(np.int64), sub.indices.astype(np.int64), vals, float(prominence),
+           LOBE_PROMINENCE, root)
     labels, sizes = np.unique(root, return_counts=True)
     big = labels[sizes >= min_points]
     if big.size <= 1:
@@ -493,7 +493,8 @@ def _split_lobes(foot, v, graph, prominence, min_points):
     core = np.zeros(foot.size, dtype=bool)
     for b in big:
         members = root == b
-        core |= members & (vals >= vals[members].max() - 0.5 * prominence)
+        bottom = vals[members].max()
+        core |= members & (vals >= bottom - 0.5 * max(prominence, LOBE_PROMINENCE * bottom))
     sources = np.flatnonzero(core)
     _, _, nearest = dijkstra(sub, directed=False, indices=sources, min_only=True, return_predecessors=True)
     owner = root[np.where(nearest >= 0, nearest, np.arange(foot.size))]
