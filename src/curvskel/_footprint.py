@@ -56,6 +56,9 @@ RIM_SPREAD_DEPTH = 0.5
 CURVED_RIM_SIGMAS = 1.5
 #: ... and a quadric leaves at most this fraction of the plane's (half its variance).
 QUADRIC_RESIDUAL_RATIO = 0.7
+#: A depth within this fraction of the coordinates' magnitude is float64
+#: round-off of zero (some 4 500 units in the last place), never a deformation.
+ROUNDOFF_HEIGHT = 1e-12
 _MAD_TO_SIGMA = 1.4826
 _MIN_RIM_POINTS = 12
 
@@ -267,17 +270,24 @@ class _Smoother:
 
     def local(self, values, idx):
         """Smoothed ``values`` (given on ``idx``) on ``idx``, exact where the ``passes``-ring is inside ``idx``."""
+        steps = self.local_passes(values, idx)
+        return steps[-1] if steps else np.array(values, dtype=np.float64)
+
+    def local_passes(self, values, idx):
+        """:meth:`local` after 1, 2, ... ``passes`` passes (a list of arrays)."""
         idx = np.asarray(idx, dtype=np.int64)
         self._pos[idx] = np.arange(len(idx))
+        out = []
         try:
-            cur = np.array(values, dtype=np.float64)  # a copy: the passes write into it
-            nxt = np.empty_like(cur)
+            cur = np.array(values, dtype=np.float64)
             for _ in range(self.passes):
+                nxt = np.empty_like(cur)
                 _ring_mean_pass(self.graph.indptr, self.graph.indices, idx, self._pos, self.degree, cur, nxt)
-                cur, nxt = nxt, cur
+                out.append(nxt)
+                cur = nxt
         finally:
             self._pos[idx] = -1
-        return cur
+        return out
 
     def __call__(self, values):
         """Smoothed ``values`` (given on every point) on every point."""
@@ -373,12 +383,14 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
         # length: one long edge across a depth jump would make a length bound span the frame)
         near = inner_mask | area
         near[rim] = True
+        passes = None
         if smoothed is None:
             local = np.flatnonzero(ring_mean.expand(near) & ok)
             h = np.full(n, np.nan)
-            hs = np.full(n, np.nan)
             h[local] = plane.height(pts[local]) if heights is None else heights[local]
-            hs[local] = ring_mean.local(h[local], local)
+            passes = ring_mean.local_passes(h[local], local)
+            hs = np.full(n, np.nan)
+            hs[local] = passes[-1] if passes else h[local]
         else:
             local = np.flatnonzero(near & ok)  # the points read below
             h, hs = heights, smoothed
@@ -388,7 +400,9 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
         # points sharing an octree leaf have the same graph ring, hence the same
         # smoothed height: break such ties by the raw height, not by point order
         top = np.abs(hs[inner])
-        top = np.where(np.isfinite(top), top, -np.inf)
+        # a point with no graph neighbour (a pixel whose edges are all depth jumps) is not
+        # smoothed at all: its spike is no deformation's bottom
+        top = np.where(np.isfinite(top) & (ring_mean.degree[inner] > 1.0), top, -np.inf)
         tied = inner[top >= top.max() * (1 - 1e-9)]
         deepest = int(tied[np.argmax(np.abs(np.nan_to_num(h[tied])))])
         sign = 1 if hs[deepest] > 0 else -1
@@ -404,16 +418,36 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
             # against a reference the depth is a difference of two smoothed surfaces:
             # its noise is that of the smoothed displacement
             limit = DISPLACEMENT_SEED_SIGMAS * noise_s
+        if not np.isfinite(depth):
+            return "degenerate"
+        # a ring with no spread (exact synthetic data, collinear scan lines) makes any
+        # depth "significant": below round-off of the coordinates it is zero
+        if abs(depth) <= ROUNDOFF_HEIGHT * max(float(np.abs(plane.origin).max()), scale):
+            return "degenerate"
         if abs(depth) < limit:
             return "too_shallow"
         lo_q, hi_q = np.percentile(h[rim], [5.0, 95.0]) if heights is None else (0.0, 0.0)
         if hi_q - lo_q > RIM_SPREAD_DEPTH * abs(depth):
             # no one surface around to measure a deformation from
             return "rim_not_one_surface"
+        hs_edge, noise_edge = hs, noise_s
+        if passes is not None and heights is None:
+            # the footprint edge is blurred by every pass: it is tested after the fewest
+            # passes whose smoothed noise is a third of the threshold or less (steep walls
+            # stay sharp); the lobes and the deepest point keep all the passes
+            need = max(footprint_fraction * abs(depth), FOOTPRINT_SIGMAS * noise)
+            for p in passes[:-1]:
+                rim_p = p[np.searchsorted(local, rim)]
+                noise_p = _MAD_TO_SIGMA * median(np.abs(rim_p - median(rim_p)))
+                if 3.0 * noise_p <= need:
+                    hs_edge = np.full(n, np.nan)
+                    hs_edge[local] = p
+                    noise_edge = noise_p
+                    break
         # the smoothed heights carry less noise than the raw ones: never test below 3 of their sigmas
-        tau = max(footprint_fraction * abs(depth), FOOTPRINT_SIGMAS * noise, 3.0 * noise_s)
+        tau = max(footprint_fraction * abs(depth), FOOTPRINT_SIGMAS * noise, 3.0 * noise_edge)
         moved = np.zeros(n, dtype=bool)  # hs is read on `local` only (defined there)
-        moved[local[sign * hs[local] >= tau]] = True
+        moved[local[sign * hs_edge[local] >= tau]] = True
         foot = ring_mean.component(area & moved, deepest)
         if foot.size == 0:  # the deepest point is not displaced enough itself
             foot = _largest_component(area & moved, graph)
@@ -455,7 +489,7 @@ def _flood(order, indptr, indices, v, prominence, fraction, root):  # pragma: no
                 continue
             # i is a saddle between two basins: the shallower one survives only if prominent
             lo, hi = (ri, rj) if peak[ri] < peak[rj] else (rj, ri)
-            if peak[lo] - v[i] < max(prominence, fraction * peak[lo]):
+            if peak[lo] - v[i] < max(prominence, fraction * max(peak[lo], 0.5 * peak[hi])):
                 parent[lo] = hi
     for i in range(m):
         r = i

@@ -353,7 +353,9 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         Coarser curvature scales searched above the first, each twice the
         radius of the one before (:mod:`curvskel.multiscale`). Default
         ``MAX_OCTAVES`` with the automatic scale (``scale`` included), 0 with
-        a given ``k``, ``radius`` or ``window`` (the paper's single scale).
+        a given ``k``, ``radius`` or ``window`` (the paper's single scale) or
+        with a ``reference``, whose displacement patches are candidates of
+        any width already.
     rng : int, optional
         Seed of the subsampling used by the automatic choices.
 
@@ -489,7 +491,9 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             f"out for the automatic scale", stacklevel=2)
     up_dir = plane.normal
     if octaves is None:
-        octaves = MAX_OCTAVES if choice is not None else 0
+        # against a reference scan the displacement's own candidates (patches of significant
+        # displacement, of any width) find what the coarser curvature scales would
+        octaves = MAX_OCTAVES if choice is not None and displacement is None else 0
     scales = []
     if octaves:
         uv = plane.project(sample)
@@ -498,6 +502,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
                                   window=nb_parameters.get("window"), direction=plane.normal,
                                   octaves=octaves, bins=bins)
     timings["scales"] = time.perf_counter() - t
+    t = time.perf_counter()
     search = find_regions(pts, c, graph, seed_threshold=seed, boundary_threshold=boundary, scale=reach,
                           valid=valid, up=up_dir, footprint_fraction=footprint_fraction,
                           min_points=min_points, min_depth=min_depth, heights=displacement,

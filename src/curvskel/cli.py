@@ -60,7 +60,13 @@ def _analysis_options(f):
                      help="Smallest deformation depth, in the cloud's units (default: 3 x noise)."),
         click.option("--footprint-fraction", type=float, default=0.1, show_default=True,
                      help="Footprint = where the surface moved by at least this fraction of the depth."),
-        click.option("--leaf", type=float, default=None, help="Octree leaf size (default: 1.5 x point spacing)."),
+        click.option("--leaf", type=float, default=None,
+                     help="Octree leaf size (default: 1.25 x mean point spacing, grown until the surface "
+                          "is one piece)."),
+        click.option("--octaves", type=int, default=None,
+                     help="Coarser curvature scales searched above the first, each twice the radius "
+                          "(default: 4 with the automatic scale and no reference, else 0; 0 = the paper's "
+                          "single scale)."),
     ]
     for opt in reversed(opts):
         f = opt(f)

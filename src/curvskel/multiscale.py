@@ -25,7 +25,7 @@ from .neighbors import neighbors_radius, neighbors_window
 from .threshold import hysteresis_thresholds
 
 __all__ = ["CurvatureScale", "curvature_scales", "scale_radii", "MAX_OCTAVES", "MAX_RADIUS_EXTENT",
-           "MIN_SCALE_POINTS"]
+           "MIN_SCALE_POINTS", "MIN_SPREAD_FRACTION"]
 
 #: Coarser scales searched above the automatic radius, each twice the one before ...
 MAX_OCTAVES = 4
@@ -35,7 +35,14 @@ MAX_OCTAVES = 4
 MAX_RADIUS_EXTENT = 1.0 / 6.0
 #: ... and the thinned cloud keeps at least this many points.
 MIN_SCALE_POINTS = 400
-
+#: A coarser scale sees only points whose neighbourhood spreads over the
+#: surface at least this fraction of the scale's median in-plane variance
+#: (lambda1 + lambda2): a neighbourhood cut by the border of the data has a
+#: curvature of its shape, not of the surface's, and at a wide radius the
+#: border band is a large part of the cloud. A half disc keeps 0.64 of a full
+#: disc's in-plane variance, a quarter disc (a corner) 0.28; invalid pixels
+#: scattered through a disc (holes in the data) keep about all of it.
+MIN_SPREAD_FRACTION = 0.75
 
 @dataclass(frozen=True, eq=False)
 class CurvatureScale:
@@ -49,7 +56,8 @@ class CurvatureScale:
     curvature : (N,) ndarray of float64
         Per point of the cloud: the curvature of the thinned cloud's point
         that stands for it (its voxel's, or its nearest kept pixel's); NaN
-        where invalid or undefined.
+        where invalid, undefined, or where that neighbourhood is cut by the
+        border of the data (``MIN_SPREAD_FRACTION``).
     seed, boundary : float
         Hysteresis thresholds of this scale
         (:func:`curvskel.threshold.hysteresis_thresholds` of its own curvature).
@@ -103,6 +111,15 @@ def _voxel_groups(points, cell):
     flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
     _, first, inverse = np.unique(flat, return_index=True, return_inverse=True)
     return first, inverse.reshape(-1)
+
+
+def _whole(field, valid):
+    """The field's curvature, NaN where the neighbourhood spreads less than
+    ``MIN_SPREAD_FRACTION`` of the median in-plane variance (cut by the data's border)."""
+    spread = field.eigenvalues[:, 1] + field.eigenvalues[:, 2]
+    ok = valid & np.isfinite(spread)
+    typical = np.median(spread[ok]) if ok.any() else 0.0
+    return np.where(spread >= MIN_SPREAD_FRACTION * typical, field.curvature, np.nan)
 
 
 def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, window: int | None = None,
@@ -163,12 +180,13 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
                   else neighbors_radius(sub.points, r, valid=sub.valid, shape=sub.shape))
             field = compute_curvature(sub.points, nb, viewpoint=cloud.viewpoint) if cloud.viewpoint is not None \
                 else compute_curvature(sub.points, nb, direction=direction)
+            field_c = _whole(field, sub.valid)
             # every pixel takes the curvature of the nearest kept pixel
             rows = np.minimum((np.arange(h) + step // 2) // step, hs - 1)
             cols = np.minimum((np.arange(w) + step // 2) // step, ws - 1)
-            c = field.curvature.reshape(hs, ws)[rows[:, None], cols[None, :]].reshape(-1)
+            c = field_c.reshape(hs, ws)[rows[:, None], cols[None, :]].reshape(-1)
             c = np.where(valid, c, np.nan)
-            sub_c = field.curvature[sub.valid]
+            sub_c = field_c[sub.valid]
             thinned, n_sub = float(step), sub.n_valid
         else:
             cell = spacing * step
@@ -181,9 +199,9 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
             sub_pts = cloud.points[vidx[reps]]
             nb = neighbors_radius(sub_pts, r)
             field = compute_curvature(sub_pts, nb, direction=direction)
+            sub_c = _whole(field, np.ones(len(sub_pts), dtype=bool))
             c = np.full(n, np.nan)
-            c[vidx] = field.curvature[owner]
-            sub_c = field.curvature
+            c[vidx] = sub_c[owner]
             thinned, n_sub = cell, int(reps.size)
         if not np.isfinite(sub_c).any():
             break

@@ -116,8 +116,10 @@ class RegionSearch:
         significance tests: the raw output of :func:`grow_regions`.
     rejected : dict of str to int
         Candidates dropped, by reason (``"too_small"``, ``"too_shallow"``,
-        ``"merged"``, ``"no_rim"``), and ``"split"``: extra regions made by
-        splitting a footprint into lobes.
+        ``"merged"``, ``"no_rim"``; ``"rim_not_one_surface"``: the ring around
+        straddles two surfaces; ``"degenerate"``: a depth that is not finite,
+        or round-off of zero against a ring with no spread), and ``"split"``:
+        extra regions made by splitting a footprint into lobes.
     """
 
     regions: list[Region]
@@ -297,7 +299,9 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     scale whose reference ring lies outside a coarser one's footprint (at
     most ``RING_INSIDE_FRACTION`` of it inside: the edge's noise) measures it
     instead, from that nearer ring; a finer ring inside the footprint is on
-    the deformation itself and measures only part of it. Last, a footprint whose smoothed
+    the deformation itself and measures only part of it, and so is a finer
+    ring that needs a curved reference where the coarser, farther one found
+    the surface flat (it is curved by the deformation's own tail). Last, a footprint whose smoothed
     displacement has several basins separated by saddles at least
     ``LOBE_PROMINENCE`` of the depth deep (several fingers of a grasp) is
     split into one region per basin.
@@ -322,18 +326,31 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         hs_ref = ring_mean(h_ref)
         candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points)
     edge = median(graph.data) if graph.nnz else None
-    queue = _candidates(c, candidates, n_curv, scale)
+    queue = [q + (min_points,) for q in _candidates(c, candidates, n_curv, scale)]
+    n_ok = int(np.count_nonzero(ok))
     for level in scales:
         labels = grow_regions(level.curvature, graph, seed_threshold=level.seed,
                               boundary_threshold=level.boundary)
-        queue += _candidates(level.curvature, labels, int(labels.max()) + 1 if labels.size else 0,
-                             level.radius, level.median, level.sigma)
+        # a coarser scale's curvature is one value per thinned point: a candidate needs
+        # min_points of them, not min_points of the points they stand for
+        level_min = min_points * max(1.0, n_ok / max(level.n_points, 1))
+        queue += [q + (level_min,) for q in _candidates(
+            level.curvature, labels, int(labels.max()) + 1 if labels.size else 0,
+            level.radius, level.median, level.sigma)]
     # the most significant first; the displacement's candidates (NaN) after the curvature's
     queue.sort(key=lambda q: (np.isnan(q[0]), -q[0] if not np.isnan(q[0]) else 0.0))
 
-    for significance, members, r, peak in queue:
-        if members.size < min_points:
+    for significance, members, r, peak, smallest in queue:
+        if members.size < smallest:
             rejected["too_small"] += 1
+            continue
+        owner = _owner(claimed, members)
+        if owner >= 0 and accepted[owner]["scale"] <= r and np.count_nonzero(claimed[members] == owner) >= \
+                MERGE_OVERLAP * min(members.size, np.asarray(accepted[owner]["indices"]).size):
+            # a deformation already measured at this scale or a finer one, seen again at a coarser
+            # scale: its measurement would be merged into it unused (a finer scale, whose nearer
+            # ring may measure it better, is measured)
+            rejected["merged"] += 1
             continue
         cell = ENCLOSURE_CELL_EDGES * edge if edge else r
         ring_width = r + 3.0 * edge if edge else 2 * r
@@ -350,7 +367,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
             continue
         overlap = claimed[foot]
         taken = overlap >= 0
-        owner = np.bincount(overlap[taken]).argmax() if taken.any() else -1
+        owner = _owner(claimed, foot)
         # the same deformation when either footprint lies mostly inside the other
         # (the bottom and the rim of one dent, or one dent seen at two scales)
         if owner >= 0 and np.count_nonzero(overlap == owner) >= MERGE_OVERLAP * min(
@@ -361,10 +378,12 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                 # one scale's partial views of one deformation (its bottom and its rim) add up
                 acc["indices"] = np.union1d(acc["indices"], mine)
                 claimed[acc["indices"]] = owner
-            elif r < acc["scale"] and np.count_nonzero(claimed[rim] == owner) <= RING_INSIDE_FRACTION * rim.size:
+            elif (r < acc["scale"] and np.count_nonzero(claimed[rim] == owner) <= RING_INSIDE_FRACTION * rim.size
+                  and (plane.quadric is None or acc["plane"].quadric is not None)):
                 # a finer scale measures the same deformation from a ring nearer to it (less
                 # bent by the shape of the surface around) that lies outside the coarser
-                # footprint, so outside the deformation: its footprint and depth stay
+                # footprint, so outside the deformation, and is not curved where the farther
+                # ring is flat: its footprint and depth stay
                 claimed[acc["indices"]] = -1
                 acc.update(indices=mine, plane=plane, sign=sign, depth=depth, noise=noise, v=v, h=h,
                            prominence=prominence, scale=r)
@@ -379,6 +398,14 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
             if foot.size < min_points:
                 rejected["too_small"] += 1
                 continue
+            # what is left beside another deformation is one only if it is deep itself:
+            # its bottom may be the other's
+            own = float(np.nanmax(v[foot]))
+            if not own >= (min_depth if min_depth is not None else DEPTH_SIGMAS * noise):
+                rejected["too_shallow"] += 1
+                continue
+            if own < abs(depth):
+                depth = sign * own
         claimed[foot] = len(accepted)
         accepted.append({"indices": foot, "plane": plane, "sign": sign, "depth": depth,
                          "noise": noise, "seed": seed, "v": v, "h": h, "prominence": prominence,
@@ -395,12 +422,15 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
             continue
         rejected["split"] = rejected.get("split", 0) + len(parts) - 1
         for part in parts:
-            deepest = int(part[np.argmax(acc["v"][part])])
+            # a footprint merged from two candidates of one scale holds heights of the first only
+            v_part = np.where(np.isfinite(acc["v"][part]), acc["v"][part], -np.inf)
+            deepest = int(part[np.argmax(v_part)])
             nb = _two_ring(graph, deepest)
-            nb = nb[np.isin(nb, part)]
+            nb = nb[np.isin(nb, part) & np.isfinite(acc["h"][nb])]
             plane = acc["plane"]
-            depth = _quadric_value(plane.project(pts[nb]) - plane.project(pts[[deepest]]), acc["h"][nb])
-            if acc["sign"] * depth <= 0:
+            depth = _quadric_value(plane.project(pts[nb]) - plane.project(pts[[deepest]]), acc["h"][nb]) \
+                if nb.size else float("nan")
+            if not acc["sign"] * depth > 0:
                 depth = float(acc["sign"] * acc["v"][deepest])
             lobes.append(dict(acc, indices=part, depth=depth, seed=int(part[np.nanargmax(
                 np.where(np.isfinite(c[part]), c[part], -np.inf))])))
@@ -408,6 +438,9 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
 
     regions = []
     for acc in accepted:
+        if not np.isfinite(acc["depth"]):
+            rejected["degenerate"] = rejected.get("degenerate", 0) + 1
+            continue
         foot = np.asarray(acc["indices"], dtype=np.int64)
         mask = np.zeros(n, dtype=bool)
         mask[foot] = True
@@ -416,6 +449,13 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         regions.append(Region(foot, boundary, critical, acc["plane"], acc["sign"], acc["depth"],
                               acc["noise"], acc["seed"], float(acc["scale"]), float(acc["significance"])))
     return RegionSearch(regions, candidates, rejected)
+
+
+def _owner(claimed, points):
+    """The accepted deformation holding most of ``points``, or -1."""
+    taken = claimed[points]
+    taken = taken[taken >= 0]
+    return int(np.bincount(taken).argmax()) if taken.size else -1
 
 
 def _candidates(curvature, labels, n_curvature, radius, median_c=None, sigma=None):
