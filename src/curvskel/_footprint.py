@@ -39,12 +39,15 @@ MAX_GROWTH = 6
 #: this deep in the smoothed displacement's noise.
 DISPLACEMENT_SEED_SIGMAS = 6.0
 #: A footprint splits into lobes (one per contact of a grasp) where a lobe's
-#: bottom lies this fraction of its own depth below the saddle joining it to
-#: a deeper one (both in the smoothed displacement).
+#: bottom lies this fraction of its own depth (and of half the deeper one's)
+#: below the saddle joining it to a deeper one (in the smoothed displacement).
 LOBE_PROMINENCE = 0.2
 #: Heights are averaged over the graph ring this many times before the
 #: footprint test (see _Smoother).
 SMOOTHING_PASSES = 4
+#: The depth is fitted over the footprint's bottom: this fraction of its
+#: narrower semi-axis around the centre of its deepest points.
+BOTTOM_PATCH = 0.35
 #: Raster cell of the enclosure test, in median graph edges.
 ENCLOSURE_CELL_EDGES = 1.5
 #: The reference ring must be one surface: the spread of its heights (5th to
@@ -456,7 +459,36 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
         if step == MAX_GROWTH or foot.size == 0 or not _any_edge_into(graph.indptr, graph.indices, foot, rim_moved):
             break
         grow_from = foot
+    if heights is None and foot.size >= 2 * _MIN_RIM_POINTS:
+        depth = _bottom_depth(pts[foot], plane.height(pts[foot]), plane, sign, depth)
     return foot, plane, sign, depth, noise, sign * hs, h, 4.0 * noise_s, rim
+
+
+def _bottom_depth(foot_pts, h, plane, sign, depth):
+    """The depth from a quadric fitted over the footprint's bottom, else ``depth``.
+
+    The bottom is the disc of radius ``BOTTOM_PATCH`` times the footprint's
+    narrower semi-axis (twice the root of its smaller in-plane variance)
+    around the height-weighted centre of its deepest 5 % of points. Near its
+    bottom a smooth deformation is a quadric (a Gaussian's quartic term over
+    a third of its half-width at 10 % of its depth is about 1 % of the
+    depth), so the fit averages the noise of the bottom's many points where
+    the two-ring of one noisy deepest point holds a few tens.
+    """
+    uv = plane.project(foot_pts)
+    var = np.linalg.eigvalsh(np.cov(uv.T))[0]
+    reach = BOTTOM_PATCH * 2.0 * np.sqrt(max(var, 0.0))
+    depth_side = sign * h
+    top = np.argsort(-depth_side)[:max(_MIN_RIM_POINTS, len(h) // 20)]
+    weights = np.maximum(depth_side[top], 0.0)
+    if not weights.sum() > 0:
+        return depth
+    centre = weights @ uv[top] / weights.sum()
+    patch = np.linalg.norm(uv - centre, axis=1) <= reach
+    if np.count_nonzero(patch) < 2 * _MIN_RIM_POINTS:
+        return depth
+    fitted = _quadric_value(uv[patch] - centre, h[patch])
+    return fitted if sign * fitted > 0 else depth
 
 
 @numba.njit(cache=True)
@@ -502,8 +534,10 @@ def _split_lobes(foot, v, graph, prominence, min_points):
     """Split a footprint at saddles of the (signed, smoothed) displacement ``v``.
 
     A lobe is a basin around a maximum of ``v`` that stands at least
-    ``max(prominence, LOBE_PROMINENCE * its own bottom)`` above the saddle to
-    any deeper basin (``prominence`` is the noise floor) and holds at least
+    ``max(prominence, LOBE_PROMINENCE * max(its own bottom, half the deeper
+    basin's))`` above the saddle to any deeper basin (``prominence`` is the
+    noise floor: a basin much shallower than its neighbour is a bump on its
+    side, not a contact of its own) and holds at least
     ``min_points``; every point then goes to the lobe whose bottom is nearest
     along the surface. Returns a list of index arrays.
     """

@@ -17,13 +17,15 @@ __all__ = ["ScaleChoice", "estimate_noise", "choose_radius", "choose_window", "w
 #: The radius is chosen so that pure sensor noise alone would give a curvature
 #: of about this value (c ~ 2 sigma^2 / r^2 on a flat disc of radius r).
 NOISE_CURVATURE_TARGET = 1.25e-3
-#: Radius bounds, in point spacings: at least this many. A dent's curvature
-#: grows as r^2 and the noise's falls as 1/r^2, so a wide neighbourhood
-#: detects best; its blur does not matter for the footprint, which is
-#: measured on the heights (see curvskel.regions.find_regions) ...
+#: Radius bounds, in mean point spacings: at least this many (about 130
+#: points a neighbourhood, a curvature estimate within ~12 % of its noise
+#: level). A dent's curvature grows as r^2 and the noise's falls as 1/r^2, so
+#: wide neighbourhoods detect best; the coarser scales of curvskel.multiscale
+#: take over above the first, and the footprint is measured on the heights
+#: (see curvskel.regions.find_regions) ...
 MIN_RADIUS_SPACINGS = 6.5
-#: ... and at most this many, which bounds the work (about pi * 12^2 ~ 450
-#: points per neighbourhood) on very noisy clouds.
+#: ... and at most this many (about 310 points), which bounds the work of the
+#: first scale on very noisy clouds.
 MAX_RADIUS_SPACINGS = 10.0
 #: Neighbourhood size of the small-scale fit that measures the noise.
 NOISE_K = 12
@@ -41,7 +43,7 @@ class ScaleChoice:
     radius : float
         Neighbourhood radius, in cloud units.
     spacing : float
-        Median nearest-neighbour distance.
+        Mean point spacing from the local density (:func:`~curvskel.neighbors.point_spacing`).
     noise : float
         Estimated standard deviation of the points about the surface.
     limited_by : str
