@@ -335,17 +335,15 @@ def test_uniform_random_points_are_fragmented_at_0_6_spacings():
 
 @pytest.mark.parametrize("seed", [
     6,
-    pytest.param(0, marks=pytest.mark.xfail(strict=True, reason=(
-        "bug: the step from 0.849 s (largest piece 98.59 %) to 1.2 s (99.995 %) is discarded as "
-        "'joins nothing' because 0.99995 < LEAF_STEP_GAIN * 0.9859 = 1.0056; any fraction in "
-        "[1 / 1.02, 0.99) = [0.980, 0.99) can never grow to CONNECTED_FRACTION"))),
+    0,
 ])
 def test_uniform_random_points_get_a_leaf_that_connects_them(seed):
     """adjacency_connected grows 0.6 s by sqrt(2) until the largest piece holds >= 99 %.
 
     Measured (largest fraction at 0.6 s, 0.849 s, 1.2 s): seed 6 0.0092, 0.97345, 0.9999, leaf
-    1.2 s; seed 0 0.01035, 0.9859, 0.99995 but leaf 0.849 s kept (the bug of the xfail). 14 of
-    the 16 seeds 0-7 at N = 10 000 and 20 000 end below 0.99 the same way."""
+    1.2 s; seed 0 0.01035, 0.9859, 0.99995, leaf 1.2 s (a step reaching 99 % is taken even when
+    the piece grew by less than LEAF_STEP_GAIN: before that rule 13 of 16 runs, seeds 0-7 at
+    N = 10 000 and 20 000, stopped at 0.980-0.989)."""
     from curvskel.adjacency import CONNECTED_FRACTION, adjacency_connected
 
     n = 20_000

@@ -127,7 +127,7 @@ def _expected_coefficients(plane, coef=_QUAD):
 def test_quadric_coefficients_in_a_given_horizontal_frame():
     """Noise-free samples of the quadric over an annulus centred at (1.5, -2), in a frame with
     origin (1.5, -2, 1) and axes x, y: the coefficients are the analytic expansion about
-    (1.5, -2) (f(1.5, -2) - 1 = 2.93, slopes 1.85 and 2.42, then a, b, c), to round-off."""
+    (1.5, -2) (f(1.5, -2) - 1 = -1.765, slopes 1.85 and 2.42, then a, b, c), to round-off."""
     from curvskel.reference import Plane, fit_quadric
 
     rng = np.random.default_rng(0)
@@ -227,8 +227,8 @@ def test_quadric_residual_is_the_noise(seed):
     """Gaussian noise sigma = 0.1 mm on 2 000 points: the robust residual (1.4826 MAD of the
     inliers, trimmed at 2.5 sigma) estimates 0.986 sigma (the MAD of a normal truncated at
     +-2.5: Phi^-1(0.5 + 0.5 * 0.98758 / 2) = 0.6649 against 0.6745), with a sampling spread
-    of ~3 % at n = 2000; within 15 %. The coefficients, in a given horizontal frame, lie
-    within 5 standard errors of the truth."""
+    of ~3 % at n = 2000; within 15 % (measured 1.001, 0.996, 0.972 sigma). The coefficients,
+    in a given horizontal frame, lie within 5 standard errors of the truth (measured <= 2.6)."""
     from curvskel.reference import Plane, fit_quadric
 
     sigma = 1e-4
@@ -244,8 +244,9 @@ def test_quadric_residual_is_the_noise(seed):
 @pytest.mark.parametrize("seed", [0, 1])
 def test_quadric_trims_outliers(seed):
     """10 % of the points moved up by 50 sigma (a burr, a neighbouring dent's rim): they are
-    left out, the residual stays ~sigma (within 15 %; measured below) and the coefficients
-    within 5 standard errors, where one plain least-squares fit is pulled by them."""
+    left out, the residual stays ~sigma (within 15 %; measured 0.989 and 0.999 sigma, 1779 of
+    the 1801 good points kept for seed 0) and the coefficients within 5 standard errors
+    (measured <= 2.6), where one plain least-squares fit is pulled by them."""
     from curvskel.reference import Plane, fit_quadric
 
     sigma = 1e-4
@@ -255,8 +256,11 @@ def test_quadric_trims_outliers(seed):
     frame = Plane(np.zeros(3), np.array([0.0, 0.0, 1.0]), np.eye(3)[:2], 0.0, len(pts))
     quad = fit_quadric(pts, frame)
     assert quad.residual == pytest.approx(sigma, rel=0.15)
-    assert quad.n_inliers <= (~bad).sum()  # no outlier among the inliers ...
+    assert quad.n_inliers <= (~bad).sum()  # the outliers are not counted in ...
     assert quad.n_inliers >= 0.97 * (~bad).sum()  # ... and nearly all the others
+    # measured from the fitted surface the outliers stand ~50 sigma out (beyond any 2.5 sigma cut)
+    assert quad.height(pts[bad]).min() > 40 * sigma
+    assert np.median(np.abs(quad.height(pts[~bad]))) < sigma
     want = _expected_coefficients(frame)
     assert np.all(np.abs(quad.quadric - want) <= 5 * _standard_errors(pts[~bad], frame, sigma))
     # the untrimmed fit: its constant term is raised by ~10 % of 50 sigma = 5 sigma

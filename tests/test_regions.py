@@ -290,3 +290,135 @@ def test_column_bounds_and_mean_equal_numpy_bit_for_bit():
         np.testing.assert_array_equal(column_mean(p), p.mean(axis=0))
         ij = np.floor(p[:, :2]).astype(np.int64)
         np.testing.assert_array_equal(bounds(ij)[1], ij.max(axis=0))
+
+
+# ----------------------------------------- find_regions: degenerate and two-surface rejections
+
+
+def _tilted_exact_grid(depth=0.0):
+    """A 101 x 101 grid, 2 mm, exactly flat (or with a Gaussian dent of ``depth``, sigma 10 mm,
+    at its centre), turned by a random rotation and moved to (100, -50, 20) m (survey-like
+    coordinates: round-off ~1e-14 m); a fake curvature field 1 in the disc r < 20 mm, else 0."""
+    from strategies import rotation_from_quaternion
+
+    rot = rotation_from_quaternion(np.random.default_rng(0).normal(size=4))
+    g = np.arange(-50, 51) * 0.002
+    x, y = (a.ravel() for a in np.meshgrid(g, g))
+    local = np.column_stack([x, y, -depth * np.exp(-(x**2 + y**2) / (2 * 0.01**2))])
+    pts = local @ rot.T + np.array([100.0, -50.0, 20.0])
+    curvature = (np.hypot(x, y) < 0.02).astype(np.float64)
+    return pts, curvature, rot[:, 2]
+
+
+def _find_on_grid(pts, curvature, up):
+    from curvskel.adjacency import adjacency_voxel
+    from curvskel.regions import find_regions
+
+    graph = adjacency_voxel(pts, 0.0025)
+    return find_regions(pts, curvature, graph, seed_threshold=0.5, boundary_threshold=0.1,
+                        scale=0.008, up=up)
+
+
+def test_exactly_flat_tilted_grid_is_degenerate_not_a_deformation():
+    """No noise at all: the reference ring's residual is 0, so the depth limit (3 x noise) is 0
+    and any round-off would be 'significant'. The heights are float64 round-off of 100 m
+    coordinates (< 1e-12 m here), below ROUNDOFF_HEIGHT x 100 m = 1e-10 m: degenerate."""
+    from curvskel.reference import fit_plane
+
+    pts, curvature, up = _tilted_exact_grid()
+    assert np.abs(fit_plane(pts, up=up).height(pts)).max() < 1e-12  # the data: flat to round-off
+    search = _find_on_grid(pts, curvature, up)
+    assert search.regions == []
+    assert search.rejected["degenerate"] == 1
+    assert sum(v for k, v in search.rejected.items() if k != "degenerate") == 0
+    assert search.candidates.max() == 0  # there was one candidate: the disc
+
+
+@pytest.mark.parametrize("depth", [1e-4, 1e-7])
+def test_exact_grid_with_a_real_dent_is_found(depth):
+    """The control: the same exact grid with a dent 0.1 mm or 0.1 um deep (1e3 x above the
+    round-off bound) is one region whose depth is the dent's (measured -9.906e-5 and -9.906e-8:
+    the quadric at the bottom over its 2-ring, 0.94 % shallow on the 10 mm Gaussian)."""
+    pts, curvature, up = _tilted_exact_grid(depth)
+    search = _find_on_grid(pts, curvature, up)
+    assert len(search.regions) == 1 and "degenerate" not in search.rejected
+    region = search.regions[0]
+    assert region.sign == -1
+    assert region.depth == pytest.approx(-depth, rel=0.02)
+
+
+_SP = 0.003  # the table and box sampling step
+_BOX = (0.0, 0.1, -0.05, 0.05)  # x0, x1, y0, y1 of the 10 x 10 cm box, 0.1 m high
+_DENT_X = -0.025  # a dent on the table, 25 mm from the box's wall at x = 0
+
+
+def _grid(x0, x1, y0, y1):
+    x, y = np.meshgrid(np.arange(x0, x1 + 1e-9, _SP), np.arange(y0, y1 + 1e-9, _SP))
+    return x.ravel(), y.ravel()
+
+
+def _table_scene(with_box):
+    """A 30 x 30 cm table (z = 0) sampled every 3 mm, with a Gaussian dent (5 mm deep, sigma
+    10 mm) at (-25 mm, 0) and 0.1 mm noise; with a box: the table under it removed, its top
+    (z = 0.1 m) and its four walls sampled too (so the graph climbs them). The fake curvature
+    candidate is the table's disc r < 15 mm around the dent."""
+    rng = np.random.default_rng(1)
+    x, y = _grid(-0.15, 0.15, -0.15, 0.15)
+    under = (x > _BOX[0]) & (x < _BOX[1]) & (y > _BOX[2]) & (y < _BOX[3])
+    keep = ~under if with_box else np.ones(x.size, bool)
+    parts = [np.column_stack([x[keep], y[keep], np.zeros(keep.sum())])]
+    if with_box:
+        bx, by = _grid(*_BOX)
+        parts.append(np.column_stack([bx, by, np.full(bx.size, 0.1)]))
+        z = np.arange(_SP, 0.1 - 1e-9, _SP)
+        for xw in _BOX[:2]:
+            yy, zz = np.meshgrid(np.arange(_BOX[2], _BOX[3] + 1e-9, _SP), z)
+            parts.append(np.column_stack([np.full(yy.size, xw), yy.ravel(), zz.ravel()]))
+        for yw in _BOX[2:]:
+            xx, zz = np.meshgrid(np.arange(_BOX[0], _BOX[1] + 1e-9, _SP), z)
+            parts.append(np.column_stack([xx.ravel(), np.full(xx.size, yw), zz.ravel()]))
+    pts = np.vstack(parts)
+    table = pts[:, 2] == 0.0
+    r2 = (pts[:, 0] - _DENT_X) ** 2 + pts[:, 1] ** 2
+    pts[table, 2] -= 0.005 * np.exp(-r2[table] / (2 * 0.01**2))
+    pts[:, 2] += 1e-4 * rng.normal(size=len(pts))
+    curvature = ((r2 < 0.015**2) & table).astype(np.float64)
+    return pts, curvature, table
+
+
+@pytest.mark.parametrize("scale", [
+    0.07,
+    0.08,
+])
+def test_ring_straddling_table_and_box_is_rejected(scale):
+    """Scale 70 mm: the reference ring, graph distances (scale, 2 scale + 3 edges] from the
+    candidate (scipy's Dijkstra below, the rule of _measure), reaches 25 - 15 = 10 mm to the
+    wall, up its 100 mm and 35 mm onto the box top: measured 7.3 % of the ring on the top and
+    28 % on the wall (the rejected counts printed: {'rim_not_one_surface': 1}, the rest 0). Its heights' 5-95 % range (0 to 0.1 m) is far above half the 5 mm depth:
+    'rim_not_one_surface'. Without the box the same candidate is a 4.9 mm dent."""
+    from scipy.sparse.csgraph import dijkstra
+
+    from curvskel.adjacency import adjacency_voxel
+    from curvskel.regions import find_regions
+
+    pts, curvature, table = _table_scene(with_box=True)
+    graph = adjacency_voxel(pts, 1.25 * _SP)
+    reach = 2 * scale + 3 * np.median(graph.data)
+    d = dijkstra(graph, directed=False, indices=np.flatnonzero(curvature > 0), min_only=True,
+                 limit=reach * (1 + 1e-9))
+    ring = (d > scale) & (d <= reach)
+    top = pts[:, 2] > 0.099
+    assert top[ring].mean() > 0.05  # more than the 5 % percentile on the box top: measured 0.073, 0.087
+    assert table[ring].mean() > 0.5  # most of it on the table
+    search = find_regions(pts, curvature, graph, seed_threshold=0.5, boundary_threshold=0.1,
+                          scale=scale, up=(0.0, 0.0, 1.0))
+    assert search.regions == []
+    assert search.rejected["rim_not_one_surface"] == 1
+    assert sum(search.rejected.values()) == 1
+
+    pts, curvature, _ = _table_scene(with_box=False)
+    graph = adjacency_voxel(pts, 1.25 * _SP)
+    search = find_regions(pts, curvature, graph, seed_threshold=0.5, boundary_threshold=0.1,
+                          scale=scale, up=(0.0, 0.0, 1.0))
+    assert "rim_not_one_surface" not in search.rejected and len(search.regions) == 1
+    assert search.regions[0].depth == pytest.approx(-0.005, rel=0.05)  # measured -4.88, -4.86 mm

@@ -427,12 +427,12 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
         # depth "significant": below round-off of the coordinates it is zero
         if abs(depth) <= ROUNDOFF_HEIGHT * max(float(np.abs(plane.origin).max()), scale):
             return "degenerate"
-        if abs(depth) < limit:
-            return "too_shallow"
         lo_q, hi_q = np.percentile(h[rim], [5.0, 95.0]) if heights is None else (0.0, 0.0)
         if hi_q - lo_q > RIM_SPREAD_DEPTH * abs(depth):
-            # no one surface around to measure a deformation from
+            # no one surface around to measure a deformation from (its depth means nothing)
             return "rim_not_one_surface"
+        if abs(depth) < limit:
+            return "too_shallow"
         hs_edge, noise_edge = hs, noise_s
         if passes is not None and heights is None:
             # the footprint edge is blurred by every pass: it is tested after the fewest

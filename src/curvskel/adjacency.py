@@ -235,8 +235,8 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
     gradient the spacing of its sparsest part. The leaf is therefore grown by
     :math:`\\sqrt 2` while the largest piece holds less than ``fraction`` of
     the points and the step joined pieces (the largest grew by at least
-    ``LEAF_STEP_GAIN``); a cloud of truly separate surfaces keeps its first
-    leaf. Only clouds that need it pay for the wider leaf, whose graph ring
+    ``LEAF_STEP_GAIN``, or reached ``fraction``); a cloud of truly separate
+    surfaces keeps its first leaf. Only clouds that need it pay for the wider leaf, whose graph ring
     (and so the height smoothing) is wider too.
     """
     pts = as_points(points, allow_nonfinite=valid is not None)
@@ -251,7 +251,7 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
         g = adjacency_voxel(pts, step, valid=valid)
         f = _largest_fraction(g, n_valid)
         tried.append((step, f))
-        if f < LEAF_STEP_GAIN * best[2]:
+        if f < min(LEAF_STEP_GAIN * best[2], fraction):
             break  # the pieces stay apart: separate surfaces, not a sparse sampling
         best = (g, step, f)
     return ConnectedAdjacency(best[0], float(best[1]), best[2], tried)

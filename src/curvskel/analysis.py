@@ -434,7 +434,10 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     # what the later stages need of the neighbourhoods, taken now: listed ones
     # (k-NN, radius) are then freed before the adjacency graph is built
     sizes = nb.sizes
-    reach = _neighborhood_reach(pts, nb, sizes, rng)
+    # a window chosen for the automatic radius stands for that radius (its corners reach
+    # sqrt(2) farther), so both engines measure footprints at the same scale
+    reach = (float(choice.radius) if choice is not None and choice.window is not None
+             else _neighborhood_reach(pts, nb, sizes, rng))
     spacing = (choice.spacing if choice is not None else
                point_spacing(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
     noise = (choice.noise if choice is not None else

@@ -96,15 +96,16 @@ def scale_radii(radius: float, extent: float, *, octaves: int = MAX_OCTAVES) -> 
     out = []
     for j in range(1, int(octaves) + 1):
         r = float(radius) * 2.0**j
-        if r > MAX_RADIUS_EXTENT * float(extent):
+        if r > MAX_RADIUS_EXTENT * float(extent) * (1 + 1e-9):  # 0.12 / 6 is 0.0199999...
             break
         out.append(r)
     return out
 
 
 def _voxel_groups(points, cell):
-    """One representative per voxel of edge ``cell`` (the first point in index
-    order) and, for each point, the position of its voxel's representative."""
+    """One representative per voxel of edge ``cell`` (the first of its points in the
+    order given: index order at the first level, the previous level's voxel order at
+    the next) and, for each point, the position of its voxel's representative."""
     lo = points.min(axis=0)
     keys = np.floor((points - lo) / cell).astype(np.int64)
     dims = keys.max(axis=0) + 1

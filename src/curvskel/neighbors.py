@@ -507,7 +507,7 @@ def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) 
 
     .. math:: s = \\sqrt{\\pi \\operatorname{median}(d_m^2) / (m - 1/3)}
 
-    with ``m = SPACING_K - 1`` (measured within 4 % of
+    with ``m = SPACING_K - 1`` (measured within 5 % of
     :math:`\\sqrt{A / N}` on grids, jittered grids, Poisson-disk and random
     samples). A scan-line sampling (dense along lines far apart) has
     collinear neighbourhoods: ``m`` is doubled until the typical

@@ -345,9 +345,9 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
             rejected["too_small"] += 1
             continue
         owner = _owner(claimed, members)
-        if owner >= 0 and accepted[owner]["scale"] <= r and np.count_nonzero(claimed[members] == owner) >= \
+        if owner >= 0 and accepted[owner]["scale"] < r and np.count_nonzero(claimed[members] == owner) >= \
                 MERGE_OVERLAP * min(members.size, np.asarray(accepted[owner]["indices"]).size):
-            # a deformation already measured at this scale or a finer one, seen again at a coarser
+            # a deformation already measured at a finer scale, seen again at a coarser
             # scale: its measurement would be merged into it unused (a finer scale, whose nearer
             # ring may measure it better, is measured)
             rejected["merged"] += 1

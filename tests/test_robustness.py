@@ -1,0 +1,66 @@
+"""curvskel's detection on the robustness zoo's fast subset (GitHub issue "Any cloud, any dent").
+
+Each scene of ``curvskel._zoo.zoo_specs("fast")`` is built from its seed and analysed with
+``analyze()``'s default settings; ``curvskel._zoo.score`` compares the result with the truth:
+the right number of deformations, no false positive, each true one matched with footprint
+IoU >= 0.85 (truth footprint: own displacement >= max(10 % of the depth, 2 noise sigma)), its
+|depth| within 5 % and the right kind; a noise-only scene passes iff nothing is found. The
+generator and scorer themselves are tested in ``tests/test_zoo.py``; the whole zoo (66 scenes,
+up to a million points) is ``benchmarks/robustness.py``'s.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+from curvskel import analyze
+from curvskel._zoo import build, score, zoo_specs
+from curvskel.multiscale import MAX_OCTAVES
+
+FAST = zoo_specs("fast")
+
+# Measured at commit d3f8513, and unchanged with the working tree's regions.py edit after it
+# (scene, points, IoU per true deformation, depth error):
+#   poisson-2mm             22 310  0.961          0.3 %
+#   scan-lines-small        25 000  0.937          0.8 %
+#   flat-punch-a25mm        22 254  0.916          1.4 %
+#   two-dents-3sigma        22 271  0.942, 0.943   0.0 %, 1.5 %
+#   footprint-8sp           22 290  0.889          1.2 %
+#   noise-1mm               22 303  0.931          1.3 %  (5.7 % at 90f3f40, the commit before:
+#                                                          depth from the two-ring of one deepest
+#                                                          point; now passes, so no xfail)
+#   tilted-22deg-survey     22 236  0.960          1.5 %
+#   cylinder-R1m            22 337  0.920          3.5 %
+#   units-m, units-mm       12 509  0.949          0.2 %  (the same numbers in both units)
+#   noise-only-flat         22 316  nothing found
+#   noise-only-cylinder-R0.5m  22 274  nothing found
+# about 0.7 s a scene on the 2-core machine (8 s for the 12).
+
+
+def test_the_fast_subset_is_the_documented_one():
+    assert [s.name for s in FAST] == [
+        "poisson-2mm", "scan-lines-small", "flat-punch-a25mm", "two-dents-3sigma", "footprint-8sp",
+        "noise-1mm", "tilted-22deg-survey", "cylinder-R1m", "units-m", "units-mm", "noise-only-flat",
+        "noise-only-cylinder-R0.5m"]
+
+
+@pytest.mark.parametrize("spec", FAST, ids=lambda s: s.name)
+def test_default_analysis_passes_the_zoo_scene(spec):
+    scene = build(spec)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the automatic scale never warns on these scenes
+        result = analyze(scene.cloud)
+    s = score(result, scene)
+    assert s["passed"], f"{spec.name}: {s['why']} (IoU {s['iou']}, depth error {s['depth_error']})"
+    assert s["n_found"] == s["n_true"] == len(spec.deformations)
+    assert s["false_positives"] == []
+    if spec.axis == "noise-only":
+        assert result.n_deformations == 0
+    else:
+        assert min(s["iou"]) >= 0.85 and max(s["depth_error"]) <= 0.05
+        assert all(s["kind_ok"])
+    # the automatic scale searched the ladder; unstructured: the leaf that connects the sheet
+    assert result.parameters["octaves"] == MAX_OCTAVES
+    assert result.parameters["adjacency"]["largest_fraction"] >= 0.99
