@@ -42,6 +42,10 @@ DISPLACEMENT_SEED_SIGMAS = 6.0
 #: bottom lies this fraction of its own depth (and of half the deeper one's)
 #: below the saddle joining it to a deeper one (in the smoothed displacement).
 LOBE_PROMINENCE = 0.2
+#: ... and holds at least this fraction of the footprint: a contact of a grasp,
+#: or a dent beside another, covers a good part of their joint footprint;
+#: pieces of an object's top cut apart by missing pixels are small.
+LOBE_MIN_FRACTION = 0.1
 #: Heights are averaged over the graph ring this many times before the
 #: footprint test (see _Smoother).
 SMOOTHING_PASSES = 4
@@ -537,9 +541,11 @@ def _split_lobes(foot, v, graph, prominence, min_points):
     ``max(prominence, LOBE_PROMINENCE * max(its own bottom, half the deeper
     basin's))`` above the saddle to any deeper basin (``prominence`` is the
     noise floor: a basin much shallower than its neighbour is a bump on its
-    side, not a contact of its own) and holds at least
-    ``min_points``; every point then goes to the lobe whose bottom is nearest
-    along the surface. Returns a list of index arrays.
+    side, not a contact of its own) and holds at least ``min_points``, in the
+    footprint's main connected piece; every point then goes to the lobe whose
+    bottom is nearest along the surface, and a lobe left with less than
+    ``LOBE_MIN_FRACTION`` of the footprint is shared out again. Returns a list
+    of index arrays.
     """
     if foot.size < 2 * min_points:
         return [foot]
@@ -552,21 +558,44 @@ def _split_lobes(foot, v, graph, prominence, min_points):
            LOBE_PROMINENCE, root)
     labels, sizes = np.unique(root, return_counts=True)
     big = labels[sizes >= min_points]
+    # a lobe is a basin across a saddle: the pieces of a footprint that no edge joins
+    # (a depth jump between them) are no separate contacts
+    _, piece = connected_components(sub, directed=False)
+    main = np.bincount(piece).argmax()
+    big = big[piece[big] == main]
     if big.size <= 1:
         return [foot]
     # Each lobe's core is its bottom (within half the prominence of its deepest
     # value); every footprint point then goes to the nearest core along the
     # surface: the contact that presses it most is, for similar fingers, the
-    # nearest one, also in the far tails where the field has no saddles.
-    core = np.zeros(foot.size, dtype=bool)
+    # nearest one, also in the far tails where the field has no saddles. A lobe
+    # that ends with less than LOBE_MIN_FRACTION of the footprint is dropped
+    # and the points shared out again.
+    while True:
+        owner = _nearest_lobe(sub, root, vals, big, prominence)
+        share = np.array([np.count_nonzero(owner == b) for b in big])
+        keep = share >= max(min_points, LOBE_MIN_FRACTION * foot.size)
+        if keep.all():
+            return [foot[owner == b] for b in big]
+        big = big[keep]  # the small ones' points are shared out again
+        if big.size <= 1:
+            return [foot]
+
+
+def _nearest_lobe(sub, root, vals, big, prominence):
+    """Each footprint point's lobe (a basin label of ``big``): the one whose core is nearest
+    along the surface; points no core reaches go with the deepest lobe."""
+    core = np.zeros(root.size, dtype=bool)
     for b in big:
         members = root == b
         bottom = vals[members].max()
         core |= members & (vals >= bottom - 0.5 * max(prominence, LOBE_PROMINENCE * bottom))
     sources = np.flatnonzero(core)
     _, _, nearest = dijkstra(sub, directed=False, indices=sources, min_only=True, return_predecessors=True)
-    owner = root[np.where(nearest >= 0, nearest, np.arange(foot.size))]
-    return [foot[owner == b] for b in big if np.any(owner == b)]
+    owner = root[np.where(nearest >= 0, nearest, np.arange(root.size))]
+    deepest = big[int(np.argmax([vals[root == b].max() for b in big]))]
+    owner[nearest < 0] = deepest
+    return owner
 
 
 def _displacement_candidates(candidates, hs, ok, graph, min_points):

@@ -259,14 +259,18 @@ def _neighborhoods(cloud: PointCloud, k, radius, window, rng, scale: ScaleChoice
 
 
 def _neighborhood_reach(points, nb: Neighborhoods, sizes, rng) -> float:
-    """Typical radius of the neighbourhoods (the scale the curvature sees):
-    the median farthest-neighbour distance, over at most ``_REACH_SAMPLE`` rows."""
+    """Typical radius of the neighbourhoods (the scale the curvature sees): the radius, or
+    the median farthest-neighbour distance over at most ``_REACH_SAMPLE`` rows (for a pixel
+    window divided by sqrt 2: the half-width, not the corner)."""
     if nb.method == "radius":
         return float(nb.parameters["radius"])
     rows = np.flatnonzero(sizes >= 3)
     if len(rows) > _REACH_SAMPLE:
         rows = np.sort(np.random.default_rng(rng).choice(rows, _REACH_SAMPLE, replace=False))
-    return median(nb.radii(points, rows)[rows])
+    reach = median(nb.radii(points, rows)[rows])
+    # a square window spans the disc of its half-width (window="auto" is chosen so, from
+    # the automatic radius); its farthest neighbours, the corners, are sqrt(2) farther
+    return reach / np.sqrt(2.0) if nb.method == "window" else reach
 
 
 def reference_surface(data, *, k=None, radius=None, window=None, viewpoint=None, direction=None,
@@ -434,10 +438,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     # what the later stages need of the neighbourhoods, taken now: listed ones
     # (k-NN, radius) are then freed before the adjacency graph is built
     sizes = nb.sizes
-    # a window chosen for the automatic radius stands for that radius (its corners reach
-    # sqrt(2) farther), so both engines measure footprints at the same scale
-    reach = (float(choice.radius) if choice is not None and choice.window is not None
-             else _neighborhood_reach(pts, nb, sizes, rng))
+    reach = _neighborhood_reach(pts, nb, sizes, rng)
     spacing = (choice.spacing if choice is not None else
                point_spacing(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
     noise = (choice.noise if choice is not None else

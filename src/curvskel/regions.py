@@ -34,13 +34,13 @@ from ._footprint import (  # noqa: F401 - the constants are part of this module'
     _two_ring,
 )
 from ._stats import median
+from ._validation import check_positive, check_positive_int, finite_rows
+from .adjacency import _induced_subgraph
+from .reference import Plane
 
 #: A finer scale's reference ring is outside a coarser footprint when at most
 #: this fraction of its points lies in it (the footprint edge is noisy).
 RING_INSIDE_FRACTION = 0.1
-from ._validation import check_positive, check_positive_int, finite_rows
-from .adjacency import _induced_subgraph
-from .reference import Plane
 
 __all__ = [
     "Region",
