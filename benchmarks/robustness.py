@@ -55,13 +55,9 @@ def _commit() -> str:
 
 
 def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
+    from bench_analyze import _cpu_model  # benchmarks/ is this script's folder
+
+    return _cpu_model()
 
 
 def run_scene(spec) -> dict:

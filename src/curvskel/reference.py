@@ -123,10 +123,7 @@ def fit_quadric(points, plane: Plane, *, trim_sigmas: float = PLANE_TRIM_SIGMAS)
         coef, _, rank, _ = np.linalg.lstsq(design[keep], h[keep], rcond=None)
         if rank < 6:
             raise ValueError("the points do not determine a quadric (too few or on a line)")
-        r = h - design @ coef
-        centre = median(r[keep])
-        sigma = _MAD_TO_SIGMA * median(np.abs(r[keep] - centre))
-        new_keep = np.abs(r - centre) <= max(trim_sigmas * sigma, 1e-12 * span)
+        new_keep = _inliers(h - design @ coef, keep, trim_sigmas, 1e-12 * span)
         if new_keep.sum() < 12 or np.array_equal(new_keep, keep):
             break
         keep = new_keep
@@ -149,6 +146,14 @@ def _pca_plane(pts):
     axes = vecs[:, ::-1].T.copy()  # rows: largest, middle, smallest spread
     axes *= np.where(axes[np.arange(3), np.abs(axes).argmax(axis=1)] < 0, -1.0, 1.0)[:, None]
     return origin, axes[2], axes[:2]
+
+
+def _inliers(residual, keep, trim_sigmas, floor):
+    """The points within ``trim_sigmas`` robust deviations (of the current inliers ``keep``)
+    of the inliers' median residual, the band at least ``floor`` wide: the next fit's points."""
+    centre = median(residual[keep])
+    sigma = _MAD_TO_SIGMA * median(np.abs(residual[keep] - centre))
+    return np.abs(residual - centre) <= max(trim_sigmas * sigma, floor)
 
 
 def fit_plane(points, *, up=None, trim_sigmas: float = PLANE_TRIM_SIGMAS) -> Plane:
@@ -190,10 +195,7 @@ def fit_plane(points, *, up=None, trim_sigmas: float = PLANE_TRIM_SIGMAS) -> Pla
     keep = np.ones(len(pts), dtype=bool)
     origin, normal, axes = _pca_plane(pts)
     for _ in range(_PLANE_ITERATIONS):
-        h = (pts - origin) @ normal
-        centre = median(h[keep])
-        sigma = _MAD_TO_SIGMA * median(np.abs(h[keep] - centre))
-        new_keep = np.abs(h - centre) <= max(trim_sigmas * sigma, 1e-12 * scale)
+        new_keep = _inliers((pts - origin) @ normal, keep, trim_sigmas, 1e-12 * scale)
         if new_keep.sum() < 3 or np.array_equal(new_keep, keep):
             break
         keep = new_keep
