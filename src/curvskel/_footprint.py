@@ -15,7 +15,7 @@ from scipy.sparse.csgraph import connected_components, dijkstra
 
 from ._stats import bounds, column_mean, median
 from .adjacency import _induced_subgraph
-from .reference import fit_plane, fit_quadric
+from .reference import _quadric_design, fit_plane, fit_quadric
 
 #: A footprint is where the surface is displaced by at least this fraction
 #: of the deformation's depth ...
@@ -61,8 +61,11 @@ RIM_SPREAD_DEPTH = 0.5
 #: The reference ring is curved (a panel, a pipe) when its plane leaves more
 #: residual than this many deviations of the sensor noise ...
 CURVED_RIM_SIGMAS = 1.5
-#: ... and a quadric leaves at most this fraction of the plane's (half its variance).
+#: ... and a quadric leaves at most this fraction of the plane's (half its variance),
+#: unless it is a bowl around the candidate: principal curvatures of one sign, the
+#: smaller at least this fraction of the larger (a cylinder's is 0).
 QUADRIC_RESIDUAL_RATIO = 0.7
+BOWL_RATIO = 0.25
 #: A depth within this fraction of the coordinates' magnitude is float64
 #: round-off of zero (some 4 500 units in the last place), never a deformation.
 ROUNDOFF_HEIGHT = 1e-12
@@ -353,7 +356,9 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
     candidates: it equals, bit for bit, the local smoothing on every point the
     search reads (each lies ``passes`` graph steps inside the smoothed part).
     Without ``heights`` the reference is the ring's plane, or its quadric
-    where the ring is curved (:func:`_local_reference`).
+    where the ring is curved (:func:`_local_reference`); a ring whose heights
+    spread by more than ``RIM_SPREAD_DEPTH`` of the depth straddles two
+    surfaces and is rejected.
     """
     n = len(pts)
     grow_from = members
@@ -381,7 +386,7 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
         except ValueError:
             return "no_rim"
         if heights is None:
-            plane = _local_reference(pts[rim], plane, sensor_noise)
+            plane = _local_reference(pts[rim], plane, sensor_noise, pts[members])
 
         inner_mask |= enclosed
         inner = np.flatnonzero(inner_mask)
@@ -431,10 +436,11 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
         # depth "significant": below round-off of the coordinates it is zero
         if abs(depth) <= ROUNDOFF_HEIGHT * max(float(np.abs(plane.origin).max()), scale):
             return "degenerate"
-        lo_q, hi_q = np.percentile(h[rim], [5.0, 95.0]) if heights is None else (0.0, 0.0)
-        if hi_q - lo_q > RIM_SPREAD_DEPTH * abs(depth):
-            # no one surface around to measure a deformation from (its depth means nothing)
-            return "rim_not_one_surface"
+        if heights is None:
+            lo_q, hi_q = np.percentile(h[rim], [5.0, 95.0])
+            if hi_q - lo_q > RIM_SPREAD_DEPTH * abs(depth):
+                # no one surface around to measure a deformation from (its depth means nothing)
+                return "rim_not_one_surface"
         if abs(depth) < limit:
             return "too_shallow"
         hs_edge, noise_edge = hs, noise_s
@@ -694,17 +700,39 @@ def _enclosed(pts, ok, mask, cell, scale):
     return out
 
 
-def _local_reference(rim_pts, plane, sensor_noise):
+def _local_reference(rim_pts, plane, sensor_noise, candidate_pts):
     """The ring's plane, or its quadric (:func:`curvskel.reference.fit_quadric`) where the
     ring is curved: the plane leaves more than ``CURVED_RIM_SIGMAS`` sensor-noise deviations
-    of residual and the quadric removes at least half its residual variance."""
+    of residual and the quadric removes at least half its residual variance. A quadric
+    that is a bowl around the candidate, on its side (the deformation's own tail curving
+    the ring: a pressed sheet's 1/r tail, a dent's skirt), is no base: the plane stays."""
     if plane.residual <= CURVED_RIM_SIGMAS * sensor_noise or len(rim_pts) < 4 * _MIN_RIM_POINTS:
         return plane
     try:
         quad = fit_quadric(rim_pts, plane)
     except ValueError:
         return plane
-    return quad if quad.residual <= QUADRIC_RESIDUAL_RATIO * plane.residual else plane
+    if quad.residual > QUADRIC_RESIDUAL_RATIO * plane.residual:
+        return plane
+    return plane if _bowl_around(quad, candidate_pts) else quad
+
+
+def _bowl_around(quad, candidate_pts):
+    """Whether ``quad``'s quadric is a bowl (both principal curvatures of one sign, the
+    smaller at least ``BOWL_RATIO`` of the larger) on the candidate's side of the plane,
+    whose bottom lies within the candidate's extent."""
+    c = quad.quadric
+    hess = np.array([[2 * c[3], c[4]], [c[4], 2 * c[5]]])
+    k = np.linalg.eigvalsh(hess)
+    side = np.sign(median(quad.height(candidate_pts) + _quadric_design(quad.project(candidate_pts)) @ c))
+    # a dent's tail lowers the ring towards it: a minimum (positive curvatures), a bulge's a maximum
+    if side == 0 or not np.all(-side * k > 0) or np.abs(k).min() < BOWL_RATIO * np.abs(k).max():
+        return False
+    bottom = np.linalg.solve(hess, -c[1:3])
+    uv = quad.project(candidate_pts)
+    centre = uv.mean(axis=0)
+    extent = np.sqrt(((uv - centre) ** 2).sum(axis=1).max())
+    return bool(np.hypot(*(bottom - centre)) <= extent)
 
 
 def _two_ring(graph, i):

@@ -24,9 +24,9 @@ NOISE_CURVATURE_TARGET = 1.25e-3
 #: take over above the first, and the footprint is measured on the heights
 #: (see curvskel.regions.find_regions) ...
 MIN_RADIUS_SPACINGS = 6.5
-#: ... and at most this many (about 310 points), which bounds the work of the
+#: ... and at most this many (about 450 points), which bounds the work of the
 #: first scale on very noisy clouds.
-MAX_RADIUS_SPACINGS = 10.0
+MAX_RADIUS_SPACINGS = 12.0
 #: Neighbourhood size of the small-scale fit that measures the noise.
 NOISE_K = 12
 _SAMPLE = 20_000
