@@ -27,9 +27,10 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "src"))
 sys.path.insert(0, str(HERE))
 
-import curvskel  # noqa: E402
 from bench_analyze import _cpu_model, make_sheet  # noqa: E402
 from bench_frames import simulate, sustained  # noqa: E402
+
+import curvskel  # noqa: E402
 
 
 def _sheet_case(points, repeat):

@@ -5,7 +5,7 @@ Each scene of ``curvskel._zoo.zoo_specs("fast")`` is built from its seed and ana
 the right number of deformations, no false positive, each true one matched with footprint
 IoU >= 0.85 (truth footprint: own displacement >= max(10 % of the depth, 2 noise sigma)), its
 |depth| within 5 % and the right kind; a noise-only scene passes iff nothing is found. The
-generator and scorer themselves are tested in ``tests/test_zoo.py``; the whole zoo (66 scenes,
+generator and scorer themselves are tested in ``tests/test_zoo.py``; the whole zoo (62 scenes,
 up to a million points) is ``benchmarks/robustness.py``'s.
 """
 
