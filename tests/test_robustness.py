@@ -21,21 +21,20 @@ from curvskel.multiscale import MAX_OCTAVES
 
 FAST = zoo_specs("fast")
 
-# Measured at commit d3f8513, and unchanged with the working tree's regions.py edit after it
-# (scene, points, IoU per true deformation, depth error):
-#   poisson-2mm             22 310  0.961          0.3 %
-#   scan-lines-small        25 000  0.937          0.8 %
-#   flat-punch-a25mm        22 254  0.916          1.4 %
-#   two-dents-3sigma        22 271  0.942, 0.943   0.0 %, 1.5 %
-#   footprint-8sp           22 290  0.889          1.2 %
-#   noise-1mm               22 303  0.931          1.3 %  (5.7 % at 90f3f40, the commit before:
-#                                                          depth from the two-ring of one deepest
-#                                                          point; now passes, so no xfail)
-#   tilted-22deg-survey     22 236  0.960          1.5 %
-#   cylinder-R1m            22 337  0.920          3.5 %
-#   units-m, units-mm       12 509  0.949          0.2 %  (the same numbers in both units)
-#   noise-only-flat         22 316  nothing found
-#   noise-only-cylinder-R0.5m  22 274  nothing found
+# Measured with the final code of this change (benchmarks/ROBUSTNESS.md has every scene):
+# (scene, points, IoU per true deformation, depth error)
+#   poisson-2mm                  22310  0.961          0.3 %
+#   scan-lines-small             25000  0.937          0.8 %
+#   flat-punch-a25mm             22254  0.916          1.4 %
+#   two-dents-3sigma             22271  0.942, 0.943   0.0 %, 1.5 %
+#   footprint-8sp                22290  0.889          1.2 %
+#   noise-1mm                    22303  0.925          0.7 %
+#   tilted-22deg-survey          22236  0.960          1.5 %
+#   cylinder-R1m                 22337  0.920          3.5 %
+#   units-m                      12509  0.949          0.2 %
+#   units-mm                     12509  0.949          0.2 %
+#   noise-only-flat              22316  nothing found
+#   noise-only-cylinder-R0.5m    22274  nothing found
 # about 0.7 s a scene on the 2-core machine (8 s for the 12).
 
 
