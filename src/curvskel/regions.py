@@ -303,8 +303,8 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     ring that needs a curved reference where the coarser, farther one found
     the surface flat (it is curved by the deformation's own tail). Last, a footprint whose smoothed
     displacement has several basins separated by saddles at least
-    ``LOBE_PROMINENCE`` of the depth deep (several fingers of a grasp) is
-    split into one region per basin.
+    ``LOBE_PROMINENCE`` of their own depth deep (several fingers of a grasp,
+    two dents side by side) is split into one region per basin.
     """
     pts = np.asarray(points, dtype=np.float64)
     c = np.asarray(curvature, dtype=np.float64)
@@ -361,7 +361,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         if isinstance(measured, str):
             rejected[measured] = rejected.get(measured, 0) + 1
             continue
-        foot, plane, sign, depth, noise, v, h, prominence, rim = measured
+        foot, plane, sign, depth, ring_noise, v, h, prominence, rim = measured
         if foot.size < min_points:
             rejected["too_small"] += 1
             continue
@@ -385,7 +385,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                 # footprint, so outside the deformation, and is not curved where the farther
                 # ring is flat: its footprint and depth stay
                 claimed[acc["indices"]] = -1
-                acc.update(indices=mine, plane=plane, sign=sign, depth=depth, noise=noise, v=v, h=h,
+                acc.update(indices=mine, plane=plane, sign=sign, depth=depth, noise=ring_noise, v=v, h=h,
                            prominence=prominence, scale=r)
                 claimed[mine] = owner
             rejected["merged"] += 1
@@ -401,14 +401,14 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
             # what is left beside another deformation is one only if it is deep itself:
             # its bottom may be the other's
             own = float(np.nanmax(v[foot]))
-            if not own >= (min_depth if min_depth is not None else DEPTH_SIGMAS * noise):
+            if not own >= (min_depth if min_depth is not None else DEPTH_SIGMAS * ring_noise):
                 rejected["too_shallow"] += 1
                 continue
             if own < abs(depth):
                 depth = sign * own
         claimed[foot] = len(accepted)
         accepted.append({"indices": foot, "plane": plane, "sign": sign, "depth": depth,
-                         "noise": noise, "seed": seed, "v": v, "h": h, "prominence": prominence,
+                         "noise": ring_noise, "seed": seed, "v": v, "h": h, "prominence": prominence,
                          "scale": r, "significance": significance})
 
     # several contacts close together (a grasp) displace one connected patch: split it
