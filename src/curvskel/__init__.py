@@ -24,7 +24,7 @@ all of it             :func:`analyze`
 
 __version__ = "0.1.0"
 
-from .adjacency import adjacency_grid, adjacency_voxel
+from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
 from .analysis import Analysis, Deformation, analyze
 from .cloud import PointCloud, as_cloud
 from .curvature import CurvatureField, compute_curvature
@@ -37,6 +37,7 @@ from .describe import (
 )
 from .errors import CloudFormatError, CurvskelError, IntrinsicsError, OutputError
 from .levels import curvature_levels
+from .multiscale import CurvatureScale, curvature_scales
 from .neighbors import (
     Neighborhoods,
     neighbors_knn,
@@ -44,7 +45,7 @@ from .neighbors import (
     neighbors_window,
     point_spacing,
 )
-from .reference import Plane, fit_plane
+from .reference import Plane, fit_plane, fit_quadric
 from .regions import Region, boundary_points, find_regions, grow_regions
 from .scale import ScaleChoice, choose_radius, estimate_noise
 from .skeleton import Skeleton, curvature_skeleton
@@ -63,8 +64,9 @@ __all__ = [
     "CurvatureField", "compute_curvature",
     "CurvatureHistogram", "curvature_histogram", "threshold_otsu", "threshold_noise_floor",
     "curvature_levels",
-    "adjacency_voxel", "adjacency_grid",
-    "Plane", "fit_plane",
+    "adjacency_voxel", "adjacency_connected", "adjacency_grid",
+    "CurvatureScale", "curvature_scales",
+    "Plane", "fit_plane", "fit_quadric",
     "Region", "grow_regions", "boundary_points", "find_regions",
     "Skeleton", "curvature_skeleton",
     "DeformationDescription", "PathProfile", "describe_region", "describe_paths", "point_areas",
