@@ -46,10 +46,11 @@ __all__ = ["Analysis", "Deformation", "analyze", "reference_surface", "MIN_CLOUD
 
 #: Fewer valid points than this cannot describe a surface with a deformation on it.
 MIN_CLOUD_POINTS = 20
-#: Octree leaf size, in mean point spacings: leaves of 1.5 spacings connect
-#: every point to its nearest neighbours on even samplings (grids, jittered
-#: grids, Poisson-disk, random points); uneven ones grow it until the surface
-#: is one piece (:func:`curvskel.adjacency.adjacency_connected`).
+#: Octree leaf size, in mean point spacings: leaves of 1.25 spacings (about 1.6
+#: points a leaf; random points percolate from 0.75) connect every point to its
+#: neighbours on even samplings (grids, jittered grids, Poisson-disk, random
+#: points); uneven ones grow it until the surface is one piece
+#: (:func:`curvskel.adjacency.adjacency_connected`).
 LEAF_SPACINGS = 1.25
 #: A user-given neighbourhood in which the noise alone would give more curvature
 #: than this earns a warning (the automatic scale aims at NOISE_CURVATURE_TARGET).
