@@ -470,7 +470,7 @@ def _measure(pts, ok, c, graph, ring_mean, members, scale, ring_width, cell, up,
             break
         grow_from = foot
     if heights is None and foot.size >= 2 * _MIN_RIM_POINTS:
-        depth = _bottom_depth(pts[foot], plane.height(pts[foot]), plane, sign, depth)
+        depth = _bottom_depth(pts[foot], h[foot], plane, sign, depth)
     return foot, plane, sign, depth, noise, sign * hs, h, 4.0 * noise_s, rim
 
 
@@ -745,9 +745,7 @@ def _two_ring(graph, i):
 def _quadric_value(uv, h):
     """Value at (0, 0) of the least-squares quadric h(u, v) (falls back to the mean)."""
     if len(h) >= 10:
-        u, v = uv[:, 0], uv[:, 1]
-        design = np.column_stack([np.ones_like(u), u, v, u * u, u * v, v * v])
-        coef, *_ = np.linalg.lstsq(design, h, rcond=None)
+        coef, *_ = np.linalg.lstsq(_quadric_design(uv), h, rcond=None)
         if np.isfinite(coef[0]):
             return float(coef[0])
     return float(np.mean(h))

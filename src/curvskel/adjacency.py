@@ -236,8 +236,8 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
     :math:`\\sqrt 2` while the largest piece holds less than ``fraction`` of
     the points and the step joined pieces (the largest grew by at least
     ``LEAF_STEP_GAIN``, or reached ``fraction``); a cloud of truly separate
-    surfaces keeps its first leaf. Only clouds that need it pay for the wider leaf, whose graph ring
-    (and so the height smoothing) is wider too.
+    surfaces keeps its first leaf. Only clouds that need it pay for the wider
+    leaf, whose graph ring (and so the height smoothing) is wider too.
     """
     pts = as_points(points, allow_nonfinite=valid is not None)
     leaf = check_positive(leaf, "leaf")

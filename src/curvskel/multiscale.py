@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ._cellgrid import sort_cells
 from .curvature import compute_curvature
 from .neighbors import neighbors_radius, neighbors_window
 from .threshold import hysteresis_thresholds
@@ -102,16 +103,19 @@ def scale_radii(radius: float, extent: float, *, octaves: int = MAX_OCTAVES) -> 
     return out
 
 
-def _voxel_groups(points, cell):
-    """One representative per voxel of edge ``cell`` (the first of its points in the
-    order given: index order at the first level, the previous level's voxel order at
-    the next) and, for each point, the position of its voxel's representative."""
-    lo = points.min(axis=0)
-    keys = np.floor((points - lo) / cell).astype(np.int64)
-    dims = keys.max(axis=0) + 1
-    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
-    _, first, inverse = np.unique(flat, return_index=True, return_inverse=True)
-    return first, inverse.reshape(-1)
+def _voxel_groups(points, idx, cell):
+    """One representative per voxel of edge ``cell`` of ``points[idx]`` (the first of its
+    points in the order of ``idx``: index order at the first level, the previous level's
+    voxel order at the next), as positions into ``idx`` in voxel order, and for each point
+    the number of its voxel; None when the grid would be too fine to number
+    (:func:`curvskel._cellgrid.sort_cells`, the grid of the octree and the radius search)."""
+    cells = sort_cells(points, idx, cell)
+    if cells is None:
+        return None
+    order, _, starts, stops, _, _ = cells
+    voxel = np.empty(len(idx), dtype=np.int64)
+    voxel[order] = np.repeat(np.arange(len(starts)), stops - starts)
+    return order[starts], voxel
 
 
 def _whole(field, valid):
@@ -191,10 +195,10 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
             thinned, n_sub = float(step), sub.n_valid
         else:
             cell = spacing * step
-            pts = cloud.points[vidx[reps]]
-            first, inverse = _voxel_groups(pts, cell)
-            if first.size < MIN_SCALE_POINTS:
+            groups = _voxel_groups(cloud.points, vidx[reps], cell)
+            if groups is None or groups[0].size < MIN_SCALE_POINTS:
                 break
+            first, inverse = groups
             reps = reps[first]
             owner = inverse[owner]
             sub_pts = cloud.points[vidx[reps]]

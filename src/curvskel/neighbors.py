@@ -540,6 +540,19 @@ def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) 
     return float(np.sqrt(np.pi * median(far[use] ** 2 / (m[use] - 1.0 / 3.0))))
 
 
+def row_eigenvalues(points, table):
+    """Ascending covariance eigenvalues of each row of a ``(P, k)`` neighbour table
+    (NaN for rows of fewer than 3 points), from the curvature's PCA kernel."""
+    from .curvature import _pca
+
+    table = np.asarray(table, dtype=np.int64)
+    evals = np.empty((len(table), 3))
+    _pca(np.ascontiguousarray(points, dtype=np.float64),
+         np.arange(0, table.size + 1, max(table.shape[1], 1), dtype=np.int64), table.reshape(-1),
+         evals, np.empty((len(table), 3)))
+    return evals
+
+
 def planar_rows(points, idx, at, k, *, neighborhoods=None):
     """The ``k`` nearest valid points of the probes ``idx[at]`` (the probe first),
     with ``k`` doubled until the typical probe's neighbourhood is two-dimensional.
@@ -560,8 +573,6 @@ def planar_rows(points, idx, at, k, *, neighborhoods=None):
     k : int
         The neighbourhood size reached.
     """
-    from .curvature import _pca
-
     pts = np.ascontiguousarray(points, dtype=np.float64)
     at = np.asarray(at, dtype=np.int64)
     while True:
@@ -569,9 +580,7 @@ def planar_rows(points, idx, at, k, *, neighborhoods=None):
         if table is None:
             table = nearest_rows(pts, idx, k, np.empty((len(at), k), dtype=np.int64), at)
         table = np.asarray(table, dtype=np.int64)
-        evals = np.empty((len(table), 3))
-        _pca(pts, np.arange(0, table.size + 1, k, dtype=np.int64), table.reshape(-1), evals,
-             np.empty((len(table), 3)))
+        evals = row_eigenvalues(pts, table)
         with np.errstate(invalid="ignore", divide="ignore"):
             ratio = evals[:, 1] / evals[:, 2]
         ratio = ratio[np.isfinite(ratio)]

@@ -37,6 +37,7 @@ from ._stats import median
 from ._validation import check_positive, check_positive_int, finite_rows
 from .adjacency import _induced_subgraph
 from .reference import Plane
+from .threshold import _MAD_TO_SIGMA, _median_mad
 
 #: A finer scale's reference ring is outside a coarser footprint when at most
 #: this fraction of its points lies in it (the footprint edge is noisy).
@@ -467,8 +468,8 @@ def _candidates(curvature, labels, n_curvature, radius, median_c=None, sigma=Non
     """
     if median_c is None:
         finite = curvature[np.isfinite(curvature)]
-        median_c = median(finite) if finite.size else 0.0
-        sigma = 1.4826 * median(np.abs(finite - median_c)) if finite.size else 0.0
+        median_c, mad = _median_mad(finite) if finite.size else (0.0, 0.0)
+        sigma = _MAD_TO_SIGMA * mad
     out = []
     if labels.size == 0 or labels.max() < 0:
         return out

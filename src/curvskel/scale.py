@@ -8,8 +8,7 @@ import numpy as np
 
 from ._stats import median
 from ._validation import finite_rows
-from .curvature import _pca
-from .neighbors import _knn_rows, _window_nearest, planar_rows, point_spacing
+from .neighbors import _knn_rows, _window_nearest, planar_rows, point_spacing, row_eigenvalues
 
 __all__ = ["ScaleChoice", "estimate_noise", "choose_radius", "choose_window", "window_for_radius",
            "NOISE_CURVATURE_TARGET", "MIN_RADIUS_SPACINGS", "MAX_RADIUS_SPACINGS", "NOISE_K"]
@@ -99,9 +98,7 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None)
         nn = nn[(nn >= 0).all(axis=1)]
         if len(nn) == 0:
             return 0.0
-        evals = np.empty((len(nn), 3))
-        _pca(np.ascontiguousarray(pts), np.arange(0, nn.size + 1, k, dtype=np.int64), nn.reshape(-1),
-             evals, np.empty((len(nn), 3)))
+        evals = row_eigenvalues(pts, nn)
     else:
         # scan lines: a small neighbourhood along one line measures no noise at all
         _, evals, k = planar_rows(pts, idx, at, k, neighborhoods=neighborhoods)

@@ -169,12 +169,17 @@ def threshold_noise_floor(curvature, *, n_mad: float = NOISE_FLOOR_MADS) -> floa
     return noise_floors(curvature, (n_mad,))[0]
 
 
+def _median_mad(c):
+    """Median and median absolute deviation of the finite values ``c``."""
+    med = median(c)
+    return med, median(np.abs(c - med))
+
+
 def noise_floors(curvature, n_mads) -> list[float]:
     """:func:`threshold_noise_floor` for several ``n_mads`` at once (one median and MAD)."""
     c = _finite(curvature)
     n_mads = [check_positive(v, "n_mad") for v in n_mads]
-    med = median(c)
-    mad = median(np.abs(c - med))
+    med, mad = _median_mad(c)
     return [med + v * _MAD_TO_SIGMA * mad for v in n_mads]
 
 
@@ -210,8 +215,8 @@ def hysteresis_thresholds(curvature, *, bins: int = 256, seed_threshold: float |
     c = _finite(curvature)
     hist = curvature_histogram(c, bins=bins)
     otsu = threshold_otsu(hist)
-    med = median(c)
-    sigma = _MAD_TO_SIGMA * median(np.abs(c - med))
+    med, mad = _median_mad(c)
+    sigma = _MAD_TO_SIGMA * mad
     floor, seed_floor = med + NOISE_FLOOR_MADS * sigma, med + SEED_MADS * sigma
     seed = seed_threshold if seed_threshold is not None else max(otsu, seed_floor, ROUNDOFF_CURVATURE)
     if boundary_threshold is not None:
