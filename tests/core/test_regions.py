@@ -465,3 +465,37 @@ def test_local_reference_climbs_the_polynomial_ladder_only_as_far_as_the_noise(a
     assert want == want_degree
     assert degree_of(wave) == want
     assert degree_of(rng.normal(0.0, 1e-3, x.size)) == 1
+
+
+def test_a_curved_reference_that_would_extrapolate_is_no_reference():
+    """A ring on one side of its candidate (the rest occluded: a depth frame's shadow) fitted by
+    a quadric: over the ring (a half annulus 45-75 mm on a cylinder R 0.5 m, noise 0.1 mm) the
+    quadric departs from the ring's plane by at most ~5.6 mm (75^2 / 2R / 2 about the plane),
+    but over a candidate 0.3 m away on the other side it would depart by ~90 mm (x^2 / 2R):
+    an extrapolation, so the plane is the reference. The same quadric around a candidate in
+    the ring's middle is kept (it interpolates)."""
+    from curvskel.core.footprint import CURVED_REFERENCE_REACH, _extrapolates, _local_reference
+    from curvskel.core.reference import fit_plane
+
+    rng = np.random.default_rng(5)
+    sigma = 1e-4
+    r = np.sqrt(rng.uniform(0.045**2, 0.075**2, 2000))
+    t = rng.uniform(0.5 * np.pi, 1.5 * np.pi, 2000)  # x <= 0 only
+    x, y = r * np.cos(t), r * np.sin(t)
+    pts = np.column_stack([x, y, x**2 / 1.0 + rng.normal(0.0, sigma, x.size)])
+    plane = fit_plane(pts, up=(0, 0, 1))
+    inside = np.column_stack([0.01 * rng.standard_normal((50, 2)) - [0.06, 0.0], np.zeros(50)])
+    inside[:, 2] = inside[:, 0] ** 2
+    far = inside + [0.36, 0.0, 0.0]
+    far[:, 2] = far[:, 0] ** 2
+    kept = _local_reference(pts, plane, sigma, inside)
+    assert kept.quadric is not None and len(kept.quadric) == 6  # the cylinder's quadric
+    assert not _extrapolates(kept, pts, inside, sigma)
+    # the same fit read 0.3 m out: its departure there is the parabola's, ~x^2
+    flat = fit_plane(pts, up=(0, 0, 1))
+    departure = np.abs(flat.height(far) - kept.height(far))
+    ring = np.abs(flat.height(pts) - kept.height(pts))
+    assert departure.max() > 10 * CURVED_REFERENCE_REACH * ring.max()
+    assert _extrapolates(kept, pts, far, sigma)
+    assert _local_reference(pts, plane, sigma, far).quadric is None
+

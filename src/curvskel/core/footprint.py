@@ -14,7 +14,7 @@ re-exports the ones a user tunes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import Enum
 
 import numba
@@ -82,6 +82,13 @@ BOWL_RATIO = 0.25
 #: A wavy ring that no quadric follows may be fitted by a polynomial of degree 3 up
 #: to this (a quartic: 15 coefficients), if it is explained down to the sensor noise.
 MAX_REFERENCE_DEGREE = 4
+#: A curved reference must interpolate, not extrapolate: over the candidate it may depart
+#: from the ring's plane at most this many times as far as it does over the ring itself
+#: (plus three noise deviations). Inside a ring that surrounds it a quadric's departure
+#: stays within about its range on the ring (a bowl's bottom reaches some 1-2 times it); a
+#: ring on one side of a candidate (the rest occluded, or off the data) leaves the
+#: polynomial unconstrained there, where it runs off by metres.
+CURVED_REFERENCE_REACH = 2.0
 #: A depth within this fraction of the coordinates' magnitude is float64
 #: round-off of zero (some 4 500 units in the last place), never a deformation.
 ROUNDOFF_HEIGHT = 1e-12
@@ -527,7 +534,8 @@ def _local_reference(rim_pts, plane, sensor_noise, candidate_pts):
         quad = fit_quadric(rim_pts, plane)
     except ValueError:
         return plane
-    if quad.residual <= QUADRIC_RESIDUAL_RATIO * plane.residual and not _bowl_around(quad, candidate_pts):
+    if (quad.residual <= QUADRIC_RESIDUAL_RATIO * plane.residual and not _bowl_around(quad, candidate_pts)
+            and not _extrapolates(quad, rim_pts, candidate_pts, sensor_noise)):
         return quad
     if len(rim_pts) >= _POLYNOMIAL_RIM_POINTS:
         # a wavy base (an egg-crate panel, a pressed sheet's ripples) that no quadric follows:
@@ -538,8 +546,19 @@ def _local_reference(rim_pts, plane, sensor_noise, candidate_pts):
             except ValueError:
                 break
             if poly.residual <= CURVED_RIM_SIGMAS * sensor_noise:
-                return poly
+                # the lowest such degree, if it interpolates: a higher one would run off further
+                return plane if _extrapolates(poly, rim_pts, candidate_pts, sensor_noise) else poly
     return plane
+
+
+def _extrapolates(curved, rim_pts, candidate_pts, sensor_noise):
+    """Whether the curved reference departs from its plane over the candidate by more than
+    ``CURVED_REFERENCE_REACH`` times its departure over the ring (plus three noise deviations):
+    a polynomial run off outside the points it was fitted to."""
+    flat = replace(curved, quadric=None)
+    ring = np.abs(flat.height(rim_pts) - curved.height(rim_pts))
+    inside = np.abs(flat.height(candidate_pts) - curved.height(candidate_pts))
+    return bool(inside.max() > CURVED_REFERENCE_REACH * ring.max() + 3.0 * sensor_noise)
 
 
 def _bowl_around(quad, candidate_pts):
