@@ -1,6 +1,6 @@
 """Score curvskel against simulated pressing sequences (run by hand; writes benchmarks/SCENES.md).
 
-    python benchmarks/evaluate_scenes.py [--frames 60] [--out benchmarks/SCENES.md]
+    python benchmarks/evaluate_scenes.py [--frames 60] [--method default|paper] [--out benchmarks/SCENES.md]
 
 For each indenter (sphere, cube, flat punch, fingertip, 3-finger grasp), an
 unstructured (Poisson-disk) and an organized (depth camera) sampling, and two
@@ -54,7 +54,7 @@ SAMPLINGS = [
 ]
 
 
-def run(frames: int, rows: list, work: Path, window=None, only=None) -> None:
+def run(frames: int, rows: list, work: Path, window=None, only=None, method="default") -> None:
     traj = Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
                       release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
     for name, make in INDENTERS.items():
@@ -68,6 +68,8 @@ def run(frames: int, rows: list, work: Path, window=None, only=None) -> None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 options = {"window": window} if window is not None and sampling == "camera" else {}
+                if method != "default":
+                    options["method"] = method
                 analysis = analyze_sequence(
                     list_frames(scene), reference="first", **options,
                     on_frame=lambda i, lab, res, summ, disp, out=result: write_results(res, out / "frames" / f"{i:04d}"))
@@ -89,25 +91,29 @@ def main() -> None:
     ap.add_argument("--window", default=None,
                     help="pixel window for the camera rows (an odd number or 'auto'); default the automatic radius")
     ap.add_argument("--only", choices=["poisson", "camera"], default=None, help="one sampling only")
+    ap.add_argument("--method", choices=["default", "paper"], default="default",
+                    help="analyze's method: ours (default) or the paper's algorithm as written")
     args = ap.parse_args()
     if args.window not in (None, "auto"):
         args.window = int(args.window)
     rows: list = []
     start = datetime.now(timezone.utc)
     with tempfile.TemporaryDirectory() as tmp:
-        run(args.frames, rows, Path(tmp), window=args.window, only=args.only)
+        run(args.frames, rows, Path(tmp), window=args.window, only=args.only, method=args.method)
     lines = [
         "# curvskel against simulated pressing sequences",
         "",
         f"Written by `benchmarks/evaluate_scenes.py --frames {args.frames}"
         f"{'' if args.window is None else f' --window {args.window}'}{'' if args.only is None else f' --only {args.only}'}"
+        f"{'' if args.method == 'default' else f' --method {args.method}'}"
         f"` on {start:%Y-%m-%d %H:%M} UTC, "
         f"curvskel {__version__}, Python {platform.python_version()}, {platform.machine()}.",
         "",
         "Each row: one sequence of the indenter pressing a 20 × 20 cm elastic sheet 8 mm deep "
         "(approach, press, hold, release; elastic half-space contact: Hertz / Boussinesq closed "
         "forms or the FFT boundary-element solver), analysed with `analyze_sequence(reference=\"first\""
-        f"{'' if args.window is None else f', window={args.window!r}'})` "
+        f"{'' if args.window is None else f', window={args.window!r}'}"
+        f"{'' if args.method == 'default' else f', method={args.method!r}'})` "
         f"{'' if args.window is None else '(the window for the camera rows only) '}"
         "and scored by `curvskel.sequence.evaluate` over every frame. Truth footprint: where the displacement "
         "exceeds 10 % of the depth and 2 noise sigmas; true deformations with an empty footprint "

@@ -8,8 +8,9 @@ that claims the same numbers): record before, check after. Each configuration
 is one ``analyze`` call (or one ``analyze_sequence``) and its fingerprint is
 the SHA-256 of everything the result holds:
 
-- ``Analysis.to_dict()`` without the stage timings and the threading record
-  (parameters, thresholds,
+- ``Analysis.to_dict()`` without the stage timings, the threading record
+  and the method's name (``parameters.method``, added after the fingerprints
+  were first recorded; a test checks it) (parameters, thresholds,
   histogram, reference plane, rejections, every deformation's descriptors),
   as canonical JSON;
 - every per-point array (curvature, normals, eigenvalues, levels, region,
@@ -67,6 +68,7 @@ def fingerprint(result) -> str:
     doc = result.to_dict()
     doc.pop("timings_s", None)
     doc["parameters"].pop("threads", None)  # how the kernels ran, not what they computed
+    doc["parameters"].pop("method", None)  # which algorithm ran: a record, checked by its own tests
     h.update(json.dumps(doc, sort_keys=True, default=lambda o: np.asarray(o).tolist()).encode())
     f = result.curvature
     arrays = {"curvature": f.curvature, "normals": f.normals, "eigenvalues": f.eigenvalues,
@@ -92,6 +94,7 @@ def fingerprint(result) -> str:
 def sequence_fingerprint(seq) -> str:
     h = hashlib.sha256()
     doc = seq.to_dict()
+    doc["parameters"].pop("method", None)
     h.update(json.dumps(doc, sort_keys=True, default=lambda o: np.asarray(o).tolist()).encode())
     for a in seq.analyses:
         h.update(fingerprint(a).encode())

@@ -60,7 +60,7 @@ def _cpu() -> str:
     return _cpu_model()
 
 
-def run_scene(spec) -> dict:
+def run_scene(spec, method="default") -> dict:
     """Build, analyse and score one scene; never raises."""
     row = {"name": spec.name, "axis": spec.axis, "scene": spec.describe(), "fast": spec.fast}
     t0 = time.perf_counter()
@@ -72,7 +72,7 @@ def run_scene(spec) -> dict:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            analysis = curvskel.analyze(scene.cloud)
+            analysis = curvskel.analyze(scene.cloud, method=method)
         except Exception as exc:  # a crash is a failure of the measured code, reported as such
             analysis = None
             row.update(n_found=None, passed=False, iou=[], depth_error=[], false_positives=[],
@@ -137,6 +137,7 @@ def markdown(rows, meta) -> str:
         f"- machine: {meta['platform']}, {meta['cpu']}, {meta['cpu_count']} CPUs, "
         f"Python {meta['python']}",
         f"- curvskel {meta['version']}, commit {meta['commit']}",
+        f"- method: {meta.get('method', 'default')}",
         f"- subset: {meta['subset']}"
         + (f", only names containing {meta['only']!r}" if meta["only"] else ""),
         f"- total time {_times(meta)}",
@@ -171,6 +172,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "ROBUSTNESS.md",
                         help="Markdown report (default benchmarks/ROBUSTNESS.md, overwritten)")
     parser.add_argument("--json", type=Path, default=None, help="per-scene results as JSON")
+    parser.add_argument("--method", choices=("default", "paper"), default="default",
+                        help="analyze's method: ours (default) or the paper's algorithm as written")
     args = parser.parse_args(argv)
 
     specs = _zoo.zoo_specs(args.subset)
@@ -182,7 +185,7 @@ def main(argv=None) -> int:
                        date=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
                        platform=platform.platform(), cpu=_cpu(), cpu_count=os.cpu_count(),
                        python=platform.python_version(), version=curvskel.__version__,
-                       commit=_commit(), subset=args.subset, only=args.only)
+                       commit=_commit(), subset=args.subset, only=args.only, method=args.method)
     print(f"# {len(specs)} scenes, curvskel {meta['version']} at {meta['commit']}, {meta['date']}",
           flush=True)
     t0 = time.perf_counter()
@@ -194,7 +197,7 @@ def main(argv=None) -> int:
         curvskel.analyze(_zoo.build(warm).cloud)
     rows = []
     for spec in specs:
-        row = run_scene(spec)
+        row = run_scene(spec, args.method)
         rows.append(row)
         print(_line(row), flush=True)
     meta["total_s"] = time.perf_counter() - t0

@@ -11,7 +11,14 @@ from pathlib import Path
 
 import click
 
-from .core._defaults import FOOTPRINT_FRACTION, HISTOGRAM_BINS, MIN_REGION_POINTS, N_LEVELS, N_PATHS
+from .core._defaults import (
+    FOOTPRINT_FRACTION,
+    HISTOGRAM_BINS,
+    METHODS,
+    MIN_REGION_POINTS,
+    N_LEVELS,
+    N_PATHS,
+)
 
 #: Exit status for a bad input or argument (a message, no traceback).
 EXIT_USAGE = 2
@@ -39,6 +46,9 @@ _WINDOW = _WindowType()
 
 def _analysis_options(f):
     opts = [
+        click.option("--method", type=click.Choice(METHODS), default="default", show_default=True,
+                     help="'default': ours; 'paper': the paper's algorithm as written (Otsu regions, boundary "
+                          "where c = epsilon, gradient paths, curvature slope, boundary-growth onset)."),
         click.option("--k", "k", type=int, default=None, help="k nearest neighbours (the point itself counts)."),
         click.option("--radius", type=float, default=None, help="Fixed neighbourhood radius, in the cloud's units."),
         click.option("--window", type=_WINDOW, default=None,

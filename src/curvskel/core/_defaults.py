@@ -13,3 +13,6 @@ MIN_REGION_POINTS = 30
 #: A footprint is where the surface is displaced by at least this fraction
 #: of the deformation's depth (and FOOTPRINT_SIGMAS of the sensor noise).
 FOOTPRINT_FRACTION = 0.1
+#: The methods :func:`~curvskel.analyze` runs: ours (the default), and the paper's
+#: algorithm as written (:mod:`curvskel.core.paper`).
+METHODS = ("default", "paper")

@@ -28,11 +28,13 @@ from ._defaults import HISTOGRAM_BINS, N_LEVELS
 from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
 from .curvature import CurvatureField, compute_curvature
 from .describe import describe_region, point_areas
+from .level_clusters import level_clusters
 from .levels import curvature_levels, level_edges
 from .multiscale import MAX_OCTAVES, curvature_scales
 from .neighbors import (
     point_spacing,
 )
+from .paper import check_method, paper_deformations
 from .reference import Plane, ReferenceSurface, fit_plane
 from .regions import FOOTPRINT_FRACTION, MIN_REGION_POINTS, find_regions
 from .result import Analysis, Deformation
@@ -109,7 +111,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             min_points: int = MIN_REGION_POINTS, min_depth: float | None = None,
             footprint_fraction: float = FOOTPRINT_FRACTION, leaf: float | None = None,
             reference=None, scale: ScaleChoice | None = None, octaves: int | None = None,
-            rng: int = 0, intrinsics=None, depth_scale: float | None = None) -> Analysis:
+            rng: int = 0, intrinsics=None, depth_scale: float | None = None, method: str = "default") -> Analysis:
     """Find the deformations of a mostly flat surface and their curvature skeletons.
 
     Parameters
@@ -186,6 +188,18 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     depth_scale : float, optional
         Raw depth units per metre of a depth-image ``data``, as Open3D's
         ``depth_scale`` (see :func:`~curvskel.from_depth`).
+    method : {"default", "paper"}, optional
+        ``"default"``: ours (hysteresis growth from significant seeds, height
+        footprints, lobe splits, coarser scales). ``"paper"``: the paper's
+        algorithm as written (:mod:`curvskel.core.paper`): Otsu's threshold
+        seeds and bounds the curvature regions, which are the deformations;
+        boundary points where the curvature falls to it; Dijkstra paths to
+        them; gradient paths across the level-curve clusters with their
+        curvature slope and branches (``Deformation.paper``,
+        ``Analysis.level_clusters``). ``seed_threshold`` then replaces Otsu's
+        threshold; ``boundary_threshold``, ``octaves`` > 0, ``min_depth`` and
+        ``footprint_fraction`` have no meaning there (the first two are
+        refused); a ``reference`` only measures the depth.
 
     Returns
     -------
@@ -209,6 +223,9 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     timings: dict[str, float] = {}
     cloud = as_cloud(data, intrinsics=intrinsics, depth_scale=depth_scale)
     _check_size(cloud)
+    method = check_method(method)
+    if method == "paper":
+        octaves = _check_paper_options(boundary_threshold, octaves)
     bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth = _check_options(
         bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth,
         seed_threshold, boundary_threshold)
@@ -232,6 +249,9 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         c = field_.curvature
         rule = hysteresis_thresholds(c, bins=bins, seed_threshold=seed_threshold,
                                      boundary_threshold=boundary_threshold)
+        if method == "paper":  # one level, Otsu's (or the one given), seeds and bounds the regions
+            eps = float(seed_threshold if seed_threshold is not None else max(rule["otsu"], ROUNDOFF_CURVATURE))
+            rule = dict(rule, seed=eps, boundary=eps)
         levels = curvature_levels(c, rule["boundary"], n_levels=n_levels)
     # §3.2, "Initialization": octree leaves and their 26-adjacency (pixels: 8-adjacency)
     with _timed(timings, "adjacency"):
@@ -248,29 +268,36 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             # displacement, of any width) find what the coarser curvature scales would
             octaves = MAX_OCTAVES if choice is not None and displacement is None else 0
         scales = _coarser_scales(cloud, plane, sample, local, octaves, bins)
-    # §3.1-3.2, lines 14-25: regions grown from the critical points, their footprints
-    with _timed(timings, "regions"):
-        search = find_regions(pts, c, graph, seed_threshold=rule["seed"], boundary_threshold=rule["boundary"],
-                              radius=local.reach, valid=valid, up=plane.normal,
-                              footprint_fraction=footprint_fraction, min_points=min_points,
-                              min_depth=min_depth, displacement=displacement, scales=scales, noise=local.noise)
-    # lines 26-30 and §4.1: the curvature skeleton of each region, and its description
-    with _timed(timings, "skeleton_and_describe"):
-        deformations, region_labels, boundary_mask = _deformations(cloud, c, graph, search, field_, nb,
-                                                                   local, n_paths, displacement)
+    clusters = None
+    if method == "paper":  # lines 14-30 and Sect. 3.2 as written (curvskel.core.paper)
+        with _timed(timings, "paper"):
+            deformations, region_labels, boundary_mask, rejected, clusters = _paper(
+                cloud, c, graph, rule["seed"], levels, plane, field_, nb, local, n_paths, min_points, displacement)
+    else:
+        # §3.1-3.2, lines 14-25: regions grown from the critical points, their footprints
+        with _timed(timings, "regions"):
+            search = find_regions(pts, c, graph, seed_threshold=rule["seed"], boundary_threshold=rule["boundary"],
+                                  radius=local.reach, valid=valid, up=plane.normal,
+                                  footprint_fraction=footprint_fraction, min_points=min_points,
+                                  min_depth=min_depth, displacement=displacement, scales=scales, noise=local.noise)
+        # lines 26-30 and §4.1: the curvature skeleton of each region, and its description
+        with _timed(timings, "skeleton_and_describe"):
+            deformations, region_labels, boundary_mask = _deformations(cloud, c, graph, search, field_, nb,
+                                                                       local, n_paths, displacement)
+        rejected = search.rejected
     timings["total"] = time.perf_counter() - t0
 
     parameters = _parameters(cloud, local, choice, adjacency_info, scales, reference, n_dup, noise_curvature,
                              bins=bins, n_levels=n_levels, n_paths=n_paths, min_points=min_points,
                              min_depth=min_depth, footprint_fraction=footprint_fraction,
                              seed_threshold=seed_threshold, boundary_threshold=boundary_threshold,
-                             rng=rng, octaves=octaves)
+                             rng=rng, octaves=octaves, method=method)
     thresholds = {"otsu": rule["otsu"], "noise_floor": rule["noise_floor"], "seed_floor": rule["seed_floor"],
                   "seed": float(rule["seed"]), "boundary": float(rule["boundary"]),
                   "levels": level_edges(c, rule["boundary"], n_levels).tolist(), "bins": bins}
     return Analysis(cloud, parameters, field_, rule["histogram"], thresholds, levels, region_labels,
-                    boundary_mask, _heights(cloud, plane), plane, deformations, search.rejected, timings,
-                    displacement)
+                    boundary_mask, _heights(cloud, plane), plane, deformations, rejected, timings,
+                    displacement, clusters)
 
 
 # -- the steps of analyze, in its order ----------------------------------------------------
@@ -304,6 +331,17 @@ def _check_options(bins, n_levels, n_paths, min_points, footprint_fraction, octa
         if v is not None:
             check_positive(v, name)
     return bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth
+
+
+def _check_paper_options(boundary_threshold, octaves) -> int:
+    """The paper mode's single scale; an error for what it has no use for."""
+    if boundary_threshold is not None:
+        raise ValueError("`boundary_threshold` has no meaning with method='paper': its regions are bounded "
+                         "by the seed level itself (Otsu's, or `seed_threshold`); leave it out")
+    if octaves:
+        raise ValueError(f"`octaves` = {octaves}: method='paper' runs the paper's single curvature scale; "
+                         "leave `octaves` out or give 0")
+    return 0
 
 
 def _check_duplicates(vpts) -> int:
@@ -449,6 +487,32 @@ def _deformations(cloud: PointCloud, c, graph, search, field_, nb, local: _Scale
     return deformations, region_labels, boundary_mask
 
 
+def _paper(cloud: PointCloud, c, graph, epsilon, levels, plane, field_, nb, local: _Scale, n_paths, min_points,
+           displacement):
+    """The paper mode's deformations (:mod:`curvskel.core.paper`), as :func:`_deformations` gives
+    the default's, with the rejected counts and the level-curve clusters."""
+    pts = cloud.points
+    clusters = level_clusters(levels, graph, points=pts, plane=plane)
+    heights = _heights(cloud, plane) if displacement is None else displacement
+    found, rejected = paper_deformations(pts, c, graph, epsilon, clusters, plane, heights=heights,
+                                         radius=local.reach, min_points=min_points, n_paths=n_paths,
+                                         noise=plane.residual)
+    areas = local.areas
+    if areas is None:
+        rows = np.concatenate([r.indices for r, _, _ in found] + [[]]).astype(np.int64)
+        areas = point_areas(pts, nb, rows=rows, normals=field_.normals)
+    deformations = []
+    region_labels = np.full(cloud.n_points, -1, dtype=np.int32)
+    boundary_mask = np.zeros(cloud.n_points, dtype=bool)
+    for i, (reg, boundary, paper) in enumerate(found):
+        skel = curvature_skeleton(pts, graph, reg.indices, reg.critical, boundary, n_paths=n_paths, plane=plane)
+        desc = describe_region(pts, c, reg, skel, areas, radius=local.reach, displacement=displacement)
+        deformations.append(Deformation(i, reg, skel, desc, paper))
+        region_labels[reg.indices] = i
+        boundary_mask[boundary] = True
+    return deformations, region_labels, boundary_mask, rejected, clusters
+
+
 def _heights(cloud: PointCloud, plane: Plane):
     """Height of every valid point over the base plane (NaN elsewhere)."""
     pts, valid = cloud.points, cloud.valid
@@ -483,4 +547,5 @@ def _parameters(cloud: PointCloud, local: _Scale, choice, adjacency_info, scales
         "octaves": o["octaves"],
         "scales": [{"radius": local.reach, "step": 1}] + [sc.to_dict() for sc in scales],
         "threads": threads_record(),  # how the kernels ran (not what they computed)
+        "method": o["method"],
     }

@@ -12,6 +12,8 @@ from .._version import __version__
 from ..cloud import PointCloud
 from .curvature import CurvatureField
 from .describe import DeformationDescription
+from .level_clusters import LevelClusters
+from .paper import PaperDescription
 from .reference import Plane
 from .regions import Region
 from .skeleton import Skeleton
@@ -34,12 +36,16 @@ class Deformation:
         Minimum paths from the critical point to the boundary.
     description : DeformationDescription
         Depth, area, volume, ellipse, path statistics.
+    paper : PaperDescription or None
+        With ``method="paper"``: the gradient paths across the level curves,
+        their profiles, curvature slopes and branches (else None).
     """
 
     id: int
     region: Region
     skeleton: Skeleton
     description: DeformationDescription
+    paper: PaperDescription | None = None
 
     @property
     def critical_point(self) -> int:
@@ -48,7 +54,7 @@ class Deformation:
     def to_dict(self, points, curvature, units: str) -> dict:
         d = self.description
         r = self.region
-        return {
+        out = {
             "id": self.id,
             "kind": d.kind,
             "n_points": int(r.indices.size),
@@ -75,6 +81,9 @@ class Deformation:
             "dominant_paths": d.dominant_paths,
             "paths": [p.to_dict() for p in d.paths],
         }
+        if self.paper is not None:
+            out["paper"] = self.paper.to_dict()
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,6 +122,9 @@ class Analysis:
         Seconds per stage.
     displacement : (N,) ndarray of float64 or None
         Signed displacement from the reference surface, when one was given.
+    level_clusters : LevelClusters or None
+        With ``method="paper"``: the level curves as connected clusters and
+        their nesting (:func:`~curvskel.core.level_clusters.level_clusters`).
     """
 
     cloud: PointCloud
@@ -129,6 +141,7 @@ class Analysis:
     rejected: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
     displacement: NDArray[np.float64] | None = None
+    level_clusters: LevelClusters | None = None
 
     @property
     def n_deformations(self) -> int:
@@ -162,7 +175,7 @@ class Analysis:
         """The ``analysis.json`` document (JSON-ready)."""
         pts = self.cloud.points
         c = self.curvature.curvature
-        return {
+        out = {
             "curvskel_version": __version__,
             "input": self.cloud.describe(),
             "parameters": self.parameters,
@@ -176,3 +189,6 @@ class Analysis:
             "timings_s": self.timings,
             "deformations": [d.to_dict(pts, c, self.cloud.units) for d in self.deformations],
         }
+        if self.level_clusters is not None:
+            out["level_clusters"] = self.level_clusters.to_dict()
+        return out

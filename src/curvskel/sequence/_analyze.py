@@ -25,7 +25,14 @@ from ..errors import CloudFormatError
 from ..io import as_cloud
 from ..io.frames import FrameSource, list_frames, open_frames
 from ._budget import BUDGET_TRIAL_FRAMES, choose_decimation
-from .tracking import ONSET_PERSISTENCE, TRACK_GATE_RADII, _events, _summaries, _Tracker
+from .tracking import (
+    ONSET_PERSISTENCE,
+    TRACK_GATE_RADII,
+    _events,
+    _summaries,
+    _Tracker,
+    onset_boundary_growth,
+)
 
 __all__ = [
     "FrameSummary",
@@ -289,7 +296,10 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
     (Hungarian assignment) within ``TRACK_GATE_RADII`` neighbourhood radii
     (or the deformation's semi-major axis, if larger). The contact onset is
     the frame where the boundary points appear and stay (Sect. 4.2, Fig. 5):
-    the first of ``ONSET_PERSISTENCE`` consecutive frames with a deformation.
+    the first of ``ONSET_PERSISTENCE`` consecutive frames with a deformation;
+    with ``method="paper"`` in ``options``, the paper's reading of Fig. 5
+    instead: the frame where the boundary points start to grow quickly
+    (:func:`~curvskel.sequence.tracking.onset_boundary_growth`).
     """
     source = _frame_source(frames, intrinsics=intrinsics, depth_scale=depth_scale, max_depth=max_depth)
     budget = None
@@ -313,13 +323,18 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
     finally:
         results.close()  # a parallel run's pending tasks are cancelled
     onset, peak, release = _events(run.summaries)
+    method = options.get("method", "default")
+    if method == "paper" and run.summaries:  # Fig. 5: contact starts where the boundary points grow quickly
+        at = onset_boundary_growth([f.n_boundary for f in run.summaries])
+        onset = None if at is None else run.summaries[at].index
     parameters = {"curvskel_version": __version__, "options": {k: v for k, v in shared.items()},
                   "per_frame_scale": per_frame_scale, "reference": None if reference is None else
                   (reference if isinstance(reference, (str, int)) else "cloud"),
                   "scale_choice": chosen.to_dict() if chosen is not None else None,
                   "onset_persistence": ONSET_PERSISTENCE, "track_gate_radii": TRACK_GATE_RADII,
                   "rng": rng, "decimate": loader.decimate, "units": loader.units,
-                  "source": {**source.parameters, "acquisition": run.first_acquisition or None}}
+                  "source": {**source.parameters, "acquisition": run.first_acquisition or None},
+                  "method": method}
     if budget is not None:  # only when asked for: sequence.json is otherwise as before
         parameters["budget"] = budget
     return SequenceAnalysis(run.summaries, parameters, onset, peak, release,

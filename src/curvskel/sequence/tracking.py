@@ -11,12 +11,18 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ["ONSET_PERSISTENCE", "TRACK_GATE_RADII"]
+__all__ = ["ONSET_PERSISTENCE", "TRACK_GATE_RADII", "ONSET_GROWTH_SIGMAS", "ONSET_BASELINE_FRAMES", "onset_boundary_growth"]
 
 #: A contact starts at the first frame of a run of at least this many frames
 #: with a deformation (one noisy frame is not a contact).
 ONSET_PERSISTENCE = 2
 
+
+#: The boundary-growth onset (the paper mode's): the first frame whose boundary points, and the
+#: next frame's, exceed the median of all earlier frames by this many of their robust deviations ...
+ONSET_GROWTH_SIGMAS = 5.0
+#: ... given at least this many earlier frames to measure that level on.
+ONSET_BASELINE_FRAMES = 3
 
 #: Deformations in consecutive frames are the same one when their centroids are
 #: closer than this many neighbourhood radii (or than their semi-major axis).
@@ -66,6 +72,54 @@ class _Tracker:
                 self.next_id += 1
             self.tracks.setdefault(d["track"], []).append(frame)
         self.previous = current
+
+
+def onset_boundary_growth(n_boundary, *, n_sigmas: float = ONSET_GROWTH_SIGMAS) -> int | None:
+    """The position where the boundary-point count grows out of its earlier level (the paper's Fig. 5).
+
+    Parameters
+    ----------
+    n_boundary : (F,) array_like of int
+        Boundary points per frame, in time order.
+    n_sigmas : float, optional
+        A frame has grown when its count exceeds the median of the earlier
+        frames by this many of their robust standard deviations (1.4826 MAD,
+        at least one point).
+
+    Returns
+    -------
+    int or None
+        Position of the first frame (after ``ONSET_BASELINE_FRAMES``) that
+        has grown, and whose next frame (if any) has too; None if none has.
+
+    Notes
+    -----
+    Sect. 4.2: "Fig. 5 shows the evolution of the boundary points and how
+    they grow quickly in the first iterations. This fact indicates that the
+    contact between robot hand and elastic surface is occurring in that
+    moment." The paper gives no rule for "quickly"; the reading taken: before
+    the contact the count is that of the noise (the curvature regions of a
+    flat sheet, from Otsu's threshold), a level with its own spread; the
+    contact starts at the first frame that leaves that level, measured on
+    all the frames before it, and stays out of it the next frame (a one-frame
+    burst is not a contact).
+
+    Examples
+    --------
+    >>> onset_boundary_growth([3, 2, 3, 3, 40, 80, 110, 112, 111, 110])
+    4
+    """
+    from .._kernels.stats import MAD_TO_SIGMA
+
+    n = np.asarray(n_boundary, dtype=np.float64).reshape(-1)
+    for t in range(ONSET_BASELINE_FRAMES, n.size):
+        before = n[:t]
+        level = float(np.median(before))
+        sigma = max(MAD_TO_SIGMA * float(np.median(np.abs(before - level))), 1.0)
+        top = level + n_sigmas * sigma
+        if n[t] > top and (t + 1 >= n.size or n[t + 1] > top):
+            return t
+    return None
 
 
 def _events(frames: list):
