@@ -256,3 +256,35 @@ def test_window_option_takes_a_number_or_auto(tmp_path, xyz_file, capsys):
     err = capsys.readouterr().err
     assert "Invalid value for '--window'" in err and "odd number of pixels or 'auto'" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_method_paper_is_recorded_and_bad_methods_list_the_choices(tmp_path, xyz_file, capsys):
+    path, _ = xyz_file
+    out = tmp_path / "paper"
+    assert main(["analyze", str(path), "--method", "paper", "--out", str(out), "--quiet"]) == 0
+    doc = json.loads((out / "analysis.json").read_text())
+    assert doc["parameters"]["method"] == "paper" and doc["level_clusters"]["n_clusters"] > 0
+    d = doc["deformations"][0]
+    assert d["paper"]["n_branches"] >= 1 and len(d["paper"]["transversal_paths"]) == 12
+    # the paper's boundary: the curvature region's points next to one below epsilon
+    assert min(d["boundary_indices"]) >= 0 and d["n_boundary"] == d["paper"]["n_boundary"]
+    assert main(["analyze", str(path), "--method", "ours", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "'ours' is not one of 'default', 'paper'" in err and "Traceback" not in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_sequence_method_paper_takes_the_boundary_growth_onset(tmp_path, capsys):
+    from curvskel.sequence.tracking import onset_boundary_growth
+
+    scene = tmp_path / "scene"
+    assert main(["simulate", "--indenter", "punch", "--frames", "8", "--out", str(scene)]) == 0
+    result = tmp_path / "result"
+    assert main(["sequence", str(scene), "--out", str(result), "--reference", "first", "--method", "paper",
+                 "--quiet"]) == 0
+    seq = json.loads((result / "sequence.json").read_text())
+    assert seq["parameters"]["method"] == "paper"
+    at = onset_boundary_growth([f["n_boundary"] for f in seq["frames"]])
+    assert seq["events"]["onset_frame"] == (None if at is None else seq["frames"][at]["index"])
+    frame = json.loads((result / "frames" / "0005" / "analysis.json").read_text())
+    assert frame["parameters"]["method"] == "paper"
