@@ -143,7 +143,8 @@ def gradient_paths(points, field, adjacency, start: int, *, n_paths: int = N_PAT
         Points a path may visit (a region); default every point with a finite value.
     plane : Plane, optional
         The plane the launch directions are measured in; default the
-        least-squares plane of the allowed points.
+        least-squares plane of the allowed points (the x-y plane where
+        they span none).
     launch : float, optional
         Each path first goes straight in its direction until this far (in
         the plane) from ``start``: at a maximum the gradient vanishes, so the
@@ -196,7 +197,10 @@ def gradient_paths(points, field, adjacency, start: int, *, n_paths: int = N_PAT
         from .reference import fit_plane
 
         sel = np.flatnonzero(ok)
-        plane = fit_plane(pts[sel], trim_sigmas=1e6) if sel.size >= 3 else None
+        try:
+            plane = fit_plane(pts[sel], trim_sigmas=1e6)
+        except ValueError:  # collinear or too few points: angles in the x-y plane
+            plane = None
     uv = plane.project(pts) if plane is not None else pts[:, :2]
     indptr, indices, data = a.indptr, a.indices, a.data
     limit = int(ok.sum()) if max_steps is None else check_positive_int(max_steps, "max_steps", minimum=1)

@@ -158,7 +158,7 @@ def transversal_profile(points, curvature, path, clusters, *, radius: float,
     >>> lc = LevelClusters(np.array([0, 0, 1, 2], np.int32), np.array([2, 1, 0], np.int32),
     ...                    np.array([2, 1, 1]), np.array([1, 2, -1], np.int32), np.array([0, 0, 1], bool))
     >>> tp = transversal_profile(pts, np.array([0.3, 0.3, 0.2, 0.0]), [0, 1, 2, 3], lc, radius=1.0)
-    >>> tp.clusters.tolist(), tp.crossings.tolist(), tp.gaps.tolist()
+    >>> tp.clusters.tolist(), tp.crossings.tolist(), np.round(tp.gaps, 12).tolist()
     ([0, 1, 2], [0, 2, 3], [0.05, 0.2])
     """
     pts = np.asarray(points, dtype=np.float64)
