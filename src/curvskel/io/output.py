@@ -48,6 +48,9 @@ def point_fields(analysis) -> dict[str, np.ndarray]:
         "boundary": analysis.boundary,
         "height": analysis.height,
         **({} if analysis.displacement is None else {"displacement": analysis.displacement}),
+        # the paper mode's level-curve clusters (Analysis.level_clusters)
+        **({} if getattr(analysis, "level_clusters", None) is None
+           else {"level_cluster": analysis.level_clusters.labels}),
         # what a step before the analysis measured per point (M3C2, curvskel.nominal)
         **{k: analysis.cloud.fields[k] for k in MEASURED_FIELDS if k in analysis.cloud.fields},
     }

@@ -58,6 +58,7 @@ class DeformationView:
     dominant_paths: list[int]
     group_curvature: list[float]
     paths: list[PathView]
+    paper: dict | None = None  # the paper mode's description (analysis.json's "paper")
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,6 +83,8 @@ class ResultView:
         The optional per-point results of a run against a reference that
         ``points.npz`` holds (``MEASURED_LAYERS``): ``displacement``, and with
         M3C2 ``lod95`` and ``significant``.
+    level_cluster : (N,) ndarray of int32 or None
+        The paper mode's level-curve cluster of each point (None otherwise).
     """
 
     points: NDArray[np.float64]
@@ -97,6 +100,7 @@ class ResultView:
     deformations: list[DeformationView] = field(default_factory=list)
     origin: str = ""
     measured: dict = field(default_factory=dict)
+    level_cluster: NDArray[np.int32] | None = None
 
     @property
     def thresholds(self) -> dict:
@@ -190,7 +194,7 @@ def _deformations(doc: dict, region: NDArray[np.int32]) -> list[DeformationView]
             length_cv=float(d["length_cv"]) if d.get("length_cv") is not None else float("nan"),
             dominant_paths=list(d.get("dominant_paths", [])),
             group_curvature=[np.nan if g is None else float(g) for g in d.get("group_curvature", [])],
-            paths=paths))
+            paths=paths, paper=d.get("paper")))
     return out
 
 
@@ -210,13 +214,14 @@ def _build(doc: dict, arrays, origin: str) -> ResultView:
               "height": np.float64}
     got = {k: np.asarray(arrays[k], dtype=t) for k, t in fields.items()}
     measured = {k: np.asarray(arrays[k], dtype=np.float64) for k in MEASURED_LAYERS if k in arrays}
-    for k, v in dict(got, region=region, **measured).items():
+    extra = {"level_cluster": np.asarray(arrays["level_cluster"], dtype=np.int32)} if "level_cluster" in arrays else {}
+    for k, v in dict(got, region=region, **measured, **extra).items():
         if v.shape != (n,):
             raise CloudFormatError(f"{origin}: per-point array `{k}` has shape {v.shape}; "
                                    f"expected ({n},) like `points`")
     return ResultView(points, got["valid"], got["curvature"], got["level"], region, got["boundary"],
                       got["height"], shape, str(doc["input"].get("units") or "m"), doc,
-                      _deformations(doc, region), origin, measured)
+                      _deformations(doc, region), origin, measured, extra.get("level_cluster"))
 
 
 def _from_analysis(analysis) -> ResultView:

@@ -16,7 +16,10 @@ new figure, and returns the axes (or figure).
   right, Fig. 6);
 - :func:`plot_sequence`: boundary points, depth and area over the frames (Fig. 5);
 - :func:`plot_strip`: curvature maps of selected frames on one scale (Fig. 4);
-- :func:`plot_radius_sweep`: a result against the neighbourhood radius (Fig. 5).
+- :func:`plot_radius_sweep`: a result against the neighbourhood radius (Fig. 5);
+- :func:`plot_level_clusters`: the paper mode's level curves as clusters (Figs. 1, 2b);
+- :func:`plot_gradient_paths`: its gradient paths on the curvature map and the curvature
+  along them (Fig. 3).
 
 matplotlib is an optional dependency: ``pip install 'curvskel[plot]'``.
 
@@ -45,6 +48,7 @@ from ._plot_map import (
     _show,
     plot_curvature,
 )
+from ._plot_paper import plot_gradient_paths, plot_level_clusters
 from ._plot_sequence import plot_radius_sweep, plot_sequence, plot_strip
 from ._plot_style import (
     CURVATURE_LABEL,
@@ -64,6 +68,8 @@ __all__ = [
     "plot_sequence",
     "plot_strip",
     "plot_radius_sweep",
+    "plot_level_clusters",
+    "plot_gradient_paths",
     "MAX_PLOT_POINTS",
 ]
 

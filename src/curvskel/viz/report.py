@@ -123,6 +123,25 @@ def _figures(v: ResultView, vmax=None) -> list[str]:
     if len(v.deformations) > MAX_REPORT_DEFORMATIONS:
         out.append(f'<p class="note">{len(v.deformations) - MAX_REPORT_DEFORMATIONS} more deformations '
                    "are not drawn; their numbers are in the table above and in analysis.json.</p>")
+    if v.level_cluster is not None:  # the paper mode's figures
+        out += _paper_figures(v)
+    return out
+
+
+def _paper_figures(v: ResultView) -> list[str]:
+    from . import plot
+
+    fig = _figure(10.5, 6.0)
+    plot.plot_level_clusters(v, ax=fig.add_subplot())
+    out = [figure(_png(fig), "The paper mode's level curves as clusters (Eq. 6, Figs. 1, 2b): every "
+                  "connected piece of one curvature level, coloured by its level (pieces of one level "
+                  "told apart by shade).", "level-curve clusters")]
+    for d in v.deformations[:MAX_REPORT_DEFORMATIONS]:
+        fig = plot.plot_gradient_paths(v, d.id, fig=_figure(14.0, 5.0))
+        out.append(figure(_png(fig), f"Deformation {d.id}: the transversal paths that follow the curvature "
+                          "gradient from the critical point to the boundary where c = ε, on the curvature "
+                          "map, and the curvature along them (Fig. 3); line style = branch group.",
+                          f"deformation {d.id} gradient paths"))
     return out
 
 
