@@ -193,15 +193,16 @@ def gradient_paths(points, field, adjacency, start: int, *, n_paths: int = N_PAT
     start = int(start)
     if not 0 <= start < n or not ok[start]:
         raise ValueError(f"the start point {start} is not an allowed point with a finite value")
+    sel = np.flatnonzero(ok)
     if plane is None:
         from .reference import fit_plane
 
-        sel = np.flatnonzero(ok)
         try:
             plane = fit_plane(pts[sel], trim_sigmas=1e6)
         except ValueError:  # collinear or too few points: angles in the x-y plane
             plane = None
-    uv = plane.project(pts) if plane is not None else pts[:, :2]
+    uv = np.full((n, 2), np.nan)  # only the allowed points are ever visited
+    uv[sel] = plane.project(pts[sel]) if plane is not None else pts[sel, :2]
     indptr, indices, data = a.indptr, a.indices, a.data
     limit = int(ok.sum()) if max_steps is None else check_positive_int(max_steps, "max_steps", minimum=1)
     stop_v = -np.inf if stop is None else float(stop)
