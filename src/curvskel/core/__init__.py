@@ -16,6 +16,10 @@ footprint              :mod:`.footprint`      where the surface moved (one swapp
 lobes                  :mod:`.lobes`          one footprint pressed by several contacts
 skeleton               :mod:`.skeleton`       §3.2, lines 26-30: Dijkstra paths
 descriptors            :mod:`.describe`       §4.1: lengths, profiles, slope, depth, area
+level-curve clusters   :mod:`.level_clusters` Eq. 6, Fig. 1: connected levels, their nesting
+gradient paths         :mod:`.gradient_paths` §3.2: steepest descent; line 27: c ≡ ε boundary
+transversal profiles   :mod:`.transversal`    §4.1, §5, Figs. 3, 6: gaps, curvature slope, branches
+the paper as written   :mod:`.paper`          lines 14-30: ``analyze(..., method="paper")``
 all of it              :mod:`.pipeline`       :func:`analyze` → :class:`Analysis`
 =====================  =====================  ==========================================
 
