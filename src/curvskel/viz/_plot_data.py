@@ -9,6 +9,7 @@ both sources are drawn by the same code.
 from __future__ import annotations
 
 import json
+import numbers
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -257,6 +258,18 @@ def _from_folder(path: Path) -> ResultView:
             raise CloudFormatError(f"{str(folder / 'analysis.json')!r} has no {key!r} entry; "
                                    "is it an analysis.json written by curvskel?")
     return _build(doc, arrays, str(folder))
+
+
+def _deformation(v: ResultView, deformation) -> DeformationView:
+    """The deformation of ``v`` with id ``deformation`` (a clear error otherwise)."""
+    if isinstance(deformation, bool) or not isinstance(deformation, numbers.Integral):
+        raise TypeError(f"`deformation` must be an int (a deformation id); got {deformation!r}")
+    if not v.deformations:
+        raise ValueError("the analysis found no deformation; there are no paths to plot")
+    ids = [d.id for d in v.deformations]
+    if int(deformation) not in ids:
+        raise ValueError(f"`deformation` must be one of {ids}; got {deformation}")
+    return v.deformations[ids.index(int(deformation))]
 
 
 def as_view(source) -> ResultView:

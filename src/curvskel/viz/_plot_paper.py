@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._plot_data import ResultView, as_view
+from ._plot_data import ResultView, _deformation, as_view
 from ._plot_map import (
     _axes,
     _figure,
@@ -95,8 +95,6 @@ def plot_gradient_paths(analysis, deformation: int = 0, *, fig=None, title: str 
         per branch group, the level ε dotted.
     """
     _matplotlib()
-    from .plot import _deformation
-
     v = _paper_view(analysis)
     d = _deformation(v, deformation)
     if d.paper is None:

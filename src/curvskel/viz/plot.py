@@ -32,11 +32,9 @@ References
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 
-from ._plot_data import ResultView, as_view
+from ._plot_data import _deformation, as_view
 from ._plot_map import (
     MAX_PLOT_POINTS,
     _axes,
@@ -79,17 +77,6 @@ _STYLE_NAMES = {"-": "solid", "--": "dashed", ":": "dotted", "-.": "dash-dot"}
 #: Thresholds drawn on the histogram: key, legend name, colour, line style.
 _THRESHOLDS = (("otsu", "Otsu ε", "#d62728", "-"), ("noise_floor", "noise floor", "#1f77b4", "--"),
                ("seed", "seed", "#ff7f0e", "-."), ("boundary", "boundary", "#2ca02c", ":"))
-
-
-def _deformation(v: ResultView, deformation):
-    if isinstance(deformation, bool) or not isinstance(deformation, numbers.Integral):
-        raise TypeError(f"`deformation` must be an int (a deformation id); got {deformation!r}")
-    if not v.deformations:
-        raise ValueError("the analysis found no deformation; there are no paths to plot")
-    ids = [d.id for d in v.deformations]
-    if int(deformation) not in ids:
-        raise ValueError(f"`deformation` must be one of {ids}; got {deformation}")
-    return v.deformations[ids.index(int(deformation))]
 
 
 def plot_levels(analysis, *, ax=None, legend: bool = True, title: str | None = None):
