@@ -97,7 +97,7 @@ def epsilon_boundary(curvature, adjacency, region, epsilon: float) -> NDArray[np
     return region[hit]
 
 
-def _launch(pts, nbr_of, uv, start, theta, launch, allowed):
+def _launch(nbr_of, uv, start, theta, launch, allowed):
     """From ``start`` straight in direction ``theta`` until ``launch`` away in the plane."""
     d = np.array([np.cos(theta), np.sin(theta)])
     path = [start]
@@ -214,7 +214,7 @@ def gradient_paths(points, field, adjacency, start: int, *, n_paths: int = N_PAT
     directions = -np.pi + (np.arange(n_paths) + 0.5) * (2 * np.pi / n_paths)
     paths, stops = [], []
     for theta in directions:
-        path, moved = _launch(pts, nbr_of, uv, start, theta, launch, ok)
+        path, moved = _launch(nbr_of, uv, start, theta, launch, ok)
         why = STOP_EDGE
         if moved and f[path[-1]] <= stop_v:
             why = STOP_BOUNDARY

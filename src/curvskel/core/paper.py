@@ -117,7 +117,7 @@ def paper_regions(curvature, adjacency, epsilon: float, *, min_points: int = 1) 
     return out, dropped
 
 
-def _measure(idx, heights, plane, noise):
+def _measure(idx, heights):
     """Depth and sign of a curvature region: the height (or displacement) of its extreme point."""
     h = heights[idx]
     fin = np.isfinite(h)
@@ -180,7 +180,7 @@ def paper_deformations(points, curvature, adjacency, epsilon: float, clusters: L
     for idx in regions:
         crit = int(idx[np.nanargmax(c[idx])])
         boundary = epsilon_boundary(c, adjacency, idx, epsilon)
-        depth, sign = _measure(idx, heights, plane, noise)
+        depth, sign = _measure(idx, heights)
         region = Region(idx, boundary, crit, plane, sign, depth, float(noise), crit, float(radius), float("nan"))
         allowed[:] = False
         allowed[idx] = True
