@@ -9,6 +9,7 @@ both sources are drawn by the same code.
 from __future__ import annotations
 
 import json
+import numbers
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -58,6 +59,7 @@ class DeformationView:
     dominant_paths: list[int]
     group_curvature: list[float]
     paths: list[PathView]
+    paper: dict | None = None  # the paper mode's description (analysis.json's "paper")
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,6 +84,8 @@ class ResultView:
         The optional per-point results of a run against a reference that
         ``points.npz`` holds (``MEASURED_LAYERS``): ``displacement``, and with
         M3C2 ``lod95`` and ``significant``.
+    level_cluster : (N,) ndarray of int32 or None
+        The paper mode's level-curve cluster of each point (None otherwise).
     """
 
     points: NDArray[np.float64]
@@ -97,6 +101,7 @@ class ResultView:
     deformations: list[DeformationView] = field(default_factory=list)
     origin: str = ""
     measured: dict = field(default_factory=dict)
+    level_cluster: NDArray[np.int32] | None = None
 
     @property
     def thresholds(self) -> dict:
@@ -190,7 +195,7 @@ def _deformations(doc: dict, region: NDArray[np.int32]) -> list[DeformationView]
             length_cv=float(d["length_cv"]) if d.get("length_cv") is not None else float("nan"),
             dominant_paths=list(d.get("dominant_paths", [])),
             group_curvature=[np.nan if g is None else float(g) for g in d.get("group_curvature", [])],
-            paths=paths))
+            paths=paths, paper=d.get("paper")))
     return out
 
 
@@ -210,13 +215,14 @@ def _build(doc: dict, arrays, origin: str) -> ResultView:
               "height": np.float64}
     got = {k: np.asarray(arrays[k], dtype=t) for k, t in fields.items()}
     measured = {k: np.asarray(arrays[k], dtype=np.float64) for k in MEASURED_LAYERS if k in arrays}
-    for k, v in dict(got, region=region, **measured).items():
+    extra = {"level_cluster": np.asarray(arrays["level_cluster"], dtype=np.int32)} if "level_cluster" in arrays else {}
+    for k, v in dict(got, region=region, **measured, **extra).items():
         if v.shape != (n,):
             raise CloudFormatError(f"{origin}: per-point array `{k}` has shape {v.shape}; "
                                    f"expected ({n},) like `points`")
     return ResultView(points, got["valid"], got["curvature"], got["level"], region, got["boundary"],
                       got["height"], shape, str(doc["input"].get("units") or "m"), doc,
-                      _deformations(doc, region), origin, measured)
+                      _deformations(doc, region), origin, measured, extra.get("level_cluster"))
 
 
 def _from_analysis(analysis) -> ResultView:
@@ -252,6 +258,18 @@ def _from_folder(path: Path) -> ResultView:
             raise CloudFormatError(f"{str(folder / 'analysis.json')!r} has no {key!r} entry; "
                                    "is it an analysis.json written by curvskel?")
     return _build(doc, arrays, str(folder))
+
+
+def _deformation(v: ResultView, deformation) -> DeformationView:
+    """The deformation of ``v`` with id ``deformation`` (a clear error otherwise)."""
+    if isinstance(deformation, bool) or not isinstance(deformation, numbers.Integral):
+        raise TypeError(f"`deformation` must be an int (a deformation id); got {deformation!r}")
+    if not v.deformations:
+        raise ValueError("the analysis found no deformation; there are no paths to plot")
+    ids = [d.id for d in v.deformations]
+    if int(deformation) not in ids:
+        raise ValueError(f"`deformation` must be one of {ids}; got {deformation}")
+    return v.deformations[ids.index(int(deformation))]
 
 
 def as_view(source) -> ResultView:

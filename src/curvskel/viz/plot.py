@@ -16,7 +16,10 @@ new figure, and returns the axes (or figure).
   right, Fig. 6);
 - :func:`plot_sequence`: boundary points, depth and area over the frames (Fig. 5);
 - :func:`plot_strip`: curvature maps of selected frames on one scale (Fig. 4);
-- :func:`plot_radius_sweep`: a result against the neighbourhood radius (Fig. 5).
+- :func:`plot_radius_sweep`: a result against the neighbourhood radius (Fig. 5);
+- :func:`plot_level_clusters`: the paper mode's level curves as clusters (Figs. 1, 2b);
+- :func:`plot_gradient_paths`: its gradient paths on the curvature map and the curvature
+  along them (Fig. 3).
 
 matplotlib is an optional dependency: ``pip install 'curvskel[plot]'``.
 
@@ -29,11 +32,9 @@ References
 
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 
-from ._plot_data import ResultView, as_view
+from ._plot_data import _deformation, as_view
 from ._plot_map import (
     MAX_PLOT_POINTS,
     _axes,
@@ -45,6 +46,7 @@ from ._plot_map import (
     _show,
     plot_curvature,
 )
+from ._plot_paper import plot_gradient_paths, plot_level_clusters
 from ._plot_sequence import plot_radius_sweep, plot_sequence, plot_strip
 from ._plot_style import (
     CURVATURE_LABEL,
@@ -64,6 +66,8 @@ __all__ = [
     "plot_sequence",
     "plot_strip",
     "plot_radius_sweep",
+    "plot_level_clusters",
+    "plot_gradient_paths",
     "MAX_PLOT_POINTS",
 ]
 
@@ -73,17 +77,6 @@ _STYLE_NAMES = {"-": "solid", "--": "dashed", ":": "dotted", "-.": "dash-dot"}
 #: Thresholds drawn on the histogram: key, legend name, colour, line style.
 _THRESHOLDS = (("otsu", "Otsu ε", "#d62728", "-"), ("noise_floor", "noise floor", "#1f77b4", "--"),
                ("seed", "seed", "#ff7f0e", "-."), ("boundary", "boundary", "#2ca02c", ":"))
-
-
-def _deformation(v: ResultView, deformation):
-    if isinstance(deformation, bool) or not isinstance(deformation, numbers.Integral):
-        raise TypeError(f"`deformation` must be an int (a deformation id); got {deformation!r}")
-    if not v.deformations:
-        raise ValueError("the analysis found no deformation; there are no paths to plot")
-    ids = [d.id for d in v.deformations]
-    if int(deformation) not in ids:
-        raise ValueError(f"`deformation` must be one of {ids}; got {deformation}")
-    return v.deformations[ids.index(int(deformation))]
 
 
 def plot_levels(analysis, *, ax=None, legend: bool = True, title: str | None = None):
