@@ -9,6 +9,7 @@ import scipy.sparse as sp
 from numpy.testing import assert_allclose, assert_array_equal
 
 from curvskel._kernels.graph import Smoother, flood_basins, induced_subgraph, largest_component
+from curvskel._kernels.raster import closed_holes
 from curvskel.core.adjacency import adjacency_grid
 from curvskel.core.footprint import (
     SMOOTHING_PASSES,
@@ -20,6 +21,41 @@ from curvskel.core.footprint import (
 from curvskel.core.lobes import split_lobes
 from curvskel.core.reference import Plane
 from curvskel.core.regions import find_regions
+
+# ------------------------------------------------------------------ raster kernel
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_closed_holes_is_ndimage_cell_for_cell(seed):
+    # the compiled closing + fill replaces scipy.ndimage (0.2-0.4 s to import) and must give
+    # the same cells: random rasters of every density, rings (holes by construction), True
+    # cells on the array's edge (the erosion's border) and 1-cell-wide arrays
+    ndimage = pytest.importorskip("scipy.ndimage")
+    rng = np.random.default_rng(seed)
+    shape = (int(rng.integers(1, 40)), int(rng.integers(1, 40)))
+    raster = rng.random(shape) < rng.uniform(0.05, 0.9)
+    if seed % 3 == 0 and min(shape) > 6:
+        raster[:] = False
+        i, j = np.ogrid[: shape[0], : shape[1]]
+        r = np.hypot(i - shape[0] / 2, j - shape[1] / 2)
+        raster |= (r > min(shape) / 4) & (r < min(shape) / 4 + 2)
+    closed, holes = closed_holes(raster)
+    want = ndimage.binary_closing(raster, structure=np.ones((3, 3), bool))
+    assert_array_equal(closed, want)
+    assert_array_equal(holes, ndimage.binary_fill_holes(want) & ~want)
+
+
+def test_closed_holes_of_a_ring():
+    # a 7 x 7 square ring of width 1 inside a 2-cell margin: closing keeps it, its 5 x 5
+    # inside minus nothing is the hole (25 cells); a gap of one cell is closed first
+    raster = np.zeros((11, 11), dtype=bool)
+    raster[2:9, 2:9] = True
+    raster[3:8, 3:8] = False
+    raster[2, 5] = False  # one-cell gap, closed by the 3 x 3 closing
+    closed, holes = closed_holes(raster)
+    assert closed[2, 5]
+    assert holes.sum() == 25 and holes[3:8, 3:8].all()
+
 
 # ------------------------------------------------------------------ graph kernels
 

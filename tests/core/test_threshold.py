@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from curvskel._kernels.stats import otsu_threshold, otsu_threshold_values
 from curvskel.core.threshold import (
     NOISE_FLOOR_MADS,
     CurvatureHistogram,
@@ -123,6 +127,47 @@ def test_otsu_maximises_between_class_variance(seed, bins, n):
     i = int(np.flatnonzero(np.isclose(centers, eps, rtol=1e-12, atol=0))[0])
     assert i < bins - 1
     assert scores[i] >= scores.max() * (1 - 1e-6)
+
+
+def _histograms(seed):
+    """Histograms of every shape the pipeline meets: counts of random mixtures with empty runs
+    (also at both ends), spikes, ties, a single pair of bins; centres on [0, top]."""
+    rng = np.random.default_rng(seed)
+    bins = int(rng.integers(2, 300))
+    kind = seed % 4
+    if kind == 0:
+        counts = rng.integers(0, 50, bins)
+    elif kind == 1:
+        counts = np.bincount(rng.integers(0, bins, int(rng.integers(2, 5000))), minlength=bins)
+    elif kind == 2:
+        counts = (rng.random(bins) < 0.1) * rng.integers(1, 10**6, bins)
+    else:
+        counts = np.zeros(bins, dtype=np.int64)
+        counts[rng.choice(bins, size=min(bins, 2), replace=False)] = rng.integers(1, 100, 2)[: min(bins, 2)]
+    counts[int(rng.integers(bins))] += 1  # at least one occupied bin
+    edges = np.linspace(0.0, float(rng.exponential(0.05)) + 1e-9, bins + 1)
+    return counts.astype(np.int64), (edges[:-1] + edges[1:]) / 2
+
+
+@pytest.mark.parametrize("seed", range(400))
+def test_otsu_is_skimage_bit_for_bit(seed):
+    # the numpy copy of skimage's algorithm (so that an analysis does not import
+    # skimage.filters) must give the same float, not a close one
+    counts, centers = _histograms(seed)
+    if np.count_nonzero(counts) >= 2:
+        assert otsu_threshold(counts, centers) == skfilters.threshold_otsu(hist=(counts, centers))
+    values = np.random.default_rng(seed).gamma(1 + seed % 3, 0.01, 4 + seed % 97)
+    if seed % 5 == 0:
+        values = np.round(values, 2)  # ties
+    assert otsu_threshold_values(values) == skfilters.threshold_otsu(values)
+    assert otsu_threshold_values(np.full(7, 0.25)) == skfilters.threshold_otsu(np.full(7, 0.25))
+
+
+def test_otsu_of_a_histogram_does_not_import_skimage():
+    code = ("import sys, numpy as np; from curvskel.core.threshold import curvature_histogram, "
+            "threshold_otsu; threshold_otsu(curvature_histogram(np.arange(10.0), bins=4)); "
+            "assert 'skimage.filters' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def test_otsu_single_occupied_bin_returns_the_top_edge():

@@ -12,5 +12,6 @@ helpers, so a kernel can be read, tested and replaced on its own:
 - :mod:`.nearest`: exact nearest points of a mostly flat surface;
 - :mod:`.graph`: the bounded Dijkstra, breadth-first components, mask
   growth and induced subgraphs on CSR graphs;
-- :mod:`.stats`: selection medians, bounds, column means, the PCA plane.
+- :mod:`.stats`: selection medians, bounds, column means, the PCA plane, Otsu's threshold;
+- :mod:`.raster`: the holes a closed binary raster encloses.
 """

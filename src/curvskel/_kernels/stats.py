@@ -129,3 +129,40 @@ def pca_plane(pts):
     axes = vecs[:, ::-1].T.copy()  # rows: largest, middle, smallest spread
     axes *= np.where(axes[np.arange(3), np.abs(axes).argmax(axis=1)] < 0, -1.0, 1.0)[:, None]
     return origin, axes[2], axes[:2]
+
+
+def otsu_threshold(counts, centers) -> float:
+    """Otsu's threshold of a histogram: the bin centre whose split maximises the
+    between-class variance, its bin in the lower class.
+
+    scikit-image's ``threshold_otsu(hist=(counts, centers))``, operation for
+    operation (empty end bins trimmed, counts as float32, the first maximum on
+    ties), so the value is the same bit for bit (a test compares them on many
+    histograms); here so that the common path does not import ``skimage.filters``
+    (0.2 s of a command's start: it loads ``scipy.ndimage``).
+    """
+    counts = np.asarray(counts)
+    centers = np.asarray(centers)
+    if counts[0] == 0 or counts[-1] == 0:
+        occupied = counts > 0
+        start = np.argmax(occupied)
+        end = occupied.size - np.argmax(occupied[::-1])
+        counts, centers = counts[start:end], centers[start:end]
+    counts = counts.astype(np.float32, copy=False)
+    weight1 = np.cumsum(counts)
+    weight2 = np.cumsum(counts[::-1])[::-1]
+    mean1 = np.cumsum(counts * centers) / weight1
+    mean2 = (np.cumsum((counts * centers)[::-1]) / weight2[::-1])[::-1]
+    variance12 = weight1[:-1] * weight2[1:] * (mean1[:-1] - mean2[1:]) ** 2
+    return centers[np.argmax(variance12)]
+
+
+def otsu_threshold_values(values, bins: int = 256) -> float:
+    """``skimage.filters.threshold_otsu(values, nbins=bins)`` of a 1-D float array, bit for bit:
+    one value if they are all equal, else :func:`otsu_threshold` of ``bins`` equal bins over
+    [min, max] and their centres (as ``skimage.exposure.histogram`` bins float data)."""
+    values = np.asarray(values).reshape(-1)
+    if np.all(values == values[0]):
+        return values[0]
+    counts, edges = np.histogram(values, bins=bins, range=None)
+    return otsu_threshold(counts, (edges[:-1] + edges[1:]) / 2.0)

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels.stats import median
+from .._kernels.stats import median, otsu_threshold_values
 from .neighbors import Neighborhoods
 from .regions import Region
 from .skeleton import Skeleton
@@ -223,9 +223,7 @@ def _groups(tails):
     finite = np.isfinite(tails)
     if finite.sum() < 4 or np.ptp(tails[finite]) <= 0:
         return groups, [float(np.nanmean(tails))] if finite.any() else []
-    from skimage.filters import threshold_otsu
-
-    t = threshold_otsu(tails[finite])
+    t = otsu_threshold_values(tails[finite])  # skimage's threshold_otsu, bit for bit
     hi = finite & (tails > t)
     lo = finite & ~hi
     if hi.sum() >= 2 and lo.sum() >= 2 and tails[hi].mean() >= GROUP_RATIO * max(tails[lo].mean(), 1e-300):

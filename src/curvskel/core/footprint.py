@@ -23,6 +23,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .._kernels.graph import Smoother, any_edge_into, largest_component
+from .._kernels.raster import closed_holes
 from .._kernels.stats import MAD_TO_SIGMA, bounds, column_mean, median
 from ._defaults import FOOTPRINT_FRACTION, MIN_REGION_POINTS
 from .reference import Plane, _quadric_design, fit_plane, fit_quadric
@@ -479,8 +480,6 @@ def _enclosed(pts, ok, mask, cell, scale):
     and the valid points that fall in a hole, within ``2 * scale`` of the
     plane's span of heights, are returned.
     """
-    from scipy import ndimage
-
     out = np.zeros(len(pts), dtype=bool)
     idx = np.flatnonzero(mask & ok)
     if idx.size < 3:
@@ -496,8 +495,7 @@ def _enclosed(pts, ok, mask, cell, scale):
         return out
     raster = np.zeros(shape, dtype=bool)
     raster[ij[:, 0], ij[:, 1]] = True
-    raster = ndimage.binary_closing(raster, structure=np.ones((3, 3), bool))
-    holes = ndimage.binary_fill_holes(raster) & ~raster
+    holes = closed_holes(raster)[1]  # ndimage's closing (3 x 3) and fill_holes, cell for cell
     if not holes.any():
         return out
     h_sub = (sub - origin) @ vt[2]

@@ -10,7 +10,6 @@ from __future__ import annotations
 import numba
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from .._kernels.cellgrid import RadiusCells, _index_dtype, knn_rows
 from .._kernels.eigen import pca_rows
@@ -232,7 +231,11 @@ def morton_order(points) -> NDArray[np.int64]:
 
 def _tree(points):
     # points arrive Morton-sorted: the sliding-midpoint (unbalanced) build is
-    # faster and its queries no slower
+    # faster and its queries no slower. Imported here: scipy.spatial loads
+    # scipy.special and the rotations (0.2 s of a command's start), and the
+    # common path (k-NN on the cell grid) does not need it.
+    from scipy.spatial import cKDTree
+
     return cKDTree(points, balanced_tree=False, compact_nodes=False)
 
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels.stats import MAD_TO_SIGMA, median
+from .._kernels.stats import MAD_TO_SIGMA, median, otsu_threshold
 from .._validation import MAX_BINS, check_positive, check_positive_int
 from ._defaults import HISTOGRAM_BINS
 
@@ -121,8 +121,9 @@ def curvature_histogram(curvature, *, bins: int = HISTOGRAM_BINS, upper: float |
 def threshold_otsu(histogram: CurvatureHistogram) -> float:
     """Otsu's threshold :math:`\\varepsilon_{otsu}` of a curvature histogram.
 
-    Computed by scikit-image's ``threshold_otsu`` on the histogram and its
-    bin centres; points above it are the "curvature" class.
+    scikit-image's ``threshold_otsu`` on the histogram and its bin centres
+    (bit for bit; a numpy copy of its algorithm, so that an analysis does not
+    import ``skimage.filters``); points above it are the "curvature" class.
 
     Parameters
     ----------
@@ -139,13 +140,11 @@ def threshold_otsu(histogram: CurvatureHistogram) -> float:
        histograms. IEEE Trans. Syst. Man Cybern. 9(1), 62-66 (1979).
        :doi:`10.1109/TSMC.1979.4310076`
     """
-    from skimage.filters import threshold_otsu as _otsu
-
     if not isinstance(histogram, CurvatureHistogram):
         raise TypeError(f"`histogram` must be a CurvatureHistogram; got {type(histogram).__name__}")
     if np.count_nonzero(histogram.counts) < 2:
         return float(histogram.edges[-1])  # a single occupied bin: nothing to split
-    return float(_otsu(hist=(histogram.counts, histogram.centers)))
+    return float(otsu_threshold(histogram.counts, histogram.centers))
 
 
 def threshold_noise_floor(curvature, *, n_mad: float = NOISE_FLOOR_MADS) -> float:
