@@ -17,7 +17,7 @@ import numpy as np
 
 from .eigen import NO_MOMENTS, add_centred, eig3_moments
 
-__all__ = ["RadiusCells", "cell_offsets", "knn_rows", "sort_cells"]
+__all__ = ["RadiusCells", "around_start", "around_walk", "cell_offsets", "knn_rows", "sort_cells"]
 
 
 @numba.njit(cache=True, inline="always")
@@ -45,6 +45,52 @@ def _around(keys_u, c, offsets, out):  # pragma: no cover - compiled
             out[m] = pos
             m += 1
         prev = key
+    return m
+
+
+#: Steps a column pointer of :func:`around_walk` takes one at a time before it binary-searches.
+_WALK_STEPS = 8
+
+
+@numba.njit(cache=True, inline="always")
+def around_start(keys_u, c, columns, pos):  # pragma: no cover - compiled
+    """Start the column pointers of :func:`around_walk` at cell ``c``: ``pos[q]`` is where the
+    key ``keys_u[c] + columns[q]`` sits in ``keys_u`` (``columns`` = ``cell_offsets(dims)[::3]``,
+    the lowest cell of each of the 9 columns along the last axis)."""
+    for q in range(columns.shape[0]):
+        pos[q] = np.searchsorted(keys_u, keys_u[c] + columns[q])
+
+
+@numba.njit(cache=True, inline="always")
+def around_walk(keys_u, c, columns, pos, out):  # pragma: no cover - compiled
+    """:func:`_around` with ``offsets = cell_offsets(dims)``, the same cells in the same order,
+    for cells ``c`` visited in increasing order after :func:`around_start`.
+
+    The 27 cells are 9 columns of 3 keys in a row; as ``c`` grows, each column's
+    lowest key grows too, so its position in the sorted ``keys_u`` is found by
+    stepping the column's pointer ``pos[q]`` forward from the previous cell's (a
+    step or two: the neighbouring rows hold about as many cells) where
+    :func:`_around` binary-searches 9 times a cell (a million-point octree graph:
+    0.8 M voxels, 7 M searches of ~20 scattered probes each).
+    """
+    nv = keys_u.shape[0]
+    m = 0
+    for q in range(columns.shape[0]):
+        key = keys_u[c] + columns[q]
+        p = pos[q]
+        steps = 0
+        while p < nv and keys_u[p] < key:
+            p += 1
+            steps += 1
+            if steps == _WALK_STEPS and p < nv and keys_u[p] < key:
+                p += np.searchsorted(keys_u[p:], key)
+                break
+        pos[q] = p
+        for dz in range(3):
+            if p < nv and keys_u[p] == key + dz:
+                out[m] = p
+                m += 1
+                p += 1
     return m
 
 

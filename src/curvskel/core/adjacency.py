@@ -12,7 +12,7 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from .._kernels.cellgrid import _around, _index_dtype, cell_offsets, sort_cells
+from .._kernels.cellgrid import _index_dtype, around_start, around_walk, cell_offsets, sort_cells
 from .._kernels.stats import median
 from .._validation import as_points, check_positive, check_shape, finite_rows
 
@@ -34,49 +34,63 @@ MAX_LEAF_GROWTH = 4.0
 LEAF_STEP_GAIN = 1.02
 
 
-#: Voxels per parallel task of the row passes (each task keeps one scratch list of
-#: neighbour voxels).
+#: Consecutive voxels per parallel task of the row passes (each task walks one set of
+#: column pointers through them).
 _VOXEL_CHUNK = 256
 
 
 @numba.njit(parallel=True, cache=True)
-def _voxel_rows(points, keys_u, starts, counts, order, offsets, indptr, indices, data, floor,
+def _voxel_rows(points, keys_u, starts, counts, order, columns, indptr, indices, data, floor,
                 fill):  # pragma: no cover - compiled
     """Count (``fill`` False: each point's degree into ``indptr[point + 1]``) or write
-    (True) every point's row: the other points of its voxel and of the 26 around it.
+    (True) every point's row: the other points of its voxel, then those of the 26 around it.
 
-    One voxel at a time (``offsets`` starts with 0, the voxel itself, so its
-    points come first in a row), and a point's row is written only by its own
-    voxel's task, so the rows need no pair list and no locking. The occupied
-    voxels around a voxel are looked up once for all its points.
+    Voxels are taken ``_VOXEL_CHUNK`` consecutive ones a task, their 27 around
+    found by walking the column pointers of :func:`~curvskel._kernels.cellgrid.around_walk`
+    (``columns``: its 9 column offsets), in ``cell_offsets`` order with the voxel
+    itself moved first, so its points come first in a row. A point's row is
+    written only by its own voxel's task, so the rows need no pair list and no
+    locking.
     """
-    for a in numba.prange(keys_u.shape[0]):
-        around = np.empty(offsets.shape[0], dtype=np.int64)
-        m = _around(keys_u, a, offsets, around)
-        sa = starts[a]
-        ca = counts[a]
-        if not fill:
-            degree = -1  # the point itself is not its own neighbour
-            for t in range(m):
-                degree += counts[around[t]]
+    nv = keys_u.shape[0]
+    for task in numba.prange((nv + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK):
+        around = np.empty(3 * columns.shape[0], dtype=np.int64)
+        pos = np.empty(columns.shape[0], dtype=np.int64)
+        first = task * _VOXEL_CHUNK
+        around_start(keys_u, first, columns, pos)
+        for a in range(first, min(first + _VOXEL_CHUNK, nv)):
+            m = around_walk(keys_u, a, columns, pos, around)
+            # the voxel itself first, the others in their order
+            me = 0
+            while around[me] != a:
+                me += 1
+            for t in range(me, 0, -1):
+                around[t] = around[t - 1]
+            around[0] = a
+            sa = starts[a]
+            ca = counts[a]
+            if not fill:
+                degree = -1  # the point itself is not its own neighbour
+                for t in range(m):
+                    degree += counts[around[t]]
+                for i in range(ca):
+                    indptr[order[sa + i] + 1] = degree
+                continue
             for i in range(ca):
-                indptr[order[sa + i] + 1] = degree
-            continue
-        for i in range(ca):
-            pi = order[sa + i]
-            p = indptr[pi]
-            for t in range(m):
-                b = around[t]
-                for j in range(counts[b]):
-                    pj = order[starts[b] + j]
-                    if pj == pi:
-                        continue
-                    dx = points[pi, 0] - points[pj, 0]
-                    dy = points[pi, 1] - points[pj, 1]
-                    dz = points[pi, 2] - points[pj, 2]
-                    indices[p] = pj
-                    data[p] = max(np.sqrt(dx * dx + dy * dy + dz * dz), floor)
-                    p += 1
+                pi = order[sa + i]
+                p = indptr[pi]
+                for t in range(m):
+                    b = around[t]
+                    for j in range(counts[b]):
+                        pj = order[starts[b] + j]
+                        if pj == pi:
+                            continue
+                        dx = points[pi, 0] - points[pj, 0]
+                        dy = points[pi, 1] - points[pj, 1]
+                        dz = points[pi, 2] - points[pj, 2]
+                        indices[p] = pj
+                        data[p] = max(np.sqrt(dx * dx + dy * dy + dz * dz), floor)
+                        p += 1
 
 
 def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
@@ -135,8 +149,7 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
             "use a leaf tied to the point spacing"
         )
     order, keys_u, starts, stops, dims, _ = cells
-    around = cell_offsets(dims)
-    offsets = np.concatenate([[0], around[around != 0]])  # the voxel itself first
+    columns = cell_offsets(dims)[::3]  # the 9 columns of 3 voxels around a voxel
     # rows written straight from the voxels: a counting pass, then a filling one
     # (no list of pairs, which was the memory peak of a million-point cloud)
     dtype = _index_dtype(n)
@@ -144,12 +157,12 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     counts = stops - starts
     del cells, order, stops
     indptr = np.zeros(n + 1, dtype=np.int64)
-    _voxel_rows(pts, keys_u, starts, counts, point_ids, offsets, indptr, np.empty(0, dtype), np.empty(0),
+    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, np.empty(0, dtype), np.empty(0),
                 0.0, False)
     np.cumsum(indptr, out=indptr)
     indices = np.empty(int(indptr[-1]), dtype=dtype)
     data = np.empty(int(indptr[-1]))
-    _voxel_rows(pts, keys_u, starts, counts, point_ids, offsets, indptr, indices, data,
+    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data,
                 MIN_EDGE_FRACTION * leaf, True)
     return sp.csr_matrix((data, indices, indptr.astype(dtype) if dtype == np.int32 else indptr), shape=(n, n))
 
