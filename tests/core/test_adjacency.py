@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -9,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.sparse.csgraph import connected_components
 
+from curvskel._kernels.cellgrid import _around, around_start, around_walk, cell_offsets
 from curvskel.core.adjacency import MIN_EDGE_FRACTION, adjacency_grid, adjacency_voxel
 from strategies import clouds, random_graph, seeds
 
@@ -429,3 +431,36 @@ def test_connected_graph_is_adjacency_voxel_at_the_chosen_leaf():
         np.testing.assert_array_equal(getattr(res.graph, attr), getattr(ref, attr))
     assert res.largest_fraction == _scipy_largest_fraction(ref, valid)
     assert np.diff(res.graph.indptr)[~valid].max() == 0
+
+
+@numba.njit
+def _walk_disagrees(keys_u, first, offsets, columns):
+    """The first cell from ``first`` on where around_walk and _around differ, or -1."""
+    a = np.empty(27, dtype=np.int64)
+    b = np.empty(27, dtype=np.int64)
+    pos = np.empty(9, dtype=np.int64)
+    around_start(keys_u, first, columns, pos)
+    for c in range(first, keys_u.shape[0]):
+        m = _around(keys_u, c, offsets, a)
+        if around_walk(keys_u, c, columns, pos, b) != m:
+            return c
+        for t in range(m):
+            if a[t] != b[t]:
+                return c
+    return -1
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_around_walk_finds_the_cells_around_in_order(seed):
+    # the column walk (adjacency's lookup) must give what the binary searches give: the same
+    # occupied cells, in cell_offsets order, for cells visited in increasing order from any
+    # start, on sparse and dense grids (long gaps make the pointers binary-search)
+    rng = np.random.default_rng(seed)
+    dims = np.array([int(rng.integers(3, 12)) for _ in range(3)], dtype=np.int64)
+    cells = np.stack(np.meshgrid(*[np.arange(1, d - 1) for d in dims], indexing="ij"), -1).reshape(-1, 3)
+    keep = cells[rng.random(len(cells)) < rng.choice([0.05, 0.3, 0.9])]
+    keys_u = np.unique((keep[:, 0] * dims[1] + keep[:, 1]) * dims[2] + keep[:, 2])
+    if keys_u.size == 0:
+        return
+    offsets = cell_offsets(dims)
+    assert _walk_disagrees(keys_u, int(rng.integers(len(keys_u))), offsets, offsets[::3]) == -1
