@@ -590,3 +590,36 @@ def test_pixel_window_radius_rows_are_implied_and_bit_identical_to_the_lists(rad
     kd = neighbors_radius(pts, radius, valid=ok)  # no shape: the cell grid
     for i in np.flatnonzero(ok)[::37]:
         assert set(nb[i]) == set(kd[i])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_knn_passes_in_spatial_order_change_nothing(seed):
+    # the k-NN rows carry a spatial visiting order and which rows are sorted by distance
+    # (their last entry the farthest); radii and the PCA use them and must give the same
+    # numbers bit for bit as a full scan in row order: a sheet with outliers (rows the
+    # kd-tree answers), invalid points, duplicates
+    from curvskel._kernels.eigen import pca_rows
+
+    rng = np.random.default_rng(seed)
+    n = 3000
+    pts = np.column_stack([rng.random((n, 2)), 1e-3 * rng.standard_normal(n)])
+    pts[:40] = rng.random((40, 3)) * 4  # far outliers
+    pts[50:60] = pts[60:70]  # coincident points
+    valid = rng.random(n) > 0.1 if seed % 2 else None
+    nb = neighbors_knn(pts, 12, valid=valid)
+    ok = np.ones(n, bool) if valid is None else valid
+    assert nb.visit is not None and np.array_equal(np.sort(nb.visit), np.arange(n))
+    assert not nb.by_distance[~ok].any()
+    # the outliers' rows come from the kd-tree, not sorted by our own sums
+    assert (~nb.by_distance[ok]).any() or seed % 2
+    d = pts[nb.indices.reshape(-1, 12)] - pts[np.flatnonzero(ok)][:, None, :]
+    want = np.zeros(n)
+    want[ok] = np.sqrt((d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2]).max(axis=1))
+    assert np.array_equal(nb.radii(pts), want)
+    rows = np.flatnonzero(ok)[::3]
+    assert np.array_equal(nb.radii(pts, rows)[rows], want[rows])
+    ev_a, nr_a, ev_b, nr_b = (np.empty((n, 3)) for _ in range(4))
+    pca_rows(pts, nb.indptr, nb.indices, ev_a, nr_a, visit=nb.visit)
+    pca_rows(pts, nb.indptr, nb.indices, ev_b, nr_b)
+    assert np.array_equal(ev_a, ev_b, equal_nan=True) and np.array_equal(nr_a, nr_b, equal_nan=True)
+    assert np.isnan(ev_a[~ok]).all()

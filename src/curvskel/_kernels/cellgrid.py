@@ -332,11 +332,17 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
                     out[r, j + 1] = relabel[best_t[j]]
 
 
-def knn_rows(points, idx, k, out, probes=None):
+def knn_rows(points, idx, k, out, probes=None, visit=None):
     """Exact k nearest neighbours of the points ``points[idx]`` (finite) among themselves,
     on a hashed cell grid, into ``out`` (caller's indices, the point itself first, then by
     increasing distance): row ``j`` for ``idx[j]``, or with ``probes`` (distinct positions into
     ``idx``) row ``j`` for ``idx[probes[j]]`` only.
+
+    Distances are squared sums ``dx * dx + dy * dy + dz * dz`` of the differences
+    neighbour minus point, so a settled row's last entry is its farthest by that sum.
+    ``visit`` (without ``probes``; ``len(idx)`` entries), when given, gets the rows'
+    points ``idx[j]`` in the grid's cell order: a spatial order for later passes over
+    the rows.
 
     The cell edge is chosen for about ``0.75 k`` points per occupied cell, which
     puts the ``k``-th neighbour of a point on a surface or in a volume within
@@ -371,6 +377,8 @@ def knn_rows(points, idx, k, out, probes=None):
     slack = 1e-12 * (float((hi - lo).max()) + edge)
     relabel = idx[order].astype(out.dtype)
     settled = np.ones(n, dtype=np.bool_)
+    if visit is not None and probes is None:
+        visit[:] = idx[order]
     if probes is None:
         rowpos, todo = order, np.arange(len(keys_u))
     else:

@@ -169,13 +169,14 @@ def eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i):  # p
 
 
 @numba.njit(parallel=True, cache=True)
-def pca_rows(points, indptr, indices, evals, normals):  # pragma: no cover - compiled
-    n = indptr.shape[0] - 1
+def _pca_visit(points, indptr, indices, visit, evals, normals):  # pragma: no cover - compiled
+    n = visit.shape[0]
     block = 1024
     for b in numba.prange((n + block - 1) // block):
         a = np.empty((3, 3))
         v = np.empty((3, 3))
-        for i in range(b * block, min(n, (b + 1) * block)):
+        for t in range(b * block, min(n, (b + 1) * block)):
+            i = visit[t]
             start, stop = indptr[i], indptr[i + 1]
             m = stop - start
             if m < 3:
@@ -200,3 +201,18 @@ def pca_rows(points, indptr, indices, evals, normals):  # pragma: no cover - com
             for j in range(start, stop):
                 s = add_centred(s, points, indices[j], mx, my, mz)
             eig3_moments(s[0], s[1], s[2], s[3], s[4], s[5], m, a, v, evals, normals, i)
+
+
+def pca_rows(points, indptr, indices, evals, normals, visit=None):
+    """Eigenvalues (ascending) and smallest-eigenvalue eigenvectors of the covariance of every
+    CSR row ``indices[indptr[i]:indptr[i + 1]]`` of ``points`` into ``evals[i]``, ``normals[i]``
+    (NaN for rows of fewer than 3 points).
+
+    ``visit`` (a permutation of the rows) is the order the rows are computed in, not what
+    they are: rows visited in a spatial order read neighbours their predecessors just read
+    (a million k-NN rows in a randomly ordered cloud gather 30 M coordinates from random
+    places otherwise); each row's sums are the same, bit for bit, in any order.
+    """
+    if visit is None:
+        visit = np.arange(indptr.shape[0] - 1, dtype=np.int64)
+    _pca_visit(points, indptr, indices, visit, evals, normals)

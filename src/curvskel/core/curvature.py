@@ -165,7 +165,7 @@ def compute_curvature(points, neighborhoods: Neighborhoods, *, viewpoint=None,
     else:
         evals = np.empty((n, 3))
         normals = np.empty((n, 3))
-        pca_rows(pts, neighborhoods.indptr, neighborhoods.indices, evals, normals)
+        pca_rows(pts, neighborhoods.indptr, neighborhoods.indices, evals, normals, visit=neighborhoods.visit)
         sizes = neighborhoods.sizes
     curvature = np.empty(n)
     if viewpoint is not None:

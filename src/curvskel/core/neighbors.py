@@ -65,9 +65,11 @@ class Neighborhoods:
         demand.
     """
 
-    __slots__ = ("_indptr", "_indices", "_sizes", "method", "parameters", "grid", "balls")
+    __slots__ = ("_indptr", "_indices", "_sizes", "method", "parameters", "grid", "balls", "visit",
+                 "by_distance")
 
-    def __init__(self, indptr, indices, method: str, parameters: dict, *, grid=None, balls=None):
+    def __init__(self, indptr, indices, method: str, parameters: dict, *, grid=None, balls=None,
+                 visit=None, by_distance=None):
         self._indptr = indptr
         self._indices = indices
         self._sizes = None
@@ -75,6 +77,11 @@ class Neighborhoods:
         self.parameters = parameters
         self.grid = grid
         self.balls = balls
+        # how the rows were found, for the passes over them (not what they are): the rows in a
+        # spatial order (every row once), and which rows are sorted by increasing distance
+        # (their last entry the farthest, by the distance radii() measures)
+        self.visit = visit
+        self.by_distance = by_distance
 
     def _build(self):
         if self.balls is not None:
@@ -172,7 +179,7 @@ class Neighborhoods:
         """
         pts = np.ascontiguousarray(points, dtype=np.float64)
         if rows is None:
-            rows = np.arange(self.n_points)
+            rows = np.arange(self.n_points) if self.visit is None else self.visit
             out = np.zeros(self.n_points)
         else:
             rows = np.asarray(rows, dtype=np.int64)
@@ -183,16 +190,23 @@ class Neighborhoods:
             valid, (h, w) = self.grid
             window_radii(pts, valid, h, w, self.parameters["window"] // 2, rows, out)
         else:
-            _farthest(pts, self.indptr, self.indices, rows, out)
+            last = self.by_distance if self.by_distance is not None else np.zeros(0, dtype=np.bool_)
+            _farthest(pts, self.indptr, self.indices, rows, last, out)
         return out
 
 
 @numba.njit(parallel=True, cache=True)
-def _farthest(points, indptr, indices, rows, out):  # pragma: no cover - compiled
+def _farthest(points, indptr, indices, rows, last, out):  # pragma: no cover - compiled
+    """Distance from each ``points[rows[t]]`` to its farthest listed neighbour; a row ``i``
+    with ``last[i]`` (``last`` may be empty) is sorted by increasing distance, so only its
+    last entry is measured (the same sum of squares, so the same distance)."""
     for t in numba.prange(rows.shape[0]):
         i = rows[t]
         best = 0.0
-        for j in range(indptr[i], indptr[i + 1]):
+        first = indptr[i]
+        if last.shape[0] > 0 and last[i] and indptr[i + 1] > first:
+            first = indptr[i + 1] - 1
+        for j in range(first, indptr[i + 1]):
             q = indices[j]
             dx = points[q, 0] - points[i, 0]
             dy = points[q, 1] - points[i, 1]
@@ -293,12 +307,23 @@ def neighbors_knn(points, k: int, *, valid=None) -> Neighborhoods:
     k = check_positive_int(k, "k", minimum=3)
     if k > len(idx):
         raise ValueError(f"`k` must not exceed the number of valid points ({len(idx)}); got {k}")
-    nn = nearest_rows(pts, idx, k, np.empty((len(idx), k), dtype=_index_dtype(len(pts))))
+    visit = np.empty(len(pts), dtype=np.int64)
+    nn, tree_rows, spatial = _nearest(pts, idx, k, np.empty((len(idx), k), dtype=_index_dtype(len(pts))),
+                                      visit=visit[:len(idx)])
     counts = np.zeros(len(pts), dtype=np.int64)
     counts[idx] = k
     indptr = np.concatenate([[0], np.cumsum(counts)])
     indices = nn.reshape(-1)
-    return Neighborhoods(indptr, indices, "knn", {"k": k})
+    # rows the grid settled are sorted by the distance radii() measures; the kd-tree's by its own
+    by_distance = np.zeros(len(pts), dtype=bool)
+    by_distance[idx] = True
+    by_distance[idx[tree_rows]] = False
+    if spatial and len(idx) < len(pts):  # the invalid points' (empty) rows last
+        invalid = np.ones(len(pts), dtype=bool)
+        invalid[idx] = False
+        visit[len(idx):] = np.flatnonzero(invalid)
+    return Neighborhoods(indptr, indices, "knn", {"k": k}, visit=visit if spatial else None,
+                         by_distance=by_distance)
 
 
 @numba.njit(cache=True)
@@ -450,6 +475,14 @@ def nearest_rows(points, idx, k, out, at=None):
     """The ``k`` nearest of the valid points ``idx`` (the point itself first, then by
     distance; the caller's indices) into ``out``: row ``j`` for ``idx[j]``, or with ``at``
     (distinct positions into ``idx``) for ``idx[at[j]]``. Returns ``out``.
+    """
+    return _nearest(points, idx, k, out, at)[0]
+
+
+def _nearest(points, idx, k, out, at=None, visit=None):
+    """:func:`nearest_rows`, and the rows (positions into ``out``) the kd-tree answered, and
+    whether ``visit`` (``len(idx)`` entries, without ``at``) got the points in the grid's
+    cell order (not when the grid is degenerate).
 
     A cell grid settles (nearly) every row exactly (``_cellgrid.knn_rows``); a
     kd-tree of the valid points answers the rest, in blocks, so that the
@@ -457,7 +490,9 @@ def nearest_rows(points, idx, k, out, at=None):
     """
     pts = np.ascontiguousarray(points, dtype=np.float64)
     idx = np.asarray(idx, dtype=np.int64)
-    rest = knn_rows(pts, idx, k, out, probes=None if at is None else np.asarray(at, dtype=np.int64))
+    rest = knn_rows(pts, idx, k, out, probes=None if at is None else np.asarray(at, dtype=np.int64),
+                    visit=visit)
+    spatial = rest is not None and visit is not None and at is None
     if rest is None:
         rest = np.arange(len(out))
     if rest.size:
@@ -469,7 +504,7 @@ def nearest_rows(points, idx, k, out, at=None):
             rows = rest[start:start + _QUERY_BLOCK]
             _, found = tree.query(pts[idx[rows if at is None else at[rows]]], k=k, workers=-1)
             out[rows] = target[back[found]]
-    return out
+    return out, rest, spatial
 
 
 def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) -> float:
