@@ -6,8 +6,12 @@ Writes a seeded 10 201-point sheet (``dented_sheet``, 0.2 x 0.2 m at 2 mm) as
 XYZ, runs the command once to fill numba's cache (the first run after an
 install compiles), then ``--repeat`` times in fresh processes, and reports the
 median wall time of the whole command (interpreter start, imports, reading,
-analysis, writing the three result files), and of ``import curvskel.cli``
-alone.
+analysis, writing the result files), of ``curvskel --version`` and
+``curvskel --help``, of ``import curvskel.cli`` alone, and the floor any
+command that runs one cached numba function pays here (``import numba`` and
+loading numba's target, which imports ``scipy.linalg``). The kinds of run are
+interleaved (one of each, then again) so that a shared machine's load hits
+them alike; the 1-minute load average before and after is recorded.
 """
 
 from __future__ import annotations
@@ -34,6 +38,10 @@ def _wall(cmd) -> float:
     return time.perf_counter() - t
 
 
+def _line(label, times) -> str:
+    return f"| {label} | {statistics.median(times):.2f} | {min(times):.2f}–{max(times):.2f} |"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=9)
@@ -54,9 +62,20 @@ def main() -> None:
             exe = shutil.which("curvskel") or "curvskel"
         cmd = [exe, "analyze", str(cloud), "--out", str(Path(tmp) / "r0"), "--quiet"]
         first = _wall(cmd)
-        runs = [_wall([exe, "analyze", str(cloud), "--out", str(Path(tmp) / f"r{i + 1}"), "--quiet"])
-                for i in range(args.repeat)]
-        imports = [_wall([sys.executable, "-c", "import curvskel.cli"]) for _ in range(args.repeat)]
+        floor_py = Path(tmp) / "floor.py"
+        floor_py.write_text("import numba, numpy as np\n@numba.njit(cache=True)\ndef f(a):\n    return a.sum()\n"
+                            "f(np.ones(3))\n", encoding="utf-8")
+        _wall([sys.executable, str(floor_py)])  # fills its cache
+        load_before = os.getloadavg()[0]
+        kinds = {"analyze": [], "version": [], "help": [], "import": [], "floor": []}
+        for i in range(args.repeat):
+            kinds["analyze"].append(_wall([exe, "analyze", str(cloud), "--out", str(Path(tmp) / f"r{i + 1}"),
+                                           "--quiet"]))
+            kinds["version"].append(_wall([exe, "--version"]))
+            kinds["help"].append(_wall([exe, "--help"]))
+            kinds["import"].append(_wall([sys.executable, "-c", "import curvskel.cli"]))
+            kinds["floor"].append(_wall([sys.executable, str(floor_py)]))
+        load_after = os.getloadavg()[0]
         n_points = sum(1 for _ in cloud.open())
     info = machine_info()
     lines = [
@@ -74,10 +93,14 @@ def main() -> None:
         "| run | median s | min–max s |",
         "|---|---:|---:|",
         f"| first run (fills numba's cache in this environment; compiles if empty) | {first:.2f} | — |",
-        f"| later runs, cache warm (x{args.repeat}) | {statistics.median(runs):.2f} | "
-        f"{min(runs):.2f}–{max(runs):.2f} |",
-        f"| `python -c \"import curvskel.cli\"` (x{args.repeat}) | {statistics.median(imports):.2f} | "
-        f"{min(imports):.2f}–{max(imports):.2f} |",
+        _line(f"later runs, cache warm (x{args.repeat})", kinds["analyze"]),
+        _line(f"`curvskel --version` (x{args.repeat})", kinds["version"]),
+        _line(f"`curvskel --help` (x{args.repeat})", kinds["help"]),
+        _line(f"`python -c \"import curvskel.cli\"` (x{args.repeat})", kinds["import"]),
+        _line(f"floor: a script calling one cached numba function (x{args.repeat})", kinds["floor"]),
+        "",
+        f"1-minute load average {load_before:.2f} before the timed runs, {load_after:.2f} after "
+        f"(this machine's {info['usable_cores']} cores are shared with other jobs).",
     ]
     Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines))

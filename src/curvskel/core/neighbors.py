@@ -63,6 +63,15 @@ class Neighborhoods:
         radius lists 100-450 neighbours a point: 0.5 GB and more for a million
         points); the curvature and ``sizes`` come from it, the lists only on
         demand.
+    visit : (N,) ndarray of int64 or None
+        For k nearest neighbours found on the cell grid: every row once, in the
+        grid's cell order (a spatial order), the order the passes over the rows
+        (PCA, radii) visit them in so that they read memory nearby; it changes
+        no number.
+    by_distance : (N,) ndarray of bool or None
+        For k nearest neighbours: the rows sorted by increasing distance by the
+        same sum of squares :meth:`radii` takes (those the grid settled; the
+        kd-tree's rest are sorted by its own), whose last entry is the farthest.
     """
 
     __slots__ = ("_indptr", "_indices", "_sizes", "method", "parameters", "grid", "balls", "visit",
