@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -231,6 +232,7 @@ def main() -> None:
         _open3d_main(args.open3d_child, args.repeat)
         return
     start = datetime.now(timezone.utc)
+    load_before = os.getloadavg()[0]
     import tempfile
 
     from curvskel import analyze
@@ -262,6 +264,7 @@ def main() -> None:
     steps = decimated(sim, (1, 2, 3, 4))
     real = real_frames(args.repeat)
     info = machine_info()
+    info["load"] = (load_before, os.getloadavg()[0])
     write(args, start, info, stage, o3d, runs, steps, real)
 
 
@@ -274,7 +277,9 @@ def write(args, start, info, stage, o3d, runs, steps, real):
         f"{start:%Y-%m-%d %H:%M} UTC. Machine: {info['cpu']}, {info['cores']} cores "
         f"({info['usable_cores']} usable), {info['ram_gib']:.1f} GiB RAM, Linux {info['kernel']}; Python "
         f"{info['python']}, curvskel {v['curvskel']}, numpy {v['numpy']}, scipy {v['scipy']}, numba {v['numba']}, "
-        f"open3d {o3d.get('version', 'not run: ' + o3d.get('error', '?'))}.",
+        f"open3d {o3d.get('version', 'not run: ' + o3d.get('error', '?'))}. 1-minute load average "
+        f"{info['load'][0]:.2f} at the start, {info['load'][1]:.2f} at the end (the machine is shared with "
+        "other jobs).",
         "",
         "## Curvature stage (per frame, median over frames of the median of repeats)",
         "",

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -150,6 +151,7 @@ def main() -> None:
     import tempfile
 
     start = datetime.now(timezone.utc)
+    load_before = os.getloadavg()[0]
     results: dict = {}
     versions = {}
     for tool in TOOLS:
@@ -174,13 +176,16 @@ def main() -> None:
                     entry["acc"] = accuracy(path, ref_pgeof if tool == "pgeof" else ref_c, ref_n)
                     print(n, tool, entry["s"][-1], entry["acc"], flush=True)
     info = machine_info()
+    load_after = os.getloadavg()[0]
     lines = [
         "# curvskel and its peers: normals + curvature, k = 30",
         "",
         f"Written by `benchmarks/bench_peers.py --sizes {' '.join(map(str, args.sizes))} --repeat {args.repeat}`, "
         f"started {start:%Y-%m-%d %H:%M} UTC. Machine: {info['cpu']}, {info['usable_cores']} usable cores, "
         f"{info['ram_gib']:.1f} GiB RAM, Python {info['python']}. Versions: "
-        + ", ".join(f"{t} {v or 'not installed'}" for t, v in versions.items()) + ".",
+        + ", ".join(f"{t} {v or 'not installed'}" for t, v in versions.items()) + ". "
+        f"1-minute load average {load_before:.2f} before the runs, {load_after:.2f} after (the machine is "
+        "shared with other jobs: compare the ratios, measured in the same rounds).",
         "",
         "Each cell: one fresh process per (tool, repeat), repeats interleaved; wall seconds from coordinates "
         "to curvature and normals, median and min–max. Accuracy on 2 000 points against the float64 numpy "
