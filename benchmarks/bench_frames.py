@@ -70,7 +70,8 @@ def _median_time(fn, repeat, *args, **kwargs):
 
 
 def curvature_stage(clouds, windows, repeat=3):
-    from curvskel.core.curvature import _pca, compute_curvature
+    from curvskel._kernels.eigen import pca_rows as _pca
+    from curvskel.core.curvature import compute_curvature
     from curvskel.core.neighbors import neighbors_window
 
     rows = []
