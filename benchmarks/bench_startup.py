@@ -88,7 +88,7 @@ def main() -> None:
         "to see the first run's compilation.",
         "",
         f"`curvskel analyze sheet.xyz --out DIR --quiet` on a {n_points:,}-point XYZ file, each run a new "
-        "process (interpreter start, imports, reading, analysis, the three result files).",
+        "process (interpreter start, imports, reading, analysis, the result files).",
         "",
         "| run | median s | min–max s |",
         "|---|---:|---:|",
