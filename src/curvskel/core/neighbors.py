@@ -10,12 +10,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
-from .._kernels.cellgrid import RadiusCells, _index_dtype, knn_rows
+from .._kernels.cellgrid import RadiusCells, _index_dtype
 from .._kernels.eigen import pca_rows
 from .._kernels.stats import median
 from .._validation import as_points, check_positive, check_positive_int, check_shape
+from ._nearest import _nearest, _tree, morton_order, nearest_rows
 
 __all__ = ["Neighborhoods", "morton_order", "neighbors_knn", "neighbors_radius", "neighbors_window",
            "point_spacing", "planar_rows"]
@@ -32,8 +32,6 @@ SPACING_K = 25
 PLANAR_RATIO = 0.6
 #: Largest neighbourhood :func:`planar_rows` grows to.
 MAX_PLANAR_K = 385
-#: kd-tree queries per block (bounds the temporary arrays of a k-NN search).
-_QUERY_BLOCK = 65_536
 
 
 class Neighborhoods:
@@ -64,11 +62,22 @@ class Neighborhoods:
         radius lists 100-450 neighbours a point: 0.5 GB and more for a million
         points); the curvature and ``sizes`` come from it, the lists only on
         demand.
+    visit : (N,) ndarray of int64 or None
+        For k nearest neighbours found on the cell grid: every row once, in the
+        grid's cell order (a spatial order), the order the passes over the rows
+        (PCA, radii) visit them in so that they read memory nearby; it changes
+        no number.
+    by_distance : (N,) ndarray of bool or None
+        For k nearest neighbours: the rows sorted by increasing distance by the
+        same sum of squares :meth:`radii` takes (those the grid settled; the
+        kd-tree's rest are sorted by its own), whose last entry is the farthest.
     """
 
-    __slots__ = ("_indptr", "_indices", "_sizes", "method", "parameters", "grid", "balls")
+    __slots__ = ("_indptr", "_indices", "_sizes", "method", "parameters", "grid", "balls", "visit",
+                 "by_distance")
 
-    def __init__(self, indptr, indices, method: str, parameters: dict, *, grid=None, balls=None):
+    def __init__(self, indptr, indices, method: str, parameters: dict, *, grid=None, balls=None,
+                 visit=None, by_distance=None):
         self._indptr = indptr
         self._indices = indices
         self._sizes = None
@@ -76,6 +85,11 @@ class Neighborhoods:
         self.parameters = parameters
         self.grid = grid
         self.balls = balls
+        # how the rows were found, for the passes over them (not what they are): the rows in a
+        # spatial order (every row once), and which rows are sorted by increasing distance
+        # (their last entry the farthest, by the distance radii() measures)
+        self.visit = visit
+        self.by_distance = by_distance
 
     def _build(self):
         if self.balls is not None:
@@ -173,7 +187,7 @@ class Neighborhoods:
         """
         pts = np.ascontiguousarray(points, dtype=np.float64)
         if rows is None:
-            rows = np.arange(self.n_points)
+            rows = np.arange(self.n_points) if self.visit is None else self.visit
             out = np.zeros(self.n_points)
         else:
             rows = np.asarray(rows, dtype=np.int64)
@@ -184,16 +198,23 @@ class Neighborhoods:
             valid, (h, w) = self.grid
             window_radii(pts, valid, h, w, self.parameters["window"] // 2, rows, out)
         else:
-            _farthest(pts, self.indptr, self.indices, rows, out)
+            last = self.by_distance if self.by_distance is not None else np.zeros(0, dtype=np.bool_)
+            _farthest(pts, self.indptr, self.indices, rows, last, out)
         return out
 
 
 @numba.njit(parallel=True, cache=True)
-def _farthest(points, indptr, indices, rows, out):  # pragma: no cover - compiled
+def _farthest(points, indptr, indices, rows, last, out):  # pragma: no cover - compiled
+    """Distance from each ``points[rows[t]]`` to its farthest listed neighbour; a row ``i``
+    with ``last[i]`` (``last`` may be empty) is sorted by increasing distance, so only its
+    last entry is measured (the same sum of squares, so the same distance)."""
     for t in numba.prange(rows.shape[0]):
         i = rows[t]
         best = 0.0
-        for j in range(indptr[i], indptr[i + 1]):
+        first = indptr[i]
+        if last.shape[0] > 0 and last[i] and indptr[i + 1] > first:
+            first = indptr[i + 1] - 1
+        for j in range(first, indptr[i + 1]):
             q = indices[j]
             dx = points[q, 0] - points[i, 0]
             dy = points[q, 1] - points[i, 1]
@@ -202,38 +223,6 @@ def _farthest(points, indptr, indices, rows, out):  # pragma: no cover - compile
             if d > best:
                 best = d
         out[i] = np.sqrt(best)
-
-
-def morton_order(points) -> NDArray[np.int64]:
-    """Permutation that sorts ``points`` along a Morton (Z-order) curve.
-
-    Neighbours in space become neighbours in memory, so a kd-tree built and
-    queried in this order touches far fewer cache lines: on a million points
-    in random order the search runs about twice as fast. The results do not
-    depend on it (only the order of equidistant neighbours may change).
-    """
-    pts = np.asarray(points, dtype=np.float64)
-    if len(pts) == 0:
-        return np.zeros(0, dtype=np.int64)
-    lo = pts.min(axis=0)
-    span = float(np.ptp(pts, axis=0).max()) or 1.0
-    q = np.minimum(((pts - lo) / span * (2**21 - 1)).astype(np.uint64), np.uint64(2**21 - 1))
-    code = np.zeros(len(pts), dtype=np.uint64)
-    for axis in range(3):
-        x = q[:, axis]
-        x = (x | (x << np.uint64(32))) & np.uint64(0x1F00000000FFFF)
-        x = (x | (x << np.uint64(16))) & np.uint64(0x1F0000FF0000FF)
-        x = (x | (x << np.uint64(8))) & np.uint64(0x100F00F00F00F00F)
-        x = (x | (x << np.uint64(4))) & np.uint64(0x10C30C30C30C30C3)
-        x = (x | (x << np.uint64(2))) & np.uint64(0x1249249249249249)
-        code |= x << np.uint64(axis)
-    return np.argsort(code, kind="stable")
-
-
-def _tree(points):
-    # points arrive Morton-sorted: the sliding-midpoint (unbalanced) build is
-    # faster and its queries no slower
-    return cKDTree(points, balanced_tree=False, compact_nodes=False)
 
 
 def _valid_subset(points, valid):
@@ -290,12 +279,23 @@ def neighbors_knn(points, k: int, *, valid=None) -> Neighborhoods:
     k = check_positive_int(k, "k", minimum=3)
     if k > len(idx):
         raise ValueError(f"`k` must not exceed the number of valid points ({len(idx)}); got {k}")
-    nn = nearest_rows(pts, idx, k, np.empty((len(idx), k), dtype=_index_dtype(len(pts))))
+    visit = np.empty(len(pts), dtype=np.int64)
+    nn, tree_rows, spatial = _nearest(pts, idx, k, np.empty((len(idx), k), dtype=_index_dtype(len(pts))),
+                                      visit=visit[:len(idx)])
     counts = np.zeros(len(pts), dtype=np.int64)
     counts[idx] = k
     indptr = np.concatenate([[0], np.cumsum(counts)])
     indices = nn.reshape(-1)
-    return Neighborhoods(indptr, indices, "knn", {"k": k})
+    # rows the grid settled are sorted by the distance radii() measures; the kd-tree's by its own
+    by_distance = np.zeros(len(pts), dtype=bool)
+    by_distance[idx] = True
+    by_distance[idx[tree_rows]] = False
+    if spatial and len(idx) < len(pts):  # the invalid points' (empty) rows last
+        invalid = np.ones(len(pts), dtype=bool)
+        invalid[idx] = False
+        visit[len(idx):] = np.flatnonzero(invalid)
+    return Neighborhoods(indptr, indices, "knn", {"k": k}, visit=visit if spatial else None,
+                         by_distance=by_distance)
 
 
 @numba.njit(cache=True)
@@ -441,32 +441,6 @@ def _knn_rows(neighborhoods, n, rows, k):
     if neighborhoods.n_points != n:
         raise ValueError(f"`neighborhoods` has {neighborhoods.n_points} rows but `points` has {n} points")
     return neighborhoods.indices[neighborhoods.indptr[rows][:, None] + np.arange(k)]
-
-
-def nearest_rows(points, idx, k, out, at=None):
-    """The ``k`` nearest of the valid points ``idx`` (the point itself first, then by
-    distance; the caller's indices) into ``out``: row ``j`` for ``idx[j]``, or with ``at``
-    (distinct positions into ``idx``) for ``idx[at[j]]``. Returns ``out``.
-
-    A cell grid settles (nearly) every row exactly (``_cellgrid.knn_rows``); a
-    kd-tree of the valid points answers the rest, in blocks, so that the
-    distances and int64 indices it returns never exist for the whole cloud.
-    """
-    pts = np.ascontiguousarray(points, dtype=np.float64)
-    idx = np.asarray(idx, dtype=np.int64)
-    rest = knn_rows(pts, idx, k, out, probes=None if at is None else np.asarray(at, dtype=np.int64))
-    if rest is None:
-        rest = np.arange(len(out))
-    if rest.size:
-        order = morton_order(pts[idx])
-        tree = _tree(pts[idx[order]])
-        back = order.astype(out.dtype)
-        target = idx.astype(out.dtype)
-        for start in range(0, len(rest), _QUERY_BLOCK):
-            rows = rest[start:start + _QUERY_BLOCK]
-            _, found = tree.query(pts[idx[rows if at is None else at[rows]]], k=k, workers=-1)
-            out[rows] = target[back[found]]
-    return out
 
 
 def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) -> float:
