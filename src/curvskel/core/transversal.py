@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .._kernels.stats import otsu_threshold_values
+
 __all__ = [
     "TransversalProfile",
     "Branches",
@@ -225,10 +227,8 @@ def _split(values, ratio, log=False):
     fin = np.isfinite(v) & (v > 0)
     if fin.sum() < 2 or np.ptp(v[fin]) <= 0:
         return out
-    from skimage.filters import threshold_otsu
-
     x = np.log(v[fin]) if log else v[fin]
-    t = threshold_otsu(x) if fin.sum() > 2 else x.mean()
+    t = otsu_threshold_values(x) if fin.sum() > 2 else x.mean()  # skimage's threshold_otsu, bit for bit
     hi = np.zeros(len(v), dtype=bool)
     hi[fin] = x > t
     lo = fin & ~hi
