@@ -12,12 +12,38 @@ from the cells. :func:`knn_rows` finds exact k nearest neighbours on the same gr
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+from contextvars import ContextVar
+
 import numba
 import numpy as np
 
 from .eigen import NO_MOMENTS, add_centred, eig3_moments
 
-__all__ = ["RadiusCells", "cell_offsets", "knn_rows", "sort_cells"]
+__all__ = ["RadiusCells", "cell_offsets", "current_origin", "grid_origin", "knn_rows", "sort_cells"]
+
+#: The corner every cell grid of this context is anchored at (None: each grid at its points'
+#: lowest corner); set by :func:`grid_origin`.
+_ORIGIN: ContextVar = ContextVar("curvskel_grid_origin", default=None)
+
+
+def current_origin():
+    """The origin set by the innermost :func:`grid_origin` (a copy), or None."""
+    o = _ORIGIN.get()
+    return None if o is None else o.copy()
+
+
+@contextmanager
+def grid_origin(origin):
+    """``with grid_origin(corner):`` every cell grid of :func:`sort_cells` (radius
+    neighbourhoods, octree leaves, thinning voxels) starts at ``corner`` instead of its
+    points' lowest corner, so that a part of a cloud is cut into the very cells of the
+    whole (a survey's tiles: :mod:`curvskel.tiles`). None leaves the grids as they are."""
+    token = _ORIGIN.set(None if origin is None else np.asarray(origin, dtype=np.float64).reshape(3).copy())
+    try:
+        yield
+    finally:
+        _ORIGIN.reset(token)
 
 
 @numba.njit(cache=True, inline="always")
@@ -307,7 +333,7 @@ def knn_rows(points, idx, k, out, probes=None):
     area = float(spans[0] * spans[1]) if spans[1] > 0 else float(spans[0] ** 2)
     edge = float(np.sqrt(target * max(area, 1e-300) / n)) if area > 0 else 1.0
     for _ in range(2):
-        cells = sort_cells(points, idx, edge)
+        cells = sort_cells(points, idx, edge, anchored=False)
         if cells is None:
             return None
         per_cell = n / len(cells[1])
@@ -315,7 +341,7 @@ def knn_rows(points, idx, k, out, probes=None):
             break
         edge *= float(np.sqrt(target / per_cell))
     else:
-        cells = sort_cells(points, idx, edge)
+        cells = sort_cells(points, idx, edge, anchored=False)
         if cells is None:
             return None
     order, keys_u, starts, stops, dims, lo = cells
@@ -432,7 +458,7 @@ def _keys(points, idx, lo, edge, d1, d2, out):  # pragma: no cover - compiled
         out[s] = (c0 * d1 + c1) * d2 + c2
 
 
-def sort_cells(points, idx, edge):
+def sort_cells(points, idx, edge, *, anchored: bool = True):
     """The points ``points[idx]`` (finite, at least one) grouped by their cell of a grid of cubes of edge ``edge``.
 
     Returns ``(order, keys_u, starts, stops, dims, lo)``: ``idx[order]`` are the points in cell
@@ -442,9 +468,17 @@ def sort_cells(points, idx, edge):
     (cell numbers ``floor((p - lo) / edge) + 1``, at most ``dims - 2``). None when the grid
     would have more than 2**62 cells (``edge`` tiny against the extent). The keys are computed
     in one compiled pass (a million points: 8 MB, where the coordinates' floor and integer
-    copies were 80 MB of temporaries).
+    copies were 80 MB of temporaries). Inside :func:`grid_origin` (and ``anchored``) ``lo``
+    is that origin, which must not lie above any of the points.
     """
-    lo, _, top = _extent(points, idx, float(edge))
+    lo, hi, top = _extent(points, idx, float(edge))
+    origin = _ORIGIN.get() if anchored else None
+    if origin is not None:
+        if np.any(origin > lo):
+            raise ValueError(f"the grid origin {origin.tolist()} lies above a point's coordinates "
+                             f"(lowest corner {lo.tolist()}); give a corner at or below every point")
+        lo = origin
+        top = np.floor((hi - lo) / float(edge))
     dims_f = top + 3  # in float, before an int64 cast could overflow
     if float(dims_f[0]) * float(dims_f[1]) * float(dims_f[2]) > 2.0**62:
         return None

@@ -71,6 +71,9 @@ class CurvatureScale:
         Thinning: voxel edge in cloud units, or the pixel step of an organized cloud.
     n_points : int
         Valid points of the thinned cloud.
+    spread : float
+        The thinned cloud's median in-plane variance (``MIN_SPREAD_FRACTION``
+        of it marks a neighbourhood cut by the border of the data).
     """
 
     radius: float
@@ -81,6 +84,7 @@ class CurvatureScale:
     sigma: float
     step: float
     n_points: int
+    spread: float = float("nan")
 
     def to_dict(self) -> dict:
         return {"radius": self.radius, "seed": self.seed_threshold, "boundary": self.boundary_threshold,
@@ -133,17 +137,20 @@ def _voxel_groups(points, idx, cell):
     return order[starts], voxel
 
 
-def _whole(field, valid):
+def _whole(field, valid, typical=None):
     """The field's curvature, NaN where the neighbourhood spreads less than
-    ``MIN_SPREAD_FRACTION`` of the median in-plane variance (cut by the data's border)."""
+    ``MIN_SPREAD_FRACTION`` of the median in-plane variance (``typical``, measured here when
+    not given: cut by the data's border); and that median."""
     spread = field.eigenvalues[:, 1] + field.eigenvalues[:, 2]
-    ok = valid & np.isfinite(spread)
-    typical = np.median(spread[ok]) if ok.any() else 0.0
-    return np.where(spread >= MIN_SPREAD_FRACTION * typical, field.curvature, np.nan)
+    if typical is None:
+        ok = valid & np.isfinite(spread)
+        typical = float(np.median(spread[ok])) if ok.any() else 0.0
+    return np.where(spread >= MIN_SPREAD_FRACTION * typical, field.curvature, np.nan), typical
 
 
 def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, window: int | None = None,
-                     direction=None, octaves: int = MAX_OCTAVES, bins: int = HISTOGRAM_BINS) -> list[CurvatureScale]:
+                     direction=None, octaves: int = MAX_OCTAVES, bins: int = HISTOGRAM_BINS,
+                     frozen=None) -> list[CurvatureScale]:
     """The cloud's curvature at the coarser scales of the ladder (:func:`scale_radii`).
 
     Parameters
@@ -165,6 +172,12 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
         Most coarser scales.
     bins : int, optional
         Histogram bins of each scale's Otsu threshold.
+    frozen : sequence of CurvatureScale, optional
+        The ladder decided beforehand on a whole survey
+        (:class:`~curvskel.core.plan.SurveyPlan`): exactly these radii, with
+        their thresholds, median, deviation, spread and point count, on this
+        part of it (``extent``, ``octaves`` and ``bins`` are then unused, and
+        no scale is left out).
 
     Returns
     -------
@@ -186,8 +199,10 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
     out: list[CurvatureScale] = []
     reps = np.arange(vidx.size)  # positions into vidx of the current thinned cloud
     owner = np.arange(vidx.size)  # for each valid point, its representative's position in `reps`
-    for j, r in enumerate(scale_radii(radius, extent, octaves=octaves), start=1):
+    radii = scale_radii(radius, extent, octaves=octaves) if frozen is None else [sc.radius for sc in frozen]
+    for j, r in enumerate(radii, start=1):
         step = 2**j
+        typical = None if frozen is None else frozen[j - 1].spread
         if cloud.organized:
             h, w = cloud.shape
             if step >= min(h, w):
@@ -200,7 +215,7 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
                   else neighbors_radius(sub.points, r, valid=sub.valid, shape=sub.shape))
             field = compute_curvature(sub.points, nb, viewpoint=cloud.viewpoint) if cloud.viewpoint is not None \
                 else compute_curvature(sub.points, nb, direction=direction)
-            field_c = _whole(field, sub.valid)
+            field_c, typical = _whole(field, sub.valid, typical)
             # every pixel takes the curvature of the nearest kept pixel
             rows = np.minimum((np.arange(h) + step // 2) // step, hs - 1)
             cols = np.minimum((np.arange(w) + step // 2) // step, ws - 1)
@@ -211,7 +226,7 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
         else:
             cell = spacing * step
             groups = _voxel_groups(cloud.points, vidx[reps], cell)
-            if groups is None or groups[0].size < MIN_SCALE_POINTS:
+            if groups is None or (frozen is None and groups[0].size < MIN_SCALE_POINTS):
                 break
             first, inverse = groups
             reps = reps[first]
@@ -219,13 +234,18 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
             sub_pts = cloud.points[vidx[reps]]
             nb = neighbors_radius(sub_pts, r)
             field = compute_curvature(sub_pts, nb, direction=direction)
-            sub_c = _whole(field, np.ones(len(sub_pts), dtype=bool))
+            sub_c, typical = _whole(field, np.ones(len(sub_pts), dtype=bool), typical)
             c = np.full(n, np.nan)
             c[vidx] = sub_c[owner]
             thinned, n_sub = cell, int(reps.size)
+        if frozen is not None:  # the survey's decisions, on this part of it
+            f = frozen[j - 1]
+            out.append(CurvatureScale(r, c, f.seed_threshold, f.boundary_threshold, f.median, f.sigma,
+                                      thinned, f.n_points, f.spread))
+            continue
         if not np.isfinite(sub_c).any():
             break
         rule = hysteresis_thresholds(sub_c, bins=bins)
         out.append(CurvatureScale(r, c, rule["seed"], rule["boundary"], rule["median"], rule["sigma"],
-                                  thinned, n_sub))
+                                  thinned, n_sub, typical))
     return out

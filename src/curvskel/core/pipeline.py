@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from .._kernels.cellgrid import current_origin, grid_origin
 from .._kernels.stats import median
 from .._threads import threads_record
 from .._validation import (
@@ -33,7 +34,10 @@ from .multiscale import MAX_OCTAVES, curvature_scales
 from .neighbors import (
     point_spacing,
 )
-from .reference import Plane, ReferenceSurface, fit_plane
+from .plan import LEAF_SPACINGS, SurveyPlan
+from .plan import base_plane as _base_plane
+from .plan import plane_sample as _plane_sample
+from .reference import Plane, ReferenceSurface
 from .regions import FOOTPRINT_FRACTION, MIN_REGION_POINTS, find_regions
 from .result import Analysis, Deformation
 from .scale import (
@@ -55,16 +59,9 @@ __all__ = ["Analysis", "Deformation", "analyze", "reference_surface", "MIN_CLOUD
 
 #: Fewer valid points than this cannot describe a surface with a deformation on it.
 MIN_CLOUD_POINTS = 20
-#: Octree leaf size, in mean point spacings: leaves of 1.25 spacings (about 1.6
-#: points a leaf; random points percolate from 0.75) connect every point to its
-#: neighbours on even samplings (grids, jittered grids, Poisson-disk, random
-#: points); uneven ones grow it until the surface is one piece
-#: (:func:`curvskel.core.adjacency.adjacency_connected`).
-LEAF_SPACINGS = 1.25
 #: A user-given neighbourhood in which the noise alone would give more curvature
 #: than this earns a warning (the automatic scale aims at NOISE_CURVATURE_TARGET).
 NOISE_WARNING_CURVATURE = 4 * NOISE_CURVATURE_TARGET
-_PLANE_SAMPLE = 20_000
 _HEIGHT_BLOCK = 65_536
 
 
@@ -109,7 +106,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             min_points: int = MIN_REGION_POINTS, min_depth: float | None = None,
             footprint_fraction: float = FOOTPRINT_FRACTION, leaf: float | None = None,
             reference=None, scale: ScaleChoice | None = None, octaves: int | None = None,
-            rng: int = 0, intrinsics=None, depth_scale: float | None = None) -> Analysis:
+            rng: int = 0, intrinsics=None, depth_scale: float | None = None,
+            plan: SurveyPlan | None = None) -> Analysis:
     """Find the deformations of a mostly flat surface and their curvature skeletons.
 
     Parameters
@@ -186,6 +184,14 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     depth_scale : float, optional
         Raw depth units per metre of a depth-image ``data``, as Open3D's
         ``depth_scale`` (see :func:`~curvskel.from_depth`).
+    plan : SurveyPlan, optional
+        Whole-survey decisions made beforehand (:func:`curvskel.core.plan.survey_plan`):
+        its scale, base plane, thresholds, leaf, coarser scales and grid
+        anchor instead of this cloud's, so that a part of a survey (a tile)
+        gives every deformation it holds as the whole survey does
+        (:mod:`curvskel.tiles`). Not with ``k``, ``radius``, ``window``,
+        ``scale``, ``leaf``, ``seed_threshold``, ``boundary_threshold``,
+        ``octaves`` or ``reference``; unstructured clouds only.
 
     Returns
     -------
@@ -205,10 +211,17 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     >>> result.n_deformations, result.deformations[0].description.kind
     (1, 'dent')
     """
+    if plan is not None and not _anchored(plan):  # once more, on the plan's cell grids
+        with grid_origin(plan.anchor):
+            return analyze(**locals())
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
     cloud = as_cloud(data, intrinsics=intrinsics, depth_scale=depth_scale)
     _check_size(cloud)
+    if plan is not None:
+        scale, leaf = _planned(plan, cloud, {
+            "k": k, "radius": radius, "window": window, "scale": scale, "leaf": leaf, "octaves": octaves,
+            "seed_threshold": seed_threshold, "boundary_threshold": boundary_threshold, "reference": reference})
     bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth = _check_options(
         bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth,
         seed_threshold, boundary_threshold)
@@ -221,8 +234,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     timings["neighborhoods"] = time.perf_counter() - t0
     # Eq. 1-5: the surface's plane, then PCA curvature and normals facing the sensor
     with _timed(timings, "curvature"):
-        sample = _plane_sample(vpts, rng)
-        plane = _base_plane(cloud, sample)
+        sample = _plane_sample(vpts, rng) if plan is None else None
+        plane = _base_plane(cloud, sample) if plan is None else plan.plane
         field_ = _curvature(cloud, nb, plane)
         local = _measure_scale(cloud, nb, choice, rng)
         if local.areas is not None:  # listed neighbourhoods freed before the graph is built
@@ -230,8 +243,10 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     # Eq. 6-7: histogram, Otsu and noise thresholds, level curves
     with _timed(timings, "threshold"):
         c = field_.curvature
-        rule = hysteresis_thresholds(c, bins=bins, seed_threshold=seed_threshold,
-                                     boundary_threshold=boundary_threshold)
+        rule = (hysteresis_thresholds(c, bins=bins, seed_threshold=seed_threshold,
+                                      boundary_threshold=boundary_threshold) if plan is None else
+                hysteresis_thresholds(c, bins=bins, seed_threshold=plan.seed_threshold,
+                                      boundary_threshold=plan.boundary_threshold))
         levels = curvature_levels(c, rule["boundary"], n_levels=n_levels)
     # §3.2, "Initialization": octree leaves and their 26-adjacency (pixels: 8-adjacency)
     with _timed(timings, "adjacency"):
@@ -247,13 +262,16 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             # against a reference scan the displacement's own candidates (patches of significant
             # displacement, of any width) find what the coarser curvature scales would
             octaves = MAX_OCTAVES if choice is not None and displacement is None else 0
-        scales = _coarser_scales(cloud, plane, sample, local, octaves, bins)
+        scales = (_coarser_scales(cloud, plane, sample, local, octaves, bins) if plan is None else
+                  curvature_scales(cloud, local.reach, local.spacing, extent=plan.extent, direction=plane.normal,
+                                   frozen=plan.scales))
     # §3.1-3.2, lines 14-25: regions grown from the critical points, their footprints
     with _timed(timings, "regions"):
         search = find_regions(pts, c, graph, seed_threshold=rule["seed"], boundary_threshold=rule["boundary"],
                               radius=local.reach, valid=valid, up=plane.normal,
                               footprint_fraction=footprint_fraction, min_points=min_points,
-                              min_depth=min_depth, displacement=displacement, scales=scales, noise=local.noise)
+                              min_depth=min_depth, displacement=displacement, scales=scales, noise=local.noise,
+                              survey=None if plan is None else plan.region_numbers())
     # lines 26-30 and §4.1: the curvature skeleton of each region, and its description
     with _timed(timings, "skeleton_and_describe"):
         deformations, region_labels, boundary_mask = _deformations(cloud, c, graph, search, field_, nb,
@@ -265,6 +283,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
                              min_depth=min_depth, footprint_fraction=footprint_fraction,
                              seed_threshold=seed_threshold, boundary_threshold=boundary_threshold,
                              rng=rng, octaves=octaves)
+    if plan is not None:
+        parameters["plan"] = plan.to_dict()
     thresholds = {"otsu": rule["otsu"], "noise_floor": rule["noise_floor"], "seed_floor": rule["seed_floor"],
                   "seed": float(rule["seed"]), "boundary": float(rule["boundary"]),
                   "levels": level_edges(c, rule["boundary"], n_levels).tolist(), "bins": bins}
@@ -281,6 +301,14 @@ def _timed(timings: dict, name: str):
     t = time.perf_counter()
     yield
     timings[name] = time.perf_counter() - t
+
+
+def _anchored(plan) -> bool:
+    """Whether the cell grids of this call already start at the plan's anchor."""
+    if not isinstance(plan, SurveyPlan):
+        return True  # _planned says what is wrong with it
+    origin = current_origin()
+    return origin is not None and bool(np.array_equal(origin, np.asarray(plan.anchor, dtype=np.float64)))
 
 
 def _check_size(cloud: PointCloud) -> None:
@@ -317,21 +345,18 @@ def _check_duplicates(vpts) -> int:
     return n_dup
 
 
-def _plane_sample(vpts, rng):
-    """At most ``_PLANE_SAMPLE`` valid points, for the base plane and the search extent."""
-    return vpts if len(vpts) <= _PLANE_SAMPLE else vpts[
-        np.random.default_rng(rng).choice(len(vpts), _PLANE_SAMPLE, replace=False)]
-
-
-def _base_plane(cloud: PointCloud, sample) -> Plane:
-    """The surface's plane, its normal towards the sensor when the cloud has a viewpoint."""
-    up = None
-    if cloud.viewpoint is not None:
-        up = cloud.viewpoint - sample.mean(axis=0)
-    try:
-        return fit_plane(sample, up=up)
-    except ValueError as exc:
-        raise ValueError(f"the valid points do not span a surface: {exc}") from None
+def _planned(plan, cloud: PointCloud, given: dict):
+    """The ``scale`` and ``leaf`` a :class:`~curvskel.core.plan.SurveyPlan` fixes (an error
+    when an option it decides is given too, or the cloud is organized)."""
+    if not isinstance(plan, SurveyPlan):
+        raise TypeError(f"`plan` must be a SurveyPlan (from curvskel.core.plan.survey_plan); got {type(plan).__name__}")
+    clash = [name for name, v in given.items() if v is not None]
+    if clash:
+        raise ValueError(f"`plan` fixes the scale, leaf, thresholds and coarser scales; do not give "
+                         f"{', '.join('`' + n + '`' for n in clash)} with it")
+    if cloud.organized:
+        raise ValueError("`plan` is for unstructured clouds (a survey's points); analyse an organized frame without it")
+    return plan.scale, plan.leaf
 
 
 def _curvature(cloud: PointCloud, nb, plane: Plane) -> CurvatureField:

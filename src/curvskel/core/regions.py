@@ -217,7 +217,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                  boundary_threshold: float, radius: float, valid=None, up=None,
                  footprint_fraction: float = FOOTPRINT_FRACTION, min_points: int = MIN_REGION_POINTS,
                  min_depth: float | None = None, displacement=None, scales=(), noise: float = 0.0,
-                 footprint=measure_footprint) -> RegionSearch:
+                 footprint=measure_footprint, survey=None) -> RegionSearch:
     """Deformations of the surface: curvature candidates turned into measured footprints.
 
     Parameters
@@ -266,6 +266,13 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         :class:`~curvskel.core.footprint.Rejection` saying why it is none.
         Default :func:`~curvskel.core.footprint.measure_footprint`; give
         another to change the footprint rule and keep the search.
+    survey : mapping, optional
+        The whole-cloud numbers of a survey these points are a part of
+        (:meth:`curvskel.core.plan.SurveyPlan.region_numbers`): ``median`` and
+        ``sigma`` of the first scale's curvature (the candidates'
+        significance), ``edge`` (the median graph edge) and ``n_valid`` (the
+        valid points, against each coarser scale's ``n_points``). Default:
+        measured on these points.
 
     Returns
     -------
@@ -329,10 +336,12 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                               boundary_threshold=boundary_threshold)
     rejected = {r.value: 0 for r in (Rejection.TOO_SMALL, Rejection.TOO_SHALLOW, Rejection.MERGED,
                                      Rejection.NO_RIM)}
+    survey = {} if survey is None else survey
     surface, candidates, n_curv = _surface(pts, ok, adjacency, candidates, up=up, fraction=footprint_fraction,
                                            min_depth=min_depth, displacement=displacement, noise=noise,
-                                           min_points=min_points)
-    queue = _queue(c, candidates, n_curv, radius, scales, surface.graph, min_points, int(np.count_nonzero(ok)))
+                                           min_points=min_points, edge=survey.get("edge"))
+    queue = _queue(c, candidates, n_curv, radius, scales, surface.graph, min_points,
+                   survey.get("n_valid", int(np.count_nonzero(ok))), survey.get("median"), survey.get("sigma"))
     claimed, accepted = _measure_all(queue, surface, footprint, rejected, min_points=min_points,
                                      min_depth=min_depth, noise=noise)
     accepted = _split_all(accepted, surface, c, claimed, rejected, min_points=min_points,
@@ -355,7 +364,8 @@ def _reject(rejected: dict, reason: Rejection) -> None:
     rejected[reason.value] = rejected.get(reason.value, 0) + 1
 
 
-def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displacement, noise, min_points):
+def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displacement, noise, min_points,
+             edge=None):
     """The :class:`~curvskel.core.footprint.Surface` every candidate is measured on; with
     ``displacement``, its own candidates added after the curvature's (whose
     number is returned too)."""
@@ -367,16 +377,17 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
     if h_ref is not None:
         hs_ref = ring_mean(h_ref)
         candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points)
-    edge = median(graph.data) if graph.nnz else None
+    if edge is None:
+        edge = median(graph.data) if graph.nnz else None
     surface = Surface(pts, ok, graph, ring_mean, up=up, fraction=fraction, min_depth=min_depth,
                       displacement=h_ref, smoothed=hs_ref, sensor_noise=float(noise), edge=edge)
     return surface, candidates, n_curv
 
 
-def _queue(c, candidates, n_curv, radius, scales, graph, min_points, n_ok):
+def _queue(c, candidates, n_curv, radius, scales, graph, min_points, n_ok, median_c=None, sigma=None):
     """Every scale's candidates, ``(significance, members, radius, curvature, smallest)``,
     the most significant first; the displacement's candidates (NaN) after the curvature's."""
-    queue = [q + (min_points,) for q in _candidates(c, candidates, n_curv, radius)]
+    queue = [q + (min_points,) for q in _candidates(c, candidates, n_curv, radius, median_c, sigma)]
     for level in scales:
         labels = grow_regions(level.curvature, graph, seed_threshold=level.seed_threshold,
                               boundary_threshold=level.boundary_threshold)

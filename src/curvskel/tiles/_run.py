@@ -1,0 +1,318 @@
+"""``analyze_tiled``: a survey cut into tiles, each a task, the results written as tiles finish."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._version import __version__
+from ..core.plan import SurveyPlan, survey_plan
+from ..io._atomic import atomic_write
+from ..io.output import _clean, _json_default, output_errors, staged
+from ._cut import TileGrid, cut_cloud, cut_las, read_cut, read_window
+from ._window import analyze_tile, tile_halo
+
+__all__ = ["TiledAnalysis", "analyze_tiled", "plan_tiles", "PLAN_TILES", "TILES_DIR"]
+
+#: The work folder inside ``out``: the cut survey (``cells/``), the plan and one file per finished tile.
+TILES_DIR = "tiles"
+#: Tiles the plan is decided on when none is given (spread evenly over the survey).
+PLAN_TILES = 4
+#: A tile's window (its square and the halo) may hold at most this many times the square's area.
+MAX_WINDOW_RATIO = 25.0
+#: The analyze options a tiled run passes on (the plan fixes the rest).
+TILE_OPTIONS = ("bins", "n_levels", "n_paths", "min_points", "min_depth", "footprint_fraction", "rng")
+
+
+@dataclass(frozen=True, eq=False)
+class TiledAnalysis:
+    """What :func:`analyze_tiled` found.
+
+    Attributes
+    ----------
+    deformations : list of dict
+        Every deformation once, as in ``analysis.json`` (indices into the
+        survey's points, in file order), with ``tile`` (the one that owns its
+        critical point) and ``footprint`` (its points).
+    plan : SurveyPlan
+        The whole-survey decisions every tile was analysed with.
+    grid : TileGrid
+        The tiles.
+    halo : float
+        The halo around each tile (:func:`~curvskel.tiles.tile_halo`).
+    tiles : list of dict
+        Per tile: its window, points, times its window grew, deformations, seconds.
+    parameters : dict
+        Everything that produced the result (``analysis.json``'s ``parameters``).
+    n_computed, n_reused : int
+        Tiles analysed by this call, and taken from an interrupted run's results.
+    """
+
+    deformations: list
+    plan: SurveyPlan
+    grid: TileGrid
+    halo: float
+    tiles: list
+    parameters: dict
+    n_computed: int = 0
+    n_reused: int = 0
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def n_deformations(self) -> int:
+        return len(self.deformations)
+
+    def to_dict(self) -> dict:
+        """The ``analysis.json`` document of the survey."""
+        return {"curvskel_version": __version__, "input": self.parameters["input"],
+                "parameters": self.parameters, "n_deformations": self.n_deformations,
+                "tiles": [{k: v for k, v in t.items() if k != "deformations"} | {
+                    "n_deformations": len(t["deformations"])} for t in self.tiles],
+                "timings_s": self.timings, "deformations": self.deformations}
+
+
+def _identity(data, tile: float) -> dict:
+    if isinstance(data, (str, os.PathLike)):
+        p = Path(data)
+        st = p.stat()
+        return {"source": str(p.resolve()), "bytes": st.st_size, "mtime_ns": st.st_mtime_ns, "tile": tile}
+    pts = np.ascontiguousarray(data.points if hasattr(data, "points") else np.asarray(data, dtype=np.float64))
+    return {"source": "array", "sha256": hashlib.sha256(pts.tobytes()).hexdigest()[:16], "tile": tile}
+
+
+def _cut(data, cells: Path, tile: float, identity: dict) -> TileGrid:
+    """The survey cut into cells: a LAS/LAZ file streamed by chunks; anything else read whole."""
+    from ..io import as_cloud, read_cloud
+
+    if isinstance(data, (str, os.PathLike)):
+        if Path(data).suffix.lower() in (".las", ".laz"):
+            return cut_las(data, cells, tile, identity)
+        cloud = read_cloud(data)
+    else:
+        cloud = as_cloud(data)
+    if cloud.organized:
+        raise ValueError("tiles are for unstructured surveys; analyse an organized frame with analyze")
+    return cut_cloud(cloud.points[cloud.valid], cells, tile, identity)
+
+
+def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES, rng: int = 0, **kwargs) -> SurveyPlan:
+    """The survey plan decided on ``n_tiles`` whole tiles spread over the survey.
+
+    The sampling rule: among the tiles holding at least half the median
+    tile's points (no sliver at the survey's edge), ``n_tiles`` at evenly
+    spaced positions of their (i, j) order; their points together, at full
+    density, in survey order. The grid anchor is the survey's lowest corner
+    and the ladder's extent its smaller XY side.
+    """
+    names = sorted(counts, key=lambda k: tuple(map(int, k.split("_"))))
+    sizes = np.array([counts[k] for k in names], dtype=np.float64)
+    full = [k for k, s in zip(names, sizes) if s >= 0.5 * np.median(sizes)]
+    picks = [full[int(round(t))] for t in np.linspace(0, len(full) - 1, min(n_tiles, len(full)))]
+    picks = list(dict.fromkeys(picks))
+    parts = []
+    for name in picks:
+        i, j = map(int, name.split("_"))
+        parts.append(read_window(cells, grid, grid.core(i, j)))
+    pts = np.concatenate([p for p, _ in parts])
+    gid = np.concatenate([g for _, g in parts])
+    pts = pts[np.argsort(gid, kind="stable")]
+    extent = float(min(grid.hi[0] - grid.lo[0], grid.hi[1] - grid.lo[1]))
+    sample = {"rule": f"{len(picks)} whole tiles spread evenly over the survey (of those with at least half "
+                      "the median tile's points)", "tiles": [list(map(int, n.split("_"))) for n in picks],
+              "n_points": int(len(pts))}
+    return survey_plan(pts, anchor=grid.lo, extent=extent, rng=rng, sample=sample, **kwargs)
+
+
+def _key(plan: SurveyPlan, grid: TileGrid, options: dict, identity: dict) -> str:
+    text = json.dumps(_clean({"plan": plan.to_dict(), "grid": grid.to_dict(), "options": options,
+                              "input": identity, "version": __version__}), default=_json_default, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _write_json(path: Path, doc) -> None:
+    text = json.dumps(_clean(doc), default=_json_default, indent=1, allow_nan=False)
+    atomic_write(path, lambda fh: fh.write(text), text=True)
+
+
+def _finished(path: Path, key: str):
+    if not path.exists():
+        return None
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return doc if doc.get("key") == key else None
+
+
+def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | None = None,
+                  scheduler: str | None = None, plan: SurveyPlan | None = None, resume: bool = False,
+                  progress: Callable[[int, int], None] | None = None, keep_cells: bool = False,
+                  **options) -> TiledAnalysis:
+    """Analyse a survey tile by tile (each tile a task), with one plan for all of them.
+
+    Parameters
+    ----------
+    data : str or os.PathLike, PointCloud or (N, 3) array_like
+        A LAS/LAZ file (streamed by chunks: no process holds more than a
+        chunk, or its tiles' windows), any other cloud file (read whole,
+        then cut) or a cloud in memory.
+    tile : float
+        Side of the square XY tiles, in the cloud's units.
+    out : str or os.PathLike, optional
+        Result folder: ``analysis.json`` of the whole survey (whole or absent,
+        as :func:`~curvskel.io.write_results`) and ``tiles/``: the cut survey,
+        the plan, one ``TILE.json`` per finished tile (written as it finishes:
+        the per-tile manifest ``resume`` reads). Default: a temporary folder.
+    client : dask.distributed.Client, optional
+        Run the tiles on this client's cluster.
+    workers : int, optional
+        Else on a ``LocalCluster`` of this many processes (0 or None: in this process).
+    scheduler : str, optional
+        Else on the scheduler at this address.
+    plan : SurveyPlan, optional
+        The whole-survey decisions (:func:`curvskel.core.plan.survey_plan`);
+        default :func:`plan_tiles` (a few whole tiles).
+    resume : bool, optional
+        Keep the cut survey, the plan and every finished tile of an
+        interrupted run into ``out`` made with the same input, tile and options.
+    progress : callable, optional
+        Called ``progress(done, total)`` as tiles finish.
+    keep_cells : bool, optional
+        Keep ``tiles/cells`` (the cut survey) after a complete run.
+    **options
+        ``bins``, ``n_levels``, ``n_paths``, ``min_points``, ``min_depth``,
+        ``footprint_fraction``, ``rng`` of :func:`~curvskel.analyze`.
+
+    Returns
+    -------
+    TiledAnalysis
+
+    Notes
+    -----
+    Halo rule: every tile is analysed on its square grown on each side by
+    ``tile_halo(plan)`` = the curvature's support (the coarsest radius of the
+    plan's ladder plus its voxel's diagonal) + the footprint's reach
+    (``REACH_RADII`` coarsest radii, the reference ring and the widened
+    candidate, plus the height smoothing's graph rings). A deformation is
+    reported by the tile owning its critical point; one whose measurement
+    reaches the window's edge grows the window (:func:`analyze_tile`).
+    """
+    bad = sorted(set(options) - set(TILE_OPTIONS))
+    if bad:
+        raise TypeError(f"analyze_tiled takes the analyze options {', '.join(TILE_OPTIONS)}; got {', '.join(bad)}")
+    tile = float(tile)
+    if not np.isfinite(tile) or tile <= 0:
+        raise ValueError(f"`tile` must be a positive tile side in the cloud's units; got {tile:g}")
+    t0 = time.perf_counter()
+    tmp = None
+    if out is None:
+        tmp = out = tempfile.mkdtemp(prefix="curvskel-tiles-")
+    out = Path(out)
+    work = out / TILES_DIR
+    cells = work / "cells"
+    try:
+        with output_errors(out):
+            work.mkdir(parents=True, exist_ok=True)
+            identity = _identity(data, tile)
+            done = read_cut(cells, identity) if resume else None
+            if done is None:
+                if not resume and work.exists():
+                    for p in work.glob("tile_*.json"):
+                        p.unlink()
+                grid = _cut(data, cells, tile, identity)
+                counts = read_cut(cells, identity)[1]
+            else:
+                grid, counts = done
+            saved = work / "plan.json"
+            if plan is None and resume and saved.exists():
+                doc = json.loads(saved.read_text(encoding="utf-8"))
+                plan = SurveyPlan.from_dict(doc["plan"]) if doc.get("input") == identity else None
+            if plan is None:
+                plan = plan_tiles(cells, grid, counts, rng=options.get("rng", 0))
+            _write_json(saved, {"plan": plan.to_dict(), "input": identity})
+            halo = tile_halo(plan)
+            _check_halo(grid, halo)
+            key = _key(plan, grid, options, identity)
+            result = _run(cells, grid, counts, plan, options, key, work, client=client, workers=workers,
+                          scheduler=scheduler, resume=resume, progress=progress)
+            records, n_computed, n_reused = result
+            timings = {"total": time.perf_counter() - t0}
+            tiled = _assemble(records, plan, grid, halo, options, identity, key, n_computed, n_reused, timings)
+            if tmp is None:
+                stage = staged(out)
+                with stage:
+                    _write_json(stage.path / "analysis.json", tiled.to_dict())
+            if not keep_cells:
+                shutil.rmtree(cells, ignore_errors=True)
+            return tiled
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _check_halo(grid: TileGrid, halo: float) -> None:
+    """An error when every tile would read far more of its neighbours' points than its own."""
+    if grid.nx * grid.ny > 1 and (grid.size + 2 * halo) ** 2 > MAX_WINDOW_RATIO * grid.size ** 2:
+        raise ValueError(f"`tile` = {grid.size:g} is small against the halo of {halo:.3g} the plan needs "
+                         f"(its curvature scales and footprints): each tile would read over {MAX_WINDOW_RATIO:g} "
+                         f"times its own points; give a tile of at least {2 * halo / (np.sqrt(MAX_WINDOW_RATIO) - 1):.3g}")
+
+
+def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers, scheduler, resume, progress):
+    """Every tile's record (taken from a finished run's files when resuming), in (i, j) order."""
+    from ..sequence._distributed import dask_client, ordered_map
+
+    names = sorted(counts, key=lambda k: tuple(map(int, k.split("_"))))
+    records: dict[str, dict] = {}
+    todo = []
+    for name in names:
+        doc = _finished(work / f"tile_{name}.json", key) if resume else None
+        if doc is not None:
+            records[name] = doc
+        else:
+            todo.append(name)
+    n_reused = len(records)
+    total = len(names)
+
+    def finish(name, rec):
+        rec["key"] = key
+        _write_json(work / f"tile_{name}.json", rec)  # as it finishes: the manifest of this tile
+        records[name] = rec
+        if progress is not None:
+            progress(len(records), total)
+
+    def ij(name):
+        return tuple(map(int, name.split("_")))
+
+    if client is None and scheduler is None and not workers:
+        for name in todo:
+            finish(name, analyze_tile(str(cells), grid, *ij(name), plan, options))
+    else:
+        with dask_client(client, scheduler, workers, len(todo)) as c:
+            for k, _, rec in ordered_map(c, analyze_tile, range(len(todo)),
+                                         lambda k: (str(cells), grid, *ij(todo[k])),
+                                         shared={"plan": plan}, options=options):
+                finish(todo[k], rec)
+    return [records[n] for n in names], len(todo), n_reused
+
+
+def _assemble(records, plan, grid, halo, options, identity, key, n_computed, n_reused, timings) -> TiledAnalysis:
+    found = []
+    for rec in records:
+        for d in sorted(rec["deformations"], key=lambda d: d["critical_point"]["index"]):
+            found.append(d)
+    for k, d in enumerate(found):
+        d["id"] = k
+    parameters = {"curvskel_version": __version__, "input": identity, "tile": grid.size, "halo": halo,
+                  "grid": grid.to_dict(), "plan": plan.to_dict(), "options": dict(options), "key": key,
+                  "n_tiles": len(records)}
+    return TiledAnalysis(found, plan, grid, halo, list(records), parameters, n_computed, n_reused, timings)

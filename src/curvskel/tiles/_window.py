@@ -1,0 +1,131 @@
+"""One tile's task: its window of the survey analysed with the plan, grown until what it owns is whole."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..core.footprint import SMOOTHING_PASSES
+from ..core.pipeline import MIN_CLOUD_POINTS, analyze
+from ._cut import TileGrid, read_window
+
+__all__ = ["tile_halo", "analyze_tile", "REACH_RADII"]
+
+#: What a footprint's measurement reads beyond the footprint, in curvature radii of the
+#: scale that measured it: the reference ring at graph distance (r, 2r] and one radius more
+#: for the curvature candidate widened by r.
+REACH_RADII = 3.0
+
+
+def tile_halo(plan) -> float:
+    """The halo of every tile: the plan's curvature support (the coarsest radius and
+    its voxel) plus the footprint's reach (``REACH_RADII`` first-scale radii and the
+    height smoothing's graph rings). A deformation that needs more (a wide one, or
+    one measured at a coarser scale, reaching past it) grows its window."""
+    return float(_margin(plan, plan.scale.radius))
+
+
+def _margin(plan, radius: float) -> float:
+    """How far beyond its footprint a deformation measured at ``radius`` reads points."""
+    return plan.support + REACH_RADII * radius + 2 * SMOOTHING_PASSES * plan.leaf
+
+
+def _boxes(analysis, plan):
+    """Each deformation's XY box grown by what its measurement reads, ``(x0, y0, x1, y1)``."""
+    pts = analysis.cloud.points
+    out = []
+    for d in analysis.deformations:
+        xy = pts[d.region.indices, :2]
+        r = d.region.radius if np.isfinite(d.region.radius) else plan.scale.radius
+        m = _margin(plan, r)
+        lo, hi = xy.min(axis=0) - m, xy.max(axis=0) + m
+        out.append((lo[0], lo[1], hi[0], hi[1]))
+    return out
+
+
+def _overlap(a, b) -> bool:
+    return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
+
+
+def _cut_by(box, rect, grid: TileGrid) -> bool:
+    """Whether ``box`` reaches past a side of the window ``rect`` that is not the survey's own border."""
+    x0, y0, x1, y1 = rect
+    lo, hi = grid.lo, grid.hi
+    return ((box[0] < x0 and x0 > lo[0]) or (box[1] < y0 and y0 > lo[1])
+            or (box[2] >= x1 and x1 <= hi[0]) or (box[3] >= y1 and y1 <= hi[1]))
+
+
+def _owned(analysis, gid, grid: TileGrid, i: int, j: int):
+    pts = analysis.cloud.points
+    crit = np.array([d.region.critical for d in analysis.deformations], dtype=np.int64)
+    if crit.size == 0:
+        return np.zeros(0, dtype=bool)
+    ci, cj = grid.cells(pts[crit, :2])
+    return (ci == i) & (cj == j)
+
+
+def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> dict:
+    """Analyse tile ``(i, j)``: its square and a halo of ``tile_halo(plan)``, read from the
+    cut survey in ``cells``, with ``analyze(..., plan=plan, **options)``.
+
+    A deformation is this tile's when its critical point is. When the box a
+    deformation's measurement reads (its footprint grown by ``_margin``) reaches
+    a side of the window that is not the survey's border, and that deformation
+    is this tile's or its box meets one of this tile's, the window grows by one
+    halo on every side and the tile is analysed again, until none does (at the
+    latest when the window is the whole survey): no deformation is cut.
+
+    Returns
+    -------
+    dict
+        ``tile``, ``window`` (the rectangle analysed last), ``n_points`` (its
+        points), ``n_core`` (the tile's own), ``grown`` (times the window grew),
+        ``deformations`` (the owned ones' ``analysis.json`` entries, indices into
+        the survey, plus ``footprint``: their points), ``seconds``.
+    """
+    t0 = time.perf_counter()
+    halo = tile_halo(plan)
+    core = grid.core(i, j)
+    pad = halo
+    grown = 0
+    while True:
+        rect = (core[0] - pad, core[1] - pad, core[2] + pad, core[3] + pad)
+        pts, gid = read_window(cells, grid, rect)
+        whole = (rect[0] <= grid.lo[0] and rect[1] <= grid.lo[1] and rect[2] > grid.hi[0]
+                 and rect[3] > grid.hi[1])
+        ci, cj = grid.cells(pts[:, :2]) if len(pts) else (np.zeros(0, int), np.zeros(0, int))
+        n_core = int(np.count_nonzero((ci == i) & (cj == j)))
+        if n_core == 0 or len(pts) < MIN_CLOUD_POINTS:
+            return _record(i, j, rect, len(pts), n_core, grown, [], t0)
+        analysis = analyze(pts, plan=plan, **options)
+        owned = _owned(analysis, gid, grid, i, j)
+        boxes = _boxes(analysis, plan)
+        cut = [k for k, b in enumerate(boxes) if _cut_by(b, rect, grid)]
+        mine = np.flatnonzero(owned)
+        trouble = any(owned[k] or any(_overlap(boxes[k], boxes[m]) for m in mine) for k in cut)
+        if not trouble or whole:
+            break
+        pad += halo
+        grown += 1
+    pts_all = analysis.cloud.points
+    c = analysis.curvature.curvature
+    units = analysis.cloud.units
+    found = []
+    for k in mine:
+        d = analysis.deformations[k]
+        entry = d.to_dict(pts_all, c, units)
+        entry["critical_point"]["index"] = int(gid[d.region.critical])
+        entry["seed_index"] = int(gid[d.region.seed_index])
+        entry["boundary_indices"] = gid[d.region.boundary_indices].tolist()
+        entry["footprint"] = gid[d.region.indices].tolist()
+        for path in entry["paths"]:
+            path["indices"] = gid[np.asarray(path["indices"], dtype=np.int64)].tolist()
+        entry["tile"] = [i, j]
+        found.append(entry)
+    return _record(i, j, rect, len(pts), n_core, grown, found, t0)
+
+
+def _record(i, j, rect, n_points, n_core, grown, found, t0) -> dict:
+    return {"tile": [i, j], "window": [float(v) for v in rect], "n_points": int(n_points), "n_core": int(n_core),
+            "grown": int(grown), "deformations": found, "seconds": time.perf_counter() - t0}
