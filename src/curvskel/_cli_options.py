@@ -6,6 +6,7 @@ heavy at import (``curvskel --version`` stays fast).
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -177,3 +178,17 @@ def _nominal(reference, align, init, units, max_points, distance="nearest", regi
     return {"reference": read_reference(reference, units=units, max_points=max_points), "align": align,
             "init": None if init is None else read_transform(init), "distance": distance,
             "registration_error": registration_error}
+
+
+def _brief(result) -> dict:
+    """The ``--json`` summary: the analysis without per-point index lists."""
+    from .io.output import analysis_json
+
+    doc = json.loads(analysis_json(result))
+    doc.pop("histogram", None)
+    for d in doc["deformations"]:
+        d.pop("boundary_indices", None)
+        for p in d["paths"]:
+            for key in ("indices", "distance", "curvature", "height"):
+                p.pop(key, None)
+    return doc

@@ -16,6 +16,7 @@ import click
 from ._cli_options import (
     EXIT_USAGE,
     _analysis_options,
+    _brief,
     _camera_options,
     _depth_intrinsics,
     _fail,
@@ -25,6 +26,7 @@ from ._cli_options import (
     _quiet_option,
     _verbose_option,
 )
+from ._cli_tiles import _analyze_tiled, _tile_options, _tile_request
 from ._version import __version__
 
 __all__ = ["main", "cli"]
@@ -89,20 +91,6 @@ def _stage_report(folder: Path) -> Path | None:
         return None
 
 
-def _brief(result) -> dict:
-    """The ``--json`` summary: the analysis without per-point index lists."""
-    from .io.output import analysis_json
-
-    doc = json.loads(analysis_json(result))
-    doc.pop("histogram", None)
-    for d in doc["deformations"]:
-        d.pop("boundary_indices", None)
-        for p in d["paths"]:
-            for key in ("indices", "distance", "curvature", "height"):
-                p.pop(key, None)
-    return doc
-
-
 @cli.command()
 @click.argument("path", type=click.Path(path_type=Path))
 @click.option("--out", type=click.Path(path_type=Path), default=None,
@@ -121,12 +109,14 @@ def _brief(result) -> dict:
 @_nominal_options
 @_camera_options
 @_analysis_options
+@_tile_options
 def analyze(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy, depth_scale, max_depth, max_points,
             as_json, quiet, with_report, las, reference, align, init, distance, registration_error,
             reference_radius, **options):
     """Analyse one point cloud file: deformations, skeletons, descriptors.
 
     With --reference, against the nominal: a CAD mesh or a reference scan.
+    With --tile SIZE, a survey tile by tile (on Dask with --workers / --scheduler).
     """
     from .io import read_cloud
 
@@ -135,6 +125,9 @@ def analyze(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy, depth_s
     if nominal is not None and reference_radius is not None:
         nominal["reference_radius"] = reference_radius
     _check_out(out, [path] + ([reference] if reference is not None else []))
+    tiled = _tile_request(options)
+    if tiled is not None:  # a survey tile by tile (curvskel.tiles)
+        return _analyze_tiled(path, out, as_json, quiet, tiled, options)
     if with_report and out is None:
         _fail("--report needs --out DIR (the report is written beside the results)")
     if las and out is None:

@@ -92,7 +92,7 @@ def _append(folder: Path, grid: TileGrid, xyz, gid) -> None:
     rec = np.empty(len(order), dtype=CELL_DTYPE)
     rec["xyz"] = xyz[order]
     rec["gid"] = gid[order]
-    for s, e in zip(starts, stops):
+    for s, e in zip(starts, stops, strict=True):
         ci, cj = divmod(int(key[s]), grid.ny)
         with open(_cell_path(folder, ci, cj), "ab") as fh:
             rec[s:e].tofile(fh)

@@ -115,7 +115,7 @@ def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES
     """
     names = sorted(counts, key=lambda k: tuple(map(int, k.split("_"))))
     sizes = np.array([counts[k] for k in names], dtype=np.float64)
-    full = [k for k, s in zip(names, sizes) if s >= 0.5 * np.median(sizes)]
+    full = [k for k, s in zip(names, sizes, strict=True) if s >= 0.5 * np.median(sizes)]
     picks = [full[int(round(t))] for t in np.linspace(0, len(full) - 1, min(n_tiles, len(full)))]
     picks = list(dict.fromkeys(picks))
     parts = []

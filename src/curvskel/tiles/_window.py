@@ -48,12 +48,13 @@ def _overlap(a, b) -> bool:
     return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
 
 
-def _cut_by(box, rect, grid: TileGrid) -> bool:
-    """Whether ``box`` reaches past a side of the window ``rect`` that is not the survey's own border."""
+def _cut_sides(box, rect, grid: TileGrid) -> list[int]:
+    """The sides of the window ``rect`` (0 left, 1 bottom, 2 right, 3 top) that ``box`` reaches
+    past, but for the survey's own border."""
     x0, y0, x1, y1 = rect
     lo, hi = grid.lo, grid.hi
-    return ((box[0] < x0 and x0 > lo[0]) or (box[1] < y0 and y0 > lo[1])
-            or (box[2] >= x1 and x1 <= hi[0]) or (box[3] >= y1 and y1 <= hi[1]))
+    return [s for s, cut in enumerate((box[0] < x0 and x0 > lo[0], box[1] < y0 and y0 > lo[1],
+                                       box[2] >= x1 and x1 <= hi[0], box[3] >= y1 and y1 <= hi[1])) if cut]
 
 
 def _owned(analysis, gid, grid: TileGrid, i: int, j: int):
@@ -71,9 +72,10 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
 
     A deformation is this tile's when its critical point is. When the box a
     deformation's measurement reads (its footprint grown by ``_margin``) reaches
-    a side of the window that is not the survey's border, and that deformation
-    is this tile's or its box meets one of this tile's, the window grows by one
-    halo on every side and the tile is analysed again, until none does (at the
+    past a side of the window that is not the survey's border, and that
+    deformation is this tile's or its box meets one of this tile's (a cut
+    neighbour could claim its points), the window grows by one halo on each
+    side so reached and the tile is analysed again, until none is (at the
     latest when the window is the whole survey): no deformation is cut.
 
     Returns
@@ -87,13 +89,11 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
     t0 = time.perf_counter()
     halo = tile_halo(plan)
     core = grid.core(i, j)
-    pad = halo
+    pad = [halo] * 4  # left, bottom, right, top
     grown = 0
     while True:
-        rect = (core[0] - pad, core[1] - pad, core[2] + pad, core[3] + pad)
+        rect = (core[0] - pad[0], core[1] - pad[1], core[2] + pad[2], core[3] + pad[3])
         pts, gid = read_window(cells, grid, rect)
-        whole = (rect[0] <= grid.lo[0] and rect[1] <= grid.lo[1] and rect[2] > grid.hi[0]
-                 and rect[3] > grid.hi[1])
         ci, cj = grid.cells(pts[:, :2]) if len(pts) else (np.zeros(0, int), np.zeros(0, int))
         n_core = int(np.count_nonzero((ci == i) & (cj == j)))
         if n_core == 0 or len(pts) < MIN_CLOUD_POINTS:
@@ -101,12 +101,16 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
         analysis = analyze(pts, plan=plan, **options)
         owned = _owned(analysis, gid, grid, i, j)
         boxes = _boxes(analysis, plan)
-        cut = [k for k, b in enumerate(boxes) if _cut_by(b, rect, grid)]
         mine = np.flatnonzero(owned)
-        trouble = any(owned[k] or any(_overlap(boxes[k], boxes[m]) for m in mine) for k in cut)
-        if not trouble or whole:
+        sides = set()
+        for k, b in enumerate(boxes):
+            cut = _cut_sides(b, rect, grid)
+            if cut and (owned[k] or any(_overlap(b, boxes[m]) for m in mine)):
+                sides.update(cut)
+        if not sides:
             break
-        pad += halo
+        for side in sides:
+            pad[side] += halo
         grown += 1
     pts_all = analysis.cloud.points
     c = analysis.curvature.curvature
