@@ -2,7 +2,7 @@
 
 Run by hand (not a pytest test; needs ``curvskel[survey,dask]``)::
 
-    python benchmarks/bench_corridor.py --points 10e6 30e6 [--workers 1 2] [--tile 5] \\
+    python benchmarks/bench_corridor.py --points 10e6 30e6 [--workers 1 2] [--tile 10] \\
         [--out benchmarks/SURVEY.md]
 
 The corridor is ``--width`` m wide (default 10) at ``--spacing`` (default 1 cm,
@@ -162,7 +162,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=float, nargs="+", default=[10e6, 30e6])
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    ap.add_argument("--tile", type=float, default=5.0)
+    ap.add_argument("--tile", type=float, default=10.0)
     ap.add_argument("--every", type=float, default=4.0)
     ap.add_argument("--dir", default=None, help="where the LAZ files go (default: a temporary folder)")
     ap.add_argument("--json", default=None, help="append the raw results to this JSON-lines file")

@@ -21,12 +21,14 @@ from ..io.output import _clean, _json_default, output_errors, staged
 from ._cut import TileGrid, cut_cloud, cut_las, read_cut, read_window
 from ._window import analyze_tile, tile_halo
 
-__all__ = ["TiledAnalysis", "analyze_tiled", "plan_tiles", "PLAN_TILES", "TILES_DIR"]
+__all__ = ["TiledAnalysis", "analyze_tiled", "plan_tiles", "PLAN_POINTS", "PLAN_TILES", "TILES_DIR"]
 
 #: The work folder inside ``out``: the cut survey (``cells/``), the plan and one file per finished tile.
 TILES_DIR = "tiles"
-#: Tiles the plan is decided on when none is given (spread evenly over the survey).
+#: Tiles the plan is decided on when none is given (spread evenly over the survey) ...
 PLAN_TILES = 4
+#: ... the central square of each, so that they hold about this many points together.
+PLAN_POINTS = 1_000_000
 #: A tile's window (its square and the halo) may hold at most this many times the square's area.
 MAX_WINDOW_RATIO = 25.0
 #: The analyze options a tiled run passes on (the plan fixes the rest).
@@ -109,26 +111,30 @@ def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES
 
     The sampling rule: among the tiles holding at least half the median
     tile's points (no sliver at the survey's edge), ``n_tiles`` at evenly
-    spaced positions of their (i, j) order; their points together, at full
-    density, in survey order. The grid anchor is the survey's lowest corner
-    and the ladder's extent its smaller XY side.
+    spaced positions of their (i, j) order; of each, the central square
+    holding its share of ``PLAN_POINTS`` (the whole tile when smaller); their
+    points together, at full density, in survey order. The grid anchor is the
+    survey's lowest corner and the ladder's extent its smaller XY side.
     """
     names = sorted(counts, key=lambda k: tuple(map(int, k.split("_"))))
     sizes = np.array([counts[k] for k in names], dtype=np.float64)
     full = [k for k, s in zip(names, sizes, strict=True) if s >= 0.5 * np.median(sizes)]
     picks = [full[int(round(t))] for t in np.linspace(0, len(full) - 1, min(n_tiles, len(full)))]
     picks = list(dict.fromkeys(picks))
+    share = min(1.0, PLAN_POINTS / max(1.0, float(sum(counts[k] for k in picks))))
+    half = 0.5 * grid.size * np.sqrt(share)
     parts = []
     for name in picks:
-        i, j = map(int, name.split("_"))
-        parts.append(read_window(cells, grid, grid.core(i, j)))
+        x0, y0, x1, y1 = grid.core(*map(int, name.split("_")))
+        cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+        parts.append(read_window(cells, grid, (cx - half, cy - half, cx + half, cy + half)))
     pts = np.concatenate([p for p, _ in parts])
     gid = np.concatenate([g for _, g in parts])
     pts = pts[np.argsort(gid, kind="stable")]
     extent = float(min(grid.hi[0] - grid.lo[0], grid.hi[1] - grid.lo[1]))
-    sample = {"rule": f"{len(picks)} whole tiles spread evenly over the survey (of those with at least half "
-                      "the median tile's points)", "tiles": [list(map(int, n.split("_"))) for n in picks],
-              "n_points": int(len(pts))}
+    sample = {"rule": f"the central {2 * half:.6g} x {2 * half:.6g} square of {len(picks)} tiles spread evenly "
+                      "over the survey (of those with at least half the median tile's points)",
+              "tiles": [list(map(int, n.split("_"))) for n in picks], "n_points": int(len(pts))}
     return survey_plan(pts, anchor=grid.lo, extent=extent, rng=rng, sample=sample, **kwargs)
 
 
@@ -223,6 +229,8 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
         with output_errors(out):
             work.mkdir(parents=True, exist_ok=True)
             identity = _identity(data, tile)
+            timings: dict[str, float] = {}
+            t = time.perf_counter()
             done = read_cut(cells, identity) if resume else None
             if done is None:
                 if not resume and work.exists():
@@ -232,6 +240,8 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
                 counts = read_cut(cells, identity)[1]
             else:
                 grid, counts = done
+            timings["cut"] = time.perf_counter() - t
+            t = time.perf_counter()
             saved = work / "plan.json"
             if plan is None and resume and saved.exists():
                 doc = json.loads(saved.read_text(encoding="utf-8"))
@@ -239,13 +249,16 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             if plan is None:
                 plan = plan_tiles(cells, grid, counts, rng=options.get("rng", 0))
             _write_json(saved, {"plan": plan.to_dict(), "input": identity})
+            timings["plan"] = time.perf_counter() - t
+            t = time.perf_counter()
             halo = tile_halo(plan)
             _check_halo(grid, halo)
             key = _key(plan, grid, options, identity)
             result = _run(cells, grid, counts, plan, options, key, work, client=client, workers=workers,
                           scheduler=scheduler, resume=resume, progress=progress)
             records, n_computed, n_reused = result
-            timings = {"total": time.perf_counter() - t0}
+            timings["tiles"] = time.perf_counter() - t
+            timings["total"] = time.perf_counter() - t0
             tiled = _assemble(records, plan, grid, halo, options, identity, key, n_computed, n_reused, timings)
             if tmp is None:
                 stage = staged(out)

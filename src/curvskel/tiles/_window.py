@@ -10,12 +10,16 @@ from ..core.footprint import SMOOTHING_PASSES
 from ..core.pipeline import MIN_CLOUD_POINTS, analyze
 from ._cut import TileGrid, read_window
 
-__all__ = ["tile_halo", "analyze_tile", "REACH_RADII"]
+__all__ = ["tile_halo", "analyze_tile", "REACH_RADII", "RING_RADII"]
 
 #: What a footprint's measurement reads beyond the footprint, in curvature radii of the
 #: scale that measured it: the reference ring at graph distance (r, 2r] and one radius more
 #: for the curvature candidate widened by r.
 REACH_RADII = 3.0
+#: How far beyond its footprint a deformation's own points reach, in radii of its scale
+#: (its curvature candidate and reference ring): a neighbour measured wrongly can change it
+#: only by claiming or merging points within this.
+RING_RADII = 2.0
 
 
 def tile_halo(plan) -> float:
@@ -32,16 +36,20 @@ def _margin(plan, radius: float) -> float:
 
 
 def _boxes(analysis, plan):
-    """Each deformation's XY box grown by what its measurement reads, ``(x0, y0, x1, y1)``."""
+    """Each deformation's XY boxes ``(x0, y0, x1, y1)``: its footprint grown by what its
+    measurement reads (``_margin``), and grown by where its points could be claimed by
+    another (its candidate, widened by its radius, and its reference ring: ``RING_RADII``)."""
     pts = analysis.cloud.points
-    out = []
+    reads, claims = [], []
     for d in analysis.deformations:
         xy = pts[d.region.indices, :2]
         r = d.region.radius if np.isfinite(d.region.radius) else plan.scale.radius
+        lo, hi = xy.min(axis=0), xy.max(axis=0)
         m = _margin(plan, r)
-        lo, hi = xy.min(axis=0) - m, xy.max(axis=0) + m
-        out.append((lo[0], lo[1], hi[0], hi[1]))
-    return out
+        reads.append((lo[0] - m, lo[1] - m, hi[0] + m, hi[1] + m))
+        m = RING_RADII * r
+        claims.append((lo[0] - m, lo[1] - m, hi[0] + m, hi[1] + m))
+    return reads, claims
 
 
 def _overlap(a, b) -> bool:
@@ -73,8 +81,9 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
     A deformation is this tile's when its critical point is. When the box a
     deformation's measurement reads (its footprint grown by ``_margin``) reaches
     past a side of the window that is not the survey's border, and that
-    deformation is this tile's or its box meets one of this tile's (a cut
-    neighbour could claim its points), the window grows by one halo on each
+    deformation is this tile's or its box meets one of this tile's footprints
+    grown by ``RING_RADII`` radii (a cut neighbour could claim or merge its
+    points), the window grows by one halo on each
     side so reached and the tile is analysed again, until none is (at the
     latest when the window is the whole survey): no deformation is cut.
 
@@ -100,12 +109,12 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
             return _record(i, j, rect, len(pts), n_core, grown, [], t0)
         analysis = analyze(pts, plan=plan, **options)
         owned = _owned(analysis, gid, grid, i, j)
-        boxes = _boxes(analysis, plan)
+        reads, claims = _boxes(analysis, plan)
         mine = np.flatnonzero(owned)
         sides = set()
-        for k, b in enumerate(boxes):
+        for k, b in enumerate(reads):
             cut = _cut_sides(b, rect, grid)
-            if cut and (owned[k] or any(_overlap(b, boxes[m]) for m in mine)):
+            if cut and (owned[k] or any(_overlap(b, claims[m]) for m in mine)):
                 sides.update(cut)
         if not sides:
             break
