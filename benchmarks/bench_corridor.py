@@ -17,8 +17,8 @@ Measured: ``analyze_tiled(path, tile, workers=N)`` wall time (cutting,
 planning and the tiles; each worker count in a fresh process), points/s,
 peak resident memory of the biggest worker (``/proc`` VmHWM read at the end
 of every task) and of the client process, and the potholes found against the
-truth (a found deformation matches a pothole whose centre is within its
-radius of the critical point).
+truth (a found deformation matches a pothole when its centroid lies within
+the pothole's radius of its centre).
 """
 
 from __future__ import annotations
@@ -127,8 +127,8 @@ def run_one(path: str, tile: float, workers: int, out: str) -> dict:
         res = analyze_tiled(path, tile, out=out)
         wall = time.perf_counter() - t
         peaks = []
-    found = [{"xyz": d["critical_point"]["xyz"], "depth": d["depth"]["value"], "tile": d["tile"]}
-             for d in res.deformations]
+    found = [{"xyz": d["critical_point"]["xyz"], "centroid": d["centroid"]["value"], "depth": d["depth"]["value"],
+              "tile": d["tile"]} for d in res.deformations]
     return {"wall_s": wall, "cluster_start_s": started, "worker_peak_mib": peaks,
             "client_peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
             "tiles": len(res.tiles), "grown": sum(t["grown"] > 0 for t in res.tiles),
@@ -138,12 +138,15 @@ def run_one(path: str, tile: float, workers: int, out: str) -> dict:
 
 
 def score(truth: dict, found: list[dict]) -> dict:
+    """Potholes found: a deformation whose centroid lies within a pothole's radius of its
+    centre (the critical point, the largest curvature, sits on the rim, as often just
+    outside the radius as inside); the others are false."""
     off = np.asarray(truth["offset"])
     hit = set()
     false = 0
     depth_err = []
     for d in found:
-        x, y = d["xyz"][0] - off[0], d["xyz"][1] - off[1]
+        x, y = d["centroid"][0] - off[0], d["centroid"][1] - off[1]
         best = None
         for k, h in enumerate(truth["potholes"]):
             if np.hypot(x - h["x"], y - h["y"]) <= h["radius"]:
