@@ -53,10 +53,14 @@ def _tile_request(options: dict) -> dict | None:
     return req
 
 
-def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: dict):
-    """Run :func:`curvskel.tiles.analyze_tiled` and say what it found and wrote."""
+def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: dict, clash: dict):
+    """Run :func:`curvskel.tiles.analyze_tiled` and say what it found and wrote (an error for
+    the ``clash`` options given, which a tiled run does not take)."""
     from .tiles import analyze_tiled
 
+    given = [name for name, v in clash.items() if v is not None]
+    if given:
+        _fail(f"--tile does not take {', '.join(given)} (a survey in metres, analysed on its own)")
     if out is None:
         _fail("--tile needs --out DIR (the tiles' results are written as they finish)")
 
