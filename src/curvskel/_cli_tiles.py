@@ -84,6 +84,10 @@ def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: di
         units = "m"
         click.echo(f"{result.grid.n_points:,} points in {len(result.tiles)} tiles of {result.grid.size:g} {units} "
                    f"(halo {result.halo:.3g} {units}; {result.n_computed} analysed, {result.n_reused} resumed)")
+        failed = [t for t in result.tiles if "error" in t]
+        if failed:
+            click.echo(f"{len(failed)} tile(s) could not be analysed, e.g. tile {failed[0]['tile']}: "
+                       f"{failed[0]['error']}")
         if not result.deformations:
             click.echo("no deformation: nothing stands out of the surface noise")
         for d in result.deformations:

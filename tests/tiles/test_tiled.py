@@ -214,3 +214,15 @@ def test_cli_tile_errors(scene, tmp_path, args, match):
     run = CliRunner().invoke(cli, ["analyze", str(path), "--out", str(tmp_path / "o"), *args])
     assert run.exit_code == 2
     assert match in run.output
+
+
+def test_a_tile_of_stray_points_is_recorded_not_fatal(scene, plan, untiled, tmp_path):
+    """A few collinear stray points far from the sheet make a tile of their own whose window
+    has no plane to fit: that tile's error is recorded and the others are analysed."""
+    pts = scene.cloud.points
+    stray = np.column_stack([np.linspace(0.0, 0.01, 25) + pts[:, 0].max() + 1.0, np.full(25, pts[:, 1].min()),
+                             np.full(25, pts[:, 2].mean())])
+    res = analyze_tiled(np.vstack([pts, stray]), TILE, plan=plan, out=tmp_path / "s")
+    failed = [t for t in res.tiles if "error" in t]
+    assert len(failed) == 1 and "no neighbourhood could be fitted" in failed[0]["error"]
+    _same(res, untiled)

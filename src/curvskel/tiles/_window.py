@@ -93,7 +93,8 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
         ``tile``, ``window`` (the rectangle analysed last), ``n_points`` (its
         points), ``n_core`` (the tile's own), ``grown`` (times the window grew),
         ``deformations`` (the owned ones' ``analysis.json`` entries, indices into
-        the survey, plus ``footprint``: their points), ``seconds``.
+        the survey, plus ``footprint``: their points), ``seconds``; ``error`` when the
+        window could not be analysed (``analyze``'s one-line ValueError).
     """
     t0 = time.perf_counter()
     halo = tile_halo(plan)
@@ -107,7 +108,10 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
         n_core = int(np.count_nonzero((ci == i) & (cj == j)))
         if n_core == 0 or len(pts) < MIN_CLOUD_POINTS:
             return _record(i, j, rect, len(pts), n_core, grown, [], t0)
-        analysis = analyze(pts, plan=plan, **options)
+        try:
+            analysis = analyze(pts, plan=plan, **options)
+        except ValueError as exc:  # a window of stray points (no neighbourhood fits a plane): said, not fatal
+            return _record(i, j, rect, len(pts), n_core, grown, [], t0, error=str(exc))
         owned = _owned(analysis, gid, grid, i, j)
         reads, claims = _boxes(analysis, plan)
         mine = np.flatnonzero(owned)
@@ -139,6 +143,9 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
     return _record(i, j, rect, len(pts), n_core, grown, found, t0)
 
 
-def _record(i, j, rect, n_points, n_core, grown, found, t0) -> dict:
-    return {"tile": [i, j], "window": [float(v) for v in rect], "n_points": int(n_points), "n_core": int(n_core),
-            "grown": int(grown), "deformations": found, "seconds": time.perf_counter() - t0}
+def _record(i, j, rect, n_points, n_core, grown, found, t0, error=None) -> dict:
+    rec = {"tile": [i, j], "window": [float(v) for v in rect], "n_points": int(n_points), "n_core": int(n_core),
+           "grown": int(grown), "deformations": found, "seconds": time.perf_counter() - t0}
+    if error is not None:
+        rec["error"] = error
+    return rec
