@@ -207,10 +207,13 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
     Halo rule: every tile is analysed on its square grown on each side by
     ``tile_halo(plan)`` = the curvature's support (the coarsest radius of the
     plan's ladder plus its voxel's diagonal) + the footprint's reach
-    (``REACH_RADII`` coarsest radii, the reference ring and the widened
+    (``REACH_RADII`` first-scale radii, the reference ring and the widened
     candidate, plus the height smoothing's graph rings). A deformation is
     reported by the tile owning its critical point; one whose measurement
-    reaches the window's edge grows the window (:func:`analyze_tile`).
+    (at the radius of the scale that measured it) reaches past the window's
+    edge, or a cut one that could claim its points, grows the window on
+    those sides (:func:`~curvskel.tiles.analyze_tile`). Indices in the result
+    are into the survey's valid points in file (array) order.
     """
     bad = sorted(set(options) - set(TILE_OPTIONS))
     if bad:
