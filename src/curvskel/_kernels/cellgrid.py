@@ -20,8 +20,7 @@ import numpy as np
 
 from .eigen import NO_MOMENTS, add_centred, eig3_moments
 
-__all__ = ["RadiusCells", "around_start", "around_walk", "cell_offsets", "current_origin", "grid_origin", "knn_rows",
-           "sort_cells"]
+__all__ = ["RadiusCells", "around_start", "around_walk", "cell_offsets", "current_origin", "grid_origin", "knn_rows", "sort_cells"]
 
 #: The corner every cell grid of this context is anchored at (None: each grid at its points'
 #: lowest corner); set by :func:`grid_origin`.
