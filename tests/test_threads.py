@@ -49,3 +49,44 @@ def test_every_result_records_how_its_kernels_ran():
             "NUMBA_THREADING_LAYER_PRIORITY") == " ".join(LAYER_PRIORITY):
         pytest.importorskip("numba.np.ufunc.omppool")  # where OpenMP is available it is the layer used
         assert threads["layer"] == "omp"
+
+
+BLAS_PROBE = ("import json, os\nimport numpy as np\nfrom threadpoolctl import threadpool_info, threadpool_limits\n"
+              "if 'OPENBLAS_NUM_THREADS' not in os.environ:\n    threadpool_limits(2, user_api='blas')\n"
+              "import curvskel\nfrom curvskel._threads import blas_single_threaded\n"
+              "from curvskel.simulate import dented_sheet\n"
+              "def blas():\n    return sorted({i['num_threads'] for i in threadpool_info() if i['user_api'] == 'blas'})\n"
+              "inside = blas_single_threaded(blas)\n"
+              "import curvskel.core.pipeline as pipeline\n"
+              "seen, check = [], pipeline._check_size\n"
+              "pipeline._check_size = lambda cloud: (seen.append(blas()), check(cloud))[1]\n"
+              "before = blas()\n"
+              "record = curvskel.analyze(dented_sheet(size=(0.06, 0.06), rng=1).cloud).parameters['threads']\n"
+              "print(json.dumps({'before': before, 'inside': inside(), 'during': seen[0], 'after': blas(), "
+              "'record': record['blas_threads']}))")
+
+
+def _blas_probe(env_extra: dict) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", BLAS_PROBE], env={**env, **env_extra},
+                         capture_output=True, text=True, timeout=300, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_blas_runs_on_one_thread_during_an_analysis_and_is_restored_after():
+    """numpy's OpenBLAS set to 2 threads (as a user might, through threadpoolctl): inside an analysis it is on 1, after it on 2 again; the record
+    says 1. (Beside two busy processes a TUM frame took 14.5-15.0 s with threaded BLAS,
+    1.16-1.43 s with this: benchmarks/LOAD.md.)"""
+    pytest.importorskip("threadpoolctl")
+    got = _blas_probe({})
+    assert got["before"] == [2]
+    assert got["inside"] == got["during"] == [1]  # the decorator, and analyze() wearing it
+    assert got["after"] == got["before"]
+    assert got["record"] == 1
+
+
+def test_blas_threads_the_user_chose_are_kept():
+    pytest.importorskip("threadpoolctl")
+    got = _blas_probe({"OPENBLAS_NUM_THREADS": "2"})
+    assert got["inside"] == got["during"] == got["before"] == [2]
+    assert got["record"] == "user"

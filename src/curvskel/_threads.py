@@ -14,19 +14,29 @@ on the frame (issue "Fast where robots really run", measured in
   installed does not change its speed; ``workqueue`` is last because it
   aborts the process when two Python threads call a parallel kernel at once.
 
-Both are defaults only: a value the user set in the environment
+- **Threaded BLAS.** numpy's and scipy's OpenBLAS run every ``lstsq`` on all
+  cores, and their threads spin too (``OMP_WAIT_POLICY`` does not reach them).
+  curvskel's linear algebra is thousands of tiny solves (a reference ring's
+  quadric, a few hundred points), which one thread does faster anyway: beside
+  two busy processes a TUM depth frame took 14.5-15.0 s with threaded BLAS,
+  1.05-1.5 s with one thread. :func:`blas_single_threaded` limits BLAS to one
+  thread while :func:`~curvskel.analyze` runs (threadpoolctl), and restores it.
+
+All are defaults only: a value the user set in the environment
 (``OMP_WAIT_POLICY``, ``NUMBA_THREADING_LAYER``,
-``NUMBA_THREADING_LAYER_PRIORITY``) is kept. They are set when curvskel is
+``NUMBA_THREADING_LAYER_PRIORITY``, ``OPENBLAS_NUM_THREADS``,
+``MKL_NUM_THREADS``) is kept. They are set when curvskel is
 imported, before any kernel runs; :func:`threads_record` says what was used,
 and every result records it (``parameters["threads"]``).
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 
-__all__ = ["LAYER_PRIORITY", "WAIT_POLICY", "configure_threads", "threads_record"]
+__all__ = ["LAYER_PRIORITY", "WAIT_POLICY", "blas_single_threaded", "configure_threads", "threads_record"]
 
 #: numba threading layers in the order curvskel asks for them.
 LAYER_PRIORITY = ("omp", "tbb", "workqueue")
@@ -45,9 +55,44 @@ def configure_threads() -> None:
         numba.config.THREADING_LAYER_PRIORITY = list(LAYER_PRIORITY)
 
 
+#: Environment variables by which the user chooses BLAS's threads (then left alone).
+_BLAS_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+_controller = None  # threadpoolctl's view of the loaded BLAS libraries, taken once
+
+
+def _blas_controller():
+    """threadpoolctl's controller of the BLAS libraries, or None when the user chose BLAS's
+    threads in the environment (or threadpoolctl is missing)."""
+    global _controller
+    if any(v in os.environ for v in _BLAS_VARIABLES):
+        return None
+    if _controller is None:
+        try:
+            from threadpoolctl import ThreadpoolController
+        except ImportError:  # pragma: no cover - a dependency; a broken install only
+            return None
+        _controller = ThreadpoolController()  # ~1 ms: inspects the loaded libraries once
+    return _controller
+
+
+def blas_single_threaded(func):
+    """Decorator: ``func`` runs with the BLAS libraries on one thread (restored after)."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        controller = _blas_controller()
+        if controller is None:
+            return func(*args, **kwargs)
+        with controller.limit(limits=1, user_api="blas"):
+            return func(*args, **kwargs)
+
+    return wrapper
+
+
 def threads_record() -> dict:
     """The numba threading layer in use (None before the first parallel kernel), its thread
-    count and OpenMP's wait policy, as recorded in every result."""
+    count, OpenMP's wait policy and BLAS's threads during an analysis (1, or ``"user"`` when
+    the environment chose them), as recorded in every result."""
     import numba
 
     try:
@@ -55,4 +100,5 @@ def threads_record() -> dict:
     except ValueError:  # no parallel kernel has run yet
         layer = None
     return {"layer": layer, "threads": int(numba.get_num_threads()),
-            "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY")}
+            "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
+            "blas_threads": "user" if any(v in os.environ for v in _BLAS_VARIABLES) else 1}

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from .._kernels.cellgrid import current_origin, grid_origin
 from .._kernels.stats import median
-from .._threads import threads_record
+from .._threads import blas_single_threaded, threads_record
 from .._validation import (
     MAX_BINS,
     MAX_LEVELS,
@@ -102,6 +102,7 @@ def reference_surface(data, *, k=None, radius=None, window=None, viewpoint=None,
     return ReferenceSurface.build(cloud.points, nb, field_.normals, source=cloud.source)
 
 
+@blas_single_threaded
 def analyze(data, *, k: int | None = None, radius: float | None = None, window: int | str | None = None,
             seed_threshold: float | None = None, boundary_threshold: float | None = None,
             bins: int = HISTOGRAM_BINS, n_levels: int = N_LEVELS, n_paths: int = N_PATHS,
