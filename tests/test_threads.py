@@ -79,7 +79,7 @@ def test_blas_runs_on_one_thread_during_an_analysis_and_is_restored_after():
     1.16-1.43 s with this: benchmarks/LOAD.md.)"""
     pytest.importorskip("threadpoolctl")
     got = _blas_probe({})
-    assert got["before"] == [2]
+    assert 2 in got["before"]  # (a BLAS built single-threaded, in some wheels, stays at 1)
     assert got["inside"] == got["during"] == [1]  # the decorator, and analyze() wearing it
     assert got["after"] == got["before"]
     assert got["record"] == 1
@@ -88,5 +88,6 @@ def test_blas_runs_on_one_thread_during_an_analysis_and_is_restored_after():
 def test_blas_threads_the_user_chose_are_kept():
     pytest.importorskip("threadpoolctl")
     got = _blas_probe({"OPENBLAS_NUM_THREADS": "2"})
-    assert got["inside"] == got["during"] == got["before"] == [2]
+    assert 2 in got["before"]
+    assert got["inside"] == got["during"] == got["before"]
     assert got["record"] == "user"
