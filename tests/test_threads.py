@@ -75,8 +75,8 @@ def _blas_probe(env_extra: dict) -> dict:
 
 def test_blas_runs_on_one_thread_during_an_analysis_and_is_restored_after():
     """numpy's OpenBLAS set to 2 threads (as a user might, through threadpoolctl): inside an analysis it is on 1, after it on 2 again; the record
-    says 1. (Beside two busy processes a TUM frame took 14.5-15.0 s with threaded BLAS,
-    1.16-1.43 s with this: benchmarks/LOAD.md.)"""
+    says 1. (Beside two busy processes a TUM frame took 2.4-14.6 s with threaded BLAS,
+    1.06-1.46 s with this: benchmarks/LOAD.md.)"""
     pytest.importorskip("threadpoolctl")
     got = _blas_probe({})
     assert 2 in got["before"]  # (a BLAS built single-threaded, in some wheels, stays at 1)
@@ -91,3 +91,47 @@ def test_blas_threads_the_user_chose_are_kept():
     assert 2 in got["before"]
     assert got["inside"] == got["during"] == got["before"]
     assert got["record"] == "user"
+
+
+
+def test_overlapping_analyses_in_two_threads_share_one_limit(monkeypatch):
+    """A ROS node's callbacks in two threads: the first analysis returns while the second runs.
+    One limit is set when the first starts and restored once, when the last returns (with a
+    limit per call, the first to return would lift it under the second, and the second would
+    then "restore" the first's 1 and leave BLAS on it). threadpoolctl is replaced by a recorder
+    here: whether OpenBLAS reports a limit set from another thread depends on its build."""
+    import threading
+    import time
+
+    from curvskel import _threads
+
+    events = []
+
+    class Limiter:
+        def restore_original_limits(self):
+            events.append(("restore", sorted(running)))
+
+    class Controller:
+        def limit(self, limits, user_api):
+            events.append(("limit", limits, user_api))
+            return Limiter()
+
+    running = set()
+    monkeypatch.setattr(_threads, "_blas_controller", lambda: Controller())
+
+    @_threads.blas_single_threaded
+    def work(name, wait):
+        running.add(name)
+        time.sleep(wait)
+        running.discard(name)
+
+    a = threading.Thread(target=work, args=("a", 0.3))
+    b = threading.Thread(target=work, args=("b", 0.6))
+    a.start()
+    time.sleep(0.1)
+    b.start()
+    a.join()
+    b.join()
+    assert events == [("limit", 1, "blas"), ("restore", [])]
+    work("c", 0.0)  # and the next call limits again
+    assert events[2:] == [("limit", 1, "blas"), ("restore", [])]

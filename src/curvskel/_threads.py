@@ -18,8 +18,8 @@ on the frame (issue "Fast where robots really run", measured in
   cores, and their threads spin too (``OMP_WAIT_POLICY`` does not reach them).
   curvskel's linear algebra is thousands of tiny solves (a reference ring's
   quadric, a few hundred points), which one thread does faster anyway: beside
-  two busy processes a TUM depth frame took 14.5-15.0 s with threaded BLAS,
-  1.05-1.5 s with one thread. :func:`blas_single_threaded` limits BLAS to one
+  two busy processes a TUM depth frame took 2.4-14.6 s with threaded BLAS,
+  1.06-1.46 s with one thread (``benchmarks/LOAD.md``). :func:`blas_single_threaded` limits BLAS to one
   thread while :func:`~curvskel.analyze` runs (threadpoolctl), and restores it.
 
 All are defaults only: a value the user set in the environment
@@ -35,6 +35,7 @@ from __future__ import annotations
 import functools
 import os
 import sys
+import threading
 
 __all__ = ["LAYER_PRIORITY", "WAIT_POLICY", "blas_single_threaded", "configure_threads", "threads_record"]
 
@@ -58,6 +59,9 @@ def configure_threads() -> None:
 #: Environment variables by which the user chooses BLAS's threads (then left alone).
 _BLAS_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 _controller = None  # threadpoolctl's view of the loaded BLAS libraries, taken once
+_limit_lock = threading.Lock()
+_limit_depth = 0  # analyses running (in any thread, nested included) under the one limit
+_limiter = None  # threadpoolctl's limiter, which restores the user's threads
 
 
 def _blas_controller():
@@ -76,15 +80,28 @@ def _blas_controller():
 
 
 def blas_single_threaded(func):
-    """Decorator: ``func`` runs with the BLAS libraries on one thread (restored after)."""
+    """Decorator: ``func`` runs with the BLAS libraries on one thread, restored when the last
+    call running returns (calls from several threads at once share one limit, so that the
+    first to return does not lift it under the others, nor the last leave it on)."""
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
+        global _limit_depth, _limiter
         controller = _blas_controller()
         if controller is None:
             return func(*args, **kwargs)
-        with controller.limit(limits=1, user_api="blas"):
+        with _limit_lock:
+            if _limit_depth == 0:
+                _limiter = controller.limit(limits=1, user_api="blas")  # applied at once
+            _limit_depth += 1
+        try:
             return func(*args, **kwargs)
+        finally:
+            with _limit_lock:
+                _limit_depth -= 1
+                if _limit_depth == 0:
+                    _limiter.restore_original_limits()
+                    _limiter = None
 
     return wrapper
 
