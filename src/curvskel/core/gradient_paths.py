@@ -17,6 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from .._kernels.graph import on_boundary
 from .._validation import MAX_PATHS, check_positive_int
 from ._defaults import N_PATHS
 
@@ -90,10 +91,9 @@ def epsilon_boundary(curvature, adjacency, region, epsilon: float) -> NDArray[np
     c = np.asarray(curvature, dtype=np.float64).reshape(-1)
     a = sp.csr_matrix(adjacency)
     region = np.unique(np.asarray(region, dtype=np.int64))
-    low = ~(np.isfinite(c) & (c >= float(epsilon)))
-    rows = a[region].tocoo()
-    hit = np.zeros(region.size, dtype=bool)
-    hit[rows.row[(rows.data != 0) & low[rows.col]]] = True
+    high = np.isfinite(c) & (c >= float(epsilon))
+    hit = np.empty(region.size, dtype=bool)
+    on_boundary(a.indptr, a.indices, a.data, region, high, hit)  # a neighbour outside c >= epsilon
     return region[hit]
 
 
