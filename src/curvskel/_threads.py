@@ -64,11 +64,16 @@ _limit_depth = 0  # analyses running (in any thread, nested included) under the 
 _limiter = None  # threadpoolctl's limiter, which restores the user's threads
 
 
+def _blas_from_user() -> bool:
+    """Whether the environment chose BLAS's threads (then curvskel leaves them alone)."""
+    return any(v in os.environ for v in _BLAS_VARIABLES)
+
+
 def _blas_controller():
     """threadpoolctl's controller of the BLAS libraries, or None when the user chose BLAS's
     threads in the environment (or threadpoolctl is missing)."""
     global _controller
-    if any(v in os.environ for v in _BLAS_VARIABLES):
+    if _blas_from_user():
         return None
     if _controller is None:
         try:
@@ -118,4 +123,4 @@ def threads_record() -> dict:
         layer = None
     return {"layer": layer, "threads": int(numba.get_num_threads()),
             "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
-            "blas_threads": "user" if any(v in os.environ for v in _BLAS_VARIABLES) else 1}
+            "blas_threads": "user" if _blas_from_user() else 1}
