@@ -114,7 +114,7 @@ def test_knn_cell_grid_equals_kdtree(kind):
     clusters (more candidates than the filter's buffer), a line, an exact grid (ties)."""
     from scipy.spatial import cKDTree
 
-    from curvskel._kernels.cellgrid import knn_rows
+    from curvskel._kernels.knn import knn_rows
 
     rng = np.random.default_rng(11)
     k = 12

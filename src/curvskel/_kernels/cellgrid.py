@@ -7,7 +7,7 @@ rows are written in two compiled passes (count, then fill), so the only
 large array is the result itself (a kd-tree's
 ``query_pairs`` holds every pair twice in int64 first). The curvature needs
 no lists at all: :meth:`RadiusCells.pca` sums each neighbourhood straight
-from the cells. :func:`knn_rows` finds exact k nearest neighbours on the same grid.
+from the cells. :mod:`.knn` finds exact k nearest neighbours on the same grid.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import numpy as np
 
 from .eigen import NO_MOMENTS, add_centred, eig3_moments
 
-__all__ = ["RadiusCells", "around_start", "around_walk", "cell_offsets", "current_origin", "grid_origin", "knn_rows", "sort_cells"]
+__all__ = ["RadiusCells", "around_start", "around_walk", "cell_offsets", "current_origin", "grid_origin", "sort_cells"]
 
 #: The corner every cell grid of this context is anchored at (None: each grid at its points'
 #: lowest corner); set by :func:`grid_origin`.
@@ -170,253 +170,69 @@ def _moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals,
 
     Membership is decided on ``sorted_pts`` exactly as :func:`_scan` does, and
     the neighbours are visited in the order its rows are written (the point
-    itself, then the 27 cells in ``offsets`` order; the cells are scanned
-    twice, once per centred pass), so the sums over ``coords`` (the
-    coordinates in the sorted order; row ``gid[s]`` of the output) are those
-    of the gathered kernel (``eigen.pca_rows`` on the listed rows), bit for
-    bit. ``counts[gid[s]]``: the row sizes.
+    itself, then the 27 cells in ``offsets`` order), so the sums over
+    ``coords`` (the coordinates in the sorted order; row ``gid[s]`` of the
+    output) are those of the gathered kernel (``eigen.pca_rows`` on the listed
+    rows), bit for bit. ``counts[gid[s]]``: the row sizes.
+
+    A cell's candidates (the points of its 27 cells) are copied once into
+    contiguous arrays; each of its points tests them all in one straight loop
+    (squared distances as :func:`in_ball` sums them), keeps the members in a
+    buffer, and both centred passes read only that buffer.
     """
     for c in numba.prange(keys_u.shape[0]):
         around = np.empty(offsets.shape[0], dtype=np.int64)
         m_cells = _around(keys_u, c, offsets, around)
+        n_cand = 0
+        for q in range(m_cells):
+            n_cand += stops[around[q]] - starts[around[q]]
+        cx, cy, cz = np.empty(n_cand), np.empty(n_cand), np.empty(n_cand)
+        cand = np.empty(n_cand, dtype=np.int64)
+        j = 0
+        own = 0
+        for q in range(m_cells):
+            d = around[q]
+            if d == c:
+                own = j
+            for t in range(starts[d], stops[d]):
+                cx[j], cy[j], cz[j] = sorted_pts[t, 0], sorted_pts[t, 1], sorted_pts[t, 2]
+                cand[j] = t
+                j += 1
+        members = np.empty(n_cand, dtype=np.int64)
         a = np.empty((3, 3))
         v = np.empty((3, 3))
         for s in range(starts[c], stops[c]):
             px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
+            me = own + s - starts[c]  # the point itself: first, not again
+            n_in = 0
+            for j in range(n_cand):
+                dx = cx[j] - px
+                dy = cy[j] - py
+                dz = cz[j] - pz
+                members[n_in] = cand[j]
+                n_in += (dx * dx + dy * dy + dz * dz <= r2) & (j != me)
             g = gid[s]
-            # the gathered kernel's sums start at 0.0 and take the point itself first
-            mx, my, mz = 0.0 + coords[s, 0], 0.0 + coords[s, 1], 0.0 + coords[s, 2]
-            m = 1
-            for q in range(m_cells):
-                d = around[q]
-                for t in range(starts[d], stops[d]):
-                    if t == s:
-                        continue
-                    if in_ball(sorted_pts, t, px, py, pz, r2):
-                        mx += coords[t, 0]
-                        my += coords[t, 1]
-                        mz += coords[t, 2]
-                        m += 1
+            m = n_in + 1
             counts[g] = m
             if m < 3:
                 for k in range(3):
                     evals[g, k] = np.nan
                     normals[g, k] = np.nan
                 continue
+            # the gathered kernel's sums start at 0.0 and take the point itself first
+            mx, my, mz = 0.0 + coords[s, 0], 0.0 + coords[s, 1], 0.0 + coords[s, 2]
+            for i in range(n_in):
+                t = members[i]
+                mx += coords[t, 0]
+                my += coords[t, 1]
+                mz += coords[t, 2]
             mx /= m
             my /= m
             mz /= m
-            sums = add_centred(NO_MOMENTS, coords, s, mx, my, mz)  # the point itself first
-            for q in range(m_cells):
-                d = around[q]
-                for t in range(starts[d], stops[d]):
-                    if t == s:
-                        continue
-                    if in_ball(sorted_pts, t, px, py, pz, r2):
-                        sums = add_centred(sums, coords, t, mx, my, mz)
+            sums = add_centred(NO_MOMENTS, coords, s, mx, my, mz)
+            for i in range(n_in):
+                sums = add_centred(sums, coords, members[i], mx, my, mz)
             eig3_moments(sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], m, a, v, evals, normals, g)
-
-
-@numba.njit(cache=True, inline="always")
-def _sift_down_max(keys, vals, size, key, val):  # pragma: no cover - compiled
-    """Put (key, val) at the root of the max-heap ``keys[:size]`` and sift it down."""
-    j = 0
-    while True:
-        child = 2 * j + 1
-        if child >= size:
-            break
-        if child + 1 < size and keys[child + 1] > keys[child]:
-            child += 1
-        if keys[child] <= key:
-            break
-        keys[j] = keys[child]
-        vals[j] = vals[child]
-        j = child
-    keys[j] = key
-    vals[j] = val
-
-
-@numba.njit(cache=True, inline="always")
-def _partial_sort(keys, vals, n, m):  # pragma: no cover - compiled
-    """The ``m`` smallest of ``keys[:n]`` (with their ``vals``) sorted into ``keys[:m]``:
-    insertion into the sorted head, each value after the head compared with its last."""
-    for i in range(n):
-        key, val = keys[i], vals[i]
-        if i >= m:
-            if key >= keys[m - 1]:
-                continue
-            j = m - 1
-        else:
-            j = i
-        while j > 0 and keys[j - 1] > key:
-            keys[j] = keys[j - 1]
-            vals[j] = vals[j - 1]
-            j -= 1
-        keys[j] = key
-        vals[j] = val
-
-
-@numba.njit(parallel=True, cache=True)
-def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, cells, rowpos, out,
-         settled):  # pragma: no cover - compiled
-    """The ``k`` nearest points of the sorted points in ``cells`` among the 27 cells around
-    their own (those with ``rowpos[s] >= 0``; the others are skipped).
-
-    Row ``rowpos[s]`` of ``out`` gets the point itself, then the ``k - 1``
-    nearest others by increasing distance (equal distances in no set order), as
-    ``relabel`` indices. ``settled[s]``: whether the ``k``-th is provably
-    nearer than anything outside those cells (the border of the 3 x 3 x 3
-    block lies at least one cell edge away; no border is needed on a side
-    beyond which no cell is occupied).
-    """
-    need = k - 1
-    for task in numba.prange(cells.shape[0]):
-        c = cells[task]
-        around = np.empty(offsets.shape[0], dtype=np.int64)
-        m = _around(keys_u, c, offsets, around)
-        cap = 4 * k + 64
-        buf_d = np.empty(cap)
-        buf_t = np.empty(cap, dtype=np.int64)
-        best_t = np.empty(max(need, 1), dtype=np.int64)
-        guess = np.inf  # the previous point's k-th distance (squared), widened: a filter
-        for s in range(starts[c], stops[c]):
-            if rowpos[s] < 0:
-                continue
-            px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
-            found = 0
-            worst = np.inf
-            # 0: candidates within the guess into the buffer, the need nearest sorted out of
-            # it; 1: too few (or too many) within it, once more unfiltered; 2: a dense spot
-            # overflowing the buffer, a max-heap of the need nearest over every candidate
-            for attempt in range(3):
-                limit = guess if attempt == 0 else np.inf
-                nbuf = 0
-                overflow = False
-                for q in range(m):
-                    d = around[q]
-                    for t in range(starts[d], stops[d]):
-                        if t == s:
-                            continue
-                        dx = sorted_pts[t, 0] - px
-                        dy = sorted_pts[t, 1] - py
-                        dz = sorted_pts[t, 2] - pz
-                        d2 = dx * dx + dy * dy + dz * dz
-                        if attempt == 2:
-                            if found < need:  # filling the heap
-                                j = found
-                                found += 1
-                                while j > 0 and buf_d[(j - 1) >> 1] < d2:
-                                    buf_d[j] = buf_d[(j - 1) >> 1]
-                                    buf_t[j] = buf_t[(j - 1) >> 1]
-                                    j = (j - 1) >> 1
-                                buf_d[j] = d2
-                                buf_t[j] = t
-                            elif d2 < buf_d[0]:  # nearer than the worst kept: it replaces it
-                                _sift_down_max(buf_d, buf_t, need, d2, t)
-                        elif d2 <= limit:
-                            if nbuf == cap:
-                                overflow = True
-                                break
-                            buf_d[nbuf] = d2
-                            buf_t[nbuf] = t
-                            nbuf += 1
-                    if overflow:
-                        break
-                if attempt == 2:
-                    for size in range(found - 1, 0, -1):  # heap sort: the largest to the end
-                        d_top, t_top = buf_d[0], buf_t[0]
-                        _sift_down_max(buf_d, buf_t, size, buf_d[size], buf_t[size])
-                        buf_d[size], buf_t[size] = d_top, t_top
-                    break
-                if overflow:
-                    continue
-                if nbuf >= need or attempt == 1:
-                    found = min(nbuf, need)
-                    if found > 0:
-                        _partial_sort(buf_d, buf_t, nbuf, found)
-                    break
-            for j in range(found):
-                best_t[j] = buf_t[j]
-            if found == need and need > 0:
-                worst = buf_d[need - 1]
-                guess = worst * 1.5625  # 1.25 x the distance
-            g = np.inf
-            for a in range(3):
-                x = sorted_pts[s, a]
-                cell = np.int64(np.floor((x - lo[a]) / edge)) + 1  # as _keys numbers it
-                if cell - 1 > 1:
-                    g = min(g, x - (lo[a] + (cell - 2) * edge))
-                if cell + 1 < top[a] + 1:
-                    g = min(g, lo[a] + (cell + 1) * edge - x)
-            g -= slack
-            ok = found == need and (need == 0 or g == np.inf or (g > 0.0 and worst <= g * g))
-            settled[s] = ok
-            if ok:
-                r = rowpos[s]
-                out[r, 0] = relabel[s]
-                for j in range(need):
-                    out[r, j + 1] = relabel[best_t[j]]
-
-
-def knn_rows(points, idx, k, out, probes=None, visit=None):
-    """Exact k nearest neighbours of the points ``points[idx]`` (finite) among themselves,
-    on a hashed cell grid, into ``out`` (caller's indices, the point itself first, then by
-    increasing distance): row ``j`` for ``idx[j]``, or with ``probes`` (distinct positions into
-    ``idx``) row ``j`` for ``idx[probes[j]]`` only.
-
-    Distances are squared sums ``dx * dx + dy * dy + dz * dz`` of the differences
-    neighbour minus point, so a settled row's last entry is its farthest by that sum.
-    ``visit`` (without ``probes``; ``len(idx)`` entries), when given, gets the rows'
-    points ``idx[j]`` in the grid's cell order: a spatial order for later passes over
-    the rows.
-
-    The cell edge is chosen for about ``0.75 k`` points per occupied cell, which
-    puts the ``k``-th neighbour of a point on a surface or in a volume within
-    the 27 cells around its own. Returns the rows of ``out`` that could not be
-    settled there (left unwritten: a sparse corner, an outlier), or None when
-    the grid would be degenerate.
-    """
-    lo, hi, _ = _extent(points, idx, 1.0)
-    n = len(idx)
-    spans = np.sort(hi - lo)[::-1]
-    target = 0.75 * k
-    # a first edge as if the points filled the two largest extents (a scan of a surface),
-    # then up to two corrections from the cells actually occupied
-    area = float(spans[0] * spans[1]) if spans[1] > 0 else float(spans[0] ** 2)
-    edge = float(np.sqrt(target * max(area, 1e-300) / n)) if area > 0 else 1.0
-    for _ in range(2):
-        cells = sort_cells(points, idx, edge, anchored=False)
-        if cells is None:
-            return None
-        per_cell = n / len(cells[1])
-        if 0.5 * target <= per_cell <= 2.0 * target:
-            break
-        edge *= float(np.sqrt(target / per_cell))
-    else:
-        cells = sort_cells(points, idx, edge, anchored=False)
-        if cells is None:
-            return None
-    order, keys_u, starts, stops, dims, lo = cells
-    offsets = cell_offsets(dims)
-    top = (dims - 3).astype(np.float64)  # sort_cells' largest cell numbers
-    sorted_pts = np.ascontiguousarray(points[idx[order]])
-    slack = 1e-12 * (float((hi - lo).max()) + edge)
-    relabel = idx[order].astype(out.dtype)
-    settled = np.ones(n, dtype=np.bool_)
-    if visit is not None and probes is None:
-        visit[:] = idx[order]
-    if probes is None:
-        rowpos, todo = order, np.arange(len(keys_u))
-    else:
-        sorted_of = np.empty(n, dtype=np.int64)
-        sorted_of[order] = np.arange(n)
-        at = sorted_of[np.asarray(probes, dtype=np.int64)]
-        rowpos = np.full(n, -1, dtype=np.int64)
-        rowpos[at] = np.arange(len(at))
-        todo = np.unique(np.searchsorted(starts, at, side="right") - 1)  # the probes' cells
-    _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, todo, rowpos, out,
-         settled)
-    return np.sort(rowpos[~settled])
 
 
 @numba.njit(cache=True)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels.cellgrid import knn_rows
+from .._kernels.knn import knn_rows
 
 __all__ = ["morton_order", "nearest_rows"]
 
@@ -63,7 +63,7 @@ def _nearest(points, idx, k, out, at=None, visit=None):
     whether ``visit`` (``len(idx)`` entries, without ``at``) got the points in the grid's
     cell order (not when the grid is degenerate).
 
-    A cell grid settles (nearly) every row exactly (``_cellgrid.knn_rows``); a
+    A cell grid settles (nearly) every row exactly (``_kernels.knn.knn_rows``); a
     kd-tree of the valid points answers the rest, in blocks, so that the
     distances and int64 indices it returns never exist for the whole cloud.
     """

@@ -1,0 +1,214 @@
+"""Exact k nearest neighbours of an unstructured cloud on the hashed cell grid of :mod:`.cellgrid`.
+
+Cells hold about ``0.75 k`` points, so a point's ``k``-th neighbour on a
+surface or in a volume lies within the 27 cells around its own. A cell's
+candidates (the points of those 27 cells) are copied once into contiguous
+coordinate arrays for all its points; each point's squared distances to
+them are one straight, vectorisable loop. The ``k - 1`` nearest are then
+selected among the candidates within a guess (1.25 x the previous point's
+``k``-th distance): a stable counting pass into as many buckets as
+candidates (the squared distances of a surface's neighbours spread about
+evenly up to the guess) leaves them nearly sorted, and an insertion into
+the sorted head finishes the order. Every step is stable, so among equal
+distances the candidate met first in the scan (cells in offset order,
+points in cell order) comes first and wins a tie at the ``k``-th place.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from .cellgrid import _around, _extent, cell_offsets, sort_cells
+
+__all__ = ["knn_rows"]
+
+
+@numba.njit(cache=True, inline="always")
+def _partial_sort(keys, vals, n, m):  # pragma: no cover - compiled
+    """The ``m`` smallest of ``keys[:n]`` (with their ``vals``) sorted into ``keys[:m]``, stably:
+    insertion into the sorted head, each value after the head compared with its last."""
+    for i in range(n):
+        key, val = keys[i], vals[i]
+        if i >= m:
+            if key >= keys[m - 1]:
+                continue
+            j = m - 1
+        else:
+            j = i
+        while j > 0 and keys[j - 1] > key:
+            keys[j] = keys[j - 1]
+            vals[j] = vals[j - 1]
+            j -= 1
+        keys[j] = key
+        vals[j] = val
+
+
+@numba.njit(cache=True, inline="always")
+def _bucket_pass(keys, vals, n, out_keys, out_vals, bucket):  # pragma: no cover - compiled
+    """``keys[:n]`` (non-negative) and their ``vals`` into ``out_*[:n]`` ordered by ``n`` equal
+    buckets of ``[0, max key]``, stably (a counting sort; ``bucket`` holds ``n + 1`` counters)."""
+    top = 0.0
+    for j in range(n):
+        top = max(top, keys[j])
+    scale = n / top if top > 0.0 else 0.0
+    for b in range(n + 1):
+        bucket[b] = 0
+    for j in range(n):
+        bucket[min(np.int64(keys[j] * scale), n - 1) + 1] += 1
+    for b in range(n):
+        bucket[b + 1] += bucket[b]
+    for j in range(n):
+        b = min(np.int64(keys[j] * scale), n - 1)
+        p = bucket[b]
+        out_keys[p] = keys[j]
+        out_vals[p] = vals[j]
+        bucket[b] = p + 1
+
+
+@numba.njit(parallel=True, cache=True)
+def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, cells, rowpos, out,
+         settled):  # pragma: no cover - compiled
+    """The ``k`` nearest points of the sorted points in ``cells`` among the 27 cells around
+    their own (those with ``rowpos[s] >= 0``; the others are skipped).
+
+    Row ``rowpos[s]`` of ``out`` gets the point itself, then the ``k - 1``
+    nearest others by increasing distance (stable: see the module notes), as
+    ``relabel`` indices. ``settled[s]``: whether the ``k``-th is provably
+    nearer than anything outside those cells (the border of the 3 x 3 x 3
+    block lies at least one cell edge away; no border is needed on a side
+    beyond which no cell is occupied).
+    """
+    need = k - 1
+    for task in numba.prange(cells.shape[0]):
+        c = cells[task]
+        around = np.empty(offsets.shape[0], dtype=np.int64)
+        m = _around(keys_u, c, offsets, around)
+        n_cand = 0
+        for q in range(m):
+            n_cand += stops[around[q]] - starts[around[q]]
+        # the candidates, contiguous, in scan order; ``own``: where this cell's points start
+        cx, cy, cz = np.empty(n_cand), np.empty(n_cand), np.empty(n_cand)
+        label = np.empty(n_cand, dtype=relabel.dtype)
+        j = 0
+        own = 0
+        for q in range(m):
+            d = around[q]
+            if d == c:
+                own = j
+            for t in range(starts[d], stops[d]):
+                cx[j], cy[j], cz[j] = sorted_pts[t, 0], sorted_pts[t, 1], sorted_pts[t, 2]
+                label[j] = relabel[t]
+                j += 1
+        d2 = np.empty(n_cand)
+        buf_d, buf_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
+        sel_d, sel_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
+        bucket = np.empty(n_cand + 1, dtype=np.int64)
+        guess = np.inf  # the previous point's k-th distance (squared), widened: a filter
+        for s in range(starts[c], stops[c]):
+            if rowpos[s] < 0:
+                continue
+            px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
+            for j in range(n_cand):
+                dx = cx[j] - px
+                dy = cy[j] - py
+                dz = cz[j] - pz
+                d2[j] = dx * dx + dy * dy + dz * dz
+            me = own + s - starts[c]  # the point itself, left out
+            # the candidates within the guess (all of them when it is infinite or too tight)
+            n_buf = 0
+            for attempt in range(2):
+                limit = guess if attempt == 0 else np.inf
+                n_buf = 0
+                for j in range(n_cand):
+                    v = d2[j]
+                    buf_d[n_buf] = v
+                    buf_j[n_buf] = j
+                    n_buf += (v <= limit) & (j != me)
+                if n_buf >= need or limit == np.inf:
+                    break
+            found = min(n_buf, need)
+            worst = np.inf
+            if found > 0:
+                _bucket_pass(buf_d, buf_j, n_buf, sel_d, sel_j, bucket)
+                _partial_sort(sel_d, sel_j, n_buf, found)
+                if found == need:
+                    worst = sel_d[need - 1]
+                    guess = worst * 1.5625  # 1.25 x the distance
+            g = np.inf
+            for a in range(3):
+                x = sorted_pts[s, a]
+                cell = np.int64(np.floor((x - lo[a]) / edge)) + 1  # as _keys numbers it
+                if cell - 1 > 1:
+                    g = min(g, x - (lo[a] + (cell - 2) * edge))
+                if cell + 1 < top[a] + 1:
+                    g = min(g, lo[a] + (cell + 1) * edge - x)
+            g -= slack
+            ok = found == need and (need == 0 or g == np.inf or (g > 0.0 and worst <= g * g))
+            settled[s] = ok
+            if ok:
+                r = rowpos[s]
+                out[r, 0] = relabel[s]
+                for j in range(need):
+                    out[r, j + 1] = label[sel_j[j]]
+
+
+def knn_rows(points, idx, k, out, probes=None, visit=None):
+    """Exact k nearest neighbours of the points ``points[idx]`` (finite) among themselves,
+    on a hashed cell grid, into ``out`` (caller's indices, the point itself first, then by
+    increasing distance): row ``j`` for ``idx[j]``, or with ``probes`` (distinct positions into
+    ``idx``) row ``j`` for ``idx[probes[j]]`` only.
+
+    Distances are squared sums ``dx * dx + dy * dy + dz * dz`` of the differences
+    neighbour minus point, so a settled row's last entry is its farthest by that sum.
+    ``visit`` (without ``probes``; ``len(idx)`` entries), when given, gets the rows'
+    points ``idx[j]`` in the grid's cell order: a spatial order for later passes over
+    the rows.
+
+    The cell edge is chosen for about ``0.75 k`` points per occupied cell, which
+    puts the ``k``-th neighbour of a point on a surface or in a volume within
+    the 27 cells around its own. Returns the rows of ``out`` that could not be
+    settled there (left unwritten: a sparse corner, an outlier), or None when
+    the grid would be degenerate.
+    """
+    lo, hi, _ = _extent(points, idx, 1.0)
+    n = len(idx)
+    spans = np.sort(hi - lo)[::-1]
+    target = 0.75 * k
+    # a first edge as if the points filled the two largest extents (a scan of a surface),
+    # then up to two corrections from the cells actually occupied
+    area = float(spans[0] * spans[1]) if spans[1] > 0 else float(spans[0] ** 2)
+    edge = float(np.sqrt(target * max(area, 1e-300) / n)) if area > 0 else 1.0
+    for _ in range(2):
+        cells = sort_cells(points, idx, edge, anchored=False)
+        if cells is None:
+            return None
+        per_cell = n / len(cells[1])
+        if 0.5 * target <= per_cell <= 2.0 * target:
+            break
+        edge *= float(np.sqrt(target / per_cell))
+    else:
+        cells = sort_cells(points, idx, edge, anchored=False)
+        if cells is None:
+            return None
+    order, keys_u, starts, stops, dims, lo = cells
+    offsets = cell_offsets(dims)
+    top = (dims - 3).astype(np.float64)  # sort_cells' largest cell numbers
+    sorted_pts = np.ascontiguousarray(points[idx[order]])
+    slack = 1e-12 * (float((hi - lo).max()) + edge)
+    relabel = idx[order].astype(out.dtype)
+    settled = np.ones(n, dtype=np.bool_)
+    if visit is not None and probes is None:
+        visit[:] = idx[order]
+    if probes is None:
+        rowpos, todo = order, np.arange(len(keys_u))
+    else:
+        sorted_of = np.empty(n, dtype=np.int64)
+        sorted_of[order] = np.arange(n)
+        at = sorted_of[np.asarray(probes, dtype=np.int64)]
+        rowpos = np.full(n, -1, dtype=np.int64)
+        rowpos[at] = np.arange(len(at))
+        todo = np.unique(np.searchsorted(starts, at, side="right") - 1)  # the probes' cells
+    _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, todo, rowpos, out,
+         settled)
+    return np.sort(rowpos[~settled])
