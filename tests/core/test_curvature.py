@@ -426,3 +426,42 @@ def test_radius_cells_curvature_equals_the_gathered_lists_bit_for_bit(radius):
     moved = pts * 1.001 + 0.25
     _pca(moved, nb.indptr, nb.indices, evals, np.empty((len(pts), 3)))
     np.testing.assert_array_equal(compute_curvature(moved, nb).eigenvalues, evals)
+
+
+@pytest.mark.parametrize("kind", ["survey_sheet", "blob", "exact_grid"])
+def test_knn_pca_taken_by_the_search_equals_the_gathered_rows_bit_for_bit(kind):
+    """The k-NN search takes each row's PCA while it has the neighbours at hand; the curvature
+    from it is the gathered kernel's on the same rows, bit for bit: at survey offsets, with
+    invalid points, with rows the kd-tree answered (a blob's sparse tails), on an exact grid
+    (ties). It is handed over once, and never for other coordinates."""
+    from curvskel._kernels.eigen import pca_rows
+
+    rng = np.random.default_rng(8)
+    if kind == "survey_sheet":
+        pts = np.column_stack([rng.random((6000, 2)), 0.003 * rng.normal(size=6000)]) + [4e5, 5e6, 90.0]
+    elif kind == "blob":
+        pts = rng.normal(size=(5000, 3))
+    else:
+        g = np.stack(np.meshgrid(np.arange(60.0), np.arange(50.0)), -1).reshape(-1, 2) * 0.01
+        pts = np.column_stack([g, 0.02 * np.sin(7 * g[:, 0])])
+    valid = rng.random(len(pts)) > 0.1
+    pts[~valid] = np.nan
+    nb = neighbors_knn(pts, 20, valid=valid)
+    assert nb.moments is not None
+    field = compute_curvature(pts, nb)
+    assert nb.moments is None  # handed over
+    evals, normals = np.empty((len(pts), 3)), np.empty((len(pts), 3))
+    pca_rows(pts, nb.indptr, nb.indices, evals, normals)
+    gathered = compute_curvature(pts, Neighborhoods(nb.indptr, nb.indices, "knn", {"k": 20}))
+    np.testing.assert_array_equal(field.eigenvalues, gathered.eigenvalues)
+    np.testing.assert_array_equal(field.normals, gathered.normals)
+    np.testing.assert_array_equal(field.curvature, gathered.curvature)
+    np.testing.assert_array_equal(field.eigenvalues[valid], evals[valid])
+    assert np.isnan(field.curvature[~valid]).all()
+    # one coordinate moved: the search's PCA is not for these points, the rows are gathered
+    nb = neighbors_knn(pts, 20, valid=valid)
+    moved = pts.copy()
+    moved[np.flatnonzero(valid)[7], 2] += 1e-3
+    pca_rows(moved, nb.indptr, nb.indices, evals, normals)
+    np.testing.assert_array_equal(compute_curvature(moved, nb).eigenvalues[valid], evals[valid])
+    assert nb.moments is not None  # kept: it was not used

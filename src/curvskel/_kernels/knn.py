@@ -12,6 +12,11 @@ evenly up to the guess) leaves them nearly sorted, and an insertion into
 the sorted head finishes the order. Every step is stable, so among equal
 distances the candidate met first in the scan (cells in offset order,
 points in cell order) comes first and wins a tie at the ``k``-th place.
+
+While a row's neighbours are at hand in those arrays, the covariance of the
+row can be taken too (:class:`KnnMoments`): the sums the gathered kernel
+(``eigen.pca_rows``) takes, in its order, so the same bits, without reading
+the million rows and their coordinates again.
 """
 
 from __future__ import annotations
@@ -19,9 +24,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .cellgrid import _around, _extent, cell_offsets, sort_cells
+from .cellgrid import _around, _extent, _same_rows, cell_offsets, sort_cells
+from .eigen import eig3_moments
 
-__all__ = ["knn_rows"]
+__all__ = ["KnnMoments", "knn_rows"]
 
 
 @numba.njit(cache=True, inline="always")
@@ -68,7 +74,7 @@ def _bucket_pass(keys, vals, n, out_keys, out_vals, bucket):  # pragma: no cover
 
 @numba.njit(parallel=True, cache=True)
 def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, cells, rowpos, out,
-         settled):  # pragma: no cover - compiled
+         settled, evals, normals):  # pragma: no cover - compiled
     """The ``k`` nearest points of the sorted points in ``cells`` among the 27 cells around
     their own (those with ``rowpos[s] >= 0``; the others are skipped).
 
@@ -78,8 +84,13 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
     nearer than anything outside those cells (the border of the 3 x 3 x 3
     block lies at least one cell edge away; no border is needed on a side
     beyond which no cell is occupied).
+
+    With ``evals`` and ``normals`` of one row per caller index (else empty),
+    a settled row's PCA goes to row ``relabel[s]`` of them: centred sums over
+    the point itself and its neighbours in the row's order, as ``pca_rows``.
     """
     need = k - 1
+    with_moments = evals.shape[0] > 0
     for task in numba.prange(cells.shape[0]):
         c = cells[task]
         around = np.empty(offsets.shape[0], dtype=np.int64)
@@ -104,6 +115,8 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
         buf_d, buf_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
         sel_d, sel_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
         bucket = np.empty(n_cand + 1, dtype=np.int64)
+        mat = np.empty((3, 3))  # the eigen-solver's scratch
+        vec = np.empty((3, 3))
         guess = np.inf  # the previous point's k-th distance (squared), widened: a filter
         for s in range(starts[c], stops[c]):
             if rowpos[s] < 0:
@@ -121,10 +134,10 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
                 limit = guess if attempt == 0 else np.inf
                 n_buf = 0
                 for j in range(n_cand):
-                    v = d2[j]
-                    buf_d[n_buf] = v
+                    dj = d2[j]
+                    buf_d[n_buf] = dj
                     buf_j[n_buf] = j
-                    n_buf += (v <= limit) & (j != me)
+                    n_buf += (dj <= limit) & (j != me)
                 if n_buf >= need or limit == np.inf:
                     break
             found = min(n_buf, need)
@@ -151,9 +164,51 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
                 out[r, 0] = relabel[s]
                 for j in range(need):
                     out[r, j + 1] = label[sel_j[j]]
+                if with_moments:
+                    mx, my, mz = 0.0 + px, 0.0 + py, 0.0 + pz
+                    for j in range(need):
+                        q = sel_j[j]
+                        mx += cx[q]
+                        my += cy[q]
+                        mz += cz[q]
+                    mx /= k
+                    my /= k
+                    mz /= k
+                    dx, dy, dz = px - mx, py - my, pz - mz
+                    sxx, sxy, sxz = 0.0 + dx * dx, 0.0 + dx * dy, 0.0 + dx * dz
+                    syy, syz, szz = 0.0 + dy * dy, 0.0 + dy * dz, 0.0 + dz * dz
+                    for j in range(need):
+                        q = sel_j[j]
+                        dx, dy, dz = cx[q] - mx, cy[q] - my, cz[q] - mz
+                        sxx += dx * dx
+                        sxy += dx * dy
+                        sxz += dx * dz
+                        syy += dy * dy
+                        syz += dy * dz
+                        szz += dz * dz
+                    eig3_moments(sxx, sxy, sxz, syy, syz, szz, k, mat, vec, evals, normals, relabel[s])
 
 
-def knn_rows(points, idx, k, out, probes=None, visit=None):
+class KnnMoments:
+    """The PCA of k-NN rows taken by the search itself (:func:`knn_rows` with ``moments=``):
+    ``evals`` (ascending) and ``normals`` (unoriented), one row per caller index (NaN where
+    no row was taken), and the coordinates they were taken from, which :meth:`of` checks."""
+
+    def __init__(self, n: int):
+        self.evals = np.full((n, 3), np.nan)
+        self.normals = np.full((n, 3), np.nan)
+        self._rows = None  # the caller's indices of the coordinates below
+        self._coords = None
+
+    def of(self, points):
+        """``(evals, normals)`` when ``points`` holds the coordinates the rows were found in
+        (compared value by value), else None."""
+        if self._coords is None or len(points) != len(self.evals):
+            return None
+        return (self.evals, self.normals) if _same_rows(points, self._rows, self._coords) else None
+
+
+def knn_rows(points, idx, k, out, probes=None, visit=None, moments=None):
     """Exact k nearest neighbours of the points ``points[idx]`` (finite) among themselves,
     on a hashed cell grid, into ``out`` (caller's indices, the point itself first, then by
     increasing distance): row ``j`` for ``idx[j]``, or with ``probes`` (distinct positions into
@@ -170,6 +225,9 @@ def knn_rows(points, idx, k, out, probes=None, visit=None):
     the 27 cells around its own. Returns the rows of ``out`` that could not be
     settled there (left unwritten: a sparse corner, an outlier), or None when
     the grid would be degenerate.
+
+    ``moments`` (a :class:`KnnMoments` over ``len(points)`` rows; without
+    ``probes``) gets the PCA of every settled row, from these coordinates.
     """
     lo, hi, _ = _extent(points, idx, 1.0)
     n = len(idx)
@@ -209,6 +267,11 @@ def knn_rows(points, idx, k, out, probes=None, visit=None):
         rowpos = np.full(n, -1, dtype=np.int64)
         rowpos[at] = np.arange(len(at))
         todo = np.unique(np.searchsorted(starts, at, side="right") - 1)  # the probes' cells
+    if moments is not None and probes is None:
+        evals, normals = moments.evals, moments.normals
+        moments._rows, moments._coords = idx[order], sorted_pts
+    else:
+        evals = normals = np.empty((0, 3))
     _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, todo, rowpos, out,
-         settled)
+         settled, evals, normals)
     return np.sort(rowpos[~settled])

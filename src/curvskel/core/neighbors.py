@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from .._kernels.cellgrid import RadiusCells, _index_dtype
 from .._kernels.eigen import pca_rows
+from .._kernels.knn import KnnMoments
 from .._kernels.stats import median
 from .._validation import as_points, check_positive, check_positive_int, check_shape
 from ._nearest import _nearest, _tree, morton_order, nearest_rows
@@ -71,13 +72,19 @@ class Neighborhoods:
         For k nearest neighbours: the rows sorted by increasing distance by the
         same sum of squares :meth:`radii` takes (those the grid settled; the
         kd-tree's rest are sorted by its own), whose last entry is the farthest.
+    moments : KnnMoments or None
+        For k nearest neighbours: the PCA of every row, taken while they were
+        found, with the coordinates they were found in; the first
+        :func:`~curvskel.core.curvature.compute_curvature` of those same
+        coordinates takes it instead of gathering the rows again (the same
+        sums, bit for bit).
     """
 
     __slots__ = ("_indptr", "_indices", "_sizes", "method", "parameters", "grid", "balls", "visit",
-                 "by_distance")
+                 "by_distance", "moments")
 
     def __init__(self, indptr, indices, method: str, parameters: dict, *, grid=None, balls=None,
-                 visit=None, by_distance=None):
+                 visit=None, by_distance=None, moments=None):
         self._indptr = indptr
         self._indices = indices
         self._sizes = None
@@ -90,6 +97,7 @@ class Neighborhoods:
         # (their last entry the farthest, by the distance radii() measures)
         self.visit = visit
         self.by_distance = by_distance
+        self.moments = moments
 
     def _build(self):
         if self.balls is not None:
@@ -102,10 +110,16 @@ class Neighborhoods:
         self._indptr, self._indices = indptr, indices
 
     def implied_pca(self, points):
-        """``(eigenvalues, normals, sizes)`` of rows implied by a grid or a radius search and not listed
-        (see :func:`~curvskel.core.curvature.compute_curvature`); None for listed rows."""
+        """``(eigenvalues, normals, sizes)`` of rows implied by a grid or a radius search and not listed,
+        or of listed rows whose PCA the search took from these same ``points`` (handed over once:
+        the caller finishes them in place; see :func:`~curvskel.core.curvature.compute_curvature`);
+        None otherwise."""
         if self._indptr is not None:
-            return None
+            taken = None if self.moments is None else self.moments.of(points)
+            if taken is None:
+                return None
+            self.moments = None
+            return taken[0], taken[1], self.sizes
         if self.grid is not None:
             from .._kernels.window import window_pca
 
@@ -265,8 +279,12 @@ def neighbors_knn(points, k: int, *, valid=None) -> Neighborhoods:
     row is settled when its ``k``-th neighbour is nearer than the border of
     the 27 cells around the point's own; the few rows that are not (sparse
     corners, outliers) are asked of a kd-tree. Rows are sorted by distance,
-    the point itself first; they are the kd-tree's up to the order of equal
-    distances. On a million-point scan, 1.25 s where the kd-tree took 2.3 s.
+    the point itself first; they are the kd-tree's up to the choice among
+    equal distances (the grid takes the point its cell scan meets first). The
+    PCA of every row is taken in the same pass, while the neighbours'
+    coordinates are at hand (``moments``, for
+    :func:`~curvskel.core.curvature.compute_curvature`). Measured in
+    ``benchmarks/RESULTS.md``.
 
     Examples
     --------
@@ -280,8 +298,9 @@ def neighbors_knn(points, k: int, *, valid=None) -> Neighborhoods:
     if k > len(idx):
         raise ValueError(f"`k` must not exceed the number of valid points ({len(idx)}); got {k}")
     visit = np.empty(len(pts), dtype=np.int64)
+    moments = KnnMoments(len(pts))
     nn, tree_rows, spatial = _nearest(pts, idx, k, np.empty((len(idx), k), dtype=_index_dtype(len(pts))),
-                                      visit=visit[:len(idx)])
+                                      visit=visit[:len(idx)], moments=moments)
     counts = np.zeros(len(pts), dtype=np.int64)
     counts[idx] = k
     indptr = np.concatenate([[0], np.cumsum(counts)])
@@ -294,8 +313,10 @@ def neighbors_knn(points, k: int, *, valid=None) -> Neighborhoods:
         invalid = np.ones(len(pts), dtype=bool)
         invalid[idx] = False
         visit[len(idx):] = np.flatnonzero(invalid)
+    if spatial:  # the grid took its rows' PCA; the kd-tree's rows (if any) are gathered here
+        pca_rows(pts, indptr, indices, moments.evals, moments.normals, visit=idx[tree_rows])
     return Neighborhoods(indptr, indices, "knn", {"k": k}, visit=visit if spatial else None,
-                         by_distance=by_distance)
+                         by_distance=by_distance, moments=moments if spatial else None)
 
 
 @numba.njit(cache=True)
