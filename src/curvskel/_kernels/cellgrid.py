@@ -328,6 +328,26 @@ def _keys(points, idx, lo, edge, d1, d2, out):  # pragma: no cover - compiled
         out[s] = (c0 * d1 + c1) * d2 + c2
 
 
+@numba.njit(cache=True)
+def _sort_runs(order, first):  # pragma: no cover - compiled
+    """Sort ``order`` (distinct indices) within each run ``first[i - 1]:first[i]`` (from 0, to
+    the end), in place: insertion for short runs, numba's quicksort for long ones."""
+    n_runs = first.shape[0] + 1
+    for r in range(n_runs):
+        lo = 0 if r == 0 else first[r - 1]
+        hi = order.shape[0] if r == n_runs - 1 else first[r]
+        if hi - lo > 32:
+            order[lo:hi].sort()
+            continue
+        for i in range(lo + 1, hi):
+            x = order[i]
+            j = i
+            while j > lo and order[j - 1] > x:
+                order[j] = order[j - 1]
+                j -= 1
+            order[j] = x
+
+
 def sort_cells(points, idx, edge, *, anchored: bool = True):
     """The points ``points[idx]`` (finite, at least one) grouped by their cell of a grid of cubes of edge ``edge``.
 
@@ -355,10 +375,13 @@ def sort_cells(points, idx, edge, *, anchored: bool = True):
     dims = top.astype(np.int64) + 3
     keys = np.empty(len(idx), dtype=np.int64)
     _keys(points, idx, lo, float(edge), dims[1], dims[2], keys)
-    order = np.argsort(keys, kind="stable")
+    # numpy's (vectorised) quicksort, then each cell's points put back in index order: the
+    # stable sort's result at less than half its time (a million keys: 0.05 s, not 0.11 s)
+    order = np.argsort(keys, kind="quicksort")
     keys_sorted = keys[order]
     del keys
     first = np.flatnonzero(keys_sorted[1:] != keys_sorted[:-1]) + 1
+    _sort_runs(order, first)
     starts = np.concatenate([[0], first]).astype(np.int64)
     stops = np.concatenate([first, [len(keys_sorted)]]).astype(np.int64)
     return order, keys_sorted[starts], starts, stops, dims, lo
