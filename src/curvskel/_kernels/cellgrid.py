@@ -199,18 +199,22 @@ def _moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals,
                 cand[j] = t
                 j += 1
         members = np.empty(n_cand, dtype=np.int64)
+        d2 = np.empty(n_cand)
         a = np.empty((3, 3))
         v = np.empty((3, 3))
         for s in range(starts[c], stops[c]):
             px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
             me = own + s - starts[c]  # the point itself: first, not again
-            n_in = 0
-            for j in range(n_cand):
+            for j in range(n_cand):  # a straight loop: vectorised
                 dx = cx[j] - px
                 dy = cy[j] - py
                 dz = cz[j] - pz
+                d2[j] = dx * dx + dy * dy + dz * dz
+            d2[me] = np.inf  # r2 is finite
+            n_in = 0
+            for j in range(n_cand):
                 members[n_in] = cand[j]
-                n_in += (dx * dx + dy * dy + dz * dz <= r2) & (j != me)
+                n_in += d2[j] <= r2
             g = gid[s]
             m = n_in + 1
             counts[g] = m
