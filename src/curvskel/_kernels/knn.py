@@ -29,6 +29,9 @@ from .eigen import eig3_moments
 
 __all__ = ["KnnMoments", "knn_rows"]
 
+#: Cells a thread takes at a time (the guess carries over from one cell to the next).
+_CHUNK = 64
+
 
 @numba.njit(cache=True, inline="always")
 def _partial_sort(keys, vals, n, m):  # pragma: no cover - compiled
@@ -91,102 +94,104 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
     """
     need = k - 1
     with_moments = evals.shape[0] > 0
-    for task in numba.prange(cells.shape[0]):
-        c = cells[task]
-        around = np.empty(offsets.shape[0], dtype=np.int64)
-        m = _around(keys_u, c, offsets, around)
-        n_cand = 0
-        for q in range(m):
-            n_cand += stops[around[q]] - starts[around[q]]
-        # the candidates, contiguous, in scan order; ``own``: where this cell's points start
-        cx, cy, cz = np.empty(n_cand), np.empty(n_cand), np.empty(n_cand)
-        label = np.empty(n_cand, dtype=relabel.dtype)
-        j = 0
-        own = 0
-        for q in range(m):
-            d = around[q]
-            if d == c:
-                own = j
-            for t in range(starts[d], stops[d]):
-                cx[j], cy[j], cz[j] = sorted_pts[t, 0], sorted_pts[t, 1], sorted_pts[t, 2]
-                label[j] = relabel[t]
-                j += 1
-        d2 = np.empty(n_cand)
-        buf_d, buf_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
-        sel_d, sel_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
-        bucket = np.empty(n_cand + 1, dtype=np.int64)
-        mat = np.empty((3, 3))  # the eigen-solver's scratch
-        vec = np.empty((3, 3))
+    n_chunks = (cells.shape[0] + _CHUNK - 1) // _CHUNK
+    for chunk in numba.prange(n_chunks):
         guess = np.inf  # the previous point's k-th distance (squared), widened: a filter
-        for s in range(starts[c], stops[c]):
-            if rowpos[s] < 0:
-                continue
-            px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
-            for j in range(n_cand):
-                dx = cx[j] - px
-                dy = cy[j] - py
-                dz = cz[j] - pz
-                d2[j] = dx * dx + dy * dy + dz * dz
-            me = own + s - starts[c]  # the point itself, left out
-            # the candidates within the guess (all of them when it is infinite or too tight)
-            n_buf = 0
-            for attempt in range(2):
-                limit = guess if attempt == 0 else np.inf
-                n_buf = 0
+        for task in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, cells.shape[0])):
+            c = cells[task]
+            around = np.empty(offsets.shape[0], dtype=np.int64)
+            m = _around(keys_u, c, offsets, around)
+            n_cand = 0
+            for q in range(m):
+                n_cand += stops[around[q]] - starts[around[q]]
+            # the candidates, contiguous, in scan order; ``own``: where this cell's points start
+            cx, cy, cz = np.empty(n_cand), np.empty(n_cand), np.empty(n_cand)
+            label = np.empty(n_cand, dtype=relabel.dtype)
+            j = 0
+            own = 0
+            for q in range(m):
+                d = around[q]
+                if d == c:
+                    own = j
+                for t in range(starts[d], stops[d]):
+                    cx[j], cy[j], cz[j] = sorted_pts[t, 0], sorted_pts[t, 1], sorted_pts[t, 2]
+                    label[j] = relabel[t]
+                    j += 1
+            d2 = np.empty(n_cand)
+            buf_d, buf_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
+            sel_d, sel_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
+            bucket = np.empty(n_cand + 1, dtype=np.int64)
+            mat = np.empty((3, 3))  # the eigen-solver's scratch
+            vec = np.empty((3, 3))
+            for s in range(starts[c], stops[c]):
+                if rowpos[s] < 0:
+                    continue
+                px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
                 for j in range(n_cand):
-                    dj = d2[j]
-                    buf_d[n_buf] = dj
-                    buf_j[n_buf] = j
-                    n_buf += (dj <= limit) & (j != me)
-                if n_buf >= need or limit == np.inf:
-                    break
-            found = min(n_buf, need)
-            worst = np.inf
-            if found > 0:
-                _bucket_pass(buf_d, buf_j, n_buf, sel_d, sel_j, bucket)
-                _partial_sort(sel_d, sel_j, n_buf, found)
-                if found == need:
-                    worst = sel_d[need - 1]
-                    guess = worst * 1.5625  # 1.25 x the distance
-            g = np.inf
-            for a in range(3):
-                x = sorted_pts[s, a]
-                cell = np.int64(np.floor((x - lo[a]) / edge)) + 1  # as _keys numbers it
-                if cell - 1 > 1:
-                    g = min(g, x - (lo[a] + (cell - 2) * edge))
-                if cell + 1 < top[a] + 1:
-                    g = min(g, lo[a] + (cell + 1) * edge - x)
-            g -= slack
-            ok = found == need and (need == 0 or g == np.inf or (g > 0.0 and worst <= g * g))
-            settled[s] = ok
-            if ok:
-                r = rowpos[s]
-                out[r, 0] = relabel[s]
-                for j in range(need):
-                    out[r, j + 1] = label[sel_j[j]]
-                if with_moments:
-                    mx, my, mz = 0.0 + px, 0.0 + py, 0.0 + pz
+                    dx = cx[j] - px
+                    dy = cy[j] - py
+                    dz = cz[j] - pz
+                    d2[j] = dx * dx + dy * dy + dz * dz
+                me = own + s - starts[c]  # the point itself, left out
+                # the candidates within the guess (all of them when it is infinite or too tight)
+                n_buf = 0
+                for attempt in range(2):
+                    limit = guess if attempt == 0 else np.inf
+                    n_buf = 0
+                    for j in range(n_cand):
+                        dj = d2[j]
+                        buf_d[n_buf] = dj
+                        buf_j[n_buf] = j
+                        n_buf += (dj <= limit) & (j != me)
+                    if n_buf >= need or limit == np.inf:
+                        break
+                found = min(n_buf, need)
+                worst = np.inf
+                if found > 0:
+                    _bucket_pass(buf_d, buf_j, n_buf, sel_d, sel_j, bucket)
+                    _partial_sort(sel_d, sel_j, n_buf, found)
+                    if found == need:
+                        worst = sel_d[need - 1]
+                        guess = worst * 1.5625  # 1.25 x the distance
+                g = np.inf
+                for a in range(3):
+                    x = sorted_pts[s, a]
+                    cell = np.int64(np.floor((x - lo[a]) / edge)) + 1  # as _keys numbers it
+                    if cell - 1 > 1:
+                        g = min(g, x - (lo[a] + (cell - 2) * edge))
+                    if cell + 1 < top[a] + 1:
+                        g = min(g, lo[a] + (cell + 1) * edge - x)
+                g -= slack
+                ok = found == need and (need == 0 or g == np.inf or (g > 0.0 and worst <= g * g))
+                settled[s] = ok
+                if ok:
+                    r = rowpos[s]
+                    out[r, 0] = relabel[s]
                     for j in range(need):
-                        q = sel_j[j]
-                        mx += cx[q]
-                        my += cy[q]
-                        mz += cz[q]
-                    mx /= k
-                    my /= k
-                    mz /= k
-                    dx, dy, dz = px - mx, py - my, pz - mz
-                    sxx, sxy, sxz = 0.0 + dx * dx, 0.0 + dx * dy, 0.0 + dx * dz
-                    syy, syz, szz = 0.0 + dy * dy, 0.0 + dy * dz, 0.0 + dz * dz
-                    for j in range(need):
-                        q = sel_j[j]
-                        dx, dy, dz = cx[q] - mx, cy[q] - my, cz[q] - mz
-                        sxx += dx * dx
-                        sxy += dx * dy
-                        sxz += dx * dz
-                        syy += dy * dy
-                        syz += dy * dz
-                        szz += dz * dz
-                    eig3_moments(sxx, sxy, sxz, syy, syz, szz, k, mat, vec, evals, normals, relabel[s])
+                        out[r, j + 1] = label[sel_j[j]]
+                    if with_moments:
+                        mx, my, mz = 0.0 + px, 0.0 + py, 0.0 + pz
+                        for j in range(need):
+                            q = sel_j[j]
+                            mx += cx[q]
+                            my += cy[q]
+                            mz += cz[q]
+                        mx /= k
+                        my /= k
+                        mz /= k
+                        dx, dy, dz = px - mx, py - my, pz - mz
+                        sxx, sxy, sxz = 0.0 + dx * dx, 0.0 + dx * dy, 0.0 + dx * dz
+                        syy, syz, szz = 0.0 + dy * dy, 0.0 + dy * dz, 0.0 + dz * dz
+                        for j in range(need):
+                            q = sel_j[j]
+                            dx, dy, dz = cx[q] - mx, cy[q] - my, cz[q] - mz
+                            sxx += dx * dx
+                            sxy += dx * dy
+                            sxz += dx * dz
+                            syy += dy * dy
+                            syz += dy * dz
+                            szz += dz * dz
+                        eig3_moments(sxx, sxy, sxz, syy, syz, szz, k, mat, vec, evals, normals, relabel[s])
 
 
 class KnnMoments:
