@@ -32,9 +32,19 @@ def _brute_voxel_edges(points, leaf, valid=None):
 
 
 def _check_weights(g, points):
+    """Stored: the lengths rounded to float32; taken back from the points (every edge of the
+    induced subgraph on all points): the float64 lengths of numpy's norm."""
+    from curvskel._kernels.graph import induced_subgraph
+
     coo = sp.coo_matrix(g)
     d = np.linalg.norm(points[coo.row] - points[coo.col], axis=1)
-    np.testing.assert_allclose(coo.data, d, rtol=1e-14, atol=0)
+    assert g.data.dtype == np.float32
+    np.testing.assert_allclose(coo.data, d, rtol=2.0**-24, atol=0)
+    exact = sp.coo_matrix(induced_subgraph(g, np.arange(g.shape[0]), points=points))
+    np.testing.assert_array_equal(exact.row, coo.row)
+    np.testing.assert_array_equal(exact.col, coo.col)
+    assert exact.data.dtype == np.float64
+    np.testing.assert_allclose(exact.data, d, rtol=1e-15, atol=0)
 
 
 def _check_symmetric(g):

@@ -40,8 +40,9 @@ def _boundary(region, adjacency):
     return np.array([i for i in region if (dense[i] & ~inside).any()], dtype=np.int64)
 
 
-def _validate_path(adjacency, skel: Skeleton, path, length):
-    """networkx-style ``validate_path``: contiguous, simple, inside, and of the reported length."""
+def _validate_path(adjacency, skel: Skeleton, path, length, points):
+    """networkx-style ``validate_path``: contiguous, simple, inside, and of the reported length
+    (the float64 distances between its points; the graph stores them rounded to float32)."""
     dense = adjacency.toarray()
     path = np.asarray(path)
     assert path[0] == skel.critical
@@ -49,11 +50,19 @@ def _validate_path(adjacency, skel: Skeleton, path, length):
     assert len(set(path.tolist())) == len(path)
     weights = dense[path[:-1], path[1:]]
     assert np.all(weights > 0), "consecutive points must be adjacent"
-    assert weights.sum() == pytest.approx(length, rel=1e-12, abs=1e-15)
+    steps = np.linalg.norm(np.diff(points[path], axis=0), axis=1)
+    assert steps.sum() == pytest.approx(length, rel=1e-12, abs=1e-15)
+    assert weights.sum() == pytest.approx(length, rel=1e-6)  # the stored float32 weights
 
 
-def _masked_dijkstra(adjacency, region, source):
-    """scipy Dijkstra on the graph with every edge touching a non-region point removed."""
+def _masked_dijkstra(adjacency, region, source, points=None):
+    """scipy Dijkstra on the graph with every edge touching a non-region point removed; with
+    ``points``, its edges weighted by their float64 lengths (numpy's norm), not the stored
+    (float32) weights: a plain float64 computation."""
+    if points is not None:
+        coo = sp.coo_matrix(adjacency)
+        length = np.linalg.norm(points[coo.row] - points[coo.col], axis=1)
+        adjacency = sp.csr_matrix((length, (coo.row, coo.col)), shape=coo.shape)
     keep = np.zeros(adjacency.shape[0])
     keep[region] = 1.0
     d = sp.diags(keep)
@@ -83,7 +92,7 @@ def test_octile_distances_on_8_grid(critical_rc):
     skel = curvature_skeleton(pts, adj, region, critical, boundary)
     expected = _octile(rr[region] - critical_rc[0], cc[region] - critical_rc[1], s)
     np.testing.assert_allclose(skel.distance, expected, rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(skel.distance, _masked_dijkstra(adj, region, critical), rtol=1e-12)
+    np.testing.assert_allclose(skel.distance, _masked_dijkstra(adj, region, critical, pts), rtol=1e-12)
     np.testing.assert_array_equal(skel.region, region)
     np.testing.assert_array_equal(skel.boundary_indices, boundary)
 
@@ -98,7 +107,7 @@ def test_manhattan_distances_on_4_grid():
     rr, cc = np.divmod(region, w)
     np.testing.assert_allclose(skel.distance, s * (np.abs(rr - 3) + np.abs(cc - 4)), rtol=1e-12)
     for t, p, length in zip(skel.targets, skel.paths, skel.lengths, strict=True):
-        _validate_path(adj, skel, p, length)
+        _validate_path(adj, skel, p, length, pts)
         assert p[-1] == t
         assert len(p) == abs(t // w - 3) + abs(t % w - 4) + 1  # a shortest 4-path has |dr|+|dc| steps
 
@@ -121,9 +130,9 @@ def test_paths_never_leave_the_region():
     assert skel.length_to(target) == pytest.approx(10.0)
     assert dijkstra(adj, indices=critical)[target] == pytest.approx(2.0)
     assert skel.lengths[0] == pytest.approx(10.0)
-    _validate_path(adj, skel, skel.paths[0], 10.0)
+    _validate_path(adj, skel, skel.paths[0], 10.0, pts)
     assert not np.isin(skel.paths[0], wall).any()
-    np.testing.assert_allclose(skel.distance, _masked_dijkstra(adj, region, critical), rtol=1e-12)
+    np.testing.assert_allclose(skel.distance, _masked_dijkstra(adj, region, critical, pts), rtol=1e-12)
 
 
 # ------------------------------------------------------------------ disc region
@@ -142,16 +151,16 @@ def _disc_setup(radius_px=12, spacing=0.01, size=31):
 def test_disc_all_paths_valid_and_equal_scipy():
     pts, adj, region, critical, boundary = _disc_setup()
     skel = curvature_skeleton(pts, adj, region, critical, boundary)
-    np.testing.assert_allclose(skel.distance, _masked_dijkstra(adj, region, critical), rtol=1e-12)
+    np.testing.assert_allclose(skel.distance, _masked_dijkstra(adj, region, critical, pts), rtol=1e-12)
     assert len(skel.paths) == N_PATHS
     assert np.isin(skel.targets, boundary).all()
     for t, p, length in zip(skel.targets, skel.paths, skel.lengths, strict=True):
         assert p[-1] == t
-        _validate_path(adj, skel, p, length)
+        _validate_path(adj, skel, p, length, pts)
         assert length == pytest.approx(skel.length_to(int(t)), rel=1e-15)
     # path_to works for every region point, and its length is the Dijkstra distance
     for pos, i in enumerate(region):
-        _validate_path(adj, skel, skel.path_to(int(i)), skel.distance[pos])
+        _validate_path(adj, skel, skel.path_to(int(i)), skel.distance[pos], pts)
     assert skel.path_to(critical).tolist() == [critical]
     assert skel.predecessor[np.searchsorted(region, critical)] == -1
 
@@ -210,7 +219,7 @@ def test_property_random_region_paths(seed, n_paths):
     critical = int(rng.choice(region))
     boundary = _boundary(region, adj)
     skel = curvature_skeleton(pts, adj, region, critical, boundary, n_paths=n_paths)
-    ref = _masked_dijkstra(adj, region, critical)
+    ref = _masked_dijkstra(adj, region, critical, pts)
     np.testing.assert_allclose(skel.distance, ref, rtol=1e-12)
     reach = np.isfinite(ref)
     # only reachable boundary points are kept
@@ -218,9 +227,9 @@ def test_property_random_region_paths(seed, n_paths):
     assert len(skel.targets) <= n_paths and len(skel.paths) == len(skel.targets)
     for t, p, length in zip(skel.targets, skel.paths, skel.lengths, strict=True):
         assert p[-1] == t and t in skel.boundary_indices
-        _validate_path(adj, skel, p, length)
+        _validate_path(adj, skel, p, length, pts)
     for pos in np.flatnonzero(reach):
-        _validate_path(adj, skel, skel.path_to(int(region[pos])), ref[pos])
+        _validate_path(adj, skel, skel.path_to(int(region[pos])), ref[pos], pts)
 
 
 # ------------------------------------------------------------- edge cases, errors

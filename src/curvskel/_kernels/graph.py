@@ -1,10 +1,15 @@
 """Compiled graph tools on CSR arrays: ring means, a bounded Dijkstra, components, mask growth,
-boundary tests, a priority flood, and induced subgraphs.
+boundary tests, a priority flood, induced subgraphs, and the exact edge lengths of a float32 graph.
 
 The footprint stage (:mod:`curvskel.core.footprint`) and the lobe split
 (:mod:`curvskel.core.lobes`) run these on a frame's adjacency graph, many
 times per frame, on the few points near one candidate: each is one compiled
 pass over the rows it is given, never over the whole graph.
+
+The adjacency graphs of :mod:`curvskel.core.adjacency` store their edge
+lengths as float32 (half the memory of a million-point octree graph); where
+a length is used, :func:`edge_length` takes it again from the coordinates in
+float64, so distances along the graph are those of float64 weights.
 
 References
 ----------
@@ -20,9 +25,80 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from .cellgrid import _index_dtype
+from .stats import median, order_statistic
 
 __all__ = ["Smoother", "induced_subgraph", "largest_component", "bounded_dijkstra", "component_of",
-           "grow_mask", "any_edge_into", "on_boundary", "flood_basins"]
+           "grow_mask", "any_edge_into", "on_boundary", "flood_basins", "edge_length", "length_points",
+           "NO_POINTS", "edge_median"]
+
+#: The ``points`` of a kernel that reads the stored weights as they are.
+NO_POINTS = np.empty((0, 3))
+
+
+@numba.njit(cache=True, inline="always")
+def edge_length(points, i, j, w):  # pragma: no cover - compiled
+    """Length of the edge ``i``-``j`` stored with weight ``w``: the float64 distance of the
+    points when ``w`` is its float32 rounding, else ``w`` itself (a floor given to coincident
+    points, or a weight that is no distance); ``w`` as it is when ``points`` is empty."""
+    if points.shape[0] == 0:
+        return np.float64(w)
+    dx = points[i, 0] - points[j, 0]
+    dy = points[i, 1] - points[j, 1]
+    dz = points[i, 2] - points[j, 2]
+    d = np.sqrt(dx * dx + dy * dy + dz * dz)
+    return d if np.float32(d) == w else np.float64(w)
+
+
+@numba.njit(cache=True)
+def _tied_lengths(indptr, indices, data, points, v):  # pragma: no cover - compiled
+    """How many stored weights are below ``v``, and the :func:`edge_length` of those equal to it."""
+    below = 0
+    tied = 0
+    for e in range(data.shape[0]):
+        below += data[e] < v
+        tied += data[e] == v
+    out = np.empty(tied)
+    m = 0
+    for i in range(indptr.shape[0] - 1):
+        for e in range(indptr[i], indptr[i + 1]):
+            if data[e] == v:
+                out[m] = edge_length(points, i, indices[e], data[e])
+                m += 1
+    return below, out
+
+
+def _exact_order_statistic(g, points, k):
+    """The ``k``-th smallest float64 length of a graph of float32 lengths. Rounding to float32
+    keeps the order (``a < b`` gives ``f32(a) <= f32(b)``), so it is among the edges whose
+    float32 weight is the ``k``-th smallest weight, at rank ``k`` minus those below them."""
+    v = np.float32(order_statistic(g.data, k))
+    below, tied = _tied_lengths(g.indptr, g.indices, g.data, points, v)
+    return float(np.sort(tied)[k - below])
+
+
+def edge_median(adjacency, points=None) -> float:
+    """Median edge length of a graph: ``median(adjacency.data)`` of the float64 lengths, the
+    same number for a graph of float32 lengths given its ``points`` (without a float64 copy
+    of the weights); NaN for a graph without edges."""
+    g = adjacency if sp.isspmatrix_csr(adjacency) else sp.csr_matrix(adjacency)
+    pts = length_points(g, points)
+    m = g.nnz
+    if m == 0:
+        return float("nan")
+    if pts.shape[0] == 0 or not (np.isfinite(g.data.min()) and np.isfinite(g.data.max())):
+        return median(g.data)
+    if m % 2:
+        return _exact_order_statistic(g, pts, m // 2)
+    return (_exact_order_statistic(g, pts, m // 2 - 1) + _exact_order_statistic(g, pts, m // 2)) / 2
+
+
+def length_points(adjacency, points):
+    """The ``points`` to give the kernels for ``adjacency``'s lengths: the coordinates (float64,
+    C-contiguous) when its weights are float32 lengths, else ``NO_POINTS`` (a graph of float64
+    weights is read as it is)."""
+    if points is None or adjacency.data.dtype != np.float32:
+        return NO_POINTS
+    return np.ascontiguousarray(points, dtype=np.float64)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -90,8 +166,10 @@ def _sift_down(keys, nodes, where, size, k):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def bounded_dijkstra(indptr, indices, weights, sources, limit, dist):  # pragma: no cover - compiled
+def bounded_dijkstra(indptr, indices, weights, points, sources, limit, dist):  # pragma: no cover - compiled
     """Multi-source shortest distances along the graph, up to ``limit``.
+
+    Edge lengths by :func:`edge_length` (``points``: see :func:`length_points`).
 
     ``dist`` (all +inf on entry) gets the distance from the nearest source of
     every point within ``limit``; points farther stay +inf (scipy's
@@ -130,7 +208,7 @@ def bounded_dijkstra(indptr, indices, weights, sources, limit, dist):  # pragma:
             j = indices[e]
             if where[j] == -2:
                 continue
-            nd = d + weights[e]
+            nd = d + edge_length(points, i, j, weights[e])
             if nd < dist[j] and nd <= limit:
                 dist[j] = nd
                 if where[j] == -1:
@@ -223,11 +301,12 @@ class Smoother:
     deformation does not grow with the size of the cloud.
     """
 
-    def __init__(self, adjacency, passes: int = 1):
+    def __init__(self, adjacency, passes: int = 1, *, points=None):
         self.graph = sp.csr_matrix(adjacency)
         self.degree = np.diff(self.graph.indptr).astype(np.float64) + 1.0  # the point itself counts
         self.passes = passes
-        self._pos = np.full(self.graph.shape[0], -1, dtype=np.int64)
+        self._points = length_points(self.graph, points)  # the lengths of `distances`
+        self._pos = np.full(self.graph.shape[0], -1, dtype=_index_dtype(self.graph.shape[0]))
         self._seen = np.zeros(self.graph.shape[0], dtype=bool)
 
     def local(self, values, idx):
@@ -271,8 +350,8 @@ class Smoother:
     def distances(self, sources, limit):
         """Distances along the graph from the nearest of ``sources``, +inf beyond ``limit``."""
         dist = np.full(self.graph.shape[0], np.inf)
-        bounded_dijkstra(self.graph.indptr, self.graph.indices, self.graph.data,
-                          np.asarray(sources, dtype=np.int64), float(limit), dist)
+        bounded_dijkstra(self.graph.indptr, self.graph.indices, self.graph.data, self._points,
+                         np.asarray(sources, dtype=np.int64), float(limit), dist)
         return dist
 
     def component(self, mask, start):
@@ -331,9 +410,10 @@ def flood_basins(order, indptr, indices, v, prominence, fraction, root):  # prag
 
 
 @numba.njit(cache=True)
-def _induced_rows(indptr, indices, data, idx, pos, out_indptr, out_indices, out_data):  # pragma: no cover
+def _induced_rows(indptr, indices, data, points, idx, pos, out_indptr, out_indices, out_data):  # pragma: no cover
     """The rows ``idx`` keeping the entries whose column is in ``idx`` (``pos``: column -> new column,
-    or -1), in their original order; returns the number of entries written."""
+    or -1), in their original order; returns the number of entries written. With ``points``,
+    the entries are the :func:`edge_length` of the stored ones."""
     m = 0
     for t in range(idx.shape[0]):
         i = idx[t]
@@ -341,24 +421,29 @@ def _induced_rows(indptr, indices, data, idx, pos, out_indptr, out_indices, out_
             p = pos[indices[e]]
             if p >= 0:
                 out_indices[m] = p
-                out_data[m] = data[e]
+                out_data[m] = edge_length(points, i, indices[e], data[e]) if points.shape[0] else data[e]
                 m += 1
         out_indptr[t + 1] = m
     return m
 
 
-def induced_subgraph(adjacency, idx) -> sp.csr_matrix:
+def induced_subgraph(adjacency, idx, *, points=None) -> sp.csr_matrix:
     """``adjacency[idx][:, idx]`` for distinct ``idx``, entries in the same order (scipy's row and
     column fancy indexing passes over the rows twice and builds an intermediate matrix; this
-    is one compiled pass, 5-10 times faster on a frame's footprints)."""
+    is one compiled pass, 5-10 times faster on a frame's footprints).
+
+    With ``points``, a graph of float32 lengths gives the float64 lengths of
+    :func:`edge_length` (for shortest paths); without, its stored weights.
+    """
     g = adjacency if sp.isspmatrix_csr(adjacency) else sp.csr_matrix(adjacency)
     idx = np.asarray(idx, dtype=np.int64)
     n = g.shape[0]
-    pos = np.full(n, -1, dtype=np.int64)
+    pos = np.full(n, -1, dtype=_index_dtype(max(idx.size, 1)))
     pos[idx] = np.arange(idx.size)
     bound = int((g.indptr[idx + 1] - g.indptr[idx]).sum()) if idx.size else 0
     indptr = np.zeros(idx.size + 1, dtype=np.int64)
     indices = np.empty(bound, dtype=_index_dtype(max(idx.size, 1)))
-    data = np.empty(bound, dtype=g.data.dtype)
-    m = _induced_rows(g.indptr, g.indices, g.data, idx, pos, indptr, indices, data)
+    pts = length_points(g, points)
+    data = np.empty(bound, dtype=np.float64 if pts.shape[0] else g.data.dtype)
+    m = _induced_rows(g.indptr, g.indices, g.data, pts, idx, pos, indptr, indices, data)
     return sp.csr_matrix((data[:m], indices[:m], indptr), shape=(idx.size, idx.size))

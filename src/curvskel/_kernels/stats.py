@@ -73,6 +73,16 @@ def _select(values, k, lo, hi):
     return float(np.partition(cur, k)[k])  # a copy of the small bin (never of `values` itself)
 
 
+def order_statistic(values, k: int) -> float:
+    """The ``k``-th smallest (0-based) of finite ``values`` of any float dtype, exactly, without
+    converting or copying them (float32 edge lengths stay float32); NaN if any is not finite."""
+    values = np.ascontiguousarray(values).reshape(-1)
+    lo, hi = _range(values)
+    if not np.isfinite(lo):
+        return float("nan")
+    return _select(values, k, lo, hi)
+
+
 def median(values) -> float:
     """``np.median(values)``, exactly: without its partitioned copy of large arrays (a
     million-point octree graph's edge lengths are 130 MB), 2-4 times faster at every size."""

@@ -2,6 +2,12 @@
 
 Both return a symmetric ``scipy.sparse`` CSR matrix ``(N, N)`` whose entries
 are the Euclidean lengths of the edges, ready for ``scipy.sparse.csgraph``.
+The lengths are stored as float32: a million-point octree graph has 14
+million edges, and float64 lengths were 110 of its 170 MB. Where lengths are
+summed (the skeleton's and the footprint's shortest paths, the median edge),
+they are taken again from the coordinates in float64
+(:func:`curvskel._kernels.graph.edge_length`): the same distances as float64
+weights, bit for bit.
 """
 
 from __future__ import annotations
@@ -20,7 +26,8 @@ __all__ = ["adjacency_voxel", "adjacency_connected", "ConnectedAdjacency", "adja
            "MIN_EDGE_FRACTION", "JUMP_EDGE_RATIO", "CONNECTED_FRACTION", "MAX_LEAF_GROWTH"]
 
 #: Coincident points are joined by an edge this fraction of the leaf size
-#: long, because csgraph drops explicit zero weights.
+#: long (rounded to float32, so that the stored weight is the floor exactly),
+#: because csgraph drops explicit zero weights.
 MIN_EDGE_FRACTION = 1e-9
 #: On organized clouds an 8-neighbour edge longer than this many times the
 #: local pixel spacing crosses a depth discontinuity (a jump edge) and is cut.
@@ -109,8 +116,8 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     Returns
     -------
     scipy.sparse.csr_matrix
-        ``(N, N)``, symmetric, entries = Euclidean edge lengths (coincident
-        points get ``MIN_EDGE_FRACTION * leaf``).
+        ``(N, N)``, symmetric, entries = Euclidean edge lengths as float32
+        (coincident points get ``MIN_EDGE_FRACTION * leaf``, rounded to float32).
 
     Notes
     -----
@@ -157,14 +164,21 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     counts = stops - starts
     del cells, order, stops
     indptr = np.zeros(n + 1, dtype=np.int64)
-    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, np.empty(0, dtype), np.empty(0),
-                0.0, False)
+    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, np.empty(0, dtype),
+                np.empty(0, np.float32), 0.0, False)
     np.cumsum(indptr, out=indptr)
     indices = np.empty(int(indptr[-1]), dtype=dtype)
-    data = np.empty(int(indptr[-1]))
+    data = np.empty(int(indptr[-1]), dtype=np.float32)
     _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data,
-                MIN_EDGE_FRACTION * leaf, True)
+                _floor(MIN_EDGE_FRACTION * leaf), True)
+    del keys_u, starts, counts, point_ids
     return sp.csr_matrix((data, indices, indptr.astype(dtype) if dtype == np.int32 else indptr), shape=(n, n))
+
+
+def _floor(length: float) -> float:
+    """The edge length of coincident points: ``length`` rounded to float32 (and above 0), so
+    that the stored weight is exactly the length every user of the graph takes."""
+    return float(max(np.float32(length), np.finfo(np.float32).smallest_subnormal))
 
 
 @dataclass(frozen=True, eq=False)
@@ -376,7 +390,7 @@ def adjacency_grid(points, shape: tuple[int, int], *, valid=None,
     Returns
     -------
     scipy.sparse.csr_matrix
-        ``(H * W, H * W)``, symmetric, Euclidean edge lengths.
+        ``(H * W, H * W)``, symmetric, Euclidean edge lengths as float32.
     """
     h, w = check_shape(shape)
     pts = as_points(points, allow_nonfinite=True)
@@ -394,14 +408,15 @@ def adjacency_grid(points, shape: tuple[int, int], *, valid=None,
     spacing = np.empty(h * w)
     _grid_spacing(pts, ok, h, w, spacing)
     finite = spacing[np.isfinite(spacing)]
-    floor = MIN_EDGE_FRACTION * (median(finite) if finite.size else 1.0)
+    floor = _floor(MIN_EDGE_FRACTION * (median(finite) if finite.size else 1.0))
     # one compiled pass counts each row's kept edges, a second writes them:
     # rows come out sorted and symmetric (the test is symmetric in i and j)
     indptr = np.zeros(h * w + 1, dtype=np.int64)
-    _grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, np.empty(0, np.int32), np.empty(0), False)
+    _grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, np.empty(0, np.int32),
+                np.empty(0, np.float32), False)
     np.cumsum(indptr, out=indptr)
     indices = np.empty(int(indptr[-1]), dtype=_index_dtype(h * w))
-    data = np.empty(int(indptr[-1]))
+    data = np.empty(int(indptr[-1]), dtype=np.float32)
     _grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, indices, data, True)
     g = sp.csr_matrix((data, indices, indptr), shape=(h * w, h * w))
     g.has_sorted_indices = True

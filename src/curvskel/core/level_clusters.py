@@ -17,6 +17,8 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components
 
+from .._kernels.graph import edge_median
+
 __all__ = ["LevelClusters", "level_clusters", "outer_points", "OUTER_CELL_EDGES"]
 
 #: The outer edge of a cloud is found on a grid of cells this many median
@@ -115,7 +117,9 @@ def outer_points(points, adjacency, *, plane=None, valid=None) -> NDArray[np.boo
     if edges.size == 0:
         out[idx] = True
         return out
-    cell = OUTER_CELL_EDGES * float(np.median(edges))
+    # the float64 lengths' median, also of a graph of float32 lengths (no zero weight in it)
+    cell = OUTER_CELL_EDGES * (edge_median(a, pts) if a.data.dtype == np.float32 and edges.size == a.nnz
+                              else float(np.median(edges)))
     if plane is None:
         from .reference import fit_plane
 

@@ -67,16 +67,16 @@ def split_lobes(footprint: Footprint, points, graph, *, min_points: int,
     ``max(prominence, LOBE_PROMINENCE * max(its bottom, half the deeper one's))``
     beyond the saddle and holds ``min_points``.
     """
-    parts = _basins(np.asarray(footprint.indices, dtype=np.int64), footprint.displacement, graph,
+    pts = np.asarray(points, dtype=np.float64)
+    parts = _basins(np.asarray(footprint.indices, dtype=np.int64), footprint.displacement, graph, pts,
                     footprint.prominence, min_points)
     if len(parts) == 1:
         return [footprint]
-    pts = np.asarray(points, dtype=np.float64)
     depths = [_lobe_depth(footprint, part, pts, graph) for part in parts]
     taus = [max(fraction * abs(d), footprint.edge_floor) for d in depths]
     if claimed is None:
         claimed = np.full(graph.shape[0], -1, dtype=np.int64)
-    parts = _lobe_fringes(parts, taus, footprint.edge_displacement, graph, claimed)
+    parts = _lobe_fringes(parts, taus, footprint.edge_displacement, graph, pts, claimed)
     return [replace(footprint, indices=part, depth=depth) for part, depth in zip(parts, depths, strict=True)]
 
 
@@ -96,7 +96,7 @@ def _lobe_depth(footprint: Footprint, part, pts, graph) -> float:
     return depth
 
 
-def _basins(foot, v, graph, prominence, min_points):
+def _basins(foot, v, graph, pts, prominence, min_points):
     """Split a footprint at saddles of the (signed, smoothed) displacement ``v``.
 
     A lobe is a basin around a maximum of ``v`` that stands at least
@@ -111,7 +111,7 @@ def _basins(foot, v, graph, prominence, min_points):
     """
     if foot.size < 2 * min_points:
         return [foot]
-    sub = induced_subgraph(graph, foot)
+    sub = induced_subgraph(graph, foot, points=pts)  # float64 lengths: the nearest lobe's distances
     vals = np.ascontiguousarray(v[foot], dtype=np.float64)
     # compared within the smoothed field itself (smoothing lowers bottoms and saddles alike)
     order = np.argsort(-vals, kind="stable").astype(np.int64)
@@ -161,7 +161,7 @@ def _nearest_lobe(sub, root, vals, big, prominence):
 
 
 
-def _lobe_fringes(parts, taus, v_edge, graph, claimed):
+def _lobe_fringes(parts, taus, v_edge, graph, pts, claimed):
     """Each lobe of a split footprint out to its own edge.
 
     The footprint was cut at a fraction of the deepest lobe's depth; a
@@ -175,7 +175,7 @@ def _lobe_fringes(parts, taus, v_edge, graph, claimed):
     pool = (v_edge >= min(taus)) & (claimed < 0)
     pool[foot] = True
     idx = np.flatnonzero(pool)
-    sub = induced_subgraph(graph, idx)
+    sub = induced_subgraph(graph, idx, points=pts)
     where = np.searchsorted(idx, foot)
     _, _, nearest = dijkstra(sub, directed=False, indices=where, min_only=True, return_predecessors=True)
     lobe_of = np.full(idx.size, -1, dtype=np.int64)

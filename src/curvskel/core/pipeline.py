@@ -271,9 +271,6 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             eps = float(seed_threshold if seed_threshold is not None else max(rule["otsu"], ROUNDOFF_CURVATURE))
             rule = dict(rule, seed=eps, boundary=eps)
         levels = curvature_levels(c, rule["boundary"], n_levels=n_levels)
-    # §3.2, "Initialization": octree leaves and their 26-adjacency (pixels: 8-adjacency)
-    with _timed(timings, "adjacency"):
-        graph, adjacency_info = _adjacency(cloud, leaf, local.spacing)
     displacement = None
     if reference is not None:  # an undeformed scan: footprints measured as displacement from it
         with _timed(timings, "reference"):
@@ -288,6 +285,10 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         scales = (_coarser_scales(cloud, plane, sample, local, octaves, bins) if plan is None else
                   curvature_scales(cloud, local.reach, local.spacing, extent=plan.extent, direction=plane.normal,
                                    frozen=plan.scales))
+    # §3.2, "Initialization": octree leaves and their 26-adjacency (pixels: 8-adjacency); built
+    # after the coarser scales, so that their working memory and the graph's never add up
+    with _timed(timings, "adjacency"):
+        graph, adjacency_info = _adjacency(cloud, leaf, local.spacing)
     clusters = None
     if method == "paper":  # lines 14-30 and Sect. 3.2 as written (curvskel.core.paper)
         with _timed(timings, "paper"):
@@ -421,7 +422,7 @@ def _curvature(cloud: PointCloud, nb, plane: Plane) -> CurvatureField:
 class _Scale(NamedTuple):
     """What the later stages need of the neighbourhoods, taken before listed ones are freed."""
 
-    sizes: NDArray[np.int64]
+    median_size: float  # of the valid points' neighbourhoods (the sizes themselves are not kept)
     reach: float  # the typical neighbourhood radius: the scale the curvature sees
     spacing: float
     noise: float
@@ -439,7 +440,7 @@ def _measure_scale(cloud: PointCloud, nb, choice, rng) -> _Scale:
     noise = (choice.noise if choice is not None else
              estimate_noise(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
     areas = point_areas(pts, nb) if nb.grid is None else None
-    return _Scale(sizes, reach, spacing, noise, nb.method, nb.parameters, areas)
+    return _Scale(median(sizes[valid]), reach, spacing, noise, nb.method, nb.parameters, areas)
 
 
 def _adjacency(cloud: PointCloud, leaf, spacing):
@@ -557,7 +558,7 @@ def _parameters(cloud: PointCloud, local: _Scale, choice, adjacency_info, scales
     nb_params = {"method": local.method, "value": next(iter(local.parameters.values())),
                  "search": local.parameters.get("search"),
                  "automatic": choice is not None, "reach": local.reach,
-                 "median_size": median(local.sizes[cloud.valid])}
+                 "median_size": local.median_size}
     if choice is not None:
         nb_params["choice"] = choice.to_dict()
     o = options

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._kernels.cellgrid import grid_origin
-from .._kernels.stats import median
+from .._kernels.graph import edge_median
 from ..cloud import PointCloud
 from ..io import as_cloud
 from ._defaults import HISTOGRAM_BINS
@@ -202,7 +202,7 @@ def survey_plan(data, *, anchor=None, extent: float | None = None, bins: int = H
         del nb
         rule = hysteresis_thresholds(curv.curvature, bins=bins)
         connected = adjacency_connected(cloud.points, LEAF_SPACINGS * choice.spacing, valid=cloud.valid)
-        edge = median(connected.graph.data) if connected.graph.nnz else float("nan")
+        edge = edge_median(connected.graph, cloud.points)
         if extent is None:
             uv = plane.project(pts_sample)
             extent = float(min(np.ptp(uv[:, 0]), np.ptp(uv[:, 1])))

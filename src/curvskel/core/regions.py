@@ -13,7 +13,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components
 
-from .._kernels.graph import Smoother, induced_subgraph, largest_component, on_boundary
+from .._kernels.graph import Smoother, edge_median, induced_subgraph, largest_component, on_boundary
 from .._kernels.stats import MAD_TO_SIGMA, median
 from .._validation import check_positive, check_positive_int, finite_rows
 from .footprint import (  # noqa: F401 - the constants are part of this module's interface
@@ -370,7 +370,7 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
     ``displacement``, its own candidates added after the curvature's (whose
     number is returned too)."""
     graph = sp.csr_matrix(adjacency)
-    ring_mean = Smoother(graph, SMOOTHING_PASSES)
+    ring_mean = Smoother(graph, SMOOTHING_PASSES, points=pts)
     h_ref = None if displacement is None else np.where(ok, np.nan_to_num(np.asarray(displacement, dtype=np.float64)), 0.0)
     hs_ref = None  # the smoothed displacement, once for the seeds and every candidate's footprint
     n_curv = int(candidates.max()) + 1 if candidates.size else 0
@@ -378,7 +378,7 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
         hs_ref = ring_mean(h_ref)
         candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points)
     if edge is None:
-        edge = median(graph.data) if graph.nnz else None
+        edge = edge_median(graph, pts) if graph.nnz else None
     surface = Surface(pts, ok, graph, ring_mean, up=up, fraction=fraction, min_depth=min_depth,
                       displacement=h_ref, smoothed=hs_ref, sensor_noise=float(noise), edge=edge)
     return surface, candidates, n_curv

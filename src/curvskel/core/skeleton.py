@@ -150,7 +150,7 @@ def curvature_skeleton(points, adjacency, region, critical: int, boundary, *, n_
     pos_c = np.searchsorted(region, critical)
     if pos_c >= region.size or region[pos_c] != critical:
         raise ValueError(f"the critical point {critical} is not in the region")
-    sub = induced_subgraph(adjacency, region)
+    sub = induced_subgraph(adjacency, region, points=points)  # float64 lengths of a float32 graph
     dist, pred = dijkstra(sub, directed=False, indices=int(pos_c), return_predecessors=True)
     predecessor = np.where(pred >= 0, region[np.maximum(pred, 0)], -1).astype(np.int64)
     bpos = np.searchsorted(region, boundary)
