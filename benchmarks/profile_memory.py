@@ -141,7 +141,7 @@ def main(argv=None) -> int:
         if key not in best or rss > best[key][0]:
             best[key] = (rss, stack)
     print(f"\nhighest sample of each innermost curvskel line (Δ MB over the RSS before), top {args.top}:")
-    for key, (rss, stack) in sorted(best.items(), key=lambda kv: -kv[1][0])[:args.top]:
+    for rss, stack in sorted(best.values(), key=lambda v: -v[0])[:args.top]:
         print(f"  {rss - before:6.0f}  {' > '.join(s for s in stack[1:])}")
     print("\ntimeline (consecutive samples in the same curvskel function; RSS Δ MB first, min, max; "
           "malloc's live Δ MB max):")

@@ -129,7 +129,8 @@ def test_homogeneity(scored):
 
 
 def test_paths_are_valid_minimum_paths(scored):
-    """Contiguous, from the critical point to boundary points, inside the region, length = edge sum."""
+    """Contiguous, from the critical point to boundary points, inside the region, length = the sum
+    of the float64 distances along it."""
     name, scene, result = scored
     from curvskel.core.adjacency import adjacency_voxel
 
@@ -146,7 +147,10 @@ def test_paths_are_valid_minimum_paths(scored):
             assert set(idx.tolist()) <= region
             edges = [graph[a, b] for a, b in zip(idx[:-1], idx[1:], strict=True)]
             assert all(e > 0 for e in edges), "consecutive path points must be adjacent"
-            assert p.length == pytest.approx(float(np.sum(edges)), rel=1e-12)
+            # the float64 lengths between the path's points; the graph stores them rounded to float32
+            steps = np.linalg.norm(np.diff(pts[idx], axis=0), axis=1)
+            assert p.length == pytest.approx(float(np.sum(steps)), rel=1e-12)
+            assert p.length == pytest.approx(float(np.sum(edges)), rel=1e-6)
             assert p.length == pytest.approx(d.skeleton.length_to(int(idx[-1])), rel=1e-12)
 
 

@@ -102,18 +102,18 @@ def length_points(adjacency, points):
 
 
 @numba.njit(parallel=True, cache=True)
-def ring_mean_all(indptr, indices, degree, values, out):  # pragma: no cover - compiled
+def ring_mean_all(indptr, indices, values, out):  # pragma: no cover - compiled
     """One pass of the ring mean on every point (:func:`ring_mean_pass` on all rows, without
     the position map: the same sums in the same order)."""
     for i in numba.prange(values.shape[0]):
         acc = values[i]
         for e in range(indptr[i], indptr[i + 1]):
             acc += values[indices[e]]
-        out[i] = acc / degree[i]
+        out[i] = acc / (indptr[i + 1] - indptr[i] + 1)  # the point itself counts
 
 
 @numba.njit(parallel=True, cache=True)
-def ring_mean_pass(indptr, indices, rows, pos, degree, values, out):  # pragma: no cover - compiled
+def ring_mean_pass(indptr, indices, rows, pos, values, out):  # pragma: no cover - compiled
     """One pass of the ring mean on the points ``rows`` (``pos``: global -> position in rows, or -1)."""
     for t in numba.prange(rows.shape[0]):
         i = rows[t]
@@ -122,7 +122,7 @@ def ring_mean_pass(indptr, indices, rows, pos, degree, values, out):  # pragma: 
             p = pos[indices[e]]
             if p >= 0:
                 acc += values[p]
-        out[t] = acc / degree[i]
+        out[t] = acc / (indptr[i + 1] - indptr[i] + 1)
 
 
 #: Children per node of the Dijkstra heap: a 4-ary heap is half as deep as a binary one, and
@@ -303,7 +303,6 @@ class Smoother:
 
     def __init__(self, adjacency, passes: int = 1, *, points=None):
         self.graph = sp.csr_matrix(adjacency)
-        self.degree = np.diff(self.graph.indptr).astype(np.float64) + 1.0  # the point itself counts
         self.passes = passes
         self._points = length_points(self.graph, points)  # the lengths of `distances`
         self._pos = np.full(self.graph.shape[0], -1, dtype=_index_dtype(self.graph.shape[0]))
@@ -323,7 +322,7 @@ class Smoother:
             cur = np.array(values, dtype=np.float64)
             for _ in range(self.passes):
                 nxt = np.empty_like(cur)
-                ring_mean_pass(self.graph.indptr, self.graph.indices, idx, self._pos, self.degree, cur, nxt)
+                ring_mean_pass(self.graph.indptr, self.graph.indices, idx, self._pos, cur, nxt)
                 out.append(nxt)
                 cur = nxt
         finally:
@@ -335,7 +334,7 @@ class Smoother:
         cur = np.array(values, dtype=np.float64)  # a copy: the passes write into it
         nxt = np.empty_like(cur)
         for _ in range(self.passes):
-            ring_mean_all(self.graph.indptr, self.graph.indices, self.degree, cur, nxt)
+            ring_mean_all(self.graph.indptr, self.graph.indices, cur, nxt)
             cur, nxt = nxt, cur
         return cur
 

@@ -30,6 +30,8 @@ __all__ = [
 HOMOGENEOUS_CV = 0.2
 #: A path at least this many times the median path length is dominant (Fig. 6).
 DOMINANT_RATIO = 1.5
+#: Points per step of the area division (its integer temporaries stay small).
+_AREA_BLOCK = 65_536
 #: Paths split into two groups when the groups' typical curvatures differ
 #: by at least this factor (Fig. 3 shows 0.03 vs 0.005).
 GROUP_RATIO = 2.0
@@ -181,22 +183,28 @@ def point_areas(points, neighborhoods: Neighborhoods, *, rows=None, normals=None
         Area per point, in squared cloud units.
     """
     sizes = neighborhoods.sizes
-    out = np.full(len(sizes), np.nan)
-    rows = np.arange(len(sizes)) if rows is None else np.asarray(rows, dtype=np.int64)
+    rows = np.flatnonzero(sizes >= 3) if rows is None else np.unique(np.asarray(rows, dtype=np.int64))
     rows = rows[sizes[rows] >= 3]
     if neighborhoods.grid is not None:
         from .._kernels.window import pixel_areas
 
         valid, (h, w) = neighborhoods.grid
         nrm = np.empty((0, 3)) if normals is None else np.ascontiguousarray(normals, dtype=np.float64)
+        out = np.full(len(sizes), np.nan)
         pixel_areas(np.ascontiguousarray(points, dtype=np.float64), valid, h, w, rows, nrm, out)
         return out
     if neighborhoods.method == "radius":
         r = neighborhoods.parameters["radius"]
+        out = np.full(len(sizes), np.nan)
         out[rows] = np.pi * r * r / sizes[rows]
         return out
-    rho = neighborhoods.radii(points, rows)
-    out[rows] = np.pi * rho[rows] ** 2 / (sizes[rows] - 1)
+    # pi rho^2 / (size - 1) in place in the radii (NaN off `rows`): no full-size temporaries
+    out = neighborhoods.radii(points, rows)
+    np.square(out, out=out)
+    out *= np.pi
+    for start in range(0, rows.size, _AREA_BLOCK):
+        block = rows[start:start + _AREA_BLOCK]
+        out[block] /= sizes[block] - 1
     return out
 
 

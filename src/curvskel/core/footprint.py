@@ -26,6 +26,7 @@ from .._kernels.graph import Smoother, any_edge_into, largest_component
 from .._kernels.raster import closed_holes
 from .._kernels.stats import MAD_TO_SIGMA, bounds, column_mean, median
 from ._defaults import FOOTPRINT_FRACTION, MIN_REGION_POINTS
+from ._local import LocalValues
 from .reference import Plane, _quadric_design, fit_plane, fit_quadric
 
 __all__ = [
@@ -169,7 +170,9 @@ class Surface:
 class Footprint:
     """One candidate's measured footprint (:func:`measure_footprint`).
 
-    Full-size arrays are NaN off the points the measurement reached.
+    Full-size arrays are NaN off the points the measurement reached (kept as those
+    points' values, :class:`~curvskel.core._local.LocalValues`, unless a displacement
+    was given: it is defined everywhere).
 
     Attributes
     ----------
@@ -298,6 +301,9 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
         grow_from = foot
     if heights is None and foot.size >= 2 * _MIN_RIM_POINTS:
         depth = _bottom_depth(pts[foot], h[foot], plane, sign, depth)
+    if surface.smoothed is None:  # heights NaN off `local`: kept there only, not as full-size arrays
+        return Footprint(foot, plane, sign, depth, noise, LocalValues(hs, local, sign), LocalValues(h, local),
+                         4.0 * noise_s, rim, LocalValues(hs_edge, local, sign), floor)
     return Footprint(foot, plane, sign, depth, noise, sign * hs, h, 4.0 * noise_s, rim, sign * hs_edge, floor)
 
 
@@ -370,7 +376,7 @@ def _deepest(surface: Surface, plane, inner, h, hs):
     top = np.abs(hs[inner])
     # a point with no graph neighbour (a pixel whose edges are all depth jumps) is not
     # smoothed at all: its spike is no deformation's bottom
-    top = np.where(np.isfinite(top) & (surface.smoother.degree[inner] > 1.0), top, -np.inf)
+    top = np.where(np.isfinite(top) & (graph.indptr[inner + 1] > graph.indptr[inner]), top, -np.inf)
     tied = inner[top >= top.max() * (1 - 1e-9)]
     deepest = int(tied[np.argmax(np.abs(np.nan_to_num(h[tied])))])
     sign = 1 if hs[deepest] > 0 else -1
