@@ -159,20 +159,24 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     columns = cell_offsets(dims)[::3]  # the 9 columns of 3 voxels around a voxel
     # rows written straight from the voxels: a counting pass, then a filling one
     # (no list of pairs, which was the memory peak of a million-point cloud)
+    # int32 indices and row pointers whenever they fit (no int64 copies while the rows are written)
     dtype = _index_dtype(n)
-    point_ids = idx[order].astype(np.int64)
+    point_ids = idx[order].astype(dtype)
     counts = stops - starts
     del cells, order, stops
-    indptr = np.zeros(n + 1, dtype=np.int64)
+    indptr = np.zeros(n + 1, dtype=dtype)
     _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, np.empty(0, dtype),
                 np.empty(0, np.float32), 0.0, False)
+    if int(indptr.sum(dtype=np.int64)) > np.iinfo(dtype).max:  # more edges than int32 counts
+        dtype = np.int64
+        indptr = indptr.astype(np.int64)
     np.cumsum(indptr, out=indptr)
     indices = np.empty(int(indptr[-1]), dtype=dtype)
     data = np.empty(int(indptr[-1]), dtype=np.float32)
     _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data,
                 _floor(MIN_EDGE_FRACTION * leaf), True)
     del keys_u, starts, counts, point_ids
-    return sp.csr_matrix((data, indices, indptr.astype(dtype) if dtype == np.int32 else indptr), shape=(n, n))
+    return sp.csr_matrix((data, indices, indptr), shape=(n, n))
 
 
 def _floor(length: float) -> float:
