@@ -139,3 +139,57 @@ def test_local_values_read_like_the_full_array(seed, n, m):
     assert len(lv) == n and lv.shape == (n,)
     with pytest.raises(IndexError):
         lv[np.array([n])]
+
+
+# ------------------------------------------------------- graphs that store no lengths (analyze's)
+
+
+@given(seed=seeds, n=st.integers(30, 400))
+@settings(max_examples=40, deadline=None)
+def test_structure_graph_has_the_same_edges_and_float64_lengths(seed, n):
+    pts, spacing = _bumpy_sheet(seed, n)
+    full = adjacency_voxel(pts, 1.25 * spacing)
+    bare = adjacency_voxel(pts, 1.25 * spacing, lengths=False)
+    assert bare.data.dtype == np.uint8 and bare.data.min(initial=1) >= 1 and bare.data.max(initial=1) <= 254
+    # the classes increase with the length (what the median edge relies on)
+    coo = sp.coo_matrix(bare)
+    order = np.argsort(np.linalg.norm(pts[coo.row] - pts[coo.col], axis=1), kind="stable")
+    assert np.all(np.diff(coo.data[order].astype(int)) >= 0)
+    np.testing.assert_array_equal(bare.indptr, full.indptr)
+    np.testing.assert_array_equal(bare.indices, full.indices)
+    ref = _float64_graph(full, pts)
+    exact = induced_subgraph(bare, np.arange(n), points=pts)
+    assert exact.dtype == np.float64
+    np.testing.assert_array_equal(exact.toarray(), ref.toarray())  # bit for bit: numpy's norm here
+    if bare.nnz:
+        assert edge_median(bare, pts) == np.median(ref.data)
+        sources = np.random.default_rng(seed).choice(n, 2, replace=False)
+        got = Smoother(bare, points=pts).distances(sources, np.inf)
+        np.testing.assert_allclose(got, dijkstra(ref, directed=False, indices=sources, min_only=True),
+                                   rtol=1e-12, atol=0)
+
+
+def test_structure_graph_median_on_ties_and_a_single_length():
+    h, w = 40, 50
+    rr, cc = np.divmod(np.arange(h * w), w)
+    pts = np.column_stack([cc * 0.01, rr * 0.01, np.zeros(h * w)])
+    for leaf in (0.0105, 0.013):  # 4-neighbours only (one length), then with the diagonals
+        bare = adjacency_voxel(pts, leaf, lengths=False)
+        ref = _float64_graph(bare, pts).data
+        assert edge_median(bare, pts) == np.median(ref)
+
+
+def test_structure_graph_with_coincident_points_keeps_its_lengths():
+    pts = np.array([[0.0, 0, 0], [0.0, 0, 0], [0.3, 0, 0]])
+    g = adjacency_voxel(pts, 0.7, lengths=False)
+    assert g.data.dtype == np.float32  # the floor edge needs a stored length
+    assert g[0, 1] == float(np.float32(MIN_EDGE_FRACTION * 0.7))
+
+
+def test_structure_graph_without_points_is_an_error():
+    pts, spacing = _bumpy_sheet(1, 100)
+    bare = adjacency_voxel(pts, 1.25 * spacing, lengths=False)
+    with pytest.raises(ValueError, match="stores no edge lengths"):
+        Smoother(bare).distances([0], 1.0)
+    with pytest.raises(ValueError, match="give the points"):
+        edge_median(bare)

@@ -29,28 +29,36 @@ from .stats import median, order_statistic
 
 __all__ = ["Smoother", "induced_subgraph", "largest_component", "bounded_dijkstra", "component_of",
            "grow_mask", "any_edge_into", "on_boundary", "flood_basins", "edge_length", "length_points",
-           "NO_POINTS", "edge_median"]
+           "NO_POINTS", "edge_median", "STORED", "FLOAT32", "STRUCTURE"]
 
 #: The ``points`` of a kernel that reads the stored weights as they are.
 NO_POINTS = np.empty((0, 3))
+#: How a kernel takes an edge's length (:func:`edge_length`): the stored weight, the
+#: coordinates' distance checked against a float32 weight, or the distance of a graph that
+#: stores no lengths (its ``uint8`` entries are length classes, 1-254, increasing with the
+#: length: :func:`curvskel.core.adjacency.adjacency_voxel` with ``lengths=False``).
+STORED, FLOAT32, STRUCTURE = 0, 1, 2
 
 
 @numba.njit(cache=True, inline="always")
-def edge_length(points, i, j, w):  # pragma: no cover - compiled
-    """Length of the edge ``i``-``j`` stored with weight ``w``: the float64 distance of the
-    points when ``w`` is its float32 rounding, else ``w`` itself (a floor given to coincident
-    points, or a weight that is no distance); ``w`` as it is when ``points`` is empty."""
-    if points.shape[0] == 0:
+def edge_length(points, mode, i, j, w):  # pragma: no cover - compiled
+    """Length of the edge ``i``-``j`` stored with weight ``w``. ``STORED``: ``w``. ``FLOAT32``:
+    the float64 distance of the points when ``w`` is its float32 rounding, else ``w`` itself
+    (a floor given to coincident points, or a weight that is no distance). ``STRUCTURE``:
+    the distance."""
+    if mode == STORED:
         return np.float64(w)
     dx = points[i, 0] - points[j, 0]
     dy = points[i, 1] - points[j, 1]
     dz = points[i, 2] - points[j, 2]
     d = np.sqrt(dx * dx + dy * dy + dz * dz)
+    if mode == STRUCTURE:
+        return d
     return d if np.float32(d) == w else np.float64(w)
 
 
 @numba.njit(cache=True)
-def _tied_lengths(indptr, indices, data, points, v):  # pragma: no cover - compiled
+def _tied_lengths(indptr, indices, data, points, mode, v):  # pragma: no cover - compiled
     """How many stored weights are below ``v``, and the :func:`edge_length` of those equal to it."""
     below = 0
     tied = 0
@@ -62,43 +70,63 @@ def _tied_lengths(indptr, indices, data, points, v):  # pragma: no cover - compi
     for i in range(indptr.shape[0] - 1):
         for e in range(indptr[i], indptr[i + 1]):
             if data[e] == v:
-                out[m] = edge_length(points, i, indices[e], data[e])
+                out[m] = edge_length(points, mode, i, indices[e], data[e])
                 m += 1
     return below, out
 
 
-def _exact_order_statistic(g, points, k):
-    """The ``k``-th smallest float64 length of a graph of float32 lengths. Rounding to float32
-    keeps the order (``a < b`` gives ``f32(a) <= f32(b)``), so it is among the edges whose
-    float32 weight is the ``k``-th smallest weight, at rank ``k`` minus those below them."""
-    v = np.float32(order_statistic(g.data, k))
-    below, tied = _tied_lengths(g.indptr, g.indices, g.data, points, v)
+@numba.njit(cache=True)
+def _class_counts(data):  # pragma: no cover - compiled
+    """How many edges of each ``uint8`` length class (``np.bincount`` would copy them to int64)."""
+    counts = np.zeros(256, dtype=np.int64)
+    for v in data:
+        counts[v] += 1
+    return counts
+
+
+def _exact_order_statistic(g, points, mode, k):
+    """The ``k``-th smallest float64 length of a graph of float32 lengths or length classes.
+    Both keep the order (``a < b`` gives ``f32(a) <= f32(b)``, and a class no higher), so it is
+    among the edges whose weight is the ``k``-th smallest weight, at rank ``k`` minus those
+    below them."""
+    if mode == STRUCTURE:  # 254 classes: their counts
+        upto = np.cumsum(_class_counts(g.data))
+        v = np.uint8(np.searchsorted(upto, k, side="right"))
+    else:
+        v = np.float32(order_statistic(g.data, k))
+    below, tied = _tied_lengths(g.indptr, g.indices, g.data, points, mode, v)
     return float(np.sort(tied)[k - below])
 
 
 def edge_median(adjacency, points=None) -> float:
     """Median edge length of a graph: ``median(adjacency.data)`` of the float64 lengths, the
-    same number for a graph of float32 lengths given its ``points`` (without a float64 copy
-    of the weights); NaN for a graph without edges."""
+    same number for a graph of float32 lengths or without lengths given its ``points``
+    (without a float64 copy of the weights); NaN for a graph without edges."""
     g = adjacency if sp.isspmatrix_csr(adjacency) else sp.csr_matrix(adjacency)
-    pts = length_points(g, points)
+    pts, mode = length_points(g, points, need=True)
     m = g.nnz
     if m == 0:
         return float("nan")
-    if pts.shape[0] == 0 or not (np.isfinite(g.data.min()) and np.isfinite(g.data.max())):
+    if mode == STORED or (mode == FLOAT32 and not (np.isfinite(g.data.min()) and np.isfinite(g.data.max()))):
         return median(g.data)
     if m % 2:
-        return _exact_order_statistic(g, pts, m // 2)
-    return (_exact_order_statistic(g, pts, m // 2 - 1) + _exact_order_statistic(g, pts, m // 2)) / 2
+        return _exact_order_statistic(g, pts, mode, m // 2)
+    return (_exact_order_statistic(g, pts, mode, m // 2 - 1) + _exact_order_statistic(g, pts, mode, m // 2)) / 2
 
 
-def length_points(adjacency, points):
-    """The ``points`` to give the kernels for ``adjacency``'s lengths: the coordinates (float64,
-    C-contiguous) when its weights are float32 lengths, else ``NO_POINTS`` (a graph of float64
-    weights is read as it is)."""
-    if points is None or adjacency.data.dtype != np.float32:
-        return NO_POINTS
-    return np.ascontiguousarray(points, dtype=np.float64)
+def length_points(adjacency, points, *, need: bool = False):
+    """The ``points`` and the mode to give the kernels for ``adjacency``'s lengths
+    (:func:`edge_length`): the coordinates (float64, C-contiguous) and ``FLOAT32`` when its
+    weights are float32 lengths, ``STRUCTURE`` when it stores length classes (``uint8``), else
+    ``NO_POINTS`` and ``STORED`` (a graph of float64 weights is read as it is). ``need``: an
+    error for a graph without lengths and no points."""
+    dtype = adjacency.data.dtype
+    if dtype == np.uint8 and points is None and need:
+        raise ValueError("this adjacency graph stores no edge lengths (built with lengths=False): "
+                         "give the points to take them from")
+    if points is None or dtype not in (np.float32, np.uint8):
+        return NO_POINTS, STORED
+    return np.ascontiguousarray(points, dtype=np.float64), (FLOAT32 if dtype == np.float32 else STRUCTURE)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -166,10 +194,10 @@ def _sift_down(keys, nodes, where, size, k):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def bounded_dijkstra(indptr, indices, weights, points, sources, limit, dist):  # pragma: no cover - compiled
+def bounded_dijkstra(indptr, indices, weights, points, mode, sources, limit, dist):  # pragma: no cover
     """Multi-source shortest distances along the graph, up to ``limit``.
 
-    Edge lengths by :func:`edge_length` (``points``: see :func:`length_points`).
+    Edge lengths by :func:`edge_length` (``points``, ``mode``: see :func:`length_points`).
 
     ``dist`` (all +inf on entry) gets the distance from the nearest source of
     every point within ``limit``; points farther stay +inf (scipy's
@@ -208,7 +236,7 @@ def bounded_dijkstra(indptr, indices, weights, points, sources, limit, dist):  #
             j = indices[e]
             if where[j] == -2:
                 continue
-            nd = d + edge_length(points, i, j, weights[e])
+            nd = d + edge_length(points, mode, i, j, weights[e])
             if nd < dist[j] and nd <= limit:
                 dist[j] = nd
                 if where[j] == -1:
@@ -304,7 +332,7 @@ class Smoother:
     def __init__(self, adjacency, passes: int = 1, *, points=None):
         self.graph = sp.csr_matrix(adjacency)
         self.passes = passes
-        self._points = length_points(self.graph, points)  # the lengths of `distances`
+        self._points = points  # where `distances` takes the lengths from
         self._pos = np.full(self.graph.shape[0], -1, dtype=_index_dtype(self.graph.shape[0]))
         self._seen = np.zeros(self.graph.shape[0], dtype=bool)
 
@@ -349,7 +377,8 @@ class Smoother:
     def distances(self, sources, limit):
         """Distances along the graph from the nearest of ``sources``, +inf beyond ``limit``."""
         dist = np.full(self.graph.shape[0], np.inf)
-        bounded_dijkstra(self.graph.indptr, self.graph.indices, self.graph.data, self._points,
+        pts, mode = length_points(self.graph, self._points, need=True)
+        bounded_dijkstra(self.graph.indptr, self.graph.indices, self.graph.data, pts, mode,
                          np.asarray(sources, dtype=np.int64), float(limit), dist)
         return dist
 
@@ -409,10 +438,10 @@ def flood_basins(order, indptr, indices, v, prominence, fraction, root):  # prag
 
 
 @numba.njit(cache=True)
-def _induced_rows(indptr, indices, data, points, idx, pos, out_indptr, out_indices, out_data):  # pragma: no cover
+def _induced_rows(indptr, indices, data, points, mode, idx, pos, out_indptr, out_indices, out_data):  # pragma: no cover
     """The rows ``idx`` keeping the entries whose column is in ``idx`` (``pos``: column -> new column,
-    or -1), in their original order; returns the number of entries written. With ``points``,
-    the entries are the :func:`edge_length` of the stored ones."""
+    or -1), in their original order; returns the number of entries written; the entries are
+    the :func:`edge_length` of the stored ones."""
     m = 0
     for t in range(idx.shape[0]):
         i = idx[t]
@@ -420,7 +449,7 @@ def _induced_rows(indptr, indices, data, points, idx, pos, out_indptr, out_indic
             p = pos[indices[e]]
             if p >= 0:
                 out_indices[m] = p
-                out_data[m] = edge_length(points, i, indices[e], data[e]) if points.shape[0] else data[e]
+                out_data[m] = edge_length(points, mode, i, indices[e], data[e])
                 m += 1
         out_indptr[t + 1] = m
     return m
@@ -431,8 +460,9 @@ def induced_subgraph(adjacency, idx, *, points=None) -> sp.csr_matrix:
     column fancy indexing passes over the rows twice and builds an intermediate matrix; this
     is one compiled pass, 5-10 times faster on a frame's footprints).
 
-    With ``points``, a graph of float32 lengths gives the float64 lengths of
-    :func:`edge_length` (for shortest paths); without, its stored weights.
+    With ``points``, a graph of float32 lengths or without lengths gives the
+    float64 lengths of :func:`edge_length` (for shortest paths); without, its
+    stored weights.
     """
     g = adjacency if sp.isspmatrix_csr(adjacency) else sp.csr_matrix(adjacency)
     idx = np.asarray(idx, dtype=np.int64)
@@ -442,7 +472,7 @@ def induced_subgraph(adjacency, idx, *, points=None) -> sp.csr_matrix:
     bound = int((g.indptr[idx + 1] - g.indptr[idx]).sum()) if idx.size else 0
     indptr = np.zeros(idx.size + 1, dtype=np.int64)
     indices = np.empty(bound, dtype=_index_dtype(max(idx.size, 1)))
-    pts = length_points(g, points)
-    data = np.empty(bound, dtype=np.float64 if pts.shape[0] else g.data.dtype)
-    m = _induced_rows(g.indptr, g.indices, g.data, pts, idx, pos, indptr, indices, data)
+    pts, mode = length_points(g, points)
+    data = np.empty(bound, dtype=g.data.dtype if mode == STORED else np.float64)
+    m = _induced_rows(g.indptr, g.indices, g.data, pts, mode, idx, pos, indptr, indices, data)
     return sp.csr_matrix((data[:m], indices[:m], indptr), shape=(idx.size, idx.size))

@@ -41,6 +41,12 @@ MAX_LEAF_GROWTH = 4.0
 LEAF_STEP_GAIN = 1.02
 
 
+#: Length classes of a graph that stores no lengths (``lengths=False``): an edge joins two
+#: points of neighbouring leaves, so it is shorter than 2 sqrt(3) leaves; that span in
+#: ``_CLASSES`` equal classes, 1 the shortest (never 0: csgraph drops zero entries).
+_CLASSES = 254
+_CLASS_FLOORED = 255
+_LONGEST_EDGE_LEAVES = 2.0 * np.sqrt(3.0)
 #: Consecutive voxels per parallel task of the row passes (each task walks one set of
 #: column pointers through them).
 _VOXEL_CHUNK = 256
@@ -48,9 +54,11 @@ _VOXEL_CHUNK = 256
 
 @numba.njit(parallel=True, cache=True)
 def _voxel_rows(points, keys_u, starts, counts, order, columns, indptr, indices, data, floor,
-                fill):  # pragma: no cover - compiled
+                fill, lengths, classes):  # pragma: no cover - compiled
     """Count (``fill`` False: each point's degree into ``indptr[point + 1]``) or write
-    (True) every point's row: the other points of its voxel, then those of the 26 around it.
+    (True) every point's row: the other points of its voxel, then those of the 26 around it,
+    with their lengths (``lengths``) or length classes (``uint8``: 1 + length * ``classes``,
+    at most ``_CLASSES``; ``_CLASS_FLOORED`` for an edge shorter than ``floor``).
 
     Voxels are taken ``_VOXEL_CHUNK`` consecutive ones a task, their 27 around
     found by walking the column pointers of :func:`~curvskel._kernels.cellgrid.around_walk`
@@ -96,11 +104,15 @@ def _voxel_rows(points, keys_u, starts, counts, order, columns, indptr, indices,
                         dy = points[pi, 1] - points[pj, 1]
                         dz = points[pi, 2] - points[pj, 2]
                         indices[p] = pj
-                        data[p] = max(np.sqrt(dx * dx + dy * dy + dz * dz), floor)
+                        d = np.sqrt(dx * dx + dy * dy + dz * dz)
+                        if lengths:
+                            data[p] = max(d, floor)
+                        else:  # the length's class (255: shorter than the floor, coincident points)
+                            data[p] = _CLASS_FLOORED if d < floor else min(int(d * classes), _CLASSES - 1) + 1
                         p += 1
 
 
-def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
+def adjacency_voxel(points, leaf: float, *, valid=None, lengths: bool = True) -> sp.csr_matrix:
     """Points in the same or 26-neighbouring leaves of a regular octree are adjacent.
 
     Parameters
@@ -112,6 +124,13 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
         spacing: two points closer than ``leaf`` always share an edge.
     valid : (N,) array_like of bool, optional
         Points to connect; the others stay isolated.
+    lengths : bool, optional
+        False: store no lengths, only each edge's length class (``uint8``,
+        1-254, increasing with the length: a quarter of the float32 lengths'
+        memory); every tool of :mod:`curvskel._kernels.graph` given the
+        points takes the lengths from the coordinates, and the classes find
+        the median edge without them. A cloud with coincident points (whose
+        edge needs the floor length) gets its float32 lengths all the same.
 
     Returns
     -------
@@ -166,15 +185,21 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     del cells, order, stops
     indptr = np.zeros(n + 1, dtype=dtype)
     _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, np.empty(0, dtype),
-                np.empty(0, np.float32), 0.0, False)
+                np.empty(0, np.float32), 0.0, False, True, 0.0)
     if int(indptr.sum(dtype=np.int64)) > np.iinfo(dtype).max:  # more edges than int32 counts
         dtype = np.int64
         indptr = indptr.astype(np.int64)
     np.cumsum(indptr, out=indptr)
     indices = np.empty(int(indptr[-1]), dtype=dtype)
-    data = np.empty(int(indptr[-1]), dtype=np.float32)
-    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data,
-                _floor(MIN_EDGE_FRACTION * leaf), True)
+    floor = _floor(MIN_EDGE_FRACTION * leaf)
+    data = np.empty(int(indptr[-1]), dtype=np.float32 if lengths else np.uint8)
+    classes = _CLASSES / (_LONGEST_EDGE_LEAVES * leaf)
+    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor, True, lengths,
+                classes)
+    if not lengths and np.any(data == _CLASS_FLOORED):  # coincident points: their floor is stored
+        data = np.empty(int(indptr[-1]), dtype=np.float32)
+        _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor, True, True,
+                    classes)
     del keys_u, starts, counts, point_ids
     return sp.csr_matrix((data, indices, indptr), shape=(n, n))
 
@@ -251,7 +276,7 @@ def _largest_fraction(graph, n_valid) -> float:
 
 
 def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CONNECTED_FRACTION,
-                        max_growth: float = MAX_LEAF_GROWTH) -> ConnectedAdjacency:
+                        max_growth: float = MAX_LEAF_GROWTH, lengths: bool = True) -> ConnectedAdjacency:
     """:func:`adjacency_voxel` with the leaf grown until the surface is one piece.
 
     Parameters
@@ -264,6 +289,8 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
         The largest connected piece must hold this fraction of the valid points.
     max_growth : float, optional
         Largest leaf, as a multiple of ``leaf``.
+    lengths : bool, optional
+        As :func:`adjacency_voxel`'s.
 
     Returns
     -------
@@ -286,13 +313,13 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
     pts = as_points(points, allow_nonfinite=valid is not None)
     leaf = check_positive(leaf, "leaf")
     n_valid = len(pts) if valid is None else int(np.count_nonzero(valid))
-    graph = adjacency_voxel(pts, leaf, valid=valid)
+    graph = adjacency_voxel(pts, leaf, valid=valid, lengths=lengths)
     best = (graph, leaf, _largest_fraction(graph, n_valid))
     tried = [(leaf, best[2])]
     step = leaf
     while best[2] < fraction and step * np.sqrt(2.0) <= max_growth * leaf * (1 + 1e-12):
         step *= np.sqrt(2.0)
-        g = adjacency_voxel(pts, step, valid=valid)
+        g = adjacency_voxel(pts, step, valid=valid, lengths=lengths)
         f = _largest_fraction(g, n_valid)
         tried.append((step, f))
         if f < min(LEAF_STEP_GAIN * best[2], fraction):

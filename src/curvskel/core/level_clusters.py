@@ -118,7 +118,7 @@ def outer_points(points, adjacency, *, plane=None, valid=None) -> NDArray[np.boo
         out[idx] = True
         return out
     # the float64 lengths' median, also of a graph of float32 lengths (no zero weight in it)
-    cell = OUTER_CELL_EDGES * (edge_median(a, pts) if a.data.dtype == np.float32 and edges.size == a.nnz
+    cell = OUTER_CELL_EDGES * (edge_median(a, pts) if a.data.dtype in (np.float32, np.uint8) and edges.size == a.nnz
                               else float(np.median(edges)))
     if plane is None:
         from .reference import fit_plane

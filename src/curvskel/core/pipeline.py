@@ -452,9 +452,9 @@ def _adjacency(cloud: PointCloud, leaf, spacing):
         graph = adjacency_grid(pts, cloud.shape, valid=valid)
     elif leaf is not None:
         adjacency_info["leaf"] = check_positive(leaf, "leaf")
-        graph = adjacency_voxel(pts, adjacency_info["leaf"], valid=valid)
-    else:
-        connected = adjacency_connected(pts, LEAF_SPACINGS * spacing, valid=valid)
+        graph = adjacency_voxel(pts, adjacency_info["leaf"], valid=valid, lengths=False)
+    else:  # no lengths stored: every stage takes them from the points (a quarter of the float32 memory)
+        connected = adjacency_connected(pts, LEAF_SPACINGS * spacing, valid=valid, lengths=False)
         graph = connected.graph
         adjacency_info.update(leaf=connected.leaf, largest_fraction=connected.largest_fraction,
                               leaves_tried=[list(t) for t in connected.tried])
