@@ -183,8 +183,11 @@ def point_areas(points, neighborhoods: Neighborhoods, *, rows=None, normals=None
         Area per point, in squared cloud units.
     """
     sizes = neighborhoods.sizes
-    rows = np.flatnonzero(sizes >= 3) if rows is None else np.unique(np.asarray(rows, dtype=np.int64))
-    rows = rows[sizes[rows] >= 3]
+    if rows is None:
+        rows = np.flatnonzero(sizes >= 3)
+    else:
+        rows = np.unique(np.asarray(rows, dtype=np.int64))
+        rows = rows[sizes[rows] >= 3]
     if neighborhoods.grid is not None:
         from .._kernels.window import pixel_areas
 

@@ -435,10 +435,12 @@ def _measure_scale(cloud: PointCloud, nb, choice, rng) -> _Scale:
     pts, valid = cloud.points, cloud.valid
     sizes = nb.sizes
     reach = _neighborhood_reach(pts, nb, sizes, rng)
+    # every point valid: said so (None), not by a mask the spacing's check copies the points by
+    some = None if cloud.n_valid == cloud.n_points else valid
     spacing = (choice.spacing if choice is not None else
-               point_spacing(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
+               point_spacing(pts, valid=some, rng=rng, shape=cloud.shape, neighborhoods=nb))
     noise = (choice.noise if choice is not None else
-             estimate_noise(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
+             estimate_noise(pts, valid=some, rng=rng, shape=cloud.shape, neighborhoods=nb))
     areas = point_areas(pts, nb) if nb.grid is None else None
     return _Scale(median(sizes[valid]), reach, spacing, noise, nb.method, nb.parameters, areas)
 
