@@ -256,8 +256,10 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     with _timed(timings, "curvature"):
         sample = _plane_sample(vpts, rng) if plan is None else None
         plane = _base_plane(cloud, sample) if plan is None else plan.plane
-        field_ = _curvature(cloud, nb, plane)
+        # the scale first: its working memory and the curvature field's never add up on the
+        # neighbourhood lists (a million points' k-NN table is 114 MB)
         local = _measure_scale(cloud, nb, choice, rng)
+        field_ = _curvature(cloud, nb, plane)
         if local.areas is not None:  # listed neighbourhoods freed before the graph is built
             nb = None
     # Eq. 6-7: histogram, Otsu and noise thresholds, level curves
