@@ -256,10 +256,14 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     with _timed(timings, "curvature"):
         sample = _plane_sample(vpts, rng) if plan is None else None
         plane = _base_plane(cloud, sample) if plan is None else plan.plane
-        # the scale first: its working memory and the curvature field's never add up on the
-        # neighbourhood lists (a million points' k-NN table is 114 MB)
-        local = _measure_scale(cloud, nb, choice, rng)
-        field_ = _curvature(cloud, nb, plane)
+        if nb.method == "knn":
+            # the scale first: its working memory and the curvature field's never add up on
+            # the listed rows (a million points' k=30 table is 114 MB)
+            local = _measure_scale(cloud, nb, choice, rng)
+            field_ = _curvature(cloud, nb, plane)
+        else:  # radius balls and windows: the curvature's pass counts the sizes the scale reads
+            field_ = _curvature(cloud, nb, plane)
+            local = _measure_scale(cloud, nb, choice, rng)
         if local.areas is not None:  # listed neighbourhoods freed before the graph is built
             nb = None
     # Eq. 6-7: histogram, Otsu and noise thresholds, level curves
