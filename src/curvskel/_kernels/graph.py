@@ -7,9 +7,10 @@ times per frame, on the few points near one candidate: each is one compiled
 pass over the rows it is given, never over the whole graph.
 
 The adjacency graphs of :mod:`curvskel.core.adjacency` store their edge
-lengths as float32 (half the memory of a million-point octree graph); where
-a length is used, :func:`edge_length` takes it again from the coordinates in
-float64, so distances along the graph are those of float64 weights.
+lengths as float32, or (``lengths=False``, what ``analyze`` builds) only a
+``uint8`` length class per edge; where a length is used, :func:`edge_length`
+takes it again from the coordinates in float64, so distances along the graph
+are those of float64 weights.
 
 References
 ----------

@@ -3,11 +3,12 @@
 Both return a symmetric ``scipy.sparse`` CSR matrix ``(N, N)`` whose entries
 are the Euclidean lengths of the edges, ready for ``scipy.sparse.csgraph``.
 The lengths are stored as float32: a million-point octree graph has 14
-million edges, and float64 lengths were 110 of its 170 MB. Where lengths are
-summed (the skeleton's and the footprint's shortest paths, the median edge),
-they are taken again from the coordinates in float64
-(:func:`curvskel._kernels.graph.edge_length`): the same distances as float64
-weights, bit for bit.
+million edges, and float64 lengths were 110 of its 170 MB; with
+``lengths=False`` (what :func:`~curvskel.core.pipeline.analyze` builds) only a
+``uint8`` length class per edge. Where lengths are summed (the skeleton's and
+the footprint's shortest paths, the median edge), they are taken again from
+the coordinates in float64 (:func:`curvskel._kernels.graph.edge_length`): the
+same distances as float64 weights, bit for bit.
 """
 
 from __future__ import annotations
