@@ -2,6 +2,13 @@
 
 Both return a symmetric ``scipy.sparse`` CSR matrix ``(N, N)`` whose entries
 are the Euclidean lengths of the edges, ready for ``scipy.sparse.csgraph``.
+The lengths are stored as float32: a million-point octree graph has 14
+million edges, and float64 lengths were 110 of its 170 MB; with
+``lengths=False`` (what :func:`~curvskel.core.pipeline.analyze` builds) only a
+``uint8`` length class per edge. Where lengths are summed (the skeleton's and
+the footprint's shortest paths, the median edge), they are taken again from
+the coordinates in float64 (:func:`curvskel._kernels.graph.edge_length`): the
+same distances as float64 weights, bit for bit.
 """
 
 from __future__ import annotations
@@ -20,7 +27,8 @@ __all__ = ["adjacency_voxel", "adjacency_connected", "ConnectedAdjacency", "adja
            "MIN_EDGE_FRACTION", "JUMP_EDGE_RATIO", "CONNECTED_FRACTION", "MAX_LEAF_GROWTH"]
 
 #: Coincident points are joined by an edge this fraction of the leaf size
-#: long, because csgraph drops explicit zero weights.
+#: long (rounded to float32, so that the stored weight is the floor exactly),
+#: because csgraph drops explicit zero weights.
 MIN_EDGE_FRACTION = 1e-9
 #: On organized clouds an 8-neighbour edge longer than this many times the
 #: local pixel spacing crosses a depth discontinuity (a jump edge) and is cut.
@@ -34,6 +42,12 @@ MAX_LEAF_GROWTH = 4.0
 LEAF_STEP_GAIN = 1.02
 
 
+#: Length classes of a graph that stores no lengths (``lengths=False``): an edge joins two
+#: points of neighbouring leaves, so it is shorter than 2 sqrt(3) leaves; that span in
+#: ``_CLASSES`` equal classes, 1 the shortest (never 0: csgraph drops zero entries).
+_CLASSES = 254
+_CLASS_FLOORED = 255
+_LONGEST_EDGE_LEAVES = 2.0 * np.sqrt(3.0)
 #: Consecutive voxels per parallel task of the row passes (each task walks one set of
 #: column pointers through them).
 _VOXEL_CHUNK = 256
@@ -41,9 +55,11 @@ _VOXEL_CHUNK = 256
 
 @numba.njit(parallel=True, cache=True)
 def _voxel_rows(points, keys_u, starts, counts, order, columns, indptr, indices, data, floor,
-                fill):  # pragma: no cover - compiled
+                fill, lengths, classes):  # pragma: no cover - compiled
     """Count (``fill`` False: each point's degree into ``indptr[point + 1]``) or write
-    (True) every point's row: the other points of its voxel, then those of the 26 around it.
+    (True) every point's row: the other points of its voxel, then those of the 26 around it,
+    with their lengths (``lengths``) or length classes (``uint8``: 1 + length * ``classes``,
+    at most ``_CLASSES``; ``_CLASS_FLOORED`` for an edge shorter than ``floor``).
 
     Voxels are taken ``_VOXEL_CHUNK`` consecutive ones a task, their 27 around
     found by walking the column pointers of :func:`~curvskel._kernels.cellgrid.around_walk`
@@ -89,11 +105,15 @@ def _voxel_rows(points, keys_u, starts, counts, order, columns, indptr, indices,
                         dy = points[pi, 1] - points[pj, 1]
                         dz = points[pi, 2] - points[pj, 2]
                         indices[p] = pj
-                        data[p] = max(np.sqrt(dx * dx + dy * dy + dz * dz), floor)
+                        d = np.sqrt(dx * dx + dy * dy + dz * dz)
+                        if lengths:
+                            data[p] = max(d, floor)
+                        else:  # the length's class (255: shorter than the floor, coincident points)
+                            data[p] = _CLASS_FLOORED if d < floor else min(int(d * classes), _CLASSES - 1) + 1
                         p += 1
 
 
-def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
+def adjacency_voxel(points, leaf: float, *, valid=None, lengths: bool = True) -> sp.csr_matrix:
     """Points in the same or 26-neighbouring leaves of a regular octree are adjacent.
 
     Parameters
@@ -105,12 +125,19 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
         spacing: two points closer than ``leaf`` always share an edge.
     valid : (N,) array_like of bool, optional
         Points to connect; the others stay isolated.
+    lengths : bool, optional
+        False: store no lengths, only each edge's length class (``uint8``,
+        1-254, increasing with the length: a quarter of the float32 lengths'
+        memory); every tool of :mod:`curvskel._kernels.graph` given the
+        points takes the lengths from the coordinates, and the classes find
+        the median edge without them. A cloud with coincident points (whose
+        edge needs the floor length) gets its float32 lengths all the same.
 
     Returns
     -------
     scipy.sparse.csr_matrix
-        ``(N, N)``, symmetric, entries = Euclidean edge lengths (coincident
-        points get ``MIN_EDGE_FRACTION * leaf``).
+        ``(N, N)``, symmetric, entries = Euclidean edge lengths as float32
+        (coincident points get ``MIN_EDGE_FRACTION * leaf``, rounded to float32).
 
     Notes
     -----
@@ -152,19 +179,36 @@ def adjacency_voxel(points, leaf: float, *, valid=None) -> sp.csr_matrix:
     columns = cell_offsets(dims)[::3]  # the 9 columns of 3 voxels around a voxel
     # rows written straight from the voxels: a counting pass, then a filling one
     # (no list of pairs, which was the memory peak of a million-point cloud)
+    # int32 indices and row pointers whenever they fit (no int64 copies while the rows are written)
     dtype = _index_dtype(n)
-    point_ids = idx[order].astype(np.int64)
+    point_ids = idx[order].astype(dtype)
     counts = stops - starts
     del cells, order, stops
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, np.empty(0, dtype), np.empty(0),
-                0.0, False)
+    indptr = np.zeros(n + 1, dtype=dtype)
+    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, np.empty(0, dtype),
+                np.empty(0, np.float32), 0.0, False, True, 0.0)
+    if int(indptr.sum(dtype=np.int64)) > np.iinfo(dtype).max:  # more edges than int32 counts
+        dtype = np.int64
+        indptr = indptr.astype(np.int64)
     np.cumsum(indptr, out=indptr)
     indices = np.empty(int(indptr[-1]), dtype=dtype)
-    data = np.empty(int(indptr[-1]))
-    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data,
-                MIN_EDGE_FRACTION * leaf, True)
-    return sp.csr_matrix((data, indices, indptr.astype(dtype) if dtype == np.int32 else indptr), shape=(n, n))
+    floor = _floor(MIN_EDGE_FRACTION * leaf)
+    data = np.empty(int(indptr[-1]), dtype=np.float32 if lengths else np.uint8)
+    classes = _CLASSES / (_LONGEST_EDGE_LEAVES * leaf)
+    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor, True, lengths,
+                classes)
+    if not lengths and np.any(data == _CLASS_FLOORED):  # coincident points: their floor is stored
+        data = np.empty(int(indptr[-1]), dtype=np.float32)
+        _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor, True, True,
+                    classes)
+    del keys_u, starts, counts, point_ids
+    return sp.csr_matrix((data, indices, indptr), shape=(n, n))
+
+
+def _floor(length: float) -> float:
+    """The edge length of coincident points: ``length`` rounded to float32 (and above 0), so
+    that the stored weight is exactly the length every user of the graph takes."""
+    return float(max(np.float32(length), np.finfo(np.float32).smallest_subnormal))
 
 
 @dataclass(frozen=True, eq=False)
@@ -233,7 +277,7 @@ def _largest_fraction(graph, n_valid) -> float:
 
 
 def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CONNECTED_FRACTION,
-                        max_growth: float = MAX_LEAF_GROWTH) -> ConnectedAdjacency:
+                        max_growth: float = MAX_LEAF_GROWTH, lengths: bool = True) -> ConnectedAdjacency:
     """:func:`adjacency_voxel` with the leaf grown until the surface is one piece.
 
     Parameters
@@ -246,6 +290,8 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
         The largest connected piece must hold this fraction of the valid points.
     max_growth : float, optional
         Largest leaf, as a multiple of ``leaf``.
+    lengths : bool, optional
+        As :func:`adjacency_voxel`'s.
 
     Returns
     -------
@@ -268,13 +314,13 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
     pts = as_points(points, allow_nonfinite=valid is not None)
     leaf = check_positive(leaf, "leaf")
     n_valid = len(pts) if valid is None else int(np.count_nonzero(valid))
-    graph = adjacency_voxel(pts, leaf, valid=valid)
+    graph = adjacency_voxel(pts, leaf, valid=valid, lengths=lengths)
     best = (graph, leaf, _largest_fraction(graph, n_valid))
     tried = [(leaf, best[2])]
     step = leaf
     while best[2] < fraction and step * np.sqrt(2.0) <= max_growth * leaf * (1 + 1e-12):
         step *= np.sqrt(2.0)
-        g = adjacency_voxel(pts, step, valid=valid)
+        g = adjacency_voxel(pts, step, valid=valid, lengths=lengths)
         f = _largest_fraction(g, n_valid)
         tried.append((step, f))
         if f < min(LEAF_STEP_GAIN * best[2], fraction):
@@ -376,7 +422,7 @@ def adjacency_grid(points, shape: tuple[int, int], *, valid=None,
     Returns
     -------
     scipy.sparse.csr_matrix
-        ``(H * W, H * W)``, symmetric, Euclidean edge lengths.
+        ``(H * W, H * W)``, symmetric, Euclidean edge lengths as float32.
     """
     h, w = check_shape(shape)
     pts = as_points(points, allow_nonfinite=True)
@@ -394,14 +440,15 @@ def adjacency_grid(points, shape: tuple[int, int], *, valid=None,
     spacing = np.empty(h * w)
     _grid_spacing(pts, ok, h, w, spacing)
     finite = spacing[np.isfinite(spacing)]
-    floor = MIN_EDGE_FRACTION * (median(finite) if finite.size else 1.0)
+    floor = _floor(MIN_EDGE_FRACTION * (median(finite) if finite.size else 1.0))
     # one compiled pass counts each row's kept edges, a second writes them:
     # rows come out sorted and symmetric (the test is symmetric in i and j)
     indptr = np.zeros(h * w + 1, dtype=np.int64)
-    _grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, np.empty(0, np.int32), np.empty(0), False)
+    _grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, np.empty(0, np.int32),
+                np.empty(0, np.float32), False)
     np.cumsum(indptr, out=indptr)
     indices = np.empty(int(indptr[-1]), dtype=_index_dtype(h * w))
-    data = np.empty(int(indptr[-1]))
+    data = np.empty(int(indptr[-1]), dtype=np.float32)
     _grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, indices, data, True)
     g = sp.csr_matrix((data, indices, indptr), shape=(h * w, h * w))
     g.has_sorted_indices = True

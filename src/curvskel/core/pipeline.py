@@ -256,8 +256,14 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     with _timed(timings, "curvature"):
         sample = _plane_sample(vpts, rng) if plan is None else None
         plane = _base_plane(cloud, sample) if plan is None else plan.plane
-        field_ = _curvature(cloud, nb, plane)
-        local = _measure_scale(cloud, nb, choice, rng)
+        if nb.method == "knn":
+            # the scale first: its working memory and the curvature field's never add up on
+            # the listed rows (a million points' k=30 table is 114 MB)
+            local = _measure_scale(cloud, nb, choice, rng)
+            field_ = _curvature(cloud, nb, plane)
+        else:  # radius balls and windows: the curvature's pass counts the sizes the scale reads
+            field_ = _curvature(cloud, nb, plane)
+            local = _measure_scale(cloud, nb, choice, rng)
         if local.areas is not None:  # listed neighbourhoods freed before the graph is built
             nb = None
     # Eq. 6-7: histogram, Otsu and noise thresholds, level curves
@@ -271,9 +277,6 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             eps = float(seed_threshold if seed_threshold is not None else max(rule["otsu"], ROUNDOFF_CURVATURE))
             rule = dict(rule, seed=eps, boundary=eps)
         levels = curvature_levels(c, rule["boundary"], n_levels=n_levels)
-    # §3.2, "Initialization": octree leaves and their 26-adjacency (pixels: 8-adjacency)
-    with _timed(timings, "adjacency"):
-        graph, adjacency_info = _adjacency(cloud, leaf, local.spacing)
     displacement = None
     if reference is not None:  # an undeformed scan: footprints measured as displacement from it
         with _timed(timings, "reference"):
@@ -288,6 +291,10 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         scales = (_coarser_scales(cloud, plane, sample, local, octaves, bins) if plan is None else
                   curvature_scales(cloud, local.reach, local.spacing, extent=plan.extent, direction=plane.normal,
                                    frozen=plan.scales))
+    # §3.2, "Initialization": octree leaves and their 26-adjacency (pixels: 8-adjacency); built
+    # after the coarser scales, so that their working memory and the graph's never add up
+    with _timed(timings, "adjacency"):
+        graph, adjacency_info = _adjacency(cloud, leaf, local.spacing)
     clusters = None
     if method == "paper":  # lines 14-30 and Sect. 3.2 as written (curvskel.core.paper)
         with _timed(timings, "paper"):
@@ -421,7 +428,7 @@ def _curvature(cloud: PointCloud, nb, plane: Plane) -> CurvatureField:
 class _Scale(NamedTuple):
     """What the later stages need of the neighbourhoods, taken before listed ones are freed."""
 
-    sizes: NDArray[np.int64]
+    median_size: float  # of the valid points' neighbourhoods (the sizes themselves are not kept)
     reach: float  # the typical neighbourhood radius: the scale the curvature sees
     spacing: float
     noise: float
@@ -434,12 +441,14 @@ def _measure_scale(cloud: PointCloud, nb, choice, rng) -> _Scale:
     pts, valid = cloud.points, cloud.valid
     sizes = nb.sizes
     reach = _neighborhood_reach(pts, nb, sizes, rng)
+    # every point valid: said so (None), not by a mask the spacing's check copies the points by
+    some = None if cloud.n_valid == cloud.n_points else valid
     spacing = (choice.spacing if choice is not None else
-               point_spacing(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
+               point_spacing(pts, valid=some, rng=rng, shape=cloud.shape, neighborhoods=nb))
     noise = (choice.noise if choice is not None else
-             estimate_noise(pts, valid=valid, rng=rng, shape=cloud.shape, neighborhoods=nb))
+             estimate_noise(pts, valid=some, rng=rng, shape=cloud.shape, neighborhoods=nb))
     areas = point_areas(pts, nb) if nb.grid is None else None
-    return _Scale(sizes, reach, spacing, noise, nb.method, nb.parameters, areas)
+    return _Scale(median(sizes[valid]), reach, spacing, noise, nb.method, nb.parameters, areas)
 
 
 def _adjacency(cloud: PointCloud, leaf, spacing):
@@ -451,9 +460,9 @@ def _adjacency(cloud: PointCloud, leaf, spacing):
         graph = adjacency_grid(pts, cloud.shape, valid=valid)
     elif leaf is not None:
         adjacency_info["leaf"] = check_positive(leaf, "leaf")
-        graph = adjacency_voxel(pts, adjacency_info["leaf"], valid=valid)
-    else:
-        connected = adjacency_connected(pts, LEAF_SPACINGS * spacing, valid=valid)
+        graph = adjacency_voxel(pts, adjacency_info["leaf"], valid=valid, lengths=False)
+    else:  # no lengths stored: every stage takes them from the points (a quarter of the float32 memory)
+        connected = adjacency_connected(pts, LEAF_SPACINGS * spacing, valid=valid, lengths=False)
         graph = connected.graph
         adjacency_info.update(leaf=connected.leaf, largest_fraction=connected.largest_fraction,
                               leaves_tried=[list(t) for t in connected.tried])
@@ -557,7 +566,7 @@ def _parameters(cloud: PointCloud, local: _Scale, choice, adjacency_info, scales
     nb_params = {"method": local.method, "value": next(iter(local.parameters.values())),
                  "search": local.parameters.get("search"),
                  "automatic": choice is not None, "reach": local.reach,
-                 "median_size": median(local.sizes[cloud.valid])}
+                 "median_size": local.median_size}
     if choice is not None:
         nb_params["choice"] = choice.to_dict()
     o = options
