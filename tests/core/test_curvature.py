@@ -430,11 +430,13 @@ def test_radius_cells_curvature_equals_the_gathered_lists_bit_for_bit(radius):
 
 @pytest.mark.parametrize("kind", ["survey_sheet", "blob", "exact_grid"])
 def test_knn_pca_taken_by_the_search_equals_the_gathered_rows_bit_for_bit(kind):
-    """The k-NN search takes each row's PCA while it has the neighbours at hand; the curvature
-    from it is the gathered kernel's on the same rows, bit for bit: at survey offsets, with
-    invalid points, with rows the kd-tree answered (a blob's sparse tails), on an exact grid
-    (ties). It is handed over once, and never for other coordinates."""
+    """The k-NN search of ``analyze`` takes each row's PCA while it has the neighbours at hand;
+    the curvature from it is the gathered kernel's on the same rows, bit for bit: at survey
+    offsets, with invalid points, with rows the kd-tree answered (a blob's sparse tails), on an
+    exact grid (ties). It is handed over once, only for the very array it was found in, and
+    the public ``neighbors_knn`` takes none."""
     from curvskel._kernels.eigen import pca_rows
+    from curvskel.core.neighbors import knn_with_moments
 
     rng = np.random.default_rng(8)
     if kind == "survey_sheet":
@@ -446,7 +448,8 @@ def test_knn_pca_taken_by_the_search_equals_the_gathered_rows_bit_for_bit(kind):
         pts = np.column_stack([g, 0.02 * np.sin(7 * g[:, 0])])
     valid = rng.random(len(pts)) > 0.1
     pts[~valid] = np.nan
-    nb = neighbors_knn(pts, 20, valid=valid)
+    assert neighbors_knn(pts, 20, valid=valid).moments is None
+    nb = knn_with_moments(pts, 20, valid=valid)
     assert nb.moments is not None
     field = compute_curvature(pts, nb)
     assert nb.moments is None  # handed over
@@ -458,8 +461,8 @@ def test_knn_pca_taken_by_the_search_equals_the_gathered_rows_bit_for_bit(kind):
     np.testing.assert_array_equal(field.curvature, gathered.curvature)
     np.testing.assert_array_equal(field.eigenvalues[valid], evals[valid])
     assert np.isnan(field.curvature[~valid]).all()
-    # one coordinate moved: the search's PCA is not for these points, the rows are gathered
-    nb = neighbors_knn(pts, 20, valid=valid)
+    # another array (here: one coordinate moved) is not the one searched: the rows are gathered
+    nb = knn_with_moments(pts, 20, valid=valid)
     moved = pts.copy()
     moved[np.flatnonzero(valid)[7], 2] += 1e-3
     pca_rows(moved, nb.indptr, nb.indices, evals, normals)

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .cellgrid import _around, _extent, _same_rows, cell_offsets, sort_cells
+from .cellgrid import _around, _extent, cell_offsets, sort_cells
 from .eigen import eig3_moments
 
 __all__ = ["KnnMoments", "knn_rows"]
@@ -197,20 +197,16 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
 class KnnMoments:
     """The PCA of k-NN rows taken by the search itself (:func:`knn_rows` with ``moments=``):
     ``evals`` (ascending) and ``normals`` (unoriented), one row per caller index (NaN where
-    no row was taken), and the coordinates they were taken from, which :meth:`of` checks."""
+    no row was taken), for the coordinate array ``coords`` they were taken from."""
 
-    def __init__(self, n: int):
-        self.evals = np.full((n, 3), np.nan)
-        self.normals = np.full((n, 3), np.nan)
-        self._rows = None  # the caller's indices of the coordinates below
-        self._coords = None
+    def __init__(self, coords):
+        self.coords = coords
+        self.evals = np.full((len(coords), 3), np.nan)
+        self.normals = np.full((len(coords), 3), np.nan)
 
     def of(self, points):
-        """``(evals, normals)`` when ``points`` holds the coordinates the rows were found in
-        (compared value by value), else None."""
-        if self._coords is None or len(points) != len(self.evals):
-            return None
-        return (self.evals, self.normals) if _same_rows(points, self._rows, self._coords) else None
+        """``(evals, normals)`` when ``points`` is the very array they were taken from, else None."""
+        return (self.evals, self.normals) if points is self.coords else None
 
 
 def knn_rows(points, idx, k, out, probes=None, visit=None, moments=None):
@@ -231,8 +227,8 @@ def knn_rows(points, idx, k, out, probes=None, visit=None, moments=None):
     settled there (left unwritten: a sparse corner, an outlier), or None when
     the grid would be degenerate.
 
-    ``moments`` (a :class:`KnnMoments` over ``len(points)`` rows; without
-    ``probes``) gets the PCA of every settled row, from these coordinates.
+    ``moments`` (a :class:`KnnMoments` of ``points``; without ``probes``) gets the
+    PCA of every settled row.
     """
     lo, hi, _ = _extent(points, idx, 1.0)
     n = len(idx)
@@ -274,7 +270,6 @@ def knn_rows(points, idx, k, out, probes=None, visit=None, moments=None):
         todo = np.unique(np.searchsorted(starts, at, side="right") - 1)  # the probes' cells
     if moments is not None and probes is None:
         evals, normals = moments.evals, moments.normals
-        moments._rows, moments._coords = idx[order], sorted_pts
     else:
         evals = normals = np.empty((0, 3))
     _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, todo, rowpos, out,

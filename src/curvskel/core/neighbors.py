@@ -15,7 +15,7 @@ from .._kernels.cellgrid import RadiusCells, _index_dtype
 from .._kernels.eigen import pca_rows
 from .._kernels.knn import KnnMoments
 from .._kernels.stats import median
-from .._validation import as_points, check_positive, check_positive_int, check_shape
+from .._validation import as_points, check_positive, check_positive_int, check_shape, finite_rows
 from ._nearest import _nearest, _tree, morton_order, nearest_rows
 
 __all__ = ["Neighborhoods", "morton_order", "neighbors_knn", "neighbors_radius", "neighbors_window",
@@ -73,10 +73,11 @@ class Neighborhoods:
         same sum of squares :meth:`radii` takes (those the grid settled; the
         kd-tree's rest are sorted by its own), whose last entry is the farthest.
     moments : KnnMoments or None
-        For k nearest neighbours: the PCA of every row, taken while they were
-        found, with the coordinates they were found in; the first
-        :func:`~curvskel.core.curvature.compute_curvature` of those same
-        coordinates takes it instead of gathering the rows again (the same
+        For the k nearest neighbours :func:`~curvskel.core.pipeline.analyze`
+        finds: the PCA of every row, taken while they were found, for the
+        very coordinate array they were found in (the analysis's own copy of
+        the cloud); the first :func:`~curvskel.core.curvature.compute_curvature`
+        of that array takes it instead of gathering the rows again (the same
         sums, bit for bit).
     """
 
@@ -246,7 +247,7 @@ def _valid_subset(points, valid):
     valid = np.asarray(valid, dtype=bool)
     if valid.shape != (len(pts),):
         raise ValueError(f"`valid` must have shape ({len(pts)},); got {valid.shape}")
-    if not np.isfinite(pts[valid]).all():
+    if not finite_rows(pts)[valid].all():  # (no copy of the valid points)
         raise ValueError("`points` marked valid must have finite coordinates")
     return pts, np.flatnonzero(valid)
 
@@ -281,10 +282,8 @@ def neighbors_knn(points, k: int, *, valid=None) -> Neighborhoods:
     corners, outliers) are asked of a kd-tree. Rows are sorted by distance,
     the point itself first; they are the kd-tree's up to the choice among
     equal distances (the grid takes the point its cell scan meets first). The
-    PCA of every row is taken in the same pass, while the neighbours'
-    coordinates are at hand (``moments``, for
-    :func:`~curvskel.core.curvature.compute_curvature`). Measured in
-    ``benchmarks/RESULTS.md``.
+    search inside :func:`~curvskel.core.pipeline.analyze` also takes each row's PCA
+    (``Neighborhoods.moments``). Measured in ``benchmarks/RESULTS.md``.
 
     Examples
     --------
@@ -293,12 +292,22 @@ def neighbors_knn(points, k: int, *, valid=None) -> Neighborhoods:
     >>> nb.sizes[:3]
     array([5, 5, 5])
     """
+    return _knn(points, k, valid, with_moments=False)
+
+
+def knn_with_moments(points, k: int, *, valid=None) -> Neighborhoods:
+    """:func:`neighbors_knn` with each row's PCA (``moments``) for the array ``points``, which the
+    caller must not change before the curvature takes it (``analyze``'s own copy of the cloud)."""
+    return _knn(points, k, valid, with_moments=True)
+
+
+def _knn(points, k, valid, *, with_moments: bool) -> Neighborhoods:
     pts, idx = _valid_subset(points, valid)
     k = check_positive_int(k, "k", minimum=3)
     if k > len(idx):
         raise ValueError(f"`k` must not exceed the number of valid points ({len(idx)}); got {k}")
     visit = np.empty(len(pts), dtype=np.int64)
-    moments = KnnMoments(len(pts))
+    moments = KnnMoments(pts) if with_moments else None
     nn, tree_rows, spatial = _nearest(pts, idx, k, np.empty((len(idx), k), dtype=_index_dtype(len(pts))),
                                       visit=visit[:len(idx)], moments=moments)
     counts = np.zeros(len(pts), dtype=np.int64)
@@ -313,10 +322,12 @@ def neighbors_knn(points, k: int, *, valid=None) -> Neighborhoods:
         invalid = np.ones(len(pts), dtype=bool)
         invalid[idx] = False
         visit[len(idx):] = np.flatnonzero(invalid)
-    if spatial:  # the grid took its rows' PCA; the kd-tree's rows (if any) are gathered here
+    if not spatial:  # a degenerate grid: the kd-tree found every row, none has its PCA
+        moments = None
+    elif moments is not None:  # the kd-tree's rows (if any) gathered here
         pca_rows(pts, indptr, indices, moments.evals, moments.normals, visit=idx[tree_rows])
     return Neighborhoods(indptr, indices, "knn", {"k": k}, visit=visit if spatial else None,
-                         by_distance=by_distance, moments=moments if spatial else None)
+                         by_distance=by_distance, moments=moments)
 
 
 @numba.njit(cache=True)
