@@ -12,6 +12,14 @@ command that runs one cached numba function pays here (``import numba`` and
 loading numba's target, which imports ``scipy.linalg``). The kinds of run are
 interleaved (one of each, then again) so that a shared machine's load hits
 them alike; the 1-minute load average before and after is recorded.
+
+The commands run with Python's bytecode written and read as an installed
+package has it (``PYTHONDONTWRITEBYTECODE`` is dropped from their
+environment, so the first run writes ``__pycache__/*.pyc`` beside the
+sources): without it every run compiles curvskel's ~60 modules again.
+``--stages`` also times, in ``--repeat`` more new processes, where one
+analysis's start-up goes (imports, numba's first call, reading, the first
+and a second analysis, the outline's ``scipy.spatial``, writing).
 """
 
 from __future__ import annotations
@@ -32,9 +40,9 @@ sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
-def _wall(cmd) -> float:
+def _wall(cmd, env=None) -> float:
     t = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True)
+    subprocess.run(cmd, check=True, capture_output=True, env=env)
     return time.perf_counter() - t
 
 
@@ -42,11 +50,78 @@ def _line(label, times) -> str:
     return f"| {label} | {statistics.median(times):.2f} | {min(times):.2f}–{max(times):.2f} |"
 
 
+#: One analysis's start-up in steps, in a new process (``--stages``): prints a JSON dict of
+#: seconds per step, in order, and the cached numba specialisations the analysis loaded.
+_STAGES = """\
+import json, sys, time
+t = [time.perf_counter()]
+def step():
+    t.append(time.perf_counter())
+    return t[-1] - t[-2]
+out = {}
+import numpy as np
+out["import numpy"] = step()
+import numba
+out["import numba"] = step()
+@numba.njit(cache=True)
+def f(a):
+    return a.sum()
+f(np.ones(3))
+out["numba's first call of a cached function (its target; scipy.linalg)"] = step()
+import curvskel.cli, curvskel.core.outline, curvskel.core.pipeline, curvskel.io, curvskel.io.output
+out["import curvskel (cli, io, core.pipeline, io.output, core.outline)"] = step()
+from pathlib import Path
+cloud = curvskel.io.read_cloud(Path(sys.argv[1]))
+out["read the XYZ file"] = step()
+result = curvskel.core.pipeline.analyze(cloud)
+out["analyze(): first call (loads the cached kernels)"] = step()
+curvskel.core.pipeline.analyze(cloud)
+out["analyze(): a second call (the computation alone)"] = step()
+import scipy.spatial
+out["import scipy.spatial (the outline's Delaunay and kd-tree)"] = step()
+curvskel.io.output.write_result_files(result, Path(sys.argv[2]), las=False, outlines=True)
+out["write the five result files (outlines traced)"] = step()
+loaded = set()
+for name, mod in list(sys.modules.items()):
+    if name.startswith("curvskel"):
+        for obj in vars(mod).values():
+            if isinstance(obj, numba.core.registry.CPUDispatcher) and obj.stats.cache_hits:
+                loaded |= {(obj.py_func.__module__, obj.__name__, str(sig)) for sig in obj.stats.cache_hits}
+print(json.dumps({"steps": out, "loaded": len(loaded)}))
+"""
+
+
+def _stages(tmp: Path, cloud: Path, env: dict, repeat: int) -> list[str]:
+    """The table of ``_STAGES``'s steps: medians over ``repeat`` new processes."""
+    import json
+
+    script = tmp / "stages.py"
+    script.write_text(_STAGES, encoding="utf-8")
+    runs = []
+    for i in range(repeat + 1):  # the first fills the cache of the script's own function
+        folder = tmp / f"s{i}"
+        folder.mkdir()
+        done = subprocess.run([sys.executable, str(script), str(cloud), str(folder)], check=True,
+                              capture_output=True, text=True, env=env)
+        runs.append(json.loads(done.stdout.splitlines()[-1]))
+    runs = runs[1:]
+    lines = ["| step | median s | min–max s |", "|---|---:|---:|"]
+    for key in runs[0]["steps"]:
+        lines.append(_line(key, [r["steps"][key] for r in runs]))
+    lines.append(_line("sum of the steps", [sum(r["steps"].values()) for r in runs]))
+    lines += ["", f"The analysis loaded {runs[0]['loaded']} cached numba specialisations of curvskel's "
+              "kernels (its first call less its second is what loading them costs)."]
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=9)
     ap.add_argument("--out", default=str(Path(__file__).with_name("STARTUP.md")))
+    ap.add_argument("--stages", action="store_true", help="also time one analysis's start-up step by step")
     args = ap.parse_args()
+    # bytecode written and read, as an installed package has it
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     import numpy as np
     from bench_analyze import machine_info
 
@@ -61,21 +136,23 @@ def main() -> None:
         if not Path(exe).exists():
             exe = shutil.which("curvskel") or "curvskel"
         cmd = [exe, "analyze", str(cloud), "--out", str(Path(tmp) / "r0"), "--quiet"]
-        first = _wall(cmd)
+        first = _wall(cmd, env)
         floor_py = Path(tmp) / "floor.py"
         floor_py.write_text("import numba, numpy as np\n@numba.njit(cache=True)\ndef f(a):\n    return a.sum()\n"
                             "f(np.ones(3))\n", encoding="utf-8")
-        _wall([sys.executable, str(floor_py)])  # fills its cache
+        _wall([sys.executable, str(floor_py)], env)  # fills its cache
         load_before = os.getloadavg()[0]
         kinds = {"analyze": [], "version": [], "help": [], "import": [], "floor": []}
         for i in range(args.repeat):
             kinds["analyze"].append(_wall([exe, "analyze", str(cloud), "--out", str(Path(tmp) / f"r{i + 1}"),
-                                           "--quiet"]))
-            kinds["version"].append(_wall([exe, "--version"]))
-            kinds["help"].append(_wall([exe, "--help"]))
-            kinds["import"].append(_wall([sys.executable, "-c", "import curvskel.cli"]))
-            kinds["floor"].append(_wall([sys.executable, str(floor_py)]))
+                                           "--quiet"], env))
+            kinds["version"].append(_wall([exe, "--version"], env))
+            kinds["help"].append(_wall([exe, "--help"], env))
+            kinds["import"].append(_wall([sys.executable, "-c", "import curvskel.cli"], env))
+            kinds["floor"].append(_wall([sys.executable, str(floor_py)], env))
         load_after = os.getloadavg()[0]
+        stages = _stages(Path(tmp), cloud, env, args.repeat) if args.stages else []
+        load_stages = os.getloadavg()[0]
         n_points = sum(1 for _ in cloud.open())
     info = machine_info()
     lines = [
@@ -100,8 +177,12 @@ def main() -> None:
         _line(f"floor: a script calling one cached numba function (x{args.repeat})", kinds["floor"]),
         "",
         f"1-minute load average {load_before:.2f} before the timed runs, {load_after:.2f} after "
-        f"(this machine's {info['usable_cores']} cores are shared with other jobs).",
+        f"(this machine's {info['usable_cores']} cores are shared with other jobs). Bytecode written and "
+        "read (`PYTHONDONTWRITEBYTECODE` dropped from the commands' environment), as an installed package has it.",
     ]
+    if stages:
+        lines += ["", f"Where one analysis's start-up goes (`--stages`: each step timed inside a new process, "
+                  f"x{args.repeat}, after the runs above; load average {load_stages:.2f} after them):", ""] + stages
     Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines))
 
