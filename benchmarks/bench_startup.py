@@ -17,6 +17,10 @@ The commands run with Python's bytecode written and read as an installed
 package has it (``PYTHONDONTWRITEBYTECODE`` is dropped from their
 environment, so the first run writes ``__pycache__/*.pyc`` beside the
 sources): without it every run compiles curvskel's ~60 modules again.
+``--against SRC`` (repeatable) runs another checkout's code (``SRC``: its ``src``
+folder) in the same rounds, ``--against-without-bytecode SRC`` the same with
+``PYTHONDONTWRITEBYTECODE=1`` (``SRC`` must hold no ``.pyc``: the condition of a
+checkout used with that variable set), for a before/after under the same load.
 ``--stages`` also times, in ``--repeat`` more new processes, where one
 analysis's start-up goes (imports, numba's first call, reading, the first
 and a second analysis, the outline's ``scipy.spatial``, writing).
@@ -48,6 +52,15 @@ def _wall(cmd, env=None) -> float:
 
 def _line(label, times) -> str:
     return f"| {label} | {statistics.median(times):.2f} | {min(times):.2f}–{max(times):.2f} |"
+
+
+#: ``curvskel`` as its console script runs it, for another checkout's code (``--against``).
+_CONSOLE = "import sys; from curvskel.cli import console; sys.exit(console())"
+
+
+def _ratio(ours, theirs) -> str:
+    """Median of ours over median of theirs."""
+    return f"{statistics.median(ours) / statistics.median(theirs):.2f}"
 
 
 #: One analysis's start-up in steps, in a new process (``--stages``): prints a JSON dict of
@@ -119,7 +132,18 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=9)
     ap.add_argument("--out", default=str(Path(__file__).with_name("STARTUP.md")))
     ap.add_argument("--stages", action="store_true", help="also time one analysis's start-up step by step")
+    ap.add_argument("--against", action="append", default=[], metavar="SRC",
+                    help="also run `analyze` from this checkout's src folder, in the same rounds")
+    ap.add_argument("--against-without-bytecode", action="append", default=[], metavar="SRC",
+                    help="the same, with PYTHONDONTWRITEBYTECODE=1 (SRC must hold no .pyc)")
     args = ap.parse_args()
+    peers = [(Path(src).resolve(), True) for src in args.against] + \
+            [(Path(src).resolve(), False) for src in args.against_without_bytecode]
+    for src, bytecode in peers:
+        if not (src / "curvskel" / "cli.py").exists():
+            ap.error(f"{src} holds no curvskel package (give a checkout's src folder)")
+        if not bytecode and next(src.rglob("*.pyc"), None) is not None:
+            ap.error(f"{src} holds .pyc files: --against-without-bytecode needs a tree without them")
     # bytecode written and read, as an installed package has it
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     import numpy as np
@@ -141,8 +165,15 @@ def main() -> None:
         floor_py.write_text("import numba, numpy as np\n@numba.njit(cache=True)\ndef f(a):\n    return a.sum()\n"
                             "f(np.ones(3))\n", encoding="utf-8")
         _wall([sys.executable, str(floor_py)], env)  # fills its cache
+        peer_cmds = {}
+        for src, bytecode in peers:
+            peer_env = {**env, "PYTHONPATH": str(src)} if bytecode else \
+                {**env, "PYTHONPATH": str(src), "PYTHONDONTWRITEBYTECODE": "1"}
+            label = f"`analyze`, the code in {src}" + ("" if bytecode else ", no bytecode")
+            peer_cmds[label] = (peer_env, [sys.executable, "-c", _CONSOLE, "analyze", str(cloud), "--quiet"])
+            _wall(peer_cmds[label][1] + ["--out", str(Path(tmp) / "p0")], peer_env)  # fills its cache
         load_before = os.getloadavg()[0]
-        kinds = {"analyze": [], "version": [], "help": [], "import": [], "floor": []}
+        kinds = {"analyze": [], "version": [], "help": [], "import": [], "floor": [], **{k: [] for k in peer_cmds}}
         for i in range(args.repeat):
             kinds["analyze"].append(_wall([exe, "analyze", str(cloud), "--out", str(Path(tmp) / f"r{i + 1}"),
                                            "--quiet"], env))
@@ -150,6 +181,9 @@ def main() -> None:
             kinds["help"].append(_wall([exe, "--help"], env))
             kinds["import"].append(_wall([sys.executable, "-c", "import curvskel.cli"], env))
             kinds["floor"].append(_wall([sys.executable, str(floor_py)], env))
+            for label, (peer_env, peer_cmd) in peer_cmds.items():
+                kinds[label].append(_wall(peer_cmd + ["--out", str(Path(tmp) / f"p{len(kinds[label]) + 1}")],
+                                          peer_env))
         load_after = os.getloadavg()[0]
         stages = _stages(Path(tmp), cloud, env, args.repeat) if args.stages else []
         load_stages = os.getloadavg()[0]
@@ -175,6 +209,8 @@ def main() -> None:
         _line(f"`curvskel --help` (x{args.repeat})", kinds["help"]),
         _line(f"`python -c \"import curvskel.cli\"` (x{args.repeat})", kinds["import"]),
         _line(f"floor: a script calling one cached numba function (x{args.repeat})", kinds["floor"]),
+        *[_line(f"{label} (x{args.repeat}; this code's median / its: {_ratio(kinds['analyze'], kinds[label])})",
+                kinds[label]) for label in peer_cmds],
         "",
         f"1-minute load average {load_before:.2f} before the timed runs, {load_after:.2f} after "
         f"(this machine's {info['usable_cores']} cores are shared with other jobs). Bytecode written and "

@@ -9,7 +9,7 @@ import scipy.sparse as sp
 from numpy.testing import assert_allclose, assert_array_equal
 
 from curvskel._kernels.graph import Smoother, flood_basins, induced_subgraph, largest_component
-from curvskel._kernels.raster import closed_holes
+from curvskel._kernels.raster import closed_holes, raster_cells
 from curvskel.core.adjacency import adjacency_grid
 from curvskel.core.footprint import (
     SMOOTHING_PASSES,
@@ -47,18 +47,16 @@ def test_closed_holes_is_ndimage_cell_for_cell(seed):
 
 @pytest.mark.parametrize("seed", range(40))
 def test_raster_shape_from_the_largest_coordinates_is_the_largest_cell(seed):
-    # _raster_cells takes the raster's shape from the column maxima of uv, not from a pass
+    # raster_cells takes the raster's shape from the column maxima of uv, not from a pass
     # over the cells; it must equal the plain numpy ij.max(axis=0) + 3 (and ij the plain
     # floor), whatever the offset, spread and cell size (values on cell borders included)
-    from curvskel.core.footprint import _raster_cells
-
     rng = np.random.default_rng(seed)
     n = int(rng.integers(3, 3000))
     cell = float(10.0 ** rng.uniform(-4, 0))
     uv = rng.normal(size=(n, 2)) * 10.0 ** rng.uniform(-3, 1) + rng.normal(size=2) * 10.0 ** rng.uniform(0, 6)
     if seed % 2:  # exactly on cell borders
         uv = np.round(uv / cell) * cell
-    lo, ij, shape = _raster_cells(uv, cell)
+    lo, ij, shape = raster_cells(uv, cell)
     plain = np.floor((uv - uv.min(axis=0)) / cell).astype(np.int64) + 2
     assert_array_equal(lo, uv.min(axis=0))
     assert_array_equal(ij, plain)

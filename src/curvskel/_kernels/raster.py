@@ -1,4 +1,4 @@
-"""Binary rasters: the holes a closed raster encloses (private).
+"""Binary rasters: the cells of 2-D points, the holes a closed raster encloses (private).
 
 ``scipy.ndimage.binary_fill_holes(binary_closing(raster, ones((3, 3)))) & ~closed``
 in one compiled pass, the same cells (boolean operations, no rounding; a test
@@ -11,6 +11,28 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+
+from .stats import bounds
+
+
+def raster_cells(uv, cell):
+    """The cell of each row of ``uv`` at ``cell`` (two cells of margin) and the raster's shape.
+
+    Returns
+    -------
+    lo : (2,) ndarray of float64
+        The column minima (the origin of cell 0).
+    ij : (N, 2) ndarray of int64
+        ``floor((uv - lo) / cell) + 2``.
+    shape : tuple of int
+        ``ij.max(axis=0) + 3``, taken from the column maxima of ``uv``:
+        ``floor((u - lo) / cell)`` never falls as ``u`` rises (each correctly
+        rounded step is monotone), so no second pass over ``ij`` (and no
+        integer specialisation of the bounds kernel to load at start-up).
+    """
+    lo, hi = bounds(uv)
+    ij = np.floor((uv - lo) / cell).astype(np.int64) + 2
+    return lo, ij, tuple(int(m) for m in np.floor((hi - lo) / cell).astype(np.int64) + 5)
 
 
 @numba.njit(cache=True)

@@ -23,7 +23,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .._kernels.graph import Smoother, any_edge_into, largest_component
-from .._kernels.raster import closed_holes
+from .._kernels.raster import closed_holes, raster_cells
 from .._kernels.stats import MAD_TO_SIGMA, bounds, column_mean, median
 from ._defaults import FOOTPRINT_FRACTION, MIN_REGION_POINTS
 from .reference import Plane, _quadric_design, fit_plane, fit_quadric
@@ -479,18 +479,6 @@ def _mark_holes(pts, keep, box_lo, box_hi, origin, axes, uv_lo, cell, h_lo, h_hi
             out[i] = True
 
 
-def _raster_cells(uv, cell):
-    """The cell ``ij`` of each row of ``uv`` (two cells of margin) and the raster's shape
-    (``ij.max(axis=0) + 3``): the origin ``lo`` (column minima), ``ij``, ``shape``.
-
-    The largest ``ij`` comes from the largest ``uv``: ``floor((u - lo) / cell)`` never falls
-    as ``u`` rises (each correctly rounded step is monotone), so no second pass over ``ij``
-    and no integer copy of the bounds kernel to load at start-up."""
-    lo, hi = bounds(uv)
-    ij = np.floor((uv - lo) / cell).astype(np.int64) + 2
-    return lo, ij, tuple(int(m) for m in np.floor((hi - lo) / cell).astype(np.int64) + 5)
-
-
 def _enclosed(pts, ok, mask, cell, scale):
     """Valid points outside ``mask`` that ``mask`` surrounds, seen along its mean plane.
 
@@ -507,7 +495,7 @@ def _enclosed(pts, ok, mask, cell, scale):
     origin = column_mean(sub)
     _, _, vt = np.linalg.svd(sub - origin, full_matrices=False)
     uv = (sub - origin) @ vt[:2].T
-    lo, ij, shape = _raster_cells(uv, cell)
+    lo, ij, shape = raster_cells(uv, cell)
     if shape[0] * shape[1] > 50_000_000:  # a degenerate cell size; no enclosure test
         return out
     raster = np.zeros(shape, dtype=bool)
