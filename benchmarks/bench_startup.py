@@ -16,9 +16,9 @@ them alike; the 1-minute load average before and after is recorded.
 The commands run with Python's bytecode written and read as an installed
 package has it (``PYTHONDONTWRITEBYTECODE`` is dropped from their
 environment, so the first run writes ``__pycache__/*.pyc`` beside the
-sources): without it every run compiles curvskel's ~60 modules again.
-``--against SRC`` (repeatable) runs another checkout's code (``SRC``: its ``src``
-folder) in the same rounds, ``--against-without-bytecode SRC`` the same with
+sources): without it every run compiles again the ~55 curvskel modules an analysis imports.
+``--against [NAME=]SRC`` (repeatable) runs another checkout's code (``SRC``: its
+``src`` folder) in the same rounds, ``--against-without-bytecode SRC`` the same with
 ``PYTHONDONTWRITEBYTECODE=1`` (``SRC`` must hold no ``.pyc``: the condition of a
 checkout used with that variable set), for a before/after under the same load.
 ``--stages`` also times, in ``--repeat`` more new processes, where one
@@ -56,6 +56,12 @@ def _line(label, times) -> str:
 
 #: ``curvskel`` as its console script runs it, for another checkout's code (``--against``).
 _CONSOLE = "import sys; from curvskel.cli import console; sys.exit(console())"
+
+
+def _named(arg: str) -> tuple[str, Path]:
+    """``NAME=SRC`` or ``SRC`` (named by its path) of ``--against``."""
+    name, _, src = arg.rpartition("=")
+    return (name or f"the code in {src}"), Path(src).resolve()
 
 
 def _ratio(ours, theirs) -> str:
@@ -132,14 +138,14 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=9)
     ap.add_argument("--out", default=str(Path(__file__).with_name("STARTUP.md")))
     ap.add_argument("--stages", action="store_true", help="also time one analysis's start-up step by step")
-    ap.add_argument("--against", action="append", default=[], metavar="SRC",
+    ap.add_argument("--against", action="append", default=[], metavar="[NAME=]SRC",
                     help="also run `analyze` from this checkout's src folder, in the same rounds")
-    ap.add_argument("--against-without-bytecode", action="append", default=[], metavar="SRC",
+    ap.add_argument("--against-without-bytecode", action="append", default=[], metavar="[NAME=]SRC",
                     help="the same, with PYTHONDONTWRITEBYTECODE=1 (SRC must hold no .pyc)")
     args = ap.parse_args()
-    peers = [(Path(src).resolve(), True) for src in args.against] + \
-            [(Path(src).resolve(), False) for src in args.against_without_bytecode]
-    for src, bytecode in peers:
+    peers = [(*_named(src), True) for src in args.against] + \
+            [(*_named(src), False) for src in args.against_without_bytecode]
+    for _, src, bytecode in peers:
         if not (src / "curvskel" / "cli.py").exists():
             ap.error(f"{src} holds no curvskel package (give a checkout's src folder)")
         if not bytecode and next(src.rglob("*.pyc"), None) is not None:
@@ -166,10 +172,10 @@ def main() -> None:
                             "f(np.ones(3))\n", encoding="utf-8")
         _wall([sys.executable, str(floor_py)], env)  # fills its cache
         peer_cmds = {}
-        for src, bytecode in peers:
+        for name, src, bytecode in peers:
             peer_env = {**env, "PYTHONPATH": str(src)} if bytecode else \
                 {**env, "PYTHONPATH": str(src), "PYTHONDONTWRITEBYTECODE": "1"}
-            label = f"`analyze`, the code in {src}" + ("" if bytecode else ", no bytecode")
+            label = f"`analyze`, {name}" + ("" if bytecode else ", no bytecode")
             peer_cmds[label] = (peer_env, [sys.executable, "-c", _CONSOLE, "analyze", str(cloud), "--quiet"])
             _wall(peer_cmds[label][1] + ["--out", str(Path(tmp) / "p0")], peer_env)  # fills its cache
         load_before = os.getloadavg()[0]
