@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -177,6 +179,53 @@ def test_interrupt_leaves_no_partial_output(tmp_path, xyz_file, monkeypatch, cap
     assert main(["analyze", str(xyz_file[0]), "--radius", "0.015", "--out", str(out)]) == 130
     assert "interrupted" in capsys.readouterr().err
     assert not out.exists() or list(out.iterdir()) == []
+
+
+def _in_new_process(code: str) -> str:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+
+
+@pytest.mark.parametrize("argv", [["--version"], ["--help"], ["analyze", "--help"], ["sequence", "-h"], [],
+                                  ["report", "r"]])
+def test_console_leaves_the_collector_alone_without_an_analysis(argv):
+    # help, version and the commands that do not analyse import no numba and freeze nothing
+    out = _in_new_process(
+        "import gc, sys; from curvskel.cli import _freeze_imports; "
+        f"print(_freeze_imports({argv!r}), gc.isenabled(), gc.get_freeze_count(), 'numba' in sys.modules)")
+    assert out.split() == ["False", "True", "0", "False"]
+
+
+def test_console_freezes_the_imports_of_an_analysis():
+    # analyze: numba and the pipeline imported under a disabled collector, then frozen
+    # (tens of thousands of objects) with the collector on again
+    out = _in_new_process(
+        "import gc, sys; from curvskel.cli import _freeze_imports; "
+        "print(_freeze_imports(['analyze', 'sheet.xyz', '--out', 'r']), gc.isenabled(), "
+        "gc.get_freeze_count(), 'numba' in sys.modules, 'curvskel.core.pipeline' in sys.modules)")
+    done, enabled, frozen, numba, pipeline = out.split()
+    assert (done, enabled, numba, pipeline) == ("True", "True", "True", "True")
+    assert int(frozen) > 50_000
+
+
+def test_console_result_files_equal_mains(xyz_file, tmp_path):
+    # the installed script's process (collector frozen after the imports) writes the same
+    # files, byte for byte, as main() in this process (analysis.json: all but the timings)
+    path = xyz_file[0]
+    ours = tmp_path / "main"
+    assert main(["analyze", str(path), "--radius", "0.015", "--out", str(ours), "--quiet"]) == 0
+    theirs = tmp_path / "console"
+    _in_new_process("import sys; from curvskel.cli import console; "
+                    f"sys.argv = ['curvskel', 'analyze', {str(path)!r}, '--radius', '0.015', '--out', "
+                    f"{str(theirs)!r}, '--quiet']; console()")
+    names = sorted(p.name for p in ours.iterdir())
+    assert names == sorted(p.name for p in theirs.iterdir()) and "points.npz" in names
+    for name in names:
+        a, b = (ours / name).read_bytes(), (theirs / name).read_bytes()
+        if name == "analysis.json":
+            a, b = (json.loads(x) for x in (a, b))
+            for d in (a, b):
+                d.pop("timings_s")
+        assert a == b, name
 
 
 def test_version(capsys):
