@@ -72,7 +72,15 @@ def _ratio(ours, theirs) -> str:
 #: One analysis's start-up in steps, in a new process (``--stages``): prints a JSON dict of
 #: seconds per step, in order, and the cached numba specialisations the analysis loaded.
 _STAGES = """\
-import json, sys, time
+import gc, json, sys, time
+collector = [0.0, 0.0]
+def timed(phase, info):  # time spent in the cycle collector
+    if phase == "start":
+        collector[1] = time.perf_counter()
+    else:
+        collector[0] += time.perf_counter() - collector[1]
+gc.callbacks.append(timed)
+gc.disable()  # as curvskel's console script does (cli._freeze_imports)
 t = [time.perf_counter()]
 def step():
     t.append(time.perf_counter())
@@ -82,13 +90,15 @@ import numpy as np
 out["import numpy"] = step()
 import numba
 out["import numba"] = step()
+import curvskel.cli, curvskel.core.outline, curvskel.core.pipeline, curvskel.io, curvskel.io.output
+gc.freeze()
+gc.enable()
+out["import curvskel (cli, io, core.pipeline, io.output, core.outline)"] = step()
 @numba.njit(cache=True)
 def f(a):
     return a.sum()
 f(np.ones(3))
 out["numba's first call of a cached function (its target; scipy.linalg)"] = step()
-import curvskel.cli, curvskel.core.outline, curvskel.core.pipeline, curvskel.io, curvskel.io.output
-out["import curvskel (cli, io, core.pipeline, io.output, core.outline)"] = step()
 from pathlib import Path
 cloud = curvskel.io.read_cloud(Path(sys.argv[1]))
 out["read the XYZ file"] = step()
@@ -106,7 +116,7 @@ for name, mod in list(sys.modules.items()):
         for obj in vars(mod).values():
             if isinstance(obj, numba.core.registry.CPUDispatcher) and obj.stats.cache_hits:
                 loaded |= {(obj.py_func.__module__, obj.__name__, str(sig)) for sig in obj.stats.cache_hits}
-print(json.dumps({"steps": out, "loaded": len(loaded)}))
+print(json.dumps({"steps": out, "loaded": len(loaded), "collector": collector[0]}))
 """
 
 
@@ -128,8 +138,10 @@ def _stages(tmp: Path, cloud: Path, env: dict, repeat: int) -> list[str]:
     for key in runs[0]["steps"]:
         lines.append(_line(key, [r["steps"][key] for r in runs]))
     lines.append(_line("sum of the steps", [sum(r["steps"].values()) for r in runs]))
+    lines.append(_line("of which in Python's cycle collector (all steps)", [r["collector"] for r in runs]))
     lines += ["", f"The analysis loaded {runs[0]['loaded']} cached numba specialisations of curvskel's "
-              "kernels (its first call less its second is what loading them costs)."]
+              "kernels (its first call less its second is what loading them costs). The imports run with "
+              "the cycle collector off and are then frozen out of its passes, as in the console script."]
     return lines
 
 
@@ -171,6 +183,12 @@ def main() -> None:
         floor_py.write_text("import numba, numpy as np\n@numba.njit(cache=True)\ndef f(a):\n    return a.sum()\n"
                             "f(np.ones(3))\n", encoding="utf-8")
         _wall([sys.executable, str(floor_py)], env)  # fills its cache
+        # the same with the collector off during the imports, then frozen (cli._freeze_imports)
+        frozen_py = Path(tmp) / "floor_frozen.py"
+        frozen_py.write_text("import gc\ngc.disable()\nimport numba, numpy as np\ngc.freeze()\ngc.enable()\n"
+                             "@numba.njit(cache=True)\ndef f(a):\n    return a.sum()\nf(np.ones(3))\n",
+                             encoding="utf-8")
+        _wall([sys.executable, str(frozen_py)], env)
         peer_cmds = {}
         for name, src, bytecode in peers:
             peer_env = {**env, "PYTHONPATH": str(src)} if bytecode else \
@@ -179,7 +197,8 @@ def main() -> None:
             peer_cmds[label] = (peer_env, [sys.executable, "-c", _CONSOLE, "analyze", str(cloud), "--quiet"])
             _wall(peer_cmds[label][1] + ["--out", str(Path(tmp) / "p0")], peer_env)  # fills its cache
         load_before = os.getloadavg()[0]
-        kinds = {"analyze": [], "version": [], "help": [], "import": [], "floor": [], **{k: [] for k in peer_cmds}}
+        kinds = {"analyze": [], "version": [], "help": [], "import": [], "floor": [], "frozen": [],
+                 **{k: [] for k in peer_cmds}}
         for i in range(args.repeat):
             kinds["analyze"].append(_wall([exe, "analyze", str(cloud), "--out", str(Path(tmp) / f"r{i + 1}"),
                                            "--quiet"], env))
@@ -187,6 +206,7 @@ def main() -> None:
             kinds["help"].append(_wall([exe, "--help"], env))
             kinds["import"].append(_wall([sys.executable, "-c", "import curvskel.cli"], env))
             kinds["floor"].append(_wall([sys.executable, str(floor_py)], env))
+            kinds["frozen"].append(_wall([sys.executable, str(frozen_py)], env))
             for label, (peer_env, peer_cmd) in peer_cmds.items():
                 kinds[label].append(_wall(peer_cmd + ["--out", str(Path(tmp) / f"p{len(kinds[label]) + 1}")],
                                           peer_env))
@@ -215,6 +235,8 @@ def main() -> None:
         _line(f"`curvskel --help` (x{args.repeat})", kinds["help"]),
         _line(f"`python -c \"import curvskel.cli\"` (x{args.repeat})", kinds["import"]),
         _line(f"floor: a script calling one cached numba function (x{args.repeat})", kinds["floor"]),
+        _line(f"the same, its imports under a disabled then frozen collector, as `curvskel` does (x{args.repeat})",
+              kinds["frozen"]),
         *[_line(f"{label} (x{args.repeat}; this code's median / its: {_ratio(kinds['analyze'], kinds[label])})",
                 kinds[label]) for label in peer_cmds],
         "",
