@@ -190,8 +190,8 @@ def _in_new_process(code: str) -> str:
 def test_console_leaves_the_collector_alone_without_an_analysis(argv):
     # help, version and the commands that do not analyse import no numba and freeze nothing
     out = _in_new_process(
-        "import gc, sys; from curvskel.cli import _freeze_imports; "
-        f"print(_freeze_imports({argv!r}), gc.isenabled(), gc.get_freeze_count(), 'numba' in sys.modules)")
+        "import gc, sys; from curvskel._startup import freeze_imports; "
+        f"print(freeze_imports({argv!r}), gc.isenabled(), gc.get_freeze_count(), 'numba' in sys.modules)")
     assert out.split() == ["False", "True", "0", "False"]
 
 
@@ -199,8 +199,8 @@ def test_console_freezes_the_imports_of_an_analysis():
     # analyze: numba and the pipeline imported under a disabled collector, then frozen
     # (tens of thousands of objects) with the collector on again
     out = _in_new_process(
-        "import gc, sys; from curvskel.cli import _freeze_imports; "
-        "print(_freeze_imports(['analyze', 'sheet.xyz', '--out', 'r']), gc.isenabled(), "
+        "import gc, sys; from curvskel._startup import freeze_imports; "
+        "print(freeze_imports(['analyze', 'sheet.xyz', '--out', 'r']), gc.isenabled(), "
         "gc.get_freeze_count(), 'numba' in sys.modules, 'curvskel.core.pipeline' in sys.modules)")
     done, enabled, frozen, numba, pipeline = out.split()
     assert (done, enabled, numba, pipeline) == ("True", "True", "True", "True")
