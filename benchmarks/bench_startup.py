@@ -1,6 +1,7 @@
 """Start-up: `curvskel analyze` on a 10 000-point file from a new process (run by hand).
 
     NUMBA_CACHE_DIR=$(mktemp -d) python benchmarks/bench_startup.py [--repeat 9] [--out benchmarks/STARTUP.md]
+        [--stages] [--against [NAME=]SRC] [--against-without-bytecode [NAME=]SRC]
 
 Writes a seeded 10 201-point sheet (``dented_sheet``, 0.2 x 0.2 m at 2 mm) as
 XYZ, runs the command once to fill numba's cache (the first run after an
