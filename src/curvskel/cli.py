@@ -586,6 +586,9 @@ def _one_line(message) -> str:
 
 
 def console() -> None:  # pragma: no cover - the installed script
+    from ._startup import freeze_imports
+
+    freeze_imports(sys.argv[1:])
     sys.exit(main())
 
 

@@ -23,7 +23,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .._kernels.graph import Smoother, any_edge_into, largest_component
-from .._kernels.raster import closed_holes
+from .._kernels.raster import closed_holes, raster_cells
 from .._kernels.stats import MAD_TO_SIGMA, bounds, column_mean, median
 from ._defaults import FOOTPRINT_FRACTION, MIN_REGION_POINTS
 from ._local import LocalValues
@@ -501,9 +501,7 @@ def _enclosed(pts, ok, mask, cell, scale):
     origin = column_mean(sub)
     _, _, vt = np.linalg.svd(sub - origin, full_matrices=False)
     uv = (sub - origin) @ vt[:2].T
-    lo = bounds(uv)[0]
-    ij = np.floor((uv - lo) / cell).astype(np.int64) + 2
-    shape = tuple(bounds(ij)[1] + 3)
+    lo, ij, shape = raster_cells(uv, cell)
     if shape[0] * shape[1] > 50_000_000:  # a degenerate cell size; no enclosure test
         return out
     raster = np.zeros(shape, dtype=bool)
