@@ -436,7 +436,7 @@ def test_knn_pca_taken_by_the_search_equals_the_gathered_rows_bit_for_bit(kind):
     exact grid (ties). It is handed over once, only for the very array it was found in, and
     the public ``neighbors_knn`` takes none."""
     from curvskel._kernels.eigen import pca_rows
-    from curvskel.core.neighbors import knn_with_moments
+    from curvskel.core.neighbors import _knn_with_moments
 
     rng = np.random.default_rng(8)
     if kind == "survey_sheet":
@@ -449,7 +449,7 @@ def test_knn_pca_taken_by_the_search_equals_the_gathered_rows_bit_for_bit(kind):
     valid = rng.random(len(pts)) > 0.1
     pts[~valid] = np.nan
     assert neighbors_knn(pts, 20, valid=valid).moments is None
-    nb = knn_with_moments(pts, 20, valid=valid)
+    nb = _knn_with_moments(pts, 20, valid=valid)
     assert nb.moments is not None
     field = compute_curvature(pts, nb)
     assert nb.moments is None  # handed over
@@ -462,7 +462,7 @@ def test_knn_pca_taken_by_the_search_equals_the_gathered_rows_bit_for_bit(kind):
     np.testing.assert_array_equal(field.eigenvalues[valid], evals[valid])
     assert np.isnan(field.curvature[~valid]).all()
     # another array (here: one coordinate moved) is not the one searched: the rows are gathered
-    nb = knn_with_moments(pts, 20, valid=valid)
+    nb = _knn_with_moments(pts, 20, valid=valid)
     moved = pts.copy()
     moved[np.flatnonzero(valid)[7], 2] += 1e-3
     pca_rows(moved, nb.indptr, nb.indices, evals, normals)

@@ -295,7 +295,7 @@ def neighbors_knn(points, k: int, *, valid=None) -> Neighborhoods:
     return _knn(points, k, valid, with_moments=False)
 
 
-def knn_with_moments(points, k: int, *, valid=None) -> Neighborhoods:
+def _knn_with_moments(points, k: int, *, valid=None) -> Neighborhoods:
     """:func:`neighbors_knn` with each row's PCA (``moments``) for the array ``points``, which the
     caller must not change before the curvature takes it (``analyze``'s own copy of the cloud)."""
     return _knn(points, k, valid, with_moments=True)

@@ -12,8 +12,8 @@ from ..cloud import PointCloud
 from .neighbors import (
     Neighborhoods,
     _knn_rows,
+    _knn_with_moments,
     _window_nearest,
-    knn_with_moments,
     neighbors_radius,
     neighbors_window,
     planar_rows,
@@ -272,7 +272,7 @@ def _neighborhoods(cloud: PointCloud, k, radius, window, rng, scale: ScaleChoice
             radius = scale.radius
     if k is not None:
         k = check_positive_int(k, "k", minimum=3)
-        nb = knn_with_moments(cloud.points, k, valid=cloud.valid)
+        nb = _knn_with_moments(cloud.points, k, valid=cloud.valid)
     elif window is not None:
         if not cloud.organized:
             raise ValueError("`window` needs an organized cloud (a depth-camera grid); use `k` or `radius`")
