@@ -20,7 +20,8 @@ import numpy as np
 
 from .eigen import NO_MOMENTS, add_centred, eig3_moments
 
-__all__ = ["RadiusCells", "around_start", "around_walk", "cell_offsets", "current_origin", "grid_origin", "sort_cells"]
+__all__ = ["RadiusCells", "around_start", "around_walk", "cell_candidates", "cell_offsets", "current_origin", "grid_origin",
+           "sort_cells"]
 
 #: The corner every cell grid of this context is anchored at (None: each grid at its points'
 #: lowest corner); set by :func:`grid_origin`.
@@ -121,6 +122,31 @@ def around_walk(keys_u, c, columns, pos, out):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always")
+def cell_candidates(sorted_pts, keys_u, starts, stops, offsets, c):  # pragma: no cover - compiled
+    """The points of the cells around cell ``c`` (:func:`_around`), copied into contiguous
+    coordinate arrays in scan order (cells in ``offsets`` order, points in cell order):
+    ``(x, y, z, t, own)``, ``t`` their sorted indices, ``own`` where cell ``c``'s points start."""
+    around = np.empty(offsets.shape[0], dtype=np.int64)
+    m = _around(keys_u, c, offsets, around)
+    n = 0
+    for q in range(m):
+        n += stops[around[q]] - starts[around[q]]
+    cx, cy, cz = np.empty(n), np.empty(n), np.empty(n)
+    cand = np.empty(n, dtype=np.int64)
+    j = 0
+    own = 0
+    for q in range(m):
+        d = around[q]
+        if d == c:
+            own = j
+        for t in range(starts[d], stops[d]):
+            cx[j], cy[j], cz[j] = sorted_pts[t, 0], sorted_pts[t, 1], sorted_pts[t, 2]
+            cand[j] = t
+            j += 1
+    return cx, cy, cz, cand, own
+
+
+@numba.njit(cache=True, inline="always")
 def in_ball(pts, t, px, py, pz, r2):  # pragma: no cover - compiled
     """Whether point ``pts[t]`` lies within sqrt(``r2``) of (px, py, pz): the one membership test of
     every radius search here (listed rows and implied PCA alike), so their rows agree exactly."""
@@ -181,23 +207,8 @@ def _moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals,
     buffer, and both centred passes read only that buffer.
     """
     for c in numba.prange(keys_u.shape[0]):
-        around = np.empty(offsets.shape[0], dtype=np.int64)
-        m_cells = _around(keys_u, c, offsets, around)
-        n_cand = 0
-        for q in range(m_cells):
-            n_cand += stops[around[q]] - starts[around[q]]
-        cx, cy, cz = np.empty(n_cand), np.empty(n_cand), np.empty(n_cand)
-        cand = np.empty(n_cand, dtype=np.int64)
-        j = 0
-        own = 0
-        for q in range(m_cells):
-            d = around[q]
-            if d == c:
-                own = j
-            for t in range(starts[d], stops[d]):
-                cx[j], cy[j], cz[j] = sorted_pts[t, 0], sorted_pts[t, 1], sorted_pts[t, 2]
-                cand[j] = t
-                j += 1
+        cx, cy, cz, cand, own = cell_candidates(sorted_pts, keys_u, starts, stops, offsets, c)
+        n_cand = cand.shape[0]
         members = np.empty(n_cand, dtype=np.int64)
         d2 = np.empty(n_cand)
         a = np.empty((3, 3))

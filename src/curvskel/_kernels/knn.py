@@ -24,7 +24,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .cellgrid import _around, _extent, cell_offsets, sort_cells
+from .cellgrid import _extent, cell_candidates, cell_offsets, sort_cells
 from .eigen import eig3_moments
 
 __all__ = ["KnnMoments", "knn_rows"]
@@ -99,24 +99,8 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
         guess = np.inf  # the previous point's k-th distance (squared), widened: a filter
         for task in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, cells.shape[0])):
             c = cells[task]
-            around = np.empty(offsets.shape[0], dtype=np.int64)
-            m = _around(keys_u, c, offsets, around)
-            n_cand = 0
-            for q in range(m):
-                n_cand += stops[around[q]] - starts[around[q]]
-            # the candidates, contiguous, in scan order; ``own``: where this cell's points start
-            cx, cy, cz = np.empty(n_cand), np.empty(n_cand), np.empty(n_cand)
-            label = np.empty(n_cand, dtype=relabel.dtype)
-            j = 0
-            own = 0
-            for q in range(m):
-                d = around[q]
-                if d == c:
-                    own = j
-                for t in range(starts[d], stops[d]):
-                    cx[j], cy[j], cz[j] = sorted_pts[t, 0], sorted_pts[t, 1], sorted_pts[t, 2]
-                    label[j] = relabel[t]
-                    j += 1
+            cx, cy, cz, cand, own = cell_candidates(sorted_pts, keys_u, starts, stops, offsets, c)
+            n_cand = cand.shape[0]
             d2 = np.empty(n_cand)
             buf_d, buf_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
             sel_d, sel_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
@@ -168,7 +152,7 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
                     r = rowpos[s]
                     out[r, 0] = relabel[s]
                     for j in range(need):
-                        out[r, j + 1] = label[sel_j[j]]
+                        out[r, j + 1] = relabel[cand[sel_j[j]]]
                     if with_moments:
                         mx, my, mz = 0.0 + px, 0.0 + py, 0.0 + pz
                         for j in range(need):
