@@ -32,12 +32,24 @@ def analysis():
     return result
 
 
-@pytest.fixture(scope="session")
-def dask_client():
-    """One 2-worker LocalCluster (single-threaded processes) for every test that needs Dask."""
+def _cluster_client(n_workers: int):
+    """A Dask client on a LocalCluster of ``n_workers`` single-threaded processes, closed after."""
     distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
     client = distributed.Client(cluster)
     yield client
     client.close()
     cluster.close()
+
+
+@pytest.fixture(scope="session")
+def dask_client():
+    """One 2-worker LocalCluster (single-threaded processes) for every test that needs Dask."""
+    yield from _cluster_client(2)
+
+
+@pytest.fixture(scope="module")
+def dask_client_1():
+    """A 1-worker LocalCluster, for the modules that compare one worker with two."""
+    yield from _cluster_client(1)

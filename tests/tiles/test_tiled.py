@@ -46,16 +46,6 @@ def untiled(scene, plan):
     return analyze(scene.cloud.points, plan=plan)
 
 
-@pytest.fixture(scope="module")
-def local_1():
-    distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None)
-    client = distributed.Client(cluster)
-    yield client
-    client.close()
-    cluster.close()
-
-
 def _iou(a, b) -> float:
     a, b = set(map(int, a)), set(map(int, b))
     return len(a & b) / len(a | b)
@@ -104,8 +94,8 @@ def test_tiled_in_process_equals_untiled(scene, plan, untiled, tmp_path):
     assert not (tmp_path / "r" / "tiles" / "cells").exists()  # the cut survey goes once complete
 
 
-def test_tiled_on_one_and_two_workers(scene, plan, untiled, dask_client, local_1, tmp_path):
-    for client in (local_1, dask_client):
+def test_tiled_on_one_and_two_workers(scene, plan, untiled, dask_client, dask_client_1, tmp_path):
+    for client in (dask_client_1, dask_client):
         res = analyze_tiled(scene.cloud.points, TILE, plan=plan, client=client, out=tmp_path / "w")
         _same(res, untiled)
 
