@@ -29,7 +29,7 @@ from .cellgrid import _index_dtype
 from .stats import median, order_statistic
 
 __all__ = ["Smoother", "induced_subgraph", "largest_component", "bounded_dijkstra", "component_of",
-           "grow_mask", "any_edge_into", "on_boundary", "flood_basins", "edge_length", "length_points",
+           "grow_mask", "any_edge_into", "on_boundary", "flood_basins", "edge_length", "point_distance", "length_points",
            "NO_POINTS", "edge_median", "STORED", "FLOAT32", "STRUCTURE"]
 
 #: The ``points`` of a kernel that reads the stored weights as they are.
@@ -42,6 +42,16 @@ STORED, FLOAT32, STRUCTURE = 0, 1, 2
 
 
 @numba.njit(cache=True, inline="always")
+def point_distance(points, i, j):  # pragma: no cover - compiled
+    """The distance of points ``i`` and ``j``, summed in one fixed order: the one expression
+    of an edge's length, where a graph is built and where its lengths are taken again."""
+    dx = points[i, 0] - points[j, 0]
+    dy = points[i, 1] - points[j, 1]
+    dz = points[i, 2] - points[j, 2]
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@numba.njit(cache=True, inline="always")
 def edge_length(points, mode, i, j, w):  # pragma: no cover - compiled
     """Length of the edge ``i``-``j`` stored with weight ``w``. ``STORED``: ``w``. ``FLOAT32``:
     the float64 distance of the points when ``w`` is its float32 rounding, else ``w`` itself
@@ -49,10 +59,7 @@ def edge_length(points, mode, i, j, w):  # pragma: no cover - compiled
     the distance."""
     if mode == STORED:
         return np.float64(w)
-    dx = points[i, 0] - points[j, 0]
-    dy = points[i, 1] - points[j, 1]
-    dz = points[i, 2] - points[j, 2]
-    d = np.sqrt(dx * dx + dy * dy + dz * dz)
+    d = point_distance(points, i, j)
     if mode == STRUCTURE:
         return d
     return d if np.float32(d) == w else np.float64(w)

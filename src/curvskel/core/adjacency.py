@@ -20,6 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .._kernels.cellgrid import _index_dtype, around_start, around_walk, cell_offsets, sort_cells
+from .._kernels.graph import point_distance
 from .._kernels.stats import median
 from .._validation import as_points, check_positive, check_shape, finite_rows
 
@@ -101,11 +102,8 @@ def _voxel_rows(points, keys_u, starts, counts, order, columns, indptr, indices,
                         pj = order[starts[b] + j]
                         if pj == pi:
                             continue
-                        dx = points[pi, 0] - points[pj, 0]
-                        dy = points[pi, 1] - points[pj, 1]
-                        dz = points[pi, 2] - points[pj, 2]
                         indices[p] = pj
-                        d = np.sqrt(dx * dx + dy * dy + dz * dz)
+                        d = point_distance(points, pi, pj)
                         if lengths:
                             data[p] = max(d, floor)
                         else:  # the length's class (255: shorter than the floor, coincident points)
@@ -335,14 +333,6 @@ _DC = np.array([-1, 0, 1, -1, 1, -1, 0, 1], dtype=np.int64)
 _STEP = np.array([np.sqrt(2), 1.0, np.sqrt(2), 1.0, 1.0, np.sqrt(2), 1.0, np.sqrt(2)])
 
 
-@numba.njit(cache=True, inline="always")
-def _pixel_distance(points, i, j):  # pragma: no cover - compiled
-    dx = points[i, 0] - points[j, 0]
-    dy = points[i, 1] - points[j, 1]
-    dz = points[i, 2] - points[j, 2]
-    return np.sqrt(dx * dx + dy * dy + dz * dz)
-
-
 #: Batcher's odd-even merge sort of 8 values: 19 compare-exchanges, no data-dependent branch
 #: (an insertion sort of the up to 8 neighbour distances mispredicted most of its branches).
 _SORT8 = np.array([(0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (1, 2), (5, 6),
@@ -363,7 +353,7 @@ def _grid_spacing(points, valid, h, w, out):  # pragma: no cover - compiled
             for k in range(8):
                 rr, cc = r + _DR[k], c + _DC[k]
                 if 0 <= rr < h and 0 <= cc < w and valid[rr * w + cc]:
-                    buf[m] = _pixel_distance(points, i, rr * w + cc) / _STEP[k]
+                    buf[m] = point_distance(points, i, rr * w + cc) / _STEP[k]
                     m += 1
             if m:
                 for k in range(m, 8):
@@ -391,7 +381,7 @@ def _grid_edges(points, valid, spacing, h, w, jump, floor, indptr, indices, data
                 j = rr * w + cc
                 if not valid[j]:
                     continue
-                d = _pixel_distance(points, i, j)
+                d = point_distance(points, i, j)
                 if d <= jump * min(spacing[i], spacing[j]) * _STEP[k]:
                     if fill:
                         indices[p] = j
