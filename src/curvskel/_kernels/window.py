@@ -239,6 +239,24 @@ def window_counts(valid, h, w, half, counts):  # pragma: no cover - compiled
             counts[i] = integral[r1, c1] - integral[r0, c1] - integral[r1, c0] + integral[r0, c0]
 
 
+@numba.njit(cache=True)
+def window_fill(valid, h, w, half, indptr, out):  # pragma: no cover - compiled
+    """Each valid pixel's valid pixels of its window, row-major, into ``out`` at ``indptr``
+    (the lists of a window ``Neighborhoods``, built on demand)."""
+    for r in range(h):
+        for c in range(w):
+            i = r * w + c
+            if not valid[i]:
+                continue
+            p = indptr[i]
+            for rr in range(max(0, r - half), min(h, r + half + 1)):
+                for cc in range(max(0, c - half), min(w, c + half + 1)):
+                    j = rr * w + cc
+                    if valid[j]:
+                        out[p] = j
+                        p += 1
+
+
 @numba.njit(parallel=True, cache=True)
 def window_radii(points, valid, h, w, half, rows, out):  # pragma: no cover - compiled
     """Distance from each listed pixel to the farthest valid pixel of its window."""

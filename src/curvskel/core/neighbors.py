@@ -101,13 +101,15 @@ class Neighborhoods:
         self.moments = moments
 
     def _build(self):
+        from .._kernels.window import window_fill
+
         if self.balls is not None:
             self._indptr, self._indices = self.balls.lists()
             return
         valid, (h, w) = self.grid
         indptr = np.concatenate([[0], np.cumsum(self.sizes)])
         indices = np.empty(int(indptr[-1]), dtype=_index_dtype(h * w))
-        _window_fill(valid, h, w, self.parameters["window"] // 2, indptr, indices)
+        window_fill(valid, h, w, self.parameters["window"] // 2, indptr, indices)
         self._indptr, self._indices = indptr, indices
 
     def implied_pca(self, points):
@@ -403,22 +405,6 @@ def neighbors_radius(points, radius: float, *, valid=None, shape=None) -> Neighb
     _scatter_pairs(pairs, np.concatenate([[0], np.cumsum(counts_sub)]), local)
     indices = idx.astype(local.dtype)[local] if len(idx) != len(pts) else local
     return Neighborhoods(indptr, indices, "radius", {"radius": radius, "search": "kd-tree"})
-
-
-@numba.njit(cache=True)
-def _window_fill(valid, h, w, half, indptr, out):  # pragma: no cover - compiled
-    for r in range(h):
-        for c in range(w):
-            i = r * w + c
-            if not valid[i]:
-                continue
-            p = indptr[i]
-            for rr in range(max(0, r - half), min(h, r + half + 1)):
-                for cc in range(max(0, c - half), min(w, c + half + 1)):
-                    j = rr * w + cc
-                    if valid[j]:
-                        out[p] = j
-                        p += 1
 
 
 def neighbors_window(valid, shape: tuple[int, int], window: int) -> Neighborhoods:
