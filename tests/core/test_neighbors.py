@@ -623,3 +623,23 @@ def test_knn_passes_in_spatial_order_change_nothing(seed):
     pca_rows(pts, nb.indptr, nb.indices, ev_b, nr_b)
     assert np.array_equal(ev_a, ev_b, equal_nan=True) and np.array_equal(nr_a, nr_b, equal_nan=True)
     assert np.isnan(ev_a[~ok]).all()
+
+
+@pytest.mark.parametrize("layout", ["random", "scan-lines"])
+def test_choose_radius_reads_the_noise_rows_off_the_spacing_search(layout):
+    """choose_radius searches the sampled probes' nearest once (the spacing's SPACING_K rows, grown
+    on scan lines) and the noise reads their first NOISE_K: the same spacing and noise as the two
+    estimates searching on their own (more probes than SPACING_SAMPLE, so both draw the sample)."""
+    from curvskel.core.neighbors import SPACING_SAMPLE
+    from curvskel.core.scale import choose_radius, estimate_noise
+
+    gen = np.random.default_rng(21)
+    if layout == "random":
+        xy = gen.random((SPACING_SAMPLE + 4000, 2))
+    else:  # 0.3 mm along lines 3 mm apart: both estimates grow their neighbourhoods
+        xy = np.vstack([np.column_stack([np.full(400, x), np.arange(400) * 3e-4]) for x in np.arange(60) * 3e-3])
+    pts = np.column_stack([xy, 4e-5 * gen.standard_normal(len(xy))])
+    choice = choose_radius(pts, rng=3)
+    assert choice.spacing == point_spacing(pts, rng=3)
+    assert choice.noise == estimate_noise(pts, rng=3)
+    assert choice.noise == pytest.approx(4e-5, rel=0.1)

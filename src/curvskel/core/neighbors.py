@@ -512,6 +512,13 @@ def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) 
     neighbourhood is two-dimensional (:func:`planar_rows`). Duplicate points
     count as points.
     """
+    return _spacing(points, valid, rng, shape, neighborhoods)[0]
+
+
+def _spacing(points, valid, rng, shape, neighborhoods):
+    """:func:`point_spacing`, and the probes ``at`` (positions into the valid points) with
+    the sorted rows it found for them, ``(at, table)``, which the noise estimate of the same
+    probes reads (None where pixel windows were searched or ``neighborhoods`` read)."""
     pts, idx = _valid_subset(points, valid)
     if len(idx) < 2:
         raise ValueError(f"at least 2 valid points are needed to measure the spacing; got {len(idx)}")
@@ -519,6 +526,7 @@ def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) 
     at = np.arange(len(idx)) if len(idx) <= SPACING_SAMPLE else gen.choice(len(idx), SPACING_SAMPLE, replace=False)
     probe = idx[at]
     k = min(SPACING_K, len(idx))
+    found = None
     if shape is not None and _knn_rows(neighborhoods, len(pts), probe, k) is None:
         _, dist = _window_nearest(pts, idx, shape, probe, k, SPACING_WINDOW // 2)
         # rows cut by the frame's edge or invalid pixels hold fewer neighbours
@@ -528,14 +536,16 @@ def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) 
         table, _, k = planar_rows(pts, idx, at, k, neighborhoods=neighborhoods)
         far = np.linalg.norm(pts[table[:, -1]] - pts[probe], axis=1)
         m = np.full(len(far), k - 1)
+        if neighborhoods is None:
+            found = (at, table)
     use = np.isfinite(far) & (far > 0) & (m >= 3)
     if not use.any():
         dist = np.linalg.norm(pts[idx] - pts[idx[0]], axis=1)
         if not (dist > 0).any():
             raise ValueError("all valid points coincide; the spacing is undefined")
         # too few points for a density: the one distance there is
-        return float(dist[dist > 0].min())
-    return float(np.sqrt(np.pi * median(far[use] ** 2 / (m[use] - 1.0 / 3.0))))
+        return float(dist[dist > 0].min()), found
+    return float(np.sqrt(np.pi * median(far[use] ** 2 / (m[use] - 1.0 / 3.0)))), found
 
 
 def row_eigenvalues(points, table):
@@ -549,9 +559,11 @@ def row_eigenvalues(points, table):
     return evals
 
 
-def planar_rows(points, idx, at, k, *, neighborhoods=None):
+def planar_rows(points, idx, at, k, *, neighborhoods=None, rows=None):
     """The ``k`` nearest valid points of the probes ``idx[at]`` (the probe first),
-    with ``k`` doubled until the typical probe's neighbourhood is two-dimensional.
+    with ``k`` doubled until the typical probe's neighbourhood is two-dimensional;
+    read from the k-NN table ``neighborhoods`` or the probes' own sorted ``rows``
+    (``(P, K)``, for ``k <= K``) where they hold enough neighbours.
 
     A neighbourhood is two-dimensional when its middle principal variance is
     at least ``PLANAR_RATIO`` of its largest (a disc of random points gives
@@ -573,6 +585,8 @@ def planar_rows(points, idx, at, k, *, neighborhoods=None):
     at = np.asarray(at, dtype=np.int64)
     while True:
         table = _knn_rows(neighborhoods, len(pts), idx[at], k)
+        if table is None and rows is not None and rows.shape[1] >= k:
+            table = rows[:, :k]
         if table is None:
             table = nearest_rows(pts, idx, k, np.empty((len(at), k), dtype=np.int64), at)
         table = np.asarray(table, dtype=np.int64)

@@ -10,14 +10,15 @@ from .._kernels.stats import median
 from .._validation import check_positive, check_positive_int, finite_rows
 from ..cloud import PointCloud
 from .neighbors import (
+    SPACING_SAMPLE,
     Neighborhoods,
     _knn_rows,
     _knn_with_moments,
+    _spacing,
     _window_nearest,
     neighbors_radius,
     neighbors_window,
     planar_rows,
-    point_spacing,
     row_eigenvalues,
 )
 
@@ -39,7 +40,7 @@ MIN_RADIUS_SPACINGS = 6.5
 MAX_RADIUS_SPACINGS = 12.0
 #: Neighbourhood size of the small-scale fit that measures the noise.
 NOISE_K = 12
-_SAMPLE = 20_000
+_SAMPLE = SPACING_SAMPLE  # the spacing's probes serve the noise estimate too
 #: Pixel window searched for the NOISE_K nearest points on organized clouds.
 NOISE_WINDOW = 7
 
@@ -106,15 +107,24 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None)
     neighborhoods : Neighborhoods, optional
         k-nearest rows already computed, read instead of searching again.
     """
+    return _noise(points, valid, rng, shape, neighborhoods, None)
+
+
+def _noise(points, valid, rng, shape, neighborhoods, probed):
+    """:func:`estimate_noise`; with ``probed``, the probes and their sorted rows ``(at, table)``
+    the spacing found (:func:`~curvskel.core.neighbors.point_spacing`, the same sample size):
+    the same probes, their first ``NOISE_K`` neighbours read instead of searched again."""
     pts = np.asarray(points, dtype=np.float64)
     ok = finite_rows(pts) if valid is None else np.asarray(valid, dtype=bool)
     idx = np.flatnonzero(ok)
     k = min(NOISE_K, len(idx))
     if k < 4:
         return 0.0
-    at = np.arange(len(idx))
-    if len(idx) > _SAMPLE:  # whole neighbourhoods are needed: sample the centres, search all points
-        at = np.random.default_rng(rng).choice(len(idx), _SAMPLE, replace=False)
+    at, rows = (None, None) if probed is None else probed
+    if at is None:
+        at = np.arange(len(idx))
+        if len(idx) > _SAMPLE:  # whole neighbourhoods are needed: sample the centres, search all points
+            at = np.random.default_rng(rng).choice(len(idx), _SAMPLE, replace=False)
     centres = idx[at]
     if shape is not None and _knn_rows(neighborhoods, len(pts), centres, k) is None:
         nn, _ = _window_nearest(pts, idx, shape, centres, k, NOISE_WINDOW // 2)
@@ -124,7 +134,7 @@ def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None)
         evals = row_eigenvalues(pts, nn)
     else:
         # scan lines: a small neighbourhood along one line measures no noise at all
-        _, evals, k = planar_rows(pts, idx, at, k, neighborhoods=neighborhoods)
+        _, evals, k = planar_rows(pts, idx, at, k, neighborhoods=neighborhoods, rows=rows)
     lam0 = evals[:, 0]
     return float(np.sqrt(max(median(lam0), 0.0) * k / (k - 3)))
 
@@ -152,7 +162,8 @@ def choose_radius(points, *, valid=None, rng=0, shape=None) -> ScaleChoice:
     valid : (N,) array_like of bool, optional
         Points to use (default: the finite ones).
     rng : int or numpy.random.Generator, optional
-        Seed of the subsamples the spacing and noise are measured on.
+        Seed of the subsample the spacing and noise are measured on (one sample of
+        probes, whose nearest neighbours are searched once for both).
     shape : (int, int), optional
         ``(H, W)`` of an organized cloud.
 
@@ -176,8 +187,9 @@ def choose_radius(points, *, valid=None, rng=0, shape=None) -> ScaleChoice:
     clipped to ``[MIN_RADIUS_SPACINGS, MAX_RADIUS_SPACINGS]`` point spacings.
     """
     points, valid, shape = _cloud_arrays(points, valid, shape)
-    spacing = point_spacing(points, valid=valid, rng=rng, shape=shape)
-    noise = estimate_noise(points, valid=valid, rng=rng, shape=shape)
+    # one search of the sampled probes' nearest serves both (the noise reads the first NOISE_K)
+    spacing, probed = _spacing(points, valid, rng, shape, None)
+    noise = _noise(points, valid, rng, shape, None, probed)
     r = noise * np.sqrt(2.0 / NOISE_CURVATURE_TARGET)
     lo, hi = MIN_RADIUS_SPACINGS * spacing, MAX_RADIUS_SPACINGS * spacing
     limited = "noise"
