@@ -643,3 +643,68 @@ def test_choose_radius_reads_the_noise_rows_off_the_spacing_search(layout):
     assert choice.spacing == point_spacing(pts, rng=3)
     assert choice.noise == estimate_noise(pts, rng=3)
     assert choice.noise == pytest.approx(4e-5, rel=0.1)
+
+
+@pytest.mark.parametrize("kind", ["survey_sheet", "blob", "grid"])
+def test_knn_rows_of_analyze_are_implied_by_the_grid_and_equal_the_listed_search(kind):
+    """``analyze``'s k-NN (``_knn_with_moments``) lists nothing: its rows are implied by the grid
+    that found them. Found again, a few (the spacing's probes) or all of them, they are the listed
+    search's rows exactly (ties included: the same cells and scan); its radii and areas are the
+    listed rows' bit for bit; the spacing and noise read off it are the listed table's."""
+    from scipy.spatial import cKDTree
+
+    from curvskel.core.describe import point_areas
+    from curvskel.core.neighbors import _knn_rows, _knn_with_moments
+    from curvskel.core.scale import estimate_noise
+
+    rng = np.random.default_rng(8)
+    if kind == "survey_sheet":
+        pts = np.column_stack([rng.random((6000, 2)), 0.003 * rng.normal(size=6000)]) + [4e5, 5e6, 90.0]
+    elif kind == "blob":  # sparse tails: rows the kd-tree answers
+        pts = rng.normal(size=(5000, 3))
+    else:  # an exact grid: equal distances everywhere
+        g = np.stack(np.meshgrid(np.arange(60.0), np.arange(50.0)), -1).reshape(-1, 2) * 0.01
+        pts = np.column_stack([g, 0.02 * np.sin(7 * g[:, 0])])
+    valid = rng.random(len(pts)) > 0.1
+    pts[~valid] = np.nan
+    listed = neighbors_knn(pts, 20, valid=valid)
+    nb = _knn_with_moments(pts, 20, valid=valid)
+    assert nb.balls is not None and nb._indptr is None  # nothing listed
+    np.testing.assert_array_equal(nb.sizes, listed.sizes)
+    np.testing.assert_array_equal(nb.radii(pts), listed.radii(pts))
+    probes = np.flatnonzero(valid)[::7]
+    np.testing.assert_array_equal(nb.radii(pts, probes), listed.radii(pts, probes))
+    np.testing.assert_array_equal(point_areas(pts, nb), point_areas(pts, listed))
+    for k in (12, 20):
+        np.testing.assert_array_equal(_knn_rows(nb, len(pts), probes, k), _knn_rows(listed, len(pts), probes, k))
+    assert nb._indptr is None  # the probes' rows did not list the others
+    assert point_spacing(pts, valid=valid, neighborhoods=nb) == point_spacing(pts, valid=valid, neighborhoods=listed)
+    assert estimate_noise(pts, valid=valid, neighborhoods=nb) == estimate_noise(pts, valid=valid, neighborhoods=listed)
+    # all rows, listed on demand: the listed search's, and the kd-tree's nearest distances
+    np.testing.assert_array_equal(nb.indptr, listed.indptr)
+    np.testing.assert_array_equal(nb.indices, listed.indices)
+    ok = np.flatnonzero(valid)
+    d_tree = cKDTree(pts[ok]).query(pts[ok], k=20)[0]
+    table = nb.indices.reshape(-1, 20)
+    np.testing.assert_allclose(np.linalg.norm(pts[table] - pts[ok, None], axis=2), d_tree, rtol=1e-12, atol=1e-12)
+    # another coordinate array than the one searched: its radii are measured on the rows
+    moved = pts + 1.0
+    np.testing.assert_allclose(nb.radii(moved)[ok], listed.radii(pts)[ok], rtol=1e-9)
+
+
+def test_analyze_at_k_lists_no_neighbour_table(monkeypatch):
+    """The k-NN table of ``analyze(k=...)`` is never listed (114 MB for a million points at k = 30):
+    the probes of the scale estimates are found again on the grid, the areas read its distances."""
+    from curvskel import analyze
+    from curvskel.core._nearest import KnnCells
+
+    def listed(self):
+        raise AssertionError("the k-NN rows were listed")
+
+    monkeypatch.setattr(KnnCells, "lists", listed)
+    rng = np.random.default_rng(3)
+    xy = rng.random((30_000, 2)) * 0.2
+    z = -0.004 * np.exp(-((xy - 0.1) ** 2).sum(axis=1) / (2 * 0.015**2)) + 1e-5 * rng.standard_normal(len(xy))
+    result = analyze(np.column_stack([xy, z]), k=30)
+    assert len(result.deformations) == 1
+    assert result.deformations[0].description.depth == pytest.approx(-0.004, rel=0.15)  # a dent

@@ -21,13 +21,15 @@ the million rows and their coordinates again.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
 from .cellgrid import _extent, cell_candidates, cell_offsets, sort_cells
 from .eigen import eig3_moments
 
-__all__ = ["KnnMoments", "knn_rows"]
+__all__ = ["KnnGrid", "KnnMoments", "farthest", "knn_grid", "knn_query", "knn_rows"]
 
 #: Cells a thread takes at a time (the guess carries over from one cell to the next).
 _CHUNK = 64
@@ -77,13 +79,14 @@ def _bucket_pass(keys, vals, n, out_keys, out_vals, bucket):  # pragma: no cover
 
 @numba.njit(parallel=True, cache=True)
 def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, cells, rowpos, out,
-         settled, evals, normals):  # pragma: no cover - compiled
+         settled, evals, normals, far):  # pragma: no cover - compiled
     """The ``k`` nearest points of the sorted points in ``cells`` among the 27 cells around
     their own (those with ``rowpos[s] >= 0``; the others are skipped).
 
-    Row ``rowpos[s]`` of ``out`` gets the point itself, then the ``k - 1``
-    nearest others by increasing distance (stable: see the module notes), as
-    ``relabel`` indices. ``settled[s]``: whether the ``k``-th is provably
+    Row ``rowpos[s]`` of ``out`` (unless it has no rows) gets the point itself,
+    then the ``k - 1`` nearest others by increasing distance (stable: see the
+    module notes), as ``relabel`` indices; ``far[relabel[s]]`` (unless empty)
+    the distance to the farthest of them. ``settled[s]``: whether the ``k``-th is provably
     nearer than anything outside those cells (the border of the 3 x 3 x 3
     block lies at least one cell edge away; no border is needed on a side
     beyond which no cell is occupied).
@@ -94,6 +97,8 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
     """
     need = k - 1
     with_moments = evals.shape[0] > 0
+    with_table = out.shape[0] > 0
+    with_far = far.shape[0] > 0
     n_chunks = (cells.shape[0] + _CHUNK - 1) // _CHUNK
     for chunk in numba.prange(n_chunks):
         guess = np.inf  # the previous point's k-th distance (squared), widened: a filter
@@ -149,10 +154,13 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
                 ok = found == need and (need == 0 or g == np.inf or (g > 0.0 and worst <= g * g))
                 settled[s] = ok
                 if ok:
-                    r = rowpos[s]
-                    out[r, 0] = relabel[s]
-                    for j in range(need):
-                        out[r, j + 1] = relabel[cand[sel_j[j]]]
+                    if with_table:
+                        r = rowpos[s]
+                        out[r, 0] = relabel[s]
+                        for j in range(need):
+                            out[r, j + 1] = relabel[cand[sel_j[j]]]
+                    if with_far:
+                        far[relabel[s]] = np.sqrt(worst)
                     if with_moments:
                         mx, my, mz = 0.0 + px, 0.0 + py, 0.0 + pz
                         for j in range(need):
@@ -193,26 +201,54 @@ class KnnMoments:
         return (self.evals, self.normals) if points is self.coords else None
 
 
-def knn_rows(points, idx, k, out, probes=None, visit=None, moments=None):
-    """Exact k nearest neighbours of the points ``points[idx]`` (finite) among themselves,
-    on a hashed cell grid, into ``out`` (caller's indices, the point itself first, then by
-    increasing distance): row ``j`` for ``idx[j]``, or with ``probes`` (distinct positions into
-    ``idx``) row ``j`` for ``idx[probes[j]]`` only.
+@numba.njit(parallel=True, cache=True)
+def farthest(points, indptr, indices, rows, last, out):  # pragma: no cover - compiled
+    """Distance from each ``points[rows[t]]`` to its farthest listed neighbour; a row ``i``
+    with ``last[i]`` (``last`` may be empty) is sorted by increasing distance, so only its
+    last entry is measured (the same sum of squares, so the same distance)."""
+    for t in numba.prange(rows.shape[0]):
+        i = rows[t]
+        best = 0.0
+        first = indptr[i]
+        if last.shape[0] > 0 and last[i] and indptr[i + 1] > first:
+            first = indptr[i + 1] - 1
+        for j in range(first, indptr[i + 1]):
+            q = indices[j]
+            dx = points[q, 0] - points[i, 0]
+            dy = points[q, 1] - points[i, 1]
+            dz = points[q, 2] - points[i, 2]
+            d = dx * dx + dy * dy + dz * dz
+            if d > best:
+                best = d
+        out[i] = np.sqrt(best)
 
-    Distances are squared sums ``dx * dx + dy * dy + dz * dz`` of the differences
-    neighbour minus point, so a settled row's last entry is its farthest by that sum.
-    ``visit`` (without ``probes``; ``len(idx)`` entries), when given, gets the rows'
-    points ``idx[j]`` in the grid's cell order: a spatial order for later passes over
-    the rows.
+
+class KnnGrid(NamedTuple):
+    """The hashed cell grid of a k-NN search (:func:`knn_grid`), kept for later queries."""
+
+    k: int
+    n: int  # points on the grid
+    order: np.ndarray  # grid position -> position into idx
+    keys_u: np.ndarray
+    starts: np.ndarray
+    stops: np.ndarray
+    lo: np.ndarray
+    edge: float
+    top: np.ndarray
+    offsets: np.ndarray
+    sorted_pts: np.ndarray
+    slack: float
+    relabel: np.ndarray  # grid position -> caller's index
+
+
+def knn_grid(points, idx, k, dtype):
+    """The cell grid on which :func:`knn_query` finds the ``k`` nearest of the points
+    ``points[idx]`` (finite) among themselves, the caller's indices as ``dtype``; None
+    when it would be degenerate.
 
     The cell edge is chosen for about ``0.75 k`` points per occupied cell, which
     puts the ``k``-th neighbour of a point on a surface or in a volume within
-    the 27 cells around its own. Returns the rows of ``out`` that could not be
-    settled there (left unwritten: a sparse corner, an outlier), or None when
-    the grid would be degenerate.
-
-    ``moments`` (a :class:`KnnMoments` of ``points``; without ``probes``) gets the
-    PCA of every settled row.
+    the 27 cells around its own.
     """
     lo, hi, _ = _extent(points, idx, 1.0)
     n = len(idx)
@@ -235,27 +271,57 @@ def knn_rows(points, idx, k, out, probes=None, visit=None, moments=None):
         if cells is None:
             return None
     order, keys_u, starts, stops, dims, lo = cells
-    offsets = cell_offsets(dims)
-    top = (dims - 3).astype(np.float64)  # sort_cells' largest cell numbers
-    sorted_pts = np.ascontiguousarray(points[idx[order]])
-    slack = 1e-12 * (float((hi - lo).max()) + edge)
-    relabel = idx[order].astype(out.dtype)
-    settled = np.ones(n, dtype=np.bool_)
+    return KnnGrid(k, n, order, keys_u, starts, stops, lo, edge, (dims - 3).astype(np.float64),  # sort_cells'
+                   cell_offsets(dims), np.ascontiguousarray(points[idx[order]]),  # largest cell numbers
+                   1e-12 * (float((hi - lo).max()) + edge), idx[order].astype(dtype))
+
+
+def knn_query(grid: KnnGrid, out, probes=None, visit=None, moments=None, far=None):
+    """:func:`knn_rows` on a grid from :func:`knn_grid`: into ``out`` (no rows: no table),
+    ``far`` (caller's indices, optional) the distance to each settled row's farthest."""
+    n = grid.n
     if visit is not None and probes is None:
-        visit[:] = idx[order]
+        visit[:] = grid.relabel
     if probes is None:
-        rowpos, todo = order, np.arange(len(keys_u))
+        rowpos, todo = grid.order, np.arange(len(grid.keys_u))
     else:
         sorted_of = np.empty(n, dtype=np.int64)
-        sorted_of[order] = np.arange(n)
+        sorted_of[grid.order] = np.arange(n)
         at = sorted_of[np.asarray(probes, dtype=np.int64)]
         rowpos = np.full(n, -1, dtype=np.int64)
         rowpos[at] = np.arange(len(at))
-        todo = np.unique(np.searchsorted(starts, at, side="right") - 1)  # the probes' cells
+        todo = np.unique(np.searchsorted(grid.starts, at, side="right") - 1)  # the probes' cells
     if moments is not None and probes is None:
         evals, normals = moments.evals, moments.normals
     else:
         evals = normals = np.empty((0, 3))
-    _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, todo, rowpos, out,
-         settled, evals, normals)
+    settled = np.ones(n, dtype=np.bool_)
+    _knn(grid.sorted_pts, grid.keys_u, grid.starts, grid.stops, grid.offsets, grid.lo, grid.edge, grid.top,
+         grid.slack, grid.k, grid.relabel, todo, rowpos, out, settled, evals, normals,
+         np.empty(0) if far is None else far)
     return np.sort(rowpos[~settled])
+
+
+def knn_rows(points, idx, k, out, probes=None, visit=None, moments=None):
+    """Exact k nearest neighbours of the points ``points[idx]`` (finite) among themselves,
+    on a hashed cell grid, into ``out`` (caller's indices, the point itself first, then by
+    increasing distance): row ``j`` for ``idx[j]``, or with ``probes`` (distinct positions into
+    ``idx``) row ``j`` for ``idx[probes[j]]`` only.
+
+    Distances are squared sums ``dx * dx + dy * dy + dz * dz`` of the differences
+    neighbour minus point, so a settled row's last entry is its farthest by that sum.
+    ``visit`` (without ``probes``; ``len(idx)`` entries), when given, gets the rows'
+    points ``idx[j]`` in the grid's cell order: a spatial order for later passes over
+    the rows.
+
+    The grid is :func:`knn_grid`'s. Returns the rows of ``out`` that could not be
+    settled there (left unwritten: a sparse corner, an outlier), or None when
+    the grid would be degenerate.
+
+    ``moments`` (a :class:`KnnMoments` of ``points``; without ``probes``) gets the
+    PCA of every settled row.
+    """
+    grid = knn_grid(points, idx, k, out.dtype)
+    if grid is None:
+        return None
+    return knn_query(grid, out, probes, visit, moments)

@@ -13,10 +13,10 @@ from numpy.typing import NDArray
 
 from .._kernels.cellgrid import RadiusCells, _index_dtype
 from .._kernels.eigen import pca_rows
-from .._kernels.knn import KnnMoments
+from .._kernels.knn import KnnMoments, farthest
 from .._kernels.stats import median
 from .._validation import as_points, check_positive, check_positive_int, check_shape, finite_rows
-from ._nearest import _nearest, _tree, morton_order, nearest_rows
+from ._nearest import KnnCells, _nearest, _tree, morton_order, nearest_rows
 
 __all__ = ["Neighborhoods", "morton_order", "neighbors_knn", "neighbors_radius", "neighbors_window",
            "point_spacing", "planar_rows"]
@@ -56,13 +56,16 @@ class Neighborhoods:
         ``radii`` work from it directly, and ``indptr``/``indices`` are only
         built when first asked for (a 21 x 21 window on a 640 x 480 frame
         would list 135 million neighbours).
-    balls : RadiusCells, RadiusPixels or None
+    balls : RadiusCells, RadiusPixels, KnnCells or None
         For radius neighbourhoods: the rows are implied by the search that
         finds them (a hashed cell grid, or the pixel windows that provably
         hold the balls of a pinhole frame) in the same way (the automatic
         radius lists 100-450 neighbours a point: 0.5 GB and more for a million
         points); the curvature and ``sizes`` come from it, the lists only on
-        demand.
+        demand. For the k nearest neighbours :func:`~curvskel.core.pipeline.analyze`
+        finds: the cell grid that found them (the PCA and the farthest
+        neighbour's distance taken by the search; a few rows found again
+        there for the scale estimates, all of them on demand).
     visit : (N,) ndarray of int64 or None
         For k nearest neighbours found on the cell grid: every row once, in the
         grid's cell order (a spatial order), the order the passes over the rows
@@ -117,12 +120,12 @@ class Neighborhoods:
         or of listed rows whose PCA the search took from these same ``points`` (handed over once:
         the caller finishes them in place; see :func:`~curvskel.core.curvature.compute_curvature`);
         None otherwise."""
-        if self._indptr is not None:
-            taken = None if self.moments is None else self.moments.of(points)
-            if taken is None:
-                return None
+        taken = None if self.moments is None else self.moments.of(points)
+        if taken is not None:
             self.moments = None
             return taken[0], taken[1], self.sizes
+        if self._indptr is not None or self.method == "knn":
+            return None
         if self.grid is not None:
             from .._kernels.window import window_pca
 
@@ -202,6 +205,10 @@ class Neighborhoods:
 
         With ``rows`` (indices), only those rows are measured (the others are NaN).
         """
+        if self.method == "knn" and self._indptr is None:  # implied: the distances its search measured
+            implied = self.balls.radii(points, rows)
+            if implied is not None:
+                return implied
         pts = np.ascontiguousarray(points, dtype=np.float64)
         if rows is None:
             rows = np.arange(self.n_points) if self.visit is None else self.visit
@@ -216,30 +223,8 @@ class Neighborhoods:
             window_radii(pts, valid, h, w, self.parameters["window"] // 2, rows, out)
         else:
             last = self.by_distance if self.by_distance is not None else np.zeros(0, dtype=np.bool_)
-            _farthest(pts, self.indptr, self.indices, rows, last, out)
+            farthest(pts, self.indptr, self.indices, rows, last, out)
         return out
-
-
-@numba.njit(parallel=True, cache=True)
-def _farthest(points, indptr, indices, rows, last, out):  # pragma: no cover - compiled
-    """Distance from each ``points[rows[t]]`` to its farthest listed neighbour; a row ``i``
-    with ``last[i]`` (``last`` may be empty) is sorted by increasing distance, so only its
-    last entry is measured (the same sum of squares, so the same distance)."""
-    for t in numba.prange(rows.shape[0]):
-        i = rows[t]
-        best = 0.0
-        first = indptr[i]
-        if last.shape[0] > 0 and last[i] and indptr[i + 1] > first:
-            first = indptr[i + 1] - 1
-        for j in range(first, indptr[i + 1]):
-            q = indices[j]
-            dx = points[q, 0] - points[i, 0]
-            dy = points[q, 1] - points[i, 1]
-            dz = points[q, 2] - points[i, 2]
-            d = dx * dx + dy * dy + dz * dz
-            if d > best:
-                best = d
-        out[i] = np.sqrt(best)
 
 
 def _valid_subset(points, valid):
@@ -308,8 +293,11 @@ def _knn(points, k, valid, *, with_moments: bool) -> Neighborhoods:
     k = check_positive_int(k, "k", minimum=3)
     if k > len(idx):
         raise ValueError(f"`k` must not exceed the number of valid points ({len(idx)}); got {k}")
-    visit = np.empty(len(pts), dtype=np.int64)
     moments = KnnMoments(pts) if with_moments else None
+    cells = None if moments is None else KnnCells.build(pts, idx, k, len(pts), moments)
+    if cells is not None:  # implied by the grid, not listed
+        return Neighborhoods(None, None, "knn", {"k": k}, balls=cells, moments=moments)
+    visit = np.empty(len(pts), dtype=np.int64)
     nn, tree_rows, spatial = _nearest(pts, idx, k, np.empty((len(idx), k), dtype=_index_dtype(len(pts))),
                                       visit=visit[:len(idx)], moments=moments)
     counts = np.zeros(len(pts), dtype=np.int64)
@@ -324,10 +312,7 @@ def _knn(points, k, valid, *, with_moments: bool) -> Neighborhoods:
         invalid = np.ones(len(pts), dtype=bool)
         invalid[idx] = False
         visit[len(idx):] = np.flatnonzero(invalid)
-    if not spatial:  # a degenerate grid: the kd-tree found every row, none has its PCA
-        moments = None
-    elif moments is not None:  # the kd-tree's rows (if any) gathered here
-        pca_rows(pts, indptr, indices, moments.evals, moments.normals, visit=idx[tree_rows])
+    moments = None  # (none taken: a degenerate grid, the kd-tree found every row)
     return Neighborhoods(indptr, indices, "knn", {"k": k}, visit=visit if spatial else None,
                          by_distance=by_distance, moments=moments)
 
@@ -458,6 +443,8 @@ def _knn_rows(neighborhoods, n, rows, k):
         return None
     if neighborhoods.n_points != n:
         raise ValueError(f"`neighborhoods` has {neighborhoods.n_points} rows but `points` has {n} points")
+    if neighborhoods.balls is not None and neighborhoods._indptr is None:  # implied: found again
+        return neighborhoods.balls.rows(rows, k)
     return neighborhoods.indices[neighborhoods.indptr[rows][:, None] + np.arange(k)]
 
 
@@ -517,8 +504,8 @@ def point_spacing(points, *, valid=None, rng=0, shape=None, neighborhoods=None) 
 
 def _spacing(points, valid, rng, shape, neighborhoods):
     """:func:`point_spacing`, and the probes ``at`` (positions into the valid points) with
-    the sorted rows it found for them, ``(at, table)``, which the noise estimate of the same
-    probes reads (None where pixel windows were searched or ``neighborhoods`` read)."""
+    the sorted rows it found or read for them, ``(at, table)``, which the noise estimate of the
+    same probes reads (None where pixel windows were searched)."""
     pts, idx = _valid_subset(points, valid)
     if len(idx) < 2:
         raise ValueError(f"at least 2 valid points are needed to measure the spacing; got {len(idx)}")
@@ -536,8 +523,7 @@ def _spacing(points, valid, rng, shape, neighborhoods):
         table, _, k = planar_rows(pts, idx, at, k, neighborhoods=neighborhoods)
         far = np.linalg.norm(pts[table[:, -1]] - pts[probe], axis=1)
         m = np.full(len(far), k - 1)
-        if neighborhoods is None:
-            found = (at, table)
+        found = (at, table)
     use = np.isfinite(far) & (far > 0) & (m >= 3)
     if not use.any():
         dist = np.linalg.norm(pts[idx] - pts[idx[0]], axis=1)
@@ -584,9 +570,9 @@ def planar_rows(points, idx, at, k, *, neighborhoods=None, rows=None):
     pts = np.ascontiguousarray(points, dtype=np.float64)
     at = np.asarray(at, dtype=np.int64)
     while True:
-        table = _knn_rows(neighborhoods, len(pts), idx[at], k)
-        if table is None and rows is not None and rows.shape[1] >= k:
-            table = rows[:, :k]
+        table = rows[:, :k] if rows is not None and rows.shape[1] >= k else None
+        if table is None:
+            table = _knn_rows(neighborhoods, len(pts), idx[at], k)
         if table is None:
             table = nearest_rows(pts, idx, k, np.empty((len(at), k), dtype=np.int64), at)
         table = np.asarray(table, dtype=np.int64)

@@ -32,9 +32,7 @@ from .describe import describe_region, point_areas
 from .level_clusters import level_clusters
 from .levels import curvature_levels, level_edges
 from .multiscale import MAX_OCTAVES, curvature_scales
-from .neighbors import (
-    point_spacing,
-)
+from .neighbors import _spacing
 from .paper import check_method, paper_deformations
 from .plan import LEAF_SPACINGS, SurveyPlan
 from .plan import base_plane as _base_plane
@@ -47,7 +45,7 @@ from .scale import (
     ScaleChoice,
     _neighborhood_reach,
     _neighborhoods,
-    estimate_noise,
+    _noise,
 )
 from .skeleton import N_PATHS, curvature_skeleton
 from .threshold import (  # noqa: F401 - the two constants were defined here first
@@ -257,14 +255,14 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         sample = _plane_sample(vpts, rng) if plan is None else None
         plane = _base_plane(cloud, sample) if plan is None else plan.plane
         if nb.method == "knn":
-            # the scale first: its working memory and the curvature field's never add up on
-            # the listed rows (a million points' k=30 table is 114 MB)
+            # the scale first, off the search's grid (the rows are implied, not listed: the
+            # probes' are found again there), which is freed before the graph is built
             local = _measure_scale(cloud, nb, choice, rng)
             field_ = _curvature(cloud, nb, plane)
         else:  # radius balls and windows: the curvature's pass counts the sizes the scale reads
             field_ = _curvature(cloud, nb, plane)
             local = _measure_scale(cloud, nb, choice, rng)
-        if local.areas is not None:  # listed neighbourhoods freed before the graph is built
+        if local.areas is not None:  # neighbourhoods (listed or a grid) freed before the graph is built
             nb = None
     # Eq. 6-7: histogram, Otsu and noise thresholds, level curves
     with _timed(timings, "threshold"):
@@ -443,10 +441,11 @@ def _measure_scale(cloud: PointCloud, nb, choice, rng) -> _Scale:
     reach = _neighborhood_reach(pts, nb, sizes, rng)
     # every point valid: said so (None), not by a mask the spacing's check copies the points by
     some = None if cloud.n_valid == cloud.n_points else valid
-    spacing = (choice.spacing if choice is not None else
-               point_spacing(pts, valid=some, rng=rng, shape=cloud.shape, neighborhoods=nb))
-    noise = (choice.noise if choice is not None else
-             estimate_noise(pts, valid=some, rng=rng, shape=cloud.shape, neighborhoods=nb))
+    if choice is not None:
+        spacing, noise = choice.spacing, choice.noise
+    else:  # the probes' rows read (or found again) once for both
+        spacing, probed = _spacing(pts, some, rng, cloud.shape, nb)
+        noise = _noise(pts, some, rng, cloud.shape, nb, probed)
     areas = point_areas(pts, nb) if nb.grid is None else None
     return _Scale(median(sizes[valid]), reach, spacing, noise, nb.method, nb.parameters, areas)
 
