@@ -187,7 +187,7 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
 
 
 class KnnMoments:
-    """The PCA of k-NN rows taken by the search itself (:func:`knn_rows` with ``moments=``):
+    """The PCA of k-NN rows taken by the search itself (:func:`knn_query` with ``moments=``):
     ``evals`` (ascending) and ``normals`` (unoriented), one row per caller index (NaN where
     no row was taken), for the coordinate array ``coords`` they were taken from."""
 
@@ -277,8 +277,9 @@ def knn_grid(points, idx, k, dtype):
 
 
 def knn_query(grid: KnnGrid, out, probes=None, visit=None, moments=None, far=None):
-    """:func:`knn_rows` on a grid from :func:`knn_grid`: into ``out`` (no rows: no table),
-    ``far`` (caller's indices, optional) the distance to each settled row's farthest."""
+    """:func:`knn_rows` on a grid from :func:`knn_grid`: into ``out`` (no rows: no table);
+    ``moments`` (a :class:`KnnMoments` of the points; without ``probes``) gets the PCA of
+    every settled row, ``far`` (caller's indices, optional) its farthest neighbour's distance."""
     n = grid.n
     if visit is not None and probes is None:
         visit[:] = grid.relabel
@@ -302,7 +303,7 @@ def knn_query(grid: KnnGrid, out, probes=None, visit=None, moments=None, far=Non
     return np.sort(rowpos[~settled])
 
 
-def knn_rows(points, idx, k, out, probes=None, visit=None, moments=None):
+def knn_rows(points, idx, k, out, probes=None, visit=None):
     """Exact k nearest neighbours of the points ``points[idx]`` (finite) among themselves,
     on a hashed cell grid, into ``out`` (caller's indices, the point itself first, then by
     increasing distance): row ``j`` for ``idx[j]``, or with ``probes`` (distinct positions into
@@ -317,11 +318,8 @@ def knn_rows(points, idx, k, out, probes=None, visit=None, moments=None):
     The grid is :func:`knn_grid`'s. Returns the rows of ``out`` that could not be
     settled there (left unwritten: a sparse corner, an outlier), or None when
     the grid would be degenerate.
-
-    ``moments`` (a :class:`KnnMoments` of ``points``; without ``probes``) gets the
-    PCA of every settled row.
     """
     grid = knn_grid(points, idx, k, out.dtype)
     if grid is None:
         return None
-    return knn_query(grid, out, probes, visit, moments)
+    return knn_query(grid, out, probes, visit)

@@ -58,11 +58,10 @@ def nearest_rows(points, idx, k, out, at=None):
     return _nearest(points, idx, k, out, at)[0]
 
 
-def _nearest(points, idx, k, out, at=None, visit=None, moments=None):
+def _nearest(points, idx, k, out, at=None, visit=None):
     """:func:`nearest_rows`, and the rows (positions into ``out``) the kd-tree answered, and
     whether ``visit`` (``len(idx)`` entries, without ``at``) got the points in the grid's
-    cell order (not when the grid is degenerate). ``moments`` (a ``KnnMoments``, without
-    ``at``) gets the PCA of the rows the grid settled.
+    cell order (not when the grid is degenerate).
 
     A cell grid settles (nearly) every row exactly (``_kernels.knn.knn_rows``); a
     kd-tree of the valid points answers the rest, in blocks, so that the
@@ -71,7 +70,7 @@ def _nearest(points, idx, k, out, at=None, visit=None, moments=None):
     pts = np.ascontiguousarray(points, dtype=np.float64)
     idx = np.asarray(idx, dtype=np.int64)
     rest = knn_rows(pts, idx, k, out, probes=None if at is None else np.asarray(at, dtype=np.int64),
-                    visit=visit, moments=moments)
+                    visit=visit)
     spatial = rest is not None and visit is not None and at is None
     if rest is None:
         rest = np.arange(len(out))

@@ -270,7 +270,9 @@ def neighbors_knn(points, k: int, *, valid=None) -> Neighborhoods:
     the point itself first; they are the kd-tree's up to the choice among
     equal distances (the grid takes the point its cell scan meets first). The
     search inside :func:`~curvskel.core.pipeline.analyze` also takes each row's PCA
-    (``Neighborhoods.moments``). Measured in ``benchmarks/RESULTS.md``.
+    (``Neighborhoods.moments``) and lists no rows (``Neighborhoods.balls``: the
+    grid, on which rows are found again when needed). Measured in
+    ``benchmarks/RESULTS.md``.
 
     Examples
     --------
@@ -299,7 +301,7 @@ def _knn(points, k, valid, *, with_moments: bool) -> Neighborhoods:
         return Neighborhoods(None, None, "knn", {"k": k}, balls=cells, moments=moments)
     visit = np.empty(len(pts), dtype=np.int64)
     nn, tree_rows, spatial = _nearest(pts, idx, k, np.empty((len(idx), k), dtype=_index_dtype(len(pts))),
-                                      visit=visit[:len(idx)], moments=moments)
+                                      visit=visit[:len(idx)])
     counts = np.zeros(len(pts), dtype=np.int64)
     counts[idx] = k
     indptr = np.concatenate([[0], np.cumsum(counts)])
@@ -312,9 +314,8 @@ def _knn(points, k, valid, *, with_moments: bool) -> Neighborhoods:
         invalid = np.ones(len(pts), dtype=bool)
         invalid[idx] = False
         visit[len(idx):] = np.flatnonzero(invalid)
-    moments = None  # (none taken: a degenerate grid, the kd-tree found every row)
     return Neighborhoods(indptr, indices, "knn", {"k": k}, visit=visit if spatial else None,
-                         by_distance=by_distance, moments=moments)
+                         by_distance=by_distance)
 
 
 @numba.njit(cache=True)
