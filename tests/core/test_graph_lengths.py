@@ -52,6 +52,22 @@ def test_edge_median_is_the_float64_median(seed, n, duplicates):
     assert edge_median(_float64_graph(g, pts)) == np.median(_float64_graph(g, pts).data)
 
 
+@pytest.mark.parametrize("lengths", [True, False])
+def test_edge_median_of_a_large_graph_is_the_float64_median(lengths):
+    """Over 16 384 rows the tied lengths and the class counts are taken in parallel blocks:
+    still numpy's median of the float64 lengths exactly, stored as float32 or as classes."""
+    pts, spacing = _bumpy_sheet(7, 60_000)
+    g = adjacency_voxel(pts, 1.25 * spacing, lengths=lengths)
+    assert g.shape[0] > 3 * 16_384 and g.data.dtype == (np.float32 if lengths else np.uint8)
+    ref = _float64_graph(g, pts).data
+    assert edge_median(g, pts) == np.median(ref)
+    indptr = g.indptr.copy()
+    indptr[-1] -= 1  # the last stored entry dropped: an odd count
+    odd = sp.csr_matrix((g.data[:-1], g.indices[:-1], indptr), shape=g.shape)
+    assert odd.nnz % 2 == 1 and odd.data.dtype == g.data.dtype
+    assert edge_median(odd, pts) == np.median(_float64_graph(odd, pts).data)
+
+
 def test_edge_median_with_many_tied_float32_weights():
     # a grid: most edges are one of two lengths, so thousands share the median's float32 value;
     # tiny offsets make their float64 lengths differ below float32's resolution

@@ -65,45 +65,64 @@ def edge_length(points, mode, i, j, w):  # pragma: no cover - compiled
     return d if np.float32(d) == w else np.float64(w)
 
 
-@numba.njit(cache=True)
-def _tied_lengths(indptr, indices, data, points, mode, v):  # pragma: no cover - compiled
-    """How many stored weights are below ``v``, and the :func:`edge_length` of those equal to it."""
-    below = 0
-    tied = 0
-    for e in range(data.shape[0]):
-        below += data[e] < v
-        tied += data[e] == v
+#: Rows (for the tied lengths) or weights (for the class counts) per parallel task.
+_BLOCK = 16_384
+
+
+@numba.njit(parallel=True, cache=True)
+def _tied_lengths(indptr, indices, data, points, mode, v, tied):  # pragma: no cover - compiled
+    """The :func:`edge_length` of the ``tied`` edges whose stored weight equals ``v`` (in no
+    particular order)."""
+    n = indptr.shape[0] - 1
+    n_tasks = (n + _BLOCK - 1) // _BLOCK
+    start = np.zeros(n_tasks + 1, dtype=np.int64)
+    for b in numba.prange(n_tasks):
+        for e in range(indptr[b * _BLOCK], indptr[min(n, (b + 1) * _BLOCK)]):
+            start[b + 1] += data[e] == v
+    for b in range(n_tasks):
+        start[b + 1] += start[b]
     out = np.empty(tied)
-    m = 0
-    for i in range(indptr.shape[0] - 1):
-        for e in range(indptr[i], indptr[i + 1]):
-            if data[e] == v:
-                out[m] = edge_length(points, mode, i, indices[e], data[e])
-                m += 1
-    return below, out
+    for b in numba.prange(n_tasks):
+        m = start[b]
+        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            for e in range(indptr[i], indptr[i + 1]):
+                if data[e] == v:
+                    out[m] = edge_length(points, mode, i, indices[e], data[e])
+                    m += 1
+    return out
 
 
-@numba.njit(cache=True)
+@numba.njit(parallel=True, cache=True)
 def _class_counts(data):  # pragma: no cover - compiled
     """How many edges of each ``uint8`` length class (``np.bincount`` would copy them to int64)."""
-    counts = np.zeros(256, dtype=np.int64)
-    for v in data:
-        counts[v] += 1
-    return counts
+    n_tasks = (data.shape[0] + _BLOCK * 64 - 1) // (_BLOCK * 64)
+    per = np.zeros((n_tasks, 256), dtype=np.int64)
+    for b in numba.prange(n_tasks):
+        for e in range(b * _BLOCK * 64, min(data.shape[0], (b + 1) * _BLOCK * 64)):
+            per[b, data[e]] += 1
+    return per.sum(axis=0)
 
 
-def _exact_order_statistic(g, points, mode, k):
-    """The ``k``-th smallest float64 length of a graph of float32 lengths or length classes.
-    Both keep the order (``a < b`` gives ``f32(a) <= f32(b)``, and a class no higher), so it is
-    among the edges whose weight is the ``k``-th smallest weight, at rank ``k`` minus those
-    below them."""
+def _exact_order_statistics(g, points, mode, ks):
+    """The ``ks``-th smallest float64 lengths of a graph of float32 lengths or length classes.
+    Both keep the order (``a < b`` gives ``f32(a) <= f32(b)``, and a class no higher), so each
+    is among the edges whose weight is the ``k``-th smallest weight, at rank ``k`` minus those
+    below them; those edges' lengths are taken once for all the ranks they hold."""
     if mode == STRUCTURE:  # 254 classes: their counts
-        upto = np.cumsum(_class_counts(g.data))
-        v = np.uint8(np.searchsorted(upto, k, side="right"))
+        counts = _class_counts(g.data)
+        upto = np.cumsum(counts)
+        weights = [np.uint8(np.searchsorted(upto, k, side="right")) for k in ks]
+        ranks = {v: (int(upto[v] - counts[v]), int(counts[v])) for v in weights}
     else:
-        v = np.float32(order_statistic(g.data, k))
-    below, tied = _tied_lengths(g.indptr, g.indices, g.data, points, mode, v)
-    return float(np.sort(tied)[k - below])
+        weights = [np.float32(order_statistic(g.data, k)) for k in ks]
+        ranks = {v: (int(np.count_nonzero(g.data < v)), int(np.count_nonzero(g.data == v))) for v in weights}
+    out = []
+    for v in dict.fromkeys(weights):
+        below, tied = ranks[v]
+        at = [k - below for k, w in zip(ks, weights, strict=True) if w == v]
+        lengths = np.partition(_tied_lengths(g.indptr, g.indices, g.data, points, mode, v, tied), at)
+        out += [float(lengths[a]) for a in at]
+    return out
 
 
 def edge_median(adjacency, points=None) -> float:
@@ -118,8 +137,9 @@ def edge_median(adjacency, points=None) -> float:
     if mode == STORED or (mode == FLOAT32 and not (np.isfinite(g.data.min()) and np.isfinite(g.data.max()))):
         return median(g.data)
     if m % 2:
-        return _exact_order_statistic(g, pts, mode, m // 2)
-    return (_exact_order_statistic(g, pts, mode, m // 2 - 1) + _exact_order_statistic(g, pts, mode, m // 2)) / 2
+        return _exact_order_statistics(g, pts, mode, [m // 2])[0]
+    lower, upper = _exact_order_statistics(g, pts, mode, [m // 2 - 1, m // 2])
+    return (lower + upper) / 2
 
 
 def length_points(adjacency, points, *, need: bool = False):
