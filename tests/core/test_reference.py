@@ -330,3 +330,30 @@ def test_polynomial_reference_recovers_an_exact_wavy_surface(degree):
     few = pts[:len(terms) - 1] if len(terms) - 1 >= 12 else pts[:11]
     with pytest.raises(ValueError, match=r"needs at least"):
         fit_quadric(few, frame, degree=degree)
+
+
+@pytest.mark.parametrize("degree", [2, 3, 4])
+def test_least_squares_matches_numpy_svd_lstsq_and_its_rank(degree):
+    """The quadric fit's least squares: the normal equations on a well-conditioned design agree
+    with numpy's SVD ``lstsq`` to round-off; an ill-conditioned or rank-deficient one goes to it
+    (the same coefficients, or None where it finds the rank short)."""
+    from curvskel.core.reference import _GRAM_CONDITION, _least_squares, _quadric_design
+
+    rng = np.random.default_rng(degree)
+    x, y = _annulus(rng, 400)
+    uv = np.column_stack([x, y]) / np.abs(np.column_stack([x, y])).max()
+    design = _quadric_design(uv, degree)
+    h = 1e-3 * rng.normal(size=len(uv)) + design @ rng.normal(size=design.shape[1])
+    want = np.linalg.lstsq(design, h, rcond=None)[0]
+    assert np.linalg.cond(design) ** 2 < _GRAM_CONDITION  # a ring's design: the fast path
+    np.testing.assert_allclose(_least_squares(design, h), want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
+    # nearly dependent columns (points crowded near one circle): numpy's lstsq itself
+    angle = rng.uniform(0, 2 * np.pi, 300)
+    thin = np.column_stack([np.cos(angle), np.sin(angle)]) * (1 + 1e-6 * rng.normal(size=(300, 1)))
+    d_thin = _quadric_design(thin, degree)
+    h_thin = rng.normal(size=300)
+    assert np.linalg.cond(d_thin) ** 2 > _GRAM_CONDITION
+    np.testing.assert_array_equal(_least_squares(d_thin, h_thin), np.linalg.lstsq(d_thin, h_thin, rcond=None)[0])
+    # exactly dependent columns (on a line): None, as lstsq's rank says
+    t = np.linspace(-1, 1, 50)
+    assert _least_squares(_quadric_design(np.column_stack([t, 0.5 * t]), degree), rng.normal(size=50)) is None

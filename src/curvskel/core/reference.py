@@ -140,8 +140,8 @@ def fit_quadric(points, plane: Plane, *, trim_sigmas: float = PLANE_TRIM_SIGMAS,
     design = _quadric_design(uv / span, degree)
     keep = np.ones(len(pts), dtype=bool)
     for _ in range(_PLANE_ITERATIONS):
-        coef, _, rank, _ = np.linalg.lstsq(design[keep], h[keep], rcond=None)
-        if rank < design.shape[1]:
+        coef = _least_squares(design[keep], h[keep])
+        if coef is None:
             raise ValueError(f"the points do not determine {what} (too few or on a line)")
         new_keep = _inliers(h - design @ coef, keep, trim_sigmas, 1e-12 * span)
         if new_keep.sum() < max(12, n_coef) or np.array_equal(new_keep, keep):
@@ -151,6 +151,25 @@ def fit_quadric(points, plane: Plane, *, trim_sigmas: float = PLANE_TRIM_SIGMAS,
     residual = MAD_TO_SIGMA * median(np.abs(r[keep] - median(r[keep])))
     scale = np.array([span ** d for d in range(degree + 1) for _ in range(d + 1)])
     return Plane(plane.origin, plane.normal, plane.axes, float(residual), int(keep.sum()), coef / scale)
+
+
+#: A design whose Gram matrix's eigenvalues lie within this ratio (a condition number of at
+#: most 1e3) is solved by its normal equations, coefficients within ~1e-10 relative of an SVD
+#: solution; a worse one by numpy's SVD least squares.
+_GRAM_CONDITION = 1e6
+
+
+def _least_squares(design, h):
+    """Least-squares coefficients of ``h`` over the columns of ``design`` (None when they do
+    not determine it: rank-deficient, as ``numpy.linalg.lstsq`` decides). The normal equations
+    where the design is well conditioned (a ring's monomials in coordinates scaled to [-1, 1]:
+    5 times faster than the SVD, the footprint search's largest cost on a depth frame)."""
+    gram = design.T @ design
+    w = np.linalg.eigvalsh(gram)
+    if w[0] > w[-1] / _GRAM_CONDITION:
+        return np.linalg.solve(gram, design.T @ h)
+    coef, _, rank, _ = np.linalg.lstsq(design, h, rcond=None)
+    return coef if rank == design.shape[1] else None
 
 
 def _inliers(residual, keep, trim_sigmas, floor):
