@@ -708,3 +708,18 @@ def test_analyze_at_k_lists_no_neighbour_table(monkeypatch):
     result = analyze(np.column_stack([xy, z]), k=30)
     assert len(result.deformations) == 1
     assert result.deformations[0].description.depth == pytest.approx(-0.004, rel=0.15)  # a dent
+
+
+def test_take_rows_is_numpy_row_indexing():
+    """The grids' parallel copy of rows equals numpy's ``points[rows]``: any order, repeats, an
+    empty selection, float32 or strided input (copied as float64), never a view."""
+    from curvskel._kernels.cellgrid import take_rows
+
+    rng = np.random.default_rng(4)
+    pts = rng.normal(size=(5000, 3)) * 1e6
+    for rows in (rng.permutation(5000), rng.integers(0, 5000, 7000), np.arange(0), np.array([4999, 0, 4999])):
+        got = take_rows(pts, rows)
+        np.testing.assert_array_equal(got, pts[rows])
+        assert got.flags.c_contiguous and not np.shares_memory(got, pts)
+    wide = rng.random((300, 6)).astype(np.float32)[:, ::2]  # strided float32 columns
+    np.testing.assert_array_equal(take_rows(wide, np.arange(300)[::-1]), wide[::-1].astype(np.float64))

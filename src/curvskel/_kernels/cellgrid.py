@@ -21,7 +21,7 @@ import numpy as np
 from .eigen import NO_MOMENTS, add_centred, eig3_moments
 
 __all__ = ["RadiusCells", "around_start", "around_walk", "cell_candidates", "cell_offsets", "current_origin", "grid_origin",
-           "sort_cells"]
+           "sort_cells", "take_rows"]
 
 #: The corner every cell grid of this context is anchored at (None: each grid at its points'
 #: lowest corner); set by :func:`grid_origin`.
@@ -409,6 +409,25 @@ def cell_offsets(dims):
                      for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)], dtype=np.int64)
 
 
+@numba.njit(parallel=True, cache=True)
+def _take_rows(points, rows, out):  # pragma: no cover - compiled
+    for i in numba.prange(rows.shape[0]):
+        r = rows[i]
+        for a in range(points.shape[1]):
+            out[i, a] = points[r, a]
+
+
+def take_rows(points, rows):
+    """``points[rows]`` of a 2-D float64 array, as a new C-contiguous array: the cell order's
+    copy of the points every grid reads. numpy's fancy indexing of rows goes through its
+    general iterator on one core (a million rows in cell order: 0.16 s); this is a parallel
+    copy (0.03 s)."""
+    rows = np.asarray(rows, dtype=np.int64)
+    out = np.empty((len(rows), points.shape[1]), dtype=np.float64)
+    _take_rows(np.asarray(points, dtype=np.float64), rows, out)
+    return out
+
+
 def _index_dtype(n: int):
     """Index dtype of CSR rows over ``n`` points."""
     return np.int32 if n < np.iinfo(np.int32).max else np.int64
@@ -422,7 +441,7 @@ def _prepare(points, idx, radius):
         return None
     order, keys_u, starts, stops, dims, _ = cells
     offsets = cell_offsets(dims)
-    sorted_pts = np.ascontiguousarray(points[idx[order]])
+    sorted_pts = take_rows(points, idx[order])
     r2 = float(radius) * float(radius)
     return sorted_pts, keys_u, starts, stops, offsets, r2, order
 

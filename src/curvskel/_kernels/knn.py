@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .cellgrid import _extent, cell_candidates, cell_offsets, sort_cells
+from .cellgrid import _extent, cell_candidates, cell_offsets, sort_cells, take_rows
 from .eigen import eig3_moments
 
 __all__ = ["KnnGrid", "KnnMoments", "farthest", "knn_grid", "knn_query", "knn_rows"]
@@ -271,9 +271,10 @@ def knn_grid(points, idx, k, dtype):
         if cells is None:
             return None
     order, keys_u, starts, stops, dims, lo = cells
+    ids = idx[order]
     return KnnGrid(k, n, order, keys_u, starts, stops, lo, edge, (dims - 3).astype(np.float64),  # sort_cells'
-                   cell_offsets(dims), np.ascontiguousarray(points[idx[order]]),  # largest cell numbers
-                   1e-12 * (float((hi - lo).max()) + edge), idx[order].astype(dtype))
+                   cell_offsets(dims), take_rows(points, ids),  # largest cell numbers
+                   1e-12 * (float((hi - lo).max()) + edge), ids.astype(dtype))
 
 
 def knn_query(grid: KnnGrid, out, probes=None, visit=None, moments=None, far=None):

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels.cellgrid import sort_cells
+from .._kernels.cellgrid import sort_cells, take_rows
 from ._defaults import HISTOGRAM_BINS
 from .curvature import compute_curvature
 from .neighbors import neighbors_radius, neighbors_window
@@ -231,7 +231,7 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
             first, inverse = groups
             reps = reps[first]
             owner = inverse[owner]
-            sub_pts = cloud.points[vidx[reps]]
+            sub_pts = take_rows(cloud.points, vidx[reps])
             nb = neighbors_radius(sub_pts, r)
             field = compute_curvature(sub_pts, nb, direction=direction)
             sub_c, typical = _whole(field, np.ones(len(sub_pts), dtype=bool), typical)
