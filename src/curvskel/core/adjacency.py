@@ -55,19 +55,30 @@ _VOXEL_CHUNK = 256
 
 
 @numba.njit(parallel=True, cache=True)
-def _voxel_rows(points, keys_u, starts, counts, order, columns, indptr, indices, data, floor,
-                fill, lengths, classes):  # pragma: no cover - compiled
+def _gather_rows(points, rows, out):  # pragma: no cover - compiled
+    """``out[s] = points[rows[s]]``, in parallel."""
+    for s in numba.prange(rows.shape[0]):
+        for a in range(3):
+            out[s, a] = points[rows[s], a]
+
+
+@numba.njit(parallel=True, cache=True)
+def _voxel_rows(coords, keys_u, starts, counts, order, columns, indptr, indices, data, floor,
+                fill, lengths, classes, floored):  # pragma: no cover - compiled
     """Count (``fill`` False: each point's degree into ``indptr[point + 1]``) or write
     (True) every point's row: the other points of its voxel, then those of the 26 around it,
     with their lengths (``lengths``) or length classes (``uint8``: 1 + length * ``classes``,
-    at most ``_CLASSES``; ``_CLASS_FLOORED`` for an edge shorter than ``floor``).
+    at most ``_CLASSES``; ``_CLASS_FLOORED`` for an edge shorter than ``floor``, and then
+    ``floored[task]`` set).
 
-    Voxels are taken ``_VOXEL_CHUNK`` consecutive ones a task, their 27 around
-    found by walking the column pointers of :func:`~curvskel._kernels.cellgrid.around_walk`
-    (``columns``: its 9 column offsets), in ``cell_offsets`` order with the voxel
-    itself moved first, so its points come first in a row. A point's row is
-    written only by its own voxel's task, so the rows need no pair list and no
-    locking.
+    ``coords`` are the points in voxel order (row ``s`` is point ``order[s]``): the lengths
+    are read from memory nearby, not at random places of a randomly ordered cloud (the fill
+    pass of a million-point sheet: 0.33-0.41 s reading the caller's order). Voxels are taken
+    ``_VOXEL_CHUNK`` consecutive ones a task, their 27 around found by walking the column
+    pointers of :func:`~curvskel._kernels.cellgrid.around_walk` (``columns``: its 9 column
+    offsets), in ``cell_offsets`` order with the voxel itself moved first, so its points
+    come first in a row. A point's row is written only by its own voxel's task, so the rows
+    need no pair list and no locking.
     """
     nv = keys_u.shape[0]
     for task in numba.prange((nv + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK):
@@ -93,22 +104,70 @@ def _voxel_rows(points, keys_u, starts, counts, order, columns, indptr, indices,
                 for i in range(ca):
                     indptr[order[sa + i] + 1] = degree
                 continue
-            for i in range(ca):
-                pi = order[sa + i]
-                p = indptr[pi]
+            for s in range(sa, sa + ca):
+                p = indptr[order[s]]
                 for t in range(m):
                     b = around[t]
-                    for j in range(counts[b]):
-                        pj = order[starts[b] + j]
-                        if pj == pi:
+                    for u in range(starts[b], starts[b] + counts[b]):
+                        if u == s:
                             continue
-                        indices[p] = pj
-                        d = point_distance(points, pi, pj)
+                        indices[p] = order[u]
+                        d = point_distance(coords, s, u)
                         if lengths:
                             data[p] = max(d, floor)
-                        else:  # the length's class (255: shorter than the floor, coincident points)
-                            data[p] = _CLASS_FLOORED if d < floor else min(int(d * classes), _CLASSES - 1) + 1
+                        elif d < floor:  # the length's class (255: coincident points)
+                            data[p] = _CLASS_FLOORED
+                            floored[task] = True
+                        else:
+                            data[p] = min(int(d * classes), _CLASSES - 1) + 1
                         p += 1
+
+
+@numba.njit(cache=True)
+def _find(parent, a):  # pragma: no cover - compiled
+    """Root of ``a`` in the union-find forest ``parent``, halving the path on the way."""
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]
+        a = parent[a]
+    return a
+
+
+@numba.njit(cache=True)
+def _largest_piece(keys_u, counts, forward):  # pragma: no cover - compiled
+    """Points in the largest connected piece of the octree graph of the occupied voxels
+    ``keys_u`` (``counts`` points each), found on the voxels, not on the points' edges.
+
+    The points of a voxel are all adjacent to each other and to every point of the 26
+    voxels around, so the pieces of the point graph are the 26-connected pieces of the
+    occupied voxels, each holding the sum of its voxels' points. Union-find with path
+    halving over the voxels in key order, each joined to the occupied voxels after it:
+    the next one in its column and those of the 4 columns after its own (``forward``,
+    walked by :func:`~curvskel._kernels.cellgrid.around_walk`). A million-point sheet:
+    0.6 M voxels, 0.04 s, where the union-find over the graph's 14 M point edges took
+    0.10 s (3.5 s at 10 M points) and needed the edges written first.
+    """
+    nv = keys_u.shape[0]
+    parent = np.arange(nv)
+    pos = np.empty(forward.shape[0], dtype=np.int64)
+    after = np.empty(3 * forward.shape[0] + 1, dtype=np.int64)
+    around_start(keys_u, 0, forward, pos)
+    for a in range(nv):
+        m = around_walk(keys_u, a, forward, pos, after)
+        if a + 1 < nv and keys_u[a + 1] == keys_u[a] + 1:
+            after[m] = a + 1
+            m += 1
+        for t in range(m):
+            ra = _find(parent, a)
+            rb = _find(parent, after[t])
+            if ra != rb:  # the lower root stays the root
+                parent[max(ra, rb)] = min(ra, rb)
+    size = np.zeros(nv, dtype=np.int64)
+    best = 0
+    for a in range(nv):
+        r = _find(parent, a)
+        size[r] += counts[a]
+        best = max(best, size[r])
+    return best
 
 
 def adjacency_voxel(points, leaf: float, *, valid=None, lengths: bool = True) -> sp.csr_matrix:
@@ -161,18 +220,37 @@ def adjacency_voxel(points, leaf: float, *, valid=None, lengths: bool = True) ->
     """
     pts = np.ascontiguousarray(as_points(points, allow_nonfinite=valid is not None))
     leaf = check_positive(leaf, "leaf")
+    idx = _valid_rows(pts, valid)
+    return _voxel_graph(pts, idx, leaf, _leaf_cells(pts, idx, leaf), lengths)
+
+
+def _valid_rows(pts, valid):
+    """The rows of the points to connect (int64): all, or those of ``valid``."""
     n = len(pts)
     if valid is not None and np.shape(valid) != (n,):
         raise ValueError(f"`valid` must have shape ({n},); got {np.shape(valid)}")
-    idx = np.arange(n) if valid is None else np.flatnonzero(np.asarray(valid, dtype=bool))
+    return np.arange(n) if valid is None else np.flatnonzero(np.asarray(valid, dtype=bool))
+
+
+def _leaf_cells(pts, idx, leaf):
+    """:func:`~curvskel._kernels.cellgrid.sort_cells` of the points ``pts[idx]`` at ``leaf``
+    (None without points); a clear error where the leaf is too small for the cloud."""
     if idx.size == 0:
-        return sp.csr_matrix((n, n))
+        return None
     cells = sort_cells(pts, idx.astype(np.int64), leaf)
     if cells is None:
         raise ValueError(
             f"`leaf` = {leaf:g} is too small for a cloud of extent {np.ptp(pts[idx], axis=0)}; "
             "use a leaf tied to the point spacing"
         )
+    return cells
+
+
+def _voxel_graph(pts, idx, leaf, cells, lengths):
+    """The graph of :func:`adjacency_voxel` from the points' leaves ``cells`` (:func:`_leaf_cells`)."""
+    n = len(pts)
+    if cells is None:
+        return sp.csr_matrix((n, n))
     order, keys_u, starts, stops, dims, _ = cells
     columns = cell_offsets(dims)[::3]  # the 9 columns of 3 voxels around a voxel
     # rows written straight from the voxels: a counting pass, then a filling one
@@ -181,25 +259,27 @@ def adjacency_voxel(points, leaf: float, *, valid=None, lengths: bool = True) ->
     dtype = _index_dtype(n)
     point_ids = idx[order].astype(dtype)
     counts = stops - starts
-    del cells, order, stops
     indptr = np.zeros(n + 1, dtype=dtype)
+    no_floor = np.zeros(0, dtype=np.bool_)
     _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, np.empty(0, dtype),
-                np.empty(0, np.float32), 0.0, False, True, 0.0)
+                np.empty(0, np.float32), 0.0, False, True, 0.0, no_floor)
     if int(indptr.sum(dtype=np.int64)) > np.iinfo(dtype).max:  # more edges than int32 counts
         dtype = np.int64
         indptr = indptr.astype(np.int64)
     np.cumsum(indptr, out=indptr)
+    coords = np.empty((len(point_ids), 3))
+    _gather_rows(pts, point_ids, coords)
     indices = np.empty(int(indptr[-1]), dtype=dtype)
     floor = _floor(MIN_EDGE_FRACTION * leaf)
     data = np.empty(int(indptr[-1]), dtype=np.float32 if lengths else np.uint8)
     classes = _CLASSES / (_LONGEST_EDGE_LEAVES * leaf)
-    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor, True, lengths,
-                classes)
-    if not lengths and np.any(data == _CLASS_FLOORED):  # coincident points: their floor is stored
+    floored = np.zeros((len(keys_u) + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK, dtype=np.bool_)
+    _voxel_rows(coords, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor, True,
+                lengths, classes, floored)
+    if floored.any():  # coincident points: their floor is stored
         data = np.empty(int(indptr[-1]), dtype=np.float32)
-        _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor, True, True,
-                    classes)
-    del keys_u, starts, counts, point_ids
+        _voxel_rows(coords, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor, True,
+                    True, classes, floored)
     return sp.csr_matrix((data, indices, indptr), shape=(n, n))
 
 
@@ -231,47 +311,16 @@ class ConnectedAdjacency:
     tried: list
 
 
-@numba.njit(cache=True)
-def _largest_piece(indptr, indices):  # pragma: no cover - compiled
-    """Size of the largest connected piece of a symmetric CSR graph (union-find with
-    path halving; scipy's connected_components takes 20 times longer on 14M edges)."""
-    n = indptr.shape[0] - 1
-    parent = np.arange(n)
-    for i in range(n):
-        for e in range(indptr[i], indptr[i + 1]):
-            j = indices[e]
-            if j <= i:
-                continue
-            a = i
-            while parent[a] != a:
-                parent[a] = parent[parent[a]]
-                a = parent[a]
-            b = j
-            while parent[b] != b:
-                parent[b] = parent[parent[b]]
-                b = parent[b]
-            if a != b:
-                if a < b:
-                    parent[b] = a
-                else:
-                    parent[a] = b
-    size = np.zeros(n, dtype=np.int64)
-    best = 0
-    for i in range(n):
-        a = i
-        while parent[a] != a:
-            a = parent[a]
-        size[a] += 1
-        if size[a] > best:
-            best = size[a]
-    return best
-
-
-def _largest_fraction(graph, n_valid) -> float:
-    if n_valid == 0:
+def _largest_fraction(cells, n_valid) -> float:
+    """Fraction of the ``n_valid`` valid points in the largest connected piece of the graph
+    on the leaves ``cells`` (:func:`_leaf_cells`); invalid points are pieces of their own,
+    never the largest."""
+    if cells is None:
         return 0.0
-    # invalid points are isolated pieces of their own; the largest piece is valid
-    return float(_largest_piece(graph.indptr, graph.indices)) / n_valid
+    _, keys_u, starts, stops, dims, _ = cells
+    columns = cell_offsets(dims)[::3]
+    forward = columns[columns + 1 > 0]  # the 4 columns after the voxel's own
+    return float(_largest_piece(keys_u, stops - starts, forward)) / n_valid
 
 
 def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CONNECTED_FRACTION,
@@ -309,22 +358,25 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
     surfaces keeps its first leaf. Only clouds that need it pay for the wider
     leaf, whose graph ring (and so the height smoothing) is wider too.
     """
-    pts = as_points(points, allow_nonfinite=valid is not None)
+    pts = np.ascontiguousarray(as_points(points, allow_nonfinite=valid is not None))
     leaf = check_positive(leaf, "leaf")
-    n_valid = len(pts) if valid is None else int(np.count_nonzero(valid))
-    graph = adjacency_voxel(pts, leaf, valid=valid, lengths=lengths)
-    best = (graph, leaf, _largest_fraction(graph, n_valid))
+    idx = _valid_rows(pts, valid)
+    # each leaf's pieces come from its voxels alone: only the chosen leaf's edges are written
+    cells = _leaf_cells(pts, idx, leaf)
+    best = (cells, leaf, _largest_fraction(cells, idx.size))
     tried = [(leaf, best[2])]
     step = leaf
     while best[2] < fraction and step * np.sqrt(2.0) <= max_growth * leaf * (1 + 1e-12):
         step *= np.sqrt(2.0)
-        g = adjacency_voxel(pts, step, valid=valid, lengths=lengths)
-        f = _largest_fraction(g, n_valid)
+        cells = _leaf_cells(pts, idx, step)
+        f = _largest_fraction(cells, idx.size)
         tried.append((step, f))
         if f < min(LEAF_STEP_GAIN * best[2], fraction):
             break  # the pieces stay apart: separate surfaces, not a sparse sampling
-        best = (g, step, f)
-    return ConnectedAdjacency(best[0], float(best[1]), best[2], tried)
+        best = (cells, step, f)
+    del cells
+    graph = _voxel_graph(pts, idx, best[1], best[0], lengths)
+    return ConnectedAdjacency(graph, float(best[1]), best[2], tried)
 
 
 #: The 8 pixel neighbours in increasing index order (so CSR rows come out sorted), with their step lengths.
