@@ -285,64 +285,148 @@ def _uniform_sheet(seed, n):
     return np.column_stack([rng.random((n, 2)), np.zeros(n)])
 
 
-@given(seed=seeds, n=st.integers(1, 120), degree=st.floats(0.0, 4.0), p_invalid=st.floats(0.0, 1.0),
-       int64=st.booleans())
-@settings(max_examples=100)
-def test_largest_piece_equals_scipy_connected_components(seed, n, degree, p_invalid, int64):
-    """The compiled union-find against scipy on random graphs with isolated points (degree 0
-    and below the percolation degree 1 most points are alone) and invalid points (no edges,
-    as adjacency_voxel leaves them), for int32 and int64 CSR indices."""
-    from curvskel.core.adjacency import _largest_fraction, _largest_piece
+def _reference_rows(points, leaf, valid=None, *, lengths=True):
+    """CSR ``(indptr, indices, data)`` of the octree graph by numpy brute force, in the row
+    order adjacency_voxel documents: the other points of the point's own voxel, then those of
+    the 26 around in (x, y, z) voxel order, each voxel's points by index; data the float32
+    lengths (at least the float32 floor) or the uint8 length classes."""
+    n = len(points)
+    idx = np.arange(n) if valid is None else np.flatnonzero(valid)
+    vox = np.full((n, 3), -10, dtype=np.int64)
+    if idx.size:
+        vox[idx] = np.floor((points[idx] - points[idx].min(axis=0)) / leaf).astype(np.int64)
+    floor = float(max(np.float32(MIN_EDGE_FRACTION * leaf), np.finfo(np.float32).smallest_subnormal))
+    classes = 254 / (2.0 * np.sqrt(3.0) * leaf)
+    indptr, indices, data = [0], [], []
+    ok = np.zeros(n, bool)
+    ok[idx] = True
+    for i in range(n):
+        js = np.flatnonzero(ok & (np.abs(vox - vox[i]).max(axis=1) <= 1)) if ok[i] else np.zeros(0, int)
+        js = js[js != i]
+        own = (vox[js] == vox[i]).all(axis=1)
+        js = js[np.lexsort((js, vox[js, 2], vox[js, 1], vox[js, 0], ~own))]
+        dx, dy, dz = (points[i] - points[js]).T
+        d = np.sqrt(dx * dx + dy * dy + dz * dz)
+        indices.extend(js.tolist())
+        if lengths:
+            data.extend(np.maximum(d, floor).astype(np.float32).tolist())
+        else:
+            data.extend(np.where(d < floor, 255, np.minimum((d * classes).astype(np.int64), 253) + 1).tolist())
+        indptr.append(len(indices))
+    return np.array(indptr), np.array(indices, dtype=np.int64), np.array(data, np.float32 if lengths else np.uint8)
 
-    rng = np.random.default_rng(seed)
-    a = random_graph(rng, n, degree)
-    valid = rng.random(n) >= p_invalid
-    keep = sp.diags(valid.astype(np.float64))
-    a = sp.csr_matrix(keep @ a @ keep)
-    a.eliminate_zeros()
-    if int64:
-        a.indices = a.indices.astype(np.int64)
-        a.indptr = a.indptr.astype(np.int64)
-    _, comp = connected_components(a, directed=False)
-    assert _largest_piece(a.indptr, a.indices) == np.bincount(comp).max()
-    n_valid = int(valid.sum())
-    assert _largest_fraction(a, n_valid) == _scipy_largest_fraction(a, valid)
+
+def _reference_clouds():
+    """Small clouds of every layout the octree meets: ``(name, points, valid or None, spacing)``."""
+    rng = np.random.default_rng(11)
+    g = np.stack(np.meshgrid(np.arange(15), np.arange(15)), -1).reshape(-1, 2) * 0.01
+    sheet = np.column_stack([g + rng.uniform(-0.3e-2, 0.3e-2, g.shape), 1e-3 * rng.normal(size=len(g))])
+    uniform = rng.random((300, 3))
+    clustered = np.concatenate([c + 0.03 * rng.normal(size=(80, 3)) for c in rng.random((4, 3))])
+    # a comb: teeth along y joined only by the spine at high y, so pieces merge late in key order
+    teeth = [np.column_stack([np.full(30, 0.05 * t), np.arange(30) * 0.01, np.zeros(30)]) for t in range(6)]
+    spine = np.column_stack([np.arange(0.0, 0.26, 0.01), np.full(26, 0.3), np.zeros(26)])
+    comb = np.concatenate(teeth + [spine])[rng.permutation(206)]
+    dup = np.concatenate([sheet[:120], sheet[:40], sheet[:40]])[rng.permutation(200)]  # coincident points
+    holed = uniform.copy()
+    valid = rng.random(300) > 0.3
+    holed[~valid] = np.nan
+    return [("sheet", sheet, None, 0.01), ("uniform", uniform, None, 300 ** (-1 / 3)),
+            ("clustered", clustered, None, 0.02), ("comb", comb, None, 0.01), ("duplicates", dup, None, 0.01),
+            ("invalid", holed, valid, 300 ** (-1 / 3))]
 
 
-def test_largest_piece_of_long_chains_in_scrambled_order():
-    """Union-find's worst case: long paths whose labels are shuffled (deep trees before the path
-    halving flattens them). Three chains of 1500, 700 and 300 points and 500 isolated points:
-    the largest piece is 1500 of 3000."""
-    from curvskel.core.adjacency import _largest_fraction, _largest_piece
+@pytest.mark.parametrize("case", range(6))
+def test_graph_and_pieces_equal_brute_force_and_scipy(case):
+    """adjacency_voxel's CSR arrays, entry for entry, against the numpy brute force at leaves
+    from below to above the spacing (fragmented to connected), float32 lengths and uint8
+    classes; the largest piece (found on the voxels) against scipy's connected components of
+    the brute-force graph."""
+    from curvskel.core.adjacency import _largest_fraction, _leaf_cells, _valid_rows
 
-    rng = np.random.default_rng(7)
-    perm = rng.permutation(3000)
-    rows, start = [], 0
-    for length in (1500, 700, 300):
-        chain = perm[start:start + length]
-        rows.append(np.column_stack([chain[:-1], chain[1:]]))
-        start += length
-    e = np.concatenate(rows)
-    a = sp.csr_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
-                      shape=(3000, 3000))
-    assert _largest_piece(a.indptr, a.indices) == 1500
-    assert _largest_fraction(a, 3000) == 0.5
-    assert _largest_fraction(a, 0) == 0.0
+    name, pts, valid, s = _reference_clouds()[case]
+    n_valid = len(pts) if valid is None else int(valid.sum())
+    fractions = []
+    for leaf in s * np.array([0.3, 0.6, 0.9, 1.3, 2.0, 3.5]):
+        ref = None
+        for lengths in (True, False):
+            indptr, indices, data = _reference_rows(pts, leaf, valid, lengths=lengths)
+            g = adjacency_voxel(pts, leaf, valid=valid, lengths=lengths)
+            np.testing.assert_array_equal(g.indptr, indptr)
+            np.testing.assert_array_equal(g.indices, indices)
+            coincident = lengths or np.any(data == 255)  # then float32 lengths all the same
+            expected = _reference_rows(pts, leaf, valid)[2] if coincident else data
+            assert g.data.dtype == expected.dtype
+            np.testing.assert_array_equal(g.data, expected)
+            ref = sp.csr_matrix((np.ones(len(indices)), indices, indptr), shape=g.shape)
+        f = _largest_fraction(_leaf_cells(pts, _valid_rows(pts, valid), leaf), n_valid)
+        assert f == _scipy_largest_fraction(ref, np.ones(len(pts), bool) if valid is None else valid)
+        fractions.append(f)
+    assert fractions[0] < 1.0 and fractions[-1] == 1.0 or name == "clustered"  # the leaves span both
+    if name == "duplicates":
+        assert adjacency_voxel(pts, s, lengths=False).data.dtype == np.float32
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_leaf_choice_equals_a_scipy_reference(case):
+    """adjacency_connected's tried leaves, fractions, chosen leaf and graph against the growth
+    rule of its Notes re-run on scipy's components of the brute-force graphs."""
+    from curvskel.core.adjacency import (
+        CONNECTED_FRACTION,
+        LEAF_STEP_GAIN,
+        MAX_LEAF_GROWTH,
+        adjacency_connected,
+    )
+
+    _, pts, valid, s = _reference_clouds()[case]
+    ok = np.ones(len(pts), bool) if valid is None else valid
+
+    def fraction(leaf):
+        indptr, indices, _ = _reference_rows(pts, leaf, valid)
+        return _scipy_largest_fraction(sp.csr_matrix((np.ones(len(indices)), indices, indptr),
+                                                     shape=(len(pts), len(pts))), ok)
+
+    for first in s * np.array([0.3, 0.8]):
+        tried = [(first, fraction(first))]
+        chosen = tried[0]
+        leaf = first
+        while chosen[1] < CONNECTED_FRACTION and leaf * np.sqrt(2) <= MAX_LEAF_GROWTH * first * (1 + 1e-12):
+            leaf *= np.sqrt(2)
+            tried.append((leaf, fraction(leaf)))
+            if tried[-1][1] < min(LEAF_STEP_GAIN * chosen[1], CONNECTED_FRACTION):
+                break
+            chosen = tried[-1]
+        res = adjacency_connected(pts, first, valid=valid, lengths=False)
+        assert res.tried == tried
+        assert (res.leaf, res.largest_fraction) == chosen
+        g = adjacency_voxel(pts, chosen[0], valid=valid, lengths=False)
+        for attr in ("indptr", "indices", "data"):
+            np.testing.assert_array_equal(getattr(res.graph, attr), getattr(g, attr))
+
+
+def test_largest_piece_of_a_cloud_without_valid_points():
+    from curvskel.core.adjacency import _largest_fraction, _leaf_cells, adjacency_connected
+
+    pts = np.full((5, 3), np.nan)
+    assert _largest_fraction(_leaf_cells(pts, np.zeros(0, np.int64), 0.1), 0) == 0.0
+    res = adjacency_connected(pts, 0.1, valid=np.zeros(5, bool))
+    assert res.graph.nnz == 0 and res.largest_fraction == 0.0 and len(res.tried) == 5
 
 
 def test_uniform_random_points_are_fragmented_at_0_6_spacings():
     # 20 000 uniform points, mean spacing s = sqrt(A / N) = 7.07e-3. The 26-connected leaves
     # percolate at about 0.75 s (adjacency_connected's Notes); at 0.6 s the largest piece holds
     # ~1 % of the points (measured 1.035 %), at 1.2 s all but a handful (99.995 %).
-    from curvskel.core.adjacency import CONNECTED_FRACTION, _largest_fraction
+    from curvskel.core.adjacency import CONNECTED_FRACTION, _largest_fraction, _leaf_cells
 
     n = 20_000
     pts = _uniform_sheet(0, n)
     s = np.sqrt(1.0 / n)
-    small = adjacency_voxel(pts, 0.6 * s)
-    assert _largest_fraction(small, n) < 0.05
-    assert _largest_fraction(small, n) == _scipy_largest_fraction(small, np.ones(n, bool))
-    assert _largest_fraction(adjacency_voxel(pts, 1.2 * s), n) >= CONNECTED_FRACTION
+    idx = np.arange(n)
+    small = _largest_fraction(_leaf_cells(pts, idx, 0.6 * s), n)
+    assert small < 0.05
+    assert small == _scipy_largest_fraction(adjacency_voxel(pts, 0.6 * s), np.ones(n, bool))
+    assert _largest_fraction(_leaf_cells(pts, idx, 1.2 * s), n) >= CONNECTED_FRACTION
 
 
 @pytest.mark.parametrize("seed", [
