@@ -63,10 +63,18 @@ def _gather_rows(points, rows, out):  # pragma: no cover - compiled
 
 
 @numba.njit(parallel=True, cache=True)
+def _point_degrees(starts, counts, order, around_points, indptr):  # pragma: no cover - compiled
+    """Each point's degree into ``indptr[point + 1]``: the points of the 27 voxels around its
+    own (``around_points``, of :func:`_largest_piece`) but itself."""
+    for a in numba.prange(starts.shape[0]):
+        for s in range(starts[a], starts[a] + counts[a]):
+            indptr[order[s] + 1] = around_points[a] - 1
+
+
+@numba.njit(parallel=True, cache=True)
 def _voxel_rows(coords, keys_u, starts, counts, order, columns, indptr, indices, data, floor,
-                fill, lengths, classes, floored):  # pragma: no cover - compiled
-    """Count (``fill`` False: each point's degree into ``indptr[point + 1]``) or write
-    (True) every point's row: the other points of its voxel, then those of the 26 around it,
+                lengths, classes, floored):  # pragma: no cover - compiled
+    """Write every point's row: the other points of its voxel, then those of the 26 around it,
     with their lengths (``lengths``) or length classes (``uint8``: 1 + length * ``classes``,
     at most ``_CLASSES``; ``_CLASS_FLOORED`` for an edge shorter than ``floor``, and then
     ``floored[task]`` set).
@@ -97,13 +105,6 @@ def _voxel_rows(coords, keys_u, starts, counts, order, columns, indptr, indices,
             around[0] = a
             sa = starts[a]
             ca = counts[a]
-            if not fill:
-                degree = -1  # the point itself is not its own neighbour
-                for t in range(m):
-                    degree += counts[around[t]]
-                for i in range(ca):
-                    indptr[order[sa + i] + 1] = degree
-                continue
             for s in range(sa, sa + ca):
                 p = indptr[order[s]]
                 for t in range(m):
@@ -133,9 +134,11 @@ def _find(parent, a):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _largest_piece(keys_u, counts, forward):  # pragma: no cover - compiled
+def _largest_piece(keys_u, counts, forward, around_points):  # pragma: no cover - compiled
     """Points in the largest connected piece of the octree graph of the occupied voxels
-    ``keys_u`` (``counts`` points each), found on the voxels, not on the points' edges.
+    ``keys_u`` (``counts`` points each), found on the voxels, not on the points' edges; and
+    into ``around_points`` the points of the 27 voxels around each (itself included: a
+    point's degree plus one).
 
     The points of a voxel are all adjacent to each other and to every point of the 26
     voxels around, so the pieces of the point graph are the 26-connected pieces of the
@@ -144,10 +147,13 @@ def _largest_piece(keys_u, counts, forward):  # pragma: no cover - compiled
     the next one in its column and those of the 4 columns after its own (``forward``,
     walked by :func:`~curvskel._kernels.cellgrid.around_walk`). A million-point sheet:
     0.6 M voxels, 0.04 s, where the union-find over the graph's 14 M point edges took
-    0.10 s (3.5 s at 10 M points) and needed the edges written first.
+    0.10 s (3.5 s at 10 M points) and needed the edges written first. The degrees are
+    summed over the same pairs, each counted for both voxels (the count pass that walked all
+    27 voxels around each again: 0.04 s at 1 M points, 0.4-0.7 s at 10 M).
     """
     nv = keys_u.shape[0]
     parent = np.arange(nv)
+    around_points[:] = counts
     pos = np.empty(forward.shape[0], dtype=np.int64)
     after = np.empty(3 * forward.shape[0] + 1, dtype=np.int64)
     around_start(keys_u, 0, forward, pos)
@@ -157,6 +163,8 @@ def _largest_piece(keys_u, counts, forward):  # pragma: no cover - compiled
             after[m] = a + 1
             m += 1
         for t in range(m):
+            around_points[a] += counts[after[t]]
+            around_points[after[t]] += counts[a]
             ra = _find(parent, a)
             rb = _find(parent, after[t])
             if ra != rb:  # the lower root stays the root
@@ -232,9 +240,26 @@ def _valid_rows(pts, valid):
     return np.arange(n) if valid is None else np.flatnonzero(np.asarray(valid, dtype=bool))
 
 
+@dataclass(frozen=True, eq=False)
+class _Leaves:
+    """The occupied leaves of a cloud's valid points (:func:`_leaf_cells`): the points in leaf
+    order ``order`` (positions in the valid rows), the leaves' sorted keys ``keys_u``, where
+    their points start and how many (``starts``, ``counts``), the grid's ``dims``; the points
+    of the 27 leaves around each (``around``) and the points of the graph's largest piece
+    (``largest``), both of :func:`_largest_piece`."""
+
+    order: np.ndarray
+    keys_u: np.ndarray
+    starts: np.ndarray
+    counts: np.ndarray
+    dims: np.ndarray
+    around: np.ndarray
+    largest: int
+
+
 def _leaf_cells(pts, idx, leaf):
-    """:func:`~curvskel._kernels.cellgrid.sort_cells` of the points ``pts[idx]`` at ``leaf``
-    (None without points); a clear error where the leaf is too small for the cloud."""
+    """The occupied leaves (:class:`_Leaves`) of the points ``pts[idx]`` at ``leaf`` (None
+    without points); a clear error where the leaf is too small for the cloud."""
     if idx.size == 0:
         return None
     cells = sort_cells(pts, idx.astype(np.int64), leaf)
@@ -243,29 +268,30 @@ def _leaf_cells(pts, idx, leaf):
             f"`leaf` = {leaf:g} is too small for a cloud of extent {np.ptp(pts[idx], axis=0)}; "
             "use a leaf tied to the point spacing"
         )
-    return cells
-
-
-def _voxel_graph(pts, idx, leaf, cells, lengths):
-    """The graph of :func:`adjacency_voxel` from the points' leaves ``cells`` (:func:`_leaf_cells`)."""
-    n = len(pts)
-    if cells is None:
-        return sp.csr_matrix((n, n))
     order, keys_u, starts, stops, dims, _ = cells
-    columns = cell_offsets(dims)[::3]  # the 9 columns of 3 voxels around a voxel
-    # rows written straight from the voxels: a counting pass, then a filling one
-    # (no list of pairs, which was the memory peak of a million-point cloud)
-    # int32 indices and row pointers whenever they fit (no int64 copies while the rows are written)
-    dtype = _index_dtype(n)
-    point_ids = idx[order].astype(dtype)
     counts = stops - starts
-    indptr = np.zeros(n + 1, dtype=dtype)
-    no_floor = np.zeros(0, dtype=np.bool_)
-    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, np.empty(0, dtype),
-                np.empty(0, np.float32), 0.0, False, True, 0.0, no_floor)
-    if int(indptr.sum(dtype=np.int64)) > np.iinfo(dtype).max:  # more edges than int32 counts
+    columns = cell_offsets(dims)[::3]
+    forward = columns[columns + 1 > 0]  # the 4 columns after the voxel's own
+    around = np.empty(len(keys_u), dtype=np.int64)
+    largest = int(_largest_piece(keys_u, counts, forward, around))
+    return _Leaves(order, keys_u, starts, counts, dims, around, largest)
+
+
+def _voxel_graph(pts, idx, leaf, leaves, lengths):
+    """The graph of :func:`adjacency_voxel` on the points' ``leaves`` (:func:`_leaf_cells`)."""
+    n = len(pts)
+    if leaves is None:
+        return sp.csr_matrix((n, n))
+    keys_u, starts, counts, around_points = leaves.keys_u, leaves.starts, leaves.counts, leaves.around
+    columns = cell_offsets(leaves.dims)[::3]  # the 9 columns of 3 voxels around a voxel
+    # rows written straight from the voxels (no list of pairs, which was the memory peak of a
+    # million-point cloud), int32 indices and row pointers whenever they fit
+    dtype = _index_dtype(n)
+    if int(np.dot(counts, around_points - 1)) > np.iinfo(dtype).max:  # more edges than int32 counts
         dtype = np.int64
-        indptr = indptr.astype(np.int64)
+    point_ids = idx[leaves.order].astype(_index_dtype(n))
+    indptr = np.zeros(n + 1, dtype=dtype)
+    _point_degrees(starts, counts, point_ids, around_points, indptr)
     np.cumsum(indptr, out=indptr)
     coords = np.empty((len(point_ids), 3))
     _gather_rows(pts, point_ids, coords)
@@ -274,11 +300,11 @@ def _voxel_graph(pts, idx, leaf, cells, lengths):
     data = np.empty(int(indptr[-1]), dtype=np.float32 if lengths else np.uint8)
     classes = _CLASSES / (_LONGEST_EDGE_LEAVES * leaf)
     floored = np.zeros((len(keys_u) + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK, dtype=np.bool_)
-    _voxel_rows(coords, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor, True,
+    _voxel_rows(coords, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor,
                 lengths, classes, floored)
     if floored.any():  # coincident points: their floor is stored
         data = np.empty(int(indptr[-1]), dtype=np.float32)
-        _voxel_rows(coords, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor, True,
+        _voxel_rows(coords, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor,
                     True, classes, floored)
     return sp.csr_matrix((data, indices, indptr), shape=(n, n))
 
@@ -311,16 +337,11 @@ class ConnectedAdjacency:
     tried: list
 
 
-def _largest_fraction(cells, n_valid) -> float:
+def _largest_fraction(leaves, n_valid) -> float:
     """Fraction of the ``n_valid`` valid points in the largest connected piece of the graph
-    on the leaves ``cells`` (:func:`_leaf_cells`); invalid points are pieces of their own,
-    never the largest."""
-    if cells is None:
-        return 0.0
-    _, keys_u, starts, stops, dims, _ = cells
-    columns = cell_offsets(dims)[::3]
-    forward = columns[columns + 1 > 0]  # the 4 columns after the voxel's own
-    return float(_largest_piece(keys_u, stops - starts, forward)) / n_valid
+    on ``leaves`` (:func:`_leaf_cells`); invalid points are pieces of their own, never the
+    largest."""
+    return 0.0 if leaves is None else leaves.largest / n_valid
 
 
 def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CONNECTED_FRACTION,
@@ -362,19 +383,19 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
     leaf = check_positive(leaf, "leaf")
     idx = _valid_rows(pts, valid)
     # each leaf's pieces come from its voxels alone: only the chosen leaf's edges are written
-    cells = _leaf_cells(pts, idx, leaf)
-    best = (cells, leaf, _largest_fraction(cells, idx.size))
+    leaves = _leaf_cells(pts, idx, leaf)
+    best = (leaves, leaf, _largest_fraction(leaves, idx.size))
     tried = [(leaf, best[2])]
     step = leaf
     while best[2] < fraction and step * np.sqrt(2.0) <= max_growth * leaf * (1 + 1e-12):
         step *= np.sqrt(2.0)
-        cells = _leaf_cells(pts, idx, step)
-        f = _largest_fraction(cells, idx.size)
+        leaves = _leaf_cells(pts, idx, step)
+        f = _largest_fraction(leaves, idx.size)
         tried.append((step, f))
         if f < min(LEAF_STEP_GAIN * best[2], fraction):
             break  # the pieces stay apart: separate surfaces, not a sparse sampling
-        best = (cells, step, f)
-    del cells
+        best = (leaves, step, f)
+    del leaves
     graph = _voxel_graph(pts, idx, best[1], best[0], lengths)
     return ConnectedAdjacency(graph, float(best[1]), best[2], tried)
 
