@@ -50,8 +50,11 @@ _CLASSES = 254
 _CLASS_FLOORED = 255
 _LONGEST_EDGE_LEAVES = 2.0 * np.sqrt(3.0)
 #: Consecutive voxels per parallel task of the row passes (each task walks one set of
-#: column pointers through them).
+#: column pointers through them) ...
 _VOXEL_CHUNK = 256
+#: ... and runs of voxels written one after the other, each with its own copy of the
+#: coordinates it reads (in voxel order: an eighth of the cloud's and a margin, not all).
+_SLABS = 8
 
 
 @numba.njit(parallel=True, cache=True)
@@ -72,29 +75,28 @@ def _point_degrees(starts, counts, order, around_points, indptr):  # pragma: no 
 
 
 @numba.njit(parallel=True, cache=True)
-def _voxel_rows(coords, keys_u, starts, counts, order, columns, indptr, indices, data, floor,
-                lengths, classes, floored):  # pragma: no cover - compiled
-    """Write every point's row: the other points of its voxel, then those of the 26 around it,
+def _voxel_rows(coords, base, v0, v1, keys_u, starts, counts, order, columns, indptr, indices, data,
+                floor, lengths, classes, floored):  # pragma: no cover - compiled
+    """Write the row of every point of voxels ``v0:v1``: the other points of its voxel, then those of the 26 around it,
     with their lengths (``lengths``) or length classes (``uint8``: 1 + length * ``classes``,
     at most ``_CLASSES``; ``_CLASS_FLOORED`` for an edge shorter than ``floor``, and then
     ``floored[task]`` set).
 
-    ``coords`` are the points in voxel order (row ``s`` is point ``order[s]``): the lengths
-    are read from memory nearby, not at random places of a randomly ordered cloud (the fill
-    pass of a million-point sheet: 0.33-0.41 s reading the caller's order). Voxels are taken
+    ``coords[s - base]`` is the point ``order[s]``, the points in voxel order: the lengths
+    are read from memory nearby, not at random places of a randomly ordered cloud (the
+    pass over a million-point sheet: 0.33-0.41 s reading the caller's order). Voxels are taken
     ``_VOXEL_CHUNK`` consecutive ones a task, their 27 around found by walking the column
     pointers of :func:`~curvskel._kernels.cellgrid.around_walk` (``columns``: its 9 column
     offsets), in ``cell_offsets`` order with the voxel itself moved first, so its points
     come first in a row. A point's row is written only by its own voxel's task, so the rows
     need no pair list and no locking.
     """
-    nv = keys_u.shape[0]
-    for task in numba.prange((nv + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK):
+    for task in numba.prange((v1 - v0 + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK):
         around = np.empty(3 * columns.shape[0], dtype=np.int64)
         pos = np.empty(columns.shape[0], dtype=np.int64)
-        first = task * _VOXEL_CHUNK
+        first = v0 + task * _VOXEL_CHUNK
         around_start(keys_u, first, columns, pos)
-        for a in range(first, min(first + _VOXEL_CHUNK, nv)):
+        for a in range(first, min(first + _VOXEL_CHUNK, v1)):
             m = around_walk(keys_u, a, columns, pos, around)
             # the voxel itself first, the others in their order
             me = 0
@@ -113,7 +115,7 @@ def _voxel_rows(coords, keys_u, starts, counts, order, columns, indptr, indices,
                         if u == s:
                             continue
                         indices[p] = order[u]
-                        d = point_distance(coords, s, u)
+                        d = point_distance(coords, s - base, u - base)
                         if lengths:
                             data[p] = max(d, floor)
                         elif d < floor:  # the length's class (255: coincident points)
@@ -243,12 +245,12 @@ def _valid_rows(pts, valid):
 @dataclass(frozen=True, eq=False)
 class _Leaves:
     """The occupied leaves of a cloud's valid points (:func:`_leaf_cells`): the points in leaf
-    order ``order`` (positions in the valid rows), the leaves' sorted keys ``keys_u``, where
+    order ``point_ids`` (rows of the cloud, in its index dtype), the leaves' sorted keys ``keys_u``, where
     their points start and how many (``starts``, ``counts``), the grid's ``dims``; the points
     of the 27 leaves around each (``around``) and the points of the graph's largest piece
     (``largest``), both of :func:`_largest_piece`."""
 
-    order: np.ndarray
+    point_ids: np.ndarray
     keys_u: np.ndarray
     starts: np.ndarray
     counts: np.ndarray
@@ -274,7 +276,7 @@ def _leaf_cells(pts, idx, leaf):
     forward = columns[columns + 1 > 0]  # the 4 columns after the voxel's own
     around = np.empty(len(keys_u), dtype=np.int64)
     largest = int(_largest_piece(keys_u, counts, forward, around))
-    return _Leaves(order, keys_u, starts, counts, dims, around, largest)
+    return _Leaves(idx[order].astype(_index_dtype(len(pts))), keys_u, starts, counts, dims, around, largest)
 
 
 def _voxel_graph(pts, idx, leaf, leaves, lengths):
@@ -289,23 +291,33 @@ def _voxel_graph(pts, idx, leaf, leaves, lengths):
     dtype = _index_dtype(n)
     if int(np.dot(counts, around_points - 1)) > np.iinfo(dtype).max:  # more edges than int32 counts
         dtype = np.int64
-    point_ids = idx[leaves.order].astype(_index_dtype(n))
+    point_ids = leaves.point_ids
     indptr = np.zeros(n + 1, dtype=dtype)
     _point_degrees(starts, counts, point_ids, around_points, indptr)
     np.cumsum(indptr, out=indptr)
-    coords = np.empty((len(point_ids), 3))
-    _gather_rows(pts, point_ids, coords)
     indices = np.empty(int(indptr[-1]), dtype=dtype)
     floor = _floor(MIN_EDGE_FRACTION * leaf)
-    data = np.empty(int(indptr[-1]), dtype=np.float32 if lengths else np.uint8)
     classes = _CLASSES / (_LONGEST_EDGE_LEAVES * leaf)
-    floored = np.zeros((len(keys_u) + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK, dtype=np.bool_)
-    _voxel_rows(coords, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor,
-                lengths, classes, floored)
-    if floored.any():  # coincident points: their floor is stored
-        data = np.empty(int(indptr[-1]), dtype=np.float32)
-        _voxel_rows(coords, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor,
-                    True, classes, floored)
+    # the voxels in _SLABS runs, each with a copy of the coordinates its rows read (its own
+    # points and those of the voxels around), in voxel order: a few MB, not a second cloud
+    nv = len(keys_u)
+    edges = np.linspace(0, nv, _SLABS + 1).astype(np.int64)
+    reach = (leaves.dims[1] + 1) * leaves.dims[2] + 1  # the largest key offset of the 26 around
+    lo = starts[np.searchsorted(keys_u, keys_u[edges[:-1]] - reach)]
+    hi = np.append(starts, len(point_ids))[np.searchsorted(keys_u, keys_u[edges[1:] - 1] + reach, side="right")]
+    buffer = np.empty((int(np.max(hi - lo)), 3))
+    floored = np.zeros((nv + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK, dtype=np.bool_)
+    for stored in (lengths, True):
+        data = np.empty(int(indptr[-1]), dtype=np.float32 if stored else np.uint8)
+        for k in range(_SLABS):
+            if edges[k] == edges[k + 1]:
+                continue
+            coords = buffer[:hi[k] - lo[k]]
+            _gather_rows(pts, point_ids[lo[k]:hi[k]], coords)
+            _voxel_rows(coords, lo[k], edges[k], edges[k + 1], keys_u, starts, counts, point_ids, columns,
+                        indptr, indices, data, floor, stored, classes, floored)
+        if stored or not floored.any():  # coincident points: their floor is stored
+            break
     return sp.csr_matrix((data, indices, indptr), shape=(n, n))
 
 
