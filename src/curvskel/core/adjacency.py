@@ -83,8 +83,8 @@ def _voxel_rows(coords, base, v0, v1, keys_u, starts, counts, order, columns, in
     ``floored[task]`` set).
 
     ``coords[s - base]`` is the point ``order[s]``, the points in voxel order: the lengths
-    are read from memory nearby, not at random places of a randomly ordered cloud (the
-    pass over a million-point sheet: 0.33-0.41 s reading the caller's order). Voxels are taken
+    are read from memory nearby, not at random places of a randomly ordered cloud (reading
+    the caller's order, the pass over a million-point sheet took 1.4 times as long). Voxels are taken
     ``_VOXEL_CHUNK`` consecutive ones a task, their 27 around found by walking the column
     pointers of :func:`~curvskel._kernels.cellgrid.around_walk` (``columns``: its 9 column
     offsets), in ``cell_offsets`` order with the voxel itself moved first, so its points
@@ -148,8 +148,8 @@ def _largest_piece(keys_u, counts, forward, around_points):  # pragma: no cover 
     halving over the voxels in key order, each joined to the occupied voxels after it:
     the next one in its column and those of the 4 columns after its own (``forward``,
     walked by :func:`~curvskel._kernels.cellgrid.around_walk`). A million-point sheet:
-    0.6 M voxels, 0.04 s, where the union-find over the graph's 14 M point edges took
-    0.10 s (3.5 s at 10 M points) and needed the edges written first. The degrees are
+    0.6 M voxels, 0.02-0.03 s (10 M points: 0.27 s), where the union-find over the graph's
+    14 M point edges took 0.10 s (3.5 s) and needed the edges written first. The degrees are
     summed over the same pairs, each counted for both voxels (the count pass that walked all
     27 voxels around each again: 0.04 s at 1 M points, 0.4-0.7 s at 10 M).
     """
@@ -389,7 +389,10 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
     the points and the step joined pieces (the largest grew by at least
     ``LEAF_STEP_GAIN``, or reached ``fraction``); a cloud of truly separate
     surfaces keeps its first leaf. Only clouds that need it pay for the wider
-    leaf, whose graph ring (and so the height smoothing) is wider too.
+    leaf, whose graph ring (and so the height smoothing) is wider too. A leaf's
+    largest piece is found on its occupied leaves alone (the points of a leaf
+    are all adjacent, so the pieces of the graph are those of the 26-connected
+    leaves), and only the chosen leaf's edges are written.
     """
     pts = np.ascontiguousarray(as_points(points, allow_nonfinite=valid is not None))
     leaf = check_positive(leaf, "leaf")
