@@ -50,32 +50,53 @@ _CLASSES = 254
 _CLASS_FLOORED = 255
 _LONGEST_EDGE_LEAVES = 2.0 * np.sqrt(3.0)
 #: Consecutive voxels per parallel task of the row passes (each task walks one set of
-#: column pointers through them).
+#: column pointers through them) ...
 _VOXEL_CHUNK = 256
+#: ... and runs of voxels written one after the other, each with its own copy of the
+#: coordinates it reads (in voxel order: an eighth of the cloud's and a margin, not all).
+_SLABS = 8
 
 
 @numba.njit(parallel=True, cache=True)
-def _voxel_rows(points, keys_u, starts, counts, order, columns, indptr, indices, data, floor,
-                fill, lengths, classes):  # pragma: no cover - compiled
-    """Count (``fill`` False: each point's degree into ``indptr[point + 1]``) or write
-    (True) every point's row: the other points of its voxel, then those of the 26 around it,
-    with their lengths (``lengths``) or length classes (``uint8``: 1 + length * ``classes``,
-    at most ``_CLASSES``; ``_CLASS_FLOORED`` for an edge shorter than ``floor``).
+def _gather_rows(points, rows, out):  # pragma: no cover - compiled
+    """``out[s] = points[rows[s]]``, in parallel."""
+    for s in numba.prange(rows.shape[0]):
+        for a in range(3):
+            out[s, a] = points[rows[s], a]
 
-    Voxels are taken ``_VOXEL_CHUNK`` consecutive ones a task, their 27 around
-    found by walking the column pointers of :func:`~curvskel._kernels.cellgrid.around_walk`
-    (``columns``: its 9 column offsets), in ``cell_offsets`` order with the voxel
-    itself moved first, so its points come first in a row. A point's row is
-    written only by its own voxel's task, so the rows need no pair list and no
-    locking.
+
+@numba.njit(parallel=True, cache=True)
+def _point_degrees(starts, counts, order, around_points, indptr):  # pragma: no cover - compiled
+    """Each point's degree into ``indptr[point + 1]``: the points of the 27 voxels around its
+    own (``around_points``, of :func:`_largest_piece`) but itself."""
+    for a in numba.prange(starts.shape[0]):
+        for s in range(starts[a], starts[a] + counts[a]):
+            indptr[order[s] + 1] = around_points[a] - 1
+
+
+@numba.njit(parallel=True, cache=True)
+def _voxel_rows(coords, base, v0, v1, keys_u, starts, counts, order, columns, indptr, indices, data,
+                floor, lengths, classes, floored):  # pragma: no cover - compiled
+    """Write the row of every point of voxels ``v0:v1``: the other points of its voxel, then those of the 26 around it,
+    with their lengths (``lengths``) or length classes (``uint8``: 1 + length * ``classes``,
+    at most ``_CLASSES``; ``_CLASS_FLOORED`` for an edge shorter than ``floor``, and then
+    ``floored[task]`` set).
+
+    ``coords[s - base]`` is the point ``order[s]``, the points in voxel order: the lengths
+    are read from memory nearby, not at random places of a randomly ordered cloud (reading
+    the caller's order, the pass over a million-point sheet took 1.4 times as long). Voxels are taken
+    ``_VOXEL_CHUNK`` consecutive ones a task, their 27 around found by walking the column
+    pointers of :func:`~curvskel._kernels.cellgrid.around_walk` (``columns``: its 9 column
+    offsets), in ``cell_offsets`` order with the voxel itself moved first, so its points
+    come first in a row. A point's row is written only by its own voxel's task, so the rows
+    need no pair list and no locking.
     """
-    nv = keys_u.shape[0]
-    for task in numba.prange((nv + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK):
+    for task in numba.prange((v1 - v0 + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK):
         around = np.empty(3 * columns.shape[0], dtype=np.int64)
         pos = np.empty(columns.shape[0], dtype=np.int64)
-        first = task * _VOXEL_CHUNK
+        first = v0 + task * _VOXEL_CHUNK
         around_start(keys_u, first, columns, pos)
-        for a in range(first, min(first + _VOXEL_CHUNK, nv)):
+        for a in range(first, min(first + _VOXEL_CHUNK, v1)):
             m = around_walk(keys_u, a, columns, pos, around)
             # the voxel itself first, the others in their order
             me = 0
@@ -86,29 +107,77 @@ def _voxel_rows(points, keys_u, starts, counts, order, columns, indptr, indices,
             around[0] = a
             sa = starts[a]
             ca = counts[a]
-            if not fill:
-                degree = -1  # the point itself is not its own neighbour
-                for t in range(m):
-                    degree += counts[around[t]]
-                for i in range(ca):
-                    indptr[order[sa + i] + 1] = degree
-                continue
-            for i in range(ca):
-                pi = order[sa + i]
-                p = indptr[pi]
+            for s in range(sa, sa + ca):
+                p = indptr[order[s]]
                 for t in range(m):
                     b = around[t]
-                    for j in range(counts[b]):
-                        pj = order[starts[b] + j]
-                        if pj == pi:
+                    for u in range(starts[b], starts[b] + counts[b]):
+                        if u == s:
                             continue
-                        indices[p] = pj
-                        d = point_distance(points, pi, pj)
+                        indices[p] = order[u]
+                        d = point_distance(coords, s - base, u - base)
                         if lengths:
                             data[p] = max(d, floor)
-                        else:  # the length's class (255: shorter than the floor, coincident points)
-                            data[p] = _CLASS_FLOORED if d < floor else min(int(d * classes), _CLASSES - 1) + 1
+                        elif d < floor:  # the length's class (255: coincident points)
+                            data[p] = _CLASS_FLOORED
+                            floored[task] = True
+                        else:
+                            data[p] = min(int(d * classes), _CLASSES - 1) + 1
                         p += 1
+
+
+@numba.njit(cache=True)
+def _find(parent, a):  # pragma: no cover - compiled
+    """Root of ``a`` in the union-find forest ``parent``, halving the path on the way."""
+    while parent[a] != a:
+        parent[a] = parent[parent[a]]
+        a = parent[a]
+    return a
+
+
+@numba.njit(cache=True)
+def _largest_piece(keys_u, counts, forward, around_points):  # pragma: no cover - compiled
+    """Points in the largest connected piece of the octree graph of the occupied voxels
+    ``keys_u`` (``counts`` points each), found on the voxels, not on the points' edges; and
+    into ``around_points`` the points of the 27 voxels around each (itself included: a
+    point's degree plus one).
+
+    The points of a voxel are all adjacent to each other and to every point of the 26
+    voxels around, so the pieces of the point graph are the 26-connected pieces of the
+    occupied voxels, each holding the sum of its voxels' points. Union-find with path
+    halving over the voxels in key order, each joined to the occupied voxels after it:
+    the next one in its column and those of the 4 columns after its own (``forward``,
+    walked by :func:`~curvskel._kernels.cellgrid.around_walk`). A million-point sheet:
+    0.6 M voxels, 0.02-0.03 s (10 M points: 0.27 s), where the union-find over the graph's
+    14 M point edges took 0.10 s (3.5 s) and needed the edges written first. The degrees are
+    summed over the same pairs, each counted for both voxels (the count pass that walked all
+    27 voxels around each again: 0.04 s at 1 M points, 0.4-0.7 s at 10 M).
+    """
+    nv = keys_u.shape[0]
+    parent = np.arange(nv)
+    around_points[:] = counts
+    pos = np.empty(forward.shape[0], dtype=np.int64)
+    after = np.empty(3 * forward.shape[0] + 1, dtype=np.int64)
+    around_start(keys_u, 0, forward, pos)
+    for a in range(nv):
+        m = around_walk(keys_u, a, forward, pos, after)
+        if a + 1 < nv and keys_u[a + 1] == keys_u[a] + 1:
+            after[m] = a + 1
+            m += 1
+        for t in range(m):
+            around_points[a] += counts[after[t]]
+            around_points[after[t]] += counts[a]
+            ra = _find(parent, a)
+            rb = _find(parent, after[t])
+            if ra != rb:  # the lower root stays the root
+                parent[max(ra, rb)] = min(ra, rb)
+    size = np.zeros(nv, dtype=np.int64)
+    best = 0
+    for a in range(nv):
+        r = _find(parent, a)
+        size[r] += counts[a]
+        best = max(best, size[r])
+    return best
 
 
 def adjacency_voxel(points, leaf: float, *, valid=None, lengths: bool = True) -> sp.csr_matrix:
@@ -161,12 +230,40 @@ def adjacency_voxel(points, leaf: float, *, valid=None, lengths: bool = True) ->
     """
     pts = np.ascontiguousarray(as_points(points, allow_nonfinite=valid is not None))
     leaf = check_positive(leaf, "leaf")
+    idx = _valid_rows(pts, valid)
+    return _voxel_graph(pts, idx, leaf, _leaf_cells(pts, idx, leaf), lengths)
+
+
+def _valid_rows(pts, valid):
+    """The rows of the points to connect (int64): all, or those of ``valid``."""
     n = len(pts)
     if valid is not None and np.shape(valid) != (n,):
         raise ValueError(f"`valid` must have shape ({n},); got {np.shape(valid)}")
-    idx = np.arange(n) if valid is None else np.flatnonzero(np.asarray(valid, dtype=bool))
+    return np.arange(n) if valid is None else np.flatnonzero(np.asarray(valid, dtype=bool))
+
+
+@dataclass(frozen=True, eq=False)
+class _Leaves:
+    """The occupied leaves of a cloud's valid points (:func:`_leaf_cells`): the points in leaf
+    order ``point_ids`` (rows of the cloud, in its index dtype), the leaves' sorted keys ``keys_u``, where
+    their points start and how many (``starts``, ``counts``), the grid's ``dims``; the points
+    of the 27 leaves around each (``around``) and the points of the graph's largest piece
+    (``largest``), both of :func:`_largest_piece`."""
+
+    point_ids: np.ndarray
+    keys_u: np.ndarray
+    starts: np.ndarray
+    counts: np.ndarray
+    dims: np.ndarray
+    around: np.ndarray
+    largest: int
+
+
+def _leaf_cells(pts, idx, leaf):
+    """The occupied leaves (:class:`_Leaves`) of the points ``pts[idx]`` at ``leaf`` (None
+    without points); a clear error where the leaf is too small for the cloud."""
     if idx.size == 0:
-        return sp.csr_matrix((n, n))
+        return None
     cells = sort_cells(pts, idx.astype(np.int64), leaf)
     if cells is None:
         raise ValueError(
@@ -174,32 +271,53 @@ def adjacency_voxel(points, leaf: float, *, valid=None, lengths: bool = True) ->
             "use a leaf tied to the point spacing"
         )
     order, keys_u, starts, stops, dims, _ = cells
-    columns = cell_offsets(dims)[::3]  # the 9 columns of 3 voxels around a voxel
-    # rows written straight from the voxels: a counting pass, then a filling one
-    # (no list of pairs, which was the memory peak of a million-point cloud)
-    # int32 indices and row pointers whenever they fit (no int64 copies while the rows are written)
-    dtype = _index_dtype(n)
-    point_ids = idx[order].astype(dtype)
     counts = stops - starts
-    del cells, order, stops
-    indptr = np.zeros(n + 1, dtype=dtype)
-    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, np.empty(0, dtype),
-                np.empty(0, np.float32), 0.0, False, True, 0.0)
-    if int(indptr.sum(dtype=np.int64)) > np.iinfo(dtype).max:  # more edges than int32 counts
+    columns = cell_offsets(dims)[::3]
+    forward = columns[columns + 1 > 0]  # the 4 columns after the voxel's own
+    around = np.empty(len(keys_u), dtype=np.int64)
+    largest = int(_largest_piece(keys_u, counts, forward, around))
+    return _Leaves(idx[order].astype(_index_dtype(len(pts))), keys_u, starts, counts, dims, around, largest)
+
+
+def _voxel_graph(pts, idx, leaf, leaves, lengths):
+    """The graph of :func:`adjacency_voxel` on the points' ``leaves`` (:func:`_leaf_cells`)."""
+    n = len(pts)
+    if leaves is None:
+        return sp.csr_matrix((n, n))
+    keys_u, starts, counts, around_points = leaves.keys_u, leaves.starts, leaves.counts, leaves.around
+    columns = cell_offsets(leaves.dims)[::3]  # the 9 columns of 3 voxels around a voxel
+    # rows written straight from the voxels (no list of pairs, which was the memory peak of a
+    # million-point cloud), int32 indices and row pointers whenever they fit
+    dtype = _index_dtype(n)
+    if int(np.dot(counts, around_points - 1)) > np.iinfo(dtype).max:  # more edges than int32 counts
         dtype = np.int64
-        indptr = indptr.astype(np.int64)
+    point_ids = leaves.point_ids
+    indptr = np.zeros(n + 1, dtype=dtype)
+    _point_degrees(starts, counts, point_ids, around_points, indptr)
     np.cumsum(indptr, out=indptr)
     indices = np.empty(int(indptr[-1]), dtype=dtype)
     floor = _floor(MIN_EDGE_FRACTION * leaf)
-    data = np.empty(int(indptr[-1]), dtype=np.float32 if lengths else np.uint8)
     classes = _CLASSES / (_LONGEST_EDGE_LEAVES * leaf)
-    _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor, True, lengths,
-                classes)
-    if not lengths and np.any(data == _CLASS_FLOORED):  # coincident points: their floor is stored
-        data = np.empty(int(indptr[-1]), dtype=np.float32)
-        _voxel_rows(pts, keys_u, starts, counts, point_ids, columns, indptr, indices, data, floor, True, True,
-                    classes)
-    del keys_u, starts, counts, point_ids
+    # the voxels in _SLABS runs, each with a copy of the coordinates its rows read (its own
+    # points and those of the voxels around), in voxel order: a few MB, not a second cloud
+    nv = len(keys_u)
+    edges = np.linspace(0, nv, _SLABS + 1).astype(np.int64)
+    reach = (leaves.dims[1] + 1) * leaves.dims[2] + 1  # the largest key offset of the 26 around
+    lo = starts[np.searchsorted(keys_u, keys_u[edges[:-1]] - reach)]
+    hi = np.append(starts, len(point_ids))[np.searchsorted(keys_u, keys_u[edges[1:] - 1] + reach, side="right")]
+    buffer = np.empty((int(np.max(hi - lo)), 3))
+    floored = np.zeros((nv + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK, dtype=np.bool_)
+    for stored in (lengths, True):
+        data = np.empty(int(indptr[-1]), dtype=np.float32 if stored else np.uint8)
+        for k in range(_SLABS):
+            if edges[k] == edges[k + 1]:
+                continue
+            coords = buffer[:hi[k] - lo[k]]
+            _gather_rows(pts, point_ids[lo[k]:hi[k]], coords)
+            _voxel_rows(coords, lo[k], edges[k], edges[k + 1], keys_u, starts, counts, point_ids, columns,
+                        indptr, indices, data, floor, stored, classes, floored)
+        if stored or not floored.any():  # coincident points: their floor is stored
+            break
     return sp.csr_matrix((data, indices, indptr), shape=(n, n))
 
 
@@ -231,47 +349,11 @@ class ConnectedAdjacency:
     tried: list
 
 
-@numba.njit(cache=True)
-def _largest_piece(indptr, indices):  # pragma: no cover - compiled
-    """Size of the largest connected piece of a symmetric CSR graph (union-find with
-    path halving; scipy's connected_components takes 20 times longer on 14M edges)."""
-    n = indptr.shape[0] - 1
-    parent = np.arange(n)
-    for i in range(n):
-        for e in range(indptr[i], indptr[i + 1]):
-            j = indices[e]
-            if j <= i:
-                continue
-            a = i
-            while parent[a] != a:
-                parent[a] = parent[parent[a]]
-                a = parent[a]
-            b = j
-            while parent[b] != b:
-                parent[b] = parent[parent[b]]
-                b = parent[b]
-            if a != b:
-                if a < b:
-                    parent[b] = a
-                else:
-                    parent[a] = b
-    size = np.zeros(n, dtype=np.int64)
-    best = 0
-    for i in range(n):
-        a = i
-        while parent[a] != a:
-            a = parent[a]
-        size[a] += 1
-        if size[a] > best:
-            best = size[a]
-    return best
-
-
-def _largest_fraction(graph, n_valid) -> float:
-    if n_valid == 0:
-        return 0.0
-    # invalid points are isolated pieces of their own; the largest piece is valid
-    return float(_largest_piece(graph.indptr, graph.indices)) / n_valid
+def _largest_fraction(leaves, n_valid) -> float:
+    """Fraction of the ``n_valid`` valid points in the largest connected piece of the graph
+    on ``leaves`` (:func:`_leaf_cells`); invalid points are pieces of their own, never the
+    largest."""
+    return 0.0 if leaves is None else leaves.largest / n_valid
 
 
 def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CONNECTED_FRACTION,
@@ -307,24 +389,30 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
     the points and the step joined pieces (the largest grew by at least
     ``LEAF_STEP_GAIN``, or reached ``fraction``); a cloud of truly separate
     surfaces keeps its first leaf. Only clouds that need it pay for the wider
-    leaf, whose graph ring (and so the height smoothing) is wider too.
+    leaf, whose graph ring (and so the height smoothing) is wider too. A leaf's
+    largest piece is found on its occupied leaves alone (the points of a leaf
+    are all adjacent, so the pieces of the graph are those of the 26-connected
+    leaves), and only the chosen leaf's edges are written.
     """
-    pts = as_points(points, allow_nonfinite=valid is not None)
+    pts = np.ascontiguousarray(as_points(points, allow_nonfinite=valid is not None))
     leaf = check_positive(leaf, "leaf")
-    n_valid = len(pts) if valid is None else int(np.count_nonzero(valid))
-    graph = adjacency_voxel(pts, leaf, valid=valid, lengths=lengths)
-    best = (graph, leaf, _largest_fraction(graph, n_valid))
+    idx = _valid_rows(pts, valid)
+    # each leaf's pieces come from its voxels alone: only the chosen leaf's edges are written
+    leaves = _leaf_cells(pts, idx, leaf)
+    best = (leaves, leaf, _largest_fraction(leaves, idx.size))
     tried = [(leaf, best[2])]
     step = leaf
     while best[2] < fraction and step * np.sqrt(2.0) <= max_growth * leaf * (1 + 1e-12):
         step *= np.sqrt(2.0)
-        g = adjacency_voxel(pts, step, valid=valid, lengths=lengths)
-        f = _largest_fraction(g, n_valid)
+        leaves = _leaf_cells(pts, idx, step)
+        f = _largest_fraction(leaves, idx.size)
         tried.append((step, f))
         if f < min(LEAF_STEP_GAIN * best[2], fraction):
             break  # the pieces stay apart: separate surfaces, not a sparse sampling
-        best = (g, step, f)
-    return ConnectedAdjacency(best[0], float(best[1]), best[2], tried)
+        best = (leaves, step, f)
+    del leaves
+    graph = _voxel_graph(pts, idx, best[1], best[0], lengths)
+    return ConnectedAdjacency(graph, float(best[1]), best[2], tried)
 
 
 #: The 8 pixel neighbours in increasing index order (so CSR rows come out sorted), with their step lengths.
