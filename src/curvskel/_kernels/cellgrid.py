@@ -417,13 +417,14 @@ def _take_rows(points, rows, out):  # pragma: no cover - compiled
             out[i, a] = points[r, a]
 
 
-def take_rows(points, rows):
-    """``points[rows]`` of a 2-D float64 array, as a new C-contiguous array: the cell order's
-    copy of the points every grid reads. numpy's fancy indexing of rows goes through its
-    general iterator on one core (a million rows in cell order: 0.16 s); this is a parallel
-    copy (0.03 s)."""
+def take_rows(points, rows, out=None):
+    """``points[rows]`` of a 2-D float64 array, as a new C-contiguous array (or into ``out``,
+    float64, ``len(rows)`` rows): the cell order's copy of the points every grid reads.
+    numpy's fancy indexing of rows goes through its general iterator on one core (a million
+    rows in cell order: 0.16 s); this is a parallel copy (0.03 s)."""
     rows = np.asarray(rows, dtype=np.int64)
-    out = np.empty((len(rows), points.shape[1]), dtype=np.float64)
+    if out is None:
+        out = np.empty((len(rows), points.shape[1]), dtype=np.float64)
     _take_rows(np.asarray(points, dtype=np.float64), rows, out)
     return out
 

@@ -19,7 +19,14 @@ import numba
 import numpy as np
 import scipy.sparse as sp
 
-from .._kernels.cellgrid import _index_dtype, around_start, around_walk, cell_offsets, sort_cells
+from .._kernels.cellgrid import (
+    _index_dtype,
+    around_start,
+    around_walk,
+    cell_offsets,
+    sort_cells,
+    take_rows,
+)
 from .._kernels.graph import point_distance
 from .._kernels.stats import median
 from .._validation import as_points, check_positive, check_shape, finite_rows
@@ -55,14 +62,6 @@ _VOXEL_CHUNK = 256
 #: ... and runs of voxels written one after the other, each with its own copy of the
 #: coordinates it reads (in voxel order: an eighth of the cloud's and a margin, not all).
 _SLABS = 8
-
-
-@numba.njit(parallel=True, cache=True)
-def _gather_rows(points, rows, out):  # pragma: no cover - compiled
-    """``out[s] = points[rows[s]]``, in parallel."""
-    for s in numba.prange(rows.shape[0]):
-        for a in range(3):
-            out[s, a] = points[rows[s], a]
 
 
 @numba.njit(parallel=True, cache=True)
@@ -313,7 +312,7 @@ def _voxel_graph(pts, idx, leaf, leaves, lengths):
             if edges[k] == edges[k + 1]:
                 continue
             coords = buffer[:hi[k] - lo[k]]
-            _gather_rows(pts, point_ids[lo[k]:hi[k]], coords)
+            take_rows(pts, point_ids[lo[k]:hi[k]], out=coords)
             _voxel_rows(coords, lo[k], edges[k], edges[k + 1], keys_u, starts, counts, point_ids, columns,
                         indptr, indices, data, floor, stored, classes, floored)
         if stored or not floored.any():  # coincident points: their floor is stored
