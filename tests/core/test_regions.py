@@ -499,3 +499,34 @@ def test_a_curved_reference_that_would_extrapolate_is_no_reference():
     assert _extrapolates(kept, pts, far, sigma)
     assert _local_reference(pts, plane, sigma, far).quadric is None
 
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_mask_components_number_pieces_as_scipy_does(seed):
+    """The compiled pieces of a graph restricted to a mask are scipy's connected components of
+    the induced subgraph (stored zeros removed), label for label: the same numbering, in the
+    order of each piece's smallest point, which breaks ties between equal peaks in grow_regions."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    from curvskel._kernels.graph import mask_components
+
+    rng = np.random.default_rng(seed)
+    n = 3000
+    rows = rng.integers(0, n, 4000)
+    cols = np.clip(rows + rng.integers(-40, 41, 4000), 0, n - 1)  # local edges: many pieces
+    w = rng.integers(1, 4, 4000).astype(np.float32)
+    a = sp.coo_matrix((w, (rows, cols)), shape=(n, n)).tocsr()
+    a = (a + a.T).tocsr()
+    a.data[a.data <= 1] = 0  # stored zeros (symmetric, as the values are): no edges
+    assert (a.data == 0).any()
+    mask = rng.random(n) > 0.3
+    labels = np.empty(n, dtype=np.int32)
+    count = mask_components(a.indptr, a.indices, a.data, mask, labels)
+    idx = np.flatnonzero(mask)
+    sub = a[idx][:, idx]
+    sub.eliminate_zeros()
+    want_count, want = connected_components(sub, directed=False)
+    assert count == want_count
+    np.testing.assert_array_equal(labels[idx], want)
+    assert (labels[~mask] == -1).all()

@@ -28,7 +28,7 @@ from scipy.sparse.csgraph import connected_components
 from .cellgrid import _index_dtype
 from .stats import median, order_statistic
 
-__all__ = ["Smoother", "induced_subgraph", "largest_component", "bounded_dijkstra", "component_of",
+__all__ = ["Smoother", "induced_subgraph", "largest_component", "bounded_dijkstra", "component_of", "mask_components",
            "grow_mask", "any_edge_into", "on_boundary", "flood_basins", "edge_length", "point_distance", "length_points",
            "NO_POINTS", "edge_median", "STORED", "FLOAT32", "STRUCTURE"]
 
@@ -274,6 +274,35 @@ def bounded_dijkstra(indptr, indices, weights, points, mode, sources, limit, dis
                 else:
                     keys[where[j]] = nd
                     _sift_up(keys, nodes, where, where[j])
+
+
+@numba.njit(cache=True)
+def mask_components(indptr, indices, data, mask, labels):  # pragma: no cover - compiled
+    """Connected pieces of a symmetric graph restricted to ``mask`` (edges of non-zero weight),
+    as ``labels`` (-1 off the mask), numbered as ``scipy.sparse.csgraph.connected_components``
+    numbers them: in the order of each piece's smallest point. Returns their number."""
+    n = indptr.shape[0] - 1
+    queue = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        labels[i] = -1
+    count = 0
+    for start in range(n):
+        if not mask[start] or labels[start] >= 0:
+            continue
+        labels[start] = count
+        queue[0] = start
+        head, tail = 0, 1
+        while head < tail:
+            i = queue[head]
+            head += 1
+            for e in range(indptr[i], indptr[i + 1]):
+                j = indices[e]
+                if mask[j] and labels[j] < 0 and data[e] != 0:
+                    labels[j] = count
+                    queue[tail] = j
+                    tail += 1
+        count += 1
+    return count
 
 
 @numba.njit(cache=True)

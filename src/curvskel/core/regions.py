@@ -11,9 +11,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from scipy.sparse.csgraph import connected_components
 
-from .._kernels.graph import Smoother, edge_median, induced_subgraph, largest_component, on_boundary
+from .._kernels.graph import Smoother, edge_median, largest_component, mask_components, on_boundary
 from .._kernels.stats import MAD_TO_SIGMA, median
 from .._validation import check_positive, check_positive_int, finite_rows
 from .footprint import (  # noqa: F401 - the constants are part of this module's interface
@@ -172,9 +171,10 @@ def grow_regions(curvature, adjacency, *, seed_threshold: float, boundary_thresh
     idx = np.flatnonzero(grow)
     if idx.size == 0:
         return labels
-    sub = induced_subgraph(adjacency, idx)
-    sub.eliminate_zeros()  # csgraph counts stored zeros as edges; here only non-zeros are
-    _, comp = connected_components(sub, directed=False)
+    a = adjacency if sp.isspmatrix_csr(adjacency) else sp.csr_matrix(adjacency)
+    pieces = np.empty(n, dtype=np.int32)  # (stored zeros are no edges)
+    mask_components(a.indptr, a.indices, a.data, grow, pieces)
+    comp = pieces[idx]
     has_seed = np.zeros(comp.max() + 1, dtype=bool)
     peak = np.full(comp.max() + 1, -np.inf)
     cs = c[idx]
@@ -568,13 +568,14 @@ def _displacement_candidates(candidates, hs, ok, graph, min_points):
         return candidates
     out = candidates.copy()
     next_label = int(candidates.max()) + 1 if candidates.size else 0
+    pieces = np.empty(len(hs), dtype=np.int32)
     for sign in (-1, 1):
         mask = ok & (sign * (hs - med) >= DISPLACEMENT_SEED_SIGMAS * sigma)
         idx = np.flatnonzero(mask)
         if idx.size < min_points:
             continue
-        sub = induced_subgraph(graph, idx)
-        _, comp = connected_components(sub, directed=False)
+        mask_components(graph.indptr, graph.indices, graph.data, mask, pieces)
+        comp = pieces[idx]
         for k in np.flatnonzero(np.bincount(comp) >= min_points):
             members = idx[comp == k]
             if (out[members] >= 0).any():
