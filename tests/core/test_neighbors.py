@@ -470,11 +470,12 @@ def test_degenerate_cell_grid_falls_back_to_kdtree():
 
 
 
-@pytest.mark.parametrize("edge", [0.05, 0.3, 2.0])
+@pytest.mark.parametrize("edge", [0.05, 0.3, 2.0, 1e-5])
 def test_sort_cells_groups_points_by_their_numpy_cell(edge):
     """The compiled cell keys equal the plain numpy formula (floor of the offset from the lowest
     corner, cells numbered from 1), at a survey offset and on a subset; each cell's run holds
-    exactly the points with its key, in input order within the cell."""
+    exactly the points with its key, in input order within the cell (numpy's stable argsort:
+    the radix sort of keys below 2**44, the quicksort of wider ones, here edge 1e-5)."""
     from curvskel._kernels.cellgrid import sort_cells
 
     rng = np.random.default_rng(3)
@@ -486,6 +487,7 @@ def test_sort_cells_groups_points_by_their_numpy_cell(edge):
     cell = np.floor((sub - sub.min(axis=0)) / edge).astype(np.int64) + 1
     np.testing.assert_array_equal(dims, cell.max(axis=0) + 2)
     keys = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
+    assert (int(keys.max()).bit_length() > 44) == (edge < 1e-3)  # both sorts are exercised
     np.testing.assert_array_equal(order, np.argsort(keys, kind="stable"))
     np.testing.assert_array_equal(keys_u, np.unique(keys))
     for c in range(len(keys_u)):

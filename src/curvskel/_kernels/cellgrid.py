@@ -343,6 +343,41 @@ def _keys(points, idx, lo, edge, d1, d2, out):  # pragma: no cover - compiled
         out[s] = (c0 * d1 + c1) * d2 + c2
 
 
+#: Digits of the radix sort of cell keys, and the widest keys it sorts (4 passes); wider keys
+#: (a grid of more than 2**44 cells) take numpy's quicksort and :func:`_sort_runs`.
+_RADIX_DIGIT = 11
+_RADIX_BITS = 44
+
+
+@numba.njit(cache=True)
+def _radix_order(keys, bits):  # pragma: no cover - compiled
+    """The stable argsort of the non-negative ``keys`` (below ``2**bits``; overwritten) and the
+    sorted keys: a least-significant-digit radix sort, ``_RADIX_DIGIT`` bits a pass (a
+    million keys of 18 bits: 0.02 s, where numpy's quicksort alone takes 0.04 s)."""
+    n = keys.shape[0]
+    order = np.arange(n)
+    order_next = np.empty(n, dtype=np.int64)
+    keys_next = np.empty(n, dtype=np.int64)
+    size = 1 << _RADIX_DIGIT
+    shift = 0
+    while shift < bits:
+        count = np.zeros(size + 1, dtype=np.int64)
+        for i in range(n):
+            count[((keys[i] >> shift) & (size - 1)) + 1] += 1
+        for d in range(size):
+            count[d + 1] += count[d]
+        for i in range(n):
+            d = (keys[i] >> shift) & (size - 1)
+            p = count[d]
+            count[d] = p + 1
+            order_next[p] = order[i]
+            keys_next[p] = keys[i]
+        order, order_next = order_next, order
+        keys, keys_next = keys_next, keys
+        shift += _RADIX_DIGIT
+    return order, keys
+
+
 @numba.njit(cache=True)
 def _sort_runs(order, first):  # pragma: no cover - compiled
     """Sort ``order`` (distinct indices) within each run ``first[i - 1]:first[i]`` (from 0, to
@@ -390,13 +425,18 @@ def sort_cells(points, idx, edge, *, anchored: bool = True):
     dims = top.astype(np.int64) + 3
     keys = np.empty(len(idx), dtype=np.int64)
     _keys(points, idx, lo, float(edge), dims[1], dims[2], keys)
-    # numpy's (vectorised) quicksort, then each cell's points put back in index order: the
-    # stable sort's result at less than half its time (a million keys: 0.05 s, not 0.11 s)
-    order = np.argsort(keys, kind="quicksort")
-    keys_sorted = keys[order]
-    del keys
-    first = np.flatnonzero(keys_sorted[1:] != keys_sorted[:-1]) + 1
-    _sort_runs(order, first)
+    bits = int(keys.max()).bit_length() if len(keys) else 0
+    if bits <= _RADIX_BITS:  # keys of a few digits (a grid of up to 2**44 cells): a radix sort
+        order, keys_sorted = _radix_order(keys, bits)
+        del keys
+        first = np.flatnonzero(keys_sorted[1:] != keys_sorted[:-1]) + 1
+    else:
+        # numpy's (vectorised) quicksort, then each cell's points put back in index order
+        order = np.argsort(keys, kind="quicksort")
+        keys_sorted = keys[order]
+        del keys
+        first = np.flatnonzero(keys_sorted[1:] != keys_sorted[:-1]) + 1
+        _sort_runs(order, first)
     starts = np.concatenate([[0], first]).astype(np.int64)
     stops = np.concatenate([first, [len(keys_sorted)]]).astype(np.int64)
     return order, keys_sorted[starts], starts, stops, dims, lo
