@@ -314,22 +314,37 @@ class RadiusCells:
         return evals, normals, counts
 
 
-@numba.njit(cache=True)
+@numba.njit(parallel=True, cache=True)
 def _extent(points, idx, edge):  # pragma: no cover - compiled
     """Lowest and highest corners of ``points[idx]`` and the largest cell number
-    ``floor((p - lo) / edge)`` per axis."""
+    ``floor((p - lo) / edge)`` per axis (minima and maxima: exact in any order, so taken
+    in parallel blocks)."""
+    n = idx.shape[0]
+    n_blocks = min(64, n)
+    los = np.empty((n_blocks, 3))
+    his = np.empty((n_blocks, 3))
+    tops = np.zeros((n_blocks, 3))
+    for b in numba.prange(n_blocks):
+        first, last = b * n // n_blocks, (b + 1) * n // n_blocks
+        for a in range(3):
+            los[b, a] = his[b, a] = points[idx[first], a]
+        for t in range(first, last):
+            for a in range(3):
+                los[b, a] = min(los[b, a], points[idx[t], a])
+                his[b, a] = max(his[b, a], points[idx[t], a])
     lo = np.empty(3)
     hi = np.empty(3)
+    for a in range(3):
+        lo[a] = los[:, a].min()
+        hi[a] = his[:, a].max()
+    for b in numba.prange(n_blocks):
+        first, last = b * n // n_blocks, (b + 1) * n // n_blocks
+        for t in range(first, last):
+            for a in range(3):
+                tops[b, a] = max(tops[b, a], np.floor((points[idx[t], a] - lo[a]) / edge))
     top = np.zeros(3)
     for a in range(3):
-        lo[a] = hi[a] = points[idx[0], a]
-    for i in idx:
-        for a in range(3):
-            lo[a] = min(lo[a], points[i, a])
-            hi[a] = max(hi[a], points[i, a])
-    for i in idx:
-        for a in range(3):
-            top[a] = max(top[a], np.floor((points[i, a] - lo[a]) / edge))
+        top[a] = tops[:, a].max()
     return lo, hi, top
 
 
