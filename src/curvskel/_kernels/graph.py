@@ -29,7 +29,7 @@ from .cellgrid import _index_dtype
 from .stats import median, order_statistic
 
 __all__ = ["Smoother", "induced_subgraph", "largest_component", "bounded_dijkstra", "component_of", "mask_components",
-           "grow_mask", "any_edge_into", "on_boundary", "flood_basins", "edge_length", "point_distance", "length_points",
+           "grow_mask", "any_edge_into", "on_boundary", "flood_basins", "edge_length", "point_distance", "squared_distance", "length_points",
            "NO_POINTS", "edge_median", "STORED", "FLOAT32", "STRUCTURE"]
 
 #: The ``points`` of a kernel that reads the stored weights as they are.
@@ -42,13 +42,20 @@ STORED, FLOAT32, STRUCTURE = 0, 1, 2
 
 
 @numba.njit(cache=True, inline="always")
-def point_distance(points, i, j):  # pragma: no cover - compiled
-    """The distance of points ``i`` and ``j``, summed in one fixed order: the one expression
-    of an edge's length, where a graph is built and where its lengths are taken again."""
+def squared_distance(points, i, j):  # pragma: no cover - compiled
+    """The squared distance of points ``i`` and ``j``, summed in one fixed order (the same
+    value either way round: a difference and its negation square alike)."""
     dx = points[i, 0] - points[j, 0]
     dy = points[i, 1] - points[j, 1]
     dz = points[i, 2] - points[j, 2]
-    return np.sqrt(dx * dx + dy * dy + dz * dz)
+    return dx * dx + dy * dy + dz * dz
+
+
+@numba.njit(cache=True, inline="always")
+def point_distance(points, i, j):  # pragma: no cover - compiled
+    """The distance of points ``i`` and ``j``: the one expression of an edge's length, where a
+    graph is built and where its lengths are taken again."""
+    return np.sqrt(squared_distance(points, i, j))
 
 
 @numba.njit(cache=True, inline="always")

@@ -28,6 +28,7 @@ import numpy as np
 
 from .cellgrid import _extent, cell_candidates, cell_offsets, sort_cells, take_rows
 from .eigen import eig3_moments
+from .graph import squared_distance
 
 __all__ = ["KnnGrid", "KnnMoments", "farthest", "knn_grid", "knn_query", "knn_rows"]
 
@@ -213,13 +214,7 @@ def farthest(points, indptr, indices, rows, last, out):  # pragma: no cover - co
         if last.shape[0] > 0 and last[i] and indptr[i + 1] > first:
             first = indptr[i + 1] - 1
         for j in range(first, indptr[i + 1]):
-            q = indices[j]
-            dx = points[q, 0] - points[i, 0]
-            dy = points[q, 1] - points[i, 1]
-            dz = points[q, 2] - points[i, 2]
-            d = dx * dx + dy * dy + dz * dz
-            if d > best:
-                best = d
+            best = max(best, squared_distance(points, indices[j], i))
         out[i] = np.sqrt(best)
 
 

@@ -28,6 +28,7 @@ import numba
 import numpy as np
 
 from .eigen import NO_MOMENTS, add_centred, eig3_moments
+from .graph import squared_distance
 
 #: Statistics per pixel: count, mean (3), centred second moments (xx, xy, xz, yy, yz, zz).
 _NSTAT = 10
@@ -271,12 +272,7 @@ def window_radii(points, valid, h, w, half, rows, out):  # pragma: no cover - co
             for cc in range(max(0, c - half), min(w, c + half + 1)):
                 j = rr * w + cc
                 if valid[j]:
-                    dx = points[j, 0] - points[i, 0]
-                    dy = points[j, 1] - points[i, 1]
-                    dz = points[j, 2] - points[i, 2]
-                    d = dx * dx + dy * dy + dz * dz
-                    if d > best:
-                        best = d
+                    best = max(best, squared_distance(points, j, i))
         out[i] = np.sqrt(best)
 
 
