@@ -434,8 +434,9 @@ class Smoother:
         """``mask`` grown by ``passes`` graph steps (a new boolean array)."""
         mask = np.array(mask, dtype=bool)
         n = mask.size
-        grow_mask(self.graph.indptr, self.graph.indices, mask, self.passes, np.empty(n, dtype=np.int64),
-                   np.empty(n, dtype=np.int64))
+        dtype = _index_dtype(n)  # the scratch fronts: int32 whenever the points' numbers fit
+        grow_mask(self.graph.indptr, self.graph.indices, mask, self.passes, np.empty(n, dtype=dtype),
+                  np.empty(n, dtype=dtype))
         return mask
 
     def distances(self, sources, limit):
@@ -448,7 +449,7 @@ class Smoother:
 
     def component(self, mask, start):
         """Sorted points of ``mask`` connected to ``start`` within it (empty if ``start`` is not in it)."""
-        queue = np.empty(mask.size, dtype=np.int64)
+        queue = np.empty(np.count_nonzero(mask), dtype=np.int64)  # the piece is within the mask
         m = component_of(self.graph.indptr, self.graph.indices, mask, int(start), self._seen, queue)
         return np.sort(queue[:m])
 

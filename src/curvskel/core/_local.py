@@ -28,6 +28,20 @@ class LocalValues:
         self.index = np.asarray(index, dtype=np.int64)
         self.values = np.asarray(full, dtype=np.float64)[self.index] * sign
 
+    @classmethod
+    def of(cls, values, index, size: int, sign: float = 1.0) -> LocalValues:
+        """The per-point array of ``size`` points that is ``values`` on the sorted points
+        ``index`` (``values * sign``), NaN elsewhere, built without the full-size array."""
+        out = cls.__new__(cls)
+        out.size = int(size)
+        out.index = np.asarray(index, dtype=np.int64)
+        out.values = np.asarray(values, dtype=np.float64) * sign
+        return out
+
+    def signed(self, sign: float) -> LocalValues:
+        """The same points with their values times ``sign``."""
+        return LocalValues.of(self.values, self.index, self.size, sign)
+
     @property
     def shape(self) -> tuple[int]:
         return (self.size,)

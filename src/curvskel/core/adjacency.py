@@ -230,7 +230,7 @@ def adjacency_voxel(points, leaf: float, *, valid=None, lengths: bool = True) ->
     pts = np.ascontiguousarray(as_points(points, allow_nonfinite=valid is not None))
     leaf = check_positive(leaf, "leaf")
     idx = _valid_rows(pts, valid)
-    return _voxel_graph(pts, idx, leaf, _leaf_cells(pts, idx, leaf), lengths)
+    return _voxel_graph(pts, leaf, _leaf_cells(pts, idx, leaf), lengths)
 
 
 def _valid_rows(pts, valid):
@@ -270,15 +270,18 @@ def _leaf_cells(pts, idx, leaf):
             "use a leaf tied to the point spacing"
         )
     order, keys_u, starts, stops, dims, _ = cells
-    counts = stops - starts
+    dtype = _index_dtype(len(pts))  # per voxel: where its points start, how many, how many around
+    counts = (stops - starts).astype(dtype)
+    starts = starts.astype(dtype)
+    del stops
     columns = cell_offsets(dims)[::3]
     forward = columns[columns + 1 > 0]  # the 4 columns after the voxel's own
-    around = np.empty(len(keys_u), dtype=np.int64)
+    around = np.empty(len(keys_u), dtype=dtype)
     largest = int(_largest_piece(keys_u, counts, forward, around))
-    return _Leaves(idx[order].astype(_index_dtype(len(pts))), keys_u, starts, counts, dims, around, largest)
+    return _Leaves(idx[order].astype(dtype), keys_u, starts, counts, dims, around, largest)
 
 
-def _voxel_graph(pts, idx, leaf, leaves, lengths):
+def _voxel_graph(pts, leaf, leaves, lengths):
     """The graph of :func:`adjacency_voxel` on the points' ``leaves`` (:func:`_leaf_cells`)."""
     n = len(pts)
     if leaves is None:
@@ -288,7 +291,7 @@ def _voxel_graph(pts, idx, leaf, leaves, lengths):
     # rows written straight from the voxels (no list of pairs, which was the memory peak of a
     # million-point cloud), int32 indices and row pointers whenever they fit
     dtype = _index_dtype(n)
-    if int(np.dot(counts, around_points - 1)) > np.iinfo(dtype).max:  # more edges than int32 counts
+    if int(np.dot(counts.astype(np.int64), around_points - 1)) > np.iinfo(dtype).max:  # more edges than int32 counts
         dtype = np.int64
     point_ids = leaves.point_ids
     indptr = np.zeros(n + 1, dtype=dtype)
@@ -303,7 +306,8 @@ def _voxel_graph(pts, idx, leaf, leaves, lengths):
     edges = np.linspace(0, nv, _SLABS + 1).astype(np.int64)
     reach = (leaves.dims[1] + 1) * leaves.dims[2] + 1  # the largest key offset of the 26 around
     lo = starts[np.searchsorted(keys_u, keys_u[edges[:-1]] - reach)]
-    hi = np.append(starts, len(point_ids))[np.searchsorted(keys_u, keys_u[edges[1:] - 1] + reach, side="right")]
+    ends = np.searchsorted(keys_u, keys_u[edges[1:] - 1] + reach, side="right")  # the first voxel past each run's reach
+    hi = np.where(ends < nv, starts[np.minimum(ends, nv - 1)], len(point_ids))
     buffer = np.empty((int(np.max(hi - lo)), 3))
     floored = np.zeros((nv + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK, dtype=np.bool_)
     for stored in (lengths, True):
@@ -409,8 +413,8 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
         if f < min(LEAF_STEP_GAIN * best[2], fraction):
             break  # the pieces stay apart: separate surfaces, not a sparse sampling
         best = (leaves, step, f)
-    del leaves
-    graph = _voxel_graph(pts, idx, best[1], best[0], lengths)
+    del leaves, idx  # the graph is written from the chosen leaf's voxels alone
+    graph = _voxel_graph(pts, best[1], best[0], lengths)
     return ConnectedAdjacency(graph, float(best[1]), best[2], tried)
 
 

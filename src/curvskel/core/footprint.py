@@ -302,8 +302,8 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
     if heights is None and foot.size >= 2 * _MIN_RIM_POINTS:
         depth = _bottom_depth(pts[foot], h[foot], plane, sign, depth)
     if surface.smoothed is None:  # heights NaN off `local`: kept there only, not as full-size arrays
-        return Footprint(foot, plane, sign, depth, noise, LocalValues(hs, local, sign), LocalValues(h, local),
-                         4.0 * noise_s, rim, LocalValues(hs_edge, local, sign), floor)
+        return Footprint(foot, plane, sign, depth, noise, hs.signed(sign), h, 4.0 * noise_s, rim,
+                         hs_edge.signed(sign), floor)
     return Footprint(foot, plane, sign, depth, noise, sign * hs, h, 4.0 * noise_s, rim, sign * hs_edge, floor)
 
 
@@ -356,11 +356,10 @@ def _smoothed_heights(surface: Surface, plane, inner_mask, area, rim):
     passes = None
     if surface.smoothed is None:
         local = np.flatnonzero(ring_mean.expand(near) & ok)
-        h = np.full(n, np.nan)
-        h[local] = plane.height(pts[local]) if heights is None else heights[local]
-        passes = ring_mean.local_passes(h[local], local)
-        hs = np.full(n, np.nan)
-        hs[local] = passes[-1] if passes else h[local]
+        h_local = plane.height(pts[local]) if heights is None else heights[local]
+        passes = ring_mean.local_passes(h_local, local)
+        h = LocalValues.of(h_local, local, n)
+        hs = LocalValues.of(passes[-1] if passes else h_local, local, n)
     else:
         local = np.flatnonzero(near & ok)  # the points read below
         h, hs = heights, surface.smoothed
@@ -426,8 +425,7 @@ def _edge_heights(surface: Surface, passes, local, rim, depth, noise, noise_s, h
             rim_p = p[np.searchsorted(local, rim)]
             noise_p = MAD_TO_SIGMA * median(np.abs(rim_p - median(rim_p)))
             if 3.0 * noise_p <= need:
-                hs_edge = np.full(len(surface.points), np.nan)
-                hs_edge[local] = p
+                hs_edge = LocalValues.of(p, local, len(surface.points))
                 noise_edge = noise_p
                 break
     return hs_edge, noise_edge

@@ -44,7 +44,7 @@ def split_lobes(footprint: Footprint, points, graph, *, min_points: int,
         Smallest lobe, in points.
     fraction : float, optional
         A lobe's edge is at this fraction of its own depth (the footprint's rule).
-    claimed : (N,) ndarray of int64, optional
+    claimed : (N,) ndarray of int, optional
         Points of other deformations (>= 0), never given to a lobe.
 
     Returns
@@ -75,7 +75,7 @@ def split_lobes(footprint: Footprint, points, graph, *, min_points: int,
     depths = [_lobe_depth(footprint, part, pts, graph) for part in parts]
     taus = [max(fraction * abs(d), footprint.edge_floor) for d in depths]
     if claimed is None:
-        claimed = np.full(graph.shape[0], -1, dtype=np.int64)
+        claimed = np.full(graph.shape[0], -1, dtype=np.int32)
     parts = _lobe_fringes(parts, taus, footprint.edge_displacement, graph, pts, claimed)
     return [replace(footprint, indices=part, depth=depth) for part, depth in zip(parts, depths, strict=True)]
 

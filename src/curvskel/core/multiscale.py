@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels.cellgrid import sort_cells, take_rows
+from .._kernels.cellgrid import _index_dtype, sort_cells, take_rows
 from ._defaults import HISTOGRAM_BINS
 from .curvature import compute_curvature
 from .neighbors import neighbors_radius, neighbors_window
@@ -55,11 +55,16 @@ class CurvatureScale:
     radius : float
         Neighbourhood radius, in cloud units (for a pixel window, the radius
         the window spans at the frame's typical depth).
-    curvature : (N,) ndarray of float64
-        Per point of the cloud: the curvature of the thinned cloud's point
-        that stands for it (its voxel's, or its nearest kept pixel's); NaN
-        where invalid, undefined, or where that neighbourhood is cut by the
-        border of the data (``MIN_SPREAD_FRACTION``).
+    values : (M,) ndarray of float64
+        The thinned cloud's curvature, one value per thinned point (per pixel
+        of the decimated grid): NaN where undefined or where the
+        neighbourhood is cut by the border of the data (``MIN_SPREAD_FRACTION``).
+    owner : (N,) ndarray of int
+        Per point of the cloud, the thinned point that stands for it (its
+        voxel's, or its nearest kept pixel's), as a position in ``values``;
+        -1 where the point is invalid. Together with ``values`` this is
+        :attr:`curvature` in half its memory (int32 where it fits, one
+        array per scale instead of a float64 one).
     seed_threshold, boundary_threshold : float
         Hysteresis thresholds of this scale
         (:func:`curvskel.core.threshold.hysteresis_thresholds` of its own curvature).
@@ -77,7 +82,8 @@ class CurvatureScale:
     """
 
     radius: float
-    curvature: NDArray[np.float64]
+    values: NDArray[np.float64]
+    owner: NDArray[np.integer]
     seed_threshold: float
     boundary_threshold: float
     median: float
@@ -85,6 +91,15 @@ class CurvatureScale:
     step: float
     n_points: int
     spread: float = float("nan")
+
+    @property
+    def curvature(self) -> NDArray[np.float64]:
+        """(N,) float64: per point of the cloud, the curvature of the thinned point that stands
+        for it (``values[owner]``), NaN where invalid; built on each access."""
+        owner = self.owner
+        if self.values.size == 0:
+            return np.full(owner.shape, np.nan)
+        return np.where(owner >= 0, self.values[np.maximum(owner, 0)], np.nan)
 
     def to_dict(self) -> dict:
         return {"radius": self.radius, "seed": self.seed_threshold, "boundary": self.boundary_threshold,
@@ -219,8 +234,8 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
             # every pixel takes the curvature of the nearest kept pixel
             rows = np.minimum((np.arange(h) + step // 2) // step, hs - 1)
             cols = np.minimum((np.arange(w) + step // 2) // step, ws - 1)
-            c = field_c.reshape(hs, ws)[rows[:, None], cols[None, :]].reshape(-1)
-            c = np.where(valid, c, np.nan)
+            owner_of = np.where(valid, (rows[:, None] * ws + cols[None, :]).reshape(-1), -1)
+            values, owner_of = field_c, owner_of.astype(_index_dtype(field_c.size))
             sub_c = field_c[sub.valid]
             thinned, n_sub = float(step), sub.n_valid
         else:
@@ -235,17 +250,18 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
             nb = neighbors_radius(sub_pts, r)
             field = compute_curvature(sub_pts, nb, direction=direction)
             sub_c, typical = _whole(field, np.ones(len(sub_pts), dtype=bool), typical)
-            c = np.full(n, np.nan)
-            c[vidx] = sub_c[owner]
+            values = sub_c
+            owner_of = np.full(n, -1, dtype=_index_dtype(sub_c.size))
+            owner_of[vidx] = owner
             thinned, n_sub = cell, int(reps.size)
         if frozen is not None:  # the survey's decisions, on this part of it
             f = frozen[j - 1]
-            out.append(CurvatureScale(r, c, f.seed_threshold, f.boundary_threshold, f.median, f.sigma,
+            out.append(CurvatureScale(r, values, owner_of, f.seed_threshold, f.boundary_threshold, f.median, f.sigma,
                                       thinned, f.n_points, f.spread))
             continue
         if not np.isfinite(sub_c).any():
             break
         rule = hysteresis_thresholds(sub_c, bins=bins)
-        out.append(CurvatureScale(r, c, rule["seed"], rule["boundary"], rule["median"], rule["sigma"],
+        out.append(CurvatureScale(r, values, owner_of, rule["seed"], rule["boundary"], rule["median"], rule["sigma"],
                                   thinned, n_sub, typical))
     return out

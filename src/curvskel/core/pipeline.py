@@ -305,7 +305,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
                                   radius=local.reach, valid=valid, up=plane.normal,
                                   footprint_fraction=footprint_fraction, min_points=min_points,
                                   min_depth=min_depth, displacement=displacement, scales=scales, noise=local.noise,
-                                  survey=None if plan is None else plan.region_numbers())
+                                  survey=(plan.region_numbers() if plan is not None else
+                                          {"median": rule["median"], "sigma": rule["sigma"]}))
         # lines 26-30 and §4.1: the curvature skeleton of each region, and its description
         with _timed(timings, "skeleton_and_describe"):
             deformations, region_labels, boundary_mask = _deformations(cloud, c, graph, search, field_, nb,

@@ -267,12 +267,15 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         Default :func:`~curvskel.core.footprint.measure_footprint`; give
         another to change the footprint rule and keep the search.
     survey : mapping, optional
-        The whole-cloud numbers of a survey these points are a part of
-        (:meth:`curvskel.core.plan.SurveyPlan.region_numbers`): ``median`` and
-        ``sigma`` of the first scale's curvature (the candidates'
-        significance), ``edge`` (the median graph edge) and ``n_valid`` (the
-        valid points, against each coarser scale's ``n_points``). Default:
-        measured on these points.
+        Numbers known beforehand: the whole-cloud numbers of a survey these
+        points are a part of (:meth:`curvskel.core.plan.SurveyPlan.region_numbers`),
+        or the curvature's ``median`` and ``sigma`` its thresholds were taken
+        from (:func:`~curvskel.core.threshold.hysteresis_thresholds`, which
+        :func:`~curvskel.core.pipeline.analyze` passes). Keys, each optional:
+        ``median`` and ``sigma`` of the first scale's curvature (the
+        candidates' significance), ``edge`` (the median graph edge) and
+        ``n_valid`` (the valid points, against each coarser scale's
+        ``n_points``). Default: measured on these points.
 
     Returns
     -------
@@ -385,18 +388,20 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
 
 
 def _queue(c, candidates, n_curv, radius, scales, graph, min_points, n_ok, median_c=None, sigma=None):
-    """Every scale's candidates, ``(significance, members, radius, curvature, smallest)``,
+    """Every scale's candidates, ``(significance, members, radius, member curvature, smallest)``,
     the most significant first; the displacement's candidates (NaN) after the curvature's."""
     queue = [q + (min_points,) for q in _candidates(c, candidates, n_curv, radius, median_c, sigma)]
     for level in scales:
-        labels = grow_regions(level.curvature, graph, seed_threshold=level.seed_threshold,
+        c_level = level.curvature  # per point, built for this scale's candidates only
+        labels = grow_regions(c_level, graph, seed_threshold=level.seed_threshold,
                               boundary_threshold=level.boundary_threshold)
         # a coarser scale's curvature is one value per thinned point: a candidate needs
         # min_points of them, not min_points of the points they stand for
         level_min = min_points * max(1.0, n_ok / max(level.n_points, 1))
         queue += [q + (level_min,) for q in _candidates(
-            level.curvature, labels, int(labels.max()) + 1 if labels.size else 0,
+            c_level, labels, int(labels.max()) + 1 if labels.size else 0,
             level.radius, level.median, level.sigma)]
+        del c_level, labels
     queue.sort(key=lambda q: (np.isnan(q[0]), -q[0] if not np.isnan(q[0]) else 0.0))
     return queue
 
@@ -404,9 +409,9 @@ def _queue(c, candidates, n_curv, radius, scales, graph, min_points, n_ok, media
 def _measure_all(queue, surface, footprint, rejected, *, min_points, min_depth, noise):
     """Each candidate in turn measured by the ``footprint`` stage and accepted, merged or
     rejected; returns the owner of every point (-1: none) and the accepted deformations."""
-    claimed = np.full(len(surface.points), -1, dtype=np.int64)
+    claimed = np.full(len(surface.points), -1, dtype=np.int32)  # owners: numbers of accepted deformations
     accepted: list[_Accepted] = []
-    for significance, members, r, peak, smallest in queue:
+    for significance, members, r, at, smallest in queue:
         if members.size < smallest:
             _reject(rejected, Rejection.TOO_SMALL)
             continue
@@ -418,7 +423,6 @@ def _measure_all(queue, surface, footprint, rejected, *, min_points, min_depth, 
             # ring may measure it better, is measured)
             _reject(rejected, Rejection.MERGED)
             continue
-        at = peak[members]
         seed = int(members[np.argmax(np.where(np.isfinite(at), at, -np.inf))])
         measured = footprint(surface, members, r)
         if isinstance(measured, Rejection):
@@ -526,7 +530,9 @@ def _owner(claimed, points):
 
 
 def _candidates(curvature, labels, n_curvature, radius, median_c=None, sigma=None):
-    """``(significance, members, radius, curvature)`` of each candidate of one scale.
+    """``(significance, members, radius, the members' curvature)`` of each candidate of one scale
+    (their values, not the scale's per-point array: the queue of every scale's candidates
+    holds no full-size array).
 
     Labels from ``n_curvature`` on are the displacement's candidates (NaN
     significance). The median and robust deviation of the scale's curvature
@@ -544,12 +550,13 @@ def _candidates(curvature, labels, n_curvature, radius, median_c=None, sigma=Non
     bounds_ = np.searchsorted(labels[order], np.arange(int(labels.max()) + 2))
     for label in range(int(labels.max()) + 1):
         members = order[bounds_[label]:bounds_[label + 1]]
+        at = curvature[members]
         if label >= n_curvature:
-            out.append((float("nan"), members, radius, curvature))
+            out.append((float("nan"), members, radius, at))
             continue
-        peak = np.nanmax(curvature[members]) if members.size else -np.inf
+        peak = np.nanmax(at) if members.size else -np.inf
         z = (peak - median_c) / sigma if sigma > 0 else float("inf")
-        out.append((float(z), members, radius, curvature))
+        out.append((float(z), members, radius, at))
     return out
 
 

@@ -176,7 +176,8 @@ def threshold_noise_floor(curvature, *, n_mad: float = NOISE_FLOOR_MADS) -> floa
 def _median_mad(c):
     """Median and median absolute deviation of the finite values ``c``."""
     med = median(c)
-    return med, median(np.abs(c - med))
+    dev = np.subtract(c, med)
+    return med, median(np.abs(dev, out=dev))  # one full-size temporary, not two
 
 
 def noise_floors(curvature, n_mads) -> list[float]:
