@@ -111,6 +111,11 @@ def test_unstructured_scales_equal_the_voxel_oracle(sheet):
         want = want_reps[owner]
         got = level.curvature
         assert got.shape == (len(pts),)
+        # stored as the thinned values and the ladder's steps (int32, shared by the scales)
+        assert level.values.shape == (reps.size,) and len(level.links) == j
+        assert all(step.dtype == np.int32 for step in level.links)
+        assert all(a is b for a, b in zip(level.links, scales[-1].links))
+        np.testing.assert_allclose(level.values[level.owner], want_reps[owner], rtol=0, atol=1e-12)
         np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
         np.testing.assert_allclose(got[np.isfinite(got)], want[np.isfinite(want)], rtol=0, atol=1e-12)
         # the thresholds, median and sigma are those of the representatives' own curvature

@@ -59,12 +59,15 @@ class CurvatureScale:
         The thinned cloud's curvature, one value per thinned point (per pixel
         of the decimated grid): NaN where undefined or where the
         neighbourhood is cut by the border of the data (``MIN_SPREAD_FRACTION``).
-    owner : (N,) ndarray of int
-        Per point of the cloud, the thinned point that stands for it (its
-        voxel's, or its nearest kept pixel's), as a position in ``values``;
-        -1 where the point is invalid. Together with ``values`` this is
-        :attr:`curvature` in half its memory (int32 where it fits, one
-        array per scale instead of a float64 one).
+    links : tuple of ndarray of int
+        The thinning from the cloud to this scale, one step per array: the
+        first gives, per point of the cloud, its thinned point at the first
+        coarser scale (-1 where the point is invalid); each next one, per
+        thinned point of the scale before, its own at the next scale. The
+        scales of one ladder share their steps (a voxel ladder thins each
+        scale's points again), so all of them together hold about one int32
+        per point, not a float64 per point and scale. An organized cloud's
+        scale has one step (each pixel's nearest kept pixel).
     seed_threshold, boundary_threshold : float
         Hysteresis thresholds of this scale
         (:func:`curvskel.core.threshold.hysteresis_thresholds` of its own curvature).
@@ -83,7 +86,7 @@ class CurvatureScale:
 
     radius: float
     values: NDArray[np.float64]
-    owner: NDArray[np.integer]
+    links: tuple
     seed_threshold: float
     boundary_threshold: float
     median: float
@@ -91,6 +94,22 @@ class CurvatureScale:
     step: float
     n_points: int
     spread: float = float("nan")
+
+    @property
+    def owner(self) -> NDArray[np.integer]:
+        """(N,) int: per point of the cloud, the thinned point that stands for it (its voxel's,
+        or its nearest kept pixel's), as a position in ``values``; -1 where invalid. Built
+        from ``links`` on each access."""
+        first = self.links[0]
+        if len(self.links) == 1:
+            return first
+        ok = first >= 0
+        at = first[ok]
+        for step in self.links[1:]:
+            at = step[at]
+        out = np.full(first.shape, -1, dtype=first.dtype)
+        out[ok] = at
+        return out
 
     @property
     def curvature(self) -> NDArray[np.float64]:
@@ -213,7 +232,7 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
     vidx = np.flatnonzero(valid)
     out: list[CurvatureScale] = []
     reps = np.arange(vidx.size)  # positions into vidx of the current thinned cloud
-    owner = np.arange(vidx.size)  # for each valid point, its representative's position in `reps`
+    links: tuple = ()  # the voxel ladder's steps so far (CurvatureScale.links)
     radii = scale_radii(radius, extent, octaves=octaves) if frozen is None else [sc.radius for sc in frozen]
     for j, r in enumerate(radii, start=1):
         step = 2**j
@@ -235,7 +254,7 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
             rows = np.minimum((np.arange(h) + step // 2) // step, hs - 1)
             cols = np.minimum((np.arange(w) + step // 2) // step, ws - 1)
             owner_of = np.where(valid, (rows[:, None] * ws + cols[None, :]).reshape(-1), -1)
-            values, owner_of = field_c, owner_of.astype(_index_dtype(field_c.size))
+            values, steps = field_c, (owner_of.astype(_index_dtype(field_c.size)),)
             sub_c = field_c[sub.valid]
             thinned, n_sub = float(step), sub.n_valid
         else:
@@ -245,23 +264,26 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
                 break
             first, inverse = groups
             reps = reps[first]
-            owner = inverse[owner]
+            if not links:  # the first step is per point of the cloud
+                step_of = np.full(n, -1, dtype=_index_dtype(first.size))
+                step_of[vidx] = inverse
+            else:
+                step_of = inverse.astype(_index_dtype(first.size))
+            links = steps = links + (step_of,)
             sub_pts = take_rows(cloud.points, vidx[reps])
             nb = neighbors_radius(sub_pts, r)
             field = compute_curvature(sub_pts, nb, direction=direction)
             sub_c, typical = _whole(field, np.ones(len(sub_pts), dtype=bool), typical)
             values = sub_c
-            owner_of = np.full(n, -1, dtype=_index_dtype(sub_c.size))
-            owner_of[vidx] = owner
             thinned, n_sub = cell, int(reps.size)
         if frozen is not None:  # the survey's decisions, on this part of it
             f = frozen[j - 1]
-            out.append(CurvatureScale(r, values, owner_of, f.seed_threshold, f.boundary_threshold, f.median, f.sigma,
+            out.append(CurvatureScale(r, values, steps, f.seed_threshold, f.boundary_threshold, f.median, f.sigma,
                                       thinned, f.n_points, f.spread))
             continue
         if not np.isfinite(sub_c).any():
             break
         rule = hysteresis_thresholds(sub_c, bins=bins)
-        out.append(CurvatureScale(r, values, owner_of, rule["seed"], rule["boundary"], rule["median"], rule["sigma"],
+        out.append(CurvatureScale(r, values, steps, rule["seed"], rule["boundary"], rule["median"], rule["sigma"],
                                   thinned, n_sub, typical))
     return out

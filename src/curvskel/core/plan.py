@@ -140,7 +140,7 @@ class SurveyPlan:
         p = d["plane"]
         plane = Plane(np.asarray(p["origin"], dtype=np.float64), np.asarray(p["normal"], dtype=np.float64),
                       np.asarray(p["axes"], dtype=np.float64), float(p["residual"]), int(p["n_inliers"]))
-        scales = tuple(CurvatureScale(float(sc["radius"]), np.empty(0), np.empty(0, dtype=np.int32),
+        scales = tuple(CurvatureScale(float(sc["radius"]), np.empty(0), (np.empty(0, dtype=np.int32),),
                                       float(sc["seed"]), float(sc["boundary"]),
                                       float(sc["median"]), float(sc["sigma"]), float(sc["step"]),
                                       int(sc["n_points"]), float(sc["spread"])) for sc in d["scales"])
@@ -209,7 +209,7 @@ def survey_plan(data, *, anchor=None, extent: float | None = None, bins: int = H
             extent = float(min(np.ptp(uv[:, 0]), np.ptp(uv[:, 1])))
         scales = curvature_scales(cloud, choice.radius, choice.spacing, extent=extent, direction=plane.normal,
                                   octaves=octaves, bins=bins) if octaves else []
-    frozen = tuple(CurvatureScale(sc.radius, np.empty(0), np.empty(0, dtype=np.int32), sc.seed_threshold,
+    frozen = tuple(CurvatureScale(sc.radius, np.empty(0), (np.empty(0, dtype=np.int32),), sc.seed_threshold,
                                   sc.boundary_threshold, sc.median, sc.sigma, sc.step, sc.n_points, sc.spread)
                    for sc in scales)
     record = {"rule": "the whole cloud", "n_points": int(cloud.n_valid)} if sample is None else dict(sample)
