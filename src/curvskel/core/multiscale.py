@@ -100,25 +100,20 @@ class CurvatureScale:
         """(N,) int: per point of the cloud, the thinned point that stands for it (its voxel's,
         or its nearest kept pixel's), as a position in ``values``; -1 where invalid. Built
         from ``links`` on each access."""
-        first = self.links[0]
-        if len(self.links) == 1:
-            return first
-        ok = first >= 0
-        at = first[ok]
+        at = self.links[0]
         for step in self.links[1:]:
-            at = step[at]
-        out = np.full(first.shape, -1, dtype=first.dtype)
-        out[ok] = at
-        return out
+            at = np.append(step, -1)[at]  # -1 (an invalid point) takes the appended -1
+        return at
 
     @property
     def curvature(self) -> NDArray[np.float64]:
         """(N,) float64: per point of the cloud, the curvature of the thinned point that stands
-        for it (``values[owner]``), NaN where invalid; built on each access."""
-        owner = self.owner
-        if self.values.size == 0:
-            return np.full(owner.shape, np.nan)
-        return np.where(owner >= 0, self.values[np.maximum(owner, 0)], np.nan)
+        for it (``values[owner]``), NaN where invalid; built on each access, the values pulled
+        back through ``links`` from the coarsest step (no full-size temporaries)."""
+        v = self.values
+        for step in reversed(self.links):
+            v = np.append(v, np.nan)[step]  # -1 (an invalid point) takes the appended NaN
+        return v
 
     def to_dict(self) -> dict:
         return {"radius": self.radius, "seed": self.seed_threshold, "boundary": self.boundary_threshold,
