@@ -142,7 +142,7 @@ def test_local_values_read_like_the_full_array(seed, n, m):
     index = np.sort(rng.choice(n, min(m, n), replace=False))
     full[index] = rng.normal(size=index.size)
     full[index[: index.size // 4]] = np.nan  # NaN inside the kept points too
-    lv = LocalValues(full, index, sign=-1)
+    lv = LocalValues(full[index], index, n, sign=-1)
     ref = -full
     np.testing.assert_array_equal(np.asarray(lv), ref)
     keys = rng.integers(-n, n, size=17)

@@ -114,7 +114,7 @@ def test_unstructured_scales_equal_the_voxel_oracle(sheet):
         # stored as the thinned values and the ladder's steps (int32, shared by the scales)
         assert level.values.shape == (reps.size,) and len(level.links) == j
         assert all(step.dtype == np.int32 for step in level.links)
-        assert all(a is b for a, b in zip(level.links, scales[-1].links))
+        assert all(a is b for a, b in zip(level.links, scales[-1].links[:j], strict=True))
         np.testing.assert_allclose(level.values[level.owner], want_reps[owner], rtol=0, atol=1e-12)
         np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
         np.testing.assert_allclose(got[np.isfinite(got)], want[np.isfinite(want)], rtol=0, atol=1e-12)

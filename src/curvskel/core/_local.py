@@ -14,7 +14,8 @@ __all__ = ["LocalValues"]
 
 
 class LocalValues:
-    """``full`` restricted to the sorted points ``index`` (NaN elsewhere), read like ``full``.
+    """A per-point array of ``size`` points given on the sorted points ``index`` (NaN
+    elsewhere), read like the full-size array.
 
     Integer indexing (a point, or an array of points) looks the points up;
     anything else (a mask, a slice, ``np.asarray``) reads the full-size array
@@ -23,24 +24,15 @@ class LocalValues:
 
     __slots__ = ("size", "index", "values")
 
-    def __init__(self, full, index, sign: float = 1.0):
-        self.size = int(len(full))
+    def __init__(self, values, index, size: int, sign: float = 1.0):
+        """``values`` (times ``sign``) on the sorted points ``index`` of ``size`` points."""
+        self.size = int(size)
         self.index = np.asarray(index, dtype=np.int64)
-        self.values = np.asarray(full, dtype=np.float64)[self.index] * sign
-
-    @classmethod
-    def of(cls, values, index, size: int, sign: float = 1.0) -> LocalValues:
-        """The per-point array of ``size`` points that is ``values`` on the sorted points
-        ``index`` (``values * sign``), NaN elsewhere, built without the full-size array."""
-        out = cls.__new__(cls)
-        out.size = int(size)
-        out.index = np.asarray(index, dtype=np.int64)
-        out.values = np.asarray(values, dtype=np.float64) * sign
-        return out
+        self.values = np.asarray(values, dtype=np.float64) * sign
 
     def signed(self, sign: float) -> LocalValues:
         """The same points with their values times ``sign``."""
-        return LocalValues.of(self.values, self.index, self.size, sign)
+        return LocalValues(self.values, self.index, self.size, sign)
 
     @property
     def shape(self) -> tuple[int]:

@@ -358,8 +358,8 @@ def _smoothed_heights(surface: Surface, plane, inner_mask, area, rim):
         local = np.flatnonzero(ring_mean.expand(near) & ok)
         h_local = plane.height(pts[local]) if heights is None else heights[local]
         passes = ring_mean.local_passes(h_local, local)
-        h = LocalValues.of(h_local, local, n)
-        hs = LocalValues.of(passes[-1] if passes else h_local, local, n)
+        h = LocalValues(h_local, local, n)
+        hs = LocalValues(passes[-1] if passes else h_local, local, n)
     else:
         local = np.flatnonzero(near & ok)  # the points read below
         h, hs = heights, surface.smoothed
@@ -425,7 +425,7 @@ def _edge_heights(surface: Surface, passes, local, rim, depth, noise, noise_s, h
             rim_p = p[np.searchsorted(local, rim)]
             noise_p = MAD_TO_SIGMA * median(np.abs(rim_p - median(rim_p)))
             if 3.0 * noise_p <= need:
-                hs_edge = LocalValues.of(p, local, len(surface.points))
+                hs_edge = LocalValues(p, local, len(surface.points))
                 noise_edge = noise_p
                 break
     return hs_edge, noise_edge
