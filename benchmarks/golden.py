@@ -2,6 +2,7 @@
 
     python benchmarks/golden.py --write benchmarks/GOLDEN.json     # record the fingerprints
     python benchmarks/golden.py --check benchmarks/GOLDEN.json     # compare, list what differs
+    python benchmarks/golden.py --check GOLDEN.json --src ../old/src   # another tree's package
 
 For a change that must not change any result (a refactoring, a faster kernel
 that claims the same numbers): record before, check after. Each configuration
@@ -144,7 +145,21 @@ def main(argv=None) -> int:
     g.add_argument("--write", type=Path)
     g.add_argument("--check", type=Path)
     ap.add_argument("--only", default=None, help="Only configurations whose name contains this.")
+    ap.add_argument("--src", type=Path, default=None,
+                    help="Fingerprint the curvskel package in this directory (another revision's `src`, "
+                         "e.g. of a `git worktree`) instead of this tree's; PYTHONPATH cannot, as this "
+                         "script puts its own tree first.")
     args = ap.parse_args(argv)
+    if args.src is not None:
+        if not (args.src / "curvskel" / "__init__.py").is_file():
+            ap.error(f"--src {args.src}: no curvskel package there (give the directory that holds `curvskel/`)")
+        if "curvskel" in sys.modules:
+            ap.error("--src must be given before curvskel is imported (run this script, not its main())")
+        sys.path.remove(str(ROOT / "src"))
+        sys.path.insert(0, str(args.src.resolve()))
+    import curvskel
+
+    print(f"curvskel {curvskel.__version__} from {Path(curvskel.__file__).parent}", flush=True)
     known = json.loads(args.check.read_text()) if args.check else {}
     got, differ, t0 = {}, [], time.perf_counter()
     for name, run in configurations():
