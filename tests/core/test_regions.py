@@ -530,3 +530,33 @@ def test_mask_components_number_pieces_as_scipy_does(seed):
     assert count == want_count
     np.testing.assert_array_equal(labels[idx], want)
     assert (labels[~mask] == -1).all()
+
+
+def test_find_regions_takes_the_thresholds_median_and_sigma_as_it_would_measure_them():
+    """``analyze`` hands ``find_regions`` its thresholds' curvature median and sigma (``survey``)
+    instead of having them measured again: they equal numpy's median and 1.4826 MAD of the
+    finite curvature exactly, and the search finds the same regions, depths and rejections."""
+    from curvskel.core.adjacency import adjacency_connected
+    from curvskel.core.curvature import compute_curvature
+    from curvskel.core.neighbors import neighbors_knn
+    from curvskel.core.regions import find_regions
+    from curvskel.core.threshold import hysteresis_thresholds
+    from curvskel.simulate import Bump, dented_sheet
+
+    sheet = dented_sheet([Bump((0.04, -0.03), -0.008, (0.01, 0.01)), Bump((-0.04, 0.04), -0.005, (0.008, 0.008))],
+                         size=(0.2, 0.2), spacing=0.002, noise=0.00005, rng=5)
+    pts = sheet.cloud.points
+    c = compute_curvature(pts, neighbors_knn(pts, 20), direction=(0.0, 0.0, 1.0)).curvature
+    rule = hysteresis_thresholds(c)
+    finite = c[np.isfinite(c)]
+    assert rule["median"] == np.median(finite)
+    assert rule["sigma"] == 1.4826 * np.median(np.abs(finite - np.median(finite)))
+    graph = adjacency_connected(pts, 1.5 * 0.002).graph
+    kw = dict(seed_threshold=rule["seed"], boundary_threshold=rule["boundary"], radius=0.008, up=(0.0, 0.0, 1.0))
+    measured = find_regions(pts, c, graph, **kw)
+    given = find_regions(pts, c, graph, survey={"median": rule["median"], "sigma": rule["sigma"]}, **kw)
+    assert len(measured.regions) == 2  # both dents
+    assert given.rejected == measured.rejected
+    for a, b in zip(given.regions, measured.regions, strict=True):
+        np.testing.assert_array_equal(a.indices, b.indices)
+        assert a.depth == b.depth
