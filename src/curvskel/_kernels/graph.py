@@ -283,6 +283,27 @@ def bounded_dijkstra(indptr, indices, weights, points, mode, sources, limit, dis
                     _sift_up(keys, nodes, where, where[j])
 
 
+@numba.njit(cache=True, inline="always")
+def _piece_from(indptr, indices, data, nonzero_only, mask, start, marks, unmarked, mark, queue):  # pragma: no cover - compiled
+    """Breadth-first search from ``start`` (marked by the caller) through the points of ``mask``
+    whose ``marks`` are ``unmarked``, each marked ``mark`` and written to ``queue`` in visiting
+    order (``start`` first); edges of stored weight 0 are crossed unless ``nonzero_only``.
+    Returns the number of points written: the one loop of :func:`mask_components` and
+    :func:`component_of`."""
+    queue[0] = start
+    head, tail = 0, 1
+    while head < tail:
+        i = queue[head]
+        head += 1
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            if mask[j] and marks[j] == unmarked and (not nonzero_only or data[e] != 0):
+                marks[j] = mark
+                queue[tail] = j
+                tail += 1
+    return tail
+
+
 @numba.njit(cache=True)
 def mask_components(indptr, indices, data, mask, labels):  # pragma: no cover - compiled
     """Connected pieces of a symmetric graph restricted to ``mask`` (edges of non-zero weight),
@@ -297,39 +318,20 @@ def mask_components(indptr, indices, data, mask, labels):  # pragma: no cover - 
         if not mask[start] or labels[start] >= 0:
             continue
         labels[start] = count
-        queue[0] = start
-        head, tail = 0, 1
-        while head < tail:
-            i = queue[head]
-            head += 1
-            for e in range(indptr[i], indptr[i + 1]):
-                j = indices[e]
-                if mask[j] and labels[j] < 0 and data[e] != 0:
-                    labels[j] = count
-                    queue[tail] = j
-                    tail += 1
+        _piece_from(indptr, indices, data, True, mask, start, labels, -1, count, queue)
         count += 1
     return count
 
 
 @numba.njit(cache=True)
 def component_of(indptr, indices, mask, start, seen, queue):  # pragma: no cover - compiled
-    """Points of ``mask`` connected to ``start`` through ``mask``, in visiting order, written to
-    ``queue``; returns their number. ``seen`` (all False) is restored."""
+    """Points of ``mask`` connected to ``start`` through ``mask`` (over every stored edge), in
+    visiting order, written to ``queue``; returns their number. ``seen`` (all False) is restored."""
     if not mask[start]:
         return 0
-    queue[0] = start
     seen[start] = True
-    head, tail = 0, 1
-    while head < tail:
-        i = queue[head]
-        head += 1
-        for e in range(indptr[i], indptr[i + 1]):
-            j = indices[e]
-            if mask[j] and not seen[j]:
-                seen[j] = True
-                queue[tail] = j
-                tail += 1
+    # every stored edge is crossed: no weights read (`indices` stands in for them)
+    tail = _piece_from(indptr, indices, indices, False, mask, start, seen, False, True, queue)
     for t in range(tail):
         seen[queue[t]] = False
     return tail
