@@ -441,16 +441,15 @@ def sort_cells(points, idx, edge, *, anchored: bool = True):
     keys = np.empty(len(idx), dtype=np.int64)
     _keys(points, idx, lo, float(edge), dims[1], dims[2], keys)
     bits = int(keys.max()).bit_length() if len(keys) else 0
-    if bits <= _RADIX_BITS:  # keys of a few digits (a grid of up to 2**44 cells): a radix sort
+    radix = bits <= _RADIX_BITS  # keys of a few digits (a grid of up to 2**44 cells): a radix sort
+    if radix:
         order, keys_sorted = _radix_order(keys, bits)
-        del keys
-        first = np.flatnonzero(keys_sorted[1:] != keys_sorted[:-1]) + 1
-    else:
-        # numpy's (vectorised) quicksort, then each cell's points put back in index order
+    else:  # numpy's (vectorised) quicksort, then each cell's points put back in index order
         order = np.argsort(keys, kind="quicksort")
         keys_sorted = keys[order]
-        del keys
-        first = np.flatnonzero(keys_sorted[1:] != keys_sorted[:-1]) + 1
+    del keys
+    first = np.flatnonzero(keys_sorted[1:] != keys_sorted[:-1]) + 1
+    if not radix:
         _sort_runs(order, first)
     starts = np.concatenate([[0], first]).astype(np.int64)
     stops = np.concatenate([first, [len(keys_sorted)]]).astype(np.int64)
