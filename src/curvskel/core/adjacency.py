@@ -263,7 +263,7 @@ def _leaf_cells(pts, idx, leaf):
     without points); a clear error where the leaf is too small for the cloud."""
     if idx.size == 0:
         return None
-    cells = sort_cells(pts, idx.astype(np.int64), leaf)
+    cells = sort_cells(pts, np.asarray(idx, dtype=np.int64), leaf)  # (no copy of the int64 rows)
     if cells is None:
         raise ValueError(
             f"`leaf` = {leaf:g} is too small for a cloud of extent {np.ptp(pts[idx], axis=0)}; "
