@@ -9,9 +9,10 @@ that claims the same numbers): record before, check after. Each configuration
 is one ``analyze`` call (or one ``analyze_sequence``) and its fingerprint is
 the SHA-256 of everything the result holds:
 
-- ``Analysis.to_dict()`` without the stage timings, the threading record
-  and the method's name (``parameters.method``, added after the fingerprints
-  were first recorded; a test checks it) (parameters, thresholds,
+- ``Analysis.to_dict()`` without the stage timings, the threading record,
+  the method's name (``parameters.method``, added after the fingerprints
+  were first recorded; a test checks it) and the scene's records
+  (orientation rule, surfaces; :func:`_drop_scene_records`) (parameters, thresholds,
   histogram, reference plane, rejections, every deformation's descriptors),
   as canonical JSON;
 - every per-point array (curvature, normals, eigenvalues, levels, region,
@@ -63,6 +64,21 @@ def _update_array(h, name: str, a) -> None:
     h.update(a.tobytes())
 
 
+def _drop_scene_records(doc: dict) -> None:
+    """Leave out the records added with the scene's surfaces and the orientation rule (issue
+    "The camera sees a scene"), after the fingerprints were first recorded: which rule
+    decided the side, the surfaces listed, each deformation's surface. What they decide (the
+    side of every normal and height, which points are analysed together) is in the numbers
+    and arrays that stay."""
+    doc["parameters"].pop("orientation", None)
+    doc["parameters"].pop("scene", None)
+    doc.get("input", {}).pop("up", None)
+    for key in ("surfaces", "n_outliers", "why_nothing"):
+        doc.pop(key, None)
+    for d in doc.get("deformations", []):
+        d.pop("surface", None)
+
+
 def fingerprint(result) -> str:
     """SHA-256 of everything an ``Analysis`` holds but its timings."""
     h = hashlib.sha256()
@@ -70,6 +86,7 @@ def fingerprint(result) -> str:
     doc.pop("timings_s", None)
     doc["parameters"].pop("threads", None)  # how the kernels ran, not what they computed
     doc["parameters"].pop("method", None)  # which algorithm ran: a record, checked by its own tests
+    _drop_scene_records(doc)
     h.update(json.dumps(doc, sort_keys=True, default=lambda o: np.asarray(o).tolist()).encode())
     f = result.curvature
     arrays = {"curvature": f.curvature, "normals": f.normals, "eigenvalues": f.eigenvalues,

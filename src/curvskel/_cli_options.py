@@ -7,6 +7,7 @@ heavy at import (``curvskel --version`` stays fast).
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -45,6 +46,43 @@ class _WindowType(click.ParamType):
 _WINDOW = _WindowType()
 
 
+class _VectorType(click.ParamType):
+    """``X,Y,Z``: three comma-separated numbers."""
+
+    name = "X,Y,Z"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        try:
+            v = tuple(float(t) for t in str(value).split(","))
+        except ValueError:
+            v = ()
+        if len(v) != 3 or not all(math.isfinite(t) for t in v):
+            self.fail(f"expected three comma-separated numbers X,Y,Z; got {value!r}", param, ctx)
+        return v
+
+
+class _SurfaceType(click.ParamType):
+    """--surface: a choice kept as the API's string, or ``mask:FILE`` read as a boolean array."""
+
+    name = "SURFACE"
+
+    def convert(self, value, param, ctx):
+        if not isinstance(value, str) or not value.lower().startswith("mask:"):
+            return value
+        import numpy as np
+
+        path = value[5:]
+        try:
+            mask = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            self.fail(f"mask:FILE must be a .npy file of booleans, one per point; {path!r}: {exc}", param, ctx)
+        if mask.dtype != bool:
+            self.fail(f"mask:FILE must hold booleans (one per point); {path!r} holds {mask.dtype}", param, ctx)
+        return mask.reshape(-1)
+
+
 def _analysis_options(f):
     opts = [
         click.option("--method", type=click.Choice(METHODS), default="default", show_default=True,
@@ -71,6 +109,16 @@ def _analysis_options(f):
         click.option("--leaf", type=float, default=None,
                      help="Octree leaf size (default: 1.25 x mean point spacing, grown until the surface "
                           "is one piece)."),
+        click.option("--surface", type=_SurfaceType(), default="all", show_default=True,
+                     help="Which surfaces of the scene to analyse: all (each large enough to hold a deformation, "
+                          "with its own scale and thresholds), largest, at:X,Y,Z, pixel:U,V (column, row), "
+                          "box:X0,Y0,Z0,X1,Y1,Z1 or mask:FILE.npy (exactly those points), whole (the cloud as one "
+                          "surface)."),
+        click.option("--up", type=_VectorType(), default=None,
+                     help="The side of the surface that is up (dents go the other way), e.g. 0,0,1; overrides "
+                          "the sensor and every other orientation rule."),
+        click.option("--viewpoint", type=_VectorType(), default=None,
+                     help="The sensor position the surface was seen from (normals face it), e.g. 0,0,0."),
         click.option("--octaves", type=int, default=None,
                      help="Coarser curvature scales searched above the first, each twice the radius "
                           "(default: 4 with the automatic scale and no reference, else 0; 0 = the paper's "

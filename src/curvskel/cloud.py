@@ -49,6 +49,10 @@ class PointCloud:
         and how its coordinates are stored (LAS: version, point format,
         ``scale``, ``offset``; E57: scans and their point counts).
         ``None`` for clouds read as points from other files.
+    up : (3,) ndarray of float64 or None
+        The side of the surface that is up, where the source states it and no
+        sensor position is known (curvskel's simulated sheets: +z); ``None``
+        otherwise (see :func:`curvskel.core.orientation.orientation`).
     """
 
     points: NDArray[np.float64]
@@ -60,6 +64,7 @@ class PointCloud:
     viewpoint: NDArray[np.float64] | None = None
     decimation: int = 1
     acquisition: dict | None = None
+    up: NDArray[np.float64] | None = None
 
     @property
     def organized(self) -> bool:
@@ -95,6 +100,7 @@ class PointCloud:
             "fields": sorted(self.fields),
             "viewpoint": None if self.viewpoint is None else [float(v) for v in self.viewpoint],
             "decimation": self.decimation,
+            "up": None if self.up is None else [float(v) for v in self.up],
             **({} if self.acquisition is None else {"acquisition": self.acquisition}),
         }
 
@@ -145,22 +151,23 @@ class PointCloud:
         return PointCloud(points=take(self.points), valid=take(self.valid), shape=(rows, cols),
                           fields={name: take(v) for name, v in self.fields.items()}, units=self.units,
                           source=self.source, viewpoint=self.viewpoint, decimation=self.decimation * step,
-                          acquisition=self.acquisition)
+                          acquisition=self.acquisition, up=self.up)
 
     @classmethod
     def from_points(cls, points, *, units: str = "m", source: str | None = None,
-                    fields: dict | None = None, viewpoint=None) -> PointCloud:
+                    fields: dict | None = None, viewpoint=None, up=None) -> PointCloud:
         """An unstructured cloud from an ``(N, 3)`` array; non-finite points are an error."""
         pts = as_points(points)
         if pts is points:
             pts = pts.copy()  # never alias (and so never let later code mutate) the caller's array
         return cls(points=pts, valid=np.ones(len(pts), dtype=bool), shape=None,
                    fields=_check_fields(fields, len(pts)), units=units, source=source,
-                   viewpoint=None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64))
+                   viewpoint=None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64),
+                   up=None if up is None else np.asarray(up, dtype=np.float64))
 
     @classmethod
     def from_grid(cls, grid, *, units: str = "m", source: str | None = None,
-                  fields: dict | None = None, viewpoint=(0.0, 0.0, 0.0)) -> PointCloud:
+                  fields: dict | None = None, viewpoint=(0.0, 0.0, 0.0), up=None) -> PointCloud:
         """An organized cloud from an ``(H, W, 3)`` array; non-finite pixels become invalid."""
         arr = np.asarray(grid, dtype=np.float64)
         if arr.ndim != 3 or arr.shape[2] != 3:
@@ -171,7 +178,8 @@ class PointCloud:
         pts[~valid] = np.nan
         return cls(points=pts, valid=valid, shape=(h, w), fields=_check_fields(fields, h * w),
                    units=units, source=source,
-                   viewpoint=None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64))
+                   viewpoint=None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64),
+                   up=None if up is None else np.asarray(up, dtype=np.float64))
 
 
 def _check_fields(fields, n: int) -> dict[str, np.ndarray]:

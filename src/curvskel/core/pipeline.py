@@ -32,6 +32,7 @@ from .describe import describe_region, point_areas
 from .level_clusters import level_clusters
 from .levels import curvature_levels, level_edges
 from .multiscale import MAX_OCTAVES, curvature_scales
+from .orientation import orientation
 from .neighbors import _spacing
 from .paper import check_method, paper_deformations
 from .plan import LEAF_SPACINGS, SurveyPlan
@@ -47,7 +48,9 @@ from .scale import (
     _neighborhoods,
     _noise,
 )
+from .scene import analyze_scene
 from .skeleton import N_PATHS, curvature_skeleton
+from .surfaces import surface_choice
 from .threshold import (  # noqa: F401 - the two constants were defined here first
     BOUNDARY_SEED_FRACTION,
     ROUNDOFF_CURVATURE,
@@ -108,7 +111,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             footprint_fraction: float = FOOTPRINT_FRACTION, leaf: float | None = None,
             reference=None, scale: ScaleChoice | None = None, octaves: int | None = None,
             rng: int = 0, intrinsics=None, depth_scale: float | None = None, method: str = "default",
-            plan: SurveyPlan | None = None) -> Analysis:
+            plan: SurveyPlan | None = None, surface="all", up=None, viewpoint=None) -> Analysis:
     """Find the deformations of a mostly flat surface and their curvature skeletons.
 
     Parameters
@@ -205,6 +208,20 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         (:mod:`curvskel.tiles`). Not with ``k``, ``radius``, ``window``,
         ``scale``, ``leaf``, ``seed_threshold``, ``boundary_threshold``,
         ``octaves`` or ``reference``; unstructured clouds only.
+    surface : str or (N,) array_like of bool, optional
+        Which surfaces of the scene to analyse (:mod:`curvskel.core.surfaces`):
+        ``"all"`` (default: every surface large enough to hold a deformation,
+        each with its own scale, noise and thresholds), ``"largest"``,
+        ``"at:X,Y,Z"`` (the surface nearest to that point), ``"pixel:U,V"``
+        (the surface of column U, row V of an organized frame),
+        ``"box:X0,Y0,Z0,X1,Y1,Z1"`` or a boolean mask (exactly those points,
+        as one surface), or ``"whole"`` (the cloud as one surface, not split).
+        The paper mode, a ``reference`` and a ``plan`` analyse the whole cloud.
+    up : (3,) array_like of float, optional
+        The side of the surface that is up (dents go the other way); overrides
+        every other orientation rule (:mod:`curvskel.core.orientation`).
+    viewpoint : (3,) array_like of float, optional
+        The sensor position the surface was seen from (normals face it).
 
     Returns
     -------
@@ -228,7 +245,6 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         with grid_origin(plan.anchor):
             return analyze(**locals())
     t0 = time.perf_counter()
-    timings: dict[str, float] = {}
     cloud = as_cloud(data, intrinsics=intrinsics, depth_scale=depth_scale)
     _check_size(cloud)
     method = check_method(method)
@@ -243,14 +259,53 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth = _check_options(
         bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth,
         seed_threshold, boundary_threshold)
-    pts, valid = cloud.points, cloud.valid
-    vpts = pts if cloud.n_valid == cloud.n_points else pts[valid]
-    n_dup = _check_duplicates(vpts)
+    choice = surface_choice(surface, cloud)
+    orient = orientation(cloud, up=up, viewpoint=viewpoint)
+    cloud = orient.apply(cloud)
+    options = dict(k=k, radius=radius, window=window, seed_threshold=seed_threshold,
+                   boundary_threshold=boundary_threshold, bins=bins, n_levels=n_levels, n_paths=n_paths,
+                   min_points=min_points, min_depth=min_depth, footprint_fraction=footprint_fraction,
+                   leaf=leaf, reference=reference, scale=scale, octaves=octaves, rng=rng, method=method,
+                   plan=plan, orient=orient)
+    if method == "paper" or plan is not None or reference is not None or choice.kind == "whole":
+        return _analyze_cloud(cloud, t0=t0, **options)
 
-    # §2: neighbourhoods, given or chosen from the spacing and noise
+    def probe(part):
+        return _first_stages(part, k, radius, window, rng, scale, None, time.perf_counter())
+
+    def run(part, stages=None):
+        return _analyze_cloud(part, t0=time.perf_counter(), stages=stages, **options)
+
+    return analyze_scene(cloud, choice, run, probe, min_points=min_points, rng=rng, t0=t0)
+
+
+class _Stages(NamedTuple):
+    """Stages 2-3 of one surface: what the crease test reads and the analysis goes on from."""
+
+    nb: object  # the neighbourhoods; None once freed (per-point areas already taken)
+    choice: ScaleChoice | None
+    field: CurvatureField
+    local: _Scale
+    plane: Plane
+    sample: NDArray[np.float64] | None
+    timings: dict
+
+    @property
+    def noise_curvature(self) -> float:
+        """The curvature the sensor noise alone gives at this scale (no warning: the analysis
+        that goes on from these stages gives it)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return _noise_curvature(self.local.noise, self.local.reach, self.choice, "")
+
+
+def _first_stages(cloud: PointCloud, k, radius, window, rng, scale, plan, t0) -> _Stages:
+    """§2 and Eq. 1-5: neighbourhoods (given or chosen from the spacing and noise), the
+    surface's plane, then PCA curvature and normals facing the sensor."""
+    timings: dict[str, float] = {}
+    vpts = cloud.points if cloud.n_valid == cloud.n_points else cloud.points[cloud.valid]
     nb, choice = _neighborhoods(cloud, k, radius, window, rng, scale)
     timings["neighborhoods"] = time.perf_counter() - t0
-    # Eq. 1-5: the surface's plane, then PCA curvature and normals facing the sensor
     with _timed(timings, "curvature"):
         sample = _plane_sample(vpts, rng) if plan is None else None
         plane = _base_plane(cloud, sample) if plan is None else plan.plane
@@ -264,6 +319,26 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             local = _measure_scale(cloud, nb, choice, rng)
         if local.areas is not None:  # neighbourhoods (listed or a grid) freed before the graph is built
             nb = None
+    return _Stages(nb, choice, field_, local, plane, sample, timings)
+
+
+def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, boundary_threshold, bins,
+                   n_levels, n_paths, min_points, min_depth, footprint_fraction, leaf, reference, scale, octaves,
+                   rng, method, plan, orient, stages=None) -> Analysis:
+    """Stages 2-9 on the whole of ``cloud`` (one surface), options checked by :func:`analyze`;
+    from ``stages`` 2-3 when they were run already (the scene's crease test)."""
+    timings: dict[str, float] = {}
+    pts, valid = cloud.points, cloud.valid
+    vpts = pts if cloud.n_valid == cloud.n_points else pts[valid]
+    n_dup = _check_duplicates(vpts)
+
+    # §2 and Eq. 1-5: neighbourhoods, the surface's plane, PCA curvature and normals
+    if stages is None:
+        stages = _first_stages(cloud, k, radius, window, rng, scale, plan, t0)
+    nb, choice, field_, local, plane, sample = stages.nb, stages.choice, stages.field, stages.local, \
+        stages.plane, stages.sample
+    timings.update(stages.timings)
+    stages = None  # the neighbourhoods are freed before the graph is built (nb below, if at all)
     # Eq. 6-7: histogram, Otsu and noise thresholds, level curves
     with _timed(timings, "threshold"):
         c = field_.curvature
@@ -319,6 +394,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
                              min_depth=min_depth, footprint_fraction=footprint_fraction,
                              seed_threshold=seed_threshold, boundary_threshold=boundary_threshold,
                              rng=rng, octaves=octaves, method=method)
+    parameters["orientation"] = orient.to_dict()
     if plan is not None:
         parameters["plan"] = plan.to_dict()
     thresholds = {"otsu": rule["otsu"], "noise_floor": rule["noise_floor"], "seed_floor": rule["seed_floor"],

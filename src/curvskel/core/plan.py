@@ -51,8 +51,9 @@ def plane_sample(vpts, rng):
 
 
 def base_plane(cloud: PointCloud, sample) -> Plane:
-    """The surface's plane, its normal towards the sensor when the cloud has a viewpoint."""
-    up = None
+    """The surface's plane, its normal towards the sensor when the cloud has a viewpoint, else
+    along the cloud's stated ``up`` (else +z)."""
+    up = cloud.up
     if cloud.viewpoint is not None:
         up = cloud.viewpoint - sample.mean(axis=0)
     try:

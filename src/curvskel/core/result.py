@@ -39,6 +39,8 @@ class Deformation:
     paper : PaperDescription or None
         With ``method="paper"``: the gradient paths across the level curves,
         their profiles, curvature slopes and branches (else None).
+    surface : int
+        The surface of the scene it lies on (``Analysis.surfaces``).
     """
 
     id: int
@@ -46,6 +48,7 @@ class Deformation:
     skeleton: Skeleton
     description: DeformationDescription
     paper: PaperDescription | None = None
+    surface: int = 0
 
     @property
     def critical_point(self) -> int:
@@ -56,6 +59,7 @@ class Deformation:
         r = self.region
         out = {
             "id": self.id,
+            "surface": self.surface,
             "kind": d.kind,
             "n_points": int(r.indices.size),
             "critical_point": {"index": int(r.critical), "xyz": points[r.critical].tolist(),
@@ -125,6 +129,15 @@ class Analysis:
     level_clusters : LevelClusters or None
         With ``method="paper"``: the level curves as connected clusters and
         their nesting (:func:`~curvskel.core.level_clusters.level_clusters`).
+    surface : (N,) ndarray of int32 or None
+        The scene's surface per point (:mod:`curvskel.core.surfaces`), -1 for
+        invalid points and outliers; None where the cloud was analysed whole
+        (the paper mode, a reference, a survey plan, ``surface="whole"``).
+    surfaces : tuple of Surface
+        The scene's surfaces, analysed and excluded (with why).
+    n_outliers : int
+        Valid points on no surface (isolated points and small clusters), left
+        out of every statistic.
     """
 
     cloud: PointCloud
@@ -142,6 +155,9 @@ class Analysis:
     timings: dict = field(default_factory=dict)
     displacement: NDArray[np.float64] | None = None
     level_clusters: LevelClusters | None = None
+    surface: NDArray[np.int32] | None = None
+    surfaces: tuple = ()
+    n_outliers: int = 0
 
     @property
     def n_deformations(self) -> int:
@@ -156,8 +172,12 @@ class Analysis:
                  f"{' ' + u if p['neighborhood']['method'] == 'radius' else ''}"
                  f"{' (automatic)' if p['neighborhood']['automatic'] else ''}, "
                  f"Otsu threshold {self.thresholds['otsu']:.3g}, seed {self.thresholds['seed']:.3g}"]
+        analysed = [s for s in self.surfaces if s.excluded is None]
+        if len(self.surfaces) > 1 or self.n_outliers:
+            lines.append(f"{len(analysed)} surface(s) analysed of {len(self.surfaces)} found"
+                         f"{f', {self.n_outliers} outlier points left out' if self.n_outliers else ''}")
         if not self.deformations:
-            lines.append("no deformation: nothing stands out of the surface noise")
+            lines.append("no deformation: " + self.why_nothing())
         for d in self.deformations:
             s = d.description
             lines.append(
@@ -170,6 +190,18 @@ class Analysis:
                 f"{'homogeneous' if s.homogeneous else 'heterogeneous'} (length CV {s.length_cv:.2f})"
             )
         return "\n".join(lines)
+
+    def why_nothing(self) -> str:
+        """Why nothing was found: the largest curvature reached against the seed it needed,
+        and the candidates by rejection reason."""
+        c = self.curvature.curvature
+        top = float(np.nanmax(c)) if np.isfinite(c).any() else float("nan")
+        text = (f"nothing stands out of the surface noise (largest curvature {top:.3g} against a seed "
+                f"threshold of {self.thresholds['seed']:.3g}")
+        rejected = {k: v for k, v in self.rejected.items() if v}
+        if rejected:
+            text += "; candidates rejected: " + ", ".join(f"{v} {k}" for k, v in sorted(rejected.items()))
+        return text + ")"
 
     def to_dict(self) -> dict:
         """The ``analysis.json`` document (JSON-ready)."""
@@ -189,6 +221,11 @@ class Analysis:
             "timings_s": self.timings,
             "deformations": [d.to_dict(pts, c, self.cloud.units) for d in self.deformations],
         }
+        if self.surface is not None:
+            out["surfaces"] = [s.to_dict(self.cloud.units) for s in self.surfaces]
+            out["n_outliers"] = self.n_outliers
+        if not self.deformations:
+            out["why_nothing"] = self.why_nothing()
         if self.level_clusters is not None:
             out["level_clusters"] = self.level_clusters.to_dict()
         return out

@@ -171,8 +171,13 @@ def _read_pcd(raw: bytes, source: str, units: str, max_points: int) -> PointClou
     if header.height > 1:
         return organized_cloud(points, (header.height, header.width), fields, source=source,
                                units=units, viewpoint=(0.0, 0.0, 0.0) if vp is None else vp[:3])
-    return unstructured_cloud(points, fields, source=source, units=units,
-                              viewpoint=None if vp is None else vp[:3])
+    # every PCD writer puts the default VIEWPOINT 0 0 0 1 0 0 0 in the header: for an
+    # unorganized cloud it says nothing about where the sensor was
+    said = vp is not None and tuple(vp) != _DEFAULT_VIEWPOINT
+    return unstructured_cloud(points, fields, source=source, units=units, viewpoint=vp[:3] if said else None)
+
+
+_DEFAULT_VIEWPOINT = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
 
 
 def _parse_header(raw: bytes, source: str, max_points: int) -> _Header:

@@ -48,6 +48,8 @@ def point_fields(analysis) -> dict[str, np.ndarray]:
         "boundary": analysis.boundary,
         "height": analysis.height,
         **({} if analysis.displacement is None else {"displacement": analysis.displacement}),
+        # the scene's surface per point (-1: outliers, borders between surfaces, invalid)
+        **({} if getattr(analysis, "surface", None) is None else {"surface": analysis.surface}),
         # the paper mode's level-curve clusters (Analysis.level_clusters)
         **({} if getattr(analysis, "level_clusters", None) is None
            else {"level_cluster": analysis.level_clusters.labels}),

@@ -94,7 +94,7 @@ class _Scene:
             z = self.sheet.base(xy) - w + self.noise * self.gen.standard_normal(len(xy))
             points = self.to_output(np.column_stack([xy, z]))
             sigma = np.full(len(xy), self.noise)
-            cloud = PointCloud.from_points(points, source=f"simulate_sequence frame {k}")
+            cloud = PointCloud.from_points(points, source=f"simulate_sequence frame {k}", up=self.rotation[:, 2])
             valid = np.ones(len(xy), dtype=bool)
         else:
             cam = self.camera

@@ -132,7 +132,7 @@ def dented_sheet(bumps=None, *, size=(0.3, 0.3), spacing=0.002, noise=0.0005, ji
     local = np.column_stack([xy, z])
     rot = _rotation_to(normal)
     pts = local @ rot.T + np.asarray(offset, dtype=np.float64)
-    cloud = PointCloud.from_points(pts, source="simulate.dented_sheet")
+    cloud = PointCloud.from_points(pts, source="simulate.dented_sheet", up=rot[:, 2])
     params = {"size": list(size), "spacing": spacing, "noise": noise, "jitter": jitter,
               "normal": list(map(float, rot[:, 2])), "offset": list(map(float, offset)),
               "footprint_fraction": footprint_fraction,

@@ -320,7 +320,7 @@ def build(spec: ZooSpec, rng=None) -> ZooScene:
     pts, disp, labels = pts[order], disp[order], labels[order]
     if k != 1.0:
         pts, disp = pts * k, disp * k
-    cloud = PointCloud.from_points(pts, units=spec.units, source=f"curvskel zoo: {spec.name}")
+    cloud = PointCloud.from_points(pts, units=spec.units, source=f"curvskel zoo: {spec.name}", up=(0.0, 0.0, 1.0))
     params = {"spec": spec.to_dict(), "centers": centres.tolist(),
               "hole_centers": hole_centres.tolist(), "n_points": n, "unit_scale": k,
               "lengths": "spec, centers and hole_centers in metres"}

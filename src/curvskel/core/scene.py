@@ -1,0 +1,194 @@
+""":func:`~curvskel.analyze` on a scene: each smooth surface analysed on its own points, the
+results put back together over the whole cloud (:mod:`curvskel.core.surfaces`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from ..cloud import PointCloud
+from .adjacency import JUMP_EDGE_RATIO
+from .curvature import CurvatureField
+from .result import Analysis
+from .surfaces import (
+    CREASE_TURN_DEG,
+    SURFACE_MIN_FACTOR,
+    SurfaceChoice,
+    scene_pieces,
+    split_creases,
+    surface_record,
+)
+
+__all__ = ["analyze_scene", "restricted"]
+
+#: Fewer valid points than this cannot describe a surface with a deformation on it
+#: (the same floor as a whole cloud's, ``curvskel.core.pipeline.MIN_CLOUD_POINTS``).
+_MIN_SURFACE_POINTS = 20
+
+
+def restricted(cloud: PointCloud, mask) -> PointCloud:
+    """``cloud`` with only the points of ``mask`` valid (the others NaN); same point order."""
+    pts = cloud.points.copy()
+    pts[~mask] = np.nan
+    return dataclasses.replace(cloud, points=pts, valid=np.asarray(mask, dtype=bool).copy())
+
+
+def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_points: int, rng,
+                  t0: float) -> Analysis:
+    """Analyse the surfaces of ``cloud`` that ``choice`` picks, each with ``run`` (stages 2-9
+    on one surface's cloud), and merge the results.
+
+    Parameters
+    ----------
+    cloud : PointCloud
+        The scene, oriented.
+    choice : SurfaceChoice
+    run : callable
+        ``run(part, stages=None) -> Analysis`` for a cloud whose valid points are one surface
+        (from ``stages``, ``probe(part)``, when given).
+    probe : callable
+        ``probe(part)``: stages 2-3 alone (``.field.curvature``, ``.noise_curvature``), for
+        the crease test.
+    min_points : int
+        The smallest deformation (pieces with fewer points are outliers).
+    rng : int
+        Seed of the spacing's sample.
+    t0 : float
+        ``perf_counter`` at the call's start (the total time).
+
+    Returns
+    -------
+    Analysis
+        Over the whole cloud: per-point arrays from each point's surface, the
+        deformations of all surfaces (numbered in surface order), ``surface``
+        per point and the ``surfaces`` listed; the histogram, thresholds, plane
+        and parameters are the largest analysed surface's.
+    """
+    min_size = max(_MIN_SURFACE_POINTS, SURFACE_MIN_FACTOR * min_points)
+    t = time.perf_counter()
+    if choice.kind == "points":
+        n = int(np.count_nonzero(choice.mask))
+        if n < _MIN_SURFACE_POINTS:
+            raise ValueError(f"the chosen surface holds {n} valid points; at least {_MIN_SURFACE_POINTS} are "
+                             "needed: choose a larger box or mask")
+        faces = [(choice.mask, run(restricted(cloud, choice.mask)), None)]
+        spacing = faces[0][1].parameters["spacing"]
+        return _merge(cloud, faces, 0, spacing, choice, min_size, time.perf_counter() - t, t0)
+    pieces = scene_pieces(cloud, min_points=min_points, rng=rng)
+    t_pieces = time.perf_counter() - t
+    target = _target(cloud, choice, pieces.labels)
+    faces = []
+    for pid, size in enumerate(pieces.sizes):
+        mask = pieces.labels == pid
+        wanted = choice.kind == "all" or (choice.kind == "largest" and pid == 0) or (
+            target is not None and mask[target])
+        if size < min_size or not wanted:
+            faces.append((mask, None, "too_small" if size < min_size else "not_selected"))
+            continue
+        part = cloud if size == cloud.n_valid else restricted(cloud, mask)
+        probed = _run(probe, part, faces)
+        if probed is None:
+            faces.append((mask, None, "degenerate"))
+            continue
+        parts = split_creases(mask, probed.field.curvature, probed.noise_curvature, pieces.graph,
+                              min_size=min_size)
+        if len(parts) == 1:
+            a = _run(lambda p: run(p, probed), part, faces)
+            faces.append((mask, a, None if a is not None else "degenerate"))
+            continue
+        parts.sort(key=lambda m: -int(np.count_nonzero(m)))
+        for i, part in enumerate(parts):
+            keep = choice.kind == "all" or (choice.kind == "largest" and i == 0) or (
+                target is not None and part[target])
+            b = _run(run, restricted(cloud, part), faces) if keep else None
+            faces.append((part, b, None if b is not None else ("not_selected" if not keep else "degenerate")))
+    if not any(a is not None for _, a, _ in faces):
+        largest = int(pieces.sizes[0]) if pieces.sizes.size else 0
+        raise ValueError(f"no surface of the scene could be analysed: the largest holds {largest} points "
+                         f"({min_size} are needed to hold a deformation of `min_points` = {min_points}); "
+                         "give a lower `min_points`, or `surface='whole'` to analyse the cloud as one surface")
+    return _merge(cloud, faces, pieces.n_outliers, pieces.spacing, choice, min_size, t_pieces, t0)
+
+
+def _target(cloud: PointCloud, choice: SurfaceChoice, labels):
+    """The point whose surface ``at`` / ``pixel`` chooses (None for the other choices)."""
+    if choice.kind == "pixel":
+        index = choice.index
+    elif choice.kind == "at":
+        with np.errstate(invalid="ignore"):
+            d = np.where(cloud.valid, ((cloud.points - choice.point) ** 2).sum(axis=1), np.inf)
+        index = int(np.argmin(d))
+    else:
+        return None
+    if labels[index] < 0:
+        raise ValueError(f"the chosen {'pixel' if choice.kind == 'pixel' else 'point'} is invalid or an outlier "
+                         "(on no surface): choose one on the surface to analyse")
+    return index
+
+
+def _run(run, part: PointCloud, faces):
+    """``run(part)``; None where a surface other than the first turns out degenerate (a strip,
+    a line of flying pixels), which then is listed as such instead of failing the scene.
+    Warnings of the stages are the analysis's own."""
+    try:
+        return run(part)
+    except ValueError:
+        if not faces:
+            raise
+        return None
+
+
+def _merge(cloud: PointCloud, faces, n_outliers: int, spacing: float, choice: SurfaceChoice, min_size: int,
+           t_pieces: float, t0: float) -> Analysis:
+    analysed = [(m, a) for m, a, _ in faces if a is not None]
+    primary = max(analysed, key=lambda ma: int(np.count_nonzero(ma[0])))[1]
+    if len(faces) == 1 and primary.cloud.n_valid == cloud.n_valid:  # one surface, the whole cloud
+        timings = dict(primary.timings, surfaces=t_pieces, total=time.perf_counter() - t0)
+        return dataclasses.replace(primary, parameters=_scene_parameters(primary, choice, min_size),
+                                   timings=timings, surface=np.where(cloud.valid, 0, -1).astype(np.int32),
+                                   surfaces=(surface_record(cloud, 0, cloud.valid, spacing, analysis=primary),),
+                                   n_outliers=n_outliers)
+    n = cloud.n_points
+    curvature = np.full(n, np.nan)
+    normals = np.full((n, 3), np.nan)
+    eigenvalues = np.full((n, 3), np.nan)
+    levels = np.full(n, -1, dtype=np.int32)
+    region = np.full(n, -1, dtype=np.int32)
+    boundary = np.zeros(n, dtype=bool)
+    height = np.full(n, np.nan)
+    surface = np.full(n, -1, dtype=np.int32)
+    deformations, surfaces, rejected, timings = [], [], {}, {}
+    n_degenerate = 0
+    for sid, (mask, a, excluded) in enumerate(faces):
+        surface[mask] = sid
+        if a is None:
+            surfaces.append(surface_record(cloud, sid, mask, spacing, excluded=excluded))
+            continue
+        f = a.curvature
+        curvature[mask], normals[mask], eigenvalues[mask] = f.curvature[mask], f.normals[mask], f.eigenvalues[mask]
+        n_degenerate += f.n_degenerate
+        levels[mask], height[mask] = a.levels[mask], a.height[mask]
+        offset = len(deformations)
+        region[mask] = np.where(a.region[mask] >= 0, a.region[mask] + offset, -1)
+        boundary |= a.boundary & mask
+        deformations += [dataclasses.replace(d, id=d.id + offset, surface=sid) for d in a.deformations]
+        for reason, count in a.rejected.items():
+            rejected[reason] = rejected.get(reason, 0) + count
+        for stage, seconds in a.timings.items():
+            timings[stage] = timings.get(stage, 0.0) + seconds
+        surfaces.append(surface_record(cloud, sid, mask, spacing, analysis=a))
+    timings.update(surfaces=t_pieces, total=time.perf_counter() - t0)
+    return Analysis(cloud, _scene_parameters(primary, choice, min_size), CurvatureField(
+        curvature, normals, eigenvalues, n_degenerate), primary.histogram, primary.thresholds, levels, region,
+        boundary, height, primary.plane, deformations, rejected, timings, surface=surface,
+        surfaces=tuple(surfaces), n_outliers=n_outliers)
+
+
+def _scene_parameters(primary: Analysis, choice: SurfaceChoice, min_size: int) -> dict:
+    """The largest analysed surface's parameters, with the scene rules that chose the surfaces."""
+    return dict(primary.parameters, scene={
+        "surface": choice.kind if choice.kind != "points" else "points",
+        "min_surface_points": min_size, "surface_min_factor": SURFACE_MIN_FACTOR,
+        "crease_turn_deg": CREASE_TURN_DEG, "jump_edge_ratio": JUMP_EDGE_RATIO})

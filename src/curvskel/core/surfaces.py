@@ -1,0 +1,325 @@
+"""The scene split into smooth surfaces, before any deformation is sought.
+
+A robot's camera sees the table, the floor beyond it, boxes on the table, the
+pressing finger and stray points. One histogram, one noise estimate and one
+scale for all of them lose the dent on the table (the floor sets the scale,
+box edges set the threshold) and report objects as deformations. So the scene
+is cut into **surfaces** first, and each is analysed on its own points, with
+its own spacing, noise, scale and thresholds:
+
+- **Depth jumps** cut the adjacency graph (pixels: an edge longer than
+  ``JUMP_EDGE_RATIO`` local spacings, :func:`~curvskel.core.adjacency.adjacency_grid`;
+  unstructured clouds: the octree graph, whose leaf keeps a sampled surface in
+  one piece, :func:`~curvskel.core.adjacency.adjacency_connected`). Its
+  connected pieces are the candidate surfaces.
+- **Outliers** are the pieces smaller than the smallest deformation
+  (``min_points``): isolated points, flying pixels and stray clusters off every
+  surface, as statistical outlier removal finds them. They are left out of every
+  statistic and counted.
+- **Creases** (a box's edges, where it stands on the table) split a piece where
+  the surface turns by more than ``CREASE_TURN_DEG`` within one neighbourhood of
+  the analysis scale: there the surface variation exceeds that of a disc folded
+  by that angle (:func:`fold_curvature`) plus what the noise alone gives at that
+  scale (:math:`2\\sigma^2/r^2`). A smooth dent, a cap or a pothole with smooth
+  walls turns by less within one neighbourhood, so it stays inside its surface.
+  The crease band itself is a border, on no surface.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from .._kernels.graph import grow_mask, mask_components
+from ..cloud import PointCloud
+from .adjacency import JUMP_EDGE_RATIO, adjacency_connected, adjacency_grid
+from .neighbors import point_spacing
+from .plan import LEAF_SPACINGS
+from .reference import Plane, fit_plane
+
+__all__ = ["Surface", "ScenePieces", "scene_pieces", "split_creases", "fold_curvature",
+           "SURFACE_MIN_FACTOR", "CREASE_TURN_DEG"]
+
+#: A surface is analysed when it has at least this many times ``min_points`` points: room
+#: for the smallest deformation and the ring of surface around it that its depth is measured from.
+SURFACE_MIN_FACTOR = 10
+#: A turn of the surface normal by more than this within one neighbourhood is a crease: the
+#: edges of boxes and cans (90 degrees) are; smooth dents and caps, whose walls turn over
+#: several neighbourhoods, are not.
+CREASE_TURN_DEG = 45.0
+#: Graph steps the crease band is widened by.
+CREASE_GROWTH = 1
+_FOLD_SAMPLES = 4096
+_EDGE_SAMPLE_STEP = 7  # every 7th pixel edge for a frame's typical spacing
+_PLANE_SAMPLE = 2000
+
+
+@dataclass(frozen=True)
+class Surface:
+    """One smooth surface of the scene.
+
+    Attributes
+    ----------
+    id : int
+        Its number (``Analysis.surface`` holds it per point).
+    n_points : int
+        Its points.
+    area : float
+        About ``n_points`` times its spacing squared (in the cloud's units squared).
+    plane : Plane or None
+        Its base plane (None for a surface too degenerate to fit one).
+    noise : float or None
+        The noise measured on it (None where it was not analysed).
+    radius : float or None
+        The curvature scale it was analysed at (its neighbourhoods' reach).
+    seed_threshold : float or None
+        Its seed threshold.
+    n_deformations : int
+        Deformations found on it.
+    excluded : str or None
+        Why it was not analysed (``"too_small"``, ``"not_selected"``), None if it was.
+    """
+
+    id: int
+    n_points: int
+    area: float
+    plane: Plane | None
+    noise: float | None = None
+    radius: float | None = None
+    seed_threshold: float | None = None
+    n_deformations: int = 0
+    excluded: str | None = None
+
+    def to_dict(self, units: str) -> dict:
+        return {"id": self.id, "n_points": self.n_points, "area": {"value": self.area, "unit": f"{units}^2"},
+                "plane": None if self.plane is None else self.plane.to_dict(),
+                "noise": None if self.noise is None else {"value": self.noise, "unit": units},
+                "radius": None if self.radius is None else {"value": self.radius, "unit": units},
+                "seed_threshold": self.seed_threshold, "n_deformations": self.n_deformations,
+                "excluded": self.excluded}
+
+
+@dataclass(frozen=True, eq=False)
+class ScenePieces:
+    """The connected pieces of a scene's adjacency graph (depth jumps cut).
+
+    Attributes
+    ----------
+    labels : (N,) ndarray of int32
+        Piece per point, numbered by size (0 the largest); -1 for invalid
+        points and outliers.
+    sizes : (P,) ndarray of int64
+        Points per piece.
+    n_outliers : int
+        Valid points in pieces smaller than ``min_points``.
+    graph : scipy.sparse.csr_matrix
+        The adjacency graph the pieces are the components of.
+    spacing : float
+        The cloud's mean point spacing (an organized frame's: its median pixel edge).
+    """
+
+    labels: NDArray[np.int32]
+    sizes: NDArray[np.int64]
+    n_outliers: int
+    graph: sp.csr_matrix
+    spacing: float
+
+
+def scene_pieces(cloud: PointCloud, *, min_points: int, rng=0) -> ScenePieces:
+    """The scene's pieces separated by depth jumps, and its outliers.
+
+    Parameters
+    ----------
+    cloud : PointCloud
+    min_points : int
+        The smallest deformation: a piece with fewer points is outliers.
+    rng : int, optional
+        Seed of the spacing's sample.
+
+    Returns
+    -------
+    ScenePieces
+    """
+    pts, valid = cloud.points, cloud.valid
+    some = None if cloud.n_valid == cloud.n_points else valid
+    if cloud.organized:
+        graph = adjacency_grid(pts, cloud.shape, valid=valid)
+        spacing = float(np.median(graph.data[::_EDGE_SAMPLE_STEP])) if graph.nnz else 0.0
+        if cloud.viewpoint is not None:
+            graph = _cut_range_jumps(graph, pts, cloud.viewpoint, cloud.shape[1])
+    else:
+        spacing = point_spacing(pts, valid=some, rng=rng, shape=cloud.shape)
+        graph = adjacency_connected(pts, LEAF_SPACINGS * spacing, valid=some, lengths=False).graph
+    raw = np.empty(cloud.n_points, dtype=np.int32)
+    n = mask_components(graph.indptr, graph.indices, graph.data, valid, raw)
+    sizes = np.bincount(raw[raw >= 0], minlength=n)
+    order = np.argsort(-sizes, kind="stable")
+    kept = order[sizes[order] >= min_points]
+    rank = np.full(n + 1, -1, dtype=np.int32)  # the last entry maps -1 (invalid) to -1
+    rank[kept] = np.arange(kept.size, dtype=np.int32)
+    labels = rank[raw]
+    return ScenePieces(labels, sizes[kept].astype(np.int64), int(sizes[sizes < min_points].sum()), graph, spacing)
+
+
+def _cut_range_jumps(graph: sp.csr_matrix, pts, viewpoint, width: int) -> sp.csr_matrix:
+    """``graph`` without the edges longer than ``JUMP_EDGE_RATIO`` pixel footprints at their
+    range: the sensor's angular pitch (the median of length over range and pixel step) times
+    the nearer point's range, times the pixel step. Around silhouettes the pixels left between
+    a foreground and the background have their neighbours across the jump, so their own
+    spacing (which :func:`~curvskel.core.adjacency.adjacency_grid` compares with) is the jump."""
+    ranges = np.linalg.norm(pts - viewpoint, axis=1)
+    ratios = np.empty(graph.nnz)
+    _edge_ratios(graph.indptr, graph.indices, graph.data, ranges, width, ratios)
+    pitch = float(np.median(ratios))
+    keep = ratios <= JUMP_EDGE_RATIO * pitch
+    kept = np.concatenate([[0], np.cumsum(keep)])
+    cut = sp.csr_matrix((graph.data[keep], graph.indices[keep], kept[graph.indptr]), shape=graph.shape)
+    cut.has_sorted_indices = True
+    return cut
+
+
+@numba.njit(cache=True)
+def _edge_ratios(indptr, indices, data, ranges, width, out):  # pragma: no cover - compiled
+    """Each edge's length over its pixel step (1, or sqrt 2 for a diagonal) and its nearer range."""
+    for i in range(indptr.shape[0] - 1):
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            d = abs(j - i)
+            step = 1.0 if d == 1 or d == width else np.sqrt(2.0)
+            out[e] = data[e] / (step * min(ranges[i], ranges[j]))
+
+
+def fold_curvature(turn_deg: float) -> float:
+    """Surface variation of a disc folded along a diameter so that its normal turns by ``turn_deg``.
+
+    The two half-discs are sampled on a fixed lattice; the value depends on the
+    angle only (the disc's radius scales out).
+
+    >>> round(fold_curvature(90.0), 3)
+    0.085
+    """
+    t = np.radians(turn_deg) / 2
+    g = (np.arange(_FOLD_SAMPLES) + 0.5) / _FOLD_SAMPLES * 2 - 1
+    x, y = np.meshgrid(g[::16], g[::16])
+    inside = x * x + y * y < 1
+    x, y = x[inside], y[inside]
+    p = np.column_stack([np.abs(x) * np.cos(t) * np.sign(x), y, np.abs(x) * np.sin(t)])
+    ev = np.linalg.eigvalsh(np.cov(p.T))
+    return float(ev[0] / ev.sum())
+
+
+def split_creases(piece_mask, curvature, noise_curvature: float, graph: sp.csr_matrix, *,
+                  min_size: int) -> list[NDArray[np.bool_]]:
+    """The faces of one piece separated by its creases, each a point mask; ``[piece_mask]``
+    when no crease splits it into two or more faces of at least ``min_size`` points.
+
+    The crease band (points whose neighbourhood spans the crease) belongs to no face: its
+    curvature, normals and heights mix both sides, and a face's rim taken from it would
+    show as a dent or bulge along every border between surfaces."""
+    crease = np.zeros_like(piece_mask)
+    crease[piece_mask] = ~(curvature[piece_mask] <= fold_curvature(CREASE_TURN_DEG) + noise_curvature)
+    # one graph step wider: a pixel window cut by invalid pixels can see a crease point as flat
+    # and leave a one-pixel gap in the band, through which two faces would stay one
+    grow_mask(graph.indptr, graph.indices, crease, CREASE_GROWTH, np.empty(len(crease), np.int64),
+              np.empty(len(crease), np.int64))
+    rest = piece_mask & ~crease
+    raw = np.empty(len(piece_mask), dtype=np.int32)
+    n = mask_components(graph.indptr, graph.indices, graph.data, rest, raw)
+    if n < 2:
+        return [piece_mask]
+    sizes = np.bincount(raw[raw >= 0], minlength=n)
+    big = np.flatnonzero(sizes >= min_size)
+    if big.size < 2:
+        return [piece_mask]
+    return [raw == b for b in big]
+
+
+def surface_record(cloud: PointCloud, sid: int, mask, spacing: float, *, analysis=None,
+                   excluded: str | None = None) -> Surface:
+    """The :class:`Surface` of the points ``mask``, with its analysis's numbers if it had one."""
+    idx = np.flatnonzero(mask)
+    n = int(idx.size)
+    if analysis is not None:
+        p = analysis.parameters
+        return Surface(sid, n, n * p["spacing"] ** 2, analysis.plane, noise=float(p["noise"]),
+                       radius=float(p["neighborhood"]["reach"]), seed_threshold=float(analysis.thresholds["seed"]),
+                       n_deformations=analysis.n_deformations)
+    sample = cloud.points[idx[np.linspace(0, n - 1, min(n, _PLANE_SAMPLE)).astype(np.int64)]]
+    up = None if cloud.viewpoint is None else cloud.viewpoint - sample.mean(axis=0)
+    try:
+        plane = fit_plane(sample, up=up if up is not None else cloud.up)
+    except ValueError:
+        plane = None
+    return Surface(sid, n, n * spacing ** 2, plane, excluded=excluded)
+
+
+@dataclass(frozen=True, eq=False)
+class SurfaceChoice:
+    """What ``analyze(surface=...)`` asked for.
+
+    Attributes
+    ----------
+    kind : str
+        ``"all"``, ``"largest"``, ``"whole"``, ``"at"`` (the surface nearest
+        ``point``), ``"pixel"`` (the surface of pixel ``index``) or ``"points"``
+        (exactly ``mask``, as one surface).
+    point : (3,) ndarray of float or None
+    index : int or None
+    mask : (N,) ndarray of bool or None
+    """
+
+    kind: str
+    point: NDArray[np.float64] | None = None
+    index: int | None = None
+    mask: NDArray[np.bool_] | None = None
+
+
+_SURFACE_HELP = ("`surface` must be 'all', 'largest', 'whole', 'at:X,Y,Z', 'pixel:U,V', "
+                 "'box:X0,Y0,Z0,X1,Y1,Z1' or a boolean mask with one entry per point")
+
+
+def _numbers(text: str, n: int, what: str) -> NDArray[np.float64]:
+    try:
+        v = np.array([float(t) for t in text.split(",")])
+    except ValueError:
+        v = np.empty(0)
+    if v.size != n or not np.isfinite(v).all():
+        raise ValueError(f"`surface` '{what}:{text}' needs {n} comma-separated finite numbers; {_SURFACE_HELP}")
+    return v
+
+
+def surface_choice(surface, cloud: PointCloud) -> SurfaceChoice:
+    """``surface`` checked against ``cloud`` (an error naming what is expected)."""
+    if isinstance(surface, str):
+        kind, _, rest = surface.partition(":")
+        kind = kind.strip().lower()
+        if kind in ("all", "largest", "whole") and not rest:
+            return SurfaceChoice(kind)
+        if kind == "at":
+            return SurfaceChoice("at", point=_numbers(rest, 3, kind))
+        if kind == "pixel":
+            if not cloud.organized:
+                raise ValueError("`surface` 'pixel:U,V' needs an organized frame; this cloud is unstructured "
+                                 "(choose with 'at:X,Y,Z' instead)")
+            u, v = _numbers(rest, 2, kind)
+            h, w = cloud.shape
+            if not (u == int(u) and v == int(v) and 0 <= u < w and 0 <= v < h):
+                raise ValueError(f"`surface` 'pixel:{rest}': U must be a column in 0..{w - 1} and V a row "
+                                 f"in 0..{h - 1}")
+            return SurfaceChoice("pixel", index=int(v) * w + int(u))
+        if kind == "box":
+            b = _numbers(rest, 6, kind)
+            lo, hi = np.minimum(b[:3], b[3:]), np.maximum(b[:3], b[3:])
+            with np.errstate(invalid="ignore"):
+                inside = cloud.valid & np.all((cloud.points >= lo) & (cloud.points <= hi), axis=1)
+            return SurfaceChoice("points", mask=inside)
+        raise ValueError(f"{_SURFACE_HELP}; got {surface!r}")
+    mask = np.asarray(surface)
+    if mask.dtype != bool or mask.shape != (cloud.n_points,):
+        raise ValueError(f"{_SURFACE_HELP}; got an array of dtype {mask.dtype} and shape {mask.shape} "
+                         f"for a cloud of {cloud.n_points} points")
+    return SurfaceChoice("points", mask=mask & cloud.valid)
