@@ -113,8 +113,8 @@ def footprint_labels(own, depths, noise) -> NDArray[np.int32]:
         Each deformation's own displacement at each point.
     depths : (K,) array_like
         Their signed depths.
-    noise : float
-        Noise standard deviation.
+    noise : float or (N,) array_like
+        Noise standard deviation, one for all points or each point's own.
 
     Returns
     -------
@@ -131,9 +131,9 @@ def footprint_labels(own, depths, noise) -> NDArray[np.int32]:
         own = own[None, :]
     if own.shape[0] == 0:
         return np.full(own.shape[1], -1, dtype=np.int32)
-    tau = np.maximum(FOOTPRINT_FRACTION * np.abs(np.asarray(depths, dtype=np.float64)),
-                     FOOTPRINT_SIGMAS * noise)
-    inside = own >= tau[:, None]
+    tau = np.maximum(FOOTPRINT_FRACTION * np.abs(np.asarray(depths, dtype=np.float64))[:, None],
+                     FOOTPRINT_SIGMAS * np.asarray(noise, dtype=np.float64))
+    inside = own >= tau
     labels = np.argmax(np.where(inside, own, -1.0), axis=0).astype(np.int32)
     labels[~inside.any(axis=0)] = -1
     return labels
