@@ -26,10 +26,13 @@ def test_table_with_boxes_has_no_false_deformation_on_the_table(shared_data):
     """mOSD test0: a real, noisy flat table (label 1) with two boxes (labels 20, 30).
 
     The table is truly flat, so the fraction of its points put in a deformation is
-    the false-positive floor; the boxes are real protrusions and must be found as bulges.
+    the false-positive floor. Analysed as one surface (``surface="whole"``) the boxes are
+    real protrusions of it and must be found as bulges; by default they are surfaces of
+    their own (tests/core/test_surfaces.py) and nothing is found.
     """
     cloud = read_cloud(shared_data / "pcl_data_mosd" / "test0.pcd")
-    result = _analyze(cloud)
+    assert _analyze(cloud).n_deformations == 0
+    result = _analyze(cloud, surface="whole")
     labels = cloud.fields["label"].astype(int)
     in_region = result.region >= 0
     assert in_region[labels == 1].mean() < 0.01

@@ -20,12 +20,15 @@ from curvskel.simulate import dented_sheet
 
 SCALES = [1e-3, 1e-2, 10.0, 1e3, 1e6]
 OFFSETS = [0.0, 1e6]
+#: The side that is up, said (a shifted sheet seen from the origin at 70 degrees and 9 of its
+#: sizes would otherwise face the origin: tests/core/test_orientation.py tests those rules).
+UP = (0.0, 0.0, 1.0)
 
 
 @pytest.fixture(scope="module")
 def scene():
     points = dented_sheet(size=(0.12, 0.12), rng=1).cloud.points
-    result = analyze(PointCloud.from_points(points))
+    result = analyze(PointCloud.from_points(points, up=UP))
     assert result.n_deformations == 1
     return points, result
 
@@ -40,7 +43,7 @@ def _summary(result):
 def test_same_deformations_in_any_unit(scene, scale, offset):
     points, reference = scene
     shift = np.array([offset, -offset, 0.5 * offset])
-    result = analyze(PointCloud.from_points(points * scale + shift))
+    result = analyze(PointCloud.from_points(points * scale + shift, up=UP))
     expected, got = _summary(reference), _summary(result)
     assert len(got) == len(expected)
     rtol = 1e-4 if offset else 1e-9

@@ -211,14 +211,15 @@ def test_rigid_motion_keeps_curvature_and_regions(angles, shift):
     base = _quiet_analyze(scene.cloud, radius=radius)
     rot = Rotation.from_euler("xyz", angles).as_matrix()
     moved = scene.cloud.points @ rot.T + np.array(shift)
-    other = _quiet_analyze(moved, radius=radius)
+    # up given: a plain array in front of the origin would face it (curvskel.core.orientation)
+    other = _quiet_analyze(moved, radius=radius, up=(0.0, 0.0, 1.0))
     np.testing.assert_allclose(other.curvature.curvature, base.curvature.curvature, atol=1e-9)
     assert other.n_deformations == base.n_deformations == 1
     a, b = base.deformations[0], other.deformations[0]
     # the octree grid is axis-aligned, so the graph (and the footprint edge) moves by
     # at most a point or two per boundary step; sizes agree to a few percent
     assert abs(a.region.indices.size - b.region.indices.size) <= 0.05 * a.region.indices.size
-    # without a viewpoint "up" is +z: turning the sheet over turns a dent into a bulge
+    # with "up" +z, turning the sheet over turns a dent into a bulge
     flipped = (rot @ scene.normal)[2] < 0
     assert (b.description.kind != a.description.kind) == flipped
     assert abs(b.description.depth) == pytest.approx(abs(a.description.depth), rel=0.03)

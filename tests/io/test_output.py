@@ -69,7 +69,7 @@ def test_a_new_result_replaces_the_whole_earlier_one_and_says_so(tmp_path, xyz, 
     for name in ("analysis.json", "report.html", "sequence.json", "sequence.csv"):
         (out / name).write_text("old")
     (out / "notes.txt").write_text("the user's")
-    assert main(["analyze", str(xyz), "--radius", "0.01", "--out", str(out)]) == 0
+    assert main(["analyze", str(xyz), "--radius", "0.01", "--up", "0,0,1", "--out", str(out)]) == 0
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "replaced the earlier result in" in err and "report.html" in err
     # no stale report.html or sequence beside the new result; the user's own file is left alone
@@ -77,7 +77,7 @@ def test_a_new_result_replaces_the_whole_earlier_one_and_says_so(tmp_path, xyz, 
                                                      "outlines.csv", "points.npz", "points.ply"]
     assert json.loads((out / "analysis.json").read_text())["curvskel_version"]
     (out / "report.html").write_text("old")
-    assert main(["analyze", str(xyz), "--radius", "0.01", "--out", str(out), "--quiet"]) == 0
+    assert main(["analyze", str(xyz), "--radius", "0.01", "--up", "0,0,1", "--out", str(out), "--quiet"]) == 0
     assert capsys.readouterr().err == "" and not (out / "report.html").exists()
 
 
@@ -269,12 +269,12 @@ def test_warnings_are_one_line_and_quiet_silences_them(xyz, monkeypatch, capsys)
         return real(*args, **kwargs)
 
     monkeypatch.setattr(curvskel.core.pipeline, "analyze", warns)
-    assert main(["analyze", str(xyz), "--radius", "0.01"]) == 0
+    assert main(["analyze", str(xyz), "--radius", "0.01", "--up", "0,0,1"]) == 0
     err = capsys.readouterr().err
     assert err.splitlines() == ["curvskel: warning: something looks odd over two lines"]
-    assert main(["analyze", str(xyz), "--radius", "0.01", "--quiet"]) == 0
+    assert main(["analyze", str(xyz), "--radius", "0.01", "--up", "0,0,1", "--quiet"]) == 0
     assert capsys.readouterr().err == ""
-    assert main(["analyze", str(xyz), "--radius", "0.01", "--verbose", "--json"]) == 0
+    assert main(["analyze", str(xyz), "--radius", "0.01", "--up", "0,0,1", "--verbose", "--json"]) == 0
     assert "curvskel: analysed " in capsys.readouterr().err
 
 

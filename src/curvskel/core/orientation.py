@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from ..cloud import PointCloud
 from .reference import fit_plane
 
-__all__ = ["Orientation", "orientation", "ORIENTATION_RULES"]
+__all__ = ["Orientation", "orientation", "warn_if_unsaid", "ORIENTATION_RULES"]
 
 #: The rules, in precedence order (recorded as ``parameters.orientation.rule``).
 ORIENTATION_RULES = ("up", "viewpoint", "sensor", "source-up", "height-map", "organized-frame",
@@ -46,6 +46,10 @@ MAX_VIEW_INCIDENCE_DEG = 80.0
 #: Half-angle of the widest depth camera's field of view (its diagonal; 58 x 45 degrees for a
 #: Kinect, up to about 90 x 65 for wide RealSense models): a camera sees its points within it.
 MAX_VIEW_HALF_ANGLE_DEG = 60.0
+#: ... and no farther from the surface than this many times its size: a camera frame holds
+#: its surface at a few of its sizes (a 60 degree field of view spans 1.2 distances); survey
+#: coordinates put the origin kilometres away from a surface of metres.
+MAX_VIEW_DISTANCE_EXTENTS = 10.0
 #: The origin is in front of the surface only when it is farther from the base plane than
 #: this many robust deviations of the points about the plane.
 FRONT_SPREAD = 3.0
@@ -152,12 +156,19 @@ def orientation(cloud: PointCloud, sample=None, *, up=None, viewpoint=None, warn
     pts = _sample(cloud) if sample is None else np.asarray(sample, dtype=np.float64)
     if _origin_in_front(pts):
         return Orientation("origin-in-front", viewpoint=np.zeros(3))
+    result = Orientation("default-up", up=_DEFAULT_UP)
     if warn:
+        warn_if_unsaid(result)
+    return result
+
+
+def warn_if_unsaid(orient: Orientation) -> None:
+    """The warning of the last rule: nothing said which side is up."""
+    if orient.rule == "default-up":
         warnings.warn("nothing says which side of this surface is up (no sensor, no viewpoint, no height-map "
                       "lattice, the origin beside the surface): +z is taken as up, so a deformation "
                       "towards -z is a dent; give `up` / `--up X,Y,Z` or `viewpoint` / `--viewpoint X,Y,Z` "
-                      "to choose", stacklevel=3)
-    return Orientation("default-up", up=_DEFAULT_UP)
+                      "to choose", stacklevel=4)
 
 
 def _sample(cloud: PointCloud) -> NDArray[np.float64]:
@@ -223,4 +234,6 @@ def _origin_in_front(pts) -> bool:
         return False
     d = float(plane.origin @ plane.normal)  # the origin's distance to the plane
     to_centre = float(np.linalg.norm(plane.origin))
-    return abs(d) > FRONT_SPREAD * plane.residual and abs(d) >= np.cos(np.radians(MAX_VIEW_INCIDENCE_DEG)) * to_centre
+    extent = float(np.linalg.norm(np.ptp(pts, axis=0)))
+    return (abs(d) > FRONT_SPREAD * plane.residual and to_centre <= MAX_VIEW_DISTANCE_EXTENTS * extent
+            and abs(d) >= np.cos(np.radians(MAX_VIEW_INCIDENCE_DEG)) * to_centre)

@@ -4,14 +4,10 @@ from __future__ import annotations
 
 import time
 import warnings
-from contextlib import contextmanager
-from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .._kernels.cellgrid import current_origin, grid_origin
-from .._kernels.stats import median
 from .._threads import blas_single_threaded, threads_record
 from .._validation import (
     MAX_BINS,
@@ -26,27 +22,22 @@ from .._version import __version__
 from ..cloud import PointCloud
 from ..io import as_cloud
 from ._defaults import HISTOGRAM_BINS, N_LEVELS
+from ._stages import NOISE_WARNING_CURVATURE, _first_stages, _noise_curvature, _Scale, _timed  # noqa: F401
 from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
-from .curvature import CurvatureField, compute_curvature
+from .curvature import compute_curvature
 from .describe import describe_region, point_areas
 from .level_clusters import level_clusters
 from .levels import curvature_levels, level_edges
 from .multiscale import MAX_OCTAVES, curvature_scales
-from .orientation import orientation
-from .neighbors import _spacing
+from .orientation import orientation, warn_if_unsaid
 from .paper import check_method, paper_deformations
 from .plan import LEAF_SPACINGS, SurveyPlan
-from .plan import base_plane as _base_plane
-from .plan import plane_sample as _plane_sample
 from .reference import Plane, ReferenceSurface
 from .regions import FOOTPRINT_FRACTION, MIN_REGION_POINTS, find_regions
 from .result import Analysis, Deformation
 from .scale import (
-    NOISE_CURVATURE_TARGET,
     ScaleChoice,
-    _neighborhood_reach,
     _neighborhoods,
-    _noise,
 )
 from .scene import analyze_scene
 from .skeleton import N_PATHS, curvature_skeleton
@@ -62,9 +53,6 @@ __all__ = ["Analysis", "Deformation", "analyze", "reference_surface", "MIN_CLOUD
 
 #: Fewer valid points than this cannot describe a surface with a deformation on it.
 MIN_CLOUD_POINTS = 20
-#: A user-given neighbourhood in which the noise alone would give more curvature
-#: than this earns a warning (the automatic scale aims at NOISE_CURVATURE_TARGET).
-NOISE_WARNING_CURVATURE = 4 * NOISE_CURVATURE_TARGET
 _HEIGHT_BLOCK = 65_536
 
 
@@ -260,15 +248,19 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth,
         seed_threshold, boundary_threshold)
     choice = surface_choice(surface, cloud)
-    orient = orientation(cloud, up=up, viewpoint=viewpoint)
+    orient = orientation(cloud, up=up, viewpoint=viewpoint, warn=False)  # warned once there is a result
     cloud = orient.apply(cloud)
+    vpts = cloud.points if cloud.n_valid == cloud.n_points else cloud.points[cloud.valid]
+    n_dup = _check_duplicates(vpts)
     options = dict(k=k, radius=radius, window=window, seed_threshold=seed_threshold,
                    boundary_threshold=boundary_threshold, bins=bins, n_levels=n_levels, n_paths=n_paths,
                    min_points=min_points, min_depth=min_depth, footprint_fraction=footprint_fraction,
                    leaf=leaf, reference=reference, scale=scale, octaves=octaves, rng=rng, method=method,
-                   plan=plan, orient=orient)
+                   plan=plan, orient=orient, n_dup=n_dup)
     if method == "paper" or plan is not None or reference is not None or choice.kind == "whole":
-        return _analyze_cloud(cloud, t0=t0, **options)
+        result = _analyze_cloud(cloud, t0=t0, **options)
+        warn_if_unsaid(orient)
+        return result
 
     def probe(part):
         return _first_stages(part, k, radius, window, rng, scale, None, time.perf_counter())
@@ -276,61 +268,18 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     def run(part, stages=None):
         return _analyze_cloud(part, t0=time.perf_counter(), stages=stages, **options)
 
-    return analyze_scene(cloud, choice, run, probe, min_points=min_points, rng=rng, t0=t0)
-
-
-class _Stages(NamedTuple):
-    """Stages 2-3 of one surface: what the crease test reads and the analysis goes on from."""
-
-    nb: object  # the neighbourhoods; None once freed (per-point areas already taken)
-    choice: ScaleChoice | None
-    field: CurvatureField
-    local: _Scale
-    plane: Plane
-    sample: NDArray[np.float64] | None
-    timings: dict
-
-    @property
-    def noise_curvature(self) -> float:
-        """The curvature the sensor noise alone gives at this scale (no warning: the analysis
-        that goes on from these stages gives it)."""
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return _noise_curvature(self.local.noise, self.local.reach, self.choice, "")
-
-
-def _first_stages(cloud: PointCloud, k, radius, window, rng, scale, plan, t0) -> _Stages:
-    """§2 and Eq. 1-5: neighbourhoods (given or chosen from the spacing and noise), the
-    surface's plane, then PCA curvature and normals facing the sensor."""
-    timings: dict[str, float] = {}
-    vpts = cloud.points if cloud.n_valid == cloud.n_points else cloud.points[cloud.valid]
-    nb, choice = _neighborhoods(cloud, k, radius, window, rng, scale)
-    timings["neighborhoods"] = time.perf_counter() - t0
-    with _timed(timings, "curvature"):
-        sample = _plane_sample(vpts, rng) if plan is None else None
-        plane = _base_plane(cloud, sample) if plan is None else plan.plane
-        if nb.method == "knn":
-            # the scale first, off the search's grid (the rows are implied, not listed: the
-            # probes' are found again there), which is freed before the graph is built
-            local = _measure_scale(cloud, nb, choice, rng)
-            field_ = _curvature(cloud, nb, plane)
-        else:  # radius balls and windows: the curvature's pass counts the sizes the scale reads
-            field_ = _curvature(cloud, nb, plane)
-            local = _measure_scale(cloud, nb, choice, rng)
-        if local.areas is not None:  # neighbourhoods (listed or a grid) freed before the graph is built
-            nb = None
-    return _Stages(nb, choice, field_, local, plane, sample, timings)
+    result = analyze_scene(cloud, choice, run, probe, min_points=min_points, rng=rng, t0=t0)
+    warn_if_unsaid(orient)
+    return result
 
 
 def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, boundary_threshold, bins,
                    n_levels, n_paths, min_points, min_depth, footprint_fraction, leaf, reference, scale, octaves,
-                   rng, method, plan, orient, stages=None) -> Analysis:
+                   rng, method, plan, orient, n_dup, stages=None) -> Analysis:
     """Stages 2-9 on the whole of ``cloud`` (one surface), options checked by :func:`analyze`;
     from ``stages`` 2-3 when they were run already (the scene's crease test)."""
     timings: dict[str, float] = {}
     pts, valid = cloud.points, cloud.valid
-    vpts = pts if cloud.n_valid == cloud.n_points else pts[valid]
-    n_dup = _check_duplicates(vpts)
 
     # §2 and Eq. 1-5: neighbourhoods, the surface's plane, PCA curvature and normals
     if stages is None:
@@ -408,13 +357,6 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
 # -- the steps of analyze, in its order ----------------------------------------------------
 
 
-@contextmanager
-def _timed(timings: dict, name: str):
-    t = time.perf_counter()
-    yield
-    timings[name] = time.perf_counter() - t
-
-
 def _anchored(plan) -> bool:
     """Whether the cell grids of this call already start at the plan's anchor."""
     if not isinstance(plan, SurveyPlan):
@@ -482,51 +424,6 @@ def _planned(plan, cloud: PointCloud, given: dict):
     return plan.scale, plan.leaf
 
 
-def _curvature(cloud: PointCloud, nb, plane: Plane) -> CurvatureField:
-    """Curvature and normals (facing the viewpoint, else the plane's side); an error if no
-    neighbourhood is fitted, a warning if most are degenerate."""
-    if cloud.viewpoint is not None:
-        field_ = compute_curvature(cloud.points, nb, viewpoint=cloud.viewpoint)
-    else:
-        field_ = compute_curvature(cloud.points, nb, direction=plane.normal)
-    if not field_.defined.any():
-        raise ValueError(
-            "no neighbourhood could be fitted with a plane (all are degenerate: fewer than 3 "
-            "distinct points or collinear); use a larger `k` or `radius`"
-        )
-    if field_.n_degenerate > 0.5 * cloud.n_valid:
-        warnings.warn(f"{field_.n_degenerate} of {cloud.n_valid} neighbourhoods are degenerate "
-                      "(collinear or fewer than 3 points); increase `k` or `radius`", stacklevel=3)
-    return field_
-
-
-class _Scale(NamedTuple):
-    """What the later stages need of the neighbourhoods, taken before listed ones are freed."""
-
-    median_size: float  # of the valid points' neighbourhoods (the sizes themselves are not kept)
-    reach: float  # the typical neighbourhood radius: the scale the curvature sees
-    spacing: float
-    noise: float
-    method: str
-    parameters: dict
-    areas: NDArray[np.float64] | None  # per-point areas (None for pixel windows: computed later)
-
-
-def _measure_scale(cloud: PointCloud, nb, choice, rng) -> _Scale:
-    pts, valid = cloud.points, cloud.valid
-    sizes = nb.sizes
-    reach = _neighborhood_reach(pts, nb, sizes, rng)
-    # every point valid: said so (None), not by a mask the spacing's check copies the points by
-    some = None if cloud.n_valid == cloud.n_points else valid
-    if choice is not None:
-        spacing, noise = choice.spacing, choice.noise
-    else:  # the probes' rows read (or found again) once for both
-        spacing, probed = _spacing(pts, some, rng, cloud.shape, nb)
-        noise = _noise(pts, some, rng, cloud.shape, nb, probed)
-    areas = point_areas(pts, nb) if nb.grid is None else None
-    return _Scale(median(sizes[valid]), reach, spacing, noise, nb.method, nb.parameters, areas)
-
-
 def _adjacency(cloud: PointCloud, leaf, spacing):
     """The adjacency graph: pixels (organized clouds), octree leaves of the given size, or the
     leaf that keeps the surface in one piece on this sampling; and how it was built."""
@@ -554,19 +451,6 @@ def _displacement(reference, cloud: PointCloud, plane: Plane, nb_parameters):
         reference = reference_surface(reference, direction=plane.normal, viewpoint=cloud.viewpoint,
                                       units=cloud.units, **scale_kw)
     return reference, reference.displacement(cloud.points, cloud.valid)
-
-
-def _noise_curvature(noise, reach, choice, units) -> float:
-    """The curvature the sensor noise alone gives at this reach (a warning if a given scale
-    drowns shallow deformations in it)."""
-    noise_curvature = 2.0 * noise * noise / (reach * reach) if reach > 0 else float("inf")
-    if choice is None and noise_curvature > NOISE_WARNING_CURVATURE:
-        warnings.warn(
-            f"at this neighbourhood size (reach {reach:.3g} {units}) the sensor noise "
-            f"(sigma ~ {noise:.2g} {units}) alone gives curvature ~ {noise_curvature:.2g}: shallow "
-            f"deformations drown in it (the paper's Fig. 5); use a larger radius or k, or leave them "
-            f"out for the automatic scale", stacklevel=3)
-    return noise_curvature
 
 
 def _coarser_scales(cloud: PointCloud, plane: Plane, sample, local: _Scale, octaves, bins):

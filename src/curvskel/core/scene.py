@@ -78,6 +78,8 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
         return _merge(cloud, faces, 0, spacing, choice, min_size, time.perf_counter() - t, t0)
     pieces = scene_pieces(cloud, min_points=min_points, rng=rng)
     t_pieces = time.perf_counter() - t
+    if pieces.sizes.size == 0 or pieces.sizes[0] < min_size:
+        return run(cloud)  # nothing the size of a surface: the cloud as one, as the paper does
     target = _target(cloud, choice, pieces.labels)
     faces = []
     for pid, size in enumerate(pieces.sizes):
@@ -92,23 +94,23 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
         if probed is None:
             faces.append((mask, None, "degenerate"))
             continue
-        parts = split_creases(mask, probed.field.curvature, probed.noise_curvature, pieces.graph,
-                              min_size=min_size)
+        parts = split_creases(cloud, mask, probed.field.curvature, probed.noise_curvature, pieces.graph,
+                              min_size=min_size, min_face=min_points)
         if len(parts) == 1:
-            a = _run(lambda p: run(p, probed), part, faces)
+            a = _run(lambda p, stages=probed: run(p, stages), part, faces)
             faces.append((mask, a, None if a is not None else "degenerate"))
             continue
-        parts.sort(key=lambda m: -int(np.count_nonzero(m)))
         for i, part in enumerate(parts):
+            if np.count_nonzero(part) < min_size:
+                faces.append((part, None, "too_small"))
+                continue
             keep = choice.kind == "all" or (choice.kind == "largest" and i == 0) or (
                 target is not None and part[target])
             b = _run(run, restricted(cloud, part), faces) if keep else None
             faces.append((part, b, None if b is not None else ("not_selected" if not keep else "degenerate")))
     if not any(a is not None for _, a, _ in faces):
-        largest = int(pieces.sizes[0]) if pieces.sizes.size else 0
-        raise ValueError(f"no surface of the scene could be analysed: the largest holds {largest} points "
-                         f"({min_size} are needed to hold a deformation of `min_points` = {min_points}); "
-                         "give a lower `min_points`, or `surface='whole'` to analyse the cloud as one surface")
+        raise ValueError("no surface of the scene could be analysed: the one chosen is too small or "
+                         "degenerate; choose another `surface`, or `surface='whole'` to analyse the cloud as one")
     return _merge(cloud, faces, pieces.n_outliers, pieces.spacing, choice, min_size, t_pieces, t0)
 
 

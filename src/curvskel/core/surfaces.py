@@ -13,9 +13,10 @@ its own spacing, noise, scale and thresholds:
   one piece, :func:`~curvskel.core.adjacency.adjacency_connected`). Its
   connected pieces are the candidate surfaces.
 - **Outliers** are the pieces smaller than the smallest deformation
-  (``min_points``): isolated points, flying pixels and stray clusters off every
-  surface, as statistical outlier removal finds them. They are left out of every
-  statistic and counted.
+  (``min_points``) that do not lie below the largest surface: isolated points,
+  flying pixels and stray clusters off every surface, as statistical outlier
+  removal finds them. They are left out of every statistic and counted. A small
+  piece below the surface (a pothole's floor cut off by its steep walls) joins it.
 - **Creases** (a box's edges, where it stands on the table) split a piece where
   the surface turns by more than ``CREASE_TURN_DEG`` within one neighbourhood of
   the analysis scale: there the surface variation exceeds that of a disc folded
@@ -35,6 +36,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .._kernels.graph import grow_mask, mask_components
+from .._kernels.stats import median
 from ..cloud import PointCloud
 from .adjacency import JUMP_EDGE_RATIO, adjacency_connected, adjacency_grid
 from .neighbors import point_spacing
@@ -158,11 +160,47 @@ def scene_pieces(cloud: PointCloud, *, min_points: int, rng=0) -> ScenePieces:
     n = mask_components(graph.indptr, graph.indices, graph.data, valid, raw)
     sizes = np.bincount(raw[raw >= 0], minlength=n)
     order = np.argsort(-sizes, kind="stable")
+    if n > 1 and sizes[order[0]] >= min_points:
+        _join_sunken(cloud, raw, sizes, order[0], min_points)
     kept = order[sizes[order] >= min_points]
     rank = np.full(n + 1, -1, dtype=np.int32)  # the last entry maps -1 (invalid) to -1
     rank[kept] = np.arange(kept.size, dtype=np.int32)
     labels = rank[raw]
-    return ScenePieces(labels, sizes[kept].astype(np.int64), int(sizes[sizes < min_points].sum()), graph, spacing)
+    n_out = int(np.count_nonzero(valid & (labels < 0)))
+    return ScenePieces(labels, sizes[kept].astype(np.int64), n_out, graph, spacing)
+
+
+def _join_sunken(cloud: PointCloud, raw, sizes, largest: int, min_points: int) -> None:
+    """Small pieces of an organized frame next to the largest one and below its plane join it
+    (``raw`` and ``sizes`` changed in place): the floor of a pothole seen through its steep
+    walls is cut off by depth jumps, and is the deformation, not outliers. Flying pixels and
+    stray points lie in front."""
+    small = np.flatnonzero((sizes > 0) & (sizes < min_points))
+    if small.size == 0 or not cloud.organized:  # an octree's leaf grows until a pothole is joined
+        return
+    small = small[np.isin(small, _pixel_neighbours_of(raw, cloud.shape, largest))]
+    plane = _face_plane(cloud, np.flatnonzero(raw == largest))
+    if plane is None:
+        return
+    at = np.flatnonzero(np.isin(raw, small))
+    h = plane.height(cloud.points[at])
+    total = np.bincount(raw[at], weights=h, minlength=len(sizes))
+    sunken = small[total[small] < 0]  # the piece's mean height: below the surface
+    join = at[np.isin(raw[at], sunken)]
+    raw[join] = largest
+    sizes[largest] += join.size
+    sizes[sunken] = 0
+
+
+def _pixel_neighbours_of(raw, shape, piece: int) -> NDArray[np.int64]:
+    """The labels of ``raw`` found in the 8 pixels around the pixels of ``piece``."""
+    grid = raw.reshape(shape)
+    inside = np.pad(grid == piece, 1)
+    near = np.zeros(shape, dtype=bool)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            near |= inside[1 + dr:1 + dr + shape[0], 1 + dc:1 + dc + shape[1]]
+    return np.unique(grid[near])
 
 
 def _cut_range_jumps(graph: sp.csr_matrix, pts, viewpoint, width: int) -> sp.csr_matrix:
@@ -212,30 +250,55 @@ def fold_curvature(turn_deg: float) -> float:
     return float(ev[0] / ev.sum())
 
 
-def split_creases(piece_mask, curvature, noise_curvature: float, graph: sp.csr_matrix, *,
-                  min_size: int) -> list[NDArray[np.bool_]]:
-    """The faces of one piece separated by its creases, each a point mask; ``[piece_mask]``
-    when no crease splits it into two or more faces of at least ``min_size`` points.
+def split_creases(cloud: PointCloud, piece_mask, curvature, noise_curvature: float, graph: sp.csr_matrix, *,
+                  min_size: int, min_face: int) -> list[NDArray[np.bool_]]:
+    """The faces of one piece separated by its creases, each a point mask, the largest first;
+    ``[piece_mask]`` when its creases separate nothing but depressions.
 
-    The crease band (points whose neighbourhood spans the crease) belongs to no face: its
-    curvature, normals and heights mix both sides, and a face's rim taken from it would
-    show as a dent or bulge along every border between surfaces."""
+    Faces are the pieces left when the crease band is taken out, of at least ``min_face``
+    points. One that lies below the largest face (a pothole's floor, a sharp dent) is part
+    of it: a depression in a surface is what is sought. One in front of it is an object
+    met along a crease (a box, the pressing finger), even when too small to analyse. The
+    crease band (points whose neighbourhood spans the crease) belongs to no face: its
+    curvature, normals and heights mix both sides, and a face's rim taken from it would show
+    as a dent or bulge along every border between surfaces (given to the one face it meets,
+    a band around a small object makes that object a bulge of the table)."""
     crease = np.zeros_like(piece_mask)
     crease[piece_mask] = ~(curvature[piece_mask] <= fold_curvature(CREASE_TURN_DEG) + noise_curvature)
     # one graph step wider: a pixel window cut by invalid pixels can see a crease point as flat
     # and leave a one-pixel gap in the band, through which two faces would stay one
     grow_mask(graph.indptr, graph.indices, crease, CREASE_GROWTH, np.empty(len(crease), np.int64),
               np.empty(len(crease), np.int64))
-    rest = piece_mask & ~crease
     raw = np.empty(len(piece_mask), dtype=np.int32)
-    n = mask_components(graph.indptr, graph.indices, graph.data, rest, raw)
+    n = mask_components(graph.indptr, graph.indices, graph.data, piece_mask & ~crease, raw)
     if n < 2:
         return [piece_mask]
     sizes = np.bincount(raw[raw >= 0], minlength=n)
-    big = np.flatnonzero(sizes >= min_size)
-    if big.size < 2:
+    faces = np.flatnonzero(sizes >= min_face)
+    faces = faces[np.argsort(-sizes[faces], kind="stable")]
+    if faces.size < 2 or sizes[faces[0]] < min_size:
         return [piece_mask]
-    return [raw == b for b in big]
+    main = raw == faces[0]
+    plane = _face_plane(cloud, np.flatnonzero(main))
+    owner = np.full(len(piece_mask), -1, dtype=np.int64)
+    for f in faces:
+        below = sizes[f] < min_size and plane is not None and \
+            median(plane.height(cloud.points[raw == f])) < 0
+        owner[raw == f] = faces[0] if below else f
+    kept = np.unique(owner[owner >= 0])
+    if kept.size < 2:
+        return [piece_mask]
+    return [owner == f for f in [faces[0]] + [f for f in faces[1:] if f in kept]]
+
+
+def _face_plane(cloud: PointCloud, idx) -> Plane | None:
+    """The plane of the points ``idx``, its normal up (towards the sensor, else ``cloud.up``)."""
+    sample = cloud.points[idx[np.linspace(0, idx.size - 1, min(idx.size, _PLANE_SAMPLE)).astype(np.int64)]]
+    up = cloud.up if cloud.viewpoint is None else cloud.viewpoint - sample.mean(axis=0)
+    try:
+        return fit_plane(sample, up=up)
+    except ValueError:
+        return None
 
 
 def surface_record(cloud: PointCloud, sid: int, mask, spacing: float, *, analysis=None,

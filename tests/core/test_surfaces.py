@@ -1,0 +1,156 @@
+"""The scene split into surfaces (issue "The camera sees a scene"): depth-jump pieces,
+outliers, crease faces, and the choice of which surfaces to analyse."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from curvskel import analyze
+from curvskel.cloud import PointCloud
+from curvskel.core.surfaces import fold_curvature, scene_pieces
+from curvskel.simulate import _scene_zoo as zoo
+from curvskel.simulate import dented_sheet
+
+
+@pytest.mark.parametrize("turn", [20.0, 45.0, 90.0, 120.0])
+def test_fold_curvature_matches_the_closed_form(turn):
+    # A unit disc folded along y by a normal turn t: with a = x cos(t/2), b = |x| sin(t/2),
+    # E[x^2] = E[y^2] = 1/4 and E|x| = 4 / (3 pi), the covariance is diagonal with
+    # 1/4, cos^2(t/2) / 4 and sin^2(t/2) (1/4 - 16 / (9 pi^2)); its smallest over the sum.
+    h = np.radians(turn) / 2
+    ev = np.array([0.25, np.cos(h) ** 2 / 4, np.sin(h) ** 2 * (0.25 - 16 / (9 * np.pi ** 2))])
+    assert fold_curvature(turn) == pytest.approx(ev.min() / ev.sum(), abs=2e-4)
+
+
+def _two_level_grid(n_outliers=0, seed=0):
+    """An organized 60 x 80 frame seen from the origin: a plane 1 m away on the left half and
+    one 1.5 m away on the right (a depth jump), with isolated outlier pixels."""
+    gen = np.random.default_rng(seed)
+    v, u = np.mgrid[0:60, 0:80].astype(float)
+    z = np.where(u < 40, 1.0, 1.5) + gen.normal(0, 5e-4, u.shape)
+    grid = np.stack([(u - 40) / 100 * z, (v - 30) / 100 * z, z], axis=-1)
+    far = gen.choice(60 * 80, n_outliers, replace=False)
+    flat = grid.reshape(-1, 3)
+    flat[far] *= gen.uniform(0.3, 0.6, (n_outliers, 1))  # on their rays, in front of both
+    return PointCloud.from_grid(grid), far
+
+
+def test_pieces_are_cut_at_depth_jumps_and_outliers_counted():
+    cloud, far = _two_level_grid(n_outliers=25)
+    pieces = scene_pieces(cloud, min_points=30)
+    assert pieces.n_outliers == 25
+    assert np.all(pieces.labels[far] == -1)
+    left = (np.arange(cloud.n_points) % 80) < 40
+    keep = np.ones(cloud.n_points, dtype=bool)
+    keep[far] = False
+    assert len(pieces.sizes) == 2
+    assert set(np.unique(pieces.labels[left & keep])) == {int(pieces.labels[np.flatnonzero(left & keep)[0]])}
+    assert pieces.sizes.sum() == cloud.n_valid - 25
+
+
+def test_each_surface_gets_its_own_analysis():
+    cloud, _ = _two_level_grid()
+    result = analyze(cloud)
+    assert len(result.surfaces) == 2 and all(s.excluded is None for s in result.surfaces)
+    assert result.n_deformations == 0
+    # each plane's own noise (the depth jump is not a deformation, nor in either statistic)
+    assert all(s.noise < 2e-3 for s in result.surfaces)
+    assert set(np.unique(result.surface[cloud.valid])) == {0, 1}
+    assert "nothing stands out" in result.to_dict()["why_nothing"]
+
+
+def test_outliers_do_not_change_what_is_found():
+    scene = dented_sheet(size=(0.16, 0.16), rng=2)
+    clean = analyze(scene.cloud)
+    gen = np.random.default_rng(5)
+    pts = scene.cloud.points
+    lo, hi = pts.min(axis=0) - [0, 0, 0.05], pts.max(axis=0) + [0, 0, 0.05]
+    n = int(0.02 * len(pts))
+    stray = gen.uniform(lo, hi, (n, 3))
+    noisy = PointCloud.from_points(np.vstack([pts, stray]), up=(0, 0, 1))
+    result = analyze(noisy)
+    assert result.n_deformations == clean.n_deformations == 1
+    assert result.deformations[0].description.depth == pytest.approx(clean.deformations[0].description.depth,
+                                                                      rel=0.05)
+    # the stray points farther from the sheet than the octree graph's longest edge (two
+    # leaves of 1.25 spacings across a diagonal, 2 sqrt(3) 2.5 mm = 8.7 mm) are on no surface
+    from scipy.spatial import cKDTree
+
+    off = cKDTree(pts).query(stray)[0] > 0.01
+    assert off.sum() > 0.7 * n
+    assert np.all(result.surface[len(pts):][off] == -1)
+    assert result.n_outliers >= off.sum()
+    assert np.count_nonzero(result.region[len(pts):][off] >= 0) == 0
+
+
+@pytest.fixture(scope="module")
+def box_scene():
+    spec = {s.name: s for s in zoo.scene_zoo_specs()}["box-beside"]
+    return zoo.build(spec)
+
+
+def test_a_box_beside_the_dent_is_its_own_surface_not_a_deformation(box_scene):
+    result = analyze(box_scene.cloud)
+    scored = zoo.score(result, box_scene)
+    assert scored["passed"], scored["why"]
+    analysed = [s for s in result.surfaces if s.excluded is None]
+    assert len(analysed) >= 2
+    table = result.deformations[0].surface
+    truth = box_scene.surface
+    on_table = truth[result.surface == table]
+    assert np.mean(on_table == 0) > 0.99  # the dent's surface is the table top (truth id 0)
+
+
+def test_choosing_a_surface(box_scene):
+    cloud = box_scene.cloud
+    whole = analyze(cloud, surface="whole")
+    assert whole.surface is None and whole.surfaces == ()
+    largest = analyze(cloud, surface="largest")
+    assert sum(s.excluded is None for s in largest.surfaces) == 1
+    dent = analyze(cloud).deformations[0]
+    index = int(dent.region.critical)
+    w = cloud.shape[1]
+    by_pixel = analyze(cloud, surface=f"pixel:{index % w},{index // w}")
+    by_point = analyze(cloud, surface="at:" + ",".join(f"{v:.9g}" for v in cloud.points[index]))
+    for r in (by_pixel, by_point):
+        assert r.n_deformations == 1
+        assert sum(s.excluded is None for s in r.surfaces) == 1
+    mask = analyze(cloud).surface == dent.surface
+    by_mask = analyze(cloud, surface=mask)
+    assert by_mask.n_deformations == 1
+    assert by_mask.deformations[0].description.depth == pytest.approx(dent.description.depth, rel=0.05)
+
+
+@pytest.mark.parametrize("surface, match", [
+    ("everything", "`surface` must be"),
+    ("at:1,2", "needs 3 comma-separated"),
+    ("pixel:9999,0", "U must be a column"),
+    ("box:10,10,10,11,11,11", "at least 20 are needed"),
+    (np.zeros(5, dtype=bool), "shape"),
+])
+def test_bad_surface_choices(box_scene, surface, match):
+    with pytest.raises(ValueError, match=match):
+        analyze(box_scene.cloud, surface=surface)
+
+
+def test_pixel_choice_needs_a_grid():
+    with pytest.raises(ValueError, match="needs an organized frame"):
+        analyze(dented_sheet(size=(0.06, 0.06), rng=1).cloud, surface="pixel:1,1")
+
+
+def test_mosd_table_is_one_surface_with_nothing_on_it(shared_data):
+    from curvskel.io import read_cloud
+
+    cloud = read_cloud(shared_data / "pcl_data_mosd" / "test0.pcd")
+    label = cloud.fields["label"].reshape(-1)
+    result = analyze(cloud)
+    table = label == 1
+    iou = max(np.sum((result.surface == s.id) & table) / np.sum((result.surface == s.id) | table)
+              for s in result.surfaces)
+    assert iou >= 0.95
+    assert result.n_deformations == 0
+    # each box is its own surface (or surfaces): none of them shares one with the table
+    tops = {int(np.bincount(label[result.surface == s.id]).argmax()) for s in result.surfaces
+            if s.excluded is None}
+    assert {1, 20, 30} <= tops
