@@ -1,7 +1,8 @@
 """Does ``curvskel.analyze`` find the dent in a camera's scene, whatever else is in view? (run by hand)
 
     python benchmarks/scene_zoo.py [--subset full|fast] [--only SUBSTRING] [--label TEXT]
-                                   [--no-mosd] [--out benchmarks/SCENE_ZOO.md] [--json PATH]
+                                   [--alone] [--no-mosd] [--out benchmarks/SCENE_ZOO.md]
+                                   [--json PATH]
 
 GitHub issue "The camera sees a scene". Builds every scene of the scene zoo
 (``curvskel.simulate._scene_zoo``: seeded depth-camera frames of a table at
@@ -61,8 +62,8 @@ def _analyze(cloud):
             return None, sorted({str(w.message) for w in caught}), f"{type(exc).__name__}: {exc}"
 
 
-def run_scene(spec) -> dict:
-    """Build, analyse and score one scene; never raises."""
+def run_scene(spec, alone=False) -> dict:
+    """Build, analyse and score one scene (and its host surfaces alone); never raises."""
     row = {"name": spec.name, "axis": spec.axis, "scene": spec.describe(), "fast": spec.fast}
     t0 = time.perf_counter()
     scene = _scene_zoo.build(spec)
@@ -79,6 +80,14 @@ def run_scene(spec) -> dict:
     else:
         row.update(_scene_zoo.score(analysis, scene))
         row["radius"] = analysis.parameters["neighborhood"]["value"]
+    if alone:
+        sub = _scene_zoo.isolate(scene)
+        t = time.perf_counter()
+        analysis, _, error = _analyze(sub.cloud)
+        s = ({"passed": False, "why": f"exception {error}", "n_found": None, "iou": []}
+             if analysis is None else _scene_zoo.score(analysis, sub))
+        row["alone"] = {k: s[k] for k in ("passed", "why", "n_found", "iou")}
+        row["alone"]["analyze_s"] = time.perf_counter() - t
     return row
 
 
@@ -109,14 +118,17 @@ def _line(row) -> str:
             f"depth err % {_fmt_list(errs, '{:.1f}'):10s} {row['analyze_s']:5.2f} s  {verdict}")
 
 
-def axis_table(rows) -> list[tuple[str, int, int]]:
-    """(axis, passed, total) in the zoo's axis order, then the whole."""
+def axis_table(rows) -> list[tuple[str, int, int, int | None]]:
+    """(axis, passed, total, passed alone or None) in the zoo's axis order, then the whole."""
+    def alone(sub):
+        return sum(r["alone"]["passed"] for r in sub) if all("alone" in r for r in sub) else None
+
     out = []
     for axis in _scene_zoo.SCENE_AXES:
         sub = [r for r in rows if r["axis"] == axis]
         if sub:
-            out.append((axis, sum(r["passed"] for r in sub), len(sub)))
-    out.append(("all", sum(r["passed"] for r in rows), len(rows)))
+            out.append((axis, sum(r["passed"] for r in sub), len(sub), alone(sub)))
+    out.append(("all", sum(r["passed"] for r in rows), len(rows), alone(rows)))
     return out
 
 
@@ -135,7 +147,7 @@ def markdown(rows, mosd, meta) -> str:
         "matched with footprint IoU >= 0.85 on the points of its own surface, |depth| within 5 %",
         "of the visible depth and the right kind; a noise-only scene passes iff nothing is found.",
         "Truth footprint: a deformation's own displacement >= max(10 % of its depth, 2 sigma of",
-        "the point's depth noise), on its surface's points.",
+        "the point's noise along the surface normal, sigma_z |ray . n|), on its surface's points.",
         "",
         f"- label: {meta['label'] or '-'}",
         f"- date: {meta['date']}",
@@ -146,22 +158,34 @@ def markdown(rows, mosd, meta) -> str:
         + (f", only names containing {meta['only']!r}" if meta["only"] else ""),
         f"- total time {meta['total_s']:.0f} s (build {meta['build_s']:.0f} s, analyze "
         f"{meta['analyze_s']:.0f} s, mOSD {meta['mosd_s']:.0f} s)",
-        "",
-        "| axis | passed | % |",
-        "|---|---:|---:|",
     ]
-    for axis, p, n in axis_table(rows):
+    table = axis_table(rows)
+    with_alone = table[-1][3] is not None
+    if with_alone:
+        lines += ["- *alone*: the same scene with only the points of the surfaces holding the",
+                  "  deformations (the table top when there is none), all others invalid: what a",
+                  "  perfect split into surfaces would hand to today's detector (`--alone`)"]
+    lines += ["", "| axis | passed | % |" + (" passed alone |" if with_alone else ""),
+              "|---|---:|---:|" + ("---:|" if with_alone else "")]
+    for axis, p, n, pa in table:
         name = f"**{axis}**" if axis == "all" else axis
-        lines.append(f"| {name} | {p}/{n} | {_pct(p, n)} |")
-    lines += ["", "| scene | axis | N | true | found | IoU | depth error | pass | why | s |",
-              "|---|---|---:|---:|---:|---|---|---|---|---:|"]
+        lines.append(f"| {name} | {p}/{n} | {_pct(p, n)} |"
+                     + (f" {pa}/{n} |" if with_alone else ""))
+    lines += ["", "| scene | axis | N | true | found | IoU | depth error | pass | why | s |"
+              + (" alone |" if with_alone else ""),
+              "|---|---|---:|---:|---:|---|---|---|---|---:|" + ("---|" if with_alone else "")]
     for r in rows:
         errs = [None if e is None else 100 * e for e in r["depth_error"]]
         why = r["why"].replace("|", "/") or "-"
         found = "exception" if r["n_found"] is None else r["n_found"]
+        extra = ""
+        if with_alone:
+            a = r["alone"]
+            extra = " PASS |" if a["passed"] else f" fail: {a['why'].replace('|', '/')} |"
         lines.append(f"| `{r['name']}` | {r['axis']} | {r['n_valid']} | {r['n_true']} | {found} | "
                      f"{_fmt_list(r['iou'], '{:.2f}')} | {_fmt_list(errs, '{:.1f} %')} | "
-                     f"{'PASS' if r['passed'] else 'fail'} | {why} | {r['analyze_s']:.2f} |")
+                     f"{'PASS' if r['passed'] else 'fail'} | {why} | {r['analyze_s']:.2f} |"
+                     + extra)
     if mosd:
         lines += ["", "## mOSD frames against their labels", "",
                   "Deformations by the label most of their points carry (1-9 the table, 20 and up",
@@ -188,6 +212,8 @@ def main(argv=None) -> int:
     parser.add_argument("--label", default="",
                         help="a label recorded in the outputs (e.g. before, after)")
     parser.add_argument("--no-mosd", action="store_true", help="skip the mOSD frames")
+    parser.add_argument("--alone", action="store_true",
+                        help="also analyse each scene's deformed surfaces alone (twice the time)")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "SCENE_ZOO.md",
                         help="Markdown report (default benchmarks/SCENE_ZOO.md, overwritten)")
     parser.add_argument("--json", type=Path, default=None, help="per-scene results as JSON")
@@ -204,7 +230,7 @@ def main(argv=None) -> int:
                        platform=platform.platform(), cpu=_cpu(), cpu_count=os.cpu_count(),
                        usable=usable, python=platform.python_version(),
                        version=curvskel.__version__, commit=_commit(), subset=args.subset,
-                       only=args.only)
+                       only=args.only, alone=args.alone)
     print(f"# {len(specs)} scenes, curvskel {meta['version']} at {meta['commit']}, {meta['date']}",
           flush=True)
     t0 = time.perf_counter()
@@ -214,7 +240,7 @@ def main(argv=None) -> int:
             _analyze(_scene_zoo.build(dataclasses.replace(warm, resolution=(160, 120))).cloud)
     rows = []
     for spec in specs:
-        row = run_scene(spec)
+        row = run_scene(spec, args.alone)
         rows.append(row)
         print(_line(row), flush=True)
     mosd = []
@@ -232,9 +258,9 @@ def main(argv=None) -> int:
     meta["analyze_s"] = sum(r["analyze_s"] for r in rows)
 
     print()
-    print(f"{'axis':14s} {'passed':>8s} {'%':>6s}")
-    for axis, p, n in axis_table(rows):
-        print(f"{axis:14s} {f'{p}/{n}':>8s} {_pct(p, n):>6s}")
+    print(f"{'axis':14s} {'passed':>8s} {'%':>6s} {'alone':>8s}")
+    for axis, p, n, pa in axis_table(rows):
+        print(f"{axis:14s} {f'{p}/{n}':>8s} {_pct(p, n):>6s} {'' if pa is None else f'{pa}/{n}':>8s}")
     print(f"total {meta['total_s']:.0f} s (build {meta['build_s']:.0f} s, analyze "
           f"{meta['analyze_s']:.0f} s, mOSD {meta['mosd_s']:.0f} s)")
     if args.json:

@@ -410,3 +410,17 @@ def test_score_labelled_table_iou_with_surfaces():
     merged[850:1000] = 1  # both boxes on one surface
     s = score_labelled(_fake(empty, (), surface=merged), labels)
     assert s["object_purity"][30] == 0.0 and "objects sharing surfaces" in s["why"]
+
+
+def test_isolate_keeps_only_the_host_surfaces(pressed):
+    alone = sz.isolate(pressed)
+    indenter = pressed.surfaces.index("indenter")
+    assert alone.cloud.organized and alone.cloud.shape == pressed.cloud.shape
+    assert set(np.unique(alone.surface).tolist()) == {-1, 0}
+    assert not alone.cloud.valid[pressed.surface == indenter].any()
+    assert np.array_equal(alone.cloud.valid, pressed.surface == 0)
+    assert np.array_equal(alone.labels, pressed.labels)  # the footprint lies on the host
+    scan = build(dataclasses.replace(BY_NAME["plate-clamps-scan"], resolution=(160, 120)))
+    plate = sz.isolate(scan)
+    assert plate.cloud.n_points == (scan.surface == 0).sum() and np.all(plate.surface == 0)
+    np.testing.assert_array_equal(plate.cloud.points, scan.cloud.points[scan.surface == 0])

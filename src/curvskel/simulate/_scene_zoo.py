@@ -45,6 +45,7 @@ uses the visible one).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -71,7 +72,7 @@ from ._scene_zoo_shapes import (
 from ._scene_zoo_specs import scene_zoo_specs
 from ._zoo import footprint_labels
 
-__all__ = ["SCENE_AXES", "Box", "Can", "SceneSpec", "BuiltScene", "build", "camera_of",
+__all__ = ["SCENE_AXES", "Box", "Can", "SceneSpec", "BuiltScene", "build", "camera_of", "isolate",
            "scene_zoo_specs", "score", "score_labelled"]
 
 #: The indenter may not sink into the table deeper than this (m) anywhere.
@@ -125,6 +126,38 @@ class BuiltScene:
     noise: NDArray[np.float64]
     depth: NDArray[np.float64]
     parameters: dict = field(default_factory=dict)
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """``"dent"`` or ``"bulge"`` for each deformation (the sign of its depth)."""
+        return tuple("dent" if d < 0 else "bulge" for d in self.depths)
+
+
+def isolate(scene: BuiltScene, surfaces=None) -> BuiltScene:
+    """The scene with only the points of ``surfaces`` (default: the deformations' hosts,
+    or the table top when there is none): what a perfect split into surfaces would hand over.
+
+    A frame keeps its pixel grid with the other pixels invalid (NaN); a scan
+    keeps only those points, in their order. The truth is restricted alike.
+    """
+    keep_ids = sorted(set(scene.hosts) or {0}) if surfaces is None else list(surfaces)
+    keep = np.isin(scene.surface, keep_ids)
+    cloud = scene.cloud
+    source = f"{cloud.source} (surfaces {', '.join(scene.surfaces[i] for i in keep_ids)} only)"
+    if cloud.organized:
+        pts = np.where(keep[:, None], cloud.points, np.nan)
+        new = PointCloud.from_grid(pts.reshape(*cloud.shape, 3), source=source,
+                                   viewpoint=cloud.viewpoint)
+        idx = np.arange(cloud.n_points)
+    else:
+        idx = np.flatnonzero(keep)
+        new = PointCloud.from_points(cloud.points[idx], source=source)
+    labels = np.where(keep, scene.labels, -1)[idx]
+    surface = np.where(keep, scene.surface, -1)[idx]
+    return dataclasses.replace(scene, cloud=new, surface=surface, labels=labels,
+                               own=np.where(keep, scene.own, 0.0)[:, idx],
+                               noise=np.where(keep, scene.noise, np.nan)[idx],
+                               depth=np.where(keep, scene.depth, np.nan)[idx])
 
 
 def camera_of(spec: SceneSpec) -> Camera:

@@ -40,13 +40,13 @@ def _at(shape, center):
 
 
 def _floor():
-    # the table's near edge below the image, its far edge 0.2-0.35 m beyond the target
+    # the table's near edge below the image, its far edge 0.12-0.3 m beyond the target
     out = []
     for i, (tilt, far, flying, shape, at) in enumerate((
             (48.0, 0.30, 0.0, Gaussian(-12 * MM, 21 * MM), (0.02, -0.06)),
-            (56.0, 0.24, 0.0, Gaussian(-10 * MM, 18 * MM), (-0.04, -0.05)),
-            (50.0, 0.27, 0.8, Gaussian(-12 * MM, 21 * MM), (0.0, -0.07)),
-            (58.0, 0.22, 0.6, Compact(-9 * MM, 48 * MM), (0.05, -0.08)))):
+            (56.0, 0.15, 0.0, Gaussian(-10 * MM, 18 * MM), (-0.04, -0.05)),
+            (50.0, 0.24, 0.8, Gaussian(-12 * MM, 21 * MM), (0.0, -0.07)),
+            (58.0, 0.12, 0.6, Compact(-9 * MM, 48 * MM), (0.05, -0.08)))):
         ly = far + 1.0
         out.append(SceneSpec(f"floor-{'flying' if flying else 'clean'}-{tilt:.0f}deg", "floor",
                              (_at(shape, at),), tilt=tilt, distance=0.75,
