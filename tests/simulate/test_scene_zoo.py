@@ -424,3 +424,32 @@ def test_isolate_keeps_only_the_host_surfaces(pressed):
     plate = sz.isolate(scan)
     assert plate.cloud.n_points == (scan.surface == 0).sum() and np.all(plate.surface == 0)
     np.testing.assert_array_equal(plate.cloud.points, scan.cloud.points[scan.surface == 0])
+
+
+def test_box_top_dent_is_on_the_box_top_at_its_analytic_height():
+    spec = dataclasses.replace(BY_NAME["dent-on-box-top"], **EXACT)
+    scene = build(spec)
+    (box,) = spec.boxes
+    (shape,) = box.deformations
+    top = scene.surfaces.index("box 0 top")
+    assert scene.hosts == (top,)
+    world, valid = _world(scene)
+    pts = world[scene.surface[valid] == top]
+    a = math.radians(box.yaw)
+    local = pts[:, :2] - np.array(box.center)
+    u = local @ [math.cos(a), math.sin(a)]
+    v = local @ [-math.sin(a), math.cos(a)]
+    expected = box.size[2] + _gauss(u, v, shape.depth, shape.sigma, shape.center)
+    np.testing.assert_allclose(pts[:, 2], expected, atol=1e-10)
+    assert np.all(scene.surface[scene.labels == 0] == top)
+
+
+def test_stray_clusters_float_in_front_of_the_surface():
+    spec = dataclasses.replace(BY_NAME["clusters-14"], **EXACT)
+    scene = build(spec)
+    bare = build(dataclasses.replace(spec, clusters=0))
+    blob = scene.cloud.valid & (scene.surface == -1)
+    assert blob.sum() >= 14 * 9  # 14 discs of radius >= 2 px hold >= 13 pixels each, some overlap
+    z, behind = scene.cloud.points[blob, 2], bare.cloud.points[blob, 2]
+    assert np.all(z < 0.8 * behind + 0.05)  # at most 0.8 of the depth behind, +- the spread
+    assert np.array_equal(scene.surface[~blob], bare.surface[~blob])

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 from ._indenters import Fingertip, Sphere
 from ._zoo_shapes import _shape_dict
@@ -175,7 +175,6 @@ class SceneSpec:
     output: str = "frame"
     seed: int = 0
     fast: bool = False
-    notes: str = field(default="", compare=False)
 
     def __post_init__(self):
         if self.axis not in SCENE_AXES:
