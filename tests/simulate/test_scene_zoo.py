@@ -254,7 +254,7 @@ def test_flying_pixels_lie_between_the_two_surfaces():
     scene = build(spec)
     clean = build(dataclasses.replace(spec, flying=0.0))
     flying = scene.cloud.valid & (scene.surface == -1)
-    assert flying.sum() > 20
+    assert flying.sum() > 20 and np.array_equal(flying, scene.clutter == sz.CLUTTER["flying"])
     assert not (clean.cloud.valid & (clean.surface == -1)).any()
     h, w = 120, 160
     z_fly = scene.cloud.points[:, 2].reshape(h, w)
@@ -270,6 +270,8 @@ def test_outliers_are_the_stated_fraction():
     scene = build(spec)
     n_valid = scene.cloud.n_valid
     assert (scene.cloud.valid & (scene.surface == -1)).sum() == round(0.02 * n_valid)
+    assert np.array_equal(scene.clutter == sz.CLUTTER["outlier"],
+                          scene.cloud.valid & (scene.surface == -1))
 
 
 def test_scans_are_the_frame_s_points_unorganized():
@@ -453,3 +455,20 @@ def test_stray_clusters_float_in_front_of_the_surface():
     z, behind = scene.cloud.points[blob, 2], bare.cloud.points[blob, 2]
     assert np.all(z < 0.8 * behind + 0.05)  # at most 0.8 of the depth behind, +- the spread
     assert np.array_equal(scene.surface[~blob], bare.surface[~blob])
+
+
+def test_score_labelled_on_a_real_mosd_frame(shared_data):
+    from curvskel.io import read_cloud
+
+    path = shared_data / "pcl_data_mosd" / "test0.pcd"
+    if not path.is_file():
+        pytest.skip(f"{path} not available")
+    cloud = read_cloud(path).decimate(4)
+    analysis = curvskel.analyze(cloud)
+    s = score_labelled(analysis, cloud.fields["label"])
+    assert s["n_found"] == analysis.n_deformations
+    assert s["on_table"] + s["on_objects"] + s["elsewhere"] == s["n_found"]
+    if getattr(analysis, "surface", None) is None:
+        assert s["table_iou"] is None and s["object_purity"] is None
+    else:
+        assert 0.0 <= s["table_iou"] <= 1.0 and set(s["object_purity"]) == {20, 30}

@@ -72,12 +72,14 @@ from ._scene_zoo_shapes import (
 from ._scene_zoo_specs import scene_zoo_specs
 from ._zoo import footprint_labels
 
-__all__ = ["SCENE_AXES", "Box", "Can", "SceneSpec", "BuiltScene", "build", "camera_of", "isolate",
+__all__ = ["SCENE_AXES", "CLUTTER", "Box", "Can", "SceneSpec", "BuiltScene", "build", "camera_of", "isolate",
            "scene_zoo_specs", "score", "score_labelled"]
 
 #: The indenter may not sink into the table deeper than this (m) anywhere.
 _PENETRATION_TOL = 1e-7
 _Z = np.array([0.0, 0.0, 1.0])
+#: Codes of :attr:`BuiltScene.clutter`.
+CLUTTER = {"none": 0, "flying": 1, "outlier": 2, "cluster": 3}
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,6 +109,10 @@ class BuiltScene:
         :math:`\\sigma_z |\\mathbf r \\cdot \\mathbf n|` with :math:`\\sigma_z`
         ``Camera.sigma`` and :math:`\\mathbf r` the pixel's ray scaled to unit
         depth; :math:`\\sigma_z` for points on no surface; NaN where invalid.
+    clutter : (N,) ndarray of int8
+        What a point on no surface is: :data:`CLUTTER` (0 a surface point or
+        an invalid pixel, 1 a flying pixel, 2 a uniform outlier, 3 a stray
+        cluster's point; a later draw overrides an earlier one).
     depth : (N,) ndarray of float64
         True camera depth before noise (NaN where invalid); the drawn depth of
         an outlier, flying pixel or cluster point.
@@ -125,6 +131,7 @@ class BuiltScene:
     visible_depths: tuple[float, ...]
     noise: NDArray[np.float64]
     depth: NDArray[np.float64]
+    clutter: NDArray[np.int8]
     parameters: dict = field(default_factory=dict)
 
     @property
@@ -157,7 +164,8 @@ def isolate(scene: BuiltScene, surfaces=None) -> BuiltScene:
     return dataclasses.replace(scene, cloud=new, surface=surface, labels=labels,
                                own=np.where(keep, scene.own, 0.0)[:, idx],
                                noise=np.where(keep, scene.noise, np.nan)[idx],
-                               depth=np.where(keep, scene.depth, np.nan)[idx])
+                               depth=np.where(keep, scene.depth, np.nan)[idx],
+                               clutter=np.where(keep, scene.clutter, 0)[idx].astype(np.int8))
 
 
 def camera_of(spec: SceneSpec) -> Camera:
@@ -333,12 +341,14 @@ def build(spec: SceneSpec, rng=None) -> BuiltScene:
         own[g, on] = shape.own(hits.coords[on, 0] - cu, hits.coords[on, 1] - cv)
 
     shape_hw = (camera.height, camera.width)
+    clutter = np.zeros(n, dtype=np.int8)
     if spec.flying > 0:
         other = _edges(z, surface, shape_hw)
         fly = np.isfinite(other) & (gen.random(n) < spec.flying)
         mix = gen.uniform(*FLYING_MIX, n)
         z = np.where(fly, z + mix * (other - z), z)
         surface[fly] = -1
+        clutter[fly] = CLUTTER["flying"]
     if spec.outliers > 0:
         idx = np.flatnonzero(valid)
         m = int(round(spec.outliers * idx.size))
@@ -346,6 +356,7 @@ def build(spec: SceneSpec, rng=None) -> BuiltScene:
         zmin, zmax = np.nanmin(z), np.nanmax(z)
         z[pick] = gen.uniform(OUTLIER_NEAR_FRACTION * zmin, zmax, m)
         surface[pick] = -1
+        clutter[pick] = CLUTTER["outlier"]
     if spec.clusters:
         v, u = np.divmod(np.arange(n), camera.width)
         idx = np.flatnonzero(valid)
@@ -357,6 +368,7 @@ def build(spec: SceneSpec, rng=None) -> BuiltScene:
             z[disc] = frac * z[c] + gen.normal(0.0, CLUSTER_SPREAD, disc.size)
             valid[disc] = True
             surface[disc] = -1
+            clutter[disc] = CLUTTER["cluster"]
     own[:, surface < 0] = 0.0
     # the depth error moves a point along its ray: along the normal it is sigma_z |ray . n|
     along = np.abs(np.einsum("ij,ij->i", dirs, hits.normal))
@@ -392,5 +404,6 @@ def build(spec: SceneSpec, rng=None) -> BuiltScene:
               "lengths": "metres; world frame = the table's, origin at the target"}
     return BuiltScene(spec=spec, cloud=cloud, surface=surface[keep], surfaces=tuple(layout.names),
                       labels=labels[keep], own=own[:, keep], hosts=hosts, depths=depths,
+                      clutter=clutter[keep],
                       visible_depths=tuple(visible), noise=sigma[keep], depth=z[keep],
                       parameters=params)
