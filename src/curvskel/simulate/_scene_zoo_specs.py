@@ -138,19 +138,22 @@ def _outliers():
 
 
 def _weak_strong():
+    # the weak dent 6.5-7.5 depth sigmas deep, which the defaults find when it is alone
     out = []
-    for i, (sep, angle, tilt, k) in enumerate(((0.16, 0.0, 40.0, 1.5e-3), (0.22, 35.0, 48.0, 2e-3),
-                                               (0.28, -20.0, 44.0, 1.8e-3))):
+    for i, (sep, angle, tilt, k, dist) in enumerate(((0.16, 0.0, 40.0, 1.5e-3, 0.6),
+                                                     (0.22, 35.0, 48.0, 2e-3, 0.5),
+                                                     (0.28, -20.0, 44.0, 1.8e-3, 0.55))):
         c = (math.cos(math.radians(angle)) * sep / 2, math.sin(math.radians(angle)) * sep / 2)
         out.append(SceneSpec(f"weak-4mm-strong-15mm-{sep * 100:.0f}cm", "weak-strong",
                              (Gaussian(-15 * MM, 22 * MM, center=c),
-                              Gaussian(-4 * MM, 16 * MM, center=(-c[0], -c[1]))),
-                             tilt=tilt, distance=0.6, depth_noise=k, seed=1601 + i, fast=i == 0))
+                              Gaussian(-4 * MM, 17 * MM, center=(-c[0], -c[1]))),
+                             tilt=tilt, distance=dist, depth_noise=k, seed=1601 + i,
+                             fast=i == 0))
     return out
 
 
 def _broad_shallow():
-    # depth / noise about 5 at the dent: sigma(0.7 m) = 1.03 mm for k = 2e-3, q = 2.5e-3
+    # depth / depth noise about 5 at the dent: sigma_z(0.7 m) = 1.03 mm for k = 2e-3, q = 2.5e-3
     return [
         SceneSpec("broad-gaussian-5mm", "broad-shallow",
                   (Gaussian(-5 * MM, 45 * MM, center=(0.0, 0.0)),), tilt=45.0, seed=1701),
