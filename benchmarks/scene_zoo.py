@@ -39,6 +39,9 @@ import warnings
 from collections import OrderedDict
 from datetime import datetime, timezone
 from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
@@ -62,6 +65,33 @@ def _analyze(cloud):
             return None, sorted({str(w.message) for w in caught}), f"{type(exc).__name__}: {exc}"
 
 
+def _alone(scene):
+    """Each surface holding a deformation (the table top if none) analysed on its own.
+
+    Returns the analyses merged into one stand-in (``region``, ``deformations``,
+    ``cloud``) over the scene restricted to those surfaces, that scene, and an
+    error message or None: what a perfect split into surfaces would give.
+    """
+    hosts = sorted(set(scene.hosts) or {0})
+    whole = _scene_zoo.isolate(scene, hosts)
+    region = np.full(scene.cloud.n_points, -1, dtype=np.int32)
+    defs = []
+    for host in hosts:
+        part = _scene_zoo.isolate(scene, [host])
+        analysis, _, error = _analyze(part.cloud)
+        if analysis is None:
+            return None, whole, error
+        # a frame keeps its pixel grid; a scan keeps the host's points in their order
+        index = (np.arange(scene.cloud.n_points) if scene.cloud.organized
+                 else np.flatnonzero(scene.surface == host))
+        for d in analysis.deformations:
+            region[index[analysis.region == d.id]] = len(defs)
+            defs.append(SimpleNamespace(id=len(defs), description=d.description))
+    if not scene.cloud.organized:
+        region = region[np.isin(scene.surface, hosts)]
+    return SimpleNamespace(region=region, deformations=defs, cloud=whole.cloud), whole, None
+
+
 def run_scene(spec, alone=False) -> dict:
     """Build, analyse and score one scene (and its host surfaces alone); never raises."""
     row = {"name": spec.name, "axis": spec.axis, "scene": spec.describe(), "fast": spec.fast}
@@ -81,9 +111,8 @@ def run_scene(spec, alone=False) -> dict:
         row.update(_scene_zoo.score(analysis, scene))
         row["radius"] = analysis.parameters["neighborhood"]["value"]
     if alone:
-        sub = _scene_zoo.isolate(scene)
         t = time.perf_counter()
-        analysis, _, error = _analyze(sub.cloud)
+        analysis, sub, error = _alone(scene)
         s = ({"passed": False, "why": f"exception {error}", "n_found": None, "iou": []}
              if analysis is None else _scene_zoo.score(analysis, sub))
         row["alone"] = {k: s[k] for k in ("passed", "why", "n_found", "iou")}
@@ -162,9 +191,9 @@ def markdown(rows, mosd, meta) -> str:
     table = axis_table(rows)
     with_alone = table[-1][3] is not None
     if with_alone:
-        lines += ["- *alone*: the same scene with only the points of the surfaces holding the",
-                  "  deformations (the table top when there is none), all others invalid: what a",
-                  "  perfect split into surfaces would hand to today's detector (`--alone`)"]
+        lines += ["- *alone*: each surface holding a deformation (the table top when there is",
+                  "  none) analysed on its own, every other point invalid, the results merged: what",
+                  "  a perfect split into surfaces would hand to today's detector (`--alone`)"]
     lines += ["", "| axis | passed | % |" + (" passed alone |" if with_alone else ""),
               "|---|---:|---:|" + ("---:|" if with_alone else "")]
     for axis, p, n, pa in table:

@@ -223,14 +223,14 @@ class SceneSpec:
             parts.append(f"outliers {100 * self.outliers:g} %")
         if self.clusters:
             parts.append(f"{self.clusters} stray clusters")
-        for where, shapes in ([("table", self.deformations)]
+        for where, shapes in ([("the table", self.deformations)]
                               + [(f"box {i}", b.deformations) for i, b in enumerate(self.boxes)]
                               + [(f"can {i}", c.deformations) for i, c in enumerate(self.cans)]):
             for s in shapes:
                 d = _shape_dict(s)
                 dims = ", ".join(f"{k} {v * 1e3:.3g}" for k, v in d.items()
                                  if k in ("sigma", "sigma_minor", "radius") and v is not None)
-                parts.append(f"{d['shape']} {s.depth * 1e3:+g} mm ({dims} mm) on the {where}")
+                parts.append(f"{d['shape']} {s.depth * 1e3:+g} mm ({dims} mm) on {where}")
         if self.output != "frame":
             parts.append(f"as {self.output}")
         return ", ".join(parts)
