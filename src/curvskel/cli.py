@@ -154,7 +154,8 @@ def _check_out(out, inputs) -> None:
 @click.option("--out", type=click.Path(path_type=Path), required=True,
               help="Folder for sequence.json, sequence.csv and frames/NNNN/ results.")
 @click.option("--topic", default=None,
-              help="ROS bags: the depth image (16UC1 mm, 32FC1 m) or PointCloud2 topic to analyse.")
+              help="ROS bags: the depth image (16UC1 mm, 32FC1 m; raw or compressedDepth) or "
+                   "PointCloud2 topic to analyse.")
 @click.option("--info-topic", default=None,
               help="ROS bags: the CameraInfo topic of a depth image topic (default: the camera_info beside it).")
 @click.option("--start", default=None, help="First frame: an index (10) or seconds after the first message (2.5s).")
@@ -189,8 +190,9 @@ def sequence(source, out, topic, info_topic, start, end, every, reference, per_f
              cx, cy, depth_scale, max_depth, max_points, **options):
     """Analyse a sequence of frames: a folder, a glob such as 'frames/*.pcd', or a ROS / RealSense bag.
 
-    A bag is a ROS 1 or RealSense .bag file or a ROS 2 bag folder (sqlite3 or
-    MCAP); name the depth image or PointCloud2 topic with --topic (the error
+    A bag is a ROS 1 or RealSense .bag file, a ROS 2 .db3 or .mcap file (with
+    or without metadata.yaml, as the RealSense SDK writes them) or a ROS 2 bag
+    folder; name the depth image or PointCloud2 topic with --topic (the error
     lists them without it). The result is moved into --out only when every
     frame is done; a frame that cannot be read is skipped and listed in
     sequence.json with its error.

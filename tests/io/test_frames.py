@@ -295,7 +295,7 @@ def test_bag_errors_name_the_fix(press, tmp_path, capsys):
     # --info-topic points elsewhere
     with open_frames(bag, topic="/camera/depth/image_raw", info_topic="/camera/depth/camera_info") as f:
         assert f.parameters["info_topic"] == "/camera/depth/camera_info"
-    with pytest.raises(ValueError, match="`topic` applies to ROS bags"):
+    with pytest.raises(ValueError, match="`topic` applies to ROS recordings; .* is not one \\(a .bag, .db3 or .mcap file"):
         open_frames(press["dir"], topic="/x")
     with pytest.raises(ValueError, match="have no time stamps: pick them by index"):
         open_frames(press["dir"], start_time=1.0)

@@ -313,69 +313,80 @@ def _load_depth(p: Path, source: str, max_points: int) -> np.ndarray:
                 f"{source!r}: {expected}; got an array of dtype {arr.dtype} and shape {arr.shape}"
             )
     else:
-        from PIL import Image
-
-        if _is_png(p):
-            _check_png_chunks(p, source)
-        try:
-            with Image.open(p) as im:
-                mode = im.mode
-                width, height = im.size
-                check_point_budget(width * height, max_points, source,
-                                   f"the image size {width} x {height}")
-                arr = np.asarray(im) if mode.startswith("I") else None
-        except Image.DecompressionBombError as exc:
-            raise CloudFormatError(
-                f"{source!r}: the image header announces more pixels than Pillow's "
-                f"decompression-bomb limit ({exc}); a depth camera frame is far smaller"
-            ) from exc
-        if arr is None:
-            raise CloudFormatError(
-                f"{source!r}: {expected}; got Pillow mode {mode!r} "
-                f"({'8-bit' if mode in ('L', 'P', '1') else 'colour/other'})"
-            )
-        if arr.ndim != 2:
-            raise CloudFormatError(f"{source!r}: {expected}; got shape {arr.shape}")
-        if arr.dtype.itemsize > 2 and (arr.min() < 0 or arr.max() > 0xFFFF):
-            # Mode "I" is how some Pillow versions decode 16-bit PNGs; values must still fit.
-            raise CloudFormatError(
-                f"{source!r}: {expected}; got 32-bit values in [{arr.min()}, {arr.max()}]"
-            )
+        with open(p, "rb") as fh:
+            arr = png_depth(fh, source, max_points, size=p.stat().st_size)
     if np.any(arr < 0):
         raise CloudFormatError(f"{source!r}: depth values must be >= 0; found {arr.min()}")
+    return arr
+
+
+def png_depth(fh, source: str, max_points: int, *, size: int) -> np.ndarray:
+    """The pixels of a single-channel 16-bit image (PNG, or what Pillow opens) in the binary stream ``fh``.
+
+    A PNG's chunks are checked against the ``size`` bytes present and its
+    header against ``max_points`` before anything is inflated; a depth image
+    file and a compressed ROS depth message are read by this one function.
+    """
+    from PIL import Image
+
+    expected = "a single-channel 16-bit depth image is expected"
+    start = fh.tell()
+    if fh.read(8) == _PNG_SIGNATURE:
+        _check_png_chunks(fh, size, source)
+    fh.seek(start)
+    try:
+        with Image.open(fh) as im:
+            mode = im.mode
+            width, height = im.size
+            check_point_budget(width * height, max_points, source,
+                               f"the image size {width} x {height}")
+            arr = np.asarray(im) if mode.startswith("I") else None
+    except Image.DecompressionBombError as exc:
+        raise CloudFormatError(
+            f"{source!r}: the image header announces more pixels than Pillow's "
+            f"decompression-bomb limit ({exc}); a depth camera frame is far smaller"
+        ) from exc
+    if arr is None:
+        raise CloudFormatError(
+            f"{source!r}: {expected}; got Pillow mode {mode!r} "
+            f"({'8-bit' if mode in ('L', 'P', '1') else 'colour/other'})"
+        )
+    if arr.ndim != 2:
+        raise CloudFormatError(f"{source!r}: {expected}; got shape {arr.shape}")
+    if arr.dtype.itemsize > 2 and (arr.min() < 0 or arr.max() > 0xFFFF):
+        # Mode "I" is how some Pillow versions decode 16-bit PNGs; values must still fit.
+        raise CloudFormatError(
+            f"{source!r}: {expected}; got 32-bit values in [{arr.min()}, {arr.max()}]"
+        )
     return arr
 
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
-def _is_png(p: Path) -> bool:
-    with open(p, "rb") as fh:
-        return fh.read(8) == _PNG_SIGNATURE
+def _check_png_chunks(fh, size: int, source: str) -> None:
+    """Every PNG chunk's announced length must fit in the ``size`` bytes of ``fh`` (Pillow reads a
+    chunk's announced length in one piece: a 4 GB length in a 100-byte file is a MemoryError).
 
-
-def _check_png_chunks(p: Path, source: str) -> None:
-    """Every PNG chunk's announced length must fit in the file (Pillow reads a chunk's
-    announced length in one piece: a 4 GB length in a 100-byte file is a MemoryError)."""
-    size = p.stat().st_size
+    ``fh`` is just past the signature; where it is left does not matter.
+    """
+    base = fh.tell() - 8
     idat, raw = 0, 0
-    with open(p, "rb") as fh:
-        fh.seek(8)
-        at = 8
-        while at + 8 <= size:
-            length, kind = struct.unpack(">I4s", fh.read(8))
-            check_bytes_present(at + 12 + length, size, source,
-                                f"PNG chunk {kind.decode('latin-1')!r} at byte {at} ({length} bytes)")
-            if kind == b"IHDR" and length >= 10:
-                width, height, depth, colour = struct.unpack(">IIBB", fh.read(10))
-                channels = {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}.get(colour, 1)
-                raw = height * ((width * channels * depth + 7) // 8 + 1)  # filter byte per row
-            elif kind == b"IDAT":
-                idat += length
-            elif kind == b"IEND":
-                break
-            at += 12 + length
-            fh.seek(at)
+    at = 8
+    while at + 8 <= size:
+        length, kind = struct.unpack(">I4s", fh.read(8))
+        check_bytes_present(at + 12 + length, size, source,
+                            f"PNG chunk {kind.decode('latin-1')!r} at byte {at} ({length} bytes)")
+        if kind == b"IHDR" and length >= 10:
+            width, height, depth, colour = struct.unpack(">IIBB", fh.read(10))
+            channels = {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}.get(colour, 1)
+            raw = height * ((width * channels * depth + 7) // 8 + 1)  # filter byte per row
+        elif kind == b"IDAT":
+            idat += length
+        elif kind == b"IEND":
+            break
+        at += 12 + length
+        fh.seek(base + at)
     # the image data is one zlib stream, which cannot expand more than 1032-fold
     check_bytes_present(raw, _DEFLATE_MAX_RATIO * idat + 64, source,
                         "the PNG image (IHDR size) from its IDAT data (deflate expands at most "

@@ -1,4 +1,4 @@
-"""ROS messages as clouds: ``sensor_msgs/Image`` depth, ``CameraInfo`` and ``PointCloud2``.
+"""ROS messages as clouds: ``sensor_msgs/Image`` and ``CompressedImage`` depth, ``CameraInfo``, ``PointCloud2``.
 
 The messages are read by attribute (``msg.encoding``, ``msg.data`` ...), as
 rosbags, rospy and rclpy all deliver them, so nothing here imports a ROS
@@ -75,16 +75,30 @@ def camera_info_intrinsics(msg, source: str) -> Intrinsics:
 
 def image_to_cloud(msg, intrinsics: Intrinsics, *, depth_scale: float | None = None,
                    max_depth: float | None = None, source: str = "image", acquisition: dict | None = None):
-    """An organized cloud from a depth ``sensor_msgs/Image`` and its camera.
+    """An organized cloud from a depth ``sensor_msgs/Image`` or ``CompressedImage`` and its camera.
 
     Without ``depth_scale`` (or one in ``intrinsics``) the encoding sets it:
     1000 raw units per metre for 16UC1 / mono16 (millimetres), 1 for 32FC1.
+    A ``CompressedImage`` (it has a ``format``) is decoded by
+    :func:`~curvskel.io._compressed.compressed_depth`, held to the camera's
+    width x height and the point budget.
     """
-    raw = image_depth(msg, source)
-    record = {"encoding": msg.encoding, "frame_id": msg.header.frame_id}
+    if hasattr(msg, "format"):
+        from ._common import resolve_max_points
+        from ._compressed import compressed_depth
+
+        size = (intrinsics.width, intrinsics.height) if intrinsics.width and intrinsics.height else None
+        budget = resolve_max_points(None)
+        raw, form = compressed_depth(msg, source, min(budget, size[0] * size[1]) if size else budget, size=size)
+        encoding = form.encoding
+        record = {"encoding": encoding, "compression": str(msg.format), "frame_id": msg.header.frame_id}
+    else:
+        raw = image_depth(msg, source)
+        encoding = msg.encoding
+        record = {"encoding": encoding, "frame_id": msg.header.frame_id}
     record.update(acquisition or {})
     if depth_scale is None and intrinsics.depth_scale is None:
-        record["depth_scale_from"] = f"{msg.encoding}: {DEPTH_ENCODINGS[msg.encoding][1]}"
+        record["depth_scale_from"] = f"{encoding}: {DEPTH_ENCODINGS[encoding][1]}"
     return depth_to_cloud(raw, intrinsics, depth_scale=depth_scale, max_depth=max_depth, source=source,
                           acquisition=record)
 

@@ -138,18 +138,22 @@ def open_frames(source, *, topic: str | None = None, info_topic: str | None = No
     Parameters
     ----------
     source : str, os.PathLike, FrameSource or iterable
-        A ROS 1 or RealSense ``.bag``, a ROS 2 bag folder (sqlite3 or MCAP, or
-        its ``.db3`` / ``.mcap`` file); a folder of frame files or a glob
+        A ROS 1 or RealSense ``.bag``, a ROS 2 bag folder (sqlite3 or MCAP) or
+        a ``.db3`` / ``.mcap`` file, with or without ``metadata.yaml`` (the
+        RealSense SDK writes them bare); a folder of frame files or a glob
         (see :func:`list_frames`); or an iterable of paths, PointClouds,
         arrays or Open3D clouds, in time order.
     topic : str, optional
         Bags: the topic to read, a depth ``sensor_msgs/Image`` (16UC1 or mono16
-        in millimetres, 32FC1 in metres) or a ``sensor_msgs/PointCloud2``
+        in millimetres, 32FC1 in metres), a ``sensor_msgs/CompressedImage`` of
+        depth (``compressedDepth`` PNG or RVL, or a 16-bit PNG; decided per
+        message from its ``format``) or a ``sensor_msgs/PointCloud2``
         (organized or not). Required for a bag; the error lists the usable ones.
     info_topic : str, optional
         Bags: the ``CameraInfo`` topic of a depth image topic; by default the
         ``camera_info`` beside it (``/ns/image_raw`` -> ``/ns/camera_info``;
-        RealSense ``.../Depth_0/image/data`` -> ``.../Depth_0/info/camera_info``).
+        RealSense ``.../Depth_0/image/data`` -> ``.../Depth_0/info/camera_info``,
+        ``.../Depth_0/image/data/compressedDepth`` -> ``.../Depth_0/image/camera_info``).
     intrinsics : optional
         Depth image files: the camera (see :func:`curvskel.io.read_cloud`).
     depth_scale : float, optional
@@ -202,8 +206,8 @@ def open_frames(source, *, topic: str | None = None, info_topic: str | None = No
             raise
     for name, value in (("topic", topic), ("info_topic", info_topic)):
         if value is not None:
-            raise ValueError(f"`{name}` applies to ROS bags; {str(source)!r} is not one (a .bag file, or a ROS 2 "
-                             "bag folder with metadata.yaml)")
+            raise ValueError(f"`{name}` applies to ROS recordings; {str(source)!r} is not one (a .bag, .db3 or "
+                             ".mcap file, or a ROS 2 bag folder with metadata.yaml)")
     if isinstance(source, (str, os.PathLike)):
         items: list = list_frames(source)
         where = str(source)
