@@ -40,6 +40,9 @@ COMPRESSED_FORMATS = ("'16UC1; compressedDepth png'", "'16UC1; compressedDepth r
                       "a 16-bit 'png' ('16UC1; png compressed')")
 _RAW_DEPTH = ("16UC1", "mono16")
 _VALID = "a 12-byte compressedDepth header and a 16-bit PNG or an RVL stream, or a 16-bit PNG"
+#: The fix a damaged message's error names.
+_DAMAGED = ("the message is damaged (a recording cut short?); `curvskel sequence` skips such a frame and "
+            "lists it in sequence.json")
 
 
 @dataclass(frozen=True)
@@ -118,13 +121,19 @@ def _check_size(cols: int, rows: int, size, source: str, what: str) -> None:
 
 
 def _png(data: bytes, source: str, max_pixels: int, size, what: str) -> np.ndarray:
-    from ._depth import _PNG_SIGNATURE, png_depth
+    from ._depth import _PNG_SIGNATURE, _check_png_chunks, png_depth
 
     if data[:8] != _PNG_SIGNATURE:
         raise CloudFormatError(f"{source}: {what} is not a PNG (it starts with {data[:8].hex()}, not the PNG "
                                f"signature); the message is not the compressed depth its format says")
     if data[12:16] == b"IHDR" and len(data) >= 24:
         _check_size(*struct.unpack_from(">II", data, 16), size, source, what)
+    fh = io.BytesIO(data)
+    fh.seek(8)
+    try:
+        _check_png_chunks(fh, len(data), source)
+    except CloudFormatError as exc:
+        raise CloudFormatError(f"{exc}; {_DAMAGED}") from None
     arr = png_depth(io.BytesIO(data), source, max_pixels, size=len(data))
     return arr.astype(np.uint16, copy=False)
 
@@ -145,7 +154,7 @@ def _rvl(data: bytes, source: str, max_pixels: int, size) -> np.ndarray:
         why = {ENDS_EARLY: "the stream ends", RUN_TOO_LONG: "a run passes the last pixel"}.get(
             int(status), "a value is longer than any pixel count")
         raise CloudFormatError(f"{source}: the RVL stream of a {cols} x {rows} image is corrupt or truncated: "
-                               f"{why} at pixel {reached} of {n}")
+                               f"{why} at pixel {reached} of {n}; {_DAMAGED}")
     return pixels.reshape(rows, cols)
 
 
