@@ -4,12 +4,17 @@ The bags are written here with rosbags' own writers from a simulated press
 seen by a 160 x 120 depth camera; every bag route must give exactly the
 deformations (and the evaluation against the simulated truth) of the same
 frames read as files, and the message stamps must reach sequence.json/.csv.
+Compressed depth (compressedDepth PNG / RVL) is encoded with
+``tests/depth_codecs.py``; where pyrealsense2 installs, the RealSense SDK
+itself writes a recording (``software_device`` + ``recorder``) and plays it
+back as the reference.
 """
 
 from __future__ import annotations
 
 import csv
 import json
+import shutil
 import sys
 import warnings
 
@@ -18,11 +23,13 @@ import pytest
 from PIL import Image
 
 from curvskel.cli import main
+from curvskel.errors import CloudFormatError
 from curvskel.io import Intrinsics, from_depth, read_cloud
 from curvskel.io.frames import FrameSource, open_frames
 from curvskel.sequence import analyze_sequence
 from curvskel.sequence.evaluate import evaluate
 from curvskel.simulate import Sheet, Sphere, Trajectory, simulate_sequence, write_sequence
+from depth_codecs import compressed_depth_payload, inverse_quantize
 
 rosbags = pytest.importorskip("rosbags")
 from rosbags.rosbag1 import Writer as Writer1  # noqa: E402
@@ -326,3 +333,244 @@ def test_analyze_points_a_bag_to_sequence(press, tmp_path, capsys):
     bag = _depth_bag(tmp_path / "one.bag", press)
     assert main(["analyze", str(bag), "--out", str(tmp_path / "o")]) == 2
     assert "is a ROS recording: analyse its frames with `curvskel sequence" in capsys.readouterr().err
+
+
+# --- compressed depth and the RealSense SDK's ROS 2 files ---------------------------------------
+
+RS_DEPTH = "/device_0/sensor_0/Depth_0/image/data/compressedDepth"
+RS_INFO = "/device_0/sensor_0/Depth_0/image/camera_info"
+RS_UNITS = "/device_0/sensor_0/option/Depth_Units/value"
+
+
+def _compressed(ts, i, payload, fmt, frame_id="camera_depth_optical_frame"):
+    return ts.types["sensor_msgs/msg/CompressedImage"](header=_header(ts, i, frame_id, False), format=fmt,
+                                                       data=np.frombuffer(payload, np.uint8))
+
+
+def _bare_db3(folder_path, messages):
+    """A ROS 2 sqlite3 file without metadata.yaml, as the RealSense SDK writes one."""
+    from rosbags.rosbag2 import StoragePlugin
+
+    _write(folder_path, messages, False, StoragePlugin.SQLITE3)
+    bare = folder_path.with_suffix(".db3")
+    shutil.move(folder_path / f"{folder_path.name}.db3", bare)
+    shutil.rmtree(folder_path)
+    return bare
+
+
+def _realsense_ros2(path, press, *, codec="png", units="0.001000", units_per_metre=1000.0):
+    """The SDK's layout: compressedDepth on .../image/data/compressedDepth, CameraInfo beside it, the
+    camera as a std_msgs/String and the depth unit as the String option Depth_Units."""
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    cam = press["camera"]
+    string = ts.types["std_msgs/msg/String"]
+    text = f"width={cam.width};height={cam.height};fx={cam.fx:g};ppx={cam.cx:g};fy={cam.fy:g};ppy={cam.cy:g};" \
+           "model=None;coeffs=0,0,0,0,0"
+    depth = [(i, _compressed(ts, i, compressed_depth_payload(_mm(g, units_per_metre), codec=codec),
+                             f"16UC1; compressedDepth {codec}", "Depth")) for i, g in enumerate(press["grids"])]
+    return _bare_db3(path, [
+        (RS_DEPTH, "sensor_msgs/msg/CompressedImage", depth),
+        (RS_INFO, "sensor_msgs/msg/CameraInfo", [(i, _info(ts, cam, False)) for i in range(len(depth))]),
+        ("/device_0/sensor_0/Depth_0/camera_info", "std_msgs/msg/String", [(0, string(data=text))]),
+        (RS_UNITS, "std_msgs/msg/String", [(0, string(data=units))]),
+        ("/device_0/sensor_1/Color_0/image/data/compressed", "sensor_msgs/msg/CompressedImage",
+         [(0, _compressed(ts, 0, b"\xff\xd8\xff", "rgb8; jpeg compressed rgb8"))])])
+
+
+def _sequence(source, out, topic, *extra):
+    assert main(["sequence", str(source), "--topic", topic, "--reference", "first", "--window", "auto", "--quiet",
+                 "--out", str(out), *extra]) == 0
+    return json.loads((out / "sequence.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def png_cli(press, png_frames, tmp_path_factory):
+    """The PNG files through the command line: the reference of the compressed routes."""
+    out = tmp_path_factory.mktemp("png_cli") / "s"
+    assert main(["sequence", str(png_frames / "*.png"), "--intrinsics", str(png_frames / "camera.json"),
+                 "--reference", "first", "--window", "auto", "--quiet", "--out", str(out)]) == 0
+    return out
+
+
+def _found(doc):
+    return [[(d["kind"], d["n_points"], d["depth"], d["area"]) for d in f["deformations"]] for f in doc["frames"]]
+
+
+def test_realsense_ros2_db3_without_metadata_equals_the_png_files(press, png_cli, tmp_path, capsys):
+    rec = _realsense_ros2(tmp_path / "rec", press)
+    assert not (tmp_path / "rec").exists() and rec.suffix == ".db3"
+    # without --topic: the compressed depth is listed as usable, the colour jpeg is not
+    assert main(["sequence", str(rec), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert (f"usable topics: {RS_DEPTH} (CompressedImage depth '16UC1; compressedDepth png', 8 messages)" in err
+            and "Color" not in err)
+    doc = _sequence(rec, tmp_path / "s", RS_DEPTH)
+    src = doc["parameters"]["source"]
+    assert src["kind"] == "RealSense ROS 2 bag" and src["info_topic"] == RS_INFO
+    assert src["depth_units_topic"] == RS_UNITS and src["depth_scale"] == 1000.0  # 1 / 0.001
+    acq = src["acquisition"]
+    assert acq["compression"] == "16UC1; compressedDepth png" and acq["depth_scale_from"] == \
+        "RealSense 'Depth Units' option"
+    ref = json.loads((png_cli / "sequence.json").read_text())
+    assert _found(doc) == _found(ref)
+    ev, ev_png = evaluate(tmp_path / "s", press["dir"]).summary, evaluate(png_cli, press["dir"]).summary
+    # the same millimetre frames score the same; millimetre steps on an 8 mm press cost IoU against the
+    # float PCD route (0.625 here against 0.937, for the PNG files as for the bag)
+    assert ev == ev_png and ev["recall"] == 1.0 and ev["precision"] == 1.0 and ev["mean_iou_detected"] > 0.6
+    # the intrinsics used are the CameraInfo's, and the SDK's own String description of the camera agrees
+    cam = press["camera"]
+    assert acq["intrinsics"] == {"fx": cam.fx, "fy": cam.fy, "cx": cam.cx, "cy": cam.cy}
+    text = "width=160;height=120;fx=200;ppx=79.5;fy=200;ppy=59.5"
+    assert dict(kv.split("=") for kv in text.split(";")) == {
+        "width": "160", "height": "120", "fx": f"{acq['intrinsics']['fx']:g}", "ppx": f"{acq['intrinsics']['cx']:g}",
+        "fy": f"{acq['intrinsics']['fy']:g}", "ppy": f"{acq['intrinsics']['cy']:g}"}
+    # the analyze hint and sequence --topic agree that a bare .db3 is a recording
+    assert main(["analyze", str(rec), "--out", str(tmp_path / "a")]) == 2
+    assert f"is a ROS recording: analyse its frames with `curvskel sequence '{rec}' --topic" in \
+        capsys.readouterr().err
+
+
+def test_rvl_and_depth_units_in_tenths_of_millimetres(press, png_frames, tmp_path):
+    """compressedDepth rvl, the same frames; a Depth_Units of 0.0001 m scales the raw units."""
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    topic = "/camera/depth/image_raw/compressedDepth"
+    depth = [(i, _compressed(ts, i, compressed_depth_payload(_mm(g), codec="rvl"), "16UC1; compressedDepth rvl"))
+             for i, g in enumerate(press["grids"])]
+    bag = _bare_db3(tmp_path / "rvl", [(topic, "sensor_msgs/msg/CompressedImage", depth),
+                                       ("/camera/depth/camera_info", "sensor_msgs/msg/CameraInfo",
+                                        [(0, _info(ts, press["camera"], False))])])
+    with open_frames(bag, topic=topic) as frames:
+        assert frames.parameters["info_topic"] == "/camera/depth/camera_info"
+        cloud = frames.load(4)
+    raw = _mm(press["grids"][4])
+    z = cloud.points[:, 2].reshape(raw.shape)
+    np.testing.assert_array_equal(np.nan_to_num(z), raw * (1 / 1000.0))  # to the unit, 0 = no measurement
+    # RealSense layout, 0.1 mm units: the Depth_Units option is the depth scale
+    tenths = _realsense_ros2(tmp_path / "tenths", press, codec="rvl", units="0.000100", units_per_metre=10000)
+    with open_frames(tenths, topic=RS_DEPTH) as frames:
+        assert frames.parameters["depth_scale"] == pytest.approx(10000.0)
+        z = np.nan_to_num(frames.load(4).points[:, 2].reshape(raw.shape))
+    np.testing.assert_allclose(z, _mm(press["grids"][4], 10000) / 10000.0, rtol=1e-12, atol=0)
+
+
+def test_32fc1_compressed_depth_within_its_quantization(press, tmp_path):
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    topic = "/camera/depth/image_rect/compressedDepth"
+    msgs = []
+    for i, g in enumerate(press["grids"]):
+        q, a, b = inverse_quantize(g[..., 2].astype(np.float32))
+        msgs.append((i, _compressed(ts, i, compressed_depth_payload(q, quant=(a, b)), "32FC1; compressedDepth png")))
+    bag = _write(tmp_path / "f32", [(topic, "sensor_msgs/msg/CompressedImage", msgs),
+                                    ("/camera/depth/camera_info", "sensor_msgs/msg/CameraInfo",
+                                     [(0, _info(ts, press["camera"], False))])], False, StoragePlugin.MCAP)
+    with open_frames(bag, topic=topic) as frames:
+        cloud = frames.load(4)
+    truth = press["grids"][4].reshape(-1, 3)
+    np.testing.assert_array_equal(cloud.valid, np.isfinite(truth[:, 2]))
+    z = truth[cloud.valid, 2]
+    # one quantization step of the inverse depth is z^2 / depthQuantA metres (A = 100 * 101)
+    assert np.all(np.abs(cloud.points[cloud.valid, 2] - z) <= z ** 2 / 10100 + 1e-6)
+    assert cloud.acquisition["depth_scale"] == 1.0 and cloud.acquisition["encoding"] == "32FC1"
+
+
+def test_compressed_recording_errors_name_the_fix(press, tmp_path):
+    rec = _realsense_ros2(tmp_path / "rec", press)
+    with pytest.raises(ValueError, match=rf"has no topic '/nope'; usable topics: {RS_DEPTH} \(CompressedImage depth"):
+        open_frames(rec, topic="/nope")
+    with pytest.raises(ValueError, match=r"CompressedImage format 'rgb8; jpeg compressed rgb8', not a compressed "
+                                         r"depth image .*colour stream"):
+        open_frames(rec, topic="/device_0/sensor_1/Color_0/image/data/compressed")
+    not_a_bag = tmp_path / "notes.db3"
+    not_a_bag.write_bytes(b"SQLite? no." * 20)
+    with pytest.raises(CloudFormatError, match=r"'.*notes.db3' is not a readable ROS bag \(.*\); a recording is a "
+                                               r"ROS 1 .bag, a ROS 2 .db3"):
+        open_frames(not_a_bag, topic="/x")
+    # a truncated message: that frame is skipped and listed, the others analysed
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    payloads = [compressed_depth_payload(_mm(g)) for g in press["grids"]]
+    payloads[5] = payloads[5][:200]
+    cut = _bare_db3(tmp_path / "cut", [
+        ("/d/image_raw/compressedDepth", "sensor_msgs/msg/CompressedImage",
+         [(i, _compressed(ts, i, p, "16UC1; compressedDepth png")) for i, p in enumerate(payloads)]),
+        ("/d/camera_info", "sensor_msgs/msg/CameraInfo", [(0, _info(ts, press["camera"], False))])])
+    with open_frames(cut, topic="/d/image_raw/compressedDepth") as frames:
+        with pytest.raises(CloudFormatError, match=r"truncated or its header is wrong: PNG chunk 'IDAT'.*the message "
+                                                   r"is damaged .* skips such a frame"):
+            frames.load(5)
+    doc = _sequence(cut, tmp_path / "s", "/d/image_raw/compressedDepth")
+    assert doc["n_frames"] == 7 and [s["label"] for s in doc["skipped"]] == ["/d/image_raw/compressedDepth#5"]
+
+
+def _sdk_recording(path, raws, cam, units=0.001):
+    """Push ``raws`` (uint16) through pyrealsense2's software_device and write them with its recorder."""
+    rs = pytest.importorskip("pyrealsense2", exc_type=ImportError)
+    device = rs.software_device()
+    sensor = device.add_sensor("Depth")
+    intr = rs.intrinsics()
+    intr.width, intr.height, intr.fx, intr.fy, intr.ppx, intr.ppy = cam.width, cam.height, cam.fx, cam.fy, cam.cx, \
+        cam.cy
+    intr.model, intr.coeffs = rs.distortion.none, [0.0] * 5
+    stream = rs.video_stream()
+    stream.type, stream.index, stream.uid, stream.width, stream.height = rs.stream.depth, 0, 0, cam.width, cam.height
+    stream.fps, stream.bpp, stream.fmt, stream.intrinsics = 30, 2, rs.format.z16, intr
+    profile = sensor.add_video_stream(stream)
+    sensor.add_read_only_option(rs.option.depth_units, units)
+    recorder = rs.recorder(str(path), device)
+    queue = rs.frame_queue(len(raws) + 1)
+    sensor.open(profile)
+    sensor.start(queue)
+    for i, raw in enumerate(raws):
+        frame = rs.software_video_frame()
+        frame.pixels, frame.bpp, frame.stride = np.ascontiguousarray(raw, np.uint16), 2, cam.width * 2
+        frame.timestamp, frame.domain, frame.frame_number = i * 1000 / 30, rs.timestamp_domain.hardware_clock, i
+        frame.profile = profile.as_video_stream_profile()
+        sensor.on_video_frame(frame)
+        queue.wait_for_frame()  # recorded before the next is pushed
+    sensor.stop()
+    sensor.close()
+    del recorder  # the file is complete when the recorder is released
+    return rs
+
+
+def _sdk_playback(rs, path, n):
+    """The depth frames and the unit the SDK's own playback reads from ``path`` (its sensor API: the
+    pipeline's frame syncer drops frames recorded microseconds apart, as the software device's are)."""
+    device = rs.context().load_device(str(path))
+    device.as_playback().set_real_time(False)
+    sensor = device.query_sensors()[0]
+    queue = rs.frame_queue(n + 1, keep_frames=True)
+    sensor.open(sensor.get_stream_profiles()[0])
+    sensor.start(queue)
+    frames = []
+    while True:
+        ok, frame = queue.try_wait_for_frame(2000)
+        if not ok:
+            break
+        frames.append(np.asanyarray(frame.as_depth_frame().get_data()).copy())
+    units = sensor.get_option(rs.option.depth_units)
+    sensor.stop()
+    sensor.close()
+    return frames, units
+
+
+def test_a_recording_the_realsense_sdk_wrote(press, png_cli, tmp_path):
+    """The issue's "done when": `curvskel sequence rec.db3 --topic .../compressedDepth --reference first` on
+    the SDK's own file gives the PNG files' deformations; curvskel and the SDK's playback read the same depth."""
+    raws = [_mm(g) for g in press["grids"]]
+    rec = tmp_path / "recording.db3"
+    rs = _sdk_recording(rec, raws, press["camera"])
+    assert rec.is_file() and not (tmp_path / "metadata.yaml").exists()
+    played, units = _sdk_playback(rs, rec, len(raws))
+    assert len(played) == len(raws) and units == pytest.approx(0.001, rel=1e-6)  # float32 0.001
+    with open_frames(rec, topic=RS_DEPTH) as frames:
+        assert len(frames) == len(raws) and frames.parameters["depth_units_topic"] == RS_UNITS
+        ours = [frames.load(i) for i in range(len(frames))]
+    for cloud, sdk, raw in zip(ours, played, raws, strict=True):
+        np.testing.assert_array_equal(sdk, raw)  # the SDK gives back what was pushed ...
+        z = np.nan_to_num(cloud.points[:, 2].reshape(raw.shape))
+        np.testing.assert_array_equal(np.rint(z * 1000).astype(np.uint16), sdk)  # ... and so does curvskel
+        np.testing.assert_allclose(z, sdk * units, rtol=1e-7)  # metres: the SDK's float32 unit, 5e-8 apart
+    doc = _sequence(rec, tmp_path / "s", RS_DEPTH)
+    assert doc["parameters"]["source"]["kind"] == "RealSense ROS 2 bag"
+    assert doc["parameters"]["source"]["info_topic"] == RS_INFO
+    assert _found(doc) == _found(json.loads((png_cli / "sequence.json").read_text()))
