@@ -14,4 +14,5 @@ helpers, so a kernel can be read, tested and replaced on its own:
   growth and induced subgraphs on CSR graphs;
 - :mod:`.stats`: selection medians, bounds, column means, the PCA plane, Otsu's threshold;
 - :mod:`.raster`: the holes a closed binary raster encloses.
+- :mod:`.rvl`: the RVL depth codec's decoder (compressed ROS depth messages).
 """
