@@ -90,7 +90,35 @@ def test_blas_threads_the_user_chose_are_kept():
     got = _blas_probe({"OPENBLAS_NUM_THREADS": "2"})
     assert 2 in got["before"]
     assert got["inside"] == got["during"] == got["before"]
-    assert got["record"] == "user"
+    assert got["record"] == 2  # the number the environment set (a Dask worker's 1 is recorded as 1)
+    assert _blas_probe({"OPENBLAS_NUM_THREADS": "auto"})["record"] == "user"
+
+
+WORKQUEUE_THREADS = ("import sys, threading\n"
+                     "import curvskel, curvskel._threads as t\n"
+                     "import numpy as np\nfrom curvskel.io import as_cloud\n"
+                     "if sys.argv[1] == 'unlocked':\n    t._on_workqueue = lambda: False\n"
+                     "y, x = np.mgrid[-0.05:0.05:101j, -0.05:0.05:101j]\n"
+                     "z = 0.5 - 0.006 * np.exp(-(x**2 + y**2) / 2e-4) + np.random.default_rng(0).normal(0, 2e-4, x.shape)\n"
+                     "cloud = as_cloud(np.stack([x, y, z], -1))  # an organized grid, one dent\n"
+                     "found = []\n"
+                     "def run():\n    found.append(len(curvskel.analyze(cloud, window='auto').deformations))\n"
+                     "threads = [threading.Thread(target=run) for _ in range(4)]\n"
+                     "[x.start() for x in threads]\n[x.join() for x in threads]\n"
+                     "import numba\nprint(numba.threading_layer(), found)\n")
+
+
+def test_four_threads_on_workqueue_do_not_abort_the_process():
+    """numba's workqueue layer (no OpenMP, no TBB) aborts the process when two threads enter a
+    parallel kernel at once; analyze holds a lock on it. Without the lock the same script dies."""
+    env = {**os.environ, "NUMBA_THREADING_LAYER": "workqueue"}
+    ok = subprocess.run([sys.executable, "-c", WORKQUEUE_THREADS, "locked"], env=env, capture_output=True,
+                        text=True, timeout=600)
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    assert ok.stdout.strip() == "workqueue [1, 1, 1, 1]"  # four analyses, one dent each
+    bad = subprocess.run([sys.executable, "-c", WORKQUEUE_THREADS, "unlocked"], env=env, capture_output=True,
+                         text=True, timeout=600)
+    assert bad.returncode != 0 and "Concurrent access has been detected" in bad.stderr + bad.stdout
 
 
 

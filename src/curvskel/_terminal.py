@@ -18,7 +18,8 @@ from contextlib import contextmanager
 
 import click
 
-__all__ = ["note", "warn", "terminal", "set_quiet", "set_verbose", "Progress", "PROGRESS_DELAY_S", "log"]
+__all__ = ["note", "warn", "terminal", "set_quiet", "set_verbose", "verbose", "Terminated", "Progress",
+           "PROGRESS_DELAY_S", "THIRD_PARTY_LOGGERS", "log"]
 
 #: A run shorter than this shows no progress display.
 PROGRESS_DELAY_S = 2.0
@@ -59,28 +60,62 @@ def set_quiet(ctx, param, value):
     return value
 
 
+#: Loggers of the libraries curvskel reads and runs with: their lines (tifffile's
+#: ``<TiffTag.fromfile> raised ...`` before curvskel's own one-line error) only with ``--verbose``.
+THIRD_PARTY_LOGGERS = ("tifffile", "laspy", "distributed", "dask", "rosbags", "pye57", "plyfile")
+
+
 def set_verbose(ctx, param, value):
-    """click callback of ``--verbose``: the ``curvskel`` logger at INFO on stderr."""
+    """click callback of ``--verbose``: the ``curvskel`` logger at INFO on stderr, and the
+    libraries' own loggers as they are."""
     if value:
         handler = logging.StreamHandler(sys.stderr)
         handler.setFormatter(logging.Formatter("curvskel: %(message)s"))
         log.addHandler(handler)
         log.setLevel(logging.INFO)
         _state["handler"] = handler
+        for name, level in _state.get("muted", {}).items():
+            logging.getLogger(name).setLevel(level)
     return value
+
+
+def verbose() -> bool:
+    """Whether ``--verbose`` was given."""
+    return "handler" in _state
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as a Ctrl-C is (work kept, a note), with exit status 143."""
+
+
+def _terminated(signum, frame):
+    raise Terminated()
 
 
 @contextmanager
 def terminal():
-    """Warnings as one line each, for one command; everything restored afterwards."""
+    """Warnings as one line each, the libraries' loggers quiet and SIGTERM as an interrupt, for one
+    command; everything restored afterwards."""
+    import signal
+
     saved = warnings.showwarning
     warnings.showwarning = _showwarning
     _state["quiet"] = False
+    _state["muted"] = {name: logging.getLogger(name).level for name in THIRD_PARTY_LOGGERS}
+    for name in THIRD_PARTY_LOGGERS:
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+    on_term = None
+    if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
+        on_term = signal.signal(signal.SIGTERM, _terminated)
     try:
         yield
     finally:
+        if on_term is not None:
+            signal.signal(signal.SIGTERM, on_term)
         warnings.showwarning = saved
         _state["quiet"] = False
+        for name, level in _state.pop("muted", {}).items():
+            logging.getLogger(name).setLevel(level)
         handler = _state.pop("handler", None)
         if handler is not None:
             log.removeHandler(handler)
@@ -167,6 +202,8 @@ class Progress:
 
 def note_replaced(stage) -> None:
     """Notes on what staging a result replaced or cleaned up (a :class:`~curvskel.io._atomic.StagedResult`)."""
+    for p in getattr(stage, "completed", ()):
+        note(f"moved in the whole result of an interrupted run's commit ({p.name}) before writing")
     for p in stage.removed_stale:
         note(f"removed {p}, left by an interrupted run")
     if stage.replaced:

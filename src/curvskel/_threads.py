@@ -84,13 +84,37 @@ def _blas_controller():
     return _controller
 
 
+#: Held around an analysis while numba runs on ``workqueue``, which aborts the process ("Concurrent
+#: access has been detected") when two threads enter a parallel kernel at once.
+_workqueue_lock = threading.RLock()
+
+
+def _on_workqueue() -> bool:
+    """Whether numba's parallel kernels must run one call at a time: the layer is ``workqueue``, or
+    no kernel has chosen a layer yet and ``workqueue`` may be the one chosen."""
+    numba = sys.modules.get("numba")
+    if numba is None:
+        return True
+    try:
+        return numba.threading_layer() == "workqueue"
+    except ValueError:  # no parallel kernel has run yet
+        return True
+
+
 def blas_single_threaded(func):
     """Decorator: ``func`` runs with the BLAS libraries on one thread, restored when the last
     call running returns (calls from several threads at once share one limit, so that the
-    first to return does not lift it under the others, nor the last leave it on)."""
+    first to return does not lift it under the others, nor the last leave it on); on numba's
+    ``workqueue`` layer, one call at a time (other layers run threads' calls together)."""
 
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
+        if _on_workqueue():
+            with _workqueue_lock:
+                return _limited(*args, **kwargs)
+        return _limited(*args, **kwargs)
+
+    def _limited(*args, **kwargs):
         global _limit_depth, _limiter
         controller = _blas_controller()
         if controller is None:
@@ -113,8 +137,8 @@ def blas_single_threaded(func):
 
 def threads_record() -> dict:
     """The numba threading layer in use (None before the first parallel kernel), its thread
-    count, OpenMP's wait policy and BLAS's threads during an analysis (1, or ``"user"`` when
-    the environment chose them), as recorded in every result."""
+    count, OpenMP's wait policy and BLAS's threads during an analysis (1, the number the
+    environment set, or ``"user"``), as recorded in every result."""
     import numba
 
     try:
@@ -123,4 +147,17 @@ def threads_record() -> dict:
         layer = None
     return {"layer": layer, "threads": int(numba.get_num_threads()),
             "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
-            "blas_threads": "user" if _blas_from_user() else 1}
+            "blas_threads": _blas_threads()}
+
+
+def _blas_threads():
+    """BLAS's threads during an analysis: 1 (curvskel's limit), the number the environment gave (as a
+    Dask worker's ``OPENBLAS_NUM_THREADS=1``), or ``"user"`` when it gave no plain number."""
+    given = [os.environ[v] for v in _BLAS_VARIABLES if v in os.environ]
+    if not given:
+        return 1
+    try:
+        counts = {int(v) for v in given}
+    except ValueError:
+        return "user"
+    return counts.pop() if len(counts) == 1 else "user"

@@ -33,6 +33,8 @@ __all__ = ["main", "cli"]
 
 #: Exit status after a Ctrl-C (128 + SIGINT).
 EXIT_INTERRUPTED = 130
+#: Exit status after SIGTERM (128 + 15).
+EXIT_TERMINATED = 143
 #: Exit status of a batch in which some inputs failed (each recorded with its error).
 EXIT_PARTIAL = 1
 
@@ -54,12 +56,17 @@ def _run(cloud, out, as_json, options, quiet, *, with_report=False, las=None, no
     with Progress() as progress:
         progress.set(f"analysing {cloud.n_valid:,} points")
         t0 = time.perf_counter()
-        if nominal is not None:  # --reference REF [--align] [--init FILE]
-            from .nominal import analyze_against
+        try:
+            if nominal is not None:  # --reference REF [--align] [--init FILE]
+                from .nominal import analyze_against
 
-            result = analyze_against(cloud, **nominal, **options)
-        else:
-            result = analyze(cloud, **options)
+                result = analyze_against(cloud, **nominal, **options)
+            else:
+                result = analyze(cloud, **options)
+        except MemoryError:
+            from .errors import CurvskelError
+
+            raise CurvskelError(memory_message(cloud.n_valid)) from None
         log.info("analysed %s points in %.2f s", f"{cloud.n_valid:,}", time.perf_counter() - t0)
         written = []
         if out is not None:
@@ -80,6 +87,19 @@ def _run(cloud, out, as_json, options, quiet, *, with_report=False, las=None, no
         for path in written:
             click.echo(f"wrote {path}")
     return result
+
+
+#: Peak bytes an analysis allocates per valid point (tracemalloc, 40 k and 160 k points of a
+#: dented sheet, default options: 280 and 250 B, rounded up); the estimate a MemoryError's message gives.
+BYTES_PER_POINT = 300
+
+
+def memory_message(n_points: int | None) -> str:
+    """The one line for a MemoryError: how many points, about how much memory, and what to do."""
+    if n_points is None:
+        return "not enough memory for this run; use --decimate N or, for a survey, --tile SIZE"
+    return (f"not enough memory for {n_points:,} points (needs about {n_points * BYTES_PER_POINT / 1e9:.1f} GB); "
+            "use --decimate N or --tile SIZE")
 
 
 def _stage_report(folder: Path) -> Path | None:
@@ -571,9 +591,18 @@ def _main(argv, CurvskelError) -> int:
     except (CurvskelError, ValueError, TypeError, ImportError) as exc:
         click.echo(f"curvskel: error: {_one_line(exc)}", err=True)
         return EXIT_USAGE
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        from ._terminal import Terminated
+
+        if isinstance(exc, Terminated):
+            click.echo("curvskel: terminated (SIGTERM); no partial output was moved into the output folder",
+                       err=True)
+            return EXIT_TERMINATED
         click.echo("curvskel: interrupted; no partial output was written", err=True)
         return EXIT_INTERRUPTED
+    except MemoryError:
+        click.echo(f"curvskel: error: {memory_message(None)}", err=True)
+        return EXIT_USAGE
     except SystemExit as exc:
         return int(exc.code or 0)
     return 0

@@ -49,18 +49,19 @@ def _stages(out: Path) -> list[Path]:
 
 # --- whole or absent ---------------------------------------------------------------------------
 
-def test_dead_runs_staging_is_removed_and_a_live_ones_kept(tmp_path, xyz, capsys):
+def test_dead_runs_staging_is_removed_once_superseded(tmp_path, xyz, capsys):
     out = tmp_path / "r"
-    dead = out / f"{TMP_PREFIX}999999999-abc"  # no such process
-    live = out / f"{TMP_PREFIX}{os.getppid()}-def"  # the parent is alive: maybe writing
-    for p in (dead, live):
+    dead = out / f"{TMP_PREFIX}999999999-abc"  # an older version's name, no lock held
+    reused = out / f"{TMP_PREFIX}host-{os.getppid()}-def"  # its pid is alive now, but no lock is held
+    for p in (dead, reused):
         p.mkdir(parents=True)
         (p / "points.npz").write_bytes(b"half")
     assert main(["analyze", str(xyz), "--radius", "0.01", "--out", str(out)]) == 0
-    assert not dead.exists() and live.is_dir()
-    assert f"removed {dead}, left by an interrupted run" in capsys.readouterr().err
+    assert not dead.exists() and not reused.exists()
+    err = capsys.readouterr().err
+    assert f"removed {dead}, left by an interrupted run" in err and f"removed {reused}" in err
     assert {p.name for p in out.iterdir()} == {"analysis.json", "points.npz", "points.ply", "deformations.geojson",
-                                               "outlines.csv", live.name}
+                                               "outlines.csv"}
 
 
 def test_a_new_result_replaces_the_whole_earlier_one_and_says_so(tmp_path, xyz, capsys):
@@ -113,7 +114,7 @@ def test_killed_sequence_leaves_nothing_then_resumes_or_restarts(tmp_path, frame
     args = ["sequence", str(frames_dir), "--out", str(out), "--reference", "first", "--radius", "0.006"]
     _killed_after_first_frame(args, out)
     (stage,) = _stages(out)
-    assert sorted(p.name for p in out.iterdir()) == [stage.name]  # nothing moved in
+    assert sorted(p.name for p in out.iterdir()) == sorted([".curvskel.lock", stage.name])  # nothing moved in
     # --resume refuses other parameters, naming the one that differs
     assert main([*args[:-1], "0.008", "--resume", "--quiet"]) == 2
     assert "options.radius = 0.006, this one 0.008" in capsys.readouterr().err

@@ -24,6 +24,7 @@ import contextlib
 import contextvars
 import os
 import re
+import stat
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -167,14 +168,15 @@ def check_file(path) -> Path:
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"`path` must be a str or os.PathLike; got {type(path).__name__}")
     p = Path(path)
-    if not p.exists():
-        raise CloudFormatError(f"{str(p)!r}: no such file")
-    if p.is_dir():
+    try:  # one stat: a name over the file system's limit or a loop of links is an OSError here
+        st = p.stat()
+    except (FileNotFoundError, NotADirectoryError):
+        raise CloudFormatError(f"{str(p)!r}: no such file") from None
+    except OSError as exc:
+        raise CloudFormatError(f"{str(p)!r} cannot be read: {exc.strerror or one_line(exc)}") from None
+    if stat.S_ISDIR(st.st_mode):
         raise CloudFormatError(f"{str(p)!r} is a directory; expected a point-cloud file")
-    try:
-        size = p.stat().st_size
-    except OSError as exc:  # pragma: no cover - races and exotic file systems
-        raise CloudFormatError(f"{str(p)!r} cannot be read: {one_line(exc)}") from exc
+    size = st.st_size
     if size == 0:
         raise CloudFormatError(f"{str(p)!r} is empty (0 bytes)")
     return p

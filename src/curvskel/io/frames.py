@@ -18,7 +18,7 @@ from pathlib import Path
 from ..cloud import PointCloud
 from ._convert import as_cloud
 
-__all__ = ["FrameSource", "open_frames", "list_frames"]
+__all__ = ["FrameSource", "open_frames", "list_frames", "file_identity"]
 
 _FRAME_EXTENSIONS = (".ply", ".pcd", ".xyz", ".csv", ".txt", ".pts", ".npy", ".npz", ".png", ".tif", ".tiff",
                      ".las", ".laz", ".e57")
@@ -47,6 +47,7 @@ class FrameSource:
     parameters: dict
     _load: Callable[[int], PointCloud] = field(repr=False)
     _close: Callable[[], None] | None = field(default=None, repr=False)
+    _identity: Callable[[int], dict | None] | None = field(default=None, repr=False)
 
     def __len__(self) -> int:
         return len(self.labels)
@@ -56,6 +57,11 @@ class FrameSource:
         if not 0 <= i < len(self):
             raise IndexError(f"frame {i} is outside the sequence (0..{len(self) - 1})")
         return self._load(i)
+
+    def identity(self, i: int) -> dict | None:
+        """What frame ``i``'s file is now (size and modification time; a bag's: the recording's), for a
+        resumed run to tell a replaced frame from the one it analysed; None for frames in memory."""
+        return None if self._identity is None else self._identity(i)
 
     def close(self) -> None:
         """Release the recording a bag source keeps open (nothing for other sources)."""
@@ -96,7 +102,24 @@ class FrameSource:
         picked = {"start": start, "end": end, "every": every, "start_time": start_time, "end_time": end_time,
                   "indices": keep if len(keep) < len(self) else None}
         return FrameSource(tuple(self.labels[i] for i in keep), tuple(self.times[i] for i in keep),
-                           {**self.parameters, "selection": picked}, lambda j: self._load(keep[j]), self._close)
+                           {**self.parameters, "selection": picked}, lambda j: self._load(keep[j]), self._close,
+                           None if self._identity is None else lambda j: self._identity(keep[j]))
+
+
+#: Tables curvskel writes beside results (not in RESULT_NAMES: a batch's own files).
+_OTHER_RESULTS = ("batch.csv",)
+
+
+def file_identity(path) -> dict | None:
+    """Size and modification time of a file (a folder: of its files), None when it cannot be read."""
+    path = Path(path)
+    try:
+        files = [path] if path.is_file() else sorted(q for q in path.rglob("*") if q.is_file())
+        stats = [q.stat() for q in files]
+    except OSError:
+        return None
+    return {"bytes": sum(s.st_size for s in stats), "mtime_ns": max((s.st_mtime_ns for s in stats), default=0),
+            "n_files": len(files)}
 
 
 def list_frames(source) -> list[Path]:
@@ -112,7 +135,12 @@ def list_frames(source) -> list[Path]:
     if isinstance(source, (str, os.PathLike)):
         p = Path(source)
         if p.is_dir():
-            files = sorted(q for q in p.iterdir() if q.suffix.lower() in _FRAME_EXTENSIONS)
+            from ._atomic import RESULT_NAMES
+
+            # a folder that is also its own --out holds sequence.csv: a result, not a frame
+            files = sorted(q for q in p.iterdir() if q.suffix.lower() in _FRAME_EXTENSIONS
+                           and q.name not in RESULT_NAMES and q.name not in _OTHER_RESULTS
+                           and not q.name.startswith("."))
         else:
             files = sorted(Path(q) for q in _glob.glob(str(source)))
         where = f"{str(source)!r}"
@@ -193,7 +221,8 @@ def open_frames(source, *, topic: str | None = None, info_topic: str | None = No
         try:
             labels, times, load, params = recording.frames(topic, info_topic=info_topic,
                                                           depth_scale=depth_scale, max_depth=max_depth)
-            frames = FrameSource(tuple(labels), tuple(times), params, load, recording.close)
+            frames = FrameSource(tuple(labels), tuple(times), params, load, recording.close,
+                                 lambda i: file_identity(source))
             if not len(frames):
                 raise ValueError(f"{str(source)!r}: topic {topic!r} holds no message")
             return frames.select(start=start, end=end, every=every, start_time=start_time, end_time=end_time)
@@ -229,5 +258,9 @@ def open_frames(source, *, topic: str | None = None, info_topic: str | None = No
 
     params = {"kind": "files" if all(isinstance(x, (str, os.PathLike)) for x in items) else "frames",
               "source": where, "n_frames": len(items), "depth_scale": depth_scale, "max_depth": max_depth}
-    frames = FrameSource(labels, (None,) * len(items), params, load)
+    def identity(i: int) -> dict | None:
+        x = items[i]
+        return file_identity(x) if isinstance(x, (str, os.PathLike)) else None
+
+    frames = FrameSource(labels, (None,) * len(items), params, load, None, identity)
     return frames.select(start=start, end=end, every=every, start_time=start_time, end_time=end_time)

@@ -18,18 +18,20 @@ The folder receives three files (the output contract, documented in the README):
 
 from __future__ import annotations
 
+import errno
 import json
+import shutil
 from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import OutputError
-from ._atomic import RESULT_NAMES, StagedResult, atomic_write
+from ._atomic import RESULT_NAMES, SPACE_ERRNOS, StagedResult, atomic_write, folder_bytes, hold
 from ._tables import csv_text, unit_headers
 
 __all__ = ["write_results", "write_result_files", "write_sequence_results", "write_text_atomic", "csv_text",
-           "point_fields", "ply_fields", "staged", "output_errors", "OUTPUT_FILES", "RESULT_NAMES", "PLY_PLAIN", "MEASURED_FIELDS",
+           "point_fields", "ply_fields", "staged", "held", "output_errors", "space_message", "OUTPUT_FILES", "RESULT_NAMES", "PLY_PLAIN", "MEASURED_FIELDS",
            "LEAN_LENGTH_TOLERANCE", "unit_headers", "SEQUENCE_CSV_UNITS", "SEQUENCE_CSV_DTYPES"]
 
 OUTPUT_FILES = ("analysis.json", "points.npz", "points.ply")
@@ -187,26 +189,81 @@ def write_result_files(analysis, folder, *, extra_fields: dict | None = None, pl
     return written
 
 
-def staged(out, *, adopt=None) -> StagedResult:
-    """A :class:`StagedResult` for ``out`` (taking over ``adopt``, a dead run's staging folder), with
-    OutputError for a bad folder."""
-    out = Path(out)
+def _check_folder(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise OutputError(f"--out {str(out)!r} is an existing file; give a folder path")
+
+
+def staged(out, *, adopt=None) -> StagedResult:
+    """A :class:`StagedResult` for ``out`` (taking over ``adopt``, a dead run's staging folder), with
+    OutputError for a bad folder or one another writer holds."""
+    out = Path(out)
+    _check_folder(out)
     try:
         return StagedResult(out, adopt=adopt)
+    except OutputError:
+        raise
     except OSError as exc:
         raise OutputError(f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}") from exc
 
 
+def held(out):
+    """The lock on result folder ``out`` (:func:`curvskel.io._atomic.hold`), with OutputError for a
+    bad folder or one another writer holds."""
+    out = Path(out)
+    _check_folder(out)
+    try:
+        return hold(out)
+    except OutputError:
+        raise
+    except OSError as exc:
+        raise OutputError(f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}") from exc
+
+
+def _mb(n: float) -> str:
+    return f"{n / 1e9:.2f} GB" if n >= 1e9 else f"{n / 1e6:.1f} MB"
+
+
+_SPACE_CAUSES = {errno.ENOSPC: "its file system is full", errno.EDQUOT: "the disk quota is used up",
+                 errno.EFBIG: "a file reached the file-size limit (ulimit -f) or the file system's largest file"}
+
+
+def space_message(exc: OSError, out, *, kept=None, needed: float | None = None) -> str:
+    """One line for a full disk, quota or file-size limit: how much space there is, and what to do."""
+    out = Path(out)
+    try:
+        free = f"{_mb(shutil.disk_usage(out if out.exists() else out.parent).free)} free there"
+    except OSError:
+        free = "free space unknown"
+    cause = _SPACE_CAUSES.get(exc.errno, exc.strerror or str(exc))
+    more = f", about {_mb(needed)} more needed to finish" if needed else ""
+    head = f"cannot write results into {str(out)!r}: {exc.strerror or exc} ({cause}; {free}{more})"
+    if kept is not None:
+        return (f"{head}; the work done ({_mb(folder_bytes(kept))}) is kept in {str(kept)!r}: free some space "
+                "and run the same command with --resume")
+    return f"{head}; nothing in it was changed: free some space and run again"
+
+
 @contextmanager
-def output_errors(out):
-    """Turn an ``OSError`` while writing into ``out`` into an :class:`OutputError` naming the folder."""
+def output_errors(out, *, keep: StagedResult | None = None, needed=None):
+    """Turn an ``OSError`` while writing into ``out`` into an :class:`OutputError` naming the folder.
+
+    A full disk, quota or file-size limit (``SPACE_ERRNOS``) says how much space there is; with
+    ``keep`` (a resumable run's staging), that staging is kept for ``--resume`` and the message says
+    so (``needed()``: the bytes the rest of the run needs, if known).
+    """
     try:
         yield
     except OutputError:
         raise
     except OSError as exc:
+        if exc.errno in SPACE_ERRNOS:
+            if keep is not None:
+                keep.keep = True
+            err = OutputError(space_message(exc, out, kept=None if keep is None else keep.path,
+                                            needed=needed() if needed is not None else None))
+            err.errno = exc.errno
+            raise err from exc
         raise OutputError(f"cannot write results into {str(out)!r}: {exc.strerror or exc}") from exc
 
 
@@ -279,8 +336,7 @@ def sequence_csv_headers(units: str) -> dict[str, str]:
 def write_sequence_results(sequence, out_dir) -> list[Path]:
     """Write ``sequence.json`` and the tidy ``sequence.csv`` (one row per frame and deformation)."""
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"--out {str(out)!r} is an existing file; give a folder path")
+    _check_folder(out)
     units = sequence.parameters.get("units") or "m"
     headers = sequence_csv_headers(units)
     doc = sequence.to_dict()

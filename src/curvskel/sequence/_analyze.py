@@ -322,6 +322,12 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
         run.interrupted = True
     finally:
         results.close()  # a parallel run's pending tasks are cancelled
+    if loader.units is None and run.summaries and not run.interrupted:
+        # every frame was taken from an interrupted run: the units are those of a frame, read again
+        try:
+            loader.load(run.summaries[0].index)
+        except CloudFormatError:
+            pass
     onset, peak, release = _events(run.summaries)
     method = options.get("method", "default")
     if method == "paper" and run.summaries:  # Fig. 5: contact starts where the boundary points grow quickly

@@ -5,9 +5,12 @@ Dask is optional (``curvskel[dask]``): nothing here imports it before it is need
 
 from __future__ import annotations
 
+import logging
 import os
 from collections import deque
 from collections.abc import Callable, Iterator
+
+from .._terminal import verbose
 
 __all__ = ["DASK_EXTRA", "dask_client", "ordered_map"]
 
@@ -48,7 +51,9 @@ class dask_client:
             return c
         n = self.workers or max(1, min(os.cpu_count() or 1, self.n_tasks))
         # one thread per worker process: the analysis holds the GIL in parts (Python, scipy graphs)
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+        # Dask's own log lines (workers starting, closing) only with --verbose
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.INFO if verbose() else logging.CRITICAL)
         c = Client(cluster)
         self.own = [c, cluster]
         return c

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .._version import __version__
+from ..io.frames import file_identity
 from ._distributed import dask_client
 
 __all__ = ["BatchResult", "analyze_files", "batch_names", "batch_rows", "TASKS_DIR"]
@@ -70,34 +71,39 @@ class BatchResult:
         return batch_rows(self.records, self.parameters.get("units") or "m")
 
 
-def batch_names(paths: Sequence) -> list[str]:
-    """The folder name of each input in ``out``: its stem, made unique.
+#: Names in a batch folder that are the batch's own: an input so named gets ``-input`` after it.
+_RESERVED = (TASKS_DIR, "batch.json", "batch.csv")
+_RECORD_SUFFIX = ".json"
+
+
+def batch_names(paths: Sequence, *, limit: int = 255) -> list[str]:
+    """The folder name of each input in ``out``: its stem, made unique and safe.
 
     ``scan.ply`` -> ``scan``; when two inputs share a stem, the extension is
     kept (``scan.ply``, ``scan.pcd``); when they still clash (``a/scan.ply``,
-    ``b/scan.ply``), ``-2``, ``-3`` ... in input order.
+    ``b/scan.ply``), ``-2``, ``-3`` ... in input order. Names come from the
+    absolute path (``../frames/sub/..`` is ``frames``, ``.`` the working
+    folder's name), are never empty, ``.`` or ``..`` nor the batch's own
+    (``tasks``, ``batch.json``, ``batch.csv``), and fit in ``limit`` bytes
+    with the record's ``.json`` (:func:`curvskel.io._atomic.safe_name`).
     """
-    stems = [Path(p).stem if Path(p).suffix else Path(p).name for p in paths]
-    names = [s if stems.count(s) == 1 else Path(p).name for s, p in zip(stems, paths, strict=True)]
+    from ..io._atomic import safe_name
+
+    full = [Path(os.path.abspath(p)) for p in paths]
+    stems = [p.stem if p.suffix else p.name for p in full]
+    names = [s if stems.count(s) == 1 else p.name for s, p in zip(stems, full, strict=True)]
+    names = [f"{n}-input" if n in _RESERVED else n for n in names]
     seen: dict[str, int] = {}
     out = []
     for n in names:
         seen[n] = seen.get(n, 0) + 1
         out.append(n if seen[n] == 1 else f"{n}-{seen[n]}")
-    return out
+    return [safe_name(n, limit=limit - len(_RECORD_SUFFIX)) for n in out]
 
 
 def _parameters_key(parameters: dict) -> str:
     text = json.dumps(parameters, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def _input_identity(path: Path) -> dict:
-    """Size and modification time of an input file (a folder: of its files), for ``resume``."""
-    files = [path] if path.is_file() else sorted(q for q in path.rglob("*") if q.is_file())
-    stats = [q.stat() for q in files]
-    return {"bytes": sum(s.st_size for s in stats), "mtime_ns": max((s.st_mtime_ns for s in stats), default=0),
-            "n_files": len(files)}
 
 
 def analyze_files(paths: Sequence, out, *, client=None, workers: int | None = None,
@@ -149,7 +155,8 @@ def analyze_files(paths: Sequence, out, *, client=None, workers: int | None = No
     ValueError
         If ``paths`` is empty, or both ``client`` and ``scheduler`` are given.
     OutputError
-        If ``out`` is an existing file or cannot be written.
+        If ``out`` is an existing file or cannot be written, or another run
+        is writing into it (``out`` is locked for the whole batch).
     ImportError
         If Dask is needed and not installed.
 
@@ -162,8 +169,6 @@ def analyze_files(paths: Sequence, out, *, client=None, workers: int | None = No
     client writes ``batch.json`` and ``batch.csv`` at the end, also after
     Ctrl-C (with ``interrupted: true``).
     """
-    from ..errors import OutputError
-
     paths = [Path(p) for p in paths]
     if not paths:
         raise ValueError("`paths` is empty; give at least one input file or folder")
@@ -171,16 +176,33 @@ def analyze_files(paths: Sequence, out, *, client=None, workers: int | None = No
         raise ValueError("give either `client` or `scheduler`, not both")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
         raise ValueError(f"`workers` must be an integer >= 0; got {workers!r}")
+    from ..io._atomic import child, name_limit, recover
+    from ..io.output import held
+
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"--out {str(out)!r} is an existing file; give a folder path")
-    names = batch_names(paths)
+    lock = held(out)  # one batch at a time in a folder, from the first record read to batch.json
+    try:
+        return _locked_batch(paths, out, client, workers, scheduler, resume, las, on_done, options,
+                             limit=name_limit(out), child=child, recover=recover)
+    finally:
+        lock.release()
+
+
+def _locked_batch(paths, out, client, workers, scheduler, resume, las, on_done, options, *, limit, child,
+                  recover) -> BatchResult:
+    from ..errors import OutputError
+
+    names = batch_names(paths, limit=limit)
     parameters = {"curvskel_version": __version__, "las": las,
                   "options": {k: (str(v) if isinstance(v, os.PathLike) else v) for k, v in sorted(options.items())},
                   "units": options.get("units") or "m"}
     parameters["key"] = _parameters_key({k: v for k, v in parameters.items() if k != "key"})
     try:
-        (out / TASKS_DIR).mkdir(parents=True, exist_ok=True)
+        tasks = child(out, TASKS_DIR)  # a symlink named tasks is replaced, not written through
+        tasks.mkdir(parents=True, exist_ok=True)
+        recover(tasks)  # the parts of records a killed run was writing
+        for name in names:
+            child(out, name)
     except OSError as exc:
         raise OutputError(f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}") from exc
 
@@ -253,10 +275,8 @@ def _finished(out: Path, name: str, path: Path, key: str) -> dict | None:
         return None
     if record.get("status") != "done" or record.get("key") != key or record.get("resolved") != str(path.resolve()):
         return None
-    try:
-        if record.get("identity") != _input_identity(path):
-            return None
-    except OSError:
+    identity = file_identity(path)
+    if identity is None or record.get("identity") != identity:
         return None
     return record
 
@@ -273,7 +293,7 @@ def _task(path: str, out: str, name: str, parameters: dict, options: dict, las) 
     worker = f"{socket.gethostname()}:{os.getpid()}"
     kind = None
     try:
-        identity = _input_identity(p) if p.exists() else None
+        identity = file_identity(p) if p.exists() else None
         from ..io._bag import is_recording
 
         kind = "sequence" if p.is_dir() or is_recording(p) else "cloud"

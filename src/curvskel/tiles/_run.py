@@ -17,7 +17,7 @@ import numpy as np
 from .._version import __version__
 from ..core.plan import SurveyPlan, survey_plan
 from ..io._atomic import atomic_write
-from ..io.output import _clean, _json_default, output_errors, staged
+from ..io.output import _clean, _json_default, held, output_errors, staged
 from ._cut import TileGrid, cut_cloud, cut_las, read_cut, read_window
 from ._window import analyze_tile, tile_halo
 
@@ -228,7 +228,9 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
     out = Path(out)
     work = out / TILES_DIR
     cells = work / "cells"
+    lock = None
     try:
+        lock = held(out)  # one writer in out, from the cut to the commit
         with output_errors(out):
             work.mkdir(parents=True, exist_ok=True)
             identity = _identity(data, tile)
@@ -271,6 +273,8 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
                 shutil.rmtree(cells, ignore_errors=True)
             return tiled
     finally:
+        if lock is not None:
+            lock.release()
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
 
