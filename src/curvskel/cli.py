@@ -98,8 +98,9 @@ def memory_message(n_points: int | None) -> str:
     """The one line for a MemoryError: how many points, about how much memory, and what to do."""
     if n_points is None:
         return "not enough memory for this run; use --decimate N or, for a survey, --tile SIZE"
-    return (f"not enough memory for {n_points:,} points (needs about {n_points * BYTES_PER_POINT / 1e9:.1f} GB); "
-            "use --decimate N or --tile SIZE")
+    need = n_points * BYTES_PER_POINT
+    size = f"{need / 1e9:.1f} GB" if need >= 1e8 else f"{need / 1e6:.0f} MB"
+    return f"not enough memory for {n_points:,} points (needs about {size}); use --decimate N or --tile SIZE"
 
 
 def _stage_report(folder: Path) -> Path | None:
@@ -579,9 +580,8 @@ def main(argv=None) -> int:
 def _main(argv, CurvskelError) -> int:
     try:
         cli.main(args=argv, prog_name="curvskel", standalone_mode=False)
-    except click.exceptions.Abort:
-        click.echo("curvskel: interrupted; no partial output was written", err=True)
-        return EXIT_INTERRUPTED
+    except click.exceptions.Abort as exc:  # click's form of a KeyboardInterrupt (SIGTERM's too)
+        return _interrupted(exc.__cause__)
     except click.ClickException as exc:
         # one line, like every other error (click's own form is usage, hint and message)
         ctx = getattr(exc, "ctx", None)
@@ -592,20 +592,23 @@ def _main(argv, CurvskelError) -> int:
         click.echo(f"curvskel: error: {_one_line(exc)}", err=True)
         return EXIT_USAGE
     except KeyboardInterrupt as exc:
-        from ._terminal import Terminated
-
-        if isinstance(exc, Terminated):
-            click.echo("curvskel: terminated (SIGTERM); no partial output was moved into the output folder",
-                       err=True)
-            return EXIT_TERMINATED
-        click.echo("curvskel: interrupted; no partial output was written", err=True)
-        return EXIT_INTERRUPTED
+        return _interrupted(exc)
     except MemoryError:
         click.echo(f"curvskel: error: {memory_message(None)}", err=True)
         return EXIT_USAGE
     except SystemExit as exc:
         return int(exc.code or 0)
     return 0
+
+
+def _interrupted(exc) -> int:
+    from ._terminal import Terminated
+
+    if isinstance(exc, Terminated):
+        click.echo("curvskel: terminated (SIGTERM); no partial output was written", err=True)
+        return EXIT_TERMINATED
+    click.echo("curvskel: interrupted; no partial output was written", err=True)
+    return EXIT_INTERRUPTED
 
 
 def _one_line(message) -> str:

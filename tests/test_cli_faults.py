@@ -1,0 +1,138 @@
+"""The command line under faults: one line for every error, SIGTERM, two writers, noisy libraries."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import struct
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from curvskel.cli import main
+from curvskel.io import write_ply
+from curvskel.simulate import Bump, dented_sheet
+
+
+@pytest.fixture(scope="module")
+def clouds(tmp_path_factory):
+    d = tmp_path_factory.mktemp("clouds")
+    np.savetxt(d / "small.xyz", dented_sheet(size=(0.08, 0.08), rng=1).cloud.points)
+    np.savetxt(d / "large.xyz", dented_sheet([Bump((0, 0), -0.008, (0.015, 0.015))], size=(0.12, 0.12),
+                                             rng=2).cloud.points)
+    frames = d / "frames"
+    frames.mkdir()
+    for i in range(4):
+        write_ply(frames / f"f{i}.ply", dented_sheet(size=(0.08, 0.08), rng=20 + i).cloud.points)
+    return d
+
+
+def _env():
+    return {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+
+
+def test_a_malformed_tiff_gives_one_line_and_tifffiles_own_only_with_verbose(tmp_path, capfd, caplog):
+    tifffile = pytest.importorskip("tifffile")
+    path = tmp_path / "bad.tif"
+    tifffile.imwrite(path, np.full((8, 8), 1000, np.uint16))
+    data = bytearray(path.read_bytes())
+    ifd = struct.unpack("<I", data[4:8])[0]
+    for k in range(2, struct.unpack("<H", data[ifd:ifd + 2])[0]):  # tags of an unknown type
+        data[ifd + 2 + 12 * k + 2:ifd + 2 + 12 * k + 4] = struct.pack("<H", 99)
+    path.write_bytes(bytes(data))
+    camera = ["--fx", "500", "--fy", "500", "--cx", "4", "--cy", "4"]
+    assert main(["analyze", str(path), *camera]) == 2
+    err = capfd.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("curvskel: error:"), err
+    assert [r for r in caplog.records if r.name == "tifffile"] == []  # not even made (8 lines before)
+    assert main(["analyze", str(path), *camera, "--verbose"]) == 2
+    assert any("TiffTag" in r.getMessage() for r in caplog.records if r.name == "tifffile")  # for who asks
+
+
+def test_a_name_over_the_limit_is_one_line(tmp_path, capsys):
+    assert main(["analyze", str(tmp_path / ("x" * 300 + ".ply"))]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "File name too long" in err
+
+
+def test_memory_error_says_how_many_points_and_what_to_do(clouds, tmp_path, monkeypatch, capsys):
+    import curvskel.core.pipeline as pipeline
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(pipeline, "analyze", exhausted)
+    out = tmp_path / "r"
+    assert main(["analyze", str(clouds / "small.xyz"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "curvskel: error: not enough memory for 1,681 points (needs about 1 MB); use --decimate N or --tile" in err
+    assert not out.exists()  # a failed analyze leaves no empty --out
+
+
+def test_sigterm_is_an_interrupt_with_a_note(clouds, tmp_path, monkeypatch, capsys):
+    import curvskel.core.pipeline as pipeline
+
+    def terminated(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler raises before this ends
+
+    monkeypatch.setattr(pipeline, "analyze", terminated)
+    out = tmp_path / "r"
+    assert main(["analyze", str(clouds / "small.xyz"), "--out", str(out)]) == 143
+    assert "curvskel: terminated (SIGTERM)" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL  # restored after the command
+
+
+def test_sigterm_keeps_a_sequences_frames_for_resume(clouds, tmp_path):
+    out = tmp_path / "r"
+    args = ["sequence", str(clouds / "frames"), "--out", str(out), "--radius", "0.01"]
+    proc = subprocess.Popen([sys.executable, "-m", "curvskel.cli", *args], stderr=subprocess.PIPE,
+                            stdout=subprocess.DEVNULL, env=_env())
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        journals = list(out.glob(".curvskel-tmp-*/frames.jsonl")) if out.is_dir() else []
+        if journals and journals[0].read_text().count("\n") >= 1:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    err = proc.communicate(timeout=120)[1].decode()
+    assert proc.returncode == 130 and "run the same command with --resume" in err, err
+    assert main([*args, "--resume", "--quiet"]) == 0
+    assert json.loads((out / "sequence.json").read_text())["n_frames"] == 4
+
+
+def test_two_writers_started_together_never_mix(clouds, tmp_path):
+    """Two sequences into one folder at once: the second is refused at once, naming the first; the
+    folder holds the first's whole result. Two analyses: never one's analysis.json beside the other's points."""
+    out = tmp_path / "r"
+    args = ["sequence", str(clouds / "frames"), "--out", str(out), "--radius", "0.01", "--quiet"]
+    procs = [subprocess.Popen([sys.executable, "-m", "curvskel.cli", *args], stderr=subprocess.PIPE,
+                              stdout=subprocess.DEVNULL, env=_env()) for _ in range(2)]
+    errs = [p.communicate(timeout=600)[1].decode() for p in procs]
+    # they overlap: each holds the folder for its whole run (seconds), they start within milliseconds
+    assert sorted(p.returncode for p in procs) == [0, 2], errs
+    winner = [p for p in procs if p.returncode == 0][0]
+    loser_err = errs[[p.returncode for p in procs].index(2)]
+    assert f"is being written by process {winner.pid} on " in loser_err and "wait for it" in loser_err
+    assert loser_err.count("\n") == 1
+    assert json.loads((out / "sequence.json").read_text())["n_frames"] == 4
+    assert sorted(p.name for p in (out / "frames").iterdir()) == ["0000", "0001", "0002", "0003"]
+
+    out = tmp_path / "a"
+    procs = [subprocess.Popen([sys.executable, "-m", "curvskel.cli", "analyze", str(clouds / name), "--out",
+                               str(out), "--radius", "0.01", "--quiet"], stderr=subprocess.PIPE,
+                              stdout=subprocess.DEVNULL, env=_env()) for name in ("small.xyz", "large.xyz")]
+    for p in procs:
+        p.communicate(timeout=600)
+        assert p.returncode in (0, 2)
+    doc = json.loads((out / "analysis.json").read_text())
+    with np.load(out / "points.npz") as z:
+        n = len(z["points"])
+    from curvskel.io import read_ply
+
+    assert doc["input"]["n_points"] == n == len(read_ply(out / "points.ply").points)
