@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
@@ -23,6 +24,45 @@ from .core._defaults import (
 
 #: Exit status for a bad input or argument (a message, no traceback).
 EXIT_USAGE = 2
+
+
+#: Exit status after a Ctrl-C (128 + SIGINT) and after SIGTERM (128 + 15).
+EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+#: Peak bytes an analysis allocates per valid point (tracemalloc, 40 k and 160 k points of a
+#: dented sheet, default options: 280 and 250 B, rounded up); the estimate a MemoryError's message gives.
+BYTES_PER_POINT = 300
+
+
+def memory_message(n_points: int | None) -> str:
+    """The one line for a MemoryError: how many points, about how much memory, and what to do."""
+    if n_points is None:
+        return "not enough memory for this run; use --decimate N or, for a survey, --tile SIZE"
+    need = n_points * BYTES_PER_POINT
+    size = f"{need / 1e9:.1f} GB" if need >= 1e8 else f"{need / 1e6:.0f} MB"
+    return f"not enough memory for {n_points:,} points (needs about {size}); use --decimate N or --tile SIZE"
+
+
+@contextmanager
+def _enough_memory(n_points: int):
+    """A MemoryError inside becomes the one-line error of :func:`memory_message`."""
+    from .errors import CurvskelError
+
+    try:
+        yield
+    except MemoryError:
+        raise CurvskelError(memory_message(n_points)) from None
+
+
+def _interrupted(exc) -> int:
+    from ._terminal import Terminated
+
+    if isinstance(exc, Terminated):
+        click.echo("curvskel: terminated (SIGTERM); no partial output was written", err=True)
+        return EXIT_TERMINATED
+    click.echo("curvskel: interrupted; no partial output was written", err=True)
+    return EXIT_INTERRUPTED
 
 
 def _fail(message: str) -> None:

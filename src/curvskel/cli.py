@@ -14,27 +14,27 @@ from pathlib import Path
 import click
 
 from ._cli_options import (
+    EXIT_INTERRUPTED,
     EXIT_USAGE,
     _analysis_options,
     _brief,
     _camera_options,
     _depth_intrinsics,
+    _enough_memory,
     _fail,
     _frame_bound,
+    _interrupted,
     _nominal,
     _nominal_options,
     _quiet_option,
     _verbose_option,
+    memory_message,
 )
 from ._cli_tiles import _analyze_tiled, _tile_options, _tile_request
 from ._version import __version__
 
 __all__ = ["main", "cli"]
 
-#: Exit status after a Ctrl-C (128 + SIGINT).
-EXIT_INTERRUPTED = 130
-#: Exit status after SIGTERM (128 + 15).
-EXIT_TERMINATED = 143
 #: Exit status of a batch in which some inputs failed (each recorded with its error).
 EXIT_PARTIAL = 1
 
@@ -56,17 +56,13 @@ def _run(cloud, out, as_json, options, quiet, *, with_report=False, las=None, no
     with Progress() as progress:
         progress.set(f"analysing {cloud.n_valid:,} points")
         t0 = time.perf_counter()
-        try:
+        with _enough_memory(cloud.n_valid):
             if nominal is not None:  # --reference REF [--align] [--init FILE]
                 from .nominal import analyze_against
 
                 result = analyze_against(cloud, **nominal, **options)
             else:
                 result = analyze(cloud, **options)
-        except MemoryError:
-            from .errors import CurvskelError
-
-            raise CurvskelError(memory_message(cloud.n_valid)) from None
         log.info("analysed %s points in %.2f s", f"{cloud.n_valid:,}", time.perf_counter() - t0)
         written = []
         if out is not None:
@@ -87,20 +83,6 @@ def _run(cloud, out, as_json, options, quiet, *, with_report=False, las=None, no
         for path in written:
             click.echo(f"wrote {path}")
     return result
-
-
-#: Peak bytes an analysis allocates per valid point (tracemalloc, 40 k and 160 k points of a
-#: dented sheet, default options: 280 and 250 B, rounded up); the estimate a MemoryError's message gives.
-BYTES_PER_POINT = 300
-
-
-def memory_message(n_points: int | None) -> str:
-    """The one line for a MemoryError: how many points, about how much memory, and what to do."""
-    if n_points is None:
-        return "not enough memory for this run; use --decimate N or, for a survey, --tile SIZE"
-    need = n_points * BYTES_PER_POINT
-    size = f"{need / 1e9:.1f} GB" if need >= 1e8 else f"{need / 1e6:.0f} MB"
-    return f"not enough memory for {n_points:,} points (needs about {size}); use --decimate N or --tile SIZE"
 
 
 def _stage_report(folder: Path) -> Path | None:
@@ -423,13 +405,13 @@ SWEEP_UNITS = {"radius": 1, "max_depth": 1, "total_area": 2}
 @click.option("--json", "as_json", is_flag=True, help="Print the evaluation as JSON on stdout.")
 def evaluate(result, truth, out, as_json):
     """Score a result folder against a simulated ground truth folder."""
-    from .io.output import write_text_atomic
+    from .io.output import write_into
     from .sequence.evaluate import evaluate as run_evaluation
 
     ev = run_evaluation(result, truth)
     doc = json.dumps(ev.to_dict(), indent=1)
     if out is not None:
-        write_text_atomic(out / "evaluation.json", doc)
+        write_into(out, "evaluation.json", doc)
     if as_json:
         click.echo(doc)
         return
@@ -541,7 +523,7 @@ def demo(out, frames, seed):
     their ground truth, and reported (report.html files, when the
     curvskel[report] extra is installed).
     """
-    from .io.output import write_text_atomic
+    from .io.output import write_into
     from .sequence.evaluate import evaluate
     from .simulate import Bump, dented_sheet
 
@@ -560,7 +542,7 @@ def demo(out, frames, seed):
 
         _run_sequence(open_frames(scene_dir), result_dir, reference="first", with_report=True)
         ev = evaluate(result_dir, scene_dir)
-        write_text_atomic(result_dir / "evaluation.json", json.dumps(ev.to_dict(), indent=1))
+        write_into(result_dir, "evaluation.json", json.dumps(ev.to_dict(), indent=1))
         sm = ev.summary
         click.echo(f"against the ground truth: mean IoU {sm['mean_iou']:.2f}, recall {sm['recall']:.2f}, "
                    f"precision {sm['precision']:.2f}, depth error {sm['mean_depth_error']:.0%}, "
@@ -599,16 +581,6 @@ def _main(argv, CurvskelError) -> int:
     except SystemExit as exc:
         return int(exc.code or 0)
     return 0
-
-
-def _interrupted(exc) -> int:
-    from ._terminal import Terminated
-
-    if isinstance(exc, Terminated):
-        click.echo("curvskel: terminated (SIGTERM); no partial output was written", err=True)
-        return EXIT_TERMINATED
-    click.echo("curvskel: interrupted; no partial output was written", err=True)
-    return EXIT_INTERRUPTED
 
 
 def _one_line(message) -> str:

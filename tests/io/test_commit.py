@@ -119,10 +119,6 @@ def test_sigkill_after_every_call_of_a_commit_leaves_one_whole_result(tmp_path, 
     # once the commit's plan is on disk the new result wins; before it, the old one stays
     assert outcomes[-1] == "new" and outcomes[0] == "old"
     assert outcomes == sorted(outcomes, key=lambda o: o == "new")  # never back from new to old
-    _KILLS.append(n_calls)
-
-
-_KILLS: list[int] = []
 
 
 def test_a_commit_that_fails_after_its_plan_is_written_still_moves_the_new_result_in(tmp_path, monkeypatch):
@@ -235,3 +231,17 @@ def test_plan_is_written_before_any_move(tmp_path, monkeypatch):
     stage.commit()
     assert seen[0][0] == COMMIT_FILE
     assert json.loads("[1]") == [1]
+
+
+def test_a_symlink_in_place_of_a_result_file_is_replaced_not_followed(tmp_path):
+    outside = tmp_path / "outside.ply"
+    outside.write_text("not curvskel's")
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "points.ply").symlink_to(outside)
+    (out / "frames").symlink_to(tmp_path)
+    with StagedResult(out) as stage:
+        _write(stage.path, NEW_ANALYSIS)
+    assert outside.read_text() == "not curvskel's" and (tmp_path / "r").is_dir()
+    assert not (out / "points.ply").is_symlink() and (out / "points.ply").read_text() == "new ply"
+    assert not (out / "frames").exists()  # an earlier result's name: the link goes, its target stays

@@ -124,10 +124,6 @@ def test_killed_at_every_step_of_the_commit_then_resume_gives_the_uninterrupted_
         assert _result(snap) == uninterrupted  # never sequence.json without its frames
         assert [p.name for p in snap.iterdir() if p.name.startswith(".curvskel")] == []
     assert resumed >= 1 and finished >= 3  # the plan written, then each file moved in
-    _KILL_POINTS.append(len(snaps))
-
-
-_KILL_POINTS: list[int] = []
 
 
 def _interrupt_at(monkeypatch, n: int):

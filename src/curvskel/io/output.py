@@ -30,7 +30,7 @@ from ..errors import OutputError
 from ._atomic import RESULT_NAMES, SPACE_ERRNOS, StagedResult, atomic_write, folder_bytes, hold
 from ._tables import csv_text, unit_headers
 
-__all__ = ["write_results", "write_result_files", "write_sequence_results", "write_text_atomic", "csv_text",
+__all__ = ["write_results", "write_result_files", "write_sequence_results", "write_text_atomic", "write_into", "csv_text",
            "point_fields", "ply_fields", "staged", "held", "output_errors", "space_message", "OUTPUT_FILES", "RESULT_NAMES", "PLY_PLAIN", "MEASURED_FIELDS",
            "LEAN_LENGTH_TOLERANCE", "unit_headers", "SEQUENCE_CSV_UNITS", "SEQUENCE_CSV_DTYPES"]
 
@@ -316,6 +316,15 @@ def write_text_atomic(path, text: str) -> Path:
     except OSError as exc:
         raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from exc
     return path
+
+
+def write_into(out, name: str, text: str) -> Path:
+    """Add one file to result folder ``out`` (``evaluation.json``) atomically, with its lock held."""
+    lock = held(out)
+    try:
+        return write_text_atomic(Path(out) / name, text)
+    finally:
+        lock.release()
 
 
 #: The length dimension of sequence.csv's columns (1 length, 2 area, 3 volume).
