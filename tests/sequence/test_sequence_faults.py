@@ -217,3 +217,57 @@ def test_a_sequence_written_into_its_own_folder_twice_reads_only_its_frames(tmp_
     for _ in range(2):
         assert main(["sequence", str(folder), "--out", str(folder), "--radius", "0.006", "--quiet"]) == 0
         assert json.loads((folder / "sequence.json").read_text())["n_frames"] == len(DEPTHS)
+
+
+TMPFS = """
+import json, os, shutil, subprocess, sys
+mnt, frames, copied, report = sys.argv[1:5]
+subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", mnt], check=True)
+from curvskel.cli import main
+free = shutil.disk_usage(mnt).free
+with open(os.path.join(mnt, "ballast"), "wb") as fh:  # room for about two of the four frames
+    fh.write(b"x" * (free - 160_000))
+args = ["sequence", frames, "--out", os.path.join(mnt, "r"), "--radius", "0.006", "--quiet"]
+full = main(args)
+stages = [p for p in os.listdir(os.path.join(mnt, "r")) if p.startswith(".curvskel-tmp-")]
+lines = [open(os.path.join(mnt, "r", s, "frames.jsonl")).read().count("\\n") for s in stages]
+os.unlink(os.path.join(mnt, "ballast"))
+resumed = main([*args, "--resume"])
+shutil.copytree(os.path.join(mnt, "r"), copied)
+json.dump({"full": full, "stages": len(stages), "lines": lines, "resumed": resumed}, open(report, "w"))
+"""
+
+
+def test_a_real_full_file_system_keeps_the_frames_done_for_resume(tmp_path, frames_dir, uninterrupted):
+    """ENOSPC from a 1 MB tmpfs (in a mount namespace of its own), filled but for ~160 KB."""
+    if shutil.which("unshare") is None or subprocess.run(["unshare", "-m", "true"],
+                                                         capture_output=True).returncode != 0:
+        pytest.skip("no mount namespace here (unshare -m needs root or user namespaces)")
+    mnt = tmp_path / "mnt"
+    mnt.mkdir()
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    proc = subprocess.run(["unshare", "-m", sys.executable, "-c", TMPFS, str(mnt), str(frames_dir),
+                           str(tmp_path / "copied"), str(tmp_path / "report.json")],
+                          capture_output=True, text=True, env=env, timeout=600)
+    if proc.returncode != 0 and "mount" in proc.stderr and not (tmp_path / "report.json").exists():
+        pytest.skip(f"tmpfs cannot be mounted here: {proc.stderr.strip().splitlines()[-1]}")
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["full"] == 2 and report["stages"] == 1 and 1 <= report["lines"][0] < len(DEPTHS), report
+    assert "No space left on device" in proc.stderr and "--resume" in proc.stderr
+    assert report["resumed"] == 0
+    assert _result(tmp_path / "copied") == uninterrupted
+    assert not any(mnt.iterdir())  # the tmpfs was the namespace's only
+
+
+def test_resume_finds_a_staging_whose_pid_now_belongs_to_a_live_process(tmp_path, frames_dir, monkeypatch,
+                                                                         uninterrupted, capsys):
+    out = tmp_path / "r"
+    _interrupt_at(monkeypatch, 3)
+    assert main(_args(frames_dir, out)) == 130
+    monkeypatch.undo()
+    (stage,) = [p for p in out.iterdir() if p.name.startswith(TMP_PREFIX)]
+    stage.rename(out / f"{TMP_PREFIX}otherhost-{os.getppid()}-abcdefgh")  # the pid is alive, its lock is free
+    capsys.readouterr()
+    assert main([*_args(frames_dir, out)[:-1], "--resume"]) == 0
+    assert "resuming: 2 of 4 frames were done" in capsys.readouterr().err
+    assert _result(out) == uninterrupted

@@ -31,6 +31,16 @@ write_ply
 write_las
     Points, LAS dimensions and extra-bytes dimensions as LAS / LAZ (atomically).
 
+Result folders (the one commit protocol every writer uses)
+----------------------------------------------------------
+StagedResult
+    A result staged inside its folder and moved in whole, replacing the earlier one; a
+    commit cut short at any instruction is finished by the next writer.
+FolderLock
+    The one-writer lock on a result folder (``fcntl.flock``, released when the process dies).
+recover
+    Finish interrupted commits in a folder (with its lock held), as every writer does first.
+
 Limits
 ------
 DEFAULT_MAX_POINTS
@@ -54,10 +64,12 @@ import warnings
 
 from ..cloud import PointCloud
 from ..errors import CloudFormatError, IntrinsicsError
+from ._atomic import StagedResult, recover
 from ._camera import clip_depth
 from ._common import DEFAULT_MAX_POINTS, check_file, check_units, point_budget, resolve_max_points
 from ._convert import _as_intrinsics, as_cloud, from_depth
 from ._depth import Intrinsics, read_depth_image, read_intrinsics
+from ._lock import FolderLock
 from ._pcd import read_pcd
 from ._ply import read_ply, write_ply
 from ._survey import read_e57, read_las, write_las
@@ -65,7 +77,9 @@ from ._text import read_npy, read_xyz
 
 __all__ = [
     "DEFAULT_MAX_POINTS",
+    "FolderLock",
     "Intrinsics",
+    "StagedResult",
     "as_cloud",
     "from_depth",
     "point_budget",
@@ -78,6 +92,7 @@ __all__ = [
     "read_pcd",
     "read_ply",
     "read_xyz",
+    "recover",
     "write_las",
     "write_ply",
 ]
