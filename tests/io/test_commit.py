@@ -245,3 +245,20 @@ def test_a_symlink_in_place_of_a_result_file_is_replaced_not_followed(tmp_path):
     assert outside.read_text() == "not curvskel's" and (tmp_path / "r").is_dir()
     assert not (out / "points.ply").is_symlink() and (out / "points.ply").read_text() == "new ply"
     assert not (out / "frames").exists()  # an earlier result's name: the link goes, its target stays
+
+
+def test_an_earlier_versions_half_commit_gets_its_old_result_back(tmp_path):
+    """Issue 30, item 2, with the folders the earlier version left: the old result moved into
+    .curvskel-tmp-PID-old-*, one new data file moved in, the new manifest still staged."""
+    out = tmp_path / "r"
+    out.mkdir()
+    trash = out / f"{TMP_PREFIX}4242-old-k2j3h4"
+    _write(trash, OLD)
+    staging = out / f"{TMP_PREFIX}4242-x8y7z6"
+    _write(staging, NEW_ANALYSIS)
+    os.replace(staging / "points.npz", out / "points.npz")
+    hold(out).release()  # the next run's first step
+    assert _tree(out) == OLD and not trash.exists()
+    with StagedResult(out) as stage:  # and its commit then supersedes the unfinished staging
+        _write(stage.path, NEW_ANALYSIS)
+    assert _tree(out) == NEW_ANALYSIS and [p for p in out.iterdir() if p.name.startswith(".")] == []

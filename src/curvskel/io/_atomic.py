@@ -5,6 +5,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -146,7 +147,29 @@ def recover(out) -> dict[str, list[Path]]:
         if (p / COMMIT_FILE).is_file():
             _roll_forward(out, p)
             done["completed"].append(p)
+        elif _LEGACY_OLD.fullmatch(p.name[len(TMP_PREFIX):]):
+            _roll_back_legacy(out, p)
+            done["completed"].append(p)
     return done
+
+
+#: An earlier version's commit moved the old result into ``.curvskel-tmp-<pid>-old-<random>`` first.
+_LEGACY_OLD = re.compile(r"\d+-old-\w+")
+
+
+def _roll_back_legacy(out: Path, trash: Path) -> None:
+    """An earlier version's commit killed midway: without a manifest in ``out`` the new result was not
+    whole yet, so the old one (in ``trash``) goes back; with one, the old one was superseded."""
+    if not any(os.path.lexists(out / m) for m in MANIFESTS):
+        for name in sorted(os.listdir(trash), key=_manifests_first, reverse=True):
+            if name not in RESULT_NAMES:
+                continue
+            if os.path.isdir(out / name) and not os.path.islink(out / name):
+                shutil.rmtree(out / name)  # a part of the new result that had moved in
+            os.replace(trash / name, out / name)
+    done = out / (TRASH_PREFIX + trash.name[len(TMP_PREFIX):])
+    os.replace(trash, done)
+    shutil.rmtree(done, ignore_errors=True)
 
 
 def hold(out) -> FolderLock:
