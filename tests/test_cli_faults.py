@@ -136,3 +136,41 @@ def test_two_writers_started_together_never_mix(clouds, tmp_path):
     from curvskel.io import read_ply
 
     assert doc["input"]["n_points"] == n == len(read_ply(out / "points.ply").points)
+
+
+@pytest.mark.parametrize("command", [["sequence", "{long}", "--out", "{tmp}/o"],
+                                     ["sequence", "{long}/*.ply", "--out", "{tmp}/o"],
+                                     ["analyze", "{long}.ply"]], ids=["folder", "glob", "file"])
+def test_a_path_over_the_name_limit_is_one_line_whatever_the_command(tmp_path, capsys, command):
+    long = str(tmp_path / ("y" * 300))
+    assert main([a.format(long=long, tmp=tmp_path) for a in command]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("curvskel: error:") and "too long" in err, err
+
+
+def test_an_interrupt_a_library_wrapped_is_still_an_interrupt(clouds, tmp_path, monkeypatch, capsys):
+    """SIGTERM raised inside numba's unpickling callback came out as numba's own error, with a
+    traceback and the frames lost; the interrupt behind an error counts as the interrupt."""
+    import curvskel.sequence._analyze as seqmod
+    from curvskel._terminal import Terminated
+
+    real, calls = seqmod.analyze, {"n": 0}
+
+    def wrapped(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            try:
+                raise Terminated()
+            except Terminated as exc:
+                raise RuntimeError("a callback failed") from exc
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(seqmod, "analyze", wrapped)
+    out = tmp_path / "r"
+    args = ["sequence", str(clouds / "frames"), "--out", str(out), "--radius", "0.01"]
+    assert main(args) == 143
+    err = capsys.readouterr().err
+    assert "the frames done are kept in" in err and "terminated (SIGTERM)" in err and "Traceback" not in err
+    monkeypatch.setattr(seqmod, "analyze", real)
+    assert main([*args, "--resume"]) == 0
+    assert "resuming: 2 of 4 frames were done" in capsys.readouterr().err

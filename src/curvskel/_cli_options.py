@@ -55,10 +55,30 @@ def _enough_memory(n_points: int):
         raise CurvskelError(memory_message(n_points)) from None
 
 
-def _interrupted(exc) -> int:
-    from ._terminal import Terminated
+def _last_resort(exc: Exception) -> int:
+    """An error no earlier handler took: a Ctrl-C or SIGTERM a library wrapped (numba's callbacks),
+    a MemoryError or an OSError (a path the system refuses: a name over its limit ...) as one line;
+    anything else is a bug and keeps its traceback."""
+    from ._terminal import interrupted_by
+    from .io._common import one_line
 
-    if isinstance(exc, Terminated):
+    if interrupted_by(exc) is not None:
+        return _interrupted(exc)
+    if isinstance(exc, MemoryError):
+        click.echo(f"curvskel: error: {memory_message(None)}", err=True)
+    elif isinstance(exc, OSError):
+        where = f"{exc.filename!r}: " if exc.filename else ""
+        click.echo(f"curvskel: error: {where}{one_line(exc.strerror or exc)}", err=True)
+    else:
+        raise exc
+    return EXIT_USAGE
+
+
+def _interrupted(exc) -> int:
+    """The note and exit status of a Ctrl-C (130) or SIGTERM (143), found in ``exc``'s chain."""
+    from ._terminal import Terminated, interrupted_by
+
+    if isinstance(interrupted_by(exc), Terminated):
         click.echo("curvskel: terminated (SIGTERM); no partial output was written", err=True)
         return EXIT_TERMINATED
     click.echo("curvskel: interrupted; no partial output was written", err=True)

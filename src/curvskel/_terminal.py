@@ -18,7 +18,7 @@ from contextlib import contextmanager
 
 import click
 
-__all__ = ["note", "warn", "terminal", "set_quiet", "set_verbose", "verbose", "Terminated", "Progress",
+__all__ = ["note", "warn", "terminal", "set_quiet", "set_verbose", "verbose", "Terminated", "interrupted_by", "Progress",
            "PROGRESS_DELAY_S", "THIRD_PARTY_LOGGERS", "log"]
 
 #: A run shorter than this shows no progress display.
@@ -86,6 +86,18 @@ def verbose() -> bool:
 
 class Terminated(KeyboardInterrupt):
     """SIGTERM, handled as a Ctrl-C is (work kept, a note), with exit status 143."""
+
+
+def interrupted_by(exc: BaseException | None) -> KeyboardInterrupt | None:
+    """The Ctrl-C or SIGTERM behind ``exc``: itself, or what it was raised from (a library may wrap
+    the interrupt its callback got); None when there is none."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return None
 
 
 def _terminated(signum, frame):

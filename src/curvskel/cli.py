@@ -24,11 +24,11 @@ from ._cli_options import (
     _fail,
     _frame_bound,
     _interrupted,
+    _last_resort,
     _nominal,
     _nominal_options,
     _quiet_option,
     _verbose_option,
-    memory_message,
 )
 from ._cli_tiles import _analyze_tiled, _tile_options, _tile_request
 from ._version import __version__
@@ -562,8 +562,8 @@ def main(argv=None) -> int:
 def _main(argv, CurvskelError) -> int:
     try:
         cli.main(args=argv, prog_name="curvskel", standalone_mode=False)
-    except click.exceptions.Abort as exc:  # click's form of a KeyboardInterrupt (SIGTERM's too)
-        return _interrupted(exc.__cause__)
+    except (click.exceptions.Abort, KeyboardInterrupt) as exc:  # Abort: click's form of a Ctrl-C (SIGTERM's too)
+        return _interrupted(exc)
     except click.ClickException as exc:
         # one line, like every other error (click's own form is usage, hint and message)
         ctx = getattr(exc, "ctx", None)
@@ -573,11 +573,8 @@ def _main(argv, CurvskelError) -> int:
     except (CurvskelError, ValueError, TypeError, ImportError) as exc:
         click.echo(f"curvskel: error: {_one_line(exc)}", err=True)
         return EXIT_USAGE
-    except KeyboardInterrupt as exc:
-        return _interrupted(exc)
-    except MemoryError:
-        click.echo(f"curvskel: error: {memory_message(None)}", err=True)
-        return EXIT_USAGE
+    except Exception as exc:  # MemoryError, OSError, or a library's error wrapping a Ctrl-C it got
+        return _last_resort(exc)
     except SystemExit as exc:
         return int(exc.code or 0)
     return 0

@@ -9,7 +9,7 @@ import os
 import sys
 from pathlib import Path
 
-from .._terminal import Progress, log, note, note_replaced, warn
+from .._terminal import Progress, interrupted_by, log, note, note_replaced, warn
 from .._version import __version__
 from ..io._atomic import atomic_write, folder_bytes, recovered, stale_folders
 from ..io.output import (
@@ -194,8 +194,10 @@ def _locked_run(frames, out, *, reference, per_frame_scale, no_frames, options, 
             stage.commit()
     except BaseException as exc:
         journal.close()
-        if isinstance(exc, KeyboardInterrupt):  # Ctrl-C or SIGTERM after the frames: they are kept too
+        if interrupted_by(exc) is not None:  # Ctrl-C or SIGTERM (maybe wrapped by a library): kept too
             stage.keep = True
+            print(f"curvskel: interrupted; the frames done are kept in {stage.path}; run the same command "
+                  "with --resume to continue", file=sys.stderr, flush=True)
         if stage.keep:
             stage.release()
         else:
