@@ -72,3 +72,17 @@ def test_an_unreadable_frame_is_skipped_on_a_scheduler_as_in_the_serial_run(dask
     assert a == b
     assert [s["index"] for s in a["skipped"]] == [2] and "frame_0002.ply" in a["skipped"][0]["label"]
     assert sorted(p.name for p in (tmp_path / "tasks" / "frames").iterdir()) == ["0000", "0001", "0003", "0004"]
+
+
+def _worker_blas():
+    import os
+
+    from curvskel._threads import threads_record
+
+    return os.environ.get("OPENBLAS_NUM_THREADS"), threads_record()["blas_threads"]
+
+
+def test_a_dask_worker_records_blas_on_one_thread(dask_client):
+    """Dask starts its workers with OPENBLAS_NUM_THREADS=1; the record said "user" (issue 30)."""
+    for env, recorded in dask_client.run(_worker_blas).values():
+        assert recorded == (1 if env in (None, "1") else int(env))

@@ -16,7 +16,7 @@ import numpy as np
 
 from .._version import __version__
 from ..core.plan import SurveyPlan, survey_plan
-from ..io._atomic import atomic_write
+from ..io._atomic import atomic_write, child
 from ..io.output import _clean, _json_default, held, output_errors, staged
 from ._cut import TileGrid, cut_cloud, cut_las, read_cut, read_window
 from ._window import analyze_tile, tile_halo
@@ -232,6 +232,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
     try:
         lock = held(out)  # one writer in out, from the cut to the commit
         with output_errors(out):
+            child(out, TILES_DIR)  # a symlink named tiles is replaced, never written through
             work.mkdir(parents=True, exist_ok=True)
             identity = _identity(data, tile)
             timings: dict[str, float] = {}
