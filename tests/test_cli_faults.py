@@ -174,3 +174,30 @@ def test_an_interrupt_a_library_wrapped_is_still_an_interrupt(clouds, tmp_path, 
     monkeypatch.setattr(seqmod, "analyze", real)
     assert main([*args, "--resume"]) == 0
     assert "resuming: 2 of 4 frames were done" in capsys.readouterr().err
+
+
+MEMORY_LIMITED = """
+import resource, sys
+import numpy as np
+from curvskel.cli import main
+small, big = sys.argv[1:3]
+main(["analyze", small, "--quiet"])  # the kernels compiled before the limit
+rng = np.random.default_rng(0)
+n = 2_000_000
+np.save(big, np.column_stack([rng.uniform(0, 10, n), rng.uniform(0, 10, n), rng.normal(0, 1e-3, n)]))
+vm = int([x for x in open("/proc/self/status") if x.startswith("VmSize")][0].split()[1]) * 1024
+resource.setrlimit(resource.RLIMIT_AS, (vm + 300_000_000, resource.RLIM_INFINITY))  # 300 MB more
+sys.exit(main(["analyze", big, "--radius", "0.02"]))
+"""
+
+
+def test_a_real_memory_limit_is_one_line(clouds, tmp_path):
+    """2 M points under an address-space limit 300 MB above the warmed-up process (as ulimit -v):
+    the MemoryError from the analysis is the one-line estimate, not a traceback."""
+    if not os.path.exists("/proc/self/status"):
+        pytest.skip("needs /proc to set the limit relative to the process")
+    proc = subprocess.run([sys.executable, "-c", MEMORY_LIMITED, str(clouds / "small.xyz"), str(tmp_path / "big.npy")],
+                          capture_output=True, text=True, env=_env(), timeout=600)
+    assert proc.returncode == 2, proc.stderr[-3000:]
+    assert proc.stderr == ("curvskel: error: not enough memory for 2,000,000 points (needs about 0.6 GB); "
+                           "use --decimate N or --tile SIZE\n")
