@@ -201,3 +201,10 @@ def test_a_real_memory_limit_is_one_line(clouds, tmp_path):
     assert proc.returncode == 2, proc.stderr[-3000:]
     assert proc.stderr == ("curvskel: error: not enough memory for 2,000,000 points (needs about 0.6 GB); "
                            "use --decimate N or --tile SIZE\n")
+
+
+def test_a_refused_resume_leaves_no_folder_behind(clouds, tmp_path, capsys):
+    out = tmp_path / "new"
+    assert main(["sequence", str(clouds / "frames"), "--out", str(out), "--resume"]) == 2
+    assert "there is no interrupted sequence" in capsys.readouterr().err
+    assert not out.exists()

@@ -174,8 +174,9 @@ def _roll_back_legacy(out: Path, trash: Path) -> None:
 
 def hold(out) -> FolderLock:
     """The lock on result folder ``out`` (created if missing), interrupted commits recovered."""
+    created = not os.path.lexists(out)
     Path(out).mkdir(parents=True, exist_ok=True)
-    return FolderLock(out, on_acquire=_recover_noted)
+    return FolderLock(out, on_acquire=_recover_noted, created=created)
 
 
 def _recover_noted(out: Path) -> None:
@@ -241,7 +242,6 @@ class StagedResult:
         self.replaced: list[str] = []
         self.removed_stale: list[Path] = []
         self.keep = False
-        self.created = not self.out.exists()
         self._lock = hold(self.out)
         try:
             self.completed = recovered(self.out)
@@ -268,17 +268,13 @@ class StagedResult:
     def discard(self) -> None:
         """Give the staging folder up; one whose commit had begun is finished instead (it may hold the
         only whole result)."""
-        emptied = False
         try:
             if (self.path / COMMIT_FILE).is_file():
                 self.replaced = _roll_forward(self.out, self.path)
             else:
                 shutil.rmtree(self.path, ignore_errors=True)
-                emptied = self.created
         finally:
-            self.release()
-        if emptied:  # nothing of ours is left: no empty --out after a failed run
-            _remove_if_empty(self.out)
+            self.release()  # the lock's last release removes an --out made for this run, if empty
 
     def release(self) -> None:
         """Stop using the staging folder (kept for a resume: the next run may take it) and the lock."""
@@ -301,13 +297,6 @@ class StagedResult:
         finally:
             self.release()
         return self.replaced
-
-
-def _remove_if_empty(folder: Path) -> None:
-    try:
-        folder.rmdir()
-    except OSError:
-        pass
 
 
 def name_limit(folder) -> int:

@@ -50,10 +50,11 @@ class FolderLock:
     Raises :class:`~curvskel.errors.OutputError` naming the holder when
     another process (or thread) holds it. On first acquisition in this
     process, ``on_acquire(out)`` runs with the lock held (the recovery of an
-    interrupted commit).
+    interrupted commit). With ``created`` (the caller made ``out`` for this
+    run), the last release removes ``out`` if nothing was written into it.
     """
 
-    def __init__(self, out, *, on_acquire=None):
+    def __init__(self, out, *, on_acquire=None, created: bool = False):
         self.out = Path(out)
         self.key = str(self.out.resolve())
         self._released = False
@@ -66,7 +67,7 @@ class FolderLock:
                 entry[1] += 1
                 return
             fd = self._take()
-            _held[self.key] = [fd, 1, threading.get_ident()]
+            _held[self.key] = [fd, 1, threading.get_ident(), created]
         if on_acquire is not None:
             try:
                 on_acquire(self.out)
@@ -118,6 +119,11 @@ class FolderLock:
             except OSError:
                 pass
             os.close(entry[0])
+            if entry[3]:  # made for a run that wrote nothing: no empty folder is left behind
+                try:
+                    self.out.rmdir()
+                except OSError:
+                    pass
 
     def __enter__(self) -> FolderLock:
         return self

@@ -275,7 +275,10 @@ def write_results(analysis, out_dir, *, extra_fields: dict | None = None, ply: b
     and moved in only when complete, so an error, Ctrl-C or a kill never
     leaves a half-written result; an earlier result in the folder (any of
     ``RESULT_NAMES``, ``report.html`` included) stays whole until the new one
-    replaces it whole. Staging folders left by killed runs are removed.
+    replaces it whole. The folder is locked while the result is staged and
+    committed; a commit a killed run left half done is finished first, and
+    the unfinished staging folders of killed runs are removed once the new
+    result replaces what they would have given.
 
     Parameters
     ----------
