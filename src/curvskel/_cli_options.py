@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import click
@@ -24,6 +25,65 @@ from .core._defaults import (
 
 #: Exit status for a bad input or argument (a message, no traceback).
 EXIT_USAGE = 2
+
+
+#: Exit status after a Ctrl-C (128 + SIGINT) and after SIGTERM (128 + 15).
+EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+
+#: Peak bytes an analysis allocates per valid point (tracemalloc, 40 k and 160 k points of a
+#: dented sheet, default options: 280 and 250 B, rounded up); the estimate a MemoryError's message gives.
+BYTES_PER_POINT = 300
+
+
+def memory_message(n_points: int | None) -> str:
+    """The one line for a MemoryError: how many points, about how much memory, and what to do."""
+    if n_points is None:
+        return "not enough memory for this run; use --decimate N or, for a survey, --tile SIZE"
+    need = n_points * BYTES_PER_POINT
+    size = f"{need / 1e9:.1f} GB" if need >= 1e8 else f"{need / 1e6:.0f} MB"
+    return f"not enough memory for {n_points:,} points (needs about {size}); use --decimate N or --tile SIZE"
+
+
+@contextmanager
+def _enough_memory(n_points: int):
+    """A MemoryError inside becomes the one-line error of :func:`memory_message`."""
+    from .errors import CurvskelError
+
+    try:
+        yield
+    except MemoryError:
+        raise CurvskelError(memory_message(n_points)) from None
+
+
+def _last_resort(exc: Exception) -> int:
+    """An error no earlier handler took: a Ctrl-C or SIGTERM a library wrapped (numba's callbacks),
+    a MemoryError or an OSError (a path the system refuses: a name over its limit ...) as one line;
+    anything else is a bug and keeps its traceback."""
+    from ._terminal import interrupted_by
+    from .io._common import one_line
+
+    if interrupted_by(exc) is not None:
+        return _interrupted(exc)
+    if isinstance(exc, MemoryError):
+        click.echo(f"curvskel: error: {memory_message(None)}", err=True)
+    elif isinstance(exc, OSError):
+        where = f"{exc.filename!r}: " if exc.filename else ""
+        click.echo(f"curvskel: error: {where}{one_line(exc.strerror or exc)}", err=True)
+    else:
+        raise exc
+    return EXIT_USAGE
+
+
+def _interrupted(exc) -> int:
+    """The note and exit status of a Ctrl-C (130) or SIGTERM (143), found in ``exc``'s chain."""
+    from ._terminal import Terminated, interrupted_by
+
+    if isinstance(interrupted_by(exc), Terminated):
+        click.echo("curvskel: terminated (SIGTERM); no partial output was written", err=True)
+        return EXIT_TERMINATED
+    click.echo("curvskel: interrupted; no partial output was written", err=True)
+    return EXIT_INTERRUPTED
 
 
 def _fail(message: str) -> None:

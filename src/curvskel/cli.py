@@ -14,13 +14,17 @@ from pathlib import Path
 import click
 
 from ._cli_options import (
+    EXIT_INTERRUPTED,
     EXIT_USAGE,
     _analysis_options,
     _brief,
     _camera_options,
     _depth_intrinsics,
+    _enough_memory,
     _fail,
     _frame_bound,
+    _interrupted,
+    _last_resort,
     _nominal,
     _nominal_options,
     _quiet_option,
@@ -31,8 +35,6 @@ from ._version import __version__
 
 __all__ = ["main", "cli"]
 
-#: Exit status after a Ctrl-C (128 + SIGINT).
-EXIT_INTERRUPTED = 130
 #: Exit status of a batch in which some inputs failed (each recorded with its error).
 EXIT_PARTIAL = 1
 
@@ -54,12 +56,13 @@ def _run(cloud, out, as_json, options, quiet, *, with_report=False, las=None, no
     with Progress() as progress:
         progress.set(f"analysing {cloud.n_valid:,} points")
         t0 = time.perf_counter()
-        if nominal is not None:  # --reference REF [--align] [--init FILE]
-            from .nominal import analyze_against
+        with _enough_memory(cloud.n_valid):
+            if nominal is not None:  # --reference REF [--align] [--init FILE]
+                from .nominal import analyze_against
 
-            result = analyze_against(cloud, **nominal, **options)
-        else:
-            result = analyze(cloud, **options)
+                result = analyze_against(cloud, **nominal, **options)
+            else:
+                result = analyze(cloud, **options)
         log.info("analysed %s points in %.2f s", f"{cloud.n_valid:,}", time.perf_counter() - t0)
         written = []
         if out is not None:
@@ -406,13 +409,13 @@ SWEEP_UNITS = {"radius": 1, "max_depth": 1, "total_area": 2}
 @click.option("--json", "as_json", is_flag=True, help="Print the evaluation as JSON on stdout.")
 def evaluate(result, truth, out, as_json):
     """Score a result folder against a simulated ground truth folder."""
-    from .io.output import write_text_atomic
+    from .io.output import write_into
     from .sequence.evaluate import evaluate as run_evaluation
 
     ev = run_evaluation(result, truth)
     doc = json.dumps(ev.to_dict(), indent=1)
     if out is not None:
-        write_text_atomic(out / "evaluation.json", doc)
+        write_into(out, "evaluation.json", doc)
     if as_json:
         click.echo(doc)
         return
@@ -524,7 +527,7 @@ def demo(out, frames, seed):
     their ground truth, and reported (report.html files, when the
     curvskel[report] extra is installed).
     """
-    from .io.output import write_text_atomic
+    from .io.output import write_into
     from .sequence.evaluate import evaluate
     from .simulate import Bump, dented_sheet
 
@@ -543,7 +546,7 @@ def demo(out, frames, seed):
 
         _run_sequence(open_frames(scene_dir), result_dir, reference="first", with_report=True)
         ev = evaluate(result_dir, scene_dir)
-        write_text_atomic(result_dir / "evaluation.json", json.dumps(ev.to_dict(), indent=1))
+        write_into(result_dir, "evaluation.json", json.dumps(ev.to_dict(), indent=1))
         sm = ev.summary
         click.echo(f"against the ground truth: mean IoU {sm['mean_iou']:.2f}, recall {sm['recall']:.2f}, "
                    f"precision {sm['precision']:.2f}, depth error {sm['mean_depth_error']:.0%}, "
@@ -563,9 +566,8 @@ def main(argv=None) -> int:
 def _main(argv, CurvskelError) -> int:
     try:
         cli.main(args=argv, prog_name="curvskel", standalone_mode=False)
-    except click.exceptions.Abort:
-        click.echo("curvskel: interrupted; no partial output was written", err=True)
-        return EXIT_INTERRUPTED
+    except (click.exceptions.Abort, KeyboardInterrupt) as exc:  # Abort: click's form of a Ctrl-C (SIGTERM's too)
+        return _interrupted(exc)
     except click.ClickException as exc:
         # one line, like every other error (click's own form is usage, hint and message)
         ctx = getattr(exc, "ctx", None)
@@ -575,9 +577,8 @@ def _main(argv, CurvskelError) -> int:
     except (CurvskelError, ValueError, TypeError, ImportError) as exc:
         click.echo(f"curvskel: error: {_one_line(exc)}", err=True)
         return EXIT_USAGE
-    except KeyboardInterrupt:
-        click.echo("curvskel: interrupted; no partial output was written", err=True)
-        return EXIT_INTERRUPTED
+    except Exception as exc:  # MemoryError, OSError, or a library's error wrapping a Ctrl-C it got
+        return _last_resort(exc)
     except SystemExit as exc:
         return int(exc.code or 0)
     return 0
