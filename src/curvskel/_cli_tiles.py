@@ -58,6 +58,10 @@ def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: di
     the ``clash`` options given, which a tiled run does not take)."""
     from .tiles import analyze_tiled
 
+    # a survey plan fixes the surface rules and the side that is up survey-wide
+    surface = options.get("surface")
+    clash = dict(clash, **{"--surface": None if isinstance(surface, str) and surface == "all" else surface,
+                           "--up": options.get("up"), "--viewpoint": options.get("viewpoint")})
     given = [name for name, v in clash.items() if v is not None]
     if given:
         _fail(f"--tile does not take {', '.join(given)} (a survey in metres, analysed on its own)")

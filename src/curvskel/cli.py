@@ -132,9 +132,7 @@ def analyze(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy, depth_s
     if tiled is not None:  # a survey tile by tile (curvskel.tiles)
         return _analyze_tiled(path, out, as_json, quiet, tiled, options, clash={
             "--reference": reference, "--report": with_report or None, "--las": las or None, "--format": fmt,
-            "--units": units, "--decimate": None if decimate == 1 else decimate, "--intrinsics": intr,
-            "--surface": None if isinstance(options.get("surface"), str) and options["surface"] == "all"
-            else options.get("surface"), "--up": options.get("up"), "--viewpoint": options.get("viewpoint")})
+            "--units": units, "--decimate": None if decimate == 1 else decimate, "--intrinsics": intr})
     if with_report and out is None:
         _fail("--report needs --out DIR (the report is written beside the results)")
     if las and out is None:

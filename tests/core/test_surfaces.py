@@ -154,3 +154,30 @@ def test_mosd_table_is_one_surface_with_nothing_on_it(shared_data):
     tops = {int(np.bincount(label[result.surface == s.id]).argmax()) for s in result.surfaces
             if s.excluded is None}
     assert {1, 20, 30} <= tops
+
+
+def test_command_line_surface_up_and_the_surface_array(tmp_path, capsys):
+    import json
+
+    from curvskel.cli import main
+
+    cloud, _ = _two_level_grid()
+    path = tmp_path / "frame.npy"
+    np.save(path, cloud.grid)
+    out = tmp_path / "r"
+    assert main(["analyze", str(path), "--surface", "largest", "--up", "0,0,-1", "--out", str(out), "--quiet"]) == 0
+    doc = json.loads((out / "analysis.json").read_text())
+    assert doc["parameters"]["scene"]["surface"] == "largest"
+    assert doc["parameters"]["orientation"] == {"rule": "up", "viewpoint": None, "up": [0.0, 0.0, -1.0]}
+    assert [s["excluded"] for s in doc["surfaces"]] == [None, "not_selected"]
+    surface = np.load(out / "points.npz")["surface"]
+    assert surface.shape == (cloud.n_points,) and set(np.unique(surface)) == {0, 1}
+    mask = tmp_path / "mask.npy"
+    np.save(mask, surface == 1)
+    assert main(["analyze", str(path), "--surface", f"mask:{mask}", "--json", "--quiet"]) == 0
+    assert json.loads(capsys.readouterr().out)["surfaces"][0]["n_points"] == int(np.sum(surface == 1))
+    for bad, match in ((["--up", "0,0"], "three comma-separated numbers"),
+                       (["--surface", "pixel:1"], "needs 2 comma-separated"),
+                       (["--surface", f"mask:{tmp_path / 'none.npy'}"], "mask:FILE must be a .npy file")):
+        assert main(["analyze", str(path), *bad]) == 2
+        assert match in capsys.readouterr().err

@@ -240,3 +240,14 @@ def test_errors():
         curvature_histogram([0.1, 0.2], upper=-1.0)
     with pytest.raises(ValueError, match=r"`n_mad` must be a finite number > 0; got 0.0"):
         threshold_noise_floor([0.1, 0.2], n_mad=0.0)
+
+
+def test_otsu_of_values_equal_but_for_round_off_is_their_smallest():
+    # 256 bins cannot split a range of one ulp: numpy (and so skimage) refuse the histogram;
+    # the values are one level, and the threshold puts every one of them at or above it
+    values = np.array([1e-3, np.nextafter(1e-3, 1.0), 1e-3, np.nextafter(np.nextafter(1e-3, 1.0), 1.0)])
+    with pytest.raises(ValueError, match="Too many bins"):
+        np.histogram(values, bins=256)
+    t = otsu_threshold_values(values)
+    assert t == values.min()
+    assert np.all(values >= t)

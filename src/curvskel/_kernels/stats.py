@@ -169,10 +169,13 @@ def otsu_threshold(counts, centers) -> float:
 
 def otsu_threshold_values(values, bins: int = 256) -> float:
     """``skimage.filters.threshold_otsu(values, nbins=bins)`` of a 1-D float array, bit for bit:
-    one value if they are all equal, else :func:`otsu_threshold` of ``bins`` equal bins over
+    one value if they are all equal (the smallest where they differ by round-off only, too
+    little for ``bins`` distinct bin edges, which skimage refuses), else :func:`otsu_threshold` of ``bins`` equal bins over
     [min, max] and their centres (as ``skimage.exposure.histogram`` bins float data)."""
     values = np.asarray(values).reshape(-1)
-    if np.all(values == values[0]):
-        return values[0]
+    lo, hi = float(values.min()), float(values.max())
+    if hi - lo <= bins * np.finfo(np.float64).eps * max(abs(lo), abs(hi)):
+        # equal, or equal but for round-off: no room for distinct bin edges (numpy refuses them)
+        return values[0] if np.all(values == values[0]) else values.min()
     counts, edges = np.histogram(values, bins=bins, range=None)
     return otsu_threshold(counts, (edges[:-1] + edges[1:]) / 2.0)

@@ -194,10 +194,15 @@ class Analysis:
     def why_nothing(self) -> str:
         """Why nothing was found: the largest curvature reached against the seed it needed,
         and the candidates by rejection reason."""
-        c = self.curvature.curvature
-        top = float(np.nanmax(c)) if np.isfinite(c).any() else float("nan")
-        text = (f"nothing stands out of the surface noise (largest curvature {top:.3g} against a seed "
-                f"threshold of {self.thresholds['seed']:.3g}")
+        analysed = [s for s in self.surfaces if s.excluded is None and s.peak_curvature is not None]
+        if len(analysed) > 1:
+            text = "nothing stands out of the surface noise (largest curvature against the seed threshold: " + \
+                ", ".join(f"surface {s.id} {s.peak_curvature:.3g} / {s.seed_threshold:.3g}" for s in analysed[:5])
+        else:
+            c = self.curvature.curvature
+            top = float(np.nanmax(c)) if np.isfinite(c).any() else float("nan")
+            text = (f"nothing stands out of the surface noise (largest curvature {top:.3g} against a seed "
+                    f"threshold of {self.thresholds['seed']:.3g}")
         rejected = {k: v for k, v in self.rejected.items() if v}
         if rejected:
             text += "; candidates rejected: " + ", ".join(f"{v} {k}" for k, v in sorted(rejected.items()))

@@ -82,6 +82,8 @@ class Surface:
         Its seed threshold.
     n_deformations : int
         Deformations found on it.
+    peak_curvature : float or None
+        Its largest curvature (against ``seed_threshold``: how near a seed it came).
     excluded : str or None
         Why it was not analysed (``"too_small"``, ``"not_selected"``), None if it was.
     """
@@ -95,13 +97,15 @@ class Surface:
     seed_threshold: float | None = None
     n_deformations: int = 0
     excluded: str | None = None
+    peak_curvature: float | None = None
 
     def to_dict(self, units: str) -> dict:
         return {"id": self.id, "n_points": self.n_points, "area": {"value": self.area, "unit": f"{units}^2"},
                 "plane": None if self.plane is None else self.plane.to_dict(),
                 "noise": None if self.noise is None else {"value": self.noise, "unit": units},
                 "radius": None if self.radius is None else {"value": self.radius, "unit": units},
-                "seed_threshold": self.seed_threshold, "n_deformations": self.n_deformations,
+                "seed_threshold": self.seed_threshold, "peak_curvature": self.peak_curvature,
+                "n_deformations": self.n_deformations,
                 "excluded": self.excluded}
 
 
@@ -308,9 +312,11 @@ def surface_record(cloud: PointCloud, sid: int, mask, spacing: float, *, analysi
     n = int(idx.size)
     if analysis is not None:
         p = analysis.parameters
+        c = analysis.curvature.curvature[idx]
+        peak = float(np.nanmax(c)) if np.isfinite(c).any() else None
         return Surface(sid, n, n * p["spacing"] ** 2, analysis.plane, noise=float(p["noise"]),
                        radius=float(p["neighborhood"]["reach"]), seed_threshold=float(analysis.thresholds["seed"]),
-                       n_deformations=analysis.n_deformations)
+                       n_deformations=analysis.n_deformations, peak_curvature=peak)
     sample = cloud.points[idx[np.linspace(0, n - 1, min(n, _PLANE_SAMPLE)).astype(np.int64)]]
     up = None if cloud.viewpoint is None else cloud.viewpoint - sample.mean(axis=0)
     try:

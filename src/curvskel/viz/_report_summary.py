@@ -8,7 +8,8 @@ from ._plot_data import ResultView
 from ._plot_style import display_units
 from ._report_html import esc, key_values, table
 
-__all__ = ["fmt", "lead", "deformation_table", "parameter_rows", "threshold_rows", "summary_html"]
+__all__ = ["fmt", "lead", "deformation_table", "parameter_rows", "threshold_rows", "summary_html",
+           "surface_section"]
 
 
 def fmt(value, unit_kind: str, units: str, *, sign: bool = True) -> str:
@@ -51,7 +52,8 @@ def lead(v: ResultView) -> str:
     u = v.units
     n = len(v.deformations)
     if not n:
-        return "No deformation found: nothing stands out of the surface noise."
+        why = v.document.get("why_nothing")
+        return f"No deformation found: {why}." if why else "No deformation found: nothing stands out of the surface noise."
     parts = [f"{d.kind} {fmt(d.depth, 'length', u, sign=False)} deep, {fmt(d.area, 'area', u)}"
              for d in v.deformations[:6]]
     more = f" and {n - 6} more" if n > 6 else ""
@@ -69,7 +71,37 @@ def _input_rows(v: ResultView):
         rows.append(("extra fields", ", ".join(i["fields"])))
     if i.get("viewpoint") is not None:
         rows.append(("viewpoint", ", ".join(f"{x:.4g}" for x in i["viewpoint"])))
+    o = v.parameters.get("orientation")
+    if o:
+        side = (f"faces {', '.join(f'{x:.4g}' for x in o['viewpoint'])}" if o.get("viewpoint") is not None
+                else f"up {', '.join(f'{x:.3g}' for x in o['up'])}")
+        rows.append(("which side is up", f"{side} (rule: {o['rule']})"))
     return rows
+
+
+def surface_section(v: ResultView) -> str:
+    """The scene's surfaces: the analysed ones in a table, the excluded ones counted."""
+    doc, u = v.document, v.units
+    surfaces = doc.get("surfaces") or []
+    if len(surfaces) < 2 and not doc.get("n_outliers"):
+        return ""
+    du = display_units(u)
+    rows = [[s["id"], s["n_points"], fmt(s["area"]["value"], "area", u).split(" ")[0],
+             fmt((s.get("noise") or {}).get("value"), "length", u).split(" ")[0],
+             fmt((s.get("radius") or {}).get("value"), "length", u).split(" ")[0],
+             _num(s.get("seed_threshold")), s["n_deformations"]] for s in surfaces if s["excluded"] is None]
+    excluded: dict[str, int] = {}
+    for s in surfaces:
+        if s["excluded"] is not None:
+            excluded[s["excluded"]] = excluded.get(s["excluded"], 0) + 1
+    note = ", ".join(f"{n} {why.replace('_', ' ')}" for why, n in excluded.items())
+    outliers = doc.get("n_outliers") or 0
+    tail = "; ".join(x for x in (f"surfaces not analysed: {note}" if note else "",
+                                 f"{outliers} outlier points left out" if outliers else "") if x)
+    return ("<h3>Surfaces of the scene</h3>"
+            + table(["surface", "points", f"area [{du['area'][0]}]", f"noise [{du['length'][0]}]",
+                     f"scale [{du['length'][0]}]", "seed", "deformations"], rows, numeric=(0, 1, 2, 3, 4, 5, 6))
+            + (f'<p class="note">{esc(tail)}.</p>' if tail else ""))
 
 
 def parameter_rows(v: ResultView):
@@ -118,6 +150,7 @@ def threshold_rows(v: ResultView):
 def summary_html(v: ResultView) -> str:
     doc = v.document
     parts = [f'<p class="lead">{esc(lead(v))}</p>', "<h3>Deformations</h3>", deformation_table(v),
+             surface_section(v),
              '<div class="grid">',
              "<div><h3>Input</h3>" + key_values(_input_rows(v)),
              "<h3>Thresholds (curvature)</h3>" + key_values(threshold_rows(v)) + "</div>",
