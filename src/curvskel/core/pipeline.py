@@ -41,7 +41,7 @@ from .scale import (
 )
 from .scene import analyze_scene
 from .skeleton import N_PATHS, curvature_skeleton
-from .surfaces import surface_choice
+from .surfaces import fine_grid, probe_step, surface_choice
 from .threshold import (  # noqa: F401 - the two constants were defined here first
     BOUNDARY_SEED_FRACTION,
     ROUNDOFF_CURVATURE,
@@ -262,8 +262,19 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         warn_if_unsaid(orient)
         return result
 
-    def probe(part):
-        return _first_stages(part, k, radius, window, rng, scale, None, time.perf_counter())
+    def probe(part, whole):
+        """The crease test's curvature per point, its noise curvature, and stages the analysis
+        can go on from (or None): radius balls, not pixel windows, which invalid pixels cut (a
+        crease they see as flat leaves a gap between two faces). A frame is probed on a coarser
+        pixel grid (:func:`~curvskel.core.surfaces.probe_step`); an unstructured cloud's stages,
+        when it is one piece, serve its analysis when no crease splits it (the common case)."""
+        step = probe_step(part.shape) if part.organized else 1
+        if step > 1:
+            st = _first_stages(part.decimate(step), k, radius, None, rng, None, None, time.perf_counter())
+            return fine_grid(st.field.curvature, part.shape, step), st.noise_curvature, None
+        st = _first_stages(part, k, radius, None, rng, scale if window is None else None, None,
+                           time.perf_counter())
+        return st.field.curvature, st.noise_curvature, st if whole and window is None else None
 
     def run(part, stages=None):
         return _analyze_cloud(part, t0=time.perf_counter(), stages=stages, **options)

@@ -49,8 +49,9 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
         ``run(part, stages=None) -> Analysis`` for a cloud whose valid points are one surface
         (from ``stages``, ``probe(part)``, when given).
     probe : callable
-        ``probe(part)``: stages 2-3 alone (``.field.curvature``, ``.noise_curvature``), for
-        the crease test.
+        ``probe(part, whole) -> (curvature, noise_curvature, stages)``: the crease test's
+        curvature per point, the noise's curvature at its scale, and stages 2-3 that ``run``
+        can go on from (or None); ``whole``: ``part`` is the whole cloud.
     min_points : int
         The smallest deformation (pieces with fewer points are outliers).
     rng : int
@@ -89,25 +90,27 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
         if size < min_size or not wanted:
             faces.append((mask, None, "too_small" if size < min_size else "not_selected"))
             continue
-        part = cloud if size == cloud.n_valid else restricted(cloud, mask)
-        probed = _run(probe, part, faces)
+        whole = size == cloud.n_valid
+        part = cloud if whole else restricted(cloud, mask)
+        probed = _run(lambda p, w=whole: probe(p, w), part, faces)
         if probed is None:
             faces.append((mask, None, "degenerate"))
             continue
-        parts = split_creases(cloud, mask, probed.field.curvature, probed.noise_curvature, pieces.graph,
+        curvature, noise_curvature, stages = probed
+        parts = split_creases(cloud, mask, curvature, noise_curvature, pieces.graph,
                               min_size=min_size, min_face=min_points)
         if len(parts) == 1:
-            a = _run(lambda p, stages=probed: run(p, stages), part, faces)
+            a = _run(lambda p, st=stages: run(p, st), part, faces)
             faces.append((mask, a, None if a is not None else "degenerate"))
             continue
-        for i, part in enumerate(parts):
-            if np.count_nonzero(part) < min_size:
-                faces.append((part, None, "too_small"))
+        for i, face in enumerate(parts):
+            if np.count_nonzero(face) < min_size:
+                faces.append((face, None, "too_small"))
                 continue
             keep = choice.kind == "all" or (choice.kind == "largest" and i == 0) or (
-                target is not None and part[target])
-            b = _run(run, restricted(cloud, part), faces) if keep else None
-            faces.append((part, b, None if b is not None else ("not_selected" if not keep else "degenerate")))
+                target is not None and face[target])
+            b = _run(run, restricted(cloud, face), faces) if keep else None
+            faces.append((face, b, None if b is not None else ("not_selected" if not keep else "degenerate")))
     if not any(a is not None for _, a, _ in faces):
         raise ValueError("no surface of the scene could be analysed: the one chosen is too small or "
                          "degenerate; choose another `surface`, or `surface='whole'` to analyse the cloud as one")

@@ -43,7 +43,7 @@ from .neighbors import point_spacing
 from .plan import LEAF_SPACINGS
 from .reference import Plane, fit_plane
 
-__all__ = ["Surface", "ScenePieces", "scene_pieces", "split_creases", "fold_curvature",
+__all__ = ["Surface", "ScenePieces", "scene_pieces", "split_creases", "fold_curvature", "fine_grid", "probe_step",
            "SURFACE_MIN_FACTOR", "CREASE_TURN_DEG"]
 
 #: A surface is analysed when it has at least this many times ``min_points`` points: room
@@ -55,6 +55,10 @@ SURFACE_MIN_FACTOR = 10
 CREASE_TURN_DEG = 45.0
 #: Graph steps the crease band is widened by.
 CREASE_GROWTH = 1
+#: A frame is probed for creases on a coarser pixel grid that keeps at least this many
+#: pixels a side, with a step of at most ``MAX_PROBE_STEP`` (:func:`probe_step`).
+COARSE_PROBE_MIN_SIDE = 60
+MAX_PROBE_STEP = 2
 _FOLD_SAMPLES = 4096
 _EDGE_SAMPLE_STEP = 7  # every 7th pixel edge for a frame's typical spacing
 _PLANE_SAMPLE = 2000
@@ -233,6 +237,26 @@ def _edge_ratios(indptr, indices, data, ranges, width, out):  # pragma: no cover
             d = abs(j - i)
             step = 1.0 if d == 1 or d == width else np.sqrt(2.0)
             out[e] = data[e] / (step * min(ranges[i], ranges[j]))
+
+
+def probe_step(shape) -> int:
+    """The pixel step a frame's creases are probed at: the largest power of two up to
+    ``MAX_PROBE_STEP`` that leaves ``COARSE_PROBE_MIN_SIDE`` pixels a side. A crease turns
+    the surface by more than ``CREASE_TURN_DEG`` within one neighbourhood at any scale, and a
+    coarser grid measures its curvature where the noise's is lower; faces smaller than a few
+    coarse pixels are not faces anyway."""
+    step = 1
+    while step < MAX_PROBE_STEP and min(shape) >= 2 * step * COARSE_PROBE_MIN_SIDE:
+        step *= 2
+    return step
+
+
+def fine_grid(coarse, shape, step: int) -> NDArray[np.float64]:
+    """Per-pixel values of every ``step``-th pixel (``PointCloud.decimate(step)``) back on the
+    full ``shape``: each pixel takes its block's kept pixel (0 where that one is invalid)."""
+    h, w = shape
+    grid = np.nan_to_num(np.asarray(coarse).reshape(-(-h // step), -(-w // step)), nan=0.0)
+    return np.repeat(np.repeat(grid, step, axis=0), step, axis=1)[:h, :w].reshape(-1)
 
 
 def fold_curvature(turn_deg: float) -> float:
