@@ -288,18 +288,25 @@ def _broad_dent(seed):
 
 @pytest.mark.parametrize("seed", [0, 2])
 def test_broad_shallow_dent_needs_the_coarser_scales(seed):
-    """Measured on seeds 0-7: with octaves=0 (the paper's single scale) no deformation in any
-    (the first scale's 4 candidates, small noise blobs, rejected: seed 0 4 'too_shallow', seed 2
-    2 'too_shallow' and 2 'too_small'); with the default ladder (radii 20, 40, 81 mm) one dent
-    in every seed, found at 81 mm, IoU 0.943-0.958 against the truth footprint, depth within
-    1.0 % (seed 0: IoU 0.943, depth -4.01 mm, significance 15.6; seed 2: 0.957, -3.96 mm,
-    13.5). At 3 mm deep instead of 4 the same sheet is found in only 6 of the 8 seeds (seeds 2
-    and 6: neither coarser scale has any candidate above its seed threshold), which is why this
-    test uses 4 mm."""
+    """Measured on seeds 0-7: with octaves=0 (the paper's single scale) the first scale's
+    curvature has no candidate on it (its 4 are small noise blobs, rejected: seed 0 4
+    'too_shallow', seed 2 2 'too_shallow' and 2 'too_small'), and only the pooled height
+    evidence finds it (a patch of smoothed height off the base, significance NaN), measured
+    at the first radius: IoU 0.871-0.896, depth -3.84 to -3.88 mm. With the default ladder
+    (radii 20, 40, 81 mm) the 81 mm scale measures it: IoU 0.943-0.958 against the truth
+    footprint, depth within 1.0 % (seed 0: IoU 0.943, depth -4.01 mm, significance 15.6;
+    seed 2: 0.957, -3.96 mm, 13.5); the height patch confirms it and does not replace it.
+    At 3 mm deep instead of 4 the ladder alone found it in only 6 of the 8 seeds, which is
+    why this test uses 4 mm."""
     scene, truth = _broad_dent(seed)
     single = analyze(scene.cloud, octaves=0)
-    assert single.n_deformations == 0
     assert single.parameters["octaves"] == 0 and len(single.parameters["scales"]) == 1
+    assert single.n_deformations == 1 and np.isnan(single.deformations[0].region.significance)
+    only = np.zeros(scene.cloud.n_points, dtype=bool)
+    only[single.deformations[0].region.indices] = True
+    single_iou = (only & truth).sum() / (only | truth).sum()
+    assert single_iou >= 0.85
+    assert single.deformations[0].description.depth == pytest.approx(-0.004, rel=0.05)
 
     result = analyze(scene.cloud)
     assert result.parameters["octaves"] == MAX_OCTAVES  # 4, with the automatic scale
@@ -312,7 +319,8 @@ def test_broad_shallow_dent_needs_the_coarser_scales(seed):
     found = np.zeros(scene.cloud.n_points, dtype=bool)
     found[d.region.indices] = True
     iou = (found & truth).sum() / (found | truth).sum()
-    assert iou >= 0.85
+    assert iou >= 0.85 and iou > single_iou + 0.03
+    assert np.isfinite(d.region.significance) and d.region.radius == pytest.approx(radii[2])
     assert d.description.depth == pytest.approx(-0.004, rel=0.05)
     assert d.region.radius in radii and d.region.radius > radii[0]
     # a curvature candidate's significance: its peak is above the scale's seed threshold,

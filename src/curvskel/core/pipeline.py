@@ -341,7 +341,9 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
                                   footprint_fraction=footprint_fraction, min_points=min_points,
                                   min_depth=min_depth, displacement=displacement, scales=scales, noise=local.noise,
                                   survey=(plan.region_numbers() if plan is not None else
-                                          {"median": rule["median"], "sigma": rule["sigma"]}))
+                                          {"median": rule["median"], "sigma": rule["sigma"]}),
+                                  heights=None if displacement is not None or plan is not None else
+                                  _heights(cloud, plane))
         # lines 26-30 and §4.1: the curvature skeleton of each region, and its description
         with _timed(timings, "skeleton_and_describe"):
             deformations, region_labels, boundary_mask = _deformations(cloud, c, graph, search, field_, nb,

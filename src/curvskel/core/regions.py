@@ -217,7 +217,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                  boundary_threshold: float, radius: float, valid=None, up=None,
                  footprint_fraction: float = FOOTPRINT_FRACTION, min_points: int = MIN_REGION_POINTS,
                  min_depth: float | None = None, displacement=None, scales=(), noise: float = 0.0,
-                 footprint=measure_footprint, survey=None) -> RegionSearch:
+                 footprint=measure_footprint, survey=None, heights=None) -> RegionSearch:
     """Deformations of the surface: curvature candidates turned into measured footprints.
 
     Parameters
@@ -342,7 +342,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     survey = {} if survey is None else survey
     surface, candidates, n_curv = _surface(pts, ok, adjacency, candidates, up=up, fraction=footprint_fraction,
                                            min_depth=min_depth, displacement=displacement, noise=noise,
-                                           min_points=min_points, edge=survey.get("edge"))
+                                           min_points=min_points, edge=survey.get("edge"), heights=heights)
     queue = _queue(c, candidates, n_curv, radius, scales, surface.graph, min_points,
                    survey.get("n_valid", int(np.count_nonzero(ok))), survey.get("median"), survey.get("sigma"))
     claimed, accepted = _measure_all(queue, surface, footprint, rejected, min_points=min_points,
@@ -368,7 +368,7 @@ def _reject(rejected: dict, reason: Rejection) -> None:
 
 
 def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displacement, noise, min_points,
-             edge=None):
+             edge=None, heights=None):
     """The :class:`~curvskel.core.footprint.Surface` every candidate is measured on; with
     ``displacement``, its own candidates added after the curvature's (whose
     number is returned too)."""
@@ -380,6 +380,11 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
     if h_ref is not None:
         hs_ref = ring_mean(h_ref)
         candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points)
+    elif heights is not None:
+        # pooled evidence: patches of smoothed height off the base surface by many deviations of
+        # its own smoothed misfit, which curvature alone misses when broad or shallow
+        h = np.where(ok, np.nan_to_num(np.asarray(heights, dtype=np.float64)), 0.0)
+        candidates = _displacement_candidates(candidates, ring_mean(h), ok, graph, min_points)
     if edge is None:
         edge = edge_median(graph, pts) if graph.nnz else None
     surface = Surface(pts, ok, graph, ring_mean, up=up, fraction=fraction, min_depth=min_depth,
@@ -454,13 +459,15 @@ def _claim(claimed, accepted, fp: Footprint, seed, r, significance, graph, *, mi
             # one scale's partial views of one deformation (its bottom and its rim) add up
             acc.footprint = replace(acc.footprint, indices=np.union1d(acc.footprint.indices, mine))
             claimed[acc.footprint.indices] = owner
-        elif (r < acc.scale and np.count_nonzero(claimed[fp.rim] == owner) <= RING_INSIDE_FRACTION * fp.rim.size
+        elif (np.isfinite(significance) and r < acc.scale
+              and np.count_nonzero(claimed[fp.rim] == owner) <= RING_INSIDE_FRACTION * fp.rim.size
               and (fp.plane.quadric is None or acc.footprint.plane.quadric is not None
                    or acc.footprint.plane.residual > CURVED_RIM_SIGMAS * noise)):
             # a finer scale measures the same deformation from a ring nearer to it (less
             # bent by the shape of the surface around) that lies outside the coarser
             # footprint, so outside the deformation, and is not curved where the farther
-            # ring is flat: its footprint and depth stay
+            # ring is flat: its footprint and depth stay (a height patch, of no curvature
+            # scale, only confirms what a scale measured)
             claimed[acc.footprint.indices] = -1
             acc.footprint = replace(fp, indices=mine)
             acc.scale = r

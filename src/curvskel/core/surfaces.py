@@ -179,14 +179,18 @@ def scene_pieces(cloud: PointCloud, *, min_points: int, rng=0) -> ScenePieces:
 
 
 def _join_sunken(cloud: PointCloud, raw, sizes, largest: int, min_points: int) -> None:
-    """Small pieces of an organized frame next to the largest one and below its plane join it
+    """Small pieces of an organized frame next to the largest one (and no other) and below its plane join it
     (``raw`` and ``sizes`` changed in place): the floor of a pothole seen through its steep
     walls is cut off by depth jumps, and is the deformation, not outliers. Flying pixels and
     stray points lie in front."""
     small = np.flatnonzero((sizes > 0) & (sizes < min_points))
     if small.size == 0 or not cloud.organized:  # an octree's leaf grows until a pothole is joined
         return
-    small = small[np.isin(small, _pixel_neighbours_of(raw, cloud.shape, largest))]
+    # next to the largest piece and to no other surface: a pothole's floor is enclosed by its
+    # road, flying pixels at a table's edge touch the floor beyond it too
+    other = (raw >= 0) & (raw != largest) & (sizes[np.maximum(raw, 0)] >= min_points)
+    small = small[np.isin(small, _pixel_neighbours_of(raw, cloud.shape, largest))
+                  & ~np.isin(small, _pixel_neighbours_of(raw, cloud.shape, other))]
     plane = _face_plane(cloud, np.flatnonzero(raw == largest))
     if plane is None:
         return
@@ -200,10 +204,11 @@ def _join_sunken(cloud: PointCloud, raw, sizes, largest: int, min_points: int) -
     sizes[sunken] = 0
 
 
-def _pixel_neighbours_of(raw, shape, piece: int) -> NDArray[np.int64]:
-    """The labels of ``raw`` found in the 8 pixels around the pixels of ``piece``."""
+def _pixel_neighbours_of(raw, shape, piece) -> NDArray[np.int64]:
+    """The labels of ``raw`` found in the 8 pixels around the pixels of ``piece`` (a label, or
+    a mask of pixels)."""
     grid = raw.reshape(shape)
-    inside = np.pad(grid == piece, 1)
+    inside = np.pad(grid == piece if np.ndim(piece) == 0 else np.asarray(piece).reshape(shape), 1)
     near = np.zeros(shape, dtype=bool)
     for dr in (-1, 0, 1):
         for dc in (-1, 0, 1):
