@@ -47,7 +47,7 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
     choice : SurfaceChoice
     run : callable
         ``run(part, stages=None) -> Analysis`` for a cloud whose valid points are one surface
-        (from ``stages``, ``probe(part)``, when given).
+        (going on from the ``stages`` ``probe`` returned, when it returned some).
     probe : callable
         ``probe(part, whole) -> (curvature, noise_curvature, stages)``: the crease test's
         curvature per point, the noise's curvature at its scale, and stages 2-3 that ``run``
@@ -82,13 +82,18 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
     if pieces.sizes.size == 0 or pieces.sizes[0] < min_size:
         return run(cloud)  # nothing the size of a surface: the cloud as one, as the paper does
     target = _target(cloud, choice, pieces.labels)
+    order = np.argsort(pieces.labels, kind="stable")
+    starts = np.searchsorted(pieces.labels[order], np.arange(pieces.sizes.size + 1))
     faces = []
     for pid, size in enumerate(pieces.sizes):
-        mask = pieces.labels == pid
-        wanted = choice.kind == "all" or (choice.kind == "largest" and pid == 0) or (
-            target is not None and mask[target])
-        if size < min_size or not wanted:
-            faces.append((mask, None, "too_small" if size < min_size else "not_selected"))
+        members = order[starts[pid]:starts[pid + 1]]  # the piece's points (no full-size mask for small ones)
+        if size < min_size:
+            faces.append((members, None, "too_small"))
+            continue
+        mask = np.zeros(cloud.n_points, dtype=bool)
+        mask[members] = True
+        if not _chosen(choice, pid == 0, mask, target):
+            faces.append((members, None, "not_selected"))
             continue
         whole = size == cloud.n_valid
         part = cloud if whole else restricted(cloud, mask)
@@ -107,14 +112,18 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
             if np.count_nonzero(face) < min_size:
                 faces.append((face, None, "too_small"))
                 continue
-            keep = choice.kind == "all" or (choice.kind == "largest" and i == 0) or (
-                target is not None and face[target])
+            keep = _chosen(choice, i == 0, face, target)
             b = _run(run, restricted(cloud, face), faces) if keep else None
             faces.append((face, b, None if b is not None else ("not_selected" if not keep else "degenerate")))
     if not any(a is not None for _, a, _ in faces):
         raise ValueError("no surface of the scene could be analysed: the one chosen is too small or "
                          "degenerate; choose another `surface`, or `surface='whole'` to analyse the cloud as one")
     return _merge(cloud, faces, pieces.n_outliers, pieces.spacing, choice, min_size, t_pieces, t0)
+
+
+def _chosen(choice: SurfaceChoice, largest: bool, mask, target) -> bool:
+    """Whether ``choice`` analyses the surface of ``mask`` (``largest``: the largest of its kind)."""
+    return choice.kind == "all" or (choice.kind == "largest" and largest) or (target is not None and mask[target])
 
 
 def _target(cloud: PointCloud, choice: SurfaceChoice, labels):

@@ -336,8 +336,9 @@ def _face_plane(cloud: PointCloud, idx) -> Plane | None:
 
 def surface_record(cloud: PointCloud, sid: int, mask, spacing: float, *, analysis=None,
                    excluded: str | None = None) -> Surface:
-    """The :class:`Surface` of the points ``mask``, with its analysis's numbers if it had one."""
-    idx = np.flatnonzero(mask)
+    """The :class:`Surface` of the points ``mask`` (a boolean mask or their indices), with its
+    analysis's numbers if it had one."""
+    idx = np.flatnonzero(mask) if np.asarray(mask).dtype == bool else np.asarray(mask)
     n = int(idx.size)
     if analysis is not None:
         p = analysis.parameters
