@@ -181,3 +181,20 @@ def test_command_line_surface_up_and_the_surface_array(tmp_path, capsys):
                        (["--surface", f"mask:{tmp_path / 'none.npy'}"], "mask:FILE must be a .npy file")):
         assert main(["analyze", str(path), *bad]) == 2
         assert match in capsys.readouterr().err
+
+
+def test_a_table_cut_in_two_by_an_occluder_is_one_surface():
+    # a plane 1 m from the camera, tilted, with a bar 0.4 m in front of it across the image
+    # (the robot's arm): the depth jumps cut the table into a left and a right piece
+    gen = np.random.default_rng(1)
+    v, u = np.mgrid[0:80, 0:120].astype(float)
+    z = 1.0 + 0.002 * (v - 40) + gen.normal(0, 4e-4, u.shape)
+    bar = (u >= 55) & (u < 65)
+    z = np.where(bar, 0.6 + gen.normal(0, 4e-4, u.shape), z)
+    grid = np.stack([(u - 60) / 120 * z, (v - 40) / 120 * z, z], axis=-1)
+    result = analyze(PointCloud.from_grid(grid))
+    left, right = (u < 50).reshape(-1), (u >= 70).reshape(-1)
+    assert len(set(np.unique(result.surface[left]))) == 1
+    assert np.unique(result.surface[left]).tolist() == np.unique(result.surface[right]).tolist()
+    assert result.surface[bar.reshape(-1)][0] != result.surface[left][0]
+    assert result.n_deformations == 0

@@ -342,8 +342,10 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
                                   min_depth=min_depth, displacement=displacement, scales=scales, noise=local.noise,
                                   survey=(plan.region_numbers() if plan is not None else
                                           {"median": rule["median"], "sigma": rule["sigma"]}),
-                                  heights=None if displacement is not None or plan is not None else
-                                  _heights(cloud, plane))
+                                  # pooled height evidence with the automatic scale, as the coarser
+                                  # scales (a scale given is that scale's curvature: the paper's Fig. 5)
+                                  heights=_heights(cloud, plane) if choice is not None and
+                                  displacement is None and plan is None else None)
         # lines 26-30 and §4.1: the curvature skeleton of each region, and its description
         with _timed(timings, "skeleton_and_describe"):
             deformations, region_labels, boundary_mask = _deformations(cloud, c, graph, search, field_, nb,

@@ -16,6 +16,7 @@ from .surfaces import (
     CREASE_TURN_DEG,
     SURFACE_MIN_FACTOR,
     SurfaceChoice,
+    join_coplanar,
     scene_pieces,
     split_creases,
     surface_record,
@@ -84,7 +85,7 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
     target = _target(cloud, choice, pieces.labels)
     order = np.argsort(pieces.labels, kind="stable")
     starts = np.searchsorted(pieces.labels[order], np.arange(pieces.sizes.size + 1))
-    faces = []
+    faces, units = [], []  # excluded (points, None, why); to analyse [mask, cloud or None, stages or None]
     for pid, size in enumerate(pieces.sizes):
         members = order[starts[pid]:starts[pid + 1]]  # the piece's points (no full-size mask for small ones)
         if size < min_size:
@@ -97,7 +98,7 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
             continue
         whole = size == cloud.n_valid
         part = cloud if whole else restricted(cloud, mask)
-        probed = _run(lambda p, w=whole: probe(p, w), part, faces)
+        probed = _run(lambda p, w=whole: probe(p, w), part, not units and not faces)
         if probed is None:
             faces.append((mask, None, "degenerate"))
             continue
@@ -105,19 +106,24 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
         parts = split_creases(cloud, mask, curvature, noise_curvature, pieces.graph,
                               min_size=min_size, min_face=min_points)
         if len(parts) == 1:
-            a = _run(lambda p, st=stages: run(p, st), part, faces)
-            faces.append((mask, a, None if a is not None else "degenerate"))
+            units.append((mask, part, stages))
             continue
         for i, face in enumerate(parts):
             if np.count_nonzero(face) < min_size:
                 faces.append((face, None, "too_small"))
-                continue
-            keep = _chosen(choice, i == 0, face, target)
-            b = _run(run, restricted(cloud, face), faces) if keep else None
-            faces.append((face, b, None if b is not None else ("not_selected" if not keep else "degenerate")))
-    if not any(a is not None for _, a, _ in faces):
+            elif not _chosen(choice, i == 0, face, target):
+                faces.append((face, None, "not_selected"))
+            else:
+                units.append((face, None, None))
+    analysed = []
+    for mask, part, stages in sorted(join_coplanar(cloud, units), key=lambda u: -int(np.count_nonzero(u[0]))):
+        a = _run(lambda p, st=stages: run(p, st), restricted(cloud, mask) if part is None else part,
+                 not analysed)
+        (analysed if a is not None else faces).append((mask, a, None if a is not None else "degenerate"))
+    if not analysed:
         raise ValueError("no surface of the scene could be analysed: the one chosen is too small or "
                          "degenerate; choose another `surface`, or `surface='whole'` to analyse the cloud as one")
+    faces = analysed + faces  # surface 0 the largest analysed
     return _merge(cloud, faces, pieces.n_outliers, pieces.spacing, choice, min_size, t_pieces, t0)
 
 
@@ -142,14 +148,14 @@ def _target(cloud: PointCloud, choice: SurfaceChoice, labels):
     return index
 
 
-def _run(run, part: PointCloud, faces):
+def _run(run, part: PointCloud, first: bool):
     """``run(part)``; None where a surface other than the first turns out degenerate (a strip,
     a line of flying pixels), which then is listed as such instead of failing the scene.
     Warnings of the stages are the analysis's own."""
     try:
         return run(part)
     except ValueError:
-        if not faces:
+        if first:
             raise
         return None
 

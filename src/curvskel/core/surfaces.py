@@ -44,7 +44,7 @@ from .plan import LEAF_SPACINGS
 from .reference import Plane, fit_plane
 
 __all__ = ["Surface", "ScenePieces", "scene_pieces", "split_creases", "fold_curvature", "fine_grid", "probe_step",
-           "SURFACE_MIN_FACTOR", "CREASE_TURN_DEG"]
+           "SURFACE_MIN_FACTOR", "CREASE_TURN_DEG", "join_coplanar", "face_plane"]
 
 #: A surface is analysed when it has at least this many times ``min_points`` points: room
 #: for the smallest deformation and the ring of surface around it that its depth is measured from.
@@ -55,6 +55,11 @@ SURFACE_MIN_FACTOR = 10
 CREASE_TURN_DEG = 45.0
 #: Graph steps the crease band is widened by.
 CREASE_GROWTH = 1
+#: Two pieces are one surface (cut apart by a shadow or an occluder) when their planes' normals
+#: agree within this angle and each lies on the other's plane within COPLANAR_SIGMAS robust
+#: deviations of its residual.
+COPLANAR_DEG = 3.0
+COPLANAR_SIGMAS = 3.0
 #: A frame is probed for creases on a coarser pixel grid that keeps at least this many
 #: pixels a side, with a step of at most ``MAX_PROBE_STEP`` (:func:`probe_step`).
 COARSE_PROBE_MIN_SIDE = 60
@@ -191,7 +196,7 @@ def _join_sunken(cloud: PointCloud, raw, sizes, largest: int, min_points: int) -
     other = (raw >= 0) & (raw != largest) & (sizes[np.maximum(raw, 0)] >= min_points)
     small = small[np.isin(small, _pixel_neighbours_of(raw, cloud.shape, largest))
                   & ~np.isin(small, _pixel_neighbours_of(raw, cloud.shape, other))]
-    plane = _face_plane(cloud, np.flatnonzero(raw == largest))
+    plane = face_plane(cloud, np.flatnonzero(raw == largest))
     if plane is None:
         return
     at = np.flatnonzero(np.isin(raw, small))
@@ -312,7 +317,7 @@ def split_creases(cloud: PointCloud, piece_mask, curvature, noise_curvature: flo
     if faces.size < 2 or sizes[faces[0]] < min_size:
         return [piece_mask]
     main = raw == faces[0]
-    plane = _face_plane(cloud, np.flatnonzero(main))
+    plane = face_plane(cloud, np.flatnonzero(main))
     owner = np.full(len(piece_mask), -1, dtype=np.int64)
     for f in faces:
         below = sizes[f] < min_size and plane is not None and \
@@ -324,14 +329,59 @@ def split_creases(cloud: PointCloud, piece_mask, curvature, noise_curvature: flo
     return [owner == f for f in [faces[0]] + [f for f in faces[1:] if f in kept]]
 
 
-def _face_plane(cloud: PointCloud, idx) -> Plane | None:
+def face_plane(cloud: PointCloud, idx) -> Plane | None:
     """The plane of the points ``idx``, its normal up (towards the sensor, else ``cloud.up``)."""
-    sample = cloud.points[idx[np.linspace(0, idx.size - 1, min(idx.size, _PLANE_SAMPLE)).astype(np.int64)]]
+    sample = cloud.points[_spread(idx)]
     up = cloud.up if cloud.viewpoint is None else cloud.viewpoint - sample.mean(axis=0)
     try:
         return fit_plane(sample, up=up)
     except ValueError:
         return None
+
+
+def join_coplanar(cloud: PointCloud, units) -> list:
+    """Surfaces cut apart by a shadow or an occluder (the robot's arm across the table) made
+    one again: ``units`` (``(mask, ...)`` tuples) whose planes agree -- normals within
+    ``COPLANAR_DEG`` and each median height over the other's plane within ``COPLANAR_SIGMAS``
+    of the larger robust residual -- are joined (a joined unit is ``(mask, None, None)``)."""
+    if len(units) < 2:
+        return list(units)
+    planes = [face_plane(cloud, np.flatnonzero(u[0])) for u in units]
+    samples = [cloud.points[_spread(np.flatnonzero(u[0]))] for u in units]
+    parent = list(range(len(units)))
+
+    def root(i):
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i in range(len(units)):
+        for j in range(i + 1, len(units)):
+            if _coplanar(planes[i], planes[j], samples[i], samples[j]):
+                parent[root(j)] = root(i)
+    groups: dict[int, list[int]] = {}
+    for i in range(len(units)):
+        groups.setdefault(root(i), []).append(i)
+    out = []
+    for members in groups.values():
+        if len(members) == 1:
+            out.append(units[members[0]])
+        else:
+            out.append((np.logical_or.reduce([units[i][0] for i in members]), None, None))
+    return out
+
+
+def _spread(idx) -> NDArray[np.int64]:
+    return idx[np.linspace(0, idx.size - 1, min(idx.size, _PLANE_SAMPLE)).astype(np.int64)]
+
+
+def _coplanar(a: Plane | None, b: Plane | None, pa, pb) -> bool:
+    if a is None or b is None:
+        return False
+    if abs(float(a.normal @ b.normal)) < np.cos(np.radians(COPLANAR_DEG)):
+        return False
+    tol = COPLANAR_SIGMAS * max(a.residual, b.residual)
+    return abs(median(a.height(pb))) <= tol and abs(median(b.height(pa))) <= tol
 
 
 def surface_record(cloud: PointCloud, sid: int, mask, spacing: float, *, analysis=None,
@@ -347,13 +397,7 @@ def surface_record(cloud: PointCloud, sid: int, mask, spacing: float, *, analysi
         return Surface(sid, n, n * p["spacing"] ** 2, analysis.plane, noise=float(p["noise"]),
                        radius=float(p["neighborhood"]["reach"]), seed_threshold=float(analysis.thresholds["seed"]),
                        n_deformations=analysis.n_deformations, peak_curvature=peak)
-    sample = cloud.points[idx[np.linspace(0, n - 1, min(n, _PLANE_SAMPLE)).astype(np.int64)]]
-    up = None if cloud.viewpoint is None else cloud.viewpoint - sample.mean(axis=0)
-    try:
-        plane = fit_plane(sample, up=up if up is not None else cloud.up)
-    except ValueError:
-        plane = None
-    return Surface(sid, n, n * spacing ** 2, plane, excluded=excluded)
+    return Surface(sid, n, n * spacing ** 2, face_plane(cloud, idx), excluded=excluded)
 
 
 @dataclass(frozen=True, eq=False)
