@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._zoo_shapes import MATCH_IOU, PASS_DEPTH_ERROR, PASS_IOU
+from ._zoo import score_matched
+from ._zoo_shapes import MATCH_IOU
 
 __all__ = ["score", "score_labelled", "TABLE_LABELS", "OBJECT_LABEL", "TABLE_IOU",
            "OBJECT_PURITY"]
@@ -124,30 +125,7 @@ def score(analysis, scene) -> dict:
         fp_surfaces.append(scene.surfaces[sid] if sid >= 0 else "clutter")
     if fps:
         why.append(f"{len(fps)} false positive(s) (on {', '.join(fp_surfaces)})")
-    ious, errors, found_depths, kinds = [], [], [], []
-    for i, true_depth in enumerate(scene.visible_depths):
-        j = by_true.get(i)
-        if j is None:
-            ious.append(0.0)
-            errors.append(None)
-            found_depths.append(None)
-            kinds.append(False)
-            best = float(iou[i].max()) if n_found else 0.0
-            why.append(f"true #{i} not found (best IoU {best:.2f})")
-            continue
-        desc = defs[j].description
-        err = abs(abs(float(desc.depth)) - abs(true_depth)) / abs(true_depth)
-        kind_ok = desc.kind == ("dent" if true_depth < 0 else "bulge")
-        ious.append(float(iou[i, j]))
-        errors.append(float(err))
-        found_depths.append(float(desc.depth))
-        kinds.append(bool(kind_ok))
-        if iou[i, j] < PASS_IOU:
-            why.append(f"true #{i} IoU {iou[i, j]:.2f} < {PASS_IOU}")
-        if not err <= PASS_DEPTH_ERROR:
-            why.append(f"true #{i} depth error {100 * err:.1f}% > {100 * PASS_DEPTH_ERROR:g}%")
-        if not kind_ok:
-            why.append(f"true #{i} found as a {desc.kind}")
+    ious, errors, found_depths, kinds = score_matched(defs, iou, by_true, scene.visible_depths, why)
     return {
         "n_true": n_true, "n_found": n_found,
         "matches": [[i, int(defs[j].id), float(iou[i, j])] for i, j in matches],

@@ -327,6 +327,37 @@ def build(spec: ZooSpec, rng=None) -> ZooScene:
     return ZooScene(spec, cloud, disp, labels, tuple(d * k for d in depths), spec.noise * k, params)
 
 
+def score_matched(defs, iou, by_true, true_depths, why: list):
+    """Per true deformation (``true_depths``): its IoU with the found one matched to it
+    (``by_true``), depth error, found depth and whether its kind is right, each failure of the
+    pass rule appended to ``why``; ``(ious, errors, found_depths, kinds)``."""
+    ious, errors, found_depths, kinds = [], [], [], []
+    for i, true_depth in enumerate(true_depths):
+        j = by_true.get(i)
+        if j is None:
+            ious.append(0.0)
+            errors.append(None)
+            found_depths.append(None)
+            kinds.append(False)
+            best = float(iou[i].max()) if iou.shape[1] else 0.0
+            why.append(f"true #{i} not found (best IoU {best:.2f})")
+            continue
+        desc = defs[j].description
+        err = abs(abs(float(desc.depth)) - abs(true_depth)) / abs(true_depth)
+        kind_ok = desc.kind == ("dent" if true_depth < 0 else "bulge")
+        ious.append(float(iou[i, j]))
+        errors.append(float(err))
+        found_depths.append(float(desc.depth))
+        kinds.append(bool(kind_ok))
+        if iou[i, j] < PASS_IOU:
+            why.append(f"true #{i} IoU {iou[i, j]:.2f} < {PASS_IOU}")
+        if not err <= PASS_DEPTH_ERROR:
+            why.append(f"true #{i} depth error {100 * err:.1f}% > {100 * PASS_DEPTH_ERROR:g}%")
+        if not kind_ok:
+            why.append(f"true #{i} found as a {desc.kind}")
+    return ious, errors, found_depths, kinds
+
+
 def score(analysis, scene: ZooScene) -> dict:
     """Compare an analysis of ``scene.cloud`` with the scene's truth.
 
@@ -400,30 +431,7 @@ def score(analysis, scene: ZooScene) -> dict:
     fps = [int(defs[j].id) for j in range(n_found) if n_true == 0 or iou[:, j].max() < MATCH_IOU]
     if fps:
         why.append(f"{len(fps)} false positive(s) (id {', '.join(map(str, fps))})")
-    ious, errors, found_depths, kinds = [], [], [], []
-    for i, true_depth in enumerate(scene.depths):
-        j = by_true.get(i)
-        if j is None:
-            ious.append(0.0)
-            errors.append(None)
-            found_depths.append(None)
-            kinds.append(False)
-            best = float(iou[i].max()) if n_found else 0.0
-            why.append(f"true #{i} not found (best IoU {best:.2f})")
-            continue
-        desc = defs[j].description
-        err = abs(abs(float(desc.depth)) - abs(true_depth)) / abs(true_depth)
-        kind_ok = desc.kind == ("dent" if true_depth < 0 else "bulge")
-        ious.append(float(iou[i, j]))
-        errors.append(float(err))
-        found_depths.append(float(desc.depth))
-        kinds.append(bool(kind_ok))
-        if iou[i, j] < PASS_IOU:
-            why.append(f"true #{i} IoU {iou[i, j]:.2f} < {PASS_IOU}")
-        if not err <= PASS_DEPTH_ERROR:
-            why.append(f"true #{i} depth error {100 * err:.1f}% > {100 * PASS_DEPTH_ERROR:g}%")
-        if not kind_ok:
-            why.append(f"true #{i} found as a {desc.kind}")
+    ious, errors, found_depths, kinds = score_matched(defs, iou, by_true, scene.depths, why)
     return {
         "n_true": n_true, "n_found": n_found,
         "matches": [[i, int(defs[j].id), float(iou[i, j])] for i, j in matches],
