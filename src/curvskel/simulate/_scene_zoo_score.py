@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._zoo import score_matched
+from ._zoo import greedy_matches, score_matched
 from ._zoo_shapes import MATCH_IOU
 
 __all__ = ["score", "score_labelled", "TABLE_LABELS", "OBJECT_LABEL", "TABLE_IOU",
@@ -102,16 +102,7 @@ def score(analysis, scene) -> dict:
     union = size_t[:, None] + on_host - inter
     iou = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
 
-    matches, used_t, used_f = [], set(), set()
-    for flat in np.argsort(-iou, axis=None, kind="stable"):
-        i, j = np.unravel_index(flat, iou.shape)
-        if iou[i, j] < MATCH_IOU:
-            break
-        if i in used_t or j in used_f:
-            continue
-        used_t.add(i)
-        used_f.add(j)
-        matches.append((int(i), int(j)))
+    matches = greedy_matches(iou)
     by_true = dict(matches)
 
     why = []

@@ -327,6 +327,22 @@ def build(spec: ZooSpec, rng=None) -> ZooScene:
     return ZooScene(spec, cloud, disp, labels, tuple(d * k for d in depths), spec.noise * k, params)
 
 
+def greedy_matches(iou) -> list[tuple[int, int]]:
+    """``(true, found)`` pairs, the highest IoU first, each deformation matched at most once,
+    down to ``MATCH_IOU``."""
+    matches, used_t, used_f = [], set(), set()
+    for flat in np.argsort(-iou, axis=None, kind="stable"):
+        i, j = np.unravel_index(flat, iou.shape)
+        if iou[i, j] < MATCH_IOU:
+            break
+        if i in used_t or j in used_f:
+            continue
+        used_t.add(i)
+        used_f.add(j)
+        matches.append((int(i), int(j)))
+    return matches
+
+
 def score_matched(defs, iou, by_true, true_depths, why: list):
     """Per true deformation (``true_depths``): its IoU with the found one matched to it
     (``by_true``), depth error, found depth and whether its kind is right, each failure of the
@@ -413,16 +429,7 @@ def score(analysis, scene: ZooScene) -> dict:
     union = size_t[:, None] + size_f[None, :] - inter
     iou = np.divide(inter, union, out=np.zeros_like(inter), where=union > 0)
 
-    matches, used_t, used_f = [], set(), set()
-    for flat in np.argsort(-iou, axis=None, kind="stable"):
-        i, j = np.unravel_index(flat, iou.shape)
-        if iou[i, j] < MATCH_IOU:
-            break
-        if i in used_t or j in used_f:
-            continue
-        used_t.add(i)
-        used_f.add(j)
-        matches.append((int(i), int(j)))
+    matches = greedy_matches(iou)
     by_true = dict(matches)
 
     why = []
