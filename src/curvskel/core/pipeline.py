@@ -329,10 +329,12 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
     with _timed(timings, "adjacency"):
         graph, adjacency_info = _adjacency(cloud, leaf, local.spacing)
     clusters = None
+    height = _heights(cloud, plane)
     if method == "paper":  # lines 14-30 and Sect. 3.2 as written (curvskel.core.paper)
         with _timed(timings, "paper"):
             deformations, region_labels, boundary_mask, rejected, clusters = _paper(
-                cloud, c, graph, rule["seed"], levels, plane, field_, nb, local, n_paths, min_points, displacement)
+                cloud, c, graph, rule["seed"], levels, plane, field_, nb, local, n_paths, min_points,
+                height if displacement is None else displacement, displacement)
     else:
         # §3.1-3.2, lines 14-25: regions grown from the critical points, their footprints
         with _timed(timings, "regions"):
@@ -344,8 +346,8 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
                                           {"median": rule["median"], "sigma": rule["sigma"]}),
                                   # pooled height evidence with the automatic scale, as the coarser
                                   # scales (a scale given is that scale's curvature: the paper's Fig. 5)
-                                  heights=_heights(cloud, plane) if choice is not None and
-                                  displacement is None and plan is None else None)
+                                  heights=height if choice is not None and displacement is None and
+                                  plan is None else None)
         # lines 26-30 and §4.1: the curvature skeleton of each region, and its description
         with _timed(timings, "skeleton_and_describe"):
             deformations, region_labels, boundary_mask = _deformations(cloud, c, graph, search, field_, nb,
@@ -365,7 +367,7 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
                   "seed": float(rule["seed"]), "boundary": float(rule["boundary"]),
                   "levels": level_edges(c, rule["boundary"], n_levels).tolist(), "bins": bins}
     return Analysis(cloud, parameters, field_, rule["histogram"], thresholds, levels, region_labels,
-                    boundary_mask, _heights(cloud, plane), plane, deformations, rejected, timings,
+                    boundary_mask, height, plane, deformations, rejected, timings,
                     displacement, clusters)
 
 
@@ -500,12 +502,11 @@ def _deformations(cloud: PointCloud, c, graph, search, field_, nb, local: _Scale
 
 
 def _paper(cloud: PointCloud, c, graph, epsilon, levels, plane, field_, nb, local: _Scale, n_paths, min_points,
-           displacement):
+           heights, displacement):
     """The paper mode's deformations (:mod:`curvskel.core.paper`), as :func:`_deformations` gives
     the default's, with the rejected counts and the level-curve clusters."""
     pts = cloud.points
     clusters = level_clusters(levels, graph, points=pts, plane=plane)
-    heights = _heights(cloud, plane) if displacement is None else displacement
     found, rejected = paper_deformations(pts, c, graph, epsilon, clusters, plane, heights=heights,
                                          radius=local.reach, min_points=min_points, n_paths=n_paths,
                                          noise=plane.residual)
