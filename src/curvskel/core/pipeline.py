@@ -345,9 +345,11 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
                                   survey=(plan.region_numbers() if plan is not None else
                                           {"median": rule["median"], "sigma": rule["sigma"]}),
                                   # pooled height evidence with the automatic scale, as the coarser
-                                  # scales (a scale given is that scale's curvature: the paper's Fig. 5)
+                                  # scales (a scale given is that scale's curvature: the paper's Fig. 5),
+                                  # and a measured noise to weigh it against (quantized depth can leave
+                                  # every 12-point fit exact: noise 0)
                                   heights=height if choice is not None and displacement is None and
-                                  plan is None else None)
+                                  plan is None and local.noise > 0 else None)
         # lines 26-30 and §4.1: the curvature skeleton of each region, and its description
         with _timed(timings, "skeleton_and_describe"):
             deformations, region_labels, boundary_mask = _deformations(cloud, c, graph, search, field_, nb,
