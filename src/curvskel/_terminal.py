@@ -50,7 +50,11 @@ def warn(message: str) -> None:
 
 def _showwarning(message, category, filename, lineno, file=None, line=None):
     log.debug("%s from %s:%s", category.__name__, filename, lineno)
-    warn(str(message))
+    text = str(message)
+    seen = _state.setdefault("warned", set())
+    if text not in seen:  # a sequence's frames warn alike: once a command, not once a frame
+        seen.add(text)
+        warn(text)
 
 
 def set_quiet(ctx, param, value):
@@ -113,6 +117,7 @@ def terminal():
     saved = warnings.showwarning
     warnings.showwarning = _showwarning
     _state["quiet"] = False
+    _state["warned"] = set()
     _state["muted"] = {name: logging.getLogger(name).level for name in THIRD_PARTY_LOGGERS}
     for name in THIRD_PARTY_LOGGERS:
         logging.getLogger(name).setLevel(logging.CRITICAL + 1)

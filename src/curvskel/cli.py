@@ -542,7 +542,8 @@ def demo(out, frames, seed):
         result_dir = out / indenter / "result"
         from .io.frames import open_frames
 
-        _run_sequence(open_frames(scene_dir), result_dir, reference="first", with_report=True)
+        # the simulator's sheets face +z; written as PLY points, the files no longer say so
+        _run_sequence(open_frames(scene_dir), result_dir, reference="first", with_report=True, options={"up": (0.0, 0.0, 1.0)})
         ev = evaluate(result_dir, scene_dir)
         write_into(result_dir, "evaluation.json", json.dumps(ev.to_dict(), indent=1))
         sm = ev.summary

@@ -118,3 +118,17 @@ def test_unorganized_pcd_with_the_default_viewpoint_claims_no_sensor(tmp_path):
                         f"WIDTH 30\nHEIGHT 1\nVIEWPOINT {vp}\nPOINTS 30\nDATA ascii\n{body}\n")
         cloud = read_cloud(path)
         assert (cloud.viewpoint is None) if expected is None else cloud.viewpoint.tolist() == expected
+
+
+def test_a_sequence_says_the_warning_once(tmp_path, capsys):
+    from curvskel.cli import main
+    from curvskel.simulate import Sheet, write_sequence
+
+    traj = Trajectory(n_frames=4, approach=1, press=1, hold=1, release=1, max_depth=0.006)
+    seq = simulate_sequence(Sphere(0.02), traj, sheet=Sheet(size=(0.1, 0.1)), rng=2)  # PLY files: no up
+    scene = write_sequence(seq, tmp_path / "scene")
+    assert main(["sequence", str(scene), "--out", str(tmp_path / "r")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("nothing says which side of this surface is up") == 1
+    assert main(["sequence", str(scene), "--out", str(tmp_path / "r2"), "--up", "0,0,1"]) == 0
+    assert "which side" not in capsys.readouterr().err
