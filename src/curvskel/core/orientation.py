@@ -189,8 +189,12 @@ def _height_map(cloud: PointCloud) -> bool:
     if ok.sum() < 3:
         return False
     x, y = cloud.grid[..., 0], cloud.grid[..., 1]
-    return ((_varies_only_along(x, ok, 1) and _varies_only_along(y, ok, 0))
-            or (_varies_only_along(x, ok, 0) and _varies_only_along(y, ok, 1)))
+    for step in (_LATTICE_PROBE_STEP, 1):  # every 16th pixel first: a camera frame fails at once
+        xs, ys, oks = x[::step, ::step], y[::step, ::step], ok[::step, ::step]
+        if not oks.any() or not ((_varies_only_along(xs, oks, 1) and _varies_only_along(ys, oks, 0))
+                                 or (_varies_only_along(xs, oks, 0) and _varies_only_along(ys, oks, 1))):
+            return False
+    return True
 
 
 def _varies_only_along(values, ok, axis: int) -> bool:
@@ -201,6 +205,9 @@ def _varies_only_along(values, ok, axis: int) -> bool:
         line = np.nanmedian(np.where(ok, values, np.nan), axis=1 - axis, keepdims=True)
     tol = LATTICE_RTOL * float(np.abs(values[ok]).max())
     return bool(np.nanmax(line) - np.nanmin(line) > tol and np.abs(values - line)[ok].max() <= tol)
+
+
+_LATTICE_PROBE_STEP = 16
 
 
 def _lattice(values) -> bool:

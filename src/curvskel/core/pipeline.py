@@ -41,7 +41,7 @@ from .scale import (
 )
 from .scene import analyze_scene
 from .skeleton import N_PATHS, curvature_skeleton
-from .surfaces import fine_grid, probe_step, surface_choice
+from .surfaces import crease_curvature, fine_grid, probe_step, surface_choice
 from .threshold import (  # noqa: F401 - the two constants were defined here first
     BOUNDARY_SEED_FRACTION,
     ROUNDOFF_CURVATURE,
@@ -269,6 +269,12 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         pixel grid (:func:`~curvskel.core.surfaces.probe_step`); an unstructured cloud's stages,
         when it is one piece, serve its analysis when no crease splits it (the common case)."""
         step = probe_step(part.shape) if part.organized else 1
+        if whole and step > 1 and (window is not None or (scale is not None and scale.window is not None)):
+            # a frame analysed on pixel windows: its own window curvature, cheap, first; where
+            # it reaches no crease level anywhere nothing splits it, and it serves the analysis
+            own = _first_stages(part, k, radius, window, rng, scale, None, time.perf_counter())
+            if not np.any(own.field.curvature > crease_curvature(own.noise_curvature)):
+                return own.field.curvature, own.noise_curvature, own
         if step > 1:
             st = _first_stages(part.decimate(step), k, radius, None, rng, None, None, time.perf_counter())
             return fine_grid(st.field.curvature, part.shape, step), st.noise_curvature, None

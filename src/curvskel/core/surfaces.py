@@ -43,7 +43,7 @@ from .neighbors import point_spacing
 from .plan import LEAF_SPACINGS
 from .reference import Plane, fit_plane
 
-__all__ = ["Surface", "ScenePieces", "scene_pieces", "split_creases", "fold_curvature", "fine_grid", "probe_step",
+__all__ = ["Surface", "ScenePieces", "scene_pieces", "split_creases", "fold_curvature", "fine_grid", "probe_step", "crease_curvature",
            "SURFACE_MIN_FACTOR", "CREASE_TURN_DEG", "join_coplanar", "face_plane"]
 
 #: A surface is analysed when it has at least this many times ``min_points`` points: room
@@ -230,10 +230,10 @@ def _cut_range_jumps(graph: sp.csr_matrix, pts, viewpoint, width: int) -> sp.csr
     ranges = np.linalg.norm(pts - viewpoint, axis=1)
     ratios = np.empty(graph.nnz)
     _edge_ratios(graph.indptr, graph.indices, graph.data, ranges, width, ratios)
-    pitch = float(np.median(ratios))
-    keep = ratios <= JUMP_EDGE_RATIO * pitch
-    kept = np.concatenate([[0], np.cumsum(keep)])
-    cut = sp.csr_matrix((graph.data[keep], graph.indices[keep], kept[graph.indptr]), shape=graph.shape)
+    pitch = float(np.median(ratios[::_EDGE_SAMPLE_STEP]))
+    data = np.where(ratios <= JUMP_EDGE_RATIO * pitch, graph.data, 0).astype(graph.data.dtype)
+    cut = sp.csr_matrix((data, graph.indices.copy(), graph.indptr.copy()), shape=graph.shape)
+    cut.eliminate_zeros()  # scipy's compiled compaction (masking the arrays into a new CSR took 3 times as long)
     cut.has_sorted_indices = True
     return cut
 
@@ -269,6 +269,12 @@ def fine_grid(coarse, shape, step: int) -> NDArray[np.float64]:
     return np.repeat(np.repeat(grid, step, axis=0), step, axis=1)[:h, :w].reshape(-1)
 
 
+def crease_curvature(noise_curvature: float) -> float:
+    """The curvature above which a point's neighbourhood spans a crease: a fold by
+    ``CREASE_TURN_DEG`` plus what the noise alone gives at that scale."""
+    return _FOLD_CREASE + noise_curvature
+
+
 def fold_curvature(turn_deg: float) -> float:
     """Surface variation of a disc folded along a diameter so that its normal turns by ``turn_deg``.
 
@@ -302,7 +308,7 @@ def split_creases(cloud: PointCloud, piece_mask, curvature, noise_curvature: flo
     as a dent or bulge along every border between surfaces (given to the one face it meets,
     a band around a small object makes that object a bulge of the table)."""
     crease = np.zeros_like(piece_mask)
-    crease[piece_mask] = ~(curvature[piece_mask] <= fold_curvature(CREASE_TURN_DEG) + noise_curvature)
+    crease[piece_mask] = ~(curvature[piece_mask] <= crease_curvature(noise_curvature))
     # one graph step wider: a pixel window cut by invalid pixels can see a crease point as flat
     # and leave a one-pixel gap in the band, through which two faces would stay one
     grow_mask(graph.indptr, graph.indices, crease, CREASE_GROWTH, np.empty(len(crease), np.int64),
@@ -466,3 +472,6 @@ def surface_choice(surface, cloud: PointCloud) -> SurfaceChoice:
         raise ValueError(f"{_SURFACE_HELP}; got an array of dtype {mask.dtype} and shape {mask.shape} "
                          f"for a cloud of {cloud.n_points} points")
     return SurfaceChoice("points", mask=mask & cloud.valid)
+
+
+_FOLD_CREASE = fold_curvature(CREASE_TURN_DEG)
