@@ -262,14 +262,14 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         warn_if_unsaid(orient)
         return result
 
-    def probe(part, whole):
+    def probe(part):
         """The crease test's curvature per point, its noise curvature, and stages the analysis
         can go on from (or None): radius balls, not pixel windows, which invalid pixels cut (a
         crease they see as flat leaves a gap between two faces). A frame is probed on a coarser
-        pixel grid (:func:`~curvskel.core.surfaces.probe_step`); an unstructured cloud's stages,
-        when it is one piece, serve its analysis when no crease splits it (the common case)."""
+        pixel grid (:func:`~curvskel.core.surfaces.probe_step`); an unstructured cloud's stages
+        serve its analysis when no crease splits it (the common case)."""
         step = probe_step(part.shape) if part.organized else 1
-        if whole and step > 1 and (window is not None or (scale is not None and scale.window is not None)):
+        if step > 1 and (window is not None or getattr(scale, "window", None) is not None):
             # a frame analysed on pixel windows: its own window curvature, cheap, first; where
             # it reaches no crease level anywhere nothing splits it, and it serves the analysis
             own = _first_stages(part, k, radius, window, rng, scale, None, time.perf_counter())
@@ -280,7 +280,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             return fine_grid(st.field.curvature, part.shape, step), st.noise_curvature, None
         st = _first_stages(part, k, radius, None, rng, scale if window is None else None, None,
                            time.perf_counter())
-        return st.field.curvature, st.noise_curvature, st if whole and window is None else None
+        return st.field.curvature, st.noise_curvature, st if window is None else None
 
     def run(part, stages=None):
         return _analyze_cloud(part, t0=time.perf_counter(), stages=stages, **options)

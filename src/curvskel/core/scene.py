@@ -50,9 +50,9 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
         ``run(part, stages=None) -> Analysis`` for a cloud whose valid points are one surface
         (going on from the ``stages`` ``probe`` returned, when it returned some).
     probe : callable
-        ``probe(part, whole) -> (curvature, noise_curvature, stages)``: the crease test's
-        curvature per point, the noise's curvature at its scale, and stages 2-3 that ``run``
-        can go on from (or None); ``whole``: ``part`` is the whole cloud.
+        ``probe(part) -> (curvature, noise_curvature, stages)``: the crease test's curvature
+        per point, the noise's curvature at its scale, and stages 2-3 of ``part`` that ``run``
+        can go on from (or None).
     min_points : int
         The smallest deformation (pieces with fewer points are outliers).
     rng : int
@@ -98,7 +98,7 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
             continue
         whole = size == cloud.n_valid
         part = cloud if whole else restricted(cloud, mask)
-        probed = _run(lambda p, w=whole: probe(p, w), part, not units and not faces)
+        probed = _run(probe, part, not units and not faces)
         if probed is None:
             faces.append((mask, None, "degenerate"))
             continue
