@@ -189,7 +189,8 @@ def _height_map(cloud: PointCloud) -> bool:
     if ok.sum() < 3:
         return False
     x, y = cloud.grid[..., 0], cloud.grid[..., 1]
-    for step in (_LATTICE_PROBE_STEP, 1):  # every 16th pixel first: a camera frame fails at once
+    coarse = min(cloud.shape) >= 3 * _LATTICE_PROBE_STEP  # enough rows and columns to tell
+    for step in ((_LATTICE_PROBE_STEP, 1) if coarse else (1,)):  # every 16th pixel first: a camera frame fails at once
         xs, ys, oks = x[::step, ::step], y[::step, ::step], ok[::step, ::step]
         if not oks.any() or not ((_varies_only_along(xs, oks, 1) and _varies_only_along(ys, oks, 0))
                                  or (_varies_only_along(xs, oks, 0) and _varies_only_along(ys, oks, 1))):
