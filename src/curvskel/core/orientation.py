@@ -25,6 +25,7 @@ applies wins):
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass
 
@@ -85,9 +86,7 @@ class Orientation:
 
     def apply(self, cloud: PointCloud) -> PointCloud:
         """``cloud`` with this side as its own (its ``viewpoint`` and ``up`` set accordingly)."""
-        import dataclasses
-
-        if (_same(cloud.viewpoint, self.viewpoint) and _same(cloud.up, self.up)):
+        if _same(cloud.viewpoint, self.viewpoint) and _same(cloud.up, self.up):
             return cloud
         return dataclasses.replace(cloud, viewpoint=self.viewpoint, up=self.up)
 
@@ -149,11 +148,14 @@ def orientation(cloud: PointCloud, sample=None, *, up=None, viewpoint=None, warn
         return Orientation("source-up", up=cloud.up)
     if acq.get("format") in ("las", "laz", "e57"):
         return Orientation("source-up", up=_DEFAULT_UP)
-    if _height_map(cloud):
+    given = None if sample is None else np.asarray(sample, dtype=np.float64)
+    pts = None if cloud.organized else (_sample(cloud) if given is None else given)  # sampled once
+    if _height_map(cloud, pts):
         return Orientation("height-map", up=_DEFAULT_UP)
     if cloud.viewpoint is not None:
         return Orientation("organized-frame" if cloud.organized else "cloud-viewpoint", viewpoint=cloud.viewpoint)
-    pts = _sample(cloud) if sample is None else np.asarray(sample, dtype=np.float64)
+    if pts is None:
+        pts = _sample(cloud) if given is None else given
     if _origin_in_front(pts):
         return Orientation("origin-in-front", viewpoint=np.zeros(3))
     result = Orientation("default-up", up=_DEFAULT_UP)
@@ -178,12 +180,11 @@ def _sample(cloud: PointCloud) -> NDArray[np.float64]:
     return cloud.points[idx]
 
 
-def _height_map(cloud: PointCloud) -> bool:
+def _height_map(cloud: PointCloud, pts) -> bool:
     """x and y on an exact lattice, independent of z: an organized grid whose x depends on
     the column only and y on the row only (or the transpose), or an unorganized cloud whose
-    x and y values are whole multiples of one step each."""
+    sampled points ``pts`` have x and y values that are whole multiples of one step each."""
     if not cloud.organized:
-        pts = _sample(cloud)
         return _lattice(pts[:, 0]) and _lattice(pts[:, 1])
     ok = cloud.valid.reshape(cloud.shape)
     if ok.sum() < 3:
