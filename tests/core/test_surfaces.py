@@ -198,3 +198,20 @@ def test_a_table_cut_in_two_by_an_occluder_is_one_surface():
     assert np.unique(result.surface[left]).tolist() == np.unique(result.surface[right]).tolist()
     assert result.surface[bar.reshape(-1)][0] != result.surface[left][0]
     assert result.n_deformations == 0
+
+
+@pytest.mark.parametrize("name", ["finger-vertical", "finger-tilted-away"])
+def test_the_pressing_finger_is_left_out_and_its_dent_measured_on_the_table(name):
+    # the crease band around the finger is as wide as the probe's neighbourhoods and holds
+    # most of the visible dent: its table points are given back to the table, the finger's not
+    scene = zoo.build({s.name: s for s in zoo.scene_zoo_specs()}[name])
+    result = analyze(scene.cloud)
+    scored = zoo.score(result, scene)
+    assert scored["passed"], scored["why"]
+    finger = scene.surface == scene.surfaces.index("indenter")
+    table = result.deformations[0].surface
+    assert not np.any(finger & (result.surface == table))
+    # nearly all the dent's visible points are on the table's surface (before: a fifth of them)
+    dent = scene.labels == 0
+    assert np.mean(result.surface[dent] == table) > 0.9
+    assert abs(result.deformations[0].description.depth - scene.visible_depths[0]) < 0.05 * abs(scene.visible_depths[0])

@@ -263,8 +263,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         return result
 
     def probe(part):
-        """The crease test's curvature per point, its noise curvature, and stages the analysis
-        can go on from (or None): radius balls, not pixel windows, which invalid pixels cut (a
+        """The crease test's curvature per point, its noise curvature, the noise, and stages the
+        analysis can go on from (or None): radius balls, not pixel windows, which invalid pixels cut (a
         crease they see as flat leaves a gap between two faces). A frame is probed on a coarser
         pixel grid (:func:`~curvskel.core.surfaces.probe_step`); an unstructured cloud's stages
         serve its analysis when no crease splits it (the common case)."""
@@ -274,13 +274,13 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             # it reaches no crease level anywhere nothing splits it, and it serves the analysis
             own = _first_stages(part, k, radius, window, rng, scale, None, time.perf_counter())
             if not np.any(own.field.curvature > crease_curvature(own.noise_curvature)):
-                return own.field.curvature, own.noise_curvature, own
+                return own.field.curvature, own.noise_curvature, own.local.noise, own
         if step > 1:
             st = _first_stages(part.decimate(step), k, radius, None, rng, None, None, time.perf_counter())
-            return fine_grid(st.field.curvature, part.shape, step), st.noise_curvature, None
+            return fine_grid(st.field.curvature, part.shape, step), st.noise_curvature, st.local.noise, None
         st = _first_stages(part, k, radius, None, rng, scale if window is None else None, None,
                            time.perf_counter())
-        return st.field.curvature, st.noise_curvature, st if window is None else None
+        return st.field.curvature, st.noise_curvature, st.local.noise, st if window is None else None
 
     def run(part, stages=None):
         return _analyze_cloud(part, t0=time.perf_counter(), stages=stages, **options)

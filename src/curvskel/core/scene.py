@@ -50,8 +50,8 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
         ``run(part, stages=None) -> Analysis`` for a cloud whose valid points are one surface
         (going on from the ``stages`` ``probe`` returned, when it returned some).
     probe : callable
-        ``probe(part) -> (curvature, noise_curvature, stages)``: the crease test's curvature
-        per point, the noise's curvature at its scale, and stages 2-3 of ``part`` that ``run``
+        ``probe(part) -> (curvature, noise_curvature, noise, stages)``: the crease test's curvature
+        per point, the noise's curvature at its scale, the noise (a standard deviation), and stages 2-3 of ``part`` that ``run``
         can go on from (or None).
     min_points : int
         The smallest deformation (pieces with fewer points are outliers).
@@ -102,10 +102,10 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
         if probed is None:
             faces.append((mask, None, "degenerate"))
             continue
-        curvature, noise_curvature, stages = probed
-        parts = split_creases(cloud, mask, curvature, noise_curvature, pieces.graph,
+        curvature, noise_curvature, noise, stages = probed
+        parts = split_creases(cloud, mask, curvature, noise_curvature, pieces.graph, noise=noise,
                               min_size=min_size, min_face=min_points)
-        if len(parts) == 1:
+        if len(parts) == 1 and parts[0] is mask:
             units.append((mask, part, stages))
             continue
         for i, face in enumerate(parts):
