@@ -200,10 +200,11 @@ def test_a_table_cut_in_two_by_an_occluder_is_one_surface():
     assert result.n_deformations == 0
 
 
-@pytest.mark.parametrize("name", ["finger-vertical", "finger-tilted-away"])
+@pytest.mark.parametrize("name", ["finger-vertical", "finger-tilted-away", "finger-tilted-sideways"])
 def test_the_pressing_finger_is_left_out_and_its_dent_measured_on_the_table(name):
     # the crease band around the finger is as wide as the probe's neighbourhoods and holds
-    # most of the visible dent: its table points are given back to the table, the finger's not
+    # most of the visible dent: its table points are given back to the table, the finger's not;
+    # a finger lying across its dent leaves two basins along its edge, one dent (no lobes)
     scene = zoo.build({s.name: s for s in zoo.scene_zoo_specs()}[name])
     result = analyze(scene.cloud)
     scored = zoo.score(result, scene)

@@ -27,6 +27,8 @@ LOBE_PROMINENCE = 0.2
 #: or a dent beside another, covers a good part of their joint footprint;
 #: pieces of an object's top cut apart by missing pixels are small.
 LOBE_MIN_FRACTION = 0.1
+#: The graph is a lattice when this share of a footprint's points have one number of neighbours.
+LATTICE_SHARE = 0.8
 
 
 def split_lobes(footprint: Footprint, points, graph, *, min_points: int,
@@ -70,7 +72,7 @@ def split_lobes(footprint: Footprint, points, graph, *, min_points: int,
     pts = np.asarray(points, dtype=np.float64)
     parts = _basins(np.asarray(footprint.indices, dtype=np.int64), footprint.displacement, graph, pts,
                     footprint.prominence, min_points)
-    if len(parts) == 1:
+    if len(parts) == 1 or not _seen_between(footprint, parts, pts, graph):
         return [footprint]
     depths = [_lobe_depth(footprint, part, pts, graph) for part in parts]
     taus = [max(fraction * abs(d), footprint.edge_floor) for d in depths]
@@ -78,6 +80,36 @@ def split_lobes(footprint: Footprint, points, graph, *, min_points: int,
         claimed = np.full(graph.shape[0], -1, dtype=np.int32)
     parts = _lobe_fringes(parts, taus, footprint.edge_displacement, graph, pts, claimed)
     return [replace(footprint, indices=part, depth=depth) for part, depth in zip(parts, depths, strict=True)]
+
+
+def _seen_between(footprint: Footprint, parts, pts, graph) -> bool:
+    """Whether the pass between each two touching lobes was seen: the highest point of one
+    lobe next to the other (in the smoothed displacement) has as many neighbours as a point
+    inside the surface, not fewer, as one on the surface's edge has. A dent with the finger
+    that presses it lying across it is seen only round the finger, and the lobes the flood
+    finds along the finger's edge meet there, where the dent's bottom is hidden. Only on a
+    lattice (``LATTICE_SHARE`` of the footprint's points with one number of neighbours, a
+    frame's pixel graph): elsewhere the number says nothing about an edge."""
+    foot = np.asarray(footprint.indices, dtype=np.int64)
+    degree = np.diff(graph.indptr)
+    counts = np.bincount(degree[foot])
+    full = int(counts.argmax())  # a lattice's (a frame's 8): the test needs one
+    if counts[full] < LATTICE_SHARE * foot.size:
+        return True
+    v = np.where(np.isfinite(footprint.displacement), footprint.displacement, -np.inf)
+    lobe = np.full(graph.shape[0], -1, dtype=np.int64)
+    for i, p in enumerate(parts):
+        lobe[p] = i
+    rows = np.repeat(np.arange(graph.shape[0]), degree)
+    cross = (lobe[rows] >= 0) & (lobe[graph.indices] >= 0) & (lobe[rows] != lobe[graph.indices])
+    a, b = rows[cross], graph.indices[cross]
+    pairs = np.minimum(lobe[a], lobe[b]) * len(parts) + np.maximum(lobe[a], lobe[b])
+    for pair in np.unique(pairs):
+        at = a[pairs == pair]
+        passing = at[np.argmax(v[at])]
+        if degree[passing] < full:
+            return False
+    return True
 
 
 def _lobe_depth(footprint: Footprint, part, pts, graph) -> float:

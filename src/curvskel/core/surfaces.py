@@ -23,7 +23,10 @@ its own spacing, noise, scale and thresholds:
   by that angle (:func:`fold_curvature`) plus what the noise alone gives at that
   scale (:math:`2\\sigma^2/r^2`). A smooth dent, a cap or a pothole with smooth
   walls turns by less within one neighbourhood, so it stays inside its surface.
-  The crease band itself is a border, on no surface.
+  The crease band is as wide as those neighbourhoods, and around a pressing finger
+  it holds most of the dent: its points that continue the largest face within the
+  noise, and do not stand in front of it, go back to that face; the rest is a
+  border, on no surface (:func:`_reclaim_band`).
 """
 
 from __future__ import annotations
