@@ -41,6 +41,8 @@ class Deformation:
         their profiles, curvature slopes and branches (else None).
     surface : int
         The surface of the scene it lies on (``Analysis.surfaces``).
+    contact : ContactEstimate or None
+        Its contact mechanics, when asked for (:func:`curvskel.contact.with_contact`).
     """
 
     id: int
@@ -49,6 +51,7 @@ class Deformation:
     description: DeformationDescription
     paper: PaperDescription | None = None
     surface: int = 0
+    contact: object | None = None
 
     @property
     def critical_point(self) -> int:
@@ -87,6 +90,8 @@ class Deformation:
         }
         if self.paper is not None:
             out["paper"] = self.paper.to_dict()
+        if self.contact is not None:
+            out["contact"] = self.contact.to_dict()
         return out
 
 

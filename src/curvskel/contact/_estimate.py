@@ -1,0 +1,327 @@
+"""The contact behind one measured deformation: region, area, indentation, indenter, force or modulus."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._pressure import PressureMap, deconvolve_pressure
+from ._profile import ProfileFit, fit_profile
+from ._units import METRES_PER_UNIT, metres_per_unit
+
+__all__ = ["ContactEstimate", "estimate_contact", "FIT_WINDOW", "SHAPE_MISFIT", "MIN_FIT_POINTS"]
+
+#: The fit uses the points within this many footprint semi-major axes of the dent's centre
+#: (the elastic fall-off decays as 1/r: the far field sets the baseline).
+FIT_WINDOW = 2.0
+#: A closed form (sphere, flat punch) describes the dent when its systematic misfit (the residual in
+#: the dent beyond that of the flat ring around it) is at most this fraction of the indentation; else
+#: the indenter is "other". Measured (benchmarks/CONTACT.md): 0-0.03 for the right closed form,
+#: 0.14-0.2 for a cube's edge or a finger laid flat.
+SHAPE_MISFIT = 0.08
+#: The load of an "other" indenter is deconvolved on cells of this many point spacings.
+LOAD_SPACINGS = 2.0
+#: Fewer points than this in the fit window: no contact estimate.
+MIN_FIT_POINTS = 30
+_KNOWN = set(METRES_PER_UNIT) | {"metre", "meter", "metres", "meters", "millimetre", "millimeter",
+                                 "millimetres", "millimeters"}
+#: Uncertainties are reported as one standard deviation.
+_SHAPES = ("sphere", "flat_punch")
+
+
+@dataclass(frozen=True, eq=False)
+class ContactEstimate:
+    """The contact of one deformation, estimated from the measured surface.
+
+    Lengths are in the cloud's units (``units``), forces in newtons,
+    moduli and pressures in pascals; every ``*_error`` is one standard
+    deviation from the fit (the measured noise and misfit), None where it
+    cannot be known.
+
+    Attributes
+    ----------
+    deformation : int
+        The deformation's id.
+    shape : {"sphere", "flat_punch", "other"}
+        The indenter class whose closed form fits the dent best, or "other"
+        (an edge, a corner, a finger) when neither fits within ``SHAPE_MISFIT``.
+    size, size_error : float
+        Sphere radius :math:`R = a^2/\\delta`, punch radius :math:`a`, or for
+        "other" the radius of the disc with the contact's area.
+    indentation, indentation_error : float
+        Approach :math:`\\delta > 0` of the indenter into the surface.
+    contact_radius, contact_radius_error : float
+    contact_area, contact_area_error : float
+        :math:`\\pi a^2` of the closed form; for "other" the cells carrying
+        pressure in the deconvolution.
+    center : (3,) ndarray of float
+        The contact's centre on the reference surface.
+    misfit : dict of str to float
+        Systematic misfit of each closed form, as a fraction of the indentation.
+    n_points : int
+        Points used.
+    force, force_error : float or None
+        Newtons: given, or from the modulus.
+    modulus, modulus_error : float or None
+        Plane-strain :math:`E^*` in Pa: given, or from the force.
+    source : {"modulus", "force", None}
+        Which of the two was given.
+    pressure : PressureMap or None
+        The deconvolved pressure (units of :math:`E^*`; Pa with ``pressure_pa``).
+    fit : ProfileFit or None
+        The closed form chosen (None for "other").
+    units : str
+    """
+
+    deformation: int
+    shape: str
+    size: float
+    size_error: float | None
+    indentation: float
+    indentation_error: float | None
+    contact_radius: float
+    contact_radius_error: float | None
+    contact_area: float
+    contact_area_error: float | None
+    center: NDArray[np.float64]
+    misfit: dict
+    n_points: int
+    units: str
+    force: float | None = None
+    force_error: float | None = None
+    modulus: float | None = None
+    modulus_error: float | None = None
+    source: str | None = None
+    pressure: PressureMap | None = None
+    fit: ProfileFit | None = None
+
+    @property
+    def compliance_load(self) -> float:
+        """Force per unit :math:`E^*` (m²): :math:`\\tfrac43 a\\delta` (Hertz), :math:`2a\\delta` (punch), or the
+        deconvolved load; force = modulus x this."""
+        m = metres_per_unit(self.units)
+        if self.shape == "sphere":
+            return 4.0 / 3.0 * self.contact_radius * self.indentation * m * m
+        if self.shape == "flat_punch":
+            return 2.0 * self.contact_radius * self.indentation * m * m
+        return 0.0 if self.pressure is None else self.pressure.load * m * m
+
+    @property
+    def compliance_load_error(self) -> float | None:
+        """One standard deviation of :attr:`compliance_load` (closed forms; None for "other")."""
+        if self.fit is None:
+            return None
+        c = self.fit.covariance[2:, 2:]
+        g = np.array([self.indentation, self.contact_radius])  # d(a delta)/d(a, delta)
+        rel = float(np.sqrt(max(g @ c @ g, 0.0))) / (self.contact_radius * self.indentation)
+        return rel * self.compliance_load
+
+    def pressure_pa(self) -> NDArray[np.float64] | None:
+        """The pressure map in Pa (needs the modulus)."""
+        if self.pressure is None or self.modulus is None:
+            return None
+        return self.pressure.pressure * self.modulus
+
+    def with_force_or_modulus(self, *, modulus=None, force=None) -> ContactEstimate:
+        """The estimate completed by a modulus (its force) or a force (its modulus)."""
+        load, load_err = self.compliance_load, self.compliance_load_error
+        rel = (load_err / load) if load_err is not None and load > 0 else None
+        if modulus is not None:
+            f = modulus * load
+            return replace(self, modulus=float(modulus), modulus_error=None, force=float(f),
+                           force_error=None if rel is None else float(rel * f), source="modulus")
+        if force is not None:
+            if load <= 0:
+                return replace(self, force=float(force), source="force")
+            e = force / load
+            return replace(self, force=float(force), force_error=None, modulus=float(e),
+                           modulus_error=None if rel is None else float(rel * e), source="force")
+        return self
+
+    def to_dict(self) -> dict:
+        """The ``contact`` block of a deformation in ``analysis.json``."""
+        u = self.units
+
+        def q(value, error, unit):
+            return {"value": value, "error": error, "unit": unit}
+
+        out = {
+            "area": q(self.contact_area, self.contact_area_error, f"{u}^2"),
+            "indentation": q(self.indentation, self.indentation_error, u),
+            "contact_radius": q(self.contact_radius, self.contact_radius_error, u),
+            "indenter": {"shape": self.shape, "size": q(self.size, self.size_error, u),
+                         "size_is": {"sphere": "sphere radius", "flat_punch": "punch radius"}.get(
+                             self.shape, "radius of the disc of the contact's area")},
+            "center": {"value": self.center.tolist(), "unit": u},
+            "misfit": self.misfit,
+            "n_points": self.n_points,
+            "force": q(self.force, self.force_error, "N"),
+            "modulus": q(self.modulus, self.modulus_error, "Pa"),
+            "given": self.source,
+            "model": "rigid frictionless indenter on an elastic half-space, small strain",
+        }
+        if self.pressure is not None:
+            p = self.pressure
+            out["pressure"] = {"grid_spacing": p.spacing, "unit": u, "load_per_modulus": p.load,
+                               "peak": None if self.modulus is None else float(p.pressure.max() * self.modulus),
+                               "peak_unit": "Pa", "residual_rms": p.residual_rms}
+        return out
+
+    def summary(self) -> dict:
+        """Flat, JSON-ready: the ``sequence.csv`` columns (cloud units) and the lengths in metres the
+        stiffness fit over a sequence needs."""
+        m = metres_per_unit(self.units) if self.units.strip().lower() in _KNOWN else None
+        out = self.row()
+        out["shape"] = self.shape
+        if m is not None:
+            out.update({"indentation_m": self.indentation * m, "contact_radius_m": self.contact_radius * m,
+                        "size_m": self.size * m,
+                        "size_error_m": None if self.size_error is None else self.size_error * m,
+                        "load_per_modulus": self.compliance_load})
+        return out
+
+    def row(self) -> dict:
+        """Flat columns for ``sequence.csv``."""
+        return {"contact_shape": self.shape, "contact_area": self.contact_area,
+                "contact_area_error": self.contact_area_error, "indentation": self.indentation,
+                "indentation_error": self.indentation_error, "indenter_size": self.size,
+                "indenter_size_error": self.size_error, "force": self.force, "force_error": self.force_error,
+                "modulus": self.modulus, "modulus_error": self.modulus_error}
+
+
+def _misfit(fit: ProfileFit, uv, w, window: float) -> float:
+    """Systematic misfit of a fit as a fraction of its indentation: the residual in the dent beyond the
+    residual on the outer ring of the window (the noise, measured on the same points)."""
+    if not fit.indentation > 0:
+        return float("inf")
+    model = fit.predict(uv)
+    base = fit.baseline[0] + fit.baseline[1] * uv[:, 0] + fit.baseline[2] * uv[:, 1]
+    res2 = (w - model) ** 2
+    inner = (model - base) >= 0.25 * fit.indentation
+    outer = np.linalg.norm(uv - fit.center, axis=1) >= 0.8 * window
+    if inner.sum() < 3 or outer.sum() < 3:
+        return float("inf")
+    return float(np.sqrt(max(res2[inner].mean() - res2[outer].mean(), 0.0)) / fit.indentation)
+
+
+def _window_points(analysis, deformation):
+    """In-plane coordinates, displacement into the surface and the points' indices around one dent."""
+    cloud = analysis.cloud
+    pts = cloud.points
+    region = deformation.region
+    plane = region.plane
+    idx = region.indices
+    ok = cloud.valid.copy() if cloud.valid is not None else np.ones(len(pts), dtype=bool)
+    if analysis.surface is not None:
+        ok &= analysis.surface == deformation.surface
+    # the other deformations are not this one's fall-off
+    ok &= (analysis.region == -1) | (analysis.region == deformation.id)
+    cand = np.flatnonzero(ok)
+    if analysis.displacement is not None:
+        w_all = region.sign * analysis.displacement[cand]
+    else:
+        w_all = region.sign * plane.height(pts[cand])
+    uv = plane.project(pts[cand])
+    ruv = plane.project(pts[idx])
+    rw = w_all[np.searchsorted(cand, idx)] if np.isin(idx, cand).all() else region.sign * plane.height(pts[idx])
+    return cand, uv, w_all, ruv, rw
+
+
+def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> ContactEstimate | None:
+    """The contact of one deformation of an :class:`~curvskel.Analysis` (None: too few points).
+
+    Parameters
+    ----------
+    analysis : Analysis
+    deformation : Deformation
+        One of ``analysis.deformations``.
+    modulus : float, optional
+        Plane-strain modulus :math:`E^*` (Pa): the force follows.
+    force : float, optional
+        The force (N) pressing this contact: the modulus follows.
+
+    Returns
+    -------
+    ContactEstimate or None
+
+    Notes
+    -----
+    The displacement into the surface :math:`w` (the deformation's sign
+    times its height over the local reference, or the displacement from a
+    reference scan) is fitted around the dent, within ``FIT_WINDOW``
+    footprint semi-axes, by the Hertz and flat-punch profiles
+    (:mod:`curvskel.contact._profile`); the one with the smaller residual is
+    kept if its misfit beyond the noise is within ``SHAPE_MISFIT`` of the
+    indentation. Its contact radius :math:`a` and indentation
+    :math:`\\delta` give the area :math:`\\pi a^2`, the sphere radius
+    :math:`a^2/\\delta` and the force :math:`\\tfrac43E^*a\\delta`
+    (:math:`=\\tfrac43E^*R^{1/2}\\delta^{3/2}`) or :math:`2E^*a\\delta`. The
+    pressure is deconvolved (:mod:`curvskel.contact._pressure`); for an
+    indenter of another shape it gives the contact area (the cells under
+    pressure) and the force (:math:`E^*` times its load).
+    """
+    units = analysis.cloud.units
+    d = deformation.description
+    cand, uv, w, ruv, rw = _window_points(analysis, deformation)
+    fin = np.isfinite(w)
+    uv, w, cand = uv[fin], w[fin], cand[fin]
+    rf = np.isfinite(rw)
+    ruv, rw = ruv[rf], rw[rf]
+    if rw.size < 3:
+        return None
+    # start: the centroid of the deepest part, its depth, the radius of its half-depth area
+    depth0 = float(np.percentile(rw, 98))
+    if not depth0 > 0:
+        return None
+    deep = rw >= 0.5 * depth0
+    centre0 = ruv[deep].mean(axis=0)
+    area_per_point = d.area / max(deformation.region.indices.size, 1)
+    half_radius = float(np.sqrt(max(deep.sum(), 1) * area_per_point / np.pi))
+    window = FIT_WINDOW * max(float(d.axes[0]), half_radius)
+    near = np.linalg.norm(uv - centre0, axis=1) <= window
+    if near.sum() < MIN_FIT_POINTS:
+        return None
+    fuv, fw = uv[near], w[near]
+    noise = float(deformation.region.noise) if np.isfinite(deformation.region.noise) else 0.0
+    fits = {s: fit_profile(fuv, fw, s, center=centre0, indentation=depth0, half_depth_radius=half_radius)
+            for s in _SHAPES}
+    misfit = {s: _misfit(f, fuv, fw, window) for s, f in fits.items()}
+    best = min(_SHAPES, key=lambda s: fits[s].rms)
+    fit = fits[best]
+    good = fit.converged and fit.indentation > 0 and misfit[best] <= SHAPE_MISFIT
+    spacing = float(np.sqrt(area_per_point))
+    at = {"center": fit.center if good else centre0, "window": window,
+          "indentation": fit.indentation if good else depth0}
+    pressure = deconvolve_pressure(fuv, fw, spacing=spacing, **at)
+    plane = deformation.region.plane
+    if good:
+        a, delta = fit.contact_radius, fit.indentation
+        cov = fit.covariance
+        a_err, d_err = fit.radius_error, fit.indentation_error
+        area, area_err = np.pi * a * a, 2.0 * np.pi * a * a_err
+        if best == "sphere":
+            size = a * a / delta
+            g = np.array([2.0 * a / delta, -a * a / delta**2])
+            size_err = float(np.sqrt(max(g @ cov[2:, 2:] @ g, 0.0)))
+        else:
+            size, size_err = a, a_err
+        centre = plane.origin + fit.center @ plane.axes
+        est = ContactEstimate(deformation.id, best, float(size), size_err, float(delta), d_err, float(a), a_err,
+                              float(area), float(area_err), centre, misfit, int(near.sum()), units,
+                              pressure=pressure, fit=fit)
+    else:
+        area = pressure.contact_area
+        # the load from a coarser grid: more points per cell, less of the noise's positive bias
+        pressure = replace(pressure, load=deconvolve_pressure(fuv, fw, spacing=LOAD_SPACINGS * spacing, **at).load)
+        # the indentation: the deepest displacement of the surface, net of the fitted baseline
+        delta = float(np.percentile(fw, 99.5) - np.median(fw[np.linalg.norm(fuv - centre0, axis=1) > 0.9 * window]))
+        a = float(np.sqrt(area / np.pi))
+        centre = plane.origin + centre0 @ plane.axes
+        est = ContactEstimate(deformation.id, "other", a, None, delta, noise if noise > 0 else None, a, None,
+                              float(area), None, centre, misfit, int(near.sum()), units, pressure=pressure)
+    if modulus is not None or force is not None:
+        metres_per_unit(units)  # forces need lengths in metres
+        est = est.with_force_or_modulus(modulus=modulus, force=force)
+    return est
