@@ -13,6 +13,7 @@ from pathlib import Path
 
 import click
 
+from ._cli_contact import _contact_options
 from ._cli_options import (
     EXIT_INTERRUPTED,
     EXIT_USAGE,
@@ -57,12 +58,13 @@ def _run(cloud, out, as_json, options, quiet, *, with_report=False, las=None, no
         progress.set(f"analysing {cloud.n_valid:,} points")
         t0 = time.perf_counter()
         with _enough_memory(cloud.n_valid):
+            contact = options.pop("contact", None)  # --modulus / --force: completes the analysis
             if nominal is not None:  # --reference REF [--align] [--init FILE]
                 from .nominal import analyze_against
-
                 result = analyze_against(cloud, **nominal, **options)
             else:
                 result = analyze(cloud, **options)
+            result = result if contact is None else contact(result)
         log.info("analysed %s points in %.2f s", f"{cloud.n_valid:,}", time.perf_counter() - t0)
         written = []
         if out is not None:
@@ -113,6 +115,7 @@ def _stage_report(folder: Path) -> Path | None:
 @_camera_options
 @_analysis_options
 @_tile_options
+@_contact_options
 def analyze(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy, depth_scale, max_depth, max_points,
             as_json, quiet, with_report, las, reference, align, init, distance, registration_error,
             reference_radius, **options):
@@ -122,7 +125,6 @@ def analyze(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy, depth_s
     With --tile SIZE, a survey tile by tile (on Dask with --workers / --scheduler).
     """
     from .io import read_cloud
-
     intr = _depth_intrinsics(intrinsics, fx, fy, cx, cy)
     nominal = _nominal(reference, align, init, units, max_points, distance, registration_error)
     if nominal is not None and reference_radius is not None:
@@ -145,7 +147,6 @@ def analyze(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy, depth_s
 def _check_out(out, inputs) -> None:
     """Refuse an --out whose result would replace one of the inputs."""
     from .io._atomic import replaced_inputs
-
     clash = replaced_inputs(out, inputs) if out is not None else None
     if clash:
         _fail(f"--out {str(out)!r} would replace the input {clash[0]!r} (a new result replaces the "
@@ -188,6 +189,7 @@ def _check_out(out, inputs) -> None:
                    "on the first frames, is used (organized frames); recorded in sequence.json.")
 @_camera_options
 @_analysis_options
+@_contact_options
 def sequence(source, out, topic, info_topic, start, end, every, reference, per_frame_scale, no_frames, ply, resume,
              units, fmt, as_json, quiet, with_report, workers, scheduler, budget_ms, decimate, intrinsics, fx, fy,
              cx, cy, depth_scale, max_depth, max_points, **options):
@@ -585,13 +587,11 @@ def _main(argv, CurvskelError) -> int:
 
 def _one_line(message) -> str:
     from .io._common import one_line
-
     return one_line(message)
 
 
 def console() -> None:  # pragma: no cover - the installed script
     from ._startup import freeze_imports
-
     freeze_imports(sys.argv[1:])
     sys.exit(main())
 

@@ -170,16 +170,17 @@ class ContactEstimate:
         return out
 
     def summary(self) -> dict:
-        """Flat, JSON-ready: the ``sequence.csv`` columns (cloud units) and the lengths in metres the
-        stiffness fit over a sequence needs."""
-        m = metres_per_unit(self.units) if self.units.strip().lower() in _KNOWN else None
+        """Flat, JSON-ready: the ``sequence.csv`` columns (cloud units) and, under ``fit``, the lengths in
+        metres the stiffness fit over a sequence needs (None in unknown units)."""
         out = self.row()
-        out["shape"] = self.shape
-        if m is not None:
-            out.update({"indentation_m": self.indentation * m, "contact_radius_m": self.contact_radius * m,
-                        "size_m": self.size * m,
-                        "size_error_m": None if self.size_error is None else self.size_error * m,
-                        "load_per_modulus": self.compliance_load})
+        if self.units.strip().lower() in _KNOWN:
+            m = metres_per_unit(self.units)
+            out["fit"] = {"shape": self.shape, "indentation_m": self.indentation * m,
+                          "contact_radius_m": self.contact_radius * m, "size_m": self.size * m,
+                          "size_error_m": None if self.size_error is None else self.size_error * m,
+                          "load_per_modulus": self.compliance_load}
+        else:
+            out["fit"] = None
         return out
 
     def row(self) -> dict:

@@ -335,7 +335,8 @@ def write_into(out, name: str, text: str) -> Path:
 #: The length dimension of sequence.csv's columns (1 length, 2 area, 3 volume).
 SEQUENCE_CSV_UNITS = {"depth": 1, "area": 2, "volume": 3, "mean_path_length": 1, "centroid_x": 1,
                       "centroid_y": 1, "centroid_z": 1, "displacement_min": 1, "displacement_max": 1,
-                      "displacement_rms": 1}
+                      "displacement_rms": 1, "contact_area": 2, "contact_area_error": 2, "indentation": 1,
+                      "indentation_error": 1, "indenter_size": 1, "indenter_size_error": 1}
 #: Integer columns of sequence.csv that are empty on rows of frames without a
 #: deformation: read them with ``pandas.read_csv(..., dtype=SEQUENCE_CSV_DTYPES)``
 #: (also in sequence.json as ``csv_dtypes``) to keep them integers.
@@ -344,7 +345,8 @@ SEQUENCE_CSV_DTYPES = {"frame": "Int64", "n_deformations": "Int64", "n_boundary_
 
 
 def sequence_csv_headers(units: str) -> dict[str, str]:
-    return {**unit_headers(SEQUENCE_CSV_UNITS, units), "stamp": "stamp_s"}
+    return {**unit_headers(SEQUENCE_CSV_UNITS, units), "stamp": "stamp_s", "force": "force_n",
+            "force_error": "force_error_n", "modulus": "modulus_pa", "modulus_error": "modulus_error_pa"}
 
 
 def write_sequence_results(sequence, out_dir) -> list[Path]:

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from .._validation import check_positive_int
 from .._version import __version__
 from ..cloud import PointCloud
+from ..contact._sequence import check_forces, frame_contact, sequence_stiffness
 from ..core.pipeline import Analysis, analyze, reference_surface
 from ..core.scale import ScaleChoice, choose_radius, choose_window
 from ..errors import CloudFormatError
@@ -153,6 +154,8 @@ class SequenceAnalysis:
         The per-frame results, when ``keep_analyses`` was set (else empty).
     skipped : list of SkippedFrame
         Frames that could not be read, with ``skip_unreadable`` (else empty).
+    contact : dict or None
+        With ``contact``: the model, each frame's force and the stiffness fit (:mod:`curvskel.contact`).
     """
 
     frames: list[FrameSummary]
@@ -164,6 +167,7 @@ class SequenceAnalysis:
     interrupted: bool = False
     analyses: list[Analysis] = field(default_factory=list)
     skipped: list[SkippedFrame] = field(default_factory=list)
+    contact: dict | None = None
 
     def series(self, name: str) -> NDArray[np.float64]:
         """A per-frame series: ``n_deformations``, ``n_boundary``, ``max_depth`` or ``total_area``."""
@@ -188,7 +192,7 @@ class SequenceAnalysis:
                  "displacement": f.displacement, "deformations": f.deformations}
                 for f in self.frames
             ],
-        }
+        } | ({} if self.contact is None else {"contact": self.contact})
 
     def rows(self) -> list[dict]:
         """Tidy rows, one per frame and deformation (a frame without one gets one empty row)."""
@@ -206,6 +210,7 @@ class SequenceAnalysis:
                             "mean_path_length", "length_cv", "homogeneous"):
                     row[key] = d[key]
                 row["centroid_x"], row["centroid_y"], row["centroid_z"] = d["centroid"]
+                row.update({k: v for k, v in (d.get("contact") or {}).items() if k != "fit"})
                 out.append(row)
         return out
 
@@ -216,7 +221,7 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
                      completed: dict | None = None,
                      rng: int = 0, decimate: int = 1, intrinsics=None, depth_scale: float | None = None,
                      max_depth: float | None = None, client=None, budget_ms: float | None = None,
-                     **options) -> SequenceAnalysis:
+                     contact=None, **options) -> SequenceAnalysis:
     """Analyse every frame of a sequence with the same parameters and follow the deformations.
 
     Parameters
@@ -280,6 +285,9 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
         here (a bag stays open in one place) and sent to the workers; results
         come back, and ``on_frame`` and the tracking run here, in frame
         order, so the result is the serial run's.
+    contact : curvskel.contact.ContactModel, optional
+        Estimate every deformation's contact (:func:`~curvskel.contact.with_contact`) with the
+        model's modulus or each frame's force, and fit the stiffness over the frames.
     **options
         Passed to :func:`~curvskel.analyze` for every frame (``k``, ``radius``,
         ``window``, thresholds ...).
@@ -302,6 +310,7 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
     (:func:`~curvskel.sequence.tracking.onset_boundary_growth`).
     """
     source = _frame_source(frames, intrinsics=intrinsics, depth_scale=depth_scale, max_depth=max_depth)
+    check_forces(contact, source)
     budget = None
     if budget_ms is not None:
         decimate, budget = _within_budget(source, budget_ms, decimate, reference, per_frame_scale, rng, options)
@@ -313,7 +322,7 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
         first = analyze(ref_cloud, rng=rng, **per_frame)
         nb_opts = {key: shared[key] for key in ("k", "radius", "window") if shared.get(key) is not None}
         surface = reference_surface(ref_cloud, direction=first.plane.normal, rng=rng, **nb_opts)
-    run = _Run(source, dict(completed or {}), skip_unreadable, on_frame, on_skip, keep_analyses)
+    run = _Run(source, dict(completed or {}), skip_unreadable, on_frame, on_skip, keep_analyses, contact)
     results = run.results(loader, client, surface, per_frame, rng)
     try:
         for i in range(len(source)):
@@ -345,7 +354,7 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
         parameters["budget"] = budget
     return SequenceAnalysis(run.summaries, parameters, onset, peak, release,
                             run.tracker.tracks if run.tracker else {}, run.interrupted, run.analyses,
-                            run.skipped)
+                            run.skipped, sequence_stiffness(run.summaries, contact))
 
 
 # -- the steps of analyze_sequence --------------------------------------------------------
@@ -443,8 +452,8 @@ def _frame_options(options, ref_cloud, loader: _Loader, per_frame_scale, rng):
 class _Run:
     """The frames of one sequence run in order: summaries, tracks, skipped frames."""
 
-    def __init__(self, source, completed, skip_unreadable, on_frame, on_skip, keep_analyses):
-        self.labels = list(source.labels)
+    def __init__(self, source, completed, skip_unreadable, on_frame, on_skip, keep_analyses, contact=None):
+        self.labels, self.contact = list(source.labels), contact
         self.n_frames = len(source)
         self.completed, self.skip_unreadable = completed, skip_unreadable
         self.on_frame, self.on_skip, self.keep_analyses = on_frame, on_skip, keep_analyses
@@ -506,6 +515,8 @@ class _Run:
             self.skipped.append(skip)
             return
         reach = float(result.parameters["neighborhood"]["reach"])
+        if self.contact is not None:
+            result = frame_contact(result, self.contact, i, (cloud.acquisition or {}).get("stamp"))
         defs = _summaries(result)
         self._track(i, reach, defs)
         summary = _frame_summary(i, self.labels[i], result, cloud, defs, reach)

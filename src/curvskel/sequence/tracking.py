@@ -42,7 +42,7 @@ def _summaries(result) -> list[dict]:
             "semi_major": float(s.axes[0]),
             "mean_path_length": float(s.path_lengths.mean()) if s.path_lengths.size else 0.0,
             "length_cv": s.length_cv, "homogeneous": s.homogeneous,
-        })
+        } | ({} if d.contact is None else {"contact": d.contact.summary()}))
     return out
 
 

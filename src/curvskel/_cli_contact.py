@@ -1,0 +1,88 @@
+"""``--modulus``, ``--youngs``/``--poisson`` and ``--force``: contact mechanics from the command line
+(click only; :mod:`curvskel.contact` does the work, imported when asked for).
+
+The options are gathered by their callbacks into one value, ``contact``, passed on with the
+analysis options: a callable that completes an analysis (``analyze``) or a
+:class:`~curvskel.contact.ContactModel` (``sequence``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import click
+
+__all__ = ["_contact_options"]
+
+_NAMES = ("modulus", "youngs", "poisson", "force")
+
+
+class _Completer:
+    """``analyze``'s contact: the analysis completed by :func:`curvskel.contact.with_contact`."""
+
+    def __init__(self, modulus, force):
+        self.modulus, self.force = modulus, force
+
+    def __call__(self, result):
+        from .contact import with_contact
+
+        return with_contact(result, modulus=self.modulus, force=self.force)
+
+    def __repr__(self) -> str:
+        return f"contact(modulus={self.modulus!r}, force={self.force!r})"
+
+
+def _build(ctx, raw: dict):
+    """The ``contact`` value from the four options (None without any)."""
+    from .contact import ContactModel, plane_strain_modulus, read_forces
+
+    try:
+        modulus = plane_strain_modulus(raw["modulus"], raw["youngs"], raw["poisson"])
+    except ValueError as exc:
+        raise click.UsageError(str(exc).replace("`modulus`", "--modulus").replace("`youngs`", "--youngs")
+                               .replace("`poisson`", "--poisson"), ctx) from None
+    force = raw["force"]
+    if modulus is None and force is None:
+        return None
+    if modulus is not None and force is not None:
+        raise click.UsageError("give --modulus (or --youngs and --poisson), which gives the force, or --force, "
+                               "which gives the modulus, not both", ctx)
+    if ctx.command.name == "analyze":
+        if force is not None:
+            try:
+                force = float(force)
+            except ValueError:
+                raise click.UsageError(f"--force for one cloud is the force in newtons (a number); got {force!r} "
+                                       "(a force file goes with 'curvskel sequence')", ctx) from None
+            if not math.isfinite(force) or force < 0:
+                raise click.UsageError(f"--force must be a finite number of newtons >= 0; got {force!r}", ctx)
+        return _Completer(modulus, force)
+    return ContactModel(modulus=modulus, forces=None if force is None else read_forces(force))
+
+
+def _gather(ctx, param, value):
+    raw = ctx.meta.setdefault("curvskel_contact", {})
+    raw[param.name] = value
+    if len(raw) == len(_NAMES):  # the last of the four: every value is known
+        ctx.params["contact"] = _build(ctx, raw)
+    return value
+
+
+def _contact_options(f):
+    """The contact options of ``analyze`` (--force NEWTONS) and ``sequence`` (--force FILE)."""
+    opts = [
+        click.option("--modulus", type=float, default=None, expose_value=False, callback=_gather,
+                     help="Contact mechanics: the plane-strain modulus E* = E/(1-nu^2) of the pressed object, "
+                          "in Pa; each deformation's contact then gets its force and pressure."),
+        click.option("--youngs", type=float, default=None, expose_value=False, callback=_gather,
+                     help="Contact mechanics: Young's modulus E (Pa), with --poisson, instead of --modulus."),
+        click.option("--poisson", type=float, default=None, expose_value=False, callback=_gather,
+                     help="Poisson's ratio nu in (-1, 0.5], with --youngs."),
+        click.option("--force", default=None, expose_value=False, callback=_gather,
+                     help="Contact mechanics: the force pressing the surface, which gives its modulus E*: "
+                          "newtons (analyze), or a CSV of frame,force or stamp,force in newtons (sequence, "
+                          "which then fits the force-indentation curve and E* with its confidence interval)."),
+    ]
+    for opt in reversed(opts):
+        f = opt(f)
+    return f
