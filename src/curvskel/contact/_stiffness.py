@@ -118,7 +118,7 @@ class StiffnessFit:
     shape : str
         The indenter class seen in most frames.
     modulus : float
-        :math:`E^*` (Pa), least squares of :math:`F_k = E^* C_k`.
+        :math:`E^*` (Pa), the mean of the frames' :math:`F_k / C_k`.
     modulus_interval : (float, float)
         Its ``CONFIDENCE`` interval (Student's t on the residuals, and the
         indenter size's own uncertainty).
@@ -179,7 +179,9 @@ def fit_stiffness(points: list[dict]) -> StiffnessFit:
     the frames) and each frame's compliance is
     :math:`C_k = \\tfrac43 R^{1/2}\\delta_k^{3/2}` (Hertz) or
     :math:`2a\\delta_k`; for another shape the deconvolved load
-    :math:`C_k = \\sum p h^2/E^*`. Then :math:`E^* = \\sum C_kF_k/\\sum C_k^2`.
+    :math:`C_k = \\sum p h^2/E^*`. Then :math:`E^*` is the mean of the frames'
+    :math:`F_k/C_k` (errors relative to the force, as a load cell's and the indentation's are),
+    its interval Student's t on their spread, widened by the pooled size's uncertainty.
     """
     pts = [p for p in points if p.get("force") is not None and p["force"] > 0 and p["indentation_m"] > 0]
     if len(pts) < 2:
@@ -209,11 +211,11 @@ def fit_stiffness(points: list[dict]) -> StiffnessFit:
         c = 2.0 * size * delta
     else:
         c = np.array([p["load_per_modulus"] for p in pts])
-    modulus = float(np.sum(c * force) / np.sum(c * c))
+    # relative errors (a force sensor's, the indentation's): each frame's F/C weighs the same
+    each = force / c
+    modulus = float(each.mean())
     n = len(pts)
-    resid = force - modulus * c
-    s2 = float(np.sum(resid**2) / max(n - 1, 1))
-    rel = np.sqrt(s2 / np.sum(c * c)) / modulus if modulus > 0 else np.inf
+    rel = float(each.std(ddof=1)) / np.sqrt(n) / modulus if modulus > 0 else np.inf
     t = float(stats.t.ppf(0.5 + CONFIDENCE / 2, max(n - 1, 1)))
     half = modulus * t * float(np.sqrt(rel**2 + size_rel**2))
     lx, ly = np.log(delta), np.log(force)
