@@ -292,3 +292,34 @@ def test_cli_sequence_reports_the_stiffness(tmp_path):
     assert {"contact_area_m2", "indentation_m", "force_n", "modulus_pa"} <= set(header)
     frame = json.loads((out / "frames" / f"{fit['frames'][-1]:04d}" / "analysis.json").read_text())
     assert frame["deformations"][0]["contact"]["given"] == "force"
+
+
+def test_closed_form_pressure_maps_carry_their_load():
+    from curvskel.contact._pressure import closed_form_pressure
+    from curvskel.simulate import hertz_pressure
+
+    a, depth = 0.01, 0.005  # Hertz: R = a^2 / delta = 2 cm
+    pm = closed_form_pressure("sphere", (0.0, 0.0), a, depth, window=0.03, spacing=0.0005)
+    assert pm.load == pytest.approx(4.0 / 3.0 * a * depth)
+    assert pm.pressure.sum() * pm.spacing**2 == pytest.approx(pm.load)
+    centre = pm.pressure.shape[0] // 2
+    # p0 = 2 E* a / (pi R), the simulator's hertz_pressure at r = 0 (E* = 1)
+    assert pm.pressure[centre, centre] == pytest.approx(float(hertz_pressure(0.0, 0.02, depth, modulus=1.0)),
+                                                        rel=0.02)
+    punch = closed_form_pressure("flat_punch", (0.0, 0.0), a, depth, window=0.03, spacing=0.0005)
+    assert punch.load == pytest.approx(2 * a * depth) and punch.contact_area == pytest.approx(np.pi * a * a, rel=0.05)
+
+
+def test_weak_evidence_widens_the_errors_to_cover_both_closed_forms(monkeypatch):
+    from curvskel.contact import _estimate
+
+    pts = _grid_sheet(lambda r: hertz_displacement(r, 0.02, 0.004), noise=0.0002)
+    res = curvskel.analyze(pts)
+    clear = with_contact(res).deformations[0].contact
+    assert clear.evidence > _estimate.SHAPE_EVIDENCE and clear.load_spread == 0.0
+    # the same data, as if the two closed forms fitted alike: the errors span both
+    monkeypatch.setattr(_estimate, "SHAPE_EVIDENCE", np.inf)
+    weak = with_contact(res).deformations[0].contact
+    assert weak.shape == "sphere" and weak.contact_area == pytest.approx(clear.contact_area)  # only errors widen
+    assert weak.contact_area_error > 5 * clear.contact_area_error
+    assert weak.load_spread > 0 and weak.compliance_load_error >= weak.load_spread

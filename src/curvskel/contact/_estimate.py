@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ._pressure import PressureMap, deconvolve_pressure
+from ._pressure import PressureMap, closed_form_pressure, deconvolve_pressure
 from ._profile import ProfileFit, fit_profile
 from ._units import METRES_PER_UNIT, metres_per_unit
 
@@ -21,8 +21,13 @@ FIT_WINDOW = 2.0
 #: the indenter is "other". Measured (benchmarks/CONTACT.md): 0-0.03 for the right closed form,
 #: 0.14-0.2 for a cube's edge or a finger laid flat.
 SHAPE_MISFIT = 0.08
-#: The load of an "other" indenter is deconvolved on cells of this many point spacings.
+#: Below this 2 ln likelihood ratio (about 3 sigma) the fit cannot tell a sphere from a flat punch.
+SHAPE_EVIDENCE = 9.0
+#: The load of an "other" indenter is deconvolved from the fall-off on cells of this many point
+#: spacings, with the pressure where the surface moved by at least this fraction of the indentation
+#: (a Hertz contact's rim moves by 1/2 of it, a punch's by all of it).
 LOAD_SPACINGS = 2.0
+LOAD_CANDIDATE_FRACTION = 0.5
 #: Fewer points than this in the fit window: no contact estimate.
 MIN_FIT_POINTS = 30
 _KNOWN = set(METRES_PER_UNIT) | {"metre", "meter", "metres", "meters", "millimetre", "millimeter",
@@ -69,10 +74,18 @@ class ContactEstimate:
     source : {"modulus", "force", None}
         Which of the two was given.
     pressure : PressureMap or None
-        The deconvolved pressure (units of :math:`E^*`; Pa with ``pressure_pa``).
+        The pressure (units of :math:`E^*`; Pa with ``pressure_pa``): the closed form's, or for
+        "other" the deconvolved one.
     fit : ProfileFit or None
         The closed form chosen (None for "other").
     units : str
+    evidence : float or None
+        :math:`2\\ln` of the likelihood ratio of the chosen closed form against the other one
+        (:math:`\\Delta RSS / s^2`); below ``SHAPE_EVIDENCE`` the data cannot tell a sphere from
+        a punch, and the area's and force's errors are widened to cover both.
+    load_spread : float
+        Half the difference of the two closed forms' compliance loads (m²) when the evidence
+        is weak, else 0: added to :attr:`compliance_load_error`.
     """
 
     deformation: int
@@ -96,6 +109,8 @@ class ContactEstimate:
     source: str | None = None
     pressure: PressureMap | None = None
     fit: ProfileFit | None = None
+    evidence: float | None = None
+    load_spread: float = 0.0
 
     @property
     def compliance_load(self) -> float:
@@ -116,7 +131,7 @@ class ContactEstimate:
         c = self.fit.covariance[2:, 2:]
         g = np.array([self.indentation, self.contact_radius])  # d(a delta)/d(a, delta)
         rel = float(np.sqrt(max(g @ c @ g, 0.0))) / (self.contact_radius * self.indentation)
-        return rel * self.compliance_load
+        return float(np.hypot(rel * self.compliance_load, self.load_spread))
 
     def pressure_pa(self) -> NDArray[np.float64] | None:
         """The pressure map in Pa (needs the modulus)."""
@@ -156,6 +171,7 @@ class ContactEstimate:
                              self.shape, "radius of the disc of the contact's area")},
             "center": {"value": self.center.tolist(), "unit": u},
             "misfit": self.misfit,
+            "shape_evidence": self.evidence,
             "n_points": self.n_points,
             "force": q(self.force, self.force_error, "N"),
             "modulus": q(self.modulus, self.modulus_error, "Pa"),
@@ -190,6 +206,12 @@ class ContactEstimate:
                 "indentation_error": self.indentation_error, "indenter_size": self.size,
                 "indenter_size_error": self.size_error, "force": self.force, "force_error": self.force_error,
                 "modulus": self.modulus, "modulus_error": self.modulus_error}
+
+
+def _edge_length(mask) -> int:
+    """Cell edges between ``mask`` and the rest (the perimeter in cells)."""
+    m = np.pad(np.asarray(mask, dtype=bool), 1)
+    return int(np.count_nonzero(m[1:] != m[:-1]) + np.count_nonzero(m[:, 1:] != m[:, :-1]))
 
 
 def _misfit(fit: ProfileFit, uv, w, window: float) -> float:
@@ -292,13 +314,16 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
     best = min(_SHAPES, key=lambda s: fits[s].rms)
     fit = fits[best]
     good = fit.converged and fit.indentation > 0 and misfit[best] <= SHAPE_MISFIT
+    runner = fits["flat_punch" if best == "sphere" else "sphere"]
+    evidence = float(fit.n_points * (runner.rms**2 - fit.rms**2) / max(fit.rms**2, 1e-300))
     spacing = float(np.sqrt(area_per_point))
     at = {"center": fit.center if good else centre0, "window": window,
           "indentation": fit.indentation if good else depth0}
-    pressure = deconvolve_pressure(fuv, fw, spacing=spacing, **at)
     plane = deformation.region.plane
     if good:
         a, delta = fit.contact_radius, fit.indentation
+        # the closed form's own pressure: its force is the fit's, and no deconvolution noise
+        pressure = closed_form_pressure(best, fit.center, a, delta, window=window, spacing=spacing)
         cov = fit.covariance
         a_err, d_err = fit.radius_error, fit.indentation_error
         area, area_err = np.pi * a * a, 2.0 * np.pi * a * a_err
@@ -309,19 +334,34 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
         else:
             size, size_err = a, a_err
         centre = plane.origin + fit.center @ plane.axes
+        spread = 0.0
+        if evidence < SHAPE_EVIDENCE and runner.indentation > 0:  # a sphere or a punch: cover both
+            area_err = float(np.hypot(area_err, abs(area - np.pi * runner.contact_radius**2) / 2.0))
+            m2 = metres_per_unit(units) ** 2 if units.strip().lower() in _KNOWN else 1.0
+            k = {"sphere": 4.0 / 3.0, "flat_punch": 2.0}
+            spread = abs(k[best] * a * delta - k[runner.shape] * runner.contact_radius * runner.indentation) \
+                * m2 / 2.0
         est = ContactEstimate(deformation.id, best, float(size), size_err, float(delta), d_err, float(a), a_err,
                               float(area), float(area_err), centre, misfit, int(near.sum()), units,
-                              pressure=pressure, fit=fit)
+                              pressure=pressure, fit=fit, evidence=evidence, load_spread=spread)
     else:
+        pressure = deconvolve_pressure(fuv, fw, spacing=spacing, **at)
         area = pressure.contact_area
-        # the load from a coarser grid: more points per cell, less of the noise's positive bias
-        pressure = replace(pressure, load=deconvolve_pressure(fuv, fw, spacing=LOAD_SPACINGS * spacing, **at).load)
+        # the load from the fall-off alone, on coarser cells: what the noise inside the contact and the
+        # positivity bias it brings do not touch (the far field sets the load)
+        load = deconvolve_pressure(fuv, fw, spacing=LOAD_SPACINGS * spacing, fall_off_only=True,
+                                   candidate_fraction=LOAD_CANDIDATE_FRACTION, **at).load
+        pressure = replace(pressure, load=load)
+        # the contact's edge is known to half a cell: its perimeter times half a cell
+        area_err = _edge_length(pressure.contact) * pressure.spacing**2 / 2.0
         # the indentation: the deepest displacement of the surface, net of the fitted baseline
         delta = float(np.percentile(fw, 99.5) - np.median(fw[np.linalg.norm(fuv - centre0, axis=1) > 0.9 * window]))
         a = float(np.sqrt(area / np.pi))
         centre = plane.origin + centre0 @ plane.axes
-        est = ContactEstimate(deformation.id, "other", a, None, delta, noise if noise > 0 else None, a, None,
-                              float(area), None, centre, misfit, int(near.sum()), units, pressure=pressure)
+        a_err = area_err / (2.0 * np.pi * a) if a > 0 else None
+        est = ContactEstimate(deformation.id, "other", a, a_err, delta, noise if noise > 0 else None, a, a_err,
+                              float(area), float(area_err), centre, misfit, int(near.sum()), units,
+                              pressure=pressure)
     if modulus is not None or force is not None:
         metres_per_unit(units)  # forces need lengths in metres
         est = est.with_force_or_modulus(modulus=modulus, force=force)

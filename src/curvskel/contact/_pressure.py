@@ -32,7 +32,8 @@ from scipy.optimize import nnls
 
 from ..simulate._contact import influence_coefficients
 
-__all__ = ["PressureMap", "deconvolve_pressure", "CANDIDATE_FRACTION", "MAX_CANDIDATE_CELLS"]
+__all__ = ["PressureMap", "deconvolve_pressure", "closed_form_pressure", "CANDIDATE_FRACTION",
+           "MAX_CANDIDATE_CELLS"]
 
 #: Pressure cells are those where the smoothed displacement reaches this fraction of the indentation.
 CANDIDATE_FRACTION = 0.3
@@ -90,7 +91,8 @@ def _bin(uv, w, origin, spacing, shape):
     return mean, count
 
 
-def deconvolve_pressure(uv, w, *, center, window, indentation, spacing) -> PressureMap:
+def deconvolve_pressure(uv, w, *, center, window, indentation, spacing,
+                        candidate_fraction: float = CANDIDATE_FRACTION, fall_off_only: bool = False) -> PressureMap:
     """Non-negative pressure (in units of E*) whose half-space displacement fits ``w``.
 
     Parameters
@@ -107,6 +109,13 @@ def deconvolve_pressure(uv, w, *, center, window, indentation, spacing) -> Press
         The dent's indentation (sets the candidate cells).
     spacing : float
         Grid cell side to start from (coarsened to keep the problem small).
+    candidate_fraction : float, optional
+        Pressure only where the smoothed displacement reaches this fraction of ``indentation``.
+    fall_off_only : bool, optional
+        Fit only the cells outside the pressure cells: the elastic fall-off,
+        which does not depend on the indenter's shape (and is what stays in
+        view when the tool hides its contact). The load is then as well
+        determined as the far field; the map is smeared.
 
     Returns
     -------
@@ -125,11 +134,11 @@ def deconvolve_pressure(uv, w, *, center, window, indentation, spacing) -> Press
         filled = np.where(count > 0, mean, 0.0)
         weight = ndimage.uniform_filter((count > 0).astype(np.float64), 3)
         smooth = np.divide(ndimage.uniform_filter(filled, 3), weight, out=np.zeros(shape), where=weight > 0)
-        cand = smooth >= CANDIDATE_FRACTION * indentation
+        cand = smooth >= candidate_fraction * indentation
         if cand.sum() <= MAX_CANDIDATE_CELLS:
             break
         h *= np.sqrt(cand.sum() / MAX_CANDIDATE_CELLS) * 1.05
-    data = count > 0
+    data = (count > 0) & ~cand if fall_off_only else count > 0
     ci = np.argwhere(cand)
     di = np.argwhere(data)
     if ci.size == 0 or di.size == 0:
@@ -149,3 +158,34 @@ def deconvolve_pressure(uv, w, *, center, window, indentation, spacing) -> Press
     resid = a @ x - b
     rms = float(np.sqrt(np.sum(resid**2) / np.sum(wt**2)))
     return PressureMap(origin, h, p, float(p.sum() * h * h), rms)
+
+
+def closed_form_pressure(shape: str, center, contact_radius: float, indentation: float, *, window: float,
+                         spacing: float) -> PressureMap:
+    """The pressure (units of :math:`E^*`) of a Hertz or flat-punch contact on a grid like
+    :func:`deconvolve_pressure`'s.
+
+    Hertz: :math:`p = \\tfrac{2\\delta}{\\pi a}\\sqrt{1 - r^2/a^2}` (:math:`p_0 = 2E^*a/\\pi R`);
+    the punch: :math:`p = \\delta / (\\pi\\sqrt{a^2 - r^2})`, integrable but infinite at the rim,
+    so every map is scaled to its closed-form load (:math:`\\tfrac43 a\\delta`, :math:`2a\\delta`)
+    on the cells.
+    """
+    h = max(float(spacing), 2.0 * window / MAX_GRID_SIDE)
+    n_side = int(np.ceil(2.0 * window / h)) + 1
+    center = np.asarray(center, dtype=np.float64)
+    origin = center - h * (n_side - 1) / 2.0
+    g = (np.arange(n_side) - (n_side - 1) / 2.0) * h
+    r = np.hypot(g[None, :], g[:, None])
+    a, d = float(contact_radius), float(indentation)
+    inside = r < a
+    if shape == "sphere":
+        p = np.where(inside, 2.0 * d / (np.pi * a) * np.sqrt(np.clip(1.0 - (r / a) ** 2, 0.0, None)), 0.0)
+        load = 4.0 / 3.0 * a * d
+    else:
+        rr = np.minimum(r, a - h / 4.0) if a > h / 4.0 else r
+        p = np.where(inside, d / (np.pi * np.sqrt(np.maximum(a * a - rr * rr, 1e-300))), 0.0)
+        load = 2.0 * a * d
+    total = p.sum() * h * h
+    if total > 0:
+        p = p * (load / total)
+    return PressureMap(origin, h, p, float(load) if total > 0 else 0.0, float("nan"))

@@ -130,7 +130,7 @@ def fit_profile(uv, w, shape: str, *, center, indentation, half_depth_radius) ->
         return t[3] * f(r / np.exp(t[2])) + t[4] + t[5] * x[:, 0] + t[6] * x[:, 1] - y
 
     start = np.array([0.0, 0.0, np.log(1.0 / _HALF_DEPTH_RADIUS[shape]), 1.0, 0.0, 0.0, 0.0])
-    sol = least_squares(residual, start, method="trf", x_scale="jac")
+    sol = least_squares(residual, start, method="lm", x_scale="jac")  # MINPACK: QR, not an SVD of J
     t = sol.x
     n, p = len(y), len(t)
     rss = float(np.sum(sol.fun**2))
