@@ -455,7 +455,7 @@ def _report(result_dir: Path, out=None) -> Path:
         series = {"boundary_points": [f["n_boundary"] for f in doc["frames"]],
                   "depth": [f["max_depth"] for f in doc["frames"]],
                   "area": [f["total_area"] for f in doc["frames"]],
-                  "onset": ev["onset_frame"], "peak": ev["peak_frame"], "release": ev["release_frame"]}
+                  "onset": ev["onset_frame"], "peak": ev["peak_frame"], "release": ev["release_frame"], "contact": doc.get("contact")}
         # per-frame overview figures would cost about a second of matplotlib per frame;
         # the slider's 3-D views and the strip of curvature maps show the frames
         return write_sequence_report(frames, out or result_dir / "sequence_report.html", series=series,

@@ -323,3 +323,21 @@ def test_weak_evidence_widens_the_errors_to_cover_both_closed_forms(monkeypatch)
     assert weak.shape == "sphere" and weak.contact_area == pytest.approx(clear.contact_area)  # only errors widen
     assert weak.contact_area_error > 5 * clear.contact_area_error
     assert weak.load_spread > 0 and weak.compliance_load_error >= weak.load_spread
+
+
+def test_reports_show_the_pressure_and_the_force_indentation_curve(tmp_path):
+    pytest.importorskip("matplotlib")
+    pytest.importorskip("plotly")
+    from curvskel.viz.report import write_report, write_sequence_report
+
+    pts = _grid_sheet(lambda r: hertz_displacement(r, 0.02, 0.004), noise=0.0002)
+    res = with_contact(curvskel.analyze(pts), modulus=E_STAR)
+    html = write_report(res, tmp_path / "one.html").read_text()
+    assert 'alt="deformation 0 contact pressure"' in html
+    delta = np.array([0.002, 0.004, 0.006])
+    stiffness = fit_stiffness([{"frame": i, "force": hertz_load(0.02, d, modulus=E_STAR), "shape": "sphere",
+                                "indentation_m": d, "size_m": 0.02, "size_error_m": 1e-4, "load_per_modulus": 0}
+                               for i, d in enumerate(delta)]).to_dict()
+    html = write_sequence_report([("a", res), ("b", res)], tmp_path / "seq.html",
+                                 series={"contact": {"stiffness": stiffness}}, frame_figures=False).read_text()
+    assert 'alt="force-indentation curve"' in html

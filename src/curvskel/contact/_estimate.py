@@ -182,7 +182,7 @@ class ContactEstimate:
             p = self.pressure
             out["pressure"] = {"grid_spacing": p.spacing, "unit": u, "load_per_modulus": p.load,
                                "peak": None if self.modulus is None else float(p.pressure.max() * self.modulus),
-                               "peak_unit": "Pa", "residual_rms": p.residual_rms}
+                               "peak_unit": "Pa", "residual_rms": p.residual_rms, **_cropped(p)}
         return out
 
     def summary(self) -> dict:
@@ -206,6 +206,19 @@ class ContactEstimate:
                 "indentation_error": self.indentation_error, "indenter_size": self.size,
                 "indenter_size_error": self.size_error, "force": self.force, "force_error": self.force_error,
                 "modulus": self.modulus, "modulus_error": self.modulus_error}
+
+
+def _cropped(p: PressureMap, margin: int = 2) -> dict:
+    """The map's cells under pressure and a margin: ``origin`` (u, v of its cell [0, 0] on the
+    reference plane) and ``per_modulus`` rows (pressure / E*, 4 significant digits)."""
+    rows, cols = np.nonzero(p.pressure > 0)
+    if rows.size == 0:
+        return {"origin": None, "per_modulus": []}
+    r0, r1 = max(rows.min() - margin, 0), min(rows.max() + margin + 1, p.pressure.shape[0])
+    c0, c1 = max(cols.min() - margin, 0), min(cols.max() + margin + 1, p.pressure.shape[1])
+    crop = p.pressure[r0:r1, c0:c1]
+    return {"origin": [float(p.origin[0] + c0 * p.spacing), float(p.origin[1] + r0 * p.spacing)],
+            "per_modulus": [[float(f"{v:.4g}") for v in row] for row in crop]}
 
 
 def _edge_length(mask) -> int:

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._plot_contact import plot_force_indentation, plot_pressure
 from ._plot_data import _deformation, as_view
 from ._plot_map import (
     MAX_PLOT_POINTS,
@@ -68,6 +69,8 @@ __all__ = [
     "plot_radius_sweep",
     "plot_level_clusters",
     "plot_gradient_paths",
+    "plot_pressure",
+    "plot_force_indentation",
     "MAX_PLOT_POINTS",
 ]
 

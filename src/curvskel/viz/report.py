@@ -120,6 +120,16 @@ def _figures(v: ResultView, vmax=None) -> list[str]:
         out.append(figure(_png(fig), f"Deformation {d.id} ({d.kind}): its skeleton, and the curvature "
                           "and height profiles along each path (Fig. 3 right, Fig. 6). Line style = "
                           "group of paths, thick = dominant path.", f"deformation {d.id} profiles"))
+    contacts = [(i, d.get("contact")) for i, d in enumerate(v.document.get("deformations", []))]
+    for i, c in contacts[:MAX_REPORT_DEFORMATIONS]:
+        if c and (c.get("pressure") or {}).get("per_modulus"):
+            fig = _figure(6.8, 5.2)
+            plot.plot_pressure(c, ax=fig.add_subplot())
+            out.append(figure(_png(fig), f"Deformation {i}: contact pressure on its reference plane "
+                              f"({c['indenter']['shape']}; closed form, or for another shape the "
+                              "non-negative deconvolution of the displacement with the half-space's "
+                              "influence coefficients; rigid frictionless indenter, small strain).",
+                              f"deformation {i} contact pressure"))
     if len(v.deformations) > MAX_REPORT_DEFORMATIONS:
         out.append(f'<p class="note">{len(v.deformations) - MAX_REPORT_DEFORMATIONS} more deformations '
                    "are not drawn; their numbers are in the table above and in analysis.json.</p>")
@@ -317,12 +327,13 @@ def _sequence_series(views: list[ResultView], series) -> dict:
         # a curvskel.sequence.SequenceAnalysis (or anything shaped like one)
         given = {"boundary_points": series.series("n_boundary"), "depth": series.series("max_depth"),
                  "area": series.series("total_area"), "onset": series.onset, "peak": series.peak,
-                 "release": series.release}
+                 "release": series.release, "contact": getattr(series, "contact", None)}
     elif isinstance(series, Mapping):
-        unknown = set(series) - {"frames", "boundary_points", "depth", "area", "onset", "peak", "release"}
+        unknown = set(series) - {"frames", "boundary_points", "depth", "area", "onset", "peak", "release",
+                                 "contact"}
         if unknown:
             raise ValueError(f"`series` has unknown key(s) {sorted(unknown)}; use frames, boundary_points, "
-                             "depth, area, onset, peak, release")
+                             "depth, area, onset, peak, release, contact")
         given = dict(series)
     elif series is None:
         given = {}
@@ -336,6 +347,7 @@ def _sequence_series(views: list[ResultView], series) -> dict:
             out[key] = arr
     for key in ("onset", "peak", "release"):
         out[key] = given[key] if key in given else events[key]
+    out["contact"] = given.get("contact")  # sequence.json's contact block: the force-indentation curve
     return out
 
 
@@ -364,7 +376,8 @@ def write_sequence_report(frames, path, *, series=None, max_points: int | None =
         The sequence charts' data: a :class:`curvskel.sequence.SequenceAnalysis`
         (its boundary-point, depth and area series and its onset / peak /
         release), or a mapping with any of ``frames``, ``boundary_points``,
-        ``depth``, ``area``, ``onset``, ``peak``, ``release``. Whatever is not
+        ``depth``, ``area``, ``onset``, ``peak``, ``release`` and ``contact``
+        (``sequence.json``'s contact block: the force-indentation chart). Whatever is not
         given is computed from the frames: boundary points and area summed
         over the deformations, depth the largest |depth|, onset the first
         frame with a deformation, peak the deepest, release the first frame
@@ -422,6 +435,14 @@ def write_sequence_report(frames, path, *, series=None, max_points: int | None =
     charts.append(figure(_png(fig), "Boundary points, depth and footprint area of the deformations in "
                          "every frame, with the contact onset, peak and release (Fig. 5).",
                          "sequence chart"))
+    stiffness = (s["contact"] or {}).get("stiffness")
+    if stiffness:
+        fig = _figure(7.5, 5.0)
+        plot.plot_force_indentation(stiffness, ax=fig.add_subplot())
+        charts.append(figure(_png(fig), "The measured force against the contact's indentation in every frame "
+                             "with a force, and the fitted law (F ∝ δ^1.5 for a sphere, ∝ δ for a flat "
+                             "punch) with the plane-strain modulus E* and its confidence interval.",
+                             "force-indentation curve"))
     picked = _strip_frames(n, s, strip_frames)
     fig = _figure(min(2.6 * len(picked) + 1.6, 17.0), 3.4)
     plot.plot_strip([views[i] for i in picked], [labels[i] for i in picked], fig=fig, vmax=vmax)
