@@ -1,4 +1,4 @@
-"""``--modulus``, ``--youngs``/``--poisson`` and ``--force``: contact mechanics from the command line
+"""``--modulus``, ``--youngs``/``--poisson``, ``--force`` and ``--force-topic``: contact mechanics from the command line
 (click only; :mod:`curvskel.contact` does the work, imported when asked for).
 
 The options are gathered by their callbacks into one value, ``contact``, passed on with the
@@ -14,7 +14,7 @@ import click
 
 __all__ = ["_contact_options"]
 
-_NAMES = ("modulus", "youngs", "poisson", "force")
+_NAMES = ("modulus", "youngs", "poisson", "force", "force_topic")
 
 
 class _Completer:
@@ -42,6 +42,16 @@ def _build(ctx, raw: dict):
         raise click.UsageError(str(exc).replace("`modulus`", "--modulus").replace("`youngs`", "--youngs")
                                .replace("`poisson`", "--poisson"), ctx) from None
     force = raw["force"]
+    if raw["force_topic"] is not None:
+        if ctx.command.name != "sequence":
+            raise click.UsageError("--force-topic reads the forces of a sequence's bag: it goes with "
+                                   "'curvskel sequence BAG'", ctx)
+        if force is not None:
+            raise click.UsageError("give --force FILE or --force-topic TOPIC, not both", ctx)
+        if modulus is not None:
+            raise click.UsageError("give --modulus (or --youngs and --poisson), which gives the force, or "
+                                   "--force-topic, which gives the modulus, not both", ctx)
+        return ContactModel(forces=read_forces(ctx.params["source"], topic=raw["force_topic"]))
     if modulus is None and force is None:
         return None
     if modulus is not None and force is not None:
@@ -82,6 +92,9 @@ def _contact_options(f):
                      help="Contact mechanics: the force pressing the surface, which gives its modulus E*: "
                           "newtons (analyze), or a CSV of frame,force or stamp,force in newtons (sequence, "
                           "which then fits the force-indentation curve and E* with its confidence interval)."),
+        click.option("--force-topic", default=None, expose_value=False, callback=_gather,
+                     help="Contact mechanics, a sequence from a bag: its geometry_msgs/WrenchStamped topic of "
+                          "the force (the magnitude, by header stamp), instead of --force FILE."),
     ]
     for opt in reversed(opts):
         f = opt(f)

@@ -341,3 +341,38 @@ def test_reports_show_the_pressure_and_the_force_indentation_curve(tmp_path):
     html = write_sequence_report([("a", res), ("b", res)], tmp_path / "seq.html",
                                  series={"contact": {"stiffness": stiffness}}, frame_figures=False).read_text()
     assert 'alt="force-indentation curve"' in html
+
+
+def test_forces_from_a_wrench_topic(tmp_path):
+    pytest.importorskip("rosbags")
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    t = ts.types
+    path = tmp_path / "wrench.bag"
+    with Writer(path) as writer:
+        conn = writer.add_connection("/ft", "geometry_msgs/msg/WrenchStamped", typestore=ts)
+        other = writer.add_connection("/note", "std_msgs/msg/String", typestore=ts)
+        for i, fz in enumerate((0.0, 3.0, 4.0)):
+            stamp = t["builtin_interfaces/msg/Time"](sec=100 + i, nanosec=0)
+            header = t["std_msgs/msg/Header"](seq=i, stamp=stamp, frame_id="ft")
+            vec = t["geometry_msgs/msg/Vector3"]
+            msg = t["geometry_msgs/msg/WrenchStamped"](header=header, wrench=t["geometry_msgs/msg/Wrench"](
+                force=vec(x=0.0, y=fz * 0.75, z=fz), torque=vec(x=0.0, y=0.0, z=0.0)))
+            writer.write(conn, (100 + i) * 10**9, ts.serialize_ros1(msg, "geometry_msgs/msg/WrenchStamped"))
+        writer.write(other, 100 * 10**9, ts.serialize_ros1(t["std_msgs/msg/String"](data="x"), "std_msgs/msg/String"))
+    rec = read_forces(path, topic="/ft")
+    assert rec.key == "stamp" and rec.at.tolist() == [100.0, 101.0, 102.0]
+    # the magnitude: |(0, 0.75 fz, fz)| = 1.25 fz
+    assert rec.newtons.tolist() == pytest.approx([0.0, 3.75, 5.0])
+    assert rec.force(0, 101.5) == pytest.approx(4.375)
+    with pytest.raises(ForceFileError, match="no topic '/wrench'.*WrenchStamped topics: /ft"):
+        read_forces(path, topic="/wrench")
+    with pytest.raises(ForceFileError, match="holds std_msgs/msg/String"):
+        read_forces(path, topic="/note")
+
+
+def test_cli_force_topic_goes_with_a_sequence(hertz_file, capsys):
+    assert main(["analyze", str(hertz_file), "--quiet", "--force-topic", "/ft"]) == 2
+    assert "goes with 'curvskel sequence BAG'" in capsys.readouterr().err

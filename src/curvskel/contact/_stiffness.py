@@ -66,15 +66,58 @@ class ForceRecord:
         return {"source": self.source, "key": self.key, "n": int(self.at.size)}
 
 
-def read_forces(path) -> ForceRecord:
-    """Read a force CSV (see the module's docstring).
+#: The message type of ``read_forces(bag, topic=...)``.
+WRENCH = "geometry_msgs/msg/WrenchStamped"
+
+
+def _read_wrench_topic(path, topic: str) -> ForceRecord:
+    from ..io._bag import Recording
+
+    rec = Recording(path)
+    try:
+        if topic not in rec.topics:
+            wrenches = [n for n, (t, _, _) in sorted(rec.topics.items()) if t == WRENCH]
+            raise ForceFileError(f"{str(path)!r} has no topic {topic!r}; its WrenchStamped topics: "
+                                 f"{', '.join(wrenches) or 'none'}")
+        if rec.topics[topic][0] != WRENCH:
+            raise ForceFileError(f"topic {topic!r} of {str(path)!r} holds {rec.topics[topic][0]}, not {WRENCH}")
+        from ..io._ros import stamp_seconds
+
+        at, newtons = [], []
+        for t, msg in rec._messages(topic):
+            stamp = stamp_seconds(msg.header)
+            f = msg.wrench.force
+            at.append(stamp if stamp is not None else t * 1e-9)
+            newtons.append(float(np.sqrt(f.x * f.x + f.y * f.y + f.z * f.z)))
+    finally:
+        rec.close()
+    if not at:
+        raise ForceFileError(f"topic {topic!r} of {str(path)!r} has no messages")
+    order = np.argsort(at, kind="stable")
+    return ForceRecord("stamp", np.asarray(at)[order], np.asarray(newtons)[order], f"{Path(path).name}:{topic}")
+
+
+def read_forces(path, *, topic: str | None = None) -> ForceRecord:
+    """Read a force CSV (see the module's docstring), or a bag's ``geometry_msgs/WrenchStamped`` topic.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV; or with ``topic`` a ROS 1 / ROS 2 bag (``curvskel[ros]``).
+    topic : str, optional
+        A WrenchStamped topic: each message's header stamp (its bag time if
+        unset) and the magnitude of its force (N; the normal force of a
+        frictionless contact, whatever the sensor's axes).
 
     Raises
     ------
     ForceFileError
         If the file is missing or unreadable, has no recognised columns,
-        holds a value that is not a finite number, or is empty.
+        holds a value that is not a finite number, or is empty; or the
+        topic is missing, of another type or empty.
     """
+    if topic is not None:
+        return _read_wrench_topic(path, topic)
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8-sig")
