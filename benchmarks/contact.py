@@ -99,10 +99,13 @@ def _rows(name, inds, truth_kind, in_model, sampling, quick):
             continue
         f = with_contact(analysis, force=truth["force"])
         cf = max((x.contact for x in f.deformations if x.contact), key=lambda c: c.compliance_load)
+        noise = float(d.region.noise)
+        row["snr"] = -truth["depth"] / noise if noise > 0 else None
         load_err = c.compliance_load_error
         row.update(area_sigma=(c.contact_area_error / truth["contact_area"]) if c.contact_area_error else None,
                    force_sigma=(load_err / c.compliance_load) if load_err and c.compliance_load > 0 else None,
-                   radius_sigma=(c.size_error / inds[0].radius) if c.size_error and c.shape == "sphere" else None)
+                   radius_sigma=(c.size_error / inds[0].radius) if c.size_error and c.shape == "sphere"
+                   and isinstance(inds[0], Sphere) else None)
         row.update(found=True, shape=c.shape, area_err=c.contact_area / truth["contact_area"] - 1,
                    force_err=c.force / truth["force"] - 1,
                    modulus_err=(cf.modulus / E_STAR - 1) if cf.modulus else None,
@@ -130,15 +133,15 @@ def _pct(v):
 
 
 def _table(rows):
-    lines = ["| indenter | truth | sampling | depth mm | a / spacing | shape | area % | force % (E* given) | "
-             "E* % (F given) | δ % | sphere R % | R err / σ |", "|" + "---|" * 12]
+    lines = ["| indenter | truth | sampling | depth mm | a / spacing | δ/σ | shape | area % | force % (E* given) | "
+             "E* % (F given) | δ % | sphere R % | R err / σ |", "|" + "---|" * 13]
     for r in rows:
         if not r.get("found"):
             lines.append(f"| {r['indenter']} | {r['truth']} | {r['sampling']} | {r['depth_mm']} | "
-                         f"{r['contact_radius_spacings']:.1f} | not found | | | | | | |")
+                         f"{r['contact_radius_spacings']:.1f} | | not found | | | | | | |")
             continue
         lines.append(f"| {r['indenter']} | {r['truth']} | {r['sampling']} | {r['depth_mm']} | "
-                     f"{r['contact_radius_spacings']:.1f} | {r['shape']} | {_pct(r['area_err'])} | "
+                     f"{r['contact_radius_spacings']:.1f} | {r['snr']:.0f} | {r['shape']} | {_pct(r['area_err'])} | "
                      f"{_pct(r['force_err'])} | {_pct(r['modulus_err'])} | {_pct(r['indentation_err'])} | "
                      f"{_pct(r['radius_err'])} | {'-' if r['size_z'] is None else format(r['size_z'], '.1f')} |")
     return lines
@@ -148,28 +151,35 @@ _GROUPS = (("sphere, flat punch, cube face (closed forms)", ("sphere R20", "flat
            ("cube edge, cylinder on its side (other: deconvolution)", ("cube 20 edge", "cylinder r8 x30 on its side")))
 
 
+def _holds_from(vals, i) -> str:
+    """The smallest value of column ``i`` from which every row is within the target."""
+    levels = sorted({round(v[i], 2) for v in vals})
+    found = next((x for x in levels if all(v[1] <= TARGET for v in vals if v[i] >= x)), None)
+    return "-" if found is None else f"{found:.1f}"
+
+
 def _summary(rows):
     lines = ["| indenters | quantity | rows within 15 % | median abs error % | max abs error % | "
-             "holds from contact radius (spacings) | error within 2 reported σ |", "|---|---|---|---|---|---|---|"]
+             "holds from contact radius (spacings) | holds from δ/σ | error within 2 reported σ |",
+             "|---|---|---|---|---|---|---|---|"]
     for group, names in _GROUPS:
         inside = [r for r in rows if r["in_model"] and r["indenter"] in names]
         for key, label, err_key in (("area_err", "contact area", "area_sigma"),
                                     ("force_err", "force given E*", "force_sigma"),
                                     ("modulus_err", "E* given the force", "force_sigma"),
                                     ("radius_err", "sphere radius", "radius_sigma")):
-            vals = [(r["contact_radius_spacings"], abs(r[key]), r.get(err_key)) for r in inside
-                    if r.get("found") and r.get(key) is not None]
+            vals = [(r["contact_radius_spacings"], abs(r[key]), r.get(err_key), r.get("snr") or 0.0)
+                    for r in inside if r.get("found") and r.get(key) is not None]
             missed = sum(1 for r in inside if not r.get("found"))
             if not vals:
                 continue
-            errs = np.array([v for _, v, _ in vals])
+            errs = np.array([v[1] for v in vals])
             ok = errs <= TARGET
-            radii = sorted({round(a, 2) for a, _, _ in vals})
-            smallest = next((a for a in radii if all(e <= TARGET for aa, e, _ in vals if aa >= a)), None)
-            cover = [e <= 2 * sg for _, e, sg in vals if sg]
+
+            cover = [v[1] <= 2 * v[2] for v in vals if v[2]]
             lines.append(f"| {group} | {label} | {ok.sum()}/{ok.size}"
                          f"{f' ({missed} not found)' if missed else ''} | {100 * np.median(errs):.1f} | "
-                         f"{100 * errs.max():.1f} | {'-' if smallest is None else format(smallest, '.1f')} | "
+                         f"{100 * errs.max():.1f} | {_holds_from(vals, 0)} | {_holds_from(vals, 3)} | "
                          f"{f'{sum(cover)}/{len(cover)}' if cover else '-'} |")
     return lines
 
@@ -205,7 +215,8 @@ def main(argv=None) -> int:
         "reported one-sigma uncertainty; 'error within 2 reported σ': how often the reported uncertainty "
         "(fit covariance scaled by the residual, widened where a sphere and a punch fit alike; for the "
         "deconvolution, half a cell around the contact's edge) covers the error. 'holds from': the "
-        "smallest true contact radius from which every row of the group is within 15 %. "
+        "smallest true contact radius (or indentation over the displacement noise σ the analysis measured "
+        "around the dent: 'δ/σ') from which every row of the group is within 15 %. "
         "Target: within 15 %.",
         "",
         "## Inside the model (half-space, frictionless, small strain)",
@@ -218,9 +229,11 @@ def main(argv=None) -> int:
         "",
         "## Outside the model",
         "",
-        "- 'sphere R6, deep': indentation up to 8 mm on a 6 mm ball (δ/R up to 1.3; the Hertz closed form "
-        "assumes δ << R): its rows above are outside the model; the exact ball is wider than the "
-        "paraboloid, so the area and force come out low and the radius off.",
+        "- 'sphere R6, deep': 4-8 mm into a 6 mm ball (δ/R 0.7-1.3; Hertz assumes δ << R), boundary-element "
+        "truth with the ball's exact profile: outside the model. The exact ball steepens away from its "
+        "tip, which the paraboloid fit reads as a smaller sphere: the radius comes out about a quarter to "
+        "a third low (see its rows), while the area and the force, set by the contact's size and the "
+        "fall-off, stay closer.",
         "- A thin sheet on a rigid table: not measured: the simulator's sheet is a half-space. It is "
         "stiffer than a half-space (the force for a given indentation is larger), so the modulus from a "
         "force comes out too high and the force from a modulus too low, more so as the contact grows "
