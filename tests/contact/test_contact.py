@@ -376,3 +376,13 @@ def test_forces_from_a_wrench_topic(tmp_path):
 def test_cli_force_topic_goes_with_a_sequence(hertz_file, capsys):
     assert main(["analyze", str(hertz_file), "--quiet", "--force-topic", "/ft"]) == 2
     assert "goes with 'curvskel sequence BAG'" in capsys.readouterr().err
+
+
+def test_the_sheet_seen_from_behind():
+    # the inside of a membrane sensor: the press is a bulge towards the camera; the indentation stays > 0
+    pts = _grid_sheet(lambda r: -hertz_displacement(r, 0.02, 0.004), noise=0.0002)
+    res = curvskel.analyze(pts, up=(0.0, 0.0, 1.0))
+    assert res.deformations[0].description.kind == "bulge"
+    c = with_contact(res, modulus=E_STAR).deformations[0].contact
+    assert c.shape == "sphere" and c.indentation == pytest.approx(0.004, rel=0.03)
+    assert c.force == pytest.approx(hertz_load(0.02, 0.004, modulus=E_STAR), rel=0.05)

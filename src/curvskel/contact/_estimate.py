@@ -18,8 +18,9 @@ __all__ = ["ContactEstimate", "estimate_contact", "FIT_WINDOW", "SHAPE_MISFIT", 
 FIT_WINDOW = 2.0
 #: A closed form (sphere, flat punch) describes the dent when its systematic misfit (the residual in
 #: the dent beyond that of the flat ring around it) is at most this fraction of the indentation; else
-#: the indenter is "other". Measured (benchmarks/CONTACT.md): 0-0.03 for the right closed form,
-#: 0.14-0.2 for a cube's edge or a finger laid flat.
+#: the indenter is "other". Measured on the benchmark's presses (benchmarks/contact.py): 0-0.05 for
+#: the right closed form (up to 0.09 in the shallowest frames), 0.13-0.25 for a cube's edge or a
+#: cylinder on its side.
 SHAPE_MISFIT = 0.08
 #: Below this 2 ln likelihood ratio (about 3 sigma) the fit cannot tell a sphere from a flat punch.
 SHAPE_EVIDENCE = 9.0

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
 
 from ..errors import CurvskelError
 
@@ -254,6 +253,8 @@ def fit_stiffness(points: list[dict]) -> StiffnessFit:
         c = 2.0 * size * delta
     else:
         c = np.array([p["load_per_modulus"] for p in pts])
+    from scipy import stats
+
     # relative errors (a force sensor's, the indentation's): each frame's F/C weighs the same
     each = force / c
     modulus = float(each.mean())

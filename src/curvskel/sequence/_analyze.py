@@ -19,7 +19,6 @@ from numpy.typing import NDArray
 from .._validation import check_positive_int
 from .._version import __version__
 from ..cloud import PointCloud
-from ..contact._sequence import check_forces, frame_contact, sequence_stiffness
 from ..core.pipeline import Analysis, analyze, reference_surface
 from ..core.scale import ScaleChoice, choose_radius, choose_window
 from ..errors import CloudFormatError
@@ -310,7 +309,9 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
     (:func:`~curvskel.sequence.tracking.onset_boundary_growth`).
     """
     source = _frame_source(frames, intrinsics=intrinsics, depth_scale=depth_scale, max_depth=max_depth)
-    check_forces(contact, source)
+    if contact is not None:  # curvskel.contact (scipy.optimize, scipy.stats) loads only when asked for
+        from ..contact._sequence import check_forces
+        check_forces(contact, source)
     budget = None
     if budget_ms is not None:
         decimate, budget = _within_budget(source, budget_ms, decimate, reference, per_frame_scale, rng, options)
@@ -354,7 +355,7 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
         parameters["budget"] = budget
     return SequenceAnalysis(run.summaries, parameters, onset, peak, release,
                             run.tracker.tracks if run.tracker else {}, run.interrupted, run.analyses,
-                            run.skipped, sequence_stiffness(run.summaries, contact))
+                            run.skipped, _contact_block(run.summaries, contact))
 
 
 # -- the steps of analyze_sequence --------------------------------------------------------
@@ -383,6 +384,13 @@ def _within_budget(source, budget_ms, decimate, reference, per_frame_scale, rng,
 
     return choose_decimation(budget_ms, run_trial)
 
+
+
+def _contact_block(summaries, contact) -> dict | None:
+    if contact is None:
+        return None
+    from ..contact._sequence import sequence_stiffness
+    return sequence_stiffness(summaries, contact)
 
 
 def _frame_source(frames, **reading) -> FrameSource:
@@ -516,6 +524,7 @@ class _Run:
             return
         reach = float(result.parameters["neighborhood"]["reach"])
         if self.contact is not None:
+            from ..contact._sequence import frame_contact
             result = frame_contact(result, self.contact, i, (cloud.acquisition or {}).get("stamp"))
         defs = _summaries(result)
         self._track(i, reach, defs)
