@@ -51,6 +51,8 @@ def _build(ctx, raw: dict):
         if modulus is not None:
             raise click.UsageError("give --modulus (or --youngs and --poisson), which gives the force, or "
                                    "--force-topic, which gives the modulus, not both", ctx)
+        if ctx.params.get("source") is None:  # click has not read SOURCE yet: name the fix
+            raise click.UsageError("--force-topic reads the bag SOURCE; give SOURCE first", ctx)
         return ContactModel(forces=read_forces(ctx.params["source"], topic=raw["force_topic"]))
     if modulus is None and force is None:
         return None

@@ -386,3 +386,41 @@ def test_the_sheet_seen_from_behind():
     c = with_contact(res, modulus=E_STAR).deformations[0].contact
     assert c.shape == "sphere" and c.indentation == pytest.approx(0.004, rel=0.03)
     assert c.force == pytest.approx(hertz_load(0.02, 0.004, modulus=E_STAR), rel=0.05)
+
+
+def test_cli_sequence_from_a_bag_with_its_wrench_topic(tmp_path):
+    # a 6-frame sphere press as PointCloud2 messages, and the simulator's forces as WrenchStamped
+    pytest.importorskip("rosbags")
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    traj = Trajectory(n_frames=6, approach=1, press=3, hold=1, release=1, max_depth=0.006)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        seq = simulate_sequence(Sphere(0.02), traj, sheet=Sheet(size=(0.12, 0.12)), spacing=0.002, rng=2)
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    t = ts.types
+    path = tmp_path / "press.bag"
+    with Writer(path) as writer:
+        cloud = writer.add_connection("/points", "sensor_msgs/msg/PointCloud2", typestore=ts)
+        ft = writer.add_connection("/ft", "geometry_msgs/msg/WrenchStamped", typestore=ts)
+        for i, (frame, truth) in enumerate(zip(seq.frames, seq.truth["frames"], strict=True)):
+            stamp = t["builtin_interfaces/msg/Time"](sec=1000 + i, nanosec=0)
+            header = t["std_msgs/msg/Header"](seq=i, stamp=stamp, frame_id="sheet")
+            xyz = np.ascontiguousarray(frame.cloud.points, dtype="<f4")
+            fields = [t["sensor_msgs/msg/PointField"](name=c, offset=4 * j, datatype=7, count=1)
+                      for j, c in enumerate("xyz")]
+            msg = t["sensor_msgs/msg/PointCloud2"](header=header, height=1, width=len(xyz), fields=fields,
+                                                 is_bigendian=False, point_step=12, row_step=12 * len(xyz),
+                                                 data=xyz.view(np.uint8).reshape(-1), is_dense=True)
+            writer.write(cloud, (1000 + i) * 10**9, ts.serialize_ros1(msg, "sensor_msgs/msg/PointCloud2"))
+            vec = t["geometry_msgs/msg/Vector3"]
+            newtons = sum(d["force"] or 0.0 for d in truth["deformations"])
+            wrench = t["geometry_msgs/msg/WrenchStamped"](header=header, wrench=t["geometry_msgs/msg/Wrench"](
+                force=vec(x=0.0, y=0.0, z=-newtons), torque=vec(x=0.0, y=0.0, z=0.0)))
+            writer.write(ft, (1000 + i) * 10**9, ts.serialize_ros1(wrench, "geometry_msgs/msg/WrenchStamped"))
+    out = tmp_path / "out"
+    assert main(["sequence", str(path), "--topic", "/points", "--out", str(out), "--reference", "first",
+                 "--up", "0,0,1", "--force-topic", "/ft", "--quiet"]) == 0
+    fit = json.loads((out / "sequence.json").read_text())["contact"]["stiffness"]
+    assert fit["shape"] == "sphere" and fit["modulus"]["value"] == pytest.approx(1.0e6, rel=0.15)
