@@ -424,3 +424,14 @@ def test_cli_sequence_from_a_bag_with_its_wrench_topic(tmp_path):
                  "--up", "0,0,1", "--force-topic", "/ft", "--quiet"]) == 0
     fit = json.loads((out / "sequence.json").read_text())["contact"]["stiffness"]
     assert fit["shape"] == "sphere" and fit["modulus"]["value"] == pytest.approx(1.0e6, rel=0.15)
+
+
+def test_cli_json_summary_leaves_out_the_pressure_cells(hertz_file, tmp_path, capsys):
+    # with --out, --json prints the brief summary; analysis.json keeps the cells
+    assert main(["analyze", str(hertz_file), "--json", "--modulus", "1e6", "--out", str(tmp_path / "r")]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    c = doc["deformations"][0]["contact"]
+    assert c["indenter"]["shape"] == "sphere" and "per_modulus" not in c["pressure"]
+    assert c["force"]["value"] == pytest.approx(hertz_load(0.02, 0.004, modulus=1e6), rel=0.05)
+    full = json.loads((tmp_path / "r" / "analysis.json").read_text())["deformations"][0]["contact"]
+    assert full["pressure"]["per_modulus"]
