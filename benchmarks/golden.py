@@ -9,7 +9,7 @@ that claims the same numbers): record before, check after. Each configuration
 is one ``analyze`` call (or one ``analyze_sequence``) and its fingerprint is
 the SHA-256 of everything the result holds:
 
-- ``Analysis.to_dict()`` without the stage timings, the threading record,
+- ``Analysis.to_dict()`` without the stage timings and compile time, the threading record,
   the method's name (``parameters.method``, added after the fingerprints
   were first recorded; a test checks it) and the scene's records
   (orientation rule, surfaces; :func:`_drop_scene_records`) (parameters, thresholds,
@@ -84,6 +84,7 @@ def fingerprint(result) -> str:
     h = hashlib.sha256()
     doc = result.to_dict()
     doc.pop("timings_s", None)
+    doc.pop("compile_s", None)  # numba's compilation of a first run: a timing too
     doc["parameters"].pop("threads", None)  # how the kernels ran, not what they computed
     doc["parameters"].pop("method", None)  # which algorithm ran: a record, checked by its own tests
     _drop_scene_records(doc)

@@ -19,6 +19,7 @@ regions               :func:`grow_regions`, :func:`find_regions`, :func:`boundar
 skeleton              :func:`curvature_skeleton`
 descriptors           :func:`describe_region`, :func:`describe_paths`
 all of it             :func:`analyze`
+first run             :func:`warmup`: compile the kernels once, ahead of the first analysis
 ====================  ===========================================
 """
 
@@ -76,6 +77,7 @@ _LAZY = {
     "curvature_histogram": ".core.threshold",
     "threshold_noise_floor": ".core.threshold",
     "threshold_otsu": ".core.threshold",
+    "warmup": "._warmup",
 }
 
 
@@ -110,4 +112,5 @@ __all__ = [
     "DeformationDescription", "PathProfile", "describe_region", "describe_paths", "point_areas",
     "ScaleChoice", "choose_radius", "estimate_noise",
     "CurvskelError", "CloudFormatError", "IntrinsicsError", "OutputError",
+    "warmup",
 ]

@@ -108,11 +108,27 @@ def _terminated(signum, frame):
     raise Terminated()
 
 
+def _compile_notice(stream=None) -> None:
+    """The one line a first run shows on a terminal while numba compiles the kernels (called
+    at the process's first compilation, :mod:`curvskel._kernels.compiling`)."""
+    stream = stream if stream is not None else sys.stderr
+    isatty = getattr(stream, "isatty", None)
+    if _state["quiet"] or not (isatty and isatty()):
+        return
+    from ._kernels.compiling import FIRST_RUN_S
+
+    stream.write(f"\r\x1b[Kcurvskel: compiling the fast kernels once for this installation "
+                 f"(about {FIRST_RUN_S} s)…\n")  # \r\x1b[K: over a progress line already drawn
+    stream.flush()
+
+
 @contextmanager
 def terminal():
-    """Warnings as one line each, the libraries' loggers quiet and SIGTERM as an interrupt, for one
-    command; everything restored afterwards."""
+    """Warnings as one line each, the libraries' loggers quiet, SIGTERM as an interrupt and the
+    first run's compile notice, for one command; everything restored afterwards."""
     import signal
+
+    from ._kernels._notice import on_first_compile
 
     saved = warnings.showwarning
     warnings.showwarning = _showwarning
@@ -124,9 +140,11 @@ def terminal():
     on_term = None
     if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
         on_term = signal.signal(signal.SIGTERM, _terminated)
+    on_first_compile(_compile_notice)
     try:
         yield
     finally:
+        on_first_compile(None)
         if on_term is not None:
             signal.signal(signal.SIGTERM, on_term)
         warnings.showwarning = saved

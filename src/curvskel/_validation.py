@@ -12,6 +12,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ._kernels import compiling  # noqa: F401 - numba's compilations timed from the first
+
 __all__ = [
     "MAX_BINS",
     "MAX_LEVELS",

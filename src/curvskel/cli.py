@@ -31,6 +31,7 @@ from ._cli_options import (
     _verbose_option,
 )
 from ._cli_tiles import _analyze_tiled, _tile_options, _tile_request
+from ._cli_warmup import warmup_command
 from ._version import __version__
 
 __all__ = ["main", "cli"]
@@ -39,15 +40,13 @@ __all__ = ["main", "cli"]
 EXIT_PARTIAL = 1
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(context_settings={"help_option_names": ["-h", "--help"]}, commands=[warmup_command])
 @click.version_option(__version__, prog_name="curvskel")
 def cli():
     """Find and measure deformations on mostly flat surfaces in 3-D point clouds."""
 
 
 def _run(cloud, out, as_json, options, quiet, *, with_report=False, las=None, nominal=None):
-    import time
-
     from ._terminal import Progress, log, note_replaced
     from .core.pipeline import analyze
     from .io._lasout import wants_las
@@ -55,7 +54,6 @@ def _run(cloud, out, as_json, options, quiet, *, with_report=False, las=None, no
 
     with Progress() as progress:
         progress.set(f"analysing {cloud.n_valid:,} points")
-        t0 = time.perf_counter()
         with _enough_memory(cloud.n_valid):
             if nominal is not None:  # --reference REF [--align] [--init FILE]
                 from .nominal import analyze_against
@@ -63,7 +61,7 @@ def _run(cloud, out, as_json, options, quiet, *, with_report=False, las=None, no
                 result = analyze_against(cloud, **nominal, **options)
             else:
                 result = analyze(cloud, **options)
-        log.info("analysed %s points in %.2f s", f"{cloud.n_valid:,}", time.perf_counter() - t0)
+        log.info("analysed %s points in %.2f s (+ %.2f s compiling)", f"{cloud.n_valid:,}", result.timings.get("total", 0.0), result.compile_s)
         written = []
         if out is not None:
             progress.set("writing")

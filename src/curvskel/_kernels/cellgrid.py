@@ -47,6 +47,21 @@ def grid_origin(origin):
         _ORIGIN.reset(token)
 
 
+@numba.njit(cache=True)
+def first_at_least(keys, lo, key):  # pragma: no cover - compiled
+    """The first position ``p >= lo`` of the sorted ``keys`` with ``keys[p] >= key`` (or the
+    length): ``lo + np.searchsorted(keys[lo:], key)``, one compiled binary search for every
+    caller (numba's ``searchsorted`` compiled apart at each of them, ~0.4 s a first run)."""
+    hi = keys.shape[0]
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if keys[mid] < key:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
 @numba.njit(cache=True, inline="always")
 def _around(keys_u, c, offsets, out):  # pragma: no cover - compiled
     """The occupied cells among those at ``keys_u[c] + offsets`` (the 27 around cell ``c``), in
@@ -67,7 +82,7 @@ def _around(keys_u, c, offsets, out):  # pragma: no cover - compiled
             if pos < nv and keys_u[pos] == prev:
                 pos += 1  # past the previous key, found
         else:
-            pos = np.searchsorted(keys_u, key)
+            pos = first_at_least(keys_u, 0, key)
         if pos < nv and keys_u[pos] == key:
             out[m] = pos
             m += 1
@@ -85,7 +100,7 @@ def around_start(keys_u, c, columns, pos):  # pragma: no cover - compiled
     key ``keys_u[c] + columns[q]`` sits in ``keys_u`` (``columns`` = ``cell_offsets(dims)[::3]``,
     the lowest cell of each of the 9 columns along the last axis)."""
     for q in range(columns.shape[0]):
-        pos[q] = np.searchsorted(keys_u, keys_u[c] + columns[q])
+        pos[q] = first_at_least(keys_u, 0, keys_u[c] + columns[q])
 
 
 @numba.njit(cache=True, inline="always")
@@ -110,7 +125,7 @@ def around_walk(keys_u, c, columns, pos, out):  # pragma: no cover - compiled
             p += 1
             steps += 1
             if steps == _WALK_STEPS and p < nv and keys_u[p] < key:
-                p += np.searchsorted(keys_u[p:], key)
+                p = first_at_least(keys_u, p, key)
                 break
         pos[q] = p
         for dz in range(3):
@@ -334,9 +349,11 @@ def _extent(points, idx, edge):  # pragma: no cover - compiled
                 his[b, a] = max(his[b, a], points[idx[t], a])
     lo = np.empty(3)
     hi = np.empty(3)
-    for a in range(3):
-        lo[a] = los[:, a].min()
-        hi[a] = his[:, a].max()
+    for a in range(3):  # loops, not numba's .min() / .max() of a column (~0.9 s to compile)
+        lo[a], hi[a] = los[0, a], his[0, a]
+        for b in range(1, n_blocks):
+            lo[a] = min(lo[a], los[b, a])
+            hi[a] = max(hi[a], his[b, a])
     for b in numba.prange(n_blocks):
         first, last = b * n // n_blocks, (b + 1) * n // n_blocks
         for t in range(first, last):
@@ -344,7 +361,9 @@ def _extent(points, idx, edge):  # pragma: no cover - compiled
                 tops[b, a] = max(tops[b, a], np.floor((points[idx[t], a] - lo[a]) / edge))
     top = np.zeros(3)
     for a in range(3):
-        top[a] = tops[:, a].max()
+        top[a] = tops[0, a]
+        for b in range(1, n_blocks):
+            top[a] = max(top[a], tops[b, a])
     return lo, hi, top
 
 

@@ -29,7 +29,7 @@ from .cellgrid import _index_dtype
 from .stats import median, order_statistic
 
 __all__ = ["Smoother", "induced_subgraph", "largest_component", "bounded_dijkstra", "component_of", "mask_components",
-           "grow_mask", "any_edge_into", "on_boundary", "flood_basins", "edge_length", "point_distance", "squared_distance", "length_points",
+           "grow_mask", "grow_in_place", "any_edge_into", "on_boundary", "flood_basins", "edge_length", "point_distance", "squared_distance", "length_points",
            "NO_POINTS", "edge_median", "STORED", "FLOAT32", "STRUCTURE"]
 
 #: The ``points`` of a kernel that reads the stored weights as they are.
@@ -107,7 +107,11 @@ def _class_counts(data):  # pragma: no cover - compiled
     for b in numba.prange(n_tasks):
         for e in range(b * _BLOCK * 64, min(data.shape[0], (b + 1) * _BLOCK * 64)):
             per[b, data[e]] += 1
-    return per.sum(axis=0)
+    out = np.zeros(256, dtype=np.int64)  # a loop, not numba's sum over an axis (~0.6 s to compile)
+    for b in range(n_tasks):
+        for c in range(256):
+            out[c] += per[b, c]
+    return out
 
 
 def _exact_order_statistics(g, points, mode, ks):
@@ -361,6 +365,13 @@ def grow_mask(indptr, indices, mask, steps, frontier, nxt):  # pragma: no cover 
         size = m
 
 
+def grow_in_place(indptr, indices, mask, steps) -> None:
+    """:func:`grow_mask` with its scratch fronts allocated: int32 whenever the points' numbers
+    fit (one compiled signature for every caller)."""
+    dtype = _index_dtype(mask.shape[0])
+    grow_mask(indptr, indices, mask, steps, np.empty(mask.shape[0], dtype=dtype), np.empty(mask.shape[0], dtype=dtype))
+
+
 @numba.njit(cache=True)
 def any_edge_into(indptr, indices, rows, mask):  # pragma: no cover - compiled
     """Whether any of ``rows`` has a graph neighbour in ``mask``."""
@@ -435,10 +446,7 @@ class Smoother:
     def expand(self, mask):
         """``mask`` grown by ``passes`` graph steps (a new boolean array)."""
         mask = np.array(mask, dtype=bool)
-        n = mask.size
-        dtype = _index_dtype(n)  # the scratch fronts: int32 whenever the points' numbers fit
-        grow_mask(self.graph.indptr, self.graph.indices, mask, self.passes, np.empty(n, dtype=dtype),
-                  np.empty(n, dtype=dtype))
+        grow_in_place(self.graph.indptr, self.graph.indices, mask, self.passes)
         return mask
 
     def distances(self, sources, limit):

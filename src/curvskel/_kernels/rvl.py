@@ -19,6 +19,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from . import compiling  # noqa: F401 - numba's compilations timed from the first
+
 #: Nibbles one value may take: 11 carry 33 bits, beyond any pixel count or 16-bit difference.
 MAX_NIBBLES = 11
 #: Status codes of :func:`rvl_decode`.

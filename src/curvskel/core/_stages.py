@@ -5,7 +5,6 @@ stages need of the neighbourhoods. The scene's crease test reads them
 
 from __future__ import annotations
 
-import time
 import warnings
 from contextlib import contextmanager
 from typing import NamedTuple
@@ -13,6 +12,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from .._kernels.compiling import method_clock
 from .._kernels.stats import median
 from ..cloud import PointCloud
 from .curvature import CurvatureField, compute_curvature
@@ -32,9 +32,9 @@ NOISE_WARNING_CURVATURE = 4 * NOISE_CURVATURE_TARGET
 
 @contextmanager
 def _timed(timings: dict, name: str):
-    t = time.perf_counter()
+    t = method_clock()
     yield
-    timings[name] = time.perf_counter() - t
+    timings[name] = method_clock() - t
 
 
 def _curvature(cloud: PointCloud, nb, plane: Plane) -> CurvatureField:
@@ -121,7 +121,7 @@ def _first_stages(cloud: PointCloud, k, radius, window, rng, scale, plan, t0) ->
     timings: dict[str, float] = {}
     vpts = cloud.points if cloud.n_valid == cloud.n_points else cloud.points[cloud.valid]
     nb, choice = _neighborhoods(cloud, k, radius, window, rng, scale)
-    timings["neighborhoods"] = time.perf_counter() - t0
+    timings["neighborhoods"] = method_clock() - t0
     with _timed(timings, "curvature"):
         sample = _plane_sample(vpts, rng) if plan is None else None
         plane = _base_plane(cloud, sample) if plan is None else plan.plane

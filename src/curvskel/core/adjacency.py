@@ -154,7 +154,8 @@ def _largest_piece(keys_u, counts, forward, around_points):  # pragma: no cover 
     """
     nv = keys_u.shape[0]
     parent = np.arange(nv)
-    around_points[:] = counts
+    for a in range(nv):  # a loop: a slice assignment compiles numba's shape check and its message (~2.5 s)
+        around_points[a] = counts[a]
     pos = np.empty(forward.shape[0], dtype=np.int64)
     after = np.empty(3 * forward.shape[0] + 1, dtype=np.int64)
     around_start(keys_u, 0, forward, pos)

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import time
 import warnings
 
 import numpy as np
 
 from .._kernels.cellgrid import current_origin, grid_origin
+from .._kernels.compiling import method_clock, records_compile_time
 from .._threads import blas_single_threaded, threads_record
 from .._validation import (
     MAX_BINS,
@@ -92,6 +92,7 @@ def reference_surface(data, *, k=None, radius=None, window=None, viewpoint=None,
 
 
 @blas_single_threaded
+@records_compile_time
 def analyze(data, *, k: int | None = None, radius: float | None = None, window: int | str | None = None,
             seed_threshold: float | None = None, boundary_threshold: float | None = None,
             bins: int = HISTOGRAM_BINS, n_levels: int = N_LEVELS, n_paths: int = N_PATHS,
@@ -232,7 +233,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     if plan is not None and not _anchored(plan):  # once more, on the plan's cell grids
         with grid_origin(plan.anchor):
             return analyze(**locals())
-    t0 = time.perf_counter()
+    t0 = method_clock()
     cloud = as_cloud(data, intrinsics=intrinsics, depth_scale=depth_scale)
     _check_size(cloud)
     method = check_method(method)
@@ -272,18 +273,18 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         if step > 1 and (window is not None or getattr(scale, "window", None) is not None):
             # a frame analysed on pixel windows: its own window curvature, cheap, first; where
             # it reaches no crease level anywhere nothing splits it, and it serves the analysis
-            own = _first_stages(part, k, radius, window, rng, scale, None, time.perf_counter())
+            own = _first_stages(part, k, radius, window, rng, scale, None, method_clock())
             if not np.any(own.field.curvature > crease_curvature(own.noise_curvature)):
                 return own.field.curvature, own.noise_curvature, own
         if step > 1:
-            st = _first_stages(part.decimate(step), k, radius, None, rng, None, None, time.perf_counter())
+            st = _first_stages(part.decimate(step), k, radius, None, rng, None, None, method_clock())
             return fine_grid(st.field.curvature, part.shape, step), st.noise_curvature, None
         st = _first_stages(part, k, radius, None, rng, scale if window is None else None, None,
-                           time.perf_counter())
+                           method_clock())
         return st.field.curvature, st.noise_curvature, st if window is None else None
 
     def run(part, stages=None):
-        return _analyze_cloud(part, t0=time.perf_counter(), stages=stages, **options)
+        return _analyze_cloud(part, t0=method_clock(), stages=stages, **options)
 
     result = analyze_scene(cloud, choice, run, probe, min_points=min_points, rng=rng, t0=t0)
     warn_if_unsaid(orient)
@@ -361,7 +362,7 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
             deformations, region_labels, boundary_mask = _deformations(cloud, c, graph, search, field_, nb,
                                                                        local, n_paths, displacement)
         rejected = search.rejected
-    timings["total"] = time.perf_counter() - t0
+    timings["total"] = method_clock() - t0
 
     parameters = _parameters(cloud, local, choice, adjacency_info, scales, reference, n_dup, noise_curvature,
                              bins=bins, n_levels=n_levels, n_paths=n_paths, min_points=min_points,

@@ -123,7 +123,8 @@ class Analysis:
     rejected : dict of str to int
         Curvature candidates rejected, by reason.
     timings : dict of str to float
-        Seconds per stage.
+        Seconds per stage, numba's compilation of the kernels left out (a first run's,
+        :mod:`curvskel._kernels.compiling`).
     displacement : (N,) ndarray of float64 or None
         Signed displacement from the reference surface, when one was given.
     level_clusters : LevelClusters or None
@@ -138,6 +139,9 @@ class Analysis:
     n_outliers : int
         Valid points on no surface (isolated points and small clusters), left
         out of every statistic.
+    compile_s : float
+        Seconds this call spent compiling numba kernels (0 once they are in numba's
+        cache: every run after an installation's first), apart from ``timings``.
     """
 
     cloud: PointCloud
@@ -158,6 +162,7 @@ class Analysis:
     surface: NDArray[np.int32] | None = None
     surfaces: tuple = ()
     n_outliers: int = 0
+    compile_s: float = 0.0
 
     @property
     def n_deformations(self) -> int:
@@ -224,6 +229,7 @@ class Analysis:
             "n_deformations": self.n_deformations,
             "rejected_candidates": self.rejected,
             "timings_s": self.timings,
+            "compile_s": self.compile_s,
             "deformations": [d.to_dict(pts, c, self.cloud.units) for d in self.deformations],
         }
         if self.surface is not None:

@@ -4,10 +4,10 @@ results put back together over the whole cloud (:mod:`curvskel.core.surfaces`)."
 from __future__ import annotations
 
 import dataclasses
-import time
 
 import numpy as np
 
+from .._kernels.compiling import method_clock
 from ..cloud import PointCloud
 from .adjacency import JUMP_EDGE_RATIO
 from .curvature import CurvatureField
@@ -58,7 +58,7 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
     rng : int
         Seed of the spacing's sample.
     t0 : float
-        ``perf_counter`` at the call's start (the total time).
+        ``method_clock()`` (:mod:`curvskel._kernels.compiling`) at the call's start (the total time).
 
     Returns
     -------
@@ -69,7 +69,7 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
         and parameters are the largest analysed surface's.
     """
     min_size = max(_MIN_SURFACE_POINTS, SURFACE_MIN_FACTOR * min_points)
-    t = time.perf_counter()
+    t = method_clock()
     if choice.kind == "points":
         n = int(np.count_nonzero(choice.mask))
         if n < _MIN_SURFACE_POINTS:
@@ -77,9 +77,9 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
                              "needed: choose a larger box or mask")
         faces = [(choice.mask, run(restricted(cloud, choice.mask)), None)]
         spacing = faces[0][1].parameters["spacing"]
-        return _merge(cloud, faces, 0, spacing, choice, min_size, time.perf_counter() - t, t0)
+        return _merge(cloud, faces, 0, spacing, choice, min_size, method_clock() - t, t0)
     pieces = scene_pieces(cloud, min_points=min_points, rng=rng)
-    t_pieces = time.perf_counter() - t
+    t_pieces = method_clock() - t
     if pieces.sizes.size == 0 or pieces.sizes[0] < min_size:
         return run(cloud)  # nothing the size of a surface: the cloud as one, as the paper does
     target = _target(cloud, choice, pieces.labels)
@@ -165,7 +165,7 @@ def _merge(cloud: PointCloud, faces, n_outliers: int, spacing: float, choice: Su
     analysed = [(m, a) for m, a, _ in faces if a is not None]
     primary = max(analysed, key=lambda ma: int(np.count_nonzero(ma[0])))[1]
     if len(faces) == 1 and primary.cloud.n_valid == cloud.n_valid:  # one surface, the whole cloud
-        timings = dict(primary.timings, surfaces=t_pieces, total=time.perf_counter() - t0)
+        timings = dict(primary.timings, surfaces=t_pieces, total=method_clock() - t0)
         return dataclasses.replace(primary, parameters=_scene_parameters(primary, choice, min_size),
                                    timings=timings, surface=np.where(cloud.valid, 0, -1).astype(np.int32),
                                    surfaces=(surface_record(cloud, 0, cloud.valid, spacing, analysis=primary),),
@@ -199,7 +199,7 @@ def _merge(cloud: PointCloud, faces, n_outliers: int, spacing: float, choice: Su
         for stage, seconds in a.timings.items():
             timings[stage] = timings.get(stage, 0.0) + seconds
         surfaces.append(surface_record(cloud, sid, mask, spacing, analysis=a))
-    timings.update(surfaces=t_pieces, total=time.perf_counter() - t0)
+    timings.update(surfaces=t_pieces, total=method_clock() - t0)
     return Analysis(cloud, _scene_parameters(primary, choice, min_size), CurvatureField(
         curvature, normals, eigenvalues, n_degenerate), primary.histogram, primary.thresholds, levels, region,
         boundary, height, primary.plane, deformations, rejected, timings, surface=surface,

@@ -35,7 +35,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from .._kernels.graph import grow_mask, mask_components
+from .._kernels.graph import grow_in_place, mask_components
 from .._kernels.stats import median
 from ..cloud import PointCloud
 from .adjacency import JUMP_EDGE_RATIO, adjacency_connected, adjacency_grid
@@ -311,8 +311,7 @@ def split_creases(cloud: PointCloud, piece_mask, curvature, noise_curvature: flo
     crease[piece_mask] = ~(curvature[piece_mask] <= crease_curvature(noise_curvature))
     # one graph step wider: a pixel window cut by invalid pixels can see a crease point as flat
     # and leave a one-pixel gap in the band, through which two faces would stay one
-    grow_mask(graph.indptr, graph.indices, crease, CREASE_GROWTH, np.empty(len(crease), np.int64),
-              np.empty(len(crease), np.int64))
+    grow_in_place(graph.indptr, graph.indices, crease, CREASE_GROWTH)
     raw = np.empty(len(piece_mask), dtype=np.int32)
     n = mask_components(graph.indptr, graph.indices, graph.data, piece_mask & ~crease, raw)
     if n < 2:

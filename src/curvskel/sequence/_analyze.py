@@ -8,7 +8,6 @@ on every frame with the same parameters and reports what changes.
 
 from __future__ import annotations
 
-import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -16,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from .._kernels.compiling import method_clock
 from .._validation import check_positive_int
 from .._version import __version__
 from ..cloud import PointCloud
@@ -366,10 +366,10 @@ def _within_budget(source, budget_ms, decimate, reference, per_frame_scale, rng,
 
     def run_trial(step: int) -> list[float]:
         stamps: list[float] = []
-        t0 = time.perf_counter()
+        t0 = method_clock()
         analyze_sequence([f.decimate(step) for f in frames], rng=rng, per_frame_scale=per_frame_scale,
                          reference=None if ref is None else ref.decimate(step),
-                         on_frame=lambda *_: stamps.append(time.perf_counter()), **options)
+                         on_frame=lambda *_: stamps.append(method_clock()), **options)
         return list(np.diff([t0] + stamps)[1:])  # the first frame carries the one-off choices
 
     return choose_decimation(budget_ms, run_trial)

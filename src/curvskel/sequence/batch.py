@@ -20,11 +20,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .._kernels.compiling import method_clock
 from .._version import __version__
 from ..io.frames import file_identity
 from ._distributed import dask_client
@@ -217,7 +217,7 @@ def _locked_batch(paths, out, client, workers, scheduler, resume, las, on_done, 
     n_total = len(paths)
     n_done = n_total - len(todo)
     interrupted = False
-    t0 = time.perf_counter()
+    t0 = method_clock()
 
     def finish(i, record):
         nonlocal n_done
@@ -247,7 +247,7 @@ def _locked_batch(paths, out, client, workers, scheduler, resume, las, on_done, 
         interrupted = True
     done_records = [r if r is not None else _record(paths[i], names[i], "not run")
                     for i, r in enumerate(records)]
-    parameters = {**parameters, "seconds": time.perf_counter() - t0}
+    parameters = {**parameters, "seconds": method_clock() - t0}
     result = BatchResult(done_records, parameters, out, interrupted)
     files = _write_batch(result)
     return BatchResult(done_records, parameters, out, interrupted, files)
@@ -288,7 +288,7 @@ def _task(path: str, out: str, name: str, parameters: dict, options: dict, las) 
 
     from ..io.output import write_text_atomic
 
-    t = time.perf_counter()
+    t = method_clock()
     p = Path(path)
     worker = f"{socket.gethostname()}:{os.getpid()}"
     kind = None
@@ -300,13 +300,13 @@ def _task(path: str, out: str, name: str, parameters: dict, options: dict, las) 
         with warnings.catch_warnings():  # the warnings of many inputs would be noise on a worker
             warnings.simplefilter("ignore")
             rows = (_sequence_task if kind == "sequence" else _cloud_task)(p, Path(out) / name, options, las)
-        record = _record(p, name, "done", kind=kind, rows=rows, seconds=time.perf_counter() - t, worker=worker,
+        record = _record(p, name, "done", kind=kind, rows=rows, seconds=method_clock() - t, worker=worker,
                          key=parameters["key"], identity=identity)
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # recorded: one input's failure does not stop the others
         record = _record(p, name, "failed", kind=kind, error=_one_line_error(exc),
-                         seconds=time.perf_counter() - t, worker=worker, key=parameters["key"])
+                         seconds=method_clock() - t, worker=worker, key=parameters["key"])
     try:
         write_text_atomic(Path(out) / TASKS_DIR / f"{name}.json", json.dumps(record, indent=1, default=str))
     except Exception as exc:  # noqa: BLE001 - reported in the record, which still reaches the client

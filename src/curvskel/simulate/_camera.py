@@ -16,6 +16,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from .._kernels import compiling  # noqa: F401 - numba's compilations timed from the first
 from .._validation import check_positive, check_positive_int
 from ._indenters import check_angle, check_nonnegative
 

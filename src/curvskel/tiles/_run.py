@@ -7,13 +7,13 @@ import json
 import os
 import shutil
 import tempfile
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .._kernels.compiling import method_clock
 from .._version import __version__
 from ..core.plan import SurveyPlan, survey_plan
 from ..io._atomic import atomic_write, child
@@ -221,7 +221,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
     tile = float(tile)
     if not np.isfinite(tile) or tile <= 0:
         raise ValueError(f"`tile` must be a positive tile side in the cloud's units; got {tile:g}")
-    t0 = time.perf_counter()
+    t0 = method_clock()
     tmp = None
     if out is None:
         tmp = out = tempfile.mkdtemp(prefix="curvskel-tiles-")
@@ -236,7 +236,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             work.mkdir(parents=True, exist_ok=True)
             identity = _identity(data, tile)
             timings: dict[str, float] = {}
-            t = time.perf_counter()
+            t = method_clock()
             done = read_cut(cells, identity) if resume else None
             if done is None:
                 if not resume and work.exists():
@@ -246,8 +246,8 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
                 counts = read_cut(cells, identity)[1]
             else:
                 grid, counts = done
-            timings["cut"] = time.perf_counter() - t
-            t = time.perf_counter()
+            timings["cut"] = method_clock() - t
+            t = method_clock()
             saved = work / "plan.json"
             if plan is None and resume and saved.exists():
                 doc = json.loads(saved.read_text(encoding="utf-8"))
@@ -255,16 +255,16 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             if plan is None:
                 plan = plan_tiles(cells, grid, counts, rng=options.get("rng", 0))
             _write_json(saved, {"plan": plan.to_dict(), "input": identity})
-            timings["plan"] = time.perf_counter() - t
-            t = time.perf_counter()
+            timings["plan"] = method_clock() - t
+            t = method_clock()
             halo = tile_halo(plan)
             _check_halo(grid, halo)
             key = _key(plan, grid, options, identity)
             result = _run(cells, grid, counts, plan, options, key, work, client=client, workers=workers,
                           scheduler=scheduler, resume=resume, progress=progress)
             records, n_computed, n_reused = result
-            timings["tiles"] = time.perf_counter() - t
-            timings["total"] = time.perf_counter() - t0
+            timings["tiles"] = method_clock() - t
+            timings["total"] = method_clock() - t0
             tiled = _assemble(records, plan, grid, halo, options, identity, key, n_computed, n_reused, timings)
             if tmp is None:
                 stage = staged(out)

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
+from .._kernels.compiling import method_clock
 from ..core.footprint import SMOOTHING_PASSES
 from ..core.pipeline import MIN_CLOUD_POINTS, analyze
 from ._cut import TileGrid, read_window
@@ -96,7 +95,7 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
         the survey, plus ``footprint``: their points), ``seconds``; ``error`` when the
         window could not be analysed (``analyze``'s one-line ValueError).
     """
-    t0 = time.perf_counter()
+    t0 = method_clock()
     halo = tile_halo(plan)
     core = grid.core(i, j)
     pad = [halo] * 4  # left, bottom, right, top
@@ -145,7 +144,7 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
 
 def _record(i, j, rect, n_points, n_core, grown, found, t0, error=None) -> dict:
     rec = {"tile": [i, j], "window": [float(v) for v in rect], "n_points": int(n_points), "n_core": int(n_core),
-           "grown": int(grown), "deformations": found, "seconds": time.perf_counter() - t0}
+           "grown": int(grown), "deformations": found, "seconds": method_clock() - t0}
     if error is not None:
         rec["error"] = error
     return rec

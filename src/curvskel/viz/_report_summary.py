@@ -161,7 +161,11 @@ def summary_html(v: ResultView) -> str:
     if rejected:
         parts.append("<p class=\"note\">Candidates rejected: "
                      + esc(", ".join(f"{k.replace('_', ' ')} {n}" for k, n in rejected.items())) + ".</p>")
+    compile_s = doc.get("compile_s") or 0.0
     if timings:
         parts.append("<p class=\"note\">Run time: " + esc(", ".join(f"{k.replace('_', ' ')} {s:.2f} s"
-                                                                   for k, s in timings.items())) + ".</p>")
+                                                                   for k, s in timings.items()))
+                     + (esc(f"; besides, {compile_s:.2f} s compiling the fast kernels (once per "
+                            "installation: numba's cache keeps them)") if compile_s >= 0.005 else "")
+                     + ".</p>")
     return "\n".join(parts)

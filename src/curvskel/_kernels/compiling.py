@@ -1,0 +1,110 @@
+"""numba's compilation, timed apart from the method's time.
+
+numba compiles a kernel the first time it is called with a new signature and
+keeps the machine code in its cache (``cache=True``: ``__pycache__`` beside
+the sources, or ``NUMBA_CACHE_DIR``), so a new installation's first run
+compiles and every later one loads. This module listens to numba's own
+``numba:compile`` events (fired around a real compilation only, never around
+a load from the cache) and keeps, per thread, the seconds spent in the
+outermost compilations (a kernel's callees compile inside its event):
+
+- :func:`compile_seconds`: this thread's compilation so far;
+- :func:`method_clock`: ``perf_counter()`` less that, the clock the stage
+  timings read, so that no recorded stage time includes compilation;
+- :func:`records_compile_time`: a decorator recording a call's compilation in
+  its result's ``compile_s``;
+- :func:`on_first_compile`: a callback for the first compilation of the
+  process (the command line's one-line notice);
+- :func:`compiled`: every outermost compilation so far (kernel, signature,
+  seconds), for the benchmark and ``curvskel warmup``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import threading
+import time
+
+import numba.core.event as _event
+
+from ._notice import first_compile_callback, on_first_compile
+
+__all__ = ["compile_seconds", "method_clock", "records_compile_time", "on_first_compile", "compiled", "FIRST_RUN_S"]
+
+#: Seconds a typical first run compiles (an unstructured cloud or an organized frame on a
+#: 2-core machine, ``benchmarks/COMPILE.md``): the "about N s" of the command line's notice.
+FIRST_RUN_S = 30
+
+_local = threading.local()
+_lock = threading.Lock()
+_log: list[tuple[str, str, float, float]] = []
+_first: dict = {"fired": False}
+
+
+def _name(dispatcher) -> str:
+    f = dispatcher.py_func
+    return f"{f.__module__}.{f.__qualname__}"
+
+
+class _Listener(_event.Listener):
+    """Outermost ``numba:compile`` events of each thread, timed."""
+
+    def on_start(self, event):
+        depth = getattr(_local, "depth", 0)
+        _local.depth = depth + 1
+        if depth == 0:
+            _local.start, _local.cpu = time.perf_counter(), time.thread_time()
+            if not _first["fired"]:
+                with _lock:
+                    fire, _first["fired"] = not _first["fired"], True
+                callback = first_compile_callback()
+                if fire and callback is not None:
+                    callback()
+                    _local.start, _local.cpu = time.perf_counter(), time.thread_time()  # the notice is not
+
+    def on_end(self, event):
+        _local.depth -= 1
+        if _local.depth == 0:
+            seconds, cpu = time.perf_counter() - _local.start, time.thread_time() - _local.cpu
+            _local.total = getattr(_local, "total", 0.0) + seconds
+            data = event.data or {}
+            with _lock:
+                _log.append((_name(data["dispatcher"]) if "dispatcher" in data else "?",
+                             str(data.get("args", "")), seconds, cpu))
+
+
+_event.register("numba:compile", _Listener())
+
+
+def compile_seconds() -> float:
+    """Seconds this thread has spent compiling numba kernels (outermost compilations)."""
+    return getattr(_local, "total", 0.0)
+
+
+def method_clock() -> float:
+    """``time.perf_counter()`` less this thread's compilation so far: the difference of two
+    readings is the time between them without the kernels compiled in it."""
+    return time.perf_counter() - compile_seconds()
+
+
+def records_compile_time(func):
+    """Decorator: the result ``func`` returns (a dataclass with a ``compile_s`` field) gets the
+    seconds compiled during the call in it (the call's own stage timings, read on
+    :func:`method_clock`, leave them out)."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        start = compile_seconds()
+        result = func(*args, **kwargs)
+        return dataclasses.replace(result, compile_s=compile_seconds() - start)
+
+    return wrapper
+
+
+def compiled() -> list[tuple[str, str, float, float]]:
+    """Every outermost compilation of the process so far, in order: (kernel's qualified name,
+    its argument types, seconds, this thread's CPU seconds: what a busy machine's other
+    work leaves out)."""
+    with _lock:
+        return list(_log)

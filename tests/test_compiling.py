@@ -1,0 +1,216 @@
+"""numba's compilation is timed apart (issue 35): the stage timings leave it out, the result
+records it as ``compile_s``, the command line says so on a first run, and ``warmup()``
+compiles what the typical runs need.
+
+Compilation is forced in a new process without emptying numba's whole cache (which would
+compile every kernel, a minute): one kernel's cache is set aside there
+(``NullCache``), so that it alone compiles, and a listener on numba's own compile event
+makes that compilation last 2 s more, far beyond the millisecond stages of a small cloud.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+import pytest
+
+import curvskel
+from curvskel._kernels import compiling
+from curvskel.simulate import dented_sheet
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+#: A new process: ``curvature._finish`` (the curvature stage's kernel) without its cache, its
+#: compilation made 2 s longer; then the given code.
+_FORCED = """\
+import sys, time
+import numba.core.event as ev
+from numba.core.caching import NullCache
+from curvskel.core import curvature
+curvature._finish._cache = NullCache()
+class Slow(ev.Listener):
+    def on_start(self, event):
+        time.sleep(2.0)
+    def on_end(self, event):
+        pass
+ev.register("numba:compile", Slow())
+"""
+
+
+def _env():
+    return dict(os.environ, PYTHONPATH=str(SRC) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+
+
+@pytest.fixture(scope="module")
+def sheet_file(tmp_path_factory):
+    """A small sheet as .npy, analysed once here so that numba's cache holds every kernel."""
+    pts = dented_sheet(size=(0.08, 0.08), spacing=0.002, rng=3).cloud.points
+    curvskel.analyze(pts, up=(0, 0, 1))
+    path = tmp_path_factory.mktemp("compiling") / "sheet.npy"
+    np.save(path, pts)
+    return path
+
+
+def test_method_clock_leaves_out_a_compilation():
+    @numba.njit  # a new function: compiled at its first call, in this thread
+    def twice(x):
+        return 2.0 * x
+
+    c0, m0, t0 = compiling.compile_seconds(), compiling.method_clock(), time.perf_counter()
+    assert twice(1.5) == 3.0
+    dc, dm, dt = compiling.compile_seconds() - c0, compiling.method_clock() - m0, time.perf_counter() - t0
+    assert dc > 0
+    assert dm < dt - 0.9 * dc  # the clocks are read one after the other: a margin of a tenth
+    name, args, seconds, _ = compiling.compiled()[-1]
+    assert name.endswith("twice") and "float64" in args and seconds > 0
+    c1 = compiling.compile_seconds()
+    twice(2.5)  # compiled already: nothing more
+    assert compiling.compile_seconds() == c1
+
+
+def test_records_compile_time_sets_the_field():
+    @dataclasses.dataclass(frozen=True)
+    class Record:
+        value: int
+        compile_s: float = 0.0
+
+    @numba.njit
+    def plus_one(x):
+        return x + 1
+
+    @compiling.records_compile_time
+    def run(x):
+        return Record(plus_one(x))
+
+    first, second = run(1), run(2)
+    assert first.value == 2 and first.compile_s > 0
+    assert second.value == 3 and second.compile_s == 0.0
+
+
+def test_a_first_run_records_compilation_apart_from_the_stages(sheet_file):
+    code = _FORCED + f"""
+import json, numpy as np, curvskel
+r = curvskel.analyze(np.load({str(sheet_file)!r}), up=(0, 0, 1))
+print(json.dumps({{"compile_s": r.compile_s, "timings": r.timings, "doc": r.to_dict()["compile_s"]}}))
+"""
+    out = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True)
+    rec = json.loads(out.stdout.strip().splitlines()[-1])
+    assert rec["compile_s"] >= 2.0 and rec["doc"] == rec["compile_s"]
+    # the curvature stage compiled _finish (2 s and more): its recorded time is the stage's own
+    assert rec["timings"]["curvature"] < 1.0
+    assert rec["timings"]["total"] < rec["compile_s"]
+
+
+def test_a_warm_run_records_no_compilation(sheet_file):
+    code = f"""
+import json, numpy as np, curvskel
+r = curvskel.analyze(np.load({str(sheet_file)!r}), up=(0, 0, 1))
+print(json.dumps(r.compile_s))
+"""
+    out = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True)
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == 0.0
+
+
+def _on_a_terminal(code: str) -> str:
+    """Run ``code`` in a new process whose stderr is a terminal (a pty); what it wrote there."""
+    import pty
+
+    leader, follower = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-c", code], env=_env(), stdout=subprocess.DEVNULL,
+                            stderr=follower, stdin=subprocess.DEVNULL)
+    os.close(follower)
+    chunks = []
+    while True:
+        try:
+            data = os.read(leader, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    proc.wait(timeout=300)
+    os.close(leader)
+    return b"".join(chunks).decode(errors="replace")
+
+
+def test_the_command_line_says_it_compiles_on_a_first_run(sheet_file, tmp_path):
+    run = f"from curvskel.cli import main; sys.exit(main(['analyze', {str(sheet_file)!r}, '--out', " \
+          f"{str(tmp_path / 'r')!r}, '--up', '0,0,1']))"
+    text = _on_a_terminal(_FORCED + run)
+    lines = [line for line in text.replace("\r", "\n").splitlines() if "compiling the fast kernels" in line]
+    assert len(lines) == 1, text
+    assert "once for this installation (about" in lines[0]
+    doc = json.loads((tmp_path / "r" / "analysis.json").read_text())
+    assert doc["compile_s"] >= 2.0 and doc["timings_s"]["curvature"] < 1.0
+
+
+def test_no_notice_when_nothing_compiles(sheet_file, tmp_path):
+    run = f"import sys\nfrom curvskel.cli import main; sys.exit(main(['analyze', {str(sheet_file)!r}, " \
+          f"'--out', {str(tmp_path / 'r')!r}, '--up', '0,0,1']))"
+    assert "compiling the fast kernels" not in _on_a_terminal(run)
+
+
+#: The kernels an unstructured cloud, an organized frame (radius and window), a reference and
+#: the paper's method run: each must hold a signature after warmup().
+WARMED = ["curvskel._kernels.knn._knn", "curvskel._kernels.cellgrid._moments", "curvskel._kernels.cellgrid._scan",
+          "curvskel._kernels.window._row_pass", "curvskel._kernels.window._column_pass",
+          "curvskel._kernels.organized._moments", "curvskel._kernels.graph.bounded_dijkstra",
+          "curvskel.core.adjacency._voxel_rows", "curvskel.core.curvature._finish",
+          "curvskel.core.reference._along_normals", "curvskel._validation._duplicates"]
+
+
+def test_warmup_compiles_what_the_typical_runs_call():
+    """In a new process: the dispatchers hold no signature before ``warmup()``, each of
+    ``WARMED`` holds one after, and analyses of other clouds along the same paths (a larger
+    sheet, a camera frame with ``window="auto"``, the paper's method) add no new signature."""
+    code = f"""
+import importlib, json, warnings
+warnings.simplefilter("ignore")
+import numba, curvskel
+from curvskel.core import pipeline  # every kernel's module
+names = {WARMED!r}
+def disp(name):
+    mod, attr = name.rsplit(".", 1)
+    return getattr(importlib.import_module(mod), attr)
+def all_signatures():
+    import sys
+    out = {{}}
+    for m in list(sys.modules.values()):
+        if getattr(m, "__name__", "").startswith("curvskel"):
+            for k, v in list(vars(m).items()):
+                if isinstance(v, numba.core.registry.CPUDispatcher):
+                    out[v.py_func.__module__ + "." + v.py_func.__qualname__] = sorted(map(str, v.signatures))
+    return out
+before = {{n: len(disp(n).signatures) for n in names}}
+steps = []
+record = curvskel.warmup(on_step=lambda i, n, label: steps.append((i, n, label)))
+after = {{n: len(disp(n).signatures) for n in names}}
+warm = all_signatures()
+from curvskel.simulate import Camera, Sphere, Trajectory, dented_sheet, simulate_sequence
+sheet = dented_sheet(size=(0.2, 0.2), spacing=0.002, rng=1).cloud
+curvskel.analyze(sheet, up=(0, 0, 1))
+curvskel.analyze(sheet, up=(0, 0, 1), method="paper")
+traj = Trajectory(n_frames=4, approach=1, press=1, hold=1, release=1, max_depth=0.008)
+sim = simulate_sequence(Sphere(0.03), traj, sampling="camera", camera=Camera(width=320, height=240, fx=285.0), rng=0)
+curvskel.analyze(sim.frames[2].cloud, window="auto")
+from curvskel.sequence import analyze_sequence
+analyze_sequence([f.cloud for f in sim.frames], reference="first")
+later = all_signatures()
+new = {{k: v for k, v in later.items() if k in warm and v != warm[k] and not k.startswith("curvskel.simulate")}}
+print(json.dumps({{"before": before, "after": after, "steps": steps, "record": record, "new": new}}))
+"""
+    out = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True)
+    rec = json.loads(out.stdout.strip().splitlines()[-1])
+    assert all(n == 0 for n in rec["before"].values()), rec["before"]
+    assert {n: k for n, k in rec["after"].items() if k < 1} == {}
+    assert [s[0] for s in rec["steps"]] == list(range(rec["steps"][0][1]))
+    assert set(rec["record"]) == {"kernels", "compile_s", "seconds"}
+    assert rec["new"] == {}
