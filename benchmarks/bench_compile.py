@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -81,24 +82,32 @@ def _env(cache: Path, src: Path) -> dict:
     return env
 
 
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def _child(path: str, data: Path, cache: Path, src: Path) -> dict:
-    t = time.perf_counter()
+    t, c = time.perf_counter(), _children_cpu()
     out = subprocess.run([sys.executable, "-c", _CHILD, path, str(data)], env=_env(cache, src),
                          capture_output=True, text=True)
     if out.returncode:
         raise SystemExit(f"{path}: the child failed:\n{out.stderr}")
     rec = json.loads(out.stdout.strip().splitlines()[-1])
-    rec["process"] = time.perf_counter() - t
+    rec["process"], rec["cpu"] = time.perf_counter() - t, _children_cpu() - c
     return rec
 
 
-def _command(args, cache: Path, src: Path, out_dir: Path) -> float:
+def _command(args, cache: Path, src: Path, out_dir: Path) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     cmd = [sys.executable, "-c", "import sys; from curvskel.cli import console; sys.exit(console())",
            "analyze", *args, "--out", str(out_dir), "--quiet"]
-    t = time.perf_counter()
+    t, c = time.perf_counter(), _children_cpu()
     subprocess.run(cmd, env=_env(cache, src), check=True, capture_output=True)
-    return time.perf_counter() - t
+    rec = {"process": time.perf_counter() - t, "cpu": _children_cpu() - c}
+    doc = json.loads((out_dir / "analysis.json").read_text())
+    rec["compile_s"], rec["total_s"] = doc.get("compile_s"), doc["timings_s"].get("total")
+    return rec
 
 
 def make_data(folder: Path) -> dict:
@@ -143,6 +152,7 @@ def main(argv=None) -> int:
     src = args.src.resolve()
     from bench_analyze import machine_info
 
+    info = machine_info()
     work = Path(tempfile.mkdtemp(prefix="bench_compile_"))
     started = datetime.now(timezone.utc)
     load_before = _load()
@@ -154,17 +164,18 @@ def main(argv=None) -> int:
         if path.startswith("cli-"):
             file = files["sheet"] if path == "cli-cloud" else files["frame"]
             extra = [] if path == "cli-cloud" else ["--window", "auto"]
-            cold = _command([str(file), *extra], cache, src, work / "out")
-            warm = [_command([str(file), *extra], cache, src, work / "out") for _ in range(args.warm)]
-            rows.append((path, cold, statistics.median(warm), None, None, None))
+            c = _command([str(file), *extra], cache, src, work / "out")
+            w = [_command([str(file), *extra], cache, src, work / "out") for _ in range(args.warm)]
+            compiled = None
         else:
             data = files["frames"] if path == "sequence" else files["frame"] if path == "frame" else files["sheet"]
             c = _child(path, data, cache, src)
             w = [_child(path, data, cache, src) for _ in range(args.warm)]
             compiled = (sum(x[2] for x in c["compiled"]), sum(x[3] for x in c["compiled"]))
-            rows.append((path, c["process"], statistics.median(x["process"] for x in w), compiled,
-                         c["compile_s"], (c["total_s"], statistics.median(x["total_s"] for x in w))))
             kernels[path] = _by_kernel(c["compiled"])
+        rows.append((path, c["process"], statistics.median(x["process"] for x in w), c["cpu"],
+                     statistics.median(x["cpu"] for x in w), compiled, c["compile_s"],
+                     (c["total_s"], statistics.median(x["total_s"] for x in w))))
         print(path, rows[-1], flush=True)
         shutil.rmtree(cache, ignore_errors=True)
     shutil.rmtree(work, ignore_errors=True)
@@ -173,20 +184,24 @@ def main(argv=None) -> int:
     lines = [
         "# curvskel: the first run's compilation", "",
         f"Written by `benchmarks/bench_compile.py --warm {args.warm}`, started "
-        f"{started:%Y-%m-%d %H:%M} UTC. {machine_info()}. Each cold run: a new process, "
+        f"{started:%Y-%m-%d %H:%M} UTC. Machine: {info['cpu']}, {info['usable_cores']} usable cores; "
+        f"Python {info['python']}, numba {info['versions']['numba']}, numpy {info['versions']['numpy']}. Each cold run: a new process, "
         "`NUMBA_CACHE_DIR` a new empty folder; each warm run: a new process on the folder its cold run "
         f"filled. 1-minute load average {load_before} before, {load_after} after (2 cores shared with "
         "other jobs).", "",
-        "| path | cold s | warm s (median) | cold / warm | compiling s (numba's events; CPU s) | "
-        "`compile_s` recorded | `timings_s.total` cold / warm |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+        "| path | cold s | warm s | cold / warm | cold CPU s | warm CPU s | cold / warm (CPU) | "
+        "compiling s (numba's events; CPU s) | `compile_s` recorded | `timings_s.total` cold / warm |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for path, cold, warm, comp, rec, tot in rows:
-        lines.append(f"| {path} | {cold:.2f} | {warm:.2f} | {cold / warm:.1f} | "
-                     f"{'—' if comp is None else f'{comp[0]:.2f} ({comp[1]:.2f})'} | {'—' if rec is None else f'{rec:.2f}'} | "
-                     f"{'—' if tot is None else f'{tot[0]:.2f} / {tot[1]:.2f}'} |")
-    lines += ["", "API paths: the whole child process (interpreter, imports, data, the call). "
-              "`cli-*`: the whole `curvskel analyze` command.", ""]
+    for path, cold, warm, cold_cpu, warm_cpu, comp, rec, tot in rows:
+        lines.append(f"| {path} | {cold:.2f} | {warm:.2f} | **{cold / warm:.1f}** | {cold_cpu:.2f} | {warm_cpu:.2f} | "
+                     f"{cold_cpu / warm_cpu:.1f} | {'—' if comp is None else f'{comp[0]:.2f} ({comp[1]:.2f})'} | "
+                     f"{'—' if rec is None else f'{rec:.2f}'} | "
+                     f"{'—' if tot[0] is None else f'{tot[0]:.2f} / {tot[1]:.2f}'} |")
+    lines += ["", "Times of the whole new process: for the API paths the interpreter, imports, data and "
+              "the call; for `cli-*` the whole `curvskel analyze` command. Warm: the median of "
+              f"{args.warm} runs. CPU s: the process's user + system time, which other jobs on the "
+              "machine do not stretch (compilation runs on one thread; a warm analysis on up to two).", ""]
     for path, ks in kernels.items():
         lines += [f"## {path}: compilation by kernel", "",
                   f"{len(ks)} kernels compiled, {sum(k[1] for k in ks):.2f} s ({sum(k[2] for k in ks):.2f} CPU s); "

@@ -214,3 +214,32 @@ print(json.dumps({{"before": before, "after": after, "steps": steps, "record": r
     assert [s[0] for s in rec["steps"]] == list(range(rec["steps"][0][1]))
     assert set(rec["record"]) == {"kernels", "compile_s", "seconds"}
     assert rec["new"] == {}
+
+
+def _signatures_here(names):
+    import importlib
+
+    return {n: len(getattr(importlib.import_module(n.rsplit(".", 1)[0]), n.rsplit(".", 1)[1]).signatures)
+            for n in names}
+
+
+def test_dask_workers_warm_up_once_each(dask_client):
+    from curvskel.sequence import _distributed
+
+    _distributed.warm_workers(dask_client)
+    workers = set(dask_client.scheduler_info()["workers"])
+    scheduler = dask_client.scheduler.address
+    assert {(scheduler, w) for w in workers} <= _distributed._warmed
+    # every worker holds the kernels (compiled, or loaded from the cache the first one filled)
+    held = dask_client.run(_signatures_here, WARMED)
+    assert set(held) == workers
+    assert {w: {n: k for n, k in h.items() if k < 1} for w, h in held.items()} == {w: {} for w in workers}
+    # once: a second call runs nothing on them
+    calls = []
+    real_run = dask_client.run
+    try:
+        dask_client.run = lambda *a, **k: calls.append(a) or real_run(*a, **k)
+        _distributed.warm_workers(dask_client)
+    finally:
+        dask_client.run = real_run
+    assert calls == []

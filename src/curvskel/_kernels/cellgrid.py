@@ -171,6 +171,33 @@ def in_ball(pts, t, px, py, pz, r2):  # pragma: no cover - compiled
     return dx * dx + dy * dy + dz * dz <= r2
 
 
+@numba.njit(cache=True)
+def _scan_task(c, sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, out, counts):  # pragma: no cover
+    """One index ``c`` of :func:`_scan`'s parallel loop."""
+    n = sorted_pts.shape[0]
+    fill = row_start.shape[0] == n
+    around = np.empty(offsets.shape[0], dtype=np.int64)
+    m = _around(keys_u, c, offsets, around)
+    for s in range(starts[c], stops[c]):
+        px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
+        p = row_start[s] if fill else 0
+        if fill:
+            out[p] = relabel[s]  # the point itself first
+            p += 1
+        n_found = 0
+        for q in range(m):
+            d = around[q]
+            for t in range(starts[d], stops[d]):
+                if t == s:
+                    continue
+                if in_ball(sorted_pts, t, px, py, pz, r2):
+                    if fill:
+                        out[p] = relabel[t]
+                        p += 1
+                    n_found += 1
+        counts[s] = n_found + 1
+
+
 @numba.njit(parallel=True, cache=True)
 def _scan(sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, out, counts):  # pragma: no cover
     """Count (``row_start`` empty) or write the neighbours of every point.
@@ -180,29 +207,54 @@ def _scan(sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, ou
     starts at ``row_start[s]`` and its entries are ``relabel`` (the caller's
     indices), so the result is written once, in place.
     """
-    n = sorted_pts.shape[0]
-    fill = row_start.shape[0] == n
-    for c in numba.prange(keys_u.shape[0]):
-        around = np.empty(offsets.shape[0], dtype=np.int64)
-        m = _around(keys_u, c, offsets, around)
-        for s in range(starts[c], stops[c]):
-            px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
-            p = row_start[s] if fill else 0
-            if fill:
-                out[p] = relabel[s]  # the point itself first
-                p += 1
-            n_found = 0
-            for q in range(m):
-                d = around[q]
-                for t in range(starts[d], stops[d]):
-                    if t == s:
-                        continue
-                    if in_ball(sorted_pts, t, px, py, pz, r2):
-                        if fill:
-                            out[p] = relabel[t]
-                            p += 1
-                        n_found += 1
-            counts[s] = n_found + 1
+    for c in numba.prange(keys_u.shape[0]):  # the body compiled once: see compiling.py
+        _scan_task(np.int64(c), sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, out, counts)
+
+
+@numba.njit(cache=True)
+def _moments_task(c, sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts):  # pragma: no cover
+    """One index ``c`` of :func:`_moments`'s parallel loop."""
+    cx, cy, cz, cand, own = cell_candidates(sorted_pts, keys_u, starts, stops, offsets, c)
+    n_cand = cand.shape[0]
+    members = np.empty(n_cand, dtype=np.int64)
+    d2 = np.empty(n_cand)
+    a = np.empty((3, 3))
+    v = np.empty((3, 3))
+    for s in range(starts[c], stops[c]):
+        px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
+        me = own + s - starts[c]  # the point itself: first, not again
+        for j in range(n_cand):  # a straight loop: vectorised
+            dx = cx[j] - px
+            dy = cy[j] - py
+            dz = cz[j] - pz
+            d2[j] = dx * dx + dy * dy + dz * dz
+        d2[me] = np.inf  # r2 is finite
+        n_in = 0
+        for j in range(n_cand):
+            members[n_in] = cand[j]
+            n_in += d2[j] <= r2
+        g = gid[s]
+        m = n_in + 1
+        counts[g] = m
+        if m < 3:
+            for k in range(3):
+                evals[g, k] = np.nan
+                normals[g, k] = np.nan
+            continue
+        # the gathered kernel's sums start at 0.0 and take the point itself first
+        mx, my, mz = 0.0 + coords[s, 0], 0.0 + coords[s, 1], 0.0 + coords[s, 2]
+        for i in range(n_in):
+            t = members[i]
+            mx += coords[t, 0]
+            my += coords[t, 1]
+            mz += coords[t, 2]
+        mx /= m
+        my /= m
+        mz /= m
+        sums = add_centred(NO_MOMENTS, coords, s, mx, my, mz)
+        for i in range(n_in):
+            sums = add_centred(sums, coords, members[i], mx, my, mz)
+        eig3_moments(sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], m, a, v, evals, normals, g)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -221,48 +273,8 @@ def _moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals,
     (squared distances as :func:`in_ball` sums them), keeps the members in a
     buffer, and both centred passes read only that buffer.
     """
-    for c in numba.prange(keys_u.shape[0]):
-        cx, cy, cz, cand, own = cell_candidates(sorted_pts, keys_u, starts, stops, offsets, c)
-        n_cand = cand.shape[0]
-        members = np.empty(n_cand, dtype=np.int64)
-        d2 = np.empty(n_cand)
-        a = np.empty((3, 3))
-        v = np.empty((3, 3))
-        for s in range(starts[c], stops[c]):
-            px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
-            me = own + s - starts[c]  # the point itself: first, not again
-            for j in range(n_cand):  # a straight loop: vectorised
-                dx = cx[j] - px
-                dy = cy[j] - py
-                dz = cz[j] - pz
-                d2[j] = dx * dx + dy * dy + dz * dz
-            d2[me] = np.inf  # r2 is finite
-            n_in = 0
-            for j in range(n_cand):
-                members[n_in] = cand[j]
-                n_in += d2[j] <= r2
-            g = gid[s]
-            m = n_in + 1
-            counts[g] = m
-            if m < 3:
-                for k in range(3):
-                    evals[g, k] = np.nan
-                    normals[g, k] = np.nan
-                continue
-            # the gathered kernel's sums start at 0.0 and take the point itself first
-            mx, my, mz = 0.0 + coords[s, 0], 0.0 + coords[s, 1], 0.0 + coords[s, 2]
-            for i in range(n_in):
-                t = members[i]
-                mx += coords[t, 0]
-                my += coords[t, 1]
-                mz += coords[t, 2]
-            mx /= m
-            my /= m
-            mz /= m
-            sums = add_centred(NO_MOMENTS, coords, s, mx, my, mz)
-            for i in range(n_in):
-                sums = add_centred(sums, coords, members[i], mx, my, mz)
-            eig3_moments(sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], m, a, v, evals, normals, g)
+    for c in numba.prange(keys_u.shape[0]):  # the body compiled once: see compiling.py
+        _moments_task(np.int64(c), sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts)
 
 
 @numba.njit(cache=True)
@@ -329,7 +341,7 @@ class RadiusCells:
         return evals, normals, counts
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def _extent(points, idx, edge):  # pragma: no cover - compiled
     """Lowest and highest corners of ``points[idx]`` and the largest cell number
     ``floor((p - lo) / edge)`` per axis (minima and maxima: exact in any order, so taken
@@ -339,7 +351,7 @@ def _extent(points, idx, edge):  # pragma: no cover - compiled
     los = np.empty((n_blocks, 3))
     his = np.empty((n_blocks, 3))
     tops = np.zeros((n_blocks, 3))
-    for b in numba.prange(n_blocks):
+    for b in range(n_blocks):
         first, last = b * n // n_blocks, (b + 1) * n // n_blocks
         for a in range(3):
             los[b, a] = his[b, a] = points[idx[first], a]
@@ -354,7 +366,7 @@ def _extent(points, idx, edge):  # pragma: no cover - compiled
         for b in range(1, n_blocks):
             lo[a] = min(lo[a], los[b, a])
             hi[a] = max(hi[a], his[b, a])
-    for b in numba.prange(n_blocks):
+    for b in range(n_blocks):
         first, last = b * n // n_blocks, (b + 1) * n // n_blocks
         for t in range(first, last):
             for a in range(3):
@@ -367,9 +379,9 @@ def _extent(points, idx, edge):  # pragma: no cover - compiled
     return lo, hi, top
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def _keys(points, idx, lo, edge, d1, d2, out):  # pragma: no cover - compiled
-    for s in numba.prange(idx.shape[0]):
+    for s in range(idx.shape[0]):
         i = idx[s]
         c0 = np.int64(np.floor((points[i, 0] - lo[0]) / edge)) + 1  # +1: room for the -1 offset
         c1 = np.int64(np.floor((points[i, 1] - lo[1]) / edge)) + 1
@@ -482,9 +494,9 @@ def cell_offsets(dims):
                      for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)], dtype=np.int64)
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def _take_rows(points, rows, out):  # pragma: no cover - compiled
-    for i in numba.prange(rows.shape[0]):
+    for i in range(rows.shape[0]):
         r = rows[i]
         for a in range(points.shape[1]):
             out[i, a] = points[r, a]

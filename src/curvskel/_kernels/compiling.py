@@ -17,6 +17,26 @@ outermost compilations (a kernel's callees compile inside its event):
   process (the command line's one-line notice);
 - :func:`compiled`: every outermost compilation so far (kernel, signature,
   seconds), for the benchmark and ``curvskel warmup``.
+
+What a first run compiles is kept small by three rules the kernels follow
+(measured in ``benchmarks/COMPILE.md``):
+
+- **A parallel loop's body is a call.** numba types a ``prange`` body twice (in
+  the kernel, and again in the threads' function it outlines, where the loop
+  index is ``uint64``) and runs its parallel passes over all of it; a heavy
+  body lives in a serial ``*_task`` kernel called as ``task(np.int64(i), ...)``,
+  whose int64 index finds the signature compiled the first time (the k-NN
+  search: 12.8 s of compilation before, 9.0 s after).
+- **parallel=True only where the threads pay**: the passes over every point or
+  pixel (radius and k-NN moments, octree rows, pixel windows); light passes
+  (bounds, cell keys, row copies, class counts, probe rows) are serial, a few
+  milliseconds at a million points, where the parallel form cost up to 3 s more
+  to compile.
+- **Plain loops over numba's array methods** where one call site would compile a
+  large generic implementation: a slice assignment (its shape check and message,
+  2.5 s), ``searchsorted`` (one :func:`~curvskel._kernels.cellgrid.first_at_least`
+  for every caller), a column's ``min``/``max``, a sum over an axis; and one
+  index dtype per kernel (``grow_mask``'s scratch fronts).
 """
 
 from __future__ import annotations

@@ -168,11 +168,11 @@ def eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i):  # p
     eig3(a, v, evals, normals, i)
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def _pca_visit(points, indptr, indices, visit, evals, normals):  # pragma: no cover - compiled
     n = visit.shape[0]
     block = 1024
-    for b in numba.prange((n + block - 1) // block):
+    for b in range((n + block - 1) // block):
         a = np.empty((3, 3))
         v = np.empty((3, 3))
         for t in range(b * block, min(n, (b + 1) * block)):

@@ -76,6 +76,24 @@ def edge_length(points, mode, i, j, w):  # pragma: no cover - compiled
 _BLOCK = 16_384
 
 
+@numba.njit(cache=True)
+def _tied_count(b, indptr, data, v, n, start):  # pragma: no cover - compiled
+    """Block ``b`` of :func:`_tied_lengths`' count: its rows' edges of weight ``v``."""
+    for e in range(indptr[b * _BLOCK], indptr[min(n, (b + 1) * _BLOCK)]):
+        start[b + 1] += data[e] == v
+
+
+@numba.njit(cache=True)
+def _tied_write(b, indptr, indices, data, points, mode, v, n, start, out):  # pragma: no cover - compiled
+    """Block ``b`` of :func:`_tied_lengths`' write, from ``start[b]``."""
+    m = start[b]
+    for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+        for e in range(indptr[i], indptr[i + 1]):
+            if data[e] == v:
+                out[m] = edge_length(points, mode, i, indices[e], data[e])
+                m += 1
+
+
 @numba.njit(parallel=True, cache=True)
 def _tied_lengths(indptr, indices, data, points, mode, v, tied):  # pragma: no cover - compiled
     """The :func:`edge_length` of the ``tied`` edges whose stored weight equals ``v`` (in no
@@ -83,28 +101,22 @@ def _tied_lengths(indptr, indices, data, points, mode, v, tied):  # pragma: no c
     n = indptr.shape[0] - 1
     n_tasks = (n + _BLOCK - 1) // _BLOCK
     start = np.zeros(n_tasks + 1, dtype=np.int64)
-    for b in numba.prange(n_tasks):
-        for e in range(indptr[b * _BLOCK], indptr[min(n, (b + 1) * _BLOCK)]):
-            start[b + 1] += data[e] == v
+    for b in numba.prange(n_tasks):  # the bodies compiled once: see compiling.py
+        _tied_count(np.int64(b), indptr, data, v, n, start)
     for b in range(n_tasks):
         start[b + 1] += start[b]
     out = np.empty(tied)
     for b in numba.prange(n_tasks):
-        m = start[b]
-        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            for e in range(indptr[i], indptr[i + 1]):
-                if data[e] == v:
-                    out[m] = edge_length(points, mode, i, indices[e], data[e])
-                    m += 1
+        _tied_write(np.int64(b), indptr, indices, data, points, mode, v, n, start, out)
     return out
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def _class_counts(data):  # pragma: no cover - compiled
     """How many edges of each ``uint8`` length class (``np.bincount`` would copy them to int64)."""
     n_tasks = (data.shape[0] + _BLOCK * 64 - 1) // (_BLOCK * 64)
     per = np.zeros((n_tasks, 256), dtype=np.int64)
-    for b in numba.prange(n_tasks):
+    for b in range(n_tasks):
         for e in range(b * _BLOCK * 64, min(data.shape[0], (b + 1) * _BLOCK * 64)):
             per[b, data[e]] += 1
     out = np.zeros(256, dtype=np.int64)  # a loop, not numba's sum over an axis (~0.6 s to compile)
@@ -179,10 +191,10 @@ def ring_mean_all(indptr, indices, values, out):  # pragma: no cover - compiled
         out[i] = acc / (indptr[i + 1] - indptr[i] + 1)  # the point itself counts
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def ring_mean_pass(indptr, indices, rows, pos, values, out):  # pragma: no cover - compiled
     """One pass of the ring mean on the points ``rows`` (``pos``: global -> position in rows, or -1)."""
-    for t in numba.prange(rows.shape[0]):
+    for t in range(rows.shape[0]):
         i = rows[t]
         acc = values[t]
         for e in range(indptr[i], indptr[i + 1]):

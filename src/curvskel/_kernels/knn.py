@@ -78,11 +78,12 @@ def _bucket_pass(keys, vals, n, out_keys, out_vals, bucket):  # pragma: no cover
         bucket[b] = p + 1
 
 
-@numba.njit(parallel=True, cache=True)
-def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, cells, rowpos, out,
-         settled, evals, normals, far):  # pragma: no cover - compiled
-    """The ``k`` nearest points of the sorted points in ``cells`` among the 27 cells around
-    their own (those with ``rowpos[s] >= 0``; the others are skipped).
+@numba.njit(cache=True)
+def _knn_chunk(chunk, sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, cells, rowpos,
+               out, settled, evals, normals, far):  # pragma: no cover - compiled
+    """Chunk ``chunk`` of :func:`_knn`: the ``k`` nearest points of the sorted points in
+    ``cells`` among the 27 cells around their own (those with ``rowpos[s] >= 0``; the others
+    are skipped).
 
     Row ``rowpos[s]`` of ``out`` (unless it has no rows) gets the point itself,
     then the ``k - 1`` nearest others by increasing distance (stable: see the
@@ -100,91 +101,101 @@ def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, re
     with_moments = evals.shape[0] > 0
     with_table = out.shape[0] > 0
     with_far = far.shape[0] > 0
-    n_chunks = (cells.shape[0] + _CHUNK - 1) // _CHUNK
-    for chunk in numba.prange(n_chunks):
-        guess = np.inf  # the previous point's k-th distance (squared), widened: a filter
-        for task in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, cells.shape[0])):
-            c = cells[task]
-            cx, cy, cz, cand, own = cell_candidates(sorted_pts, keys_u, starts, stops, offsets, c)
-            n_cand = cand.shape[0]
-            d2 = np.empty(n_cand)
-            buf_d, buf_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
-            sel_d, sel_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
-            bucket = np.empty(n_cand + 1, dtype=np.int64)
-            mat = np.empty((3, 3))  # the eigen-solver's scratch
-            vec = np.empty((3, 3))
-            for s in range(starts[c], stops[c]):
-                if rowpos[s] < 0:
-                    continue
-                px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
-                for j in range(n_cand):
-                    dx = cx[j] - px
-                    dy = cy[j] - py
-                    dz = cz[j] - pz
-                    d2[j] = dx * dx + dy * dy + dz * dz
-                me = own + s - starts[c]  # the point itself, left out
-                # the candidates within the guess (all of them when it is infinite or too tight)
+    guess = np.inf  # the previous point's k-th distance (squared), widened: a filter
+    for task in range(chunk * _CHUNK, min((chunk + 1) * _CHUNK, cells.shape[0])):
+        c = cells[task]
+        cx, cy, cz, cand, own = cell_candidates(sorted_pts, keys_u, starts, stops, offsets, c)
+        n_cand = cand.shape[0]
+        d2 = np.empty(n_cand)
+        buf_d, buf_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
+        sel_d, sel_j = np.empty(n_cand), np.empty(n_cand, dtype=np.int64)
+        bucket = np.empty(n_cand + 1, dtype=np.int64)
+        mat = np.empty((3, 3))  # the eigen-solver's scratch
+        vec = np.empty((3, 3))
+        for s in range(starts[c], stops[c]):
+            if rowpos[s] < 0:
+                continue
+            px, py, pz = sorted_pts[s, 0], sorted_pts[s, 1], sorted_pts[s, 2]
+            for j in range(n_cand):
+                dx = cx[j] - px
+                dy = cy[j] - py
+                dz = cz[j] - pz
+                d2[j] = dx * dx + dy * dy + dz * dz
+            me = own + s - starts[c]  # the point itself, left out
+            # the candidates within the guess (all of them when it is infinite or too tight)
+            n_buf = 0
+            for attempt in range(2):
+                limit = guess if attempt == 0 else np.inf
                 n_buf = 0
-                for attempt in range(2):
-                    limit = guess if attempt == 0 else np.inf
-                    n_buf = 0
-                    for j in range(n_cand):
-                        dj = d2[j]
-                        buf_d[n_buf] = dj
-                        buf_j[n_buf] = j
-                        n_buf += (dj <= limit) & (j != me)
-                    if n_buf >= need or limit == np.inf:
-                        break
-                found = min(n_buf, need)
-                worst = np.inf
-                if found > 0:
-                    _bucket_pass(buf_d, buf_j, n_buf, sel_d, sel_j, bucket)
-                    _partial_sort(sel_d, sel_j, n_buf, found)
-                    if found == need:
-                        worst = sel_d[need - 1]
-                        guess = worst * 1.5625  # 1.25 x the distance
-                g = np.inf
-                for a in range(3):
-                    x = sorted_pts[s, a]
-                    cell = np.int64(np.floor((x - lo[a]) / edge)) + 1  # as _keys numbers it
-                    if cell - 1 > 1:
-                        g = min(g, x - (lo[a] + (cell - 2) * edge))
-                    if cell + 1 < top[a] + 1:
-                        g = min(g, lo[a] + (cell + 1) * edge - x)
-                g -= slack
-                ok = found == need and (need == 0 or g == np.inf or (g > 0.0 and worst <= g * g))
-                settled[s] = ok
-                if ok:
-                    if with_table:
-                        r = rowpos[s]
-                        out[r, 0] = relabel[s]
-                        for j in range(need):
-                            out[r, j + 1] = relabel[cand[sel_j[j]]]
-                    if with_far:
-                        far[relabel[s]] = np.sqrt(worst)
-                    if with_moments:
-                        mx, my, mz = 0.0 + px, 0.0 + py, 0.0 + pz
-                        for j in range(need):
-                            q = sel_j[j]
-                            mx += cx[q]
-                            my += cy[q]
-                            mz += cz[q]
-                        mx /= k
-                        my /= k
-                        mz /= k
-                        dx, dy, dz = px - mx, py - my, pz - mz
-                        sxx, sxy, sxz = 0.0 + dx * dx, 0.0 + dx * dy, 0.0 + dx * dz
-                        syy, syz, szz = 0.0 + dy * dy, 0.0 + dy * dz, 0.0 + dz * dz
-                        for j in range(need):
-                            q = sel_j[j]
-                            dx, dy, dz = cx[q] - mx, cy[q] - my, cz[q] - mz
-                            sxx += dx * dx
-                            sxy += dx * dy
-                            sxz += dx * dz
-                            syy += dy * dy
-                            syz += dy * dz
-                            szz += dz * dz
-                        eig3_moments(sxx, sxy, sxz, syy, syz, szz, k, mat, vec, evals, normals, relabel[s])
+                for j in range(n_cand):
+                    dj = d2[j]
+                    buf_d[n_buf] = dj
+                    buf_j[n_buf] = j
+                    n_buf += (dj <= limit) & (j != me)
+                if n_buf >= need or limit == np.inf:
+                    break
+            found = min(n_buf, need)
+            worst = np.inf
+            if found > 0:
+                _bucket_pass(buf_d, buf_j, n_buf, sel_d, sel_j, bucket)
+                _partial_sort(sel_d, sel_j, n_buf, found)
+                if found == need:
+                    worst = sel_d[need - 1]
+                    guess = worst * 1.5625  # 1.25 x the distance
+            g = np.inf
+            for a in range(3):
+                x = sorted_pts[s, a]
+                cell = np.int64(np.floor((x - lo[a]) / edge)) + 1  # as _keys numbers it
+                if cell - 1 > 1:
+                    g = min(g, x - (lo[a] + (cell - 2) * edge))
+                if cell + 1 < top[a] + 1:
+                    g = min(g, lo[a] + (cell + 1) * edge - x)
+            g -= slack
+            ok = found == need and (need == 0 or g == np.inf or (g > 0.0 and worst <= g * g))
+            settled[s] = ok
+            if ok:
+                if with_table:
+                    r = rowpos[s]
+                    out[r, 0] = relabel[s]
+                    for j in range(need):
+                        out[r, j + 1] = relabel[cand[sel_j[j]]]
+                if with_far:
+                    far[relabel[s]] = np.sqrt(worst)
+                if with_moments:
+                    mx, my, mz = 0.0 + px, 0.0 + py, 0.0 + pz
+                    for j in range(need):
+                        q = sel_j[j]
+                        mx += cx[q]
+                        my += cy[q]
+                        mz += cz[q]
+                    mx /= k
+                    my /= k
+                    mz /= k
+                    dx, dy, dz = px - mx, py - my, pz - mz
+                    sxx, sxy, sxz = 0.0 + dx * dx, 0.0 + dx * dy, 0.0 + dx * dz
+                    syy, syz, szz = 0.0 + dy * dy, 0.0 + dy * dz, 0.0 + dz * dz
+                    for j in range(need):
+                        q = sel_j[j]
+                        dx, dy, dz = cx[q] - mx, cy[q] - my, cz[q] - mz
+                        sxx += dx * dx
+                        sxy += dx * dy
+                        sxz += dx * dz
+                        syy += dy * dy
+                        syz += dy * dz
+                        szz += dz * dz
+                    eig3_moments(sxx, sxy, sxz, syy, syz, szz, k, mat, vec, evals, normals, relabel[s])
+
+
+
+@numba.njit(parallel=True, cache=True)
+def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, cells, rowpos, out,
+         settled, evals, normals, far):  # pragma: no cover - compiled
+    """:func:`_knn_chunk` over the chunks of ``_CHUNK`` cells, in parallel (the loop's body a
+    call, compiled once: numba types a parallel loop's body again for its threads, and the
+    index as int64 finds the body's compiled signature there)."""
+    for chunk in numba.prange((cells.shape[0] + _CHUNK - 1) // _CHUNK):
+        _knn_chunk(np.int64(chunk), sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel,
+                   cells, rowpos, out, settled, evals, normals, far)
 
 
 class KnnMoments:

@@ -70,29 +70,34 @@ def _closest_on_triangle(p, a, b, c):  # pragma: no cover - compiled
     return a + ab * (vb * denom) + ac * (vc * denom), FACE
 
 
+@numba.njit(cache=True)
+def _closest_task(i, queries, rows, cand, cand_dist, tri_index, tri, tri_radius, best, out_point, out_tri, out_region):  # pragma: no cover - compiled
+    """One index ``i`` of :func:`_closest`'s parallel loop."""
+    row = rows[i]
+    p = queries[row]
+    for j in range(cand.shape[1]):
+        t = tri_index[cand[i, j]]
+        # no point of triangle t is nearer than its centroid distance less its radius
+        lower = cand_dist[i, j] - tri_radius[t]
+        if lower > 0.0 and lower * lower >= best[row]:
+            continue
+        q, region = _closest_on_triangle(p, tri[t, 0], tri[t, 1], tri[t, 2])
+        e = p - q
+        d = e @ e
+        if d < best[row]:
+            best[row] = d
+            out_point[row] = q
+            out_tri[row] = t
+            out_region[row] = region
+
+
 @numba.njit(parallel=True, cache=True)
 def _closest(queries, rows, cand, cand_dist, tri_index, tri, tri_radius, best, out_point, out_tri,
              out_region):  # pragma: no cover - compiled
     """Update the nearest point of every ``queries[rows[i]]`` with candidates ``cand[i]``
     (indices into ``tri_index``, at centroid distances ``cand_dist[i]``)."""
-    for i in numba.prange(rows.shape[0]):
-        row = rows[i]
-        p = queries[row]
-        for j in range(cand.shape[1]):
-            t = tri_index[cand[i, j]]
-            # no point of triangle t is nearer than its centroid distance less its radius
-            lower = cand_dist[i, j] - tri_radius[t]
-            if lower > 0.0 and lower * lower >= best[row]:
-                continue
-            q, region = _closest_on_triangle(p, tri[t, 0], tri[t, 1], tri[t, 2])
-            e = p - q
-            d = e @ e
-            if d < best[row]:
-                best[row] = d
-                out_point[row] = q
-                out_tri[row] = t
-                out_region[row] = region
-
+    for i in numba.prange(rows.shape[0]):  # the body compiled once: see compiling.py
+        _closest_task(np.int64(i), queries, rows, cand, cand_dist, tri_index, tri, tri_radius, best, out_point, out_tri, out_region)
 
 class MeshQuery:
     """Nearest points, signed distances and normals of a triangle mesh, built once.

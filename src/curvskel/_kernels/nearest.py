@@ -31,63 +31,68 @@ POINTS_PER_COLUMN = 2.0
 _COLUMNS_PER_POINT = 4.0
 
 
+@numba.njit(cache=True)
+def _nearest_task(t, queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, slack, out):  # pragma: no cover
+    """One index ``t`` of :func:`_nearest`'s parallel loop."""
+    i = rows[t]
+    qx, qy, qz = queries[i, 0], queries[i, 1], queries[i, 2]
+    dx, dy, dz = qx - origin[0], qy - origin[1], qz - origin[2]
+    u = dx * axes[0, 0] + dy * axes[0, 1] + dz * axes[0, 2]
+    v = dx * axes[1, 0] + dy * axes[1, 1] + dz * axes[1, 2]
+    fx, fy = np.floor((u - lo0) / edge), np.floor((v - lo1) / edge)
+    # far outside the grid: straight to the kd-tree (also keeps the casts in range)
+    if not (-MAX_RINGS - 1.0 <= fx <= nx + MAX_RINGS and -MAX_RINGS - 1.0 <= fy <= ny + MAX_RINGS):
+        out[t] = -1
+        return
+    cx, cy = np.int64(fx), np.int64(fy)
+    best = np.inf
+    found = -1
+    settled = False
+    for r in range(MAX_RINGS + 1):
+        for gx in range(max(cx - r, 0), min(cx + r, nx - 1) + 1):
+            edge_x = gx == cx - r or gx == cx + r
+            step = 1 if edge_x else 2 * r  # inside the ring only its two ends in y are new
+            gy = cy - r
+            while gy <= cy + r:
+                if 0 <= gy < ny:
+                    col = gx * ny + gy
+                    for j in range(head[col], head[col + 1]):
+                        ex = qx - pts[j, 0]
+                        ey = qy - pts[j, 1]
+                        ez = qz - pts[j, 2]
+                        d = ex * ex + ey * ey + ez * ez
+                        if d < best:
+                            best = d
+                            found = j
+                gy += step
+        # in-plane distance from the query to the border of the rings read
+        # (no columns beyond the grid's sides: nothing to bound there)
+        g = np.inf
+        if cx - r > 0:
+            g = min(g, u - (lo0 + (cx - r) * edge))
+        if cx + r < nx - 1:
+            g = min(g, lo0 + (cx + r + 1) * edge - u)
+        if cy - r > 0:
+            g = min(g, v - (lo1 + (cy - r) * edge))
+        if cy + r < ny - 1:
+            g = min(g, lo1 + (cy + r + 1) * edge - v)
+        g -= slack
+        if found >= 0 and (g == np.inf or (g > 0.0 and best <= g * g)):  # inf: every column read
+            settled = True
+            break
+        # the border moves out by one edge a ring: a query whose nearest point so far
+        # would need more than MAX_RINGS rings to settle goes to the kd-tree now
+        if found >= 0 and r + (np.sqrt(best) - g) / edge > MAX_RINGS:
+            break
+    out[t] = found if settled else -1
+
+
 @numba.njit(parallel=True, cache=True)
 def _nearest(queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, slack, out):  # pragma: no cover
     """Index (into ``pts``) of the nearest point of every ``queries[rows[t]]``; -1 if not
     settled within ``MAX_RINGS`` rings."""
-    for t in numba.prange(rows.shape[0]):
-        i = rows[t]
-        qx, qy, qz = queries[i, 0], queries[i, 1], queries[i, 2]
-        dx, dy, dz = qx - origin[0], qy - origin[1], qz - origin[2]
-        u = dx * axes[0, 0] + dy * axes[0, 1] + dz * axes[0, 2]
-        v = dx * axes[1, 0] + dy * axes[1, 1] + dz * axes[1, 2]
-        fx, fy = np.floor((u - lo0) / edge), np.floor((v - lo1) / edge)
-        # far outside the grid: straight to the kd-tree (also keeps the casts in range)
-        if not (-MAX_RINGS - 1.0 <= fx <= nx + MAX_RINGS and -MAX_RINGS - 1.0 <= fy <= ny + MAX_RINGS):
-            out[t] = -1
-            continue
-        cx, cy = np.int64(fx), np.int64(fy)
-        best = np.inf
-        found = -1
-        settled = False
-        for r in range(MAX_RINGS + 1):
-            for gx in range(max(cx - r, 0), min(cx + r, nx - 1) + 1):
-                edge_x = gx == cx - r or gx == cx + r
-                step = 1 if edge_x else 2 * r  # inside the ring only its two ends in y are new
-                gy = cy - r
-                while gy <= cy + r:
-                    if 0 <= gy < ny:
-                        col = gx * ny + gy
-                        for j in range(head[col], head[col + 1]):
-                            ex = qx - pts[j, 0]
-                            ey = qy - pts[j, 1]
-                            ez = qz - pts[j, 2]
-                            d = ex * ex + ey * ey + ez * ez
-                            if d < best:
-                                best = d
-                                found = j
-                    gy += step
-            # in-plane distance from the query to the border of the rings read
-            # (no columns beyond the grid's sides: nothing to bound there)
-            g = np.inf
-            if cx - r > 0:
-                g = min(g, u - (lo0 + (cx - r) * edge))
-            if cx + r < nx - 1:
-                g = min(g, lo0 + (cx + r + 1) * edge - u)
-            if cy - r > 0:
-                g = min(g, v - (lo1 + (cy - r) * edge))
-            if cy + r < ny - 1:
-                g = min(g, lo1 + (cy + r + 1) * edge - v)
-            g -= slack
-            if found >= 0 and (g == np.inf or (g > 0.0 and best <= g * g)):  # inf: every column read
-                settled = True
-                break
-            # the border moves out by one edge a ring: a query whose nearest point so far
-            # would need more than MAX_RINGS rings to settle goes to the kd-tree now
-            if found >= 0 and r + (np.sqrt(best) - g) / edge > MAX_RINGS:
-                break
-        out[t] = found if settled else -1
-
+    for t in numba.prange(rows.shape[0]):  # the body compiled once: see compiling.py
+        _nearest_task(np.int64(t), queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, slack, out)
 
 def _columns(uv, lo, edge):
     """Column key of every point (row-major over the grid) and the grid's ``(nx, ny)``."""

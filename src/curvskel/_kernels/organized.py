@@ -67,31 +67,79 @@ def _half_window(px, py, pz, r, fx, fy):  # pragma: no cover - compiled
     return hu, hv
 
 
+@numba.njit(cache=True)
+def _scan_task(i, points, valid, h, w, r, fx, fy, indptr, out, counts):  # pragma: no cover - compiled
+    """One index ``i`` of :func:`_scan`'s parallel loop."""
+    r2 = r * r
+    fill = indptr.shape[0] > 0
+    if not valid[i]:
+        return
+    row, col = i // w, i % w
+    px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+    hu, hv = _half_window(px, py, pz, r, fx, fy)
+    p = indptr[i] if fill else 0
+    if fill:
+        out[p] = i  # the point itself first, as in the other searches
+        p += 1
+    n = 1
+    for rr in range(max(0, row - hv), min(h, row + hv + 1)):
+        for cc in range(max(0, col - hu), min(w, col + hu + 1)):
+            j = rr * w + cc
+            if j != i and valid[j] and in_ball(points, j, px, py, pz, r2):
+                if fill:
+                    out[p] = j
+                    p += 1
+                n += 1
+    counts[i] = n
+
+
 @numba.njit(parallel=True, cache=True)
 def _scan(points, valid, h, w, r, fx, fy, indptr, out, counts):  # pragma: no cover - compiled
     """Count (``indptr`` empty) or write each valid pixel's neighbours, itself first."""
+    for i in numba.prange(h * w):  # the body compiled once: see compiling.py
+        _scan_task(np.int64(i), points, valid, h, w, r, fx, fy, indptr, out, counts)
+
+
+@numba.njit(cache=True)
+def _moments_task(i, points, valid, h, w, r, fx, fy, coords, evals, normals, counts):  # pragma: no cover - compiled
+    """One index ``i`` of :func:`_moments`'s parallel loop."""
     r2 = r * r
-    fill = indptr.shape[0] > 0
-    for i in numba.prange(h * w):
-        if not valid[i]:
-            continue
-        row, col = i // w, i % w
-        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-        hu, hv = _half_window(px, py, pz, r, fx, fy)
-        p = indptr[i] if fill else 0
-        if fill:
-            out[p] = i  # the point itself first, as in the other searches
-            p += 1
-        n = 1
-        for rr in range(max(0, row - hv), min(h, row + hv + 1)):
-            for cc in range(max(0, col - hu), min(w, col + hu + 1)):
-                j = rr * w + cc
-                if j != i and valid[j] and in_ball(points, j, px, py, pz, r2):
-                    if fill:
-                        out[p] = j
-                        p += 1
-                    n += 1
-        counts[i] = n
+    if not valid[i]:
+        return
+    a = np.empty((3, 3))
+    v = np.empty((3, 3))
+    row, col = i // w, i % w
+    px, py, pz = points[i, 0], points[i, 1], points[i, 2]
+    hu, hv = _half_window(px, py, pz, r, fx, fy)
+    r0, r1 = max(0, row - hv), min(h, row + hv + 1)
+    c0, c1 = max(0, col - hu), min(w, col + hu + 1)
+    # the gathered kernel's sums start at 0.0 and take the point itself first
+    mx, my, mz = 0.0 + coords[i, 0], 0.0 + coords[i, 1], 0.0 + coords[i, 2]
+    m = 1
+    for rr in range(r0, r1):
+        for cc in range(c0, c1):
+            j = rr * w + cc
+            if j != i and valid[j] and in_ball(points, j, px, py, pz, r2):
+                mx += coords[j, 0]
+                my += coords[j, 1]
+                mz += coords[j, 2]
+                m += 1
+    counts[i] = m
+    if m < 3:
+        for k in range(3):
+            evals[i, k] = np.nan
+            normals[i, k] = np.nan
+        return
+    mx /= m
+    my /= m
+    mz /= m
+    s = add_centred(NO_MOMENTS, coords, i, mx, my, mz)  # the point itself first
+    for rr in range(r0, r1):
+        for cc in range(c0, c1):
+            j = rr * w + cc
+            if j != i and valid[j] and in_ball(points, j, px, py, pz, r2):
+                s = add_centred(s, coords, j, mx, my, mz)
+    eig3_moments(s[0], s[1], s[2], s[3], s[4], s[5], m, a, v, evals, normals, i)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -104,45 +152,8 @@ def _moments(points, valid, h, w, r, fx, fy, coords, evals, normals, counts):  #
     ``coords`` are those of the gathered kernel (``eigen.pca_rows`` on the
     listed rows), bit for bit.
     """
-    r2 = r * r
-    for i in numba.prange(h * w):
-        if not valid[i]:
-            continue
-        a = np.empty((3, 3))
-        v = np.empty((3, 3))
-        row, col = i // w, i % w
-        px, py, pz = points[i, 0], points[i, 1], points[i, 2]
-        hu, hv = _half_window(px, py, pz, r, fx, fy)
-        r0, r1 = max(0, row - hv), min(h, row + hv + 1)
-        c0, c1 = max(0, col - hu), min(w, col + hu + 1)
-        # the gathered kernel's sums start at 0.0 and take the point itself first
-        mx, my, mz = 0.0 + coords[i, 0], 0.0 + coords[i, 1], 0.0 + coords[i, 2]
-        m = 1
-        for rr in range(r0, r1):
-            for cc in range(c0, c1):
-                j = rr * w + cc
-                if j != i and valid[j] and in_ball(points, j, px, py, pz, r2):
-                    mx += coords[j, 0]
-                    my += coords[j, 1]
-                    mz += coords[j, 2]
-                    m += 1
-        counts[i] = m
-        if m < 3:
-            for k in range(3):
-                evals[i, k] = np.nan
-                normals[i, k] = np.nan
-            continue
-        mx /= m
-        my /= m
-        mz /= m
-        s = add_centred(NO_MOMENTS, coords, i, mx, my, mz)  # the point itself first
-        for rr in range(r0, r1):
-            for cc in range(c0, c1):
-                j = rr * w + cc
-                if j != i and valid[j] and in_ball(points, j, px, py, pz, r2):
-                    s = add_centred(s, coords, j, mx, my, mz)
-        eig3_moments(s[0], s[1], s[2], s[3], s[4], s[5], m, a, v, evals, normals, i)
-
+    for i in numba.prange(h * w):  # the body compiled once: see compiling.py
+        _moments_task(np.int64(i), points, valid, h, w, r, fx, fy, coords, evals, normals, counts)
 
 class RadiusPixels:
     """The radius neighbourhoods of a pinhole frame, implied by the pixel windows that hold them.

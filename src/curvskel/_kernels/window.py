@@ -119,72 +119,83 @@ def _point(points, valid, centre, i, out):  # pragma: no cover - compiled
         out[3] = points[i, 2] - centre[2]
 
 
+@numba.njit(cache=True)
+def _row_pass_task(r, points, valid, centre, h, w, half, out):  # pragma: no cover - compiled
+    """One index ``r`` of :func:`_row_pass`'s parallel loop."""
+    block = 2 * half + 1
+    pre = np.zeros((w, _NSTAT))
+    suf = np.zeros((w, _NSTAT))
+    one = np.zeros(_NSTAT)
+    for c in range(w):
+        _point(points, valid, centre, r * w + c, one)
+        if c % block == 0:
+            pre[c, :] = one
+        else:
+            _merge(pre[c - 1], one, pre[c])
+    for c in range(w - 1, -1, -1):
+        _point(points, valid, centre, r * w + c, one)
+        if c % block == block - 1 or c == w - 1:
+            suf[c, :] = one
+        else:
+            _merge(one, suf[c + 1], suf[c])
+    for c in range(w):
+        _window_of(pre, suf, max(c - half, 0), min(c + half, w - 1), block, out[r * w + c])
+
+
 @numba.njit(parallel=True, cache=True)
 def _row_pass(points, valid, centre, h, w, half, out):  # pragma: no cover - compiled
+    for r in numba.prange(h):  # the body compiled once: see compiling.py
+        _row_pass_task(np.int64(r), points, valid, centre, h, w, half, out)
+
+
+@numba.njit(cache=True)
+def _column_pass_task(chunk, rows, valid, h, w, half, centre, evals, normals, counts, means):  # pragma: no cover - compiled
+    """One index ``chunk`` of :func:`_column_pass`'s parallel loop."""
     block = 2 * half + 1
-    for r in numba.prange(h):
-        pre = np.zeros((w, _NSTAT))
-        suf = np.zeros((w, _NSTAT))
-        one = np.zeros(_NSTAT)
-        for c in range(w):
-            _point(points, valid, centre, r * w + c, one)
-            if c % block == 0:
-                pre[c, :] = one
+    c0 = chunk * _COLUMN_CHUNK
+    m = min(w, c0 + _COLUMN_CHUNK) - c0
+    # (row, column, statistic): the inner loops run along image rows
+    pre = np.zeros((h, m, _NSTAT))
+    suf = np.zeros((h, m, _NSTAT))
+    s = np.zeros(_NSTAT)
+    a = np.empty((3, 3))
+    v = np.empty((3, 3))
+    for r in range(h):
+        for j in range(m):
+            if r % block == 0:
+                pre[r, j, :] = rows[r * w + c0 + j]
             else:
-                _merge(pre[c - 1], one, pre[c])
-        for c in range(w - 1, -1, -1):
-            _point(points, valid, centre, r * w + c, one)
-            if c % block == block - 1 or c == w - 1:
-                suf[c, :] = one
+                _merge(pre[r - 1, j], rows[r * w + c0 + j], pre[r, j])
+    for r in range(h - 1, -1, -1):
+        for j in range(m):
+            if r % block == block - 1 or r == h - 1:
+                suf[r, j, :] = rows[r * w + c0 + j]
             else:
-                _merge(one, suf[c + 1], suf[c])
-        for c in range(w):
-            _window_of(pre, suf, max(c - half, 0), min(c + half, w - 1), block, out[r * w + c])
+                _merge(rows[r * w + c0 + j], suf[r + 1, j], suf[r, j])
+    for r in range(h):
+        lo = max(r - half, 0)
+        hi = min(r + half, h - 1)
+        for j in range(m):
+            i = r * w + c0 + j
+            _clear(evals, normals, counts, i)
+            if not valid[i]:
+                continue
+            _window_of(pre[:, j], suf[:, j], lo, hi, block, s)
+            n = s[0]
+            counts[i] = int(n)
+            if means.shape[0]:
+                for k in range(3):
+                    means[i, k] = s[1 + k] + centre[k]
+            if n < 3.0:
+                continue
+            eig3_moments(s[4], s[5], s[6], s[7], s[8], s[9], n, a, v, evals, normals, i)
 
 
 @numba.njit(parallel=True, cache=True)
 def _column_pass(rows, valid, h, w, half, centre, evals, normals, counts, means):  # pragma: no cover - compiled
-    block = 2 * half + 1
     n_chunks = (w + _COLUMN_CHUNK - 1) // _COLUMN_CHUNK
-    for chunk in numba.prange(n_chunks):
-        c0 = chunk * _COLUMN_CHUNK
-        m = min(w, c0 + _COLUMN_CHUNK) - c0
-        # (row, column, statistic): the inner loops run along image rows
-        pre = np.zeros((h, m, _NSTAT))
-        suf = np.zeros((h, m, _NSTAT))
-        s = np.zeros(_NSTAT)
-        a = np.empty((3, 3))
-        v = np.empty((3, 3))
-        for r in range(h):
-            for j in range(m):
-                if r % block == 0:
-                    pre[r, j, :] = rows[r * w + c0 + j]
-                else:
-                    _merge(pre[r - 1, j], rows[r * w + c0 + j], pre[r, j])
-        for r in range(h - 1, -1, -1):
-            for j in range(m):
-                if r % block == block - 1 or r == h - 1:
-                    suf[r, j, :] = rows[r * w + c0 + j]
-                else:
-                    _merge(rows[r * w + c0 + j], suf[r + 1, j], suf[r, j])
-        for r in range(h):
-            lo = max(r - half, 0)
-            hi = min(r + half, h - 1)
-            for j in range(m):
-                i = r * w + c0 + j
-                _clear(evals, normals, counts, i)
-                if not valid[i]:
-                    continue
-                _window_of(pre[:, j], suf[:, j], lo, hi, block, s)
-                n = s[0]
-                counts[i] = int(n)
-                if means.shape[0]:
-                    for k in range(3):
-                        means[i, k] = s[1 + k] + centre[k]
-                if n < 3.0:
-                    continue
-                eig3_moments(s[4], s[5], s[6], s[7], s[8], s[9], n, a, v, evals, normals, i)
-
+    for chunk in numba.prange(n_chunks):  # the body compiled once: see compiling.py
+        _column_pass_task(np.int64(chunk), rows, valid, h, w, half, centre, evals, normals, counts, means)
 
 def window_pca(points, valid, shape, window, *, means=False):
     """Eigenvalues, smallest-eigenvalue eigenvectors, sizes and (with ``means``;
@@ -276,11 +287,11 @@ def window_radii(points, valid, h, w, half, rows, out):  # pragma: no cover - co
         out[i] = np.sqrt(best)
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def window_knn(points, valid, h, w, centres, k, half, nn, dist):  # pragma: no cover - compiled
     """The ``k`` nearest valid pixels (itself included) to each centre within its
     ``(2 half + 1)^2`` window; rows with fewer valid pixels are padded with -1 / inf."""
-    for t in numba.prange(centres.shape[0]):
+    for t in range(centres.shape[0]):
         i = centres[t]
         r, c = i // w, i % w
         for q in range(k):
@@ -308,42 +319,48 @@ def window_knn(points, valid, h, w, centres, k, half, nn, dist):  # pragma: no c
             dist[t, q] = np.sqrt(dist[t, q])
 
 
+@numba.njit(cache=True)
+def _direct_pass_task(r, points, valid, h, w, half, evals, normals, counts):  # pragma: no cover - compiled
+    """One index ``r`` of :func:`_direct_pass`'s parallel loop."""
+    a = np.empty((3, 3))
+    v = np.empty((3, 3))
+    r0, r1 = max(0, r - half), min(h, r + half + 1)
+    for c in range(w):
+        i = r * w + c
+        _clear(evals, normals, counts, i)
+        if not valid[i]:
+            continue
+        c0, c1 = max(0, c - half), min(w, c + half + 1)
+        m = 0
+        mx = my = mz = 0.0
+        for rr in range(r0, r1):
+            for cc in range(c0, c1):
+                j = rr * w + cc
+                if valid[j]:
+                    m += 1
+                    mx += points[j, 0]
+                    my += points[j, 1]
+                    mz += points[j, 2]
+        counts[i] = m
+        if m < 3:
+            continue
+        mx /= m
+        my /= m
+        mz /= m
+        s = NO_MOMENTS
+        for rr in range(r0, r1):
+            for cc in range(c0, c1):
+                j = rr * w + cc
+                if valid[j]:
+                    s = add_centred(s, points, j, mx, my, mz)
+        eig3_moments(s[0], s[1], s[2], s[3], s[4], s[5], m, a, v, evals, normals, i)
+
+
 @numba.njit(parallel=True, cache=True)
 def _direct_pass(points, valid, h, w, half, evals, normals, counts):  # pragma: no cover - compiled
     """Small windows: each pixel's window read directly, centred in two passes."""
-    for r in numba.prange(h):
-        a = np.empty((3, 3))
-        v = np.empty((3, 3))
-        r0, r1 = max(0, r - half), min(h, r + half + 1)
-        for c in range(w):
-            i = r * w + c
-            _clear(evals, normals, counts, i)
-            if not valid[i]:
-                continue
-            c0, c1 = max(0, c - half), min(w, c + half + 1)
-            m = 0
-            mx = my = mz = 0.0
-            for rr in range(r0, r1):
-                for cc in range(c0, c1):
-                    j = rr * w + cc
-                    if valid[j]:
-                        m += 1
-                        mx += points[j, 0]
-                        my += points[j, 1]
-                        mz += points[j, 2]
-            counts[i] = m
-            if m < 3:
-                continue
-            mx /= m
-            my /= m
-            mz /= m
-            s = NO_MOMENTS
-            for rr in range(r0, r1):
-                for cc in range(c0, c1):
-                    j = rr * w + cc
-                    if valid[j]:
-                        s = add_centred(s, points, j, mx, my, mz)
-            eig3_moments(s[0], s[1], s[2], s[3], s[4], s[5], m, a, v, evals, normals, i)
+    for r in numba.prange(h):  # the body compiled once: see compiling.py
+        _direct_pass_task(np.int64(r), points, valid, h, w, half, evals, normals, counts)
 
 
 @numba.njit(cache=True, inline="always")
@@ -363,11 +380,11 @@ def _step(points, valid, i, j, k, out):  # pragma: no cover - compiled
     return best < np.inf
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def pixel_areas(points, valid, h, w, rows, normals, out):  # pragma: no cover - compiled
     """Surface area of each listed pixel: |du x dv| of its grid steps, or its component
     along the pixel's normal when ``normals`` has rows (NaN without steps)."""
-    for t in numba.prange(rows.shape[0]):
+    for t in range(rows.shape[0]):
         i = rows[t]
         r, c = i // w, i % w
         du = np.empty(3)

@@ -64,13 +64,50 @@ _VOXEL_CHUNK = 256
 _SLABS = 8
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(cache=True)
 def _point_degrees(starts, counts, order, around_points, indptr):  # pragma: no cover - compiled
     """Each point's degree into ``indptr[point + 1]``: the points of the 27 voxels around its
     own (``around_points``, of :func:`_largest_piece`) but itself."""
-    for a in numba.prange(starts.shape[0]):
+    for a in range(starts.shape[0]):
         for s in range(starts[a], starts[a] + counts[a]):
             indptr[order[s] + 1] = around_points[a] - 1
+
+
+@numba.njit(cache=True)
+def _voxel_rows_task(task, coords, base, v0, v1, keys_u, starts, counts, order, columns, indptr, indices, data, floor, lengths, classes, floored):  # pragma: no cover - compiled
+    """One index ``task`` of :func:`_voxel_rows`'s parallel loop."""
+    around = np.empty(3 * columns.shape[0], dtype=np.int64)
+    pos = np.empty(columns.shape[0], dtype=np.int64)
+    first = v0 + task * _VOXEL_CHUNK
+    around_start(keys_u, first, columns, pos)
+    for a in range(first, min(first + _VOXEL_CHUNK, v1)):
+        m = around_walk(keys_u, a, columns, pos, around)
+        # the voxel itself first, the others in their order
+        me = 0
+        while around[me] != a:
+            me += 1
+        for t in range(me, 0, -1):
+            around[t] = around[t - 1]
+        around[0] = a
+        sa = starts[a]
+        ca = counts[a]
+        for s in range(sa, sa + ca):
+            p = indptr[order[s]]
+            for t in range(m):
+                b = around[t]
+                for u in range(starts[b], starts[b] + counts[b]):
+                    if u == s:
+                        continue
+                    indices[p] = order[u]
+                    d = point_distance(coords, s - base, u - base)
+                    if lengths:
+                        data[p] = max(d, floor)
+                    elif d < floor:  # the length's class (255: coincident points)
+                        data[p] = _CLASS_FLOORED
+                        floored[task] = True
+                    else:
+                        data[p] = min(int(d * classes), _CLASSES - 1) + 1
+                    p += 1
 
 
 @numba.njit(parallel=True, cache=True)
@@ -90,39 +127,8 @@ def _voxel_rows(coords, base, v0, v1, keys_u, starts, counts, order, columns, in
     come first in a row. A point's row is written only by its own voxel's task, so the rows
     need no pair list and no locking.
     """
-    for task in numba.prange((v1 - v0 + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK):
-        around = np.empty(3 * columns.shape[0], dtype=np.int64)
-        pos = np.empty(columns.shape[0], dtype=np.int64)
-        first = v0 + task * _VOXEL_CHUNK
-        around_start(keys_u, first, columns, pos)
-        for a in range(first, min(first + _VOXEL_CHUNK, v1)):
-            m = around_walk(keys_u, a, columns, pos, around)
-            # the voxel itself first, the others in their order
-            me = 0
-            while around[me] != a:
-                me += 1
-            for t in range(me, 0, -1):
-                around[t] = around[t - 1]
-            around[0] = a
-            sa = starts[a]
-            ca = counts[a]
-            for s in range(sa, sa + ca):
-                p = indptr[order[s]]
-                for t in range(m):
-                    b = around[t]
-                    for u in range(starts[b], starts[b] + counts[b]):
-                        if u == s:
-                            continue
-                        indices[p] = order[u]
-                        d = point_distance(coords, s - base, u - base)
-                        if lengths:
-                            data[p] = max(d, floor)
-                        elif d < floor:  # the length's class (255: coincident points)
-                            data[p] = _CLASS_FLOORED
-                            floored[task] = True
-                        else:
-                            data[p] = min(int(d * classes), _CLASSES - 1) + 1
-                        p += 1
+    for task in numba.prange((v1 - v0 + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK):  # the body compiled once: see compiling.py
+        _voxel_rows_task(np.int64(task), coords, base, v0, v1, keys_u, starts, counts, order, columns, indptr, indices, data, floor, lengths, classes, floored)
 
 
 @numba.njit(cache=True)

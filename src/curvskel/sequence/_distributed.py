@@ -12,7 +12,7 @@ from collections.abc import Callable, Iterator
 
 from .._terminal import verbose
 
-__all__ = ["DASK_EXTRA", "dask_client", "ordered_map"]
+__all__ = ["DASK_EXTRA", "dask_client", "ordered_map", "warm_workers"]
 
 DASK_EXTRA = "pip install 'curvskel[dask]'"
 #: Tasks kept in flight per worker when results are consumed in order: enough to keep
@@ -39,6 +39,7 @@ class dask_client:
 
     def __enter__(self):
         if self.given is not None:
+            warm_workers(self.given)
             return self.given
         try:
             from distributed import Client, LocalCluster
@@ -48,6 +49,7 @@ class dask_client:
         if self.scheduler is not None:
             c = Client(self.scheduler)
             self.own = [c]
+            warm_workers(c)
             return c
         n = self.workers or max(1, min(os.cpu_count() or 1, self.n_tasks))
         # one thread per worker process: the analysis holds the GIL in parts (Python, scipy graphs)
@@ -56,11 +58,39 @@ class dask_client:
                                silence_logs=logging.INFO if verbose() else logging.CRITICAL)
         c = Client(cluster)
         self.own = [c, cluster]
+        warm_workers(c)
         return c
 
     def __exit__(self, *exc):
         for thing in self.own:
             thing.close()
+
+
+#: Workers (scheduler address, worker address) that ran :func:`curvskel.warmup` already.
+_warmed: set = set()
+
+
+def warm_workers(client) -> None:
+    """:func:`curvskel.warmup` once on each worker of ``client`` not warmed yet: first on one
+    worker per host, then on the others. A host's workers share its numba cache (the same
+    installation and user), so the first compiles the kernels a new installation lacks and
+    the others load them: a host compiles once, not once per worker (a 2-worker
+    ``LocalCluster`` on an empty cache compiled everything twice, at the same time)."""
+    from .._warmup import warmup
+
+    try:
+        scheduler = client.scheduler.address
+        workers = client.scheduler_info()["workers"]
+    except Exception:  # noqa: BLE001 - a client that cannot say: its tasks compile as they come
+        return
+    hosts: dict = {}
+    for address, info in workers.items():
+        if (scheduler, address) not in _warmed:
+            hosts.setdefault(info.get("host", address), []).append(address)
+    for wave in ([a[0] for a in hosts.values()], [w for a in hosts.values() for w in a[1:]]):
+        if wave:
+            client.run(warmup, workers=wave)
+            _warmed.update((scheduler, w) for w in wave)
 
 
 def n_workers(client) -> int:
@@ -80,8 +110,10 @@ def ordered_map(client, fn: Callable, indices, args: Callable[[int], tuple | Non
     and ``(i, None, None)`` comes in its turn. ``shared`` values are scattered
     once to every worker. At most ``IN_FLIGHT_PER_WORKER`` tasks per worker
     are pending, so results do not pile up. On an exception (or Ctrl-C) the
-    pending tasks are cancelled.
+    pending tasks are cancelled. Each worker runs :func:`curvskel.warmup` once first
+    (:func:`warm_workers`).
     """
+    warm_workers(client)  # a caller's own client (dask_client warmed the others)
     indices = list(indices)
     n = len(indices)
     scattered = {}
