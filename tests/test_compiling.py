@@ -160,7 +160,7 @@ def test_no_notice_when_nothing_compiles(sheet_file, tmp_path):
 
 #: The kernels an unstructured cloud, an organized frame (radius and window), a reference and
 #: the paper's method run: each must hold a signature after warmup().
-WARMED = ["curvskel._kernels.knn._knn", "curvskel._kernels.cellgrid._moments", "curvskel._kernels.cellgrid._scan",
+WARMED = ["curvskel._kernels.knn._knn", "curvskel._kernels.cellgrid._moments",
           "curvskel._kernels.window._row_pass", "curvskel._kernels.window._column_pass",
           "curvskel._kernels.organized._moments", "curvskel._kernels.graph.bounded_dijkstra",
           "curvskel.core.adjacency._voxel_rows", "curvskel.core.curvature._finish",

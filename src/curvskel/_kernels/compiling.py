@@ -5,8 +5,10 @@ keeps the machine code in its cache (``cache=True``: ``__pycache__`` beside
 the sources, or ``NUMBA_CACHE_DIR``), so a new installation's first run
 compiles and every later one loads. This module listens to numba's own
 ``numba:compile`` events (fired around a real compilation only, never around
-a load from the cache) and keeps, per thread, the seconds spent in the
-outermost compilations (a kernel's callees compile inside its event):
+a load from the cache) and to its compiler lock, and keeps, per thread, the
+seconds of every hold of the lock in which a kernel compiled (a kernel's
+callees compile inside its event; numba writes it to its cache before it lets
+the lock go):
 
 - :func:`compile_seconds`: this thread's compilation so far;
 - :func:`method_clock`: ``perf_counter()`` less that, the clock the stage
@@ -54,7 +56,7 @@ __all__ = ["compile_seconds", "method_clock", "records_compile_time", "on_first_
 
 #: Seconds a typical first run compiles (an unstructured cloud or an organized frame on a
 #: 2-core machine, ``benchmarks/COMPILE.md``): the "about N s" of the command line's notice.
-FIRST_RUN_S = 30
+FIRST_RUN_S = 35
 
 _local = threading.local()
 _lock = threading.Lock()
@@ -67,8 +69,8 @@ def _name(dispatcher) -> str:
     return f"{f.__module__}.{f.__qualname__}"
 
 
-class _Listener(_event.Listener):
-    """Outermost ``numba:compile`` events of each thread, timed."""
+class _Compiles(_event.Listener):
+    """Outermost ``numba:compile`` events of each thread: the log, the first one's notice."""
 
     def on_start(self, event):
         depth = getattr(_local, "depth", 0)
@@ -81,24 +83,50 @@ class _Listener(_event.Listener):
                 callback = first_compile_callback()
                 if fire and callback is not None:
                     callback()
-                    _local.start, _local.cpu = time.perf_counter(), time.thread_time()  # the notice is not
+                    now = time.perf_counter()
+                    _local.notice = getattr(_local, "notice", 0.0) + now - _local.start  # not compilation
+                    _local.start, _local.cpu = now, time.thread_time()
 
     def on_end(self, event):
         _local.depth -= 1
         if _local.depth == 0:
             seconds, cpu = time.perf_counter() - _local.start, time.thread_time() - _local.cpu
-            _local.total = getattr(_local, "total", 0.0) + seconds
+            if getattr(_local, "lock_depth", 0) > 0:
+                _local.compiled = True  # the lock's span is counted when it ends
+            else:  # (numba compiles under its lock: never seen, kept for safety)
+                _local.total = getattr(_local, "total", 0.0) + seconds
             data = event.data or {}
             with _lock:
                 _log.append((_name(data["dispatcher"]) if "dispatcher" in data else "?",
                              str(data.get("args", "")), seconds, cpu))
 
 
-_event.register("numba:compile", _Listener())
+class _LockSpans(_event.Listener):
+    """Outermost holds of numba's compiler lock in each thread. numba takes it to load a
+    kernel from its cache too (every run: not compilation); a hold in which a kernel compiled
+    counts whole: the compilation, numba writing it to its cache, and a wait for another
+    thread's compilation."""
+
+    def on_start(self, event):
+        depth = getattr(_local, "lock_depth", 0)
+        _local.lock_depth = depth + 1
+        if depth == 0:
+            _local.lock_start, _local.compiled, _local.notice = time.perf_counter(), False, 0.0
+
+    def on_end(self, event):
+        _local.lock_depth -= 1
+        if _local.lock_depth == 0 and _local.compiled:
+            _local.total = getattr(_local, "total", 0.0) + time.perf_counter() - _local.lock_start - _local.notice
+
+
+_event.register("numba:compile", _Compiles())
+_event.register("numba:compiler_lock", _LockSpans())
 
 
 def compile_seconds() -> float:
-    """Seconds this thread has spent compiling numba kernels (outermost compilations)."""
+    """Seconds this thread has spent compiling numba kernels: its holds of numba's compiler
+    lock in which a kernel compiled (the kernel and its callees, writing them to numba's
+    cache)."""
     return getattr(_local, "total", 0.0)
 
 
