@@ -70,7 +70,7 @@ wall = time.perf_counter() - t
 rec = r.to_dict() if path != "sequence" else {}
 if path == "sequence":
     rec = {"timings_s": {"total": sum(a.timings.get("total", 0.0) for a in r.analyses)},
-           "compile_s": sum(getattr(a, "compile_s", 0.0) for a in r.analyses)}
+           "compile_s": getattr(r, "compile_s", None)}
 print(json.dumps({"wall": wall, "import": t_import, "compiled": compiling.compiled(),
                   "total_s": rec.get("timings_s", {}).get("total"), "compile_s": rec.get("compile_s")}))
 """

@@ -114,6 +114,7 @@ def sequence_fingerprint(seq) -> str:
     h = hashlib.sha256()
     doc = seq.to_dict()
     doc["parameters"].pop("method", None)
+    doc.pop("compile_s", None)  # numba's compilation of a first run: a timing
     h.update(json.dumps(doc, sort_keys=True, default=lambda o: np.asarray(o).tolist()).encode())
     for a in seq.analyses:
         h.update(fingerprint(a).encode())

@@ -224,7 +224,7 @@ def test_console_result_files_equal_mains(xyz_file, tmp_path):
         if name == "analysis.json":
             a, b = (json.loads(x) for x in (a, b))
             for d in (a, b):
-                d.pop("timings_s")
+                d.pop("timings_s"), d.pop("compile_s")
         assert a == b, name
 
 

@@ -243,3 +243,13 @@ def test_dask_workers_warm_up_once_each(dask_client):
     finally:
         dask_client.run = real_run
     assert calls == []
+
+
+def test_the_warmup_command_reports_what_it_did(capsys):
+    from curvskel.cli import main
+
+    assert main(["warmup"]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith("curvskel: ") and "kernel" in err and "numba's cache" in err
+    assert main(["warmup", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""

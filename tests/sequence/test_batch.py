@@ -47,9 +47,9 @@ def _paths(d):
 
 
 def _same_analysis(a, b):
-    """analysis.json equal but for the stage timings; points.npz arrays bit for bit."""
+    """analysis.json equal but for the stage timings and compile time; points.npz arrays bit for bit."""
     ja, jb = (json.loads((p / "analysis.json").read_text()) for p in (a, b))
-    ja.pop("timings_s"), jb.pop("timings_s")
+    ja.pop("timings_s"), jb.pop("timings_s"), ja.pop("compile_s"), jb.pop("compile_s")
     assert ja == jb
     na, nb = np.load(a / "points.npz"), np.load(b / "points.npz")
     assert sorted(na.files) == sorted(nb.files)
@@ -80,6 +80,7 @@ def test_batch_on_a_cluster_equals_analyze_on_each_alone(client, inputs, tmp_pat
     # the command line records every option with its default; the API call only the scale chosen
     oa, ob = sa["parameters"].pop("options"), sb["parameters"].pop("options")
     assert oa == {k: v for k, v in ob.items() if k == "radius"}
+    sa.pop("compile_s"), sb.pop("compile_s")  # numba's compilation, where it happened: a timing
     assert sa == sb
     for i in range(3):
         _same_analysis(tmp_path / "batch" / "press" / "frames" / f"{i:04d}",

@@ -31,7 +31,9 @@ def test_frames_as_tasks_equal_the_serial_run(dask_client, press):
     parallel = analyze_sequence(press, reference="first", keep_analyses=True, client=dask_client,
                                 on_frame=lambda i, *rest: seen.append(i))
     assert seen == [0, 1, 2, 3, 4]  # on_frame in frame order, on this process
-    assert serial.to_dict() == parallel.to_dict()
+    a, b = serial.to_dict(), parallel.to_dict()
+    a.pop("compile_s"), b.pop("compile_s")  # numba's compilation, where it happened: a timing
+    assert a == b
     assert serial.onset is not None and len(serial.tracks) >= 1
     for a, b in zip(serial.analyses, parallel.analyses, strict=True):
         for x, y in ((a.curvature.curvature, b.curvature.curvature), (a.region, b.region),

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels.compiling import method_clock
+from .._kernels.compiling import method_clock, records_compile_time
 from .._validation import check_positive_int
 from .._version import __version__
 from ..cloud import PointCloud
@@ -153,6 +153,9 @@ class SequenceAnalysis:
         The per-frame results, when ``keep_analyses`` was set (else empty).
     skipped : list of SkippedFrame
         Frames that could not be read, with ``skip_unreadable`` (else empty).
+    compile_s : float
+        Seconds this process spent compiling numba kernels during the call (an installation's
+        first run; frames analysed on Dask workers compile there).
     """
 
     frames: list[FrameSummary]
@@ -164,6 +167,7 @@ class SequenceAnalysis:
     interrupted: bool = False
     analyses: list[Analysis] = field(default_factory=list)
     skipped: list[SkippedFrame] = field(default_factory=list)
+    compile_s: float = 0.0
 
     def series(self, name: str) -> NDArray[np.float64]:
         """A per-frame series: ``n_deformations``, ``n_boundary``, ``max_depth`` or ``total_area``."""
@@ -182,6 +186,7 @@ class SequenceAnalysis:
             "skipped": [f.to_record() for f in self.skipped],
             "events": {"onset_frame": self.onset, "peak_frame": self.peak, "release_frame": self.release},
             "tracks": {str(k): v for k, v in self.tracks.items()},
+            "compile_s": self.compile_s,
             "frames": [
                 {"index": f.index, "label": f.label, "stamp": f.stamp, "n_deformations": f.n_deformations,
                  "n_boundary": f.n_boundary, "max_depth": f.max_depth, "total_area": f.total_area,
@@ -210,6 +215,7 @@ class SequenceAnalysis:
         return out
 
 
+@records_compile_time
 def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
                      keep_analyses: bool = False, on_frame: Callable | None = None,
                      skip_unreadable: bool = False, on_skip: Callable | None = None,
