@@ -99,6 +99,7 @@ def _closest(queries, rows, cand, cand_dist, tri_index, tri, tri_radius, best, o
     for i in numba.prange(rows.shape[0]):  # the body compiled once: see compiling.py
         _closest_task(np.int64(i), queries, rows, cand, cand_dist, tri_index, tri, tri_radius, best, out_point, out_tri, out_region)
 
+
 class MeshQuery:
     """Nearest points, signed distances and normals of a triangle mesh, built once.
 

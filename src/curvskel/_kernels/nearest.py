@@ -94,6 +94,7 @@ def _nearest(queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, sla
     for t in numba.prange(rows.shape[0]):  # the body compiled once: see compiling.py
         _nearest_task(np.int64(t), queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, slack, out)
 
+
 def _columns(uv, lo, edge):
     """Column key of every point (row-major over the grid) and the grid's ``(nx, ny)``."""
     ij = np.floor((uv - lo) / edge).astype(np.int64)

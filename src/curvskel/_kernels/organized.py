@@ -155,6 +155,7 @@ def _moments(points, valid, h, w, r, fx, fy, coords, evals, normals, counts):  #
     for i in numba.prange(h * w):  # the body compiled once: see compiling.py
         _moments_task(np.int64(i), points, valid, h, w, r, fx, fy, coords, evals, normals, counts)
 
+
 class RadiusPixels:
     """The radius neighbourhoods of a pinhole frame, implied by the pixel windows that hold them.
 

@@ -197,6 +197,7 @@ def _column_pass(rows, valid, h, w, half, centre, evals, normals, counts, means)
     for chunk in numba.prange(n_chunks):  # the body compiled once: see compiling.py
         _column_pass_task(np.int64(chunk), rows, valid, h, w, half, centre, evals, normals, counts, means)
 
+
 def window_pca(points, valid, shape, window, *, means=False):
     """Eigenvalues, smallest-eigenvalue eigenvectors, sizes and (with ``means``;
     else an empty (0, 3) array) centroids of every pixel's window.

@@ -255,6 +255,7 @@ def _along_normals(points, rows, ref_points, ref_normals, nearest, out):  # prag
     for t in numba.prange(rows.shape[0]):  # the body compiled once: see compiling.py
         _along_normals_task(np.int64(t), points, rows, ref_points, ref_normals, nearest, out)
 
+
 @dataclass(frozen=True, eq=False)
 class ReferenceSurface:
     """An undeformed scan of the same surface, to measure displacement from.
