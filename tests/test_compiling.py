@@ -170,7 +170,8 @@ WARMED = ["curvskel._kernels.knn._knn", "curvskel._kernels.cellgrid._moments",
 def test_warmup_compiles_what_the_typical_runs_call():
     """In a new process: the dispatchers hold no signature before ``warmup()``, each of
     ``WARMED`` holds one after, and analyses of other clouds along the same paths (a larger
-    sheet, a camera frame with ``window="auto"``, the paper's method) add no new signature."""
+    sheet, a camera frame with ``window="auto"``, the paper's method, camera sequences against
+    their first frame with radius and window neighbourhoods) add no new signature."""
     code = f"""
 import importlib, json, warnings
 warnings.simplefilter("ignore")
@@ -203,6 +204,7 @@ sim = simulate_sequence(Sphere(0.03), traj, sampling="camera", camera=Camera(wid
 curvskel.analyze(sim.frames[2].cloud, window="auto")
 from curvskel.sequence import analyze_sequence
 analyze_sequence([f.cloud for f in sim.frames], reference="first")
+analyze_sequence([f.cloud for f in sim.frames], reference="first", window="auto")
 later = all_signatures()
 new = {{k: v for k, v in later.items() if k in warm and v != warm[k] and not k.startswith("curvskel.simulate")}}
 print(json.dumps({{"before": before, "after": after, "steps": steps, "record": record, "new": new}}))

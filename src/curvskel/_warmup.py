@@ -43,8 +43,9 @@ def _sheet():
 
 
 def _steps() -> list[tuple[str, Callable[[], object]]]:
+    # the sequence paths through analyze() with a reference frame, not analyze_sequence: the
+    # same kernels, and no import of the sequence package (whose Dask side calls warmup)
     from .core.pipeline import analyze
-    from .sequence import analyze_sequence
 
     up = (0.0, 0.0, 1.0)
     return [
@@ -52,10 +53,9 @@ def _steps() -> list[tuple[str, Callable[[], object]]]:
         ("k nearest neighbours", lambda: analyze(_sheet(), up=up, k=30)),
         ("an organized frame", lambda: analyze(_frame())),
         ("an organized frame, window auto", lambda: analyze(_frame(), window="auto")),
-        ("a sequence against its first frame", lambda: analyze_sequence(
-            [_frame(rng=1), _frame(rng=2)], reference="first")),
-        ("a sequence, window auto", lambda: analyze_sequence(
-            [_frame(rng=1), _frame(rng=2)], reference="first", window="auto")),
+        ("a frame against a reference frame", lambda: analyze(_frame(rng=2), reference=_frame(rng=1))),
+        ("a frame against a reference frame, window auto", lambda: analyze(
+            _frame(rng=2), reference=_frame(rng=1), window="auto")),
         ("the paper's method", lambda: analyze(_sheet(), up=up, method="paper")),
     ]
 
