@@ -8,7 +8,6 @@ on every frame with the same parameters and reports what changes.
 
 from __future__ import annotations
 
-import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -16,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from .._kernels.compiling import method_clock, records_compile_time
 from .._validation import check_positive_int
 from .._version import __version__
 from ..cloud import PointCloud
@@ -155,6 +155,8 @@ class SequenceAnalysis:
         Frames that could not be read, with ``skip_unreadable`` (else empty).
     contact : dict or None
         With ``contact``: the model, each frame's force and the stiffness fit (:mod:`curvskel.contact`).
+    compile_s : float
+        Seconds this process spent compiling numba kernels in the call (Dask workers' apart).
     """
 
     frames: list[FrameSummary]
@@ -167,6 +169,7 @@ class SequenceAnalysis:
     analyses: list[Analysis] = field(default_factory=list)
     skipped: list[SkippedFrame] = field(default_factory=list)
     contact: dict | None = None
+    compile_s: float = 0.0
 
     def series(self, name: str) -> NDArray[np.float64]:
         """A per-frame series: ``n_deformations``, ``n_boundary``, ``max_depth`` or ``total_area``."""
@@ -185,6 +188,7 @@ class SequenceAnalysis:
             "skipped": [f.to_record() for f in self.skipped],
             "events": {"onset_frame": self.onset, "peak_frame": self.peak, "release_frame": self.release},
             "tracks": {str(k): v for k, v in self.tracks.items()},
+            "compile_s": self.compile_s,
             "frames": [
                 {"index": f.index, "label": f.label, "stamp": f.stamp, "n_deformations": f.n_deformations,
                  "n_boundary": f.n_boundary, "max_depth": f.max_depth, "total_area": f.total_area,
@@ -214,6 +218,7 @@ class SequenceAnalysis:
         return out
 
 
+@records_compile_time
 def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
                      keep_analyses: bool = False, on_frame: Callable | None = None,
                      skip_unreadable: bool = False, on_skip: Callable | None = None,
@@ -351,11 +356,9 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
                   "rng": rng, "decimate": loader.decimate, "units": loader.units,
                   "source": {**source.parameters, "acquisition": run.first_acquisition or None},
                   "method": method}
-    if budget is not None:  # only when asked for: sequence.json is otherwise as before
-        parameters["budget"] = budget
-    return SequenceAnalysis(run.summaries, parameters, onset, peak, release,
-                            run.tracker.tracks if run.tracker else {}, run.interrupted, run.analyses,
-                            run.skipped, _contact_block(run.summaries, contact))
+    parameters.update({} if budget is None else {"budget": budget})  # only when asked for
+    return SequenceAnalysis(run.summaries, parameters, onset, peak, release, run.tracker.tracks if run.tracker else {},
+                            run.interrupted, run.analyses, run.skipped, _contact_block(run.summaries, contact))
 
 
 # -- the steps of analyze_sequence --------------------------------------------------------
@@ -376,10 +379,10 @@ def _within_budget(source, budget_ms, decimate, reference, per_frame_scale, rng,
 
     def run_trial(step: int) -> list[float]:
         stamps: list[float] = []
-        t0 = time.perf_counter()
+        t0 = method_clock()
         analyze_sequence([f.decimate(step) for f in frames], rng=rng, per_frame_scale=per_frame_scale,
                          reference=None if ref is None else ref.decimate(step),
-                         on_frame=lambda *_: stamps.append(time.perf_counter()), **options)
+                         on_frame=lambda *_: stamps.append(method_clock()), **options)
         return list(np.diff([t0] + stamps)[1:])  # the first frame carries the one-off choices
 
     return choose_decimation(budget_ms, run_trial)
