@@ -151,6 +151,10 @@ class Surface:
         Standard deviation of the sensor noise (0: unknown).
     edge : float or None
         Median edge length of ``graph`` (None for a graph without edges).
+    displacement_noise : (N,) ndarray of float64 or None
+        The smoothed displacement's noise per point, where the reference
+        measured it (a fixed camera's: local, with the depth step's floor);
+        a depth must stand out of it as of the ring's.
     """
 
     points: NDArray[np.float64]
@@ -164,6 +168,7 @@ class Surface:
     smoothed: NDArray[np.float64] | None = None
     sensor_noise: float = 0.0
     edge: float | None = None
+    displacement_noise: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -395,8 +400,9 @@ def _insignificant(surface: Surface, plane, depth, h, rim, noise, noise_s, radiu
         limit = DEPTH_SIGMAS * noise
     else:
         # against a reference the depth is a difference of two smoothed surfaces:
-        # its noise is that of the smoothed displacement
-        limit = DISPLACEMENT_SEED_SIGMAS * noise_s
+        # its noise is that of the smoothed displacement (not below the reference's measure of it)
+        floor = 0.0 if surface.displacement_noise is None else median(surface.displacement_noise[rim])
+        limit = DISPLACEMENT_SEED_SIGMAS * max(noise_s, floor)
     if not np.isfinite(depth):
         return Rejection.DEGENERATE
     # a ring with no spread (exact synthetic data, collinear scan lines) makes any

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 
@@ -24,6 +25,7 @@ from ..io import as_cloud
 from ._defaults import HISTOGRAM_BINS, N_LEVELS
 from ._stages import NOISE_WARNING_CURVATURE, _first_stages, _noise_curvature, _Scale, _timed  # noqa: F401
 from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
+from .change import match_reference
 from .curvature import compute_curvature
 from .describe import describe_region, point_areas
 from .level_clusters import level_clusters
@@ -250,13 +252,19 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     choice = surface_choice(surface, cloud)
     orient = orientation(cloud, up=up, viewpoint=viewpoint, warn=False)  # warned once there is a result
     cloud = orient.apply(cloud)
+    change = None
+    if reference is not None:  # a frame of a fixed camera: pixel against pixel (curvskel.core.change)
+        reference, change = match_reference(reference, cloud)
+        if change is not None:  # seen in both and not behind an occluder
+            cloud = dataclasses.replace(cloud, valid=change.kept)
+            _check_size(cloud)
     vpts = cloud.points if cloud.n_valid == cloud.n_points else cloud.points[cloud.valid]
     n_dup = _check_duplicates(vpts)
     options = dict(k=k, radius=radius, window=window, seed_threshold=seed_threshold,
                    boundary_threshold=boundary_threshold, bins=bins, n_levels=n_levels, n_paths=n_paths,
                    min_points=min_points, min_depth=min_depth, footprint_fraction=footprint_fraction,
                    leaf=leaf, reference=reference, scale=scale, octaves=octaves, rng=rng, method=method,
-                   plan=plan, orient=orient, n_dup=n_dup)
+                   plan=plan, orient=orient, n_dup=n_dup, change=change)
     if method == "paper" or plan is not None or reference is not None or choice.kind == "whole":
         result = _analyze_cloud(cloud, t0=t0, **options)
         warn_if_unsaid(orient)
@@ -292,7 +300,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
 
 def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, boundary_threshold, bins,
                    n_levels, n_paths, min_points, min_depth, footprint_fraction, leaf, reference, scale, octaves,
-                   rng, method, plan, orient, n_dup, stages=None) -> Analysis:
+                   rng, method, plan, orient, n_dup, change=None, stages=None) -> Analysis:
     """Stages 2-9 on the whole of ``cloud`` (one surface), options checked by :func:`analyze`;
     from ``stages`` 2-3 when they were run already (the scene's crease test)."""
     timings: dict[str, float] = {}
@@ -316,10 +324,11 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
             eps = float(seed_threshold if seed_threshold is not None else max(rule["otsu"], ROUNDOFF_CURVATURE))
             rule = dict(rule, seed=eps, boundary=eps)
         levels = curvature_levels(c, rule["boundary"], n_levels=n_levels)
-    displacement = None
+    displacement = displacement_noise = None
     if reference is not None:  # an undeformed scan: footprints measured as displacement from it
         with _timed(timings, "reference"):
-            reference, displacement = _displacement(reference, cloud, plane, local.parameters)
+            reference, displacement, displacement_noise = _displacement(reference, cloud, plane, local.parameters,
+                                                                        change, rng)
     # Fig. 5: coarser curvature scales, for deformations wider than the first scale sees
     with _timed(timings, "scales"):
         noise_curvature = _noise_curvature(local.noise, local.reach, choice, cloud.units)
@@ -348,6 +357,7 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
                                   radius=local.reach, valid=valid, up=plane.normal,
                                   footprint_fraction=footprint_fraction, min_points=min_points,
                                   min_depth=min_depth, displacement=displacement, scales=scales, noise=local.noise,
+                                  displacement_noise=displacement_noise,
                                   survey=(plan.region_numbers() if plan is not None else
                                           {"median": rule["median"], "sigma": rule["sigma"]}),
                                   # pooled height evidence with the automatic scale, as the coarser
@@ -369,6 +379,8 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
                              seed_threshold=seed_threshold, boundary_threshold=boundary_threshold,
                              rng=rng, octaves=octaves, method=method)
     parameters["orientation"] = orient.to_dict()
+    if change is not None:  # the per-pixel comparison: what was compared, left out, and its noise
+        parameters["change"] = {**reference.to_dict(), **change.to_dict()}
     if plan is not None:
         parameters["plan"] = plan.to_dict()
     thresholds = {"otsu": rule["otsu"], "noise_floor": rule["noise_floor"], "seed_floor": rule["seed_floor"],
@@ -467,15 +479,18 @@ def _adjacency(cloud: PointCloud, leaf, spacing):
     return graph, adjacency_info
 
 
-def _displacement(reference, cloud: PointCloud, plane: Plane, nb_parameters):
+def _displacement(reference, cloud: PointCloud, plane: Plane, nb_parameters, change=None, rng=0):
     """The reference surface (a cloud analysed with this cloud's neighbourhoods) and the
-    displacement of every point from it."""
+    displacement of every point from it, and its noise per point (None: measured on it).
+    A fixed camera's reference is compared pixel by pixel (:mod:`curvskel.core.change`)."""
+    if change is not None:
+        return (reference, *reference.displacement(cloud, change, nb_parameters, rng))
     if not isinstance(reference, ReferenceSurface):
         # the same neighbourhoods as this cloud's: {"k": .}, {"radius": .} or {"window": .}
         scale_kw = {key: v for key, v in nb_parameters.items() if key in ("k", "radius", "window")}
         reference = reference_surface(reference, direction=plane.normal, viewpoint=cloud.viewpoint,
                                       units=cloud.units, **scale_kw)
-    return reference, reference.displacement(cloud.points, cloud.valid)
+    return reference, reference.displacement(cloud.points, cloud.valid), None
 
 
 def _coarser_scales(cloud: PointCloud, plane: Plane, sample, local: _Scale, octaves, bins):

@@ -217,7 +217,8 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                  boundary_threshold: float, radius: float, valid=None, up=None,
                  footprint_fraction: float = FOOTPRINT_FRACTION, min_points: int = MIN_REGION_POINTS,
                  min_depth: float | None = None, displacement=None, scales=(), noise: float = 0.0,
-                 footprint=measure_footprint, survey=None, heights=None) -> RegionSearch:
+                 footprint=measure_footprint, survey=None, heights=None,
+                 displacement_noise=None) -> RegionSearch:
     """Deformations of the surface: curvature candidates turned into measured footprints.
 
     Parameters
@@ -342,7 +343,8 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     survey = {} if survey is None else survey
     surface, candidates, n_curv = _surface(pts, ok, adjacency, candidates, up=up, fraction=footprint_fraction,
                                            min_depth=min_depth, displacement=displacement, noise=noise,
-                                           min_points=min_points, edge=survey.get("edge"), heights=heights)
+                                           min_points=min_points, edge=survey.get("edge"), heights=heights,
+                                           displacement_noise=displacement_noise)
     queue = _queue(c, candidates, n_curv, radius, scales, surface.graph, min_points,
                    survey.get("n_valid", int(np.count_nonzero(ok))), survey.get("median"), survey.get("sigma"))
     claimed, accepted = _measure_all(queue, surface, footprint, rejected, min_points=min_points,
@@ -368,7 +370,7 @@ def _reject(rejected: dict, reason: Rejection) -> None:
 
 
 def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displacement, noise, min_points,
-             edge=None, heights=None):
+             edge=None, heights=None, displacement_noise=None):
     """The :class:`~curvskel.core.footprint.Surface` every candidate is measured on; with
     ``displacement``, its own candidates added after the curvature's (whose
     number is returned too)."""
@@ -377,9 +379,12 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
     h_ref = None if displacement is None else np.where(ok, np.nan_to_num(np.asarray(displacement, dtype=np.float64)), 0.0)
     hs_ref = None  # the smoothed displacement, once for the seeds and every candidate's footprint
     n_curv = int(candidates.max()) + 1 if candidates.size else 0
+    noise_s = None  # the smoothed displacement's noise per point, when the reference gives it
     if h_ref is not None:
         hs_ref = ring_mean(h_ref)
-        candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points)
+        if displacement_noise is not None:
+            noise_s = _smoothing_gain(ring_mean, ok) * np.where(ok, np.nan_to_num(displacement_noise), 0.0)
+        candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points, noise_s)
     elif heights is not None:
         # pooled evidence: patches of smoothed height off the base surface by many deviations of
         # its own smoothed misfit, which curvature alone misses when broad or shallow
@@ -388,8 +393,17 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
     if edge is None:
         edge = edge_median(graph, pts) if graph.nnz else None
     surface = Surface(pts, ok, graph, ring_mean, up=up, fraction=fraction, min_depth=min_depth,
-                      displacement=h_ref, smoothed=hs_ref, sensor_noise=float(noise), edge=edge)
+                      displacement=h_ref, smoothed=hs_ref, sensor_noise=float(noise), edge=edge,
+                      displacement_noise=noise_s)
     return surface, candidates, n_curv
+
+
+def _smoothing_gain(ring_mean, ok) -> float:
+    """The standard deviation that ``ring_mean``'s passes leave of unit white noise on the
+    valid points (measured: the graph's rings differ in size)."""
+    white = np.where(ok, np.random.default_rng(0).standard_normal(len(ok)), 0.0)
+    s = ring_mean(white)[ok]
+    return float(MAD_TO_SIGMA * median(np.abs(s))) if s.size else 1.0
 
 
 def _queue(c, candidates, n_curv, radius, scales, graph, min_points, n_ok, median_c=None, sigma=None):
@@ -567,24 +581,32 @@ def _candidates(curvature, labels, n_curvature, radius, median_c=None, sigma=Non
     return out
 
 
-def _displacement_candidates(candidates, hs, ok, graph, min_points):
+def _displacement_candidates(candidates, hs, ok, graph, min_points, noise=None):
     """Add, after the curvature candidates, the connected patches where the smoothed
     displacement from a reference stands ``DISPLACEMENT_SEED_SIGMAS`` robust deviations
     out of its own noise and that no curvature candidate touches.
 
     A shallow press moves the surface long before it bends it measurably: with
-    a reference scan, the displacement sees it first.
+    a reference scan, the displacement sees it first. ``noise``: the smoothed
+    displacement's noise per point where the reference measured it locally (a
+    fixed camera's, :mod:`curvskel.core.change`), instead of one robust
+    deviation over the whole cloud; the difference is then centred on 0.
     """
     v = hs[ok]
-    med = median(v)
-    sigma = MAD_TO_SIGMA * median(np.abs(v - med))
-    if sigma <= 0:
-        return candidates
+    if noise is not None:
+        med, sigma = 0.0, noise
+        if not (noise[ok] > 0).any():
+            return candidates
+    else:
+        med = median(v)
+        sigma = MAD_TO_SIGMA * median(np.abs(v - med))
+        if sigma <= 0:
+            return candidates
     out = candidates.copy()
     next_label = int(candidates.max()) + 1 if candidates.size else 0
     pieces = np.empty(len(hs), dtype=np.int32)
     for sign in (-1, 1):
-        mask = ok & (sign * (hs - med) >= DISPLACEMENT_SEED_SIGMAS * sigma)
+        mask = ok & (sign * (hs - med) >= DISPLACEMENT_SEED_SIGMAS * sigma) & (sign * (hs - med) > 0)
         idx = np.flatnonzero(mask)
         if idx.size < min_points:
             continue

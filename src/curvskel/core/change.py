@@ -1,0 +1,389 @@
+"""The per-pixel change of an organized frame from undeformed frames of the same camera.
+
+A fixed camera watching a press sees every pixel along the same ray in every
+frame. The natural measurement is then pixel against pixel: the frame's point
+on a ray against the reference's point on that ray, the displacement being the
+component of their difference along the reference surface's normal there
+(point-to-plane to the reference's tangent plane at the analysis scale through
+the reference pixel itself, so a frame against itself is exactly 0). No
+nearest-neighbour search, no neighbourhood centroid (whose offset from a
+curved surface, about :math:`r^2/4R`, a centroid reference adds to every
+depth), no edge bias.
+
+The noise is that of the difference, measured on it: locally, in blocks of the
+image, robustly (from the differences of neighbouring pixels, which a smooth
+deformation barely changes), with floors from what the data say of the sensor
+(the depth step of quantized depth, found in the frame's own depths, and the
+spread of the reference pixels over several undeformed frames).
+
+What appears in front of the reference is no displacement: a patch of pixels
+nearer than the reference beyond its noise whose border in the frame is mostly
+a depth jump (a finger, a tool, a hand) is an *occluder*; its pixels are left
+out and counted. Pixels seen in only one of the two are left out too.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._kernels.stats import MAD_TO_SIGMA, median
+from ..cloud import PointCloud
+
+__all__ = ["PixelReference", "PixelChange", "pixel_reference", "match_reference", "depth_step",
+           "OCCLUDER_SIGMAS", "OCCLUDER_DETACHED", "NOISE_BLOCK_FRACTION", "SAME_RAY_PIXELS"]
+
+#: Pixels nearer than the reference by this many noise sigmas of the difference may be an
+#: occluder's (a patch of them is one when its border is a depth jump).
+OCCLUDER_SIGMAS = 6.0
+#: A nearer patch is an occluder when at least this share of its border's pixel pairs are
+#: depth jumps in the frame (cut from its pixel graph): it stands in front of the surface.
+#: A bulge rises continuously from the surface: its border pairs are all connected.
+OCCLUDER_DETACHED = 0.5
+#: The local noise of the difference is measured in square blocks of this fraction of the
+#: image's shorter side (8 x 8 blocks over a frame).
+NOISE_BLOCK_FRACTION = 1.0 / 8.0
+#: Frame and reference see along the same rays when their pixels' directions differ by less
+#: than this many pixel pitches (median over the pixels both see).
+SAME_RAY_PIXELS = 0.5
+#: A reference pixel (over several frames) is valid where at least this share of the frames see it.
+MIN_VALID_SHARE = 0.5
+
+
+@dataclass(frozen=True)
+class PixelChange:
+    """How a frame's pixels matched its reference, before the analysis.
+
+    Attributes
+    ----------
+    kept : (P,) ndarray of bool
+        Pixels analysed: valid in both, not occluded.
+    occluded : (P,) ndarray of bool
+        Pixels of occluders (nearer surfaces in front of the reference).
+    n_occluders : int
+        Occluding patches.
+    n_unmatched : int
+        Pixels valid in the frame but not in the reference (or invalid in the frame but seen in it).
+    ray_noise : (P,) ndarray of float64
+        Standard deviation of the along-ray difference per pixel (local, floored).
+    step : float
+        Median depth step of quantized depth found in the data (0 when unquantized).
+    """
+
+    kept: NDArray[np.bool_]
+    occluded: NDArray[np.bool_]
+    n_occluders: int
+    n_unmatched: int
+    ray_noise: NDArray[np.float64]
+    step: float
+
+    def to_dict(self) -> dict:
+        return {"n_kept": int(self.kept.sum()), "n_occluded": int(self.occluded.sum()),
+                "n_occluders": self.n_occluders, "n_unmatched": self.n_unmatched,
+                "depth_step": self.step,
+                "median_ray_noise": float(median(self.ray_noise[self.kept])) if self.kept.any() else None}
+
+
+@dataclass(frozen=True, eq=False)
+class PixelReference:
+    """The undeformed frame(s) of a fixed camera, pixel by pixel.
+
+    Build it with :func:`pixel_reference`; :func:`curvskel.analyze` builds one
+    itself for an organized reference of the frame's shape.
+
+    Attributes
+    ----------
+    points : (P,) x 3 ndarray of float64
+        Per pixel the reference point: the median range over the frames along
+        the pixel's ray (NaN where too few frames see it).
+    spread : (P,) ndarray of float64
+        Per pixel the robust standard deviation of the range over the frames
+        (NaN with one frame).
+    shape : tuple of int
+    viewpoint : (3,) ndarray of float64
+        The camera centre (the frames' viewpoint, else the origin).
+    n_frames : int
+    source : str or None
+    """
+
+    points: NDArray[np.float64]
+    spread: NDArray[np.float64]
+    shape: tuple[int, int]
+    viewpoint: NDArray[np.float64]
+    n_frames: int = 1
+    source: str | None = None
+    units: str = "m"
+    _normals: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        return np.isfinite(self.points).all(axis=1)
+
+    def cloud(self) -> PointCloud:
+        """The reference as an organized cloud (its per-pixel points)."""
+        return PointCloud(self.points, self.valid, shape=self.shape, viewpoint=self.viewpoint, units=self.units,
+                          source=self.source)
+
+    def same_camera(self, cloud: PointCloud) -> bool:
+        """Whether ``cloud`` is a frame of this camera: the same pixel grid, seeing along the same rays."""
+        if not cloud.organized or tuple(cloud.shape) != tuple(self.shape):
+            return False
+        o = self.viewpoint
+        both = cloud.valid & self.valid
+        if not both.any():
+            return False
+        idx = np.flatnonzero(both)[:: max(1, int(both.sum()) // 20_000)]
+        a, b = _unit(cloud.points[idx] - o), _unit(self.points[idx] - o)
+        angle = np.linalg.norm(np.cross(a, b), axis=1)
+        return bool(median(angle) <= SAME_RAY_PIXELS * _pixel_pitch(self.points, self.shape, o))
+
+    def change(self, cloud: PointCloud) -> PixelChange:
+        """Which pixels of ``cloud`` are compared (valid in both, not occluded), and the noise of
+        the along-ray difference (see the module notes)."""
+        from .adjacency import adjacency_grid
+
+        o = self.viewpoint
+        ref_ok, ok = self.valid, np.asarray(cloud.valid, dtype=bool)
+        both = ok & ref_ok
+        n_unmatched = int(np.count_nonzero(ok != ref_ok))
+        r = _range(cloud.points, o)
+        r_ref = _range(self.points, o)
+        dr = np.where(both, r_ref - r, np.nan)  # positive: the frame is nearer the camera
+        step_px = depth_step(cloud.points[:, 2], ok)
+        z = np.abs(cloud.points[:, 2])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            floor = np.where(both, step_px / np.sqrt(6.0) * r / z, np.nan)  # two roundings, along the ray
+        if self.n_frames > 1:
+            floor = np.fmax(floor, self.spread * np.sqrt(1.0 + 1.0 / self.n_frames))
+        sigma = np.fmax(_block_noise(dr, self.shape), floor)
+        sigma = np.where(both, np.nan_to_num(sigma), np.nan)
+        near = both & (dr > OCCLUDER_SIGMAS * sigma) & (dr > 0)
+        occluded = np.zeros_like(both)
+        n_occ = 0
+        if near.any():
+            graph = adjacency_grid(cloud.points, self.shape, valid=ok)
+            occluded, n_occ = _occluders(near, both, graph, self.shape)
+        kept = both & ~occluded
+        steps = step_px[kept]
+        return PixelChange(kept, occluded, n_occ, n_unmatched, sigma,
+                           float(median(steps)) if steps.size else 0.0)
+
+    def normals(self, nb_parameters: dict, rng=0) -> NDArray[np.float64]:
+        """Unit normals of the reference at the frame's analysis scale (``{"window": w}``,
+        ``{"radius": r}`` or ``{"k": k}``), facing the camera; computed once per scale."""
+        from .curvature import compute_curvature
+        from .scale import _neighborhoods
+
+        key = tuple(sorted((k, v) for k, v in nb_parameters.items() if k in ("k", "radius", "window")))
+        if key not in self._normals:
+            cloud = self.cloud()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                nb, _ = _neighborhoods(cloud, *(dict(key).get(k) for k in ("k", "radius", "window")), rng)
+                n = compute_curvature(cloud.points, nb, viewpoint=self.viewpoint).normals
+            n = np.array(n, dtype=np.float64)
+            bad = ~np.isfinite(n).all(axis=1) & self.valid
+            n[bad] = -_unit(self.points[bad] - self.viewpoint)  # undefined: along the ray, towards the camera
+            self._normals[key] = n
+        return self._normals[key]
+
+    def displacement(self, cloud: PointCloud, change: PixelChange, nb_parameters: dict, rng=0):
+        """Per pixel the displacement along the reference normal (NaN where not kept; positive
+        towards the camera) and its noise."""
+        n = self.normals(nb_parameters, rng)
+        kept = change.kept
+        out = np.full(len(cloud.points), np.nan)
+        noise = np.full(len(cloud.points), np.nan)
+        d = cloud.points[kept] - self.points[kept]
+        out[kept] = np.einsum("ij,ij->i", d, n[kept])
+        u = _unit(self.points[kept] - self.viewpoint)
+        noise[kept] = change.ray_noise[kept] * np.abs(np.einsum("ij,ij->i", u, n[kept]))
+        return out, noise
+
+    def to_dict(self) -> dict:
+        return {"kind": "pixels", "source": self.source, "n_frames": self.n_frames, "shape": list(self.shape),
+                "median_spread": (float(median(self.spread[np.isfinite(self.spread)]))
+                                  if np.isfinite(self.spread).any() else None)}
+
+
+def match_reference(reference, cloud: PointCloud):
+    """``(reference, change)``: for an organized frame and an organized reference of its camera
+    (a :class:`PixelReference` or a cloud of the frame's shape seeing along its rays) the
+    :class:`PixelReference` and the frame's :class:`PixelChange`; else the reference as given
+    (a cloud, to measure to its nearest points) and None."""
+    if isinstance(reference, PixelReference):
+        pref = reference
+    elif (isinstance(reference, PointCloud) and reference.organized and cloud.organized
+          and tuple(reference.shape) == tuple(cloud.shape)):
+        pref = pixel_reference(reference)
+    else:
+        return reference, None
+    if not cloud.organized or not pref.same_camera(cloud):
+        warnings.warn("the reference's pixels do not see along the frame's rays (the camera moved, or other "
+                      "intrinsics or decimation): the displacement is measured to the nearest reference "
+                      "point, not pixel by pixel", stacklevel=3)
+        return (reference if isinstance(reference, PointCloud) else pref.cloud()), None
+    return pref, pref.change(cloud)
+
+
+def pixel_reference(frames, *, source: str | None = None) -> PixelReference:
+    """The :class:`PixelReference` of one or more undeformed organized frames of one camera.
+
+    Parameters
+    ----------
+    frames : PointCloud or sequence of PointCloud
+        Organized frames of the same shape, seen from the same camera (a
+        static scene before contact).
+    source : str, optional
+
+    Returns
+    -------
+    PixelReference
+        Per pixel the median range along its ray over the frames that see it
+        (invalid where fewer than half do: tolerant of invalid pixels and of
+        flicker) and the robust spread of the ranges.
+
+    Raises
+    ------
+    ValueError
+        If a frame is not organized or the shapes differ.
+    """
+    frames = [frames] if isinstance(frames, PointCloud) else list(frames)
+    if not frames:
+        raise ValueError("a pixel reference needs at least one frame")
+    first = frames[0]
+    for f in frames:
+        if not isinstance(f, PointCloud) or not f.organized:
+            raise ValueError("a per-pixel reference needs organized frames (depth images, organized PCD or "
+                             "PointCloud2) of one camera; these are unstructured: use one reference frame")
+        if tuple(f.shape) != tuple(first.shape):
+            raise ValueError(f"the reference frames differ in shape ({tuple(first.shape)} and {tuple(f.shape)}); "
+                             "give frames of one camera")
+    o = np.zeros(3) if first.viewpoint is None else np.asarray(first.viewpoint, dtype=np.float64)
+    units = first.units
+    if len(frames) == 1:
+        pts = np.where(first.valid[:, None], first.points, np.nan)
+        spread = np.full(len(pts), np.nan)
+    else:
+        ranges = np.stack([np.where(f.valid, _range(f.points, o), np.nan) for f in frames])
+        dirs = np.nansum(np.stack([np.where(f.valid[:, None], _unit(f.points - o), 0.0) for f in frames]), axis=0)
+        seen = np.isfinite(ranges).sum(axis=0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            r = np.nanmedian(ranges, axis=0)
+            spread = MAD_TO_SIGMA * np.nanmedian(np.abs(ranges - r), axis=0)
+        if len(frames) == 2:
+            spread = np.abs(ranges[0] - ranges[1]) / np.sqrt(2.0)
+        good = seen >= max(1, int(np.ceil(MIN_VALID_SHARE * len(frames))))
+        u = _unit(dirs)
+        pts = np.where(good[:, None], o + u * r[:, None], np.nan)
+        spread = np.where(good, spread, np.nan)
+    src = source if source is not None else first.source
+    return PixelReference(np.ascontiguousarray(pts, dtype=np.float64), spread, tuple(first.shape), o,
+                          len(frames), src, units)
+
+
+def depth_step(z, valid=None) -> NDArray[np.float64]:
+    """Per pixel the step between neighbouring depth levels present in the data around its depth.
+
+    Quantized depth (16-bit millimetres, a disparity's inverse) takes few values:
+    the gap between consecutive distinct depths is the step. A running median
+    over 15 levels keeps an isolated gap (few pixels at that depth) from
+    counting; unquantized depth gives gaps far below its noise.
+    """
+    z = np.asarray(z, dtype=np.float64)
+    ok = np.isfinite(z) if valid is None else (np.asarray(valid, dtype=bool) & np.isfinite(z))
+    out = np.zeros(len(z))
+    levels, inverse = np.unique(z[ok], return_inverse=True)
+    if levels.size < 2:
+        return out
+    gaps = np.diff(levels)
+    gap = np.minimum(np.concatenate([gaps[:1], gaps]), np.concatenate([gaps, gaps[-1:]]))
+    if gap.size >= 15:
+        from scipy.ndimage import median_filter
+
+        gap = median_filter(gap, size=15, mode="nearest")
+    out[ok] = gap[inverse]
+    return out
+
+
+# -- helpers ------------------------------------------------------------------------------
+
+
+def _unit(v):
+    v = np.asarray(v, dtype=np.float64)
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return v / n
+
+
+def _range(points, o):
+    return np.linalg.norm(np.asarray(points, dtype=np.float64) - o, axis=1)
+
+
+def _pixel_pitch(points, shape, o) -> float:
+    """Median angle between horizontally neighbouring pixels' rays."""
+    h, w = shape
+    u = _unit(np.asarray(points).reshape(h, w, 3).reshape(-1, 3) - o).reshape(h, w, 3)
+    a = np.linalg.norm(np.cross(u[:, 1:], u[:, :-1]), axis=2)
+    a = a[np.isfinite(a)]
+    return float(median(a)) if a.size else 0.0
+
+
+def _block_noise(dr, shape) -> NDArray[np.float64]:
+    """Per pixel the robust standard deviation of ``dr`` in its block, from the differences of
+    horizontally and vertically neighbouring pixels (a smooth change barely enters them)."""
+    h, w = shape
+    d = dr.reshape(h, w)
+    b = max(8, int(round(NOISE_BLOCK_FRACTION * min(h, w))))
+    out = np.full((h, w), np.nan)
+    dx = np.abs(d[:, 1:] - d[:, :-1])
+    dy = np.abs(d[1:, :] - d[:-1, :])
+    whole = np.concatenate([dx[np.isfinite(dx)], dy[np.isfinite(dy)]])
+    fallback = MAD_TO_SIGMA * median(whole) / np.sqrt(2.0) if whole.size else np.nan
+    for i0 in range(0, h, b):
+        for j0 in range(0, w, b):
+            vals = np.concatenate([dx[i0:i0 + b, j0:j0 + b].ravel(), dy[i0:i0 + b, j0:j0 + b].ravel()])
+            vals = vals[np.isfinite(vals)]
+            # too few pairs for a robust value: the frame's
+            out[i0:i0 + b, j0:j0 + b] = (MAD_TO_SIGMA * median(vals) / np.sqrt(2.0) if vals.size >= 64
+                                         else fallback)
+    return out.reshape(-1)
+
+
+def _occluders(near, both, graph, shape):
+    """The ``near`` patches (8-connected) whose border pairs with the compared pixels around
+    them are mostly depth jumps in the frame's pixel graph: occluders."""
+    from scipy import ndimage
+
+    h, w = shape
+    labels, n = ndimage.label(near.reshape(h, w), structure=np.ones((3, 3), dtype=bool))
+    if n == 0:
+        return np.zeros(h * w, dtype=bool), 0
+    labels = labels.reshape(-1)
+    rows = np.repeat(np.arange(h * w, dtype=np.int64), np.diff(graph.indptr))
+    keys = rows * (h * w) + graph.indices.astype(np.int64)  # sorted: rows in order, indices sorted in each
+    border = np.zeros(n + 1)
+    attached = np.zeros(n + 1)
+    idx = np.arange(h * w).reshape(h, w)
+    outside = both & ~near
+    for di, dj in ((0, 1), (1, 0), (1, 1), (1, -1), (0, -1), (-1, 0), (-1, -1), (-1, 1)):
+        a = idx[max(0, -di):h - max(0, di), max(0, -dj):w - max(0, dj)].ravel()
+        b = a + di * w + dj
+        sel = near[a] & outside[b]
+        a, b = a[sel], b[sel]
+        if a.size == 0:
+            continue
+        want = a.astype(np.int64) * (h * w) + b
+        at = np.minimum(np.searchsorted(keys, want), max(keys.size - 1, 0))
+        linked = keys[at] == want if keys.size else np.zeros(a.size, dtype=bool)
+        np.add.at(border, labels[a], 1.0)
+        np.add.at(attached, labels[a], linked.astype(np.float64))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        detached = 1.0 - attached / border
+    occluder = np.zeros(n + 1, dtype=bool)
+    occluder[1:] = (border[1:] > 0) & (detached[1:] >= OCCLUDER_DETACHED)
+    return occluder[labels] & near, int(occluder.sum())
