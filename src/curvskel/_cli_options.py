@@ -284,8 +284,10 @@ def _nominal_options(f):
     return f
 
 
-def _nominal(reference, align, init, units, max_points, distance="nearest", registration_error=0.0):
-    """The reference (read), --align, --init and --distance of analyze, or None without --reference."""
+def _nominal(reference, align, init, units, max_points, distance="nearest", registration_error=0.0, camera=None,
+             decimate=1):
+    """The reference (read), --align, --init and --distance of analyze, or None without --reference.
+    A depth-image reference is read with the scan's camera options (``camera``, ``decimate``)."""
     if reference is None:
         if align or init is not None or distance != "nearest":
             what = "--align" if align else "--init" if init is not None else "--distance m3c2"
@@ -293,7 +295,8 @@ def _nominal(reference, align, init, units, max_points, distance="nearest", regi
         return None
     from .nominal import read_reference, read_transform
 
-    return {"reference": read_reference(reference, units=units, max_points=max_points), "align": align,
+    return {"reference": read_reference(reference, units=units, max_points=max_points, decimate=decimate,
+                                        **(camera or {})), "align": align,
             "init": None if init is None else read_transform(init), "distance": distance,
             "registration_error": registration_error}
 

@@ -30,6 +30,7 @@ from ._cli_options import (
     _quiet_option,
     _verbose_option,
 )
+from ._cli_reference import _events_line, _sequence_reference
 from ._cli_tiles import _analyze_tiled, _tile_options, _tile_request
 from ._version import __version__
 
@@ -124,7 +125,8 @@ def analyze(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy, depth_s
     from .io import read_cloud
 
     intr = _depth_intrinsics(intrinsics, fx, fy, cx, cy)
-    nominal = _nominal(reference, align, init, units, max_points, distance, registration_error)
+    nominal = _nominal(reference, align, init, units, max_points, distance, registration_error,
+                       camera={"intrinsics": intr, "depth_scale": depth_scale, "max_depth": max_depth}, decimate=decimate)
     if nominal is not None and reference_radius is not None:
         nominal["reference_radius"] = reference_radius
     _check_out(out, [path] + ([reference] if reference is not None else []))
@@ -218,11 +220,7 @@ def sequence(source, out, topic, info_topic, start, end, every, reference, per_f
             _fail("--budget-ms cannot resume a run: the frames are timed anew and could pick another "
                   "decimation; run again without --resume")
         options["budget_ms"] = budget_ms
-    if reference is not None and reference != "first":
-        try:
-            reference = int(reference)
-        except ValueError:
-            _fail(f"--reference must be 'first' or a frame index; got {reference!r}")
+    reference = _sequence_reference(reference)
     # what a --resume must match: everything that changes a frame's result or which frames there are
     record = {"source": str(Path(source).resolve()) if Path(source).exists() else source, "topic": topic,
               "info_topic": info_topic, "start": start, "end": end, "every": every, "reference": reference,
@@ -267,8 +265,7 @@ def _run_sequence(frames, out, *, quiet=False, with_report=False, **options):
     if not quiet:
         click.echo(f"{len(seq.frames)} of {len(frames)} frames analysed"
                    + (f" ({len(seq.skipped)} unreadable, skipped)" if seq.skipped else "")
-                   + f"; contact onset at frame {seq.onset}, peak at {seq.peak}, release at {seq.release}; "
-                   f"{len(seq.tracks)} tracked deformation(s)")
+                   + f"; {_events_line(seq)}; {len(seq.tracks)} tracked deformation(s)")
         budget = seq.parameters.get("budget")
         if budget:
             click.echo(f"frame budget {budget['budget_ms']:g} ms: decimation {budget['decimate']} "
@@ -295,7 +292,8 @@ def _run_sequence(frames, out, *, quiet=False, with_report=False, **options):
               help="points.las per cloud, as analyze --las [default: for LAS, LAZ and E57 input].")
 @click.option("--format", "fmt", default=None, help="File format when the extension does not say.")
 @click.option("--units", default=None, help="Length unit of the coordinates (default m).")
-@click.option("--reference", default=None, help="Sequence inputs: 'first' or a frame index, as sequence --reference.")
+@click.option("--reference", default=None, help="Sequence inputs: 'first', 'first:N' or a frame index, as sequence "
+              "--reference.")
 @click.option("--topic", default=None, help="Bag inputs: the depth image or PointCloud2 topic.")
 @click.option("--info-topic", default=None, help="Bag inputs: the CameraInfo topic.")
 @click.option("--per-frame-scale", is_flag=True, help="Sequence inputs: choose the automatic radius on every frame.")
@@ -316,11 +314,7 @@ def batch(inputs, out, workers, scheduler, resume, las, fmt, units, reference, t
 
     if workers is not None and scheduler is not None:
         _fail("give either --workers N (a local cluster) or --scheduler ADDRESS, not both")
-    if reference is not None and reference != "first":
-        try:
-            reference = int(reference)
-        except ValueError:
-            _fail(f"--reference must be 'first' or a frame index; got {reference!r}")
+    reference = _sequence_reference(reference)
     read = {"format": fmt, "units": units, "intrinsics": _depth_intrinsics(intrinsics, fx, fy, cx, cy),
             "depth_scale": depth_scale, "max_depth": max_depth, "max_points": max_points,
             "decimate": decimate if decimate != 1 else None, "reference": reference, "topic": topic,

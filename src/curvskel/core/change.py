@@ -34,7 +34,7 @@ from .._kernels.stats import MAD_TO_SIGMA, median
 from ..cloud import PointCloud
 
 __all__ = ["PixelReference", "PixelChange", "pixel_reference", "match_reference", "depth_step",
-           "OCCLUDER_SIGMAS", "OCCLUDER_DETACHED", "NOISE_BLOCK_FRACTION", "SAME_RAY_PIXELS"]
+           "OCCLUDER_SIGMAS", "OCCLUDER_DETACHED", "SMOOTH_CURVATURE", "QUANTIZED_STEP", "NOISE_BLOCK_FRACTION", "SAME_RAY_PIXELS"]
 
 #: Pixels nearer than the reference by this many noise sigmas of the difference may be an
 #: occluder's (a patch of them is one when its border is a depth jump).
@@ -49,6 +49,13 @@ NOISE_BLOCK_FRACTION = 1.0 / 8.0
 #: Frame and reference see along the same rays when their pixels' directions differ by less
 #: than this many pixel pitches (median over the pixels both see).
 SAME_RAY_PIXELS = 0.5
+#: The reference surface at a pixel is its neighbourhood's plane where the neighbourhood's surface
+#: variation is within this factor of the median of its image block (flat as the noise lets it be).
+SMOOTH_CURVATURE = 1.5
+#: Depth is quantized where its levels are further apart than this fraction of the depth (10 um
+#: at 1 m: far below any depth camera's noise, far above float round-off). The reference surface
+#: is then the pixel itself, whose rounding a static pixel of the frame repeats.
+QUANTIZED_STEP = 1e-5
 #: A reference pixel (over several frames) is valid where at least this share of the frames see it.
 MIN_VALID_SHARE = 0.5
 
@@ -71,6 +78,8 @@ class PixelChange:
         Standard deviation of the along-ray difference per pixel (local, floored).
     step : float
         Median depth step of quantized depth found in the data (0 when unquantized).
+    step_map : (P,) ndarray of float64
+        The depth step per pixel, along the ray.
     """
 
     kept: NDArray[np.bool_]
@@ -79,6 +88,7 @@ class PixelChange:
     n_unmatched: int
     ray_noise: NDArray[np.float64]
     step: float
+    step_map: NDArray[np.float64] | None = None
 
     def to_dict(self) -> dict:
         return {"n_kept": int(self.kept.sum()), "n_occluded": int(self.occluded.sum()),
@@ -168,12 +178,23 @@ class PixelReference:
             occluded, n_occ = _occluders(near, both, graph, self.shape)
         kept = both & ~occluded
         steps = step_px[kept]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            along = np.where(both, np.nan_to_num(step_px * r / z), 0.0)
         return PixelChange(kept, occluded, n_occ, n_unmatched, sigma,
-                           float(median(steps)) if steps.size else 0.0)
+                           float(median(steps)) if steps.size else 0.0, along)
 
-    def normals(self, nb_parameters: dict, rng=0) -> NDArray[np.float64]:
-        """Unit normals of the reference at the frame's analysis scale (``{"window": w}``,
-        ``{"radius": r}`` or ``{"k": k}``), facing the camera; computed once per scale."""
+    def surface(self, nb_parameters: dict, rng=0):
+        """The reference surface at the frame's analysis scale (``{"window": w}``, ``{"radius": r}``
+        or ``{"k": k}``), computed once per scale: per pixel the unit normal (facing the camera)
+        and the offset ``n . x`` of its tangent plane, and whether that plane is the
+        neighbourhood's (smoothed) or passes through the pixel itself.
+
+        The neighbourhood's plane (through its centroid) averages the reference's noise away,
+        but lies off a curved or creased surface (by about r^2/4R on a cylinder): it is taken
+        only where the neighbourhood is as flat as the noise lets a surface be (its surface
+        variation within ``SMOOTH_CURVATURE`` times the median of its block of the image, which
+        on a smooth surface is the noise's); elsewhere the plane passes through the reference
+        pixel, which is unbiased (a frame against itself: exactly 0 there)."""
         from .curvature import compute_curvature
         from .scale import _neighborhoods
 
@@ -183,25 +204,41 @@ class PixelReference:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 nb, _ = _neighborhoods(cloud, *(dict(key).get(k) for k in ("k", "radius", "window")), rng)
-                n = compute_curvature(cloud.points, nb, viewpoint=self.viewpoint).normals
-            n = np.array(n, dtype=np.float64)
+                field_ = compute_curvature(cloud.points, nb, viewpoint=self.viewpoint)
+                centroids = nb.means(cloud.points)
+            n = np.array(field_.normals, dtype=np.float64)
             bad = ~np.isfinite(n).all(axis=1) & self.valid
             n[bad] = -_unit(self.points[bad] - self.viewpoint)  # undefined: along the ray, towards the camera
-            self._normals[key] = n
+            c = field_.curvature
+            typical = _block_median(np.where(self.valid, c, np.nan), self.shape)
+            smooth = self.valid & ~bad & np.isfinite(c) & (c <= SMOOTH_CURVATURE * typical)
+            smooth &= np.isfinite(centroids).all(axis=1)
+            # quantized depth repeats its rounding at a pixel of a static scene: only the pixel itself cancels it
+            z = np.abs(self.points[:, 2])
+            smooth &= ~(depth_step(self.points[:, 2], self.valid) > QUANTIZED_STEP * z)
+            anchor = np.where(smooth[:, None], centroids, self.points)
+            offset = np.einsum("ij,ij->i", np.nan_to_num(anchor), n)
+            self._normals[key] = (n, offset, smooth)
         return self._normals[key]
 
     def displacement(self, cloud: PointCloud, change: PixelChange, nb_parameters: dict, rng=0):
         """Per pixel the displacement along the reference normal (NaN where not kept; positive
-        towards the camera) and its noise."""
-        n = self.normals(nb_parameters, rng)
+        towards the camera) and its noise: measured locally on it, not below the depth step's
+        and the reference frames' spread."""
+        n, offset, smooth = self.surface(nb_parameters, rng)
         kept = change.kept
         out = np.full(len(cloud.points), np.nan)
-        noise = np.full(len(cloud.points), np.nan)
-        d = cloud.points[kept] - self.points[kept]
-        out[kept] = np.einsum("ij,ij->i", d, n[kept])
-        u = _unit(self.points[kept] - self.viewpoint)
-        noise[kept] = change.ray_noise[kept] * np.abs(np.einsum("ij,ij->i", u, n[kept]))
-        return out, noise
+        out[kept] = np.einsum("ij,ij->i", cloud.points[kept], n[kept]) - offset[kept]
+        same = kept & (cloud.points == self.points).all(axis=1)
+        out[same] = 0.0  # the same reading as the reference's: nothing changed there
+        u = _unit(self.points - self.viewpoint)
+        cos = np.abs(np.einsum("ij,ij->i", np.nan_to_num(u), n))
+        # the floor along the ray: the frame's rounding, and the raw reference pixel's where it is used
+        floor = change.step_map * np.where(smooth, 1.0 / np.sqrt(12.0), 1.0 / np.sqrt(6.0))
+        if self.n_frames > 1:
+            floor = np.fmax(floor, self.spread * np.sqrt(1.0 + 1.0 / self.n_frames))
+        noise = np.fmax(_block_noise(out, self.shape), floor * cos)
+        return out, np.where(kept, np.nan_to_num(noise), np.nan)
 
     def to_dict(self) -> dict:
         return {"kind": "pixels", "source": self.source, "n_frames": self.n_frames, "shape": list(self.shape),
@@ -351,6 +388,22 @@ def _block_noise(dr, shape) -> NDArray[np.float64]:
             # too few pairs for a robust value: the frame's
             out[i0:i0 + b, j0:j0 + b] = (MAD_TO_SIGMA * median(vals) / np.sqrt(2.0) if vals.size >= 64
                                          else fallback)
+    return out.reshape(-1)
+
+
+def _block_median(values, shape) -> NDArray[np.float64]:
+    """Per pixel the median of ``values`` (NaN ignored) in its image block."""
+    h, w = shape
+    v = values.reshape(h, w)
+    b = max(8, int(round(NOISE_BLOCK_FRACTION * min(h, w))))
+    out = np.full((h, w), np.nan)
+    finite = values[np.isfinite(values)]
+    fallback = median(finite) if finite.size else np.nan
+    for i0 in range(0, h, b):
+        for j0 in range(0, w, b):
+            blk = v[i0:i0 + b, j0:j0 + b]
+            blk = blk[np.isfinite(blk)]
+            out[i0:i0 + b, j0:j0 + b] = median(blk) if blk.size >= 64 else fallback
     return out.reshape(-1)
 
 

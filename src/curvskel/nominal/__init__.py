@@ -119,10 +119,12 @@ def mesh_reference(mesh, *, source: str | None = None) -> MeshReference:
     return MeshReference(q.centroids, q.face_normals, source, q, bool(mesh.is_watertight))
 
 
-def read_reference(path, *, units: str | None = None, max_points: int | None = None):
+def read_reference(path, *, units: str | None = None, max_points: int | None = None, decimate: int = 1,
+                   **camera):
     """A reference read from a file: a :class:`MeshReference` for a mesh (STL, OBJ, OFF, glTF, PLY
     with faces; needs ``curvskel[nominal]``), else the :class:`~curvskel.cloud.PointCloud` (any
-    format :func:`curvskel.io.read_cloud` reads)."""
+    format :func:`curvskel.io.read_cloud` reads; a depth image with the scan's ``camera`` options,
+    ``intrinsics``, ``depth_scale``, ``max_depth``, and decimated as it is)."""
     from ..io import read_cloud
     from ..io._common import check_file
     from ..io._mesh import is_mesh_file, read_mesh
@@ -130,7 +132,8 @@ def read_reference(path, *, units: str | None = None, max_points: int | None = N
     check_file(path)
     if is_mesh_file(path):
         return mesh_reference(read_mesh(path), source=str(path))
-    return read_cloud(path, units=units, max_points=max_points)
+    cloud = read_cloud(path, units=units, max_points=max_points, **{k: v for k, v in camera.items() if v is not None})
+    return cloud.decimate(decimate) if cloud.organized else cloud
 
 
 def read_transform(path) -> NDArray[np.float64]:

@@ -25,6 +25,7 @@ from ..errors import CloudFormatError
 from ..io import as_cloud
 from ..io.frames import FrameSource, list_frames, open_frames
 from ._budget import BUDGET_TRIAL_FRAMES, choose_decimation
+from ._reference import reference_frames, reference_record, sequence_surface
 from .tracking import (
     ONSET_PERSISTENCE,
     TRACK_GATE_RADII,
@@ -226,12 +227,19 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
         a ROS / RealSense bag topic, with frames picked by index or time);
         a folder or glob of frame files (see :func:`list_frames`); or
         PointClouds, arrays, Open3D clouds or paths to frame files, in time order.
-    reference : {None, "first"} or int or PointCloud, optional
-        A reference (undeformed) frame: each frame's points then also get a
-        signed displacement from it (point-to-plane distance to the nearest
-        reference point along the reference normal), and footprints and
-        depths are measured on that displacement (see ``reference`` of
-        :func:`~curvskel.analyze`). ``"first"`` uses frame 0; an int, that frame.
+    reference : {None, "first", "first:N"} or int or PointCloud or list, optional
+        The undeformed frame(s): each frame's points then also get a signed
+        displacement from them, and footprints and depths are measured on
+        that displacement (see ``reference`` of :func:`~curvskel.analyze`).
+        ``"first"`` uses frame 0; an int, that frame; ``"first:N"`` or a list
+        of frames (``frames[:N]``: clouds or files) the per-pixel median and
+        spread of those organized frames of one camera (invalid pixels and
+        flicker tolerated), the noise of the difference then known per pixel;
+        they stay in the sequence as frames (with nothing found on them when
+        they are undeformed). Organized frames of the reference's camera are
+        compared pixel by pixel along the ray (:mod:`curvskel.core.change`:
+        a frame against itself gives exactly 0; occluders left out and
+        counted), others to the nearest reference point along its normal.
     per_frame_scale : bool, optional
         Choose the automatic neighbourhood radius (or ``window="auto"``) on
         every frame. By default it is chosen once, on the reference (or
@@ -306,10 +314,12 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
     if budget_ms is not None:
         decimate, budget = _within_budget(source, budget_ms, decimate, reference, per_frame_scale, rng, options)
     loader = _Loader(source, check_positive_int(decimate, "decimate"))
-    ref_cloud = _reference_cloud(reference, loader)
+    ref_frames = reference_frames(reference, loader, {"intrinsics": intrinsics, "depth_scale": depth_scale,
+                                                      "max_depth": max_depth})
+    ref_cloud = None if ref_frames is None else ref_frames[0]
     shared, per_frame, chosen = _frame_options(options, ref_cloud, loader, per_frame_scale, rng)
-    surface = None
-    if ref_cloud is not None:  # the reference frame analysed once, for its normals
+    surface = None if ref_frames is None else sequence_surface(ref_frames)  # a fixed camera's, pixel by pixel
+    if ref_cloud is not None and surface is None:  # the reference frame analysed once, for its normals
         first = analyze(ref_cloud, rng=rng, **per_frame)
         nb_opts = {key: shared[key] for key in ("k", "radius", "window") if shared.get(key) is not None}
         surface = reference_surface(ref_cloud, direction=first.plane.normal, rng=rng, **nb_opts)
@@ -334,8 +344,7 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
         at = onset_boundary_growth([f.n_boundary for f in run.summaries])
         onset = None if at is None else run.summaries[at].index
     parameters = {"curvskel_version": __version__, "options": {k: v for k, v in shared.items()},
-                  "per_frame_scale": per_frame_scale, "reference": None if reference is None else
-                  (reference if isinstance(reference, (str, int)) else "cloud"),
+                  "per_frame_scale": per_frame_scale, "reference": reference_record(reference),
                   "scale_choice": chosen.to_dict() if chosen is not None else None,
                   "onset_persistence": ONSET_PERSISTENCE, "track_gate_radii": TRACK_GATE_RADII,
                   "rng": rng, "decimate": loader.decimate, "units": loader.units,
@@ -362,13 +371,15 @@ def _within_budget(source, budget_ms, decimate, reference, per_frame_scale, rng,
                          "organized PCD or PointCloud2); these frames are unstructured")
     frames = [first] + [loader.load(i) for i in range(1, min(len(source), BUDGET_TRIAL_FRAMES + 1))]
     frames = (frames * (BUDGET_TRIAL_FRAMES + 1))[:BUDGET_TRIAL_FRAMES + 1]  # short sequences repeat
-    ref = _reference_cloud(reference, loader)  # the sequence's own rule: "first", an index or a cloud
+    refs = reference_frames(reference, loader)  # the sequence's own rule: "first[:N]", an index or clouds
+    ref = None if refs is None else (refs[0] if len(refs) == 1 else refs)
 
     def run_trial(step: int) -> list[float]:
         stamps: list[float] = []
         t0 = time.perf_counter()
         analyze_sequence([f.decimate(step) for f in frames], rng=rng, per_frame_scale=per_frame_scale,
-                         reference=None if ref is None else ref.decimate(step),
+                         reference=None if ref is None else
+                         [r.decimate(step) for r in ref] if isinstance(ref, list) else ref.decimate(step),
                          on_frame=lambda *_: stamps.append(time.perf_counter()), **options)
         return list(np.diff([t0] + stamps)[1:])  # the first frame carries the one-off choices
 
@@ -395,22 +406,6 @@ class _Loader:
         cloud = self.source.load(i).decimate(self.decimate)
         self.units = self.units or cloud.units
         return cloud
-
-
-def _reference_cloud(reference, loader: _Loader) -> PointCloud | None:
-    """The undeformed cloud ``reference`` names: "first", a frame index or a cloud (None: none)."""
-    n_frames = len(loader.source)
-    if isinstance(reference, str):
-        if reference != "first":
-            raise ValueError(f"`reference` must be None, 'first', a frame index or a PointCloud; got {reference!r}")
-        return loader.load(0)
-    if isinstance(reference, (int, np.integer)) and not isinstance(reference, bool):
-        if not 0 <= reference < n_frames:
-            raise ValueError(f"`reference` frame {reference} is outside the sequence (0..{n_frames - 1})")
-        return loader.load(int(reference))
-    if reference is not None:
-        return as_cloud(reference).decimate(loader.decimate)
-    return None
 
 
 def _frame_options(options, ref_cloud, loader: _Loader, per_frame_scale, rng):
@@ -524,7 +519,12 @@ def _frame_summary(i, label, result, cloud, defs, reach) -> FrameSummary:
     u = result.displacement
     if u is not None:
         v = u[np.isfinite(u)]
-        disp = {"min": float(v.min()), "max": float(v.max()), "rms": float(np.sqrt(np.mean(v * v)))}
+        disp = ({"min": float(v.min()), "max": float(v.max()), "rms": float(np.sqrt(np.mean(v * v)))} if v.size
+                else {"min": None, "max": None, "rms": None})
+        change = result.parameters.get("change")
+        if change is not None:  # a fixed camera's: what was left out of the comparison
+            disp.update(occluded=change["n_occluded"], occluders=change["n_occluders"],
+                        unmatched=change["n_unmatched"])
     stamp = (cloud.acquisition or {}).get("stamp")
     return FrameSummary(i, label, len(defs), int(sum(d["n_boundary"] for d in defs)), defs, disp, stamp, reach)
 
