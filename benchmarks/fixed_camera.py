@@ -158,8 +158,10 @@ def main() -> None:
                   "point moved along its ray), as a 16UC1 image stores it. Scored by `curvskel.sequence.evaluate`.", "",
                   "| rounding | reference | mean IoU | IoU when found | recall | precision | true onset | detected "
                   "onset | s |", "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+        def f(v):
+            return "-" if v is None else f"{v:.2f}"
+
         for rnd, ref, s, t in press:
-            f = (lambda v: "-" if v is None else f"{v:.2f}")
             lines.append(f"| {rnd} | {ref} | {f(s['mean_iou'])} | {f(s['mean_iou_detected'])} | {f(s['recall'])} | "
                          f"{f(s['precision'])} | {s['true_onset']} | {s['detected_onset']} | {t:.0f} |")
         lines.append("")

@@ -229,8 +229,6 @@ class PixelReference:
         kept = change.kept
         out = np.full(len(cloud.points), np.nan)
         out[kept] = np.einsum("ij,ij->i", cloud.points[kept], n[kept]) - offset[kept]
-        same = kept & (cloud.points == self.points).all(axis=1)
-        out[same] = 0.0  # the same reading as the reference's: nothing changed there
         u = _unit(self.points - self.viewpoint)
         cos = np.abs(np.einsum("ij,ij->i", np.nan_to_num(u), n))
         # the floor along the ray: the frame's rounding, and the raw reference pixel's where it is used
@@ -335,6 +333,13 @@ def depth_step(z, valid=None) -> NDArray[np.float64]:
     ok = np.isfinite(z) if valid is None else (np.asarray(valid, dtype=bool) & np.isfinite(z))
     out = np.zeros(len(z))
     levels, inverse = np.unique(z[ok], return_inverse=True)
+    if levels.size < 2:
+        return out
+    # levels a round-off apart (a step times a scale in floating point) are one level
+    apart = np.diff(levels) > 1e-9 * np.abs(levels[1:])
+    cluster = np.concatenate([[0], np.cumsum(apart)])
+    levels = levels[np.concatenate([[True], apart])]
+    inverse = cluster[inverse]
     if levels.size < 2:
         return out
     gaps = np.diff(levels)

@@ -1,0 +1,182 @@
+"""A fixed camera against its undeformed frames: pixel against pixel along the ray."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from curvskel import analyze
+from curvskel.cloud import PointCloud
+from curvskel.core.change import depth_step, pixel_reference
+from curvskel.io import read_cloud
+
+H, W, F = 120, 160, 140.0
+KINECT = 1.4e-3  # sigma = k z^2 along the ray
+
+
+def _rays():
+    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+    return np.column_stack([((u - (W - 1) / 2) / F).ravel(), ((v - (H - 1) / 2) / F).ravel(), np.ones(H * W)])
+
+
+def _frame(z):
+    """An organized frame of a camera at the origin looking down +z, depth ``z`` per pixel."""
+    pts = _rays() * np.asarray(z, dtype=np.float64)[:, None]
+    return PointCloud(pts, np.isfinite(pts).all(axis=1), shape=(H, W), viewpoint=np.zeros(3))
+
+
+def _sheet_depth(dent=0.0, sigma_px=10.0, centre=(60, 80)):
+    """A sheet 0.5 m ahead, pressed (away from the camera) by a Gaussian ``dent`` deep in depth."""
+    v, u = np.mgrid[0:H, 0:W].astype(np.float64)
+    g = np.exp(-((v - centre[0]) ** 2 + (u - centre[1]) ** 2) / (2 * sigma_px**2)).ravel()
+    return 0.5 + dent * g
+
+
+def _noisy(cloud, seed):
+    r = np.linalg.norm(cloud.points, axis=1)
+    z = cloud.points[:, 2]
+    r2 = r + KINECT * z * z * np.random.default_rng(seed).standard_normal(len(r))
+    return dataclasses.replace(cloud, points=cloud.points * (r2 / r)[:, None])
+
+
+def _analyze(cloud, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return analyze(cloud, **kw)
+
+
+def _rounded(c, step=1e-3):
+    z = c.points[:, 2]
+    return dataclasses.replace(c, points=c.points * (np.round(z / step) * step / z)[:, None])
+
+
+def test_a_frame_against_itself_finds_nothing():
+    frame = _noisy(_frame(_sheet_depth(0.004)), 1)
+    result = _analyze(frame, reference=frame)
+    assert result.n_deformations == 0
+    assert result.parameters["change"]["kind"] == "pixels"
+    # quantized depth (every real camera's): the reference is the pixel itself, the difference exactly 0
+    frame = _rounded(frame)
+    result = _analyze(frame, reference=frame)
+    assert result.n_deformations == 0
+    assert np.all(result.displacement[frame.valid] == 0.0)
+
+
+def test_displacement_is_the_normal_component_of_the_ray_difference():
+    """A head-on flat sheet: the normal is the optical axis, so the displacement is the depth change."""
+    ref = _frame(_sheet_depth())
+    dent = _frame(_sheet_depth(0.006))
+    result = _analyze(dent, reference=ref)
+    truth = -(dent.points[:, 2] - ref.points[:, 2])  # away from the camera: negative
+    np.testing.assert_allclose(result.displacement, truth, atol=2e-6)
+    result = _analyze(_noisy(dent, 2), reference=_noisy(ref, 1))
+    assert result.n_deformations == 1
+    d = result.deformations[0].description
+    assert d.kind == "dent" and d.depth == pytest.approx(-0.006, rel=0.05)
+
+
+def test_self_plus_fresh_noise_finds_nothing():
+    ref = _noisy(_frame(_sheet_depth()), 1)
+    for seed in (2, 3):
+        assert _analyze(_noisy(ref, seed), reference=ref).n_deformations == 0
+
+
+def test_an_occluder_is_left_out_and_counted_a_bulge_is_measured():
+    ref = _noisy(_frame(_sheet_depth()), 1)
+    z = ref.points[:, 2].copy()
+    v, u = np.mgrid[0:H, 0:W]
+    finger = ((v - 60) ** 2 + (u - 50) ** 2 <= 12**2).ravel()
+    z_f = np.where(finger, z - 0.03, z)  # a surface 3 cm in front of the sheet: a depth jump
+    frame = dataclasses.replace(ref, points=ref.points * (z_f / z)[:, None])
+    result = _analyze(frame, reference=ref)
+    assert result.parameters["change"]["n_occluded"] == int(finger.sum())
+    assert result.parameters["change"]["n_occluders"] == 1
+    assert result.n_deformations == 0
+    assert not result.cloud.valid[finger].any()
+    # the same height rising smoothly from the sheet is a bulge, not an occluder
+    bump = _frame(_sheet_depth(-0.01, sigma_px=8.0, centre=(60, 50)))
+    bumped = _noisy(dataclasses.replace(ref, points=ref.points * (bump.points[:, 2] / 0.5)[:, None]), 4)
+    result = _analyze(bumped, reference=ref)
+    assert result.parameters["change"]["n_occluded"] == 0
+    assert result.n_deformations == 1 and result.deformations[0].description.kind == "bulge"
+
+
+def test_depth_step_found_in_rounded_depth():
+    z = 0.5 + 0.05 * np.random.default_rng(0).random(20_000)
+    assert np.median(depth_step(np.round(z / 1e-3) * 1e-3)) == pytest.approx(1e-3, rel=1e-6)
+    assert np.median(depth_step(z)) < 1e-5
+
+
+def test_rounded_frame_against_its_rounded_reference_finds_nothing():
+    ref = _noisy(_frame(_sheet_depth()), 1)
+    rounded = _rounded
+    assert _analyze(rounded(_noisy(ref, 2)), reference=rounded(ref)).n_deformations == 0
+    # a 4 mm press on rounded depth is still found, its depth within a step
+    pressed = dataclasses.replace(ref, points=ref.points * (_sheet_depth(0.004) / 0.5)[:, None])
+    result = _analyze(rounded(_noisy(pressed, 3)), reference=rounded(ref))
+    assert result.n_deformations == 1
+    assert result.deformations[0].description.depth == pytest.approx(-0.004, abs=1e-3)
+
+
+def test_pixel_reference_median_and_spread_over_frames_with_flicker():
+    base = _frame(_sheet_depth())
+    frames = [_noisy(base, s) for s in range(7)]
+    flicker = np.zeros(H * W, dtype=bool)
+    flicker[::37] = True
+    frames[3] = dataclasses.replace(frames[3], points=np.where(flicker[:, None], np.nan, frames[3].points),
+                                    valid=frames[3].valid & ~flicker)
+    ref = pixel_reference(frames)
+    r = np.stack([np.linalg.norm(f.points, axis=1) for f in frames])
+    np.testing.assert_allclose(np.linalg.norm(ref.points, axis=1), np.nanmedian(r, axis=0), rtol=1e-12)
+    assert ref.valid.all()  # a pixel missing from 1 of 7 frames is still seen
+    mad = 1.4826 * np.nanmedian(np.abs(r - np.nanmedian(r, axis=0)), axis=0)
+    np.testing.assert_allclose(ref.spread, mad, rtol=1e-12)
+    # its scale: the noise added (k z^2 along the ray), as a 7-sample MAD of Gaussian noise reads it
+    x = np.random.default_rng(5).standard_normal((200_000, 7))
+    expected = np.median(1.4826 * np.median(np.abs(x - np.median(x, axis=1, keepdims=True)), axis=1))
+    assert np.median(ref.spread) / (KINECT * 0.25) == pytest.approx(expected, rel=0.03)
+
+
+def test_sequence_first_n_keeps_the_reference_frames_with_nothing_found(tmp_path):
+    from curvskel.sequence import analyze_sequence
+
+    base = _frame(_sheet_depth())
+    frames = [_noisy(base, s) for s in range(5)]
+    frames += [_noisy(_frame(_sheet_depth(d)), 10 + i) for i, d in enumerate((0.003, 0.006))]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        seq = analyze_sequence(frames, reference="first:5")
+        same = analyze_sequence(frames, reference=frames[:5])
+    assert [f.n_deformations for f in seq.frames] == [0, 0, 0, 0, 0, 1, 1]
+    assert seq.onset == 5 and seq.parameters["reference"] == "first:5"
+    assert [f.n_deformations for f in same.frames] == [0, 0, 0, 0, 0, 1, 1]
+    assert seq.frames[0].displacement["occluded"] == 0
+    with pytest.raises(ValueError, match="first:N"):
+        analyze_sequence(frames, reference="first:x")
+
+
+@pytest.mark.parametrize("name", ["pcl_data_mosd/test0.pcd", "pcl_test/table_scene_mug_stereo_textured.pcd"])
+def test_real_frames_against_themselves_and_fresh_noise(shared_data, name):
+    cloud = read_cloud(shared_data / name)
+    assert _analyze(cloud, reference=cloud).n_deformations == 0
+    noisy = _noisy(dataclasses.replace(cloud, points=np.where(cloud.valid[:, None], cloud.points, 1.0)), 1)
+    noisy = dataclasses.replace(noisy, points=np.where(cloud.valid[:, None], noisy.points, np.nan))
+    assert _analyze(noisy, reference=cloud).n_deformations == 0
+
+
+def test_depth_tiff_is_its_own_reference_on_the_command_line(shared_data, tmp_path):
+    from curvskel.cli import main
+
+    folder = shared_data / "pcl_test" / "grabber_sequences"
+    tiff = folder / "frame_20121214T142255.814212_depth.tiff"
+    out = tmp_path / "r"
+    code = main(["analyze", str(tiff), "--intrinsics", str(folder / "frame_20121214T142255.814212.xml"),
+                 "--reference", str(tiff), "--decimate", "2", "--out", str(out), "--quiet"])
+    assert code == 0
+    doc = json.loads((out / "analysis.json").read_text())
+    assert doc["n_deformations"] == 0 if "n_deformations" in doc else doc["deformations"] == []
+    assert doc["parameters"]["change"]["kind"] == "pixels"
