@@ -180,3 +180,18 @@ def test_depth_tiff_is_its_own_reference_on_the_command_line(shared_data, tmp_pa
     doc = json.loads((out / "analysis.json").read_text())
     assert doc["n_deformations"] == 0 if "n_deformations" in doc else doc["deformations"] == []
     assert doc["parameters"]["change"]["kind"] == "pixels"
+
+
+def test_sequence_summary_line_says_why_there_is_no_onset():
+    from curvskel._cli_reference import _events_line
+    from curvskel.sequence import analyze_sequence
+
+    frames = [_noisy(_frame(_sheet_depth(d)), s) for s, d in enumerate((0.0, 0.0, 0.006))]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        plain = analyze_sequence(frames)
+        against = analyze_sequence(frames, reference="first:2")
+    line = _events_line(plain)
+    assert line.startswith("no reference: no onset") and "None" not in line
+    line = _events_line(against)
+    assert line.startswith("contact onset at frame 2") and "no release" in line and "None" not in line
