@@ -129,16 +129,27 @@ def test_pixel_reference_median_and_spread_over_frames_with_flicker():
     flicker[::37] = True
     frames[3] = dataclasses.replace(frames[3], points=np.where(flicker[:, None], np.nan, frames[3].points),
                                     valid=frames[3].valid & ~flicker)
+    # one frame reads another surface 5 cm nearer at some pixels: flicker, left out
+    far = np.zeros(H * W, dtype=bool)
+    far[5::41] = True
+    frames[5] = dataclasses.replace(frames[5], points=frames[5].points * np.where(far, 0.9, 1.0)[:, None])
     ref = pixel_reference(frames)
     r = np.stack([np.linalg.norm(f.points, axis=1) for f in frames])
-    np.testing.assert_allclose(np.linalg.norm(ref.points, axis=1), np.nanmedian(r, axis=0), rtol=1e-12)
+    r[3, flicker] = np.nan
+    med = np.nanmedian(r, axis=0)
+    keep = np.abs(r - med) <= 4 * 1.4826 * np.nanmedian(np.abs(r - med), axis=0)  # float depth: no step
+    assert not keep[5, far].any()  # the other surface is left out
+    r = np.where(keep, r, np.nan)
+    np.testing.assert_allclose(np.linalg.norm(ref.points, axis=1), np.nanmean(r, axis=0), rtol=1e-9)
+    np.testing.assert_allclose(ref.spread, np.nanstd(r, axis=0, ddof=1), rtol=1e-6)
     assert ref.valid.all()  # a pixel missing from 1 of 7 frames is still seen
-    mad = 1.4826 * np.nanmedian(np.abs(r - np.nanmedian(r, axis=0)), axis=0)
-    np.testing.assert_allclose(ref.spread, mad, rtol=1e-12)
-    # its scale: the noise added (k z^2 along the ray), as a 7-sample MAD of Gaussian noise reads it
-    x = np.random.default_rng(5).standard_normal((200_000, 7))
-    expected = np.median(1.4826 * np.median(np.abs(x - np.median(x, axis=1, keepdims=True)), axis=1))
-    assert np.median(ref.spread) / (KINECT * 0.25) == pytest.approx(expected, rel=0.03)
+    # its scale: the noise added (k z^2 along the ray, z = 0.5), as the same trimmed deviation of 7
+    # Gaussian readings gives it (Monte Carlo)
+    x = np.random.default_rng(5).standard_normal((100_000, 7))
+    m = np.median(x, axis=1, keepdims=True)
+    x = np.where(np.abs(x - m) <= 4 * 1.4826 * np.median(np.abs(x - m), axis=1, keepdims=True), x, np.nan)
+    expected = np.median(np.nanstd(x, axis=1, ddof=1))
+    assert np.median(ref.spread) / (KINECT * 0.25) == pytest.approx(expected, rel=0.05)
 
 
 def test_sequence_first_n_keeps_the_reference_frames_with_nothing_found(tmp_path):

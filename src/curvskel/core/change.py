@@ -24,6 +24,7 @@ out and counted. Pixels seen in only one of the two are left out too.
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field
 
@@ -56,6 +57,9 @@ SMOOTH_CURVATURE = 1.5
 #: at 1 m: far below any depth camera's noise, far above float round-off). The reference surface
 #: is then the pixel itself, whose rounding a static pixel of the frame repeats.
 QUANTIZED_STEP = 1e-5
+#: Over several reference frames, a pixel's readings farther than this many robust deviations
+#: from their median are flicker, left out of its mean and spread.
+TRIM_SIGMAS = 4.0
 #: A reference pixel (over several frames) is valid where at least this share of the frames see it.
 MIN_VALID_SHARE = 0.5
 
@@ -106,12 +110,11 @@ class PixelReference:
 
     Attributes
     ----------
-    points : (P,) x 3 ndarray of float64
-        Per pixel the reference point: the median range over the frames along
-        the pixel's ray (NaN where too few frames see it).
+    points : (P, 3) ndarray of float64
+        Per pixel the reference point: the (flicker-trimmed) mean range over
+        the frames along the pixel's ray (NaN where too few frames see it).
     spread : (P,) ndarray of float64
-        Per pixel the robust standard deviation of the range over the frames
-        (NaN with one frame).
+        Per pixel the standard deviation of the ranges kept (NaN with one frame).
     shape : tuple of int
     viewpoint : (3,) ndarray of float64
         The camera centre (the frames' viewpoint, else the origin).
@@ -205,18 +208,20 @@ class PixelReference:
                 warnings.simplefilter("ignore")
                 nb, _ = _neighborhoods(cloud, *(dict(key).get(k) for k in ("k", "radius", "window")), rng)
                 field_ = compute_curvature(cloud.points, nb, viewpoint=self.viewpoint)
-                centroids = nb.means(cloud.points)
             n = np.array(field_.normals, dtype=np.float64)
             bad = ~np.isfinite(n).all(axis=1) & self.valid
             n[bad] = -_unit(self.points[bad] - self.viewpoint)  # undefined: along the ray, towards the camera
             c = field_.curvature
             typical = _block_median(np.where(self.valid, c, np.nan), self.shape)
             smooth = self.valid & ~bad & np.isfinite(c) & (c <= SMOOTH_CURVATURE * typical)
-            smooth &= np.isfinite(centroids).all(axis=1)
             # quantized depth repeats its rounding at a pixel of a static scene: only the pixel itself cancels it
             z = np.abs(self.points[:, 2])
             smooth &= ~(depth_step(self.points[:, 2], self.valid) > QUANTIZED_STEP * z)
-            anchor = np.where(smooth[:, None], centroids, self.points)
+            anchor = self.points
+            if smooth.any():  # the centroids (a pass over every neighbourhood) only where they are used
+                centroids = nb.means(cloud.points)
+                smooth &= np.isfinite(centroids).all(axis=1)
+                anchor = np.where(smooth[:, None], centroids, self.points)
             offset = np.einsum("ij,ij->i", np.nan_to_num(anchor), n)
             self._normals[key] = (n, offset, smooth)
         return self._normals[key]
@@ -277,9 +282,10 @@ def pixel_reference(frames, *, source: str | None = None) -> PixelReference:
     Returns
     -------
     PixelReference
-        Per pixel the median range along its ray over the frames that see it
-        (invalid where fewer than half do: tolerant of invalid pixels and of
-        flicker) and the robust spread of the ranges.
+        Per pixel the mean range along its ray over the frames that see it
+        (invalid where fewer than half do), readings beyond ``TRIM_SIGMAS``
+        robust deviations of their median (or 1.5 depth steps) left out as
+        flicker, and the standard deviation of the readings kept.
 
     Raises
     ------
@@ -308,10 +314,16 @@ def pixel_reference(frames, *, source: str | None = None) -> PixelReference:
         seen = np.isfinite(ranges).sum(axis=0)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            r = np.nanmedian(ranges, axis=0)
-            spread = MAD_TO_SIGMA * np.nanmedian(np.abs(ranges - r), axis=0)
-        if len(frames) == 2:
-            spread = np.abs(ranges[0] - ranges[1]) / np.sqrt(2.0)
+            centre = np.nanmedian(ranges, axis=0)
+            mad = MAD_TO_SIGMA * np.nanmedian(np.abs(ranges - centre), axis=0)
+            # flicker (a reading of another surface) left out: beyond 3 robust deviations of the
+            # median, or 1.5 depth steps where the readings are quantized (their MAD can be 0)
+            step = depth_step(first.points[:, 2], first.valid) * _range(first.points, o) / np.abs(first.points[:, 2])
+            tol = np.fmax(TRIM_SIGMAS * mad, 1.5 * np.nan_to_num(step))
+            near = np.abs(ranges - centre) <= tol
+            kept = np.where(near, ranges, np.nan)
+            r = np.nanmean(kept, axis=0)  # a mean: quantized readings averaged, not rounded again
+            spread = np.nanstd(kept, axis=0, ddof=1)
         good = seen >= max(1, int(np.ceil(MIN_VALID_SHARE * len(frames))))
         u = _unit(dirs)
         pts = np.where(good[:, None], o + u * r[:, None], np.nan)
@@ -375,6 +387,19 @@ def _pixel_pitch(points, shape, o) -> float:
     return float(median(a)) if a.size else 0.0
 
 
+#: The mean of a standard normal's |x| below its 99th percentile of |x| (a = 2.5758), over the
+#: 99 %: 2 (phi(0) - phi(a)) / 0.99.
+_TRIMMED_MEAN_ABS = 2.0 * (1.0 - math.exp(-0.5 * 2.5758293035489004**2)) / math.sqrt(2.0 * math.pi) / 0.99
+
+
+def _spread(vals) -> float:
+    """Standard deviation of a difference of two pixels' noises from their |difference|: the
+    mean of the smallest 99 % (continuous on quantized values, where a median jumps between
+    steps; the largest 1 % are edges), over its value for Gaussian noise, over sqrt 2."""
+    cut = np.quantile(vals, 0.99)
+    return float(np.mean(vals[vals <= cut]) / _TRIMMED_MEAN_ABS / np.sqrt(2.0))
+
+
 def _block_noise(dr, shape) -> NDArray[np.float64]:
     """Per pixel the robust standard deviation of ``dr`` in its block, from the differences of
     horizontally and vertically neighbouring pixels (a smooth change barely enters them)."""
@@ -385,14 +410,13 @@ def _block_noise(dr, shape) -> NDArray[np.float64]:
     dx = np.abs(d[:, 1:] - d[:, :-1])
     dy = np.abs(d[1:, :] - d[:-1, :])
     whole = np.concatenate([dx[np.isfinite(dx)], dy[np.isfinite(dy)]])
-    fallback = MAD_TO_SIGMA * median(whole) / np.sqrt(2.0) if whole.size else np.nan
+    fallback = _spread(whole) if whole.size else np.nan
     for i0 in range(0, h, b):
         for j0 in range(0, w, b):
             vals = np.concatenate([dx[i0:i0 + b, j0:j0 + b].ravel(), dy[i0:i0 + b, j0:j0 + b].ravel()])
             vals = vals[np.isfinite(vals)]
             # too few pairs for a robust value: the frame's
-            out[i0:i0 + b, j0:j0 + b] = (MAD_TO_SIGMA * median(vals) / np.sqrt(2.0) if vals.size >= 64
-                                         else fallback)
+            out[i0:i0 + b, j0:j0 + b] = _spread(vals) if vals.size >= 64 else fallback
     return out.reshape(-1)
 
 

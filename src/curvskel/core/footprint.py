@@ -152,9 +152,13 @@ class Surface:
     edge : float or None
         Median edge length of ``graph`` (None for a graph without edges).
     displacement_noise : (N,) ndarray of float64 or None
-        The smoothed displacement's noise per point, where the reference
-        measured it (a fixed camera's: local, with the depth step's floor);
-        a depth must stand out of it as of the ring's.
+        The displacement's noise per point, where the reference measured it
+        (a fixed camera's: local, continuous on quantized depth, with the
+        depth step's floor): the ring's raw noise is read from it, and a
+        depth must stand out of it (times ``smoothing_gain``) as of the
+        ring's smoothed noise.
+    smoothing_gain : float or None
+        What ``smoother`` leaves of unit white noise.
     """
 
     points: NDArray[np.float64]
@@ -169,6 +173,7 @@ class Surface:
     sensor_noise: float = 0.0
     edge: float | None = None
     displacement_noise: NDArray[np.float64] | None = None
+    smoothing_gain: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -283,7 +288,9 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
         inner_mask |= enclosed
         inner = np.flatnonzero(inner_mask)
         local, h, hs, passes = _smoothed_heights(surface, plane, inner_mask, area, rim)
-        noise = plane.residual if heights is None else MAD_TO_SIGMA * median(np.abs(h[rim] - median(h[rim])))
+        noise = (plane.residual if heights is None else median(surface.displacement_noise[rim])
+                 if surface.displacement_noise is not None else
+                 MAD_TO_SIGMA * median(np.abs(h[rim] - median(h[rim]))))
         rim_hs = hs[rim]
         noise_s = MAD_TO_SIGMA * median(np.abs(rim_hs - median(rim_hs)))
         deepest, sign, depth = _deepest(surface, plane, inner, h, hs)
@@ -401,7 +408,7 @@ def _insignificant(surface: Surface, plane, depth, h, rim, noise, noise_s, radiu
     else:
         # against a reference the depth is a difference of two smoothed surfaces:
         # its noise is that of the smoothed displacement (not below the reference's measure of it)
-        floor = 0.0 if surface.displacement_noise is None else median(surface.displacement_noise[rim])
+        floor = 0.0 if surface.displacement_noise is None else surface.smoothing_gain * noise
         limit = DISPLACEMENT_SEED_SIGMAS * max(noise_s, floor)
     if not np.isfinite(depth):
         return Rejection.DEGENERATE

@@ -379,12 +379,14 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
     h_ref = None if displacement is None else np.where(ok, np.nan_to_num(np.asarray(displacement, dtype=np.float64)), 0.0)
     hs_ref = None  # the smoothed displacement, once for the seeds and every candidate's footprint
     n_curv = int(candidates.max()) + 1 if candidates.size else 0
-    noise_s = None  # the smoothed displacement's noise per point, when the reference gives it
+    noise_raw = gain = None  # the displacement's noise per point, when the reference gives it
     if h_ref is not None:
         hs_ref = ring_mean(h_ref)
         if displacement_noise is not None:
-            noise_s = _smoothing_gain(ring_mean, ok) * np.where(ok, np.nan_to_num(displacement_noise), 0.0)
-        candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points, noise_s)
+            noise_raw = np.where(ok, np.nan_to_num(np.asarray(displacement_noise, dtype=np.float64)), 0.0)
+            gain = _smoothing_gain(ring_mean, ok)
+        candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points,
+                                              None if noise_raw is None else gain * noise_raw)
     elif heights is not None:
         # pooled evidence: patches of smoothed height off the base surface by many deviations of
         # its own smoothed misfit, which curvature alone misses when broad or shallow
@@ -394,7 +396,7 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
         edge = edge_median(graph, pts) if graph.nnz else None
     surface = Surface(pts, ok, graph, ring_mean, up=up, fraction=fraction, min_depth=min_depth,
                       displacement=h_ref, smoothed=hs_ref, sensor_noise=float(noise), edge=edge,
-                      displacement_noise=noise_s)
+                      displacement_noise=noise_raw, smoothing_gain=gain)
     return surface, candidates, n_curv
 
 
