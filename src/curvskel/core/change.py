@@ -33,9 +33,10 @@ from numpy.typing import NDArray
 
 from .._kernels.stats import MAD_TO_SIGMA, median
 from ..cloud import PointCloud
+from .reference import SMOOTH_CURVATURE
 
 __all__ = ["PixelReference", "PixelChange", "pixel_reference", "match_reference", "depth_step",
-           "OCCLUDER_SIGMAS", "OCCLUDER_DETACHED", "SMOOTH_CURVATURE", "QUANTIZED_STEP", "NOISE_BLOCK_FRACTION", "SAME_RAY_PIXELS"]
+           "OCCLUDER_SIGMAS", "OCCLUDER_DETACHED", "SMOOTH_CURVATURE", "QUANTIZED_STEP", "MOTION_SIGMAS", "MOTION_SHARE", "NOISE_BLOCK_FRACTION", "SAME_RAY_PIXELS"]
 
 #: Pixels nearer than the reference by this many noise sigmas of the difference may be an
 #: occluder's (a patch of them is one when its border is a depth jump).
@@ -50,13 +51,15 @@ NOISE_BLOCK_FRACTION = 1.0 / 8.0
 #: Frame and reference see along the same rays when their pixels' directions differ by less
 #: than this many pixel pitches (median over the pixels both see).
 SAME_RAY_PIXELS = 0.5
-#: The reference surface at a pixel is its neighbourhood's plane where the neighbourhood's surface
-#: variation is within this factor of the median of its image block (flat as the noise lets it be).
-SMOOTH_CURVATURE = 1.5
 #: Depth is quantized where its levels are further apart than this fraction of the depth (10 um
 #: at 1 m: far below any depth camera's noise, far above float round-off). The reference surface
 #: is then the pixel itself, whose rounding a static pixel of the frame repeats.
 QUANTIZED_STEP = 1e-5
+#: A pixel moved when its difference exceeds this many noise sigmas; more than ``MOTION_SHARE``
+#: of the compared pixels moving is the view moving (the camera bumped, the object slid): a
+#: press moves the patch around its contact, well under a quarter of the view.
+MOTION_SIGMAS = 4.0
+MOTION_SHARE = 0.25
 #: Over several reference frames, a pixel's readings farther than this many robust deviations
 #: from their median are flicker, left out of its mean and spread.
 TRIM_SIGMAS = 4.0
@@ -84,6 +87,8 @@ class PixelChange:
         Median depth step of quantized depth found in the data (0 when unquantized).
     step_map : (P,) ndarray of float64
         The depth step per pixel, along the ray.
+    moved_share : float
+        Share of the compared pixels whose difference exceeds ``MOTION_SIGMAS`` sigmas.
     """
 
     kept: NDArray[np.bool_]
@@ -93,11 +98,19 @@ class PixelChange:
     ray_noise: NDArray[np.float64]
     step: float
     step_map: NDArray[np.float64] | None = None
+    moved_share: float = 0.0
+
+    @property
+    def motion(self) -> dict:
+        """The ``motion`` record: the share of the compared pixels that moved beyond
+        ``MOTION_SIGMAS`` noise sigmas, and whether that is the whole view moving (over
+        ``MOTION_SHARE``: the camera or the object, not a press)."""
+        return {"moved_share": self.moved_share, "rigid_motion_suspected": self.moved_share > MOTION_SHARE}
 
     def to_dict(self) -> dict:
         return {"n_kept": int(self.kept.sum()), "n_occluded": int(self.occluded.sum()),
                 "n_occluders": self.n_occluders, "n_unmatched": self.n_unmatched,
-                "depth_step": self.step,
+                "depth_step": self.step, "motion": self.motion,
                 "median_ray_noise": float(median(self.ray_noise[self.kept])) if self.kept.any() else None}
 
 
@@ -180,11 +193,16 @@ class PixelReference:
             graph = adjacency_grid(cloud.points, self.shape, valid=ok)
             occluded, n_occ = _occluders(near, both, graph, self.shape)
         kept = both & ~occluded
+        moved = float(np.mean(np.abs(dr[kept]) > MOTION_SIGMAS * sigma[kept])) if kept.any() else 0.0
+        if moved > MOTION_SHARE:
+            warnings.warn(f"{moved:.0%} of the frame's pixels moved against the reference (a press moves a patch): "
+                          "the camera or the object moved; register the frame to its reference (--align, "
+                          "align=True) or take a reference after the move", stacklevel=4)
         steps = step_px[kept]
         with np.errstate(invalid="ignore", divide="ignore"):
             along = np.where(both, np.nan_to_num(step_px * r / z), 0.0)
         return PixelChange(kept, occluded, n_occ, n_unmatched, sigma,
-                           float(median(steps)) if steps.size else 0.0, along)
+                           float(median(steps)) if steps.size else 0.0, along, moved)
 
     def surface(self, nb_parameters: dict, rng=0):
         """The reference surface at the frame's analysis scale (``{"window": w}``, ``{"radius": r}``

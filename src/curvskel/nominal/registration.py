@@ -173,7 +173,7 @@ class _Target:
             if not isinstance(reference, ReferenceSurface):
                 raise TypeError(f"`reference` must be a ReferenceSurface or a MeshReference; got "
                                 f"{type(reference).__name__}")
-            from .neighbors import point_spacing
+            from ..core.neighbors import point_spacing
 
             self.points, self.normals = reference.points, reference.normals
             self.tree = cKDTree(self.points)
