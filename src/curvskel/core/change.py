@@ -183,7 +183,7 @@ class PixelReference:
         with np.errstate(invalid="ignore", divide="ignore"):
             floor = np.where(both, step_px / np.sqrt(6.0) * r / z, np.nan)  # two roundings, along the ray
         if self.n_frames > 1:
-            floor = np.fmax(floor, self.spread * np.sqrt(1.0 + 1.0 / self.n_frames))
+            floor = np.fmax(floor, self._typical_spread() * np.sqrt(1.0 + 1.0 / self.n_frames))
         sigma = np.fmax(_block_noise(dr, self.shape), floor)
         sigma = np.where(both, np.nan_to_num(sigma), np.nan)
         near = both & (dr > OCCLUDER_SIGMAS * sigma) & (dr > 0)
@@ -246,8 +246,9 @@ class PixelReference:
 
     def displacement(self, cloud: PointCloud, change: PixelChange, nb_parameters: dict, rng=0):
         """Per pixel the displacement along the reference normal (NaN where not kept; positive
-        towards the camera) and its noise: measured locally on it, not below the depth step's
-        and the reference frames' spread."""
+        towards the camera) and ``(noise, frame noise)``: the difference's noise, measured
+        locally on it, not below the depth step's and the reference frames' spread; and the
+        part of it that is the frame's own sensor noise (not the reference's, not the rounding)."""
         n, offset, smooth = self.surface(nb_parameters, rng)
         kept = change.kept
         out = np.full(len(cloud.points), np.nan)
@@ -256,10 +257,24 @@ class PixelReference:
         cos = np.abs(np.einsum("ij,ij->i", np.nan_to_num(u), n))
         # the floor along the ray: the frame's rounding, and the raw reference pixel's where it is used
         floor = change.step_map * np.where(smooth, 1.0 / np.sqrt(12.0), 1.0 / np.sqrt(6.0))
-        if self.n_frames > 1:
-            floor = np.fmax(floor, self.spread * np.sqrt(1.0 + 1.0 / self.n_frames))
-        noise = np.fmax(_block_noise(out, self.shape), floor * cos)
-        return out, np.where(kept, np.nan_to_num(noise), np.nan)
+        if self.n_frames > 1:  # the readings' spread, typical of the block (one pixel's of N is noisy)
+            floor = np.fmax(floor, self._typical_spread() * np.sqrt(1.0 + 1.0 / self.n_frames))
+        noise = np.where(kept, np.nan_to_num(np.fmax(_block_noise(out, self.shape), floor * cos)), np.nan)
+        # the frame's own part of it: the raw reference pixel carries as much noise as the frame (one
+        # frame) or 1/N of it (the mean of N); the smoothed plane next to none
+        ref_share = np.where(smooth, 0.0, 1.0 / self.n_frames)
+        # ... without the frame's rounding (uniform, bounded, averaged away by the smoothing) where
+        # the reference's is averaged (a mean of N, a smoothed plane); against one raw frame the two
+        # roundings of a static pixel are alike, and half the difference's variance is the sensor's
+        rounding = np.where(smooth | (self.n_frames > 1), (change.step_map * cos) ** 2 / 12.0, 0.0)
+        own = noise * noise / (1.0 + ref_share) - rounding
+        return out, (noise, np.sqrt(np.fmax(own, 0.0)))
+
+    def _typical_spread(self) -> NDArray[np.float64]:
+        """Per pixel the median spread of the reference readings in its image block (cached)."""
+        if "spread" not in self._normals:
+            self._normals["spread"] = _block_median(self.spread, self.shape)
+        return self._normals["spread"]
 
     def to_dict(self) -> dict:
         return {"kind": "pixels", "source": self.source, "n_frames": self.n_frames, "shape": list(self.shape),

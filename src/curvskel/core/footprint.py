@@ -159,6 +159,9 @@ class Surface:
         ring's smoothed noise.
     smoothing_gain : float or None
         What ``smoother`` leaves of unit white noise.
+    frame_noise : (N,) ndarray of float64 or None
+        The part of ``displacement_noise`` that is the frame's own (not the
+        reference's): the footprint is where the surface moved beyond twice it.
     """
 
     points: NDArray[np.float64]
@@ -174,6 +177,7 @@ class Surface:
     edge: float | None = None
     displacement_noise: NDArray[np.float64] | None = None
     smoothing_gain: float | None = None
+    frame_noise: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -299,7 +303,10 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
             return reason
         hs_edge, noise_edge = _edge_heights(surface, passes, local, rim, depth, noise, noise_s, hs)
         # the smoothed heights carry less noise than the raw ones: never test below 3 of their sigmas
-        floor = max(FOOTPRINT_SIGMAS * noise, 3.0 * noise_edge)
+        # (against a fixed camera's reference: twice the frame's own noise, the part of the
+        # difference's that is not the reference's, as the surface moving beyond its noise)
+        own = noise if surface.frame_noise is None else median(surface.frame_noise[rim])
+        floor = max(FOOTPRINT_SIGMAS * own, 3.0 * noise_edge)
         tau = max(footprint_fraction * abs(depth), floor)
         moved = np.zeros(n, dtype=bool)  # hs is read on `local` only (defined there)
         moved[local[sign * hs_edge[local] >= tau]] = True

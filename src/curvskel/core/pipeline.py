@@ -357,7 +357,8 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
                                   radius=local.reach, valid=valid, up=plane.normal,
                                   footprint_fraction=footprint_fraction, min_points=min_points,
                                   min_depth=min_depth, displacement=displacement, scales=scales, noise=local.noise,
-                                  displacement_noise=displacement_noise,
+                                  displacement_noise=None if displacement_noise is None else displacement_noise[0],
+                                  frame_noise=None if displacement_noise is None else displacement_noise[1],
                                   survey=(plan.region_numbers() if plan is not None else
                                           {"median": rule["median"], "sigma": rule["sigma"]}),
                                   # pooled height evidence with the automatic scale, as the coarser

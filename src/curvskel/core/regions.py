@@ -218,7 +218,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                  footprint_fraction: float = FOOTPRINT_FRACTION, min_points: int = MIN_REGION_POINTS,
                  min_depth: float | None = None, displacement=None, scales=(), noise: float = 0.0,
                  footprint=measure_footprint, survey=None, heights=None,
-                 displacement_noise=None) -> RegionSearch:
+                 displacement_noise=None, frame_noise=None) -> RegionSearch:
     """Deformations of the surface: curvature candidates turned into measured footprints.
 
     Parameters
@@ -344,7 +344,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     surface, candidates, n_curv = _surface(pts, ok, adjacency, candidates, up=up, fraction=footprint_fraction,
                                            min_depth=min_depth, displacement=displacement, noise=noise,
                                            min_points=min_points, edge=survey.get("edge"), heights=heights,
-                                           displacement_noise=displacement_noise)
+                                           displacement_noise=displacement_noise, frame_noise=frame_noise)
     queue = _queue(c, candidates, n_curv, radius, scales, surface.graph, min_points,
                    survey.get("n_valid", int(np.count_nonzero(ok))), survey.get("median"), survey.get("sigma"))
     claimed, accepted = _measure_all(queue, surface, footprint, rejected, min_points=min_points,
@@ -370,7 +370,7 @@ def _reject(rejected: dict, reason: Rejection) -> None:
 
 
 def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displacement, noise, min_points,
-             edge=None, heights=None, displacement_noise=None):
+             edge=None, heights=None, displacement_noise=None, frame_noise=None):
     """The :class:`~curvskel.core.footprint.Surface` every candidate is measured on; with
     ``displacement``, its own candidates added after the curvature's (whose
     number is returned too)."""
@@ -396,7 +396,9 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
         edge = edge_median(graph, pts) if graph.nnz else None
     surface = Surface(pts, ok, graph, ring_mean, up=up, fraction=fraction, min_depth=min_depth,
                       displacement=h_ref, smoothed=hs_ref, sensor_noise=float(noise), edge=edge,
-                      displacement_noise=noise_raw, smoothing_gain=gain)
+                      displacement_noise=noise_raw, smoothing_gain=gain,
+                      frame_noise=None if frame_noise is None or noise_raw is None else
+                      np.where(ok, np.nan_to_num(np.asarray(frame_noise, dtype=np.float64)), 0.0))
     return surface, candidates, n_curv
 
 
