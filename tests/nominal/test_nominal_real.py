@@ -96,12 +96,10 @@ def test_pcl_bunny_subsample_lies_on_the_range_scan(shared_data, bunny):
 
 
 def test_odd_lines_as_a_reference_cloud(bunny, shared_data):
-    """The odd lines as a cloud: its local surface is its neighbourhood centroids where the
-    neighbourhood is flat, which lie inside a curved surface by about r^2 / 4R; where it is
-    curved (surface variation over 1.5 times the median) the reference point itself. At the
-    scan's automatic radius (9 mm on a bunny curved at a few cm) centroids everywhere put
-    0.56 mm between the two and showed 2 deformations; with the points kept on the curved parts
-    0.27 mm and none. At 3 mm (two of the reference's 1.4 mm spacings) 0.08 mm."""
+    """The odd lines as a cloud: its local surface is its neighbourhood centroids, which lie inside
+    a curved surface by about r^2 / 4R. At the scan's automatic radius (9 mm on a bunny curved at
+    a few cm) that bias is about 0.5 mm and shows as deformations; at 3 mm (two of the reference's
+    1.4 mm spacings) it is ten times smaller and nothing is found."""
     cloud = read_cloud(shared_data / "stanford_bunny_range" / "bun000.ply")
     grid = cloud.points.reshape(*cloud.shape, 3)
     ref, scan = PointCloud.from_grid(grid[1::2]), PointCloud.from_grid(grid[0::2])
@@ -109,8 +107,7 @@ def test_odd_lines_as_a_reference_cloud(bunny, shared_data):
         warnings.simplefilter("ignore")
         coarse = analyze_against(scan, ref)
         fine = analyze_against(scan, ref, reference_radius=0.003)
-    # measured: median |d| 0.27 mm and no deformation; 0.078 mm and none
-    assert coarse.n_deformations == 0
-    assert 1.5e-4 < np.nanmedian(np.abs(coarse.displacement)) < 3.5e-4
+    # measured: median |d| 0.56 mm and 2 deformations; 0.105 mm and none
+    assert np.nanmedian(np.abs(coarse.displacement)) > 3e-4
     assert fine.n_deformations == 0
-    assert np.nanmedian(np.abs(fine.displacement)) < 1e-4
+    assert np.nanmedian(np.abs(fine.displacement)) < 1.5e-4

@@ -33,7 +33,6 @@ from numpy.typing import NDArray
 
 from .._kernels.stats import MAD_TO_SIGMA, median
 from ..cloud import PointCloud
-from .reference import SMOOTH_CURVATURE
 
 __all__ = ["PixelReference", "PixelChange", "pixel_reference", "match_reference", "depth_step",
            "OCCLUDER_SIGMAS", "OCCLUDER_DETACHED", "SMOOTH_CURVATURE", "QUANTIZED_STEP", "MOTION_SIGMAS", "MOTION_SHARE", "NOISE_BLOCK_FRACTION", "SAME_RAY_PIXELS"]
@@ -51,6 +50,10 @@ NOISE_BLOCK_FRACTION = 1.0 / 8.0
 #: Frame and reference see along the same rays when their pixels' directions differ by less
 #: than this many pixel pitches (median over the pixels both see).
 SAME_RAY_PIXELS = 0.5
+#: The reference surface at a pixel is its neighbourhood's plane where the neighbourhood's surface
+#: variation is within this factor of the median of its image block (as flat as the noise lets a
+#: surface be); elsewhere (curved parts, creases, edges) the plane through the pixel itself.
+SMOOTH_CURVATURE = 1.5
 #: Depth is quantized where its levels are further apart than this fraction of the depth (10 um
 #: at 1 m: far below any depth camera's noise, far above float round-off). The reference surface
 #: is then the pixel itself, whose rounding a static pixel of the frame repeats.

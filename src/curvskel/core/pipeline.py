@@ -90,7 +90,7 @@ def reference_surface(data, *, k=None, radius=None, window=None, viewpoint=None,
     vp = cloud.viewpoint if cloud.viewpoint is not None else viewpoint
     field_ = (compute_curvature(cloud.points, nb, viewpoint=vp) if vp is not None
               else compute_curvature(cloud.points, nb, direction=direction))
-    return ReferenceSurface.build(cloud.points, nb, field_.normals, source=cloud.source, curvature=field_.curvature)
+    return ReferenceSurface.build(cloud.points, nb, field_.normals, source=cloud.source)
 
 
 @blas_single_threaded

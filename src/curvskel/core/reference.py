@@ -11,15 +11,11 @@ from numpy.typing import NDArray
 from .._kernels.stats import MAD_TO_SIGMA, bounds, median, pca_plane
 from .._validation import as_points, check_positive, check_positive_int, finite_rows
 
-__all__ = ["Plane", "ReferenceSurface", "fit_plane", "fit_quadric", "PLANE_TRIM_SIGMAS", "SMOOTH_CURVATURE"]
+__all__ = ["Plane", "ReferenceSurface", "fit_plane", "fit_quadric", "PLANE_TRIM_SIGMAS"]
 
 #: Robust plane fit: points farther than this many robust standard
 #: deviations from the current plane are left out of the next refit.
 PLANE_TRIM_SIGMAS = 2.5
-#: A reference surface is smoothed (a neighbourhood's centroid, its plane) where the neighbourhood's
-#: surface variation is within this factor of the typical one (the noise's, on a smooth surface);
-#: elsewhere it passes through the reference point itself (curved parts, creases, edges).
-SMOOTH_CURVATURE = 1.5
 _PLANE_ITERATIONS = 5
 
 
@@ -290,27 +286,18 @@ class ReferenceSurface:
         object.__setattr__(self, "_search", ColumnGrid(self.points))
 
     @classmethod
-    def build(cls, points, neighborhoods, normals, *, source=None, curvature=None) -> ReferenceSurface:
+    def build(cls, points, neighborhoods, normals, *, source=None) -> ReferenceSurface:
         """The reference surface of an undeformed cloud from its neighbourhoods and PCA normals.
 
         Each point is replaced by its neighbourhood's centroid, which lies on
         the fitted tangent plane and averages the sensor noise away, so the
         displacement measured from it is only as noisy as the deformed cloud.
-        With ``curvature`` (the neighbourhoods' surface variation), only where
-        the neighbourhood is as flat as the cloud's typical one (within
-        ``SMOOTH_CURVATURE`` times its median): on a curved part or a crease
-        the centroid lies off the surface (about r^2/4R on a cylinder), and the
-        point itself is kept, its own distance to the reference then 0.
         """
         ok = finite_rows(normals)
         if ok.sum() < 3:
             raise ValueError("the reference cloud has fewer than 3 points with a defined normal; "
                              "is it the undeformed scan of the same surface?")
         centroids = neighborhoods.means(points)
-        if curvature is not None:
-            c = np.asarray(curvature, dtype=np.float64)
-            flat = np.isfinite(c) & (c <= SMOOTH_CURVATURE * median(c[ok & np.isfinite(c)]))
-            centroids = np.where(flat[:, None], centroids, np.asarray(points, dtype=np.float64))
         return cls(centroids[ok], np.asarray(normals, dtype=np.float64)[ok], source)
 
     def displacement(self, points, valid=None) -> NDArray[np.float64]:
