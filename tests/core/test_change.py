@@ -206,3 +206,46 @@ def test_sequence_summary_line_says_why_there_is_no_onset():
     assert line.startswith("no reference: no onset") and "None" not in line
     line = _events_line(against)
     assert line.startswith("contact onset at frame 2") and "no release" in line and "None" not in line
+
+
+def _camera_moved(c, rotation, translation):
+    """The frame a camera moved by ``(rotation, translation)`` sees of the scene of organized frame
+    ``c``: its points re-projected into the pixel grid (nearest point per pixel), with the pinhole
+    fitted to the frame's own pixels."""
+    h, w = c.shape
+    v, u = np.mgrid[0:h, 0:w]
+    ok = c.valid
+    p = c.points[ok]
+    fx, cx = np.linalg.lstsq(np.column_stack([p[:, 0] / p[:, 2], np.ones(len(p))]), u.ravel()[ok], rcond=None)[0]
+    fy, cy = np.linalg.lstsq(np.column_stack([p[:, 1] / p[:, 2], np.ones(len(p))]), v.ravel()[ok], rcond=None)[0]
+    q = (p - translation) @ rotation
+    uu = np.round(fx * q[:, 0] / q[:, 2] + cx).astype(int)
+    vv = np.round(fy * q[:, 1] / q[:, 2] + cy).astype(int)
+    inside = (uu >= 0) & (uu < w) & (vv >= 0) & (vv < h)
+    depth = np.full(h * w, np.inf)
+    np.minimum.at(depth, vv[inside] * w + uu[inside], q[inside, 2])
+    z = np.where(np.isfinite(depth), depth, np.nan)
+    rays = np.column_stack([(u.ravel() - cx) / fx, (v.ravel() - cy) / fy, np.ones(h * w)])
+    return dataclasses.replace(c, points=rays * z[:, None], valid=np.isfinite(z))
+
+
+def test_a_moved_camera_is_reported_and_aligned(shared_data):
+    from scipy.spatial.transform import Rotation
+
+    from curvskel.nominal import analyze_against
+
+    cloud = read_cloud(shared_data / "pcl_data_mosd" / "test0.pcd")
+    moved = _camera_moved(cloud, Rotation.from_euler("y", 1.0, degrees=True).as_matrix(), np.array([0.01, 0, 0]))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = analyze(moved, reference=cloud)
+    motion = result.parameters["change"]["motion"]
+    assert motion["rigid_motion_suspected"] and motion["moved_share"] > 0.25
+    assert sum("moved against the reference" in str(w.message) for w in caught) == 1
+    # the static frame is no motion
+    assert not _analyze(cloud, reference=cloud).parameters["change"]["motion"]["rigid_motion_suspected"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        aligned = analyze_against(moved, cloud, align=True)
+    assert aligned.parameters["alignment"] is not None
+    assert aligned.n_deformations == 0

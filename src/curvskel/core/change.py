@@ -245,7 +245,21 @@ class PixelReference:
                 anchor = np.where(smooth[:, None], centroids, self.points)
             offset = np.einsum("ij,ij->i", np.nan_to_num(anchor), n)
             self._normals[key] = (n, offset, smooth)
+            self._normals[("anchor",) + key] = anchor
         return self._normals[key]
+
+    def nearest_surface(self, nb_parameters: dict, rng=0):
+        """This reference as a :class:`~curvskel.core.reference.ReferenceSurface` (measured to the
+        nearest point, for a frame that no longer sees along its rays: registered to it): per
+        pixel the point its tangent plane passes through (the neighbourhood's centroid where
+        flat and continuous, else the pixel itself) and the normal, as :meth:`surface` decides."""
+        from .reference import ReferenceSurface
+
+        n, _, _ = self.surface(nb_parameters, rng)
+        key = tuple(sorted((k, v) for k, v in nb_parameters.items() if k in ("k", "radius", "window")))
+        anchor = self._normals[("anchor",) + key]
+        ok = self.valid & np.isfinite(anchor).all(axis=1) & np.isfinite(n).all(axis=1)
+        return ReferenceSurface(anchor[ok], n[ok], self.source)
 
     def displacement(self, cloud: PointCloud, change: PixelChange, nb_parameters: dict, rng=0):
         """Per pixel the displacement along the reference normal (NaN where not kept; positive

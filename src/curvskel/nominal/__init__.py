@@ -302,9 +302,16 @@ def analyze_against(data, reference, *, align: bool = False, init=None, distance
         alignment = {"matrix": init.tolist(), "init": "given", "method": "given transform, not refined"}
     if (alignment is not None and isinstance(reference, PointCloud) and reference.organized
             and reference_radius is None and distance == "nearest"):
-        # a moved frame no longer sees along the reference's rays: measured to its nearest points
+        # a moved frame no longer sees along the reference's rays: measured to its nearest points,
+        # the reference's surface as a fixed camera's (the pixel itself where curved or quantized)
+        from ..core.change import pixel_reference
+        from ..core.scale import choose_radius
+
         nb = {k: options[k] for k in ("k", "radius", "window") if options.get(k) is not None}
-        reference = reference_surface(reference, viewpoint=reference.viewpoint, rng=rng, **nb)
+        if not nb:
+            nb = {"radius": choose_radius(reference.points, valid=reference.valid, rng=rng,
+                                          shape=reference.shape).radius}
+        reference = pixel_reference(reference).nearest_surface(nb, rng)
     sample = cloud.points[cloud.valid]
     up = None if cloud.viewpoint is None else cloud.viewpoint - sample.mean(axis=0)
     normal = fit_plane(sample[:: max(1, len(sample) // 20_000)], up=up).normal
