@@ -6,8 +6,9 @@
    with fresh Kinect-class noise (sigma = 1.4e-3 z^2 along the ray, seed 1), and
    that noisy frame rounded to 1 mm depth steps: deformations found (target 0).
 2. The simulated 60-frame sphere press (R 20 mm, 8 mm deep, camera at 0.5 m,
-   depth noise 1.5e-3 z^2), its depth rounded to 1 mm or not, against the first
-   frame and against the first 5 (``reference="first:5"``): mean IoU, onset error.
+   depth noise 1.5e-3 z^2, head-on and tilted 45 degrees), its depth rounded to
+   1 mm or not, against the first frame and against the first 5
+   (``reference="first:5"``): mean IoU, onset.
 """
 
 from __future__ import annotations
@@ -104,15 +105,20 @@ def round_scene(scene: Path):
 def run_press(frames, rows, work: Path):
     traj = Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
                       release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
-    seq = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
-                            camera=Camera(depth_noise=1.5e-3))
+    for tilt in (0, 45):
+        seq = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
+                                camera=Camera(depth_noise=1.5e-3, tilt=np.deg2rad(tilt)))
+        run_rounding(seq, tilt, rows, work)
+
+
+def run_rounding(seq, tilt, rows, work: Path):
     for rounding in (False, True):
-        scene = write_sequence(seq, work / f"r{int(rounding)}" / "scene")
+        scene = write_sequence(seq, work / f"t{tilt}r{int(rounding)}" / "scene")
         if rounding:
             round_scene(scene)
-        for reference in ("first", "first:5"):
+        for reference in ("first", "first:5") if tilt == 0 else ("first:5",):
             t0 = time.perf_counter()
-            result = work / f"r{int(rounding)}" / reference.replace(":", "_")
+            result = work / f"t{tilt}r{int(rounding)}" / reference.replace(":", "_")
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 analysis = analyze_sequence(
@@ -120,8 +126,8 @@ def run_press(frames, rows, work: Path):
                     on_frame=lambda i, lab, res, summ, disp, out=result: write_results(res, out / "frames" / f"{i:04d}"))
             write_sequence_results(analysis, result)
             s = evaluate(result, scene).summary
-            rows.append(("1 mm" if rounding else "none", reference, s, time.perf_counter() - t0))
-            print(rows[-1][:2], s["mean_iou"], s["recall"], s["precision"], s["true_onset"], s["detected_onset"],
+            rows.append((tilt, "1 mm" if rounding else "none", reference, s, time.perf_counter() - t0))
+            print(rows[-1][:3], s["mean_iou"], s["recall"], s["precision"], s["true_onset"], s["detected_onset"],
                   f"{time.perf_counter() - t0:.0f} s", flush=True)
 
 
@@ -153,16 +159,17 @@ def main() -> None:
         lines.append("")
     if press:
         lines += ["## Simulated sphere press, depth rounded to 1 mm", "",
-                  "Sphere R 20 mm pressing a 20 x 20 cm sheet 8 mm deep over the frames, camera 320 x 240 at 0.5 m, "
+                  "Sphere R 20 mm pressing a 20 x 20 cm sheet 8 mm deep over the frames, camera 320 x 240 at 0.5 m "
+                  "(head-on, or tilted 45 degrees), "
                   "depth noise 1.5e-3 z^2 (0.375 mm at 0.5 m); `1 mm`: every frame's depth rounded to 1 mm (each "
                   "point moved along its ray), as a 16UC1 image stores it. Scored by `curvskel.sequence.evaluate`.", "",
-                  "| rounding | reference | mean IoU | IoU when found | recall | precision | true onset | detected "
-                  "onset | s |", "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+                  "| camera tilt | rounding | reference | mean IoU | IoU when found | recall | precision | true onset "
+                  "| detected onset | s |", "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|"]
         def f(v):
             return "-" if v is None else f"{v:.2f}"
 
-        for rnd, ref, s, t in press:
-            lines.append(f"| {rnd} | {ref} | {f(s['mean_iou'])} | {f(s['mean_iou_detected'])} | {f(s['recall'])} | "
+        for tilt, rnd, ref, s, t in press:
+            lines.append(f"| {tilt}° | {rnd} | {ref} | {f(s['mean_iou'])} | {f(s['mean_iou_detected'])} | {f(s['recall'])} | "
                          f"{f(s['precision'])} | {s['true_onset']} | {s['detected_onset']} | {t:.0f} |")
         lines.append("")
     Path(args.out).write_text("\n".join(lines), encoding="utf-8")
