@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from .._kernels.stats import MAD_TO_SIGMA, median
 from ..cloud import PointCloud
 
-__all__ = ["PixelReference", "PixelChange", "pixel_reference", "match_reference", "depth_step",
+__all__ = ["PixelReference", "PixelChange", "NoisyFootprint", "pixel_reference", "match_reference", "depth_step",
            "OCCLUDER_SIGMAS", "OCCLUDER_DETACHED", "SMOOTH_CURVATURE", "QUANTIZED_STEP", "MOTION_SIGMAS", "MOTION_SHARE", "NOISE_BLOCK_FRACTION", "SAME_RAY_PIXELS"]
 
 #: Pixels nearer than the reference by this many noise sigmas of the difference may be an
@@ -297,6 +297,31 @@ class PixelReference:
         return {"kind": "pixels", "source": self.source, "n_frames": self.n_frames, "shape": list(self.shape),
                 "median_spread": (float(median(self.spread[np.isfinite(self.spread)]))
                                   if np.isfinite(self.spread).any() else None)}
+
+
+class NoisyFootprint:
+    """The footprint stage of :func:`~curvskel.core.regions.find_regions` (its ``footprint=``)
+    with a fixed camera's measured noise attached to the surface: ``noise`` and ``frame_noise``
+    per point (as :meth:`PixelReference.displacement` returns them), and what the surface's
+    smoother leaves of unit white noise, measured once."""
+
+    def __init__(self, noise, frame_noise):
+        self.noise, self.frame_noise, self._attached = noise, frame_noise, None
+
+    def __call__(self, surface, members, radius):
+        import dataclasses as dc
+
+        from ._refnoise import RefNoise
+        from .footprint import measure_footprint
+
+        if self._attached is None:
+            ok = surface.valid
+            white = np.where(ok, np.random.default_rng(0).standard_normal(len(ok)), 0.0)
+            s = surface.smoother(white)[ok]
+            gain = float(MAD_TO_SIGMA * median(np.abs(s))) if s.size else 1.0
+            raw = np.where(ok, np.nan_to_num(self.noise), 0.0)
+            self._attached = RefNoise(raw, np.where(ok, np.nan_to_num(self.frame_noise), 0.0), gain)
+        return measure_footprint(dc.replace(surface, displacement_noise=self._attached), members, radius)
 
 
 def match_reference(reference, cloud: PointCloud):

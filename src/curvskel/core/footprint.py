@@ -27,6 +27,7 @@ from .._kernels.raster import closed_holes, raster_cells
 from .._kernels.stats import MAD_TO_SIGMA, bounds, column_mean, median
 from ._defaults import FOOTPRINT_FRACTION, MIN_REGION_POINTS
 from ._local import LocalValues
+from ._refnoise import own_noise, ring_noise, smoothed_floor
 from .reference import Plane, _quadric_design, fit_plane, fit_quadric
 
 __all__ = [
@@ -151,17 +152,8 @@ class Surface:
         Standard deviation of the sensor noise (0: unknown).
     edge : float or None
         Median edge length of ``graph`` (None for a graph without edges).
-    displacement_noise : (N,) ndarray of float64 or None
-        The displacement's noise per point, where the reference measured it
-        (a fixed camera's: local, continuous on quantized depth, with the
-        depth step's floor): the ring's raw noise is read from it, and a
-        depth must stand out of it (times ``smoothing_gain``) as of the
-        ring's smoothed noise.
-    smoothing_gain : float or None
-        What ``smoother`` leaves of unit white noise.
-    frame_noise : (N,) ndarray of float64 or None
-        The part of ``displacement_noise`` that is the frame's own (not the
-        reference's): the footprint is where the surface moved beyond twice it.
+    displacement_noise : RefNoise or None
+        A fixed camera's measured noise of ``displacement`` (:mod:`curvskel.core._refnoise`).
     """
 
     points: NDArray[np.float64]
@@ -175,9 +167,7 @@ class Surface:
     smoothed: NDArray[np.float64] | None = None
     sensor_noise: float = 0.0
     edge: float | None = None
-    displacement_noise: NDArray[np.float64] | None = None
-    smoothing_gain: float | None = None
-    frame_noise: NDArray[np.float64] | None = None
+    displacement_noise: tuple | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -292,9 +282,7 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
         inner_mask |= enclosed
         inner = np.flatnonzero(inner_mask)
         local, h, hs, passes = _smoothed_heights(surface, plane, inner_mask, area, rim)
-        noise = (plane.residual if heights is None else median(surface.displacement_noise[rim])
-                 if surface.displacement_noise is not None else
-                 MAD_TO_SIGMA * median(np.abs(h[rim] - median(h[rim]))))
+        noise = plane.residual if heights is None else ring_noise(surface, h, rim)
         rim_hs = hs[rim]
         noise_s = MAD_TO_SIGMA * median(np.abs(rim_hs - median(rim_hs)))
         deepest, sign, depth = _deepest(surface, plane, inner, h, hs)
@@ -303,10 +291,7 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
             return reason
         hs_edge, noise_edge = _edge_heights(surface, passes, local, rim, depth, noise, noise_s, hs)
         # the smoothed heights carry less noise than the raw ones: never test below 3 of their sigmas
-        # (against a fixed camera's reference: twice the frame's own noise, the part of the
-        # difference's that is not the reference's, as the surface moving beyond its noise)
-        own = noise if surface.frame_noise is None else median(surface.frame_noise[rim])
-        floor = max(FOOTPRINT_SIGMAS * own, 3.0 * noise_edge)
+        floor = max(FOOTPRINT_SIGMAS * own_noise(surface, rim, noise), 3.0 * noise_edge)
         tau = max(footprint_fraction * abs(depth), floor)
         moved = np.zeros(n, dtype=bool)  # hs is read on `local` only (defined there)
         moved[local[sign * hs_edge[local] >= tau]] = True
@@ -414,9 +399,8 @@ def _insignificant(surface: Surface, plane, depth, h, rim, noise, noise_s, radiu
         limit = DEPTH_SIGMAS * noise
     else:
         # against a reference the depth is a difference of two smoothed surfaces:
-        # its noise is that of the smoothed displacement (not below the reference's measure of it)
-        floor = 0.0 if surface.displacement_noise is None else surface.smoothing_gain * noise
-        limit = DISPLACEMENT_SEED_SIGMAS * max(noise_s, floor)
+        # its noise is that of the smoothed displacement (not below a fixed camera's measure of it)
+        limit = DISPLACEMENT_SEED_SIGMAS * max(noise_s, smoothed_floor(surface, noise))
     if not np.isfinite(depth):
         return Rejection.DEGENERATE
     # a ring with no spread (exact synthetic data, collinear scan lines) makes any

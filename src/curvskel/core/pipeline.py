@@ -25,7 +25,7 @@ from ..io import as_cloud
 from ._defaults import HISTOGRAM_BINS, N_LEVELS
 from ._stages import NOISE_WARNING_CURVATURE, _first_stages, _noise_curvature, _Scale, _timed  # noqa: F401
 from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
-from .change import match_reference
+from .change import NoisyFootprint, match_reference
 from .curvature import compute_curvature
 from .describe import describe_region, point_areas
 from .level_clusters import level_clusters
@@ -357,8 +357,8 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
                                   radius=local.reach, valid=valid, up=plane.normal,
                                   footprint_fraction=footprint_fraction, min_points=min_points,
                                   min_depth=min_depth, displacement=displacement, scales=scales, noise=local.noise,
-                                  displacement_noise=None if displacement_noise is None else displacement_noise[0],
-                                  frame_noise=None if displacement_noise is None else displacement_noise[1],
+                                  **({} if displacement_noise is None else
+                                     {"footprint": NoisyFootprint(*displacement_noise)}),
                                   survey=(plan.region_numbers() if plan is not None else
                                           {"median": rule["median"], "sigma": rule["sigma"]}),
                                   # pooled height evidence with the automatic scale, as the coarser

@@ -217,8 +217,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                  boundary_threshold: float, radius: float, valid=None, up=None,
                  footprint_fraction: float = FOOTPRINT_FRACTION, min_points: int = MIN_REGION_POINTS,
                  min_depth: float | None = None, displacement=None, scales=(), noise: float = 0.0,
-                 footprint=measure_footprint, survey=None, heights=None,
-                 displacement_noise=None, frame_noise=None) -> RegionSearch:
+                 footprint=measure_footprint, survey=None, heights=None) -> RegionSearch:
     """Deformations of the surface: curvature candidates turned into measured footprints.
 
     Parameters
@@ -343,8 +342,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     survey = {} if survey is None else survey
     surface, candidates, n_curv = _surface(pts, ok, adjacency, candidates, up=up, fraction=footprint_fraction,
                                            min_depth=min_depth, displacement=displacement, noise=noise,
-                                           min_points=min_points, edge=survey.get("edge"), heights=heights,
-                                           displacement_noise=displacement_noise, frame_noise=frame_noise)
+                                           min_points=min_points, edge=survey.get("edge"), heights=heights)
     queue = _queue(c, candidates, n_curv, radius, scales, surface.graph, min_points,
                    survey.get("n_valid", int(np.count_nonzero(ok))), survey.get("median"), survey.get("sigma"))
     claimed, accepted = _measure_all(queue, surface, footprint, rejected, min_points=min_points,
@@ -370,7 +368,7 @@ def _reject(rejected: dict, reason: Rejection) -> None:
 
 
 def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displacement, noise, min_points,
-             edge=None, heights=None, displacement_noise=None, frame_noise=None):
+             edge=None, heights=None):
     """The :class:`~curvskel.core.footprint.Surface` every candidate is measured on; with
     ``displacement``, its own candidates added after the curvature's (whose
     number is returned too)."""
@@ -379,14 +377,9 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
     h_ref = None if displacement is None else np.where(ok, np.nan_to_num(np.asarray(displacement, dtype=np.float64)), 0.0)
     hs_ref = None  # the smoothed displacement, once for the seeds and every candidate's footprint
     n_curv = int(candidates.max()) + 1 if candidates.size else 0
-    noise_raw = gain = None  # the displacement's noise per point, when the reference gives it
     if h_ref is not None:
         hs_ref = ring_mean(h_ref)
-        if displacement_noise is not None:
-            noise_raw = np.where(ok, np.nan_to_num(np.asarray(displacement_noise, dtype=np.float64)), 0.0)
-            gain = _smoothing_gain(ring_mean, ok)
-        candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points,
-                                              None if noise_raw is None else gain * noise_raw)
+        candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points)
     elif heights is not None:
         # pooled evidence: patches of smoothed height off the base surface by many deviations of
         # its own smoothed misfit, which curvature alone misses when broad or shallow
@@ -395,19 +388,8 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
     if edge is None:
         edge = edge_median(graph, pts) if graph.nnz else None
     surface = Surface(pts, ok, graph, ring_mean, up=up, fraction=fraction, min_depth=min_depth,
-                      displacement=h_ref, smoothed=hs_ref, sensor_noise=float(noise), edge=edge,
-                      displacement_noise=noise_raw, smoothing_gain=gain,
-                      frame_noise=None if frame_noise is None or noise_raw is None else
-                      np.where(ok, np.nan_to_num(np.asarray(frame_noise, dtype=np.float64)), 0.0))
+                      displacement=h_ref, smoothed=hs_ref, sensor_noise=float(noise), edge=edge)
     return surface, candidates, n_curv
-
-
-def _smoothing_gain(ring_mean, ok) -> float:
-    """The standard deviation that ``ring_mean``'s passes leave of unit white noise on the
-    valid points (measured: the graph's rings differ in size)."""
-    white = np.where(ok, np.random.default_rng(0).standard_normal(len(ok)), 0.0)
-    s = ring_mean(white)[ok]
-    return float(MAD_TO_SIGMA * median(np.abs(s))) if s.size else 1.0
 
 
 def _queue(c, candidates, n_curv, radius, scales, graph, min_points, n_ok, median_c=None, sigma=None):
@@ -585,32 +567,24 @@ def _candidates(curvature, labels, n_curvature, radius, median_c=None, sigma=Non
     return out
 
 
-def _displacement_candidates(candidates, hs, ok, graph, min_points, noise=None):
+def _displacement_candidates(candidates, hs, ok, graph, min_points):
     """Add, after the curvature candidates, the connected patches where the smoothed
     displacement from a reference stands ``DISPLACEMENT_SEED_SIGMAS`` robust deviations
     out of its own noise and that no curvature candidate touches.
 
     A shallow press moves the surface long before it bends it measurably: with
-    a reference scan, the displacement sees it first. ``noise``: the smoothed
-    displacement's noise per point where the reference measured it locally (a
-    fixed camera's, :mod:`curvskel.core.change`), instead of one robust
-    deviation over the whole cloud; the difference is then centred on 0.
+    a reference scan, the displacement sees it first.
     """
     v = hs[ok]
-    if noise is not None:
-        med, sigma = 0.0, noise
-        if not (noise[ok] > 0).any():
-            return candidates
-    else:
-        med = median(v)
-        sigma = MAD_TO_SIGMA * median(np.abs(v - med))
-        if sigma <= 0:
-            return candidates
+    med = median(v)
+    sigma = MAD_TO_SIGMA * median(np.abs(v - med))
+    if sigma <= 0:
+        return candidates
     out = candidates.copy()
     next_label = int(candidates.max()) + 1 if candidates.size else 0
     pieces = np.empty(len(hs), dtype=np.int32)
     for sign in (-1, 1):
-        mask = ok & (sign * (hs - med) >= DISPLACEMENT_SEED_SIGMAS * sigma) & (sign * (hs - med) > 0)
+        mask = ok & (sign * (hs - med) >= DISPLACEMENT_SEED_SIGMAS * sigma)
         idx = np.flatnonzero(mask)
         if idx.size < min_points:
             continue
