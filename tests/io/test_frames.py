@@ -415,8 +415,9 @@ def test_realsense_ros2_db3_without_metadata_equals_the_png_files(press, png_cli
     assert _found(doc) == _found(ref)
     ev, ev_png = evaluate(tmp_path / "s", press["dir"]).summary, evaluate(png_cli, press["dir"]).summary
     # the same millimetre frames score the same; millimetre steps on an 8 mm press cost IoU against the
-    # float PCD route (0.625 here against 0.937, for the PNG files as for the bag)
-    assert ev == ev_png and ev["recall"] == 1.0 and ev["precision"] == 1.0 and ev["mean_iou_detected"] > 0.6
+    # float PCD route (0.600 here, compared pixel by pixel; 0.625 to the nearest centroid; 0.937 on
+    # float depth; for the PNG files as for the bag)
+    assert ev == ev_png and ev["recall"] == 1.0 and ev["precision"] == 1.0 and ev["mean_iou_detected"] > 0.57
     # the intrinsics used are the CameraInfo's, and the SDK's own String description of the camera agrees
     cam = press["camera"]
     assert acq["intrinsics"] == {"fx": cam.fx, "fy": cam.fy, "cx": cam.cx, "cy": cam.cy}
