@@ -115,8 +115,10 @@ import json, numpy as np, curvskel
 r = curvskel.analyze(np.load({str(sheet_file)!r}), up=(0, 0, 1))
 print(json.dumps(r.compile_s))
 """
-    out = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True)
-    assert json.loads(out.stdout.strip().splitlines()[-1]) == 0.0
+    # the first run fills the cache with whatever this suite's order left uncompiled; the second is warm
+    runs = [subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True)
+            for _ in range(2)]
+    assert json.loads(runs[1].stdout.strip().splitlines()[-1]) == 0.0
 
 
 def _on_a_terminal(code: str) -> str:
