@@ -13,7 +13,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from .._kernels.graph import grow_mask, mask_components
+from .._kernels.graph import grow_in_place, mask_components
 from .._kernels.stats import median
 from .reference import Plane
 
@@ -57,18 +57,20 @@ def reclaim_band(points, band, owner, main: int, noise: float, graph: sp.csr_mat
     press: a smaller face (a box's, seen at a grazing angle) may hold a few points past its
     crease, and growing from them would carry it round the edge. And only the points not in
     front of it (:func:`_not_in_front`): a chain of planes, each fitted to the points the
-    last one took, turns a little at each step and could climb a box's side. A smooth surface continues its
-    plane from point to point (a dent of curvature k departs from its 16-point plane by about
-    k s^2 / 2, a fraction of the noise at a camera's spacing s); across a crease the next point
-    lies off it by its distance from the crease times the turn's tangent, so each face creeps
-    at most a point or two past a crease of 45 degrees or more, and a finger stays apart
-    from the dent it presses."""
+    last one took, turns a little at each step and could climb a box's side.
+
+    A smooth surface continues its plane from point to point (a dent of curvature k departs
+    from its 16-point plane by about k s^2 / 2, a fraction of the noise at a camera's spacing
+    s); across a crease the next point lies off it by its distance from the crease times the
+    turn's tangent, so the face creeps at most a point or two past a crease of 45 degrees or
+    more (given back by :func:`_unclaim_creep`), and a finger stays apart from the dent it
+    presses."""
     band_idx = np.flatnonzero(band)
     if band_idx.size == 0:
         return
     near = band.copy()  # the band and the faces' points within a few steps of it
     reach = int(np.ceil(np.sqrt(RECLAIM_NEIGHBOURS)))
-    grow_mask(graph.indptr, graph.indices, near, reach, np.empty(len(near), np.int64), np.empty(len(near), np.int64))
+    grow_in_place(graph.indptr, graph.indices, near, reach)
     ctx = np.flatnonzero(near)
     k = min(RECLAIM_NEIGHBOURS + 1, ctx.size)
     if k < RECLAIM_SUPPORT + 1:
@@ -130,7 +132,6 @@ def _unclaim_creep(owner, band_idx, graph: sp.csr_matrix, limit: float) -> None:
     border[rows[differs & inside]] = True
     border[owner < 0] = False
     if steps > 1:
-        grow_mask(graph.indptr, graph.indices, border, steps - 1, np.empty(len(owner), np.int64),
-                  np.empty(len(owner), np.int64))
+        grow_in_place(graph.indptr, graph.indices, border, steps - 1)
     back = band_idx[border[band_idx]]
     owner[back] = -1
