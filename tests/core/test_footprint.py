@@ -276,7 +276,7 @@ def test_ring_across_a_step_is_not_one_surface():
 
 def test_rejection_values_are_the_rejected_keys():
     assert {r.value for r in Rejection} == {"no_rim", "degenerate", "rim_not_one_surface", "too_shallow",
-                                            "too_small", "merged", "split"}
+                                            "not_surrounded", "too_small", "merged", "split"}
 
 
 # ------------------------------------------------------------------ the seam in find_regions

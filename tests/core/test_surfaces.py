@@ -156,6 +156,23 @@ def test_mosd_table_is_one_surface_with_nothing_on_it(shared_data):
     assert {1, 20, 30} <= tops
 
 
+def test_mosd_box_face_edge_is_no_dent(shared_data):
+    """learn3: one box face's occluding edge droops 5-14 mm over its last pixels (the depth
+    camera's edge, the table behind). Before the ring had to surround a candidate, five dents
+    were reported along it, each with its ring on the face's side only (a gap of 170-340
+    degrees where the table takes the ring's place); none is now, on the boxes or the table,
+    and the rejection is counted."""
+    from curvskel.io import read_cloud
+
+    cloud = read_cloud(shared_data / "pcl_data_mosd" / "learn3.pcd")
+    label = cloud.fields["label"].reshape(-1)
+    result = analyze(cloud)
+    on_objects = [d for d in result.deformations if np.median(label[d.region.indices]) >= 20]
+    assert on_objects == []
+    assert result.n_deformations == 0
+    assert result.rejected["not_surrounded"] >= 1
+
+
 def test_command_line_surface_up_and_the_surface_array(tmp_path, capsys):
     import json
 

@@ -28,6 +28,7 @@ from .._kernels.stats import MAD_TO_SIGMA, bounds, column_mean, median
 from ._defaults import FOOTPRINT_FRACTION, MIN_REGION_POINTS
 from ._local import LocalValues
 from ._refnoise import own_noise, ring_noise, smoothed_floor
+from ._surround import RING_GAP_DEG, blocked_gap_deg
 from .reference import Plane, _quadric_design, fit_plane, fit_quadric
 
 __all__ = [
@@ -45,34 +46,26 @@ __all__ = [
     "SMOOTHING_PASSES",
 ]
 
-#: A footprint is where the surface is displaced by at least FOOTPRINT_FRACTION of the
-#: deformation's depth (:mod:`._defaults`) and by at least this many standard deviations of the sensor noise (the
-#: simulator's ground truth uses the same rule).
+#: A footprint is where the surface moved by FOOTPRINT_FRACTION of the depth (:mod:`._defaults`)
+#: and by this many deviations of the sensor noise (the simulator's truth uses the same rule).
 FOOTPRINT_SIGMAS = 2.0
-#: A deformation must be deeper (or higher) than this many standard
-#: deviations of the surrounding surface's noise.
+#: A deformation must be deeper (or higher) than this many deviations of the ring's noise.
 DEPTH_SIGMAS = 3.0
-#: A candidate whose footprint lies this much inside an accepted one is the
-#: same deformation (e.g. the bottom and the rim of one dent).
+#: A footprint this much inside an accepted one is the same deformation (a dent's bottom, rim).
 MERGE_OVERLAP = 0.5
-#: A footprint that runs past the widened candidate is followed outwards this
-#: many times, by one curvature scale each.
+#: A footprint running past the widened candidate is followed out this many times, a scale each.
 MAX_GROWTH = 6
-#: With a reference scan, patches of smoothed displacement this many robust
-#: deviations beyond its noise are candidates too, and a deformation must be
-#: this deep in the smoothed displacement's noise.
+#: With a reference scan, patches of smoothed displacement this many robust deviations beyond
+#: its noise are candidates too, and a deformation must be this deep in that noise.
 DISPLACEMENT_SEED_SIGMAS = 6.0
-#: Heights are averaged over the graph ring this many times before the
-#: footprint test (see Smoother).
+#: Heights are averaged over the graph ring this many times before the footprint test (Smoother).
 SMOOTHING_PASSES = 4
-#: The depth is fitted over the footprint's bottom: this fraction of its
-#: narrower semi-axis around the centre of its deepest points.
+#: The depth is fitted over the footprint's bottom: this fraction of its narrower semi-axis.
 BOTTOM_PATCH = 0.35
 #: Raster cell of the enclosure test, in median graph edges.
 ENCLOSURE_CELL_EDGES = 1.5
-#: The reference ring must be one surface: the spread of its heights (5th to
-#: 95th percentile about the fit) at most this fraction of the depth. A ring
-#: straddling a table and the top of a box on it spreads by the whole step.
+#: The ring must be one surface: its heights' 5-95th percentile spread about the fit at most this
+#: fraction of the depth (a ring across a table and a box top on it spreads by the whole step).
 RIM_SPREAD_DEPTH = 0.5
 #: The reference ring is curved (a panel, a pipe) when its plane leaves more
 #: residual than this many deviations of the sensor noise ...
@@ -104,7 +97,7 @@ class Rejection(Enum):
     """Why a candidate is no deformation: the keys of :attr:`RegionSearch.rejected
     <curvskel.core.regions.RegionSearch>` (``Rejection.TOO_SHALLOW.value == "too_shallow"``).
 
-    A footprint stage (:func:`measure_footprint`) returns the first four;
+    A footprint stage (:func:`measure_footprint`) returns the first five;
     :func:`~curvskel.core.regions.find_regions` counts the others.
     """
 
@@ -117,6 +110,8 @@ class Rejection(Enum):
     RIM_NOT_ONE_SURFACE = "rim_not_one_surface"
     #: Shallower than ``min_depth`` (or ``DEPTH_SIGMAS`` of the ring's noise).
     TOO_SHALLOW = "too_shallow"
+    #: The ring leaves more than ``RING_GAP_DEG`` of the turn about the deepest point unseen.
+    NOT_SURROUNDED = "not_surrounded"
     #: Fewer points than ``min_points``.
     TOO_SMALL = "too_small"
     #: The same deformation as one accepted before (another scale, or its rim).
@@ -154,6 +149,8 @@ class Surface:
         Median edge length of ``graph`` (None for a graph without edges).
     displacement_noise : RefNoise or None
         A fixed camera's measured noise of ``displacement`` (:mod:`curvskel.core._refnoise`).
+    others : (B, 3) ndarray of float64 or None
+        The points of the scene's other surfaces (:mod:`curvskel.core._surround`).
     """
 
     points: NDArray[np.float64]
@@ -168,6 +165,7 @@ class Surface:
     sensor_noise: float = 0.0
     edge: float | None = None
     displacement_noise: tuple | None = None
+    others: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -254,7 +252,7 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
     -------
     Footprint or Rejection
         The measured footprint, or why there is none (``NO_RIM``,
-        ``DEGENERATE``, ``RIM_NOT_ONE_SURFACE``, ``TOO_SHALLOW``).
+        ``DEGENERATE``, ``RIM_NOT_ONE_SURFACE``, ``TOO_SHALLOW``, ``NOT_SURROUNDED``).
 
     See Also
     --------
@@ -303,6 +301,8 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
         if step == MAX_GROWTH or foot.size == 0 or not any_edge_into(graph.indptr, graph.indices, foot, rim_moved):
             break
         grow_from = foot
+    if heights is None and blocked_gap_deg(plane, pts[rim], pts[deepest], surface.others) > RING_GAP_DEG:
+        return Rejection.NOT_SURROUNDED  # the depth would be the ring's plane extrapolated
     if heights is None and foot.size >= 2 * _MIN_RIM_POINTS:
         depth = _bottom_depth(pts[foot], h[foot], plane, sign, depth)
     if surface.smoothed is None:  # heights NaN off `local`: kept there only, not as full-size arrays

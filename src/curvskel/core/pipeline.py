@@ -291,8 +291,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
                            method_clock())
         return st.field.curvature, st.noise_curvature, st.local.noise, st if window is None else None
 
-    def run(part, stages=None):
-        return _analyze_cloud(part, t0=method_clock(), stages=stages, **options)
+    def run(part, stages=None, others=None):
+        return _analyze_cloud(part, t0=method_clock(), stages=stages, others=others, **options)
 
     result = analyze_scene(cloud, choice, run, probe, min_points=min_points, rng=rng, t0=t0)
     warn_if_unsaid(orient)
@@ -301,9 +301,10 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
 
 def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, boundary_threshold, bins,
                    n_levels, n_paths, min_points, min_depth, footprint_fraction, leaf, reference, scale, octaves,
-                   rng, method, plan, orient, n_dup, change=None, stages=None) -> Analysis:
+                   rng, method, plan, orient, n_dup, change=None, stages=None, others=None) -> Analysis:
     """Stages 2-9 on the whole of ``cloud`` (one surface), options checked by :func:`analyze`;
-    from ``stages`` 2-3 when they were run already (the scene's crease test)."""
+    from ``stages`` 2-3 when they were run already (the scene's crease test); ``others``: the
+    points of the scene's other surfaces."""
     timings: dict[str, float] = {}
     pts, valid = cloud.points, cloud.valid
 
@@ -355,7 +356,7 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
         # §3.1-3.2, lines 14-25: regions grown from the critical points, their footprints
         with _timed(timings, "regions"):
             search = find_regions(pts, c, graph, seed_threshold=rule["seed"], boundary_threshold=rule["boundary"],
-                                  radius=local.reach, valid=valid, up=plane.normal,
+                                  radius=local.reach, valid=valid, up=plane.normal, others=others,
                                   footprint_fraction=footprint_fraction, min_points=min_points,
                                   min_depth=min_depth, displacement=displacement, scales=scales, noise=local.noise,
                                   **({} if displacement_noise is None else

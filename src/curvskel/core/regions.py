@@ -34,8 +34,7 @@ from .lobes import LOBE_PROMINENCE, split_lobes  # noqa: F401
 from .reference import Plane
 from .threshold import _median_mad
 
-#: A finer scale's reference ring is outside a coarser footprint when at most
-#: this fraction of its points lies in it (the footprint edge is noisy).
+#: A finer scale's ring is outside a coarser footprint with at most this fraction in it (a noisy edge).
 RING_INSIDE_FRACTION = 0.1
 
 __all__ = [
@@ -50,7 +49,6 @@ __all__ = [
     "MIN_REGION_POINTS",
     "MERGE_OVERLAP",
 ]
-
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,11 +110,11 @@ class RegionSearch:
         Label of each point's curvature component (-1 = none), before the
         significance tests: the raw output of :func:`grow_regions`.
     rejected : dict of str to int
-        Candidates dropped, by reason (``"too_small"``, ``"too_shallow"``,
-        ``"merged"``, ``"no_rim"``; ``"rim_not_one_surface"``: the ring around
-        straddles two surfaces; ``"degenerate"``: a depth that is not finite,
-        or round-off of zero against a ring with no spread), and ``"split"``:
-        extra regions made by splitting a footprint into lobes.
+        Candidates dropped, by reason (``"too_small"``, ``"too_shallow"``, ``"merged"``,
+        ``"no_rim"``; ``"rim_not_one_surface"``: the ring straddles two surfaces;
+        ``"not_surrounded"``: another surface takes the place of 135 degrees of the ring;
+        ``"degenerate"``: a depth not finite, or round-off of zero against a ring with
+        no spread), and ``"split"``: extra regions made by splitting a footprint into lobes.
     """
 
     regions: list[Region]
@@ -136,8 +134,7 @@ def grow_regions(curvature, adjacency, *, seed_threshold: float, boundary_thresh
     seed_threshold : float
         Seeds are points with curvature >= this (the paper's R).
     boundary_threshold : float
-        Regions grow over points with curvature >= this; it must not
-        exceed ``seed_threshold``.
+        Regions grow over points with curvature >= this (at most ``seed_threshold``).
 
     Returns
     -------
@@ -217,7 +214,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                  boundary_threshold: float, radius: float, valid=None, up=None,
                  footprint_fraction: float = FOOTPRINT_FRACTION, min_points: int = MIN_REGION_POINTS,
                  min_depth: float | None = None, displacement=None, scales=(), noise: float = 0.0,
-                 footprint=measure_footprint, survey=None, heights=None) -> RegionSearch:
+                 footprint=measure_footprint, survey=None, heights=None, others=None) -> RegionSearch:
     """Deformations of the surface: curvature candidates turned into measured footprints.
 
     Parameters
@@ -276,6 +273,9 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         candidates' significance), ``edge`` (the median graph edge) and
         ``n_valid`` (the valid points, against each coarser scale's
         ``n_points``). Default: measured on these points.
+    others : (B, 3) array_like of float, optional
+        The points of the scene's other surfaces: a candidate whose reference ring they take
+        the place of over more than ``RING_GAP_DEG`` is rejected (:mod:`curvskel.core._surround`).
 
     Returns
     -------
@@ -292,9 +292,8 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     -----
     1. *Candidates*: :func:`grow_regions` (the paper's priority queue and
        region growing with hysteresis).
-    2. *Reference*: a plane fitted robustly to the ring of points at graph
-       distance ``(radius, 2 radius + ...]`` from the candidate, i.e. the flat
-       surface around it.
+    2. *Reference*: a plane fitted robustly to the ring of points at graph distance
+       ``(radius, 2 radius + ...]`` from the candidate: the flat surface around it.
     3. *Footprint*: PCA curvature at ``radius`` is non-zero up to
        ``radius`` outside the real deformation, so the curvature candidate is
        too wide; a flat-bottomed deformation (a punch, a pothole) curves only
@@ -310,9 +309,9 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
        of significant smoothed displacement are candidates too
        (``DISPLACEMENT_SEED_SIGMAS``), so a shallow press is found before it
        bends the surface measurably.
-    4. *Significance*: Otsu's threshold always splits the histogram, so a
-       candidate must also be deeper than ``min_depth`` and larger than
-       ``min_points``; a flat noisy sheet gives no region.
+    4. *Significance*: Otsu's threshold always splits the histogram, so a candidate must
+       also be deeper than ``min_depth`` and larger than ``min_points``, and its ring must
+       surround it; a flat noisy sheet gives no region.
     5. *Critical point*: the footprint's maximum-curvature point (the paper).
     Candidates of every scale are measured in decreasing order of
     significance (their peak curvature above their scale's median, in robust
@@ -342,7 +341,8 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     survey = {} if survey is None else survey
     surface, candidates, n_curv = _surface(pts, ok, adjacency, candidates, up=up, fraction=footprint_fraction,
                                            min_depth=min_depth, displacement=displacement, noise=noise,
-                                           min_points=min_points, edge=survey.get("edge"), heights=heights)
+                                           min_points=min_points, edge=survey.get("edge"), heights=heights,
+                                           others=others)
     queue = _queue(c, candidates, n_curv, radius, scales, surface.graph, min_points,
                    survey.get("n_valid", int(np.count_nonzero(ok))), survey.get("median"), survey.get("sigma"))
     claimed, accepted = _measure_all(queue, surface, footprint, rejected, min_points=min_points,
@@ -368,7 +368,7 @@ def _reject(rejected: dict, reason: Rejection) -> None:
 
 
 def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displacement, noise, min_points,
-             edge=None, heights=None):
+             edge=None, heights=None, others=None):
     """The :class:`~curvskel.core.footprint.Surface` every candidate is measured on; with
     ``displacement``, its own candidates added after the curvature's (whose
     number is returned too)."""
@@ -388,7 +388,7 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
     if edge is None:
         edge = edge_median(graph, pts) if graph.nnz else None
     surface = Surface(pts, ok, graph, ring_mean, up=up, fraction=fraction, min_depth=min_depth,
-                      displacement=h_ref, smoothed=hs_ref, sensor_noise=float(noise), edge=edge)
+                      displacement=h_ref, smoothed=hs_ref, sensor_noise=float(noise), edge=edge, others=others)
     return surface, candidates, n_curv
 
 

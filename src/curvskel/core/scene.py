@@ -47,8 +47,9 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
         The scene, oriented.
     choice : SurfaceChoice
     run : callable
-        ``run(part, stages=None) -> Analysis`` for a cloud whose valid points are one surface
-        (going on from the ``stages`` ``probe`` returned, when it returned some).
+        ``run(part, stages=None, others=None) -> Analysis`` for a cloud whose valid points are one
+        surface (going on from the ``stages`` ``probe`` returned, when it returned some), ``others``
+        the points of the scene's other surfaces.
     probe : callable
         ``probe(part) -> (curvature, noise_curvature, noise, stages)``: the crease test's curvature
         per point, the noise's curvature at its scale, the noise (a standard deviation), and stages 2-3 of ``part`` that ``run``
@@ -116,8 +117,10 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
             else:
                 units.append((face, None, None))
     analysed = []
+    on_surfaces = pieces.labels >= 0  # every piece's points; outliers hide no ring
     for mask, part, stages in sorted(join_coplanar(cloud, units), key=lambda u: -int(np.count_nonzero(u[0]))):
-        a = _run(lambda p, st=stages: run(p, st), restricted(cloud, mask) if part is None else part,
+        others = cloud.points[on_surfaces & ~mask]
+        a = _run(lambda p, st=stages, o=others: run(p, st, o), restricted(cloud, mask) if part is None else part,
                  not analysed)
         (analysed if a is not None else faces).append((mask, a, None if a is not None else "degenerate"))
     if not analysed:

@@ -1,0 +1,58 @@
+"""Does the reference ring surround a candidate's deepest point? (private; the footprint stage)
+
+A deformation's depth is measured from the surface around it. Where that surface
+is seen on one side only -- the candidate lies along its surface's edge: a box
+face's occluding edge, the border of a hole, a table's side against a box in
+front of it -- the ring's plane is extrapolated over the candidate, and a
+depth camera's edge artefacts (mixed pixels pulled towards the background, the
+interpolated depth next to a projector's shadow) and the surface's own bend at
+its edge (a fillet, a rounded rim) cannot be told from a dent. A dent partly
+hidden by the tool pressing it stays surrounded: the tool's body hides a strip
+of the ring, about ``2 atan(w / 2d)`` of the turn for a body ``w`` wide at the
+ring's distance ``d`` (28 degrees for a 20 mm finger 40 mm away).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["RING_GAP_DEG", "blocked_gap_deg"]
+
+#: The largest turn about the deepest point, in degrees, that the reference ring may leave
+#: unseen where another surface takes its place. A deepest point at a straight edge of its
+#: surface sees half a turn of ring, less ``2 asin(d / R)`` for one ``d`` inside the edge with
+#: the ring at ``R`` (a depth camera's mixed pixels, 1-2 pixels from the edge, against a ring
+#: some 10 pixels out: 157-169 degrees), a corner more; a tool's body hides a strip (28 degrees
+#: for a 20 mm finger 40 mm away). The limit, 135 degrees, is a deepest point 0.38 of the
+#: ring's distance inside its surface's edge (``R sin 22.5``).
+RING_GAP_DEG = 135.0
+
+
+def blocked_gap_deg(plane, ring_points, centre, others) -> float:
+    """The widest turn about ``centre`` (in the plane of ``plane``, in degrees) that holds no
+    point of ``ring_points`` but some point of ``others`` (the scene's other surfaces) at the
+    ring's distance; 0 when every gap of the ring is open to the data's edge.
+
+    A turn where the ring is missing and nothing else is seen either is the edge of the
+    data (a frame's border, a sheet's): the surface may go on there, and a deformation cut
+    by it (a pothole at the image's bottom) is still measured from the part of the ring seen.
+    """
+    c = plane.project(np.asarray(centre, dtype=np.float64)[None])[0]
+    d = plane.project(ring_points) - c
+    r2 = np.einsum("ij,ij->i", d, d)
+    d = d[r2 > 0]
+    if len(d) < 2 or others is None or len(others) == 0:
+        return 0.0
+    angles = np.sort(np.arctan2(d[:, 1], d[:, 0]))
+    gaps = np.diff(angles, append=angles[0] + 2 * np.pi)  # gaps[i]: from angles[i] to the next
+    e = plane.project(others) - c
+    # seen where the ring should be (a tool's body, the ground beyond the surface's edge), not
+    # nearer (a pothole's sunken bottom cut off by its wall, a fingertip inside its dent)
+    re2 = np.einsum("ij,ij->i", e, e)
+    near = (re2 >= r2.min()) & (re2 <= r2.max())
+    if not near.any():
+        return 0.0
+    b = np.arctan2(e[near, 1], e[near, 0])
+    # the gap each other point falls in: after angles[k - 1] (the last wraps round to the first)
+    k = (np.searchsorted(angles, b) - 1) % len(angles)
+    return float(np.degrees(gaps[np.unique(k)].max()))

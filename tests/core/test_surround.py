@@ -1,0 +1,112 @@
+"""The reference ring must surround the deformation where another surface hides it
+(curvskel.core._surround): a dent along a surface's edge against a box is no dent; one cut by
+the data's edge, or partly hidden by a finger, is."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from curvskel.core._surround import RING_GAP_DEG, blocked_gap_deg
+from curvskel.core.reference import fit_plane
+
+_SP = 0.003  # sampling step of the table, 3 mm
+_DEPTH, _SIGMA = 0.005, 0.008  # the dent: 5 mm deep, Gaussian sigma 8 mm
+
+
+def _ring(angles_deg, r=1.0):
+    a = np.radians(np.asarray(angles_deg, dtype=float))
+    return np.column_stack([r * np.cos(a), r * np.sin(a), np.zeros(a.size)])
+
+
+_FLAT = fit_plane(_ring(np.arange(0, 360, 10)), up=(0.0, 0.0, 1.0))
+
+
+def test_a_full_ring_has_no_gap():
+    others = _ring(np.arange(0, 360, 7), r=1.0)
+    assert blocked_gap_deg(_FLAT, _ring(np.arange(0, 360, 10)), np.zeros(3), others) == pytest.approx(10.0)
+
+
+def test_a_half_ring_against_another_surface_leaves_half_a_turn():
+    ring = _ring(np.arange(90, 271, 5))  # the left half, 90 to 270 degrees
+    wall = _ring([0.0, 30.0, -30.0], r=1.0)  # another surface where the right half should be
+    assert blocked_gap_deg(_FLAT, ring, np.zeros(3), wall) == pytest.approx(180.0)
+
+
+def test_a_gap_open_to_the_data_edge_is_not_counted():
+    ring = _ring(np.arange(90, 271, 5))
+    assert blocked_gap_deg(_FLAT, ring, np.zeros(3), None) == 0.0
+    assert blocked_gap_deg(_FLAT, ring, np.zeros(3), np.empty((0, 3))) == 0.0
+    # another surface nearer than the ring (a sunken bottom inside the pothole) or beyond it
+    inside, beyond = _ring([0.0], r=0.5), _ring([0.0], r=1.5)
+    assert blocked_gap_deg(_FLAT, ring, np.zeros(3), np.vstack([inside, beyond])) == 0.0
+
+
+def test_a_narrow_occluder_hides_less_than_the_limit():
+    # a 20 mm finger body 40 mm away hides 2 atan(10 / 40) = 28 degrees of the ring
+    a = np.arange(0, 360, 2.0)
+    hidden = np.abs((a + 180) % 360 - 180) < np.degrees(np.arctan(0.25))
+    finger = _ring([0.0], r=0.04)
+    gap = blocked_gap_deg(_FLAT, _ring(a[~hidden], r=0.04), np.zeros(3), finger)
+    assert gap == pytest.approx(2 * np.degrees(np.arctan(0.25)), abs=4.0)
+    assert gap < RING_GAP_DEG
+
+
+# ------------------------------------------------------------------ find_regions on a table
+
+
+def _table(x_max, dent_x):
+    """A table z = 0 from -0.12 to ``x_max`` (m) every 3 mm, a Gaussian dent at (dent_x, 0),
+    0.1 mm noise; the fake curvature candidate is the disc r < 1.5 sigma around the dent."""
+    rng = np.random.default_rng(3)
+    x, y = np.meshgrid(np.arange(-0.12, x_max + 1e-9, _SP), np.arange(-0.12, 0.12 + 1e-9, _SP))
+    x, y = x.ravel(), y.ravel()
+    r2 = (x - dent_x) ** 2 + y**2
+    z = -_DEPTH * np.exp(-r2 / (2 * _SIGMA**2)) + 1e-4 * rng.normal(size=x.size)
+    return np.column_stack([x, y, z]), (r2 < (1.5 * _SIGMA) ** 2).astype(np.float64)
+
+
+def _find(pts, curvature, others):
+    from curvskel.core.adjacency import adjacency_voxel
+    from curvskel.core.regions import find_regions
+
+    graph = adjacency_voxel(pts, 1.25 * _SP)
+    return find_regions(pts, curvature, graph, seed_threshold=0.5, boundary_threshold=0.1, radius=0.012,
+                        up=(0.0, 0.0, 1.0), noise=1e-4, others=others)
+
+
+def _box_beyond(x0):
+    """The front wall (x = x0, 0 to 50 mm high) and the top (z = 50 mm) of a box standing
+    beyond the table's edge."""
+    y, z = np.meshgrid(np.arange(-0.12, 0.12 + 1e-9, _SP), np.arange(0.0, 0.05 + 1e-9, _SP))
+    wall = np.column_stack([np.full(y.size, x0), y.ravel(), z.ravel()])
+    x, y = np.meshgrid(np.arange(x0, x0 + 0.1, _SP), np.arange(-0.12, 0.12 + 1e-9, _SP))
+    top = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, 0.05)])
+    return np.vstack([wall, top])
+
+
+def test_a_dent_along_the_table_edge_against_a_box_is_rejected():
+    """The table ends 3 mm past the dent's centre: its ring is the left half turn. With the
+    data ending there the dent is measured from the half seen (a pothole at the image's
+    border); with a box standing there the surface's edge is no ring: rejected."""
+    pts, curvature = _table(x_max=0.003, dent_x=0.0)
+    open_edge = _find(pts, curvature, None)
+    assert len(open_edge.regions) == 1
+    assert open_edge.regions[0].depth == pytest.approx(-_DEPTH, rel=0.15)
+    against = _find(pts, curvature, _box_beyond(0.006))
+    assert against.regions == []
+    assert against.rejected["not_surrounded"] == 1
+
+
+def test_a_dent_partly_hidden_by_a_finger_is_measured():
+    """A 20 mm wide finger body standing over the ring on one side hides ~30 degrees of it:
+    the dent is found at the depth it has without the finger."""
+    pts, curvature = _table(x_max=0.12, dent_x=0.0)
+    alone = _find(pts, curvature, None)
+    x, z = np.meshgrid(np.arange(0.01, 0.06, _SP), np.arange(0.0, 0.04, _SP))
+    finger = np.column_stack([x.ravel(), np.zeros(x.size), 0.005 + z.ravel()])
+    finger = np.vstack([finger + [0.0, dy, 0.0] for dy in np.arange(-0.01, 0.0101, _SP)])
+    hidden = _find(pts, curvature, finger)
+    assert len(alone.regions) == len(hidden.regions) == 1
+    assert hidden.regions[0].depth == alone.regions[0].depth
+    assert hidden.rejected.get("not_surrounded", 0) == 0
