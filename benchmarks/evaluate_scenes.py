@@ -6,11 +6,15 @@ For each indenter (sphere, cube, flat punch, fingertip, 3-finger grasp), an
 unstructured (Poisson-disk) and an organized (depth camera) sampling, and two
 noise levels: simulate a sequence with ground truth, analyse it against its
 first (undeformed) frame, and score it with ``curvskel.sequence.evaluate``.
+For the ball and the fingers, also a camera tilted 40 degrees, without and
+with the tool drawn in its frames (``show_indenter``; scored on the sheet's
+points).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import platform
 import sys
 import tempfile
@@ -51,6 +55,12 @@ SAMPLINGS = [
     ("unstructured, noise 0.5 mm", "poisson", {"noise": 0.0005}),
     ("organized camera, depth noise 1.5e-3 z^2", "camera", {"camera": Camera(depth_noise=1.5e-3)}),
     ("organized camera, depth noise 3e-3 z^2", "camera", {"camera": Camera(depth_noise=3e-3)}),
+    # the camera of a robot cell watches from the side, and sees the tool (a ball-ended tool,
+    # a finger): the same view without and with it (Sphere and Fingertip indenters only)
+    ("camera tilted 40 deg, depth noise 1.5e-3 z^2", "camera",
+     {"camera": Camera(depth_noise=1.5e-3, tilt=math.radians(40))}),
+    ("camera tilted 40 deg, noise 1.5e-3 z^2, tool in view", "camera",
+     {"camera": Camera(depth_noise=1.5e-3, tilt=math.radians(40)), "show_indenter": True}),
 ]
 
 
@@ -61,6 +71,8 @@ def run(frames: int, rows: list, work: Path, window=None, only=None, method="def
         for label, sampling, kw in SAMPLINGS:
             if only is not None and sampling != only:
                 continue
+            if "tilted" in label and not all(isinstance(i, (Sphere, Fingertip)) for i in make()):
+                continue  # the camera draws balls and fingers only
             t0 = time.perf_counter()
             seq = simulate_sequence(make(), traj, sheet=Sheet(size=(0.2, 0.2)), sampling=sampling, rng=1, **kw)
             scene = write_sequence(seq, work / f"{len(rows)}" / "scene")
@@ -117,7 +129,10 @@ def main() -> None:
         f"{'' if args.window is None else '(the window for the camera rows only) '}"
         "and scored by `curvskel.sequence.evaluate` over every frame. Truth footprint: where the displacement "
         "exceeds 10 % of the depth and 2 noise sigmas; true deformations with an empty footprint "
-        "(pressed less than the noise) are not scored. Centre error: critical point to contact centre.",
+        "(pressed less than the noise) are not scored. Centre error: critical point to contact centre. "
+        "\"tool in view\": the camera sees the ball-ended tool or the finger too, which hides part of the "
+        "sheet; the truth is the sheet's visible points, and a detection's points on the tool do not count "
+        "against its IoU (a detection on the tool alone is a false positive).",
         "",
         "| indenter | sampling | mean IoU | IoU when found | recall | precision | centre error (mm) | "
         "depth error | area error | onset error (frames) | s |",

@@ -100,7 +100,9 @@ def score_frame(index: int, region, detections: list[dict], labels, truths: list
         The ``deformations`` of ``analysis.json`` (``id``, ``critical_point``,
         ``depth``, ``area``, ``volume`` as ``{value, unit}`` or plain numbers).
     labels : (N,) array_like of int
-        True deformation id per point (-1 = none).
+        True deformation id per point (-1 = none; -2 = a pixel that sees the pressing tool,
+        ``simulate_sequence(show_indenter=True)``: the IoU is taken over the sheet's points,
+        so a detection's points on the tool do not count against it).
     truths : list of dict
         True deformations: ``id``, ``center`` (3,), ``depth``, ``area``, ``volume``.
     """
@@ -115,6 +117,7 @@ def score_frame(index: int, region, detections: list[dict], labels, truths: list
     def val(x):
         return float(x["value"]) if isinstance(x, dict) else float(x)
 
+    sheet = labels != -2
     matched_det = set()
     tp = 0
     ious, centre, depth, area, volume = [], [], [], [], []
@@ -122,7 +125,7 @@ def score_frame(index: int, region, detections: list[dict], labels, truths: list
         tmask = labels == t["id"]
         best_iou, best = 0.0, None
         for d in detections:
-            dmask = region == d["id"]
+            dmask = (region == d["id"]) & sheet
             inter = int(np.count_nonzero(tmask & dmask))
             if inter >= MIN_OVERLAP_POINTS:
                 matched_det.add(d["id"])

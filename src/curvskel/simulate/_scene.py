@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from ..cloud import PointCloud
 from ._camera import cast_rays, noisy_depth, sample_poisson, sample_uniform
 from ._mechanics import footprint_labels
+from ._tool_view import TOOL_LABEL, tool_depth
 
 __all__ = ["SimFrame"]
 
@@ -34,7 +35,8 @@ class SimFrame:
         Deformation (indenter index) whose footprint holds the point, -1 for
         none: where indenter ``i``'s own displacement reaches
         ``max(footprint_fraction * depth_i, noise_sigmas * noise_sigma)``,
-        the one displacing the point most if several do.
+        the one displacing the point most if several do; -2 for a pixel that
+        sees the tool (``show_indenter``), no point of the sheet.
     contact : (N,) ndarray of bool
         Points touched by an indenter (under pressure, in elastic mode).
     truth : dict
@@ -59,8 +61,8 @@ class SimFrame:
 class _Scene:
     """Samples frames of one sequence: positions, rendering, noise and the truth integrals."""
 
-    def __init__(self, sheet, sampling, spacing, camera, noise, gen, *, rotation):
-        self.sheet, self.sampling, self.spacing = sheet, sampling, spacing
+    def __init__(self, sheet, sampling, spacing, camera, noise, gen, *, rotation, tool=None):
+        self.sheet, self.sampling, self.spacing, self.tool = sheet, sampling, spacing, tool
         self.camera, self.noise, self.gen = camera, noise, gen
         self.half = np.asarray(sheet.size) / 2
         if camera is not None:
@@ -103,6 +105,12 @@ class _Scene:
                 self._renders = {key: cast_rays(cam, total_grid, mech.grid, offset, self.sheet.size,
                                                 self.sheet.curvature, rays=self.rays)}
             xy, zcam, valid = self._renders[key]
+            seen_tool = np.zeros(len(xy), dtype=bool)
+            if self.tool is not None:  # the tool hides the sheet where it is nearer the camera
+                s_tool = tool_depth(cam, self.rays, self.tool, depth, offset, self.sheet.base)
+                with np.errstate(invalid="ignore"):
+                    seen_tool = np.isfinite(s_tool) & ~(valid & (zcam <= s_tool))
+                zcam, valid = np.where(seen_tool, s_tool, zcam), valid & ~seen_tool
             draws = self.gen.standard_normal(len(xy))
             n, kk = len(xy), len(mech.indenters)
             contrib = np.full((n, kk), np.nan)
@@ -113,12 +121,14 @@ class _Scene:
             w[valid] = fld.total(contrib[valid].T)
             z = noisy_depth(cam, zcam, draws)
             points = self.rays * z[:, None]
-            points[~valid] = np.nan
+            points[~(valid | seen_tool)] = np.nan
             sigma = cam.sigma(zcam)
             cloud = PointCloud.from_grid(points.reshape(cam.height, cam.width, 3),
                                          source=f"simulate_sequence frame {k}", viewpoint=(0, 0, 0))
         labels = footprint_labels(contrib, fld.penetration, sigma, fraction, n_sigmas)
         labels[~valid] = -1
+        if self.camera is not None:
+            labels[seen_tool] = TOOL_LABEL
         truth = {
             "index": k, "file": f"frame_{k:04d}.{'pcd' if self.camera else 'ply'}",
             "depth_command": float(depth), "offset": [float(offset[0]), float(offset[1])],

@@ -26,6 +26,7 @@ from ._indenters import (
 from ._mechanics import Grid, Mechanics
 from ._scene import SimFrame, _Scene
 from ._sheet import _rotation_to
+from ._tool_view import check_drawable
 
 __all__ = ["Sheet", "Trajectory", "SimSequence", "simulate_sequence", "DEFAULT_NOISE"]
 
@@ -266,7 +267,7 @@ def simulate_sequence(indenters, trajectory=None, *, sheet=None, sampling="poiss
                       camera=None, noise=None, mechanics="elastic", falloff="smooth",
                       falloff_radius=None, modulus=DEFAULT_MODULUS, grid_spacing=None,
                       footprint_fraction=0.1, noise_sigmas=2.0, resample=False,
-                      rng=0) -> SimSequence:
+                      show_indenter=False, rng=0) -> SimSequence:
     """Simulate a sheet pressed by rigid indenters: clouds and ground truth for every frame.
 
     Parameters
@@ -321,6 +322,11 @@ def simulate_sequence(indenters, trajectory=None, *, sheet=None, sampling="poiss
     resample : bool
         Draw new sample positions for every frame (a scanner) instead of
         keeping them (a deforming mesh).
+    show_indenter : bool, optional
+        With ``sampling="camera"``: the camera sees the tool too (a
+        :class:`Sphere` as a ball-ended tool with a shaft, a :class:`Fingertip`
+        as its capsule; :mod:`curvskel.simulate._tool_view`), which hides the
+        sheet behind it; its pixels are labelled -2 in the truth.
     rng : int or numpy.random.Generator
         Seed; every random number comes from ``np.random.default_rng(rng)``.
 
@@ -342,7 +348,7 @@ def simulate_sequence(indenters, trajectory=None, *, sheet=None, sampling="poiss
     stiffen it. See :func:`hertz_displacement`, :func:`flat_punch_displacement`
     and :func:`solve_contact`. Sliding is quasi-static and frictionless: the
     field moves with the indenters. The indenters are not drawn and do not
-    hide the sheet from the camera.
+    hide the sheet from the camera unless ``show_indenter``.
 
     *Ground truth.* Per point, as in :class:`SimFrame`; per deformation
     (``truth["frames"][k]["deformations"]``), integrated on the simulation
@@ -382,6 +388,10 @@ def simulate_sequence(indenters, trajectory=None, *, sheet=None, sampling="poiss
     fraction = check_fraction(footprint_fraction, "footprint_fraction")
     n_sigmas = check_nonnegative(noise_sigmas, "noise_sigmas")
     camera, spacing, noise = _sampling(sampling, camera, spacing, noise, sheet)
+    if show_indenter:
+        if sampling != "camera":
+            raise ValueError("`show_indenter` draws the tool in a camera's frames: use sampling='camera'")
+        check_drawable(inds)
     gen = np.random.default_rng(rng)
 
     depths, offsets = traj.depths(), traj.offsets()
@@ -389,7 +399,8 @@ def simulate_sequence(indenters, trajectory=None, *, sheet=None, sampling="poiss
     grid = _choose_grid(inds, sheet, offsets, grid_spacing)
     mech = Mechanics(inds, grid, mode=mechanics, modulus=modulus, falloff_kind=falloff,
                      falloff_radius=falloff_radius)
-    scene = _Scene(sheet, sampling, spacing, camera, noise, gen, rotation=_rotation_to(sheet.normal))
+    scene = _Scene(sheet, sampling, spacing, camera, noise, gen, rotation=_rotation_to(sheet.normal),
+                   tool=inds if show_indenter else None)
     parameters = {
         "indenters": [ind.describe() for ind in inds], "trajectory": traj.describe(),
         "sheet": sheet.describe(), "sampling": sampling, "spacing": spacing,
@@ -397,7 +408,7 @@ def simulate_sequence(indenters, trajectory=None, *, sheet=None, sampling="poiss
         "mechanics": mechanics, "method": mech.method, "falloff": falloff,
         "falloff_radius": [float(r) for r in mech.falloff_radii] if mechanics == "profile" else None,
         "modulus": modulus, "grid": grid.describe(), "footprint_fraction": fraction,
-        "noise_sigmas": n_sigmas, "resample": bool(resample),
+        "noise_sigmas": n_sigmas, "resample": bool(resample), "show_indenter": bool(show_indenter),
         "frame_format": "pcd" if sampling == "camera" else "ply",
         "coordinates": "camera" if sampling == "camera" else "world",
     }
