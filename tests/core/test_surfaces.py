@@ -57,7 +57,10 @@ def test_each_surface_gets_its_own_analysis():
     # each plane's own noise (the depth jump is not a deformation, nor in either statistic)
     assert all(s.noise < 2e-3 for s in result.surfaces)
     assert set(np.unique(result.surface[cloud.valid])) == {0, 1}
-    assert "nothing stands out" in result.to_dict()["why_nothing"]
+    # noise reaches each plane's seed somewhere, and those candidates are rejected, said in words
+    why = result.to_dict()["why_nothing"]
+    assert why.startswith("candidates were found, none kept (largest curvature against the seed threshold: ")
+    assert "smaller than min_points (too_small)" in why
 
 
 def test_outliers_do_not_change_what_is_found():
@@ -171,6 +174,9 @@ def test_mosd_box_face_edge_is_no_dent(shared_data):
     assert on_objects == []
     assert result.n_deformations == 0
     assert result.rejected["not_surrounded"] >= 1
+    why = result.why_nothing()
+    assert why.startswith("candidates were found, none kept")
+    assert "along a surface's edge, another surface in place of the ring (not_surrounded)" in why
 
 
 def test_command_line_surface_up_and_the_surface_array(tmp_path, capsys):

@@ -22,6 +22,18 @@ from .threshold import CurvatureHistogram
 __all__ = ["Analysis", "Deformation"]
 
 
+#: A rejection reason (:class:`~curvskel.core.footprint.Rejection`) as the summary says it.
+_REJECTED_WORDS = {
+    "too_small": "smaller than min_points",
+    "too_shallow": "shallower than the ring's noise allows",
+    "merged": "the same deformation at another scale",
+    "no_rim": "with no ring of surface around",
+    "rim_not_one_surface": "whose ring spans two surfaces",
+    "not_surrounded": "along a surface's edge, another surface in place of the ring",
+    "degenerate": "with no finite depth",
+}
+
+
 @dataclass(frozen=True, eq=False)
 class Deformation:
     """One deformation: its footprint, skeleton and descriptors.
@@ -203,19 +215,22 @@ class Analysis:
 
     def why_nothing(self) -> str:
         """Why nothing was found: the largest curvature reached against the seed it needed,
-        and the candidates by rejection reason."""
+        and the candidates by rejection reason (in words, the key in brackets)."""
         analysed = [s for s in self.surfaces if s.excluded is None and s.peak_curvature is not None]
         if len(analysed) > 1:
-            text = "nothing stands out of the surface noise (largest curvature against the seed threshold: " + \
-                ", ".join(f"surface {s.id} {s.peak_curvature:.3g} / {s.seed_threshold:.3g}" for s in analysed[:5])
+            peaks = [(s.peak_curvature, s.seed_threshold) for s in analysed]
+            reached = ", ".join(f"surface {s.id} {s.peak_curvature:.3g} / {s.seed_threshold:.3g}" for s in analysed[:5])
+            reached = f"largest curvature against the seed threshold: {reached}"
         else:
             c = self.curvature.curvature
-            top = float(np.nanmax(c)) if np.isfinite(c).any() else float("nan")
-            text = (f"nothing stands out of the surface noise (largest curvature {top:.3g} against a seed "
-                    f"threshold of {self.thresholds['seed']:.3g}")
-        rejected = {k: v for k, v in self.rejected.items() if v}
+            peaks = [(float(np.nanmax(c)) if np.isfinite(c).any() else float("nan"), self.thresholds["seed"])]
+            reached = f"largest curvature {peaks[0][0]:.3g} against a seed threshold of {peaks[0][1]:.3g}"
+        rejected = {k: v for k, v in self.rejected.items() if v and k != "split"}
+        seeded = any(p >= t for p, t in peaks) or bool(rejected)
+        text = ("candidates were found, none kept" if seeded else "nothing stands out of the surface noise") + \
+            f" ({reached}"
         if rejected:
-            text += "; candidates rejected: " + ", ".join(f"{v} {k}" for k, v in sorted(rejected.items()))
+            text += "; rejected: " + ", ".join(f"{v} {_REJECTED_WORDS.get(k, k)} ({k})" for k, v in sorted(rejected.items()))
         return text + ")"
 
     def to_dict(self) -> dict:
