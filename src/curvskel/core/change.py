@@ -210,7 +210,7 @@ class PixelReference:
     def surface(self, nb_parameters: dict, rng=0):
         """The reference surface at the frame's analysis scale (``{"window": w}``, ``{"radius": r}``
         or ``{"k": k}``), computed once per scale: per pixel the unit normal (facing the camera)
-        and the offset ``n . x`` of its tangent plane, and whether that plane is the
+        and the offset ``n · x`` of its tangent plane, and whether that plane is the
         neighbourhood's (smoothed) or passes through the pixel itself.
 
         The neighbourhood's plane (through its centroid) averages the reference's noise away,

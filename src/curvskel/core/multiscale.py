@@ -121,7 +121,7 @@ class CurvatureScale:
 
 
 def scale_radii(radius: float, extent: float, *, octaves: int = MAX_OCTAVES) -> list[float]:
-    """The coarser radii ``radius * 2**j``, ``j = 1 .. octaves``, that fit ``MAX_RADIUS_EXTENT * extent``.
+    """The coarser radii ``radius * 2**j`` for ``j`` from 1 to ``octaves`` that fit ``MAX_RADIUS_EXTENT * extent``.
 
     Parameters
     ----------

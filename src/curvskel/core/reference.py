@@ -21,7 +21,7 @@ _PLANE_ITERATIONS = 5
 
 @dataclass(frozen=True, eq=False)
 class Plane:
-    """A plane ``normal . (x - origin) = 0`` with an in-plane basis.
+    """A plane ``normal · (x - origin) = 0`` with an in-plane basis.
 
     Attributes
     ----------
@@ -87,7 +87,7 @@ def _quadric_design(uv, degree: int = 2):
 
 
 def fit_quadric(points, plane: Plane, *, trim_sigmas: float = PLANE_TRIM_SIGMAS, degree: int = 2) -> Plane:
-    """The quadric height field over ``plane`` that best fits ``points``, refit without outliers.
+    r"""The quadric height field over ``plane`` that best fits ``points``, refit without outliers.
 
     Parameters
     ----------

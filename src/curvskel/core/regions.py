@@ -314,6 +314,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
        candidate must also be deeper than ``min_depth`` and larger than
        ``min_points``; a flat noisy sheet gives no region.
     5. *Critical point*: the footprint's maximum-curvature point (the paper).
+
     Candidates of every scale are measured in decreasing order of
     significance (their peak curvature above their scale's median, in robust
     deviations): a deformation is found at the scale where it stands out

@@ -143,7 +143,7 @@ def plot_histogram(analysis, *, ax=None, log: bool = False, levels: bool = True,
     -----
     .. math:: H_P = \\frac{\\mathrm{Number}(c_{ij})}{\\mathrm{size}(\\mathbf{P})}
 
-    Eq. (7) of [1]_: the fraction of points per bin (it sums to 1).
+    Eq. (7) of Mateo, Gil & Torres: the fraction of points per bin (it sums to 1).
     """
     v = as_view(analysis)
     ax = _axes(ax, (7.2, 4.4))
