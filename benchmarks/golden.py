@@ -79,10 +79,30 @@ def _drop_scene_records(doc: dict) -> None:
         d.pop("surface", None)
 
 
+#: The version the fingerprints were first recorded under. The version is a record of which
+#: code ran, not a result: every fingerprint is taken as if that version had run, so a
+#: version bump alone changes none of them.
+RECORDED_VERSION = "0.1.0"
+
+
+def _as_recorded(doc):
+    """``doc`` with every ``curvskel_version`` set to :data:`RECORDED_VERSION` (in place)."""
+    if isinstance(doc, dict):
+        for key, value in doc.items():
+            if key == "curvskel_version":
+                doc[key] = RECORDED_VERSION
+            else:
+                _as_recorded(value)
+    elif isinstance(doc, list):
+        for value in doc:
+            _as_recorded(value)
+    return doc
+
+
 def fingerprint(result) -> str:
     """SHA-256 of everything an ``Analysis`` holds but its timings."""
     h = hashlib.sha256()
-    doc = result.to_dict()
+    doc = _as_recorded(result.to_dict())
     doc.pop("timings_s", None)
     doc.pop("compile_s", None)  # numba's compilation of a first run: a timing too
     doc["parameters"].pop("threads", None)  # how the kernels ran, not what they computed
@@ -112,7 +132,7 @@ def fingerprint(result) -> str:
 
 def sequence_fingerprint(seq) -> str:
     h = hashlib.sha256()
-    doc = seq.to_dict()
+    doc = _as_recorded(seq.to_dict())
     doc["parameters"].pop("method", None)
     doc.pop("compile_s", None)  # numba's compilation of a first run: a timing
     h.update(json.dumps(doc, sort_keys=True, default=lambda o: np.asarray(o).tolist()).encode())

@@ -18,11 +18,11 @@ from pathlib import Path
 
 DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
-sys.path.insert(0, str(DOCS))  # _apigen
+sys.path.insert(0, str(DOCS))  # _generate
 
 import curvskel  # noqa: E402
 
-from _apigen import write_api_pages  # noqa: E402
+from _generate import write_api_pages, write_benchmark_pages  # noqa: E402
 
 project = "curvskel"
 author = "the curvskel authors"
@@ -55,6 +55,7 @@ extlinks = {"doi": ("https://doi.org/%s", "doi:%s")}
 
 # API reference: generated pages, numpydoc rendering.
 write_api_pages(DOCS / "api")
+write_benchmark_pages(ROOT / "benchmarks", DOCS / "benchmarks" / "results")
 autosummary_generate = True
 autosummary_imported_members = True
 autodoc_default_options = {"members": False}

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from curvskel import PointCloud
+from curvskel import PointCloud, __version__
 from curvskel.cli import main
 from curvskel.io import read_ply, write_ply
 from curvskel.io._atomic import TMP_PREFIX
@@ -283,7 +283,7 @@ def test_version_loads_neither_numba_nor_scipy():
     code = ("import sys; from curvskel.cli import main; rc = main(['--version']); "
             "print(rc, [m for m in ('numba', 'scipy', 'numpy') if m in sys.modules])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.splitlines() == ["curvskel, version 0.1.0", "0 []"]
+    assert out.splitlines() == [f"curvskel, version {__version__}", "0 []"]
 
 
 class _Tty:

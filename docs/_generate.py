@@ -89,3 +89,27 @@ def write_api_pages(out: Path) -> list[Path]:
             path.write_text(text)
         written.append(path)
     return written
+
+
+def write_benchmark_pages(benchmarks: Path, out: Path) -> list[Path]:
+    """One page per results file ``benchmarks/**/*.md``, which includes it as it is.
+
+    The results files stay where the scripts write them (with the machine and
+    date of their run); the site shows their current text. A page is named by the
+    file's path under ``benchmarks/`` (``speed/RESULTS.md`` -> ``speed_RESULTS``),
+    and pages of files that no longer exist are removed.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for source in sorted(benchmarks.rglob("*.md")):
+        relative = source.relative_to(benchmarks)
+        name = "_".join(relative.with_suffix("").parts)
+        path = out / f"{name}.md"
+        back = Path(*[".."] * len(path.relative_to(benchmarks.parent).parent.parts))
+        text = f"```{{include}} {(back / source.relative_to(benchmarks.parent)).as_posix()}\n```\n"
+        if not path.exists() or path.read_text() != text:
+            path.write_text(text)
+        written.append(path)
+    for stale in set(out.glob("*.md")) - set(written):
+        stale.unlink()
+    return written
