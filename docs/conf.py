@@ -20,9 +20,9 @@ DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
 sys.path.insert(0, str(DOCS))  # _generate
 
-import curvskel  # noqa: E402
-
 from _generate import write_api_pages, write_benchmark_pages  # noqa: E402
+
+import curvskel  # noqa: E402
 
 project = "curvskel"
 author = "the curvskel authors"
@@ -67,6 +67,8 @@ numpydoc_validation_checks: set[str] = set()
 
 html_theme = "pydata_sphinx_theme"
 html_title = f"curvskel {release}"
+# the theme's light/dark switch starts on the reader's system setting (empty: a console error)
+html_context = {"default_mode": "auto"}
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
@@ -92,3 +94,4 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # so each one used is defined as itself.
 _ABSOLUTE = ["depth", "height", "displacement", "dh", "d(in-plane distance)", "volume"]
 rst_prolog = "\n".join(f".. |{name}| replace:: \\|{name}\\|" for name in _ABSOLUTE) + "\n"
+

@@ -13,7 +13,6 @@ its deviation from it.
 import matplotlib.pyplot as plt
 import numpy as np
 
-import curvskel
 from curvskel.nominal import analyze_against, mesh_reference
 
 

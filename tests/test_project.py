@@ -1,0 +1,34 @@
+"""The project's own files agree with each other: versions and pins said in two places."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+import curvskel
+
+tomllib = pytest.importorskip("tomllib", reason="tomllib is in the standard library from Python 3.11")
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _pyproject() -> dict:
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())
+
+
+def test_version_is_the_package_version_and_in_the_changelog():
+    assert _pyproject()["project"]["version"] == curvskel.__version__
+    changelog = (ROOT / "CHANGELOG.md").read_text()
+    assert re.search(rf"^## {re.escape(curvskel.__version__)} ", changelog, re.M), \
+        f"CHANGELOG.md has no section for {curvskel.__version__}"
+
+
+def test_ruff_pinned_the_same_in_the_test_extra_and_pre_commit():
+    pins = [r for r in _pyproject()["project"]["optional-dependencies"]["test"] if r.startswith("ruff")]
+    assert len(pins) == 1 and re.fullmatch(r"ruff==\d+\.\d+\.\d+", pins[0]), pins
+    config = (ROOT / ".pre-commit-config.yaml").read_text()
+    rev = re.search(r"ruff-pre-commit\s*\n\s*rev:\s*v(\S+)", config)
+    assert rev is not None, "no ruff-pre-commit repository in .pre-commit-config.yaml"
+    assert rev.group(1) == pins[0].removeprefix("ruff==")
