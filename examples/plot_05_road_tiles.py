@@ -51,11 +51,14 @@ for d in sorted(tiled.deformations, key=lambda d: d["centroid"]["value"][0]):
     print(f"tile {d['tile']}: {d['kind']} at x = {x:+.2f} m, depth {1000 * d['depth']['value']:.1f} mm")
 
 # %%
-# The strip coloured by tile, with each pothole's footprint.
+# The strip's tiles (shaded alternately) with each pothole's footprint, coloured by the tile
+# that reports it; + marks the true centres.
 xy = cloud.points[:, :2] - [500_000.0, 4_000_000.0]
 fig, ax = plt.subplots(figsize=(11, 4))
-tile_of = np.floor((xy[:, 0] - xy[:, 0].min()) / 1.0).astype(int)
-ax.scatter(xy[::7, 0], xy[::7, 1], c=tile_of[::7] % 2, s=1, cmap="Greys", vmin=-2, vmax=3)
+x0 = tiled.grid.origin[0] - 500_000.0
+for i in range(tiled.grid.nx):
+    ax.axvspan(x0 + i * tiled.grid.size, x0 + (i + 1) * tiled.grid.size, color="0.93" if i % 2 else "0.86",
+               zorder=0)
 for d in tiled.deformations:
     f = np.asarray(d["footprint"])
     ax.scatter(xy[f, 0], xy[f, 1], s=2, label=f"tile {d['tile']}: {1000 * abs(d['depth']['value']):.0f} mm")
@@ -64,5 +67,7 @@ for b in potholes:
 ax.set_aspect("equal")
 ax.set_xlabel("x (m)")
 ax.set_ylabel("y (m)")
-ax.legend(loc="upper left", ncol=5, fontsize=8, markerscale=4)
+ax.set_xlim(xy[:, 0].min(), xy[:, 0].max())
+ax.set_ylim(xy[:, 1].min(), xy[:, 1].max())
+ax.legend(loc="lower center", ncol=5, fontsize=8, markerscale=4)
 fig.tight_layout()

@@ -6,9 +6,11 @@ The paper mode beside the default
 Otsu's threshold seeds and bounds the regions, the boundary is where the curvature
 crosses it, and the level curves are clusters whose nesting the gradient paths cross.
 The default adds significance tests, a footprint measured on the heights and a local
-reference around each deformation. On a noisy sheet the difference is plain: Otsu
-always splits the histogram, so the paper mode reports noise as deformations, and its
-curvature regions are a dent's bottom or rim rather than what moved.
+reference around each deformation. Otsu's threshold always splits the histogram, and a
+curvature region is a dent's bottom or rim rather than what moved: on this sheet the
+paper mode also reports the four corners, where the border cuts the neighbourhoods and
+lifts their curvature above the threshold, which the default's significance tests leave
+out.
 """
 
 import matplotlib.pyplot as plt
