@@ -103,7 +103,8 @@ def test_no_import_circle():
 
 def test_nothing_imports_the_cli_or_the_facade():
     graph = imports(modules())
-    bad = {m: sorted(e & {"curvskel", "curvskel.cli"}) for m, e in graph.items() if m != "curvskel"}
+    entry_points = {"curvskel", "curvskel.__main__"}  # the facade itself; `python -m curvskel` runs the CLI
+    bad = {m: sorted(e & {"curvskel", "curvskel.cli"}) for m, e in graph.items() if m not in entry_points}
     assert {m: e for m, e in bad.items() if e} == {}
 
 

@@ -9,7 +9,7 @@ critical point to the boundary.
 The pipeline, one public function per stage:
 
 ====================  ===========================================
-read                  :func:`curvskel.io.read_cloud`, :func:`from_depth`, :func:`open_frames` (sequences, ROS bags)
+read                  :func:`read_cloud`, :func:`from_depth`, :func:`open_frames` (sequences, ROS bags)
 neighbourhoods        :func:`neighbors_knn`, :func:`neighbors_radius`, :func:`neighbors_window`
 curvature             :func:`compute_curvature`
 histogram, threshold  :func:`curvature_histogram`, :func:`threshold_otsu`, :func:`threshold_noise_floor`
@@ -53,6 +53,7 @@ _LAZY = {
     "FrameSource": ".io.frames",
     "open_frames": ".io.frames",
     "from_depth": ".io",
+    "read_cloud": ".io",
     "curvature_levels": ".core.levels",
     "CurvatureScale": ".core.multiscale",
     "curvature_scales": ".core.multiscale",
@@ -70,6 +71,7 @@ _LAZY = {
     "grow_regions": ".core.regions",
     "ScaleChoice": ".core.scale",
     "choose_radius": ".core.scale",
+    "choose_window": ".core.scale",
     "estimate_noise": ".core.scale",
     "Skeleton": ".core.skeleton",
     "curvature_skeleton": ".core.skeleton",
@@ -99,7 +101,7 @@ def __dir__():
 __all__ = [
     "__version__",
     "Analysis", "Deformation", "analyze",
-    "PointCloud", "as_cloud", "from_depth", "FrameSource", "open_frames",
+    "PointCloud", "read_cloud", "as_cloud", "from_depth", "FrameSource", "open_frames",
     "Neighborhoods", "neighbors_knn", "neighbors_radius", "neighbors_window", "point_spacing",
     "CurvatureField", "compute_curvature",
     "CurvatureHistogram", "curvature_histogram", "threshold_otsu", "threshold_noise_floor",
@@ -110,7 +112,7 @@ __all__ = [
     "Region", "grow_regions", "boundary_points", "find_regions",
     "Skeleton", "curvature_skeleton",
     "DeformationDescription", "PathProfile", "describe_region", "describe_paths", "point_areas",
-    "ScaleChoice", "choose_radius", "estimate_noise",
+    "ScaleChoice", "choose_radius", "choose_window", "estimate_noise",
     "CurvskelError", "CloudFormatError", "IntrinsicsError", "OutputError",
     "warmup",
 ]

@@ -293,8 +293,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     1. *Candidates*: :func:`grow_regions` (the paper's priority queue and
        region growing with hysteresis).
     2. *Reference*: a plane fitted robustly to the ring of points at graph
-       distance ``(radius, 2 radius + ...]`` from the candidate, i.e. the flat
-       surface around it.
+       distance ``(radius, 2 radius + ...]`` from the candidate, i.e. the flat surface around it.
     3. *Footprint*: PCA curvature at ``radius`` is non-zero up to
        ``radius`` outside the real deformation, so the curvature candidate is
        too wide; a flat-bottomed deformation (a punch, a pothole) curves only

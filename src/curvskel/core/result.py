@@ -53,6 +53,14 @@ class Deformation:
     surface: int = 0
     contact: object | None = None
 
+    def __repr__(self) -> str:
+        from ._display import deformation_repr
+        return deformation_repr(self)
+
+    def _repr_html_(self) -> str:
+        from ._display import deformation_html
+        return deformation_html(self)
+
     @property
     def critical_point(self) -> int:
         return self.region.critical
@@ -172,6 +180,21 @@ class Analysis:
     @property
     def n_deformations(self) -> int:
         return len(self.deformations)
+
+    def __repr__(self) -> str:
+        from ._display import analysis_repr
+        return analysis_repr(self)
+
+    def _repr_html_(self) -> str:
+        from ._display import analysis_html
+        return analysis_html(self)
+
+    def save(self, out, *, report: bool = False, las: bool | None = None) -> list:
+        """Write the result folder ``out`` as ``curvskel analyze --out`` does (whole or not at all:
+        :func:`curvskel.io._save.save_analysis`); ``report=True`` adds ``report.html``
+        (``curvskel[report]``). Returns the files written."""
+        from ..io._save import save_analysis
+        return save_analysis(self, out, report=report, las=las)
 
     def summary(self) -> str:
         """A few human-readable lines."""

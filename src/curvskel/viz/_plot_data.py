@@ -278,9 +278,9 @@ def as_view(source) -> ResultView:
         return source
     if isinstance(source, (str, os.PathLike)):
         return _from_folder(Path(source))
-    from ..core.pipeline import Analysis
-
-    if isinstance(source, Analysis):
+    # an Analysis by what it holds: viz imports no core module, so that Analysis.save can
+    # write a report without an import circle
+    if all(hasattr(source, a) for a in ("cloud", "curvature", "deformations", "to_dict")):
         return _from_analysis(source)
     raise TypeError("expected a curvskel Analysis or the path of a result folder written by "
                     f"write_results; got {type(source).__name__}")
