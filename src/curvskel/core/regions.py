@@ -290,8 +290,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
 
     Notes
     -----
-    1. *Candidates*: :func:`grow_regions` (the paper's priority queue and
-       region growing with hysteresis).
+    1. *Candidates*: :func:`grow_regions` (the paper's priority queue, hysteresis growth).
     2. *Reference*: a plane fitted robustly to the ring of points at graph distance
        ``(radius, 2 radius + ...]`` from the candidate: the flat surface around it.
     3. *Footprint*: PCA curvature at ``radius`` is non-zero up to
@@ -313,6 +312,7 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
        also be deeper than ``min_depth`` and larger than ``min_points``, and its ring must
        surround it; a flat noisy sheet gives no region.
     5. *Critical point*: the footprint's maximum-curvature point (the paper).
+
     Candidates of every scale are measured in decreasing order of
     significance (their peak curvature above their scale's median, in robust
     deviations): a deformation is found at the scale where it stands out
