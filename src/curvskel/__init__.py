@@ -19,6 +19,7 @@ regions               :func:`grow_regions`, :func:`find_regions`, :func:`boundar
 skeleton              :func:`curvature_skeleton`
 descriptors           :func:`describe_region`, :func:`describe_paths`
 all of it             :func:`analyze`
+live                  :class:`Monitor`: each frame as it comes, tracked, contact events causal
 first run             :func:`warmup`: compile the kernels once, ahead of the first analysis
 ====================  ===========================================
 """
@@ -78,6 +79,7 @@ _LAZY = {
     "threshold_noise_floor": ".core.threshold",
     "threshold_otsu": ".core.threshold",
     "warmup": "._warmup",
+    "Monitor": ".live",
 }
 
 
@@ -113,4 +115,5 @@ __all__ = [
     "ScaleChoice", "choose_radius", "estimate_noise",
     "CurvskelError", "CloudFormatError", "IntrinsicsError", "OutputError",
     "warmup",
+    "Monitor",
 ]

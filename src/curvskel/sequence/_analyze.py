@@ -19,20 +19,18 @@ from .._kernels.compiling import method_clock, records_compile_time
 from .._validation import check_positive_int
 from .._version import __version__
 from ..cloud import PointCloud
-from ..core.pipeline import Analysis, analyze, reference_surface
-from ..core.scale import ScaleChoice, choose_radius, choose_window
+from ..core.pipeline import Analysis, analyze
 from ..errors import CloudFormatError
 from ..io import as_cloud
 from ..io.frames import FrameSource, list_frames, open_frames
 from ._budget import BUDGET_TRIAL_FRAMES, choose_decimation
-from ._reference import reference_frames, reference_record, sequence_surface
+from ._reference import reference_frames, reference_record
+from ._step import FrameStep, frame_setup, given_surface
+from ._summary import FrameSummary, SkippedFrame
 from .tracking import (
     ONSET_PERSISTENCE,
     TRACK_GATE_RADII,
-    _events,
-    _summaries,
-    _Tracker,
-    onset_boundary_growth,
+    sequence_events,
 )
 
 __all__ = [
@@ -46,87 +44,6 @@ __all__ = [
     "ONSET_PERSISTENCE",
     "TRACK_GATE_RADII",
 ]
-
-@dataclass(frozen=True)
-class FrameSummary:
-    """What one frame shows, in the cloud's units.
-
-    Attributes
-    ----------
-    index : int
-        Position in the sequence.
-    label : str
-        Where the frame came from (a file name, ``"frame N"``, or ``"TOPIC#M"``
-        for the M-th message of a bag topic).
-    n_deformations : int
-    n_boundary : int
-        Boundary points of all deformations (the quantity of Fig. 5).
-    deformations : list of dict
-        Per deformation: ``track`` (stable id across frames), ``id`` (within
-        the frame), ``kind``, ``depth``, ``area``, ``volume``, ``n_points``,
-        ``n_boundary``, ``centroid``, ``critical_xyz``, ``mean_path_length``,
-        ``length_cv``, ``homogeneous``.
-    displacement : dict or None
-        With a reference frame: ``min``, ``max`` and ``rms`` signed
-        displacement of the frame's points from the reference surface.
-    stamp : float or None
-        The frame's time in seconds: its message's header stamp for a frame
-        from a bag (``PointCloud.acquisition["stamp"]``), else None.
-    reach : float or None
-        The frame's neighbourhood reach (sets the tracking gate); kept so a
-        resumed run can replay the tracking without the frame.
-    """
-
-    index: int
-    label: str
-    n_deformations: int
-    n_boundary: int
-    deformations: list[dict]
-    displacement: dict | None = None
-    stamp: float | None = None
-    reach: float | None = None
-
-    def to_record(self) -> dict:
-        """The frame as plain JSON-able data, untracked (``track`` None); :meth:`from_record` inverts it."""
-        return {"index": self.index, "label": self.label, "n_deformations": self.n_deformations,
-                "n_boundary": self.n_boundary, "deformations": [dict(d, track=None) for d in self.deformations],
-                "displacement": self.displacement, "stamp": self.stamp, "reach": self.reach}
-
-    @classmethod
-    def from_record(cls, record: dict) -> FrameSummary:
-        return cls(record["index"], record["label"], record["n_deformations"], record["n_boundary"],
-                   [dict(d, track=None) for d in record["deformations"]], record.get("displacement"),
-                   record.get("stamp"), record.get("reach"))
-
-
-    @property
-    def max_depth(self) -> float:
-        """Largest |depth| of the frame's deformations (0 when none)."""
-        return max((abs(d["depth"]) for d in self.deformations), default=0.0)
-
-    @property
-    def total_area(self) -> float:
-        return float(sum(d["area"] for d in self.deformations))
-
-
-@dataclass(frozen=True)
-class SkippedFrame:
-    """A frame that could not be read (``skip_unreadable``): where it was and why.
-
-    Attributes
-    ----------
-    index : int
-    label : str
-    error : str
-        The reader's one-line message.
-    """
-
-    index: int
-    label: str
-    error: str
-
-    def to_record(self) -> dict:
-        return {"index": self.index, "label": self.label, "error": self.error}
 
 @dataclass(frozen=True, eq=False)
 class SequenceAnalysis:
@@ -329,17 +246,14 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
     if budget_ms is not None:
         decimate, budget = _within_budget(source, budget_ms, decimate, reference, per_frame_scale, rng, options)
     loader = _Loader(source, check_positive_int(decimate, "decimate"))
-    ref_frames = reference_frames(reference, loader, {"intrinsics": intrinsics, "depth_scale": depth_scale,
-                                                      "max_depth": max_depth})
-    ref_cloud = None if ref_frames is None else ref_frames[0]
-    shared, per_frame, chosen = _frame_options(options, ref_cloud, loader, per_frame_scale, rng)
-    surface = None if ref_frames is None else sequence_surface(ref_frames)  # a fixed camera's, pixel by pixel
-    if ref_cloud is not None and surface is None:  # the reference frame analysed once, for its normals
-        first = analyze(ref_cloud, rng=rng, **per_frame)
-        nb_opts = {key: shared[key] for key in ("k", "radius", "window") if shared.get(key) is not None}
-        surface = reference_surface(ref_cloud, direction=first.plane.normal, rng=rng, **nb_opts)
+    given = reference if given_surface(reference) else None  # a surface built beforehand, used as it is
+    ref_frames = None if given is not None else reference_frames(
+        reference, loader, {"intrinsics": intrinsics, "depth_scale": depth_scale, "max_depth": max_depth})
+    setup = frame_setup(options, ref_frames, lambda: loader.load(0), per_frame_scale=per_frame_scale, rng=rng,
+                        surface=given)
+    shared, chosen = setup.shared, setup.chosen
     run = _Run(source, dict(completed or {}), skip_unreadable, on_frame, on_skip, keep_analyses, contact)
-    results = run.results(loader, client, surface, per_frame, rng)
+    results = run.results(loader, client, setup)
     try:
         for i in range(len(source)):
             run.frame(i, results)
@@ -353,11 +267,8 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
             loader.load(run.summaries[0].index)
         except CloudFormatError:
             pass
-    onset, peak, release = _events(run.summaries)
     method = options.get("method", "default")
-    if method == "paper" and run.summaries:  # Fig. 5: contact starts where the boundary points grow quickly
-        at = onset_boundary_growth([f.n_boundary for f in run.summaries])
-        onset = None if at is None else run.summaries[at].index
+    onset, peak, release = sequence_events(run.summaries, method)
     parameters = {"curvskel_version": __version__, "options": {k: v for k, v in shared.items()},
                   "per_frame_scale": per_frame_scale, "reference": reference_record(reference),
                   "scale_choice": chosen.to_dict() if chosen is not None else None,
@@ -366,7 +277,7 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
                   "source": {**source.parameters, "acquisition": run.first_acquisition or None},
                   "method": method}
     parameters.update({} if budget is None else {"budget": budget})  # only when asked for
-    return SequenceAnalysis(run.summaries, parameters, onset, peak, release, run.tracker.tracks if run.tracker else {},
+    return SequenceAnalysis(run.summaries, parameters, onset, peak, release, run.step.tracks,
                             run.interrupted, run.analyses, run.skipped, _contact_block(run.summaries, contact))
 
 
@@ -428,38 +339,11 @@ class _Loader:
         return cloud
 
 
-def _frame_options(options, ref_cloud, loader: _Loader, per_frame_scale, rng):
-    """The options every frame is analysed with, as recorded and as passed to analyze, and the
-    scale chosen once for the sequence (on the reference, else the first frame) or given."""
-    options = dict(options)
-    auto_window = options.get("window") == "auto"
-    scale_given = any(options.get(k) is not None for k in ("k", "radius", "window", "scale")) and not auto_window
-    shared = dict(options)  # the options every frame is analysed with, as recorded
-    per_frame = dict(options)  # ... as passed to analyze
-    chosen = shared.pop("scale", None)  # given: recorded as the scale choice
-    if chosen is not None:
-        if not isinstance(chosen, ScaleChoice):
-            raise TypeError(f"`scale` must be a ScaleChoice (from choose_radius or choose_window); "
-                            f"got {type(chosen).__name__}")
-    elif not scale_given and not per_frame_scale:
-        base = ref_cloud if ref_cloud is not None else loader.load(0)
-        if auto_window:  # the window spanning the radius, chosen once too
-            chosen = choose_window(base.points, valid=base.valid, rng=rng, shape=base.shape)
-            shared["window"] = chosen.window
-        else:
-            chosen = choose_radius(base.points, valid=base.valid, rng=rng, shape=base.shape)
-            shared["radius"] = chosen.radius
-        # its spacing and noise hold for every frame of the camera: not measured again per frame
-        per_frame.pop("window", None)
-        per_frame["scale"] = chosen
-    return shared, per_frame, chosen
-
-
 class _Run:
     """The frames of one sequence run in order: summaries, tracks, skipped frames."""
 
     def __init__(self, source, completed, skip_unreadable, on_frame, on_skip, keep_analyses, contact=None):
-        self.labels, self.contact = list(source.labels), contact
+        self.labels, self.step = list(source.labels), FrameStep(contact)
         self.n_frames = len(source)
         self.completed, self.skip_unreadable = completed, skip_unreadable
         self.on_frame, self.on_skip, self.keep_analyses = on_frame, on_skip, keep_analyses
@@ -467,7 +351,6 @@ class _Run:
         self.analyses: list[Analysis] = []
         self.skipped: list[SkippedFrame] = []
         self.unreadable: dict[int, str] = {}
-        self.tracker: _Tracker | None = None
         self.interrupted = False
         self.first_acquisition: dict = {}
 
@@ -481,26 +364,21 @@ class _Run:
             self.unreadable[i] = str(exc)
             return None
 
-    def results(self, loader, client, surface, per_frame, rng):
+    def results(self, loader, client, setup):
         """(i, cloud or None, result) for the frames not completed before, in order."""
         todo = [i for i in range(self.n_frames) if i not in self.completed]
         if client is None:
             for i in todo:
                 cloud = self.read(loader, i)
-                yield i, cloud, None if cloud is None else analyze(cloud, rng=rng, reference=surface, **per_frame)
+                yield i, cloud, None if cloud is None else analyze(cloud, **setup.kwargs)
         else:
             from ._distributed import ordered_map
 
-            shared = None if surface is None else {"reference": surface}  # sent once to every worker
+            shared = None if setup.surface is None else {"reference": setup.surface}  # sent once to every worker
             for i, args, result in ordered_map(client, analyze, todo,
                                                lambda i: None if (c := self.read(loader, i)) is None else (c,),
-                                               shared=shared, rng=rng, **per_frame):
+                                               shared=shared, rng=setup.rng, **setup.per_frame):
                 yield i, None if args is None else args[0], result
-
-    def _track(self, i: int, reach: float, deformations: list[dict]) -> None:
-        if self.tracker is None:
-            self.tracker = _Tracker(TRACK_GATE_RADII * reach)
-        self.tracker.assign(i, deformations)
 
     def frame(self, i: int, results) -> None:
         """Frame ``i``: taken from an earlier run, skipped, or the next of ``results``."""
@@ -509,9 +387,7 @@ class _Run:
             self.skipped.append(done)
             return
         if done is not None:
-            summary = FrameSummary.from_record(done.to_record())
-            self._track(i, summary.reach, summary.deformations)
-            self.summaries.append(summary)
+            self.summaries.append(self.step.replay(done))
             return
         _, cloud, result = next(results)
         if cloud is None:
@@ -520,13 +396,7 @@ class _Run:
                 self.on_skip(skip)
             self.skipped.append(skip)
             return
-        reach = float(result.parameters["neighborhood"]["reach"])
-        if self.contact is not None:
-            from ..contact._sequence import frame_contact
-            result = frame_contact(result, self.contact, i, (cloud.acquisition or {}).get("stamp"))
-        defs = _summaries(result)
-        self._track(i, reach, defs)
-        summary = _frame_summary(i, self.labels[i], result, cloud, defs, reach)
+        result, summary = self.step.step(i, self.labels[i], cloud, result)
         if not self.first_acquisition:
             self.first_acquisition = {k: v for k, v in (cloud.acquisition or {}).items()
                                       if k not in ("stamp", "bag_time", "message")}
@@ -535,21 +405,6 @@ class _Run:
         self.summaries.append(summary)
         if self.keep_analyses:
             self.analyses.append(result)
-
-
-def _frame_summary(i, label, result, cloud, defs, reach) -> FrameSummary:
-    disp = None
-    u = result.displacement
-    if u is not None:
-        v = u[np.isfinite(u)]
-        disp = ({"min": float(v.min()), "max": float(v.max()), "rms": float(np.sqrt(np.mean(v * v)))} if v.size
-                else {"min": None, "max": None, "rms": None})
-        change = result.parameters.get("change")
-        if change is not None:  # a fixed camera's: what was left out of the comparison
-            disp.update(occluded=change["n_occluded"], occluders=change["n_occluders"],
-                        unmatched=change["n_unmatched"])
-    stamp = (cloud.acquisition or {}).get("stamp")
-    return FrameSummary(i, label, len(defs), int(sum(d["n_boundary"] for d in defs)), defs, disp, stamp, reach)
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,8 @@ import os
 import numpy as np
 
 from ..cloud import PointCloud
-from ..core.change import pixel_reference
+from ..core.change import PixelReference, pixel_reference
+from ..core.reference import ReferenceSurface
 from ..io import as_cloud
 from ..io.frames import open_frames
 
@@ -95,4 +96,6 @@ def reference_record(reference):
         return f"first:{reference[1]}"
     if isinstance(reference, (list, tuple)):
         return f"{len(reference)} frames"
+    if isinstance(reference, (PixelReference, ReferenceSurface)):
+        return "surface"  # built beforehand
     return "cloud"

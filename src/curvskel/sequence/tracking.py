@@ -8,14 +8,20 @@ stay (Sect. 4.2, Fig. 5 of Mateo, Gil & Torres).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ["ONSET_PERSISTENCE", "TRACK_GATE_RADII", "ONSET_GROWTH_SIGMAS", "ONSET_BASELINE_FRAMES", "onset_boundary_growth"]
+__all__ = ["ONSET_PERSISTENCE", "RELEASE_PERSISTENCE", "TRACK_GATE_RADII", "ONSET_GROWTH_SIGMAS",
+           "ONSET_BASELINE_FRAMES", "ContactEvent", "ContactEvents", "onset_boundary_growth"]
 
 #: A contact starts at the first frame of a run of at least this many frames
 #: with a deformation (one noisy frame is not a contact).
 ONSET_PERSISTENCE = 2
+#: A contact ends (causally, as it happens) at the first of this many frames in a row without
+#: a deformation after an onset.
+RELEASE_PERSISTENCE = 2
 
 
 #: The boundary-growth onset (the paper mode's): the first frame whose boundary points, and the
@@ -122,14 +128,62 @@ def onset_boundary_growth(n_boundary, *, n_sigmas: float = ONSET_GROWTH_SIGMAS) 
     return None
 
 
+@dataclass(frozen=True)
+class ContactEvent:
+    """A contact event, decided as the frames came.
+
+    Attributes
+    ----------
+    kind : {"onset", "release"}
+    frame : int
+        The frame it refers to: the first of the run of frames that decided it.
+    decided_at : int
+        The frame at which it was decided (``frame + ONSET_PERSISTENCE - 1`` for an onset,
+        ``frame + RELEASE_PERSISTENCE - 1`` for a release).
+    """
+
+    kind: str
+    frame: int
+    decided_at: int
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "frame": self.frame, "decided_at": self.decided_at}
+
+
+class ContactEvents:
+    """Causal contact events: each frame told once, in order, whether it shows a deformation.
+
+    Out of contact, ``ONSET_PERSISTENCE`` frames in a row with a deformation are an onset (at
+    the first of them); in contact, ``RELEASE_PERSISTENCE`` frames in a row without one are a
+    release (at the first of them). Any number of contacts follow one another. Keeps two
+    counters, not the frames.
+    """
+
+    def __init__(self):
+        self.in_contact = False
+        self._start: int | None = None
+        self._run = 0
+
+    def push(self, index: int, present: bool) -> list[ContactEvent]:
+        """The events frame ``index`` decides (none or one)."""
+        if bool(present) != self.in_contact:  # the state this frame argues for
+            if self._run == 0:
+                self._start = index
+            self._run += 1
+        else:
+            self._run = 0
+        if self._run < (RELEASE_PERSISTENCE if self.in_contact else ONSET_PERSISTENCE):
+            return []
+        event = ContactEvent("release" if self.in_contact else "onset", self._start, index)
+        self.in_contact, self._run = not self.in_contact, 0
+        return [event]
+
+
 def _events(frames: list):
     present = [f.n_deformations > 0 for f in frames]
-    onset = None
-    for i in range(len(present)):
-        window = present[i:i + ONSET_PERSISTENCE]
-        if len(window) == ONSET_PERSISTENCE and all(window):
-            onset = frames[i].index
-            break
+    causal = ContactEvents()
+    onset = next((e[0].frame for f, p in zip(frames, present, strict=True) if (e := causal.push(f.index, p))),
+                 None)
     if onset is None and present and present[-1] and ONSET_PERSISTENCE > 1:
         # a contact that starts in the last frames: accept the shorter run at the end
         i = len(present) - 1
@@ -144,3 +198,16 @@ def _events(frames: list):
         release = next((f.index for f in after if f.n_deformations == 0), None)
     return onset, peak, release
 
+
+
+def sequence_events(frames: list, method: str = "default"):
+    """(onset, peak, release) of a sequence's frame summaries, by the offline rules: the onset
+    the first run of ``ONSET_PERSISTENCE`` frames with a deformation (a shorter run at the end
+    accepted), or with ``method="paper"`` where the boundary points grow quickly (Fig. 5,
+    :func:`onset_boundary_growth`); the peak the deepest frame; the release the first frame
+    after the peak without a deformation."""
+    onset, peak, release = _events(frames)
+    if method == "paper" and frames:  # Fig. 5: contact starts where the boundary points grow quickly
+        at = onset_boundary_growth([f.n_boundary for f in frames])
+        onset = None if at is None else frames[at].index
+    return onset, peak, release

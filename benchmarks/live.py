@@ -1,0 +1,166 @@
+"""The online analysis, frame by frame: Monitor.update latency (run by hand; writes benchmarks/LIVE.md).
+
+    python benchmarks/live.py [--frames 60] [--out benchmarks/LIVE.md]
+
+1. The simulated 320 x 240 press (sphere R 20 mm, 8 mm deep, 20 x 20 cm sheet at 0.5 m, depth
+   noise 1.5e-3 z^2; the fixed-camera benchmark's scene) replayed through
+   ``Monitor(reference="first:5", window="auto")``: the latency of every ``update()`` (reading
+   the frame in memory, analysis, summary, tracking, events), split into pressing frames (the
+   truth has a deformation), idle frames (after the reference, none in the truth) and the
+   update that completes the reference (it analyses the 5 reference frames); in the same
+   run, per pressing frame, ``analyze(frame, window="auto", reference=R)`` with ``R`` the
+   pixel reference of the first 5 frames built once (``pixel_reference``): the ratio of the
+   medians.
+2. The full-resolution 640 x 480 press of FRAMES.md (sphere R 30 mm, 8 mm deep, fx 570 px)
+   through the same monitor: pressing and idle latency, frames per second.
+3. Onset: the truth's first frame in contact, the causal onset (the frame it names and the
+   frame at which it was decided) and the offline onset of ``analyze_sequence`` on the same
+   frames with the same options.
+
+Medians, 95th percentiles and maxima over frames; machine, date and load average written
+with the results. The frames are in memory (no decoding): what is timed is the analysis.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+import warnings
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from curvskel import __version__, analyze  # noqa: E402
+from curvskel.core.change import pixel_reference  # noqa: E402
+from curvskel.live import Monitor  # noqa: E402
+from curvskel.sequence import analyze_sequence  # noqa: E402
+from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence  # noqa: E402
+
+N_REF = 5
+
+
+def trajectory(frames: int) -> Trajectory:
+    return Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
+                      release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
+
+
+def qvga(frames: int):
+    return simulate_sequence([Sphere(0.02)], trajectory(frames), sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
+                             rng=1, camera=Camera(depth_noise=1.5e-3))
+
+
+def vga(frames: int):
+    return simulate_sequence(Sphere(0.03), trajectory(frames), sampling="camera",
+                             camera=Camera(width=640, height=480, fx=570.0, depth_noise=1.5e-3), rng=0)
+
+
+def stats(ms) -> tuple[float, float, float, int]:
+    ms = np.asarray(ms, dtype=float)
+    return float(np.median(ms)), float(np.percentile(ms, 95)), float(ms.max()), int(ms.size)
+
+
+def replay(sim):
+    """Per update: (index, kind, latency ms); the monitor; its updates."""
+    truth = [bool(f.truth["deformations"]) for f in sim.frames]
+    m = Monitor(reference=f"first:{N_REF}", window="auto")
+    rows, updates = [], []
+    for i, f in enumerate(sim.frames):
+        u = m.update(f.cloud)
+        updates.append(u)
+        kind = ("gathering" if i < N_REF - 1 else "reference" if i == N_REF - 1
+                else "pressing" if truth[i] else "idle")
+        rows.append((i, kind, u.latency_ms))
+    return rows, m, updates
+
+
+def baseline(sim, pressing):
+    """analyze(frame, window="auto", reference=R) per pressing frame, R built once (warmed on frame N_REF)."""
+    ref = pixel_reference([f.cloud for f in sim.frames[:N_REF]])
+    analyze(sim.frames[N_REF].cloud, window="auto", reference=ref)
+    out = []
+    for i in pressing:
+        t0 = time.perf_counter()
+        analyze(sim.frames[i].cloud, window="auto", reference=ref)
+        out.append(1e3 * (time.perf_counter() - t0))
+    return out
+
+
+def warm(sim):
+    m = Monitor(reference="first", window="auto")
+    for f in sim.frames[:3]:
+        m.update(f.cloud)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--out", default=str(Path(__file__).with_name("LIVE.md")))
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")
+    load0 = os.getloadavg()
+    started = datetime.now(timezone.utc)
+    results = {}
+    for name, make in (("320 x 240", qvga), ("640 x 480", vga)):
+        sim = make(args.frames)
+        warm(sim)
+        rows, m, _ = replay(sim)
+        pressing = [i for i, k, _ in rows if k == "pressing"]
+        base = baseline(sim, pressing)
+        offline = analyze_sequence([f.cloud for f in sim.frames], reference=f"first:{N_REF}", window="auto")
+        onsets = [e for e in m.events if e.kind == "onset"]
+        n_valid = int(sim.frames[0].cloud.n_valid)
+        results[name] = dict(rows=rows, base=base, truth=sim.truth["onset_frame"], offline=offline.onset,
+                             onset=onsets[0] if onsets else None, n_valid=n_valid,
+                             found=sum(f.n_deformations > 0 for f in offline.frames))
+        print(name, {k: stats([ms for _, kk, ms in rows if kk == k]) for k in ("pressing", "idle", "reference")},
+              "baseline", stats(base), flush=True)
+    load1 = os.getloadavg()
+    write(args.out, results, started, load0, load1, args.frames)
+
+
+def write(path, results, started, load0, load1, frames) -> None:
+    lines = ["# The online analysis: Monitor.update latency", "",
+             f"Measured {started:%Y-%m-%d %H:%M} UTC by `python benchmarks/live.py --frames {frames}`; curvskel "
+             f"{__version__}, Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()} "
+             f"{os.cpu_count()} CPUs ({platform.processor() or platform.system()}); load average "
+             f"{load0[0]:.1f} at the start, {load1[0]:.1f} at the end (the machine is shared: 2 cores, "
+             "other jobs running).", "",
+             f"Each scene: {frames} simulated frames in memory through `Monitor(reference=\"first:{N_REF}\", "
+             "window=\"auto\")` after a warm-up (numba caches loaded). `update()` latency in ms: the analysis, "
+             "its summary, the tracking and the events. The update completing the reference analyses the "
+             f"{N_REF} reference frames.", "",
+             "| scene | valid pixels | frames | kind | median ms | p95 ms | max ms | frames/s (median) |",
+             "|---|---:|---:|---|---:|---:|---:|---:|"]
+    for name, r in results.items():
+        for kind in ("pressing", "idle", "reference"):
+            ms = [x for _, k, x in r["rows"] if k == kind]
+            if ms:
+                med, p95, mx, n = stats(ms)
+                lines.append(f"| {name} | {r['n_valid']} | {n} | {kind} | {med:.1f} | {p95:.1f} | {mx:.1f} | "
+                             f"{1e3 / med:.1f} |")
+    lines += ["", "Against `analyze(frame, window=\"auto\", reference=R)` on the same pressing frames, `R` the "
+              f"pixel reference of the first {N_REF} frames built once (`pixel_reference`), in the same run:", "",
+              "| scene | Monitor median ms | analyze median ms | ratio |", "|---|---:|---:|---:|"]
+    for name, r in results.items():
+        mon = stats([x for _, k, x in r["rows"] if k == "pressing"])[0]
+        base = stats(r["base"])[0]
+        lines.append(f"| {name} | {mon:.1f} | {base:.1f} | {mon / base:.2f} |")
+    lines += ["", "Onset (frame indices; the truth's first frame in contact):", "",
+              "| scene | truth | offline `analyze_sequence` | causal: frame named | causal: decided at | "
+              "frames with a deformation |", "|---|---:|---:|---:|---:|---:|"]
+    for name, r in results.items():
+        e = r["onset"]
+        lines.append(f"| {name} | {r['truth']} | {r['offline']} | {e.frame if e else '-'} | "
+                     f"{e.decided_at if e else '-'} | {r['found']} |")
+    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
