@@ -34,6 +34,7 @@ from ._cli_options import (
 from ._cli_reference import _events_line, _sequence_reference
 from ._cli_tiles import _analyze_tiled, _tile_options, _tile_request
 from ._cli_warmup import warmup_command
+from ._cli_watch import _rerun_option, rerun_observer, watch_command
 from ._version import __version__
 
 __all__ = ["main", "cli"]
@@ -42,7 +43,7 @@ __all__ = ["main", "cli"]
 EXIT_PARTIAL = 1
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]}, commands=[warmup_command])
+@click.group(context_settings={"help_option_names": ["-h", "--help"]}, commands=[warmup_command, watch_command])
 @click.version_option(__version__, prog_name="curvskel")
 def cli():
     """Find and measure deformations on mostly flat surfaces in 3-D point clouds."""
@@ -187,6 +188,7 @@ def _check_out(out, inputs) -> None:
 @click.option("--budget-ms", type=float, default=None,
               help="Time budget per frame (ms): the finest --decimate whose frames take at most this, timed "
                    "on the first frames, is used (organized frames); recorded in sequence.json.")
+@_rerun_option
 @_camera_options
 @_analysis_options
 @_contact_options
@@ -212,7 +214,7 @@ def sequence(source, out, topic, info_topic, start, end, every, reference, per_f
     frames = open_frames(source, topic=topic, info_topic=info_topic, intrinsics=intr, depth_scale=depth_scale,
                          max_depth=max_depth, start=first, end=stop, every=every, start_time=start_time,
                          end_time=end_time, units=units, format=fmt)
-    options["decimate"] = decimate
+    options["decimate"], rerun_file = decimate, options.pop("rerun_file")
     if budget_ms is not None:
         if decimate != 1:
             _fail("give --budget-ms (the decimation is then chosen) or --decimate, not both")
@@ -231,13 +233,14 @@ def sequence(source, out, topic, info_topic, start, end, every, reference, per_f
         _fail("give either --workers N (a local cluster) or --scheduler ADDRESS, not both")
     from .sequence._distributed import dask_client
 
-    with frames, point_budget(max_points or DEFAULT_MAX_POINTS):  # the frames are read as they are analysed
+    # the frames are read as they are analysed
+    with frames, point_budget(max_points or DEFAULT_MAX_POINTS), rerun_observer(rerun_file, resume) as observer:
         parallel = workers is not None or scheduler is not None
         with dask_client(None, scheduler, workers, len(frames)) if parallel else nullcontext() as client:
             seq = _run_sequence(frames, out, reference=reference, per_frame_scale=per_frame_scale,
                                 no_frames=no_frames, quiet=quiet or as_json,
                                 options={**options, "client": client} if parallel else options, ply=ply,
-                                resume=resume, record=record, with_report=with_report)
+                                resume=resume, record=record, with_report=with_report, observer=observer)
     if as_json:
         doc = seq.to_dict()
         for f in doc["frames"]:

@@ -91,7 +91,7 @@ def _identity(frames, i: int):
 
 
 def run_sequence(frames, out, *, reference, per_frame_scale=False, no_frames=False, options=None,
-                 ply=False, resume=False, record=None, stage_report=None):
+                 ply=False, resume=False, record=None, stage_report=None, observer=None):
     """Analyse ``frames`` into the result folder ``out`` as ``curvskel sequence`` does.
 
     The frames' folders, ``sequence.json`` and ``sequence.csv`` (and, with
@@ -101,6 +101,7 @@ def run_sequence(frames, out, *, reference, per_frame_scale=False, no_frames=Fal
     ``resume=True`` continues an interrupted run with the same ``record``
     (what a resume must match), analysing again the frames whose file has
     changed since. ``out`` is locked for the whole run (one writer at a time).
+    ``observer(index, label, analysis, summary)``, if given, sees every frame analysed.
 
     Returns
     -------
@@ -123,12 +124,14 @@ def run_sequence(frames, out, *, reference, per_frame_scale=False, no_frames=Fal
     lock = held(out)  # held from the choice of the run to resume to the commit
     try:
         return _locked_run(frames, out, reference=reference, per_frame_scale=per_frame_scale, no_frames=no_frames,
-                           options=options, ply=ply, resume=resume, record=record, stage_report=stage_report)
+                           options=options, ply=ply, resume=resume, record=record, stage_report=stage_report,
+                           observer=observer)
     finally:
         lock.release()
 
 
-def _locked_run(frames, out, *, reference, per_frame_scale, no_frames, options, ply, resume, record, stage_report):
+def _locked_run(frames, out, *, reference, per_frame_scale, no_frames, options, ply, resume, record, stage_report,
+                observer=None):
     adopt, completed, lines, n_changed = _resumable(out, record, frames) if resume else (None, {}, [], 0)
     stage = staged(out, adopt=adopt)
     try:
@@ -154,6 +157,8 @@ def _locked_run(frames, out, *, reference, per_frame_scale, no_frames, options, 
     n_done = [len(completed)]
 
     def on_frame(i, label, result, summary, displacement):
+        if observer is not None:  # a viewer's recording (--rerun), fed as the frames come
+            observer(i, label, result, summary)
         if not no_frames:  # the displacement from the reference is part of the result
             folder = stage.path / "frames" / f"{i:04d}"
             folder.mkdir(parents=True, exist_ok=True)
