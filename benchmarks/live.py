@@ -69,14 +69,30 @@ def replay(sim):
     """Per update: (index, kind, latency ms); the monitor; its updates."""
     truth = [bool(f.truth["deformations"]) for f in sim.frames]
     m = Monitor(reference=f"first:{N_REF}", window="auto")
-    rows, updates = [], []
+    rows, kept = [], None
     for i, f in enumerate(sim.frames):
         u = m.update(f.cloud)
-        updates.append(u)
         kind = ("gathering" if i < N_REF - 1 else "reference" if i == N_REF - 1
                 else "pressing" if truth[i] else "idle")
         rows.append((i, kind, u.latency_ms))
-    return rows, m, updates
+        if u.summary is not None and u.summary.n_deformations and kept is None:
+            kept = u  # one pressing frame's result, to measure what --out writes of it
+    return rows, m, kept
+
+
+def recorded_bytes(update) -> tuple[int, int]:
+    """What ``watch --out`` writes of a frame: its result folder (a frame with a deformation) and its
+    journal line (every frame)."""
+    import json
+    import tempfile
+
+    from curvskel.io.output import _clean, _json_default, write_result_files
+
+    with tempfile.TemporaryDirectory() as tmp:
+        write_result_files(update.analysis, tmp, ply=False, lean=True)
+        folder = sum(p.stat().st_size for p in Path(tmp).iterdir())
+    line = len(json.dumps(_clean(update.summary.to_record()), default=_json_default)) + 1
+    return folder, line
 
 
 def baseline(sim, pressing):
@@ -109,7 +125,7 @@ def main() -> None:
     for name, make in (("320 x 240", qvga), ("640 x 480", vga)):
         sim = make(args.frames)
         warm(sim)
-        rows, m, _ = replay(sim)
+        rows, m, kept = replay(sim)
         pressing = [i for i, k, _ in rows if k == "pressing"]
         base = baseline(sim, pressing)
         offline = analyze_sequence([f.cloud for f in sim.frames], reference=f"first:{N_REF}", window="auto")
@@ -117,7 +133,8 @@ def main() -> None:
         n_valid = int(sim.frames[0].cloud.n_valid)
         results[name] = dict(rows=rows, base=base, truth=sim.truth["onset_frame"], offline=offline.onset,
                              onset=onsets[0] if onsets else None, n_valid=n_valid,
-                             found=sum(f.n_deformations > 0 for f in offline.frames))
+                             found=sum(f.n_deformations > 0 for f in offline.frames),
+                             recorded=recorded_bytes(kept) if kept is not None else None)
         print(name, {k: stats([ms for _, kk, ms in rows if kk == k]) for k in ("pressing", "idle", "reference")},
               "baseline", stats(base), flush=True)
     load1 = os.getloadavg()
@@ -158,6 +175,13 @@ def write(path, results, started, load0, load1, frames) -> None:
         e = r["onset"]
         lines.append(f"| {name} | {r['truth']} | {r['offline']} | {e.frame if e else '-'} | "
                      f"{e.decided_at if e else '-'} | {r['found']} |")
+    lines += ["", "What `watch --out` writes (lean, the default): per frame a line of `frames.jsonl`; per frame "
+              "with a deformation its `frames/NNNN/` (`analysis.json`, `points.npz` with float32 where exact); "
+              "`--full` writes that folder for every frame:", "",
+              "| scene | frames/NNNN/ of a pressing frame (MB) | journal line (kB) |", "|---|---:|---:|"]
+    for name, r in results.items():
+        if r["recorded"]:
+            lines.append(f"| {name} | {r['recorded'][0] / 1e6:.2f} | {r['recorded'][1] / 1e3:.1f} |")
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {path}")
 

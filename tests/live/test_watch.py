@@ -100,7 +100,7 @@ def _pointcloud2_bag(path, grids):
             h, w = grid.shape[:2]
             t = T0_NS + i * PERIOD_NS
             xyz = np.ascontiguousarray(grid.reshape(-1, 3), dtype="<f4")
-            msg = Cloud(header=Header(stamp=Time(sec=t // 10**9, nanosec=t % 10**9), frame_id="camera"),
+            msg = Cloud(header=Header(stamp=Time(sec=t // 10**9, nanosec=t % 10**9), frame_id="camera_depth_optical_frame"),
                         height=h, width=w, is_bigendian=False, point_step=12, row_step=12 * w, is_dense=False,
                         fields=[Field(name=c, offset=4 * j, datatype=7, count=1) for j, c in enumerate("xyz")],
                         data=xyz.view(np.uint8).reshape(-1))
@@ -113,7 +113,8 @@ def test_a_bag_replayed_in_real_time(press, tmp_path):
     bag = _pointcloud2_bag(tmp_path / "bag", press["grids"])
     out = tmp_path / "out"
     t0 = time.monotonic()
-    proc = _watch(bag, "--topic", "/camera/depth/points", *OPTS, "--realtime", "--out", out)
+    results = tmp_path / "results_bag"
+    proc = _watch(bag, "--topic", "/camera/depth/points", *OPTS, "--realtime", "--out", out, "--ros-out", results)
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr
     assert time.monotonic() - t0 >= (len(press["grids"]) - 1) * PERIOD_NS / 1e9  # paced by the record times
@@ -123,6 +124,38 @@ def test_a_bag_replayed_in_real_time(press, tmp_path):
     assert stamps == pytest.approx([(T0_NS + i * PERIOD_NS) / 1e9 for i in range(len(stamps))])
     onset_line = next(line for line in stdout.splitlines() if "contact onset" in line)
     assert onset_line.startswith(f"frame {offline.onset} (/camera/depth/points#{offline.onset}, t=")
+    _results_bag_read_back(results, doc, offline)
+
+
+def _results_bag_read_back(results, doc, offline):
+    """The --ros-out bag, read with rosbags: per analysed frame a MarkerArray and a String, at the input's stamps."""
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([results]) as reader:
+        assert {c.topic: c.msgtype for c in reader.connections} == {
+            "/curvskel/markers": "visualization_msgs/msg/MarkerArray", "/curvskel/frame": "std_msgs/msg/String"}
+        got = {"/curvskel/markers": [], "/curvskel/frame": []}
+        for conn, t, raw in reader.messages():
+            got[conn.topic].append((t, reader.deserialize(raw, conn.msgtype)))
+    analysed = doc["frames"][1:]  # the first frame only gathered the reference (first:2)
+    for topic in got:
+        assert [t for t, _ in got[topic]] == [T0_NS + f["index"] * PERIOD_NS for f in analysed]
+    for (_, text), f in zip(got["/curvskel/frame"], analysed, strict=True):
+        assert json.loads(text.data)["deformations"] == f["deformations"]
+    for (_, arr), f in zip(got["/curvskel/markers"], analysed, strict=True):
+        assert arr.markers[0].action == 3  # DELETEALL: the previous frame's markers go
+        outlines = [m for m in arr.markers if m.ns == "outline"]
+        paths = [m for m in arr.markers if m.ns == "paths"]
+        tracks = sorted(d["track"] for d in f["deformations"])
+        assert sorted({m.id // 1000 for m in outlines}) == tracks and sorted(m.id for m in paths) == tracks
+        for m in outlines:
+            assert m.type == 4 and m.header.frame_id == "camera_depth_optical_frame" and len(m.points) >= 4
+            xyz = np.array([[p.x, p.y, p.z] for p in m.points])
+            assert np.allclose(xyz[0], xyz[-1])  # closed
+            assert np.all((xyz[:, 2] > 0.2) & (xyz[:, 2] < 0.4))  # on the sheet, 0.3 m from the camera
+        assert all(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == T0_NS + f["index"] * PERIOD_NS
+                   for m in arr.markers)
+    assert any(f["deformations"] for f in analysed)
 
 
 def test_ctrl_c_ends_cleanly(press, tmp_path):

@@ -20,6 +20,7 @@ from ._ros import (
     camera_info_intrinsics,
     image_to_cloud,
     pointcloud2_to_cloud,
+    stamp_nanoseconds,
     stamp_seconds,
 )
 
@@ -193,7 +194,7 @@ class Recording:
             t, nth = index[i]
             msg = next(m for j, (_, m) in enumerate(self._messages(topic, t, t + 1)) if j == nth)
             record = {"recording": str(self.path), "topic": topic, "message": i, "bag_time": t * 1e-9,
-                      "stamp": stamp_seconds(msg.header) or t * 1e-9}
+                      "stamp": stamp_seconds(msg.header) or t * 1e-9, "stamp_ns": stamp_nanoseconds(msg.header) or t}
             source = f"{self.path.name}:{topic}#{i}"
             if msgtype == CLOUD:
                 return pointcloud2_to_cloud(msg, max_depth=max_depth, source=source, acquisition=record)

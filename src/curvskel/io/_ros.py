@@ -38,6 +38,16 @@ def stamp_seconds(header) -> float | None:
     return value if value > 0 else None
 
 
+def stamp_nanoseconds(header) -> int | None:
+    """The header stamp in integer nanoseconds, exact (None when unset, 0)."""
+    stamp = getattr(header, "stamp", None)
+    if stamp is None:
+        return None
+    value = int(getattr(stamp, "sec", getattr(stamp, "secs", 0))) * 10**9 + int(
+        getattr(stamp, "nanosec", getattr(stamp, "nsecs", 0)))
+    return value if value > 0 else None
+
+
 def _payload(msg) -> np.ndarray:
     data = msg.data
     return data if isinstance(data, np.ndarray) and data.dtype == np.uint8 else np.frombuffer(bytes(data), np.uint8)

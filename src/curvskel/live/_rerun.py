@@ -42,7 +42,7 @@ def rerun_module():
 class RerunSink:
     """Log every update of a :class:`~curvskel.live.Monitor` (or a sequence's frames) to ``path``."""
 
-    def __init__(self, path, *, spawn: bool = False):
+    def __init__(self, path):
         rr = rerun_module()
         self.rr, self.path = rr, Path(path)
         if self.path.suffix.lower() != ".rrd":
@@ -53,8 +53,6 @@ class RerunSink:
         self.tmp = Path(tmp)
         self.rec = rr.RecordingStream("curvskel", make_default=False)
         self.rec.save(str(self.tmp))
-        if spawn:
-            self.rec.spawn(connect=False)
         self.deepest = 0.0
         self.n_frames = 0
 

@@ -66,10 +66,11 @@ class RosSink:
         if a is None:
             return
         ts = self.ts
-        t_ns = int(round((s.stamp if s.stamp is not None else time.time()) * 1e9))
+        acq = a.cloud.acquisition or {}
+        t_ns = acq.get("stamp_ns") or int(round((s.stamp if s.stamp is not None else time.time()) * 1e9))
         stamp = ts.types["builtin_interfaces/msg/Time"](sec=t_ns // 10**9, nanosec=t_ns % 10**9)
         header = ts.types["std_msgs/msg/Header"](stamp=stamp,
-                                                  frame_id=str((a.cloud.acquisition or {}).get("frame_id", "camera")))
+                                                  frame_id=str(acq.get("frame_id", "camera")))
         markers = [self._marker(header, "all", 0, _DELETEALL, [], (0, 0, 0))]
         for g in frame_geometry(a, s):
             for k, ring in enumerate(g.rings):

@@ -399,7 +399,7 @@ class _Run:
         result, summary = self.step.step(i, self.labels[i], cloud, result)
         if not self.first_acquisition:
             self.first_acquisition = {k: v for k, v in (cloud.acquisition or {}).items()
-                                      if k not in ("stamp", "bag_time", "message")}
+                                      if k not in ("stamp", "stamp_ns", "bag_time", "message")}
         if self.on_frame is not None:  # before counting the frame: it is done once its outputs are
             self.on_frame(i, self.labels[i], result, summary, result.displacement)
         self.summaries.append(summary)
