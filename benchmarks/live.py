@@ -75,24 +75,29 @@ def replay(sim):
         kind = ("gathering" if i < N_REF - 1 else "reference" if i == N_REF - 1
                 else "pressing" if truth[i] else "idle")
         rows.append((i, kind, u.latency_ms))
-        if u.summary is not None and u.summary.n_deformations and kept is None:
-            kept = u  # one pressing frame's result, to measure what --out writes of it
-    return rows, m, kept
+        if u.summary is not None and u.summary.n_deformations:  # what --out writes of a pressing frame
+            n = sum(d["n_points"] for d in u.deformations)
+            if not kept or u.summary.max_depth > kept[-1][3]:
+                kept = (kept or [])[:1] + [(i, n, recorded_bytes(u), u.summary.max_depth)]
+    return rows, m, [k[:3] for k in kept or []]
 
 
-def recorded_bytes(update) -> tuple[int, int]:
-    """What ``watch --out`` writes of a frame: its result folder (a frame with a deformation) and its
-    journal line (every frame)."""
+def recorded_bytes(update) -> tuple[int, int, int]:
+    """What ``watch --out`` writes of a pressing frame: its lean result folder (``deformation_points.npz``),
+    the ``--full`` one (``points.npz``), and its journal line (every frame)."""
     import json
     import tempfile
 
     from curvskel.io.output import _clean, _json_default, write_result_files
+    from curvskel.live._record import write_deformation_points
 
-    with tempfile.TemporaryDirectory() as tmp:
-        write_result_files(update.analysis, tmp, ply=False, lean=True)
-        folder = sum(p.stat().st_size for p in Path(tmp).iterdir())
+    sizes = []
+    for write in (write_deformation_points, lambda a, d: write_result_files(a, d, ply=False, lean=True)):
+        with tempfile.TemporaryDirectory() as tmp:
+            write(update.analysis, tmp)
+            sizes.append(sum(p.stat().st_size for p in Path(tmp).iterdir()))
     line = len(json.dumps(_clean(update.summary.to_record()), default=_json_default)) + 1
-    return folder, line
+    return sizes[0], sizes[1], line
 
 
 def baseline(sim, pressing):
@@ -128,13 +133,18 @@ def main() -> None:
         rows, m, kept = replay(sim)
         pressing = [i for i, k, _ in rows if k == "pressing"]
         base = baseline(sim, pressing)
-        offline = analyze_sequence([f.cloud for f in sim.frames], reference=f"first:{N_REF}", window="auto")
+        stamps = []
+        t0 = time.perf_counter()
+        offline = analyze_sequence([f.cloud for f in sim.frames], reference=f"first:{N_REF}", window="auto",
+                                   on_frame=lambda i, *_, out=stamps: out.append((i, time.perf_counter())))
+        per_frame = np.diff([t0] + [t for _, t in stamps])  # from one frame's result to the next
+        offline_ms = [1e3 * dt for (i, _), dt in zip(stamps, per_frame, strict=True) if i in set(pressing)]
         onsets = [e for e in m.events if e.kind == "onset"]
         n_valid = int(sim.frames[0].cloud.n_valid)
         results[name] = dict(rows=rows, base=base, truth=sim.truth["onset_frame"], offline=offline.onset,
-                             onset=onsets[0] if onsets else None, n_valid=n_valid,
+                             onset=onsets[0] if onsets else None, n_valid=n_valid, offline_ms=offline_ms,
                              found=sum(f.n_deformations > 0 for f in offline.frames),
-                             recorded=recorded_bytes(kept) if kept is not None else None)
+                             recorded=kept)
         print(name, {k: stats([ms for _, kk, ms in rows if kk == k]) for k in ("pressing", "idle", "reference")},
               "baseline", stats(base), flush=True)
     load1 = os.getloadavg()
@@ -162,12 +172,15 @@ def write(path, results, started, load0, load1, frames) -> None:
                 lines.append(f"| {name} | {r['n_valid']} | {n} | {kind} | {med:.1f} | {p95:.1f} | {mx:.1f} | "
                              f"{1e3 / med:.1f} |")
     lines += ["", "Against `analyze(frame, window=\"auto\", reference=R)` on the same pressing frames, `R` the "
-              f"pixel reference of the first {N_REF} frames built once (`pixel_reference`), in the same run:", "",
-              "| scene | Monitor median ms | analyze median ms | ratio |", "|---|---:|---:|---:|"]
+              f"pixel reference of the first {N_REF} frames built once (`pixel_reference`), and against "
+              "`analyze_sequence` on the same frames with the same options (per frame: from one frame's result "
+              "to the next), in the same run:", "",
+              "| scene | Monitor median ms | analyze median ms | ratio | analyze_sequence median ms | ratio |",
+              "|---|---:|---:|---:|---:|---:|"]
     for name, r in results.items():
         mon = stats([x for _, k, x in r["rows"] if k == "pressing"])[0]
-        base = stats(r["base"])[0]
-        lines.append(f"| {name} | {mon:.1f} | {base:.1f} | {mon / base:.2f} |")
+        base, off = stats(r["base"])[0], stats(r["offline_ms"])[0]
+        lines.append(f"| {name} | {mon:.1f} | {base:.1f} | {mon / base:.2f} | {off:.1f} | {mon / off:.2f} |")
     lines += ["", "Onset (frame indices; the truth's first frame in contact):", "",
               "| scene | truth | offline `analyze_sequence` | causal: frame named | causal: decided at | "
               "frames with a deformation |", "|---|---:|---:|---:|---:|---:|"]
@@ -175,13 +188,16 @@ def write(path, results, started, load0, load1, frames) -> None:
         e = r["onset"]
         lines.append(f"| {name} | {r['truth']} | {r['offline']} | {e.frame if e else '-'} | "
                      f"{e.decided_at if e else '-'} | {r['found']} |")
-    lines += ["", "What `watch --out` writes (lean, the default): per frame a line of `frames.jsonl`; per frame "
-              "with a deformation its `frames/NNNN/` (`analysis.json`, `points.npz` with float32 where exact); "
-              "`--full` writes that folder for every frame:", "",
-              "| scene | frames/NNNN/ of a pressing frame (MB) | journal line (kB) |", "|---|---:|---:|"]
+    lines += ["", "What `watch --out` writes: per frame a line of `frames.jsonl`; per frame with a deformation its "
+              "`frames/NNNN/`: `analysis.json` and `deformation_points.npz` (the per-point arrays at the "
+              "deformations' points only; the default), or with `--full`, for every frame, `points.npz` (every "
+              "point, float32 where exact). One pressing frame (the first with a deformation: small) and the "
+              "frame at the deepest press:", "",
+              "| scene | frame | deformation points | lean frames/NNNN/ (MB) | --full frames/NNNN/ (MB) | "
+              "journal line (kB) |", "|---|---:|---:|---:|---:|---:|"]
     for name, r in results.items():
-        if r["recorded"]:
-            lines.append(f"| {name} | {r['recorded'][0] / 1e6:.2f} | {r['recorded'][1] / 1e3:.1f} |")
+        for index, n_points, (lean, full, line) in r["recorded"]:
+            lines.append(f"| {name} | {index} | {n_points} | {lean / 1e6:.3f} | {full / 1e6:.2f} | {line / 1e3:.1f} |")
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {path}")
 

@@ -153,6 +153,12 @@ def test_an_unstructured_reference_cloud_too():
         == [0, 0, 1, 1, 1, 0, 0]
     assert [(e.kind, e.frame) for e in m.events] == [("onset", 2), ("release", 5)]
     assert all(u.latency_ms > 0 for u in ups)
+    # without a reference the dents are still found, but no contact is claimed ("no reference: no onset")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        bare = Monitor()
+        found = [bare.update(s.cloud).summary.n_deformations for s in scenes]
+    assert sum(found) >= 3 and bare.events == []
 
 
 def test_bad_reference_says_what_to_give():

@@ -59,13 +59,21 @@ def _land(files, folder, pause=0.05):
         time.sleep(pause)
 
 
-def _same_as_offline(out, offline):
+def _same_as_offline(out, press):
+    offline = press["offline"]
     doc = json.loads((out / "sequence.json").read_text())
     assert [f["deformations"] for f in doc["frames"]] == [f.deformations for f in offline.frames]
     written = sorted(int(p.name) for p in (out / "frames").iterdir()) if (out / "frames").exists() else []
     assert written == [f.index for f in offline.frames if f.n_deformations]  # lean: only where a deformation is
-    for i in written:
-        assert {p.name for p in (out / "frames" / f"{i:04d}").iterdir()} == {"analysis.json", "points.npz"}
+    for i in written:  # the per-point arrays only at the deformations' points, with their rows in the frame
+        folder = out / "frames" / f"{i:04d}"
+        assert {p.name for p in folder.iterdir()} == {"analysis.json", "deformation_points.npz"}
+        z = np.load(folder / "deformation_points.npz")
+        assert z["n_points"] == 120 * 160 and tuple(z["shape"]) == (120, 160)
+        assert np.all((z["region"] >= 0) | z["boundary"])
+        n = sum(d["n_points"] for d in offline.frames[i].deformations)
+        assert n <= z["index"].size < 120 * 160 // 4
+        assert np.allclose(z["points"], press["grids"][i].reshape(-1, 3)[z["index"]], atol=1e-6)
     lines = (out / "frames.jsonl").read_text().splitlines()
     assert [json.loads(line)["index"] for line in lines] == list(range(len(offline.frames)))
     return doc
@@ -83,7 +91,7 @@ def test_a_folder_being_filled(press, tmp_path):
     assert events and events[0].startswith(f"frame {offline.onset} (frame_{offline.onset:04d}.pcd)")
     assert "contact onset" in events[0] and "decided 1 frame(s) later" in events[0]
     assert f"{len(offline.frames)} frame(s) watched" in stdout
-    doc = _same_as_offline(out, offline)
+    doc = _same_as_offline(out, press)
     assert [e["frame"] for e in doc["parameters"]["live_events"] if e["kind"] == "onset"][0] == offline.onset
 
 
@@ -119,7 +127,7 @@ def test_a_bag_replayed_in_real_time(press, tmp_path):
     assert proc.returncode == 0, stderr
     assert time.monotonic() - t0 >= (len(press["grids"]) - 1) * PERIOD_NS / 1e9  # paced by the record times
     offline = press["offline"]
-    doc = _same_as_offline(out, offline)
+    doc = _same_as_offline(out, press)
     stamps = [f["stamp"] for f in doc["frames"]]
     assert stamps == pytest.approx([(T0_NS + i * PERIOD_NS) / 1e9 for i in range(len(stamps))])
     onset_line = next(line for line in stdout.splitlines() if "contact onset" in line)
@@ -198,7 +206,7 @@ def test_a_kill_keeps_what_was_recorded(press, tmp_path):
     assert folders  # frames 2.. have a deformation
     for d in folders:  # each whole (a frame being written when killed is a hidden part folder)
         assert json.loads((d / "analysis.json").read_text())["n_deformations"] >= 1
-        assert np.load(d / "points.npz")["points"].shape == (120 * 160, 3)
+        assert np.load(d / "deformation_points.npz")["index"].size > 0
 
 
 def test_usage_errors_are_one_line(tmp_path):
