@@ -12,7 +12,7 @@ import gc
 __all__ = ["freeze_imports"]
 
 #: The commands that analyse clouds: their process imports numba, numpy and scipy's graph code.
-_ANALYSING = frozenset({"analyze", "sequence", "batch", "sweep", "demo", "warmup"})
+_ANALYSING = frozenset({"analyze", "sequence", "batch", "sweep", "demo", "warmup", "watch"})
 
 
 def freeze_imports(argv) -> bool:
