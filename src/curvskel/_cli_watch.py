@@ -104,7 +104,12 @@ def watch_command(source, topic, info_topic, reference, realtime, idle_exit, max
     monitor = Monitor(reference=_sequence_reference(reference), decimate=decimate, **reading, **options)
     bag_source = open_frames(source, topic=topic, info_topic=info_topic, depth_scale=depth_scale,
                              max_depth=max_depth) if bag else None
-    sinks = _sinks(out, full, checkpoint_s, rerun_file, ros_out)
+    try:
+        sinks = _sinks(out, full, checkpoint_s, rerun_file, ros_out)
+    except BaseException:
+        if bag_source is not None:
+            bag_source.close()
+        raise
     try:
         frames = (bag_frames(bag_source, realtime=realtime, max_frames=max_frames) if bag else
                   folder_frames(source, idle_exit=idle_exit, max_frames=max_frames))

@@ -116,9 +116,10 @@ class Monitor:
     release is the first frame without a deformation after the deepest frame of the whole
     recording, which a causal rule cannot know; a one-frame drop-out before it is no
     release here. In the paper mode the offline onset is Fig. 5's boundary growth; the
-    causal one keeps the persistence rule. Kept: per frame its summary (a few numbers per deformation), the
-    previous frame's deformations for the matching, the reference; no per-point array of
-    a past frame.
+    causal one keeps the persistence rule.
+
+    Kept: per frame its summary (a few numbers per deformation), the previous frame's
+    deformations for the matching, and the reference; no per-point array of a past frame.
     """
 
     def __init__(self, reference=None, *, per_frame_scale: bool = False, rng: int = 0, decimate: int = 1,
@@ -127,7 +128,7 @@ class Monitor:
         self._reading = {k: v for k, v in (("intrinsics", intrinsics), ("depth_scale", depth_scale),
                                            ("max_depth", max_depth)) if v is not None}
         self._reference = parse_reference(reference)
-        if isinstance(self._reference, (int,)) and not isinstance(self._reference, bool):
+        if isinstance(self._reference, int) and not isinstance(self._reference, bool):
             raise ValueError(f"a Monitor takes 'first', 'first:N', a cloud, a file, frames or a surface as its "
                              f"reference; a frame index ({reference!r}) names a frame of a recording given up "
                              "front: use analyze_sequence, or 'first'")
