@@ -166,7 +166,8 @@ def _results_bag_read_back(results, doc, offline):
     assert any(f["deformations"] for f in analysed)
 
 
-def test_ctrl_c_ends_cleanly(press, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_ctrl_c_ends_cleanly(press, tmp_path, sig):
     folder, out = tmp_path / "incoming", tmp_path / "out"
     folder.mkdir()
     proc = _watch(folder, *OPTS, "--out", out)  # no end condition: runs until Ctrl-C
@@ -177,7 +178,7 @@ def test_ctrl_c_ends_cleanly(press, tmp_path):
         if journal.exists() and len(journal.read_text().splitlines()) == 6:
             break
         time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 0, stderr
     assert "6 frame(s) watched (stopped)" in stdout
