@@ -53,9 +53,10 @@ def _tile_request(options: dict) -> dict | None:
     return req
 
 
-def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: dict, clash: dict):
+def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: dict, clash: dict, las=None):
     """Run :func:`curvskel.tiles.analyze_tiled` and say what it found and wrote (an error for
-    the ``clash`` options given, which a tiled run does not take)."""
+    the ``clash`` options given, which a tiled run does not take). ``las``: --las/--no-las
+    (the LAS/LAZ per-point file of LAS/LAZ input, written by default)."""
     from .tiles import analyze_tiled
 
     # a survey plan fixes the surface rules and the side that is up survey-wide
@@ -75,7 +76,7 @@ def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: di
     kept = {k: options[k] for k in _KEPT if options.get(k) is not None}
     try:
         result = analyze_tiled(path, req["tile"], out=out, workers=req["workers"], scheduler=req["scheduler"],
-                               resume=req["resume"], progress=progress, **kept)
+                               resume=req["resume"], progress=progress, las=las is not False, **kept)
     except ValueError as exc:
         _fail(str(exc))
     if as_json:
@@ -99,5 +100,6 @@ def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: di
             click.echo(f"deformation {d['id']} (tile {d['tile'][0]},{d['tile'][1]}): {d['kind']}, depth "
                        f"{d['depth']['value'] * 1000:.2f} mm, {d['n_points']} points, at "
                        f"({xyz[0]:.3f}, {xyz[1]:.3f}, {xyz[2]:.3f})")
-        click.echo(f"wrote {out / 'analysis.json'}")
+        names = ["analysis.json", *result.parameters.get("outputs", [])]
+        click.echo(f"wrote {', '.join(str(out / n) for n in names)}")
     return result

@@ -19,6 +19,7 @@ from ..core.plan import SurveyPlan, survey_plan
 from ..io._atomic import atomic_write, child
 from ..io.output import _clean, _json_default, held, output_errors, staged
 from ._cut import TileGrid, cut_cloud, cut_las, read_cut, read_window
+from ._points import POINTS_DIR, assemble_points, tile_points_path
 from ._window import analyze_tile, tile_halo
 
 __all__ = ["TiledAnalysis", "analyze_tiled", "plan_tiles", "PLAN_POINTS", "PLAN_TILES", "TILES_DIR"]
@@ -162,7 +163,7 @@ def _finished(path: Path, key: str):
 def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | None = None,
                   scheduler: str | None = None, plan: SurveyPlan | None = None, resume: bool = False,
                   progress: Callable[[int, int], None] | None = None, keep_cells: bool = False,
-                  **options) -> TiledAnalysis:
+                  per_point: bool = True, las: bool = True, **options) -> TiledAnalysis:
     """Analyse a survey tile by tile (each tile a task), with one plan for all of them.
 
     Parameters
@@ -194,6 +195,15 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
         Called ``progress(done, total)`` as tiles finish.
     keep_cells : bool, optional
         Keep ``tiles/cells`` (the cut survey) after a complete run.
+    per_point : bool, optional
+        Write the per-point results into ``out`` (default): ``points.npz`` in the
+        survey's point order (its valid points), and for LAS/LAZ input
+        ``points.las`` / ``points.laz`` with every dimension and VLR of the
+        input plus ``deformation``, ``curvature``, ``boundary`` and ``height``,
+        as an untiled run writes them; assembled chunk by chunk from the files
+        the tiles write as they finish (:mod:`curvskel.tiles._points`).
+    las : bool, optional
+        With ``per_point``, the LAS/LAZ file too for LAS/LAZ input (default).
     **options
         ``bins``, ``n_levels``, ``n_paths``, ``min_points``, ``min_depth``,
         ``footprint_fraction``, ``rng`` of :func:`~curvskel.analyze`.
@@ -242,6 +252,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
                 if not resume and work.exists():
                     for p in work.glob("tile_*.json"):
                         p.unlink()
+                    shutil.rmtree(work / POINTS_DIR, ignore_errors=True)
                 grid = _cut(data, cells, tile, identity)
                 counts = read_cut(cells, identity)[1]
             else:
@@ -269,6 +280,11 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             if tmp is None:
                 stage = staged(out)
                 with stage:
+                    if per_point:
+                        t = method_clock()
+                        written = _per_point(data, work, stage.path, tiled, plan, options, las)
+                        timings["points"] = method_clock() - t
+                        tiled.parameters["outputs"] = [p.name for p in written]
                     _write_json(stage.path / "analysis.json", tiled.to_dict())
             if not keep_cells:
                 shutil.rmtree(cells, ignore_errors=True)
@@ -278,6 +294,19 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             lock.release()
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _per_point(data, work: Path, stage: Path, tiled: TiledAnalysis, plan, options, with_las: bool) -> list[Path]:
+    """The tiles' per-point files assembled into ``stage``: ``points.npz``, and the LAS/LAZ result."""
+    from ..core._defaults import N_LEVELS
+
+    las = data if with_las and isinstance(data, (str, os.PathLike)) and Path(data).suffix.lower() in (
+        ".las", ".laz") else None
+    points = work / POINTS_DIR
+    files = [tile_points_path(points, *rec["tile"]) for rec in tiled.tiles if rec.get("n_core")]
+    return assemble_points(files, work, stage, tiled.tiles, tiled.deformations, n_points=tiled.grid.n_points,
+                           boundary_threshold=plan.boundary_threshold,
+                           n_levels=int(options.get("n_levels", N_LEVELS)), las_source=las)
 
 
 def _check_halo(grid: TileGrid, halo: float) -> None:
@@ -292,11 +321,17 @@ def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers
     """Every tile's record (taken from a finished run's files when resuming), in (i, j) order."""
     from ..sequence._distributed import dask_client, ordered_map
 
+    def ij(name):
+        return tuple(map(int, name.split("_")))
+
     names = sorted(counts, key=lambda k: tuple(map(int, k.split("_"))))
     records: dict[str, dict] = {}
     todo = []
+    points = work / POINTS_DIR
     for name in names:
         doc = _finished(work / f"tile_{name}.json", key) if resume else None
+        if doc is not None and doc.get("n_core") and not tile_points_path(points, *ij(name)).exists():
+            doc = None  # its per-point file is gone: analysed again
         if doc is not None:
             records[name] = doc
         else:
@@ -311,17 +346,14 @@ def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers
         if progress is not None:
             progress(len(records), total)
 
-    def ij(name):
-        return tuple(map(int, name.split("_")))
-
     if client is None and scheduler is None and not workers:
         for name in todo:
-            finish(name, analyze_tile(str(cells), grid, *ij(name), plan, options))
+            finish(name, analyze_tile(str(cells), grid, *ij(name), plan, options, points=str(points)))
     else:
         with dask_client(client, scheduler, workers, len(todo)) as c:
             for k, _, rec in ordered_map(c, analyze_tile, range(len(todo)),
                                          lambda k: (str(cells), grid, *ij(todo[k])),
-                                         shared={"plan": plan}, options=options):
+                                         shared={"plan": plan}, options=options, points=str(points)):
                 finish(todo[k], rec)
     return [records[n] for n in names], len(todo), n_reused
 

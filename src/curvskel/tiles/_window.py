@@ -73,7 +73,7 @@ def _owned(analysis, gid, grid: TileGrid, i: int, j: int):
     return (ci == i) & (cj == j)
 
 
-def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> dict:
+def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, points=None) -> dict:
     """Analyse tile ``(i, j)``: its square and a halo of ``tile_halo(plan)``, read from the
     cut survey in ``cells``, with ``analyze(..., plan=plan, **options)``.
 
@@ -93,7 +93,9 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
         points), ``n_core`` (the tile's own), ``grown`` (times the window grew),
         ``deformations`` (the owned ones' ``analysis.json`` entries, indices into
         the survey, plus ``footprint``: their points), ``seconds``; ``error`` when the
-        window could not be analysed (``analyze``'s one-line ValueError).
+        window could not be analysed (``analyze``'s one-line ValueError); with ``points``
+        (a folder), ``max_curvature``: the largest curvature of the tile's own points, whose
+        per-point results are written there (:func:`~curvskel.tiles._points.write_tile_points`).
     """
     t0 = method_clock()
     halo = tile_halo(plan)
@@ -104,13 +106,16 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
         rect = (core[0] - pad[0], core[1] - pad[1], core[2] + pad[2], core[3] + pad[3])
         pts, gid = read_window(cells, grid, rect)
         ci, cj = grid.cells(pts[:, :2]) if len(pts) else (np.zeros(0, int), np.zeros(0, int))
-        n_core = int(np.count_nonzero((ci == i) & (cj == j)))
+        core_mask = (ci == i) & (cj == j)
+        n_core = int(np.count_nonzero(core_mask))
         if n_core == 0 or len(pts) < MIN_CLOUD_POINTS:
-            return _record(i, j, rect, len(pts), n_core, grown, [], t0)
+            top = _points(points, i, j, pts, gid, core_mask, None, plan)
+            return _record(i, j, rect, len(pts), n_core, grown, [], t0, top=top)
         try:
             analysis = analyze(pts, plan=plan, **options)
         except ValueError as exc:  # a window of stray points (no neighbourhood fits a plane): said, not fatal
-            return _record(i, j, rect, len(pts), n_core, grown, [], t0, error=str(exc))
+            top = _points(points, i, j, pts, gid, core_mask, None, plan)
+            return _record(i, j, rect, len(pts), n_core, grown, [], t0, error=str(exc), top=top)
         owned = _owned(analysis, gid, grid, i, j)
         reads, claims = _boxes(analysis, plan)
         mine = np.flatnonzero(owned)
@@ -139,12 +144,24 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict) -> 
             path["indices"] = gid[np.asarray(path["indices"], dtype=np.int64)].tolist()
         entry["tile"] = [i, j]
         found.append(entry)
-    return _record(i, j, rect, len(pts), n_core, grown, found, t0)
+    top = _points(points, i, j, pts, gid, core_mask, analysis, plan)
+    return _record(i, j, rect, len(pts), n_core, grown, found, t0, top=top)
 
 
-def _record(i, j, rect, n_points, n_core, grown, found, t0, error=None) -> dict:
+def _points(folder, i, j, pts, gid, core_mask, analysis, plan):
+    """The tile's own points' results written into ``folder`` (when given): their largest curvature."""
+    if folder is None:
+        return None
+    from ._points import write_tile_points
+
+    return write_tile_points(folder, i, j, pts, gid, core_mask, analysis, plan.plane)
+
+
+def _record(i, j, rect, n_points, n_core, grown, found, t0, error=None, top=None) -> dict:
     rec = {"tile": [i, j], "window": [float(v) for v in rect], "n_points": int(n_points), "n_core": int(n_core),
            "grown": int(grown), "deformations": found, "seconds": method_clock() - t0}
+    if top is not None:
+        rec["max_curvature"] = top
     if error is not None:
         rec["error"] = error
     return rec

@@ -1,0 +1,283 @@
+"""Per-point results of a tiled run: each tile's core points written as it finishes, assembled in survey order.
+
+Each tile task writes the results of the points it owns (its core square)
+to ``tiles/points/points_I_J.npy`` (:data:`POINT_DTYPE`: the point's
+position in the survey, its coordinates, curvature, normal, eigenvalues
+and height) when it finishes. Once every tile is done the client assembles
+``points.npz`` (and ``points.las`` / ``points.laz`` for LAS/LAZ input) in
+the survey's point order, ``ASSEMBLE_CHUNK_POINTS`` points at a time, in
+two passes over the tiles' files: the first deals each tile's rows into
+one bucket file per chunk of the survey's order, the second reads one
+bucket at a time (and, for LAS/LAZ, the same chunk of the input), fills
+the chunk and writes it. No process holds more than a tile's rows or a
+chunk, whatever the survey's size.
+
+The deformation and boundary of each point come from the deformations'
+footprints and boundaries (each reported whole by the tile owning it), the
+level from the plan's boundary threshold and the survey's largest
+curvature (the largest of the tiles'), as :func:`curvskel.core.levels.curvature_levels`
+computes them on the whole cloud.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from ..io._atomic import atomic_write
+
+__all__ = ["POINT_DTYPE", "ASSEMBLE_CHUNK_POINTS", "POINTS_DIR", "write_tile_points", "tile_points_path",
+           "assemble_points", "NPZ_MEMBERS"]
+
+#: The folder of the tiles' per-point files, inside the tiled run's work folder.
+POINTS_DIR = "points"
+#: Points of the survey's order filled and written at a time while assembling.
+ASSEMBLE_CHUNK_POINTS = 1_000_000
+#: Points of the LAS/LAZ input read at a time while assembling (laspy's chunk iterator).
+READ_CHUNK_POINTS = 1_000_000
+#: One row of a tile's per-point file.
+POINT_DTYPE = np.dtype([("gid", "<i8"), ("xyz", "<f8", (3,)), ("curvature", "<f8"), ("normals", "<f8", (3,)),
+                        ("eigenvalues", "<f8", (3,)), ("height", "<f8")])
+#: The arrays of a tiled run's ``points.npz`` and their dtypes and widths (those of the untiled one).
+NPZ_MEMBERS = {"points": ("<f8", 3), "valid": ("|b1", 0), "curvature": ("<f8", 0), "normals": ("<f8", 3),
+               "eigenvalues": ("<f8", 3), "level": ("<i4", 0), "region": ("<i4", 0), "boundary": ("|b1", 0),
+               "height": ("<f8", 0)}
+#: Bytes copied at a time from a member's raw file into the zip archive.
+_COPY_BYTES = 1 << 24
+
+
+def tile_points_path(folder, i: int, j: int) -> Path:
+    return Path(folder) / f"points_{i}_{j}.npy"
+
+
+def write_tile_points(folder, i: int, j: int, pts, gid, core, analysis=None, plane=None) -> float:
+    """Write tile ``(i, j)``'s core points (``core``: a mask of the window's points) with their results
+    from ``analysis`` (NaN curvature, normal and eigenvalues when the window could not be analysed,
+    the height over ``plane`` then); returns the largest defined curvature among them (NaN if none)."""
+    idx = np.flatnonzero(core)
+    rec = np.empty(len(idx), dtype=POINT_DTYPE)
+    rec["gid"] = gid[idx]
+    rec["xyz"] = pts[idx]
+    if analysis is not None:
+        f = analysis.curvature
+        rec["curvature"] = f.curvature[idx]
+        rec["normals"] = f.normals[idx]
+        rec["eigenvalues"] = f.eigenvalues[idx]
+        rec["height"] = analysis.height[idx]
+    else:
+        for name in ("curvature", "normals", "eigenvalues"):
+            rec[name] = np.nan
+        rec["height"] = plane.height(pts[idx]) if plane is not None and len(idx) else np.nan
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    atomic_write(tile_points_path(folder, i, j), lambda fh: np.save(fh, rec))
+    c = rec["curvature"]
+    return float(np.nanmax(c)) if np.isfinite(c).any() else float("nan")
+
+
+def _bucket(folder: Path, k: int) -> Path:
+    return folder / f"bucket_{k}.bin"
+
+
+def _deal(tile_files, folder: Path, n: int, chunk: int) -> None:
+    """Deal every tile file's rows into one bucket file per ``chunk`` of the survey's order."""
+    for p in tile_files:
+        rec = np.load(p, mmap_mode="r")
+        if len(rec) == 0:
+            continue
+        k = np.asarray(rec["gid"]) // chunk
+        if k.min() < 0 or k.max() * chunk >= n:
+            raise ValueError(f"{str(p)!r} holds a point outside the survey's {n} points; run again without --resume")
+        order = np.argsort(k, kind="stable")
+        k = k[order]
+        starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
+        stops = np.r_[starts[1:], len(k)]
+        rows = np.asarray(rec)[order]
+        for s, e in zip(starts, stops, strict=True):
+            with open(_bucket(folder, int(k[s])), "ab") as fh:
+                rows[s:e].tofile(fh)
+
+
+class _Labels:
+    """Per-point ids of a set of index lists (later lists win, as ``region[indices] = id``)."""
+
+    def __init__(self, lists, ids):
+        lists = [np.asarray(v, dtype=np.int64) for v in lists]
+        self.gid = np.concatenate(lists) if lists else np.empty(0, dtype=np.int64)
+        self.id = (np.concatenate([np.full(len(v), i, dtype=np.int32) for v, i in zip(lists, ids, strict=True)])
+                   if lists else np.empty(0, dtype=np.int32))
+        order = np.argsort(self.gid, kind="stable")  # equal gids keep their list order: the last wins
+        self.gid, self.id = self.gid[order], self.id[order]
+
+    def fill(self, out: np.ndarray, s: int) -> None:
+        a, b = np.searchsorted(self.gid, [s, s + len(out)])
+        out[self.gid[a:b] - s] = self.id[a:b]
+
+
+def _chunk(folder: Path, k: int, s: int, e: int) -> np.ndarray:
+    """The survey's rows ``s .. e`` in order, from bucket ``k``."""
+    p = _bucket(folder, k)
+    rec = np.fromfile(p, dtype=POINT_DTYPE) if p.exists() else np.empty(0, dtype=POINT_DTYPE)
+    out = np.empty(e - s, dtype=POINT_DTYPE)
+    seen = np.zeros(e - s, dtype=bool)
+    pos = rec["gid"] - s
+    out[pos] = rec
+    seen[pos] = True
+    if len(rec) != e - s or not seen.all():
+        missing = int(np.count_nonzero(~seen))
+        raise ValueError(f"the tiles' per-point files hold {len(rec)} rows for the survey's points {s}..{e - 1} "
+                         f"({missing} missing); run again without --resume")
+    return out
+
+
+def assemble_points(files, work, stage, records, deformations, *, n_points: int, boundary_threshold: float,
+                    n_levels: int, las_source=None, npz: bool = True) -> list[Path]:
+    """Assemble the tiles' per-point ``files`` into ``stage`` (the result being staged):
+    ``points.npz`` (with ``npz``) and, for ``las_source`` (the LAS/LAZ input), ``points.las`` or
+    ``points.laz`` with every dimension and VLR of the input and the result dimensions of
+    :data:`curvskel.io._lasout.LAS_RESULT_DIMENSIONS`.
+
+    ``records`` are the tiles' records (their ``max_curvature``); ``deformations`` the
+    survey's, with their ``id``, ``footprint`` and ``boundary_indices``.
+    """
+    from ..core.levels import level_edges
+
+    work, stage = Path(work), Path(stage)
+    chunk = int(ASSEMBLE_CHUNK_POINTS)
+    buckets = work / "assemble"
+    shutil.rmtree(buckets, ignore_errors=True)
+    buckets.mkdir(parents=True)
+    written: list[Path] = []
+    try:
+        _deal(files, buckets, n_points, chunk)
+        tops = [r.get("max_curvature") for r in records]
+        tops = [t for t in tops if t is not None and np.isfinite(t)]
+        edges = level_edges(np.array(tops or [np.nan]), boundary_threshold, n_levels)
+        region = _Labels([d["footprint"] for d in deformations], [d["id"] for d in deformations])
+        boundary = _Labels([d["boundary_indices"] for d in deformations], [1] * len(deformations))
+        raw = {name: open(buckets / f"{name}.raw", "wb") for name in NPZ_MEMBERS} if npz else {}
+        las = _LasAssembly(las_source, stage) if las_source is not None else None
+        done = False
+        try:
+            for k, s in enumerate(range(0, n_points, chunk)):
+                e = min(n_points, s + chunk)
+                rec = _chunk(buckets, k, s, e)
+                lab = np.full(e - s, -1, dtype=np.int32)
+                region.fill(lab, s)
+                bnd = np.zeros(e - s, dtype=np.int32)
+                boundary.fill(bnd, s)
+                c = rec["curvature"]
+                level = np.searchsorted(edges, c, side="right").astype(np.int32)
+                level[~np.isfinite(c)] = -1
+                arrays = {"points": rec["xyz"], "valid": np.ones(e - s, dtype=bool), "curvature": c,
+                          "normals": rec["normals"], "eigenvalues": rec["eigenvalues"], "level": level,
+                          "region": lab, "boundary": bnd.astype(bool), "height": rec["height"]}
+                for name, fh in raw.items():
+                    np.ascontiguousarray(arrays[name], dtype=NPZ_MEMBERS[name][0]).tofile(fh)
+                if las is not None:
+                    las.write(s, e, arrays)
+                _bucket(buckets, k).unlink(missing_ok=True)
+            done = True
+        finally:
+            for fh in raw.values():
+                fh.close()
+            if las is not None:
+                las.close(commit=done)
+        if las is not None:
+            written.append(las.path)
+        if npz:
+            written.append(_zip_npz(stage / "points.npz", buckets, n_points))
+    finally:
+        shutil.rmtree(buckets, ignore_errors=True)
+    return written
+
+
+def _zip_npz(path: Path, folder: Path, n: int) -> Path:
+    """``points.npz`` (as ``numpy.savez_compressed`` writes it) from the members' raw files, copied in
+    ``_COPY_BYTES`` at a time."""
+    def write(fh):
+        with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
+            for name, (descr, width) in NPZ_MEMBERS.items():
+                shape = (n, width) if width else (n,)
+                with zf.open(f"{name}.npy", "w", force_zip64=True) as out, open(folder / f"{name}.raw", "rb") as src:
+                    np.lib.format.write_array_header_1_0(out, {"descr": descr, "fortran_order": False,
+                                                               "shape": shape})
+                    while True:
+                        b = src.read(_COPY_BYTES)
+                        if not b:
+                            break
+                        out.write(b)
+                os.unlink(folder / f"{name}.raw")
+    return atomic_write(path, write)
+
+
+class _LasAssembly:
+    """``points.las`` / ``points.laz`` written chunk by chunk beside the input read chunk by chunk."""
+
+    def __init__(self, source, stage: Path):
+        import copy
+
+        import laspy
+
+        from ..io._lasout import LAS_RESULT_DIMENSIONS
+
+        self._laspy = laspy
+        self.reader = laspy.open(os.fspath(source))
+        compressed = bool(self.reader.header.are_points_compressed)
+        self.path = stage / ("points.laz" if compressed else "points.las")
+        header = copy.deepcopy(self.reader.header)
+        have = set(header.point_format.dimension_names)
+        dtypes = {"deformation": np.int32, "curvature": np.float64, "boundary": np.uint8, "height": np.float64}
+        taken = [name for name in LAS_RESULT_DIMENSIONS if name in have]
+        if taken:
+            raise ValueError(f"the input already has the dimension(s) {', '.join(taken)} that the result is "
+                             "written in; rename them first (e.g. with PDAL's ferry filter)")
+        header.add_extra_dims([laspy.ExtraBytesParams(name=name, type=dtypes[name],
+                                                      description=LAS_RESULT_DIMENSIONS[name][:31])
+                               for name in LAS_RESULT_DIMENSIONS])
+        self.header = header
+        self.names = list(self.reader.header.point_format.dimension_names)
+        self.chunks = self.reader.chunk_iterator(READ_CHUNK_POINTS)
+        self.pending = None  # input points read but not yet written
+        self.tmp = stage / f".{self.path.name}.part"
+        self.writer = laspy.open(os.fspath(self.tmp), mode="w", header=header, do_compress=compressed)
+
+    def _take(self, m: int):
+        parts, have = [], 0
+        while have < m:
+            if self.pending is None:
+                self.pending = next(self.chunks)
+            need = m - have
+            part, rest = self.pending[:need], self.pending[need:]
+            self.pending = rest if len(rest) else None
+            parts.append(part)
+            have += len(part)
+        return parts
+
+    def write(self, s: int, e: int, arrays: dict) -> None:
+        at = 0
+        for part in self._take(e - s):
+            m = len(part)
+            rec = self._laspy.ScaleAwarePointRecord.zeros(m, header=self.header)
+            for name in self.names:
+                rec[name] = part[name]
+            rec["deformation"] = arrays["region"][at:at + m]
+            rec["curvature"] = arrays["curvature"][at:at + m]
+            rec["boundary"] = arrays["boundary"][at:at + m].astype(np.uint8)
+            rec["height"] = arrays["height"][at:at + m]
+            self.writer.write_points(rec)
+            at += m
+
+    def close(self, commit: bool) -> None:
+        ok = commit and self.pending is None
+        try:
+            self.writer.close()
+        finally:
+            self.reader.close()
+        if ok:
+            os.replace(self.tmp, self.path)
+        elif self.tmp.exists():
+            os.unlink(self.tmp)

@@ -1,0 +1,176 @@
+"""The per-point output of a tiled run equals the untiled run's, point for point (issue 32).
+
+The survey: the sheet of ``test_tiled`` (36 421 points, four deformations,
+one wider than a 15 cm tile, one on a tile border) written as a LAZ file at
+UTM offsets (x ~ 500 000 m, y ~ 4 000 000 m, 0.1 mm scale) in point format 3
+with intensity, classification, GPS time, colour, point source and an
+extra-bytes dimension of its own. The reference is the untiled analysis of
+the points ``read_cloud`` reads from it with the same plan, written by the
+untiled writers (``points.npz`` and ``write_las_result``). The tiled run's
+``points.npz`` must hold the same arrays, bit for bit (the deformation ids
+mapped through the critical points: a tiled run numbers deformations tile
+by tile), and its ``points.laz`` the same result dimensions with the same
+dtypes, every input dimension as the input holds it, and the input's VLRs.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from curvskel import analyze
+from curvskel.core.plan import survey_plan
+from curvskel.simulate import Bump, dented_sheet
+from curvskel.tiles import _cut, _points, analyze_tiled
+
+laspy = pytest.importorskip("laspy")
+
+TILE = 0.15
+OFFSET = np.array([500_000.0, 4_000_000.0, 100.0])
+RESULT_DIMS = ("deformation", "curvature", "boundary", "height")
+
+
+@pytest.fixture(scope="module")
+def survey(tmp_path_factory):
+    bumps = [Bump((-0.22, 0.07), -0.006, (0.01, 0.01)), Bump((0.0, -0.04), -0.007, (0.012, 0.012)),
+             Bump((-0.075, 0.1), 0.005, (0.011, 0.009)), Bump((0.27, 0.0), -0.015, (0.04, 0.04))]
+    pts = dented_sheet(bumps, size=(0.9, 0.36), spacing=0.003, rng=5).cloud.points + OFFSET
+    n = len(pts)
+    rng = np.random.default_rng(0)
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    header.scales = [1e-4] * 3
+    header.offsets = [500_000.0, 4_000_000.0, 0.0]
+    header.add_extra_dim(laspy.ExtraBytesParams(name="range", type=np.float32))
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = pts.T
+    las.intensity = rng.integers(0, 65535, n)
+    las.classification = rng.integers(0, 10, n)
+    las.gps_time = np.arange(n) * 1e-3
+    las.red, las.green, las.blue = (rng.integers(0, 65535, n) for _ in range(3))
+    las.point_source_id = np.full(n, 7, dtype=np.uint16)
+    las.range = rng.random(n).astype(np.float32)
+    path = tmp_path_factory.mktemp("survey") / "survey.laz"
+    las.write(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def untiled(survey, tmp_path_factory):
+    from curvskel.io import read_cloud
+    from curvskel.io.output import write_result_files
+
+    cloud = read_cloud(survey)
+    plan = survey_plan(cloud.points)
+    result = analyze(cloud, plan=plan)
+    folder = tmp_path_factory.mktemp("untiled")
+    write_result_files(result, folder, las=True, ply=False)
+    return plan, result, folder
+
+
+def _ids(untiled_result, tiled):
+    """Untiled deformation id -> tiled id, through the critical points (and -1 -> -1)."""
+    tiled_ids = {d["critical_point"]["index"]: d["id"] for d in tiled.deformations}
+    mapping = {int(d.id): tiled_ids[int(d.region.critical)] for d in untiled_result.deformations}
+    assert len(mapping) == len(tiled.deformations) == untiled_result.n_deformations
+    return np.vectorize({**mapping, -1: -1}.get, otypes=[np.int32])
+
+
+def _same_per_point(folder, survey, untiled, tiled):
+    plan, result, ref = untiled
+    to_tiled = _ids(result, tiled)
+    with np.load(ref / "points.npz") as a, np.load(folder / "points.npz") as b:
+        assert sorted(a.files) == sorted(b.files)
+        for name in a.files:
+            x, y = a[name], b[name]
+            assert x.dtype == y.dtype and x.shape == y.shape, name
+            if name == "region":
+                x = to_tiled(x)
+            assert np.array_equal(x, y, equal_nan=True), name
+        assert (b["region"] >= 0).sum() > 500 and b["boundary"].sum() > 50  # the dents are in it
+    src, want, got = laspy.read(survey), laspy.read(ref / "points.laz"), laspy.read(folder / "points.laz")
+    assert got.header.point_format.id == src.header.point_format.id
+    assert np.allclose(got.header.scales, src.header.scales) and np.allclose(got.header.offsets, src.header.offsets)
+    for name in src.point_format.dimension_names:  # every input dimension, as the input holds it
+        assert np.array_equal(np.asarray(got[name]), np.asarray(src[name])), name
+    for name in ("X", "Y", "Z"):
+        assert np.array_equal(np.asarray(got[name]), np.asarray(want[name]))
+    for name in RESULT_DIMS:
+        x, y = np.asarray(want[name]), np.asarray(got[name])
+        assert x.dtype == y.dtype, name
+        assert np.array_equal(to_tiled(x) if name == "deformation" else x, y, equal_nan=True), name
+    assert [v.record_id for v in got.header.vlrs if v.user_id == "LASF_Projection"] == \
+        [v.record_id for v in src.header.vlrs if v.user_id == "LASF_Projection"]
+    doc = json.loads((folder / "analysis.json").read_text())
+    assert sorted(doc["parameters"]["outputs"]) == ["points.laz", "points.npz"]
+
+
+def test_per_point_in_process_equals_untiled(survey, untiled, tmp_path, monkeypatch):
+    """Several chunks in every pass: the cut, the assembly's buckets and the LAS reads differ."""
+    monkeypatch.setattr(_cut, "CUT_CHUNK_POINTS", 10_000)
+    monkeypatch.setattr(_points, "ASSEMBLE_CHUNK_POINTS", 7_000)
+    monkeypatch.setattr(_points, "READ_CHUNK_POINTS", 4_999)
+    res = analyze_tiled(survey, TILE, plan=untiled[0], out=tmp_path / "t")
+    assert any(t["grown"] > 0 for t in res.tiles)  # the wide dent grew a window
+    _same_per_point(tmp_path / "t", survey, untiled, res)
+    assert not list((tmp_path / "t" / "tiles").glob("assemble"))  # the buckets are gone
+
+
+def test_per_point_on_two_workers_equals_untiled(survey, untiled, dask_client, tmp_path):
+    res = analyze_tiled(survey, TILE, plan=untiled[0], client=dask_client, out=tmp_path / "w")
+    _same_per_point(tmp_path / "w", survey, untiled, res)
+
+
+def test_per_point_after_a_resume(survey, untiled, tmp_path):
+    out = tmp_path / "r"
+
+    def stop(done, total):
+        if done == 5:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        analyze_tiled(survey, TILE, plan=untiled[0], out=out, progress=stop)
+    assert not (out / "points.npz").exists() and not (out / "points.laz").exists()
+    res = analyze_tiled(survey, TILE, plan=untiled[0], out=out, resume=True)
+    assert res.n_reused == 5
+    _same_per_point(out, survey, untiled, res)
+
+
+def test_per_point_of_an_array_survey(tmp_path):
+    """A cloud in memory: ``points.npz`` only, equal to the untiled one's."""
+    from curvskel.io.output import write_result_files
+
+    pts = dented_sheet([Bump((0.05, 0.0), -0.006, (0.01, 0.01)), Bump((0.15, 0.05), -0.005, (0.012, 0.012))],
+                       size=(0.45, 0.3), spacing=0.003, rng=2).cloud.points
+    plan = survey_plan(pts)
+    result = analyze(pts, plan=plan)
+    (tmp_path / "u").mkdir()
+    write_result_files(result, tmp_path / "u", ply=False)
+    res = analyze_tiled(pts, TILE, plan=plan, out=tmp_path / "t")
+    assert sorted(res.parameters["outputs"]) == ["points.npz"]
+    to_tiled = _ids(result, res)
+    with np.load(tmp_path / "u" / "points.npz") as a, np.load(tmp_path / "t" / "points.npz") as b:
+        assert sorted(a.files) == sorted(b.files)
+        for name in a.files:
+            x = to_tiled(a[name]) if name == "region" else a[name]
+            assert a[name].dtype == b[name].dtype and np.array_equal(x, b[name], equal_nan=True), name
+
+
+def test_cli_writes_the_per_point_files(survey, tmp_path):
+    from click.testing import CliRunner
+
+    from curvskel.cli import cli
+
+    run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--out", str(tmp_path / "o")])
+    assert run.exit_code == 0, run.output
+    assert "points.laz" in run.output and (tmp_path / "o" / "points.laz").exists()
+    got = laspy.read(tmp_path / "o" / "points.laz")
+    assert len(got.points) == laspy.open(survey).header.point_count
+    doc = json.loads((tmp_path / "o" / "analysis.json").read_text())
+    ids = np.asarray(got["deformation"])
+    assert sorted(set(ids[ids >= 0].tolist())) == [d["id"] for d in doc["deformations"]]
+    run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--no-las",
+                                   "--out", str(tmp_path / "n")])
+    assert run.exit_code == 0, run.output
+    assert not (tmp_path / "n" / "points.laz").exists() and (tmp_path / "n" / "points.npz").exists()
