@@ -53,10 +53,11 @@ def _tile_request(options: dict) -> dict | None:
     return req
 
 
-def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: dict, clash: dict, las=None):
+def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: dict, clash: dict, las=None,
+                   report: bool = False):
     """Run :func:`curvskel.tiles.analyze_tiled` and say what it found and wrote (an error for
     the ``clash`` options given, which a tiled run does not take). ``las``: --las/--no-las
-    (the LAS/LAZ per-point file of LAS/LAZ input, written by default)."""
+    (the LAS/LAZ per-point file of LAS/LAZ input, written by default); ``report``: --report."""
     from .tiles import analyze_tiled
 
     # a survey plan fixes the surface rules and the side that is up survey-wide
@@ -76,7 +77,8 @@ def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: di
     kept = {k: options[k] for k in _KEPT if options.get(k) is not None}
     try:
         result = analyze_tiled(path, req["tile"], out=out, workers=req["workers"], scheduler=req["scheduler"],
-                               resume=req["resume"], progress=progress, las=las is not False, **kept)
+                               resume=req["resume"], progress=progress, las=las is not False,
+                               report=report, **kept)
     except ValueError as exc:
         _fail(str(exc))
     if as_json:

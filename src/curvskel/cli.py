@@ -132,8 +132,8 @@ def analyze(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy, depth_s
     _check_out(out, [path] + ([reference] if reference is not None else []))
     tiled = _tile_request(options)
     if tiled is not None:  # a survey tile by tile (curvskel.tiles)
-        return _analyze_tiled(path, out, as_json, quiet, tiled, options, las=las, clash={
-            "--reference": reference, "--report": with_report or None, "--format": fmt,
+        return _analyze_tiled(path, out, as_json, quiet, tiled, options, las=las, report=with_report, clash={
+            "--reference": reference, "--format": fmt,
             "--units": units, "--decimate": None if decimate == 1 else decimate, "--intrinsics": intr})
     if with_report and out is None:
         _fail("--report needs --out DIR (the report is written beside the results)")

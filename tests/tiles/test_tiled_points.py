@@ -30,6 +30,12 @@ laspy = pytest.importorskip("laspy")
 TILE = 0.15
 OFFSET = np.array([500_000.0, 4_000_000.0, 100.0])
 RESULT_DIMS = ("deformation", "curvature", "boundary", "height")
+#: The survey's CRS, as a LAS 1.4 writer puts it in its WKT record.
+WKT = ('PROJCS["WGS 84 / UTM zone 33N",GEOGCS["WGS 84",DATUM["WGS_1984",SPHEROID["WGS 84",6378137,298.257223563,'
+       'AUTHORITY["EPSG","7030"]],AUTHORITY["EPSG","6326"]],PRIMEM["Greenwich",0],UNIT["degree",0.0174532925199433],'
+       'AUTHORITY["EPSG","4326"]],PROJECTION["Transverse_Mercator"],PARAMETER["latitude_of_origin",0],'
+       'PARAMETER["central_meridian",15],PARAMETER["scale_factor",0.9996],PARAMETER["false_easting",500000],'
+       'PARAMETER["false_northing",0],UNIT["metre",1],AUTHORITY["EPSG","32633"]]')
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +49,7 @@ def survey(tmp_path_factory):
     header.scales = [1e-4] * 3
     header.offsets = [500_000.0, 4_000_000.0, 0.0]
     header.add_extra_dim(laspy.ExtraBytesParams(name="range", type=np.float32))
+    header.vlrs.append(laspy.vlrs.known.WktCoordinateSystemVlr(WKT))
     las = laspy.LasData(header)
     las.x, las.y, las.z = pts.T
     las.intensity = rng.integers(0, 65535, n)
@@ -65,7 +72,7 @@ def untiled(survey, tmp_path_factory):
     plan = survey_plan(cloud.points)
     result = analyze(cloud, plan=plan)
     folder = tmp_path_factory.mktemp("untiled")
-    write_result_files(result, folder, las=True, ply=False)
+    write_result_files(result, folder, las=True, ply=False, outlines=True)
     return plan, result, folder
 
 
@@ -103,7 +110,49 @@ def _same_per_point(folder, survey, untiled, tiled):
     assert [v.record_id for v in got.header.vlrs if v.user_id == "LASF_Projection"] == \
         [v.record_id for v in src.header.vlrs if v.user_id == "LASF_Projection"]
     doc = json.loads((folder / "analysis.json").read_text())
-    assert sorted(doc["parameters"]["outputs"]) == ["points.laz", "points.npz"]
+    assert sorted(doc["parameters"]["outputs"]) == ["deformations.geojson", "deformations.prj", "outlines.csv",
+                                                    "points.laz", "points.npz"]
+    _same_outlines(folder, ref, to_tiled)
+
+
+def _same_outlines(folder, ref, to_tiled):
+    """One deformations.geojson for the survey: the untiled one's outlines, in the survey's
+    coordinates, with the header's CRS as the legacy crs member and a .prj beside it."""
+    want = json.loads((ref / "deformations.geojson").read_text())
+    got = json.loads((folder / "deformations.geojson").read_text())
+    assert got["crs"] == {"type": "name", "properties": {"name": "urn:ogc:def:crs:EPSG::32633"}}
+    assert (folder / "deformations.prj").read_text() == WKT
+    assert len(got["features"]) == len(want["features"])
+    by_id = {f["id"]: f for f in got["features"]}
+    for f in want["features"]:
+        g = by_id[int(to_tiled(np.array([f["id"]]))[0])]
+        assert g["geometry"]["type"] == f["geometry"]["type"]
+        a = np.concatenate([np.asarray(r, dtype=float).reshape(-1, 3) for r in _rings(f["geometry"])])
+        b = np.concatenate([np.asarray(r, dtype=float).reshape(-1, 3) for r in _rings(g["geometry"])])
+        assert a.shape == b.shape and np.allclose(a, b, rtol=0, atol=1e-9)
+        assert a[:, 0].min() > 499_999 and a[:, 1].min() > 3_999_999  # survey coordinates, not reprojected
+        for key in ("depth", "area", "outline_area", "volume", "n_points"):
+            assert g["properties"][key] == pytest.approx(f["properties"][key], rel=1e-9, abs=0), key
+    a, b = _csv(ref / "outlines.csv"), _csv(folder / "outlines.csv")
+    assert a[0] == b[0]  # the same columns, with units
+    a_rows = sorted((int(to_tiled(np.array([int(r[0])]))[0]), *r[1:4]) for r in a[1:])
+    assert a_rows == sorted(tuple(r[:4]) for r in b[1:])
+    xyz = {tuple(r[:4]): np.array(r[4:], dtype=float) for r in b[1:]}
+    for r in a[1:]:
+        key = (int(to_tiled(np.array([int(r[0])]))[0]), *r[1:4])
+        assert np.allclose(np.array(r[4:], dtype=float), xyz[key], rtol=0, atol=1e-9)
+
+
+def _csv(path):
+    import csv
+
+    rows = list(csv.reader(path.open()))
+    return [rows[0]] + [[int(r[0]), *r[1:4], *r[4:]] for r in rows[1:]]
+
+
+def _rings(geometry):
+    polys = [geometry["coordinates"]] if geometry["type"] == "Polygon" else geometry["coordinates"]
+    return [ring for poly in polys for ring in poly]
 
 
 def test_per_point_in_process_equals_untiled(survey, untiled, tmp_path, monkeypatch):
@@ -148,7 +197,8 @@ def test_per_point_of_an_array_survey(tmp_path):
     (tmp_path / "u").mkdir()
     write_result_files(result, tmp_path / "u", ply=False)
     res = analyze_tiled(pts, TILE, plan=plan, out=tmp_path / "t")
-    assert sorted(res.parameters["outputs"]) == ["points.npz"]
+    assert sorted(res.parameters["outputs"]) == ["deformations.geojson", "outlines.csv", "points.npz"]
+    assert "crs" not in json.loads((tmp_path / "t" / "deformations.geojson").read_text())  # no CRS known
     to_tiled = _ids(result, res)
     with np.load(tmp_path / "u" / "points.npz") as a, np.load(tmp_path / "t" / "points.npz") as b:
         assert sorted(a.files) == sorted(b.files)
@@ -162,7 +212,8 @@ def test_cli_writes_the_per_point_files(survey, tmp_path):
 
     from curvskel.cli import cli
 
-    run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--out", str(tmp_path / "o")])
+    run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--report",
+                                   "--out", str(tmp_path / "o")])
     assert run.exit_code == 0, run.output
     assert "points.laz" in run.output and (tmp_path / "o" / "points.laz").exists()
     got = laspy.read(tmp_path / "o" / "points.laz")
@@ -170,7 +221,42 @@ def test_cli_writes_the_per_point_files(survey, tmp_path):
     doc = json.loads((tmp_path / "o" / "analysis.json").read_text())
     ids = np.asarray(got["deformation"])
     assert sorted(set(ids[ids >= 0].tolist())) == [d["id"] for d in doc["deformations"]]
+    html = (tmp_path / "o" / "report.html").read_text()
+    assert f"{len(doc['deformations'])} deformations found" in html and "survey report" in html
     run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--no-las",
                                    "--out", str(tmp_path / "n")])
     assert run.exit_code == 0, run.output
     assert not (tmp_path / "n" / "points.laz").exists() and (tmp_path / "n" / "points.npz").exists()
+
+
+def test_crs_from_geotiff_keys(tmp_path):
+    """A LAS 1.2 header's GeoTIFF keys: the projected EPSG code (before the datum's), as the
+    GeoJSON's legacy crs member; no .prj without WKT (nor pyproj to write it)."""
+    from laspy.vlrs.geotiff import GeoKeyEntryStruct
+    from laspy.vlrs.known import GeoKeyDirectoryVlr
+
+    from curvskel.io._crs import geojson_crs, las_crs, prj_text
+
+    header = laspy.LasHeader(point_format=1, version="1.2")
+    vlr = GeoKeyDirectoryVlr()
+    vlr.geo_keys_header.key_directory_version, vlr.geo_keys_header.number_of_keys = 1, 2
+    vlr.geo_keys = []
+    for kid, value in ((2048, 4326), (3072, 25832)):
+        key = GeoKeyEntryStruct()
+        key.id, key.tiff_tag_location, key.count, key.value_offset = kid, 0, 1, value
+        vlr.geo_keys.append(key)
+    header.vlrs.append(vlr)
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = np.zeros(3), np.zeros(3), np.zeros(3)
+    las.write(tmp_path / "k.las")
+    crs = las_crs(tmp_path / "k.las")
+    assert crs == {"wkt": None, "epsg": 25832}
+    assert geojson_crs(crs)["properties"]["name"] == "urn:ogc:def:crs:EPSG::25832"
+    try:
+        import pyproj  # noqa: F401
+    except ImportError:
+        assert prj_text(crs) is None
+    plain = laspy.LasData(laspy.LasHeader(point_format=1, version="1.2"))
+    plain.x, plain.y, plain.z = np.zeros(3), np.zeros(3), np.zeros(3)
+    plain.write(tmp_path / "p.las")
+    assert las_crs(tmp_path / "p.las") is None and geojson_crs(None) is None

@@ -58,7 +58,7 @@ def atomic_write(path, write, *, text: bool = False, sync: bool = False) -> Path
 #: beside new results); anything else in the folder is left alone.
 RESULT_NAMES = ("analysis.json", "points.npz", "points.ply", "points.las", "points.laz", "report.html", "sequence.json", "sequence.csv",
                 "sequence_report.html", "frames", "evaluation.json", "sweep.json", "sweep.csv",
-                "deformations.geojson", "outlines.csv")
+                "deformations.geojson", "deformations.prj", "outlines.csv")
 #: The files that say "a result is here". They move in last and out first, so
 #: whenever one is present, the rest of its result is too.
 MANIFESTS = ("analysis.json", "sequence.json", "sweep.json")

@@ -13,11 +13,33 @@ from numpy.typing import NDArray
 from ..core.outline import Outline, outlines
 from ._tables import csv_text, unit_headers
 
-__all__ = ["outlines_csv", "outlines_geojson"]
+__all__ = ["outlines_csv", "outlines_geojson", "outline_feature", "feature_collection"]
 
 
 def _closed(ring: NDArray) -> list:
     return [*ring.tolist(), ring[0].tolist()]
+
+
+def outline_feature(d, o: Outline, units: str) -> dict:
+    """The GeoJSON Feature of deformation ``d`` (a :class:`~curvskel.core.pipeline.Deformation`) and its outline ``o``."""
+    polys = [[_closed(o.rings[i]) for i in poly] for poly in o.polygons]
+    geometry = ({"type": "Polygon", "coordinates": polys[0]} if len(polys) == 1 else
+                {"type": "MultiPolygon", "coordinates": polys})
+    s = d.description
+    return {"type": "Feature", "id": d.id, "geometry": geometry, "properties": {
+        "id": d.id, "kind": s.kind, "units": units, "depth": s.depth, "area": s.area,
+        "outline_area": o.area, "volume": s.volume, "n_points": int(d.region.indices.size),
+        "centroid": s.centroid.tolist(),
+        "plane": {"origin": o.plane.origin.tolist(), "normal": o.plane.normal.tolist(),
+                  "axes": o.plane.axes.tolist()},
+        "rings_uv": [[_closed(o.rings_uv[i]) for i in poly] for poly in o.polygons]}}
+
+
+def feature_collection(feats: list, units: str, version, crs: dict | None = None) -> str:
+    """The text of ``deformations.geojson`` holding ``feats``; ``crs``: the legacy (2008) ``crs`` member."""
+    doc = {"type": "FeatureCollection", "name": "curvskel deformations", **({"crs": crs} if crs else {}),
+           "curvskel_version": version, "units": units, "features": feats}
+    return json.dumps(doc, indent=1, allow_nan=False)
 
 
 def outlines_geojson(analysis, found: list[Outline] | None = None) -> str:
@@ -30,22 +52,8 @@ def outlines_geojson(analysis, found: list[Outline] | None = None) -> str:
     """
     found = outlines(analysis) if found is None else found
     units = analysis.cloud.units
-    feats = []
-    for d, o in zip(analysis.deformations, found, strict=True):
-        polys = [[_closed(o.rings[i]) for i in poly] for poly in o.polygons]
-        geometry = ({"type": "Polygon", "coordinates": polys[0]} if len(polys) == 1 else
-                    {"type": "MultiPolygon", "coordinates": polys})
-        s = d.description
-        feats.append({"type": "Feature", "id": d.id, "geometry": geometry, "properties": {
-            "id": d.id, "kind": s.kind, "units": units, "depth": s.depth, "area": s.area,
-            "outline_area": o.area, "volume": s.volume, "n_points": int(d.region.indices.size),
-            "centroid": s.centroid.tolist(),
-            "plane": {"origin": o.plane.origin.tolist(), "normal": o.plane.normal.tolist(),
-                      "axes": o.plane.axes.tolist()},
-            "rings_uv": [[_closed(o.rings_uv[i]) for i in poly] for poly in o.polygons]}})
-    doc = {"type": "FeatureCollection", "name": "curvskel deformations",
-           "curvskel_version": analysis.parameters.get("curvskel_version"), "units": units, "features": feats}
-    return json.dumps(doc, indent=1, allow_nan=False)
+    feats = [outline_feature(d, o, units) for d, o in zip(analysis.deformations, found, strict=True)]
+    return feature_collection(feats, units, analysis.parameters.get("curvskel_version"))
 
 
 def outlines_csv(analysis, found: list[Outline] | None = None) -> str:

@@ -134,7 +134,8 @@ def _chunk(folder: Path, k: int, s: int, e: int) -> np.ndarray:
 
 
 def assemble_points(files, work, stage, records, deformations, *, n_points: int, boundary_threshold: float,
-                    n_levels: int, las_source=None, npz: bool = True) -> list[Path]:
+                    n_levels: int, las_source=None, npz: bool = True, bins: int | None = None,
+                    view_points: int | None = None) -> dict:
     """Assemble the tiles' per-point ``files`` into ``stage`` (the result being staged):
     ``points.npz`` (with ``npz``) and, for ``las_source`` (the LAS/LAZ input), ``points.las`` or
     ``points.laz`` with every dimension and VLR of the input and the result dimensions of
@@ -142,6 +143,12 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
 
     ``records`` are the tiles' records (their ``max_curvature``); ``deformations`` the
     survey's, with their ``id``, ``footprint`` and ``boundary_indices``.
+
+    Returns ``{"written": [paths], "histogram": (counts, edges, n_defined)}`` (with ``bins``:
+    the survey's curvature histogram, as :func:`curvskel.core.threshold.curvature_histogram`
+    on the whole cloud) and with ``view_points`` ``"sample"``: the per-point arrays (and
+    ``gid``) of every ``ceil(n / view_points)``-th point and of every point a deformation
+    names (footprint, boundary, paths, critical point), for the survey's report.
     """
     from ..core.levels import level_edges
 
@@ -158,6 +165,12 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
         edges = level_edges(np.array(tops or [np.nan]), boundary_threshold, n_levels)
         region = _Labels([d["footprint"] for d in deformations], [d["id"] for d in deformations])
         boundary = _Labels([d["boundary_indices"] for d in deformations], [1] * len(deformations))
+        top = max(tops) if tops else float("nan")
+        hist = np.zeros(int(bins), dtype=np.int64) if bins else None
+        n_defined = 0
+        step = max(1, -(-n_points // int(view_points))) if view_points else None
+        keep = _named(deformations) if view_points else None
+        parts = []
         raw = {name: open(buckets / f"{name}.raw", "wb") for name in NPZ_MEMBERS} if npz else {}
         las = _LasAssembly(las_source, stage) if las_source is not None else None
         done = False
@@ -177,6 +190,17 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
                           "region": lab, "boundary": bnd.astype(bool), "height": rec["height"]}
                 for name, fh in raw.items():
                     np.ascontiguousarray(arrays[name], dtype=NPZ_MEMBERS[name][0]).tofile(fh)
+                if hist is not None:
+                    defined = c[np.isfinite(c)]
+                    n_defined += len(defined)
+                    hist += np.histogram(defined, bins=len(hist), range=(0.0, top if top > 0 else 1e-12))[0]
+                if step is not None:
+                    gid = np.arange(s, e, dtype=np.int64)
+                    a, b = np.searchsorted(keep, [s, e])
+                    pick = np.zeros(e - s, dtype=bool)
+                    pick[(-s) % step::step] = True
+                    pick[keep[a:b] - s] = True
+                    parts.append({"gid": gid[pick], **{k: v[pick] for k, v in arrays.items()}})
                 if las is not None:
                     las.write(s, e, arrays)
                 _bucket(buckets, k).unlink(missing_ok=True)
@@ -192,7 +216,23 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
             written.append(_zip_npz(stage / "points.npz", buckets, n_points))
     finally:
         shutil.rmtree(buckets, ignore_errors=True)
-    return written
+    out = {"written": written}
+    if hist is not None:
+        out["histogram"] = (hist, np.linspace(0.0, top if top > 0 else 1e-12, len(hist) + 1), n_defined)
+    if step is not None:
+        out["sample"] = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]} if parts else {}
+    return out
+
+
+def _named(deformations) -> np.ndarray:
+    """Every point a deformation names (footprint, boundary, paths, critical point), sorted."""
+    lists = [np.empty(0, dtype=np.int64)]
+    for d in deformations:
+        lists += [np.asarray(d.get("footprint", []), dtype=np.int64),
+                  np.asarray(d.get("boundary_indices", []), dtype=np.int64),
+                  np.asarray([d["critical_point"]["index"]], dtype=np.int64)]
+        lists += [np.asarray(p["indices"], dtype=np.int64) for p in d.get("paths", [])]
+    return np.unique(np.concatenate(lists))
 
 
 def _zip_npz(path: Path, folder: Path, n: int) -> Path:

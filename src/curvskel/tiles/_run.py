@@ -15,10 +15,12 @@ import numpy as np
 
 from .._kernels.compiling import method_clock
 from .._version import __version__
+from ..core._defaults import HISTOGRAM_BINS, N_LEVELS
 from ..core.plan import SurveyPlan, survey_plan
 from ..io._atomic import atomic_write, child
 from ..io.output import _clean, _json_default, held, output_errors, staged
 from ._cut import TileGrid, cut_cloud, cut_las, read_cut, read_window
+from ._outputs import pop_features, write_outlines, write_survey_report
 from ._points import POINTS_DIR, assemble_points, tile_points_path
 from ._window import analyze_tile, tile_halo
 
@@ -58,6 +60,9 @@ class TiledAnalysis:
         Everything that produced the result (``analysis.json``'s ``parameters``).
     n_computed, n_reused : int
         Tiles analysed by this call, and taken from an interrupted run's results.
+    features : list of dict
+        The GeoJSON Feature of every deformation's outline (``deformations.geojson``),
+        in the survey's coordinates.
     """
 
     deformations: list
@@ -69,6 +74,7 @@ class TiledAnalysis:
     n_computed: int = 0
     n_reused: int = 0
     timings: dict = field(default_factory=dict)
+    features: list = field(default_factory=list)
 
     @property
     def n_deformations(self) -> int:
@@ -78,7 +84,7 @@ class TiledAnalysis:
         """The ``analysis.json`` document of the survey."""
         return {"curvskel_version": __version__, "input": self.parameters["input"],
                 "parameters": self.parameters, "n_deformations": self.n_deformations,
-                "tiles": [{k: v for k, v in t.items() if k != "deformations"} | {
+                "tiles": [{k: v for k, v in t.items() if k not in ("deformations", "parameters")} | {
                     "n_deformations": len(t["deformations"])} for t in self.tiles],
                 "timings_s": self.timings, "deformations": self.deformations}
 
@@ -163,7 +169,7 @@ def _finished(path: Path, key: str):
 def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | None = None,
                   scheduler: str | None = None, plan: SurveyPlan | None = None, resume: bool = False,
                   progress: Callable[[int, int], None] | None = None, keep_cells: bool = False,
-                  per_point: bool = True, las: bool = True, **options) -> TiledAnalysis:
+                  per_point: bool = True, las: bool = True, report: bool = False, **options) -> TiledAnalysis:
     """Analyse a survey tile by tile (each tile a task), with one plan for all of them.
 
     Parameters
@@ -204,6 +210,15 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
         the tiles write as they finish (:mod:`curvskel.tiles._points`).
     las : bool, optional
         With ``per_point``, the LAS/LAZ file too for LAS/LAZ input (default).
+    report : bool, optional
+        With ``per_point``, also ``report.html`` (``curvskel[report]``): the untiled
+        report of the survey decimated for display (one point in
+        ``ceil(n / MAX_VIEW_POINTS)`` and every point of a deformation).
+
+    ``out`` always receives ``deformations.geojson`` and ``outlines.csv`` (every
+    deformation's outline, traced by the tile owning it, in the survey's
+    coordinates) and, when the LAS/LAZ header declares a CRS, ``deformations.prj``;
+    the GeoJSON carries an EPSG code as its legacy ``crs`` member.
     **options
         ``bins``, ``n_levels``, ``n_paths``, ``min_points``, ``min_depth``,
         ``footprint_fraction``, ``rng`` of :func:`~curvskel.analyze`.
@@ -280,11 +295,16 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             if tmp is None:
                 stage = staged(out)
                 with stage:
+                    t = method_clock()
+                    written = write_outlines(stage.path, tiled.features, "m", __version__, _las_path(data))
                     if per_point:
-                        t = method_clock()
-                        written = _per_point(data, work, stage.path, tiled, plan, options, las)
-                        timings["points"] = method_clock() - t
-                        tiled.parameters["outputs"] = [p.name for p in written]
+                        assembled = _per_point(data, work, stage.path, tiled, plan, options, las, report)
+                        written += assembled["written"]
+                        if report:
+                            written.append(write_survey_report(stage.path / "report.html", tiled, assembled, plan,
+                                                               int(options.get("n_levels", N_LEVELS))))
+                    timings["outputs"] = method_clock() - t
+                    tiled.parameters["outputs"] = [p.name for p in written]
                     _write_json(stage.path / "analysis.json", tiled.to_dict())
             if not keep_cells:
                 shutil.rmtree(cells, ignore_errors=True)
@@ -296,17 +316,26 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _per_point(data, work: Path, stage: Path, tiled: TiledAnalysis, plan, options, with_las: bool) -> list[Path]:
-    """The tiles' per-point files assembled into ``stage``: ``points.npz``, and the LAS/LAZ result."""
-    from ..core._defaults import N_LEVELS
+def _las_path(data):
+    """``data`` when it is a LAS/LAZ file's path, else None."""
+    if isinstance(data, (str, os.PathLike)) and Path(data).suffix.lower() in (".las", ".laz"):
+        return data
+    return None
 
-    las = data if with_las and isinstance(data, (str, os.PathLike)) and Path(data).suffix.lower() in (
-        ".las", ".laz") else None
+
+def _per_point(data, work: Path, stage: Path, tiled: TiledAnalysis, plan, options, with_las: bool,
+               report: bool) -> dict:
+    """The tiles' per-point files assembled into ``stage``: ``points.npz``, and the LAS/LAZ result."""
+    from ..viz._report_view3d import MAX_VIEW_POINTS
+
     points = work / POINTS_DIR
     files = [tile_points_path(points, *rec["tile"]) for rec in tiled.tiles if rec.get("n_core")]
     return assemble_points(files, work, stage, tiled.tiles, tiled.deformations, n_points=tiled.grid.n_points,
                            boundary_threshold=plan.boundary_threshold,
-                           n_levels=int(options.get("n_levels", N_LEVELS)), las_source=las)
+                           n_levels=int(options.get("n_levels", N_LEVELS)),
+                           las_source=_las_path(data) if with_las else None,
+                           bins=int(options.get("bins", HISTOGRAM_BINS)) if report else None,
+                           view_points=MAX_VIEW_POINTS if report else None)
 
 
 def _check_halo(grid: TileGrid, halo: float) -> None:
@@ -365,7 +394,9 @@ def _assemble(records, plan, grid, halo, options, identity, key, n_computed, n_r
             found.append(d)
     for k, d in enumerate(found):
         d["id"] = k
+    features = pop_features(found)
     parameters = {"curvskel_version": __version__, "input": identity, "tile": grid.size, "halo": halo,
                   "grid": grid.to_dict(), "plan": plan.to_dict(), "options": dict(options), "key": key,
                   "n_tiles": len(records)}
-    return TiledAnalysis(found, plan, grid, halo, list(records), parameters, n_computed, n_reused, timings)
+    return TiledAnalysis(found, plan, grid, halo, list(records), parameters, n_computed, n_reused, timings,
+                         features)

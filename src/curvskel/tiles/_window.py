@@ -129,13 +129,20 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, poi
         for side in sides:
             pad[side] += halo
         grown += 1
+    from ..core.outline import deformation_outline
+    from ..io._outlines import outline_feature
+
     pts_all = analysis.cloud.points
     c = analysis.curvature.curvature
     units = analysis.cloud.units
+    spacing = float(analysis.parameters["spacing"])
     found = []
     for k in mine:
         d = analysis.deformations[k]
         entry = d.to_dict(pts_all, c, units)
+        # its outline, traced on the window's points (the footprint and 3 spacings around it: inside it)
+        entry["feature"] = outline_feature(d, deformation_outline(pts_all, d.region.indices, d.region.plane, spacing,
+                                                                  valid=analysis.cloud.valid, id=d.id), units)
         entry["critical_point"]["index"] = int(gid[d.region.critical])
         entry["seed_index"] = int(gid[d.region.seed_index])
         entry["boundary_indices"] = gid[d.region.boundary_indices].tolist()
@@ -145,7 +152,9 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, poi
         entry["tile"] = [i, j]
         found.append(entry)
     top = _points(points, i, j, pts, gid, core_mask, analysis, plan)
-    return _record(i, j, rect, len(pts), n_core, grown, found, t0, top=top)
+    rec = _record(i, j, rect, len(pts), n_core, grown, found, t0, top=top)
+    rec["parameters"] = analysis.parameters  # what the window was analysed with (the survey report's)
+    return rec
 
 
 def _points(folder, i, j, pts, gid, core_mask, analysis, plan):
