@@ -95,7 +95,7 @@ def check(out: Path) -> dict:
                 labelled += 1
                 bad += owner.get(start + int(k), -1) != ids[k]
             start += len(chunk)
-    return {"points_read": start, "labelled": labelled, "footprint_points": len(owner), "mismatched": bad,
+    return {"points_read": int(start), "labelled": int(labelled), "footprint_points": len(owner), "mismatched": int(bad),
             "read_s": time.perf_counter() - t}
 
 
@@ -124,7 +124,7 @@ def main(argv=None) -> int:
         rec.update(points=truth["n_points"], workers=a.workers, tile=a.tile, laz_bytes=laz.stat().st_size,
                    load_before=load, load_after=os.getloadavg(), check=check(out),
                    date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
-        line = json.dumps(rec)
+        line = json.dumps(rec, default=float)
         print(line, flush=True)
         if a.json:
             with open(a.json, "a") as fh:

@@ -60,6 +60,11 @@ def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: di
     (the LAS/LAZ per-point file of LAS/LAZ input, written by default); ``report``: --report."""
     from .tiles import analyze_tiled
 
+    if req.get("reference") is None and (req.get("distance") or "nearest") != "nearest":
+        _fail("--distance m3c2 needs --reference REF (the other epoch to measure against)")
+    if clash.get("--align") or clash.get("--init") is not None:
+        _fail("--tile compares two epochs given in the same frame and does not register them: align the "
+              "epochs first (e.g. ICP in CloudCompare or PDAL) and drop --align / --init")
     # a survey plan fixes the surface rules and the side that is up survey-wide
     surface = options.get("surface")
     clash = dict(clash, **{"--surface": None if isinstance(surface, str) and surface == "all" else surface,
@@ -78,7 +83,9 @@ def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: di
     try:
         result = analyze_tiled(path, req["tile"], out=out, workers=req["workers"], scheduler=req["scheduler"],
                                resume=req["resume"], progress=progress, las=las is not False,
-                               report=report, **kept)
+                               report=report, reference=req.get("reference"),
+                               distance=req.get("distance") or "nearest",
+                               registration_error=req.get("registration_error") or 0.0, **kept)
     except ValueError as exc:
         _fail(str(exc))
     if as_json:

@@ -125,16 +125,17 @@ def analyze(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy, depth_s
     """
     from .io import read_cloud
     intr = _depth_intrinsics(intrinsics, fx, fy, cx, cy)
+    _check_out(out, [path] + ([reference] if reference is not None else []))
+    tiled = _tile_request(options)
+    if tiled is not None:  # a survey tile by tile (curvskel.tiles), against a second epoch with --reference
+        tiled.update(reference=reference, distance=distance, registration_error=registration_error)
+        return _analyze_tiled(path, out, as_json, quiet, tiled, options, las=las, report=with_report, clash={
+            "--align": align or None, "--init": init, "--reference-radius": reference_radius, "--format": fmt,
+            "--units": units, "--decimate": None if decimate == 1 else decimate, "--intrinsics": intr})
     nominal = _nominal(reference, align, init, units, max_points, distance, registration_error,
                        camera={"intrinsics": intr, "depth_scale": depth_scale, "max_depth": max_depth}, decimate=decimate)
     if nominal is not None and reference_radius is not None:
         nominal["reference_radius"] = reference_radius
-    _check_out(out, [path] + ([reference] if reference is not None else []))
-    tiled = _tile_request(options)
-    if tiled is not None:  # a survey tile by tile (curvskel.tiles)
-        return _analyze_tiled(path, out, as_json, quiet, tiled, options, las=las, report=with_report, clash={
-            "--reference": reference, "--format": fmt,
-            "--units": units, "--decimate": None if decimate == 1 else decimate, "--intrinsics": intr})
     if with_report and out is None:
         _fail("--report needs --out DIR (the report is written beside the results)")
     if las and out is None:

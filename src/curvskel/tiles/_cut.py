@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from dataclasses import dataclass
@@ -127,26 +128,29 @@ def read_cut(folder, identity: dict) -> tuple[TileGrid, dict] | None:
     return TileGrid.from_dict(d["grid"]), d["cells"]
 
 
-def cut_cloud(points, folder, size: float, identity: dict) -> TileGrid:
-    """Cut an in-memory ``(N, 3)`` cloud (finite points) into the cells of tiles of ``size``."""
+def cut_cloud(points, folder, size: float, identity: dict, *, grid: TileGrid | None = None) -> TileGrid:
+    """Cut an in-memory ``(N, 3)`` cloud (finite points) into the cells of tiles of ``size``
+    (or of ``grid``: another survey's tiles, a second epoch bucketed into the first's)."""
     pts = np.asarray(points, dtype=np.float64)
     folder = Path(folder)
     _fresh(folder)
-    grid = TileGrid.over(pts.min(axis=0), pts.max(axis=0), size, len(pts))
+    grid = (TileGrid.over(pts.min(axis=0), pts.max(axis=0), size, len(pts)) if grid is None else
+            dataclasses.replace(grid, n_points=len(pts)))
     for s in range(0, len(pts), CUT_CHUNK_POINTS):
         block = pts[s:s + CUT_CHUNK_POINTS]
         _append(folder, grid, block, np.arange(s, s + len(block), dtype=np.int64))
     return _finish(folder, grid, identity)
 
 
-def cut_las(path, folder, size: float, identity: dict) -> TileGrid:
+def cut_las(path, folder, size: float, identity: dict, *, grid: TileGrid | None = None) -> TileGrid:
     """Cut a LAS/LAZ file into the cells of tiles of ``size``, reading ``CUT_CHUNK_POINTS``
     at a time (laspy's chunk iterator): memory holds one chunk, whatever the survey's size.
 
     Two passes: the first finds the points' true lowest and highest corners (the
     header's bounds are rounded by some writers), the second writes the cells.
     Coordinates are ``X * scale + offset`` in float64, as :func:`curvskel.read_cloud`
-    computes them.
+    computes them. With ``grid`` (another survey's tiles: a second epoch bucketed into the
+    first's), one pass; points outside it go to its border cells.
     """
     import laspy
 
@@ -165,6 +169,14 @@ def cut_las(path, folder, size: float, identity: dict) -> TileGrid:
                 yield start, xyz
                 start += len(chunk)
 
+    if grid is not None:
+        n = 0
+        for start, xyz in chunks():
+            _append(folder, grid, xyz, np.arange(start, start + len(xyz), dtype=np.int64))
+            n = start + len(xyz)
+        if n == 0:
+            raise ValueError(f"{os.fspath(path)!r} holds no points")
+        return _finish(folder, dataclasses.replace(grid, n_points=n), identity)
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
     n = 0

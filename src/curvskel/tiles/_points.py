@@ -42,6 +42,9 @@ READ_CHUNK_POINTS = 1_000_000
 #: One row of a tile's per-point file.
 POINT_DTYPE = np.dtype([("gid", "<i8"), ("xyz", "<f8", (3,)), ("curvature", "<f8"), ("normals", "<f8", (3,)),
                         ("eigenvalues", "<f8", (3,)), ("height", "<f8")])
+#: The measurements against a reference a tile's rows may carry (``curvskel.tiles._epochs``), as
+#: ``points.npz`` arrays (the untiled run's names and dtypes) and LAS extra-bytes dimensions.
+MEASURED = {"displacement": "<f8", "m3c2_distance": "<f8", "lod95": "<f8", "significant": "|b1"}
 #: The arrays of a tiled run's ``points.npz`` and their dtypes and widths (those of the untiled one).
 NPZ_MEMBERS = {"points": ("<f8", 3), "valid": ("|b1", 0), "curvature": ("<f8", 0), "normals": ("<f8", 3),
                "eigenvalues": ("<f8", 3), "level": ("<i4", 0), "region": ("<i4", 0), "boundary": ("|b1", 0),
@@ -54,12 +57,23 @@ def tile_points_path(folder, i: int, j: int) -> Path:
     return Path(folder) / f"points_{i}_{j}.npy"
 
 
-def write_tile_points(folder, i: int, j: int, pts, gid, core, analysis=None, plane=None) -> float:
+def point_dtype(measured=()) -> np.dtype:
+    """The rows of a tile's per-point file, with the ``measured`` fields of ``MEASURED``."""
+    return np.dtype(POINT_DTYPE.descr + [(name, MEASURED[name]) for name in measured])
+
+
+def write_tile_points(folder, i: int, j: int, pts, gid, core, analysis=None, plane=None, measured=None) -> float:
     """Write tile ``(i, j)``'s core points (``core``: a mask of the window's points) with their results
     from ``analysis`` (NaN curvature, normal and eigenvalues when the window could not be analysed,
-    the height over ``plane`` then); returns the largest defined curvature among them (NaN if none)."""
+    the height over ``plane`` then) and ``measured`` (the window's per-point measurements against a
+    reference, by name: ``MEASURED``; names without values are NaN / False); returns the largest
+    defined curvature among them (NaN if none)."""
     idx = np.flatnonzero(core)
-    rec = np.empty(len(idx), dtype=POINT_DTYPE)
+    measured = dict(measured or {})
+    rec = np.empty(len(idx), dtype=point_dtype(list(measured)))
+    for name, values in measured.items():
+        rec[name] = (np.asarray(values)[idx] if values is not None else
+                     (False if MEASURED[name] == "|b1" else np.nan))
     rec["gid"] = gid[idx]
     rec["xyz"] = pts[idx]
     if analysis is not None:
@@ -117,11 +131,11 @@ class _Labels:
         out[self.gid[a:b] - s] = self.id[a:b]
 
 
-def _chunk(folder: Path, k: int, s: int, e: int) -> np.ndarray:
+def _chunk(folder: Path, k: int, s: int, e: int, dtype) -> np.ndarray:
     """The survey's rows ``s .. e`` in order, from bucket ``k``."""
     p = _bucket(folder, k)
-    rec = np.fromfile(p, dtype=POINT_DTYPE) if p.exists() else np.empty(0, dtype=POINT_DTYPE)
-    out = np.empty(e - s, dtype=POINT_DTYPE)
+    rec = np.fromfile(p, dtype=dtype) if p.exists() else np.empty(0, dtype=dtype)
+    out = np.empty(e - s, dtype=dtype)
     seen = np.zeros(e - s, dtype=bool)
     pos = rec["gid"] - s
     out[pos] = rec
@@ -159,6 +173,9 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
     buckets.mkdir(parents=True)
     written: list[Path] = []
     try:
+        dtype = _dtype(files)
+        measured = [name for name in MEASURED if name in dtype.names]
+        members = {**NPZ_MEMBERS, **{name: (MEASURED[name], 0) for name in measured}}
         _deal(files, buckets, n_points, chunk)
         tops = [r.get("max_curvature") for r in records]
         tops = [t for t in tops if t is not None and np.isfinite(t)]
@@ -171,13 +188,13 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
         step = max(1, -(-n_points // int(view_points))) if view_points else None
         keep = _named(deformations) if view_points else None
         parts = []
-        raw = {name: open(buckets / f"{name}.raw", "wb") for name in NPZ_MEMBERS} if npz else {}
-        las = _LasAssembly(las_source, stage) if las_source is not None else None
+        raw = {name: open(buckets / f"{name}.raw", "wb") for name in members} if npz else {}
+        las = _LasAssembly(las_source, stage, measured) if las_source is not None else None
         done = False
         try:
             for k, s in enumerate(range(0, n_points, chunk)):
                 e = min(n_points, s + chunk)
-                rec = _chunk(buckets, k, s, e)
+                rec = _chunk(buckets, k, s, e, dtype)
                 lab = np.full(e - s, -1, dtype=np.int32)
                 region.fill(lab, s)
                 bnd = np.zeros(e - s, dtype=np.int32)
@@ -187,9 +204,10 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
                 level[~np.isfinite(c)] = -1
                 arrays = {"points": rec["xyz"], "valid": np.ones(e - s, dtype=bool), "curvature": c,
                           "normals": rec["normals"], "eigenvalues": rec["eigenvalues"], "level": level,
-                          "region": lab, "boundary": bnd.astype(bool), "height": rec["height"]}
+                          "region": lab, "boundary": bnd.astype(bool), "height": rec["height"],
+                          **{name: rec[name] for name in measured}}
                 for name, fh in raw.items():
-                    np.ascontiguousarray(arrays[name], dtype=NPZ_MEMBERS[name][0]).tofile(fh)
+                    np.ascontiguousarray(arrays[name], dtype=members[name][0]).tofile(fh)
                 if hist is not None:
                     defined = c[np.isfinite(c)]
                     n_defined += len(defined)
@@ -213,7 +231,7 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
         if las is not None:
             written.append(las.path)
         if npz:
-            written.append(_zip_npz(stage / "points.npz", buckets, n_points))
+            written.append(_zip_npz(stage / "points.npz", buckets, n_points, members))
     finally:
         shutil.rmtree(buckets, ignore_errors=True)
     out = {"written": written}
@@ -235,12 +253,19 @@ def _named(deformations) -> np.ndarray:
     return np.unique(np.concatenate(lists))
 
 
-def _zip_npz(path: Path, folder: Path, n: int) -> Path:
+def _dtype(files) -> np.dtype:
+    """The rows' dtype of the tiles' files (all alike: one run's)."""
+    for p in files:
+        return np.load(p, mmap_mode="r").dtype
+    return POINT_DTYPE
+
+
+def _zip_npz(path: Path, folder: Path, n: int, members: dict) -> Path:
     """``points.npz`` (as ``numpy.savez_compressed`` writes it) from the members' raw files, copied in
     ``_COPY_BYTES`` at a time."""
     def write(fh):
         with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
-            for name, (descr, width) in NPZ_MEMBERS.items():
+            for name, (descr, width) in members.items():
                 shape = (n, width) if width else (n,)
                 with zf.open(f"{name}.npy", "w", force_zip64=True) as out, open(folder / f"{name}.raw", "rb") as src:
                     np.lib.format.write_array_header_1_0(out, {"descr": descr, "fortran_order": False,
@@ -257,7 +282,7 @@ def _zip_npz(path: Path, folder: Path, n: int) -> Path:
 class _LasAssembly:
     """``points.las`` / ``points.laz`` written chunk by chunk beside the input read chunk by chunk."""
 
-    def __init__(self, source, stage: Path):
+    def __init__(self, source, stage: Path, measured=()):
         import copy
 
         import laspy
@@ -270,14 +295,16 @@ class _LasAssembly:
         self.path = stage / ("points.laz" if compressed else "points.las")
         header = copy.deepcopy(self.reader.header)
         have = set(header.point_format.dimension_names)
-        dtypes = {"deformation": np.int32, "curvature": np.float64, "boundary": np.uint8, "height": np.float64}
-        taken = [name for name in LAS_RESULT_DIMENSIONS if name in have]
+        dtypes = {"deformation": np.int32, "curvature": np.float64, "boundary": np.uint8, "height": np.float64,
+                  **{name: (np.uint8 if MEASURED[name] == "|b1" else np.float64) for name in measured}}
+        self.measured = list(measured)
+        taken = [name for name in dtypes if name in have]
         if taken:
             raise ValueError(f"the input already has the dimension(s) {', '.join(taken)} that the result is "
                              "written in; rename them first (e.g. with PDAL's ferry filter)")
         header.add_extra_dims([laspy.ExtraBytesParams(name=name, type=dtypes[name],
-                                                      description=LAS_RESULT_DIMENSIONS[name][:31])
-                               for name in LAS_RESULT_DIMENSIONS])
+                                                      description=LAS_RESULT_DIMENSIONS.get(name, name)[:31])
+                               for name in dtypes])
         self.header = header
         self.names = list(self.reader.header.point_format.dimension_names)
         self.chunks = self.reader.chunk_iterator(READ_CHUNK_POINTS)
@@ -308,6 +335,8 @@ class _LasAssembly:
             rec["curvature"] = arrays["curvature"][at:at + m]
             rec["boundary"] = arrays["boundary"][at:at + m].astype(np.uint8)
             rec["height"] = arrays["height"][at:at + m]
+            for name in self.measured:
+                rec[name] = arrays[name][at:at + m].astype(rec[name].dtype)
             self.writer.write_points(rec)
             at += m
 

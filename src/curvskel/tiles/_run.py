@@ -28,6 +28,8 @@ __all__ = ["TiledAnalysis", "analyze_tiled", "plan_tiles", "PLAN_POINTS", "PLAN_
 
 #: The work folder inside ``out``: the cut survey (``cells/``), the plan and one file per finished tile.
 TILES_DIR = "tiles"
+#: The second epoch cut into the scan's cells, inside the work folder.
+REFERENCE_CELLS = "reference_cells"
 #: Tiles the plan is decided on when none is given (spread evenly over the survey) ...
 PLAN_TILES = 4
 #: ... the central square of each, so that they hold about this many points together.
@@ -98,19 +100,20 @@ def _identity(data, tile: float) -> dict:
     return {"source": "array", "sha256": hashlib.sha256(pts.tobytes()).hexdigest()[:16], "tile": tile}
 
 
-def _cut(data, cells: Path, tile: float, identity: dict) -> TileGrid:
-    """The survey cut into cells: a LAS/LAZ file streamed by chunks; anything else read whole."""
+def _cut(data, cells: Path, tile: float, identity: dict, grid: TileGrid | None = None) -> TileGrid:
+    """The survey cut into cells: a LAS/LAZ file streamed by chunks; anything else read whole
+    (into ``grid``'s cells when given: a second epoch into the first's tiles)."""
     from ..io import as_cloud, read_cloud
 
     if isinstance(data, (str, os.PathLike)):
         if Path(data).suffix.lower() in (".las", ".laz"):
-            return cut_las(data, cells, tile, identity)
+            return cut_las(data, cells, tile, identity, grid=grid)
         cloud = read_cloud(data)
     else:
         cloud = as_cloud(data)
     if cloud.organized:
         raise ValueError("tiles are for unstructured surveys; analyse an organized frame with analyze")
-    return cut_cloud(cloud.points[cloud.valid], cells, tile, identity)
+    return cut_cloud(cloud.points[cloud.valid], cells, tile, identity, grid=grid)
 
 
 def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES, rng: int = 0, **kwargs) -> SurveyPlan:
@@ -169,7 +172,8 @@ def _finished(path: Path, key: str):
 def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | None = None,
                   scheduler: str | None = None, plan: SurveyPlan | None = None, resume: bool = False,
                   progress: Callable[[int, int], None] | None = None, keep_cells: bool = False,
-                  per_point: bool = True, las: bool = True, report: bool = False, **options) -> TiledAnalysis:
+                  per_point: bool = True, las: bool = True, report: bool = False, reference=None,
+                  distance: str = "nearest", registration_error: float = 0.0, **options) -> TiledAnalysis:
     """Analyse a survey tile by tile (each tile a task), with one plan for all of them.
 
     Parameters
@@ -214,6 +218,18 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
         With ``per_point``, also ``report.html`` (``curvskel[report]``): the untiled
         report of the survey decimated for display (one point in
         ``ceil(n / MAX_VIEW_POINTS)`` and every point of a deformation).
+
+    reference : str or os.PathLike, PointCloud or (N, 3) array_like, optional
+        A second epoch of the survey (before, the scan being after), in the same
+        frame: bucketed into the scan's tiles (a LAS/LAZ file in one chunked
+        pass) and compared tile by tile (:mod:`curvskel.tiles._epochs`): each tile
+        reads the reference over its window grown by the reference's
+        neighbourhood radius; the per-point ``displacement`` (and with M3C2
+        ``m3c2_distance``, ``lod95``, ``significant``) go into the per-point files.
+    distance : {"nearest", "m3c2"}, optional
+        With ``reference``: as ``curvskel analyze --reference --distance``.
+    registration_error : float, optional
+        With ``distance="m3c2"``: added to every LoD95.
 
     ``out`` always receives ``deformations.geojson`` and ``outlines.csv`` (every
     deformation's outline, traced by the tile owning it, in the survey's
@@ -285,29 +301,45 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             t = method_clock()
             halo = tile_halo(plan)
             _check_halo(grid, halo)
-            key = _key(plan, grid, options, identity)
+            against = None
+            if reference is not None:  # the second epoch, bucketed into the scan's tiles
+                against = _reference(reference, work, grid, tile, identity, plan, halo, distance,
+                                     registration_error, resume)
+                timings["reference_cut"] = method_clock() - t
+                t = method_clock()
+            key = _key(plan, grid, options if against is None else {**options, "reference": against["record"]},
+                       identity)
             result = _run(cells, grid, counts, plan, options, key, work, client=client, workers=workers,
-                          scheduler=scheduler, resume=resume, progress=progress)
+                          scheduler=scheduler, resume=resume, progress=progress,
+                          reference=None if against is None else {k: against[k] for k in ("cells", "settings",
+                                                                                          "source")})
             records, n_computed, n_reused = result
             timings["tiles"] = method_clock() - t
             timings["total"] = method_clock() - t0
             tiled = _assemble(records, plan, grid, halo, options, identity, key, n_computed, n_reused, timings)
+            if against is not None:
+                tiled.parameters["reference"] = against["record"]
             if tmp is None:
                 stage = staged(out)
                 with stage:
                     t = method_clock()
                     written = write_outlines(stage.path, tiled.features, "m", __version__, _las_path(data))
+                    timings["outlines"] = method_clock() - t
                     if per_point:
+                        t = method_clock()
                         assembled = _per_point(data, work, stage.path, tiled, plan, options, las, report)
                         written += assembled["written"]
+                        timings["points"] = method_clock() - t
                         if report:
+                            t = method_clock()
                             written.append(write_survey_report(stage.path / "report.html", tiled, assembled, plan,
                                                                int(options.get("n_levels", N_LEVELS))))
-                    timings["outputs"] = method_clock() - t
+                            timings["report"] = method_clock() - t
                     tiled.parameters["outputs"] = [p.name for p in written]
                     _write_json(stage.path / "analysis.json", tiled.to_dict())
             if not keep_cells:
                 shutil.rmtree(cells, ignore_errors=True)
+                shutil.rmtree(work / REFERENCE_CELLS, ignore_errors=True)
             return tiled
     finally:
         if lock is not None:
@@ -346,7 +378,31 @@ def _check_halo(grid: TileGrid, halo: float) -> None:
                          f"times its own points; give a tile of at least {2 * halo / (np.sqrt(MAX_WINDOW_RATIO) - 1):.3g}")
 
 
-def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers, scheduler, resume, progress):
+def _reference(reference, work: Path, grid: TileGrid, tile: float, identity: dict, plan, halo: float,
+               distance: str, registration_error: float, resume: bool) -> dict:
+    """The reference cut into the scan's cells (kept from an interrupted run of the same two epochs)
+    and what every tile measures it with."""
+    from ._epochs import epoch_settings
+
+    settings = epoch_settings(plan, grid, halo, distance, registration_error)
+    if isinstance(reference, (str, os.PathLike)):
+        if not Path(reference).is_file():
+            raise ValueError(f"the reference {os.fspath(reference)!r} does not exist; give the other epoch's file")
+        if Path(reference).suffix.lower() in (".stl", ".obj", ".off", ".glb", ".gltf"):
+            raise ValueError("--tile compares two epochs of a survey (two clouds); measure against a mesh "
+                             "without --tile")
+    cells = work / REFERENCE_CELLS
+    ref_identity = {**_identity(reference, tile), "scan": identity, "grid": grid.to_dict()}
+    done = read_cut(cells, ref_identity) if resume else None
+    ref_grid = _cut(reference, cells, tile, ref_identity, grid=grid) if done is None else done[0]
+    source = str(reference) if isinstance(reference, (str, os.PathLike)) else "array"
+    record = {"source": source, "n_points": ref_grid.n_points, **settings,
+              "identity": {k: v for k, v in ref_identity.items() if k not in ("scan", "grid")}}
+    return {"cells": str(cells), "settings": settings, "source": source, "record": record}
+
+
+def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers, scheduler, resume, progress,
+         reference=None):
     """Every tile's record (taken from a finished run's files when resuming), in (i, j) order."""
     from ..sequence._distributed import dask_client, ordered_map
 
@@ -377,12 +433,14 @@ def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers
 
     if client is None and scheduler is None and not workers:
         for name in todo:
-            finish(name, analyze_tile(str(cells), grid, *ij(name), plan, options, points=str(points)))
+            finish(name, analyze_tile(str(cells), grid, *ij(name), plan, options, points=str(points),
+                                      reference=reference))
     else:
         with dask_client(client, scheduler, workers, len(todo)) as c:
             for k, _, rec in ordered_map(c, analyze_tile, range(len(todo)),
                                          lambda k: (str(cells), grid, *ij(todo[k])),
-                                         shared={"plan": plan}, options=options, points=str(points)):
+                                         shared={"plan": plan}, options=options, points=str(points),
+                                         reference=reference):
                 finish(todo[k], rec)
     return [records[n] for n in names], len(todo), n_reused
 

@@ -8,6 +8,7 @@ from .._kernels.compiling import method_clock
 from ..core.footprint import SMOOTHING_PASSES
 from ..core.pipeline import MIN_CLOUD_POINTS, analyze
 from ._cut import TileGrid, read_window
+from ._epochs import tile_reference
 
 __all__ = ["tile_halo", "analyze_tile", "REACH_RADII", "RING_RADII"]
 
@@ -73,7 +74,7 @@ def _owned(analysis, gid, grid: TileGrid, i: int, j: int):
     return (ci == i) & (cj == j)
 
 
-def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, points=None) -> dict:
+def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, points=None, reference=None) -> dict:
     """Analyse tile ``(i, j)``: its square and a halo of ``tile_halo(plan)``, read from the
     cut survey in ``cells``, with ``analyze(..., plan=plan, **options)``.
 
@@ -96,6 +97,9 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, poi
         window could not be analysed (``analyze``'s one-line ValueError); with ``points``
         (a folder), ``max_curvature``: the largest curvature of the tile's own points, whose
         per-point results are written there (:func:`~curvskel.tiles._points.write_tile_points`).
+        With ``reference`` (``{"cells", "settings", "source"}``: a second epoch cut into the same
+        cells), the window is analysed against it (:func:`~curvskel.tiles._epochs.tile_reference`)
+        and the per-point measurements are written with the rest.
     """
     t0 = method_clock()
     halo = tile_halo(plan)
@@ -108,13 +112,17 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, poi
         ci, cj = grid.cells(pts[:, :2]) if len(pts) else (np.zeros(0, int), np.zeros(0, int))
         core_mask = (ci == i) & (cj == j)
         n_core = int(np.count_nonzero(core_mask))
+        measured = None if reference is None else dict.fromkeys(_measured(reference))
         if n_core == 0 or len(pts) < MIN_CLOUD_POINTS:
-            top = _points(points, i, j, pts, gid, core_mask, None, plan)
+            top = _points(points, i, j, pts, gid, core_mask, None, plan, measured)
             return _record(i, j, rect, len(pts), n_core, grown, [], t0, top=top)
         try:
+            if reference is not None:  # measured per point; the deformations are the curvature's (see _epochs)
+                _, measured = tile_reference(reference["cells"], grid, rect, pts, plan, reference["settings"],
+                                             reference.get("source"))
             analysis = analyze(pts, plan=plan, **options)
         except ValueError as exc:  # a window of stray points (no neighbourhood fits a plane): said, not fatal
-            top = _points(points, i, j, pts, gid, core_mask, None, plan)
+            top = _points(points, i, j, pts, gid, core_mask, None, plan, measured)
             return _record(i, j, rect, len(pts), n_core, grown, [], t0, error=str(exc), top=top)
         owned = _owned(analysis, gid, grid, i, j)
         reads, claims = _boxes(analysis, plan)
@@ -150,20 +158,42 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, poi
         for path in entry["paths"]:
             path["indices"] = gid[np.asarray(path["indices"], dtype=np.int64)].tolist()
         entry["tile"] = [i, j]
+        if measured is not None:
+            entry["change"] = _change(measured, d.region.indices)
         found.append(entry)
-    top = _points(points, i, j, pts, gid, core_mask, analysis, plan)
+    top = _points(points, i, j, pts, gid, core_mask, analysis, plan, measured)
     rec = _record(i, j, rect, len(pts), n_core, grown, found, t0, top=top)
     rec["parameters"] = analysis.parameters  # what the window was analysed with (the survey report's)
     return rec
 
 
-def _points(folder, i, j, pts, gid, core_mask, analysis, plan):
+def _change(measured: dict, members) -> dict:
+    """What the comparison with the other epoch measured over a deformation's footprint."""
+    d = np.asarray(measured["displacement"])[members]
+    ok = np.isfinite(d)
+    out = {"displacement_median": float(np.median(d[ok])) if ok.any() else None,
+           "displacement_min": float(d[ok].min()) if ok.any() else None,
+           "displacement_max": float(d[ok].max()) if ok.any() else None,
+           "measured_fraction": float(ok.mean()) if len(d) else 0.0}
+    if "significant" in measured:
+        out["significant_fraction"] = float(np.asarray(measured["significant"])[members].mean()) if len(d) else 0.0
+    return out
+
+
+def _measured(reference) -> list:
+    """The per-point measurements a comparison with ``reference`` gives."""
+    if reference["settings"]["distance"] == "m3c2":
+        return ["displacement", "m3c2_distance", "lod95", "significant"]
+    return ["displacement"]
+
+
+def _points(folder, i, j, pts, gid, core_mask, analysis, plan, measured=None):
     """The tile's own points' results written into ``folder`` (when given): their largest curvature."""
     if folder is None:
         return None
     from ._points import write_tile_points
 
-    return write_tile_points(folder, i, j, pts, gid, core_mask, analysis, plan.plane)
+    return write_tile_points(folder, i, j, pts, gid, core_mask, analysis, plan.plane, measured)
 
 
 def _record(i, j, rect, n_points, n_core, grown, found, t0, error=None, top=None) -> dict:
