@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import time
 import zipfile
 from pathlib import Path
 
@@ -158,7 +159,7 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
     ``records`` are the tiles' records (their ``max_curvature``); ``deformations`` the
     survey's, with their ``id``, ``footprint`` and ``boundary_indices``.
 
-    Returns ``{"written": [paths], "histogram": (counts, edges, n_defined)}`` (with ``bins``:
+    Returns ``{"written": [paths], "seconds": {"deal", "chunks", "npz"}, "histogram": (counts, edges, n_defined)}`` (with ``bins``:
     the survey's curvature histogram, as :func:`curvskel.core.threshold.curvature_histogram`
     on the whole cloud) and with ``view_points`` ``"sample"``: the per-point arrays (and
     ``gid``) of every ``ceil(n / view_points)``-th point and of every point a deformation
@@ -173,10 +174,14 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
     buckets.mkdir(parents=True)
     written: list[Path] = []
     try:
+        clock = time.perf_counter()
+        seconds = {}
         dtype = _dtype(files)
         measured = [name for name in MEASURED if name in dtype.names]
         members = {**NPZ_MEMBERS, **{name: (MEASURED[name], 0) for name in measured}}
         _deal(files, buckets, n_points, chunk)
+        seconds["deal"] = time.perf_counter() - clock
+        clock = time.perf_counter()
         tops = [r.get("max_curvature") for r in records]
         tops = [t for t in tops if t is not None and np.isfinite(t)]
         edges = level_edges(np.array(tops or [np.nan]), boundary_threshold, n_levels)
@@ -228,13 +233,16 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
                 fh.close()
             if las is not None:
                 las.close(commit=done)
+        seconds["chunks"] = time.perf_counter() - clock
+        clock = time.perf_counter()
         if las is not None:
             written.append(las.path)
         if npz:
             written.append(_zip_npz(stage / "points.npz", buckets, n_points, members))
+        seconds["npz"] = time.perf_counter() - clock
     finally:
         shutil.rmtree(buckets, ignore_errors=True)
-    out = {"written": written}
+    out = {"written": written, "seconds": seconds}
     if hist is not None:
         out["histogram"] = (hist, np.linspace(0.0, top if top > 0 else 1e-12, len(hist) + 1), n_defined)
     if step is not None:

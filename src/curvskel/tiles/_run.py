@@ -330,6 +330,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
                         assembled = _per_point(data, work, stage.path, tiled, plan, options, las, report)
                         written += assembled["written"]
                         timings["points"] = method_clock() - t
+                        timings.update({f"points_{k}": v for k, v in assembled["seconds"].items()})
                         if report:
                             t = method_clock()
                             written.append(write_survey_report(stage.path / "report.html", tiled, assembled, plan,
