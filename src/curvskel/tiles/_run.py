@@ -266,6 +266,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
     tmp = None
     if out is None:
         tmp = out = tempfile.mkdtemp(prefix="curvskel-tiles-")
+        per_point = False  # nothing is written: no per-point files either
     out = Path(out)
     work = out / TILES_DIR
     cells = work / "cells"
@@ -310,7 +311,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             key = _key(plan, grid, options if against is None else {**options, "reference": against["record"]},
                        identity)
             result = _run(cells, grid, counts, plan, options, key, work, client=client, workers=workers,
-                          scheduler=scheduler, resume=resume, progress=progress,
+                          scheduler=scheduler, resume=resume, progress=progress, per_point=per_point,
                           reference=None if against is None else {k: against[k] for k in ("cells", "settings",
                                                                                           "source")})
             records, n_computed, n_reused = result
@@ -403,7 +404,7 @@ def _reference(reference, work: Path, grid: TileGrid, tile: float, identity: dic
 
 
 def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers, scheduler, resume, progress,
-         reference=None):
+         reference=None, per_point=True):
     """Every tile's record (taken from a finished run's files when resuming), in (i, j) order."""
     from ..sequence._distributed import dask_client, ordered_map
 
@@ -413,10 +414,12 @@ def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers
     names = sorted(counts, key=lambda k: tuple(map(int, k.split("_"))))
     records: dict[str, dict] = {}
     todo = []
-    points = work / POINTS_DIR
+    points = work / POINTS_DIR if per_point else None
+    folder = None if points is None else str(points)
     for name in names:
         doc = _finished(work / f"tile_{name}.json", key) if resume else None
-        if doc is not None and doc.get("n_core") and not tile_points_path(points, *ij(name)).exists():
+        if doc is not None and points is not None and doc.get("n_core") and \
+                not tile_points_path(points, *ij(name)).exists():
             doc = None  # its per-point file is gone: analysed again
         if doc is not None:
             records[name] = doc
@@ -434,13 +437,13 @@ def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers
 
     if client is None and scheduler is None and not workers:
         for name in todo:
-            finish(name, analyze_tile(str(cells), grid, *ij(name), plan, options, points=str(points),
+            finish(name, analyze_tile(str(cells), grid, *ij(name), plan, options, points=folder,
                                       reference=reference))
     else:
         with dask_client(client, scheduler, workers, len(todo)) as c:
             for k, _, rec in ordered_map(c, analyze_tile, range(len(todo)),
                                          lambda k: (str(cells), grid, *ij(todo[k])),
-                                         shared={"plan": plan}, options=options, points=str(points),
+                                         shared={"plan": plan}, options=options, points=folder,
                                          reference=reference):
                 finish(todo[k], rec)
     return [records[n] for n in names], len(todo), n_reused
