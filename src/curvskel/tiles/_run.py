@@ -218,7 +218,6 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
         With ``per_point``, also ``report.html`` (``curvskel[report]``): the untiled
         report of the survey decimated for display (one point in
         ``ceil(n / MAX_VIEW_POINTS)`` and every point of a deformation).
-
     reference : str or os.PathLike, PointCloud or (N, 3) array_like, optional
         A second epoch of the survey (before, the scan being after), in the same
         frame: bucketed into the scan's tiles (a LAS/LAZ file in one chunked
@@ -230,11 +229,6 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
         With ``reference``: as ``curvskel analyze --reference --distance``.
     registration_error : float, optional
         With ``distance="m3c2"``: added to every LoD95.
-
-    ``out`` always receives ``deformations.geojson`` and ``outlines.csv`` (every
-    deformation's outline, traced by the tile owning it, in the survey's
-    coordinates) and, when the LAS/LAZ header declares a CRS, ``deformations.prj``;
-    the GeoJSON carries an EPSG code as its legacy ``crs`` member.
     **options
         ``bins``, ``n_levels``, ``n_paths``, ``min_points``, ``min_depth``,
         ``footprint_fraction``, ``rng`` of :func:`~curvskel.analyze`.
@@ -245,6 +239,11 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
 
     Notes
     -----
+    ``out`` always receives ``deformations.geojson`` and ``outlines.csv`` (every
+    deformation's outline, traced by the tile owning it, in the survey's
+    coordinates) and, when the LAS/LAZ header declares a CRS, ``deformations.prj``;
+    the GeoJSON carries an EPSG code as its legacy ``crs`` member.
+
     Halo rule: every tile is analysed on its square grown on each side by
     ``tile_halo(plan)`` = the curvature's support (the coarsest radius of the
     plan's ladder plus its voxel's diagonal) + the footprint's reach
