@@ -15,16 +15,21 @@ import numpy as np
 
 from .._kernels.compiling import method_clock
 from .._version import __version__
+from ..core._defaults import HISTOGRAM_BINS, N_LEVELS
 from ..core.plan import SurveyPlan, survey_plan
 from ..io._atomic import atomic_write, child
 from ..io.output import _clean, _json_default, held, output_errors, staged
 from ._cut import TileGrid, cut_cloud, cut_las, read_cut, read_window
+from ._outputs import pop_features, write_outlines, write_survey_report
+from ._points import POINTS_DIR, assemble_points, tile_points_path
 from ._window import analyze_tile, tile_halo
 
 __all__ = ["TiledAnalysis", "analyze_tiled", "plan_tiles", "PLAN_POINTS", "PLAN_TILES", "TILES_DIR"]
 
 #: The work folder inside ``out``: the cut survey (``cells/``), the plan and one file per finished tile.
 TILES_DIR = "tiles"
+#: The second epoch cut into the scan's cells, inside the work folder.
+REFERENCE_CELLS = "reference_cells"
 #: Tiles the plan is decided on when none is given (spread evenly over the survey) ...
 PLAN_TILES = 4
 #: ... the central square of each, so that they hold about this many points together.
@@ -57,6 +62,9 @@ class TiledAnalysis:
         Everything that produced the result (``analysis.json``'s ``parameters``).
     n_computed, n_reused : int
         Tiles analysed by this call, and taken from an interrupted run's results.
+    features : list of dict
+        The GeoJSON Feature of every deformation's outline (``deformations.geojson``),
+        in the survey's coordinates.
     """
 
     deformations: list
@@ -68,6 +76,7 @@ class TiledAnalysis:
     n_computed: int = 0
     n_reused: int = 0
     timings: dict = field(default_factory=dict)
+    features: list = field(default_factory=list)
 
     @property
     def n_deformations(self) -> int:
@@ -77,7 +86,7 @@ class TiledAnalysis:
         """The ``analysis.json`` document of the survey."""
         return {"curvskel_version": __version__, "input": self.parameters["input"],
                 "parameters": self.parameters, "n_deformations": self.n_deformations,
-                "tiles": [{k: v for k, v in t.items() if k != "deformations"} | {
+                "tiles": [{k: v for k, v in t.items() if k not in ("deformations", "parameters")} | {
                     "n_deformations": len(t["deformations"])} for t in self.tiles],
                 "timings_s": self.timings, "deformations": self.deformations}
 
@@ -91,19 +100,20 @@ def _identity(data, tile: float) -> dict:
     return {"source": "array", "sha256": hashlib.sha256(pts.tobytes()).hexdigest()[:16], "tile": tile}
 
 
-def _cut(data, cells: Path, tile: float, identity: dict) -> TileGrid:
-    """The survey cut into cells: a LAS/LAZ file streamed by chunks; anything else read whole."""
+def _cut(data, cells: Path, tile: float, identity: dict, grid: TileGrid | None = None) -> TileGrid:
+    """The survey cut into cells: a LAS/LAZ file streamed by chunks; anything else read whole
+    (into ``grid``'s cells when given: a second epoch into the first's tiles)."""
     from ..io import as_cloud, read_cloud
 
     if isinstance(data, (str, os.PathLike)):
         if Path(data).suffix.lower() in (".las", ".laz"):
-            return cut_las(data, cells, tile, identity)
+            return cut_las(data, cells, tile, identity, grid=grid)
         cloud = read_cloud(data)
     else:
         cloud = as_cloud(data)
     if cloud.organized:
         raise ValueError("tiles are for unstructured surveys; analyse an organized frame with analyze")
-    return cut_cloud(cloud.points[cloud.valid], cells, tile, identity)
+    return cut_cloud(cloud.points[cloud.valid], cells, tile, identity, grid=grid)
 
 
 def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES, rng: int = 0, **kwargs) -> SurveyPlan:
@@ -162,7 +172,8 @@ def _finished(path: Path, key: str):
 def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | None = None,
                   scheduler: str | None = None, plan: SurveyPlan | None = None, resume: bool = False,
                   progress: Callable[[int, int], None] | None = None, keep_cells: bool = False,
-                  **options) -> TiledAnalysis:
+                  per_point: bool = True, las: bool = True, report: bool = False, reference=None,
+                  distance: str = "nearest", registration_error: float = 0.0, **options) -> TiledAnalysis:
     """Analyse a survey tile by tile (each tile a task), with one plan for all of them.
 
     Parameters
@@ -194,6 +205,30 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
         Called ``progress(done, total)`` as tiles finish.
     keep_cells : bool, optional
         Keep ``tiles/cells`` (the cut survey) after a complete run.
+    per_point : bool, optional
+        Write the per-point results into ``out`` (default): ``points.npz`` in the
+        survey's point order (its valid points), and for LAS/LAZ input
+        ``points.las`` / ``points.laz`` with every dimension and VLR of the
+        input plus ``deformation``, ``curvature``, ``boundary`` and ``height``,
+        as an untiled run writes them; assembled chunk by chunk from the files
+        the tiles write as they finish (:mod:`curvskel.tiles._points`).
+    las : bool, optional
+        With ``per_point``, the LAS/LAZ file too for LAS/LAZ input (default).
+    report : bool, optional
+        With ``per_point``, also ``report.html`` (``curvskel[report]``): the untiled
+        report of the survey decimated for display (one point in
+        ``ceil(n / MAX_VIEW_POINTS)`` and every point of a deformation).
+    reference : str or os.PathLike, PointCloud or (N, 3) array_like, optional
+        A second epoch of the survey (before, the scan being after), in the same
+        frame: bucketed into the scan's tiles (a LAS/LAZ file in one chunked
+        pass) and compared tile by tile (:mod:`curvskel.tiles._epochs`): each tile
+        reads the reference over its window grown by the reference's
+        neighbourhood radius; the per-point ``displacement`` (and with M3C2
+        ``m3c2_distance``, ``lod95``, ``significant``) go into the per-point files.
+    distance : {"nearest", "m3c2"}, optional
+        With ``reference``: as ``curvskel analyze --reference --distance``.
+    registration_error : float, optional
+        With ``distance="m3c2"``: added to every LoD95.
     **options
         ``bins``, ``n_levels``, ``n_paths``, ``min_points``, ``min_depth``,
         ``footprint_fraction``, ``rng`` of :func:`~curvskel.analyze`.
@@ -204,6 +239,11 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
 
     Notes
     -----
+    ``out`` always receives ``deformations.geojson`` and ``outlines.csv`` (every
+    deformation's outline, traced by the tile owning it, in the survey's
+    coordinates) and, when the LAS/LAZ header declares a CRS, ``deformations.prj``;
+    the GeoJSON carries an EPSG code as its legacy ``crs`` member.
+
     Halo rule: every tile is analysed on its square grown on each side by
     ``tile_halo(plan)`` = the curvature's support (the coarsest radius of the
     plan's ladder plus its voxel's diagonal) + the footprint's reach
@@ -225,6 +265,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
     tmp = None
     if out is None:
         tmp = out = tempfile.mkdtemp(prefix="curvskel-tiles-")
+        per_point = False  # nothing is written: no per-point files either
     out = Path(out)
     work = out / TILES_DIR
     cells = work / "cells"
@@ -242,6 +283,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
                 if not resume and work.exists():
                     for p in work.glob("tile_*.json"):
                         p.unlink()
+                    shutil.rmtree(work / POINTS_DIR, ignore_errors=True)
                 grid = _cut(data, cells, tile, identity)
                 counts = read_cut(cells, identity)[1]
             else:
@@ -259,25 +301,74 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             t = method_clock()
             halo = tile_halo(plan)
             _check_halo(grid, halo)
-            key = _key(plan, grid, options, identity)
+            against = None
+            if reference is not None:  # the second epoch, bucketed into the scan's tiles
+                against = _reference(reference, work, grid, tile, identity, plan, halo, distance,
+                                     registration_error, resume)
+                timings["reference_cut"] = method_clock() - t
+                t = method_clock()
+            key = _key(plan, grid, options if against is None else {**options, "reference": against["record"]},
+                       identity)
             result = _run(cells, grid, counts, plan, options, key, work, client=client, workers=workers,
-                          scheduler=scheduler, resume=resume, progress=progress)
+                          scheduler=scheduler, resume=resume, progress=progress, per_point=per_point,
+                          reference=None if against is None else {k: against[k] for k in ("cells", "settings",
+                                                                                          "source")})
             records, n_computed, n_reused = result
             timings["tiles"] = method_clock() - t
             timings["total"] = method_clock() - t0
             tiled = _assemble(records, plan, grid, halo, options, identity, key, n_computed, n_reused, timings)
+            if against is not None:
+                tiled.parameters["reference"] = against["record"]
             if tmp is None:
                 stage = staged(out)
                 with stage:
+                    t = method_clock()
+                    written = write_outlines(stage.path, tiled.features, "m", __version__, _las_path(data))
+                    timings["outlines"] = method_clock() - t
+                    if per_point:
+                        t = method_clock()
+                        assembled = _per_point(data, work, stage.path, tiled, plan, options, las, report)
+                        written += assembled["written"]
+                        timings["points"] = method_clock() - t
+                        timings.update({f"points_{k}": v for k, v in assembled["seconds"].items()})
+                        if report:
+                            t = method_clock()
+                            written.append(write_survey_report(stage.path / "report.html", tiled, assembled, plan,
+                                                               int(options.get("n_levels", N_LEVELS))))
+                            timings["report"] = method_clock() - t
+                    tiled.parameters["outputs"] = [p.name for p in written]
                     _write_json(stage.path / "analysis.json", tiled.to_dict())
             if not keep_cells:
                 shutil.rmtree(cells, ignore_errors=True)
+                shutil.rmtree(work / REFERENCE_CELLS, ignore_errors=True)
             return tiled
     finally:
         if lock is not None:
             lock.release()
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _las_path(data):
+    """``data`` when it is a LAS/LAZ file's path, else None."""
+    if isinstance(data, (str, os.PathLike)) and Path(data).suffix.lower() in (".las", ".laz"):
+        return data
+    return None
+
+
+def _per_point(data, work: Path, stage: Path, tiled: TiledAnalysis, plan, options, with_las: bool,
+               report: bool) -> dict:
+    """The tiles' per-point files assembled into ``stage``: ``points.npz``, and the LAS/LAZ result."""
+    from ..viz._report_view3d import MAX_VIEW_POINTS
+
+    points = work / POINTS_DIR
+    files = [tile_points_path(points, *rec["tile"]) for rec in tiled.tiles if rec.get("n_core")]
+    return assemble_points(files, work, stage, tiled.tiles, tiled.deformations, n_points=tiled.grid.n_points,
+                           boundary_threshold=plan.boundary_threshold,
+                           n_levels=int(options.get("n_levels", N_LEVELS)),
+                           las_source=_las_path(data) if with_las else None,
+                           bins=int(options.get("bins", HISTOGRAM_BINS)) if report else None,
+                           view_points=MAX_VIEW_POINTS if report else None)
 
 
 def _check_halo(grid: TileGrid, halo: float) -> None:
@@ -288,15 +379,47 @@ def _check_halo(grid: TileGrid, halo: float) -> None:
                          f"times its own points; give a tile of at least {2 * halo / (np.sqrt(MAX_WINDOW_RATIO) - 1):.3g}")
 
 
-def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers, scheduler, resume, progress):
+def _reference(reference, work: Path, grid: TileGrid, tile: float, identity: dict, plan, halo: float,
+               distance: str, registration_error: float, resume: bool) -> dict:
+    """The reference cut into the scan's cells (kept from an interrupted run of the same two epochs)
+    and what every tile measures it with."""
+    from ._epochs import epoch_settings
+
+    settings = epoch_settings(plan, grid, halo, distance, registration_error)
+    if isinstance(reference, (str, os.PathLike)):
+        if not Path(reference).is_file():
+            raise ValueError(f"the reference {os.fspath(reference)!r} does not exist; give the other epoch's file")
+        if Path(reference).suffix.lower() in (".stl", ".obj", ".off", ".glb", ".gltf"):
+            raise ValueError("--tile compares two epochs of a survey (two clouds); measure against a mesh "
+                             "without --tile")
+    cells = work / REFERENCE_CELLS
+    ref_identity = {**_identity(reference, tile), "scan": identity, "grid": grid.to_dict()}
+    done = read_cut(cells, ref_identity) if resume else None
+    ref_grid = _cut(reference, cells, tile, ref_identity, grid=grid) if done is None else done[0]
+    source = str(reference) if isinstance(reference, (str, os.PathLike)) else "array"
+    record = {"source": source, "n_points": ref_grid.n_points, **settings,
+              "identity": {k: v for k, v in ref_identity.items() if k not in ("scan", "grid")}}
+    return {"cells": str(cells), "settings": settings, "source": source, "record": record}
+
+
+def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers, scheduler, resume, progress,
+         reference=None, per_point=True):
     """Every tile's record (taken from a finished run's files when resuming), in (i, j) order."""
     from ..sequence._distributed import dask_client, ordered_map
+
+    def ij(name):
+        return tuple(map(int, name.split("_")))
 
     names = sorted(counts, key=lambda k: tuple(map(int, k.split("_"))))
     records: dict[str, dict] = {}
     todo = []
+    points = work / POINTS_DIR if per_point else None
+    folder = None if points is None else str(points)
     for name in names:
         doc = _finished(work / f"tile_{name}.json", key) if resume else None
+        if doc is not None and points is not None and doc.get("n_core") and \
+                not tile_points_path(points, *ij(name)).exists():
+            doc = None  # its per-point file is gone: analysed again
         if doc is not None:
             records[name] = doc
         else:
@@ -311,17 +434,16 @@ def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers
         if progress is not None:
             progress(len(records), total)
 
-    def ij(name):
-        return tuple(map(int, name.split("_")))
-
     if client is None and scheduler is None and not workers:
         for name in todo:
-            finish(name, analyze_tile(str(cells), grid, *ij(name), plan, options))
+            finish(name, analyze_tile(str(cells), grid, *ij(name), plan, options, points=folder,
+                                      reference=reference))
     else:
         with dask_client(client, scheduler, workers, len(todo)) as c:
             for k, _, rec in ordered_map(c, analyze_tile, range(len(todo)),
                                          lambda k: (str(cells), grid, *ij(todo[k])),
-                                         shared={"plan": plan}, options=options):
+                                         shared={"plan": plan}, options=options, points=folder,
+                                         reference=reference):
                 finish(todo[k], rec)
     return [records[n] for n in names], len(todo), n_reused
 
@@ -333,7 +455,9 @@ def _assemble(records, plan, grid, halo, options, identity, key, n_computed, n_r
             found.append(d)
     for k, d in enumerate(found):
         d["id"] = k
+    features = pop_features(found)
     parameters = {"curvskel_version": __version__, "input": identity, "tile": grid.size, "halo": halo,
                   "grid": grid.to_dict(), "plan": plan.to_dict(), "options": dict(options), "key": key,
                   "n_tiles": len(records)}
-    return TiledAnalysis(found, plan, grid, halo, list(records), parameters, n_computed, n_reused, timings)
+    return TiledAnalysis(found, plan, grid, halo, list(records), parameters, n_computed, n_reused, timings,
+                         features)
