@@ -164,3 +164,48 @@ def test_skeleton_and_plane_do_not_mutate():
     _same(region, region0)
     _same(boundary, boundary0)
     assert (g != g0).nnz == 0
+
+
+# ------------------------------------------------------------------ CurvskelWarning
+
+
+def test_curvskel_warnings_are_one_class_a_user_can_filter():
+    """A sheet in the plane z = 0 given as a bare array (nothing says which side is up) with
+    duplicated points warns twice; both are CurvskelWarning (a UserWarning), and filtering that
+    class alone silences them while every other warning stays an error."""
+    import warnings
+
+    from curvskel import CurvskelWarning, analyze
+    from curvskel.simulate import dented_sheet
+
+    pts = dented_sheet(size=(0.08, 0.08), rng=3).cloud.points
+    pts = np.vstack([pts, pts[:5]])
+    with pytest.warns(CurvskelWarning) as caught:
+        analyze(pts)
+    messages = [str(w.message) for w in caught]
+    assert any("which side" in m for m in messages) and any("duplicate" in m for m in messages)
+    assert issubclass(CurvskelWarning, UserWarning)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.simplefilter("ignore", CurvskelWarning)
+        analyze(pts)
+
+
+def test_every_warning_in_the_source_names_its_class():
+    """A warnings.warn without a category would be a plain UserWarning that users cannot
+    filter as curvskel's: every call names CurvskelWarning (or RuntimeWarning, the contact
+    solver's non-convergence)."""
+    import ast
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[1] / "src" / "curvskel"
+    bad = []
+    for path in sorted(src.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "warn"
+                    and isinstance(node.func.value, ast.Name) and node.func.value.id == "warnings"):
+                cat = node.args[1] if len(node.args) > 1 else next(
+                    (k.value for k in node.keywords if k.arg == "category"), None)
+                if not (isinstance(cat, ast.Name) and cat.id in ("CurvskelWarning", "RuntimeWarning")):
+                    bad.append(f"{path.relative_to(src)}:{node.lineno}")
+    assert bad == []

@@ -49,6 +49,7 @@ _LAZY = {
     "point_areas": ".core.describe",
     "CloudFormatError": ".errors",
     "CurvskelError": ".errors",
+    "CurvskelWarning": ".errors",
     "IntrinsicsError": ".errors",
     "OutputError": ".errors",
     "FrameSource": ".io.frames",
@@ -115,7 +116,7 @@ __all__ = [
     "Skeleton", "curvature_skeleton",
     "DeformationDescription", "PathProfile", "describe_region", "describe_paths", "point_areas",
     "ScaleChoice", "choose_radius", "choose_window", "estimate_noise",
-    "CurvskelError", "CloudFormatError", "IntrinsicsError", "OutputError",
+    "CurvskelError", "CloudFormatError", "IntrinsicsError", "OutputError", "CurvskelWarning",
     "warmup",
     "Monitor",
 ]

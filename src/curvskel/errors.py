@@ -3,12 +3,14 @@
 Bad *arguments* raise the built-in ``ValueError`` / ``TypeError``. Bad *files*
 and algorithmic outcomes that the user must act on raise a subclass of
 :class:`CurvskelError`, so a caller can catch everything curvskel-specific
-with one ``except CurvskelError``.
+with one ``except CurvskelError``. Every warning curvskel gives about the data
+or the result is a :class:`CurvskelWarning`, so a caller can filter curvskel's
+alone (``warnings.simplefilter("ignore", curvskel.CurvskelWarning)``).
 """
 
 from __future__ import annotations
 
-__all__ = ["CurvskelError", "CloudFormatError", "IntrinsicsError", "OutputError"]
+__all__ = ["CurvskelError", "CloudFormatError", "IntrinsicsError", "OutputError", "CurvskelWarning"]
 
 
 class CurvskelError(Exception):
@@ -25,3 +27,10 @@ class IntrinsicsError(CurvskelError, ValueError):
 
 class OutputError(CurvskelError, OSError):
     """Results could not be written where the user asked."""
+
+
+class CurvskelWarning(UserWarning):
+    """A warning about the data or the result (a side of the surface guessed, duplicate
+    points, a reference that does not fit the frame, ...); the command line prints each
+    as one ``curvskel: warning:`` line. The contact solver's non-convergence stays a
+    ``RuntimeWarning``."""

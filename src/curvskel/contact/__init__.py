@@ -34,6 +34,7 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, replace
 
+from ..errors import CurvskelWarning
 from ._estimate import FIT_WINDOW, SHAPE_MISFIT, ContactEstimate, estimate_contact
 from ._pressure import PressureMap, deconvolve_pressure
 from ._profile import ProfileFit, fit_profile
@@ -122,7 +123,7 @@ def with_contact(analysis, *, modulus=None, youngs=None, poisson=None, force=Non
         found = [i for i, e in enumerate(estimates) if e is not None]
         if len(found) > 1:
             warnings.warn(f"{len(found)} contacts share the one force given: it is given to the largest",
-                          UserWarning, stacklevel=2)
+                          CurvskelWarning, stacklevel=2)
         if found:
             big = max(found, key=lambda i: estimates[i].compliance_load)
             estimates[big] = estimates[big].with_force_or_modulus(force=float(force))

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from .._kernels.compiling import method_clock
 from .._kernels.stats import median
 from ..cloud import PointCloud
+from ..errors import CurvskelWarning
 from .curvature import CurvatureField, compute_curvature
 from .describe import point_areas
 from .neighbors import _spacing
@@ -51,7 +52,7 @@ def _curvature(cloud: PointCloud, nb, plane: Plane) -> CurvatureField:
         )
     if field_.n_degenerate > 0.5 * cloud.n_valid:
         warnings.warn(f"{field_.n_degenerate} of {cloud.n_valid} neighbourhoods are degenerate "
-                      "(collinear or fewer than 3 points); increase `k` or `radius`", stacklevel=3)
+                      "(collinear or fewer than 3 points); increase `k` or `radius`", CurvskelWarning, stacklevel=3)
     return field_
 
 
@@ -91,7 +92,7 @@ def _noise_curvature(noise, reach, choice, units) -> float:
             f"at this neighbourhood size (reach {reach:.3g} {units}) the sensor noise "
             f"(sigma ~ {noise:.2g} {units}) alone gives curvature ~ {noise_curvature:.2g}: shallow "
             f"deformations drown in it (the paper's Fig. 5); use a larger radius or k, or leave them "
-            f"out for the automatic scale", stacklevel=3)
+            f"out for the automatic scale", CurvskelWarning, stacklevel=3)
     return noise_curvature
 
 

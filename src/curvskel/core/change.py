@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from .._kernels.stats import MAD_TO_SIGMA, median
 from ..cloud import PointCloud
+from ..errors import CurvskelWarning
 
 __all__ = ["PixelReference", "PixelChange", "NoisyFootprint", "pixel_reference", "match_reference", "depth_step",
            "OCCLUDER_SIGMAS", "OCCLUDER_DETACHED", "SMOOTH_CURVATURE", "QUANTIZED_STEP", "MOTION_SIGMAS", "MOTION_SHARE", "NOISE_BLOCK_FRACTION", "SAME_RAY_PIXELS"]
@@ -200,7 +201,7 @@ class PixelReference:
         if moved > MOTION_SHARE:
             warnings.warn(f"{moved:.0%} of the frame's pixels moved against the reference (a press moves a patch): "
                           "the camera or the object moved; register the frame to its reference (--align, "
-                          "align=True) or take a reference after the move", stacklevel=4)
+                          "align=True) or take a reference after the move", CurvskelWarning, stacklevel=4)
         steps = step_px[kept]
         with np.errstate(invalid="ignore", divide="ignore"):
             along = np.where(both, np.nan_to_num(step_px * r / z), 0.0)
@@ -339,7 +340,7 @@ def match_reference(reference, cloud: PointCloud):
     if not cloud.organized or not pref.same_camera(cloud):
         warnings.warn("the reference's pixels do not see along the frame's rays (the camera moved, or other "
                       "intrinsics or decimation): the displacement is measured to the nearest reference "
-                      "point, not pixel by pixel", stacklevel=3)
+                      "point, not pixel by pixel", CurvskelWarning, stacklevel=3)
         return (reference if isinstance(reference, PointCloud) else pref.cloud()), None
     return pref, pref.change(cloud)
 

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cloud import PointCloud
+from ..errors import CurvskelWarning
 from .reference import fit_plane
 
 __all__ = ["Orientation", "orientation", "warn_if_unsaid", "ORIENTATION_RULES"]
@@ -170,7 +171,7 @@ def warn_if_unsaid(orient: Orientation) -> None:
         warnings.warn("nothing says which side of this surface is up (no sensor, no viewpoint, no height-map "
                       "lattice, the origin beside the surface): +z is taken as up, so a deformation "
                       "towards -z is a dent; give `up` / `--up X,Y,Z` or `viewpoint` / `--viewpoint X,Y,Z` "
-                      "to choose", stacklevel=4)
+                      "to choose", CurvskelWarning, stacklevel=4)
 
 
 def _sample(cloud: PointCloud) -> NDArray[np.float64]:

@@ -21,6 +21,7 @@ from .._validation import (
 )
 from .._version import __version__
 from ..cloud import PointCloud
+from ..errors import CurvskelWarning
 from ..io import as_cloud
 from ._defaults import HISTOGRAM_BINS, N_LEVELS
 from ._stages import NOISE_WARNING_CURVATURE, _first_stages, _noise_curvature, _Scale, _timed  # noqa: F401
@@ -444,7 +445,7 @@ def _check_duplicates(vpts) -> int:
     n_dup = count_duplicates(vpts)
     if n_dup:
         warnings.warn(f"the cloud has {n_dup} duplicate point(s); they add no information and "
-                      "can make small neighbourhoods degenerate", stacklevel=3)
+                      "can make small neighbourhoods degenerate", CurvskelWarning, stacklevel=3)
     if n_dup == len(vpts) - 1:  # every point repeats the first
         raise ValueError("all valid points coincide; there is no surface to analyse")
     return n_dup

@@ -63,7 +63,7 @@ from __future__ import annotations
 import warnings
 
 from ..cloud import PointCloud
-from ..errors import CloudFormatError, IntrinsicsError
+from ..errors import CloudFormatError, CurvskelWarning, IntrinsicsError
 from ._atomic import StagedResult, recover
 from ._camera import clip_depth
 from ._common import DEFAULT_MAX_POINTS, check_file, check_units, point_budget, resolve_max_points
@@ -209,7 +209,7 @@ def read_cloud(path, *, format: str | None = None, intrinsics=None,
     for name, value in (("intrinsics", intrinsics), ("depth_scale", depth_scale)):
         if value is not None:
             warnings.warn(f"`{name}` only applies to depth images; ignored for {fmt} file "
-                          f"{str(path)!r}", UserWarning, stacklevel=2)
+                          f"{str(path)!r}", CurvskelWarning, stacklevel=2)
     return clip_depth(_READERS[fmt](path, units=units, max_points=max_points), max_depth)
 
 

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from .._validation import check_positive_int, finite_rows
 from ..cloud import PointCloud
-from ..errors import CloudFormatError, CurvskelError
+from ..errors import CloudFormatError, CurvskelError, CurvskelWarning
 
 __all__ = [
     "DEFAULT_MAX_POINTS",
@@ -219,7 +219,7 @@ def unstructured_cloud(points: NDArray, fields: dict[str, np.ndarray], *, source
         warnings.warn(
             f"{source!r}: dropped {n_bad} of {pts.shape[0]} points with NaN or infinite "
             f"coordinates (an unstructured cloud keeps only finite points)",
-            UserWarning, stacklevel=3,
+            CurvskelWarning, stacklevel=3,
         )
         pts = pts[finite]
         fields = {name: values[finite] for name, values in fields.items()}

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..cloud import PointCloud
-from ..errors import CloudFormatError
+from ..errors import CloudFormatError, CurvskelWarning
 from ._common import (
     check_bytes_present,
     check_file,
@@ -414,7 +414,7 @@ def _read_ascii(body: bytes, header: _Header, source: str, first_line: int) -> d
     if len(lines) > header.points:
         warnings.warn(
             f"{source!r}: {len(lines) - header.points} lines after the {header.points} points "
-            f"the header announces were ignored", UserWarning, stacklevel=3,
+            f"the header announces were ignored", CurvskelWarning, stacklevel=3,
         )
         lines = lines[:header.points]
     tokens = " ".join(lines).split()

@@ -11,7 +11,7 @@ import numpy as np
 
 from .._validation import as_points
 from ..cloud import PointCloud
-from ..errors import CloudFormatError, OutputError
+from ..errors import CloudFormatError, CurvskelWarning, OutputError
 from ._atomic import atomic_write
 from ._common import (
     check_bytes_present,
@@ -167,7 +167,7 @@ def _read_ply(p: Path, source: str, units: str, max_points: int) -> PointCloud:
         fields[name] = np.array(values, dtype=values.dtype.newbyteorder("="), copy=True)
     if skipped:
         warnings.warn(f"{source!r}: skipped vertex list properties {skipped} (not per-point "
-                      f"scalars)", UserWarning, stacklevel=2)
+                      f"scalars)", CurvskelWarning, stacklevel=2)
 
     if "range_grid" in names:
         return _range_grid_cloud(ply, points, fields, source=source, units=units)
@@ -207,7 +207,7 @@ def _range_grid_cloud(ply, points, fields, *, source: str, units: str) -> PointC
     filled = np.flatnonzero(lengths)
     if np.any(lengths > 1):
         warnings.warn(f"{source!r}: {int(np.sum(lengths > 1))} range-grid cells list more than "
-                      f"one vertex; the first is used", UserWarning, stacklevel=3)
+                      f"one vertex; the first is used", CurvskelWarning, stacklevel=3)
     index = np.fromiter((cells[i][0] for i in filled), dtype=np.int64, count=len(filled))
     n = len(points)
     if index.size and (index.min() < 0 or index.max() >= n):
@@ -218,7 +218,7 @@ def _range_grid_cloud(ply, points, fields, *, source: str, units: str) -> PointC
     if len(np.unique(index)) != n:
         warnings.warn(f"{source!r}: the range grid places {len(np.unique(index))} of the {n} "
                       f"vertices; the others are not in the organized cloud",
-                      UserWarning, stacklevel=3)
+                      CurvskelWarning, stacklevel=3)
     grid_points = np.full((rows * cols, 3), np.nan)
     grid_points[filled] = points[index]
     grid_fields = {}
@@ -357,6 +357,6 @@ def _ply_dtype(name: str, arr: np.ndarray) -> np.ndarray:
             if arr.size == 0 or (arr.min() >= info.min and arr.max() <= info.max):
                 return arr.astype(target)
         warnings.warn(f"field {name!r} has 64-bit integers beyond the 32-bit range PLY can "
-                      f"store; written as double", UserWarning, stacklevel=4)
+                      f"store; written as double", CurvskelWarning, stacklevel=4)
         return arr.astype(np.float64)
     raise TypeError(f"field {name!r} must hold numbers or booleans; got dtype {arr.dtype}")

@@ -11,7 +11,7 @@ import warnings
 
 import numpy as np
 
-from ..errors import CloudFormatError
+from ..errors import CloudFormatError, CurvskelWarning
 from ._camera import clip_depth, depth_to_cloud
 from ._common import organized_cloud, unpack_rgb, unstructured_cloud
 from ._depth import Intrinsics
@@ -78,7 +78,7 @@ def camera_info_intrinsics(msg, source: str) -> Intrinsics:
     d = np.asarray(getattr(msg, "d", None) if hasattr(msg, "d") else getattr(msg, "D", []), dtype=np.float64)
     if d.size and np.any(np.abs(d) > 1e-9):
         warnings.warn(f"{source}: the camera's distortion coefficients {d.round(4).tolist()} are not undone; "
-                      "use the rectified depth topic (image_rect) for exact geometry", UserWarning, stacklevel=3)
+                      "use the rectified depth topic (image_rect) for exact geometry", CurvskelWarning, stacklevel=3)
     size = {"width": int(msg.width), "height": int(msg.height)} if msg.width and msg.height else {}
     return Intrinsics(fx=float(k[0]), fy=float(k[4]), cx=float(k[2]), cy=float(k[5]), **size)
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cloud import PointCloud
-from ..errors import CloudFormatError
+from ..errors import CloudFormatError, CurvskelWarning
 from ._common import (
     check_bytes_present,
     check_file,
@@ -114,7 +114,7 @@ def _read_xyz(p: Path, source: str, units: str, max_points: int) -> PointCloud:
         rows = rows[1:]  # a PTS-style point-count line
         if float(first[0]) != len(rows):
             warnings.warn(f"{source!r}: first line announces {first[0]} points; found "
-                          f"{len(rows)}", UserWarning, stacklevel=4)
+                          f"{len(rows)}", CurvskelWarning, stacklevel=4)
     if not rows:
         raise CloudFormatError(f"{source!r} has a header line but no data lines")
     check_point_budget(len(rows), max_points, source, "the number of data lines")
@@ -348,7 +348,7 @@ def _read_npz(p: Path, source: str, units: str, max_points: int) -> PointCloud:
                                 or header[1].kind not in "biuf"):
                 what = "which is not an array" if header is None else f"of shape {header[0]}"
                 warnings.warn(f"{source!r}: array {name!r} {what} does not match the points' "
-                              f"leading shape {lead} and was skipped", UserWarning, stacklevel=4)
+                              f"leading shape {lead} and was skipped", CurvskelWarning, stacklevel=4)
                 continue
             with zf.open(info) as fh:
                 arrays[name] = np.lib.format.read_array(fh, allow_pickle=False,

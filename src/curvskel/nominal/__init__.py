@@ -27,6 +27,7 @@ from .._kernels.meshdist import MeshQuery
 from .._validation import finite_rows
 from ..cloud import PointCloud
 from ..core.reference import ReferenceSurface, fit_plane
+from ..errors import CurvskelWarning
 from ..io import as_cloud
 
 __all__ = ["MeshReference", "mesh_reference", "read_reference", "read_transform", "analyze_against",
@@ -210,7 +211,7 @@ def _check_facing(reference: MeshReference, points, viewpoint) -> None:
     if facing.size and np.median(facing) < 0:
         warnings.warn("the mesh's faces point away from the sensor that took the scan (an open surface keeps "
                       "its winding's sign), so dents would read as bulges; export the mesh with its faces "
-                      "wound towards the outside of the part", stacklevel=3)
+                      "wound towards the outside of the part", CurvskelWarning, stacklevel=3)
 
 
 def analyze_against(data, reference, *, align: bool = False, init=None, distance: str = "nearest",

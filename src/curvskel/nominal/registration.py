@@ -39,6 +39,7 @@ from scipy.spatial import cKDTree
 from .._kernels.stats import median
 from .._validation import as_points, check_positive, check_positive_int
 from ..core.reference import PLANE_TRIM_SIGMAS, ReferenceSurface
+from ..errors import CurvskelWarning
 
 __all__ = ["Registration", "register", "check_rigid", "transform_points", "REGISTRATION_SAMPLE",
            "UNCONSTRAINED_RATIO", "RIGID_TOLERANCE"]
@@ -383,10 +384,10 @@ def register(points, reference, *, init=None, trim_sigmas: float = PLANE_TRIM_SI
     if unconstrained:
         warnings.warn(f"the reference's shape does not fix {unconstrained} of the 6 directions of the scan's "
                       "motion (a plane or a surface of revolution slides along itself); those were left at "
-                      "the first guess", stacklevel=2)
+                      "the first guess", CurvskelWarning, stacklevel=2)
     if not converged:
         warnings.warn(f"the registration did not converge in {it} iterations; the residual is {sigma:.3g}",
-                      stacklevel=2)
+                      CurvskelWarning, stacklevel=2)
     angle = float(np.degrees(np.arccos(np.clip((np.trace(m[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))))
     return Registration(m, angle, m[:3, 3].copy(), sigma, rms, frac, len(scan), it, converged, name, unconstrained,
                         trim_sigmas)

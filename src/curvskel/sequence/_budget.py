@@ -16,6 +16,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..errors import CurvskelWarning
+
 __all__ = ["BUDGET_STEPS", "BUDGET_TRIAL_FRAMES", "choose_decimation"]
 
 #: Decimation steps tried, finest first (``PointCloud.decimate``): each roughly halves
@@ -64,6 +66,6 @@ def choose_decimation(budget_ms, run_trial: Callable[[int], list[float]]) -> tup
     if not met:
         warnings.warn(f"the frame budget of {budget:g} ms is not met: frames decimated by {step} (the "
                       f"coarsest step tried) took {medians[str(step)]:g} ms; they are analysed at that step",
-                      stacklevel=3)
+                      CurvskelWarning, stacklevel=3)
     return step, {"budget_ms": budget, "trial_frames": BUDGET_TRIAL_FRAMES, "median_ms": medians,
                   "decimate": step, "met": met}

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from .._validation import check_fraction, check_positive, check_positive_int
 from .._version import __version__
+from ..errors import CurvskelWarning
 from ._camera import Camera
 from ._contact import (
     DEFAULT_MODULUS,
@@ -85,7 +86,7 @@ class Sheet:
         if bend > 0.3:
             warnings.warn(f"`curvature` {curvature} bends the sheet by {np.degrees(bend):.0f} degrees "
                           f"at its edges; the displacements are only accurate on gently curved sheets",
-                          UserWarning, stacklevel=3)
+                          CurvskelWarning, stacklevel=3)
         object.__setattr__(self, "size", size)
         object.__setattr__(self, "normal", tuple(float(v) for v in normal / np.linalg.norm(normal)))
         object.__setattr__(self, "offset", check_vector(self.offset, "offset", 3))
@@ -441,7 +442,7 @@ def _sampling(sampling, camera, spacing, noise, sheet):
                              "Camera(depth_noise=...)")
         if sheet.normal != (0.0, 0.0, 1.0) or sheet.offset != (0.0, 0.0, 0.0):
             warnings.warn("`sheet.normal` and `sheet.offset` are ignored with sampling='camera': the "
-                          "camera's distance, tilt and azimuth place the sheet", UserWarning, stacklevel=3)
+                          "camera's distance, tilt and azimuth place the sheet", CurvskelWarning, stacklevel=3)
         return camera, None, noise
     if camera is not None:
         raise ValueError(f"`camera` is only used with sampling='camera'; got sampling={sampling!r}")
@@ -454,5 +455,5 @@ def _warn_too_deep(inds, traj) -> None:
     for i, ind in enumerate(inds):
         if isinstance(ind, (Sphere, Fingertip)) and traj.max_depth - ind.lift > ind.radius:
             warnings.warn(f"`indenters[{i}]` goes {traj.max_depth - ind.lift:g} m deep, more than its "
-                          f"radius {ind.radius:g} m: the contact reaches its side", UserWarning,
+                          f"radius {ind.radius:g} m: the contact reaches its side", CurvskelWarning,
                           stacklevel=3)
