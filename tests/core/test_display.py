@@ -164,3 +164,24 @@ def test_python_m_curvskel_is_the_command_line(tmp_path):
     missing = _python_m("analyze", "nothere.ply", cwd=tmp_path)
     assert missing.returncode == 2 and missing.stdout == ""
     assert re.fullmatch(r"curvskel: error: .*nothere\.ply.*\n", missing.stderr), missing.stderr
+
+
+def test_a_sequence_shows_itself_in_one_line_and_a_table():
+    import warnings
+
+    from curvskel.sequence import analyze_sequence
+    from curvskel.simulate import Sheet, Sphere, Trajectory, simulate_sequence
+
+    sim = simulate_sequence(Sphere(0.02), Trajectory(n_frames=6, approach=1, press=2, hold=2, release=1),
+                            sheet=Sheet(size=(0.1, 0.1)), spacing=0.003)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        seq = analyze_sequence([f.cloud for f in sim.frames], reference="first")
+    text = repr(seq)
+    assert "\n" not in text and len(text) < 200
+    deepest = max((f.max_depth for f in seq.frames if f.n_deformations), key=abs)
+    assert text == (f"<SequenceAnalysis: 6 frames, onset {seq.onset}, peak {seq.peak}, release {seq.release}, "
+                    f"{len(seq.tracks)} track{'s' if len(seq.tracks) != 1 else ''}, "
+                    f"deepest {deepest * 1000:.3g} mm>")
+    page = seq._repr_html_()
+    assert page.count("<tr><td>") == sum(1 for f in seq.frames if f.n_deformations) > 0

@@ -132,3 +132,34 @@ def deformation_html(d) -> str:
     rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(str(v))}</td></tr>" for k, v in cells)
     return (f"<div class='curvskel-deformation'><p><b>curvskel Deformation {d.id}</b> "
             f"(lengths in the cloud's units)</p><table>{rows}</table></div>")
+
+
+def _depth_text(depth: float, units: str) -> str:
+    return f"{depth * 1e3:.3g} mm" if units == "m" else f"{depth:.4g} {units}"
+
+
+def sequence_repr(seq) -> str:
+    """One line for a :class:`~curvskel.sequence.SequenceAnalysis`: frames, events, tracks and
+    the deepest deformation (never the per-frame records)."""
+    units = seq.parameters.get("units", "m") or "m"
+    deepest = max((f.max_depth for f in seq.frames if f.n_deformations), default=None, key=abs)
+    parts = [f"{len(seq.frames)} frames" + (f" ({len(seq.skipped)} skipped)" if seq.skipped else "")
+             + (" (interrupted)" if seq.interrupted else ""),
+             f"onset {seq.onset}, peak {seq.peak}, release {seq.release}",
+             f"{len(seq.tracks)} track{'s' if len(seq.tracks) != 1 else ''}"]
+    if deepest is not None:
+        parts.append(f"deepest {_depth_text(deepest, units)}")
+    return "<SequenceAnalysis: " + ", ".join(parts) + ">"
+
+
+def sequence_html(seq) -> str:
+    """A notebook's view of a sequence: its events and one row per frame with a deformation."""
+    units = seq.parameters.get("units", "m") or "m"
+    rows = "".join(
+        f"<tr><td>{f.index}</td><td>{html.escape(str(f.label))}</td><td>{f.n_deformations}</td>"
+        f"<td>{html.escape(_depth_text(f.max_depth, units))}</td><td>{f.n_boundary}</td></tr>"
+        for f in seq.frames if f.n_deformations)
+    head = "".join(f"<th>{h}</th>" for h in ("frame", "label", "deformations", "deepest", "boundary points"))
+    return (f"<div class='curvskel-sequence'><p><b>curvskel SequenceAnalysis</b>: "
+            f"{html.escape(sequence_repr(seq)[len('<SequenceAnalysis: '):-1])}</p>"
+            f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table></div>")

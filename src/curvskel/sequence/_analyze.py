@@ -89,6 +89,16 @@ class SequenceAnalysis:
     contact: dict | None = None
     compile_s: float = 0.0
 
+    def __repr__(self) -> str:
+        from ..core._display import sequence_repr
+
+        return sequence_repr(self)
+
+    def _repr_html_(self) -> str:
+        from ..core._display import sequence_html
+
+        return sequence_html(self)
+
     def series(self, name: str) -> NDArray[np.float64]:
         """A per-frame series: ``n_deformations``, ``n_boundary``, ``max_depth`` or ``total_area``."""
         if name not in ("n_deformations", "n_boundary", "max_depth", "total_area"):
