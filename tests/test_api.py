@@ -209,3 +209,21 @@ def test_every_warning_in_the_source_names_its_class():
                 if not (isinstance(cat, ast.Name) and cat.id in ("CurvskelWarning", "RuntimeWarning")):
                     bad.append(f"{path.relative_to(src)}:{node.lineno}")
     assert bad == []
+
+
+def test_analyze_takes_the_unit_of_an_array():
+    """The same dented sheet in metres and in millimetres (units="mm"): the same deformation,
+    its depth 1000 times larger in millimetres, and the result says so."""
+    from curvskel import PointCloud, analyze
+    from curvskel.simulate import dented_sheet
+
+    cloud = dented_sheet(size=(0.1, 0.1), rng=5).cloud
+    metres = analyze(cloud)
+    mm = analyze(cloud.points * 1000.0, units="mm", up=(0.0, 0.0, 1.0))
+    assert mm.cloud.units == "mm" and mm.n_deformations == metres.n_deformations >= 1
+    assert mm.deformations[0].description.depth == pytest.approx(1000 * metres.deformations[0].description.depth,
+                                                                 rel=1e-6)
+    with pytest.raises(ValueError, match="coordinates are in 'm'"):
+        analyze(cloud, units="mm")
+    assert analyze(PointCloud.from_points(cloud.points * 1000, units="mm"), units="mm",
+                   up=(0.0, 0.0, 1.0)).cloud.units == "mm"

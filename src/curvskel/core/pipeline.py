@@ -103,7 +103,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             footprint_fraction: float = FOOTPRINT_FRACTION, leaf: float | None = None,
             reference=None, scale: ScaleChoice | None = None, octaves: int | None = None,
             rng: int = 0, intrinsics=None, depth_scale: float | None = None, method: str = "default",
-            plan: SurveyPlan | None = None, surface="all", up=None, viewpoint=None) -> Analysis:
+            plan: SurveyPlan | None = None, surface="all", up=None, viewpoint=None,
+            units: str | None = None) -> Analysis:
     """Find the deformations of a mostly flat surface and their curvature skeletons.
 
     Parameters
@@ -214,6 +215,9 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         every other orientation rule (:mod:`curvskel.core.orientation`).
     viewpoint : (3,) array_like of float, optional
         The sensor position the surface was seen from (normals face it).
+    units : str, optional
+        Length unit of an array's (or an Open3D cloud's) coordinates, default ``"m"``: every
+        length of the result is in it. A :class:`PointCloud` carries its own.
 
     Returns
     -------
@@ -237,7 +241,10 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         with grid_origin(plan.anchor):
             return analyze(**locals())
     t0 = method_clock()
-    cloud = as_cloud(data, intrinsics=intrinsics, depth_scale=depth_scale)
+    if units is not None and isinstance(data, PointCloud) and units != data.units:
+        raise ValueError(f"`units` {units!r}: this PointCloud's coordinates are in {data.units!r}; `units` "
+                         "names an array's unit (make the cloud with the unit it has instead)")
+    cloud = as_cloud(data, intrinsics=intrinsics, depth_scale=depth_scale, units=units or "m")
     _check_size(cloud)
     method = check_method(method)
     if method == "paper":
