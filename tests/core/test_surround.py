@@ -33,6 +33,13 @@ def test_a_half_ring_against_another_surface_leaves_half_a_turn():
     assert blocked_gap_deg(_FLAT, ring, np.zeros(3), wall) == pytest.approx(180.0)
 
 
+def test_only_gaps_wider_than_asked_are_looked_at():
+    ring = _ring(np.arange(90, 271, 5))
+    wall = _ring([0.0], r=1.0)
+    assert blocked_gap_deg(_FLAT, ring, np.zeros(3), wall, at_least=170.0) == pytest.approx(180.0)
+    assert blocked_gap_deg(_FLAT, ring, np.zeros(3), wall, at_least=190.0) == 0.0
+
+
 def test_a_gap_open_to_the_data_edge_is_not_counted():
     ring = _ring(np.arange(90, 271, 5))
     assert blocked_gap_deg(_FLAT, ring, np.zeros(3), None) == 0.0

@@ -28,7 +28,7 @@ __all__ = ["RING_GAP_DEG", "blocked_gap_deg"]
 RING_GAP_DEG = 135.0
 
 
-def blocked_gap_deg(plane, ring_points, centre, others) -> float:
+def blocked_gap_deg(plane, ring_points, centre, others, at_least: float = 0.0) -> float:
     """The widest turn about ``centre`` (in the plane of ``plane``, in degrees) that holds no
     point of ``ring_points`` but some point of ``others`` (the scene's other surfaces) at the
     ring's distance; 0 when every gap of the ring is open to the data's edge.
@@ -36,6 +36,8 @@ def blocked_gap_deg(plane, ring_points, centre, others) -> float:
     A turn where the ring is missing and nothing else is seen either is the edge of the
     data (a frame's border, a sheet's): the surface may go on there, and a deformation cut
     by it (a pothole at the image's bottom) is still measured from the part of the ring seen.
+    Only gaps wider than ``at_least`` degrees are looked at (0 is returned when there are
+    none): the scene's other points are then projected for the few candidates that need it.
     """
     c = plane.project(np.asarray(centre, dtype=np.float64)[None])[0]
     d = plane.project(ring_points) - c
@@ -45,6 +47,8 @@ def blocked_gap_deg(plane, ring_points, centre, others) -> float:
         return 0.0
     angles = np.sort(np.arctan2(d[:, 1], d[:, 0]))
     gaps = np.diff(angles, append=angles[0] + 2 * np.pi)  # gaps[i]: from angles[i] to the next
+    if np.degrees(gaps.max()) <= at_least:
+        return 0.0
     e = plane.project(others) - c
     # seen where the ring should be (a tool's body, the ground beyond the surface's edge), not
     # nearer (a pothole's sunken bottom cut off by its wall, a fingertip inside its dent)
