@@ -42,7 +42,7 @@ def blocked_gap_deg(plane, ring_points, centre, others, at_least: float = 0.0) -
     c = plane.project(np.asarray(centre, dtype=np.float64)[None])[0]
     d = plane.project(ring_points) - c
     r2 = np.einsum("ij,ij->i", d, d)
-    d = d[r2 > 0]
+    d, r2 = d[r2 > 0], r2[r2 > 0]
     if len(d) < 2 or others is None or len(others) == 0:
         return 0.0
     angles = np.sort(np.arctan2(d[:, 1], d[:, 0]))
