@@ -53,3 +53,19 @@ def dask_client():
 def dask_client_1():
     """A 1-worker LocalCluster, for the modules that compare one worker with two."""
     yield from _cluster_client(1)
+
+
+@pytest.fixture
+def browser():
+    """Headless Chromium (tests/browser.py) for the tests that open pages: the reports' and
+    the documentation site's; skipped where Chromium or websocket-client is not installed."""
+    from browser import Browser, find_chromium
+
+    binary = find_chromium()
+    if binary is None:
+        pytest.skip("no Chromium binary found (chromium, chromium-browser, google-chrome or $CURVSKEL_CHROMIUM); "
+                    "install it, e.g. apt-get install chromium")
+    pytest.importorskip("websocket", reason="the browser tests need websocket-client (pip install websocket-client)")
+    b = Browser(binary)
+    yield b
+    b.close()

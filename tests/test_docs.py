@@ -18,8 +18,6 @@ from pathlib import Path
 
 import pytest
 
-from browser import Browser, find_chromium
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -39,18 +37,6 @@ def site(tmp_path_factory) -> Path:
                          env=dict(os.environ, MPLBACKEND="Agg"))
     assert run.returncode == 0, f"the site did not build:\n{run.stderr[-4000:]}"
     return html
-
-
-@pytest.fixture
-def browser():
-    binary = find_chromium()
-    if binary is None:
-        pytest.skip("no Chromium binary found (chromium, chromium-browser, google-chrome or $CURVSKEL_CHROMIUM); "
-                    "install it, e.g. apt-get install chromium")
-    pytest.importorskip("websocket", reason="the browser tests need websocket-client (pip install websocket-client)")
-    b = Browser(binary)
-    yield b
-    b.close()
 
 
 def _open(browser, page: Path):

@@ -24,8 +24,6 @@ import pytest
 pytest.importorskip("matplotlib")
 pytest.importorskip("plotly")
 
-from browser import Browser as _Browser  # noqa: E402 - tests/browser.py, shared with tests/test_docs.py
-from browser import find_chromium as _chromium  # noqa: E402
 from curvskel import analyze  # noqa: E402
 from curvskel.errors import OutputError  # noqa: E402
 from curvskel.io.output import write_results  # noqa: E402
@@ -319,18 +317,6 @@ def test_sequence_report_errors(frames, tmp_path):
 
 
 # --- in a real browser -------------------------------------------------------------------------
-
-@pytest.fixture
-def browser():
-    binary = _chromium()
-    if binary is None:
-        pytest.skip("no Chromium binary found (chromium, chromium-browser, google-chrome or $CURVSKEL_CHROMIUM); "
-                    "install it, e.g. apt-get install chromium")
-    pytest.importorskip("websocket", reason="the browser tests need websocket-client (pip install websocket-client)")
-    b = _Browser(binary)
-    yield b
-    b.close()
-
 
 _READY = "document.getElementById('cs-plot') && document.getElementById('cs-plot').getAttribute('data-ready') === '1'"
 
