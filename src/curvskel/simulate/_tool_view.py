@@ -42,9 +42,7 @@ def _primitives(indenters, depth: float, offset, base) -> list:
         lowest = float(base(c[None])[0]) + ind.lift - float(depth)
         tip = np.array([c[0], c[1], lowest + ind.radius])
         if isinstance(ind, Fingertip):
-            axis = np.array([np.cos(ind.angle) * np.cos(ind.yaw), np.cos(ind.angle) * np.sin(ind.yaw),
-                             np.sin(ind.angle)])
-            out.append(Capsule(TOOL_LABEL, tip, tip + ind.length * axis, ind.radius))
+            out.append(Capsule(TOOL_LABEL, tip, tip + ind.length * ind.axis, ind.radius))
         else:
             out.append(Ball(TOOL_LABEL, tip, ind.radius))
             out.append(Capsule(TOOL_LABEL, tip, tip + np.array([0.0, 0.0, SHAFT_LENGTH]), 0.5 * ind.radius))
