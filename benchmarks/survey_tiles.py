@@ -31,16 +31,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
+from _run_one import _can_reset_hwm  # noqa: E402  (resets VmHWM; False where it cannot)
 from bench_corridor import _peak_mib, generate  # noqa: E402
-
-
-def _reset_peak() -> bool:
-    try:
-        with open("/proc/self/clear_refs", "w") as fh:
-            fh.write("5")
-        return True
-    except OSError:
-        return False
 
 
 def run_one(path: str, tile: float, workers: int, out: str) -> dict:
@@ -51,7 +43,7 @@ def run_one(path: str, tile: float, workers: int, out: str) -> dict:
     def progress(done, total):
         if done == total:  # the tiles are done: the assembly starts
             before["client_peak_mib"] = _peak_mib()
-            before["reset"] = _reset_peak()
+            before["reset"] = _can_reset_hwm()
 
     t = time.perf_counter()
     peaks = []
