@@ -105,20 +105,21 @@ def round_scene(scene: Path):
 def run_press(frames, rows, work: Path):
     traj = Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
                       release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
-    for tilt in (0, 45):
+    for tilt, tool in ((0, False), (45, False), (45, True)):  # the tool drawn: its own surface in view
         seq = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
-                                camera=Camera(depth_noise=1.5e-3, tilt=np.deg2rad(tilt)))
-        run_rounding(seq, tilt, rows, work)
+                                camera=Camera(depth_noise=1.5e-3, tilt=np.deg2rad(tilt)), show_indenter=tool)
+        run_rounding(seq, f"{tilt}°" + (", tool in view" if tool else ""), rows, work)
 
 
 def run_rounding(seq, tilt, rows, work: Path):
     for rounding in (False, True):
-        scene = write_sequence(seq, work / f"t{tilt}r{int(rounding)}" / "scene")
+        case = work / f"{len(rows)}r{int(rounding)}"
+        scene = write_sequence(seq, case / "scene")
         if rounding:
             round_scene(scene)
-        for reference in ("first", "first:5") if tilt == 0 else ("first:5",):
+        for reference in ("first", "first:5") if tilt == "0°" else ("first:5",):
             t0 = time.perf_counter()
-            result = work / f"t{tilt}r{int(rounding)}" / reference.replace(":", "_")
+            result = case / reference.replace(":", "_")
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 analysis = analyze_sequence(
@@ -160,7 +161,8 @@ def main() -> None:
     if press:
         lines += ["## Simulated sphere press, depth rounded to 1 mm", "",
                   "Sphere R 20 mm pressing a 20 x 20 cm sheet 8 mm deep over the frames, camera 320 x 240 at 0.5 m "
-                  "(head-on, or tilted 45 degrees), "
+                  "(head-on, or tilted 45 degrees; the ball-ended tool drawn in the frames or not, scored on the sheet's "
+                  "pixels), "
                   "depth noise 1.5e-3 z^2 (0.375 mm at 0.5 m); `1 mm`: every frame's depth rounded to 1 mm (each "
                   "point moved along its ray), as a 16UC1 image stores it. Scored by `curvskel.sequence.evaluate`.", "",
                   "| camera tilt | rounding | reference | mean IoU | IoU when found | recall | precision | true onset "
@@ -169,7 +171,7 @@ def main() -> None:
             return "-" if v is None else f"{v:.2f}"
 
         for tilt, rnd, ref, s, t in press:
-            lines.append(f"| {tilt}° | {rnd} | {ref} | {f(s['mean_iou'])} | {f(s['mean_iou_detected'])} | {f(s['recall'])} | "
+            lines.append(f"| {tilt} | {rnd} | {ref} | {f(s['mean_iou'])} | {f(s['mean_iou_detected'])} | {f(s['recall'])} | "
                          f"{f(s['precision'])} | {s['true_onset']} | {s['detected_onset']} | {t:.0f} |")
         lines.append("")
     Path(args.out).write_text("\n".join(lines), encoding="utf-8")

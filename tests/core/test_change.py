@@ -249,3 +249,74 @@ def test_a_moved_camera_is_reported_and_aligned(shared_data):
         aligned = analyze_against(moved, cloud, align=True)
     assert aligned.parameters["alignment"] is not None
     assert aligned.n_deformations == 0
+
+
+def test_joint_graph_keeps_edges_within_one_surface_of_both_images_away_from_their_borders():
+    """Brute force against :meth:`PixelReference.joint`: an edge is kept where both its pixels
+    carry one label in the reference and one in the frame, and neither has a valid pixel of
+    another label (or of none) within the crease probe's step, in either image."""
+    from curvskel.core.adjacency import adjacency_grid
+    from curvskel.core.surfaces import probe_step
+
+    ref = _frame(_sheet_depth())
+    pref = pixel_reference(ref)
+    v, u = np.mgrid[0:H, 0:W]
+    ref_labels = np.where(u < 70, 0, 1).ravel().astype(np.int32)  # two surfaces of the reference
+    frame_labels = np.zeros(H * W, dtype=np.int32)
+    frame_labels[((v - 60) ** 2 + (u - 110) ** 2 <= 15**2).ravel()] = -1  # an outlier patch in the frame
+    pref.segment(lambda cloud: ref_labels)
+    change = dataclasses.replace(pref.change(ref), surfaces=frame_labels)
+    graph = adjacency_grid(ref.points, (H, W))
+    joint = pref.joint(graph, change).tocoo()
+    s = probe_step((H, W))
+
+    def interior(lab):
+        img = lab.reshape(H, W)
+        out = np.ones((H, W), dtype=bool)
+        for di in range(-s, s + 1):
+            for dj in range(-s, s + 1):
+                ii = np.clip(np.arange(H)[:, None] + di, 0, H - 1)
+                jj = np.clip(np.arange(W)[None, :] + dj, 0, W - 1)
+                out &= img[ii, jj] == img
+        return (out & (img >= 0)).ravel()
+
+    inside = interior(ref_labels) & interior(frame_labels)
+    g = graph.tocoo()
+    want = inside[g.row] & inside[g.col] & (ref_labels[g.row] == ref_labels[g.col]) & \
+        (frame_labels[g.row] == frame_labels[g.col])
+    assert want.sum() > 0.5 * g.nnz  # most of the frame stays connected
+    expected = set(zip(g.row[want].tolist(), g.col[want].tolist(), strict=True))
+    assert set(zip(joint.row.tolist(), joint.col.tolist(), strict=True)) == expected
+    np.testing.assert_array_equal(np.sort(joint.data), np.sort(g.data[want]))
+
+
+def test_the_pressing_tool_in_view_is_no_deformation_and_the_dent_is_measured_on_the_sheet():
+    """A ball-ended tool (R 20 mm) drawn in a camera's frames, tilted 40 degrees, pressing a
+    sheet 8 mm deep, against the first frame (the tool 5 mm above the sheet). The tool moving
+    is no displacement of the sheet: before contact nothing is found (the tool's pixels are
+    another surface in both images); at contact one dent, none of its points on the tool, its
+    footprint overlapping the truth's on the sheet's pixels. Without the comparison within one
+    surface of each image the moved tool was a 38 mm dent from the first frame on."""
+    import math
+
+    from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence
+
+    traj = Trajectory(n_frames=8, approach=2, press=3, hold=2, release=1, max_depth=0.008)
+    seq = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
+                            camera=Camera(depth_noise=1.5e-3, tilt=math.radians(40)), show_indenter=True)
+    ref = pixel_reference(seq.frames[0].cloud)
+    for k in (1, 4, 6):  # 2.5 mm above the sheet, 8 mm deep (twice)
+        f = seq.frames[k]
+        result = _analyze(f.cloud, reference=ref)
+        if f.truth["depth_command"] <= 0:  # the tool above the sheet, moving down
+            assert result.n_deformations == 0, k
+            continue
+        assert result.n_deformations == 1, k
+        d = result.deformations[0]
+        assert d.description.kind == "dent"
+        found = np.zeros(len(f.labels), dtype=bool)
+        found[d.region.indices] = True
+        sheet = f.labels != -2
+        assert not (found & ~sheet).any()
+        truth = f.labels == 0
+        assert (found & truth).sum() / (found | truth).sum() > 0.35, k

@@ -23,6 +23,7 @@ from .plan import base_plane as _base_plane
 from .plan import plane_sample as _plane_sample
 from .reference import Plane
 from .scale import NOISE_CURVATURE_TARGET, ScaleChoice, _neighborhood_reach, _neighborhoods, _noise
+from .surfaces import crease_curvature, fine_grid, probe_step
 
 __all__ = ["NOISE_WARNING_CURVATURE"]
 
@@ -139,3 +140,22 @@ def _first_stages(cloud: PointCloud, k, radius, window, rng, scale, plan, t0) ->
     return _Stages(nb, choice, field_, local, plane, sample, timings)
 
 
+def _crease_probe(part: PointCloud, *, k, radius, window, scale, rng):
+    """The crease test's curvature per point, its noise curvature, the noise, and stages the
+    analysis can go on from (or None): radius balls, not pixel windows, which invalid pixels cut (a
+    crease they see as flat leaves a gap between two faces). A frame is probed on a coarser
+    pixel grid (:func:`~curvskel.core.surfaces.probe_step`); an unstructured cloud's stages
+    serve its analysis when no crease splits it (the common case)."""
+    step = probe_step(part.shape) if part.organized else 1
+    if step > 1 and (window is not None or getattr(scale, "window", None) is not None):
+        # a frame analysed on pixel windows: its own window curvature, cheap, first; where
+        # it reaches no crease level anywhere nothing splits it, and it serves the analysis
+        own = _first_stages(part, k, radius, window, rng, scale, None, method_clock())
+        if not np.any(own.field.curvature > crease_curvature(own.noise_curvature)):
+            return own.field.curvature, own.noise_curvature, own.local.noise, own
+    if step > 1:
+        st = _first_stages(part.decimate(step), k, radius, None, rng, None, None, method_clock())
+        return fine_grid(st.field.curvature, part.shape, step), st.noise_curvature, st.local.noise, None
+    st = _first_stages(part, k, radius, None, rng, scale if window is None else None, None,
+                       method_clock())
+    return st.field.curvature, st.noise_curvature, st.local.noise, st if window is None else None

@@ -93,6 +93,8 @@ class PixelChange:
         The depth step per pixel, along the ray.
     moved_share : float
         Share of the compared pixels whose difference exceeds ``MOTION_SIGMAS`` sigmas.
+    surfaces : (P,) ndarray of int32 or None
+        Per pixel the frame's own surface (-1: none), where the frame was segmented.
     """
 
     kept: NDArray[np.bool_]
@@ -103,6 +105,7 @@ class PixelChange:
     step: float
     step_map: NDArray[np.float64] | None = None
     moved_share: float = 0.0
+    surfaces: NDArray[np.int32] | None = None
 
     @property
     def motion(self) -> dict:
@@ -115,6 +118,7 @@ class PixelChange:
         return {"n_kept": int(self.kept.sum()), "n_occluded": int(self.occluded.sum()),
                 "n_occluders": self.n_occluders, "n_unmatched": self.n_unmatched,
                 "depth_step": self.step, "motion": self.motion,
+                "frame_surfaces": None if self.surfaces is None else int(self.surfaces.max()) + 1,
                 "median_ray_noise": float(median(self.ray_noise[self.kept])) if self.kept.any() else None}
 
 
@@ -262,6 +266,37 @@ class PixelReference:
         ok = self.valid & np.isfinite(anchor).all(axis=1) & np.isfinite(n).all(axis=1)
         return ReferenceSurface(anchor[ok], n[ok], self.source)
 
+    def segment(self, surfaces) -> None:
+        """Find the reference's surfaces once: ``surfaces(cloud)`` gives per pixel the surface
+        of the reference's cloud it lies on (-1: none), as the scene's analysis finds them
+        (:func:`curvskel.core.scene.scene_surfaces`)."""
+        if "surfaces" not in self._normals:
+            self._normals["surfaces"] = np.asarray(surfaces(self.cloud()), dtype=np.int32)
+
+    def joint(self, graph, change: PixelChange):
+        """``graph`` (the frame's pixel graph) with only the edges between pixels of one surface in
+        both images: of the reference (:meth:`segment`) and of the frame (``change.surfaces``).
+        The difference of two pixels is a displacement of one surface only where both images
+        see that surface there. The tool above the surface it will press is another surface of
+        the reference; in the frame, pressing, it is another surface of the frame (cut from the
+        dent at the crease where they meet), whatever the other image sees at its pixels. A
+        candidate on such a piece is not surrounded by the surface it would deform. A surface's
+        border is known to the crease probe's pixel step (:func:`~curvskel.core.surfaces.probe_step`):
+        pixels within a step of another surface, in either image, keep no edge. Unchanged
+        before :meth:`segment`."""
+        labels = self._normals.get("surfaces")
+        if labels is None or change.surfaces is None:
+            return graph
+        if "interior" not in self._normals:
+            self._normals["interior"] = _interior(labels, self.valid, self.shape)
+        inside = self._normals["interior"] & _interior(change.surfaces, np.isfinite(change.ray_noise) |
+                                                       change.occluded, self.shape)
+        rows = np.repeat(np.arange(graph.shape[0]), np.diff(graph.indptr))
+        own, cols = change.surfaces, graph.indices
+        keep = inside[rows] & inside[cols] & (labels[rows] == labels[cols]) & (own[rows] == own[cols])
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[keep], minlength=graph.shape[0]))])
+        return type(graph)((graph.data[keep], graph.indices[keep], indptr), shape=graph.shape)
+
     def displacement(self, cloud: PointCloud, change: PixelChange, nb_parameters: dict, rng=0):
         """Per pixel the displacement along the reference normal (NaN where not kept; positive
         towards the camera) and ``(noise, frame noise)``: the difference's noise, measured
@@ -295,7 +330,9 @@ class PixelReference:
         return self._normals["spread"]
 
     def to_dict(self) -> dict:
+        labels = self._normals.get("surfaces")
         return {"kind": "pixels", "source": self.source, "n_frames": self.n_frames, "shape": list(self.shape),
+                "reference_surfaces": None if labels is None else int(labels.max()) + 1,
                 "median_spread": (float(median(self.spread[np.isfinite(self.spread)]))
                                   if np.isfinite(self.spread).any() else None)}
 
@@ -510,6 +547,21 @@ def _block_median(values, shape) -> NDArray[np.float64]:
             blk = blk[np.isfinite(blk)]
             out[i0:i0 + b, j0:j0 + b] = median(blk) if blk.size >= 64 else fallback
     return out.reshape(-1)
+
+
+def _interior(labels, valid, shape) -> NDArray[np.bool_]:
+    """Pixels of a surface (label >= 0) with no valid pixel of another label (or of none: an
+    outlier) within the crease probe's pixel step."""
+    from scipy import ndimage
+
+    from .surfaces import probe_step
+
+    size = 2 * probe_step(shape) + 1
+    lab = np.asarray(labels, dtype=np.float64).reshape(shape)
+    ok = np.asarray(valid, dtype=bool).reshape(shape)
+    hi = ndimage.maximum_filter(np.where(ok, lab, -np.inf), size=size, mode="nearest")
+    lo = ndimage.minimum_filter(np.where(ok, lab, np.inf), size=size, mode="nearest")
+    return ((hi == lab) & (lo == lab) & (lab >= 0)).reshape(-1)
 
 
 def _occluders(near, both, graph, shape):

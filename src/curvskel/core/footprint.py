@@ -301,7 +301,7 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
         if step == MAX_GROWTH or foot.size == 0 or not any_edge_into(graph.indptr, graph.indices, foot, rim_moved):
             break
         grow_from = foot
-    if heights is None and blocked_gap_deg(plane, pts[rim], pts[deepest], surface.others, RING_GAP_DEG) > RING_GAP_DEG:
+    if blocked_gap_deg(plane, pts[rim], pts[deepest], surface.others, RING_GAP_DEG) > RING_GAP_DEG:
         return Rejection.NOT_SURROUNDED  # the depth would be the ring's plane extrapolated
     if heights is None and foot.size >= 2 * _MIN_RIM_POINTS:
         depth = _bottom_depth(pts[foot], h[foot], plane, sign, depth)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import warnings
 
 import numpy as np
@@ -24,7 +25,14 @@ from ..cloud import PointCloud
 from ..errors import CurvskelWarning
 from ..io import as_cloud
 from ._defaults import HISTOGRAM_BINS, N_LEVELS
-from ._stages import NOISE_WARNING_CURVATURE, _first_stages, _noise_curvature, _Scale, _timed  # noqa: F401
+from ._stages import (  # noqa: F401
+    NOISE_WARNING_CURVATURE,
+    _crease_probe,
+    _first_stages,
+    _noise_curvature,
+    _Scale,
+    _timed,
+)
 from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
 from .change import NoisyFootprint, match_reference
 from .curvature import compute_curvature
@@ -42,9 +50,9 @@ from .scale import (
     ScaleChoice,
     _neighborhoods,
 )
-from .scene import analyze_scene
+from .scene import analyze_scene, scene_surfaces
 from .skeleton import N_PATHS, curvature_skeleton
-from .surfaces import crease_curvature, fine_grid, probe_step, surface_choice
+from .surfaces import surface_choice
 from .threshold import (  # noqa: F401 - the two constants were defined here first
     BOUNDARY_SEED_FRACTION,
     ROUNDOFF_CURVATURE,
@@ -158,7 +166,12 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
         the surface around each deformation, and ``Analysis.displacement``
         holds the per-point displacement. A cloud is analysed with the same
         neighbourhood settings to get its normals; pass a
-        :class:`~curvskel.core.reference.ReferenceSurface` to reuse one.
+        :class:`~curvskel.core.reference.ReferenceSurface` to reuse one. An
+        organized reference of the frame's camera is compared pixel by pixel
+        (:mod:`curvskel.core.change`), within one surface of each image: the
+        reference's surfaces are found once, the frame's each time, and a
+        candidate on a piece that is not the surface around it (the tool, a
+        box it moved past) is not surrounded.
     scale : ScaleChoice, optional
         An automatic scale chosen beforehand (:func:`curvskel.core.scale.choose_radius`
         or :func:`~curvskel.core.scale.choose_window`), instead of ``k``, ``radius``
@@ -261,11 +274,16 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     choice = surface_choice(surface, cloud)
     orient = orientation(cloud, up=up, viewpoint=viewpoint, warn=False)  # warned once there is a result
     cloud = orient.apply(cloud)
+    probe = functools.partial(_crease_probe, k=k, radius=radius, window=window, scale=scale, rng=rng)
     change = None
     if reference is not None:  # a frame of a fixed camera: pixel against pixel (curvskel.core.change)
         reference, change = match_reference(reference, cloud)
-        if change is not None:  # seen in both and not behind an occluder
-            cloud = dataclasses.replace(cloud, valid=change.kept)
+        if change is not None and method != "paper":  # pixels compared within one surface of each
+            surfaces = functools.partial(scene_surfaces, probe=probe, min_points=min_points, rng=rng)
+            reference.segment(surfaces)  # once
+            change = dataclasses.replace(change, surfaces=surfaces(cloud))
+        if change is not None:  # seen in both and not behind an occluder; the rest: other surfaces
+            seen, cloud = cloud.points[cloud.valid], dataclasses.replace(cloud, valid=change.kept)
             _check_size(cloud)
     vpts = cloud.points if cloud.n_valid == cloud.n_points else cloud.points[cloud.valid]
     n_dup = _check_duplicates(vpts)
@@ -273,31 +291,12 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
                    boundary_threshold=boundary_threshold, bins=bins, n_levels=n_levels, n_paths=n_paths,
                    min_points=min_points, min_depth=min_depth, footprint_fraction=footprint_fraction,
                    leaf=leaf, reference=reference, scale=scale, octaves=octaves, rng=rng, method=method,
-                   plan=plan, orient=orient, n_dup=n_dup, change=change)
+                   plan=plan, orient=orient, n_dup=n_dup, change=change,
+                   **({} if change is None or method == "paper" else {"others": seen}))
     if method == "paper" or plan is not None or reference is not None or choice.kind == "whole":
         result = _analyze_cloud(cloud, t0=t0, **options)
         warn_if_unsaid(orient)
         return result
-
-    def probe(part):
-        """The crease test's curvature per point, its noise curvature, the noise, and stages the
-        analysis can go on from (or None): radius balls, not pixel windows, which invalid pixels cut (a
-        crease they see as flat leaves a gap between two faces). A frame is probed on a coarser
-        pixel grid (:func:`~curvskel.core.surfaces.probe_step`); an unstructured cloud's stages
-        serve its analysis when no crease splits it (the common case)."""
-        step = probe_step(part.shape) if part.organized else 1
-        if step > 1 and (window is not None or getattr(scale, "window", None) is not None):
-            # a frame analysed on pixel windows: its own window curvature, cheap, first; where
-            # it reaches no crease level anywhere nothing splits it, and it serves the analysis
-            own = _first_stages(part, k, radius, window, rng, scale, None, method_clock())
-            if not np.any(own.field.curvature > crease_curvature(own.noise_curvature)):
-                return own.field.curvature, own.noise_curvature, own.local.noise, own
-        if step > 1:
-            st = _first_stages(part.decimate(step), k, radius, None, rng, None, None, method_clock())
-            return fine_grid(st.field.curvature, part.shape, step), st.noise_curvature, st.local.noise, None
-        st = _first_stages(part, k, radius, None, rng, scale if window is None else None, None,
-                           method_clock())
-        return st.field.curvature, st.noise_curvature, st.local.noise, st if window is None else None
 
     def run(part, stages=None, others=None):
         return _analyze_cloud(part, t0=method_clock(), stages=stages, others=others, **options)
@@ -353,6 +352,7 @@ def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, 
     # after the coarser scales, so that their working memory and the graph's never add up
     with _timed(timings, "adjacency"):
         graph, adjacency_info = _adjacency(cloud, leaf, local.spacing)
+        graph = graph if change is None else reference.joint(graph, change)  # one surface in both images
     clusters = None
     height = _heights(cloud, plane)
     if method == "paper":  # lines 14-30 and Sect. 3.2 as written (curvskel.core.paper)

@@ -22,7 +22,7 @@ from .surfaces import (
     surface_record,
 )
 
-__all__ = ["analyze_scene", "restricted"]
+__all__ = ["analyze_scene", "restricted", "scene_surfaces"]
 
 #: Fewer valid points than this cannot describe a surface with a deformation on it
 #: (the same floor as a whole cloud's, ``curvskel.core.pipeline.MIN_CLOUD_POINTS``).
@@ -83,6 +83,24 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
     t_pieces = method_clock() - t
     if pieces.sizes.size == 0 or pieces.sizes[0] < min_size:
         return run(cloud)  # nothing the size of a surface: the cloud as one, as the paper does
+    faces, units = _segment(cloud, pieces, choice, probe, min_size, min_points)
+    analysed = []
+    on_surfaces = pieces.labels >= 0  # every piece's points; outliers hide no ring
+    for mask, part, stages in sorted(join_coplanar(cloud, units), key=lambda u: -int(np.count_nonzero(u[0]))):
+        others = cloud.points[on_surfaces & ~mask]
+        a = _run(lambda p, st=stages, o=others: run(p, st, o), restricted(cloud, mask) if part is None else part,
+                 not analysed)
+        (analysed if a is not None else faces).append((mask, a, None if a is not None else "degenerate"))
+    if not analysed:
+        raise ValueError("no surface of the scene could be analysed: the one chosen is too small or "
+                         "degenerate; choose another `surface`, or `surface='whole'` to analyse the cloud as one")
+    faces = analysed + faces  # surface 0 the largest analysed
+    return _merge(cloud, faces, pieces.n_outliers, pieces.spacing, choice, min_size, t_pieces, t0)
+
+
+def _segment(cloud: PointCloud, pieces, choice: SurfaceChoice, probe, min_size: int, min_points: int):
+    """The scene's pieces cut at their creases: ``(faces, units)``, the surfaces excluded
+    ``(points, None, why)`` and those to analyse ``(mask, cloud or None, stages or None)``."""
     target = _target(cloud, choice, pieces.labels)
     order = np.argsort(pieces.labels, kind="stable")
     starts = np.searchsorted(pieces.labels[order], np.arange(pieces.sizes.size + 1))
@@ -116,18 +134,24 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
                 faces.append((face, None, "not_selected"))
             else:
                 units.append((face, None, None))
-    analysed = []
-    on_surfaces = pieces.labels >= 0  # every piece's points; outliers hide no ring
-    for mask, part, stages in sorted(join_coplanar(cloud, units), key=lambda u: -int(np.count_nonzero(u[0]))):
-        others = cloud.points[on_surfaces & ~mask]
-        a = _run(lambda p, st=stages, o=others: run(p, st, o), restricted(cloud, mask) if part is None else part,
-                 not analysed)
-        (analysed if a is not None else faces).append((mask, a, None if a is not None else "degenerate"))
-    if not analysed:
-        raise ValueError("no surface of the scene could be analysed: the one chosen is too small or "
-                         "degenerate; choose another `surface`, or `surface='whole'` to analyse the cloud as one")
-    faces = analysed + faces  # surface 0 the largest analysed
-    return _merge(cloud, faces, pieces.n_outliers, pieces.spacing, choice, min_size, t_pieces, t0)
+    return faces, units
+
+
+def scene_surfaces(cloud: PointCloud, probe, *, min_points: int, rng=0) -> np.ndarray:
+    """Per point the surface of ``cloud`` it lies on (pieces between depth jumps, cut at their
+    creases, as :func:`analyze_scene` finds them; numbered from 0), -1 for invalid points and
+    outliers. ``probe`` as :func:`analyze_scene`'s. A fixed camera's reference is segmented
+    so once, and a frame's pixels are compared within one surface of it
+    (:meth:`curvskel.core.change.PixelReference.joint`)."""
+    min_size = max(_MIN_SURFACE_POINTS, SURFACE_MIN_FACTOR * min_points)
+    pieces = scene_pieces(cloud, min_points=min_points, rng=rng)
+    if pieces.sizes.size == 0 or pieces.sizes[0] < min_size:
+        return pieces.labels
+    faces, units = _segment(cloud, pieces, SurfaceChoice("all"), probe, min_size, min_points)
+    labels = np.full(cloud.n_points, -1, dtype=np.int32)
+    for sid, (members, _, _) in enumerate(units + faces):
+        labels[members] = sid
+    return labels
 
 
 def _chosen(choice: SurfaceChoice, largest: bool, mask, target) -> bool:
