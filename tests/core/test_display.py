@@ -185,3 +185,31 @@ def test_a_sequence_shows_itself_in_one_line_and_a_table():
                     f"deepest {deepest * 1000:.3g} mm>")
     page = seq._repr_html_()
     assert page.count("<tr><td>") == sum(1 for f in seq.frames if f.n_deformations) > 0
+
+
+def test_deformation_to_dict_needs_no_argument(analysis):
+    (d,) = analysis.deformations
+    entry = d.to_dict()
+    assert entry == analysis.to_dict()["deformations"][0]
+    k = d.region.critical  # read off the cloud independently
+    assert entry["critical_point"] == {"index": int(k), "xyz": analysis.cloud.points[k].tolist(),
+                                       "curvature": float(analysis.curvature.curvature[k])}
+    assert entry["depth"] == {"value": d.description.depth, "unit": "m"} and d.units == "m"
+    json.dumps(entry, allow_nan=False)
+
+
+def test_an_analysis_locates_its_deformations_on_its_own_cloud(analysis):
+    (d,) = analysis.deformations
+    stale = dataclasses.replace(d, critical_xyz=(9.0, 9.0, 9.0), critical_curvature=-1.0, units="mm")
+    again = dataclasses.replace(analysis, deformations=[stale])
+    assert again.deformations[0].to_dict() == d.to_dict()  # its cloud's, not the stale copy's
+
+
+def test_a_deformation_made_by_hand_says_how_to_locate_it(analysis):
+    (d,) = analysis.deformations
+    loose = dataclasses.replace(d, critical_xyz=None, critical_curvature=None, units=None)
+    with pytest.raises(ValueError, match=r"deformation 0 does not know its cloud.*located\(points, curvature, units\)"):
+        loose.to_dict()
+    pts = analysis.cloud.points * 1000.0
+    entry = loose.located(pts, analysis.curvature.curvature, "mm").to_dict()
+    assert entry["critical_point"]["xyz"] == pts[d.region.critical].tolist() and entry["depth"]["unit"] == "mm"

@@ -3,7 +3,7 @@ cloud and a :class:`Deformation` per region found (its footprint, skeleton and d
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,6 +55,16 @@ class Deformation:
         The surface of the scene it lies on (``Analysis.surfaces``).
     contact : ContactEstimate or None
         Its contact mechanics, when asked for (:func:`curvskel.contact.with_contact`).
+    critical_xyz : tuple of 3 float or None
+        Coordinates of the critical point, in ``units``.
+    critical_curvature : float or None
+        Curvature at the critical point.
+    units : str or None
+        Length unit of every measure (the cloud's).
+
+    The last three are filled by the :class:`Analysis` that holds the deformation (from its
+    cloud and curvature), so that :meth:`to_dict` needs no argument; None in a deformation
+    built by hand until it is put into an Analysis.
     """
 
     id: int
@@ -64,6 +74,9 @@ class Deformation:
     paper: PaperDescription | None = None
     surface: int = 0
     contact: object | None = None
+    critical_xyz: tuple[float, float, float] | None = None
+    critical_curvature: float | None = None
+    units: str | None = None
 
     def __repr__(self) -> str:
         from ._display import deformation_repr
@@ -77,16 +90,28 @@ class Deformation:
     def critical_point(self) -> int:
         return self.region.critical
 
-    def to_dict(self, points, curvature, units: str) -> dict:
+    def located(self, points, curvature, units: str) -> Deformation:
+        """This deformation with the critical point's coordinates and curvature read off the
+        cloud's ``points`` (N, 3) and ``curvature`` (N,) its indices refer to, and their ``units``."""
+        k = self.region.critical
+        return replace(self, critical_xyz=tuple(np.asarray(points)[k].tolist()),
+                       critical_curvature=float(np.asarray(curvature)[k]), units=units)
+
+    def to_dict(self) -> dict:
+        """The deformation's entry of ``analysis.json`` (JSON-ready)."""
+        if self.units is None:
+            raise ValueError(f"deformation {self.id} does not know its cloud: it was not made by analyze(); "
+                             "call `deformation.located(points, curvature, units)` first")
         d = self.description
         r = self.region
+        units = self.units
         out = {
             "id": self.id,
             "surface": self.surface,
             "kind": d.kind,
             "n_points": int(r.indices.size),
-            "critical_point": {"index": int(r.critical), "xyz": points[r.critical].tolist(),
-                               "curvature": float(curvature[r.critical])},
+            "critical_point": {"index": int(r.critical), "xyz": list(self.critical_xyz),
+                               "curvature": self.critical_curvature},
             "seed_index": int(r.seed_index),
             "scale": {"value": r.radius, "unit": units},
             "significance": r.significance,
@@ -189,6 +214,11 @@ class Analysis:
     n_outliers: int = 0
     compile_s: float = 0.0
 
+    def __post_init__(self):
+        # each deformation carries where its critical point is in this analysis's cloud
+        pts, c, units = self.cloud.points, self.curvature.curvature, self.cloud.units
+        object.__setattr__(self, "deformations", [d.located(pts, c, units) for d in self.deformations])
+
     @property
     def n_deformations(self) -> int:
         return len(self.deformations)
@@ -258,8 +288,6 @@ class Analysis:
 
     def to_dict(self) -> dict:
         """The ``analysis.json`` document (JSON-ready)."""
-        pts = self.cloud.points
-        c = self.curvature.curvature
         out = {
             "curvskel_version": __version__,
             "input": self.cloud.describe(),
@@ -273,7 +301,7 @@ class Analysis:
             "rejected_candidates": self.rejected,
             "timings_s": self.timings,
             "compile_s": self.compile_s,
-            "deformations": [d.to_dict(pts, c, self.cloud.units) for d in self.deformations],
+            "deformations": [d.to_dict() for d in self.deformations],
         }
         if self.surface is not None:
             out["surfaces"] = [s.to_dict(self.cloud.units) for s in self.surfaces]

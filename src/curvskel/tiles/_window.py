@@ -141,13 +141,12 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, poi
     from ..io._outlines import outline_feature
 
     pts_all = analysis.cloud.points
-    c = analysis.curvature.curvature
     units = analysis.cloud.units
     spacing = float(analysis.parameters["spacing"])
     found = []
     for k in mine:
         d = analysis.deformations[k]
-        entry = d.to_dict(pts_all, c, units)
+        entry = d.to_dict()
         # its outline, traced on the window's points (the footprint and 3 spacings around it: inside it)
         entry["feature"] = outline_feature(d, deformation_outline(pts_all, d.region.indices, d.region.plane, spacing,
                                                                   valid=analysis.cloud.valid, id=d.id), units)
