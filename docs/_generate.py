@@ -5,6 +5,8 @@ exports: the top level's names, each public subpackage's ``__all__``, and for
 ``curvskel.core`` and ``curvskel.viz`` (which export nothing themselves) the
 public functions and classes of each public module. A name the top level
 exports is documented there only, so that a short cross-reference has one target.
+The tuning constants, which no ``__all__`` lists, get one page of their own
+(:mod:`_constants`).
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ import importlib
 import inspect
 import pkgutil
 from pathlib import Path
+
+from _constants import write_constants_page
 
 SUBPACKAGES = {
     "io": "Reading clouds, depth images, bags and surveys; writing results",
@@ -81,13 +85,14 @@ def write_api_pages(out: Path) -> list[Path]:
         pages[sub] = doc
     index = ["API reference", "=============", "",
              "Generated from the docstrings at every build.", "",
-             ".. toctree::", "   :maxdepth: 1", ""] + [f"   {p}" for p in pages]
+             ".. toctree::", "   :maxdepth: 1", ""] + [f"   {p}" for p in pages] + ["   constants"]
     written = []
     for name, text in {"index": "\n".join(index) + "\n", **pages}.items():
         path = out / f"{name}.rst"
         if not path.exists() or path.read_text() != text:
             path.write_text(text)
         written.append(path)
+    written.append(write_constants_page(out / "constants.rst"))
     return written
 
 

@@ -78,7 +78,7 @@ def pcd_bytes(fields, sizes, types, counts, width, height, data_kind, body, *, v
 
 def test_all_lists_public_api():
     assert sorted(cio.__all__) == sorted(
-        ["DEFAULT_MAX_POINTS", "Intrinsics", "as_cloud", "from_depth", "point_budget", "read_cloud", "read_depth_image",
+        ["Intrinsics", "as_cloud", "from_depth", "point_budget", "read_cloud", "read_depth_image",
          "read_intrinsics", "read_npy", "read_e57", "read_las",
          "read_pcd", "read_ply", "read_xyz", "write_las", "write_ply",
          "StagedResult", "FolderLock", "recover"])  # the commit protocol every writer uses

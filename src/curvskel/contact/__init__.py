@@ -44,7 +44,7 @@ from ._units import metres_per_unit, plane_strain_modulus
 __all__ = [
     "ContactEstimate", "ContactModel", "estimate_contact", "with_contact", "plane_strain_modulus",
     "metres_per_unit", "ForceRecord", "ForceFileError", "read_forces", "StiffnessFit", "fit_stiffness",
-    "PressureMap", "deconvolve_pressure", "ProfileFit", "fit_profile", "FIT_WINDOW", "SHAPE_MISFIT",
+    "PressureMap", "deconvolve_pressure", "ProfileFit", "fit_profile",
 ]
 
 

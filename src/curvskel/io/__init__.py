@@ -66,7 +66,10 @@ from ..cloud import PointCloud
 from ..errors import CloudFormatError, CurvskelWarning, IntrinsicsError
 from ._atomic import StagedResult, recover
 from ._camera import clip_depth
-from ._common import DEFAULT_MAX_POINTS, check_file, check_units, point_budget, resolve_max_points
+from ._common import (
+    DEFAULT_MAX_POINTS as DEFAULT_MAX_POINTS,  # a constant: importable, not in __all__
+)
+from ._common import check_file, check_units, point_budget, resolve_max_points
 from ._convert import _as_intrinsics, as_cloud, from_depth
 from ._depth import Intrinsics, read_depth_image, read_intrinsics
 from ._lock import FolderLock
@@ -76,7 +79,6 @@ from ._survey import read_e57, read_las, write_las
 from ._text import read_npy, read_xyz
 
 __all__ = [
-    "DEFAULT_MAX_POINTS",
     "FolderLock",
     "Intrinsics",
     "StagedResult",

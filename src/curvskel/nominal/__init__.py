@@ -31,7 +31,7 @@ from ..errors import CurvskelWarning
 from ..io import as_cloud
 
 __all__ = ["MeshReference", "mesh_reference", "read_reference", "read_transform", "analyze_against",
-           "transform_cloud", "MIN_OVERLAP", "MAX_OFFSET_FRACTION"]
+           "transform_cloud"]
 
 #: Scan points that must lie over the reference (not beyond its border).
 MIN_OVERLAP = 0.5

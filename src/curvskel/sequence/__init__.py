@@ -10,8 +10,6 @@
 """
 
 from ._analyze import (
-    ONSET_PERSISTENCE,
-    TRACK_GATE_RADII,
     FrameSummary,
     SequenceAnalysis,
     SkippedFrame,
@@ -29,6 +27,4 @@ __all__ = [
     "list_frames",
     "radius_sweep",
     "SweepPoint",
-    "ONSET_PERSISTENCE",
-    "TRACK_GATE_RADII",
 ]

@@ -13,8 +13,8 @@ so an interrupted survey resumes.
 
 from ..core.plan import SurveyPlan, survey_plan
 from ._cut import TileGrid
-from ._run import PLAN_POINTS, PLAN_TILES, TILES_DIR, TiledAnalysis, analyze_tiled, plan_tiles
-from ._window import REACH_RADII, analyze_tile, tile_halo
+from ._run import TiledAnalysis, analyze_tiled, plan_tiles
+from ._window import analyze_tile, tile_halo
 
 __all__ = ["analyze_tiled", "plan_tiles", "tile_halo", "analyze_tile", "TiledAnalysis", "TileGrid",
-           "SurveyPlan", "survey_plan", "PLAN_POINTS", "PLAN_TILES", "TILES_DIR", "REACH_RADII"]
+           "SurveyPlan", "survey_plan"]
