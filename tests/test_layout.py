@@ -1,6 +1,7 @@
 """The package's structure holds (issue 13): no import circle, no module over
-600 lines, nothing imports the CLI or the package facade, and the compiled
-kernels import nothing of curvskel but each other and the shared helpers.
+600 lines, nothing imports the CLI or the package facade, the compiled
+kernels import nothing of curvskel but each other and the shared helpers, and
+the command line uses the subpackages' public functions only (issue 31).
 
 The import graph is read from the source with :mod:`ast` (every ``import``,
 at module level or inside a function, so that a circle cannot hide in a
@@ -17,6 +18,14 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "curvskel"
 MAX_LINES = 600
 #: What a compiled kernel may import besides the other kernels.
 SHARED_HELPERS = {"curvskel._validation"}
+#: Private modules of a subpackage the command line still imports, each with why. live/ was
+#: held still while its owner changed it (issue 31): its sinks and sources are to be made public.
+CLI_PRIVATE_ALLOWED = {
+    ("curvskel._cli_watch", "curvskel.live._rerun"): "live/ frozen in issue 31's session",
+    ("curvskel._cli_watch", "curvskel.live._record"): "live/ frozen in issue 31's session",
+    ("curvskel._cli_watch", "curvskel.live._rosout"): "live/ frozen in issue 31's session",
+    ("curvskel._cli_watch", "curvskel.live._sources"): "live/ frozen in issue 31's session",
+}
 
 
 def _module_name(path: Path) -> str:
@@ -113,6 +122,53 @@ def test_kernels_import_only_kernels_and_shared_helpers():
     bad = {m: sorted(e - SHARED_HELPERS - {x for x in graph if x.startswith("curvskel._kernels")})
            for m, e in graph.items() if m.startswith("curvskel._kernels")}
     assert {m: e for m, e in bad.items() if e} == {}
+
+
+def is_cli(module: str) -> bool:
+    return module == "curvskel.cli" or module.startswith("curvskel._cli_")
+
+
+def is_private_in_subpackage(module: str) -> bool:
+    """``curvskel.io._atomic``, ``curvskel._kernels.graph``: private, and not a module of the
+    top level (``curvskel._terminal`` is the command line's own package's)."""
+    parts = module.split(".")[1:]
+    return len(parts) >= 2 and any(p.startswith("_") for p in parts)
+
+
+def cli_private_imports(known: dict[str, Path]) -> set[tuple[str, str]]:
+    """(CLI module, what it imports) for every private module of a subpackage it imports and
+    every ``_name`` it takes from a subpackage's module."""
+    graph = imports(known)
+    found = {(m, e) for m, edges in graph.items() if is_cli(m) for e in edges if is_private_in_subpackage(e)}
+    for m in filter(is_cli, known):
+        for node in ast.walk(ast.parse(known[m].read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level and node.module and "." in node.module:
+                mod = _resolve(m, False, node.level, node.module)
+                found |= {(m, f"{mod}.{a.name}") for a in node.names if a.name.startswith("_")}
+    return found
+
+
+def test_the_cli_imports_no_private_module_of_a_subpackage():
+    found = cli_private_imports(modules())
+    assert found - set(CLI_PRIVATE_ALLOWED) == set(), "make what the CLI needs public (in the subpackage's __all__)"
+    assert set(CLI_PRIVATE_ALLOWED) - found == set(), "an allowed private import is gone: drop it from the list"
+
+
+def test_the_cli_rule_catches_a_private_import(tmp_path):
+    package = tmp_path / "curvskel"
+    (package / "io").mkdir(parents=True)
+    for name in ("__init__.py", "io/__init__.py", "io/_atomic.py", "io/output.py", "_terminal.py"):
+        (package / name).write_text("")
+    (package / "cli.py").write_text("from .io._atomic import x\nfrom .io.output import _clean, fine\n"
+                                    "from ._terminal import log\nfrom .io import output\n")
+    known = {_module_name_under(p, tmp_path): p for p in sorted(package.rglob("*.py"))}
+    assert cli_private_imports(known) == {("curvskel.cli", "curvskel.io._atomic"),
+                                          ("curvskel.cli", "curvskel.io.output._clean")}
+
+
+def _module_name_under(path: Path, root: Path) -> str:
+    parts = path.relative_to(root).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
 def test_no_module_over_600_lines():

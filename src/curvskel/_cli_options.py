@@ -14,7 +14,7 @@ from pathlib import Path
 
 import click
 
-from .core._defaults import (
+from .core.defaults import (
     FOOTPRINT_FRACTION,
     HISTOGRAM_BINS,
     METHODS,
@@ -61,7 +61,7 @@ def _last_resort(exc: Exception) -> int:
     a MemoryError or an OSError (a path the system refuses: a name over its limit ...) as one line;
     anything else is a bug and keeps its traceback."""
     from ._terminal import interrupted_by
-    from .io._common import one_line
+    from .errors import one_line
 
     if interrupted_by(exc) is not None:
         return _interrupted(exc)

@@ -12,7 +12,7 @@ def _sequence_reference(reference):
     """``--reference`` of sequence and batch: None, "first", "first:N" or a frame index."""
     if reference is None:
         return None
-    from .sequence._reference import parse_reference
+    from .sequence import parse_reference
 
     try:
         parsed = parse_reference(reference)

@@ -82,8 +82,7 @@ def watch_command(source, topic, info_topic, reference, realtime, idle_exit, max
 
     Ctrl-C ends it cleanly: what was recorded is complete.
     """
-    from .io import DEFAULT_MAX_POINTS, point_budget
-    from .io._bag import is_recording
+    from .io import DEFAULT_MAX_POINTS, is_recording, point_budget
     from .io.frames import open_frames
     from .live import Monitor
     from .live._sources import bag_frames, folder_frames

@@ -52,7 +52,7 @@ def cli():
 def _run(cloud, out, as_json, options, quiet, *, with_report=False, las=None, nominal=None):
     from ._terminal import Progress, log, note_replaced
     from .core.pipeline import analyze
-    from .io._lasout import wants_las
+    from .io import wants_las
     from .io.output import analysis_json, output_errors, staged, write_result_files
 
     with Progress() as progress:
@@ -148,7 +148,7 @@ def analyze(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy, depth_s
 
 def _check_out(out, inputs) -> None:
     """Refuse an --out whose result would replace one of the inputs."""
-    from .io._atomic import replaced_inputs
+    from .io import replaced_inputs
     clash = replaced_inputs(out, inputs) if out is not None else None
     if clash:
         _fail(f"--out {str(out)!r} would replace the input {clash[0]!r} (a new result replaces the "
@@ -232,7 +232,7 @@ def sequence(source, out, topic, info_topic, start, end, every, reference, per_f
               "options": options}
     if workers is not None and scheduler is not None:
         _fail("give either --workers N (a local cluster) or --scheduler ADDRESS, not both")
-    from .sequence._distributed import dask_client
+    from .sequence import dask_client
 
     # the frames are read as they are analysed
     with frames, point_budget(max_points or DEFAULT_MAX_POINTS), rerun_observer(rerun_file, resume) as observer:
@@ -246,9 +246,9 @@ def sequence(source, out, topic, info_topic, start, end, every, reference, per_f
         doc = seq.to_dict()
         for f in doc["frames"]:
             f.pop("deformations")
-        from .io.output import _clean
+        from .io.output import json_ready
 
-        click.echo(json.dumps(_clean(doc), indent=1, default=str))
+        click.echo(json.dumps(json_ready(doc), indent=1, default=str))
 
 
 def _glob_root(source: str) -> str:
@@ -262,8 +262,8 @@ def _glob_root(source: str) -> str:
 
 
 def _run_sequence(frames, out, *, quiet=False, with_report=False, **options):
-    """:func:`curvskel.sequence._run.run_sequence`, then its summary on stdout unless ``quiet``."""
-    from .sequence._run import run_sequence
+    """:func:`curvskel.sequence.run_sequence`, then its summary on stdout unless ``quiet``."""
+    from .sequence import run_sequence
 
     seq, report = run_sequence(frames, out, stage_report=_stage_report if with_report else None, **options)
     if not quiet:
@@ -582,7 +582,7 @@ def _main(argv, CurvskelError) -> int:
 
 
 def _one_line(message) -> str:
-    from .io._common import one_line
+    from .errors import one_line
     return one_line(message)
 
 

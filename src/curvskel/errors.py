@@ -10,7 +10,9 @@ alone (``warnings.simplefilter("ignore", curvskel.CurvskelWarning)``).
 
 from __future__ import annotations
 
-__all__ = ["CurvskelError", "CloudFormatError", "IntrinsicsError", "OutputError", "CurvskelWarning"]
+import re
+
+__all__ = ["CurvskelError", "CloudFormatError", "IntrinsicsError", "OutputError", "CurvskelWarning", "one_line"]
 
 
 class CurvskelError(Exception):
@@ -34,3 +36,9 @@ class CurvskelWarning(UserWarning):
     points, a reference that does not fit the frame, ...); the command line prints each
     as one ``curvskel: warning:`` line. The contact solver's non-convergence stays a
     ``RuntimeWarning``."""
+
+
+def one_line(text) -> str:
+    """``text`` (any object, as ``str``) with every run of whitespace, newlines included, replaced
+    by one space: how every message of curvskel is shown (the command line's ``error:`` line)."""
+    return re.sub(r"\s+", " ", str(text)).strip()

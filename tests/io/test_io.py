@@ -81,7 +81,7 @@ def test_all_lists_public_api():
         ["Intrinsics", "as_cloud", "from_depth", "point_budget", "read_cloud", "read_depth_image",
          "read_intrinsics", "read_npy", "read_e57", "read_las",
          "read_pcd", "read_ply", "read_xyz", "write_las", "write_ply",
-         "StagedResult", "FolderLock", "recover"])  # the commit protocol every writer uses
+         "StagedResult", "FolderLock", "recover", "replaced_inputs", "wants_las", "is_recording"])  # the commit protocol every writer uses
     for name in cio.__all__:
         assert getattr(cio, name).__doc__
 

@@ -25,10 +25,10 @@ from numpy.typing import NDArray
 from .._kernels.graph import Smoother, any_edge_into, largest_component
 from .._kernels.raster import closed_holes, raster_cells
 from .._kernels.stats import MAD_TO_SIGMA, bounds, column_mean, median
-from ._defaults import FOOTPRINT_FRACTION, MIN_REGION_POINTS
 from ._local import LocalValues
 from ._refnoise import own_noise, ring_noise, smoothed_floor
 from ._surround import RING_GAP_DEG, blocked_gap_deg
+from .defaults import FOOTPRINT_FRACTION, MIN_REGION_POINTS
 from .reference import Plane, _quadric_design, fit_plane, fit_quadric
 
 __all__ = [
@@ -46,7 +46,7 @@ __all__ = [
     "SMOOTHING_PASSES",
 ]
 
-#: A footprint is where the surface moved by FOOTPRINT_FRACTION of the depth (:mod:`._defaults`)
+#: A footprint is where the surface moved by FOOTPRINT_FRACTION of the depth (:mod:`.defaults`)
 #: and by this many deviations of the sensor noise (the simulator's truth uses the same rule).
 FOOTPRINT_SIGMAS = 2.0
 #: A deformation must be deeper (or higher) than this many deviations of the ring's noise.

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from .._kernels.graph import on_boundary
 from .._validation import MAX_PATHS, check_positive_int
-from ._defaults import N_PATHS
+from .defaults import N_PATHS
 
 __all__ = ["GradientPaths", "gradient_paths", "epsilon_boundary", "STOP_BOUNDARY", "STOP_MINIMUM",
            "STOP_EDGE"]

@@ -6,7 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._validation import MAX_LEVELS, check_positive, check_positive_int
-from ._defaults import N_LEVELS
+from .defaults import N_LEVELS
 
 __all__ = ["curvature_levels", "level_edges"]
 

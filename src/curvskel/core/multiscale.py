@@ -21,8 +21,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._kernels.cellgrid import _index_dtype, sort_cells, take_rows
-from ._defaults import HISTOGRAM_BINS
 from .curvature import compute_curvature
+from .defaults import HISTOGRAM_BINS
 from .neighbors import neighbors_radius, neighbors_window
 from .threshold import hysteresis_thresholds
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ._defaults import METHODS
+from .defaults import METHODS
 from .gradient_paths import GradientPaths, epsilon_boundary, gradient_paths
 from .level_clusters import LevelClusters
 from .regions import Region, grow_regions

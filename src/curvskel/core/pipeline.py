@@ -23,11 +23,11 @@ from .._version import __version__
 from ..cloud import PointCloud
 from ..errors import CurvskelWarning
 from ..io import as_cloud
-from ._defaults import HISTOGRAM_BINS, N_LEVELS
 from ._stages import NOISE_WARNING_CURVATURE, _first_stages, _noise_curvature, _Scale, _timed  # noqa: F401
 from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
 from .change import NoisyFootprint, match_reference
 from .curvature import compute_curvature
+from .defaults import HISTOGRAM_BINS, N_LEVELS
 from .describe import describe_region, point_areas
 from .level_clusters import level_clusters
 from .levels import curvature_levels, level_edges

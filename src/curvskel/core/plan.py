@@ -24,9 +24,9 @@ from .._kernels.cellgrid import grid_origin
 from .._kernels.graph import edge_median
 from ..cloud import PointCloud
 from ..io import as_cloud
-from ._defaults import HISTOGRAM_BINS
 from .adjacency import adjacency_connected
 from .curvature import compute_curvature
+from .defaults import HISTOGRAM_BINS
 from .multiscale import MAX_OCTAVES, CurvatureScale, curvature_scales
 from .reference import Plane, fit_plane
 from .scale import ScaleChoice, _neighborhoods

@@ -10,7 +10,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from .._kernels.graph import induced_subgraph
 from .._validation import MAX_PATHS, check_positive_int
-from ._defaults import N_PATHS
+from .defaults import N_PATHS
 
 __all__ = ["Skeleton", "curvature_skeleton", "N_PATHS"]
 

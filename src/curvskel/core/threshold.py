@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 
 from .._kernels.stats import MAD_TO_SIGMA, median, otsu_threshold
 from .._validation import MAX_BINS, check_positive, check_positive_int
-from ._defaults import HISTOGRAM_BINS
+from .defaults import HISTOGRAM_BINS
 
 __all__ = [
     "CurvatureHistogram",

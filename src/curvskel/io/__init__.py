@@ -20,6 +20,8 @@ read_depth_image
     16-bit depth PNG / TIFF plus :class:`Intrinsics` (see :func:`read_intrinsics`).
 from_depth
     A depth image in memory (array, Open3D ``Image`` / ``RGBDImage``) plus intrinsics.
+is_recording
+    Whether a path is a ROS bag (``.bag``, ``.db3``, ``.mcap`` or a ROS 2 bag folder).
 
 Depth scales are raw units per metre everywhere, as in Open3D (1000 for
 millimetres, 5000 for TUM RGB-D, 1 for metres).
@@ -40,6 +42,10 @@ FolderLock
     The one-writer lock on a result folder (``fcntl.flock``, released when the process dies).
 recover
     Finish interrupted commits in a folder (with its lock held), as every writer does first.
+replaced_inputs
+    Whether writing a result into a folder would replace one of the inputs (refused first).
+wants_las
+    Whether a result also gets ``points.las`` / ``points.laz`` (asked, or read from a survey file).
 
 Limits
 ------
@@ -64,7 +70,8 @@ import warnings
 
 from ..cloud import PointCloud
 from ..errors import CloudFormatError, CurvskelWarning, IntrinsicsError
-from ._atomic import StagedResult, recover
+from ._atomic import StagedResult, recover, replaced_inputs
+from ._bag import is_recording
 from ._camera import clip_depth
 from ._common import (
     DEFAULT_MAX_POINTS as DEFAULT_MAX_POINTS,  # a constant: importable, not in __all__
@@ -72,6 +79,7 @@ from ._common import (
 from ._common import check_file, check_units, point_budget, resolve_max_points
 from ._convert import _as_intrinsics, as_cloud, from_depth
 from ._depth import Intrinsics, read_depth_image, read_intrinsics
+from ._lasout import wants_las
 from ._lock import FolderLock
 from ._pcd import read_pcd
 from ._ply import read_ply, write_ply
@@ -81,6 +89,7 @@ from ._text import read_npy, read_xyz
 __all__ = [
     "FolderLock",
     "Intrinsics",
+    "is_recording",
     "StagedResult",
     "as_cloud",
     "from_depth",
@@ -95,6 +104,8 @@ __all__ = [
     "read_ply",
     "read_xyz",
     "recover",
+    "replaced_inputs",
+    "wants_las",
     "write_las",
     "write_ply",
 ]

@@ -23,7 +23,6 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import os
-import re
 import stat
 import warnings
 from collections.abc import Iterator
@@ -34,7 +33,7 @@ from numpy.typing import NDArray
 
 from .._validation import check_positive_int, finite_rows
 from ..cloud import PointCloud
-from ..errors import CloudFormatError, CurvskelError, CurvskelWarning
+from ..errors import CloudFormatError, CurvskelError, CurvskelWarning, one_line
 
 __all__ = [
     "DEFAULT_MAX_POINTS",
@@ -99,11 +98,6 @@ def check_bytes_present(need: int, have: int, source: str, what: str) -> None:
             f"{source!r} is truncated or its header is wrong: {what} needs {need} bytes but the "
             f"file holds only {have} there"
         )
-
-
-def one_line(text: str) -> str:
-    """``text`` with every run of whitespace (newlines included) replaced by one space."""
-    return re.sub(r"\s+", " ", str(text)).strip()
 
 
 @contextlib.contextmanager

@@ -31,7 +31,7 @@ from ._atomic import RESULT_NAMES, SPACE_ERRNOS, StagedResult, atomic_write, fol
 from ._tables import csv_text, unit_headers
 
 __all__ = ["write_results", "write_result_files", "write_sequence_results", "write_text_atomic", "write_into", "csv_text",
-           "point_fields", "ply_fields", "staged", "held", "output_errors", "space_message", "OUTPUT_FILES", "RESULT_NAMES", "PLY_PLAIN", "MEASURED_FIELDS",
+           "point_fields", "ply_fields", "json_ready", "staged", "held", "output_errors", "space_message", "OUTPUT_FILES", "RESULT_NAMES", "PLY_PLAIN", "MEASURED_FIELDS",
            "LEAN_LENGTH_TOLERANCE", "unit_headers", "SEQUENCE_CSV_UNITS", "SEQUENCE_CSV_DTYPES"]
 
 OUTPUT_FILES = ("analysis.json", "points.npz", "points.ply")
@@ -68,20 +68,25 @@ def _json_default(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
-def _clean(obj):
-    """Replace non-finite floats by None so the file is strict JSON."""
+def json_ready(obj):
+    """``obj`` with every non-finite float replaced by None, through dicts, lists and tuples
+    (tuples become lists), so that ``json.dumps(..., allow_nan=False)`` writes strict JSON."""
     if isinstance(obj, float):
         return obj if np.isfinite(obj) else None
     if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
+        return {k: json_ready(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
+        return [json_ready(v) for v in obj]
     return obj
+
+
+#: The name live/ imports (to become ``json_ready`` there).
+_clean = json_ready
 
 
 def analysis_json(analysis) -> str:
     """The text of ``analysis.json``."""
-    return json.dumps(_clean(analysis.to_dict()), default=_json_default, indent=1, allow_nan=False)
+    return json.dumps(json_ready(analysis.to_dict()), default=_json_default, indent=1, allow_nan=False)
 
 
 #: Colour properties keep their PLY names; every other per-point field is a
@@ -357,6 +362,6 @@ def write_sequence_results(sequence, out_dir) -> list[Path]:
     headers = sequence_csv_headers(units)
     doc = sequence.to_dict()
     doc["csv_dtypes"] = {headers.get(k, k): v for k, v in SEQUENCE_CSV_DTYPES.items()}
-    text = json.dumps(_clean(doc), default=_json_default, indent=1, allow_nan=False)
+    text = json.dumps(json_ready(doc), default=_json_default, indent=1, allow_nan=False)
     return [write_text_atomic(out / "sequence.json", text),
-            write_text_atomic(out / "sequence.csv", csv_text(_clean(sequence.rows()), headers=headers))]
+            write_text_atomic(out / "sequence.csv", csv_text(json_ready(sequence.rows()), headers=headers))]

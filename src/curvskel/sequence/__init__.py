@@ -7,6 +7,10 @@
   many clouds or sequences into one folder, resumable, on Dask if asked.
 - :mod:`curvskel.sequence.evaluate`: result folders scored against the
   simulator's ground truth.
+- :func:`run_sequence` (:mod:`._run`): frames analysed into a result folder as
+  ``curvskel sequence`` does (whole or not at all, resumable);
+  :func:`parse_reference` reads the ``reference=`` a user gives; :class:`dask_client`
+  is the Dask client a parallel run uses (given, a scheduler's or a local cluster).
 """
 
 from ._analyze import (
@@ -18,6 +22,9 @@ from ._analyze import (
     list_frames,
     radius_sweep,
 )
+from ._distributed import dask_client
+from ._reference import parse_reference
+from ._run import run_sequence
 
 __all__ = [
     "FrameSummary",
@@ -27,4 +34,7 @@ __all__ = [
     "list_frames",
     "radius_sweep",
     "SweepPoint",
+    "run_sequence",
+    "parse_reference",
+    "dask_client",
 ]

@@ -13,9 +13,9 @@ from .._terminal import Progress, interrupted_by, log, note, note_replaced, warn
 from .._version import __version__
 from ..io._atomic import atomic_write, folder_bytes, recovered, stale_folders
 from ..io.output import (
-    _clean,
     _json_default,
     held,
+    json_ready,
     output_errors,
     staged,
     write_result_files,
@@ -149,7 +149,7 @@ def _locked_run(frames, out, *, reference, per_frame_scale, no_frames, options, 
 
     def keep(rec) -> None:  # a frame is done once its line is in the journal
         rec = {**rec, "identity": frames.identity(rec["index"])}
-        journal.write(json.dumps(_clean(rec), default=_json_default) + "\n")
+        journal.write(json.dumps(json_ready(rec), default=_json_default) + "\n")
         journal.flush()
         os.fsync(journal.fileno())
 

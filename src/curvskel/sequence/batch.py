@@ -416,11 +416,11 @@ def batch_rows(records: list[dict], units: str = "m") -> list[dict]:
 
 
 def _write_batch(result: BatchResult) -> list[Path]:
-    from ..io.output import _clean, _json_default, csv_text, write_text_atomic
+    from ..io.output import _json_default, csv_text, json_ready, write_text_atomic
 
     doc = {"curvskel_version": __version__, "parameters": result.parameters, "interrupted": result.interrupted,
            "n_inputs": len(result.records), "n_failed": result.n_failed,
            "inputs": [{k: v for k, v in r.items()} for r in result.records]}
-    text = json.dumps(_clean(doc), default=_json_default, indent=1, allow_nan=False)
+    text = json.dumps(json_ready(doc), default=_json_default, indent=1, allow_nan=False)
     return [write_text_atomic(result.out / "batch.json", text),
-            write_text_atomic(result.out / "batch.csv", csv_text(_clean(result.rows())))]
+            write_text_atomic(result.out / "batch.csv", csv_text(json_ready(result.rows())))]

@@ -15,10 +15,10 @@ import numpy as np
 
 from .._kernels.compiling import method_clock
 from .._version import __version__
-from ..core._defaults import HISTOGRAM_BINS, N_LEVELS
+from ..core.defaults import HISTOGRAM_BINS, N_LEVELS
 from ..core.plan import SurveyPlan, survey_plan
 from ..io._atomic import atomic_write, child
-from ..io.output import _clean, _json_default, held, output_errors, staged
+from ..io.output import _json_default, held, json_ready, output_errors, staged
 from ._cut import TileGrid, cut_cloud, cut_las, read_cut, read_window
 from ._outputs import pop_features, write_outlines, write_survey_report
 from ._points import POINTS_DIR, assemble_points, tile_points_path
@@ -149,13 +149,13 @@ def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES
 
 
 def _key(plan: SurveyPlan, grid: TileGrid, options: dict, identity: dict) -> str:
-    text = json.dumps(_clean({"plan": plan.to_dict(), "grid": grid.to_dict(), "options": options,
+    text = json.dumps(json_ready({"plan": plan.to_dict(), "grid": grid.to_dict(), "options": options,
                               "input": identity, "version": __version__}), default=_json_default, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _write_json(path: Path, doc) -> None:
-    text = json.dumps(_clean(doc), default=_json_default, indent=1, allow_nan=False)
+    text = json.dumps(json_ready(doc), default=_json_default, indent=1, allow_nan=False)
     atomic_write(path, lambda fh: fh.write(text), text=True)
 
 
