@@ -123,6 +123,27 @@ def test_kernels_import_only_kernels_and_shared_helpers():
            for m, e in graph.items() if m.startswith("curvskel._kernels")}
     assert {m: e for m, e in bad.items() if e} == {}
 
+#: Module names (leading underscores aside) that two subpackages share for the same idea.
+SAME_IDEA = {
+    "__init__": "every package's own",
+    "scene": "a scene of several surfaces: analysed (core) and generated (simulate)",
+    "reference": "what a deformation is measured against: the surface (core), a sequence's frames (sequence)",
+    "sequence": "a pressing sequence: simulated (simulate), its contact mechanics (contact)",
+    "run": "a run into a result folder, resumable: of a sequence (sequence), of a survey's tiles (tiles)",
+    "camera": "a depth camera: its files' scales and intrinsics (io), simulated (simulate)",
+}
+
+
+def test_no_two_modules_share_a_name_for_two_ideas():
+    """``_kernels/nearest.py`` and ``core/_nearest.py`` were two ideas under one name."""
+    by_name: dict[str, list[str]] = {}
+    for name, path in modules().items():
+        by_name.setdefault(path.stem.lstrip("_") if path.stem != "__init__" else "__init__", []).append(name)
+    shared = {n: sorted(ms) for n, ms in by_name.items() if len(ms) > 1}
+    assert {n: ms for n, ms in shared.items() if n not in SAME_IDEA} == {}, \
+        "rename one module (a name saying what it does), or list the name in SAME_IDEA with why"
+    assert set(SAME_IDEA) <= set(shared), "a name in SAME_IDEA is no longer shared: drop it"
+
 
 def is_cli(module: str) -> bool:
     return module == "curvskel.cli" or module.startswith("curvskel._cli_")

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
-from curvskel._kernels.nearest import ColumnGrid
+from curvskel._kernels.columngrid import ColumnGrid
 from curvskel.core.reference import ReferenceSurface
 from strategies import cloud_kinds, make_cloud, seeds
 

@@ -9,7 +9,7 @@ helpers, so a kernel can be read, tested and replaced on its own:
 - :mod:`.window`: pixel windows of organized clouds (moments merged with the
   pairwise formula of Chan, Golub & LeVeque);
 - :mod:`.organized`: radius neighbourhoods of organized clouds over the image;
-- :mod:`.nearest`: exact nearest points of a mostly flat surface;
+- :mod:`.columngrid`: exact nearest points of a mostly flat surface, on a grid of columns over its plane;
 - :mod:`.graph`: the bounded Dijkstra, breadth-first components, mask
   growth and induced subgraphs on CSR graphs;
 - :mod:`.stats`: selection medians, bounds, column means, the PCA plane, Otsu's threshold;

@@ -278,7 +278,7 @@ class ReferenceSurface:
     source: str | None = None
 
     def __post_init__(self):
-        from .._kernels.nearest import ColumnGrid
+        from .._kernels.columngrid import ColumnGrid
 
         pts = as_points(self.points, name="points")
         normals = as_points(self.normals, name="normals")
@@ -313,7 +313,7 @@ class ReferenceSurface:
         point's normal: positive towards the sensor / up, negative into the
         surface. NaN for invalid points. The nearest points are exact (those
         of a kd-tree, up to exact ties), found on a grid of columns over the
-        reference's plane (:class:`curvskel._kernels.nearest.ColumnGrid`).
+        reference's plane (:class:`curvskel._kernels.columngrid.ColumnGrid`).
         """
         pts = np.asarray(points, dtype=np.float64)
         ok = finite_rows(pts) if valid is None else np.asarray(valid, dtype=bool)

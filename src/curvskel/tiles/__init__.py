@@ -14,7 +14,7 @@ so an interrupted survey resumes.
 from ..core.plan import SurveyPlan, survey_plan
 from ._cut import TileGrid
 from ._run import TiledAnalysis, analyze_tiled, plan_tiles
-from ._window import analyze_tile, tile_halo
+from ._task import analyze_tile, tile_halo
 
 __all__ = ["analyze_tiled", "plan_tiles", "tile_halo", "analyze_tile", "TiledAnalysis", "TileGrid",
            "SurveyPlan", "survey_plan"]

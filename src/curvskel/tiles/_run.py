@@ -22,7 +22,7 @@ from ..io.output import _json_default, held, json_ready, output_errors, staged
 from ._cut import TileGrid, cut_cloud, cut_las, read_cut, read_window
 from ._outputs import pop_features, write_outlines, write_survey_report
 from ._points import POINTS_DIR, assemble_points, tile_points_path
-from ._window import analyze_tile, tile_halo
+from ._task import analyze_tile, tile_halo
 
 __all__ = ["TiledAnalysis", "analyze_tiled", "plan_tiles", "PLAN_POINTS", "PLAN_TILES", "TILES_DIR"]
 
