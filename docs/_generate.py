@@ -101,7 +101,7 @@ def write_benchmark_pages(benchmarks: Path, out: Path) -> list[Path]:
 
     The results files stay where the scripts write them (with the machine and
     date of their run); the site shows their current text. A page is named by the
-    file's path under ``benchmarks/`` (``speed/RESULTS.md`` -> ``speed_RESULTS``),
+    file's path under ``benchmarks/`` (``speed/bench_analyze.md`` -> ``speed_bench_analyze``),
     and pages of files that no longer exist are removed.
     """
     out.mkdir(parents=True, exist_ok=True)

@@ -19,7 +19,7 @@ Used twice:
   limit (``RLIMIT_AS``: its size after imports plus 2 GiB) and a per-input
   timeout; outcomes are classified (ok / our error / multi-line message /
   other exception by type / MemoryError / timeout / crash) and written as a
-  table to ``benchmarks/FUZZ.md`` with the machine and date. Inputs that did
+  table to ``benchmarks/tools/fuzz.md`` with the machine and date. Inputs that did
   not end in "ok" or "our error" are kept in ``benchmarks/fuzz_failures/``.
 """
 
@@ -577,7 +577,7 @@ def campaign(minutes: float, *, seed: int = 0, timeout: float = 10.0, gib: float
              out: Path | None = None) -> dict:
     """Mutate every seed in turn until ``minutes`` are up; return the counts (and write them)."""
     root = Path(__file__).resolve().parents[1]
-    out = root / "benchmarks" / "FUZZ.md" if out is None else out
+    out = root / "benchmarks" / "tools" / "fuzz.md" if out is None else out
     keep = root / "benchmarks" / "fuzz_failures"
     rng = random.Random(seed)
     corpus = seeds()
@@ -703,7 +703,7 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--timeout", type=float, default=10.0, help="seconds per input")
     parser.add_argument("--gib", type=float, default=2.0, help="address space above the baseline")
-    parser.add_argument("--out", type=Path, default=None, help="report (default benchmarks/FUZZ.md)")
+    parser.add_argument("--out", type=Path, default=None, help="report (default benchmarks/tools/fuzz.md)")
     args = parser.parse_args(argv)
     r = campaign(args.minutes, seed=args.seed, timeout=args.timeout, gib=args.gib, out=args.out)
     total = Counter()

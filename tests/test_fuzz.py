@@ -7,7 +7,7 @@ sound PointCloud or raise CloudFormatError / IntrinsicsError with a one-line mes
 another exception, never a MemoryError, within a few seconds. They run in-process with a
 point budget of 10**6, so a missed size check fails the test rather than the machine. The
 longer campaign with the default budget under an address-space limit is
-``python -m tests.fuzz --minutes 10`` (benchmarks/FUZZ.md).
+``python -m tests.fuzz --minutes 10`` (benchmarks/tools/fuzz.md).
 
 Then one test per class of failure the issue lists, each with the file built by hand.
 """

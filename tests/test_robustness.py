@@ -6,7 +6,7 @@ the right number of deformations, no false positive, each true one matched with 
 IoU >= 0.85 (truth footprint: own displacement >= max(10 % of the depth, 2 noise sigma)), its
 |depth| within 5 % and the right kind; a noise-only scene passes iff nothing is found. The
 generator and scorer themselves are tested in ``tests/test_zoo.py``; the whole zoo (62 scenes,
-up to a million points) is ``benchmarks/robustness.py``'s.
+up to a million points) is ``benchmarks/accuracy/robustness.py``'s.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from curvskel.simulate._zoo import build, score, zoo_specs
 
 FAST = zoo_specs("fast")
 
-# Measured with the final code of this change (benchmarks/ROBUSTNESS.md has every scene):
+# Measured with the final code of this change (benchmarks/accuracy/robustness.md has every scene):
 # (scene, points, IoU per true deformation, depth error)
 #   poisson-2mm                  22310  0.961          0.3 %
 #   scan-lines-small             25000  0.937          0.8 %

@@ -76,7 +76,7 @@ def _blas_probe(env_extra: dict) -> dict:
 def test_blas_runs_on_one_thread_during_an_analysis_and_is_restored_after():
     """numpy's OpenBLAS set to 2 threads (as a user might, through threadpoolctl): inside an analysis it is on 1, after it on 2 again; the record
     says 1. (Beside two busy processes a TUM frame took 2.4-14.6 s with threaded BLAS,
-    1.06-1.46 s with this: benchmarks/LOAD.md.)"""
+    1.06-1.46 s with this: benchmarks/speed/bench_blas.md.)"""
     pytest.importorskip("threadpoolctl")
     got = _blas_probe({})
     assert 2 in got["before"]  # (a BLAS built single-threaded, in some wheels, stays at 1)

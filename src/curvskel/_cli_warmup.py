@@ -15,7 +15,7 @@ def warmup_command(quiet):
     """Compile the fast kernels once for this installation (numba's cache keeps them).
 
     The first analysis after an installation otherwise compiles them itself
-    (tens of seconds, benchmarks/COMPILE.md); run this after `pip install`, in
+    (tens of seconds, benchmarks/speed/bench_compile.md); run this after `pip install`, in
     a container's build or on a new machine's workers. With the kernels already
     compiled it loads them and returns in a second or two.
     """

@@ -23,7 +23,7 @@ def freeze_imports(argv) -> bool:
     numba, numpy and scipy are imported that is ~120 000 objects and ~0.07 s a pass, and a
     10 000-point ``analyze`` spent ~0.13 s of its ~1.2 s in the collector, ~0.02 s once the
     imported modules, functions and types (which live as long as the process) are frozen
-    (``benchmarks/STARTUP.md``). Those imports leave almost no garbage (~900 objects).
+    (``benchmarks/speed/bench_startup.md``). Those imports leave almost no garbage (~900 objects).
 
     Only for the console script's own process (:func:`curvskel.cli.console`):
     :func:`curvskel.cli.main` called from Python leaves the caller's collector alone.

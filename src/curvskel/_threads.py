@@ -2,7 +2,7 @@
 
 Two of numba's defaults make a frame's time depend on the computer rather than
 on the frame (issue "Fast where robots really run", measured in
-``benchmarks/LOAD.md``):
+``benchmarks/speed/bench_load.md``):
 
 - **Spinning.** The OpenMP layer's threads spin while they wait for work
   (GNU OpenMP's default), so beside another CPU-bound process a 640 x 480
@@ -19,7 +19,7 @@ on the frame (issue "Fast where robots really run", measured in
   curvskel's linear algebra is thousands of tiny solves (a reference ring's
   quadric, a few hundred points), which one thread does faster anyway: beside
   two busy processes a TUM depth frame took 2.4-14.6 s with threaded BLAS,
-  1.06-1.46 s with one thread (``benchmarks/LOAD.md``). :func:`blas_single_threaded` limits BLAS to one
+  1.06-1.46 s with one thread (``benchmarks/speed/bench_blas.md``). :func:`blas_single_threaded` limits BLAS to one
   thread while :func:`~curvskel.analyze` runs (threadpoolctl), and restores it.
 
 All are defaults only: a value the user set in the environment

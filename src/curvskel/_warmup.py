@@ -3,7 +3,7 @@
 numba compiles a kernel at its first call and keeps the machine code in its
 cache (``NUMBA_CACHE_DIR``, else ``__pycache__`` beside the installed sources),
 so an installation's first analysis compiles and every later one loads
-(``benchmarks/COMPILE.md``). :func:`warmup` pays that at a moment of the
+(``benchmarks/speed/bench_compile.md``). :func:`warmup` pays that at a moment of the
 user's choosing (after ``pip install``, in a container's build, at a Dask
 worker's start) by analysing small built-in scenes along the paths real runs
 take: the kernels compile with the very signatures a real cloud calls them

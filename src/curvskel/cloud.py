@@ -109,7 +109,7 @@ class PointCloud:
 
         The way to trade resolution for frame rate on depth frames: the
         analysis costs about the number of pixels, so on the 640 x 480 pressing
-        sequence of ``benchmarks/FRAMES.md`` ``step=2`` runs 2.6-3 times faster,
+        sequence of ``benchmarks/speed/bench_frames.md`` ``step=2`` runs 2.6-3 times faster,
         ``step=3`` about 5 times (30-39 frames/s on its 2-core machine) and
         ``step=4`` 7-10 times, the depth staying within about 0.1 mm of the
         simulated truth; accuracy falls once a deformation covers only a few

@@ -174,7 +174,7 @@ def test_unstructured_ladder_stops_below_min_scale_points(sheet):
 @pytest.fixture(scope="module")
 def camera_frame():
     """The peak frame of a sphere (30 mm) pressing 8 mm into a 30 cm sheet, seen by a 160 x 120
-    camera (fx 143 px, 0.5 m away; 7 396 valid pixels), as benchmarks/bench_frames.py but small."""
+    camera (fx 143 px, 0.5 m away; 7 396 valid pixels), as benchmarks/speed/bench_frames.py but small."""
     from curvskel.simulate import Camera, Sphere, Trajectory, simulate_sequence
 
     traj = Trajectory(n_frames=3, approach=1, press=1, hold=1, release=0, max_depth=0.008)

@@ -1,6 +1,6 @@
 """The scene zoo's generator and scorer (issue "The camera sees a scene").
 
-Not curvskel's detection: ``benchmarks/scene_zoo.py`` measures that. The
+Not curvskel's detection: ``benchmarks/accuracy/scene_zoo.py`` measures that. The
 truth is checked against geometry written out again here: a ray meets the
 plane z = 0 at the depth of the line-plane intersection, a box face's points
 lie in the face's plane, a can's at its radius, a dent's at the analytic

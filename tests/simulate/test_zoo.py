@@ -1,6 +1,6 @@
 """The robustness zoo's generator and scorer.
 
-Not curvskel's detection: ``benchmarks/robustness.py`` measures that.
+Not curvskel's detection: ``benchmarks/accuracy/robustness.py`` measures that.
 """
 
 from __future__ import annotations

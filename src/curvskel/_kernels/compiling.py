@@ -21,7 +21,7 @@ the lock go):
   seconds), for the benchmark and ``curvskel warmup``.
 
 What a first run compiles is kept small by three rules the kernels follow
-(measured in ``benchmarks/COMPILE.md``):
+(measured in ``benchmarks/speed/bench_compile.md``):
 
 - **A parallel loop's body is a call.** numba types a ``prange`` body twice (in
   the kernel, and again in the threads' function it outlines, where the loop
@@ -55,7 +55,7 @@ from ._notice import first_compile_callback, on_first_compile
 __all__ = ["compile_seconds", "method_clock", "records_compile_time", "on_first_compile", "compiled", "FIRST_RUN_S"]
 
 #: Seconds a typical first run compiles (an unstructured cloud or an organized frame on a
-#: 2-core machine, ``benchmarks/COMPILE.md``): the "about N s" of the command line's notice.
+#: 2-core machine, ``benchmarks/speed/bench_compile.md``): the "about N s" of the command line's notice.
 FIRST_RUN_S = 35
 
 _local = threading.local()

@@ -18,7 +18,7 @@ __all__ = ["ContactEstimate", "estimate_contact", "FIT_WINDOW", "SHAPE_MISFIT", 
 FIT_WINDOW = 2.0
 #: A closed form (sphere, flat punch) describes the dent when its systematic misfit (the residual in
 #: the dent beyond that of the flat ring around it) is at most this fraction of the indentation; else
-#: the indenter is "other". Measured on the benchmark's presses (benchmarks/contact.py): 0-0.05 for
+#: the indenter is "other". Measured on the benchmark's presses (benchmarks/accuracy/contact.py): 0-0.05 for
 #: the right closed form (up to 0.09 in the shallowest frames), 0.13-0.25 for a cube's edge or a
 #: cylinder on its side.
 SHAPE_MISFIT = 0.08

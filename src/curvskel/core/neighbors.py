@@ -272,7 +272,7 @@ def neighbors_knn(points, k: int, *, valid=None) -> Neighborhoods:
     search inside :func:`~curvskel.core.pipeline.analyze` also takes each row's PCA
     (``Neighborhoods.moments``) and lists no rows (``Neighborhoods.balls``: the
     grid, on which rows are found again when needed). Measured in
-    ``benchmarks/RESULTS.md``.
+    ``benchmarks/speed/bench_analyze.md``.
 
     Examples
     --------

@@ -9,7 +9,7 @@ shallow dent; or an unorganized scan of a plate held by clamp blocks; or the
 clutter alone. :func:`build` ray-casts it (:mod:`._scene_zoo_cast`) with the
 camera noise of :class:`~curvskel.simulate.Camera` and returns the cloud with
 its per-point truth; :func:`~curvskel.simulate._scene_zoo_score.score`
-compares an analysis with it; ``benchmarks/scene_zoo.py`` runs the whole zoo.
+compares an analysis with it; ``benchmarks/accuracy/scene_zoo.py`` runs the whole zoo.
 Like the robustness zoo (:mod:`curvskel.simulate._zoo`), whose dent shapes,
 footprint rule and pass criteria it shares, it is a measuring instrument,
 not a test to tune on.

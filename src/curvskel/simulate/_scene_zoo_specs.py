@@ -3,7 +3,7 @@
 Every axis holds several scenes whose camera, noise, positions and sizes
 vary together, so that no single constant of the detector can be fitted to
 one configuration. Its values are not those of the pressing-scene table
-(``benchmarks/evaluate_scenes.py``) nor of the robustness zoo.
+(``benchmarks/accuracy/evaluate_scenes.py``) nor of the robustness zoo.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ along one *axis* of variation (the sampling of the surface, the shape of the
 deformation, its scale, the base surface, the length unit, or no deformation
 at all); :func:`build` turns it into a cloud with its ground truth and
 :func:`score` compares an :class:`~curvskel.core.pipeline.Analysis` of that cloud
-with the truth. ``benchmarks/robustness.py`` runs the whole zoo with
+with the truth. ``benchmarks/accuracy/robustness.py`` runs the whole zoo with
 :func:`~curvskel.analyze`'s default settings.
 
 The zoo is a measuring instrument, not a test the code was tuned on: its

@@ -1,0 +1,220 @@
+"""The first run's compilation: cold (empty numba cache) against warm, path by path (run by hand).
+
+    python benchmarks/speed/bench_compile.py [--warm 3] [--out benchmarks/speed/bench_compile.md] [--only cloud,frame]
+
+Empty-cache protocol: every cold run is a new process with ``NUMBA_CACHE_DIR``
+set to a new, empty folder (nothing of curvskel compiled), every warm run a
+new process on the folder its cold run filled. The paths a first run takes:
+
+- ``cloud``: ``analyze()`` of an unstructured 10 201-point sheet (``dented_sheet``,
+  0.2 x 0.2 m at 2 mm, one dent);
+- ``frame``: ``analyze(window="auto")`` of an organized 320 x 240 camera frame
+  (a sphere pressing a sheet, mid-press);
+- ``sequence``: ``analyze_sequence(reference="first")`` of 6 such frames;
+- ``paper``: ``analyze(method="paper")`` of the sheet;
+- ``cli-cloud``, ``cli-frame``: the whole ``curvskel analyze FILE --out DIR --quiet``
+  command (interpreter start, imports, reading, analysis, result files) on the sheet
+  (``.npy``) and on the frame (``--window auto``): the issue's targets.
+
+Each API path's child process times its call and records numba's compilations
+(:mod:`curvskel._kernels.compiling`: the outermost ``numba:compile`` events,
+kernel by kernel, with their signatures) and what the analysis recorded
+(``timings_s`` total, ``compile_s``). The ratio cold / warm is taken in the
+same run, the warm time the median of ``--warm`` runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from datetime import datetime, timezone
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+PATHS = ("cloud", "frame", "sequence", "paper", "cli-cloud", "cli-frame")
+
+#: One API path in a new process: prints a JSON record.
+_CHILD = """\
+import json, sys, time, warnings
+warnings.simplefilter("ignore")
+t0 = time.perf_counter()
+import numpy as np
+import curvskel
+from curvskel._kernels import compiling
+t_import = time.perf_counter() - t0
+path, data = sys.argv[1], sys.argv[2]
+arr = np.load(data)
+t = time.perf_counter()
+if path == "cloud":
+    r = curvskel.analyze(arr, up=(0, 0, 1))
+elif path == "paper":
+    r = curvskel.analyze(arr, up=(0, 0, 1), method="paper")
+elif path == "frame":
+    r = curvskel.analyze(arr, window="auto")
+elif path == "sequence":
+    from curvskel.sequence import analyze_sequence
+    r = analyze_sequence(list(arr), reference="first", keep_analyses=True)
+wall = time.perf_counter() - t
+rec = r.to_dict() if path != "sequence" else {}
+if path == "sequence":
+    rec = {"timings_s": {"total": sum(a.timings.get("total", 0.0) for a in r.analyses)},
+           "compile_s": getattr(r, "compile_s", None)}
+print(json.dumps({"wall": wall, "import": t_import, "compiled": compiling.compiled(),
+                  "total_s": rec.get("timings_s", {}).get("total"), "compile_s": rec.get("compile_s")}))
+"""
+
+
+def _env(cache: Path, src: Path) -> dict:
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(src))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _child(path: str, data: Path, cache: Path, src: Path) -> dict:
+    t, c = time.perf_counter(), _children_cpu()
+    out = subprocess.run([sys.executable, "-c", _CHILD, path, str(data)], env=_env(cache, src),
+                         capture_output=True, text=True)
+    if out.returncode:
+        raise SystemExit(f"{path}: the child failed:\n{out.stderr}")
+    rec = json.loads(out.stdout.strip().splitlines()[-1])
+    rec["process"], rec["cpu"] = time.perf_counter() - t, _children_cpu() - c
+    return rec
+
+
+def _command(args, cache: Path, src: Path, out_dir: Path) -> dict:
+    shutil.rmtree(out_dir, ignore_errors=True)
+    cmd = [sys.executable, "-c", "import sys; from curvskel.cli import console; sys.exit(console())",
+           "analyze", *args, "--out", str(out_dir), "--quiet"]
+    t, c = time.perf_counter(), _children_cpu()
+    subprocess.run(cmd, env=_env(cache, src), check=True, capture_output=True)
+    rec = {"process": time.perf_counter() - t, "cpu": _children_cpu() - c}
+    doc = json.loads((out_dir / "analysis.json").read_text())
+    rec["compile_s"], rec["total_s"] = doc.get("compile_s"), doc["timings_s"].get("total")
+    return rec
+
+
+def make_data(folder: Path) -> dict:
+    """The sheet, one frame and a 6-frame sequence as ``.npy`` (simulated, seeded)."""
+    import numpy as np
+
+    from curvskel.simulate import Camera, Sphere, Trajectory, dented_sheet, simulate_sequence
+
+    sheet = dented_sheet(size=(0.2, 0.2), spacing=0.002, rng=1).cloud.points
+    traj = Trajectory(n_frames=6, approach=1, press=2, hold=2, release=1, max_depth=0.008)
+    sim = simulate_sequence(Sphere(0.03), traj, sampling="camera",
+                            camera=Camera(width=320, height=240, fx=285.0, depth_noise=1.5e-3), rng=0)
+    frames = np.stack([f.cloud.points.reshape(240, 320, 3) for f in sim.frames])
+    files = {"sheet": folder / "sheet.npy", "frame": folder / "frame.npy", "frames": folder / "frames.npy"}
+    np.save(files["sheet"], sheet)
+    np.save(files["frame"], frames[3])
+    np.save(files["frames"], frames)
+    return files
+
+
+def _by_kernel(compiled) -> list[tuple[str, float, int]]:
+    seconds, cpu, sigs = defaultdict(float), defaultdict(float), defaultdict(set)
+    for name, args, s, c in compiled:
+        seconds[name] += s
+        cpu[name] += c
+        sigs[name].add(args)
+    return sorted(((n, seconds[n], cpu[n], len(sigs[n])) for n in seconds), key=lambda x: -x[1])
+
+
+def _load() -> str:
+    return f"{os.getloadavg()[0]:.2f}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--warm", type=int, default=3, help="Warm runs per path (median).")
+    ap.add_argument("--out", type=Path, default=None, help="Write the Markdown here.")
+    ap.add_argument("--only", default=",".join(PATHS), help="Comma-separated paths.")
+    ap.add_argument("--src", type=Path, default=ROOT / "src", help="The curvskel package's folder to time.")
+    args = ap.parse_args(argv)
+    paths = [p for p in args.only.split(",") if p]
+    src = args.src.resolve()
+    from bench_analyze import machine_info
+
+    info = machine_info()
+    work = Path(tempfile.mkdtemp(prefix="bench_compile_"))
+    started = datetime.now(timezone.utc)
+    load_before = _load()
+    os.environ["NUMBA_CACHE_DIR"] = str(work / "prep-cache")  # the data's own simulation compiles here
+    files = make_data(work)
+    rows, kernels = [], {}
+    for path in paths:
+        cache = work / f"cache-{path}"
+        if path.startswith("cli-"):
+            file = files["sheet"] if path == "cli-cloud" else files["frame"]
+            extra = [] if path == "cli-cloud" else ["--window", "auto"]
+            c = _command([str(file), *extra], cache, src, work / "out")
+            w = [_command([str(file), *extra], cache, src, work / "out") for _ in range(args.warm)]
+            compiled = None
+        else:
+            data = files["frames"] if path == "sequence" else files["frame"] if path == "frame" else files["sheet"]
+            c = _child(path, data, cache, src)
+            w = [_child(path, data, cache, src) for _ in range(args.warm)]
+            compiled = (sum(x[2] for x in c["compiled"]), sum(x[3] for x in c["compiled"]))
+            kernels[path] = _by_kernel(c["compiled"])
+        rows.append((path, c["process"], statistics.median(x["process"] for x in w), c["cpu"],
+                     statistics.median(x["cpu"] for x in w), compiled, c["compile_s"],
+                     (c["total_s"], statistics.median(x["total_s"] for x in w))))
+        print(path, rows[-1], flush=True)
+        shutil.rmtree(cache, ignore_errors=True)
+    shutil.rmtree(work, ignore_errors=True)
+    load_after = _load()
+
+    lines = [
+        "# curvskel: the first run's compilation", "",
+        f"Written by `benchmarks/speed/bench_compile.py --warm {args.warm}`, started "
+        f"{started:%Y-%m-%d %H:%M} UTC. Machine: {info['cpu']}, {info['usable_cores']} usable cores; "
+        f"Python {info['python']}, numba {info['versions']['numba']}, numpy {info['versions']['numpy']}. Each cold run: a new process, "
+        "`NUMBA_CACHE_DIR` a new empty folder; each warm run: a new process on the folder its cold run "
+        f"filled. 1-minute load average {load_before} before, {load_after} after (2 cores shared with "
+        "other jobs).", "",
+        "| path | cold s | warm s | cold / warm | cold CPU s | warm CPU s | cold / warm (CPU) | "
+        "compiling s (numba's events; CPU s) | `compile_s` recorded | `timings_s.total` cold / warm |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for path, cold, warm, cold_cpu, warm_cpu, comp, rec, tot in rows:
+        lines.append(f"| {path} | {cold:.2f} | {warm:.2f} | **{cold / warm:.1f}** | {cold_cpu:.2f} | {warm_cpu:.2f} | "
+                     f"{cold_cpu / warm_cpu:.1f} | {'—' if comp is None else f'{comp[0]:.2f} ({comp[1]:.2f})'} | "
+                     f"{'—' if rec is None else f'{rec:.2f}'} | "
+                     f"{'—' if tot[0] is None else f'{tot[0]:.2f} / {tot[1]:.2f}'} |")
+    lines += ["", "Times of the whole new process: for the API paths the interpreter, imports, data and "
+              "the call; for `cli-*` the whole `curvskel analyze` command. Warm: the median of "
+              f"{args.warm} runs. CPU s: the process's user + system time, which other jobs on the "
+              "machine do not stretch (compilation runs on one thread; a warm analysis on up to two).", ""]
+    for path, ks in kernels.items():
+        lines += [f"## {path}: compilation by kernel", "",
+                  f"{len(ks)} kernels compiled, {sum(k[1] for k in ks):.2f} s ({sum(k[2] for k in ks):.2f} CPU s); "
+                  f"{sum(1 for *_, n in ks if n > 1)} with more than one signature.", "",
+                  "| kernel | s | CPU s | signatures |", "|---|---:|---:|---:|"]
+        lines += [f"| `{n.removeprefix('curvskel.')}` | {s:.2f} | {c:.2f} | {k} |" for n, s, c, k in ks]
+        lines.append("")
+    text = "\n".join(lines)
+    print(text)
+    if args.out:
+        args.out.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

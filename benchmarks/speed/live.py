@@ -1,0 +1,206 @@
+"""The online analysis, frame by frame: Monitor.update latency (run by hand; writes benchmarks/speed/live.md).
+
+    python benchmarks/speed/live.py [--frames 60] [--out benchmarks/speed/live.md]
+
+1. The simulated 320 x 240 press (sphere R 20 mm, 8 mm deep, 20 x 20 cm sheet at 0.5 m, depth
+   noise 1.5e-3 z^2; the fixed-camera benchmark's scene) replayed through
+   ``Monitor(reference="first:5", window="auto")``: the latency of every ``update()`` (reading
+   the frame in memory, analysis, summary, tracking, events), split into pressing frames (the
+   truth has a deformation), idle frames (after the reference, none in the truth) and the
+   update that completes the reference (it analyses the 5 reference frames); in the same
+   run, per pressing frame, ``analyze(frame, window="auto", reference=R)`` with ``R`` the
+   pixel reference of the first 5 frames built once (``pixel_reference``): the ratio of the
+   medians.
+2. The full-resolution 640 x 480 press of bench_frames.md (sphere R 30 mm, 8 mm deep, fx 570 px)
+   through the same monitor: pressing and idle latency, frames per second.
+3. Onset: the truth's first frame in contact, the causal onset (the frame it names and the
+   frame at which it was decided) and the offline onset of ``analyze_sequence`` on the same
+   frames with the same options.
+
+Medians, 95th percentiles and maxima over frames; machine, date and load average written
+with the results. The frames are in memory (no decoding): what is timed is the analysis.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+import warnings
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
+
+from curvskel import __version__, analyze  # noqa: E402
+from curvskel.core.change import pixel_reference  # noqa: E402
+from curvskel.live import Monitor  # noqa: E402
+from curvskel.sequence import analyze_sequence  # noqa: E402
+from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence  # noqa: E402
+
+N_REF = 5
+
+
+def trajectory(frames: int) -> Trajectory:
+    return Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
+                      release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
+
+
+def qvga(frames: int):
+    return simulate_sequence([Sphere(0.02)], trajectory(frames), sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
+                             rng=1, camera=Camera(depth_noise=1.5e-3))
+
+
+def vga(frames: int):
+    return simulate_sequence(Sphere(0.03), trajectory(frames), sampling="camera",
+                             camera=Camera(width=640, height=480, fx=570.0, depth_noise=1.5e-3), rng=0)
+
+
+def stats(ms) -> tuple[float, float, float, int]:
+    ms = np.asarray(ms, dtype=float)
+    return float(np.median(ms)), float(np.percentile(ms, 95)), float(ms.max()), int(ms.size)
+
+
+def replay(sim):
+    """Per update: (index, kind, latency ms); the monitor; its updates."""
+    truth = [bool(f.truth["deformations"]) for f in sim.frames]
+    m = Monitor(reference=f"first:{N_REF}", window="auto")
+    rows, kept = [], None
+    for i, f in enumerate(sim.frames):
+        u = m.update(f.cloud)
+        kind = ("gathering" if i < N_REF - 1 else "reference" if i == N_REF - 1
+                else "pressing" if truth[i] else "idle")
+        rows.append((i, kind, u.latency_ms))
+        if u.summary is not None and u.summary.n_deformations:  # what --out writes of a pressing frame
+            n = sum(d["n_points"] for d in u.deformations)
+            if not kept or u.summary.max_depth > kept[-1][3]:
+                kept = (kept or [])[:1] + [(i, n, recorded_bytes(u), u.summary.max_depth)]
+    return rows, m, [k[:3] for k in kept or []]
+
+
+def recorded_bytes(update) -> tuple[int, int, int]:
+    """What ``watch --out`` writes of a pressing frame: its lean result folder (``deformation_points.npz``),
+    the ``--full`` one (``points.npz``), and its journal line (every frame)."""
+    import json
+    import tempfile
+
+    from curvskel.io.output import _clean, _json_default, write_result_files
+    from curvskel.live._record import write_deformation_points
+
+    sizes = []
+    for write in (write_deformation_points, lambda a, d: write_result_files(a, d, ply=False, lean=True)):
+        with tempfile.TemporaryDirectory() as tmp:
+            write(update.analysis, tmp)
+            sizes.append(sum(p.stat().st_size for p in Path(tmp).iterdir()))
+    line = len(json.dumps(_clean(update.summary.to_record()), default=_json_default)) + 1
+    return sizes[0], sizes[1], line
+
+
+def baseline(sim, pressing):
+    """analyze(frame, window="auto", reference=R) per pressing frame, R built once (warmed on frame N_REF)."""
+    ref = pixel_reference([f.cloud for f in sim.frames[:N_REF]])
+    analyze(sim.frames[N_REF].cloud, window="auto", reference=ref)
+    out = []
+    for i in pressing:
+        t0 = time.perf_counter()
+        analyze(sim.frames[i].cloud, window="auto", reference=ref)
+        out.append(1e3 * (time.perf_counter() - t0))
+    return out
+
+
+def warm(sim):
+    m = Monitor(reference="first", window="auto")
+    for f in sim.frames[:3]:
+        m.update(f.cloud)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--out", default=str(Path(__file__).with_name("live.md")))
+    args = ap.parse_args()
+    warnings.simplefilter("ignore")
+    load0 = os.getloadavg()
+    started = datetime.now(timezone.utc)
+    results = {}
+    for name, make in (("320 x 240", qvga), ("640 x 480", vga)):
+        sim = make(args.frames)
+        warm(sim)
+        rows, m, kept = replay(sim)
+        pressing = [i for i, k, _ in rows if k == "pressing"]
+        base = baseline(sim, pressing)
+        stamps = []
+        t0 = time.perf_counter()
+        offline = analyze_sequence([f.cloud for f in sim.frames], reference=f"first:{N_REF}", window="auto",
+                                   on_frame=lambda i, *_, out=stamps: out.append((i, time.perf_counter())))
+        per_frame = np.diff([t0] + [t for _, t in stamps])  # from one frame's result to the next
+        offline_ms = [1e3 * dt for (i, _), dt in zip(stamps, per_frame, strict=True) if i in set(pressing)]
+        onsets = [e for e in m.events if e.kind == "onset"]
+        n_valid = int(sim.frames[0].cloud.n_valid)
+        results[name] = dict(rows=rows, base=base, truth=sim.truth["onset_frame"], offline=offline.onset,
+                             onset=onsets[0] if onsets else None, n_valid=n_valid, offline_ms=offline_ms,
+                             found=sum(f.n_deformations > 0 for f in offline.frames),
+                             recorded=kept)
+        print(name, {k: stats([ms for _, kk, ms in rows if kk == k]) for k in ("pressing", "idle", "reference")},
+              "baseline", stats(base), flush=True)
+    load1 = os.getloadavg()
+    write(args.out, results, started, load0, load1, args.frames)
+
+
+def write(path, results, started, load0, load1, frames) -> None:
+    lines = ["# The online analysis: Monitor.update latency", "",
+             f"Measured {started:%Y-%m-%d %H:%M} UTC by `python benchmarks/speed/live.py --frames {frames}`; curvskel "
+             f"{__version__}, Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()} "
+             f"{os.cpu_count()} CPUs ({platform.processor() or platform.system()}); load average "
+             f"{load0[0]:.1f} at the start, {load1[0]:.1f} at the end (the machine is shared: 2 cores, "
+             "other jobs running).", "",
+             f"Each scene: {frames} simulated frames in memory through `Monitor(reference=\"first:{N_REF}\", "
+             "window=\"auto\")` after a warm-up (numba caches loaded). `update()` latency in ms: the analysis, "
+             "its summary, the tracking and the events. The update completing the reference analyses the "
+             f"{N_REF} reference frames.", "",
+             "| scene | valid pixels | frames | kind | median ms | p95 ms | max ms | frames/s (median) |",
+             "|---|---:|---:|---|---:|---:|---:|---:|"]
+    for name, r in results.items():
+        for kind in ("pressing", "idle", "reference"):
+            ms = [x for _, k, x in r["rows"] if k == kind]
+            if ms:
+                med, p95, mx, n = stats(ms)
+                lines.append(f"| {name} | {r['n_valid']} | {n} | {kind} | {med:.1f} | {p95:.1f} | {mx:.1f} | "
+                             f"{1e3 / med:.1f} |")
+    lines += ["", "Against `analyze(frame, window=\"auto\", reference=R)` on the same pressing frames, `R` the "
+              f"pixel reference of the first {N_REF} frames built once (`pixel_reference`), and against "
+              "`analyze_sequence` on the same frames with the same options (per frame: from one frame's result "
+              "to the next), in the same run:", "",
+              "| scene | Monitor median ms | analyze median ms | ratio | analyze_sequence median ms | ratio |",
+              "|---|---:|---:|---:|---:|---:|"]
+    for name, r in results.items():
+        mon = stats([x for _, k, x in r["rows"] if k == "pressing"])[0]
+        base, off = stats(r["base"])[0], stats(r["offline_ms"])[0]
+        lines.append(f"| {name} | {mon:.1f} | {base:.1f} | {mon / base:.2f} | {off:.1f} | {mon / off:.2f} |")
+    lines += ["", "Onset (frame indices; the truth's first frame in contact):", "",
+              "| scene | truth | offline `analyze_sequence` | causal: frame named | causal: decided at | "
+              "frames with a deformation |", "|---|---:|---:|---:|---:|---:|"]
+    for name, r in results.items():
+        e = r["onset"]
+        lines.append(f"| {name} | {r['truth']} | {r['offline']} | {e.frame if e else '-'} | "
+                     f"{e.decided_at if e else '-'} | {r['found']} |")
+    lines += ["", "What `watch --out` writes: per frame a line of `frames.jsonl`; per frame with a deformation its "
+              "`frames/NNNN/`: `analysis.json` and `deformation_points.npz` (the per-point arrays at the "
+              "deformations' points only; the default), or with `--full`, for every frame, `points.npz` (every "
+              "point, float32 where exact). One pressing frame (the first with a deformation: small) and the "
+              "frame at the deepest press:", "",
+              "| scene | frame | deformation points | lean frames/NNNN/ (MB) | --full frames/NNNN/ (MB) | "
+              "journal line (kB) |", "|---|---:|---:|---:|---:|---:|"]
+    for name, r in results.items():
+        for index, n_points, (lean, full, line) in r["recorded"]:
+            lines.append(f"| {name} | {index} | {n_points} | {lean / 1e6:.3f} | {full / 1e6:.2f} | {line / 1e3:.1f} |")
+    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

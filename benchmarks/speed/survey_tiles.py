@@ -1,0 +1,129 @@
+"""The per-point output of a tiled survey: what assembling it costs, and the client's memory.
+
+Run by hand (not a pytest test; needs ``curvskel[survey,dask]``)::
+
+    python benchmarks/speed/survey_tiles.py --points 10e6 [--workers 2] [--tile 10] [--dir DIR] \\
+        [--json DIR/survey_tiles.jsonl]
+
+The survey is ``bench_corridor``'s road corridor (10 m wide, 1 cm jittered
+grid, 1 mm noise, a pothole every 4 m, at UTM-like offsets), generated
+straight into LAZ. Each run is ``analyze_tiled(path, tile, out=..., client=
+LocalCluster(workers))`` in a fresh process, writing ``analysis.json``,
+``points.npz``, ``points.laz``, the outlines and ``report.html``. Measured: the wall time of the run and
+of its phases (cut, plan, tiles, the per-point assembly), the sizes of the
+per-point files, the peak resident memory (``VmHWM``) of the client before
+the assembly (the plan and the cut) and during it (``VmHWM`` is reset with
+``/proc/self/clear_refs`` when the last tile finishes), and of each worker.
+The assembled ``points.laz`` is then checked against the run's
+``analysis.json`` chunk by chunk (every point's ``deformation`` is the
+deformation whose footprint holds it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from _run_one import _can_reset_hwm  # noqa: E402  (resets VmHWM; False where it cannot)
+from bench_corridor import _peak_mib, generate  # noqa: E402
+
+
+def run_one(path: str, tile: float, workers: int, out: str) -> dict:
+    from curvskel.tiles import analyze_tiled
+
+    before = {}
+
+    def progress(done, total):
+        if done == total:  # the tiles are done: the assembly starts
+            before["client_peak_mib"] = _peak_mib()
+            before["reset"] = _can_reset_hwm()
+
+    t = time.perf_counter()
+    peaks = []
+    if workers:
+        from distributed import Client, LocalCluster
+
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+        t = time.perf_counter()
+        res = analyze_tiled(path, tile, out=out, client=client, progress=progress, report=True)
+        wall = time.perf_counter() - t
+        peaks = list(client.run(_peak_mib).values())
+        client.close()
+        cluster.close()
+    else:
+        res = analyze_tiled(path, tile, out=out, progress=progress, report=True)
+        wall = time.perf_counter() - t
+    assembly_peak = _peak_mib()
+    sizes = {p.name: p.stat().st_size for p in Path(out).iterdir() if p.is_file()}
+    return {"wall_s": wall, "timings": res.timings, "tiles": len(res.tiles), "n_deformations": res.n_deformations,
+            "worker_peak_mib": peaks, "client_peak_before_assembly_mib": before.get("client_peak_mib"),
+            "client_peak_assembly_mib": assembly_peak if before.get("reset") else None, "sizes": sizes}
+
+
+def check(out: Path) -> dict:
+    """``points.laz`` against ``analysis.json``, chunk by chunk."""
+    import laspy
+    import numpy as np
+
+    doc = json.loads((out / "analysis.json").read_text())
+    owner = {}
+    for d in doc["deformations"]:
+        for g in d["footprint"]:
+            owner[g] = d["id"]
+    start = bad = labelled = 0
+    t = time.perf_counter()
+    with laspy.open(out / "points.laz") as reader:
+        for chunk in reader.chunk_iterator(1_000_000):
+            ids = np.asarray(chunk["deformation"])
+            for k in np.flatnonzero(ids >= 0):
+                labelled += 1
+                bad += owner.get(start + int(k), -1) != ids[k]
+            start += len(chunk)
+    return {"points_read": int(start), "labelled": int(labelled), "footprint_points": len(owner), "mismatched": int(bad),
+            "read_s": time.perf_counter() - t}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--points", type=float, nargs="+", default=[10e6])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--tile", type=float, default=10.0)
+    ap.add_argument("--dir", default=str(Path(tempfile.gettempdir()) / "survey_tiles"))
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--one", nargs=4, help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.one:
+        print(json.dumps(run_one(a.one[0], float(a.one[1]), int(a.one[2]), a.one[3])))
+        return 0
+    folder = Path(a.dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    for n in a.points:
+        laz = folder / f"corridor_{int(n / 1e6)}M.laz"
+        truth = json.loads(laz.with_suffix(".truth.json").read_text()) if laz.exists() else generate(laz, n)
+        out = folder / f"out_{int(n / 1e6)}M"
+        load = os.getloadavg()
+        proc = subprocess.run([sys.executable, __file__, "--one", str(laz), str(a.tile), str(a.workers), str(out)],
+                              capture_output=True, text=True, check=True)
+        rec = json.loads(proc.stdout.strip().splitlines()[-1])
+        rec.update(points=truth["n_points"], workers=a.workers, tile=a.tile, laz_bytes=laz.stat().st_size,
+                   load_before=load, load_after=os.getloadavg(), check=check(out),
+                   date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
+        line = json.dumps(rec, default=float)
+        print(line, flush=True)
+        if a.json:
+            with open(a.json, "a") as fh:
+                fh.write(line + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
