@@ -25,6 +25,15 @@ def test_version_is_the_package_version_and_in_the_changelog():
         f"CHANGELOG.md has no section for {curvskel.__version__}"
 
 
+def test_mypy_pinned_the_same_in_the_test_extra_and_pre_commit():
+    pins = [r for r in _pyproject()["project"]["optional-dependencies"]["test"] if r.startswith("mypy")]
+    assert len(pins) == 1 and re.fullmatch(r"mypy==\d+\.\d+\.\d+", pins[0]), pins
+    rev = re.search(r"mirrors-mypy\s*\n\s*rev:\s*v(\S+)", (ROOT / ".pre-commit-config.yaml").read_text())
+    assert rev is not None, "no mirrors-mypy repository in .pre-commit-config.yaml"
+    assert rev.group(1) == pins[0].removeprefix("mypy==")
+    assert _pyproject()["tool"]["mypy"]["files"] == ["src/curvskel"]
+
+
 def test_ruff_pinned_the_same_in_the_test_extra_and_pre_commit():
     pins = [r for r in _pyproject()["project"]["optional-dependencies"]["test"] if r.startswith("ruff")]
     assert len(pins) == 1 and re.fullmatch(r"ruff==\d+\.\d+\.\d+", pins[0]), pins
