@@ -128,7 +128,7 @@ def watch_command(source, topic, info_topic, reference, realtime, idle_exit, max
 
 
 def _sinks(out, full, checkpoint_s, rerun_file, ros_out) -> list:
-    sinks = []
+    sinks: list = []
     try:
         if out is not None:
             from .live._record import CHECKPOINT_S, Recorder

@@ -177,11 +177,11 @@ class Progress:
         self.enabled = not _state["quiet"] and bool(isatty and isatty())
         self.total, self.unit, self.done, self.stage = total, unit, 0, ""
         self.start = time.monotonic()
-        self.first = None  # when the first counted step began (time left from the steps since)
+        self.first: tuple[float, int] | None = None  # when the first counted step began (time left from the steps since)
         self._drawn = False
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._thread = None
+        self._thread: threading.Thread | None = None
 
     def __enter__(self) -> Progress:
         if self.enabled:

@@ -7,6 +7,7 @@ parameter, what was expected and what was received.
 from __future__ import annotations
 
 import numbers
+from typing import Literal, overload
 
 import numba
 import numpy as np
@@ -71,6 +72,10 @@ def finite_rows(points) -> NDArray[np.bool_]:
     return out
 
 
+@overload
+def check_positive(value, name: str, *, allow_none: Literal[False] = ...) -> float: ...
+@overload
+def check_positive(value, name: str, *, allow_none: bool) -> float | None: ...
 def check_positive(value, name: str, *, allow_none: bool = False) -> float | None:
     """Return ``value`` as a float, raising ``ValueError`` unless it is finite and > 0."""
     if value is None and allow_none:
@@ -91,6 +96,12 @@ MAX_LEVELS = 10_000
 MAX_PATHS = 10_000
 
 
+@overload
+def check_positive_int(value, name: str, *, minimum: int = 1, maximum: int | None = None,
+                       allow_none: Literal[False] = ...) -> int: ...
+@overload
+def check_positive_int(value, name: str, *, minimum: int = 1, maximum: int | None = None,
+                       allow_none: bool) -> int | None: ...
 def check_positive_int(value, name: str, *, minimum: int = 1, maximum: int | None = None,
                        allow_none: bool = False) -> int | None:
     """Return ``value`` as an int, raising unless it is an integer in ``[minimum, maximum]``."""

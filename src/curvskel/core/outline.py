@@ -26,8 +26,12 @@ ring vertex) by ``curvskel analyze --out``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .reference import Plane
 
 __all__ = ["Outline", "deformation_outline", "outlines", "ring_area",
            "OUTLINE_NEIGHBORHOOD"]
@@ -64,7 +68,7 @@ class Outline:
     rings: list
     rings_uv: list
     area: float
-    plane: object
+    plane: Plane
 
 
 def ring_area(uv) -> float:

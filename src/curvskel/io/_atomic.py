@@ -37,7 +37,7 @@ def atomic_write(path, write, *, text: bool = False, sync: bool = False) -> Path
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=PART_PREFIX, suffix=".tmp")
     try:
-        with os.fdopen(fd, "w" if text else "wb", **({"encoding": "utf-8", "newline": ""} if text else {})) as fh:
+        with (os.fdopen(fd, "w", encoding="utf-8", newline="") if text else os.fdopen(fd, "wb")) as fh:
             write(fh)
             if sync:
                 fh.flush()

@@ -127,7 +127,8 @@ def _png(data: bytes, source: str, max_pixels: int, size, what: str) -> np.ndarr
         raise CloudFormatError(f"{source}: {what} is not a PNG (it starts with {data[:8].hex()}, not the PNG "
                                f"signature); the message is not the compressed depth its format says")
     if data[12:16] == b"IHDR" and len(data) >= 24:
-        _check_size(*struct.unpack_from(">II", data, 16), size, source, what)
+        cols, rows = struct.unpack_from(">II", data, 16)
+        _check_size(cols, rows, size, source, what)
     fh = io.BytesIO(data)
     fh.seek(8)
     try:

@@ -163,7 +163,7 @@ def _parse_json(text: str, source: str) -> dict:
                               f"JSON object of fx, fy, cx, cy it should be") from None
     if not isinstance(obj, dict):
         raise IntrinsicsError(f"intrinsics file {source!r} must hold a JSON object")
-    out = {}
+    out: dict = {}
     if "intrinsic_matrix" in obj:
         m = obj["intrinsic_matrix"]
         if (not isinstance(m, list) or len(m) != 9

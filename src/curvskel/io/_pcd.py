@@ -15,6 +15,7 @@ from __future__ import annotations
 import struct
 import warnings
 from dataclasses import dataclass
+from typing import NoReturn
 
 import numpy as np
 
@@ -173,8 +174,8 @@ def _read_pcd(raw: bytes, source: str, units: str, max_points: int) -> PointClou
                                units=units, viewpoint=(0.0, 0.0, 0.0) if vp is None else vp[:3])
     # every PCD writer puts the default VIEWPOINT 0 0 0 1 0 0 0 in the header: for an
     # unorganized cloud it says nothing about where the sensor was
-    said = vp is not None and tuple(vp) != _DEFAULT_VIEWPOINT
-    return unstructured_cloud(points, fields, source=source, units=units, viewpoint=vp[:3] if said else None)
+    said = vp[:3] if vp is not None and tuple(vp) != _DEFAULT_VIEWPOINT else None
+    return unstructured_cloud(points, fields, source=source, units=units, viewpoint=said)
 
 
 _DEFAULT_VIEWPOINT = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
@@ -282,9 +283,10 @@ def _point_counts(entries, source: str, max_points: int) -> tuple[int, int, int]
     """WIDTH, HEIGHT and POINTS, consistent and within the point budget."""
     width, height, npoints = (_one_int(entries, k, source) for k in ("WIDTH", "HEIGHT", "POINTS"))
     height = 1 if height is None else height
-    if npoints is None and width is None:
-        raise CloudFormatError(f"{source!r}: PCD header has neither POINTS nor WIDTH")
-    npoints = width * height if npoints is None else npoints
+    if npoints is None:
+        if width is None:
+            raise CloudFormatError(f"{source!r}: PCD header has neither POINTS nor WIDTH")
+        npoints = width * height
     width = npoints // max(height, 1) if width is None else width
     if width < 0 or height < 1 or npoints < 0:
         raise CloudFormatError(
@@ -329,7 +331,7 @@ def _data_kind(entries, source: str) -> str:
 def _split_columns(records: np.ndarray) -> dict[str, np.ndarray]:
     """Per-field native-endian arrays (copies, so nothing aliases the file buffer)."""
     out = {}
-    for name in records.dtype.names:
+    for name in records.dtype.names or ():
         values = records[name]
         out[name] = np.array(values, dtype=values.dtype.base.newbyteorder("="), copy=True)
     return out
@@ -388,8 +390,7 @@ def _read_compressed(body: memoryview, header: _Header, source: str) -> dict[str
             f"expected {uncompressed_size}"
         )
     out, start = {}, 0
-    for name in dtype.names:
-        ftype = dtype.fields[name][0]
+    for name, (ftype, *_) in (dtype.fields or {}).items():
         stop = start + header.points * ftype.itemsize
         count = header.points * (ftype.itemsize // ftype.base.itemsize)
         values = np.frombuffer(data, dtype=ftype.base, count=count, offset=start)
@@ -427,7 +428,7 @@ def _read_ascii(body: bytes, header: _Header, source: str, first_line: int) -> d
     if values is None:
         _raise_bad_ascii(text, ncols, source, first_line)
     out, col = {}, 0
-    for name, size, kind, count in zip(header.dtype().names, header.sizes, header.types,
+    for name, size, kind, count in zip(header.names, header.sizes, header.types,
                                        header.counts, strict=True):
         block = values[:, col] if count == 1 else values[:, col:col + count]
         col += count
@@ -447,7 +448,7 @@ def _integer_words(values: np.ndarray) -> bool:
                 and np.array_equal(values, np.floor(values)))
 
 
-def _raise_bad_ascii(text: str, ncols: int, source: str, first_line: int):
+def _raise_bad_ascii(text: str, ncols: int, source: str, first_line: int) -> NoReturn:
     """Locate the first malformed data line (slow path, only on error)."""
     lines = text.splitlines()
     last = max((i for i, ln in enumerate(lines) if ln.strip()), default=-1)

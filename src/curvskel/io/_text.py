@@ -7,6 +7,7 @@ import re
 import warnings
 import zipfile
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -153,7 +154,7 @@ def _read_xyz(p: Path, source: str, units: str, max_points: int) -> PointCloud:
     return unstructured_cloud(values[:, axes], fields, source=source, units=units)
 
 
-def _raise_bad_row(rows, split, ncols: int, source: str):
+def _raise_bad_row(rows, split, ncols: int, source: str) -> NoReturn:
     for lineno, body in rows:
         tokens = split(body)
         if len(tokens) != ncols:
@@ -266,6 +267,7 @@ def _point_shape(shape: tuple[int, ...], dtype: np.dtype, source: str, what: str
     """The leading shape of a points array: ``(N,)`` or ``(H, W)``."""
     if dtype.kind not in "fiu":
         raise CloudFormatError(f"{source!r}: points must be a numeric array; got dtype {dtype}")
+    lead: tuple[int, ...]
     if len(shape) == 2 and shape[1] == 3:
         lead = shape[:1]
     elif len(shape) == 3 and shape[2] == 3:
@@ -329,7 +331,7 @@ def _read_npz(p: Path, source: str, units: str, max_points: int) -> PointCloud:
                 f"{source!r}: .npz holds {len(keys)} arrays ({', '.join(keys) or 'none'}) and "
                 f"none is named 'points'; save the coordinates as `points=`"
             )
-        headers = {}
+        headers: dict = {}  # member name -> (shape, dtype), None where unreadable (not `key`'s)
         for name, info in members.items():
             with zf.open(info) as fh:
                 try:
@@ -339,8 +341,8 @@ def _read_npz(p: Path, source: str, units: str, max_points: int) -> PointCloud:
                     if name == key:
                         raise
                     headers[name] = None
-        lead = _point_shape(*headers[key], source, f".npz member {members[key].filename!r}",
-                            max_points)
+        shape, dtype = headers[key]
+        lead = _point_shape(shape, dtype, source, f".npz member {members[key].filename!r}", max_points)
         arrays = {}
         for name, info in members.items():
             header = headers[name]

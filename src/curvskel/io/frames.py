@@ -88,22 +88,23 @@ class FrameSource:
                 raise ValueError(f"`{name}` must be a frame index >= 0; got {value!r}")
         keep = list(range(len(self)))[start:end]
         if start_time is not None or end_time is not None:
-            if any(t is None for t in self.times):
+            times = [t for t in self.times if t is not None]
+            if len(times) < len(self.times):
                 raise ValueError("these frames have no time stamps: pick them by index (--start N --end N), "
                                  "not by seconds")
-            t0 = self.times[0]
             lo = -math.inf if start_time is None else float(start_time)
             hi = math.inf if end_time is None else float(end_time)
-            keep = [i for i in keep if lo <= self.times[i] - t0 < hi]
+            keep = [i for i in keep if lo <= times[i] - times[0] < hi]
         keep = keep[::every]
         if not keep:
             raise ValueError(f"no frame left of the {len(self)} with start={start}, end={end}, every={every}, "
                              f"start_time={start_time}, end_time={end_time}")
         picked = {"start": start, "end": end, "every": every, "start_time": start_time, "end_time": end_time,
                   "indices": keep if len(keep) < len(self) else None}
+        identity = self._identity
         return FrameSource(tuple(self.labels[i] for i in keep), tuple(self.times[i] for i in keep),
                            {**self.parameters, "selection": picked}, lambda j: self._load(keep[j]), self._close,
-                           None if self._identity is None else lambda j: self._identity(keep[j]))
+                           None if identity is None else lambda j: identity(keep[j]))
 
 
 #: Tables curvskel writes beside results (not in RESULT_NAMES: a batch's own files).
@@ -223,9 +224,9 @@ def open_frames(source, *, topic: str | None = None, info_topic: str | None = No
     if isinstance(source, (str, os.PathLike)) and is_recording(source):
         recording = Recording(source)
         try:
-            labels, times, load, params = recording.frames(topic, info_topic=info_topic,
-                                                          depth_scale=depth_scale, max_depth=max_depth)
-            frames = FrameSource(tuple(labels), tuple(times), params, load, recording.close,
+            labels, times, load_message, params = recording.frames(topic, info_topic=info_topic,
+                                                                  depth_scale=depth_scale, max_depth=max_depth)
+            frames = FrameSource(tuple(labels), tuple(times), params, load_message, recording.close,
                                  lambda i: file_identity(source))
             if not len(frames):
                 raise ValueError(f"{str(source)!r}: topic {topic!r} holds no message")

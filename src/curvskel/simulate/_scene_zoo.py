@@ -252,6 +252,8 @@ class _Layout:
 
     def add_indenter(self, spec: SceneSpec):
         ind = spec.indenter
+        if ind is None:
+            raise ValueError(f"{spec.name}: the scene has no indenter to add")
         table = spec.deformations
         centres = [tuple(s.center) for s in table]
 

@@ -36,7 +36,7 @@ def check_drawable(indenters) -> None:
 
 
 def _primitives(indenters, depth: float, offset, base) -> list:
-    out = []
+    out: list[Ball | Capsule] = []
     for ind in indenters:
         c = np.asarray(ind.center, dtype=np.float64) + np.asarray(offset, dtype=np.float64)
         lowest = float(base(c[None])[0]) + ind.lift - float(depth)

@@ -347,7 +347,10 @@ def score_matched(defs, iou, by_true, true_depths, why: list):
     """Per true deformation (``true_depths``): its IoU with the found one matched to it
     (``by_true``), depth error, found depth and whether its kind is right, each failure of the
     pass rule appended to ``why``; ``(ious, errors, found_depths, kinds)``."""
-    ious, errors, found_depths, kinds = [], [], [], []
+    ious: list[float] = []
+    errors: list[float | None] = []
+    found_depths: list[float | None] = []
+    kinds: list[bool] = []
     for i, true_depth in enumerate(true_depths):
         j = by_true.get(i)
         if j is None:

@@ -188,7 +188,7 @@ _SHAPES = {"gaussian": Gaussian, "compact": Compact, "cap": Cap, "punch": Punch}
 
 
 def _shape_dict(shape) -> dict:
-    out = {"shape": next(k for k, v in _SHAPES.items() if isinstance(shape, v))}
+    out: dict = {"shape": next(k for k, v in _SHAPES.items() if isinstance(shape, v))}
     out.update({k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(shape).items()})
     return out
 

@@ -97,7 +97,7 @@ def write_survey_report(path, tiled, assembled: dict, plan, n_levels: int) -> Pa
     s = assembled["sample"]
     counts, edges, n_defined = assembled["histogram"]
     top = float(edges[-1])
-    params = next((r["parameters"] for r in tiled.tiles if r.get("parameters")), {})
+    params: dict = next((r["parameters"] for r in tiled.tiles if r.get("parameters")), {})
     n = tiled.grid.n_points
     step = max(1, -(-n // MAX_VIEW_POINTS))
     doc = {"curvskel_version": tiled.parameters["curvskel_version"],

@@ -177,7 +177,7 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
         clock = time.perf_counter()
         seconds = {}
         dtype = _dtype(files)
-        measured = [name for name in MEASURED if name in dtype.names]
+        measured = [name for name in MEASURED if name in (dtype.names or ())]
         members = {**NPZ_MEMBERS, **{name: (MEASURED[name], 0) for name in measured}}
         _deal(files, buckets, n_points, chunk)
         seconds["deal"] = time.perf_counter() - clock

@@ -407,8 +407,9 @@ def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers
     """Every tile's record (taken from a finished run's files when resuming), in (i, j) order."""
     from ..sequence._distributed import dask_client, ordered_map
 
-    def ij(name):
-        return tuple(map(int, name.split("_")))
+    def ij(name) -> tuple[int, int]:
+        i, j = map(int, name.split("_"))
+        return i, j
 
     names = sorted(counts, key=lambda k: tuple(map(int, k.split("_"))))
     records: dict[str, dict] = {}

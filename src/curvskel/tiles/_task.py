@@ -144,7 +144,7 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, poi
     units = analysis.cloud.units
     spacing = float(analysis.parameters["spacing"])
     found = []
-    for k in mine:
+    for k in mine.tolist():
         d = analysis.deformations[k]
         entry = d.to_dict()
         # its outline, traced on the window's points (the footprint and 3 spacings around it: inside it)

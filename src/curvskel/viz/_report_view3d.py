@@ -155,7 +155,7 @@ def _measured_modes(v: ResultView, hunit: str, top: dict) -> dict:
 
 
 def _measured_values(v: ResultView, shown, hf: float, compact: bool) -> dict:
-    out = {}
+    out: dict = {}
     for key, a in v.measured.items():
         if key == "significant":
             out[key] = _b64(np.nan_to_num(a[shown]) > 0, "<i1")
@@ -195,7 +195,7 @@ def frame_payload(v: ResultView, *, label: str, max_points: int = MAX_VIEW_POINT
     height = np.nan_to_num(v.height[shown] * hf, nan=0.0)
     cmax = curvature_max if curvature_max is not None else float(np.max(c[defined], initial=0.0)) or 1.0
     hmax = height_max if height_max is not None else float(np.max(np.abs(height), initial=0.0)) or 1.0
-    out = {
+    out: dict = {
         "label": label,
         "n_valid": int(v.valid.sum()),
         "n_shown": int(idx.size),

@@ -450,7 +450,7 @@ def write_sequence_report(frames, path, *, series=None, max_points: int | None =
                          "curvature maps over the sequence"))
 
     du = display_units(units)
-    event_of = {}
+    event_of: dict = {}
     for key in ("onset", "peak", "release"):
         if s[key] is not None:
             event_of.setdefault(int(s[key]), []).append(key)
