@@ -24,8 +24,7 @@ from .._version import __version__
 from ..cloud import PointCloud
 from ..errors import CurvskelWarning
 from ..io import as_cloud
-from ._defaults import HISTOGRAM_BINS, N_LEVELS
-from ._stages import (  # noqa: F401
+from ._stages import (  # noqa: F401,E501
     NOISE_WARNING_CURVATURE,
     _crease_probe,
     _first_stages,
@@ -36,6 +35,7 @@ from ._stages import (  # noqa: F401
 from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
 from .change import NoisyFootprint, match_reference
 from .curvature import compute_curvature
+from .defaults import HISTOGRAM_BINS, N_LEVELS
 from .describe import describe_region, point_areas
 from .level_clusters import level_clusters
 from .levels import curvature_levels, level_edges

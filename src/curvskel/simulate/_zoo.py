@@ -5,7 +5,7 @@ along one *axis* of variation (the sampling of the surface, the shape of the
 deformation, its scale, the base surface, the length unit, or no deformation
 at all); :func:`build` turns it into a cloud with its ground truth and
 :func:`score` compares an :class:`~curvskel.core.pipeline.Analysis` of that cloud
-with the truth. ``benchmarks/robustness.py`` runs the whole zoo with
+with the truth. ``benchmarks/accuracy/robustness.py`` runs the whole zoo with
 :func:`~curvskel.analyze`'s default settings.
 
 The zoo is a measuring instrument, not a test the code was tuned on: its
@@ -347,7 +347,10 @@ def score_matched(defs, iou, by_true, true_depths, why: list):
     """Per true deformation (``true_depths``): its IoU with the found one matched to it
     (``by_true``), depth error, found depth and whether its kind is right, each failure of the
     pass rule appended to ``why``; ``(ious, errors, found_depths, kinds)``."""
-    ious, errors, found_depths, kinds = [], [], [], []
+    ious: list[float] = []
+    errors: list[float | None] = []
+    found_depths: list[float | None] = []
+    kinds: list[bool] = []
     for i, true_depth in enumerate(true_depths):
         j = by_true.get(i)
         if j is None:
