@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+from results_file import write_run  # noqa: E402  (one results file per script: a section per run kind)
 
 from curvskel import __version__, analyze  # noqa: E402
 from curvskel.io import read_cloud  # noqa: E402
@@ -132,13 +134,46 @@ def run_rounding(seq, tilt, rows, work: Path):
                   f"{time.perf_counter() - t0:.0f} s", flush=True)
 
 
+def visible_floor(frames: int, tilt: float = 45.0) -> list[str]:
+    """What the camera can see of the dent when the tool is in view: per frame from the truth's
+    onset, the press, and the largest true displacement over the sheet pixels the tool leaves
+    visible (its own 2-pixel border left out, as the comparison leaves it out)."""
+    from scipy import ndimage
+
+    traj = Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
+                      release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
+    seq = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
+                            camera=Camera(depth_noise=1.5e-3, tilt=np.deg2rad(tilt)), show_indenter=True)
+    onset = seq.truth["onset_frame"]
+    lines = ["## What the camera sees of the dent with the tool in view", "",
+             f"The same sphere press, camera tilted {tilt:g} degrees, the tool drawn: per frame from the truth's "
+             "onset, the largest true displacement over the sheet's visible pixels (those more than 2 pixels "
+             "from the tool) and the pixels where it exceeds 1 mm. One pixel's depth noise there is 0.375 mm.", "",
+             "| frames after onset | press (mm) | largest visible displacement (mm) | pixels over 1 mm |",
+             "|---:|---:|---:|---:|"]
+    for k in range(onset, min(onset + 16, frames)):
+        f = seq.frames[k]
+        near = ndimage.binary_dilation((f.labels == -2).reshape(f.cloud.shape), iterations=2).ravel()
+        seen = (f.labels != -2) & f.cloud.valid & ~near
+        d = np.abs(np.nan_to_num(f.displacement[seen]))
+        lines.append(f"| {k - onset} | {1e3 * f.truth['depth_command']:.1f} | {1e3 * d.max():.2f} | "
+                     f"{int((d > 1e-3).sum())} |")
+    return lines + [""]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--real-only", action="store_true")
     ap.add_argument("--press-only", action="store_true")
+    ap.add_argument("--visible-only", action="store_true",
+                    help="only the table of what the camera sees of the dent with the tool in view")
     ap.add_argument("--out", default=str(Path(__file__).with_name("fixed_camera.md")))
     args = ap.parse_args()
+    if args.visible_only:
+        write_run(args.out, "visible", "\n".join(visible_floor(args.frames)))
+        print("wrote", args.out)
+        return
     real, press = [], []
     if not args.press_only:
         run_real(real)
@@ -174,7 +209,7 @@ def main() -> None:
             lines.append(f"| {tilt} | {rnd} | {ref} | {f(s['mean_iou'])} | {f(s['mean_iou_detected'])} | {f(s['recall'])} | "
                          f"{f(s['precision'])} | {s['true_onset']} | {s['detected_onset']} | {t:.0f} |")
         lines.append("")
-    Path(args.out).write_text("\n".join(lines), encoding="utf-8")
+    write_run(args.out, "default", "\n".join(lines))
     print("wrote", args.out)
 
 

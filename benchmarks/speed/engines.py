@@ -44,7 +44,9 @@ FRAMES = {
 
 def _load(rel):
     if rel.endswith(".png"):
-        return read_cloud(DATA / rel, intrinsics=DATA / "open3d_tum_rgbd" / "camera_primesense.json")
+        # the TUM RGB-D convention: 5000 raw units per metre (the JSON does not say it)
+        return read_cloud(DATA / rel, intrinsics=DATA / "open3d_tum_rgbd" / "camera_primesense.json",
+                          depth_scale=5000)
     return read_cloud(DATA / rel)
 
 
