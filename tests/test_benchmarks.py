@@ -93,3 +93,20 @@ def test_the_merged_results_files_hold_their_runs():
     assert runs == {"accuracy/robustness.md": ["default", "paper", "aad3e7c"],
                     "accuracy/evaluate_scenes.md": ["default", "paper", "default, window auto"],
                     "accuracy/scene_zoo.md": ["default", "468b573"]}
+
+
+def test_a_script_puts_the_folder_of_every_script_it_imports_on_its_path():
+    """Imports inside functions too (``--help`` does not run them): a script imported from
+    another folder is found only when the importing script adds that folder to ``sys.path``."""
+    where = {p.stem: p.parent.name for p in _scripts()}
+    missing = []
+    for path in _scripts():
+        text = path.read_text()
+        for node in ast.walk(ast.parse(text)):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module] if isinstance(node, ast.ImportFrom) and not node.level and node.module else []
+            for name in (n.split(".")[0] for n in names):
+                folder = where.get(name)
+                if folder and folder != path.parent.name and f'/ "{folder}"' not in text:
+                    missing.append(f"{path.parent.name}/{path.name} imports {folder}/{name}.py")
+    assert not missing, missing

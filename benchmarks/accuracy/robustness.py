@@ -57,7 +57,8 @@ def _commit() -> str:
 
 
 def _cpu() -> str:
-    from bench_analyze import _cpu_model  # benchmarks/ is this script's folder
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "speed"))  # bench_analyze's folder
+    from bench_analyze import _cpu_model
 
     return _cpu_model()
 
