@@ -117,3 +117,53 @@ def test_a_dent_partly_hidden_by_a_finger_is_measured():
     assert len(alone.regions) == len(hidden.regions) == 1
     assert hidden.regions[0].depth == alone.regions[0].depth
     assert hidden.rejected.get("not_surrounded", 0) == 0
+
+
+# -- a projector's shadow counts as the nearer surface's in place of the ring ----------------
+
+
+def _shadowed_frame():
+    """A pinhole camera (f = 200 px, 120 x 160) over a table 1 m away, a box's top 0.8 m away
+    over columns 60-79, a band of invalid pixels (its shadow) over columns 80-87, and a hole
+    inside the table (a dropout) at rows 90-94, columns 20-24."""
+    from curvskel.cloud import PointCloud
+
+    h, w, f = 120, 160, 200.0
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    z = np.where((u >= 60) & (u < 80), 0.8, 1.0)
+    pts = np.stack([(u - 79.5) / f * z, (v - 59.5) / f * z, z], axis=-1).reshape(-1, 3)
+    labels = np.where((u >= 60) & (u < 80), 1, 0).reshape(-1).astype(np.int32)
+    invalid = (((u >= 80) & (u < 88)) | ((v >= 90) & (v < 95) & (u >= 20) & (u < 25))).reshape(-1)
+    pts[invalid] = np.nan
+    labels[invalid] = -1
+    return PointCloud(pts, ~invalid, shape=(h, w), viewpoint=np.zeros(3)), labels, (u.reshape(-1), v.reshape(-1), f)
+
+
+def test_a_shadow_between_two_surfaces_is_placed_on_the_farther_one_a_dropout_is_not():
+    from curvskel.core._shadow import shadow_points
+
+    cloud, labels, (u, v, f) = _shadowed_frame()
+    pts = shadow_points(cloud, labels)
+    band = (u >= 80) & (u < 88)
+    assert len(pts) == int(band.sum())  # the shadow, not the dropout inside the table
+    # each on its ray at the table's median range beside the hole (the farther surface)
+    beside = cloud.valid & (labels == 0) & (u >= 79) & (u <= 88)
+    r = np.median(np.linalg.norm(cloud.points[beside], axis=1))
+    np.testing.assert_allclose(np.linalg.norm(pts, axis=1), r, rtol=1e-9)
+    rays = np.column_stack([(u[band] - 79.5) / f, (v[band] - 59.5) / f, np.ones(int(band.sum()))])
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    np.testing.assert_allclose(np.sort(pts @ np.array([0.0, 0.0, 1.0])),
+                               np.sort(r * rays[:, 2]), rtol=1e-9)
+
+
+def test_no_shadow_without_a_pinhole_or_an_organized_grid():
+    import dataclasses
+
+    from curvskel.core._shadow import shadow_points
+
+    cloud, labels, _ = _shadowed_frame()
+    scrambled = cloud.points.copy()
+    ok = cloud.valid
+    scrambled[ok] = scrambled[ok][np.random.default_rng(0).permutation(int(ok.sum()))]
+    assert len(shadow_points(dataclasses.replace(cloud, points=scrambled), labels)) == 0
+    assert len(shadow_points(dataclasses.replace(cloud, shape=None), labels)) == 0

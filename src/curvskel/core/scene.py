@@ -9,6 +9,7 @@ import numpy as np
 
 from .._kernels.compiling import method_clock
 from ..cloud import PointCloud
+from ._shadow import shadow_points
 from .adjacency import JUMP_EDGE_RATIO
 from .curvature import CurvatureField
 from .result import Analysis
@@ -86,8 +87,9 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
     faces, units = _segment(cloud, pieces, choice, probe, min_size, min_points)
     analysed = []
     on_surfaces = pieces.labels >= 0  # every piece's points; outliers hide no ring
+    shadows = shadow_points(cloud, _labels(cloud, units + faces))  # hidden by a nearer surface
     for mask, part, stages in sorted(join_coplanar(cloud, units), key=lambda u: -int(np.count_nonzero(u[0]))):
-        others = cloud.points[on_surfaces & ~mask]
+        others = np.concatenate([cloud.points[on_surfaces & ~mask], shadows])
         a = _run(lambda p, st=stages, o=others: run(p, st, o), restricted(cloud, mask) if part is None else part,
                  not analysed)
         (analysed if a is not None else faces).append((mask, a, None if a is not None else "degenerate"))
@@ -148,8 +150,13 @@ def scene_surfaces(cloud: PointCloud, probe, *, min_points: int, rng=0) -> np.nd
     if pieces.sizes.size == 0 or pieces.sizes[0] < min_size:
         return pieces.labels
     faces, units = _segment(cloud, pieces, SurfaceChoice("all"), probe, min_size, min_points)
+    return _labels(cloud, units + faces)
+
+
+def _labels(cloud: PointCloud, surfaces) -> np.ndarray:
+    """Per point the index of its surface in ``surfaces`` (``(points, ...)`` tuples), else -1."""
     labels = np.full(cloud.n_points, -1, dtype=np.int32)
-    for sid, (members, _, _) in enumerate(units + faces):
+    for sid, (members, _, _) in enumerate(surfaces):
         labels[members] = sid
     return labels
 

@@ -1,0 +1,89 @@
+"""Where a frame sees nothing between two surfaces: the shadow of the nearer one (private; the scene).
+
+A depth camera sees no depth where its projector's light or its second view is
+hidden by a nearer object: a band of invalid pixels beside the object's edge,
+on the surface behind it (a box's shadow on the table). The ring rule
+(:mod:`curvskel.core._surround`) counts a turn of the ring where another
+surface is seen instead; a turn where nothing is seen is the data's edge, where
+the surface may go on. A shadow is neither: the surface goes on under it, but
+it is hidden there by the object beside it, and a dent in its place is the
+surface's edge artefact (depth pulled towards the shadow, interpolated beside
+it). So the invalid pixels of a hole bordered by two surfaces or more are
+placed where the farther of them would be seen along their rays, and count as
+the nearer surface's in place of the ring. A hole inside one surface (a
+specular spot, a dropout) borders one surface and stays the data's edge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..cloud import PointCloud
+
+__all__ = ["shadow_points"]
+
+#: The rays of invalid pixels come from a pinhole fitted to the valid ones (an organized
+#: PCD carries no intrinsics): used only where it fits them within this fraction of a pixel.
+PINHOLE_FIT_PIXELS = 0.05
+
+
+def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
+    """The invalid pixels of ``cloud`` (an organized frame) in holes bordered by two surfaces
+    or more of ``labels`` (per point, -1 for none), each placed along its ray at the median
+    range of the farthest of those surfaces' border pixels; ``(0, 3)`` for an unorganized
+    cloud, a frame whose valid pixels no pinhole fits, or one without such holes."""
+    from scipy import ndimage
+
+    none = np.empty((0, 3))
+    if not cloud.organized or cloud.n_valid == cloud.n_points:
+        return none
+    h, w = cloud.shape
+    o = np.zeros(3) if cloud.viewpoint is None else np.asarray(cloud.viewpoint, dtype=np.float64)
+    rays = _pinhole_rays(cloud.points - o, cloud.valid, h, w)
+    if rays is None:
+        return none
+    holes, n = ndimage.label(~cloud.valid.reshape(h, w), structure=np.ones((3, 3), dtype=bool))
+    if n == 0:
+        return none
+    labels = np.asarray(labels).reshape(-1)
+    rng = np.linalg.norm(cloud.points - o, axis=1)
+    index = np.arange(h * w).reshape(h, w)
+    pairs = []
+    for di in (-1, 0, 1):  # each valid pixel of a surface beside a hole, once per hole
+        for dj in (-1, 0, 1):
+            if di == 0 and dj == 0:
+                continue
+            a = holes[max(0, di):h + min(0, di), max(0, dj):w + min(0, dj)]
+            b = index[max(0, -di):h + min(0, -di), max(0, -dj):w + min(0, -dj)]
+            sel = (a > 0) & (labels[b] >= 0)
+            pairs.append(np.column_stack([a[sel], b[sel]]))
+    pairs = np.unique(np.concatenate(pairs), axis=0)
+    hole_ids, surf_ids, ranges = pairs[:, 0], labels[pairs[:, 1]], rng[pairs[:, 1]]
+    depth = np.full(n + 1, np.nan)
+    for hole in np.unique(hole_ids):
+        at = hole_ids == hole
+        surfaces = np.unique(surf_ids[at])
+        if surfaces.size >= 2:
+            depth[hole] = max(float(np.median(ranges[at][surf_ids[at] == s])) for s in surfaces)
+    r = depth[holes.reshape(-1)]
+    shadow = np.isfinite(r) & (holes.reshape(-1) > 0)
+    return o + rays[shadow] * r[shadow, None]
+
+
+def _pinhole_rays(rel, valid, h, w):
+    """Unit ray of every pixel from a pinhole fitted to the valid pixels (``x/z`` linear in the
+    column, ``y/z`` in the row), or None where it does not fit them."""
+    v, u = np.divmod(np.arange(h * w), w)
+    ok = valid & (rel[:, 2] > 0)
+    if np.count_nonzero(ok) < 100:
+        return None
+    ax = np.polyfit(u[ok], rel[ok, 0] / rel[ok, 2], 1)
+    ay = np.polyfit(v[ok], rel[ok, 1] / rel[ok, 2], 1)
+    pitch = min(abs(ax[0]), abs(ay[0]))
+    res = max(np.sqrt(np.mean((np.polyval(ax, u[ok]) - rel[ok, 0] / rel[ok, 2]) ** 2)),
+              np.sqrt(np.mean((np.polyval(ay, v[ok]) - rel[ok, 1] / rel[ok, 2]) ** 2)))
+    if not pitch > 0 or res > PINHOLE_FIT_PIXELS * pitch:
+        return None
+    d = np.column_stack([np.polyval(ax, u), np.polyval(ay, v), np.ones(h * w)])
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
