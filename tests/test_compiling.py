@@ -249,6 +249,35 @@ def test_dask_workers_warm_up_once_each(dask_client):
     assert calls == []
 
 
+def test_a_worker_joining_later_is_warmed_as_it_joins():
+    """A 2-worker LocalCluster warmed by ``warm_workers``; a third worker started afterwards
+    holds the kernels (its plugin's setup ran ``warmup()``) before anything of curvskel runs
+    on it and without another ``warm_workers`` call."""
+    distributed = pytest.importorskip("distributed")
+    from curvskel.sequence import _distributed
+    from curvskel.sequence._warm_plugin import NAME
+
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        _distributed.warm_workers(client)
+        first = set(client.scheduler_info()["workers"])
+        assert len(first) == 2
+        assert NAME in client.run_on_scheduler(lambda dask_scheduler: list(dask_scheduler.worker_plugins))
+        cluster.scale(3)
+        client.wait_for_workers(3, timeout=120)
+        (joined,) = set(client.scheduler_info()["workers"]) - first
+        deadline = time.monotonic() + 300
+        while True:  # the plugin's setup runs on a thread of the new worker: wait for it to end
+            (held,) = client.run(_signatures_here, WARMED, workers=[joined]).values()
+            if all(k >= 1 for k in held.values()) or time.monotonic() > deadline:
+                break
+            time.sleep(0.5)
+        assert {n: k for n, k in held.items() if k < 1} == {}
+        assert (client.scheduler.address, joined) not in _distributed._warmed  # not by warm_workers
+        assert client.run(lambda: __import__("curvskel.sequence._distributed", fromlist=["x"])._warm_here[0],
+                          workers=[joined]) == {joined: True}
+
+
 def test_the_warmup_command_reports_what_it_did(capsys):
     from curvskel.cli import main
 

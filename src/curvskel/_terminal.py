@@ -108,17 +108,28 @@ def _terminated(signum, frame):
     raise Terminated()
 
 
-def _compile_notice(stream=None) -> None:
+def _about(seconds: float) -> str:
+    """``seconds`` as the notice says it: to the second below 10 s, to 5 s below a minute, then
+    to the half minute (an estimate, not a measurement)."""
+    if not seconds == seconds or seconds <= 0:  # NaN: no estimate
+        return ""
+    if seconds < 10:
+        return f" (about {max(1, round(seconds))} s)"
+    if seconds < 60:
+        return f" (about {5 * round(seconds / 5)} s)"
+    return f" (about {round(seconds / 30) / 2:g} min)"
+
+
+def _compile_notice(seconds: float = float("nan"), stream=None) -> None:
     """The one line a first run shows on a terminal while numba compiles the kernels (called
-    at the process's first compilation, :mod:`curvskel._kernels.compiling`)."""
+    at the process's first compilation with the seconds it is expected to take,
+    :mod:`curvskel._kernels.compiling`)."""
     stream = stream if stream is not None else sys.stderr
     isatty = getattr(stream, "isatty", None)
     if _state["quiet"] or not (isatty and isatty()):
         return
-    from ._kernels.compiling import FIRST_RUN_S
-
-    stream.write(f"\r\x1b[Kcurvskel: compiling the fast kernels once for this installation "
-                 f"(about {FIRST_RUN_S} s)…\n")  # \r\x1b[K: over a progress line already drawn
+    stream.write(f"\r\x1b[Kcurvskel: compiling the fast kernels once for this installation"
+                 f"{_about(seconds)}…\n")  # \r\x1b[K: over a progress line already drawn
     stream.flush()
 
 

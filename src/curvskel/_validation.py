@@ -55,19 +55,15 @@ def as_points(points, name: str = "points", *, allow_nonfinite: bool = False) ->
     return arr
 
 
-@numba.njit(cache=True)
-def _finite_rows(points, out):  # pragma: no cover - compiled
-    for i in range(points.shape[0]):
-        out[i] = np.isfinite(points[i, 0]) and np.isfinite(points[i, 1]) and np.isfinite(points[i, 2])
-
-
 def finite_rows(points) -> NDArray[np.bool_]:
     """Which rows of the ``(N, 3)`` ``points`` have three finite coordinates:
-    ``np.isfinite(points).all(axis=1)`` in one compiled pass (no (N, 3) temporary;
-    4.5 -> ~0.5 ms on a 640 x 480 frame)."""
-    pts = np.ascontiguousarray(points, dtype=np.float64)
-    out = np.empty(len(pts), dtype=bool)
-    _finite_rows(pts, out)
+    ``np.isfinite(points).all(axis=1)`` column by column (no (N, 3) temporary; a million
+    rows 9 ms, where a compiled pass took 4 ms and 0.2-0.3 s to compile on a first run,
+    ``benchmarks/COMPILE.md``)."""
+    pts = np.asarray(points, dtype=np.float64)
+    out = np.isfinite(pts[:, 0])
+    out &= np.isfinite(pts[:, 1])
+    out &= np.isfinite(pts[:, 2])
     return out
 
 

@@ -13,8 +13,8 @@ _callback: list = [None]
 
 
 def on_first_compile(callback) -> None:
-    """Call ``callback()`` (no arguments) when this process first compiles a kernel; None
-    removes it. It runs inside numba's compiler lock: it must not call a kernel."""
+    """Call ``callback(seconds)`` when this process first compiles a kernel (``seconds``: what
+    the run's compilation is expected to take, NaN when it cannot be told); None removes it. It runs inside numba's compiler lock: it must not call a kernel."""
     _callback[0] = callback
 
 

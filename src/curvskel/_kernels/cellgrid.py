@@ -341,42 +341,16 @@ class RadiusCells:
         return evals, normals, counts
 
 
-@numba.njit(cache=True)
-def _extent(points, idx, edge):  # pragma: no cover - compiled
+def _extent(points, idx, edge):
     """Lowest and highest corners of ``points[idx]`` and the largest cell number
-    ``floor((p - lo) / edge)`` per axis (minima and maxima: exact in any order, so taken
-    in parallel blocks)."""
-    n = idx.shape[0]
-    n_blocks = min(64, n)
-    los = np.empty((n_blocks, 3))
-    his = np.empty((n_blocks, 3))
-    tops = np.zeros((n_blocks, 3))
-    for b in range(n_blocks):
-        first, last = b * n // n_blocks, (b + 1) * n // n_blocks
-        for a in range(3):
-            los[b, a] = his[b, a] = points[idx[first], a]
-        for t in range(first, last):
-            for a in range(3):
-                los[b, a] = min(los[b, a], points[idx[t], a])
-                his[b, a] = max(his[b, a], points[idx[t], a])
-    lo = np.empty(3)
-    hi = np.empty(3)
-    for a in range(3):  # loops, not numba's .min() / .max() of a column (~0.9 s to compile)
-        lo[a], hi[a] = los[0, a], his[0, a]
-        for b in range(1, n_blocks):
-            lo[a] = min(lo[a], los[b, a])
-            hi[a] = max(hi[a], his[b, a])
-    for b in range(n_blocks):
-        first, last = b * n // n_blocks, (b + 1) * n // n_blocks
-        for t in range(first, last):
-            for a in range(3):
-                tops[b, a] = max(tops[b, a], np.floor((points[idx[t], a] - lo[a]) / edge))
-    top = np.zeros(3)
-    for a in range(3):
-        top[a] = tops[0, a]
-        for b in range(1, n_blocks):
-            top[a] = max(top[a], tops[b, a])
-    return lo, hi, top
+    ``floor((p - lo) / edge)`` per axis (numpy on a gathered copy: at 300 k and 1 M points as
+    fast as the serial compiled pass it replaces, which took 1.1-1.5 s to compile on a first
+    run, ``benchmarks/COMPILE.md``; minima and maxima are exact in any order)."""
+    sub = np.take(np.asarray(points, dtype=np.float64), np.asarray(idx, dtype=np.int64), axis=0)
+    lo, hi = sub.min(axis=0), sub.max(axis=0)
+    sub -= lo
+    sub /= edge
+    return lo, hi, np.floor(sub.max(axis=0))
 
 
 @numba.njit(cache=True)
@@ -494,23 +468,15 @@ def cell_offsets(dims):
                      for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)], dtype=np.int64)
 
 
-@numba.njit(cache=True)
-def _take_rows(points, rows, out):  # pragma: no cover - compiled
-    for i in range(rows.shape[0]):
-        r = rows[i]
-        for a in range(points.shape[1]):
-            out[i, a] = points[r, a]
-
-
 def take_rows(points, rows, out=None):
     """``points[rows]`` of a 2-D float64 array, as a new C-contiguous array (or into ``out``,
     float64, ``len(rows)`` rows): the cell order's copy of the points every grid reads.
-    numpy's fancy indexing of rows goes through its general iterator on one core (a million
-    rows in cell order: 0.16 s); this is a parallel copy (0.03 s)."""
+    ``np.take`` along the rows (a million random rows: 83 ms, where numpy's fancy indexing
+    goes through its general iterator and a compiled copy took 0.1 s and 0.2 s to compile)."""
     rows = np.asarray(rows, dtype=np.int64)
     if out is None:
         out = np.empty((len(rows), points.shape[1]), dtype=np.float64)
-    _take_rows(np.asarray(points, dtype=np.float64), rows, out)
+    np.take(np.asarray(points, dtype=np.float64), rows, axis=0, out=out)
     return out
 
 

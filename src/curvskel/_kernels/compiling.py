@@ -16,7 +16,8 @@ the lock go):
 - :func:`records_compile_time`: a decorator recording a call's compilation in
   its result's ``compile_s``;
 - :func:`on_first_compile`: a callback for the first compilation of the
-  process (the command line's one-line notice);
+  process (the command line's one-line notice), given the seconds the run's
+  compilation is expected to take (:mod:`._estimate`);
 - :func:`compiled`: every outermost compilation so far (kernel, signature,
   seconds), for the benchmark and ``curvskel warmup``.
 
@@ -52,11 +53,7 @@ import numba.core.event as _event
 
 from ._notice import first_compile_callback, on_first_compile
 
-__all__ = ["compile_seconds", "method_clock", "records_compile_time", "on_first_compile", "compiled", "FIRST_RUN_S"]
-
-#: Seconds a typical first run compiles (an unstructured cloud or an organized frame on a
-#: 2-core machine, ``benchmarks/COMPILE.md``): the "about N s" of the command line's notice.
-FIRST_RUN_S = 35
+__all__ = ["compile_seconds", "method_clock", "records_compile_time", "on_first_compile", "compiled"]
 
 _local = threading.local()
 _lock = threading.Lock()
@@ -82,7 +79,7 @@ class _Compiles(_event.Listener):
                     fire, _first["fired"] = not _first["fired"], True
                 callback = first_compile_callback()
                 if fire and callback is not None:
-                    callback()
+                    callback(_expected(event))
                     now = time.perf_counter()
                     _local.notice = getattr(_local, "notice", 0.0) + now - _local.start  # not compilation
                     _local.start, _local.cpu = now, time.thread_time()
@@ -119,6 +116,18 @@ class _LockSpans(_event.Listener):
             _local.total = getattr(_local, "total", 0.0) + time.perf_counter() - _local.lock_start - _local.notice
 
 
+def _expected(event) -> float:
+    """Seconds the compilation starting with ``event`` is expected to take (:mod:`._estimate`)."""
+    from . import _estimate
+
+    try:
+        data = event.data or {}
+        name = _name(data["dispatcher"]) if "dispatcher" in data else None
+        return _estimate.expected_seconds(getattr(_local, "path", None) or "cloud", compiling=name)
+    except Exception:  # noqa: BLE001 - an estimate must never stop a run
+        return float("nan")
+
+
 _event.register("numba:compile", _Compiles())
 _event.register("numba:compiler_lock", _LockSpans())
 
@@ -141,10 +150,24 @@ def records_compile_time(func):
     seconds compiled during the call in it (the call's own stage timings, read on
     :func:`method_clock`, leave them out)."""
 
+    from . import _estimate
+
     @functools.wraps(func)
     def wrapper(*args, **kwargs):
-        start = compile_seconds()
-        result = func(*args, **kwargs)
+        outer = getattr(_local, "path", None) is None
+        if outer:  # the path the first-run notice estimates (an inner call keeps the outer's)
+            _local.path = _estimate.path_of(func.__name__, args, kwargs)
+        start, logged = compile_seconds(), len(_log)
+        try:
+            result = func(*args, **kwargs)
+        finally:
+            if outer:
+                _local.path = None
+        if outer and len(_log) > logged:  # this installation's compile seconds, for later estimates
+            seconds: dict[str, float] = {}
+            for name, _args, s, _cpu in compiled()[logged:]:
+                seconds[name] = seconds.get(name, 0.0) + s
+            _estimate.record(seconds)
         return dataclasses.replace(result, compile_s=compile_seconds() - start)
 
     return wrapper

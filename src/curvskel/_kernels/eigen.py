@@ -18,57 +18,77 @@ CLOSED_FORM_GAP = 1e-3
 
 
 @numba.njit(cache=True, inline="always")
-def _rotate(a, v, p, q):  # pragma: no cover - compiled
-    """One Jacobi rotation zeroing a[p, q] of the symmetric 3x3 ``a``; ``v`` collects the rotations."""
-    apq = a[p, q]
-    if apq == 0.0:
-        return
-    theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+def _rotation(app, aqq, apq, arp, arq):  # pragma: no cover - compiled
+    """One Jacobi rotation zeroing ``a[p, q]`` (``apq``, nonzero) of a symmetric 3x3 ``a``:
+    the new ``a[p, p]``, ``a[q, q]``, ``a[r, p]``, ``a[r, q]`` (``r`` the third index) and the
+    rotation's cosine and sine."""
+    theta = (aqq - app) / (2.0 * apq)
     t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
     if theta < 0.0:
         t = -t
     c = 1.0 / np.sqrt(t * t + 1.0)
     s = t * c
-    a[p, p] -= t * apq
-    a[q, q] += t * apq
-    a[p, q] = 0.0
-    a[q, p] = 0.0
-    r = 3 - p - q
-    arp, arq = a[r, p], a[r, q]
-    a[r, p] = a[p, r] = c * arp - s * arq
-    a[r, q] = a[q, r] = s * arp + c * arq
-    for k in range(3):
-        vkp, vkq = v[k, p], v[k, q]
-        v[k, p] = c * vkp - s * vkq
-        v[k, q] = s * vkp + c * vkq
+    return app - t * apq, aqq + t * apq, c * arp - s * arq, s * arp + c * arq, c, s
 
 
 @numba.njit(cache=True)
 def _jacobi(a, v, evals, normals, i):  # pragma: no cover - compiled
     """Cyclic Jacobi: eigenvalues and eigenvectors to full float64 accuracy,
-    also for clustered eigenvalues; ``a`` is destroyed, ``v`` is scratch."""
-    for r in range(3):
-        for c in range(3):
-            v[r, c] = 1.0 if r == c else 0.0
-    scale = abs(a[0, 0]) + abs(a[1, 1]) + abs(a[2, 2])
+    also for clustered eigenvalues, of the symmetric 3x3 ``a`` (read, not changed; ``v``
+    unused).
+
+    The matrix and the rotations' product are scalars, not 3x3 arrays: the same
+    arithmetic in the same order as the array form it replaces (rotations of the
+    pairs (0, 1), (0, 2), (1, 2) each sweep, the eigenvector matrix's columns
+    ``p`` and ``q`` rotated after each), so the same bits, and a kernel numba
+    compiles in a third of the time (each array element access was typed and
+    lowered apart: 1.9 s of a first run).
+    """
+    a00, a01, a02, a11, a12, a22 = a[0, 0], a[0, 1], a[0, 2], a[1, 1], a[1, 2], a[2, 2]
+    v00, v01, v02 = 1.0, 0.0, 0.0
+    v10, v11, v12 = 0.0, 1.0, 0.0
+    v20, v21, v22 = 0.0, 0.0, 1.0
+    scale = abs(a00) + abs(a11) + abs(a22)
     for _ in range(JACOBI_SWEEPS):
-        off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
+        off = a01 * a01 + a02 * a02 + a12 * a12
         if off <= (1e-18 * scale) ** 2:
             break
-        _rotate(a, v, 0, 1)
-        _rotate(a, v, 0, 2)
-        _rotate(a, v, 1, 2)
+        if a01 != 0.0:  # (p, q) = (0, 1), r = 2
+            a00, a11, a02, a12, c, s = _rotation(a00, a11, a01, a02, a12)
+            a01 = 0.0
+            v00, v01 = c * v00 - s * v01, s * v00 + c * v01
+            v10, v11 = c * v10 - s * v11, s * v10 + c * v11
+            v20, v21 = c * v20 - s * v21, s * v20 + c * v21
+        if a02 != 0.0:  # (0, 2), r = 1
+            a00, a22, a01, a12, c, s = _rotation(a00, a22, a02, a01, a12)
+            a02 = 0.0
+            v00, v02 = c * v00 - s * v02, s * v00 + c * v02
+            v10, v12 = c * v10 - s * v12, s * v10 + c * v12
+            v20, v22 = c * v20 - s * v22, s * v20 + c * v22
+        if a12 != 0.0:  # (1, 2), r = 0
+            a11, a22, a01, a02, c, s = _rotation(a11, a22, a12, a01, a02)
+            a12 = 0.0
+            v01, v02 = c * v01 - s * v02, s * v01 + c * v02
+            v11, v12 = c * v11 - s * v12, s * v11 + c * v12
+            v21, v22 = c * v21 - s * v22, s * v21 + c * v22
+    # ascending diagonal, ties kept in index order (the array form's three compare-swaps)
+    d0, d1, d2 = a00, a11, a22
     i0, i1, i2 = 0, 1, 2
-    if a[i0, i0] > a[i1, i1]:
-        i0, i1 = i1, i0
-    if a[i1, i1] > a[i2, i2]:
-        i1, i2 = i2, i1
-    if a[i0, i0] > a[i1, i1]:
-        i0, i1 = i1, i0
-    evals[i, 0] = max(a[i0, i0], 0.0)  # round-off can push lambda_0 a hair below 0
-    evals[i, 1] = max(a[i1, i1], 0.0)
-    evals[i, 2] = max(a[i2, i2], 0.0)
-    nx, ny, nz = v[0, i0], v[1, i0], v[2, i0]
+    if d0 > d1:
+        i0, i1, d0, d1 = i1, i0, d1, d0
+    if d1 > d2:
+        i1, i2, d1, d2 = i2, i1, d2, d1
+    if d0 > d1:
+        i0, i1, d0, d1 = i1, i0, d1, d0
+    evals[i, 0] = max(d0, 0.0)  # round-off can push lambda_0 a hair below 0
+    evals[i, 1] = max(d1, 0.0)
+    evals[i, 2] = max(d2, 0.0)
+    if i0 == 0:
+        nx, ny, nz = v00, v10, v20
+    elif i0 == 1:
+        nx, ny, nz = v01, v11, v21
+    else:
+        nx, ny, nz = v02, v12, v22
     norm = np.sqrt(nx * nx + ny * ny + nz * nz)
     normals[i, 0] = nx / norm
     normals[i, 1] = ny / norm

@@ -64,13 +64,14 @@ _VOXEL_CHUNK = 256
 _SLABS = 8
 
 
-@numba.njit(cache=True)
-def _point_degrees(starts, counts, order, around_points, indptr):  # pragma: no cover - compiled
+def _point_degrees(starts, counts, order, around_points, indptr):
     """Each point's degree into ``indptr[point + 1]``: the points of the 27 voxels around its
-    own (``around_points``, of :func:`_largest_piece`) but itself."""
-    for a in range(starts.shape[0]):
-        for s in range(starts[a], starts[a] + counts[a]):
-            indptr[order[s] + 1] = around_points[a] - 1
+    own (``around_points``, of :func:`_largest_piece`) but itself (numpy: a voxel's points are
+    ``order[starts[a]:starts[a] + counts[a]]``; no kernel to compile on a first run)."""
+    counts = counts.astype(np.int64)
+    first = np.cumsum(counts) - counts  # where each voxel's run starts in the concatenation
+    s = np.arange(int(counts.sum()), dtype=np.int64) + np.repeat(starts.astype(np.int64) - first, counts)
+    indptr[order[s] + 1] = np.repeat(around_points - 1, counts)
 
 
 @numba.njit(cache=True)

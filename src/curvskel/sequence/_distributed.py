@@ -68,6 +68,19 @@ class dask_client:
 
 #: Workers (scheduler address, worker address) that ran :func:`curvskel.warmup` already.
 _warmed: set = set()
+#: Schedulers given the warm-up plugin (:class:`._warm_plugin.WarmupPlugin`).
+_plugged: set = set()
+#: Whether this process ran :func:`curvskel.warmup` already (a worker's own record).
+_warm_here: list = [False]
+
+
+def warm_once() -> None:
+    """:func:`curvskel.warmup` unless this process ran it already (run on the workers)."""
+    if not _warm_here[0]:
+        from .._warmup import warmup
+
+        warmup()
+        _warm_here[0] = True
 
 
 def warm_workers(client) -> None:
@@ -75,9 +88,11 @@ def warm_workers(client) -> None:
     worker per host, then on the others. A host's workers share its numba cache (the same
     installation and user), so the first compiles the kernels a new installation lacks and
     the others load them: a host compiles once, not once per worker (a 2-worker
-    ``LocalCluster`` on an empty cache compiled everything twice, at the same time)."""
-    from .._warmup import warmup
+    ``LocalCluster`` on an empty cache compiled everything twice, at the same time).
 
+    The scheduler then gets a worker plugin (:class:`._warm_plugin.WarmupPlugin`, once per
+    scheduler) whose ``setup`` warms every worker that joins later as it joins, before it
+    takes a task."""
     try:
         scheduler = client.scheduler.address
         workers = client.scheduler_info()["workers"]
@@ -89,8 +104,13 @@ def warm_workers(client) -> None:
             hosts.setdefault(info.get("host", address), []).append(address)
     for wave in ([a[0] for a in hosts.values()], [w for a in hosts.values() for w in a[1:]]):
         if wave:
-            client.run(warmup, workers=wave)
+            client.run(warm_once, workers=wave)
             _warmed.update((scheduler, w) for w in wave)
+    if scheduler not in _plugged:
+        from ._warm_plugin import register
+
+        register(client)  # the workers present are warm already: their setup returns at once
+        _plugged.add(scheduler)
 
 
 def n_workers(client) -> int:
