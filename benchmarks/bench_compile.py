@@ -1,6 +1,7 @@
 """The first run's compilation: cold (empty numba cache) against warm, path by path (run by hand).
 
-    python benchmarks/bench_compile.py [--warm 3] [--out benchmarks/COMPILE.md] [--only cloud,frame]
+    python benchmarks/bench_compile.py [--cold 2] [--warm 2] [--out benchmarks/COMPILE.md] [--only cloud,frame]
+        [--base ../main/src] [--costs src/curvskel/_kernels/_costs.py]
 
 Empty-cache protocol: every cold run is a new process with ``NUMBA_CACHE_DIR``
 set to a new, empty folder (nothing of curvskel compiled), every warm run a
@@ -10,6 +11,7 @@ new process on the folder its cold run filled. The paths a first run takes:
   0.2 x 0.2 m at 2 mm, one dent);
 - ``frame``: ``analyze(window="auto")`` of an organized 320 x 240 camera frame
   (a sphere pressing a sheet, mid-press);
+- ``organized``: ``analyze()`` of that frame (radius neighbourhoods on the pixel grid);
 - ``sequence``: ``analyze_sequence(reference="first")`` of 6 such frames;
 - ``paper``: ``analyze(method="paper")`` of the sheet;
 - ``cli-cloud``, ``cli-frame``: the whole ``curvskel analyze FILE --out DIR --quiet``
@@ -20,7 +22,13 @@ Each API path's child process times its call and records numba's compilations
 (:mod:`curvskel._kernels.compiling`: the outermost ``numba:compile`` events,
 kernel by kernel, with their signatures) and what the analysis recorded
 (``timings_s`` total, ``compile_s``). The ratio cold / warm is taken in the
-same run, the warm time the median of ``--warm`` runs.
+same run: ``--cold`` times, alternating, a cold run then ``--warm`` warm runs
+on its cache (so a load that comes and goes on a shared machine falls on both),
+medians over all of them. ``--base`` interleaves the same runs of another tree
+(``cold / warm`` of both in one run). ``--costs`` writes the per-kernel
+compile CPU seconds of each API path (medians over the cold runs) as
+``curvskel._kernels._costs.PATHS``: the reference table of the first-run
+notice's estimate (:mod:`curvskel._kernels._estimate`).
 """
 
 from __future__ import annotations
@@ -43,7 +51,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-PATHS = ("cloud", "frame", "sequence", "paper", "cli-cloud", "cli-frame")
+PATHS = ("cloud", "frame", "organized", "sequence", "paper", "cli-cloud", "cli-frame")
 
 #: One API path in a new process: prints a JSON record.
 _CHILD = """\
@@ -63,14 +71,15 @@ elif path == "paper":
     r = curvskel.analyze(arr, up=(0, 0, 1), method="paper")
 elif path == "frame":
     r = curvskel.analyze(arr, window="auto")
+elif path == "organized":
+    r = curvskel.analyze(arr)
 elif path == "sequence":
     from curvskel.sequence import analyze_sequence
     r = analyze_sequence(list(arr), reference="first", keep_analyses=True)
 wall = time.perf_counter() - t
 rec = r.to_dict() if path != "sequence" else {}
 if path == "sequence":
-    rec = {"timings_s": {"total": sum(a.timings.get("total", 0.0) for a in r.analyses)},
-           "compile_s": getattr(r, "compile_s", None)}
+    rec = {"timings_s": {"total": sum(a.timings.get("total", 0.0) for a in r.analyses)}, "compile_s": r.compile_s}
 print(json.dumps({"wall": wall, "import": t_import, "compiled": compiling.compiled(),
                   "total_s": rec.get("timings_s", {}).get("total"), "compile_s": rec.get("compile_s")}))
 """
@@ -137,13 +146,36 @@ def _by_kernel(compiled) -> list[tuple[str, float, int]]:
     return sorted(((n, seconds[n], cpu[n], len(sigs[n])) for n in seconds), key=lambda x: -x[1])
 
 
+def _cpu_by_kernel(compiled) -> dict[str, float]:
+    cpu = defaultdict(float)
+    for name, _args, _s, c in compiled:
+        cpu[name] += c
+    return dict(cpu)
+
+
+def write_costs(costs: dict, path: Path, note: str) -> None:
+    """The reference table of the first-run notice's estimate, as a Python module."""
+    out = ['"""Reference compile CPU seconds per kernel and path (written by ``benchmarks/bench_compile.py',
+           f'--costs``; {note})."""', "", "#: path -> {kernel: CPU seconds of its first compilation (median of the cold runs)}",
+           "PATHS = {"]
+    for p, table in costs.items():
+        out.append(f"    {p!r}: {{")
+        out += [f"        {k!r}: {v}," for k, v in table.items()]
+        out.append("    },")
+    out.append("}")
+    path.write_text("\n".join(out) + "\n")
+
+
 def _load() -> str:
     return f"{os.getloadavg()[0]:.2f}"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--warm", type=int, default=3, help="Warm runs per path (median).")
+    ap.add_argument("--cold", type=int, default=2, help="Cold runs per path (median), each followed by its warm runs.")
+    ap.add_argument("--warm", type=int, default=2, help="Warm runs after each cold run (median of all).")
+    ap.add_argument("--base", type=Path, default=None, help="Another tree's `src` to time in the same run, interleaved.")
+    ap.add_argument("--costs", type=Path, default=None, help="Write the per-kernel table of the notice's estimate here.")
     ap.add_argument("--out", type=Path, default=None, help="Write the Markdown here.")
     ap.add_argument("--only", default=",".join(PATHS), help="Comma-separated paths.")
     ap.add_argument("--src", type=Path, default=ROOT / "src", help="The curvskel package's folder to time.")
@@ -158,49 +190,71 @@ def main(argv=None) -> int:
     load_before = _load()
     os.environ["NUMBA_CACHE_DIR"] = str(work / "prep-cache")  # the data's own simulation compiles here
     files = make_data(work)
-    rows, kernels = [], {}
+    trees = [("", src)] + ([("base ", args.base.resolve())] if args.base else [])
+    rows, kernels, costs = [], {}, {}
     for path in paths:
-        cache = work / f"cache-{path}"
-        if path.startswith("cli-"):
-            file = files["sheet"] if path == "cli-cloud" else files["frame"]
-            extra = [] if path == "cli-cloud" else ["--window", "auto"]
-            c = _command([str(file), *extra], cache, src, work / "out")
-            w = [_command([str(file), *extra], cache, src, work / "out") for _ in range(args.warm)]
+        runs: dict = {label: ([], []) for label, _ in trees}
+        for rep in range(args.cold):
+            for label, tree in trees:  # alternating: cold, its warm runs, the other tree's
+                cache = work / f"cache-{path}-{label.strip()}{rep}"
+                if path.startswith("cli-"):
+                    file = files["sheet"] if path == "cli-cloud" else files["frame"]
+                    extra = [] if path == "cli-cloud" else ["--window", "auto"]
+                    c = _command([str(file), *extra], cache, tree, work / "out")
+                    w = [_command([str(file), *extra], cache, tree, work / "out") for _ in range(args.warm)]
+                else:
+                    data = files["frames"] if path == "sequence" else files["sheet"] if path in ("cloud", "paper") \
+                        else files["frame"]
+                    c = _child(path, data, cache, tree)
+                    w = [_child(path, data, cache, tree) for _ in range(args.warm)]
+                runs[label][0].append(c)
+                runs[label][1].extend(w)
+                shutil.rmtree(cache, ignore_errors=True)
+                print(path, label, rep, f"cold {c['process']:.1f} s ({c['cpu']:.1f} CPU s), "
+                      f"warm {statistics.median(x['process'] for x in w):.2f} s", flush=True)
+        for label, _ in trees:
+            cs, ws = runs[label]
+            med = statistics.median
             compiled = None
-        else:
-            data = files["frames"] if path == "sequence" else files["frame"] if path == "frame" else files["sheet"]
-            c = _child(path, data, cache, src)
-            w = [_child(path, data, cache, src) for _ in range(args.warm)]
-            compiled = (sum(x[2] for x in c["compiled"]), sum(x[3] for x in c["compiled"]))
-            kernels[path] = _by_kernel(c["compiled"])
-        rows.append((path, c["process"], statistics.median(x["process"] for x in w), c["cpu"],
-                     statistics.median(x["cpu"] for x in w), compiled, c["compile_s"],
-                     (c["total_s"], statistics.median(x["total_s"] for x in w))))
-        print(path, rows[-1], flush=True)
-        shutil.rmtree(cache, ignore_errors=True)
+            if "compiled" in cs[0]:
+                compiled = (med(sum(x[2] for x in c["compiled"]) for c in cs),
+                            med(sum(x[3] for x in c["compiled"]) for c in cs))
+                kernels[label + path] = _by_kernel(cs[0]["compiled"])
+                if not label:
+                    per = defaultdict(list)
+                    for c in cs:
+                        for name, cpu in _cpu_by_kernel(c["compiled"]).items():
+                            per[name].append(cpu)
+                    costs[path] = {n: round(med(v), 2) for n, v in sorted(per.items(), key=lambda x: -med(x[1]))}
+            rec = [c["compile_s"] for c in cs if c["compile_s"] is not None]
+            rows.append((label + path, med(c["process"] for c in cs), med(x["process"] for x in ws),
+                         med(c["cpu"] for c in cs), med(x["cpu"] for x in ws), compiled,
+                         med(rec) if rec else None,
+                         (med(c["total_s"] for c in cs), med(x["total_s"] for x in ws)), len(cs), len(ws)))
     shutil.rmtree(work, ignore_errors=True)
     load_after = _load()
 
     lines = [
         "# curvskel: the first run's compilation", "",
-        f"Written by `benchmarks/bench_compile.py --warm {args.warm}`, started "
+        f"Written by `benchmarks/bench_compile.py --cold {args.cold} --warm {args.warm}"
+        f"{' --base …' if args.base else ''}`, started "
         f"{started:%Y-%m-%d %H:%M} UTC. Machine: {info['cpu']}, {info['usable_cores']} usable cores; "
         f"Python {info['python']}, numba {info['versions']['numba']}, numpy {info['versions']['numpy']}. Each cold run: a new process, "
         "`NUMBA_CACHE_DIR` a new empty folder; each warm run: a new process on the folder its cold run "
         f"filled. 1-minute load average {load_before} before, {load_after} after (2 cores shared with "
         "other jobs).", "",
         "| path | cold s | warm s | cold / warm | cold CPU s | warm CPU s | cold / warm (CPU) | "
-        "compiling s (numba's events; CPU s) | `compile_s` recorded | `timings_s.total` cold / warm |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "compiling s (numba's events; CPU s) | `compile_s` recorded | `timings_s.total` cold / warm | runs cold, warm |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for path, cold, warm, cold_cpu, warm_cpu, comp, rec, tot in rows:
+    for path, cold, warm, cold_cpu, warm_cpu, comp, rec, tot, n_cold, n_warm in rows:
         lines.append(f"| {path} | {cold:.2f} | {warm:.2f} | **{cold / warm:.1f}** | {cold_cpu:.2f} | {warm_cpu:.2f} | "
                      f"{cold_cpu / warm_cpu:.1f} | {'—' if comp is None else f'{comp[0]:.2f} ({comp[1]:.2f})'} | "
                      f"{'—' if rec is None else f'{rec:.2f}'} | "
-                     f"{'—' if tot[0] is None else f'{tot[0]:.2f} / {tot[1]:.2f}'} |")
+                     f"{'—' if tot[0] is None else f'{tot[0]:.2f} / {tot[1]:.2f}'} | {n_cold}, {n_warm} |")
     lines += ["", "Times of the whole new process: for the API paths the interpreter, imports, data and "
-              "the call; for `cli-*` the whole `curvskel analyze` command. Warm: the median of "
-              f"{args.warm} runs. CPU s: the process's user + system time, which other jobs on the "
+              "the call; for `cli-*` the whole `curvskel analyze` command. Medians of the runs "
+              "counted in the last column. CPU s: the process's user + system time, which other jobs on the "
               "machine do not stretch (compilation runs on one thread; a warm analysis on up to two).", ""]
     for path, ks in kernels.items():
         lines += [f"## {path}: compilation by kernel", "",
@@ -210,6 +264,8 @@ def main(argv=None) -> int:
         lines += [f"| `{n.removeprefix('curvskel.')}` | {s:.2f} | {c:.2f} | {k} |" for n, s, c, k in ks]
         lines.append("")
     text = "\n".join(lines)
+    if args.costs:
+        write_costs(costs, args.costs, f"{info['cpu']}, numba {info['versions']['numba']}, {started:%Y-%m-%d}")
     print(text)
     if args.out:
         args.out.write_text(text)

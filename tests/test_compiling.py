@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -286,3 +287,80 @@ def test_the_warmup_command_reports_what_it_did(capsys):
     assert err.startswith("curvskel: ") and "kernel" in err and "numba's cache" in err
     assert main(["warmup", "--quiet"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_the_path_of_a_call():
+    from curvskel._kernels._estimate import path_of
+
+    sheet = np.zeros((10, 3))
+    frame = np.zeros((4, 5, 3))
+    assert path_of("analyze", (sheet,), {}) == "cloud"
+    assert path_of("analyze", (sheet,), {"k": 30}) == "cloud"
+    assert path_of("analyze", (sheet,), {"method": "paper"}) == "paper"
+    assert path_of("analyze", (frame,), {}) == "organized"
+    assert path_of("analyze", (frame,), {"window": "auto"}) == "frame"
+    assert path_of("analyze", (frame,), {"reference": frame}) == "sequence"
+    assert path_of("analyze_sequence", ([frame],), {}) == "sequence"
+    cloud = curvskel.PointCloud(frame.reshape(-1, 3), np.ones(20, dtype=bool), shape=(4, 5))
+    assert cloud.organized and path_of("analyze", (cloud,), {"window": 5}) == "frame"
+
+
+def test_the_estimate_sums_the_kernels_numba_will_compile(monkeypatch):
+    """Made-up tables: the path's kernels not in the cache, each at this installation's
+    recorded seconds, else the reference scaled by how this installation compared with it."""
+    from curvskel._kernels import _estimate
+
+    monkeypatch.setattr(_estimate, "PATHS", {"cloud": {"a": 1.0, "b": 2.0, "c": 4.0}, "frame": {"a": 1.0, "d": 8.0}})
+    cached = {"a"}.__contains__
+    # nothing recorded: the reference seconds of b and c (a is cached)
+    assert _estimate.expected_seconds("cloud", rec={}, is_cached=cached) == 6.0
+    # the kernel compiling now counts even if its index exists (a new signature)
+    assert _estimate.expected_seconds("cloud", compiling="a", rec={}, is_cached=cached) == 7.0
+    # a kernel the table does not list: its record, else the path's median reference
+    assert _estimate.expected_seconds("cloud", compiling="z", rec={}, is_cached=cached) == 8.0
+    # this installation took twice the reference for d: c is expected to take twice too,
+    # b its own recorded 3 s
+    rec = {"d": 16.0, "b": 3.0}
+    scale = statistics.median([16.0 / 8.0, 3.0 / 2.0])
+    assert _estimate.expected_seconds("cloud", rec=rec, is_cached=cached) == 3.0 + 4.0 * scale
+    # everything cached: nothing to wait for; an unknown path is estimated as the cloud's
+    assert _estimate.expected_seconds("frame", rec={}, is_cached=lambda n: True) == 0.0
+    assert _estimate.expected_seconds("survey?", rec={}, is_cached=lambda n: False) == 7.0
+
+
+def test_the_record_keeps_this_installations_seconds(tmp_path):
+    from curvskel._kernels import _estimate
+
+    path = tmp_path / "cache" / _estimate.RECORD
+    assert _estimate.load_record(path) == {}
+    _estimate.record({"x": 1.5}, path)
+    _estimate.record({"y": 2.0, "x": 0.5}, path)
+    assert _estimate.load_record(path) == {"x": 0.5, "y": 2.0}
+    path.write_text("not json")
+    assert _estimate.load_record(path) == {}  # a damaged record is ignored, then replaced
+    _estimate.record({"z": 1.0}, path)
+    assert _estimate.load_record(path) == {"z": 1.0}
+
+
+def test_the_reference_table_names_kernels_that_exist():
+    """Every kernel of the benchmark's table is a numba dispatcher of the package (a renamed or
+    removed kernel would drop out of the estimate unnoticed)."""
+    import importlib
+
+    from curvskel._kernels._costs import PATHS
+
+    assert set(PATHS) >= {"cloud", "frame", "organized", "sequence", "paper"}
+    for table in PATHS.values():
+        for name in table:
+            module, attr = name.rsplit(".", 1)
+            assert isinstance(getattr(importlib.import_module(module), attr, None), numba.core.registry.CPUDispatcher), name
+
+
+def test_the_notice_says_the_estimate():
+    from curvskel import _terminal
+
+    assert _terminal._about(float("nan")) == ""
+    assert _terminal._about(0.3) == " (about 1 s)"
+    assert _terminal._about(7.4) == " (about 7 s)"
+    assert _terminal._about(33.0) == " (about 35 s)"
+    assert _terminal._about(100.0) == " (about 1.5 min)"

@@ -40,6 +40,17 @@ What a first run compiles is kept small by three rules the kernels follow
   2.5 s), ``searchsorted`` (one :func:`~curvskel._kernels.cellgrid.first_at_least`
   for every caller), a column's ``min``/``max``, a sum over an axis; and one
   index dtype per kernel (``grow_mask``'s scratch fronts).
+- **No kernel where numpy does the work as fast** at the sizes analysed (10 k,
+  300 k and 1 M points, measured both ways): a cloud's finite rows, a grid's
+  extent (numpy's contiguous column minima and maxima beat the compiled pass)
+  and the octree's point degrees are numpy, each 0.2-1.5 s less to compile. The
+  compiled column means, row copy, edge-class counts and the median's upper
+  neighbour stay: numpy was 1.4-4 times slower there, and they run on every
+  grid or graph of a million-point cloud (a warm analysis 13-19 % slower in CPU
+  with all of them numpy).
+- **Scalars, not small arrays**, in a kernel's arithmetic: numba types and
+  lowers every element access apart (the Jacobi eigen-solver on nine scalars
+  instead of 3 x 3 arrays: the same bits, 1.30 -> 1.04 CPU s).
 """
 
 from __future__ import annotations

@@ -111,17 +111,18 @@ def _tied_lengths(indptr, indices, data, points, mode, v, tied):  # pragma: no c
     return out
 
 
-#: Edges :func:`_class_counts` counts at a time (``np.bincount`` copies them to int64: 8 MB).
-_COUNT_CHUNK = 1 << 20
-
-
-def _class_counts(data):
-    """How many edges of each ``uint8`` length class: ``np.bincount`` a million at a time (it
-    copies them to int64). 54 ms for 10 M edges, twice a compiled pass that took 0.7 s to
-    compile on a first run (``benchmarks/COMPILE.md``)."""
-    out = np.zeros(256, dtype=np.int64)
-    for s in range(0, data.shape[0], _COUNT_CHUNK):
-        out += np.bincount(data[s:s + _COUNT_CHUNK], minlength=256)
+@numba.njit(cache=True)
+def _class_counts(data):  # pragma: no cover - compiled
+    """How many edges of each ``uint8`` length class (``np.bincount`` would copy them to int64)."""
+    n_tasks = (data.shape[0] + _BLOCK * 64 - 1) // (_BLOCK * 64)
+    per = np.zeros((n_tasks, 256), dtype=np.int64)
+    for b in range(n_tasks):
+        for e in range(b * _BLOCK * 64, min(data.shape[0], (b + 1) * _BLOCK * 64)):
+            per[b, data[e]] += 1
+    out = np.zeros(256, dtype=np.int64)  # a loop, not numba's sum over an axis (~0.6 s to compile)
+    for b in range(n_tasks):
+        for c in range(256):
+            out[c] += per[b, c]
     return out
 
 

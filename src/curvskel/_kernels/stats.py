@@ -47,14 +47,16 @@ def _range(values):
     return lo, hi
 
 
-def _next_up(values, x, k):
-    """The ``k + 1``-th smallest of ``values`` given that ``x`` is the ``k``-th (0-based)
-    (numpy: 10 ms at a million values, 1.5 times a compiled pass, which took 0.2 s to compile
-    on a first run)."""
-    if np.count_nonzero(values <= x) > k + 1:
-        return x
-    above = values[values > x]
-    return above.min() if above.size else np.inf
+@numba.njit(cache=True)
+def _next_up(values, x, k):  # pragma: no cover - compiled
+    """The ``k + 1``-th smallest of ``values`` given that ``x`` is the ``k``-th (0-based)."""
+    at_most = 0
+    above = np.inf
+    for v in values:  # branch-free: half the values fall on either side
+        le = v <= x
+        at_most += le
+        above = min(above, np.inf if le else v)
+    return x if at_most > k + 1 else above
 
 
 def _select(values, k, lo, hi):
@@ -113,13 +115,15 @@ def bounds(points):  # pragma: no cover - compiled
     return lo, hi
 
 
-def column_mean(points):
-    """The column means of a 2-D array, summed in float64 row after row (numpy's axis-0
-    reduction of a C-contiguous array: the same bits in any numpy): ``points.mean(axis=0)``
-    of float64 rows. 22 ms at a million rows, where a compiled pass took 5 ms and 0.5-0.8 s
-    to compile on a first run (``benchmarks/COMPILE.md``)."""
-    pts = np.ascontiguousarray(points, dtype=np.float64)
-    return np.add.reduce(pts, axis=0) / pts.shape[0]
+@numba.njit(cache=True)
+def column_mean(points):  # pragma: no cover - compiled
+    """``points.mean(axis=0)`` of a C-contiguous 2-D array, bit for bit (numpy sums an axis-0
+    reduction row after row, as here), in one pass instead of numpy's strided column walks."""
+    acc = np.zeros(points.shape[1])
+    for i in range(points.shape[0]):
+        for j in range(points.shape[1]):
+            acc[j] += points[i, j]
+    return acc / points.shape[0]
 
 
 def pca_plane(pts):
