@@ -275,7 +275,7 @@ def test_a_worker_joining_later_is_warmed_as_it_joins():
             time.sleep(0.5)
         assert {n: k for n, k in held.items() if k < 1} == {}
         assert (client.scheduler.address, joined) not in _distributed._warmed  # not by warm_workers
-        assert client.run(lambda: __import__("curvskel.sequence._distributed", fromlist=["x"])._warm_here[0],
+        assert client.run(lambda: __import__("curvskel.sequence._warm_plugin", fromlist=["x"])._warm_here[0],
                           workers=[joined]) == {joined: True}
 
 

@@ -70,19 +70,6 @@ class dask_client:
 _warmed: set = set()
 #: Schedulers given the warm-up plugin (:class:`._warm_plugin.WarmupPlugin`).
 _plugged: set = set()
-#: Whether this process ran :func:`curvskel.warmup` already (a worker's own record).
-_warm_here: list = [False]
-
-
-def warm_once() -> None:
-    """:func:`curvskel.warmup` unless this process ran it already (run on the workers)."""
-    if not _warm_here[0]:
-        from .._warmup import warmup
-
-        warmup()
-        _warm_here[0] = True
-
-
 def warm_workers(client) -> None:
     """:func:`curvskel.warmup` once on each worker of ``client`` not warmed yet: first on one
     worker per host, then on the others. A host's workers share its numba cache (the same
@@ -98,6 +85,8 @@ def warm_workers(client) -> None:
         workers = client.scheduler_info()["workers"]
     except Exception:  # noqa: BLE001 - a client that cannot say: its tasks compile as they come
         return
+    from ._warm_plugin import register, warm_once
+
     hosts: dict = {}
     for address, info in workers.items():
         if (scheduler, address) not in _warmed:
@@ -107,8 +96,6 @@ def warm_workers(client) -> None:
             client.run(warm_once, workers=wave)
             _warmed.update((scheduler, w) for w in wave)
     if scheduler not in _plugged:
-        from ._warm_plugin import register
-
         register(client)  # the workers present are warm already: their setup returns at once
         _plugged.add(scheduler)
 

@@ -6,10 +6,21 @@ import asyncio
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-__all__ = ["WarmupPlugin", "register", "NAME"]
+__all__ = ["WarmupPlugin", "register", "warm_once", "NAME"]
 
-#: The plugin's name on the scheduler (registering it again replaces it).
+#: The plugin's name on the scheduler (registering it again keeps the first).
 NAME = "curvskel-warmup"
+#: Whether this process ran :func:`curvskel.warmup` already (a worker's own record).
+_warm_here: list = [False]
+
+
+def warm_once() -> None:
+    """:func:`curvskel.warmup` unless this process ran it already (run on the workers)."""
+    if not _warm_here[0]:
+        from .._warmup import warmup
+
+        warmup()
+        _warm_here[0] = True
 
 
 class WarmupPlugin(WorkerPlugin):
@@ -21,8 +32,6 @@ class WarmupPlugin(WorkerPlugin):
     idempotent = True  # registering it twice keeps one
 
     async def setup(self, worker):
-        from ._distributed import warm_once
-
         await asyncio.get_running_loop().run_in_executor(None, warm_once)
 
 
