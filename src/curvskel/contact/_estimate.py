@@ -6,9 +6,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.stats import norm
 
 from ._pressure import PressureMap, closed_form_pressure, deconvolve_pressure
-from ._profile import ProfileFit, fit_profile
+from ._profile import ProfileFit, fit_profile, jackknife_covariance
 from ._units import METRES_PER_UNIT, metres_per_unit
 
 __all__ = ["ContactEstimate", "estimate_contact", "FIT_WINDOW", "SHAPE_MISFIT", "MIN_FIT_POINTS"]
@@ -84,6 +85,10 @@ class ContactEstimate:
         :math:`2\\ln` of the likelihood ratio of the chosen closed form against the other one
         (:math:`\\Delta RSS / s^2`); below ``SHAPE_EVIDENCE`` the data cannot tell a sphere from
         a punch, and the area's and force's errors are widened to cover both.
+    hidden : bool
+        Another body (the tool in view) hides the dent's middle: the fit used the visible
+        fall-off; the load holds, the indentation is a lower bound (no error) and the area's
+        error is the area itself.
     load_spread : float
         Half the difference of the two closed forms' compliance loads (m²) when the evidence
         is weak, else 0: added to :attr:`compliance_load_error`.
@@ -112,6 +117,7 @@ class ContactEstimate:
     fit: ProfileFit | None = None
     evidence: float | None = None
     load_spread: float = 0.0
+    hidden: bool = False
 
     @property
     def compliance_load(self) -> float:
@@ -177,6 +183,7 @@ class ContactEstimate:
             "force": q(self.force, self.force_error, "N"),
             "modulus": q(self.modulus, self.modulus_error, "Pa"),
             "given": self.source,
+            "hidden_by_another_body": self.hidden,
             "model": "rigid frictionless indenter on an elastic half-space, small strain",
         }
         if self.pressure is not None:
@@ -243,6 +250,32 @@ def _misfit(fit: ProfileFit, uv, w, window: float) -> float:
     return float(np.sqrt(max(res2[inner].mean() - res2[outer].mean(), 0.0)) / fit.indentation)
 
 
+def _model_covariance(fit: ProfileFit, uv, w, misfit: float) -> NDArray[np.float64]:
+    """The covariance of ``(u0, v0, a, delta)`` with the model's own error in it.
+
+    The fit's covariance is the noise's alone. Two terms add what the closed form
+    does not describe: the delete-a-sector jackknife
+    (:func:`~curvskel.contact._profile.jackknife_covariance`), whose variances replace the
+    fit's where larger (correlations from the jackknife), and the systematic misfit
+    :math:`m` (the residual in the dent beyond the noise, a fraction of the indentation):
+    a profile off by :math:`m\delta` at the rim, where :math:`|\partial w/\partial a|
+    \approx \delta/a` (Hertz: exactly, at :math:`r = a`), moves the rim by about
+    :math:`m a` and the indentation by :math:`m\delta`; both are added in quadrature.
+    """
+    cov = np.array(fit.covariance, dtype=np.float64)
+    jack = jackknife_covariance(uv, w, fit)
+    if jack is not None and np.all(np.isfinite(jack)):
+        sd = np.sqrt(np.maximum(np.diag(jack), 0.0))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            corr = np.where(np.outer(sd, sd) > 0, jack / np.outer(sd, sd), np.eye(4))
+        sd = np.sqrt(np.maximum(np.diag(cov), np.diag(jack)))
+        cov = corr * np.outer(sd, sd)
+    m = misfit if np.isfinite(misfit) else 0.0
+    cov[2, 2] += (m * fit.contact_radius) ** 2
+    cov[3, 3] += (m * fit.indentation) ** 2
+    return cov
+
+
 def _window_points(analysis, deformation):
     """In-plane coordinates, displacement into the surface and the points' indices around one dent."""
     cloud = analysis.cloud
@@ -253,6 +286,8 @@ def _window_points(analysis, deformation):
     ok = cloud.valid.copy() if cloud.valid is not None else np.ones(len(pts), dtype=bool)
     if analysis.surface is not None:
         ok &= analysis.surface == deformation.surface
+    ok &= _pressed_surface(analysis, deformation)
+    other_body = np.flatnonzero(~ok & (cloud.valid if cloud.valid is not None else True))
     # the other deformations are not this one's fall-off
     ok &= (analysis.region == -1) | (analysis.region == deformation.id)
     cand = np.flatnonzero(ok)
@@ -261,9 +296,33 @@ def _window_points(analysis, deformation):
     else:
         w_all = region.sign * plane.height(pts[cand])
     uv = plane.project(pts[cand])
+    idx = idx[ok[idx]]  # the tool's pixels in the region are not the dent
     ruv = plane.project(pts[idx])
-    rw = w_all[np.searchsorted(cand, idx)] if np.isin(idx, cand).all() else region.sign * plane.height(pts[idx])
-    return cand, uv, w_all, ruv, rw
+    rw = w_all[np.searchsorted(cand, idx)]
+    return cand, uv, w_all, ruv, rw, plane.project(pts[other_body])
+
+
+def _pressed_surface(analysis, deformation) -> NDArray[np.bool_]:
+    """Per point: False where the point cannot be the pressed surface.
+
+    Under a non-negative pressure the surface of a half-space moves only into itself
+    (:math:`w = \\int K p \\ge 0`: it never rises toward the indenter). A point standing out of
+    the surface's plane on the indenter's side by more than the noise allows is another body:
+    the tool in view. The bound is :math:`z\\sigma` with :math:`\\sigma` the noise measured
+    around the dent and :math:`z` the one-sided normal quantile that the noise of N points passes
+    once in N (no point of a noisy flat surface is dropped, on average, by chance).
+    """
+    region = deformation.region
+    n = len(analysis.cloud.points)
+    keep = np.ones(n, dtype=bool)
+    noise = float(region.noise)
+    if not (np.isfinite(noise) and noise > 0) or n < 2:
+        return keep
+    bound = -float(norm.isf(1.0 / n)) * noise
+    out = region.sign * region.plane.height(analysis.cloud.points)
+    with np.errstate(invalid="ignore"):
+        keep &= ~(out < bound)
+    return keep
 
 
 def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> ContactEstimate | None:
@@ -301,7 +360,7 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
     """
     units = analysis.cloud.units
     d = deformation.description
-    cand, uv, w, ruv, rw = _window_points(analysis, deformation)
+    cand, uv, w, ruv, rw, other_uv = _window_points(analysis, deformation)
     fin = np.isfinite(w)
     uv, w, cand = uv[fin], w[fin], cand[fin]
     rf = np.isfinite(rw)
@@ -327,7 +386,9 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
     misfit = {s: _misfit(f, fuv, fw, window) for s, f in fits.items()}
     best = min(_SHAPES, key=lambda s: fits[s].rms)
     fit = fits[best]
-    good = fit.converged and fit.indentation > 0 and misfit[best] <= SHAPE_MISFIT
+    # a tool in front of the contact: the dent's middle is not seen, only its fall-off
+    hidden = bool(np.any(np.linalg.norm(other_uv - centre0, axis=1) <= float(d.axes[0])))
+    good = fit.converged and fit.indentation > 0 and misfit[best] <= SHAPE_MISFIT and not hidden
     runner = fits["flat_punch" if best == "sphere" else "sphere"]
     evidence = float(fit.n_points * (runner.rms**2 - fit.rms**2) / max(fit.rms**2, 1e-300))
     spacing = float(np.sqrt(area_per_point))
@@ -335,6 +396,7 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
           "indentation": fit.indentation if good else depth0}
     plane = deformation.region.plane
     if good:
+        fit = replace(fit, covariance=_model_covariance(fit, fuv, fw, misfit[best]))
         a, delta = fit.contact_radius, fit.indentation
         # the closed form's own pressure: its force is the fit's, and no deconvolution noise
         pressure = closed_form_pressure(best, fit.center, a, delta, window=window, spacing=spacing)
@@ -359,12 +421,12 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
                               float(area), float(area_err), centre, misfit, int(near.sum()), units,
                               pressure=pressure, fit=fit, evidence=evidence, load_spread=spread)
     else:
-        pressure = deconvolve_pressure(fuv, fw, spacing=spacing, **at)
+        pressure = deconvolve_pressure(fuv, fw, spacing=spacing, fall_off_only=hidden, hidden=hidden, **at)
         area = pressure.contact_area
         # the load from the fall-off alone, on coarser cells: what the noise inside the contact and the
         # positivity bias it brings do not touch (the far field sets the load)
         load = deconvolve_pressure(fuv, fw, spacing=LOAD_SPACINGS * spacing, fall_off_only=True,
-                                   candidate_fraction=LOAD_CANDIDATE_FRACTION, **at).load
+                                   candidate_fraction=LOAD_CANDIDATE_FRACTION, hidden=hidden, **at).load
         pressure = replace(pressure, load=load)
         # the contact's edge is known to half a cell: its perimeter times half a cell
         area_err = _edge_length(pressure.contact) * pressure.spacing**2 / 2.0
@@ -373,9 +435,13 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
         a = float(np.sqrt(area / np.pi))
         centre = plane.origin + centre0 @ plane.axes
         a_err = area_err / (2.0 * np.pi * a) if a > 0 else None
-        est = ContactEstimate(deformation.id, "other", a, a_err, delta, noise if noise > 0 else None, a, a_err,
+        if hidden:  # the contact itself is not seen: its area is not measured, its depth is a lower bound
+            area_err = max(area_err, area)
+            a_err = area_err / (2.0 * np.pi * a) if a > 0 else None
+        est = ContactEstimate(deformation.id, "other", a, a_err, delta,
+                              noise if noise > 0 and not hidden else None, a, a_err,
                               float(area), float(area_err), centre, misfit, int(near.sum()), units,
-                              pressure=pressure)
+                              pressure=pressure, hidden=hidden)
     if modulus is not None or force is not None:
         metres_per_unit(units)  # forces need lengths in metres
         est = est.with_force_or_modulus(modulus=modulus, force=force)

@@ -92,7 +92,8 @@ def _bin(uv, w, origin, spacing, shape):
 
 
 def deconvolve_pressure(uv, w, *, center, window, indentation, spacing,
-                        candidate_fraction: float = CANDIDATE_FRACTION, fall_off_only: bool = False) -> PressureMap:
+                        candidate_fraction: float = CANDIDATE_FRACTION, fall_off_only: bool = False,
+                        hidden: bool = False) -> PressureMap:
     """Non-negative pressure (in units of E*) whose half-space displacement fits ``w``.
 
     Parameters
@@ -116,6 +117,10 @@ def deconvolve_pressure(uv, w, *, center, window, indentation, spacing,
         which does not depend on the indenter's shape (and is what stays in
         view when the tool hides its contact). The load is then as well
         determined as the far field; the map is smeared.
+    hidden : bool, optional
+        The contact is hidden from view (the tool in front of it): the
+        cells no point sees, enclosed by cells that some point sees, may
+        carry pressure too.
 
     Returns
     -------
@@ -135,6 +140,8 @@ def deconvolve_pressure(uv, w, *, center, window, indentation, spacing,
         weight = ndimage.uniform_filter((count > 0).astype(np.float64), 3)
         smooth = np.divide(ndimage.uniform_filter(filled, 3), weight, out=np.zeros(shape), where=weight > 0)
         cand = smooth >= candidate_fraction * indentation
+        if hidden:  # cells no point sees, enclosed by cells some point sees: the surface under the tool
+            cand |= ndimage.binary_fill_holes(count > 0) & (count == 0)
         if cand.sum() <= MAX_CANDIDATE_CELLS:
             break
         h *= np.sqrt(cand.sum() / MAX_CANDIDATE_CELLS) * 1.05

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
-__all__ = ["ProfileFit", "fit_profile", "PROFILES"]
+__all__ = ["ProfileFit", "fit_profile", "jackknife_covariance", "PROFILES", "JACKKNIFE_SECTORS"]
 
 
 def _hertz_shape(rho):
@@ -39,6 +39,8 @@ def _punch_shape(rho):
 
 #: The profile of each indenter class, as a function of r / a (1 at the axis).
 PROFILES = {"sphere": _hertz_shape, "flat_punch": _punch_shape}
+#: Angular sectors around the dent's axis deleted one at a time by :func:`jackknife_covariance`.
+JACKKNIFE_SECTORS = 8
 #: Where w = delta / 2 in units of a (the start of the fit from the half-depth area).
 _HALF_DEPTH_RADIUS = {"sphere": 1.0, "flat_punch": np.sqrt(2.0)}
 
@@ -152,3 +154,38 @@ def fit_profile(uv, w, shape: str, *, center, indentation, half_depth_radius) ->
     return ProfileFit(shape=shape, center=centre, contact_radius=a, indentation=float(t[3] * depth_scale),
                       baseline=baseline, covariance=cov, rms=float(np.sqrt(rss / n)) * depth_scale,
                       n_points=n, converged=bool(sol.success))
+
+
+def jackknife_covariance(uv, w, fit: ProfileFit, *, sectors: int = JACKKNIFE_SECTORS) -> NDArray[np.float64] | None:
+    """Delete-a-sector jackknife covariance of ``(u0, v0, a, delta)``, or None (too few points).
+
+    The fit's own covariance :math:`s^2(J^TJ)^{-1}` holds when the profile is
+    the right one and the residuals are independent. A dent that is not quite
+    the closed form (a square punch read as a round one, a rim smoothed by
+    the sampling) or noise correlated along the surface (a camera's depth
+    steps) leaves residuals that are neither: the parameters then move when a
+    part of the dent is left out. The fit is repeated ``sectors`` times, each
+    time without the points of one angular sector around the fitted axis, and
+    :math:`\tfrac{K-1}{K}\sum_k(\theta_k-\bar\theta)^2` estimates the
+    covariance whatever the misfit's form (Efron & Tibshirani, *An
+    Introduction to the Bootstrap*, 1993, ch. 11; deleting blocks keeps
+    correlated residuals together).
+    """
+    uv = np.asarray(uv, dtype=np.float64)
+    w = np.asarray(w, dtype=np.float64)
+    d = uv - fit.center
+    sector = np.floor((np.arctan2(d[:, 1], d[:, 0]) + np.pi) / (2.0 * np.pi) * sectors).astype(np.int64) % sectors
+    half = fit.contact_radius * (_HALF_DEPTH_RADIUS[fit.shape])
+    thetas = []
+    for k in range(sectors):
+        keep = sector != k
+        if keep.sum() < 10:
+            return None
+        f = fit_profile(uv[keep], w[keep], fit.shape, center=fit.center, indentation=fit.indentation,
+                        half_depth_radius=half)
+        if not (f.converged and f.indentation > 0):
+            return None
+        thetas.append([f.center[0], f.center[1], f.contact_radius, f.indentation])
+    t = np.asarray(thetas)
+    dev = t - t.mean(axis=0)
+    return (sectors - 1) / sectors * (dev.T @ dev)
