@@ -46,6 +46,8 @@ from curvskel.simulate import (
 E_STAR = 1.0e6
 TARGET = 0.15
 DEPTHS_MM = (1, 2, 4, 6, 8)
+#: The camera with the tool drawn in its frames (``simulate_sequence(show_indenter=True)``).
+TOOL = "camera, tool in view"
 
 
 def _indenters():
@@ -65,8 +67,8 @@ def _rows(name, inds, truth_kind, in_model, sampling, quick):
     n_press = max(depths)
     traj = Trajectory(n_frames=n_press + 1, approach=1, press=n_press, hold=0, release=0,
                       max_depth=n_press / 1000)
-    kw = {"sampling": "camera", "camera": Camera()} if sampling == "camera" else \
-        {"sampling": "poisson", "spacing": 0.002, "noise": 0.0005}
+    kw = {"sampling": "camera", "camera": Camera(), "show_indenter": sampling == TOOL} \
+        if sampling in ("camera", TOOL) else {"sampling": "poisson", "spacing": 0.002, "noise": 0.0005}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         seq = simulate_sequence(inds, traj, sheet=Sheet(size=(0.2, 0.2)), modulus=E_STAR, rng=7, **kw)
@@ -75,7 +77,7 @@ def _rows(name, inds, truth_kind, in_model, sampling, quick):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = analyze_sequence(frames, reference="first", keep_analyses=True,
-                                        **({"up": (0.0, 0.0, 1.0)} if sampling != "camera" else {}))
+                                        **({"up": (0.0, 0.0, 1.0)} if sampling == "poisson" else {}))
     for k, analysis in enumerate(res.analyses, start=0):
         index = res.frames[k].index
         depth_mm = round(seq.truth["frames"][index]["depth_command"] * 1000)
@@ -83,8 +85,9 @@ def _rows(name, inds, truth_kind, in_model, sampling, quick):
             continue
         truth = seq.truth["frames"][index]["deformations"][0]
         row = {"indenter": name, "truth": truth_kind, "sampling": sampling, "depth_mm": depth_mm,
+               "view": "tool" if sampling == TOOL else "clear",
                "in_model": in_model, "true_area": truth["contact_area"], "true_force": truth["force"]}
-        spacing = 0.002 if sampling != "camera" else _camera_spacing(analysis)
+        spacing = 0.002 if sampling == "poisson" else _camera_spacing(analysis)
         row["contact_radius_spacings"] = float(np.sqrt(truth["contact_area"] / np.pi) / spacing)
         if not analysis.deformations:
             out.append(dict(row, found=False))
@@ -148,7 +151,8 @@ def _table(rows):
 
 
 _GROUPS = (("sphere, flat punch, cube face (closed forms)", ("sphere R20", "flat punch a10", "cube 20 face")),
-           ("cube edge, cylinder on its side (other: deconvolution)", ("cube 20 edge", "cylinder r8 x30 on its side")))
+           ("cube edge, cylinder on its side (other: stadium fit)", ("cube 20 edge", "cylinder r8 x30 on its side")),
+           ("sphere, cylinder on its side, the tool in view (camera)", ("sphere R20", "cylinder r8 x30 on its side")))
 
 
 def _holds_from(vals, i) -> str:
@@ -163,7 +167,8 @@ def _summary(rows):
              "holds from contact radius (spacings) | holds from δ/σ | error within 2 reported σ |",
              "|---|---|---|---|---|---|---|---|"]
     for group, names in _GROUPS:
-        inside = [r for r in rows if r["in_model"] and r["indenter"] in names]
+        view = "tool" if "tool in view" in group else "clear"
+        inside = [r for r in rows if r["in_model"] and r["indenter"] in names and r["view"] == view]
         for key, label, err_key in (("area_err", "contact area", "area_sigma"),
                                     ("force_err", "force given E*", "force_sigma"),
                                     ("modulus_err", "E* given the force", "force_sigma"),
@@ -191,8 +196,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     rows = []
     t0 = time.perf_counter()
-    for sampling in ("poisson",) if args.quick else ("poisson", "camera"):
+    for sampling in ("poisson",) if args.quick else ("poisson", "camera", TOOL):
         for name, inds, truth_kind, in_model in _indenters():
+            if sampling == TOOL and name not in _GROUPS[-1][1]:
+                continue  # the camera draws balls and fingers only
             got = _rows(name, inds, truth_kind, in_model, sampling, args.quick)
             for r in got:
                 print(name, sampling, r["depth_mm"], r.get("shape"), _pct(r.get("area_err")),
@@ -213,8 +220,13 @@ def main(argv=None) -> int:
         "E* = 1 MPa. 'a / spacing': the true contact radius sqrt(area / pi) in point spacings (the "
         "camera's: the median pixel step on the sheet). 'R err / σ': the sphere radius's error over its "
         "reported one-sigma uncertainty; 'error within 2 reported σ': how often the reported uncertainty "
-        "(fit covariance scaled by the residual, widened where a sphere and a punch fit alike; for the "
-        "deconvolution, half a cell around the contact's edge) covers the error. 'holds from': the "
+        "(closed forms: the fit covariance scaled by the residual, its variances raised to the "
+        "delete-a-sector jackknife's where larger, plus the systematic misfit beyond the noise moving the "
+        "rim, widened where a sphere and a punch fit alike; for the stadium fit of other shapes, its covariance and half "
+        "the spread of the areas of the fits the data cannot tell apart; with the contact hidden by the tool, the area itself) covers the error. "
+        "'camera, tool in view': the tool drawn in the frames (`show_indenter=True`; the camera draws "
+        "balls and fingers only); its pixels are left out of the fit and a dent whose middle it hides is "
+        "fitted on its visible fall-off. 'holds from': the "
         "smallest true contact radius (or indentation over the displacement noise σ the analysis measured "
         "around the dent: 'δ/σ') from which every row of the group is within 15 %. "
         "Target: within 15 %.",

@@ -10,6 +10,7 @@ from scipy.stats import norm
 
 from ._pressure import PressureMap, closed_form_pressure, deconvolve_pressure
 from ._profile import ProfileFit, fit_profile, jackknife_covariance
+from ._stadium import fit_stadium
 from ._units import METRES_PER_UNIT, metres_per_unit
 
 __all__ = ["ContactEstimate", "estimate_contact", "FIT_WINDOW", "SHAPE_MISFIT", "MIN_FIT_POINTS"]
@@ -30,6 +31,9 @@ SHAPE_EVIDENCE = 9.0
 #: (a Hertz contact's rim moves by 1/2 of it, a punch's by all of it).
 LOAD_SPACINGS = 2.0
 LOAD_CANDIDATE_FRACTION = 0.5
+#: The noise alone drops about one point of a cloud as another body (``_pressed_surface``); this many
+#: within the dent's footprint (a chance of 0.4 % from a Poisson count of mean 1) mean a body hides it.
+HIDDEN_POINTS = 5
 #: Fewer points than this in the fit window: no contact estimate.
 MIN_FIT_POINTS = 30
 _KNOWN = set(METRES_PER_UNIT) | {"metre", "meter", "metres", "meters", "millimetre", "millimeter",
@@ -87,8 +91,8 @@ class ContactEstimate:
         a punch, and the area's and force's errors are widened to cover both.
     hidden : bool
         Another body (the tool in view) hides the dent's middle: the fit used the visible
-        fall-off; the load holds, the indentation is a lower bound (no error) and the area's
-        error is the area itself.
+        fall-off (the load from it holds), the indentation is what is seen of it (a lower bound,
+        no error) and the area's error is the area itself.
     load_spread : float
         Half the difference of the two closed forms' compliance loads (m²) when the evidence
         is weak, else 0: added to :attr:`compliance_load_error`.
@@ -251,7 +255,7 @@ def _misfit(fit: ProfileFit, uv, w, window: float) -> float:
 
 
 def _model_covariance(fit: ProfileFit, uv, w, misfit: float) -> NDArray[np.float64]:
-    """The covariance of ``(u0, v0, a, delta)`` with the model's own error in it.
+    r"""The covariance of ``(u0, v0, a, delta)`` with the model's own error in it.
 
     The fit's covariance is the noise's alone. Two terms add what the closed form
     does not describe: the delete-a-sector jackknife
@@ -387,7 +391,7 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
     best = min(_SHAPES, key=lambda s: fits[s].rms)
     fit = fits[best]
     # a tool in front of the contact: the dent's middle is not seen, only its fall-off
-    hidden = bool(np.any(np.linalg.norm(other_uv - centre0, axis=1) <= float(d.axes[0])))
+    hidden = int(np.count_nonzero(np.linalg.norm(other_uv - centre0, axis=1) <= float(d.axes[0]))) >= HIDDEN_POINTS
     good = fit.converged and fit.indentation > 0 and misfit[best] <= SHAPE_MISFIT and not hidden
     runner = fits["flat_punch" if best == "sphere" else "sphere"]
     evidence = float(fit.n_points * (runner.rms**2 - fit.rms**2) / max(fit.rms**2, 1e-300))
@@ -421,19 +425,27 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
                               float(area), float(area_err), centre, misfit, int(near.sum()), units,
                               pressure=pressure, fit=fit, evidence=evidence, load_spread=spread)
     else:
-        pressure = deconvolve_pressure(fuv, fw, spacing=spacing, fall_off_only=hidden, hidden=hidden, **at)
-        area = pressure.contact_area
-        # the load from the fall-off alone, on coarser cells: what the noise inside the contact and the
-        # positivity bias it brings do not touch (the far field sets the load)
-        load = deconvolve_pressure(fuv, fw, spacing=LOAD_SPACINGS * spacing, fall_off_only=True,
-                                   candidate_fraction=LOAD_CANDIDATE_FRACTION, hidden=hidden, **at).load
-        pressure = replace(pressure, load=load)
-        # the contact's edge is known to half a cell: its perimeter times half a cell
-        area_err = _edge_length(pressure.contact) * pressure.spacing**2 / 2.0
-        # the indentation: the deepest displacement of the surface, net of the fitted baseline
-        delta = float(np.percentile(fw, 99.5) - np.median(fw[np.linalg.norm(fuv - centre0, axis=1) > 0.9 * window]))
+        # a stadium of smooth-edged pressure through the half-space: area, load and indentation together
+        # (not when a tool hides the middle: its shape there is not seen, the fall-off alone sets the load)
+        stadium = None if hidden else fit_stadium(fuv, fw, center=centre0, window=window,
+                                                  indentation=at["indentation"], spacing=spacing)
+        if stadium is not None:
+            pressure, area, area_err, delta = stadium.pressure, stadium.area, stadium.area_error, stadium.indentation
+            centre = plane.origin + stadium.center @ plane.axes
+        else:  # hidden, or too few cells at half the depth for a stadium: the free deconvolution
+            pressure = deconvolve_pressure(fuv, fw, spacing=spacing, fall_off_only=hidden, hidden=hidden, **at)
+            area = pressure.contact_area
+            # the load from the fall-off alone, on coarser cells: what the noise inside the contact and the
+            # positivity bias it brings do not touch (the far field sets the load)
+            load = deconvolve_pressure(fuv, fw, spacing=LOAD_SPACINGS * spacing, fall_off_only=True,
+                                       candidate_fraction=LOAD_CANDIDATE_FRACTION, hidden=hidden, **at).load
+            pressure = replace(pressure, load=load)
+            # the contact's edge is known to half a cell: its perimeter times half a cell
+            area_err = _edge_length(pressure.contact) * pressure.spacing**2 / 2.0
+            # the indentation: the deepest displacement of the surface, net of the fitted baseline
+            delta = float(np.percentile(fw, 99.5) - np.median(fw[np.linalg.norm(fuv - centre0, axis=1) > 0.9 * window]))
+            centre = plane.origin + centre0 @ plane.axes
         a = float(np.sqrt(area / np.pi))
-        centre = plane.origin + centre0 @ plane.axes
         a_err = area_err / (2.0 * np.pi * a) if a > 0 else None
         if hidden:  # the contact itself is not seen: its area is not measured, its depth is a lower bound
             area_err = max(area_err, area)

@@ -157,7 +157,7 @@ def fit_profile(uv, w, shape: str, *, center, indentation, half_depth_radius) ->
 
 
 def jackknife_covariance(uv, w, fit: ProfileFit, *, sectors: int = JACKKNIFE_SECTORS) -> NDArray[np.float64] | None:
-    """Delete-a-sector jackknife covariance of ``(u0, v0, a, delta)``, or None (too few points).
+    r"""Delete-a-sector jackknife covariance of ``(u0, v0, a, delta)``, or None (too few points).
 
     The fit's own covariance :math:`s^2(J^TJ)^{-1}` holds when the profile is
     the right one and the residuals are independent. A dent that is not quite
