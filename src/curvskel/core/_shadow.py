@@ -61,11 +61,12 @@ def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
     pairs = np.unique(np.concatenate(pairs), axis=0)
     hole_ids, surf_ids, ranges = pairs[:, 0], labels[pairs[:, 1]], rng[pairs[:, 1]]
     depth = np.full(n + 1, np.nan)
-    for hole in np.unique(hole_ids):
-        at = hole_ids == hole
-        surfaces = np.unique(surf_ids[at])
-        if surfaces.size >= 2:
-            depth[hole] = max(float(np.median(ranges[at][surf_ids[at] == s])) for s in surfaces)
+    kinds = np.unique(np.column_stack([hole_ids, surf_ids]), axis=0)  # (hole, surface) pairs
+    between = np.flatnonzero(np.bincount(kinds[:, 0], minlength=n + 1) >= 2)
+    starts = np.searchsorted(hole_ids, np.arange(n + 2))  # np.unique sorted the pairs by hole
+    for hole in between:  # only the holes between two surfaces or more: a frame's few shadows
+        at = slice(starts[hole], starts[hole + 1])
+        depth[hole] = max(float(np.median(ranges[at][surf_ids[at] == s])) for s in np.unique(surf_ids[at]))
     r = depth[holes.reshape(-1)]
     shadow = np.isfinite(r) & (holes.reshape(-1) > 0)
     return o + rays[shadow] * r[shadow, None]
