@@ -38,4 +38,14 @@ def _events_line(seq) -> str:
     peak = "no deformation found" if seq.peak is None else f"peak at {seq.peak}"
     release = ("" if seq.peak is None else
                ", no release" if seq.release is None else f", release at {seq.release}")
-    return f"{onset}; {peak}{release}"
+    return f"{onset}; {peak}{release}{_stiffness(seq)}"
+
+
+def _stiffness(seq) -> str:
+    """The object's stiffness fitted over the frames with a force (``--force``), in words, or ''."""
+    fit = (getattr(seq, "contact", None) or {}).get("stiffness")
+    if not fit:
+        return ""
+    lo, hi = fit["modulus"]["interval"]
+    return (f"; stiffness E* = {fit['modulus']['value'] / 1e6:.4g} MPa, 95 % interval [{lo / 1e6:.4g}, "
+            f"{hi / 1e6:.4g}] MPa ({fit['shape']}, {len(fit['frames'])} frames with a force)")

@@ -268,7 +268,7 @@ def test_cli_sequence_force_file_that_matches_no_frame(tmp_path, hertz_file, cap
     assert "cannot be read" in capsys.readouterr().err
 
 
-def test_cli_sequence_reports_the_stiffness(tmp_path):
+def test_cli_sequence_reports_the_stiffness(tmp_path, capsys):
     # a 6-frame sphere press (R 2 cm, E* 1 MPa) with the simulator's forces as the force file
     from curvskel.simulate import write_sequence
 
@@ -282,11 +282,16 @@ def test_cli_sequence_reports_the_stiffness(tmp_path):
         f"{f['index']},{sum(d['force'] or 0.0 for d in f['deformations'])}\n" for f in seq.truth["frames"]))
     out = tmp_path / "out"
     assert main(["sequence", str(scene), "--out", str(out), "--reference", "first", "--up", "0,0,1",
-                 "--force", str(forces), "--quiet"]) == 0
+                 "--force", str(forces)]) == 0
     doc = json.loads((out / "sequence.json").read_text())
     fit = doc["contact"]["stiffness"]
     assert fit["shape"] == "sphere"
     lo, hi = fit["modulus"]["interval"]
+    # said once, in the summary line on stdout, as sequence.json has it
+    summary = [line for line in capsys.readouterr().out.splitlines() if "frames analysed" in line]
+    assert len(summary) == 1
+    assert (f"stiffness E* = {fit['modulus']['value'] / 1e6:.4g} MPa, 95 % interval [{lo / 1e6:.4g}, "
+            f"{hi / 1e6:.4g}] MPa (sphere, {len(fit['frames'])} frames with a force)") in summary[0]
     assert fit["modulus"]["value"] == pytest.approx(1.0e6, rel=0.15) and lo < hi
     header = (out / "sequence.csv").read_text().splitlines()[0].split(",")
     assert {"contact_area_m2", "indentation_m", "force_n", "modulus_pa"} <= set(header)

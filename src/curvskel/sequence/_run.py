@@ -192,11 +192,6 @@ def _locked_run(frames, out, *, reference, per_frame_scale, no_frames, options, 
                       "continue", file=sys.stderr, flush=True)
                 sys.exit(EXIT_INTERRUPTED)
             write_sequence_results(seq, stage.path)
-            fit = (seq.contact or {}).get("stiffness")
-            if fit:  # what --force was given for: the object's stiffness, said once
-                lo, hi = fit["modulus"]["interval"]
-                note(f"stiffness: E* = {fit['modulus']['value'] / 1e6:.4g} MPa, 95 % interval [{lo / 1e6:.4g}, "
-                     f"{hi / 1e6:.4g}] MPa ({fit['shape']}, {len(fit['frames'])} frames with a force)")
             report = None
             if stage_report is not None and not no_frames:
                 progress.set("writing the report")
