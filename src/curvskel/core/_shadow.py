@@ -19,20 +19,18 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from .._kernels.organized import fit_pinhole
 from ..cloud import PointCloud
 
 __all__ = ["shadow_points"]
-
-#: The rays of invalid pixels come from a pinhole fitted to the valid ones (an organized
-#: PCD carries no intrinsics): used only where it fits them within this fraction of a pixel.
-PINHOLE_FIT_PIXELS = 0.05
 
 
 def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
     """The invalid pixels of ``cloud`` (an organized frame) in holes bordered by two surfaces
     or more of ``labels`` (per point, -1 for none), each placed along its ray at the median
     range of the farthest of those surfaces' border pixels; ``(0, 3)`` for an unorganized
-    cloud, a frame whose valid pixels no pinhole fits, or one without such holes."""
+    cloud, a frame whose valid pixels no pinhole fits (:func:`~curvskel._kernels.organized.fit_pinhole`),
+    or one without such holes."""
     from scipy import ndimage
 
     none = np.empty((0, 3))
@@ -40,9 +38,10 @@ def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
         return none
     h, w = cloud.shape
     o = np.zeros(3) if cloud.viewpoint is None else np.asarray(cloud.viewpoint, dtype=np.float64)
-    rays = _pinhole_rays(cloud.points - o, cloud.valid, h, w)
-    if rays is None:
+    camera = fit_pinhole(cloud.points - o, cloud.valid, cloud.shape)  # an organized PCD has no intrinsics
+    if camera is None:
         return none
+    fx, fy, cx, cy = camera
     holes, n = ndimage.label(~cloud.valid.reshape(h, w), structure=np.ones((3, 3), dtype=bool))
     if n == 0:
         return none
@@ -68,23 +67,8 @@ def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
         at = slice(starts[hole], starts[hole + 1])
         depth[hole] = max(float(np.median(ranges[at][surf_ids[at] == s])) for s in np.unique(surf_ids[at]))
     r = depth[holes.reshape(-1)]
-    shadow = np.isfinite(r) & (holes.reshape(-1) > 0)
-    return o + rays[shadow] * r[shadow, None]
+    shadow = np.flatnonzero(np.isfinite(r) & (holes.reshape(-1) > 0))
+    v, u = np.divmod(shadow, w)
+    rays = np.column_stack([(u - cx) / fx, (v - cy) / fy, np.ones(shadow.size)])
+    return o + rays / np.linalg.norm(rays, axis=1, keepdims=True) * r[shadow, None]
 
-
-def _pinhole_rays(rel, valid, h, w):
-    """Unit ray of every pixel from a pinhole fitted to the valid pixels (``x/z`` linear in the
-    column, ``y/z`` in the row), or None where it does not fit them."""
-    v, u = np.divmod(np.arange(h * w), w)
-    ok = valid & (rel[:, 2] > 0)
-    if np.count_nonzero(ok) < 100:
-        return None
-    ax = np.polyfit(u[ok], rel[ok, 0] / rel[ok, 2], 1)
-    ay = np.polyfit(v[ok], rel[ok, 1] / rel[ok, 2], 1)
-    pitch = min(abs(ax[0]), abs(ay[0]))
-    res = max(np.sqrt(np.mean((np.polyval(ax, u[ok]) - rel[ok, 0] / rel[ok, 2]) ** 2)),
-              np.sqrt(np.mean((np.polyval(ay, v[ok]) - rel[ok, 1] / rel[ok, 2]) ** 2)))
-    if not pitch > 0 or res > PINHOLE_FIT_PIXELS * pitch:
-        return None
-    d = np.column_stack([np.polyval(ax, u), np.polyval(ay, v), np.ones(h * w)])
-    return d / np.linalg.norm(d, axis=1, keepdims=True)
