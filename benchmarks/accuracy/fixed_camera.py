@@ -104,13 +104,18 @@ def round_scene(scene: Path):
         _write_pcd(Path(f), rounded(c).grid)
 
 
-def run_press(frames, rows, work: Path):
+def sphere_press(frames: int, tilt: float, tool: bool):
+    """The simulated sphere press of this benchmark, the camera tilted ``tilt`` degrees, the tool
+    drawn in the frames or not."""
     traj = Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
                       release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
+    return simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
+                             camera=Camera(depth_noise=1.5e-3, tilt=np.deg2rad(tilt)), show_indenter=tool)
+
+
+def run_press(frames, rows, work: Path):
     for tilt, tool in ((0, False), (45, False), (45, True)):  # the tool drawn: its own surface in view
-        seq = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
-                                camera=Camera(depth_noise=1.5e-3, tilt=np.deg2rad(tilt)), show_indenter=tool)
-        run_rounding(seq, f"{tilt}°" + (", tool in view" if tool else ""), rows, work)
+        run_rounding(sphere_press(frames, tilt, tool), f"{tilt}°" + (", tool in view" if tool else ""), rows, work)
 
 
 def run_rounding(seq, tilt, rows, work: Path):
@@ -140,10 +145,7 @@ def visible_floor(frames: int, tilt: float = 45.0) -> list[str]:
     visible (its own 2-pixel border left out, as the comparison leaves it out)."""
     from scipy import ndimage
 
-    traj = Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
-                      release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
-    seq = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
-                            camera=Camera(depth_noise=1.5e-3, tilt=np.deg2rad(tilt)), show_indenter=True)
+    seq = sphere_press(frames, tilt, tool=True)
     onset = seq.truth["onset_frame"]
     lines = ["## What the camera sees of the dent with the tool in view", "",
              f"The same sphere press, camera tilted {tilt:g} degrees, the tool drawn: per frame from the truth's "
