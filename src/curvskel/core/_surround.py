@@ -10,13 +10,23 @@ its edge (a fillet, a rounded rim) cannot be told from a dent. A dent partly
 hidden by the tool pressing it stays surrounded: the tool's body hides a strip
 of the ring, about ``2 atan(w / 2d)`` of the turn for a body ``w`` wide at the
 ring's distance ``d`` (28 degrees for a 20 mm finger 40 mm away).
+
+Where the camera is known, another surface is placed where the camera saw it in the
+ring's plane: along its ray, not straight down onto the plane. The floor seen beyond a
+table's far edge lies far behind that edge and far below the table, but its rays cross
+the table's plane just beyond the edge, where the table's ring would be; the tool in
+front of a dent crosses it behind the tool. Without a camera (a height map, a survey),
+the points are projected onto the plane.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import dataclass
 
-__all__ = ["RING_GAP_DEG", "blocked_gap_deg"]
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["RING_GAP_DEG", "Others", "blocked_gap_deg"]
 
 #: The largest turn about the deepest point, in degrees, that the reference ring may leave
 #: unseen where another surface takes its place. A deepest point at a straight edge of its
@@ -28,10 +38,36 @@ __all__ = ["RING_GAP_DEG", "blocked_gap_deg"]
 RING_GAP_DEG = 135.0
 
 
+@dataclass(frozen=True, eq=False)
+class Others:
+    """The points of the scene's other surfaces, and the camera centre they were seen from
+    (None: unknown, as for a height map)."""
+
+    points: NDArray[np.float64]
+    viewpoint: NDArray[np.float64] | None = None
+
+
+def _in_plane(plane, others) -> NDArray[np.float64]:
+    """``others`` in ``plane``'s coordinates: where their rays from the camera cross the plane
+    (dropped where the ray runs away from it or along it), else projected onto it."""
+    if not isinstance(others, Others):
+        return plane.project(np.asarray(others, dtype=np.float64))
+    p, o = others.points, others.viewpoint
+    if o is None:
+        return plane.project(p)
+    n, c = np.asarray(plane.normal, dtype=np.float64), np.asarray(plane.origin, dtype=np.float64)
+    along = (p - o) @ n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = float((c - o) @ n) / along
+    ok = np.isfinite(t) & (t > 0)
+    return plane.project(o + t[ok, None] * (p[ok] - o))
+
+
 def blocked_gap_deg(plane, ring_points, centre, others, at_least: float = 0.0) -> float:
     """The widest turn about ``centre`` (in the plane of ``plane``, in degrees) that holds no
-    point of ``ring_points`` but some point of ``others`` (the scene's other surfaces) at the
-    ring's distance; 0 when every gap of the ring is open to the data's edge.
+    point of ``ring_points`` but some point of ``others`` (the scene's other surfaces: an
+    :class:`Others`, or a plain array projected onto the plane) at the ring's distance; 0 when
+    every gap of the ring is open to the data's edge.
 
     A turn where the ring is missing and nothing else is seen either is the edge of the
     data (a frame's border, a sheet's): the surface may go on there, and a deformation cut
@@ -43,13 +79,13 @@ def blocked_gap_deg(plane, ring_points, centre, others, at_least: float = 0.0) -
     d = plane.project(ring_points) - c
     r2 = np.einsum("ij,ij->i", d, d)
     d, r2 = d[r2 > 0], r2[r2 > 0]
-    if len(d) < 2 or others is None or len(others) == 0:
+    if len(d) < 2 or others is None or len(getattr(others, "points", others)) == 0:
         return 0.0
     angles = np.sort(np.arctan2(d[:, 1], d[:, 0]))
     gaps = np.diff(angles, append=angles[0] + 2 * np.pi)  # gaps[i]: from angles[i] to the next
     if np.degrees(gaps.max()) <= at_least:
         return 0.0
-    e = plane.project(others) - c
+    e = _in_plane(plane, others) - c
     # seen where the ring should be (a tool's body, the ground beyond the surface's edge), not
     # nearer (a pothole's sunken bottom cut off by its wall, a fingertip inside its dent)
     re2 = np.einsum("ij,ij->i", e, e)

@@ -32,6 +32,7 @@ from ._stages import (  # noqa: F401,E501
     _Scale,
     _timed,
 )
+from ._surround import Others
 from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
 from .change import NoisyFootprint, match_reference
 from .curvature import compute_curvature
@@ -283,7 +284,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             reference.segment(surfaces)  # once
             change = dataclasses.replace(change, surfaces=surfaces(cloud))
         if change is not None:  # seen in both and not behind an occluder; the rest: other surfaces
-            seen, cloud = cloud.points[cloud.valid], dataclasses.replace(cloud, valid=change.kept)
+            seen, cloud = Others(cloud.points[cloud.valid], cloud.viewpoint), dataclasses.replace(cloud, valid=change.kept)
             _check_size(cloud)
     vpts = cloud.points if cloud.n_valid == cloud.n_points else cloud.points[cloud.valid]
     n_dup = _check_duplicates(vpts)

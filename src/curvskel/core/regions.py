@@ -273,8 +273,8 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         candidates' significance), ``edge`` (the median graph edge) and
         ``n_valid`` (the valid points, against each coarser scale's
         ``n_points``). Default: measured on these points.
-    others : (B, 3) array_like of float, optional
-        The points of the scene's other surfaces: a candidate whose reference ring they take
+    others : Others or (B, 3) array_like of float, optional
+        The scene's other surfaces (and the camera that saw them): a candidate whose reference ring they take
         the place of over more than ``RING_GAP_DEG`` is rejected (:mod:`curvskel.core._surround`).
 
     Returns

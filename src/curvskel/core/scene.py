@@ -10,6 +10,7 @@ import numpy as np
 from .._kernels.compiling import method_clock
 from ..cloud import PointCloud
 from ._shadow import shadow_points
+from ._surround import Others
 from .adjacency import JUMP_EDGE_RATIO
 from .curvature import CurvatureField
 from .result import Analysis
@@ -89,7 +90,7 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
     on_surfaces = pieces.labels >= 0  # every piece's points; outliers hide no ring
     shadows = shadow_points(cloud, _labels(cloud, units + faces))  # hidden by a nearer surface
     for mask, part, stages in sorted(join_coplanar(cloud, units), key=lambda u: -int(np.count_nonzero(u[0]))):
-        others = np.concatenate([cloud.points[on_surfaces & ~mask], shadows])
+        others = Others(np.concatenate([cloud.points[on_surfaces & ~mask], shadows]), cloud.viewpoint)
         a = _run(lambda p, st=stages, o=others: run(p, st, o), restricted(cloud, mask) if part is None else part,
                  not analysed)
         (analysed if a is not None else faces).append((mask, a, None if a is not None else "degenerate"))
