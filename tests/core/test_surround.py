@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from curvskel.core._surround import RING_GAP_DEG, blocked_gap_deg
+from curvskel.core._surround import RING_GAP_DEG, Others, blocked_gap_deg, ring_jackknife
 from curvskel.core.reference import fit_plane
 
 _SP = 0.003  # sampling step of the table, 3 mm
@@ -57,6 +57,57 @@ def test_a_narrow_occluder_hides_less_than_the_limit():
     gap = blocked_gap_deg(_FLAT, _ring(a[~hidden], r=0.04), np.zeros(3), finger)
     assert gap == pytest.approx(2 * np.degrees(np.arctan(0.25)), abs=4.0)
     assert gap < RING_GAP_DEG
+
+
+def test_a_surface_seen_beyond_the_edge_takes_the_rings_place_along_the_cameras_rays():
+    # a table z = 0 ending at y = 0, seen from a camera above and in front of it; beyond its far
+    # edge the camera sees the floor 0.5 m below, through rays that cross the table's plane
+    # just beyond the edge, where the table's ring would be
+    camera = np.array([0.0, -1.0, 1.0])
+    ring = _ring(np.arange(185, 356, 5), r=0.1)  # the near half of the ring (y < 0): on the table
+    beyond = _ring(np.arange(5, 176, 5), r=0.1)  # where the far half would be
+    s = (-0.5 - camera[2]) / (beyond[:, 2] - camera[2])  # along each ray down to the floor
+    floor = camera + s[:, None] * (beyond - camera)
+    assert np.allclose(floor[:, 2], -0.5) and floor[:, 1].min() > 0.15  # straight up: beyond the ring
+    assert blocked_gap_deg(_FLAT, ring, np.zeros(3), floor) == 0.0
+    gap = blocked_gap_deg(_FLAT, ring, np.zeros(3), Others(floor, camera))
+    assert gap == pytest.approx(190.0, abs=1.0)  # 175 to 365 degrees: the ring's gap, filled
+    assert blocked_gap_deg(_FLAT, ring, np.zeros(3), Others(floor, None)) == 0.0  # no camera: projected
+
+
+def test_a_ray_running_away_from_the_plane_places_nothing():
+    camera = np.array([0.0, 0.0, 1.0])
+    ring = _ring(np.arange(90, 271, 5))
+    above_camera = np.array([[1.0, 0.0, 2.0]])  # its ray from the camera never meets z = 0
+    assert blocked_gap_deg(_FLAT, ring, np.zeros(3), Others(above_camera, camera)) == 0.0
+
+
+def _jackknife_and_truth(angles_deg, centre, sigma=0.01, trials=60, seed=5):
+    """The median :func:`ring_jackknife` over noisy rings, and the standard deviation of the
+    fitted plane's height at ``centre`` over the same rings (Monte Carlo: the truth is 0)."""
+    rng = np.random.default_rng(seed)
+    clean = _ring(angles_deg)
+    est, err = [], []
+    for _ in range(trials):
+        ring = clean + np.column_stack([np.zeros((len(clean), 2)), sigma * rng.normal(size=len(clean))])
+        plane = fit_plane(ring, up=(0.0, 0.0, 1.0))
+        err.append(float(plane.height(centre[None])[0]))
+        est.append(ring_jackknife(plane, ring, centre,
+                                  lambda keep, r=ring: fit_plane(r[keep], up=(0.0, 0.0, 1.0))))
+    return float(np.median(est)), float(np.std(err))
+
+
+def test_the_rings_jackknife_measures_the_reference_at_the_deepest_point():
+    angles = np.arange(0.0, 360.0, 2.0)
+    # surrounded: the plane's error at the centre is the noise over the root of the ring's points
+    est, truth = _jackknife_and_truth(angles, np.zeros(3))
+    assert truth == pytest.approx(0.01 / np.sqrt(angles.size), rel=0.3)
+    assert 0.5 * truth < est < 2.0 * truth
+    # a quarter of the ring, the centre at the data's corner: the height there is extrapolated
+    quarter = np.arange(0.0, 90.0, 0.5)
+    est_q, truth_q = _jackknife_and_truth(quarter, np.zeros(3))
+    assert truth_q > 5 * truth
+    assert 0.5 * truth_q < est_q < 2.0 * truth_q
 
 
 # ------------------------------------------------------------------ find_regions on a table

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["RING_GAP_DEG", "Others", "blocked_gap_deg"]
+__all__ = ["RING_GAP_DEG", "RING_SECTORS", "Others", "blocked_gap_deg", "ring_jackknife"]
 
 #: The largest turn about the deepest point, in degrees, that the reference ring may leave
 #: unseen where another surface takes its place. A deepest point at a straight edge of its
@@ -36,6 +36,9 @@ __all__ = ["RING_GAP_DEG", "Others", "blocked_gap_deg"]
 #: for a 20 mm finger 40 mm away). The limit, 135 degrees, is a deepest point 0.38 of the
 #: ring's distance inside its surface's edge (``R sin 22.5``).
 RING_GAP_DEG = 135.0
+#: Sectors of the ring about the deepest point, deleted one at a time by :func:`ring_jackknife`
+#: (as many as the contact fit's jackknife deletes of a dent).
+RING_SECTORS = 8
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,3 +99,42 @@ def blocked_gap_deg(plane, ring_points, centre, others, at_least: float = 0.0) -
     # the gap each other point falls in: after angles[k - 1] (the last wraps round to the first)
     k = (np.searchsorted(angles, b) - 1) % len(angles)
     return float(np.degrees(gaps[np.unique(k)].max()))
+
+
+def ring_jackknife(plane, ring_points, centre, refit, sectors: int = RING_SECTORS) -> float:
+    r"""The standard error of the ring's reference at ``centre``: the delete-a-sector
+    jackknife of its height there.
+
+    The ring's noise measures its points' scatter about the reference, not how well the
+    ring fixes that reference at the deepest point. Where the ring surrounds the deepest
+    point, leaving a sector out hardly moves it there (a few per cent of the noise on the
+    scene zoo's dents). Where it is seen on one side only (the deepest point at the data's
+    edge, a frame's corner) the height there is an extrapolation: a tilt the noise
+    allows, times the lever arm, and leaving a sector out moves it by that much.
+
+    The ring, in turn about ``centre`` from the end of its widest gap, is cut into
+    ``sectors`` runs of as many points each (sectors of the arc it is seen over, so that
+    a quarter ring has as many as a whole one); the reference is fitted again without each
+    (``refit(keep)``, ``keep`` a mask of ``ring_points``; None: no fit), and
+    :math:`\tfrac{K-1}{K}\sum_k(h_k-\bar h)^2` over the K fits estimates its variance
+    whatever the misfit's form (Efron & Tibshirani, *An Introduction to the Bootstrap*,
+    1993, ch. 11; deleting runs keeps the ring's correlated errors together). Fewer than
+    two fits: infinite.
+    """
+    centre = np.asarray(centre, dtype=np.float64)
+    d = plane.project(ring_points) - plane.project(centre[None])[0]
+    angle = np.arctan2(d[:, 1], d[:, 0])
+    order = np.argsort(angle, kind="stable")
+    gaps = np.diff(angle[order], append=angle[order[0]] + 2.0 * np.pi)
+    order = np.roll(order, -(int(np.argmax(gaps)) + 1))  # from the end of the widest gap round
+    run = np.empty(len(order), dtype=np.int64)
+    run[order] = np.arange(len(order)) * sectors // max(len(order), 1)
+    heights = []
+    for k in range(min(sectors, len(order))):
+        fit = refit(run != k)
+        if fit is not None:
+            heights.append(float(fit.height(centre[None])[0]))
+    if len(heights) < 2:
+        return np.inf
+    h = np.asarray(heights)
+    return float(np.sqrt((len(h) - 1) / len(h) * np.sum((h - h.mean()) ** 2)))

@@ -27,29 +27,19 @@ from .._kernels.raster import closed_holes, raster_cells
 from .._kernels.stats import MAD_TO_SIGMA, bounds, column_mean, median
 from ._local import LocalValues
 from ._refnoise import own_noise, ring_noise, smoothed_floor
-from ._surround import RING_GAP_DEG, blocked_gap_deg
+from ._surround import RING_GAP_DEG, blocked_gap_deg, ring_jackknife
 from .defaults import FOOTPRINT_FRACTION, MIN_REGION_POINTS
 from .reference import Plane, _quadric_design, fit_plane, fit_quadric
 
-__all__ = [
-    "Footprint",
-    "Rejection",
-    "Surface",
-    "measure_footprint",
-    "FOOTPRINT_FRACTION",
-    "FOOTPRINT_SIGMAS",
-    "DEPTH_SIGMAS",
-    "MIN_REGION_POINTS",
-    "MERGE_OVERLAP",
-    "MAX_GROWTH",
-    "DISPLACEMENT_SEED_SIGMAS",
-    "SMOOTHING_PASSES",
-]
+__all__ = ["Footprint", "Rejection", "Surface", "measure_footprint", "FOOTPRINT_FRACTION", "FOOTPRINT_SIGMAS",
+           "DEPTH_SIGMAS", "MIN_REGION_POINTS", "MERGE_OVERLAP", "MAX_GROWTH", "DISPLACEMENT_SEED_SIGMAS",
+           "SMOOTHING_PASSES"]
 
 #: A footprint is where the surface moved by FOOTPRINT_FRACTION of the depth (:mod:`.defaults`)
 #: and by this many deviations of the sensor noise (the simulator's truth uses the same rule).
 FOOTPRINT_SIGMAS = 2.0
-#: A deformation must be deeper (or higher) than this many deviations of the ring's noise.
+#: A deformation must be deeper (or higher) than this many deviations of the ring's noise (and of
+#: the ring's reference at the deepest point: :func:`~curvskel.core._surround.ring_jackknife`).
 DEPTH_SIGMAS = 3.0
 #: A footprint this much inside an accepted one is the same deformation (a dent's bottom, rim).
 MERGE_OVERLAP = 0.5
@@ -303,6 +293,10 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
         grow_from = foot
     if blocked_gap_deg(plane, pts[rim], pts[deepest], surface.others, RING_GAP_DEG) > RING_GAP_DEG:
         return Rejection.NOT_SURROUNDED  # the depth would be the ring's plane extrapolated
+    if heights is None and surface.min_depth is None and abs(depth) < DEPTH_SIGMAS * np.hypot(noise, ring_jackknife(
+            plane, pts[rim], pts[deepest], lambda keep: _ring_reference(surface, rim[keep], members)
+            if np.count_nonzero(keep) >= _MIN_RIM_POINTS else None)):
+        return Rejection.TOO_SHALLOW  # not against the ring's own uncertainty there (extrapolated past its edge)
     if heights is None and foot.size >= 2 * _MIN_RIM_POINTS:
         depth = _bottom_depth(pts[foot], h[foot], plane, sign, depth)
     if surface.smoothed is None:  # heights NaN off `local`: kept there only, not as full-size arrays
