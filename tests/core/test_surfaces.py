@@ -179,6 +179,54 @@ def test_mosd_box_face_edge_is_no_dent(shared_data):
     assert "along a surface's edge, another surface in place of the ring (not_surrounded)" in why
 
 
+@pytest.mark.parametrize("window", [None, "auto"])
+def test_the_far_edge_of_a_table_is_no_bulge(shared_data, window):
+    """PCL's stereo mug table: its far edge, with the wall seen beyond it, read as three
+    3.4-6.1 mm bulges (both engines) while the other surfaces were projected straight down
+    onto the ring's plane, where the wall behind the edge fell off the ring. Placed along the
+    camera's rays, the wall takes the ring's place beyond the edge."""
+    from curvskel.io import read_cloud
+
+    cloud = read_cloud(shared_data / "pcl_test" / "table_scene_mug_stereo_textured.pcd")
+    result = analyze(cloud, window=window)
+    assert result.n_deformations == 0
+    assert result.rejected["not_surrounded"] >= 3
+
+
+def test_the_corner_of_a_kinect_frame_is_no_dent(shared_data):
+    """mOSD test0 with pixel windows: the table's bottom-right corner, 1 px from the frame's
+    border, sits 4.2 mm low (5.6 noise deviations of its ring), measured from a ring seen over
+    a quarter turn. The ring's plane is extrapolated there; its jackknife error at the corner
+    is twice the noise, and the depth is not significant against both."""
+    from curvskel.io import read_cloud
+
+    cloud = read_cloud(shared_data / "pcl_data_mosd" / "test0.pcd")
+    result = analyze(cloud, window="auto")
+    assert result.n_deformations == 0
+    assert result.rejected["too_shallow"] >= 1
+
+
+@pytest.mark.parametrize("window", [None, "auto"])
+def test_a_dent_cut_by_the_frames_corner_is_still_found(window):
+    """A 8 mm Gaussian dent (sigma 15 mm) centred on the corner pixel of a 160 x 120 frame of
+    a wall 0.8 m away (0.5 mm noise): its ring is seen over a quarter turn, and the depth
+    (over 10 deviations of the noise and the extrapolation both) keeps it."""
+    rng = np.random.default_rng(0)
+    f, z0 = 140.0, 0.8
+    v, u = np.mgrid[0:120, 0:160].astype(float)
+    cx, cy = 79.5, 59.5
+    z = z0 + 5e-4 * rng.normal(size=u.shape)
+    x, y = (u - cx) * z / f, (v - cy) * z / f
+    xd, yd = (158 - cx) * z0 / f, (118 - cy) * z0 / f
+    z = z + 0.008 * np.exp(-((x - xd) ** 2 + (y - yd) ** 2) / (2 * 0.015**2))
+    cloud = PointCloud.from_grid(np.stack([(u - cx) * z / f, (v - cy) * z / f, z], axis=-1))
+    result = analyze(cloud, window=window)
+    assert result.n_deformations == 1
+    d = result.deformations[0]
+    assert d.description.kind == "dent"
+    assert d.description.depth == pytest.approx(-0.008, rel=0.15)
+
+
 def test_command_line_surface_up_and_the_surface_array(tmp_path, capsys):
     import json
 
