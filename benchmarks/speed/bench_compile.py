@@ -25,7 +25,11 @@ kernel by kernel, with their signatures) and what the analysis recorded
 same run: ``--cold`` times, alternating, a cold run then ``--warm`` warm runs
 on its cache (so a load that comes and goes on a shared machine falls on both),
 medians over all of them. ``--base`` interleaves the same runs of another tree
-(``cold / warm`` of both in one run). ``--costs`` writes the per-kernel
+(``cold / warm`` of both in one run); ``--kernels-only`` interleaves this tree with
+``CURVSKEL_PEERS=0`` (no numpy peer stands in for a kernel numba has not cached:
+:mod:`curvskel._kernels._first_run`). After a cold run in which a peer stood in,
+the background warm-up it started is waited for (its lock) before the warm runs,
+and its own seconds are reported apart. ``--costs`` writes the per-kernel
 compile CPU seconds of each API path (medians over the cold runs) as
 ``curvskel._kernels._costs.PATHS``: the reference table of the first-run
 notice's estimate (:mod:`curvskel._kernels._compile_estimate`).
@@ -85,8 +89,8 @@ print(json.dumps({"wall": wall, "import": t_import, "compiled": compiling.compil
 """
 
 
-def _env(cache: Path, src: Path) -> dict:
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(src))
+def _env(cache: Path, src: Path, extra: dict | None = None) -> dict:
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(src), **(extra or {}))
     env.pop("PYTHONDONTWRITEBYTECODE", None)
     return env
 
@@ -96,9 +100,24 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def _child(path: str, data: Path, cache: Path, src: Path) -> dict:
+def _wait_background(cache: Path) -> dict | None:
+    """Wait for the background warm-up a cold run started (``curvskel._kernels._first_run``: its
+    lock in the cache folder); its record (seconds, CPU seconds), or None when none ran."""
+    import fcntl
+
+    locks = list(cache.rglob("curvskel-background-warmup.lock"))
+    for lock in locks:
+        with open(lock, "a+b") as f:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX)
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+    for rec in cache.rglob("curvskel-background-warmup.json"):
+        return json.loads(rec.read_text())
+    return None
+
+
+def _child(path: str, data: Path, cache: Path, src: Path, extra: dict | None = None) -> dict:
     t, c = time.perf_counter(), _children_cpu()
-    out = subprocess.run([sys.executable, "-c", _CHILD, path, str(data)], env=_env(cache, src),
+    out = subprocess.run([sys.executable, "-c", _CHILD, path, str(data)], env=_env(cache, src, extra),
                          capture_output=True, text=True)
     if out.returncode:
         raise SystemExit(f"{path}: the child failed:\n{out.stderr}")
@@ -107,12 +126,12 @@ def _child(path: str, data: Path, cache: Path, src: Path) -> dict:
     return rec
 
 
-def _command(args, cache: Path, src: Path, out_dir: Path) -> dict:
+def _command(args, cache: Path, src: Path, out_dir: Path, extra: dict | None = None) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
     cmd = [sys.executable, "-c", "import sys; from curvskel.cli import console; sys.exit(console())",
            "analyze", *args, "--out", str(out_dir), "--quiet"]
     t, c = time.perf_counter(), _children_cpu()
-    subprocess.run(cmd, env=_env(cache, src), check=True, capture_output=True)
+    subprocess.run(cmd, env=_env(cache, src, extra), check=True, capture_output=True)
     rec = {"process": time.perf_counter() - t, "cpu": _children_cpu() - c}
     doc = json.loads((out_dir / "analysis.json").read_text())
     rec["compile_s"], rec["total_s"] = doc.get("compile_s"), doc["timings_s"].get("total")
@@ -179,6 +198,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="Write the Markdown here.")
     ap.add_argument("--only", default=",".join(PATHS), help="Comma-separated paths.")
     ap.add_argument("--src", type=Path, default=ROOT / "src", help="The curvskel package's folder to time.")
+    ap.add_argument("--kernels-only", action="store_true",
+                    help="Also time this tree with CURVSKEL_PEERS=0 (no numpy peers), interleaved.")
     args = ap.parse_args(argv)
     paths = [p for p in args.only.split(",") if p]
     src = args.src.resolve()
@@ -190,29 +211,36 @@ def main(argv=None) -> int:
     load_before = _load()
     os.environ["NUMBA_CACHE_DIR"] = str(work / "prep-cache")  # the data's own simulation compiles here
     files = make_data(work)
-    trees = [("", src)] + ([("base ", args.base.resolve())] if args.base else [])
+    trees = [("", src, {})] + ([("base ", args.base.resolve(), {})] if args.base else []) \
+        + ([("kernels-only ", src, {"CURVSKEL_PEERS": "0"})] if args.kernels_only else [])
     rows, kernels, costs = [], {}, {}
     for path in paths:
-        runs: dict = {label: ([], []) for label, _ in trees}
+        runs: dict = {label: ([], []) for label, *_ in trees}
         for rep in range(args.cold):
-            for label, tree in trees:  # alternating: cold, its warm runs, the other tree's
+            for label, tree, extra in trees:  # alternating: cold, its warm runs, the other tree's
                 cache = work / f"cache-{path}-{label.strip()}{rep}"
                 if path.startswith("cli-"):
                     file = files["sheet"] if path == "cli-cloud" else files["frame"]
-                    extra = [] if path == "cli-cloud" else ["--window", "auto"]
-                    c = _command([str(file), *extra], cache, tree, work / "out")
-                    w = [_command([str(file), *extra], cache, tree, work / "out") for _ in range(args.warm)]
+                    opts = [] if path == "cli-cloud" else ["--window", "auto"]
+                    c = _command([str(file), *opts], cache, tree, work / "out", extra)
+                    c["background"] = _wait_background(cache)
+                    w = [_command([str(file), *opts], cache, tree, work / "out", extra) for _ in range(args.warm)]
                 else:
                     data = files["frames"] if path == "sequence" else files["sheet"] if path in ("cloud", "paper") \
                         else files["frame"]
-                    c = _child(path, data, cache, tree)
-                    w = [_child(path, data, cache, tree) for _ in range(args.warm)]
+                    c = _child(path, data, cache, tree, extra)
+                    c["background"] = _wait_background(cache)
+                    w = [_child(path, data, cache, tree, extra) for _ in range(args.warm)]
                 runs[label][0].append(c)
                 runs[label][1].extend(w)
                 shutil.rmtree(cache, ignore_errors=True)
+                bg = c["background"]
                 print(path, label, rep, f"cold {c['process']:.1f} s ({c['cpu']:.1f} CPU s), "
-                      f"warm {statistics.median(x['process'] for x in w):.2f} s", flush=True)
-        for label, _ in trees:
+                      f"warm {statistics.median(x['process'] for x in w):.2f} s "
+                      f"({statistics.median(x['cpu'] for x in w):.2f} CPU s)"
+                      + (f", background warm-up {bg['seconds']:.1f} s ({bg['cpu_s']:.1f} CPU s)" if bg else ""),
+                      flush=True)
+        for label, *_ in trees:
             cs, ws = runs[label]
             med = statistics.median
             compiled = None
@@ -230,7 +258,8 @@ def main(argv=None) -> int:
             rows.append((label + path, med(c["process"] for c in cs), med(x["process"] for x in ws),
                          med(c["cpu"] for c in cs), med(x["cpu"] for x in ws), compiled,
                          med(rec) if rec else None,
-                         (med(c["total_s"] for c in cs), med(x["total_s"] for x in ws)), len(cs), len(ws)))
+                         (med(c["total_s"] for c in cs), med(x["total_s"] for x in ws)), len(cs), len(ws),
+                         [c["background"] for c in cs if c.get("background")]))
     shutil.rmtree(work, ignore_errors=True)
     load_after = _load()
 
@@ -247,7 +276,7 @@ def main(argv=None) -> int:
         "compiling s (numba's events; CPU s) | `compile_s` recorded | `timings_s.total` cold / warm | runs cold, warm |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for path, cold, warm, cold_cpu, warm_cpu, comp, rec, tot, n_cold, n_warm in rows:
+    for path, cold, warm, cold_cpu, warm_cpu, comp, rec, tot, n_cold, n_warm, _bg in rows:
         lines.append(f"| {path} | {cold:.2f} | {warm:.2f} | **{cold / warm:.1f}** | {cold_cpu:.2f} | {warm_cpu:.2f} | "
                      f"{cold_cpu / warm_cpu:.1f} | {'—' if comp is None else f'{comp[0]:.2f} ({comp[1]:.2f})'} | "
                      f"{'—' if rec is None else f'{rec:.2f}'} | "
@@ -256,6 +285,14 @@ def main(argv=None) -> int:
               "the call; for `cli-*` the whole `curvskel analyze` command. Medians of the runs "
               "counted in the last column. CPU s: the process's user + system time, which other jobs on the "
               "machine do not stretch (compilation runs on one thread; a warm analysis on up to two).", ""]
+    bgs = [(path, bg) for path, *rest in rows for bg in rest[-1]]
+    if bgs:
+        lines += ["The background warm-up a cold run started when a numpy peer stood in for a kernel "
+                  "(`curvskel._kernels._first_run`: `curvskel.warmup()` in a detached process at nice 19, "
+                  "waited for before the warm runs; not in the cold run's CPU seconds above):", "",
+                  "| path | background s | background CPU s | kernels it compiled |", "|---|---:|---:|---:|"]
+        lines += [f"| {path} | {bg['seconds']:.1f} | {bg['cpu_s']:.1f} | {bg['kernels']} |" for path, bg in bgs]
+        lines.append("")
     for path, ks in kernels.items():
         lines += [f"## {path}: compilation by kernel", "",
                   f"{len(ks)} kernels compiled, {sum(k[1] for k in ks):.2f} s ({sum(k[2] for k in ks):.2f} CPU s); "

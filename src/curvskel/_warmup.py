@@ -83,11 +83,12 @@ def warmup(*, on_step: Callable[[int, int, str], None] | None = None) -> dict:
     ['compile_s', 'kernels', 'seconds']
     """
     from ._kernels import compiling
+    from ._kernels._first_run import kernels_only
 
     t0 = time.perf_counter()
     c0, n0 = compiling.compile_seconds(), len(compiling.compiled())
     steps = _steps()
-    with warnings.catch_warnings():  # the scenes are built-in: their notes are no news
+    with warnings.catch_warnings(), kernels_only():  # built-in scenes: their notes are no news; no peers
         warnings.simplefilter("ignore")
         for i, (label, run) in enumerate(steps):
             if on_step is not None:
@@ -95,3 +96,21 @@ def warmup(*, on_step: Callable[[int, int, str], None] | None = None) -> dict:
             run()
     return {"kernels": len(compiling.compiled()) - n0, "compile_s": compiling.compile_seconds() - c0,
             "seconds": time.perf_counter() - t0}
+
+
+def background_warmup(folder) -> None:
+    """The first run's background process (:mod:`curvskel._kernels._first_run`), holding its lock in
+    ``folder``: :func:`warmup`, and what it did written to the record beside the lock."""
+    import json
+    import os
+    from pathlib import Path
+
+    from ._kernels._first_run import RECORD
+
+    folder = Path(folder)
+    t0, c0 = time.time(), time.process_time()
+    record = warmup()
+    record.update(started=t0, seconds=time.time() - t0, cpu_s=time.process_time() - c0, pid=os.getpid())
+    tmp = folder / f".{RECORD}.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(record))
+    os.replace(tmp, folder / RECORD)

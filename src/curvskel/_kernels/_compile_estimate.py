@@ -11,7 +11,10 @@ cache does not hold, of each kernel's compile time:
   unstructured cloud, a sequence);
 - **what the cache holds**: a kernel whose cache index numba would accept
   (same source stamp, same numba) is loaded, not compiled; the kernel compiling
-  right now is counted whatever its index says (a new signature);
+  right now is counted whatever its index says (a new signature); a kernel
+  whose numpy peer is expected to stand in (:func:`._first_run.stands_in`) is
+  not counted (on a large cloud it compiles after all: the estimate is short
+  by its seconds);
 - **a kernel's compile time on this installation**: the seconds it took here
   last time (:func:`record`, written after each call that compiled, in
   ``curvskel-compile-times.json`` beside the kernels' cache), else the
@@ -34,7 +37,7 @@ from pathlib import Path
 
 from ._costs import PATHS
 
-__all__ = ["path_of", "kernels_of", "expected_seconds", "missing", "record", "load_record", "RECORD"]
+__all__ = ["path_of", "kernels_of", "expected_seconds", "kernel_seconds", "missing", "record", "load_record", "RECORD"]
 
 #: The file, in the kernels' cache folder, of this installation's compile seconds per kernel.
 RECORD = "curvskel-compile-times.json"
@@ -101,11 +104,23 @@ def expected_seconds(path: str, compiling: str | None = None, rec: dict[str, flo
     table = kernels_of(path)
     rec = load_record() if rec is None else rec
     scale = _scale(rec)
-    todo = missing(table, compiling, is_cached)
+    from ._first_run import stands_in
+
+    todo = [n for n in missing(table, compiling, is_cached) if n == compiling or not stands_in(n)]
     if compiling is not None and compiling not in table:
         todo.append(compiling)  # a kernel the table does not list: its own record, or a median one
     median = statistics.median(table.values()) if table else 0.5
     return sum(rec[n] if n in rec else table.get(n, median) * scale for n in todo)
+
+
+def kernel_seconds(name: str, rec: dict[str, float] | None = None) -> float:
+    """Seconds one kernel is expected to take to compile here (the module's rule for one kernel;
+    NaN for a kernel no table lists)."""
+    rec = load_record() if rec is None else rec
+    if name in rec:
+        return rec[name]
+    ref = [table[name] for table in PATHS.values() if name in table]
+    return statistics.mean(ref) * _scale(rec) if ref else float("nan")
 
 
 def _record_path() -> Path | None:

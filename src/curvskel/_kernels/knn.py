@@ -26,9 +26,11 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from ._first_run import use_peer
 from .cellgrid import _extent, cell_candidates, cell_offsets, sort_cells, take_rows
 from .eigen import eig3_moments
 from .graph import squared_distance
+from .knn_numpy import knn_numpy
 
 __all__ = ["KnnGrid", "KnnMoments", "farthest", "knn_grid", "knn_query", "knn_rows"]
 
@@ -286,7 +288,9 @@ def knn_grid(points, idx, k, dtype):
 def knn_query(grid: KnnGrid, out, probes=None, visit=None, moments=None, far=None):
     """:func:`knn_rows` on a grid from :func:`knn_grid`: into ``out`` (no rows: no table);
     ``moments`` (a :class:`KnnMoments` of the points; without ``probes``) gets the PCA of
-    every settled row, ``far`` (caller's indices, optional) its farthest neighbour's distance."""
+    every settled row, ``far`` (caller's indices, optional) its farthest neighbour's distance.
+    A first run whose numba cache lacks the kernel may run its numpy peer, the same search
+    (:mod:`._first_run`, :mod:`.knn_numpy`)."""
     n = grid.n
     if visit is not None and probes is None:
         visit[:] = grid.relabel
@@ -304,7 +308,8 @@ def knn_query(grid: KnnGrid, out, probes=None, visit=None, moments=None, far=Non
     else:
         evals = normals = np.empty((0, 3))
     settled = np.ones(n, dtype=np.bool_)
-    _knn(grid.sorted_pts, grid.keys_u, grid.starts, grid.stops, grid.offsets, grid.lo, grid.edge, grid.top,
+    search = knn_numpy if use_peer(_knn, n if probes is None else len(probes)) else _knn
+    search(grid.sorted_pts, grid.keys_u, grid.starts, grid.stops, grid.offsets, grid.lo, grid.edge, grid.top,
          grid.slack, grid.k, grid.relabel, todo, rowpos, out, settled, evals, normals,
          np.empty(0) if far is None else far)
     return np.sort(rowpos[~settled])

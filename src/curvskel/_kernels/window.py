@@ -27,8 +27,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ._first_run import use_peer
 from .eigen import NO_MOMENTS, add_centred, eig3_moments
 from .graph import squared_distance
+from .window_numpy import column_pass_numpy, row_pass_numpy
 
 #: Statistics per pixel: count, mean (3), centred second moments (xx, xy, xz, yy, yz, zz).
 _NSTAT = 10
@@ -226,8 +228,11 @@ def window_pca(points, valid, shape, window, *, means=False):
         # does not depend on it.
         centre = points[np.flatnonzero(valid)[0]].copy()
         rows = np.empty((n, _NSTAT))
-        _row_pass(points, valid, centre, h, w, window // 2, rows)
-        _column_pass(rows, valid, h, w, window // 2, centre, evals, normals, counts, centroids)
+        # a first run whose numba cache lacks a pass may run its numpy peer, the same pass (_first_run)
+        row_pass = row_pass_numpy if use_peer(_row_pass, n) else _row_pass
+        row_pass(points, valid, centre, h, w, window // 2, rows)
+        column_pass = column_pass_numpy if use_peer(_column_pass, n) else _column_pass
+        column_pass(rows, valid, h, w, window // 2, centre, evals, normals, counts, centroids)
     return evals, normals, counts, centroids
 
 
