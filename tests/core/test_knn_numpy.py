@@ -146,3 +146,23 @@ def test_no_background_process_under_pytest(monkeypatch):
     assert "PYTEST_CURRENT_TEST" in __import__("os").environ
     assert not _first_run.start_background_warmup()
     assert not _first_run.start_background_warmup()  # once per process at most
+
+
+def test_the_background_process_steps_aside_while_another_holds_the_lock(tmp_path):
+    """Never two at once: with the lock held, the background process exits at once and writes nothing;
+    ``wait_for_background`` returns when the lock is free, with the record of the one that ran."""
+    import fcntl
+    import json
+    import subprocess
+    import sys
+    import time
+
+    assert _first_run.LOCK in _first_run._BOOT
+    with open(tmp_path / _first_run.LOCK, "a+b") as f:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX)
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-c", _first_run._BOOT, str(tmp_path)], check=True, timeout=60)
+        assert time.perf_counter() - t < 30
+        assert not (tmp_path / _first_run.RECORD).exists()
+    (tmp_path / _first_run.RECORD).write_text(json.dumps({"kernels": 3, "seconds": 1.0}))
+    assert _first_run.wait_for_background(tmp_path) == {"kernels": 3, "seconds": 1.0}

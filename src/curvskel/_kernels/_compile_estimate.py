@@ -12,7 +12,7 @@ cache does not hold, of each kernel's compile time:
 - **what the cache holds**: a kernel whose cache index numba would accept
   (same source stamp, same numba) is loaded, not compiled; the kernel compiling
   right now is counted whatever its index says (a new signature); a kernel
-  whose numpy peer is expected to stand in (:func:`._first_run.stands_in`) is
+  whose numpy peer is expected to stand in (``stands_in``: :func:`._first_run.stands_in`) is
   not counted (on a large cloud it compiles after all: the estimate is short
   by its seconds);
 - **a kernel's compile time on this installation**: the seconds it took here
@@ -98,14 +98,13 @@ def _scale(rec: dict[str, float]) -> float:
 
 
 def expected_seconds(path: str, compiling: str | None = None, rec: dict[str, float] | None = None,
-                     is_cached=_is_cached) -> float:
+                     is_cached=_is_cached, stands_in=lambda name: False) -> float:
     """Seconds the kernels of ``path`` not in numba's cache will take to compile here
-    (the module's rule); ``rec`` this installation's record (:func:`load_record` by default)."""
+    (the module's rule); ``rec`` this installation's record (:func:`load_record` by default);
+    ``stands_in(name)``: whether a peer is expected to run instead of the kernel."""
     table = kernels_of(path)
     rec = load_record() if rec is None else rec
     scale = _scale(rec)
-    from ._first_run import stands_in
-
     todo = [n for n in missing(table, compiling, is_cached) if n == compiling or not stands_in(n)]
     if compiling is not None and compiling not in table:
         todo.append(compiling)  # a kernel the table does not list: its own record, or a median one

@@ -129,12 +129,13 @@ class _LockSpans(_event.Listener):
 
 def _expected(event) -> float:
     """Seconds the compilation starting with ``event`` is expected to take (:mod:`._compile_estimate`)."""
-    from . import _compile_estimate
+    from . import _compile_estimate, _first_run
 
     try:
         data = event.data or {}
         name = _name(data["dispatcher"]) if "dispatcher" in data else None
-        return _compile_estimate.expected_seconds(getattr(_local, "path", None) or "cloud", compiling=name)
+        return _compile_estimate.expected_seconds(getattr(_local, "path", None) or "cloud", compiling=name,
+                                                  stands_in=_first_run.stands_in)
     except Exception:  # noqa: BLE001 - an estimate must never stop a run
         return float("nan")
 
