@@ -105,8 +105,10 @@ def background_warmup(folder) -> None:
     import os
     from pathlib import Path
 
+    from ._kernels import _compile_estimate
     from ._kernels._first_run import RECORD
 
+    _compile_estimate.RECORDING["on"] = False  # nice'd seconds are not what a run here waits for
     folder = Path(folder)
     t0, c0 = time.time(), time.process_time()
     record = warmup()

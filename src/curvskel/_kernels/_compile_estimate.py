@@ -143,12 +143,17 @@ def load_record(path: Path | None = None) -> dict[str, float]:
         return {}
 
 
+#: Whether this process adds its compile seconds to the record (not the first run's background
+#: warm-up: at the lowest priority its seconds are not what a run here waits for).
+RECORDING = {"on": True}
+
+
 def record(compiled: dict[str, float], path: Path | None = None) -> None:
     """Add ``compiled`` (kernel -> seconds it just took) to the record; best effort (a cache
     folder that cannot be written keeps no record). Written to a temporary file and renamed,
     so a reader never sees half of it."""
     path = _record_path() if path is None else path
-    if path is None or not compiled:
+    if path is None or not compiled or not RECORDING["on"]:
         return
     rec = load_record(path)
     rec.update(compiled)
