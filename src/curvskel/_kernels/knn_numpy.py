@@ -10,7 +10,7 @@ the same test of whether a row is settled, and each settled row's PCA by the
 kernel's sums in the kernel's order and :func:`eig3_rows`, the kernel's
 eigen-solver written on arrays (closed form, Jacobi where two eigenvalues
 close up). Bit for bit the kernel's results (``tests/core/test_knn_numpy.py``),
-at a cost of a few milliseconds per thousand points and no compilation:
+at 16-27 CPU milliseconds per thousand points and no compilation:
 numba typing and optimising the kernel takes 8-9 CPU seconds, longer than
 the whole warm analysis of a 10 000-point cloud.
 
