@@ -11,7 +11,10 @@ cache does not hold, of each kernel's compile time:
   unstructured cloud, a sequence);
 - **what the cache holds**: a kernel whose cache index numba would accept
   (same source stamp, same numba) is loaded, not compiled; the kernel compiling
-  right now is counted whatever its index says (a new signature);
+  right now is counted whatever its index says (a new signature); a kernel
+  whose numpy peer is expected to stand in (``stands_in``: :func:`._first_run.stands_in`) is
+  not counted (on a large cloud it compiles after all: the estimate is short
+  by its seconds);
 - **a kernel's compile time on this installation**: the seconds it took here
   last time (:func:`record`, written after each call that compiled, in
   ``curvskel-compile-times.json`` beside the kernels' cache), else the
@@ -34,7 +37,7 @@ from pathlib import Path
 
 from ._costs import PATHS
 
-__all__ = ["path_of", "kernels_of", "expected_seconds", "missing", "record", "load_record", "RECORD"]
+__all__ = ["path_of", "kernels_of", "expected_seconds", "kernel_seconds", "missing", "record", "load_record", "RECORD"]
 
 #: The file, in the kernels' cache folder, of this installation's compile seconds per kernel.
 RECORD = "curvskel-compile-times.json"
@@ -95,17 +98,28 @@ def _scale(rec: dict[str, float]) -> float:
 
 
 def expected_seconds(path: str, compiling: str | None = None, rec: dict[str, float] | None = None,
-                     is_cached=_is_cached) -> float:
+                     is_cached=_is_cached, stands_in=lambda name: False) -> float:
     """Seconds the kernels of ``path`` not in numba's cache will take to compile here
-    (the module's rule); ``rec`` this installation's record (:func:`load_record` by default)."""
+    (the module's rule); ``rec`` this installation's record (:func:`load_record` by default);
+    ``stands_in(name)``: whether a peer is expected to run instead of the kernel."""
     table = kernels_of(path)
     rec = load_record() if rec is None else rec
     scale = _scale(rec)
-    todo = missing(table, compiling, is_cached)
+    todo = [n for n in missing(table, compiling, is_cached) if n == compiling or not stands_in(n)]
     if compiling is not None and compiling not in table:
         todo.append(compiling)  # a kernel the table does not list: its own record, or a median one
     median = statistics.median(table.values()) if table else 0.5
     return sum(rec[n] if n in rec else table.get(n, median) * scale for n in todo)
+
+
+def kernel_seconds(name: str, rec: dict[str, float] | None = None) -> float:
+    """Seconds one kernel is expected to take to compile here (the module's rule for one kernel;
+    NaN for a kernel no table lists)."""
+    rec = load_record() if rec is None else rec
+    if name in rec:
+        return rec[name]
+    ref = [table[name] for table in PATHS.values() if name in table]
+    return statistics.mean(ref) * _scale(rec) if ref else float("nan")
 
 
 def _record_path() -> Path | None:
@@ -129,12 +143,17 @@ def load_record(path: Path | None = None) -> dict[str, float]:
         return {}
 
 
+#: Whether this process adds its compile seconds to the record (not the first run's background
+#: warm-up: at the lowest priority its seconds are not what a run here waits for).
+RECORDING = {"on": True}
+
+
 def record(compiled: dict[str, float], path: Path | None = None) -> None:
     """Add ``compiled`` (kernel -> seconds it just took) to the record; best effort (a cache
     folder that cannot be written keeps no record). Written to a temporary file and renamed,
     so a reader never sees half of it."""
     path = _record_path() if path is None else path
-    if path is None or not compiled:
+    if path is None or not compiled or not RECORDING["on"]:
         return
     rec = load_record(path)
     rec.update(compiled)
