@@ -22,12 +22,15 @@ against it) is run as that peer when all of these hold (:func:`use_peer`):
   runs every call that has a peer as its peer (how ``benchmarks/tools/golden.py``
   checks the peers against the kernels' results).
 
-The first time a peer stands in, a background process (:func:`start_background_warmup`)
-runs :func:`curvskel.warmup` at the lowest priority, so the next run finds the
-kernels in numba's cache: one at a time (a lock file in numba's cache folder), detached
-(it outlives a short command, and nothing it does can fail or slow the user's run
-but its share of an idle core), never under pytest or CI (``PYTEST_CURRENT_TEST``,
-``CI``) or with ``CURVSKEL_BACKGROUND_WARMUP=0``. It writes what it did to
+The first time a peer stands in during a ``curvskel`` command, a background process
+(:func:`start_background_warmup`) runs :func:`curvskel.warmup` at the lowest priority,
+so the next run finds the kernels in numba's cache: one at a time (a lock file in
+numba's cache folder), detached (it outlives a short command, and nothing it does can
+fail or slow the user's run but its share of an idle core). The command line asks for
+it (``CURVSKEL_BACKGROUND_WARMUP=1``, which it sets unless the user set it); a program
+calling the library gets the peers but no process it did not start (a robot's node, a
+Dask worker: :func:`curvskel.warmup` compiles there), unless it sets that variable.
+Never under pytest or CI (``PYTEST_CURRENT_TEST``, ``CI``). It writes what it did to
 ``curvskel-background-warmup.json`` beside the lock.
 """
 
@@ -149,7 +152,7 @@ def start_background_warmup() -> bool:
         if _state["started"]:
             return False
         _state["started"] = True
-    if os.environ.get("CURVSKEL_BACKGROUND_WARMUP", "") == "0" or "PYTEST_CURRENT_TEST" in os.environ \
+    if os.environ.get("CURVSKEL_BACKGROUND_WARMUP", "") != "1" or "PYTEST_CURRENT_TEST" in os.environ \
             or os.environ.get("CI") or os.name != "posix":
         return False
     folder = _cache_folder()
