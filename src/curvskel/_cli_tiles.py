@@ -30,6 +30,8 @@ def _tile_options(f):
                      help="With --tile: a running Dask scheduler (tcp://host:8786); the workers must see --out."),
         click.option("--resume", is_flag=True,
                      help="With --tile: keep the tiles an interrupted run into --out finished."),
+        click.option("--npz", is_flag=True,
+                     help="With --tile and LAS/LAZ input: points.npz too (98 bytes a point) beside points.laz."),
     ]
     for opt in reversed(opts):
         f = opt(f)
@@ -39,9 +41,9 @@ def _tile_options(f):
 def _tile_request(options: dict) -> dict | None:
     """The --tile options taken out of ``options`` (None without --tile; an error for the
     tile options without it)."""
-    req = {name: options.pop(name) for name in ("tile", "workers", "scheduler", "resume")}
+    req = {name: options.pop(name) for name in ("tile", "workers", "scheduler", "resume", "npz")}
     if req["tile"] is None:
-        given = [f"--{n}" for n in ("workers", "scheduler", "resume") if req[n] not in (None, False)]
+        given = [f"--{n}" for n in ("workers", "scheduler", "resume", "npz") if req[n] not in (None, False)]
         if given:
             _fail(f"{', '.join(given)} go with --tile SIZE (a survey analysed tile by tile)")
         return None
@@ -83,6 +85,7 @@ def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: di
     try:
         result = analyze_tiled(path, req["tile"], out=out, workers=req["workers"], scheduler=req["scheduler"],
                                resume=req["resume"], progress=progress, las=las is not False,
+                               npz=True if req.get("npz") else None,
                                report=report, reference=req.get("reference"),
                                distance=req.get("distance") or "nearest",
                                registration_error=req.get("registration_error") or 0.0, **kept)

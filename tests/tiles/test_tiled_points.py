@@ -97,18 +97,20 @@ def _same_per_point(folder, survey, untiled, tiled):
             assert np.array_equal(x, y, equal_nan=True), name
         assert (b["region"] >= 0).sum() > 500 and b["boundary"].sum() > 50  # the dents are in it
     src, want, got = laspy.read(survey), laspy.read(ref / "points.laz"), laspy.read(folder / "points.laz")
-    assert got.header.point_format.id == src.header.point_format.id
-    assert np.allclose(got.header.scales, src.header.scales) and np.allclose(got.header.offsets, src.header.offsets)
-    for name in src.point_format.dimension_names:  # every input dimension, as the input holds it
-        assert np.array_equal(np.asarray(got[name]), np.asarray(src[name])), name
-    for name in ("X", "Y", "Z"):
-        assert np.array_equal(np.asarray(got[name]), np.asarray(want[name]))
+    for las in (want, got):  # the untiled and the tiled file: a copy of the input with the result added
+        assert las.header.point_format.id == src.header.point_format.id
+        assert las.header.version == src.header.version
+        assert np.array_equal(las.header.scales, src.header.scales)
+        assert np.array_equal(las.header.offsets, src.header.offsets)
+        assert list(las.point_format.dimension_names) == [*src.point_format.dimension_names, *RESULT_DIMS]
+        for name in src.point_format.dimension_names:  # every input dimension, as the input holds it
+            assert np.array_equal(np.asarray(las[name]), np.asarray(src[name])), name
+        assert [(v.user_id, v.record_id) for v in las.header.vlrs if v.user_id == "LASF_Projection"] == \
+            [(v.user_id, v.record_id) for v in src.header.vlrs if v.user_id == "LASF_Projection"]
     for name in RESULT_DIMS:
         x, y = np.asarray(want[name]), np.asarray(got[name])
         assert x.dtype == y.dtype, name
         assert np.array_equal(to_tiled(x) if name == "deformation" else x, y, equal_nan=True), name
-    assert [v.record_id for v in got.header.vlrs if v.user_id == "LASF_Projection"] == \
-        [v.record_id for v in src.header.vlrs if v.user_id == "LASF_Projection"]
     doc = json.loads((folder / "analysis.json").read_text())
     assert sorted(doc["parameters"]["outputs"]) == ["deformations.geojson", "deformations.prj", "outlines.csv",
                                                     "points.laz", "points.npz"]
@@ -160,14 +162,14 @@ def test_per_point_in_process_equals_untiled(survey, untiled, tmp_path, monkeypa
     monkeypatch.setattr(_cut, "CUT_CHUNK_POINTS", 10_000)
     monkeypatch.setattr(_points, "ASSEMBLE_CHUNK_POINTS", 7_000)
     monkeypatch.setattr(_points, "READ_CHUNK_POINTS", 4_999)
-    res = analyze_tiled(survey, TILE, plan=untiled[0], out=tmp_path / "t")
+    res = analyze_tiled(survey, TILE, plan=untiled[0], out=tmp_path / "t", npz=True)
     assert any(t["grown"] > 0 for t in res.tiles)  # the wide dent grew a window
     _same_per_point(tmp_path / "t", survey, untiled, res)
     assert not list((tmp_path / "t" / "tiles").glob("assemble"))  # the buckets are gone
 
 
 def test_per_point_on_two_workers_equals_untiled(survey, untiled, dask_client, tmp_path):
-    res = analyze_tiled(survey, TILE, plan=untiled[0], client=dask_client, out=tmp_path / "w")
+    res = analyze_tiled(survey, TILE, plan=untiled[0], client=dask_client, out=tmp_path / "w", npz=True)
     _same_per_point(tmp_path / "w", survey, untiled, res)
 
 
@@ -179,9 +181,9 @@ def test_per_point_after_a_resume(survey, untiled, tmp_path):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        analyze_tiled(survey, TILE, plan=untiled[0], out=out, progress=stop)
+        analyze_tiled(survey, TILE, plan=untiled[0], out=out, progress=stop, npz=True)
     assert not (out / "points.npz").exists() and not (out / "points.laz").exists()
-    res = analyze_tiled(survey, TILE, plan=untiled[0], out=out, resume=True)
+    res = analyze_tiled(survey, TILE, plan=untiled[0], out=out, resume=True, npz=True)
     assert res.n_reused == 5
     _same_per_point(out, survey, untiled, res)
 

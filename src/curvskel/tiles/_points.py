@@ -97,23 +97,47 @@ def _bucket(folder: Path, k: int) -> Path:
     return folder / f"bucket_{k}.bin"
 
 
-def _deal(tile_files, folder: Path, n: int, chunk: int) -> None:
-    """Deal every tile file's rows into one bucket file per ``chunk`` of the survey's order."""
+#: The file of the report's display sample (full rows), beside the buckets.
+_SAMPLE = "sample.bin"
+
+
+def _deal(tile_files, folder: Path, n: int, chunk: int, fields=None, step=None, keep=None) -> None:
+    """Deal every tile file's rows into one bucket file per ``chunk`` of the survey's order (only the
+    ``fields`` named, all when None) and, with ``step``, the whole rows of every ``step``-th point
+    and of the points in ``keep`` (sorted) into the sample file."""
     for p in tile_files:
         rec = np.load(p, mmap_mode="r")
         if len(rec) == 0:
             continue
-        k = np.asarray(rec["gid"]) // chunk
+        gid = np.asarray(rec["gid"])
+        k = gid // chunk
         if k.min() < 0 or k.max() * chunk >= n:
             raise ValueError(f"{str(p)!r} holds a point outside the survey's {n} points; run again without --resume")
         order = np.argsort(k, kind="stable")
         k = k[order]
         starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
         stops = np.r_[starts[1:], len(k)]
-        rows = np.asarray(rec)[order]
+        whole = np.asarray(rec)
+        rows = (whole if fields is None else _fields(whole, fields))[order]
         for s, e in zip(starts, stops, strict=True):
             with open(_bucket(folder, int(k[s])), "ab") as fh:
                 rows[s:e].tofile(fh)
+        if step is not None:
+            pick = (gid % step == 0) | _member(gid, keep)
+            with open(folder / _SAMPLE, "ab") as fh:
+                whole[pick].tofile(fh)
+
+
+def _fields(rec: np.ndarray, names) -> np.ndarray:
+    out = np.empty(len(rec), dtype=[(name, rec.dtype[name]) for name in names])
+    for name in names:
+        out[name] = rec[name]
+    return out
+
+
+def _member(values: np.ndarray, sorted_set: np.ndarray) -> np.ndarray:
+    pos = np.minimum(np.searchsorted(sorted_set, values), max(len(sorted_set) - 1, 0))
+    return sorted_set[pos] == values if len(sorted_set) else np.zeros(len(values), dtype=bool)
 
 
 class _Labels:
@@ -130,6 +154,15 @@ class _Labels:
     def fill(self, out: np.ndarray, s: int) -> None:
         a, b = np.searchsorted(self.gid, [s, s + len(out)])
         out[self.gid[a:b] - s] = self.id[a:b]
+
+    def at(self, gid: np.ndarray, default: int) -> np.ndarray:
+        """The id of each of ``gid`` (``default`` for none): the last list's, as ``fill``."""
+        pos = np.searchsorted(self.gid, gid, side="right") - 1
+        out = np.full(len(gid), default, dtype=np.int32)
+        ok = pos >= 0
+        ok[ok] = self.gid[pos[ok]] == gid[ok]
+        out[ok] = self.id[pos[ok]]
+        return out
 
 
 def _chunk(folder: Path, k: int, s: int, e: int, dtype) -> np.ndarray:
@@ -148,16 +181,42 @@ def _chunk(folder: Path, k: int, s: int, e: int, dtype) -> np.ndarray:
     return out
 
 
+def _levels(c: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    level = np.searchsorted(edges, c, side="right").astype(np.int32)
+    level[~np.isfinite(c)] = -1
+    return level
+
+
+def _arrays(rec: np.ndarray, region: np.ndarray, boundary: np.ndarray, edges, measured) -> dict:
+    """The ``points.npz`` arrays of the whole rows ``rec`` with their labels."""
+    c = rec["curvature"]
+    return {"points": rec["xyz"], "valid": np.ones(len(rec), dtype=bool), "curvature": c,
+            "normals": rec["normals"], "eigenvalues": rec["eigenvalues"], "level": _levels(c, edges),
+            "region": region, "boundary": boundary.astype(bool), "height": rec["height"],
+            **{name: rec[name] for name in measured}}
+
+
+def las_copy_name(source) -> str:
+    """``points.laz`` for a compressed LAS input, else ``points.las``."""
+    import laspy
+
+    with laspy.open(os.fspath(source)) as reader:
+        return "points.laz" if reader.header.are_points_compressed else "points.las"
+
+
 def assemble_points(files, work, stage, records, deformations, *, n_points: int, boundary_threshold: float,
                     n_levels: int, las_source=None, npz: bool = True, bins: int | None = None,
                     view_points: int | None = None) -> dict:
     """Assemble the tiles' per-point ``files`` into ``stage`` (the result being staged):
-    ``points.npz`` (with ``npz``) and, for ``las_source`` (the LAS/LAZ input), ``points.las`` or
-    ``points.laz`` with every dimension and VLR of the input and the result dimensions of
+    ``points.npz`` (with ``npz``; stored, as ``numpy.savez`` writes it) and, for ``las_source``
+    (the LAS/LAZ input), ``points.las`` or ``points.laz``: a copy of the input (every dimension and
+    VLR, :func:`curvskel.io._lasout.copy_las`) with the result dimensions of
     :data:`curvskel.io._lasout.LAS_RESULT_DIMENSIONS`.
 
     ``records`` are the tiles' records (their ``max_curvature``); ``deformations`` the
-    survey's, with their ``id``, ``footprint`` and ``boundary_indices``.
+    survey's, with their ``id``, ``footprint`` and ``boundary_indices``. Without ``npz`` the
+    buckets hold only what the LAS file and the histogram need (the point's position, curvature,
+    height and measurements: 24 of the 96 bytes a point).
 
     Returns ``{"written": [paths], "seconds": {"deal", "chunks", "npz"}, "histogram": (counts, edges, n_defined)}`` (with ``bins``:
     the survey's curvature histogram, as :func:`curvskel.core.threshold.curvature_histogram`
@@ -166,6 +225,7 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
     names (footprint, boundary, paths, critical point), for the survey's report.
     """
     from ..core.levels import level_edges
+    from ..io._lasout import LAS_MEASURED_TYPES, LAS_RESULT_TYPES, copy_las
 
     work, stage = Path(work), Path(stage)
     chunk = int(ASSEMBLE_CHUNK_POINTS)
@@ -179,7 +239,11 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
         dtype = _dtype(files)
         measured = [name for name in MEASURED if name in (dtype.names or ())]
         members = {**NPZ_MEMBERS, **{name: (MEASURED[name], 0) for name in measured}}
-        _deal(files, buckets, n_points, chunk)
+        slim = None if npz else ["gid", "curvature", "height", *measured]
+        step = max(1, -(-n_points // int(view_points))) if view_points else None
+        keep = _named(deformations) if view_points else None
+        _deal(files, buckets, n_points, chunk, slim, step, keep)
+        bucket_dtype = dtype if slim is None else np.dtype([(name, dtype[name]) for name in slim])
         seconds["deal"] = time.perf_counter() - clock
         clock = time.perf_counter()
         tops = [r.get("max_curvature") for r in records]
@@ -190,64 +254,63 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
         top = max(tops) if tops else float("nan")
         hist = np.zeros(int(bins), dtype=np.int64) if bins else None
         n_defined = 0
-        step = max(1, -(-n_points // int(view_points))) if view_points else None
-        keep = _named(deformations) if view_points else None
-        parts = []
-        raw = {name: open(buckets / f"{name}.raw", "wb") for name in members} if npz else {}
-        las = _LasAssembly(las_source, stage, measured) if las_source is not None else None
-        done = False
-        try:
+
+        def chunks():  # the LAS dimensions chunk by chunk; the npz members and the histogram on the way
+            nonlocal n_defined, hist
             for k, s in enumerate(range(0, n_points, chunk)):
                 e = min(n_points, s + chunk)
-                rec = _chunk(buckets, k, s, e, dtype)
+                rec = _chunk(buckets, k, s, e, bucket_dtype)
                 lab = np.full(e - s, -1, dtype=np.int32)
                 region.fill(lab, s)
                 bnd = np.zeros(e - s, dtype=np.int32)
                 boundary.fill(bnd, s)
                 c = rec["curvature"]
-                level = np.searchsorted(edges, c, side="right").astype(np.int32)
-                level[~np.isfinite(c)] = -1
-                arrays = {"points": rec["xyz"], "valid": np.ones(e - s, dtype=bool), "curvature": c,
-                          "normals": rec["normals"], "eigenvalues": rec["eigenvalues"], "level": level,
-                          "region": lab, "boundary": bnd.astype(bool), "height": rec["height"],
-                          **{name: rec[name] for name in measured}}
-                for name, fh in raw.items():
-                    np.ascontiguousarray(arrays[name], dtype=members[name][0]).tofile(fh)
+                if npz:
+                    arrays = _arrays(rec, lab, bnd, edges, measured)
+                    for name in members:
+                        with open(buckets / f"{name}.raw", "ab") as fh:
+                            np.ascontiguousarray(arrays[name], dtype=members[name][0]).tofile(fh)
                 if hist is not None:
                     defined = c[np.isfinite(c)]
                     n_defined += len(defined)
                     hist += np.histogram(defined, bins=len(hist), range=(0.0, top if top > 0 else 1e-12))[0]
-                if step is not None:
-                    gid = np.arange(s, e, dtype=np.int64)
-                    a, b = np.searchsorted(keep, [s, e])
-                    pick = np.zeros(e - s, dtype=bool)
-                    pick[(-s) % step::step] = True
-                    pick[keep[a:b] - s] = True
-                    parts.append({"gid": gid[pick], **{k: v[pick] for k, v in arrays.items()}})
-                if las is not None:
-                    las.write(s, e, arrays)
                 _bucket(buckets, k).unlink(missing_ok=True)
-            done = True
-        finally:
-            for fh in raw.values():
-                fh.close()
-            if las is not None:
-                las.close(commit=done)
+                yield {"deformation": lab, "curvature": c, "boundary": bnd.astype(np.uint8), "height": rec["height"],
+                       **{name: rec[name] for name in measured}}
+
+        if las_source is not None:
+            types = {**LAS_RESULT_TYPES, **{name: LAS_MEASURED_TYPES[name] for name in measured}}
+            written.append(copy_las(las_source, stage / las_copy_name(las_source), types, chunks(),
+                                    chunk_points=READ_CHUNK_POINTS))
+        else:
+            for _ in chunks():
+                pass
         seconds["chunks"] = time.perf_counter() - clock
         clock = time.perf_counter()
-        if las is not None:
-            written.append(las.path)
         if npz:
             written.append(_zip_npz(stage / "points.npz", buckets, n_points, members))
         seconds["npz"] = time.perf_counter() - clock
+        sample = _sample(buckets, dtype, region, boundary, edges, measured) if step is not None else None
     finally:
         shutil.rmtree(buckets, ignore_errors=True)
     out = {"written": written, "seconds": seconds}
     if hist is not None:
         out["histogram"] = (hist, np.linspace(0.0, top if top > 0 else 1e-12, len(hist) + 1), n_defined)
-    if step is not None:
-        out["sample"] = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]} if parts else {}
+    if sample is not None:
+        out["sample"] = sample
     return out
+
+
+def _sample(folder: Path, dtype, region: _Labels, boundary: _Labels, edges, measured) -> dict:
+    """The report's display sample dealt into ``folder``, in survey order, with its labels."""
+    p = folder / _SAMPLE
+    rec = np.fromfile(p, dtype=dtype) if p.exists() else np.empty(0, dtype=dtype)
+    if not len(rec):
+        return {}
+    rec = rec[np.argsort(rec["gid"], kind="stable")]
+    gid = np.asarray(rec["gid"])
+    arrays = _arrays(rec, region.at(gid, -1), boundary.at(gid, 0), edges, measured)
+    return {"gid": gid, **arrays}
 
 
 def _named(deformations) -> np.ndarray:
@@ -269,10 +332,11 @@ def _dtype(files) -> np.dtype:
 
 
 def _zip_npz(path: Path, folder: Path, n: int, members: dict) -> Path:
-    """``points.npz`` (as ``numpy.savez_compressed`` writes it) from the members' raw files, copied in
-    ``_COPY_BYTES`` at a time."""
+    """``points.npz`` (as ``numpy.savez`` writes it: stored, not deflated) from the members' raw files,
+    copied ``_COPY_BYTES`` at a time. Deflate gains little on float64 results (about 29 % on the
+    corridor) and costs most of the assembly (``benchmarks/speed/survey_tiles.md``)."""
     def write(fh):
-        with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
+        with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
             for name, (descr, width) in members.items():
                 shape = (n, width) if width else (n,)
                 with zf.open(f"{name}.npy", "w", force_zip64=True) as out, open(folder / f"{name}.raw", "rb") as src:
@@ -285,76 +349,3 @@ def _zip_npz(path: Path, folder: Path, n: int, members: dict) -> Path:
                         out.write(b)
                 os.unlink(folder / f"{name}.raw")
     return atomic_write(path, write)
-
-
-class _LasAssembly:
-    """``points.las`` / ``points.laz`` written chunk by chunk beside the input read chunk by chunk."""
-
-    def __init__(self, source, stage: Path, measured=()):
-        import copy
-
-        import laspy
-
-        from ..io._lasout import LAS_RESULT_DIMENSIONS
-
-        self._laspy = laspy
-        self.reader = laspy.open(os.fspath(source))
-        compressed = bool(self.reader.header.are_points_compressed)
-        self.path = stage / ("points.laz" if compressed else "points.las")
-        header = copy.deepcopy(self.reader.header)
-        have = set(header.point_format.dimension_names)
-        dtypes = {"deformation": np.int32, "curvature": np.float64, "boundary": np.uint8, "height": np.float64,
-                  **{name: (np.uint8 if MEASURED[name] == "|b1" else np.float64) for name in measured}}
-        self.measured = list(measured)
-        taken = [name for name in dtypes if name in have]
-        if taken:
-            raise ValueError(f"the input already has the dimension(s) {', '.join(taken)} that the result is "
-                             "written in; rename them first (e.g. with PDAL's ferry filter)")
-        header.add_extra_dims([laspy.ExtraBytesParams(name=name, type=dtypes[name],
-                                                      description=LAS_RESULT_DIMENSIONS.get(name, name)[:31])
-                               for name in dtypes])
-        self.header = header
-        self.names = list(self.reader.header.point_format.dimension_names)
-        self.chunks = self.reader.chunk_iterator(READ_CHUNK_POINTS)
-        self.pending = None  # input points read but not yet written
-        self.tmp = stage / f".{self.path.name}.part"
-        self.writer = laspy.open(os.fspath(self.tmp), mode="w", header=header, do_compress=compressed)
-
-    def _take(self, m: int):
-        parts, have = [], 0
-        while have < m:
-            if self.pending is None:
-                self.pending = next(self.chunks)
-            need = m - have
-            part, rest = self.pending[:need], self.pending[need:]
-            self.pending = rest if len(rest) else None
-            parts.append(part)
-            have += len(part)
-        return parts
-
-    def write(self, s: int, e: int, arrays: dict) -> None:
-        at = 0
-        for part in self._take(e - s):
-            m = len(part)
-            rec = self._laspy.ScaleAwarePointRecord.zeros(m, header=self.header)
-            for name in self.names:
-                rec[name] = part[name]
-            rec["deformation"] = arrays["region"][at:at + m]
-            rec["curvature"] = arrays["curvature"][at:at + m]
-            rec["boundary"] = arrays["boundary"][at:at + m].astype(np.uint8)
-            rec["height"] = arrays["height"][at:at + m]
-            for name in self.measured:
-                rec[name] = arrays[name][at:at + m].astype(rec[name].dtype)
-            self.writer.write_points(rec)
-            at += m
-
-    def close(self, commit: bool) -> None:
-        ok = commit and self.pending is None
-        try:
-            self.writer.close()
-        finally:
-            self.reader.close()
-        if ok:
-            os.replace(self.tmp, self.path)
-        elif self.tmp.exists():
-            os.unlink(self.tmp)

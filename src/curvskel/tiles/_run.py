@@ -172,7 +172,8 @@ def _finished(path: Path, key: str):
 def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | None = None,
                   scheduler: str | None = None, plan: SurveyPlan | None = None, resume: bool = False,
                   progress: Callable[[int, int], None] | None = None, keep_cells: bool = False,
-                  per_point: bool = True, las: bool = True, report: bool = False, reference=None,
+                  per_point: bool = True, las: bool = True, npz: bool | None = None, report: bool = False,
+                  reference=None,
                   distance: str = "nearest", registration_error: float = 0.0, **options) -> TiledAnalysis:
     """Analyse a survey tile by tile (each tile a task), with one plan for all of them.
 
@@ -206,14 +207,18 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
     keep_cells : bool, optional
         Keep ``tiles/cells`` (the cut survey) after a complete run.
     per_point : bool, optional
-        Write the per-point results into ``out`` (default): ``points.npz`` in the
-        survey's point order (its valid points), and for LAS/LAZ input
-        ``points.las`` / ``points.laz`` with every dimension and VLR of the
-        input plus ``deformation``, ``curvature``, ``boundary`` and ``height``,
-        as an untiled run writes them; assembled chunk by chunk from the files
-        the tiles write as they finish (:mod:`curvskel.tiles._points`).
+        Write the per-point results into ``out`` (default), in the survey's point
+        order, assembled chunk by chunk from the files the tiles write as they
+        finish (:mod:`curvskel.tiles._points`): for LAS/LAZ input ``points.las`` /
+        ``points.laz``, a copy of the input (every dimension, VLR and the point
+        format kept) plus ``deformation``, ``curvature``, ``boundary`` and
+        ``height``, as an untiled run writes it; ``points.npz`` (the arrays of an
+        untiled one, stored) for other input or with ``npz``.
     las : bool, optional
-        With ``per_point``, the LAS/LAZ file too for LAS/LAZ input (default).
+        With ``per_point``, the LAS/LAZ file for LAS/LAZ input (default).
+    npz : bool, optional
+        With ``per_point``, ``points.npz`` too. Default: only when no LAS/LAZ file
+        is written (it is 98 bytes a point: 9.8 GB at 10⁸ points).
     report : bool, optional
         With ``per_point``, also ``report.html`` (``curvskel[report]``): the untiled
         report of the survey decimated for display (one point in
@@ -327,7 +332,9 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
                     timings["outlines"] = method_clock() - t
                     if per_point:
                         t = method_clock()
-                        assembled = _per_point(data, work, stage.path, tiled, plan, options, las, report)
+                        with_las = las and _las_path(data) is not None
+                        assembled = _per_point(data, work, stage.path, tiled, plan, options, with_las,
+                                               not with_las if npz is None else bool(npz), report)
                         written += assembled["written"]
                         timings["points"] = method_clock() - t
                         timings.update({f"points_{k}": v for k, v in assembled["seconds"].items()})
@@ -356,9 +363,9 @@ def _las_path(data):
     return None
 
 
-def _per_point(data, work: Path, stage: Path, tiled: TiledAnalysis, plan, options, with_las: bool,
+def _per_point(data, work: Path, stage: Path, tiled: TiledAnalysis, plan, options, with_las: bool, npz: bool,
                report: bool) -> dict:
-    """The tiles' per-point files assembled into ``stage``: ``points.npz``, and the LAS/LAZ result."""
+    """The tiles' per-point files assembled into ``stage``: the LAS/LAZ result and ``points.npz``."""
     from ..viz._report_view3d import MAX_VIEW_POINTS
 
     points = work / POINTS_DIR
@@ -366,7 +373,7 @@ def _per_point(data, work: Path, stage: Path, tiled: TiledAnalysis, plan, option
     return assemble_points(files, work, stage, tiled.tiles, tiled.deformations, n_points=tiled.grid.n_points,
                            boundary_threshold=plan.boundary_threshold,
                            n_levels=int(options.get("n_levels", N_LEVELS)),
-                           las_source=_las_path(data) if with_las else None,
+                           las_source=_las_path(data) if with_las else None, npz=npz,
                            bins=int(options.get("bins", HISTOGRAM_BINS)) if report else None,
                            view_points=MAX_VIEW_POINTS if report else None)
 
