@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -36,7 +37,7 @@ from _run_one import _can_reset_hwm  # noqa: E402  (resets VmHWM; False where it
 from bench_corridor import _peak_mib, generate  # noqa: E402
 
 
-def run_one(path: str, tile: float, workers: int, out: str) -> dict:
+def run_one(path: str, tile: float, workers: int, out: str, npz: bool = False) -> dict:
     from curvskel.tiles import analyze_tiled
 
     before = {}
@@ -54,13 +55,13 @@ def run_one(path: str, tile: float, workers: int, out: str) -> dict:
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster)
         t = time.perf_counter()
-        res = analyze_tiled(path, tile, out=out, client=client, progress=progress, report=True)
+        res = analyze_tiled(path, tile, out=out, client=client, progress=progress, report=True, npz=npz)
         wall = time.perf_counter() - t
         peaks = list(client.run(_peak_mib).values())
         client.close()
         cluster.close()
     else:
-        res = analyze_tiled(path, tile, out=out, progress=progress, report=True)
+        res = analyze_tiled(path, tile, out=out, progress=progress, report=True, npz=npz)
         wall = time.perf_counter() - t
     assembly_peak = _peak_mib()
     sizes = {p.name: p.stat().st_size for p in Path(out).iterdir() if p.is_file()}
@@ -92,6 +93,17 @@ def check(out: Path) -> dict:
             "read_s": time.perf_counter() - t}
 
 
+def _folder_bytes(folder: Path) -> int:
+    total = 0
+    for root, _, names in os.walk(folder):
+        for name in names:
+            try:
+                total += os.stat(os.path.join(root, name)).st_size
+            except OSError:
+                pass
+    return total
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=float, nargs="+", default=[10e6])
@@ -99,10 +111,12 @@ def main(argv=None) -> int:
     ap.add_argument("--tile", type=float, default=10.0)
     ap.add_argument("--dir", default=str(Path(tempfile.gettempdir()) / "survey_tiles"))
     ap.add_argument("--json", default=None)
-    ap.add_argument("--one", nargs=4, help=argparse.SUPPRESS)
+    ap.add_argument("--npz", action="store_true", help="also points.npz (stored), beside points.laz")
+    ap.add_argument("--keep", action="store_true", help="keep the result folder (default: deleted after the check)")
+    ap.add_argument("--one", nargs=5, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.one:
-        print(json.dumps(run_one(a.one[0], float(a.one[1]), int(a.one[2]), a.one[3])))
+        print(json.dumps(run_one(a.one[0], float(a.one[1]), int(a.one[2]), a.one[3], a.one[4] == "1")))
         return 0
     folder = Path(a.dir)
     folder.mkdir(parents=True, exist_ok=True)
@@ -111,12 +125,23 @@ def main(argv=None) -> int:
         truth = json.loads(laz.with_suffix(".truth.json").read_text()) if laz.exists() else generate(laz, n)
         out = folder / f"out_{int(n / 1e6)}M"
         load = os.getloadavg()
-        proc = subprocess.run([sys.executable, __file__, "--one", str(laz), str(a.tile), str(a.workers), str(out)],
-                              capture_output=True, text=True, check=True)
-        rec = json.loads(proc.stdout.strip().splitlines()[-1])
+        with tempfile.TemporaryFile("w+") as log:
+            proc = subprocess.Popen([sys.executable, __file__, "--one", str(laz), str(a.tile), str(a.workers),
+                                     str(out), "1" if a.npz else "0"], stdout=log, text=True)
+            disk = 0
+            while proc.poll() is None:  # the result folder's size (work files included), every 5 s
+                disk = max(disk, _folder_bytes(out))
+                time.sleep(5)
+            if proc.returncode:
+                raise SystemExit(f"the run failed ({proc.returncode})")
+            log.seek(0)
+            rec = json.loads(log.read().strip().splitlines()[-1])
+        rec["out_folder_peak_bytes"] = disk
         rec.update(points=truth["n_points"], workers=a.workers, tile=a.tile, laz_bytes=laz.stat().st_size,
-                   load_before=load, load_after=os.getloadavg(), check=check(out),
+                   load_before=load, load_after=os.getloadavg(), check=check(out), npz=a.npz,
                    date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
+        if not a.keep:
+            shutil.rmtree(out, ignore_errors=True)
         line = json.dumps(rec, default=float)
         print(line, flush=True)
         if a.json:
