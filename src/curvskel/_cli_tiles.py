@@ -15,7 +15,7 @@ __all__ = ["_tile_options", "_tile_request", "_analyze_tiled"]
 
 #: analyze options the survey plan decides (an error with --tile).
 _PLANNED = ("k", "radius", "window", "seed_threshold", "boundary_threshold", "leaf", "octaves")
-_KEPT = ("bins", "n_levels", "n_paths", "min_points", "min_depth", "footprint_fraction")
+_KEPT = ("bins", "n_levels", "n_paths", "min_points", "min_depth", "footprint_fraction", "up")
 
 
 def _tile_options(f):
@@ -67,10 +67,10 @@ def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: di
     if clash.get("--align") or clash.get("--init") is not None:
         _fail("--tile compares two epochs given in the same frame and does not register them: align the "
               "epochs first (e.g. ICP in CloudCompare or PDAL) and drop --align / --init")
-    # a survey plan fixes the surface rules and the side that is up survey-wide
+    # a survey plan fixes the surface rules survey-wide; --up goes into the plan and every tile
     surface = options.get("surface")
     clash = dict(clash, **{"--surface": None if isinstance(surface, str) and surface == "all" else surface,
-                           "--up": options.get("up"), "--viewpoint": options.get("viewpoint")})
+                           "--viewpoint": options.get("viewpoint")})
     given = [name for name, v in clash.items() if v is not None]
     if given:
         _fail(f"--tile does not take {', '.join(given)} (a survey in metres, analysed on its own)")

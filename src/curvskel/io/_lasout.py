@@ -99,6 +99,7 @@ def copy_las(source, path, dims: dict, chunks: Iterable[dict], *, points=None,
     pathlib.Path
     """
     import laspy
+    from laspy.vlrs.vlrlist import VLRList
 
     step = int(chunk_points or READ_CHUNK_POINTS)
 
@@ -112,7 +113,7 @@ def copy_las(source, path, dims: dict, chunks: Iterable[dict], *, points=None,
             header.add_extra_dims([laspy.ExtraBytesParams(name=name, type=dims[name],
                                                           description=_describe(name)) for name in dims])
             evlrs = list(header.evlrs or [])
-            header.evlrs = []
+            header.evlrs = VLRList()
             names = [n for n in reader.header.point_format.dimension_names if n not in again]
             scale = np.asarray(reader.header.scales, dtype=np.float64)
             offset = np.asarray(reader.header.offsets, dtype=np.float64)
@@ -136,7 +137,7 @@ def copy_las(source, path, dims: dict, chunks: Iterable[dict], *, points=None,
                 if at != n or not values.done():
                     raise NotTheInput(f"{os.fspath(source)!r} no longer holds the {n} points analysed")
                 if evlrs and header.version.minor >= 4:
-                    writer.write_evlrs(laspy.VLRList(evlrs))
+                    writer.write_evlrs(VLRList(evlrs))
 
     return atomic_write(Path(path), write)
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from .._kernels.compiling import method_clock
 from .._version import __version__
+from ..cloud import PointCloud
 from ..core.defaults import HISTOGRAM_BINS, N_LEVELS
 from ..core.plan import SurveyPlan, survey_plan
 from ..io._atomic import atomic_write, child
@@ -37,7 +38,7 @@ PLAN_POINTS = 1_000_000
 #: A tile's window (its square and the halo) may hold at most this many times the square's area.
 MAX_WINDOW_RATIO = 25.0
 #: The analyze options a tiled run passes on (the plan fixes the rest).
-TILE_OPTIONS = ("bins", "n_levels", "n_paths", "min_points", "min_depth", "footprint_fraction", "rng")
+TILE_OPTIONS = ("bins", "n_levels", "n_paths", "min_points", "min_depth", "footprint_fraction", "rng", "up")
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,7 +117,8 @@ def _cut(data, cells: Path, tile: float, identity: dict, grid: TileGrid | None =
     return cut_cloud(cloud.points[cloud.valid], cells, tile, identity, grid=grid)
 
 
-def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES, rng: int = 0, **kwargs) -> SurveyPlan:
+def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES, rng: int = 0, up=None,
+               **kwargs) -> SurveyPlan:
     """The survey plan decided on ``n_tiles`` whole tiles spread over the survey.
 
     The sampling rule: among the tiles holding at least half the median
@@ -124,7 +126,8 @@ def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES
     spaced positions of their (i, j) order; of each, the central square
     holding its share of ``PLAN_POINTS`` (the whole tile when smaller); their
     points together, at full density, in survey order. The grid anchor is the
-    survey's lowest corner and the ladder's extent its smaller XY side.
+    survey's lowest corner and the ladder's extent its smaller XY side. With
+    ``up``, the base plane's normal is on that side (as ``analyze(up=...)``).
     """
     names = sorted(counts, key=lambda k: tuple(map(int, k.split("_"))))
     sizes = np.array([counts[k] for k in names], dtype=np.float64)
@@ -145,7 +148,8 @@ def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES
     sample = {"rule": f"the central {2 * half:.6g} x {2 * half:.6g} square of {len(picks)} tiles spread evenly "
                       "over the survey (of those with at least half the median tile's points)",
               "tiles": [list(map(int, n.split("_"))) for n in picks], "n_points": int(len(pts))}
-    return survey_plan(pts, anchor=grid.lo, extent=extent, rng=rng, sample=sample, **kwargs)
+    data = pts if up is None else PointCloud.from_points(pts, up=up)
+    return survey_plan(data, anchor=grid.lo, extent=extent, rng=rng, sample=sample, **kwargs)
 
 
 def _key(plan: SurveyPlan, grid: TileGrid, options: dict, identity: dict) -> str:
@@ -236,7 +240,12 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
         With ``distance="m3c2"``: added to every LoD95.
     **options
         ``bins``, ``n_levels``, ``n_paths``, ``min_points``, ``min_depth``,
-        ``footprint_fraction``, ``rng`` of :func:`~curvskel.analyze`.
+        ``footprint_fraction``, ``rng`` and ``up`` of :func:`~curvskel.analyze`.
+        ``up`` (the side of the surface that is up: dents go the other way) is
+        decided once for the survey: the plan's base plane faces it and every
+        tile is analysed with it; a given ``plan`` must face it. Default: the
+        ``up`` of a PointCloud given, +z for a LAS/LAZ file (as ``analyze``
+        orients a cloud read from one), else each tile's own rules.
 
     Returns
     -------
@@ -263,6 +272,18 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
     bad = sorted(set(options) - set(TILE_OPTIONS))
     if bad:
         raise TypeError(f"analyze_tiled takes the analyze options {', '.join(TILE_OPTIONS)}; got {', '.join(bad)}")
+    if options.get("up") is None:  # the side the input states (as analyze's rules read it)
+        options.pop("up", None)
+        if getattr(data, "up", None) is not None:
+            options["up"] = data.up
+    stated = options.get("up") is not None
+    if not stated and _las_path(data) is not None:
+        options["up"] = (0.0, 0.0, 1.0)  # a LAS/LAZ survey: +z, the rule analyze applies to a cloud read from one
+    if options.get("up") is not None:
+        options["up"] = _unit(options["up"])
+        if stated and plan is not None and float(np.dot(plan.plane.normal, options["up"])) <= 0:
+            raise ValueError("the given plan's base plane faces away from `up`; make the plan with that side "
+                             "up (survey_plan(PointCloud.from_points(points, up=up)))")
     tile = float(tile)
     if not np.isfinite(tile) or tile <= 0:
         raise ValueError(f"`tile` must be a positive tile side in the cloud's units; got {tile:g}")
@@ -298,10 +319,11 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             saved = work / "plan.json"
             if plan is None and resume and saved.exists():
                 doc = json.loads(saved.read_text(encoding="utf-8"))
-                plan = SurveyPlan.from_dict(doc["plan"]) if doc.get("input") == identity else None
+                same = doc.get("input") == identity and doc.get("up") == json_ready(options.get("up"))
+                plan = SurveyPlan.from_dict(doc["plan"]) if same else None
             if plan is None:
-                plan = plan_tiles(cells, grid, counts, rng=options.get("rng", 0))
-            _write_json(saved, {"plan": plan.to_dict(), "input": identity})
+                plan = plan_tiles(cells, grid, counts, rng=options.get("rng", 0), up=options.get("up"))
+            _write_json(saved, {"plan": plan.to_dict(), "input": identity, "up": options.get("up")})
             timings["plan"] = method_clock() - t
             t = method_clock()
             halo = tile_halo(plan)
@@ -354,6 +376,14 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             lock.release()
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _unit(up) -> tuple:
+    """``up`` as a unit vector (a tuple: recorded in the parameters and the tiles' key)."""
+    u = np.asarray(up, dtype=np.float64)
+    if u.shape != (3,) or not np.isfinite(u).all() or not np.linalg.norm(u) > 0:
+        raise ValueError(f"`up` must be 3 finite numbers (x, y, z), not all zero; got {up!r}")
+    return tuple(float(v) for v in u / np.linalg.norm(u))
 
 
 def _las_path(data):
