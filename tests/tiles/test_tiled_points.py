@@ -225,10 +225,49 @@ def test_cli_writes_the_per_point_files(survey, tmp_path):
     assert sorted(set(ids[ids >= 0].tolist())) == [d["id"] for d in doc["deformations"]]
     html = (tmp_path / "o" / "report.html").read_text()
     assert f"{len(doc['deformations'])} deformations found" in html and "survey report" in html
+    _every_deformation_in_survey_coordinates(tmp_path / "o", doc, ids, html)
     run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--no-las",
                                    "--out", str(tmp_path / "n")])
     assert run.exit_code == 0, run.output
     assert not (tmp_path / "n" / "points.laz").exists() and (tmp_path / "n" / "points.npz").exists()
+
+
+def _inside(xy, ring) -> bool:
+    """Ray casting: ``xy`` inside the closed ``ring`` (x, y[, z] vertices)."""
+    r = np.asarray(ring, dtype=float)[:, :2]
+    x0, y0 = r[:-1].T
+    x1, y1 = r[1:].T
+    cross = (y0 > xy[1]) != (y1 > xy[1])
+    at = x0 + (xy[1] - y0) * (x1 - x0) / np.where(cross, y1 - y0, 1.0)
+    return bool(np.count_nonzero(cross & (at > xy[0])) % 2)
+
+
+def _every_deformation_in_survey_coordinates(folder, doc, labels, html):
+    """``deformations.geojson`` and ``report.html`` of a tiled run (its own plan) against its
+    ``analysis.json`` and ``points.laz``: every deformation once, each outline around its
+    critical point in the survey's UTM coordinates, each report row with its kind and points."""
+    import re
+
+    found = {d["id"]: d for d in doc["deformations"]}
+    assert len(found) == 4 and any(d["tile"] != found[0]["tile"] for d in found.values())  # from several tiles
+    geo = json.loads((folder / "deformations.geojson").read_text())
+    assert geo["crs"]["properties"]["name"] == "urn:ogc:def:crs:EPSG::32633"
+    assert sorted(f["id"] for f in geo["features"]) == sorted(found)
+    for f in geo["features"]:
+        d = found[f["id"]]
+        xyz = d["critical_point"]["xyz"]
+        assert xyz[0] > 499_999 and xyz[1] > 3_999_999  # survey coordinates
+        polys = [f["geometry"]["coordinates"]] if f["geometry"]["type"] == "Polygon" else f["geometry"]["coordinates"]
+        assert any(_inside(xyz[:2], poly[0]) for poly in polys), f["id"]
+        assert f["properties"]["depth"] == pytest.approx(d["depth"]["value"], rel=1e-12)
+        assert f["properties"]["n_points"] == d["n_points"]
+    table = next(t for t in re.findall(r"<table>.*?</table>", html, flags=re.S) if "<th>kind</th>" in t)
+    rows = [re.findall(r"<td[^>]*>(.*?)</td>", r) for r in re.findall(r"<tr>(.*?)</tr>", table.split("<tbody>")[1])]
+    assert sorted(int(r[0]) for r in rows) == sorted(found)
+    for r in rows:
+        d = found[int(r[0])]
+        assert r[1] == d["kind"]
+        assert int(r[5]) == int(np.count_nonzero(labels == d["id"]))  # its points, every one of them shown
 
 
 def test_crs_from_geotiff_keys(tmp_path):
