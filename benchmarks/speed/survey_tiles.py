@@ -93,6 +93,94 @@ def check(out: Path) -> dict:
             "read_s": time.perf_counter() - t}
 
 
+def synthetic_tiles(out: Path, laz: Path, truth: dict, seed: int = 0) -> dict:
+    """The tiles' per-point files and deformations a finished run would leave, made without the analysis.
+
+    For the assembly alone at a size whose tiles would not finish here: ``out/tiles/cells`` (the cut
+    survey, from a real run stopped after its cut) gives every point's gid and coordinates; the
+    results are seeded stand-ins (curvature |N(0, 2e-4)|, normals near +z, heights N(0, 1 mm));
+    each simulated pothole is one deformation whose footprint is its points (within its radius),
+    its boundary the outer tenth of them. Written as the tiles write them (``POINT_DTYPE``); each cell
+    is deleted once turned into its tile's file (a finished run deletes the cells too), so that the
+    disk holds the survey once.
+    """
+    import numpy as np
+
+    from curvskel.tiles._cut import CELL_DTYPE
+    from curvskel.tiles._points import POINT_DTYPE, POINTS_DIR, tile_points_path
+
+    cells = out / "tiles" / "cells"
+    folder = out / "tiles" / POINTS_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    off = np.asarray(truth["offset"], dtype=float) if "offset" in truth else np.zeros(3)
+    holes = truth["potholes"]
+    hx = np.array([h["x"] for h in holes]) + off[0]
+    hy = np.array([h["y"] for h in holes]) + off[1]
+    hr = np.array([h["radius"] for h in holes])
+    found: dict[int, list] = {}
+    records, files = [], []
+    for cell in sorted(cells.glob("cell_*.bin")):
+        i, j = map(int, cell.stem.split("_")[1:])
+        rec = np.fromfile(cell, dtype=CELL_DTYPE)
+        rows = np.empty(len(rec), dtype=POINT_DTYPE)
+        rows["gid"], rows["xyz"] = rec["gid"], rec["xyz"]
+        rows["curvature"] = np.abs(rng.normal(0.0, 2e-4, len(rec)))
+        nrm = np.column_stack([rng.normal(0, 0.01, len(rec)), rng.normal(0, 0.01, len(rec)), np.ones(len(rec))])
+        rows["normals"] = nrm / np.linalg.norm(nrm, axis=1)[:, None]
+        rows["eigenvalues"] = np.abs(rng.normal(0.0, 1e-7, (len(rec), 3)))
+        rows["height"] = rng.normal(0.0, 1e-3, len(rec))
+        x, y = rec["xyz"][:, 0], rec["xyz"][:, 1]
+        for k in np.flatnonzero((hx > x.min() - 0.5) & (hx < x.max() + 0.5)):
+            d = np.hypot(x - hx[k], y - hy[k])
+            inside = d < hr[k]
+            if inside.any():
+                found.setdefault(int(k), []).append((rec["gid"][inside], d[inside]))
+        path = tile_points_path(folder, i, j)
+        np.save(path, rows)
+        cell.unlink()
+        files.append(path)
+        records.append({"tile": [i, j], "n_core": len(rows), "max_curvature": float(rows["curvature"].max())})
+    deformations = []
+    for k, parts in sorted(found.items()):
+        gid = np.concatenate([g for g, _ in parts])
+        dist = np.concatenate([d for _, d in parts])
+        order = np.argsort(gid)
+        gid, dist = gid[order], dist[order]
+        ring = gid[dist > 0.9 * hr[k]]
+        deformations.append({"id": len(deformations), "footprint": gid.tolist(), "boundary_indices": ring.tolist(),
+                             "critical_point": {"index": int(gid[np.argmin(dist)])}, "paths": []})
+    return {"files": files, "records": records, "deformations": deformations}
+
+
+def assembly_only(laz: str, out: str, truth_path: str) -> dict:
+    """The per-point assembly alone (``assemble_points``, LAZ + curvature histogram + the report's
+    display sample) on :func:`synthetic_tiles`, with this process's peak memory during it."""
+    from curvskel.core.defaults import HISTOGRAM_BINS, N_LEVELS
+    from curvskel.tiles._points import assemble_points
+    from curvskel.viz._report_view3d import MAX_VIEW_POINTS
+
+    out_p = Path(out)
+    t = time.perf_counter()
+    made = synthetic_tiles(out_p, Path(laz), json.loads(Path(truth_path).read_text()))
+    made_s = time.perf_counter() - t
+    n = sum(r["n_core"] for r in made["records"])
+    before = _peak_mib()
+    reset = _can_reset_hwm()
+    stage = out_p / "stage"
+    stage.mkdir(exist_ok=True)
+    t = time.perf_counter()
+    got = assemble_points(made["files"], out_p / "tiles", stage, made["records"], made["deformations"], n_points=n,
+                          boundary_threshold=1e-3, n_levels=N_LEVELS, las_source=laz, npz=False,
+                          bins=HISTOGRAM_BINS, view_points=MAX_VIEW_POINTS)
+    wall = time.perf_counter() - t
+    return {"points": n, "deformations": len(made["deformations"]), "synthetic_tiles_s": made_s,
+            "peak_before_mib": before, "assembly_peak_mib": _peak_mib() if reset else None, "assembly_s": wall,
+            "seconds": got["seconds"], "sample_points": len(got["sample"].get("gid", [])),
+            "sizes": {p.name: p.stat().st_size for p in got["written"]},
+            "tile_files_bytes": sum(p.stat().st_size for p in made["files"])}
+
+
 def _folder_bytes(folder: Path) -> int:
     total = 0
     for root, _, names in os.walk(folder):
@@ -114,7 +202,13 @@ def main(argv=None) -> int:
     ap.add_argument("--npz", action="store_true", help="also points.npz (stored), beside points.laz")
     ap.add_argument("--keep", action="store_true", help="keep the result folder (default: deleted after the check)")
     ap.add_argument("--one", nargs=5, help=argparse.SUPPRESS)
+    ap.add_argument("--assembly-only", nargs=3, metavar=("LAZ", "OUT", "TRUTH"),
+                    help="the assembly alone on synthetic tile results over OUT/tiles/cells (a run stopped "
+                         "after its cut); prints one JSON line")
     a = ap.parse_args(argv)
+    if a.assembly_only:
+        print(json.dumps(assembly_only(*a.assembly_only), default=float))
+        return 0
     if a.one:
         print(json.dumps(run_one(a.one[0], float(a.one[1]), int(a.one[2]), a.one[3], a.one[4] == "1")))
         return 0

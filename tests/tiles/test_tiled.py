@@ -192,6 +192,7 @@ def test_cli_tiles_a_laz_survey(scene, tmp_path):
     (["--tile", "0"], "`tile` must be a positive"),
     (["--tile", "0.15", "--radius", "0.01"], "drop --radius"),
     (["--workers", "2"], "go with --tile"),
+    (["--npz"], "--npz go with --tile"),
     (["--tile", "0.15", "--decimate", "2"], "does not take --decimate"),
 ])
 def test_cli_tile_errors(scene, tmp_path, args, match):

@@ -109,7 +109,7 @@ def _potholes_found(res, got):
 
 
 def test_nearest_in_process_equals_untiled(epochs, plan, tmp_path):
-    res = analyze_tiled(epochs[1], TILE, plan=plan, reference=epochs[0], out=tmp_path / "n")
+    res = analyze_tiled(epochs[1], TILE, plan=plan, reference=epochs[0], out=tmp_path / "n", npz=True)
     got = _same(tmp_path / "n", _untiled(epochs, plan, "nearest"), "nearest")
     _potholes_found(res, got)
     ref = res.parameters["reference"]
@@ -121,7 +121,7 @@ def test_nearest_in_process_equals_untiled(epochs, plan, tmp_path):
 def test_m3c2_on_two_workers_equals_untiled(epochs, plan, dask_client, tmp_path):
     pytest.importorskip("py4dgeo")
     res = analyze_tiled(epochs[1], TILE, plan=plan, reference=epochs[0], distance="m3c2", client=dask_client,
-                        out=tmp_path / "m")
+                        out=tmp_path / "m", npz=True)
     got = _same(tmp_path / "m", _untiled(epochs, plan, "m3c2"), "m3c2")
     widest = max(float(np.ptp(got["points"][d["footprint"], :2], axis=0).max()) for d in res.deformations)
     assert widest > TILE  # the wide pothole spans more than a tile
@@ -131,7 +131,7 @@ def test_m3c2_on_two_workers_equals_untiled(epochs, plan, dask_client, tmp_path)
 
 
 def test_nearest_on_two_workers(epochs, plan, dask_client, tmp_path):
-    analyze_tiled(epochs[1], TILE, plan=plan, reference=epochs[0], client=dask_client, out=tmp_path / "w")
+    analyze_tiled(epochs[1], TILE, plan=plan, reference=epochs[0], client=dask_client, out=tmp_path / "w", npz=True)
     _same(tmp_path / "w", _untiled(epochs, plan, "nearest"), "nearest")
 
 

@@ -16,6 +16,7 @@ dtypes, every input dimension as the input holds it, and the input's VLRs.
 from __future__ import annotations
 
 import json
+import zipfile
 
 import numpy as np
 import pytest
@@ -226,6 +227,14 @@ def test_cli_writes_the_per_point_files(survey, tmp_path):
     html = (tmp_path / "o" / "report.html").read_text()
     assert f"{len(doc['deformations'])} deformations found" in html and "survey report" in html
     _every_deformation_in_survey_coordinates(tmp_path / "o", doc, ids, html)
+    assert not (tmp_path / "o" / "points.npz").exists()  # LAS input: points.npz only on request
+    run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--npz", "--resume",
+                                   "--out", str(tmp_path / "o")])
+    assert run.exit_code == 0, run.output
+    assert "0 analysed" in run.output  # every tile kept: only the assembly ran again
+    with np.load(tmp_path / "o" / "points.npz") as z:
+        assert np.array_equal(z["region"], ids) and len(z["points"]) == len(ids)
+    assert zipfile.ZipFile(tmp_path / "o" / "points.npz").getinfo("region.npy").compress_type == zipfile.ZIP_STORED
     run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--no-las",
                                    "--out", str(tmp_path / "n")])
     assert run.exit_code == 0, run.output
