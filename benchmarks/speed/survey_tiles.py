@@ -3,20 +3,27 @@
 Run by hand (not a pytest test; needs ``curvskel[survey,dask]``)::
 
     python benchmarks/speed/survey_tiles.py --points 10e6 [--workers 2] [--tile 10] [--dir DIR] \\
-        [--json DIR/survey_tiles.jsonl]
+        [--json DIR/survey_tiles.jsonl] [--npz] [--keep]
+    python benchmarks/speed/survey_tiles.py --assembly-only LAZ OUT TRUTH
 
 The survey is ``bench_corridor``'s road corridor (10 m wide, 1 cm jittered
 grid, 1 mm noise, a pothole every 4 m, at UTM-like offsets), generated
 straight into LAZ. Each run is ``analyze_tiled(path, tile, out=..., client=
 LocalCluster(workers))`` in a fresh process, writing ``analysis.json``,
-``points.npz``, ``points.laz``, the outlines and ``report.html``. Measured: the wall time of the run and
+``points.laz`` (and with ``--npz`` ``points.npz``), the outlines and ``report.html``; the result
+folder is deleted after the check unless ``--keep``. Measured: the wall time of the run and
 of its phases (cut, plan, tiles, the per-point assembly), the sizes of the
 per-point files, the peak resident memory (``VmHWM``) of the client before
 the assembly (the plan and the cut) and during it (``VmHWM`` is reset with
 ``/proc/self/clear_refs`` when the last tile finishes), and of each worker.
 The assembled ``points.laz`` is then checked against the run's
 ``analysis.json`` chunk by chunk (every point's ``deformation`` is the
-deformation whose footprint holds it).
+deformation whose footprint holds it). The result folder's size (work files
+included) is sampled every 5 s: its peak on disk.
+
+``--assembly-only`` measures the assembly alone on stand-in tile results
+(:func:`synthetic_tiles`) over the cut of a run stopped after its cut: for a
+size whose tiles would not finish on the machine at hand.
 """
 
 from __future__ import annotations
