@@ -15,7 +15,7 @@ __all__ = ["_tile_options", "_tile_request", "_analyze_tiled"]
 
 #: analyze options the survey plan decides (an error with --tile).
 _PLANNED = ("k", "radius", "window", "seed_threshold", "boundary_threshold", "leaf", "octaves")
-_KEPT = ("bins", "n_levels", "n_paths", "min_points", "min_depth", "footprint_fraction")
+_KEPT = ("bins", "n_levels", "n_paths", "min_points", "min_depth", "footprint_fraction", "up")
 
 
 def _tile_options(f):
@@ -30,6 +30,8 @@ def _tile_options(f):
                      help="With --tile: a running Dask scheduler (tcp://host:8786); the workers must see --out."),
         click.option("--resume", is_flag=True,
                      help="With --tile: keep the tiles an interrupted run into --out finished."),
+        click.option("--npz", is_flag=True,
+                     help="With --tile and LAS/LAZ input: points.npz too (98 bytes a point) beside points.laz."),
     ]
     for opt in reversed(opts):
         f = opt(f)
@@ -39,9 +41,9 @@ def _tile_options(f):
 def _tile_request(options: dict) -> dict | None:
     """The --tile options taken out of ``options`` (None without --tile; an error for the
     tile options without it)."""
-    req = {name: options.pop(name) for name in ("tile", "workers", "scheduler", "resume")}
+    req = {name: options.pop(name) for name in ("tile", "workers", "scheduler", "resume", "npz")}
     if req["tile"] is None:
-        given = [f"--{n}" for n in ("workers", "scheduler", "resume") if req[n] not in (None, False)]
+        given = [f"--{n}" for n in ("workers", "scheduler", "resume", "npz") if req[n] not in (None, False)]
         if given:
             _fail(f"{', '.join(given)} go with --tile SIZE (a survey analysed tile by tile)")
         return None
@@ -65,10 +67,10 @@ def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: di
     if clash.get("--align") or clash.get("--init") is not None:
         _fail("--tile compares two epochs given in the same frame and does not register them: align the "
               "epochs first (e.g. ICP in CloudCompare or PDAL) and drop --align / --init")
-    # a survey plan fixes the surface rules and the side that is up survey-wide
+    # a survey plan fixes the surface rules survey-wide; --up goes into the plan and every tile
     surface = options.get("surface")
     clash = dict(clash, **{"--surface": None if isinstance(surface, str) and surface == "all" else surface,
-                           "--up": options.get("up"), "--viewpoint": options.get("viewpoint")})
+                           "--viewpoint": options.get("viewpoint")})
     given = [name for name, v in clash.items() if v is not None]
     if given:
         _fail(f"--tile does not take {', '.join(given)} (a survey in metres, analysed on its own)")
@@ -83,6 +85,7 @@ def _analyze_tiled(path, out, as_json: bool, quiet: bool, req: dict, options: di
     try:
         result = analyze_tiled(path, req["tile"], out=out, workers=req["workers"], scheduler=req["scheduler"],
                                resume=req["resume"], progress=progress, las=las is not False,
+                               npz=True if req.get("npz") else None,
                                report=report, reference=req.get("reference"),
                                distance=req.get("distance") or "nearest",
                                registration_error=req.get("registration_error") or 0.0, **kept)

@@ -16,6 +16,7 @@ dtypes, every input dimension as the input holds it, and the input's VLRs.
 from __future__ import annotations
 
 import json
+import zipfile
 
 import numpy as np
 import pytest
@@ -97,18 +98,20 @@ def _same_per_point(folder, survey, untiled, tiled):
             assert np.array_equal(x, y, equal_nan=True), name
         assert (b["region"] >= 0).sum() > 500 and b["boundary"].sum() > 50  # the dents are in it
     src, want, got = laspy.read(survey), laspy.read(ref / "points.laz"), laspy.read(folder / "points.laz")
-    assert got.header.point_format.id == src.header.point_format.id
-    assert np.allclose(got.header.scales, src.header.scales) and np.allclose(got.header.offsets, src.header.offsets)
-    for name in src.point_format.dimension_names:  # every input dimension, as the input holds it
-        assert np.array_equal(np.asarray(got[name]), np.asarray(src[name])), name
-    for name in ("X", "Y", "Z"):
-        assert np.array_equal(np.asarray(got[name]), np.asarray(want[name]))
+    for las in (want, got):  # the untiled and the tiled file: a copy of the input with the result added
+        assert las.header.point_format.id == src.header.point_format.id
+        assert las.header.version == src.header.version
+        assert np.array_equal(las.header.scales, src.header.scales)
+        assert np.array_equal(las.header.offsets, src.header.offsets)
+        assert list(las.point_format.dimension_names) == [*src.point_format.dimension_names, *RESULT_DIMS]
+        for name in src.point_format.dimension_names:  # every input dimension, as the input holds it
+            assert np.array_equal(np.asarray(las[name]), np.asarray(src[name])), name
+        assert [(v.user_id, v.record_id) for v in las.header.vlrs if v.user_id == "LASF_Projection"] == \
+            [(v.user_id, v.record_id) for v in src.header.vlrs if v.user_id == "LASF_Projection"]
     for name in RESULT_DIMS:
         x, y = np.asarray(want[name]), np.asarray(got[name])
         assert x.dtype == y.dtype, name
         assert np.array_equal(to_tiled(x) if name == "deformation" else x, y, equal_nan=True), name
-    assert [v.record_id for v in got.header.vlrs if v.user_id == "LASF_Projection"] == \
-        [v.record_id for v in src.header.vlrs if v.user_id == "LASF_Projection"]
     doc = json.loads((folder / "analysis.json").read_text())
     assert sorted(doc["parameters"]["outputs"]) == ["deformations.geojson", "deformations.prj", "outlines.csv",
                                                     "points.laz", "points.npz"]
@@ -160,14 +163,14 @@ def test_per_point_in_process_equals_untiled(survey, untiled, tmp_path, monkeypa
     monkeypatch.setattr(_cut, "CUT_CHUNK_POINTS", 10_000)
     monkeypatch.setattr(_points, "ASSEMBLE_CHUNK_POINTS", 7_000)
     monkeypatch.setattr(_points, "READ_CHUNK_POINTS", 4_999)
-    res = analyze_tiled(survey, TILE, plan=untiled[0], out=tmp_path / "t")
+    res = analyze_tiled(survey, TILE, plan=untiled[0], out=tmp_path / "t", npz=True)
     assert any(t["grown"] > 0 for t in res.tiles)  # the wide dent grew a window
     _same_per_point(tmp_path / "t", survey, untiled, res)
     assert not list((tmp_path / "t" / "tiles").glob("assemble"))  # the buckets are gone
 
 
 def test_per_point_on_two_workers_equals_untiled(survey, untiled, dask_client, tmp_path):
-    res = analyze_tiled(survey, TILE, plan=untiled[0], client=dask_client, out=tmp_path / "w")
+    res = analyze_tiled(survey, TILE, plan=untiled[0], client=dask_client, out=tmp_path / "w", npz=True)
     _same_per_point(tmp_path / "w", survey, untiled, res)
 
 
@@ -179,9 +182,9 @@ def test_per_point_after_a_resume(survey, untiled, tmp_path):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        analyze_tiled(survey, TILE, plan=untiled[0], out=out, progress=stop)
+        analyze_tiled(survey, TILE, plan=untiled[0], out=out, progress=stop, npz=True)
     assert not (out / "points.npz").exists() and not (out / "points.laz").exists()
-    res = analyze_tiled(survey, TILE, plan=untiled[0], out=out, resume=True)
+    res = analyze_tiled(survey, TILE, plan=untiled[0], out=out, resume=True, npz=True)
     assert res.n_reused == 5
     _same_per_point(out, survey, untiled, res)
 
@@ -223,10 +226,57 @@ def test_cli_writes_the_per_point_files(survey, tmp_path):
     assert sorted(set(ids[ids >= 0].tolist())) == [d["id"] for d in doc["deformations"]]
     html = (tmp_path / "o" / "report.html").read_text()
     assert f"{len(doc['deformations'])} deformations found" in html and "survey report" in html
+    _every_deformation_in_survey_coordinates(tmp_path / "o", doc, ids, html)
+    assert not (tmp_path / "o" / "points.npz").exists()  # LAS input: points.npz only on request
+    run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--npz", "--resume",
+                                   "--out", str(tmp_path / "o")])
+    assert run.exit_code == 0, run.output
+    assert "0 analysed" in run.output  # every tile kept: only the assembly ran again
+    with np.load(tmp_path / "o" / "points.npz") as z:
+        assert np.array_equal(z["region"], ids) and len(z["points"]) == len(ids)
+    assert zipfile.ZipFile(tmp_path / "o" / "points.npz").getinfo("region.npy").compress_type == zipfile.ZIP_STORED
     run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--no-las",
                                    "--out", str(tmp_path / "n")])
     assert run.exit_code == 0, run.output
     assert not (tmp_path / "n" / "points.laz").exists() and (tmp_path / "n" / "points.npz").exists()
+
+
+def _inside(xy, ring) -> bool:
+    """Ray casting: ``xy`` inside the closed ``ring`` (x, y[, z] vertices)."""
+    r = np.asarray(ring, dtype=float)[:, :2]
+    x0, y0 = r[:-1].T
+    x1, y1 = r[1:].T
+    cross = (y0 > xy[1]) != (y1 > xy[1])
+    at = x0 + (xy[1] - y0) * (x1 - x0) / np.where(cross, y1 - y0, 1.0)
+    return bool(np.count_nonzero(cross & (at > xy[0])) % 2)
+
+
+def _every_deformation_in_survey_coordinates(folder, doc, labels, html):
+    """``deformations.geojson`` and ``report.html`` of a tiled run (its own plan) against its
+    ``analysis.json`` and ``points.laz``: every deformation once, each outline around its
+    critical point in the survey's UTM coordinates, each report row with its kind and points."""
+    import re
+
+    found = {d["id"]: d for d in doc["deformations"]}
+    assert len(found) == 4 and any(d["tile"] != found[0]["tile"] for d in found.values())  # from several tiles
+    geo = json.loads((folder / "deformations.geojson").read_text())
+    assert geo["crs"]["properties"]["name"] == "urn:ogc:def:crs:EPSG::32633"
+    assert sorted(f["id"] for f in geo["features"]) == sorted(found)
+    for f in geo["features"]:
+        d = found[f["id"]]
+        xyz = d["critical_point"]["xyz"]
+        assert xyz[0] > 499_999 and xyz[1] > 3_999_999  # survey coordinates
+        polys = [f["geometry"]["coordinates"]] if f["geometry"]["type"] == "Polygon" else f["geometry"]["coordinates"]
+        assert any(_inside(xyz[:2], poly[0]) for poly in polys), f["id"]
+        assert f["properties"]["depth"] == pytest.approx(d["depth"]["value"], rel=1e-12)
+        assert f["properties"]["n_points"] == d["n_points"]
+    table = next(t for t in re.findall(r"<table>.*?</table>", html, flags=re.S) if "<th>kind</th>" in t)
+    rows = [re.findall(r"<td[^>]*>(.*?)</td>", r) for r in re.findall(r"<tr>(.*?)</tr>", table.split("<tbody>")[1])]
+    assert sorted(int(r[0]) for r in rows) == sorted(found)
+    for r in rows:
+        d = found[int(r[0])]
+        assert r[1] == d["kind"]
+        assert int(r[5]) == int(np.count_nonzero(labels == d["id"]))  # its points, every one of them shown
 
 
 def test_crs_from_geotiff_keys(tmp_path):
