@@ -20,6 +20,7 @@ sheet is a half-space): not measured.
 from __future__ import annotations
 
 import argparse
+import functools
 import platform
 import sys
 import time
@@ -41,6 +42,7 @@ from curvskel.simulate import (
     Sphere,
     Trajectory,
     simulate_sequence,
+    solve_contact,
 )
 
 E_STAR = 1.0e6
@@ -48,6 +50,10 @@ TARGET = 0.15
 DEPTHS_MM = (1, 2, 4, 6, 8)
 #: The camera with the tool drawn in its frames (``simulate_sequence(show_indenter=True)``).
 TOOL = "camera, tool in view"
+#: The boundary-element truth's contact area is solved again on cells of this side (m) over the
+#: indenter alone: the simulator's grid (0.78 mm for a 20 cm sheet) counts a narrow contact's cells
+#: coarsely (the cube edge's strip at 2 mm: 17.7 mm^2 there, 29.1 mm^2 on 0.2 mm cells).
+TRUTH_GRID = 0.0002
 
 
 def _indenters():
@@ -60,6 +66,18 @@ def _indenters():
         ("cylinder r8 x30 on its side", [Fingertip(0.008, 0.03, angle=0.0)], "half-space BEM", True),
         ("sphere R6, deep (large strain)", [Sphere(0.006), far], "half-space BEM, exact sphere", False),
     ]
+
+
+@functools.cache
+def _converged_area(indenter, depth: float) -> float:
+    """The contact area of ``indenter`` pressed ``depth`` into the half-space on ``TRUTH_GRID`` cells."""
+    half = indenter.reach + 0.002
+    g = np.arange(-half, half + TRUTH_GRID / 2, TRUTH_GRID)
+    x, y = np.meshgrid(g + indenter.center[0], g + indenter.center[1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sol = solve_contact(indenter.profile(np.dstack([x, y])), depth, spacing=TRUTH_GRID, modulus=E_STAR)
+    return float(np.count_nonzero(sol.pressure > 0) * TRUTH_GRID**2)
 
 
 def _rows(name, inds, truth_kind, in_model, sampling, quick):
@@ -83,7 +101,10 @@ def _rows(name, inds, truth_kind, in_model, sampling, quick):
         depth_mm = round(seq.truth["frames"][index]["depth_command"] * 1000)
         if depth_mm not in depths:
             continue
-        truth = seq.truth["frames"][index]["deformations"][0]
+        truth = dict(seq.truth["frames"][index]["deformations"][0])
+        if "BEM" in truth_kind:  # the simulator's grid's area, and the converged one scored
+            truth["grid_contact_area"] = truth["contact_area"]
+            truth["contact_area"] = _converged_area(inds[0], -truth["depth"])
         row = {"indenter": name, "truth": truth_kind, "sampling": sampling, "depth_mm": depth_mm,
                "view": "tool" if sampling == TOOL else "clear",
                "in_model": in_model, "true_area": truth["contact_area"], "true_force": truth["force"]}
@@ -110,6 +131,8 @@ def _rows(name, inds, truth_kind, in_model, sampling, quick):
                    radius_sigma=(c.size_error / inds[0].radius) if c.size_error and c.shape == "sphere"
                    and isinstance(inds[0], Sphere) else None)
         row.update(found=True, shape=c.shape, area_err=c.contact_area / truth["contact_area"] - 1,
+                   grid_area_err=(c.contact_area / truth["grid_contact_area"] - 1) if "grid_contact_area" in truth
+                   else None,
                    force_err=c.force / truth["force"] - 1,
                    modulus_err=(cf.modulus / E_STAR - 1) if cf.modulus else None,
                    indentation_err=c.indentation / (-truth["depth"]) - 1,
@@ -137,16 +160,17 @@ def _pct(v):
 
 def _table(rows):
     lines = ["| indenter | truth | sampling | depth mm | a / spacing | δ/σ | shape | area % | force % (E* given) | "
-             "E* % (F given) | δ % | sphere R % | R err / σ |", "|" + "---|" * 13]
+             "E* % (F given) | δ % | sphere R % | R err / σ | area % (simulator's grid) |", "|" + "---|" * 14]
     for r in rows:
         if not r.get("found"):
             lines.append(f"| {r['indenter']} | {r['truth']} | {r['sampling']} | {r['depth_mm']} | "
-                         f"{r['contact_radius_spacings']:.1f} | | not found | | | | | | |")
+                         f"{r['contact_radius_spacings']:.1f} | | not found | | | | | | | |")
             continue
         lines.append(f"| {r['indenter']} | {r['truth']} | {r['sampling']} | {r['depth_mm']} | "
                      f"{r['contact_radius_spacings']:.1f} | {r['snr']:.0f} | {r['shape']} | {_pct(r['area_err'])} | "
                      f"{_pct(r['force_err'])} | {_pct(r['modulus_err'])} | {_pct(r['indentation_err'])} | "
-                     f"{_pct(r['radius_err'])} | {'-' if r['size_z'] is None else format(r['size_z'], '.1f')} |")
+                     f"{_pct(r['radius_err'])} | {'-' if r['size_z'] is None else format(r['size_z'], '.1f')} | "
+                     f"{_pct(r['grid_area_err'])} |")
     return lines
 
 
@@ -217,7 +241,10 @@ def main(argv=None) -> int:
         f"{total:.0f} s in all; `with_contact` median {np.median(secs):.2f} s per frame.",
         "",
         "Errors are estimate / truth - 1. Truth: `truth.json`'s `contact_area` and `force` of the frame, "
-        "E* = 1 MPa. 'a / spacing': the true contact radius sqrt(area / pi) in point spacings (the "
+        "E* = 1 MPa; for the boundary-element rows the contact area is solved again on 0.2 mm cells over "
+        "the indenter (`TRUTH_GRID`): the simulator's 0.78 mm grid counts a strip of a few cells coarsely "
+        "(the cube edge at 2-8 mm: -32 to +8 % of the converged area; the column 'area % (simulator's "
+        "grid)' scores against it). 'a / spacing': the true contact radius sqrt(area / pi) in point spacings (the "
         "camera's: the median pixel step on the sheet). 'R err / σ': the sphere radius's error over its "
         "reported one-sigma uncertainty; 'error within 2 reported σ': how often the reported uncertainty "
         "(closed forms: the fit covariance scaled by the residual, its variances raised to the "

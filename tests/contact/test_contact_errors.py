@@ -126,3 +126,35 @@ def test_a_lying_cylinder_against_the_boundary_element_solver():
     assert c.contact_area == pytest.approx(truth_area, rel=0.15)
     assert c.force == pytest.approx(sol.load, rel=0.10)
     assert c.indentation == pytest.approx(0.004, rel=0.10)
+
+
+
+def test_the_stadium_is_read_at_the_points():
+    """A strip of Hertz-like pressure (b 3 mm, segment 15 mm at 30 degrees, off centre), its
+    displacement computed at 1600 points scattered at random in 2 mm cells by Love's
+    coefficients directly (cells of 0.1 mm, not the fit's FFT grid). Across the strip the
+    displacement changes by a large part of the indentation within one cell; read at the
+    points the fit recovers the stadium and its load."""
+    from curvskel.contact._stadium import fit_stadium
+    from curvskel.simulate import influence_coefficients
+
+    b, length, angle, c0 = 0.003, 0.015, np.deg2rad(30.0), np.array([0.0013, -0.0007])
+    hf = 0.0001
+    g = np.arange(-0.012, 0.012 + 1e-12, hf)
+    gx, gy = np.meshgrid(g, g)
+    du, dv = gx - c0[0], gy - c0[1]
+    along = np.clip(np.abs(np.cos(angle) * du + np.sin(angle) * dv) - length / 2, 0, None)
+    across = -np.sin(angle) * du + np.cos(angle) * dv
+    rho2 = (along**2 + across**2) / b**2
+    p = np.where(rho2 < 1, 0.2 * np.sqrt(np.clip(1 - rho2, 0, None)), 0.0)
+    on = p > 0
+    rng = np.random.default_rng(11)
+    uv = rng.uniform(-0.04, 0.04, size=(1600, 2))
+    w = np.concatenate([influence_coefficients(part[:, None, 0] - gx[on][None], part[:, None, 1] - gy[on][None], hf)
+                        @ p[on] for part in np.array_split(uv, 8)])
+    s = fit_stadium(uv, w, center=np.zeros(2), window=0.04, indentation=float(w.max()), spacing=0.002)
+    assert s.half_width == pytest.approx(b, rel=0.1)
+    assert s.length == pytest.approx(length, rel=0.1)
+    assert s.load == pytest.approx(p.sum() * hf * hf, rel=0.03)
+    assert np.linalg.norm(s.center - c0) < 0.0005
+    assert s.area == pytest.approx(2 * b * length + np.pi * b * b, rel=0.1)

@@ -19,13 +19,16 @@ with :math:`d` the distance to the segment: Hertz's pressure (and a lying
 cylinder's across it) and a cone's or a wedge's, both with the square-root
 edge. The displacement of the half-space under it (Love's influence
 coefficients, :func:`~curvskel.simulate.influence_coefficients`, by FFT on a
-grid finer than the points) is fitted to the measured displacement on the
-cells: :math:`\\alpha, \\beta` and a plane by non-negative least squares, the
+grid finer than the points, read at the points themselves by bilinear
+interpolation) is fitted to the measured displacement at the points: across a
+strip a few point spacings wide the displacement changes by much of the
+indentation within one spacing, so a model read at the centres of the points'
+cells would be off by that at each point. :math:`\\alpha, \\beta` and a plane
+come by non-negative least squares, the
 stadium (centre, angle, :math:`b`, :math:`\\ell`) by trust-region least
 squares. The contact area is :math:`2b\\ell + \\pi b^2`, the load
-:math:`\\int p`, the indentation the largest displacement of the fit. Only cells
-some point sees are fitted: a contact hidden by the tool is fitted on its
-fall-off.
+:math:`\\int p`, the indentation the largest displacement of the fit. Only the points
+seen are fitted.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.fft as sfft
 from numpy.typing import NDArray
+from scipy import ndimage
 from scipy.optimize import least_squares, nnls
 
 from ..simulate._contact import influence_coefficients
@@ -108,9 +112,10 @@ class _Forward:
         s = (self.size, self.size)
         return sfft.irfft2(sfft.rfft2(p, s=s) * self.kernel, s=s)[:self.nf, :self.nf]
 
-    def coarse(self, p):
-        s = self.sub
-        return self.fine(p).reshape(self.n, s, self.n, s).mean(axis=(1, 3))
+    def at(self, p, rc):
+        """The displacement of fine-cell pressure ``p`` at fine-grid coordinates ``rc`` (2, N):
+        bilinear between fine-cell centres."""
+        return ndimage.map_coordinates(self.fine(p), rc, order=1, mode="nearest")
 
     def bases(self, t):
         """The two pressures (Hertz-like, cone-like) of stadium ``t = (u0, v0, angle, b, length)``."""
@@ -142,26 +147,27 @@ def fit_stadium(uv, w, *, center, window: float, indentation: float, spacing: fl
     origin = center - h * (n - 1) / 2.0
     mean, count = _bin(uv, w, origin, h, (n, n))
     data = count > 0
-    rows, cols = np.nonzero(data)
-    su = (origin[0] + cols * h - center[0]) / window
-    sv = (origin[1] + rows * h - center[1]) / window
-    wt = np.sqrt(count[data].astype(np.float64))
-    y = mean[data]
-    plane = np.column_stack([np.ones(len(y)), su, sv]) * indentation
     fwd = _Forward(origin, h, n, max(1, min(_SUB, FINE_SIDE // n)))
+    # the model at the points themselves, not at their cells' centres: across a strip a few cells
+    # wide the displacement changes by much of the indentation within one cell
+    inside = np.all((uv >= origin - h / 2.0) & (uv < origin + h * (n - 0.5)), axis=1)
+    y = w[inside]
+    rc = np.vstack([(uv[inside, 1] - fwd.v[0, 0]) / fwd.hf, (uv[inside, 0] - fwd.u[0, 0]) / fwd.hf])
+    su, sv = (uv[inside, 0] - center[0]) / window, (uv[inside, 1] - center[1]) / window
+    plane = np.column_stack([np.ones(len(y)), su, sv]) * indentation
 
     def linear(t):
         p1, p2 = fwd.bases(t)
         if not p1.any():
             return None, None, p1, p2
-        a = np.column_stack([fwd.coarse(p1)[data], fwd.coarse(p2)[data], plane, -plane]) * wt[:, None]
+        a = np.column_stack([fwd.at(p1, rc), fwd.at(p2, rc), plane, -plane])
         q, r = np.linalg.qr(a)
-        coef, _ = nnls(r, q.T @ (y * wt))
-        return coef, a @ coef - y * wt, p1, p2
+        coef, _ = nnls(r, q.T @ y)
+        return coef, a @ coef - y, p1, p2
 
     def residual(t):
         r = linear(t)[1]
-        return np.full(len(y), 1e3 * np.sqrt(np.mean((y * wt) ** 2))) if r is None else r
+        return np.full(len(y), 1e3 * np.sqrt(np.mean(y**2))) if r is None else r
 
     # start: the moments of the cells at half the depth or more
     deep = data & (mean >= 0.5 * indentation)
@@ -188,7 +194,7 @@ def fit_stadium(uv, w, *, center, window: float, indentation: float, spacing: fl
         return None
     b, length = float(t[3]), float(t[4])
     area = 2.0 * b * length + np.pi * b * b
-    # one sigma from the Jacobian, scaled by the residual (weighted cells, 5 + 8 parameters)
+    # one sigma from the Jacobian, scaled by the residual (the points, 5 + 8 parameters)
     s2 = float(np.sum(resid**2)) / max(len(y) - 13, 1)
     try:
         cov = np.linalg.pinv(best.jac.T @ best.jac) * s2
@@ -204,7 +210,7 @@ def fit_stadium(uv, w, *, center, window: float, indentation: float, spacing: fl
     load = float(p.sum() * fwd.hf**2)
     depth = float(fwd.fine(p).max())
     share = float(coef[1] * p2.sum() * fwd.hf**2 / load) if load > 0 else 0.0
-    rms = float(np.sqrt(np.sum(resid**2) / np.sum(wt**2)))
+    rms = float(np.sqrt(np.mean(resid**2)))
     f_origin = np.array([fwd.u[0, 0], fwd.v[0, 0]])
     return StadiumFit(center=t[:2].copy(), angle=float(t[2]), half_width=b, length=length, area=float(area),
                       area_error=area_err, indentation=depth, load=load, cone_share=share,
