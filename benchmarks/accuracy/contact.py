@@ -270,9 +270,9 @@ def main(argv=None) -> int:
         "",
         "- 'sphere R6, deep': 4-8 mm into a 6 mm ball (δ/R 0.7-1.3; Hertz assumes δ << R), boundary-element "
         "truth with the ball's exact profile: outside the model. The exact ball steepens away from its "
-        "tip, which the paraboloid fit reads as a smaller sphere: the radius comes out about a quarter to "
-        "a third low (see its rows), while the area and the force, set by the contact's size and the "
-        "fall-off, stay closer.",
+        "tip, which the paraboloid fit reads as a smaller sphere: the radius comes out 24-33 % low at 6-8 mm "
+        "(4 % at 4 mm), while the area (-33 to +21 %) and the force (within 8 %), set by the contact's "
+        "size and the fall-off, stay closer.",
         "- A thin sheet on a rigid table: not measured: the simulator's sheet is a half-space. It is "
         "stiffer than a half-space (the force for a given indentation is larger), so the modulus from a "
         "force comes out too high and the force from a modulus too low, more so as the contact grows "
