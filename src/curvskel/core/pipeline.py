@@ -4,26 +4,18 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import warnings
 
 import numpy as np
 
 from .._kernels.cellgrid import current_origin, grid_origin
 from .._kernels.compiling import method_clock, records_compile_time
 from .._threads import blas_single_threaded, threads_record
-from .._validation import (
-    MAX_BINS,
-    MAX_LEVELS,
-    MAX_PATHS,
-    check_fraction,
-    check_positive,
-    check_positive_int,
-    count_duplicates,
-)
+from .._validation import check_positive
 from .._version import __version__
 from ..cloud import PointCloud
-from ..errors import CurvskelWarning
 from ..io import as_cloud
+from ._checks import _check_duplicates, _check_options, _check_paper_options
+from ._gate import gated_analysis
 from ._stages import (  # noqa: F401,E501
     NOISE_WARNING_CURVATURE,
     _crease_probe,
@@ -33,7 +25,7 @@ from ._stages import (  # noqa: F401,E501
     _timed,
 )
 from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
-from .change import NoisyFootprint, match_reference
+from .change import NoisyFootprint, PixelReference, match_reference
 from .curvature import compute_curvature
 from .defaults import HISTOGRAM_BINS, N_LEVELS
 from .describe import describe_region, point_areas
@@ -112,7 +104,7 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
             reference=None, scale: ScaleChoice | None = None, octaves: int | None = None,
             rng: int = 0, intrinsics=None, depth_scale: float | None = None, method: str = "default",
             plan: SurveyPlan | None = None, surface="all", up=None, viewpoint=None,
-            units: str | None = None) -> Analysis:
+            units: str | None = None, gate: bool = True) -> Analysis:
     """Find the deformations of a mostly flat surface and their curvature skeletons.
 
     Parameters
@@ -231,6 +223,10 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     units : str, optional
         Length unit of an array's (or an Open3D cloud's) coordinates, default ``"m"``: every
         length of the result is in it. A :class:`PointCloud` carries its own.
+    gate : bool, optional
+        With a :class:`~curvskel.core.change.PixelReference` and a fixed window (``window=N`` or
+        a ``scale``), analyse the frame only where it changed beyond the noise
+        (:mod:`curvskel.core._gate`; ``parameters["change"]["gate"]``); False: the whole frame.
 
     Returns
     -------
@@ -275,6 +271,10 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     orient = orientation(cloud, up=up, viewpoint=viewpoint, warn=False)  # warned once there is a result
     cloud = orient.apply(cloud)
     probe = functools.partial(_crease_probe, k=k, radius=radius, window=window, scale=scale, rng=rng)
+    if gate and isinstance(reference, PixelReference) and method != "paper" and plan is None:
+        gated = gated_analysis(analyze, cloud, reference, locals())  # None: the frame analysed whole
+        if gated is not None:
+            return gated
     change = None
     if reference is not None:  # a frame of a fixed camera: pixel against pixel (curvskel.core.change)
         reference, change = match_reference(reference, cloud)
@@ -419,43 +419,6 @@ def _check_size(cloud: PointCloud) -> None:
             f"the cloud has {cloud.n_valid} valid points; at least {MIN_CLOUD_POINTS} are needed "
             "to fit a surface and find a deformation on it"
         )
-
-
-def _check_options(bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth,
-                   seed_threshold, boundary_threshold):
-    bins = check_positive_int(bins, "bins", minimum=2, maximum=MAX_BINS)
-    n_levels = check_positive_int(n_levels, "n_levels", minimum=2, maximum=MAX_LEVELS)
-    n_paths = check_positive_int(n_paths, "n_paths", minimum=1, maximum=MAX_PATHS)
-    min_points = check_positive_int(min_points, "min_points", minimum=1)
-    footprint_fraction = check_fraction(footprint_fraction, "footprint_fraction")
-    octaves = check_positive_int(octaves, "octaves", minimum=0, allow_none=True)
-    min_depth = check_positive(min_depth, "min_depth", allow_none=True)
-    for name, v in (("seed_threshold", seed_threshold), ("boundary_threshold", boundary_threshold)):
-        if v is not None:
-            check_positive(v, name)
-    return bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth
-
-
-def _check_paper_options(boundary_threshold, octaves) -> int:
-    """The paper mode's single scale; an error for what it has no use for."""
-    if boundary_threshold is not None:
-        raise ValueError("`boundary_threshold` has no meaning with method='paper': its regions are bounded "
-                         "by the seed level itself (Otsu's, or `seed_threshold`); leave it out")
-    if octaves:
-        raise ValueError(f"`octaves` = {octaves}: method='paper' runs the paper's single curvature scale; "
-                         "leave `octaves` out or give 0")
-    return 0
-
-
-def _check_duplicates(vpts) -> int:
-    """The number of duplicate valid points (a warning if any; an error if all coincide)."""
-    n_dup = count_duplicates(vpts)
-    if n_dup:
-        warnings.warn(f"the cloud has {n_dup} duplicate point(s); they add no information and "
-                      "can make small neighbourhoods degenerate", CurvskelWarning, stacklevel=3)
-    if n_dup == len(vpts) - 1:  # every point repeats the first
-        raise ValueError("all valid points coincide; there is no surface to analyse")
-    return n_dup
 
 
 def _planned(plan, cloud: PointCloud, given: dict):

@@ -1,0 +1,384 @@
+"""The change gate: a fixed camera's frame analysed only where it changed beyond the noise.
+
+With a :class:`~curvskel.core.change.PixelReference`, most of a frame is the reference again
+plus sensor noise. The gate decides that without the change map, in one compiled pass
+(:func:`curvskel._kernels.gate.tile_sums`): per pixel seen in both, the displacement along the
+reference normal at the analysis scale (the same ``n . x - offset`` the analysis measures);
+per tile of the image (the analysis window's width) its sum, its pixel count and the
+absolute differences of neighbouring displacements.
+
+*The test.* The noise of a pixel's displacement is measured on the frame as the change map
+measures it (:func:`curvskel.core.change._block_noise`: from the differences of neighbouring
+pixels, which a smooth deformation barely enters, in blocks of ``NOISE_BLOCK_FRACTION`` of the
+image), floored by what the reference knows of the sensor (the spread of its frames, the
+depth step). The mean displacement over every square of 1, 2, 4, ... tiles (every position)
+is compared with its standard deviation, ``sigma sqrt((1 + 1/N) / n)`` for ``n`` pixels
+against the mean of ``N`` reference frames (the reference's own noise is shared by the
+pixels of its smoothing window). The frame is idle when no square stands out by more than
+the threshold at which noise alone exceeds it somewhere in the frame with probability
+``GATE_FALSE_ALARM`` (Bonferroni over every square tested). The wide squares find a shallow,
+broad press whose single pixels are deep in the noise, as the analysis's smoothed
+displacement does.
+
+*Idle.* The result is the reference's own analysis at the analysis scale (against itself: no
+deformation, computed once per reference and options), with the frame's points and its
+displacement; ``parameters["change"]["gate"]`` says what was tested.
+
+*Changed.* Each patch of changed squares, grown by what the analysis reads around a
+deformation (the reference ring of the footprint, the window, the smoothing passes), is
+analysed as an organized sub-image against the same reference (its cached surface, sliced),
+and the results are put back in the frame's indexing. A deformation reaching the edge of its
+crop grows the crop until it does not (or the crop is the frame).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from .._kernels.gate import ABS_DIFF, COUNT, PAIRS, SUM, UNMATCHED, tile_sums
+from .change import NOISE_BLOCK_FRACTION, PixelReference, depth_step
+from .footprint import SMOOTHING_PASSES
+
+__all__ = ["GATE_FALSE_ALARM", "gated_analysis", "gate_test"]
+
+#: The chance that a frame of noise only (nothing changed) is found changed somewhere: the
+#: family-wise false alarm of the gate's tests. A false alarm costs the analysis of a crop.
+GATE_FALSE_ALARM = 1e-3
+#: The squares tested, in tiles of the analysis window. The analysis reads a deformation through
+#: its window (the curvature) and its smoothing passes (the footprint's displacement); a square
+#: of two windows averages four times the pixels of the widest of them, and any wider press is
+#: at least that deep over such a square.
+_SCALES = (1, 2)
+#: A square is tested when it holds at least this many pixels (its mean is then near normal).
+_MIN_PIXELS = 16
+#: A crop grows this many times at most (each by its margin) before the frame is analysed whole.
+_MAX_GROWTH = 4
+#: Gaussian noise's mean |x - y| over its standard deviation: 2 / sqrt(pi).
+_MEAN_ABS_DIFF = 2.0 / math.sqrt(math.pi)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class _Model:
+    """What the gate needs of a reference at one analysis scale (computed once)."""
+
+    tile: int
+    normals: np.ndarray
+    offset: np.ndarray
+    floor: np.ndarray  # per tile: the noise floor the reference knows (spread of its frames, depth step)
+    scales: tuple
+    threshold: float
+    n_tests: int
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class GateTest:
+    """The gate's verdict on one frame: its displacement, the changed tiles and the record."""
+
+    displacement: np.ndarray
+    changed: np.ndarray  # (tiles_h, tiles_w) bool
+    record: dict
+    both: np.ndarray
+
+    @property
+    def idle(self) -> bool:
+        return not self.changed.any()
+
+
+def _model(reference: PixelReference, nb_parameters: dict, window: int) -> _Model:
+    key = ("gate",) + tuple(sorted((k, v) for k, v in nb_parameters.items() if k in ("k", "radius", "window")))
+    cache = reference._normals
+    if key not in cache:
+        n, offset, smooth = reference.surface(nb_parameters)
+        h, w = reference.shape
+        tile = max(2, int(window))
+        ok = reference.valid
+        u = reference.points - reference.viewpoint
+        r = np.linalg.norm(u, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos = np.abs(np.einsum("ij,ij->i", np.nan_to_num(u / r[:, None]), n))
+            step = depth_step(reference.points[:, 2], ok) * r / np.abs(reference.points[:, 2])
+        # the floors of PixelReference.displacement, at their smaller (smoothed) value
+        floor = np.nan_to_num(step) / np.sqrt(12.0)
+        if reference.n_frames > 1:
+            floor = np.fmax(floor, np.nan_to_num(reference._typical_spread()) * np.sqrt(1.0 + 1.0 / reference.n_frames))
+        floor = np.where(ok, floor * cos, np.nan)
+        th, tw = -(-h // tile), -(-w // tile)
+        padded = np.full((th * tile, tw * tile), np.nan)
+        padded[:h, :w] = floor.reshape(h, w)
+        with np.errstate(invalid="ignore"):
+            blocks = padded.reshape(th, tile, tw, tile)
+            floor_t = np.nan_to_num(np.nanmin(np.where(np.isfinite(blocks), blocks, np.inf), axis=(1, 3)),
+                                    posinf=0.0)
+        scales = tuple(s for s in _SCALES if s <= max(th, tw))
+        n_tests = sum(max(th - s + 1, 1) * max(tw - s + 1, 1) for s in scales)
+        from scipy.special import ndtri
+
+        threshold = float(ndtri(1.0 - GATE_FALSE_ALARM / (2.0 * n_tests)))
+        cache[key] = _Model(tile, np.ascontiguousarray(np.nan_to_num(n)), np.ascontiguousarray(np.nan_to_num(offset)),
+                            floor_t, tuple(scales), threshold, n_tests)
+    return cache[key]
+
+
+def gate_test(reference: PixelReference, cloud, nb_parameters: dict, window: int) -> GateTest:
+    """The gate's test of ``cloud`` (an organized frame of the reference's camera)."""
+    m = _model(reference, nb_parameters, window)
+    h, w = reference.shape
+    tile = m.tile
+    th, tw = -(-h // tile), -(-w // tile)
+    disp = np.empty(h * w)
+    sums = np.empty((th, tw, 5))
+    fvalid = np.ascontiguousarray(cloud.valid, dtype=bool)
+    tile_sums(np.ascontiguousarray(cloud.points, dtype=np.float64), fvalid, reference.valid, m.normals, m.offset,
+              h, w, tile, disp, sums)
+    # the noise per pixel, in the change map's blocks (NOISE_BLOCK_FRACTION of the image)
+    nb = max(1, round(max(8, round(NOISE_BLOCK_FRACTION * min(h, w))) / tile))
+    bh, bw = -(-th // nb), -(-tw // nb)
+    pad = np.zeros((bh * nb, bw * nb, 2))
+    pad[:th, :tw] = sums[:, :, [ABS_DIFF, PAIRS]]
+    block = pad.reshape(bh, nb, bw, nb, 2).sum(axis=(1, 3))
+    total = sums[:, :, PAIRS].sum()
+    whole = sums[:, :, ABS_DIFF].sum() / total / _MEAN_ABS_DIFF if total else 0.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sigma_b = np.where(block[..., 1] >= 64, block[..., 0] / block[..., 1] / _MEAN_ABS_DIFF, whole)
+    sigma = np.fmax(np.repeat(np.repeat(sigma_b, nb, axis=0), nb, axis=1)[:th, :tw], m.floor)
+    factor = 1.0 + 1.0 / reference.n_frames
+    s_sum, s_cnt = sums[:, :, SUM], sums[:, :, COUNT]
+    s_var = s_cnt * sigma * sigma * factor
+    changed = np.zeros((th, tw), dtype=bool)
+    z_max = 0.0
+    for s in m.scales:
+        S, N, V = (_box(a, s) for a in (s_sum, s_cnt, s_var))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z = np.where((N >= _MIN_PIXELS) & (V > 0), np.abs(S) / np.sqrt(V), 0.0)
+        z_max = max(z_max, float(z.max()) if z.size else 0.0)
+        hit = z > m.threshold
+        if hit.any():  # every tile (seen in both) of a square that stood out
+            for i, j in zip(*np.nonzero(hit), strict=True):
+                changed[i:i + s, j:j + s] |= s_cnt[i:i + s, j:j + s] > 0
+    record = {"tested": "mean displacement over squares of tiles of the window", "tile": tile, "scales": list(m.scales),
+              "n_tests": m.n_tests, "false_alarm": GATE_FALSE_ALARM, "threshold_sigmas": m.threshold,
+              "max_sigmas": z_max, "changed_tiles": int(changed.sum()), "n_tiles": th * tw,
+              "n_unmatched": int(sums[:, :, UNMATCHED].sum()),
+              "median_noise": float(np.median(sigma[s_cnt > 0])) if (s_cnt > 0).any() else None}
+    return GateTest(disp, changed, record, fvalid & reference.valid)
+
+
+def _box(a, s):
+    """Sums of ``a`` over every ``s`` x ``s`` square of it (all the whole squares' positions)."""
+    if s == 1:
+        return a
+    c = np.zeros((a.shape[0] + 1, a.shape[1] + 1))
+    c[1:, 1:] = a.cumsum(0).cumsum(1)
+    s0, s1 = min(s, a.shape[0]), min(s, a.shape[1])
+    return c[s0:, s1:] - c[:-s0, s1:] - c[s0:, :-s1] + c[:-s0, :-s1]
+
+
+# -- the analysis behind the gate ----------------------------------------------------------
+
+
+#: The options of :func:`~curvskel.core.pipeline.analyze` a crop is analysed with (the cloud, its
+#: reading and the reference are the gate's).
+_OPTIONS = ("k", "radius", "window", "seed_threshold", "boundary_threshold", "bins", "n_levels", "n_paths",
+            "min_points", "min_depth", "footprint_fraction", "leaf", "scale", "octaves", "rng", "method",
+            "surface", "up", "viewpoint")
+
+
+def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
+    """``analyze(cloud, reference=reference, **options)`` analysed only where ``cloud`` changed
+    (the module notes), the options taken from ``given`` (analyze's arguments); None when the
+    gate does not apply (the frame is then analysed whole): no fixed window (``window=N`` or a
+    ``scale`` with a window), or not a frame of the reference's pixel grid."""
+    t0 = time.perf_counter()
+    options = {k: given[k] for k in _OPTIONS if k in given}
+    scale, window = options.get("scale"), options.get("window")
+    window = getattr(scale, "window", None) if scale is not None else window
+    if (not isinstance(window, (int, np.integer)) or isinstance(window, bool) or options.get("k") is not None
+            or options.get("radius") is not None or not cloud.organized
+            or tuple(cloud.shape) != tuple(reference.shape)):
+        return None
+    window = int(window)
+    template = _template(analyze, reference, options)
+    test = gate_test(reference, cloud, {"window": window}, window)
+    if test.idle:
+        return _idle(template, cloud, test, t0)
+    h, w = reference.shape
+    nb = template.parameters["neighborhood"]
+    spacing, reach = float(template.parameters["spacing"]), float(nb["reach"])
+    # what the analysis reads around a deformation: its footprint's reference ring (2 reaches and
+    # 3 edges out), the window of the ring's points, the smoothing passes
+    margin = int(math.ceil((2.0 * reach + 3.0 * spacing) / spacing)) + window // 2 + SMOOTHING_PASSES
+    boxes = _boxes(test.changed, test.record["tile"], margin, (h, w))
+    if sum((b[1] - b[0]) * (b[3] - b[2]) for b in boxes) >= 0.5 * h * w:
+        return None  # most of the view changed (moved, lit anew): the frame whole, with its warnings
+    parts = []
+    for box in boxes:
+        for _ in range(_MAX_GROWTH):
+            part = _crop_analysis(analyze, cloud, reference, options, box)
+            grown = _grown(part, box, margin, (h, w))
+            if grown == box:
+                break
+            box = grown
+        else:
+            return None
+        parts.append((box, part))
+    return _embed(template, cloud, test, parts, t0, margin)
+
+
+def _template(analyze, reference: PixelReference, options: dict):
+    """The reference against itself at the analysis scale (no deformation): the idle frame's
+    per-point arrays. Once per reference and options."""
+    key = ("gate-template", repr(sorted((k, repr(v)) for k, v in options.items())))
+    if key not in reference._normals:
+        reference._normals[key] = analyze(reference.cloud(), reference=reference, gate=False, **options)
+    return reference._normals[key]
+
+
+def _idle(template, cloud, test: GateTest, t0):
+    ms = 1e3 * (time.perf_counter() - t0)
+    return dataclasses.replace(template, cloud=dataclasses.replace(cloud, valid=test.both),
+                               parameters=_parameters(template, test, []),
+                               displacement=test.displacement, timings={"gate": ms / 1e3, "total": ms / 1e3},
+                               compile_s=0.0)
+
+
+def _parameters(base, test: GateTest, boxes) -> dict:
+    p = dict(base.parameters)
+    change = dict(p.get("change") or {})
+    change.update(n_kept=int(test.both.sum()), n_occluded=0, n_occluders=0, n_unmatched=test.record["n_unmatched"])
+    gate = dict(test.record, idle=not boxes, crops=[list(map(int, b)) for b in boxes])
+    p["change"] = {**change, "gate": gate}
+    return p
+
+
+def _boxes(changed, tile, margin, shape):
+    """Pixel boxes ``(r0, r1, c0, c1)`` around the patches of changed tiles, grown by ``margin``
+    pixels and merged where they overlap."""
+    from scipy import ndimage
+
+    h, w = shape
+    labels, n = ndimage.label(changed, structure=np.ones((3, 3), dtype=bool))
+    boxes = []
+    for sl in ndimage.find_objects(labels):
+        boxes.append((max(0, sl[0].start * tile - margin), min(h, sl[0].stop * tile + margin),
+                      max(0, sl[1].start * tile - margin), min(w, sl[1].stop * tile + margin)))
+    merged = True
+    while merged:
+        merged = False
+        for a in range(len(boxes)):
+            for b in range(a + 1, len(boxes)):
+                p, q = boxes[a], boxes[b]
+                if p[0] < q[1] and q[0] < p[1] and p[2] < q[3] and q[2] < p[3]:
+                    boxes[a] = (min(p[0], q[0]), max(p[1], q[1]), min(p[2], q[2]), max(p[3], q[3]))
+                    del boxes[b]
+                    merged = True
+                    break
+            if merged:
+                break
+    return boxes
+
+
+def _sub_reference(reference: PixelReference, box) -> PixelReference:
+    """The reference's pixels in ``box``, its cached per-pixel arrays (surfaces at each scale,
+    typical spread, segmentation) sliced: the full image's values, not the crop's own."""
+    r0, r1, c0, c1 = box
+    h, w = reference.shape
+    idx = (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)[None, :]).ravel()
+    sub = PixelReference(reference.points[idx], reference.spread[idx], (r1 - r0, c1 - c0), reference.viewpoint,
+                         reference.n_frames, reference.source, reference.units)
+    for k, v in reference._normals.items():
+        if isinstance(k, tuple) and k[:1] in (("gate",), ("gate-template",)):
+            continue
+        if isinstance(v, np.ndarray) and v.shape[:1] == (h * w,):
+            sub._normals[k] = v[idx]
+        elif isinstance(v, tuple) and all(isinstance(a, np.ndarray) and a.shape[:1] == (h * w,) for a in v):
+            sub._normals[k] = tuple(a[idx] for a in v)
+    return sub
+
+
+def _crop_analysis(analyze, cloud, reference, options, box):
+    r0, r1, c0, c1 = box
+    h, w = reference.shape
+    idx = (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)[None, :]).ravel()
+    fields = {k: v[idx] for k, v in (cloud.fields or {}).items()}
+    sub = dataclasses.replace(cloud, points=cloud.points[idx], valid=cloud.valid[idx], shape=(r1 - r0, c1 - c0),
+                              fields=fields)
+    return analyze(sub, reference=_sub_reference(reference, box), gate=False, **options), idx
+
+
+def _grown(part, box, margin, shape):
+    """``box`` grown where a deformation of its analysis comes within ``margin`` of an edge
+    that is not the image's."""
+    analysis, _ = part
+    r0, r1, c0, c1 = box
+    h, w = shape
+    ww = c1 - c0
+    for d in analysis.deformations:
+        ij = np.asarray(d.region.indices)
+        rows, cols = ij // ww + r0, ij % ww + c0
+        if r0 > 0 and rows.min() - margin < r0:
+            r0 = max(0, rows.min() - 2 * margin)
+        if r1 < h and rows.max() + margin >= r1:
+            r1 = min(h, rows.max() + 2 * margin + 1)
+        if c0 > 0 and cols.min() - margin < c0:
+            c0 = max(0, cols.min() - 2 * margin)
+        if c1 < w and cols.max() + margin >= c1:
+            c1 = min(w, cols.max() + 2 * margin + 1)
+    return (int(r0), int(r1), int(c0), int(c1))
+
+
+def _embed(template, cloud, test: GateTest, parts, t0, margin):
+    """The crops' analyses put back in the frame's indexing over the reference's arrays."""
+    from .skeleton import Skeleton
+
+    n = cloud.n_points
+    valid = test.both.copy()
+    curv = template.curvature
+    c, normals, eig = curv.curvature.copy(), curv.normals.copy(), curv.eigenvalues.copy()
+    levels, region = template.levels.copy(), np.full(n, -1, dtype=np.int32)
+    boundary, height = np.zeros(n, dtype=bool), template.height.copy()
+    disp = test.displacement.copy()
+    deformations, rejected, timings = [], {}, {}
+    for _, (a, idx) in parts:
+        valid[idx] = a.cloud.valid
+        c[idx], normals[idx], eig[idx] = a.curvature.curvature, a.curvature.normals, a.curvature.eigenvalues
+        levels[idx], height[idx], boundary[idx] = a.levels, a.height, a.boundary
+        if a.displacement is not None:
+            disp[idx] = a.displacement
+        region[idx] = np.where(a.region >= 0, a.region + len(deformations), -1)
+        for d in a.deformations:
+            m = idx.astype(np.int64)
+            g = d.region
+            reg = dataclasses.replace(g, indices=m[g.indices], boundary_indices=m[g.boundary_indices],
+                                      critical=int(m[g.critical]), seed_index=int(m[g.seed_index]))
+            s = d.skeleton
+            pred = np.where(s.predecessor >= 0, m[np.maximum(s.predecessor, 0)], -1)
+            skel = Skeleton(int(m[s.critical]), m[s.region], s.distance, pred, m[s.boundary_indices], m[s.targets],
+                            [m[p] for p in s.paths], s.lengths)
+            desc = dataclasses.replace(d.description, paths=[dataclasses.replace(p, indices=m[p.indices])
+                                                             for p in d.description.paths])
+            deformations.append(dataclasses.replace(d, id=len(deformations), region=reg, skeleton=skel,
+                                                    description=desc))
+        for k, v in a.rejected.items():
+            rejected[k] = rejected.get(k, 0) + v
+        for k, v in a.timings.items():
+            timings[k] = timings.get(k, 0.0) + v
+    first = parts[0][1][0]
+    test_boxes = [b for b, _ in parts]
+    params = _parameters(first, test, test_boxes)
+    params["change"]["gate"].update(margin=margin, crop_pixels=int(sum(len(i) for _, (_, i) in parts)),
+                                    crop_change=[a.parameters.get("change") for _, (a, _) in parts])
+    for k in ("n_kept", "n_occluded", "n_occluders"):
+        params["change"][k] = int(sum(a.parameters["change"][k] for _, (a, _) in parts)) + (
+            int(test.both.sum()) - int(sum(a.parameters["change"]["n_kept"] + a.parameters["change"]["n_occluded"]
+                                           for _, (a, _) in parts)) if k == "n_kept" else 0)
+    params["change"]["n_unmatched"] = test.record["n_unmatched"]
+    timings["total"] = time.perf_counter() - t0
+    field_ = dataclasses.replace(curv, curvature=c, normals=normals, eigenvalues=eig)
+    return dataclasses.replace(first, cloud=dataclasses.replace(cloud, valid=valid), parameters=params,
+                               curvature=field_, levels=levels, region=region, boundary=boundary, height=height,
+                               displacement=disp, deformations=deformations, rejected=rejected, timings=timings,
+                               compile_s=0.0)
