@@ -66,6 +66,7 @@ class _Model:
     """What the gate needs of a reference at one analysis scale (computed once)."""
 
     tile: int
+    valid: np.ndarray
     normals: np.ndarray
     offset: np.ndarray
     floor: np.ndarray  # per tile: the noise floor the reference knows (spread of its frames, depth step)
@@ -82,6 +83,7 @@ class GateTest:
     changed: np.ndarray  # (tiles_h, tiles_w) bool
     record: dict
     both: np.ndarray
+    seen: tuple  # the pixel box of the tiles with a pixel valid in the frame or the reference
 
     @property
     def idle(self) -> bool:
@@ -118,7 +120,7 @@ def _model(reference: PixelReference, nb_parameters: dict, window: int) -> _Mode
         from scipy.special import ndtri
 
         threshold = float(ndtri(1.0 - GATE_FALSE_ALARM / (2.0 * n_tests)))
-        cache[key] = _Model(tile, np.ascontiguousarray(np.nan_to_num(n)), np.ascontiguousarray(np.nan_to_num(offset)),
+        cache[key] = _Model(tile, np.ascontiguousarray(ok), np.ascontiguousarray(np.nan_to_num(n)), np.ascontiguousarray(np.nan_to_num(offset)),
                             floor_t, tuple(scales), threshold, n_tests)
     return cache[key]
 
@@ -132,7 +134,7 @@ def gate_test(reference: PixelReference, cloud, nb_parameters: dict, window: int
     disp = np.empty(h * w)
     sums = np.empty((th, tw, 5))
     fvalid = np.ascontiguousarray(cloud.valid, dtype=bool)
-    tile_sums(np.ascontiguousarray(cloud.points, dtype=np.float64), fvalid, reference.valid, m.normals, m.offset,
+    tile_sums(np.ascontiguousarray(cloud.points, dtype=np.float64), fvalid, m.valid, m.normals, m.offset,
               h, w, tile, disp, sums)
     # the noise per pixel, in the change map's blocks (NOISE_BLOCK_FRACTION of the image)
     nb = max(1, round(max(8, round(NOISE_BLOCK_FRACTION * min(h, w))) / tile))
@@ -164,7 +166,10 @@ def gate_test(reference: PixelReference, cloud, nb_parameters: dict, window: int
               "max_sigmas": z_max, "changed_tiles": int(changed.sum()), "n_tiles": th * tw,
               "n_unmatched": int(sums[:, :, UNMATCHED].sum()),
               "median_noise": float(np.median(sigma[s_cnt > 0])) if (s_cnt > 0).any() else None}
-    return GateTest(disp, changed, record, fvalid & reference.valid)
+    rows, cols = np.nonzero((s_cnt > 0) | (sums[:, :, UNMATCHED] > 0))
+    seen = ((int(rows.min()) * tile, min(h, (int(rows.max()) + 1) * tile), int(cols.min()) * tile,
+             min(w, (int(cols.max()) + 1) * tile)) if rows.size else (0, h, 0, w))
+    return GateTest(disp, changed, record, fvalid & m.valid, seen)
 
 
 def _box(a, s):
@@ -211,14 +216,13 @@ def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
     # what the analysis reads around a deformation: its footprint's reference ring (2 reaches and
     # 3 edges out), the window of the ring's points, the smoothing passes
     margin = int(math.ceil((2.0 * reach + 3.0 * spacing) / spacing)) + window // 2 + SMOOTHING_PASSES
-    boxes = _boxes(test.changed, test.record["tile"], margin, (h, w))
-    if sum((b[1] - b[0]) * (b[3] - b[2]) for b in boxes) >= 0.5 * h * w:
-        return None  # most of the view changed (moved, lit anew): the frame whole, with its warnings
+    limits = test.seen  # the pixels outside it are invalid in both: nothing to analyse there
+    boxes = _boxes(test.changed, test.record["tile"], margin, limits)
     parts = []
     for box in boxes:
         for _ in range(_MAX_GROWTH):
             part = _crop_analysis(analyze, cloud, reference, options, box)
-            grown = _grown(part, box, margin, (h, w))
+            grown = _grown(part, box, margin, limits)
             if grown == box:
                 break
             box = grown
@@ -254,17 +258,17 @@ def _parameters(base, test: GateTest, boxes) -> dict:
     return p
 
 
-def _boxes(changed, tile, margin, shape):
+def _boxes(changed, tile, margin, limits):
     """Pixel boxes ``(r0, r1, c0, c1)`` around the patches of changed tiles, grown by ``margin``
-    pixels and merged where they overlap."""
+    pixels, within ``limits`` (a box) and merged where they overlap."""
     from scipy import ndimage
 
-    h, w = shape
+    a0, a1, b0, b1 = limits
     labels, n = ndimage.label(changed, structure=np.ones((3, 3), dtype=bool))
     boxes = []
     for sl in ndimage.find_objects(labels):
-        boxes.append((max(0, sl[0].start * tile - margin), min(h, sl[0].stop * tile + margin),
-                      max(0, sl[1].start * tile - margin), min(w, sl[1].stop * tile + margin)))
+        boxes.append((max(a0, sl[0].start * tile - margin), min(a1, sl[0].stop * tile + margin),
+                      max(b0, sl[1].start * tile - margin), min(b1, sl[1].stop * tile + margin)))
     merged = True
     while merged:
         merged = False
@@ -309,24 +313,24 @@ def _crop_analysis(analyze, cloud, reference, options, box):
     return analyze(sub, reference=_sub_reference(reference, box), gate=False, **options), idx
 
 
-def _grown(part, box, margin, shape):
+def _grown(part, box, margin, limits):
     """``box`` grown where a deformation of its analysis comes within ``margin`` of an edge
-    that is not the image's."""
+    that is not one of ``limits``."""
     analysis, _ = part
     r0, r1, c0, c1 = box
-    h, w = shape
+    a0, a1, b0, b1 = limits
     ww = c1 - c0
     for d in analysis.deformations:
         ij = np.asarray(d.region.indices)
         rows, cols = ij // ww + r0, ij % ww + c0
-        if r0 > 0 and rows.min() - margin < r0:
-            r0 = max(0, rows.min() - 2 * margin)
-        if r1 < h and rows.max() + margin >= r1:
-            r1 = min(h, rows.max() + 2 * margin + 1)
-        if c0 > 0 and cols.min() - margin < c0:
-            c0 = max(0, cols.min() - 2 * margin)
-        if c1 < w and cols.max() + margin >= c1:
-            c1 = min(w, cols.max() + 2 * margin + 1)
+        if r0 > a0 and rows.min() - margin < r0:
+            r0 = max(a0, rows.min() - 2 * margin)
+        if r1 < a1 and rows.max() + margin >= r1:
+            r1 = min(a1, rows.max() + 2 * margin + 1)
+        if c0 > b0 and cols.min() - margin < c0:
+            c0 = max(b0, cols.min() - 2 * margin)
+        if c1 < b1 and cols.max() + margin >= c1:
+            c1 = min(b1, cols.max() + 2 * margin + 1)
     return (int(r0), int(r1), int(c0), int(c1))
 
 

@@ -256,6 +256,10 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     cloud = as_cloud(data, intrinsics=intrinsics, depth_scale=depth_scale, units=units or "m")
     _check_size(cloud)
     method = check_method(method)
+    if gate and isinstance(reference, PixelReference) and method != "paper" and plan is None:
+        gated = gated_analysis(analyze, cloud, reference, locals())  # None: the frame analysed whole
+        if gated is not None:
+            return gated
     if method == "paper":
         octaves = _check_paper_options(boundary_threshold, octaves)
         if plan is not None:
@@ -271,10 +275,6 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     orient = orientation(cloud, up=up, viewpoint=viewpoint, warn=False)  # warned once there is a result
     cloud = orient.apply(cloud)
     probe = functools.partial(_crease_probe, k=k, radius=radius, window=window, scale=scale, rng=rng)
-    if gate and isinstance(reference, PixelReference) and method != "paper" and plan is None:
-        gated = gated_analysis(analyze, cloud, reference, locals())  # None: the frame analysed whole
-        if gated is not None:
-            return gated
     change = None
     if reference is not None:  # a frame of a fixed camera: pixel against pixel (curvskel.core.change)
         reference, change = match_reference(reference, cloud)
