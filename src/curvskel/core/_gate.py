@@ -195,24 +195,29 @@ _OPTIONS = ("k", "radius", "window", "seed_threshold", "boundary_threshold", "bi
 def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
     """``analyze(cloud, reference=reference, **options)`` analysed only where ``cloud`` changed
     (the module notes), the options taken from ``given`` (analyze's arguments); None when the
-    gate does not apply (the frame is then analysed whole): no fixed window (``window=N`` or a
-    ``scale`` with a window), or not a frame of the reference's pixel grid."""
+    gate does not apply (the frame is then analysed whole): no fixed scale (a ``window``, a
+    ``radius`` or a ``scale`` chosen beforehand, as a sequence has: one frame's automatic
+    choice is its own), or not a frame of the reference's pixel grid."""
+    from .scale import window_for_radius
+
     t0 = time.perf_counter()
     options = {k: given[k] for k in _OPTIONS if k in given}
-    scale, window = options.get("scale"), options.get("window")
-    window = getattr(scale, "window", None) if scale is not None else window
-    if (not isinstance(window, (int, np.integer)) or isinstance(window, bool) or options.get("k") is not None
-            or options.get("radius") is not None or not cloud.organized
-            or tuple(cloud.shape) != tuple(reference.shape)):
+    fixed = (options.get("scale") is not None or options.get("radius") is not None
+             or isinstance(options.get("window"), (int, np.integer)))
+    if not fixed or options.get("k") is not None or not cloud.organized or tuple(cloud.shape) != tuple(reference.shape):
         return None
-    window = int(window)
     template = _template(analyze, reference, options)
-    test = gate_test(reference, cloud, {"window": window}, window)
-    if test.idle:
-        return _idle(template, cloud, test, t0)
-    h, w = reference.shape
     nb = template.parameters["neighborhood"]
     spacing, reach = float(template.parameters["spacing"]), float(nb["reach"])
+    if nb["method"] == "window":
+        key, window = {"window": int(nb["value"])}, int(nb["value"])
+    elif nb["method"] == "radius":
+        key, window = {"radius": float(nb["value"])}, window_for_radius(float(nb["value"]), spacing)
+    else:
+        return None
+    test = gate_test(reference, cloud, key, window)
+    if test.idle:
+        return _idle(template, cloud, test, t0)
     # what the analysis reads around a deformation: its footprint's reference ring (2 reaches and
     # 3 edges out), the window of the ring's points, the smoothing passes
     margin = int(math.ceil((2.0 * reach + 3.0 * spacing) / spacing)) + window // 2 + SMOOTHING_PASSES
