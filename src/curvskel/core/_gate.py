@@ -161,7 +161,7 @@ def gate_test(reference: PixelReference, cloud, nb_parameters: dict, window: int
         if hit.any():  # every tile (seen in both) of a square that stood out
             for i, j in zip(*np.nonzero(hit), strict=True):
                 changed[i:i + s, j:j + s] |= s_cnt[i:i + s, j:j + s] > 0
-    record = {"tested": "mean displacement over squares of tiles of the window", "tile": tile, "scales": list(m.scales),
+    record = {"applied": True, "tested": "mean displacement over squares of tiles of the window", "tile": tile, "scales": list(m.scales),
               "n_tests": m.n_tests, "false_alarm": GATE_FALSE_ALARM, "threshold_sigmas": m.threshold,
               "max_sigmas": z_max, "changed_tiles": int(changed.sum()), "n_tiles": th * tw,
               "n_unmatched": int(sums[:, :, UNMATCHED].sum()),
@@ -194,8 +194,8 @@ _OPTIONS = ("k", "radius", "window", "seed_threshold", "boundary_threshold", "bi
 
 def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
     """``analyze(cloud, reference=reference, **options)`` analysed only where ``cloud`` changed
-    (the module notes), the options taken from ``given`` (analyze's arguments); None when the
-    gate does not apply (the frame is then analysed whole): no fixed scale (a ``window``, a
+    (the module notes), the options taken from ``given`` (analyze's arguments); a str saying why
+    when the gate does not apply (the frame is then analysed whole): no fixed scale (a ``window``, a
     ``radius`` or a ``scale`` chosen beforehand, as a sequence has: one frame's automatic
     choice is its own), or not a frame of the reference's pixel grid."""
     from .scale import window_for_radius
@@ -204,8 +204,10 @@ def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
     options = {k: given[k] for k in _OPTIONS if k in given}
     fixed = (options.get("scale") is not None or options.get("radius") is not None
              or isinstance(options.get("window"), (int, np.integer)))
-    if not fixed or options.get("k") is not None or not cloud.organized or tuple(cloud.shape) != tuple(reference.shape):
-        return None
+    if not fixed or options.get("k") is not None:
+        return "no fixed window or radius (a sequence's scale, `window=N`, `radius=R`, `scale=`)"
+    if not cloud.organized or tuple(cloud.shape) != tuple(reference.shape):
+        return "not a frame of the reference's pixel grid"
     template = _template(analyze, reference, options)
     nb = template.parameters["neighborhood"]
     spacing, reach = float(template.parameters["spacing"]), float(nb["reach"])
@@ -214,7 +216,7 @@ def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
     elif nb["method"] == "radius":
         key, window = {"radius": float(nb["value"])}, window_for_radius(float(nb["value"]), spacing)
     else:
-        return None
+        return f"{nb['method']} neighbourhoods"
     test = gate_test(reference, cloud, key, window)
     if test.idle:
         return _idle(template, cloud, test, t0)
@@ -232,7 +234,7 @@ def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
                 break
             box = grown
         else:
-            return None
+            return f"a deformation still reached the edge of its crop after {_MAX_GROWTH} crops"
         parts.append((box, part))
     return _embed(template, cloud, test, parts, t0, margin)
 

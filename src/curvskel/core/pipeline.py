@@ -256,10 +256,11 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     cloud = as_cloud(data, intrinsics=intrinsics, depth_scale=depth_scale, units=units or "m")
     _check_size(cloud)
     method = check_method(method)
+    whole = "gate=False"  # why the frame is analysed whole (parameters["change"]["gate"])
     if gate and isinstance(reference, PixelReference) and method != "paper" and plan is None:
-        gated = gated_analysis(analyze, cloud, reference, locals())  # None: the frame analysed whole
-        if gated is not None:
-            return gated
+        whole = gated_analysis(analyze, cloud, reference, locals())  # a str: the frame analysed whole
+        if not isinstance(whole, str):
+            return whole
     if method == "paper":
         octaves = _check_paper_options(boundary_threshold, octaves)
         if plan is not None:
@@ -295,6 +296,8 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
                    **({} if change is None or method == "paper" else {"others": seen}))
     if method == "paper" or plan is not None or reference is not None or choice.kind == "whole":
         result = _analyze_cloud(cloud, t0=t0, **options)
+        if "change" in result.parameters:  # a fixed camera's frame, analysed whole
+            result.parameters["change"]["gate"] = {"applied": False, "why": whole}
         warn_if_unsaid(orient)
         return result
 
