@@ -65,16 +65,17 @@ def stats(ms) -> tuple[float, float, float, int]:
     return float(np.median(ms)), float(np.percentile(ms, 95)), float(ms.max()), int(ms.size)
 
 
-def replay(sim):
+def replay(sim, gate=True):
     """Per update: (index, kind, latency ms); the monitor; its updates."""
     truth = [bool(f.truth["deformations"]) for f in sim.frames]
-    m = Monitor(reference=f"first:{N_REF}", window="auto")
+    m = Monitor(reference=f"first:{N_REF}", window="auto", gate=gate)
     rows, kept = [], None
     for i, f in enumerate(sim.frames):
         u = m.update(f.cloud)
         kind = ("gathering" if i < N_REF - 1 else "reference" if i == N_REF - 1
                 else "pressing" if truth[i] else "idle")
-        rows.append((i, kind, u.latency_ms))
+        gated = (u.analysis.parameters.get("change", {}).get("gate", {}) if u.analysis is not None else {})
+        rows.append((i, kind, u.latency_ms, gated.get("idle"), gated.get("crop_pixels")))
         if u.summary is not None and u.summary.n_deformations:  # what --out writes of a pressing frame
             n = sum(d["n_points"] for d in u.deformations)
             if not kept or u.summary.max_depth > kept[-1][3]:
@@ -131,7 +132,8 @@ def main() -> None:
         sim = make(args.frames)
         warm(sim)
         rows, m, kept = replay(sim)
-        pressing = [i for i, k, _ in rows if k == "pressing"]
+        rows_off, m_off, _ = replay(sim, gate=False)
+        pressing = [i for i, k, *_ in rows if k == "pressing"]
         base = baseline(sim, pressing)
         stamps = []
         t0 = time.perf_counter()
@@ -140,12 +142,15 @@ def main() -> None:
         per_frame = np.diff([t0] + [t for _, t in stamps])  # from one frame's result to the next
         offline_ms = [1e3 * dt for (i, _), dt in zip(stamps, per_frame, strict=True) if i in set(pressing)]
         onsets = [e for e in m.events if e.kind == "onset"]
+        onsets_off = [e for e in m_off.events if e.kind == "onset"]
         n_valid = int(sim.frames[0].cloud.n_valid)
-        results[name] = dict(rows=rows, base=base, truth=sim.truth["onset_frame"], offline=offline.onset,
-                             onset=onsets[0] if onsets else None, n_valid=n_valid, offline_ms=offline_ms,
+        results[name] = dict(rows=rows, rows_off=rows_off, base=base, truth=sim.truth["onset_frame"],
+                             offline=offline.onset, onset=onsets[0] if onsets else None,
+                             onset_off=onsets_off[0] if onsets_off else None, n_valid=n_valid, offline_ms=offline_ms,
+                             shape=tuple(sim.frames[0].cloud.shape),
                              found=sum(f.n_deformations > 0 for f in offline.frames),
                              recorded=kept)
-        print(name, {k: stats([ms for _, kk, ms in rows if kk == k]) for k in ("pressing", "idle", "reference")},
+        print(name, {k: stats([ms for _, kk, ms, *_ in rows if kk == k]) for k in ("pressing", "idle", "reference")},
               "baseline", stats(base), flush=True)
     load1 = os.getloadavg()
     write(args.out, results, started, load0, load1, args.frames)
@@ -159,35 +164,48 @@ def write(path, results, started, load0, load1, frames) -> None:
              f"{load0[0]:.1f} at the start, {load1[0]:.1f} at the end (the machine is shared: 2 cores, "
              "other jobs running).", "",
              f"Each scene: {frames} simulated frames in memory through `Monitor(reference=\"first:{N_REF}\", "
-             "window=\"auto\")` after a warm-up (numba caches loaded). `update()` latency in ms: the analysis, "
-             "its summary, the tracking and the events. The update completing the reference analyses the "
-             f"{N_REF} reference frames.", "",
-             "| scene | valid pixels | frames | kind | median ms | p95 ms | max ms | frames/s (median) |",
-             "|---|---:|---:|---|---:|---:|---:|---:|"]
+             "window=\"auto\")` after a warm-up (numba caches loaded), with the change gate (the default) and "
+             "with `gate=False`, one after the other. `update()` latency in ms: the analysis, its summary, the "
+             f"tracking and the events. The update completing the reference analyses the {N_REF} reference "
+             "frames (and, gated, the reference against itself once: the idle frames' arrays). Gated idle: of "
+             "these frames, those the gate found unchanged; crop: the mean pixels analysed in the others.", "",
+             "| scene | valid pixels | gate | frames | kind | median ms | p95 ms | max ms | frames/s (median) | "
+             "gated idle | crop pixels |", "|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|"]
     for name, r in results.items():
-        for kind in ("pressing", "idle", "reference"):
-            ms = [x for _, k, x in r["rows"] if k == kind]
-            if ms:
-                med, p95, mx, n = stats(ms)
-                lines.append(f"| {name} | {r['n_valid']} | {n} | {kind} | {med:.1f} | {p95:.1f} | {mx:.1f} | "
-                             f"{1e3 / med:.1f} |")
+        for gate, rows in (("on", r["rows"]), ("off", r["rows_off"])):
+            for kind in ("pressing", "idle", "reference"):
+                sel = [row for row in rows if row[1] == kind]
+                if not sel:
+                    continue
+                med, p95, mx, n = stats([row[2] for row in sel])
+                idle = sum(bool(row[3]) for row in sel)
+                crops = [row[4] for row in sel if row[4]]
+                lines.append(f"| {name} | {r['n_valid']} | {gate} | {n} | {kind} | {med:.1f} | {p95:.1f} | {mx:.1f} | "
+                             f"{1e3 / med:.1f} | {idle if gate == 'on' else '-'} | "
+                             f"{f'{np.mean(crops):.0f}' if crops else '-'} |")
     lines += ["", "Against `analyze(frame, window=\"auto\", reference=R)` on the same pressing frames, `R` the "
-              f"pixel reference of the first {N_REF} frames built once (`pixel_reference`), and against "
-              "`analyze_sequence` on the same frames with the same options (per frame: from one frame's result "
-              "to the next), in the same run:", "",
-              "| scene | Monitor median ms | analyze median ms | ratio | analyze_sequence median ms | ratio |",
-              "|---|---:|---:|---:|---:|---:|"]
+              f"pixel reference of the first {N_REF} frames built once (`pixel_reference`; with its own automatic "
+              "window per frame the gate does not apply), and against `analyze_sequence` on the same frames with "
+              "the same options (gated, as the monitor; per frame: from one frame's result to the next), in the "
+              "same run; pressing frames:", "",
+              "| scene | Monitor gated ms | Monitor gate=False ms | analyze ms | gated / analyze | "
+              "gate=False / analyze | analyze_sequence ms | gated / analyze_sequence |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for name, r in results.items():
-        mon = stats([x for _, k, x in r["rows"] if k == "pressing"])[0]
-        base, off = stats(r["base"])[0], stats(r["offline_ms"])[0]
-        lines.append(f"| {name} | {mon:.1f} | {base:.1f} | {mon / base:.2f} | {off:.1f} | {mon / off:.2f} |")
+        mon = stats([row[2] for row in r["rows"] if row[1] == "pressing"])[0]
+        off = stats([row[2] for row in r["rows_off"] if row[1] == "pressing"])[0]
+        base, seq = stats(r["base"])[0], stats(r["offline_ms"])[0]
+        lines.append(f"| {name} | {mon:.1f} | {off:.1f} | {base:.1f} | {mon / base:.2f} | {off / base:.2f} | "
+                     f"{seq:.1f} | {mon / seq:.2f} |")
     lines += ["", "Onset (frame indices; the truth's first frame in contact):", "",
-              "| scene | truth | offline `analyze_sequence` | causal: frame named | causal: decided at | "
-              "frames with a deformation |", "|---|---:|---:|---:|---:|---:|"]
+              "| scene | truth | offline `analyze_sequence` | causal gated: frame named | decided at | "
+              "causal gate=False: frame named | decided at | frames with a deformation (offline) |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for name, r in results.items():
-        e = r["onset"]
+        e, o = r["onset"], r["onset_off"]
         lines.append(f"| {name} | {r['truth']} | {r['offline']} | {e.frame if e else '-'} | "
-                     f"{e.decided_at if e else '-'} | {r['found']} |")
+                     f"{e.decided_at if e else '-'} | {o.frame if o else '-'} | {o.decided_at if o else '-'} | "
+                     f"{r['found']} |")
     lines += ["", "What `watch --out` writes: per frame a line of `frames.jsonl`; per frame with a deformation its "
               "`frames/NNNN/`: `analysis.json` and `deformation_points.npz` (the per-point arrays at the "
               "deformations' points only; the default), or with `--full`, for every frame, `points.npz` (every "

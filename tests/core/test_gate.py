@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from curvskel import Monitor, analyze
-from curvskel._kernels.gate import ABS_DIFF, COUNT, PAIRS, SUM, UNMATCHED, tile_sums
+from curvskel._kernels.gate import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
 from curvskel.core.change import pixel_reference
 from curvskel.core.scale import choose_radius, choose_window
 from curvskel.simulate import Camera, FlatPunch, Sheet, Sphere, Trajectory, simulate_sequence
@@ -50,7 +50,7 @@ def test_tile_sums_is_numpy():
     fv, rv = rng.random(h * w) > 0.1, rng.random(h * w) > 0.1
     n = rng.normal(size=(h * w, 3))
     off = rng.normal(size=h * w)
-    disp, sums = np.empty(h * w), np.empty((-(-h // tile), -(-w // tile), 5))
+    disp, sums = np.empty(h * w), np.empty((-(-h // tile), -(-w // tile), 6))
     tile_sums(pts, fv, rv, n, off, h, w, tile, disp, sums)
     both = fv & rv
     ref = np.where(both, np.einsum("ij,ij->i", pts, n) - off, np.nan)
@@ -71,6 +71,7 @@ def test_tile_sums_is_numpy():
             assert sums[i, j, ABS_DIFF] == pytest.approx((adx + ady)[sl].sum(), abs=1e-12)
             assert sums[i, j, PAIRS] == pairs[sl].sum()
             assert sums[i, j, UNMATCHED] == np.count_nonzero((fv != rv).reshape(h, w)[sl])
+            assert sums[i, j, NEW] == np.count_nonzero((fv & ~rv).reshape(h, w)[sl])
 
 
 @pytest.mark.parametrize("scale", ["radius", "window"])

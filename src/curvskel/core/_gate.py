@@ -11,24 +11,33 @@ absolute differences of neighbouring displacements.
 measures it (:func:`curvskel.core.change._block_noise`: from the differences of neighbouring
 pixels, which a smooth deformation barely enters, in blocks of ``NOISE_BLOCK_FRACTION`` of the
 image), floored by what the reference knows of the sensor (the spread of its frames, the
-depth step). The mean displacement over every square of 1, 2, 4, ... tiles (every position)
-is compared with its standard deviation, ``sigma sqrt((1 + 1/N) / n)`` for ``n`` pixels
+depth step). The mean displacement over every square of 1 and 2 tiles (``_SCALES``, every
+position) is compared with its standard deviation, ``sigma sqrt((1 + 1/N) / n)`` for ``n`` pixels
 against the mean of ``N`` reference frames (the reference's own noise is shared by the
 pixels of its smoothing window). The frame is idle when no square stands out by more than
 the threshold at which noise alone exceeds it somewhere in the frame with probability
-``GATE_FALSE_ALARM`` (Bonferroni over every square tested). The wide squares find a shallow,
-broad press whose single pixels are deep in the noise, as the analysis's smoothed
-displacement does.
+``GATE_FALSE_ALARM`` (Bonferroni over every square tested). A square averages more pixels
+than the analysis's window and smoothing do, so a press whose single pixels are deep in the
+noise stands out in it before the analysis can find it (tested against the detection limit
+of the ungated analysis on simulated presses). The model assumes the pixels' noise
+independent; a sensor whose noise is correlated over the window makes the squares noisier
+than assumed, and idle frames then open crops (slower, never less found).
 
 *Idle.* The result is the reference's own analysis at the analysis scale (against itself: no
 deformation, computed once per reference and options), with the frame's points and its
 displacement; ``parameters["change"]["gate"]`` says what was tested.
 
-*Changed.* Each patch of changed squares, grown by what the analysis reads around a
-deformation (the reference ring of the footprint, the window, the smoothing passes), is
-analysed as an organized sub-image against the same reference (its cached surface, sliced),
-and the results are put back in the frame's indexing. A deformation reaching the edge of its
-crop grows the crop until it does not (or the crop is the frame).
+*Changed.* The box around every changed square and every pixel that came into view (the
+tool over the background: another surface, which a deformation's ring must not be taken by),
+grown by what the analysis reads around a deformation (the footprint's reference ring, the
+window, the smoothing passes), is analysed as an organized sub-image against the same
+reference (its cached surface and segmentation sliced, its noise measured in the frame's
+blocks), and the result is put back in the frame's indexing over the idle arrays. A
+deformation reaching the edge of the crop grows it until it does not.
+
+What differs from the frame analysed whole: the thresholds taken from the curvature
+histogram, the base plane, the frame's own segmentation and the robust spreads are the
+crop's, not the frame's; outside the crop the per-point arrays are the idle frame's.
 """
 
 from __future__ import annotations
@@ -39,8 +48,8 @@ import time
 
 import numpy as np
 
-from .._kernels.gate import ABS_DIFF, COUNT, PAIRS, SUM, UNMATCHED, tile_sums
-from .change import NOISE_BLOCK_FRACTION, PixelReference, depth_step
+from .._kernels.gate import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
+from .change import NOISE_BLOCK_FRACTION, OCCLUDER_SIGMAS, PixelReference, depth_step
 from .footprint import SMOOTHING_PASSES
 
 __all__ = ["GATE_FALSE_ALARM", "gated_analysis", "gate_test"]
@@ -132,7 +141,7 @@ def gate_test(reference: PixelReference, cloud, nb_parameters: dict, window: int
     tile = m.tile
     th, tw = -(-h // tile), -(-w // tile)
     disp = np.empty(h * w)
-    sums = np.empty((th, tw, 5))
+    sums = np.empty((th, tw, 6))
     fvalid = np.ascontiguousarray(cloud.valid, dtype=bool)
     tile_sums(np.ascontiguousarray(cloud.points, dtype=np.float64), fvalid, m.valid, m.normals, m.offset,
               h, w, tile, disp, sums)
@@ -169,7 +178,25 @@ def gate_test(reference: PixelReference, cloud, nb_parameters: dict, window: int
     rows, cols = np.nonzero((s_cnt > 0) | (sums[:, :, UNMATCHED] > 0))
     seen = ((int(rows.min()) * tile, min(h, (int(rows.max()) + 1) * tile), int(cols.min()) * tile,
              min(w, (int(cols.max()) + 1) * tile)) if rows.size else (0, h, 0, w))
-    return GateTest(disp, changed, record, fvalid & m.valid, seen)
+    if changed.any():
+        # what came into view (the tool over the background) is one of the analysis's other surfaces
+        changed |= sums[:, :, NEW] > 0
+        # something in front of the reference (a tile nearer by the change map's occluder rule: the
+        # tool, a hand) cuts the frame's surfaces apart where the reference's were whole: the frame's
+        # own segmentation needs the whole view
+        with np.errstate(invalid="ignore", divide="ignore"):
+            front = (s_cnt > 0) & (s_sum / np.maximum(s_cnt, 1) > OCCLUDER_SIGMAS * sigma)
+        record["in_front"] = int(front.sum())
+        if front.any():
+            changed[:] = True
+    return GateTest(disp, changed & _within(seen, tile, changed.shape), record, fvalid & m.valid, seen)
+
+
+def _within(box, tile, shape):
+    """The tiles of a pixel box."""
+    out = np.zeros(shape, dtype=bool)
+    out[box[0] // tile:-(-box[1] // tile), box[2] // tile:-(-box[3] // tile)] = True
+    return out
 
 
 def _box(a, s):
@@ -199,6 +226,7 @@ def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
     ``radius`` or a ``scale`` chosen beforehand, as a sequence has: one frame's automatic
     choice is its own), or not a frame of the reference's pixel grid."""
     from .scale import window_for_radius
+    from .surfaces import probe_step
 
     t0 = time.perf_counter()
     options = {k: given[k] for k in _OPTIONS if k in given}
@@ -225,9 +253,19 @@ def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
     margin = int(math.ceil((2.0 * reach + 3.0 * spacing) / spacing)) + window // 2 + SMOOTHING_PASSES
     limits = test.seen  # the pixels outside it are invalid in both: nothing to analyse there
     boxes = _boxes(test.changed, test.record["tile"], margin, limits)
+    labels = reference._normals.get("surfaces")
+    if labels is not None and labels.max() > 0:
+        # the reference shows several surfaces (the tool above the sheet, a box on a table): the
+        # frame's own segmentation, which cuts one from another where they meet, is made on the
+        # whole view, and a crop would cut a surface the view shows whole
+        boxes = [limits]
+        test.record["whole_view"] = f"the reference shows {int(labels.max()) + 1} surfaces"
+    # the crop's first pixel on the frame's crease-probe grid (its decimated pixels the frame's)
+    step = probe_step(reference.shape)
     parts = []
     for box in boxes:
         for _ in range(_MAX_GROWTH):
+            box = (box[0] - box[0] % step, box[1], box[2] - box[2] % step, box[3])
             part = _crop_analysis(analyze, cloud, reference, options, box)
             grown = _grown(part, box, margin, limits)
             if grown == box:
@@ -266,35 +304,19 @@ def _parameters(base, test: GateTest, boxes) -> dict:
 
 
 def _boxes(changed, tile, margin, limits):
-    """Pixel boxes ``(r0, r1, c0, c1)`` around the patches of changed tiles, grown by ``margin``
-    pixels, within ``limits`` (a box) and merged where they overlap."""
-    from scipy import ndimage
-
+    """The pixel box ``(r0, r1, c0, c1)`` around every changed tile, grown by ``margin`` pixels,
+    within ``limits`` (a box): one crop, so that each deformation's analysis sees every other
+    surface that came into view (the tool and its shaft), as the frame's does."""
     a0, a1, b0, b1 = limits
-    labels, n = ndimage.label(changed, structure=np.ones((3, 3), dtype=bool))
-    boxes = []
-    for sl in ndimage.find_objects(labels):
-        boxes.append((max(a0, sl[0].start * tile - margin), min(a1, sl[0].stop * tile + margin),
-                      max(b0, sl[1].start * tile - margin), min(b1, sl[1].stop * tile + margin)))
-    merged = True
-    while merged:
-        merged = False
-        for a in range(len(boxes)):
-            for b in range(a + 1, len(boxes)):
-                p, q = boxes[a], boxes[b]
-                if p[0] < q[1] and q[0] < p[1] and p[2] < q[3] and q[2] < p[3]:
-                    boxes[a] = (min(p[0], q[0]), max(p[1], q[1]), min(p[2], q[2]), max(p[3], q[3]))
-                    del boxes[b]
-                    merged = True
-                    break
-            if merged:
-                break
-    return boxes
+    rows, cols = np.nonzero(changed)
+    return [(max(a0, int(rows.min()) * tile - margin), min(a1, (int(rows.max()) + 1) * tile + margin),
+             max(b0, int(cols.min()) * tile - margin), min(b1, (int(cols.max()) + 1) * tile + margin))]
 
 
 def _sub_reference(reference: PixelReference, box) -> PixelReference:
     """The reference's pixels in ``box``, its cached per-pixel arrays (surfaces at each scale,
-    typical spread, segmentation) sliced: the full image's values, not the crop's own."""
+    typical spread, segmentation) sliced, and the image's noise blocks: the full image's
+    values, not the crop's own."""
     r0, r1, c0, c1 = box
     h, w = reference.shape
     idx = (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)[None, :]).ravel()
@@ -307,6 +329,9 @@ def _sub_reference(reference: PixelReference, box) -> PixelReference:
             sub._normals[k] = v[idx]
         elif isinstance(v, tuple) and all(isinstance(a, np.ndarray) and a.shape[:1] == (h * w,) for a in v):
             sub._normals[k] = tuple(a[idx] for a in v)
+    # the noise of the crop's difference measured in the frame's blocks, not the crop's own
+    b = max(8, int(round(NOISE_BLOCK_FRACTION * min(h, w))))
+    sub._normals["grid"] = (b, r0 % b, c0 % b)
     return sub
 
 

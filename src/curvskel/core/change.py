@@ -177,6 +177,7 @@ class PixelReference:
     def change(self, cloud: PointCloud) -> PixelChange:
         """Which pixels of ``cloud`` are compared (valid in both, not occluded), and the noise of
         the along-ray difference (see the module notes)."""
+        from ._occluders import occluders
         from .adjacency import adjacency_grid
 
         o = self.viewpoint
@@ -192,14 +193,14 @@ class PixelReference:
             floor = np.where(both, step_px / np.sqrt(6.0) * r / z, np.nan)  # two roundings, along the ray
         if self.n_frames > 1:
             floor = np.fmax(floor, self._typical_spread() * np.sqrt(1.0 + 1.0 / self.n_frames))
-        sigma = np.fmax(_block_noise(dr, self.shape), floor)
+        sigma = np.fmax(_block_noise(dr, self.shape, self._normals.get("grid")), floor)
         sigma = np.where(both, np.nan_to_num(sigma), np.nan)
         near = both & (dr > OCCLUDER_SIGMAS * sigma) & (dr > 0)
         occluded = np.zeros_like(both)
         n_occ = 0
         if near.any():
             graph = adjacency_grid(cloud.points, self.shape, valid=ok)
-            occluded, n_occ = _occluders(near, both, graph, self.shape)
+            occluded, n_occ = occluders(near, both, graph, self.shape, OCCLUDER_DETACHED)
         kept = both & ~occluded
         moved = float(np.mean(np.abs(dr[kept]) > MOTION_SIGMAS * sigma[kept])) if kept.any() else 0.0
         if moved > MOTION_SHARE:
@@ -312,7 +313,7 @@ class PixelReference:
         floor = change.step_map * np.where(smooth, 1.0 / np.sqrt(12.0), 1.0 / np.sqrt(6.0))
         if self.n_frames > 1:  # the readings' spread, typical of the block (one pixel's of N is noisy)
             floor = np.fmax(floor, self._typical_spread() * np.sqrt(1.0 + 1.0 / self.n_frames))
-        noise = np.where(kept, np.nan_to_num(np.fmax(_block_noise(out, self.shape), floor * cos)), np.nan)
+        noise = np.where(kept, np.nan_to_num(np.fmax(_block_noise(out, self.shape, self._normals.get("grid")), floor * cos)), np.nan)
         # the frame's own part of it: the raw reference pixel carries as much noise as the frame (one
         # frame) or 1/N of it (the mean of N); the smoothed plane next to none
         ref_share = np.where(smooth, 0.0, 1.0 / self.n_frames)
@@ -513,23 +514,25 @@ def _spread(vals) -> float:
     return float(np.mean(vals[vals <= cut]) / _TRIMMED_MEAN_ABS / np.sqrt(2.0))
 
 
-def _block_noise(dr, shape) -> NDArray[np.float64]:
+def _block_noise(dr, shape, grid=None) -> NDArray[np.float64]:
     """Per pixel the robust standard deviation of ``dr`` in its block, from the differences of
-    horizontally and vertically neighbouring pixels (a smooth change barely enters them)."""
+    horizontally and vertically neighbouring pixels (a smooth change barely enters them);
+    ``grid``: (block, first row, first column) of a crop's image's blocks (core._gate)."""
     h, w = shape
     d = dr.reshape(h, w)
-    b = max(8, int(round(NOISE_BLOCK_FRACTION * min(h, w))))
+    b, r0, c0 = grid or (max(8, int(round(NOISE_BLOCK_FRACTION * min(h, w)))), 0, 0)
     out = np.full((h, w), np.nan)
     dx = np.abs(d[:, 1:] - d[:, :-1])
     dy = np.abs(d[1:, :] - d[:-1, :])
     whole = np.concatenate([dx[np.isfinite(dx)], dy[np.isfinite(dy)]])
     fallback = _spread(whole) if whole.size else np.nan
-    for i0 in range(0, h, b):
-        for j0 in range(0, w, b):
-            vals = np.concatenate([dx[i0:i0 + b, j0:j0 + b].ravel(), dy[i0:i0 + b, j0:j0 + b].ravel()])
+    for i0 in range(-r0, h, b):
+        for j0 in range(-c0, w, b):
+            i, j = max(i0, 0), max(j0, 0)
+            vals = np.concatenate([dx[i:i0 + b, j:j0 + b].ravel(), dy[i:i0 + b, j:j0 + b].ravel()])
             vals = vals[np.isfinite(vals)]
             # too few pairs for a robust value: the frame's
-            out[i0:i0 + b, j0:j0 + b] = _spread(vals) if vals.size >= 64 else fallback
+            out[i:i0 + b, j:j0 + b] = _spread(vals) if vals.size >= 64 else fallback
     return out.reshape(-1)
 
 
@@ -562,38 +565,3 @@ def _interior(labels, valid, shape) -> NDArray[np.bool_]:
     hi = ndimage.maximum_filter(np.where(ok, lab, -np.inf), size=size, mode="nearest")
     lo = ndimage.minimum_filter(np.where(ok, lab, np.inf), size=size, mode="nearest")
     return ((hi == lab) & (lo == lab) & (lab >= 0)).reshape(-1)
-
-
-def _occluders(near, both, graph, shape):
-    """The ``near`` patches (8-connected) whose border pairs with the compared pixels around
-    them are mostly depth jumps in the frame's pixel graph: occluders."""
-    from scipy import ndimage
-
-    h, w = shape
-    labels, n = ndimage.label(near.reshape(h, w), structure=np.ones((3, 3), dtype=bool))
-    if n == 0:
-        return np.zeros(h * w, dtype=bool), 0
-    labels = labels.reshape(-1)
-    rows = np.repeat(np.arange(h * w, dtype=np.int64), np.diff(graph.indptr))
-    keys = rows * (h * w) + graph.indices.astype(np.int64)  # sorted: rows in order, indices sorted in each
-    border = np.zeros(n + 1)
-    attached = np.zeros(n + 1)
-    idx = np.arange(h * w).reshape(h, w)
-    outside = both & ~near
-    for di, dj in ((0, 1), (1, 0), (1, 1), (1, -1), (0, -1), (-1, 0), (-1, -1), (-1, 1)):
-        a = idx[max(0, -di):h - max(0, di), max(0, -dj):w - max(0, dj)].ravel()
-        b = a + di * w + dj
-        sel = near[a] & outside[b]
-        a, b = a[sel], b[sel]
-        if a.size == 0:
-            continue
-        want = a.astype(np.int64) * (h * w) + b
-        at = np.minimum(np.searchsorted(keys, want), max(keys.size - 1, 0))
-        linked = keys[at] == want if keys.size else np.zeros(a.size, dtype=bool)
-        np.add.at(border, labels[a], 1.0)
-        np.add.at(attached, labels[a], linked.astype(np.float64))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        detached = 1.0 - attached / border
-    occluder = np.zeros(n + 1, dtype=bool)
-    occluder[1:] = (border[1:] > 0) & (detached[1:] >= OCCLUDER_DETACHED)
-    return occluder[labels] & near, int(occluder.sum())
