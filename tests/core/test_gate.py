@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from curvskel import Monitor, analyze
-from curvskel._kernels.gate import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
+from curvskel._kernels.changetiles import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
 from curvskel.core.change import pixel_reference
 from curvskel.core.scale import choose_radius, choose_window
 from curvskel.simulate import Camera, FlatPunch, Sheet, Sphere, Trajectory, simulate_sequence

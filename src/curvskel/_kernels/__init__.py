@@ -15,4 +15,5 @@ helpers, so a kernel can be read, tested and replaced on its own:
 - :mod:`.stats`: selection medians, bounds, column means, the PCA plane, Otsu's threshold;
 - :mod:`.raster`: the holes a closed binary raster encloses.
 - :mod:`.rvl`: the RVL depth codec's decoder (compressed ROS depth messages).
+- :mod:`.changetiles`: the change gate's pass over a fixed camera's frame (its displacement, per-tile sums).
 """

@@ -2,7 +2,7 @@
 
 With a :class:`~curvskel.core.change.PixelReference`, most of a frame is the reference again
 plus sensor noise. The gate decides that without the change map, in one compiled pass
-(:func:`curvskel._kernels.gate.tile_sums`): per pixel seen in both, the displacement along the
+(:func:`curvskel._kernels.changetiles.tile_sums`): per pixel seen in both, the displacement along the
 reference normal at the analysis scale (the same ``n . x - offset`` the analysis measures);
 per tile of the image (the analysis window's width) its sum, its pixel count and the
 absolute differences of neighbouring displacements.
@@ -48,7 +48,7 @@ import time
 
 import numpy as np
 
-from .._kernels.gate import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
+from .._kernels.changetiles import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
 from .change import NOISE_BLOCK_FRACTION, OCCLUDER_SIGMAS, PixelReference, depth_step
 from .footprint import SMOOTHING_PASSES
 
