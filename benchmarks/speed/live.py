@@ -17,6 +17,10 @@
    frame at which it was decided) and the offline onset of ``analyze_sequence`` on the same
    frames with the same options.
 
+Each scene runs through the monitor twice, with the change gate (the default:
+:mod:`curvskel.core._gate`) and with ``gate=False``; ``analyze(frame, window="auto",
+reference=R)`` chooses its own window per frame and is not gated.
+
 Medians, 95th percentiles and maxima over frames; machine, date and load average written
 with the results. The frames are in memory (no decoding): what is timed is the analysis.
 """
@@ -60,9 +64,10 @@ def vga(frames: int):
                              camera=Camera(width=640, height=480, fx=570.0, depth_noise=1.5e-3), rng=0)
 
 
-def stats(ms) -> tuple[float, float, float, int]:
+def stats(ms) -> tuple[float, float, float, int, float]:
+    """Median, 95th percentile, maximum, count and minimum (the least loaded moment of a shared machine)."""
     ms = np.asarray(ms, dtype=float)
-    return float(np.median(ms)), float(np.percentile(ms, 95)), float(ms.max()), int(ms.size)
+    return float(np.median(ms)), float(np.percentile(ms, 95)), float(ms.max()), int(ms.size), float(ms.min())
 
 
 def replay(sim, gate=True):
@@ -169,18 +174,19 @@ def write(path, results, started, load0, load1, frames) -> None:
              f"tracking and the events. The update completing the reference analyses the {N_REF} reference "
              "frames (and, gated, the reference against itself once: the idle frames' arrays). Gated idle: of "
              "these frames, those the gate found unchanged; crop: the mean pixels analysed in the others.", "",
-             "| scene | valid pixels | gate | frames | kind | median ms | p95 ms | max ms | frames/s (median) | "
-             "gated idle | crop pixels |", "|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|"]
+             "| scene | valid pixels | gate | frames | kind | median ms | p95 ms | max ms | min ms | "
+             "frames/s (median) | gated idle | crop pixels |", "|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     for name, r in results.items():
         for gate, rows in (("on", r["rows"]), ("off", r["rows_off"])):
             for kind in ("pressing", "idle", "reference"):
                 sel = [row for row in rows if row[1] == kind]
                 if not sel:
                     continue
-                med, p95, mx, n = stats([row[2] for row in sel])
+                med, p95, mx, n, mn = stats([row[2] for row in sel])
                 idle = sum(bool(row[3]) for row in sel)
                 crops = [row[4] for row in sel if row[4]]
                 lines.append(f"| {name} | {r['n_valid']} | {gate} | {n} | {kind} | {med:.1f} | {p95:.1f} | {mx:.1f} | "
+                             f"{mn:.1f} | "
                              f"{1e3 / med:.1f} | {idle if gate == 'on' else '-'} | "
                              f"{f'{np.mean(crops):.0f}' if crops else '-'} |")
     lines += ["", "Against `analyze(frame, window=\"auto\", reference=R)` on the same pressing frames, `R` the "
