@@ -251,7 +251,12 @@ def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
     # what the analysis reads around a deformation: its footprint's reference ring (2 reaches and
     # 3 edges out), the window of the ring's points, the smoothing passes
     margin = int(math.ceil((2.0 * reach + 3.0 * spacing) / spacing)) + window // 2 + SMOOTHING_PASSES
-    limits = test.seen  # the pixels outside it are invalid in both: nothing to analyse there
+    # the pixels outside the box of those seen are invalid in both: nothing to analyse there; a
+    # margin of them kept, so that at the crop's edge every filter of the analysis (windows, the
+    # segmentation's) meets invalid pixels as in the frame, not the edge of an image
+    h, w = reference.shape
+    a0, a1, b0, b1 = test.seen
+    limits = (max(0, a0 - margin), min(h, a1 + margin), max(0, b0 - margin), min(w, b1 + margin))
     boxes = _boxes(test.changed, test.record["tile"], margin, limits)
     labels = reference._normals.get("surfaces")
     if labels is not None and labels.max() > 0:
