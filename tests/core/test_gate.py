@@ -164,3 +164,28 @@ def test_monitor_gate_off_is_recorded(press):
         rec = r.analysis.parameters["change"]["gate"]
         assert rec["applied"] is gate
         assert m.parameters["options"]["gate"] is gate
+
+
+def test_tool_in_view_gated_is_the_ungated_analysis():
+    """The reference shows the tool above the sheet (two surfaces): the crop is the whole view,
+    with invalid pixels around it, and the frame's segmentation is the whole frame's."""
+    import math
+
+    from curvskel.simulate import Fingertip
+
+    traj = Trajectory(n_frames=16, approach=2, press=6, hold=4, release=4, max_depth=0.008)
+    sim = simulate_sequence([Fingertip(0.008, 0.04)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
+                            show_indenter=True, camera=Camera(depth_noise=1.5e-3, tilt=math.radians(40)))
+    ref = pixel_reference([sim.frames[0].cloud])
+    base = sim.frames[0].cloud
+    ch = choose_radius(base.points, valid=base.valid, rng=0, shape=base.shape)
+    found = 0
+    for k in (8, 10):
+        g, u = _both(sim.frames[k].cloud, ref, scale=ch)
+        found += u.n_deformations
+        gate = g.parameters["change"]["gate"]
+        assert "whole_view" in gate and not gate["idle"]
+        assert g.n_deformations == u.n_deformations
+        assert g.rejected == u.rejected
+        np.testing.assert_array_equal(g.region, u.region)
+    assert found >= 1

@@ -127,8 +127,10 @@ def test_memory_stays_flat(replayed):
     assert len({n for n, _ in held[start:]}) == 1
     assert len({b for _, b in held[start:]}) == 1
     # what is held is the reference (its points and spread, its normals and tangent planes at the
-    # analysis scale): a few frames' worth, not the 24 frames seen
-    assert held[-1][1] < 5 * updates[-1].analysis.cloud.points.nbytes
+    # analysis scale: some 4.4 frames' worth) and the change gate's idle-frame arrays (the
+    # reference's analysis against itself: its curvature, normals, eigenvalues, levels and
+    # heights, some 3.5 frames' worth): a few frames' worth, not the 24 frames seen
+    assert held[-1][1] < 9 * updates[-1].analysis.cloud.points.nbytes
 
 
 def test_events_rule_on_a_pattern():

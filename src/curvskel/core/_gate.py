@@ -129,7 +129,9 @@ def _model(reference: PixelReference, nb_parameters: dict, window: int) -> _Mode
         from scipy.special import ndtri
 
         threshold = float(ndtri(1.0 - GATE_FALSE_ALARM / (2.0 * n_tests)))
-        cache[key] = _Model(tile, np.ascontiguousarray(ok), np.ascontiguousarray(np.nan_to_num(n)), np.ascontiguousarray(np.nan_to_num(offset)),
+        # the reference's own arrays (finite wherever the reference is valid, the only pixels read)
+        cache[key] = _Model(tile, np.ascontiguousarray(ok), np.ascontiguousarray(n, dtype=np.float64),
+                            np.ascontiguousarray(offset, dtype=np.float64),
                             floor_t, tuple(scales), threshold, n_tests)
     return cache[key]
 
@@ -287,7 +289,8 @@ def _template(analyze, reference: PixelReference, options: dict):
     per-point arrays. Once per reference and options."""
     key = ("gate-template", repr(sorted((k, repr(v)) for k, v in options.items())))
     if key not in reference._normals:
-        reference._normals[key] = analyze(reference.cloud(), reference=reference, gate=False, **options)
+        template = analyze(reference.cloud(), reference=reference, gate=False, **options)
+        reference._normals[key] = dataclasses.replace(template, displacement=None)  # each frame has its own
     return reference._normals[key]
 
 
