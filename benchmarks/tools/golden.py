@@ -56,6 +56,8 @@ REAL = {
 }
 
 INTRINSICS = {"tum-depth": "open3d_tum_rgbd/camera_primesense.json"}
+#: Raw depth units per metre where the file does not say it: the TUM RGB-D convention is 5000.
+DEPTH_SCALE = {"tum-depth": 5000}
 
 
 def _update_array(h, name: str, a) -> None:
@@ -159,6 +161,7 @@ def configurations():
             yield name, None
             continue
         read = {"intrinsics": SHARED / INTRINSICS[name]} if name in INTRINSICS else {}
+        read.update({"depth_scale": DEPTH_SCALE[name]} if name in DEPTH_SCALE else {})
         yield f"real/{name}", lambda path=path, read=read: fingerprint(curvskel.analyze(read_cloud(path, **read)))
         yield f"real-k30/{name}", lambda path=path, read=read: fingerprint(
             curvskel.analyze(read_cloud(path, **read), k=30))
