@@ -188,17 +188,6 @@ def assembly_only(laz: str, out: str, truth_path: str) -> dict:
             "tile_files_bytes": sum(p.stat().st_size for p in made["files"])}
 
 
-def _folder_bytes(folder: Path) -> int:
-    total = 0
-    for root, _, names in os.walk(folder):
-        for name in names:
-            try:
-                total += os.stat(os.path.join(root, name)).st_size
-            except OSError:
-                pass
-    return total
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=float, nargs="+", default=[10e6])
@@ -229,9 +218,11 @@ def main(argv=None) -> int:
         with tempfile.TemporaryFile("w+") as log:
             proc = subprocess.Popen([sys.executable, __file__, "--one", str(laz), str(a.tile), str(a.workers),
                                      str(out), "1" if a.npz else "0"], stdout=log, text=True)
+            from curvskel.io._atomic import folder_bytes
+
             disk = 0
             while proc.poll() is None:  # the result folder's size (work files included), every 5 s
-                disk = max(disk, _folder_bytes(out))
+                disk = max(disk, folder_bytes(out))
                 time.sleep(5)
             if proc.returncode:
                 raise SystemExit(f"the run failed ({proc.returncode})")
