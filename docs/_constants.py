@@ -22,8 +22,8 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "curvskel"
 #: The packages (and top-level modules) whose constants tune what the analysis measures or accepts.
 TUNED = ("core", "sequence", "contact", "nominal", "tiles", "io", "_kernels", "_validation.py")
 
-#: Numbers that name a code, not a tuned value (``_kernels.graph``'s sentinel index).
-CODES = {"curvskel._kernels.graph.NO_POINTS"}
+#: Numbers that name a code, not a tuned value (``_kernels.edgelength``'s sentinel index).
+CODES = {"curvskel._kernels.edgelength.NO_POINTS"}
 
 _NAME = re.compile(r"[A-Z][A-Z0-9_]*")
 

@@ -29,14 +29,14 @@ from curvskel.simulate import dented_sheet
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
-#: A new process: ``curvature._finish`` (the curvature stage's kernel) without its cache, its
+#: A new process: ``eigen._finish`` (the curvature stage's kernel) without its cache, its
 #: compilation made 2 s longer; then the given code.
 _FORCED = """\
 import sys, time
 import numba.core.event as ev
 from numba.core.caching import NullCache
-from curvskel.core import curvature
-curvature._finish._cache = NullCache()
+from curvskel._kernels import eigen
+eigen._finish._cache = NullCache()
 class Slow(ev.Listener):
     def on_start(self, event):
         time.sleep(2.0)
@@ -163,11 +163,11 @@ def test_no_notice_when_nothing_compiles(sheet_file, tmp_path):
 
 #: The kernels an unstructured cloud, an organized frame (radius and window), a reference and
 #: the paper's method run: each must hold a signature after warmup().
-WARMED = ["curvskel._kernels.knn._knn", "curvskel._kernels.cellgrid._moments",
+WARMED = ["curvskel._kernels.knn._knn", "curvskel._kernels.radius._moments",
           "curvskel._kernels.window._row_pass", "curvskel._kernels.window._column_pass",
           "curvskel._kernels.organized._moments", "curvskel._kernels.graph.bounded_dijkstra",
-          "curvskel.core.adjacency._voxel_rows", "curvskel.core.curvature._finish",
-          "curvskel.core.reference._along_normals", "curvskel._validation._duplicates"]
+          "curvskel._kernels.voxelgraph._voxel_rows", "curvskel._kernels.eigen._finish",
+          "curvskel._kernels.normaldist._along_normals", "curvskel._kernels.duplicates._duplicates"]
 
 
 def test_warmup_compiles_what_the_typical_runs_call():

@@ -1,7 +1,8 @@
 """The package's structure holds (issue 13): no import circle, no module over
 600 lines, nothing imports the CLI or the package facade, the compiled
-kernels import nothing of curvskel but each other and the shared helpers, and
-the command line uses the subpackages' public functions only (issue 31).
+kernels import nothing of curvskel but each other and the shared helpers, no
+module outside ``_kernels/`` compiles a function with numba, and the command
+line uses the subpackages' public functions only (issue 31).
 
 The import graph is read from the source with :mod:`ast` (every ``import``,
 at module level or inside a function, so that a circle cannot hide in a
@@ -122,6 +123,94 @@ def test_kernels_import_only_kernels_and_shared_helpers():
     bad = {m: sorted(e - SHARED_HELPERS - {x for x in graph if x.startswith("curvskel._kernels")})
            for m, e in graph.items() if m.startswith("curvskel._kernels")}
     assert {m: e for m, e in bad.items() if e} == {}
+
+#: numba's compiling decorators and functions (``numba.njit``, ``from numba import vectorize``, ...).
+NUMBA_COMPILERS = {"jit", "njit", "generated_jit", "vectorize", "guvectorize", "stencil", "cfunc", "jitclass",
+                   "overload", "overload_method", "overload_attribute", "intrinsic", "register_jitable"}
+
+
+def _numba_names(tree: ast.AST) -> tuple[set[str], set[str]]:
+    """The names a module binds to numba's modules (``numba``, ``nb``, ``numba.experimental``)
+    and to its compilers (``njit``, an ``as`` alias of one)."""
+    modules: set[str] = set()
+    compilers: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.split(".")[0] == "numba":
+                    modules.add(a.asname or a.name.split(".")[0])
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module \
+                and node.module.split(".")[0] == "numba":
+            for a in node.names:
+                (compilers if a.name in NUMBA_COMPILERS else modules).add(a.asname or a.name)
+    return modules, compilers
+
+
+def _is_compiler(expr: ast.AST, modules: set[str], compilers: set[str]) -> bool:
+    """Whether ``expr`` (a decorator, or the function of a call) names one of numba's compilers."""
+    if isinstance(expr, ast.Call):
+        expr = expr.func
+    if isinstance(expr, ast.Name):
+        return expr.id in compilers
+    if isinstance(expr, ast.Attribute) and expr.attr in NUMBA_COMPILERS:
+        root = expr.value
+        while isinstance(root, ast.Attribute):
+            root = root.value
+        return isinstance(root, ast.Name) and root.id in modules
+    return False
+
+
+def numba_compiled(path: Path) -> list[str]:
+    """``name:line`` of every function or class of ``path`` that numba compiles: decorated by one
+    of :data:`NUMBA_COMPILERS` (bare or called with options) or passed to one (``njit(f)``)."""
+    tree = ast.parse(path.read_text(), str(path))
+    modules, compilers = _numba_names(tree)
+    found = []
+    decorators = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            decorators |= {id(d) for d in node.decorator_list}
+            if any(_is_compiler(d, modules, compilers) for d in node.decorator_list):
+                found.append(f"{node.name}:{node.lineno}")
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and id(node) not in decorators and node.args \
+                and _is_compiler(node.func, modules, compilers):
+            found.append(f"{ast.unparse(node.args[0])}:{node.lineno}")  # njit(f), njit(cache=True)(f)
+    return sorted(set(found))
+
+
+def test_numba_compiles_only_in_the_kernels():
+    """Every numba-compiled function lives in ``curvskel._kernels`` (issue 31). Importing numba to
+    configure it (``_threads``: the threading layer, the thread count) compiles nothing."""
+    outside = {m: numba_compiled(p) for m, p in modules().items() if not m.startswith("curvskel._kernels")}
+    assert {m: f for m, f in outside.items() if f} == {}, "move the kernel into a module of curvskel/_kernels/"
+    inside = [f for m, p in modules().items() if m.startswith("curvskel._kernels") for f in numba_compiled(p)]
+    assert len(inside) > 50  # the rule reads the decorators the kernels are written with
+
+
+def test_the_numba_rule_catches_a_compiled_function(tmp_path):
+    cases = {
+        "plain.py": "import numba\n@numba.njit(cache=True)\ndef f(x):\n    return x\n",
+        "bare.py": "import numba\n@numba.njit\ndef f(x):\n    return x\n",
+        "alias.py": "import numba as nb\n@nb.jit(nopython=True)\ndef f(x):\n    return x\n",
+        "names.py": "from numba import guvectorize, njit as fast, stencil, vectorize\n"
+                    "@fast\ndef f(x):\n    return x\n@vectorize(['f8(f8)'])\ndef g(x):\n    return x\n"
+                    "@guvectorize(['f8[:], f8[:]'], '(n)->(n)')\ndef h(x, y):\n    y[:] = x\n"
+                    "@stencil\ndef s(a):\n    return a[0, 1]\n",
+        "submodule.py": "import numba.experimental\n@numba.experimental.jitclass([])\nclass C:\n    pass\n",
+        "called.py": "import numba\ndef f(x):\n    return x\ng = numba.njit(cache=True)(f)\nh = numba.njit(f)\n",
+        "inner.py": "def outer():\n    from numba import njit\n    @njit\n    def f(x):\n        return x\n    return f\n",
+        "config.py": "import numba\nnumba.config.THREADING_LAYER_PRIORITY = ['omp']\n"
+                     "def threads():\n    return numba.get_num_threads(), numba.threading_layer()\n"
+                     "def njit(f):\n    return f\n@njit\ndef g(x):\n    return x\n",
+    }
+    for name, text in cases.items():
+        (tmp_path / name).write_text(text)
+    found = {name: numba_compiled(tmp_path / name) for name in cases}
+    assert found == {"plain.py": ["f:3"], "bare.py": ["f:3"], "alias.py": ["f:3"],
+                     "names.py": ["f:3", "g:6", "h:9", "s:12"], "submodule.py": ["C:3"],
+                     "called.py": ["f:4", "f:5"], "inner.py": ["f:4"], "config.py": []}
+
 
 #: Module names (leading underscores aside) that two subpackages share for the same idea.
 SAME_IDEA = {

@@ -9,11 +9,11 @@ from __future__ import annotations
 import numbers
 from typing import Literal, overload
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from ._kernels import compiling  # noqa: F401 - numba's compilations timed from the first
+from ._kernels.duplicates import _duplicates
 
 __all__ = [
     "MAX_BINS",
@@ -26,6 +26,7 @@ __all__ = [
     "check_shape",
     "count_duplicates",
     "finite_rows",
+    "valid_subset",
 ]
 
 
@@ -54,6 +55,21 @@ def as_points(points, name: str = "points", *, allow_nonfinite: bool = False) ->
                 f"where non-finite points are treated as invalid pixels"
             )
     return arr
+
+
+def valid_subset(points, valid):
+    """``points`` as :func:`as_points` returns them (non-finite rows allowed where ``valid`` is
+    given) and the rows of the valid ones (all rows without ``valid``), raising unless ``valid``
+    is one flag per point and the points it marks are finite."""
+    pts = as_points(points, allow_nonfinite=valid is not None)
+    if valid is None:
+        return pts, np.arange(len(pts))
+    valid = np.asarray(valid, dtype=bool)
+    if valid.shape != (len(pts),):
+        raise ValueError(f"`valid` must have shape ({len(pts)},); got {valid.shape}")
+    if not finite_rows(pts)[valid].all():  # (no copy of the valid points)
+        raise ValueError("`points` marked valid must have finite coordinates")
+    return pts, np.flatnonzero(valid)
 
 
 def finite_rows(points) -> NDArray[np.bool_]:
@@ -131,34 +147,6 @@ def check_shape(shape, name: str = "shape") -> tuple[int, int]:
     except (TypeError, ValueError):
         raise ValueError(f"`{name}` must be a pair (H, W) of positive integers; got {shape!r}") from None
     return check_positive_int(h, name), check_positive_int(w, name)
-
-
-@numba.njit(cache=True)
-def _duplicates(points, table):  # pragma: no cover - compiled
-    """Rows equal to an earlier row, by an open-addressing hash of their coordinates
-    (``table``: a power of two of at least twice the rows, filled with -1)."""
-    n = points.shape[0]
-    size = table.shape[0]
-    value = np.empty(3)
-    bits = value.view(np.uint64)
-    count = 0
-    for i in range(n):
-        hsh = np.uint64(1469598103934665603)
-        for k in range(3):
-            value[k] = points[i, k] + 0.0  # -0.0 -> 0.0: one bit pattern per value
-            hsh = (hsh ^ bits[k]) * np.uint64(1099511628211)
-            hsh ^= hsh >> np.uint64(29)
-        slot = np.int64(hsh & np.uint64(size - 1))
-        while True:
-            j = table[slot]
-            if j < 0:
-                table[slot] = i
-                break
-            if points[j, 0] == points[i, 0] and points[j, 1] == points[i, 1] and points[j, 2] == points[i, 2]:
-                count += 1
-                break
-            slot = (slot + 1) & (size - 1)
-    return count
 
 
 def count_duplicates(points) -> int:

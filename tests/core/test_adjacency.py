@@ -220,7 +220,7 @@ def test_grid_errors():
 def test_grid_spacing_is_the_median_step_length_of_the_valid_neighbours():
     """The compiled median (a sorting network) against numpy's median, pixel by pixel, on a
     rough grid with invalid pixels (so pixels have 0 to 8 valid neighbours)."""
-    from curvskel.core.adjacency import _DC, _DR, _SORT8, _STEP, _grid_spacing
+    from curvskel._kernels.pixelgraph import _DC, _DR, _SORT8, _STEP, _grid_spacing
 
     # the network sorts every 0/1 input, hence every input (the 0-1 principle)
     for bits in range(256):

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from curvskel.core._spacing import SPACING_SAMPLE
 from curvskel.core.neighbors import (
-    SPACING_SAMPLE,
     Neighborhoods,
     neighbors_knn,
     neighbors_radius,
@@ -312,7 +312,8 @@ def test_spacing_and_noise_from_the_cell_grid_equal_the_kdtree_computation():
     from scipy.spatial import cKDTree
 
     from curvskel._kernels.eigen import pca_rows as _pca
-    from curvskel.core.neighbors import PLANAR_RATIO, SPACING_K, SPACING_SAMPLE, nearest_rows
+    from curvskel.core._nearest import nearest_rows
+    from curvskel.core._spacing import PLANAR_RATIO, SPACING_K
     from curvskel.core.scale import NOISE_K, estimate_noise
 
     rng = np.random.default_rng(12)
@@ -632,7 +633,6 @@ def test_choose_radius_reads_the_noise_rows_off_the_spacing_search(layout):
     """choose_radius searches the sampled probes' nearest once (the spacing's SPACING_K rows, grown
     on scan lines) and the noise reads their first NOISE_K: the same spacing and noise as the two
     estimates searching on their own (more probes than SPACING_SAMPLE, so both draw the sample)."""
-    from curvskel.core.neighbors import SPACING_SAMPLE
     from curvskel.core.scale import choose_radius, estimate_noise
 
     gen = np.random.default_rng(21)
@@ -656,7 +656,8 @@ def test_knn_rows_of_analyze_are_implied_by_the_grid_and_equal_the_listed_search
     from scipy.spatial import cKDTree
 
     from curvskel.core.describe import point_areas
-    from curvskel.core.neighbors import _knn_rows, _knn_with_moments
+    from curvskel.core._spacing import _knn_rows
+    from curvskel.core.neighbors import _knn_with_moments
     from curvskel.core.scale import estimate_noise
 
     rng = np.random.default_rng(8)

@@ -1,4 +1,5 @@
-"""The compiled symmetric 3x3 eigen-solver shared by the curvature kernels.
+"""The compiled symmetric 3x3 eigen-solver shared by the curvature kernels, and the curvature
+(surface variation) and oriented normals from its eigenvalues (:func:`_finish`).
 
 Called, not inlined, by the kernels: inlining it into each parallel kernel
 made the first (compiling) run after installation 2.5 times longer (10.2 s ->
@@ -15,6 +16,10 @@ JACOBI_SWEEPS = 12
 #: The closed form is used while both eigenvalue gaps are at least this fraction
 #: of the eigenvalue spread p (its error is ~ eps p^2 / gap).
 CLOSED_FORM_GAP = 1e-3
+#: A neighbourhood whose middle eigenvalue is at most this fraction of the
+#: largest is collinear (or has fewer than 3 distinct points): no plane and no
+#: curvature can be fitted to it, and it gets NaN.
+COLLINEAR_RTOL = 1e-10
 
 
 @numba.njit(cache=True, inline="always")
@@ -236,3 +241,36 @@ def pca_rows(points, indptr, indices, evals, normals, visit=None):
     if visit is None:
         visit = np.arange(indptr.shape[0] - 1, dtype=np.int64)
     _pca_visit(points, indptr, indices, visit, evals, normals)
+
+
+@numba.njit(cache=True)
+def _finish(points, sizes, evals, normals, target, towards, curvature):  # pragma: no cover - compiled
+    """Curvature from the eigenvalues, NaN for degenerate rows, normals oriented.
+
+    ``towards``: flip each normal to face the point ``target`` (a viewpoint),
+    else to have a non-negative component along the direction ``target``.
+    Returns the number of degenerate (non-empty) rows.
+    """
+    # one light pass: serial (a parallel kernel would cost more to compile, on
+    # the first run after installing, than it saves on a million points)
+    n = sizes.shape[0]
+    bad = 0
+    for i in range(n):
+        m = sizes[i]
+        if m >= 3 and evals[i, 1] > COLLINEAR_RTOL * evals[i, 2]:
+            curvature[i] = evals[i, 0] / (evals[i, 0] + evals[i, 1] + evals[i, 2])
+            if towards:
+                dot = (normals[i, 0] * (target[0] - points[i, 0]) + normals[i, 1] * (target[1] - points[i, 1])
+                       + normals[i, 2] * (target[2] - points[i, 2]))
+            else:
+                dot = normals[i, 0] * target[0] + normals[i, 1] * target[1] + normals[i, 2] * target[2]
+            if dot < 0:
+                for k in range(3):
+                    normals[i, k] = -normals[i, k]
+        else:
+            curvature[i] = np.nan
+            for k in range(3):
+                normals[i, k] = np.nan
+            if m > 0:
+                bad += 1
+    return bad

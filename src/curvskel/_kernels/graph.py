@@ -1,5 +1,5 @@
 """Compiled graph tools on CSR arrays: ring means, a bounded Dijkstra, components, mask growth,
-boundary tests, a priority flood, induced subgraphs, and the exact edge lengths of a float32 graph.
+boundary tests, a priority flood, induced subgraphs, and the exact median edge of a float32 graph.
 
 The footprint stage (:mod:`curvskel.core.footprint`) and the lobe split
 (:mod:`curvskel.core.lobes`) run these on a frame's adjacency graph, many
@@ -8,9 +8,9 @@ pass over the rows it is given, never over the whole graph.
 
 The adjacency graphs of :mod:`curvskel.core.adjacency` store their edge
 lengths as float32, or (``lengths=False``, what ``analyze`` builds) only a
-``uint8`` length class per edge; where a length is used, :func:`edge_length`
-takes it again from the coordinates in float64, so distances along the graph
-are those of float64 weights.
+``uint8`` length class per edge; where a length is used,
+:func:`~curvskel._kernels.edgelength.edge_length` takes it again from the
+coordinates in float64, so distances along the graph are those of float64 weights.
 
 References
 ----------
@@ -26,50 +26,11 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from .cellgrid import _index_dtype
+from .edgelength import FLOAT32, STORED, STRUCTURE, edge_length, length_points
 from .stats import median, order_statistic
 
 __all__ = ["Smoother", "induced_subgraph", "largest_component", "bounded_dijkstra", "component_of", "mask_components",
-           "grow_mask", "grow_in_place", "any_edge_into", "on_boundary", "flood_basins", "edge_length", "point_distance", "squared_distance", "length_points",
-           "NO_POINTS", "edge_median", "STORED", "FLOAT32", "STRUCTURE"]
-
-#: The ``points`` of a kernel that reads the stored weights as they are.
-NO_POINTS = np.empty((0, 3))
-#: How a kernel takes an edge's length (:func:`edge_length`): the stored weight, the
-#: coordinates' distance checked against a float32 weight, or the distance of a graph that
-#: stores no lengths (its ``uint8`` entries are length classes, 1-254, increasing with the
-#: length: :func:`curvskel.core.adjacency.adjacency_voxel` with ``lengths=False``).
-STORED, FLOAT32, STRUCTURE = 0, 1, 2
-
-
-@numba.njit(cache=True, inline="always")
-def squared_distance(points, i, j):  # pragma: no cover - compiled
-    """The squared distance of points ``i`` and ``j``, summed in one fixed order (the same
-    value either way round: a difference and its negation square alike)."""
-    dx = points[i, 0] - points[j, 0]
-    dy = points[i, 1] - points[j, 1]
-    dz = points[i, 2] - points[j, 2]
-    return dx * dx + dy * dy + dz * dz
-
-
-@numba.njit(cache=True, inline="always")
-def point_distance(points, i, j):  # pragma: no cover - compiled
-    """The distance of points ``i`` and ``j``: the one expression of an edge's length, where a
-    graph is built and where its lengths are taken again."""
-    return np.sqrt(squared_distance(points, i, j))
-
-
-@numba.njit(cache=True, inline="always")
-def edge_length(points, mode, i, j, w):  # pragma: no cover - compiled
-    """Length of the edge ``i``-``j`` stored with weight ``w``. ``STORED``: ``w``. ``FLOAT32``:
-    the float64 distance of the points when ``w`` is its float32 rounding, else ``w`` itself
-    (a floor given to coincident points, or a weight that is no distance). ``STRUCTURE``:
-    the distance."""
-    if mode == STORED:
-        return np.float64(w)
-    d = point_distance(points, i, j)
-    if mode == STRUCTURE:
-        return d
-    return d if np.float32(d) == w else np.float64(w)
+           "grow_mask", "grow_in_place", "any_edge_into", "on_boundary", "flood_basins", "edge_median"]
 
 
 #: Rows (for the tied lengths) or weights (for the class counts) per parallel task.
@@ -163,21 +124,6 @@ def edge_median(adjacency, points=None) -> float:
         return _exact_order_statistics(g, pts, mode, [m // 2])[0]
     lower, upper = _exact_order_statistics(g, pts, mode, [m // 2 - 1, m // 2])
     return (lower + upper) / 2
-
-
-def length_points(adjacency, points, *, need: bool = False):
-    """The ``points`` and the mode to give the kernels for ``adjacency``'s lengths
-    (:func:`edge_length`): the coordinates (float64, C-contiguous) and ``FLOAT32`` when its
-    weights are float32 lengths, ``STRUCTURE`` when it stores length classes (``uint8``), else
-    ``NO_POINTS`` and ``STORED`` (a graph of float64 weights is read as it is). ``need``: an
-    error for a graph without lengths and no points."""
-    dtype = adjacency.data.dtype
-    if dtype == np.uint8 and points is None and need:
-        raise ValueError("this adjacency graph stores no edge lengths (built with lengths=False): "
-                         "give the points to take them from")
-    if points is None or dtype not in (np.float32, np.uint8):
-        return NO_POINTS, STORED
-    return np.ascontiguousarray(points, dtype=np.float64), (FLOAT32 if dtype == np.float32 else STRUCTURE)
 
 
 @numba.njit(parallel=True, cache=True)

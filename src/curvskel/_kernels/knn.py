@@ -28,8 +28,8 @@ import numpy as np
 
 from ._first_run import use_peer
 from .cellgrid import _extent, cell_candidates, cell_offsets, sort_cells, take_rows
+from .edgelength import squared_distance
 from .eigen import eig3_moments
-from .graph import squared_distance
 from .knn_numpy import knn_numpy
 
 __all__ = ["KnnGrid", "KnnMoments", "farthest", "knn_grid", "knn_query", "knn_rows"]

@@ -1,4 +1,5 @@
-"""Binary rasters: the cells of 2-D points, the holes a closed raster encloses (private).
+"""Binary rasters: the cells of 2-D points, the holes a closed raster encloses, the points that
+fall in them (private).
 
 ``scipy.ndimage.binary_fill_holes(binary_closing(raster, ones((3, 3)))) & ~closed``
 in one compiled pass, the same cells (boolean operations, no rounding; a test
@@ -90,3 +91,28 @@ def closed_holes(raster):  # pragma: no cover - compiled
         for j in range(w):
             holes[i, j] = not closed[i, j] and not outside[i, j]
     return closed, holes
+
+
+@numba.njit(cache=True)
+def _mark_holes(pts, keep, box_lo, box_hi, origin, axes, uv_lo, cell, h_lo, h_hi, holes, out):  # pragma: no cover
+    """``out[i] = True`` for the ``keep`` points that fall in a hole cell of the raster.
+
+    A point of the axis-aligned box [box_lo, box_hi] (a cheap prefilter) is
+    projected on the raster's plane (``axes``: its two in-plane axes and its
+    normal, through ``origin``); it is in a hole when its cell (``cell`` wide,
+    from ``uv_lo``, offset 2 as the raster) is a hole and its height lies in
+    [h_lo, h_hi].
+    """
+    ni, nj = holes.shape
+    for i in range(pts.shape[0]):
+        if not (keep[i] and box_lo[0] <= pts[i, 0] <= box_hi[0] and box_lo[1] <= pts[i, 1] <= box_hi[1]
+                and box_lo[2] <= pts[i, 2] <= box_hi[2]):
+            continue
+        rx, ry, rz = pts[i, 0] - origin[0], pts[i, 1] - origin[1], pts[i, 2] - origin[2]
+        hc = rx * axes[2, 0] + ry * axes[2, 1] + rz * axes[2, 2]
+        if hc < h_lo or hc > h_hi:
+            continue
+        ci = np.floor((rx * axes[0, 0] + ry * axes[0, 1] + rz * axes[0, 2] - uv_lo[0]) / cell) + 2
+        cj = np.floor((rx * axes[1, 0] + ry * axes[1, 1] + rz * axes[1, 2] - uv_lo[1]) / cell) + 2
+        if 0 <= ci < ni and 0 <= cj < nj and holes[int(ci), int(cj)]:
+            out[i] = True

@@ -28,8 +28,8 @@ import numba
 import numpy as np
 
 from ._first_run import use_peer
+from .edgelength import squared_distance
 from .eigen import NO_MOMENTS, add_centred, eig3_moments
-from .graph import squared_distance
 from .window_numpy import column_pass_numpy, row_pass_numpy
 
 #: Statistics per pixel: count, mean (3), centred second moments (xx, xy, xz, yy, yz, zz).

@@ -16,9 +16,9 @@ from .._kernels.compiling import method_clock
 from .._kernels.stats import median
 from ..cloud import PointCloud
 from ..errors import CurvskelWarning
+from ._spacing import _spacing
 from .curvature import CurvatureField, compute_curvature
 from .describe import point_areas
-from .neighbors import _spacing
 from .plan import base_plane as _base_plane
 from .plan import plane_sample as _plane_sample
 from .reference import Plane

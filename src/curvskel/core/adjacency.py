@@ -7,28 +7,28 @@ million edges, and float64 lengths were 110 of its 170 MB; with
 ``lengths=False`` (what :func:`~curvskel.core.pipeline.analyze` builds) only a
 ``uint8`` length class per edge. Where lengths are summed (the skeleton's and
 the footprint's shortest paths, the median edge), they are taken again from
-the coordinates in float64 (:func:`curvskel._kernels.graph.edge_length`): the
-same distances as float64 weights, bit for bit.
+the coordinates in float64 (:func:`curvskel._kernels.edgelength.edge_length`): the
+same distances as float64 weights, bit for bit. The compiled passes that write the rows are
+in :mod:`curvskel._kernels.voxelgraph` and :mod:`curvskel._kernels.pixelgraph`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 import scipy.sparse as sp
 
-from .._kernels.cellgrid import (
-    _index_dtype,
-    around_start,
-    around_walk,
-    cell_offsets,
-    sort_cells,
-    take_rows,
-)
-from .._kernels.graph import point_distance
+from .._kernels.cellgrid import _index_dtype, cell_offsets, sort_cells, take_rows
+from .._kernels.pixelgraph import _grid_edges, _grid_spacing
 from .._kernels.stats import median
+from .._kernels.voxelgraph import (
+    _CLASSES,
+    _LONGEST_EDGE_LEAVES,
+    _VOXEL_CHUNK,
+    _largest_piece,
+    _voxel_rows,
+)
 from .._validation import as_points, check_positive, check_shape, finite_rows
 
 __all__ = ["adjacency_voxel", "adjacency_connected", "ConnectedAdjacency", "adjacency_grid",
@@ -50,141 +50,21 @@ MAX_LEAF_GROWTH = 4.0
 LEAF_STEP_GAIN = 1.02
 
 
-#: Length classes of a graph that stores no lengths (``lengths=False``): an edge joins two
-#: points of neighbouring leaves, so it is shorter than 2 sqrt(3) leaves; that span in
-#: ``_CLASSES`` equal classes, 1 the shortest (never 0: csgraph drops zero entries).
-_CLASSES = 254
-_CLASS_FLOORED = 255
-_LONGEST_EDGE_LEAVES = 2.0 * np.sqrt(3.0)
-#: Consecutive voxels per parallel task of the row passes (each task walks one set of
-#: column pointers through them) ...
-_VOXEL_CHUNK = 256
-#: ... and runs of voxels written one after the other, each with its own copy of the
-#: coordinates it reads (in voxel order: an eighth of the cloud's and a margin, not all).
+#: Runs of voxels written one after the other (each of ``_VOXEL_CHUNK`` voxels a parallel task),
+#: each with its own copy of the coordinates it reads (in voxel order: an eighth of the cloud's
+#: and a margin, not all).
 _SLABS = 8
 
 
 def _point_degrees(starts, counts, order, around_points, indptr):
     """Each point's degree into ``indptr[point + 1]``: the points of the 27 voxels around its
-    own (``around_points``, of :func:`_largest_piece`) but itself (numpy: a voxel's points are
-    ``order[starts[a]:starts[a] + counts[a]]``; no kernel to compile on a first run)."""
+    own (``around_points``, of :func:`~curvskel._kernels.voxelgraph._largest_piece`) but itself
+    (numpy: a voxel's points are ``order[starts[a]:starts[a] + counts[a]]``; no kernel to
+    compile on a first run)."""
     counts = counts.astype(np.int64)
     first = np.cumsum(counts) - counts  # where each voxel's run starts in the concatenation
     s = np.arange(int(counts.sum()), dtype=np.int64) + np.repeat(starts.astype(np.int64) - first, counts)
     indptr[order[s] + 1] = np.repeat(around_points - 1, counts)
-
-
-@numba.njit(cache=True)
-def _voxel_rows_task(task, coords, base, v0, v1, keys_u, starts, counts, order, columns, indptr, indices, data, floor, lengths, classes, floored):  # pragma: no cover - compiled
-    """One index ``task`` of :func:`_voxel_rows`'s parallel loop."""
-    around = np.empty(3 * columns.shape[0], dtype=np.int64)
-    pos = np.empty(columns.shape[0], dtype=np.int64)
-    first = v0 + task * _VOXEL_CHUNK
-    around_start(keys_u, first, columns, pos)
-    for a in range(first, min(first + _VOXEL_CHUNK, v1)):
-        m = around_walk(keys_u, a, columns, pos, around)
-        # the voxel itself first, the others in their order
-        me = 0
-        while around[me] != a:
-            me += 1
-        for t in range(me, 0, -1):
-            around[t] = around[t - 1]
-        around[0] = a
-        sa = starts[a]
-        ca = counts[a]
-        for s in range(sa, sa + ca):
-            p = indptr[order[s]]
-            for t in range(m):
-                b = around[t]
-                for u in range(starts[b], starts[b] + counts[b]):
-                    if u == s:
-                        continue
-                    indices[p] = order[u]
-                    d = point_distance(coords, s - base, u - base)
-                    if lengths:
-                        data[p] = max(d, floor)
-                    elif d < floor:  # the length's class (255: coincident points)
-                        data[p] = _CLASS_FLOORED
-                        floored[task] = True
-                    else:
-                        data[p] = min(int(d * classes), _CLASSES - 1) + 1
-                    p += 1
-
-
-@numba.njit(parallel=True, cache=True)
-def _voxel_rows(coords, base, v0, v1, keys_u, starts, counts, order, columns, indptr, indices, data,
-                floor, lengths, classes, floored):  # pragma: no cover - compiled
-    """Write the row of every point of voxels ``v0:v1``: the other points of its voxel, then those of the 26 around it,
-    with their lengths (``lengths``) or length classes (``uint8``: 1 + length * ``classes``,
-    at most ``_CLASSES``; ``_CLASS_FLOORED`` for an edge shorter than ``floor``, and then
-    ``floored[task]`` set).
-
-    ``coords[s - base]`` is the point ``order[s]``, the points in voxel order: the lengths
-    are read from memory nearby, not at random places of a randomly ordered cloud (reading
-    the caller's order, the pass over a million-point sheet took 1.4 times as long). Voxels are taken
-    ``_VOXEL_CHUNK`` consecutive ones a task, their 27 around found by walking the column
-    pointers of :func:`~curvskel._kernels.cellgrid.around_walk` (``columns``: its 9 column
-    offsets), in ``cell_offsets`` order with the voxel itself moved first, so its points
-    come first in a row. A point's row is written only by its own voxel's task, so the rows
-    need no pair list and no locking.
-    """
-    for task in numba.prange((v1 - v0 + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK):  # the body compiled once: see compiling.py
-        _voxel_rows_task(np.int64(task), coords, base, v0, v1, keys_u, starts, counts, order, columns, indptr, indices, data, floor, lengths, classes, floored)
-
-
-@numba.njit(cache=True)
-def _find(parent, a):  # pragma: no cover - compiled
-    """Root of ``a`` in the union-find forest ``parent``, halving the path on the way."""
-    while parent[a] != a:
-        parent[a] = parent[parent[a]]
-        a = parent[a]
-    return a
-
-
-@numba.njit(cache=True)
-def _largest_piece(keys_u, counts, forward, around_points):  # pragma: no cover - compiled
-    """Points in the largest connected piece of the octree graph of the occupied voxels
-    ``keys_u`` (``counts`` points each), found on the voxels, not on the points' edges; and
-    into ``around_points`` the points of the 27 voxels around each (itself included: a
-    point's degree plus one).
-
-    The points of a voxel are all adjacent to each other and to every point of the 26
-    voxels around, so the pieces of the point graph are the 26-connected pieces of the
-    occupied voxels, each holding the sum of its voxels' points. Union-find with path
-    halving over the voxels in key order, each joined to the occupied voxels after it:
-    the next one in its column and those of the 4 columns after its own (``forward``,
-    walked by :func:`~curvskel._kernels.cellgrid.around_walk`). A million-point sheet:
-    0.6 M voxels, 0.02-0.03 s (10 M points: 0.27 s), where the union-find over the graph's
-    14 M point edges took 0.10 s (3.5 s) and needed the edges written first. The degrees are
-    summed over the same pairs, each counted for both voxels (the count pass that walked all
-    27 voxels around each again: 0.04 s at 1 M points, 0.4-0.7 s at 10 M).
-    """
-    nv = keys_u.shape[0]
-    parent = np.arange(nv)
-    for a in range(nv):  # a loop: a slice assignment compiles numba's shape check and its message (~2.5 s)
-        around_points[a] = counts[a]
-    pos = np.empty(forward.shape[0], dtype=np.int64)
-    after = np.empty(3 * forward.shape[0] + 1, dtype=np.int64)
-    around_start(keys_u, 0, forward, pos)
-    for a in range(nv):
-        m = around_walk(keys_u, a, forward, pos, after)
-        if a + 1 < nv and keys_u[a + 1] == keys_u[a] + 1:
-            after[m] = a + 1
-            m += 1
-        for t in range(m):
-            around_points[a] += counts[after[t]]
-            around_points[after[t]] += counts[a]
-            ra = _find(parent, a)
-            rb = _find(parent, after[t])
-            if ra != rb:  # the lower root stays the root
-                parent[max(ra, rb)] = min(ra, rb)
-    size = np.zeros(nv, dtype=np.int64)
-    best = 0
-    for a in range(nv):
-        r = _find(parent, a)
-        size[r] += counts[a]
-        best = max(best, size[r])
-    return best
 
 
 def adjacency_voxel(points, leaf: float, *, valid=None, lengths: bool = True) -> sp.csr_matrix:
@@ -424,70 +304,6 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
     del leaves, idx  # the graph is written from the chosen leaf's voxels alone
     graph = _voxel_graph(pts, best[1], best[0], lengths)
     return ConnectedAdjacency(graph, float(best[1]), best[2], tried)
-
-
-#: The 8 pixel neighbours in increasing index order (so CSR rows come out sorted), with their step lengths.
-_DR = np.array([-1, -1, -1, 0, 0, 1, 1, 1], dtype=np.int64)
-_DC = np.array([-1, 0, 1, -1, 1, -1, 0, 1], dtype=np.int64)
-_STEP = np.array([np.sqrt(2), 1.0, np.sqrt(2), 1.0, 1.0, np.sqrt(2), 1.0, np.sqrt(2)])
-
-
-#: Batcher's odd-even merge sort of 8 values: 19 compare-exchanges, no data-dependent branch
-#: (an insertion sort of the up to 8 neighbour distances mispredicted most of its branches).
-_SORT8 = np.array([(0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (1, 2), (5, 6),
-                   (0, 4), (1, 5), (2, 6), (3, 7), (2, 4), (3, 5), (1, 2), (3, 4), (5, 6)], dtype=np.int64)
-
-
-@numba.njit(parallel=True, cache=True)
-def _grid_spacing(points, valid, h, w, out):  # pragma: no cover - compiled
-    """Median distance per pixel step to the valid 8-neighbours (NaN without any)."""
-    for r in numba.prange(h):
-        buf = np.empty(8)
-        for c in range(w):
-            i = r * w + c
-            out[i] = np.nan
-            if not valid[i]:
-                continue
-            m = 0
-            for k in range(8):
-                rr, cc = r + _DR[k], c + _DC[k]
-                if 0 <= rr < h and 0 <= cc < w and valid[rr * w + cc]:
-                    buf[m] = point_distance(points, i, rr * w + cc) / _STEP[k]
-                    m += 1
-            if m:
-                for k in range(m, 8):
-                    buf[k] = np.inf  # absent neighbours sort last
-                for t in range(_SORT8.shape[0]):
-                    a, b = buf[_SORT8[t, 0]], buf[_SORT8[t, 1]]
-                    buf[_SORT8[t, 0]] = min(a, b)
-                    buf[_SORT8[t, 1]] = max(a, b)
-                out[i] = 0.5 * (buf[(m - 1) // 2] + buf[m // 2])
-
-
-@numba.njit(parallel=True, cache=True)
-def _grid_edges(points, valid, spacing, h, w, jump, floor, indptr, indices, data, fill):  # pragma: no cover
-    """Count (``fill`` False) or write (True) the kept 8-neighbour edges of every pixel."""
-    for r in numba.prange(h):
-        for c in range(w):
-            i = r * w + c
-            if not valid[i]:
-                continue
-            p = indptr[i] if fill else 0
-            for k in range(8):
-                rr, cc = r + _DR[k], c + _DC[k]
-                if not (0 <= rr < h and 0 <= cc < w):
-                    continue
-                j = rr * w + cc
-                if not valid[j]:
-                    continue
-                d = point_distance(points, i, j)
-                if d <= jump * min(spacing[i], spacing[j]) * _STEP[k]:
-                    if fill:
-                        indices[p] = j
-                        data[p] = max(d, floor)
-                    p += 1
-            if not fill:
-                indptr[i + 1] = p
 
 
 def adjacency_grid(points, shape: tuple[int, int], *, valid=None,

@@ -4,20 +4,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels.eigen import pca_rows
+from .._kernels.eigen import COLLINEAR_RTOL, _finish, pca_rows
 from .._validation import as_points
 from .neighbors import Neighborhoods
 
 __all__ = ["CurvatureField", "compute_curvature", "COLLINEAR_RTOL"]
 
-#: A neighbourhood whose middle eigenvalue is at most this fraction of the
-#: largest is collinear (or has fewer than 3 distinct points): no plane and no
-#: curvature can be fitted to it, and it gets NaN.
-COLLINEAR_RTOL = 1e-10
 
 @dataclass(frozen=True, eq=False)
 class CurvatureField:
@@ -48,39 +43,6 @@ class CurvatureField:
     def defined(self) -> NDArray[np.bool_]:
         """Points with a finite curvature."""
         return np.isfinite(self.curvature)
-
-
-@numba.njit(cache=True)
-def _finish(points, sizes, evals, normals, target, towards, curvature):  # pragma: no cover - compiled
-    """Curvature from the eigenvalues, NaN for degenerate rows, normals oriented.
-
-    ``towards``: flip each normal to face the point ``target`` (a viewpoint),
-    else to have a non-negative component along the direction ``target``.
-    Returns the number of degenerate (non-empty) rows.
-    """
-    # one light pass: serial (a parallel kernel would cost more to compile, on
-    # the first run after installing, than it saves on a million points)
-    n = sizes.shape[0]
-    bad = 0
-    for i in range(n):
-        m = sizes[i]
-        if m >= 3 and evals[i, 1] > COLLINEAR_RTOL * evals[i, 2]:
-            curvature[i] = evals[i, 0] / (evals[i, 0] + evals[i, 1] + evals[i, 2])
-            if towards:
-                dot = (normals[i, 0] * (target[0] - points[i, 0]) + normals[i, 1] * (target[1] - points[i, 1])
-                       + normals[i, 2] * (target[2] - points[i, 2]))
-            else:
-                dot = normals[i, 0] * target[0] + normals[i, 1] * target[1] + normals[i, 2] * target[2]
-            if dot < 0:
-                for k in range(3):
-                    normals[i, k] = -normals[i, k]
-        else:
-            curvature[i] = np.nan
-            for k in range(3):
-                normals[i, k] = np.nan
-            if m > 0:
-                bad += 1
-    return bad
 
 
 def compute_curvature(points, neighborhoods: Neighborhoods, *, viewpoint=None,

@@ -6,7 +6,9 @@
 footprint points -- or the :class:`Rejection` saying why it is none.
 :func:`~curvskel.core.regions.find_regions` calls it once per candidate and
 takes another stage with the same signature as ``footprint=``: the seam
-where the footprint rule can be swapped without touching the search.
+where the footprint rule can be swapped without touching the search (its
+records, :class:`Surface`, :class:`Footprint` and :class:`Rejection`, are
+defined in :mod:`curvskel.core._footprint_types`).
 
 The constants below are the stage's rules; :mod:`curvskel.core.regions`
 re-exports the ones a user tunes.
@@ -14,22 +16,19 @@ re-exports the ones a user tunes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from enum import Enum
+from dataclasses import replace
 
-import numba
 import numpy as np
-import scipy.sparse as sp
-from numpy.typing import NDArray
 
-from .._kernels.graph import Smoother, any_edge_into, largest_component
-from .._kernels.raster import closed_holes, raster_cells
+from .._kernels.graph import any_edge_into, largest_component
+from .._kernels.raster import _mark_holes, closed_holes, raster_cells
 from .._kernels.stats import MAD_TO_SIGMA, bounds, column_mean, median
+from ._footprint_types import Footprint, Rejection, Surface
 from ._local import LocalValues
 from ._refnoise import own_noise, ring_noise, smoothed_floor
 from ._surround import RING_GAP_DEG, blocked_gap_deg, ring_jackknife
 from .defaults import FOOTPRINT_FRACTION, MIN_REGION_POINTS
-from .reference import Plane, _quadric_design, fit_plane, fit_quadric
+from .reference import _quadric_design, fit_plane, fit_quadric
 
 __all__ = ["Footprint", "Rejection", "Surface", "measure_footprint", "FOOTPRINT_FRACTION", "FOOTPRINT_SIGMAS",
            "DEPTH_SIGMAS", "MIN_REGION_POINTS", "MERGE_OVERLAP", "MAX_GROWTH", "DISPLACEMENT_SEED_SIGMAS",
@@ -81,131 +80,6 @@ ROUNDOFF_HEIGHT = 1e-12
 _MIN_RIM_POINTS = 12
 #: Ring points needed for a cubic or quartic reference: some 6 per coefficient.
 _POLYNOMIAL_RIM_POINTS = 8 * _MIN_RIM_POINTS
-
-
-class Rejection(Enum):
-    """Why a candidate is no deformation: the keys of :attr:`RegionSearch.rejected
-    <curvskel.core.regions.RegionSearch>` (``Rejection.TOO_SHALLOW.value == "too_shallow"``).
-
-    A footprint stage (:func:`measure_footprint`) returns the first five;
-    :func:`~curvskel.core.regions.find_regions` counts the others.
-    """
-
-    #: The reference ring around the candidate has too few points, or no plane fits it.
-    NO_RIM = "no_rim"
-    #: The depth is not finite, or within float64 round-off of zero.
-    DEGENERATE = "degenerate"
-    #: The ring's heights spread by more than ``RIM_SPREAD_DEPTH`` of the depth:
-    #: it straddles two surfaces.
-    RIM_NOT_ONE_SURFACE = "rim_not_one_surface"
-    #: Shallower than ``min_depth`` (or ``DEPTH_SIGMAS`` of the ring's noise).
-    TOO_SHALLOW = "too_shallow"
-    #: The ring leaves more than ``RING_GAP_DEG`` of the turn about the deepest point unseen.
-    NOT_SURROUNDED = "not_surrounded"
-    #: Fewer points than ``min_points``.
-    TOO_SMALL = "too_small"
-    #: The same deformation as one accepted before (another scale, or its rim).
-    MERGED = "merged"
-    #: One more deformation from a footprint split into lobes (counted, not lost).
-    SPLIT = "split"
-
-
-@dataclass(frozen=True, eq=False)
-class Surface:
-    """What every candidate's footprint is measured on (one per :func:`find_regions` call).
-
-    Attributes
-    ----------
-    points : (N, 3) ndarray of float64
-    valid : (N,) ndarray of bool
-    graph : (N, N) scipy.sparse.csr_matrix
-        Euclidean-weighted adjacency.
-    smoother : Smoother
-        Ring means over ``graph`` (``SMOOTHING_PASSES`` passes).
-    up : (3,) array_like of float or None
-        Towards the sensor; sets the sign of heights (default +z).
-    fraction : float
-        The footprint is where the displacement exceeds this fraction of the depth.
-    min_depth : float or None
-        Smallest |depth| kept (default: from the reference ring's noise).
-    displacement : (N,) ndarray of float64 or None
-        Signed displacement from a known undeformed surface (0 at invalid
-        points), measured on instead of on each candidate's own reference.
-    smoothed : (N,) ndarray of float64 or None
-        ``smoother(displacement)``, computed once for every candidate.
-    sensor_noise : float
-        Standard deviation of the sensor noise (0: unknown).
-    edge : float or None
-        Median edge length of ``graph`` (None for a graph without edges).
-    displacement_noise : RefNoise or None
-        A fixed camera's measured noise of ``displacement`` (:mod:`curvskel.core._refnoise`).
-    others : (B, 3) ndarray of float64 or None
-        The points of the scene's other surfaces (:mod:`curvskel.core._surround`).
-    """
-
-    points: NDArray[np.float64]
-    valid: NDArray[np.bool_]
-    graph: sp.csr_matrix
-    smoother: Smoother
-    up: object = None
-    fraction: float = FOOTPRINT_FRACTION
-    min_depth: float | None = None
-    displacement: NDArray[np.float64] | None = None
-    smoothed: NDArray[np.float64] | None = None
-    sensor_noise: float = 0.0
-    edge: float | None = None
-    displacement_noise: tuple | None = None
-    others: NDArray[np.float64] | None = None
-
-
-@dataclass(frozen=True, eq=False)
-class Footprint:
-    """One candidate's measured footprint (:func:`measure_footprint`).
-
-    Full-size arrays are NaN off the points the measurement reached (kept as those
-    points' values, :class:`~curvskel.core._local.LocalValues`, unless a displacement
-    was given: it is defined everywhere).
-
-    Attributes
-    ----------
-    indices : (M,) ndarray of int64
-        The footprint's points, sorted.
-    plane : Plane
-        The reference the heights are measured from (with its quadric where curved).
-    sign : int
-        -1 for a dent, +1 for a bulge.
-    depth : float
-        Signed depth (negative for a dent).
-    noise : float
-        Robust deviation of the heights on the reference ring.
-    displacement : (N,) ndarray of float64
-        Smoothed height (every pass), times ``sign``: positive on the
-        deformation's side.
-    height : (N,) ndarray of float64
-        Raw height over the reference.
-    prominence : float
-        The lobes' noise floor (:func:`curvskel.core.lobes.split_lobes`).
-    rim : (R,) ndarray of int64
-        The reference ring's points.
-    edge_displacement : (N,) ndarray of float64
-        Smoothed height, times ``sign``, the footprint edge was tested on
-        (after the fewest passes that keep its noise a third of the threshold).
-    edge_floor : float
-        The edge test's noise floor: the threshold is
-        ``max(fraction * |depth|, edge_floor)``.
-    """
-
-    indices: NDArray[np.int64]
-    plane: Plane
-    sign: int
-    depth: float
-    noise: float
-    displacement: NDArray[np.float64]
-    height: NDArray[np.float64]
-    prominence: float
-    rim: NDArray[np.int64]
-    edge_displacement: NDArray[np.float64]
-    edge_floor: float
 
 
 def measure_footprint(surface: Surface, members, radius: float) -> Footprint | Rejection:
@@ -454,31 +328,6 @@ def _bottom_depth(foot_pts, h, plane, sign, depth):
         return depth
     fitted = _quadric_value(uv[patch] - centre, h[patch])
     return fitted if sign * fitted > 0 else depth
-
-
-@numba.njit(cache=True)
-def _mark_holes(pts, keep, box_lo, box_hi, origin, axes, uv_lo, cell, h_lo, h_hi, holes, out):  # pragma: no cover
-    """``out[i] = True`` for the ``keep`` points that fall in a hole cell of the raster.
-
-    A point of the axis-aligned box [box_lo, box_hi] (a cheap prefilter) is
-    projected on the raster's plane (``axes``: its two in-plane axes and its
-    normal, through ``origin``); it is in a hole when its cell (``cell`` wide,
-    from ``uv_lo``, offset 2 as the raster) is a hole and its height lies in
-    [h_lo, h_hi].
-    """
-    ni, nj = holes.shape
-    for i in range(pts.shape[0]):
-        if not (keep[i] and box_lo[0] <= pts[i, 0] <= box_hi[0] and box_lo[1] <= pts[i, 1] <= box_hi[1]
-                and box_lo[2] <= pts[i, 2] <= box_hi[2]):
-            continue
-        rx, ry, rz = pts[i, 0] - origin[0], pts[i, 1] - origin[1], pts[i, 2] - origin[2]
-        hc = rx * axes[2, 0] + ry * axes[2, 1] + rz * axes[2, 2]
-        if hc < h_lo or hc > h_hi:
-            continue
-        ci = np.floor((rx * axes[0, 0] + ry * axes[0, 1] + rz * axes[0, 2] - uv_lo[0]) / cell) + 2
-        cj = np.floor((rx * axes[1, 0] + ry * axes[1, 1] + rz * axes[1, 2] - uv_lo[1]) / cell) + 2
-        if 0 <= ci < ni and 0 <= cj < nj and holes[int(ci), int(cj)]:
-            out[i] = True
 
 
 def _enclosed(pts, ok, mask, cell, scale):

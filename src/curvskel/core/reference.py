@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from .._kernels.normaldist import _along_normals
 from .._kernels.stats import MAD_TO_SIGMA, bounds, median, pca_plane
 from .._validation import as_points, check_positive, check_positive_int, finite_rows
 
@@ -238,22 +238,6 @@ def fit_plane(points, *, up=None, trim_sigmas: float = PLANE_TRIM_SIGMAS) -> Pla
     h = (pts[keep] - origin) @ normal
     residual = MAD_TO_SIGMA * median(np.abs(h - median(h)))
     return Plane(origin, normal, np.vstack([u, v]), residual, int(keep.sum()))
-
-
-@numba.njit(cache=True)
-def _along_normals_task(t, points, rows, ref_points, ref_normals, nearest, out):  # pragma: no cover - compiled
-    """One index ``t`` of :func:`_along_normals`'s parallel loop."""
-    i, j = rows[t], nearest[t]
-    out[i] = ((points[i, 0] - ref_points[j, 0]) * ref_normals[j, 0]
-              + (points[i, 1] - ref_points[j, 1]) * ref_normals[j, 1]
-              + (points[i, 2] - ref_points[j, 2]) * ref_normals[j, 2])
-
-
-@numba.njit(parallel=True, cache=True)
-def _along_normals(points, rows, ref_points, ref_normals, nearest, out):  # pragma: no cover - compiled
-    """``out[rows[t]]``: the offset of that point from reference point ``nearest[t]`` along its normal."""
-    for t in numba.prange(rows.shape[0]):  # the body compiled once: see compiling.py
-        _along_normals_task(np.int64(t), points, rows, ref_points, ref_normals, nearest, out)
 
 
 @dataclass(frozen=True, eq=False)

@@ -9,18 +9,15 @@ import numpy as np
 from .._kernels.stats import median
 from .._validation import check_positive, check_positive_int, finite_rows
 from ..cloud import PointCloud
-from .neighbors import (
+from ._spacing import (
     SPACING_SAMPLE,
-    Neighborhoods,
     _knn_rows,
-    _knn_with_moments,
     _spacing,
     _window_nearest,
-    neighbors_radius,
-    neighbors_window,
     planar_rows,
     row_eigenvalues,
 )
+from .neighbors import Neighborhoods, _knn_with_moments, neighbors_radius, neighbors_window
 
 __all__ = ["ScaleChoice", "estimate_noise", "choose_radius", "choose_window", "window_for_radius",
            "NOISE_CURVATURE_TARGET", "MIN_RADIUS_SPACINGS", "MAX_RADIUS_SPACINGS", "NOISE_K"]

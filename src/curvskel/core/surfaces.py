@@ -33,12 +33,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from .._kernels.graph import grow_in_place, mask_components
+from .._kernels.pixelgraph import _edge_ratios
 from .._kernels.stats import median
 from ..cloud import PointCloud
 from ._band import RECLAIM_SIGMAS, in_front, reclaim_band
@@ -240,17 +240,6 @@ def _cut_range_jumps(graph: sp.csr_matrix, pts, viewpoint, width: int) -> sp.csr
     cut.eliminate_zeros()  # scipy's compiled compaction (masking the arrays into a new CSR took 3 times as long)
     cut.has_sorted_indices = True
     return cut
-
-
-@numba.njit(cache=True)
-def _edge_ratios(indptr, indices, data, ranges, width, out):  # pragma: no cover - compiled
-    """Each edge's length over its pixel step (1, or sqrt 2 for a diagonal) and its nearer range."""
-    for i in range(indptr.shape[0] - 1):
-        for e in range(indptr[i], indptr[i + 1]):
-            j = indices[e]
-            d = abs(j - i)
-            step = 1.0 if d == 1 or d == width else np.sqrt(2.0)
-            out[e] = data[e] / (step * min(ranges[i], ranges[j]))
 
 
 def probe_step(shape) -> int:

@@ -9,14 +9,13 @@ rectangle, and the depth gets Kinect/RealSense-like noise.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels import compiling  # noqa: F401 - numba's compilations timed from the first
+from .._kernels.poissondisk import _bridson
+from .._kernels.raycast import _cast
 from .._validation import check_positive, check_positive_int
 from ._indenters import check_angle, check_nonnegative
 
@@ -207,92 +206,6 @@ def cast_rays(camera: Camera, displacement, grid, offset, size, curvature, *,
     return xy, depth, valid
 
 
-@numba.njit(cache=True)
-def _height(x, y, w, x0, y0, h, kx, ky):  # pragma: no cover - compiled
-    """Sheet height and its gradient at (x, y): base minus bilinear displacement."""
-    ny, nx = w.shape
-    fx = min(max((x - x0) / h, 0.0), nx - 1.0)
-    fy = min(max((y - y0) / h, 0.0), ny - 1.0)
-    i0 = min(int(fx), nx - 2)
-    j0 = min(int(fy), ny - 2)
-    t = fx - i0
-    u = fy - j0
-    w00, w01, w10, w11 = w[j0, i0], w[j0, i0 + 1], w[j0 + 1, i0], w[j0 + 1, i0 + 1]
-    val = (1 - t) * (1 - u) * w00 + t * (1 - u) * w01 + (1 - t) * u * w10 + t * u * w11
-    dwx = ((1 - u) * (w01 - w00) + u * (w11 - w10)) / h
-    dwy = ((1 - t) * (w10 - w00) + t * (w11 - w01)) / h
-    return 0.5 * (kx * x * x + ky * y * y) - val, kx * x - dwx, ky * y - dwy
-
-
-@numba.njit(cache=True)
-def _cast(position, dirs, w, x0, y0, h, ox, oy, kx, ky, hx_half, hy_half, lo, hi,
-          n_samples, n_refine, tol):  # pragma: no cover - compiled
-    n = dirs.shape[0]
-    s_out = np.full(n, np.nan)
-    gx = np.zeros(n)
-    gy = np.zeros(n)
-    gx0, gy0 = x0 + ox, y0 + oy  # the grid in sheet coordinates this frame
-    for i in range(n):
-        dx, dy, dz = dirs[i, 0], dirs[i, 1], dirs[i, 2]
-        if dz >= 0.0:
-            continue
-        s_top = (hi - position[2]) / dz
-        s_bot = (lo - position[2]) / dz
-        if s_top <= 0.0:
-            continue
-        # skip rays passing beside the sheet over the whole bracket
-        xa, xb = position[0] + s_top * dx, position[0] + s_bot * dx
-        ya, yb = position[1] + s_top * dy, position[1] + s_bot * dy
-        if (min(xa, xb) > hx_half or max(xa, xb) < -hx_half
-                or min(ya, yb) > hy_half or max(ya, yb) < -hy_half):
-            continue
-        a = s_top
-        za, _, _ = _height(position[0] + a * dx, position[1] + a * dy, w, gx0, gy0, h, kx, ky)
-        fa = position[2] + a * dz - za
-        b = a
-        fb = fa
-        found = fa <= 0.0
-        if not found:
-            for k in range(1, n_samples + 1):
-                s = s_top + (s_bot - s_top) * k / n_samples
-                zs, _, _ = _height(position[0] + s * dx, position[1] + s * dy, w, gx0, gy0, h, kx, ky)
-                fs = position[2] + s * dz - zs
-                if fs <= 0.0:
-                    b, fb = s, fs
-                    found = True
-                    break
-                a, fa = s, fs
-        if not found:
-            continue
-        s_hit = b
-        if fa > 0.0:
-            side = 0
-            s_hit = b
-            for _ in range(n_refine):
-                c = a + fa * (b - a) / (fa - fb)
-                zc, _, _ = _height(position[0] + c * dx, position[1] + c * dy, w, gx0, gy0, h, kx, ky)
-                fc = position[2] + c * dz - zc
-                s_hit = c
-                if abs(fc) <= tol:
-                    break
-                if fc > 0.0:
-                    if side == 1:
-                        fb *= 0.5  # Illinois: the end kept twice is pulled in
-                    a, fa = c, fc
-                    side = 1
-                else:
-                    if side == -1:
-                        fa *= 0.5
-                    b, fb = c, fc
-                    side = -1
-        s_out[i] = s_hit
-        _, gxi, gyi = _height(position[0] + s_hit * dx, position[1] + s_hit * dy, w, gx0, gy0, h,
-                              kx, ky)
-        gx[i] = gxi
-        gy[i] = gyi
-    return s_out, gx, gy
-
-
 def noisy_depth(camera: Camera, depth, standard_normal) -> NDArray[np.float64]:
     """``depth`` plus :math:`k z^2` Gaussian noise, then quantised in inverse depth.
 
@@ -339,65 +252,3 @@ def sample_poisson(size, spacing, gen) -> NDArray[np.float64]:
         pool = np.concatenate([pool, gen.random(pool.size)])
 
 
-@numba.njit(cache=True)
-def _bridson(lx, ly, radius, k, pool):  # pragma: no cover - compiled
-    cell = radius / math.sqrt(2.0)
-    nx = int(math.ceil(lx / cell)) + 1
-    ny = int(math.ceil(ly / cell)) + 1
-    grid = -np.ones((ny, nx), dtype=np.int64)
-    cap = nx * ny
-    pts = np.empty((cap, 2))
-    active = np.empty(cap, dtype=np.int64)
-    used = 0
-    pts[0, 0] = pool[0] * lx
-    pts[0, 1] = pool[1] * ly
-    used = 2
-    grid[int(pts[0, 1] / cell), int(pts[0, 0] / cell)] = 0
-    active[0] = 0
-    n_active = 1
-    count = 1
-    r2 = radius * radius
-    while n_active > 0:
-        if used + 2 * k + 1 > pool.size:
-            return pts, count, True
-        j = int(pool[used] * n_active)
-        used += 1
-        if j >= n_active:
-            j = n_active - 1
-        base = active[j]
-        placed = False
-        for _ in range(k):
-            rr = radius * math.sqrt(1.0 + 3.0 * pool[used])  # uniform in the annulus r..2r
-            th = 2.0 * math.pi * pool[used + 1]
-            used += 2
-            x = pts[base, 0] + rr * math.cos(th)
-            y = pts[base, 1] + rr * math.sin(th)
-            if x < 0.0 or x >= lx or y < 0.0 or y >= ly:
-                continue
-            gi = int(y / cell)
-            gj = int(x / cell)
-            ok = True
-            for a in range(max(gi - 2, 0), min(gi + 3, ny)):
-                for b in range(max(gj - 2, 0), min(gj + 3, nx)):
-                    m = grid[a, b]
-                    if m >= 0:
-                        dx = pts[m, 0] - x
-                        dy = pts[m, 1] - y
-                        if dx * dx + dy * dy < r2:
-                            ok = False
-                            break
-                if not ok:
-                    break
-            if ok:
-                pts[count, 0] = x
-                pts[count, 1] = y
-                grid[gi, gj] = count
-                active[n_active] = count
-                n_active += 1
-                count += 1
-                placed = True
-                break
-        if not placed:
-            n_active -= 1
-            active[j] = active[n_active]
-    return pts, count, False
