@@ -655,8 +655,8 @@ def test_knn_rows_of_analyze_are_implied_by_the_grid_and_equal_the_listed_search
     listed rows' bit for bit; the spacing and noise read off it are the listed table's."""
     from scipy.spatial import cKDTree
 
-    from curvskel.core.describe import point_areas
     from curvskel.core._spacing import _knn_rows
+    from curvskel.core.describe import point_areas
     from curvskel.core.neighbors import _knn_with_moments
     from curvskel.core.scale import estimate_noise
 

@@ -159,7 +159,7 @@ def _moments(points, valid, h, w, r, fx, fy, coords, evals, normals, counts):  #
 class RadiusPixels:
     """The radius neighbourhoods of a pinhole frame, implied by the pixel windows that hold them.
 
-    As :class:`curvskel._kernels.cellgrid.RadiusCells`: :meth:`pca` sums each ball
+    As :class:`curvskel._kernels.radius.RadiusCells`: :meth:`pca` sums each ball
     straight from its window, :meth:`lists` writes the CSR rows only when
     asked for. ``points`` (kept) decides membership.
     """

@@ -135,7 +135,7 @@ class _Leaves:
     order ``point_ids`` (rows of the cloud, in its index dtype), the leaves' sorted keys ``keys_u``, where
     their points start and how many (``starts``, ``counts``), the grid's ``dims``; the points
     of the 27 leaves around each (``around``) and the points of the graph's largest piece
-    (``largest``), both of :func:`_largest_piece`."""
+    (``largest``), both of :func:`~curvskel._kernels.voxelgraph._largest_piece`."""
 
     point_ids: np.ndarray
     keys_u: np.ndarray
