@@ -169,6 +169,10 @@ WARMED = ["curvskel._kernels.knn._knn", "curvskel._kernels.radius._moments",
           "curvskel._kernels.voxelgraph._voxel_rows", "curvskel._kernels.eigen._finish",
           "curvskel._kernels.normaldist._along_normals", "curvskel._kernels.duplicates._duplicates"]
 
+#: The simulator's kernels (its camera rays, its Poisson-disk samples): warmup() prepares analyses,
+#: not simulations, so the simulated sequences below may compile them.
+SIMULATOR_KERNELS = ("curvskel._kernels.raycast.", "curvskel._kernels.poissondisk.")
+
 
 def test_warmup_compiles_what_the_typical_runs_call():
     """In a new process: the dispatchers hold no signature before ``warmup()``, each of
@@ -209,7 +213,7 @@ from curvskel.sequence import analyze_sequence
 analyze_sequence([f.cloud for f in sim.frames], reference="first")
 analyze_sequence([f.cloud for f in sim.frames], reference="first", window="auto")
 later = all_signatures()
-new = {{k: v for k, v in later.items() if k in warm and v != warm[k] and not k.startswith("curvskel.simulate")}}
+new = {{k: v for k, v in later.items() if k in warm and v != warm[k] and not k.startswith({SIMULATOR_KERNELS!r})}}
 print(json.dumps({{"before": before, "after": after, "steps": steps, "record": record, "new": new}}))
 """
     out = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True)
