@@ -120,10 +120,10 @@ def test_unstructured_scales_equal_the_voxel_oracle(sheet):
         np.testing.assert_allclose(got[np.isfinite(got)], want[np.isfinite(want)], rtol=0, atol=1e-12)
         # the thresholds, median and sigma are those of the representatives' own curvature
         rule = hysteresis_thresholds(want_reps)
-        assert level.seed_threshold == pytest.approx(rule["seed"], rel=1e-9)
-        assert level.boundary_threshold == pytest.approx(rule["boundary"], rel=1e-9)
-        assert level.median == pytest.approx(rule["median"], rel=1e-9)
-        assert level.sigma == pytest.approx(rule["sigma"], rel=1e-9)
+        assert level.seed_threshold == pytest.approx(rule.seed, rel=1e-9)
+        assert level.boundary_threshold == pytest.approx(rule.boundary, rel=1e-9)
+        assert level.median == pytest.approx(rule.median, rel=1e-9)
+        assert level.sigma == pytest.approx(rule.sigma, rel=1e-9)
     assert [s.n_points for s in scales] == [3765, 961]  # measured
 
 

@@ -280,8 +280,8 @@ def test_paper_mode_paraboloid_equal_branches(big_sheet):
         assert np.abs(dd @ np.array([-u[1], u[0]])).max() <= 3 * H
     assert (d.paper.branches.n_groups, d.paper.branches.n_branches) == (1, 1)
     # boundary: where c falls to epsilon, exactly the epsilon boundary of the curvature region
-    eps = res.thresholds["seed"]
-    assert res.thresholds["boundary"] == eps == pytest.approx(res.thresholds["otsu"])
+    eps = res.thresholds.seed
+    assert res.thresholds.boundary == eps == pytest.approx(res.thresholds.otsu)
     graph = adjacency_voxel(pts, res.parameters["adjacency"]["leaf"])
     np.testing.assert_array_equal(d.region.boundary_indices,
                                   epsilon_boundary(res.curvature.curvature, graph, d.region.indices, eps))

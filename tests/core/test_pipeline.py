@@ -187,7 +187,7 @@ def test_explicit_k_and_thresholds_override_automatics():
     assert result.parameters["neighborhood"] == pytest.approx(result.parameters["neighborhood"]) and \
         result.parameters["neighborhood"]["method"] == "knn"
     assert result.parameters["neighborhood"]["value"] == 200
-    assert result.thresholds["seed"] == 0.004 and result.thresholds["boundary"] == 0.002
+    assert result.thresholds.seed == 0.004 and result.thresholds.boundary == 0.002
     assert result.n_deformations == 1
 
 

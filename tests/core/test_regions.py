@@ -539,7 +539,7 @@ def test_find_regions_takes_the_thresholds_median_and_sigma_as_it_would_measure_
     from curvskel.core.adjacency import adjacency_connected
     from curvskel.core.curvature import compute_curvature
     from curvskel.core.neighbors import neighbors_knn
-    from curvskel.core.regions import find_regions
+    from curvskel.core.regions import RegionNumbers, find_regions
     from curvskel.core.threshold import hysteresis_thresholds
     from curvskel.simulate import Bump, dented_sheet
 
@@ -549,12 +549,12 @@ def test_find_regions_takes_the_thresholds_median_and_sigma_as_it_would_measure_
     c = compute_curvature(pts, neighbors_knn(pts, 20), direction=(0.0, 0.0, 1.0)).curvature
     rule = hysteresis_thresholds(c)
     finite = c[np.isfinite(c)]
-    assert rule["median"] == np.median(finite)
-    assert rule["sigma"] == 1.4826 * np.median(np.abs(finite - np.median(finite)))
+    assert rule.median == np.median(finite)
+    assert rule.sigma == 1.4826 * np.median(np.abs(finite - np.median(finite)))
     graph = adjacency_connected(pts, 1.5 * 0.002).graph
-    kw = dict(seed_threshold=rule["seed"], boundary_threshold=rule["boundary"], radius=0.008, up=(0.0, 0.0, 1.0))
+    kw = dict(seed_threshold=rule.seed, boundary_threshold=rule.boundary, radius=0.008, up=(0.0, 0.0, 1.0))
     measured = find_regions(pts, c, graph, **kw)
-    given = find_regions(pts, c, graph, survey={"median": rule["median"], "sigma": rule["sigma"]}, **kw)
+    given = find_regions(pts, c, graph, survey=RegionNumbers(median=rule.median, sigma=rule.sigma), **kw)
     assert len(measured.regions) == 2  # both dents
     assert given.rejected == measured.rejected
     for a, b in zip(given.regions, measured.regions, strict=True):

@@ -74,7 +74,7 @@ def _threshold_line(ax, key):
 
 def test_histogram_threshold_lines_at_their_values(analysis):
     ax = plot_histogram(analysis)
-    th = analysis.thresholds
+    th = analysis.thresholds.to_dict()
     for key in ("otsu", "noise_floor", "seed", "boundary"):
         line = _threshold_line(ax, key)
         np.testing.assert_allclose(line.get_xdata(), [th[key], th[key]])
@@ -168,7 +168,7 @@ def test_levels_one_legend_entry_and_colour_per_level(analysis):
     texts = [t.get_text() for t in ax.get_legend().get_texts()]
     assert len([t for t in texts if t.startswith("level ")]) == n
     assert texts[0].startswith("level 0 (flat)")
-    edges = analysis.thresholds["levels"]
+    edges = list(analysis.thresholds.levels)
     assert f"{edges[0]:.3g}" in texts[0] and f"{edges[-1]:.3g}" in texts[n - 1]
     # every painted pixel has the colour of its nearest point's level
     rgba = ax.images[-1].get_array()
@@ -240,7 +240,7 @@ def test_paths_curvature_profiles(analysis):
         assert f"group {p.group}" in line.get_label() and p.slope_class in line.get_label()
         assert line.get_linewidth() == (2.8 if p.dominant else 1.4)
     (ref,) = _lines(ax, "boundary-level")
-    np.testing.assert_allclose(ref.get_ydata(), analysis.thresholds["boundary"])
+    np.testing.assert_allclose(ref.get_ydata(), analysis.thresholds.boundary)
     assert ax.get_xlabel() == "distance from the critical point [mm]"
     assert "curvature" in ax.get_ylabel()
     assert len(ax.get_legend().get_texts()) == len(desc.paths) + 1

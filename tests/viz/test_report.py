@@ -130,7 +130,7 @@ def test_report_carries_the_summary_numbers(analysis, report):
     for header in ("depth [mm]", "area [cm²]", "volume [cm³]"):
         assert f'<th class="num">{header}</th>' in summary
     assert "homogeneous" in summary and "dent" in summary
-    th = analysis.thresholds
+    th = analysis.thresholds.to_dict()
     for key in ("otsu", "noise_floor", "seed", "boundary"):
         assert f"<td>{th[key]:.3g}</td>" in summary, key
     radius = analysis.parameters["neighborhood"]["value"]

@@ -1,8 +1,10 @@
-"""The checks of :func:`~curvskel.core.pipeline.analyze`'s options (moved out of pipeline.py)."""
+"""The options of :func:`~curvskel.core.pipeline.analyze` as one record, and their checks."""
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
+from typing import TYPE_CHECKING
 
 from .._validation import (
     MAX_BINS,
@@ -15,20 +17,52 @@ from .._validation import (
 )
 from ..errors import CurvskelWarning
 
+if TYPE_CHECKING:
+    from .scale import ScaleChoice
 
-def _check_options(bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth,
-                   seed_threshold, boundary_threshold):
-    bins = check_positive_int(bins, "bins", minimum=2, maximum=MAX_BINS)
-    n_levels = check_positive_int(n_levels, "n_levels", minimum=2, maximum=MAX_LEVELS)
-    n_paths = check_positive_int(n_paths, "n_paths", minimum=1, maximum=MAX_PATHS)
-    min_points = check_positive_int(min_points, "min_points", minimum=1)
-    footprint_fraction = check_fraction(footprint_fraction, "footprint_fraction")
-    octaves = check_positive_int(octaves, "octaves", minimum=0, allow_none=True)
-    min_depth = check_positive(min_depth, "min_depth", allow_none=True)
-    for name, v in (("seed_threshold", seed_threshold), ("boundary_threshold", boundary_threshold)):
+
+@dataclasses.dataclass(frozen=True)
+class _Options:
+    """The options of one :func:`~curvskel.core.pipeline.analyze` call that every part of it is
+    analysed with: the call again on a survey plan's cell grids, each crop of the change gate,
+    each surface of a scene. The cloud, how it is read, the reference, the plan and the gate
+    are the call's own and not here. Each field is the ``analyze`` parameter of its name."""
+
+    k: int | None
+    radius: float | None
+    window: int | str | None
+    seed_threshold: float | None
+    boundary_threshold: float | None
+    bins: int
+    n_levels: int
+    n_paths: int
+    min_points: int
+    min_depth: float | None
+    footprint_fraction: float
+    leaf: float | None
+    scale: ScaleChoice | None
+    octaves: int | None
+    rng: int
+    method: str
+    surface: object
+    up: object
+    viewpoint: object
+
+
+def _check_options(o: _Options) -> _Options:
+    """``o`` with its counts and fractions checked (an error naming the first bad one)."""
+    bins = check_positive_int(o.bins, "bins", minimum=2, maximum=MAX_BINS)
+    n_levels = check_positive_int(o.n_levels, "n_levels", minimum=2, maximum=MAX_LEVELS)
+    n_paths = check_positive_int(o.n_paths, "n_paths", minimum=1, maximum=MAX_PATHS)
+    min_points = check_positive_int(o.min_points, "min_points", minimum=1)
+    footprint_fraction = check_fraction(o.footprint_fraction, "footprint_fraction")
+    octaves = check_positive_int(o.octaves, "octaves", minimum=0, allow_none=True)
+    min_depth = check_positive(o.min_depth, "min_depth", allow_none=True)
+    for name, v in (("seed_threshold", o.seed_threshold), ("boundary_threshold", o.boundary_threshold)):
         if v is not None:
             check_positive(v, name)
-    return bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth
+    return dataclasses.replace(o, bins=bins, n_levels=n_levels, n_paths=n_paths, min_points=min_points,
+                               footprint_fraction=footprint_fraction, octaves=octaves, min_depth=min_depth)
 
 
 def _check_paper_options(boundary_threshold, octaves) -> int:

@@ -8,7 +8,7 @@ per tile of the image (the analysis window's width) its sum, its pixel count and
 absolute differences of neighbouring displacements.
 
 *The test.* The noise of a pixel's displacement is measured on the frame as the change map
-measures it (:func:`curvskel.core.change._block_noise`: from the differences of neighbouring
+measures it (:func:`curvskel.core._pixel_noise._block_noise`: from the differences of neighbouring
 pixels, which a smooth deformation barely enters, in blocks of ``NOISE_BLOCK_FRACTION`` of the
 image), floored by what the reference knows of the sensor (the spread of its frames, the
 depth step). The mean displacement over every square of 1 and 2 tiles (``_SCALES``, every
@@ -49,7 +49,8 @@ import time
 import numpy as np
 
 from .._kernels.changetiles import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
-from .change import NOISE_BLOCK_FRACTION, OCCLUDER_SIGMAS, PixelReference, depth_step
+from ._pixel_noise import NOISE_BLOCK_FRACTION, depth_step
+from .change import OCCLUDER_SIGMAS, PixelReference
 from .footprint import SMOOTHING_PASSES
 
 __all__ = ["GATE_FALSE_ALARM", "gated_analysis", "gate_test"]
@@ -214,31 +215,28 @@ def _box(a, s):
 # -- the analysis behind the gate ----------------------------------------------------------
 
 
-#: The options of :func:`~curvskel.core.pipeline.analyze` a crop is analysed with (the cloud, its
-#: reading and the reference are the gate's).
-_OPTIONS = ("k", "radius", "window", "seed_threshold", "boundary_threshold", "bins", "n_levels", "n_paths",
-            "min_points", "min_depth", "footprint_fraction", "leaf", "scale", "octaves", "rng", "method",
-            "surface", "up", "viewpoint")
+def gated_analysis(analyze_part, cloud, reference: PixelReference, options):
+    """The analysis of ``cloud`` against ``reference`` made only where ``cloud`` changed (the
+    module notes), or a str saying why the gate does not apply (the frame is then analysed
+    whole): no fixed scale (a ``window``, a ``radius`` or a ``scale`` chosen beforehand, as a
+    sequence has: one frame's automatic choice is its own), or not a frame of the reference's
+    pixel grid.
 
-
-def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
-    """``analyze(cloud, reference=reference, **options)`` analysed only where ``cloud`` changed
-    (the module notes), the options taken from ``given`` (analyze's arguments); a str saying why
-    when the gate does not apply (the frame is then analysed whole): no fixed scale (a ``window``, a
-    ``radius`` or a ``scale`` chosen beforehand, as a sequence has: one frame's automatic
-    choice is its own), or not a frame of the reference's pixel grid."""
+    ``analyze_part(part, part_reference, options)`` analyses an organized cloud against a
+    :class:`~curvskel.core.change.PixelReference` with the call's ``options`` (the
+    :func:`~curvskel.core.pipeline.analyze` options record), ungated: the reference against
+    itself, and each crop against the reference's pixels in it."""
     from .scale import window_for_radius
     from .surfaces import probe_step
 
     t0 = time.perf_counter()
-    options = {k: given[k] for k in _OPTIONS if k in given}
-    fixed = (options.get("scale") is not None or options.get("radius") is not None
-             or isinstance(options.get("window"), (int, np.integer)))
-    if not fixed or options.get("k") is not None:
+    fixed = (options.scale is not None or options.radius is not None
+             or isinstance(options.window, (int, np.integer)))
+    if not fixed or options.k is not None:
         return "no fixed window or radius (a sequence's scale, `window=N`, `radius=R`, `scale=`)"
     if not cloud.organized or tuple(cloud.shape) != tuple(reference.shape):
         return "not a frame of the reference's pixel grid"
-    template = _template(analyze, reference, options)
+    template = _template(analyze_part, reference, options)
     nb = template.parameters["neighborhood"]
     spacing, reach = float(template.parameters["spacing"]), float(nb["reach"])
     if nb["method"] == "window":
@@ -273,7 +271,7 @@ def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
     for box in boxes:
         for _ in range(_MAX_GROWTH):
             box = (box[0] - box[0] % step, box[1], box[2] - box[2] % step, box[3])
-            part = _crop_analysis(analyze, cloud, reference, options, box)
+            part = _crop_analysis(analyze_part, cloud, reference, options, box)
             grown = _grown(part, box, margin, limits)
             if grown == box:
                 break
@@ -284,12 +282,12 @@ def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
     return _embed(template, cloud, test, parts, t0, margin)
 
 
-def _template(analyze, reference: PixelReference, options: dict):
+def _template(analyze_part, reference: PixelReference, options):
     """The reference against itself at the analysis scale (no deformation): the idle frame's
     per-point arrays. Once per reference and options."""
-    key = ("gate-template", repr(sorted((k, repr(v)) for k, v in options.items())))
+    key = ("gate-template", repr(options))
     if key not in reference._normals:
-        template = analyze(reference.cloud(), reference=reference, gate=False, **options)
+        template = analyze_part(reference.cloud(), reference, options)
         reference._normals[key] = dataclasses.replace(template, displacement=None)  # each frame has its own
     return reference._normals[key]
 
@@ -343,14 +341,14 @@ def _sub_reference(reference: PixelReference, box) -> PixelReference:
     return sub
 
 
-def _crop_analysis(analyze, cloud, reference, options, box):
+def _crop_analysis(analyze_part, cloud, reference, options, box):
     r0, r1, c0, c1 = box
     h, w = reference.shape
     idx = (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)[None, :]).ravel()
     fields = {k: v[idx] for k, v in (cloud.fields or {}).items()}
     sub = dataclasses.replace(cloud, points=cloud.points[idx], valid=cloud.valid[idx], shape=(r1 - r0, c1 - c0),
                               fields=fields)
-    return analyze(sub, reference=_sub_reference(reference, box), gate=False, **options), idx
+    return analyze_part(sub, _sub_reference(reference, box), options), idx
 
 
 def _grown(part, box, margin, limits):

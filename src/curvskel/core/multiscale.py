@@ -279,6 +279,6 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
         if not np.isfinite(sub_c).any():
             break
         rule = hysteresis_thresholds(sub_c, bins=bins)
-        out.append(CurvatureScale(r, values, steps, rule["seed"], rule["boundary"], rule["median"], rule["sigma"],
+        out.append(CurvatureScale(r, values, steps, rule.seed, rule.boundary, rule.median, rule.sigma,
                                   thinned, n_sub, typical))
     return out

@@ -1,4 +1,9 @@
-"""``analyze``: one cloud in, deformations and their curvature skeletons out (stages 2-9)."""
+"""``analyze``: one cloud in, deformations and their curvature skeletons out (stages 2-9).
+
+Here are the options and where a cloud goes: onto a survey plan's cell grids, through the
+change gate of a fixed camera, against a reference, into the scene's surfaces. Stages 2-9 on
+one surface are :mod:`curvskel.core._surface_analysis`.
+"""
 
 from __future__ import annotations
 
@@ -9,90 +14,39 @@ import numpy as np
 
 from .._kernels.cellgrid import current_origin, grid_origin
 from .._kernels.compiling import method_clock, records_compile_time
-from .._threads import blas_single_threaded, threads_record
-from .._validation import check_positive
-from .._version import __version__
+from .._threads import blas_single_threaded
 from ..cloud import PointCloud
 from ..io import as_cloud
-from ._checks import _check_duplicates, _check_options, _check_paper_options
+from ._checks import _check_duplicates, _check_options, _check_paper_options, _Options
 from ._gate import gated_analysis
-from ._stages import (  # noqa: F401,E501
+from ._stages import (  # noqa: F401 - the constant was defined here first
     NOISE_WARNING_CURVATURE,
     _crease_probe,
-    _first_stages,
-    _noise_curvature,
-    _Scale,
-    _timed,
 )
+from ._surface_analysis import _analyze_cloud, reference_surface
 from ._surround import Others
-from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
-from .change import NoisyFootprint, PixelReference, match_reference
-from .curvature import compute_curvature
+from .change import PixelReference, match_reference
 from .defaults import HISTOGRAM_BINS, N_LEVELS
-from .describe import describe_region, point_areas
-from .level_clusters import level_clusters
-from .levels import curvature_levels, level_edges
-from .multiscale import MAX_OCTAVES, curvature_scales
+from .multiscale import MAX_OCTAVES  # noqa: F401 - documented as analyze's default
 from .orientation import orientation, warn_if_unsaid
-from .paper import check_method, paper_deformations
+from .paper import check_method
 from .plan import LEAF_SPACINGS, SurveyPlan
-from .reference import Plane, ReferenceSurface
-from .regions import FOOTPRINT_FRACTION, MIN_REGION_POINTS, find_regions
+from .regions import FOOTPRINT_FRACTION, MIN_REGION_POINTS
 from .result import Analysis, Deformation
-from .scale import (
-    ScaleChoice,
-    _neighborhoods,
-)
+from .scale import ScaleChoice
 from .scene import analyze_scene, scene_surfaces
-from .skeleton import N_PATHS, curvature_skeleton
+from .skeleton import N_PATHS
 from .surfaces import surface_choice
 from .threshold import (  # noqa: F401 - the two constants were defined here first
     BOUNDARY_SEED_FRACTION,
     ROUNDOFF_CURVATURE,
     CurvatureHistogram,
-    hysteresis_thresholds,
 )
 
 __all__ = ["Analysis", "Deformation", "analyze", "reference_surface", "MIN_CLOUD_POINTS", "LEAF_SPACINGS"]
 
 #: Fewer valid points than this cannot describe a surface with a deformation on it.
 MIN_CLOUD_POINTS = 20
-_HEIGHT_BLOCK = 65_536
-
-
-def reference_surface(data, *, k=None, radius=None, window=None, viewpoint=None, direction=None,
-                      units="m", rng=0) -> ReferenceSurface:
-    """The :class:`~curvskel.core.reference.ReferenceSurface` of an undeformed cloud.
-
-    Neighbourhoods as in :func:`analyze` (automatic radius when none is
-    given); normals face the cloud's viewpoint, else ``viewpoint``, else
-    ``direction`` (default +z).
-
-    Parameters
-    ----------
-    data : PointCloud or array_like
-        The undeformed cloud (anything :func:`analyze` takes).
-    k, radius, window : optional
-        Its neighbourhoods, as in :func:`analyze`.
-    viewpoint : (3,) array_like of float, optional
-        Where the normals face when the cloud has no viewpoint of its own.
-    direction : (3,) array_like of float, optional
-        Else the side they face (default +z).
-    units : str, optional
-        Length unit of an array's coordinates.
-    rng : int, optional
-        Seed of the automatic scale's subsamples.
-
-    Returns
-    -------
-    ReferenceSurface
-    """
-    cloud = as_cloud(data, units=units)
-    nb, _ = _neighborhoods(cloud, k, radius, window, rng)
-    vp = cloud.viewpoint if cloud.viewpoint is not None else viewpoint
-    field_ = (compute_curvature(cloud.points, nb, viewpoint=vp) if vp is not None
-              else compute_curvature(cloud.points, nb, direction=direction))
-    return ReferenceSurface.build(cloud.points, nb, field_.normals, source=cloud.source)
 
 
 @blas_single_threaded
@@ -247,166 +201,97 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     >>> result.n_deformations, result.deformations[0].description.kind
     (1, 'dent')
     """
-    if plan is not None and not _anchored(plan):  # once more, on the plan's cell grids
+    options = _Options(k=k, radius=radius, window=window, seed_threshold=seed_threshold,
+                       boundary_threshold=boundary_threshold, bins=bins, n_levels=n_levels, n_paths=n_paths,
+                       min_points=min_points, min_depth=min_depth, footprint_fraction=footprint_fraction,
+                       leaf=leaf, scale=scale, octaves=octaves, rng=rng, method=method, surface=surface, up=up,
+                       viewpoint=viewpoint)
+    return _analyze(data, options, reference=reference, plan=plan, intrinsics=intrinsics, depth_scale=depth_scale,
+                    units=units, gate=gate)
+
+
+def _analyze(data, options: _Options, *, reference, plan, intrinsics, depth_scale, units, gate: bool) -> Analysis:
+    """:func:`analyze` with its options in one record: the whole call, and each part the change
+    gate analyses (a crop, the reference against itself)."""
+    if plan is not None and not _anchored(plan):
+        # Run again with every cell grid starting at the plan's anchor, so that the grids of a
+        # part of a survey (a tile) are the whole survey's.
         with grid_origin(plan.anchor):
-            return analyze(**locals())
+            return _analyze(data, options, reference=reference, plan=plan, intrinsics=intrinsics,
+                            depth_scale=depth_scale, units=units, gate=gate)
     t0 = method_clock()
     if units is not None and isinstance(data, PointCloud) and units != data.units:
         raise ValueError(f"`units` {units!r}: this PointCloud's coordinates are in {data.units!r}; `units` "
                          "names an array's unit (make the cloud with the unit it has instead)")
     cloud = as_cloud(data, intrinsics=intrinsics, depth_scale=depth_scale, units=units or "m")
     _check_size(cloud)
-    method = check_method(method)
-    whole = "gate=False"  # why the frame is analysed whole (parameters["change"]["gate"])
+    options = dataclasses.replace(options, method=check_method(options.method))
+    method = options.method
+    whole = "gate=False"  # why the frame is analysed whole, for parameters["change"]["gate"]
     if gate and isinstance(reference, PixelReference) and method != "paper" and plan is None:
-        whole = gated_analysis(analyze, cloud, reference, locals())  # a str: the frame analysed whole
+        whole = gated_analysis(_analyze_part, cloud, reference, options)  # a str when the gate does not apply
         if not isinstance(whole, str):
             return whole
     if method == "paper":
-        octaves = _check_paper_options(boundary_threshold, octaves)
+        options = dataclasses.replace(options, octaves=_check_paper_options(options.boundary_threshold,
+                                                                            options.octaves))
         if plan is not None:
             raise ValueError("the paper mode takes no survey `plan` (a tiled analysis runs the default method)")
     if plan is not None:
+        o = options
         scale, leaf = _planned(plan, cloud, {
-            "k": k, "radius": radius, "window": window, "scale": scale, "leaf": leaf, "octaves": octaves,
-            "seed_threshold": seed_threshold, "boundary_threshold": boundary_threshold, "reference": reference})
-    bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth = _check_options(
-        bins, n_levels, n_paths, min_points, footprint_fraction, octaves, min_depth,
-        seed_threshold, boundary_threshold)
-    choice = surface_choice(surface, cloud)
-    orient = orientation(cloud, up=up, viewpoint=viewpoint, warn=False)  # warned once there is a result
+            "k": o.k, "radius": o.radius, "window": o.window, "scale": o.scale, "leaf": o.leaf, "octaves": o.octaves,
+            "seed_threshold": o.seed_threshold, "boundary_threshold": o.boundary_threshold, "reference": reference})
+        options = dataclasses.replace(options, scale=scale, leaf=leaf)
+    options = _check_options(options)
+    choice = surface_choice(options.surface, cloud)
+    # The orientation's warning waits for the result, so that a failing analysis gives only its error.
+    orient = orientation(cloud, up=options.up, viewpoint=options.viewpoint, warn=False)
     cloud = orient.apply(cloud)
-    probe = functools.partial(_crease_probe, k=k, radius=radius, window=window, scale=scale, rng=rng)
-    change = None
-    if reference is not None:  # a frame of a fixed camera: pixel against pixel (curvskel.core.change)
+    probe = functools.partial(_crease_probe, k=options.k, radius=options.radius, window=options.window,
+                              scale=options.scale, rng=options.rng)
+    change = seen = None
+    if reference is not None:  # a frame of a fixed camera is compared pixel against pixel
         reference, change = match_reference(reference, cloud)
-        if change is not None and method != "paper":  # pixels compared within one surface of each
-            surfaces = functools.partial(scene_surfaces, probe=probe, min_points=min_points, rng=rng)
-            reference.segment(surfaces)  # once
+        if change is not None and method != "paper":
+            # The pixels are compared within one surface of each image; the reference's
+            # surfaces are found once, the frame's each time.
+            surfaces = functools.partial(scene_surfaces, probe=probe, min_points=options.min_points,
+                                         rng=options.rng)
+            reference.segment(surfaces)
             change = dataclasses.replace(change, surfaces=surfaces(cloud))
-        if change is not None:  # seen in both and not behind an occluder; the rest: other surfaces
+        if change is not None:
+            # Only the pixels seen in both images and not behind an occluder are analysed; the
+            # frame's other points stand for the scene's other surfaces.
             seen, cloud = Others(cloud.points[cloud.valid], cloud.viewpoint), dataclasses.replace(cloud, valid=change.kept)
             _check_size(cloud)
     vpts = cloud.points if cloud.n_valid == cloud.n_points else cloud.points[cloud.valid]
     n_dup = _check_duplicates(vpts)
-    options = dict(k=k, radius=radius, window=window, seed_threshold=seed_threshold,
-                   boundary_threshold=boundary_threshold, bins=bins, n_levels=n_levels, n_paths=n_paths,
-                   min_points=min_points, min_depth=min_depth, footprint_fraction=footprint_fraction,
-                   leaf=leaf, reference=reference, scale=scale, octaves=octaves, rng=rng, method=method,
-                   plan=plan, orient=orient, n_dup=n_dup, change=change,
-                   **({} if change is None or method == "paper" else {"others": seen}))
     if method == "paper" or plan is not None or reference is not None or choice.kind == "whole":
-        result = _analyze_cloud(cloud, t0=t0, **options)
-        if "change" in result.parameters:  # a fixed camera's frame, analysed whole
+        result = _analyze_cloud(cloud, options, t0=t0, reference=reference, plan=plan, orient=orient, n_dup=n_dup,
+                                change=change, others=seen if method != "paper" else None)
+        if "change" in result.parameters:  # a fixed camera's frame, analysed whole: the gate says why
             result.parameters["change"]["gate"] = {"applied": False, "why": whole}
         warn_if_unsaid(orient)
         return result
 
     def run(part, stages=None, others=None):
-        return _analyze_cloud(part, t0=method_clock(), stages=stages, others=others, **options)
+        return _analyze_cloud(part, options, t0=method_clock(), reference=None, plan=None, orient=orient,
+                              n_dup=n_dup, stages=stages, others=others)
 
-    result = analyze_scene(cloud, choice, run, probe, min_points=min_points, rng=rng, t0=t0)
+    result = analyze_scene(cloud, choice, run, probe, min_points=options.min_points, rng=options.rng, t0=t0)
     warn_if_unsaid(orient)
     return result
 
 
-def _analyze_cloud(cloud: PointCloud, *, t0, k, radius, window, seed_threshold, boundary_threshold, bins,
-                   n_levels, n_paths, min_points, min_depth, footprint_fraction, leaf, reference, scale, octaves,
-                   rng, method, plan, orient, n_dup, change=None, stages=None, others=None) -> Analysis:
-    """Stages 2-9 on the whole of ``cloud`` (one surface), options checked by :func:`analyze`;
-    from ``stages`` 2-3 when they were run already (the scene's crease test); ``others``: the
-    points of the scene's other surfaces."""
-    timings: dict[str, float] = {}
-    pts, valid = cloud.points, cloud.valid
-
-    # §2 and Eq. 1-5: neighbourhoods, the surface's plane, PCA curvature and normals
-    if stages is None:
-        stages = _first_stages(cloud, k, radius, window, rng, scale, plan, t0)
-    nb, choice, field_, local, plane, sample = stages.nb, stages.choice, stages.field, stages.local, \
-        stages.plane, stages.sample
-    timings.update(stages.timings)
-    stages = None  # the neighbourhoods are freed before the graph is built (nb below, if at all)
-    # Eq. 6-7: histogram, Otsu and noise thresholds, level curves
-    with _timed(timings, "threshold"):
-        c = field_.curvature
-        rule = (hysteresis_thresholds(c, bins=bins, seed_threshold=seed_threshold,
-                                      boundary_threshold=boundary_threshold) if plan is None else
-                hysteresis_thresholds(c, bins=bins, seed_threshold=plan.seed_threshold,
-                                      boundary_threshold=plan.boundary_threshold))
-        if method == "paper":  # one level, Otsu's (or the one given), seeds and bounds the regions
-            eps = float(seed_threshold if seed_threshold is not None else max(rule["otsu"], ROUNDOFF_CURVATURE))
-            rule = dict(rule, seed=eps, boundary=eps)
-        levels = curvature_levels(c, rule["boundary"], n_levels=n_levels)
-    displacement = displacement_noise = None
-    if reference is not None:  # an undeformed scan: footprints measured as displacement from it
-        with _timed(timings, "reference"):
-            reference, displacement, displacement_noise = _displacement(reference, cloud, plane, local.parameters,
-                                                                        change, rng)
-    # Fig. 5: coarser curvature scales, for deformations wider than the first scale sees
-    with _timed(timings, "scales"):
-        noise_curvature = _noise_curvature(local.noise, local.reach, choice, cloud.units)
-        if octaves is None:
-            # against a reference scan the displacement's own candidates (patches of significant
-            # displacement, of any width) find what the coarser curvature scales would
-            octaves = MAX_OCTAVES if choice is not None and displacement is None else 0
-        scales = (_coarser_scales(cloud, plane, sample, local, octaves, bins) if plan is None else
-                  curvature_scales(cloud, local.reach, local.spacing, extent=plan.extent, direction=plane.normal,
-                                   frozen=plan.scales))
-    # §3.2, "Initialization": octree leaves and their 26-adjacency (pixels: 8-adjacency); built
-    # after the coarser scales, so that their working memory and the graph's never add up
-    with _timed(timings, "adjacency"):
-        graph, adjacency_info = _adjacency(cloud, leaf, local.spacing)
-        graph = graph if change is None else reference.joint(graph, change)  # one surface in both images
-    clusters = None
-    height = _heights(cloud, plane)
-    if method == "paper":  # lines 14-30 and Sect. 3.2 as written (curvskel.core.paper)
-        with _timed(timings, "paper"):
-            deformations, region_labels, boundary_mask, rejected, clusters = _paper(
-                cloud, c, graph, rule["seed"], levels, plane, field_, nb, local, n_paths, min_points,
-                height if displacement is None else displacement, displacement)
-    else:
-        # §3.1-3.2, lines 14-25: regions grown from the critical points, their footprints
-        with _timed(timings, "regions"):
-            search = find_regions(pts, c, graph, seed_threshold=rule["seed"], boundary_threshold=rule["boundary"],
-                                  radius=local.reach, valid=valid, up=plane.normal, others=others,
-                                  footprint_fraction=footprint_fraction, min_points=min_points,
-                                  min_depth=min_depth, displacement=displacement, scales=scales, noise=local.noise,
-                                  **({} if displacement_noise is None else
-                                     {"footprint": NoisyFootprint(*displacement_noise)}),
-                                  survey=(plan.region_numbers() if plan is not None else
-                                          {"median": rule["median"], "sigma": rule["sigma"]}),
-                                  # pooled height evidence with the automatic scale, as the coarser
-                                  # scales (a scale given is that scale's curvature: the paper's Fig. 5),
-                                  # and a measured noise to weigh it against (quantized depth can leave
-                                  # every 12-point fit exact: noise 0)
-                                  heights=height if choice is not None and displacement is None and
-                                  plan is None and local.noise > 0 else None)
-        # lines 26-30 and §4.1: the curvature skeleton of each region, and its description
-        with _timed(timings, "skeleton_and_describe"):
-            deformations, region_labels, boundary_mask = _deformations(cloud, c, graph, search, field_, nb,
-                                                                       local, n_paths, displacement)
-        rejected = search.rejected
-    timings["total"] = method_clock() - t0
-
-    parameters = _parameters(cloud, local, choice, adjacency_info, scales, reference, n_dup, noise_curvature,
-                             bins=bins, n_levels=n_levels, n_paths=n_paths, min_points=min_points,
-                             min_depth=min_depth, footprint_fraction=footprint_fraction,
-                             seed_threshold=seed_threshold, boundary_threshold=boundary_threshold,
-                             rng=rng, octaves=octaves, method=method)
-    parameters["orientation"] = orient.to_dict()
-    if change is not None:  # the per-pixel comparison: what was compared, left out, and its noise
-        parameters["change"] = {**reference.to_dict(), **change.to_dict()}
-    if plan is not None:
-        parameters["plan"] = plan.to_dict()
-    thresholds = {"otsu": rule["otsu"], "noise_floor": rule["noise_floor"], "seed_floor": rule["seed_floor"],
-                  "seed": float(rule["seed"]), "boundary": float(rule["boundary"]),
-                  "levels": level_edges(c, rule["boundary"], n_levels).tolist(), "bins": bins}
-    return Analysis(cloud, parameters, field_, rule["histogram"], thresholds, levels, region_labels,
-                    boundary_mask, height, plane, deformations, rejected, timings,
-                    displacement, clusters)
+def _analyze_part(cloud: PointCloud, reference: PixelReference, options: _Options) -> Analysis:
+    """A part of a fixed camera's frame (a crop, or the reference itself) against ``reference``
+    with the call's ``options``, not gated again: what the change gate analyses."""
+    return _analyze(cloud, options, reference=reference, plan=None, intrinsics=None, depth_scale=None, units=None,
+                    gate=False)
 
 
-# -- the steps of analyze, in its order ----------------------------------------------------
+# -- the checks of analyze, in its order ---------------------------------------------------
 
 
 def _anchored(plan) -> bool:
@@ -437,129 +322,3 @@ def _planned(plan, cloud: PointCloud, given: dict):
     if cloud.organized:
         raise ValueError("`plan` is for unstructured clouds (a survey's points); analyse an organized frame without it")
     return plan.scale, plan.leaf
-
-
-def _adjacency(cloud: PointCloud, leaf, spacing):
-    """The adjacency graph: pixels (organized clouds), octree leaves of the given size, or the
-    leaf that keeps the surface in one piece on this sampling; and how it was built."""
-    pts, valid = cloud.points, cloud.valid
-    adjacency_info: dict = {"method": "pixel-8" if cloud.organized else "octree-26", "leaf": None}
-    if cloud.organized:
-        graph = adjacency_grid(pts, cloud.shape, valid=valid)
-    elif leaf is not None:
-        adjacency_info["leaf"] = check_positive(leaf, "leaf")
-        graph = adjacency_voxel(pts, adjacency_info["leaf"], valid=valid, lengths=False)
-    else:  # no lengths stored: every stage takes them from the points (a quarter of the float32 memory)
-        connected = adjacency_connected(pts, LEAF_SPACINGS * spacing, valid=valid, lengths=False)
-        graph = connected.graph
-        adjacency_info.update(leaf=connected.leaf, largest_fraction=connected.largest_fraction,
-                              leaves_tried=[list(t) for t in connected.tried])
-    return graph, adjacency_info
-
-
-def _displacement(reference, cloud: PointCloud, plane: Plane, nb_parameters, change=None, rng=0):
-    """The reference surface (a cloud analysed with this cloud's neighbourhoods) and the
-    displacement of every point from it, and its noise per point (None: measured on it).
-    A fixed camera's reference is compared pixel by pixel (:mod:`curvskel.core.change`)."""
-    if change is not None:
-        return (reference, *reference.displacement(cloud, change, nb_parameters, rng))
-    if not isinstance(reference, ReferenceSurface):
-        # the same neighbourhoods as this cloud's: {"k": .}, {"radius": .} or {"window": .}
-        scale_kw = {key: v for key, v in nb_parameters.items() if key in ("k", "radius", "window")}
-        reference = reference_surface(reference, direction=plane.normal, viewpoint=cloud.viewpoint,
-                                      units=cloud.units, **scale_kw)
-    return reference, reference.displacement(cloud.points, cloud.valid), None
-
-
-def _coarser_scales(cloud: PointCloud, plane: Plane, sample, local: _Scale, octaves, bins):
-    if not octaves:
-        return []
-    uv = plane.project(sample)
-    extent = float(min(np.ptp(uv[:, 0]), np.ptp(uv[:, 1])))
-    return curvature_scales(cloud, local.reach, local.spacing, extent=extent,
-                            window=local.parameters.get("window"), direction=plane.normal,
-                            octaves=octaves, bins=bins)
-
-
-def _deformations(cloud: PointCloud, c, graph, search, field_, nb, local: _Scale, n_paths, displacement):
-    """A :class:`Deformation` per region (its skeleton and description), the region label of
-    every point and the boundary points' mask."""
-    pts = cloud.points
-    areas = local.areas
-    if areas is None:  # image windows: only the deformations' points are measured
-        areas = point_areas(pts, nb, rows=np.concatenate([r.indices for r in search.regions] + [[]]).astype(np.int64),
-                            normals=field_.normals)
-    deformations = []
-    region_labels = np.full(cloud.n_points, -1, dtype=np.int32)
-    boundary_mask = np.zeros(cloud.n_points, dtype=bool)
-    for i, reg in enumerate(search.regions):
-        skel = curvature_skeleton(pts, graph, reg.indices, reg.critical, reg.boundary_indices, n_paths=n_paths,
-                                  plane=reg.plane)
-        desc = describe_region(pts, c, reg, skel, areas, radius=local.reach, displacement=displacement)
-        deformations.append(Deformation(i, reg, skel, desc))
-        region_labels[reg.indices] = i
-        boundary_mask[reg.boundary_indices] = True
-    return deformations, region_labels, boundary_mask
-
-
-def _paper(cloud: PointCloud, c, graph, epsilon, levels, plane, field_, nb, local: _Scale, n_paths, min_points,
-           heights, displacement):
-    """The paper mode's deformations (:mod:`curvskel.core.paper`), as :func:`_deformations` gives
-    the default's, with the rejected counts and the level-curve clusters."""
-    pts = cloud.points
-    clusters = level_clusters(levels, graph, points=pts, plane=plane)
-    found, rejected = paper_deformations(pts, c, graph, epsilon, clusters, plane, heights=heights,
-                                         radius=local.reach, min_points=min_points, n_paths=n_paths,
-                                         noise=plane.residual)
-    areas = local.areas
-    if areas is None:
-        rows = np.concatenate([r.indices for r, _, _ in found] + [[]]).astype(np.int64)
-        areas = point_areas(pts, nb, rows=rows, normals=field_.normals)
-    deformations = []
-    region_labels = np.full(cloud.n_points, -1, dtype=np.int32)
-    boundary_mask = np.zeros(cloud.n_points, dtype=bool)
-    for i, (reg, boundary, paper) in enumerate(found):
-        skel = curvature_skeleton(pts, graph, reg.indices, reg.critical, boundary, n_paths=n_paths, plane=plane)
-        desc = describe_region(pts, c, reg, skel, areas, radius=local.reach, displacement=displacement)
-        deformations.append(Deformation(i, reg, skel, desc, paper))
-        region_labels[reg.indices] = i
-        boundary_mask[boundary] = True
-    return deformations, region_labels, boundary_mask, rejected, clusters
-
-
-def _heights(cloud: PointCloud, plane: Plane):
-    """Height of every valid point over the base plane (NaN elsewhere)."""
-    pts, valid = cloud.points, cloud.valid
-    height = np.full(cloud.n_points, np.nan)
-    for start in range(0, cloud.n_points, _HEIGHT_BLOCK):  # no (N, 3) temporaries at the call's end
-        block = slice(start, start + _HEIGHT_BLOCK)
-        height[block] = np.where(valid[block], plane.height(pts[block]), np.nan)
-    return height
-
-
-def _parameters(cloud: PointCloud, local: _Scale, choice, adjacency_info, scales, reference, n_dup,
-                noise_curvature, **options) -> dict:
-    """Everything needed to repeat the run (``Analysis.parameters``)."""
-    nb_params = {"method": local.method, "value": next(iter(local.parameters.values())),
-                 "search": local.parameters.get("search"),
-                 "automatic": choice is not None, "reach": local.reach,
-                 "median_size": local.median_size}
-    if choice is not None:
-        nb_params["choice"] = choice.to_dict()
-    o = options
-    return {
-        "curvskel_version": __version__,
-        "neighborhood": nb_params,
-        "spacing": local.spacing,
-        "adjacency": adjacency_info,
-        "bins": o["bins"], "n_levels": o["n_levels"], "n_paths": o["n_paths"], "min_points": o["min_points"],
-        "min_depth": o["min_depth"], "footprint_fraction": o["footprint_fraction"],
-        "seed_threshold": o["seed_threshold"], "boundary_threshold": o["boundary_threshold"], "rng": o["rng"],
-        "n_duplicates": n_dup,
-        "noise": local.noise, "noise_curvature": noise_curvature,
-        "reference": None if reference is None else (reference.source or "given"),
-        "octaves": o["octaves"],
-        "scales": [{"radius": local.reach, "step": 1}] + [sc.to_dict() for sc in scales],
-        "threads": threads_record(),  # how the kernels ran (not what they computed)
-        "method": o["method"],
-    }

@@ -29,6 +29,7 @@ from .curvature import compute_curvature
 from .defaults import HISTOGRAM_BINS
 from .multiscale import MAX_OCTAVES, CurvatureScale, curvature_scales
 from .reference import Plane, fit_plane
+from .regions import RegionNumbers
 from .scale import ScaleChoice, _neighborhoods
 from .threshold import hysteresis_thresholds
 
@@ -117,9 +118,9 @@ class SurveyPlan:
             reach = max(reach, sc.radius + np.sqrt(3.0) * sc.step)
         return float(reach)
 
-    def region_numbers(self) -> dict:
+    def region_numbers(self) -> RegionNumbers:
         """The ``survey`` numbers of :func:`~curvskel.core.regions.find_regions`."""
-        return {"median": self.median, "sigma": self.sigma, "edge": self.edge, "n_valid": self.n_valid}
+        return RegionNumbers(median=self.median, sigma=self.sigma, edge=self.edge, n_valid=self.n_valid)
 
     def to_dict(self) -> dict:
         return {
@@ -214,6 +215,6 @@ def survey_plan(data, *, anchor=None, extent: float | None = None, bins: int = H
                                   sc.boundary_threshold, sc.median, sc.sigma, sc.step, sc.n_points, sc.spread)
                    for sc in scales)
     record = {"rule": "the whole cloud", "n_points": int(cloud.n_valid)} if sample is None else dict(sample)
-    return SurveyPlan(choice, plane, float(rule["seed"]), float(rule["boundary"]), float(rule["median"]),
-                      float(rule["sigma"]), float(connected.leaf), float(edge), int(cloud.n_valid),
+    return SurveyPlan(choice, plane, float(rule.seed), float(rule.boundary), float(rule.median),
+                      float(rule.sigma), float(connected.leaf), float(edge), int(cloud.n_valid),
                       tuple(float(a) for a in anchor), frozen, float(extent), record)

@@ -6,15 +6,16 @@ leaves open (see Notes of :func:`find_regions`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from .._kernels.graph import Smoother, edge_median, largest_component, mask_components, on_boundary
-from .._kernels.stats import MAD_TO_SIGMA, median
+from .._kernels.graph import Smoother, edge_median, mask_components, on_boundary
 from .._validation import check_positive, check_positive_int, finite_rows
+from ._candidates import _candidates, _displacement_candidates
+from ._claims import RING_INSIDE_FRACTION, _measure_all, _reject, _split_all  # noqa: F401 - the constant too
 from .footprint import (  # noqa: F401 - the constants are part of this module's interface
     CURVED_RIM_SIGMAS,
     DEPTH_SIGMAS,
@@ -25,20 +26,16 @@ from .footprint import (  # noqa: F401 - the constants are part of this module's
     MERGE_OVERLAP,
     MIN_REGION_POINTS,
     SMOOTHING_PASSES,
-    Footprint,
     Rejection,
     Surface,
     measure_footprint,
 )
-from .lobes import LOBE_PROMINENCE, split_lobes  # noqa: F401
+from .lobes import LOBE_PROMINENCE  # noqa: F401
 from .reference import Plane
-from .threshold import _median_mad
-
-#: A finer scale's ring is outside a coarser footprint with at most this fraction in it (a noisy edge).
-RING_INSIDE_FRACTION = 0.1
 
 __all__ = [
     "Region",
+    "RegionNumbers",
     "RegionSearch",
     "grow_regions",
     "boundary_points",
@@ -96,6 +93,32 @@ class Region:
     seed_index: int
     radius: float = float("nan")
     significance: float = float("nan")
+
+
+@dataclass(frozen=True)
+class RegionNumbers:
+    """Numbers :func:`find_regions` takes as known instead of measuring them on its points.
+
+    A part of a survey (a tile) is given the whole survey's numbers
+    (:meth:`curvskel.core.plan.SurveyPlan.region_numbers`), so that its candidates are weighed
+    as the whole cloud's are; :func:`~curvskel.core.pipeline.analyze` passes the ``median``
+    and ``sigma`` its :class:`~curvskel.core.threshold.Thresholds` were taken from.
+
+    Attributes
+    ----------
+    median, sigma : float or None
+        Median and robust standard deviation of the first scale's curvature (each
+        candidate's significance).
+    edge : float or None
+        Median edge length of the adjacency graph (the footprint's enclosure raster).
+    n_valid : int or None
+        Valid points, against each coarser scale's ``n_points`` (its smallest candidate).
+    """
+
+    median: float | None = None
+    sigma: float | None = None
+    edge: float | None = None
+    n_valid: int | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -214,7 +237,8 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                  boundary_threshold: float, radius: float, valid=None, up=None,
                  footprint_fraction: float = FOOTPRINT_FRACTION, min_points: int = MIN_REGION_POINTS,
                  min_depth: float | None = None, displacement=None, scales=(), noise: float = 0.0,
-                 footprint=measure_footprint, survey=None, heights=None, others=None) -> RegionSearch:
+                 footprint=measure_footprint, survey: RegionNumbers | None = None, heights=None,
+                 others=None) -> RegionSearch:
     """Deformations of the surface: curvature candidates turned into measured footprints.
 
     Parameters
@@ -263,16 +287,11 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
         :class:`~curvskel.core.footprint.Rejection` saying why it is none.
         Default :func:`~curvskel.core.footprint.measure_footprint`; give
         another to change the footprint rule and keep the search.
-    survey : mapping, optional
+    survey : RegionNumbers, optional
         Numbers known beforehand: the whole-cloud numbers of a survey these
-        points are a part of (:meth:`curvskel.core.plan.SurveyPlan.region_numbers`),
-        or the curvature's ``median`` and ``sigma`` its thresholds were taken
-        from (:func:`~curvskel.core.threshold.hysteresis_thresholds`, which
-        :func:`~curvskel.core.pipeline.analyze` passes). Keys, each optional:
-        ``median`` and ``sigma`` of the first scale's curvature (the
-        candidates' significance), ``edge`` (the median graph edge) and
-        ``n_valid`` (the valid points, against each coarser scale's
-        ``n_points``). Default: measured on these points.
+        points are a part of, or the curvature's ``median`` and ``sigma`` its
+        thresholds were taken from. A number left None (and all of them by
+        default) is measured on these points.
     others : Others or (B, 3) array_like of float, optional
         The scene's other surfaces (and the camera that saw them): a candidate whose reference ring they take
         the place of over more than ``RING_GAP_DEG`` is rejected (:mod:`curvskel.core._surround`).
@@ -338,33 +357,19 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
                               boundary_threshold=boundary_threshold)
     rejected = {r.value: 0 for r in (Rejection.TOO_SMALL, Rejection.TOO_SHALLOW, Rejection.MERGED,
                                      Rejection.NO_RIM)}
-    survey = {} if survey is None else survey
+    survey = RegionNumbers() if survey is None else survey
     surface, candidates, n_curv = _surface(pts, ok, adjacency, candidates, up=up, fraction=footprint_fraction,
                                            min_depth=min_depth, displacement=displacement, noise=noise,
-                                           min_points=min_points, edge=survey.get("edge"), heights=heights,
+                                           min_points=min_points, edge=survey.edge, heights=heights,
                                            others=others)
-    queue = _queue(c, candidates, n_curv, radius, scales, surface.graph, min_points,
-                   survey.get("n_valid", int(np.count_nonzero(ok))), survey.get("median"), survey.get("sigma"))
+    n_valid = int(np.count_nonzero(ok)) if survey.n_valid is None else survey.n_valid
+    queue = _queue(c, candidates, n_curv, radius, scales, surface.graph, min_points, n_valid, survey.median,
+                   survey.sigma)
     claimed, accepted = _measure_all(queue, surface, footprint, rejected, min_points=min_points,
                                      min_depth=min_depth, noise=noise)
     accepted = _split_all(accepted, surface, c, claimed, rejected, min_points=min_points,
                           fraction=footprint_fraction)
     return RegionSearch(_regions(accepted, c, surface.graph, rejected), candidates, rejected)
-
-
-@dataclass(eq=False)
-class _Accepted:
-    """A deformation accepted so far: its footprint, the seed it grew from, the scale that
-    measured it (a candidate's radius) and the significance of the candidate that found it."""
-
-    footprint: Footprint
-    seed: int
-    scale: float
-    significance: float
-
-
-def _reject(rejected: dict, reason: Rejection) -> None:
-    rejected[reason.value] = rejected.get(reason.value, 0) + 1
 
 
 def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displacement, noise, min_points,
@@ -411,106 +416,6 @@ def _queue(c, candidates, n_curv, radius, scales, graph, min_points, n_ok, media
     return queue
 
 
-def _measure_all(queue, surface, footprint, rejected, *, min_points, min_depth, noise):
-    """Each candidate in turn measured by the ``footprint`` stage and accepted, merged or
-    rejected; returns the owner of every point (-1: none) and the accepted deformations."""
-    claimed = np.full(len(surface.points), -1, dtype=np.int32)  # owners: numbers of accepted deformations
-    accepted: list[_Accepted] = []
-    for significance, members, r, at, smallest in queue:
-        if members.size < smallest:
-            _reject(rejected, Rejection.TOO_SMALL)
-            continue
-        owner = _owner(claimed, members)
-        if owner >= 0 and accepted[owner].scale < r and np.count_nonzero(claimed[members] == owner) >= \
-                MERGE_OVERLAP * min(members.size, np.asarray(accepted[owner].footprint.indices).size):
-            # a deformation already measured at a finer scale, seen again at a coarser
-            # scale: its measurement would be merged into it unused (a finer scale, whose nearer
-            # ring may measure it better, is measured)
-            _reject(rejected, Rejection.MERGED)
-            continue
-        seed = int(members[np.argmax(np.where(np.isfinite(at), at, -np.inf))])
-        measured = footprint(surface, members, r)
-        if isinstance(measured, Rejection):
-            _reject(rejected, measured)
-            continue
-        reason = _claim(claimed, accepted, measured, seed, r, significance, surface.graph,
-                        min_points=min_points, min_depth=min_depth, noise=noise)
-        if reason is not None:
-            _reject(rejected, reason)
-    return claimed, accepted
-
-
-def _claim(claimed, accepted, fp: Footprint, seed, r, significance, graph, *, min_points, min_depth, noise):
-    """Accept ``fp`` (its points no other deformation's), or merge it into the accepted
-    deformation it mostly overlaps; returns why it is no new deformation, or None."""
-    foot = fp.indices
-    if foot.size < min_points:
-        return Rejection.TOO_SMALL
-    overlap = claimed[foot]
-    taken = overlap >= 0
-    owner = _owner(claimed, foot)
-    # the same deformation when either footprint lies mostly inside the other
-    # (the bottom and the rim of one dent, or one dent seen at two scales)
-    if owner >= 0 and np.count_nonzero(overlap == owner) >= MERGE_OVERLAP * min(
-            foot.size, np.asarray(accepted[owner].footprint.indices).size):
-        acc = accepted[owner]
-        mine = foot[(overlap < 0) | (overlap == owner)]  # never another deformation's points
-        if r == acc.scale:
-            # one scale's partial views of one deformation (its bottom and its rim) add up
-            acc.footprint = replace(acc.footprint, indices=np.union1d(acc.footprint.indices, mine))
-            claimed[acc.footprint.indices] = owner
-        elif (np.isfinite(significance) and r < acc.scale
-              and np.count_nonzero(claimed[fp.rim] == owner) <= RING_INSIDE_FRACTION * fp.rim.size
-              and (fp.plane.quadric is None or acc.footprint.plane.quadric is not None
-                   or acc.footprint.plane.residual > CURVED_RIM_SIGMAS * noise)):
-            # a finer scale measures the same deformation from a ring nearer to it (less
-            # bent by the shape of the surface around) that lies outside the coarser
-            # footprint, so outside the deformation, and is not curved where the farther
-            # ring is flat: its footprint and depth stay (a height patch, of no curvature
-            # scale, only confirms what a scale measured)
-            claimed[acc.footprint.indices] = -1
-            acc.footprint = replace(fp, indices=mine)
-            acc.scale = r
-            claimed[mine] = owner
-        return Rejection.MERGED
-    foot = foot[~taken]
-    depth = fp.depth
-    if taken.any():
-        mask = np.zeros(len(claimed), dtype=bool)
-        mask[foot] = True
-        foot = largest_component(mask, graph)
-        if foot.size < min_points:
-            return Rejection.TOO_SMALL
-        # what is left beside another deformation is one only if it is deep itself:
-        # its bottom may be the other's
-        own = float(np.nanmax(fp.displacement[foot]))
-        if not own >= (min_depth if min_depth is not None else DEPTH_SIGMAS * fp.noise):
-            return Rejection.TOO_SHALLOW
-        if own < abs(depth):
-            depth = fp.sign * own
-    claimed[foot] = len(accepted)
-    accepted.append(_Accepted(replace(fp, indices=foot, depth=depth), seed, r, significance))
-    return None
-
-
-def _split_all(accepted, surface, c, claimed, rejected, *, min_points, fraction):
-    """Several contacts close together (a grasp) displace one connected patch: each accepted
-    footprint split into its prominent lobes, one deformation per pressing finger."""
-    lobes = []
-    for acc in accepted:
-        parts = split_lobes(acc.footprint, surface.points, surface.graph, min_points=min_points,
-                            fraction=fraction, claimed=claimed)
-        if len(parts) == 1:
-            lobes.append(acc)
-            continue
-        rejected[Rejection.SPLIT.value] = rejected.get(Rejection.SPLIT.value, 0) + len(parts) - 1
-        for part in parts:
-            idx = part.indices
-            seed = int(idx[np.nanargmax(np.where(np.isfinite(c[idx]), c[idx], -np.inf))])
-            lobes.append(_Accepted(part, seed, acc.scale, acc.significance))
-    return lobes
-
-
 def _regions(accepted, c, graph, rejected):
     """The accepted footprints as :class:`Region` objects: boundary and critical point."""
     regions = []
@@ -527,74 +432,4 @@ def _regions(accepted, c, graph, rejected):
         regions.append(Region(foot, boundary, critical, fp.plane, fp.sign, fp.depth,
                               fp.noise, acc.seed, float(acc.scale), float(acc.significance)))
     return regions
-
-
-def _owner(claimed, points):
-    """The accepted deformation holding most of ``points``, or -1."""
-    taken = claimed[points]
-    taken = taken[taken >= 0]
-    return int(np.bincount(taken).argmax()) if taken.size else -1
-
-
-def _candidates(curvature, labels, n_curvature, radius, median_c=None, sigma=None):
-    """``(significance, members, radius, the members' curvature)`` of each candidate of one scale
-    (their values, not the scale's per-point array: the queue of every scale's candidates
-    holds no full-size array).
-
-    Labels from ``n_curvature`` on are the displacement's candidates (NaN
-    significance). The median and robust deviation of the scale's curvature
-    are computed here when not given.
-    """
-    if median_c is None:
-        finite = curvature[np.isfinite(curvature)]
-        median_c, mad = _median_mad(finite) if finite.size else (0.0, 0.0)
-        sigma = MAD_TO_SIGMA * mad
-    out = []
-    if labels.size == 0 or labels.max() < 0:
-        return out
-    inside = np.flatnonzero(labels >= 0)
-    order = inside[np.argsort(labels[inside], kind="stable")]
-    bounds_ = np.searchsorted(labels[order], np.arange(int(labels.max()) + 2))
-    for label in range(int(labels.max()) + 1):
-        members = order[bounds_[label]:bounds_[label + 1]]
-        at = curvature[members]
-        if label >= n_curvature:
-            out.append((float("nan"), members, radius, at))
-            continue
-        peak = np.nanmax(at) if members.size else -np.inf
-        z = (peak - median_c) / sigma if sigma > 0 else float("inf")
-        out.append((float(z), members, radius, at))
-    return out
-
-
-def _displacement_candidates(candidates, hs, ok, graph, min_points):
-    """Add, after the curvature candidates, the connected patches where the smoothed
-    displacement from a reference stands ``DISPLACEMENT_SEED_SIGMAS`` robust deviations
-    out of its own noise and that no curvature candidate touches.
-
-    A shallow press moves the surface long before it bends it measurably: with
-    a reference scan, the displacement sees it first.
-    """
-    v = hs[ok]
-    med = median(v)
-    sigma = MAD_TO_SIGMA * median(np.abs(v - med))
-    if sigma <= 0:
-        return candidates
-    out = candidates.copy()
-    next_label = int(candidates.max()) + 1 if candidates.size else 0
-    pieces = np.empty(len(hs), dtype=np.int32)
-    for sign in (-1, 1):
-        mask = ok & (sign * (hs - med) >= DISPLACEMENT_SEED_SIGMAS * sigma)
-        idx = np.flatnonzero(mask)
-        if idx.size < min_points:
-            continue
-        mask_components(graph.indptr, graph.indices, graph.data, mask, pieces)
-        comp = pieces[idx]
-        for k in np.flatnonzero(np.bincount(comp) >= min_points):
-            members = idx[comp == k]
-            if (out[members] >= 0).any():
-                continue  # already a curvature candidate
-            out[members] = next_label
-            next_label += 1
-    return out
 

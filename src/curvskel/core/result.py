@@ -17,7 +17,7 @@ from .paper import PaperDescription
 from .reference import Plane
 from .regions import Region
 from .skeleton import Skeleton
-from .threshold import CurvatureHistogram
+from .threshold import CurvatureHistogram, Thresholds
 
 __all__ = ["Analysis", "Deformation"]
 
@@ -155,10 +155,10 @@ class Analysis:
         Per-point curvature, normals and eigenvalues.
     histogram : CurvatureHistogram
         The normalised curvature histogram (Eq. 7).
-    thresholds : dict
+    thresholds : Thresholds
         ``otsu`` (:math:`\\varepsilon_{otsu}`), ``noise_floor``, ``seed`` and
         ``boundary`` (the hysteresis pair actually used) and ``levels`` (lower
-        edges of the curvature levels).
+        edges of the curvature levels); ``to_dict()`` is ``analysis.json``'s entry.
     levels : (N,) ndarray of int32
         Curvature level per point (0 = flat, -1 = undefined).
     region : (N,) ndarray of int32
@@ -198,7 +198,7 @@ class Analysis:
     parameters: dict
     curvature: CurvatureField
     histogram: CurvatureHistogram
-    thresholds: dict
+    thresholds: Thresholds
     levels: NDArray[np.int32]
     region: NDArray[np.int32]
     boundary: NDArray[np.bool_]
@@ -246,7 +246,7 @@ class Analysis:
                  f"neighbourhood {p['neighborhood']['method']} {p['neighborhood']['value']:g}"
                  f"{' ' + u if p['neighborhood']['method'] == 'radius' else ''}"
                  f"{' (automatic)' if p['neighborhood']['automatic'] else ''}, "
-                 f"Otsu threshold {self.thresholds['otsu']:.3g}, seed {self.thresholds['seed']:.3g}"]
+                 f"Otsu threshold {self.thresholds.otsu:.3g}, seed {self.thresholds.seed:.3g}"]
         analysed = [s for s in self.surfaces if s.excluded is None]
         if len(self.surfaces) > 1 or self.n_outliers:
             lines.append(f"{len(analysed)} surface(s) analysed of {len(self.surfaces)} found"
@@ -276,7 +276,7 @@ class Analysis:
             reached = f"largest curvature against the seed threshold: {reached}"
         else:
             c = self.curvature.curvature
-            peaks = [(float(np.nanmax(c)) if np.isfinite(c).any() else float("nan"), self.thresholds["seed"])]
+            peaks = [(float(np.nanmax(c)) if np.isfinite(c).any() else float("nan"), self.thresholds.seed)]
             reached = f"largest curvature {peaks[0][0]:.3g} against a seed threshold of {peaks[0][1]:.3g}"
         rejected = {k: v for k, v in self.rejected.items() if v and k != "split"}
         seeded = any(p >= t for p, t in peaks) or bool(rejected)
@@ -292,7 +292,7 @@ class Analysis:
             "curvskel_version": __version__,
             "input": self.cloud.describe(),
             "parameters": self.parameters,
-            "thresholds": self.thresholds,
+            "thresholds": self.thresholds.to_dict(),
             "histogram": {"bins": self.histogram.bins, "edges": self.histogram.edges.tolist(),
                           "density": self.histogram.density.tolist(), "n_points": self.histogram.n_points},
             "reference_plane": self.plane.to_dict(),

@@ -235,10 +235,12 @@ def _merge(cloud: PointCloud, faces, n_outliers: int, spacing: float, choice: Su
             timings[stage] = timings.get(stage, 0.0) + seconds
         surfaces.append(surface_record(cloud, sid, mask, spacing, analysis=a))
     timings.update(surfaces=t_pieces, total=method_clock() - t0)
-    return Analysis(cloud, _scene_parameters(primary, choice, min_size), CurvatureField(
-        curvature, normals, eigenvalues, n_degenerate), primary.histogram, primary.thresholds, levels, region,
-        boundary, height, primary.plane, deformations, rejected, timings, surface=surface,
-        surfaces=tuple(surfaces), n_outliers=n_outliers)
+    field_ = CurvatureField(curvature, normals, eigenvalues, n_degenerate)
+    return Analysis(cloud=cloud, parameters=_scene_parameters(primary, choice, min_size), curvature=field_,
+                    histogram=primary.histogram, thresholds=primary.thresholds, levels=levels, region=region,
+                    boundary=boundary, height=height, plane=primary.plane, deformations=deformations,
+                    rejected=rejected, timings=timings, surface=surface, surfaces=tuple(surfaces),
+                    n_outliers=n_outliers)
 
 
 def _scene_parameters(primary: Analysis, choice: SurfaceChoice, min_size: int) -> dict:

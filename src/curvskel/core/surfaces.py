@@ -414,7 +414,7 @@ def surface_record(cloud: PointCloud, sid: int, mask, spacing: float, *, analysi
         c = analysis.curvature.curvature[idx]
         peak = float(np.nanmax(c)) if np.isfinite(c).any() else None
         return Surface(sid, n, n * p["spacing"] ** 2, analysis.plane, noise=float(p["noise"]),
-                       radius=float(p["neighborhood"]["reach"]), seed_threshold=float(analysis.thresholds["seed"]),
+                       radius=float(p["neighborhood"]["reach"]), seed_threshold=float(analysis.thresholds.seed),
                        n_deformations=analysis.n_deformations, peak_curvature=peak)
     return Surface(sid, n, n * spacing ** 2, face_plane(cloud, idx), excluded=excluded)
 

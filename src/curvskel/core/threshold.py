@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -13,6 +13,7 @@ from .defaults import HISTOGRAM_BINS
 
 __all__ = [
     "CurvatureHistogram",
+    "Thresholds",
     "curvature_histogram",
     "threshold_otsu",
     "threshold_noise_floor",
@@ -188,8 +189,58 @@ def noise_floors(curvature, n_mads) -> list[float]:
     return [med + v * MAD_TO_SIGMA * mad for v in n_mads]
 
 
+@dataclass(frozen=True)
+class Thresholds:
+    """The seed and boundary levels of the region growing, with what they came from.
+
+    Attributes
+    ----------
+    seed : float
+        Curvature a critical point must reach: the larger of ``otsu`` and ``seed_floor``, at
+        least ``ROUNDOFF_CURVATURE`` (or the level given).
+    boundary : float
+        Curvature down to which regions grow: the noise floor, at least
+        ``BOUNDARY_SEED_FRACTION`` of the seed and at most the seed (or the level given).
+    otsu : float
+        Otsu's threshold :math:`\\varepsilon_{otsu}` of the histogram.
+    noise_floor : float
+        ``NOISE_FLOOR_MADS`` robust deviations above the median curvature.
+    seed_floor : float
+        ``SEED_MADS`` robust deviations above the median curvature.
+    median : float
+        Median of the finite curvatures.
+    sigma : float
+        Their robust standard deviation (1.4826 MAD).
+    bins : int
+        Bins of the histogram Otsu's threshold was taken on.
+    histogram : CurvatureHistogram
+        That histogram (left out of comparisons and of :meth:`to_dict`).
+    levels : tuple of float
+        Lower edges of the curvature levels above the flat one
+        (:func:`~curvskel.core.levels.level_edges`), filled in by
+        :func:`~curvskel.analyze`, which knows the number of levels; empty from
+        :func:`hysteresis_thresholds`.
+    """
+
+    seed: float
+    boundary: float
+    otsu: float
+    noise_floor: float
+    seed_floor: float
+    median: float
+    sigma: float
+    bins: int
+    histogram: CurvatureHistogram = field(compare=False, repr=False)
+    levels: tuple[float, ...] = ()
+
+    def to_dict(self) -> dict:
+        """The ``thresholds`` entry of ``analysis.json`` (JSON-ready)."""
+        return {"otsu": self.otsu, "noise_floor": self.noise_floor, "seed_floor": self.seed_floor,
+                "seed": self.seed, "boundary": self.boundary, "levels": list(self.levels), "bins": self.bins}
+
+
 def hysteresis_thresholds(curvature, *, bins: int = HISTOGRAM_BINS, seed_threshold: float | None = None,
-                          boundary_threshold: float | None = None) -> dict:
+                          boundary_threshold: float | None = None) -> Thresholds:
     """The seed and boundary levels of the region growing, with what they came from.
 
     Parameters
@@ -203,14 +254,10 @@ def hysteresis_thresholds(curvature, *, bins: int = HISTOGRAM_BINS, seed_thresho
 
     Returns
     -------
-    dict
-        ``otsu``, ``noise_floor`` and ``seed_floor`` (``NOISE_FLOOR_MADS`` and
-        ``SEED_MADS`` robust deviations above the median), ``median`` and
-        ``sigma`` (1.4826 MAD), and the pair used: ``seed`` (the larger of
-        Otsu's threshold and the seed floor, at least ``ROUNDOFF_CURVATURE``)
-        and ``boundary`` (the noise floor, at least ``BOUNDARY_SEED_FRACTION``
-        of the seed, at most the seed). ``histogram`` is the
-        :class:`CurvatureHistogram` Otsu's threshold was taken on.
+    Thresholds
+        The pair used, ``seed`` and ``boundary``, and ``otsu``, ``noise_floor``,
+        ``seed_floor``, ``median`` and ``sigma`` it came from, with the
+        :class:`CurvatureHistogram` Otsu's threshold was taken on (no ``levels``).
 
     Raises
     ------
@@ -230,5 +277,6 @@ def hysteresis_thresholds(curvature, *, bins: int = HISTOGRAM_BINS, seed_thresho
         boundary = min(max(floor, BOUNDARY_SEED_FRACTION * seed), seed)
     if boundary > seed:
         raise ValueError(f"`boundary_threshold` ({boundary:g}) must not exceed the seed threshold ({seed:g})")
-    return {"otsu": otsu, "noise_floor": floor, "seed_floor": seed_floor, "median": med, "sigma": sigma,
-            "seed": float(seed), "boundary": float(max(boundary, np.finfo(float).tiny)), "histogram": hist}
+    return Thresholds(seed=float(seed), boundary=float(max(boundary, np.finfo(float).tiny)), otsu=otsu,
+                      noise_floor=floor, seed_floor=seed_floor, median=med, sigma=sigma, bins=hist.bins,
+                      histogram=hist)

@@ -74,7 +74,7 @@ class RerunSink:
         noise = float(a.parameters.get("noise") or 0.0)
         limit = max(self.deepest, 3.0 * noise, 1e-9)
         rec.log("cloud/displacement", rr.Points3D(pts, colors=diverging(u[ok], limit)))
-        top = float(a.thresholds.get("seed") or np.nanmax(a.curvature.curvature[ok], initial=1e-12))
+        top = float(a.thresholds.seed or np.nanmax(a.curvature.curvature[ok], initial=1e-12))
         rec.log("cloud/curvature", rr.Points3D(pts, colors=sequential(a.curvature.curvature[ok], top)))
         geometry = frame_geometry(a, s)
         rings = [r for g in geometry for r in g.rings]

@@ -461,5 +461,5 @@ def radius_sweep(cloud, radii: Sequence[float], **options) -> list[SweepPoint]:
         out.append(SweepPoint(r, res.n_deformations, int(res.boundary.sum()),
                               max((abs(d.description.depth) for d in res.deformations), default=0.0),
                               float(sum(d.description.area for d in res.deformations)),
-                              res.thresholds["otsu"], res.thresholds["seed"]))
+                              res.thresholds.otsu, res.thresholds.seed))
     return out

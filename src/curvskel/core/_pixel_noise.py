@@ -1,0 +1,130 @@
+"""What a fixed camera's pixels say of its noise, and the footprint stage that reads it.
+
+Quantized depth shows its step in the values present (:func:`depth_step`); the noise of a
+frame's difference from its reference is measured per block of the image, robustly, from the
+differences of neighbouring pixels (which a smooth deformation barely changes); and
+:class:`NoisyFootprint` attaches that measured noise to the surface the footprint test reads
+(:mod:`curvskel.core.change` measures it, :mod:`curvskel.core._refnoise` reads it on a ring).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._kernels.stats import MAD_TO_SIGMA, median
+
+__all__ = ["NoisyFootprint", "depth_step"]
+
+#: The local noise of the difference is measured in square blocks of this fraction of the
+#: image's shorter side (8 x 8 blocks over a frame).
+NOISE_BLOCK_FRACTION = 1.0 / 8.0
+
+
+class NoisyFootprint:
+    """The footprint stage of :func:`~curvskel.core.regions.find_regions` (its ``footprint=``)
+    with a fixed camera's measured noise attached to the surface: ``noise`` and ``frame_noise``
+    per point (as :meth:`PixelReference.displacement` returns them), and what the surface's
+    smoother leaves of unit white noise, measured once."""
+
+    def __init__(self, noise, frame_noise):
+        self.noise, self.frame_noise, self._attached = noise, frame_noise, None
+
+    def __call__(self, surface, members, radius):
+        import dataclasses as dc
+
+        from ._refnoise import RefNoise
+        from .footprint import measure_footprint
+
+        if self._attached is None:
+            ok = surface.valid
+            white = np.where(ok, np.random.default_rng(0).standard_normal(len(ok)), 0.0)
+            s = surface.smoother(white)[ok]
+            gain = float(MAD_TO_SIGMA * median(np.abs(s))) if s.size else 1.0
+            raw = np.where(ok, np.nan_to_num(self.noise), 0.0)
+            self._attached = RefNoise(raw, np.where(ok, np.nan_to_num(self.frame_noise), 0.0), gain)
+        return measure_footprint(dc.replace(surface, displacement_noise=self._attached), members, radius)
+
+
+def depth_step(z, valid=None) -> NDArray[np.float64]:
+    """Per pixel the step between neighbouring depth levels present in the data around its depth.
+
+    Quantized depth (16-bit millimetres, a disparity's inverse) takes few values:
+    the gap between consecutive distinct depths is the step. A running median
+    over 15 levels keeps an isolated gap (few pixels at that depth) from
+    counting; unquantized depth gives gaps far below its noise.
+    """
+    z = np.asarray(z, dtype=np.float64)
+    ok = np.isfinite(z) if valid is None else (np.asarray(valid, dtype=bool) & np.isfinite(z))
+    out = np.zeros(len(z))
+    levels, inverse = np.unique(z[ok], return_inverse=True)
+    if levels.size < 2:
+        return out
+    # levels a round-off apart (a step times a scale in floating point) are one level
+    apart = np.diff(levels) > 1e-9 * np.abs(levels[1:])
+    cluster = np.concatenate([[0], np.cumsum(apart)])
+    levels = levels[np.concatenate([[True], apart])]
+    inverse = cluster[inverse]
+    if levels.size < 2:
+        return out
+    gaps = np.diff(levels)
+    gap = np.minimum(np.concatenate([gaps[:1], gaps]), np.concatenate([gaps, gaps[-1:]]))
+    if gap.size >= 15:
+        from scipy.ndimage import median_filter
+
+        gap = median_filter(gap, size=15, mode="nearest")
+    out[ok] = gap[inverse]
+    return out
+
+
+#: The mean of a standard normal's |x| below its 99th percentile of |x| (a = 2.5758), over the
+#: 99 %: 2 (phi(0) - phi(a)) / 0.99.
+_TRIMMED_MEAN_ABS = 2.0 * (1.0 - math.exp(-0.5 * 2.5758293035489004**2)) / math.sqrt(2.0 * math.pi) / 0.99
+
+
+def _spread(vals) -> float:
+    """Standard deviation of a difference of two pixels' noises from their |difference|: the
+    mean of the smallest 99 % (continuous on quantized values, where a median jumps between
+    steps; the largest 1 % are edges), over its value for Gaussian noise, over sqrt 2."""
+    cut = np.quantile(vals, 0.99)
+    return float(np.mean(vals[vals <= cut]) / _TRIMMED_MEAN_ABS / np.sqrt(2.0))
+
+
+def _block_noise(dr, shape, grid=None) -> NDArray[np.float64]:
+    """Per pixel the robust standard deviation of ``dr`` in its block, from the differences of
+    horizontally and vertically neighbouring pixels (a smooth change barely enters them);
+    ``grid``: (block, first row, first column) of a crop's image's blocks (core._gate)."""
+    h, w = shape
+    d = dr.reshape(h, w)
+    b, r0, c0 = grid or (max(8, int(round(NOISE_BLOCK_FRACTION * min(h, w)))), 0, 0)
+    out = np.full((h, w), np.nan)
+    dx = np.abs(d[:, 1:] - d[:, :-1])
+    dy = np.abs(d[1:, :] - d[:-1, :])
+    whole = np.concatenate([dx[np.isfinite(dx)], dy[np.isfinite(dy)]])
+    fallback = _spread(whole) if whole.size else np.nan
+    for i0 in range(-r0, h, b):
+        for j0 in range(-c0, w, b):
+            i, j = max(i0, 0), max(j0, 0)
+            vals = np.concatenate([dx[i:i0 + b, j:j0 + b].ravel(), dy[i:i0 + b, j:j0 + b].ravel()])
+            vals = vals[np.isfinite(vals)]
+            # too few pairs for a robust value: the frame's
+            out[i:i0 + b, j:j0 + b] = _spread(vals) if vals.size >= 64 else fallback
+    return out.reshape(-1)
+
+
+def _block_median(values, shape) -> NDArray[np.float64]:
+    """Per pixel the median of ``values`` (NaN ignored) in its image block."""
+    h, w = shape
+    v = values.reshape(h, w)
+    b = max(8, int(round(NOISE_BLOCK_FRACTION * min(h, w))))
+    out = np.full((h, w), np.nan)
+    finite = values[np.isfinite(values)]
+    fallback = median(finite) if finite.size else np.nan
+    for i0 in range(0, h, b):
+        for j0 in range(0, w, b):
+            blk = v[i0:i0 + b, j0:j0 + b]
+            blk = blk[np.isfinite(blk)]
+            out[i0:i0 + b, j0:j0 + b] = median(blk) if blk.size >= 64 else fallback
+    return out.reshape(-1)
