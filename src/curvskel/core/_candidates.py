@@ -69,7 +69,7 @@ def _displacement_candidates(candidates, hs, ok, graph, min_points):
         for k in np.flatnonzero(np.bincount(comp) >= min_points):
             members = idx[comp == k]
             if (out[members] >= 0).any():
-                continue  # already a curvature candidate
+                continue  # a curvature candidate holds it already
             out[members] = next_label
             next_label += 1
     return out

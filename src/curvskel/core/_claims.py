@@ -35,7 +35,7 @@ def _reject(rejected: dict, reason: Rejection) -> None:
 def _measure_all(queue, surface, footprint, rejected, *, min_points, min_depth, noise):
     """Each candidate in turn measured by the ``footprint`` stage and accepted, merged or
     rejected; returns the owner of every point (-1: none) and the accepted deformations."""
-    claimed = np.full(len(surface.points), -1, dtype=np.int32)  # owners: numbers of accepted deformations
+    claimed = np.full(len(surface.points), -1, dtype=np.int32)  # per point its accepted deformation's number
     accepted: list[_Accepted] = []
     for significance, members, r, at, smallest in queue:
         if members.size < smallest:
@@ -44,9 +44,9 @@ def _measure_all(queue, surface, footprint, rejected, *, min_points, min_depth, 
         owner = _owner(claimed, members)
         if owner >= 0 and accepted[owner].scale < r and np.count_nonzero(claimed[members] == owner) >= \
                 MERGE_OVERLAP * min(members.size, np.asarray(accepted[owner].footprint.indices).size):
-            # a deformation already measured at a finer scale, seen again at a coarser
-            # scale: its measurement would be merged into it unused (a finer scale, whose nearer
-            # ring may measure it better, is measured)
+            # A deformation measured at a finer scale and seen again at a coarser one would only
+            # be merged into it, so it is not measured again; a finer scale is measured, since its
+            # nearer ring may measure the deformation better.
             _reject(rejected, Rejection.MERGED)
             continue
         seed = int(members[np.argmax(np.where(np.isfinite(at), at, -np.inf))])
@@ -70,25 +70,25 @@ def _claim(claimed, accepted, fp: Footprint, seed, r, significance, graph, *, mi
     overlap = claimed[foot]
     taken = overlap >= 0
     owner = _owner(claimed, foot)
-    # the same deformation when either footprint lies mostly inside the other
-    # (the bottom and the rim of one dent, or one dent seen at two scales)
+    # Two footprints are one deformation when either lies mostly inside the other (the bottom
+    # and the rim of one dent, or one dent seen at two scales).
     if owner >= 0 and np.count_nonzero(overlap == owner) >= MERGE_OVERLAP * min(
             foot.size, np.asarray(accepted[owner].footprint.indices).size):
         acc = accepted[owner]
-        mine = foot[(overlap < 0) | (overlap == owner)]  # never another deformation's points
+        mine = foot[(overlap < 0) | (overlap == owner)]  # a merge never takes another deformation's points
         if r == acc.scale:
-            # one scale's partial views of one deformation (its bottom and its rim) add up
+            # One scale's partial views of one deformation (its bottom and its rim) add up.
             acc.footprint = replace(acc.footprint, indices=np.union1d(acc.footprint.indices, mine))
             claimed[acc.footprint.indices] = owner
         elif (np.isfinite(significance) and r < acc.scale
               and np.count_nonzero(claimed[fp.rim] == owner) <= RING_INSIDE_FRACTION * fp.rim.size
               and (fp.plane.quadric is None or acc.footprint.plane.quadric is not None
                    or acc.footprint.plane.residual > CURVED_RIM_SIGMAS * noise)):
-            # a finer scale measures the same deformation from a ring nearer to it (less
-            # bent by the shape of the surface around) that lies outside the coarser
-            # footprint, so outside the deformation, and is not curved where the farther
-            # ring is flat: its footprint and depth stay (a height patch, of no curvature
-            # scale, only confirms what a scale measured)
+            # A finer scale measures the same deformation from a ring nearer to it, less bent by
+            # the shape of the surface around; its footprint and depth replace the coarser ones
+            # when that ring lies outside the coarser footprint (so outside the deformation) and
+            # is not curved where the farther ring is flat. A height patch has no curvature
+            # scale and only confirms what a scale measured.
             claimed[acc.footprint.indices] = -1
             acc.footprint = replace(fp, indices=mine)
             acc.scale = r
@@ -102,8 +102,8 @@ def _claim(claimed, accepted, fp: Footprint, seed, r, significance, graph, *, mi
         foot = largest_component(mask, graph)
         if foot.size < min_points:
             return Rejection.TOO_SMALL
-        # what is left beside another deformation is one only if it is deep itself:
-        # its bottom may be the other's
+        # What is left beside another deformation is a deformation only if it is deep itself,
+        # since its bottom may be the other's.
         own = float(np.nanmax(fp.displacement[foot]))
         if not own >= (min_depth if min_depth is not None else DEPTH_SIGMAS * fp.noise):
             return Rejection.TOO_SHALLOW

@@ -62,7 +62,7 @@ def depth_step(z, valid=None) -> NDArray[np.float64]:
     levels, inverse = np.unique(z[ok], return_inverse=True)
     if levels.size < 2:
         return out
-    # levels a round-off apart (a step times a scale in floating point) are one level
+    # Levels a round-off apart (a step times a scale in floating point) are one level.
     apart = np.diff(levels) > 1e-9 * np.abs(levels[1:])
     cluster = np.concatenate([[0], np.cumsum(apart)])
     levels = levels[np.concatenate([[True], apart])]
@@ -109,7 +109,7 @@ def _block_noise(dr, shape, grid=None) -> NDArray[np.float64]:
             i, j = max(i0, 0), max(j0, 0)
             vals = np.concatenate([dx[i:i0 + b, j:j0 + b].ravel(), dy[i:i0 + b, j:j0 + b].ravel()])
             vals = vals[np.isfinite(vals)]
-            # too few pairs for a robust value: the frame's
+            # A block with too few pairs for a robust value takes the frame's.
             out[i:i0 + b, j:j0 + b] = _spread(vals) if vals.size >= 64 else fallback
     return out.reshape(-1)
 

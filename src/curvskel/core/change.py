@@ -189,11 +189,12 @@ class PixelReference:
         n_unmatched = int(np.count_nonzero(ok != ref_ok))
         r = _range(cloud.points, o)
         r_ref = _range(self.points, o)
-        dr = np.where(both, r_ref - r, np.nan)  # positive: the frame is nearer the camera
+        dr = np.where(both, r_ref - r, np.nan)  # positive where the frame is nearer the camera
         step_px = depth_step(cloud.points[:, 2], ok)
         z = np.abs(cloud.points[:, 2])
         with np.errstate(invalid="ignore", divide="ignore"):
-            floor = np.where(both, step_px / np.sqrt(6.0) * r / z, np.nan)  # two roundings, along the ray
+            # The difference holds two roundings (frame and reference), taken along the ray.
+            floor = np.where(both, step_px / np.sqrt(6.0) * r / z, np.nan)
         if self.n_frames > 1:
             floor = np.fmax(floor, self._typical_spread() * np.sqrt(1.0 + 1.0 / self.n_frames))
         sigma = np.fmax(_block_noise(dr, self.shape, self._normals.get("grid")), floor)
@@ -240,15 +241,17 @@ class PixelReference:
                 field_ = compute_curvature(cloud.points, nb, viewpoint=self.viewpoint)
             n = np.array(field_.normals, dtype=np.float64)
             bad = ~np.isfinite(n).all(axis=1) & self.valid
-            n[bad] = -_unit(self.points[bad] - self.viewpoint)  # undefined: along the ray, towards the camera
+            # Where no normal is defined, the ray towards the camera stands for it.
+            n[bad] = -_unit(self.points[bad] - self.viewpoint)
             c = field_.curvature
             typical = _block_median(np.where(self.valid, c, np.nan), self.shape)
             smooth = self.valid & ~bad & np.isfinite(c) & (c <= SMOOTH_CURVATURE * typical)
-            # quantized depth repeats its rounding at a pixel of a static scene: only the pixel itself cancels it
+            # Quantized depth repeats its rounding at a pixel of a static scene, which only the
+            # plane through the pixel itself cancels.
             z = np.abs(self.points[:, 2])
             smooth &= ~(depth_step(self.points[:, 2], self.valid) > QUANTIZED_STEP * z)
             anchor = self.points
-            if smooth.any():  # the centroids (a pass over every neighbourhood) only where they are used
+            if smooth.any():  # the centroids cost a pass over every neighbourhood: only when used
                 centroids = nb.means(cloud.points)
                 smooth &= np.isfinite(centroids).all(axis=1)
                 anchor = np.where(smooth[:, None], centroids, self.points)
@@ -312,17 +315,17 @@ class PixelReference:
         out[kept] = np.einsum("ij,ij->i", cloud.points[kept], n[kept]) - offset[kept]
         u = _unit(self.points - self.viewpoint)
         cos = np.abs(np.einsum("ij,ij->i", np.nan_to_num(u), n))
-        # the floor along the ray: the frame's rounding, and the raw reference pixel's where it is used
+        # The floor along the ray is the frame's rounding, and the raw reference pixel's where that is used.
         floor = change.step_map * np.where(smooth, 1.0 / np.sqrt(12.0), 1.0 / np.sqrt(6.0))
-        if self.n_frames > 1:  # the readings' spread, typical of the block (one pixel's of N is noisy)
+        if self.n_frames > 1:  # the block's typical spread, since one pixel's spread over N readings is noisy
             floor = np.fmax(floor, self._typical_spread() * np.sqrt(1.0 + 1.0 / self.n_frames))
         noise = np.where(kept, np.nan_to_num(np.fmax(_block_noise(out, self.shape, self._normals.get("grid")), floor * cos)), np.nan)
-        # the frame's own part of it: the raw reference pixel carries as much noise as the frame (one
-        # frame) or 1/N of it (the mean of N); the smoothed plane next to none
+        # The frame's own part of the noise: a raw reference pixel carries as much noise as the frame
+        # (one frame) or 1/N of it (the mean of N frames), the smoothed plane next to none.
         ref_share = np.where(smooth, 0.0, 1.0 / self.n_frames)
-        # ... without the frame's rounding (uniform, bounded, averaged away by the smoothing) where
-        # the reference's is averaged (a mean of N, a smoothed plane); against one raw frame the two
-        # roundings of a static pixel are alike, and half the difference's variance is the sensor's
+        # The frame's rounding (uniform, bounded, averaged away by the smoothing) is no sensor noise
+        # where the reference's rounding is averaged (a mean of N, a smoothed plane); against one raw
+        # frame the two roundings of a static pixel are alike, and half the variance is the sensor's.
         rounding = np.where(smooth | (self.n_frames > 1), (change.step_map * cos) ** 2 / 12.0, 0.0)
         own = noise * noise / (1.0 + ref_share) - rounding
         return out, (noise, np.sqrt(np.fmax(own, 0.0)))
@@ -408,13 +411,14 @@ def pixel_reference(frames, *, source: str | None = None) -> PixelReference:
             warnings.simplefilter("ignore", RuntimeWarning)
             centre = np.nanmedian(ranges, axis=0)
             mad = MAD_TO_SIGMA * np.nanmedian(np.abs(ranges - centre), axis=0)
-            # flicker (a reading of another surface) left out: beyond 3 robust deviations of the
-            # median, or 1.5 depth steps where the readings are quantized (their MAD can be 0)
+            # Flicker (a reading of another surface) is left out: readings beyond TRIM_SIGMAS
+            # robust deviations of the median, or 1.5 depth steps where they are quantized (their
+            # MAD can be 0).
             step = depth_step(first.points[:, 2], first.valid) * _range(first.points, o) / np.abs(first.points[:, 2])
             tol = np.fmax(TRIM_SIGMAS * mad, 1.5 * np.nan_to_num(step))
             near = np.abs(ranges - centre) <= tol
             kept = np.where(near, ranges, np.nan)
-            r = np.nanmean(kept, axis=0)  # a mean: quantized readings averaged, not rounded again
+            r = np.nanmean(kept, axis=0)  # a mean, so that quantized readings are averaged, not rounded again
             spread = np.nanstd(kept, axis=0, ddof=1)
         good = seen >= max(1, int(np.ceil(MIN_VALID_SHARE * len(frames))))
         u = _unit(dirs)

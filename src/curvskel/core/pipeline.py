@@ -238,11 +238,7 @@ def _analyze(data, options: _Options, *, reference, plan, intrinsics, depth_scal
         if plan is not None:
             raise ValueError("the paper mode takes no survey `plan` (a tiled analysis runs the default method)")
     if plan is not None:
-        o = options
-        scale, leaf = _planned(plan, cloud, {
-            "k": o.k, "radius": o.radius, "window": o.window, "scale": o.scale, "leaf": o.leaf, "octaves": o.octaves,
-            "seed_threshold": o.seed_threshold, "boundary_threshold": o.boundary_threshold, "reference": reference})
-        options = dataclasses.replace(options, scale=scale, leaf=leaf)
+        options = _planned(plan, cloud, options, reference)
     options = _check_options(options)
     choice = surface_choice(options.surface, cloud)
     # The orientation's warning waits for the result, so that a failing analysis gives only its error.
@@ -310,15 +306,17 @@ def _check_size(cloud: PointCloud) -> None:
         )
 
 
-def _planned(plan, cloud: PointCloud, given: dict):
-    """The ``scale`` and ``leaf`` a :class:`~curvskel.core.plan.SurveyPlan` fixes (an error
-    when an option it decides is given too, or the cloud is organized)."""
+def _planned(plan, cloud: PointCloud, o: _Options, reference) -> _Options:
+    """``o`` with the ``scale`` and ``leaf`` a :class:`~curvskel.core.plan.SurveyPlan` fixes (an
+    error when an option it decides is given too, or the cloud is organized)."""
     if not isinstance(plan, SurveyPlan):
         raise TypeError(f"`plan` must be a SurveyPlan (from curvskel.core.plan.survey_plan); got {type(plan).__name__}")
+    given = {"k": o.k, "radius": o.radius, "window": o.window, "scale": o.scale, "leaf": o.leaf, "octaves": o.octaves,
+             "seed_threshold": o.seed_threshold, "boundary_threshold": o.boundary_threshold, "reference": reference}
     clash = [name for name, v in given.items() if v is not None]
     if clash:
         raise ValueError(f"`plan` fixes the scale, leaf, thresholds and coarser scales; do not give "
                          f"{', '.join('`' + n + '`' for n in clash)} with it")
     if cloud.organized:
         raise ValueError("`plan` is for unstructured clouds (a survey's points); analyse an organized frame without it")
-    return plan.scale, plan.leaf
+    return dataclasses.replace(o, scale=plan.scale, leaf=plan.leaf)

@@ -192,7 +192,7 @@ def grow_regions(curvature, adjacency, *, seed_threshold: float, boundary_thresh
     if idx.size == 0:
         return labels
     a = adjacency if sp.isspmatrix_csr(adjacency) else sp.csr_matrix(adjacency)
-    pieces = np.empty(n, dtype=np.int32)  # (stored zeros are no edges)
+    pieces = np.empty(n, dtype=np.int32)  # mask_components takes a stored zero for no edge
     mask_components(a.indptr, a.indices, a.data, grow, pieces)
     comp = pieces[idx]
     has_seed = np.zeros(comp.max() + 1, dtype=bool)
@@ -227,7 +227,7 @@ def boundary_points(mask, adjacency) -> NDArray[np.bool_]:
         raise ValueError(f"`adjacency` must have shape ({m.size}, {m.size}); got {a.shape}")
     rows = np.flatnonzero(m)
     hit = np.empty(rows.size, dtype=bool)
-    on_boundary(a.indptr, a.indices, a.data, rows, m, hit)  # only the mask's rows are read
+    on_boundary(a.indptr, a.indices, a.data, rows, m, hit)  # reads only the mask's rows, not the whole graph
     out = np.zeros(m.size, dtype=bool)
     out[rows[hit]] = True
     return out
@@ -380,14 +380,14 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
     graph = sp.csr_matrix(adjacency)
     ring_mean = Smoother(graph, SMOOTHING_PASSES, points=pts)
     h_ref = None if displacement is None else np.where(ok, np.nan_to_num(np.asarray(displacement, dtype=np.float64)), 0.0)
-    hs_ref = None  # the smoothed displacement, once for the seeds and every candidate's footprint
+    hs_ref = None  # the displacement is smoothed once, for its seeds and every candidate's footprint
     n_curv = int(candidates.max()) + 1 if candidates.size else 0
     if h_ref is not None:
         hs_ref = ring_mean(h_ref)
         candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points)
     elif heights is not None:
-        # pooled evidence: patches of smoothed height off the base surface by many deviations of
-        # its own smoothed misfit, which curvature alone misses when broad or shallow
+        # Patches of smoothed height that stand many deviations of the smoothed misfit off the
+        # base surface are candidates too: curvature alone misses a broad or shallow deformation.
         h = np.where(ok, np.nan_to_num(np.asarray(heights, dtype=np.float64)), 0.0)
         candidates = _displacement_candidates(candidates, ring_mean(h), ok, graph, min_points)
     if edge is None:
@@ -402,11 +402,11 @@ def _queue(c, candidates, n_curv, radius, scales, graph, min_points, n_ok, media
     the most significant first; the displacement's candidates (NaN) after the curvature's."""
     queue = [q + (min_points,) for q in _candidates(c, candidates, n_curv, radius, median_c, sigma)]
     for level in scales:
-        c_level = level.curvature  # per point, built for this scale's candidates only
+        c_level = level.curvature  # built per point on access, so it is dropped after this scale
         labels = grow_regions(c_level, graph, seed_threshold=level.seed_threshold,
                               boundary_threshold=level.boundary_threshold)
-        # a coarser scale's curvature is one value per thinned point: a candidate needs
-        # min_points of them, not min_points of the points they stand for
+        # A coarser scale has one curvature value per thinned point, so a candidate needs
+        # min_points of those values, not min_points of the points they stand for.
         level_min = min_points * max(1.0, n_ok / max(level.n_points, 1))
         queue += [q + (level_min,) for q in _candidates(
             c_level, labels, int(labels.max()) + 1 if labels.size else 0,
