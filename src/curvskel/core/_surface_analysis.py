@@ -47,16 +47,16 @@ def reference_surface(data, *, k=None, radius=None, window=None, viewpoint=None,
                       units="m", rng=0) -> ReferenceSurface:
     """The :class:`~curvskel.core.reference.ReferenceSurface` of an undeformed cloud.
 
-    Neighbourhoods as in :func:`analyze` (automatic radius when none is
+    Neighbourhoods as in :func:`~curvskel.core.pipeline.analyze` (automatic radius when none is
     given); normals face the cloud's viewpoint, else ``viewpoint``, else
     ``direction`` (default +z).
 
     Parameters
     ----------
     data : PointCloud or array_like
-        The undeformed cloud (anything :func:`analyze` takes).
+        The undeformed cloud (anything :func:`~curvskel.core.pipeline.analyze` takes).
     k, radius, window : optional
-        Its neighbourhoods, as in :func:`analyze`.
+        Its neighbourhoods, as in :func:`~curvskel.core.pipeline.analyze`.
     viewpoint : (3,) array_like of float, optional
         Where the normals face when the cloud has no viewpoint of its own.
     direction : (3,) array_like of float, optional
@@ -186,7 +186,6 @@ def _pooled_heights(choice, displacement, plan, local: _Scale) -> bool:
     scale, Fig. 5), without a reference or a plan, and where the noise they are weighed against
     was measured above zero (quantized depth can fit every neighbourhood exactly)."""
     return choice is not None and displacement is None and plan is None and local.noise > 0
-
 
 
 def _adjacency(cloud: PointCloud, leaf, spacing):
