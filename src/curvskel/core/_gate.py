@@ -49,6 +49,7 @@ import time
 import numpy as np
 
 from .._kernels.changetiles import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
+from ._checks import _Options
 from ._pixel_noise import NOISE_BLOCK_FRACTION, depth_step
 from .change import OCCLUDER_SIGMAS, PixelReference
 from .footprint import SMOOTHING_PASSES
@@ -215,7 +216,7 @@ def _box(a, s):
 # -- the analysis behind the gate ----------------------------------------------------------
 
 
-def gated_analysis(analyze_part, cloud, reference: PixelReference, options):
+def gated_analysis(analyze_part, cloud, reference: PixelReference, options: _Options):
     """The analysis of ``cloud`` against ``reference`` made only where ``cloud`` changed (the
     module notes), or a str saying why the gate does not apply (the frame is then analysed
     whole): no fixed scale (a ``window``, a ``radius`` or a ``scale`` chosen beforehand, as a
@@ -282,7 +283,7 @@ def gated_analysis(analyze_part, cloud, reference: PixelReference, options):
     return _embed(template, cloud, test, parts, t0, margin)
 
 
-def _template(analyze_part, reference: PixelReference, options):
+def _template(analyze_part, reference: PixelReference, options: _Options):
     """The reference against itself at the analysis scale (no deformation): the idle frame's
     per-point arrays. Once per reference and options."""
     key = ("gate-template", repr(options))
