@@ -91,6 +91,15 @@ def _fail(message: str) -> None:
     sys.exit(EXIT_USAGE)
 
 
+def _check_out(out, inputs) -> None:
+    """Refuse an --out whose result would replace one of the inputs."""
+    from .io import replaced_inputs
+    clash = replaced_inputs(out, inputs) if out is not None else None
+    if clash:
+        _fail(f"--out {str(out)!r} would replace the input {clash[0]!r} (a new result replaces the "
+              f"earlier one's {clash[1]}); choose another output folder")
+
+
 class _WindowType(click.ParamType):
     name = "N|auto"
 
