@@ -15,11 +15,8 @@ Needs matplotlib and plotly: ``pip install 'curvskel[report]'``.
 
 from __future__ import annotations
 
-import base64
-import io
 import json
 import os
-from collections.abc import Mapping
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -28,18 +25,24 @@ import numpy as np
 from .._version import __version__
 from ..errors import OutputError
 from ..io._atomic import atomic_write
-from ._plot_data import ResultView, as_view
+from ._plot_data import as_view
 from ._plot_style import display_units
+from ._report_figures import (
+    MAX_REPORT_DEFORMATIONS,
+    analysis_figures,
+    frame_figure,
+    sequence_charts,
+)
 from ._report_html import (
     VIEWER_JS,
     esc,
-    figure,
     inline_script,
     json_script,
     key_values,
     page,
     table,
 )
+from ._report_series import sequence_series
 from ._report_summary import deformation_table, lead, parameter_rows, summary_html, threshold_rows
 from ._report_view3d import MAX_VIEW_POINTS, scene_payload
 
@@ -55,10 +58,6 @@ REPORT_NAME = "report.html"
 #: deformation point), keeping a 60-frame report under 8 MB.
 SEQUENCE_VIEW_POINTS = 100_000
 MIN_FRAME_VIEW_POINTS = 1_500
-#: Per-deformation figures are drawn for at most this many deformations.
-MAX_REPORT_DEFORMATIONS = 12
-_DPI = 100
-_FRAME_DPI = 80
 
 
 def _libraries():
@@ -71,107 +70,6 @@ def _libraries():
                           "pip install 'curvskel[report]'") from exc
     return plotly.offline.get_plotlyjs()
 
-
-def _figure(width, height):
-    from matplotlib.figure import Figure
-
-    return Figure(figsize=(width, height), layout="constrained")
-
-
-def _png(fig, dpi=_DPI) -> str:
-    buf = io.BytesIO()
-    # "tight" grows the canvas to hold legends placed beside the axes
-    fig.savefig(buf, format="png", dpi=dpi, facecolor="white", bbox_inches="tight", pad_inches=0.12)
-    return base64.b64encode(buf.getvalue()).decode("ascii")
-
-
-# --- figures -----------------------------------------------------------------------------------
-
-def _figures(v: ResultView, vmax=None) -> list[str]:
-    from . import plot
-
-    out = []
-    fig = _figure(13.5, 5.2)
-    a1, a2 = fig.subplots(1, 2, width_ratios=[1.0, 1.25])
-    plot.plot_curvature(v, ax=a1, vmax=vmax)
-    plot.plot_levels(v, ax=a2)
-    out.append(figure(_png(fig), "Left: the curvature c = λ0/(λ0+λ1+λ2) of every point (Eq. 5). Right: "
-                      "the curvature levels (level curves, Eq. 6, Figs. 1-2b): level 0 is the flat "
-                      "surface, the others bands of equal width in log-curvature.",
-                      "curvature map and curvature levels"))
-    fig = _figure(13.5, 4.4)
-    a1, a2 = fig.subplots(1, 2)
-    plot.plot_histogram(v, ax=a1, title="Curvature histogram")
-    plot.plot_histogram(v, ax=a2, log=True, title="Curvature histogram (log scale)")
-    out.append(figure(_png(fig), "The normalised curvature histogram H_P (Eq. 7, Fig. 2c) with Otsu's "
-                      "threshold ε, the noise floor and the seed / boundary thresholds actually used; "
-                      "the shaded bands are the curvature levels.", "curvature histogram"))
-    fig = _figure(10.5, 6.4)
-    plot.plot_deformations(v, ax=fig.add_subplot())
-    out.append(figure(_png(fig), "Deformation footprints, boundary points, critical (maximum-curvature) "
-                      "points and the curvature skeleton: minimum paths from the critical point to "
-                      "the boundary (Fig. 3, left).", "deformations and skeletons"))
-    for d in v.deformations[:MAX_REPORT_DEFORMATIONS]:
-        fig = _figure(15.0, 4.9)
-        a1, a2, a3 = fig.subplots(1, 3, width_ratios=[1.0, 1.0, 1.45])
-        plot.plot_deformations(v, ax=a1, deformation=d.id, legend=False)
-        plot.plot_paths(v, d.id, ax=a2, legend=False, title=f"Curvature along the {len(d.paths)} paths")
-        plot.plot_paths(v, d.id, ax=a3, quantity="height", title="Height along the paths")
-        out.append(figure(_png(fig), f"Deformation {d.id} ({d.kind}): its skeleton, and the curvature "
-                          "and height profiles along each path (Fig. 3 right, Fig. 6). Line style = "
-                          "group of paths, thick = dominant path.", f"deformation {d.id} profiles"))
-    contacts = [(i, d.get("contact")) for i, d in enumerate(v.document.get("deformations", []))]
-    for i, c in contacts[:MAX_REPORT_DEFORMATIONS]:
-        if c and (c.get("pressure") or {}).get("per_modulus"):
-            fig = _figure(6.8, 5.2)
-            plot.plot_pressure(c, ax=fig.add_subplot())
-            out.append(figure(_png(fig), f"Deformation {i}: contact pressure on its reference plane "
-                              f"({c['indenter']['shape']}; closed form, or for another shape the "
-                              "non-negative deconvolution of the displacement with the half-space's "
-                              "influence coefficients; rigid frictionless indenter, small strain).",
-                              f"deformation {i} contact pressure"))
-    if len(v.deformations) > MAX_REPORT_DEFORMATIONS:
-        out.append(f'<p class="note">{len(v.deformations) - MAX_REPORT_DEFORMATIONS} more deformations '
-                   "are not drawn; their numbers are in the table above and in analysis.json.</p>")
-    if v.level_cluster is not None:  # the paper mode's figures
-        out += _paper_figures(v)
-    return out
-
-
-def _paper_figures(v: ResultView) -> list[str]:
-    from . import plot
-
-    fig = _figure(10.5, 6.0)
-    plot.plot_level_clusters(v, ax=fig.add_subplot())
-    out = [figure(_png(fig), "The paper mode's level curves as clusters (Eq. 6, Figs. 1, 2b): every "
-                  "connected piece of one curvature level, coloured by its level (pieces of one level "
-                  "told apart by shade).", "level-curve clusters")]
-    for d in v.deformations[:MAX_REPORT_DEFORMATIONS]:
-        fig = plot.plot_gradient_paths(v, d.id, fig=_figure(14.0, 5.0))
-        out.append(figure(_png(fig), f"Deformation {d.id}: the transversal paths that follow the curvature "
-                          "gradient from the critical point to the boundary where c = ε, on the curvature "
-                          "map, and the curvature along them (Fig. 3); line style = branch group.",
-                          f"deformation {d.id} gradient paths"))
-    return out
-
-
-def _frame_figure(v: ResultView, vmax: float) -> str:
-    from . import plot
-
-    fig = _figure(14.0, 4.3)
-    a1, a2, a3 = fig.subplots(1, 3, width_ratios=[1.0, 1.0, 1.5])
-    plot.plot_curvature(v, ax=a1, vmax=vmax)
-    plot.plot_deformations(v, ax=a2, legend=False)
-    if v.deformations:
-        plot.plot_paths(v, v.deformations[0].id, ax=a3)
-    else:
-        a3.set_axis_off()
-        a3.text(0.5, 0.5, "no deformation in this frame", ha="center", va="center", transform=a3.transAxes)
-    return figure(_png(fig, _FRAME_DPI), "Curvature map, deformations with their skeletons, and the "
-                  "curvature along the paths of the first deformation.", "frame overview")
-
-
-# --- writing -----------------------------------------------------------------------------------
 
 def _write_atomic(path: Path, text: str) -> Path:
     try:
@@ -296,68 +194,11 @@ def write_report(source, path=None, *, max_points: int = MAX_VIEW_POINTS, title:
         _header(title, v.label),
         '<section id="summary"><h2>Summary</h2>', summary_html(v), "</section>",
         '<section id="view3d"><h2>Interactive 3-D view</h2>', _viewer(payload, sequence=False), "</section>",
-        '<section id="figures"><h2>Figures</h2>', *_figures(v), "</section>",
+        '<section id="figures"><h2>Figures</h2>', *analysis_figures(v), "</section>",
         '<section id="parameters"><h2>Parameters</h2>', _parameters_block(v.document), "</section>",
     ])
     scripts = "\n".join([inline_script(plotly_js), json_script("cs-data", payload), inline_script(VIEWER_JS)])
     return _write_atomic(target, page(f"{title}: {v.label}", body, scripts))
-
-
-def _events_from(views, boundary, depth):
-    present = [bool(v.deformations) for v in views]
-    onset = next((i for i, p in enumerate(present) if p), None)
-    peak = int(np.argmax(depth)) if np.any(depth > 0) else None
-    release = None
-    if peak is not None:
-        release = next((i for i in range(peak + 1, len(views)) if not present[i]), None)
-    return onset, peak, release
-
-
-def _sequence_series(views: list[ResultView], series) -> dict:
-    n = len(views)
-    out = {
-        "frames": np.arange(n, dtype=float),
-        "boundary_points": np.array([float(sum(d.boundary_indices.size for d in v.deformations)) for v in views]),
-        "depth": np.array([max((abs(d.depth) for d in v.deformations), default=0.0) for v in views]),
-        "area": np.array([float(sum(d.area for d in v.deformations)) for v in views]),
-    }
-    events = dict(zip(("onset", "peak", "release"),
-                      _events_from(views, out["boundary_points"], out["depth"]), strict=True))
-    if series is not None and callable(getattr(series, "series", None)):
-        # a curvskel.sequence.SequenceAnalysis (or anything shaped like one)
-        given = {"boundary_points": series.series("n_boundary"), "depth": series.series("max_depth"),
-                 "area": series.series("total_area"), "onset": series.onset, "peak": series.peak,
-                 "release": series.release, "contact": getattr(series, "contact", None)}
-    elif isinstance(series, Mapping):
-        unknown = set(series) - {"frames", "boundary_points", "depth", "area", "onset", "peak", "release",
-                                 "contact"}
-        if unknown:
-            raise ValueError(f"`series` has unknown key(s) {sorted(unknown)}; use frames, boundary_points, "
-                             "depth, area, onset, peak, release, contact")
-        given = dict(series)
-    elif series is None:
-        given = {}
-    else:
-        raise TypeError(f"`series` must be a mapping or a SequenceAnalysis; got {type(series).__name__}")
-    for key in ("frames", "boundary_points", "depth", "area"):
-        if key in given:
-            arr = np.asarray(given[key], dtype=float).reshape(-1)
-            if arr.size != n:
-                raise ValueError(f"`series[{key!r}]` must have one value per frame ({n}); got {arr.size}")
-            out[key] = arr
-    for key in ("onset", "peak", "release"):
-        out[key] = given[key] if key in given else events[key]
-    out["contact"] = given.get("contact")  # sequence.json's contact block: the force-indentation curve
-    return out
-
-
-def _strip_frames(n: int, s: dict, count: int) -> list[int]:
-    pick = {int(s[k]) for k in ("onset", "peak") if s[k] is not None and 0 <= int(s[k]) < n}
-    for i in np.linspace(0, n - 1, min(count, n)).round().astype(int):
-        if len(pick) >= count:
-            break
-        pick.add(int(i))
-    return sorted(pick)
 
 
 def write_sequence_report(frames, path, *, series=None, max_points: int | None = None,
@@ -412,14 +253,13 @@ def write_sequence_report(frames, path, *, series=None, max_points: int | None =
                             f"got {type(item).__name__}")
     target = _target(path, None)
     plotly_js = _libraries()
-    from . import plot
 
     labels = [str(label) for label, _ in items]
     views = [as_view(src) for _, src in items]
     n = len(views)
     per_frame = max_points if max_points is not None else min(MAX_VIEW_POINTS,
                                                               max(MIN_FRAME_VIEW_POINTS, SEQUENCE_VIEW_POINTS // n))
-    s = _sequence_series(views, series)
+    s = sequence_series(views, series)
     # open on the frame of the largest |depth| (where something happens), not on frame 0
     initial = int(s["peak"]) if s["peak"] is not None and 0 <= int(s["peak"]) < n else 0
     budget = [per_frame] * n
@@ -428,26 +268,7 @@ def write_sequence_report(frames, path, *, series=None, max_points: int | None =
     units = views[0].units
     vmax = max((float(np.nanmax(v.curvature)) for v in views if np.isfinite(v.curvature).any()), default=1.0)
 
-    charts = []
-    fig = _figure(9.0, 7.4)
-    plot.plot_sequence(s["frames"], boundary_points=s["boundary_points"], depth=s["depth"], area=s["area"],
-                       onset=s["onset"], peak=s["peak"], release=s["release"], units=units, fig=fig)
-    charts.append(figure(_png(fig), "Boundary points, depth and footprint area of the deformations in "
-                         "every frame, with the contact onset, peak and release (Fig. 5).",
-                         "sequence chart"))
-    stiffness = (s["contact"] or {}).get("stiffness")
-    if stiffness:
-        fig = _figure(7.5, 5.0)
-        plot.plot_force_indentation(stiffness, ax=fig.add_subplot())
-        charts.append(figure(_png(fig), "The measured force against the contact's indentation in every frame "
-                             "with a force, and the fitted law (F ∝ δ^1.5 for a sphere, ∝ δ for a flat "
-                             "punch) with the plane-strain modulus E* and its confidence interval.",
-                             "force-indentation curve"))
-    picked = _strip_frames(n, s, strip_frames)
-    fig = _figure(min(2.6 * len(picked) + 1.6, 17.0), 3.4)
-    plot.plot_strip([views[i] for i in picked], [labels[i] for i in picked], fig=fig, vmax=vmax)
-    charts.append(figure(_png(fig), "Curvature maps of selected frames on one colour scale (Fig. 4).",
-                         "curvature maps over the sequence"))
+    charts = sequence_charts(views, labels, s, vmax=vmax, units=units, strip_frames=strip_frames)
 
     du = display_units(units)
     event_of: dict = {}
@@ -469,7 +290,7 @@ def write_sequence_report(frames, path, *, series=None, max_points: int | None =
         content = [f"<h3>Frame {i}: {esc(labels[i])}</h3>", f'<p class="lead">{esc(lead(v))}</p>',
                    deformation_table(v) if v.deformations else ""]
         if frame_figures:
-            content.append(_frame_figure(v, vmax))
+            content.append(frame_figure(v, vmax))
         hidden = "" if i == initial else " hidden"
         panels.append(f'<div class="frame-panel" data-frame="{i}"{hidden}>' + "".join(content) + "</div>")
 
