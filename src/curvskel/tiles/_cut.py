@@ -1,8 +1,13 @@
-"""A survey cut into square XY cells on disk, streamed by chunks, and the windows read back from them."""
+"""A survey cut into square XY cells on disk, streamed by chunks, and the windows read back from them.
+
+:func:`cut_survey` cuts any input (a LAS/LAZ file by chunks, anything else read whole);
+:func:`survey_identity` says what a cut is of, so that a resumed run keeps it only for the same input.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -13,7 +18,8 @@ import numpy as np
 from .._validation import check_positive
 from ..io._atomic import atomic_write
 
-__all__ = ["TileGrid", "cut_cloud", "cut_las", "read_window", "MAX_TILES", "CUT_CHUNK_POINTS"]
+__all__ = ["TileGrid", "cut_survey", "survey_identity", "cut_cloud", "cut_las", "read_window", "MAX_TILES",
+           "CUT_CHUNK_POINTS"]
 
 #: More tiles than this is a tile size that does not fit the survey (each tile is a task).
 MAX_TILES = 1_000_000
@@ -213,3 +219,30 @@ def read_window(folder, grid: TileGrid, rect) -> tuple[np.ndarray, np.ndarray]:
     rec = np.concatenate(parts)
     rec = rec[np.argsort(rec["gid"], kind="stable")]
     return np.ascontiguousarray(rec["xyz"]), np.ascontiguousarray(rec["gid"])
+
+
+def survey_identity(data, tile: float) -> dict:
+    """What a cut is of: a file (its path, size and time) or an array (a hash of its points),
+    and the tile side; a resumed run keeps the cut only when this is the same."""
+    if isinstance(data, (str, os.PathLike)):
+        p = Path(data)
+        st = p.stat()
+        return {"source": str(p.resolve()), "bytes": st.st_size, "mtime_ns": st.st_mtime_ns, "tile": tile}
+    pts = np.ascontiguousarray(data.points if hasattr(data, "points") else np.asarray(data, dtype=np.float64))
+    return {"source": "array", "sha256": hashlib.sha256(pts.tobytes()).hexdigest()[:16], "tile": tile}
+
+
+def cut_survey(data, cells: Path, tile: float, identity: dict, grid: TileGrid | None = None) -> TileGrid:
+    """The survey cut into cells: a LAS/LAZ file streamed by chunks; anything else read whole
+    (into ``grid``'s cells when given: a second epoch into the first's tiles)."""
+    from ..io import as_cloud, read_cloud
+
+    if isinstance(data, (str, os.PathLike)):
+        if Path(data).suffix.lower() in (".las", ".laz"):
+            return cut_las(data, cells, tile, identity, grid=grid)
+        cloud = read_cloud(data)
+    else:
+        cloud = as_cloud(data)
+    if cloud.organized:
+        raise ValueError("tiles are for unstructured surveys; analyse an organized frame with analyze")
+    return cut_cloud(cloud.points[cloud.valid], cells, tile, identity, grid=grid)

@@ -13,15 +13,23 @@ one ``curvskel analyze SCAN --reference REF`` makes on one cloud
 distance to the reference's local surface at the plan's radius;
 ``"m3c2"``, py4dgeo's M3C2 distance with its LoD95 and significance,
 normals at the plan's radius, cylinders of about ``M3C2_POINTS`` points.
+:func:`cut_reference` makes the cut (kept on resume) and the settings every tile gets.
 """
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 
-from ._cut import TileGrid, read_window
+from ._cut import TileGrid, cut_survey, read_cut, read_window, survey_identity
 
-__all__ = ["reference_margin", "epoch_settings", "tile_reference", "DISTANCES"]
+__all__ = ["cut_reference", "reference_margin", "epoch_settings", "tile_reference", "DISTANCES",
+           "REFERENCE_CELLS"]
+
+#: The second epoch cut into the scan's cells, inside the work folder.
+REFERENCE_CELLS = "reference_cells"
 
 DISTANCES = ("nearest", "m3c2")
 
@@ -80,3 +88,24 @@ def tile_reference(cells, grid: TileGrid, rect, pts, plan, settings: dict, sourc
         significant = np.abs(d) > lod
     fixed = FixedDisplacement(pts[:1], normal[None], source, d)
     return fixed, {"displacement": d, "m3c2_distance": d, "lod95": lod, "significant": significant}
+
+
+def cut_reference(reference, work: Path, grid: TileGrid, tile: float, identity: dict, plan, halo: float,
+                  distance: str, registration_error: float, resume: bool) -> dict:
+    """The reference cut into the scan's cells (kept from an interrupted run of the same two epochs)
+    and what every tile measures it with."""
+    settings = epoch_settings(plan, grid, halo, distance, registration_error)
+    if isinstance(reference, (str, os.PathLike)):
+        if not Path(reference).is_file():
+            raise ValueError(f"the reference {os.fspath(reference)!r} does not exist; give the other epoch's file")
+        if Path(reference).suffix.lower() in (".stl", ".obj", ".off", ".glb", ".gltf"):
+            raise ValueError("--tile compares two epochs of a survey (two clouds); measure against a mesh "
+                             "without --tile")
+    cells = work / REFERENCE_CELLS
+    ref_identity = {**survey_identity(reference, tile), "scan": identity, "grid": grid.to_dict()}
+    done = read_cut(cells, ref_identity) if resume else None
+    ref_grid = cut_survey(reference, cells, tile, ref_identity, grid=grid) if done is None else done[0]
+    source = str(reference) if isinstance(reference, (str, os.PathLike)) else "array"
+    record = {"source": source, "n_points": ref_grid.n_points, **settings,
+              "identity": {k: v for k, v in ref_identity.items() if k not in ("scan", "grid")}}
+    return {"cells": str(cells), "settings": settings, "source": source, "record": record}

@@ -1,8 +1,12 @@
-"""``analyze_tiled``: a survey cut into tiles, each a task, the results written as tiles finish."""
+"""``analyze_tiled``: a survey cut into tiles, each a task, the results written as tiles finish.
+
+The stages: the cut (:mod:`._cut`, a second epoch's in :mod:`._epochs`), the plan
+(:func:`plan_tiles`), the tiles as tasks (:mod:`._schedule`, each tile :func:`~._task.analyze_tile`),
+then the survey's result assembled here and its files written (:mod:`._outputs`, :mod:`._points`).
+"""
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -18,19 +22,19 @@ from .._version import __version__
 from ..cloud import PointCloud
 from ..core.defaults import HISTOGRAM_BINS, N_LEVELS
 from ..core.plan import SurveyPlan, survey_plan
-from ..io._atomic import atomic_write, child
-from ..io.output import _json_default, held, json_ready, output_errors, staged
-from ._cut import TileGrid, cut_cloud, cut_las, read_cut, read_window
+from ..io._atomic import child
+from ..io.output import held, json_ready, output_errors, staged
+from ._cut import TileGrid, cut_survey, read_cut, read_window, survey_identity
+from ._epochs import REFERENCE_CELLS, cut_reference
 from ._outputs import pop_features, write_outlines, write_survey_report
 from ._points import POINTS_DIR, assemble_points, tile_points_path
-from ._task import analyze_tile, tile_halo
+from ._schedule import run_tiles, tiles_key, write_json
+from ._task import tile_halo
 
 __all__ = ["TiledAnalysis", "analyze_tiled", "plan_tiles", "PLAN_POINTS", "PLAN_TILES", "TILES_DIR"]
 
 #: The work folder inside ``out``: the cut survey (``cells/``), the plan and one file per finished tile.
 TILES_DIR = "tiles"
-#: The second epoch cut into the scan's cells, inside the work folder.
-REFERENCE_CELLS = "reference_cells"
 #: Tiles the plan is decided on when none is given (spread evenly over the survey) ...
 PLAN_TILES = 4
 #: ... the central square of each, so that they hold about this many points together.
@@ -92,31 +96,6 @@ class TiledAnalysis:
                 "timings_s": self.timings, "deformations": self.deformations}
 
 
-def _identity(data, tile: float) -> dict:
-    if isinstance(data, (str, os.PathLike)):
-        p = Path(data)
-        st = p.stat()
-        return {"source": str(p.resolve()), "bytes": st.st_size, "mtime_ns": st.st_mtime_ns, "tile": tile}
-    pts = np.ascontiguousarray(data.points if hasattr(data, "points") else np.asarray(data, dtype=np.float64))
-    return {"source": "array", "sha256": hashlib.sha256(pts.tobytes()).hexdigest()[:16], "tile": tile}
-
-
-def _cut(data, cells: Path, tile: float, identity: dict, grid: TileGrid | None = None) -> TileGrid:
-    """The survey cut into cells: a LAS/LAZ file streamed by chunks; anything else read whole
-    (into ``grid``'s cells when given: a second epoch into the first's tiles)."""
-    from ..io import as_cloud, read_cloud
-
-    if isinstance(data, (str, os.PathLike)):
-        if Path(data).suffix.lower() in (".las", ".laz"):
-            return cut_las(data, cells, tile, identity, grid=grid)
-        cloud = read_cloud(data)
-    else:
-        cloud = as_cloud(data)
-    if cloud.organized:
-        raise ValueError("tiles are for unstructured surveys; analyse an organized frame with analyze")
-    return cut_cloud(cloud.points[cloud.valid], cells, tile, identity, grid=grid)
-
-
 def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES, rng: int = 0, up=None,
                **kwargs) -> SurveyPlan:
     """The survey plan decided on ``n_tiles`` whole tiles spread over the survey.
@@ -150,27 +129,6 @@ def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES
               "tiles": [list(map(int, n.split("_"))) for n in picks], "n_points": int(len(pts))}
     data = pts if up is None else PointCloud.from_points(pts, up=up)
     return survey_plan(data, anchor=grid.lo, extent=extent, rng=rng, sample=sample, **kwargs)
-
-
-def _key(plan: SurveyPlan, grid: TileGrid, options: dict, identity: dict) -> str:
-    text = json.dumps(json_ready({"plan": plan.to_dict(), "grid": grid.to_dict(), "options": options,
-                              "input": identity, "version": __version__}), default=_json_default, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def _write_json(path: Path, doc) -> None:
-    text = json.dumps(json_ready(doc), default=_json_default, indent=1, allow_nan=False)
-    atomic_write(path, lambda fh: fh.write(text), text=True)
-
-
-def _finished(path: Path, key: str):
-    if not path.exists():
-        return None
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return doc if doc.get("key") == key else None
 
 
 def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | None = None,
@@ -301,7 +259,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
         with output_errors(out):
             child(out, TILES_DIR)  # a symlink named tiles is replaced, never written through
             work.mkdir(parents=True, exist_ok=True)
-            identity = _identity(data, tile)
+            identity = survey_identity(data, tile)
             timings: dict[str, float] = {}
             t = method_clock()
             done = read_cut(cells, identity) if resume else None
@@ -310,7 +268,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
                     for p in work.glob("tile_*.json"):
                         p.unlink()
                     shutil.rmtree(work / POINTS_DIR, ignore_errors=True)
-                grid = _cut(data, cells, tile, identity)
+                grid = cut_survey(data, cells, tile, identity)
                 counts = read_cut(cells, identity)[1]
             else:
                 grid, counts = done
@@ -323,23 +281,23 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
                 plan = SurveyPlan.from_dict(doc["plan"]) if same else None
             if plan is None:
                 plan = plan_tiles(cells, grid, counts, rng=options.get("rng", 0), up=options.get("up"))
-            _write_json(saved, {"plan": plan.to_dict(), "input": identity, "up": options.get("up")})
+            write_json(saved, {"plan": plan.to_dict(), "input": identity, "up": options.get("up")})
             timings["plan"] = method_clock() - t
             t = method_clock()
             halo = tile_halo(plan)
             _check_halo(grid, halo)
             against = None
             if reference is not None:  # the second epoch, bucketed into the scan's tiles
-                against = _reference(reference, work, grid, tile, identity, plan, halo, distance,
-                                     registration_error, resume)
+                against = cut_reference(reference, work, grid, tile, identity, plan, halo, distance,
+                                        registration_error, resume)
                 timings["reference_cut"] = method_clock() - t
                 t = method_clock()
-            key = _key(plan, grid, options if against is None else {**options, "reference": against["record"]},
-                       identity)
-            result = _run(cells, grid, counts, plan, options, key, work, client=client, workers=workers,
-                          scheduler=scheduler, resume=resume, progress=progress, per_point=per_point,
-                          reference=None if against is None else {k: against[k] for k in ("cells", "settings",
-                                                                                          "source")})
+            key = tiles_key(plan, grid, options if against is None else {**options, "reference": against["record"]},
+                            identity)
+            result = run_tiles(cells, grid, counts, plan, options, key, work, client=client, workers=workers,
+                               scheduler=scheduler, resume=resume, progress=progress, per_point=per_point,
+                               reference=None if against is None else {k: against[k] for k in ("cells", "settings",
+                                                                                               "source")})
             records, n_computed, n_reused = result
             timings["tiles"] = method_clock() - t
             timings["total"] = method_clock() - t0
@@ -366,7 +324,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
                                                                int(options.get("n_levels", N_LEVELS))))
                             timings["report"] = method_clock() - t
                     tiled.parameters["outputs"] = [p.name for p in written]
-                    _write_json(stage.path / "analysis.json", tiled.to_dict())
+                    write_json(stage.path / "analysis.json", tiled.to_dict())
             if not keep_cells:
                 shutil.rmtree(cells, ignore_errors=True)
                 shutil.rmtree(work / REFERENCE_CELLS, ignore_errors=True)
@@ -414,76 +372,6 @@ def _check_halo(grid: TileGrid, halo: float) -> None:
         raise ValueError(f"`tile` = {grid.size:g} is small against the halo of {halo:.3g} the plan needs "
                          f"(its curvature scales and footprints): each tile would read over {MAX_WINDOW_RATIO:g} "
                          f"times its own points; give a tile of at least {2 * halo / (np.sqrt(MAX_WINDOW_RATIO) - 1):.3g}")
-
-
-def _reference(reference, work: Path, grid: TileGrid, tile: float, identity: dict, plan, halo: float,
-               distance: str, registration_error: float, resume: bool) -> dict:
-    """The reference cut into the scan's cells (kept from an interrupted run of the same two epochs)
-    and what every tile measures it with."""
-    from ._epochs import epoch_settings
-
-    settings = epoch_settings(plan, grid, halo, distance, registration_error)
-    if isinstance(reference, (str, os.PathLike)):
-        if not Path(reference).is_file():
-            raise ValueError(f"the reference {os.fspath(reference)!r} does not exist; give the other epoch's file")
-        if Path(reference).suffix.lower() in (".stl", ".obj", ".off", ".glb", ".gltf"):
-            raise ValueError("--tile compares two epochs of a survey (two clouds); measure against a mesh "
-                             "without --tile")
-    cells = work / REFERENCE_CELLS
-    ref_identity = {**_identity(reference, tile), "scan": identity, "grid": grid.to_dict()}
-    done = read_cut(cells, ref_identity) if resume else None
-    ref_grid = _cut(reference, cells, tile, ref_identity, grid=grid) if done is None else done[0]
-    source = str(reference) if isinstance(reference, (str, os.PathLike)) else "array"
-    record = {"source": source, "n_points": ref_grid.n_points, **settings,
-              "identity": {k: v for k, v in ref_identity.items() if k not in ("scan", "grid")}}
-    return {"cells": str(cells), "settings": settings, "source": source, "record": record}
-
-
-def _run(cells, grid, counts, plan, options, key, work: Path, *, client, workers, scheduler, resume, progress,
-         reference=None, per_point=True):
-    """Every tile's record (taken from a finished run's files when resuming), in (i, j) order."""
-    from ..sequence._distributed import dask_client, ordered_map
-
-    def ij(name) -> tuple[int, int]:
-        i, j = map(int, name.split("_"))
-        return i, j
-
-    names = sorted(counts, key=lambda k: tuple(map(int, k.split("_"))))
-    records: dict[str, dict] = {}
-    todo = []
-    points = work / POINTS_DIR if per_point else None
-    folder = None if points is None else str(points)
-    for name in names:
-        doc = _finished(work / f"tile_{name}.json", key) if resume else None
-        if doc is not None and points is not None and doc.get("n_core") and \
-                not tile_points_path(points, *ij(name)).exists():
-            doc = None  # its per-point file is gone: analysed again
-        if doc is not None:
-            records[name] = doc
-        else:
-            todo.append(name)
-    n_reused = len(records)
-    total = len(names)
-
-    def finish(name, rec):
-        rec["key"] = key
-        _write_json(work / f"tile_{name}.json", rec)  # as it finishes: the manifest of this tile
-        records[name] = rec
-        if progress is not None:
-            progress(len(records), total)
-
-    if client is None and scheduler is None and not workers:
-        for name in todo:
-            finish(name, analyze_tile(str(cells), grid, *ij(name), plan, options, points=folder,
-                                      reference=reference))
-    else:
-        with dask_client(client, scheduler, workers, len(todo)) as c:
-            for k, _, rec in ordered_map(c, analyze_tile, range(len(todo)),
-                                         lambda k: (str(cells), grid, *ij(todo[k])),
-                                         shared={"plan": plan}, options=options, points=folder,
-                                         reference=reference):
-                finish(todo[k], rec)
-    return [records[n] for n in names], len(todo), n_reused
 
 
 def _assemble(records, plan, grid, halo, options, identity, key, n_computed, n_reused, timings) -> TiledAnalysis:
