@@ -18,14 +18,9 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "curvskel"
 MAX_LINES = 600
 #: What a compiled kernel may import besides the other kernels.
 SHARED_HELPERS = {"curvskel._validation"}
-#: Private modules of a subpackage the command line still imports, each with why. live/ was
-#: held still while its owner changed it (issue 31): its sinks and sources are to be made public.
-CLI_PRIVATE_ALLOWED = {
-    ("curvskel._cli_watch", "curvskel.live._rerun"): "live/ frozen in issue 31's session",
-    ("curvskel._cli_watch", "curvskel.live._record"): "live/ frozen in issue 31's session",
-    ("curvskel._cli_watch", "curvskel.live._rosout"): "live/ frozen in issue 31's session",
-    ("curvskel._cli_watch", "curvskel.live._sources"): "live/ frozen in issue 31's session",
-}
+#: Private modules of a subpackage the command line still imports, each with why (none left:
+#: live/'s sinks and sources were made public in issue 31).
+CLI_PRIVATE_ALLOWED: dict[tuple[str, str], str] = {}
 
 
 def _module_name(path: Path) -> str:

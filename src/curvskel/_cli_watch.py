@@ -38,7 +38,7 @@ def rerun_observer(path, resume=False):
     if resume:
         _fail("--rerun records the frames analysed in this run; a resumed run analyses only the rest: run "
               "without --resume (or without --rerun)")
-    from .live._rerun import RerunSink
+    from .live import RerunSink
 
     sink = RerunSink(path)
     try:
@@ -84,8 +84,7 @@ def watch_command(source, topic, info_topic, reference, realtime, idle_exit, max
     """
     from .io import DEFAULT_MAX_POINTS, is_recording, point_budget
     from .io.frames import open_frames
-    from .live import Monitor
-    from .live._sources import bag_frames, folder_frames
+    from .live import Monitor, bag_frames, folder_frames
 
     bag = is_recording(source)
     if bag and idle_exit is not None:
@@ -128,47 +127,27 @@ def watch_command(source, topic, info_topic, reference, realtime, idle_exit, max
 
 
 def _sinks(out, full, checkpoint_s, rerun_file, ros_out) -> list:
+    """The sinks asked for (:class:`~curvskel.live.Recorder`, :class:`~curvskel.live.RerunSink`,
+    :class:`~curvskel.live.RosBagSink`); those made before one that fails are abandoned."""
     sinks: list = []
     try:
         if out is not None:
-            from .live._record import CHECKPOINT_S, Recorder
+            from .live import Recorder
 
-            sinks.append(_RecordSink(Recorder(out, full=full, checkpoint_s=CHECKPOINT_S if checkpoint_s is None
-                                              else checkpoint_s)))
+            sinks.append(Recorder(out, full=full, **({} if checkpoint_s is None else {"checkpoint_s": checkpoint_s})))
         if rerun_file is not None:
-            from .live._rerun import RerunSink
+            from .live import RerunSink
 
             sinks.append(RerunSink(rerun_file))
         if ros_out is not None:
-            from .live._rosout import RosSink
+            from .live import RosBagSink
 
-            sinks.append(RosSink(ros_out))
+            sinks.append(RosBagSink(ros_out))
     except BaseException:
         for sink in sinks:
             sink.abandon()
         raise
     return sinks
-
-
-class _RecordSink:
-    def __init__(self, recorder):
-        self.recorder = recorder
-
-    def frame(self, update, monitor) -> None:
-        self.recorder.frame(update)
-        if self.recorder.due():
-            self.recorder.checkpoint(monitor.summary())
-
-    def close(self, seq) -> None:
-        self.recorder.close(seq)
-
-    def abandon(self) -> None:
-        self.recorder.abandon()
-
-    def wrote(self) -> str:
-        r = self.recorder
-        per = f", {r.bytes_written / max(r.n_written, 1) / 1e6:.2f} MB each" if r.n_written else ""
-        return (f"wrote {r.out}: {r.n_frames} frame summaries, {r.n_written} frame result folder(s){per}")
 
 
 def _loop(monitor, frames, sinks, quiet):

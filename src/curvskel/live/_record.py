@@ -62,7 +62,59 @@ def write_deformation_points(analysis, folder) -> None:
 
 
 class Recorder:
-    """Write a watched stream into ``out`` (see the module notes)."""
+    """Record a watched stream into the folder ``out``, lean enough for hours at camera rate.
+
+    What ``curvskel watch --out`` writes (see the module notes): per frame a line of
+    ``frames.jsonl``, a frame with a deformation's result folder ``frames/NNNN/``, and every
+    ``checkpoint_s`` seconds and at :meth:`close` the ``sequence.json`` and ``sequence.csv``
+    of the frames so far. The folder is locked from here to :meth:`close` (or :meth:`abandon`).
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        A new or empty folder (made when missing).
+    full : bool, optional
+        Every frame's result folder with every point (``points.npz``), not only the
+        deformations' points of the frames with one.
+    checkpoint_s : float, optional
+        Seconds between two rewrites of ``sequence.json`` and ``sequence.csv``.
+    clock : callable, optional
+        The clock the checkpoints are timed by (seconds; :func:`time.monotonic`).
+
+    Attributes
+    ----------
+    out : Path
+    n_frames : int
+        Frame summaries written to the journal so far.
+    n_written : int
+        Frame result folders written so far.
+    bytes_written : int
+        Their size, in bytes.
+
+    Raises
+    ------
+    ValueError
+        ``out`` already holds a recording.
+    OutputError
+        ``out`` is being written by another run, or cannot be written.
+
+    See Also
+    --------
+    Monitor : what makes the updates a recorder writes.
+
+    Examples
+    --------
+    A loop of one's own, as ``curvskel watch incoming/ --out run/`` runs it::
+
+        from curvskel.live import Monitor, Recorder, folder_frames
+
+        monitor, recorder = Monitor(reference="first:5", window="auto"), Recorder("run/")
+        try:
+            for label, frame in folder_frames("incoming/", idle_exit=10):
+                recorder.frame(monitor.update(frame, label=label), monitor)
+        finally:
+            recorder.close(monitor.summary())
+    """
 
     def __init__(self, out, *, full: bool = False, checkpoint_s: float = CHECKPOINT_S, clock=time.monotonic):
         self.out, self.full, self.checkpoint_s, self.clock = Path(out), full, checkpoint_s, clock
@@ -77,8 +129,22 @@ class Recorder:
         self.n_frames = self.n_written = 0
         self.bytes_written = 0
 
-    def frame(self, update) -> None:
-        """Record one :class:`~curvskel.live.MonitorUpdate` (its backlog of reference frames too)."""
+    def frame(self, update, monitor=None) -> None:
+        """Record one :class:`~curvskel.live.MonitorUpdate` (its backlog of reference frames too).
+
+        Parameters
+        ----------
+        update : MonitorUpdate
+        monitor : Monitor, optional
+            The monitor the update came from: when a checkpoint is due (:meth:`due`),
+            ``sequence.json`` and ``sequence.csv`` are rewritten from its summary.
+            Without it, they are written at :meth:`close` only.
+        """
+        self._write(update)
+        if monitor is not None and self.due():
+            self.checkpoint(monitor.summary())
+
+    def _write(self, update) -> None:
         with output_errors(self.out):
             for s in update.backlog:
                 self._line(s)
@@ -106,23 +172,36 @@ class Recorder:
         self.n_frames += 1
 
     def due(self) -> bool:
+        """Whether ``checkpoint_s`` seconds have passed since the last checkpoint."""
         return self.clock() - self._last >= self.checkpoint_s
 
     def checkpoint(self, sequence) -> None:
-        """``sequence.json`` and ``sequence.csv`` of ``sequence`` (the monitor's summary), each whole."""
+        """Write ``sequence.json`` and ``sequence.csv`` of ``sequence``, each whole.
+
+        Parameters
+        ----------
+        sequence : SequenceAnalysis
+            The frames so far: :meth:`Monitor.summary() <curvskel.live.Monitor.summary>`.
+        """
         with output_errors(self.out):
             os.fsync(self._journal.fileno())
             write_sequence_results(sequence, self.out)
         self._last = self.clock()
 
     def abandon(self) -> None:
-        """Stop without a checkpoint (the run did not start)."""
+        """Stop without a checkpoint (the run did not start): the journal is closed, the folder unlocked."""
         self._journal.close()
         self._lock.release()
 
     def close(self, sequence) -> None:
+        """The last checkpoint (of ``sequence``, the monitor's summary), then the folder unlocked."""
         try:
             self.checkpoint(sequence)
         finally:
             self._journal.close()
             self._lock.release()
+
+    def wrote(self) -> str:
+        """What the recording holds, in one line (as ``curvskel watch`` prints it at the end)."""
+        per = f", {self.bytes_written / max(self.n_written, 1) / 1e6:.2f} MB each" if self.n_written else ""
+        return (f"wrote {self.out}: {self.n_frames} frame summaries, {self.n_written} frame result folder(s){per}")

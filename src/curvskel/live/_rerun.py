@@ -40,7 +40,41 @@ def rerun_module():
 
 
 class RerunSink:
-    """Log every update of a :class:`~curvskel.live.Monitor` (or a sequence's frames) to ``path``."""
+    """Log every update of a :class:`~curvskel.live.Monitor` (or a sequence's frames) to the Rerun
+    recording ``path`` (``curvskel watch --rerun``; needs ``curvskel[rerun]``).
+
+    What each frame logs is in the module notes: the cloud coloured by displacement and by
+    curvature, outlines and skeleton paths labelled by track, depth / area / boundary-point
+    series. The recording is written beside ``path`` and moved to it at :meth:`close`; a run
+    that ends otherwise leaves only a ``.curvskel-part-*.rrd`` file (:meth:`abandon` removes it).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.rrd`` file to write (its folder is made when missing).
+
+    Attributes
+    ----------
+    path : Path
+    n_frames : int
+        Frames logged so far.
+
+    Raises
+    ------
+    ImportError
+        rerun-sdk is not installed.
+    ValueError
+        ``path`` does not end in ``.rrd``.
+
+    Examples
+    --------
+    In a loop of one's own (see :class:`~curvskel.live.Recorder`)::
+
+        sink = RerunSink("press.rrd")
+        for label, frame in frames:
+            sink.frame(monitor.update(frame, label=label))
+        sink.close()        # then: rerun press.rrd
+    """
 
     def __init__(self, path):
         rr = rerun_module()
@@ -57,12 +91,17 @@ class RerunSink:
         self.n_frames = 0
 
     def frame(self, update, monitor=None) -> None:
-        """Log a :class:`~curvskel.live.MonitorUpdate` (nothing while the reference is gathered)."""
+        """Log a :class:`~curvskel.live.MonitorUpdate` (nothing while the reference is gathered).
+
+        ``monitor`` is taken for the same call as :meth:`Recorder.frame
+        <curvskel.live.Recorder.frame>` and not used.
+        """
         if update.analysis is not None:
             self.log(update.index, update.analysis, update.summary)
 
     def log(self, index: int, a, s) -> None:
-        """Log frame ``index``: its analysis ``a`` and tracked summary ``s``."""
+        """Log frame ``index``: its analysis ``a`` (:class:`~curvskel.Analysis`) and tracked
+        summary ``s`` (:class:`~curvskel.sequence.FrameSummary`), as a sequence's run does."""
         rr, rec = self.rr, self.rec
         rec.set_time("frame", sequence=int(index))
         if s.stamp is not None:
@@ -90,13 +129,16 @@ class RerunSink:
         self.n_frames += 1
 
     def close(self, seq=None) -> None:
+        """Finish the recording and move it to ``path`` (``seq`` is not used)."""
         self.rec.flush()
         self.rec.disconnect()
         os.replace(self.tmp, self.path)
 
     def abandon(self) -> None:
+        """Stop and remove the part-written recording."""
         self.rec.disconnect()
         self.tmp.unlink(missing_ok=True)
 
     def wrote(self) -> str:
+        """What was written, in one line (as ``curvskel watch`` prints it at the end)."""
         return f"wrote {self.path} ({self.n_frames} frames; open it with: rerun {self.path})"

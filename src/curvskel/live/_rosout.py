@@ -28,7 +28,7 @@ from ..io._atomic import PART_PREFIX
 from ..io.output import _clean, _json_default
 from ._geometry import frame_geometry
 
-__all__ = ["RosSink", "MARKER_TOPIC", "FRAME_TOPIC"]
+__all__ = ["RosBagSink", "MARKER_TOPIC", "FRAME_TOPIC"]
 
 MARKER_TOPIC = "/curvskel/markers"
 FRAME_TOPIC = "/curvskel/frame"
@@ -44,8 +44,42 @@ def _rosbags():
     return Writer, get_typestore(Stores.ROS2_HUMBLE)
 
 
-class RosSink:
-    """Write every analysed update into the ROS 2 bag folder ``path`` (which must not exist)."""
+class RosBagSink:
+    """Write every analysed update of a :class:`~curvskel.live.Monitor` into a ROS 2 bag of
+    results (``curvskel watch --ros-out``; needs ``curvskel[ros]``).
+
+    Per analysed frame, at the input's header stamp, a ``MarkerArray`` of the deformations'
+    outlines and skeleton paths on ``/curvskel/markers`` and the frame's summary as JSON on
+    ``/curvskel/frame`` (see the module notes). The bag is written into a hidden folder
+    beside ``path`` and renamed to it at :meth:`close`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The bag folder to write; it must not exist.
+
+    Attributes
+    ----------
+    path : Path
+    n_frames : int
+        Frames written so far.
+
+    Raises
+    ------
+    ImportError
+        rosbags is not installed.
+    ValueError
+        ``path`` exists.
+
+    Examples
+    --------
+    In a loop of one's own (see :class:`~curvskel.live.Recorder`)::
+
+        sink = RosBagSink("results_bag")
+        for label, frame in bag_frames(source):
+            sink.frame(monitor.update(frame, label=label))
+        sink.close()        # then: ros2 bag play input_bag results_bag
+    """
 
     def __init__(self, path):
         Writer, self.ts = _rosbags()
@@ -62,6 +96,9 @@ class RosSink:
         self.n_frames = 0
 
     def frame(self, update, monitor=None) -> None:
+        """Write a :class:`~curvskel.live.MonitorUpdate`'s markers and summary (nothing while the
+        reference is gathered); ``monitor`` is taken for the same call as :meth:`Recorder.frame
+        <curvskel.live.Recorder.frame>` and not used."""
         a, s = update.analysis, update.summary
         if a is None:
             return
@@ -105,15 +142,18 @@ class RosSink:
             mesh_use_embedded_materials=False)
 
     def close(self, seq=None) -> None:
+        """Finish the bag and rename it to ``path`` (``seq`` is not used)."""
         self.writer.close()
         os.replace(self._dir / self.path.name, self.path)
         shutil.rmtree(self._dir, ignore_errors=True)
 
     def abandon(self) -> None:
+        """Stop and remove the part-written bag."""
         try:
             self.writer.close()
         finally:
             shutil.rmtree(self._dir, ignore_errors=True)
 
     def wrote(self) -> str:
+        """What was written, in one line (as ``curvskel watch`` prints it at the end)."""
         return f"wrote {self.path} (ROS 2 bag: {self.n_frames} frames on {MARKER_TOPIC} and {FRAME_TOPIC})"

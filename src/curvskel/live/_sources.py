@@ -1,4 +1,4 @@
-"""Live sources for ``curvskel watch``: a folder being filled, a bag replayed.
+"""Live sources (``curvskel watch``'s): a folder being filled, a bag replayed.
 
 Each yields ``(label, frame)`` one frame at a time, a frame being what
 :meth:`~curvskel.live.Monitor.update` takes (a file path, or a cloud read from a bag).
@@ -26,6 +26,38 @@ def folder_frames(folder, *, idle_exit: float | None = None, max_frames: int | N
     ``poll`` seconds apart (hidden files, ``.name``, are never frames: write there and rename
     for an instant landing). Stops after ``max_frames`` frames, or once no new frame has come
     for ``idle_exit`` seconds (None: never; Ctrl-C ends it).
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The folder being filled (``curvskel watch FOLDER``).
+    idle_exit : float, optional
+        Seconds without a new frame after which the stream ends (``--idle-exit``).
+    max_frames : int, optional
+        Frames after which the stream ends (``--frames``).
+    poll : float, optional
+        Seconds between two looks at the folder.
+    clock, sleep : callable, optional
+        The clock (seconds) and the wait the looks are timed with.
+
+    Yields
+    ------
+    label : str
+        The file's name.
+    frame : Path
+        The file, as :meth:`Monitor.update <curvskel.live.Monitor.update>` takes it.
+
+    Raises
+    ------
+    ValueError
+        ``folder`` is not a folder.
+
+    Examples
+    --------
+    ::
+
+        for label, frame in folder_frames("incoming/", idle_exit=10):
+            update = monitor.update(frame, label=label)
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -64,10 +96,39 @@ def folder_frames(folder, *, idle_exit: float | None = None, max_frames: int | N
 
 def bag_frames(source, *, realtime: bool = False, max_frames: int | None = None, clock=time.monotonic,
                sleep=time.sleep):
-    """The frames of a ROS / RealSense bag topic (an open :class:`~curvskel.io.frames.FrameSource`),
-    as fast as they are analysed, or with ``realtime`` at their recorded pace (each frame not
-    before its record time after the first, as ``ros2 bag play``; a late analysis is not
-    caught up by skipping)."""
+    """The frames of a ROS / RealSense bag topic, as fast as they are analysed or at their
+    recorded pace.
+
+    With ``realtime``, each frame comes not before its record time after the first, as
+    ``ros2 bag play`` plays it; a late analysis is not caught up by skipping frames.
+
+    Parameters
+    ----------
+    source : FrameSource
+        The bag's topic, open (:func:`curvskel.io.frames.open_frames`); the caller closes it.
+    realtime : bool, optional
+        Replay at the recorded rate (``curvskel watch --realtime``).
+    max_frames : int, optional
+        Frames after which the stream ends (``--frames``).
+    clock, sleep : callable, optional
+        The clock (seconds) and the wait the replay is timed with.
+
+    Yields
+    ------
+    label : str
+        The frame's label in the bag (topic and message number).
+    frame : PointCloud
+        The frame read from the bag, as :meth:`Monitor.update <curvskel.live.Monitor.update>`
+        takes it.
+
+    Examples
+    --------
+    ::
+
+        with open_frames("press.bag", topic="/camera/depth/image_raw") as source:
+            for label, frame in bag_frames(source, realtime=True):
+                update = monitor.update(frame, label=label)
+    """
     start = clock()
     t0 = next((t for t in source.times if t is not None), None)
     for i in range(len(source) if max_frames is None else min(len(source), max_frames)):
