@@ -21,6 +21,7 @@ from _constants import write_constants_page
 SUBPACKAGES = {
     "io": "Reading clouds, depth images, bags and surveys; writing results",
     "sequence": "Frames over time, many inputs, scores against ground truth",
+    "live": "In the robot's loop: the monitor, live sources and sinks",
     "nominal": "Inspection against a reference mesh or scan",
     "tiles": "One survey in tiles",
     "contact": "Contact mechanics from a measured dent",
