@@ -29,10 +29,13 @@ from ._cli_report import _stage_report
 from ._cli_tiles import _analyze_tiled, _tile_options, _tile_request
 from ._version import __version__
 
-__all__ = ["analyze_command", "sweep_command", "_run"]
+__all__ = ["analyze_command", "sweep_command", "_run_cloud"]
 
 
-def _run(cloud, out, as_json, options, quiet, *, with_report=False, las=None, nominal=None):
+def _run_cloud(cloud, out, as_json, options, quiet, *, with_report=False, las=None, nominal=None):
+    """One cloud analysed (against ``nominal`` when given; its contact completed when asked for),
+    its files written into ``out`` (with the report and points.las when asked for), and its
+    summary or JSON printed; returns the analysis."""
     from ._terminal import Progress, log, note_replaced
     from .core.pipeline import analyze
     from .io import wants_las
@@ -118,7 +121,7 @@ def analyze_command(path, out, fmt, units, decimate, intrinsics, fx, fy, cx, cy,
         _fail("--las needs --out DIR (points.las is written beside the results)")
     cloud = read_cloud(path, format=fmt, intrinsics=intr, units=units, depth_scale=depth_scale,
                        max_depth=max_depth, max_points=max_points).decimate(decimate)
-    _run(cloud, out, as_json, options, quiet, with_report=with_report, las=las, nominal=nominal)
+    _run_cloud(cloud, out, as_json, options, quiet, with_report=with_report, las=las, nominal=nominal)
 
 
 

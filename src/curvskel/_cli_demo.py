@@ -9,7 +9,7 @@ from pathlib import Path
 
 import click
 
-from ._cli_analyze import _run
+from ._cli_analyze import _run_cloud
 from ._cli_sequence import _run_sequence
 from ._cli_simulate import _simulate
 
@@ -38,7 +38,7 @@ def demo_command(out, frames, seed):
     scene = dented_sheet([Bump((-0.07, 0.0), -0.010, (0.015, 0.015)),
                           Bump((0.07, 0.02), -0.008, (0.024, 0.008), angle=0.5)],
                          size=(0.3, 0.3), spacing=0.002, noise=0.0005, rng=seed)
-    _run(scene.cloud, out / "sheet", False, {}, False, with_report=True)
+    _run_cloud(scene.cloud, out / "sheet", False, {}, False, with_report=True)
     for step, indenter in ((2, "sphere"), (3, "cube")):
         click.echo(f"\n{step}/3  {frames}-frame pressing sequence: a {indenter} pressed 8 mm into an elastic "
                    "sheet (20 x 20 cm, 2 mm Poisson-disk sampling, 0.5 mm noise)")
