@@ -4,7 +4,9 @@ Run by ``conf.py`` at every build, so the reference lists exactly what the code
 exports: the top level's names, each public subpackage's ``__all__``, and for
 ``curvskel.core`` and ``curvskel.viz`` (which export nothing themselves) the
 public functions and classes of each public module. A name the top level
-exports is documented there only, so that a short cross-reference has one target.
+exports is documented there only, so that a short cross-reference has one target
+(in a subpackage's page, a class only: Sphinx describes a class under its
+canonical name too, which two pages cannot both do; a function keeps its entry).
 The tuning constants, which no ``__all__`` lists, get one page of their own
 (:mod:`_constants`).
 """
@@ -71,7 +73,9 @@ def write_api_pages(out: Path) -> list[Path]:
         module = f"curvskel.{sub}"
         doc = f"``{module}``: {title}\n" + "=" * (len(module) + len(title) + 6) + "\n\n"
         doc += f".. automodule:: {module}\n   :no-members:\n\n"
-        pages[sub] = doc + _section("Names", module, _public(module))
+        package = importlib.import_module(module)
+        names = [n for n in _public(module) if not (n in top and inspect.isclass(getattr(package, n)))]
+        pages[sub] = doc + _section("Names", module, names)
     for sub, title in MODULE_PACKAGES.items():
         package = importlib.import_module(f"curvskel.{sub}")
         doc = f"``curvskel.{sub}``: {title}\n" + "=" * (len(sub) + len(title) + 15) + "\n\n"

@@ -1,8 +1,10 @@
-"""In the robot's loop: frames analysed as they come (:class:`Monitor`), watched sources and
-what robotics tools show of them (``curvskel watch``, Rerun recordings, ROS 2 result bags).
+"""In the robot's loop: frames analysed as they come (:class:`~curvskel.Monitor`), watched
+sources and what robotics tools show of them (``curvskel watch``, Rerun recordings, ROS 2
+result bags).
 
-- The monitor: :class:`Monitor` (``update(frame)`` per frame, returning a
-  :class:`MonitorUpdate`; :class:`ContactEvent` when a contact starts or ends).
+- The monitor: :class:`~curvskel.Monitor` (its page is the top level's), ``update(frame)``
+  per frame returning a :class:`MonitorUpdate`, a :class:`ContactEvent` when a contact
+  starts or ends.
 - Sources, each yielding ``(label, frame)``: :func:`folder_frames` (a folder being filled),
   :func:`bag_frames` (a ROS / RealSense bag replayed, as fast as analysed or at its pace).
 - Sinks: :class:`Recorder` (a lean recording, kept through a kill), :class:`RerunSink` (a

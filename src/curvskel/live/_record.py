@@ -181,7 +181,7 @@ class Recorder:
         Parameters
         ----------
         sequence : SequenceAnalysis
-            The frames so far: :meth:`Monitor.summary() <curvskel.live.Monitor.summary>`.
+            The frames so far: :meth:`Monitor.summary() <curvskel.Monitor.summary>`.
         """
         with output_errors(self.out):
             os.fsync(self._journal.fileno())

@@ -40,7 +40,7 @@ def rerun_module():
 
 
 class RerunSink:
-    """Log every update of a :class:`~curvskel.live.Monitor` (or a sequence's frames) to the Rerun
+    """Log every update of a :class:`~curvskel.Monitor` (or a sequence's frames) to the Rerun
     recording ``path`` (``curvskel watch --rerun``; needs ``curvskel[rerun]``).
 
     What each frame logs is in the module notes: the cloud coloured by displacement and by

@@ -45,7 +45,7 @@ def _rosbags():
 
 
 class RosBagSink:
-    """Write every analysed update of a :class:`~curvskel.live.Monitor` into a ROS 2 bag of
+    """Write every analysed update of a :class:`~curvskel.Monitor` into a ROS 2 bag of
     results (``curvskel watch --ros-out``; needs ``curvskel[ros]``).
 
     Per analysed frame, at the input's header stamp, a ``MarkerArray`` of the deformations'

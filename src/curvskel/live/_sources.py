@@ -1,7 +1,7 @@
 """Live sources (``curvskel watch``'s): a folder being filled, a bag replayed.
 
 Each yields ``(label, frame)`` one frame at a time, a frame being what
-:meth:`~curvskel.live.Monitor.update` takes (a file path, or a cloud read from a bag).
+:meth:`~curvskel.Monitor.update` takes (a file path, or a cloud read from a bag).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ def folder_frames(folder, *, idle_exit: float | None = None, max_frames: int | N
     label : str
         The file's name.
     frame : Path
-        The file, as :meth:`Monitor.update <curvskel.live.Monitor.update>` takes it.
+        The file, as :meth:`Monitor.update <curvskel.Monitor.update>` takes it.
 
     Raises
     ------
@@ -118,7 +118,7 @@ def bag_frames(source, *, realtime: bool = False, max_frames: int | None = None,
     label : str
         The frame's label in the bag (topic and message number).
     frame : PointCloud
-        The frame read from the bag, as :meth:`Monitor.update <curvskel.live.Monitor.update>`
+        The frame read from the bag, as :meth:`Monitor.update <curvskel.Monitor.update>`
         takes it.
 
     Examples
