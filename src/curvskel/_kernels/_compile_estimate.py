@@ -128,7 +128,7 @@ def _record_path() -> Path | None:
     try:
         from . import stats
 
-        return Path(stats.bounds._cache._cache_path) / RECORD
+        return Path(stats.bounds._cache._cache_path) / RECORD  # type: ignore[attr-defined]  # numba's private cache, untyped
     except Exception:  # noqa: BLE001 - no cache: nothing recorded
         return None
 
@@ -136,6 +136,8 @@ def _record_path() -> Path | None:
 def load_record(path: Path | None = None) -> dict[str, float]:
     """This installation's compile seconds per kernel (empty when nothing was recorded)."""
     path = _record_path() if path is None else path
+    if path is None:
+        return {}
     try:
         rec = json.loads(path.read_text())
         return {str(k): float(v) for k, v in rec.items()}

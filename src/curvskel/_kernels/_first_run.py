@@ -59,7 +59,7 @@ LOCK = "curvskel-background-warmup.lock"
 RECORD = "curvskel-background-warmup.json"
 
 _local = threading.local()
-_state = {"started": False, "rows": {}}
+_state: dict = {"started": False, "rows": {}}
 _lock = threading.Lock()
 
 
@@ -121,7 +121,7 @@ def _cache_folder() -> Path | None:
     try:
         from . import stats
 
-        return Path(stats.bounds._cache._cache_path)
+        return Path(stats.bounds._cache._cache_path)  # type: ignore[attr-defined]  # numba's private cache, untyped
     except Exception:  # noqa: BLE001 - no cache: nowhere to keep a lock
         return None
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -396,9 +397,10 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
     runner = fits["flat_punch" if best == "sphere" else "sphere"]
     evidence = float(fit.n_points * (runner.rms**2 - fit.rms**2) / max(fit.rms**2, 1e-300))
     spacing = float(np.sqrt(area_per_point))
-    at = {"center": fit.center if good else centre0, "window": window,
+    at: dict[str, Any] = {"center": fit.center if good else centre0, "window": window,
           "indentation": fit.indentation if good else depth0}
     plane = deformation.region.plane
+    a_err: float | None
     if good:
         fit = replace(fit, covariance=_model_covariance(fit, fuv, fw, misfit[best]))
         a, delta = fit.contact_radius, fit.indentation

@@ -247,9 +247,11 @@ def fit_stiffness(points: list[dict]) -> StiffnessFit:
         else:
             size = float(np.median([p["size_m"] for p in pts]))
     if shape == "sphere":
+        assert size is not None  # pooled above for every shape of EXPONENTS
         c = 4.0 / 3.0 * np.sqrt(size) * delta**1.5
         size_rel *= 0.5  # E* goes as R^(-1/2)
     elif shape == "flat_punch":
+        assert size is not None  # pooled above for every shape of EXPONENTS
         c = 2.0 * size * delta
     else:
         c = np.array([p["load_per_modulus"] for p in pts])

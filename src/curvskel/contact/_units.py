@@ -27,7 +27,7 @@ def metres_per_unit(units: str) -> float:
 
 
 def _check_number(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):  # type: ignore[call-overload]  # numpy's stubs list no numbers.Real
         raise ValueError(f"`{name}` must be a finite number; got {value!r}")
     return float(value)
 

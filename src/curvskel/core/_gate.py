@@ -45,12 +45,16 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .._kernels.changetiles import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
 from .change import NOISE_BLOCK_FRACTION, OCCLUDER_SIGMAS, PixelReference, depth_step
 from .footprint import SMOOTHING_PASSES
+
+if TYPE_CHECKING:
+    from .result import Deformation
 
 __all__ = ["GATE_FALSE_ALARM", "gated_analysis", "gate_test"]
 
@@ -241,6 +245,7 @@ def gated_analysis(analyze, cloud, reference: PixelReference, given: dict):
     template = _template(analyze, reference, options)
     nb = template.parameters["neighborhood"]
     spacing, reach = float(template.parameters["spacing"]), float(nb["reach"])
+    key: dict[str, float]
     if nb["method"] == "window":
         key, window = {"window": int(nb["value"])}, int(nb["value"])
     elif nb["method"] == "radius":
@@ -385,7 +390,9 @@ def _embed(template, cloud, test: GateTest, parts, t0, margin):
     levels, region = template.levels.copy(), np.full(n, -1, dtype=np.int32)
     boundary, height = np.zeros(n, dtype=bool), template.height.copy()
     disp = test.displacement.copy()
-    deformations, rejected, timings = [], {}, {}
+    deformations: list[Deformation] = []
+    rejected: dict[str, int] = {}
+    timings: dict[str, float] = {}
     for _, (a, idx) in parts:
         valid[idx] = a.cloud.valid
         c[idx], normals[idx], eig[idx] = a.curvature.curvature, a.curvature.normals, a.curvature.eigenvalues

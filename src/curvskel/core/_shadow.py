@@ -34,7 +34,7 @@ def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
     from scipy import ndimage
 
     none = np.empty((0, 3))
-    if not cloud.organized or cloud.n_valid == cloud.n_points:
+    if cloud.shape is None or cloud.n_valid == cloud.n_points:
         return none
     h, w = cloud.shape
     o = np.zeros(3) if cloud.viewpoint is None else np.asarray(cloud.viewpoint, dtype=np.float64)
@@ -48,7 +48,7 @@ def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
     labels = np.asarray(labels).reshape(-1)
     rng = np.linalg.norm(cloud.points - o, axis=1)
     index = np.arange(h * w).reshape(h, w)
-    pairs = []
+    borders = []
     for di in (-1, 0, 1):  # each valid pixel of a surface beside a hole, once per hole
         for dj in (-1, 0, 1):
             if di == 0 and dj == 0:
@@ -56,8 +56,8 @@ def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
             a = holes[max(0, di):h + min(0, di), max(0, dj):w + min(0, dj)]
             b = index[max(0, -di):h + min(0, -di), max(0, -dj):w + min(0, -dj)]
             sel = (a > 0) & (labels[b] >= 0)
-            pairs.append(np.column_stack([a[sel], b[sel]]))
-    pairs = np.unique(np.concatenate(pairs), axis=0)
+            borders.append(np.column_stack([a[sel], b[sel]]))
+    pairs = np.unique(np.concatenate(borders), axis=0)
     hole_ids, surf_ids, ranges = pairs[:, 0], labels[pairs[:, 1]], rng[pairs[:, 1]]
     depth = np.full(n + 1, np.nan)
     kinds = np.unique(np.column_stack([hole_ids, surf_ids]), axis=0)  # (hole, surface) pairs

@@ -154,7 +154,7 @@ class PixelReference:
 
     @property
     def valid(self) -> NDArray[np.bool_]:
-        return np.isfinite(self.points).all(axis=1)
+        return np.isfinite(self.points).all(axis=1)  # type: ignore[return-value]  # (N,) of an (N, 3) array
 
     def cloud(self) -> PointCloud:
         """The reference as an organized cloud (its per-pixel points)."""
@@ -163,7 +163,7 @@ class PixelReference:
 
     def same_camera(self, cloud: PointCloud) -> bool:
         """Whether ``cloud`` is a frame of this camera: the same pixel grid, seeing along the same rays."""
-        if not cloud.organized or tuple(cloud.shape) != tuple(self.shape):
+        if cloud.shape is None or tuple(cloud.shape) != tuple(self.shape):
             return False
         o = self.viewpoint
         both = cloud.valid & self.valid
@@ -233,7 +233,7 @@ class PixelReference:
             cloud = self.cloud()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                nb, _ = _neighborhoods(cloud, *(dict(key).get(k) for k in ("k", "radius", "window")), rng)
+                nb, _ = _neighborhoods(cloud, *(dict(key).get(k) for k in ("k", "radius", "window")), rng)  # type: ignore[call-arg]  # the three fill k, radius, window
                 field_ = compute_curvature(cloud.points, nb, viewpoint=self.viewpoint)
             n = np.array(field_.normals, dtype=np.float64)
             bad = ~np.isfinite(n).all(axis=1) & self.valid
@@ -370,7 +370,7 @@ def match_reference(reference, cloud: PointCloud):
     (a cloud, to measure to its nearest points) and None."""
     if isinstance(reference, PixelReference):
         pref = reference
-    elif (isinstance(reference, PointCloud) and reference.organized and cloud.organized
+    elif (isinstance(reference, PointCloud) and reference.shape is not None and cloud.shape is not None
           and tuple(reference.shape) == tuple(cloud.shape)):
         pref = pixel_reference(reference)
     else:
@@ -411,7 +411,7 @@ def pixel_reference(frames, *, source: str | None = None) -> PixelReference:
         raise ValueError("a pixel reference needs at least one frame")
     first = frames[0]
     for f in frames:
-        if not isinstance(f, PointCloud) or not f.organized:
+        if not isinstance(f, PointCloud) or f.shape is None:
             raise ValueError("a per-pixel reference needs organized frames (depth images, organized PCD or "
                              "PointCloud2) of one camera; these are unstructured: use one reference frame")
         if tuple(f.shape) != tuple(first.shape):

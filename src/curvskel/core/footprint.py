@@ -360,7 +360,7 @@ def _smoothed_heights(surface: Surface, plane, inner_mask, area, rim):
         hs = LocalValues(passes[-1] if passes else h_local, local, n)
     else:
         local = np.flatnonzero(near & ok)  # the points read below
-        h, hs = heights, surface.smoothed
+        h, hs = heights, surface.smoothed  # type: ignore[assignment]  # full-size arrays read as LocalValues do
     return local, h, hs, passes
 
 

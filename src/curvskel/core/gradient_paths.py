@@ -211,7 +211,7 @@ def gradient_paths(points, field, adjacency, start: int, *, n_paths: int = N_PAT
         s, e = indptr[p], indptr[p + 1]
         return indices[s:e][data[s:e] != 0]
 
-    directions = -np.pi + (np.arange(n_paths) + 0.5) * (2 * np.pi / n_paths)
+    directions = -np.pi + (np.arange(n_paths, dtype=np.float64) + 0.5) * (2 * np.pi / n_paths)
     paths, stops = [], []
     for theta in directions:
         path, moved = _launch(nbr_of, uv, start, theta, launch, ok)

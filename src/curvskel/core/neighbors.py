@@ -91,7 +91,7 @@ class Neighborhoods:
                  visit=None, by_distance=None, moments=None):
         self._indptr = indptr
         self._indices = indices
-        self._sizes = None
+        self._sizes: NDArray[np.int64] | None = None
         self.method = method
         self.parameters = parameters
         self.grid = grid

@@ -185,7 +185,7 @@ def _height_map(cloud: PointCloud, pts) -> bool:
     """x and y on an exact lattice, independent of z: an organized grid whose x depends on
     the column only and y on the row only (or the transpose), or an unorganized cloud whose
     sampled points ``pts`` have x and y values that are whole multiples of one step each."""
-    if not cloud.organized:
+    if cloud.shape is None:
         return _lattice(pts[:, 0]) and _lattice(pts[:, 1])
     ok = cloud.valid.reshape(cloud.shape)
     if ok.sum() < 3:

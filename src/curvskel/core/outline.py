@@ -136,7 +136,7 @@ def deformation_outline(points, members, plane, spacing: float, *, valid=None, i
     lab = inside_all[tri]
     mixed = tri[(lab.sum(axis=1) == 1) | (lab.sum(axis=1) == 2)]
     # the two mixed edges of each mixed triangle: one segment of the outline
-    edges = {}
+    edges: dict[tuple[int, int], int] = {}
     segments = []
     for t in mixed:
         ends = []
@@ -146,7 +146,7 @@ def deformation_outline(points, members, plane, spacing: float, *, valid=None, i
                 ends.append(edges.setdefault(key, len(edges)))
         segments.append(ends)
     keys = list(edges)
-    nbr = [[] for _ in keys]
+    nbr: list[list[int]] = [[] for _ in keys]
     for e0, e1 in segments:
         nbr[e0].append(e1)
         nbr[e1].append(e0)
@@ -169,8 +169,8 @@ def deformation_outline(points, members, plane, spacing: float, *, valid=None, i
         ring, prev, cur = [start], -1, start
         seen[start] = True
         while True:
-            nxt = [x for x in nbr[cur] if x != prev]
-            nxt = nxt[0] if nxt else nbr[cur][0]
+            ahead = [x for x in nbr[cur] if x != prev]
+            nxt = ahead[0] if ahead else nbr[cur][0]
             if nxt == start or seen[nxt]:
                 break
             ring.append(nxt)
@@ -181,7 +181,8 @@ def deformation_outline(points, members, plane, spacing: float, *, valid=None, i
     areas = [ring_area(cross_uv[r]) for r in rings_idx]
     order = np.argsort([-abs(a) for a in areas])
     polygons: list[list[int]] = []
-    rings, rings_uv = [], []
+    rings: list[np.ndarray] = []
+    rings_uv: list[np.ndarray] = []
     for k in order:
         r = rings_idx[k]
         ruv = cross_uv[r]
@@ -192,7 +193,7 @@ def deformation_outline(points, members, plane, spacing: float, *, valid=None, i
             r = r[::-1]
         rings.append(cross_3d[r])
         rings_uv.append(cross_uv[r])
-        if hole:
+        if host is not None:
             polygons[host].append(len(rings) - 1)
         else:
             polygons.append([len(rings) - 1])

@@ -444,7 +444,7 @@ def _adjacency(cloud: PointCloud, leaf, spacing):
     leaf that keeps the surface in one piece on this sampling; and how it was built."""
     pts, valid = cloud.points, cloud.valid
     adjacency_info: dict = {"method": "pixel-8" if cloud.organized else "octree-26", "leaf": None}
-    if cloud.organized:
+    if cloud.shape is not None:
         graph = adjacency_grid(pts, cloud.shape, valid=valid)
     elif leaf is not None:
         adjacency_info["leaf"] = check_positive(leaf, "leaf")

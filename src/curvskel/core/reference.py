@@ -319,5 +319,6 @@ class ReferenceSurface:
         ok = finite_rows(pts) if valid is None else np.asarray(valid, dtype=bool)
         out = np.full(len(pts), np.nan)
         idx = np.flatnonzero(ok)
-        _along_normals(np.ascontiguousarray(pts), idx, self.points, self.normals, self._search.nearest(pts, idx), out)
+        nearest = self._search.nearest(pts, idx)  # type: ignore[attr-defined]  # set by __post_init__
+        _along_normals(np.ascontiguousarray(pts), idx, self.points, self.normals, nearest, out)
         return out

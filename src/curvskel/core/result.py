@@ -4,6 +4,7 @@ cloud and a :class:`Deformation` per region found (its footprint, skeleton and d
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +19,9 @@ from .reference import Plane
 from .regions import Region
 from .skeleton import Skeleton
 from .threshold import CurvatureHistogram
+
+if TYPE_CHECKING:
+    from ..contact._estimate import ContactEstimate
 
 __all__ = ["Analysis", "Deformation"]
 
@@ -73,7 +77,7 @@ class Deformation:
     description: DeformationDescription
     paper: PaperDescription | None = None
     surface: int = 0
-    contact: object | None = None
+    contact: ContactEstimate | None = None
     critical_xyz: tuple[float, float, float] | None = None
     critical_curvature: float | None = None
     units: str | None = None
@@ -110,7 +114,7 @@ class Deformation:
             "surface": self.surface,
             "kind": d.kind,
             "n_points": int(r.indices.size),
-            "critical_point": {"index": int(r.critical), "xyz": list(self.critical_xyz),
+            "critical_point": {"index": int(r.critical), "xyz": list(self.critical_xyz),  # type: ignore[arg-type]  # located() sets it with units
                                "curvature": self.critical_curvature},
             "seed_index": int(r.seed_index),
             "scale": {"value": r.radius, "unit": units},
@@ -242,7 +246,7 @@ class Analysis:
         """A few human-readable lines."""
         u = self.cloud.units
         p = self.parameters
-        lines = [f"{self.cloud.n_valid} valid points ({'organized ' + 'x'.join(map(str, self.cloud.shape)) if self.cloud.organized else 'unstructured'}), "
+        lines = [f"{self.cloud.n_valid} valid points ({'organized ' + 'x'.join(map(str, self.cloud.shape)) if self.cloud.shape is not None else 'unstructured'}), "
                  f"neighbourhood {p['neighborhood']['method']} {p['neighborhood']['value']:g}"
                  f"{' ' + u if p['neighborhood']['method'] == 'radius' else ''}"
                  f"{' (automatic)' if p['neighborhood']['automatic'] else ''}, "

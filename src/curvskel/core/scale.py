@@ -286,7 +286,7 @@ def _neighborhoods(cloud: PointCloud, k, radius, window, rng, scale: ScaleChoice
         k = check_positive_int(k, "k", minimum=3)
         nb = _knn_with_moments(cloud.points, k, valid=cloud.valid)
     elif window is not None:
-        if not cloud.organized:
+        if cloud.shape is None:
             raise ValueError("`window` needs an organized cloud (a depth-camera grid); use `k` or `radius`")
         if isinstance(window, str):
             if window != "auto":

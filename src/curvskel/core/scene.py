@@ -13,7 +13,7 @@ from ._shadow import shadow_points
 from ._surround import Others
 from .adjacency import JUMP_EDGE_RATIO
 from .curvature import CurvatureField
-from .result import Analysis
+from .result import Analysis, Deformation
 from .surfaces import (
     CREASE_TURN_DEG,
     SURFACE_MIN_FACTOR,
@@ -74,6 +74,7 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
     min_size = max(_MIN_SURFACE_POINTS, SURFACE_MIN_FACTOR * min_points)
     t = method_clock()
     if choice.kind == "points":
+        assert choice.mask is not None  # surface_choice() gives "points" its mask
         n = int(np.count_nonzero(choice.mask))
         if n < _MIN_SURFACE_POINTS:
             raise ValueError(f"the chosen surface holds {n} valid points; at least {_MIN_SURFACE_POINTS} are "
@@ -86,7 +87,7 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
     if pieces.sizes.size == 0 or pieces.sizes[0] < min_size:
         return run(cloud)  # nothing the size of a surface: the cloud as one, as the paper does
     faces, units = _segment(cloud, pieces, choice, probe, min_size, min_points)
-    analysed = []
+    analysed: list[tuple[np.ndarray, Analysis | None, str | None]] = []
     on_surfaces = pieces.labels >= 0  # every piece's points; outliers hide no ring
     shadows = shadow_points(cloud, _labels(cloud, units + faces))  # hidden by a nearer surface
     for mask, part, stages in sorted(join_coplanar(cloud, units), key=lambda u: -int(np.count_nonzero(u[0]))):
@@ -107,7 +108,8 @@ def _segment(cloud: PointCloud, pieces, choice: SurfaceChoice, probe, min_size: 
     target = _target(cloud, choice, pieces.labels)
     order = np.argsort(pieces.labels, kind="stable")
     starts = np.searchsorted(pieces.labels[order], np.arange(pieces.sizes.size + 1))
-    faces, units = [], []  # excluded (points, None, why); to analyse [mask, cloud or None, stages or None]
+    faces: list[tuple[np.ndarray, None, str]] = []  # excluded: (points, None, why)
+    units: list[tuple[np.ndarray, PointCloud | None, object]] = []  # to analyse: (mask, cloud or None, stages or None)
     for pid, size in enumerate(pieces.sizes):
         members = order[starts[pid]:starts[pid + 1]]  # the piece's points (no full-size mask for small ones)
         if size < min_size:
@@ -172,6 +174,7 @@ def _target(cloud: PointCloud, choice: SurfaceChoice, labels):
     if choice.kind == "pixel":
         index = choice.index
     elif choice.kind == "at":
+        assert choice.point is not None  # surface_choice() gives "at" its point
         with np.errstate(invalid="ignore"):
             d = np.where(cloud.valid, ((cloud.points - choice.point) ** 2).sum(axis=1), np.inf)
         index = int(np.argmin(d))
@@ -214,7 +217,9 @@ def _merge(cloud: PointCloud, faces, n_outliers: int, spacing: float, choice: Su
     boundary = np.zeros(n, dtype=bool)
     height = np.full(n, np.nan)
     surface = np.full(n, -1, dtype=np.int32)
-    deformations, surfaces, rejected, timings = [], [], {}, {}
+    deformations: list[Deformation] = []
+    rejected: dict[str, int] = {}
+    surfaces, timings = [], {}
     n_degenerate = 0
     for sid, (mask, a, excluded) in enumerate(faces):
         surface[mask] = sid

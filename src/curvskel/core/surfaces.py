@@ -165,7 +165,7 @@ def scene_pieces(cloud: PointCloud, *, min_points: int, rng=0) -> ScenePieces:
     """
     pts, valid = cloud.points, cloud.valid
     some = None if cloud.n_valid == cloud.n_points else valid
-    if cloud.organized:
+    if cloud.shape is not None:
         graph = adjacency_grid(pts, cloud.shape, valid=valid)
         spacing = float(np.median(graph.data[::_EDGE_SAMPLE_STEP])) if graph.nnz else 0.0
         if cloud.viewpoint is not None:
@@ -464,7 +464,7 @@ def surface_choice(surface, cloud: PointCloud) -> SurfaceChoice:
         if kind == "at":
             return SurfaceChoice("at", point=_numbers(rest, 3, kind))
         if kind == "pixel":
-            if not cloud.organized:
+            if cloud.shape is None:
                 raise ValueError("`surface` 'pixel:U,V' needs an organized frame; this cloud is unstructured "
                                  "(choose with 'at:X,Y,Z' instead)")
             u, v = _numbers(rest, 2, kind)

@@ -173,6 +173,7 @@ class _Stream:
         while have < m:
             if self.pending is None and not self._next():
                 raise NotTheInput(f"the result holds fewer points than the LAS/LAZ file ({have} of a chunk of {m})")
+            assert self.pending is not None  # _next() found a part
             need = m - have
             n = len(next(iter(self.pending.values())))
             head = {k: np.asarray(v)[:need] for k, v in self.pending.items()}

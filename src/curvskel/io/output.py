@@ -164,7 +164,7 @@ def write_result_files(analysis, folder, *, extra_fields: dict | None = None, pl
     arrays = {"points": analysis.cloud.points, **fields}
     if lean:
         arrays = _lean(arrays, float(analysis.parameters["neighborhood"]["reach"]))
-    extra = {}
+    extra: dict = {}
     if analysis.cloud.shape is not None:
         extra["shape"] = np.array(analysis.cloud.shape)
     np.savez_compressed(folder / "points.npz", **arrays, **extra)
@@ -231,7 +231,7 @@ def _mb(n: float) -> str:
     return f"{n / 1e9:.2f} GB" if n >= 1e9 else f"{n / 1e6:.1f} MB"
 
 
-_SPACE_CAUSES = {errno.ENOSPC: "its file system is full", errno.EDQUOT: "the disk quota is used up",
+_SPACE_CAUSES: dict[int | None, str] = {errno.ENOSPC: "its file system is full", errno.EDQUOT: "the disk quota is used up",
                  errno.EFBIG: "a file reached the file-size limit (ulimit -f) or the file system's largest file"}
 
 

@@ -17,7 +17,7 @@ from ..core.pipeline import Analysis, analyze
 from ..io.frames import open_frames
 from ..sequence._analyze import SequenceAnalysis, _contact_block
 from ..sequence._reference import parse_reference, reference_frames, reference_record
-from ..sequence._step import FrameStep, frame_setup, given_surface
+from ..sequence._step import FrameSetup, FrameStep, frame_setup, given_surface
 from ..sequence._summary import FrameSummary
 from ..sequence.tracking import (
     ONSET_PERSISTENCE,
@@ -134,7 +134,7 @@ class Monitor:
                              "front: use analyze_sequence, or 'first'")
         self._options, self._per_frame_scale, self._rng = dict(options), per_frame_scale, rng
         self._pending = _Pending(check_positive_int(decimate, "decimate"))
-        self._setup = None
+        self._setup: FrameSetup | None = None
         self._step = FrameStep(contact)
         self._contact = contact
         self._causal = ContactEvents()
@@ -211,7 +211,8 @@ class Monitor:
             if len(self._pending.source) < max(self._needed, 1):
                 return MonitorUpdate(index, label, None, None, [], 1e3 * (time.perf_counter() - t0))
             self._start()
-        backlog, events = [], []
+        backlog: list[FrameSummary] = []
+        events: list[ContactEvent] = []
         if self._pending.source:  # the frames the reference was gathered from, analysed now
             waiting, self._pending.source = self._pending.source, []
             for i, lab, c in waiting[:-1]:  # the last is this frame

@@ -56,7 +56,7 @@ def write_deformation_points(analysis, folder) -> None:
     keep = np.flatnonzero((analysis.region >= 0) | analysis.boundary)
     arrays = {"points": analysis.cloud.points, **point_fields(analysis)}
     arrays = _lean({k: v[keep] for k, v in arrays.items()}, float(analysis.parameters["neighborhood"]["reach"]))
-    extra = {} if analysis.cloud.shape is None else {"shape": np.array(analysis.cloud.shape)}
+    extra: dict = {} if analysis.cloud.shape is None else {"shape": np.array(analysis.cloud.shape)}
     np.savez_compressed(folder / DEFORMATION_POINTS, index=keep.astype(np.int64), n_points=analysis.cloud.n_points,
                         **arrays, **extra)
 

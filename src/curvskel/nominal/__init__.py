@@ -63,7 +63,7 @@ class MeshReference(ReferenceSurface):
         winding's.
     """
 
-    query: MeshQuery | None = None
+    query: MeshQuery = None  # type: ignore[assignment]  # a default only to follow `source`; always given
     watertight: bool = False
 
     def displacement(self, points, valid=None) -> NDArray[np.float64]:

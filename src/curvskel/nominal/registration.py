@@ -371,6 +371,7 @@ def register(points, reference, *, init=None, trim_sigmas: float = PLANE_TRIM_SI
                 best = (s, name_i, m)
             if name_i == "identity" and frac >= _IN_PLACE_FRACTION:
                 break  # the scan was roughly in place: the principal axes need not be tried
+        assert best is not None  # _first_guesses() gives the identity at least
         _, name, start = best
         if len(scan) > 4 * _COARSE_SAMPLE:  # most of the way on a quarter of the points
             part = scan[gen.choice(len(scan), len(scan) // 4, replace=False)]

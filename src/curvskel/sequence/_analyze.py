@@ -341,7 +341,8 @@ class _Loader:
     """The frames of ``source`` decimated; ``units`` those of the first frame read."""
 
     def __init__(self, source: FrameSource, decimate: int):
-        self.source, self.decimate, self.units = source, decimate, None
+        self.source, self.decimate = source, decimate
+        self.units: str | None = None
 
     def load(self, i: int) -> PointCloud:
         cloud = self.source.load(i).decimate(self.decimate)

@@ -239,8 +239,8 @@ def _locked_batch(paths, out, client, workers, scheduler, resume, las, on_done, 
                 for fut in as_completed(futures):
                     i = futures[fut]
                     if fut.status == "error":  # the task itself never raises: the worker died
-                        exc = fut.exception()
-                        finish(i, _record(paths[i], names[i], "failed", error=_one_line_error(exc)))
+                        failure = fut.exception()
+                        finish(i, _record(paths[i], names[i], "failed", error=_one_line_error(failure)))
                     else:
                         finish(i, fut.result())
     except KeyboardInterrupt:

@@ -174,6 +174,7 @@ class ContactEvents:
             self._run = 0
         if self._run < (RELEASE_PERSISTENCE if self.in_contact else ONSET_PERSISTENCE):
             return []
+        assert self._start is not None  # set when this run of frames began
         event = ContactEvent("release" if self.in_contact else "onset", self._start, index)
         self.in_contact, self._run = not self.in_contact, 0
         return [event]

@@ -68,9 +68,9 @@ DEFAULT_MODULUS = 1.0e6
 
 
 def _check_depth(depth) -> float:
-    if isinstance(depth, bool) or not np.isscalar(depth) or not np.isfinite(depth) or depth < 0:
+    if isinstance(depth, bool) or not np.isscalar(depth) or not np.isfinite(depth) or depth < 0:  # type: ignore[operator]  # a non-real scalar raises TypeError
         raise ValueError(f"`depth` must be a finite number >= 0; got {depth!r}")
-    return float(depth)
+    return float(depth)  # type: ignore[arg-type]  # a real scalar here
 
 
 def hertz_contact_radius(radius, depth) -> float:

@@ -17,6 +17,7 @@ trajectory's depth command is 0: that indenter touches ``lift`` later.
 from __future__ import annotations
 
 import numbers
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +31,7 @@ __all__ = ["Cube", "FlatPunch", "Fingertip", "Sphere", "falloff", "hand_grasp", 
 #: Blender's proportional-editing curves (``calculatePropRatio`` in
 #: ``source/blender/editors/transform/transform_generics.cc``) plus the
 #: biweight (1 - s^2)^2 of s = distance / radius.
-FALLOFFS = {
+FALLOFFS: dict[str, Callable[[NDArray[np.float64]], NDArray[np.float64]]] = {
     "smooth": lambda t: 3.0 * t**2 - 2.0 * t**3,
     "sphere": lambda t: np.sqrt(np.clip(2.0 * t - t**2, 0.0, None)),
     "root": np.sqrt,

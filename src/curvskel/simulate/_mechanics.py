@@ -57,11 +57,11 @@ class Grid:
 
     @property
     def x(self) -> NDArray[np.float64]:
-        return self.origin[0] + self.spacing * np.arange(self.shape[1])
+        return self.origin[0] + self.spacing * np.arange(self.shape[1], dtype=np.float64)
 
     @property
     def y(self) -> NDArray[np.float64]:
-        return self.origin[1] + self.spacing * np.arange(self.shape[0])
+        return self.origin[1] + self.spacing * np.arange(self.shape[0], dtype=np.float64)
 
     def xy(self) -> NDArray[np.float64]:
         """``(ny, nx, 2)`` cell centres."""

@@ -71,6 +71,7 @@ from ._scene_zoo_shapes import (
 )
 from ._scene_zoo_specs import scene_zoo_specs
 from ._zoo import footprint_labels
+from ._zoo_shapes import Cap, Compact, Gaussian, Punch
 
 __all__ = ["SCENE_AXES", "CLUTTER", "Box", "Can", "SceneSpec", "BuiltScene", "build", "camera_of", "isolate",
            "scene_zoo_specs", "score", "score_labelled"]
@@ -151,7 +152,7 @@ def isolate(scene: BuiltScene, surfaces=None) -> BuiltScene:
     keep = np.isin(scene.surface, keep_ids)
     cloud = scene.cloud
     source = f"{cloud.source} (surfaces {', '.join(scene.surfaces[i] for i in keep_ids)} only)"
-    if cloud.organized:
+    if cloud.shape is not None:
         pts = np.where(keep[:, None], cloud.points, np.nan)
         new = PointCloud.from_grid(pts.reshape(*cloud.shape, 3), source=source,
                                    viewpoint=cloud.viewpoint)
@@ -188,7 +189,7 @@ class _Layout:
     def __init__(self, spec: SceneSpec, camera_position):
         self.prims: list = []
         self.names: list[str] = []
-        self.defs: list[tuple[int, int, object, tuple]] = []  # surface, primitive, shape, centre
+        self.defs: list[tuple[int, int, Gaussian | Compact | Cap | Punch, tuple]] = []  # surface, primitive, shape, centre
         self.indenter: dict | None = None
         self._table(spec)
         if spec.floor:

@@ -260,8 +260,8 @@ def _choose_grid(indenters, sheet: Sheet, offsets, grid_spacing) -> Grid:
         if extent / h > MAX_GRID_CELLS:
             raise ValueError(f"`grid_spacing` {h:g} needs a grid of {extent / h:.0f} cells per side "
                              f"(at most {MAX_GRID_CELLS}); choose a coarser spacing")
-    shape = tuple(int(np.ceil((hi[i] - lo[i]) / h)) + 1 for i in (1, 0))
-    return Grid((float(lo[0]), float(lo[1])), float(h), shape)
+    rows, cols = (int(np.ceil((hi[i] - lo[i]) / h)) + 1 for i in (1, 0))
+    return Grid((float(lo[0]), float(lo[1])), float(h), (rows, cols))
 
 
 def simulate_sequence(indenters, trajectory=None, *, sheet=None, sampling="poisson", spacing=0.002,

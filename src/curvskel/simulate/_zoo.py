@@ -155,11 +155,13 @@ def _surface(spec: ZooSpec, uv) -> tuple[NDArray, NDArray]:
         nrm = np.tile([0.0, 0.0, 1.0], (len(u), 1))
     elif spec.base == "cylinder":
         r = spec.radius
+        assert r is not None  # ZooSpec checks a cylinder has its radius
         th = u / r  # arc length around the axis: exact density
         nrm = np.column_stack([np.sin(th), np.zeros_like(u), np.cos(th)])
         pts = np.column_stack([r * nrm[:, 0], v, r * nrm[:, 2] - r])
     elif spec.base == "sphere":
         r = spec.radius
+        assert r is not None  # ZooSpec checks a sphere has its radius
         rho2 = u * u + v * v
         c = np.sqrt(1.0 - rho2 / (4.0 * r * r))  # Lambert equal-area: rho = 2 R sin(theta / 2)
         pts = np.column_stack([u * c, v * c, -rho2 / (2.0 * r)])

@@ -311,7 +311,7 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
                         p.unlink()
                     shutil.rmtree(work / POINTS_DIR, ignore_errors=True)
                 grid = _cut(data, cells, tile, identity)
-                counts = read_cut(cells, identity)[1]
+                counts = read_cut(cells, identity)[1]  # type: ignore[index]  # _cut() has just written it
             else:
                 grid, counts = done
             timings["cut"] = method_clock() - t

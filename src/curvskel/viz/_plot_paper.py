@@ -60,6 +60,7 @@ def plot_level_clusters(analysis, *, ax=None, title: str | None = None):
     # category per cluster: its level's colour, lighter for odd clusters; -1 (undefined) magenta
     palette = [colors[int(lv)] if k % 2 == 0 else _light(colors[int(lv)], 0.35) for k, lv in enumerate(level)]
     _, _, near, extent, flip = _plan_map(ax, v)
+    assert v.level_cluster is not None  # _paper_view() raised without it
     cats = np.where(v.level_cluster < 0, len(palette), v.level_cluster)
     _show(ax, _rgba_image(near, cats, [*palette, "#ff00ff"]), extent, flip)
     parent = np.asarray(lc["parent"], dtype=np.int64)
@@ -118,7 +119,7 @@ def plot_gradient_paths(analysis, deformation: int = 0, *, fig=None, title: str 
                zorder=3, gid="boundary", label="boundary (c = ε)")
     paths = d.paper["transversal_paths"]
     group = d.paper["branches"]["group"]
-    palette = mpl.colormaps["tab20"].colors
+    palette = mpl.colormaps["tab20"].colors  # type: ignore[attr-defined]  # tab20 is a ListedColormap
     unit, f = display_units(v.units)["length"]
     for j, p in enumerate(paths):
         ind = np.asarray(p["indices"], dtype=np.int64)

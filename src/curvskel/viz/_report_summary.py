@@ -117,7 +117,7 @@ def parameter_rows(v: ResultView):
     choice = nb.get("choice") or {}
     if nb.get("automatic"):
         scale += " (automatic" + (f", limited by {choice['limited_by']}" if choice.get("limited_by") else "") + ")"
-    rows = [("neighbourhood", scale),
+    rows: list[tuple[str, object]] = [("neighbourhood", scale),
             ("neighbourhood reach", fmt(nb.get("reach"), "length", u)),
             ("median neighbourhood size", f"{nb.get('median_size', float('nan')):.0f} points"),
             ("point spacing", fmt(p.get("spacing"), "length", u))]

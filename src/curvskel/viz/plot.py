@@ -203,6 +203,7 @@ def plot_deformations(analysis, *, ax=None, deformation: int | None = None, lege
         :func:`plot_curvature`).
     """
     _matplotlib()
+    from matplotlib.artist import Artist
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -223,7 +224,7 @@ def plot_deformations(analysis, *, ax=None, deformation: int | None = None, lege
     ids = sorted(d.id for d in v.deformations)
     palette = [NONE_COLOR] + [_light(region_color(i)) for i in range(max(ids, default=-1) + 1)]
     _show(ax, _rgba_image(near, v.region + 1, palette), extent, flip)
-    handles = []
+    handles: list[Artist] = []
     for d in v.deformations:
         if d in defs:
             handles.append(Patch(color=_light(region_color(d.id)), label=f"deformation {d.id} ({d.kind})"))
@@ -301,7 +302,7 @@ def plot_paths(analysis, deformation: int = 0, *, ax=None, quantity: str = "curv
     d = _deformation(v, deformation)
     ax = _axes(ax, (8.4, 4.6))
     unit, f = display_units(v.units)["length"]
-    palette = mpl.colormaps["tab20"].colors
+    palette = mpl.colormaps["tab20"].colors  # type: ignore[attr-defined]  # tab20 is a ListedColormap
     order = list(range(0, 20, 2)) + list(range(1, 20, 2))
     for j, p in enumerate(d.paths):
         y = p.curvature if quantity == "curvature" else p.height * f

@@ -315,7 +315,7 @@ def _events_from(views, boundary, depth):
 
 def _sequence_series(views: list[ResultView], series) -> dict:
     n = len(views)
-    out = {
+    out: dict = {
         "frames": np.arange(n, dtype=float),
         "boundary_points": np.array([float(sum(d.boundary_indices.size for d in v.deformations)) for v in views]),
         "depth": np.array([max((abs(d.depth) for d in v.deformations), default=0.0) for v in views]),
