@@ -1,7 +1,8 @@
-# pre-commit install   (then ruff checks every commit; `pre-commit run --all-files` for the tree)
+# pre-commit install   (then ruff and mypy check every commit; `pre-commit run --all-files` for the tree)
 # The ruff and mypy versions are pinned here and in the `test` extra of pyproject.toml: keep
-# them equal (tests/test_project.py checks). mypy runs by hand until src/ is clean:
-# `pre-commit run --hook-stage manual mypy --all-files` (or `mypy`, configured in pyproject.toml).
+# them equal (tests/test_project.py checks). mypy checks the whole package on every commit that
+# touches src/, as `mypy` (configured in pyproject.toml) does in .ci/run; its environment holds
+# the typed libraries whose types it reads (numpy, numba, matplotlib).
 repos:
   - repo: https://github.com/astral-sh/ruff-pre-commit
     rev: v0.17.8
@@ -11,9 +12,9 @@ repos:
     rev: v2.4.1
     hooks:
       - id: mypy
-        stages: [manual]
         files: ^src/
-        additional_dependencies: [numpy>=2]
+        pass_filenames: false
+        additional_dependencies: [numpy>=2, numba>=0.58, matplotlib>=3.6]
   - repo: https://github.com/pre-commit/pre-commit-hooks
     rev: v5.0.0
     hooks:
