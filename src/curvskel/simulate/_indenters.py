@@ -169,7 +169,7 @@ class _Indenter:
     def describe(self) -> dict:
         """A JSON-ready description (type and every parameter)."""
         out: dict = {"type": type(self).__name__}
-        for name in self.__dataclass_fields__:  # type: ignore[attr-defined]
+        for name in self.__dataclass_fields__:  # type: ignore[attr-defined]  # the subclasses are dataclasses
             value = getattr(self, name)
             out[name] = [list(r) if isinstance(r, tuple) else r for r in value] \
                 if isinstance(value, tuple) else value
