@@ -15,6 +15,7 @@ from curvskel.core.threshold import (
     NOISE_FLOOR_MADS,
     CurvatureHistogram,
     curvature_histogram,
+    hysteresis_thresholds,
     threshold_noise_floor,
     threshold_otsu,
 )
@@ -251,3 +252,15 @@ def test_otsu_of_values_equal_but_for_round_off_is_their_smallest():
     t = otsu_threshold_values(values)
     assert t == values.min()
     assert np.all(values >= t)
+
+
+def test_thresholds_read_by_key_as_the_old_dict_warns_and_agrees():
+    rng = np.random.default_rng(3)
+    t = hysteresis_thresholds(np.abs(rng.normal(0.0, 0.01, 2000)))
+    with pytest.warns(DeprecationWarning, match=r"thresholds\.seed"):
+        seed = t["seed"]
+    assert seed == t.seed and seed == t.to_dict()["seed"]
+    with pytest.warns(DeprecationWarning):
+        assert t["sigma"] == t.sigma
+    with pytest.raises(KeyError):
+        t["no such key"]

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import warnings
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from numpy.typing import NDArray
@@ -237,6 +238,15 @@ class Thresholds:
         """The ``thresholds`` entry of ``analysis.json`` (JSON-ready)."""
         return {"otsu": self.otsu, "noise_floor": self.noise_floor, "seed_floor": self.seed_floor,
                 "seed": self.seed, "boundary": self.boundary, "levels": list(self.levels), "bins": self.bins}
+
+    def __getitem__(self, key: str):
+        """``thresholds["seed"]``, as when this record was a dict (before 0.3): deprecated, read
+        ``thresholds.seed`` (or ``to_dict()[key]``) instead."""
+        if key not in {f.name for f in fields(self)}:
+            raise KeyError(key)
+        warnings.warn(f"`thresholds[{key!r}]` is deprecated: Thresholds is a record now, read "
+                      f"`thresholds.{key}`", DeprecationWarning, stacklevel=2)
+        return getattr(self, key)
 
 
 def hysteresis_thresholds(curvature, *, bins: int = HISTOGRAM_BINS, seed_threshold: float | None = None,
