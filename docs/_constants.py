@@ -54,9 +54,13 @@ class ConstantGroup:
 
 def is_tuning_value(value) -> bool:
     """A number (not a bool) or a non-empty tuple of numbers."""
+
     def number(v):
         return isinstance(v, numbers.Real) and not isinstance(v, bool)
-    return number(value) or isinstance(value, tuple) and bool(value) and all(number(v) for v in value)
+
+    return (
+        number(value) or isinstance(value, tuple) and bool(value) and all(number(v) for v in value)
+    )
 
 
 def tuned_files() -> list[Path]:
@@ -87,8 +91,11 @@ def _groups_of(path: Path) -> list[ConstantGroup]:
         if not isinstance(node, (ast.Assign, ast.AnnAssign)) or not _assigned(node):
             current = None
             continue
-        names = [n for n in _assigned(node) if f"{name}.{n}" not in CODES
-                 and is_tuning_value(getattr(module, n, None))]
+        names = [
+            n
+            for n in _assigned(node)
+            if f"{name}.{n}" not in CODES and is_tuning_value(getattr(module, n, None))
+        ]
         comment = []
         k = node.lineno - 2
         while k >= 0 and lines[k].lstrip().startswith("#:"):
@@ -101,8 +108,13 @@ def _groups_of(path: Path) -> list[ConstantGroup]:
             continue
         values = tuple(getattr(module, n) for n in names)
         if follows:
-            groups[-1] = ConstantGroup(name, current.names + tuple(names), current.values + values,
-                                       current.comment, current.line)
+            groups[-1] = ConstantGroup(
+                name,
+                current.names + tuple(names),
+                current.values + values,
+                current.comment,
+                current.line,
+            )
             current = groups[-1]
         else:
             current = ConstantGroup(name, tuple(names), values, " ".join(comment), node.lineno)
@@ -120,8 +132,11 @@ def _number(v) -> str:
 
 
 def _value(v) -> str:
-    return f"``({', '.join(map(_number, v))}{',' if len(v) == 1 else ''})``" if isinstance(v, tuple) \
+    return (
+        f"``({', '.join(map(_number, v))}{',' if len(v) == 1 else ''})``"
+        if isinstance(v, tuple)
         else f"``{_number(v)}``"
+    )
 
 
 def _cell(lines: list[str]) -> list[str]:
@@ -130,24 +145,40 @@ def _cell(lines: list[str]) -> list[str]:
 
 def constants_page() -> str:
     """The reStructuredText of the page: one table per package."""
-    text = ["Tuning constants", "================", "",
-            "Every number the analysis is tuned by, as the code holds it (this page is written from",
-            "the source at every build). Each is importable from the module named in its section",
-            "(none is in a package's ``__all__``: they are not part of the API and may change",
-            "between versions); what it controls and where its value comes from is the comment the",
-            "source gives it. The parameters a user chooses (``analyze(...)``'s arguments) are in",
-            "the API reference; what each run used is recorded in its ``analysis.json``.", ""]
+    text = [
+        "Tuning constants",
+        "================",
+        "",
+        "Every number the analysis is tuned by, as the code holds it (this page is written from",
+        "the source at every build). Each is importable from the module named in its section",
+        "(none is in a package's ``__all__``: they are not part of the API and may change",
+        "between versions); what it controls and where its value comes from is the comment the",
+        "source gives it. The parameters a user chooses (``analyze(...)``'s arguments) are in",
+        "the API reference; what each run used is recorded in its ``analysis.json``.",
+        "",
+    ]
     by_package: dict[str, list[ConstantGroup]] = {}
     for g in tuning_constants():
         by_package.setdefault(".".join(g.module.split(".")[:2]), []).append(g)
     for package, groups in by_package.items():
-        text += [f"``{package}``", "-" * (len(package) + 4), "",
-                 ".. list-table::", "   :header-rows: 1", "   :widths: 30 15 55", "",
-                 "   * - Constant", "     - Value", "     - What it controls, and why this value"]
+        text += [
+            f"``{package}``",
+            "-" * (len(package) + 4),
+            "",
+            ".. list-table::",
+            "   :header-rows: 1",
+            "   :widths: 30 15 55",
+            "",
+            "   * - Constant",
+            "     - Value",
+            "     - What it controls, and why this value",
+        ]
         for g in groups:
-            rest = g.module[len(package) + 1:]
+            rest = g.module[len(package) + 1 :]
             where = f"{rest}." if rest else ""
-            text += [f"   * - ``{where}{g.names[0]}``"] + [f"       | ``{where}{n}``" for n in g.names[1:]]
+            text += [f"   * - ``{where}{g.names[0]}``"] + [
+                f"       | ``{where}{n}``" for n in g.names[1:]
+            ]
             if len(g.names) > 1:
                 text[-len(g.names)] = f"   * - | ``{where}{g.names[0]}``"
                 text += _cell(["| " + _value(v) for v in g.values])

@@ -36,12 +36,25 @@ MODULE_PACKAGES = {
 
 
 def _documentable(obj) -> bool:
-    return inspect.isclass(obj) or inspect.isfunction(obj) or callable(obj) and hasattr(obj, "__wrapped__")
+    return (
+        inspect.isclass(obj)
+        or inspect.isfunction(obj)
+        or callable(obj)
+        and hasattr(obj, "__wrapped__")
+    )
 
 
 def _section(title: str, module: str, names: list[str], level: str = "-") -> str:
-    lines = [title, level * len(title), "", f".. currentmodule:: {module}", "",
-             ".. autosummary::", "   :toctree: generated/", ""]
+    lines = [
+        title,
+        level * len(title),
+        "",
+        f".. currentmodule:: {module}",
+        "",
+        ".. autosummary::",
+        "   :toctree: generated/",
+        "",
+    ]
     lines += [f"   {n}" for n in names]
     return "\n".join(lines) + "\n\n"
 
@@ -50,31 +63,39 @@ def _public(module_name: str) -> list[str]:
     module = importlib.import_module(module_name)
     names = getattr(module, "__all__", None)
     if names is None:
-        names = [n for n, v in vars(module).items()
-                 if not n.startswith("_") and getattr(v, "__module__", None) == module_name]
+        names = [
+            n
+            for n, v in vars(module).items()
+            if not n.startswith("_") and getattr(v, "__module__", None) == module_name
+        ]
     return [n for n in names if _documentable(getattr(module, n, None))]
 
 
 def _top_level() -> list[str]:
     import curvskel
 
-    return [n for n in curvskel.__all__ if n != "__version__" and _documentable(getattr(curvskel, n))]
+    return [
+        n for n in curvskel.__all__ if n != "__version__" and _documentable(getattr(curvskel, n))
+    ]
 
 
 def write_api_pages(out: Path) -> list[Path]:
     """Write ``index.rst`` and one page per package into *out*; return the pages."""
     out.mkdir(parents=True, exist_ok=True)
     top = _top_level()
-    pages = {"curvskel": "The top level\n=============\n\n"
-             "Everything a typical analysis needs, as ``curvskel.<name>`` "
-             "(each name is imported on first use).\n\n"
-             + _section("Names", "curvskel", top)}
+    pages = {
+        "curvskel": "The top level\n=============\n\n"
+        "Everything a typical analysis needs, as ``curvskel.<name>`` "
+        "(each name is imported on first use).\n\n" + _section("Names", "curvskel", top)
+    }
     for sub, title in SUBPACKAGES.items():
         module = f"curvskel.{sub}"
         doc = f"``{module}``: {title}\n" + "=" * (len(module) + len(title) + 6) + "\n\n"
         doc += f".. automodule:: {module}\n   :no-members:\n\n"
         package = importlib.import_module(module)
-        names = [n for n in _public(module) if not (n in top and inspect.isclass(getattr(package, n)))]
+        names = [
+            n for n in _public(module) if not (n in top and inspect.isclass(getattr(package, n)))
+        ]
         pages[sub] = doc + _section("Names", module, names)
     for sub, title in MODULE_PACKAGES.items():
         package = importlib.import_module(f"curvskel.{sub}")
@@ -88,9 +109,20 @@ def write_api_pages(out: Path) -> list[Path]:
             if names:
                 doc += _section(f"``{name}``", name, names)
         pages[sub] = doc
-    index = ["API reference", "=============", "",
-             "Generated from the docstrings at every build.", "",
-             ".. toctree::", "   :maxdepth: 1", ""] + [f"   {p}" for p in pages] + ["   constants"]
+    index = (
+        [
+            "API reference",
+            "=============",
+            "",
+            "Generated from the docstrings at every build.",
+            "",
+            ".. toctree::",
+            "   :maxdepth: 1",
+            "",
+        ]
+        + [f"   {p}" for p in pages]
+        + ["   constants"]
+    )
     written = []
     for name, text in {"index": "\n".join(index) + "\n", **pages}.items():
         path = out / f"{name}.rst"

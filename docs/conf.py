@@ -41,8 +41,15 @@ extensions = [
 ]
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
-exclude_patterns = ["_build", "**.ipynb_checkpoints", "gallery/*.md5", "gallery/*.py",
-                    "gallery/*.ipynb", "gallery/*.zip", "gallery/*.json"]
+exclude_patterns = [
+    "_build",
+    "**.ipynb_checkpoints",
+    "gallery/*.md5",
+    "gallery/*.py",
+    "gallery/*.ipynb",
+    "gallery/*.zip",
+    "gallery/*.json",
+]
 templates_path = ["_templates"]
 html_static_path: list[str] = []
 
@@ -94,4 +101,3 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # so each one used is defined as itself.
 _ABSOLUTE = ["depth", "height", "displacement", "dh", "d(in-plane distance)", "volume"]
 rst_prolog = "\n".join(f".. |{name}| replace:: \\|{name}\\|" for name in _ABSOLUTE) + "\n"
-

@@ -21,18 +21,27 @@ from curvskel.viz.plot import plot_curvature, plot_deformations, plot_histogram
 # a round dent 10 mm deep and a 3:1 dent 8 mm deep. Lengths are in metres.
 scene = dented_sheet(
     [Bump((-0.06, 0.0), -0.010, (0.015, 0.015)), Bump((0.07, 0.04), -0.008, (0.024, 0.008))],
-    size=(0.3, 0.3), spacing=0.002, noise=0.0005, rng=1)
+    size=(0.3, 0.3),
+    spacing=0.002,
+    noise=0.0005,
+    rng=1,
+)
 result = curvskel.analyze(scene.cloud)
 print(result.summary())
 
 # %%
 # Each deformation against the scene's truth (its depth is the Bump's).
-for d, bump in zip(sorted(result.deformations, key=lambda d: d.description.centroid[0]),
-                   sorted(scene.bumps, key=lambda b: b.center[0]), strict=True):
+for d, bump in zip(
+    sorted(result.deformations, key=lambda d: d.description.centroid[0]),
+    sorted(scene.bumps, key=lambda b: b.center[0]),
+    strict=True,
+):
     s = d.description
-    print(f"{s.kind}: depth {1000 * s.depth:.2f} mm (true {1000 * bump.depth:.2f} mm), "
-          f"area {1e4 * s.area:.1f} cm2, homogeneous: {s.homogeneous}, "
-          f"{len(s.paths)} skeleton paths of {1000 * np.mean(s.path_lengths):.1f} mm on average")
+    print(
+        f"{s.kind}: depth {1000 * s.depth:.2f} mm (true {1000 * bump.depth:.2f} mm), "
+        f"area {1e4 * s.area:.1f} cm2, homogeneous: {s.homogeneous}, "
+        f"{len(s.paths)} skeleton paths of {1000 * np.mean(s.path_lengths):.1f} mm on average"
+    )
 
 # %%
 # The curvature map, the footprints with their skeletons, and the curvature histogram with

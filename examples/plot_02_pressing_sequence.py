@@ -21,18 +21,23 @@ from curvskel.simulate import Sheet, Sphere, Trajectory, simulate_sequence
 # an unstructured cloud of 3 mm spacing with 0.3 mm noise: 3 frames of approach, 6 of
 # pressing, 4 of holding and 3 of release.
 trajectory = Trajectory(n_frames=16, approach=3, press=6, hold=4, release=3, max_depth=0.006)
-sim = simulate_sequence([Sphere(0.02)], trajectory, sheet=Sheet(size=(0.2, 0.2)),
-                        spacing=0.003, noise=0.0003, rng=0)
+sim = simulate_sequence(
+    [Sphere(0.02)], trajectory, sheet=Sheet(size=(0.2, 0.2)), spacing=0.003, noise=0.0003, rng=0
+)
 seq = analyze_sequence([f.cloud for f in sim.frames], reference="first")
-print(f"onset at frame {seq.onset} (true {sim.truth['onset_frame']}), "
-      f"peak {seq.peak} (true {sim.truth['peak_frame']})")
+print(
+    f"onset at frame {seq.onset} (true {sim.truth['onset_frame']}), "
+    f"peak {seq.peak} (true {sim.truth['peak_frame']})"
+)
 
 # %%
 # The measured depth of each frame beside the true largest displacement.
 frames = np.arange(len(seq.frames))
 measured = [1000 * f.max_depth for f in seq.frames]
-true = [1000 * max((abs(d["max_displacement"]) for d in t["deformations"]), default=0.0)
-        for t in sim.truth["frames"]]
+true = [
+    1000 * max((abs(d["max_displacement"]) for d in t["deformations"]), default=0.0)
+    for t in sim.truth["frames"]
+]
 fig, ax = plt.subplots(figsize=(7, 3.8))
 ax.plot(frames, true, "k--", label="truth (simulation)")
 ax.plot(frames, measured, "o-", label="curvskel")

@@ -26,8 +26,14 @@ from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequen
 # A 160 x 120 depth camera 30 cm above a sheet that a 20 mm sphere presses 8 mm deep.
 camera = Camera(width=160, height=120, fx=200.0, distance=0.3)
 trajectory = Trajectory(n_frames=12, approach=2, press=5, hold=3, release=2, max_depth=0.008)
-sim = simulate_sequence([Sphere(0.02)], trajectory, sheet=Sheet(size=(0.2, 0.2)),
-                        sampling="camera", camera=camera, rng=3)
+sim = simulate_sequence(
+    [Sphere(0.02)],
+    trajectory,
+    sheet=Sheet(size=(0.2, 0.2)),
+    sampling="camera",
+    camera=camera,
+    rng=3,
+)
 
 # %%
 # The bag, as a camera driver writes it: depth in millimetres, one message every 1/30 s.
@@ -39,30 +45,54 @@ t0 = 1_700_000_000 * 10**9
 
 def header(i):
     t = t0 + i * 33_333_333
-    return T["std_msgs/msg/Header"](seq=i, stamp=T["builtin_interfaces/msg/Time"](
-        sec=t // 10**9, nanosec=t % 10**9), frame_id="camera_depth_optical_frame")
+    return T["std_msgs/msg/Header"](
+        seq=i,
+        stamp=T["builtin_interfaces/msg/Time"](sec=t // 10**9, nanosec=t % 10**9),
+        frame_id="camera_depth_optical_frame",
+    )
 
 
 with Writer(bag) as writer:
-    depth_topic = writer.add_connection("/camera/depth/image_raw", "sensor_msgs/msg/Image", typestore=store)
-    info_topic = writer.add_connection("/camera/depth/camera_info", "sensor_msgs/msg/CameraInfo",
-                                       typestore=store)
+    depth_topic = writer.add_connection(
+        "/camera/depth/image_raw", "sensor_msgs/msg/Image", typestore=store
+    )
+    info_topic = writer.add_connection(
+        "/camera/depth/camera_info", "sensor_msgs/msg/CameraInfo", typestore=store
+    )
     k = [camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1]
     info = T["sensor_msgs/msg/CameraInfo"](
-        header=header(0), height=camera.height, width=camera.width, distortion_model="plumb_bob",
-        D=np.zeros(5), K=np.array(k, float), R=np.eye(3).ravel(),
+        header=header(0),
+        height=camera.height,
+        width=camera.width,
+        distortion_model="plumb_bob",
+        D=np.zeros(5),
+        K=np.array(k, float),
+        R=np.eye(3).ravel(),
         P=np.array([camera.fx, 0, camera.cx, 0, 0, camera.fy, camera.cy, 0, 0, 0, 1, 0], float),
-        binning_x=0, binning_y=0, roi=T["sensor_msgs/msg/RegionOfInterest"](
-            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
+        binning_x=0,
+        binning_y=0,
+        roi=T["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+        ),
+    )
     writer.write(info_topic, t0, store.serialize_ros1(info, "sensor_msgs/msg/CameraInfo"))
     for i, frame in enumerate(sim.frames):
         z = frame.cloud.grid[..., 2]
         mm = np.where(np.isfinite(z), np.rint(np.nan_to_num(z) * 1000), 0).astype(np.uint16)
         image = T["sensor_msgs/msg/Image"](
-            header=header(i), height=mm.shape[0], width=mm.shape[1], encoding="16UC1",
-            is_bigendian=0, step=2 * mm.shape[1], data=mm.view(np.uint8).reshape(-1))
-        writer.write(depth_topic, t0 + i * 33_333_333 + 5_000_000,
-                     store.serialize_ros1(image, "sensor_msgs/msg/Image"))
+            header=header(i),
+            height=mm.shape[0],
+            width=mm.shape[1],
+            encoding="16UC1",
+            is_bigendian=0,
+            step=2 * mm.shape[1],
+            data=mm.view(np.uint8).reshape(-1),
+        )
+        writer.write(
+            depth_topic,
+            t0 + i * 33_333_333 + 5_000_000,
+            store.serialize_ros1(image, "sensor_msgs/msg/Image"),
+        )
 print(f"{bag.name}: {bag.stat().st_size / 1e6:.1f} MB")
 
 # %%
@@ -70,8 +100,10 @@ print(f"{bag.name}: {bag.stat().st_size / 1e6:.1f} MB")
 with curvskel.open_frames(bag, topic="/camera/depth/image_raw") as frames:
     seq = analyze_sequence(frames, reference="first", window="auto")
 for f in seq.frames:
-    print(f"t = {f.stamp - seq.frames[0].stamp:5.3f} s: {f.n_deformations} deformation(s), "
-          f"depth {1000 * f.max_depth:4.1f} mm")
+    print(
+        f"t = {f.stamp - seq.frames[0].stamp:5.3f} s: {f.n_deformations} deformation(s), "
+        f"depth {1000 * f.max_depth:4.1f} mm"
+    )
 
 # %%
 # Depth over the recording's own time axis, and the pressed frame's depth image.

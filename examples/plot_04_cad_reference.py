@@ -45,23 +45,30 @@ scan = scan @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T + [0.01, -0.004, 0.
 # The scan is a bare array: ``up`` says which side is outside (a scanner's file would).
 result = analyze_against(scan, mesh_reference((vertices, faces)), align=True, up=(0, 0, 1))
 alignment = result.parameters["alignment"]
-print(f"aligned: rotation {alignment['rotation_deg']:.3f} deg (true 2), "
-      f"residual {1000 * alignment['residual']:.3f} mm (noise 0.3 mm)")
+print(
+    f"aligned: rotation {alignment['rotation_deg']:.3f} deg (true 2), "
+    f"residual {1000 * alignment['residual']:.3f} mm (noise 0.3 mm)"
+)
 for d in result.deformations:
-    print(f"{d.description.kind}: depth {1000 * d.description.depth:.2f} mm (true -4.00 mm), "
-          f"area {1e4 * d.description.area:.1f} cm2")
+    print(
+        f"{d.description.kind}: depth {1000 * d.description.depth:.2f} mm (true -4.00 mm), "
+        f"area {1e4 * d.description.area:.1f} cm2"
+    )
 distance = result.displacement
 outside = np.abs(distance[result.region < 0])
-print(f"away from the dent, 99 % of the points within {1000 * np.nanpercentile(outside, 99):.2f} mm "
-      "of the design")
+print(
+    f"away from the dent, 99 % of the points within {1000 * np.nanpercentile(outside, 99):.2f} mm "
+    "of the design"
+)
 
 # %%
 # The distance to the CAD surface of every point, after alignment, and the dent's boundary.
 points = result.cloud.points
 fig, ax = plt.subplots(figsize=(8, 5))
 order = np.argsort(np.abs(np.nan_to_num(distance)))
-image = ax.scatter(points[order, 0], points[order, 1], c=1000 * distance[order], s=3, cmap="RdBu",
-                   vmin=-4, vmax=4)
+image = ax.scatter(
+    points[order, 0], points[order, 1], c=1000 * distance[order], s=3, cmap="RdBu", vmin=-4, vmax=4
+)
 for d in result.deformations:
     b = d.region.boundary_indices
     ax.plot(points[b, 0], points[b, 1], "k.", ms=2)

@@ -19,15 +19,18 @@ import curvskel
 from curvskel.simulate import Bump, dented_sheet
 from curvskel.viz.plot import plot_deformations, plot_level_clusters
 
-scene = dented_sheet([Bump((0.0, 0.0), -0.010, (0.02, 0.02))], size=(0.24, 0.24), spacing=0.002,
-                     noise=0.0005, rng=4)
+scene = dented_sheet(
+    [Bump((0.0, 0.0), -0.010, (0.02, 0.02))], size=(0.24, 0.24), spacing=0.002, noise=0.0005, rng=4
+)
 default = curvskel.analyze(scene.cloud)
 paper = curvskel.analyze(scene.cloud, method="paper")
 for name, result in (("default", default), ("paper", paper)):
     deepest = max(result.deformations, key=lambda d: abs(d.description.depth))
-    print(f"{name}: {len(result.deformations)} deformation(s); the deepest "
-          f"{1000 * deepest.description.depth:.2f} mm (true -10.00 mm), "
-          f"{deepest.region.indices.size} points (truth: {(scene.labels == 0).sum()})")
+    print(
+        f"{name}: {len(result.deformations)} deformation(s); the deepest "
+        f"{1000 * deepest.description.depth:.2f} mm (true -10.00 mm), "
+        f"{deepest.region.indices.size} points (truth: {(scene.labels == 0).sum()})"
+    )
 
 # %%
 # The paper's branches of the deepest region, read off its gradient paths (Sect. 4.1).

@@ -17,8 +17,13 @@ import urllib.request
 
 def find_chromium() -> str | None:
     """The Chromium binary ($CURVSKEL_CHROMIUM first), or None."""
-    for name in (os.environ.get("CURVSKEL_CHROMIUM"), "chromium", "chromium-browser", "google-chrome",
-                 "google-chrome-stable"):
+    for name in (
+        os.environ.get("CURVSKEL_CHROMIUM"),
+        "chromium",
+        "chromium-browser",
+        "google-chrome",
+        "google-chrome-stable",
+    ):
         path = shutil.which(name) if name else None
         if path:
             return path
@@ -32,13 +37,26 @@ class Browser:
         import websocket
 
         self.profile = tempfile.mkdtemp(prefix="curvskel-chromium-")
-        args = [binary, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                # WebGL on the CPU (SwiftShader): plotly's 3-D view needs WebGL and there is no GPU
-                "--enable-unsafe-swiftshader",
-                f"--user-data-dir={self.profile}", "--remote-debugging-port=0",
-                f"--window-size={width},{height}", "about:blank"]
-        self.process = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        args = [
+            binary,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            # WebGL on the CPU (SwiftShader): plotly's 3-D view needs WebGL and there is no GPU
+            "--enable-unsafe-swiftshader",
+            f"--user-data-dir={self.profile}",
+            "--remote-debugging-port=0",
+            f"--window-size={width},{height}",
+            "about:blank",
+        ]
+        self.process = subprocess.Popen(
+            args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        )
         deadline = time.monotonic() + 30
         url = None
         while time.monotonic() < deadline:
@@ -55,13 +73,20 @@ class Browser:
         port = re.search(r":(\d+)/", url).group(1)
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10) as r:
             page = next(t for t in json.load(r) if t["type"] == "page")
-        self.ws = websocket.create_connection(page["webSocketDebuggerUrl"], suppress_origin=True, timeout=90)
+        self.ws = websocket.create_connection(
+            page["webSocketDebuggerUrl"], suppress_origin=True, timeout=90
+        )
         self.ids = itertools.count(1)
         self.events: list[dict] = []
         for method in ("Page.enable", "Runtime.enable", "Network.enable", "Log.enable"):
             self.call(method)
-        self.call("Emulation.setDeviceMetricsOverride", width=width, height=height, deviceScaleFactor=1,
-                  mobile=False)
+        self.call(
+            "Emulation.setDeviceMetricsOverride",
+            width=width,
+            height=height,
+            deviceScaleFactor=1,
+            mobile=False,
+        )
 
     def call(self, method, **params):
         i = next(self.ids)
@@ -75,7 +100,9 @@ class Browser:
             self.events.append(msg)
 
     def js(self, expression):
-        r = self.call("Runtime.evaluate", expression=expression, returnByValue=True, awaitPromise=True)
+        r = self.call(
+            "Runtime.evaluate", expression=expression, returnByValue=True, awaitPromise=True
+        )
         if "exceptionDetails" in r:
             raise RuntimeError(r["exceptionDetails"])
         return r["result"].get("value")
@@ -92,15 +119,21 @@ class Browser:
         kw = {"format": "png"}
         if selector:
             # the clip is in page coordinates: the element's box plus the scroll offset
-            r = json.loads(self.js(f"(function () {{ var b = document.querySelector({selector!r})"
-                                   ".getBoundingClientRect(); return JSON.stringify({x: b.x + scrollX, "
-                                   "y: b.y + scrollY, width: b.width, height: b.height}); })()"))
+            r = json.loads(
+                self.js(
+                    f"(function () {{ var b = document.querySelector({selector!r})"
+                    ".getBoundingClientRect(); return JSON.stringify({x: b.x + scrollX, "
+                    "y: b.y + scrollY, width: b.width, height: b.height}); })()"
+                )
+            )
             kw["clip"] = dict(r, scale=1)
         return base64.b64decode(self.call("Page.captureScreenshot", **kw)["data"])
 
     def key(self, key, code, vk):
         for kind in ("keyDown", "keyUp"):
-            self.call("Input.dispatchKeyEvent", type=kind, key=key, code=code, windowsVirtualKeyCode=vk)
+            self.call(
+                "Input.dispatchKeyEvent", type=kind, key=key, code=code, windowsVirtualKeyCode=vk
+            )
 
     def problems(self) -> list[str]:
         out = []
@@ -109,13 +142,19 @@ class Browser:
             if m == "Runtime.exceptionThrown":
                 out.append(json.dumps(p["exceptionDetails"])[:300])
             elif m == "Runtime.consoleAPICalled" and p.get("type") in ("error", "assert"):
-                out.append(" ".join(str(a.get("value", a.get("description"))) for a in p.get("args", [])))
+                out.append(
+                    " ".join(str(a.get("value", a.get("description"))) for a in p.get("args", []))
+                )
             elif m == "Log.entryAdded" and p["entry"]["level"] == "error":
                 out.append(p["entry"]["text"])
         return out
 
     def requests(self) -> list[str]:
-        return [e["params"]["request"]["url"] for e in self.events if e.get("method") == "Network.requestWillBeSent"]
+        return [
+            e["params"]["request"]["url"]
+            for e in self.events
+            if e.get("method") == "Network.requestWillBeSent"
+        ]
 
     def close(self):
         ws = getattr(self, "ws", None)

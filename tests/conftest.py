@@ -35,8 +35,9 @@ def analysis():
 def _cluster_client(n_workers: int):
     """A Dask client on a LocalCluster of ``n_workers`` single-threaded processes, closed after."""
     distributed = pytest.importorskip("distributed")
-    cluster = distributed.LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None)
+    cluster = distributed.LocalCluster(
+        n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None
+    )
     client = distributed.Client(cluster)
     yield client
     client.close()
@@ -63,9 +64,13 @@ def browser():
 
     binary = find_chromium()
     if binary is None:
-        pytest.skip("no Chromium binary found (chromium, chromium-browser, google-chrome or $CURVSKEL_CHROMIUM); "
-                    "install it, e.g. apt-get install chromium")
-    pytest.importorskip("websocket", reason="the browser tests need websocket-client (pip install websocket-client)")
+        pytest.skip(
+            "no Chromium binary found (chromium, chromium-browser, google-chrome or $CURVSKEL_CHROMIUM); "
+            "install it, e.g. apt-get install chromium"
+        )
+    pytest.importorskip(
+        "websocket", reason="the browser tests need websocket-client (pip install websocket-client)"
+    )
     b = Browser(binary)
     yield b
     b.close()

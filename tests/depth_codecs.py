@@ -55,13 +55,17 @@ def rvl_encode(pixels) -> bytes:
         while i + nonzeros < n and flat[i + nonzeros] != 0:
             nonzeros += 1
         put(nonzeros)
-        for value in flat[i:i + nonzeros]:
+        for value in flat[i : i + nonzeros]:
             delta = value - previous
-            put(2 * delta if delta >= 0 else -2 * delta - 1)  # zigzag: 0, -1, 1, -2 ... -> 0, 1, 2, 3 ...
+            put(
+                2 * delta if delta >= 0 else -2 * delta - 1
+            )  # zigzag: 0, -1, 1, -2 ... -> 0, 1, 2, 3 ...
             previous = value
         i += nonzeros
     nibbles += [0] * (-len(nibbles) % 8)
-    words = [int("".join(f"{x:x}" for x in nibbles[j:j + 8]), 16) for j in range(0, len(nibbles), 8)]
+    words = [
+        int("".join(f"{x:x}" for x in nibbles[j : j + 8]), 16) for j in range(0, len(nibbles), 8)
+    ]
     return struct.pack(f"<{len(words)}I", *words)
 
 

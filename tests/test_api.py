@@ -44,8 +44,21 @@ def test_top_level_all_names_exist():
 
 def test_core_modules_are_public():
     mods = set(_public_modules())
-    for stage in ("neighbors", "scale", "curvature", "threshold", "levels", "adjacency", "regions",
-                  "footprint", "skeleton", "describe", "reference", "multiscale", "pipeline"):
+    for stage in (
+        "neighbors",
+        "scale",
+        "curvature",
+        "threshold",
+        "levels",
+        "adjacency",
+        "regions",
+        "footprint",
+        "skeleton",
+        "describe",
+        "reference",
+        "multiscale",
+        "pipeline",
+    ):
         assert f"curvskel.core.{stage}" in mods
 
 
@@ -84,7 +97,9 @@ def _frozen_graph(g):
 def _cloud(seed=0, n=120):
     rng = np.random.default_rng(seed)
     xy = rng.uniform(-1, 1, (n, 2))
-    return np.column_stack([xy, -0.2 * np.exp(-(xy**2).sum(axis=1) / 0.2) + 1e-3 * rng.normal(size=n)])
+    return np.column_stack(
+        [xy, -0.2 * np.exp(-(xy**2).sum(axis=1) / 0.2) + 1e-3 * rng.normal(size=n)]
+    )
 
 
 def test_neighbourhood_functions_do_not_mutate():
@@ -111,8 +126,13 @@ def test_curvature_does_not_mutate():
     a = compute_curvature(pts, frozen_nb, viewpoint=viewpoint)
     b = compute_curvature(pts, frozen_nb, direction=direction)
     np.testing.assert_array_equal(a.curvature, b.curvature)
-    for x, x0 in ((pts, pts0), (indptr, indptr0), (indices, indices0), (viewpoint, viewpoint0),
-                  (direction, direction0)):
+    for x, x0 in (
+        (pts, pts0),
+        (indptr, indptr0),
+        (indices, indices0),
+        (viewpoint, viewpoint0),
+        (direction, direction0),
+    ):
         _same(x, x0)
 
 
@@ -202,11 +222,21 @@ def test_every_warning_in_the_source_names_its_class():
     bad = []
     for path in sorted(src.rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
-            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "warn"
-                    and isinstance(node.func.value, ast.Name) and node.func.value.id == "warnings"):
-                cat = node.args[1] if len(node.args) > 1 else next(
-                    (k.value for k in node.keywords if k.arg == "category"), None)
-                if not (isinstance(cat, ast.Name) and cat.id in ("CurvskelWarning", "RuntimeWarning")):
+            if (
+                isinstance(node, ast.Call)
+                and isinstance(node.func, ast.Attribute)
+                and node.func.attr == "warn"
+                and isinstance(node.func.value, ast.Name)
+                and node.func.value.id == "warnings"
+            ):
+                cat = (
+                    node.args[1]
+                    if len(node.args) > 1
+                    else next((k.value for k in node.keywords if k.arg == "category"), None)
+                )
+                if not (
+                    isinstance(cat, ast.Name) and cat.id in ("CurvskelWarning", "RuntimeWarning")
+                ):
                     bad.append(f"{path.relative_to(src)}:{node.lineno}")
     assert bad == []
 
@@ -221,9 +251,14 @@ def test_analyze_takes_the_unit_of_an_array():
     metres = analyze(cloud)
     mm = analyze(cloud.points * 1000.0, units="mm", up=(0.0, 0.0, 1.0))
     assert mm.cloud.units == "mm" and mm.n_deformations == metres.n_deformations >= 1
-    assert mm.deformations[0].description.depth == pytest.approx(1000 * metres.deformations[0].description.depth,
-                                                                 rel=1e-6)
+    assert mm.deformations[0].description.depth == pytest.approx(
+        1000 * metres.deformations[0].description.depth, rel=1e-6
+    )
     with pytest.raises(ValueError, match="coordinates are in 'm'"):
         analyze(cloud, units="mm")
-    assert analyze(PointCloud.from_points(cloud.points * 1000, units="mm"), units="mm",
-                   up=(0.0, 0.0, 1.0)).cloud.units == "mm"
+    assert (
+        analyze(
+            PointCloud.from_points(cloud.points * 1000, units="mm"), units="mm", up=(0.0, 0.0, 1.0)
+        ).cloud.units
+        == "mm"
+    )

@@ -30,8 +30,9 @@ def _scripts() -> list[Path]:
 
 def test_every_script_and_results_file_is_in_a_folder():
     assert sorted(p.name for p in BENCH.iterdir() if p.is_file()) == ["README.md"]
-    assert {p.name for p in BENCH.iterdir() if p.is_dir() and not p.name.startswith((".", "_"))} \
-        - {"fuzz_failures"} == set(FOLDERS)
+    assert {p.name for p in BENCH.iterdir() if p.is_dir() and not p.name.startswith((".", "_"))} - {
+        "fuzz_failures"
+    } == set(FOLDERS)
 
 
 def test_one_results_file_per_script_named_after_it():
@@ -40,7 +41,9 @@ def test_one_results_file_per_script_named_after_it():
         for result in (BENCH / folder).iterdir():
             if result.suffix in (".md", ".json"):
                 name = f"{folder}/{result.name}"
-                assert result.stem in scripts or name in OTHER_WRITERS, f"{name}: no script {result.stem}.py"
+                assert result.stem in scripts or name in OTHER_WRITERS, (
+                    f"{name}: no script {result.stem}.py"
+                )
     for name, writer in OTHER_WRITERS.items():
         assert (BENCH / name).is_file() and name in (ROOT / writer).read_text()
 
@@ -53,20 +56,34 @@ def test_no_absolute_path_in_a_script():
 def _imports_a_sibling(path: Path) -> bool:
     siblings = {p.stem for p in path.parent.glob("*.py")} | {"results_file"}
     for node in ast.walk(ast.parse(path.read_text())):
-        names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
-            [node.module] if isinstance(node, ast.ImportFrom) and not node.level else []
+        names = (
+            [a.name for a in node.names]
+            if isinstance(node, ast.Import)
+            else [node.module]
+            if isinstance(node, ast.ImportFrom) and not node.level
+            else []
+        )
         if any(n and n.split(".")[0] in siblings for n in names):
             return True
     return False
 
 
-@pytest.mark.parametrize("script", [p for p in _scripts() if _imports_a_sibling(p)],
-                         ids=lambda p: f"{p.parent.name}/{p.name}")
+@pytest.mark.parametrize(
+    "script",
+    [p for p in _scripts() if _imports_a_sibling(p)],
+    ids=lambda p: f"{p.parent.name}/{p.name}",
+)
 def test_a_script_that_imports_another_starts(script, tmp_path):
     """From another folder and with no PYTHONPATH: the script finds what it imports itself."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    done = subprocess.run([sys.executable, str(script), "--help"], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, str(script), "--help"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.startswith("usage:")
 
@@ -88,11 +105,19 @@ def test_a_file_without_sections_is_one_default_run(tmp_path):
 
 
 def test_the_merged_results_files_hold_their_runs():
-    runs = {name: list(results_file.read_runs(BENCH / name))
-            for name in ("accuracy/robustness.md", "accuracy/evaluate_scenes.md", "accuracy/scene_zoo.md")}
-    assert runs == {"accuracy/robustness.md": ["default", "paper", "aad3e7c"],
-                    "accuracy/evaluate_scenes.md": ["default", "paper", "default, window auto"],
-                    "accuracy/scene_zoo.md": ["default", "468b573"]}
+    runs = {
+        name: list(results_file.read_runs(BENCH / name))
+        for name in (
+            "accuracy/robustness.md",
+            "accuracy/evaluate_scenes.md",
+            "accuracy/scene_zoo.md",
+        )
+    }
+    assert runs == {
+        "accuracy/robustness.md": ["default", "paper", "aad3e7c"],
+        "accuracy/evaluate_scenes.md": ["default", "paper", "default, window auto"],
+        "accuracy/scene_zoo.md": ["default", "468b573"],
+    }
 
 
 def test_a_script_puts_the_folder_of_every_script_it_imports_on_its_path():
@@ -103,8 +128,13 @@ def test_a_script_puts_the_folder_of_every_script_it_imports_on_its_path():
     for path in _scripts():
         text = path.read_text()
         for node in ast.walk(ast.parse(text)):
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
-                [node.module] if isinstance(node, ast.ImportFrom) and not node.level and node.module else []
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module]
+                if isinstance(node, ast.ImportFrom) and not node.level and node.module
+                else []
+            )
             for name in (n.split(".")[0] for n in names):
                 folder = where.get(name)
                 if folder and folder != path.parent.name and f'/ "{folder}"' not in text:

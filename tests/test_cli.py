@@ -51,12 +51,29 @@ def test_analyze_output_contract(tmp_path, xyz_file):
     doc = json.loads((out / "analysis.json").read_text())
     assert doc["input"]["n_points"] == scene.cloud.n_points and doc["input"]["organized"] is False
     assert doc["input"]["source"] == str(path)
-    assert doc["parameters"]["neighborhood"] == {**doc["parameters"]["neighborhood"], "method": "radius",
-                                                 "value": 0.015, "automatic": False}
+    assert doc["parameters"]["neighborhood"] == {
+        **doc["parameters"]["neighborhood"],
+        "method": "radius",
+        "value": 0.015,
+        "automatic": False,
+    }
     assert doc["curvskel_version"] == doc["parameters"]["curvskel_version"]
     (d,) = doc["deformations"]
-    for key in ("id", "n_points", "critical_point", "boundary_indices", "paths", "depth", "area",
-                "volume", "centroid", "ellipse", "homogeneous", "group_curvature", "dominant_paths"):
+    for key in (
+        "id",
+        "n_points",
+        "critical_point",
+        "boundary_indices",
+        "paths",
+        "depth",
+        "area",
+        "volume",
+        "centroid",
+        "ellipse",
+        "homogeneous",
+        "group_curvature",
+        "dominant_paths",
+    ):
         assert key in d
     assert d["depth"]["unit"] == "m" and d["area"]["unit"] == "m^2" and d["volume"]["unit"] == "m^3"
     crit = d["critical_point"]
@@ -73,7 +90,9 @@ def test_analyze_output_contract(tmp_path, xyz_file):
     assert (arrays["region"] == 0).sum() == d["n_points"]
     np.testing.assert_array_equal(np.flatnonzero(arrays["boundary"]), sorted(d["boundary_indices"]))
     assert arrays["curvature"][crit["index"]] == pytest.approx(crit["curvature"])
-    assert arrays["curvature"][crit["index"]] == np.nanmax(arrays["curvature"][arrays["region"] == 0])
+    assert arrays["curvature"][crit["index"]] == np.nanmax(
+        arrays["curvature"][arrays["region"] == 0]
+    )
 
     ply = read_ply(out / "points.ply")
     np.testing.assert_allclose(ply.points, scene.cloud.points)
@@ -111,20 +130,25 @@ def test_organized_npy_keeps_pixel_order(tmp_path):
     fast = tmp_path / "w"
     assert main(["analyze", str(path), "--window", "auto", "--out", str(fast), "--quiet"]) == 0
     nb = json.loads((fast / "analysis.json").read_text())["parameters"]["neighborhood"]
-    assert nb["method"] == "window" and nb["value"] == nb["choice"]["window"] and nb["value"] % 2 == 1
+    assert (
+        nb["method"] == "window" and nb["value"] == nb["choice"]["window"] and nb["value"] % 2 == 1
+    )
     assert json.loads((fast / "analysis.json").read_text())["n_deformations"] == 1
 
 
-@pytest.mark.parametrize("args, message", [
-    (["analyze", "missing.ply"], "no such file"),
-    (["analyze", "{xyz}", "--radius", "-1"], "`radius` must be a finite number > 0"),
-    (["analyze", "{xyz}", "--k", "10", "--radius", "0.01"], "at most one of"),
-    (["analyze", "{xyz}", "--window", "5"], "needs an organized cloud"),
-    (["analyze", "{xyz}", "--footprint-fraction", "2"], "footprint_fraction"),
-    (["analyze", "{png}"], "camera intrinsics are needed"),
-    (["analyze", "{png}", "--fx", "500"], "missing --fy, --cx, --cy"),
-    (["analyze", "{bad}"], "unknown extension"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["analyze", "missing.ply"], "no such file"),
+        (["analyze", "{xyz}", "--radius", "-1"], "`radius` must be a finite number > 0"),
+        (["analyze", "{xyz}", "--k", "10", "--radius", "0.01"], "at most one of"),
+        (["analyze", "{xyz}", "--window", "5"], "needs an organized cloud"),
+        (["analyze", "{xyz}", "--footprint-fraction", "2"], "footprint_fraction"),
+        (["analyze", "{png}"], "camera intrinsics are needed"),
+        (["analyze", "{png}", "--fx", "500"], "missing --fy, --cx, --cy"),
+        (["analyze", "{bad}"], "unknown extension"),
+    ],
+)
 def test_errors_are_one_clear_line(tmp_path, xyz_file, capsys, args, message):
     from PIL import Image
 
@@ -182,16 +206,21 @@ def test_interrupt_leaves_no_partial_output(tmp_path, xyz_file, monkeypatch, cap
 
 
 def _in_new_process(code: str) -> str:
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
 
 
-@pytest.mark.parametrize("argv", [["--version"], ["--help"], ["analyze", "--help"], ["sequence", "-h"], [],
-                                  ["report", "r"]])
+@pytest.mark.parametrize(
+    "argv",
+    [["--version"], ["--help"], ["analyze", "--help"], ["sequence", "-h"], [], ["report", "r"]],
+)
 def test_console_leaves_the_collector_alone_without_an_analysis(argv):
     # help, version and the commands that do not analyse import no numba and freeze nothing
     out = _in_new_process(
         "import gc, sys; from curvskel._startup import freeze_imports; "
-        f"print(freeze_imports({argv!r}), gc.isenabled(), gc.get_freeze_count(), 'numba' in sys.modules)")
+        f"print(freeze_imports({argv!r}), gc.isenabled(), gc.get_freeze_count(), 'numba' in sys.modules)"
+    )
     assert out.split() == ["False", "True", "0", "False"]
 
 
@@ -201,7 +230,8 @@ def test_console_freezes_the_imports_of_an_analysis():
     out = _in_new_process(
         "import gc, sys; from curvskel._startup import freeze_imports; "
         "print(freeze_imports(['analyze', 'sheet.xyz', '--out', 'r']), gc.isenabled(), "
-        "gc.get_freeze_count(), 'numba' in sys.modules, 'curvskel.core.pipeline' in sys.modules)")
+        "gc.get_freeze_count(), 'numba' in sys.modules, 'curvskel.core.pipeline' in sys.modules)"
+    )
     done, enabled, frozen, numba, pipeline = out.split()
     assert (done, enabled, numba, pipeline) == ("True", "True", "True", "True")
     assert int(frozen) > 50_000
@@ -214,9 +244,11 @@ def test_console_result_files_equal_mains(xyz_file, tmp_path):
     ours = tmp_path / "main"
     assert main(["analyze", str(path), "--radius", "0.015", "--out", str(ours), "--quiet"]) == 0
     theirs = tmp_path / "console"
-    _in_new_process("import sys; from curvskel.cli import console; "
-                    f"sys.argv = ['curvskel', 'analyze', {str(path)!r}, '--radius', '0.015', '--out', "
-                    f"{str(theirs)!r}, '--quiet']; console()")
+    _in_new_process(
+        "import sys; from curvskel.cli import console; "
+        f"sys.argv = ['curvskel', 'analyze', {str(path)!r}, '--radius', '0.015', '--out', "
+        f"{str(theirs)!r}, '--quiet']; console()"
+    )
     names = sorted(p.name for p in ours.iterdir())
     assert names == sorted(p.name for p in theirs.iterdir()) and "points.npz" in names
     for name in names:
@@ -241,7 +273,9 @@ def test_simulate_sequence_evaluate_report(tmp_path, capsys):
     truth = json.loads((scene / "truth.json").read_text())
     assert len(truth["frames"]) == 8 and (scene / "frame_0007.ply").is_file()
     result = tmp_path / "result"
-    assert main(["sequence", str(scene), "--out", str(result), "--reference", "first", "--quiet"]) == 0
+    assert (
+        main(["sequence", str(scene), "--out", str(result), "--reference", "first", "--quiet"]) == 0
+    )
     assert main(["evaluate", str(result), str(scene), "--out", str(result)]) == 0
     text = capsys.readouterr().out
     assert "mean IoU" in text and "onset: true" in text
@@ -261,8 +295,24 @@ def test_decimated_camera_sequence_is_scored_at_the_kept_pixels(tmp_path, capsys
     scores = {}
     for step in (1, 2):
         result = tmp_path / f"r{step}"
-        assert main(["sequence", str(scene), "--out", str(result), "--reference", "first", "--window", "auto",
-                     "--decimate", str(step), "--quiet"]) == 0
+        assert (
+            main(
+                [
+                    "sequence",
+                    str(scene),
+                    "--out",
+                    str(result),
+                    "--reference",
+                    "first",
+                    "--window",
+                    "auto",
+                    "--decimate",
+                    str(step),
+                    "--quiet",
+                ]
+            )
+            == 0
+        )
         assert json.loads((result / "sequence.json").read_text())["parameters"]["decimate"] == step
         frame = json.loads((result / "frames" / "0005" / "analysis.json").read_text())["input"]
         assert frame["decimation"] == step
@@ -274,7 +324,9 @@ def test_decimated_camera_sequence_is_scored_at_the_kept_pixels(tmp_path, capsys
     assert scores[2]["mean_iou"] >= max(0.7, scores[1]["mean_iou"] - 0.1)
     assert scores[2]["detected_onset"] == scores[2]["true_onset"]
     # an unstructured file cannot be decimated: a clear error, nothing written
-    assert main(["analyze", str(xyz_file[0]), "--decimate", "2", "--out", str(tmp_path / "no")]) == 2
+    assert (
+        main(["analyze", str(xyz_file[0]), "--decimate", "2", "--out", str(tmp_path / "no")]) == 2
+    )
     assert "only an organized" in capsys.readouterr().err and not (tmp_path / "no").exists()
     assert main(["analyze", str(xyz_file[0]), "--decimate", "0"]) == 2
 
@@ -301,7 +353,9 @@ def test_output_never_overwrites_the_input(tmp_path, xyz_file, capsys):
 
 def test_window_option_takes_a_number_or_auto(tmp_path, xyz_file, capsys):
     # a usage error, reported by click before anything runs
-    assert main(["analyze", str(xyz_file[0]), "--window", "wide", "--out", str(tmp_path / "o")]) == 2
+    assert (
+        main(["analyze", str(xyz_file[0]), "--window", "wide", "--out", str(tmp_path / "o")]) == 2
+    )
     err = capsys.readouterr().err
     assert "Invalid value for '--window'" in err and "odd number of pixels or 'auto'" in err
     assert not (tmp_path / "o").exists()
@@ -329,8 +383,22 @@ def test_sequence_method_paper_takes_the_boundary_growth_onset(tmp_path, capsys)
     scene = tmp_path / "scene"
     assert main(["simulate", "--indenter", "punch", "--frames", "8", "--out", str(scene)]) == 0
     result = tmp_path / "result"
-    assert main(["sequence", str(scene), "--out", str(result), "--reference", "first", "--method", "paper",
-                 "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "sequence",
+                str(scene),
+                "--out",
+                str(result),
+                "--reference",
+                "first",
+                "--method",
+                "paper",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     seq = json.loads((result / "sequence.json").read_text())
     assert seq["parameters"]["method"] == "paper"
     at = onset_boundary_growth([f["n_boundary"] for f in seq["frames"]])

@@ -22,8 +22,10 @@ from curvskel.simulate import Bump, dented_sheet
 def clouds(tmp_path_factory):
     d = tmp_path_factory.mktemp("clouds")
     np.savetxt(d / "small.xyz", dented_sheet(size=(0.08, 0.08), rng=1).cloud.points)
-    np.savetxt(d / "large.xyz", dented_sheet([Bump((0, 0), -0.008, (0.015, 0.015))], size=(0.12, 0.12),
-                                             rng=2).cloud.points)
+    np.savetxt(
+        d / "large.xyz",
+        dented_sheet([Bump((0, 0), -0.008, (0.015, 0.015))], size=(0.12, 0.12), rng=2).cloud.points,
+    )
     frames = d / "frames"
     frames.mkdir()
     for i in range(4):
@@ -35,22 +37,28 @@ def _env():
     return {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
 
 
-def test_a_malformed_tiff_gives_one_line_and_tifffiles_own_only_with_verbose(tmp_path, capfd, caplog):
+def test_a_malformed_tiff_gives_one_line_and_tifffiles_own_only_with_verbose(
+    tmp_path, capfd, caplog
+):
     tifffile = pytest.importorskip("tifffile")
     path = tmp_path / "bad.tif"
     tifffile.imwrite(path, np.full((8, 8), 1000, np.uint16))
     data = bytearray(path.read_bytes())
     ifd = struct.unpack("<I", data[4:8])[0]
-    for k in range(2, struct.unpack("<H", data[ifd:ifd + 2])[0]):  # tags of an unknown type
-        data[ifd + 2 + 12 * k + 2:ifd + 2 + 12 * k + 4] = struct.pack("<H", 99)
+    for k in range(2, struct.unpack("<H", data[ifd : ifd + 2])[0]):  # tags of an unknown type
+        data[ifd + 2 + 12 * k + 2 : ifd + 2 + 12 * k + 4] = struct.pack("<H", 99)
     path.write_bytes(bytes(data))
     camera = ["--fx", "500", "--fy", "500", "--cx", "4", "--cy", "4"]
     assert main(["analyze", str(path), *camera]) == 2
     err = capfd.readouterr().err
     assert err.count("\n") == 1 and err.startswith("curvskel: error:"), err
-    assert [r for r in caplog.records if r.name == "tifffile"] == []  # not even made (8 lines before)
+    assert [
+        r for r in caplog.records if r.name == "tifffile"
+    ] == []  # not even made (8 lines before)
     assert main(["analyze", str(path), *camera, "--verbose"]) == 2
-    assert any("TiffTag" in r.getMessage() for r in caplog.records if r.name == "tifffile")  # for who asks
+    assert any(
+        "TiffTag" in r.getMessage() for r in caplog.records if r.name == "tifffile"
+    )  # for who asks
 
 
 def test_a_name_over_the_limit_is_one_line(tmp_path, capsys):
@@ -70,7 +78,10 @@ def test_memory_error_says_how_many_points_and_what_to_do(clouds, tmp_path, monk
     assert main(["analyze", str(clouds / "small.xyz"), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1
-    assert "curvskel: error: not enough memory for 1,681 points (needs about 1 MB); use --decimate N or --tile" in err
+    assert (
+        "curvskel: error: not enough memory for 1,681 points (needs about 1 MB); use --decimate N or --tile"
+        in err
+    )
     assert not out.exists()  # a failed analyze leaves no empty --out
 
 
@@ -91,8 +102,12 @@ def test_sigterm_is_an_interrupt_with_a_note(clouds, tmp_path, monkeypatch, caps
 def test_sigterm_keeps_a_sequences_frames_for_resume(clouds, tmp_path):
     out = tmp_path / "r"
     args = ["sequence", str(clouds / "frames"), "--out", str(out), "--radius", "0.01"]
-    proc = subprocess.Popen([sys.executable, "-m", "curvskel.cli", *args], stderr=subprocess.PIPE,
-                            stdout=subprocess.DEVNULL, env=_env())
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "curvskel.cli", *args],
+        stderr=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+        env=_env(),
+    )
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
         journals = list(out.glob(".curvskel-tmp-*/frames.jsonl")) if out.is_dir() else []
@@ -111,22 +126,48 @@ def test_two_writers_started_together_never_mix(clouds, tmp_path):
     folder holds the first's whole result. Two analyses: never one's analysis.json beside the other's points."""
     out = tmp_path / "r"
     args = ["sequence", str(clouds / "frames"), "--out", str(out), "--radius", "0.01", "--quiet"]
-    procs = [subprocess.Popen([sys.executable, "-m", "curvskel.cli", *args], stderr=subprocess.PIPE,
-                              stdout=subprocess.DEVNULL, env=_env()) for _ in range(2)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "curvskel.cli", *args],
+            stderr=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            env=_env(),
+        )
+        for _ in range(2)
+    ]
     errs = [p.communicate(timeout=600)[1].decode() for p in procs]
     # they overlap: each holds the folder for its whole run (seconds), they start within milliseconds
     assert sorted(p.returncode for p in procs) == [0, 2], errs
     winner = [p for p in procs if p.returncode == 0][0]
     loser_err = errs[[p.returncode for p in procs].index(2)]
-    assert f"is being written by process {winner.pid} on " in loser_err and "wait for it" in loser_err
+    assert (
+        f"is being written by process {winner.pid} on " in loser_err and "wait for it" in loser_err
+    )
     assert loser_err.count("\n") == 1
     assert json.loads((out / "sequence.json").read_text())["n_frames"] == 4
     assert sorted(p.name for p in (out / "frames").iterdir()) == ["0000", "0001", "0002", "0003"]
 
     out = tmp_path / "a"
-    procs = [subprocess.Popen([sys.executable, "-m", "curvskel.cli", "analyze", str(clouds / name), "--out",
-                               str(out), "--radius", "0.01", "--quiet"], stderr=subprocess.PIPE,
-                              stdout=subprocess.DEVNULL, env=_env()) for name in ("small.xyz", "large.xyz")]
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "curvskel.cli",
+                "analyze",
+                str(clouds / name),
+                "--out",
+                str(out),
+                "--radius",
+                "0.01",
+                "--quiet",
+            ],
+            stderr=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            env=_env(),
+        )
+        for name in ("small.xyz", "large.xyz")
+    ]
     for p in procs:
         p.communicate(timeout=600)
         assert p.returncode in (0, 2)
@@ -138,9 +179,15 @@ def test_two_writers_started_together_never_mix(clouds, tmp_path):
     assert doc["input"]["n_points"] == n == len(read_ply(out / "points.ply").points)
 
 
-@pytest.mark.parametrize("command", [["sequence", "{long}", "--out", "{tmp}/o"],
-                                     ["sequence", "{long}/*.ply", "--out", "{tmp}/o"],
-                                     ["analyze", "{long}.ply"]], ids=["folder", "glob", "file"])
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["sequence", "{long}", "--out", "{tmp}/o"],
+        ["sequence", "{long}/*.ply", "--out", "{tmp}/o"],
+        ["analyze", "{long}.ply"],
+    ],
+    ids=["folder", "glob", "file"],
+)
 def test_a_path_over_the_name_limit_is_one_line_whatever_the_command(tmp_path, capsys, command):
     long = str(tmp_path / ("y" * 300))
     assert main([a.format(long=long, tmp=tmp_path) for a in command]) == 2
@@ -148,7 +195,9 @@ def test_a_path_over_the_name_limit_is_one_line_whatever_the_command(tmp_path, c
     assert err.count("\n") == 1 and err.startswith("curvskel: error:") and "too long" in err, err
 
 
-def test_an_interrupt_a_library_wrapped_is_still_an_interrupt(clouds, tmp_path, monkeypatch, capsys):
+def test_an_interrupt_a_library_wrapped_is_still_an_interrupt(
+    clouds, tmp_path, monkeypatch, capsys
+):
     """SIGTERM raised inside numba's unpickling callback came out as numba's own error, with a
     traceback and the frames lost; the interrupt behind an error counts as the interrupt."""
     import curvskel.sequence._analyze as seqmod
@@ -170,7 +219,11 @@ def test_an_interrupt_a_library_wrapped_is_still_an_interrupt(clouds, tmp_path, 
     args = ["sequence", str(clouds / "frames"), "--out", str(out), "--radius", "0.01"]
     assert main(args) == 143
     err = capsys.readouterr().err
-    assert "the frames done are kept in" in err and "terminated (SIGTERM)" in err and "Traceback" not in err
+    assert (
+        "the frames done are kept in" in err
+        and "terminated (SIGTERM)" in err
+        and "Traceback" not in err
+    )
     monkeypatch.setattr(seqmod, "analyze", real)
     assert main([*args, "--resume"]) == 0
     assert "resuming: 2 of 4 frames were done" in capsys.readouterr().err
@@ -196,11 +249,24 @@ def test_a_real_memory_limit_is_one_line(clouds, tmp_path):
     the MemoryError from the analysis is the one-line estimate, not a traceback."""
     if not os.path.exists("/proc/self/status"):
         pytest.skip("needs /proc to set the limit relative to the process")
-    proc = subprocess.run([sys.executable, "-c", MEMORY_LIMITED, str(clouds / "small.xyz"), str(tmp_path / "big.npy")],
-                          capture_output=True, text=True, env=_env(), timeout=600)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            MEMORY_LIMITED,
+            str(clouds / "small.xyz"),
+            str(tmp_path / "big.npy"),
+        ],
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=600,
+    )
     assert proc.returncode == 2, proc.stderr[-3000:]
-    assert proc.stderr == ("curvskel: error: not enough memory for 2,000,000 points (needs about 0.6 GB); "
-                           "use --decimate N or --tile SIZE\n")
+    assert proc.stderr == (
+        "curvskel: error: not enough memory for 2,000,000 points (needs about 0.6 GB); "
+        "use --decimate N or --tile SIZE\n"
+    )
 
 
 def test_a_refused_resume_leaves_no_folder_behind(clouds, tmp_path, capsys):

@@ -67,7 +67,11 @@ def test_method_clock_leaves_out_a_compilation():
 
     c0, m0, t0 = compiling.compile_seconds(), compiling.method_clock(), time.perf_counter()
     assert twice(1.5) == 3.0
-    dc, dm, dt = compiling.compile_seconds() - c0, compiling.method_clock() - m0, time.perf_counter() - t0
+    dc, dm, dt = (
+        compiling.compile_seconds() - c0,
+        compiling.method_clock() - m0,
+        time.perf_counter() - t0,
+    )
     assert dc > 0
     assert dm < dt - 0.9 * dc  # the clocks are read one after the other: a margin of a tenth
     name, args, seconds, _ = compiling.compiled()[-1]
@@ -97,12 +101,17 @@ def test_records_compile_time_sets_the_field():
 
 
 def test_a_first_run_records_compilation_apart_from_the_stages(sheet_file):
-    code = _FORCED + f"""
+    code = (
+        _FORCED
+        + f"""
 import json, numpy as np, curvskel
 r = curvskel.analyze(np.load({str(sheet_file)!r}), up=(0, 0, 1))
 print(json.dumps({{"compile_s": r.compile_s, "timings": r.timings, "doc": r.to_dict()["compile_s"]}}))
 """
-    out = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True)
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True
+    )
     rec = json.loads(out.stdout.strip().splitlines()[-1])
     assert rec["compile_s"] >= 2.0 and rec["doc"] == rec["compile_s"]
     # the curvature stage compiled _finish (2 s and more): its recorded time is the stage's own
@@ -117,8 +126,12 @@ r = curvskel.analyze(np.load({str(sheet_file)!r}), up=(0, 0, 1))
 print(json.dumps(r.compile_s))
 """
     # the first run fills the cache with whatever this suite's order left uncompiled; the second is warm
-    runs = [subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True)
-            for _ in range(2)]
+    runs = [
+        subprocess.run(
+            [sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True
+        )
+        for _ in range(2)
+    ]
     assert json.loads(runs[1].stdout.strip().splitlines()[-1]) == 0.0
 
 
@@ -127,8 +140,13 @@ def _on_a_terminal(code: str) -> str:
     import pty
 
     leader, follower = pty.openpty()
-    proc = subprocess.Popen([sys.executable, "-c", code], env=_env(), stdout=subprocess.DEVNULL,
-                            stderr=follower, stdin=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code],
+        env=_env(),
+        stdout=subprocess.DEVNULL,
+        stderr=follower,
+        stdin=subprocess.DEVNULL,
+    )
     os.close(follower)
     chunks = []
     while True:
@@ -145,10 +163,16 @@ def _on_a_terminal(code: str) -> str:
 
 
 def test_the_command_line_says_it_compiles_on_a_first_run(sheet_file, tmp_path):
-    run = f"from curvskel.cli import main; sys.exit(main(['analyze', {str(sheet_file)!r}, '--out', " \
-          f"{str(tmp_path / 'r')!r}, '--up', '0,0,1']))"
+    run = (
+        f"from curvskel.cli import main; sys.exit(main(['analyze', {str(sheet_file)!r}, '--out', "
+        f"{str(tmp_path / 'r')!r}, '--up', '0,0,1']))"
+    )
     text = _on_a_terminal(_FORCED + run)
-    lines = [line for line in text.replace("\r", "\n").splitlines() if "compiling the fast kernels" in line]
+    lines = [
+        line
+        for line in text.replace("\r", "\n").splitlines()
+        if "compiling the fast kernels" in line
+    ]
     assert len(lines) == 1, text
     assert "once for this installation (about" in lines[0]
     doc = json.loads((tmp_path / "r" / "analysis.json").read_text())
@@ -156,18 +180,27 @@ def test_the_command_line_says_it_compiles_on_a_first_run(sheet_file, tmp_path):
 
 
 def test_no_notice_when_nothing_compiles(sheet_file, tmp_path):
-    run = f"import sys\nfrom curvskel.cli import main; sys.exit(main(['analyze', {str(sheet_file)!r}, " \
-          f"'--out', {str(tmp_path / 'r')!r}, '--up', '0,0,1']))"
+    run = (
+        f"import sys\nfrom curvskel.cli import main; sys.exit(main(['analyze', {str(sheet_file)!r}, "
+        f"'--out', {str(tmp_path / 'r')!r}, '--up', '0,0,1']))"
+    )
     assert "compiling the fast kernels" not in _on_a_terminal(run)
 
 
 #: The kernels an unstructured cloud, an organized frame (radius and window), a reference and
 #: the paper's method run: each must hold a signature after warmup().
-WARMED = ["curvskel._kernels.knn._knn", "curvskel._kernels.radius._moments",
-          "curvskel._kernels.window._row_pass", "curvskel._kernels.window._column_pass",
-          "curvskel._kernels.organized._moments", "curvskel._kernels.graph.bounded_dijkstra",
-          "curvskel._kernels.voxelgraph._voxel_rows", "curvskel._kernels.eigen._finish",
-          "curvskel._kernels.normaldist._along_normals", "curvskel._kernels.duplicates._duplicates"]
+WARMED = [
+    "curvskel._kernels.knn._knn",
+    "curvskel._kernels.radius._moments",
+    "curvskel._kernels.window._row_pass",
+    "curvskel._kernels.window._column_pass",
+    "curvskel._kernels.organized._moments",
+    "curvskel._kernels.graph.bounded_dijkstra",
+    "curvskel._kernels.voxelgraph._voxel_rows",
+    "curvskel._kernels.eigen._finish",
+    "curvskel._kernels.normaldist._along_normals",
+    "curvskel._kernels.duplicates._duplicates",
+]
 
 #: The simulator's kernels (its camera rays, its Poisson-disk samples): warmup() prepares analyses,
 #: not simulations, so the simulated sequences below may compile them.
@@ -216,7 +249,9 @@ later = all_signatures()
 new = {{k: v for k, v in later.items() if k in warm and v != warm[k] and not k.startswith({SIMULATOR_KERNELS!r})}}
 print(json.dumps({{"before": before, "after": after, "steps": steps, "record": record, "new": new}}))
 """
-    out = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True
+    )
     rec = json.loads(out.stdout.strip().splitlines()[-1])
     assert all(n == 0 for n in rec["before"].values()), rec["before"]
     assert {n: k for n, k in rec["after"].items() if k < 1} == {}
@@ -228,8 +263,12 @@ print(json.dumps({{"before": before, "after": after, "steps": steps, "record": r
 def _signatures_here(names):
     import importlib
 
-    return {n: len(getattr(importlib.import_module(n.rsplit(".", 1)[0]), n.rsplit(".", 1)[1]).signatures)
-            for n in names}
+    return {
+        n: len(
+            getattr(importlib.import_module(n.rsplit(".", 1)[0]), n.rsplit(".", 1)[1]).signatures
+        )
+        for n in names
+    }
 
 
 def test_dask_workers_warm_up_once_each(dask_client):
@@ -242,7 +281,9 @@ def test_dask_workers_warm_up_once_each(dask_client):
     # every worker holds the kernels (compiled, or loaded from the cache the first one filled)
     held = dask_client.run(_signatures_here, WARMED)
     assert set(held) == workers
-    assert {w: {n: k for n, k in h.items() if k < 1} for w, h in held.items()} == {w: {} for w in workers}
+    assert {w: {n: k for n, k in h.items() if k < 1} for w, h in held.items()} == {
+        w: {} for w in workers
+    }
     # once: a second call runs nothing on them
     calls = []
     real_run = dask_client.run
@@ -262,12 +303,18 @@ def test_a_worker_joining_later_is_warmed_as_it_joins():
     from curvskel.sequence import _distributed
     from curvskel.sequence._warm_plugin import NAME
 
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         _distributed.warm_workers(client)
         first = set(client.scheduler_info()["workers"])
         assert len(first) == 2
-        assert NAME in client.run_on_scheduler(lambda dask_scheduler: list(dask_scheduler.worker_plugins))
+        assert NAME in client.run_on_scheduler(
+            lambda dask_scheduler: list(dask_scheduler.worker_plugins)
+        )
         cluster.scale(3)
         client.wait_for_workers(3, timeout=120)
         (joined,) = set(client.scheduler_info()["workers"]) - first
@@ -279,8 +326,10 @@ def test_a_worker_joining_later_is_warmed_as_it_joins():
             time.sleep(0.5)
         assert {n: k for n, k in held.items() if k < 1} == {}
         assert (client.scheduler.address, joined) not in _distributed._warmed  # not by warm_workers
-        assert client.run(lambda: __import__("curvskel.sequence._warm_plugin", fromlist=["x"])._warm_here[0],
-                          workers=[joined]) == {joined: True}
+        assert client.run(
+            lambda: __import__("curvskel.sequence._warm_plugin", fromlist=["x"])._warm_here[0],
+            workers=[joined],
+        ) == {joined: True}
 
 
 def test_the_warmup_command_reports_what_it_did(capsys):
@@ -314,19 +363,29 @@ def test_the_estimate_sums_the_kernels_numba_will_compile(monkeypatch):
     recorded seconds, else the reference scaled by how this installation compared with it."""
     from curvskel._kernels import _compile_estimate
 
-    monkeypatch.setattr(_compile_estimate, "PATHS", {"cloud": {"a": 1.0, "b": 2.0, "c": 4.0}, "frame": {"a": 1.0, "d": 8.0}})
+    monkeypatch.setattr(
+        _compile_estimate,
+        "PATHS",
+        {"cloud": {"a": 1.0, "b": 2.0, "c": 4.0}, "frame": {"a": 1.0, "d": 8.0}},
+    )
     cached = {"a"}.__contains__
     # nothing recorded: the reference seconds of b and c (a is cached)
     assert _compile_estimate.expected_seconds("cloud", rec={}, is_cached=cached) == 6.0
     # the kernel compiling now counts even if its index exists (a new signature)
-    assert _compile_estimate.expected_seconds("cloud", compiling="a", rec={}, is_cached=cached) == 7.0
+    assert (
+        _compile_estimate.expected_seconds("cloud", compiling="a", rec={}, is_cached=cached) == 7.0
+    )
     # a kernel the table does not list: its record, else the path's median reference
-    assert _compile_estimate.expected_seconds("cloud", compiling="z", rec={}, is_cached=cached) == 8.0
+    assert (
+        _compile_estimate.expected_seconds("cloud", compiling="z", rec={}, is_cached=cached) == 8.0
+    )
     # this installation took twice the reference for d: c is expected to take twice too,
     # b its own recorded 3 s
     rec = {"d": 16.0, "b": 3.0}
     scale = statistics.median([16.0 / 8.0, 3.0 / 2.0])
-    assert _compile_estimate.expected_seconds("cloud", rec=rec, is_cached=cached) == 3.0 + 4.0 * scale
+    assert (
+        _compile_estimate.expected_seconds("cloud", rec=rec, is_cached=cached) == 3.0 + 4.0 * scale
+    )
     # everything cached: nothing to wait for; an unknown path is estimated as the cloud's
     assert _compile_estimate.expected_seconds("frame", rec={}, is_cached=lambda n: True) == 0.0
     assert _compile_estimate.expected_seconds("survey?", rec={}, is_cached=lambda n: False) == 7.0
@@ -357,7 +416,10 @@ def test_the_reference_table_names_kernels_that_exist():
     for table in PATHS.values():
         for name in table:
             module, attr = name.rsplit(".", 1)
-            assert isinstance(getattr(importlib.import_module(module), attr, None), numba.core.registry.CPUDispatcher), name
+            assert isinstance(
+                getattr(importlib.import_module(module), attr, None),
+                numba.core.registry.CPUDispatcher,
+            ), name
 
 
 def test_the_notice_says_the_estimate():

@@ -26,15 +26,35 @@ def site(tmp_path_factory) -> Path:
     given = os.environ.get("CURVSKEL_DOCS_HTML")
     if given:
         html = Path(given)
-        assert (html / "index.html").is_file(), f"CURVSKEL_DOCS_HTML={given} holds no built site (no index.html)"
+        assert (html / "index.html").is_file(), (
+            f"CURVSKEL_DOCS_HTML={given} holds no built site (no index.html)"
+        )
         return html
     for module in ("sphinx", "pydata_sphinx_theme", "numpydoc", "myst_parser", "sphinx_gallery"):
-        pytest.importorskip(module, reason="building the site needs the docs extra: pip install '.[docs]'")
+        pytest.importorskip(
+            module, reason="building the site needs the docs extra: pip install '.[docs]'"
+        )
     html = tmp_path_factory.mktemp("site") / "html"
     doctrees = html.parent / "doctrees"
-    run = subprocess.run([sys.executable, "-m", "sphinx", "-W", "-q", "-b", "html", "-d", str(doctrees),
-                          str(ROOT / "docs"), str(html)], capture_output=True, text=True, cwd=ROOT,
-                         env=dict(os.environ, MPLBACKEND="Agg"))
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sphinx",
+            "-W",
+            "-q",
+            "-b",
+            "html",
+            "-d",
+            str(doctrees),
+            str(ROOT / "docs"),
+            str(html),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=dict(os.environ, MPLBACKEND="Agg"),
+    )
     assert run.returncode == 0, f"the site did not build:\n{run.stderr[-4000:]}"
     return html
 
@@ -55,17 +75,32 @@ def _images(browser, pattern: str) -> list[dict]:
 def _problems(browser) -> list[str]:
     # a page opened from file:// may not fetch what the theme asks for over http (a version
     # switcher, none here); anything else the console reports as an error is a problem
-    return [p for p in browser.problems() if "file://" not in p or "Failed to load resource" not in p]
+    return [
+        p for p in browser.problems() if "file://" not in p or "Failed to load resource" not in p
+    ]
 
 
 def test_index_renders(site, browser):
     _open(browser, site / "index.html")
     assert browser.js("document.title").startswith("curvskel")
-    assert browser.js("document.querySelector('article h1').textContent").strip().startswith("curvskel")
+    assert (
+        browser.js("document.querySelector('article h1').textContent")
+        .strip()
+        .startswith("curvskel")
+    )
     # the theme's navigation bar links the parts of the site
-    nav = browser.js("Array.from(document.querySelectorAll('nav a')).map(a => a.textContent.trim())")
-    for part in ("Getting started", "User guide", "Gallery", "Explanation", "Benchmarks", "Developer guide",
-                 "API reference"):
+    nav = browser.js(
+        "Array.from(document.querySelectorAll('nav a')).map(a => a.textContent.trim())"
+    )
+    for part in (
+        "Getting started",
+        "User guide",
+        "Gallery",
+        "Explanation",
+        "Benchmarks",
+        "Developer guide",
+        "API reference",
+    ):
         assert part in nav, f"{part!r} missing from the navigation: {nav}"
     (shot,) = _images(browser, "report_screenshot.png")
     assert shot["complete"] and shot["width"] > 600 and shot["height"] > 300, shot
@@ -76,11 +111,17 @@ def test_index_renders(site, browser):
 
 def test_gallery_page_renders(site, browser):
     _open(browser, site / "gallery" / "plot_01_dented_sheet.html")
-    assert browser.js("document.querySelector('article h1').textContent").strip().startswith("A dented sheet")
+    assert (
+        browser.js("document.querySelector('article h1').textContent")
+        .strip()
+        .startswith("A dented sheet")
+    )
     figures = _images(browser, "sphx_glr_plot_01_dented_sheet_001")
     assert figures, "the example's figure is not on its page"
     assert all(f["complete"] and f["width"] > 400 and f["height"] > 100 for f in figures), figures
     # the example ran: its printed output is on the page, with the depths it measured
-    output = browser.js("Array.from(document.querySelectorAll('.sphx-glr-script-out')).map(e => e.textContent).join('')")
+    output = browser.js(
+        "Array.from(document.querySelectorAll('.sphx-glr-script-out')).map(e => e.textContent).join('')"
+    )
     assert "dent: depth -9.9" in output and "(true -10.00 mm)" in output, output[:500]
     assert _problems(browser) == []

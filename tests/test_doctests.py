@@ -24,6 +24,13 @@ def test_docstring_examples(name):
 
 def test_examples_exist():
     # the main entry points carry a runnable example
-    attempted = sum(doctest.testmod(importlib.import_module(n)).attempted
-                    for n in ("curvskel.core.pipeline", "curvskel.core.curvature", "curvskel.core.levels", "curvskel.core.neighbors"))
+    attempted = sum(
+        doctest.testmod(importlib.import_module(n)).attempted
+        for n in (
+            "curvskel.core.pipeline",
+            "curvskel.core.curvature",
+            "curvskel.core.levels",
+            "curvskel.core.neighbors",
+        )
+    )
     assert attempted >= 4

@@ -108,20 +108,44 @@ def test_no_import_circle():
 
 def test_nothing_imports_the_cli_or_the_facade():
     graph = imports(modules())
-    entry_points = {"curvskel", "curvskel.__main__"}  # the facade itself; `python -m curvskel` runs the CLI
-    bad = {m: sorted(e & {"curvskel", "curvskel.cli"}) for m, e in graph.items() if m not in entry_points}
+    entry_points = {
+        "curvskel",
+        "curvskel.__main__",
+    }  # the facade itself; `python -m curvskel` runs the CLI
+    bad = {
+        m: sorted(e & {"curvskel", "curvskel.cli"})
+        for m, e in graph.items()
+        if m not in entry_points
+    }
     assert {m: e for m, e in bad.items() if e} == {}
 
 
 def test_kernels_import_only_kernels_and_shared_helpers():
     graph = imports(modules())
-    bad = {m: sorted(e - SHARED_HELPERS - {x for x in graph if x.startswith("curvskel._kernels")})
-           for m, e in graph.items() if m.startswith("curvskel._kernels")}
+    bad = {
+        m: sorted(e - SHARED_HELPERS - {x for x in graph if x.startswith("curvskel._kernels")})
+        for m, e in graph.items()
+        if m.startswith("curvskel._kernels")
+    }
     assert {m: e for m, e in bad.items() if e} == {}
 
+
 #: numba's compiling decorators and functions (``numba.njit``, ``from numba import vectorize``, ...).
-NUMBA_COMPILERS = {"jit", "njit", "generated_jit", "vectorize", "guvectorize", "stencil", "cfunc", "jitclass",
-                   "overload", "overload_method", "overload_attribute", "intrinsic", "register_jitable"}
+NUMBA_COMPILERS = {
+    "jit",
+    "njit",
+    "generated_jit",
+    "vectorize",
+    "guvectorize",
+    "stencil",
+    "cfunc",
+    "jitclass",
+    "overload",
+    "overload_method",
+    "overload_attribute",
+    "intrinsic",
+    "register_jitable",
+}
 
 
 def _numba_names(tree: ast.AST) -> tuple[set[str], set[str]]:
@@ -134,8 +158,12 @@ def _numba_names(tree: ast.AST) -> tuple[set[str], set[str]]:
             for a in node.names:
                 if a.name.split(".")[0] == "numba":
                     modules.add(a.asname or a.name.split(".")[0])
-        elif isinstance(node, ast.ImportFrom) and not node.level and node.module \
-                and node.module.split(".")[0] == "numba":
+        elif (
+            isinstance(node, ast.ImportFrom)
+            and not node.level
+            and node.module
+            and node.module.split(".")[0] == "numba"
+        ):
             for a in node.names:
                 (compilers if a.name in NUMBA_COMPILERS else modules).add(a.asname or a.name)
     return modules, compilers
@@ -168,18 +196,33 @@ def numba_compiled(path: Path) -> list[str]:
             if any(_is_compiler(d, modules, compilers) for d in node.decorator_list):
                 found.append(f"{node.name}:{node.lineno}")
     for node in ast.walk(tree):
-        if isinstance(node, ast.Call) and id(node) not in decorators and node.args \
-                and _is_compiler(node.func, modules, compilers):
-            found.append(f"{ast.unparse(node.args[0])}:{node.lineno}")  # njit(f), njit(cache=True)(f)
+        if (
+            isinstance(node, ast.Call)
+            and id(node) not in decorators
+            and node.args
+            and _is_compiler(node.func, modules, compilers)
+        ):
+            found.append(
+                f"{ast.unparse(node.args[0])}:{node.lineno}"
+            )  # njit(f), njit(cache=True)(f)
     return sorted(set(found))
 
 
 def test_numba_compiles_only_in_the_kernels():
     """Every numba-compiled function lives in ``curvskel._kernels`` (issue 31). Importing numba to
     configure it (``_threads``: the threading layer, the thread count) compiles nothing."""
-    outside = {m: numba_compiled(p) for m, p in modules().items() if not m.startswith("curvskel._kernels")}
-    assert {m: f for m, f in outside.items() if f} == {}, "move the kernel into a module of curvskel/_kernels/"
-    inside = [f for m, p in modules().items() if m.startswith("curvskel._kernels") for f in numba_compiled(p)]
+    outside = {
+        m: numba_compiled(p) for m, p in modules().items() if not m.startswith("curvskel._kernels")
+    }
+    assert {m: f for m, f in outside.items() if f} == {}, (
+        "move the kernel into a module of curvskel/_kernels/"
+    )
+    inside = [
+        f
+        for m, p in modules().items()
+        if m.startswith("curvskel._kernels")
+        for f in numba_compiled(p)
+    ]
     assert len(inside) > 50  # the rule reads the decorators the kernels are written with
 
 
@@ -189,22 +232,29 @@ def test_the_numba_rule_catches_a_compiled_function(tmp_path):
         "bare.py": "import numba\n@numba.njit\ndef f(x):\n    return x\n",
         "alias.py": "import numba as nb\n@nb.jit(nopython=True)\ndef f(x):\n    return x\n",
         "names.py": "from numba import guvectorize, njit as fast, stencil, vectorize\n"
-                    "@fast\ndef f(x):\n    return x\n@vectorize(['f8(f8)'])\ndef g(x):\n    return x\n"
-                    "@guvectorize(['f8[:], f8[:]'], '(n)->(n)')\ndef h(x, y):\n    y[:] = x\n"
-                    "@stencil\ndef s(a):\n    return a[0, 1]\n",
+        "@fast\ndef f(x):\n    return x\n@vectorize(['f8(f8)'])\ndef g(x):\n    return x\n"
+        "@guvectorize(['f8[:], f8[:]'], '(n)->(n)')\ndef h(x, y):\n    y[:] = x\n"
+        "@stencil\ndef s(a):\n    return a[0, 1]\n",
         "submodule.py": "import numba.experimental\n@numba.experimental.jitclass([])\nclass C:\n    pass\n",
         "called.py": "import numba\ndef f(x):\n    return x\ng = numba.njit(cache=True)(f)\nh = numba.njit(f)\n",
         "inner.py": "def outer():\n    from numba import njit\n    @njit\n    def f(x):\n        return x\n    return f\n",
         "config.py": "import numba\nnumba.config.THREADING_LAYER_PRIORITY = ['omp']\n"
-                     "def threads():\n    return numba.get_num_threads(), numba.threading_layer()\n"
-                     "def njit(f):\n    return f\n@njit\ndef g(x):\n    return x\n",
+        "def threads():\n    return numba.get_num_threads(), numba.threading_layer()\n"
+        "def njit(f):\n    return f\n@njit\ndef g(x):\n    return x\n",
     }
     for name, text in cases.items():
         (tmp_path / name).write_text(text)
     found = {name: numba_compiled(tmp_path / name) for name in cases}
-    assert found == {"plain.py": ["f:3"], "bare.py": ["f:3"], "alias.py": ["f:3"],
-                     "names.py": ["f:3", "g:6", "h:9", "s:12"], "submodule.py": ["C:3"],
-                     "called.py": ["f:4", "f:5"], "inner.py": ["f:4"], "config.py": []}
+    assert found == {
+        "plain.py": ["f:3"],
+        "bare.py": ["f:3"],
+        "alias.py": ["f:3"],
+        "names.py": ["f:3", "g:6", "h:9", "s:12"],
+        "submodule.py": ["C:3"],
+        "called.py": ["f:4", "f:5"],
+        "inner.py": ["f:4"],
+        "config.py": [],
+    }
 
 
 #: Module names (leading underscores aside) that two subpackages share for the same idea.
@@ -222,10 +272,13 @@ def test_no_two_modules_share_a_name_for_two_ideas():
     """``_kernels/nearest.py`` and ``core/_nearest.py`` were two ideas under one name."""
     by_name: dict[str, list[str]] = {}
     for name, path in modules().items():
-        by_name.setdefault(path.stem.lstrip("_") if path.stem != "__init__" else "__init__", []).append(name)
+        by_name.setdefault(
+            path.stem.lstrip("_") if path.stem != "__init__" else "__init__", []
+        ).append(name)
     shared = {n: sorted(ms) for n, ms in by_name.items() if len(ms) > 1}
-    assert {n: ms for n, ms in shared.items() if n not in SAME_IDEA} == {}, \
+    assert {n: ms for n, ms in shared.items() if n not in SAME_IDEA} == {}, (
         "rename one module (a name saying what it does), or list the name in SAME_IDEA with why"
+    )
     assert set(SAME_IDEA) <= set(shared), "a name in SAME_IDEA is no longer shared: drop it"
 
 
@@ -244,10 +297,21 @@ def cli_private_imports(known: dict[str, Path]) -> set[tuple[str, str]]:
     """(CLI module, what it imports) for every private module of a subpackage it imports and
     every ``_name`` it takes from a subpackage's module."""
     graph = imports(known)
-    found = {(m, e) for m, edges in graph.items() if is_cli(m) for e in edges if is_private_in_subpackage(e)}
+    found = {
+        (m, e)
+        for m, edges in graph.items()
+        if is_cli(m)
+        for e in edges
+        if is_private_in_subpackage(e)
+    }
     for m in filter(is_cli, known):
         for node in ast.walk(ast.parse(known[m].read_text())):
-            if isinstance(node, ast.ImportFrom) and node.level and node.module and "." in node.module:
+            if (
+                isinstance(node, ast.ImportFrom)
+                and node.level
+                and node.module
+                and "." in node.module
+            ):
                 mod = _resolve(m, False, node.level, node.module)
                 found |= {(m, f"{mod}.{a.name}") for a in node.names if a.name.startswith("_")}
     return found
@@ -255,8 +319,12 @@ def cli_private_imports(known: dict[str, Path]) -> set[tuple[str, str]]:
 
 def test_the_cli_imports_no_private_module_of_a_subpackage():
     found = cli_private_imports(modules())
-    assert found - set(CLI_PRIVATE_ALLOWED) == set(), "make what the CLI needs public (in the subpackage's __all__)"
-    assert set(CLI_PRIVATE_ALLOWED) - found == set(), "an allowed private import is gone: drop it from the list"
+    assert found - set(CLI_PRIVATE_ALLOWED) == set(), (
+        "make what the CLI needs public (in the subpackage's __all__)"
+    )
+    assert set(CLI_PRIVATE_ALLOWED) - found == set(), (
+        "an allowed private import is gone: drop it from the list"
+    )
 
 
 def test_the_cli_rule_catches_a_private_import(tmp_path):
@@ -264,11 +332,15 @@ def test_the_cli_rule_catches_a_private_import(tmp_path):
     (package / "io").mkdir(parents=True)
     for name in ("__init__.py", "io/__init__.py", "io/_atomic.py", "io/output.py", "_terminal.py"):
         (package / name).write_text("")
-    (package / "cli.py").write_text("from .io._atomic import x\nfrom .io.output import _clean, fine\n"
-                                    "from ._terminal import log\nfrom .io import output\n")
+    (package / "cli.py").write_text(
+        "from .io._atomic import x\nfrom .io.output import _clean, fine\n"
+        "from ._terminal import log\nfrom .io import output\n"
+    )
     known = {_module_name_under(p, tmp_path): p for p in sorted(package.rglob("*.py"))}
-    assert cli_private_imports(known) == {("curvskel.cli", "curvskel.io._atomic"),
-                                          ("curvskel.cli", "curvskel.io.output._clean")}
+    assert cli_private_imports(known) == {
+        ("curvskel.cli", "curvskel.io._atomic"),
+        ("curvskel.cli", "curvskel.io.output._clean"),
+    }
 
 
 def _module_name_under(path: Path, root: Path) -> str:
@@ -285,5 +357,7 @@ if __name__ == "__main__":
     known = modules()
     graph = imports(known)
     for m in sorted(graph):
-        print(f"{m} ({len(known[m].read_text().splitlines())} lines) -> {', '.join(sorted(graph[m]))}")
+        print(
+            f"{m} ({len(known[m].read_text().splitlines())} lines) -> {', '.join(sorted(graph[m]))}"
+        )
     print("circles:", cycles(graph) or "none")

@@ -9,7 +9,9 @@ import pytest
 
 import curvskel
 
-tomllib = pytest.importorskip("tomllib", reason="tomllib is in the standard library from Python 3.11")
+tomllib = pytest.importorskip(
+    "tomllib", reason="tomllib is in the standard library from Python 3.11"
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -21,21 +23,28 @@ def _pyproject() -> dict:
 def test_version_is_the_package_version_and_in_the_changelog():
     assert _pyproject()["project"]["version"] == curvskel.__version__
     changelog = (ROOT / "CHANGELOG.md").read_text()
-    assert re.search(rf"^## {re.escape(curvskel.__version__)} ", changelog, re.M), \
+    assert re.search(rf"^## {re.escape(curvskel.__version__)} ", changelog, re.M), (
         f"CHANGELOG.md has no section for {curvskel.__version__}"
+    )
 
 
 def test_mypy_pinned_the_same_in_the_test_extra_and_pre_commit():
-    pins = [r for r in _pyproject()["project"]["optional-dependencies"]["test"] if r.startswith("mypy")]
+    pins = [
+        r for r in _pyproject()["project"]["optional-dependencies"]["test"] if r.startswith("mypy")
+    ]
     assert len(pins) == 1 and re.fullmatch(r"mypy==\d+\.\d+\.\d+", pins[0]), pins
-    rev = re.search(r"mirrors-mypy\s*\n\s*rev:\s*v(\S+)", (ROOT / ".pre-commit-config.yaml").read_text())
+    rev = re.search(
+        r"mirrors-mypy\s*\n\s*rev:\s*v(\S+)", (ROOT / ".pre-commit-config.yaml").read_text()
+    )
     assert rev is not None, "no mirrors-mypy repository in .pre-commit-config.yaml"
     assert rev.group(1) == pins[0].removeprefix("mypy==")
     assert _pyproject()["tool"]["mypy"]["files"] == ["src/curvskel"]
 
 
 def test_ruff_pinned_the_same_in_the_test_extra_and_pre_commit():
-    pins = [r for r in _pyproject()["project"]["optional-dependencies"]["test"] if r.startswith("ruff")]
+    pins = [
+        r for r in _pyproject()["project"]["optional-dependencies"]["test"] if r.startswith("ruff")
+    ]
     assert len(pins) == 1 and re.fullmatch(r"ruff==\d+\.\d+\.\d+", pins[0]), pins
     config = (ROOT / ".pre-commit-config.yaml").read_text()
     rev = re.search(r"ruff-pre-commit\s*\n\s*rev:\s*v(\S+)", config)

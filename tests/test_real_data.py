@@ -46,8 +46,9 @@ def test_table_with_boxes_has_no_false_deformation_on_the_table(shared_data):
     assert not in_region[~cloud.valid].any()
 
 
-@pytest.mark.parametrize("name", ["pcl_test/table_scene_mug_stereo_textured.pcd",
-                                  "pcl_data_tutorials/capture0001.pcd"])
+@pytest.mark.parametrize(
+    "name", ["pcl_test/table_scene_mug_stereo_textured.pcd", "pcl_data_tutorials/capture0001.pcd"]
+)
 def test_kinect_frames_run_end_to_end(shared_data, tmp_path, name):
     out = tmp_path / "r"
     assert main(["analyze", str(shared_data / name), "--out", str(out), "--quiet"]) == 0
@@ -64,9 +65,19 @@ def test_kinect_frames_run_end_to_end(shared_data, tmp_path, name):
 def test_tum_depth_png_with_intrinsics(shared_data, tmp_path):
     folder = shared_data / "open3d_tum_rgbd"
     out = tmp_path / "r"
-    code = main(["analyze", str(folder / "TUM_depth.png"), "--intrinsics",
-                 str(folder / "camera_primesense.json"), "--depth-scale", "5000",
-                 "--out", str(out), "--quiet"])
+    code = main(
+        [
+            "analyze",
+            str(folder / "TUM_depth.png"),
+            "--intrinsics",
+            str(folder / "camera_primesense.json"),
+            "--depth-scale",
+            "5000",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert code == 0
     doc = json.loads((out / "analysis.json").read_text())
     assert doc["input"]["n_points"] == 307200
@@ -119,7 +130,9 @@ def test_road_potholes_against_their_masks(shared_data, name):
     h, w = raw.shape
     v, u = np.mgrid[0:h, 0:w].astype(float)
     z = np.where(raw > 0, raw / 1000.0, np.nan)
-    result = _analyze(PointCloud.from_grid(np.stack([u, v, z], axis=-1), units="px", viewpoint=None))
+    result = _analyze(
+        PointCloud.from_grid(np.stack([u, v, z], axis=-1), units="px", viewpoint=None)
+    )
     valid = (raw > 0).ravel()
     truth = mask & valid
     deepest = max(result.deformations, key=lambda d: abs(d.description.depth))

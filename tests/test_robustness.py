@@ -41,9 +41,19 @@ FAST = zoo_specs("fast")
 
 def test_the_fast_subset_is_the_documented_one():
     assert [s.name for s in FAST] == [
-        "poisson-2mm", "scan-lines-small", "flat-punch-a25mm", "two-dents-3sigma", "footprint-8sp",
-        "noise-1mm", "tilted-22deg-survey", "cylinder-R1m", "units-m", "units-mm", "noise-only-flat",
-        "noise-only-cylinder-R0.5m"]
+        "poisson-2mm",
+        "scan-lines-small",
+        "flat-punch-a25mm",
+        "two-dents-3sigma",
+        "footprint-8sp",
+        "noise-1mm",
+        "tilted-22deg-survey",
+        "cylinder-R1m",
+        "units-m",
+        "units-mm",
+        "noise-only-flat",
+        "noise-only-cylinder-R0.5m",
+    ]
 
 
 @pytest.mark.parametrize("spec", FAST, ids=lambda s: s.name)

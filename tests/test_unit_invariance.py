@@ -34,8 +34,10 @@ def scene():
 
 
 def _summary(result):
-    return [(set(d.region.indices.tolist()), d.description.depth, d.description.area)
-            for d in result.deformations]
+    return [
+        (set(d.region.indices.tolist()), d.description.depth, d.description.area)
+        for d in result.deformations
+    ]
 
 
 @pytest.mark.parametrize("offset", OFFSETS)
@@ -56,6 +58,8 @@ def test_same_deformations_in_any_unit(scene, scale, offset):
 def test_a_shift_float64_cannot_represent_is_an_error(scene):
     points, _ = scene
     # at 1e13 the spacing between doubles is 2e-3, above the whole 0.12 mm sheet
-    with pytest.warns(UserWarning, match="3720 duplicate point"), \
-            pytest.raises(ValueError, match="all valid points coincide"):
+    with (
+        pytest.warns(UserWarning, match="3720 duplicate point"),
+        pytest.raises(ValueError, match="all valid points coincide"),
+    ):
         analyze(PointCloud.from_points(points * 1e-3 + 1e13))

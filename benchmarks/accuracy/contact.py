@@ -63,8 +63,18 @@ def _indenters():
         ("flat punch a10", [FlatPunch(0.01)], "closed form", True),
         ("cube 20 face", [Cube(0.02)], "half-space BEM", True),
         ("cube 20 edge", [Cube(0.02, orientation="edge")], "half-space BEM", True),
-        ("cylinder r8 x30 on its side", [Fingertip(0.008, 0.03, angle=0.0)], "half-space BEM", True),
-        ("sphere R6, deep (large strain)", [Sphere(0.006), far], "half-space BEM, exact sphere", False),
+        (
+            "cylinder r8 x30 on its side",
+            [Fingertip(0.008, 0.03, angle=0.0)],
+            "half-space BEM",
+            True,
+        ),
+        (
+            "sphere R6, deep (large strain)",
+            [Sphere(0.006), far],
+            "half-space BEM, exact sphere",
+            False,
+        ),
     ]
 
 
@@ -76,26 +86,38 @@ def _converged_area(indenter, depth: float) -> float:
     x, y = np.meshgrid(g + indenter.center[0], g + indenter.center[1])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sol = solve_contact(indenter.profile(np.dstack([x, y])), depth, spacing=TRUTH_GRID, modulus=E_STAR)
+        sol = solve_contact(
+            indenter.profile(np.dstack([x, y])), depth, spacing=TRUTH_GRID, modulus=E_STAR
+        )
     return float(np.count_nonzero(sol.pressure > 0) * TRUTH_GRID**2)
 
 
 def _rows(name, inds, truth_kind, in_model, sampling, quick):
     depths = DEPTHS_MM[1::2] if quick else DEPTHS_MM
     n_press = max(depths)
-    traj = Trajectory(n_frames=n_press + 1, approach=1, press=n_press, hold=0, release=0,
-                      max_depth=n_press / 1000)
-    kw = {"sampling": "camera", "camera": Camera(), "show_indenter": sampling == TOOL} \
-        if sampling in ("camera", TOOL) else {"sampling": "poisson", "spacing": 0.002, "noise": 0.0005}
+    traj = Trajectory(
+        n_frames=n_press + 1, approach=1, press=n_press, hold=0, release=0, max_depth=n_press / 1000
+    )
+    kw = (
+        {"sampling": "camera", "camera": Camera(), "show_indenter": sampling == TOOL}
+        if sampling in ("camera", TOOL)
+        else {"sampling": "poisson", "spacing": 0.002, "noise": 0.0005}
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        seq = simulate_sequence(inds, traj, sheet=Sheet(size=(0.2, 0.2)), modulus=E_STAR, rng=7, **kw)
+        seq = simulate_sequence(
+            inds, traj, sheet=Sheet(size=(0.2, 0.2)), modulus=E_STAR, rng=7, **kw
+        )
     frames = [f.cloud for f in seq.frames]
     out = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = analyze_sequence(frames, reference="first", keep_analyses=True,
-                                        **({"up": (0.0, 0.0, 1.0)} if sampling == "poisson" else {}))
+        res = analyze_sequence(
+            frames,
+            reference="first",
+            keep_analyses=True,
+            **({"up": (0.0, 0.0, 1.0)} if sampling == "poisson" else {}),
+        )
     for k, analysis in enumerate(res.analyses, start=0):
         index = res.frames[k].index
         depth_mm = round(seq.truth["frames"][index]["depth_command"] * 1000)
@@ -105,9 +127,16 @@ def _rows(name, inds, truth_kind, in_model, sampling, quick):
         if "BEM" in truth_kind:  # the simulator's grid's area, and the converged one scored
             truth["grid_contact_area"] = truth["contact_area"]
             truth["contact_area"] = _converged_area(inds[0], -truth["depth"])
-        row = {"indenter": name, "truth": truth_kind, "sampling": sampling, "depth_mm": depth_mm,
-               "view": "tool" if sampling == TOOL else "clear",
-               "in_model": in_model, "true_area": truth["contact_area"], "true_force": truth["force"]}
+        row = {
+            "indenter": name,
+            "truth": truth_kind,
+            "sampling": sampling,
+            "depth_mm": depth_mm,
+            "view": "tool" if sampling == TOOL else "clear",
+            "in_model": in_model,
+            "true_area": truth["contact_area"],
+            "true_force": truth["force"],
+        }
         spacing = 0.002 if sampling == "poisson" else _camera_spacing(analysis)
         row["contact_radius_spacings"] = float(np.sqrt(truth["contact_area"] / np.pi) / spacing)
         if not analysis.deformations:
@@ -126,20 +155,34 @@ def _rows(name, inds, truth_kind, in_model, sampling, quick):
         noise = float(d.region.noise)
         row["snr"] = -truth["depth"] / noise if noise > 0 else None
         load_err = c.compliance_load_error
-        row.update(area_sigma=(c.contact_area_error / truth["contact_area"]) if c.contact_area_error else None,
-                   force_sigma=(load_err / c.compliance_load) if load_err and c.compliance_load > 0 else None,
-                   radius_sigma=(c.size_error / inds[0].radius) if c.size_error and c.shape == "sphere"
-                   and isinstance(inds[0], Sphere) else None)
-        row.update(found=True, shape=c.shape, area_err=c.contact_area / truth["contact_area"] - 1,
-                   grid_area_err=(c.contact_area / truth["grid_contact_area"] - 1) if "grid_contact_area" in truth
-                   else None,
-                   force_err=c.force / truth["force"] - 1,
-                   modulus_err=(cf.modulus / E_STAR - 1) if cf.modulus else None,
-                   indentation_err=c.indentation / (-truth["depth"]) - 1,
-                   radius_err=(c.size / inds[0].radius - 1) if c.shape == "sphere" and isinstance(
-                       inds[0], Sphere) else None,
-                   size_z=(abs(c.size - inds[0].radius) / c.size_error) if c.shape == "sphere" and isinstance(
-                       inds[0], Sphere) and c.size_error else None)
+        row.update(
+            area_sigma=(c.contact_area_error / truth["contact_area"])
+            if c.contact_area_error
+            else None,
+            force_sigma=(load_err / c.compliance_load)
+            if load_err and c.compliance_load > 0
+            else None,
+            radius_sigma=(c.size_error / inds[0].radius)
+            if c.size_error and c.shape == "sphere" and isinstance(inds[0], Sphere)
+            else None,
+        )
+        row.update(
+            found=True,
+            shape=c.shape,
+            area_err=c.contact_area / truth["contact_area"] - 1,
+            grid_area_err=(c.contact_area / truth["grid_contact_area"] - 1)
+            if "grid_contact_area" in truth
+            else None,
+            force_err=c.force / truth["force"] - 1,
+            modulus_err=(cf.modulus / E_STAR - 1) if cf.modulus else None,
+            indentation_err=c.indentation / (-truth["depth"]) - 1,
+            radius_err=(c.size / inds[0].radius - 1)
+            if c.shape == "sphere" and isinstance(inds[0], Sphere)
+            else None,
+            size_z=(abs(c.size - inds[0].radius) / c.size_error)
+            if c.shape == "sphere" and isinstance(inds[0], Sphere) and c.size_error
+            else None,
+        )
         out.append(row)
     return out
 
@@ -159,24 +202,42 @@ def _pct(v):
 
 
 def _table(rows):
-    lines = ["| indenter | truth | sampling | depth mm | a / spacing | δ/σ | shape | area % | force % (E* given) | "
-             "E* % (F given) | δ % | sphere R % | R err / σ | area % (simulator's grid) |", "|" + "---|" * 14]
+    lines = [
+        "| indenter | truth | sampling | depth mm | a / spacing | δ/σ | shape | area % | force % (E* given) | "
+        "E* % (F given) | δ % | sphere R % | R err / σ | area % (simulator's grid) |",
+        "|" + "---|" * 14,
+    ]
     for r in rows:
         if not r.get("found"):
-            lines.append(f"| {r['indenter']} | {r['truth']} | {r['sampling']} | {r['depth_mm']} | "
-                         f"{r['contact_radius_spacings']:.1f} | | not found | | | | | | | |")
+            lines.append(
+                f"| {r['indenter']} | {r['truth']} | {r['sampling']} | {r['depth_mm']} | "
+                f"{r['contact_radius_spacings']:.1f} | | not found | | | | | | | |"
+            )
             continue
-        lines.append(f"| {r['indenter']} | {r['truth']} | {r['sampling']} | {r['depth_mm']} | "
-                     f"{r['contact_radius_spacings']:.1f} | {r['snr']:.0f} | {r['shape']} | {_pct(r['area_err'])} | "
-                     f"{_pct(r['force_err'])} | {_pct(r['modulus_err'])} | {_pct(r['indentation_err'])} | "
-                     f"{_pct(r['radius_err'])} | {'-' if r['size_z'] is None else format(r['size_z'], '.1f')} | "
-                     f"{_pct(r['grid_area_err'])} |")
+        lines.append(
+            f"| {r['indenter']} | {r['truth']} | {r['sampling']} | {r['depth_mm']} | "
+            f"{r['contact_radius_spacings']:.1f} | {r['snr']:.0f} | {r['shape']} | {_pct(r['area_err'])} | "
+            f"{_pct(r['force_err'])} | {_pct(r['modulus_err'])} | {_pct(r['indentation_err'])} | "
+            f"{_pct(r['radius_err'])} | {'-' if r['size_z'] is None else format(r['size_z'], '.1f')} | "
+            f"{_pct(r['grid_area_err'])} |"
+        )
     return lines
 
 
-_GROUPS = (("sphere, flat punch, cube face (closed forms)", ("sphere R20", "flat punch a10", "cube 20 face")),
-           ("cube edge, cylinder on its side (other: stadium fit)", ("cube 20 edge", "cylinder r8 x30 on its side")),
-           ("sphere, cylinder on its side, the tool in view (camera)", ("sphere R20", "cylinder r8 x30 on its side")))
+_GROUPS = (
+    (
+        "sphere, flat punch, cube face (closed forms)",
+        ("sphere R20", "flat punch a10", "cube 20 face"),
+    ),
+    (
+        "cube edge, cylinder on its side (other: stadium fit)",
+        ("cube 20 edge", "cylinder r8 x30 on its side"),
+    ),
+    (
+        "sphere, cylinder on its side, the tool in view (camera)",
+        ("sphere R20", "cylinder r8 x30 on its side"),
+    ),
+)
 
 
 def _holds_from(vals, i) -> str:
@@ -187,18 +248,25 @@ def _holds_from(vals, i) -> str:
 
 
 def _summary(rows):
-    lines = ["| indenters | quantity | rows within 15 % | median abs error % | max abs error % | "
-             "holds from contact radius (spacings) | holds from δ/σ | error within 2 reported σ |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| indenters | quantity | rows within 15 % | median abs error % | max abs error % | "
+        "holds from contact radius (spacings) | holds from δ/σ | error within 2 reported σ |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for group, names in _GROUPS:
         view = "tool" if "tool in view" in group else "clear"
         inside = [r for r in rows if r["in_model"] and r["indenter"] in names and r["view"] == view]
-        for key, label, err_key in (("area_err", "contact area", "area_sigma"),
-                                    ("force_err", "force given E*", "force_sigma"),
-                                    ("modulus_err", "E* given the force", "force_sigma"),
-                                    ("radius_err", "sphere radius", "radius_sigma")):
-            vals = [(r["contact_radius_spacings"], abs(r[key]), r.get(err_key), r.get("snr") or 0.0)
-                    for r in inside if r.get("found") and r.get(key) is not None]
+        for key, label, err_key in (
+            ("area_err", "contact area", "area_sigma"),
+            ("force_err", "force given E*", "force_sigma"),
+            ("modulus_err", "E* given the force", "force_sigma"),
+            ("radius_err", "sphere radius", "radius_sigma"),
+        ):
+            vals = [
+                (r["contact_radius_spacings"], abs(r[key]), r.get(err_key), r.get("snr") or 0.0)
+                for r in inside
+                if r.get("found") and r.get(key) is not None
+            ]
             missed = sum(1 for r in inside if not r.get("found"))
             if not vals:
                 continue
@@ -206,17 +274,21 @@ def _summary(rows):
             ok = errs <= TARGET
 
             cover = [v[1] <= 2 * v[2] for v in vals if v[2]]
-            lines.append(f"| {group} | {label} | {ok.sum()}/{ok.size}"
-                         f"{f' ({missed} not found)' if missed else ''} | {100 * np.median(errs):.1f} | "
-                         f"{100 * errs.max():.1f} | {_holds_from(vals, 0)} | {_holds_from(vals, 3)} | "
-                         f"{f'{sum(cover)}/{len(cover)}' if cover else '-'} |")
+            lines.append(
+                f"| {group} | {label} | {ok.sum()}/{ok.size}"
+                f"{f' ({missed} not found)' if missed else ''} | {100 * np.median(errs):.1f} | "
+                f"{100 * errs.max():.1f} | {_holds_from(vals, 0)} | {_holds_from(vals, 3)} | "
+                f"{f'{sum(cover)}/{len(cover)}' if cover else '-'} |"
+            )
     return lines
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path(__file__).with_name("contact.md"))
-    ap.add_argument("--quick", action="store_true", help="Two depths per press, Poisson sampling only.")
+    ap.add_argument(
+        "--quick", action="store_true", help="Two depths per press, Poisson sampling only."
+    )
     args = ap.parse_args(argv)
     rows = []
     t0 = time.perf_counter()
@@ -226,9 +298,17 @@ def main(argv=None) -> int:
                 continue  # the camera draws balls and fingers only
             got = _rows(name, inds, truth_kind, in_model, sampling, args.quick)
             for r in got:
-                print(name, sampling, r["depth_mm"], r.get("shape"), _pct(r.get("area_err")),
-                      _pct(r.get("force_err")), _pct(r.get("modulus_err")), _pct(r.get("radius_err")),
-                      flush=True)
+                print(
+                    name,
+                    sampling,
+                    r["depth_mm"],
+                    r.get("shape"),
+                    _pct(r.get("area_err")),
+                    _pct(r.get("force_err")),
+                    _pct(r.get("modulus_err")),
+                    _pct(r.get("radius_err")),
+                    flush=True,
+                )
             rows += got
     total = time.perf_counter() - t0
     secs = [r["seconds"] for r in rows if "seconds" in r]

@@ -59,16 +59,28 @@ SAMPLINGS = [
     ("organized camera, depth noise 3e-3 z^2", "camera", {"camera": Camera(depth_noise=3e-3)}),
     # the camera of a robot cell watches from the side, and sees the tool (a ball-ended tool,
     # a finger): the same view without and with it (Sphere and Fingertip indenters only)
-    ("camera tilted 40 deg, depth noise 1.5e-3 z^2", "camera",
-     {"camera": Camera(depth_noise=1.5e-3, tilt=math.radians(40))}),
-    ("camera tilted 40 deg, noise 1.5e-3 z^2, tool in view", "camera",
-     {"camera": Camera(depth_noise=1.5e-3, tilt=math.radians(40)), "show_indenter": True}),
+    (
+        "camera tilted 40 deg, depth noise 1.5e-3 z^2",
+        "camera",
+        {"camera": Camera(depth_noise=1.5e-3, tilt=math.radians(40))},
+    ),
+    (
+        "camera tilted 40 deg, noise 1.5e-3 z^2, tool in view",
+        "camera",
+        {"camera": Camera(depth_noise=1.5e-3, tilt=math.radians(40)), "show_indenter": True},
+    ),
 ]
 
 
 def run(frames: int, rows: list, work: Path, window=None, only=None, method="default") -> None:
-    traj = Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
-                      release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
+    traj = Trajectory(
+        n_frames=frames,
+        approach=frames // 6,
+        press=frames // 3,
+        hold=frames // 4,
+        release=frames - frames // 6 - frames // 3 - frames // 4,
+        max_depth=0.008,
+    )
     for name, make in INDENTERS.items():
         for label, sampling, kw in SAMPLINGS:
             if only is not None and sampling != only:
@@ -76,7 +88,9 @@ def run(frames: int, rows: list, work: Path, window=None, only=None, method="def
             if "tilted" in label and not all(isinstance(i, (Sphere, Fingertip)) for i in make()):
                 continue  # the camera draws balls and fingers only
             t0 = time.perf_counter()
-            seq = simulate_sequence(make(), traj, sheet=Sheet(size=(0.2, 0.2)), sampling=sampling, rng=1, **kw)
+            seq = simulate_sequence(
+                make(), traj, sheet=Sheet(size=(0.2, 0.2)), sampling=sampling, rng=1, **kw
+            )
             scene = write_sequence(seq, work / f"{len(rows)}" / "scene")
             result = work / f"{len(rows)}" / "result"
             with warnings.catch_warnings():
@@ -85,13 +99,21 @@ def run(frames: int, rows: list, work: Path, window=None, only=None, method="def
                 if method != "default":
                     options["method"] = method
                 analysis = analyze_sequence(
-                    list_frames(scene), reference="first", **options,
-                    on_frame=lambda i, lab, res, summ, disp, out=result: write_results(res, out / "frames" / f"{i:04d}"))
+                    list_frames(scene),
+                    reference="first",
+                    **options,
+                    on_frame=lambda i, lab, res, summ, disp, out=result: write_results(
+                        res, out / "frames" / f"{i:04d}"
+                    ),
+                )
             write_sequence_results(analysis, result)
             s = evaluate(result, scene).summary
             rows.append((name, label, s, time.perf_counter() - t0))
-            print(f"{name:22s} {label:42s} IoU {s['mean_iou']} recall {s['recall']} precision {s['precision']} "
-                  f"onset err {s['onset_error']} ({time.perf_counter() - t0:.0f} s)", flush=True)
+            print(
+                f"{name:22s} {label:42s} IoU {s['mean_iou']} recall {s['recall']} precision {s['precision']} "
+                f"onset err {s['onset_error']} ({time.perf_counter() - t0:.0f} s)",
+                flush=True,
+            )
 
 
 def fmt(v, spec):
@@ -102,11 +124,18 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--out", default=str(Path(__file__).with_name("evaluate_scenes.md")))
-    ap.add_argument("--window", default=None,
-                    help="pixel window for the camera rows (an odd number or 'auto'); default the automatic radius")
+    ap.add_argument(
+        "--window",
+        default=None,
+        help="pixel window for the camera rows (an odd number or 'auto'); default the automatic radius",
+    )
     ap.add_argument("--only", choices=["poisson", "camera"], default=None, help="one sampling only")
-    ap.add_argument("--method", choices=["default", "paper"], default="default",
-                    help="analyze's method: ours (default) or the paper's algorithm as written")
+    ap.add_argument(
+        "--method",
+        choices=["default", "paper"],
+        default="default",
+        help="analyze's method: ours (default) or the paper's algorithm as written",
+    )
     args = ap.parse_args()
     if args.window not in (None, "auto"):
         args.window = int(args.window)
@@ -125,14 +154,14 @@ def main() -> None:
         "",
         "Each row: one sequence of the indenter pressing a 20 × 20 cm elastic sheet 8 mm deep "
         "(approach, press, hold, release; elastic half-space contact: Hertz / Boussinesq closed "
-        "forms or the FFT boundary-element solver), analysed with `analyze_sequence(reference=\"first\""
+        'forms or the FFT boundary-element solver), analysed with `analyze_sequence(reference="first"'
         f"{'' if args.window is None else f', window={args.window!r}'}"
         f"{'' if args.method == 'default' else f', method={args.method!r}'})` "
         f"{'' if args.window is None else '(the window for the camera rows only) '}"
         "and scored by `curvskel.sequence.evaluate` over every frame. Truth footprint: where the displacement "
         "exceeds 10 % of the depth and 2 noise sigmas; true deformations with an empty footprint "
         "(pressed less than the noise) are not scored. Centre error: critical point to contact centre. "
-        "\"tool in view\": the camera sees the ball-ended tool or the finger too, which hides part of the "
+        '"tool in view": the camera sees the ball-ended tool or the finger too, which hides part of the '
         "sheet; the truth is the sheet's visible points, and a detection's points on the tool do not count "
         "against its IoU (a detection on the tool alone is a false positive).",
         "",
@@ -142,10 +171,12 @@ def main() -> None:
     ]
     for name, label, s, secs in rows:
         ce = None if s["mean_center_error"] is None else 1000 * s["mean_center_error"]
-        lines.append(f"| {name} | {label} | {fmt(s['mean_iou'], '.2f')} | {fmt(s['mean_iou_detected'], '.2f')} | "
-                     f"{fmt(s['recall'], '.2f')} | "
-                     f"{fmt(s['precision'], '.2f')} | {fmt(ce, '.1f')} | {fmt(s['mean_depth_error'], '.0%')} | "
-                     f"{fmt(s['mean_area_error'], '.0%')} | {fmt(s['onset_error'], '+d')} | {secs:.0f} |")
+        lines.append(
+            f"| {name} | {label} | {fmt(s['mean_iou'], '.2f')} | {fmt(s['mean_iou_detected'], '.2f')} | "
+            f"{fmt(s['recall'], '.2f')} | "
+            f"{fmt(s['precision'], '.2f')} | {fmt(ce, '.1f')} | {fmt(s['mean_depth_error'], '.0%')} | "
+            f"{fmt(s['mean_area_error'], '.0%')} | {fmt(s['onset_error'], '+d')} | {secs:.0f} |"
+        )
     key = args.method if args.window is None else f"{args.method}, window {args.window}"
     write_run(args.out, key, "\n".join(lines))
     print(f"wrote run {key!r} of {args.out}")

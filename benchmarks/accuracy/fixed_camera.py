@@ -55,8 +55,12 @@ def real_frames():
         xml = g / "frame_20121214T142255.814212.xml"  # the one calibration of the three frames
         yield str(tiff.relative_to(DATA)), read_cloud(tiff, intrinsics=xml)
     tum = DATA / "open3d_tum_rgbd"
-    yield "open3d_tum_rgbd/TUM_depth.png", read_cloud(tum / "TUM_depth.png", intrinsics=tum / "camera_primesense.json",
-                                                      depth_scale=5000)
+    yield (
+        "open3d_tum_rgbd/TUM_depth.png",
+        read_cloud(
+            tum / "TUM_depth.png", intrinsics=tum / "camera_primesense.json", depth_scale=5000
+        ),
+    )
 
 
 def along_ray(cloud, new_range):
@@ -73,7 +77,9 @@ def noisy(cloud, seed=1):
     o = np.zeros(3) if cloud.viewpoint is None else cloud.viewpoint
     r = np.linalg.norm(cloud.points - o, axis=1)
     z = cloud.points[:, 2]
-    return along_ray(cloud, r + KINECT * z * z * np.random.default_rng(seed).standard_normal(len(r)))
+    return along_ray(
+        cloud, r + KINECT * z * z * np.random.default_rng(seed).standard_normal(len(r))
+    )
 
 
 def rounded(cloud, step=1e-3):
@@ -81,14 +87,22 @@ def rounded(cloud, step=1e-3):
     z = cloud.points[:, 2]
     with np.errstate(invalid="ignore", divide="ignore"):
         scale = np.round(z / step) * step / z
-    return dataclasses.replace(cloud, points=np.where(cloud.valid[:, None], cloud.points * scale[:, None], np.nan))
+    return dataclasses.replace(
+        cloud, points=np.where(cloud.valid[:, None], cloud.points * scale[:, None], np.nan)
+    )
 
 
 def run_real(rows):
     for name, cloud in real_frames():
         found = []
         for variant in ("self", "noise", "noise+1mm"):
-            frame = cloud if variant == "self" else noisy(cloud) if variant == "noise" else rounded(noisy(cloud))
+            frame = (
+                cloud
+                if variant == "self"
+                else noisy(cloud)
+                if variant == "noise"
+                else rounded(noisy(cloud))
+            )
             t0 = time.perf_counter()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -107,15 +121,37 @@ def round_scene(scene: Path):
 def sphere_press(frames: int, tilt: float, tool: bool):
     """The simulated sphere press of this benchmark, the camera tilted ``tilt`` degrees, the tool
     drawn in the frames or not."""
-    traj = Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
-                      release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
-    return simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
-                             camera=Camera(depth_noise=1.5e-3, tilt=np.deg2rad(tilt)), show_indenter=tool)
+    traj = Trajectory(
+        n_frames=frames,
+        approach=frames // 6,
+        press=frames // 3,
+        hold=frames // 4,
+        release=frames - frames // 6 - frames // 3 - frames // 4,
+        max_depth=0.008,
+    )
+    return simulate_sequence(
+        [Sphere(0.02)],
+        traj,
+        sheet=Sheet(size=(0.2, 0.2)),
+        sampling="camera",
+        rng=1,
+        camera=Camera(depth_noise=1.5e-3, tilt=np.deg2rad(tilt)),
+        show_indenter=tool,
+    )
 
 
 def run_press(frames, rows, work: Path):
-    for tilt, tool in ((0, False), (45, False), (45, True)):  # the tool drawn: its own surface in view
-        run_rounding(sphere_press(frames, tilt, tool), f"{tilt}°" + (", tool in view" if tool else ""), rows, work)
+    for tilt, tool in (
+        (0, False),
+        (45, False),
+        (45, True),
+    ):  # the tool drawn: its own surface in view
+        run_rounding(
+            sphere_press(frames, tilt, tool),
+            f"{tilt}°" + (", tool in view" if tool else ""),
+            rows,
+            work,
+        )
 
 
 def run_rounding(seq, tilt, rows, work: Path):
@@ -130,13 +166,27 @@ def run_rounding(seq, tilt, rows, work: Path):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 analysis = analyze_sequence(
-                    list_frames(scene), reference=reference,
-                    on_frame=lambda i, lab, res, summ, disp, out=result: write_results(res, out / "frames" / f"{i:04d}"))
+                    list_frames(scene),
+                    reference=reference,
+                    on_frame=lambda i, lab, res, summ, disp, out=result: write_results(
+                        res, out / "frames" / f"{i:04d}"
+                    ),
+                )
             write_sequence_results(analysis, result)
             s = evaluate(result, scene).summary
-            rows.append((tilt, "1 mm" if rounding else "none", reference, s, time.perf_counter() - t0))
-            print(rows[-1][:3], s["mean_iou"], s["recall"], s["precision"], s["true_onset"], s["detected_onset"],
-                  f"{time.perf_counter() - t0:.0f} s", flush=True)
+            rows.append(
+                (tilt, "1 mm" if rounding else "none", reference, s, time.perf_counter() - t0)
+            )
+            print(
+                rows[-1][:3],
+                s["mean_iou"],
+                s["recall"],
+                s["precision"],
+                s["true_onset"],
+                s["detected_onset"],
+                f"{time.perf_counter() - t0:.0f} s",
+                flush=True,
+            )
 
 
 def visible_floor(frames: int, tilt: float = 45.0) -> list[str]:
@@ -147,19 +197,27 @@ def visible_floor(frames: int, tilt: float = 45.0) -> list[str]:
 
     seq = sphere_press(frames, tilt, tool=True)
     onset = seq.truth["onset_frame"]
-    lines = ["## What the camera sees of the dent with the tool in view", "",
-             f"The same sphere press, camera tilted {tilt:g} degrees, the tool drawn: per frame from the truth's "
-             "onset, the largest true displacement over the sheet's visible pixels (those more than 2 pixels "
-             "from the tool) and the pixels where it exceeds 1 mm. One pixel's depth noise there is 0.375 mm.", "",
-             "| frames after onset | press (mm) | largest visible displacement (mm) | pixels over 1 mm |",
-             "|---:|---:|---:|---:|"]
+    lines = [
+        "## What the camera sees of the dent with the tool in view",
+        "",
+        f"The same sphere press, camera tilted {tilt:g} degrees, the tool drawn: per frame from the truth's "
+        "onset, the largest true displacement over the sheet's visible pixels (those more than 2 pixels "
+        "from the tool) and the pixels where it exceeds 1 mm. One pixel's depth noise there is 0.375 mm.",
+        "",
+        "| frames after onset | press (mm) | largest visible displacement (mm) | pixels over 1 mm |",
+        "|---:|---:|---:|---:|",
+    ]
     for k in range(onset, min(onset + 16, frames)):
         f = seq.frames[k]
-        near = ndimage.binary_dilation((f.labels == -2).reshape(f.cloud.shape), iterations=2).ravel()
+        near = ndimage.binary_dilation(
+            (f.labels == -2).reshape(f.cloud.shape), iterations=2
+        ).ravel()
         seen = (f.labels != -2) & f.cloud.valid & ~near
         d = np.abs(np.nan_to_num(f.displacement[seen]))
-        lines.append(f"| {k - onset} | {1e3 * f.truth['depth_command']:.1f} | {1e3 * d.max():.2f} | "
-                     f"{int((d > 1e-3).sum())} |")
+        lines.append(
+            f"| {k - onset} | {1e3 * f.truth['depth_command']:.1f} | {1e3 * d.max():.2f} | "
+            f"{int((d > 1e-3).sum())} |"
+        )
     return lines + [""]
 
 
@@ -168,8 +226,11 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--real-only", action="store_true")
     ap.add_argument("--press-only", action="store_true")
-    ap.add_argument("--visible-only", action="store_true",
-                    help="only the table of what the camera sees of the dent with the tool in view")
+    ap.add_argument(
+        "--visible-only",
+        action="store_true",
+        help="only the table of what the camera sees of the dent with the tool in view",
+    )
     ap.add_argument("--out", default=str(Path(__file__).with_name("fixed_camera.md")))
     args = ap.parse_args()
     if args.visible_only:
@@ -183,33 +244,52 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             run_press(args.frames, press, Path(tmp))
     stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    lines = ["# A fixed camera against its own undeformed frames", "",
-             f"Written by `benchmarks/accuracy/fixed_camera.py --frames {args.frames}` on {stamp}, curvskel {__version__}, "
-             f"Python {platform.python_version()}, {platform.machine()} (2 cores shared with other jobs).", ""]
+    lines = [
+        "# A fixed camera against its own undeformed frames",
+        "",
+        f"Written by `benchmarks/accuracy/fixed_camera.py --frames {args.frames}` on {stamp}, curvskel {__version__}, "
+        f"Python {platform.python_version()}, {platform.machine()} (2 cores shared with other jobs).",
+        "",
+    ]
     if real:
-        lines += ["## Real organized frames against themselves", "",
-                  "Deformations found: the frame against itself; against itself with fresh Kinect-class noise "
-                  f"(sigma = {KINECT:g} z^2 along the ray, seed 1); that noisy frame with its depth rounded to "
-                  "1 mm. Target 0 everywhere. Seconds per analysis in brackets.", "",
-                  "| frame | valid pixels | self | self + noise | self + noise, 1 mm steps |", "|---|---:|---:|---:|---:|"]
+        lines += [
+            "## Real organized frames against themselves",
+            "",
+            "Deformations found: the frame against itself; against itself with fresh Kinect-class noise "
+            f"(sigma = {KINECT:g} z^2 along the ray, seed 1); that noisy frame with its depth rounded to "
+            "1 mm. Target 0 everywhere. Seconds per analysis in brackets.",
+            "",
+            "| frame | valid pixels | self | self + noise | self + noise, 1 mm steps |",
+            "|---|---:|---:|---:|---:|",
+        ]
         for name, n, found in real:
-            lines.append(f"| {name} | {n:,} | " + " | ".join(f"{k} ({t:.1f} s)" for k, t in found) + " |")
+            lines.append(
+                f"| {name} | {n:,} | " + " | ".join(f"{k} ({t:.1f} s)" for k, t in found) + " |"
+            )
         lines.append("")
     if press:
-        lines += ["## Simulated sphere press, depth rounded to 1 mm", "",
-                  "Sphere R 20 mm pressing a 20 x 20 cm sheet 8 mm deep over the frames, camera 320 x 240 at 0.5 m "
-                  "(head-on, or tilted 45 degrees; the ball-ended tool drawn in the frames or not, scored on the sheet's "
-                  "pixels), "
-                  "depth noise 1.5e-3 z^2 (0.375 mm at 0.5 m); `1 mm`: every frame's depth rounded to 1 mm (each "
-                  "point moved along its ray), as a 16UC1 image stores it. Scored by `curvskel.sequence.evaluate`.", "",
-                  "| camera tilt | rounding | reference | mean IoU | IoU when found | recall | precision | true onset "
-                  "| detected onset | s |", "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+        lines += [
+            "## Simulated sphere press, depth rounded to 1 mm",
+            "",
+            "Sphere R 20 mm pressing a 20 x 20 cm sheet 8 mm deep over the frames, camera 320 x 240 at 0.5 m "
+            "(head-on, or tilted 45 degrees; the ball-ended tool drawn in the frames or not, scored on the sheet's "
+            "pixels), "
+            "depth noise 1.5e-3 z^2 (0.375 mm at 0.5 m); `1 mm`: every frame's depth rounded to 1 mm (each "
+            "point moved along its ray), as a 16UC1 image stores it. Scored by `curvskel.sequence.evaluate`.",
+            "",
+            "| camera tilt | rounding | reference | mean IoU | IoU when found | recall | precision | true onset "
+            "| detected onset | s |",
+            "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        ]
+
         def f(v):
             return "-" if v is None else f"{v:.2f}"
 
         for tilt, rnd, ref, s, t in press:
-            lines.append(f"| {tilt} | {rnd} | {ref} | {f(s['mean_iou'])} | {f(s['mean_iou_detected'])} | {f(s['recall'])} | "
-                         f"{f(s['precision'])} | {s['true_onset']} | {s['detected_onset']} | {t:.0f} |")
+            lines.append(
+                f"| {tilt} | {rnd} | {ref} | {f(s['mean_iou'])} | {f(s['mean_iou_detected'])} | {f(s['recall'])} | "
+                f"{f(s['precision'])} | {s['true_onset']} | {s['detected_onset']} | {t:.0f} |"
+            )
         lines.append("")
     write_run(args.out, "default", "\n".join(lines))
     print("wrote", args.out)

@@ -42,8 +42,14 @@ from curvskel.simulate import Camera, Fingertip, Sheet, Sphere, Trajectory, simu
 
 
 def trajectory(frames):
-    return Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
-                      release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
+    return Trajectory(
+        n_frames=frames,
+        approach=frames // 6,
+        press=frames // 3,
+        hold=frames // 4,
+        release=frames - frames // 6 - frames // 3 - frames // 4,
+        max_depth=0.008,
+    )
 
 
 def scenes(frames):
@@ -52,14 +58,34 @@ def scenes(frames):
         yield name, "first:5", {}, lambda t=tilt, o=tool: sphere_press(frames, t, o)
         yield name, "first:5", {"window": "auto"}, lambda t=tilt, o=tool: sphere_press(frames, t, o)
     for name, make in INDENTERS.items():
-        yield (f"{name}, camera noise 1.5e-3 z^2", "first", {},
-               lambda m=make: simulate_sequence(m(), trajectory(frames), sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
-                                                rng=1, camera=Camera(depth_noise=1.5e-3)))
+        yield (
+            f"{name}, camera noise 1.5e-3 z^2",
+            "first",
+            {},
+            lambda m=make: simulate_sequence(
+                m(),
+                trajectory(frames),
+                sheet=Sheet(size=(0.2, 0.2)),
+                sampling="camera",
+                rng=1,
+                camera=Camera(depth_noise=1.5e-3),
+            ),
+        )
         if all(isinstance(i, (Sphere, Fingertip)) for i in make()):
-            yield (f"{name}, tilted 40 deg, tool in view", "first", {},
-                   lambda m=make: simulate_sequence(m(), trajectory(frames), sheet=Sheet(size=(0.2, 0.2)),
-                                                    sampling="camera", rng=1, show_indenter=True,
-                                                    camera=Camera(depth_noise=1.5e-3, tilt=math.radians(40))))
+            yield (
+                f"{name}, tilted 40 deg, tool in view",
+                "first",
+                {},
+                lambda m=make: simulate_sequence(
+                    m(),
+                    trajectory(frames),
+                    sheet=Sheet(size=(0.2, 0.2)),
+                    sampling="camera",
+                    rng=1,
+                    show_indenter=True,
+                    camera=Camera(depth_noise=1.5e-3, tilt=math.radians(40)),
+                ),
+            )
 
 
 def run(seq, reference, options, gate):
@@ -67,8 +93,14 @@ def run(seq, reference, options, gate):
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = analyze_sequence([f.cloud for f in seq.frames], reference=reference, keep_analyses=True, gate=gate,
-                                  on_frame=lambda i, *_: stamps.append(time.perf_counter()), **options)
+        result = analyze_sequence(
+            [f.cloud for f in seq.frames],
+            reference=reference,
+            keep_analyses=True,
+            gate=gate,
+            on_frame=lambda i, *_: stamps.append(time.perf_counter()),
+            **options,
+        )
     per_frame = np.diff([t0] + stamps)
     return result, per_frame
 
@@ -112,12 +144,35 @@ def main() -> None:
         gated, tg = run(seq, reference, options, True)
         ungated, tu = run(seq, reference, options, False)
         pair, truth_g, truth_u, differ = compare(seq, gated, ungated)
-        idle = sum(bool(a.parameters.get("change", {}).get("gate", {}).get("idle")) for a in gated.analyses)
-        rows.append((name, reference, options.get("window", "radius (auto)"), pair, truth_g, truth_u, differ,
-                     seq.truth["onset_frame"], gated.onset, ungated.onset, deepest(gated), deepest(ungated),
-                     float(np.median(tg)), float(np.median(tu)), idle, len(seq.frames)))
-        print(rows[-1][:3], f"IoU {np.mean(pair) if pair else None} differ {differ} onset {gated.onset}/{ungated.onset}",
-              f"{np.median(tg):.3f}/{np.median(tu):.3f} s", flush=True)
+        idle = sum(
+            bool(a.parameters.get("change", {}).get("gate", {}).get("idle")) for a in gated.analyses
+        )
+        rows.append(
+            (
+                name,
+                reference,
+                options.get("window", "radius (auto)"),
+                pair,
+                truth_g,
+                truth_u,
+                differ,
+                seq.truth["onset_frame"],
+                gated.onset,
+                ungated.onset,
+                deepest(gated),
+                deepest(ungated),
+                float(np.median(tg)),
+                float(np.median(tu)),
+                idle,
+                len(seq.frames),
+            )
+        )
+        print(
+            rows[-1][:3],
+            f"IoU {np.mean(pair) if pair else None} differ {differ} onset {gated.onset}/{ungated.onset}",
+            f"{np.median(tg):.3f}/{np.median(tu):.3f} s",
+            flush=True,
+        )
     write(args.out, rows, started, load0, os.getloadavg(), args.frames)
 
 
@@ -126,24 +181,31 @@ def fmt(v, spec=".3f"):
 
 
 def write(path, rows, started, load0, load1, frames):
-    lines = ["# The change gate against the ungated analysis", "",
-             f"Written by `benchmarks/accuracy/gate.py --frames {frames}` on {started:%Y-%m-%d %H:%M} UTC, curvskel "
-             f"{__version__}, Python {platform.python_version()}, {platform.machine()} {os.cpu_count()} CPUs; load "
-             f"average {load0[0]:.1f} at the start, {load1[0]:.1f} at the end (shared machine).", "",
-             "Each scene analysed by `analyze_sequence` with `gate=True` (the default) and `gate=False`, the same "
-             "options otherwise. IoU gated/ungated: the region masks, over the frames where either found a "
-             "deformation (mean, least). Truth IoU: each one's region against the truth's footprints, mean over "
-             "the frames where either has one. Onset: the offline onset frame. Seconds: median per frame, in the "
-             "same run (idle: the frames the gate found unchanged).", "",
-             "| scene | reference | scale | IoU gated/ungated mean | least | frames differing in count | "
-             "truth IoU gated | truth IoU ungated | true onset | onset gated | onset ungated | deepest gated (mm) | "
-             "deepest ungated (mm) | s/frame gated | s/frame ungated | idle frames |",
-             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    for (name, ref, scale, pair, tg, tu, differ, onset, og, ou, dg, du, sg, su, idle, n) in rows:
-        lines.append(f"| {name} | {ref} | {scale} | {fmt(np.mean(pair) if pair else None)} | "
-                     f"{fmt(min(pair) if pair else None)} | {differ} | {fmt(np.mean(tg) if tg else None)} | "
-                     f"{fmt(np.mean(tu) if tu else None)} | {onset} | {og} | {ou} | {fmt(dg, '.2f')} | {fmt(du, '.2f')} | "
-                     f"{sg:.3f} | {su:.3f} | {idle}/{n} |")
+    lines = [
+        "# The change gate against the ungated analysis",
+        "",
+        f"Written by `benchmarks/accuracy/gate.py --frames {frames}` on {started:%Y-%m-%d %H:%M} UTC, curvskel "
+        f"{__version__}, Python {platform.python_version()}, {platform.machine()} {os.cpu_count()} CPUs; load "
+        f"average {load0[0]:.1f} at the start, {load1[0]:.1f} at the end (shared machine).",
+        "",
+        "Each scene analysed by `analyze_sequence` with `gate=True` (the default) and `gate=False`, the same "
+        "options otherwise. IoU gated/ungated: the region masks, over the frames where either found a "
+        "deformation (mean, least). Truth IoU: each one's region against the truth's footprints, mean over "
+        "the frames where either has one. Onset: the offline onset frame. Seconds: median per frame, in the "
+        "same run (idle: the frames the gate found unchanged).",
+        "",
+        "| scene | reference | scale | IoU gated/ungated mean | least | frames differing in count | "
+        "truth IoU gated | truth IoU ungated | true onset | onset gated | onset ungated | deepest gated (mm) | "
+        "deepest ungated (mm) | s/frame gated | s/frame ungated | idle frames |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, ref, scale, pair, tg, tu, differ, onset, og, ou, dg, du, sg, su, idle, n in rows:
+        lines.append(
+            f"| {name} | {ref} | {scale} | {fmt(np.mean(pair) if pair else None)} | "
+            f"{fmt(min(pair) if pair else None)} | {differ} | {fmt(np.mean(tg) if tg else None)} | "
+            f"{fmt(np.mean(tu) if tu else None)} | {onset} | {og} | {ou} | {fmt(dg, '.2f')} | {fmt(du, '.2f')} | "
+            f"{sg:.3f} | {su:.3f} | {idle}/{n} |"
+        )
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("wrote", path)
 

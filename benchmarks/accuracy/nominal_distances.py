@@ -25,7 +25,10 @@ SCENES = {
     "3:1, 8 mm, 24 x 8 mm": [Bump((0.0, 0.0), -0.008, (0.024, 0.008), angle=0.5)],
     "small 4 mm, sigma 8 mm": [Bump((0.0, 0.0), -0.004, (0.008, 0.008))],
     "bulge 6 mm, sigma 20 mm": [Bump((0.0, 0.0), 0.006, (0.02, 0.02))],
-    "two dents": [Bump((-0.07, 0.0), -0.010, (0.015, 0.015)), Bump((0.07, 0.02), -0.008, (0.024, 0.008), angle=0.5)],
+    "two dents": [
+        Bump((-0.07, 0.0), -0.010, (0.015, 0.015)),
+        Bump((0.07, 0.02), -0.008, (0.024, 0.008), angle=0.5),
+    ],
     "flat (nothing changed)": [],
 }
 
@@ -48,10 +51,15 @@ def main() -> None:
             iou = (found & truth).sum() / max((found | truth).sum(), 1) if bumps else float("nan")
             depth = max((abs(d.description.depth) for d in r.deformations), default=0.0)
             err = f"{depth / true_depth - 1:+.1%}" if bumps else "-"
-            cells.append(f"{r.n_deformations} / {err} / {iou:.2f} / {dt:.1f} s" if bumps else
-                         f"{r.n_deformations} / - / - / {dt:.1f} s")
+            cells.append(
+                f"{r.n_deformations} / {err} / {iou:.2f} / {dt:.1f} s"
+                if bumps
+                else f"{r.n_deformations} / - / - / {dt:.1f} s"
+            )
         rows.append(cells)
-    print("| scene | nearest: found / depth error / IoU / time | M3C2: found / depth error / IoU / time |")
+    print(
+        "| scene | nearest: found / depth error / IoU / time | M3C2: found / depth error / IoU / time |"
+    )
     print("|---|---|---|")
     for c in rows:
         print("| " + " | ".join(c) + " |")
@@ -60,5 +68,7 @@ def main() -> None:
 if __name__ == "__main__":
     import argparse
 
-    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
+    argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    ).parse_args()
     main()

@@ -32,8 +32,12 @@ def zoo(path):
     ious = [i for r in rows for i in r["iou"]]
     errs = [abs(e) for r in rows for e in r["depth_error"] if e is not None]
     passed = sum(r["passed"] for r in rows)
-    return (f"right count {right}/{len(rows)}, {fp} false positives; passed {passed}/{len(rows)}",
-            f"{np.mean(ious):.2f}", f"{100 * np.median(errs):.1f} % (median)", "–")
+    return (
+        f"right count {right}/{len(rows)}, {fp} false positives; passed {passed}/{len(rows)}",
+        f"{np.mean(ious):.2f}",
+        f"{100 * np.median(errs):.1f} % (median)",
+        "–",
+    )
 
 
 def _cells(text):
@@ -51,18 +55,39 @@ def _num(text):
 
 def scenes(path, run):
     rows = _cells(read_runs(path)[run])
-    col = {name: i for i, name in enumerate(["indenter", "sampling", "iou", "iou_found", "recall", "precision",
-                                             "centre", "depth", "area", "onset", "s"])}
+    col = {
+        name: i
+        for i, name in enumerate(
+            [
+                "indenter",
+                "sampling",
+                "iou",
+                "iou_found",
+                "recall",
+                "precision",
+                "centre",
+                "depth",
+                "area",
+                "onset",
+                "s",
+            ]
+        )
+    }
+
     def mean(key):
         v = [_num(r[col[key]]) for r in rows]
         v = [x for x in v if x is not None]
         return np.mean(v) if v else float("nan")
+
     onset = [_num(r[col["onset"]]) for r in rows]
     missed = sum(x is None for x in onset)
     onset = [abs(x) for x in onset if x is not None]
-    return (f"recall {mean('recall'):.2f}, precision {mean('precision'):.2f}", f"{mean('iou'):.2f}",
-            f"{mean('depth'):.0f} % (mean)",
-            f"{np.mean(onset):.1f} frames (mean abs){f', none in {missed}' if missed else ''}")
+    return (
+        f"recall {mean('recall'):.2f}, precision {mean('precision'):.2f}",
+        f"{mean('iou'):.2f}",
+        f"{mean('depth'):.0f} % (mean)",
+        f"{np.mean(onset):.1f} frames (mean abs){f', none in {missed}' if missed else ''}",
+    )
 
 
 def potholes(path, method):
@@ -78,7 +103,11 @@ def main(argv):
     for method, rob in (("default", rob_d), ("paper", rob_p)):
         print(f"| robustness zoo (62 scenes) | {method} | " + " | ".join(zoo(rob)) + " |")
     for method in ("default", "paper"):
-        print(f"| pressing scenes (20 sequences) | {method} | " + " | ".join(scenes(sc, method)) + " |")
+        print(
+            f"| pressing scenes (20 sequences) | {method} | "
+            + " | ".join(scenes(sc, method))
+            + " |"
+        )
     for method in ("default", "paper"):
         print("| real potholes (4) | " + method + " | " + " | ".join(potholes(pot, method)) + " |")
 
@@ -86,7 +115,9 @@ def main(argv):
 if __name__ == "__main__":
     import argparse
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     for name in ("rob_default", "rob_paper", "scenes", "potholes"):
         ap.add_argument(name)
     a = ap.parse_args()

@@ -39,18 +39,30 @@ def score(name: str, method: str) -> dict:
     t = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        result = curvskel.analyze(PointCloud.from_grid(np.stack([u, v, z], axis=-1), units="px", viewpoint=None),
-                                  method=method)
+        result = curvskel.analyze(
+            PointCloud.from_grid(np.stack([u, v, z], axis=-1), units="px", viewpoint=None),
+            method=method,
+        )
     secs = time.perf_counter() - t
     truth = mask & (raw > 0).ravel()
-    row = {"name": name, "method": method, "n_found": result.n_deformations, "iou": 0.0, "kind": None,
-           "depth": None, "s": secs}
+    row = {
+        "name": name,
+        "method": method,
+        "n_found": result.n_deformations,
+        "iou": 0.0,
+        "kind": None,
+        "depth": None,
+        "s": secs,
+    }
     if result.deformations:
         deepest = max(result.deformations, key=lambda d: abs(d.description.depth))
         found = np.zeros(h * w, dtype=bool)
         found[deepest.region.indices] = True
-        row.update(iou=float((found & truth).sum() / (found | truth).sum()), kind=deepest.description.kind,
-                   depth=float(deepest.description.depth))
+        row.update(
+            iou=float((found & truth).sum() / (found | truth).sum()),
+            kind=deepest.description.kind,
+            depth=float(deepest.description.depth),
+        )
     return row
 
 
@@ -65,10 +77,16 @@ def main(argv=None) -> int:
     for m in methods:
         rows = [score(n, m) for n in NAMES]
         for r in rows:
-            print(f"{m:8s} {r['name']:12s} found {r['n_found']:4d}  deepest IoU {r['iou']:.2f} "
-                  f"{r['kind']} depth {r['depth']}  {r['s']:.1f} s", flush=True)
-        print(f"{m:8s} mean IoU {np.mean([r['iou'] for r in rows]):.2f}, "
-              f"mean count {np.mean([r['n_found'] for r in rows]):.1f}", flush=True)
+            print(
+                f"{m:8s} {r['name']:12s} found {r['n_found']:4d}  deepest IoU {r['iou']:.2f} "
+                f"{r['kind']} depth {r['depth']}  {r['s']:.1f} s",
+                flush=True,
+            )
+        print(
+            f"{m:8s} mean IoU {np.mean([r['iou'] for r in rows]):.2f}, "
+            f"mean count {np.mean([r['n_found'] for r in rows]):.1f}",
+            flush=True,
+        )
     return 0
 
 

@@ -44,9 +44,11 @@ from curvskel.simulate import _zoo  # noqa: E402
 
 def _commit() -> str:
     try:
+
         def git(*args, check=False):
-            return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
-                                  timeout=10, check=check).stdout.strip()
+            return subprocess.run(
+                ["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=10, check=check
+            ).stdout.strip()
 
         commit = git("rev-parse", "--short", "HEAD", check=True)
         # others edit src/ between commits: say so, the numbers are then of the working tree
@@ -78,8 +80,14 @@ def run_scene(spec, method="default") -> dict:
             analysis = curvskel.analyze(scene.cloud, method=method)
         except Exception as exc:  # a crash is a failure of the measured code, reported as such
             analysis = None
-            row.update(n_found=None, passed=False, iou=[], depth_error=[], false_positives=[],
-                       why=f"exception {type(exc).__name__}: {exc}")
+            row.update(
+                n_found=None,
+                passed=False,
+                iou=[],
+                depth_error=[],
+                false_positives=[],
+                why=f"exception {type(exc).__name__}: {exc}",
+            )
     row["analyze_s"] = time.perf_counter() - t
     row["warnings"] = sorted({str(w.message) for w in caught})
     if analysis is not None:
@@ -99,9 +107,11 @@ def _line(row) -> str:
     verdict = "PASS" if row["passed"] else "FAIL " + row["why"]
     found = "err" if row["n_found"] is None else row["n_found"]
     errs = [None if e is None else 100 * e for e in row["depth_error"]]
-    return (f"{row['name']:28s} {row['axis']:10s} N {row['n_points']:8d} true {row['n_true']} "
-            f"found {found!s:>3s} IoU {_fmt_list(row['iou'], '{:.2f}'):14s} "
-            f"depth err % {_fmt_list(errs, '{:.1f}'):12s} {row['analyze_s']:6.2f} s  {verdict}")
+    return (
+        f"{row['name']:28s} {row['axis']:10s} N {row['n_points']:8d} true {row['n_true']} "
+        f"found {found!s:>3s} IoU {_fmt_list(row['iou'], '{:.2f}'):14s} "
+        f"depth err % {_fmt_list(errs, '{:.1f}'):12s} {row['analyze_s']:6.2f} s  {verdict}"
+    )
 
 
 def axis_table(rows) -> list[tuple[str, int, int]]:
@@ -116,8 +126,10 @@ def axis_table(rows) -> list[tuple[str, int, int]]:
 
 
 def _times(meta) -> str:
-    return (f"{meta['total_s']:.0f} s (build {meta['build_s']:.0f} s, "
-            f"analyze {meta['analyze_s']:.0f} s)")
+    return (
+        f"{meta['total_s']:.0f} s (build {meta['build_s']:.0f} s, "
+        f"analyze {meta['analyze_s']:.0f} s)"
+    )
 
 
 def _pct(p, n) -> str:
@@ -128,7 +140,7 @@ def markdown(rows, meta) -> str:
     lines = [
         "# Robustness zoo: `analyze()` with default settings against seeded synthetic scenes",
         "",
-        "Written by `python benchmarks/accuracy/robustness.py` (GitHub issue \"Any cloud, any dent\");",
+        'Written by `python benchmarks/accuracy/robustness.py` (GitHub issue "Any cloud, any dent");',
         "the scenes are `curvskel.simulate._zoo.zoo_specs()`, the scoring `curvskel.simulate._zoo.score`. PASS: the",
         "right number of deformations, no false positive (a found deformation overlapping every",
         "true one by IoU < 0.1), every true one matched with footprint IoU >= 0.85, |depth| within",
@@ -151,15 +163,20 @@ def markdown(rows, meta) -> str:
     for axis, p, n in axis_table(rows):
         name = f"**{axis}**" if axis == "all" else axis
         lines.append(f"| {name} | {p}/{n} | {_pct(p, n)} |")
-    lines += ["", "| scene | axis | N | true | found | IoU | depth error | pass | why | s |",
-              "|---|---|---:|---:|---:|---|---|---|---|---:|"]
+    lines += [
+        "",
+        "| scene | axis | N | true | found | IoU | depth error | pass | why | s |",
+        "|---|---|---:|---:|---:|---|---|---|---|---:|",
+    ]
     for r in rows:
         errs = [None if e is None else 100 * e for e in r["depth_error"]]
         why = r["why"].replace("|", "/") or "-"
         found = "exception" if r["n_found"] is None else r["n_found"]
-        lines.append(f"| `{r['name']}` | {r['axis']} | {r['n_points']} | {r['n_true']} | {found} | "
-                     f"{_fmt_list(r['iou'], '{:.2f}')} | {_fmt_list(errs, '{:.1f} %')} | "
-                     f"{'PASS' if r['passed'] else 'fail'} | {why} | {r['analyze_s']:.2f} |")
+        lines.append(
+            f"| `{r['name']}` | {r['axis']} | {r['n_points']} | {r['n_true']} | {found} | "
+            f"{_fmt_list(r['iou'], '{:.2f}')} | {_fmt_list(errs, '{:.1f} %')} | "
+            f"{'PASS' if r['passed'] else 'fail'} | {why} | {r['analyze_s']:.2f} |"
+        )
     lines += ["", "Scenes (lengths in the spec are metres; each is seeded, see `zoo_specs`):", ""]
     for r in rows:
         lines.append(f"- `{r['name']}`: {r['scene']}")
@@ -170,13 +187,22 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--subset", choices=("full", "fast"), default="full")
     parser.add_argument("--only", default=None, help="run only the scenes whose name contains this")
-    parser.add_argument("--label", default="",
-                        help="a label recorded in the outputs (e.g. before, after)")
-    parser.add_argument("--out", type=Path, default=Path(__file__).with_name("robustness.md"),
-                        help="Markdown report (default benchmarks/accuracy/robustness.md: its run of this --method replaced, the others kept)")
+    parser.add_argument(
+        "--label", default="", help="a label recorded in the outputs (e.g. before, after)"
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path(__file__).with_name("robustness.md"),
+        help="Markdown report (default benchmarks/accuracy/robustness.md: its run of this --method replaced, the others kept)",
+    )
     parser.add_argument("--json", type=Path, default=None, help="per-scene results as JSON")
-    parser.add_argument("--method", choices=("default", "paper"), default="default",
-                        help="analyze's method: ours (default) or the paper's algorithm as written")
+    parser.add_argument(
+        "--method",
+        choices=("default", "paper"),
+        default="default",
+        help="analyze's method: ours (default) or the paper's algorithm as written",
+    )
     args = parser.parse_args(argv)
 
     specs = _zoo.zoo_specs(args.subset)
@@ -184,19 +210,30 @@ def main(argv=None) -> int:
         specs = [s for s in specs if args.only in s.name]
     if not specs:
         parser.error(f"no scene of the {args.subset!r} subset has {args.only!r} in its name")
-    meta = OrderedDict(label=args.label,
-                       date=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-                       platform=platform.platform(), cpu=_cpu(), cpu_count=os.cpu_count(),
-                       python=platform.python_version(), version=curvskel.__version__,
-                       commit=_commit(), subset=args.subset, only=args.only, method=args.method)
-    print(f"# {len(specs)} scenes, curvskel {meta['version']} at {meta['commit']}, {meta['date']}",
-          flush=True)
+    meta = OrderedDict(
+        label=args.label,
+        date=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        platform=platform.platform(),
+        cpu=_cpu(),
+        cpu_count=os.cpu_count(),
+        python=platform.python_version(),
+        version=curvskel.__version__,
+        commit=_commit(),
+        subset=args.subset,
+        only=args.only,
+        method=args.method,
+    )
+    print(
+        f"# {len(specs)} scenes, curvskel {meta['version']} at {meta['commit']}, {meta['date']}",
+        flush=True,
+    )
     t0 = time.perf_counter()
     # compile numba's kernels outside the timings of the first scene
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        warm = _zoo.ZooSpec("warm-up", "shape", (_zoo.Gaussian(-0.005, 0.01),), size=(0.12, 0.12),
-                            seed=1)
+        warm = _zoo.ZooSpec(
+            "warm-up", "shape", (_zoo.Gaussian(-0.005, 0.01),), size=(0.12, 0.12), seed=1
+        )
         curvskel.analyze(_zoo.build(warm).cloud)
     rows = []
     for spec in specs:

@@ -83,8 +83,11 @@ def _alone(scene):
         if analysis is None:
             return None, whole, error
         # a frame keeps its pixel grid; a scan keeps the host's points in their order
-        index = (np.arange(scene.cloud.n_points) if scene.cloud.organized
-                 else np.flatnonzero(scene.surface == host))
+        index = (
+            np.arange(scene.cloud.n_points)
+            if scene.cloud.organized
+            else np.flatnonzero(scene.surface == host)
+        )
         for d in analysis.deformations:
             region[index[analysis.region == d.id]] = len(defs)
             defs.append(SimpleNamespace(id=len(defs), description=d.description))
@@ -106,16 +109,26 @@ def run_scene(spec, alone=False) -> dict:
     analysis, row["warnings"], error = _analyze(scene.cloud)
     row["analyze_s"] = time.perf_counter() - t
     if analysis is None:
-        row.update(n_found=None, passed=False, iou=[], depth_error=[], false_positives=[],
-                   fp_surfaces=[], why=f"exception {error}")
+        row.update(
+            n_found=None,
+            passed=False,
+            iou=[],
+            depth_error=[],
+            false_positives=[],
+            fp_surfaces=[],
+            why=f"exception {error}",
+        )
     else:
         row.update(_scene_zoo.score(analysis, scene))
         row["radius"] = analysis.parameters["neighborhood"]["value"]
     if alone:
         t = time.perf_counter()
         analysis, sub, error = _alone(scene)
-        s = ({"passed": False, "why": f"exception {error}", "n_found": None, "iou": []}
-             if analysis is None else _scene_zoo.score(analysis, sub))
+        s = (
+            {"passed": False, "why": f"exception {error}", "n_found": None, "iou": []}
+            if analysis is None
+            else _scene_zoo.score(analysis, sub)
+        )
         row["alone"] = {k: s[k] for k in ("passed", "why", "n_found", "iou")}
         row["alone"]["analyze_s"] = time.perf_counter() - t
     return row
@@ -132,8 +145,16 @@ def run_mosd(name) -> dict:
     analysis, row["warnings"], error = _analyze(cloud)
     row["analyze_s"] = time.perf_counter() - t
     if analysis is None:
-        row.update(n_found=None, passed=False, why=f"exception {error}", on_table=None,
-                   on_objects=None, elsewhere=None, table_iou=None, object_purity=None)
+        row.update(
+            n_found=None,
+            passed=False,
+            why=f"exception {error}",
+            on_table=None,
+            on_objects=None,
+            elsewhere=None,
+            table_iou=None,
+            object_purity=None,
+        )
     else:
         row.update(_scene_zoo.score_labelled(analysis, cloud.fields["label"]))
     return row
@@ -143,13 +164,16 @@ def _line(row) -> str:
     verdict = "PASS" if row["passed"] else "FAIL " + row["why"]
     found = "err" if row["n_found"] is None else row["n_found"]
     errs = [None if e is None else 100 * e for e in row["depth_error"]]
-    return (f"{row['name']:34s} {row['axis']:13s} N {row['n_valid']:6d} true {row['n_true']} "
-            f"found {found!s:>3s} IoU {_fmt_list(row['iou'], '{:.2f}'):10s} "
-            f"depth err % {_fmt_list(errs, '{:.1f}'):10s} {row['analyze_s']:5.2f} s  {verdict}")
+    return (
+        f"{row['name']:34s} {row['axis']:13s} N {row['n_valid']:6d} true {row['n_true']} "
+        f"found {found!s:>3s} IoU {_fmt_list(row['iou'], '{:.2f}'):10s} "
+        f"depth err % {_fmt_list(errs, '{:.1f}'):10s} {row['analyze_s']:5.2f} s  {verdict}"
+    )
 
 
 def axis_table(rows) -> list[tuple[str, int, int, int | None]]:
     """(axis, passed, total, passed alone or None) in the zoo's axis order, then the whole."""
+
     def alone(sub):
         return sum(r["alone"]["passed"] for r in sub) if all("alone" in r for r in sub) else None
 
@@ -170,7 +194,7 @@ def markdown(rows, mosd, meta) -> str:
     lines = [
         "# Scene zoo: `analyze()` with default settings against seeded camera scenes",
         "",
-        "Written by `python benchmarks/accuracy/scene_zoo.py` (GitHub issue \"The camera sees a scene\");",
+        'Written by `python benchmarks/accuracy/scene_zoo.py` (GitHub issue "The camera sees a scene");',
         "the scenes are `curvskel.simulate._scene_zoo.scene_zoo_specs()`, the scoring",
         "`curvskel.simulate._scene_zoo.score`. PASS: the right number of deformations, no false",
         "positive (a found deformation overlapping every true one by IoU < 0.1), every true one",
@@ -192,18 +216,27 @@ def markdown(rows, mosd, meta) -> str:
     table = axis_table(rows)
     with_alone = table[-1][3] is not None
     if with_alone:
-        lines += ["- *alone*: each surface holding a deformation (the table top when there is",
-                  "  none) analysed on its own, every other point invalid, the results merged: what",
-                  "  a perfect split into surfaces would hand to today's detector (`--alone`)"]
-    lines += ["", "| axis | passed | % |" + (" passed alone |" if with_alone else ""),
-              "|---|---:|---:|" + ("---:|" if with_alone else "")]
+        lines += [
+            "- *alone*: each surface holding a deformation (the table top when there is",
+            "  none) analysed on its own, every other point invalid, the results merged: what",
+            "  a perfect split into surfaces would hand to today's detector (`--alone`)",
+        ]
+    lines += [
+        "",
+        "| axis | passed | % |" + (" passed alone |" if with_alone else ""),
+        "|---|---:|---:|" + ("---:|" if with_alone else ""),
+    ]
     for axis, p, n, pa in table:
         name = f"**{axis}**" if axis == "all" else axis
-        lines.append(f"| {name} | {p}/{n} | {_pct(p, n)} |"
-                     + (f" {pa}/{n} |" if with_alone else ""))
-    lines += ["", "| scene | axis | N | true | found | IoU | depth error | pass | why | s |"
-              + (" alone |" if with_alone else ""),
-              "|---|---|---:|---:|---:|---|---|---|---|---:|" + ("---|" if with_alone else "")]
+        lines.append(
+            f"| {name} | {p}/{n} | {_pct(p, n)} |" + (f" {pa}/{n} |" if with_alone else "")
+        )
+    lines += [
+        "",
+        "| scene | axis | N | true | found | IoU | depth error | pass | why | s |"
+        + (" alone |" if with_alone else ""),
+        "|---|---|---:|---:|---:|---|---|---|---|---:|" + ("---|" if with_alone else ""),
+    ]
     for r in rows:
         errs = [None if e is None else 100 * e for e in r["depth_error"]]
         why = r["why"].replace("|", "/") or "-"
@@ -212,23 +245,32 @@ def markdown(rows, mosd, meta) -> str:
         if with_alone:
             a = r["alone"]
             extra = " PASS |" if a["passed"] else f" fail: {a['why'].replace('|', '/')} |"
-        lines.append(f"| `{r['name']}` | {r['axis']} | {r['n_valid']} | {r['n_true']} | {found} | "
-                     f"{_fmt_list(r['iou'], '{:.2f}')} | {_fmt_list(errs, '{:.1f} %')} | "
-                     f"{'PASS' if r['passed'] else 'fail'} | {why} | {r['analyze_s']:.2f} |"
-                     + extra)
+        lines.append(
+            f"| `{r['name']}` | {r['axis']} | {r['n_valid']} | {r['n_true']} | {found} | "
+            f"{_fmt_list(r['iou'], '{:.2f}')} | {_fmt_list(errs, '{:.1f} %')} | "
+            f"{'PASS' if r['passed'] else 'fail'} | {why} | {r['analyze_s']:.2f} |" + extra
+        )
     if mosd:
-        lines += ["", "## mOSD frames against their labels", "",
-                  "Deformations by the label most of their points carry (1-9 the table, 20 and up",
-                  "the boxes); table IoU: the surface holding most label-1 points against label 1",
-                  "(`-` while `Analysis` has no `surface` array). Target: 0 on the boxes, 0 on the",
-                  "table, table IoU >= 0.95, each box on surfaces of its own.", "",
-                  "| frame | valid | found | on boxes | on table | elsewhere | table IoU | pass | why "
-                  "| s |", "|---|---:|---:|---:|---:|---:|---:|---|---|---:|"]
+        lines += [
+            "",
+            "## mOSD frames against their labels",
+            "",
+            "Deformations by the label most of their points carry (1-9 the table, 20 and up",
+            "the boxes); table IoU: the surface holding most label-1 points against label 1",
+            "(`-` while `Analysis` has no `surface` array). Target: 0 on the boxes, 0 on the",
+            "table, table IoU >= 0.95, each box on surfaces of its own.",
+            "",
+            "| frame | valid | found | on boxes | on table | elsewhere | table IoU | pass | why "
+            "| s |",
+            "|---|---:|---:|---:|---:|---:|---:|---|---|---:|",
+        ]
         for r in mosd:
-            lines.append(f"| `{r['name']}` | {r['n_valid']} | {r['n_found']} | {r['on_objects']} | "
-                         f"{r['on_table']} | {r['elsewhere']} | {_iou_text(r['table_iou'])} | "
-                         f"{'PASS' if r['passed'] else 'fail'} | {r['why'] or '-'} | "
-                         f"{r['analyze_s']:.2f} |")
+            lines.append(
+                f"| `{r['name']}` | {r['n_valid']} | {r['n_found']} | {r['on_objects']} | "
+                f"{r['on_table']} | {r['elsewhere']} | {_iou_text(r['table_iou'])} | "
+                f"{'PASS' if r['passed'] else 'fail'} | {r['why'] or '-'} | "
+                f"{r['analyze_s']:.2f} |"
+            )
     lines += ["", "Scenes (each is seeded, see `scene_zoo_specs`):", ""]
     for r in rows:
         lines.append(f"- `{r['name']}`: {r['scene']}")
@@ -239,13 +281,21 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--subset", choices=("full", "fast"), default="full")
     parser.add_argument("--only", default=None, help="run only the scenes whose name contains this")
-    parser.add_argument("--label", default="",
-                        help="a label recorded in the outputs (e.g. before, after)")
+    parser.add_argument(
+        "--label", default="", help="a label recorded in the outputs (e.g. before, after)"
+    )
     parser.add_argument("--no-mosd", action="store_true", help="skip the mOSD frames")
-    parser.add_argument("--alone", action="store_true",
-                        help="also analyse each scene's deformed surfaces alone (twice the time)")
-    parser.add_argument("--out", type=Path, default=Path(__file__).with_name("scene_zoo.md"),
-                        help="Markdown report (default benchmarks/accuracy/scene_zoo.md: its run \"default\" replaced, the others kept)")
+    parser.add_argument(
+        "--alone",
+        action="store_true",
+        help="also analyse each scene's deformed surfaces alone (twice the time)",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path(__file__).with_name("scene_zoo.md"),
+        help='Markdown report (default benchmarks/accuracy/scene_zoo.md: its run "default" replaced, the others kept)',
+    )
     parser.add_argument("--json", type=Path, default=None, help="per-scene results as JSON")
     args = parser.parse_args(argv)
 
@@ -255,14 +305,24 @@ def main(argv=None) -> int:
     if not specs:
         parser.error(f"no scene of the {args.subset!r} subset has {args.only!r} in its name")
     usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    meta = OrderedDict(label=args.label,
-                       date=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-                       platform=platform.platform(), cpu=_cpu(), cpu_count=os.cpu_count(),
-                       usable=usable, python=platform.python_version(),
-                       version=curvskel.__version__, commit=_commit(), subset=args.subset,
-                       only=args.only, alone=args.alone)
-    print(f"# {len(specs)} scenes, curvskel {meta['version']} at {meta['commit']}, {meta['date']}",
-          flush=True)
+    meta = OrderedDict(
+        label=args.label,
+        date=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        platform=platform.platform(),
+        cpu=_cpu(),
+        cpu_count=os.cpu_count(),
+        usable=usable,
+        python=platform.python_version(),
+        version=curvskel.__version__,
+        commit=_commit(),
+        subset=args.subset,
+        only=args.only,
+        alone=args.alone,
+    )
+    print(
+        f"# {len(specs)} scenes, curvskel {meta['version']} at {meta['commit']}, {meta['date']}",
+        flush=True,
+    )
     t0 = time.perf_counter()
     # compile numba's kernels outside the timings of the first scene
     for warm in _scene_zoo.scene_zoo_specs("fast"):
@@ -279,9 +339,12 @@ def main(argv=None) -> int:
         for name in MOSD_FRAMES:
             r = run_mosd(name)
             mosd.append(r)
-            print(f"mOSD {name:8s} found {r['n_found']} on boxes {r['on_objects']} on table "
-                  f"{r['on_table']} table IoU {_iou_text(r['table_iou'])} {r['analyze_s']:.1f} s "
-                  f"{'PASS' if r['passed'] else 'FAIL ' + r['why']}", flush=True)
+            print(
+                f"mOSD {name:8s} found {r['n_found']} on boxes {r['on_objects']} on table "
+                f"{r['on_table']} table IoU {_iou_text(r['table_iou'])} {r['analyze_s']:.1f} s "
+                f"{'PASS' if r['passed'] else 'FAIL ' + r['why']}",
+                flush=True,
+            )
     meta["mosd_s"] = time.perf_counter() - t_mosd
     meta["total_s"] = time.perf_counter() - t0
     meta["build_s"] = sum(r["build_s"] for r in rows)
@@ -290,13 +353,18 @@ def main(argv=None) -> int:
     print()
     print(f"{'axis':14s} {'passed':>8s} {'%':>6s} {'alone':>8s}")
     for axis, p, n, pa in axis_table(rows):
-        print(f"{axis:14s} {f'{p}/{n}':>8s} {_pct(p, n):>6s} {'' if pa is None else f'{pa}/{n}':>8s}")
-    print(f"total {meta['total_s']:.0f} s (build {meta['build_s']:.0f} s, analyze "
-          f"{meta['analyze_s']:.0f} s, mOSD {meta['mosd_s']:.0f} s)")
+        print(
+            f"{axis:14s} {f'{p}/{n}':>8s} {_pct(p, n):>6s} {'' if pa is None else f'{pa}/{n}':>8s}"
+        )
+    print(
+        f"total {meta['total_s']:.0f} s (build {meta['build_s']:.0f} s, analyze "
+        f"{meta['analyze_s']:.0f} s, mOSD {meta['mosd_s']:.0f} s)"
+    )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({"meta": meta, "scenes": rows, "mosd": mosd},
-                                        indent=1) + "\n")
+        args.json.write_text(
+            json.dumps({"meta": meta, "scenes": rows, "mosd": mosd}, indent=1) + "\n"
+        )
     if args.out:
         write_run(args.out, "default", markdown(rows, mosd, meta))
     return 0

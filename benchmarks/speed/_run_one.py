@@ -115,9 +115,17 @@ class Recorder:
             out = fn(*args, **kwargs)
             wall = time.perf_counter() - t0
             cpu = time.process_time() - c0
-        self.stages.append({"stage": name, "seconds": wall, "cpu_seconds": cpu,
-                            "rss_before_mb": mem.before, "peak_mb": mem.peak,
-                            "delta_peak_mb": mem.peak - mem.before, "t_start_monotonic": m0})
+        self.stages.append(
+            {
+                "stage": name,
+                "seconds": wall,
+                "cpu_seconds": cpu,
+                "rss_before_mb": mem.before,
+                "peak_mb": mem.peak,
+                "delta_peak_mb": mem.peak - mem.before,
+                "t_start_monotonic": m0,
+            }
+        )
         return out
 
 
@@ -126,6 +134,7 @@ def _subset_fields(curvature, normals, subset):
 
 
 # -- tasks ---------------------------------------------------------------------------------
+
 
 def task_curvskel(points, subset, rec: Recorder | None):
     from curvskel import compute_curvature, neighbors_knn
@@ -136,7 +145,8 @@ def task_curvskel(points, subset, rec: Recorder | None):
     nb = rec.run("neighbors_knn", neighbors_knn, points, K)
     field = rec.run("compute_curvature", compute_curvature, points, nb)
     return _subset_fields(field.curvature, field.normals, subset), {
-        "n_degenerate": field.n_degenerate}
+        "n_degenerate": field.n_degenerate
+    }
 
 
 def _o3d_curvature(pcd):
@@ -173,10 +183,20 @@ def _analysis_meta(a):
     return {
         "timings": dict(a.timings),
         "n_deformations": a.n_deformations,
-        "deformations": [{"kind": d.description.kind, "depth": float(d.description.depth),
-                          "n_points": int(d.region.indices.size)} for d in a.deformations],
-        "neighborhood": {"method": p["method"], "value": float(p["value"]),
-                         "automatic": bool(p["automatic"]), "median_size": float(p["median_size"])},
+        "deformations": [
+            {
+                "kind": d.description.kind,
+                "depth": float(d.description.depth),
+                "n_points": int(d.region.indices.size),
+            }
+            for d in a.deformations
+        ],
+        "neighborhood": {
+            "method": p["method"],
+            "value": float(p["value"]),
+            "automatic": bool(p["automatic"]),
+            "median_size": float(p["median_size"]),
+        },
         "rejected": {str(k): int(v) for k, v in a.rejected.items()},
         "n_valid": int(a.cloud.n_valid),
         "n_points": int(a.cloud.n_points),
@@ -236,15 +256,24 @@ def _versions() -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("task", choices=sorted(TASKS))
-    ap.add_argument("--input", required=True,
-                    help="npz with `points` (and `subset`), or a .pcd path for pcd_* tasks")
-    ap.add_argument("--warmup", help="npz with `points` (or `grid` for pcd_*) for an untimed first call")
+    ap.add_argument(
+        "--input",
+        required=True,
+        help="npz with `points` (and `subset`), or a .pcd path for pcd_* tasks",
+    )
+    ap.add_argument(
+        "--warmup", help="npz with `points` (or `grid` for pcd_*) for an untimed first call"
+    )
     ap.add_argument("--out", required=True, help="JSON file to write")
     ap.add_argument("--arrays", help="npz to write the subset's curvature and normals to")
     args = ap.parse_args(argv)
 
-    result: dict = {"task": args.task, "pid": os.getpid(), "hwm_exact": PeakRSS.exact,
-                    "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR")}
+    result: dict = {
+        "task": args.task,
+        "pid": os.getpid(),
+        "hwm_exact": PeakRSS.exact,
+        "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR"),
+    }
     t0 = time.perf_counter()
     import curvskel  # the import cost is part of a cold start
 

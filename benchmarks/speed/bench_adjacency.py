@@ -68,24 +68,40 @@ def _child(task: str, n: int) -> dict:
             h.update(a.dtype.str.encode())
             h.update(np.ascontiguousarray(a).tobytes())
         h.update(repr((res.leaf, res.largest_fraction, res.tried)).encode())
-        out.update(wall=walls, cpu=cpus, graph_sha256=h.hexdigest()[:16], edges=int(res.graph.nnz),
-                   leaves_tried=len(res.tried))
+        out.update(
+            wall=walls,
+            cpu=cpus,
+            graph_sha256=h.hexdigest()[:16],
+            edges=int(res.graph.nnz),
+            leaves_tried=len(res.tried),
+        )
     else:
         curvskel.analyze(warm, k=30)
         t0, c0 = time.perf_counter(), time.process_time()
         res = curvskel.analyze(pts, k=30)
-        out.update(wall=[time.perf_counter() - t0], cpu=[time.process_time() - c0],
-                   adjacency_s=res.timings["adjacency"], adjacency=res.parameters["adjacency"],
-                   deformations=[(d.description.kind, int(len(d.region.indices)), float(d.description.depth))
-                                 for d in res.deformations])
+        out.update(
+            wall=[time.perf_counter() - t0],
+            cpu=[time.process_time() - c0],
+            adjacency_s=res.timings["adjacency"],
+            adjacency=res.parameters["adjacency"],
+            deformations=[
+                (d.description.kind, int(len(d.region.indices)), float(d.description.depth))
+                for d in res.deformations
+            ],
+        )
     return out
 
 
 def _run(tree: str, task: str, n: int) -> dict:
     env = dict(os.environ, PYTHONPATH=str(Path(tree).resolve()))
     load = os.getloadavg()[0]
-    proc = subprocess.run([sys.executable, __file__, "--child", task, str(n)], env=env, check=True,
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, __file__, "--child", task, str(n)],
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     rec = json.loads(proc.stdout.strip().splitlines()[-1])
     rec["load_before"] = load
     return rec
@@ -94,10 +110,14 @@ def _run(tree: str, task: str, n: int) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--child", nargs=2, metavar=("TASK", "N"), help=argparse.SUPPRESS)
-    ap.add_argument("--before", help="source tree (the directory holding curvskel/) measured first in round 1")
+    ap.add_argument(
+        "--before", help="source tree (the directory holding curvskel/) measured first in round 1"
+    )
     ap.add_argument("--after", help="the other source tree")
     ap.add_argument("--sizes", type=int, nargs="*", default=[1_000_000])
-    ap.add_argument("--rounds", type=int, nargs="*", default=[5], help="rounds per size (one value: all sizes)")
+    ap.add_argument(
+        "--rounds", type=int, nargs="*", default=[5], help="rounds per size (one value: all sizes)"
+    )
     ap.add_argument("--analyze", type=int, nargs="*", default=[], help="sizes for analyze(k=30)")
     ap.add_argument("--analyze-rounds", type=int, default=5)
     args = ap.parse_args(argv)
@@ -108,17 +128,22 @@ def main(argv=None) -> int:
     jobs = [("adjacency", n, r) for n, r in zip(args.sizes, rounds, strict=True)]
     jobs += [("analyze", n, args.analyze_rounds) for n in args.analyze]
     trees = {"before": args.before, "after": args.after}
-    print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} cores, "
-          f"load {os.getloadavg()}", flush=True)
+    print(
+        f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} cores, "
+        f"load {os.getloadavg()}",
+        flush=True,
+    )
     results: dict = {}
     for task, n, r in jobs:
         for k in range(r):
-            for name in (("before", "after") if k % 2 == 0 else ("after", "before")):
+            for name in ("before", "after") if k % 2 == 0 else ("after", "before"):
                 rec = _run(trees[name], task, n)
                 rec["name"] = name
                 print(json.dumps(rec), flush=True)
                 results.setdefault((task, n), []).append(rec)
-    print(f"# finished {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load {os.getloadavg()}")
+    print(
+        f"# finished {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, load {os.getloadavg()}"
+    )
     for (task, n), recs in results.items():
         med = {}
         for name in ("before", "after"):
@@ -131,9 +156,11 @@ def main(argv=None) -> int:
                 extra = f", timings['adjacency'] median {statistics.median(x['adjacency_s'] for x in mine):.3f} s"
             else:
                 extra = f", graph {sorted({x['graph_sha256'] for x in mine})}"
-            print(f"{task} N={n} {name}: wall median {med[name]:.3f} s (min {min(walls):.3f}, max {max(walls):.3f}), "
-                  f"CPU median {statistics.median(cpus):.3f} s, load {min(x['load_before'] for x in mine):.2f}-"
-                  f"{max(x['load_before'] for x in mine):.2f}{extra}")
+            print(
+                f"{task} N={n} {name}: wall median {med[name]:.3f} s (min {min(walls):.3f}, max {max(walls):.3f}), "
+                f"CPU median {statistics.median(cpus):.3f} s, load {min(x['load_before'] for x in mine):.2f}-"
+                f"{max(x['load_before'] for x in mine):.2f}{extra}"
+            )
         print(f"{task} N={n}: after / before {med['after'] / med['before']:.2f}")
     return 0
 

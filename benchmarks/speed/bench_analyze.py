@@ -49,7 +49,9 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 RUN_ONE = HERE / "_run_one.py"
-DEFAULT_PCD = HERE.parents[2] / "shared" / "data" / "pcl_test" / "table_scene_mug_stereo_textured.pcd"
+DEFAULT_PCD = (
+    HERE.parents[2] / "shared" / "data" / "pcl_test" / "table_scene_mug_stereo_textured.pcd"
+)
 
 K = 30
 #: Points whose curvature and normal are checked against the numpy reference.
@@ -76,6 +78,7 @@ DENT_SIGMA = 0.015
 
 
 # -- inputs ---------------------------------------------------------------------------------
+
 
 def make_sheet(n: int, *, seed: int, spacing: float = SPACING, noise: float = NOISE) -> np.ndarray:
     """``n`` points of a noisy jittered-grid sheet with a Gaussian dent, in random order.
@@ -135,12 +138,15 @@ def accuracy(arrays_path: Path, ref_curv, ref_normals) -> dict:
     cross = np.linalg.norm(np.cross(n, ref_normals), axis=1)
     dot = np.abs(np.einsum("ij,ij->i", n, ref_normals))
     ang = np.degrees(np.arctan2(cross, dot))
-    return {"max_dcurv": float(np.nanmax(dc)) if np.isfinite(dc).any() else float("nan"),
-            "max_angle_deg": float(np.nanmax(ang)) if np.isfinite(ang).any() else float("nan"),
-            "n_nan": int(np.count_nonzero(~np.isfinite(dc) | ~np.isfinite(ang)))}
+    return {
+        "max_dcurv": float(np.nanmax(dc)) if np.isfinite(dc).any() else float("nan"),
+        "max_angle_deg": float(np.nanmax(ang)) if np.isfinite(ang).any() else float("nan"),
+        "n_nan": int(np.count_nonzero(~np.isfinite(dc) | ~np.isfinite(ang))),
+    }
 
 
 # -- the machine ---------------------------------------------------------------------------
+
 
 def _cpu_model() -> str:
     try:
@@ -205,28 +211,49 @@ def machine_info() -> dict:
     return {
         "cpu": _cpu_model(),
         "cores": os.cpu_count(),
-        "usable_cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "usable_cores": len(os.sched_getaffinity(0))
+        if hasattr(os, "sched_getaffinity")
+        else os.cpu_count(),
         "ram_gib": _ram_gib(),
         "kernel": platform.release(),
         "python": platform.python_version(),
-        "versions": {d: _version(d) for d in ("curvskel", "numpy", "scipy", "numba", "open3d", "psutil")},
-        "env": {v: os.environ.get(v, "unset") for v in
-                ("OPENBLAS_CORETYPE", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")},
+        "versions": {
+            d: _version(d) for d in ("curvskel", "numpy", "scipy", "numba", "open3d", "psutil")
+        },
+        "env": {
+            v: os.environ.get(v, "unset")
+            for v in (
+                "OPENBLAS_CORETYPE",
+                "OMP_NUM_THREADS",
+                "OPENBLAS_NUM_THREADS",
+                "NUMBA_NUM_THREADS",
+            )
+        },
     }
 
 
 # -- one subprocess ------------------------------------------------------------------------
+
 
 def _busy_cpu_s() -> float:
     """CPU seconds the whole machine has spent busy since boot (all cores)."""
     import psutil
 
     t = psutil.cpu_times()
-    return sum(t) - t.idle - getattr(t, "iowait", 0.0) - getattr(t, "guest", 0.0) - getattr(t, "guest_nice", 0.0)
+    return (
+        sum(t)
+        - t.idle
+        - getattr(t, "iowait", 0.0)
+        - getattr(t, "guest", 0.0)
+        - getattr(t, "guest_nice", 0.0)
+    )
 
 
 def _own_and_children_cpu_s() -> float:
-    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    me, kids = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
@@ -245,15 +272,34 @@ def wait_for_quiet(max_cores: float, max_wait: float) -> tuple[float, float]:
             return waited, load
 
 
-def run_child(task: str, *, input_path, out_dir: Path, tag: str, warmup=None, cache_dir: Path,
-              timeout: float, mem_limit_mb: float, pythonpath: Path | None = None) -> dict:
+def run_child(
+    task: str,
+    *,
+    input_path,
+    out_dir: Path,
+    tag: str,
+    warmup=None,
+    cache_dir: Path,
+    timeout: float,
+    mem_limit_mb: float,
+    pythonpath: Path | None = None,
+) -> dict:
     """Run ``_run_one.py task`` in a fresh interpreter, guarding time and memory."""
     import psutil
 
     out_json = out_dir / f"{tag}.json"
     arrays = out_dir / f"{tag}.npz"
-    cmd = [sys.executable, str(RUN_ONE), task, "--input", str(input_path), "--out", str(out_json),
-           "--arrays", str(arrays)]
+    cmd = [
+        sys.executable,
+        str(RUN_ONE),
+        task,
+        "--input",
+        str(input_path),
+        "--out",
+        str(out_json),
+        "--arrays",
+        str(arrays),
+    ]
     if warmup is not None:
         cmd += ["--warmup", str(warmup)]
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
@@ -294,8 +340,15 @@ def run_child(task: str, *, input_path, out_dir: Path, tag: str, warmup=None, ca
     if status == "ok" and proc.returncode != 0:
         tail = (stderr or "").strip().splitlines()[-1:] or ["(no message)"]
         status = f"error (exit {proc.returncode}): {tail[0]}"
-    result = {"task": task, "status": status, "wall_process_s": elapsed, "rss_polled_mb": rss_seen,
-              "load_before": load_before, "others_cores": others, "stderr_tail": (stderr or "")[-2000:]}
+    result = {
+        "task": task,
+        "status": status,
+        "wall_process_s": elapsed,
+        "rss_polled_mb": rss_seen,
+        "load_before": load_before,
+        "others_cores": others,
+        "stderr_tail": (stderr or "")[-2000:],
+    }
     if status == "ok":
         result.update(json.loads(out_json.read_text()))
         result["arrays"] = str(arrays) if arrays.exists() else None
@@ -340,14 +393,20 @@ TOOL_LABELS = {
     ("pcd_auto", "warm"): "curvskel.analyze(cloud) (automatic radius)",
     ("pcd_k30", "warm"): "curvskel.analyze(cloud, k=30)",
 }
-TOTALS = {"curvskel": "total: normals + curvature",
-          "open3d": "total: estimate_normals + estimate_covariances + eigvalsh"}
+TOTALS = {
+    "curvskel": "total: normals + curvature",
+    "open3d": "total: estimate_normals + estimate_covariances + eigvalsh",
+}
 #: Stages of a tool that make up its "total" row.
-TOTAL_STAGES = {"curvskel": ("neighbors_knn", "compute_curvature"),
-                "open3d": ("estimate_normals", "estimate_covariances", "eigvalsh -> curvature")}
+TOTAL_STAGES = {
+    "curvskel": ("neighbors_knn", "compute_curvature"),
+    "open3d": ("estimate_normals", "estimate_covariances", "eigvalsh -> curvature"),
+}
 #: Where each accuracy number belongs.
-ACC_ROW = {"curvskel": {"compute_curvature": ("max_dcurv", "max_angle_deg")},
-           "open3d": {"estimate_normals": ("max_angle_deg",), "eigvalsh -> curvature": ("max_dcurv",)}}
+ACC_ROW = {
+    "curvskel": {"compute_curvature": ("max_dcurv", "max_angle_deg")},
+    "open3d": {"estimate_normals": ("max_angle_deg",), "eigvalsh -> curvature": ("max_dcurv",)},
+}
 
 
 def _fmt_s(x) -> str:
@@ -380,8 +439,12 @@ def _total(run: dict, names) -> dict | None:
     if any(p is None for p in parts):
         return None
     peak = max(p["peak_mb"] for p in parts)
-    return {"seconds": sum(p["seconds"] for p in parts), "cpu_seconds": sum(p["cpu_seconds"] for p in parts),
-            "peak_mb": peak, "delta_peak_mb": peak - parts[0]["rss_before_mb"]}
+    return {
+        "seconds": sum(p["seconds"] for p in parts),
+        "cpu_seconds": sum(p["cpu_seconds"] for p in parts),
+        "peak_mb": peak,
+        "delta_peak_mb": peak - parts[0]["rss_before_mb"],
+    }
 
 
 def _row(tool, stage, samples, acc=("—", "—")) -> str:
@@ -390,13 +453,17 @@ def _row(tool, stage, samples, acc=("—", "—")) -> str:
     peaks = [s["peak_mb"] for s in samples if s.get("peak_mb") is not None]
     deltas = [s["delta_peak_mb"] for s in samples if s.get("delta_peak_mb") is not None]
     rng_s = f"{_fmt_s(lo)}–{_fmt_s(hi)}" if samples else "—"
-    return (f"| {tool} | {stage} | {_fmt_s(med)} | {rng_s} | {_fmt_s(cpu)} | "
-            f"{_fmt_mb(max(peaks)) if peaks else '—'} | {_fmt_mb(max(deltas)) if deltas else '—'} | "
-            f"{acc[0]} | {acc[1]} |")
+    return (
+        f"| {tool} | {stage} | {_fmt_s(med)} | {rng_s} | {_fmt_s(cpu)} | "
+        f"{_fmt_mb(max(peaks)) if peaks else '—'} | {_fmt_mb(max(deltas)) if deltas else '—'} | "
+        f"{acc[0]} | {acc[1]} |"
+    )
 
 
-HEADER = ("| tool | stage | median s | min–max s | CPU s | peak MB | Δpeak MB | max \\|Δcurvature\\| | "
-          "max normal angle (°) |\n|---|---|---:|---:|---:|---:|---:|---:|---:|")
+HEADER = (
+    "| tool | stage | median s | min–max s | CPU s | peak MB | Δpeak MB | max \\|Δcurvature\\| | "
+    "max normal angle (°) |\n|---|---|---:|---:|---:|---:|---:|---:|---:|"
+)
 
 
 def _acc_cells(runs, keys) -> tuple[str, str]:
@@ -416,15 +483,20 @@ def _tool_rows(key, runs) -> list[str]:
     ok = [r for r in runs if r["status"] == "ok"]
     lines = []
     if not ok:
-        return [f"| {tool} | (no successful run: {runs[0]['status'] if runs else 'not run'}) "
-                "| — | — | — | — | — | — | — |"]
+        return [
+            f"| {tool} | (no successful run: {runs[0]['status'] if runs else 'not run'}) "
+            "| — | — | — | — | — | — | — |"
+        ]
     if task in TOTAL_STAGES:
         for s in ok[0]["stages"]:
             name = s["stage"]
             samples = [_stage(r, name) for r in ok]
             acc = _acc_cells(ok, ACC_ROW[task].get(name, ())) if mode == "warm" else ("—", "—")
-            label = f"{name} (k={K})" if name in ("neighbors_knn", "estimate_normals",
-                                                  "estimate_covariances") else name
+            label = (
+                f"{name} (k={K})"
+                if name in ("neighbors_knn", "estimate_normals", "estimate_covariances")
+                else name
+            )
             lines.append(_row(tool, label, samples, acc))
         totals = [_total(r, TOTAL_STAGES[task]) for r in ok]
         acc = _acc_cells(ok, ("max_dcurv", "max_angle_deg")) if mode == "warm" else ("—", "—")
@@ -433,14 +505,23 @@ def _tool_rows(key, runs) -> list[str]:
     # analyze-style tasks: the whole call measured, then its own per-stage timings.
     if task.startswith("pcd_"):
         lines.append(_row(tool, "read_cloud", [_stage(r, "read_cloud") for r in ok]))
-    acc = ("n/a: radius neighbourhoods", "n/a") if task.endswith("auto") else (
-        _acc_cells(ok, ("max_dcurv", "max_angle_deg")) if not task.startswith("pcd_") else ("—", "—"))
+    acc = (
+        ("n/a: radius neighbourhoods", "n/a")
+        if task.endswith("auto")
+        else (
+            _acc_cells(ok, ("max_dcurv", "max_angle_deg"))
+            if not task.startswith("pcd_")
+            else ("—", "—")
+        )
+    )
     lines.append(_row(tool, "**analyze, whole call**", [_stage(r, "analyze") for r in ok], acc))
     for name in ok[0]["meta"]["timings"]:
         if name == "total":
             continue
-        samples = [{"seconds": r["meta"]["timings"].get(name),
-                    **r.get("timings_memory", {}).get(name, {})} for r in ok]
+        samples = [
+            {"seconds": r["meta"]["timings"].get(name), **r.get("timings_memory", {}).get(name, {})}
+            for r in ok
+        ]
         lines.append(_row(tool, f"timings[{name!r}]", samples))
     return lines
 
@@ -452,9 +533,14 @@ def _ratio_rows(results) -> list[str]:
         return ["| (Open3D or curvskel did not run: no ratio) | — | — | — | — | — | — | — |"]
     cs_tot = [_total(r, TOTAL_STAGES["curvskel"]) for r in cs]
     comparisons = [
-        ("normals: curvskel knn + compute_curvature vs Open3D estimate_normals", ("estimate_normals",)),
-        ("curvature: curvskel knn + compute_curvature vs Open3D estimate_covariances + eigvalsh",
-         ("estimate_covariances", "eigvalsh -> curvature")),
+        (
+            "normals: curvskel knn + compute_curvature vs Open3D estimate_normals",
+            ("estimate_normals",),
+        ),
+        (
+            "curvature: curvskel knn + compute_curvature vs Open3D estimate_covariances + eigvalsh",
+            ("estimate_covariances", "eigvalsh -> curvature"),
+        ),
         ("both: curvskel knn + compute_curvature vs Open3D all three", TOTAL_STAGES["open3d"]),
     ]
     lines = []
@@ -462,38 +548,64 @@ def _ratio_rows(results) -> list[str]:
         o3_tot = [_total(r, names) for r in o3]
         c_med = statistics.median(t["seconds"] for t in cs_tot)
         o_med = statistics.median(t["seconds"] for t in o3_tot)
-        paired = [c["seconds"] / o["seconds"] for c, o in zip(cs_tot, o3_tot, strict=False)]  # same round
-        cpu = (statistics.median(t["cpu_seconds"] for t in cs_tot)
-               / statistics.median(t["cpu_seconds"] for t in o3_tot))
+        paired = [
+            c["seconds"] / o["seconds"] for c, o in zip(cs_tot, o3_tot, strict=False)
+        ]  # same round
+        cpu = statistics.median(t["cpu_seconds"] for t in cs_tot) / statistics.median(
+            t["cpu_seconds"] for t in o3_tot
+        )
         mem = max(t["delta_peak_mb"] for t in cs_tot) / max(t["delta_peak_mb"] for t in o3_tot)
-        busy = (f"{statistics.median(r['others_cores'] for r in cs):.2f} / "
-                f"{statistics.median(r['others_cores'] for r in o3):.2f}")
-        lines.append(f"| {label} | {_fmt_s(c_med)} | {_fmt_s(o_med)} | {c_med / o_med:.2f} | "
-                     f"{min(paired):.2f}–{max(paired):.2f} | {cpu:.2f} | {mem:.2f} | {busy} |")
+        busy = (
+            f"{statistics.median(r['others_cores'] for r in cs):.2f} / "
+            f"{statistics.median(r['others_cores'] for r in o3):.2f}"
+        )
+        lines.append(
+            f"| {label} | {_fmt_s(c_med)} | {_fmt_s(o_med)} | {c_med / o_med:.2f} | "
+            f"{min(paired):.2f}–{max(paired):.2f} | {cpu:.2f} | {mem:.2f} | {busy} |"
+        )
     return lines
 
 
 def _outcome_rows(results) -> list[str]:
     lines = []
-    for key in (("analyze_k30", "warm"), ("analyze_auto", "warm"), ("pcd_auto", "warm"), ("pcd_k30", "warm")):
+    for key in (
+        ("analyze_k30", "warm"),
+        ("analyze_auto", "warm"),
+        ("pcd_auto", "warm"),
+        ("pcd_k30", "warm"),
+    ):
         ok = [r for r in results.get(key, []) if r["status"] == "ok"]
         if not ok:
             continue
         m = ok[0]["meta"]
         nb = m["neighborhood"]
-        scale = f"k = {nb['value']:g}" if nb["method"] == "knn" else f"radius {nb['value'] * 1000:.2f} mm"
-        found = "; ".join(f"{d['kind']} {d['depth'] * 1000:.2f} mm, {d['n_points']} pts"
-                          for d in m["deformations"]) or "none"
+        scale = (
+            f"k = {nb['value']:g}"
+            if nb["method"] == "knn"
+            else f"radius {nb['value'] * 1000:.2f} mm"
+        )
+        found = (
+            "; ".join(
+                f"{d['kind']} {d['depth'] * 1000:.2f} mm, {d['n_points']} pts"
+                for d in m["deformations"]
+            )
+            or "none"
+        )
         same = all(r["meta"]["n_deformations"] == m["n_deformations"] for r in ok)
-        rejected = ", ".join(f"{k}: {v}" for k, v in sorted(m.get("rejected", {}).items())) or "none"
-        lines.append(f"| {TOOL_LABELS[key]} | {m['n_valid']} | {scale}{' (automatic)' if nb['automatic'] else ''} | "
-                     f"{nb['median_size']:g} | {m['n_deformations']} | {found}{'' if same else ' (differs between runs!)'} "
-                     f"| {rejected} |")
+        rejected = (
+            ", ".join(f"{k}: {v}" for k, v in sorted(m.get("rejected", {}).items())) or "none"
+        )
+        lines.append(
+            f"| {TOOL_LABELS[key]} | {m['n_valid']} | {scale}{' (automatic)' if nb['automatic'] else ''} | "
+            f"{nb['median_size']:g} | {m['n_deformations']} | {found}{'' if same else ' (differs between runs!)'} "
+            f"| {rejected} |"
+        )
     return lines
 
 
-def write_markdown(path: Path, *, info, command, started, finished, sizes_results, pcd_block,
-                   args, notes) -> None:
+def write_markdown(
+    path: Path, *, info, command, started, finished, sizes_results, pcd_block, args, notes
+) -> None:
     v = info["versions"]
     L = [
         "# curvskel benchmarks: curvature, normals and `analyze`",
@@ -511,9 +623,13 @@ def write_markdown(path: Path, *, info, command, started, finished, sizes_result
         f"numba {v['numba']}, open3d {v['open3d']}, psutil {v['psutil']}",
         f"- Code measured: curvskel source fingerprint `{info['source_measured']}` (sha256 of "
         f"`curvskel/**/*.py`), "
-        + ("a copy of the package taken at the start and imported by every process"
-           if not args.no_snapshot else "the live source tree (--no-snapshot)"),
-        "- Environment: " + ", ".join(f"`{k}={val}`" for k, val in info["env"].items())
+        + (
+            "a copy of the package taken at the start and imported by every process"
+            if not args.no_snapshot
+            else "the live source tree (--no-snapshot)"
+        ),
+        "- Environment: "
+        + ", ".join(f"`{k}={val}`" for k, val in info["env"].items())
         + f"; numba threads {info.get('numba_threads', '?')} (layer {info.get('numba_threading_layer', '?')})",
         f"- Peak memory: {info.get('hwm_method', '?')}",
         f"- Repeats: {args.repeat}, each a fresh process; per-run limits {args.timeout:.0f} s and "
@@ -535,22 +651,36 @@ def write_markdown(path: Path, *, info, command, started, finished, sizes_result
         "",
     ]
     for n, (results, extra) in sizes_results.items():
-        L += [f"## N = {n:,} points", "",
-              f"Reference computed in {extra['reference_s']:.2f} s. Other processes kept "
-              f"{extra['others_min']:.2f}–{extra['others_max']:.2f} cores busy (median "
-              f"{extra['others_med']:.2f}) during these runs; 1-minute load average before them "
-              f"{extra['load_min']:.2f}–{extra['load_max']:.2f}.", "", HEADER]
+        L += [
+            f"## N = {n:,} points",
+            "",
+            f"Reference computed in {extra['reference_s']:.2f} s. Other processes kept "
+            f"{extra['others_min']:.2f}–{extra['others_max']:.2f} cores busy (median "
+            f"{extra['others_med']:.2f}) during these runs; 1-minute load average before them "
+            f"{extra['load_min']:.2f}–{extra['load_max']:.2f}.",
+            "",
+            HEADER,
+        ]
         for key in TOOL_LABELS:
             if key in results:
                 L += _tool_rows(key, results[key])
-        L += ["", "Ratio curvskel / Open3D in this run (time < 1: curvskel faster):", "",
-              "| comparison | curvskel median s | Open3D median s | ratio of medians | "
-              "ratio per repeat round | CPU-time ratio | Δpeak MB ratio | other load, cores (curvskel / Open3D runs) |",
-              "|---|---:|---:|---:|---:|---:|---:|---:|"]
+        L += [
+            "",
+            "Ratio curvskel / Open3D in this run (time < 1: curvskel faster):",
+            "",
+            "| comparison | curvskel median s | Open3D median s | ratio of medians | "
+            "ratio per repeat round | CPU-time ratio | Δpeak MB ratio | other load, cores (curvskel / Open3D runs) |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|",
+        ]
         L += _ratio_rows(results)
-        L += ["", "What `analyze` found:", "",
-              "| call | valid points | neighbourhood | median neighbours | deformations | found | "
-              "rejected candidates |", "|---|---:|---|---:|---:|---|---|"]
+        L += [
+            "",
+            "What `analyze` found:",
+            "",
+            "| call | valid points | neighbourhood | median neighbours | deformations | found | "
+            "rejected candidates |",
+            "|---|---:|---|---:|---:|---|---|",
+        ]
         L += _outcome_rows(results)
         L += [""]
     L += ["## Real organized frame", ""]
@@ -558,15 +688,22 @@ def write_markdown(path: Path, *, info, command, started, finished, sizes_result
         L += ["Not run (see notes).", ""]
     else:
         results, extra = pcd_block
-        L += [f"`{extra['path']}`: {extra['shape'][0]}×{extra['shape'][1]} organized, "
-              f"{extra['n_valid']:,} valid points. Warm-up on a {extra['crop']} pixel crop of the same frame. "
-              f"Other processes kept {extra['others']} cores busy during these runs.",
-              "", HEADER]
+        L += [
+            f"`{extra['path']}`: {extra['shape'][0]}×{extra['shape'][1]} organized, "
+            f"{extra['n_valid']:,} valid points. Warm-up on a {extra['crop']} pixel crop of the same frame. "
+            f"Other processes kept {extra['others']} cores busy during these runs.",
+            "",
+            HEADER,
+        ]
         for key in (("pcd_auto", "warm"), ("pcd_k30", "warm")):
             if key in results:
                 L += _tool_rows(key, results[key])
-        L += ["", "| call | valid points | neighbourhood | median neighbours | deformations | found | "
-              "rejected candidates |", "|---|---:|---|---:|---:|---|---|"]
+        L += [
+            "",
+            "| call | valid points | neighbourhood | median neighbours | deformations | found | "
+            "rejected candidates |",
+            "|---|---:|---|---:|---:|---|---|",
+        ]
         L += _outcome_rows(results)
         L += [""]
     L += ["## Notes", ""]
@@ -577,8 +714,10 @@ def write_markdown(path: Path, *, info, command, started, finished, sizes_result
 
 # -- driver ----------------------------------------------------------------------------------
 
-def _run_plan(plan, repeat, *, out_dir, cache_root, args, label, inputs,
-              snapshot: Path | None) -> tuple[dict, list, list]:
+
+def _run_plan(
+    plan, repeat, *, out_dir, cache_root, args, label, inputs, snapshot: Path | None
+) -> tuple[dict, list, list]:
     """Interleave the repeats of every (task, mode); stop a task after a failure."""
     results: dict = {key: [] for key in plan}
     failed: set = set()
@@ -600,29 +739,58 @@ def _run_plan(plan, repeat, *, out_dir, cache_root, args, label, inputs,
                 waited, _ = wait_for_quiet(args.quiet_cores, args.quiet_wait)
                 quiet_waits.append(waited)
                 give_ups = give_ups + 1 if waited >= args.quiet_wait else 0
-            print(f"[{label}] repeat {r + 1}/{repeat}: {task} ({mode}) ...", file=sys.stderr, flush=True)
-            res = run_child(task, input_path=input_path, out_dir=out_dir, tag=tag,
-                            warmup=warmup if mode == "warm" else None, cache_dir=cache,
-                            timeout=args.timeout, mem_limit_mb=args.mem_limit_mb, pythonpath=snapshot)
-            if res["status"] == "ok" and snapshot is not None and not str(
-                    res.get("curvskel_file", "")).startswith(str(snapshot)):
-                notes.append(f"{tag} imported curvskel from {res.get('curvskel_file')}, not the snapshot")
+            print(
+                f"[{label}] repeat {r + 1}/{repeat}: {task} ({mode}) ...",
+                file=sys.stderr,
+                flush=True,
+            )
+            res = run_child(
+                task,
+                input_path=input_path,
+                out_dir=out_dir,
+                tag=tag,
+                warmup=warmup if mode == "warm" else None,
+                cache_dir=cache,
+                timeout=args.timeout,
+                mem_limit_mb=args.mem_limit_mb,
+                pythonpath=snapshot,
+            )
+            if (
+                res["status"] == "ok"
+                and snapshot is not None
+                and not str(res.get("curvskel_file", "")).startswith(str(snapshot))
+            ):
+                notes.append(
+                    f"{tag} imported curvskel from {res.get('curvskel_file')}, not the snapshot"
+                )
             loads.append(res["load_before"])
-            print(f"    {res['status']}, {res['wall_process_s']:.1f} s in the process, "
-                  f"polled RSS {res['rss_polled_mb']:.0f} MB, other load {res['others_cores']:.2f} cores",
-                  file=sys.stderr, flush=True)
+            print(
+                f"    {res['status']}, {res['wall_process_s']:.1f} s in the process, "
+                f"polled RSS {res['rss_polled_mb']:.0f} MB, other load {res['others_cores']:.2f} cores",
+                file=sys.stderr,
+                flush=True,
+            )
             results[key].append(res)
             if res["status"] != "ok":
                 failed.add(key)
-                notes.append(f"{TOOL_LABELS[key]} at {label}: {res['status']} (repeat {r + 1}, "
-                             f"after {res['wall_process_s']:.0f} s, RSS seen {res['rss_polled_mb']:.0f} MB); "
-                             "its later repeats were skipped")
+                notes.append(
+                    f"{TOOL_LABELS[key]} at {label}: {res['status']} (repeat {r + 1}, "
+                    f"after {res['wall_process_s']:.0f} s, RSS seen {res['rss_polled_mb']:.0f} MB); "
+                    "its later repeats were skipped"
+                )
     if quiet_waits:
-        notes.append(f"runs at {label}: waited {sum(quiet_waits):.0f} s in all for other load below "
-                     f"{args.quiet_cores:g} cores before the {len(quiet_waits)} runs "
-                     f"({sum(w >= args.quiet_wait for w in quiet_waits)} gave up after {args.quiet_wait:g} s"
-                     + (f"; after {QUIET_GIVE_UPS} in a row the load was taken as lasting and the "
-                        "remaining runs did not wait" if give_ups >= QUIET_GIVE_UPS else "") + ")")
+        notes.append(
+            f"runs at {label}: waited {sum(quiet_waits):.0f} s in all for other load below "
+            f"{args.quiet_cores:g} cores before the {len(quiet_waits)} runs "
+            f"({sum(w >= args.quiet_wait for w in quiet_waits)} gave up after {args.quiet_wait:g} s"
+            + (
+                f"; after {QUIET_GIVE_UPS} in a row the load was taken as lasting and the "
+                "remaining runs did not wait"
+                if give_ups >= QUIET_GIVE_UPS
+                else ""
+            )
+            + ")"
+        )
     return results, notes, loads
 
 
@@ -635,23 +803,45 @@ def main(argv=None) -> int:
     ap.add_argument("--noise", type=float, default=NOISE, help="noise σ along z, metres")
     ap.add_argument("--spacing", type=float, default=SPACING, help="grid spacing, metres")
     ap.add_argument("--pcd", type=Path, default=DEFAULT_PCD, help="organized frame to analyse")
-    ap.add_argument("--timeout", type=float, default=300.0, help="seconds per process before it is killed")
-    ap.add_argument("--mem-limit-mb", type=float, default=16_000.0,
-                    help="RSS at which a process is killed (protects a shared machine)")
-    ap.add_argument("--quiet-cores", type=float, default=0.5,
-                    help="before each run, wait until other processes use fewer cores than this ...")
-    ap.add_argument("--quiet-wait", type=float, default=15.0,
-                    help="... for at most this many seconds (0: never wait)")
+    ap.add_argument(
+        "--timeout", type=float, default=300.0, help="seconds per process before it is killed"
+    )
+    ap.add_argument(
+        "--mem-limit-mb",
+        type=float,
+        default=16_000.0,
+        help="RSS at which a process is killed (protects a shared machine)",
+    )
+    ap.add_argument(
+        "--quiet-cores",
+        type=float,
+        default=0.5,
+        help="before each run, wait until other processes use fewer cores than this ...",
+    )
+    ap.add_argument(
+        "--quiet-wait",
+        type=float,
+        default=15.0,
+        help="... for at most this many seconds (0: never wait)",
+    )
     ap.add_argument("--json", type=Path, help="also dump every raw measurement here")
     ap.add_argument("--keep-tmp", action="store_true", help="keep the temporary directory")
-    ap.add_argument("--no-snapshot", action="store_true",
-                    help="measure the live source tree instead of a copy taken at the start")
+    ap.add_argument(
+        "--no-snapshot",
+        action="store_true",
+        help="measure the live source tree instead of a copy taken at the start",
+    )
     args = ap.parse_args(argv)
     if args.repeat < 1:
         ap.error(f"--repeat must be at least 1; got {args.repeat}")
 
-    command = shlex.join(["python", os.path.relpath(sys.argv[0]) if argv is None else "bench_analyze.py",
-                          *(sys.argv[1:] if argv is None else argv)])
+    command = shlex.join(
+        [
+            "python",
+            os.path.relpath(sys.argv[0]) if argv is None else "bench_analyze.py",
+            *(sys.argv[1:] if argv is None else argv),
+        ]
+    )
     started = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M")
     info = machine_info()
     have_o3d = info["versions"]["open3d"] != "not installed"
@@ -666,36 +856,67 @@ def main(argv=None) -> int:
         raise SystemExit(f"the snapshot is not the curvskel imported ({curvskel.__file__})")
     notes: list[str] = []
     if not have_o3d:
-        notes.append("open3d is not installed for this Python: only the numpy/scipy reference is compared")
+        notes.append(
+            "open3d is not installed for this Python: only the numpy/scipy reference is compared"
+        )
     raw: dict = {"info": info, "sizes": {}}
     try:
         warm = tmp / "warmup.npz"
-        np.savez(warm, points=make_sheet(N_WARMUP, seed=args.seed + 12345, spacing=args.spacing,
-                                         noise=args.noise))
-        plan = [("curvskel", "warm")] + ([("open3d", "warm")] if have_o3d else []) + [
-            ("curvskel", "cold"), ("analyze_k30", "warm"), ("analyze_k30", "cold"), ("analyze_auto", "warm")]
+        np.savez(
+            warm,
+            points=make_sheet(
+                N_WARMUP, seed=args.seed + 12345, spacing=args.spacing, noise=args.noise
+            ),
+        )
+        plan = (
+            [("curvskel", "warm")]
+            + ([("open3d", "warm")] if have_o3d else [])
+            + [
+                ("curvskel", "cold"),
+                ("analyze_k30", "warm"),
+                ("analyze_k30", "cold"),
+                ("analyze_auto", "warm"),
+            ]
+        )
         sizes_results = {}
         for n in args.sizes:
             pts = make_sheet(n, seed=args.seed, spacing=args.spacing, noise=args.noise)
-            subset = np.sort(np.random.default_rng(args.seed + 1).choice(n, min(N_SUBSET, n), replace=False))
+            subset = np.sort(
+                np.random.default_rng(args.seed + 1).choice(n, min(N_SUBSET, n), replace=False)
+            )
             cloud = tmp / f"cloud_{n}.npz"
             np.savez(cloud, points=pts, subset=subset)
             t = time.perf_counter()
             ref_c, ref_n = reference(pts, subset)
             ref_s = time.perf_counter() - t
             del pts
-            results, run_notes, loads = _run_plan(plan, args.repeat, out_dir=tmp, cache_root=tmp, args=args,
-                                                  label=str(n), inputs=lambda task, cloud=cloud: (cloud, warm),
-                                                  snapshot=snapshot)
+            results, run_notes, loads = _run_plan(
+                plan,
+                args.repeat,
+                out_dir=tmp,
+                cache_root=tmp,
+                args=args,
+                label=str(n),
+                inputs=lambda task, cloud=cloud: (cloud, warm),
+                snapshot=snapshot,
+            )
             for runs in results.values():
                 for r in runs:
                     if r["status"] == "ok" and r.get("arrays"):
                         r["accuracy"] = accuracy(Path(r["arrays"]), ref_c, ref_n)
             notes += run_notes
             others = [r["others_cores"] for runs in results.values() for r in runs]
-            sizes_results[n] = (results, {"reference_s": ref_s, "load_min": min(loads), "load_max": max(loads),
-                                          "others_min": min(others), "others_max": max(others),
-                                          "others_med": statistics.median(others)})
+            sizes_results[n] = (
+                results,
+                {
+                    "reference_s": ref_s,
+                    "load_min": min(loads),
+                    "load_max": max(loads),
+                    "others_min": min(others),
+                    "others_max": max(others),
+                    "others_med": statistics.median(others),
+                },
+            )
             raw["sizes"][n] = {f"{t}/{m}": v for (t, m), v in results.items()}
 
         pcd_block = None
@@ -706,23 +927,40 @@ def main(argv=None) -> int:
                 from curvskel.io import read_cloud
 
                 frame = read_cloud(args.pcd)
-            except Exception as exc:  # the reader is being written by someone else: report, don't crash
-                notes.append(f"`curvskel.io.read_cloud` could not read {args.pcd.name} "
-                             f"({type(exc).__name__}: {exc}): row skipped")
+            except (
+                Exception
+            ) as exc:  # the reader is being written by someone else: report, don't crash
+                notes.append(
+                    f"`curvskel.io.read_cloud` could not read {args.pcd.name} "
+                    f"({type(exc).__name__}: {exc}): row skipped"
+                )
             else:
                 crop = frame.grid[PCD_WARMUP_CROP]
                 pcd_warm = tmp / "pcd_warmup.npz"
                 np.savez(pcd_warm, grid=crop)
                 pcd_plan = [("pcd_auto", "warm"), ("pcd_k30", "warm")]
-                results, run_notes, _ = _run_plan(pcd_plan, args.repeat, out_dir=tmp, cache_root=tmp,
-                                                  args=args, label="pcd",
-                                                  inputs=lambda task: (args.pcd, pcd_warm),
-                                                  snapshot=snapshot)
+                results, run_notes, _ = _run_plan(
+                    pcd_plan,
+                    args.repeat,
+                    out_dir=tmp,
+                    cache_root=tmp,
+                    args=args,
+                    label="pcd",
+                    inputs=lambda task: (args.pcd, pcd_warm),
+                    snapshot=snapshot,
+                )
                 notes += run_notes
                 others = [r["others_cores"] for runs in results.values() for r in runs]
-                pcd_block = (results, {"path": os.path.relpath(args.pcd, HERE.parents[1]), "shape": frame.shape,
-                                       "others": f"{min(others):.2f}–{max(others):.2f}",
-                                       "n_valid": frame.n_valid, "crop": f"{crop.shape[0]}×{crop.shape[1]}"})
+                pcd_block = (
+                    results,
+                    {
+                        "path": os.path.relpath(args.pcd, HERE.parents[1]),
+                        "shape": frame.shape,
+                        "others": f"{min(others):.2f}–{max(others):.2f}",
+                        "n_valid": frame.n_valid,
+                        "crop": f"{crop.shape[0]}×{crop.shape[1]}",
+                    },
+                )
                 raw["pcd"] = {f"{t}/{m}": v for (t, m), v in results.items()}
 
         # Thread and memory-method facts come from the children, where the libraries ran.
@@ -731,18 +969,34 @@ def main(argv=None) -> int:
                 if r["status"] == "ok":
                     info["numba_threads"] = r.get("numba_threads")
                     info["numba_threading_layer"] = r.get("numba_threading_layer")
-                    info["hwm_method"] = ("Linux VmHWM, reset per stage via /proc/self/clear_refs (exact)"
-                                          if r.get("hwm_exact") else "psutil RSS sampling every 2 ms")
+                    info["hwm_method"] = (
+                        "Linux VmHWM, reset per stage via /proc/self/clear_refs (exact)"
+                        if r.get("hwm_exact")
+                        else "psutil RSS sampling every 2 ms"
+                    )
         finished = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M")
         info["source_live_end"] = source_fingerprint(live)
         if info["source_live_end"] != info["source_live_start"]:
             notes.append(
                 f"the live `src/curvskel` changed while the benchmark ran (fingerprint "
                 f"`{info['source_live_start']}` → `{info['source_live_end']}`): "
-                + ("every row measured the copy taken at the start" if snapshot else
-                   "rows measured early and late may be of different code (run without --no-snapshot)"))
-        write_markdown(args.out, info=info, command=command, started=started, finished=finished,
-                       sizes_results=sizes_results, pcd_block=pcd_block, args=args, notes=notes)
+                + (
+                    "every row measured the copy taken at the start"
+                    if snapshot
+                    else "rows measured early and late may be of different code (run without --no-snapshot)"
+                )
+            )
+        write_markdown(
+            args.out,
+            info=info,
+            command=command,
+            started=started,
+            finished=finished,
+            sizes_results=sizes_results,
+            pcd_block=pcd_block,
+            args=args,
+            notes=notes,
+        )
         if args.json:
             args.json.write_text(json.dumps(raw, indent=1, default=str))
         print(f"wrote {args.out}", file=sys.stderr)

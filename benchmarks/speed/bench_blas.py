@@ -43,15 +43,29 @@ def main(argv=None):
     parser.add_argument("--rounds", type=int, default=2)
     args = parser.parse_args(argv)
     busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(args.busy)]
-    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    }
     env["PYTHONPATH"] = str(ROOT / "src")
     try:
         for r in range(args.rounds):
-            for name, extra in (("curvskel default (BLAS 1 thread)", {}),
-                                ("OPENBLAS_NUM_THREADS=2", {"OPENBLAS_NUM_THREADS": "2"})):
-                out = subprocess.run([sys.executable, "-c", CHILD, str(DATA / "TUM_depth.png"),
-                                      str(DATA / "camera_primesense.json")], env={**env, **extra},
-                                     capture_output=True, text=True, check=True)
+            for name, extra in (
+                ("curvskel default (BLAS 1 thread)", {}),
+                ("OPENBLAS_NUM_THREADS=2", {"OPENBLAS_NUM_THREADS": "2"}),
+            ):
+                out = subprocess.run(
+                    [
+                        sys.executable,
+                        "-c",
+                        CHILD,
+                        str(DATA / "TUM_depth.png"),
+                        str(DATA / "camera_primesense.json"),
+                    ],
+                    env={**env, **extra},
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                )
                 print(f"round {r + 1}, {args.busy} busy, {name}: {out.stdout.strip()}", flush=True)
     finally:
         for p in busy:

@@ -117,8 +117,12 @@ def _wait_background(cache: Path) -> dict | None:
 
 def _child(path: str, data: Path, cache: Path, src: Path, extra: dict | None = None) -> dict:
     t, c = time.perf_counter(), _children_cpu()
-    out = subprocess.run([sys.executable, "-c", _CHILD, path, str(data)], env=_env(cache, src, extra),
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD, path, str(data)],
+        env=_env(cache, src, extra),
+        capture_output=True,
+        text=True,
+    )
     if out.returncode:
         raise SystemExit(f"{path}: the child failed:\n{out.stderr}")
     rec = json.loads(out.stdout.strip().splitlines()[-1])
@@ -128,8 +132,16 @@ def _child(path: str, data: Path, cache: Path, src: Path, extra: dict | None = N
 
 def _command(args, cache: Path, src: Path, out_dir: Path, extra: dict | None = None) -> dict:
     shutil.rmtree(out_dir, ignore_errors=True)
-    cmd = [sys.executable, "-c", "import sys; from curvskel.cli import console; sys.exit(console())",
-           "analyze", *args, "--out", str(out_dir), "--quiet"]
+    cmd = [
+        sys.executable,
+        "-c",
+        "import sys; from curvskel.cli import console; sys.exit(console())",
+        "analyze",
+        *args,
+        "--out",
+        str(out_dir),
+        "--quiet",
+    ]
     t, c = time.perf_counter(), _children_cpu()
     subprocess.run(cmd, env=_env(cache, src, extra), check=True, capture_output=True)
     rec = {"process": time.perf_counter() - t, "cpu": _children_cpu() - c}
@@ -146,10 +158,19 @@ def make_data(folder: Path) -> dict:
 
     sheet = dented_sheet(size=(0.2, 0.2), spacing=0.002, rng=1).cloud.points
     traj = Trajectory(n_frames=6, approach=1, press=2, hold=2, release=1, max_depth=0.008)
-    sim = simulate_sequence(Sphere(0.03), traj, sampling="camera",
-                            camera=Camera(width=320, height=240, fx=285.0, depth_noise=1.5e-3), rng=0)
+    sim = simulate_sequence(
+        Sphere(0.03),
+        traj,
+        sampling="camera",
+        camera=Camera(width=320, height=240, fx=285.0, depth_noise=1.5e-3),
+        rng=0,
+    )
     frames = np.stack([f.cloud.points.reshape(240, 320, 3) for f in sim.frames])
-    files = {"sheet": folder / "sheet.npy", "frame": folder / "frame.npy", "frames": folder / "frames.npy"}
+    files = {
+        "sheet": folder / "sheet.npy",
+        "frame": folder / "frame.npy",
+        "frames": folder / "frames.npy",
+    }
     np.save(files["sheet"], sheet)
     np.save(files["frame"], frames[3])
     np.save(files["frames"], frames)
@@ -174,9 +195,13 @@ def _cpu_by_kernel(compiled) -> dict[str, float]:
 
 def write_costs(costs: dict, path: Path, note: str) -> None:
     """The reference table of the first-run notice's estimate, as a Python module."""
-    out = ['"""Reference compile CPU seconds per kernel and path (written by ``benchmarks/speed/bench_compile.py',
-           f'--costs``; {note})."""', "", "#: path -> {kernel: CPU seconds of its first compilation (median of the cold runs)}",
-           "PATHS = {"]
+    out = [
+        '"""Reference compile CPU seconds per kernel and path (written by ``benchmarks/speed/bench_compile.py',
+        f'--costs``; {note})."""',
+        "",
+        "#: path -> {kernel: CPU seconds of its first compilation (median of the cold runs)}",
+        "PATHS = {",
+    ]
     for p, table in costs.items():
         out.append(f"    {p!r}: {{")
         out += [f"        {k!r}: {v}," for k, v in table.items()]
@@ -191,15 +216,37 @@ def _load() -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--cold", type=int, default=2, help="Cold runs per path (median), each followed by its warm runs.")
-    ap.add_argument("--warm", type=int, default=2, help="Warm runs after each cold run (median of all).")
-    ap.add_argument("--base", type=Path, default=None, help="Another tree's `src` to time in the same run, interleaved.")
-    ap.add_argument("--costs", type=Path, default=None, help="Write the per-kernel table of the notice's estimate here.")
+    ap.add_argument(
+        "--cold",
+        type=int,
+        default=2,
+        help="Cold runs per path (median), each followed by its warm runs.",
+    )
+    ap.add_argument(
+        "--warm", type=int, default=2, help="Warm runs after each cold run (median of all)."
+    )
+    ap.add_argument(
+        "--base",
+        type=Path,
+        default=None,
+        help="Another tree's `src` to time in the same run, interleaved.",
+    )
+    ap.add_argument(
+        "--costs",
+        type=Path,
+        default=None,
+        help="Write the per-kernel table of the notice's estimate here.",
+    )
     ap.add_argument("--out", type=Path, default=None, help="Write the Markdown here.")
     ap.add_argument("--only", default=",".join(PATHS), help="Comma-separated paths.")
-    ap.add_argument("--src", type=Path, default=ROOT / "src", help="The curvskel package's folder to time.")
-    ap.add_argument("--kernels-only", action="store_true",
-                    help="Also time this tree with CURVSKEL_PEERS=0 (no numpy peers), interleaved.")
+    ap.add_argument(
+        "--src", type=Path, default=ROOT / "src", help="The curvskel package's folder to time."
+    )
+    ap.add_argument(
+        "--kernels-only",
+        action="store_true",
+        help="Also time this tree with CURVSKEL_PEERS=0 (no numpy peers), interleaved.",
+    )
     args = ap.parse_args(argv)
     paths = [p for p in args.only.split(",") if p]
     src = args.src.resolve()
@@ -209,10 +256,15 @@ def main(argv=None) -> int:
     work = Path(tempfile.mkdtemp(prefix="bench_compile_"))
     started = datetime.now(timezone.utc)
     load_before = _load()
-    os.environ["NUMBA_CACHE_DIR"] = str(work / "prep-cache")  # the data's own simulation compiles here
+    os.environ["NUMBA_CACHE_DIR"] = str(
+        work / "prep-cache"
+    )  # the data's own simulation compiles here
     files = make_data(work)
-    trees = [("", src, {})] + ([("base ", args.base.resolve(), {})] if args.base else []) \
+    trees = (
+        [("", src, {})]
+        + ([("base ", args.base.resolve(), {})] if args.base else [])
         + ([("kernels-only ", src, {"CURVSKEL_PEERS": "0"})] if args.kernels_only else [])
+    )
     rows, kernels, costs = [], {}, {}
     for path in paths:
         runs: dict = {label: ([], []) for label, *_ in trees}
@@ -224,10 +276,18 @@ def main(argv=None) -> int:
                     opts = [] if path == "cli-cloud" else ["--window", "auto"]
                     c = _command([str(file), *opts], cache, tree, work / "out", extra)
                     c["background"] = _wait_background(cache)
-                    w = [_command([str(file), *opts], cache, tree, work / "out", extra) for _ in range(args.warm)]
+                    w = [
+                        _command([str(file), *opts], cache, tree, work / "out", extra)
+                        for _ in range(args.warm)
+                    ]
                 else:
-                    data = files["frames"] if path == "sequence" else files["sheet"] if path in ("cloud", "paper") \
+                    data = (
+                        files["frames"]
+                        if path == "sequence"
+                        else files["sheet"]
+                        if path in ("cloud", "paper")
                         else files["frame"]
+                    )
                     c = _child(path, data, cache, tree, extra)
                     c["background"] = _wait_background(cache)
                     w = [_child(path, data, cache, tree, extra) for _ in range(args.warm)]
@@ -235,74 +295,124 @@ def main(argv=None) -> int:
                 runs[label][1].extend(w)
                 shutil.rmtree(cache, ignore_errors=True)
                 bg = c["background"]
-                print(path, label, rep, f"cold {c['process']:.1f} s ({c['cpu']:.1f} CPU s), "
-                      f"warm {statistics.median(x['process'] for x in w):.2f} s "
-                      f"({statistics.median(x['cpu'] for x in w):.2f} CPU s)"
-                      + (f", background warm-up {bg['seconds']:.1f} s ({bg['cpu_s']:.1f} CPU s)" if bg else ""),
-                      flush=True)
+                print(
+                    path,
+                    label,
+                    rep,
+                    f"cold {c['process']:.1f} s ({c['cpu']:.1f} CPU s), "
+                    f"warm {statistics.median(x['process'] for x in w):.2f} s "
+                    f"({statistics.median(x['cpu'] for x in w):.2f} CPU s)"
+                    + (
+                        f", background warm-up {bg['seconds']:.1f} s ({bg['cpu_s']:.1f} CPU s)"
+                        if bg
+                        else ""
+                    ),
+                    flush=True,
+                )
         for label, *_ in trees:
             cs, ws = runs[label]
             med = statistics.median
             compiled = None
             if "compiled" in cs[0]:
-                compiled = (med(sum(x[2] for x in c["compiled"]) for c in cs),
-                            med(sum(x[3] for x in c["compiled"]) for c in cs))
+                compiled = (
+                    med(sum(x[2] for x in c["compiled"]) for c in cs),
+                    med(sum(x[3] for x in c["compiled"]) for c in cs),
+                )
                 kernels[label + path] = _by_kernel(cs[0]["compiled"])
                 if not label:
                     per = defaultdict(list)
                     for c in cs:
                         for name, cpu in _cpu_by_kernel(c["compiled"]).items():
                             per[name].append(cpu)
-                    costs[path] = {n: round(med(v), 2) for n, v in sorted(per.items(), key=lambda x: -med(x[1]))}
+                    costs[path] = {
+                        n: round(med(v), 2)
+                        for n, v in sorted(per.items(), key=lambda x: -med(x[1]))
+                    }
             rec = [c["compile_s"] for c in cs if c["compile_s"] is not None]
-            rows.append((label + path, med(c["process"] for c in cs), med(x["process"] for x in ws),
-                         med(c["cpu"] for c in cs), med(x["cpu"] for x in ws), compiled,
-                         med(rec) if rec else None,
-                         (med(c["total_s"] for c in cs), med(x["total_s"] for x in ws)), len(cs), len(ws),
-                         [c["background"] for c in cs if c.get("background")]))
+            rows.append(
+                (
+                    label + path,
+                    med(c["process"] for c in cs),
+                    med(x["process"] for x in ws),
+                    med(c["cpu"] for c in cs),
+                    med(x["cpu"] for x in ws),
+                    compiled,
+                    med(rec) if rec else None,
+                    (med(c["total_s"] for c in cs), med(x["total_s"] for x in ws)),
+                    len(cs),
+                    len(ws),
+                    [c["background"] for c in cs if c.get("background")],
+                )
+            )
     shutil.rmtree(work, ignore_errors=True)
     load_after = _load()
 
     lines = [
-        "# curvskel: the first run's compilation", "",
+        "# curvskel: the first run's compilation",
+        "",
         f"Written by `benchmarks/speed/bench_compile.py --cold {args.cold} --warm {args.warm}"
         f"{' --base …' if args.base else ''}`, started "
         f"{started:%Y-%m-%d %H:%M} UTC. Machine: {info['cpu']}, {info['usable_cores']} usable cores; "
         f"Python {info['python']}, numba {info['versions']['numba']}, numpy {info['versions']['numpy']}. Each cold run: a new process, "
         "`NUMBA_CACHE_DIR` a new empty folder; each warm run: a new process on the folder its cold run "
         f"filled. 1-minute load average {load_before} before, {load_after} after (2 cores shared with "
-        "other jobs).", "",
+        "other jobs).",
+        "",
         "| path | cold s | warm s | cold / warm | cold CPU s | warm CPU s | cold / warm (CPU) | "
         "compiling s (numba's events; CPU s) | `compile_s` recorded | `timings_s.total` cold / warm | runs cold, warm |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for path, cold, warm, cold_cpu, warm_cpu, comp, rec, tot, n_cold, n_warm, _bg in rows:
-        lines.append(f"| {path} | {cold:.2f} | {warm:.2f} | **{cold / warm:.1f}** | {cold_cpu:.2f} | {warm_cpu:.2f} | "
-                     f"{cold_cpu / warm_cpu:.1f} | {'—' if comp is None else f'{comp[0]:.2f} ({comp[1]:.2f})'} | "
-                     f"{'—' if rec is None else f'{rec:.2f}'} | "
-                     f"{'—' if tot[0] is None else f'{tot[0]:.2f} / {tot[1]:.2f}'} | {n_cold}, {n_warm} |")
-    lines += ["", "Times of the whole new process: for the API paths the interpreter, imports, data and "
-              "the call; for `cli-*` the whole `curvskel analyze` command. Medians of the runs "
-              "counted in the last column. CPU s: the process's user + system time, which other jobs on the "
-              "machine do not stretch (compilation runs on one thread; a warm analysis on up to two).", ""]
+        lines.append(
+            f"| {path} | {cold:.2f} | {warm:.2f} | **{cold / warm:.1f}** | {cold_cpu:.2f} | {warm_cpu:.2f} | "
+            f"{cold_cpu / warm_cpu:.1f} | {'—' if comp is None else f'{comp[0]:.2f} ({comp[1]:.2f})'} | "
+            f"{'—' if rec is None else f'{rec:.2f}'} | "
+            f"{'—' if tot[0] is None else f'{tot[0]:.2f} / {tot[1]:.2f}'} | {n_cold}, {n_warm} |"
+        )
+    lines += [
+        "",
+        "Times of the whole new process: for the API paths the interpreter, imports, data and "
+        "the call; for `cli-*` the whole `curvskel analyze` command. Medians of the runs "
+        "counted in the last column. CPU s: the process's user + system time, which other jobs on the "
+        "machine do not stretch (compilation runs on one thread; a warm analysis on up to two).",
+        "",
+    ]
     bgs = [(path, bg) for path, *rest in rows for bg in rest[-1]]
     if bgs:
-        lines += ["The background warm-up a cold run started when a numpy peer stood in for a kernel "
-                  "(`curvskel._kernels._first_run`: `curvskel.warmup()` in a detached process at nice 19, "
-                  "waited for before the warm runs; not in the cold run's CPU seconds above):", "",
-                  "| path | background s | background CPU s | kernels it compiled |", "|---|---:|---:|---:|"]
-        lines += [f"| {path} | {bg['seconds']:.1f} | {bg['cpu_s']:.1f} | {bg['kernels']} |" for path, bg in bgs]
+        lines += [
+            "The background warm-up a cold run started when a numpy peer stood in for a kernel "
+            "(`curvskel._kernels._first_run`: `curvskel.warmup()` in a detached process at nice 19, "
+            "waited for before the warm runs; not in the cold run's CPU seconds above):",
+            "",
+            "| path | background s | background CPU s | kernels it compiled |",
+            "|---|---:|---:|---:|",
+        ]
+        lines += [
+            f"| {path} | {bg['seconds']:.1f} | {bg['cpu_s']:.1f} | {bg['kernels']} |"
+            for path, bg in bgs
+        ]
         lines.append("")
     for path, ks in kernels.items():
-        lines += [f"## {path}: compilation by kernel", "",
-                  f"{len(ks)} kernels compiled, {sum(k[1] for k in ks):.2f} s ({sum(k[2] for k in ks):.2f} CPU s); "
-                  f"{sum(1 for *_, n in ks if n > 1)} with more than one signature.", "",
-                  "| kernel | s | CPU s | signatures |", "|---|---:|---:|---:|"]
-        lines += [f"| `{n.removeprefix('curvskel.')}` | {s:.2f} | {c:.2f} | {k} |" for n, s, c, k in ks]
+        lines += [
+            f"## {path}: compilation by kernel",
+            "",
+            f"{len(ks)} kernels compiled, {sum(k[1] for k in ks):.2f} s ({sum(k[2] for k in ks):.2f} CPU s); "
+            f"{sum(1 for *_, n in ks if n > 1)} with more than one signature.",
+            "",
+            "| kernel | s | CPU s | signatures |",
+            "|---|---:|---:|---:|",
+        ]
+        lines += [
+            f"| `{n.removeprefix('curvskel.')}` | {s:.2f} | {c:.2f} | {k} |" for n, s, c, k in ks
+        ]
         lines.append("")
     text = "\n".join(lines)
     if args.costs:
-        write_costs(costs, args.costs, f"{info['cpu']}, numba {info['versions']['numba']}, {started:%Y-%m-%d}")
+        write_costs(
+            costs,
+            args.costs,
+            f"{info['cpu']}, numba {info['versions']['numba']}, {started:%Y-%m-%d}",
+        )
     print(text)
     if args.out:
         args.out.write_text(text)

@@ -50,8 +50,14 @@ def potholes(length: float, every: float, rng) -> list[dict]:
     out = []
     for x in xs:
         r = float(rng.uniform(0.12, 0.30))
-        out.append({"x": float(x), "y": float(rng.uniform(1.0 + r, WIDTH - 1.0 - r)), "radius": r,
-                    "depth": float(rng.uniform(0.015, 0.05))})
+        out.append(
+            {
+                "x": float(x),
+                "y": float(rng.uniform(1.0 + r, WIDTH - 1.0 - r)),
+                "radius": r,
+                "depth": float(rng.uniform(0.015, 0.05)),
+            }
+        )
     return out
 
 
@@ -76,13 +82,18 @@ def generate(path: Path, n_points: float, *, every: float = 4.0, seed: int = 0) 
     holes = potholes(float(length), every, rng)
     header = laspy.LasHeader(point_format=6, version="1.4")
     header.scales = np.array([1e-4, 1e-4, 1e-4])
-    header.offsets = np.array([500_000.0, 4_000_000.0, 100.0])  # survey coordinates, as a real corridor
+    header.offsets = np.array(
+        [500_000.0, 4_000_000.0, 100.0]
+    )  # survey coordinates, as a real corridor
     t = time.perf_counter()
     n = 0
     with laspy.open(path, mode="w", header=header) as writer:
         for m in range(length):
-            gx, gy = np.meshgrid(m + (np.arange(int(round(1 / SPACING))) + 0.5) * SPACING,
-                                 (np.arange(ny) + 0.5) * SPACING, indexing="ij")
+            gx, gy = np.meshgrid(
+                m + (np.arange(int(round(1 / SPACING))) + 0.5) * SPACING,
+                (np.arange(ny) + 0.5) * SPACING,
+                indexing="ij",
+            )
             x = gx.ravel() + rng.uniform(-0.25, 0.25, gx.size) * SPACING
             y = gy.ravel() + rng.uniform(-0.25, 0.25, gy.size) * SPACING
             near = [h for h in holes if abs(h["x"] - (m + 0.5)) < 0.5 + h["radius"]]
@@ -93,8 +104,16 @@ def generate(path: Path, n_points: float, *, every: float = 4.0, seed: int = 0) 
             rec.z = z + header.offsets[2]
             writer.write_points(rec)
             n += x.size
-    truth = {"n_points": n, "length_m": length, "width_m": WIDTH, "spacing_m": SPACING, "noise_m": NOISE,
-             "offset": header.offsets.tolist(), "potholes": holes, "seconds": time.perf_counter() - t}
+    truth = {
+        "n_points": n,
+        "length_m": length,
+        "width_m": WIDTH,
+        "spacing_m": SPACING,
+        "noise_m": NOISE,
+        "offset": header.offsets.tolist(),
+        "potholes": holes,
+        "seconds": time.perf_counter() - t,
+    }
     path.with_suffix(".truth.json").write_text(json.dumps(truth, indent=1))
     return truth
 
@@ -115,7 +134,9 @@ def run_one(path: str, tile: float, workers: int, out: str) -> dict:
     if workers:
         from distributed import Client, LocalCluster
 
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        )
         client = Client(cluster)
         started = time.perf_counter() - t
         t = time.perf_counter()
@@ -129,14 +150,29 @@ def run_one(path: str, tile: float, workers: int, out: str) -> dict:
         res = analyze_tiled(path, tile, out=out)
         wall = time.perf_counter() - t
         peaks = []
-    found = [{"xyz": d["critical_point"]["xyz"], "centroid": d["centroid"]["value"], "depth": d["depth"]["value"],
-              "tile": d["tile"]} for d in res.deformations]
-    return {"wall_s": wall, "cluster_start_s": started, "worker_peak_mib": peaks,
-            "client_peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-            "tiles": len(res.tiles), "grown": sum(t["grown"] > 0 for t in res.tiles),
-            "tile_seconds": [t["seconds"] for t in res.tiles], "halo": res.halo,
-            "radius": res.plan.scale.radius, "scales": [s.radius for s in res.plan.scales],
-            "found": found, "timings": res.timings}
+    found = [
+        {
+            "xyz": d["critical_point"]["xyz"],
+            "centroid": d["centroid"]["value"],
+            "depth": d["depth"]["value"],
+            "tile": d["tile"],
+        }
+        for d in res.deformations
+    ]
+    return {
+        "wall_s": wall,
+        "cluster_start_s": started,
+        "worker_peak_mib": peaks,
+        "client_peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "tiles": len(res.tiles),
+        "grown": sum(t["grown"] > 0 for t in res.tiles),
+        "tile_seconds": [t["seconds"] for t in res.tiles],
+        "halo": res.halo,
+        "radius": res.plan.scale.radius,
+        "scales": [s.radius for s in res.plan.scales],
+        "found": found,
+        "timings": res.timings,
+    }
 
 
 def score(truth: dict, found: list[dict]) -> dict:
@@ -159,8 +195,12 @@ def score(truth: dict, found: list[dict]) -> dict:
             if best not in hit:
                 depth_err.append(abs(abs(d["depth"]) - truth["potholes"][best]["depth"]))
             hit.add(best)
-    return {"truth": len(truth["potholes"]), "found": len(hit), "false": false,
-            "median_depth_error_mm": float(np.median(depth_err) * 1000) if depth_err else float("nan")}
+    return {
+        "truth": len(truth["potholes"]),
+        "found": len(hit),
+        "false": false,
+        "median_depth_error_mm": float(np.median(depth_err) * 1000) if depth_err else float("nan"),
+    }
 
 
 def main(argv=None) -> int:
@@ -169,9 +209,13 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--tile", type=float, default=10.0)
     ap.add_argument("--every", type=float, default=4.0)
-    ap.add_argument("--dir", default=None, help="where the LAZ files go (default: a temporary folder)")
+    ap.add_argument(
+        "--dir", default=None, help="where the LAZ files go (default: a temporary folder)"
+    )
     ap.add_argument("--json", default=None, help="append the raw results to this JSON-lines file")
-    ap.add_argument("--one", nargs=4, metavar=("PATH", "TILE", "WORKERS", "OUT"), help=argparse.SUPPRESS)
+    ap.add_argument(
+        "--one", nargs=4, metavar=("PATH", "TILE", "WORKERS", "OUT"), help=argparse.SUPPRESS
+    )
     a = ap.parse_args(argv)
     if a.one:
         print(json.dumps(run_one(a.one[0], float(a.one[1]), int(a.one[2]), a.one[3])))
@@ -180,20 +224,35 @@ def main(argv=None) -> int:
     folder.mkdir(parents=True, exist_ok=True)
     for n in a.points:
         laz = folder / f"corridor_{int(n / 1e6)}M.laz"
-        truth = (json.loads(laz.with_suffix(".truth.json").read_text()) if laz.exists()
-                 else generate(laz, n))
+        truth = (
+            json.loads(laz.with_suffix(".truth.json").read_text())
+            if laz.exists()
+            else generate(laz, n)
+        )
         for w in a.workers:
             load = os.getloadavg()
             out = folder / f"out_{int(n / 1e6)}M_{w}w"
             t = time.perf_counter()
-            proc = subprocess.run([sys.executable, __file__, "--one", str(laz), str(a.tile), str(w), str(out)],
-                                  capture_output=True, text=True, check=True)
+            proc = subprocess.run(
+                [sys.executable, __file__, "--one", str(laz), str(a.tile), str(w), str(out)],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             rec = json.loads(proc.stdout.strip().splitlines()[-1])
-            rec.update(points=truth["n_points"], workers=w, tile=a.tile, process_s=time.perf_counter() - t,
-                       load_before=load, load_after=os.getloadavg(), score=score(truth, rec["found"]),
-                       laz_mib=laz.stat().st_size / 2**20, generate_s=truth.get("seconds"),
-                       machine=f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
-                       date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
+            rec.update(
+                points=truth["n_points"],
+                workers=w,
+                tile=a.tile,
+                process_s=time.perf_counter() - t,
+                load_before=load,
+                load_after=os.getloadavg(),
+                score=score(truth, rec["found"]),
+                laz_mib=laz.stat().st_size / 2**20,
+                generate_s=truth.get("seconds"),
+                machine=f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
+                date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            )
             rec.pop("found")
             line = json.dumps(rec)
             print(line, flush=True)

@@ -46,18 +46,34 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_analyze import machine_info  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "data"
-REAL_FRAMES = ["pcl_data_mosd/test0.pcd", "pcl_data_mosd/test9.pcd", "pcl_data_mosd/test16.pcd",
-               "pcl_data_mosd/learn3.pcd", "open3d_tum_rgbd/TUM_depth.png"]
+REAL_FRAMES = [
+    "pcl_data_mosd/test0.pcd",
+    "pcl_data_mosd/test9.pcd",
+    "pcl_data_mosd/test16.pcd",
+    "pcl_data_mosd/learn3.pcd",
+    "open3d_tum_rgbd/TUM_depth.png",
+]
 
 
 def simulate(frames: int):
     """The benchmark's pressing sequence (a ``SimSequence``: clouds and ground truth)."""
     from curvskel.simulate import Camera, Sphere, Trajectory, simulate_sequence
 
-    traj = Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
-                      release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
-    return simulate_sequence(Sphere(0.03), traj, sampling="camera",
-                             camera=Camera(width=640, height=480, fx=570.0, depth_noise=1.5e-3), rng=0)
+    traj = Trajectory(
+        n_frames=frames,
+        approach=frames // 6,
+        press=frames // 3,
+        hold=frames // 4,
+        release=frames - frames // 6 - frames // 3 - frames // 4,
+        max_depth=0.008,
+    )
+    return simulate_sequence(
+        Sphere(0.03),
+        traj,
+        sampling="camera",
+        camera=Camera(width=640, height=480, fx=570.0, depth_noise=1.5e-3),
+        rng=0,
+    )
 
 
 def _median_time(fn, repeat, *args, **kwargs):
@@ -78,7 +94,9 @@ def curvature_stage(clouds, windows, repeat=3):
     rng = np.random.default_rng(0)
     for w in windows:
         running, gathered, errors = [], [], []
-        warm = neighbors_window(clouds[0].valid, clouds[0].shape, w)  # load or compile this window's kernel
+        warm = neighbors_window(
+            clouds[0].valid, clouds[0].shape, w
+        )  # load or compile this window's kernel
         compute_curvature(np.ascontiguousarray(clouds[0].points), warm)
         for cloud in clouds:
             pts = np.ascontiguousarray(cloud.points)
@@ -88,7 +106,9 @@ def curvature_stage(clouds, windows, repeat=3):
             nb_csr.indptr  # noqa: B018 - list the rows (not timed): the gathered kernel reads them
             evals = np.empty((len(pts), 3))
             normals = np.empty((len(pts), 3))
-            t_gat, _ = _median_time(_pca, repeat, pts, nb_csr.indptr, nb_csr.indices, evals, normals)
+            t_gat, _ = _median_time(
+                _pca, repeat, pts, nb_csr.indptr, nb_csr.indices, evals, normals
+            )
             probe = rng.choice(np.flatnonzero(field.defined), 2000, replace=False)
             ref = []
             for i in probe:
@@ -99,15 +119,25 @@ def curvature_stage(clouds, windows, repeat=3):
             errors.append(float(np.max(np.abs(field.curvature[probe] - np.array(ref)))))
             running.append(t_run)
             gathered.append(t_gat)
-        rows.append({"window": w, "running_ms": 1e3 * float(np.median(running)),
-                     "gathered_ms": 1e3 * float(np.median(gathered)), "max_abs_err": max(errors),
-                     "valid": int(np.median([c.n_valid for c in clouds]))})
+        rows.append(
+            {
+                "window": w,
+                "running_ms": 1e3 * float(np.median(running)),
+                "gathered_ms": 1e3 * float(np.median(gathered)),
+                "max_abs_err": max(errors),
+                "valid": int(np.median([c.n_valid for c in clouds])),
+            }
+        )
     return rows
 
 
 def open3d_child(paths, repeat):
-    out = subprocess.run([sys.executable, __file__, "--open3d-child", *map(str, paths), "--repeat", str(repeat)],
-                         capture_output=True, text=True, timeout=900)
+    out = subprocess.run(
+        [sys.executable, __file__, "--open3d-child", *map(str, paths), "--repeat", str(repeat)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     if out.returncode != 0:
         return {"error": (out.stderr.strip().splitlines() or ["failed"])[-1]}
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -133,8 +163,15 @@ def _open3d_main(paths, repeat):
         t_b, _ = _median_time(_open3d_curvature, repeat, pc, param)
         normals.append(t_n)
         both.append(t_b)
-    print(json.dumps({"version": o3d.__version__, "normals_ms": 1e3 * float(np.median(normals)),
-                      "normals_curvature_ms": 1e3 * float(np.median(both))}))
+    print(
+        json.dumps(
+            {
+                "version": o3d.__version__,
+                "normals_ms": 1e3 * float(np.median(normals)),
+                "normals_curvature_ms": 1e3 * float(np.median(both)),
+            }
+        )
+    )
 
 
 def sustained(clouds, **options):
@@ -153,13 +190,21 @@ def sustained(clouds, **options):
         seq = analyze_sequence(clouds, on_frame=tick, **options)
     # the first interval also holds the one-off choices: the scale, the reference frame's analysis
     per_frame = np.diff([t0] + stamps)[1:]
-    return {"median_ms": 1e3 * float(np.median(per_frame)), "p90_ms": 1e3 * float(np.percentile(per_frame, 90)),
-            "fps": 1.0 / float(np.median(per_frame)), "frames": len(per_frame),
-            "with_deformation": sum(1 for f in seq.frames if f.n_deformations), "deformations": found,
-            "onset": seq.onset, "peak": seq.peak,
-            "window": seq.parameters["options"].get("window"),
-            "stages_ms": {k: round(1e3 * float(np.median([t.get(k, 0.0) for t in stages[1:]])), 1)
-                          for k in stages[-1]}}
+    return {
+        "median_ms": 1e3 * float(np.median(per_frame)),
+        "p90_ms": 1e3 * float(np.percentile(per_frame, 90)),
+        "fps": 1.0 / float(np.median(per_frame)),
+        "frames": len(per_frame),
+        "with_deformation": sum(1 for f in seq.frames if f.n_deformations),
+        "deformations": found,
+        "onset": seq.onset,
+        "peak": seq.peak,
+        "window": seq.parameters["options"].get("window"),
+        "stages_ms": {
+            k: round(1e3 * float(np.median([t.get(k, 0.0) for t in stages[1:]])), 1)
+            for k in stages[-1]
+        },
+    }
 
 
 def decimated(sim, steps):
@@ -183,9 +228,19 @@ def decimated(sim, steps):
             found = np.zeros(truth.size, dtype=bool)
             found[d.region.indices] = True
             ious.append((found & truth).sum() / max((found | truth).sum(), 1))
-        rows.append(dict(row, step=step, shape=clouds[0].shape, valid=int(np.median([c.n_valid for c in clouds])),
-                         depth_err_mm=1e3 * float(np.median(depth_err)), depth_err_max_mm=1e3 * float(np.max(depth_err)),
-                         iou=float(np.median(ious)), agree=agree, n_frames=len(sim.frames)))
+        rows.append(
+            dict(
+                row,
+                step=step,
+                shape=clouds[0].shape,
+                valid=int(np.median([c.n_valid for c in clouds])),
+                depth_err_mm=1e3 * float(np.median(depth_err)),
+                depth_err_max_mm=1e3 * float(np.max(depth_err)),
+                iou=float(np.median(ious)),
+                agree=agree,
+                n_frames=len(sim.frames),
+            )
+        )
     return rows
 
 
@@ -207,10 +262,19 @@ def real_frames(repeat):
             analyze(cloud, window="auto")
             t_w, res_w = _median_time(analyze, repeat, cloud, window="auto")
             t_r, res_r = _median_time(analyze, 1, cloud)
-        rows.append({"frame": rel, "valid": cloud.n_valid, "window": res_w.parameters["neighborhood"]["value"],
-                     "window_ms": 1e3 * t_w, "radius_ms": 1e3 * t_r, "radius": res_r.parameters["neighborhood"]["value"],
-                     "found_window": res_w.n_deformations, "found_radius": res_r.n_deformations,
-                     "stages_window": {k: round(1e3 * v, 1) for k, v in res_w.timings.items()}})
+        rows.append(
+            {
+                "frame": rel,
+                "valid": cloud.n_valid,
+                "window": res_w.parameters["neighborhood"]["value"],
+                "window_ms": 1e3 * t_w,
+                "radius_ms": 1e3 * t_r,
+                "radius": res_r.parameters["neighborhood"]["value"],
+                "found_window": res_w.n_deformations,
+                "found_radius": res_r.n_deformations,
+                "stages_window": {k: round(1e3 * v, 1) for k, v in res_w.timings.items()},
+            }
+        )
     return rows
 
 
@@ -220,9 +284,13 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", default=str(Path(__file__).with_name("bench_frames.md")))
     ap.add_argument("--open3d-child", nargs="*", default=None, help=argparse.SUPPRESS)
-    ap.add_argument("--load", type=int, default=None,
-                    help="Only the busy-computer comparison: frames beside this many CPU-bound processes and "
-                         "without, per threading setting (bench_load.py, writes bench_load.md).")
+    ap.add_argument(
+        "--load",
+        type=int,
+        default=None,
+        help="Only the busy-computer comparison: frames beside this many CPU-bound processes and "
+        "without, per threading setting (bench_load.py, writes bench_load.md).",
+    )
     args = ap.parse_args()
     if args.load is not None:
         import bench_load  # benchmarks/ is on the path
@@ -258,7 +326,8 @@ def main() -> None:
         "window auto, reference first": sustained(clouds, window="auto", reference="first"),
         "window auto, no reference": sustained(clouds, window="auto"),
         "automatic radius, reference first (12 frames)": sustained(
-            clouds[::max(1, len(clouds) // 12)], reference="first"),
+            clouds[:: max(1, len(clouds) // 12)], reference="first"
+        ),
     }
     for r in runs.values():
         r.pop("deformations")
@@ -295,12 +364,17 @@ def write(args, start, info, stage, o3d, runs, steps, real):
         "|---:|---:|---:|---:|---:|---:|",
     ]
     for r in stage:
-        lines.append(f"| {r['window']} x {r['window']} | {r['valid']} | {r['running_ms']:.1f} | "
-                     f"{r['gathered_ms']:.1f} | {r['running_ms'] / r['gathered_ms']:.2f} | {r['max_abs_err']:.1e} |")
+        lines.append(
+            f"| {r['window']} x {r['window']} | {r['valid']} | {r['running_ms']:.1f} | "
+            f"{r['gathered_ms']:.1f} | {r['running_ms'] / r['gathered_ms']:.2f} | {r['max_abs_err']:.1e} |"
+        )
     if "normals_ms" in o3d:
-        lines += ["", f"Open3D {o3d['version']} on the same frames' valid points (k = 30 kd-tree; no organized "
-                  f"path): `estimate_normals` {o3d['normals_ms']:.1f} ms, normals + `estimate_covariances` + "
-                  f"eigvalsh {o3d['normals_curvature_ms']:.1f} ms per frame."]
+        lines += [
+            "",
+            f"Open3D {o3d['version']} on the same frames' valid points (k = 30 kd-tree; no organized "
+            f"path): `estimate_normals` {o3d['normals_ms']:.1f} ms, normals + `estimate_covariances` + "
+            f"eigvalsh {o3d['normals_curvature_ms']:.1f} ms per frame.",
+        ]
     lines += [
         "",
         "## Whole pipeline, sustained over the sequence",
@@ -313,17 +387,24 @@ def write(args, start, info, stage, o3d, runs, steps, real):
         "|---|---:|---:|---:|---:|---:|---|",
     ]
     for name, r in runs.items():
-        lines.append(f"| {name} | {r['frames']} | {r['median_ms']:.0f} | {r['p90_ms']:.0f} | {r['fps']:.1f} | "
-                     f"{r['with_deformation']} | {r['onset']} / {r['peak']} |")
-    lines += ["", "Median stage times per frame (ms; `analyze`'s own timings, so tracking is outside them): "
-              + "; ".join(f"{name}: " + ", ".join(f"{k} {v}" for k, v in r["stages_ms"].items())
-                          for name, r in runs.items())]
+        lines.append(
+            f"| {name} | {r['frames']} | {r['median_ms']:.0f} | {r['p90_ms']:.0f} | {r['fps']:.1f} | "
+            f"{r['with_deformation']} | {r['onset']} / {r['peak']} |"
+        )
+    lines += [
+        "",
+        "Median stage times per frame (ms; `analyze`'s own timings, so tracking is outside them): "
+        + "; ".join(
+            f"{name}: " + ", ".join(f"{k} {v}" for k, v in r["stages_ms"].items())
+            for name, r in runs.items()
+        ),
+    ]
     lines += [
         "",
         "## Decimated frames: resolution for frame rate",
         "",
         "The same sequence with `PointCloud.decimate(step)` (every step-th pixel of every step-th row) "
-        "before the analysis, `window=\"auto\"`, `reference=\"first\"`; scored against the "
+        'before the analysis, `window="auto"`, `reference="first"`; scored against the '
         "simulation's ground truth at the kept pixels: depth error of the deepest detection (median and "
         "max over the frames where both the truth and the analysis have a deformation), footprint IoU "
         "(median), and the frames whose verdict (a deformation, or none) matches the truth.",
@@ -332,14 +413,16 @@ def write(args, start, info, stage, o3d, runs, steps, real):
         "|---:|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in steps:
-        lines.append(f"| {r['step']} | {r['shape'][0]} x {r['shape'][1]} | {r['valid']} | {r['window']} | "
-                     f"{r['median_ms']:.0f} | {r['fps']:.1f} | {r['depth_err_mm']:.2f} ({r['depth_err_max_mm']:.2f}) | "
-                     f"{r['iou']:.2f} | {r['agree']} / {r['n_frames']} |")
+        lines.append(
+            f"| {r['step']} | {r['shape'][0]} x {r['shape'][1]} | {r['valid']} | {r['window']} | "
+            f"{r['median_ms']:.0f} | {r['fps']:.1f} | {r['depth_err_mm']:.2f} ({r['depth_err_max_mm']:.2f}) | "
+            f"{r['iou']:.2f} | {r['agree']} / {r['n_frames']} |"
+        )
     lines += [
         "",
         "## Real frames",
         "",
-        "`analyze(cloud, window=\"auto\")` (median of repeats) against the default `analyze(cloud)` "
+        '`analyze(cloud, window="auto")` (median of repeats) against the default `analyze(cloud)` '
         "(automatic radius, one run). These are cluttered rooms and tables, not pressing scenes: "
         "object edges are found as deformations.",
         "",
@@ -347,13 +430,21 @@ def write(args, start, info, stage, o3d, runs, steps, real):
         "|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     for r in real:
-        lines.append(f"| {r['frame']} | {r['valid']} | {r['window']} | {r['window_ms']:.0f} | {r['radius']:.4f} | "
-                     f"{r['radius_ms']:.0f} | {r['radius_ms'] / r['window_ms']:.1f} | "
-                     f"{r['found_window']} / {r['found_radius']} |")
+        lines.append(
+            f"| {r['frame']} | {r['valid']} | {r['window']} | {r['window_ms']:.0f} | {r['radius']:.4f} | "
+            f"{r['radius_ms']:.0f} | {r['radius_ms'] / r['window_ms']:.1f} | "
+            f"{r['found_window']} / {r['found_radius']} |"
+        )
     if real:
-        lines += ["", "Stages of the window runs (ms): " + "; ".join(
-            f"{r['frame'].split('/')[-1]}: " + ", ".join(f"{k} {v}" for k, v in r["stages_window"].items())
-            for r in real)]
+        lines += [
+            "",
+            "Stages of the window runs (ms): "
+            + "; ".join(
+                f"{r['frame'].split('/')[-1]}: "
+                + ", ".join(f"{k} {v}" for k, v in r["stages_window"].items())
+                for r in real
+            ),
+        ]
     Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines))
 

@@ -60,10 +60,21 @@ _BUSY = "while True:\n    pass\n"
 def simulate(frames: int):
     from curvskel.simulate import Camera, Sphere, Trajectory, simulate_sequence
 
-    traj = Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
-                      release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
-    return simulate_sequence(Sphere(0.03), traj, sampling="camera",
-                             camera=Camera(width=640, height=480, fx=570.0, depth_noise=1.5e-3), rng=0)
+    traj = Trajectory(
+        n_frames=frames,
+        approach=frames // 6,
+        press=frames // 3,
+        hold=frames // 4,
+        release=frames - frames // 6 - frames // 3 - frames // 4,
+        max_depth=0.008,
+    )
+    return simulate_sequence(
+        Sphere(0.03),
+        traj,
+        sampling="camera",
+        camera=Camera(width=640, height=480, fx=570.0, depth_noise=1.5e-3),
+        rng=0,
+    )
 
 
 def child(path: str, step: int) -> None:
@@ -82,12 +93,24 @@ def child(path: str, step: int) -> None:
         warnings.simplefilter("ignore")
         analyze_sequence(clouds[:3], window="auto", reference="first")
         t0 = time.perf_counter()
-        analyze_sequence(clouds, window="auto", reference="first",
-                         on_frame=lambda *_: stamps.append(time.perf_counter()))
+        analyze_sequence(
+            clouds,
+            window="auto",
+            reference="first",
+            on_frame=lambda *_: stamps.append(time.perf_counter()),
+        )
     per = np.diff([t0] + stamps)[1:]
-    print(json.dumps({"median_ms": 1e3 * float(np.median(per)), "layer": numba.threading_layer(),
-                      "threads": numba.get_num_threads(), "wait": os.environ.get("OMP_WAIT_POLICY"),
-                      "curvskel": curvskel.__version__}))
+    print(
+        json.dumps(
+            {
+                "median_ms": 1e3 * float(np.median(per)),
+                "layer": numba.threading_layer(),
+                "threads": numba.get_num_threads(),
+                "wait": os.environ.get("OMP_WAIT_POLICY"),
+                "curvskel": curvskel.__version__,
+            }
+        )
+    )
 
 
 def measure(path: Path, loads, rounds: int) -> tuple[list[dict], dict]:
@@ -101,8 +124,12 @@ def measure(path: Path, loads, rounds: int) -> tuple[list[dict], dict]:
                 got = {name: [] for name in SETTINGS}
                 for _ in range(rounds):
                     for name, env in SETTINGS.items():
-                        out = subprocess.run([sys.executable, __file__, "--child", str(path), str(step)],
-                                             env={**os.environ, **env}, capture_output=True, text=True)
+                        out = subprocess.run(
+                            [sys.executable, __file__, "--child", str(path), str(step)],
+                            env={**os.environ, **env},
+                            capture_output=True,
+                            text=True,
+                        )
                         if out.returncode != 0:
                             raise RuntimeError(f"{name}: {out.stderr[-500:]}")
                         r = json.loads(out.stdout.strip().splitlines()[-1])
@@ -110,8 +137,16 @@ def measure(path: Path, loads, rounds: int) -> tuple[list[dict], dict]:
                         print(f"load {n}, {case}, {name}: {r}", flush=True)
                 one = float(np.median(got["one thread"]))
                 for name, ms in got.items():
-                    rows.append({"load": n, "case": case, "setting": name, "median_ms": float(np.median(ms)),
-                                 "rounds_ms": ms, "vs_one_thread": float(np.median(ms)) / one})
+                    rows.append(
+                        {
+                            "load": n,
+                            "case": case,
+                            "setting": name,
+                            "median_ms": float(np.median(ms)),
+                            "rounds_ms": ms,
+                            "vs_one_thread": float(np.median(ms)) / one,
+                        }
+                    )
         finally:
             for q in busy:
                 q.kill()
@@ -121,19 +156,26 @@ def measure(path: Path, loads, rounds: int) -> tuple[list[dict], dict]:
 def write(path: Path, rows, cores, args, started) -> None:
     import numba
 
-    lines = ["# Depth frames on a busy computer (`benchmarks/speed/bench_load.py`)", "",
-             f"Started {started} UTC; {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
-             f"Python {platform.python_version()}, numba {numba.__version__}; {args.frames} simulated 640 x 480 "
-             f"pressing frames, `window='auto'`, `reference='first'`; each setting in its own process, "
-             f"{args.rounds} rounds alternating the settings; the median over rounds of each run's median "
-             "frame time. Free cores before each load level (2 x one busy loop's time over two at once; "
-             "2.00 = both free) and the load average: "
-             + ", ".join(f"load {n}: {c[0]:.2f} free, load average {c[1]}" for n, c in cores.items()) + ".",
-             "", "| extra busy processes | frames | setting | median ms a frame | rounds (ms) | vs one thread |",
-             "|---:|---|---|---:|---|---:|"]
+    lines = [
+        "# Depth frames on a busy computer (`benchmarks/speed/bench_load.py`)",
+        "",
+        f"Started {started} UTC; {os.cpu_count()} CPUs, {platform.processor() or platform.machine()}, "
+        f"Python {platform.python_version()}, numba {numba.__version__}; {args.frames} simulated 640 x 480 "
+        f"pressing frames, `window='auto'`, `reference='first'`; each setting in its own process, "
+        f"{args.rounds} rounds alternating the settings; the median over rounds of each run's median "
+        "frame time. Free cores before each load level (2 x one busy loop's time over two at once; "
+        "2.00 = both free) and the load average: "
+        + ", ".join(f"load {n}: {c[0]:.2f} free, load average {c[1]}" for n, c in cores.items())
+        + ".",
+        "",
+        "| extra busy processes | frames | setting | median ms a frame | rounds (ms) | vs one thread |",
+        "|---:|---|---|---:|---|---:|",
+    ]
     for r in rows:
-        lines.append(f"| {r['load']} | {r['case']} | {r['setting']} | {r['median_ms']:.1f} | "
-                     f"{', '.join(f'{x:.0f}' for x in r['rounds_ms'])} | {r['vs_one_thread']:.2f} |")
+        lines.append(
+            f"| {r['load']} | {r['case']} | {r['setting']} | {r['median_ms']:.1f} | "
+            f"{', '.join(f'{x:.0f}' for x in r['rounds_ms'])} | {r['vs_one_thread']:.2f} |"
+        )
     path.write_text("\n".join(lines) + "\n")
 
 

@@ -37,21 +37,31 @@ sys.path.insert(0, str(HERE))
 
 from bench_analyze import N_WARMUP, machine_info, make_sheet, run_child, source_fingerprint  # noqa: E402
 
-TASKS = {"analyze_k30": "analyze(points, k=30)", "analyze_auto": "analyze(points) (automatic radius)"}
+TASKS = {
+    "analyze_k30": "analyze(points, k=30)",
+    "analyze_auto": "analyze(points) (automatic radius)",
+}
 
 
 def freeze_revision(rev: str, dest: Path) -> Path:
     """``src/curvskel`` of git revision ``rev`` under ``dest``; returns the directory to put on the path."""
-    blob = subprocess.run(["git", "archive", "--format=tar", rev, "src/curvskel"], cwd=HERE.parents[1],
-                          check=True, capture_output=True).stdout
+    blob = subprocess.run(
+        ["git", "archive", "--format=tar", rev, "src/curvskel"],
+        cwd=HERE.parents[1],
+        check=True,
+        capture_output=True,
+    ).stdout
     with tarfile.open(fileobj=io.BytesIO(blob)) as tar:
         tar.extractall(dest, filter="data")
     return dest / "src"
 
 
 def freeze_tree(dest: Path) -> Path:
-    shutil.copytree(HERE.parents[1] / "src" / "curvskel", dest / "src" / "curvskel",
-                    ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(
+        HERE.parents[1] / "src" / "curvskel",
+        dest / "src" / "curvskel",
+        ignore=shutil.ignore_patterns("__pycache__"),
+    )
     return dest / "src"
 
 
@@ -62,7 +72,9 @@ def _call(res: dict) -> dict | None:
 def _outcome(res: dict) -> str:
     meta = res.get("meta") or {}
     defs = meta.get("deformations") or []
-    return f"{len(defs)}: " + ", ".join(f"{d['kind']} {1e3 * d['depth']:.3f} mm, {d['n_points']} points" for d in defs)
+    return f"{len(defs)}: " + ", ".join(
+        f"{d['kind']} {1e3 * d['depth']:.3f} mm, {d['n_points']} points" for d in defs
+    )
 
 
 def main(argv=None) -> int:
@@ -76,16 +88,38 @@ def main(argv=None) -> int:
     ap.add_argument("--mem-limit-mb", type=float, default=8_000.0)
     args = ap.parse_args(argv)
     started = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M")
-    rev = subprocess.run(["git", "rev-parse", "--short", args.before], cwd=HERE.parents[1], check=True,
-                         capture_output=True, text=True).stdout.strip()
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE.parents[1], check=True,
-                          capture_output=True, text=True).stdout.strip()
+    rev = subprocess.run(
+        ["git", "rev-parse", "--short", args.before],
+        cwd=HERE.parents[1],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
+    head = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"],
+        cwd=HERE.parents[1],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
     tmp = Path(tempfile.mkdtemp(prefix="curvskel-mem-"))
     try:
-        trees = {"before": freeze_revision(args.before, tmp / "before"), "after": freeze_tree(tmp / "after")}
-        labels = {"before": f"before ({rev})", "after": f"after ({head}"
-                  + (", uncommitted changes" if subprocess.run(["git", "diff", "--quiet", "HEAD", "--", "src"],
-                                                              cwd=HERE.parents[1]).returncode else "") + ")"}
+        trees = {
+            "before": freeze_revision(args.before, tmp / "before"),
+            "after": freeze_tree(tmp / "after"),
+        }
+        labels = {
+            "before": f"before ({rev})",
+            "after": f"after ({head}"
+            + (
+                ", uncommitted changes"
+                if subprocess.run(
+                    ["git", "diff", "--quiet", "HEAD", "--", "src"], cwd=HERE.parents[1]
+                ).returncode
+                else ""
+            )
+            + ")",
+        }
         cloud, warm = tmp / "cloud.npz", tmp / "warm.npz"
         pts = make_sheet(args.n, seed=0)
         np.savez(cloud, points=pts, subset=np.arange(0, args.n, max(1, args.n // 2000)))
@@ -96,18 +130,37 @@ def main(argv=None) -> int:
             order = list(trees) if r % 2 == 0 else list(trees)[::-1]
             for task in args.tasks:
                 for which in order:
-                    print(f"round {r + 1}/{args.rounds}: {task} {which} ...", file=sys.stderr, flush=True)
-                    res = run_child(task, input_path=cloud, out_dir=tmp, tag=f"{task}_{which}_{r}", warmup=warm,
-                                    cache_dir=tmp / f"numba_{which}", timeout=args.timeout,
-                                    mem_limit_mb=args.mem_limit_mb, pythonpath=trees[which])
+                    print(
+                        f"round {r + 1}/{args.rounds}: {task} {which} ...",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                    res = run_child(
+                        task,
+                        input_path=cloud,
+                        out_dir=tmp,
+                        tag=f"{task}_{which}_{r}",
+                        warmup=warm,
+                        cache_dir=tmp / f"numba_{which}",
+                        timeout=args.timeout,
+                        mem_limit_mb=args.mem_limit_mb,
+                        pythonpath=trees[which],
+                    )
                     if res["status"] != "ok":
-                        raise SystemExit(f"{task} {which}: {res['status']}\n{res.get('stderr_tail', '')}")
+                        raise SystemExit(
+                            f"{task} {which}: {res['status']}\n{res.get('stderr_tail', '')}"
+                        )
                     if not res["curvskel_file"].startswith(str(trees[which])):
-                        raise SystemExit(f"{task} {which} imported {res['curvskel_file']}, not its tree")
+                        raise SystemExit(
+                            f"{task} {which} imported {res['curvskel_file']}, not its tree"
+                        )
                     call = _call(res)
-                    print(f"    {call['seconds']:.2f} s, CPU {call['cpu_seconds']:.2f} s, "
-                          f"Δpeak {call['delta_peak_mb']:.0f} MB, load {res['load_before']:.2f}",
-                          file=sys.stderr, flush=True)
+                    print(
+                        f"    {call['seconds']:.2f} s, CPU {call['cpu_seconds']:.2f} s, "
+                        f"Δpeak {call['delta_peak_mb']:.0f} MB, load {res['load_before']:.2f}",
+                        file=sys.stderr,
+                        flush=True,
+                    )
                     runs[(task, which)].append(res)
         info = machine_info()
         info["fingerprints"] = {k: source_fingerprint(v / "curvskel") for k, v in trees.items()}
@@ -130,22 +183,28 @@ def write(args, runs, trees, labels, info, started, finished) -> None:
     loads = [res["load_before"] for rs in runs.values() for res in rs]
     others = [res["others_cores"] for rs in runs.values() for res in rs]
     cmd = "python benchmarks/speed/bench_memory.py " + " ".join(sys.argv[1:])
-    L = ["# Memory of `analyze` at 1 M points: before and after", "",
-         f"- Command: `{cmd}`", f"- Run: {started} – {finished} UTC",
-         f"- Machine: {info['cpu']}, {info['cores']} cores, {info['ram_gib']:.1f} GiB RAM, Linux "
-         f"{info['kernel']}, Python {info['python']}, numpy {info['versions']['numpy']}, "
-         f"scipy {info['versions']['scipy']}, numba {info['versions']['numba']}",
-         f"- Trees: {labels['before']} `{info['fingerprints']['before']}`, {labels['after']} "
-         f"`{info['fingerprints']['after']}` (source fingerprints)",
-         f"- Cloud: `bench_analyze.make_sheet({args.n}, seed=0)`; warm-up call on "
-         f"`make_sheet({N_WARMUP}, seed=12345)` in the same process first",
-         "- Δpeak: Linux VmHWM reset via /proc/self/clear_refs, minus the RSS just before the call "
-         "(as `bench_analyze.py`); each run a fresh process",
-         f"- {args.rounds} rounds, each running both trees per call in alternating order (ABBA); "
-         f"1-minute load average before the runs {min(loads):.2f}–{max(loads):.2f}, other processes "
-         f"{min(others):.2f}–{max(others):.2f} cores (median {statistics.median(others):.2f})", "",
-         "| call | tree | Δpeak MB, max (min–max) | wall s, median (min–max) | CPU s, median | "
-         "deformations found |", "|---|---|---:|---:|---:|---|"]
+    L = [
+        "# Memory of `analyze` at 1 M points: before and after",
+        "",
+        f"- Command: `{cmd}`",
+        f"- Run: {started} – {finished} UTC",
+        f"- Machine: {info['cpu']}, {info['cores']} cores, {info['ram_gib']:.1f} GiB RAM, Linux "
+        f"{info['kernel']}, Python {info['python']}, numpy {info['versions']['numpy']}, "
+        f"scipy {info['versions']['scipy']}, numba {info['versions']['numba']}",
+        f"- Trees: {labels['before']} `{info['fingerprints']['before']}`, {labels['after']} "
+        f"`{info['fingerprints']['after']}` (source fingerprints)",
+        f"- Cloud: `bench_analyze.make_sheet({args.n}, seed=0)`; warm-up call on "
+        f"`make_sheet({N_WARMUP}, seed=12345)` in the same process first",
+        "- Δpeak: Linux VmHWM reset via /proc/self/clear_refs, minus the RSS just before the call "
+        "(as `bench_analyze.py`); each run a fresh process",
+        f"- {args.rounds} rounds, each running both trees per call in alternating order (ABBA); "
+        f"1-minute load average before the runs {min(loads):.2f}–{max(loads):.2f}, other processes "
+        f"{min(others):.2f}–{max(others):.2f} cores (median {statistics.median(others):.2f})",
+        "",
+        "| call | tree | Δpeak MB, max (min–max) | wall s, median (min–max) | CPU s, median | "
+        "deformations found |",
+        "|---|---|---:|---:|---:|---|",
+    ]
     for task in args.tasks:
         for which in trees:
             rs = runs[(task, which)]
@@ -154,29 +213,62 @@ def write(args, runs, trees, labels, info, started, finished) -> None:
             w = [c["seconds"] for c in calls]
             cpu = [c["cpu_seconds"] for c in calls]
             outs = sorted({_outcome(r) for r in rs})
-            L.append(f"| `{TASKS[task]}` | {labels[which]} | **{max(d):.0f}** ({min(d):.0f}–{max(d):.0f}) | "
-                     f"{statistics.median(w):.2f} ({min(w):.2f}–{max(w):.2f}) | {statistics.median(cpu):.2f} | "
-                     f"{'; '.join(outs)} |")
-    L += ["", "| call | Δpeak after / before (max) | wall after / before, ratio of medians "
-          "(per round) | CPU after / before, ratio of medians (per round) |", "|---|---:|---:|---:|"]
+            L.append(
+                f"| `{TASKS[task]}` | {labels[which]} | **{max(d):.0f}** ({min(d):.0f}–{max(d):.0f}) | "
+                f"{statistics.median(w):.2f} ({min(w):.2f}–{max(w):.2f}) | {statistics.median(cpu):.2f} | "
+                f"{'; '.join(outs)} |"
+            )
+    L += [
+        "",
+        "| call | Δpeak after / before (max) | wall after / before, ratio of medians "
+        "(per round) | CPU after / before, ratio of medians (per round) |",
+        "|---|---:|---:|---:|",
+    ]
     for task in args.tasks:
         b = [_call(r) for r in runs[(task, "before")]]
         a = [_call(r) for r in runs[(task, "after")]]
 
-        L.append(f"| `{TASKS[task]}` | {max(x['delta_peak_mb'] for x in a) / max(x['delta_peak_mb'] for x in b):.2f} "
-                 f"| {_ratio(a, b, 'seconds')} | {_ratio(a, b, 'cpu_seconds')} |")
-    L += ["", "Per-stage peak (parent's RSS samples every 10 ms, attributed by `Analysis.timings`; "
-          "Δ against the RSS before the call; the maximum over the rounds):", "",
-          "| call | tree | " + " | ".join(["neighborhoods", "curvature", "threshold", "scales", "adjacency",
-                                           "regions", "skeleton_and_describe"]) + " |",
-          "|---|---|" + "---:|" * 7]
+        L.append(
+            f"| `{TASKS[task]}` | {max(x['delta_peak_mb'] for x in a) / max(x['delta_peak_mb'] for x in b):.2f} "
+            f"| {_ratio(a, b, 'seconds')} | {_ratio(a, b, 'cpu_seconds')} |"
+        )
+    L += [
+        "",
+        "Per-stage peak (parent's RSS samples every 10 ms, attributed by `Analysis.timings`; "
+        "Δ against the RSS before the call; the maximum over the rounds):",
+        "",
+        "| call | tree | "
+        + " | ".join(
+            [
+                "neighborhoods",
+                "curvature",
+                "threshold",
+                "scales",
+                "adjacency",
+                "regions",
+                "skeleton_and_describe",
+            ]
+        )
+        + " |",
+        "|---|---|" + "---:|" * 7,
+    ]
     for task in args.tasks:
         for which in trees:
             cells = []
-            for stage in ("neighborhoods", "curvature", "threshold", "scales", "adjacency", "regions",
-                          "skeleton_and_describe"):
-                v = [r["timings_memory"][stage]["delta_peak_mb"] for r in runs[(task, which)]
-                     if stage in r.get("timings_memory", {})]
+            for stage in (
+                "neighborhoods",
+                "curvature",
+                "threshold",
+                "scales",
+                "adjacency",
+                "regions",
+                "skeleton_and_describe",
+            ):
+                v = [
+                    r["timings_memory"][stage]["delta_peak_mb"]
+                    for r in runs[(task, which)]
+                    if stage in r.get("timings_memory", {})
+                ]
                 cells.append(f"{max(v):.0f}" if v else "—")
             L.append(f"| `{TASKS[task]}` | {labels[which]} | " + " | ".join(cells) + " |")
     L += [""]

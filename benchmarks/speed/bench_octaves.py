@@ -70,9 +70,15 @@ def main() -> None:
     sheet = make_sheet(1_000_000, seed=0)
     (t, stages) = _sheet_case(sheet, args.repeat)
     rows.append(("1M-point sheet, `analyze()`", t))
-    rows.append(("640 x 480 press, `window=\"auto\"`, no reference", _frames_case(clouds, args.repeat, None)))
-    rows.append(("640 x 480 press, `window=\"auto\"`, `reference=\"first\"`",
-                 _frames_case(clouds, args.repeat, "first")))
+    rows.append(
+        ('640 x 480 press, `window="auto"`, no reference', _frames_case(clouds, args.repeat, None))
+    )
+    rows.append(
+        (
+            '640 x 480 press, `window="auto"`, `reference="first"`',
+            _frames_case(clouds, args.repeat, "first"),
+        )
+    )
     lines = [
         "# The cost of the coarser curvature scales",
         "",
@@ -85,9 +91,15 @@ def main() -> None:
     ]
     for name, t in rows:
         unit, f = ("s", 1.0) if t[0] > 1 else ("ms", 1e3)
-        lines.append(f"| {name} | {t[0] * f:.3g} {unit} | {t[None] * f:.3g} {unit} | {t[None] / t[0]:.2f} |")
-    lines += ["", "Stage seconds of the last 1M run (default): "
-              + ", ".join(f"{k} {v:.2f}" for k, v in stages[None].items()), ""]
+        lines.append(
+            f"| {name} | {t[0] * f:.3g} {unit} | {t[None] * f:.3g} {unit} | {t[None] / t[0]:.2f} |"
+        )
+    lines += [
+        "",
+        "Stage seconds of the last 1M run (default): "
+        + ", ".join(f"{k} {v:.2f}" for k, v in stages[None].items()),
+        "",
+    ]
     Path(args.out).write_text("\n".join(lines))
     print("\n".join(lines))
 

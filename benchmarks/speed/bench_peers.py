@@ -101,13 +101,19 @@ def _run_pcl(pts: np.ndarray):
 
     xyz = np.ascontiguousarray(pts, dtype=np.float32)
     n = len(xyz)
-    header = (f"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\n"
-              f"HEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n")
+    header = (
+        f"# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH {n}\n"
+        f"HEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         src, dst = Path(tmp) / "in.pcd", Path(tmp) / "out.pcd"
         src.write_bytes(header.encode() + xyz.tobytes())
-        done = subprocess.run([PCL_TOOL, str(src), str(dst), "-k", str(K)], capture_output=True, text=True,
-                              timeout=900)
+        done = subprocess.run(
+            [PCL_TOOL, str(src), str(dst), "-k", str(K)],
+            capture_output=True,
+            text=True,
+            timeout=900,
+        )
         found = re.search(r"Computed normals in ([0-9.eE+-]+) ms", done.stdout + done.stderr)
         if done.returncode != 0 or found is None:
             raise RuntimeError(f"{PCL_TOOL} failed: {(done.stdout + done.stderr).strip()[-200:]}")
@@ -123,10 +129,19 @@ def _version(tool: str):
 
         if shutil.which(PCL_TOOL) is None:
             return None
-        dpkg = subprocess.run(["dpkg-query", "-W", "-f=${Version}", "pcl-tools"], capture_output=True, text=True)
+        dpkg = subprocess.run(
+            ["dpkg-query", "-W", "-f=${Version}", "pcl-tools"], capture_output=True, text=True
+        )
         return dpkg.stdout.strip() if dpkg.returncode == 0 and dpkg.stdout.strip() else "installed"
-    probe = subprocess.run([sys.executable, "-c", f"import {tool}; from importlib.metadata import version; "
-                            f"print(version({tool!r}))"], capture_output=True, text=True)
+    probe = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            f"import {tool}; from importlib.metadata import version; print(version({tool!r}))",
+        ],
+        capture_output=True,
+        text=True,
+    )
     return probe.stdout.strip() if probe.returncode == 0 else None
 
 
@@ -166,8 +181,12 @@ def main() -> None:
                     if versions[tool] is None:
                         continue
                     path = Path(tmp) / f"{tool}_{n}_{r}.npz"
-                    done = subprocess.run([sys.executable, __file__, "--child", tool, str(n), str(path)],
-                                          capture_output=True, text=True, timeout=600)
+                    done = subprocess.run(
+                        [sys.executable, __file__, "--child", tool, str(n), str(path)],
+                        capture_output=True,
+                        text=True,
+                        timeout=600,
+                    )
                     entry = results.setdefault((n, tool), {"s": [], "acc": None, "error": None})
                     if done.returncode != 0:
                         entry["error"] = (done.stderr.strip().splitlines() or ["failed"])[-1]
@@ -183,7 +202,8 @@ def main() -> None:
         f"Written by `benchmarks/speed/bench_peers.py --sizes {' '.join(map(str, args.sizes))} --repeat {args.repeat}`, "
         f"started {start:%Y-%m-%d %H:%M} UTC. Machine: {info['cpu']}, {info['usable_cores']} usable cores, "
         f"{info['ram_gib']:.1f} GiB RAM, Python {info['python']}. Versions: "
-        + ", ".join(f"{t} {v or 'not installed'}" for t, v in versions.items()) + ". "
+        + ", ".join(f"{t} {v or 'not installed'}" for t, v in versions.items())
+        + ". "
         f"1-minute load average {load_before:.2f} before the runs, {load_after:.2f} after (the machine is "
         "shared with other jobs: compare the ratios, measured in the same rounds).",
         "",
@@ -209,8 +229,10 @@ def main() -> None:
                 continue
             med = float(np.median(e["s"]))
             ratio = med / float(np.median(base)) if base else float("nan")
-            lines.append(f"| {n:,} | {tool} | {med:.3f} | {min(e['s']):.3f}–{max(e['s']):.3f} | {ratio:.2f} | "
-                         f"{e['acc']['max_dcurv']:.1e} | {e['acc']['max_angle_deg']:.1e} |")
+            lines.append(
+                f"| {n:,} | {tool} | {med:.3f} | {min(e['s']):.3f}–{max(e['s']):.3f} | {ratio:.2f} | "
+                f"{e['acc']['max_dcurv']:.1e} | {e['acc']['max_angle_deg']:.1e} |"
+            )
     Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines))
 

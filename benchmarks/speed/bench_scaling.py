@@ -51,13 +51,19 @@ def child(n: int) -> dict:
     analyze(make_sheet(20_000, seed=1), k=30)  # warm-up: compiled code loaded
     pts = make_sheet(n, seed=0)
     out = {"n": n}
-    for name, fn in (("normals_curvature", lambda: compute_curvature(pts, neighbors_knn(pts, 30))),
-                     ("analyze", lambda: analyze(pts, k=30))):
+    for name, fn in (
+        ("normals_curvature", lambda: compute_curvature(pts, neighbors_knn(pts, 30))),
+        ("analyze", lambda: analyze(pts, k=30)),
+    ):
         before = _status("VmRSS")
         _reset_peak()
         t = time.perf_counter()
         res = fn()
-        out[name] = {"s": time.perf_counter() - t, "peak_mb": _status("VmHWM"), "rss_before_mb": before}
+        out[name] = {
+            "s": time.perf_counter() - t,
+            "peak_mb": _status("VmHWM"),
+            "rss_before_mb": before,
+        }
         if name == "analyze":
             out["found"] = res.n_deformations
             out["timings"] = {k: round(v, 2) for k, v in res.timings.items()}
@@ -79,7 +85,9 @@ def main() -> None:
     start = datetime.now(timezone.utc)
     rows = []
     for n in args.sizes:
-        done = subprocess.run([sys.executable, __file__, "--child", str(n)], capture_output=True, text=True)
+        done = subprocess.run(
+            [sys.executable, __file__, "--child", str(n)], capture_output=True, text=True
+        )
         if done.returncode != 0:
             rows.append({"n": n, "error": (done.stderr.strip().splitlines() or ["failed"])[-1]})
             continue
@@ -106,15 +114,26 @@ def main() -> None:
         if "error" in r:
             lines.append(f"| {r['n']:,} | failed: {r['error']} | | | | | | |")
             continue
-        for task, label in (("normals_curvature", "neighbors_knn(k=30) + compute_curvature"),
-                            ("analyze", "analyze(k=30)")):
+        for task, label in (
+            ("normals_curvature", "neighbors_knn(k=30) + compute_curvature"),
+            ("analyze", "analyze(k=30)"),
+        ):
             m = r[task]
             growth = m["peak_mb"] - m["rss_before_mb"]
             us = 1e6 * m["s"] / r["n"]
-            lines.append(f"| {r['n']:,} | {label} | {m['s']:.1f} | {us:.2f} | {us / math.log2(r['n']):.3f} | "
-                         f"{m['peak_mb']:.0f} | {growth:.0f} | {growth * 2**20 / r['n']:.0f} |")
-    lines += ["", "Stages of `analyze` (s): " + "; ".join(
-        f"{r['n']:,}: " + ", ".join(f"{k} {v}" for k, v in r["timings"].items()) for r in rows if "timings" in r)]
+            lines.append(
+                f"| {r['n']:,} | {label} | {m['s']:.1f} | {us:.2f} | {us / math.log2(r['n']):.3f} | "
+                f"{m['peak_mb']:.0f} | {growth:.0f} | {growth * 2**20 / r['n']:.0f} |"
+            )
+    lines += [
+        "",
+        "Stages of `analyze` (s): "
+        + "; ".join(
+            f"{r['n']:,}: " + ", ".join(f"{k} {v}" for k, v in r["timings"].items())
+            for r in rows
+            if "timings" in r
+        ),
+    ]
     Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines))
 

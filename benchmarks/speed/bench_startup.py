@@ -131,18 +131,28 @@ def _stages(tmp: Path, cloud: Path, env: dict, repeat: int) -> list[str]:
     for i in range(repeat + 1):  # the first fills the cache of the script's own function
         folder = tmp / f"s{i}"
         folder.mkdir()
-        done = subprocess.run([sys.executable, str(script), str(cloud), str(folder)], check=True,
-                              capture_output=True, text=True, env=env)
+        done = subprocess.run(
+            [sys.executable, str(script), str(cloud), str(folder)],
+            check=True,
+            capture_output=True,
+            text=True,
+            env=env,
+        )
         runs.append(json.loads(done.stdout.splitlines()[-1]))
     runs = runs[1:]
     lines = ["| step | median s | min–max s |", "|---|---:|---:|"]
     for key in runs[0]["steps"]:
         lines.append(_line(key, [r["steps"][key] for r in runs]))
     lines.append(_line("sum of the steps", [sum(r["steps"].values()) for r in runs]))
-    lines.append(_line("of which in Python's cycle collector (all steps)", [r["collector"] for r in runs]))
-    lines += ["", f"The analysis loaded {runs[0]['loaded']} cached numba specialisations of curvskel's "
-              "kernels (its first call less its second is what loading them costs). The imports run with "
-              "the cycle collector off and are then frozen out of its passes, as in the console script."]
+    lines.append(
+        _line("of which in Python's cycle collector (all steps)", [r["collector"] for r in runs])
+    )
+    lines += [
+        "",
+        f"The analysis loaded {runs[0]['loaded']} cached numba specialisations of curvskel's "
+        "kernels (its first call less its second is what loading them costs). The imports run with "
+        "the cycle collector off and are then frozen out of its passes, as in the console script.",
+    ]
     return lines
 
 
@@ -150,19 +160,34 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=9)
     ap.add_argument("--out", default=str(Path(__file__).with_name("bench_startup.md")))
-    ap.add_argument("--stages", action="store_true", help="also time one analysis's start-up step by step")
-    ap.add_argument("--against", action="append", default=[], metavar="[NAME=]SRC",
-                    help="also run `analyze` from this checkout's src folder, in the same rounds")
-    ap.add_argument("--against-without-bytecode", action="append", default=[], metavar="[NAME=]SRC",
-                    help="the same, with PYTHONDONTWRITEBYTECODE=1 (SRC must hold no .pyc)")
+    ap.add_argument(
+        "--stages", action="store_true", help="also time one analysis's start-up step by step"
+    )
+    ap.add_argument(
+        "--against",
+        action="append",
+        default=[],
+        metavar="[NAME=]SRC",
+        help="also run `analyze` from this checkout's src folder, in the same rounds",
+    )
+    ap.add_argument(
+        "--against-without-bytecode",
+        action="append",
+        default=[],
+        metavar="[NAME=]SRC",
+        help="the same, with PYTHONDONTWRITEBYTECODE=1 (SRC must hold no .pyc)",
+    )
     args = ap.parse_args()
-    peers = [(*_named(src), True) for src in args.against] + \
-            [(*_named(src), False) for src in args.against_without_bytecode]
+    peers = [(*_named(src), True) for src in args.against] + [
+        (*_named(src), False) for src in args.against_without_bytecode
+    ]
     for _, src, bytecode in peers:
         if not (src / "curvskel" / "cli.py").exists():
             ap.error(f"{src} holds no curvskel package (give a checkout's src folder)")
         if not bytecode and next(src.rglob("*.pyc"), None) is not None:
-            ap.error(f"{src} holds .pyc files: --against-without-bytecode needs a tree without them")
+            ap.error(
+                f"{src} holds .pyc files: --against-without-bytecode needs a tree without them"
+            )
     # bytecode written and read, as an installed package has it
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     import numpy as np
@@ -181,36 +206,63 @@ def main() -> None:
         cmd = [exe, "analyze", str(cloud), "--out", str(Path(tmp) / "r0"), "--quiet"]
         first = _wall(cmd, env)
         floor_py = Path(tmp) / "floor.py"
-        floor_py.write_text("import numba, numpy as np\n@numba.njit(cache=True)\ndef f(a):\n    return a.sum()\n"
-                            "f(np.ones(3))\n", encoding="utf-8")
+        floor_py.write_text(
+            "import numba, numpy as np\n@numba.njit(cache=True)\ndef f(a):\n    return a.sum()\n"
+            "f(np.ones(3))\n",
+            encoding="utf-8",
+        )
         _wall([sys.executable, str(floor_py)], env)  # fills its cache
         # the same with the collector off during the imports, then frozen (cli._freeze_imports)
         frozen_py = Path(tmp) / "floor_frozen.py"
-        frozen_py.write_text("import gc\ngc.disable()\nimport numba, numpy as np\ngc.freeze()\ngc.enable()\n"
-                             "@numba.njit(cache=True)\ndef f(a):\n    return a.sum()\nf(np.ones(3))\n",
-                             encoding="utf-8")
+        frozen_py.write_text(
+            "import gc\ngc.disable()\nimport numba, numpy as np\ngc.freeze()\ngc.enable()\n"
+            "@numba.njit(cache=True)\ndef f(a):\n    return a.sum()\nf(np.ones(3))\n",
+            encoding="utf-8",
+        )
         _wall([sys.executable, str(frozen_py)], env)
         peer_cmds = {}
         for name, src, bytecode in peers:
-            peer_env = {**env, "PYTHONPATH": str(src)} if bytecode else \
-                {**env, "PYTHONPATH": str(src), "PYTHONDONTWRITEBYTECODE": "1"}
+            peer_env = (
+                {**env, "PYTHONPATH": str(src)}
+                if bytecode
+                else {**env, "PYTHONPATH": str(src), "PYTHONDONTWRITEBYTECODE": "1"}
+            )
             label = f"`analyze`, {name}" + ("" if bytecode else ", no bytecode")
-            peer_cmds[label] = (peer_env, [sys.executable, "-c", _CONSOLE, "analyze", str(cloud), "--quiet"])
-            _wall(peer_cmds[label][1] + ["--out", str(Path(tmp) / "p0")], peer_env)  # fills its cache
+            peer_cmds[label] = (
+                peer_env,
+                [sys.executable, "-c", _CONSOLE, "analyze", str(cloud), "--quiet"],
+            )
+            _wall(
+                peer_cmds[label][1] + ["--out", str(Path(tmp) / "p0")], peer_env
+            )  # fills its cache
         load_before = os.getloadavg()[0]
-        kinds = {"analyze": [], "version": [], "help": [], "import": [], "floor": [], "frozen": [],
-                 **{k: [] for k in peer_cmds}}
+        kinds = {
+            "analyze": [],
+            "version": [],
+            "help": [],
+            "import": [],
+            "floor": [],
+            "frozen": [],
+            **{k: [] for k in peer_cmds},
+        }
         for i in range(args.repeat):
-            kinds["analyze"].append(_wall([exe, "analyze", str(cloud), "--out", str(Path(tmp) / f"r{i + 1}"),
-                                           "--quiet"], env))
+            kinds["analyze"].append(
+                _wall(
+                    [exe, "analyze", str(cloud), "--out", str(Path(tmp) / f"r{i + 1}"), "--quiet"],
+                    env,
+                )
+            )
             kinds["version"].append(_wall([exe, "--version"], env))
             kinds["help"].append(_wall([exe, "--help"], env))
             kinds["import"].append(_wall([sys.executable, "-c", "import curvskel.cli"], env))
             kinds["floor"].append(_wall([sys.executable, str(floor_py)], env))
             kinds["frozen"].append(_wall([sys.executable, str(frozen_py)], env))
             for label, (peer_env, peer_cmd) in peer_cmds.items():
-                kinds[label].append(_wall(peer_cmd + ["--out", str(Path(tmp) / f"p{len(kinds[label]) + 1}")],
-                                          peer_env))
+                kinds[label].append(
+                    _wall(
+                        peer_cmd + ["--out", str(Path(tmp) / f"p{len(kinds[label]) + 1}")], peer_env
+                    )
+                )
         load_after = os.getloadavg()[0]
         stages = _stages(Path(tmp), cloud, env, args.repeat) if args.stages else []
         load_stages = os.getloadavg()[0]
@@ -234,20 +286,33 @@ def main() -> None:
         _line(f"later runs, cache warm (x{args.repeat})", kinds["analyze"]),
         _line(f"`curvskel --version` (x{args.repeat})", kinds["version"]),
         _line(f"`curvskel --help` (x{args.repeat})", kinds["help"]),
-        _line(f"`python -c \"import curvskel.cli\"` (x{args.repeat})", kinds["import"]),
-        _line(f"floor: a script calling one cached numba function (x{args.repeat})", kinds["floor"]),
-        _line(f"the same, its imports under a disabled then frozen collector, as `curvskel` does (x{args.repeat})",
-              kinds["frozen"]),
-        *[_line(f"{label} (x{args.repeat}; this code's median / its: {_ratio(kinds['analyze'], kinds[label])})",
-                kinds[label]) for label in peer_cmds],
+        _line(f'`python -c "import curvskel.cli"` (x{args.repeat})', kinds["import"]),
+        _line(
+            f"floor: a script calling one cached numba function (x{args.repeat})", kinds["floor"]
+        ),
+        _line(
+            f"the same, its imports under a disabled then frozen collector, as `curvskel` does (x{args.repeat})",
+            kinds["frozen"],
+        ),
+        *[
+            _line(
+                f"{label} (x{args.repeat}; this code's median / its: {_ratio(kinds['analyze'], kinds[label])})",
+                kinds[label],
+            )
+            for label in peer_cmds
+        ],
         "",
         f"1-minute load average {load_before:.2f} before the timed runs, {load_after:.2f} after "
         f"(this machine's {info['usable_cores']} cores are shared with other jobs). Bytecode written and "
         "read (`PYTHONDONTWRITEBYTECODE` dropped from the commands' environment), as an installed package has it.",
     ]
     if stages:
-        lines += ["", f"Where one analysis's start-up goes (`--stages`: each step timed inside a new process, "
-                  f"x{args.repeat}, after the runs above; load average {load_stages:.2f} after them):", ""] + stages
+        lines += [
+            "",
+            f"Where one analysis's start-up goes (`--stages`: each step timed inside a new process, "
+            f"x{args.repeat}, after the runs above; load average {load_stages:.2f} after them):",
+            "",
+        ] + stages
     Path(args.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines))
 

@@ -48,10 +48,16 @@ def _machine() -> str:
     except OSError:
         pass
     mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=Path(__file__).parent).stdout.strip()
-    return (f"{platform.node()}: {os.cpu_count()} CPUs ({cpu}), {mem:.0f} GiB, Python "
-            f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, commit {commit}")
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"],
+        capture_output=True,
+        text=True,
+        cwd=Path(__file__).parent,
+    ).stdout.strip()
+    return (
+        f"{platform.node()}: {os.cpu_count()} CPUs ({cpu}), {mem:.0f} GiB, Python "
+        f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, commit {commit}"
+    )
 
 
 def _sheets(folder: Path, n: int) -> list[Path]:
@@ -63,8 +69,14 @@ def _sheets(folder: Path, n: int) -> list[Path]:
     for i in range(n):
         k = 1 + i % 3
         xs = np.linspace(-0.09, 0.09, k)
-        bumps = [Bump((float(x), float(gen.uniform(-0.05, 0.05))), float(gen.choice([-1, 1]) * gen.uniform(0.006, 0.012)),
-                      (0.015, 0.015)) for x in xs]
+        bumps = [
+            Bump(
+                (float(x), float(gen.uniform(-0.05, 0.05))),
+                float(gen.choice([-1, 1]) * gen.uniform(0.006, 0.012)),
+                (0.015, 0.015),
+            )
+            for x in xs
+        ]
         path = folder / f"sheet_{i:03d}.ply"
         write_ply(path, dented_sheet(bumps, size=(0.3, 0.3), rng=i).cloud.points)
         paths.append(path)
@@ -80,7 +92,9 @@ def _press(folder: Path, n: int) -> Path:
     for i in range(n):
         depth = -0.010 * min(1.0, i / (0.6 * n))
         bumps = [Bump((0.0, 0.0), depth, (0.015, 0.015))] if depth else []
-        write_ply(d / f"frame_{i:04d}.ply", dented_sheet(bumps, size=(0.2, 0.2), rng=100 + i).cloud.points)
+        write_ply(
+            d / f"frame_{i:04d}.ply", dented_sheet(bumps, size=(0.2, 0.2), rng=100 + i).cloud.points
+        )
     return d
 
 
@@ -88,9 +102,13 @@ def _cluster(n):
     from distributed import Client, LocalCluster
 
     t = time.perf_counter()
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = LocalCluster(
+        n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
+    )
     client = Client(cluster)
-    client.run(lambda: __import__("curvskel.core.pipeline"))  # imports done before timing, as in the serial run
+    client.run(
+        lambda: __import__("curvskel.core.pipeline")
+    )  # imports done before timing, as in the serial run
     return client, cluster, time.perf_counter() - t
 
 
@@ -101,16 +119,30 @@ def bench_batch(folder: Path, paths: list[Path]) -> list[dict]:
     analyze_files(paths[:1], folder / "warm", workers=0)  # numba cache warm, imports done
     t = time.perf_counter()
     r = analyze_files(paths, folder / "serial", workers=0)
-    rows.append({"run": "in this process (workers=0)", "workers": 0, "seconds": time.perf_counter() - t,
-                 "startup": 0.0, "failed": r.n_failed})
+    rows.append(
+        {
+            "run": "in this process (workers=0)",
+            "workers": 0,
+            "seconds": time.perf_counter() - t,
+            "startup": 0.0,
+            "failed": r.n_failed,
+        }
+    )
     for n in (1, 2):
         client, cluster, startup = _cluster(n)
         try:
             analyze_files(paths[:n], folder / f"warm{n}", client=client)
             t = time.perf_counter()
             r = analyze_files(paths, folder / f"dask{n}", client=client)
-            rows.append({"run": f"LocalCluster, {n} worker(s)", "workers": n, "seconds": time.perf_counter() - t,
-                         "startup": startup, "failed": r.n_failed})
+            rows.append(
+                {
+                    "run": f"LocalCluster, {n} worker(s)",
+                    "workers": n,
+                    "seconds": time.perf_counter() - t,
+                    "startup": startup,
+                    "failed": r.n_failed,
+                }
+            )
         finally:
             client.close()
             cluster.close()
@@ -130,8 +162,14 @@ def bench_sequence(press: Path) -> list[dict]:
         analyze_sequence(sorted(press.iterdir())[:3], reference="first", client=client)
         t = time.perf_counter()
         par = analyze_sequence(press, reference="first", client=client)
-        rows.append({"run": "client=, 2 workers", "seconds": time.perf_counter() - t, "startup": startup,
-                     "identical": par.to_dict() == serial.to_dict()})
+        rows.append(
+            {
+                "run": "client=, 2 workers",
+                "seconds": time.perf_counter() - t,
+                "startup": startup,
+                "identical": par.to_dict() == serial.to_dict(),
+            }
+        )
     finally:
         client.close()
         cluster.close()
@@ -141,6 +179,7 @@ def bench_sequence(press: Path) -> list[dict]:
 def bench_overhead(n_tasks: int) -> dict:
     client, cluster, _ = _cluster(2)
     try:
+
         def noop(x):
             return x
 
@@ -161,8 +200,12 @@ def bench_overhead(n_tasks: int) -> dict:
     finally:
         client.close()
         cluster.close()
-    return {"round_trip_s": one_by_one, "throughput_s": all_at_once, "round_trip_2_4MB_s": with_cloud,
-            "n_tasks": n_tasks}
+    return {
+        "round_trip_s": one_by_one,
+        "throughput_s": all_at_once,
+        "round_trip_2_4MB_s": with_cloud,
+        "n_tasks": n_tasks,
+    }
 
 
 _SPIN = "import time; t = time.process_time(); x = 0\nfor i in range(10_000_000): x += i\nprint(time.process_time() - t)"
@@ -170,9 +213,13 @@ _SPIN = "import time; t = time.process_time(); x = 0\nfor i in range(10_000_000)
 
 def bench_capacity() -> dict:
     """How many cores this shared machine gives right now: one busy loop alone, then two at once."""
+
     def run(k):
         t = time.perf_counter()
-        procs = [subprocess.Popen([sys.executable, "-c", _SPIN], stdout=subprocess.DEVNULL) for _ in range(k)]
+        procs = [
+            subprocess.Popen([sys.executable, "-c", _SPIN], stdout=subprocess.DEVNULL)
+            for _ in range(k)
+        ]
         for q in procs:
             q.wait()
         return time.perf_counter() - t
@@ -196,7 +243,10 @@ def bench_laz(folder: Path, n_points: int) -> dict:
 
     path = folder / "strip.laz"
     header = laspy.LasHeader(point_format=6, version="1.4")
-    header.scales, header.offsets = np.array([1e-3, 1e-3, 1e-3]), np.array([512_000.0, 4_321_000.0, 100.0])
+    header.scales, header.offsets = (
+        np.array([1e-3, 1e-3, 1e-3]),
+        np.array([512_000.0, 4_321_000.0, 100.0]),
+    )
     gen = np.random.default_rng(0)
     t = time.perf_counter()
     with laspy.open(str(path), mode="w", header=header, do_compress=True) as writer:
@@ -212,45 +262,83 @@ def bench_laz(folder: Path, n_points: int) -> dict:
             rec.classification = np.full(m, 11, np.uint8)
             writer.write_points(rec)
     write_s = time.perf_counter() - t
-    empty = subprocess.run([sys.executable, "-c", "import resource, curvskel.io, laspy; "
-                            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)"],
-                           capture_output=True, text=True, check=True)
-    out = subprocess.run([sys.executable, "-c", _READ_ONE, str(path)], capture_output=True, text=True, check=True)
+    empty = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import resource, curvskel.io, laspy; "
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", _READ_ONE, str(path)], capture_output=True, text=True, check=True
+    )
     doc = json.loads(out.stdout)
-    doc.update({"write_s": write_s, "bytes": path.stat().st_size, "import_peak_mib": float(empty.stdout)})
+    doc.update(
+        {"write_s": write_s, "bytes": path.stat().st_size, "import_peak_mib": float(empty.stdout)}
+    )
     return doc
 
 
 def report(machine, batch, seq, overhead, laz, n_files, n_frames, capacity) -> str:
     caps = ", ".join(f"{c['cores']:.2f} (load average {c['load']:.1f})" for c in capacity)
-    lines = ["# Many files and survey formats (`benchmarks/speed/bench_survey.py`)", "", f"Machine: {machine}.", "",
-             "Shared machine: other sessions' processes ran beside these; times are wall-clock of one run. "
-             "The cores actually free, measured before the batch, the sequence and at the end as twice the "
-             "time of one busy loop over the time of two at once (2.00 = both cores free): " + caps + ".",
-             "", f"## Batch: {n_files} dented sheets (30 x 30 cm, about 22 800 points each)", "",
-             "| run | cluster start-up (s) | wall time (s) | per file (s) | speed-up |", "|---|---|---|---|---|"]
+    lines = [
+        "# Many files and survey formats (`benchmarks/speed/bench_survey.py`)",
+        "",
+        f"Machine: {machine}.",
+        "",
+        "Shared machine: other sessions' processes ran beside these; times are wall-clock of one run. "
+        "The cores actually free, measured before the batch, the sequence and at the end as twice the "
+        "time of one busy loop over the time of two at once (2.00 = both cores free): "
+        + caps
+        + ".",
+        "",
+        f"## Batch: {n_files} dented sheets (30 x 30 cm, about 22 800 points each)",
+        "",
+        "| run | cluster start-up (s) | wall time (s) | per file (s) | speed-up |",
+        "|---|---|---|---|---|",
+    ]
     base = batch[0]["seconds"]
     for r in batch:
-        lines.append(f"| {r['run']} | {r['startup']:.1f} | {r['seconds']:.2f} | {r['seconds'] / n_files:.3f} | "
-                     f"{base / r['seconds']:.2f} |")
-    lines += ["", f"## Sequence: {n_frames} frames (20 x 20 cm, about 10 200 points a frame, reference = first)", "",
-              "| run | wall time (s) | per frame (s) | speed-up | identical to serial |", "|---|---|---|---|---|"]
+        lines.append(
+            f"| {r['run']} | {r['startup']:.1f} | {r['seconds']:.2f} | {r['seconds'] / n_files:.3f} | "
+            f"{base / r['seconds']:.2f} |"
+        )
+    lines += [
+        "",
+        f"## Sequence: {n_frames} frames (20 x 20 cm, about 10 200 points a frame, reference = first)",
+        "",
+        "| run | wall time (s) | per frame (s) | speed-up | identical to serial |",
+        "|---|---|---|---|---|",
+    ]
     for r in seq:
-        lines.append(f"| {r['run']} | {r['seconds']:.2f} | {r['seconds'] / n_frames:.3f} | "
-                     f"{seq[0]['seconds'] / r['seconds']:.2f} | {r.get('identical', '-')} |")
-    lines += ["", "## The scheduler's overhead per task (LocalCluster, 2 workers)", "",
-              f"* round trip of one empty task (submit, run, result), one after the other: "
-              f"{overhead['round_trip_s'] * 1e3:.2f} ms",
-              f"* {overhead['n_tasks']} empty tasks submitted at once: {overhead['throughput_s'] * 1e3:.2f} ms a task",
-              f"* round trip of a task sent a 100 000-point cloud (2.4 MB) and returning it: "
-              f"{overhead['round_trip_2_4MB_s'] * 1e3:.1f} ms", "",
-              f"## Reading LAZ: {laz['n']:,} points ({laz['bytes'] / 2**20:.0f} MiB compressed)", "",
-              f"* `read_cloud` (streamed by 1 M-point chunks, lazrs): {laz['seconds']:.1f} s, "
-              f"{laz['n'] / laz['seconds'] / 1e6:.2f} M points/s",
-              f"* peak resident memory of the reading process: {laz['peak_mib']:.0f} MiB "
-              f"(imports alone: {laz['import_peak_mib']:.0f} MiB; the cloud's float64 coordinates and fields: "
-              f"{laz['n'] * (24 + 2 + 1 + 1 + 1 + 8) / 2**20:.0f} MiB)",
-              f"* writing it, generated chunk by chunk: {laz['write_s']:.1f} s", ""]
+        lines.append(
+            f"| {r['run']} | {r['seconds']:.2f} | {r['seconds'] / n_frames:.3f} | "
+            f"{seq[0]['seconds'] / r['seconds']:.2f} | {r.get('identical', '-')} |"
+        )
+    lines += [
+        "",
+        "## The scheduler's overhead per task (LocalCluster, 2 workers)",
+        "",
+        f"* round trip of one empty task (submit, run, result), one after the other: "
+        f"{overhead['round_trip_s'] * 1e3:.2f} ms",
+        f"* {overhead['n_tasks']} empty tasks submitted at once: {overhead['throughput_s'] * 1e3:.2f} ms a task",
+        f"* round trip of a task sent a 100 000-point cloud (2.4 MB) and returning it: "
+        f"{overhead['round_trip_2_4MB_s'] * 1e3:.1f} ms",
+        "",
+        f"## Reading LAZ: {laz['n']:,} points ({laz['bytes'] / 2**20:.0f} MiB compressed)",
+        "",
+        f"* `read_cloud` (streamed by 1 M-point chunks, lazrs): {laz['seconds']:.1f} s, "
+        f"{laz['n'] / laz['seconds'] / 1e6:.2f} M points/s",
+        f"* peak resident memory of the reading process: {laz['peak_mib']:.0f} MiB "
+        f"(imports alone: {laz['import_peak_mib']:.0f} MiB; the cloud's float64 coordinates and fields: "
+        f"{laz['n'] * (24 + 2 + 1 + 1 + 1 + 8) / 2**20:.0f} MiB)",
+        f"* writing it, generated chunk by chunk: {laz['write_s']:.1f} s",
+        "",
+    ]
     return "\n".join(lines)
 
 

@@ -45,8 +45,11 @@ FRAMES = {
 def _load(rel):
     if rel.endswith(".png"):
         # the TUM RGB-D convention: 5000 raw units per metre (the JSON does not say it)
-        return read_cloud(DATA / rel, intrinsics=DATA / "open3d_tum_rgbd" / "camera_primesense.json",
-                          depth_scale=5000)
+        return read_cloud(
+            DATA / rel,
+            intrinsics=DATA / "open3d_tum_rgbd" / "camera_primesense.json",
+            depth_scale=5000,
+        )
     return read_cloud(DATA / rel)
 
 
@@ -55,8 +58,13 @@ def _pressed(width, height, focal):
     from curvskel.simulate import Camera, Sphere, Trajectory, simulate_sequence
 
     traj = Trajectory(n_frames=3, approach=1, press=1, hold=1, release=0, max_depth=0.008)
-    seq = simulate_sequence(Sphere(0.03), traj, sampling="camera",
-                            camera=Camera(width=width, height=height, fx=focal, depth_noise=1.5e-3), rng=0)
+    seq = simulate_sequence(
+        Sphere(0.03),
+        traj,
+        sampling="camera",
+        camera=Camera(width=width, height=height, fx=focal, depth_noise=1.5e-3),
+        rng=0,
+    )
     return seq.frames[traj.peak_frame].cloud
 
 
@@ -88,11 +96,17 @@ def run(frames):
             t = time.perf_counter()
             by_window = curvskel.analyze(cloud, window="auto")
             t_window = time.perf_counter() - t
-            shifted = [curvskel.analyze(cloud, scale=replace(choice, radius=choice.radius * f)) for f in (0.95, 1.05)]
+            shifted = [
+                curvskel.analyze(cloud, scale=replace(choice, radius=choice.radius * f))
+                for f in (0.95, 1.05)
+            ]
         fa, fb = _footprints(by_radius), _footprints(by_window)
         row = {
-            "frame": name, "radius": by_radius.n_deformations, "window": by_window.n_deformations,
-            "r_to_w": _fmt(_best_iou(fa, fb)), "w_to_r": _fmt(_best_iou(fb, fa)),
+            "frame": name,
+            "radius": by_radius.n_deformations,
+            "window": by_window.n_deformations,
+            "r_to_w": _fmt(_best_iou(fa, fb)),
+            "w_to_r": _fmt(_best_iou(fb, fa)),
             "r095": f"{shifted[0].n_deformations} {_fmt(_best_iou(fa, _footprints(shifted[0])))}",
             "r105": f"{shifted[1].n_deformations} {_fmt(_best_iou(fa, _footprints(shifted[1])))}",
             "times": f"{t_radius:.2f} / {t_window:.2f}",
@@ -101,7 +115,7 @@ def run(frames):
         if labels is not None:
             lab = np.asarray(labels).astype(int)
             objects = [np.flatnonzero(lab == v) for v in np.unique(lab[lab >= 20])]
-            row["objects"] = (f"{_fmt(_best_iou(objects, fa))} / {_fmt(_best_iou(objects, fb))}")
+            row["objects"] = f"{_fmt(_best_iou(objects, fa))} / {_fmt(_best_iou(objects, fb))}"
         rows.append(row)
         print(row, flush=True)
     return rows
@@ -112,7 +126,10 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=Path(__file__).with_name("engines.md"))
     args = parser.parse_args(argv)
     frames = [(name, _load(rel)) for name, rel in FRAMES.items() if (DATA / rel).exists()]
-    frames += [(f"simulated press {w} x {h}", _pressed(w, h, f)) for w, h, f in ((160, 120, 143.0), (320, 240, 285.0))]
+    frames += [
+        (f"simulated press {w} x {h}", _pressed(w, h, f))
+        for w, h, f in ((160, 120, 143.0), (320, 240, 285.0))
+    ]
     rows = run(frames)
     import os
     import platform
@@ -125,7 +142,7 @@ def main(argv=None):
         f"{platform.machine()} {os.cpu_count()} cores, load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} "
         "(times are wall seconds under that load).",
         "",
-        "`radius` / `window`: deformations found by `analyze()` and `analyze(window=\"auto\")`; "
+        '`radius` / `window`: deformations found by `analyze()` and `analyze(window="auto")`; '
         "`r→w`: for each radius deformation, its best footprint IoU with a window one (and `w→r` the "
         "other way); `0.95 r` / `1.05 r`: the radius engine at 0.95 and 1.05 times its own automatic "
         "radius, its count and the best IoU of each default deformation in it; `objects`: for each "
@@ -135,8 +152,10 @@ def main(argv=None):
         "|---|---:|---:|---|---|---|---|---|---|",
     ]
     for r in rows:
-        lines.append(f"| {r['frame']} | {r['radius']} | {r['window']} | {r['r_to_w']} | {r['w_to_r']} | "
-                     f"{r['r095']} | {r['r105']} | {r.get('objects', '')} | {r['times']} |")
+        lines.append(
+            f"| {r['frame']} | {r['radius']} | {r['window']} | {r['r_to_w']} | {r['w_to_r']} | "
+            f"{r['r095']} | {r['r105']} | {r.get('objects', '')} | {r['times']} |"
+        )
     args.out.write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")
 

@@ -50,24 +50,47 @@ N_REF = 5
 
 
 def trajectory(frames: int) -> Trajectory:
-    return Trajectory(n_frames=frames, approach=frames // 6, press=frames // 3, hold=frames // 4,
-                      release=frames - frames // 6 - frames // 3 - frames // 4, max_depth=0.008)
+    return Trajectory(
+        n_frames=frames,
+        approach=frames // 6,
+        press=frames // 3,
+        hold=frames // 4,
+        release=frames - frames // 6 - frames // 3 - frames // 4,
+        max_depth=0.008,
+    )
 
 
 def qvga(frames: int):
-    return simulate_sequence([Sphere(0.02)], trajectory(frames), sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
-                             rng=1, camera=Camera(depth_noise=1.5e-3))
+    return simulate_sequence(
+        [Sphere(0.02)],
+        trajectory(frames),
+        sheet=Sheet(size=(0.2, 0.2)),
+        sampling="camera",
+        rng=1,
+        camera=Camera(depth_noise=1.5e-3),
+    )
 
 
 def vga(frames: int):
-    return simulate_sequence(Sphere(0.03), trajectory(frames), sampling="camera",
-                             camera=Camera(width=640, height=480, fx=570.0, depth_noise=1.5e-3), rng=0)
+    return simulate_sequence(
+        Sphere(0.03),
+        trajectory(frames),
+        sampling="camera",
+        camera=Camera(width=640, height=480, fx=570.0, depth_noise=1.5e-3),
+        rng=0,
+    )
 
 
 def stats(ms) -> tuple[float, float, float, int, float]:
     """Median, 95th percentile, maximum, count and minimum (the least loaded moment of a shared machine)."""
     ms = np.asarray(ms, dtype=float)
-    return float(np.median(ms)), float(np.percentile(ms, 95)), float(ms.max()), int(ms.size), float(ms.min())
+    return (
+        float(np.median(ms)),
+        float(np.percentile(ms, 95)),
+        float(ms.max()),
+        int(ms.size),
+        float(ms.min()),
+    )
 
 
 def replay(sim, gate=True):
@@ -77,11 +100,24 @@ def replay(sim, gate=True):
     rows, kept = [], None
     for i, f in enumerate(sim.frames):
         u = m.update(f.cloud)
-        kind = ("gathering" if i < N_REF - 1 else "reference" if i == N_REF - 1
-                else "pressing" if truth[i] else "idle")
-        gated = (u.analysis.parameters.get("change", {}).get("gate", {}) if u.analysis is not None else {})
+        kind = (
+            "gathering"
+            if i < N_REF - 1
+            else "reference"
+            if i == N_REF - 1
+            else "pressing"
+            if truth[i]
+            else "idle"
+        )
+        gated = (
+            u.analysis.parameters.get("change", {}).get("gate", {})
+            if u.analysis is not None
+            else {}
+        )
         rows.append((i, kind, u.latency_ms, gated.get("idle"), gated.get("crop_pixels")))
-        if u.summary is not None and u.summary.n_deformations:  # what --out writes of a pressing frame
+        if (
+            u.summary is not None and u.summary.n_deformations
+        ):  # what --out writes of a pressing frame
             n = sum(d["n_points"] for d in u.deformations)
             if not kept or u.summary.max_depth > kept[-1][3]:
                 kept = (kept or [])[:1] + [(i, n, recorded_bytes(u), u.summary.max_depth)]
@@ -98,7 +134,10 @@ def recorded_bytes(update) -> tuple[int, int, int]:
     from curvskel.live._record import write_deformation_points
 
     sizes = []
-    for write in (write_deformation_points, lambda a, d: write_result_files(a, d, ply=False, lean=True)):
+    for write in (
+        write_deformation_points,
+        lambda a, d: write_result_files(a, d, ply=False, lean=True),
+    ):
         with tempfile.TemporaryDirectory() as tmp:
             write(update.analysis, tmp)
             sizes.append(sum(p.stat().st_size for p in Path(tmp).iterdir()))
@@ -142,40 +181,68 @@ def main() -> None:
         base = baseline(sim, pressing)
         stamps = []
         t0 = time.perf_counter()
-        offline = analyze_sequence([f.cloud for f in sim.frames], reference=f"first:{N_REF}", window="auto",
-                                   on_frame=lambda i, *_, out=stamps: out.append((i, time.perf_counter())))
+        offline = analyze_sequence(
+            [f.cloud for f in sim.frames],
+            reference=f"first:{N_REF}",
+            window="auto",
+            on_frame=lambda i, *_, out=stamps: out.append((i, time.perf_counter())),
+        )
         per_frame = np.diff([t0] + [t for _, t in stamps])  # from one frame's result to the next
-        offline_ms = [1e3 * dt for (i, _), dt in zip(stamps, per_frame, strict=True) if i in set(pressing)]
+        offline_ms = [
+            1e3 * dt for (i, _), dt in zip(stamps, per_frame, strict=True) if i in set(pressing)
+        ]
         onsets = [e for e in m.events if e.kind == "onset"]
         onsets_off = [e for e in m_off.events if e.kind == "onset"]
         n_valid = int(sim.frames[0].cloud.n_valid)
-        results[name] = dict(rows=rows, rows_off=rows_off, base=base, truth=sim.truth["onset_frame"],
-                             offline=offline.onset, onset=onsets[0] if onsets else None,
-                             onset_off=onsets_off[0] if onsets_off else None, n_valid=n_valid, offline_ms=offline_ms,
-                             shape=tuple(sim.frames[0].cloud.shape),
-                             found=sum(f.n_deformations > 0 for f in offline.frames),
-                             recorded=kept)
-        print(name, {k: stats([ms for _, kk, ms, *_ in rows if kk == k]) for k in ("pressing", "idle", "reference")},
-              "baseline", stats(base), flush=True)
+        results[name] = dict(
+            rows=rows,
+            rows_off=rows_off,
+            base=base,
+            truth=sim.truth["onset_frame"],
+            offline=offline.onset,
+            onset=onsets[0] if onsets else None,
+            onset_off=onsets_off[0] if onsets_off else None,
+            n_valid=n_valid,
+            offline_ms=offline_ms,
+            shape=tuple(sim.frames[0].cloud.shape),
+            found=sum(f.n_deformations > 0 for f in offline.frames),
+            recorded=kept,
+        )
+        print(
+            name,
+            {
+                k: stats([ms for _, kk, ms, *_ in rows if kk == k])
+                for k in ("pressing", "idle", "reference")
+            },
+            "baseline",
+            stats(base),
+            flush=True,
+        )
     load1 = os.getloadavg()
     write(args.out, results, started, load0, load1, args.frames)
 
 
 def write(path, results, started, load0, load1, frames) -> None:
-    lines = ["# The online analysis: Monitor.update latency", "",
-             f"Measured {started:%Y-%m-%d %H:%M} UTC by `python benchmarks/speed/live.py --frames {frames}`; curvskel "
-             f"{__version__}, Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()} "
-             f"{os.cpu_count()} CPUs ({platform.processor() or platform.system()}); load average "
-             f"{load0[0]:.1f} at the start, {load1[0]:.1f} at the end (the machine is shared: 2 cores, "
-             "other jobs running).", "",
-             f"Each scene: {frames} simulated frames in memory through `Monitor(reference=\"first:{N_REF}\", "
-             "window=\"auto\")` after a warm-up (numba caches loaded), with the change gate (the default) and "
-             "with `gate=False`, one after the other. `update()` latency in ms: the analysis, its summary, the "
-             f"tracking and the events. The update completing the reference analyses the {N_REF} reference "
-             "frames (and, gated, the reference against itself once: the idle frames' arrays). Gated idle: of "
-             "these frames, those the gate found unchanged; crop: the mean pixels analysed in the others.", "",
-             "| scene | valid pixels | gate | frames | kind | median ms | p95 ms | max ms | min ms | "
-             "frames/s (median) | gated idle | crop pixels |", "|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "# The online analysis: Monitor.update latency",
+        "",
+        f"Measured {started:%Y-%m-%d %H:%M} UTC by `python benchmarks/speed/live.py --frames {frames}`; curvskel "
+        f"{__version__}, Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()} "
+        f"{os.cpu_count()} CPUs ({platform.processor() or platform.system()}); load average "
+        f"{load0[0]:.1f} at the start, {load1[0]:.1f} at the end (the machine is shared: 2 cores, "
+        "other jobs running).",
+        "",
+        f'Each scene: {frames} simulated frames in memory through `Monitor(reference="first:{N_REF}", '
+        'window="auto")` after a warm-up (numba caches loaded), with the change gate (the default) and '
+        "with `gate=False`, one after the other. `update()` latency in ms: the analysis, its summary, the "
+        f"tracking and the events. The update completing the reference analyses the {N_REF} reference "
+        "frames (and, gated, the reference against itself once: the idle frames' arrays). Gated idle: of "
+        "these frames, those the gate found unchanged; crop: the mean pixels analysed in the others.",
+        "",
+        "| scene | valid pixels | gate | frames | kind | median ms | p95 ms | max ms | min ms | "
+        "frames/s (median) | gated idle | crop pixels |",
+        "|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for name, r in results.items():
         for gate, rows in (("on", r["rows"]), ("off", r["rows_off"])):
             for kind in ("pressing", "idle", "reference"):
@@ -185,43 +252,64 @@ def write(path, results, started, load0, load1, frames) -> None:
                 med, p95, mx, n, mn = stats([row[2] for row in sel])
                 idle = sum(bool(row[3]) for row in sel)
                 crops = [row[4] for row in sel if row[4]]
-                lines.append(f"| {name} | {r['n_valid']} | {gate} | {n} | {kind} | {med:.1f} | {p95:.1f} | {mx:.1f} | "
-                             f"{mn:.1f} | "
-                             f"{1e3 / med:.1f} | {idle if gate == 'on' else '-'} | "
-                             f"{f'{np.mean(crops):.0f}' if crops else '-'} |")
-    lines += ["", "Against `analyze(frame, window=\"auto\", reference=R)` on the same pressing frames, `R` the "
-              f"pixel reference of the first {N_REF} frames built once (`pixel_reference`; with its own automatic "
-              "window per frame the gate does not apply), and against `analyze_sequence` on the same frames with "
-              "the same options (gated, as the monitor; per frame: from one frame's result to the next), in the "
-              "same run; pressing frames:", "",
-              "| scene | Monitor gated ms | Monitor gate=False ms | analyze ms | gated / analyze | "
-              "gate=False / analyze | analyze_sequence ms | gated / analyze_sequence |",
-              "|---|---:|---:|---:|---:|---:|---:|---:|"]
+                lines.append(
+                    f"| {name} | {r['n_valid']} | {gate} | {n} | {kind} | {med:.1f} | {p95:.1f} | {mx:.1f} | "
+                    f"{mn:.1f} | "
+                    f"{1e3 / med:.1f} | {idle if gate == 'on' else '-'} | "
+                    f"{f'{np.mean(crops):.0f}' if crops else '-'} |"
+                )
+    lines += [
+        "",
+        'Against `analyze(frame, window="auto", reference=R)` on the same pressing frames, `R` the '
+        f"pixel reference of the first {N_REF} frames built once (`pixel_reference`; with its own automatic "
+        "window per frame the gate does not apply), and against `analyze_sequence` on the same frames with "
+        "the same options (gated, as the monitor; per frame: from one frame's result to the next), in the "
+        "same run; pressing frames:",
+        "",
+        "| scene | Monitor gated ms | Monitor gate=False ms | analyze ms | gated / analyze | "
+        "gate=False / analyze | analyze_sequence ms | gated / analyze_sequence |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for name, r in results.items():
         mon = stats([row[2] for row in r["rows"] if row[1] == "pressing"])[0]
         off = stats([row[2] for row in r["rows_off"] if row[1] == "pressing"])[0]
         base, seq = stats(r["base"])[0], stats(r["offline_ms"])[0]
-        lines.append(f"| {name} | {mon:.1f} | {off:.1f} | {base:.1f} | {mon / base:.2f} | {off / base:.2f} | "
-                     f"{seq:.1f} | {mon / seq:.2f} |")
-    lines += ["", "Onset (frame indices; the truth's first frame in contact):", "",
-              "| scene | truth | offline `analyze_sequence` | causal gated: frame named | decided at | "
-              "causal gate=False: frame named | decided at | frames with a deformation (offline) |",
-              "|---|---:|---:|---:|---:|---:|---:|---:|"]
+        lines.append(
+            f"| {name} | {mon:.1f} | {off:.1f} | {base:.1f} | {mon / base:.2f} | {off / base:.2f} | "
+            f"{seq:.1f} | {mon / seq:.2f} |"
+        )
+    lines += [
+        "",
+        "Onset (frame indices; the truth's first frame in contact):",
+        "",
+        "| scene | truth | offline `analyze_sequence` | causal gated: frame named | decided at | "
+        "causal gate=False: frame named | decided at | frames with a deformation (offline) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for name, r in results.items():
         e, o = r["onset"], r["onset_off"]
-        lines.append(f"| {name} | {r['truth']} | {r['offline']} | {e.frame if e else '-'} | "
-                     f"{e.decided_at if e else '-'} | {o.frame if o else '-'} | {o.decided_at if o else '-'} | "
-                     f"{r['found']} |")
-    lines += ["", "What `watch --out` writes: per frame a line of `frames.jsonl`; per frame with a deformation its "
-              "`frames/NNNN/`: `analysis.json` and `deformation_points.npz` (the per-point arrays at the "
-              "deformations' points only; the default), or with `--full`, for every frame, `points.npz` (every "
-              "point, float32 where exact). One pressing frame (the first with a deformation: small) and the "
-              "frame at the deepest press:", "",
-              "| scene | frame | deformation points | lean frames/NNNN/ (MB) | --full frames/NNNN/ (MB) | "
-              "journal line (kB) |", "|---|---:|---:|---:|---:|---:|"]
+        lines.append(
+            f"| {name} | {r['truth']} | {r['offline']} | {e.frame if e else '-'} | "
+            f"{e.decided_at if e else '-'} | {o.frame if o else '-'} | {o.decided_at if o else '-'} | "
+            f"{r['found']} |"
+        )
+    lines += [
+        "",
+        "What `watch --out` writes: per frame a line of `frames.jsonl`; per frame with a deformation its "
+        "`frames/NNNN/`: `analysis.json` and `deformation_points.npz` (the per-point arrays at the "
+        "deformations' points only; the default), or with `--full`, for every frame, `points.npz` (every "
+        "point, float32 where exact). One pressing frame (the first with a deformation: small) and the "
+        "frame at the deepest press:",
+        "",
+        "| scene | frame | deformation points | lean frames/NNNN/ (MB) | --full frames/NNNN/ (MB) | "
+        "journal line (kB) |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
     for name, r in results.items():
         for index, n_points, (lean, full, line) in r["recorded"]:
-            lines.append(f"| {name} | {index} | {n_points} | {lean / 1e6:.3f} | {full / 1e6:.2f} | {line / 1e3:.1f} |")
+            lines.append(
+                f"| {name} | {index} | {n_points} | {lean / 1e6:.3f} | {full / 1e6:.2f} | {line / 1e3:.1f} |"
+            )
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {path}")
 

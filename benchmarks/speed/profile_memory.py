@@ -61,9 +61,21 @@ def _mallinfo_function():
         import ctypes
 
         class MallInfo2(ctypes.Structure):
-            _fields_ = [(n, ctypes.c_size_t) for n in (
-                "arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks",
-                "fordblks", "keepcost")]
+            _fields_ = [
+                (n, ctypes.c_size_t)
+                for n in (
+                    "arena",
+                    "ordblks",
+                    "smblks",
+                    "hblks",
+                    "hblkhd",
+                    "usmblks",
+                    "fsmblks",
+                    "uordblks",
+                    "fordblks",
+                    "keepcost",
+                )
+            ]
 
         libc = ctypes.CDLL("libc.so.6")
         libc.mallinfo2.restype = MallInfo2
@@ -131,23 +143,29 @@ def main(argv=None) -> int:
     sampler.join()
     peak = _status_mb("VmHWM")
     print(f"curvskel {curvskel.__file__}")
-    print(f"analyze({'' if args.auto else f'k={args.k}'}) on {args.n:,} points: {wall:.2f} s, "
-          f"RSS before {before:.0f} MB, peak {peak:.0f} MB, Δpeak {peak - before:.0f} MB, "
-          f"{len(sampler.samples)} samples, {a.n_deformations} deformation(s)")
+    print(
+        f"analyze({'' if args.auto else f'k={args.k}'}) on {args.n:,} points: {wall:.2f} s, "
+        f"RSS before {before:.0f} MB, peak {peak:.0f} MB, Δpeak {peak - before:.0f} MB, "
+        f"{len(sampler.samples)} samples, {a.n_deformations} deformation(s)"
+    )
     print("timings:", {k: round(v, 3) for k, v in a.timings.items()})
     best: dict[str, tuple[float, tuple]] = {}
     for _, rss, stack, _ in sampler.samples:
         key = stack[-1] if stack else "(outside curvskel)"
         if key not in best or rss > best[key][0]:
             best[key] = (rss, stack)
-    print(f"\nhighest sample of each innermost curvskel line (Δ MB over the RSS before), top {args.top}:")
-    for rss, stack in sorted(best.values(), key=lambda v: -v[0])[:args.top]:
+    print(
+        f"\nhighest sample of each innermost curvskel line (Δ MB over the RSS before), top {args.top}:"
+    )
+    for rss, stack in sorted(best.values(), key=lambda v: -v[0])[: args.top]:
         print(f"  {rss - before:6.0f}  {' > '.join(s for s in stack[1:])}")
-    print("\ntimeline (consecutive samples in the same curvskel function; RSS Δ MB first, min, max; "
-          "malloc's live Δ MB max):")
+    print(
+        "\ntimeline (consecutive samples in the same curvskel function; RSS Δ MB first, min, max; "
+        "malloc's live Δ MB max):"
+    )
     runs: list[list] = []
     for t, r, stack, live in sampler.samples:
-        key = " > ".join(stack[1:1 + args.depth]) if stack else ""
+        key = " > ".join(stack[1 : 1 + args.depth]) if stack else ""
         if runs and runs[-1][0] == key:
             runs[-1][3] = min(runs[-1][3], r)
             runs[-1][4] = max(runs[-1][4], r)
@@ -156,13 +174,17 @@ def main(argv=None) -> int:
             runs.append([key, t, r, r, r, live])
     for key, t, first, lo, hi, live in runs:
         if hi - before > args.min_mb:
-            print(f"  {t - t0:7.3f} s {first - before:6.0f} {lo - before:6.0f} {hi - before:6.0f} "
-                  f"{live - live_before:6.0f}  {key}")
+            print(
+                f"  {t - t0:7.3f} s {first - before:6.0f} {lo - before:6.0f} {hi - before:6.0f} "
+                f"{live - live_before:6.0f}  {key}"
+            )
     rss = np.array([s[1] for s in sampler.samples])
     i = int(rss.argmax())
     print("\nsamples around the highest one:")
-    for t, r, stack, live in sampler.samples[max(0, i - 40):i + 15:5]:
-        print(f"  {t - t0:7.3f} s {r - before:6.0f} {live - live_before:6.0f}  {stack[-1] if stack else ''}")
+    for t, r, stack, live in sampler.samples[max(0, i - 40) : i + 15 : 5]:
+        print(
+            f"  {t - t0:7.3f} s {r - before:6.0f} {live - live_before:6.0f}  {stack[-1] if stack else ''}"
+        )
     return 0
 
 

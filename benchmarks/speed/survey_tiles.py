@@ -59,10 +59,14 @@ def run_one(path: str, tile: float, workers: int, out: str, npz: bool = False) -
     if workers:
         from distributed import Client, LocalCluster
 
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        )
         client = Client(cluster)
         t = time.perf_counter()
-        res = analyze_tiled(path, tile, out=out, client=client, progress=progress, report=True, npz=npz)
+        res = analyze_tiled(
+            path, tile, out=out, client=client, progress=progress, report=True, npz=npz
+        )
         wall = time.perf_counter() - t
         peaks = list(client.run(_peak_mib).values())
         client.close()
@@ -72,9 +76,16 @@ def run_one(path: str, tile: float, workers: int, out: str, npz: bool = False) -
         wall = time.perf_counter() - t
     assembly_peak = _peak_mib()
     sizes = {p.name: p.stat().st_size for p in Path(out).iterdir() if p.is_file()}
-    return {"wall_s": wall, "timings": res.timings, "tiles": len(res.tiles), "n_deformations": res.n_deformations,
-            "worker_peak_mib": peaks, "client_peak_before_assembly_mib": before.get("client_peak_mib"),
-            "client_peak_assembly_mib": assembly_peak if before.get("reset") else None, "sizes": sizes}
+    return {
+        "wall_s": wall,
+        "timings": res.timings,
+        "tiles": len(res.tiles),
+        "n_deformations": res.n_deformations,
+        "worker_peak_mib": peaks,
+        "client_peak_before_assembly_mib": before.get("client_peak_mib"),
+        "client_peak_assembly_mib": assembly_peak if before.get("reset") else None,
+        "sizes": sizes,
+    }
 
 
 def check(out: Path) -> dict:
@@ -96,8 +107,13 @@ def check(out: Path) -> dict:
                 labelled += 1
                 bad += owner.get(start + int(k), -1) != ids[k]
             start += len(chunk)
-    return {"points_read": int(start), "labelled": int(labelled), "footprint_points": len(owner), "mismatched": int(bad),
-            "read_s": time.perf_counter() - t}
+    return {
+        "points_read": int(start),
+        "labelled": int(labelled),
+        "footprint_points": len(owner),
+        "mismatched": int(bad),
+        "read_s": time.perf_counter() - t,
+    }
 
 
 def synthetic_tiles(out: Path, laz: Path, truth: dict, seed: int = 0) -> dict:
@@ -133,7 +149,9 @@ def synthetic_tiles(out: Path, laz: Path, truth: dict, seed: int = 0) -> dict:
         rows = np.empty(len(rec), dtype=POINT_DTYPE)
         rows["gid"], rows["xyz"] = rec["gid"], rec["xyz"]
         rows["curvature"] = np.abs(rng.normal(0.0, 2e-4, len(rec)))
-        nrm = np.column_stack([rng.normal(0, 0.01, len(rec)), rng.normal(0, 0.01, len(rec)), np.ones(len(rec))])
+        nrm = np.column_stack(
+            [rng.normal(0, 0.01, len(rec)), rng.normal(0, 0.01, len(rec)), np.ones(len(rec))]
+        )
         rows["normals"] = nrm / np.linalg.norm(nrm, axis=1)[:, None]
         rows["eigenvalues"] = np.abs(rng.normal(0.0, 1e-7, (len(rec), 3)))
         rows["height"] = rng.normal(0.0, 1e-3, len(rec))
@@ -147,7 +165,9 @@ def synthetic_tiles(out: Path, laz: Path, truth: dict, seed: int = 0) -> dict:
         np.save(path, rows)
         cell.unlink()
         files.append(path)
-        records.append({"tile": [i, j], "n_core": len(rows), "max_curvature": float(rows["curvature"].max())})
+        records.append(
+            {"tile": [i, j], "n_core": len(rows), "max_curvature": float(rows["curvature"].max())}
+        )
     deformations = []
     for k, parts in sorted(found.items()):
         gid = np.concatenate([g for g, _ in parts])
@@ -155,8 +175,15 @@ def synthetic_tiles(out: Path, laz: Path, truth: dict, seed: int = 0) -> dict:
         order = np.argsort(gid)
         gid, dist = gid[order], dist[order]
         ring = gid[dist > 0.9 * hr[k]]
-        deformations.append({"id": len(deformations), "footprint": gid.tolist(), "boundary_indices": ring.tolist(),
-                             "critical_point": {"index": int(gid[np.argmin(dist)])}, "paths": []})
+        deformations.append(
+            {
+                "id": len(deformations),
+                "footprint": gid.tolist(),
+                "boundary_indices": ring.tolist(),
+                "critical_point": {"index": int(gid[np.argmin(dist)])},
+                "paths": [],
+            }
+        )
     return {"files": files, "records": records, "deformations": deformations}
 
 
@@ -177,15 +204,33 @@ def assembly_only(laz: str, out: str, truth_path: str) -> dict:
     stage = out_p / "stage"
     stage.mkdir(exist_ok=True)
     t = time.perf_counter()
-    got = assemble_points(made["files"], out_p / "tiles", stage, made["records"], made["deformations"], n_points=n,
-                          boundary_threshold=1e-3, n_levels=N_LEVELS, las_source=laz, npz=False,
-                          bins=HISTOGRAM_BINS, view_points=MAX_VIEW_POINTS)
+    got = assemble_points(
+        made["files"],
+        out_p / "tiles",
+        stage,
+        made["records"],
+        made["deformations"],
+        n_points=n,
+        boundary_threshold=1e-3,
+        n_levels=N_LEVELS,
+        las_source=laz,
+        npz=False,
+        bins=HISTOGRAM_BINS,
+        view_points=MAX_VIEW_POINTS,
+    )
     wall = time.perf_counter() - t
-    return {"points": n, "deformations": len(made["deformations"]), "synthetic_tiles_s": made_s,
-            "peak_before_mib": before, "assembly_peak_mib": _peak_mib() if reset else None, "assembly_s": wall,
-            "seconds": got["seconds"], "sample_points": len(got["sample"].get("gid", [])),
-            "sizes": {p.name: p.stat().st_size for p in got["written"]},
-            "tile_files_bytes": sum(p.stat().st_size for p in made["files"])}
+    return {
+        "points": n,
+        "deformations": len(made["deformations"]),
+        "synthetic_tiles_s": made_s,
+        "peak_before_mib": before,
+        "assembly_peak_mib": _peak_mib() if reset else None,
+        "assembly_s": wall,
+        "seconds": got["seconds"],
+        "sample_points": len(got["sample"].get("gid", [])),
+        "sizes": {p.name: p.stat().st_size for p in got["written"]},
+        "tile_files_bytes": sum(p.stat().st_size for p in made["files"]),
+    }
 
 
 def main(argv=None) -> int:
@@ -195,29 +240,57 @@ def main(argv=None) -> int:
     ap.add_argument("--tile", type=float, default=10.0)
     ap.add_argument("--dir", default=str(Path(tempfile.gettempdir()) / "survey_tiles"))
     ap.add_argument("--json", default=None)
-    ap.add_argument("--npz", action="store_true", help="also points.npz (stored), beside points.laz")
-    ap.add_argument("--keep", action="store_true", help="keep the result folder (default: deleted after the check)")
+    ap.add_argument(
+        "--npz", action="store_true", help="also points.npz (stored), beside points.laz"
+    )
+    ap.add_argument(
+        "--keep",
+        action="store_true",
+        help="keep the result folder (default: deleted after the check)",
+    )
     ap.add_argument("--one", nargs=5, help=argparse.SUPPRESS)
-    ap.add_argument("--assembly-only", nargs=3, metavar=("LAZ", "OUT", "TRUTH"),
-                    help="the assembly alone on synthetic tile results over OUT/tiles/cells (a run stopped "
-                         "after its cut); prints one JSON line")
+    ap.add_argument(
+        "--assembly-only",
+        nargs=3,
+        metavar=("LAZ", "OUT", "TRUTH"),
+        help="the assembly alone on synthetic tile results over OUT/tiles/cells (a run stopped "
+        "after its cut); prints one JSON line",
+    )
     a = ap.parse_args(argv)
     if a.assembly_only:
         print(json.dumps(assembly_only(*a.assembly_only), default=float))
         return 0
     if a.one:
-        print(json.dumps(run_one(a.one[0], float(a.one[1]), int(a.one[2]), a.one[3], a.one[4] == "1")))
+        print(
+            json.dumps(run_one(a.one[0], float(a.one[1]), int(a.one[2]), a.one[3], a.one[4] == "1"))
+        )
         return 0
     folder = Path(a.dir)
     folder.mkdir(parents=True, exist_ok=True)
     for n in a.points:
         laz = folder / f"corridor_{int(n / 1e6)}M.laz"
-        truth = json.loads(laz.with_suffix(".truth.json").read_text()) if laz.exists() else generate(laz, n)
+        truth = (
+            json.loads(laz.with_suffix(".truth.json").read_text())
+            if laz.exists()
+            else generate(laz, n)
+        )
         out = folder / f"out_{int(n / 1e6)}M"
         load = os.getloadavg()
         with tempfile.TemporaryFile("w+") as log:
-            proc = subprocess.Popen([sys.executable, __file__, "--one", str(laz), str(a.tile), str(a.workers),
-                                     str(out), "1" if a.npz else "0"], stdout=log, text=True)
+            proc = subprocess.Popen(
+                [
+                    sys.executable,
+                    __file__,
+                    "--one",
+                    str(laz),
+                    str(a.tile),
+                    str(a.workers),
+                    str(out),
+                    "1" if a.npz else "0",
+                ],
+                stdout=log,
+                text=True,
+            )
             from curvskel.io._atomic import folder_bytes
 
             disk = 0
@@ -229,9 +302,17 @@ def main(argv=None) -> int:
             log.seek(0)
             rec = json.loads(log.read().strip().splitlines()[-1])
         rec["out_folder_peak_bytes"] = disk
-        rec.update(points=truth["n_points"], workers=a.workers, tile=a.tile, laz_bytes=laz.stat().st_size,
-                   load_before=load, load_after=os.getloadavg(), check=check(out), npz=a.npz,
-                   date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()))
+        rec.update(
+            points=truth["n_points"],
+            workers=a.workers,
+            tile=a.tile,
+            laz_bytes=laz.stat().st_size,
+            load_before=load,
+            load_after=os.getloadavg(),
+            check=check(out),
+            npz=a.npz,
+            date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        )
         if not a.keep:
             shutil.rmtree(out, ignore_errors=True)
         line = json.dumps(rec, default=float)

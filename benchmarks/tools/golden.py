@@ -112,9 +112,15 @@ def fingerprint(result) -> str:
     _drop_scene_records(doc)
     h.update(json.dumps(doc, sort_keys=True, default=lambda o: np.asarray(o).tolist()).encode())
     f = result.curvature
-    arrays = {"curvature": f.curvature, "normals": f.normals, "eigenvalues": f.eigenvalues,
-              "levels": result.levels, "region": result.region, "boundary": result.boundary,
-              "height": result.height}
+    arrays = {
+        "curvature": f.curvature,
+        "normals": f.normals,
+        "eigenvalues": f.eigenvalues,
+        "levels": result.levels,
+        "region": result.region,
+        "boundary": result.boundary,
+        "height": result.height,
+    }
     if result.displacement is not None:
         arrays["displacement"] = result.displacement
     for name, a in arrays.items():
@@ -124,8 +130,14 @@ def fingerprint(result) -> str:
         _update_array(h, f"d{d.id}.indices", r.indices)
         _update_array(h, f"d{d.id}.rim", r.boundary_indices)
         h.update(f"d{d.id}.critical={int(r.critical)}".encode())
-        for name, attr in (("region", "region"), ("distance", "distance"), ("predecessor", "predecessor"),
-                           ("boundary", "boundary_indices"), ("targets", "targets"), ("lengths", "lengths")):
+        for name, attr in (
+            ("region", "region"),
+            ("distance", "distance"),
+            ("predecessor", "predecessor"),
+            ("boundary", "boundary_indices"),
+            ("targets", "targets"),
+            ("lengths", "lengths"),
+        ):
             _update_array(h, f"d{d.id}.skeleton.{name}", getattr(s, attr))
         for j, p in enumerate(s.paths):
             _update_array(h, f"d{d.id}.path{j}", p)
@@ -152,9 +164,15 @@ def configurations():
 
     specs = _zoo.zoo_specs("full")
     for spec in specs:
-        yield f"zoo/{spec.name}", lambda spec=spec: fingerprint(curvskel.analyze(_zoo.build(spec).cloud))
+        yield (
+            f"zoo/{spec.name}",
+            lambda spec=spec: fingerprint(curvskel.analyze(_zoo.build(spec).cloud)),
+        )
     for spec in specs[:10]:
-        yield f"zoo-k30/{spec.name}", lambda spec=spec: fingerprint(curvskel.analyze(_zoo.build(spec).cloud, k=30))
+        yield (
+            f"zoo-k30/{spec.name}",
+            lambda spec=spec: fingerprint(curvskel.analyze(_zoo.build(spec).cloud, k=30)),
+        )
     for name, rel in REAL.items():
         path = SHARED / rel
         if not path.exists():
@@ -162,20 +180,36 @@ def configurations():
             continue
         read = {"intrinsics": SHARED / INTRINSICS[name]} if name in INTRINSICS else {}
         read.update({"depth_scale": DEPTH_SCALE[name]} if name in DEPTH_SCALE else {})
-        yield f"real/{name}", lambda path=path, read=read: fingerprint(curvskel.analyze(read_cloud(path, **read)))
-        yield f"real-k30/{name}", lambda path=path, read=read: fingerprint(
-            curvskel.analyze(read_cloud(path, **read), k=30))
+        yield (
+            f"real/{name}",
+            lambda path=path, read=read: fingerprint(curvskel.analyze(read_cloud(path, **read))),
+        )
+        yield (
+            f"real-k30/{name}",
+            lambda path=path, read=read: fingerprint(
+                curvskel.analyze(read_cloud(path, **read), k=30)
+            ),
+        )
 
     def press_camera():
         traj = Trajectory(n_frames=60, approach=10, press=20, hold=15, release=15, max_depth=0.008)
-        sim = simulate_sequence(Sphere(0.03), traj, sampling="camera",
-                                camera=Camera(width=320, height=240, fx=285.0, depth_noise=1.5e-3), rng=0)
-        return sequence_fingerprint(analyze_sequence([f.cloud for f in sim.frames], reference="first", keep_analyses=True))
+        sim = simulate_sequence(
+            Sphere(0.03),
+            traj,
+            sampling="camera",
+            camera=Camera(width=320, height=240, fx=285.0, depth_noise=1.5e-3),
+            rng=0,
+        )
+        return sequence_fingerprint(
+            analyze_sequence([f.cloud for f in sim.frames], reference="first", keep_analyses=True)
+        )
 
     def press_fingers():
         traj = Trajectory(n_frames=60, approach=10, press=20, hold=15, release=15, max_depth=0.006)
         sim = simulate_sequence(hand_grasp(3), traj, rng=1)
-        return sequence_fingerprint(analyze_sequence([f.cloud for f in sim.frames], keep_analyses=True))
+        return sequence_fingerprint(
+            analyze_sequence([f.cloud for f in sim.frames], keep_analyses=True)
+        )
 
     yield "press/sphere-camera-60", press_camera
     yield "press/three-fingers-60", press_fingers
@@ -187,16 +221,24 @@ def main(argv=None) -> int:
     g.add_argument("--write", type=Path)
     g.add_argument("--check", type=Path)
     ap.add_argument("--only", default=None, help="Only configurations whose name contains this.")
-    ap.add_argument("--src", type=Path, default=None,
-                    help="Fingerprint the curvskel package in this directory (another revision's `src`, "
-                         "e.g. of a `git worktree`) instead of this tree's; PYTHONPATH cannot, as this "
-                         "script puts its own tree first.")
+    ap.add_argument(
+        "--src",
+        type=Path,
+        default=None,
+        help="Fingerprint the curvskel package in this directory (another revision's `src`, "
+        "e.g. of a `git worktree`) instead of this tree's; PYTHONPATH cannot, as this "
+        "script puts its own tree first.",
+    )
     args = ap.parse_args(argv)
     if args.src is not None:
         if not (args.src / "curvskel" / "__init__.py").is_file():
-            ap.error(f"--src {args.src}: no curvskel package there (give the directory that holds `curvskel/`)")
+            ap.error(
+                f"--src {args.src}: no curvskel package there (give the directory that holds `curvskel/`)"
+            )
         if "curvskel" in sys.modules:
-            ap.error("--src must be given before curvskel is imported (run this script, not its main())")
+            ap.error(
+                "--src must be given before curvskel is imported (run this script, not its main())"
+            )
         sys.path.remove(str(ROOT / "src"))
         sys.path.insert(0, str(args.src.resolve()))
     import curvskel
@@ -228,7 +270,10 @@ def main(argv=None) -> int:
         args.write.write_text(json.dumps(got, indent=1) + "\n")
         return 0
     missing = [n for n in known if n not in got and not args.only]
-    print(f"{len(got) - len(differ)} same, {len(differ)} differ" + (f", {len(missing)} not run" if missing else ""))
+    print(
+        f"{len(got) - len(differ)} same, {len(differ)} differ"
+        + (f", {len(missing)} not run" if missing else "")
+    )
     for n in differ:
         print(f"  differs: {n}")
     return 1 if differ else 0

@@ -22,7 +22,9 @@ def read_runs(path: Path) -> dict[str, str]:
     if not marks:
         return {"default": text}
     ends = [m.start() for m in marks[1:]] + [len(text)]
-    return {m[1]: text[m.end():end].strip("\n") + "\n" for m, end in zip(marks, ends, strict=True)}
+    return {
+        m[1]: text[m.end() : end].strip("\n") + "\n" for m, end in zip(marks, ends, strict=True)
+    }
 
 
 def write_run(path, key: str, text: str) -> Path:

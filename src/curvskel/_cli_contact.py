@@ -39,35 +39,54 @@ def _build(ctx, raw: dict):
     try:
         modulus = plane_strain_modulus(raw["modulus"], raw["youngs"], raw["poisson"])
     except ValueError as exc:
-        raise click.UsageError(str(exc).replace("`modulus`", "--modulus").replace("`youngs`", "--youngs")
-                               .replace("`poisson`", "--poisson"), ctx) from None
+        raise click.UsageError(
+            str(exc)
+            .replace("`modulus`", "--modulus")
+            .replace("`youngs`", "--youngs")
+            .replace("`poisson`", "--poisson"),
+            ctx,
+        ) from None
     force = raw["force"]
     if raw["force_topic"] is not None:
         if ctx.command.name != "sequence":
-            raise click.UsageError("--force-topic reads the forces of a sequence's bag: it goes with "
-                                   "'curvskel sequence BAG'", ctx)
+            raise click.UsageError(
+                "--force-topic reads the forces of a sequence's bag: it goes with "
+                "'curvskel sequence BAG'",
+                ctx,
+            )
         if force is not None:
             raise click.UsageError("give --force FILE or --force-topic TOPIC, not both", ctx)
         if modulus is not None:
-            raise click.UsageError("give --modulus (or --youngs and --poisson), which gives the force, or "
-                                   "--force-topic, which gives the modulus, not both", ctx)
+            raise click.UsageError(
+                "give --modulus (or --youngs and --poisson), which gives the force, or "
+                "--force-topic, which gives the modulus, not both",
+                ctx,
+            )
         if ctx.params.get("source") is None:  # click has not read SOURCE yet: name the fix
             raise click.UsageError("--force-topic reads the bag SOURCE; give SOURCE first", ctx)
         return ContactModel(forces=read_forces(ctx.params["source"], topic=raw["force_topic"]))
     if modulus is None and force is None:
         return None
     if modulus is not None and force is not None:
-        raise click.UsageError("give --modulus (or --youngs and --poisson), which gives the force, or --force, "
-                               "which gives the modulus, not both", ctx)
+        raise click.UsageError(
+            "give --modulus (or --youngs and --poisson), which gives the force, or --force, "
+            "which gives the modulus, not both",
+            ctx,
+        )
     if ctx.command.name == "analyze":
         if force is not None:
             try:
                 force = float(force)
             except ValueError:
-                raise click.UsageError(f"--force for one cloud is the force in newtons (a number); got {force!r} "
-                                       "(a force file goes with 'curvskel sequence')", ctx) from None
+                raise click.UsageError(
+                    f"--force for one cloud is the force in newtons (a number); got {force!r} "
+                    "(a force file goes with 'curvskel sequence')",
+                    ctx,
+                ) from None
             if not math.isfinite(force) or force < 0:
-                raise click.UsageError(f"--force must be a finite number of newtons >= 0; got {force!r}", ctx)
+                raise click.UsageError(
+                    f"--force must be a finite number of newtons >= 0; got {force!r}", ctx
+                )
         return _Completer(modulus, force)
     return ContactModel(modulus=modulus, forces=None if force is None else read_forces(force))
 
@@ -83,20 +102,48 @@ def _gather(ctx, param, value):
 def _contact_options(f):
     """The contact options of ``analyze`` (--force NEWTONS) and ``sequence`` (--force FILE)."""
     opts = [
-        click.option("--modulus", type=float, default=None, expose_value=False, callback=_gather,
-                     help="Contact mechanics: the plane-strain modulus E* = E/(1-nu^2) of the pressed object, "
-                          "in Pa; each deformation's contact then gets its force and pressure."),
-        click.option("--youngs", type=float, default=None, expose_value=False, callback=_gather,
-                     help="Contact mechanics: Young's modulus E (Pa), with --poisson, instead of --modulus."),
-        click.option("--poisson", type=float, default=None, expose_value=False, callback=_gather,
-                     help="Poisson's ratio nu in (-1, 0.5], with --youngs."),
-        click.option("--force", default=None, expose_value=False, callback=_gather,
-                     help="Contact mechanics: the force pressing the surface, which gives its modulus E*: "
-                          "newtons (analyze), or a CSV of frame,force or stamp,force in newtons (sequence, "
-                          "which then fits the force-indentation curve and E* with its confidence interval)."),
-        click.option("--force-topic", default=None, expose_value=False, callback=_gather,
-                     help="Contact mechanics, a sequence from a bag: its geometry_msgs/WrenchStamped topic of "
-                          "the force (the magnitude, by header stamp), instead of --force FILE."),
+        click.option(
+            "--modulus",
+            type=float,
+            default=None,
+            expose_value=False,
+            callback=_gather,
+            help="Contact mechanics: the plane-strain modulus E* = E/(1-nu^2) of the pressed object, "
+            "in Pa; each deformation's contact then gets its force and pressure.",
+        ),
+        click.option(
+            "--youngs",
+            type=float,
+            default=None,
+            expose_value=False,
+            callback=_gather,
+            help="Contact mechanics: Young's modulus E (Pa), with --poisson, instead of --modulus.",
+        ),
+        click.option(
+            "--poisson",
+            type=float,
+            default=None,
+            expose_value=False,
+            callback=_gather,
+            help="Poisson's ratio nu in (-1, 0.5], with --youngs.",
+        ),
+        click.option(
+            "--force",
+            default=None,
+            expose_value=False,
+            callback=_gather,
+            help="Contact mechanics: the force pressing the surface, which gives its modulus E*: "
+            "newtons (analyze), or a CSV of frame,force or stamp,force in newtons (sequence, "
+            "which then fits the force-indentation curve and E* with its confidence interval).",
+        ),
+        click.option(
+            "--force-topic",
+            default=None,
+            expose_value=False,
+            callback=_gather,
+            help="Contact mechanics, a sequence from a bag: its geometry_msgs/WrenchStamped topic of "
+            "the force (the magnitude, by header stamp), instead of --force FILE.",
+        ),
     ]
     for opt in reversed(opts):
         f = opt(f)

@@ -94,10 +94,13 @@ def _fail(message: str) -> None:
 def _check_out(out, inputs) -> None:
     """Refuse an --out whose result would replace one of the inputs."""
     from .io import replaced_inputs
+
     clash = replaced_inputs(out, inputs) if out is not None else None
     if clash:
-        _fail(f"--out {str(out)!r} would replace the input {clash[0]!r} (a new result replaces the "
-              f"earlier one's {clash[1]}); choose another output folder")
+        _fail(
+            f"--out {str(out)!r} would replace the input {clash[0]!r} (a new result replaces the "
+            f"earlier one's {clash[1]}); choose another output folder"
+        )
 
 
 class _WindowType(click.ParamType):
@@ -146,52 +149,138 @@ class _SurfaceType(click.ParamType):
         try:
             mask = np.load(path, allow_pickle=False)
         except (OSError, ValueError) as exc:
-            self.fail(f"mask:FILE must be a .npy file of booleans, one per point; {path!r}: {exc}", param, ctx)
+            self.fail(
+                f"mask:FILE must be a .npy file of booleans, one per point; {path!r}: {exc}",
+                param,
+                ctx,
+            )
         if mask.dtype != bool:
-            self.fail(f"mask:FILE must hold booleans (one per point); {path!r} holds {mask.dtype}", param, ctx)
+            self.fail(
+                f"mask:FILE must hold booleans (one per point); {path!r} holds {mask.dtype}",
+                param,
+                ctx,
+            )
         return mask.reshape(-1)
 
 
 def _analysis_options(f):
     opts = [
-        click.option("--method", type=click.Choice(METHODS), default="default", show_default=True,
-                     help="'default': ours; 'paper': the paper's algorithm as written (Otsu regions, boundary "
-                          "where c = epsilon, gradient paths, curvature slope, boundary-growth onset)."),
-        click.option("--k", "k", type=int, default=None, help="k nearest neighbours (the point itself counts)."),
-        click.option("--radius", type=float, default=None, help="Fixed neighbourhood radius, in the cloud's units."),
-        click.option("--window", type=_WINDOW, default=None,
-                     help="Odd pixel window, or 'auto' for the window spanning the automatic radius "
-                          "(organized clouds only; the fast path for depth frames)."),
-        click.option("--seed-threshold", type=float, default=None,
-                     help="Curvature a critical point must reach (default: max of Otsu and the noise rule)."),
-        click.option("--boundary-threshold", type=float, default=None,
-                     help="Curvature down to which regions grow (default: the noise floor)."),
-        click.option("--bins", type=int, default=HISTOGRAM_BINS, show_default=True, help="Histogram bins."),
-        click.option("--levels", "n_levels", type=int, default=N_LEVELS, show_default=True,
-                     help="Curvature levels, the flat one included."),
-        click.option("--n-paths", type=int, default=N_PATHS, show_default=True, help="Skeleton paths per deformation."),
-        click.option("--min-points", type=int, default=MIN_REGION_POINTS, show_default=True, help="Smallest deformation, in points."),
-        click.option("--min-depth", type=float, default=None,
-                     help="Smallest deformation depth, in the cloud's units (default: 3 x noise)."),
-        click.option("--footprint-fraction", type=float, default=FOOTPRINT_FRACTION, show_default=True,
-                     help="Footprint = where the surface moved by at least this fraction of the depth."),
-        click.option("--leaf", type=float, default=None,
-                     help="Octree leaf size (default: 1.25 x mean point spacing, grown until the surface "
-                          "is one piece)."),
-        click.option("--surface", type=_SurfaceType(), default="all", show_default=True,
-                     help="Which surfaces of the scene to analyse: all (each large enough to hold a deformation, "
-                          "with its own scale and thresholds), largest, at:X,Y,Z, pixel:U,V (column, row), "
-                          "box:X0,Y0,Z0,X1,Y1,Z1 or mask:FILE.npy (exactly those points), whole (the cloud as one "
-                          "surface)."),
-        click.option("--up", type=_VectorType(), default=None,
-                     help="The side of the surface that is up (dents go the other way), e.g. 0,0,1; overrides "
-                          "the sensor and every other orientation rule."),
-        click.option("--viewpoint", type=_VectorType(), default=None,
-                     help="The sensor position the surface was seen from (normals face it), e.g. 0,0,0."),
-        click.option("--octaves", type=int, default=None,
-                     help="Coarser curvature scales searched above the first, each twice the radius "
-                          "(default: 4 with the automatic scale and no reference, else 0; 0 = the paper's "
-                          "single scale)."),
+        click.option(
+            "--method",
+            type=click.Choice(METHODS),
+            default="default",
+            show_default=True,
+            help="'default': ours; 'paper': the paper's algorithm as written (Otsu regions, boundary "
+            "where c = epsilon, gradient paths, curvature slope, boundary-growth onset).",
+        ),
+        click.option(
+            "--k",
+            "k",
+            type=int,
+            default=None,
+            help="k nearest neighbours (the point itself counts).",
+        ),
+        click.option(
+            "--radius",
+            type=float,
+            default=None,
+            help="Fixed neighbourhood radius, in the cloud's units.",
+        ),
+        click.option(
+            "--window",
+            type=_WINDOW,
+            default=None,
+            help="Odd pixel window, or 'auto' for the window spanning the automatic radius "
+            "(organized clouds only; the fast path for depth frames).",
+        ),
+        click.option(
+            "--seed-threshold",
+            type=float,
+            default=None,
+            help="Curvature a critical point must reach (default: max of Otsu and the noise rule).",
+        ),
+        click.option(
+            "--boundary-threshold",
+            type=float,
+            default=None,
+            help="Curvature down to which regions grow (default: the noise floor).",
+        ),
+        click.option(
+            "--bins", type=int, default=HISTOGRAM_BINS, show_default=True, help="Histogram bins."
+        ),
+        click.option(
+            "--levels",
+            "n_levels",
+            type=int,
+            default=N_LEVELS,
+            show_default=True,
+            help="Curvature levels, the flat one included.",
+        ),
+        click.option(
+            "--n-paths",
+            type=int,
+            default=N_PATHS,
+            show_default=True,
+            help="Skeleton paths per deformation.",
+        ),
+        click.option(
+            "--min-points",
+            type=int,
+            default=MIN_REGION_POINTS,
+            show_default=True,
+            help="Smallest deformation, in points.",
+        ),
+        click.option(
+            "--min-depth",
+            type=float,
+            default=None,
+            help="Smallest deformation depth, in the cloud's units (default: 3 x noise).",
+        ),
+        click.option(
+            "--footprint-fraction",
+            type=float,
+            default=FOOTPRINT_FRACTION,
+            show_default=True,
+            help="Footprint = where the surface moved by at least this fraction of the depth.",
+        ),
+        click.option(
+            "--leaf",
+            type=float,
+            default=None,
+            help="Octree leaf size (default: 1.25 x mean point spacing, grown until the surface "
+            "is one piece).",
+        ),
+        click.option(
+            "--surface",
+            type=_SurfaceType(),
+            default="all",
+            show_default=True,
+            help="Which surfaces of the scene to analyse: all (each large enough to hold a deformation, "
+            "with its own scale and thresholds), largest, at:X,Y,Z, pixel:U,V (column, row), "
+            "box:X0,Y0,Z0,X1,Y1,Z1 or mask:FILE.npy (exactly those points), whole (the cloud as one "
+            "surface).",
+        ),
+        click.option(
+            "--up",
+            type=_VectorType(),
+            default=None,
+            help="The side of the surface that is up (dents go the other way), e.g. 0,0,1; overrides "
+            "the sensor and every other orientation rule.",
+        ),
+        click.option(
+            "--viewpoint",
+            type=_VectorType(),
+            default=None,
+            help="The sensor position the surface was seen from (normals face it), e.g. 0,0,0.",
+        ),
+        click.option(
+            "--octaves",
+            type=int,
+            default=None,
+            help="Coarser curvature scales searched above the first, each twice the radius "
+            "(default: 4 with the automatic scale and no reference, else 0; 0 = the paper's "
+            "single scale).",
+        ),
     ]
     for opt in reversed(opts):
         f = opt(f)
@@ -210,7 +299,9 @@ def _depth_intrinsics(intrinsics, fx, fy, cx, cy):
     if any(v is not None for v in pinhole.values()):
         missing = [k for k, v in pinhole.items() if v is None]
         if missing:
-            _fail(f"give all of --fx --fy --cx --cy for a depth image; missing {', '.join('--' + m for m in missing)}")
+            _fail(
+                f"give all of --fx --fy --cx --cy for a depth image; missing {', '.join('--' + m for m in missing)}"
+            )
         return pinhole
     return None
 
@@ -225,8 +316,10 @@ def _frame_bound(value: str | None, name: str):
             return None, float(text[:-1])
         return int(text), None
     except ValueError:
-        _fail(f"--{name} must be a frame index (e.g. 10) or seconds after the first message (e.g. 2.5s); "
-              f"got {value!r}")
+        _fail(
+            f"--{name} must be a frame index (e.g. 10) or seconds after the first message (e.g. 2.5s); "
+            f"got {value!r}"
+        )
 
 
 def _quiet_option(help_text="Print nothing but errors (no notes, warnings or progress)."):
@@ -238,29 +331,56 @@ def _quiet_option(help_text="Print nothing but errors (no notes, warnings or pro
 def _verbose_option(f):
     from ._terminal import set_verbose
 
-    return click.option("--verbose", is_flag=True, expose_value=False, callback=set_verbose, is_eager=True,
-                        help="Log each step with its timing (Python logging, logger 'curvskel').")(f)
+    return click.option(
+        "--verbose",
+        is_flag=True,
+        expose_value=False,
+        callback=set_verbose,
+        is_eager=True,
+        help="Log each step with its timing (Python logging, logger 'curvskel').",
+    )(f)
 
 
 def _camera_options(f):
     opts = [
-        click.option("--decimate", type=click.IntRange(min=1), default=1, show_default=True,
-                     help="Organized clouds: analyse every Nth pixel of every Nth row (2: about 3 times "
-                          "faster, 3: about 5 times; per-point outputs are on the decimated grid)."),
-        click.option("--intrinsics", type=click.Path(path_type=Path), default=None,
-                     help="Depth images: JSON or PCL XML file with fx, fy, cx, cy (and depth scale)."),
+        click.option(
+            "--decimate",
+            type=click.IntRange(min=1),
+            default=1,
+            show_default=True,
+            help="Organized clouds: analyse every Nth pixel of every Nth row (2: about 3 times "
+            "faster, 3: about 5 times; per-point outputs are on the decimated grid).",
+        ),
+        click.option(
+            "--intrinsics",
+            type=click.Path(path_type=Path),
+            default=None,
+            help="Depth images: JSON or PCL XML file with fx, fy, cx, cy (and depth scale).",
+        ),
         click.option("--fx", type=float, default=None),
         click.option("--fy", type=float, default=None),
         click.option("--cx", type=float, default=None),
         click.option("--cy", type=float, default=None),
-        click.option("--depth-scale", type=float, default=None,
-                     help="Raw depth units per metre, as Open3D's depth_scale: 1000 for millimetres (the "
-                          "default for 16-bit depth), 5000 for TUM RGB-D, 1 for metres."),
-        click.option("--max-depth", type=float, default=None,
-                     help="Range cut: points farther than this along the optical axis (metres) are dropped."),
-        click.option("--max-points", type=click.IntRange(min=1), default=None,
-                     help="Refuse a file whose header announces more points (vertices, rows, pixels) "
-                          "than this, before reading it [default: 200000000]."),
+        click.option(
+            "--depth-scale",
+            type=float,
+            default=None,
+            help="Raw depth units per metre, as Open3D's depth_scale: 1000 for millimetres (the "
+            "default for 16-bit depth), 5000 for TUM RGB-D, 1 for metres.",
+        ),
+        click.option(
+            "--max-depth",
+            type=float,
+            default=None,
+            help="Range cut: points farther than this along the optical axis (metres) are dropped.",
+        ),
+        click.option(
+            "--max-points",
+            type=click.IntRange(min=1),
+            default=None,
+            help="Refuse a file whose header announces more points (vertices, rows, pixels) "
+            "than this, before reading it [default: 200000000].",
+        ),
     ]
     for opt in reversed(opts):
         f = opt(f)
@@ -270,31 +390,67 @@ def _camera_options(f):
 def _nominal_options(f):
     """analyze's options against a nominal surface (curvskel.nominal)."""
     opts = [
-        click.option("--reference", "reference", type=click.Path(path_type=Path), default=None,
-                     help="The nominal surface: a mesh (STL, OBJ, OFF, PLY with faces; needs curvskel[nominal]) or an "
-                          "undeformed cloud (any readable format); the signed distance to it is the displacement."),
-        click.option("--align", is_flag=True,
-                     help="Register the scan to --reference first (trimmed point-to-plane ICP); results are in the "
-                          "reference's frame, the transform and its residual in analysis.json."),
-        click.option("--init", "init", type=click.Path(path_type=Path), default=None,
-                     help="First guess of the scan-to-reference transform: a 4 x 4 matrix file (text, .npy, JSON); "
-                          "without --align it is applied as given."),
-        click.option("--distance", type=click.Choice(["nearest", "m3c2"]), default="nearest", show_default=True,
-                     help="With --reference: the distance to its surface, or M3C2 between the two clouds with its "
-                          "95 % level of detection per point (needs curvskel[m3c2])."),
-        click.option("--registration-error", type=float, default=0.0, show_default=True,
-                     help="--distance m3c2: the registration error added to every LoD95, in the cloud's units."),
-        click.option("--reference-radius", type=float, default=None,
-                     help="A reference cloud's neighbourhood radius for its local surface (default: the scan's); "
-                          "2-3 point spacings on curved parts."),
+        click.option(
+            "--reference",
+            "reference",
+            type=click.Path(path_type=Path),
+            default=None,
+            help="The nominal surface: a mesh (STL, OBJ, OFF, PLY with faces; needs curvskel[nominal]) or an "
+            "undeformed cloud (any readable format); the signed distance to it is the displacement.",
+        ),
+        click.option(
+            "--align",
+            is_flag=True,
+            help="Register the scan to --reference first (trimmed point-to-plane ICP); results are in the "
+            "reference's frame, the transform and its residual in analysis.json.",
+        ),
+        click.option(
+            "--init",
+            "init",
+            type=click.Path(path_type=Path),
+            default=None,
+            help="First guess of the scan-to-reference transform: a 4 x 4 matrix file (text, .npy, JSON); "
+            "without --align it is applied as given.",
+        ),
+        click.option(
+            "--distance",
+            type=click.Choice(["nearest", "m3c2"]),
+            default="nearest",
+            show_default=True,
+            help="With --reference: the distance to its surface, or M3C2 between the two clouds with its "
+            "95 % level of detection per point (needs curvskel[m3c2]).",
+        ),
+        click.option(
+            "--registration-error",
+            type=float,
+            default=0.0,
+            show_default=True,
+            help="--distance m3c2: the registration error added to every LoD95, in the cloud's units.",
+        ),
+        click.option(
+            "--reference-radius",
+            type=float,
+            default=None,
+            help="A reference cloud's neighbourhood radius for its local surface (default: the scan's); "
+            "2-3 point spacings on curved parts.",
+        ),
     ]
     for opt in reversed(opts):
         f = opt(f)
     return f
 
 
-def _nominal(reference, align, init, units, max_points, distance="nearest", registration_error=0.0, camera=None,
-             decimate=1):
+def _nominal(
+    reference,
+    align,
+    init,
+    units,
+    max_points,
+    distance="nearest",
+    registration_error=0.0,
+    camera=None,
+    decimate=1,
+):
     """The reference (read), --align, --init and --distance of analyze, or None without --reference.
     A depth-image reference is read with the scan's camera options (``camera``, ``decimate``)."""
     if reference is None:
@@ -304,10 +460,15 @@ def _nominal(reference, align, init, units, max_points, distance="nearest", regi
         return None
     from .nominal import read_reference, read_transform
 
-    return {"reference": read_reference(reference, units=units, max_points=max_points, decimate=decimate,
-                                        **(camera or {})), "align": align,
-            "init": None if init is None else read_transform(init), "distance": distance,
-            "registration_error": registration_error}
+    return {
+        "reference": read_reference(
+            reference, units=units, max_points=max_points, decimate=decimate, **(camera or {})
+        ),
+        "align": align,
+        "init": None if init is None else read_transform(init),
+        "distance": distance,
+        "registration_error": registration_error,
+    }
 
 
 def _brief(result) -> dict:
@@ -318,7 +479,9 @@ def _brief(result) -> dict:
     doc.pop("histogram", None)
     for d in doc["deformations"]:
         d.pop("boundary_indices", None)
-        ((d.get("contact") or {}).get("pressure") or {}).pop("per_modulus", None)  # the pressure cells
+        ((d.get("contact") or {}).get("pressure") or {}).pop(
+            "per_modulus", None
+        )  # the pressure cells
         for p in d["paths"]:
             for key in ("indices", "distance", "curvature", "height"):
                 p.pop(key, None)

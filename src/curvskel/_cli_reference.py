@@ -17,8 +17,10 @@ def _sequence_reference(reference):
     try:
         parsed = parse_reference(reference)
     except ValueError:
-        _fail(f"--reference must be 'first', 'first:N' (the per-pixel median of the first N frames) or a frame "
-              f"index; got {reference!r}")
+        _fail(
+            f"--reference must be 'first', 'first:N' (the per-pixel median of the first N frames) or a frame "
+            f"index; got {reference!r}"
+        )
     return reference if isinstance(parsed, (str, tuple)) else parsed
 
 
@@ -36,8 +38,13 @@ def _events_line(seq) -> str:
     else:
         onset = f"contact onset at frame {seq.onset}"
     peak = "no deformation found" if seq.peak is None else f"peak at {seq.peak}"
-    release = ("" if seq.peak is None else
-               ", no release" if seq.release is None else f", release at {seq.release}")
+    release = (
+        ""
+        if seq.peak is None
+        else ", no release"
+        if seq.release is None
+        else f", release at {seq.release}"
+    )
     return f"{onset}; {peak}{release}{_stiffness(seq)}"
 
 
@@ -47,5 +54,7 @@ def _stiffness(seq) -> str:
     if not fit:
         return ""
     lo, hi = fit["modulus"]["interval"]
-    return (f"; stiffness E* = {fit['modulus']['value'] / 1e6:.4g} MPa, 95 % interval [{lo / 1e6:.4g}, "
-            f"{hi / 1e6:.4g}] MPa ({fit['shape']}, {len(fit['frames'])} frames with a force)")
+    return (
+        f"; stiffness E* = {fit['modulus']['value'] / 1e6:.4g} MPa, 95 % interval [{lo / 1e6:.4g}, "
+        f"{hi / 1e6:.4g}] MPa ({fit['shape']}, {len(fit['frames'])} frames with a force)"
+    )

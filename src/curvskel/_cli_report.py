@@ -27,7 +27,12 @@ def _stage_report(folder: Path) -> Path | None:
 
 @click.command("report")
 @click.argument("result_dir", type=click.Path(path_type=Path))
-@click.option("--out", type=click.Path(path_type=Path), default=None, help="HTML file (default RESULT_DIR/report.html).")
+@click.option(
+    "--out",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="HTML file (default RESULT_DIR/report.html).",
+)
 def report_command(result_dir, out):
     """Write a self-contained HTML report of a result folder (analyze --out or sequence --out)."""
     path = _report(result_dir, out)
@@ -43,15 +48,22 @@ def _report(result_dir: Path, out=None) -> Path:
         frames = [(f["label"], result_dir / "frames" / f"{f['index']:04d}") for f in doc["frames"]]
         missing = [str(p) for _, p in frames if not (p / "analysis.json").is_file()]
         if missing:
-            _fail(f"the sequence report needs the per-frame results; {missing[0]} is missing (run without --no-frames)")
+            _fail(
+                f"the sequence report needs the per-frame results; {missing[0]} is missing (run without --no-frames)"
+            )
         ev = doc["events"]
-        series = {"boundary_points": [f["n_boundary"] for f in doc["frames"]],
-                  "depth": [f["max_depth"] for f in doc["frames"]],
-                  "area": [f["total_area"] for f in doc["frames"]],
-                  "onset": ev["onset_frame"], "peak": ev["peak_frame"], "release": ev["release_frame"], "contact": doc.get("contact")}
+        series = {
+            "boundary_points": [f["n_boundary"] for f in doc["frames"]],
+            "depth": [f["max_depth"] for f in doc["frames"]],
+            "area": [f["total_area"] for f in doc["frames"]],
+            "onset": ev["onset_frame"],
+            "peak": ev["peak_frame"],
+            "release": ev["release_frame"],
+            "contact": doc.get("contact"),
+        }
         # per-frame overview figures would cost about a second of matplotlib per frame;
         # the slider's 3-D views and the strip of curvature maps show the frames
-        return write_sequence_report(frames, out or result_dir / "sequence_report.html", series=series,
-                                     frame_figures=False)
+        return write_sequence_report(
+            frames, out or result_dir / "sequence_report.html", series=series, frame_figures=False
+        )
     return write_report(result_dir, out)
-

@@ -32,26 +32,66 @@ def _indenters(name: str, fingers: int):
 
 
 @click.command("simulate")
-@click.option("--indenter", type=click.Choice(_INDENTERS), default="sphere", show_default=True,
-              help="What presses the sheet (punch = cylinder / flat punch; fingers = a hand grasp).")
-@click.option("--fingers", type=click.IntRange(2, 5), default=3, show_default=True, help="Fingers of a grasp.")
+@click.option(
+    "--indenter",
+    type=click.Choice(_INDENTERS),
+    default="sphere",
+    show_default=True,
+    help="What presses the sheet (punch = cylinder / flat punch; fingers = a hand grasp).",
+)
+@click.option(
+    "--fingers", type=click.IntRange(2, 5), default=3, show_default=True, help="Fingers of a grasp."
+)
 @click.option("--frames", type=click.IntRange(4, 10_000), default=60, show_default=True)
-@click.option("--depth", type=float, default=0.008, show_default=True, help="Deepest indentation, metres.")
-@click.option("--sampling", type=click.Choice(["poisson", "uniform", "camera"]), default="poisson",
-              show_default=True, help="CAD-like unstructured cloud, or an organized depth-camera view.")
-@click.option("--noise", type=float, default=None, help="Point noise sigma, metres (camera: depth-dependent).")
-@click.option("--mechanics", type=click.Choice(["elastic", "profile"]), default="elastic", show_default=True)
+@click.option(
+    "--depth", type=float, default=0.008, show_default=True, help="Deepest indentation, metres."
+)
+@click.option(
+    "--sampling",
+    type=click.Choice(["poisson", "uniform", "camera"]),
+    default="poisson",
+    show_default=True,
+    help="CAD-like unstructured cloud, or an organized depth-camera view.",
+)
+@click.option(
+    "--noise", type=float, default=None, help="Point noise sigma, metres (camera: depth-dependent)."
+)
+@click.option(
+    "--mechanics", type=click.Choice(["elastic", "profile"]), default="elastic", show_default=True
+)
 @click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--out", type=click.Path(path_type=Path), required=True, help="Folder for the frames and truth.")
+@click.option(
+    "--out", type=click.Path(path_type=Path), required=True, help="Folder for the frames and truth."
+)
 def simulate_command(indenter, fingers, frames, depth, sampling, noise, mechanics, seed, out):
     """Generate a pressing sequence with ground truth (approach, press, hold, release)."""
-    path = _simulate(out, indenter, fingers=fingers, frames=frames, depth=depth, sampling=sampling,
-                     noise=noise, mechanics=mechanics, seed=seed)
+    path = _simulate(
+        out,
+        indenter,
+        fingers=fingers,
+        frames=frames,
+        depth=depth,
+        sampling=sampling,
+        noise=noise,
+        mechanics=mechanics,
+        seed=seed,
+    )
     click.echo(f"wrote {frames} frames and their ground truth into {path}")
 
 
-def _simulate(out, indenter, *, fingers=3, frames=60, depth=0.008, sampling="poisson", noise=None,
-              mechanics="elastic", seed=0, size=(0.3, 0.3)):
+def _simulate(
+    out,
+    indenter,
+    *,
+    fingers=3,
+    frames=60,
+    depth=0.008,
+    sampling="poisson",
+    noise=None,
+    mechanics="elastic",
+    seed=0,
+    size=(0.3, 0.3),
+):
     from .simulate import Sheet, Trajectory, simulate_sequence, write_sequence
 
     press = max(1, round(frames / 3))
@@ -59,19 +99,30 @@ def _simulate(out, indenter, *, fingers=3, frames=60, depth=0.008, sampling="poi
     hold = max(1, round(frames / 4))
     release = frames - approach - press - hold
     if release < 1:
-        _fail(f"--frames {frames} is too short for approach, press, hold and release; use at least 4")
-    traj = Trajectory(n_frames=frames, approach=approach, press=press, hold=hold, release=release,
-                      max_depth=depth)
-    seq = simulate_sequence(_indenters(indenter, fingers), traj, sheet=Sheet(size=size), sampling=sampling,
-                            noise=noise, mechanics=mechanics, rng=seed)
+        _fail(
+            f"--frames {frames} is too short for approach, press, hold and release; use at least 4"
+        )
+    traj = Trajectory(
+        n_frames=frames, approach=approach, press=press, hold=hold, release=release, max_depth=depth
+    )
+    seq = simulate_sequence(
+        _indenters(indenter, fingers),
+        traj,
+        sheet=Sheet(size=size),
+        sampling=sampling,
+        noise=noise,
+        mechanics=mechanics,
+        rng=seed,
+    )
     return write_sequence(seq, out)
-
 
 
 @click.command("evaluate")
 @click.argument("result", type=click.Path(path_type=Path))
 @click.argument("truth", type=click.Path(path_type=Path))
-@click.option("--out", type=click.Path(path_type=Path), default=None, help="Write evaluation.json here.")
+@click.option(
+    "--out", type=click.Path(path_type=Path), default=None, help="Write evaluation.json here."
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the evaluation as JSON on stdout.")
 def evaluate_command(result, truth, out, as_json):
     """Score a result folder against a simulated ground truth folder."""
@@ -90,10 +141,17 @@ def evaluate_command(result, truth, out, as_json):
     def fmt(v, spec):
         return "n/a" if v is None else format(v, spec)
 
-    click.echo(f"{s['n_frames']} frames, {s['n_true']} true and {s['n_detected']} detected deformations")
-    click.echo(f"mean IoU {fmt(s['mean_iou'], '.3f')}, recall {fmt(s['recall'], '.3f')}, "
-               f"precision {fmt(s['precision'], '.3f')}")
-    click.echo(f"centre error {fmt(s['mean_center_error'], '.4g')}, depth error {fmt(s['mean_depth_error'], '.1%')}, "
-               f"area error {fmt(s['mean_area_error'], '.1%')}, volume error {fmt(s['mean_volume_error'], '.1%')}")
-    click.echo(f"onset: true {s['true_onset']}, detected {s['detected_onset']}, error {s['onset_error']}")
-
+    click.echo(
+        f"{s['n_frames']} frames, {s['n_true']} true and {s['n_detected']} detected deformations"
+    )
+    click.echo(
+        f"mean IoU {fmt(s['mean_iou'], '.3f')}, recall {fmt(s['recall'], '.3f')}, "
+        f"precision {fmt(s['precision'], '.3f')}"
+    )
+    click.echo(
+        f"centre error {fmt(s['mean_center_error'], '.4g')}, depth error {fmt(s['mean_depth_error'], '.1%')}, "
+        f"area error {fmt(s['mean_area_error'], '.1%')}, volume error {fmt(s['mean_volume_error'], '.1%')}"
+    )
+    click.echo(
+        f"onset: true {s['true_onset']}, detected {s['detected_onset']}, error {s['onset_error']}"
+    )

@@ -23,6 +23,7 @@ def warmup_command(quiet):
     from ._warmup import warmup
 
     with Progress(unit="steps") as progress:
+
         def on_step(i, n, label):
             progress.total = n
             progress.set(f"compiling: {label}", done=i)
@@ -30,8 +31,14 @@ def warmup_command(quiet):
         record = warmup(on_step=on_step)
     if not quiet:
         if record["kernels"]:
-            click.echo(f"curvskel: compiled {record['kernels']} kernel signatures in {record['compile_s']:.1f} s; "
-                       f"later runs load them from numba's cache ({record['seconds']:.1f} s in all)", err=True)
+            click.echo(
+                f"curvskel: compiled {record['kernels']} kernel signatures in {record['compile_s']:.1f} s; "
+                f"later runs load them from numba's cache ({record['seconds']:.1f} s in all)",
+                err=True,
+            )
         else:
-            click.echo(f"curvskel: the kernels were compiled already: loaded from numba's cache "
-                       f"({record['seconds']:.1f} s)", err=True)
+            click.echo(
+                f"curvskel: the kernels were compiled already: loaded from numba's cache "
+                f"({record['seconds']:.1f} s)",
+                err=True,
+            )

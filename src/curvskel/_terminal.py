@@ -18,8 +18,20 @@ from contextlib import contextmanager
 
 import click
 
-__all__ = ["note", "warn", "terminal", "set_quiet", "set_verbose", "verbose", "Terminated", "interrupted_by", "Progress",
-           "PROGRESS_DELAY_S", "THIRD_PARTY_LOGGERS", "log"]
+__all__ = [
+    "note",
+    "warn",
+    "terminal",
+    "set_quiet",
+    "set_verbose",
+    "verbose",
+    "Terminated",
+    "interrupted_by",
+    "Progress",
+    "PROGRESS_DELAY_S",
+    "THIRD_PARTY_LOGGERS",
+    "log",
+]
 
 #: A run shorter than this shows no progress display.
 PROGRESS_DELAY_S = 2.0
@@ -128,8 +140,10 @@ def _compile_notice(seconds: float = float("nan"), stream=None) -> None:
     isatty = getattr(stream, "isatty", None)
     if _state["quiet"] or not (isatty and isatty()):
         return
-    stream.write(f"\r\x1b[Kcurvskel: compiling the fast kernels once for this installation"
-                 f"{_about(seconds)}…\n")  # \r\x1b[K: over a progress line already drawn
+    stream.write(
+        f"\r\x1b[Kcurvskel: compiling the fast kernels once for this installation"
+        f"{_about(seconds)}…\n"
+    )  # \r\x1b[K: over a progress line already drawn
     stream.flush()
 
 
@@ -149,7 +163,10 @@ def terminal():
     for name in THIRD_PARTY_LOGGERS:
         logging.getLogger(name).setLevel(logging.CRITICAL + 1)
     on_term = None
-    if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
+    if (
+        threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    ):
         on_term = signal.signal(signal.SIGTERM, _terminated)
     on_first_compile(_compile_notice)
     try:
@@ -188,7 +205,9 @@ class Progress:
         self.enabled = not _state["quiet"] and bool(isatty and isatty())
         self.total, self.unit, self.done, self.stage = total, unit, 0, ""
         self.start = time.monotonic()
-        self.first: tuple[float, int] | None = None  # when the first counted step began (time left from the steps since)
+        self.first: tuple[float, int] | None = (
+            None  # when the first counted step began (time left from the steps since)
+        )
         self._drawn = False
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -254,4 +273,3 @@ def note_replaced(stage) -> None:
         note(f"removed {p}, left by an interrupted run")
     if stage.replaced:
         note(f"replaced the earlier result in {stage.out} ({', '.join(stage.replaced)})")
-

@@ -37,7 +37,13 @@ import os
 import sys
 import threading
 
-__all__ = ["LAYER_PRIORITY", "WAIT_POLICY", "blas_single_threaded", "configure_threads", "threads_record"]
+__all__ = [
+    "LAYER_PRIORITY",
+    "WAIT_POLICY",
+    "blas_single_threaded",
+    "configure_threads",
+    "threads_record",
+]
 
 #: numba threading layers in the order curvskel asks for them.
 LAYER_PRIORITY = ("omp", "tbb", "workqueue")
@@ -145,9 +151,12 @@ def threads_record() -> dict:
         layer = numba.threading_layer()
     except ValueError:  # no parallel kernel has run yet
         layer = None
-    return {"layer": layer, "threads": int(numba.get_num_threads()),
-            "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
-            "blas_threads": _blas_threads()}
+    return {
+        "layer": layer,
+        "threads": int(numba.get_num_threads()),
+        "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
+        "blas_threads": _blas_threads(),
+    }
 
 
 def _blas_threads():

@@ -30,7 +30,9 @@ __all__ = [
 ]
 
 
-def as_points(points, name: str = "points", *, allow_nonfinite: bool = False) -> NDArray[np.float64]:
+def as_points(
+    points, name: str = "points", *, allow_nonfinite: bool = False
+) -> NDArray[np.float64]:
     """Return ``points`` as a C-contiguous ``(N, 3) float64`` array (a copy if needed).
 
     Raises ``ValueError`` on a wrong shape or, unless ``allow_nonfinite``, on
@@ -39,7 +41,9 @@ def as_points(points, name: str = "points", *, allow_nonfinite: bool = False) ->
     try:
         arr = np.asarray(points, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise TypeError(f"`{name}` must be an array of numbers of shape (N, 3); got {type(points).__name__}") from exc
+        raise TypeError(
+            f"`{name}` must be an array of numbers of shape (N, 3); got {type(points).__name__}"
+        ) from exc
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"`{name}` must have shape (N, 3); got {arr.shape}")
     arr = np.ascontiguousarray(arr)
@@ -109,13 +113,21 @@ MAX_PATHS = 10_000
 
 
 @overload
-def check_positive_int(value, name: str, *, minimum: int = 1, maximum: int | None = None,
-                       allow_none: Literal[False] = ...) -> int: ...
+def check_positive_int(
+    value,
+    name: str,
+    *,
+    minimum: int = 1,
+    maximum: int | None = None,
+    allow_none: Literal[False] = ...,
+) -> int: ...
 @overload
-def check_positive_int(value, name: str, *, minimum: int = 1, maximum: int | None = None,
-                       allow_none: bool) -> int | None: ...
-def check_positive_int(value, name: str, *, minimum: int = 1, maximum: int | None = None,
-                       allow_none: bool = False) -> int | None:
+def check_positive_int(
+    value, name: str, *, minimum: int = 1, maximum: int | None = None, allow_none: bool
+) -> int | None: ...
+def check_positive_int(
+    value, name: str, *, minimum: int = 1, maximum: int | None = None, allow_none: bool = False
+) -> int | None:
     """Return ``value`` as an int, raising unless it is an integer in ``[minimum, maximum]``."""
     if value is None and allow_none:
         return None
@@ -136,7 +148,9 @@ def check_fraction(value, name: str, *, inclusive_zero: bool = False) -> float:
     value = float(value)
     low_ok = value >= 0 if inclusive_zero else value > 0
     if not (np.isfinite(value) and low_ok and value < 1):
-        raise ValueError(f"`{name}` must be a number in {'[0' if inclusive_zero else '(0'}, 1); got {value!r}")
+        raise ValueError(
+            f"`{name}` must be a number in {'[0' if inclusive_zero else '(0'}, 1); got {value!r}"
+        )
     return value
 
 
@@ -145,7 +159,9 @@ def check_shape(shape, name: str = "shape") -> tuple[int, int]:
     try:
         h, w = shape
     except (TypeError, ValueError):
-        raise ValueError(f"`{name}` must be a pair (H, W) of positive integers; got {shape!r}") from None
+        raise ValueError(
+            f"`{name}` must be a pair (H, W) of positive integers; got {shape!r}"
+        ) from None
     return check_positive_int(h, name), check_positive_int(w, name)
 
 

@@ -29,7 +29,7 @@ def _frame(h: int = 120, w: int = 160, rng: int = 0) -> np.ndarray:
     f = 0.9 * w
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     rx, ry = (u - w / 2) / f, (v - h / 2) / f
-    z = 0.5 + 0.008 * np.exp(-((rx * 0.5) ** 2 + (ry * 0.5) ** 2) / (2 * 0.025 ** 2))
+    z = 0.5 + 0.008 * np.exp(-((rx * 0.5) ** 2 + (ry * 0.5) ** 2) / (2 * 0.025**2))
     z = z + gen.normal(0.0, 0.0005, z.shape)
     pts = np.stack([rx * z, ry * z, z], axis=-1)
     pts[: h // 8, : w // 8] = np.nan
@@ -53,9 +53,14 @@ def _steps() -> list[tuple[str, Callable[[], object]]]:
         ("k nearest neighbours", lambda: analyze(_sheet(), up=up, k=30)),
         ("an organized frame", lambda: analyze(_frame())),
         ("an organized frame, window auto", lambda: analyze(_frame(), window="auto")),
-        ("a frame against a reference frame", lambda: analyze(_frame(rng=2), reference=_frame(rng=1))),
-        ("a frame against a reference frame, window auto", lambda: analyze(
-            _frame(rng=2), reference=_frame(rng=1), window="auto")),
+        (
+            "a frame against a reference frame",
+            lambda: analyze(_frame(rng=2), reference=_frame(rng=1)),
+        ),
+        (
+            "a frame against a reference frame, window auto",
+            lambda: analyze(_frame(rng=2), reference=_frame(rng=1), window="auto"),
+        ),
         ("the paper's method", lambda: analyze(_sheet(), up=up, method="paper")),
     ]
 
@@ -88,14 +93,20 @@ def warmup(*, on_step: Callable[[int, int, str], None] | None = None) -> dict:
     t0 = time.perf_counter()
     c0, n0 = compiling.compile_seconds(), len(compiling.compiled())
     steps = _steps()
-    with warnings.catch_warnings(), kernels_only():  # built-in scenes: their notes are no news; no peers
+    with (
+        warnings.catch_warnings(),
+        kernels_only(),
+    ):  # built-in scenes: their notes are no news; no peers
         warnings.simplefilter("ignore")
         for i, (label, run) in enumerate(steps):
             if on_step is not None:
                 on_step(i, len(steps), label)
             run()
-    return {"kernels": len(compiling.compiled()) - n0, "compile_s": compiling.compile_seconds() - c0,
-            "seconds": time.perf_counter() - t0}
+    return {
+        "kernels": len(compiling.compiled()) - n0,
+        "compile_s": compiling.compile_seconds() - c0,
+        "seconds": time.perf_counter() - t0,
+    }
 
 
 def background_warmup(folder) -> None:
@@ -112,7 +123,9 @@ def background_warmup(folder) -> None:
     folder = Path(folder)
     t0, c0 = time.time(), time.process_time()
     record = warmup()
-    record.update(started=t0, seconds=time.time() - t0, cpu_s=time.process_time() - c0, pid=os.getpid())
+    record.update(
+        started=t0, seconds=time.time() - t0, cpu_s=time.process_time() - c0, pid=os.getpid()
+    )
     tmp = folder / f".{RECORD}.{os.getpid()}.tmp"
     tmp.write_text(json.dumps(record))
     os.replace(tmp, folder / RECORD)

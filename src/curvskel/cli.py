@@ -29,8 +29,18 @@ from ._version import __version__
 __all__ = ["main", "cli"]
 
 #: Every command of the group (``curvskel --help`` lists them by name).
-COMMANDS = [analyze_command, batch_command, demo_command, evaluate_command, report_command, sequence_command,
-            simulate_command, sweep_command, warmup_command, watch_command]
+COMMANDS = [
+    analyze_command,
+    batch_command,
+    demo_command,
+    evaluate_command,
+    report_command,
+    sequence_command,
+    simulate_command,
+    sweep_command,
+    warmup_command,
+    watch_command,
+]
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]}, commands=COMMANDS)
@@ -51,7 +61,10 @@ def main(argv=None) -> int:
 def _main(argv, CurvskelError) -> int:
     try:
         cli.main(args=argv, prog_name="curvskel", standalone_mode=False)
-    except (click.exceptions.Abort, KeyboardInterrupt) as exc:  # Abort: click's form of a Ctrl-C (SIGTERM's too)
+    except (
+        click.exceptions.Abort,
+        KeyboardInterrupt,
+    ) as exc:  # Abort: click's form of a Ctrl-C (SIGTERM's too)
         return _interrupted(exc)
     except click.ClickException as exc:
         # one line, like every other error (click's own form is usage, hint and message)
@@ -71,13 +84,17 @@ def _main(argv, CurvskelError) -> int:
 
 def _one_line(message) -> str:
     from .errors import one_line
+
     return one_line(message)
 
 
 def console() -> None:  # pragma: no cover - the installed script
     from ._startup import freeze_imports
+
     freeze_imports(sys.argv[1:])
-    os.environ.setdefault("CURVSKEL_BACKGROUND_WARMUP", "1")  # a command may compile for the next (_first_run)
+    os.environ.setdefault(
+        "CURVSKEL_BACKGROUND_WARMUP", "1"
+    )  # a command may compile for the next (_first_run)
     sys.exit(main())
 
 

@@ -85,7 +85,9 @@ class PointCloud:
     def grid(self) -> NDArray[np.float64]:
         """The ``(H, W, 3)`` view of an organized cloud's points."""
         if self.shape is None:
-            raise ValueError("`grid` is only defined for organized clouds; this cloud is unstructured")
+            raise ValueError(
+                "`grid` is only defined for organized clouds; this cloud is unstructured"
+            )
         return self.points.reshape(self.shape[0], self.shape[1], 3)
 
     def describe(self) -> dict:
@@ -136,38 +138,72 @@ class PointCloud:
         if step == 1:
             return self
         if self.shape is None:
-            raise ValueError("only an organized (pixel-grid) cloud can be decimated; this cloud is unstructured "
-                             "(thin an unstructured cloud with a voxel filter before loading it)")
+            raise ValueError(
+                "only an organized (pixel-grid) cloud can be decimated; this cloud is unstructured "
+                "(thin an unstructured cloud with a voxel filter before loading it)"
+            )
         h, w = self.shape
         if step >= min(h, w):
-            raise ValueError(f"`step` = {step} leaves less than 2 pixels along a side of the {h} x {w} grid; "
-                             f"use a step below {min(h, w)}")
+            raise ValueError(
+                f"`step` = {step} leaves less than 2 pixels along a side of the {h} x {w} grid; "
+                f"use a step below {min(h, w)}"
+            )
 
         def take(values):
             grid = values.reshape((h, w) + values.shape[1:])[::step, ::step]
             return np.ascontiguousarray(grid).reshape((-1,) + values.shape[1:])
 
         rows, cols = -(-h // step), -(-w // step)
-        return PointCloud(points=take(self.points), valid=take(self.valid), shape=(rows, cols),
-                          fields={name: take(v) for name, v in self.fields.items()}, units=self.units,
-                          source=self.source, viewpoint=self.viewpoint, decimation=self.decimation * step,
-                          acquisition=self.acquisition, up=self.up)
+        return PointCloud(
+            points=take(self.points),
+            valid=take(self.valid),
+            shape=(rows, cols),
+            fields={name: take(v) for name, v in self.fields.items()},
+            units=self.units,
+            source=self.source,
+            viewpoint=self.viewpoint,
+            decimation=self.decimation * step,
+            acquisition=self.acquisition,
+            up=self.up,
+        )
 
     @classmethod
-    def from_points(cls, points, *, units: str = "m", source: str | None = None,
-                    fields: dict | None = None, viewpoint=None, up=None) -> PointCloud:
+    def from_points(
+        cls,
+        points,
+        *,
+        units: str = "m",
+        source: str | None = None,
+        fields: dict | None = None,
+        viewpoint=None,
+        up=None,
+    ) -> PointCloud:
         """An unstructured cloud from an ``(N, 3)`` array; non-finite points are an error."""
         pts = as_points(points)
         if pts is points:
             pts = pts.copy()  # never alias (and so never let later code mutate) the caller's array
-        return cls(points=pts, valid=np.ones(len(pts), dtype=bool), shape=None,
-                   fields=_check_fields(fields, len(pts)), units=units, source=source,
-                   viewpoint=None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64),
-                   up=None if up is None else np.asarray(up, dtype=np.float64))
+        return cls(
+            points=pts,
+            valid=np.ones(len(pts), dtype=bool),
+            shape=None,
+            fields=_check_fields(fields, len(pts)),
+            units=units,
+            source=source,
+            viewpoint=None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64),
+            up=None if up is None else np.asarray(up, dtype=np.float64),
+        )
 
     @classmethod
-    def from_grid(cls, grid, *, units: str = "m", source: str | None = None,
-                  fields: dict | None = None, viewpoint=(0.0, 0.0, 0.0), up=None) -> PointCloud:
+    def from_grid(
+        cls,
+        grid,
+        *,
+        units: str = "m",
+        source: str | None = None,
+        fields: dict | None = None,
+        viewpoint=(0.0, 0.0, 0.0),
+        up=None,
+    ) -> PointCloud:
         """An organized cloud from an ``(H, W, 3)`` array; non-finite pixels become invalid."""
         arr = np.asarray(grid, dtype=np.float64)
         if arr.ndim != 3 or arr.shape[2] != 3:
@@ -176,10 +212,16 @@ class PointCloud:
         pts = np.array(arr.reshape(h * w, 3), dtype=np.float64, copy=True)
         valid = finite_rows(pts)
         pts[~valid] = np.nan
-        return cls(points=pts, valid=valid, shape=(h, w), fields=_check_fields(fields, h * w),
-                   units=units, source=source,
-                   viewpoint=None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64),
-                   up=None if up is None else np.asarray(up, dtype=np.float64))
+        return cls(
+            points=pts,
+            valid=valid,
+            shape=(h, w),
+            fields=_check_fields(fields, h * w),
+            units=units,
+            source=source,
+            viewpoint=None if viewpoint is None else np.asarray(viewpoint, dtype=np.float64),
+            up=None if up is None else np.asarray(up, dtype=np.float64),
+        )
 
 
 def _check_fields(fields, n: int) -> dict[str, np.ndarray]:
@@ -187,8 +229,8 @@ def _check_fields(fields, n: int) -> dict[str, np.ndarray]:
     for name, values in (fields or {}).items():
         arr = np.asarray(values)
         if arr.shape[:1] != (n,):
-            raise ValueError(f"field {name!r} must have {n} rows, one per point; got shape {arr.shape}")
+            raise ValueError(
+                f"field {name!r} must have {n} rows, one per point; got shape {arr.shape}"
+            )
         out[str(name)] = arr
     return out
-
-

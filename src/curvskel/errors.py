@@ -12,7 +12,14 @@ from __future__ import annotations
 
 import re
 
-__all__ = ["CurvskelError", "CloudFormatError", "IntrinsicsError", "OutputError", "CurvskelWarning", "one_line"]
+__all__ = [
+    "CurvskelError",
+    "CloudFormatError",
+    "IntrinsicsError",
+    "OutputError",
+    "CurvskelWarning",
+    "one_line",
+]
 
 
 class CurvskelError(Exception):

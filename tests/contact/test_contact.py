@@ -52,9 +52,14 @@ def test_profiles_are_the_simulators_closed_forms():
     r = np.linspace(0.0, 0.08, 400)
     radius, depth = 0.02, 0.004
     a = np.sqrt(radius * depth)
-    np.testing.assert_allclose(depth * PROFILES["sphere"](r / a), hertz_displacement(r, radius, depth), atol=1e-15)
-    np.testing.assert_allclose(0.003 * PROFILES["flat_punch"](r / 0.01), flat_punch_displacement(r, 0.01, 0.003),
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        depth * PROFILES["sphere"](r / a), hertz_displacement(r, radius, depth), atol=1e-15
+    )
+    np.testing.assert_allclose(
+        0.003 * PROFILES["flat_punch"](r / 0.01),
+        flat_punch_displacement(r, 0.01, 0.003),
+        atol=1e-15,
+    )
 
 
 def test_fit_recovers_hertz_within_its_uncertainty():
@@ -76,7 +81,9 @@ def test_fit_recovers_hertz_within_its_uncertainty():
 def test_sphere_contact_against_hertz(scale, units):
     radius, depth = 0.02, 0.004
     pts = _grid_sheet(lambda r: hertz_displacement(r, radius, depth), noise=0.0002, scale=scale)
-    res = with_contact(curvskel.analyze(curvskel.PointCloud.from_grid(pts, units=units)), modulus=E_STAR)
+    res = with_contact(
+        curvskel.analyze(curvskel.PointCloud.from_grid(pts, units=units)), modulus=E_STAR
+    )
     c = res.deformations[0].contact
     assert c.shape == "sphere"
     # Hertz: a = sqrt(R delta), area pi R delta, F = 4/3 E* R^1/2 delta^3/2 (47.7 N)
@@ -110,14 +117,17 @@ def test_youngs_and_poisson_give_the_plane_strain_modulus():
     assert plane_strain_modulus() is None
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"modulus": -5.0}, "must be > 0"),
-    ({"youngs": 1e6, "poisson": 0.6}, r"\(-1, 0.5\]"),
-    ({"youngs": 1e6, "poisson": -1.0}, r"\(-1, 0.5\]"),
-    ({"youngs": 1e6}, "`poisson` is missing"),
-    ({"modulus": 1e6, "youngs": 1e6, "poisson": 0.3}, "not both"),
-    ({"modulus": float("nan")}, "finite number"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"modulus": -5.0}, "must be > 0"),
+        ({"youngs": 1e6, "poisson": 0.6}, r"\(-1, 0.5\]"),
+        ({"youngs": 1e6, "poisson": -1.0}, r"\(-1, 0.5\]"),
+        ({"youngs": 1e6}, "`poisson` is missing"),
+        ({"modulus": 1e6, "youngs": 1e6, "poisson": 0.3}, "not both"),
+        ({"modulus": float("nan")}, "finite number"),
+    ],
+)
 def test_absurd_elastic_constants_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         plane_strain_modulus(**kwargs)
@@ -129,7 +139,9 @@ def test_pressure_deconvolution_gives_hertz_load():
     g = np.linspace(-0.06, 0.06, 121)
     uv = np.column_stack([c.ravel() for c in np.meshgrid(g, g)])
     w = hertz_displacement(np.linalg.norm(uv, axis=1), radius, depth)
-    pm = deconvolve_pressure(uv, w, center=(0.0, 0.0), window=0.06, indentation=depth, spacing=0.002)
+    pm = deconvolve_pressure(
+        uv, w, center=(0.0, 0.0), window=0.06, indentation=depth, spacing=0.002
+    )
     assert pm.load == pytest.approx(hertz_load(radius, depth, modulus=1.0), rel=0.03)
     assert (pm.pressure >= 0).all()
     # the pressure sits on the contact disc (a = 8.9 mm), none beyond 1.3 a
@@ -178,9 +190,19 @@ def test_stiffness_fit_recovers_the_modulus_of_hertz_forces():
     force = np.array([hertz_load(radius, d, modulus=2.5e6) for d in delta])
     rng = np.random.default_rng(0)
     force_noisy = force * (1 + 0.02 * rng.standard_normal(delta.size))
-    pts = [{"frame": i, "force": f, "shape": "sphere", "indentation_m": d, "contact_radius_m": np.sqrt(radius * d),
-            "size_m": radius, "size_error_m": 0.0005, "load_per_modulus": 0.0}
-           for i, (d, f) in enumerate(zip(delta, force_noisy, strict=True))]
+    pts = [
+        {
+            "frame": i,
+            "force": f,
+            "shape": "sphere",
+            "indentation_m": d,
+            "contact_radius_m": np.sqrt(radius * d),
+            "size_m": radius,
+            "size_error_m": 0.0005,
+            "load_per_modulus": 0.0,
+        }
+        for i, (d, f) in enumerate(zip(delta, force_noisy, strict=True))
+    ]
     fit = fit_stiffness(pts)
     assert fit.shape == "sphere"
     lo, hi = fit.modulus_interval
@@ -198,8 +220,13 @@ def test_force_files(tmp_path):
     stamped = tmp_path / "s.csv"
     stamped.write_text("stamp,newtons\n10.0,0\n11.0,20\n")
     assert read_forces(stamped).force(0, 10.25) == pytest.approx(5.0)
-    for text, message in (("", "is empty"), ("a,b\n1,2\n", "needs a frame"), ("frame,force\n1,x\n", "line 2"),
-                          ("frame,force\n", "no rows"), ("frame,force\n1,nan\n", "not finite")):
+    for text, message in (
+        ("", "is empty"),
+        ("a,b\n1,2\n", "needs a frame"),
+        ("frame,force\n1,x\n", "line 2"),
+        ("frame,force\n", "no rows"),
+        ("frame,force\n1,nan\n", "not finite"),
+    ):
         bad = tmp_path / "bad.csv"
         bad.write_text(text)
         with pytest.raises(ForceFileError, match=message):
@@ -230,8 +257,22 @@ def hertz_file(tmp_path_factory):
 
 def test_cli_analyze_with_modulus(tmp_path, hertz_file):
     out = tmp_path / "res"
-    assert main(["analyze", str(hertz_file), "--out", str(out), "--quiet", "--youngs", "0.75e6",
-                 "--poisson", "0.5"]) == 0
+    assert (
+        main(
+            [
+                "analyze",
+                str(hertz_file),
+                "--out",
+                str(out),
+                "--quiet",
+                "--youngs",
+                "0.75e6",
+                "--poisson",
+                "0.5",
+            ]
+        )
+        == 0
+    )
     doc = json.loads((out / "analysis.json").read_text())
     c = doc["deformations"][0]["contact"]
     assert c["modulus"]["value"] == pytest.approx(1.0e6)
@@ -239,13 +280,16 @@ def test_cli_analyze_with_modulus(tmp_path, hertz_file):
     assert doc["parameters"]["contact"]["modulus"] == pytest.approx(1.0e6)
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--modulus", "-5"], "--modulus"),
-    (["--youngs", "1e6", "--poisson", "0.7"], r"\(-1, 0.5\]"),
-    (["--youngs", "1e6"], "--poisson"),
-    (["--force", "forces.csv"], "newtons"),
-    (["--force", "10", "--modulus", "1e6"], "not both"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--modulus", "-5"], "--modulus"),
+        (["--youngs", "1e6", "--poisson", "0.7"], r"\(-1, 0.5\]"),
+        (["--youngs", "1e6"], "--poisson"),
+        (["--force", "forces.csv"], "newtons"),
+        (["--force", "10", "--modulus", "1e6"], "not both"),
+    ],
+)
 def test_cli_refuses_absurd_contact_options(hertz_file, capsys, args, message):
     assert main(["analyze", str(hertz_file), "--quiet"] + args) == 2
     err = capsys.readouterr().err
@@ -260,11 +304,36 @@ def test_cli_sequence_force_file_that_matches_no_frame(tmp_path, hertz_file, cap
         np.save(frames / f"f{i}.npy", np.load(hertz_file))
     forces = tmp_path / "forces.csv"
     forces.write_text("frame,force\n7,1.0\n")
-    assert main(["sequence", str(frames), "--out", str(tmp_path / "out"), "--force", str(forces), "--quiet"]) == 2
+    assert (
+        main(
+            [
+                "sequence",
+                str(frames),
+                "--out",
+                str(tmp_path / "out"),
+                "--force",
+                str(forces),
+                "--quiet",
+            ]
+        )
+        == 2
+    )
     assert "none of this sequence's 0..2" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
-    assert main(["sequence", str(frames), "--out", str(tmp_path / "out"), "--force",
-                 str(tmp_path / "nope.csv"), "--quiet"]) == 2
+    assert (
+        main(
+            [
+                "sequence",
+                str(frames),
+                "--out",
+                str(tmp_path / "out"),
+                "--force",
+                str(tmp_path / "nope.csv"),
+                "--quiet",
+            ]
+        )
+        == 2
+    )
     assert "cannot be read" in capsys.readouterr().err
 
 
@@ -275,14 +344,36 @@ def test_cli_sequence_reports_the_stiffness(tmp_path, capsys):
     traj = Trajectory(n_frames=6, approach=1, press=3, hold=1, release=1, max_depth=0.006)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        seq = simulate_sequence(Sphere(0.02), traj, sheet=Sheet(size=(0.12, 0.12)), spacing=0.002, rng=2)
+        seq = simulate_sequence(
+            Sphere(0.02), traj, sheet=Sheet(size=(0.12, 0.12)), spacing=0.002, rng=2
+        )
     scene = write_sequence(seq, tmp_path / "scene")
     forces = tmp_path / "forces.csv"
-    forces.write_text("frame,force\n" + "".join(
-        f"{f['index']},{sum(d['force'] or 0.0 for d in f['deformations'])}\n" for f in seq.truth["frames"]))
+    forces.write_text(
+        "frame,force\n"
+        + "".join(
+            f"{f['index']},{sum(d['force'] or 0.0 for d in f['deformations'])}\n"
+            for f in seq.truth["frames"]
+        )
+    )
     out = tmp_path / "out"
-    assert main(["sequence", str(scene), "--out", str(out), "--reference", "first", "--up", "0,0,1",
-                 "--force", str(forces)]) == 0
+    assert (
+        main(
+            [
+                "sequence",
+                str(scene),
+                "--out",
+                str(out),
+                "--reference",
+                "first",
+                "--up",
+                "0,0,1",
+                "--force",
+                str(forces),
+            ]
+        )
+        == 0
+    )
     doc = json.loads((out / "sequence.json").read_text())
     fit = doc["contact"]["stiffness"]
     assert fit["shape"] == "sphere"
@@ -290,8 +381,10 @@ def test_cli_sequence_reports_the_stiffness(tmp_path, capsys):
     # said once, in the summary line on stdout, as sequence.json has it
     summary = [line for line in capsys.readouterr().out.splitlines() if "frames analysed" in line]
     assert len(summary) == 1
-    assert (f"stiffness E* = {fit['modulus']['value'] / 1e6:.4g} MPa, 95 % interval [{lo / 1e6:.4g}, "
-            f"{hi / 1e6:.4g}] MPa (sphere, {len(fit['frames'])} frames with a force)") in summary[0]
+    assert (
+        f"stiffness E* = {fit['modulus']['value'] / 1e6:.4g} MPa, 95 % interval [{lo / 1e6:.4g}, "
+        f"{hi / 1e6:.4g}] MPa (sphere, {len(fit['frames'])} frames with a force)"
+    ) in summary[0]
     assert fit["modulus"]["value"] == pytest.approx(1.0e6, rel=0.15) and lo < hi
     header = (out / "sequence.csv").read_text().splitlines()[0].split(",")
     assert {"contact_area_m2", "indentation_m", "force_n", "modulus_pa"} <= set(header)
@@ -309,10 +402,13 @@ def test_closed_form_pressure_maps_carry_their_load():
     assert pm.pressure.sum() * pm.spacing**2 == pytest.approx(pm.load)
     centre = pm.pressure.shape[0] // 2
     # p0 = 2 E* a / (pi R), the simulator's hertz_pressure at r = 0 (E* = 1)
-    assert pm.pressure[centre, centre] == pytest.approx(float(hertz_pressure(0.0, 0.02, depth, modulus=1.0)),
-                                                        rel=0.02)
+    assert pm.pressure[centre, centre] == pytest.approx(
+        float(hertz_pressure(0.0, 0.02, depth, modulus=1.0)), rel=0.02
+    )
     punch = closed_form_pressure("flat_punch", (0.0, 0.0), a, depth, window=0.03, spacing=0.0005)
-    assert punch.load == pytest.approx(2 * a * depth) and punch.contact_area == pytest.approx(np.pi * a * a, rel=0.05)
+    assert punch.load == pytest.approx(2 * a * depth) and punch.contact_area == pytest.approx(
+        np.pi * a * a, rel=0.05
+    )
 
 
 def test_weak_evidence_widens_the_errors_to_cover_both_closed_forms(monkeypatch):
@@ -325,7 +421,9 @@ def test_weak_evidence_widens_the_errors_to_cover_both_closed_forms(monkeypatch)
     # the same data, as if the two closed forms fitted alike: the errors span both
     monkeypatch.setattr(_estimate, "SHAPE_EVIDENCE", np.inf)
     weak = with_contact(res).deformations[0].contact
-    assert weak.shape == "sphere" and weak.contact_area == pytest.approx(clear.contact_area)  # only errors widen
+    assert weak.shape == "sphere" and weak.contact_area == pytest.approx(
+        clear.contact_area
+    )  # only errors widen
     assert weak.contact_area_error > 5 * clear.contact_area_error
     assert weak.load_spread > 0 and weak.compliance_load_error >= weak.load_spread
 
@@ -340,11 +438,26 @@ def test_reports_show_the_pressure_and_the_force_indentation_curve(tmp_path):
     html = write_report(res, tmp_path / "one.html").read_text()
     assert 'alt="deformation 0 contact pressure"' in html
     delta = np.array([0.002, 0.004, 0.006])
-    stiffness = fit_stiffness([{"frame": i, "force": hertz_load(0.02, d, modulus=E_STAR), "shape": "sphere",
-                                "indentation_m": d, "size_m": 0.02, "size_error_m": 1e-4, "load_per_modulus": 0}
-                               for i, d in enumerate(delta)]).to_dict()
-    html = write_sequence_report([("a", res), ("b", res)], tmp_path / "seq.html",
-                                 series={"contact": {"stiffness": stiffness}}, frame_figures=False).read_text()
+    stiffness = fit_stiffness(
+        [
+            {
+                "frame": i,
+                "force": hertz_load(0.02, d, modulus=E_STAR),
+                "shape": "sphere",
+                "indentation_m": d,
+                "size_m": 0.02,
+                "size_error_m": 1e-4,
+                "load_per_modulus": 0,
+            }
+            for i, d in enumerate(delta)
+        ]
+    ).to_dict()
+    html = write_sequence_report(
+        [("a", res), ("b", res)],
+        tmp_path / "seq.html",
+        series={"contact": {"stiffness": stiffness}},
+        frame_figures=False,
+    ).read_text()
     assert 'alt="force-indentation curve"' in html
 
 
@@ -363,10 +476,20 @@ def test_forces_from_a_wrench_topic(tmp_path):
             stamp = t["builtin_interfaces/msg/Time"](sec=100 + i, nanosec=0)
             header = t["std_msgs/msg/Header"](seq=i, stamp=stamp, frame_id="ft")
             vec = t["geometry_msgs/msg/Vector3"]
-            msg = t["geometry_msgs/msg/WrenchStamped"](header=header, wrench=t["geometry_msgs/msg/Wrench"](
-                force=vec(x=0.0, y=fz * 0.75, z=fz), torque=vec(x=0.0, y=0.0, z=0.0)))
-            writer.write(conn, (100 + i) * 10**9, ts.serialize_ros1(msg, "geometry_msgs/msg/WrenchStamped"))
-        writer.write(other, 100 * 10**9, ts.serialize_ros1(t["std_msgs/msg/String"](data="x"), "std_msgs/msg/String"))
+            msg = t["geometry_msgs/msg/WrenchStamped"](
+                header=header,
+                wrench=t["geometry_msgs/msg/Wrench"](
+                    force=vec(x=0.0, y=fz * 0.75, z=fz), torque=vec(x=0.0, y=0.0, z=0.0)
+                ),
+            )
+            writer.write(
+                conn, (100 + i) * 10**9, ts.serialize_ros1(msg, "geometry_msgs/msg/WrenchStamped")
+            )
+        writer.write(
+            other,
+            100 * 10**9,
+            ts.serialize_ros1(t["std_msgs/msg/String"](data="x"), "std_msgs/msg/String"),
+        )
     rec = read_forces(path, topic="/ft")
     assert rec.key == "stamp" and rec.at.tolist() == [100.0, 101.0, 102.0]
     # the magnitude: |(0, 0.75 fz, fz)| = 1.25 fz
@@ -402,7 +525,9 @@ def test_cli_sequence_from_a_bag_with_its_wrench_topic(tmp_path):
     traj = Trajectory(n_frames=6, approach=1, press=3, hold=1, release=1, max_depth=0.006)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        seq = simulate_sequence(Sphere(0.02), traj, sheet=Sheet(size=(0.12, 0.12)), spacing=0.002, rng=2)
+        seq = simulate_sequence(
+            Sphere(0.02), traj, sheet=Sheet(size=(0.12, 0.12)), spacing=0.002, rng=2
+        )
     ts = get_typestore(Stores.ROS1_NOETIC)
     t = ts.types
     path = tmp_path / "press.bag"
@@ -413,27 +538,68 @@ def test_cli_sequence_from_a_bag_with_its_wrench_topic(tmp_path):
             stamp = t["builtin_interfaces/msg/Time"](sec=1000 + i, nanosec=0)
             header = t["std_msgs/msg/Header"](seq=i, stamp=stamp, frame_id="sheet")
             xyz = np.ascontiguousarray(frame.cloud.points, dtype="<f4")
-            fields = [t["sensor_msgs/msg/PointField"](name=c, offset=4 * j, datatype=7, count=1)
-                      for j, c in enumerate("xyz")]
-            msg = t["sensor_msgs/msg/PointCloud2"](header=header, height=1, width=len(xyz), fields=fields,
-                                                 is_bigendian=False, point_step=12, row_step=12 * len(xyz),
-                                                 data=xyz.view(np.uint8).reshape(-1), is_dense=True)
-            writer.write(cloud, (1000 + i) * 10**9, ts.serialize_ros1(msg, "sensor_msgs/msg/PointCloud2"))
+            fields = [
+                t["sensor_msgs/msg/PointField"](name=c, offset=4 * j, datatype=7, count=1)
+                for j, c in enumerate("xyz")
+            ]
+            msg = t["sensor_msgs/msg/PointCloud2"](
+                header=header,
+                height=1,
+                width=len(xyz),
+                fields=fields,
+                is_bigendian=False,
+                point_step=12,
+                row_step=12 * len(xyz),
+                data=xyz.view(np.uint8).reshape(-1),
+                is_dense=True,
+            )
+            writer.write(
+                cloud, (1000 + i) * 10**9, ts.serialize_ros1(msg, "sensor_msgs/msg/PointCloud2")
+            )
             vec = t["geometry_msgs/msg/Vector3"]
             newtons = sum(d["force"] or 0.0 for d in truth["deformations"])
-            wrench = t["geometry_msgs/msg/WrenchStamped"](header=header, wrench=t["geometry_msgs/msg/Wrench"](
-                force=vec(x=0.0, y=0.0, z=-newtons), torque=vec(x=0.0, y=0.0, z=0.0)))
-            writer.write(ft, (1000 + i) * 10**9, ts.serialize_ros1(wrench, "geometry_msgs/msg/WrenchStamped"))
+            wrench = t["geometry_msgs/msg/WrenchStamped"](
+                header=header,
+                wrench=t["geometry_msgs/msg/Wrench"](
+                    force=vec(x=0.0, y=0.0, z=-newtons), torque=vec(x=0.0, y=0.0, z=0.0)
+                ),
+            )
+            writer.write(
+                ft, (1000 + i) * 10**9, ts.serialize_ros1(wrench, "geometry_msgs/msg/WrenchStamped")
+            )
     out = tmp_path / "out"
-    assert main(["sequence", str(path), "--topic", "/points", "--out", str(out), "--reference", "first",
-                 "--up", "0,0,1", "--force-topic", "/ft", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "sequence",
+                str(path),
+                "--topic",
+                "/points",
+                "--out",
+                str(out),
+                "--reference",
+                "first",
+                "--up",
+                "0,0,1",
+                "--force-topic",
+                "/ft",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     fit = json.loads((out / "sequence.json").read_text())["contact"]["stiffness"]
     assert fit["shape"] == "sphere" and fit["modulus"]["value"] == pytest.approx(1.0e6, rel=0.15)
 
 
 def test_cli_json_summary_leaves_out_the_pressure_cells(hertz_file, tmp_path, capsys):
     # with --out, --json prints the brief summary; analysis.json keeps the cells
-    assert main(["analyze", str(hertz_file), "--json", "--modulus", "1e6", "--out", str(tmp_path / "r")]) == 0
+    assert (
+        main(
+            ["analyze", str(hertz_file), "--json", "--modulus", "1e6", "--out", str(tmp_path / "r")]
+        )
+        == 0
+    )
     doc = json.loads(capsys.readouterr().out)
     c = doc["deformations"][0]["contact"]
     assert c["indenter"]["shape"] == "sphere" and "per_modulus" not in c["pressure"]

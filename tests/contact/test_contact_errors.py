@@ -35,8 +35,12 @@ def test_jackknife_matches_the_scatter_of_repeated_fits():
     for seed in range(12):
         rng = np.random.default_rng(seed)
         uv = rng.uniform(-0.04, 0.04, size=(3000, 2))
-        w = hertz_displacement(np.linalg.norm(uv, axis=1), radius, depth) + sigma * rng.standard_normal(3000)
-        f = fit_profile(uv, w, "sphere", center=(0.0, 0.0), indentation=0.004, half_depth_radius=0.01)
+        w = hertz_displacement(
+            np.linalg.norm(uv, axis=1), radius, depth
+        ) + sigma * rng.standard_normal(3000)
+        f = fit_profile(
+            uv, w, "sphere", center=(0.0, 0.0), indentation=0.004, half_depth_radius=0.01
+        )
         fits.append(f.contact_radius)
         own.append(f.radius_error)
         jacks.append(np.sqrt(jackknife_covariance(uv, w, f)[2, 2]))
@@ -63,7 +67,12 @@ def test_a_square_punch_read_as_round_has_its_area_error_covered():
     c = res.deformations[0].contact
     assert c.shape == "flat_punch"
     assert abs(c.contact_area - truth_area) <= 2 * c.contact_area_error
-    noise_only = 2 * np.pi * c.contact_radius * np.sqrt(c.fit.covariance[2, 2] - (c.misfit["flat_punch"] * c.contact_radius) ** 2)
+    noise_only = (
+        2
+        * np.pi
+        * c.contact_radius
+        * np.sqrt(c.fit.covariance[2, 2] - (c.misfit["flat_punch"] * c.contact_radius) ** 2)
+    )
     assert c.contact_area_error >= noise_only
 
 
@@ -72,8 +81,16 @@ def finger_in_view():
     traj = Trajectory(n_frames=3, approach=1, press=2, hold=0, release=0, max_depth=0.008)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        seq = simulate_sequence([Fingertip(0.008, 0.03, angle=0.0)], traj, sheet=Sheet(size=(0.2, 0.2)),
-                                modulus=E_STAR, rng=7, sampling="camera", camera=Camera(), show_indenter=True)
+        seq = simulate_sequence(
+            [Fingertip(0.008, 0.03, angle=0.0)],
+            traj,
+            sheet=Sheet(size=(0.2, 0.2)),
+            modulus=E_STAR,
+            rng=7,
+            sampling="camera",
+            camera=Camera(),
+            show_indenter=True,
+        )
         res = analyze_sequence([f.cloud for f in seq.frames], reference="first", keep_analyses=True)
     return seq, res
 
@@ -92,18 +109,24 @@ def test_the_tool_in_view_is_left_out_and_the_load_comes_from_the_fall_off(finge
     assert kept.mean() < 0.1
     height = -d.region.sign * d.region.plane.height(frame.cloud.points[tool][kept])
     assert (height < 6 * d.region.noise).all()
-    c = max((x.contact for x in with_contact(analysis, modulus=E_STAR).deformations if x.contact),
-            key=lambda c: c.compliance_load)
+    c = max(
+        (x.contact for x in with_contact(analysis, modulus=E_STAR).deformations if x.contact),
+        key=lambda c: c.compliance_load,
+    )
     assert c.hidden and c.shape == "other"
     assert c.force == pytest.approx(truth["force"], rel=0.15)  # truth.json's force at 8 mm
-    assert c.indentation < -truth["depth"] and c.indentation_error is None  # a lower bound: the bottom is hidden
+    assert (
+        c.indentation < -truth["depth"] and c.indentation_error is None
+    )  # a lower bound: the bottom is hidden
     assert c.contact_area_error >= c.contact_area
 
 
 def test_a_dent_in_full_view_is_not_taken_as_hidden():
     g = np.linspace(-0.06, 0.06, 121)
     x, y = np.meshgrid(g, g)
-    z = -flat_punch_displacement(np.hypot(x, y), 0.012, 0.003) + 2e-4 * np.random.default_rng(0).standard_normal(x.shape)
+    z = -flat_punch_displacement(np.hypot(x, y), 0.012, 0.003) + 2e-4 * np.random.default_rng(
+        0
+    ).standard_normal(x.shape)
     c = with_contact(curvskel.analyze(np.dstack([x, y, z])), modulus=E_STAR).deformations[0].contact
     assert not c.hidden and c.shape == "flat_punch"
 
@@ -117,7 +140,9 @@ def test_a_lying_cylinder_against_the_boundary_element_solver():
     x, y = np.meshgrid(g, g)
     h = g[1] - g[0]
     r = 0.008
-    profile = np.where((np.abs(x) <= 0.015) & (np.abs(y) < r), r - np.sqrt(np.clip(r * r - y * y, 0, None)), np.inf)
+    profile = np.where(
+        (np.abs(x) <= 0.015) & (np.abs(y) < r), r - np.sqrt(np.clip(r * r - y * y, 0, None)), np.inf
+    )
     sol = solve_contact(profile, 0.004, spacing=h, modulus=E_STAR)
     truth_area = np.count_nonzero(sol.pressure > 0) * h * h
     z = -sol.displacement + 2e-4 * np.random.default_rng(5).standard_normal(x.shape)
@@ -126,7 +151,6 @@ def test_a_lying_cylinder_against_the_boundary_element_solver():
     assert c.contact_area == pytest.approx(truth_area, rel=0.15)
     assert c.force == pytest.approx(sol.load, rel=0.10)
     assert c.indentation == pytest.approx(0.004, rel=0.10)
-
 
 
 def test_the_stadium_is_read_at_the_points():
@@ -150,9 +174,18 @@ def test_the_stadium_is_read_at_the_points():
     on = p > 0
     rng = np.random.default_rng(11)
     uv = rng.uniform(-0.04, 0.04, size=(1600, 2))
-    w = np.concatenate([influence_coefficients(part[:, None, 0] - gx[on][None], part[:, None, 1] - gy[on][None], hf)
-                        @ p[on] for part in np.array_split(uv, 8)])
-    s = fit_stadium(uv, w, center=np.zeros(2), window=0.04, indentation=float(w.max()), spacing=0.002)
+    w = np.concatenate(
+        [
+            influence_coefficients(
+                part[:, None, 0] - gx[on][None], part[:, None, 1] - gy[on][None], hf
+            )
+            @ p[on]
+            for part in np.array_split(uv, 8)
+        ]
+    )
+    s = fit_stadium(
+        uv, w, center=np.zeros(2), window=0.04, indentation=float(w.max()), spacing=0.002
+    )
     assert s.half_width == pytest.approx(b, rel=0.1)
     assert s.length == pytest.approx(length, rel=0.1)
     assert s.load == pytest.approx(p.sum() * hf * hf, rel=0.03)

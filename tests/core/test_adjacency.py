@@ -55,7 +55,9 @@ def _check_symmetric(g):
 # --------------------------------------------------------------------- voxel
 
 
-@pytest.mark.parametrize("seed, n, leaf", [(0, 200, 0.1), (1, 300, 0.25), (2, 100, 0.05), (3, 50, 2.0)])
+@pytest.mark.parametrize(
+    "seed, n, leaf", [(0, 200, 0.1), (1, 300, 0.25), (2, 100, 0.05), (3, 50, 2.0)]
+)
 def test_voxel_equals_brute_force(seed, n, leaf):
     pts = np.random.default_rng(seed).random((n, 3))
     g = adjacency_voxel(pts, leaf)
@@ -149,7 +151,13 @@ def _brute_grid_edges(shape, valid, cut=()):
     for a in range(h * w):
         for b in range(a + 1, h * w):
             ra, ca, rb, cb = a // w, a % w, b // w, b % w
-            if max(abs(ra - rb), abs(ca - cb)) == 1 and valid[a] and valid[b] and a not in cut and b not in cut:
+            if (
+                max(abs(ra - rb), abs(ca - cb)) == 1
+                and valid[a]
+                and valid[b]
+                and a not in cut
+                and b not in cut
+            ):
                 out.add((a, b))
     return out
 
@@ -195,7 +203,9 @@ def test_grid_step_discontinuity_splits_the_graph():
     assert n_comp == 2
     np.testing.assert_array_equal(labels == labels[w - 1], right)
     # a generous jump ratio keeps them (edge 0.5 m vs spacing 1 cm: ratio ~ 50)
-    assert connected_components(adjacency_grid(pts, (h, w), jump_ratio=100.0), directed=False)[0] == 1
+    assert (
+        connected_components(adjacency_grid(pts, (h, w), jump_ratio=100.0), directed=False)[0] == 1
+    )
 
 
 def test_grid_weights_diagonal_and_axis():
@@ -207,13 +217,17 @@ def test_grid_weights_diagonal_and_axis():
 
 def test_grid_errors():
     pts = _grid_points(3, 4)
-    with pytest.raises(ValueError, match=r"`points` must have H\*W = 15 rows for shape \(3, 5\); got 12"):
+    with pytest.raises(
+        ValueError, match=r"`points` must have H\*W = 15 rows for shape \(3, 5\); got 12"
+    ):
         adjacency_grid(pts, (3, 5))
     with pytest.raises(ValueError, match=r"`jump_ratio` must be a finite number > 0; got -1.0"):
         adjacency_grid(pts, (3, 4), jump_ratio=-1.0)
     with pytest.raises(ValueError, match=r"`shape` must be an integer >= 1; got 0"):
         adjacency_grid(pts, (0, 4))
-    with pytest.raises(ValueError, match=r"`valid` must have 12 entries for shape \(3, 4\); got 11"):
+    with pytest.raises(
+        ValueError, match=r"`valid` must have 12 entries for shape \(3, 4\); got 11"
+    ):
         adjacency_grid(pts, (3, 4), valid=np.ones(11, bool))
 
 
@@ -230,23 +244,32 @@ def test_grid_spacing_is_the_median_step_length_of_the_valid_neighbours():
         assert v == sorted(v)
     rng = np.random.default_rng(2)
     h, w = 23, 31
-    pts = _grid_points(h, w) + np.column_stack([np.zeros((h * w, 2)), 0.004 * rng.normal(size=h * w)])
+    pts = _grid_points(h, w) + np.column_stack(
+        [np.zeros((h * w, 2)), 0.004 * rng.normal(size=h * w)]
+    )
     valid = rng.random(h * w) > 0.35
     out = np.empty(h * w)
     _grid_spacing(pts, valid, h, w, out)
     for i in range(h * w):
         r, c = divmod(i, w)
-        steps = [np.linalg.norm(pts[i] - pts[(r + dr) * w + c + dc]) / s
-                 for dr, dc, s in zip(_DR, _DC, _STEP, strict=True)
-                 if 0 <= r + dr < h and 0 <= c + dc < w and valid[(r + dr) * w + c + dc]]
+        steps = [
+            np.linalg.norm(pts[i] - pts[(r + dr) * w + c + dc]) / s
+            for dr, dc, s in zip(_DR, _DC, _STEP, strict=True)
+            if 0 <= r + dr < h and 0 <= c + dc < w and valid[(r + dr) * w + c + dc]
+        ]
         if not valid[i] or not steps:
             assert np.isnan(out[i])
         else:
             assert out[i] == pytest.approx(np.median(steps), rel=1e-14)
 
 
-@given(seed=seeds, n=st.integers(1, 60), degree=st.floats(0.0, 8.0), p=st.floats(0.0, 1.0),
-       shuffle=st.booleans())
+@given(
+    seed=seeds,
+    n=st.integers(1, 60),
+    degree=st.floats(0.0, 8.0),
+    p=st.floats(0.0, 1.0),
+    shuffle=st.booleans(),
+)
 @settings(max_examples=80)
 def test_induced_subgraph_equals_scipy_fancy_indexing(seed, n, degree, p, shuffle):
     from curvskel._kernels.graph import induced_subgraph
@@ -295,13 +318,19 @@ def _reference_rows(points, leaf, valid=None, *, lengths=True):
     vox = np.full((n, 3), -10, dtype=np.int64)
     if idx.size:
         vox[idx] = np.floor((points[idx] - points[idx].min(axis=0)) / leaf).astype(np.int64)
-    floor = float(max(np.float32(MIN_EDGE_FRACTION * leaf), np.finfo(np.float32).smallest_subnormal))
+    floor = float(
+        max(np.float32(MIN_EDGE_FRACTION * leaf), np.finfo(np.float32).smallest_subnormal)
+    )
     classes = 254 / (2.0 * np.sqrt(3.0) * leaf)
     indptr, indices, data = [0], [], []
     ok = np.zeros(n, bool)
     ok[idx] = True
     for i in range(n):
-        js = np.flatnonzero(ok & (np.abs(vox - vox[i]).max(axis=1) <= 1)) if ok[i] else np.zeros(0, int)
+        js = (
+            np.flatnonzero(ok & (np.abs(vox - vox[i]).max(axis=1) <= 1))
+            if ok[i]
+            else np.zeros(0, int)
+        )
         js = js[js != i]
         own = (vox[js] == vox[i]).all(axis=1)
         js = js[np.lexsort((js, vox[js, 2], vox[js, 1], vox[js, 0], ~own))]
@@ -311,29 +340,49 @@ def _reference_rows(points, leaf, valid=None, *, lengths=True):
         if lengths:
             data.extend(np.maximum(d, floor).astype(np.float32).tolist())
         else:
-            data.extend(np.where(d < floor, 255, np.minimum((d * classes).astype(np.int64), 253) + 1).tolist())
+            data.extend(
+                np.where(
+                    d < floor, 255, np.minimum((d * classes).astype(np.int64), 253) + 1
+                ).tolist()
+            )
         indptr.append(len(indices))
-    return np.array(indptr), np.array(indices, dtype=np.int64), np.array(data, np.float32 if lengths else np.uint8)
+    return (
+        np.array(indptr),
+        np.array(indices, dtype=np.int64),
+        np.array(data, np.float32 if lengths else np.uint8),
+    )
 
 
 def _reference_clouds():
     """Small clouds of every layout the octree meets: ``(name, points, valid or None, spacing)``."""
     rng = np.random.default_rng(11)
     g = np.stack(np.meshgrid(np.arange(15), np.arange(15)), -1).reshape(-1, 2) * 0.01
-    sheet = np.column_stack([g + rng.uniform(-0.3e-2, 0.3e-2, g.shape), 1e-3 * rng.normal(size=len(g))])
+    sheet = np.column_stack(
+        [g + rng.uniform(-0.3e-2, 0.3e-2, g.shape), 1e-3 * rng.normal(size=len(g))]
+    )
     uniform = rng.random((300, 3))
     clustered = np.concatenate([c + 0.03 * rng.normal(size=(80, 3)) for c in rng.random((4, 3))])
     # a comb: teeth along y joined only by the spine at high y, so pieces merge late in key order
-    teeth = [np.column_stack([np.full(30, 0.05 * t), np.arange(30) * 0.01, np.zeros(30)]) for t in range(6)]
+    teeth = [
+        np.column_stack([np.full(30, 0.05 * t), np.arange(30) * 0.01, np.zeros(30)])
+        for t in range(6)
+    ]
     spine = np.column_stack([np.arange(0.0, 0.26, 0.01), np.full(26, 0.3), np.zeros(26)])
     comb = np.concatenate(teeth + [spine])[rng.permutation(206)]
-    dup = np.concatenate([sheet[:120], sheet[:40], sheet[:40]])[rng.permutation(200)]  # coincident points
+    dup = np.concatenate([sheet[:120], sheet[:40], sheet[:40]])[
+        rng.permutation(200)
+    ]  # coincident points
     holed = uniform.copy()
     valid = rng.random(300) > 0.3
     holed[~valid] = np.nan
-    return [("sheet", sheet, None, 0.01), ("uniform", uniform, None, 300 ** (-1 / 3)),
-            ("clustered", clustered, None, 0.02), ("comb", comb, None, 0.01), ("duplicates", dup, None, 0.01),
-            ("invalid", holed, valid, 300 ** (-1 / 3))]
+    return [
+        ("sheet", sheet, None, 0.01),
+        ("uniform", uniform, None, 300 ** (-1 / 3)),
+        ("clustered", clustered, None, 0.02),
+        ("comb", comb, None, 0.01),
+        ("duplicates", dup, None, 0.01),
+        ("invalid", holed, valid, 300 ** (-1 / 3)),
+    ]
 
 
 @pytest.mark.parametrize("case", range(6))
@@ -360,9 +409,13 @@ def test_graph_and_pieces_equal_brute_force_and_scipy(case):
             np.testing.assert_array_equal(g.data, expected)
             ref = sp.csr_matrix((np.ones(len(indices)), indices, indptr), shape=g.shape)
         f = _largest_fraction(_leaf_cells(pts, _valid_rows(pts, valid), leaf), n_valid)
-        assert f == _scipy_largest_fraction(ref, np.ones(len(pts), bool) if valid is None else valid)
+        assert f == _scipy_largest_fraction(
+            ref, np.ones(len(pts), bool) if valid is None else valid
+        )
         fractions.append(f)
-    assert fractions[0] < 1.0 and fractions[-1] == 1.0 or name == "clustered"  # the leaves span both
+    assert (
+        fractions[0] < 1.0 and fractions[-1] == 1.0 or name == "clustered"
+    )  # the leaves span both
     if name == "duplicates":
         assert adjacency_voxel(pts, s, lengths=False).data.dtype == np.float32
 
@@ -383,14 +436,17 @@ def test_leaf_choice_equals_a_scipy_reference(case):
 
     def fraction(leaf):
         indptr, indices, _ = _reference_rows(pts, leaf, valid)
-        return _scipy_largest_fraction(sp.csr_matrix((np.ones(len(indices)), indices, indptr),
-                                                     shape=(len(pts), len(pts))), ok)
+        return _scipy_largest_fraction(
+            sp.csr_matrix((np.ones(len(indices)), indices, indptr), shape=(len(pts), len(pts))), ok
+        )
 
     for first in s * np.array([0.3, 0.8]):
         tried = [(first, fraction(first))]
         chosen = tried[0]
         leaf = first
-        while chosen[1] < CONNECTED_FRACTION and leaf * np.sqrt(2) <= MAX_LEAF_GROWTH * first * (1 + 1e-12):
+        while chosen[1] < CONNECTED_FRACTION and leaf * np.sqrt(2) <= MAX_LEAF_GROWTH * first * (
+            1 + 1e-12
+        ):
             leaf *= np.sqrt(2)
             tried.append((leaf, fraction(leaf)))
             if tried[-1][1] < min(LEAF_STEP_GAIN * chosen[1], CONNECTED_FRACTION):
@@ -429,10 +485,13 @@ def test_uniform_random_points_are_fragmented_at_0_6_spacings():
     assert _largest_fraction(_leaf_cells(pts, idx, 1.2 * s), n) >= CONNECTED_FRACTION
 
 
-@pytest.mark.parametrize("seed", [
-    6,
-    0,
-])
+@pytest.mark.parametrize(
+    "seed",
+    [
+        6,
+        0,
+    ],
+)
 def test_uniform_random_points_get_a_leaf_that_connects_them(seed):
     """adjacency_connected grows 0.6 s by sqrt(2) until the largest piece holds >= 99 %.
 
@@ -551,7 +610,9 @@ def test_around_walk_finds_the_cells_around_in_order(seed):
     # start, on sparse and dense grids (long gaps make the pointers binary-search)
     rng = np.random.default_rng(seed)
     dims = np.array([int(rng.integers(3, 12)) for _ in range(3)], dtype=np.int64)
-    cells = np.stack(np.meshgrid(*[np.arange(1, d - 1) for d in dims], indexing="ij"), -1).reshape(-1, 3)
+    cells = np.stack(np.meshgrid(*[np.arange(1, d - 1) for d in dims], indexing="ij"), -1).reshape(
+        -1, 3
+    )
     keep = cells[rng.random(len(cells)) < rng.choice([0.05, 0.3, 0.9])]
     keys_u = np.unique((keep[:, 0] * dims[1] + keep[:, 1]) * dims[2] + keep[:, 2])
     if keys_u.size == 0:

@@ -20,7 +20,9 @@ KINECT = 1.4e-3  # sigma = k z^2 along the ray
 
 def _rays():
     v, u = np.mgrid[0:H, 0:W].astype(np.float64)
-    return np.column_stack([((u - (W - 1) / 2) / F).ravel(), ((v - (H - 1) / 2) / F).ravel(), np.ones(H * W)])
+    return np.column_stack(
+        [((u - (W - 1) / 2) / F).ravel(), ((v - (H - 1) / 2) / F).ravel(), np.ones(H * W)]
+    )
 
 
 def _frame(z):
@@ -99,7 +101,9 @@ def test_an_occluder_is_left_out_and_counted_a_bulge_is_measured():
     assert not result.cloud.valid[finger].any()
     # the same height rising smoothly from the sheet is a bulge, not an occluder
     bump = _frame(_sheet_depth(-0.01, sigma_px=8.0, centre=(60, 50)))
-    bumped = _noisy(dataclasses.replace(ref, points=ref.points * (bump.points[:, 2] / 0.5)[:, None]), 4)
+    bumped = _noisy(
+        dataclasses.replace(ref, points=ref.points * (bump.points[:, 2] / 0.5)[:, None]), 4
+    )
     result = _analyze(bumped, reference=ref)
     assert result.parameters["change"]["n_occluded"] == 0
     assert result.n_deformations == 1 and result.deformations[0].description.kind == "bulge"
@@ -127,17 +131,24 @@ def test_pixel_reference_median_and_spread_over_frames_with_flicker():
     frames = [_noisy(base, s) for s in range(7)]
     flicker = np.zeros(H * W, dtype=bool)
     flicker[::37] = True
-    frames[3] = dataclasses.replace(frames[3], points=np.where(flicker[:, None], np.nan, frames[3].points),
-                                    valid=frames[3].valid & ~flicker)
+    frames[3] = dataclasses.replace(
+        frames[3],
+        points=np.where(flicker[:, None], np.nan, frames[3].points),
+        valid=frames[3].valid & ~flicker,
+    )
     # one frame reads another surface 5 cm nearer at some pixels: flicker, left out
     far = np.zeros(H * W, dtype=bool)
     far[5::41] = True
-    frames[5] = dataclasses.replace(frames[5], points=frames[5].points * np.where(far, 0.9, 1.0)[:, None])
+    frames[5] = dataclasses.replace(
+        frames[5], points=frames[5].points * np.where(far, 0.9, 1.0)[:, None]
+    )
     ref = pixel_reference(frames)
     r = np.stack([np.linalg.norm(f.points, axis=1) for f in frames])
     r[3, flicker] = np.nan
     med = np.nanmedian(r, axis=0)
-    keep = np.abs(r - med) <= 4 * 1.4826 * np.nanmedian(np.abs(r - med), axis=0)  # float depth: no step
+    keep = np.abs(r - med) <= 4 * 1.4826 * np.nanmedian(
+        np.abs(r - med), axis=0
+    )  # float depth: no step
     assert not keep[5, far].any()  # the other surface is left out
     r = np.where(keep, r, np.nan)
     np.testing.assert_allclose(np.linalg.norm(ref.points, axis=1), np.nanmean(r, axis=0), rtol=1e-9)
@@ -147,7 +158,9 @@ def test_pixel_reference_median_and_spread_over_frames_with_flicker():
     # Gaussian readings gives it (Monte Carlo)
     x = np.random.default_rng(5).standard_normal((100_000, 7))
     m = np.median(x, axis=1, keepdims=True)
-    x = np.where(np.abs(x - m) <= 4 * 1.4826 * np.median(np.abs(x - m), axis=1, keepdims=True), x, np.nan)
+    x = np.where(
+        np.abs(x - m) <= 4 * 1.4826 * np.median(np.abs(x - m), axis=1, keepdims=True), x, np.nan
+    )
     expected = np.median(np.nanstd(x, axis=1, ddof=1))
     assert np.median(ref.spread) / (KINECT * 0.25) == pytest.approx(expected, rel=0.05)
 
@@ -170,11 +183,15 @@ def test_sequence_first_n_keeps_the_reference_frames_with_nothing_found(tmp_path
         analyze_sequence(frames, reference="first:x")
 
 
-@pytest.mark.parametrize("name", ["pcl_data_mosd/test0.pcd", "pcl_test/table_scene_mug_stereo_textured.pcd"])
+@pytest.mark.parametrize(
+    "name", ["pcl_data_mosd/test0.pcd", "pcl_test/table_scene_mug_stereo_textured.pcd"]
+)
 def test_real_frames_against_themselves_and_fresh_noise(shared_data, name):
     cloud = read_cloud(shared_data / name)
     assert _analyze(cloud, reference=cloud).n_deformations == 0
-    noisy = _noisy(dataclasses.replace(cloud, points=np.where(cloud.valid[:, None], cloud.points, 1.0)), 1)
+    noisy = _noisy(
+        dataclasses.replace(cloud, points=np.where(cloud.valid[:, None], cloud.points, 1.0)), 1
+    )
     noisy = dataclasses.replace(noisy, points=np.where(cloud.valid[:, None], noisy.points, np.nan))
     assert _analyze(noisy, reference=cloud).n_deformations == 0
 
@@ -185,8 +202,21 @@ def test_depth_tiff_is_its_own_reference_on_the_command_line(shared_data, tmp_pa
     folder = shared_data / "pcl_test" / "grabber_sequences"
     tiff = folder / "frame_20121214T142255.814212_depth.tiff"
     out = tmp_path / "r"
-    code = main(["analyze", str(tiff), "--intrinsics", str(folder / "frame_20121214T142255.814212.xml"),
-                 "--reference", str(tiff), "--decimate", "2", "--out", str(out), "--quiet"])
+    code = main(
+        [
+            "analyze",
+            str(tiff),
+            "--intrinsics",
+            str(folder / "frame_20121214T142255.814212.xml"),
+            "--reference",
+            str(tiff),
+            "--decimate",
+            "2",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     assert code == 0
     doc = json.loads((out / "analysis.json").read_text())
     assert doc["n_deformations"] == 0 if "n_deformations" in doc else doc["deformations"] == []
@@ -205,7 +235,9 @@ def test_sequence_summary_line_says_why_there_is_no_onset():
     line = _events_line(plain)
     assert line.startswith("no reference: no onset") and "None" not in line
     line = _events_line(against)
-    assert line.startswith("contact onset at frame 2") and "no release" in line and "None" not in line
+    assert (
+        line.startswith("contact onset at frame 2") and "no release" in line and "None" not in line
+    )
 
 
 def _camera_moved(c, rotation, translation):
@@ -216,8 +248,12 @@ def _camera_moved(c, rotation, translation):
     v, u = np.mgrid[0:h, 0:w]
     ok = c.valid
     p = c.points[ok]
-    fx, cx = np.linalg.lstsq(np.column_stack([p[:, 0] / p[:, 2], np.ones(len(p))]), u.ravel()[ok], rcond=None)[0]
-    fy, cy = np.linalg.lstsq(np.column_stack([p[:, 1] / p[:, 2], np.ones(len(p))]), v.ravel()[ok], rcond=None)[0]
+    fx, cx = np.linalg.lstsq(
+        np.column_stack([p[:, 0] / p[:, 2], np.ones(len(p))]), u.ravel()[ok], rcond=None
+    )[0]
+    fy, cy = np.linalg.lstsq(
+        np.column_stack([p[:, 1] / p[:, 2], np.ones(len(p))]), v.ravel()[ok], rcond=None
+    )[0]
     q = (p - translation) @ rotation
     uu = np.round(fx * q[:, 0] / q[:, 2] + cx).astype(int)
     vv = np.round(fy * q[:, 1] / q[:, 2] + cy).astype(int)
@@ -235,7 +271,9 @@ def test_a_moved_camera_is_reported_and_aligned(shared_data):
     from curvskel.nominal import analyze_against
 
     cloud = read_cloud(shared_data / "pcl_data_mosd" / "test0.pcd")
-    moved = _camera_moved(cloud, Rotation.from_euler("y", 1.0, degrees=True).as_matrix(), np.array([0.01, 0, 0]))
+    moved = _camera_moved(
+        cloud, Rotation.from_euler("y", 1.0, degrees=True).as_matrix(), np.array([0.01, 0, 0])
+    )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         result = analyze(moved, reference=cloud)
@@ -243,7 +281,9 @@ def test_a_moved_camera_is_reported_and_aligned(shared_data):
     assert motion["rigid_motion_suspected"] and motion["moved_share"] > 0.25
     assert sum("moved against the reference" in str(w.message) for w in caught) == 1
     # the static frame is no motion
-    assert not _analyze(cloud, reference=cloud).parameters["change"]["motion"]["rigid_motion_suspected"]
+    assert not _analyze(cloud, reference=cloud).parameters["change"]["motion"][
+        "rigid_motion_suspected"
+    ]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         aligned = analyze_against(moved, cloud, align=True)
@@ -263,7 +303,9 @@ def test_joint_graph_keeps_edges_within_one_surface_of_both_images_away_from_the
     v, u = np.mgrid[0:H, 0:W]
     ref_labels = np.where(u < 70, 0, 1).ravel().astype(np.int32)  # two surfaces of the reference
     frame_labels = np.zeros(H * W, dtype=np.int32)
-    frame_labels[((v - 60) ** 2 + (u - 110) ** 2 <= 15**2).ravel()] = -1  # an outlier patch in the frame
+    frame_labels[
+        ((v - 60) ** 2 + (u - 110) ** 2 <= 15**2).ravel()
+    ] = -1  # an outlier patch in the frame
     pref.segment(lambda cloud: ref_labels)
     change = dataclasses.replace(pref.change(ref), surfaces=frame_labels)
     graph = adjacency_grid(ref.points, (H, W))
@@ -282,8 +324,12 @@ def test_joint_graph_keeps_edges_within_one_surface_of_both_images_away_from_the
 
     inside = interior(ref_labels) & interior(frame_labels)
     g = graph.tocoo()
-    want = inside[g.row] & inside[g.col] & (ref_labels[g.row] == ref_labels[g.col]) & \
-        (frame_labels[g.row] == frame_labels[g.col])
+    want = (
+        inside[g.row]
+        & inside[g.col]
+        & (ref_labels[g.row] == ref_labels[g.col])
+        & (frame_labels[g.row] == frame_labels[g.col])
+    )
     assert want.sum() > 0.5 * g.nnz  # most of the frame stays connected
     expected = set(zip(g.row[want].tolist(), g.col[want].tolist(), strict=True))
     assert set(zip(joint.row.tolist(), joint.col.tolist(), strict=True)) == expected
@@ -302,8 +348,15 @@ def test_the_pressing_tool_in_view_is_no_deformation_and_the_dent_is_measured_on
     from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence
 
     traj = Trajectory(n_frames=8, approach=2, press=3, hold=2, release=1, max_depth=0.008)
-    seq = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
-                            camera=Camera(depth_noise=1.5e-3, tilt=math.radians(40)), show_indenter=True)
+    seq = simulate_sequence(
+        [Sphere(0.02)],
+        traj,
+        sheet=Sheet(size=(0.2, 0.2)),
+        sampling="camera",
+        rng=1,
+        camera=Camera(depth_noise=1.5e-3, tilt=math.radians(40)),
+        show_indenter=True,
+    )
     ref = pixel_reference(seq.frames[0].cloud)
     for k in (1, 4, 6):  # 2.5 mm above the sheet, 8 mm deep (twice)
         f = seq.frames[k]

@@ -206,23 +206,50 @@ def test_exact_at_large_coordinate_offsets():
     # and a cloud not on a dyadic grid still agrees to the rounding of its input
     blob = rng.random((300, 3))
     nb = neighbors_knn(blob, 10)
-    np.testing.assert_allclose(compute_curvature(blob + 1e6, nb).curvature,
-                               compute_curvature(blob, nb).curvature, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(
+        compute_curvature(blob + 1e6, nb).curvature,
+        compute_curvature(blob, nb).curvature,
+        rtol=0,
+        atol=1e-6,
+    )
 
 
 # ---------------------------------------------------------------- degenerate
 
 
 def test_degenerate_neighbourhoods_are_nan_and_counted():
-    pts = np.array([
-        [0.0, 0, 0], [1, 0, 0],                    # 0, 1: a pair
-        [0, 0, 1], [1, 1, 2], [2, 2, 3],           # 2-4: collinear
-        [5, 5, 5], [5, 5, 5], [5, 5, 5],           # 5-7: identical
-        [0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1],  # 8-11: a tetrahedron
-        [np.nan, np.nan, np.nan],                  # 12: invalid, empty row
-    ])
-    rows = [[0, 1], [1], [2, 3, 4], [2, 3, 4], [2, 3, 4, 2], [5, 6, 7], [5, 6, 7], [5, 6, 7],
-            [8, 9, 10, 11], [8, 9, 10, 11], [8, 9, 10, 11], [8, 9, 10, 11], []]
+    pts = np.array(
+        [
+            [0.0, 0, 0],
+            [1, 0, 0],  # 0, 1: a pair
+            [0, 0, 1],
+            [1, 1, 2],
+            [2, 2, 3],  # 2-4: collinear
+            [5, 5, 5],
+            [5, 5, 5],
+            [5, 5, 5],  # 5-7: identical
+            [0, 0, 0],
+            [1, 0, 0],
+            [0, 1, 0],
+            [0, 0, 1],  # 8-11: a tetrahedron
+            [np.nan, np.nan, np.nan],  # 12: invalid, empty row
+        ]
+    )
+    rows = [
+        [0, 1],
+        [1],
+        [2, 3, 4],
+        [2, 3, 4],
+        [2, 3, 4, 2],
+        [5, 6, 7],
+        [5, 6, 7],
+        [5, 6, 7],
+        [8, 9, 10, 11],
+        [8, 9, 10, 11],
+        [8, 9, 10, 11],
+        [8, 9, 10, 11],
+        [],
+    ]
     field = compute_curvature(pts, _csr(rows))
     degenerate = np.arange(13) < 8
     np.testing.assert_array_equal(np.isnan(field.curvature), degenerate | (np.arange(13) == 12))
@@ -277,7 +304,9 @@ def test_property_rigid_motion_invariance(cloud, k, rot, shift):
     b = compute_curvature(cloud @ rot.T + shift, nb)
     np.testing.assert_allclose(b.curvature, a.curvature, rtol=0, atol=1e-9, equal_nan=True)
     top = np.nanmax(a.eigenvalues[:, 2])
-    np.testing.assert_allclose(b.eigenvalues, a.eigenvalues, rtol=0, atol=1e-9 * top, equal_nan=True)
+    np.testing.assert_allclose(
+        b.eigenvalues, a.eigenvalues, rtol=0, atol=1e-9 * top, equal_nan=True
+    )
 
 
 @given(cloud=clouds(), k=st.integers(3, 12), seed=seeds)
@@ -311,7 +340,9 @@ def test_property_scale_invariance(cloud, k, s):
     b = compute_curvature(s * cloud, nb)
     np.testing.assert_allclose(b.curvature, a.curvature, rtol=0, atol=1e-9, equal_nan=True)
     top = np.nanmax(a.eigenvalues[:, 2])
-    np.testing.assert_allclose(b.eigenvalues / s**2, a.eigenvalues, rtol=0, atol=1e-9 * top, equal_nan=True)
+    np.testing.assert_allclose(
+        b.eigenvalues / s**2, a.eigenvalues, rtol=0, atol=1e-9 * top, equal_nan=True
+    )
 
 
 # --------------------------------------------------------------------- errors
@@ -336,14 +367,18 @@ def _grid_cloud(seed, h, w, invalid=0.2, offset=0.0):
     v, u = np.mgrid[0:h, 0:w].astype(float)
     z = 1.0 + 0.05 * np.sin(u / 3.0) * np.cos(v / 4.0) + 1e-3 * rng.standard_normal((h, w))
     z[rng.random((h, w)) < 0.05] += 0.3  # depth jumps: isolated pixels far behind
-    pts = np.stack([(u - w / 2) * z / 500, (v - h / 2) * z / 500, z], axis=-1).reshape(-1, 3) + offset
+    pts = (
+        np.stack([(u - w / 2) * z / 500, (v - h / 2) * z / 500, z], axis=-1).reshape(-1, 3) + offset
+    )
     valid = rng.random(h * w) >= invalid
     pts[~valid] = np.nan
     return pts, valid
 
 
-@pytest.mark.parametrize("seed, h, w, window", [(0, 17, 23, 3), (1, 30, 41, 5), (2, 25, 19, 11),
-                                                (3, 9, 14, 21), (4, 1, 12, 3), (5, 40, 7, 7)])
+@pytest.mark.parametrize(
+    "seed, h, w, window",
+    [(0, 17, 23, 3), (1, 30, 41, 5), (2, 25, 19, 11), (3, 9, 14, 21), (4, 1, 12, 3), (5, 40, 7, 7)],
+)
 def test_window_moments_match_numpy_eigh(seed, h, w, window):
     from curvskel.core.neighbors import neighbors_window
 
@@ -378,8 +413,16 @@ def test_closed_form_eigen_solver_matches_eigh_on_hard_matrices():
     # smallest (line-like), a double largest (flat disc), triple, rank 1 and 2,
     # diagonal, tiny and huge scales: point sets with exactly these covariances.
     rng = np.random.default_rng(11)
-    spectra = [(1e-8, 1.0, 2.0), (1.0, 1.0 + 1e-9, 3.0), (1e-6, 1.0, 1.0), (1.0, 1.0, 1.0),
-               (0.0, 0.0, 1.0), (0.0, 1.0, 2.0), (1e-3, 2e-3, 5.0), (2.0, 2.0 + 1e-5, 2.0 + 2e-5)]
+    spectra = [
+        (1e-8, 1.0, 2.0),
+        (1.0, 1.0 + 1e-9, 3.0),
+        (1e-6, 1.0, 1.0),
+        (1.0, 1.0, 1.0),
+        (0.0, 0.0, 1.0),
+        (0.0, 1.0, 2.0),
+        (1e-3, 2e-3, 5.0),
+        (2.0, 2.0 + 1e-5, 2.0 + 2e-5),
+    ]
     rows, pts = [], []
     for scale in (1e-6, 1.0, 1e4):
         for spec in spectra:
@@ -398,7 +441,9 @@ def test_closed_form_eigen_solver_matches_eigh_on_hard_matrices():
     np.testing.assert_array_equal(np.isfinite(field.curvature), ok)
     np.testing.assert_allclose(field.curvature[ok], curv[ok], rtol=0, atol=1e-12)
     trace = evals.sum(axis=1, keepdims=True)
-    np.testing.assert_allclose(field.eigenvalues[ok] / trace[ok], evals[ok] / trace[ok], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(
+        field.eigenvalues[ok] / trace[ok], evals[ok] / trace[ok], rtol=0, atol=1e-13
+    )
     sep = ok & (evals[:, 1] - evals[:, 0] > 1e-6 * evals[:, 2])
     _assert_same_axis(field.normals[sep], normals[sep], atol=1e-9)
 
@@ -440,7 +485,11 @@ def test_knn_pca_taken_by_the_search_equals_the_gathered_rows_bit_for_bit(kind):
 
     rng = np.random.default_rng(8)
     if kind == "survey_sheet":
-        pts = np.column_stack([rng.random((6000, 2)), 0.003 * rng.normal(size=6000)]) + [4e5, 5e6, 90.0]
+        pts = np.column_stack([rng.random((6000, 2)), 0.003 * rng.normal(size=6000)]) + [
+            4e5,
+            5e6,
+            90.0,
+        ]
     elif kind == "blob":
         pts = rng.normal(size=(5000, 3))
     else:

@@ -120,7 +120,9 @@ def test_point_areas_of_image_windows_are_pixel_cells():
     # noise along z tilts single cells; on the fitted tangent plane (the window normals) the
     # cells of a noisy level grid add up to the flat area again
     level, _ = _grid(41, lambda x, y: np.zeros_like(x))
-    noisy = level + np.column_stack([np.zeros((len(level), 2)), 0.5 * H * np.random.default_rng(3).standard_normal(len(level))])
+    noisy = level + np.column_stack(
+        [np.zeros((len(level), 2)), 0.5 * H * np.random.default_rng(3).standard_normal(len(level))]
+    )
     nb = neighbors_window(np.ones(len(level), bool), shape, 9)
     raw = point_areas(noisy, nb)
     flat = point_areas(noisy, nb, normals=np.tile([0.0, 0.0, 1.0], (len(level), 1)))
@@ -164,7 +166,10 @@ def test_fit_plane_against_svd_and_collinear_points():
     # the plane of a noisy, tilted patch: the normal is the SVD's least singular vector
     rng = np.random.default_rng(12)
     uv = rng.random((500, 2))
-    pts = np.column_stack([uv, 0.3 * uv[:, 0] - 0.2 * uv[:, 1] + 1e-4 * rng.standard_normal(500)]) + 1e3
+    pts = (
+        np.column_stack([uv, 0.3 * uv[:, 0] - 0.2 * uv[:, 1] + 1e-4 * rng.standard_normal(500)])
+        + 1e3
+    )
     plane = fit_plane(pts)
     ref = np.linalg.svd(pts - pts.mean(axis=0))[2][2]
     assert abs(abs(plane.normal @ ref) - 1.0) < 1e-9

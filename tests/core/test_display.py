@@ -34,10 +34,14 @@ def test_analysis_repr_is_a_few_lines_with_the_numbers(analysis):
     text = repr(analysis)
     (d,) = analysis.deformations
     assert len(text) < 600 and len(text.splitlines()) == 2  # the heading and one deformation
-    assert text.startswith("<Analysis: 1 deformation in 3721 valid points (unstructured)") and text.endswith(">")
+    assert text.startswith(
+        "<Analysis: 1 deformation in 3721 valid points (unstructured)"
+    ) and text.endswith(">")
     assert f"radius {analysis.parameters['neighborhood']['value']:g} m (automatic)" in text
-    assert (f"deformation 0: dent, depth {_mm(d.description.depth)}, area {d.description.area * 1e4:.2f} cm², "
-            f"volume {d.description.volume * 1e6:.2f} cm³, {d.region.indices.size} points, 12 paths") in text
+    assert (
+        f"deformation 0: dent, depth {_mm(d.description.depth)}, area {d.description.area * 1e4:.2f} cm², "
+        f"volume {d.description.volume * 1e6:.2f} cm³, {d.region.indices.size} points, 12 paths"
+    ) in text
     assert "array" not in text  # no per-point arrays
     assert repr([analysis]) == f"[{text}]"
 
@@ -53,14 +57,19 @@ def test_analysis_repr_says_why_nothing():
     flat = curvskel.analyze(dented_sheet([], size=(0.1, 0.1), rng=0).cloud)
     assert flat.deformations == []
     text = repr(flat)
-    assert text.startswith("<Analysis: 0 deformations") and f"no deformation: {flat.why_nothing()}" in text
+    assert (
+        text.startswith("<Analysis: 0 deformations")
+        and f"no deformation: {flat.why_nothing()}" in text
+    )
 
 
 def test_deformation_repr_is_one_line(analysis):
     (d,) = analysis.deformations
     s = d.description
-    assert repr(d) == (f"<Deformation 0: dent, depth {s.depth:.4g}, area {s.area:.4g}, volume {s.volume:.4g} "
-                       f"(cloud units), {d.region.indices.size} points, 12 paths>")
+    assert repr(d) == (
+        f"<Deformation 0: dent, depth {s.depth:.4g}, area {s.area:.4g}, volume {s.volume:.4g} "
+        f"(cloud units), {d.region.indices.size} points, 12 paths>"
+    )
     assert "<table>" in d._repr_html_() and f"<td>{d.region.critical}</td>" in d._repr_html_()
 
 
@@ -96,8 +105,15 @@ def test_analysis_html_has_the_table_and_the_curvature_map(analysis):
     (d,) = analysis.deformations
     header, row = page.cells
     assert header == ["id", "kind", "depth [mm]", "area [cm²]", "volume [cm³]", "points", "paths"]
-    assert row == ["0", "dent", f"{d.description.depth * 1e3:.2f}", f"{d.description.area * 1e4:.2f}",
-                   f"{d.description.volume * 1e6:.2f}", str(d.region.indices.size), "12"]
+    assert row == [
+        "0",
+        "dent",
+        f"{d.description.depth * 1e3:.2f}",
+        f"{d.description.area * 1e4:.2f}",
+        f"{d.description.volume * 1e6:.2f}",
+        str(d.region.indices.size),
+        "12",
+    ]
     (src,) = page.images
     assert src.startswith("data:image/png;base64,")
     image = Image.open(io.BytesIO(base64.b64decode(src.split(",", 1)[1])))
@@ -116,7 +132,13 @@ def test_save_writes_the_cli_result_folder(analysis, tmp_path):
     out = tmp_path / "result"
     written = analysis.save(out)
     names = sorted(p.name for p in written)
-    assert names == ["analysis.json", "deformations.geojson", "outlines.csv", "points.npz", "points.ply"]
+    assert names == [
+        "analysis.json",
+        "deformations.geojson",
+        "outlines.csv",
+        "points.npz",
+        "points.ply",
+    ]
     assert sorted(p.name for p in out.iterdir()) == names  # nothing else: no staging folder left
     assert json.loads((out / "analysis.json").read_text()) == json.loads(analysis_json(analysis))
     with np.load(out / "points.npz") as arrays:
@@ -135,7 +157,9 @@ def test_save_with_the_report_replaces_the_earlier_result(analysis, tmp_path):
     (out / "notes.txt").write_text("mine")
     written = analysis.save(out, report=True)
     assert out / "report.html" in written and (out / "report.html").stat().st_size > 10_000
-    assert sorted(p.name for p in out.iterdir()) == sorted([p.name for p in written] + ["notes.txt"])
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [p.name for p in written] + ["notes.txt"]
+    )
 
 
 def test_save_refuses_a_file_as_the_folder(analysis, tmp_path):
@@ -153,9 +177,12 @@ def test_read_cloud_and_choose_window_at_the_top_level():
 
 
 def _python_m(*args, cwd):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    return subprocess.run([sys.executable, "-m", "curvskel", *args], capture_output=True, text=True, env=env,
-                          cwd=cwd)
+    env = dict(
+        os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", "")
+    )
+    return subprocess.run(
+        [sys.executable, "-m", "curvskel", *args], capture_output=True, text=True, env=env, cwd=cwd
+    )
 
 
 def test_python_m_curvskel_is_the_command_line(tmp_path):
@@ -172,17 +199,23 @@ def test_a_sequence_shows_itself_in_one_line_and_a_table():
     from curvskel.sequence import analyze_sequence
     from curvskel.simulate import Sheet, Sphere, Trajectory, simulate_sequence
 
-    sim = simulate_sequence(Sphere(0.02), Trajectory(n_frames=6, approach=1, press=2, hold=2, release=1),
-                            sheet=Sheet(size=(0.1, 0.1)), spacing=0.003)
+    sim = simulate_sequence(
+        Sphere(0.02),
+        Trajectory(n_frames=6, approach=1, press=2, hold=2, release=1),
+        sheet=Sheet(size=(0.1, 0.1)),
+        spacing=0.003,
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         seq = analyze_sequence([f.cloud for f in sim.frames], reference="first")
     text = repr(seq)
     assert "\n" not in text and len(text) < 200
     deepest = max((f.max_depth for f in seq.frames if f.n_deformations), key=abs)
-    assert text == (f"<SequenceAnalysis: 6 frames, onset {seq.onset}, peak {seq.peak}, release {seq.release}, "
-                    f"{len(seq.tracks)} track{'s' if len(seq.tracks) != 1 else ''}, "
-                    f"deepest {deepest * 1000:.3g} mm>")
+    assert text == (
+        f"<SequenceAnalysis: 6 frames, onset {seq.onset}, peak {seq.peak}, release {seq.release}, "
+        f"{len(seq.tracks)} track{'s' if len(seq.tracks) != 1 else ''}, "
+        f"deepest {deepest * 1000:.3g} mm>"
+    )
     page = seq._repr_html_()
     assert page.count("<tr><td>") == sum(1 for f in seq.frames if f.n_deformations) > 0
 
@@ -192,15 +225,20 @@ def test_deformation_to_dict_needs_no_argument(analysis):
     entry = d.to_dict()
     assert entry == analysis.to_dict()["deformations"][0]
     k = d.region.critical  # read off the cloud independently
-    assert entry["critical_point"] == {"index": int(k), "xyz": analysis.cloud.points[k].tolist(),
-                                       "curvature": float(analysis.curvature.curvature[k])}
+    assert entry["critical_point"] == {
+        "index": int(k),
+        "xyz": analysis.cloud.points[k].tolist(),
+        "curvature": float(analysis.curvature.curvature[k]),
+    }
     assert entry["depth"] == {"value": d.description.depth, "unit": "m"} and d.units == "m"
     json.dumps(entry, allow_nan=False)
 
 
 def test_an_analysis_locates_its_deformations_on_its_own_cloud(analysis):
     (d,) = analysis.deformations
-    stale = dataclasses.replace(d, critical_xyz=(9.0, 9.0, 9.0), critical_curvature=-1.0, units="mm")
+    stale = dataclasses.replace(
+        d, critical_xyz=(9.0, 9.0, 9.0), critical_curvature=-1.0, units="mm"
+    )
     again = dataclasses.replace(analysis, deformations=[stale])
     assert again.deformations[0].to_dict() == d.to_dict()  # its cloud's, not the stale copy's
 
@@ -208,8 +246,14 @@ def test_an_analysis_locates_its_deformations_on_its_own_cloud(analysis):
 def test_a_deformation_made_by_hand_says_how_to_locate_it(analysis):
     (d,) = analysis.deformations
     loose = dataclasses.replace(d, critical_xyz=None, critical_curvature=None, units=None)
-    with pytest.raises(ValueError, match=r"deformation 0 does not know its cloud.*located\(points, curvature, units\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"deformation 0 does not know its cloud.*located\(points, curvature, units\)",
+    ):
         loose.to_dict()
     pts = analysis.cloud.points * 1000.0
     entry = loose.located(pts, analysis.curvature.curvature, "mm").to_dict()
-    assert entry["critical_point"]["xyz"] == pts[d.region.critical].tolist() and entry["depth"]["unit"] == "mm"
+    assert (
+        entry["critical_point"]["xyz"] == pts[d.region.critical].tolist()
+        and entry["depth"]["unit"] == "mm"
+    )

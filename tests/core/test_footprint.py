@@ -53,7 +53,9 @@ def test_raster_shape_from_the_largest_coordinates_is_the_largest_cell(seed):
     rng = np.random.default_rng(seed)
     n = int(rng.integers(3, 3000))
     cell = float(10.0 ** rng.uniform(-4, 0))
-    uv = rng.normal(size=(n, 2)) * 10.0 ** rng.uniform(-3, 1) + rng.normal(size=2) * 10.0 ** rng.uniform(0, 6)
+    uv = rng.normal(size=(n, 2)) * 10.0 ** rng.uniform(-3, 1) + rng.normal(
+        size=2
+    ) * 10.0 ** rng.uniform(0, 6)
     if seed % 2:  # exactly on cell borders
         uv = np.round(uv / cell) * cell
     lo, ij, shape = raster_cells(uv, cell)
@@ -107,11 +109,14 @@ def test_bounded_dijkstra_distances():
     assert_allclose(Smoother(G).distances([0], np.inf), FROM_0)
 
 
-@pytest.mark.parametrize("limit, expected", [
-    (3.5, [0.0, 1.0, 3.0, 3.5, np.inf]),  # the limit itself is within reach
-    (3.4, [0.0, 1.0, 3.0, np.inf, np.inf]),
-    (0.0, [0.0, np.inf, np.inf, np.inf, np.inf]),
-])
+@pytest.mark.parametrize(
+    "limit, expected",
+    [
+        (3.5, [0.0, 1.0, 3.0, 3.5, np.inf]),  # the limit itself is within reach
+        (3.4, [0.0, 1.0, 3.0, np.inf, np.inf]),
+        (0.0, [0.0, np.inf, np.inf, np.inf, np.inf]),
+    ],
+)
 def test_bounded_dijkstra_stops_at_the_limit(limit, expected):
     assert_array_equal(Smoother(G).distances([0], limit), expected)
 
@@ -141,7 +146,9 @@ def test_component_and_mask_growth():
     assert_array_equal(smoother.component(mask, 4), [3, 4, 5])  # 2 is out of the mask
     assert_array_equal(smoother.component(mask, 2), [])  # a start outside the mask
     # two steps out from {0}: {0, 1, 2}
-    assert_array_equal(smoother.expand(np.eye(6, dtype=bool)[0]), [True, True, True, False, False, False])
+    assert_array_equal(
+        smoother.expand(np.eye(6, dtype=bool)[0]), [True, True, True, False, False, False]
+    )
 
 
 def test_largest_component_and_induced_subgraph():
@@ -173,10 +180,19 @@ def _chain_footprint(v):
     """A dent footprint over a straight chain of unit-spaced points along x: heights -v."""
     n = len(v)
     plane = Plane(np.zeros(3), np.array([0.0, 0.0, 1.0]), np.eye(3)[:2], 0.0, n)
-    return Footprint(indices=np.arange(n, dtype=np.int64), plane=plane, sign=-1, depth=-float(v.max()),
-                     noise=0.0, displacement=v.astype(np.float64), height=-v.astype(np.float64),
-                     prominence=1.0, rim=np.array([], dtype=np.int64), edge_displacement=v.astype(np.float64),
-                     edge_floor=0.5)
+    return Footprint(
+        indices=np.arange(n, dtype=np.int64),
+        plane=plane,
+        sign=-1,
+        depth=-float(v.max()),
+        noise=0.0,
+        displacement=v.astype(np.float64),
+        height=-v.astype(np.float64),
+        prominence=1.0,
+        rim=np.array([], dtype=np.int64),
+        edge_displacement=v.astype(np.float64),
+        edge_floor=0.5,
+    )
 
 
 def test_two_contacts_split_into_two_lobes():
@@ -216,8 +232,13 @@ def _pit_surface(size=21, half=3, depth=1.0, step=None):
     grid = np.stack([j.astype(float), i.astype(float), z], axis=-1)
     points = grid.reshape(-1, 3)
     graph = adjacency_grid(points, (size, size))
-    surface = Surface(points, np.ones(len(points), bool), graph, Smoother(graph, SMOOTHING_PASSES),
-                      edge=float(np.median(graph.data)))
+    surface = Surface(
+        points,
+        np.ones(len(points), bool),
+        graph,
+        Smoother(graph, SMOOTHING_PASSES),
+        edge=float(np.median(graph.data)),
+    )
     pit = np.flatnonzero(((np.abs(i - c) <= half) & (np.abs(j - c) <= half)).reshape(-1))
     return surface, pit
 
@@ -262,8 +283,14 @@ def test_candidate_without_surrounding_surface_has_no_rim():
 
 def test_shallower_than_min_depth():
     surface, pit = _pit_surface()
-    shallow = Surface(surface.points, surface.valid, surface.graph, surface.smoother, min_depth=2.0,
-                      edge=surface.edge)
+    shallow = Surface(
+        surface.points,
+        surface.valid,
+        surface.graph,
+        surface.smoother,
+        min_depth=2.0,
+        edge=surface.edge,
+    )
     assert measure_footprint(shallow, pit, 1.0) is Rejection.TOO_SHALLOW
 
 
@@ -275,8 +302,16 @@ def test_ring_across_a_step_is_not_one_surface():
 
 
 def test_rejection_values_are_the_rejected_keys():
-    assert {r.value for r in Rejection} == {"no_rim", "degenerate", "rim_not_one_surface", "too_shallow",
-                                            "not_surrounded", "too_small", "merged", "split"}
+    assert {r.value for r in Rejection} == {
+        "no_rim",
+        "degenerate",
+        "rim_not_one_surface",
+        "too_shallow",
+        "not_surrounded",
+        "too_small",
+        "merged",
+        "split",
+    }
 
 
 # ------------------------------------------------------------------ the seam in find_regions
@@ -300,7 +335,7 @@ def test_find_regions_takes_another_footprint_stage():
     kw = dict(seed_threshold=0.05, boundary_threshold=0.05, radius=1.0)
     found = find_regions(surface.points, curvature, surface.graph, footprint=nothing_moved, **kw)
     assert found.regions == [] and found.rejected["too_shallow"] == 1
-    (surf, members, scale), = calls
+    ((surf, members, scale),) = calls
     assert isinstance(surf, Surface) and scale == 1.0
     assert_array_equal(np.sort(members), pit)
 

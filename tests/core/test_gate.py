@@ -19,9 +19,17 @@ N_REF = 3
 def _press(depth, indenter=None, frames=8):
     """Frames of a 320 x 240 camera over a 20 cm sheet (depth noise 1.5e-3 z^2), pressed ``depth``
     deep; frames 0-2 are before contact, 5-6 at the full depth."""
-    traj = Trajectory(n_frames=frames, approach=3, press=2, hold=2, release=frames - 7, max_depth=depth)
-    return simulate_sequence([indenter or Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
-                             rng=1, camera=Camera(depth_noise=1.5e-3))
+    traj = Trajectory(
+        n_frames=frames, approach=3, press=2, hold=2, release=frames - 7, max_depth=depth
+    )
+    return simulate_sequence(
+        [indenter or Sphere(0.02)],
+        traj,
+        sheet=Sheet(size=(0.2, 0.2)),
+        sampling="camera",
+        rng=1,
+        camera=Camera(depth_noise=1.5e-3),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +73,7 @@ def test_tile_sums_is_numpy():
     pairs[1:, :] += np.isfinite(dy)
     for i in range(sums.shape[0]):
         for j in range(sums.shape[1]):
-            sl = np.s_[i * tile:(i + 1) * tile, j * tile:(j + 1) * tile]
+            sl = np.s_[i * tile : (i + 1) * tile, j * tile : (j + 1) * tile]
             assert sums[i, j, SUM] == pytest.approx(np.nansum(d[sl]), abs=1e-12)
             assert sums[i, j, COUNT] == np.count_nonzero(both.reshape(h, w)[sl])
             assert sums[i, j, ABS_DIFF] == pytest.approx((adx + ady)[sl].sum(), abs=1e-12)
@@ -107,7 +115,12 @@ def test_idle_frame_is_gated_and_cheap_arrays(press):
     assert not sim.frames[2].truth["deformations"]
     g, u = _both(sim.frames[2].cloud, ref, scale=ch)  # no contact yet: noise only
     gate = g.parameters["change"]["gate"]
-    assert gate["applied"] and gate["idle"] and gate["crops"] == [] and gate["max_sigmas"] < gate["threshold_sigmas"]
+    assert (
+        gate["applied"]
+        and gate["idle"]
+        and gate["crops"] == []
+        and gate["max_sigmas"] < gate["threshold_sigmas"]
+    )
     assert g.n_deformations == 0 == u.n_deformations
     assert (g.region < 0).all() and not g.boundary.any()
     # the frame's own displacement (as the ungated analysis measures it), the reference's curvature
@@ -123,12 +136,19 @@ def test_reference_against_itself_is_idle(press):
     g, u = _both(ref.cloud(), ref, scale=ch)
     assert g.parameters["change"]["gate"]["idle"]
     assert g.n_deformations == 0 == u.n_deformations
-    np.testing.assert_allclose(np.nan_to_num(g.displacement), np.nan_to_num(u.displacement), atol=1e-12)
+    np.testing.assert_allclose(
+        np.nan_to_num(g.displacement), np.nan_to_num(u.displacement), atol=1e-12
+    )
 
 
-@pytest.mark.parametrize("indenter,depths", [(Sphere(0.02), (0.0008, 0.0013, 0.0016, 0.002)),
-                                             (Sphere(0.08), (0.0005, 0.0008, 0.0012)),
-                                             (FlatPunch(0.03), (0.0005, 0.0008, 0.0012))])
+@pytest.mark.parametrize(
+    "indenter,depths",
+    [
+        (Sphere(0.02), (0.0008, 0.0013, 0.0016, 0.002)),
+        (Sphere(0.08), (0.0005, 0.0008, 0.0012)),
+        (FlatPunch(0.03), (0.0005, 0.0008, 0.0012)),
+    ],
+)
 def test_gate_keeps_what_the_analysis_finds_at_its_limit(indenter, depths):
     """Presses from below the ungated analysis's detection limit to just above it: wherever the
     ungated analysis finds the press the gate does too, the same; and the gate opens before the
@@ -145,7 +165,9 @@ def test_gate_keeps_what_the_analysis_finds_at_its_limit(indenter, depths):
             assert not gate["idle"]
             assert g.n_deformations == u.n_deformations
             assert _iou(g.region, u.region) >= 0.95
-            assert g.deformations[0].description.depth == pytest.approx(u.deformations[0].description.depth, rel=0.02)
+            assert g.deformations[0].description.depth == pytest.approx(
+                u.deformations[0].description.depth, rel=0.02
+            )
             found.append(depth)
         elif not gate["idle"]:
             opened_below = True
@@ -159,7 +181,7 @@ def test_monitor_gate_off_is_recorded(press):
         m = Monitor(reference=f"first:{N_REF}", window="auto", gate=gate)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            for f in sim.frames[:N_REF + 1]:
+            for f in sim.frames[: N_REF + 1]:
                 r = m.update(f.cloud)
         rec = r.analysis.parameters["change"]["gate"]
         assert rec["applied"] is gate
@@ -174,8 +196,15 @@ def test_tool_in_view_gated_is_the_ungated_analysis():
     from curvskel.simulate import Fingertip
 
     traj = Trajectory(n_frames=16, approach=2, press=6, hold=4, release=4, max_depth=0.008)
-    sim = simulate_sequence([Fingertip(0.008, 0.04)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
-                            show_indenter=True, camera=Camera(depth_noise=1.5e-3, tilt=math.radians(40)))
+    sim = simulate_sequence(
+        [Fingertip(0.008, 0.04)],
+        traj,
+        sheet=Sheet(size=(0.2, 0.2)),
+        sampling="camera",
+        rng=1,
+        show_indenter=True,
+        camera=Camera(depth_noise=1.5e-3, tilt=math.radians(40)),
+    )
     ref = pixel_reference([sim.frames[0].cloud])
     base = sim.frames[0].cloud
     ch = choose_radius(base.points, valid=base.valid, rng=0, shape=base.shape)

@@ -38,7 +38,9 @@ def _bumpy_sheet(seed, n):
 @settings(max_examples=60, deadline=None)
 def test_edge_median_is_the_float64_median(seed, n, duplicates):
     pts, spacing = _bumpy_sheet(seed, n)
-    pts[:duplicates] = pts[n - duplicates:] if duplicates else pts[:0]  # coincident points: floor edges
+    pts[:duplicates] = (
+        pts[n - duplicates :] if duplicates else pts[:0]
+    )  # coincident points: floor edges
     g = adjacency_voxel(pts, 1.25 * spacing)
     assert g.data.dtype == np.float32
     if g.nnz == 0:
@@ -88,7 +90,9 @@ def test_bounded_distances_equal_scipy_on_float64_lengths(seed, n, limit):
     g = adjacency_voxel(pts, 1.25 * spacing)
     sources = np.random.default_rng(seed).choice(n, 3, replace=False)
     got = Smoother(g, points=pts).distances(sources, limit)
-    ref = dijkstra(_float64_graph(g, pts), directed=False, indices=sources, min_only=True, limit=limit)
+    ref = dijkstra(
+        _float64_graph(g, pts), directed=False, indices=sources, min_only=True, limit=limit
+    )
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(ref))
     np.testing.assert_allclose(got[np.isfinite(got)], ref[np.isfinite(ref)], rtol=1e-12, atol=0)
     # without the points, the stored float32 weights: within their rounding
@@ -109,7 +113,9 @@ def test_skeleton_lengths_equal_scipy_on_float64_lengths(seed, n):
     sub = _float64_graph(g, pts)[region][:, region]
     ref = dijkstra(sub, directed=False, indices=int(np.searchsorted(region, critical)))
     skel = curvature_skeleton(pts, g, region, critical, region[:3])
-    np.testing.assert_allclose(skel.distance, ref, rtol=1e-12, atol=0)  # well within the 1e-6 allowed
+    np.testing.assert_allclose(
+        skel.distance, ref, rtol=1e-12, atol=0
+    )  # well within the 1e-6 allowed
 
 
 def test_coincident_points_get_the_float32_floor_exactly():
@@ -131,7 +137,9 @@ def test_induced_subgraph_of_a_float64_graph_keeps_its_weights():
     g = _float64_graph(adjacency_voxel(pts, 1.0), pts)
     g.data = np.random.default_rng(0).uniform(1.0, 2.0, g.nnz)
     idx = np.arange(0, 30, 2)
-    np.testing.assert_array_equal(induced_subgraph(g, idx, points=pts).data, induced_subgraph(g, idx).data)
+    np.testing.assert_array_equal(
+        induced_subgraph(g, idx, points=pts).data, induced_subgraph(g, idx).data
+    )
 
 
 @given(seed=seeds, n=st.integers(1, 200), m=st.integers(0, 50))
@@ -166,7 +174,11 @@ def test_structure_graph_has_the_same_edges_and_float64_lengths(seed, n):
     pts, spacing = _bumpy_sheet(seed, n)
     full = adjacency_voxel(pts, 1.25 * spacing)
     bare = adjacency_voxel(pts, 1.25 * spacing, lengths=False)
-    assert bare.data.dtype == np.uint8 and bare.data.min(initial=1) >= 1 and bare.data.max(initial=1) <= 254
+    assert (
+        bare.data.dtype == np.uint8
+        and bare.data.min(initial=1) >= 1
+        and bare.data.max(initial=1) <= 254
+    )
     # the classes increase with the length (what the median edge relies on)
     coo = sp.coo_matrix(bare)
     order = np.argsort(np.linalg.norm(pts[coo.row] - pts[coo.col], axis=1), kind="stable")
@@ -181,8 +193,9 @@ def test_structure_graph_has_the_same_edges_and_float64_lengths(seed, n):
         assert edge_median(bare, pts) == np.median(ref.data)
         sources = np.random.default_rng(seed).choice(n, 2, replace=False)
         got = Smoother(bare, points=pts).distances(sources, np.inf)
-        np.testing.assert_allclose(got, dijkstra(ref, directed=False, indices=sources, min_only=True),
-                                   rtol=1e-12, atol=0)
+        np.testing.assert_allclose(
+            got, dijkstra(ref, directed=False, indices=sources, min_only=True), rtol=1e-12, atol=0
+        )
 
 
 def test_structure_graph_median_on_ties_and_a_single_length():

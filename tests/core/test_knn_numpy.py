@@ -35,8 +35,26 @@ def _search(search, pts, k, probes=None):
         rows, evals, normals = len(probes), np.empty((0, 3)), np.empty((0, 3))
     out = np.full((rows, k), -1, dtype=grid.relabel.dtype)
     settled = np.ones(n, dtype=bool)
-    search(grid.sorted_pts, grid.keys_u, grid.starts, grid.stops, grid.offsets, grid.lo, grid.edge, grid.top,
-           grid.slack, grid.k, grid.relabel, todo, rowpos, out, settled, evals, normals, far)
+    search(
+        grid.sorted_pts,
+        grid.keys_u,
+        grid.starts,
+        grid.stops,
+        grid.offsets,
+        grid.lo,
+        grid.edge,
+        grid.top,
+        grid.slack,
+        grid.k,
+        grid.relabel,
+        todo,
+        rowpos,
+        out,
+        settled,
+        evals,
+        normals,
+        far,
+    )
     return out, settled, moments.evals, moments.normals, far
 
 
@@ -47,8 +65,9 @@ def _clouds():
         "random volume": rng.random((3000, 3)),
         "quantized (ties)": np.round(rng.random((3000, 3)) * 12) / 12,
         "exact plane": np.c_[rng.random((2000, 2)), np.zeros(2000)],
-        "lattice (ties, zero spread)": np.stack(np.meshgrid(np.arange(20.0), np.arange(20.0), np.arange(3.0)),
-                                                -1).reshape(-1, 3),
+        "lattice (ties, zero spread)": np.stack(
+            np.meshgrid(np.arange(20.0), np.arange(20.0), np.arange(3.0)), -1
+        ).reshape(-1, 3),
         "far from the origin": rng.normal(0, 0.01, (2000, 3)) + 1e5,
         "with outliers": np.r_[rng.random((2000, 3)) * [1, 1, 0.01], rng.random((5, 3)) * 50],
     }
@@ -95,8 +114,13 @@ def test_the_eigen_solver_on_arrays_is_the_kernels():
         flat = x.copy()
         flat[:, :, 2] *= 1e-4
         mats += [flat @ flat.transpose(0, 2, 1)]  # planar
-        mats += [np.einsum("ni,ij->nij", np.abs(rng.normal(size=(300, 3))) * scale, np.eye(3))]  # diagonal
-        near = np.einsum("ni,ij->nij", np.ones((300, 3)) * scale, np.eye(3)) + rng.normal(size=(300, 3, 3)) * 1e-9 * scale
+        mats += [
+            np.einsum("ni,ij->nij", np.abs(rng.normal(size=(300, 3))) * scale, np.eye(3))
+        ]  # diagonal
+        near = (
+            np.einsum("ni,ij->nij", np.ones((300, 3)) * scale, np.eye(3))
+            + rng.normal(size=(300, 3, 3)) * 1e-9 * scale
+        )
         mats += [(near + near.transpose(0, 2, 1)) / 2]  # clustered eigenvalues: Jacobi
     m = np.concatenate(mats)
     ev, nv = np.empty((len(m), 3)), np.empty((len(m), 3))
@@ -121,14 +145,18 @@ def test_the_peer_stands_in_only_while_it_is_cheaper_than_compiling(monkeypatch)
     from curvskel._kernels import _compile_estimate
 
     name = "curvskel._kernels.knn._knn"
-    monkeypatch.setattr(_first_run, "_state", {"started": True, "rows": {}})  # no background process
+    monkeypatch.setattr(
+        _first_run, "_state", {"started": True, "rows": {}}
+    )  # no background process
     monkeypatch.setattr(_compile_estimate, "missing", lambda names, compiling=None: list(names))
     monkeypatch.setattr(_compile_estimate, "kernel_seconds", lambda n: 6.0)
     monkeypatch.delenv("CURVSKEL_PEERS", raising=False)
     per_row = _first_run.PEER_S_PER_ROW[name]
     fits = int(6.0 / per_row)
     assert _first_run.use_peer(_Fake(name), fits // 2)
-    assert not _first_run.use_peer(_Fake(name), fits // 2 + 2)  # the two calls would cost more than compiling
+    assert not _first_run.use_peer(
+        _Fake(name), fits // 2 + 2
+    )  # the two calls would cost more than compiling
     assert _first_run.use_peer(_Fake(name), 10)
     assert not _first_run.use_peer(_Fake(name, ["sig"]), 10)  # compiled or loaded here already
     assert not _first_run.use_peer(_Fake("curvskel._kernels.knn.farthest"), 10)  # no peer
@@ -137,7 +165,9 @@ def test_the_peer_stands_in_only_while_it_is_cheaper_than_compiling(monkeypatch)
     monkeypatch.setenv("CURVSKEL_PEERS", "0")
     assert not _first_run.use_peer(_Fake(name), 10)
     monkeypatch.delenv("CURVSKEL_PEERS")
-    monkeypatch.setattr(_compile_estimate, "missing", lambda names, compiling=None: [])  # numba's cache holds it
+    monkeypatch.setattr(
+        _compile_estimate, "missing", lambda names, compiling=None: []
+    )  # numba's cache holds it
     assert not _first_run.use_peer(_Fake(name), 10)
 
 
@@ -161,7 +191,9 @@ def test_the_background_process_steps_aside_while_another_holds_the_lock(tmp_pat
     with open(tmp_path / _first_run.LOCK, "a+b") as f:
         fcntl.flock(f.fileno(), fcntl.LOCK_EX)
         t = time.perf_counter()
-        subprocess.run([sys.executable, "-c", _first_run._BOOT, str(tmp_path)], check=True, timeout=60)
+        subprocess.run(
+            [sys.executable, "-c", _first_run._BOOT, str(tmp_path)], check=True, timeout=60
+        )
         assert time.perf_counter() - t < 30
         assert not (tmp_path / _first_run.RECORD).exists()
     (tmp_path / _first_run.RECORD).write_text(json.dumps({"kernels": 3, "seconds": 1.0}))

@@ -47,8 +47,9 @@ def test_docstring_example():
 def test_matches_log_band_formula(n_levels):
     c = _curvatures(0, 500)
     boundary = 1e-4
-    np.testing.assert_array_equal(curvature_levels(c, boundary, n_levels=n_levels),
-                                  _reference_levels(c, boundary, n_levels))
+    np.testing.assert_array_equal(
+        curvature_levels(c, boundary, n_levels=n_levels), _reference_levels(c, boundary, n_levels)
+    )
 
 
 def test_level_edges_are_geometric():
@@ -66,8 +67,7 @@ def test_all_nan():
     np.testing.assert_array_equal(curvature_levels(np.full(4, np.nan), 1e-3), [-1] * 4)
 
 
-@given(seed=seeds, n=st.integers(1, 300), n_levels=st.integers(2, 12),
-       log_b=st.floats(-6.0, -0.5))
+@given(seed=seeds, n=st.integers(1, 300), n_levels=st.integers(2, 12), log_b=st.floats(-6.0, -0.5))
 @settings(max_examples=50)
 def test_property_levels(seed, n, n_levels, log_b):
     c = _curvatures(seed, n)
@@ -92,9 +92,13 @@ def test_property_levels(seed, n, n_levels, log_b):
 def test_errors():
     with pytest.raises(ValueError, match=r"`n_levels` must be an integer >= 2; got 1"):
         curvature_levels([0.1], 0.01, n_levels=1)
-    with pytest.raises(ValueError, match=r"`boundary_threshold` must be a finite number > 0; got 0.0"):
+    with pytest.raises(
+        ValueError, match=r"`boundary_threshold` must be a finite number > 0; got 0.0"
+    ):
         curvature_levels([0.1], 0.0)
-    with pytest.raises(ValueError, match=r"`boundary_threshold` must be a finite number > 0; got nan"):
+    with pytest.raises(
+        ValueError, match=r"`boundary_threshold` must be a finite number > 0; got nan"
+    ):
         curvature_levels([0.1], np.nan)
     with pytest.raises(TypeError, match=r"`n_levels` must be an integer"):
         curvature_levels([0.1], 0.01, n_levels=2.5)

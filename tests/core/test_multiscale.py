@@ -82,8 +82,13 @@ def _voxel_ladder(points, spacing, levels):
 @pytest.fixture(scope="module")
 def sheet():
     """A 30 x 30 cm sheet, 2.5 mm jittered grid (14 641 points), 0.2 mm noise, a 6 mm dent."""
-    return dented_sheet([Bump((0.02, -0.01), -0.006, (0.02, 0.02))], size=(0.3, 0.3),
-                        spacing=0.0025, noise=0.0002, rng=3)
+    return dented_sheet(
+        [Bump((0.02, -0.01), -0.006, (0.02, 0.02))],
+        size=(0.3, 0.3),
+        spacing=0.0025,
+        noise=0.0002,
+        rng=3,
+    )
 
 
 def test_unstructured_scales_equal_the_voxel_oracle(sheet):
@@ -117,7 +122,9 @@ def test_unstructured_scales_equal_the_voxel_oracle(sheet):
         assert all(a is b for a, b in zip(level.links, scales[-1].links[:j], strict=True))
         np.testing.assert_allclose(level.values[level.owner], want_reps[owner], rtol=0, atol=1e-12)
         np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
-        np.testing.assert_allclose(got[np.isfinite(got)], want[np.isfinite(want)], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(
+            got[np.isfinite(got)], want[np.isfinite(want)], rtol=0, atol=1e-12
+        )
         # the thresholds, median and sigma are those of the representatives' own curvature
         rule = hysteresis_thresholds(want_reps)
         assert level.seed_threshold == pytest.approx(rule.seed, rel=1e-9)
@@ -178,8 +185,13 @@ def camera_frame():
     from curvskel.simulate import Camera, Sphere, Trajectory, simulate_sequence
 
     traj = Trajectory(n_frames=3, approach=1, press=1, hold=1, release=0, max_depth=0.008)
-    seq = simulate_sequence(Sphere(0.03), traj, sampling="camera",
-                            camera=Camera(width=160, height=120, fx=143.0, depth_noise=1.5e-3), rng=0)
+    seq = simulate_sequence(
+        Sphere(0.03),
+        traj,
+        sampling="camera",
+        camera=Camera(width=160, height=120, fx=143.0, depth_noise=1.5e-3),
+        rng=0,
+    )
     return seq.frames[traj.peak_frame]
 
 
@@ -231,7 +243,9 @@ def test_organized_scales_take_the_nearest_kept_pixel(camera_frame):
         curv, spread = np.full(sub.n_points, np.nan), np.full(sub.n_points, np.nan)
         curv[vi], spread[vi] = _pca_curvature(sub.points[vi], sub.points[vi], level.radius)
         want, _ = _cut_by_border(curv, spread, sub.valid)
-        n = _check_nearest_kept_pixel(level.curvature, want, cloud.shape, sub.shape, step, cloud.valid)
+        n = _check_nearest_kept_pixel(
+            level.curvature, want, cloud.shape, sub.shape, step, cloud.valid
+        )
         assert n == cloud.n_valid
         assert np.isnan(want[vi]).any() and np.isfinite(want[vi]).mean() > 0.5
 
@@ -244,7 +258,12 @@ def _window_pca(points, valid, shape, window):
     grid, ok = points.reshape(h, w, 3), valid.reshape(h, w)
     curv, spread = np.full(h * w, np.nan), np.full(h * w, np.nan)
     for r, c in zip(*np.nonzero(ok), strict=True):
-        r0, r1, c0, c1 = max(r - half, 0), min(r + half + 1, h), max(c - half, 0), min(c + half + 1, w)
+        r0, r1, c0, c1 = (
+            max(r - half, 0),
+            min(r + half + 1, h),
+            max(c - half, 0),
+            min(c + half + 1, w),
+        )
         block = grid[r0:r1, c0:c1][ok[r0:r1, c0:c1]]
         d = block - block.mean(axis=0)
         ev = np.linalg.eigvalsh(d.T @ d / len(block))
@@ -265,8 +284,12 @@ def test_organized_window_scales_use_the_same_window_on_the_decimated_grid(camer
         sub = cloud.decimate(step)
         curv, spread = _window_pca(sub.points, sub.valid, sub.shape, 7)
         want, _ = _cut_by_border(curv, spread, sub.valid)
-        assert _check_nearest_kept_pixel(level.curvature, want, cloud.shape, sub.shape, step,
-                                         cloud.valid) == cloud.n_valid
+        assert (
+            _check_nearest_kept_pixel(
+                level.curvature, want, cloud.shape, sub.shape, step, cloud.valid
+            )
+            == cloud.n_valid
+        )
 
 
 # ------------------------------------------------ analyze: a broad shallow dent, parameters
@@ -280,8 +303,13 @@ def _broad_dent(seed):
     curvature (depth / sigma^2 ~ 1.1 /m at the bottom, ~ kappa^2 r^2 / 24 = 2e-5 in PCA
     curvature) is far below the noise's (2 sigma^2 / r^2 ~ 3e-4); at the coarser 81 mm (two
     octaves up, on 12.5 mm voxels) it stands out."""
-    scene = dented_sheet([Bump((0.0, 0.0), -0.004, (0.06, 0.06))], size=(0.5, 0.5), spacing=0.003,
-                         noise=0.00025, rng=seed)
+    scene = dented_sheet(
+        [Bump((0.0, 0.0), -0.004, (0.06, 0.06))],
+        size=(0.5, 0.5),
+        spacing=0.003,
+        noise=0.00025,
+        rng=seed,
+    )
     truth = footprint_labels(scene.displacement[None, :], [-0.004], 0.00025) >= 0
     return scene, truth
 
@@ -340,7 +368,8 @@ def test_analysis_json_records_scale_significance_and_adjacency():
     assert dfm["significance"] == pytest.approx(d.region.significance, rel=1e-15)
     assert doc["parameters"]["octaves"] == MAX_OCTAVES
     assert [s["radius"] for s in doc["parameters"]["scales"]] == [
-        s["radius"] for s in result.parameters["scales"]]
+        s["radius"] for s in result.parameters["scales"]
+    ]
     # unstructured: the octree leaf that keeps the sheet in one piece, with every leaf tried
     adj = doc["parameters"]["adjacency"]
     assert adj["method"] == "octree-26"
@@ -366,7 +395,8 @@ def test_a_given_scale_searches_one_scale_and_octaves_are_validated():
     assert laddered.parameters["octaves"] == 2
     assert [s["radius"] for s in laddered.parameters["scales"]] == pytest.approx([0.015, 0.03])
     assert laddered.parameters["scales"][1]["step"] == pytest.approx(
-        2 * laddered.parameters["spacing"], rel=1e-12)
+        2 * laddered.parameters["spacing"], rel=1e-12
+    )
     with pytest.raises(ValueError, match=r"`octaves` must be an integer >= 0; got -1"):
         analyze(scene.cloud, octaves=-1)
     with pytest.raises(TypeError, match=r"`octaves`"):
@@ -389,8 +419,13 @@ def _press_frame(width, height, fx):
     from curvskel.simulate import Camera, Sphere, Trajectory, simulate_sequence
 
     traj = Trajectory(n_frames=3, approach=1, press=1, hold=1, release=0, max_depth=0.008)
-    seq = simulate_sequence(Sphere(0.03), traj, sampling="camera",
-                            camera=Camera(width=width, height=height, fx=fx, depth_noise=1.5e-3), rng=0)
+    seq = simulate_sequence(
+        Sphere(0.03),
+        traj,
+        sampling="camera",
+        camera=Camera(width=width, height=height, fx=fx, depth_noise=1.5e-3),
+        rng=0,
+    )
     return seq.frames[traj.peak_frame]
 
 
@@ -400,10 +435,14 @@ def _footprint(result, i, n):
     return mask
 
 
-@pytest.mark.parametrize("camera", [
-    (160, 120, 143.0),
-    (320, 240, 285.0),
-], ids=["160x120", "320x240"])
+@pytest.mark.parametrize(
+    "camera",
+    [
+        (160, 120, 143.0),
+        (320, 240, 285.0),
+    ],
+    ids=["160x120", "320x240"],
+)
 def test_radius_and_window_engines_agree_without_a_reference(camera):
     """The sphere's press at its peak (8 mm) with no reference scan: analyze() (radius balls,
     the default) and analyze(window="auto") (pixel windows spanning the same radius) each find
@@ -421,11 +460,17 @@ def test_radius_and_window_engines_agree_without_a_reference(camera):
     assert by_radius.parameters["neighborhood"]["method"] == "radius"
     assert by_window.parameters["neighborhood"]["method"] == "window"
     assert by_radius.n_deformations == by_window.n_deformations == 1
-    assert [d.description.kind for d in by_radius.deformations] == \
-        [d.description.kind for d in by_window.deformations] == ["dent"]
+    assert (
+        [d.description.kind for d in by_radius.deformations]
+        == [d.description.kind for d in by_window.deformations]
+        == ["dent"]
+    )
     a, b = _footprint(by_radius, 0, n), _footprint(by_window, 0, n)
     assert (a & b).sum() / (a | b).sum() >= 0.8
-    da, db = by_radius.deformations[0].description.depth, by_window.deformations[0].description.depth
+    da, db = (
+        by_radius.deformations[0].description.depth,
+        by_window.deformations[0].description.depth,
+    )
     assert abs(da - db) <= 0.1 * max(abs(da), abs(db))
     # both are the press: depth within 15 % of the truth's 8 mm (no reference: measured -7.1)
     assert da == pytest.approx(frame.truth["deformations"][0]["depth"], rel=0.15)

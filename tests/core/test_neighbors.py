@@ -54,10 +54,14 @@ def _brute_window(valid, shape, window):
             if not grid[r, c]:
                 out.append([])
                 continue
-            out.append([rr * w + cc
-                        for rr in range(max(0, r - half), min(h, r + half + 1))
-                        for cc in range(max(0, c - half), min(w, c + half + 1))
-                        if grid[rr, cc]])
+            out.append(
+                [
+                    rr * w + cc
+                    for rr in range(max(0, r - half), min(h, r + half + 1))
+                    for cc in range(max(0, c - half), min(w, c + half + 1))
+                    if grid[rr, cc]
+                ]
+            )
     return out
 
 
@@ -106,7 +110,6 @@ def test_knn_property_distances_are_the_k_smallest(cloud, k):
         np.testing.assert_allclose(np.sort(d_nb), d_all[:k], rtol=1e-12, atol=1e-15)
 
 
-
 @pytest.mark.parametrize("kind", ["survey_sheet", "blob", "clusters", "line", "grid_ties"])
 def test_knn_cell_grid_equals_kdtree(kind):
     """The cell-grid k-NN against scipy's kd-tree on whole clouds: a sheet at survey offsets,
@@ -119,7 +122,11 @@ def test_knn_cell_grid_equals_kdtree(kind):
     rng = np.random.default_rng(11)
     k = 12
     if kind == "survey_sheet":
-        pts = np.column_stack([rng.random((4000, 2)), 0.002 * rng.normal(size=4000)]) + [4e5, 5e6, 90.0]
+        pts = np.column_stack([rng.random((4000, 2)), 0.002 * rng.normal(size=4000)]) + [
+            4e5,
+            5e6,
+            90.0,
+        ]
     elif kind == "blob":
         pts = rng.normal(size=(4000, 3))
     elif kind == "clusters":
@@ -263,7 +270,8 @@ def test_point_spacing_sampled_large_grid_and_duplicates():
     ii, jj = np.meshgrid(np.arange(20), np.arange(20), indexing="ij")
     small = np.column_stack([ii.ravel() * 0.5, jj.ravel() * 0.5, np.zeros(ii.size)])
     assert point_spacing(np.vstack([small, small])) == pytest.approx(
-        np.sqrt(4 * np.pi / (24 - 1 / 3)) * 0.5, rel=1e-12)
+        np.sqrt(4 * np.pi / (24 - 1 / 3)) * 0.5, rel=1e-12
+    )
 
 
 @pytest.mark.parametrize("sampling", ["grid", "jittered", "poisson", "random"])
@@ -294,7 +302,9 @@ def test_scan_lines_spacing_and_noise_are_measured_on_two_dimensional_neighbourh
     from curvskel.core.scale import estimate_noise
 
     gen = np.random.default_rng(2)
-    lines = [np.column_stack([np.full(400, x), np.arange(400) * 3e-4]) for x in np.arange(40) * 3e-3]
+    lines = [
+        np.column_stack([np.full(400, x), np.arange(400) * 3e-4]) for x in np.arange(40) * 3e-3
+    ]
     xy = np.vstack(lines)
     sigma = 5e-5
     pts = np.column_stack([xy, sigma * gen.standard_normal(len(xy))])
@@ -341,8 +351,12 @@ def test_spacing_and_noise_from_the_cell_grid_equal_the_kdtree_computation():
     assert point_spacing(pts, rng=0) == pytest.approx(want, rel=1e-12)
     centres = np.random.default_rng(0).choice(n, 20_000, replace=False)
     _, evals, k = planar(centres, NOISE_K)
-    assert estimate_noise(pts, rng=0) == pytest.approx(np.sqrt(np.median(evals[:, 0]) * k / (k - 3)), rel=1e-12)
-    rows = nearest_rows(pts, idx, NOISE_K, np.empty((50, NOISE_K), dtype=np.int64), np.arange(50))  # outliers
+    assert estimate_noise(pts, rng=0) == pytest.approx(
+        np.sqrt(np.median(evals[:, 0]) * k / (k - 3)), rel=1e-12
+    )
+    rows = nearest_rows(
+        pts, idx, NOISE_K, np.empty((50, NOISE_K), dtype=np.int64), np.arange(50)
+    )  # outliers
     np.testing.assert_array_equal(rows, cKDTree(pts).query(pts[:50], k=NOISE_K)[1])
 
 
@@ -359,7 +373,9 @@ def test_errors_k():
     pts = np.random.default_rng(0).random((10, 3))
     with pytest.raises(ValueError, match=r"`k` must be an integer >= 3; got 2"):
         neighbors_knn(pts, 2)
-    with pytest.raises(ValueError, match=r"`k` must not exceed the number of valid points \(10\); got 11"):
+    with pytest.raises(
+        ValueError, match=r"`k` must not exceed the number of valid points \(10\); got 11"
+    ):
         neighbors_knn(pts, 11)
     valid = np.arange(10) < 4
     with pytest.raises(ValueError, match=r"number of valid points \(4\); got 5"):
@@ -380,7 +396,9 @@ def test_errors_window():
         neighbors_window(np.ones(12, bool), (3, 4), 4)
     with pytest.raises(ValueError, match=r"`window` must be an integer >= 3; got 1"):
         neighbors_window(np.ones(12, bool), (3, 4), 1)
-    with pytest.raises(ValueError, match=r"`valid` must have 12 entries for shape \(3, 4\); got 11"):
+    with pytest.raises(
+        ValueError, match=r"`valid` must have 12 entries for shape \(3, 4\); got 11"
+    ):
         neighbors_window(np.ones(11, bool), (3, 4), 3)
     with pytest.raises(ValueError, match=r"`shape` must be an integer >= 1; got 0"):
         neighbors_window(np.ones(12, bool), (0, 4), 3)
@@ -397,7 +415,9 @@ def test_errors_shapes(func, arg):
         func(pts, arg, valid=np.ones(9, bool))
     bad = pts.copy()
     bad[3] = np.nan
-    with pytest.raises(ValueError, match=r"1 point\(s\) with NaN or infinite coordinates \(first at index 3\)"):
+    with pytest.raises(
+        ValueError, match=r"1 point\(s\) with NaN or infinite coordinates \(first at index 3\)"
+    ):
         func(bad, arg)
     with pytest.raises(ValueError, match=r"`points` marked valid must have finite coordinates"):
         func(bad, arg, valid=np.ones(10, bool))
@@ -411,6 +431,7 @@ def test_errors_point_spacing():
 
 
 # --- organized clouds: the pixel-window radius search equals the kd-tree ----------------------
+
 
 def _camera_cloud(rng, h=60, w=80, f=70.0):
     """A pinhole view (camera at the origin, +z forward) of a tilted, bumpy plane with holes."""
@@ -470,7 +491,6 @@ def test_degenerate_cell_grid_falls_back_to_kdtree():
     assert set(nb[0].tolist()) == {0, 1} and nb.sizes[2] == 1
 
 
-
 @pytest.mark.parametrize("edge", [0.05, 0.3, 2.0, 1e-5])
 def test_sort_cells_groups_points_by_their_numpy_cell(edge):
     """The compiled cell keys equal the plain numpy formula (floor of the offset from the lowest
@@ -492,9 +512,10 @@ def test_sort_cells_groups_points_by_their_numpy_cell(edge):
     np.testing.assert_array_equal(order, np.argsort(keys, kind="stable"))
     np.testing.assert_array_equal(keys_u, np.unique(keys))
     for c in range(len(keys_u)):
-        np.testing.assert_array_equal(np.sort(order[starts[c]:stops[c]]), np.flatnonzero(keys == keys_u[c]))
+        np.testing.assert_array_equal(
+            np.sort(order[starts[c] : stops[c]]), np.flatnonzero(keys == keys_u[c])
+        )
     assert sort_cells(pts, idx, 1e-14) is None  # more than 2**62 cells
-
 
 
 def test_cells_around_equal_a_plain_lookup():
@@ -506,8 +527,12 @@ def test_cells_around_equal_a_plain_lookup():
     for trial in range(30):
         keys = np.unique(rng.integers(0, 400, rng.integers(1, 200)))
         dims = (1, 7, 5) if trial % 2 else (1, 10, 9)
-        offs = [(dx * dims[1] + dy) * dims[2] + dz
-                for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)]
+        offs = [
+            (dx * dims[1] + dy) * dims[2] + dz
+            for dx in (-1, 0, 1)
+            for dy in (-1, 0, 1)
+            for dz in (-1, 0, 1)
+        ]
         if trial % 3 == 0:  # the voxel adjacency's order: the cell itself, then the 26
             offs = [0] + [o for o in offs if o != 0]
         offsets = np.array(offs, dtype=np.int64)
@@ -526,8 +551,14 @@ def _camera_frame():
     from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence
 
     traj = Trajectory(n_frames=3, approach=1, press=1, hold=1, release=0, max_depth=0.006)
-    seq = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
-                            camera=Camera(width=96, height=72, fx=86.0, distance=0.3), rng=2)
+    seq = simulate_sequence(
+        [Sphere(0.02)],
+        traj,
+        sheet=Sheet(size=(0.2, 0.2)),
+        sampling="camera",
+        camera=Camera(width=96, height=72, fx=86.0, distance=0.3),
+        rng=2,
+    )
     return seq.frames[-1].cloud
 
 
@@ -558,9 +589,13 @@ def test_organized_spacing_and_noise_match_the_kdtree():
     cloud = _camera_frame()
     kd = point_spacing(cloud.points, valid=cloud.valid)
     # the 5 x 5 window holds the 25 nearest pixels of a frame's flat sheet, near enough
-    assert point_spacing(cloud.points, valid=cloud.valid, shape=cloud.shape) == pytest.approx(kd, rel=0.03)
+    assert point_spacing(cloud.points, valid=cloud.valid, shape=cloud.shape) == pytest.approx(
+        kd, rel=0.03
+    )
     noise_kd = estimate_noise(cloud.points, valid=cloud.valid)
-    assert estimate_noise(cloud.points, valid=cloud.valid, shape=cloud.shape) == pytest.approx(noise_kd, rel=0.02)
+    assert estimate_noise(cloud.points, valid=cloud.valid, shape=cloud.shape) == pytest.approx(
+        noise_kd, rel=0.02
+    )
 
 
 def test_spacing_and_noise_read_an_existing_knn_table():
@@ -572,7 +607,8 @@ def test_spacing_and_noise_read_an_existing_knn_table():
     nb = neighbors_knn(pts, 16, valid=valid)
     assert point_spacing(pts, valid=valid, neighborhoods=nb) == point_spacing(pts, valid=valid)
     assert estimate_noise(pts, valid=valid, neighborhoods=nb) == pytest.approx(
-        estimate_noise(pts, valid=valid), rel=1e-12)
+        estimate_noise(pts, valid=valid), rel=1e-12
+    )
     # a table too small for the noise fit (k < NOISE_K) is not used: same answer
     small = neighbors_knn(pts, 5, valid=valid)
     assert estimate_noise(pts, valid=valid, neighborhoods=small) == estimate_noise(pts, valid=valid)
@@ -617,7 +653,9 @@ def test_knn_passes_in_spatial_order_change_nothing(seed):
     assert (~nb.by_distance[ok]).any() or seed % 2
     d = pts[nb.indices.reshape(-1, 12)] - pts[np.flatnonzero(ok)][:, None, :]
     want = np.zeros(n)
-    want[ok] = np.sqrt((d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2]).max(axis=1))
+    want[ok] = np.sqrt(
+        (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2]).max(axis=1)
+    )
     assert np.array_equal(nb.radii(pts), want)
     rows = np.flatnonzero(ok)[::3]
     assert np.array_equal(nb.radii(pts, rows)[rows], want[rows])
@@ -639,7 +677,12 @@ def test_choose_radius_reads_the_noise_rows_off_the_spacing_search(layout):
     if layout == "random":
         xy = gen.random((SPACING_SAMPLE + 4000, 2))
     else:  # 0.3 mm along lines 3 mm apart: both estimates grow their neighbourhoods
-        xy = np.vstack([np.column_stack([np.full(400, x), np.arange(400) * 3e-4]) for x in np.arange(60) * 3e-3])
+        xy = np.vstack(
+            [
+                np.column_stack([np.full(400, x), np.arange(400) * 3e-4])
+                for x in np.arange(60) * 3e-3
+            ]
+        )
     pts = np.column_stack([xy, 4e-5 * gen.standard_normal(len(xy))])
     choice = choose_radius(pts, rng=3)
     assert choice.spacing == point_spacing(pts, rng=3)
@@ -662,7 +705,11 @@ def test_knn_rows_of_analyze_are_implied_by_the_grid_and_equal_the_listed_search
 
     rng = np.random.default_rng(8)
     if kind == "survey_sheet":
-        pts = np.column_stack([rng.random((6000, 2)), 0.003 * rng.normal(size=6000)]) + [4e5, 5e6, 90.0]
+        pts = np.column_stack([rng.random((6000, 2)), 0.003 * rng.normal(size=6000)]) + [
+            4e5,
+            5e6,
+            90.0,
+        ]
     elif kind == "blob":  # sparse tails: rows the kd-tree answers
         pts = rng.normal(size=(5000, 3))
     else:  # an exact grid: equal distances everywhere
@@ -679,17 +726,25 @@ def test_knn_rows_of_analyze_are_implied_by_the_grid_and_equal_the_listed_search
     np.testing.assert_array_equal(nb.radii(pts, probes), listed.radii(pts, probes))
     np.testing.assert_array_equal(point_areas(pts, nb), point_areas(pts, listed))
     for k in (12, 20):
-        np.testing.assert_array_equal(_knn_rows(nb, len(pts), probes, k), _knn_rows(listed, len(pts), probes, k))
+        np.testing.assert_array_equal(
+            _knn_rows(nb, len(pts), probes, k), _knn_rows(listed, len(pts), probes, k)
+        )
     assert nb._indptr is None  # the probes' rows did not list the others
-    assert point_spacing(pts, valid=valid, neighborhoods=nb) == point_spacing(pts, valid=valid, neighborhoods=listed)
-    assert estimate_noise(pts, valid=valid, neighborhoods=nb) == estimate_noise(pts, valid=valid, neighborhoods=listed)
+    assert point_spacing(pts, valid=valid, neighborhoods=nb) == point_spacing(
+        pts, valid=valid, neighborhoods=listed
+    )
+    assert estimate_noise(pts, valid=valid, neighborhoods=nb) == estimate_noise(
+        pts, valid=valid, neighborhoods=listed
+    )
     # all rows, listed on demand: the listed search's, and the kd-tree's nearest distances
     np.testing.assert_array_equal(nb.indptr, listed.indptr)
     np.testing.assert_array_equal(nb.indices, listed.indices)
     ok = np.flatnonzero(valid)
     d_tree = cKDTree(pts[ok]).query(pts[ok], k=20)[0]
     table = nb.indices.reshape(-1, 20)
-    np.testing.assert_allclose(np.linalg.norm(pts[table] - pts[ok, None], axis=2), d_tree, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        np.linalg.norm(pts[table] - pts[ok, None], axis=2), d_tree, rtol=1e-12, atol=1e-12
+    )
     # another coordinate array than the one searched: its radii are measured on the rows
     moved = pts + 1.0
     np.testing.assert_allclose(nb.radii(moved)[ok], listed.radii(pts)[ok], rtol=1e-9)
@@ -707,7 +762,9 @@ def test_analyze_at_k_lists_no_neighbour_table(monkeypatch):
     monkeypatch.setattr(KnnCells, "lists", listed)
     rng = np.random.default_rng(3)
     xy = rng.random((30_000, 2)) * 0.2
-    z = -0.004 * np.exp(-((xy - 0.1) ** 2).sum(axis=1) / (2 * 0.015**2)) + 1e-5 * rng.standard_normal(len(xy))
+    z = -0.004 * np.exp(
+        -((xy - 0.1) ** 2).sum(axis=1) / (2 * 0.015**2)
+    ) + 1e-5 * rng.standard_normal(len(xy))
     result = analyze(np.column_stack([xy, z]), k=30)
     assert len(result.deformations) == 1
     assert result.deformations[0].description.depth == pytest.approx(-0.004, rel=0.15)  # a dent
@@ -720,9 +777,16 @@ def test_take_rows_is_numpy_row_indexing():
 
     rng = np.random.default_rng(4)
     pts = rng.normal(size=(5000, 3)) * 1e6
-    for rows in (rng.permutation(5000), rng.integers(0, 5000, 7000), np.arange(0), np.array([4999, 0, 4999])):
+    for rows in (
+        rng.permutation(5000),
+        rng.integers(0, 5000, 7000),
+        np.arange(0),
+        np.array([4999, 0, 4999]),
+    ):
         got = take_rows(pts, rows)
         np.testing.assert_array_equal(got, pts[rows])
         assert got.flags.c_contiguous and not np.shares_memory(got, pts)
     wide = rng.random((300, 6)).astype(np.float32)[:, ::2]  # strided float32 columns
-    np.testing.assert_array_equal(take_rows(wide, np.arange(300)[::-1]), wide[::-1].astype(np.float64))
+    np.testing.assert_array_equal(
+        take_rows(wide, np.arange(300)[::-1]), wide[::-1].astype(np.float64)
+    )

@@ -19,8 +19,13 @@ def pressed_frame():
     """A 160 x 120 camera frame of a sheet pressed 8 mm deep by a sphere (organized, camera
     coordinates: +z points away from the camera, so "up" is -z here)."""
     traj = Trajectory(n_frames=4, approach=1, press=1, hold=1, release=1, max_depth=0.008)
-    seq = simulate_sequence(Sphere(0.03), traj, sampling="camera",
-                            camera=Camera(width=160, height=120, fx=140.0, depth_noise=1.0e-3), rng=3)
+    seq = simulate_sequence(
+        Sphere(0.03),
+        traj,
+        sampling="camera",
+        camera=Camera(width=160, height=120, fx=140.0, depth_noise=1.0e-3),
+        rng=3,
+    )
     return seq.frames[2].cloud
 
 
@@ -52,7 +57,7 @@ def test_height_map_is_up_along_z_at_any_offset(offset, organized):
     gen = np.random.default_rng(0)
     x, y = np.meshgrid(np.arange(120) * 0.002, np.arange(100) * 0.002)
     r2 = (x - 0.12) ** 2 + (y - 0.1) ** 2
-    z = offset - 0.006 * np.exp(-r2 / (2 * 0.015 ** 2)) + gen.normal(0, 2e-4, x.shape)
+    z = offset - 0.006 * np.exp(-r2 / (2 * 0.015**2)) + gen.normal(0, 2e-4, x.shape)
     grid = np.stack([x, y, z], axis=-1)
     data = grid if organized else grid.reshape(-1, 3)[gen.permutation(x.size)]
     with warnings.catch_warnings():
@@ -96,12 +101,15 @@ def test_precedence_of_the_rules():
     assert set(ORIENTATION_RULES) >= {"sensor", "height-map", "organized-frame"}
 
 
-@pytest.mark.parametrize("kw, match", [
-    ({"up": (0, 0, 0)}, "zero vector"),
-    ({"up": (0, 1)}, "3 finite numbers"),
-    ({"viewpoint": (0, np.nan, 1)}, "3 finite numbers"),
-    ({"up": (0, 0, 1), "viewpoint": (0, 0, 1)}, "not both"),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"up": (0, 0, 0)}, "zero vector"),
+        ({"up": (0, 1)}, "3 finite numbers"),
+        ({"viewpoint": (0, np.nan, 1)}, "3 finite numbers"),
+        ({"up": (0, 0, 1), "viewpoint": (0, 0, 1)}, "not both"),
+    ],
+)
 def test_bad_orientation_arguments(kw, match):
     with pytest.raises(ValueError, match=match):
         analyze(dented_sheet(size=(0.06, 0.06), rng=1).cloud, **kw)
@@ -114,10 +122,14 @@ def test_unorganized_pcd_with_the_default_viewpoint_claims_no_sensor(tmp_path):
     body = "\n".join(" ".join(f"{v:.6f}" for v in p) for p in pts)
     for vp, expected in (("0 0 0 1 0 0 0", None), ("1 2 3 1 0 0 0", [1.0, 2.0, 3.0])):
         path = tmp_path / "c.pcd"
-        path.write_text("VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
-                        f"WIDTH 30\nHEIGHT 1\nVIEWPOINT {vp}\nPOINTS 30\nDATA ascii\n{body}\n")
+        path.write_text(
+            "VERSION .7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+            f"WIDTH 30\nHEIGHT 1\nVIEWPOINT {vp}\nPOINTS 30\nDATA ascii\n{body}\n"
+        )
         cloud = read_cloud(path)
-        assert (cloud.viewpoint is None) if expected is None else cloud.viewpoint.tolist() == expected
+        assert (
+            (cloud.viewpoint is None) if expected is None else cloud.viewpoint.tolist() == expected
+        )
 
 
 def test_a_sequence_says_the_warning_once(tmp_path, capsys):
@@ -125,7 +137,9 @@ def test_a_sequence_says_the_warning_once(tmp_path, capsys):
     from curvskel.simulate import Sheet, write_sequence
 
     traj = Trajectory(n_frames=4, approach=1, press=1, hold=1, release=1, max_depth=0.006)
-    seq = simulate_sequence(Sphere(0.02), traj, sheet=Sheet(size=(0.1, 0.1)), rng=2)  # PLY files: no up
+    seq = simulate_sequence(
+        Sphere(0.02), traj, sheet=Sheet(size=(0.1, 0.1)), rng=2
+    )  # PLY files: no up
     scene = write_sequence(seq, tmp_path / "scene")
     assert main(["sequence", str(scene), "--out", str(tmp_path / "r")]) == 0
     err = capsys.readouterr().err

@@ -20,8 +20,16 @@ SPACING = 0.002
 @pytest.fixture(scope="module")
 def dented():
     # the demo's sheet: a round dent and a 3:1 elongated one
-    scene = dented_sheet([Bump((-0.07, 0.0), -0.010, (0.015, 0.015)), Bump((0.07, 0.02), -0.008, (0.024, 0.008), angle=0.5)],
-                         size=(0.3, 0.3), spacing=SPACING, noise=0.0005, rng=0)
+    scene = dented_sheet(
+        [
+            Bump((-0.07, 0.0), -0.010, (0.015, 0.015)),
+            Bump((0.07, 0.02), -0.008, (0.024, 0.008), angle=0.5),
+        ],
+        size=(0.3, 0.3),
+        spacing=SPACING,
+        noise=0.0005,
+        rng=0,
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return analyze(scene.cloud)
@@ -65,18 +73,26 @@ def test_polygon_area_agrees_with_shapely_and_the_point_area_sum(dented):
     density estimate's error (measured: the outline 3.6 % and 4.0 % below the point-area sum)."""
     shapely = pytest.importorskip("shapely")
     for d, o in zip(dented.deformations, outlines(dented), strict=True):
-        poly = shapely.Polygon(o.rings_uv[o.polygons[0][0]], [o.rings_uv[h] for h in o.polygons[0][1:]])
+        poly = shapely.Polygon(
+            o.rings_uv[o.polygons[0][0]], [o.rings_uv[h] for h in o.polygons[0][1:]]
+        )
         assert poly.is_valid
         assert o.area == pytest.approx(poly.area, rel=1e-12)
         assert o.area == pytest.approx(d.description.area, rel=0.05)
-        assert o.area == pytest.approx(d.region.indices.size * SPACING ** 2, rel=0.03)  # a grid: h^2 a point
+        assert o.area == pytest.approx(
+            d.region.indices.size * SPACING**2, rel=0.03
+        )  # a grid: h^2 a point
 
 
 def test_outline_of_a_disc_on_a_grid_is_the_disc():
     """A digital disc of radius 10 spacings on a unit grid: the outline halfway to the outside
     points encloses about the disc's area (pi 100 = 314; the count of grid points inside, 317,
     is the same area to the lattice's error)."""
-    g = np.stack(np.meshgrid(np.arange(-20, 21), np.arange(-20, 21)), axis=-1).reshape(-1, 2).astype(float)
+    g = (
+        np.stack(np.meshgrid(np.arange(-20, 21), np.arange(-20, 21)), axis=-1)
+        .reshape(-1, 2)
+        .astype(float)
+    )
     pts = np.column_stack([g, np.zeros(len(g))])
     members = np.flatnonzero(np.hypot(g[:, 0], g[:, 1]) <= 10)
     o = deformation_outline(pts, members, fit_plane(pts), 1.0)

@@ -104,7 +104,9 @@ def test_nesting_matches_removal_oracle_on_two_dents():
     # sampling (a diagonal step crosses it), and then encloses nothing, as the oracle agrees
     x, y = _sheet(half=0.06, seed=3)
     pts = np.column_stack([x, y, np.zeros_like(x)])
-    c = np.exp(-((x - 0.025) ** 2 + y ** 2) / 2e-4) + 0.6 * np.exp(-((x + 0.025) ** 2 + (y - 0.01) ** 2) / 1.5e-4)
+    c = np.exp(-((x - 0.025) ** 2 + y**2) / 2e-4) + 0.6 * np.exp(
+        -((x + 0.025) ** 2 + (y - 0.01) ** 2) / 1.5e-4
+    )
     lev = curvature_levels(c, 0.05, n_levels=4)
     graph = adjacency_voxel(pts, 1.25 * H)
     outer = outer_points(pts, graph)
@@ -160,7 +162,9 @@ def test_gradient_paths_of_a_radial_field_run_along_radii():
 
 
 def test_gradient_path_on_a_chain_and_its_stops():
-    pts = np.column_stack([np.zeros(6), np.arange(6.0), np.zeros(6)])  # along y: launched at -90, +90 deg
+    pts = np.column_stack(
+        [np.zeros(6), np.arange(6.0), np.zeros(6)]
+    )  # along y: launched at -90, +90 deg
     chain = sp.diags([1.0, 1.0], [-1, 1], shape=(6, 6), format="csr")
     f = [0.1, 0.3, 0.9, 0.5, 0.2, 0.4]
     gp = gradient_paths(pts, f, chain, 2, n_paths=2, plane=XY_PLANE)
@@ -177,7 +181,7 @@ def test_epsilon_boundary_matches_brute_force():
     x, y = _sheet(half=0.02, seed=4)
     pts = np.column_stack([x, y, np.zeros_like(x)])
     graph = adjacency_voxel(pts, 1.25 * H)
-    c = np.exp(-(x ** 2 + y ** 2) / 2e-4) + rng.normal(0, 0.01, x.size)
+    c = np.exp(-(x**2 + y**2) / 2e-4) + rng.normal(0, 0.01, x.size)
     eps = 0.3
     regions, _ = paper_regions(c, graph, eps)
     dense = graph.toarray() != 0
@@ -192,7 +196,7 @@ def test_paper_regions_are_the_components_above_epsilon():
     x, y = _sheet(half=0.04, seed=5)
     pts = np.column_stack([x, y, np.zeros_like(x)])
     graph = adjacency_voxel(pts, 1.25 * H)
-    c = np.exp(-((x - 0.015) ** 2 + y ** 2) / 1e-4) + 0.6 * np.exp(-((x + 0.018) ** 2 + y ** 2) / 5e-5)
+    c = np.exp(-((x - 0.015) ** 2 + y**2) / 1e-4) + 0.6 * np.exp(-((x + 0.018) ** 2 + y**2) / 5e-5)
     regions, dropped = paper_regions(c, graph, 0.2, min_points=5)
     above = np.flatnonzero(c >= 0.2)
     sub = graph[above][:, above]
@@ -217,7 +221,9 @@ def test_gaps_and_slope_of_a_linear_profile():
     chain = sp.diags([1.0, 1.0], [-1, 1], shape=(n, n), format="csr")
     lc = level_clusters(lev, chain, outer=np.arange(n) == n - 1)
     tp = transversal_profile(pts, c, np.arange(n), lc, radius=0.02)
-    assert tp.levels.tolist() == sorted(tp.levels.tolist(), reverse=True) and len(tp.clusters) == len(set(lev))
+    assert tp.levels.tolist() == sorted(tp.levels.tolist(), reverse=True) and len(
+        tp.clusters
+    ) == len(set(lev))
     np.testing.assert_allclose(tp.gaps, 10.0, rtol=1e-9)
     assert tp.slope == pytest.approx(10.0, rel=1e-9)
     assert tp.relative_slope == pytest.approx(10.0 * 0.02 / 1.0, rel=1e-9)
@@ -228,7 +234,9 @@ def _profile(length, tail):
     d = np.linspace(0, length, 5)
     c = np.array([1.0, 0.5, tail, tail, tail])
     z = np.zeros(5, dtype=np.int64)
-    return TransversalProfile(z, d, d, c, z[:1], z[:1], z[:1], np.zeros(0), float(length), 0.0, 0.0, "flat", True)
+    return TransversalProfile(
+        z, d, d, c, z[:1], z[:1], z[:1], np.zeros(0), float(length), 0.0, 0.0, "flat", True
+    )
 
 
 def test_branches_of_equal_paths_are_one():
@@ -264,7 +272,7 @@ def big_sheet():
 
 def test_paper_mode_paraboloid_equal_branches(big_sheet):
     x, y = big_sheet
-    res = analyze(_cloud(10.0 * (x ** 2 + y ** 2), x, y), method="paper")
+    res = analyze(_cloud(10.0 * (x**2 + y**2), x, y), method="paper")
     assert res.parameters["method"] == "paper"
     assert res.n_deformations == 1
     d = res.deformations[0]
@@ -283,9 +291,13 @@ def test_paper_mode_paraboloid_equal_branches(big_sheet):
     eps = res.thresholds.seed
     assert res.thresholds.boundary == eps == pytest.approx(res.thresholds.otsu)
     graph = adjacency_voxel(pts, res.parameters["adjacency"]["leaf"])
-    np.testing.assert_array_equal(d.region.boundary_indices,
-                                  epsilon_boundary(res.curvature.curvature, graph, d.region.indices, eps))
-    np.testing.assert_array_equal(res.boundary, np.isin(np.arange(len(pts)), d.region.boundary_indices))
+    np.testing.assert_array_equal(
+        d.region.boundary_indices,
+        epsilon_boundary(res.curvature.curvature, graph, d.region.indices, eps),
+    )
+    np.testing.assert_array_equal(
+        res.boundary, np.isin(np.arange(len(pts)), d.region.boundary_indices)
+    )
     doc = res.to_dict()
     assert doc["parameters"]["method"] == "paper"
     assert doc["deformations"][0]["paper"]["n_branches"] == 1
@@ -304,7 +316,7 @@ def test_paper_mode_elliptic_dent_two_groups(big_sheet):
 def test_paper_mode_step_is_abrupt_and_a_dent_is_not(big_sheet):
     x, y = big_sheet
     step = analyze(_cloud(0.004 / (1 + np.exp(-x / 0.0005)), x, y), method="paper")
-    dent = analyze(_cloud(-0.01 * np.exp(-0.5 * (x ** 2 + y ** 2) / 0.02 ** 2), x, y), method="paper")
+    dent = analyze(_cloud(-0.01 * np.exp(-0.5 * (x**2 + y**2) / 0.02**2), x, y), method="paper")
     assert step.n_deformations == 1 and dent.n_deformations == 1
     s_step = [p.relative_slope for p in step.deformations[0].paper.profiles]
     s_dent = [p.relative_slope for p in dent.deformations[0].paper.profiles]

@@ -52,16 +52,23 @@ SCENES = {
     "round_large": ([Bump((0.0, 0.0), -0.020, (0.030, 0.030))], {}),
     "elongated_3to1": ([Bump((0.0, 0.0), -0.010, (0.030, 0.010), angle=0.4)], {}),
     "elongated_2to1": ([Bump((0.0, 0.0), -0.010, (0.024, 0.012), angle=-1.0)], {}),
-    "two_dents": ([Bump((-0.07, 0.0), -0.010, (0.015, 0.015)),
-                   Bump((0.07, 0.03), -0.008, (0.012, 0.012))], {}),
-    "tilted_offset": ([Bump((0.0, 0.0), -0.010, (0.015, 0.015))],
-                      {"normal": (0.3, 0.2, 1.0), "offset": (120.0, -40.0, 3.0)}),
+    "two_dents": (
+        [Bump((-0.07, 0.0), -0.010, (0.015, 0.015)), Bump((0.07, 0.03), -0.008, (0.012, 0.012))],
+        {},
+    ),
+    "tilted_offset": (
+        [Bump((0.0, 0.0), -0.010, (0.015, 0.015))],
+        {"normal": (0.3, 0.2, 1.0), "offset": (120.0, -40.0, 3.0)},
+    ),
     "bulge": ([Bump((0.0, 0.0), 0.010, (0.015, 0.015))], {}),
 }
 
 
-@pytest.fixture(scope="module", params=[(name, noise) for name in SCENES for noise in (0.0, NOISE)],
-                ids=lambda p: f"{p[0]}-noise{p[1] * 1000:g}mm")
+@pytest.fixture(
+    scope="module",
+    params=[(name, noise) for name in SCENES for noise in (0.0, NOISE)],
+    ids=lambda p: f"{p[0]}-noise{p[1] * 1000:g}mm",
+)
 def scored(request):
     name, noise = request.param
     bumps, kw = SCENES[name]
@@ -184,8 +191,10 @@ def test_result_records_parameters_and_version():
 def test_explicit_k_and_thresholds_override_automatics():
     scene = dented_sheet(size=(0.15, 0.15), rng=2)
     result = _quiet_analyze(scene.cloud, k=200, seed_threshold=0.004, boundary_threshold=0.002)
-    assert result.parameters["neighborhood"] == pytest.approx(result.parameters["neighborhood"]) and \
-        result.parameters["neighborhood"]["method"] == "knn"
+    assert (
+        result.parameters["neighborhood"] == pytest.approx(result.parameters["neighborhood"])
+        and result.parameters["neighborhood"]["method"] == "knn"
+    )
     assert result.parameters["neighborhood"]["value"] == 200
     assert result.thresholds.seed == 0.004 and result.thresholds.boundary == 0.002
     assert result.n_deformations == 1
@@ -201,8 +210,10 @@ def test_input_is_not_modified():
 
 
 @settings(max_examples=4)
-@given(angles=st.tuples(*[st.floats(-np.pi, np.pi)] * 3),
-       shift=st.tuples(*[st.floats(-100.0, 100.0)] * 3))
+@given(
+    angles=st.tuples(*[st.floats(-np.pi, np.pi)] * 3),
+    shift=st.tuples(*[st.floats(-100.0, 100.0)] * 3),
+)
 def test_rigid_motion_keeps_curvature_and_regions(angles, shift):
     from scipy.spatial.transform import Rotation
 
@@ -231,13 +242,16 @@ def test_permutation_of_points_permutes_results():
     perm = np.random.default_rng(0).permutation(scene.cloud.n_points)
     base = _quiet_analyze(scene.cloud, radius=0.015)
     other = _quiet_analyze(scene.cloud.points[perm], radius=0.015)
-    np.testing.assert_allclose(other.curvature.curvature, base.curvature.curvature[perm], atol=1e-12)
+    np.testing.assert_allclose(
+        other.curvature.curvature, base.curvature.curvature[perm], atol=1e-12
+    )
     np.testing.assert_array_equal(other.levels, base.levels[perm])
     np.testing.assert_array_equal(other.region >= 0, base.region[perm] >= 0)
     np.testing.assert_array_equal(other.boundary, base.boundary[perm])
 
 
 # --- bad input -------------------------------------------------------------------------------
+
 
 def test_too_few_points():
     with pytest.raises(ValueError, match="at least 20 are needed"):
@@ -278,8 +292,10 @@ def test_conflicting_and_absurd_parameters():
 
 
 def test_coincident_points():
-    with pytest.raises(ValueError, match="all valid points coincide"), \
-            pytest.warns(UserWarning, match="49 duplicate point"):
+    with (
+        pytest.raises(ValueError, match="all valid points coincide"),
+        pytest.warns(UserWarning, match="49 duplicate point"),
+    ):
         analyze(np.ones((50, 3)))
 
 
@@ -344,14 +360,19 @@ def test_three_finger_grasp_gives_three_deformations():
     from curvskel.simulate import Sheet, Trajectory, hand_grasp, simulate_sequence
 
     traj = Trajectory(n_frames=8, approach=2, press=3, hold=2, release=1, max_depth=0.008)
-    seq = simulate_sequence(list(hand_grasp(3)), traj, sheet=Sheet(size=(0.2, 0.2)), noise=NOISE, rng=1)
+    seq = simulate_sequence(
+        list(hand_grasp(3)), traj, sheet=Sheet(size=(0.2, 0.2)), noise=NOISE, rng=1
+    )
     first, peak = seq.frames[0], seq.frames[5]
     result = _quiet_analyze(peak.cloud, reference=first.cloud)
     assert result.n_deformations == 3
     owners = set()
     for d in result.deformations:
         found = _mask(len(peak.labels), d.region.indices)
-        ious = [(found & (peak.labels == k)).sum() / (found | (peak.labels == k)).sum() for k in range(3)]
+        ious = [
+            (found & (peak.labels == k)).sum() / (found | (peak.labels == k)).sum()
+            for k in range(3)
+        ]
         owners.add(int(np.argmax(ious)))
         assert max(ious) >= 0.6
         assert d.description.depth == pytest.approx(-0.008, rel=0.1)
@@ -364,7 +385,8 @@ def test_small_user_scale_on_noisy_data_warns():
     with pytest.warns(UserWarning, match="sensor noise .* alone gives curvature"):
         result = analyze(scene.cloud, k=30)
     assert result.parameters["noise_curvature"] == pytest.approx(
-        2 * result.parameters["noise"] ** 2 / result.parameters["neighborhood"]["reach"] ** 2)
+        2 * result.parameters["noise"] ** 2 / result.parameters["neighborhood"]["reach"] ** 2
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         analyze(scene.cloud)  # the automatic scale does not warn
@@ -376,7 +398,9 @@ def test_count_duplicates_matches_numpy_unique():
     rng = np.random.default_rng(4)
     pts = rng.random((5000, 3))
     pts = np.vstack([pts, pts[rng.integers(0, 5000, 700)], [[0.0, 0.0, 0.0], [-0.0, 0.0, -0.0]]])
-    expected = len(pts) - len(np.unique(pts + 0.0, axis=0))  # 700 repeats (some twice) + the signed zero
+    expected = len(pts) - len(
+        np.unique(pts + 0.0, axis=0)
+    )  # 700 repeats (some twice) + the signed zero
     assert count_duplicates(pts) == expected
     assert count_duplicates(rng.random((1000, 3))) == 0
 
@@ -399,8 +423,14 @@ def camera_press():
     from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence
 
     traj = Trajectory(n_frames=8, approach=2, press=3, hold=2, release=1, max_depth=0.008)
-    return simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
-                             camera=Camera(depth_noise=1.5e-3), rng=5)
+    return simulate_sequence(
+        [Sphere(0.02)],
+        traj,
+        sheet=Sheet(size=(0.2, 0.2)),
+        sampling="camera",
+        camera=Camera(depth_noise=1.5e-3),
+        rng=5,
+    )
 
 
 def test_window_auto_spans_the_automatic_radius(camera_press):
@@ -430,14 +460,21 @@ def test_window_auto_measures_a_camera_press_like_the_radius(camera_press):
         d = result.deformations[0]
         found = _mask(len(truth), d.region.indices)
         ious[name] = (found & truth).sum() / (found | truth).sum()
-        assert d.description.depth == pytest.approx(peak.truth["deformations"][0]["depth"], rel=0.1), name
+        assert d.description.depth == pytest.approx(
+            peak.truth["deformations"][0]["depth"], rel=0.1
+        ), name
         # the area of what was found, in m^2: pixel cells for windows, pi r^2 / n for the radius
         found_area = peak.truth["deformations"][0]["area"] * found.sum() / truth.sum()
         assert d.description.area == pytest.approx(found_area, rel=0.15), name
     assert ious["window"] >= 0.8
     assert ious["window"] >= ious["radius"] - 0.05
     # before contact: nothing
-    assert _quiet_analyze(camera_press.frames[1].cloud, reference=first.cloud, window="auto").n_deformations == 0
+    assert (
+        _quiet_analyze(
+            camera_press.frames[1].cloud, reference=first.cloud, window="auto"
+        ).n_deformations
+        == 0
+    )
 
 
 def test_sequence_chooses_the_auto_window_once(camera_press):
@@ -467,12 +504,16 @@ def test_scale_chosen_beforehand_equals_the_auto_window_and_is_reused(camera_pre
     given = _quiet_analyze(peak, scale=choice)
     plain = _quiet_analyze(peak, window=choice.window)
     assert given.n_deformations == plain.n_deformations == 1
-    np.testing.assert_array_equal(given.deformations[0].region.indices, plain.deformations[0].region.indices)
+    np.testing.assert_array_equal(
+        given.deformations[0].region.indices, plain.deformations[0].region.indices
+    )
     assert given.deformations[0].description.depth == plain.deformations[0].description.depth
     np.testing.assert_array_equal(given.curvature.curvature, plain.curvature.curvature)
     nb = given.parameters["neighborhood"]
     assert nb["automatic"] and nb["choice"]["window"] == choice.window
-    assert given.parameters["spacing"] == choice.spacing and given.parameters["noise"] == choice.noise
+    assert (
+        given.parameters["spacing"] == choice.spacing and given.parameters["noise"] == choice.noise
+    )
     # the frame's own estimates differ from the reference frame's (other pixels, other noise draw)
     assert plain.parameters["noise"] != choice.noise
 
@@ -503,17 +544,30 @@ def test_decimate_keeps_every_step_th_pixel_and_its_fields(camera_press):
     h, w = frame.shape
     rng = np.random.default_rng(0)
     fields = {"intensity": rng.random(h * w), "rgb": rng.integers(0, 255, (h * w, 3))}
-    cloud = PointCloud(points=frame.points, valid=frame.valid, shape=frame.shape, fields=fields,
-                       units="m", source="frame 5", viewpoint=frame.viewpoint)
+    cloud = PointCloud(
+        points=frame.points,
+        valid=frame.valid,
+        shape=frame.shape,
+        fields=fields,
+        units="m",
+        source="frame 5",
+        viewpoint=frame.viewpoint,
+    )
     before = cloud.points.copy()
     for step in (2, 3, 7):
         small = cloud.decimate(step)
         rows, cols = len(range(0, h, step)), len(range(0, w, step))
         assert small.shape == (rows, cols) and small.decimation == step
         np.testing.assert_array_equal(small.grid, frame.grid[::step, ::step])
-        np.testing.assert_array_equal(small.valid, frame.valid.reshape(h, w)[::step, ::step].ravel())
-        np.testing.assert_array_equal(small.fields["rgb"], fields["rgb"].reshape(h, w, 3)[::step, ::step].reshape(-1, 3))
-        np.testing.assert_array_equal(small.fields["intensity"], fields["intensity"].reshape(h, w)[::step, ::step].ravel())
+        np.testing.assert_array_equal(
+            small.valid, frame.valid.reshape(h, w)[::step, ::step].ravel()
+        )
+        np.testing.assert_array_equal(
+            small.fields["rgb"], fields["rgb"].reshape(h, w, 3)[::step, ::step].reshape(-1, 3)
+        )
+        np.testing.assert_array_equal(
+            small.fields["intensity"], fields["intensity"].reshape(h, w)[::step, ::step].ravel()
+        )
         assert small.describe()["decimation"] == step and small.source == "frame 5"
         np.testing.assert_array_equal(small.viewpoint, frame.viewpoint)
         # a result index maps back to the sensor pixel of the same point
@@ -553,8 +607,12 @@ def test_decimated_frames_measure_the_press_like_the_full_frame(camera_press):
     truth = (peak.labels.reshape(h, w)[::2, ::2] >= 0).ravel()
     found = _mask(truth.size, d.region.indices)
     assert (found & truth).sum() / (found | truth).sum() >= 0.75
-    assert _quiet_analyze(camera_press.frames[1].cloud.decimate(2), reference=small_first,
-                          window="auto").n_deformations == 0
+    assert (
+        _quiet_analyze(
+            camera_press.frames[1].cloud.decimate(2), reference=small_first, window="auto"
+        ).n_deformations
+        == 0
+    )
 
 
 def test_sequence_decimates_every_frame_and_the_reference(camera_press):
@@ -563,7 +621,9 @@ def test_sequence_decimates_every_frame_and_the_reference(camera_press):
     clouds = [f.cloud for f in camera_press.frames[:6]]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        seq = analyze_sequence(clouds, reference=clouds[0], window="auto", decimate=2, keep_analyses=True)
+        seq = analyze_sequence(
+            clouds, reference=clouds[0], window="auto", decimate=2, keep_analyses=True
+        )
     assert seq.parameters["decimate"] == 2
     h, w = clouds[0].shape
     assert {a.cloud.shape for a in seq.analyses} == {((h + 1) // 2, (w + 1) // 2)}

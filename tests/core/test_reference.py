@@ -27,8 +27,13 @@ def _check_against_kdtree(ref, queries):
 
 
 @settings(max_examples=40, deadline=None)
-@given(seed=seeds, kind=cloud_kinds, n=st.integers(3, 400), spread=st.sampled_from([0.0, 0.01, 0.3, 3.0]),
-       offset=st.sampled_from([0.0, 1e6]))
+@given(
+    seed=seeds,
+    kind=cloud_kinds,
+    n=st.integers(3, 400),
+    spread=st.sampled_from([0.0, 0.01, 0.3, 3.0]),
+    offset=st.sampled_from([0.0, 1e6]),
+)
 def test_nearest_equals_kdtree(seed, kind, n, spread, offset):
     """Surfaces, blobs and queries from on the surface to far off it (the kd-tree fallback),
     at survey offsets of 1e6."""
@@ -44,8 +49,14 @@ def test_nearest_on_a_pressed_camera_frame_equals_kdtree():
     from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence
 
     traj = Trajectory(n_frames=3, approach=1, press=1, hold=1, release=0, max_depth=0.006)
-    seq = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
-                            camera=Camera(width=160, height=120, fx=143.0, distance=0.3), rng=2)
+    seq = simulate_sequence(
+        [Sphere(0.02)],
+        traj,
+        sheet=Sheet(size=(0.2, 0.2)),
+        sampling="camera",
+        camera=Camera(width=160, height=120, fx=143.0, distance=0.3),
+        rng=2,
+    )
     ref, frame = seq.frames[0].cloud, seq.frames[-1].cloud
     nn = _check_against_kdtree(ref.points[ref.valid], frame.points[frame.valid])
     assert len(nn) > 9000
@@ -120,8 +131,16 @@ def _expected_coefficients(plane, coef=_QUAD):
     a0, a1 = plane.axes[0, :2], plane.axes[1, :2]
     grad = np.array([2 * a * o[0] + b * o[1] + d, b * o[0] + 2 * c * o[1] + e])
     hess = np.array([[2 * a, b], [b, 2 * c]])
-    return np.array([_quad_z(o[0], o[1], coef) - o[2], grad @ a0, grad @ a1,
-                     a0 @ hess @ a0 / 2, a0 @ hess @ a1, a1 @ hess @ a1 / 2])
+    return np.array(
+        [
+            _quad_z(o[0], o[1], coef) - o[2],
+            grad @ a0,
+            grad @ a1,
+            a0 @ hess @ a0 / 2,
+            a0 @ hess @ a1,
+            a1 @ hess @ a1 / 2,
+        ]
+    )
 
 
 def test_quadric_coefficients_in_a_given_horizontal_frame():
@@ -136,9 +155,15 @@ def test_quadric_coefficients_in_a_given_horizontal_frame():
     frame = Plane(np.array([1.5, -2.0, 1.0]), np.array([0.0, 0.0, 1.0]), np.eye(3)[:2], 0.0, 600)
     quad = fit_quadric(pts, frame)
     want = _expected_coefficients(frame)
-    np.testing.assert_allclose(want[:3], [0.8 * 2.25 + 0.3 * -3.0 - 0.5 * 4.0 + 0.075 + 0.06 + 0.2 - 1.0,
-                                          2 * 0.8 * 1.5 + 0.3 * -2.0 + 0.05,
-                                          0.3 * 1.5 + 2 * -0.5 * -2.0 - 0.03], rtol=1e-15)
+    np.testing.assert_allclose(
+        want[:3],
+        [
+            0.8 * 2.25 + 0.3 * -3.0 - 0.5 * 4.0 + 0.075 + 0.06 + 0.2 - 1.0,
+            2 * 0.8 * 1.5 + 0.3 * -2.0 + 0.05,
+            0.3 * 1.5 + 2 * -0.5 * -2.0 - 0.03,
+        ],
+        rtol=1e-15,
+    )
     np.testing.assert_allclose(quad.quadric, want, rtol=0, atol=1e-11)
     assert quad.n_inliers == 600 and quad.residual < 1e-14
     # the frame is kept, only the quadric, residual and inliers are new
@@ -199,8 +224,11 @@ def test_quadric_over_a_slightly_tilted_fitted_plane():
     exact = []
     for p in probe:
         q = p + [0.0, 0.0, delta]
-        exact.append(brentq(lambda h, q=q: (q - h * n)[2] - _quad_z(*(q - h * n)[:2]), -0.05, 0.05,
-                            xtol=1e-16))
+        exact.append(
+            brentq(
+                lambda h, q=q: (q - h * n)[2] - _quad_z(*(q - h * n)[:2]), -0.05, 0.05, xtol=1e-16
+            )
+        )
     got = quad.height(probe + [0.0, 0.0, delta]) - quad.height(probe)
     np.testing.assert_allclose(got, exact, rtol=1e-3)  # measured 6.5e-5
     # and the exact offset is not simply delta (the normal is tilted, the surface sloped)
@@ -310,8 +338,9 @@ def test_polynomial_reference_recovers_an_exact_wavy_surface(degree):
     rng = np.random.default_rng(40 + degree)
     u, v = _annulus(rng, 800)
     terms = [(d - j, j) for d in range(degree + 1) for j in range(d + 1)]
-    coef = rng.normal(0.0, 1.0, len(terms)) * np.array([0.1 ** (d - 1) for d in
-                                                        (a + b for a, b in terms)])
+    coef = rng.normal(0.0, 1.0, len(terms)) * np.array(
+        [0.1 ** (d - 1) for d in (a + b for a, b in terms)]
+    )
     height = sum(c * u**a * v**b for c, (a, b) in zip(coef, terms, strict=True))
     origin = np.array([0.3, -0.2, 0.1])
     pts = np.column_stack([u + origin[0], v + origin[1], height + origin[2]])
@@ -327,7 +356,7 @@ def test_polynomial_reference_recovers_an_exact_wavy_surface(degree):
     assert fit_quadric(pts, frame).residual > 1e3 * max(fit.residual, 1e-15)
     with pytest.raises(ValueError, match=r"`degree` must be 2, 3 or 4; got 5"):
         fit_quadric(pts, frame, degree=5)
-    few = pts[:len(terms) - 1] if len(terms) - 1 >= 12 else pts[:11]
+    few = pts[: len(terms) - 1] if len(terms) - 1 >= 12 else pts[:11]
     with pytest.raises(ValueError, match=r"needs at least"):
         fit_quadric(few, frame, degree=degree)
 
@@ -346,14 +375,21 @@ def test_least_squares_matches_numpy_svd_lstsq_and_its_rank(degree):
     h = 1e-3 * rng.normal(size=len(uv)) + design @ rng.normal(size=design.shape[1])
     want = np.linalg.lstsq(design, h, rcond=None)[0]
     assert np.linalg.cond(design) ** 2 < _GRAM_CONDITION  # a ring's design: the fast path
-    np.testing.assert_allclose(_least_squares(design, h), want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
+    np.testing.assert_allclose(
+        _least_squares(design, h), want, rtol=1e-10, atol=1e-12 * np.abs(want).max()
+    )
     # nearly dependent columns (points crowded near one circle): numpy's lstsq itself
     angle = rng.uniform(0, 2 * np.pi, 300)
     thin = np.column_stack([np.cos(angle), np.sin(angle)]) * (1 + 1e-6 * rng.normal(size=(300, 1)))
     d_thin = _quadric_design(thin, degree)
     h_thin = rng.normal(size=300)
     assert np.linalg.cond(d_thin) ** 2 > _GRAM_CONDITION
-    np.testing.assert_array_equal(_least_squares(d_thin, h_thin), np.linalg.lstsq(d_thin, h_thin, rcond=None)[0])
+    np.testing.assert_array_equal(
+        _least_squares(d_thin, h_thin), np.linalg.lstsq(d_thin, h_thin, rcond=None)[0]
+    )
     # exactly dependent columns (on a line): None, as lstsq's rank says
     t = np.linspace(-1, 1, 50)
-    assert _least_squares(_quadric_design(np.column_stack([t, 0.5 * t]), degree), rng.normal(size=50)) is None
+    assert (
+        _least_squares(_quadric_design(np.column_stack([t, 0.5 * t]), degree), rng.normal(size=50))
+        is None
+    )

@@ -57,13 +57,15 @@ def _radial_grid(size=21):
     ids = np.arange(size * size).reshape(size, size)
     rows, cols = [], []
     for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        a = ids[:size - dy, max(0, -dx):size - max(0, dx)]  # pixel (y, x) ...
-        b = ids[dy:, max(0, dx):size - max(0, -dx)]          # ... and (y + dy, x + dx)
+        a = ids[: size - dy, max(0, -dx) : size - max(0, dx)]  # pixel (y, x) ...
+        b = ids[dy:, max(0, dx) : size - max(0, -dx)]  # ... and (y + dy, x + dx)
         rows.append(a.ravel())
         cols.append(b.ravel())
     r, c = np.concatenate(rows), np.concatenate(cols)
-    adj = sp.csr_matrix((np.ones(2 * r.size), (np.concatenate([r, c]), np.concatenate([c, r]))),
-                        shape=(size * size, size * size))
+    adj = sp.csr_matrix(
+        (np.ones(2 * r.size), (np.concatenate([r, c]), np.concatenate([c, r]))),
+        shape=(size * size, size * size),
+    )
     yy, xx = np.divmod(np.arange(size * size), size)
     half = size // 2
     return adj, np.hypot(yy - half, xx - half)
@@ -121,7 +123,8 @@ def test_hysteresis_joins_centre_ring_and_rim():
     # a ring below the seed level never seeds on its own
     ring_only = np.where((r >= 2) & (r < 5), 0.3, 0.05)
     np.testing.assert_array_equal(
-        grow_regions(ring_only, adj, seed_threshold=0.5, boundary_threshold=0.2), -1)
+        grow_regions(ring_only, adj, seed_threshold=0.5, boundary_threshold=0.2), -1
+    )
 
 
 def test_grow_nan_and_equal_thresholds():
@@ -129,9 +132,11 @@ def test_grow_nan_and_equal_thresholds():
     adj = sp.csr_matrix(np.eye(5, k=1) + np.eye(5, k=-1))
     c = np.array([0.9, 0.6, np.nan, 0.6, 0.8])
     np.testing.assert_array_equal(
-        grow_regions(c, adj, seed_threshold=0.6, boundary_threshold=0.6), [0, 0, -1, 1, 1])
+        grow_regions(c, adj, seed_threshold=0.6, boundary_threshold=0.6), [0, 0, -1, 1, 1]
+    )
     np.testing.assert_array_equal(
-        grow_regions(np.full(5, np.nan), adj, seed_threshold=0.5, boundary_threshold=0.1), [-1] * 5)
+        grow_regions(np.full(5, np.nan), adj, seed_threshold=0.5, boundary_threshold=0.1), [-1] * 5
+    )
 
 
 def test_grow_explicit_zero_is_not_an_edge():
@@ -143,7 +148,9 @@ def test_grow_explicit_zero_is_not_an_edge():
 
 def test_grow_errors():
     adj = sp.csr_matrix((4, 4))
-    with pytest.raises(ValueError, match=r"`boundary_threshold` \(0.5\) must not exceed `seed_threshold` \(0.2\)"):
+    with pytest.raises(
+        ValueError, match=r"`boundary_threshold` \(0.5\) must not exceed `seed_threshold` \(0.2\)"
+    ):
         grow_regions(np.zeros(4), adj, seed_threshold=0.2, boundary_threshold=0.5)
     with pytest.raises(ValueError, match=r"`adjacency` must have shape \(5, 5\); got \(4, 4\)"):
         grow_regions(np.zeros(5), adj, seed_threshold=0.5, boundary_threshold=0.2)
@@ -194,8 +201,13 @@ def test_boundary_points_explicit_zero_and_whole_graph():
 # ------------------------------------------- compiled graph primitives of the footprint search
 
 
-@given(seed=seeds, n=st.integers(1, 80), degree=st.floats(0.0, 6.0), n_src=st.integers(1, 60),
-       limit=st.floats(0.1, 5.0))
+@given(
+    seed=seeds,
+    n=st.integers(1, 80),
+    degree=st.floats(0.0, 6.0),
+    n_src=st.integers(1, 60),
+    limit=st.floats(0.1, 5.0),
+)
 @settings(max_examples=60)
 def test_bounded_distances_equal_scipy_dijkstra(seed, n, degree, n_src, limit):
     from scipy.sparse.csgraph import dijkstra
@@ -206,7 +218,9 @@ def test_bounded_distances_equal_scipy_dijkstra(seed, n, degree, n_src, limit):
     a = random_graph(rng, n, degree)
     a.data = rng.uniform(0.1, 2.0, a.nnz)
     a = sp.csr_matrix(a.maximum(a.T))  # symmetric weights, as the adjacency builders make them
-    sources = rng.integers(0, n, n_src)  # repeated ones, and (many of them) sources inside the source set
+    sources = rng.integers(
+        0, n, n_src
+    )  # repeated ones, and (many of them) sources inside the source set
     expected = dijkstra(a, directed=False, indices=sources, limit=limit, min_only=True)
     got = Smoother(a, 1).distances(sources, limit)
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
@@ -233,8 +247,13 @@ def test_ring_mean_equals_the_sparse_matrix_average(seed, n, degree, passes):
     np.testing.assert_array_equal(got, smoother.local(values, np.arange(n)))
 
 
-@given(seed=seeds, n=st.integers(1, 80), degree=st.floats(0.0, 4.0), p=st.floats(0.0, 1.0),
-       steps=st.integers(0, 4))
+@given(
+    seed=seeds,
+    n=st.integers(1, 80),
+    degree=st.floats(0.0, 4.0),
+    p=st.floats(0.0, 1.0),
+    steps=st.integers(0, 4),
+)
 @settings(max_examples=60)
 def test_component_and_expand_equal_scipy(seed, n, degree, p, steps):
     from scipy.sparse.csgraph import connected_components
@@ -267,9 +286,12 @@ def test_exact_median_selection_equals_numpy(kind):
     from curvskel._kernels.stats import median
 
     rng = np.random.default_rng(3)
-    make = {"uniform": lambda n: rng.random(n), "few_values": lambda n: rng.integers(0, 5, n).astype(float),
-            "outliers": lambda n: np.concatenate([np.ones(n), [0.0, 1e9]]),
-            "lognormal": lambda n: np.exp(rng.normal(0, 10, n))}[kind]
+    make = {
+        "uniform": lambda n: rng.random(n),
+        "few_values": lambda n: rng.integers(0, 5, n).astype(float),
+        "outliers": lambda n: np.concatenate([np.ones(n), [0.0, 1e9]]),
+        "lognormal": lambda n: np.exp(rng.normal(0, 10, n)),
+    }[kind]
     for n in (1, 2, 3, 1000, 65537, 200001, 200002):
         v = make(n)
         before = v.copy()
@@ -315,8 +337,9 @@ def _find_on_grid(pts, curvature, up):
     from curvskel.core.regions import find_regions
 
     graph = adjacency_voxel(pts, 0.0025)
-    return find_regions(pts, curvature, graph, seed_threshold=0.5, boundary_threshold=0.1,
-                        radius=0.008, up=up)
+    return find_regions(
+        pts, curvature, graph, seed_threshold=0.5, boundary_threshold=0.1, radius=0.008, up=up
+    )
 
 
 def test_exactly_flat_tilted_grid_is_degenerate_not_a_deformation():
@@ -386,10 +409,13 @@ def _table_scene(with_box):
     return pts, curvature, table
 
 
-@pytest.mark.parametrize("scale", [
-    0.07,
-    0.08,
-])
+@pytest.mark.parametrize(
+    "scale",
+    [
+        0.07,
+        0.08,
+    ],
+)
 def test_ring_straddling_table_and_box_is_rejected(scale):
     """Scale 70 mm: the reference ring, graph distances (scale, 2 scale + 3 edges] from the
     candidate (scipy's Dijkstra below, the rule of _measure), reaches 25 - 15 = 10 mm to the
@@ -404,28 +430,51 @@ def test_ring_straddling_table_and_box_is_rejected(scale):
     pts, curvature, table = _table_scene(with_box=True)
     graph = adjacency_voxel(pts, 1.25 * _SP)
     reach = 2 * scale + 3 * np.median(graph.data)
-    d = dijkstra(graph, directed=False, indices=np.flatnonzero(curvature > 0), min_only=True,
-                 limit=reach * (1 + 1e-9))
+    d = dijkstra(
+        graph,
+        directed=False,
+        indices=np.flatnonzero(curvature > 0),
+        min_only=True,
+        limit=reach * (1 + 1e-9),
+    )
     ring = (d > scale) & (d <= reach)
     top = pts[:, 2] > 0.099
-    assert top[ring].mean() > 0.05  # more than the 5 % percentile on the box top: measured 0.073, 0.087
+    assert (
+        top[ring].mean() > 0.05
+    )  # more than the 5 % percentile on the box top: measured 0.073, 0.087
     assert table[ring].mean() > 0.5  # most of it on the table
-    search = find_regions(pts, curvature, graph, seed_threshold=0.5, boundary_threshold=0.1,
-                          radius=scale, up=(0.0, 0.0, 1.0))
+    search = find_regions(
+        pts,
+        curvature,
+        graph,
+        seed_threshold=0.5,
+        boundary_threshold=0.1,
+        radius=scale,
+        up=(0.0, 0.0, 1.0),
+    )
     assert search.regions == []
     assert search.rejected["rim_not_one_surface"] == 1
     assert sum(search.rejected.values()) == 1
 
     pts, curvature, _ = _table_scene(with_box=False)
     graph = adjacency_voxel(pts, 1.25 * _SP)
-    search = find_regions(pts, curvature, graph, seed_threshold=0.5, boundary_threshold=0.1,
-                          radius=scale, up=(0.0, 0.0, 1.0))
+    search = find_regions(
+        pts,
+        curvature,
+        graph,
+        seed_threshold=0.5,
+        boundary_threshold=0.1,
+        radius=scale,
+        up=(0.0, 0.0, 1.0),
+    )
     assert "rim_not_one_surface" not in search.rejected and len(search.regions) == 1
     assert search.regions[0].depth == pytest.approx(-0.005, rel=0.05)  # measured -4.88, -4.86 mm
 
 
 @pytest.mark.parametrize("amplitude, want_degree", [(0.5e-3, 3), (1e-3, 4)])
-def test_local_reference_climbs_the_polynomial_ladder_only_as_far_as_the_noise(amplitude, want_degree):
+def test_local_reference_climbs_the_polynomial_ladder_only_as_far_as_the_noise(
+    amplitude, want_degree
+):
     """A reference ring (annulus 45-75 mm, 2 000 points, noise 0.1 mm) on several bases: a
     plane stays a plane (its residual is the noise); a cylinder R 0.5 m takes the quadric; an
     egg-crate wave (wavelength 200 mm) that no quadric follows takes the lowest polynomial
@@ -460,8 +509,11 @@ def test_local_reference_climbs_the_polynomial_ladder_only_as_far_as_the_noise(a
     assert degree_of(noise) == 1
     assert degree_of(0.5 - np.sqrt(0.5**2 - x**2) + noise) == 2
     assert lstsq_residual(wave, 2) > CURVED_RIM_SIGMAS * sigma
-    want = next(d for d in range(3, MAX_REFERENCE_DEGREE + 1)
-                if lstsq_residual(wave, d) <= CURVED_RIM_SIGMAS * sigma)
+    want = next(
+        d
+        for d in range(3, MAX_REFERENCE_DEGREE + 1)
+        if lstsq_residual(wave, d) <= CURVED_RIM_SIGMAS * sigma
+    )
     assert want == want_degree
     assert degree_of(wave) == want
     assert degree_of(rng.normal(0.0, 1e-3, x.size)) == 1
@@ -498,7 +550,6 @@ def test_a_curved_reference_that_would_extrapolate_is_no_reference():
     assert departure.max() > 10 * CURVED_REFERENCE_REACH * ring.max()
     assert _extrapolates(kept, pts, far, sigma)
     assert _local_reference(pts, plane, sigma, far).quadric is None
-
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -543,8 +594,13 @@ def test_find_regions_takes_the_thresholds_median_and_sigma_as_it_would_measure_
     from curvskel.core.threshold import hysteresis_thresholds
     from curvskel.simulate import Bump, dented_sheet
 
-    sheet = dented_sheet([Bump((0.04, -0.03), -0.008, (0.01, 0.01)), Bump((-0.04, 0.04), -0.005, (0.008, 0.008))],
-                         size=(0.2, 0.2), spacing=0.002, noise=0.00005, rng=5)
+    sheet = dented_sheet(
+        [Bump((0.04, -0.03), -0.008, (0.01, 0.01)), Bump((-0.04, 0.04), -0.005, (0.008, 0.008))],
+        size=(0.2, 0.2),
+        spacing=0.002,
+        noise=0.00005,
+        rng=5,
+    )
     pts = sheet.cloud.points
     c = compute_curvature(pts, neighbors_knn(pts, 20), direction=(0.0, 0.0, 1.0)).curvature
     rule = hysteresis_thresholds(c)
@@ -552,9 +608,13 @@ def test_find_regions_takes_the_thresholds_median_and_sigma_as_it_would_measure_
     assert rule.median == np.median(finite)
     assert rule.sigma == 1.4826 * np.median(np.abs(finite - np.median(finite)))
     graph = adjacency_connected(pts, 1.5 * 0.002).graph
-    kw = dict(seed_threshold=rule.seed, boundary_threshold=rule.boundary, radius=0.008, up=(0.0, 0.0, 1.0))
+    kw = dict(
+        seed_threshold=rule.seed, boundary_threshold=rule.boundary, radius=0.008, up=(0.0, 0.0, 1.0)
+    )
     measured = find_regions(pts, c, graph, **kw)
-    given = find_regions(pts, c, graph, survey=RegionNumbers(median=rule.median, sigma=rule.sigma), **kw)
+    given = find_regions(
+        pts, c, graph, survey=RegionNumbers(median=rule.median, sigma=rule.sigma), **kw
+    )
     assert len(measured.regions) == 2  # both dents
     assert given.rejected == measured.rejected
     for a, b in zip(given.regions, measured.regions, strict=True):

@@ -29,7 +29,9 @@ def _grid4(h, w, spacing):
     a = np.concatenate([ids[:, :-1].ravel(), ids[:-1, :].ravel()])
     b = np.concatenate([ids[:, 1:].ravel(), ids[1:, :].ravel()])
     data = np.full(2 * a.size, float(spacing))
-    return sp.csr_matrix((data, (np.concatenate([a, b]), np.concatenate([b, a]))), shape=(h * w, h * w))
+    return sp.csr_matrix(
+        (data, (np.concatenate([a, b]), np.concatenate([b, a]))), shape=(h * w, h * w)
+    )
 
 
 def _boundary(region, adjacency):
@@ -92,7 +94,9 @@ def test_octile_distances_on_8_grid(critical_rc):
     skel = curvature_skeleton(pts, adj, region, critical, boundary)
     expected = _octile(rr[region] - critical_rc[0], cc[region] - critical_rc[1], s)
     np.testing.assert_allclose(skel.distance, expected, rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(skel.distance, _masked_dijkstra(adj, region, critical, pts), rtol=1e-12)
+    np.testing.assert_allclose(
+        skel.distance, _masked_dijkstra(adj, region, critical, pts), rtol=1e-12
+    )
     np.testing.assert_array_equal(skel.region, region)
     np.testing.assert_array_equal(skel.boundary_indices, boundary)
 
@@ -109,7 +113,9 @@ def test_manhattan_distances_on_4_grid():
     for t, p, length in zip(skel.targets, skel.paths, skel.lengths, strict=True):
         _validate_path(adj, skel, p, length, pts)
         assert p[-1] == t
-        assert len(p) == abs(t // w - 3) + abs(t % w - 4) + 1  # a shortest 4-path has |dr|+|dc| steps
+        assert (
+            len(p) == abs(t // w - 3) + abs(t % w - 4) + 1
+        )  # a shortest 4-path has |dr|+|dc| steps
 
 
 def test_paths_never_leave_the_region():
@@ -132,7 +138,9 @@ def test_paths_never_leave_the_region():
     assert skel.lengths[0] == pytest.approx(10.0)
     _validate_path(adj, skel, skel.paths[0], 10.0, pts)
     assert not np.isin(skel.paths[0], wall).any()
-    np.testing.assert_allclose(skel.distance, _masked_dijkstra(adj, region, critical, pts), rtol=1e-12)
+    np.testing.assert_allclose(
+        skel.distance, _masked_dijkstra(adj, region, critical, pts), rtol=1e-12
+    )
 
 
 # ------------------------------------------------------------------ disc region
@@ -151,7 +159,9 @@ def _disc_setup(radius_px=12, spacing=0.01, size=31):
 def test_disc_all_paths_valid_and_equal_scipy():
     pts, adj, region, critical, boundary = _disc_setup()
     skel = curvature_skeleton(pts, adj, region, critical, boundary)
-    np.testing.assert_allclose(skel.distance, _masked_dijkstra(adj, region, critical, pts), rtol=1e-12)
+    np.testing.assert_allclose(
+        skel.distance, _masked_dijkstra(adj, region, critical, pts), rtol=1e-12
+    )
     assert len(skel.paths) == N_PATHS
     assert np.isin(skel.targets, boundary).all()
     for t, p, length in zip(skel.targets, skel.paths, skel.lengths, strict=True):
@@ -169,7 +179,9 @@ def test_disc_all_paths_valid_and_equal_scipy():
 def test_disc_targets_spread_in_angle(n_paths):
     pts, adj, region, critical, boundary = _disc_setup()
     # in-plane axes x, y given explicitly, so angles are atan2(dy, dx)
-    plane = Plane(np.zeros(3), np.array([0.0, 0, 1]), np.array([[1.0, 0, 0], [0, 1.0, 0]]), 0.0, len(region))
+    plane = Plane(
+        np.zeros(3), np.array([0.0, 0, 1]), np.array([[1.0, 0, 0], [0, 1.0, 0]]), 0.0, len(region)
+    )
     skel = curvature_skeleton(pts, adj, region, critical, boundary, n_paths=n_paths, plane=plane)
     d = pts[boundary] - pts[critical]
     angle = np.arctan2(d[:, 1], d[:, 0])
@@ -243,8 +255,8 @@ def test_unreachable_and_foreign_boundary_points():
     rr, cc = np.divmod(np.arange(h * w), w)
     region = np.flatnonzero(cc != 3)
     critical = 1 * w + 1
-    far = 1 * w + 6          # in the region, other block
-    foreign = 1 * w + 3      # not in the region
+    far = 1 * w + 6  # in the region, other block
+    foreign = 1 * w + 3  # not in the region
     skel = curvature_skeleton(pts, adj, region, critical, [0, far, foreign])
     np.testing.assert_array_equal(skel.boundary_indices, [0])
     np.testing.assert_array_equal(skel.targets, [0])

@@ -19,7 +19,7 @@ def test_fold_curvature_matches_the_closed_form(turn):
     # E[x^2] = E[y^2] = 1/4 and E|x| = 4 / (3 pi), the covariance is diagonal with
     # 1/4, cos^2(t/2) / 4 and sin^2(t/2) (1/4 - 16 / (9 pi^2)); its smallest over the sum.
     h = np.radians(turn) / 2
-    ev = np.array([0.25, np.cos(h) ** 2 / 4, np.sin(h) ** 2 * (0.25 - 16 / (9 * np.pi ** 2))])
+    ev = np.array([0.25, np.cos(h) ** 2 / 4, np.sin(h) ** 2 * (0.25 - 16 / (9 * np.pi**2))])
     assert fold_curvature(turn) == pytest.approx(ev.min() / ev.sum(), abs=2e-4)
 
 
@@ -45,7 +45,9 @@ def test_pieces_are_cut_at_depth_jumps_and_outliers_counted():
     keep = np.ones(cloud.n_points, dtype=bool)
     keep[far] = False
     assert len(pieces.sizes) == 2
-    assert set(np.unique(pieces.labels[left & keep])) == {int(pieces.labels[np.flatnonzero(left & keep)[0]])}
+    assert set(np.unique(pieces.labels[left & keep])) == {
+        int(pieces.labels[np.flatnonzero(left & keep)[0]])
+    }
     assert pieces.sizes.sum() == cloud.n_valid - 25
 
 
@@ -59,7 +61,9 @@ def test_each_surface_gets_its_own_analysis():
     assert set(np.unique(result.surface[cloud.valid])) == {0, 1}
     # noise reaches each plane's seed somewhere, and those candidates are rejected, said in words
     why = result.to_dict()["why_nothing"]
-    assert why.startswith("candidates were found, none kept (largest curvature against the seed threshold: ")
+    assert why.startswith(
+        "candidates were found, none kept (largest curvature against the seed threshold: "
+    )
     assert "smaller than min_points (too_small)" in why
 
 
@@ -74,17 +78,18 @@ def test_outliers_do_not_change_what_is_found():
     noisy = PointCloud.from_points(np.vstack([pts, stray]), up=(0, 0, 1))
     result = analyze(noisy)
     assert result.n_deformations == clean.n_deformations == 1
-    assert result.deformations[0].description.depth == pytest.approx(clean.deformations[0].description.depth,
-                                                                      rel=0.05)
+    assert result.deformations[0].description.depth == pytest.approx(
+        clean.deformations[0].description.depth, rel=0.05
+    )
     # the stray points farther from the sheet than the octree graph's longest edge (two
     # leaves of 1.25 spacings across a diagonal, 2 sqrt(3) 2.5 mm = 8.7 mm) are on no surface
     from scipy.spatial import cKDTree
 
     off = cKDTree(pts).query(stray)[0] > 0.01
     assert off.sum() > 0.7 * n
-    assert np.all(result.surface[len(pts):][off] == -1)
+    assert np.all(result.surface[len(pts) :][off] == -1)
     assert result.n_outliers >= off.sum()
-    assert np.count_nonzero(result.region[len(pts):][off] >= 0) == 0
+    assert np.count_nonzero(result.region[len(pts) :][off] >= 0) == 0
 
 
 @pytest.fixture(scope="module")
@@ -122,16 +127,21 @@ def test_choosing_a_surface(box_scene):
     mask = analyze(cloud).surface == dent.surface
     by_mask = analyze(cloud, surface=mask)
     assert by_mask.n_deformations == 1
-    assert by_mask.deformations[0].description.depth == pytest.approx(dent.description.depth, rel=0.05)
+    assert by_mask.deformations[0].description.depth == pytest.approx(
+        dent.description.depth, rel=0.05
+    )
 
 
-@pytest.mark.parametrize("surface, match", [
-    ("everything", "`surface` must be"),
-    ("at:1,2", "needs 3 comma-separated"),
-    ("pixel:9999,0", "U must be a column"),
-    ("box:10,10,10,11,11,11", "at least 20 are needed"),
-    (np.zeros(5, dtype=bool), "shape"),
-])
+@pytest.mark.parametrize(
+    "surface, match",
+    [
+        ("everything", "`surface` must be"),
+        ("at:1,2", "needs 3 comma-separated"),
+        ("pixel:9999,0", "U must be a column"),
+        ("box:10,10,10,11,11,11", "at least 20 are needed"),
+        (np.zeros(5, dtype=bool), "shape"),
+    ],
+)
 def test_bad_surface_choices(box_scene, surface, match):
     with pytest.raises(ValueError, match=match):
         analyze(box_scene.cloud, surface=surface)
@@ -149,13 +159,18 @@ def test_mosd_table_is_one_surface_with_nothing_on_it(shared_data):
     label = cloud.fields["label"].reshape(-1)
     result = analyze(cloud)
     table = label == 1
-    iou = max(np.sum((result.surface == s.id) & table) / np.sum((result.surface == s.id) | table)
-              for s in result.surfaces)
+    iou = max(
+        np.sum((result.surface == s.id) & table) / np.sum((result.surface == s.id) | table)
+        for s in result.surfaces
+    )
     assert iou >= 0.95
     assert result.n_deformations == 0
     # each box is its own surface (or surfaces): none of them shares one with the table
-    tops = {int(np.bincount(label[result.surface == s.id]).argmax()) for s in result.surfaces
-            if s.excluded is None}
+    tops = {
+        int(np.bincount(label[result.surface == s.id]).argmax())
+        for s in result.surfaces
+        if s.excluded is None
+    }
     assert {1, 20, 30} <= tops
 
 
@@ -236,20 +251,43 @@ def test_command_line_surface_up_and_the_surface_array(tmp_path, capsys):
     path = tmp_path / "frame.npy"
     np.save(path, cloud.grid)
     out = tmp_path / "r"
-    assert main(["analyze", str(path), "--surface", "largest", "--up", "0,0,-1", "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "analyze",
+                str(path),
+                "--surface",
+                "largest",
+                "--up",
+                "0,0,-1",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     doc = json.loads((out / "analysis.json").read_text())
     assert doc["parameters"]["scene"]["surface"] == "largest"
-    assert doc["parameters"]["orientation"] == {"rule": "up", "viewpoint": None, "up": [0.0, 0.0, -1.0]}
+    assert doc["parameters"]["orientation"] == {
+        "rule": "up",
+        "viewpoint": None,
+        "up": [0.0, 0.0, -1.0],
+    }
     assert [s["excluded"] for s in doc["surfaces"]] == [None, "not_selected"]
     surface = np.load(out / "points.npz")["surface"]
     assert surface.shape == (cloud.n_points,) and set(np.unique(surface)) == {0, 1}
     mask = tmp_path / "mask.npy"
     np.save(mask, surface == 1)
     assert main(["analyze", str(path), "--surface", f"mask:{mask}", "--json", "--quiet"]) == 0
-    assert json.loads(capsys.readouterr().out)["surfaces"][0]["n_points"] == int(np.sum(surface == 1))
-    for bad, match in ((["--up", "0,0"], "three comma-separated numbers"),
-                       (["--surface", "pixel:1"], "needs 2 comma-separated"),
-                       (["--surface", f"mask:{tmp_path / 'none.npy'}"], "mask:FILE must be a .npy file")):
+    assert json.loads(capsys.readouterr().out)["surfaces"][0]["n_points"] == int(
+        np.sum(surface == 1)
+    )
+    for bad, match in (
+        (["--up", "0,0"], "three comma-separated numbers"),
+        (["--surface", "pixel:1"], "needs 2 comma-separated"),
+        (["--surface", f"mask:{tmp_path / 'none.npy'}"], "mask:FILE must be a .npy file"),
+    ):
         assert main(["analyze", str(path), *bad]) == 2
         assert match in capsys.readouterr().err
 
@@ -271,7 +309,9 @@ def test_a_table_cut_in_two_by_an_occluder_is_one_surface():
     assert result.n_deformations == 0
 
 
-@pytest.mark.parametrize("name", ["finger-vertical", "finger-tilted-away", "finger-tilted-sideways"])
+@pytest.mark.parametrize(
+    "name", ["finger-vertical", "finger-tilted-away", "finger-tilted-sideways"]
+)
 def test_the_pressing_finger_is_left_out_and_its_dent_measured_on_the_table(name):
     # the crease band around the finger is as wide as the probe's neighbourhoods and holds
     # most of the visible dent: its table points are given back to the table, the finger's not;
@@ -286,4 +326,6 @@ def test_the_pressing_finger_is_left_out_and_its_dent_measured_on_the_table(name
     # nearly all the dent's visible points are on the table's surface (before: a fifth of them)
     dent = scene.labels == 0
     assert np.mean(result.surface[dent] == table) > 0.9
-    assert abs(result.deformations[0].description.depth - scene.visible_depths[0]) < 0.05 * abs(scene.visible_depths[0])
+    assert abs(result.deformations[0].description.depth - scene.visible_depths[0]) < 0.05 * abs(
+        scene.visible_depths[0]
+    )

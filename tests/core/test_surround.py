@@ -24,7 +24,9 @@ _FLAT = fit_plane(_ring(np.arange(0, 360, 10)), up=(0.0, 0.0, 1.0))
 
 def test_a_full_ring_has_no_gap():
     others = _ring(np.arange(0, 360, 7), r=1.0)
-    assert blocked_gap_deg(_FLAT, _ring(np.arange(0, 360, 10)), np.zeros(3), others) == pytest.approx(10.0)
+    assert blocked_gap_deg(
+        _FLAT, _ring(np.arange(0, 360, 10)), np.zeros(3), others
+    ) == pytest.approx(10.0)
 
 
 def test_a_half_ring_against_another_surface_leaves_half_a_turn():
@@ -68,11 +70,15 @@ def test_a_surface_seen_beyond_the_edge_takes_the_rings_place_along_the_cameras_
     beyond = _ring(np.arange(5, 176, 5), r=0.1)  # where the far half would be
     s = (-0.5 - camera[2]) / (beyond[:, 2] - camera[2])  # along each ray down to the floor
     floor = camera + s[:, None] * (beyond - camera)
-    assert np.allclose(floor[:, 2], -0.5) and floor[:, 1].min() > 0.15  # straight up: beyond the ring
+    assert (
+        np.allclose(floor[:, 2], -0.5) and floor[:, 1].min() > 0.15
+    )  # straight up: beyond the ring
     assert blocked_gap_deg(_FLAT, ring, np.zeros(3), floor) == 0.0
     gap = blocked_gap_deg(_FLAT, ring, np.zeros(3), Others(floor, camera))
     assert gap == pytest.approx(190.0, abs=1.0)  # 175 to 365 degrees: the ring's gap, filled
-    assert blocked_gap_deg(_FLAT, ring, np.zeros(3), Others(floor, None)) == 0.0  # no camera: projected
+    assert (
+        blocked_gap_deg(_FLAT, ring, np.zeros(3), Others(floor, None)) == 0.0
+    )  # no camera: projected
 
 
 def test_a_ray_running_away_from_the_plane_places_nothing():
@@ -89,11 +95,16 @@ def _jackknife_and_truth(angles_deg, centre, sigma=0.01, trials=60, seed=5):
     clean = _ring(angles_deg)
     est, err = [], []
     for _ in range(trials):
-        ring = clean + np.column_stack([np.zeros((len(clean), 2)), sigma * rng.normal(size=len(clean))])
+        ring = clean + np.column_stack(
+            [np.zeros((len(clean), 2)), sigma * rng.normal(size=len(clean))]
+        )
         plane = fit_plane(ring, up=(0.0, 0.0, 1.0))
         err.append(float(plane.height(centre[None])[0]))
-        est.append(ring_jackknife(plane, ring, centre,
-                                  lambda keep, r=ring: fit_plane(r[keep], up=(0.0, 0.0, 1.0))))
+        est.append(
+            ring_jackknife(
+                plane, ring, centre, lambda keep, r=ring: fit_plane(r[keep], up=(0.0, 0.0, 1.0))
+            )
+        )
     return float(np.median(est)), float(np.std(err))
 
 
@@ -129,8 +140,17 @@ def _find(pts, curvature, others):
     from curvskel.core.regions import find_regions
 
     graph = adjacency_voxel(pts, 1.25 * _SP)
-    return find_regions(pts, curvature, graph, seed_threshold=0.5, boundary_threshold=0.1, radius=0.012,
-                        up=(0.0, 0.0, 1.0), noise=1e-4, others=others)
+    return find_regions(
+        pts,
+        curvature,
+        graph,
+        seed_threshold=0.5,
+        boundary_threshold=0.1,
+        radius=0.012,
+        up=(0.0, 0.0, 1.0),
+        noise=1e-4,
+        others=others,
+    )
 
 
 def _box_beyond(x0):
@@ -187,7 +207,11 @@ def _shadowed_frame():
     invalid = (((u >= 80) & (u < 88)) | ((v >= 90) & (v < 95) & (u >= 20) & (u < 25))).reshape(-1)
     pts[invalid] = np.nan
     labels[invalid] = -1
-    return PointCloud(pts, ~invalid, shape=(h, w), viewpoint=np.zeros(3)), labels, (u.reshape(-1), v.reshape(-1), f)
+    return (
+        PointCloud(pts, ~invalid, shape=(h, w), viewpoint=np.zeros(3)),
+        labels,
+        (u.reshape(-1), v.reshape(-1), f),
+    )
 
 
 def test_a_shadow_between_two_surfaces_is_placed_on_the_farther_one_a_dropout_is_not():
@@ -203,8 +227,9 @@ def test_a_shadow_between_two_surfaces_is_placed_on_the_farther_one_a_dropout_is
     np.testing.assert_allclose(np.linalg.norm(pts, axis=1), r, rtol=1e-9)
     rays = np.column_stack([(u[band] - 79.5) / f, (v[band] - 59.5) / f, np.ones(int(band.sum()))])
     rays /= np.linalg.norm(rays, axis=1, keepdims=True)
-    np.testing.assert_allclose(np.sort(pts @ np.array([0.0, 0.0, 1.0])),
-                               np.sort(r * rays[:, 2]), rtol=1e-9)
+    np.testing.assert_allclose(
+        np.sort(pts @ np.array([0.0, 0.0, 1.0])), np.sort(r * rays[:, 2]), rtol=1e-9
+    )
 
 
 def test_no_shadow_without_a_pinhole_or_an_organized_grid():

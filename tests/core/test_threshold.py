@@ -36,11 +36,11 @@ def _mixture(seed: int, n: int = 2000, frac: float = 0.15):
 
 def _between_class_variance(counts, centers, i):
     """Otsu's sigma_B^2 = w1 w2 (mu1 - mu2)^2 for classes bins[:i+1] and bins[i+1:]."""
-    w1, w2 = counts[: i + 1].sum(), counts[i + 1:].sum()
+    w1, w2 = counts[: i + 1].sum(), counts[i + 1 :].sum()
     if w1 == 0 or w2 == 0:
         return 0.0
     mu1 = (counts[: i + 1] * centers[: i + 1]).sum() / w1
-    mu2 = (counts[i + 1:] * centers[i + 1:]).sum() / w2
+    mu2 = (counts[i + 1 :] * centers[i + 1 :]).sum() / w2
     return w1 * w2 * (mu1 - mu2) ** 2
 
 
@@ -144,7 +144,9 @@ def _histograms(seed):
         counts = (rng.random(bins) < 0.1) * rng.integers(1, 10**6, bins)
     else:
         counts = np.zeros(bins, dtype=np.int64)
-        counts[rng.choice(bins, size=min(bins, 2), replace=False)] = rng.integers(1, 100, 2)[: min(bins, 2)]
+        counts[rng.choice(bins, size=min(bins, 2), replace=False)] = rng.integers(1, 100, 2)[
+            : min(bins, 2)
+        ]
     counts[int(rng.integers(bins))] += 1  # at least one occupied bin
     edges = np.linspace(0.0, float(rng.exponential(0.05)) + 1e-9, bins + 1)
     return counts.astype(np.int64), (edges[:-1] + edges[1:]) / 2
@@ -165,9 +167,11 @@ def test_otsu_is_skimage_bit_for_bit(seed):
 
 
 def test_otsu_of_a_histogram_does_not_import_skimage():
-    code = ("import sys, numpy as np; from curvskel.core.threshold import curvature_histogram, "
-            "threshold_otsu; threshold_otsu(curvature_histogram(np.arange(10.0), bins=4)); "
-            "assert 'skimage.filters' not in sys.modules")
+    code = (
+        "import sys, numpy as np; from curvskel.core.threshold import curvature_histogram, "
+        "threshold_otsu; threshold_otsu(curvature_histogram(np.arange(10.0), bins=4)); "
+        "assert 'skimage.filters' not in sys.modules"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
@@ -246,7 +250,9 @@ def test_errors():
 def test_otsu_of_values_equal_but_for_round_off_is_their_smallest():
     # 256 bins cannot split a range of one ulp: numpy (and so skimage) refuse the histogram;
     # the values are one level, and the threshold puts every one of them at or above it
-    values = np.array([1e-3, np.nextafter(1e-3, 1.0), 1e-3, np.nextafter(np.nextafter(1e-3, 1.0), 1.0)])
+    values = np.array(
+        [1e-3, np.nextafter(1e-3, 1.0), 1e-3, np.nextafter(np.nextafter(1e-3, 1.0), 1.0)]
+    )
     with pytest.raises(ValueError, match="Too many bins"):
         np.histogram(values, bins=256)
     t = otsu_threshold_values(values)

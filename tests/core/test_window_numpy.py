@@ -13,8 +13,14 @@ from curvskel._kernels.window_numpy import column_pass_numpy, row_pass_numpy
 def _frame(h, w, seed, *, holes=0.0, offset=0.0):
     rng = np.random.default_rng(seed)
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
-    z = 0.6 + 0.01 * np.exp(-(((u - w / 2) ** 2 + (v - h / 2) ** 2) / (0.1 * w * w))) + rng.normal(0, 5e-4, (h, w))
-    pts = np.stack([(u - w / 2) / 300 * z, (v - h / 2) / 300 * z, z], axis=-1).reshape(-1, 3) + offset
+    z = (
+        0.6
+        + 0.01 * np.exp(-(((u - w / 2) ** 2 + (v - h / 2) ** 2) / (0.1 * w * w)))
+        + rng.normal(0, 5e-4, (h, w))
+    )
+    pts = (
+        np.stack([(u - w / 2) / 300 * z, (v - h / 2) / 300 * z, z], axis=-1).reshape(-1, 3) + offset
+    )
     valid = rng.random(h * w) >= holes
     pts[~valid] = np.nan
     return np.ascontiguousarray(pts), valid
@@ -31,7 +37,9 @@ def _passes(row_pass, column_pass, pts, valid, h, w, half, with_means):
     return rows, evals, normals, counts, means
 
 
-@pytest.mark.parametrize(("h", "w", "half"), [(40, 50, 4), (37, 61, 7), (24, 32, 12), (9, 70, 5), (20, 20, 20)])
+@pytest.mark.parametrize(
+    ("h", "w", "half"), [(40, 50, 4), (37, 61, 7), (24, 32, 12), (9, 70, 5), (20, 20, 20)]
+)
 @pytest.mark.parametrize(("holes", "offset"), [(0.0, 0.0), (0.3, 0.0), (0.9, 0.0), (0.1, 1e6)])
 def test_the_numpy_passes_are_the_kernels_bit_for_bit(h, w, half, holes, offset):
     pts, valid = _frame(h, w, h * w + half, holes=holes, offset=offset)
@@ -46,11 +54,14 @@ def test_the_windows_are_the_direct_covariance():
     """Independent of both: a window's covariance is the plain two-pass one of its valid pixels."""
     h, w, half = 30, 40, 4
     pts, valid = _frame(h, w, 2, holes=0.2)
-    _, evals, _, counts, means = _passes(row_pass_numpy, column_pass_numpy, pts, valid, h, w, half, True)
+    _, evals, _, counts, means = _passes(
+        row_pass_numpy, column_pass_numpy, pts, valid, h, w, half, True
+    )
     grid, ok = pts.reshape(h, w, 3), valid.reshape(h, w)
     for r, c in [(0, 0), (15, 20), (29, 39), (3, 37), (20, 2)]:
-        win = grid[max(r - half, 0):r + half + 1, max(c - half, 0):c + half + 1][ok[max(r - half, 0):r + half + 1,
-                                                                                  max(c - half, 0):c + half + 1]]
+        win = grid[max(r - half, 0) : r + half + 1, max(c - half, 0) : c + half + 1][
+            ok[max(r - half, 0) : r + half + 1, max(c - half, 0) : c + half + 1]
+        ]
         i = r * w + c
         if not valid[i]:
             assert counts[i] == 0 and np.isnan(evals[i]).all()

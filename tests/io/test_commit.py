@@ -17,13 +17,40 @@ from curvskel.io._atomic import COMMIT_FILE, TMP_PREFIX, StagedResult, hold
 from curvskel.io._lock import LOCK_FILE
 
 #: The os calls that change a folder: a kill is tried after each of them.
-MUTATING = ("replace", "rename", "mkdir", "rmdir", "unlink", "chmod", "fsync", "ftruncate", "write", "open")
+MUTATING = (
+    "replace",
+    "rename",
+    "mkdir",
+    "rmdir",
+    "unlink",
+    "chmod",
+    "fsync",
+    "ftruncate",
+    "write",
+    "open",
+)
 
-OLD = {"analysis.json": "old manifest", "points.npz": "old npz", "points.ply": "old ply", "report.html": "old html"}
-NEW_ANALYSIS = {"analysis.json": "new manifest", "points.npz": "new npz", "points.ply": "new ply",
-                "outlines.csv": "new csv"}
-NEW_SEQUENCE = {"sequence.json": "new manifest", "sequence.csv": "new csv",
-                **{f"frames/{i:04d}/{n}": f"new {i} {n}" for i in range(3) for n in ("analysis.json", "points.npz")}}
+OLD = {
+    "analysis.json": "old manifest",
+    "points.npz": "old npz",
+    "points.ply": "old ply",
+    "report.html": "old html",
+}
+NEW_ANALYSIS = {
+    "analysis.json": "new manifest",
+    "points.npz": "new npz",
+    "points.ply": "new ply",
+    "outlines.csv": "new csv",
+}
+NEW_SEQUENCE = {
+    "sequence.json": "new manifest",
+    "sequence.csv": "new csv",
+    **{
+        f"frames/{i:04d}/{n}": f"new {i} {n}"
+        for i in range(3)
+        for n in ("analysis.json", "points.npz")
+    },
+}
 
 
 def _tree(folder: Path) -> dict[str, str]:
@@ -63,6 +90,7 @@ def _commit_in_child(out: Path, new: dict[str, str], kill_after: int | None) -> 
                     if count[0] == kill_after:
                         os.kill(os.getpid(), signal.SIGKILL)
                     return result
+
                 return call
 
             for name in MUTATING:
@@ -87,8 +115,12 @@ def _assert_whole(out: Path, old: dict, new: dict) -> str:
     assert now in (old, new), f"neither result in {out}: {sorted(now)}"
     which = "new" if now == new else "old"
     left = [p for p in out.iterdir() if p.name.startswith(".curvskel")]
-    assert left == [] or (which == "old" and len(left) == 1 and left[0].name.startswith(TMP_PREFIX)
-                          and not (left[0] / COMMIT_FILE).exists()), left
+    assert left == [] or (
+        which == "old"
+        and len(left) == 1
+        and left[0].name.startswith(TMP_PREFIX)
+        and not (left[0] / COMMIT_FILE).exists()
+    ), left
     return which
 
 
@@ -121,7 +153,9 @@ def test_sigkill_after_every_call_of_a_commit_leaves_one_whole_result(tmp_path, 
     assert outcomes == sorted(outcomes, key=lambda o: o == "new")  # never back from new to old
 
 
-def test_a_commit_that_fails_after_its_plan_is_written_still_moves_the_new_result_in(tmp_path, monkeypatch):
+def test_a_commit_that_fails_after_its_plan_is_written_still_moves_the_new_result_in(
+    tmp_path, monkeypatch
+):
     out = tmp_path / "r"
     out.mkdir()
     _write(out, OLD)
@@ -170,7 +204,9 @@ HOLDER = textwrap.dedent("""
 
 def _holder(out: Path) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    proc = subprocess.Popen([sys.executable, "-c", HOLDER, str(out)], stdout=subprocess.PIPE, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", HOLDER, str(out)], stdout=subprocess.PIPE, env=env
+    )
     assert proc.stdout.readline() == b"held\n"
     return proc
 
@@ -183,9 +219,13 @@ def test_a_second_writer_is_refused_naming_the_first_and_goes_on_once_it_dies(tm
     _write(out, OLD)
     proc = _holder(out)
     try:
-        with pytest.raises(OutputError, match=rf"is being written by process {proc.pid} on .*wait for it"):
+        with pytest.raises(
+            OutputError, match=rf"is being written by process {proc.pid} on .*wait for it"
+        ):
             StagedResult(out)
-        assert main(["sweep", str(tmp_path / "none.xyz"), "--radii", "0.01", "--out", str(out)]) == 2
+        assert (
+            main(["sweep", str(tmp_path / "none.xyz"), "--radii", "0.01", "--out", str(out)]) == 2
+        )
         with pytest.raises(OutputError, match="being written by process"):
             hold(out)
         assert _tree(out) == OLD and (out / LOCK_FILE).exists()
@@ -206,7 +246,9 @@ def test_another_thread_is_another_writer(tmp_path):
     out = tmp_path / "r"
     stage = StagedResult(out)
     errors = []
-    t = threading.Thread(target=lambda: errors.append(pytest.raises(OutputError, StagedResult, out)))
+    t = threading.Thread(
+        target=lambda: errors.append(pytest.raises(OutputError, StagedResult, out))
+    )
     t.start()
     t.join()
     assert "another thread of this process" in str(errors[0].value)
@@ -222,7 +264,12 @@ def test_plan_is_written_before_any_move(tmp_path, monkeypatch):
     real = os.replace
 
     def spy(src, dst):
-        seen.append((Path(dst).name, (Path(src).parent / COMMIT_FILE).exists() or Path(dst).name == COMMIT_FILE))
+        seen.append(
+            (
+                Path(dst).name,
+                (Path(src).parent / COMMIT_FILE).exists() or Path(dst).name == COMMIT_FILE,
+            )
+        )
         return real(src, dst)
 
     stage = StagedResult(out)
@@ -244,7 +291,9 @@ def test_a_symlink_in_place_of_a_result_file_is_replaced_not_followed(tmp_path):
         _write(stage.path, NEW_ANALYSIS)
     assert outside.read_text() == "not curvskel's" and (tmp_path / "r").is_dir()
     assert not (out / "points.ply").is_symlink() and (out / "points.ply").read_text() == "new ply"
-    assert not (out / "frames").exists()  # an earlier result's name: the link goes, its target stays
+    assert not (
+        out / "frames"
+    ).exists()  # an earlier result's name: the link goes, its target stays
 
 
 def test_an_earlier_versions_half_commit_gets_its_old_result_back(tmp_path):

@@ -34,18 +34,25 @@ def test_from_depth_back_projection_by_hand():
     # TUM's 5000 units per metre, float metres, and the range cut
     tum = from_depth(raw * 5, {"fx": 2.0, "fy": 4.0, "cx": 2.0, "cy": 1.5}, depth_scale=5000)
     np.testing.assert_allclose(tum.points, cloud.points, rtol=1e-15, equal_nan=True)
-    metres = from_depth(raw / 1000.0, np.array([[2.0, 0, 2.0], [0, 4.0, 1.5], [0, 0, 1]]), max_depth=2.0)
+    metres = from_depth(
+        raw / 1000.0, np.array([[2.0, 0, 2.0], [0, 4.0, 1.5], [0, 0, 1]]), max_depth=2.0
+    )
     assert metres.acquisition["depth_scale"] == 1.0 and metres.n_valid == 1
     np.testing.assert_allclose(metres.grid[1, 2], cloud.grid[1, 2])
 
 
 def test_implausible_depth_scale_is_refused_with_the_common_values():
     raw = np.full((4, 6), 878, dtype=np.uint16)  # the grabber frame's median, in millimetres
-    with pytest.raises(IntrinsicsError, match=r"depth_scale 1 \(given\) puts the median depth at 878 m, "
-                                              r"outside 0\.05-20 m.*1000 for millimetre depth.*5000 for the "
-                                              r"TUM RGB-D benchmark"):
+    with pytest.raises(
+        IntrinsicsError,
+        match=r"depth_scale 1 \(given\) puts the median depth at 878 m, "
+        r"outside 0\.05-20 m.*1000 for millimetre depth.*5000 for the "
+        r"TUM RGB-D benchmark",
+    ):
         from_depth(raw, Intrinsics(500, 500, 3, 2), depth_scale=1)
-    with pytest.raises(IntrinsicsError, match=r"depth_scale 1e\+06 \(given\) puts the median depth at 0\.000878 m"):
+    with pytest.raises(
+        IntrinsicsError, match=r"depth_scale 1e\+06 \(given\) puts the median depth at 0\.000878 m"
+    ):
         from_depth(raw, Intrinsics(500, 500, 3, 2), depth_scale=1e6)
     with pytest.raises(IntrinsicsError, match="`depth_scale` must be a finite number > 0"):
         from_depth(raw, Intrinsics(500, 500, 3, 2), depth_scale=-1)
@@ -54,29 +61,74 @@ def test_implausible_depth_scale_is_refused_with_the_common_values():
 def test_cli_depth_scale_is_open3ds(shared_data, tmp_path, capsys):
     tiff, xml = shared_data / f"{GRABBER}_depth.tiff", shared_data / f"{GRABBER}.xml"
     # the old meaning (metres per unit) is refused, in one line naming the scale and the common values
-    assert main(["analyze", str(tiff), "--fx", "525", "--fy", "525", "--cx", "320", "--cy", "240",
-                 "--depth-scale", "0.001", "--out", str(tmp_path / "bad")]) == 2
+    assert (
+        main(
+            [
+                "analyze",
+                str(tiff),
+                "--fx",
+                "525",
+                "--fy",
+                "525",
+                "--cx",
+                "320",
+                "--cy",
+                "240",
+                "--depth-scale",
+                "0.001",
+                "--out",
+                str(tmp_path / "bad"),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err.strip()
     assert err.startswith("curvskel: error: ") and "\n" not in err
-    assert "depth_scale 0.001 (given) puts the median depth at 8.78e+05 m" in err and "1000 for millimetre" in err
+    assert (
+        "depth_scale 0.001 (given) puts the median depth at 8.78e+05 m" in err
+        and "1000 for millimetre" in err
+    )
     assert not (tmp_path / "bad").exists()
     # Open3D's 1000 equals the PCL grabber XML (z_multiplication_factor 0.001 m) and PCL's own PCD
-    given = read_cloud(tiff, intrinsics={"fx": 525, "fy": 525, "cx": 320, "cy": 240}, depth_scale=1000)
+    given = read_cloud(
+        tiff, intrinsics={"fx": 525, "fy": 525, "cx": 320, "cy": 240}, depth_scale=1000
+    )
     from_xml = read_cloud(tiff, intrinsics=xml)
     np.testing.assert_array_equal(given.points, from_xml.points)
     pcd = read_cloud(shared_data / f"{GRABBER}.pcd")
-    np.testing.assert_allclose(given.points[given.valid], pcd.points[pcd.valid], rtol=4e-7, atol=1e-9)
+    np.testing.assert_allclose(
+        given.points[given.valid], pcd.points[pcd.valid], rtol=4e-7, atol=1e-9
+    )
 
 
 def test_tum_frame_with_open3d_json_and_scale(shared_data, tmp_path):
     folder = shared_data / "open3d_tum_rgbd"
     out = tmp_path / "r"
-    assert main(["analyze", str(folder / "TUM_depth.png"), "--intrinsics", str(folder / "camera_primesense.json"),
-                 "--depth-scale", "5000", "--max-depth", "4", "--window", "auto", "--out", str(out),
-                 "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "analyze",
+                str(folder / "TUM_depth.png"),
+                "--intrinsics",
+                str(folder / "camera_primesense.json"),
+                "--depth-scale",
+                "5000",
+                "--max-depth",
+                "4",
+                "--window",
+                "auto",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     doc = json.loads((out / "analysis.json").read_text())
     acq = doc["input"]["acquisition"]
-    assert acq["depth_scale"] == 5000 and acq["depth_scale_from"] == "given" and acq["max_depth"] == 4
+    assert (
+        acq["depth_scale"] == 5000 and acq["depth_scale_from"] == "given" and acq["max_depth"] == 4
+    )
     z = np.load(out / "points.npz")["points"][:, 2]
     # SOURCE.md: the room is at 1.46-9.33 m with Open3D's 5000; 4 m is the cut
     assert 1.46 <= np.nanmin(z) < 1.47 and np.nanmax(z) <= 4.0
@@ -133,7 +185,9 @@ class _RGBD:
 
 @pytest.fixture(scope="module")
 def sheet():
-    return dented_sheet([Bump((0.0, 0.0), -0.006, (0.012, 0.012))], size=(0.1, 0.1), noise=0.0002, rng=4)
+    return dented_sheet(
+        [Bump((0.0, 0.0), -0.006, (0.012, 0.012))], size=(0.1, 0.1), noise=0.0002, rng=4
+    )
 
 
 def test_open3d_point_clouds_by_duck_typing(sheet):
@@ -162,7 +216,9 @@ def test_open3d_depth_images_by_duck_typing():
     rgbd = as_cloud(_RGBD(raw / 1000.0, colour), intrinsics=k)
     np.testing.assert_allclose(rgbd.points, ref.points, rtol=1e-15)
     assert rgbd.fields["green"].tolist() == [200] * 1200
-    with pytest.raises(TypeError, match=r"a Image is a depth image: pass the camera as `intrinsics=`.*from_depth"):
+    with pytest.raises(
+        TypeError, match=r"a Image is a depth image: pass the camera as `intrinsics=`.*from_depth"
+    ):
         as_cloud(Image(raw))
     with pytest.raises(IntrinsicsError, match="is 40x30 .* but the intrinsics are for 64x48"):
         from_depth(raw, _Pinhole(64, 48, 50.0, 50.0, 19.5, 14.5))
@@ -185,10 +241,15 @@ def test_real_open3d_objects(sheet):
     k = o3d.camera.PinholeCameraIntrinsic(64, 48, 60.0, 61.0, 31.5, 23.5)
     image = o3d.geometry.Image(raw)
     mine = from_depth(image, k, depth_scale=1000)
-    theirs = np.asarray(o3d.geometry.PointCloud.create_from_depth_image(image, k, depth_scale=1000.0).points)
-    np.testing.assert_allclose(mine.points[mine.valid], theirs, rtol=1e-6)  # Open3D works in float32
+    theirs = np.asarray(
+        o3d.geometry.PointCloud.create_from_depth_image(image, k, depth_scale=1000.0).points
+    )
+    np.testing.assert_allclose(
+        mine.points[mine.valid], theirs, rtol=1e-6
+    )  # Open3D works in float32
     rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
-        o3d.geometry.Image(np.zeros((48, 64, 3), np.uint8)), image, convert_rgb_to_intensity=False)
+        o3d.geometry.Image(np.zeros((48, 64, 3), np.uint8)), image, convert_rgb_to_intensity=False
+    )
     from_rgbd = as_cloud(rgbd, intrinsics=k)
     assert from_rgbd.acquisition["depth_scale"] == 1.0  # Open3D's RGBDImage holds metres
     np.testing.assert_allclose(from_rgbd.points, mine.points, rtol=1e-6, equal_nan=True)

@@ -61,13 +61,30 @@ def real(shared_data, rel):
     return path
 
 
-def pcd_bytes(fields, sizes, types, counts, width, height, data_kind, body, *, version="0.7",
-              viewpoint="0 0 0 1 0 0 0"):
+def pcd_bytes(
+    fields,
+    sizes,
+    types,
+    counts,
+    width,
+    height,
+    data_kind,
+    body,
+    *,
+    version="0.7",
+    viewpoint="0 0 0 1 0 0 0",
+):
     """A PCD file assembled by hand (independent of the reader under test)."""
-    lines = [f"# .PCD v{version} - Point Cloud Data file format", f"VERSION {version}",
-             "FIELDS " + " ".join(fields), "SIZE " + " ".join(map(str, sizes)),
-             "TYPE " + " ".join(types), "COUNT " + " ".join(map(str, counts)),
-             f"WIDTH {width}", f"HEIGHT {height}"]
+    lines = [
+        f"# .PCD v{version} - Point Cloud Data file format",
+        f"VERSION {version}",
+        "FIELDS " + " ".join(fields),
+        "SIZE " + " ".join(map(str, sizes)),
+        "TYPE " + " ".join(types),
+        "COUNT " + " ".join(map(str, counts)),
+        f"WIDTH {width}",
+        f"HEIGHT {height}",
+    ]
     if viewpoint is not None:
         lines.append(f"VIEWPOINT {viewpoint}")
     lines += [f"POINTS {width * height}", f"DATA {data_kind}"]
@@ -76,17 +93,39 @@ def pcd_bytes(fields, sizes, types, counts, width, height, data_kind, body, *, v
 
 # --- public API --------------------------------------------------------------------------
 
+
 def test_all_lists_public_api():
     assert sorted(cio.__all__) == sorted(
-        ["Intrinsics", "as_cloud", "from_depth", "point_budget", "read_cloud", "read_depth_image",
-         "read_intrinsics", "read_npy", "read_e57", "read_las",
-         "read_pcd", "read_ply", "read_xyz", "write_las", "write_ply",
-         "StagedResult", "FolderLock", "recover", "replaced_inputs", "wants_las", "is_recording"])  # the commit protocol every writer uses
+        [
+            "Intrinsics",
+            "as_cloud",
+            "from_depth",
+            "point_budget",
+            "read_cloud",
+            "read_depth_image",
+            "read_intrinsics",
+            "read_npy",
+            "read_e57",
+            "read_las",
+            "read_pcd",
+            "read_ply",
+            "read_xyz",
+            "write_las",
+            "write_ply",
+            "StagedResult",
+            "FolderLock",
+            "recover",
+            "replaced_inputs",
+            "wants_las",
+            "is_recording",
+        ]
+    )  # the commit protocol every writer uses
     for name in cio.__all__:
         assert getattr(cio, name).__doc__
 
 
 # --- real PCD files vs pypcd4 and the tables ---------------------------------------------
+
 
 @pytest.mark.parametrize(("rel", "shape", "n", "n_nan"), PCD_TABLE)
 def test_real_pcd_matches_pypcd4_and_table(shared_data, rel, shape, n, n_nan):
@@ -108,14 +147,17 @@ def test_real_pcd_matches_pypcd4_and_table(shared_data, rel, shape, n, n_nan):
         np.testing.assert_array_equal(cloud.viewpoint, [0.0, 0.0, 0.0])
     for name in ref.dtype.names:
         if name not in "xyz":
-            np.testing.assert_array_equal(cloud.fields[name], ref[name][~ref_nan] if shape is None
-                                          else ref[name])
+            np.testing.assert_array_equal(
+                cloud.fields[name], ref[name][~ref_nan] if shape is None else ref[name]
+            )
             assert cloud.fields[name].dtype == ref[name].dtype
 
 
 def test_packed_colour_unpacked_like_pypcd4(shared_data):
-    for rel, packed in [(GRABBER + ".pcd", "rgba"),
-                        ("pcl_data_tutorials/region_growing_rgb_tutorial.pcd", "rgb")]:
+    for rel, packed in [
+        (GRABBER + ".pcd", "rgba"),
+        ("pcl_data_tutorials/region_growing_rgb_tutorial.pcd", "rgb"),
+    ]:
         cloud = read_pcd(real(shared_data, rel))
         rgb = pypcd4.PointCloud.decode_rgb(cloud.fields[packed])  # (N, 3) uint8
         for i, channel in enumerate(("red", "green", "blue")):
@@ -142,17 +184,33 @@ def test_version_05_bunny_equals_bun0(shared_data):
 
 # --- PCD round trips -----------------------------------------------------------------------
 
+
 def _pypcd4_cloud(records, width, height):
     meta = pypcd4.pypcd4.MetaData(
-        fields=records.dtype.names, size=[records.dtype[n].itemsize for n in records.dtype.names],
+        fields=records.dtype.names,
+        size=[records.dtype[n].itemsize for n in records.dtype.names],
         type=[{"f": "F", "i": "I", "u": "U"}[records.dtype[n].kind] for n in records.dtype.names],
-        count=[1] * len(records.dtype.names), points=len(records), width=width, height=height)
+        count=[1] * len(records.dtype.names),
+        points=len(records),
+        width=width,
+        height=height,
+    )
     return pypcd4.PointCloud(meta, records)
 
 
 def _records(n, rng, nan_rows=()):
-    rec = np.zeros(n, dtype=[("x", "f4"), ("y", "f4"), ("z", "f8"), ("intensity", "f4"),
-                             ("label", "u4"), ("ring", "u1"), ("t", "i2")])
+    rec = np.zeros(
+        n,
+        dtype=[
+            ("x", "f4"),
+            ("y", "f4"),
+            ("z", "f8"),
+            ("intensity", "f4"),
+            ("label", "u4"),
+            ("ring", "u1"),
+            ("t", "i2"),
+        ],
+    )
     xyz = rng.normal(size=(n, 3))
     xyz[list(nan_rows)] = np.nan
     rec["x"], rec["y"], rec["z"] = xyz.T
@@ -191,21 +249,40 @@ def test_pcd_count_and_padding_all_encodings(tmp_path):
     xyz = rng.normal(size=(n, 3)).astype(np.float32)
     normal = rng.normal(size=(n, 3)).astype(np.float32)
     label = np.arange(n, dtype=np.int8) - 2
-    fields, sizes, types, counts = ["x", "y", "z", "normal", "_", "label"], \
-        [4, 4, 4, 4, 1, 1], ["F", "F", "F", "F", "U", "I"], [1, 1, 1, 3, 2, 1]
-    rec = np.zeros(n, dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("normal", "<f4", 3),
-                             ("pad", "u1", 2), ("label", "i1")])
+    fields, sizes, types, counts = (
+        ["x", "y", "z", "normal", "_", "label"],
+        [4, 4, 4, 4, 1, 1],
+        ["F", "F", "F", "F", "U", "I"],
+        [1, 1, 1, 3, 2, 1],
+    )
+    rec = np.zeros(
+        n,
+        dtype=[
+            ("x", "<f4"),
+            ("y", "<f4"),
+            ("z", "<f4"),
+            ("normal", "<f4", 3),
+            ("pad", "u1", 2),
+            ("label", "i1"),
+        ],
+    )
     rec["x"], rec["y"], rec["z"] = xyz.T
     rec["normal"], rec["label"] = normal, label
     # column-major: all of field 1, then all of field 2 ...
     column_major = b"".join(np.ascontiguousarray(rec[name]).tobytes() for name in rec.dtype.names)
     comp = lzf.compress(column_major)
-    ascii_body = "\n".join(
-        " ".join([repr(float(v)) for v in (*xyz[i], *normal[i])] + ["0", "0", str(label[i])])
-        for i in range(n)).encode() + b"\n"
-    bodies = {"binary": rec.tobytes(),
-              "binary_compressed": struct.pack("<II", len(comp), len(column_major)) + comp,
-              "ascii": ascii_body}
+    ascii_body = (
+        "\n".join(
+            " ".join([repr(float(v)) for v in (*xyz[i], *normal[i])] + ["0", "0", str(label[i])])
+            for i in range(n)
+        ).encode()
+        + b"\n"
+    )
+    bodies = {
+        "binary": rec.tobytes(),
+        "binary_compressed": struct.pack("<II", len(comp), len(column_major)) + comp,
+        "ascii": ascii_body,
+    }
     for kind, body in bodies.items():
         path = tmp_path / f"pad_{kind}.pcd"
         path.write_bytes(pcd_bytes(fields, sizes, types, counts, n, 1, kind, body))
@@ -229,8 +306,19 @@ def test_pcd_minimal_old_header_defaults(tmp_path):
 def test_pcd_unstructured_nan_dropped_with_warning(tmp_path):
     body = b"1 2 3 7\nnan nan nan 8\n4 5 6 9\n"
     path = tmp_path / "nan.pcd"
-    path.write_bytes(pcd_bytes(["x", "y", "z", "label"], [4, 4, 4, 4], ["F", "F", "F", "U"],
-                               [1] * 4, 3, 1, "ascii", body, viewpoint="1 2 3 1 0 0 0"))
+    path.write_bytes(
+        pcd_bytes(
+            ["x", "y", "z", "label"],
+            [4, 4, 4, 4],
+            ["F", "F", "F", "U"],
+            [1] * 4,
+            3,
+            1,
+            "ascii",
+            body,
+            viewpoint="1 2 3 1 0 0 0",
+        )
+    )
     with pytest.warns(UserWarning, match="dropped 1 of 3 points"):
         cloud = read_pcd(path)
     np.testing.assert_array_equal(cloud.points, [[1, 2, 3], [4, 5, 6]])
@@ -243,8 +331,9 @@ def test_pcd_ascii_rgb_written_as_uint32_word(tmp_path):
     word = np.array([0xFF102030, 0x00FFFFFF], dtype=np.uint32)
     body = f"1 2 3 {word[0]}\n4 5 6 {word[1]}\n".encode()
     path = tmp_path / "rgb.pcd"
-    path.write_bytes(pcd_bytes(["x", "y", "z", "rgb"], [4] * 4, ["F"] * 4, [1] * 4, 2, 1,
-                               "ascii", body))
+    path.write_bytes(
+        pcd_bytes(["x", "y", "z", "rgb"], [4] * 4, ["F"] * 4, [1] * 4, 2, 1, "ascii", body)
+    )
     cloud = read_pcd(path)
     np.testing.assert_array_equal(cloud.fields["rgb"].view(np.uint32), word)
     np.testing.assert_array_equal(cloud.fields["red"], [0x10, 0xFF])
@@ -254,10 +343,24 @@ def test_pcd_ascii_rgb_written_as_uint32_word(tmp_path):
 
 # --- PLY -------------------------------------------------------------------------------------
 
+
 def _vertex_array(n, rng, coord="f4"):
-    v = np.zeros(n, dtype=[("x", coord), ("y", coord), ("z", coord), ("nx", "f4"), ("ny", "f4"),
-                           ("nz", "f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1"),
-                           ("intensity", "f8"), ("label", "i4")])
+    v = np.zeros(
+        n,
+        dtype=[
+            ("x", coord),
+            ("y", coord),
+            ("z", coord),
+            ("nx", "f4"),
+            ("ny", "f4"),
+            ("nz", "f4"),
+            ("red", "u1"),
+            ("green", "u1"),
+            ("blue", "u1"),
+            ("intensity", "f8"),
+            ("label", "i4"),
+        ],
+    )
     for name in ("x", "y", "z", "nx", "ny", "nz", "intensity"):
         v[name] = rng.normal(size=n)
     for name in ("red", "green", "blue"):
@@ -273,9 +376,11 @@ def test_ply_round_trip_with_plyfile(tmp_path, coord, text, byte_order):
     v = _vertex_array(30, rng, coord)
     faces = np.array([([0, 1, 2],)], dtype=[("vertex_indices", "i4", (3,))])
     path = tmp_path / "c.ply"
-    plyfile.PlyData([plyfile.PlyElement.describe(v, "vertex"),
-                     plyfile.PlyElement.describe(faces, "face")],
-                    text=text, byte_order=byte_order).write(str(path))
+    plyfile.PlyData(
+        [plyfile.PlyElement.describe(v, "vertex"), plyfile.PlyElement.describe(faces, "face")],
+        text=text,
+        byte_order=byte_order,
+    ).write(str(path))
     cloud = read_ply(path)
     assert cloud.shape is None and cloud.n_points == 30
     np.testing.assert_array_equal(cloud.points, np.column_stack([v[a] for a in "xyz"]))
@@ -287,8 +392,10 @@ def test_ply_round_trip_with_plyfile(tmp_path, coord, text, byte_order):
 
 
 def test_ply_unstructured_nonfinite_dropped(tmp_path):
-    v = np.array([(0, 0, 0, 1), (np.nan, 0, 0, 2), (1, np.inf, 0, 3), (1, 1, 1, 4)],
-                 dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("label", "u1")])
+    v = np.array(
+        [(0, 0, 0, 1), (np.nan, 0, 0, 2), (1, np.inf, 0, 3), (1, 1, 1, 4)],
+        dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("label", "u1")],
+    )
     path = tmp_path / "nan.ply"
     plyfile.PlyData([plyfile.PlyElement.describe(v, "vertex")]).write(str(path))
     with pytest.warns(UserWarning, match="dropped 2 of 4 points"):
@@ -308,8 +415,8 @@ def test_bun000_range_grid_is_organized(bunny_range):
     # independent oracle: walk the ASCII file with plain numpy
     lines = path.read_text().splitlines()
     start = lines.index("end_header") + 1
-    vertices = np.array([ln.split() for ln in lines[start:start + 40256]], dtype=np.float64)
-    cells = lines[start + 40256:]
+    vertices = np.array([ln.split() for ln in lines[start : start + 40256]], dtype=np.float64)
+    cells = lines[start + 40256 :]
     assert len(cells) == 400 * 512
     filled = [i for i, c in enumerate(cells) if c.split()[0] != "0"]
     index = [int(cells[i].split()[1]) for i in filled]
@@ -322,8 +429,9 @@ def test_bun000_range_grid_is_organized(bunny_range):
     rows, cols = np.divmod(np.flatnonzero(cloud.valid), 512)
     assert np.corrcoef(rows, cloud.points[cloud.valid, 1])[0, 1] > 0.99
     assert np.corrcoef(cols, cloud.points[cloud.valid, 0])[0, 1] > 0.99
-    np.testing.assert_allclose(np.nanmin(cloud.points, axis=0), [-0.0948, 0.0357, -0.0587],
-                               atol=1e-4)
+    np.testing.assert_allclose(
+        np.nanmin(cloud.points, axis=0), [-0.0948, 0.0357, -0.0587], atol=1e-4
+    )
 
 
 def test_real_gypsum_ply(shared_data):
@@ -338,31 +446,54 @@ def test_real_gypsum_ply(shared_data):
 
 # --- write_ply ----------------------------------------------------------------------------
 
+
 def test_write_ply_read_back_with_plyfile(tmp_path):
     rng = np.random.default_rng(4)
     pts = rng.normal(size=(8, 3))
     pts[2] = np.nan
-    fields = {"mask": rng.random(8) > 0.5, "label": np.arange(8, dtype=np.int32),
-              "curvature": rng.random(8), "normals": rng.normal(size=(8, 3)),
-              "uv": rng.random((8, 2)).astype(np.float32), "region": np.arange(8)}
+    fields = {
+        "mask": rng.random(8) > 0.5,
+        "label": np.arange(8, dtype=np.int32),
+        "curvature": rng.random(8),
+        "normals": rng.normal(size=(8, 3)),
+        "uv": rng.random((8, 2)).astype(np.float32),
+        "region": np.arange(8),
+    }
     before = {k: v.copy() for k, v in fields.items()}
     pts_before = pts.copy()
     for binary in (True, False):
-        path = write_ply(tmp_path / f"out_{binary}.ply", pts, fields, binary=binary,
-                         comments=["curvskel test", "second"])
+        path = write_ply(
+            tmp_path / f"out_{binary}.ply",
+            pts,
+            fields,
+            binary=binary,
+            comments=["curvskel test", "second"],
+        )
         ply = plyfile.PlyData.read(str(path))
         v = ply["vertex"].data
         assert ply.text is (not binary) and ply.comments == ["curvskel test", "second"]
         assert [p.name for p in ply["vertex"].properties] == [
-            "x", "y", "z", "mask", "label", "curvature", "nx", "ny", "nz", "uv_0", "uv_1",
-            "region"]
+            "x",
+            "y",
+            "z",
+            "mask",
+            "label",
+            "curvature",
+            "nx",
+            "ny",
+            "nz",
+            "uv_0",
+            "uv_1",
+            "region",
+        ]
         kinds = {p.name: p.val_dtype for p in ply["vertex"].properties}
         assert kinds["x"] == "f8" and kinds["mask"] == "u1" and kinds["label"] == "i4"
         assert kinds["curvature"] == "f8" and kinds["uv_0"] == "f4" and kinds["region"] == "i4"
         np.testing.assert_array_equal(np.column_stack([v[a] for a in "xyz"]), pts)  # NaN kept
         np.testing.assert_array_equal(v["mask"], fields["mask"].astype(np.uint8))
-        np.testing.assert_array_equal(np.column_stack([v["nx"], v["ny"], v["nz"]]),
-                                      fields["normals"])
+        np.testing.assert_array_equal(
+            np.column_stack([v["nx"], v["ny"], v["nz"]]), fields["normals"]
+        )
         np.testing.assert_array_equal(v["uv_1"], fields["uv"][:, 1])
         np.testing.assert_array_equal(v["region"], fields["region"])
     np.testing.assert_array_equal(pts, pts_before)
@@ -400,15 +531,22 @@ def test_write_ply_bad_arguments(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-@given(pts=hnp.arrays(np.float64, st.tuples(st.integers(1, 20), st.just(3)),
-                      elements=st.floats(allow_nan=True, allow_infinity=False, width=64)))
+@given(
+    pts=hnp.arrays(
+        np.float64,
+        st.tuples(st.integers(1, 20), st.just(3)),
+        elements=st.floats(allow_nan=True, allow_infinity=False, width=64),
+    )
+)
 def test_write_then_read_ply_is_identity_on_finite_rows(tmp_path_factory, pts):
     path = tmp_path_factory.mktemp("ply") / "p.ply"
     write_ply(path, pts, {"index": np.arange(len(pts), dtype=np.int32)})
     finite = np.isfinite(pts).all(axis=1)
     if not finite.any():
-        with pytest.raises(CloudFormatError, match="no points with finite"), \
-                warnings.catch_warnings():
+        with (
+            pytest.raises(CloudFormatError, match="no points with finite"),
+            warnings.catch_warnings(),
+        ):
             warnings.simplefilter("ignore")
             read_ply(path)
         return
@@ -421,6 +559,7 @@ def test_write_then_read_ply_is_identity_on_finite_rows(tmp_path_factory, pts):
 
 # --- text and numpy ------------------------------------------------------------------------
 
+
 def test_xyz_whitespace_without_header(tmp_path):
     data = np.random.default_rng(5).normal(size=(10, 4))
     path = tmp_path / "a.xyz"
@@ -432,8 +571,9 @@ def test_xyz_whitespace_without_header(tmp_path):
 
 def test_csv_header_names_pick_xyz_columns(tmp_path):
     path = tmp_path / "a.csv"
-    path.write_text("# exported\nintensity, Z, x, y\n0.5, 3, 1, 2  # inline comment\n\n"
-                    "0.25, 6, 4, 5\n")
+    path.write_text(
+        "# exported\nintensity, Z, x, y\n0.5, 3, 1, 2  # inline comment\n\n0.25, 6, 4, 5\n"
+    )
     cloud = read_cloud(path)
     np.testing.assert_array_equal(cloud.points, [[1, 2, 3], [4, 5, 6]])
     np.testing.assert_array_equal(cloud.fields["intensity"], [0.5, 0.25])
@@ -487,6 +627,7 @@ def test_npz_with_fields(tmp_path):
 
 # --- depth images ------------------------------------------------------------------------
 
+
 def test_depth_tiff_with_xml_equals_organized_pcd(shared_data):
     intr = read_intrinsics(real(shared_data, GRABBER + ".xml"))
     # PCL's z_multiplication_factor 0.001 m per unit is 1000 units per metre (Open3D's depth_scale)
@@ -497,21 +638,24 @@ def test_depth_tiff_with_xml_equals_organized_pcd(shared_data):
     assert depth.n_points - depth.n_valid == 35625
     np.testing.assert_array_equal(depth.valid, pcd.valid)
     # PCL computed the PCD in float32: agreement to a few float32 ulps
-    np.testing.assert_allclose(depth.points[depth.valid], pcd.points[pcd.valid],
-                               rtol=4e-7, atol=1e-9)
+    np.testing.assert_allclose(
+        depth.points[depth.valid], pcd.points[pcd.valid], rtol=4e-7, atol=1e-9
+    )
     np.testing.assert_array_equal(depth.viewpoint, [0, 0, 0])
 
 
 def test_tum_png_with_open3d_json(shared_data):
-    intr = read_intrinsics(real(shared_data, "open3d_tum_rgbd/camera_primesense.json"),
-                           depth_scale=5000)
+    intr = read_intrinsics(
+        real(shared_data, "open3d_tum_rgbd/camera_primesense.json"), depth_scale=5000
+    )
     assert (intr.fx, intr.cx, intr.cy, intr.width, intr.height) == (525, 319.5, 239.5, 640, 480)
     cloud = read_cloud(real(shared_data, "open3d_tum_rgbd/TUM_depth.png"), intrinsics=intr)
     assert cloud.n_points == 307200 and cloud.n_points - cloud.n_valid == 58950
     np.testing.assert_allclose(np.nanmin(cloud.points, 0), [-5.50, -3.92, 1.464], atol=0.005)
     np.testing.assert_allclose(np.nanmax(cloud.points, 0), [4.14, 0.93, 9.331], atol=0.005)
-    clipped = read_depth_image(real(shared_data, "open3d_tum_rgbd/TUM_depth.png"), intr,
-                               max_depth=4.0)
+    clipped = read_depth_image(
+        real(shared_data, "open3d_tum_rgbd/TUM_depth.png"), intr, max_depth=4.0
+    )
     assert clipped.n_valid == int(np.sum(cloud.points[:, 2] <= 4.0))
 
 
@@ -528,11 +672,13 @@ def test_depth_png_back_projection_formula(tmp_path):
     flat = tmp_path / "k.json"
     flat.write_text(json.dumps({"fx": 2.0, "fy": 4.0, "cx": 2.0, "cy": 1.5, "depth_scale": 1000}))
     for given_intr in (flat, str(flat), {"fx": 2, "fy": 4, "cx": 2, "cy": 1.5}):
-        np.testing.assert_array_equal(read_cloud(tmp_path / "d.png", intrinsics=given_intr).points,
-                                      cloud.points)
+        np.testing.assert_array_equal(
+            read_cloud(tmp_path / "d.png", intrinsics=given_intr).points, cloud.points
+        )
 
 
 # --- errors ----------------------------------------------------------------------------------
+
 
 def _truncated_pcd(tmp_path, kind, cut):
     rec = np.zeros(100, dtype=[("x", "f4"), ("y", "f4"), ("z", "f4")])
@@ -542,21 +688,32 @@ def _truncated_pcd(tmp_path, kind, cut):
     data = path.read_bytes()
     if isinstance(cut, str):  # "N lines": drop the last N lines of an ascii file
         lines = data.rstrip(b"\n").split(b"\n")
-        path.write_bytes(b"\n".join(lines[:-int(cut.split()[0])]) + b"\n")
+        path.write_bytes(b"\n".join(lines[: -int(cut.split()[0])]) + b"\n")
     else:
         path.write_bytes(data[:-cut])
     return path
 
 
-@pytest.mark.parametrize(("kind", "cut", "message"), [
-    ("binary", 30, r"is truncated: .*needs 1200 bytes after the header; found 1170"),
-    ("binary_compressed", 30, r"is truncated: binary_compressed block says \d+ compressed "
-                              r"bytes; found \d+"),
-    ("ascii", "5 lines", r"is truncated: DATA ascii with POINTS 100 needs 100 data lines; "
-                         r"found 95"),
-    # 10 header lines, so point 100 is on line 110; cutting 20 bytes leaves 2 of its 3 values
-    ("ascii", 20, r"is truncated: its last line \(110\) has 2 of the 3 values"),
-])
+@pytest.mark.parametrize(
+    ("kind", "cut", "message"),
+    [
+        ("binary", 30, r"is truncated: .*needs 1200 bytes after the header; found 1170"),
+        (
+            "binary_compressed",
+            30,
+            r"is truncated: binary_compressed block says \d+ compressed "
+            r"bytes; found \d+",
+        ),
+        (
+            "ascii",
+            "5 lines",
+            r"is truncated: DATA ascii with POINTS 100 needs 100 data lines; "
+            r"found 95",
+        ),
+        # 10 header lines, so point 100 is on line 110; cutting 20 bytes leaves 2 of its 3 values
+        ("ascii", 20, r"is truncated: its last line \(110\) has 2 of the 3 values"),
+    ],
+)
 def test_truncated_pcd(tmp_path, kind, cut, message):
     with pytest.raises(CloudFormatError, match=message):
         read_pcd(_truncated_pcd(tmp_path, kind, cut))
@@ -564,19 +721,24 @@ def test_truncated_pcd(tmp_path, kind, cut, message):
 
 def test_bad_pcd_headers(tmp_path):
     path = tmp_path / "bad.pcd"
-    path.write_bytes(pcd_bytes(["x", "y", "z"], [4] * 3, ["F"] * 3, [1] * 3, 10, 2, "ascii", b"")
-                     .replace(b"POINTS 20", b"POINTS 21"))
+    path.write_bytes(
+        pcd_bytes(["x", "y", "z"], [4] * 3, ["F"] * 3, [1] * 3, 10, 2, "ascii", b"").replace(
+            b"POINTS 20", b"POINTS 21"
+        )
+    )
     with pytest.raises(CloudFormatError, match=r"POINTS 21 but WIDTH x HEIGHT = 10 x 2 = 20"):
         read_pcd(path)
     path.write_bytes(pcd_bytes(["x", "y", "z"], [4] * 3, ["F"] * 3, [1] * 3, 1, 1, "zipped", b""))
     with pytest.raises(CloudFormatError, match="unknown PCD DATA kind 'zipped'"):
         read_pcd(path)
-    path.write_bytes(pcd_bytes(["x", "y", "q"], [4] * 3, ["F"] * 3, [1] * 3, 1, 1, "ascii",
-                               b"1 2 3\n"))
+    path.write_bytes(
+        pcd_bytes(["x", "y", "q"], [4] * 3, ["F"] * 3, [1] * 3, 1, 1, "ascii", b"1 2 3\n")
+    )
     with pytest.raises(CloudFormatError, match="no 'z' field; fields are x y q"):
         read_pcd(path)
-    path.write_bytes(pcd_bytes(["x", "y", "z"], [4] * 3, ["F"] * 3, [1] * 3, 2, 1, "ascii",
-                               b"1 2 3\n4 five 6\n"))
+    path.write_bytes(
+        pcd_bytes(["x", "y", "z"], [4] * 3, ["F"] * 3, [1] * 3, 2, 1, "ascii", b"1 2 3\n4 five 6\n")
+    )
     with pytest.raises(CloudFormatError, match=r"line 13 has a non-numeric value 'five'"):
         read_pcd(path)
 
@@ -616,9 +778,12 @@ def test_bad_ply(tmp_path):
     plyfile.PlyData([plyfile.PlyElement.describe(v, "vertex")]).write(str(path))
     path.write_bytes(path.read_bytes()[:-7])
     # 50 vertices of 3 floats need 600 bytes after the header: refused before plyfile reads
-    with pytest.raises(CloudFormatError, match=r"is truncated or its header is wrong: the PLY "
-                                               r"header's element counts \(vertex 50\) needs 600 "
-                                               r"bytes but the file holds only 593"):
+    with pytest.raises(
+        CloudFormatError,
+        match=r"is truncated or its header is wrong: the PLY "
+        r"header's element counts \(vertex 50\) needs 600 "
+        r"bytes but the file holds only 593",
+    ):
         read_ply(path)
     v["x"] = 0.125  # rows of "0.125 0 0": more than the 6 bytes a row needs at least
     plyfile.PlyData([plyfile.PlyElement.describe(v, "vertex")], text=True).write(str(path))
@@ -630,11 +795,14 @@ def test_bad_ply(tmp_path):
         read_ply(path)
 
 
-@pytest.mark.parametrize(("text", "message"), [
-    ("1 2 3\n4 5\n", "line 2 has 2 values; expected 3"),
-    ("# c\n1 2 3\n4 5 x6\n", "line 3 has a non-numeric value 'x6'"),
-    ("1 2\n3 4\n", "has 2 columns per line; expected at least 3"),
-])
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("1 2 3\n4 5\n", "line 2 has 2 values; expected 3"),
+        ("# c\n1 2 3\n4 5 x6\n", "line 3 has a non-numeric value 'x6'"),
+        ("1 2\n3 4\n", "has 2 columns per line; expected at least 3"),
+    ],
+)
 def test_bad_text(tmp_path, text, message):
     path = tmp_path / "bad.xyz"
     path.write_text(text)
@@ -654,8 +822,9 @@ def test_depth_errors(tmp_path, shared_data):
     with pytest.raises(IntrinsicsError, match="pass `--intrinsics FILE`.*fx/fy/cx/cy"):
         read_cloud(tmp_path / "d.png")
     Image.fromarray(raw.astype(np.uint8)).save(tmp_path / "gray8.png")
-    with pytest.raises(CloudFormatError, match="16-bit depth image is expected; got Pillow "
-                                               "mode 'L'"):
+    with pytest.raises(
+        CloudFormatError, match="16-bit depth image is expected; got Pillow mode 'L'"
+    ):
         read_depth_image(tmp_path / "gray8.png", Intrinsics(1, 1, 0, 0))
     Image.fromarray(np.zeros((4, 6, 3), np.uint8)).save(tmp_path / "rgb.png")
     with pytest.raises(CloudFormatError, match="16-bit depth image is expected"):
@@ -664,21 +833,30 @@ def test_depth_errors(tmp_path, shared_data):
         Intrinsics(fx=0, fy=1, cx=0, cy=0)
     with pytest.raises(IntrinsicsError, match=r"`depth_scale` must be a finite number > 0"):
         Intrinsics(fx=1, fy=1, cx=0, cy=0, depth_scale=-1)
-    with pytest.raises(IntrinsicsError, match=r"is 6x4 \(width x height\) but the intrinsics "
-                                              r"are for 640x480"):
+    with pytest.raises(
+        IntrinsicsError,
+        match=r"is 6x4 \(width x height\) but the intrinsics "
+        r"are for 640x480",
+    ):
         read_depth_image(tmp_path / "d.png", Intrinsics(1, 1, 0, 0, width=640, height=480))
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"fx": -525, "fy": 525, "cx": 1, "cy": 1}))
     with pytest.raises(IntrinsicsError, match="`fx` must be a finite number > 0; got -525"):
         read_intrinsics(bad)
-    bad.write_text(json.dumps({"width": 4, "height": 3,
-                               "intrinsic_matrix": [525, 0, 319.5, 0, 525, 239.5, 0, 0, 1]}))
+    bad.write_text(
+        json.dumps(
+            {"width": 4, "height": 3, "intrinsic_matrix": [525, 0, 319.5, 0, 525, 239.5, 0, 0, 1]}
+        )
+    )
     with pytest.raises(IntrinsicsError, match="is it row-major"):
         read_intrinsics(bad)
     # the old metres-per-unit meaning in a JSON file: 1000 m per mm is refused at the image
     bad.write_text(json.dumps({"fx": 1, "fy": 1, "cx": 1, "cy": 1, "depth_scale": 0.001}))
-    with pytest.raises(IntrinsicsError, match=r"depth_scale 0\.001 \(intrinsics\) puts the median depth "
-                                              r"at 1e\+06 m, outside 0\.05-20 m.*1000 for millimetre"):
+    with pytest.raises(
+        IntrinsicsError,
+        match=r"depth_scale 0\.001 \(intrinsics\) puts the median depth "
+        r"at 1e\+06 m, outside 0\.05-20 m.*1000 for millimetre",
+    ):
         read_cloud(tmp_path / "d.png", intrinsics=bad)
     with pytest.raises(ValueError, match="`max_depth` must be a finite number > 0"):
         read_depth_image(tmp_path / "d.png", Intrinsics(1, 1, 0, 0), max_depth=0)
@@ -695,11 +873,16 @@ def test_depth_image_without_any_measurement_is_refused(tmp_path):
     intr = cio.Intrinsics(525.0, 525.0, 31.5, 23.5)
     blank = tmp_path / "blank.png"
     Image.fromarray(np.zeros((48, 64), dtype=np.uint16)).save(blank)
-    with pytest.raises(CloudFormatError, match=r"blank\.png' holds no depth measurement \(every pixel"):
+    with pytest.raises(
+        CloudFormatError, match=r"blank\.png' holds no depth measurement \(every pixel"
+    ):
         cio.read_cloud(blank, intrinsics=intr)
     far = tmp_path / "far.png"
     Image.fromarray(np.full((48, 64), 3000, dtype=np.uint16)).save(far)  # 3 m
     assert cio.read_cloud(far, intrinsics=intr).n_valid == 48 * 64
-    with pytest.raises(CloudFormatError, match=r"far\.png' holds no depth measurement nearer than "
-                                               r"--max-depth 2 m"):
+    with pytest.raises(
+        CloudFormatError,
+        match=r"far\.png' holds no depth measurement nearer than "
+        r"--max-depth 2 m",
+    ):
         cio.read_cloud(far, intrinsics=intr, max_depth=2.0)

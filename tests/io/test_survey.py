@@ -26,8 +26,12 @@ LAS_SCALE = np.array([1e-4, 1e-4, 1e-4])
 @pytest.fixture(scope="module")
 def sheet():
     """A dent and a bulge on an 18 x 12 cm sheet (5551 points) at about (512 345, 4 321 987, 123) m."""
-    scene = dented_sheet([Bump((-0.04, 0.0), -0.010, (0.012, 0.012)), Bump((0.04, 0.0), 0.008, (0.012, 0.012))],
-                         size=(0.18, 0.12), rng=3, offset=(512_345.0, 4_321_987.0, 123.0))
+    scene = dented_sheet(
+        [Bump((-0.04, 0.0), -0.010, (0.012, 0.012)), Bump((0.04, 0.0), 0.008, (0.012, 0.012))],
+        size=(0.18, 0.12),
+        rng=3,
+        offset=(512_345.0, 4_321_987.0, 123.0),
+    )
     return scene.cloud.points
 
 
@@ -104,16 +108,26 @@ def test_e57_scans_are_moved_by_their_pose_in_float64(sheet, tmp_path):
     path = tmp_path / "two_scans.e57"
     e57 = pye57.E57(str(path), mode="w")
     for part in (slice(0, half), slice(half, None)):
-        e57.write_scan_raw({"cartesianX": local[part, 0], "cartesianY": local[part, 1],
-                            "cartesianZ": local[part, 2],
-                            "intensity": np.linspace(0, 1, len(local))[part].astype(np.float32)},
-                           rotation=np.array([1.0, 0, 0, 0]), translation=SURVEY_OFFSET)
+        e57.write_scan_raw(
+            {
+                "cartesianX": local[part, 0],
+                "cartesianY": local[part, 1],
+                "cartesianZ": local[part, 2],
+                "intensity": np.linspace(0, 1, len(local))[part].astype(np.float32),
+            },
+            rotation=np.array([1.0, 0, 0, 0]),
+            translation=SURVEY_OFFSET,
+        )
     e57.close()
     expected = local.astype(np.float64) + SURVEY_OFFSET
     np.save(tmp_path / "reference.npy", expected)
     cloud = read_cloud(path)
     assert np.array_equal(cloud.points, expected)
-    assert cloud.acquisition == {"format": "e57", "n_scans": 2, "scan_points": [half, len(local) - half]}
+    assert cloud.acquisition == {
+        "format": "e57",
+        "n_scans": 2,
+        "scan_points": [half, len(local) - half],
+    }
     assert np.allclose(cloud.fields["intensity"], np.linspace(0, 1, len(local)), atol=1e-6)
     c = analyze(cloud).curvature.curvature
     c_ref = analyze(read_cloud(tmp_path / "reference.npy")).curvature.curvature
@@ -122,8 +136,11 @@ def test_e57_scans_are_moved_by_their_pose_in_float64(sheet, tmp_path):
 
 def test_las_point_budget_is_held_before_reading(files):
     d, raw, _ = files
-    with pytest.raises(CloudFormatError, match=rf"point count is {len(raw)} points, more than the point "
-                                               r"budget of 100"):
+    with pytest.raises(
+        CloudFormatError,
+        match=rf"point count is {len(raw)} points, more than the point "
+        r"budget of 100",
+    ):
         read_cloud(d / "sheet.laz", max_points=100)
 
 
@@ -134,8 +151,11 @@ def test_truncated_and_foreign_las_are_one_line_errors(files, tmp_path):
     with pytest.raises(CloudFormatError, match=r"cut\.las' is truncated or its header is wrong"):
         read_cloud(tmp_path / "cut.las")
     (tmp_path / "text.las").write_text("x y z\n1 2 3\n")
-    with pytest.raises(CloudFormatError, match=r"text\.las' is not a readable LAS/LAZ file .*a valid file "
-                                               r"is a LAS 1\.0-1\.4 file") as err:
+    with pytest.raises(
+        CloudFormatError,
+        match=r"text\.las' is not a readable LAS/LAZ file .*a valid file "
+        r"is a LAS 1\.0-1\.4 file",
+    ) as err:
         read_cloud(tmp_path / "text.las")
     assert "\n" not in str(err.value)
     (tmp_path / "junk.e57").write_bytes(b"ASTM-E57" + bytes(200))
@@ -155,8 +175,14 @@ def test_write_las_round_trip_keeps_scale_offset_and_extra_bytes(files, tmp_path
     pts[5] = np.nan  # LAS has no invalid point: the row is left out, the others stay aligned
     label = np.arange(len(pts), dtype=np.int32) % 4 - 1
     curv = np.linspace(0, 0.3, len(pts))
-    path = write_las(tmp_path / "out.laz", pts, {"classification": np.full(len(pts), 6, np.uint8)},
-                     scale=LAS_SCALE, offset=SURVEY_OFFSET, extra={"deformation": label, "curvature": curv})
+    path = write_las(
+        tmp_path / "out.laz",
+        pts,
+        {"classification": np.full(len(pts), 6, np.uint8)},
+        scale=LAS_SCALE,
+        offset=SURVEY_OFFSET,
+        extra={"deformation": label, "curvature": curv},
+    )
     las = laspy.read(str(path))
     keep = np.arange(len(pts)) != 5
     assert np.array_equal(las.X, raw[keep, 0]) and np.array_equal(las.Z, raw[keep, 2])
@@ -171,21 +197,40 @@ def test_cli_analyze_laz_writes_points_laz_with_the_result(files, tmp_path):
     assert main(["analyze", str(d / "sheet.laz"), "--out", str(out), "--quiet"]) == 0
     las = laspy.read(str(out / "points.laz"))
     npz = np.load(out / "points.npz")
-    assert np.array_equal(las.X, raw[:, 0]) and np.array_equal(las.Y, raw[:, 1])  # written back as read
+    assert np.array_equal(las.X, raw[:, 0]) and np.array_equal(
+        las.Y, raw[:, 1]
+    )  # written back as read
     assert np.array_equal(las["deformation"], npz["region"])
     assert np.array_equal(las["curvature"], npz["curvature"], equal_nan=True)
     assert np.array_equal(las["boundary"].astype(bool), npz["boundary"])
     assert np.array_equal(las.intensity, read_cloud(d / "sheet.laz").fields["intensity"])
     assert set(np.unique(npz["region"])) == {-1, 0, 1}
     # other inputs: only when asked
-    assert main(["analyze", str(d / "reference.npy"), "--out", str(tmp_path / "npy"), "--quiet"]) == 0
+    assert (
+        main(["analyze", str(d / "reference.npy"), "--out", str(tmp_path / "npy"), "--quiet"]) == 0
+    )
     assert not (tmp_path / "npy" / "points.las").exists()
-    assert main(["analyze", str(d / "reference.npy"), "--out", str(tmp_path / "npy"), "--quiet", "--las"]) == 0
+    assert (
+        main(
+            [
+                "analyze",
+                str(d / "reference.npy"),
+                "--out",
+                str(tmp_path / "npy"),
+                "--quiet",
+                "--las",
+            ]
+        )
+        == 0
+    )
     las = laspy.read(str(tmp_path / "npy" / "points.las"))
-    assert np.abs(np.column_stack([las.x, las.y, las.z]) - points).max() <= 0.5e-4 + 1e-9  # 0.1 mm steps
+    assert (
+        np.abs(np.column_stack([las.x, las.y, las.z]) - points).max() <= 0.5e-4 + 1e-9
+    )  # 0.1 mm steps
 
 
 def test_cli_las_without_out_is_refused(files, capsys):
     assert main(["analyze", str(files[0] / "reference.npy"), "--las"]) == 2
-    assert capsys.readouterr().err.strip() == ("curvskel: error: --las needs --out DIR (points.las is written "
-                                               "beside the results)")
+    assert capsys.readouterr().err.strip() == (
+        "curvskel: error: --las needs --out DIR (points.las is written beside the results)"
+    )

@@ -19,8 +19,14 @@ N_FRAMES = 8
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
     traj = Trajectory(n_frames=N_FRAMES, approach=2, press=3, hold=2, release=1, max_depth=0.008)
-    sim = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
-                            camera=Camera(width=160, height=120, fx=200.0, distance=0.3), rng=3)
+    sim = simulate_sequence(
+        [Sphere(0.02)],
+        traj,
+        sheet=Sheet(size=(0.2, 0.2)),
+        sampling="camera",
+        camera=Camera(width=160, height=120, fx=200.0, distance=0.3),
+        rng=3,
+    )
     folder = tmp_path_factory.mktemp("scene")
     write_sequence(sim, folder)
     return folder
@@ -32,9 +38,17 @@ def _ticks(step: float):
 
 
 def test_the_sinks_and_sources_are_public():
-    assert {"Recorder", "RerunSink", "RosBagSink", "folder_frames", "bag_frames"} <= set(live.__all__)
-    for sink in (live.Recorder, live.RerunSink, live.RosBagSink):  # the calls watch makes of every sink
-        assert all(callable(getattr(sink, name, None)) for name in ("frame", "close", "abandon", "wrote"))
+    assert {"Recorder", "RerunSink", "RosBagSink", "folder_frames", "bag_frames"} <= set(
+        live.__all__
+    )
+    for sink in (
+        live.Recorder,
+        live.RerunSink,
+        live.RosBagSink,
+    ):  # the calls watch makes of every sink
+        assert all(
+            callable(getattr(sink, name, None)) for name in ("frame", "close", "abandon", "wrote")
+        )
 
 
 def test_a_loop_of_ones_own_records_what_watch_records(scene, tmp_path):
@@ -51,8 +65,12 @@ def test_a_loop_of_ones_own_records_what_watch_records(scene, tmp_path):
                 with_monitor.frame(update, monitor)
                 without.frame(update)
                 doc = tmp_path / "a" / "sequence.json"
-                checkpoints.append(len(json.loads(doc.read_text())["frames"]) if doc.exists() else 0)
-            assert not (tmp_path / "b" / "sequence.json").exists()  # no monitor given: only at close
+                checkpoints.append(
+                    len(json.loads(doc.read_text())["frames"]) if doc.exists() else 0
+                )
+            assert not (
+                tmp_path / "b" / "sequence.json"
+            ).exists()  # no monitor given: only at close
         finally:
             seq = monitor.summary()
             with_monitor.close(seq)
@@ -63,10 +81,14 @@ def test_a_loop_of_ones_own_records_what_watch_records(scene, tmp_path):
     final = [json.loads((tmp_path / f / "sequence.json").read_text()) for f in ("a", "b")]
     assert final[0]["frames"] == final[1]["frames"]
     assert [f["index"] for f in final[0]["frames"]] == list(range(N_FRAMES))
-    assert [f["n_deformations"] for f in final[0]["frames"]] == [f.n_deformations for f in seq.frames]
+    assert [f["n_deformations"] for f in final[0]["frames"]] == [
+        f.n_deformations for f in seq.frames
+    ]
     lines = (tmp_path / "a" / "frames.jsonl").read_text().splitlines()
     assert [json.loads(line)["index"] for line in lines] == list(range(N_FRAMES))
     written = sorted(p.name for p in (tmp_path / "a" / "frames").iterdir())
     assert written == [f"{f.index:04d}" for f in seq.frames if f.n_deformations] and written
-    assert with_monitor.wrote() == (f"wrote {tmp_path / 'a'}: {N_FRAMES} frame summaries, {len(written)} frame "
-                                    f"result folder(s), {with_monitor.bytes_written / len(written) / 1e6:.2f} MB each")
+    assert with_monitor.wrote() == (
+        f"wrote {tmp_path / 'a'}: {N_FRAMES} frame summaries, {len(written)} frame "
+        f"result folder(s), {with_monitor.bytes_written / len(written) / 1e6:.2f} MB each"
+    )

@@ -28,8 +28,14 @@ N_REF = 3
 @pytest.fixture(scope="module")
 def press():
     traj = Trajectory(n_frames=24, approach=4, press=8, hold=6, release=4, max_depth=0.008)
-    return simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", rng=1,
-                             camera=Camera(depth_noise=1.5e-3))
+    return simulate_sequence(
+        [Sphere(0.02)],
+        traj,
+        sheet=Sheet(size=(0.2, 0.2)),
+        sampling="camera",
+        rng=1,
+        camera=Camera(depth_noise=1.5e-3),
+    )
 
 
 def _region_mask(analysis, d):
@@ -79,7 +85,7 @@ def test_the_top_level_name():
 def test_frames_match_the_offline_sequence(replayed):
     offline, m, updates, _ = replayed
     # the reference frames: no analysis until the N-th, which analyses them all (the backlog)
-    assert [u.pending for u in updates[:N_REF - 1]] == [True] * (N_REF - 1)
+    assert [u.pending for u in updates[: N_REF - 1]] == [True] * (N_REF - 1)
     assert [b.index for b in updates[N_REF - 1].backlog] == list(range(N_REF - 1))
     summaries = [s for u in updates for s in u.backlog + ([u.summary] if u.summary else [])]
     assert [s.index for s in summaries] == list(range(len(updates)))
@@ -108,7 +114,9 @@ def test_causal_onset_and_release(replayed, press):
     truth = press.truth["onset_frame"]
     onsets = [e for e in m.events if e.kind == "onset"]
     assert onsets and onsets[0].frame == offline.onset  # the frame the offline onset names ...
-    assert onsets[0].decided_at == onsets[0].frame + ONSET_PERSISTENCE - 1  # ... decided one frame later
+    assert (
+        onsets[0].decided_at == onsets[0].frame + ONSET_PERSISTENCE - 1
+    )  # ... decided one frame later
     assert truth <= onsets[0].frame <= truth + 3
     assert onsets[0].decided_at <= truth + 3 + ONSET_PERSISTENCE - 1
     # each event comes with the update of the frame that decided it
@@ -116,7 +124,7 @@ def test_causal_onset_and_release(replayed, press):
     releases = [e for e in m.events if e.kind == "release"]
     present = [f.n_deformations > 0 for f in offline.frames]
     for e in releases:  # the first of RELEASE_PERSISTENCE frames without a deformation
-        assert not any(present[e.frame:e.frame + RELEASE_PERSISTENCE])
+        assert not any(present[e.frame : e.frame + RELEASE_PERSISTENCE])
         assert present[e.frame - 1]
 
 
@@ -136,23 +144,38 @@ def test_memory_stays_flat(replayed):
 def test_events_rule_on_a_pattern():
     causal = ContactEvents()
     pattern = [0, 1, 0, 1, 1, 1, 0, 1, 1, 0, 0, 0, 1, 1]
-    got = [(e.kind, e.frame, e.decided_at) for i, p in enumerate(pattern) for e in causal.push(i, bool(p))]
+    got = [
+        (e.kind, e.frame, e.decided_at)
+        for i, p in enumerate(pattern)
+        for e in causal.push(i, bool(p))
+    ]
     # a one-frame blip is no onset, a one-frame drop-out no release
     assert got == [("onset", 3, 4), ("release", 9, 10), ("onset", 12, 13)]
 
 
 def test_an_unstructured_reference_cloud_too():
     depths = [0.0, 0.0, -0.006, -0.010, -0.010, 0.0, 0.0]
-    scenes = [dented_sheet([Bump((0.0, 0.0), d, (0.015, 0.015))] if d else [], size=(0.16, 0.16), noise=0.0003,
-                           jitter=0.0, rng=100 + i) for i, d in enumerate(depths)]
+    scenes = [
+        dented_sheet(
+            [Bump((0.0, 0.0), d, (0.015, 0.015))] if d else [],
+            size=(0.16, 0.16),
+            noise=0.0003,
+            jitter=0.0,
+            rng=100 + i,
+        )
+        for i, d in enumerate(depths)
+    ]
     ref = scenes[0].cloud
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         offline = analyze_sequence([s.cloud for s in scenes], reference=ref)
         m = Monitor(reference=ref)
         ups = [m.update(s.cloud) for s in scenes]
-    assert [u.summary.n_deformations for u in ups] == [f.n_deformations for f in offline.frames] \
+    assert (
+        [u.summary.n_deformations for u in ups]
+        == [f.n_deformations for f in offline.frames]
         == [0, 0, 1, 1, 1, 0, 0]
+    )
     assert [(e.kind, e.frame) for e in m.events] == [("onset", 2), ("release", 5)]
     assert all(u.latency_ms > 0 for u in ups)
     # without a reference the dents are still found, but no contact is claimed ("no reference: no onset")

@@ -16,23 +16,40 @@ from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequen
 
 pytest.importorskip("rerun")  # curvskel[rerun]: the one reason to skip
 
-ENTITIES = {"/cloud/displacement", "/cloud/curvature", "/deformations/outlines", "/deformations/paths",
-            "/series/depth", "/series/area", "/series/boundary_points"}
+ENTITIES = {
+    "/cloud/displacement",
+    "/cloud/curvature",
+    "/deformations/outlines",
+    "/deformations/paths",
+    "/series/depth",
+    "/series/area",
+    "/series/boundary_points",
+}
 
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
     traj = Trajectory(n_frames=8, approach=2, press=3, hold=2, release=1, max_depth=0.008)
-    sim = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
-                            camera=Camera(width=160, height=120, fx=200.0, distance=0.3), rng=3)
+    sim = simulate_sequence(
+        [Sphere(0.02)],
+        traj,
+        sheet=Sheet(size=(0.2, 0.2)),
+        sampling="camera",
+        camera=Camera(width=160, height=120, fx=200.0, distance=0.3),
+        rng=3,
+    )
     folder = tmp_path_factory.mktemp("scene")
     write_sequence(sim, folder)
     return folder
 
 
 def _rerun(*args) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "rerun", *map(str, args)], capture_output=True, text=True,
-                          timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "rerun", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def _rows(rrd) -> Counter:
@@ -49,8 +66,24 @@ def test_sequence_writes_a_recording_rerun_reads(scene, tmp_path):
     rrd, out = tmp_path / "press.rrd", tmp_path / "out"
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        assert main(["sequence", str(scene), "--reference", "first", "--window", "auto", "--out", str(out),
-                     "--rerun", str(rrd), "--quiet"]) == 0
+        assert (
+            main(
+                [
+                    "sequence",
+                    str(scene),
+                    "--reference",
+                    "first",
+                    "--window",
+                    "auto",
+                    "--out",
+                    str(out),
+                    "--rerun",
+                    str(rrd),
+                    "--quiet",
+                ]
+            )
+            == 0
+        )
     verified = _rerun("rrd", "verify", rrd)
     assert verified.returncode == 0, verified.stderr
     rows = _rows(rrd)
@@ -65,16 +98,47 @@ def test_sequence_writes_a_recording_rerun_reads(scene, tmp_path):
 
 def test_watch_writes_one_too(scene, tmp_path):
     rrd = tmp_path / "live.rrd"
-    proc = subprocess.run([sys.executable, "-m", "curvskel.cli", "watch", str(scene), "--reference", "first:2",
-                           "--window", "auto", "--idle-exit", "1", "--rerun", str(rrd)],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "curvskel.cli",
+            "watch",
+            str(scene),
+            "--reference",
+            "first:2",
+            "--window",
+            "auto",
+            "--idle-exit",
+            "1",
+            "--rerun",
+            str(rrd),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     assert f"wrote {rrd}" in proc.stdout
     assert _rerun("rrd", "verify", rrd).returncode == 0
     rows = _rows(rrd)
-    assert ENTITIES <= set(rows) and rows["/series/depth"] == 7  # 8 frames; the first gathered the reference
+    assert (
+        ENTITIES <= set(rows) and rows["/series/depth"] == 7
+    )  # 8 frames; the first gathered the reference
 
 
 def test_not_an_rrd_name(scene, tmp_path):
-    assert main(["sequence", str(scene), "--out", str(tmp_path / "o"), "--rerun", str(tmp_path / "x.txt"),
-                 "--quiet"]) == 2
+    assert (
+        main(
+            [
+                "sequence",
+                str(scene),
+                "--out",
+                str(tmp_path / "o"),
+                "--rerun",
+                str(tmp_path / "x.txt"),
+                "--quiet",
+            ]
+        )
+        == 2
+    )

@@ -31,15 +31,28 @@ def _interruptible():  # a child of a background job starts with SIGINT ignored:
 
 
 def _watch(*args, **kw):
-    return subprocess.Popen([sys.executable, "-m", "curvskel.cli", "watch", *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=_env(), preexec_fn=_interruptible, **kw)
+    return subprocess.Popen(
+        [sys.executable, "-m", "curvskel.cli", "watch", *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=_env(),
+        preexec_fn=_interruptible,
+        **kw,
+    )
 
 
 @pytest.fixture(scope="module")
 def press(tmp_path_factory):
     traj = Trajectory(n_frames=10, approach=2, press=4, hold=2, release=2, max_depth=0.008)
-    sim = simulate_sequence([Sphere(0.02)], traj, sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
-                            camera=Camera(width=160, height=120, fx=200.0, distance=0.3), rng=3)
+    sim = simulate_sequence(
+        [Sphere(0.02)],
+        traj,
+        sheet=Sheet(size=(0.2, 0.2)),
+        sampling="camera",
+        camera=Camera(width=160, height=120, fx=200.0, distance=0.3),
+        rng=3,
+    )
     scene = tmp_path_factory.mktemp("scene")
     write_sequence(sim, scene)
     files = sorted(scene.glob("frame_*.pcd"))
@@ -63,9 +76,15 @@ def _same_as_offline(out, press):
     offline = press["offline"]
     doc = json.loads((out / "sequence.json").read_text())
     assert [f["deformations"] for f in doc["frames"]] == [f.deformations for f in offline.frames]
-    written = sorted(int(p.name) for p in (out / "frames").iterdir()) if (out / "frames").exists() else []
-    assert written == [f.index for f in offline.frames if f.n_deformations]  # lean: only where a deformation is
-    for i in written:  # the per-point arrays only at the deformations' points, with their rows in the frame
+    written = (
+        sorted(int(p.name) for p in (out / "frames").iterdir()) if (out / "frames").exists() else []
+    )
+    assert written == [
+        f.index for f in offline.frames if f.n_deformations
+    ]  # lean: only where a deformation is
+    for i in (
+        written
+    ):  # the per-point arrays only at the deformations' points, with their rows in the frame
         folder = out / "frames" / f"{i:04d}"
         assert {p.name for p in folder.iterdir()} == {"analysis.json", "deformation_points.npz"}
         z = np.load(folder / "deformation_points.npz")
@@ -87,12 +106,16 @@ def test_a_folder_being_filled(press, tmp_path):
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr
     offline = press["offline"]
-    events = [line for line in stdout.splitlines() if "contact" in line and line.startswith("frame")]
+    events = [
+        line for line in stdout.splitlines() if "contact" in line and line.startswith("frame")
+    ]
     assert events and events[0].startswith(f"frame {offline.onset} (frame_{offline.onset:04d}.pcd)")
     assert "contact onset" in events[0] and "decided 1 frame(s) later" in events[0]
     assert f"{len(offline.frames)} frame(s) watched" in stdout
     doc = _same_as_offline(out, press)
-    assert [e["frame"] for e in doc["parameters"]["live_events"] if e["kind"] == "onset"][0] == offline.onset
+    assert [e["frame"] for e in doc["parameters"]["live_events"] if e["kind"] == "onset"][
+        0
+    ] == offline.onset
 
 
 def _pointcloud2_bag(path, grids):
@@ -103,15 +126,29 @@ def _pointcloud2_bag(path, grids):
     Field, Cloud = ts.types["sensor_msgs/msg/PointField"], ts.types["sensor_msgs/msg/PointCloud2"]
     Header, Time = ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"]
     with Writer(path, version=9) as writer:
-        conn = writer.add_connection("/camera/depth/points", "sensor_msgs/msg/PointCloud2", typestore=ts)
+        conn = writer.add_connection(
+            "/camera/depth/points", "sensor_msgs/msg/PointCloud2", typestore=ts
+        )
         for i, grid in enumerate(grids):
             h, w = grid.shape[:2]
             t = T0_NS + i * PERIOD_NS
             xyz = np.ascontiguousarray(grid.reshape(-1, 3), dtype="<f4")
-            msg = Cloud(header=Header(stamp=Time(sec=t // 10**9, nanosec=t % 10**9), frame_id="camera_depth_optical_frame"),
-                        height=h, width=w, is_bigendian=False, point_step=12, row_step=12 * w, is_dense=False,
-                        fields=[Field(name=c, offset=4 * j, datatype=7, count=1) for j, c in enumerate("xyz")],
-                        data=xyz.view(np.uint8).reshape(-1))
+            msg = Cloud(
+                header=Header(
+                    stamp=Time(sec=t // 10**9, nanosec=t % 10**9),
+                    frame_id="camera_depth_optical_frame",
+                ),
+                height=h,
+                width=w,
+                is_bigendian=False,
+                point_step=12,
+                row_step=12 * w,
+                is_dense=False,
+                fields=[
+                    Field(name=c, offset=4 * j, datatype=7, count=1) for j, c in enumerate("xyz")
+                ],
+                data=xyz.view(np.uint8).reshape(-1),
+            )
             writer.write(conn, t, ts.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2"))
     return path
 
@@ -122,10 +159,22 @@ def test_a_bag_replayed_in_real_time(press, tmp_path):
     out = tmp_path / "out"
     t0 = time.monotonic()
     results = tmp_path / "results_bag"
-    proc = _watch(bag, "--topic", "/camera/depth/points", *OPTS, "--realtime", "--out", out, "--ros-out", results)
+    proc = _watch(
+        bag,
+        "--topic",
+        "/camera/depth/points",
+        *OPTS,
+        "--realtime",
+        "--out",
+        out,
+        "--ros-out",
+        results,
+    )
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr
-    assert time.monotonic() - t0 >= (len(press["grids"]) - 1) * PERIOD_NS / 1e9  # paced by the record times
+    assert (
+        time.monotonic() - t0 >= (len(press["grids"]) - 1) * PERIOD_NS / 1e9
+    )  # paced by the record times
     offline = press["offline"]
     doc = _same_as_offline(out, press)
     stamps = [f["stamp"] for f in doc["frames"]]
@@ -141,7 +190,9 @@ def _results_bag_read_back(results, doc, offline):
 
     with AnyReader([results]) as reader:
         assert {c.topic: c.msgtype for c in reader.connections} == {
-            "/curvskel/markers": "visualization_msgs/msg/MarkerArray", "/curvskel/frame": "std_msgs/msg/String"}
+            "/curvskel/markers": "visualization_msgs/msg/MarkerArray",
+            "/curvskel/frame": "std_msgs/msg/String",
+        }
         got = {"/curvskel/markers": [], "/curvskel/frame": []}
         for conn, t, raw in reader.messages():
             got[conn.topic].append((t, reader.deserialize(raw, conn.msgtype)))
@@ -155,14 +206,25 @@ def _results_bag_read_back(results, doc, offline):
         outlines = [m for m in arr.markers if m.ns == "outline"]
         paths = [m for m in arr.markers if m.ns == "paths"]
         tracks = sorted(d["track"] for d in f["deformations"])
-        assert sorted({m.id // 1000 for m in outlines}) == tracks and sorted(m.id for m in paths) == tracks
+        assert (
+            sorted({m.id // 1000 for m in outlines}) == tracks
+            and sorted(m.id for m in paths) == tracks
+        )
         for m in outlines:
-            assert m.type == 4 and m.header.frame_id == "camera_depth_optical_frame" and len(m.points) >= 4
+            assert (
+                m.type == 4
+                and m.header.frame_id == "camera_depth_optical_frame"
+                and len(m.points) >= 4
+            )
             xyz = np.array([[p.x, p.y, p.z] for p in m.points])
             assert np.allclose(xyz[0], xyz[-1])  # closed
-            assert np.all((xyz[:, 2] > 0.2) & (xyz[:, 2] < 0.4))  # on the sheet, 0.3 m from the camera
-        assert all(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == T0_NS + f["index"] * PERIOD_NS
-                   for m in arr.markers)
+            assert np.all(
+                (xyz[:, 2] > 0.2) & (xyz[:, 2] < 0.4)
+            )  # on the sheet, 0.3 m from the camera
+        assert all(
+            m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == T0_NS + f["index"] * PERIOD_NS
+            for m in arr.markers
+        )
     assert any(f["deformations"] for f in analysed)
 
 
@@ -183,7 +245,9 @@ def test_ctrl_c_ends_cleanly(press, tmp_path, sig):
     assert proc.returncode == 0, stderr
     assert "6 frame(s) watched (stopped)" in stdout
     doc = json.loads((out / "sequence.json").read_text())
-    assert [f["deformations"] for f in doc["frames"]] == [f.deformations for f in press["offline"].frames[:6]]
+    assert [f["deformations"] for f in doc["frames"]] == [
+        f.deformations for f in press["offline"].frames[:6]
+    ]
     assert not [p for p in out.rglob(".curvskel-*")]  # no staging left behind
 
 
@@ -194,7 +258,9 @@ def test_a_kill_keeps_what_was_recorded(press, tmp_path):
     _land(press["files"][:7], folder)
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline:
-        if (out / "frames.jsonl").exists() and len((out / "frames.jsonl").read_text().splitlines()) >= 5:
+        if (out / "frames.jsonl").exists() and len(
+            (out / "frames.jsonl").read_text().splitlines()
+        ) >= 5:
             break
         time.sleep(0.1)
     proc.kill()  # kill -9: no clean-up at all
@@ -202,7 +268,9 @@ def test_a_kill_keeps_what_was_recorded(press, tmp_path):
     doc = json.loads((out / "sequence.json").read_text())  # whole, never a part
     n = len(doc["frames"])
     assert n >= 4
-    assert [f["deformations"] for f in doc["frames"]] == [f.deformations for f in press["offline"].frames[:n]]
+    assert [f["deformations"] for f in doc["frames"]] == [
+        f.deformations for f in press["offline"].frames[:n]
+    ]
     folders = [d for d in (out / "frames").iterdir() if not d.name.startswith(".")]
     assert folders  # frames 2.. have a deformation
     for d in folders:  # each whole (a frame being written when killed is a hidden part folder)

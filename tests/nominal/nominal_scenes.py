@@ -28,8 +28,10 @@ def panel_mesh(step: float = 0.005):
     gx, gy = np.meshgrid(xs, ys)
     verts = [np.column_stack([gx.ravel(), gy.ravel(), top_z(gx.ravel())])]
     idx = np.arange(nx * ny).reshape(ny, nx)
-    faces = [np.column_stack([idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()]),
-             np.column_stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()])]
+    faces = [
+        np.column_stack([idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()]),
+        np.column_stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()]),
+    ]
     # the border loop of the top, then the same loop FLANGE lower
     loop = np.concatenate([idx[0, :], idx[1:, -1], idx[-1, -2::-1], idx[-2:0:-1, 0]])
     top = verts[0][loop]
@@ -45,8 +47,11 @@ def panel_mesh(step: float = 0.005):
     # outward winding: up on the top, away from the middle on the flanges
     tri = v[f]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    out = np.where((np.abs(n[:, 2]) > 1e-3 * np.linalg.norm(n, axis=1))[:, None], [0.0, 0.0, 1.0],
-                   tri.mean(axis=1) * [1, 1, 0])
+    out = np.where(
+        (np.abs(n[:, 2]) > 1e-3 * np.linalg.norm(n, axis=1))[:, None],
+        [0.0, 0.0, 1.0],
+        tri.mean(axis=1) * [1, 1, 0],
+    )
     flip = (n * out).sum(axis=1) < 0
     f[flip] = f[flip][:, ::-1]
     return v, f
@@ -60,7 +65,9 @@ def panel_scan(*, spacing=0.003, noise=0.0003, dent=(0.1, 0.05, 0.004, 0.02), rn
     """
     g = np.random.default_rng(rng)
     cx, cy, depth, w = dent
-    gx, gy = np.meshgrid(np.arange(-HALF[0], HALF[0] + 1e-9, spacing), np.arange(-HALF[1], HALF[1] + 1e-9, spacing))
+    gx, gy = np.meshgrid(
+        np.arange(-HALF[0], HALF[0] + 1e-9, spacing), np.arange(-HALF[1], HALF[1] + 1e-9, spacing)
+    )
     x = np.clip(gx.ravel() + g.uniform(-0.3, 0.3, gx.size) * spacing, -HALF[0], HALF[0])
     y = np.clip(gy.ravel() + g.uniform(-0.3, 0.3, gy.size) * spacing, -HALF[1], HALF[1])
     pts = [np.column_stack([x, y, top_z(x)])]
@@ -103,14 +110,18 @@ def pose_error_bound(points, normals, noise, probes):
     C = noise^2 (A^T A)^-1, A = [p x n, n] (the Cramer-Rao bound of the pose), largest over probes."""
     c = points.mean(axis=0)
     a = np.hstack([np.cross(points - c, normals), normals])
-    cov = noise ** 2 * np.linalg.inv(a.T @ a)
+    cov = noise**2 * np.linalg.inv(a.T @ a)
     worst = 0.0
     for q in np.asarray(probes) - c:
-        j = np.hstack([-np.array([[0, -q[2], q[1]], [q[2], 0, -q[0]], [-q[1], q[0], 0]]), np.eye(3)])
+        j = np.hstack(
+            [-np.array([[0, -q[2], q[1]], [q[2], 0, -q[0]], [-q[1], q[0], 0]]), np.eye(3)]
+        )
         worst = max(worst, float(np.sqrt(np.trace(j @ cov @ j.T))))
     return worst
 
 
 def corners():
     """The panel's four top corners."""
-    return np.array([[sx * HALF[0], sy * HALF[1], top_z(HALF[0])] for sx in (-1, 1) for sy in (-1, 1)])
+    return np.array(
+        [[sx * HALF[0], sy * HALF[1], top_z(HALF[0])] for sx in (-1, 1) for sy in (-1, 1)]
+    )

@@ -53,7 +53,9 @@ def _brute_distance(p, tri):
     inside = np.ones(len(tri), dtype=bool)
     for u, v in ((a, b), (b, c), (c, a)):
         inside &= (np.cross(v - u, q - u) * n).sum(axis=1) >= 0
-    edges = np.min([_segment_distance(p, a, b), _segment_distance(p, b, c), _segment_distance(p, c, a)], axis=0)
+    edges = np.min(
+        [_segment_distance(p, a, b), _segment_distance(p, b, c), _segment_distance(p, c, a)], axis=0
+    )
     return np.where(inside, np.abs(h), edges).min()
 
 
@@ -92,7 +94,9 @@ def test_inside_out_box_is_turned_outwards():
     box = _box([0.1, 0.1, 0.1])
     flipped = trimesh.Trimesh(box.vertices, box.faces[:, ::-1], process=False)
     ref = mesh_reference(flipped)
-    assert ref.displacement(np.array([[0.0, 0.0, 0.2], [0.0, 0.0, 0.05]])).tolist() == pytest.approx([0.1, -0.05])
+    assert ref.displacement(
+        np.array([[0.0, 0.0, 0.2], [0.0, 0.0, 0.05]])
+    ).tolist() == pytest.approx([0.1, -0.05])
 
 
 def test_faces_wound_both_ways_are_made_to_agree():
@@ -102,7 +106,9 @@ def test_faces_wound_both_ways_are_made_to_agree():
     v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [2, 0, 0], [2, 1, 0]])
     f = np.array([[0, 1, 2], [2, 3, 1], [1, 4, 3], [4, 5, 3]])
     ref = mesh_reference((v, f))
-    d = ref.displacement(np.array([[0.2, 0.2, 0.1], [0.8, 0.8, 0.1], [1.5, 0.5, 0.1], [1.8, 0.7, 0.1]]))
+    d = ref.displacement(
+        np.array([[0.2, 0.2, 0.1], [0.8, 0.8, 0.1], [1.5, 0.5, 0.1], [1.8, 0.7, 0.1]])
+    )
     assert d.tolist() == pytest.approx([0.1] * 4)
 
 
@@ -113,8 +119,12 @@ def _cylinder_section(radius, arc, n_arc, length, n_len):
     tt, yy = np.meshgrid(th, y)
     v = np.column_stack([radius * np.sin(tt.ravel()), yy.ravel(), radius * np.cos(tt.ravel())])
     idx = np.arange(v.shape[0]).reshape(n_len + 1, n_arc + 1)
-    f = np.vstack([np.column_stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()]),
-                   np.column_stack([idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()])])
+    f = np.vstack(
+        [
+            np.column_stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel(), idx[1:, :-1].ravel()]),
+            np.column_stack([idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()]),
+        ]
+    )
     return v, f
 
 
@@ -139,17 +149,24 @@ def test_cylinder_section_distance_error_is_bounded_by_the_sagitta():
 
 
 def test_points_beyond_an_open_border_are_not_measured():
-    ref = mesh_reference((np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]), np.array([[0, 1, 2], [1, 3, 2]])))
+    ref = mesh_reference(
+        (np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]), np.array([[0, 1, 2], [1, 3, 2]]))
+    )
     d = ref.displacement(np.array([[0.5, 0.5, 0.01], [1.2, 0.5, 0.01], [1.001, 0.5, 0.01]]))
     assert d[0] == pytest.approx(0.01) and np.isnan(d[1])
-    assert d[2] == pytest.approx(np.hypot(0.001, 0.01))  # over the border by less than it is above it
+    assert d[2] == pytest.approx(
+        np.hypot(0.001, 0.01)
+    )  # over the border by less than it is above it
 
 
 def test_reading_meshes_and_the_errors_of_a_mesh_without_faces(tmp_path):
     pytest.importorskip("trimesh")
     v, f = panel_mesh(step=0.05)
     path = tmp_path / "part.obj"
-    path.write_text("".join(f"v {a} {b} {c}\n" for a, b, c in v) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in f))
+    path.write_text(
+        "".join(f"v {a} {b} {c}\n" for a, b, c in v)
+        + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in f)
+    )
     ref = read_reference(path)
     assert isinstance(ref, MeshReference) and len(ref.query.faces) == len(f)
     empty = tmp_path / "points.obj"
@@ -164,8 +181,12 @@ def test_transform_files_and_non_rigid_matrices(tmp_path):
     good = tmp_path / "init.txt"
     np.savetxt(good, MOTION)
     np.testing.assert_allclose(read_transform(good), MOTION)
-    for bad, what in ((np.diag([1.01, 1, 1, 1]), "not rigid"), (np.diag([-1.0, 1, 1, 1]), "not rigid"),
-                      (np.eye(3), "must be a 4 x 4"), (np.vstack([np.eye(4)[:3], [0, 0, 1, 1]]), "last row")):
+    for bad, what in (
+        (np.diag([1.01, 1, 1, 1]), "not rigid"),
+        (np.diag([-1.0, 1, 1, 1]), "not rigid"),
+        (np.eye(3), "must be a 4 x 4"),
+        (np.vstack([np.eye(4)[:3], [0, 0, 1, 1]]), "last row"),
+    ):
         with pytest.raises(ValueError, match=what):
             check_rigid(bad)
 
@@ -176,8 +197,12 @@ def panel():
     pytest.importorskip("trimesh")
     v, f = panel_mesh()
     pts, disp, normals = panel_scan(noise=NOISE, dent=(0.1, 0.05, DENT_DEPTH, 0.02), rng=0)
-    return {"ref": mesh_reference((v, f), source="panel"), "points": pts, "normals": normals,
-            "moved": transform_points(pts, MOTION)}
+    return {
+        "ref": mesh_reference((v, f), source="panel"),
+        "points": pts,
+        "normals": normals,
+        "moved": transform_points(pts, MOTION),
+    }
 
 
 def test_registration_recovers_the_transform_to_a_tenth_of_the_noise_at_the_edge(panel):
@@ -204,13 +229,20 @@ def test_aligned_analysis_measures_the_dent_to_five_percent(panel):
     # the deepest point of the footprint is where the dent was put (10, 5) cm, in the part's frame
     assert np.hypot(*(result.cloud.points[dent.region.critical][:2] - [0.1, 0.05])) < 0.01
     a = result.parameters["alignment"]
-    assert a["method"] == "trimmed point-to-plane ICP" and a["residual"] == pytest.approx(NOISE, rel=0.1)
+    assert a["method"] == "trimmed point-to-plane ICP" and a["residual"] == pytest.approx(
+        NOISE, rel=0.1
+    )
     assert np.allclose(np.array(a["matrix"]) @ MOTION, np.eye(4), atol=1e-4)
     assert result.parameters["nominal"]["distance"] == "exact point-to-triangle"
 
 
 def test_a_plane_leaves_three_directions_unconstrained_and_says_so():
-    ref = mesh_reference((np.array([[-1.0, -1, 0], [1, -1, 0], [-1, 1, 0], [1, 1, 0]]), np.array([[0, 1, 2], [1, 3, 2]])))
+    ref = mesh_reference(
+        (
+            np.array([[-1.0, -1, 0], [1, -1, 0], [-1, 1, 0], [1, 1, 0]]),
+            np.array([[0, 1, 2], [1, 3, 2]]),
+        )
+    )
     pts = np.random.default_rng(0).uniform(-0.5, 0.5, (2000, 3)) * [1, 1, 0] + [0.0, 0.0, 0.01]
     with pytest.warns(UserWarning, match="does not fix 3 of the 6 directions"):
         reg = register(pts, ref)
@@ -219,8 +251,14 @@ def test_a_plane_leaves_three_directions_unconstrained_and_says_so():
 
 
 def test_a_reference_that_does_not_overlap_the_scan_is_refused(panel):
-    square = mesh_reference((np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]), np.array([[0, 1, 2], [1, 3, 2]])))
-    beside = np.random.default_rng(0).uniform(0, 1, (3000, 3)) * [1, 1, 0] + [0.8, 0.0, 0.0]  # 20 % over it
+    square = mesh_reference(
+        (np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]), np.array([[0, 1, 2], [1, 3, 2]]))
+    )
+    beside = np.random.default_rng(0).uniform(0, 1, (3000, 3)) * [1, 1, 0] + [
+        0.8,
+        0.0,
+        0.0,
+    ]  # 20 % over it
     with pytest.raises(ValueError, match="does not overlap the scan: only 2.% .*--align"):
         analyze_against(beside, square)
     high = panel["points"] + [0.0, 0.0, 0.1]
@@ -233,13 +271,18 @@ def test_transform_cloud_moves_points_viewpoint_and_normals():
 
     pts = np.random.default_rng(0).normal(size=(10, 3))
     n = np.tile([0.0, 0.0, 1.0], (10, 1))
-    cloud = PointCloud(pts, np.ones(10, bool), fields={"nx": n[:, 0], "ny": n[:, 1], "nz": n[:, 2]},
-                       viewpoint=np.zeros(3))
+    cloud = PointCloud(
+        pts,
+        np.ones(10, bool),
+        fields={"nx": n[:, 0], "ny": n[:, 1], "nz": n[:, 2]},
+        viewpoint=np.zeros(3),
+    )
     moved = transform_cloud(cloud, MOTION)
     np.testing.assert_allclose(moved.points, transform_points(pts, MOTION))
     np.testing.assert_allclose(moved.viewpoint, MOTION[:3, 3])
-    np.testing.assert_allclose(np.column_stack([moved.fields[k] for k in ("nx", "ny", "nz")]),
-                               n @ MOTION[:3, :3].T)
+    np.testing.assert_allclose(
+        np.column_stack([moved.fields[k] for k in ("nx", "ny", "nz")]), n @ MOTION[:3, :3].T
+    )
 
 
 def test_cli_analyze_against_a_cad_mesh_in_one_line(tmp_path, capsys):
@@ -251,8 +294,21 @@ def test_cli_analyze_against_a_cad_mesh_in_one_line(tmp_path, capsys):
     pts, _, _ = panel_scan(noise=NOISE, dent=(0.1, 0.05, DENT_DEPTH, 0.02), rng=1)
     write_ply(tmp_path / "scan.ply", transform_points(pts, MOTION))
     out = tmp_path / "r"
-    assert main(["analyze", str(tmp_path / "scan.ply"), "--reference", str(tmp_path / "part.stl"), "--align",
-                 "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "analyze",
+                str(tmp_path / "scan.ply"),
+                "--reference",
+                str(tmp_path / "part.stl"),
+                "--align",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     doc = json.loads((out / "analysis.json").read_text())
     assert doc["parameters"]["nominal"]["kind"] == "mesh"
     assert doc["parameters"]["alignment"]["rotation_deg"] == pytest.approx(3.0, abs=0.01)
@@ -267,8 +323,20 @@ def test_cli_analyze_against_a_cad_mesh_in_one_line(tmp_path, capsys):
     # one clear error naming the problem and the fix
     np.savetxt(tmp_path / "scaled.txt", np.diag([2.0, 2.0, 2.0, 1.0]))
     capsys.readouterr()
-    assert main(["analyze", str(tmp_path / "scan.ply"), "--reference", str(tmp_path / "part.stl"), "--align",
-                 "--init", str(tmp_path / "scaled.txt")]) == 2
+    assert (
+        main(
+            [
+                "analyze",
+                str(tmp_path / "scan.ply"),
+                "--reference",
+                str(tmp_path / "part.stl"),
+                "--align",
+                "--init",
+                str(tmp_path / "scaled.txt"),
+            ]
+        )
+        == 2
+    )
     assert "curvskel: error: `--init scaled.txt` is not rigid" in capsys.readouterr().err
     assert main(["analyze", str(tmp_path / "scan.ply"), "--align"]) == 2
     assert "--align needs --reference REF" in capsys.readouterr().err
@@ -286,7 +354,9 @@ def test_a_reference_scan_instead_of_a_mesh():
         result = analyze_against(pts, ref_pts)
     (dent,) = result.deformations
     assert abs(dent.description.depth) == pytest.approx(DENT_DEPTH, rel=0.05)
-    assert result.parameters["nominal"]["kind"] == "cloud" and result.parameters["alignment"] is None
+    assert (
+        result.parameters["nominal"]["kind"] == "cloud" and result.parameters["alignment"] is None
+    )
 
 
 def _sheet(rng, dent=0.0, sigma=0.015, noise=0.0005, spacing=0.002):
@@ -294,7 +364,7 @@ def _sheet(rng, dent=0.0, sigma=0.015, noise=0.0005, spacing=0.002):
     x, y = np.meshgrid(np.arange(-0.15, 0.15, spacing), np.arange(-0.15, 0.15, spacing))
     x = x.ravel() + rng.uniform(-0.25, 0.25, x.size) * spacing
     y = y.ravel() + rng.uniform(-0.25, 0.25, y.size) * spacing
-    z = dent * np.exp(-(x ** 2 + y ** 2) / (2 * sigma ** 2)) + rng.normal(0.0, noise, x.size)
+    z = dent * np.exp(-(x**2 + y**2) / (2 * sigma**2)) + rng.normal(0.0, noise, x.size)
     return np.column_stack([x, y, z])
 
 
@@ -313,9 +383,9 @@ def test_m3c2_distances_and_their_level_of_detection():
         unchanged = analyze_against(flat, ref, distance="m3c2")
     m = result.parameters["nominal"]["m3c2"]
     r = m["cyl_radius"]
-    n = np.pi * r * r / 0.002 ** 2
+    n = np.pi * r * r / 0.002**2
     assert m["median_lod95"] == pytest.approx(1.96 * 0.0005 * np.sqrt(2 / n), rel=0.1)
-    seen = 0.008 * (1 - np.exp(-r * r / (2 * 0.015 ** 2))) * 2 * 0.015 ** 2 / (r * r)
+    seen = 0.008 * (1 - np.exp(-r * r / (2 * 0.015**2))) * 2 * 0.015**2 / (r * r)
     (dent,) = result.deformations
     assert abs(dent.description.depth) == pytest.approx(seen, rel=0.03)
     assert abs(nearest.deformations[0].description.depth) == pytest.approx(0.008, rel=0.03)
@@ -324,7 +394,9 @@ def test_m3c2_distances_and_their_level_of_detection():
     assert 0.03 < unchanged.parameters["nominal"]["m3c2"]["significant_fraction"] < 0.09
     lod = result.cloud.fields["lod95"]
     assert lod.shape == (len(scan),) and np.isfinite(lod).all()
-    np.testing.assert_array_equal(result.cloud.fields["significant"], np.abs(result.displacement) > lod)
+    np.testing.assert_array_equal(
+        result.cloud.fields["significant"], np.abs(result.displacement) > lod
+    )
 
 
 def test_m3c2_needs_a_reference_cloud(panel):
@@ -340,21 +412,46 @@ def test_cli_m3c2_writes_the_level_of_detection(tmp_path):
     np.savetxt(tmp_path / "before.xyz", _sheet(g))
     np.savetxt(tmp_path / "after.xyz", _sheet(g, dent=-0.008))
     out = tmp_path / "r"
-    assert main(["analyze", str(tmp_path / "after.xyz"), "--reference", str(tmp_path / "before.xyz"),
-                 "--distance", "m3c2", "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "analyze",
+                str(tmp_path / "after.xyz"),
+                "--reference",
+                str(tmp_path / "before.xyz"),
+                "--distance",
+                "m3c2",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     doc = json.loads((out / "analysis.json").read_text())
-    assert doc["parameters"]["nominal"]["distance"] == "M3C2 (py4dgeo)" and doc["n_deformations"] == 1
+    assert (
+        doc["parameters"]["nominal"]["distance"] == "M3C2 (py4dgeo)" and doc["n_deformations"] == 1
+    )
     names = PlyData.read(str(out / "points.ply"))["vertex"].data.dtype.names
-    assert {"scalar_lod95", "scalar_m3c2_distance", "scalar_significant", "scalar_displacement"} <= set(names)
+    assert {
+        "scalar_lod95",
+        "scalar_m3c2_distance",
+        "scalar_significant",
+        "scalar_displacement",
+    } <= set(names)
     assert not any(n.startswith("scalar_input_") for n in names)
     arrays = np.load(out / "points.npz")
     assert {"lod95", "m3c2_distance", "significant", "displacement"} <= set(arrays.files)
-    np.testing.assert_array_equal(arrays["significant"], np.abs(arrays["m3c2_distance"]) > arrays["lod95"])
+    np.testing.assert_array_equal(
+        arrays["significant"], np.abs(arrays["m3c2_distance"]) > arrays["lod95"]
+    )
     assert main(["analyze", str(tmp_path / "after.xyz"), "--distance", "m3c2"]) == 2
 
 
 @settings(max_examples=15)
-@given(rotation=rotations(), shift=st.tuples(*[st.floats(-2.0, 2.0)] * 3), seed=st.integers(0, 2 ** 16))
+@given(
+    rotation=rotations(), shift=st.tuples(*[st.floats(-2.0, 2.0)] * 3), seed=st.integers(0, 2**16)
+)
 def test_mesh_distance_is_invariant_under_rigid_motions(rotation, shift, seed):
     """Moving the mesh and the points together changes no signed distance (the search's trees
     and radius classes are built in whatever frame the mesh is in)."""
@@ -364,12 +461,14 @@ def test_mesh_distance_is_invariant_under_rigid_motions(rotation, shift, seed):
     d0 = MeshQuery(mesh.vertices, mesh.faces).signed_distance(pts)[0]
     m = np.eye(4)
     m[:3, :3], m[:3, 3] = rotation, shift
-    d1 = MeshQuery(transform_points(mesh.vertices, m), mesh.faces).signed_distance(transform_points(pts, m))[0]
+    d1 = MeshQuery(transform_points(mesh.vertices, m), mesh.faces).signed_distance(
+        transform_points(pts, m)
+    )[0]
     np.testing.assert_allclose(d1, d0, atol=1e-12)
 
 
 @settings(max_examples=10, deadline=None)
-@given(rotation=rotations(), seed=st.integers(0, 2 ** 16))
+@given(rotation=rotations(), seed=st.integers(0, 2**16))
 def test_registration_undoes_a_small_rigid_motion_of_an_exact_copy(rotation, seed):
     """A noise-free copy of the box's surface points, moved by a few degrees (the hypothesis rotation
     scaled down) and centimetres, comes back to the identity."""
@@ -378,10 +477,14 @@ def test_registration_undoes_a_small_rigid_motion_of_an_exact_copy(rotation, see
     g = np.random.default_rng(seed)
     pts = g.uniform(-half, half, (3000, 3))
     axis = g.integers(0, 3, 3000)
-    pts[np.arange(3000), axis] = np.where(g.random(3000) < 0.5, -1, 1) * half[axis]  # onto the faces
+    pts[np.arange(3000), axis] = (
+        np.where(g.random(3000) < 0.5, -1, 1) * half[axis]
+    )  # onto the faces
     from scipy.spatial.transform import Rotation
 
-    small = Rotation.from_rotvec(Rotation.from_matrix(rotation).as_rotvec() * (np.radians(4) / np.pi)).as_matrix()
+    small = Rotation.from_rotvec(
+        Rotation.from_matrix(rotation).as_rotvec() * (np.radians(4) / np.pi)
+    ).as_matrix()
     m = np.eye(4)
     m[:3, :3], m[:3, 3] = small, g.uniform(-0.02, 0.02, 3)
     reg = register(transform_points(pts, m), ref, init=np.eye(4))

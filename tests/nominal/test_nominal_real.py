@@ -28,12 +28,20 @@ def _grid_mesh(grid, valid):
     """Two triangles per 2 x 2 cell of valid pixels whose edges are all shorter than MAX_EDGE."""
     h, w = valid.shape
     idx = np.arange(h * w).reshape(h, w)
-    a, b, c, d = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()
+    a, b, c, d = (
+        idx[:-1, :-1].ravel(),
+        idx[:-1, 1:].ravel(),
+        idx[1:, :-1].ravel(),
+        idx[1:, 1:].ravel(),
+    )
     pts, ok = grid.reshape(-1, 3), valid.ravel()
     faces = []
     for f in (np.column_stack([a, c, b]), np.column_stack([b, c, d])):
         f = f[ok[f].all(axis=1)]
-        longest = np.max([np.linalg.norm(pts[f[:, i]] - pts[f[:, (i + 1) % 3]], axis=1) for i in range(3)], axis=0)
+        longest = np.max(
+            [np.linalg.norm(pts[f[:, i]] - pts[f[:, (i + 1) % 3]], axis=1) for i in range(3)],
+            axis=0,
+        )
         faces.append(f[longest < MAX_EDGE])
     f = np.vstack(faces)
     used = np.unique(f)

@@ -30,8 +30,11 @@ def inputs(tmp_path_factory):
     d = tmp_path_factory.mktemp("inputs")
     write_ply(d / "one.ply", dented_sheet(size=(0.12, 0.12), rng=1).cloud.points)
     np.save(d / "plain.npy", dented_sheet(size=(0.1, 0.1), rng=2).cloud.points)
-    two = dented_sheet([Bump((-0.04, 0.0), -0.010, (0.012, 0.012)), Bump((0.04, 0.0), 0.008, (0.012, 0.012))],
-                       size=(0.18, 0.12), rng=3)
+    two = dented_sheet(
+        [Bump((-0.04, 0.0), -0.010, (0.012, 0.012)), Bump((0.04, 0.0), 0.008, (0.012, 0.012))],
+        size=(0.18, 0.12),
+        rng=3,
+    )
     write_ply(d / "two.ply", two.cloud.points)
     seq = d / "press"
     seq.mkdir()
@@ -65,42 +68,81 @@ def test_names_are_unique_and_readable():
 
 def test_batch_on_a_cluster_equals_analyze_on_each_alone(client, inputs, tmp_path):
     progress = []
-    result = analyze_files(_paths(inputs), tmp_path / "batch", client=client,
-                           on_done=lambda n, total, r: progress.append((n, total, r["name"])))
+    result = analyze_files(
+        _paths(inputs),
+        tmp_path / "batch",
+        client=client,
+        on_done=lambda n, total, r: progress.append((n, total, r["name"])),
+    )
     assert [n for n, _, _ in progress] == [1, 2, 3, 4, 5] and {t for _, t, _ in progress} == {5}
     status = {r["name"]: r["status"] for r in result.records}
-    assert status == {"one": "done", "plain": "done", "broken": "failed", "two": "done", "press": "done"}
+    assert status == {
+        "one": "done",
+        "plain": "done",
+        "broken": "failed",
+        "two": "done",
+        "press": "done",
+    }
     assert len({r["worker"] for r in result.records}) == 2  # both workers took tasks
     for name in ("one", "plain", "two"):
         src = next(p for p in _paths(inputs) if p.stem == name)
         assert main(["analyze", str(src), "--out", str(tmp_path / "alone" / name), "--quiet"]) == 0
         _same_analysis(tmp_path / "batch" / name, tmp_path / "alone" / name)
-    assert main(["sequence", str(inputs / "press"), "--out", str(tmp_path / "alone" / "press"), "--quiet"]) == 0
-    sa, sb = (json.loads((d / "press" / "sequence.json").read_text()) for d in (tmp_path / "batch", tmp_path / "alone"))
+    assert (
+        main(
+            [
+                "sequence",
+                str(inputs / "press"),
+                "--out",
+                str(tmp_path / "alone" / "press"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    sa, sb = (
+        json.loads((d / "press" / "sequence.json").read_text())
+        for d in (tmp_path / "batch", tmp_path / "alone")
+    )
     # the command line records every option with its default; the API call only the scale chosen
     oa, ob = sa["parameters"].pop("options"), sb["parameters"].pop("options")
     assert oa == {k: v for k, v in ob.items() if k == "radius"}
     sa.pop("compile_s"), sb.pop("compile_s")  # numba's compilation, where it happened: a timing
     assert sa == sb
     for i in range(3):
-        _same_analysis(tmp_path / "batch" / "press" / "frames" / f"{i:04d}",
-                       tmp_path / "alone" / "press" / "frames" / f"{i:04d}")
+        _same_analysis(
+            tmp_path / "batch" / "press" / "frames" / f"{i:04d}",
+            tmp_path / "alone" / "press" / "frames" / f"{i:04d}",
+        )
 
     broken = next(r for r in result.records if r["name"] == "broken")
-    assert broken["error"].startswith("'") and "broken.ply' is not a valid PLY file" in broken["error"]
+    assert (
+        broken["error"].startswith("'") and "broken.ply' is not a valid PLY file" in broken["error"]
+    )
     assert "\n" not in broken["error"]
 
     table = pd.read_csv(tmp_path / "batch" / "batch.csv")
-    n_defs = {n: len(json.loads((tmp_path / "alone" / n / "analysis.json").read_text())["deformations"])
-              for n in ("one", "plain", "two")}
+    n_defs = {
+        n: len(json.loads((tmp_path / "alone" / n / "analysis.json").read_text())["deformations"])
+        for n in ("one", "plain", "two")
+    }
     n_seq = sum(f["n_deformations"] for f in sb["frames"])
     assert n_defs["two"] == 2
     assert len(table) == sum(n_defs.values()) + n_seq + 1  # + the failed input's row
-    for col in ("depth_m", "area_m2", "volume_m3", "centroid_x_m", "critical_z_m", "mean_path_length_m"):
+    for col in (
+        "depth_m",
+        "area_m2",
+        "volume_m3",
+        "centroid_x_m",
+        "critical_z_m",
+        "mean_path_length_m",
+    ):
         assert col in table.columns
     two = json.loads((tmp_path / "alone" / "two" / "analysis.json").read_text())["deformations"]
     rows = table[table["name"] == "two"].sort_values("deformation")
-    assert rows["depth_m"].tolist() == [d["depth"]["value"] for d in two]  # the numbers, not rounded
+    assert rows["depth_m"].tolist() == [
+        d["depth"]["value"] for d in two
+    ]  # the numbers, not rounded
     assert table.loc[table["name"] == "broken", "status"].tolist() == ["failed"]
     doc = json.loads((tmp_path / "batch" / "batch.json").read_text())
     assert doc["n_failed"] == 1 and doc["parameters"]["curvskel_version"] == sa["curvskel_version"]
@@ -111,28 +153,73 @@ def test_resume_skips_what_was_done_with_the_same_parameters(inputs, tmp_path):
     first = analyze_files(paths, tmp_path, workers=0)
     before = (tmp_path / "one" / "analysis.json").stat().st_mtime_ns
     again = analyze_files(paths, tmp_path, workers=0, resume=True)
-    assert [r["status"] for r in again.records] == ["skipped", "failed"]  # the failure is tried again
+    assert [r["status"] for r in again.records] == [
+        "skipped",
+        "failed",
+    ]  # the failure is tried again
     assert (tmp_path / "one" / "analysis.json").stat().st_mtime_ns == before
     assert again.records[0]["rows"] == first.records[0]["rows"]
     assert len(pd.read_csv(tmp_path / "batch.csv")) == 2
-    other = analyze_files(paths, tmp_path, workers=0, resume=True, n_paths=6)  # other parameters: redone
+    other = analyze_files(
+        paths, tmp_path, workers=0, resume=True, n_paths=6
+    )  # other parameters: redone
     assert [r["status"] for r in other.records] == ["done", "failed"]
 
 
 def test_cli_batch_on_a_scheduler_address(client, inputs, tmp_path, capsys):
     out = tmp_path / "b"
-    code = main(["batch", str(inputs / "one.ply"), str(inputs / "broken.ply"), "--out", str(out),
-                 "--scheduler", client.scheduler.address])
+    code = main(
+        [
+            "batch",
+            str(inputs / "one.ply"),
+            str(inputs / "broken.ply"),
+            "--out",
+            str(out),
+            "--scheduler",
+            client.scheduler.address,
+        ]
+    )
     captured = capsys.readouterr()
     assert code == 1  # an input failed; the others are done
-    assert "batch: 2/2 done" in captured.err and "2 input(s): 1 analysed, 0 skipped (done before), 1 failed" \
-        in captured.out
+    assert (
+        "batch: 2/2 done" in captured.err
+        and "2 input(s): 1 analysed, 0 skipped (done before), 1 failed" in captured.out
+    )
     assert (out / "one" / "points.ply").is_file() and (out / "batch.csv").is_file()
-    assert main(["batch", str(inputs / "one.ply"), "--out", str(out), "--resume", "--workers", "0", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "batch",
+                str(inputs / "one.ply"),
+                "--out",
+                str(out),
+                "--resume",
+                "--workers",
+                "0",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
 
 
 def test_cli_batch_refuses_workers_with_scheduler(inputs, tmp_path, capsys):
-    assert main(["batch", str(inputs / "one.ply"), "--out", str(tmp_path), "--workers", "2",
-                 "--scheduler", "tcp://127.0.0.1:1"]) == 2
-    assert capsys.readouterr().err.strip() == ("curvskel: error: give either --workers N (a local cluster) or "
-                                               "--scheduler ADDRESS, not both")
+    assert (
+        main(
+            [
+                "batch",
+                str(inputs / "one.ply"),
+                "--out",
+                str(tmp_path),
+                "--workers",
+                "2",
+                "--scheduler",
+                "tcp://127.0.0.1:1",
+            ]
+        )
+        == 2
+    )
+    assert capsys.readouterr().err.strip() == (
+        "curvskel: error: give either --workers N (a local cluster) or "
+        "--scheduler ADDRESS, not both"
+    )

@@ -21,8 +21,17 @@ def sheet():
 def test_names_come_from_absolute_paths_and_stay_inside(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "frames" / "sub").mkdir(parents=True)
-    names = batch_names(["frames/sub/..", ".", "/", "tasks.ply", "batch.json.ply", ".curvskel-tmp-x.ply"])
-    assert names == ["frames", tmp_path.name, "input", "tasks-input", "batch.json-input", "_curvskel-tmp-x"]
+    names = batch_names(
+        ["frames/sub/..", ".", "/", "tasks.ply", "batch.json.ply", ".curvskel-tmp-x.ply"]
+    )
+    assert names == [
+        "frames",
+        tmp_path.name,
+        "input",
+        "tasks-input",
+        "batch.json-input",
+        "_curvskel-tmp-x",
+    ]
     assert all(n not in ("", ".", "..") and "/" not in n for n in names)
 
 
@@ -30,7 +39,9 @@ def test_a_long_name_fits_with_its_record_and_stays_unique():
     a, b = "a" * 300 + "1.ply", "a" * 300 + "2.ply"
     names = batch_names([a, b], limit=255)
     assert names[0] != names[1] and all(len((n + ".json").encode()) <= 255 for n in names)
-    assert batch_names(["é" * 200 + ".ply"], limit=255)[0].encode()  # cut on a character, not inside one
+    assert batch_names(["é" * 200 + ".ply"], limit=255)[
+        0
+    ].encode()  # cut on a character, not inside one
 
 
 def test_dot_dot_writes_inside_out_and_leaves_the_parent_alone(tmp_path, sheet, monkeypatch):
@@ -45,7 +56,13 @@ def test_dot_dot_writes_inside_out_and_leaves_the_parent_alone(tmp_path, sheet, 
     # `..` is the frames folder, a sequence of f1.npy (and sub/ is a folder, not a frame)
     assert [r["name"] for r in result.records] == ["frames", "sub"]
     assert (root / "frames" / "analysis.json").read_text() == "the user's, beside the frames"
-    assert sorted(p.name for p in out.iterdir()) == ["batch.csv", "batch.json", "frames", "sub", "tasks"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "batch.csv",
+        "batch.json",
+        "frames",
+        "sub",
+        "tasks",
+    ]
     assert not (out / "sequence.json").exists()  # `.` went into bout/sub, not into bout itself
 
 

@@ -37,8 +37,11 @@ def run(scenes):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         seen = []
-        seq = analyze_sequence([s.cloud for s in scenes], reference="first",
-                               on_frame=lambda i, label, result, summary, disp: seen.append((i, disp)))
+        seq = analyze_sequence(
+            [s.cloud for s in scenes],
+            reference="first",
+            on_frame=lambda i, label, result, summary, disp: seen.append((i, disp)),
+        )
     return seq, seen
 
 
@@ -110,7 +113,9 @@ def test_cli_sequence_writes_json_csv_and_frames(tmp_path, scenes):
         write_ply(folder / f"frame_{i:04d}.ply", s.cloud.points)
     (folder / "frame_0000_truth.npz").write_bytes(b"ignored")
     out = tmp_path / "out"
-    assert main(["sequence", str(folder), "--out", str(out), "--reference", "first", "--quiet"]) == 0
+    assert (
+        main(["sequence", str(folder), "--out", str(out), "--reference", "first", "--quiet"]) == 0
+    )
     doc = json.loads((out / "sequence.json").read_text())
     assert doc["n_frames"] == 6 and doc["events"]["onset_frame"] == 3
     with open(out / "sequence.csv", newline="") as fh:
@@ -121,7 +126,9 @@ def test_cli_sequence_writes_json_csv_and_frames(tmp_path, scenes):
     assert (arrays["region"] >= 0).sum() == doc["frames"][4]["deformations"][0]["n_points"]
 
 
-def test_cli_sequence_interrupted_moves_nothing_in_and_resumes(tmp_path, scenes, monkeypatch, capsys):
+def test_cli_sequence_interrupted_moves_nothing_in_and_resumes(
+    tmp_path, scenes, monkeypatch, capsys
+):
     import curvskel.sequence._analyze as seqmod
 
     folder = tmp_path / "frames"

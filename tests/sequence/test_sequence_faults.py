@@ -21,7 +21,18 @@ from curvskel.io._atomic import COMMIT_FILE, TMP_PREFIX, StagedResult
 from curvskel.simulate import Bump, dented_sheet
 
 DEPTHS = [0.0, -0.006, -0.010, -0.004]
-MUTATING = ("replace", "rename", "mkdir", "rmdir", "unlink", "chmod", "fsync", "ftruncate", "write", "open")
+MUTATING = (
+    "replace",
+    "rename",
+    "mkdir",
+    "rmdir",
+    "unlink",
+    "chmod",
+    "fsync",
+    "ftruncate",
+    "write",
+    "open",
+)
 
 
 @pytest.fixture(scope="module")
@@ -46,9 +57,14 @@ def _result(out: Path) -> dict:
     for f in doc["frames"]:
         with np.load(out / "frames" / f"{f['index']:04d}" / "points.npz") as z:
             regions.append(z["region"].tolist())
-    return {"frames": doc["frames"], "tracks": doc["tracks"], "events": doc["events"],
-            "parameters": doc["parameters"], "regions": regions,
-            "csv": (out / "sequence.csv").read_text()}
+    return {
+        "frames": doc["frames"],
+        "tracks": doc["tracks"],
+        "events": doc["events"],
+        "parameters": doc["parameters"],
+        "regions": regions,
+        "csv": (out / "sequence.csv").read_text(),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -76,6 +92,7 @@ def _snapshots_of_commit(monkeypatch, tmp_path: Path, out: Path) -> list[Path]:
                 finally:
                     state["on"] = True
             return result
+
         return call
 
     for name in MUTATING:
@@ -95,7 +112,8 @@ def _snapshots_of_commit(monkeypatch, tmp_path: Path, out: Path) -> list[Path]:
 
 @pytest.mark.parametrize("earlier", [False, True], ids=["empty", "earlier-result"])
 def test_killed_at_every_step_of_the_commit_then_resume_gives_the_uninterrupted_result(
-        tmp_path, frames_dir, uninterrupted, monkeypatch, capsys, earlier):
+    tmp_path, frames_dir, uninterrupted, monkeypatch, capsys, earlier
+):
     out = tmp_path / "r"
     if earlier:  # a whole earlier result of other options in the folder
         assert main([*_args(frames_dir, out)[:-2], "0.008", "--quiet"]) == 0
@@ -109,7 +127,9 @@ def test_killed_at_every_step_of_the_commit_then_resume_gives_the_uninterrupted_
         staging = [p for p in snap.iterdir() if p.name.startswith(TMP_PREFIX)]
         planned = any((p / COMMIT_FILE).exists() for p in staging)
         unfinished = bool(staging) and not planned
-        if unfinished:  # killed before the plan: the earlier result (or none) is whole in the folder
+        if (
+            unfinished
+        ):  # killed before the plan: the earlier result (or none) is whole in the folder
             assert (_result(snap) == before) if earlier else not (snap / "sequence.json").exists()
         code = main([*_args(frames_dir, snap), "--resume"])
         err = capsys.readouterr().err
@@ -139,7 +159,9 @@ def _interrupt_at(monkeypatch, n: int):
     monkeypatch.setattr(seqmod, "analyze", flaky)
 
 
-def test_a_full_disk_keeps_the_frames_done_for_resume(tmp_path, frames_dir, uninterrupted, monkeypatch, capsys):
+def test_a_full_disk_keeps_the_frames_done_for_resume(
+    tmp_path, frames_dir, uninterrupted, monkeypatch, capsys
+):
     out = tmp_path / "r"
     real = runmod.write_result_files
     calls = {"n": 0}
@@ -154,7 +176,9 @@ def test_a_full_disk_keeps_the_frames_done_for_resume(tmp_path, frames_dir, unin
     assert main(_args(frames_dir, out)) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("curvskel: error: cannot write results into")
-    assert "No space left on device" in err and "free there" in err and "more needed to finish" in err
+    assert (
+        "No space left on device" in err and "free there" in err and "more needed to finish" in err
+    )
     assert "is kept in" in err and "run the same command with --resume" in err
     (stage,) = [p for p in out.iterdir() if p.name.startswith(TMP_PREFIX)]
     assert (stage / "frames.jsonl").read_text().count("\n") == 2
@@ -171,15 +195,26 @@ sys.exit(main(sys.argv[2:]))
 """
 
 
-def test_a_file_size_limit_keeps_the_frames_done_for_resume(tmp_path, frames_dir, uninterrupted, capsys):
+def test_a_file_size_limit_keeps_the_frames_done_for_resume(
+    tmp_path, frames_dir, uninterrupted, capsys
+):
     """EFBIG from a real limit (RLIMIT_FSIZE, as ``ulimit -f``): the frame files grow past it."""
     out = tmp_path / "r"
     size = os.path.getsize(frames_dir / "f0.ply")  # a frame's points.npz is larger than its PLY
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    proc = subprocess.run([sys.executable, "-c", LIMITED, str(size // 4), *_args(frames_dir, out)],
-                          capture_output=True, text=True, env=env, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-c", LIMITED, str(size // 4), *_args(frames_dir, out)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
     assert proc.returncode == 2, proc.stderr
-    assert "File too large" in proc.stderr and "file-size limit" in proc.stderr and "--resume" in proc.stderr
+    assert (
+        "File too large" in proc.stderr
+        and "file-size limit" in proc.stderr
+        and "--resume" in proc.stderr
+    )
     assert len([p for p in out.iterdir() if p.name.startswith(TMP_PREFIX)]) == 1
     assert main([*_args(frames_dir, out), "--resume"]) == 0
     assert _result(out) == uninterrupted
@@ -193,11 +228,16 @@ def test_resume_analyses_again_a_frame_replaced_since(tmp_path, frames_dir, monk
     _interrupt_at(monkeypatch, 4)  # frames 0, 1, 2 done
     assert main(_args(folder, out)) == 130
     monkeypatch.undo()
-    shutil.copyfile(frames_dir / "f1.ply", folder / "f2.ply")  # frame 2 replaced (size or mtime differs)
+    shutil.copyfile(
+        frames_dir / "f1.ply", folder / "f2.ply"
+    )  # frame 2 replaced (size or mtime differs)
     os.utime(folder / "f2.ply", ns=(1_000_000_000, 1_000_000_000))
     capsys.readouterr()
     assert main([*_args(folder, out)[:-1], "--resume"]) == 0
-    assert "resuming: 2 of 4 frames were done (1 changed since: analysed again)" in capsys.readouterr().err
+    assert (
+        "resuming: 2 of 4 frames were done (1 changed since: analysed again)"
+        in capsys.readouterr().err
+    )
     whole = tmp_path / "whole"
     assert main(_args(folder, whole)) == 0
     assert _result(out) == _result(whole)
@@ -211,11 +251,16 @@ def test_resume_analyses_again_a_frame_replaced_since(tmp_path, frames_dir, monk
     assert "resuming: 0 of 4 frames were done (2 changed since" in capsys.readouterr().err
 
 
-def test_a_sequence_written_into_its_own_folder_twice_reads_only_its_frames(tmp_path, frames_dir, capsys):
+def test_a_sequence_written_into_its_own_folder_twice_reads_only_its_frames(
+    tmp_path, frames_dir, capsys
+):
     folder = tmp_path / "frames"
     shutil.copytree(frames_dir, folder)
     for _ in range(2):
-        assert main(["sequence", str(folder), "--out", str(folder), "--radius", "0.006", "--quiet"]) == 0
+        assert (
+            main(["sequence", str(folder), "--out", str(folder), "--radius", "0.006", "--quiet"])
+            == 0
+        )
         assert json.loads((folder / "sequence.json").read_text())["n_frames"] == len(DEPTHS)
 
 
@@ -238,35 +283,58 @@ json.dump({"full": full, "stages": len(stages), "lines": lines, "resumed": resum
 """
 
 
-def test_a_real_full_file_system_keeps_the_frames_done_for_resume(tmp_path, frames_dir, uninterrupted):
+def test_a_real_full_file_system_keeps_the_frames_done_for_resume(
+    tmp_path, frames_dir, uninterrupted
+):
     """ENOSPC from a 1 MB tmpfs (in a mount namespace of its own), filled but for ~160 KB."""
-    if shutil.which("unshare") is None or subprocess.run(["unshare", "-m", "true"],
-                                                         capture_output=True).returncode != 0:
+    if (
+        shutil.which("unshare") is None
+        or subprocess.run(["unshare", "-m", "true"], capture_output=True).returncode != 0
+    ):
         pytest.skip("no mount namespace here (unshare -m needs root or user namespaces)")
     mnt = tmp_path / "mnt"
     mnt.mkdir()
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-    proc = subprocess.run(["unshare", "-m", sys.executable, "-c", TMPFS, str(mnt), str(frames_dir),
-                           str(tmp_path / "copied"), str(tmp_path / "report.json")],
-                          capture_output=True, text=True, env=env, timeout=600)
+    proc = subprocess.run(
+        [
+            "unshare",
+            "-m",
+            sys.executable,
+            "-c",
+            TMPFS,
+            str(mnt),
+            str(frames_dir),
+            str(tmp_path / "copied"),
+            str(tmp_path / "report.json"),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=600,
+    )
     if proc.returncode != 0 and "mount" in proc.stderr and not (tmp_path / "report.json").exists():
         pytest.skip(f"tmpfs cannot be mounted here: {proc.stderr.strip().splitlines()[-1]}")
     report = json.loads((tmp_path / "report.json").read_text())
-    assert report["full"] == 2 and report["stages"] == 1 and 1 <= report["lines"][0] < len(DEPTHS), report
+    assert (
+        report["full"] == 2 and report["stages"] == 1 and 1 <= report["lines"][0] < len(DEPTHS)
+    ), report
     assert "No space left on device" in proc.stderr and "--resume" in proc.stderr
     assert report["resumed"] == 0
     assert _result(tmp_path / "copied") == uninterrupted
     assert not any(mnt.iterdir())  # the tmpfs was the namespace's only
 
 
-def test_resume_finds_a_staging_whose_pid_now_belongs_to_a_live_process(tmp_path, frames_dir, monkeypatch,
-                                                                         uninterrupted, capsys):
+def test_resume_finds_a_staging_whose_pid_now_belongs_to_a_live_process(
+    tmp_path, frames_dir, monkeypatch, uninterrupted, capsys
+):
     out = tmp_path / "r"
     _interrupt_at(monkeypatch, 3)
     assert main(_args(frames_dir, out)) == 130
     monkeypatch.undo()
     (stage,) = [p for p in out.iterdir() if p.name.startswith(TMP_PREFIX)]
-    stage.rename(out / f"{TMP_PREFIX}otherhost-{os.getppid()}-abcdefgh")  # the pid is alive, its lock is free
+    stage.rename(
+        out / f"{TMP_PREFIX}otherhost-{os.getppid()}-abcdefgh"
+    )  # the pid is alive, its lock is free
     capsys.readouterr()
     assert main([*_args(frames_dir, out)[:-1], "--resume"]) == 0
     assert "resuming: 2 of 4 frames were done" in capsys.readouterr().err

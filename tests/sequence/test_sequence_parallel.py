@@ -21,46 +21,92 @@ def press(tmp_path_factory):
     d = tmp_path_factory.mktemp("press")
     for i, depth in enumerate((0.0, -0.0025, -0.005, -0.0075, -0.010)):
         bumps = [Bump((0.0, 0.0), depth, (0.012, 0.012))] if depth else []
-        write_ply(d / f"frame_{i:04d}.ply", dented_sheet(bumps, size=(0.1, 0.1), rng=20 + i).cloud.points)
+        write_ply(
+            d / f"frame_{i:04d}.ply", dented_sheet(bumps, size=(0.1, 0.1), rng=20 + i).cloud.points
+        )
     return d
 
 
 def test_frames_as_tasks_equal_the_serial_run(dask_client, press):
     serial = analyze_sequence(press, reference="first", keep_analyses=True)
     seen = []
-    parallel = analyze_sequence(press, reference="first", keep_analyses=True, client=dask_client,
-                                on_frame=lambda i, *rest: seen.append(i))
+    parallel = analyze_sequence(
+        press,
+        reference="first",
+        keep_analyses=True,
+        client=dask_client,
+        on_frame=lambda i, *rest: seen.append(i),
+    )
     assert seen == [0, 1, 2, 3, 4]  # on_frame in frame order, on this process
     a, b = serial.to_dict(), parallel.to_dict()
     a.pop("compile_s"), b.pop("compile_s")  # numba's compilation, where it happened: a timing
     assert a == b
     assert serial.onset is not None and len(serial.tracks) >= 1
     for a, b in zip(serial.analyses, parallel.analyses, strict=True):
-        for x, y in ((a.curvature.curvature, b.curvature.curvature), (a.region, b.region),
-                     (a.displacement, b.displacement), (a.height, b.height)):
+        for x, y in (
+            (a.curvature.curvature, b.curvature.curvature),
+            (a.region, b.region),
+            (a.displacement, b.displacement),
+            (a.height, b.height),
+        ):
             assert np.array_equal(x, y, equal_nan=True)
         assert a.thresholds == b.thresholds and a.parameters == b.parameters
 
 
 def test_cli_sequence_on_a_scheduler_writes_the_serial_files(dask_client, press, tmp_path):
     assert main(["sequence", str(press), "--out", str(tmp_path / "serial"), "--quiet"]) == 0
-    assert main(["sequence", str(press), "--out", str(tmp_path / "tasks"), "--quiet",
-                 "--scheduler", dask_client.scheduler.address]) == 0
+    assert (
+        main(
+            [
+                "sequence",
+                str(press),
+                "--out",
+                str(tmp_path / "tasks"),
+                "--quiet",
+                "--scheduler",
+                dask_client.scheduler.address,
+            ]
+        )
+        == 0
+    )
     a, b = (json.loads((tmp_path / d / "sequence.json").read_text()) for d in ("serial", "tasks"))
     assert a == b
-    assert (tmp_path / "serial" / "sequence.csv").read_text() == (tmp_path / "tasks" / "sequence.csv").read_text()
+    assert (tmp_path / "serial" / "sequence.csv").read_text() == (
+        tmp_path / "tasks" / "sequence.csv"
+    ).read_text()
     for i in range(5):
-        na, nb = (np.load(tmp_path / d / "frames" / f"{i:04d}" / "points.npz") for d in ("serial", "tasks"))
+        na, nb = (
+            np.load(tmp_path / d / "frames" / f"{i:04d}" / "points.npz")
+            for d in ("serial", "tasks")
+        )
         assert all(np.array_equal(na[k], nb[k], equal_nan=True) for k in na.files)
 
 
 def test_cli_sequence_refuses_workers_with_scheduler(press, tmp_path, capsys):
-    assert main(["sequence", str(press), "--out", str(tmp_path), "--workers", "2",
-                 "--scheduler", "tcp://127.0.0.1:1"]) == 2
-    assert "give either --workers N (a local cluster) or --scheduler ADDRESS, not both" in capsys.readouterr().err
+    assert (
+        main(
+            [
+                "sequence",
+                str(press),
+                "--out",
+                str(tmp_path),
+                "--workers",
+                "2",
+                "--scheduler",
+                "tcp://127.0.0.1:1",
+            ]
+        )
+        == 2
+    )
+    assert (
+        "give either --workers N (a local cluster) or --scheduler ADDRESS, not both"
+        in capsys.readouterr().err
+    )
 
 
-def test_an_unreadable_frame_is_skipped_on_a_scheduler_as_in_the_serial_run(dask_client, press, tmp_path):
+def test_an_unreadable_frame_is_skipped_on_a_scheduler_as_in_the_serial_run(
+    dask_client, press, tmp_path
+):
     """A truncated frame among the tasks: listed with its error, the other frames the serial run's."""
     import shutil
 
@@ -68,12 +114,31 @@ def test_an_unreadable_frame_is_skipped_on_a_scheduler_as_in_the_serial_run(dask
     shutil.copytree(press, d)
     (d / "frame_0002.ply").write_bytes((press / "frame_0002.ply").read_bytes()[:300])
     assert main(["sequence", str(d), "--out", str(tmp_path / "serial"), "--quiet"]) == 0
-    assert main(["sequence", str(d), "--out", str(tmp_path / "tasks"), "--quiet",
-                 "--scheduler", dask_client.scheduler.address]) == 0
+    assert (
+        main(
+            [
+                "sequence",
+                str(d),
+                "--out",
+                str(tmp_path / "tasks"),
+                "--quiet",
+                "--scheduler",
+                dask_client.scheduler.address,
+            ]
+        )
+        == 0
+    )
     a, b = (json.loads((tmp_path / r / "sequence.json").read_text()) for r in ("serial", "tasks"))
     assert a == b
-    assert [s["index"] for s in a["skipped"]] == [2] and "frame_0002.ply" in a["skipped"][0]["label"]
-    assert sorted(p.name for p in (tmp_path / "tasks" / "frames").iterdir()) == ["0000", "0001", "0003", "0004"]
+    assert [s["index"] for s in a["skipped"]] == [2] and "frame_0002.ply" in a["skipped"][0][
+        "label"
+    ]
+    assert sorted(p.name for p in (tmp_path / "tasks" / "frames").iterdir()) == [
+        "0000",
+        "0001",
+        "0003",
+        "0004",
+    ]
 
 
 def _worker_blas():

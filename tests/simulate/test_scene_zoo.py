@@ -45,6 +45,7 @@ def _gauss(x, y, depth, sigma, center):
 
 # -- the spec list -----------------------------------------------------------------------------
 
+
 def test_names_unique_and_every_axis_has_several_scenes():
     names = [s.name for s in FULL]
     assert len(names) == len(set(names))
@@ -72,14 +73,21 @@ def test_bad_spec_is_refused():
     with pytest.raises(ValueError, match="`subset` must be"):
         sz.scene_zoo_specs("all")
     with pytest.raises(ValueError, match="sinks into the table"):
-        build(SceneSpec("x", "indenter", (Gaussian(-10 * MM, 5 * MM, center=(0, 0)),),
-                        indenter=Sphere(0.03, center=(0.0, 0.0)), **EXACT))
+        build(
+            SceneSpec(
+                "x",
+                "indenter",
+                (Gaussian(-10 * MM, 5 * MM, center=(0, 0)),),
+                indenter=Sphere(0.03, center=(0.0, 0.0)),
+                **EXACT,
+            )
+        )
     with pytest.raises(ValueError, match="not in view"):
-        build(SceneSpec("x", "floor", (Gaussian(-10 * MM, 20 * MM, center=(3.0, 0.0)),),
-                        **EXACT))
+        build(SceneSpec("x", "floor", (Gaussian(-10 * MM, 20 * MM, center=(3.0, 0.0)),), **EXACT))
 
 
 # -- determinism -------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("name", ["floor-flying-50deg", "outliers-2pct", "plate-clamps-scan"])
 def test_build_is_deterministic_per_seed(name):
@@ -113,6 +121,7 @@ def test_fast_scenes_hold_their_truth(spec):
 
 # -- geometry ----------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("tilt", [30.0, 47.0, 60.0])
 def test_ray_cast_table_depth_is_the_line_plane_intersection(tilt):
     spec = SceneSpec("t", "camera-angle", tilt=tilt, distance=0.7, **EXACT)
@@ -140,8 +149,12 @@ def test_box_faces_lie_in_their_planes_with_the_analytic_normals():
     surface = scene.surface[valid]
     a = math.radians(yaw)
     eu, ev = np.array([math.cos(a), math.sin(a), 0.0]), np.array([-math.sin(a), math.cos(a), 0.0])
-    normals = {"box 0 top": np.array([0.0, 0.0, 1.0]), "box 0 side -v": -ev,
-               "box 0 side +u": eu, "box 0 side -u": -eu}
+    normals = {
+        "box 0 top": np.array([0.0, 0.0, 1.0]),
+        "box 0 side -v": -ev,
+        "box 0 side +u": eu,
+        "box 0 side -u": -eu,
+    }
     seen = 0
     for name, n in normals.items():
         sid = scene.surfaces.index(name)
@@ -162,8 +175,9 @@ def test_box_faces_lie_in_their_planes_with_the_analytic_normals():
 
 def test_dent_height_and_footprint_radius_are_analytic():
     depth, sigma, c = -10 * MM, 20 * MM, (0.02, -0.01)
-    scene = build(SceneSpec("t", "camera-angle", (Gaussian(depth, sigma, center=c),),
-                            tilt=40.0, **EXACT))
+    scene = build(
+        SceneSpec("t", "camera-angle", (Gaussian(depth, sigma, center=c),), tilt=40.0, **EXACT)
+    )
     world, valid = _world(scene)
     on = scene.surface[valid] == 0
     x, y, z = world[on].T
@@ -193,8 +207,15 @@ def test_cap_footprint_radius_is_analytic():
 
 
 def test_footprint_follows_the_noise_along_the_normal():
-    spec = SceneSpec("t", "camera-angle", (Gaussian(-6 * MM, 20 * MM, center=(0.0, 0.0)),),
-                     tilt=50.0, depth_noise=2.5e-3, quantization=2.5e-3, resolution=(160, 120))
+    spec = SceneSpec(
+        "t",
+        "camera-angle",
+        (Gaussian(-6 * MM, 20 * MM, center=(0.0, 0.0)),),
+        tilt=50.0,
+        depth_noise=2.5e-3,
+        quantization=2.5e-3,
+        resolution=(160, 120),
+    )
     scene = build(spec)
     cam = sz.camera_of(spec)
     rot, _ = cam.pose()
@@ -226,14 +247,26 @@ def test_can_side_lies_at_its_radius_plus_the_dent():
     np.testing.assert_allclose(world[top, 2], 0.18, atol=1e-12)
 
 
-@pytest.mark.parametrize("indenter", [Sphere(0.012, center=(0.0, 0.0)),
-                                      Fingertip(0.009, 0.09, angle=math.radians(45.0),
-                                                center=(0.0, 0.0), yaw=0.0)],
-                         ids=["sphere", "finger-45deg"])
+@pytest.mark.parametrize(
+    "indenter",
+    [
+        Sphere(0.012, center=(0.0, 0.0)),
+        Fingertip(0.009, 0.09, angle=math.radians(45.0), center=(0.0, 0.0), yaw=0.0),
+    ],
+    ids=["sphere", "finger-45deg"],
+)
 def test_indenter_rests_in_its_dent_and_hides_its_bottom(indenter):
     depth = -12 * MM
-    scene = build(SceneSpec("t", "indenter", (Gaussian(depth, 22 * MM, center=(0.0, 0.0)),),
-                            indenter=indenter, tilt=45.0, **{**EXACT, "resolution": (320, 240)}))
+    scene = build(
+        SceneSpec(
+            "t",
+            "indenter",
+            (Gaussian(depth, 22 * MM, center=(0.0, 0.0)),),
+            indenter=indenter,
+            tilt=45.0,
+            **{**EXACT, "resolution": (320, 240)},
+        )
+    )
     geo = scene.parameters["indenter"]
     tip, end = np.array(geo["tip_center"]), np.array(geo["end_center"])
     assert tip[2] == pytest.approx(depth + indenter.radius)  # its lowest point at the dent bottom
@@ -261,7 +294,7 @@ def test_flying_pixels_lie_between_the_two_surfaces():
     z_clean = clean.cloud.points[:, 2].reshape(h, w)
     rows, cols = np.nonzero(flying.reshape(h, w))
     for r, c in zip(rows, cols, strict=True):
-        near = z_clean[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2]
+        near = z_clean[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2]
         assert np.nanmin(near) < z_fly[r, c] < np.nanmax(near)
 
 
@@ -270,8 +303,9 @@ def test_outliers_are_the_stated_fraction():
     scene = build(spec)
     n_valid = scene.cloud.n_valid
     assert (scene.cloud.valid & (scene.surface == -1)).sum() == round(0.02 * n_valid)
-    assert np.array_equal(scene.clutter == sz.CLUTTER["outlier"],
-                          scene.cloud.valid & (scene.surface == -1))
+    assert np.array_equal(
+        scene.clutter == sz.CLUTTER["outlier"], scene.cloud.valid & (scene.surface == -1)
+    )
 
 
 def test_scans_are_the_frame_s_points_unorganized():
@@ -287,18 +321,21 @@ def test_scans_are_the_frame_s_points_unorganized():
     top = scan.surface == 0
     np.testing.assert_allclose(scan.cloud.points[top, 2], scan.own[0][top], atol=1e-10)
     assert sorted(cam_scan.cloud.points[:, 2]) == pytest.approx(
-        sorted(frame.cloud.points[valid, 2]), abs=1e-12)
+        sorted(frame.cloud.points[valid, 2]), abs=1e-12
+    )
 
 
 # -- scorer ------------------------------------------------------------------------------------
 
+
 def _fake(region, depths, kinds=None, ids=None, cloud=None, surface=None):
     kinds = kinds or ["dent" if d < 0 else "bulge" for d in depths]
     ids = ids if ids is not None else list(range(len(depths)))
-    defs = [SimpleNamespace(id=i, description=SimpleNamespace(depth=d, kind=k))
-            for i, d, k in zip(ids, depths, kinds, strict=True)]
-    out = SimpleNamespace(region=np.asarray(region, dtype=np.int32), deformations=defs,
-                          cloud=cloud)
+    defs = [
+        SimpleNamespace(id=i, description=SimpleNamespace(depth=d, kind=k))
+        for i, d, k in zip(ids, depths, kinds, strict=True)
+    ]
+    out = SimpleNamespace(region=np.asarray(region, dtype=np.int32), deformations=defs, cloud=cloud)
     if surface is not None:
         out.surface = surface
     return out
@@ -307,8 +344,11 @@ def _fake(region, depths, kinds=None, ids=None, cloud=None, surface=None):
 @pytest.fixture(scope="module")
 def pressed():
     """A finger in its dent beside a box: the truth, the indenter and a box face in one frame."""
-    spec = dataclasses.replace(BY_NAME["finger-tilted-sideways"], resolution=(160, 120),
-                               boxes=(Box((0.1, 0.08, 0.12), (0.12, 0.06), 20.0),))
+    spec = dataclasses.replace(
+        BY_NAME["finger-tilted-sideways"],
+        resolution=(160, 120),
+        boxes=(Box((0.1, 0.08, 0.12), (0.12, 0.06), 20.0),),
+    )
     return build(spec)
 
 
@@ -324,14 +364,15 @@ def test_score_of_the_truth_passes(pressed):
 
 def test_score_ignores_found_points_on_other_surfaces(pressed):
     # the found region takes the whole indenter too: on the table's points it is the truth
-    region = np.where((pressed.labels == 0) | (pressed.surface == pressed.surfaces.index("indenter")),
-                      0, -1)
+    region = np.where(
+        (pressed.labels == 0) | (pressed.surface == pressed.surfaces.index("indenter")), 0, -1
+    )
     s = score(_fake(region, pressed.visible_depths), pressed)
     assert s["iou"] == [1.0] and s["passed"]
     # half of it on the table's own points: IoU = half
     inside = np.flatnonzero(pressed.labels == 0)
     region = pressed.labels.copy()
-    region[inside[len(inside) // 2:]] = -1
+    region[inside[len(inside) // 2 :]] = -1
     s = score(_fake(region, pressed.visible_depths), pressed)
     assert s["iou"][0] == pytest.approx((len(inside) // 2) / len(inside))
     assert not s["passed"] and "IoU 0.50 < 0.85" in s["why"]
@@ -375,6 +416,7 @@ def test_score_on_a_real_analysis():
 
 
 # -- labelled real frames (mOSD) ---------------------------------------------------------------
+
 
 def _mosd_like():
     labels = np.zeros(1000, dtype=np.int64)

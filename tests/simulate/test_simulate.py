@@ -58,6 +58,7 @@ SMALL = Sheet(size=(0.12, 0.12))
 
 # -- closed forms ------------------------------------------------------------------------------
 
+
 def test_hertz_contact_radius_and_centre():
     a = hertz_contact_radius(R, DELTA)
     assert a == pytest.approx(np.sqrt(R * DELTA), rel=1e-15)
@@ -133,10 +134,13 @@ def test_closed_forms_at_zero_depth():
 
 # -- influence coefficients ----------------------------------------------------------------------
 
+
 def test_influence_self_and_far_field():
     h = 0.001
     # the centre of a uniformly loaded square: 4 h ln(1 + sqrt 2) / pi
-    assert float(influence_coefficients(0.0, 0.0, h)) == pytest.approx(4 * h * np.log1p(np.sqrt(2)) / np.pi)
+    assert float(influence_coefficients(0.0, 0.0, h)) == pytest.approx(
+        4 * h * np.log1p(np.sqrt(2)) / np.pi
+    )
     far = float(influence_coefficients(200 * h, 0.0, h))
     assert far == pytest.approx(h**2 / (np.pi * 200 * h), rel=1e-5)
     # symmetric in x, y and their signs
@@ -146,8 +150,9 @@ def test_influence_self_and_far_field():
 
 def test_influence_matches_quadrature():
     h, x, y = 0.002, 0.003, -0.001
-    value, _ = integrate.dblquad(lambda v, u: 1 / np.hypot(u, v), x - h / 2, x + h / 2,
-                                 y - h / 2, y + h / 2, epsabs=1e-14)
+    value, _ = integrate.dblquad(
+        lambda v, u: 1 / np.hypot(u, v), x - h / 2, x + h / 2, y - h / 2, y + h / 2, epsabs=1e-14
+    )
     assert float(influence_coefficients(x, y, h)) == pytest.approx(value / np.pi, rel=1e-8)
 
 
@@ -162,6 +167,7 @@ def test_bem_displacement_is_the_discrete_convolution():
 
 
 # -- boundary elements against the closed forms ----------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def hertz_bem():
@@ -234,14 +240,18 @@ def test_bem_without_contact_is_zero():
 
 # -- indenter geometry ------------------------------------------------------------------------------
 
+
 @given(st.integers(0, 2**31 - 1), st.floats(-0.02, 0.02), st.floats(-0.02, 0.02))
 def test_cube_profile_lies_on_the_cube(seed, x, y):
     rot = Rotation.random(random_state=seed).as_matrix()
     cube = Cube(0.02, center=(0.001, -0.002), orientation=rot)
     f = float(cube.profile([x, y]))
     # the cube's centre sits at -zmin above its lowest point
-    zmin = (np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * 0.01
-            @ cube.rotation.T)[:, 2].min()
+    zmin = (
+        np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
+        * 0.01
+        @ cube.rotation.T
+    )[:, 2].min()
 
     def box_norm(z):  # max |coordinate| in the cube's frame: 0.01 on its surface
         p = np.array([x - 0.001, y + 0.002, z + zmin])
@@ -255,7 +265,12 @@ def test_cube_profile_lies_on_the_cube(seed, x, y):
         assert min(box_norm(z) for z in zs) > 0.01 - 1e-4
 
 
-@given(st.floats(0.0, np.pi / 2), st.floats(-np.pi, np.pi), st.floats(-0.05, 0.05), st.floats(-0.05, 0.05))
+@given(
+    st.floats(0.0, np.pi / 2),
+    st.floats(-np.pi, np.pi),
+    st.floats(-0.05, 0.05),
+    st.floats(-0.05, 0.05),
+)
 def test_fingertip_profile_lies_on_the_capsule(angle, yaw, x, y):
     finger = Fingertip(0.008, 0.04, angle, center=(0.0, 0.0), yaw=yaw)
     f = float(finger.profile([x, y]))
@@ -318,13 +333,14 @@ def test_hand_grasp():
 
 # -- trajectory ----------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("phases", [(10, 20, 15, 15), (0, 5, 0, 5), (3, 1, 2, 0), (5, 10, 10, 10)])
 def test_trajectory_frames_match_the_depth_command(phases):
     a, p, h, r = phases
     traj = Trajectory(n_frames=60, approach=a, press=p, hold=h, release=r, max_depth=0.006)
     d = traj.depths()
     assert traj.onset_frame == int(np.argmax(d > 0))
-    assert (d[:traj.onset_frame] <= 0).all()
+    assert (d[: traj.onset_frame] <= 0).all()
     assert traj.peak_frame == int(np.argmax(d == 0.006))
     assert np.all(d <= 0.006)
     if r:
@@ -332,23 +348,25 @@ def test_trajectory_frames_match_the_depth_command(phases):
         assert d[traj.release_frame + r - 1] == 0.0
     else:
         assert traj.release_frame is None
-    assert np.all(np.diff(d[:traj.peak_frame + 1]) > 0)  # approach and press go down steadily
+    assert np.all(np.diff(d[: traj.peak_frame + 1]) > 0)  # approach and press go down steadily
 
 
 def test_trajectory_slides_during_hold():
     traj = Trajectory(slide=(0.03, -0.01))
     off = traj.offsets()
-    assert not off[:traj.peak_frame + 1].any()
+    assert not off[: traj.peak_frame + 1].any()
     np.testing.assert_allclose(off[traj.release_frame - 1], (0.03, -0.01))
     np.testing.assert_allclose(off[-1], (0.03, -0.01))
 
 
 # -- sequences: ground truth --------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def sphere_seq():
-    return simulate_sequence(Sphere(0.02, center=(0.005, -0.004)), _short(), sheet=SMALL,
-                             spacing=0.002, noise=0.0, rng=3)
+    return simulate_sequence(
+        Sphere(0.02, center=(0.005, -0.004)), _short(), sheet=SMALL, spacing=0.002, noise=0.0, rng=3
+    )
 
 
 def test_approach_frame_is_flat_without_footprint(sphere_seq):
@@ -394,8 +412,9 @@ def test_truth_area_and_volume_are_the_hertz_integrals(sphere_seq):
     a = hertz_contact_radius(0.02, 0.004)
     # footprint: u(r_f) = 0.1 delta; area pi r_f^2, volume -int_0^r_f u 2 pi r dr
     r_f = optimize.brentq(lambda r: hertz_displacement(r, 0.02, 0.004) - 0.0004, a, 100 * a)
-    volume, _ = integrate.quad(lambda r: hertz_displacement(r, 0.02, 0.004) * 2 * np.pi * r,
-                               0, r_f, points=[a])
+    volume, _ = integrate.quad(
+        lambda r: hertz_displacement(r, 0.02, 0.004) * 2 * np.pi * r, 0, r_f, points=[a]
+    )
     assert d["area"] == pytest.approx(np.pi * r_f**2, rel=0.01)
     assert d["volume"] == pytest.approx(-volume, rel=0.01)
     assert d["contact_area"] == pytest.approx(np.pi * a**2, rel=0.03)
@@ -406,13 +425,16 @@ def test_truth_area_and_volume_are_the_hertz_integrals(sphere_seq):
 
 
 def test_labels_respect_the_noise_floor():
-    seq = simulate_sequence(Sphere(0.02), _short(), sheet=SMALL, spacing=0.003, noise=0.0004,
-                            noise_sigmas=3.0, rng=1)
+    seq = simulate_sequence(
+        Sphere(0.02), _short(), sheet=SMALL, spacing=0.003, noise=0.0004, noise_sigmas=3.0, rng=1
+    )
     for frame in seq.frames:
         np.testing.assert_allclose(frame.noise_sigma, 0.0004)
         depth = -frame.truth["deformations"][0]["depth"] if frame.truth["deformations"] else 0.0
         threshold = max(0.1 * depth, 3.0 * 0.0004)
-        assert np.array_equal(frame.labels >= 0, (depth > 0) & (np.abs(frame.displacement) >= threshold))
+        assert np.array_equal(
+            frame.labels >= 0, (depth > 0) & (np.abs(frame.displacement) >= threshold)
+        )
     # the first press frame (0.8 mm) is below 3 sigma = 1.2 mm: no footprint at all
     assert seq.truth["frames"][2]["deformations"][0]["area"] == 0.0
     assert (seq.frames[2].labels == -1).all()
@@ -431,8 +453,9 @@ def _labels_oracle(contributions, depths, sigma, frac, n_sigmas):
 
 @pytest.fixture(scope="module")
 def two_fingers():
-    fingers = hand_grasp(2, spacing=0.022, radius=0.007, length=0.03, angle=0.5, arc=0.0,
-                         lifts=[0.0, 0.001])
+    fingers = hand_grasp(
+        2, spacing=0.022, radius=0.007, length=0.03, angle=0.5, arc=0.0, lifts=[0.0, 0.001]
+    )
     return simulate_sequence(fingers, _short(), sheet=SMALL, spacing=0.002, noise=0.0002, rng=5)
 
 
@@ -460,19 +483,30 @@ def test_several_indenters_sheet_touches_the_fingers(two_fingers):
     seq = two_fingers
     frame = seq.frames[5]
     xy = frame.cloud.points[:, :2]
-    fingers = hand_grasp(2, spacing=0.022, radius=0.007, length=0.03, angle=0.5, arc=0.0,
-                         lifts=[0.0, 0.001])
+    fingers = hand_grasp(
+        2, spacing=0.022, radius=0.007, length=0.03, angle=0.5, arc=0.0, lifts=[0.0, 0.001]
+    )
     for i, finger in enumerate(fingers):
         depth = 0.004 - finger.lift
-        near = frame.contact & (np.abs(frame.contributions[:, i]) > np.abs(frame.contributions[:, 1 - i]))
+        near = frame.contact & (
+            np.abs(frame.contributions[:, i]) > np.abs(frame.contributions[:, 1 - i])
+        )
         assert near.sum() >= 10
         follow = depth - finger.profile(xy[near])
         np.testing.assert_allclose(-frame.displacement[near], follow, atol=0.02 * depth)
 
 
 def test_profile_mode_is_the_sculpting_falloff():
-    seq = simulate_sequence(Sphere(0.02, center=(0.01, 0.0)), _short(), sheet=SMALL, spacing=0.002,
-                            noise=0.0, mechanics="profile", falloff="smooth", falloff_radius=0.03)
+    seq = simulate_sequence(
+        Sphere(0.02, center=(0.01, 0.0)),
+        _short(),
+        sheet=SMALL,
+        spacing=0.002,
+        noise=0.0,
+        mechanics="profile",
+        falloff="smooth",
+        falloff_radius=0.03,
+    )
     frame = seq.frames[5]
     r = np.linalg.norm(frame.cloud.points[:, :2] - (0.01, 0.0), axis=1)
     np.testing.assert_allclose(frame.displacement, -0.004 * falloff(r, 0.03), atol=1e-15)
@@ -486,11 +520,13 @@ def test_profile_mode_is_the_sculpting_falloff():
 def test_sliding_moves_the_field():
     slide = _short(slide=(0.02, 0.01))
     moved = simulate_sequence(Sphere(0.02), slide, sheet=SMALL, spacing=0.003, noise=0.0, rng=2)
-    there = simulate_sequence(Sphere(0.02, center=(0.02, 0.01)), _short(), sheet=SMALL,
-                              spacing=0.003, noise=0.0, rng=2)
+    there = simulate_sequence(
+        Sphere(0.02, center=(0.02, 0.01)), _short(), sheet=SMALL, spacing=0.003, noise=0.0, rng=2
+    )
     last_hold = slide.release_frame - 1
-    np.testing.assert_allclose(moved.frames[last_hold].displacement,
-                               there.frames[last_hold].displacement, atol=1e-15)
+    np.testing.assert_allclose(
+        moved.frames[last_hold].displacement, there.frames[last_hold].displacement, atol=1e-15
+    )
     d = moved.truth["frames"][last_hold]["deformations"][0]
     np.testing.assert_allclose(d["center"], [0.02, 0.01, 0.0])
 
@@ -503,8 +539,9 @@ def test_tilted_and_curved_sheets():
     np.testing.assert_allclose((pts - (0.1, 0.2, 0.3)) @ normal, 0.0, atol=1e-15)
     # the dent goes along -normal by the true displacement
     frame = seq.frames[5]
-    np.testing.assert_allclose((frame.cloud.points - (0.1, 0.2, 0.3)) @ normal, frame.displacement,
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        (frame.cloud.points - (0.1, 0.2, 0.3)) @ normal, frame.displacement, atol=1e-15
+    )
     curved = Sheet(size=(0.1, 0.1), curvature=(2.0, -1.0))
     flat0 = simulate_sequence(Sphere(0.02), _short(), sheet=curved, spacing=0.003, noise=0.0)
     p = flat0.frames[0].cloud.points
@@ -512,8 +549,9 @@ def test_tilted_and_curved_sheets():
 
 
 def test_cube_edge_first_footprint_is_elongated():
-    seq = simulate_sequence(Cube(0.03, orientation="edge"), _short(), sheet=SMALL, spacing=0.002,
-                            noise=0.0)
+    seq = simulate_sequence(
+        Cube(0.03, orientation="edge"), _short(), sheet=SMALL, spacing=0.002, noise=0.0
+    )
     frame = seq.frames[5]
     xy = frame.cloud.points[frame.contact, :2]
     # the contact of an edge along x is a strip: long in x, narrow in y
@@ -531,12 +569,21 @@ def test_poisson_sampling_is_blue_noise(sphere_seq):
     probes = (np.random.default_rng(0).random((20000, 2)) - 0.5) * 0.11
     assert tree.query(probes)[0].max() < 1.5 * radius  # and no big holes
     # the same positions in every frame (a deforming mesh), new ones with resample=True
-    assert np.array_equal(sphere_seq.frames[0].cloud.points[:, :2], sphere_seq.frames[7].cloud.points[:, :2])
+    assert np.array_equal(
+        sphere_seq.frames[0].cloud.points[:, :2], sphere_seq.frames[7].cloud.points[:, :2]
+    )
 
 
 def test_uniform_sampling_and_resample():
-    seq = simulate_sequence(Sphere(0.02), _short(n_frames=9, release=0), sheet=SMALL,
-                            sampling="uniform", spacing=0.003, resample=True, rng=1)
+    seq = simulate_sequence(
+        Sphere(0.02),
+        _short(n_frames=9, release=0),
+        sheet=SMALL,
+        sampling="uniform",
+        spacing=0.003,
+        resample=True,
+        rng=1,
+    )
     assert seq.frames[0].cloud.n_points == round(0.12**2 / 0.003**2)
     assert not np.array_equal(seq.frames[0].cloud.points[:, :2], seq.frames[1].cloud.points[:, :2])
 
@@ -556,12 +603,20 @@ def test_determinism():
 
 # -- camera ------------------------------------------------------------------------------------------
 
+
 def _camera_seq(camera, n_frames=2, depth=0.004, **kw):
     """Frames 0 .. n_frames - 2 flat (approach), the last one pressed ``depth``."""
-    traj = Trajectory(n_frames=n_frames, approach=n_frames - 1, press=1, hold=0, release=0,
-                      max_depth=depth)
-    return simulate_sequence(kw.pop("indenters", Sphere(0.02)), traj, sheet=kw.pop("sheet", SMALL),
-                             sampling="camera", camera=camera, **kw)
+    traj = Trajectory(
+        n_frames=n_frames, approach=n_frames - 1, press=1, hold=0, release=0, max_depth=depth
+    )
+    return simulate_sequence(
+        kw.pop("indenters", Sphere(0.02)),
+        traj,
+        sheet=kw.pop("sheet", SMALL),
+        sampling="camera",
+        camera=camera,
+        **kw,
+    )
 
 
 def test_camera_head_on_sees_the_sheet_at_its_distance():
@@ -583,13 +638,23 @@ def test_camera_invalid_off_the_sheet():
     # head-on the image x axis is the sheet's y axis and the image y axis its x axis
     on_sheet = (np.abs(rays[:, 1]) <= 0.065) & (np.abs(rays[:, 0]) <= 0.085)
     assert np.array_equal(frame.cloud.valid, on_sheet)
-    assert np.isnan(frame.cloud.points[~on_sheet]).all() and np.isnan(frame.displacement[~on_sheet]).all()
+    assert (
+        np.isnan(frame.cloud.points[~on_sheet]).all()
+        and np.isnan(frame.displacement[~on_sheet]).all()
+    )
     assert (frame.labels[~on_sheet] == -1).all()
 
 
 def test_camera_grazing_pixels_are_invalid():
-    cam = Camera(width=121, height=91, fx=60.0, distance=0.3, tilt=np.deg2rad(65),
-                 max_incidence=np.deg2rad(72), depth_noise=0.0)
+    cam = Camera(
+        width=121,
+        height=91,
+        fx=60.0,
+        distance=0.3,
+        tilt=np.deg2rad(65),
+        max_incidence=np.deg2rad(72),
+        depth_noise=0.0,
+    )
     frame = _camera_seq(cam, sheet=Sheet(size=(0.6, 0.6))).frames[0]
     rot, position = cam.pose()
     d = cam.rays() @ rot  # sheet-frame rays
@@ -608,8 +673,9 @@ def test_camera_grazing_pixels_are_invalid():
 def test_camera_points_lie_on_the_deformed_sheet():
     # an oblique view of a finger's elastic dent: every valid point, back in the sheet frame,
     # is on the sheet displaced by its true displacement
-    cam = Camera(width=121, height=91, fx=110.0, distance=0.35, tilt=0.6, azimuth=0.4,
-                 depth_noise=0.0)
+    cam = Camera(
+        width=121, height=91, fx=110.0, distance=0.35, tilt=0.6, azimuth=0.4, depth_noise=0.0
+    )
     frame = _camera_seq(cam, depth=0.006, indenters=Fingertip(0.008, 0.03, 0.4)).frames[1]
     rot, position = cam.pose()
     p = frame.cloud.points[frame.cloud.valid] @ rot + position
@@ -652,6 +718,7 @@ def test_camera_sequence_is_deterministic_and_noisy():
 
 # -- files -------------------------------------------------------------------------------------------
 
+
 def test_write_sequence_round_trip_ply(tmp_path, two_fingers):
     write_sequence(two_fingers, tmp_path)
     truth = read_truth(tmp_path)
@@ -672,7 +739,11 @@ def test_write_sequence_round_trip_pcd(tmp_path):
     seq = _camera_seq(cam, rng=3)
     write_sequence(seq, tmp_path)
     raw = (tmp_path / "frame_0001.pcd").read_bytes()
-    assert raw.startswith(b"# .PCD v0.7") and b"\nVERSION 0.7\n" in raw and b"\nWIDTH 41\nHEIGHT 31\n" in raw
+    assert (
+        raw.startswith(b"# .PCD v0.7")
+        and b"\nVERSION 0.7\n" in raw
+        and b"\nWIDTH 41\nHEIGHT 31\n" in raw
+    )
     cloud = read_pcd(tmp_path / "frame_0001.pcd")
     frame = seq.frames[1]
     assert cloud.shape == (31, 41)
@@ -705,17 +776,21 @@ def test_file_errors(tmp_path, sphere_seq):
 
 # -- errors ------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("kwargs, error, match", [
-    (dict(sampling="lidar"), ValueError, "`sampling` must be one of poisson, uniform, camera"),
-    (dict(mechanics="plastic"), ValueError, "`mechanics` must be one of elastic, profile"),
-    (dict(falloff="bumpy"), ValueError, "`falloff` must be one of"),
-    (dict(camera=Camera()), ValueError, "`camera` is only used with sampling='camera'"),
-    (dict(sampling="camera", noise=0.001), ValueError, "`noise` applies to point sampling"),
-    (dict(footprint_fraction=1.5), ValueError, "`footprint_fraction` must be a number in"),
-    (dict(spacing=-1.0), ValueError, "`spacing` must be a finite number > 0"),
-    (dict(grid_spacing=1e-6), ValueError, "`grid_spacing` .* needs a grid of"),
-    (dict(trajectory="fast"), TypeError, "`trajectory` must be a Trajectory"),
-])
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        (dict(sampling="lidar"), ValueError, "`sampling` must be one of poisson, uniform, camera"),
+        (dict(mechanics="plastic"), ValueError, "`mechanics` must be one of elastic, profile"),
+        (dict(falloff="bumpy"), ValueError, "`falloff` must be one of"),
+        (dict(camera=Camera()), ValueError, "`camera` is only used with sampling='camera'"),
+        (dict(sampling="camera", noise=0.001), ValueError, "`noise` applies to point sampling"),
+        (dict(footprint_fraction=1.5), ValueError, "`footprint_fraction` must be a number in"),
+        (dict(spacing=-1.0), ValueError, "`spacing` must be a finite number > 0"),
+        (dict(grid_spacing=1e-6), ValueError, "`grid_spacing` .* needs a grid of"),
+        (dict(trajectory="fast"), TypeError, "`trajectory` must be a Trajectory"),
+    ],
+)
 def test_simulate_sequence_errors(kwargs, error, match):
     kwargs.setdefault("trajectory", _short())
     with pytest.raises(error, match=match):
@@ -749,13 +824,19 @@ def test_warnings():
     with pytest.warns(UserWarning, match="only accurate on gently curved sheets"):
         Sheet(size=(0.3, 0.3), curvature=(5.0, 0.0))
     with pytest.warns(UserWarning, match="ignored with sampling='camera'"):
-        _camera_seq(Camera(width=21, height=15, fx=30.0), sheet=Sheet(size=(0.1, 0.1), offset=(0, 0, 1)))
-    with pytest.warns(UserWarning, match=r"`indenters\[0\]` goes 0.008 m deep, more than its radius"):
+        _camera_seq(
+            Camera(width=21, height=15, fx=30.0), sheet=Sheet(size=(0.1, 0.1), offset=(0, 0, 1))
+        )
+    with pytest.warns(
+        UserWarning, match=r"`indenters\[0\]` goes 0.008 m deep, more than its radius"
+    ):
         simulate_sequence(Sphere(0.005), _short(max_depth=0.008), sheet=SMALL, spacing=0.004)
 
 
 def test_solve_contact_errors():
-    with pytest.raises(ValueError, match=r"`profile` must be a 2-D array \(ny, nx\); got shape \(4,\)"):
+    with pytest.raises(
+        ValueError, match=r"`profile` must be a 2-D array \(ny, nx\); got shape \(4,\)"
+    ):
         solve_contact(np.zeros(4), 0.001, spacing=0.001)
     with pytest.raises(ValueError, match="`profile` contains NaN"):
         solve_contact(np.full((3, 3), np.nan), 0.001, spacing=0.001)

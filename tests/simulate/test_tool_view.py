@@ -16,8 +16,10 @@ _EXACT = Camera(depth_noise=0.0, quantization=0.0)  # 0.5 m straight above the s
 
 def _pair(indenter, camera=_EXACT):
     kw = dict(sheet=Sheet(size=(0.2, 0.2)), sampling="camera", camera=camera, rng=2)
-    return (simulate_sequence(indenter, _TRAJ, **kw),
-            simulate_sequence(indenter, _TRAJ, show_indenter=True, **kw))
+    return (
+        simulate_sequence(indenter, _TRAJ, **kw),
+        simulate_sequence(indenter, _TRAJ, show_indenter=True, **kw),
+    )
 
 
 def _centre_depth(frame, camera):
@@ -37,7 +39,9 @@ def test_the_tool_hides_the_sheet_at_its_analytic_depth():
     plain, drawn = _pair(Sphere(0.02), cam)
     for fa, fb in zip(plain.frames, drawn.frames, strict=True):
         d = fb.truth["depth_command"]
-        assert _centre_depth(fb, cam) == pytest.approx(0.5 - (0.02 - d + SHAFT_LENGTH + 0.01), abs=1e-9)
+        assert _centre_depth(fb, cam) == pytest.approx(
+            0.5 - (0.02 - d + SHAFT_LENGTH + 0.01), abs=1e-9
+        )
         assert _centre_depth(fa, cam) == pytest.approx(0.5 + max(d, 0.0), abs=2e-5)
 
 
@@ -62,8 +66,9 @@ def test_show_indenter_needs_a_camera_and_a_drawable_tool():
     with pytest.raises(ValueError, match="sampling='camera'"):
         simulate_sequence(Sphere(0.02), _TRAJ, sheet=Sheet(size=(0.2, 0.2)), show_indenter=True)
     with pytest.raises(ValueError, match=r"indenters\[0\]` is a Cube"):
-        simulate_sequence(Cube(0.03), _TRAJ, sheet=Sheet(size=(0.2, 0.2)), sampling="camera",
-                          show_indenter=True)
+        simulate_sequence(
+            Cube(0.03), _TRAJ, sheet=Sheet(size=(0.2, 0.2)), sampling="camera", show_indenter=True
+        )
 
 
 def test_a_detection_is_scored_on_the_sheet_points_only():
@@ -74,7 +79,9 @@ def test_a_detection_is_scored_on_the_sheet_points_only():
     region = np.full(40, -1)
     region[2:12] = 7
     region[30:35] = 7
-    det = [{"id": 7, "critical_point": {"xyz": [0, 0, 0]}, "depth": -1.0, "area": 1.0, "volume": -1.0}]
+    det = [
+        {"id": 7, "critical_point": {"xyz": [0, 0, 0]}, "depth": -1.0, "area": 1.0, "volume": -1.0}
+    ]
     truth = [{"id": 0, "center": [0, 0, 0], "depth": -1.0, "area": 1.0, "volume": -1.0}]
     score = score_frame(0, region, det, labels, truth)
     assert score.iou == [pytest.approx(8 / 12)]  # the 5 tool points are not in the union

@@ -34,6 +34,7 @@ def _gauss(x, y, depth, sigma, sigma_minor, angle, center):
 
 # -- the spec list -----------------------------------------------------------------------------
 
+
 def test_names_unique_and_every_axis_has_scenes():
     names = [s.name for s in FULL]
     assert len(names) == len(set(names))
@@ -68,8 +69,10 @@ def test_bad_spec_is_refused():
 
 # -- generator ---------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("name", ["two-dents-3sigma", "scan-lines-small", "holes-4",
-                                  "gradient-8x-dent-sparse"])
+
+@pytest.mark.parametrize(
+    "name", ["two-dents-3sigma", "scan-lines-small", "holes-4", "gradient-8x-dent-sparse"]
+)
 def test_build_is_deterministic(name):
     a, b = build(BY_NAME[name]), build(BY_NAME[name])
     assert np.array_equal(a.cloud.points, b.cloud.points)
@@ -92,8 +95,15 @@ def test_point_count_and_mean_spacing_as_specified(spec):
 
 
 def test_flat_noise_free_height_is_the_analytic_displacement():
-    spec = ZooSpec("t", "shape", (Gaussian(-6 * MM, 11 * MM, 5 * MM, angle=25.0),), size=(0.1, 0.1),
-                   sampling="uniform", noise=0.0, seed=7)
+    spec = ZooSpec(
+        "t",
+        "shape",
+        (Gaussian(-6 * MM, 11 * MM, 5 * MM, angle=25.0),),
+        size=(0.1, 0.1),
+        sampling="uniform",
+        noise=0.0,
+        seed=7,
+    )
     scene = build(spec)
     (c,) = scene.parameters["centers"]
     x, y, z = scene.cloud.points.T
@@ -109,16 +119,28 @@ def test_curved_base_lies_at_radius_plus_displacement(base, radius):
             return np.hypot(p[:, 0], p[:, 2] + radius)
         return np.linalg.norm(p - np.array([0.0, 0.0, -radius]), axis=1)
 
-    flat = build(ZooSpec("t", "noise-only", (), base=base, radius=radius, size=(0.2, 0.2),
-                         noise=0.0, seed=3))
+    flat = build(
+        ZooSpec("t", "noise-only", (), base=base, radius=radius, size=(0.2, 0.2), noise=0.0, seed=3)
+    )
     np.testing.assert_allclose(distance(flat.cloud.points), radius, rtol=0, atol=1e-12)
     assert np.all(flat.displacement == 0.0) and np.all(flat.labels == -1)
     # convex side up: the panel's top is at z = 0, everything else below
     assert flat.cloud.points[:, 2].max() <= 1e-15
-    dented = build(ZooSpec("t", "base", (Gaussian(-7 * MM, 14 * MM),), base=base, radius=radius,
-                           size=(0.2, 0.2), noise=0.0, seed=3))
-    np.testing.assert_allclose(distance(dented.cloud.points), radius + dented.displacement,
-                               rtol=0, atol=1e-12)
+    dented = build(
+        ZooSpec(
+            "t",
+            "base",
+            (Gaussian(-7 * MM, 14 * MM),),
+            base=base,
+            radius=radius,
+            size=(0.2, 0.2),
+            noise=0.0,
+            seed=3,
+        )
+    )
+    np.testing.assert_allclose(
+        distance(dented.cloud.points), radius + dented.displacement, rtol=0, atol=1e-12
+    )
     assert dented.displacement.min() == pytest.approx(-7 * MM, abs=0.2 * MM)
 
 
@@ -144,12 +166,24 @@ def test_labels_follow_the_footprint_rule():
     # 2 noise = 0.6 mm decides for the 4 mm dent (10 % = 0.4 mm), 10 % = 1.2 mm for the 12 mm one
     noise = 0.3 * MM
     shapes = (Gaussian(-12 * MM, 14 * MM), Gaussian(-4 * MM, 14 * MM))
-    scene = build(ZooSpec("t", "shape", shapes, size=(0.2, 0.2), layout="pair", separation=40 * MM,
-                          noise=noise, seed=11))
+    scene = build(
+        ZooSpec(
+            "t",
+            "shape",
+            shapes,
+            size=(0.2, 0.2),
+            layout="pair",
+            separation=40 * MM,
+            noise=noise,
+            seed=11,
+        )
+    )
     x, y = scene.cloud.points[:, 0], scene.cloud.points[:, 1]  # flat base: (x, y) = (u, v)
     centers = scene.parameters["centers"]
-    own = [_gauss(x, y, s.depth, s.sigma, s.sigma, 0.0, c)
-           for s, c in zip(shapes, centers, strict=True)]
+    own = [
+        _gauss(x, y, s.depth, s.sigma, s.sigma, 0.0, c)
+        for s, c in zip(shapes, centers, strict=True)
+    ]
     expected = np.full(len(x), -1)
     best = np.zeros(len(x))
     for i, (s, d) in enumerate(zip(shapes, own, strict=True)):
@@ -161,15 +195,23 @@ def test_labels_follow_the_footprint_rule():
     np.testing.assert_allclose(scene.displacement, own[0] + own[1], rtol=0, atol=1e-15)
 
 
-@pytest.mark.parametrize("shape", [Gaussian(-7.3 * MM, 12 * MM), Compact(-5 * MM, 30 * MM),
-                                   Cap(-4 * MM, 25 * MM), Punch(-3 * MM, 15 * MM),
-                                   Gaussian(6 * MM, 9 * MM, 4 * MM, angle=70.0)],
-                         ids=["gaussian", "compact", "cap", "punch", "bulge"])
+@pytest.mark.parametrize(
+    "shape",
+    [
+        Gaussian(-7.3 * MM, 12 * MM),
+        Compact(-5 * MM, 30 * MM),
+        Cap(-4 * MM, 25 * MM),
+        Punch(-3 * MM, 15 * MM),
+        Gaussian(6 * MM, 9 * MM, 4 * MM, angle=70.0),
+    ],
+    ids=["gaussian", "compact", "cap", "punch", "bulge"],
+)
 def test_depth_is_the_extreme_of_the_displacement(shape):
     # grid nodes are at (i + 0.5) * 2 mm - 50 mm: (1 mm, -3 mm) is one, so the centre is sampled
     shape = dataclasses.replace(shape, center=(1 * MM, -3 * MM))
-    scene = build(ZooSpec("t", "shape", (shape,), sampling="grid", size=(0.1, 0.1), noise=0.0,
-                          seed=5))
+    scene = build(
+        ZooSpec("t", "shape", (shape,), sampling="grid", size=(0.1, 0.1), noise=0.0, seed=5)
+    )
     extreme = scene.displacement.min() if shape.depth < 0 else scene.displacement.max()
     assert scene.depths == (shape.depth,)
     assert abs(extreme - shape.depth) <= 1e-9
@@ -230,14 +272,18 @@ def test_border_cut_dent_is_cut_by_the_border():
 
 # -- scorer ------------------------------------------------------------------------------------
 
+
 def _fake(region, depths, kinds=None, ids=None, cloud=None):
     """A stand-in for :class:`curvskel.Analysis` with only what ``score`` reads."""
     kinds = kinds or ["dent" if d < 0 else "bulge" for d in depths]
     ids = ids if ids is not None else list(range(len(depths)))
-    defs = [SimpleNamespace(id=i, description=SimpleNamespace(depth=d, kind=k))
-            for i, d, k in zip(ids, depths, kinds, strict=True)]
-    return SimpleNamespace(region=np.asarray(region, dtype=np.int32), deformations=defs,
-                           cloud=cloud)
+    defs = [
+        SimpleNamespace(id=i, description=SimpleNamespace(depth=d, kind=k))
+        for i, d, k in zip(ids, depths, kinds, strict=True)
+    ]
+    return SimpleNamespace(
+        region=np.asarray(region, dtype=np.int32), deformations=defs, cloud=cloud
+    )
 
 
 def test_the_fake_has_the_real_attribute_names():
@@ -285,7 +331,7 @@ def test_score_half_region_fails_on_iou(pair):
     inside = np.flatnonzero(pair.labels == 0)
     n = inside.size
     region = pair.labels.copy()
-    region[inside[n // 2:]] = -1  # keep n // 2 of the n points: IoU = (n // 2) / n
+    region[inside[n // 2 :]] = -1  # keep n // 2 of the n points: IoU = (n // 2) / n
     s = score(_fake(region, pair.depths), pair)
     assert s["iou"][0] == pytest.approx((n // 2) / n) and s["iou"][1] == 1.0
     assert not s["passed"] and "true #0 IoU 0.50 < 0.85" in s["why"]

@@ -29,10 +29,12 @@ TILE = 0.15
 
 @pytest.fixture(scope="module")
 def scene():
-    bumps = [Bump((-0.22, 0.07), -0.006, (0.01, 0.01)),  # inside tile (1, 1)
-             Bump((0.0, -0.04), -0.007, (0.012, 0.012)),  # on the border x = 0 of tiles 2 and 3
-             Bump((-0.075, 0.1), 0.005, (0.011, 0.009)),  # a bulge near a corner
-             Bump((0.27, 0.0), -0.015, (0.04, 0.04))]  # wider than a tile
+    bumps = [
+        Bump((-0.22, 0.07), -0.006, (0.01, 0.01)),  # inside tile (1, 1)
+        Bump((0.0, -0.04), -0.007, (0.012, 0.012)),  # on the border x = 0 of tiles 2 and 3
+        Bump((-0.075, 0.1), 0.005, (0.011, 0.009)),  # a bulge near a corner
+        Bump((0.27, 0.0), -0.015, (0.04, 0.04)),
+    ]  # wider than a tile
     return dented_sheet(bumps, size=(0.9, 0.36), spacing=0.003, rng=5)
 
 
@@ -74,8 +76,10 @@ def test_scene_exercises_borders_and_growth(scene, untiled):
     assert untiled.n_deformations == 4
     pts = untiled.cloud.points
     lo = pts.min(axis=0)
-    spans = [len({(int(x), int(y)) for x, y in (pts[d.region.indices, :2] - lo[:2]) // TILE})
-             for d in untiled.deformations]
+    spans = [
+        len({(int(x), int(y)) for x, y in (pts[d.region.indices, :2] - lo[:2]) // TILE})
+        for d in untiled.deformations
+    ]
     widths = [float(np.ptp(pts[d.region.indices, :2], axis=0).max()) for d in untiled.deformations]
     assert sorted(spans)[-2] >= 2  # the border dent and the wide one lie in several tiles
     assert max(widths) > TILE
@@ -103,8 +107,12 @@ def test_tiled_on_one_and_two_workers(scene, plan, untiled, dask_client, dask_cl
 def test_plan_round_trips_through_json(scene, plan, untiled):
     again = SurveyPlan.from_dict(json.loads(json.dumps(plan.to_dict())))
     res = analyze(scene.cloud.points, plan=again)
-    assert [d.region.critical for d in res.deformations] == [d.region.critical for d in untiled.deformations]
-    assert [d.description.depth for d in res.deformations] == [d.description.depth for d in untiled.deformations]
+    assert [d.region.critical for d in res.deformations] == [
+        d.region.critical for d in untiled.deformations
+    ]
+    assert [d.description.depth for d in res.deformations] == [
+        d.description.depth for d in untiled.deformations
+    ]
 
 
 def test_default_plan_from_a_few_tiles(scene, tmp_path):
@@ -132,11 +140,16 @@ def test_resume_after_an_interruption(scene, plan, untiled, tmp_path):
     _same(res, untiled)
 
 
-@pytest.mark.parametrize("tile, match", [
-    (0.0, "`tile` must be a positive"), (-1.0, "`tile` must be a positive"),
-    (float("nan"), "`tile` must be a positive"), (1e-5, "more than 1000000"),
-    (0.01, "small against the halo"),
-])
+@pytest.mark.parametrize(
+    "tile, match",
+    [
+        (0.0, "`tile` must be a positive"),
+        (-1.0, "`tile` must be a positive"),
+        (float("nan"), "`tile` must be a positive"),
+        (1e-5, "more than 1000000"),
+        (0.01, "small against the halo"),
+    ],
+)
 def test_absurd_tile_sizes(scene, plan, tile, match, tmp_path):
     with pytest.raises(ValueError, match=match):
         analyze_tiled(scene.cloud.points, tile, plan=plan, out=tmp_path / "x")
@@ -173,28 +186,36 @@ def test_cli_tiles_a_laz_survey(scene, tmp_path):
     old = _cut.CUT_CHUNK_POINTS
     _cut.CUT_CHUNK_POINTS = 10_000  # several chunks on this small file
     try:
-        run = CliRunner().invoke(cli, ["analyze", str(laz), "--tile", str(TILE), "--out", str(tmp_path / "o")])
+        run = CliRunner().invoke(
+            cli, ["analyze", str(laz), "--tile", str(TILE), "--out", str(tmp_path / "o")]
+        )
     finally:
         _cut.CUT_CHUNK_POINTS = old
     assert run.exit_code == 0, run.output
     doc = json.loads((tmp_path / "o" / "analysis.json").read_text())
     plan = SurveyPlan.from_dict(doc["parameters"]["plan"])
     whole = analyze(read_cloud(laz).points, plan=plan)
-    assert sorted(d["critical_point"]["index"] for d in doc["deformations"]) == \
-        sorted(int(d.region.critical) for d in whole.deformations)
+    assert sorted(d["critical_point"]["index"] for d in doc["deformations"]) == sorted(
+        int(d.region.critical) for d in whole.deformations
+    )
     ref = {int(d.region.critical): d.description.depth for d in whole.deformations}
     for d in doc["deformations"]:
-        assert d["depth"]["value"] == pytest.approx(ref[d["critical_point"]["index"]], rel=1e-9, abs=0)
+        assert d["depth"]["value"] == pytest.approx(
+            ref[d["critical_point"]["index"]], rel=1e-9, abs=0
+        )
     assert "tiles" in run.output and "wrote" in run.output
 
 
-@pytest.mark.parametrize("args, match", [
-    (["--tile", "0"], "`tile` must be a positive"),
-    (["--tile", "0.15", "--radius", "0.01"], "drop --radius"),
-    (["--workers", "2"], "go with --tile"),
-    (["--npz"], "--npz go with --tile"),
-    (["--tile", "0.15", "--decimate", "2"], "does not take --decimate"),
-])
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--tile", "0"], "`tile` must be a positive"),
+        (["--tile", "0.15", "--radius", "0.01"], "drop --radius"),
+        (["--workers", "2"], "go with --tile"),
+        (["--npz"], "--npz go with --tile"),
+        (["--tile", "0.15", "--decimate", "2"], "does not take --decimate"),
+    ],
+)
 def test_cli_tile_errors(scene, tmp_path, args, match):
     from click.testing import CliRunner
 
@@ -211,8 +232,13 @@ def test_a_tile_of_stray_points_is_recorded_not_fatal(scene, plan, untiled, tmp_
     """A few collinear stray points far from the sheet make a tile of their own whose window
     has no plane to fit: that tile's error is recorded and the others are analysed."""
     pts = scene.cloud.points
-    stray = np.column_stack([np.linspace(0.0, 0.01, 25) + pts[:, 0].max() + 1.0, np.full(25, pts[:, 1].min()),
-                             np.full(25, pts[:, 2].mean())])
+    stray = np.column_stack(
+        [
+            np.linspace(0.0, 0.01, 25) + pts[:, 0].max() + 1.0,
+            np.full(25, pts[:, 1].min()),
+            np.full(25, pts[:, 2].mean()),
+        ]
+    )
     res = analyze_tiled(np.vstack([pts, stray]), TILE, plan=plan, out=tmp_path / "s")
     failed = [t for t in res.tiles if "error" in t]
     assert len(failed) == 1 and "no neighbourhood could be fitted" in failed[0]["error"]

@@ -32,8 +32,11 @@ POTHOLES = [(0.5, 0.45, 0.08, 0.015), (1.2, 0.3, 0.06, 0.012), (1.75, 0.45, 0.35
 
 
 def _road(rng, holes, length=2.4, width=0.9, spacing=0.01, noise=0.001):
-    gx, gy = np.meshgrid((np.arange(int(length / spacing)) + 0.5) * spacing,
-                         (np.arange(int(width / spacing)) + 0.5) * spacing, indexing="ij")
+    gx, gy = np.meshgrid(
+        (np.arange(int(length / spacing)) + 0.5) * spacing,
+        (np.arange(int(width / spacing)) + 0.5) * spacing,
+        indexing="ij",
+    )
     x = gx.ravel() + rng.uniform(-0.3, 0.3, gx.size) * spacing
     y = gy.ravel() + rng.uniform(-0.3, 0.3, gy.size) * spacing
     z = 0.01 * x + 0.02 * y + rng.normal(0.0, noise, x.size)
@@ -99,17 +102,28 @@ def _same(folder, untiled, distance):
 def _potholes_found(res, got):
     """Each pothole of the second epoch is a deformation whose footprint moved down."""
     for cx, cy, r, depth in POTHOLES:
-        near = [d for d in res.deformations if np.hypot(d["centroid"]["value"][0] - OFFSET[0] - cx,
-                                                        d["centroid"]["value"][1] - OFFSET[1] - cy) < r]
+        near = [
+            d
+            for d in res.deformations
+            if np.hypot(
+                d["centroid"]["value"][0] - OFFSET[0] - cx,
+                d["centroid"]["value"][1] - OFFSET[1] - cy,
+            )
+            < r
+        ]
         assert len(near) == 1, (cx, cy)
         change = near[0]["change"]
         assert change["displacement_median"] < -0.25 * depth
         assert -1.5 * depth < change["displacement_min"] < -0.5 * depth
-        assert np.median(got["displacement"][near[0]["footprint"]]) == pytest.approx(change["displacement_median"])
+        assert np.median(got["displacement"][near[0]["footprint"]]) == pytest.approx(
+            change["displacement_median"]
+        )
 
 
 def test_nearest_in_process_equals_untiled(epochs, plan, tmp_path):
-    res = analyze_tiled(epochs[1], TILE, plan=plan, reference=epochs[0], out=tmp_path / "n", npz=True)
+    res = analyze_tiled(
+        epochs[1], TILE, plan=plan, reference=epochs[0], out=tmp_path / "n", npz=True
+    )
     got = _same(tmp_path / "n", _untiled(epochs, plan, "nearest"), "nearest")
     _potholes_found(res, got)
     ref = res.parameters["reference"]
@@ -120,10 +134,20 @@ def test_nearest_in_process_equals_untiled(epochs, plan, tmp_path):
 
 def test_m3c2_on_two_workers_equals_untiled(epochs, plan, dask_client, tmp_path):
     pytest.importorskip("py4dgeo")
-    res = analyze_tiled(epochs[1], TILE, plan=plan, reference=epochs[0], distance="m3c2", client=dask_client,
-                        out=tmp_path / "m", npz=True)
+    res = analyze_tiled(
+        epochs[1],
+        TILE,
+        plan=plan,
+        reference=epochs[0],
+        distance="m3c2",
+        client=dask_client,
+        out=tmp_path / "m",
+        npz=True,
+    )
     got = _same(tmp_path / "m", _untiled(epochs, plan, "m3c2"), "m3c2")
-    widest = max(float(np.ptp(got["points"][d["footprint"], :2], axis=0).max()) for d in res.deformations)
+    widest = max(
+        float(np.ptp(got["points"][d["footprint"], :2], axis=0).max()) for d in res.deformations
+    )
     assert widest > TILE  # the wide pothole spans more than a tile
     _potholes_found(res, got)
     for d in res.deformations:
@@ -131,7 +155,15 @@ def test_m3c2_on_two_workers_equals_untiled(epochs, plan, dask_client, tmp_path)
 
 
 def test_nearest_on_two_workers(epochs, plan, dask_client, tmp_path):
-    analyze_tiled(epochs[1], TILE, plan=plan, reference=epochs[0], client=dask_client, out=tmp_path / "w", npz=True)
+    analyze_tiled(
+        epochs[1],
+        TILE,
+        plan=plan,
+        reference=epochs[0],
+        client=dask_client,
+        out=tmp_path / "w",
+        npz=True,
+    )
     _same(tmp_path / "w", _untiled(epochs, plan, "nearest"), "nearest")
 
 
@@ -141,18 +173,63 @@ def test_cli_two_epochs(epochs, tmp_path):
     from curvskel.cli import cli
 
     before, after = epochs
-    run = CliRunner().invoke(cli, ["analyze", str(after), "--reference", str(before), "--tile", str(TILE),
-                                   "--out", str(tmp_path / "o")])
+    run = CliRunner().invoke(
+        cli,
+        [
+            "analyze",
+            str(after),
+            "--reference",
+            str(before),
+            "--tile",
+            str(TILE),
+            "--out",
+            str(tmp_path / "o"),
+        ],
+    )
     assert run.exit_code == 0, run.output
     doc = json.loads((tmp_path / "o" / "analysis.json").read_text())
     assert doc["parameters"]["reference"]["source"] == str(before)
     assert all("change" in d for d in doc["deformations"])
-    run = CliRunner().invoke(cli, ["analyze", str(after), "--reference", str(before), "--tile", str(TILE),
-                                   "--align", "--out", str(tmp_path / "x")])
+    run = CliRunner().invoke(
+        cli,
+        [
+            "analyze",
+            str(after),
+            "--reference",
+            str(before),
+            "--tile",
+            str(TILE),
+            "--align",
+            "--out",
+            str(tmp_path / "x"),
+        ],
+    )
     assert run.exit_code == 2 and "does not register them" in run.output
-    run = CliRunner().invoke(cli, ["analyze", str(after), "--tile", str(TILE), "--distance", "m3c2",
-                                   "--out", str(tmp_path / "y")])
+    run = CliRunner().invoke(
+        cli,
+        [
+            "analyze",
+            str(after),
+            "--tile",
+            str(TILE),
+            "--distance",
+            "m3c2",
+            "--out",
+            str(tmp_path / "y"),
+        ],
+    )
     assert run.exit_code == 2 and "needs --reference" in run.output
-    run = CliRunner().invoke(cli, ["analyze", str(after), "--tile", str(TILE), "--reference",
-                                   str(tmp_path / "missing.laz"), "--out", str(tmp_path / "z")])
+    run = CliRunner().invoke(
+        cli,
+        [
+            "analyze",
+            str(after),
+            "--tile",
+            str(TILE),
+            "--reference",
+            str(tmp_path / "missing.laz"),
+            "--out",
+            str(tmp_path / "z"),
+        ],
+    )
     assert run.exit_code == 2 and "does not exist" in run.output

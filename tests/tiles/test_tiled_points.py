@@ -32,17 +32,23 @@ TILE = 0.15
 OFFSET = np.array([500_000.0, 4_000_000.0, 100.0])
 RESULT_DIMS = ("deformation", "curvature", "boundary", "height")
 #: The survey's CRS, as a LAS 1.4 writer puts it in its WKT record.
-WKT = ('PROJCS["WGS 84 / UTM zone 33N",GEOGCS["WGS 84",DATUM["WGS_1984",SPHEROID["WGS 84",6378137,298.257223563,'
-       'AUTHORITY["EPSG","7030"]],AUTHORITY["EPSG","6326"]],PRIMEM["Greenwich",0],UNIT["degree",0.0174532925199433],'
-       'AUTHORITY["EPSG","4326"]],PROJECTION["Transverse_Mercator"],PARAMETER["latitude_of_origin",0],'
-       'PARAMETER["central_meridian",15],PARAMETER["scale_factor",0.9996],PARAMETER["false_easting",500000],'
-       'PARAMETER["false_northing",0],UNIT["metre",1],AUTHORITY["EPSG","32633"]]')
+WKT = (
+    'PROJCS["WGS 84 / UTM zone 33N",GEOGCS["WGS 84",DATUM["WGS_1984",SPHEROID["WGS 84",6378137,298.257223563,'
+    'AUTHORITY["EPSG","7030"]],AUTHORITY["EPSG","6326"]],PRIMEM["Greenwich",0],UNIT["degree",0.0174532925199433],'
+    'AUTHORITY["EPSG","4326"]],PROJECTION["Transverse_Mercator"],PARAMETER["latitude_of_origin",0],'
+    'PARAMETER["central_meridian",15],PARAMETER["scale_factor",0.9996],PARAMETER["false_easting",500000],'
+    'PARAMETER["false_northing",0],UNIT["metre",1],AUTHORITY["EPSG","32633"]]'
+)
 
 
 @pytest.fixture(scope="module")
 def survey(tmp_path_factory):
-    bumps = [Bump((-0.22, 0.07), -0.006, (0.01, 0.01)), Bump((0.0, -0.04), -0.007, (0.012, 0.012)),
-             Bump((-0.075, 0.1), 0.005, (0.011, 0.009)), Bump((0.27, 0.0), -0.015, (0.04, 0.04))]
+    bumps = [
+        Bump((-0.22, 0.07), -0.006, (0.01, 0.01)),
+        Bump((0.0, -0.04), -0.007, (0.012, 0.012)),
+        Bump((-0.075, 0.1), 0.005, (0.011, 0.009)),
+        Bump((0.27, 0.0), -0.015, (0.04, 0.04)),
+    ]
     pts = dented_sheet(bumps, size=(0.9, 0.36), spacing=0.003, rng=5).cloud.points + OFFSET
     n = len(pts)
     rng = np.random.default_rng(0)
@@ -97,24 +103,42 @@ def _same_per_point(folder, survey, untiled, tiled):
                 x = to_tiled(x)
             assert np.array_equal(x, y, equal_nan=True), name
         assert (b["region"] >= 0).sum() > 500 and b["boundary"].sum() > 50  # the dents are in it
-    src, want, got = laspy.read(survey), laspy.read(ref / "points.laz"), laspy.read(folder / "points.laz")
-    for las in (want, got):  # the untiled and the tiled file: a copy of the input with the result added
+    src, want, got = (
+        laspy.read(survey),
+        laspy.read(ref / "points.laz"),
+        laspy.read(folder / "points.laz"),
+    )
+    for las in (
+        want,
+        got,
+    ):  # the untiled and the tiled file: a copy of the input with the result added
         assert las.header.point_format.id == src.header.point_format.id
         assert las.header.version == src.header.version
         assert np.array_equal(las.header.scales, src.header.scales)
         assert np.array_equal(las.header.offsets, src.header.offsets)
-        assert list(las.point_format.dimension_names) == [*src.point_format.dimension_names, *RESULT_DIMS]
-        for name in src.point_format.dimension_names:  # every input dimension, as the input holds it
+        assert list(las.point_format.dimension_names) == [
+            *src.point_format.dimension_names,
+            *RESULT_DIMS,
+        ]
+        for (
+            name
+        ) in src.point_format.dimension_names:  # every input dimension, as the input holds it
             assert np.array_equal(np.asarray(las[name]), np.asarray(src[name])), name
-        assert [(v.user_id, v.record_id) for v in las.header.vlrs if v.user_id == "LASF_Projection"] == \
-            [(v.user_id, v.record_id) for v in src.header.vlrs if v.user_id == "LASF_Projection"]
+        assert [
+            (v.user_id, v.record_id) for v in las.header.vlrs if v.user_id == "LASF_Projection"
+        ] == [(v.user_id, v.record_id) for v in src.header.vlrs if v.user_id == "LASF_Projection"]
     for name in RESULT_DIMS:
         x, y = np.asarray(want[name]), np.asarray(got[name])
         assert x.dtype == y.dtype, name
         assert np.array_equal(to_tiled(x) if name == "deformation" else x, y, equal_nan=True), name
     doc = json.loads((folder / "analysis.json").read_text())
-    assert sorted(doc["parameters"]["outputs"]) == ["deformations.geojson", "deformations.prj", "outlines.csv",
-                                                    "points.laz", "points.npz"]
+    assert sorted(doc["parameters"]["outputs"]) == [
+        "deformations.geojson",
+        "deformations.prj",
+        "outlines.csv",
+        "points.laz",
+        "points.npz",
+    ]
     _same_outlines(folder, ref, to_tiled)
 
 
@@ -130,10 +154,16 @@ def _same_outlines(folder, ref, to_tiled):
     for f in want["features"]:
         g = by_id[int(to_tiled(np.array([f["id"]]))[0])]
         assert g["geometry"]["type"] == f["geometry"]["type"]
-        a = np.concatenate([np.asarray(r, dtype=float).reshape(-1, 3) for r in _rings(f["geometry"])])
-        b = np.concatenate([np.asarray(r, dtype=float).reshape(-1, 3) for r in _rings(g["geometry"])])
+        a = np.concatenate(
+            [np.asarray(r, dtype=float).reshape(-1, 3) for r in _rings(f["geometry"])]
+        )
+        b = np.concatenate(
+            [np.asarray(r, dtype=float).reshape(-1, 3) for r in _rings(g["geometry"])]
+        )
         assert a.shape == b.shape and np.allclose(a, b, rtol=0, atol=1e-9)
-        assert a[:, 0].min() > 499_999 and a[:, 1].min() > 3_999_999  # survey coordinates, not reprojected
+        assert (
+            a[:, 0].min() > 499_999 and a[:, 1].min() > 3_999_999
+        )  # survey coordinates, not reprojected
         for key in ("depth", "area", "outline_area", "volume", "n_points"):
             assert g["properties"][key] == pytest.approx(f["properties"][key], rel=1e-9, abs=0), key
     a, b = _csv(ref / "outlines.csv"), _csv(folder / "outlines.csv")
@@ -170,7 +200,9 @@ def test_per_point_in_process_equals_untiled(survey, untiled, tmp_path, monkeypa
 
 
 def test_per_point_on_two_workers_equals_untiled(survey, untiled, dask_client, tmp_path):
-    res = analyze_tiled(survey, TILE, plan=untiled[0], client=dask_client, out=tmp_path / "w", npz=True)
+    res = analyze_tiled(
+        survey, TILE, plan=untiled[0], client=dask_client, out=tmp_path / "w", npz=True
+    )
     _same_per_point(tmp_path / "w", survey, untiled, res)
 
 
@@ -193,21 +225,33 @@ def test_per_point_of_an_array_survey(tmp_path):
     """A cloud in memory: ``points.npz`` only, equal to the untiled one's."""
     from curvskel.io.output import write_result_files
 
-    pts = dented_sheet([Bump((0.05, 0.0), -0.006, (0.01, 0.01)), Bump((0.15, 0.05), -0.005, (0.012, 0.012))],
-                       size=(0.45, 0.3), spacing=0.003, rng=2).cloud.points
+    pts = dented_sheet(
+        [Bump((0.05, 0.0), -0.006, (0.01, 0.01)), Bump((0.15, 0.05), -0.005, (0.012, 0.012))],
+        size=(0.45, 0.3),
+        spacing=0.003,
+        rng=2,
+    ).cloud.points
     plan = survey_plan(pts)
     result = analyze(pts, plan=plan)
     (tmp_path / "u").mkdir()
     write_result_files(result, tmp_path / "u", ply=False)
     res = analyze_tiled(pts, TILE, plan=plan, out=tmp_path / "t")
-    assert sorted(res.parameters["outputs"]) == ["deformations.geojson", "outlines.csv", "points.npz"]
-    assert "crs" not in json.loads((tmp_path / "t" / "deformations.geojson").read_text())  # no CRS known
+    assert sorted(res.parameters["outputs"]) == [
+        "deformations.geojson",
+        "outlines.csv",
+        "points.npz",
+    ]
+    assert "crs" not in json.loads(
+        (tmp_path / "t" / "deformations.geojson").read_text()
+    )  # no CRS known
     to_tiled = _ids(result, res)
     with np.load(tmp_path / "u" / "points.npz") as a, np.load(tmp_path / "t" / "points.npz") as b:
         assert sorted(a.files) == sorted(b.files)
         for name in a.files:
             x = to_tiled(a[name]) if name == "region" else a[name]
-            assert a[name].dtype == b[name].dtype and np.array_equal(x, b[name], equal_nan=True), name
+            assert a[name].dtype == b[name].dtype and np.array_equal(x, b[name], equal_nan=True), (
+                name
+            )
 
 
 def test_cli_writes_the_per_point_files(survey, tmp_path):
@@ -215,8 +259,9 @@ def test_cli_writes_the_per_point_files(survey, tmp_path):
 
     from curvskel.cli import cli
 
-    run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--report",
-                                   "--out", str(tmp_path / "o")])
+    run = CliRunner().invoke(
+        cli, ["analyze", str(survey), "--tile", str(TILE), "--report", "--out", str(tmp_path / "o")]
+    )
     assert run.exit_code == 0, run.output
     assert "points.laz" in run.output and (tmp_path / "o" / "points.laz").exists()
     got = laspy.read(tmp_path / "o" / "points.laz")
@@ -228,15 +273,30 @@ def test_cli_writes_the_per_point_files(survey, tmp_path):
     assert f"{len(doc['deformations'])} deformations found" in html and "survey report" in html
     _every_deformation_in_survey_coordinates(tmp_path / "o", doc, ids, html)
     assert not (tmp_path / "o" / "points.npz").exists()  # LAS input: points.npz only on request
-    run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--npz", "--resume",
-                                   "--out", str(tmp_path / "o")])
+    run = CliRunner().invoke(
+        cli,
+        [
+            "analyze",
+            str(survey),
+            "--tile",
+            str(TILE),
+            "--npz",
+            "--resume",
+            "--out",
+            str(tmp_path / "o"),
+        ],
+    )
     assert run.exit_code == 0, run.output
     assert "0 analysed" in run.output  # every tile kept: only the assembly ran again
     with np.load(tmp_path / "o" / "points.npz") as z:
         assert np.array_equal(z["region"], ids) and len(z["points"]) == len(ids)
-    assert zipfile.ZipFile(tmp_path / "o" / "points.npz").getinfo("region.npy").compress_type == zipfile.ZIP_STORED
-    run = CliRunner().invoke(cli, ["analyze", str(survey), "--tile", str(TILE), "--no-las",
-                                   "--out", str(tmp_path / "n")])
+    assert (
+        zipfile.ZipFile(tmp_path / "o" / "points.npz").getinfo("region.npy").compress_type
+        == zipfile.ZIP_STORED
+    )
+    run = CliRunner().invoke(
+        cli, ["analyze", str(survey), "--tile", str(TILE), "--no-las", "--out", str(tmp_path / "n")]
+    )
     assert run.exit_code == 0, run.output
     assert not (tmp_path / "n" / "points.laz").exists() and (tmp_path / "n" / "points.npz").exists()
 
@@ -258,7 +318,9 @@ def _every_deformation_in_survey_coordinates(folder, doc, labels, html):
     import re
 
     found = {d["id"]: d for d in doc["deformations"]}
-    assert len(found) == 4 and any(d["tile"] != found[0]["tile"] for d in found.values())  # from several tiles
+    assert len(found) == 4 and any(
+        d["tile"] != found[0]["tile"] for d in found.values()
+    )  # from several tiles
     geo = json.loads((folder / "deformations.geojson").read_text())
     assert geo["crs"]["properties"]["name"] == "urn:ogc:def:crs:EPSG::32633"
     assert sorted(f["id"] for f in geo["features"]) == sorted(found)
@@ -266,17 +328,28 @@ def _every_deformation_in_survey_coordinates(folder, doc, labels, html):
         d = found[f["id"]]
         xyz = d["critical_point"]["xyz"]
         assert xyz[0] > 499_999 and xyz[1] > 3_999_999  # survey coordinates
-        polys = [f["geometry"]["coordinates"]] if f["geometry"]["type"] == "Polygon" else f["geometry"]["coordinates"]
+        polys = (
+            [f["geometry"]["coordinates"]]
+            if f["geometry"]["type"] == "Polygon"
+            else f["geometry"]["coordinates"]
+        )
         assert any(_inside(xyz[:2], poly[0]) for poly in polys), f["id"]
         assert f["properties"]["depth"] == pytest.approx(d["depth"]["value"], rel=1e-12)
         assert f["properties"]["n_points"] == d["n_points"]
-    table = next(t for t in re.findall(r"<table>.*?</table>", html, flags=re.S) if "<th>kind</th>" in t)
-    rows = [re.findall(r"<td[^>]*>(.*?)</td>", r) for r in re.findall(r"<tr>(.*?)</tr>", table.split("<tbody>")[1])]
+    table = next(
+        t for t in re.findall(r"<table>.*?</table>", html, flags=re.S) if "<th>kind</th>" in t
+    )
+    rows = [
+        re.findall(r"<td[^>]*>(.*?)</td>", r)
+        for r in re.findall(r"<tr>(.*?)</tr>", table.split("<tbody>")[1])
+    ]
     assert sorted(int(r[0]) for r in rows) == sorted(found)
     for r in rows:
         d = found[int(r[0])]
         assert r[1] == d["kind"]
-        assert int(r[5]) == int(np.count_nonzero(labels == d["id"]))  # its points, every one of them shown
+        assert int(r[5]) == int(
+            np.count_nonzero(labels == d["id"])
+        )  # its points, every one of them shown
 
 
 def test_crs_from_geotiff_keys(tmp_path):

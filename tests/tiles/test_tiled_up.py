@@ -27,10 +27,19 @@ NORMAL = np.array([0.0, np.sin(np.radians(40.0)), -np.cos(np.radians(40.0))])
 
 @pytest.fixture(scope="module")
 def scene():
-    bumps = [Bump((-0.12, 0.05), -0.006, (0.01, 0.01)), Bump((0.0, -0.06), -0.007, (0.012, 0.012)),
-             Bump((0.13, 0.04), 0.006, (0.011, 0.011))]
-    return dented_sheet(bumps, size=(0.45, 0.3), spacing=0.003, normal=NORMAL, rng=4,
-                        offset=(500_000.0, 4_000_000.0, 50.0))
+    bumps = [
+        Bump((-0.12, 0.05), -0.006, (0.01, 0.01)),
+        Bump((0.0, -0.06), -0.007, (0.012, 0.012)),
+        Bump((0.13, 0.04), 0.006, (0.011, 0.011)),
+    ]
+    return dented_sheet(
+        bumps,
+        size=(0.45, 0.3),
+        spacing=0.003,
+        normal=NORMAL,
+        rng=4,
+        offset=(500_000.0, 4_000_000.0, 50.0),
+    )
 
 
 def _truth(scene) -> dict:
@@ -75,8 +84,20 @@ def test_cli_up_with_tile(scene, tmp_path):
 
     np.save(tmp_path / "deck.npy", scene.cloud.points)
     up = ",".join(f"{v:.12g}" for v in NORMAL)
-    run = CliRunner().invoke(cli, ["analyze", str(tmp_path / "deck.npy"), "--tile", str(TILE), "--up", up,
-                                   "--out", str(tmp_path / "up"), "--quiet"])
+    run = CliRunner().invoke(
+        cli,
+        [
+            "analyze",
+            str(tmp_path / "deck.npy"),
+            "--tile",
+            str(TILE),
+            "--up",
+            up,
+            "--out",
+            str(tmp_path / "up"),
+            "--quiet",
+        ],
+    )
     assert run.exit_code == 0, run.output
     doc = json.loads((tmp_path / "up" / "analysis.json").read_text())
     assert _kinds(scene, doc["deformations"]) == _truth(scene)

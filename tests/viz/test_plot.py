@@ -32,9 +32,14 @@ from curvskel.viz.plot import (  # noqa: E402
 
 @pytest.fixture(scope="module")
 def two_dents():
-    scene = dented_sheet([Bump((-0.035, 0.0), -0.008, (0.01, 0.01)),
-                          Bump((0.035, 0.0), -0.008, (0.013, 0.007), angle=0.4)],
-                         size=(0.14, 0.08), rng=3)
+    scene = dented_sheet(
+        [
+            Bump((-0.035, 0.0), -0.008, (0.01, 0.01)),
+            Bump((0.035, 0.0), -0.008, (0.013, 0.007), angle=0.4),
+        ],
+        size=(0.14, 0.08),
+        rng=3,
+    )
     result = analyze(scene.cloud)
     assert result.n_deformations == 2
     return result
@@ -72,6 +77,7 @@ def _threshold_line(ax, key):
 
 # --- histogram (Fig. 2c) ---------------------------------------------------------------------
 
+
 def test_histogram_threshold_lines_at_their_values(analysis):
     ax = plot_histogram(analysis)
     th = analysis.thresholds.to_dict()
@@ -104,6 +110,7 @@ def test_histogram_log_scale(analysis):
 
 
 # --- curvature map ---------------------------------------------------------------------------
+
 
 def test_curvature_map_pixels_are_the_nearest_points(analysis):
     ax = plot_curvature(analysis)
@@ -162,6 +169,7 @@ def test_organized_cloud_as_image():
 
 # --- levels (Figs. 1, 2b) --------------------------------------------------------------------
 
+
 def test_levels_one_legend_entry_and_colour_per_level(analysis):
     ax = plot_levels(analysis)
     n = analysis.parameters["n_levels"]
@@ -182,18 +190,23 @@ def test_levels_one_legend_entry_and_colour_per_level(analysis):
 
 # --- deformations and skeleton (Fig. 3 left) -------------------------------------------------
 
+
 def test_deformations_critical_point_paths_and_boundary(analysis):
     ax = plot_deformations(analysis)
     d = analysis.deformations[0]
     pts = analysis.cloud.points
     (star,) = _lines(ax, "critical-0")
-    np.testing.assert_allclose(np.c_[star.get_xdata(), star.get_ydata()], pts[[d.region.critical], :2])
+    np.testing.assert_allclose(
+        np.c_[star.get_xdata(), star.get_ydata()], pts[[d.region.critical], :2]
+    )
     paths = _lines(ax, "path-0-")
     assert len(paths) == len(d.description.paths) == 12
     for line, p in zip(paths, d.description.paths, strict=True):
         np.testing.assert_allclose(np.c_[line.get_xdata(), line.get_ydata()], pts[p.indices, :2])
     (dots,) = [c for c in ax.collections if c.get_gid() == "boundary"]
-    np.testing.assert_allclose(np.sort(dots.get_offsets()[:, 0]), np.sort(pts[d.region.boundary_indices, 0]))
+    np.testing.assert_allclose(
+        np.sort(dots.get_offsets()[:, 0]), np.sort(pts[d.region.boundary_indices, 0])
+    )
     assert [t.get_text() for t in ax.texts] == ["0: dent"]
     assert "deformation 0 (dent)" in [t.get_text() for t in ax.get_legend().get_texts()]
 
@@ -214,7 +227,9 @@ def test_deformations_zoom(two_dents):
     d = two_dents.deformations[1]
     xy = two_dents.cloud.points[d.region.indices, :2]
     (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
-    assert x0 < xy[:, 0].min() and x1 > xy[:, 0].max() and y0 < xy[:, 1].min() and y1 > xy[:, 1].max()
+    assert (
+        x0 < xy[:, 0].min() and x1 > xy[:, 0].max() and y0 < xy[:, 1].min() and y1 > xy[:, 1].max()
+    )
     assert x1 - x0 < 0.8 * np.ptp(two_dents.cloud.points[:, 0])  # zoomed in
     assert _lines(ax, "path-0-") == [] and len(_lines(ax, "path-1-")) == len(d.description.paths)
 
@@ -228,6 +243,7 @@ def test_no_deformation(flat):
 
 
 # --- path charts (Fig. 3 right, Fig. 6) ------------------------------------------------------
+
 
 def test_paths_curvature_profiles(analysis):
     ax = plot_paths(analysis, 0)
@@ -283,6 +299,7 @@ def test_paths_errors(analysis):
 
 # --- from a result folder --------------------------------------------------------------------
 
+
 def test_same_figures_from_a_result_folder(analysis, folder):
     a, b = plot_paths(analysis, 0), plot_paths(folder, 0)
     for la, lb in zip(_lines(a, "path-"), _lines(b, "path-"), strict=True):
@@ -298,18 +315,23 @@ def test_result_folder_errors(tmp_path, analysis):
         plot_histogram(tmp_path / "nothing")
     with pytest.raises(FileNotFoundError, match="has no analysis.json or points.npz"):
         plot_histogram(tmp_path)
-    with pytest.raises(TypeError, match="expected a curvskel Analysis or the path of a result folder"):
+    with pytest.raises(
+        TypeError, match="expected a curvskel Analysis or the path of a result folder"
+    ):
         plot_histogram(analysis.cloud.points)
 
 
 # --- sequences (Figs. 4, 5) ------------------------------------------------------------------
+
 
 def test_sequence_chart_marks_events():
     frames = np.arange(10)
     bp = [0, 0, 0, 30, 80, 120, 150, 160, 100, 0]
     depth = np.array([0, 0, 0, 2, 4, 6, 8, 9, 5, 0]) * 1e-3
     area = np.array([0, 0, 0, 1, 3, 5, 6, 7, 4, 0]) * 1e-4
-    fig = plot_sequence(frames, boundary_points=bp, depth=depth, area=area, onset=3, peak=7, release=9)
+    fig = plot_sequence(
+        frames, boundary_points=bp, depth=depth, area=area, onset=3, peak=7, release=9
+    )
     axes = fig.axes
     assert [ax.get_ylabel() for ax in axes] == ["boundary points", "depth [mm]", "area [cm²]"]
     assert axes[-1].get_xlabel() == "frame"
@@ -323,7 +345,9 @@ def test_sequence_chart_marks_events():
 
 
 def test_sequence_chart_without_events_and_errors():
-    fig = plot_sequence([0, 1, 2], boundary_points=[0, 5, 9], depth=[0, 1, 2], area=[0, 1, 2], units="mm")
+    fig = plot_sequence(
+        [0, 1, 2], boundary_points=[0, 5, 9], depth=[0, 1, 2], area=[0, 1, 2], units="mm"
+    )
     assert fig.axes[1].get_ylabel() == "depth [mm]" and fig.axes[2].get_ylabel() == "area [mm²]"
     assert not any(ln.get_gid() for ax in fig.axes for ln in ax.lines)
     with pytest.raises(ValueError, match=r"`depth` must have one value per frame \(3\); got 2"):
@@ -336,7 +360,11 @@ def test_strip_shares_one_colour_scale(analysis, two_dents, folder):
     assert len(panels) == 3
     top = max(np.nanmax(analysis.curvature.curvature), np.nanmax(two_dents.curvature.curvature))
     assert {ax.images[-1].get_clim() for ax in panels} == {(0.0, top)}
-    assert [ax.get_title() for ax in panels] == ["frame 0 · 1 def.", "frame 12 · 2 def.", "frame 30 · 1 def."]
+    assert [ax.get_title() for ax in panels] == [
+        "frame 0 · 1 def.",
+        "frame 12 · 2 def.",
+        "frame 30 · 1 def.",
+    ]
     colorbars = [ax for ax in fig.axes if not ax.images and "curvature" in ax.get_ylabel()]
     assert len(colorbars) == 1
     assert len(_lines(panels[1], "critical-")) == 2
@@ -350,7 +378,9 @@ def test_radius_sweep():
     np.testing.assert_allclose(line.get_xdata(), [5, 10, 20])  # sorted, in mm
     np.testing.assert_allclose(line.get_ydata(), [3, 2, 1])
     np.testing.assert_allclose(_lines(ax, "chosen")[0].get_xdata(), [10, 10])
-    assert ax.get_xlabel() == "neighbourhood radius [mm]" and ax.get_ylabel() == "deformations found"
+    assert (
+        ax.get_xlabel() == "neighbourhood radius [mm]" and ax.get_ylabel() == "deformations found"
+    )
 
 
 def test_labels_follow_the_cloud_units(analysis):

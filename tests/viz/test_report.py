@@ -52,7 +52,9 @@ def frames():
     out = []
     for i, depth in enumerate(_DEPTHS):
         bumps = [Bump((0.0, 0.0), depth, (0.012, 0.012))] if depth else []
-        out.append((f"frame_{i:02d}.ply", analyze(dented_sheet(bumps, size=(0.1, 0.1), rng=10 + i).cloud)))
+        out.append(
+            (f"frame_{i:02d}.ply", analyze(dented_sheet(bumps, size=(0.1, 0.1), rng=10 + i).cloud))
+        )
     assert [a.n_deformations for _, a in out] == [0, 1, 1]
     return out
 
@@ -98,6 +100,7 @@ def _section(text, name):
 
 # --- the file ----------------------------------------------------------------------------------
 
+
 def test_report_goes_into_the_result_folder(folder, report):
     assert report == folder / "report.html"
     assert report.stat().st_size < 8_000_000
@@ -124,8 +127,14 @@ def test_report_carries_the_summary_numbers(analysis, report):
     summary = _section(text, "summary")
     d = analysis.deformations[0]
     s = d.description
-    for value in (f"{s.depth * 1e3:.2f}", f"{s.area * 1e4:.2f}", f"{s.volume * 1e6:.2f}",
-                  str(d.region.indices.size), str(d.region.boundary_indices.size), str(len(s.paths))):
+    for value in (
+        f"{s.depth * 1e3:.2f}",
+        f"{s.area * 1e4:.2f}",
+        f"{s.volume * 1e6:.2f}",
+        str(d.region.indices.size),
+        str(d.region.boundary_indices.size),
+        str(len(s.paths)),
+    ):
         assert f'<td class="num">{value}</td>' in summary, value
     for header in ("depth [mm]", "area [cm²]", "volume [cm³]"):
         assert f'<th class="num">{header}</th>' in summary
@@ -164,19 +173,25 @@ def test_view_payload_is_the_analysis(analysis, report):
     assert frame["n_shown"] == n  # 3721 < 60 000: nothing decimated
     xyz = np.column_stack([_decode(frame["points"][k]) for k in "xyz"])
     np.testing.assert_allclose(xyz, analysis.cloud.points, rtol=0, atol=1e-7)
-    np.testing.assert_allclose(_decode(frame["values"]["curvature"]), analysis.curvature.curvature, rtol=1e-6)
+    np.testing.assert_allclose(
+        _decode(frame["values"]["curvature"]), analysis.curvature.curvature, rtol=1e-6
+    )
     np.testing.assert_array_equal(_decode(frame["values"]["region"]), analysis.region)
     np.testing.assert_array_equal(_decode(frame["values"]["level"]), analysis.levels)
     (d,) = frame["deformations"]
     lines = _decode(d["paths"]["x"])
     # one trace for all paths, separated by NaN gaps
     assert np.isnan(lines).sum() == len(analysis.deformations[0].description.paths)
-    np.testing.assert_allclose(d["critical"], analysis.cloud.points[analysis.deformations[0].critical_point])
+    np.testing.assert_allclose(
+        d["critical"], analysis.cloud.points[analysis.deformations[0].critical_point]
+    )
     assert set(frame["modes"]) == {"curvature", "level", "region", "height"}
 
 
 def test_view_decimation_keeps_every_deformation_point(analysis, tmp_path):
-    text = write_report(analysis, tmp_path / "small.html", max_points=1000).read_text(encoding="utf-8")
+    text = write_report(analysis, tmp_path / "small.html", max_points=1000).read_text(
+        encoding="utf-8"
+    )
     frame = _payload(text)["frames"][0]
     region = _decode(frame["values"]["region"])
     assert frame["n_shown"] == 1000
@@ -224,12 +239,15 @@ def test_report_into_a_folder_path(analysis, tmp_path):
 
 # --- sequences ---------------------------------------------------------------------------------
 
+
 def test_sequence_report_has_a_slider_and_the_series(frames, sequence_report):
     text = sequence_report.read_text(encoding="utf-8")
     slider = [a for t, a in _tags(text) if t == "input" and a.get("id") == "cs-frame"]
     assert slider and slider[0]["max"] == str(len(frames) - 1)
     payload = _payload(text)
-    assert [f["label"] for f in payload["frames"]] == [f"{i}: {lab}" for i, (lab, _) in enumerate(frames)]
+    assert [f["label"] for f in payload["frames"]] == [
+        f"{i}: {lab}" for i, (lab, _) in enumerate(frames)
+    ]
     summary = _section(text, "summary")
     for label, _ in frames:
         assert f"<td>{label}</td>" in summary
@@ -250,19 +268,29 @@ def test_report_escapes_user_strings(tmp_path):
     evil = '<a href="https://evil.example/">x</a>'
     scene = dented_sheet([Bump((0.0, 0.0), -0.01, (0.012, 0.012))], size=(0.1, 0.1), rng=4)
     cloud = scene.cloud
-    cloud = type(cloud)(points=cloud.points, valid=cloud.valid, shape=None, units=evil, source=f"{evil}.ply",
-                        fields={evil.replace(" ", "_"): np.zeros(cloud.n_points)})
+    cloud = type(cloud)(
+        points=cloud.points,
+        valid=cloud.valid,
+        shape=None,
+        units=evil,
+        source=f"{evil}.ply",
+        fields={evil.replace(" ", "_"): np.zeros(cloud.n_points)},
+    )
     result = analyze(cloud)
-    for path in (write_report(result, tmp_path / "one.html"),
-                 write_sequence_report([(f"{evil}.ply", result), ("b", result)], tmp_path / "seq.html")):
+    for path in (
+        write_report(result, tmp_path / "one.html"),
+        write_sequence_report([(f"{evil}.ply", result), ("b", result)], tmp_path / "seq.html"),
+    ):
         text = path.read_text(encoding="utf-8")
-        assert "<a href=\"https://evil" not in text and "<a href=https://evil" not in text
+        assert '<a href="https://evil' not in text and "<a href=https://evil" not in text
         assert [t for t, a in _tags(text) if t == "a" and "evil" in a.get("href", "")] == []
         payload = _payload(text)
-        assert payload["units"] == "&lt;a href=\"https://evil.example/\"&gt;x&lt;/a&gt;"
+        assert payload["units"] == '&lt;a href="https://evil.example/"&gt;x&lt;/a&gt;'
         assert all(evil not in m["title"] for f in payload["frames"] for m in f["modes"].values())
         assert all(evil not in d["text"] for f in payload["frames"] for d in f["deformations"])
-        assert "&lt;a href=&quot;https://evil.example/&quot;&gt;" in text  # shown as text in the tables
+        assert (
+            "&lt;a href=&quot;https://evil.example/&quot;&gt;" in text
+        )  # shown as text in the tables
 
 
 def test_compact_view_keeps_skeleton_and_boundary_within_budget(frames):
@@ -285,21 +313,26 @@ class _Sequence:
     onset, peak, release = 2, 2, None
 
     def series(self, name):
-        return {"n_boundary": np.array([0.0, 10.0, 20.0]), "max_depth": np.array([0.0, 0.004, 0.009]),
-                "total_area": np.array([0.0, 1e-4, 2e-4])}[name]
+        return {
+            "n_boundary": np.array([0.0, 10.0, 20.0]),
+            "max_depth": np.array([0.0, 0.004, 0.009]),
+            "total_area": np.array([0.0, 1e-4, 2e-4]),
+        }[name]
 
 
 def test_sequence_report_series_from_a_sequence_analysis(frames, tmp_path):
-    text = write_sequence_report(frames, tmp_path / "s.html", series=_Sequence(),
-                                 frame_figures=False).read_text(encoding="utf-8")
+    text = write_sequence_report(
+        frames, tmp_path / "s.html", series=_Sequence(), frame_figures=False
+    ).read_text(encoding="utf-8")
     summary = _section(text, "summary")
     assert "onset at frame 2, peak at frame 2" in summary and "release" not in summary
     assert '<td class="num">9.00</td>' in summary  # max_depth 0.009 m in mm
 
 
 def test_sequence_report_from_result_folders(folder, analysis, tmp_path):
-    text = write_sequence_report([("saved", folder), ("in memory", analysis)], tmp_path,
-                                 frame_figures=False).read_text(encoding="utf-8")
+    text = write_sequence_report(
+        [("saved", folder), ("in memory", analysis)], tmp_path, frame_figures=False
+    ).read_text(encoding="utf-8")
     frames = _payload(text)["frames"]
     assert [f["label"] for f in frames] == ["0: saved", "1: in memory"]
     assert frames[0]["values"] == frames[1]["values"]
@@ -308,9 +341,13 @@ def test_sequence_report_from_result_folders(folder, analysis, tmp_path):
 def test_sequence_report_errors(frames, tmp_path):
     with pytest.raises(ValueError, match="`frames` is empty"):
         write_sequence_report([], tmp_path / "s.html")
-    with pytest.raises(TypeError, match=r"`frames\[0\]` must be a \(label, Analysis or result folder\) pair"):
+    with pytest.raises(
+        TypeError, match=r"`frames\[0\]` must be a \(label, Analysis or result folder\) pair"
+    ):
         write_sequence_report([frames[0][1]], tmp_path / "s.html")
-    with pytest.raises(ValueError, match=r"`series\['depth'\]` must have one value per frame \(3\); got 2"):
+    with pytest.raises(
+        ValueError, match=r"`series\['depth'\]` must have one value per frame \(3\); got 2"
+    ):
         write_sequence_report(frames, tmp_path / "s.html", series={"depth": [0, 1]})
     with pytest.raises(ValueError, match="unknown key"):
         write_sequence_report(frames, tmp_path / "s.html", series={"speed": [0, 1, 2]})
@@ -351,26 +388,48 @@ def test_browser_renders_the_report(browser, report, analysis):
     _open(browser, report)
     _check_clean(browser, report)
     assert browser.js("document.querySelectorAll('#cs-plot canvas').length") > 0
-    names = browser.js("document.getElementById('cs-plot').data.map(function (t) { return t.name; })")
+    names = browser.js(
+        "document.getElementById('cs-plot').data.map(function (t) { return t.name; })"
+    )
     d = analysis.deformations[0].description
-    assert names == ["points", "boundary points", f"0: dent, {abs(d.depth) * 1e3:.2f} mm deep",
-                     "critical point 0"]
-    assert browser.js("document.getElementById('cs-plot').data[0].x.length") == analysis.cloud.n_valid
+    assert names == [
+        "points",
+        "boundary points",
+        f"0: dent, {abs(d.depth) * 1e3:.2f} mm deep",
+        "critical point 0",
+    ]
+    assert (
+        browser.js("document.getElementById('cs-plot').data[0].x.length") == analysis.cloud.n_valid
+    )
     before = _pixels(browser.screenshot("#cs-plot"))
     # a rendered scene, not a blank canvas: many colours, strong variance in the plot area
     assert before.std() > 20 and len(np.unique(before.reshape(-1, 3), axis=0)) > 200
     # switching the colouring recolours the points
-    browser.js("var s = document.getElementById('cs-mode'); s.value = 'region'; "
-               "s.dispatchEvent(new Event('change'))")
-    assert browser.wait(_READY + " && document.getElementById('cs-plot').getAttribute('data-mode') === 'region'")
+    browser.js(
+        "var s = document.getElementById('cs-mode'); s.value = 'region'; "
+        "s.dispatchEvent(new Event('change'))"
+    )
+    assert browser.wait(
+        _READY + " && document.getElementById('cs-plot').getAttribute('data-mode') === 'region'"
+    )
     after = _pixels(browser.screenshot("#cs-plot"))
     assert np.abs(after - before).max(axis=2).__gt__(30).mean() > 0.02
     assert browser.problems() == []
     browser.js("window.scrollTo(0, 0)")
-    browser.call("Emulation.setDeviceMetricsOverride", width=1400, height=1900, deviceScaleFactor=1, mobile=False)
-    browser.js("var s = document.getElementById('cs-mode'); s.value = 'curvature'; "
-               "s.dispatchEvent(new Event('change'))")
-    assert browser.wait(_READY + " && document.getElementById('cs-plot').getAttribute('data-mode') === 'curvature'")
+    browser.call(
+        "Emulation.setDeviceMetricsOverride",
+        width=1400,
+        height=1900,
+        deviceScaleFactor=1,
+        mobile=False,
+    )
+    browser.js(
+        "var s = document.getElementById('cs-mode'); s.value = 'curvature'; "
+        "s.dispatchEvent(new Event('change'))"
+    )
+    assert browser.wait(
+        _READY + " && document.getElementById('cs-plot').getAttribute('data-mode') === 'curvature'"
+    )
     time.sleep(0.5)
     _save(browser.screenshot(), "report_screenshot.png")
 
@@ -387,8 +446,12 @@ def test_browser_sequence_slider_steps_through_frames(browser, sequence_report, 
     browser.key("ArrowLeft", "ArrowLeft", 37)
     assert browser.wait(_READY + f" && {plot}.getAttribute('data-frame') === '1'", timeout=30)
     assert browser.js("document.getElementById('cs-frame').value") == "1"
-    assert browser.js("document.getElementById('cs-frame-label').textContent") == f"1: {frames[1][0]}"
-    hidden = browser.js("Array.from(document.querySelectorAll('.frame-panel')).map(function (p) { return p.hidden; })")
+    assert (
+        browser.js("document.getElementById('cs-frame-label').textContent") == f"1: {frames[1][0]}"
+    )
+    hidden = browser.js(
+        "Array.from(document.querySelectorAll('.frame-panel')).map(function (p) { return p.hidden; })"
+    )
     assert hidden == [True, False, True]
     browser.key("ArrowLeft", "ArrowLeft", 37)
     assert browser.wait(_READY + f" && {plot}.getAttribute('data-frame') === '0'", timeout=30)
@@ -398,8 +461,13 @@ def test_browser_sequence_slider_steps_through_frames(browser, sequence_report, 
     assert np.abs(second - first).max(axis=2).__gt__(30).mean() > 0.005
     assert browser.problems() == []
     if os.environ.get("CURVSKEL_SCREENSHOTS"):  # the top of the page: summary, charts, 3-D view
-        browser.call("Emulation.setDeviceMetricsOverride", width=1400, height=2500, deviceScaleFactor=1,
-                     mobile=False)
+        browser.call(
+            "Emulation.setDeviceMetricsOverride",
+            width=1400,
+            height=2500,
+            deviceScaleFactor=1,
+            mobile=False,
+        )
         browser.js("window.scrollTo(0, 0)")
         time.sleep(0.8)
         _save(browser.screenshot(), "sequence_report_screenshot.png")
@@ -416,27 +484,46 @@ def test_report_shows_the_displacement_and_the_lod_of_a_run_against_a_reference(
     runs = [("nearest", ["displacement"])]
     try:
         import py4dgeo  # noqa: F401 - the m3c2 extra
+
         runs.append(("m3c2", ["displacement", "lod95", "significant"]))
     except ImportError:
         pass
     unit, hf = display_units("m")["length"]
     for distance, layers in runs:
         result = analyze_against(after, before, distance=distance)
-        payload = _payload(write_report(result, tmp_path / f"{distance}.html").read_text(encoding="utf-8"))
+        payload = _payload(
+            write_report(result, tmp_path / f"{distance}.html").read_text(encoding="utf-8")
+        )
         assert payload["modes"] == ["curvature", "level", "region", "height"] + layers
         frame = payload["frames"][0]
-        shown = np.isfinite(result.curvature.curvature) & result.cloud.valid  # nothing decimated here
+        shown = (
+            np.isfinite(result.curvature.curvature) & result.cloud.valid
+        )  # nothing decimated here
         assert frame["n_shown"] == result.cloud.n_valid
-        np.testing.assert_allclose(_decode(frame["values"]["displacement"]),
-                                   np.nan_to_num(result.displacement[shown]) * hf, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(
+            _decode(frame["values"]["displacement"]),
+            np.nan_to_num(result.displacement[shown]) * hf,
+            rtol=1e-6,
+            atol=1e-6,
+        )
         mode = frame["modes"]["displacement"]
         assert mode["cmax"] == pytest.approx(np.nanmax(np.abs(result.displacement)) * hf, rel=1e-9)
         assert mode["title"] == f"displacement [{unit}]"
         if distance == "m3c2":
             lod = result.cloud.fields["lod95"]
-            np.testing.assert_allclose(_decode(frame["values"]["lod95"]), np.nan_to_num(lod[shown]) * hf,
-                                       rtol=1e-6)
-            np.testing.assert_array_equal(_decode(frame["values"]["significant"]),
-                                          np.nan_to_num(result.cloud.fields["significant"][shown]) > 0)
-    plain = _payload(write_report(analyze(after), tmp_path / "plain.html").read_text(encoding="utf-8"))
-    assert plain["modes"] == ["curvature", "level", "region", "height"]  # nothing measured, nothing added
+            np.testing.assert_allclose(
+                _decode(frame["values"]["lod95"]), np.nan_to_num(lod[shown]) * hf, rtol=1e-6
+            )
+            np.testing.assert_array_equal(
+                _decode(frame["values"]["significant"]),
+                np.nan_to_num(result.cloud.fields["significant"][shown]) > 0,
+            )
+    plain = _payload(
+        write_report(analyze(after), tmp_path / "plain.html").read_text(encoding="utf-8")
+    )
+    assert plain["modes"] == [
+        "curvature",
+        "level",
+        "region",
+        "height",
+    ]  # nothing measured, nothing added

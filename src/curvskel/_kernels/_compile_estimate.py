@@ -37,7 +37,16 @@ from pathlib import Path
 
 from ._costs import PATHS
 
-__all__ = ["path_of", "kernels_of", "expected_seconds", "kernel_seconds", "missing", "record", "load_record", "RECORD"]
+__all__ = [
+    "path_of",
+    "kernels_of",
+    "expected_seconds",
+    "kernel_seconds",
+    "missing",
+    "record",
+    "load_record",
+    "RECORD",
+]
 
 #: The file, in the kernels' cache folder, of this installation's compile seconds per kernel.
 RECORD = "curvskel-compile-times.json"
@@ -97,8 +106,13 @@ def _scale(rec: dict[str, float]) -> float:
     return statistics.median(ratios) if ratios else 1.0
 
 
-def expected_seconds(path: str, compiling: str | None = None, rec: dict[str, float] | None = None,
-                     is_cached=_is_cached, stands_in=lambda name: False) -> float:
+def expected_seconds(
+    path: str,
+    compiling: str | None = None,
+    rec: dict[str, float] | None = None,
+    is_cached=_is_cached,
+    stands_in=lambda name: False,
+) -> float:
     """Seconds the kernels of ``path`` not in numba's cache will take to compile here
     (the module's rule); ``rec`` this installation's record (:func:`load_record` by default);
     ``stands_in(name)``: whether a peer is expected to run instead of the kernel."""

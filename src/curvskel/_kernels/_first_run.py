@@ -44,15 +44,25 @@ import sys
 import threading
 from pathlib import Path
 
-__all__ = ["use_peer", "stands_in", "kernels_only", "start_background_warmup", "wait_for_background", "PEER_S_PER_ROW",
-           "LOCK", "RECORD"]
+__all__ = [
+    "use_peer",
+    "stands_in",
+    "kernels_only",
+    "start_background_warmup",
+    "wait_for_background",
+    "PEER_S_PER_ROW",
+    "LOCK",
+    "RECORD",
+]
 
 #: CPU seconds per row of each peer, rounded up from the reference machine's (``benchmarks/speed/
 #: bench_compile.md``: the k-NN search of a 10 201-point sheet at k = 10, 16 and 30, 1.6-2.7e-5; the
 #: window passes of a 320 x 240 frame at half-widths 3-12, 1.4-2.5e-6 each; medians of 3, load ~10).
-PEER_S_PER_ROW = {"curvskel._kernels.knn._knn": 3e-5,
-                  "curvskel._kernels.window._row_pass": 2.5e-6,
-                  "curvskel._kernels.window._column_pass": 2.5e-6}
+PEER_S_PER_ROW = {
+    "curvskel._kernels.knn._knn": 3e-5,
+    "curvskel._kernels.window._row_pass": 2.5e-6,
+    "curvskel._kernels.window._column_pass": 2.5e-6,
+}
 
 #: The lock of the background warm-up and its record, in numba's cache folder for curvskel.
 LOCK = "curvskel-background-warmup.lock"
@@ -82,8 +92,11 @@ def _name(dispatcher) -> str:
 def stands_in(name: str) -> bool:
     """Whether a first run is expected to run the peer of kernel ``name`` instead of compiling it
     (it has one and peers are on; the first-run notice leaves it out of its estimate)."""
-    return name in PEER_S_PER_ROW and not getattr(_local, "off", False) \
+    return (
+        name in PEER_S_PER_ROW
+        and not getattr(_local, "off", False)
         and os.environ.get("CURVSKEL_PEERS", "") != "0"
+    )
 
 
 def use_peer(dispatcher, rows: int) -> bool:
@@ -152,8 +165,12 @@ def start_background_warmup() -> bool:
         if _state["started"]:
             return False
         _state["started"] = True
-    if os.environ.get("CURVSKEL_BACKGROUND_WARMUP", "") != "1" or "PYTEST_CURRENT_TEST" in os.environ \
-            or os.environ.get("CI") or os.name != "posix":
+    if (
+        os.environ.get("CURVSKEL_BACKGROUND_WARMUP", "") != "1"
+        or "PYTEST_CURRENT_TEST" in os.environ
+        or os.environ.get("CI")
+        or os.name != "posix"
+    ):
         return False
     folder = _cache_folder()
     if folder is None:
@@ -161,11 +178,23 @@ def start_background_warmup() -> bool:
     try:
         folder.mkdir(parents=True, exist_ok=True)
         package_root = str(Path(__file__).resolve().parents[2])  # the folder that holds curvskel/
-        env = dict(os.environ, CURVSKEL_PEERS="0", CURVSKEL_BACKGROUND_WARMUP="0",
-                   PYTHONPATH=os.pathsep.join([package_root, *filter(None, [os.environ.get("PYTHONPATH")])]))
-        subprocess.Popen([sys.executable, "-c", _BOOT, str(folder)], env=env, stdin=subprocess.DEVNULL,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, close_fds=True,
-                         start_new_session=True)
+        env = dict(
+            os.environ,
+            CURVSKEL_PEERS="0",
+            CURVSKEL_BACKGROUND_WARMUP="0",
+            PYTHONPATH=os.pathsep.join(
+                [package_root, *filter(None, [os.environ.get("PYTHONPATH")])]
+            ),
+        )
+        subprocess.Popen(
+            [sys.executable, "-c", _BOOT, str(folder)],
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            close_fds=True,
+            start_new_session=True,
+        )
         return True
     except Exception:  # noqa: BLE001 - the next run compiles as it always did
         return False

@@ -17,8 +17,16 @@ from contextvars import ContextVar
 import numba
 import numpy as np
 
-__all__ = ["around_start", "around_walk", "cell_candidates", "cell_offsets", "current_origin", "grid_origin",
-           "sort_cells", "take_rows"]
+__all__ = [
+    "around_start",
+    "around_walk",
+    "cell_candidates",
+    "cell_offsets",
+    "current_origin",
+    "grid_origin",
+    "sort_cells",
+    "take_rows",
+]
 
 #: The corner every cell grid of this context is anchored at (None: each grid at its points'
 #: lowest corner); set by :func:`grid_origin`.
@@ -37,7 +45,9 @@ def grid_origin(origin):
     neighbourhoods, octree leaves, thinning voxels) starts at ``corner`` instead of its
     points' lowest corner, so that a part of a cloud is cut into the very cells of the
     whole (a survey's tiles: :mod:`curvskel.tiles`). None leaves the grids as they are."""
-    token = _ORIGIN.set(None if origin is None else np.asarray(origin, dtype=np.float64).reshape(3).copy())
+    token = _ORIGIN.set(
+        None if origin is None else np.asarray(origin, dtype=np.float64).reshape(3).copy()
+    )
     try:
         yield
     finally:
@@ -267,8 +277,10 @@ def sort_cells(points, idx, edge, *, anchored: bool = True):
     origin = _ORIGIN.get() if anchored else None
     if origin is not None:
         if np.any(origin > lo):
-            raise ValueError(f"the grid origin {origin.tolist()} lies above a point's coordinates "
-                             f"(lowest corner {lo.tolist()}); give a corner at or below every point")
+            raise ValueError(
+                f"the grid origin {origin.tolist()} lies above a point's coordinates "
+                f"(lowest corner {lo.tolist()}); give a corner at or below every point"
+            )
         lo = origin
         top = np.floor((hi - lo) / float(edge))
     dims_f = top + 3  # in float, before an int64 cast could overflow
@@ -296,8 +308,15 @@ def sort_cells(points, idx, edge, *, anchored: bool = True):
 def cell_offsets(dims):
     """Key offsets of the 27 cells around a cell (itself included) of a grid of ``dims``,
     in (x, y, z) order with z fastest."""
-    return np.array([(dx * dims[1] + dy) * dims[2] + dz
-                     for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)], dtype=np.int64)
+    return np.array(
+        [
+            (dx * dims[1] + dy) * dims[2] + dz
+            for dx in (-1, 0, 1)
+            for dy in (-1, 0, 1)
+            for dz in (-1, 0, 1)
+        ],
+        dtype=np.int64,
+    )
 
 
 @numba.njit(cache=True)
@@ -323,5 +342,3 @@ def take_rows(points, rows, out=None):
 def _index_dtype(n: int):
     """Index dtype of CSR rows over ``n`` points."""
     return np.int32 if n < np.iinfo(np.int32).max else np.int64
-
-

@@ -17,9 +17,15 @@ import numpy as np
 SUM, COUNT, ABS_DIFF, PAIRS, UNMATCHED, NEW = range(6)
 
 
-@numba.njit("void(float64[:, ::1], boolean[::1], boolean[::1], float64[:, ::1], float64[::1], int64, int64, int64, "
-            "float64[::1], float64[:, :, ::1])", cache=True, nogil=True)
-def tile_sums(points, frame_valid, ref_valid, normals, offset, h, w, tile, disp, sums):  # pragma: no cover
+@numba.njit(
+    "void(float64[:, ::1], boolean[::1], boolean[::1], float64[:, ::1], float64[::1], int64, int64, int64, "
+    "float64[::1], float64[:, :, ::1])",
+    cache=True,
+    nogil=True,
+)
+def tile_sums(
+    points, frame_valid, ref_valid, normals, offset, h, w, tile, disp, sums
+):  # pragma: no cover
     """Fill ``disp`` (P,) with the displacement (NaN where not seen in both) and ``sums``
     (ceil(h / tile), ceil(w / tile), 6) with the tiles' sums (columns ``SUM`` ... ``NEW``)."""
     sums[:] = 0.0
@@ -33,8 +39,12 @@ def tile_sums(points, frame_valid, ref_valid, normals, offset, h, w, tile, disp,
                 if frame_valid[p]:
                     sums[ti, tj, NEW] += 1.0
             if frame_valid[p] and ref_valid[p]:
-                d = (points[p, 0] * normals[p, 0] + points[p, 1] * normals[p, 1]
-                     + points[p, 2] * normals[p, 2] - offset[p])
+                d = (
+                    points[p, 0] * normals[p, 0]
+                    + points[p, 1] * normals[p, 1]
+                    + points[p, 2] * normals[p, 2]
+                    - offset[p]
+                )
                 disp[p] = d
                 sums[ti, tj, SUM] += d
                 sums[ti, tj, COUNT] += 1.0

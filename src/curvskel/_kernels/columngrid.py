@@ -32,7 +32,9 @@ _COLUMNS_PER_POINT = 4.0
 
 
 @numba.njit(cache=True)
-def _nearest_task(t, queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, slack, out):  # pragma: no cover
+def _nearest_task(
+    t, queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, slack, out
+):  # pragma: no cover
     """One index ``t`` of :func:`_nearest`'s parallel loop."""
     i = rows[t]
     qx, qy, qz = queries[i, 0], queries[i, 1], queries[i, 2]
@@ -88,11 +90,15 @@ def _nearest_task(t, queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, 
 
 
 @numba.njit(parallel=True, cache=True)
-def _nearest(queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, slack, out):  # pragma: no cover
+def _nearest(
+    queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, slack, out
+):  # pragma: no cover
     """Index (into ``pts``) of the nearest point of every ``queries[rows[t]]``; -1 if not
     settled within ``MAX_RINGS`` rings."""
     for t in numba.prange(rows.shape[0]):  # the body compiled once: see compiling.py
-        _nearest_task(np.int64(t), queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, slack, out)
+        _nearest_task(
+            np.int64(t), queries, rows, origin, axes, lo0, lo1, edge, nx, ny, head, pts, slack, out
+        )
 
 
 def _columns(uv, lo, edge):
@@ -149,8 +155,21 @@ class ColumnGrid:
         q = np.ascontiguousarray(queries, dtype=np.float64)
         rows = np.asarray(rows, dtype=np.int64)
         found = np.empty(len(rows), dtype=np.int64)
-        _nearest(q, rows, self.origin, self.axes, float(self.lo[0]), float(self.lo[1]), self.edge,
-                 self.nx, self.ny, self.head, self.points, self.slack, found)
+        _nearest(
+            q,
+            rows,
+            self.origin,
+            self.axes,
+            float(self.lo[0]),
+            float(self.lo[1]),
+            self.edge,
+            self.nx,
+            self.ny,
+            self.head,
+            self.points,
+            self.slack,
+            found,
+        )
         far = np.flatnonzero(found < 0)
         if far.size:
             if self._tree is None:

@@ -64,7 +64,13 @@ import numba.core.event as _event
 
 from ._notice import first_compile_callback, on_first_compile
 
-__all__ = ["compile_seconds", "method_clock", "records_compile_time", "on_first_compile", "compiled"]
+__all__ = [
+    "compile_seconds",
+    "method_clock",
+    "records_compile_time",
+    "on_first_compile",
+    "compiled",
+]
 
 _local = threading.local()
 _lock = threading.Lock()
@@ -92,7 +98,9 @@ class _Compiles(_event.Listener):
                 if fire and callback is not None:
                     callback(_expected(event))
                     now = time.perf_counter()
-                    _local.notice = getattr(_local, "notice", 0.0) + now - _local.start  # not compilation
+                    _local.notice = (
+                        getattr(_local, "notice", 0.0) + now - _local.start
+                    )  # not compilation
                     _local.start, _local.cpu = now, time.thread_time()
 
     def on_end(self, event):
@@ -105,8 +113,14 @@ class _Compiles(_event.Listener):
                 _local.total = getattr(_local, "total", 0.0) + seconds
             data = event.data or {}
             with _lock:
-                _log.append((_name(data["dispatcher"]) if "dispatcher" in data else "?",
-                             str(data.get("args", "")), seconds, cpu))
+                _log.append(
+                    (
+                        _name(data["dispatcher"]) if "dispatcher" in data else "?",
+                        str(data.get("args", "")),
+                        seconds,
+                        cpu,
+                    )
+                )
 
 
 class _LockSpans(_event.Listener):
@@ -124,7 +138,12 @@ class _LockSpans(_event.Listener):
     def on_end(self, event):
         _local.lock_depth -= 1
         if _local.lock_depth == 0 and _local.compiled:
-            _local.total = getattr(_local, "total", 0.0) + time.perf_counter() - _local.lock_start - _local.notice
+            _local.total = (
+                getattr(_local, "total", 0.0)
+                + time.perf_counter()
+                - _local.lock_start
+                - _local.notice
+            )
 
 
 def _expected(event) -> float:
@@ -134,8 +153,9 @@ def _expected(event) -> float:
     try:
         data = event.data or {}
         name = _name(data["dispatcher"]) if "dispatcher" in data else None
-        return _compile_estimate.expected_seconds(getattr(_local, "path", None) or "cloud", compiling=name,
-                                                  stands_in=_first_run.stands_in)
+        return _compile_estimate.expected_seconds(
+            getattr(_local, "path", None) or "cloud", compiling=name, stands_in=_first_run.stands_in
+        )
     except Exception:  # noqa: BLE001 - an estimate must never stop a run
         return float("nan")
 

@@ -33,7 +33,11 @@ def _duplicates(points, table):  # pragma: no cover - compiled
             if j < 0:
                 table[slot] = i
                 break
-            if points[j, 0] == points[i, 0] and points[j, 1] == points[i, 1] and points[j, 2] == points[i, 2]:
+            if (
+                points[j, 0] == points[i, 0]
+                and points[j, 1] == points[i, 1]
+                and points[j, 2] == points[i, 2]
+            ):
                 count += 1
                 break
             slot = (slot + 1) & (size - 1)

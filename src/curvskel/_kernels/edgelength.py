@@ -14,8 +14,16 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["edge_length", "point_distance", "squared_distance", "length_points", "NO_POINTS", "STORED", "FLOAT32",
-           "STRUCTURE"]
+__all__ = [
+    "edge_length",
+    "point_distance",
+    "squared_distance",
+    "length_points",
+    "NO_POINTS",
+    "STORED",
+    "FLOAT32",
+    "STRUCTURE",
+]
 
 #: The ``points`` of a kernel that reads the stored weights as they are.
 NO_POINTS = np.empty((0, 3))
@@ -65,8 +73,12 @@ def length_points(adjacency, points, *, need: bool = False):
     error for a graph without lengths and no points."""
     dtype = adjacency.data.dtype
     if dtype == np.uint8 and points is None and need:
-        raise ValueError("this adjacency graph stores no edge lengths (built with lengths=False): "
-                         "give the points to take them from")
+        raise ValueError(
+            "this adjacency graph stores no edge lengths (built with lengths=False): "
+            "give the points to take them from"
+        )
     if points is None or dtype not in (np.float32, np.uint8):
         return NO_POINTS, STORED
-    return np.ascontiguousarray(points, dtype=np.float64), (FLOAT32 if dtype == np.float32 else STRUCTURE)
+    return np.ascontiguousarray(points, dtype=np.float64), (
+        FLOAT32 if dtype == np.float32 else STRUCTURE
+    )

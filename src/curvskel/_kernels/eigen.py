@@ -128,8 +128,11 @@ def eig3(a, v, evals, normals, i):  # pragma: no cover - compiled
         _jacobi(a, v, evals, normals, i)
         return
     p = np.sqrt(p2 / 6.0)
-    det = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
-           + a02 * (a01 * a12 - b11 * a02))
+    det = (
+        b00 * (b11 * b22 - a12 * a12)
+        - a01 * (a01 * b22 - a12 * a02)
+        + a02 * (a01 * a12 - b11 * a02)
+    )
     r = det / (2.0 * p * p * p)
     r = min(1.0, max(-1.0, r))
     phi = np.arccos(r) / 3.0
@@ -181,11 +184,20 @@ def add_centred(s, points, q, mx, my, mz):  # pragma: no cover - compiled
     dx = points[q, 0] - mx
     dy = points[q, 1] - my
     dz = points[q, 2] - mz
-    return (s[0] + dx * dx, s[1] + dx * dy, s[2] + dx * dz, s[3] + dy * dy, s[4] + dy * dz, s[5] + dz * dz)
+    return (
+        s[0] + dx * dx,
+        s[1] + dx * dy,
+        s[2] + dx * dz,
+        s[3] + dy * dy,
+        s[4] + dy * dz,
+        s[5] + dz * dz,
+    )
 
 
 @numba.njit(cache=True, inline="always")
-def eig3_moments(sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i):  # pragma: no cover - compiled
+def eig3_moments(
+    sxx, sxy, sxz, syy, syz, szz, m, a, v, evals, normals, i
+):  # pragma: no cover - compiled
     """:func:`eig3` of the covariance whose centred second moments (sums) over ``m`` points are given."""
     a[0, 0], a[0, 1], a[0, 2] = sxx / m, sxy / m, sxz / m
     a[1, 0], a[1, 1], a[1, 2] = sxy / m, syy / m, syz / m
@@ -244,7 +256,9 @@ def pca_rows(points, indptr, indices, evals, normals, visit=None):
 
 
 @numba.njit(cache=True)
-def _finish(points, sizes, evals, normals, target, towards, curvature):  # pragma: no cover - compiled
+def _finish(
+    points, sizes, evals, normals, target, towards, curvature
+):  # pragma: no cover - compiled
     """Curvature from the eigenvalues, NaN for degenerate rows, normals oriented.
 
     ``towards``: flip each normal to face the point ``target`` (a viewpoint),
@@ -260,10 +274,17 @@ def _finish(points, sizes, evals, normals, target, towards, curvature):  # pragm
         if m >= 3 and evals[i, 1] > COLLINEAR_RTOL * evals[i, 2]:
             curvature[i] = evals[i, 0] / (evals[i, 0] + evals[i, 1] + evals[i, 2])
             if towards:
-                dot = (normals[i, 0] * (target[0] - points[i, 0]) + normals[i, 1] * (target[1] - points[i, 1])
-                       + normals[i, 2] * (target[2] - points[i, 2]))
+                dot = (
+                    normals[i, 0] * (target[0] - points[i, 0])
+                    + normals[i, 1] * (target[1] - points[i, 1])
+                    + normals[i, 2] * (target[2] - points[i, 2])
+                )
             else:
-                dot = normals[i, 0] * target[0] + normals[i, 1] * target[1] + normals[i, 2] * target[2]
+                dot = (
+                    normals[i, 0] * target[0]
+                    + normals[i, 1] * target[1]
+                    + normals[i, 2] * target[2]
+                )
             if dot < 0:
                 for k in range(3):
                     normals[i, k] = -normals[i, k]

@@ -29,8 +29,20 @@ from .cellgrid import _index_dtype
 from .edgelength import FLOAT32, STORED, STRUCTURE, edge_length, length_points
 from .stats import median, order_statistic
 
-__all__ = ["Smoother", "induced_subgraph", "largest_component", "bounded_dijkstra", "component_of", "mask_components",
-           "grow_mask", "grow_in_place", "any_edge_into", "on_boundary", "flood_basins", "edge_median"]
+__all__ = [
+    "Smoother",
+    "induced_subgraph",
+    "largest_component",
+    "bounded_dijkstra",
+    "component_of",
+    "mask_components",
+    "grow_mask",
+    "grow_in_place",
+    "any_edge_into",
+    "on_boundary",
+    "flood_basins",
+    "edge_median",
+]
 
 
 #: Rows (for the tied lengths) or weights (for the class counts) per parallel task.
@@ -45,7 +57,9 @@ def _tied_count(b, indptr, data, v, n, start):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _tied_write(b, indptr, indices, data, points, mode, v, n, start, out):  # pragma: no cover - compiled
+def _tied_write(
+    b, indptr, indices, data, points, mode, v, n, start, out
+):  # pragma: no cover - compiled
     """Block ``b`` of :func:`_tied_lengths`' write, from ``start[b]``."""
     m = start[b]
     for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
@@ -99,12 +113,17 @@ def _exact_order_statistics(g, points, mode, ks):
         ranks = {v: (int(upto[v] - counts[v]), int(counts[v])) for v in weights}
     else:
         weights = [np.float32(order_statistic(g.data, k)) for k in ks]
-        ranks = {v: (int(np.count_nonzero(g.data < v)), int(np.count_nonzero(g.data == v))) for v in weights}
+        ranks = {
+            v: (int(np.count_nonzero(g.data < v)), int(np.count_nonzero(g.data == v)))
+            for v in weights
+        }
     out = []
     for v in dict.fromkeys(weights):
         below, tied = ranks[v]
         at = [k - below for k, w in zip(ks, weights, strict=True) if w == v]
-        lengths = np.partition(_tied_lengths(g.indptr, g.indices, g.data, points, mode, v, tied), at)
+        lengths = np.partition(
+            _tied_lengths(g.indptr, g.indices, g.data, points, mode, v, tied), at
+        )
         out += [float(lengths[a]) for a in at]
     return out
 
@@ -118,7 +137,9 @@ def edge_median(adjacency, points=None) -> float:
     m = g.nnz
     if m == 0:
         return float("nan")
-    if mode == STORED or (mode == FLOAT32 and not (np.isfinite(g.data.min()) and np.isfinite(g.data.max()))):
+    if mode == STORED or (
+        mode == FLOAT32 and not (np.isfinite(g.data.min()) and np.isfinite(g.data.max()))
+    ):
         return median(g.data)
     if m % 2:
         return _exact_order_statistics(g, pts, mode, [m // 2])[0]
@@ -191,7 +212,9 @@ def _sift_down(keys, nodes, where, size, k):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def bounded_dijkstra(indptr, indices, weights, points, mode, sources, limit, dist):  # pragma: no cover
+def bounded_dijkstra(
+    indptr, indices, weights, points, mode, sources, limit, dist
+):  # pragma: no cover
     """Multi-source shortest distances along the graph, up to ``limit``.
 
     Edge lengths by :func:`edge_length` (``points``, ``mode``: see :func:`length_points`).
@@ -246,7 +269,9 @@ def bounded_dijkstra(indptr, indices, weights, points, mode, sources, limit, dis
 
 
 @numba.njit(cache=True, inline="always")
-def _piece_from(indptr, indices, data, nonzero_only, mask, start, marks, unmarked, mark, queue):  # pragma: no cover - compiled
+def _piece_from(
+    indptr, indices, data, nonzero_only, mask, start, marks, unmarked, mark, queue
+):  # pragma: no cover - compiled
     """Breadth-first search from ``start`` (marked by the caller) through the points of ``mask``
     whose ``marks`` are ``unmarked``, each marked ``mark`` and written to ``queue`` in visiting
     order (``start`` first); edges of stored weight 0 are crossed unless ``nonzero_only``.
@@ -327,7 +352,14 @@ def grow_in_place(indptr, indices, mask, steps) -> None:
     """:func:`grow_mask` with its scratch fronts allocated: int32 whenever the points' numbers
     fit (one compiled signature for every caller)."""
     dtype = _index_dtype(mask.shape[0])
-    grow_mask(indptr, indices, mask, steps, np.empty(mask.shape[0], dtype=dtype), np.empty(mask.shape[0], dtype=dtype))
+    grow_mask(
+        indptr,
+        indices,
+        mask,
+        steps,
+        np.empty(mask.shape[0], dtype=dtype),
+        np.empty(mask.shape[0], dtype=dtype),
+    )
 
 
 @numba.njit(cache=True)
@@ -411,8 +443,16 @@ class Smoother:
         """Distances along the graph from the nearest of ``sources``, +inf beyond ``limit``."""
         dist = np.full(self.graph.shape[0], np.inf)
         pts, mode = length_points(self.graph, self._points, need=True)
-        bounded_dijkstra(self.graph.indptr, self.graph.indices, self.graph.data, pts, mode,
-                         np.asarray(sources, dtype=np.int64), float(limit), dist)
+        bounded_dijkstra(
+            self.graph.indptr,
+            self.graph.indices,
+            self.graph.data,
+            pts,
+            mode,
+            np.asarray(sources, dtype=np.int64),
+            float(limit),
+            dist,
+        )
         return dist
 
     def component(self, mask, start):
@@ -432,7 +472,9 @@ def largest_component(mask, adjacency):
 
 
 @numba.njit(cache=True)
-def flood_basins(order, indptr, indices, v, prominence, fraction, root):  # pragma: no cover - compiled
+def flood_basins(
+    order, indptr, indices, v, prominence, fraction, root
+):  # pragma: no cover - compiled
     """Priority flood from the highest value down; basins merge unless both are prominent.
 
     ``root`` (out) gets each node's basin representative. Union-find with the
@@ -471,7 +513,9 @@ def flood_basins(order, indptr, indices, v, prominence, fraction, root):  # prag
 
 
 @numba.njit(cache=True)
-def _induced_rows(indptr, indices, data, points, mode, idx, pos, out_indptr, out_indices, out_data):  # pragma: no cover
+def _induced_rows(
+    indptr, indices, data, points, mode, idx, pos, out_indptr, out_indices, out_data
+):  # pragma: no cover
     """The rows ``idx`` keeping the entries whose column is in ``idx`` (``pos``: column -> new column,
     or -1), in their original order; returns the number of entries written; the entries are
     the :func:`edge_length` of the stored ones."""

@@ -81,8 +81,27 @@ def _bucket_pass(keys, vals, n, out_keys, out_vals, bucket):  # pragma: no cover
 
 
 @numba.njit(cache=True)
-def _knn_chunk(chunk, sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, cells, rowpos,
-               out, settled, evals, normals, far):  # pragma: no cover - compiled
+def _knn_chunk(
+    chunk,
+    sorted_pts,
+    keys_u,
+    starts,
+    stops,
+    offsets,
+    lo,
+    edge,
+    top,
+    slack,
+    k,
+    relabel,
+    cells,
+    rowpos,
+    out,
+    settled,
+    evals,
+    normals,
+    far,
+):  # pragma: no cover - compiled
     """Chunk ``chunk`` of :func:`_knn`: the ``k`` nearest points of the sorted points in
     ``cells`` among the 27 cells around their own (those with ``rowpos[s] >= 0``; the others
     are skipped).
@@ -185,19 +204,57 @@ def _knn_chunk(chunk, sorted_pts, keys_u, starts, stops, offsets, lo, edge, top,
                         syy += dy * dy
                         syz += dy * dz
                         szz += dz * dz
-                    eig3_moments(sxx, sxy, sxz, syy, syz, szz, k, mat, vec, evals, normals, relabel[s])
-
+                    eig3_moments(
+                        sxx, sxy, sxz, syy, syz, szz, k, mat, vec, evals, normals, relabel[s]
+                    )
 
 
 @numba.njit(parallel=True, cache=True)
-def _knn(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, cells, rowpos, out,
-         settled, evals, normals, far):  # pragma: no cover - compiled
+def _knn(
+    sorted_pts,
+    keys_u,
+    starts,
+    stops,
+    offsets,
+    lo,
+    edge,
+    top,
+    slack,
+    k,
+    relabel,
+    cells,
+    rowpos,
+    out,
+    settled,
+    evals,
+    normals,
+    far,
+):  # pragma: no cover - compiled
     """:func:`_knn_chunk` over the chunks of ``_CHUNK`` cells, in parallel (the loop's body a
     call, compiled once: numba types a parallel loop's body again for its threads, and the
     index as int64 finds the body's compiled signature there)."""
     for chunk in numba.prange((cells.shape[0] + _CHUNK - 1) // _CHUNK):
-        _knn_chunk(np.int64(chunk), sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel,
-                   cells, rowpos, out, settled, evals, normals, far)
+        _knn_chunk(
+            np.int64(chunk),
+            sorted_pts,
+            keys_u,
+            starts,
+            stops,
+            offsets,
+            lo,
+            edge,
+            top,
+            slack,
+            k,
+            relabel,
+            cells,
+            rowpos,
+            out,
+            settled,
+            evals,
+            normals,
+            far,
+        )
 
 
 class KnnMoments:
@@ -280,9 +337,21 @@ def knn_grid(points, idx, k, dtype):
             return None
     order, keys_u, starts, stops, dims, lo = cells
     ids = idx[order]
-    return KnnGrid(k, n, order, keys_u, starts, stops, lo, edge, (dims - 3).astype(np.float64),  # sort_cells'
-                   cell_offsets(dims), take_rows(points, ids),  # largest cell numbers
-                   1e-12 * (float((hi - lo).max()) + edge), ids.astype(dtype))
+    return KnnGrid(
+        k,
+        n,
+        order,
+        keys_u,
+        starts,
+        stops,
+        lo,
+        edge,
+        (dims - 3).astype(np.float64),  # sort_cells'
+        cell_offsets(dims),
+        take_rows(points, ids),  # largest cell numbers
+        1e-12 * (float((hi - lo).max()) + edge),
+        ids.astype(dtype),
+    )
 
 
 def knn_query(grid: KnnGrid, out, probes=None, visit=None, moments=None, far=None):
@@ -309,9 +378,26 @@ def knn_query(grid: KnnGrid, out, probes=None, visit=None, moments=None, far=Non
         evals = normals = np.empty((0, 3))
     settled = np.ones(n, dtype=np.bool_)
     search = knn_numpy if use_peer(_knn, n if probes is None else len(probes)) else _knn
-    search(grid.sorted_pts, grid.keys_u, grid.starts, grid.stops, grid.offsets, grid.lo, grid.edge, grid.top,
-         grid.slack, grid.k, grid.relabel, todo, rowpos, out, settled, evals, normals,
-         np.empty(0) if far is None else far)
+    search(
+        grid.sorted_pts,
+        grid.keys_u,
+        grid.starts,
+        grid.stops,
+        grid.offsets,
+        grid.lo,
+        grid.edge,
+        grid.top,
+        grid.slack,
+        grid.k,
+        grid.relabel,
+        todo,
+        rowpos,
+        out,
+        settled,
+        evals,
+        normals,
+        np.empty(0) if far is None else far,
+    )
     return np.sort(rowpos[~settled])
 
 

@@ -61,15 +61,21 @@ def _jacobi(a00, a01, a02, a11, a12, a22):
             do = live & (apq != 0.0)
             if p == 0 and q == 1:
                 n00, n11, n02, n12, c, s = _rotation(a00, a11, a01, a02, a12)
-                a00, a11, a02, a12 = (np.where(do, x, y) for x, y in ((n00, a00), (n11, a11), (n02, a02), (n12, a12)))
+                a00, a11, a02, a12 = (
+                    np.where(do, x, y) for x, y in ((n00, a00), (n11, a11), (n02, a02), (n12, a12))
+                )
                 a01 = np.where(do, 0.0, a01)
             elif p == 0:
                 n00, n22, n01, n12, c, s = _rotation(a00, a22, a02, a01, a12)
-                a00, a22, a01, a12 = (np.where(do, x, y) for x, y in ((n00, a00), (n22, a22), (n01, a01), (n12, a12)))
+                a00, a22, a01, a12 = (
+                    np.where(do, x, y) for x, y in ((n00, a00), (n22, a22), (n01, a01), (n12, a12))
+                )
                 a02 = np.where(do, 0.0, a02)
             else:
                 n11, n22, n01, n02, c, s = _rotation(a11, a22, a12, a01, a02)
-                a11, a22, a01, a02 = (np.where(do, x, y) for x, y in ((n11, a11), (n22, a22), (n01, a01), (n02, a02)))
+                a11, a22, a01, a02 = (
+                    np.where(do, x, y) for x, y in ((n11, a11), (n22, a22), (n01, a01), (n02, a02))
+                )
                 a12 = np.where(do, 0.0, a12)
             for r in range(3):
                 vp, vq = v[r][p], v[r][q]
@@ -77,12 +83,18 @@ def _jacobi(a00, a01, a02, a11, a12, a22):
                 v[r][q] = np.where(do, s * vp + c * vq, vq)
     d = np.stack([a00, a11, a22], axis=1)
     ids = np.tile(np.arange(3), (n, 1))
-    for x, y in ((0, 1), (1, 2), (0, 1)):  # the kernel's three compare-swaps (ties stay in index order)
+    for x, y in (
+        (0, 1),
+        (1, 2),
+        (0, 1),
+    ):  # the kernel's three compare-swaps (ties stay in index order)
         swap = d[:, x] > d[:, y]
         d[swap, x], d[swap, y] = d[swap, y], d[swap, x].copy()
         ids[swap, x], ids[swap, y] = ids[swap, y], ids[swap, x].copy()
     evals = np.maximum(d, 0.0)
-    cols = np.stack([np.stack([v[r][j] for r in range(3)], axis=1) for j in range(3)], axis=1)  # (n, col, row)
+    cols = np.stack(
+        [np.stack([v[r][j] for r in range(3)], axis=1) for j in range(3)], axis=1
+    )  # (n, col, row)
     vec = cols[np.arange(n), ids[:, 0]]
     nx, ny, nz = vec[:, 0], vec[:, 1], vec[:, 2]
     norm = np.sqrt(nx * nx + ny * ny + nz * nz)
@@ -101,8 +113,11 @@ def eig3_rows(a00, a01, a02, a11, a12, a22):
     jac = (off == 0.0) | (p2 == 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         p = np.sqrt(p2 / 6.0)
-        det = (b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02)
-               + a02 * (a01 * a12 - b11 * a02))
+        det = (
+            b00 * (b11 * b22 - a12 * a12)
+            - a01 * (a01 * b22 - a12 * a02)
+            + a02 * (a01 * a12 - b11 * a02)
+        )
         r = det / (2.0 * p * p * p)
     r = np.minimum(1.0, np.maximum(-1.0, r))
     cf = np.flatnonzero(~jac)
@@ -124,7 +139,11 @@ def eig3_rows(a00, a01, a02, a11, a12, a22):
     take_y = ~take_x & (ny2 >= nz2)
     e = [np.where(take_x, x[a], np.where(take_y, y[a], z[a])) for a in range(3)]
     norm = np.sqrt(np.where(take_x, nx2, np.where(take_y, ny2, nz2)))
-    evals[:, 0], evals[:, 1], evals[:, 2] = np.maximum(l0, 0.0), np.maximum(l1, 0.0), np.maximum(l2, 0.0)
+    evals[:, 0], evals[:, 1], evals[:, 2] = (
+        np.maximum(l0, 0.0),
+        np.maximum(l1, 0.0),
+        np.maximum(l2, 0.0),
+    )
     with np.errstate(divide="ignore", invalid="ignore"):
         normals[:, 0], normals[:, 1], normals[:, 2] = e[0] / norm, e[1] / norm, e[2] / norm
     j = np.flatnonzero(jac)
@@ -143,8 +162,26 @@ def _around(keys_u, cells, offsets):
     return pos, hit
 
 
-def knn_numpy(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, k, relabel, cells, rowpos, out,
-              settled, evals, normals, far):
+def knn_numpy(
+    sorted_pts,
+    keys_u,
+    starts,
+    stops,
+    offsets,
+    lo,
+    edge,
+    top,
+    slack,
+    k,
+    relabel,
+    cells,
+    rowpos,
+    out,
+    settled,
+    evals,
+    normals,
+    far,
+):
     """:func:`.knn._knn` (the same arguments, the same results) in numpy."""
     need = k - 1
     with_moments, with_table, with_far = evals.shape[0] > 0, out.shape[0] > 0, far.shape[0] > 0
@@ -170,7 +207,11 @@ def knn_numpy(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, 
         picked.append(rows)
         founds.append(np.full(len(rows), found))
         if found == need:
-            worsts.append(d2[np.arange(len(rows)), sel[:, need - 1]] if need > 0 else np.full(len(rows), np.inf))
+            worsts.append(
+                d2[np.arange(len(rows)), sel[:, need - 1]]
+                if need > 0
+                else np.full(len(rows), np.inf)
+            )
             nbrs.append(cand[sel])
         else:  # never settled
             worsts.append(np.full(len(rows), np.inf))
@@ -208,8 +249,14 @@ def knn_numpy(sorted_pts, keys_u, starts, stops, offsets, lo, edge, top, slack, 
                 m += q[a][:, j]
             mean.append(m / k)
         d = [p[a] - mean[a] for a in range(3)]
-        s = [0.0 + d[0] * d[0], 0.0 + d[0] * d[1], 0.0 + d[0] * d[2],
-             0.0 + d[1] * d[1], 0.0 + d[1] * d[2], 0.0 + d[2] * d[2]]
+        s = [
+            0.0 + d[0] * d[0],
+            0.0 + d[0] * d[1],
+            0.0 + d[0] * d[2],
+            0.0 + d[1] * d[1],
+            0.0 + d[1] * d[2],
+            0.0 + d[2] * d[2],
+        ]
         for j in range(need):
             dx, dy, dz = (q[a][:, j] - mean[a] for a in range(3))
             s[0] += dx * dx

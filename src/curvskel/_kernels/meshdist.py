@@ -71,7 +71,20 @@ def _closest_on_triangle(p, a, b, c):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _closest_task(i, queries, rows, cand, cand_dist, tri_index, tri, tri_radius, best, out_point, out_tri, out_region):  # pragma: no cover - compiled
+def _closest_task(
+    i,
+    queries,
+    rows,
+    cand,
+    cand_dist,
+    tri_index,
+    tri,
+    tri_radius,
+    best,
+    out_point,
+    out_tri,
+    out_region,
+):  # pragma: no cover - compiled
     """One index ``i`` of :func:`_closest`'s parallel loop."""
     row = rows[i]
     p = queries[row]
@@ -92,12 +105,26 @@ def _closest_task(i, queries, rows, cand, cand_dist, tri_index, tri, tri_radius,
 
 
 @numba.njit(parallel=True, cache=True)
-def _closest(queries, rows, cand, cand_dist, tri_index, tri, tri_radius, best, out_point, out_tri,
-             out_region):  # pragma: no cover - compiled
+def _closest(
+    queries, rows, cand, cand_dist, tri_index, tri, tri_radius, best, out_point, out_tri, out_region
+):  # pragma: no cover - compiled
     """Update the nearest point of every ``queries[rows[i]]`` with candidates ``cand[i]``
     (indices into ``tri_index``, at centroid distances ``cand_dist[i]``)."""
     for i in numba.prange(rows.shape[0]):  # the body compiled once: see compiling.py
-        _closest_task(np.int64(i), queries, rows, cand, cand_dist, tri_index, tri, tri_radius, best, out_point, out_tri, out_region)
+        _closest_task(
+            np.int64(i),
+            queries,
+            rows,
+            cand,
+            cand_dist,
+            tri_index,
+            tri,
+            tri_radius,
+            best,
+            out_point,
+            out_tri,
+            out_region,
+        )
 
 
 class MeshQuery:
@@ -130,15 +157,21 @@ class MeshQuery:
         self.face_normals = n / np.where(area2 > 0, area2, 1.0)[:, None]
         self.face_areas = 0.5 * area2
         self.centroids = self.triangles.mean(axis=1)
-        self.tri_radius = np.linalg.norm(self.triangles - self.centroids[:, None, :], axis=2).max(axis=1)
+        self.tri_radius = np.linalg.norm(self.triangles - self.centroids[:, None, :], axis=2).max(
+            axis=1
+        )
         # triangles in classes of radius (factors of 4), one kd-tree each: a few long
         # triangles (a flange, a CAD face) then do not widen every query's candidate ball
-        cls = np.floor(np.log(np.maximum(self.tri_radius, 1e-300) / max(self.tri_radius.min(), 1e-300))
-                       / np.log(_RADIUS_CLASS)).astype(np.int64)
+        cls = np.floor(
+            np.log(np.maximum(self.tri_radius, 1e-300) / max(self.tri_radius.min(), 1e-300))
+            / np.log(_RADIUS_CLASS)
+        ).astype(np.int64)
         self._classes = []
         for c in np.unique(cls):
             members = np.flatnonzero(cls == c)
-            self._classes.append((members, cKDTree(self.centroids[members]), float(self.tri_radius[members].max())))
+            self._classes.append(
+                (members, cKDTree(self.centroids[members]), float(self.tri_radius[members].max()))
+            )
         # edges as sorted vertex pairs: edge k of a face joins its vertices k and k+1
         pairs = np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1).reshape(-1, 2)
         key = np.sort(pairs, axis=1)
@@ -155,10 +188,16 @@ class MeshQuery:
         for k in range(3):
             a = self.triangles[:, (k + 1) % 3] - self.triangles[:, k]
             b = self.triangles[:, (k + 2) % 3] - self.triangles[:, k]
-            cos = (a * b).sum(axis=1) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+            cos = (a * b).sum(axis=1) / np.maximum(
+                np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300
+            )
             angles[:, k] = np.arccos(np.clip(cos, -1.0, 1.0))
         vertex_normal = np.zeros_like(v)
-        np.add.at(vertex_normal, f.ravel(), (angles[:, :, None] * self.face_normals[:, None, :]).reshape(-1, 3))
+        np.add.at(
+            vertex_normal,
+            f.ravel(),
+            (angles[:, :, None] * self.face_normals[:, None, :]).reshape(-1, 3),
+        )
         self._vertex_normal = vertex_normal
 
     @property
@@ -197,8 +236,19 @@ class MeshQuery:
                 # every triangle that can be nearest is among the k when the k-th is beyond the bound
                 done = (dist[:, -1] > bound[todo]) | (k >= len(members))
                 if done.any():
-                    _closest(q, todo[done], np.ascontiguousarray(cand[done]), np.ascontiguousarray(dist[done]),
-                             members, self.triangles, self.tri_radius, best, point, tri, region)
+                    _closest(
+                        q,
+                        todo[done],
+                        np.ascontiguousarray(cand[done]),
+                        np.ascontiguousarray(dist[done]),
+                        members,
+                        self.triangles,
+                        self.tri_radius,
+                        best,
+                        point,
+                        tri,
+                        region,
+                    )
                 todo = todo[~done]
                 k = min(4 * k, len(members))
         return point, tri, region
@@ -209,7 +259,9 @@ class MeshQuery:
         on_edge = (region >= EDGE) & (region < VERTEX)
         out[on_edge] = self._edge_normal[triangle[on_edge], region[on_edge] - EDGE]
         on_vertex = region >= VERTEX
-        out[on_vertex] = self._vertex_normal[self.faces[triangle[on_vertex], region[on_vertex] - VERTEX]]
+        out[on_vertex] = self._vertex_normal[
+            self.faces[triangle[on_vertex], region[on_vertex] - VERTEX]
+        ]
         norm = np.linalg.norm(out, axis=1)
         return out / np.where(norm > 0, norm, 1.0)[:, None]
 
@@ -219,7 +271,9 @@ class MeshQuery:
         on_edge = (region >= EDGE) & (region < VERTEX)
         out[on_edge] = self.boundary_edge[triangle[on_edge], region[on_edge] - EDGE]
         on_vertex = region >= VERTEX
-        out[on_vertex] = self.boundary_vertex[self.faces[triangle[on_vertex], region[on_vertex] - VERTEX]]
+        out[on_vertex] = self.boundary_vertex[
+            self.faces[triangle[on_vertex], region[on_vertex] - VERTEX]
+        ]
         return out
 
     def signed_distance(self, points):

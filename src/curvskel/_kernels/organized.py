@@ -43,7 +43,11 @@ def fit_pinhole(points, valid, shape):
     for coord, a in ((u, pts[:, 0] / z), (v, pts[:, 1] / z)):
         design = np.column_stack([a, np.ones_like(a)])
         (f, c), *_ = np.linalg.lstsq(design, coord, rcond=None)
-        if not np.isfinite(f) or f <= 0 or np.abs(design @ [f, c] - coord).max() > PINHOLE_TOLERANCE_PX:
+        if (
+            not np.isfinite(f)
+            or f <= 0
+            or np.abs(design @ [f, c] - coord).max() > PINHOLE_TOLERANCE_PX
+        ):
             return None
         out.append((f, c))
     (fx, cx), (fy, cy) = out
@@ -68,7 +72,9 @@ def _half_window(px, py, pz, r, fx, fy):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _scan_task(i, points, valid, h, w, r, fx, fy, indptr, out, counts):  # pragma: no cover - compiled
+def _scan_task(
+    i, points, valid, h, w, r, fx, fy, indptr, out, counts
+):  # pragma: no cover - compiled
     """One index ``i`` of :func:`_scan`'s parallel loop."""
     r2 = r * r
     fill = indptr.shape[0] > 0
@@ -101,7 +107,9 @@ def _scan(points, valid, h, w, r, fx, fy, indptr, out, counts):  # pragma: no co
 
 
 @numba.njit(cache=True)
-def _moments_task(i, points, valid, h, w, r, fx, fy, coords, evals, normals, counts):  # pragma: no cover - compiled
+def _moments_task(
+    i, points, valid, h, w, r, fx, fy, coords, evals, normals, counts
+):  # pragma: no cover - compiled
     """One index ``i`` of :func:`_moments`'s parallel loop."""
     r2 = r * r
     if not valid[i]:
@@ -143,7 +151,9 @@ def _moments_task(i, points, valid, h, w, r, fx, fy, coords, evals, normals, cou
 
 
 @numba.njit(parallel=True, cache=True)
-def _moments(points, valid, h, w, r, fx, fy, coords, evals, normals, counts):  # pragma: no cover - compiled
+def _moments(
+    points, valid, h, w, r, fx, fy, coords, evals, normals, counts
+):  # pragma: no cover - compiled
     """PCA of every valid pixel's radius neighbourhood straight from its pixel window.
 
     Membership is decided on ``points`` exactly as :func:`_scan` does and the
@@ -186,8 +196,17 @@ class RadiusPixels:
         """Row sizes (the pixel itself included; 0 for invalid pixels), without listing the rows."""
         h, w = self.shape
         counts = np.zeros(self.n, dtype=np.int64)
-        _scan(self._points, self._valid, h, w, self.radius, *self._f, np.zeros(0, dtype=np.int64),
-              np.zeros(1, dtype=_index_dtype(self.n)), counts)
+        _scan(
+            self._points,
+            self._valid,
+            h,
+            w,
+            self.radius,
+            *self._f,
+            np.zeros(0, dtype=np.int64),
+            np.zeros(1, dtype=_index_dtype(self.n)),
+            counts,
+        )
         return counts
 
     def lists(self):
@@ -205,6 +224,16 @@ class RadiusPixels:
         evals = np.full((self.n, 3), np.nan)
         normals = np.full((self.n, 3), np.nan)
         counts = np.zeros(self.n, dtype=np.int64)
-        _moments(self._points, self._valid, h, w, self.radius, *self._f,
-                 np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3), evals, normals, counts)
+        _moments(
+            self._points,
+            self._valid,
+            h,
+            w,
+            self.radius,
+            *self._f,
+            np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3),
+            evals,
+            normals,
+            counts,
+        )
         return evals, normals, counts

@@ -23,8 +23,30 @@ _STEP = np.array([np.sqrt(2), 1.0, np.sqrt(2), 1.0, 1.0, np.sqrt(2), 1.0, np.sqr
 
 #: Batcher's odd-even merge sort of 8 values: 19 compare-exchanges, no data-dependent branch
 #: (an insertion sort of the up to 8 neighbour distances mispredicted most of its branches).
-_SORT8 = np.array([(0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (1, 2), (5, 6),
-                   (0, 4), (1, 5), (2, 6), (3, 7), (2, 4), (3, 5), (1, 2), (3, 4), (5, 6)], dtype=np.int64)
+_SORT8 = np.array(
+    [
+        (0, 1),
+        (2, 3),
+        (4, 5),
+        (6, 7),
+        (0, 2),
+        (1, 3),
+        (4, 6),
+        (5, 7),
+        (1, 2),
+        (5, 6),
+        (0, 4),
+        (1, 5),
+        (2, 6),
+        (3, 7),
+        (2, 4),
+        (3, 5),
+        (1, 2),
+        (3, 4),
+        (5, 6),
+    ],
+    dtype=np.int64,
+)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -54,7 +76,9 @@ def _grid_spacing(points, valid, h, w, out):  # pragma: no cover - compiled
 
 
 @numba.njit(parallel=True, cache=True)
-def _grid_edges(points, valid, spacing, h, w, jump, floor, indptr, indices, data, fill):  # pragma: no cover
+def _grid_edges(
+    points, valid, spacing, h, w, jump, floor, indptr, indices, data, fill
+):  # pragma: no cover
     """Count (``fill`` False) or write (True) the kept 8-neighbour edges of every pixel."""
     for r in numba.prange(h):
         for c in range(w):

@@ -29,7 +29,9 @@ __all__ = ["RadiusCells"]
 
 
 @numba.njit(cache=True)
-def _scan_task(c, sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, out, counts):  # pragma: no cover
+def _scan_task(
+    c, sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, out, counts
+):  # pragma: no cover
     """One index ``c`` of :func:`_scan`'s parallel loop."""
     n = sorted_pts.shape[0]
     fill = row_start.shape[0] == n
@@ -56,7 +58,9 @@ def _scan_task(c, sorted_pts, keys_u, starts, stops, offsets, r2, row_start, rel
 
 
 @numba.njit(parallel=True, cache=True)
-def _scan(sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, out, counts):  # pragma: no cover
+def _scan(
+    sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, out, counts
+):  # pragma: no cover
     """Count (``row_start`` empty) or write the neighbours of every point.
 
     Points are visited in cell order (``sorted_pts``), one cell at a time (its
@@ -65,11 +69,25 @@ def _scan(sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, ou
     indices), so the result is written once, in place.
     """
     for c in numba.prange(keys_u.shape[0]):  # the body compiled once: see compiling.py
-        _scan_task(np.int64(c), sorted_pts, keys_u, starts, stops, offsets, r2, row_start, relabel, out, counts)
+        _scan_task(
+            np.int64(c),
+            sorted_pts,
+            keys_u,
+            starts,
+            stops,
+            offsets,
+            r2,
+            row_start,
+            relabel,
+            out,
+            counts,
+        )
 
 
 @numba.njit(cache=True)
-def _moments_task(c, sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts):  # pragma: no cover
+def _moments_task(
+    c, sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts
+):  # pragma: no cover
     """One index ``c`` of :func:`_moments`'s parallel loop."""
     cx, cy, cz, cand, own = cell_candidates(sorted_pts, keys_u, starts, stops, offsets, c)
     n_cand = cand.shape[0]
@@ -111,11 +129,15 @@ def _moments_task(c, sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords
         sums = add_centred(NO_MOMENTS, coords, s, mx, my, mz)
         for i in range(n_in):
             sums = add_centred(sums, coords, members[i], mx, my, mz)
-        eig3_moments(sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], m, a, v, evals, normals, g)
+        eig3_moments(
+            sums[0], sums[1], sums[2], sums[3], sums[4], sums[5], m, a, v, evals, normals, g
+        )
 
 
 @numba.njit(parallel=True, cache=True)
-def _moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts):  # pragma: no cover
+def _moments(
+    sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts
+):  # pragma: no cover
     """PCA of every point's radius neighbourhood straight from the cells, nothing listed.
 
     Membership is decided on ``sorted_pts`` exactly as :func:`_scan` does, and
@@ -131,7 +153,20 @@ def _moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals,
     buffer, and both centred passes read only that buffer.
     """
     for c in numba.prange(keys_u.shape[0]):  # the body compiled once: see compiling.py
-        _moments_task(np.int64(c), sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts)
+        _moments_task(
+            np.int64(c),
+            sorted_pts,
+            keys_u,
+            starts,
+            stops,
+            offsets,
+            r2,
+            gid,
+            coords,
+            evals,
+            normals,
+            counts,
+        )
 
 
 @numba.njit(cache=True)
@@ -162,7 +197,9 @@ class RadiusCells:
     @classmethod
     def build(cls, points, idx, radius, n):
         """For the points ``points[idx]`` (all valid) of an ``n``-row cloud; None if the grid is degenerate."""
-        grid = _prepare(np.ascontiguousarray(points, dtype=np.float64), np.asarray(idx, dtype=np.int64), radius)
+        grid = _prepare(
+            np.ascontiguousarray(points, dtype=np.float64), np.asarray(idx, dtype=np.int64), radius
+        )
         return None if grid is None else cls(grid, idx, n)
 
     def lists(self):
@@ -194,7 +231,9 @@ class RadiusCells:
         # random places of a randomly ordered cloud: the grid's own copy when the coordinates
         # are those it was built from (the usual case: no second copy of the cloud)
         coords = sorted_pts if _same_rows(pts, gid, sorted_pts) else pts[gid]
-        _moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts)
+        _moments(
+            sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts
+        )
         return evals, normals, counts
 
 
@@ -218,8 +257,18 @@ def _count(grid):
     dtype = _index_dtype(len(sorted_pts))
     counts = np.empty(len(sorted_pts), dtype=np.int64)
     relabel = order.astype(dtype)
-    _scan(sorted_pts, keys_u, st, sp_, offsets, r2, np.zeros(0, dtype=np.int64), relabel,
-          np.zeros(1, dtype=dtype), counts)
+    _scan(
+        sorted_pts,
+        keys_u,
+        st,
+        sp_,
+        offsets,
+        r2,
+        np.zeros(0, dtype=np.int64),
+        relabel,
+        np.zeros(1, dtype=dtype),
+        counts,
+    )
     return counts, relabel
 
 

@@ -94,7 +94,9 @@ def closed_holes(raster):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _mark_holes(pts, keep, box_lo, box_hi, origin, axes, uv_lo, cell, h_lo, h_hi, holes, out):  # pragma: no cover
+def _mark_holes(
+    pts, keep, box_lo, box_hi, origin, axes, uv_lo, cell, h_lo, h_hi, holes, out
+):  # pragma: no cover
     """``out[i] = True`` for the ``keep`` points that fall in a hole cell of the raster.
 
     A point of the axis-aligned box [box_lo, box_hi] (a cheap prefilter) is
@@ -105,8 +107,12 @@ def _mark_holes(pts, keep, box_lo, box_hi, origin, axes, uv_lo, cell, h_lo, h_hi
     """
     ni, nj = holes.shape
     for i in range(pts.shape[0]):
-        if not (keep[i] and box_lo[0] <= pts[i, 0] <= box_hi[0] and box_lo[1] <= pts[i, 1] <= box_hi[1]
-                and box_lo[2] <= pts[i, 2] <= box_hi[2]):
+        if not (
+            keep[i]
+            and box_lo[0] <= pts[i, 0] <= box_hi[0]
+            and box_lo[1] <= pts[i, 1] <= box_hi[1]
+            and box_lo[2] <= pts[i, 2] <= box_hi[2]
+        ):
             continue
         rx, ry, rz = pts[i, 0] - origin[0], pts[i, 1] - origin[1], pts[i, 2] - origin[2]
         hc = rx * axes[2, 0] + ry * axes[2, 1] + rz * axes[2, 2]

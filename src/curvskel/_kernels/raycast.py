@@ -34,8 +34,9 @@ def _height(x, y, w, x0, y0, h, kx, ky):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _cast(position, dirs, w, x0, y0, h, ox, oy, kx, ky, hx_half, hy_half, lo, hi,
-          n_samples, n_refine, tol):  # pragma: no cover - compiled
+def _cast(
+    position, dirs, w, x0, y0, h, ox, oy, kx, ky, hx_half, hy_half, lo, hi, n_samples, n_refine, tol
+):  # pragma: no cover - compiled
     n = dirs.shape[0]
     s_out = np.full(n, np.nan)
     gx = np.zeros(n)
@@ -52,8 +53,12 @@ def _cast(position, dirs, w, x0, y0, h, ox, oy, kx, ky, hx_half, hy_half, lo, hi
         # skip rays passing beside the sheet over the whole bracket
         xa, xb = position[0] + s_top * dx, position[0] + s_bot * dx
         ya, yb = position[1] + s_top * dy, position[1] + s_bot * dy
-        if (min(xa, xb) > hx_half or max(xa, xb) < -hx_half
-                or min(ya, yb) > hy_half or max(ya, yb) < -hy_half):
+        if (
+            min(xa, xb) > hx_half
+            or max(xa, xb) < -hx_half
+            or min(ya, yb) > hy_half
+            or max(ya, yb) < -hy_half
+        ):
             continue
         a = s_top
         za, _, _ = _height(position[0] + a * dx, position[1] + a * dy, w, gx0, gy0, h, kx, ky)
@@ -64,7 +69,9 @@ def _cast(position, dirs, w, x0, y0, h, ox, oy, kx, ky, hx_half, hy_half, lo, hi
         if not found:
             for k in range(1, n_samples + 1):
                 s = s_top + (s_bot - s_top) * k / n_samples
-                zs, _, _ = _height(position[0] + s * dx, position[1] + s * dy, w, gx0, gy0, h, kx, ky)
+                zs, _, _ = _height(
+                    position[0] + s * dx, position[1] + s * dy, w, gx0, gy0, h, kx, ky
+                )
                 fs = position[2] + s * dz - zs
                 if fs <= 0.0:
                     b, fb = s, fs
@@ -79,7 +86,9 @@ def _cast(position, dirs, w, x0, y0, h, ox, oy, kx, ky, hx_half, hy_half, lo, hi
             s_hit = b
             for _ in range(n_refine):
                 c = a + fa * (b - a) / (fa - fb)
-                zc, _, _ = _height(position[0] + c * dx, position[1] + c * dy, w, gx0, gy0, h, kx, ky)
+                zc, _, _ = _height(
+                    position[0] + c * dx, position[1] + c * dy, w, gx0, gy0, h, kx, ky
+                )
                 fc = position[2] + c * dz - zc
                 s_hit = c
                 if abs(fc) <= tol:
@@ -95,8 +104,9 @@ def _cast(position, dirs, w, x0, y0, h, ox, oy, kx, ky, hx_half, hy_half, lo, hi
                     b, fb = c, fc
                     side = -1
         s_out[i] = s_hit
-        _, gxi, gyi = _height(position[0] + s_hit * dx, position[1] + s_hit * dy, w, gx0, gy0, h,
-                              kx, ky)
+        _, gxi, gyi = _height(
+            position[0] + s_hit * dx, position[1] + s_hit * dy, w, gx0, gy0, h, kx, ky
+        )
         gx[i] = gxi
         gy[i] = gyi
     return s_out, gx, gy

@@ -29,7 +29,25 @@ _VOXEL_CHUNK = 256
 
 
 @numba.njit(cache=True)
-def _voxel_rows_task(task, coords, base, v0, v1, keys_u, starts, counts, order, columns, indptr, indices, data, floor, lengths, classes, floored):  # pragma: no cover - compiled
+def _voxel_rows_task(
+    task,
+    coords,
+    base,
+    v0,
+    v1,
+    keys_u,
+    starts,
+    counts,
+    order,
+    columns,
+    indptr,
+    indices,
+    data,
+    floor,
+    lengths,
+    classes,
+    floored,
+):  # pragma: no cover - compiled
     """One index ``task`` of :func:`_voxel_rows`'s parallel loop."""
     around = np.empty(3 * columns.shape[0], dtype=np.int64)
     pos = np.empty(columns.shape[0], dtype=np.int64)
@@ -66,8 +84,24 @@ def _voxel_rows_task(task, coords, base, v0, v1, keys_u, starts, counts, order, 
 
 
 @numba.njit(parallel=True, cache=True)
-def _voxel_rows(coords, base, v0, v1, keys_u, starts, counts, order, columns, indptr, indices, data,
-                floor, lengths, classes, floored):  # pragma: no cover - compiled
+def _voxel_rows(
+    coords,
+    base,
+    v0,
+    v1,
+    keys_u,
+    starts,
+    counts,
+    order,
+    columns,
+    indptr,
+    indices,
+    data,
+    floor,
+    lengths,
+    classes,
+    floored,
+):  # pragma: no cover - compiled
     """Write the row of every point of voxels ``v0:v1``: the other points of its voxel, then those of the 26 around it,
     with their lengths (``lengths``) or length classes (``uint8``: 1 + length * ``classes``,
     at most ``_CLASSES``; ``_CLASS_FLOORED`` for an edge shorter than ``floor``, and then
@@ -82,8 +116,28 @@ def _voxel_rows(coords, base, v0, v1, keys_u, starts, counts, order, columns, in
     come first in a row. A point's row is written only by its own voxel's task, so the rows
     need no pair list and no locking.
     """
-    for task in numba.prange((v1 - v0 + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK):  # the body compiled once: see compiling.py
-        _voxel_rows_task(np.int64(task), coords, base, v0, v1, keys_u, starts, counts, order, columns, indptr, indices, data, floor, lengths, classes, floored)
+    for task in numba.prange(
+        (v1 - v0 + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK
+    ):  # the body compiled once: see compiling.py
+        _voxel_rows_task(
+            np.int64(task),
+            coords,
+            base,
+            v0,
+            v1,
+            keys_u,
+            starts,
+            counts,
+            order,
+            columns,
+            indptr,
+            indices,
+            data,
+            floor,
+            lengths,
+            classes,
+            floored,
+        )
 
 
 @numba.njit(cache=True)
@@ -115,7 +169,9 @@ def _largest_piece(keys_u, counts, forward, around_points):  # pragma: no cover 
     """
     nv = keys_u.shape[0]
     parent = np.arange(nv)
-    for a in range(nv):  # a loop: a slice assignment compiles numba's shape check and its message (~2.5 s)
+    for a in range(
+        nv
+    ):  # a loop: a slice assignment compiles numba's shape check and its message (~2.5 s)
         around_points[a] = counts[a]
     pos = np.empty(forward.shape[0], dtype=np.int64)
     after = np.empty(3 * forward.shape[0] + 1, dtype=np.int64)

@@ -151,7 +151,9 @@ def _row_pass(points, valid, centre, h, w, half, out):  # pragma: no cover - com
 
 
 @numba.njit(cache=True)
-def _column_pass_task(chunk, rows, valid, h, w, half, centre, evals, normals, counts, means):  # pragma: no cover - compiled
+def _column_pass_task(
+    chunk, rows, valid, h, w, half, centre, evals, normals, counts, means
+):  # pragma: no cover - compiled
     """One index ``chunk`` of :func:`_column_pass`'s parallel loop."""
     block = 2 * half + 1
     c0 = chunk * _COLUMN_CHUNK
@@ -194,10 +196,14 @@ def _column_pass_task(chunk, rows, valid, h, w, half, centre, evals, normals, co
 
 
 @numba.njit(parallel=True, cache=True)
-def _column_pass(rows, valid, h, w, half, centre, evals, normals, counts, means):  # pragma: no cover - compiled
+def _column_pass(
+    rows, valid, h, w, half, centre, evals, normals, counts, means
+):  # pragma: no cover - compiled
     n_chunks = (w + _COLUMN_CHUNK - 1) // _COLUMN_CHUNK
     for chunk in numba.prange(n_chunks):  # the body compiled once: see compiling.py
-        _column_pass_task(np.int64(chunk), rows, valid, h, w, half, centre, evals, normals, counts, means)
+        _column_pass_task(
+            np.int64(chunk), rows, valid, h, w, half, centre, evals, normals, counts, means
+        )
 
 
 def window_pca(points, valid, shape, window, *, means=False):
@@ -326,7 +332,9 @@ def window_knn(points, valid, h, w, centres, k, half, nn, dist):  # pragma: no c
 
 
 @numba.njit(cache=True)
-def _direct_pass_task(r, points, valid, h, w, half, evals, normals, counts):  # pragma: no cover - compiled
+def _direct_pass_task(
+    r, points, valid, h, w, half, evals, normals, counts
+):  # pragma: no cover - compiled
     """One index ``r`` of :func:`_direct_pass`'s parallel loop."""
     a = np.empty((3, 3))
     v = np.empty((3, 3))

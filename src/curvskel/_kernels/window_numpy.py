@@ -33,10 +33,21 @@ def _merge(x, y):
         f = ny / n
         dx, dy, dz = y[..., 1] - x[..., 1], y[..., 2] - x[..., 2], y[..., 3] - x[..., 3]
         w = nx * f
-        out = np.stack([n, x[..., 1] + dx * f, x[..., 2] + dy * f, x[..., 3] + dz * f,
-                        x[..., 4] + y[..., 4] + dx * dx * w, x[..., 5] + y[..., 5] + dx * dy * w,
-                        x[..., 6] + y[..., 6] + dx * dz * w, x[..., 7] + y[..., 7] + dy * dy * w,
-                        x[..., 8] + y[..., 8] + dy * dz * w, x[..., 9] + y[..., 9] + dz * dz * w], axis=-1)
+        out = np.stack(
+            [
+                n,
+                x[..., 1] + dx * f,
+                x[..., 2] + dy * f,
+                x[..., 3] + dz * f,
+                x[..., 4] + y[..., 4] + dx * dx * w,
+                x[..., 5] + y[..., 5] + dx * dy * w,
+                x[..., 6] + y[..., 6] + dx * dz * w,
+                x[..., 7] + y[..., 7] + dy * dy * w,
+                x[..., 8] + y[..., 8] + dy * dz * w,
+                x[..., 9] + y[..., 9] + dz * dz * w,
+            ],
+            axis=-1,
+        )
     out = np.where((nx == 0.0)[..., None], y, out)
     return np.where((ny == 0.0)[..., None], x, out)
 
@@ -50,7 +61,11 @@ def _windows(stats, half):
     for c in range(length):
         pre[:, c] = stats[:, c] if c % block == 0 else _merge(pre[:, c - 1], stats[:, c])
     for c in range(length - 1, -1, -1):
-        suf[:, c] = stats[:, c] if c % block == block - 1 or c == length - 1 else _merge(stats[:, c], suf[:, c + 1])
+        suf[:, c] = (
+            stats[:, c]
+            if c % block == block - 1 or c == length - 1
+            else _merge(stats[:, c], suf[:, c + 1])
+        )
     at = np.arange(length)
     lo, hi = np.maximum(at - half, 0), np.minimum(at + half, length - 1)
     one = lo // block == hi // block
@@ -75,7 +90,11 @@ def row_pass_numpy(points, valid, centre, h, w, half, out):
 
 def column_pass_numpy(rows, valid, h, w, half, centre, evals, normals, counts, means):
     """:func:`.window._column_pass` (the same arguments, the same results) in numpy."""
-    s = _windows(rows.reshape(h, w, _NSTAT).transpose(1, 0, 2), half).transpose(1, 0, 2).reshape(h * w, _NSTAT)
+    s = (
+        _windows(rows.reshape(h, w, _NSTAT).transpose(1, 0, 2), half)
+        .transpose(1, 0, 2)
+        .reshape(h * w, _NSTAT)
+    )
     counts[:] = 0
     evals[:] = np.nan
     normals[:] = np.nan
@@ -88,4 +107,6 @@ def column_pass_numpy(rows, valid, h, w, half, centre, evals, normals, counts, m
     ok = ok[n >= 3.0]
     m = s[ok]
     n = m[:, 0]
-    evals[ok], normals[ok] = eig3_rows(m[:, 4] / n, m[:, 5] / n, m[:, 6] / n, m[:, 7] / n, m[:, 8] / n, m[:, 9] / n)
+    evals[ok], normals[ok] = eig3_rows(
+        m[:, 4] / n, m[:, 5] / n, m[:, 6] / n, m[:, 7] / n, m[:, 8] / n, m[:, 9] / n
+    )

@@ -42,9 +42,21 @@ from ._stiffness import ForceFileError, ForceRecord, StiffnessFit, fit_stiffness
 from ._units import metres_per_unit, plane_strain_modulus
 
 __all__ = [
-    "ContactEstimate", "ContactModel", "estimate_contact", "with_contact", "plane_strain_modulus",
-    "metres_per_unit", "ForceRecord", "ForceFileError", "read_forces", "StiffnessFit", "fit_stiffness",
-    "PressureMap", "deconvolve_pressure", "ProfileFit", "fit_profile",
+    "ContactEstimate",
+    "ContactModel",
+    "estimate_contact",
+    "with_contact",
+    "plane_strain_modulus",
+    "metres_per_unit",
+    "ForceRecord",
+    "ForceFileError",
+    "read_forces",
+    "StiffnessFit",
+    "fit_stiffness",
+    "PressureMap",
+    "deconvolve_pressure",
+    "ProfileFit",
+    "fit_profile",
 ]
 
 
@@ -66,11 +78,17 @@ class ContactModel:
         if self.modulus is not None:
             object.__setattr__(self, "modulus", plane_strain_modulus(modulus=self.modulus))
         if self.modulus is not None and self.forces is not None:
-            raise ValueError("give the modulus (the force follows) or the forces (the modulus follows), not both")
+            raise ValueError(
+                "give the modulus (the force follows) or the forces (the modulus follows), not both"
+            )
 
     def describe(self) -> dict:
-        return {"modulus": self.modulus, "forces": None if self.forces is None else self.forces.describe(),
-                "fit_window": FIT_WINDOW, "shape_misfit": SHAPE_MISFIT}
+        return {
+            "modulus": self.modulus,
+            "forces": None if self.forces is None else self.forces.describe(),
+            "fit_window": FIT_WINDOW,
+            "shape_misfit": SHAPE_MISFIT,
+        }
 
 
 def with_contact(analysis, *, modulus=None, youngs=None, poisson=None, force=None):
@@ -113,21 +131,36 @@ def with_contact(analysis, *, modulus=None, youngs=None, poisson=None, force=Non
     """
     e_star = plane_strain_modulus(modulus, youngs, poisson)
     if force is not None:
-        if isinstance(force, bool) or not isinstance(force, (int, float)) or not force == force \
-                or force < 0 or force == float("inf"):
+        if (
+            isinstance(force, bool)
+            or not isinstance(force, (int, float))
+            or not force == force
+            or force < 0
+            or force == float("inf")
+        ):
             raise ValueError(f"`force` must be a finite number of newtons >= 0; got {force!r}")
         if e_star is not None:
-            raise ValueError("give the modulus (the force follows) or the force (the modulus follows), not both")
+            raise ValueError(
+                "give the modulus (the force follows) or the force (the modulus follows), not both"
+            )
     estimates = [estimate_contact(analysis, d, modulus=e_star) for d in analysis.deformations]
     if force is not None:
         found = [i for i, e in enumerate(estimates) if e is not None]
         if len(found) > 1:
-            warnings.warn(f"{len(found)} contacts share the one force given: it is given to the largest",
-                          CurvskelWarning, stacklevel=2)
+            warnings.warn(
+                f"{len(found)} contacts share the one force given: it is given to the largest",
+                CurvskelWarning,
+                stacklevel=2,
+            )
         if found:
             big = max(found, key=lambda i: estimates[i].compliance_load)
             estimates[big] = estimates[big].with_force_or_modulus(force=float(force))
     defs = [replace(d, contact=e) for d, e in zip(analysis.deformations, estimates, strict=True)]
     params = dict(analysis.parameters)
-    params["contact"] = {"modulus": e_star, "force": force, "fit_window": FIT_WINDOW, "shape_misfit": SHAPE_MISFIT}
+    params["contact"] = {
+        "modulus": e_star,
+        "force": force,
+        "fit_window": FIT_WINDOW,
+        "shape_misfit": SHAPE_MISFIT,
+    }
     return replace(analysis, deformations=defs, parameters=params)

@@ -37,8 +37,16 @@ LOAD_CANDIDATE_FRACTION = 0.5
 HIDDEN_POINTS = 5
 #: Fewer points than this in the fit window: no contact estimate.
 MIN_FIT_POINTS = 30
-_KNOWN = set(METRES_PER_UNIT) | {"metre", "meter", "metres", "meters", "millimetre", "millimeter",
-                                 "millimetres", "millimeters"}
+_KNOWN = set(METRES_PER_UNIT) | {
+    "metre",
+    "meter",
+    "metres",
+    "meters",
+    "millimetre",
+    "millimeter",
+    "millimetres",
+    "millimeters",
+}
 #: Uncertainties are reported as one standard deviation.
 _SHAPES = ("sphere", "flat_punch")
 
@@ -157,14 +165,26 @@ class ContactEstimate:
         rel = (load_err / load) if load_err is not None and load > 0 else None
         if modulus is not None:
             f = modulus * load
-            return replace(self, modulus=float(modulus), modulus_error=None, force=float(f),
-                           force_error=None if rel is None else float(rel * f), source="modulus")
+            return replace(
+                self,
+                modulus=float(modulus),
+                modulus_error=None,
+                force=float(f),
+                force_error=None if rel is None else float(rel * f),
+                source="modulus",
+            )
         if force is not None:
             if load <= 0:
                 return replace(self, force=float(force), source="force")
             e = force / load
-            return replace(self, force=float(force), force_error=None, modulus=float(e),
-                           modulus_error=None if rel is None else float(rel * e), source="force")
+            return replace(
+                self,
+                force=float(force),
+                force_error=None,
+                modulus=float(e),
+                modulus_error=None if rel is None else float(rel * e),
+                source="force",
+            )
         return self
 
     def to_dict(self) -> dict:
@@ -178,9 +198,13 @@ class ContactEstimate:
             "area": q(self.contact_area, self.contact_area_error, f"{u}^2"),
             "indentation": q(self.indentation, self.indentation_error, u),
             "contact_radius": q(self.contact_radius, self.contact_radius_error, u),
-            "indenter": {"shape": self.shape, "size": q(self.size, self.size_error, u),
-                         "size_is": {"sphere": "sphere radius", "flat_punch": "punch radius"}.get(
-                             self.shape, "radius of the disc of the contact's area")},
+            "indenter": {
+                "shape": self.shape,
+                "size": q(self.size, self.size_error, u),
+                "size_is": {"sphere": "sphere radius", "flat_punch": "punch radius"}.get(
+                    self.shape, "radius of the disc of the contact's area"
+                ),
+            },
             "center": {"value": self.center.tolist(), "unit": u},
             "misfit": self.misfit,
             "shape_evidence": self.evidence,
@@ -193,9 +217,15 @@ class ContactEstimate:
         }
         if self.pressure is not None:
             p = self.pressure
-            out["pressure"] = {"grid_spacing": p.spacing, "unit": u, "load_per_modulus": p.load,
-                               "peak": None if self.modulus is None else float(p.pressure.max() * self.modulus),
-                               "peak_unit": "Pa", "residual_rms": p.residual_rms, **_cropped(p)}
+            out["pressure"] = {
+                "grid_spacing": p.spacing,
+                "unit": u,
+                "load_per_modulus": p.load,
+                "peak": None if self.modulus is None else float(p.pressure.max() * self.modulus),
+                "peak_unit": "Pa",
+                "residual_rms": p.residual_rms,
+                **_cropped(p),
+            }
         return out
 
     def summary(self) -> dict:
@@ -204,21 +234,33 @@ class ContactEstimate:
         out = self.row()
         if self.units.strip().lower() in _KNOWN:
             m = metres_per_unit(self.units)
-            out["fit"] = {"shape": self.shape, "indentation_m": self.indentation * m,
-                          "contact_radius_m": self.contact_radius * m, "size_m": self.size * m,
-                          "size_error_m": None if self.size_error is None else self.size_error * m,
-                          "load_per_modulus": self.compliance_load}
+            out["fit"] = {
+                "shape": self.shape,
+                "indentation_m": self.indentation * m,
+                "contact_radius_m": self.contact_radius * m,
+                "size_m": self.size * m,
+                "size_error_m": None if self.size_error is None else self.size_error * m,
+                "load_per_modulus": self.compliance_load,
+            }
         else:
             out["fit"] = None
         return out
 
     def row(self) -> dict:
         """Flat columns for ``sequence.csv``."""
-        return {"contact_shape": self.shape, "contact_area": self.contact_area,
-                "contact_area_error": self.contact_area_error, "indentation": self.indentation,
-                "indentation_error": self.indentation_error, "indenter_size": self.size,
-                "indenter_size_error": self.size_error, "force": self.force, "force_error": self.force_error,
-                "modulus": self.modulus, "modulus_error": self.modulus_error}
+        return {
+            "contact_shape": self.shape,
+            "contact_area": self.contact_area,
+            "contact_area_error": self.contact_area_error,
+            "indentation": self.indentation,
+            "indentation_error": self.indentation_error,
+            "indenter_size": self.size,
+            "indenter_size_error": self.size_error,
+            "force": self.force,
+            "force_error": self.force_error,
+            "modulus": self.modulus,
+            "modulus_error": self.modulus_error,
+        }
 
 
 def _cropped(p: PressureMap, margin: int = 2) -> dict:
@@ -230,8 +272,10 @@ def _cropped(p: PressureMap, margin: int = 2) -> dict:
     r0, r1 = max(rows.min() - margin, 0), min(rows.max() + margin + 1, p.pressure.shape[0])
     c0, c1 = max(cols.min() - margin, 0), min(cols.max() + margin + 1, p.pressure.shape[1])
     crop = p.pressure[r0:r1, c0:c1]
-    return {"origin": [float(p.origin[0] + c0 * p.spacing), float(p.origin[1] + r0 * p.spacing)],
-            "per_modulus": [[float(f"{v:.4g}") for v in row] for row in crop]}
+    return {
+        "origin": [float(p.origin[0] + c0 * p.spacing), float(p.origin[1] + r0 * p.spacing)],
+        "per_modulus": [[float(f"{v:.4g}") for v in row] for row in crop],
+    }
 
 
 def _edge_length(mask) -> int:
@@ -386,19 +430,29 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
         return None
     fuv, fw = uv[near], w[near]
     noise = float(deformation.region.noise) if np.isfinite(deformation.region.noise) else 0.0
-    fits = {s: fit_profile(fuv, fw, s, center=centre0, indentation=depth0, half_depth_radius=half_radius)
-            for s in _SHAPES}
+    fits = {
+        s: fit_profile(
+            fuv, fw, s, center=centre0, indentation=depth0, half_depth_radius=half_radius
+        )
+        for s in _SHAPES
+    }
     misfit = {s: _misfit(f, fuv, fw, window) for s, f in fits.items()}
     best = min(_SHAPES, key=lambda s: fits[s].rms)
     fit = fits[best]
     # a tool in front of the contact: the dent's middle is not seen, only its fall-off
-    hidden = int(np.count_nonzero(np.linalg.norm(other_uv - centre0, axis=1) <= float(d.axes[0]))) >= HIDDEN_POINTS
+    hidden = (
+        int(np.count_nonzero(np.linalg.norm(other_uv - centre0, axis=1) <= float(d.axes[0])))
+        >= HIDDEN_POINTS
+    )
     good = fit.converged and fit.indentation > 0 and misfit[best] <= SHAPE_MISFIT and not hidden
     runner = fits["flat_punch" if best == "sphere" else "sphere"]
     evidence = float(fit.n_points * (runner.rms**2 - fit.rms**2) / max(fit.rms**2, 1e-300))
     spacing = float(np.sqrt(area_per_point))
-    at: dict[str, Any] = {"center": fit.center if good else centre0, "window": window,
-          "indentation": fit.indentation if good else depth0}
+    at: dict[str, Any] = {
+        "center": fit.center if good else centre0,
+        "window": window,
+        "indentation": fit.indentation if good else depth0,
+    }
     plane = deformation.region.plane
     a_err: float | None
     if good:
@@ -421,41 +475,107 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
             area_err = float(np.hypot(area_err, abs(area - np.pi * runner.contact_radius**2) / 2.0))
             m2 = metres_per_unit(units) ** 2 if units.strip().lower() in _KNOWN else 1.0
             k = {"sphere": 4.0 / 3.0, "flat_punch": 2.0}
-            spread = abs(k[best] * a * delta - k[runner.shape] * runner.contact_radius * runner.indentation) \
-                * m2 / 2.0
-        est = ContactEstimate(deformation.id, best, float(size), size_err, float(delta), d_err, float(a), a_err,
-                              float(area), float(area_err), centre, misfit, int(near.sum()), units,
-                              pressure=pressure, fit=fit, evidence=evidence, load_spread=spread)
+            spread = (
+                abs(
+                    k[best] * a * delta
+                    - k[runner.shape] * runner.contact_radius * runner.indentation
+                )
+                * m2
+                / 2.0
+            )
+        est = ContactEstimate(
+            deformation.id,
+            best,
+            float(size),
+            size_err,
+            float(delta),
+            d_err,
+            float(a),
+            a_err,
+            float(area),
+            float(area_err),
+            centre,
+            misfit,
+            int(near.sum()),
+            units,
+            pressure=pressure,
+            fit=fit,
+            evidence=evidence,
+            load_spread=spread,
+        )
     else:
         # a stadium of smooth-edged pressure through the half-space: area, load and indentation together
         # (not when a tool hides the middle: its shape there is not seen, the fall-off alone sets the load)
-        stadium = None if hidden else fit_stadium(fuv, fw, center=centre0, window=window,
-                                                  indentation=at["indentation"], spacing=spacing)
+        stadium = (
+            None
+            if hidden
+            else fit_stadium(
+                fuv,
+                fw,
+                center=centre0,
+                window=window,
+                indentation=at["indentation"],
+                spacing=spacing,
+            )
+        )
         if stadium is not None:
-            pressure, area, area_err, delta = stadium.pressure, stadium.area, stadium.area_error, stadium.indentation
+            pressure, area, area_err, delta = (
+                stadium.pressure,
+                stadium.area,
+                stadium.area_error,
+                stadium.indentation,
+            )
             centre = plane.origin + stadium.center @ plane.axes
         else:  # hidden, or too few cells at half the depth for a stadium: the free deconvolution
-            pressure = deconvolve_pressure(fuv, fw, spacing=spacing, fall_off_only=hidden, hidden=hidden, **at)
+            pressure = deconvolve_pressure(
+                fuv, fw, spacing=spacing, fall_off_only=hidden, hidden=hidden, **at
+            )
             area = pressure.contact_area
             # the load from the fall-off alone, on coarser cells: what the noise inside the contact and the
             # positivity bias it brings do not touch (the far field sets the load)
-            load = deconvolve_pressure(fuv, fw, spacing=LOAD_SPACINGS * spacing, fall_off_only=True,
-                                       candidate_fraction=LOAD_CANDIDATE_FRACTION, hidden=hidden, **at).load
+            load = deconvolve_pressure(
+                fuv,
+                fw,
+                spacing=LOAD_SPACINGS * spacing,
+                fall_off_only=True,
+                candidate_fraction=LOAD_CANDIDATE_FRACTION,
+                hidden=hidden,
+                **at,
+            ).load
             pressure = replace(pressure, load=load)
             # the contact's edge is known to half a cell: its perimeter times half a cell
             area_err = _edge_length(pressure.contact) * pressure.spacing**2 / 2.0
             # the indentation: the deepest displacement of the surface, net of the fitted baseline
-            delta = float(np.percentile(fw, 99.5) - np.median(fw[np.linalg.norm(fuv - centre0, axis=1) > 0.9 * window]))
+            delta = float(
+                np.percentile(fw, 99.5)
+                - np.median(fw[np.linalg.norm(fuv - centre0, axis=1) > 0.9 * window])
+            )
             centre = plane.origin + centre0 @ plane.axes
         a = float(np.sqrt(area / np.pi))
         a_err = area_err / (2.0 * np.pi * a) if a > 0 else None
-        if hidden:  # the contact itself is not seen: its area is not measured, its depth is a lower bound
+        if (
+            hidden
+        ):  # the contact itself is not seen: its area is not measured, its depth is a lower bound
             area_err = max(area_err, area)
             a_err = area_err / (2.0 * np.pi * a) if a > 0 else None
-        est = ContactEstimate(deformation.id, "other", a, a_err, delta,
-                              noise if noise > 0 and not hidden else None, a, a_err,
-                              float(area), float(area_err), centre, misfit, int(near.sum()), units,
-                              pressure=pressure, hidden=hidden)
+        est = ContactEstimate(
+            deformation.id,
+            "other",
+            a,
+            a_err,
+            delta,
+            noise if noise > 0 and not hidden else None,
+            a,
+            a_err,
+            float(area),
+            float(area_err),
+            centre,
+            misfit,
+            int(near.sum()),
+            units,
+            pressure=pressure,
+            hidden=hidden,
+        )
     if modulus is not None or force is not None:
         metres_per_unit(units)  # forces need lengths in metres
         est = est.with_force_or_modulus(modulus=modulus, force=force)

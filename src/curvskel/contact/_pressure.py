@@ -32,8 +32,13 @@ from scipy.optimize import nnls
 
 from ..simulate._contact import influence_coefficients
 
-__all__ = ["PressureMap", "deconvolve_pressure", "closed_form_pressure", "CANDIDATE_FRACTION",
-           "MAX_CANDIDATE_CELLS"]
+__all__ = [
+    "PressureMap",
+    "deconvolve_pressure",
+    "closed_form_pressure",
+    "CANDIDATE_FRACTION",
+    "MAX_CANDIDATE_CELLS",
+]
 
 #: Pressure cells are those where the smoothed displacement reaches this fraction of the indentation.
 CANDIDATE_FRACTION = 0.3
@@ -91,9 +96,18 @@ def _bin(uv, w, origin, spacing, shape):
     return mean, count
 
 
-def deconvolve_pressure(uv, w, *, center, window, indentation, spacing,
-                        candidate_fraction: float = CANDIDATE_FRACTION, fall_off_only: bool = False,
-                        hidden: bool = False) -> PressureMap:
+def deconvolve_pressure(
+    uv,
+    w,
+    *,
+    center,
+    window,
+    indentation,
+    spacing,
+    candidate_fraction: float = CANDIDATE_FRACTION,
+    fall_off_only: bool = False,
+    hidden: bool = False,
+) -> PressureMap:
     """Non-negative pressure (in units of E*) whose half-space displacement fits ``w``.
 
     Parameters
@@ -138,9 +152,13 @@ def deconvolve_pressure(uv, w, *, center, window, indentation, spacing,
         # candidates from a smoothed displacement: a noisy cell alone is not a contact
         filled = np.where(count > 0, mean, 0.0)
         weight = ndimage.uniform_filter((count > 0).astype(np.float64), 3)
-        smooth = np.divide(ndimage.uniform_filter(filled, 3), weight, out=np.zeros(shape), where=weight > 0)
+        smooth = np.divide(
+            ndimage.uniform_filter(filled, 3), weight, out=np.zeros(shape), where=weight > 0
+        )
         cand = smooth >= candidate_fraction * indentation
-        if hidden:  # cells no point sees, enclosed by cells some point sees: the surface under the tool
+        if (
+            hidden
+        ):  # cells no point sees, enclosed by cells some point sees: the surface under the tool
             cand |= ndimage.binary_fill_holes(count > 0) & (count == 0)
         if cand.sum() <= MAX_CANDIDATE_CELLS:
             break
@@ -161,14 +179,15 @@ def deconvolve_pressure(uv, w, *, center, window, indentation, spacing,
     b = mean[data] * wt
     x, _ = nnls(a, b, maxiter=50 * a.shape[1])
     p = np.zeros(shape)
-    p[cand] = x[:len(ci)]
+    p[cand] = x[: len(ci)]
     resid = a @ x - b
     rms = float(np.sqrt(np.sum(resid**2) / np.sum(wt**2)))
     return PressureMap(origin, h, p, float(p.sum() * h * h), rms)
 
 
-def closed_form_pressure(shape: str, center, contact_radius: float, indentation: float, *, window: float,
-                         spacing: float) -> PressureMap:
+def closed_form_pressure(
+    shape: str, center, contact_radius: float, indentation: float, *, window: float, spacing: float
+) -> PressureMap:
     """The pressure (units of :math:`E^*`) of a Hertz or flat-punch contact on a grid like
     :func:`deconvolve_pressure`'s.
 
@@ -186,7 +205,9 @@ def closed_form_pressure(shape: str, center, contact_radius: float, indentation:
     a, d = float(contact_radius), float(indentation)
     inside = r < a
     if shape == "sphere":
-        p = np.where(inside, 2.0 * d / (np.pi * a) * np.sqrt(np.clip(1.0 - (r / a) ** 2, 0.0, None)), 0.0)
+        p = np.where(
+            inside, 2.0 * d / (np.pi * a) * np.sqrt(np.clip(1.0 - (r / a) ** 2, 0.0, None)), 0.0
+        )
         load = 4.0 / 3.0 * a * d
     else:
         rr = np.minimum(r, a - h / 4.0) if a > h / 4.0 else r

@@ -92,8 +92,12 @@ class ProfileFit:
         uv = np.asarray(uv, dtype=np.float64)
         r = np.linalg.norm(uv - self.center, axis=1)
         b = self.baseline
-        return self.indentation * PROFILES[self.shape](r / self.contact_radius) + b[0] + b[1] * uv[:, 0] \
+        return (
+            self.indentation * PROFILES[self.shape](r / self.contact_radius)
+            + b[0]
+            + b[1] * uv[:, 0]
             + b[2] * uv[:, 1]
+        )
 
 
 def fit_profile(uv, w, shape: str, *, center, indentation, half_depth_radius) -> ProfileFit:
@@ -151,12 +155,22 @@ def fit_profile(uv, w, shape: str, *, center, indentation, half_depth_radius) ->
     b1, b2 = t[5] / scale, t[6] / scale
     b0 = t[4] - b1 * float(np.asarray(center)[0]) - b2 * float(np.asarray(center)[1])
     baseline = depth_scale * np.array([b0, b1, b2])
-    return ProfileFit(shape=shape, center=centre, contact_radius=a, indentation=float(t[3] * depth_scale),
-                      baseline=baseline, covariance=cov, rms=float(np.sqrt(rss / n)) * depth_scale,
-                      n_points=n, converged=bool(sol.success))
+    return ProfileFit(
+        shape=shape,
+        center=centre,
+        contact_radius=a,
+        indentation=float(t[3] * depth_scale),
+        baseline=baseline,
+        covariance=cov,
+        rms=float(np.sqrt(rss / n)) * depth_scale,
+        n_points=n,
+        converged=bool(sol.success),
+    )
 
 
-def jackknife_covariance(uv, w, fit: ProfileFit, *, sectors: int = JACKKNIFE_SECTORS) -> NDArray[np.float64] | None:
+def jackknife_covariance(
+    uv, w, fit: ProfileFit, *, sectors: int = JACKKNIFE_SECTORS
+) -> NDArray[np.float64] | None:
     r"""Delete-a-sector jackknife covariance of ``(u0, v0, a, delta)``, or None (too few points).
 
     The fit's own covariance :math:`s^2(J^TJ)^{-1}` holds when the profile is
@@ -174,15 +188,24 @@ def jackknife_covariance(uv, w, fit: ProfileFit, *, sectors: int = JACKKNIFE_SEC
     uv = np.asarray(uv, dtype=np.float64)
     w = np.asarray(w, dtype=np.float64)
     d = uv - fit.center
-    sector = np.floor((np.arctan2(d[:, 1], d[:, 0]) + np.pi) / (2.0 * np.pi) * sectors).astype(np.int64) % sectors
+    sector = (
+        np.floor((np.arctan2(d[:, 1], d[:, 0]) + np.pi) / (2.0 * np.pi) * sectors).astype(np.int64)
+        % sectors
+    )
     half = fit.contact_radius * (_HALF_DEPTH_RADIUS[fit.shape])
     thetas = []
     for k in range(sectors):
         keep = sector != k
         if keep.sum() < 10:
             return None
-        f = fit_profile(uv[keep], w[keep], fit.shape, center=fit.center, indentation=fit.indentation,
-                        half_depth_radius=half)
+        f = fit_profile(
+            uv[keep],
+            w[keep],
+            fit.shape,
+            center=fit.center,
+            indentation=fit.indentation,
+            half_depth_radius=half,
+        )
         if not (f.converged and f.indentation > 0):
             return None
         thetas.append([f.center[0], f.center[1], f.contact_radius, f.indentation])

@@ -105,12 +105,14 @@ class _Forward:
         k = np.arange(self.size)
         k = np.where(k <= self.size // 2, k, k - self.size) * self.hf
         self.kernel = sfft.rfft2(influence_coefficients(k[None, :], k[:, None], self.hf))
-        off = (np.arange(nf) + 0.5) / sub - 0.5  # fine-cell centres, in coarse cells from cell 0's centre
+        off = (
+            np.arange(nf) + 0.5
+        ) / sub - 0.5  # fine-cell centres, in coarse cells from cell 0's centre
         self.u, self.v = np.meshgrid(origin[0] + off * h, origin[1] + off * h)
 
     def fine(self, p):
         s = (self.size, self.size)
-        return sfft.irfft2(sfft.rfft2(p, s=s) * self.kernel, s=s)[:self.nf, :self.nf]
+        return sfft.irfft2(sfft.rfft2(p, s=s) * self.kernel, s=s)[: self.nf, : self.nf]
 
     def at(self, p, rc):
         """The displacement of fine-cell pressure ``p`` at fine-grid coordinates ``rc`` (2, N):
@@ -129,12 +131,16 @@ class _Forward:
         p1 = np.zeros_like(rho2)
         p2 = np.zeros_like(rho2)
         p1[inside] = np.sqrt(1.0 - rho2[inside])
-        rho = np.sqrt(np.maximum(rho2[inside], (0.5 * self.hf / b) ** 2))  # the cone's log tip, cell-averaged
+        rho = np.sqrt(
+            np.maximum(rho2[inside], (0.5 * self.hf / b) ** 2)
+        )  # the cone's log tip, cell-averaged
         p2[inside] = np.arccosh(1.0 / np.minimum(rho, 1.0))
         return p1, p2
 
 
-def fit_stadium(uv, w, *, center, window: float, indentation: float, spacing: float) -> StadiumFit | None:
+def fit_stadium(
+    uv, w, *, center, window: float, indentation: float, spacing: float
+) -> StadiumFit | None:
     """Fit a stadium of smooth-edged pressure to displacements ``w`` (into the surface) at ``uv``.
 
     Returns None when the dent has fewer than 3 cells at half its depth.
@@ -181,11 +187,21 @@ def fit_stadium(uv, w, *, center, window: float, indentation: float, spacing: fl
     lo = np.array([center[0] - window, center[1] - window, th0 - np.pi, h / 8.0, 0.0])
     hi = np.array([center[0] + window, center[1] + window, th0 + np.pi, window, 2.0 * window])
     sols = []
-    starts = [(0.0, np.sqrt(major * minor))] + [(2.0 * max(major - minor, 0.0), f * minor) for f in (1.0, 0.5)]
+    starts = [(0.0, np.sqrt(major * minor))] + [
+        (2.0 * max(major - minor, 0.0), f * minor) for f in (1.0, 0.5)
+    ]
     for length0, b0 in starts:  # a disc, and a strip as wide as the deep part or half of it
-        start = np.clip([du.mean(), dv.mean(), th0, max(b0, h / 2.0), length0], lo + 1e-12, hi - 1e-12)
-        sol = least_squares(residual, start, bounds=(lo, hi), x_scale=[h, h, 0.3, h, h], diff_step=1e-3,
-                            max_nfev=200)
+        start = np.clip(
+            [du.mean(), dv.mean(), th0, max(b0, h / 2.0), length0], lo + 1e-12, hi - 1e-12
+        )
+        sol = least_squares(
+            residual,
+            start,
+            bounds=(lo, hi),
+            x_scale=[h, h, 0.3, h, h],
+            diff_step=1e-3,
+            max_nfev=200,
+        )
         sols.append(sol)
     best = min(sols, key=lambda x: x.cost)
     t = best.x
@@ -204,7 +220,11 @@ def fit_stadium(uv, w, *, center, window: float, indentation: float, spacing: fl
         area_err = float("inf")
     # the starts' solutions the data cannot tell from the best (2 ln LR = delta RSS / s^2 below
     # EQUIVALENT): their spread of area is the model's ambiguity (a narrow peaked strip or a wider round one)
-    areas = [2.0 * x.x[3] * x.x[4] + np.pi * x.x[3] ** 2 for x in sols if 2.0 * (x.cost - best.cost) <= EQUIVALENT * s2]
+    areas = [
+        2.0 * x.x[3] * x.x[4] + np.pi * x.x[3] ** 2
+        for x in sols
+        if 2.0 * (x.cost - best.cost) <= EQUIVALENT * s2
+    ]
     area_err = float(np.hypot(area_err, (max(areas) - min(areas)) / 2.0))
     p = coef[0] * p1 + coef[1] * p2
     load = float(p.sum() * fwd.hf**2)
@@ -212,6 +232,16 @@ def fit_stadium(uv, w, *, center, window: float, indentation: float, spacing: fl
     share = float(coef[1] * p2.sum() * fwd.hf**2 / load) if load > 0 else 0.0
     rms = float(np.sqrt(np.mean(resid**2)))
     f_origin = np.array([fwd.u[0, 0], fwd.v[0, 0]])
-    return StadiumFit(center=t[:2].copy(), angle=float(t[2]), half_width=b, length=length, area=float(area),
-                      area_error=area_err, indentation=depth, load=load, cone_share=share,
-                      pressure=PressureMap(f_origin, fwd.hf, p, load, rms), converged=bool(best.success))
+    return StadiumFit(
+        center=t[:2].copy(),
+        angle=float(t[2]),
+        half_width=b,
+        length=length,
+        area=float(area),
+        area_error=area_err,
+        indentation=depth,
+        load=load,
+        cone_share=share,
+        pressure=PressureMap(f_origin, fwd.hf, p, load, rms),
+        converged=bool(best.success),
+    )

@@ -18,7 +18,14 @@ from numpy.typing import NDArray
 
 from ..errors import CurvskelError
 
-__all__ = ["ForceRecord", "ForceFileError", "read_forces", "StiffnessFit", "fit_stiffness", "CONFIDENCE"]
+__all__ = [
+    "ForceRecord",
+    "ForceFileError",
+    "read_forces",
+    "StiffnessFit",
+    "fit_stiffness",
+    "CONFIDENCE",
+]
 
 #: Level of the confidence interval of the fitted modulus.
 CONFIDENCE = 0.95
@@ -76,10 +83,14 @@ def _read_wrench_topic(path, topic: str) -> ForceRecord:
     try:
         if topic not in rec.topics:
             wrenches = [n for n, (t, _, _) in sorted(rec.topics.items()) if t == WRENCH]
-            raise ForceFileError(f"{str(path)!r} has no topic {topic!r}; its WrenchStamped topics: "
-                                 f"{', '.join(wrenches) or 'none'}")
+            raise ForceFileError(
+                f"{str(path)!r} has no topic {topic!r}; its WrenchStamped topics: "
+                f"{', '.join(wrenches) or 'none'}"
+            )
         if rec.topics[topic][0] != WRENCH:
-            raise ForceFileError(f"topic {topic!r} of {str(path)!r} holds {rec.topics[topic][0]}, not {WRENCH}")
+            raise ForceFileError(
+                f"topic {topic!r} of {str(path)!r} holds {rec.topics[topic][0]}, not {WRENCH}"
+            )
         from ..io._ros import stamp_seconds
 
         at, newtons = [], []
@@ -93,7 +104,9 @@ def _read_wrench_topic(path, topic: str) -> ForceRecord:
     if not at:
         raise ForceFileError(f"topic {topic!r} of {str(path)!r} has no messages")
     order = np.argsort(at, kind="stable")
-    return ForceRecord("stamp", np.asarray(at)[order], np.asarray(newtons)[order], f"{Path(path).name}:{topic}")
+    return ForceRecord(
+        "stamp", np.asarray(at)[order], np.asarray(newtons)[order], f"{Path(path).name}:{topic}"
+    )
 
 
 def read_forces(path, *, topic: str | None = None) -> ForceRecord:
@@ -121,28 +134,39 @@ def read_forces(path, *, topic: str | None = None) -> ForceRecord:
     try:
         text = p.read_text(encoding="utf-8-sig")
     except OSError as exc:
-        raise ForceFileError(f"force file {str(p)!r} cannot be read ({exc.strerror or exc}); give a CSV of "
-                             f"frame,force or stamp,force in newtons") from None
+        raise ForceFileError(
+            f"force file {str(p)!r} cannot be read ({exc.strerror or exc}); give a CSV of "
+            f"frame,force or stamp,force in newtons"
+        ) from None
     rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
     if not rows:
-        raise ForceFileError(f"force file {str(p)!r} is empty; give a CSV with a header frame,force "
-                             f"(or stamp,force) and one row per frame, in newtons")
+        raise ForceFileError(
+            f"force file {str(p)!r} is empty; give a CSV with a header frame,force "
+            f"(or stamp,force) and one row per frame, in newtons"
+        )
     header = [c.strip().lower() for c in rows[0]]
-    key_col = next(((i, "frame") for i, c in enumerate(header) if c in _FRAME_NAMES), None) or \
-        next(((i, "stamp") for i, c in enumerate(header) if c in _STAMP_NAMES), None)
+    key_col = next(((i, "frame") for i, c in enumerate(header) if c in _FRAME_NAMES), None) or next(
+        ((i, "stamp") for i, c in enumerate(header) if c in _STAMP_NAMES), None
+    )
     force_col = next((i for i, c in enumerate(header) if c in _FORCE_NAMES), None)
     if key_col is None or force_col is None:
-        raise ForceFileError(f"force file {str(p)!r}: the header {','.join(rows[0])!r} needs a frame (or stamp) "
-                             f"column and a force column, e.g. 'frame,force'")
+        raise ForceFileError(
+            f"force file {str(p)!r}: the header {','.join(rows[0])!r} needs a frame (or stamp) "
+            f"column and a force column, e.g. 'frame,force'"
+        )
     at, newtons = [], []
     for line, r in enumerate(rows[1:], start=2):
         try:
             a, f = float(r[key_col[0]]), float(r[force_col])
         except (ValueError, IndexError):
-            raise ForceFileError(f"force file {str(p)!r} line {line}: {','.join(r)!r} is not two numbers "
-                                 f"({header[key_col[0]]}, {header[force_col]})") from None
+            raise ForceFileError(
+                f"force file {str(p)!r} line {line}: {','.join(r)!r} is not two numbers "
+                f"({header[key_col[0]]}, {header[force_col]})"
+            ) from None
         if not (np.isfinite(a) and np.isfinite(f)):
-            raise ForceFileError(f"force file {str(p)!r} line {line}: {','.join(r)!r} is not finite")
+            raise ForceFileError(
+                f"force file {str(p)!r} line {line}: {','.join(r)!r} is not finite"
+            )
         at.append(a)
         newtons.append(f)
     if not at:
@@ -186,13 +210,23 @@ class StiffnessFit:
     size: float | None
 
     def to_dict(self) -> dict:
-        return {"shape": self.shape, "modulus": {"value": self.modulus, "interval": list(self.modulus_interval),
-                                                 "confidence": CONFIDENCE, "unit": "Pa"},
-                "exponent": {"value": self.exponent, "error": self.exponent_error,
-                             "expected": EXPONENTS.get(self.shape)},
-                "indenter_size": {"value": self.size, "unit": "m"},
-                "frames": list(self.frames),
-                "curve": {"indentation_m": self.indentation.tolist(), "force_n": self.force.tolist()}}
+        return {
+            "shape": self.shape,
+            "modulus": {
+                "value": self.modulus,
+                "interval": list(self.modulus_interval),
+                "confidence": CONFIDENCE,
+                "unit": "Pa",
+            },
+            "exponent": {
+                "value": self.exponent,
+                "error": self.exponent_error,
+                "expected": EXPONENTS.get(self.shape),
+            },
+            "indenter_size": {"value": self.size, "unit": "m"},
+            "frames": list(self.frames),
+            "curve": {"indentation_m": self.indentation.tolist(), "force_n": self.force.tolist()},
+        }
 
 
 def fit_stiffness(points: list[dict]) -> StiffnessFit:
@@ -225,11 +259,17 @@ def fit_stiffness(points: list[dict]) -> StiffnessFit:
     :math:`F_k/C_k` (errors relative to the force, as a load cell's and the indentation's are),
     its interval Student's t on their spread, widened by the pooled size's uncertainty.
     """
-    pts = [p for p in points if p.get("force") is not None and p["force"] > 0 and p["indentation_m"] > 0]
+    pts = [
+        p
+        for p in points
+        if p.get("force") is not None and p["force"] > 0 and p["indentation_m"] > 0
+    ]
     if len(pts) < 2:
-        raise ForceFileError(f"the stiffness needs at least two frames with both a contact and a force > 0; "
-                             f"{len(pts)} found: check that the force file's frames (or stamps) match the "
-                             f"sequence's")
+        raise ForceFileError(
+            f"the stiffness needs at least two frames with both a contact and a force > 0; "
+            f"{len(pts)} found: check that the force file's frames (or stamps) match the "
+            f"sequence's"
+        )
     shapes = [p["shape"] for p in pts]
     shape = max(("sphere", "flat_punch", "other"), key=shapes.count)
     delta = np.array([p["indentation_m"] for p in pts])
@@ -270,5 +310,14 @@ def fit_stiffness(points: list[dict]) -> StiffnessFit:
         exponent, exp_err = float(reg.slope), float(reg.stderr)
     else:
         exponent, exp_err = float("nan"), float("nan")
-    return StiffnessFit(shape, modulus, (modulus - half, modulus + half), exponent, exp_err,
-                        [p["frame"] for p in pts], delta, force, size)
+    return StiffnessFit(
+        shape,
+        modulus,
+        (modulus - half, modulus + half),
+        exponent,
+        exp_err,
+        [p["frame"] for p in pts],
+        delta,
+        force,
+        size,
+    )

@@ -9,8 +9,18 @@ import numpy as np
 __all__ = ["METRES_PER_UNIT", "metres_per_unit", "plane_strain_modulus"]
 
 #: Length units a cloud may be in, and their size in metres.
-METRES_PER_UNIT = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "µm": 1e-6, "micron": 1e-6,
-                   "in": 0.0254, "inch": 0.0254, "ft": 0.3048, "km": 1e3}
+METRES_PER_UNIT = {
+    "m": 1.0,
+    "cm": 1e-2,
+    "mm": 1e-3,
+    "um": 1e-6,
+    "µm": 1e-6,
+    "micron": 1e-6,
+    "in": 0.0254,
+    "inch": 0.0254,
+    "ft": 0.3048,
+    "km": 1e3,
+}
 
 
 def metres_per_unit(units: str) -> float:
@@ -21,8 +31,10 @@ def metres_per_unit(units: str) -> float:
     if key in ("millimetre", "millimeter", "millimetres", "millimeters"):
         key = "mm"
     if key not in METRES_PER_UNIT:
-        raise ValueError(f"forces and moduli need lengths in metres, and the cloud's units {units!r} are not "
-                         f"known; read the cloud with units= one of {', '.join(sorted(METRES_PER_UNIT))}")
+        raise ValueError(
+            f"forces and moduli need lengths in metres, and the cloud's units {units!r} are not "
+            f"known; read the cloud with units= one of {', '.join(sorted(METRES_PER_UNIT))}"
+        )
     return METRES_PER_UNIT[key]
 
 
@@ -68,7 +80,9 @@ def plane_strain_modulus(modulus=None, youngs=None, poisson=None) -> float | Non
     1.3333
     """
     if modulus is not None and (youngs is not None or poisson is not None):
-        raise ValueError("give either `modulus` (the plane-strain E*) or `youngs` and `poisson`, not both")
+        raise ValueError(
+            "give either `modulus` (the plane-strain E*) or `youngs` and `poisson`, not both"
+        )
     if modulus is not None:
         m = _check_number(modulus, "modulus")
         if m <= 0:

@@ -46,7 +46,9 @@ def in_front(points, rest, plane: Plane, graph: sp.csr_matrix, limit: float) -> 
     return out
 
 
-def reclaim_band(points, band, owner, main: int, noise: float, graph: sp.csr_matrix, plane: Plane) -> None:
+def reclaim_band(
+    points, band, owner, main: int, noise: float, graph: sp.csr_matrix, plane: Plane
+) -> None:
     """Give the points of ``band`` that continue the piece's largest face (``owner == main``) to
     it, in place.
 

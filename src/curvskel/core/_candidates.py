@@ -32,7 +32,7 @@ def _candidates(curvature, labels, n_curvature, radius, median_c=None, sigma=Non
     order = inside[np.argsort(labels[inside], kind="stable")]
     bounds_ = np.searchsorted(labels[order], np.arange(int(labels.max()) + 2))
     for label in range(int(labels.max()) + 1):
-        members = order[bounds_[label]:bounds_[label + 1]]
+        members = order[bounds_[label] : bounds_[label + 1]]
         at = curvature[members]
         if label >= n_curvature:
             out.append((float("nan"), members, radius, at))

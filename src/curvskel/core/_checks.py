@@ -58,21 +58,36 @@ def _check_options(o: _Options) -> _Options:
     footprint_fraction = check_fraction(o.footprint_fraction, "footprint_fraction")
     octaves = check_positive_int(o.octaves, "octaves", minimum=0, allow_none=True)
     min_depth = check_positive(o.min_depth, "min_depth", allow_none=True)
-    for name, v in (("seed_threshold", o.seed_threshold), ("boundary_threshold", o.boundary_threshold)):
+    for name, v in (
+        ("seed_threshold", o.seed_threshold),
+        ("boundary_threshold", o.boundary_threshold),
+    ):
         if v is not None:
             check_positive(v, name)
-    return dataclasses.replace(o, bins=bins, n_levels=n_levels, n_paths=n_paths, min_points=min_points,
-                               footprint_fraction=footprint_fraction, octaves=octaves, min_depth=min_depth)
+    return dataclasses.replace(
+        o,
+        bins=bins,
+        n_levels=n_levels,
+        n_paths=n_paths,
+        min_points=min_points,
+        footprint_fraction=footprint_fraction,
+        octaves=octaves,
+        min_depth=min_depth,
+    )
 
 
 def _check_paper_options(boundary_threshold, octaves) -> int:
     """The paper mode's single scale; an error for what it has no use for."""
     if boundary_threshold is not None:
-        raise ValueError("`boundary_threshold` has no meaning with method='paper': its regions are bounded "
-                         "by the seed level itself (Otsu's, or `seed_threshold`); leave it out")
+        raise ValueError(
+            "`boundary_threshold` has no meaning with method='paper': its regions are bounded "
+            "by the seed level itself (Otsu's, or `seed_threshold`); leave it out"
+        )
     if octaves:
-        raise ValueError(f"`octaves` = {octaves}: method='paper' runs the paper's single curvature scale; "
-                         "leave `octaves` out or give 0")
+        raise ValueError(
+            f"`octaves` = {octaves}: method='paper' runs the paper's single curvature scale; "
+            "leave `octaves` out or give 0"
+        )
     return 0
 
 
@@ -80,8 +95,12 @@ def _check_duplicates(vpts) -> int:
     """The number of duplicate valid points (a warning if any; an error if all coincide)."""
     n_dup = count_duplicates(vpts)
     if n_dup:
-        warnings.warn(f"the cloud has {n_dup} duplicate point(s); they add no information and "
-                      "can make small neighbourhoods degenerate", CurvskelWarning, stacklevel=3)
+        warnings.warn(
+            f"the cloud has {n_dup} duplicate point(s); they add no information and "
+            "can make small neighbourhoods degenerate",
+            CurvskelWarning,
+            stacklevel=3,
+        )
     if n_dup == len(vpts) - 1:  # every point repeats the first
         raise ValueError("all valid points coincide; there is no surface to analyse")
     return n_dup

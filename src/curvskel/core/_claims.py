@@ -35,15 +35,21 @@ def _reject(rejected: dict, reason: Rejection) -> None:
 def _measure_all(queue, surface, footprint, rejected, *, min_points, min_depth, noise):
     """Each candidate in turn measured by the ``footprint`` stage and accepted, merged or
     rejected; returns the owner of every point (-1: none) and the accepted deformations."""
-    claimed = np.full(len(surface.points), -1, dtype=np.int32)  # per point its accepted deformation's number
+    claimed = np.full(
+        len(surface.points), -1, dtype=np.int32
+    )  # per point its accepted deformation's number
     accepted: list[_Accepted] = []
     for significance, members, r, at, smallest in queue:
         if members.size < smallest:
             _reject(rejected, Rejection.TOO_SMALL)
             continue
         owner = _owner(claimed, members)
-        if owner >= 0 and accepted[owner].scale < r and np.count_nonzero(claimed[members] == owner) >= \
-                MERGE_OVERLAP * min(members.size, np.asarray(accepted[owner].footprint.indices).size):
+        if (
+            owner >= 0
+            and accepted[owner].scale < r
+            and np.count_nonzero(claimed[members] == owner)
+            >= MERGE_OVERLAP * min(members.size, np.asarray(accepted[owner].footprint.indices).size)
+        ):
             # A deformation measured at a finer scale and seen again at a coarser one would only
             # be merged into it, so it is not measured again; a finer scale is measured, since its
             # nearer ring may measure the deformation better.
@@ -54,14 +60,26 @@ def _measure_all(queue, surface, footprint, rejected, *, min_points, min_depth, 
         if isinstance(measured, Rejection):
             _reject(rejected, measured)
             continue
-        reason = _claim(claimed, accepted, measured, seed, r, significance, surface.graph,
-                        min_points=min_points, min_depth=min_depth, noise=noise)
+        reason = _claim(
+            claimed,
+            accepted,
+            measured,
+            seed,
+            r,
+            significance,
+            surface.graph,
+            min_points=min_points,
+            min_depth=min_depth,
+            noise=noise,
+        )
         if reason is not None:
             _reject(rejected, reason)
     return claimed, accepted
 
 
-def _claim(claimed, accepted, fp: Footprint, seed, r, significance, graph, *, min_points, min_depth, noise):
+def _claim(
+    claimed, accepted, fp: Footprint, seed, r, significance, graph, *, min_points, min_depth, noise
+):
     """Accept ``fp`` (its points no other deformation's), or merge it into the accepted
     deformation it mostly overlaps; returns why it is no new deformation, or None."""
     foot = fp.indices
@@ -73,17 +91,26 @@ def _claim(claimed, accepted, fp: Footprint, seed, r, significance, graph, *, mi
     # Two footprints are one deformation when either lies mostly inside the other (the bottom
     # and the rim of one dent, or one dent seen at two scales).
     if owner >= 0 and np.count_nonzero(overlap == owner) >= MERGE_OVERLAP * min(
-            foot.size, np.asarray(accepted[owner].footprint.indices).size):
+        foot.size, np.asarray(accepted[owner].footprint.indices).size
+    ):
         acc = accepted[owner]
-        mine = foot[(overlap < 0) | (overlap == owner)]  # a merge never takes another deformation's points
+        mine = foot[
+            (overlap < 0) | (overlap == owner)
+        ]  # a merge never takes another deformation's points
         if r == acc.scale:
             # One scale's partial views of one deformation (its bottom and its rim) add up.
             acc.footprint = replace(acc.footprint, indices=np.union1d(acc.footprint.indices, mine))
             claimed[acc.footprint.indices] = owner
-        elif (np.isfinite(significance) and r < acc.scale
-              and np.count_nonzero(claimed[fp.rim] == owner) <= RING_INSIDE_FRACTION * fp.rim.size
-              and (fp.plane.quadric is None or acc.footprint.plane.quadric is not None
-                   or acc.footprint.plane.residual > CURVED_RIM_SIGMAS * noise)):
+        elif (
+            np.isfinite(significance)
+            and r < acc.scale
+            and np.count_nonzero(claimed[fp.rim] == owner) <= RING_INSIDE_FRACTION * fp.rim.size
+            and (
+                fp.plane.quadric is None
+                or acc.footprint.plane.quadric is not None
+                or acc.footprint.plane.residual > CURVED_RIM_SIGMAS * noise
+            )
+        ):
             # A finer scale measures the same deformation from a ring nearer to it, less bent by
             # the shape of the surface around; its footprint and depth replace the coarser ones
             # when that ring lies outside the coarser footprint (so outside the deformation) and
@@ -119,8 +146,14 @@ def _split_all(accepted, surface, c, claimed, rejected, *, min_points, fraction)
     footprint split into its prominent lobes, one deformation per pressing finger."""
     lobes = []
     for acc in accepted:
-        parts = split_lobes(acc.footprint, surface.points, surface.graph, min_points=min_points,
-                            fraction=fraction, claimed=claimed)
+        parts = split_lobes(
+            acc.footprint,
+            surface.points,
+            surface.graph,
+            min_points=min_points,
+            fraction=fraction,
+            claimed=claimed,
+        )
         if len(parts) == 1:
             lobes.append(acc)
             continue

@@ -34,15 +34,19 @@ def _values(d, units: str) -> tuple[str, str, str]:
 def deformation_line(d, units: str = "m") -> str:
     """One line: id, kind, depth, area, volume, points, paths."""
     depth, area, volume = _values(d, units)
-    return (f"deformation {d.id}: {d.description.kind}, depth {depth}, area {area}, volume {volume}, "
-            f"{d.region.indices.size} points, {len(d.description.paths)} paths")
+    return (
+        f"deformation {d.id}: {d.description.kind}, depth {depth}, area {area}, volume {volume}, "
+        f"{d.region.indices.size} points, {len(d.description.paths)} paths"
+    )
 
 
 def deformation_repr(d) -> str:
     """``<Deformation 0: dent, depth -0.00785, ...>``; lengths in the cloud's units (not known here)."""
     s = d.description
-    return (f"<Deformation {d.id}: {s.kind}, depth {s.depth:.4g}, area {s.area:.4g}, volume {s.volume:.4g} "
-            f"(cloud units), {d.region.indices.size} points, {len(s.paths)} paths>")
+    return (
+        f"<Deformation {d.id}: {s.kind}, depth {s.depth:.4g}, area {s.area:.4g}, volume {s.volume:.4g} "
+        f"(cloud units), {d.region.indices.size} points, {len(s.paths)} paths>"
+    )
 
 
 def _scale(analysis) -> str:
@@ -56,8 +60,10 @@ def _heading(analysis) -> str:
     cloud = analysis.cloud
     kind = f"organized {'x'.join(map(str, cloud.shape))}" if cloud.organized else "unstructured"
     n = len(analysis.deformations)
-    return (f"{n} deformation{'' if n == 1 else 's'} in {cloud.n_valid} valid points ({kind}), "
-            f"neighbourhood {_scale(analysis)}, method {analysis.parameters.get('method', 'default')}")
+    return (
+        f"{n} deformation{'' if n == 1 else 's'} in {cloud.n_valid} valid points ({kind}), "
+        f"neighbourhood {_scale(analysis)}, method {analysis.parameters.get('method', 'default')}"
+    )
 
 
 def analysis_repr(analysis) -> str:
@@ -76,12 +82,30 @@ def analysis_repr(analysis) -> str:
 def _table(analysis) -> str:
     units = analysis.cloud.units
     _, lu, au, vu = _lengths(units)
-    head = "".join(f"<th>{html.escape(h)}</th>" for h in
-                   ("id", "kind", f"depth [{lu}]", f"area [{au}]", f"volume [{vu}]", "points", "paths"))
+    head = "".join(
+        f"<th>{html.escape(h)}</th>"
+        for h in (
+            "id",
+            "kind",
+            f"depth [{lu}]",
+            f"area [{au}]",
+            f"volume [{vu}]",
+            "points",
+            "paths",
+        )
+    )
     rows = []
     for d in analysis.deformations:
         depth, area, volume = (v.rsplit(" ", 1)[0] for v in _values(d, units))
-        cells = (d.id, d.description.kind, depth, area, volume, d.region.indices.size, len(d.description.paths))
+        cells = (
+            d.id,
+            d.description.kind,
+            depth,
+            area,
+            volume,
+            d.region.indices.size,
+            len(d.description.paths),
+        )
         rows.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in cells) + "</tr>")
     return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>"
 
@@ -114,7 +138,9 @@ def _curvature_png(analysis) -> str | None:
 
 def analysis_html(analysis) -> str:
     """A notebook's view: the heading, the deformations' table and the curvature map."""
-    parts = [f"<div class='curvskel-analysis'><p><b>curvskel Analysis</b>: {html.escape(_heading(analysis))}</p>"]
+    parts = [
+        f"<div class='curvskel-analysis'><p><b>curvskel Analysis</b>: {html.escape(_heading(analysis))}</p>"
+    ]
     if analysis.deformations:
         parts.append(_table(analysis))
     else:
@@ -127,11 +153,22 @@ def analysis_html(analysis) -> str:
 
 def deformation_html(d) -> str:
     s = d.description
-    cells = (("kind", s.kind), ("depth", f"{s.depth:.4g}"), ("area", f"{s.area:.4g}"), ("volume", f"{s.volume:.4g}"),
-             ("points", d.region.indices.size), ("paths", len(s.paths)), ("critical point", d.region.critical))
-    rows = "".join(f"<tr><th>{html.escape(k)}</th><td>{html.escape(str(v))}</td></tr>" for k, v in cells)
-    return (f"<div class='curvskel-deformation'><p><b>curvskel Deformation {d.id}</b> "
-            f"(lengths in the cloud's units)</p><table>{rows}</table></div>")
+    cells = (
+        ("kind", s.kind),
+        ("depth", f"{s.depth:.4g}"),
+        ("area", f"{s.area:.4g}"),
+        ("volume", f"{s.volume:.4g}"),
+        ("points", d.region.indices.size),
+        ("paths", len(s.paths)),
+        ("critical point", d.region.critical),
+    )
+    rows = "".join(
+        f"<tr><th>{html.escape(k)}</th><td>{html.escape(str(v))}</td></tr>" for k, v in cells
+    )
+    return (
+        f"<div class='curvskel-deformation'><p><b>curvskel Deformation {d.id}</b> "
+        f"(lengths in the cloud's units)</p><table>{rows}</table></div>"
+    )
 
 
 def _depth_text(depth: float, units: str) -> str:
@@ -143,10 +180,13 @@ def sequence_repr(seq) -> str:
     the deepest deformation (never the per-frame records)."""
     units = seq.parameters.get("units", "m") or "m"
     deepest = max((f.max_depth for f in seq.frames if f.n_deformations), default=None, key=abs)
-    parts = [f"{len(seq.frames)} frames" + (f" ({len(seq.skipped)} skipped)" if seq.skipped else "")
-             + (" (interrupted)" if seq.interrupted else ""),
-             f"onset {seq.onset}, peak {seq.peak}, release {seq.release}",
-             f"{len(seq.tracks)} track{'s' if len(seq.tracks) != 1 else ''}"]
+    parts = [
+        f"{len(seq.frames)} frames"
+        + (f" ({len(seq.skipped)} skipped)" if seq.skipped else "")
+        + (" (interrupted)" if seq.interrupted else ""),
+        f"onset {seq.onset}, peak {seq.peak}, release {seq.release}",
+        f"{len(seq.tracks)} track{'s' if len(seq.tracks) != 1 else ''}",
+    ]
     if deepest is not None:
         parts.append(f"deepest {_depth_text(deepest, units)}")
     return "<SequenceAnalysis: " + ", ".join(parts) + ">"
@@ -158,8 +198,14 @@ def sequence_html(seq) -> str:
     rows = "".join(
         f"<tr><td>{f.index}</td><td>{html.escape(str(f.label))}</td><td>{f.n_deformations}</td>"
         f"<td>{html.escape(_depth_text(f.max_depth, units))}</td><td>{f.n_boundary}</td></tr>"
-        for f in seq.frames if f.n_deformations)
-    head = "".join(f"<th>{h}</th>" for h in ("frame", "label", "deformations", "deepest", "boundary points"))
-    return (f"<div class='curvskel-sequence'><p><b>curvskel SequenceAnalysis</b>: "
-            f"{html.escape(sequence_repr(seq)[len('<SequenceAnalysis: '):-1])}</p>"
-            f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table></div>")
+        for f in seq.frames
+        if f.n_deformations
+    )
+    head = "".join(
+        f"<th>{h}</th>" for h in ("frame", "label", "deformations", "deepest", "boundary points")
+    )
+    return (
+        f"<div class='curvskel-sequence'><p><b>curvskel SequenceAnalysis</b>: "
+        f"{html.escape(sequence_repr(seq)[len('<SequenceAnalysis: ') : -1])}</p>"
+        f"<table><thead><tr>{head}</tr></thead><tbody>{rows}</tbody></table></div>"
+    )

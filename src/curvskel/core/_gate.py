@@ -84,7 +84,9 @@ class _Model:
     valid: np.ndarray
     normals: np.ndarray
     offset: np.ndarray
-    floor: np.ndarray  # per tile: the noise floor the reference knows (spread of its frames, depth step)
+    floor: (
+        np.ndarray
+    )  # per tile: the noise floor the reference knows (spread of its frames, depth step)
     scales: tuple
     threshold: float
     n_tests: int
@@ -106,7 +108,9 @@ class GateTest:
 
 
 def _model(reference: PixelReference, nb_parameters: dict, window: int) -> _Model:
-    key = ("gate",) + tuple(sorted((k, v) for k, v in nb_parameters.items() if k in ("k", "radius", "window")))
+    key = ("gate",) + tuple(
+        sorted((k, v) for k, v in nb_parameters.items() if k in ("k", "radius", "window"))
+    )
     cache = reference._normals
     if key not in cache:
         n, offset, smooth = reference.surface(nb_parameters)
@@ -121,24 +125,36 @@ def _model(reference: PixelReference, nb_parameters: dict, window: int) -> _Mode
         # the floors of PixelReference.displacement, at their smaller (smoothed) value
         floor = np.nan_to_num(step) / np.sqrt(12.0)
         if reference.n_frames > 1:
-            floor = np.fmax(floor, np.nan_to_num(reference._typical_spread()) * np.sqrt(1.0 + 1.0 / reference.n_frames))
+            floor = np.fmax(
+                floor,
+                np.nan_to_num(reference._typical_spread())
+                * np.sqrt(1.0 + 1.0 / reference.n_frames),
+            )
         floor = np.where(ok, floor * cos, np.nan)
         th, tw = -(-h // tile), -(-w // tile)
         padded = np.full((th * tile, tw * tile), np.nan)
         padded[:h, :w] = floor.reshape(h, w)
         with np.errstate(invalid="ignore"):
             blocks = padded.reshape(th, tile, tw, tile)
-            floor_t = np.nan_to_num(np.nanmin(np.where(np.isfinite(blocks), blocks, np.inf), axis=(1, 3)),
-                                    posinf=0.0)
+            floor_t = np.nan_to_num(
+                np.nanmin(np.where(np.isfinite(blocks), blocks, np.inf), axis=(1, 3)), posinf=0.0
+            )
         scales = tuple(s for s in _SCALES if s <= max(th, tw))
         n_tests = sum(max(th - s + 1, 1) * max(tw - s + 1, 1) for s in scales)
         from scipy.special import ndtri
 
         threshold = float(ndtri(1.0 - GATE_FALSE_ALARM / (2.0 * n_tests)))
         # the reference's own arrays (finite wherever the reference is valid, the only pixels read)
-        cache[key] = _Model(tile, np.ascontiguousarray(ok), np.ascontiguousarray(n, dtype=np.float64),
-                            np.ascontiguousarray(offset, dtype=np.float64),
-                            floor_t, tuple(scales), threshold, n_tests)
+        cache[key] = _Model(
+            tile,
+            np.ascontiguousarray(ok),
+            np.ascontiguousarray(n, dtype=np.float64),
+            np.ascontiguousarray(offset, dtype=np.float64),
+            floor_t,
+            tuple(scales),
+            threshold,
+            n_tests,
+        )
     return cache[key]
 
 
@@ -151,8 +167,18 @@ def gate_test(reference: PixelReference, cloud, nb_parameters: dict, window: int
     disp = np.empty(h * w)
     sums = np.empty((th, tw, 6))
     fvalid = np.ascontiguousarray(cloud.valid, dtype=bool)
-    tile_sums(np.ascontiguousarray(cloud.points, dtype=np.float64), fvalid, m.valid, m.normals, m.offset,
-              h, w, tile, disp, sums)
+    tile_sums(
+        np.ascontiguousarray(cloud.points, dtype=np.float64),
+        fvalid,
+        m.valid,
+        m.normals,
+        m.offset,
+        h,
+        w,
+        tile,
+        disp,
+        sums,
+    )
     # the noise per pixel, in the change map's blocks (NOISE_BLOCK_FRACTION of the image)
     nb = max(1, round(max(8, round(NOISE_BLOCK_FRACTION * min(h, w))) / tile))
     bh, bw = -(-th // nb), -(-tw // nb)
@@ -162,7 +188,9 @@ def gate_test(reference: PixelReference, cloud, nb_parameters: dict, window: int
     total = sums[:, :, PAIRS].sum()
     whole = sums[:, :, ABS_DIFF].sum() / total / _MEAN_ABS_DIFF if total else 0.0
     with np.errstate(invalid="ignore", divide="ignore"):
-        sigma_b = np.where(block[..., 1] >= 64, block[..., 0] / block[..., 1] / _MEAN_ABS_DIFF, whole)
+        sigma_b = np.where(
+            block[..., 1] >= 64, block[..., 0] / block[..., 1] / _MEAN_ABS_DIFF, whole
+        )
     sigma = np.fmax(np.repeat(np.repeat(sigma_b, nb, axis=0), nb, axis=1)[:th, :tw], m.floor)
     factor = 1.0 + 1.0 / reference.n_frames
     s_sum, s_cnt = sums[:, :, SUM], sums[:, :, COUNT]
@@ -177,15 +205,32 @@ def gate_test(reference: PixelReference, cloud, nb_parameters: dict, window: int
         hit = z > m.threshold
         if hit.any():  # every tile (seen in both) of a square that stood out
             for i, j in zip(*np.nonzero(hit), strict=True):
-                changed[i:i + s, j:j + s] |= s_cnt[i:i + s, j:j + s] > 0
-    record = {"applied": True, "tested": "mean displacement over squares of tiles of the window", "tile": tile, "scales": list(m.scales),
-              "n_tests": m.n_tests, "false_alarm": GATE_FALSE_ALARM, "threshold_sigmas": m.threshold,
-              "max_sigmas": z_max, "changed_tiles": int(changed.sum()), "n_tiles": th * tw,
-              "n_unmatched": int(sums[:, :, UNMATCHED].sum()),
-              "median_noise": float(np.median(sigma[s_cnt > 0])) if (s_cnt > 0).any() else None}
+                changed[i : i + s, j : j + s] |= s_cnt[i : i + s, j : j + s] > 0
+    record = {
+        "applied": True,
+        "tested": "mean displacement over squares of tiles of the window",
+        "tile": tile,
+        "scales": list(m.scales),
+        "n_tests": m.n_tests,
+        "false_alarm": GATE_FALSE_ALARM,
+        "threshold_sigmas": m.threshold,
+        "max_sigmas": z_max,
+        "changed_tiles": int(changed.sum()),
+        "n_tiles": th * tw,
+        "n_unmatched": int(sums[:, :, UNMATCHED].sum()),
+        "median_noise": float(np.median(sigma[s_cnt > 0])) if (s_cnt > 0).any() else None,
+    }
     rows, cols = np.nonzero((s_cnt > 0) | (sums[:, :, UNMATCHED] > 0))
-    seen = ((int(rows.min()) * tile, min(h, (int(rows.max()) + 1) * tile), int(cols.min()) * tile,
-             min(w, (int(cols.max()) + 1) * tile)) if rows.size else (0, h, 0, w))
+    seen = (
+        (
+            int(rows.min()) * tile,
+            min(h, (int(rows.max()) + 1) * tile),
+            int(cols.min()) * tile,
+            min(w, (int(cols.max()) + 1) * tile),
+        )
+        if rows.size
+        else (0, h, 0, w)
+    )
     if changed.any():
         # what came into view (the tool over the background) is one of the analysis's other surfaces
         changed |= sums[:, :, NEW] > 0
@@ -197,13 +242,15 @@ def gate_test(reference: PixelReference, cloud, nb_parameters: dict, window: int
         record["in_front"] = int(front.sum())
         if front.any():
             changed[:] = True
-    return GateTest(disp, changed & _within(seen, tile, changed.shape), record, fvalid & m.valid, seen)
+    return GateTest(
+        disp, changed & _within(seen, tile, changed.shape), record, fvalid & m.valid, seen
+    )
 
 
 def _within(box, tile, shape):
     """The tiles of a pixel box."""
     out = np.zeros(shape, dtype=bool)
-    out[box[0] // tile:-(-box[1] // tile), box[2] // tile:-(-box[3] // tile)] = True
+    out[box[0] // tile : -(-box[1] // tile), box[2] // tile : -(-box[3] // tile)] = True
     return out
 
 
@@ -235,8 +282,11 @@ def gated_analysis(analyze_part, cloud, reference: PixelReference, options: _Opt
     from .surfaces import probe_step
 
     t0 = time.perf_counter()
-    fixed = (options.scale is not None or options.radius is not None
-             or isinstance(options.window, (int, np.integer)))
+    fixed = (
+        options.scale is not None
+        or options.radius is not None
+        or isinstance(options.window, (int, np.integer))
+    )
     if not fixed or options.k is not None:
         return "no fixed window or radius (a sequence's scale, `window=N`, `radius=R`, `scale=`)"
     if not cloud.organized or tuple(cloud.shape) != tuple(reference.shape):
@@ -256,7 +306,9 @@ def gated_analysis(analyze_part, cloud, reference: PixelReference, options: _Opt
         return _idle(template, cloud, test, t0)
     # what the analysis reads around a deformation: its footprint's reference ring (2 reaches and
     # 3 edges out), the window of the ring's points, the smoothing passes
-    margin = int(math.ceil((2.0 * reach + 3.0 * spacing) / spacing)) + window // 2 + SMOOTHING_PASSES
+    margin = (
+        int(math.ceil((2.0 * reach + 3.0 * spacing) / spacing)) + window // 2 + SMOOTHING_PASSES
+    )
     # the pixels outside the box of those seen are invalid in both: nothing to analyse there; a
     # margin of them kept, so that at the crop's edge every filter of the analysis (windows, the
     # segmentation's) meets invalid pixels as in the frame, not the edge of an image
@@ -294,22 +346,33 @@ def _template(analyze_part, reference: PixelReference, options: _Options):
     key = ("gate-template", repr(options))
     if key not in reference._normals:
         template = analyze_part(reference.cloud(), reference, options)
-        reference._normals[key] = dataclasses.replace(template, displacement=None)  # each frame has its own
+        reference._normals[key] = dataclasses.replace(
+            template, displacement=None
+        )  # each frame has its own
     return reference._normals[key]
 
 
 def _idle(template, cloud, test: GateTest, t0):
     ms = 1e3 * (time.perf_counter() - t0)
-    return dataclasses.replace(template, cloud=dataclasses.replace(cloud, valid=test.both),
-                               parameters=_parameters(template, test, []),
-                               displacement=test.displacement, timings={"gate": ms / 1e3, "total": ms / 1e3},
-                               compile_s=0.0)
+    return dataclasses.replace(
+        template,
+        cloud=dataclasses.replace(cloud, valid=test.both),
+        parameters=_parameters(template, test, []),
+        displacement=test.displacement,
+        timings={"gate": ms / 1e3, "total": ms / 1e3},
+        compile_s=0.0,
+    )
 
 
 def _parameters(base, test: GateTest, boxes) -> dict:
     p = dict(base.parameters)
     change = dict(p.get("change") or {})
-    change.update(n_kept=int(test.both.sum()), n_occluded=0, n_occluders=0, n_unmatched=test.record["n_unmatched"])
+    change.update(
+        n_kept=int(test.both.sum()),
+        n_occluded=0,
+        n_occluders=0,
+        n_unmatched=test.record["n_unmatched"],
+    )
     gate = dict(test.record, idle=not boxes, crops=[list(map(int, b)) for b in boxes])
     p["change"] = {**change, "gate": gate}
     return p
@@ -321,8 +384,14 @@ def _boxes(changed, tile, margin, limits):
     surface that came into view (the tool and its shaft), as the frame's does."""
     a0, a1, b0, b1 = limits
     rows, cols = np.nonzero(changed)
-    return [(max(a0, int(rows.min()) * tile - margin), min(a1, (int(rows.max()) + 1) * tile + margin),
-             max(b0, int(cols.min()) * tile - margin), min(b1, (int(cols.max()) + 1) * tile + margin))]
+    return [
+        (
+            max(a0, int(rows.min()) * tile - margin),
+            min(a1, (int(rows.max()) + 1) * tile + margin),
+            max(b0, int(cols.min()) * tile - margin),
+            min(b1, (int(cols.max()) + 1) * tile + margin),
+        )
+    ]
 
 
 def _sub_reference(reference: PixelReference, box) -> PixelReference:
@@ -332,14 +401,23 @@ def _sub_reference(reference: PixelReference, box) -> PixelReference:
     r0, r1, c0, c1 = box
     h, w = reference.shape
     idx = (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)[None, :]).ravel()
-    sub = PixelReference(reference.points[idx], reference.spread[idx], (r1 - r0, c1 - c0), reference.viewpoint,
-                         reference.n_frames, reference.source, reference.units)
+    sub = PixelReference(
+        reference.points[idx],
+        reference.spread[idx],
+        (r1 - r0, c1 - c0),
+        reference.viewpoint,
+        reference.n_frames,
+        reference.source,
+        reference.units,
+    )
     for k, v in reference._normals.items():
         if isinstance(k, tuple) and k[:1] in (("gate",), ("gate-template",)):
             continue
         if isinstance(v, np.ndarray) and v.shape[:1] == (h * w,):
             sub._normals[k] = v[idx]
-        elif isinstance(v, tuple) and all(isinstance(a, np.ndarray) and a.shape[:1] == (h * w,) for a in v):
+        elif isinstance(v, tuple) and all(
+            isinstance(a, np.ndarray) and a.shape[:1] == (h * w,) for a in v
+        ):
             sub._normals[k] = tuple(a[idx] for a in v)
     # the noise of the crop's difference measured in the frame's blocks, not the crop's own
     b = max(8, int(round(NOISE_BLOCK_FRACTION * min(h, w))))
@@ -352,8 +430,13 @@ def _crop_analysis(analyze_part, cloud, reference, options, box):
     h, w = reference.shape
     idx = (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)[None, :]).ravel()
     fields = {k: v[idx] for k, v in (cloud.fields or {}).items()}
-    sub = dataclasses.replace(cloud, points=cloud.points[idx], valid=cloud.valid[idx], shape=(r1 - r0, c1 - c0),
-                              fields=fields)
+    sub = dataclasses.replace(
+        cloud,
+        points=cloud.points[idx],
+        valid=cloud.valid[idx],
+        shape=(r1 - r0, c1 - c0),
+        fields=fields,
+    )
     return analyze_part(sub, _sub_reference(reference, box), options), idx
 
 
@@ -394,7 +477,11 @@ def _embed(template, cloud, test: GateTest, parts, t0, margin):
     timings: dict[str, float] = {}
     for _, (a, idx) in parts:
         valid[idx] = a.cloud.valid
-        c[idx], normals[idx], eig[idx] = a.curvature.curvature, a.curvature.normals, a.curvature.eigenvalues
+        c[idx], normals[idx], eig[idx] = (
+            a.curvature.curvature,
+            a.curvature.normals,
+            a.curvature.eigenvalues,
+        )
         levels[idx], height[idx], boundary[idx] = a.levels, a.height, a.boundary
         if a.displacement is not None:
             disp[idx] = a.displacement
@@ -402,16 +489,34 @@ def _embed(template, cloud, test: GateTest, parts, t0, margin):
         for d in a.deformations:
             m = idx.astype(np.int64)
             g = d.region
-            reg = dataclasses.replace(g, indices=m[g.indices], boundary_indices=m[g.boundary_indices],
-                                      critical=int(m[g.critical]), seed_index=int(m[g.seed_index]))
+            reg = dataclasses.replace(
+                g,
+                indices=m[g.indices],
+                boundary_indices=m[g.boundary_indices],
+                critical=int(m[g.critical]),
+                seed_index=int(m[g.seed_index]),
+            )
             s = d.skeleton
             pred = np.where(s.predecessor >= 0, m[np.maximum(s.predecessor, 0)], -1)
-            skel = Skeleton(int(m[s.critical]), m[s.region], s.distance, pred, m[s.boundary_indices], m[s.targets],
-                            [m[p] for p in s.paths], s.lengths)
-            desc = dataclasses.replace(d.description, paths=[dataclasses.replace(p, indices=m[p.indices])
-                                                             for p in d.description.paths])
-            deformations.append(dataclasses.replace(d, id=len(deformations), region=reg, skeleton=skel,
-                                                    description=desc))
+            skel = Skeleton(
+                int(m[s.critical]),
+                m[s.region],
+                s.distance,
+                pred,
+                m[s.boundary_indices],
+                m[s.targets],
+                [m[p] for p in s.paths],
+                s.lengths,
+            )
+            desc = dataclasses.replace(
+                d.description,
+                paths=[dataclasses.replace(p, indices=m[p.indices]) for p in d.description.paths],
+            )
+            deformations.append(
+                dataclasses.replace(
+                    d, id=len(deformations), region=reg, skeleton=skel, description=desc
+                )
+            )
         for k, v in a.rejected.items():
             rejected[k] = rejected.get(k, 0) + v
         for k, v in a.timings.items():
@@ -419,16 +524,38 @@ def _embed(template, cloud, test: GateTest, parts, t0, margin):
     first = parts[0][1][0]
     test_boxes = [b for b, _ in parts]
     params = _parameters(first, test, test_boxes)
-    params["change"]["gate"].update(margin=margin, crop_pixels=int(sum(len(i) for _, (_, i) in parts)),
-                                    crop_change=[a.parameters.get("change") for _, (a, _) in parts])
+    params["change"]["gate"].update(
+        margin=margin,
+        crop_pixels=int(sum(len(i) for _, (_, i) in parts)),
+        crop_change=[a.parameters.get("change") for _, (a, _) in parts],
+    )
     for k in ("n_kept", "n_occluded", "n_occluders"):
         params["change"][k] = int(sum(a.parameters["change"][k] for _, (a, _) in parts)) + (
-            int(test.both.sum()) - int(sum(a.parameters["change"]["n_kept"] + a.parameters["change"]["n_occluded"]
-                                           for _, (a, _) in parts)) if k == "n_kept" else 0)
+            int(test.both.sum())
+            - int(
+                sum(
+                    a.parameters["change"]["n_kept"] + a.parameters["change"]["n_occluded"]
+                    for _, (a, _) in parts
+                )
+            )
+            if k == "n_kept"
+            else 0
+        )
     params["change"]["n_unmatched"] = test.record["n_unmatched"]
     timings["total"] = time.perf_counter() - t0
     field_ = dataclasses.replace(curv, curvature=c, normals=normals, eigenvalues=eig)
-    return dataclasses.replace(first, cloud=dataclasses.replace(cloud, valid=valid), parameters=params,
-                               curvature=field_, levels=levels, region=region, boundary=boundary, height=height,
-                               displacement=disp, deformations=deformations, rejected=rejected, timings=timings,
-                               compile_s=0.0)
+    return dataclasses.replace(
+        first,
+        cloud=dataclasses.replace(cloud, valid=valid),
+        parameters=params,
+        curvature=field_,
+        levels=levels,
+        region=region,
+        boundary=boundary,
+        height=height,
+        displacement=disp,
+        deformations=deformations,
+        rejected=rejected,
+        timings=timings,
+        compile_s=0.0,
+    )

@@ -69,8 +69,9 @@ def _nearest(points, idx, k, out, at=None, visit=None):
     """
     pts = np.ascontiguousarray(points, dtype=np.float64)
     idx = np.asarray(idx, dtype=np.int64)
-    rest = knn_rows(pts, idx, k, out, probes=None if at is None else np.asarray(at, dtype=np.int64),
-                    visit=visit)
+    rest = knn_rows(
+        pts, idx, k, out, probes=None if at is None else np.asarray(at, dtype=np.int64), visit=visit
+    )
     spatial = rest is not None and visit is not None and at is None
     if rest is None:
         rest = np.arange(len(out))
@@ -134,7 +135,9 @@ class KnnCells:
             counts = np.zeros(n, dtype=np.int64)
             counts[tree_rows] = k  # (ascending, as the table's rows)
             indptr = np.concatenate([[0], np.cumsum(counts)])
-            pca_rows(points, indptr, table.reshape(-1), moments.evals, moments.normals, visit=tree_rows)
+            pca_rows(
+                points, indptr, table.reshape(-1), moments.evals, moments.normals, visit=tree_rows
+            )
             farthest(points, indptr, table.reshape(-1), tree_rows, np.zeros(0, dtype=np.bool_), far)
         return cls(grid, idx, n, coords, far, tree_rows, table)
 
@@ -180,5 +183,12 @@ class KnnCells:
                 table[rest[kept]] = self._tree_table[at[kept]]
             if not kept.all():  # (the search settled them all the same way: not expected)
                 lost = rest[~kept]
-                _tree_rows(self._coords, self.idx, self.k, table, lost, lost if probes is None else probes[lost])
+                _tree_rows(
+                    self._coords,
+                    self.idx,
+                    self.k,
+                    table,
+                    lost,
+                    lost if probes is None else probes[lost],
+                )
         return table

@@ -20,13 +20,15 @@ def occluders(near, both, graph, shape, detached_share):
         return np.zeros(h * w, dtype=bool), 0
     labels = labels.reshape(-1)
     rows = np.repeat(np.arange(h * w, dtype=np.int64), np.diff(graph.indptr))
-    keys = rows * (h * w) + graph.indices.astype(np.int64)  # sorted: rows in order, indices sorted in each
+    keys = rows * (h * w) + graph.indices.astype(
+        np.int64
+    )  # sorted: rows in order, indices sorted in each
     border = np.zeros(n + 1)
     attached = np.zeros(n + 1)
     idx = np.arange(h * w).reshape(h, w)
     outside = both & ~near
     for di, dj in ((0, 1), (1, 0), (1, 1), (1, -1), (0, -1), (-1, 0), (-1, -1), (-1, 1)):
-        a = idx[max(0, -di):h - max(0, di), max(0, -dj):w - max(0, dj)].ravel()
+        a = idx[max(0, -di) : h - max(0, di), max(0, -dj) : w - max(0, dj)].ravel()
         b = a + di * w + dj
         sel = near[a] & outside[b]
         a, b = a[sel], b[sel]

@@ -45,7 +45,9 @@ class NoisyFootprint:
             gain = float(MAD_TO_SIGMA * median(np.abs(s))) if s.size else 1.0
             raw = np.where(ok, np.nan_to_num(self.noise), 0.0)
             self._attached = RefNoise(raw, np.where(ok, np.nan_to_num(self.frame_noise), 0.0), gain)
-        return measure_footprint(dc.replace(surface, displacement_noise=self._attached), members, radius)
+        return measure_footprint(
+            dc.replace(surface, displacement_noise=self._attached), members, radius
+        )
 
 
 def depth_step(z, valid=None) -> NDArray[np.float64]:
@@ -81,7 +83,9 @@ def depth_step(z, valid=None) -> NDArray[np.float64]:
 
 #: The mean of a standard normal's |x| below its 99th percentile of |x| (a = 2.5758), over the
 #: 99 %: 2 (phi(0) - phi(a)) / 0.99.
-_TRIMMED_MEAN_ABS = 2.0 * (1.0 - math.exp(-0.5 * 2.5758293035489004**2)) / math.sqrt(2.0 * math.pi) / 0.99
+_TRIMMED_MEAN_ABS = (
+    2.0 * (1.0 - math.exp(-0.5 * 2.5758293035489004**2)) / math.sqrt(2.0 * math.pi) / 0.99
+)
 
 
 def _spread(vals) -> float:
@@ -107,10 +111,12 @@ def _block_noise(dr, shape, grid=None) -> NDArray[np.float64]:
     for i0 in range(-r0, h, b):
         for j0 in range(-c0, w, b):
             i, j = max(i0, 0), max(j0, 0)
-            vals = np.concatenate([dx[i:i0 + b, j:j0 + b].ravel(), dy[i:i0 + b, j:j0 + b].ravel()])
+            vals = np.concatenate(
+                [dx[i : i0 + b, j : j0 + b].ravel(), dy[i : i0 + b, j : j0 + b].ravel()]
+            )
             vals = vals[np.isfinite(vals)]
             # A block with too few pairs for a robust value takes the frame's.
-            out[i:i0 + b, j:j0 + b] = _spread(vals) if vals.size >= 64 else fallback
+            out[i : i0 + b, j : j0 + b] = _spread(vals) if vals.size >= 64 else fallback
     return out.reshape(-1)
 
 
@@ -124,7 +130,7 @@ def _block_median(values, shape) -> NDArray[np.float64]:
     fallback = median(finite) if finite.size else np.nan
     for i0 in range(0, h, b):
         for j0 in range(0, w, b):
-            blk = v[i0:i0 + b, j0:j0 + b]
+            blk = v[i0 : i0 + b, j0 : j0 + b]
             blk = blk[np.isfinite(blk)]
-            out[i0:i0 + b, j0:j0 + b] = median(blk) if blk.size >= 64 else fallback
+            out[i0 : i0 + b, j0 : j0 + b] = median(blk) if blk.size >= 64 else fallback
     return out.reshape(-1)

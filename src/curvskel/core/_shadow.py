@@ -38,7 +38,9 @@ def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
         return none
     h, w = cloud.shape
     o = np.zeros(3) if cloud.viewpoint is None else np.asarray(cloud.viewpoint, dtype=np.float64)
-    camera = fit_pinhole(cloud.points - o, cloud.valid, cloud.shape)  # an organized PCD has no intrinsics
+    camera = fit_pinhole(
+        cloud.points - o, cloud.valid, cloud.shape
+    )  # an organized PCD has no intrinsics
     if camera is None:
         return none
     fx, fy, cx, cy = camera
@@ -53,8 +55,8 @@ def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
         for dj in (-1, 0, 1):
             if di == 0 and dj == 0:
                 continue
-            a = holes[max(0, di):h + min(0, di), max(0, dj):w + min(0, dj)]
-            b = index[max(0, -di):h + min(0, -di), max(0, -dj):w + min(0, -dj)]
+            a = holes[max(0, di) : h + min(0, di), max(0, dj) : w + min(0, dj)]
+            b = index[max(0, -di) : h + min(0, -di), max(0, -dj) : w + min(0, -dj)]
             sel = (a > 0) & (labels[b] >= 0)
             borders.append(np.column_stack([a[sel], b[sel]]))
     pairs = np.unique(np.concatenate(borders), axis=0)
@@ -65,10 +67,11 @@ def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
     starts = np.searchsorted(hole_ids, np.arange(n + 2))  # np.unique sorted the pairs by hole
     for hole in between:  # only the holes between two surfaces or more: a frame's few shadows
         at = slice(starts[hole], starts[hole + 1])
-        depth[hole] = max(float(np.median(ranges[at][surf_ids[at] == s])) for s in np.unique(surf_ids[at]))
+        depth[hole] = max(
+            float(np.median(ranges[at][surf_ids[at] == s])) for s in np.unique(surf_ids[at])
+        )
     r = depth[holes.reshape(-1)]
     shadow = np.flatnonzero(np.isfinite(r) & (holes.reshape(-1) > 0))
     v, u = np.divmod(shadow, w)
     rays = np.column_stack([(u - cx) / fx, (v - cy) / fy, np.ones(shadow.size)])
     return o + rays / np.linalg.norm(rays, axis=1, keepdims=True) * r[shadow, None]
-

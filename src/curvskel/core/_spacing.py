@@ -31,7 +31,6 @@ PLANAR_RATIO = 0.6
 MAX_PLANAR_K = 385
 
 
-
 def _window_nearest(points, valid, shape, centres, k, half):
     """k nearest valid pixels of each centre inside its pixel window (organized clouds)."""
     from .._kernels.window import window_knn
@@ -52,7 +51,9 @@ def _knn_rows(neighborhoods, n, rows, k):
     if neighborhoods is None or neighborhoods.method != "knn" or neighborhoods.parameters["k"] < k:
         return None
     if neighborhoods.n_points != n:
-        raise ValueError(f"`neighborhoods` has {neighborhoods.n_points} rows but `points` has {n} points")
+        raise ValueError(
+            f"`neighborhoods` has {neighborhoods.n_points} rows but `points` has {n} points"
+        )
     if neighborhoods.balls is not None and neighborhoods._indptr is None:  # implied: found again
         return neighborhoods.balls.rows(rows, k)
     return neighborhoods.indices[neighborhoods.indptr[rows][:, None] + np.arange(k)]
@@ -118,9 +119,15 @@ def _spacing(points, valid, rng, shape, neighborhoods):
     same probes reads (None where pixel windows were searched)."""
     pts, idx = valid_subset(points, valid)
     if len(idx) < 2:
-        raise ValueError(f"at least 2 valid points are needed to measure the spacing; got {len(idx)}")
+        raise ValueError(
+            f"at least 2 valid points are needed to measure the spacing; got {len(idx)}"
+        )
     gen = np.random.default_rng(rng)
-    at = np.arange(len(idx)) if len(idx) <= SPACING_SAMPLE else gen.choice(len(idx), SPACING_SAMPLE, replace=False)
+    at = (
+        np.arange(len(idx))
+        if len(idx) <= SPACING_SAMPLE
+        else gen.choice(len(idx), SPACING_SAMPLE, replace=False)
+    )
     probe = idx[at]
     k = min(SPACING_K, len(idx))
     found = None
@@ -149,9 +156,13 @@ def row_eigenvalues(points, table):
     (NaN for rows of fewer than 3 points), from the curvature's PCA kernel."""
     table = np.asarray(table, dtype=np.int64)
     evals = np.empty((len(table), 3))
-    pca_rows(np.ascontiguousarray(points, dtype=np.float64),
-         np.arange(0, table.size + 1, max(table.shape[1], 1), dtype=np.int64), table.reshape(-1),
-         evals, np.empty((len(table), 3)))
+    pca_rows(
+        np.ascontiguousarray(points, dtype=np.float64),
+        np.arange(0, table.size + 1, max(table.shape[1], 1), dtype=np.int64),
+        table.reshape(-1),
+        evals,
+        np.empty((len(table), 3)),
+    )
     return evals
 
 

@@ -52,8 +52,12 @@ def _curvature(cloud: PointCloud, nb, plane: Plane) -> CurvatureField:
             "distinct points or collinear); use a larger `k` or `radius`"
         )
     if field_.n_degenerate > 0.5 * cloud.n_valid:
-        warnings.warn(f"{field_.n_degenerate} of {cloud.n_valid} neighbourhoods are degenerate "
-                      "(collinear or fewer than 3 points); increase `k` or `radius`", CurvskelWarning, stacklevel=3)
+        warnings.warn(
+            f"{field_.n_degenerate} of {cloud.n_valid} neighbourhoods are degenerate "
+            "(collinear or fewer than 3 points); increase `k` or `radius`",
+            CurvskelWarning,
+            stacklevel=3,
+        )
     return field_
 
 
@@ -93,7 +97,10 @@ def _noise_curvature(noise, reach, choice, units) -> float:
             f"at this neighbourhood size (reach {reach:.3g} {units}) the sensor noise "
             f"(sigma ~ {noise:.2g} {units}) alone gives curvature ~ {noise_curvature:.2g}: shallow "
             f"deformations drown in it (the paper's Fig. 5); use a larger radius or k, or leave them "
-            f"out for the automatic scale", CurvskelWarning, stacklevel=3)
+            f"out for the automatic scale",
+            CurvskelWarning,
+            stacklevel=3,
+        )
     return noise_curvature
 
 
@@ -135,7 +142,9 @@ def _first_stages(cloud: PointCloud, k, radius, window, rng, scale, plan, t0) ->
         else:  # radius balls and windows: the curvature's pass counts the sizes the scale reads
             field_ = _curvature(cloud, nb, plane)
             local = _measure_scale(cloud, nb, choice, rng)
-        if local.areas is not None:  # neighbourhoods (listed or a grid) freed before the graph is built
+        if (
+            local.areas is not None
+        ):  # neighbourhoods (listed or a grid) freed before the graph is built
             nb = None
     return _Stages(nb, choice, field_, local, plane, sample, timings)
 
@@ -155,7 +164,13 @@ def _crease_probe(part: PointCloud, *, k, radius, window, scale, rng):
             return own.field.curvature, own.noise_curvature, own.local.noise, own
     if step > 1:
         st = _first_stages(part.decimate(step), k, radius, None, rng, None, None, method_clock())
-        return fine_grid(st.field.curvature, part.shape, step), st.noise_curvature, st.local.noise, None
-    st = _first_stages(part, k, radius, None, rng, scale if window is None else None, None,
-                       method_clock())
+        return (
+            fine_grid(st.field.curvature, part.shape, step),
+            st.noise_curvature,
+            st.local.noise,
+            None,
+        )
+    st = _first_stages(
+        part, k, radius, None, rng, scale if window is None else None, None, method_clock()
+    )
     return st.field.curvature, st.noise_curvature, st.local.noise, st if window is None else None

@@ -43,8 +43,9 @@ __all__ = ["reference_surface"]
 _HEIGHT_BLOCK = 65_536
 
 
-def reference_surface(data, *, k=None, radius=None, window=None, viewpoint=None, direction=None,
-                      units="m", rng=0) -> ReferenceSurface:
+def reference_surface(
+    data, *, k=None, radius=None, window=None, viewpoint=None, direction=None, units="m", rng=0
+) -> ReferenceSurface:
     """The :class:`~curvskel.core.reference.ReferenceSurface` of an undeformed cloud.
 
     Neighbourhoods as in :func:`~curvskel.core.pipeline.analyze` (automatic radius when none is
@@ -73,13 +74,27 @@ def reference_surface(data, *, k=None, radius=None, window=None, viewpoint=None,
     cloud = as_cloud(data, units=units)
     nb, _ = _neighborhoods(cloud, k, radius, window, rng)
     vp = cloud.viewpoint if cloud.viewpoint is not None else viewpoint
-    field_ = (compute_curvature(cloud.points, nb, viewpoint=vp) if vp is not None
-              else compute_curvature(cloud.points, nb, direction=direction))
+    field_ = (
+        compute_curvature(cloud.points, nb, viewpoint=vp)
+        if vp is not None
+        else compute_curvature(cloud.points, nb, direction=direction)
+    )
     return ReferenceSurface.build(cloud.points, nb, field_.normals, source=cloud.source)
 
 
-def _analyze_cloud(cloud: PointCloud, o: _Options, *, t0: float, reference, plan, orient, n_dup: int,
-                   change=None, stages=None, others=None) -> Analysis:
+def _analyze_cloud(
+    cloud: PointCloud,
+    o: _Options,
+    *,
+    t0: float,
+    reference,
+    plan,
+    orient,
+    n_dup: int,
+    change=None,
+    stages=None,
+    others=None,
+) -> Analysis:
     """Stages 2-9 on the whole of ``cloud`` (one surface) with the checked options ``o``; from
     ``stages`` 2-3 when they were run already (the scene's crease test). ``reference`` is the
     matched reference (``change``: a fixed camera's pixel comparison), ``orient`` the orientation
@@ -91,8 +106,14 @@ def _analyze_cloud(cloud: PointCloud, o: _Options, *, t0: float, reference, plan
     # Section 2 and Eq. 1-5: neighbourhoods, the surface's plane, PCA curvature and normals.
     if stages is None:
         stages = _first_stages(cloud, o.k, o.radius, o.window, o.rng, o.scale, plan, t0)
-    nb, choice, field_, local, plane, sample = (stages.nb, stages.choice, stages.field, stages.local,
-                                                stages.plane, stages.sample)
+    nb, choice, field_, local, plane, sample = (
+        stages.nb,
+        stages.choice,
+        stages.field,
+        stages.local,
+        stages.plane,
+        stages.sample,
+    )
     timings.update(stages.timings)
     # Dropping the stages lets the neighbourhoods go before the graph is built; nb holds them
     # only where the areas of the deformations' points are still to be measured.
@@ -105,8 +126,9 @@ def _analyze_cloud(cloud: PointCloud, o: _Options, *, t0: float, reference, plan
     displacement = displacement_noise = None
     if reference is not None:  # footprints are measured as displacement from the undeformed scan
         with _timed(timings, "reference"):
-            reference, displacement, displacement_noise = _displacement(reference, cloud, plane, local.parameters,
-                                                                        change, o.rng)
+            reference, displacement, displacement_noise = _displacement(
+                reference, cloud, plane, local.parameters, change, o.rng
+            )
     # Fig. 5: coarser curvature scales find the deformations wider than the first scale sees.
     with _timed(timings, "scales"):
         noise_curvature = _noise_curvature(local.noise, local.reach, choice, cloud.units)
@@ -115,53 +137,112 @@ def _analyze_cloud(cloud: PointCloud, o: _Options, *, t0: float, reference, plan
             # Against a reference scan the displacement's own candidates (patches of significant
             # displacement, of any width) find what the coarser curvature scales would.
             octaves = MAX_OCTAVES if choice is not None and displacement is None else 0
-        scales = (_coarser_scales(cloud, plane, sample, local, octaves, o.bins) if plan is None else
-                  curvature_scales(cloud, local.reach, local.spacing, extent=plan.extent, direction=plane.normal,
-                                   frozen=plan.scales))
+        scales = (
+            _coarser_scales(cloud, plane, sample, local, octaves, o.bins)
+            if plan is None
+            else curvature_scales(
+                cloud,
+                local.reach,
+                local.spacing,
+                extent=plan.extent,
+                direction=plane.normal,
+                frozen=plan.scales,
+            )
+        )
     # Section 3.2, "Initialization": octree leaves and their 26-adjacency (pixels: 8-adjacency). The
     # graph is built after the coarser scales so that their working memory and its never add up.
     with _timed(timings, "adjacency"):
         graph, adjacency_info = _adjacency(cloud, o.leaf, local.spacing)
-        if change is not None:  # a fixed camera's pixels are joined only within one surface of both images
+        if (
+            change is not None
+        ):  # a fixed camera's pixels are joined only within one surface of both images
             graph = reference.joint(graph, change)
     clusters = None
     height = _heights(cloud, plane)
     if o.method == "paper":  # lines 14-30 and Sect. 3.2 as written (curvskel.core.paper)
         with _timed(timings, "paper"):
             deformations, region_labels, boundary_mask, rejected, clusters = _paper(
-                cloud, c, graph, rule.seed, levels, plane, field_, nb, local, o.n_paths, o.min_points,
-                height if displacement is None else displacement, displacement)
+                cloud,
+                c,
+                graph,
+                rule.seed,
+                levels,
+                plane,
+                field_,
+                nb,
+                local,
+                o.n_paths,
+                o.min_points,
+                height if displacement is None else displacement,
+                displacement,
+            )
     else:
         # Sections 3.1-3.2, lines 14-25: regions grown from the critical points, and their footprints.
         with _timed(timings, "regions"):
             search = find_regions(
-                pts, c, graph, seed_threshold=rule.seed, boundary_threshold=rule.boundary, radius=local.reach,
-                valid=valid, up=plane.normal, others=others, footprint_fraction=o.footprint_fraction,
-                min_points=o.min_points, min_depth=o.min_depth, displacement=displacement, scales=scales,
+                pts,
+                c,
+                graph,
+                seed_threshold=rule.seed,
+                boundary_threshold=rule.boundary,
+                radius=local.reach,
+                valid=valid,
+                up=plane.normal,
+                others=others,
+                footprint_fraction=o.footprint_fraction,
+                min_points=o.min_points,
+                min_depth=o.min_depth,
+                displacement=displacement,
+                scales=scales,
                 noise=local.noise,
-                footprint=measure_footprint if displacement_noise is None else NoisyFootprint(*displacement_noise),
-                survey=(plan.region_numbers() if plan is not None else
-                        RegionNumbers(median=rule.median, sigma=rule.sigma)),
-                heights=height if _pooled_heights(choice, displacement, plan, local) else None)
+                footprint=measure_footprint
+                if displacement_noise is None
+                else NoisyFootprint(*displacement_noise),
+                survey=(
+                    plan.region_numbers()
+                    if plan is not None
+                    else RegionNumbers(median=rule.median, sigma=rule.sigma)
+                ),
+                heights=height if _pooled_heights(choice, displacement, plan, local) else None,
+            )
         # Lines 26-30 and Section 4.1: the curvature skeleton of each region, and its description.
         with _timed(timings, "skeleton_and_describe"):
-            deformations, region_labels, boundary_mask = _deformations(cloud, c, graph, search, field_, nb,
-                                                                       local, o.n_paths, displacement)
+            deformations, region_labels, boundary_mask = _deformations(
+                cloud, c, graph, search, field_, nb, local, o.n_paths, displacement
+            )
         rejected = search.rejected
     timings["total"] = method_clock() - t0
 
-    parameters = _parameters(cloud, local, choice, adjacency_info, scales, reference, n_dup, noise_curvature,
-                             o, octaves)
+    parameters = _parameters(
+        cloud, local, choice, adjacency_info, scales, reference, n_dup, noise_curvature, o, octaves
+    )
     parameters["orientation"] = orient.to_dict()
-    if change is not None:  # the per-pixel comparison: what was compared, what was left out, its noise
+    if (
+        change is not None
+    ):  # the per-pixel comparison: what was compared, what was left out, its noise
         parameters["change"] = {**reference.to_dict(), **change.to_dict()}
     if plan is not None:
         parameters["plan"] = plan.to_dict()
-    thresholds = dataclasses.replace(rule, levels=tuple(level_edges(c, rule.boundary, o.n_levels).tolist()))
-    return Analysis(cloud=cloud, parameters=parameters, curvature=field_, histogram=rule.histogram,
-                    thresholds=thresholds, levels=levels, region=region_labels, boundary=boundary_mask,
-                    height=height, plane=plane, deformations=deformations, rejected=rejected, timings=timings,
-                    displacement=displacement, level_clusters=clusters)
+    thresholds = dataclasses.replace(
+        rule, levels=tuple(level_edges(c, rule.boundary, o.n_levels).tolist())
+    )
+    return Analysis(
+        cloud=cloud,
+        parameters=parameters,
+        curvature=field_,
+        histogram=rule.histogram,
+        thresholds=thresholds,
+        levels=levels,
+        region=region_labels,
+        boundary=boundary_mask,
+        height=height,
+        plane=plane,
+        deformations=deformations,
+        rejected=rejected,
+        timings=timings,
+        displacement=displacement,
+        level_clusters=clusters,
+    )
 
 
 def _thresholds(c, o: _Options, plan) -> Thresholds:
@@ -169,13 +250,20 @@ def _thresholds(c, o: _Options, plan) -> Thresholds:
     automatic ones; in the paper mode one level, Otsu's or the seed given, seeds and bounds the
     regions."""
     if plan is None:
-        rule = hysteresis_thresholds(c, bins=o.bins, seed_threshold=o.seed_threshold,
-                                     boundary_threshold=o.boundary_threshold)
+        rule = hysteresis_thresholds(
+            c, bins=o.bins, seed_threshold=o.seed_threshold, boundary_threshold=o.boundary_threshold
+        )
     else:
-        rule = hysteresis_thresholds(c, bins=o.bins, seed_threshold=plan.seed_threshold,
-                                     boundary_threshold=plan.boundary_threshold)
+        rule = hysteresis_thresholds(
+            c,
+            bins=o.bins,
+            seed_threshold=plan.seed_threshold,
+            boundary_threshold=plan.boundary_threshold,
+        )
     if o.method == "paper":
-        eps = float(o.seed_threshold if o.seed_threshold is not None else max(rule.otsu, ROUNDOFF_CURVATURE))
+        eps = float(
+            o.seed_threshold if o.seed_threshold is not None else max(rule.otsu, ROUNDOFF_CURVATURE)
+        )
         rule = dataclasses.replace(rule, seed=eps, boundary=eps)
     return rule
 
@@ -201,8 +289,11 @@ def _adjacency(cloud: PointCloud, leaf, spacing):
     else:  # lengths are not stored: every stage computes them from the points, in less memory
         connected = adjacency_connected(pts, LEAF_SPACINGS * spacing, valid=valid, lengths=False)
         graph = connected.graph
-        adjacency_info.update(leaf=connected.leaf, largest_fraction=connected.largest_fraction,
-                              leaves_tried=[list(t) for t in connected.tried])
+        adjacency_info.update(
+            leaf=connected.leaf,
+            largest_fraction=connected.largest_fraction,
+            leaves_tried=[list(t) for t in connected.tried],
+        )
     return graph, adjacency_info
 
 
@@ -215,8 +306,13 @@ def _displacement(reference, cloud: PointCloud, plane: Plane, nb_parameters, cha
     if not isinstance(reference, ReferenceSurface):
         # The reference is analysed with this cloud's neighbourhoods (one of k, radius, window).
         scale_kw = {key: v for key, v in nb_parameters.items() if key in ("k", "radius", "window")}
-        reference = reference_surface(reference, direction=plane.normal, viewpoint=cloud.viewpoint,
-                                      units=cloud.units, **scale_kw)
+        reference = reference_surface(
+            reference,
+            direction=plane.normal,
+            viewpoint=cloud.viewpoint,
+            units=cloud.units,
+            **scale_kw,
+        )
     return reference, reference.displacement(cloud.points, cloud.valid), None
 
 
@@ -225,41 +321,86 @@ def _coarser_scales(cloud: PointCloud, plane: Plane, sample, local: _Scale, octa
         return []
     uv = plane.project(sample)
     extent = float(min(np.ptp(uv[:, 0]), np.ptp(uv[:, 1])))
-    return curvature_scales(cloud, local.reach, local.spacing, extent=extent,
-                            window=local.parameters.get("window"), direction=plane.normal,
-                            octaves=octaves, bins=bins)
+    return curvature_scales(
+        cloud,
+        local.reach,
+        local.spacing,
+        extent=extent,
+        window=local.parameters.get("window"),
+        direction=plane.normal,
+        octaves=octaves,
+        bins=bins,
+    )
 
 
-def _deformations(cloud: PointCloud, c, graph, search, field_, nb, local: _Scale, n_paths, displacement):
+def _deformations(
+    cloud: PointCloud, c, graph, search, field_, nb, local: _Scale, n_paths, displacement
+):
     """A :class:`Deformation` per region (its skeleton and description), the region label of
     every point and the boundary points' mask."""
     pts = cloud.points
     areas = local.areas
     if areas is None:  # on image windows only the deformations' points need an area
-        areas = point_areas(pts, nb, rows=np.concatenate([r.indices for r in search.regions] + [[]]).astype(np.int64),
-                            normals=field_.normals)
+        areas = point_areas(
+            pts,
+            nb,
+            rows=np.concatenate([r.indices for r in search.regions] + [[]]).astype(np.int64),
+            normals=field_.normals,
+        )
     deformations = []
     region_labels = np.full(cloud.n_points, -1, dtype=np.int32)
     boundary_mask = np.zeros(cloud.n_points, dtype=bool)
     for i, reg in enumerate(search.regions):
-        skel = curvature_skeleton(pts, graph, reg.indices, reg.critical, reg.boundary_indices, n_paths=n_paths,
-                                  plane=reg.plane)
-        desc = describe_region(pts, c, reg, skel, areas, radius=local.reach, displacement=displacement)
+        skel = curvature_skeleton(
+            pts,
+            graph,
+            reg.indices,
+            reg.critical,
+            reg.boundary_indices,
+            n_paths=n_paths,
+            plane=reg.plane,
+        )
+        desc = describe_region(
+            pts, c, reg, skel, areas, radius=local.reach, displacement=displacement
+        )
         deformations.append(Deformation(id=i, region=reg, skeleton=skel, description=desc))
         region_labels[reg.indices] = i
         boundary_mask[reg.boundary_indices] = True
     return deformations, region_labels, boundary_mask
 
 
-def _paper(cloud: PointCloud, c, graph, epsilon, levels, plane, field_, nb, local: _Scale, n_paths, min_points,
-           heights, displacement):
+def _paper(
+    cloud: PointCloud,
+    c,
+    graph,
+    epsilon,
+    levels,
+    plane,
+    field_,
+    nb,
+    local: _Scale,
+    n_paths,
+    min_points,
+    heights,
+    displacement,
+):
     """The paper mode's deformations (:mod:`curvskel.core.paper`), as :func:`_deformations` gives
     the default's, with the rejected counts and the level-curve clusters."""
     pts = cloud.points
     clusters = level_clusters(levels, graph, points=pts, plane=plane)
-    found, rejected = paper_deformations(pts, c, graph, epsilon, clusters, plane, heights=heights,
-                                         radius=local.reach, min_points=min_points, n_paths=n_paths,
-                                         noise=plane.residual)
+    found, rejected = paper_deformations(
+        pts,
+        c,
+        graph,
+        epsilon,
+        clusters,
+        plane,
+        heights=heights,
+        radius=local.reach,
+        min_points=min_points,
+        n_paths=n_paths,
+        noise=plane.residual,
+    )
     areas = local.areas
     if areas is None:
         rows = np.concatenate([r.indices for r, _, _ in found] + [[]]).astype(np.int64)
@@ -268,9 +409,15 @@ def _paper(cloud: PointCloud, c, graph, epsilon, levels, plane, field_, nb, loca
     region_labels = np.full(cloud.n_points, -1, dtype=np.int32)
     boundary_mask = np.zeros(cloud.n_points, dtype=bool)
     for i, (reg, boundary, paper) in enumerate(found):
-        skel = curvature_skeleton(pts, graph, reg.indices, reg.critical, boundary, n_paths=n_paths, plane=plane)
-        desc = describe_region(pts, c, reg, skel, areas, radius=local.reach, displacement=displacement)
-        deformations.append(Deformation(id=i, region=reg, skeleton=skel, description=desc, paper=paper))
+        skel = curvature_skeleton(
+            pts, graph, reg.indices, reg.critical, boundary, n_paths=n_paths, plane=plane
+        )
+        desc = describe_region(
+            pts, c, reg, skel, areas, radius=local.reach, displacement=displacement
+        )
+        deformations.append(
+            Deformation(id=i, region=reg, skeleton=skel, description=desc, paper=paper)
+        )
         region_labels[reg.indices] = i
         boundary_mask[boundary] = True
     return deformations, region_labels, boundary_mask, rejected, clusters
@@ -286,14 +433,28 @@ def _heights(cloud: PointCloud, plane: Plane):
     return height
 
 
-def _parameters(cloud: PointCloud, local: _Scale, choice, adjacency_info, scales, reference, n_dup,
-                noise_curvature, o: _Options, octaves: int) -> dict:
+def _parameters(
+    cloud: PointCloud,
+    local: _Scale,
+    choice,
+    adjacency_info,
+    scales,
+    reference,
+    n_dup,
+    noise_curvature,
+    o: _Options,
+    octaves: int,
+) -> dict:
     """Everything needed to repeat the run (``Analysis.parameters``); ``octaves`` is the number
     of coarser scales searched (the option's, or the automatic choice)."""
-    nb_params = {"method": local.method, "value": next(iter(local.parameters.values())),
-                 "search": local.parameters.get("search"),
-                 "automatic": choice is not None, "reach": local.reach,
-                 "median_size": local.median_size}
+    nb_params = {
+        "method": local.method,
+        "value": next(iter(local.parameters.values())),
+        "search": local.parameters.get("search"),
+        "automatic": choice is not None,
+        "reach": local.reach,
+        "median_size": local.median_size,
+    }
     if choice is not None:
         nb_params["choice"] = choice.to_dict()
     return {
@@ -301,11 +462,18 @@ def _parameters(cloud: PointCloud, local: _Scale, choice, adjacency_info, scales
         "neighborhood": nb_params,
         "spacing": local.spacing,
         "adjacency": adjacency_info,
-        "bins": o.bins, "n_levels": o.n_levels, "n_paths": o.n_paths, "min_points": o.min_points,
-        "min_depth": o.min_depth, "footprint_fraction": o.footprint_fraction,
-        "seed_threshold": o.seed_threshold, "boundary_threshold": o.boundary_threshold, "rng": o.rng,
+        "bins": o.bins,
+        "n_levels": o.n_levels,
+        "n_paths": o.n_paths,
+        "min_points": o.min_points,
+        "min_depth": o.min_depth,
+        "footprint_fraction": o.footprint_fraction,
+        "seed_threshold": o.seed_threshold,
+        "boundary_threshold": o.boundary_threshold,
+        "rng": o.rng,
         "n_duplicates": n_dup,
-        "noise": local.noise, "noise_curvature": noise_curvature,
+        "noise": local.noise,
+        "noise_curvature": noise_curvature,
         "reference": None if reference is None else (reference.source or "given"),
         "octaves": octaves,
         "scales": [{"radius": local.reach, "step": 1}] + [sc.to_dict() for sc in scales],

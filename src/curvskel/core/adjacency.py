@@ -31,8 +31,16 @@ from .._kernels.voxelgraph import (
 )
 from .._validation import as_points, check_positive, check_shape, finite_rows
 
-__all__ = ["adjacency_voxel", "adjacency_connected", "ConnectedAdjacency", "adjacency_grid",
-           "MIN_EDGE_FRACTION", "JUMP_EDGE_RATIO", "CONNECTED_FRACTION", "MAX_LEAF_GROWTH"]
+__all__ = [
+    "adjacency_voxel",
+    "adjacency_connected",
+    "ConnectedAdjacency",
+    "adjacency_grid",
+    "MIN_EDGE_FRACTION",
+    "JUMP_EDGE_RATIO",
+    "CONNECTED_FRACTION",
+    "MAX_LEAF_GROWTH",
+]
 
 #: Coincident points are joined by an edge this fraction of the leaf size
 #: long (rounded to float32, so that the stored weight is the floor exactly),
@@ -63,7 +71,9 @@ def _point_degrees(starts, counts, order, around_points, indptr):
     compile on a first run)."""
     counts = counts.astype(np.int64)
     first = np.cumsum(counts) - counts  # where each voxel's run starts in the concatenation
-    s = np.arange(int(counts.sum()), dtype=np.int64) + np.repeat(starts.astype(np.int64) - first, counts)
+    s = np.arange(int(counts.sum()), dtype=np.int64) + np.repeat(
+        starts.astype(np.int64) - first, counts
+    )
     indptr[order[s] + 1] = np.repeat(around_points - 1, counts)
 
 
@@ -174,12 +184,19 @@ def _voxel_graph(pts, leaf, leaves, lengths):
     n = len(pts)
     if leaves is None:
         return sp.csr_matrix((n, n))
-    keys_u, starts, counts, around_points = leaves.keys_u, leaves.starts, leaves.counts, leaves.around
+    keys_u, starts, counts, around_points = (
+        leaves.keys_u,
+        leaves.starts,
+        leaves.counts,
+        leaves.around,
+    )
     columns = cell_offsets(leaves.dims)[::3]  # the 9 columns of 3 voxels around a voxel
     # rows written straight from the voxels (no list of pairs, which was the memory peak of a
     # million-point cloud), int32 indices and row pointers whenever they fit
     dtype = _index_dtype(n)
-    if int(np.dot(counts.astype(np.int64), around_points - 1)) > np.iinfo(dtype).max:  # more edges than int32 counts
+    if (
+        int(np.dot(counts.astype(np.int64), around_points - 1)) > np.iinfo(dtype).max
+    ):  # more edges than int32 counts
         dtype = np.int64
     point_ids = leaves.point_ids
     indptr = np.zeros(n + 1, dtype=dtype)
@@ -194,7 +211,9 @@ def _voxel_graph(pts, leaf, leaves, lengths):
     edges = np.linspace(0, nv, _SLABS + 1).astype(np.int64)
     reach = (leaves.dims[1] + 1) * leaves.dims[2] + 1  # the largest key offset of the 26 around
     lo = starts[np.searchsorted(keys_u, keys_u[edges[:-1]] - reach)]
-    ends = np.searchsorted(keys_u, keys_u[edges[1:] - 1] + reach, side="right")  # the first voxel past each run's reach
+    ends = np.searchsorted(
+        keys_u, keys_u[edges[1:] - 1] + reach, side="right"
+    )  # the first voxel past each run's reach
     hi = np.where(ends < nv, starts[np.minimum(ends, nv - 1)], len(point_ids))
     buffer = np.empty((int(np.max(hi - lo)), 3))
     floored = np.zeros((nv + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK, dtype=np.bool_)
@@ -203,10 +222,26 @@ def _voxel_graph(pts, leaf, leaves, lengths):
         for k in range(_SLABS):
             if edges[k] == edges[k + 1]:
                 continue
-            coords = buffer[:hi[k] - lo[k]]
-            take_rows(pts, point_ids[lo[k]:hi[k]], out=coords)
-            _voxel_rows(coords, lo[k], edges[k], edges[k + 1], keys_u, starts, counts, point_ids, columns,
-                        indptr, indices, data, floor, stored, classes, floored)
+            coords = buffer[: hi[k] - lo[k]]
+            take_rows(pts, point_ids[lo[k] : hi[k]], out=coords)
+            _voxel_rows(
+                coords,
+                lo[k],
+                edges[k],
+                edges[k + 1],
+                keys_u,
+                starts,
+                counts,
+                point_ids,
+                columns,
+                indptr,
+                indices,
+                data,
+                floor,
+                stored,
+                classes,
+                floored,
+            )
         if stored or not floored.any():  # coincident points: their floor is stored
             break
     return sp.csr_matrix((data, indices, indptr), shape=(n, n))
@@ -247,8 +282,15 @@ def _largest_fraction(leaves, n_valid) -> float:
     return 0.0 if leaves is None else leaves.largest / n_valid
 
 
-def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CONNECTED_FRACTION,
-                        max_growth: float = MAX_LEAF_GROWTH, lengths: bool = True) -> ConnectedAdjacency:
+def adjacency_connected(
+    points,
+    leaf: float,
+    *,
+    valid=None,
+    fraction: float = CONNECTED_FRACTION,
+    max_growth: float = MAX_LEAF_GROWTH,
+    lengths: bool = True,
+) -> ConnectedAdjacency:
     """:func:`adjacency_voxel` with the leaf grown until the surface is one piece.
 
     Parameters
@@ -306,8 +348,9 @@ def adjacency_connected(points, leaf: float, *, valid=None, fraction: float = CO
     return ConnectedAdjacency(graph, float(best[1]), best[2], tried)
 
 
-def adjacency_grid(points, shape: tuple[int, int], *, valid=None,
-                   jump_ratio: float = JUMP_EDGE_RATIO) -> sp.csr_matrix:
+def adjacency_grid(
+    points, shape: tuple[int, int], *, valid=None, jump_ratio: float = JUMP_EDGE_RATIO
+) -> sp.csr_matrix:
     """8-connected pixel adjacency of an organized cloud, jump edges cut.
 
     Parameters
@@ -332,10 +375,14 @@ def adjacency_grid(points, shape: tuple[int, int], *, valid=None,
     h, w = check_shape(shape)
     pts = as_points(points, allow_nonfinite=True)
     if len(pts) != h * w:
-        raise ValueError(f"`points` must have H*W = {h * w} rows for shape {(h, w)}; got {len(pts)}")
+        raise ValueError(
+            f"`points` must have H*W = {h * w} rows for shape {(h, w)}; got {len(pts)}"
+        )
     jump_ratio = check_positive(jump_ratio, "jump_ratio")
     if valid is not None and np.size(valid) != h * w:
-        raise ValueError(f"`valid` must have {h * w} entries for shape {(h, w)}; got {np.size(valid)}")
+        raise ValueError(
+            f"`valid` must have {h * w} entries for shape {(h, w)}; got {np.size(valid)}"
+        )
     ok = finite_rows(pts)
     if valid is not None:
         ok &= np.asarray(valid, dtype=bool).reshape(-1)
@@ -349,8 +396,19 @@ def adjacency_grid(points, shape: tuple[int, int], *, valid=None,
     # one compiled pass counts each row's kept edges, a second writes them:
     # rows come out sorted and symmetric (the test is symmetric in i and j)
     indptr = np.zeros(h * w + 1, dtype=np.int64)
-    _grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, np.empty(0, np.int32),
-                np.empty(0, np.float32), False)
+    _grid_edges(
+        pts,
+        ok,
+        spacing,
+        h,
+        w,
+        jump_ratio,
+        floor,
+        indptr,
+        np.empty(0, np.int32),
+        np.empty(0, np.float32),
+        False,
+    )
     np.cumsum(indptr, out=indptr)
     indices = np.empty(int(indptr[-1]), dtype=_index_dtype(h * w))
     data = np.empty(int(indptr[-1]), dtype=np.float32)

@@ -41,8 +41,22 @@ from ._pixel_noise import (  # noqa: F401 - NoisyFootprint, depth_step and the b
     depth_step,
 )
 
-__all__ = ["PixelReference", "PixelChange", "NoisyFootprint", "pixel_reference", "match_reference", "depth_step",
-           "OCCLUDER_SIGMAS", "OCCLUDER_DETACHED", "SMOOTH_CURVATURE", "QUANTIZED_STEP", "MOTION_SIGMAS", "MOTION_SHARE", "NOISE_BLOCK_FRACTION", "SAME_RAY_PIXELS"]
+__all__ = [
+    "PixelReference",
+    "PixelChange",
+    "NoisyFootprint",
+    "pixel_reference",
+    "match_reference",
+    "depth_step",
+    "OCCLUDER_SIGMAS",
+    "OCCLUDER_DETACHED",
+    "SMOOTH_CURVATURE",
+    "QUANTIZED_STEP",
+    "MOTION_SIGMAS",
+    "MOTION_SHARE",
+    "NOISE_BLOCK_FRACTION",
+    "SAME_RAY_PIXELS",
+]
 
 #: Pixels nearer than the reference by this many noise sigmas of the difference may be an
 #: occluder's (a patch of them is one when its border is a depth jump).
@@ -115,14 +129,24 @@ class PixelChange:
         """The ``motion`` record: the share of the compared pixels that moved beyond
         ``MOTION_SIGMAS`` noise sigmas, and whether that is the whole view moving (over
         ``MOTION_SHARE``: the camera or the object, not a press)."""
-        return {"moved_share": self.moved_share, "rigid_motion_suspected": self.moved_share > MOTION_SHARE}
+        return {
+            "moved_share": self.moved_share,
+            "rigid_motion_suspected": self.moved_share > MOTION_SHARE,
+        }
 
     def to_dict(self) -> dict:
-        return {"n_kept": int(self.kept.sum()), "n_occluded": int(self.occluded.sum()),
-                "n_occluders": self.n_occluders, "n_unmatched": self.n_unmatched,
-                "depth_step": self.step, "motion": self.motion,
-                "frame_surfaces": None if self.surfaces is None else int(self.surfaces.max()) + 1,
-                "median_ray_noise": float(median(self.ray_noise[self.kept])) if self.kept.any() else None}
+        return {
+            "n_kept": int(self.kept.sum()),
+            "n_occluded": int(self.occluded.sum()),
+            "n_occluders": self.n_occluders,
+            "n_unmatched": self.n_unmatched,
+            "depth_step": self.step,
+            "motion": self.motion,
+            "frame_surfaces": None if self.surfaces is None else int(self.surfaces.max()) + 1,
+            "median_ray_noise": float(median(self.ray_noise[self.kept]))
+            if self.kept.any()
+            else None,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,8 +185,14 @@ class PixelReference:
 
     def cloud(self) -> PointCloud:
         """The reference as an organized cloud (its per-pixel points)."""
-        return PointCloud(self.points, self.valid, shape=self.shape, viewpoint=self.viewpoint, units=self.units,
-                          source=self.source)
+        return PointCloud(
+            self.points,
+            self.valid,
+            shape=self.shape,
+            viewpoint=self.viewpoint,
+            units=self.units,
+            source=self.source,
+        )
 
     def same_camera(self, cloud: PointCloud) -> bool:
         """Whether ``cloud`` is a frame of this camera: the same pixel grid, seeing along the same rays."""
@@ -206,16 +236,30 @@ class PixelReference:
             graph = adjacency_grid(cloud.points, self.shape, valid=ok)
             occluded, n_occ = occluders(near, both, graph, self.shape, OCCLUDER_DETACHED)
         kept = both & ~occluded
-        moved = float(np.mean(np.abs(dr[kept]) > MOTION_SIGMAS * sigma[kept])) if kept.any() else 0.0
+        moved = (
+            float(np.mean(np.abs(dr[kept]) > MOTION_SIGMAS * sigma[kept])) if kept.any() else 0.0
+        )
         if moved > MOTION_SHARE:
-            warnings.warn(f"{moved:.0%} of the frame's pixels moved against the reference (a press moves a patch): "
-                          "the camera or the object moved; register the frame to its reference (--align, "
-                          "align=True) or take a reference after the move", CurvskelWarning, stacklevel=4)
+            warnings.warn(
+                f"{moved:.0%} of the frame's pixels moved against the reference (a press moves a patch): "
+                "the camera or the object moved; register the frame to its reference (--align, "
+                "align=True) or take a reference after the move",
+                CurvskelWarning,
+                stacklevel=4,
+            )
         steps = step_px[kept]
         with np.errstate(invalid="ignore", divide="ignore"):
             along = np.where(both, np.nan_to_num(step_px * r / z), 0.0)
-        return PixelChange(kept, occluded, n_occ, n_unmatched, sigma,
-                           float(median(steps)) if steps.size else 0.0, along, moved)
+        return PixelChange(
+            kept,
+            occluded,
+            n_occ,
+            n_unmatched,
+            sigma,
+            float(median(steps)) if steps.size else 0.0,
+            along,
+            moved,
+        )
 
     def surface(self, nb_parameters: dict, rng=0):
         """The reference surface at the frame's analysis scale (``{"window": w}``, ``{"radius": r}``
@@ -232,12 +276,16 @@ class PixelReference:
         from .curvature import compute_curvature
         from .scale import _neighborhoods
 
-        key = tuple(sorted((k, v) for k, v in nb_parameters.items() if k in ("k", "radius", "window")))
+        key = tuple(
+            sorted((k, v) for k, v in nb_parameters.items() if k in ("k", "radius", "window"))
+        )
         if key not in self._normals:
             cloud = self.cloud()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                nb, _ = _neighborhoods(cloud, *(dict(key).get(k) for k in ("k", "radius", "window")), rng)  # type: ignore[call-arg]  # the three fill k, radius, window
+                nb, _ = _neighborhoods(
+                    cloud, *(dict(key).get(k) for k in ("k", "radius", "window")), rng
+                )  # type: ignore[call-arg]  # the three fill k, radius, window
                 field_ = compute_curvature(cloud.points, nb, viewpoint=self.viewpoint)
             n = np.array(field_.normals, dtype=np.float64)
             bad = ~np.isfinite(n).all(axis=1) & self.valid
@@ -268,7 +316,9 @@ class PixelReference:
         from .reference import ReferenceSurface
 
         n, _, _ = self.surface(nb_parameters, rng)
-        key = tuple(sorted((k, v) for k, v in nb_parameters.items() if k in ("k", "radius", "window")))
+        key = tuple(
+            sorted((k, v) for k, v in nb_parameters.items() if k in ("k", "radius", "window"))
+        )
         anchor = self._normals[("anchor",) + key]
         ok = self.valid & np.isfinite(anchor).all(axis=1) & np.isfinite(n).all(axis=1)
         return ReferenceSurface(anchor[ok], n[ok], self.source)
@@ -296,11 +346,14 @@ class PixelReference:
             return graph
         if "interior" not in self._normals:
             self._normals["interior"] = _interior(labels, self.valid, self.shape)
-        inside = self._normals["interior"] & _interior(change.surfaces, np.isfinite(change.ray_noise) |
-                                                       change.occluded, self.shape)
+        inside = self._normals["interior"] & _interior(
+            change.surfaces, np.isfinite(change.ray_noise) | change.occluded, self.shape
+        )
         rows = np.repeat(np.arange(graph.shape[0]), np.diff(graph.indptr))
         own, cols = change.surfaces, graph.indices
-        keep = inside[rows] & inside[cols] & (labels[rows] == labels[cols]) & (own[rows] == own[cols])
+        keep = (
+            inside[rows] & inside[cols] & (labels[rows] == labels[cols]) & (own[rows] == own[cols])
+        )
         indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[keep], minlength=graph.shape[0]))])
         return type(graph)((graph.data[keep], graph.indices[keep], indptr), shape=graph.shape)
 
@@ -317,9 +370,17 @@ class PixelReference:
         cos = np.abs(np.einsum("ij,ij->i", np.nan_to_num(u), n))
         # The floor along the ray is the frame's rounding, and the raw reference pixel's where that is used.
         floor = change.step_map * np.where(smooth, 1.0 / np.sqrt(12.0), 1.0 / np.sqrt(6.0))
-        if self.n_frames > 1:  # the block's typical spread, since one pixel's spread over N readings is noisy
+        if (
+            self.n_frames > 1
+        ):  # the block's typical spread, since one pixel's spread over N readings is noisy
             floor = np.fmax(floor, self._typical_spread() * np.sqrt(1.0 + 1.0 / self.n_frames))
-        noise = np.where(kept, np.nan_to_num(np.fmax(_block_noise(out, self.shape, self._normals.get("grid")), floor * cos)), np.nan)
+        noise = np.where(
+            kept,
+            np.nan_to_num(
+                np.fmax(_block_noise(out, self.shape, self._normals.get("grid")), floor * cos)
+            ),
+            np.nan,
+        )
         # The frame's own part of the noise: a raw reference pixel carries as much noise as the frame
         # (one frame) or 1/N of it (the mean of N frames), the smoothed plane next to none.
         ref_share = np.where(smooth, 0.0, 1.0 / self.n_frames)
@@ -338,10 +399,18 @@ class PixelReference:
 
     def to_dict(self) -> dict:
         labels = self._normals.get("surfaces")
-        return {"kind": "pixels", "source": self.source, "n_frames": self.n_frames, "shape": list(self.shape),
-                "reference_surfaces": None if labels is None else int(labels.max()) + 1,
-                "median_spread": (float(median(self.spread[np.isfinite(self.spread)]))
-                                  if np.isfinite(self.spread).any() else None)}
+        return {
+            "kind": "pixels",
+            "source": self.source,
+            "n_frames": self.n_frames,
+            "shape": list(self.shape),
+            "reference_surfaces": None if labels is None else int(labels.max()) + 1,
+            "median_spread": (
+                float(median(self.spread[np.isfinite(self.spread)]))
+                if np.isfinite(self.spread).any()
+                else None
+            ),
+        }
 
 
 def match_reference(reference, cloud: PointCloud):
@@ -351,15 +420,23 @@ def match_reference(reference, cloud: PointCloud):
     (a cloud, to measure to its nearest points) and None."""
     if isinstance(reference, PixelReference):
         pref = reference
-    elif (isinstance(reference, PointCloud) and reference.shape is not None and cloud.shape is not None
-          and tuple(reference.shape) == tuple(cloud.shape)):
+    elif (
+        isinstance(reference, PointCloud)
+        and reference.shape is not None
+        and cloud.shape is not None
+        and tuple(reference.shape) == tuple(cloud.shape)
+    ):
         pref = pixel_reference(reference)
     else:
         return reference, None
     if not cloud.organized or not pref.same_camera(cloud):
-        warnings.warn("the reference's pixels do not see along the frame's rays (the camera moved, or other "
-                      "intrinsics or decimation): the displacement is measured to the nearest reference "
-                      "point, not pixel by pixel", CurvskelWarning, stacklevel=3)
+        warnings.warn(
+            "the reference's pixels do not see along the frame's rays (the camera moved, or other "
+            "intrinsics or decimation): the displacement is measured to the nearest reference "
+            "point, not pixel by pixel",
+            CurvskelWarning,
+            stacklevel=3,
+        )
         return (reference if isinstance(reference, PointCloud) else pref.cloud()), None
     return pref, pref.change(cloud)
 
@@ -393,11 +470,15 @@ def pixel_reference(frames, *, source: str | None = None) -> PixelReference:
     first = frames[0]
     for f in frames:
         if not isinstance(f, PointCloud) or f.shape is None:
-            raise ValueError("a per-pixel reference needs organized frames (depth images, organized PCD or "
-                             "PointCloud2) of one camera; these are unstructured: use one reference frame")
+            raise ValueError(
+                "a per-pixel reference needs organized frames (depth images, organized PCD or "
+                "PointCloud2) of one camera; these are unstructured: use one reference frame"
+            )
         if tuple(f.shape) != tuple(first.shape):
-            raise ValueError(f"the reference frames differ in shape ({tuple(first.shape)} and {tuple(f.shape)}); "
-                             "give frames of one camera")
+            raise ValueError(
+                f"the reference frames differ in shape ({tuple(first.shape)} and {tuple(f.shape)}); "
+                "give frames of one camera"
+            )
     o = np.zeros(3) if first.viewpoint is None else np.asarray(first.viewpoint, dtype=np.float64)
     units = first.units
     if len(frames) == 1:
@@ -405,7 +486,9 @@ def pixel_reference(frames, *, source: str | None = None) -> PixelReference:
         spread = np.full(len(pts), np.nan)
     else:
         ranges = np.stack([np.where(f.valid, _range(f.points, o), np.nan) for f in frames])
-        dirs = np.nansum(np.stack([np.where(f.valid[:, None], _unit(f.points - o), 0.0) for f in frames]), axis=0)
+        dirs = np.nansum(
+            np.stack([np.where(f.valid[:, None], _unit(f.points - o), 0.0) for f in frames]), axis=0
+        )
         seen = np.isfinite(ranges).sum(axis=0)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -414,19 +497,32 @@ def pixel_reference(frames, *, source: str | None = None) -> PixelReference:
             # Flicker (a reading of another surface) is left out: readings beyond TRIM_SIGMAS
             # robust deviations of the median, or 1.5 depth steps where they are quantized (their
             # MAD can be 0).
-            step = depth_step(first.points[:, 2], first.valid) * _range(first.points, o) / np.abs(first.points[:, 2])
+            step = (
+                depth_step(first.points[:, 2], first.valid)
+                * _range(first.points, o)
+                / np.abs(first.points[:, 2])
+            )
             tol = np.fmax(TRIM_SIGMAS * mad, 1.5 * np.nan_to_num(step))
             near = np.abs(ranges - centre) <= tol
             kept = np.where(near, ranges, np.nan)
-            r = np.nanmean(kept, axis=0)  # a mean, so that quantized readings are averaged, not rounded again
+            r = np.nanmean(
+                kept, axis=0
+            )  # a mean, so that quantized readings are averaged, not rounded again
             spread = np.nanstd(kept, axis=0, ddof=1)
         good = seen >= max(1, int(np.ceil(MIN_VALID_SHARE * len(frames))))
         u = _unit(dirs)
         pts = np.where(good[:, None], o + u * r[:, None], np.nan)
         spread = np.where(good, spread, np.nan)
     src = source if source is not None else first.source
-    return PixelReference(np.ascontiguousarray(pts, dtype=np.float64), spread, tuple(first.shape), o,
-                          len(frames), src, units)
+    return PixelReference(
+        np.ascontiguousarray(pts, dtype=np.float64),
+        spread,
+        tuple(first.shape),
+        o,
+        len(frames),
+        src,
+        units,
+    )
 
 
 # -- helpers ------------------------------------------------------------------------------

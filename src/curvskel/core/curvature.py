@@ -45,8 +45,9 @@ class CurvatureField:
         return np.isfinite(self.curvature)
 
 
-def compute_curvature(points, neighborhoods: Neighborhoods, *, viewpoint=None,
-                      direction=None) -> CurvatureField:
+def compute_curvature(
+    points, neighborhoods: Neighborhoods, *, viewpoint=None, direction=None
+) -> CurvatureField:
     """PCA curvature and normal of every point from its neighbourhood.
 
     Parameters
@@ -117,23 +118,38 @@ def compute_curvature(points, neighborhoods: Neighborhoods, *, viewpoint=None,
     """
     pts = as_points(points, allow_nonfinite=True)
     if not isinstance(neighborhoods, Neighborhoods):
-        raise TypeError(f"`neighborhoods` must be a Neighborhoods; got {type(neighborhoods).__name__}")
+        raise TypeError(
+            f"`neighborhoods` must be a Neighborhoods; got {type(neighborhoods).__name__}"
+        )
     n = len(pts)
     if neighborhoods.n_points != n:
-        raise ValueError(f"`neighborhoods` has {neighborhoods.n_points} rows but `points` has {n} points")
+        raise ValueError(
+            f"`neighborhoods` has {neighborhoods.n_points} rows but `points` has {n} points"
+        )
     implied = neighborhoods.implied_pca(pts)  # image windows, radius cells: nothing gathered
     if implied is not None:
         evals, normals, sizes = implied
     else:
         evals = np.empty((n, 3))
         normals = np.empty((n, 3))
-        pca_rows(pts, neighborhoods.indptr, neighborhoods.indices, evals, normals, visit=neighborhoods.visit)
+        pca_rows(
+            pts,
+            neighborhoods.indptr,
+            neighborhoods.indices,
+            evals,
+            normals,
+            visit=neighborhoods.visit,
+        )
         sizes = neighborhoods.sizes
     curvature = np.empty(n)
     if viewpoint is not None:
         target, towards = np.asarray(viewpoint, dtype=np.float64).reshape(3), True
     else:
-        d = np.array([0.0, 0.0, 1.0]) if direction is None else np.asarray(direction, float).reshape(3)
+        d = (
+            np.array([0.0, 0.0, 1.0])
+            if direction is None
+            else np.asarray(direction, float).reshape(3)
+        )
         target, towards = d, False
     n_degenerate = _finish(pts, sizes, evals, normals, target, towards, curvature)
     return CurvatureField(curvature, normals, evals, n_degenerate)

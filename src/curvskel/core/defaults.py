@@ -2,7 +2,14 @@
 the stages read them from here, and so do the command line's options (``curvskel --help``
 shows them) without loading the pipeline."""
 
-__all__ = ["HISTOGRAM_BINS", "N_LEVELS", "N_PATHS", "MIN_REGION_POINTS", "FOOTPRINT_FRACTION", "METHODS"]
+__all__ = [
+    "HISTOGRAM_BINS",
+    "N_LEVELS",
+    "N_PATHS",
+    "MIN_REGION_POINTS",
+    "FOOTPRINT_FRACTION",
+    "METHODS",
+]
 
 #: Histogram bins of the curvature (Eq. 7 of the paper).
 HISTOGRAM_BINS = 256

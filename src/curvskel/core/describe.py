@@ -85,10 +85,15 @@ class PathProfile:
 
     def to_dict(self) -> dict:
         return {
-            "indices": self.indices.tolist(), "length": self.length,
-            "distance": self.distance.tolist(), "curvature": _nan_list(self.curvature),
-            "height": self.height.tolist(), "slope": self.slope, "slope_class": self.slope_class,
-            "tail_curvature": _nan_float(self.tail_curvature), "group": self.group,
+            "indices": self.indices.tolist(),
+            "length": self.length,
+            "distance": self.distance.tolist(),
+            "curvature": _nan_list(self.curvature),
+            "height": self.height.tolist(),
+            "slope": self.slope,
+            "slope_class": self.slope_class,
+            "tail_curvature": _nan_float(self.tail_curvature),
+            "group": self.group,
             "dominant": self.dominant,
         }
 
@@ -149,7 +154,9 @@ def _nan_list(a):
     return [None if not np.isfinite(v) else float(v) for v in a]
 
 
-def point_areas(points, neighborhoods: Neighborhoods, *, rows=None, normals=None) -> NDArray[np.float64]:
+def point_areas(
+    points, neighborhoods: Neighborhoods, *, rows=None, normals=None
+) -> NDArray[np.float64]:
     """Surface area each point stands for, from its neighbourhood's density.
 
     For a fixed radius ``r`` a neighbourhood with ``n`` points covers a disc
@@ -192,7 +199,9 @@ def point_areas(points, neighborhoods: Neighborhoods, *, rows=None, normals=None
         from .._kernels.window import pixel_areas
 
         valid, (h, w) = neighborhoods.grid
-        nrm = np.empty((0, 3)) if normals is None else np.ascontiguousarray(normals, dtype=np.float64)
+        nrm = (
+            np.empty((0, 3)) if normals is None else np.ascontiguousarray(normals, dtype=np.float64)
+        )
         out = np.full(len(sizes), np.nan)
         pixel_areas(np.ascontiguousarray(points, dtype=np.float64), valid, h, w, rows, nrm, out)
         return out
@@ -206,7 +215,7 @@ def point_areas(points, neighborhoods: Neighborhoods, *, rows=None, normals=None
     np.square(out, out=out)
     out *= np.pi
     for start in range(0, rows.size, _AREA_BLOCK):
-        block = rows[start:start + _AREA_BLOCK]
+        block = rows[start : start + _AREA_BLOCK]
         out[block] /= sizes[block] - 1
     return out
 
@@ -237,14 +246,19 @@ def _groups(tails):
     t = otsu_threshold_values(tails[finite])  # skimage's threshold_otsu, bit for bit
     hi = finite & (tails > t)
     lo = finite & ~hi
-    if hi.sum() >= 2 and lo.sum() >= 2 and tails[hi].mean() >= GROUP_RATIO * max(tails[lo].mean(), 1e-300):
+    if (
+        hi.sum() >= 2
+        and lo.sum() >= 2
+        and tails[hi].mean() >= GROUP_RATIO * max(tails[lo].mean(), 1e-300)
+    ):
         groups[lo] = 1
         return groups, [float(tails[hi].mean()), float(tails[lo].mean())]
     return groups, [float(np.nanmean(tails))]
 
 
-def describe_paths(points, curvature, skeleton: Skeleton, plane, *, radius: float,
-                   displacement=None) -> list[PathProfile]:
+def describe_paths(
+    points, curvature, skeleton: Skeleton, plane, *, radius: float, displacement=None
+) -> list[PathProfile]:
     """Profiles (distance, curvature, height) and slope of each representative path.
 
     Parameters
@@ -279,7 +293,7 @@ def describe_paths(points, curvature, skeleton: Skeleton, plane, *, radius: floa
         steps = np.linalg.norm(np.diff(pts[path], axis=0), axis=1)
         dist = np.concatenate([[0.0], np.cumsum(steps)])
         height = plane.height(pts[path]) if displacement is None else np.asarray(displacement)[path]
-        half = c[path[len(path) // 2:]]
+        half = c[path[len(path) // 2 :]]
         tail = float(np.nanmedian(half)) if np.isfinite(half).any() else np.nan
         raw.append((path, dist, c[path], height, tail))
     tails = np.array([r[4] for r in raw], dtype=float)
@@ -288,15 +302,37 @@ def describe_paths(points, curvature, skeleton: Skeleton, plane, *, radius: floa
     med = median(lengths) if lengths.size else 0.0
     out = []
     for i, (path, dist, curv, height, tail) in enumerate(raw):
-        run = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(plane.project(pts[path]), axis=0), axis=1))])
+        run = np.concatenate(
+            [[0.0], np.cumsum(np.linalg.norm(np.diff(plane.project(pts[path]), axis=0), axis=1))]
+        )
         slope = _slope(run, height, 0.5 * radius)
-        out.append(PathProfile(path, dist, curv, height, float(dist[-1]), slope, _slope_class(slope),
-                               tail, int(groups[i]), bool(med > 0 and dist[-1] >= DOMINANT_RATIO * med)))
+        out.append(
+            PathProfile(
+                path,
+                dist,
+                curv,
+                height,
+                float(dist[-1]),
+                slope,
+                _slope_class(slope),
+                tail,
+                int(groups[i]),
+                bool(med > 0 and dist[-1] >= DOMINANT_RATIO * med),
+            )
+        )
     return out
 
 
-def describe_region(points, curvature, region: Region, skeleton: Skeleton, areas, *,
-                    radius: float, displacement=None) -> DeformationDescription:
+def describe_region(
+    points,
+    curvature,
+    region: Region,
+    skeleton: Skeleton,
+    areas,
+    *,
+    radius: float,
+    displacement=None,
+) -> DeformationDescription:
     """Depth, area, volume, centroid, ellipse axes and path statistics of one deformation.
 
     Parameters
@@ -341,16 +377,26 @@ def describe_region(points, curvature, region: Region, skeleton: Skeleton, areas
     evals, evecs = np.linalg.eigh(cov)
     # A uniform ellipse with semi-axis s has variance s^2 / 4 along it.
     axes = 2.0 * np.sqrt(np.maximum(evals[::-1], 0.0))
-    directions = (evecs[:, ::-1].T @ plane.axes)
-    paths = describe_paths(pts, curvature, skeleton, plane, radius=radius, displacement=displacement)
+    directions = evecs[:, ::-1].T @ plane.axes
+    paths = describe_paths(
+        pts, curvature, skeleton, plane, radius=radius, displacement=displacement
+    )
     lengths = np.array([p.length for p in paths])
     mean = float(lengths.mean()) if lengths.size else 0.0
     cv = float(lengths.std() / mean) if mean > 0 else 0.0
     _, group_curv = _groups(np.array([p.tail_curvature for p in paths])) if paths else (None, [])
     return DeformationDescription(
-        kind="dent" if region.sign < 0 else "bulge", depth=float(region.depth), area=area,
-        volume=volume, centroid=centroid, axes=axes, axis_directions=directions,
-        path_lengths=lengths, length_cv=cv, homogeneous=bool(cv <= HOMOGENEOUS_CV),
-        group_curvature=group_curv, dominant_paths=[i for i, p in enumerate(paths) if p.dominant],
+        kind="dent" if region.sign < 0 else "bulge",
+        depth=float(region.depth),
+        area=area,
+        volume=volume,
+        centroid=centroid,
+        axes=axes,
+        axis_directions=directions,
+        path_lengths=lengths,
+        length_cv=cv,
+        homogeneous=bool(cv <= HOMOGENEOUS_CV),
+        group_curvature=group_curv,
+        dominant_paths=[i for i, p in enumerate(paths) if p.dominant],
         paths=paths,
     )

@@ -30,9 +30,20 @@ from ._surround import RING_GAP_DEG, blocked_gap_deg, ring_jackknife
 from .defaults import FOOTPRINT_FRACTION, MIN_REGION_POINTS
 from .reference import _quadric_design, fit_plane, fit_quadric
 
-__all__ = ["Footprint", "Rejection", "Surface", "measure_footprint", "FOOTPRINT_FRACTION", "FOOTPRINT_SIGMAS",
-           "DEPTH_SIGMAS", "MIN_REGION_POINTS", "MERGE_OVERLAP", "MAX_GROWTH", "DISPLACEMENT_SEED_SIGMAS",
-           "SMOOTHING_PASSES"]
+__all__ = [
+    "Footprint",
+    "Rejection",
+    "Surface",
+    "measure_footprint",
+    "FOOTPRINT_FRACTION",
+    "FOOTPRINT_SIGMAS",
+    "DEPTH_SIGMAS",
+    "MIN_REGION_POINTS",
+    "MERGE_OVERLAP",
+    "MAX_GROWTH",
+    "DISPLACEMENT_SEED_SIGMAS",
+    "SMOOTHING_PASSES",
+]
 
 #: A footprint is where the surface moved by FOOTPRINT_FRACTION of the depth (:mod:`.defaults`)
 #: and by this many deviations of the sensor noise (the simulator's truth uses the same rule).
@@ -162,21 +173,58 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
             foot = largest_component(area & moved, graph)
         rim_moved = np.zeros(n, dtype=bool)
         rim_moved[rim[moved[rim]]] = True
-        if step == MAX_GROWTH or foot.size == 0 or not any_edge_into(graph.indptr, graph.indices, foot, rim_moved):
+        if (
+            step == MAX_GROWTH
+            or foot.size == 0
+            or not any_edge_into(graph.indptr, graph.indices, foot, rim_moved)
+        ):
             break
         grow_from = foot
     if blocked_gap_deg(plane, pts[rim], pts[deepest], surface.others, RING_GAP_DEG) > RING_GAP_DEG:
         return Rejection.NOT_SURROUNDED  # the depth would be the ring's plane extrapolated
-    if heights is None and surface.min_depth is None and abs(depth) < DEPTH_SIGMAS * np.hypot(noise, ring_jackknife(
-            plane, pts[rim], pts[deepest], lambda keep: _ring_reference(surface, rim[keep], members)
-            if np.count_nonzero(keep) >= _MIN_RIM_POINTS else None)):
-        return Rejection.TOO_SHALLOW  # not against the ring's own uncertainty there (extrapolated past its edge)
+    if (
+        heights is None
+        and surface.min_depth is None
+        and abs(depth)
+        < DEPTH_SIGMAS
+        * np.hypot(
+            noise,
+            ring_jackknife(
+                plane,
+                pts[rim],
+                pts[deepest],
+                lambda keep: (
+                    _ring_reference(surface, rim[keep], members)
+                    if np.count_nonzero(keep) >= _MIN_RIM_POINTS
+                    else None
+                ),
+            ),
+        )
+    ):
+        return (
+            Rejection.TOO_SHALLOW
+        )  # not against the ring's own uncertainty there (extrapolated past its edge)
     if heights is None and foot.size >= 2 * _MIN_RIM_POINTS:
         depth = _bottom_depth(pts[foot], h[foot], plane, sign, depth)
-    if surface.smoothed is None:  # heights NaN off `local`: kept there only, not as full-size arrays
-        return Footprint(foot, plane, sign, depth, noise, hs.signed(sign), h, 4.0 * noise_s, rim,
-                         hs_edge.signed(sign), floor)
-    return Footprint(foot, plane, sign, depth, noise, sign * hs, h, 4.0 * noise_s, rim, sign * hs_edge, floor)
+    if (
+        surface.smoothed is None
+    ):  # heights NaN off `local`: kept there only, not as full-size arrays
+        return Footprint(
+            foot,
+            plane,
+            sign,
+            depth,
+            noise,
+            hs.signed(sign),
+            h,
+            4.0 * noise_s,
+            rim,
+            hs_edge.signed(sign),
+            floor,
+        )
+    return Footprint(
+        foot, plane, sign, depth, noise, sign * hs, h, 4.0 * noise_s, rim, sign * hs_edge, floor
+    )
 
 
 # -- the steps of measure_footprint, in its order ------------------------------------------
@@ -218,7 +266,12 @@ def _smoothed_heights(surface: Surface, plane, inner_mask, area, rim):
     """Raw and smoothed heights over ``plane`` (or the given displacement) where the search
     reads them, the points they are defined on, and the smoothing's passes (None when the
     displacement was smoothed once for every candidate)."""
-    pts, ok, ring_mean, heights = surface.points, surface.valid, surface.smoother, surface.displacement
+    pts, ok, ring_mean, heights = (
+        surface.points,
+        surface.valid,
+        surface.smoother,
+        surface.displacement,
+    )
     n = len(pts)
     # the smoothed heights are needed on the area, the candidate and the rim; there
     # they read raw heights up to `passes` graph steps out (a bound in steps, not in
@@ -318,7 +371,7 @@ def _bottom_depth(foot_pts, h, plane, sign, depth):
     var = np.linalg.eigvalsh(np.cov(uv.T))[0]
     reach = BOTTOM_PATCH * 2.0 * np.sqrt(max(var, 0.0))
     depth_side = sign * h
-    top = np.argsort(-depth_side)[:max(_MIN_RIM_POINTS, len(h) // 20)]
+    top = np.argsort(-depth_side)[: max(_MIN_RIM_POINTS, len(h) // 20)]
     weights = np.maximum(depth_side[top], 0.0)
     if not weights.sum() > 0:
         return depth
@@ -360,8 +413,20 @@ def _enclosed(pts, ok, mask, cell, scale):
     # 2 * scale and the raster's slack, which rules out most of the cloud cheaply.
     pad = float(np.ptp(h_sub)) + 2 * scale + 4 * cell
     box_lo, box_hi = bounds(sub)
-    _mark_holes(pts, ok & ~mask, box_lo - pad, box_hi + pad, origin, np.ascontiguousarray(vt),
-                lo, float(cell), float(h_sub.min() - 2 * scale), float(h_sub.max() + 2 * scale), holes, out)
+    _mark_holes(
+        pts,
+        ok & ~mask,
+        box_lo - pad,
+        box_hi + pad,
+        origin,
+        np.ascontiguousarray(vt),
+        lo,
+        float(cell),
+        float(h_sub.min() - 2 * scale),
+        float(h_sub.max() + 2 * scale),
+        holes,
+        out,
+    )
     return out
 
 
@@ -381,8 +446,11 @@ def _local_reference(rim_pts, plane, sensor_noise, candidate_pts):
         quad = fit_quadric(rim_pts, plane)
     except ValueError:
         return plane
-    if (quad.residual <= QUADRIC_RESIDUAL_RATIO * plane.residual and not _bowl_around(quad, candidate_pts)
-            and not _extrapolates(quad, rim_pts, candidate_pts, sensor_noise)):
+    if (
+        quad.residual <= QUADRIC_RESIDUAL_RATIO * plane.residual
+        and not _bowl_around(quad, candidate_pts)
+        and not _extrapolates(quad, rim_pts, candidate_pts, sensor_noise)
+    ):
         return quad
     if len(rim_pts) >= _POLYNOMIAL_RIM_POINTS:
         # a wavy base (an egg-crate panel, a pressed sheet's ripples) that no quadric follows:
@@ -415,7 +483,9 @@ def _bowl_around(quad, candidate_pts):
     c = quad.quadric
     hess = np.array([[2 * c[3], c[4]], [c[4], 2 * c[5]]])
     k = np.linalg.eigvalsh(hess)
-    side = np.sign(median(quad.height(candidate_pts) + _quadric_design(quad.project(candidate_pts)) @ c))
+    side = np.sign(
+        median(quad.height(candidate_pts) + _quadric_design(quad.project(candidate_pts)) @ c)
+    )
     # a dent's tail lowers the ring towards it: a minimum (positive curvatures), a bulge's a maximum
     if side == 0 or not np.all(-side * k > 0) or np.abs(k).min() < BOWL_RATIO * np.abs(k).max():
         return False
@@ -428,8 +498,12 @@ def _bowl_around(quad, candidate_pts):
 
 def _two_ring(graph, i):
     """Point ``i``, its graph neighbours and theirs: a small patch for the depth fit."""
-    ring = graph.indices[graph.indptr[i]:graph.indptr[i + 1]]
-    two = np.concatenate([graph.indices[graph.indptr[j]:graph.indptr[j + 1]] for j in ring]) if ring.size else ring
+    ring = graph.indices[graph.indptr[i] : graph.indptr[i + 1]]
+    two = (
+        np.concatenate([graph.indices[graph.indptr[j] : graph.indptr[j + 1]] for j in ring])
+        if ring.size
+        else ring
+    )
     return np.unique(np.concatenate([[i], ring, two]))
 
 
@@ -440,4 +514,3 @@ def _quadric_value(uv, h):
         if np.isfinite(coef[0]):
             return float(coef[0])
     return float(np.mean(h))
-

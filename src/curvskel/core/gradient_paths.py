@@ -21,8 +21,14 @@ from .._kernels.graph import on_boundary
 from .._validation import MAX_PATHS, check_positive_int
 from .defaults import N_PATHS
 
-__all__ = ["GradientPaths", "gradient_paths", "epsilon_boundary", "STOP_BOUNDARY", "STOP_MINIMUM",
-           "STOP_EDGE"]
+__all__ = [
+    "GradientPaths",
+    "gradient_paths",
+    "epsilon_boundary",
+    "STOP_BOUNDARY",
+    "STOP_MINIMUM",
+    "STOP_EDGE",
+]
 
 #: Why a path ended: it reached the stop level (the boundary, c = epsilon) ...
 STOP_BOUNDARY = "boundary"
@@ -119,8 +125,19 @@ def _launch(nbr_of, uv, start, theta, launch, allowed):
             return path, True
 
 
-def gradient_paths(points, field, adjacency, start: int, *, n_paths: int = N_PATHS, stop: float | None = None,
-                   allowed=None, plane=None, launch: float = 0.0, max_steps: int | None = None) -> GradientPaths:
+def gradient_paths(
+    points,
+    field,
+    adjacency,
+    start: int,
+    *,
+    n_paths: int = N_PATHS,
+    stop: float | None = None,
+    allowed=None,
+    plane=None,
+    launch: float = 0.0,
+    max_steps: int | None = None,
+) -> GradientPaths:
     """Steepest-descent paths of ``field`` from ``start``, launched in ``n_paths`` directions.
 
     Parameters
@@ -187,9 +204,13 @@ def gradient_paths(points, field, adjacency, start: int, *, n_paths: int = N_PAT
     n = f.size
     a = sp.csr_matrix(adjacency)
     if a.shape != (n, n) or pts.shape[0] != n:
-        raise ValueError(f"`points`, `field` and `adjacency` must describe the same {n} points; got "
-                         f"{pts.shape[0]} points and a {a.shape} adjacency")
-    ok = np.isfinite(f) & (np.ones(n, bool) if allowed is None else np.asarray(allowed, dtype=bool).reshape(-1))
+        raise ValueError(
+            f"`points`, `field` and `adjacency` must describe the same {n} points; got "
+            f"{pts.shape[0]} points and a {a.shape} adjacency"
+        )
+    ok = np.isfinite(f) & (
+        np.ones(n, bool) if allowed is None else np.asarray(allowed, dtype=bool).reshape(-1)
+    )
     start = int(start)
     if not 0 <= start < n or not ok[start]:
         raise ValueError(f"the start point {start} is not an allowed point with a finite value")
@@ -204,7 +225,11 @@ def gradient_paths(points, field, adjacency, start: int, *, n_paths: int = N_PAT
     uv = np.full((n, 2), np.nan)  # only the allowed points are ever visited
     uv[sel] = plane.project(pts[sel]) if plane is not None else pts[sel, :2]
     indptr, indices, data = a.indptr, a.indices, a.data
-    limit = int(ok.sum()) if max_steps is None else check_positive_int(max_steps, "max_steps", minimum=1)
+    limit = (
+        int(ok.sum())
+        if max_steps is None
+        else check_positive_int(max_steps, "max_steps", minimum=1)
+    )
     stop_v = -np.inf if stop is None else float(stop)
 
     def nbr_of(p):
@@ -226,7 +251,9 @@ def gradient_paths(points, field, adjacency, start: int, *, n_paths: int = N_PAT
                 if nbrs.size == 0:
                     why = STOP_EDGE
                     break
-                rate = (f[p] - f[nbrs]) / np.maximum(np.linalg.norm(pts[nbrs] - pts[p], axis=1), 1e-300)
+                rate = (f[p] - f[nbrs]) / np.maximum(
+                    np.linalg.norm(pts[nbrs] - pts[p], axis=1), 1e-300
+                )
                 best = int(np.argmax(rate))
                 if rate[best] <= 0:
                     why = STOP_MINIMUM

@@ -79,8 +79,13 @@ class LevelClusters:
         return np.array([len(self.ancestors(k)) for k in range(self.n_clusters)], dtype=np.int64)
 
     def to_dict(self) -> dict:
-        return {"n_clusters": self.n_clusters, "level": self.level.tolist(), "size": self.size.tolist(),
-                "parent": self.parent.tolist(), "outer": self.outer.tolist()}
+        return {
+            "n_clusters": self.n_clusters,
+            "level": self.level.tolist(),
+            "size": self.size.tolist(),
+            "parent": self.parent.tolist(),
+            "outer": self.outer.tolist(),
+        }
 
 
 def outer_points(points, adjacency, *, plane=None, valid=None) -> NDArray[np.bool_]:
@@ -118,8 +123,11 @@ def outer_points(points, adjacency, *, plane=None, valid=None) -> NDArray[np.boo
         out[idx] = True
         return out
     # the float64 lengths' median, also of a graph of float32 lengths (no zero weight in it)
-    cell = OUTER_CELL_EDGES * (edge_median(a, pts) if a.data.dtype in (np.float32, np.uint8) and edges.size == a.nnz
-                              else float(np.median(edges)))
+    cell = OUTER_CELL_EDGES * (
+        edge_median(a, pts)
+        if a.data.dtype in (np.float32, np.uint8) and edges.size == a.nnz
+        else float(np.median(edges))
+    )
     if plane is None:
         from .reference import fit_plane
 
@@ -199,7 +207,9 @@ def level_clusters(levels, adjacency, *, outer=None, points=None, plane=None) ->
         raise ValueError(f"`adjacency` must have shape ({n}, {n}); got {a.shape}")
     if outer is None:
         if points is None:
-            raise ValueError("give `outer` (the points on the cloud's outer edge) or `points` to find it")
+            raise ValueError(
+                "give `outer` (the points on the cloud's outer edge) or `points` to find it"
+            )
         outer = outer_points(points, a, plane=plane, valid=lev >= 0)
     outer = np.asarray(outer, dtype=bool).reshape(-1)
     if outer.size != n:
@@ -212,10 +222,14 @@ def level_clusters(levels, adjacency, *, outer=None, points=None, plane=None) ->
     labels = np.full(n, -1, dtype=np.int32)
     if defined.size == 0:
         empty = np.empty(0, dtype=np.int32)
-        return LevelClusters(labels, empty, np.empty(0, dtype=np.int64), empty, np.empty(0, dtype=bool))
+        return LevelClusters(
+            labels, empty, np.empty(0, dtype=np.int64), empty, np.empty(0, dtype=bool)
+        )
     pos = np.full(n, -1, dtype=np.int64)
     pos[defined] = np.arange(defined.size)
-    g = sp.csr_matrix((np.ones(int(same.sum())), (pos[r[same]], pos[c[same]])), shape=(defined.size,) * 2)
+    g = sp.csr_matrix(
+        (np.ones(int(same.sum())), (pos[r[same]], pos[c[same]])), shape=(defined.size,) * 2
+    )
     k, comp = connected_components(g, directed=False)
     comp_level = np.zeros(k, dtype=np.int64)
     comp_level[comp] = lev[defined]
@@ -228,7 +242,9 @@ def level_clusters(levels, adjacency, *, outer=None, points=None, plane=None) ->
     size = comp_size[order].astype(np.int64)
     is_outer = np.zeros(k, dtype=bool)
     is_outer[labels[outer & (labels >= 0)]] = True
-    return LevelClusters(labels, level, size, _enclosing(labels, r[~same], c[~same], is_outer, k), is_outer)
+    return LevelClusters(
+        labels, level, size, _enclosing(labels, r[~same], c[~same], is_outer, k), is_outer
+    )
 
 
 def _enclosing(labels, r, c, is_outer, k) -> NDArray[np.int32]:

@@ -41,7 +41,9 @@ def level_edges(curvature, boundary_threshold: float, n_levels: int) -> NDArray[
     return np.geomspace(boundary_threshold, top, n_levels)[:-1]
 
 
-def curvature_levels(curvature, boundary_threshold: float, *, n_levels: int = N_LEVELS) -> NDArray[np.int32]:
+def curvature_levels(
+    curvature, boundary_threshold: float, *, n_levels: int = N_LEVELS
+) -> NDArray[np.int32]:
     """The level (0 = flat, ``n_levels - 1`` = most curved) of each point.
 
     Parameters

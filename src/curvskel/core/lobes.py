@@ -31,8 +31,15 @@ LOBE_MIN_FRACTION = 0.1
 LATTICE_SHARE = 0.8
 
 
-def split_lobes(footprint: Footprint, points, graph, *, min_points: int,
-                fraction: float = FOOTPRINT_FRACTION, claimed=None) -> list[Footprint]:
+def split_lobes(
+    footprint: Footprint,
+    points,
+    graph,
+    *,
+    min_points: int,
+    fraction: float = FOOTPRINT_FRACTION,
+    claimed=None,
+) -> list[Footprint]:
     """The lobes of ``footprint``: one footprint per basin of its displacement.
 
     Parameters
@@ -70,8 +77,14 @@ def split_lobes(footprint: Footprint, points, graph, *, min_points: int,
     beyond the saddle and holds ``min_points``.
     """
     pts = np.asarray(points, dtype=np.float64)
-    parts = _basins(np.asarray(footprint.indices, dtype=np.int64), footprint.displacement, graph, pts,
-                    footprint.prominence, min_points)
+    parts = _basins(
+        np.asarray(footprint.indices, dtype=np.int64),
+        footprint.displacement,
+        graph,
+        pts,
+        footprint.prominence,
+        min_points,
+    )
     if len(parts) == 1 or not _seen_between(footprint, parts, pts, graph):
         return [footprint]
     depths = [_lobe_depth(footprint, part, pts, graph) for part in parts]
@@ -79,7 +92,10 @@ def split_lobes(footprint: Footprint, points, graph, *, min_points: int,
     if claimed is None:
         claimed = np.full(graph.shape[0], -1, dtype=np.int32)
     parts = _lobe_fringes(parts, taus, footprint.edge_displacement, graph, pts, claimed)
-    return [replace(footprint, indices=part, depth=depth) for part, depth in zip(parts, depths, strict=True)]
+    return [
+        replace(footprint, indices=part, depth=depth)
+        for part, depth in zip(parts, depths, strict=True)
+    ]
 
 
 def _seen_between(footprint: Footprint, parts, pts, graph) -> bool:
@@ -121,8 +137,11 @@ def _lobe_depth(footprint: Footprint, part, pts, graph) -> float:
     nb = _two_ring(graph, deepest)
     nb = nb[np.isin(nb, part) & np.isfinite(h[nb])]
     plane = footprint.plane
-    depth = _quadric_value(plane.project(pts[nb]) - plane.project(pts[[deepest]]), h[nb]) \
-        if nb.size else float("nan")
+    depth = (
+        _quadric_value(plane.project(pts[nb]) - plane.project(pts[[deepest]]), h[nb])
+        if nb.size
+        else float("nan")
+    )
     if not sign * depth > 0:
         depth = float(sign * v[deepest])
     return depth
@@ -148,8 +167,15 @@ def _basins(foot, v, graph, pts, prominence, min_points):
     # compared within the smoothed field itself (smoothing lowers bottoms and saddles alike)
     order = np.argsort(-vals, kind="stable").astype(np.int64)
     root = np.empty(foot.size, dtype=np.int64)
-    flood_basins(order, sub.indptr.astype(np.int64), sub.indices.astype(np.int64), vals, float(prominence),
-           LOBE_PROMINENCE, root)
+    flood_basins(
+        order,
+        sub.indptr.astype(np.int64),
+        sub.indices.astype(np.int64),
+        vals,
+        float(prominence),
+        LOBE_PROMINENCE,
+        root,
+    )
     labels, sizes = np.unique(root, return_counts=True)
     big = labels[sizes >= min_points]
     # a lobe is a basin across a saddle: the pieces of a footprint that no edge joins
@@ -185,12 +211,13 @@ def _nearest_lobe(sub, root, vals, big, prominence):
         bottom = vals[members].max()
         core |= members & (vals >= bottom - 0.5 * max(prominence, LOBE_PROMINENCE * bottom))
     sources = np.flatnonzero(core)
-    _, _, nearest = dijkstra(sub, directed=False, indices=sources, min_only=True, return_predecessors=True)
+    _, _, nearest = dijkstra(
+        sub, directed=False, indices=sources, min_only=True, return_predecessors=True
+    )
     owner = root[np.where(nearest >= 0, nearest, np.arange(root.size))]
     deepest = big[int(np.argmax([vals[root == b].max() for b in big]))]
     owner[nearest < 0] = deepest
     return owner
-
 
 
 def _lobe_fringes(parts, taus, v_edge, graph, pts, claimed):
@@ -209,11 +236,13 @@ def _lobe_fringes(parts, taus, v_edge, graph, pts, claimed):
     idx = np.flatnonzero(pool)
     sub = induced_subgraph(graph, idx, points=pts)
     where = np.searchsorted(idx, foot)
-    _, _, nearest = dijkstra(sub, directed=False, indices=where, min_only=True, return_predecessors=True)
+    _, _, nearest = dijkstra(
+        sub, directed=False, indices=where, min_only=True, return_predecessors=True
+    )
     lobe_of = np.full(idx.size, -1, dtype=np.int64)
     starts = np.cumsum([0] + [len(p) for p in parts])
     for i in range(len(parts)):
-        lobe_of[where[starts[i]:starts[i + 1]]] = i
+        lobe_of[where[starts[i] : starts[i + 1]]] = i
     owner = np.where(nearest >= 0, lobe_of[np.maximum(nearest, 0)], -1)
     out = []
     for i, part in enumerate(parts):

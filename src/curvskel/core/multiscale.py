@@ -26,8 +26,15 @@ from .defaults import HISTOGRAM_BINS
 from .neighbors import neighbors_radius, neighbors_window
 from .threshold import hysteresis_thresholds
 
-__all__ = ["CurvatureScale", "curvature_scales", "scale_radii", "MAX_OCTAVES", "MAX_RADIUS_EXTENT",
-           "MIN_SCALE_POINTS", "MIN_SPREAD_FRACTION"]
+__all__ = [
+    "CurvatureScale",
+    "curvature_scales",
+    "scale_radii",
+    "MAX_OCTAVES",
+    "MAX_RADIUS_EXTENT",
+    "MIN_SCALE_POINTS",
+    "MIN_SPREAD_FRACTION",
+]
 
 #: Coarser scales searched above the automatic radius, each twice the one before ...
 MAX_OCTAVES = 4
@@ -45,6 +52,7 @@ MIN_SCALE_POINTS = 400
 #: disc's in-plane variance, a quarter disc (a corner) 0.28; invalid pixels
 #: scattered through a disc (holes in the data) keep about all of it.
 MIN_SPREAD_FRACTION = 0.75
+
 
 @dataclass(frozen=True, eq=False)
 class CurvatureScale:
@@ -116,8 +124,15 @@ class CurvatureScale:
         return v
 
     def to_dict(self) -> dict:
-        return {"radius": self.radius, "seed": self.seed_threshold, "boundary": self.boundary_threshold,
-                "median": self.median, "sigma": self.sigma, "step": self.step, "n_points": self.n_points}
+        return {
+            "radius": self.radius,
+            "seed": self.seed_threshold,
+            "boundary": self.boundary_threshold,
+            "median": self.median,
+            "sigma": self.sigma,
+            "step": self.step,
+            "n_points": self.n_points,
+        }
 
 
 def scale_radii(radius: float, extent: float, *, octaves: int = MAX_OCTAVES) -> list[float]:
@@ -177,9 +192,18 @@ def _whole(field, valid, typical=None):
     return np.where(spread >= MIN_SPREAD_FRACTION * typical, field.curvature, np.nan), typical
 
 
-def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, window: int | None = None,
-                     direction=None, octaves: int = MAX_OCTAVES, bins: int = HISTOGRAM_BINS,
-                     frozen=None) -> list[CurvatureScale]:
+def curvature_scales(
+    cloud,
+    radius: float,
+    spacing: float,
+    *,
+    extent: float,
+    window: int | None = None,
+    direction=None,
+    octaves: int = MAX_OCTAVES,
+    bins: int = HISTOGRAM_BINS,
+    frozen=None,
+) -> list[CurvatureScale]:
     """The cloud's curvature at the coarser scales of the ladder (:func:`scale_radii`).
 
     Parameters
@@ -228,7 +252,11 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
     out: list[CurvatureScale] = []
     reps = np.arange(vidx.size)  # positions into vidx of the current thinned cloud
     links: tuple = ()  # the voxel ladder's steps so far (CurvatureScale.links)
-    radii = scale_radii(radius, extent, octaves=octaves) if frozen is None else [sc.radius for sc in frozen]
+    radii = (
+        scale_radii(radius, extent, octaves=octaves)
+        if frozen is None
+        else [sc.radius for sc in frozen]
+    )
     for j, r in enumerate(radii, start=1):
         step = 2**j
         typical = None if frozen is None else frozen[j - 1].spread
@@ -240,10 +268,16 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
             if sub.n_valid < MIN_SCALE_POINTS:
                 break
             hs, ws = sub.shape
-            nb = (neighbors_window(sub.valid, sub.shape, window) if window is not None
-                  else neighbors_radius(sub.points, r, valid=sub.valid, shape=sub.shape))
-            field = compute_curvature(sub.points, nb, viewpoint=cloud.viewpoint) if cloud.viewpoint is not None \
+            nb = (
+                neighbors_window(sub.valid, sub.shape, window)
+                if window is not None
+                else neighbors_radius(sub.points, r, valid=sub.valid, shape=sub.shape)
+            )
+            field = (
+                compute_curvature(sub.points, nb, viewpoint=cloud.viewpoint)
+                if cloud.viewpoint is not None
                 else compute_curvature(sub.points, nb, direction=direction)
+            )
             field_c, typical = _whole(field, sub.valid, typical)
             # every pixel takes the curvature of the nearest kept pixel
             rows = np.minimum((np.arange(h) + step // 2) // step, hs - 1)
@@ -273,12 +307,36 @@ def curvature_scales(cloud, radius: float, spacing: float, *, extent: float, win
             thinned, n_sub = cell, int(reps.size)
         if frozen is not None:  # the survey's decisions, on this part of it
             f = frozen[j - 1]
-            out.append(CurvatureScale(r, values, steps, f.seed_threshold, f.boundary_threshold, f.median, f.sigma,
-                                      thinned, f.n_points, f.spread))
+            out.append(
+                CurvatureScale(
+                    r,
+                    values,
+                    steps,
+                    f.seed_threshold,
+                    f.boundary_threshold,
+                    f.median,
+                    f.sigma,
+                    thinned,
+                    f.n_points,
+                    f.spread,
+                )
+            )
             continue
         if not np.isfinite(sub_c).any():
             break
         rule = hysteresis_thresholds(sub_c, bins=bins)
-        out.append(CurvatureScale(r, values, steps, rule.seed, rule.boundary, rule.median, rule.sigma,
-                                  thinned, n_sub, typical))
+        out.append(
+            CurvatureScale(
+                r,
+                values,
+                steps,
+                rule.seed,
+                rule.boundary,
+                rule.median,
+                rule.sigma,
+                thinned,
+                n_sub,
+                typical,
+            )
+        )
     return out

@@ -19,8 +19,15 @@ from .._validation import check_positive, check_positive_int, check_shape, valid
 from ._nearest import KnnCells, _nearest, _tree, morton_order
 from ._spacing import planar_rows, point_spacing
 
-__all__ = ["Neighborhoods", "morton_order", "neighbors_knn", "neighbors_radius", "neighbors_window",
-           "point_spacing", "planar_rows"]
+__all__ = [
+    "Neighborhoods",
+    "morton_order",
+    "neighbors_knn",
+    "neighbors_radius",
+    "neighbors_window",
+    "point_spacing",
+    "planar_rows",
+]
 
 
 class Neighborhoods:
@@ -72,11 +79,32 @@ class Neighborhoods:
         sums, bit for bit).
     """
 
-    __slots__ = ("_indptr", "_indices", "_sizes", "method", "parameters", "grid", "balls", "visit",
-                 "by_distance", "moments")
+    __slots__ = (
+        "_indptr",
+        "_indices",
+        "_sizes",
+        "method",
+        "parameters",
+        "grid",
+        "balls",
+        "visit",
+        "by_distance",
+        "moments",
+    )
 
-    def __init__(self, indptr, indices, method: str, parameters: dict, *, grid=None, balls=None,
-                 visit=None, by_distance=None, moments=None):
+    def __init__(
+        self,
+        indptr,
+        indices,
+        method: str,
+        parameters: dict,
+        *,
+        grid=None,
+        balls=None,
+        visit=None,
+        by_distance=None,
+        moments=None,
+    ):
         self._indptr = indptr
         self._indices = indices
         self._sizes: NDArray[np.int64] | None = None
@@ -121,7 +149,9 @@ class Neighborhoods:
             evals, normals, sizes, _ = window_pca(points, valid, shape, self.parameters["window"])
         else:
             evals, normals, sizes = self.balls.pca(points)
-        if self._sizes is None:  # the rows' sizes depend on the grid or search only: kept for `sizes`
+        if (
+            self._sizes is None
+        ):  # the rows' sizes depend on the grid or search only: kept for `sizes`
             sizes.flags.writeable = False
             self._sizes = sizes
         return evals, normals, sizes
@@ -169,7 +199,7 @@ class Neighborhoods:
         return self._sizes
 
     def __getitem__(self, i: int) -> NDArray[np.integer]:
-        return self.indices[self.indptr[i]:self.indptr[i + 1]]
+        return self.indices[self.indptr[i] : self.indptr[i + 1]]
 
     def means(self, points) -> NDArray[np.float64]:
         """Centroid of each point's neighbourhood (NaN for empty rows)."""
@@ -193,7 +223,9 @@ class Neighborhoods:
 
         With ``rows`` (indices), only those rows are measured (the others are NaN).
         """
-        if self.method == "knn" and self._indptr is None:  # implied: the distances its search measured
+        if (
+            self.method == "knn" and self._indptr is None
+        ):  # implied: the distances its search measured
             implied = self.balls.radii(points, rows)
             if implied is not None:
                 return implied
@@ -276,8 +308,9 @@ def _knn(points, k, valid, *, with_moments: bool) -> Neighborhoods:
     if cells is not None:  # implied by the grid, not listed
         return Neighborhoods(None, None, "knn", {"k": k}, balls=cells, moments=moments)
     visit = np.empty(len(pts), dtype=np.int64)
-    nn, tree_rows, spatial = _nearest(pts, idx, k, np.empty((len(idx), k), dtype=_index_dtype(len(pts))),
-                                      visit=visit[:len(idx)])
+    nn, tree_rows, spatial = _nearest(
+        pts, idx, k, np.empty((len(idx), k), dtype=_index_dtype(len(pts))), visit=visit[: len(idx)]
+    )
     counts = np.zeros(len(pts), dtype=np.int64)
     counts[idx] = k
     indptr = np.concatenate([[0], np.cumsum(counts)])
@@ -289,9 +322,10 @@ def _knn(points, k, valid, *, with_moments: bool) -> Neighborhoods:
     if spatial and len(idx) < len(pts):  # the invalid points' (empty) rows last
         invalid = np.ones(len(pts), dtype=bool)
         invalid[idx] = False
-        visit[len(idx):] = np.flatnonzero(invalid)
-    return Neighborhoods(indptr, indices, "knn", {"k": k}, visit=visit if spatial else None,
-                         by_distance=by_distance)
+        visit[len(idx) :] = np.flatnonzero(invalid)
+    return Neighborhoods(
+        indptr, indices, "knn", {"k": k}, visit=visit if spatial else None, by_distance=by_distance
+    )
 
 
 def neighbors_radius(points, radius: float, *, valid=None, shape=None) -> Neighborhoods:
@@ -336,10 +370,14 @@ def neighbors_radius(points, radius: float, *, valid=None, shape=None) -> Neighb
         if camera is not None:
             balls = RadiusPixels.build(pts, ok, (h, w), radius, camera)
             if balls is not None:  # rows implied by the pixel windows: listed only if asked for
-                return Neighborhoods(None, None, "radius", {"radius": radius, "search": "pixel-window"}, balls=balls)
+                return Neighborhoods(
+                    None, None, "radius", {"radius": radius, "search": "pixel-window"}, balls=balls
+                )
     cells = RadiusCells.build(pts, idx, radius, len(pts))
     if cells is not None:  # rows implied by the cells: listed only if asked for
-        return Neighborhoods(None, None, "radius", {"radius": radius, "search": "cell-grid"}, balls=cells)
+        return Neighborhoods(
+            None, None, "radius", {"radius": radius, "search": "cell-grid"}, balls=cells
+        )
     order = morton_order(pts[idx])
     pairs = order[_tree(pts[idx[order]]).query_pairs(radius, output_type="ndarray")]
     m = len(idx)
@@ -379,7 +417,7 @@ def neighbors_window(valid, shape: tuple[int, int], window: int) -> Neighborhood
         raise ValueError(f"`window` must be odd (3, 5, 7 ...); got {window}")
     valid = np.array(valid, dtype=bool).reshape(-1)  # a copy: the rows are built from it later
     if valid.shape != (h * w,):
-        raise ValueError(f"`valid` must have {h * w} entries for shape {(h, w)}; got {valid.shape[0]}")
+        raise ValueError(
+            f"`valid` must have {h * w} entries for shape {(h, w)}; got {valid.shape[0]}"
+        )
     return Neighborhoods(None, None, "window", {"window": window}, grid=(valid, (h, w)))
-
-

@@ -39,8 +39,17 @@ from .reference import fit_plane
 __all__ = ["Orientation", "orientation", "warn_if_unsaid", "ORIENTATION_RULES"]
 
 #: The rules, in precedence order (recorded as ``parameters.orientation.rule``).
-ORIENTATION_RULES = ("up", "viewpoint", "sensor", "source-up", "height-map", "organized-frame",
-                     "cloud-viewpoint", "origin-in-front", "default-up")
+ORIENTATION_RULES = (
+    "up",
+    "viewpoint",
+    "sensor",
+    "source-up",
+    "height-map",
+    "organized-frame",
+    "cloud-viewpoint",
+    "origin-in-front",
+    "default-up",
+)
 #: A depth sensor returns no depth beyond this incidence (angle between its ray and the
 #: surface normal); the origin counts as a camera in front of the surface only when it sees
 #: the surface's centre at most this obliquely.
@@ -81,9 +90,11 @@ class Orientation:
     up: NDArray[np.float64] | None = None
 
     def to_dict(self) -> dict:
-        return {"rule": self.rule,
-                "viewpoint": None if self.viewpoint is None else [float(v) for v in self.viewpoint],
-                "up": None if self.up is None else [float(v) for v in self.up]}
+        return {
+            "rule": self.rule,
+            "viewpoint": None if self.viewpoint is None else [float(v) for v in self.viewpoint],
+            "up": None if self.up is None else [float(v) for v in self.up],
+        }
 
     def apply(self, cloud: PointCloud) -> PointCloud:
         """``cloud`` with this side as its own (its ``viewpoint`` and ``up`` set accordingly)."""
@@ -103,7 +114,9 @@ def _vector(value, name: str) -> NDArray[np.float64]:
     return v
 
 
-def orientation(cloud: PointCloud, sample=None, *, up=None, viewpoint=None, warn: bool = True) -> Orientation:
+def orientation(
+    cloud: PointCloud, sample=None, *, up=None, viewpoint=None, warn: bool = True
+) -> Orientation:
     """The side of ``cloud``'s surface that is "up", by the precedence of the module's rules.
 
     Parameters
@@ -133,12 +146,16 @@ def orientation(cloud: PointCloud, sample=None, *, up=None, viewpoint=None, warn
     'height-map'
     """
     if up is not None and viewpoint is not None:
-        raise ValueError("give `up` or `viewpoint`, not both: `up` is a direction the normals share, "
-                         "`viewpoint` the sensor position they face")
+        raise ValueError(
+            "give `up` or `viewpoint`, not both: `up` is a direction the normals share, "
+            "`viewpoint` the sensor position they face"
+        )
     if up is not None:
         u = _vector(up, "up")
         if not np.linalg.norm(u) > 0:
-            raise ValueError("`up` must not be the zero vector; give the direction that points out of the surface")
+            raise ValueError(
+                "`up` must not be the zero vector; give the direction that points out of the surface"
+            )
         return Orientation("up", up=u / np.linalg.norm(u))
     if viewpoint is not None:
         return Orientation("viewpoint", viewpoint=_vector(viewpoint, "viewpoint"))
@@ -154,7 +171,9 @@ def orientation(cloud: PointCloud, sample=None, *, up=None, viewpoint=None, warn
     if _height_map(cloud, pts):
         return Orientation("height-map", up=_DEFAULT_UP)
     if cloud.viewpoint is not None:
-        return Orientation("organized-frame" if cloud.organized else "cloud-viewpoint", viewpoint=cloud.viewpoint)
+        return Orientation(
+            "organized-frame" if cloud.organized else "cloud-viewpoint", viewpoint=cloud.viewpoint
+        )
     if pts is None:
         pts = _sample(cloud) if given is None else given
     if _origin_in_front(pts):
@@ -168,10 +187,14 @@ def orientation(cloud: PointCloud, sample=None, *, up=None, viewpoint=None, warn
 def warn_if_unsaid(orient: Orientation) -> None:
     """The warning of the last rule: nothing said which side is up."""
     if orient.rule == "default-up":
-        warnings.warn("nothing says which side of this surface is up (no sensor, no viewpoint, no height-map "
-                      "lattice, the origin beside the surface): +z is taken as up, so a deformation "
-                      "towards -z is a dent; give `up` / `--up X,Y,Z` or `viewpoint` / `--viewpoint X,Y,Z` "
-                      "to choose", CurvskelWarning, stacklevel=4)
+        warnings.warn(
+            "nothing says which side of this surface is up (no sensor, no viewpoint, no height-map "
+            "lattice, the origin beside the surface): +z is taken as up, so a deformation "
+            "towards -z is a dent; give `up` / `--up X,Y,Z` or `viewpoint` / `--viewpoint X,Y,Z` "
+            "to choose",
+            CurvskelWarning,
+            stacklevel=4,
+        )
 
 
 def _sample(cloud: PointCloud) -> NDArray[np.float64]:
@@ -192,10 +215,14 @@ def _height_map(cloud: PointCloud, pts) -> bool:
         return False
     x, y = cloud.grid[..., 0], cloud.grid[..., 1]
     coarse = min(cloud.shape) >= 3 * _LATTICE_PROBE_STEP  # enough rows and columns to tell
-    for step in ((_LATTICE_PROBE_STEP, 1) if coarse else (1,)):  # every 16th pixel first: a camera frame fails at once
+    for step in (
+        (_LATTICE_PROBE_STEP, 1) if coarse else (1,)
+    ):  # every 16th pixel first: a camera frame fails at once
         xs, ys, oks = x[::step, ::step], y[::step, ::step], ok[::step, ::step]
-        if not oks.any() or not ((_varies_only_along(xs, oks, 1) and _varies_only_along(ys, oks, 0))
-                                 or (_varies_only_along(xs, oks, 0) and _varies_only_along(ys, oks, 1))):
+        if not oks.any() or not (
+            (_varies_only_along(xs, oks, 1) and _varies_only_along(ys, oks, 0))
+            or (_varies_only_along(xs, oks, 0) and _varies_only_along(ys, oks, 1))
+        ):
             return False
     return True
 
@@ -245,5 +272,8 @@ def _origin_in_front(pts) -> bool:
     d = float(plane.origin @ plane.normal)  # the origin's distance to the plane
     to_centre = float(np.linalg.norm(plane.origin))
     extent = float(np.linalg.norm(np.ptp(pts, axis=0)))
-    return (abs(d) > FRONT_SPREAD * plane.residual and to_centre <= MAX_VIEW_DISTANCE_EXTENTS * extent
-            and abs(d) >= np.cos(np.radians(MAX_VIEW_INCIDENCE_DEG)) * to_centre)
+    return (
+        abs(d) > FRONT_SPREAD * plane.residual
+        and to_centre <= MAX_VIEW_DISTANCE_EXTENTS * extent
+        and abs(d) >= np.cos(np.radians(MAX_VIEW_INCIDENCE_DEG)) * to_centre
+    )

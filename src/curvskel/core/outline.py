@@ -33,8 +33,7 @@ import numpy as np
 if TYPE_CHECKING:
     from .reference import Plane
 
-__all__ = ["Outline", "deformation_outline", "outlines", "ring_area",
-           "OUTLINE_NEIGHBORHOOD"]
+__all__ = ["Outline", "deformation_outline", "outlines", "ring_area", "OUTLINE_NEIGHBORHOOD"]
 
 #: Points within this many spacings of the footprint are its surroundings in the triangulation.
 OUTLINE_NEIGHBORHOOD = 3.0
@@ -88,7 +87,9 @@ def _inside_ring(point, uv) -> bool:
     return bool(np.count_nonzero(crosses & (x < xs)) % 2)
 
 
-def deformation_outline(points, members, plane, spacing: float, *, valid=None, id: int = 0) -> Outline:
+def deformation_outline(
+    points, members, plane, spacing: float, *, valid=None, id: int = 0
+) -> Outline:
     """The outline of the footprint ``members`` (indices into ``points``) over ``plane``.
 
     Parameters
@@ -127,8 +128,14 @@ def deformation_outline(points, members, plane, spacing: float, *, valid=None, i
     lo, hi = uv.min(axis=0), uv.max(axis=0)
     pad = float((hi - lo).max()) + 10 * spacing
     # far corners outside everything: every real point is interior to the triangulation
-    box = np.array([[lo[0] - pad, lo[1] - pad], [hi[0] + pad, lo[1] - pad], [hi[0] + pad, hi[1] + pad],
-                    [lo[0] - pad, hi[1] + pad]])
+    box = np.array(
+        [
+            [lo[0] - pad, lo[1] - pad],
+            [hi[0] + pad, lo[1] - pad],
+            [hi[0] + pad, hi[1] + pad],
+            [lo[0] - pad, hi[1] + pad],
+        ]
+    )
     n_real = len(uv)
     uv_all = np.vstack([uv, box])
     inside_all = np.concatenate([inside, np.zeros(4, dtype=bool)])
@@ -186,7 +193,10 @@ def deformation_outline(points, members, plane, spacing: float, *, valid=None, i
     for k in order:
         r = rings_idx[k]
         ruv = cross_uv[r]
-        host = next((pi for pi, poly in enumerate(polygons) if _inside_ring(ruv[0], rings_uv[poly[0]])), None)
+        host = next(
+            (pi for pi, poly in enumerate(polygons) if _inside_ring(ruv[0], rings_uv[poly[0]])),
+            None,
+        )
         hole = host is not None
         # exteriors counter-clockwise, holes clockwise (RFC 7946)
         if (areas[k] > 0) == hole:
@@ -197,13 +207,26 @@ def deformation_outline(points, members, plane, spacing: float, *, valid=None, i
             polygons[host].append(len(rings) - 1)
         else:
             polygons.append([len(rings) - 1])
-    area = float(sum(abs(ring_area(rings_uv[poly[0]])) - sum(abs(ring_area(rings_uv[h])) for h in poly[1:])
-                     for poly in polygons))
+    area = float(
+        sum(
+            abs(ring_area(rings_uv[poly[0]])) - sum(abs(ring_area(rings_uv[h])) for h in poly[1:])
+            for poly in polygons
+        )
+    )
     return Outline(int(id), polygons, rings, rings_uv, area, plane)
 
 
 def outlines(analysis) -> list[Outline]:
     """The outline of every deformation of an :class:`~curvskel.analysis.Analysis`."""
     spacing = float(analysis.parameters["spacing"])
-    return [deformation_outline(analysis.cloud.points, d.region.indices, d.region.plane, spacing,
-                                valid=analysis.cloud.valid, id=d.id) for d in analysis.deformations]
+    return [
+        deformation_outline(
+            analysis.cloud.points,
+            d.region.indices,
+            d.region.plane,
+            spacing,
+            valid=analysis.cloud.valid,
+            id=d.id,
+        )
+        for d in analysis.deformations
+    ]

@@ -34,10 +34,13 @@ from .transversal import Branches, TransversalProfile, branches, transversal_pro
 
 __all__ = ["PaperDescription", "paper_regions", "paper_deformations", "METHODS", "check_method"]
 
+
 def check_method(method) -> str:
     """``method`` if it is one of ``METHODS``; a ValueError listing them otherwise."""
     if not isinstance(method, str) or method not in METHODS:
-        raise ValueError(f"`method` must be one of {', '.join(repr(m) for m in METHODS)}; got {method!r}")
+        raise ValueError(
+            f"`method` must be one of {', '.join(repr(m) for m in METHODS)}; got {method!r}"
+        )
     return method
 
 
@@ -65,14 +68,21 @@ class PaperDescription:
 
     def to_dict(self) -> dict:
         slopes = [p.relative_slope for p in self.profiles]
-        return {"n_boundary": self.n_boundary, "n_branches": self.branches.n_branches,
-                "n_groups": self.branches.n_groups, "branches": self.branches.to_dict(),
-                "directions": self.gradient.directions.tolist(), "stops": list(self.gradient.stops),
-                "mean_relative_slope": float(np.nanmean(slopes)) if slopes else None,
-                "transversal_paths": [p.to_dict() for p in self.profiles]}
+        return {
+            "n_boundary": self.n_boundary,
+            "n_branches": self.branches.n_branches,
+            "n_groups": self.branches.n_groups,
+            "branches": self.branches.to_dict(),
+            "directions": self.gradient.directions.tolist(),
+            "stops": list(self.gradient.stops),
+            "mean_relative_slope": float(np.nanmean(slopes)) if slopes else None,
+            "transversal_paths": [p.to_dict() for p in self.profiles],
+        }
 
 
-def paper_regions(curvature, adjacency, epsilon: float, *, min_points: int = 1) -> tuple[list[NDArray[np.int64]], int]:
+def paper_regions(
+    curvature, adjacency, epsilon: float, *, min_points: int = 1
+) -> tuple[list[NDArray[np.int64]], int]:
     """The deformations D' of lines 14-25: connected sets of curvature at least epsilon.
 
     Parameters
@@ -109,7 +119,7 @@ def paper_regions(curvature, adjacency, epsilon: float, *, min_points: int = 1) 
     starts = np.searchsorted(labels[order], np.arange(n + 1))
     out, dropped = [], 0
     for k in range(n):
-        idx = np.sort(order[starts[k]:starts[k + 1]]).astype(np.int64)
+        idx = np.sort(order[starts[k] : starts[k + 1]]).astype(np.int64)
         if idx.size < min_points:
             dropped += 1
             continue
@@ -128,8 +138,20 @@ def _measure(idx, heights):
     return depth, (-1 if depth < 0 else 1)
 
 
-def paper_deformations(points, curvature, adjacency, epsilon: float, clusters: LevelClusters, plane, *,
-                       heights, radius: float, min_points: int, n_paths: int, noise: float = 0.0):
+def paper_deformations(
+    points,
+    curvature,
+    adjacency,
+    epsilon: float,
+    clusters: LevelClusters,
+    plane,
+    *,
+    heights,
+    radius: float,
+    min_points: int,
+    n_paths: int,
+    noise: float = 0.0,
+):
     """Regions, boundaries, minimum paths and transversal paths of the paper's algorithm.
 
     Parameters
@@ -181,17 +203,39 @@ def paper_deformations(points, curvature, adjacency, epsilon: float, clusters: L
         crit = int(idx[np.nanargmax(c[idx])])
         boundary = epsilon_boundary(c, adjacency, idx, epsilon)
         depth, sign = _measure(idx, heights)
-        region = Region(idx, boundary, crit, plane, sign, depth, float(noise), crit, float(radius), float("nan"))
+        region = Region(
+            idx, boundary, crit, plane, sign, depth, float(noise), crit, float(radius), float("nan")
+        )
         allowed[:] = False
         allowed[idx] = True
         # a region point next to one below epsilon is on the boundary level; a path may step onto
         # the point below it too (the crossing), so the allowed set is the region and its ring
         ring = np.unique(adjacency[boundary].indices) if boundary.size else np.empty(0, np.int64)
         allowed[ring] = True
-        gp = gradient_paths(points, c, adjacency, crit, n_paths=n_paths, stop=epsilon, allowed=allowed,
-                            plane=plane, launch=radius)
-        profiles = [transversal_profile(points, c, p, clusters, radius=radius, reached_boundary=s == "boundary")
-                    for p, s in zip(gp.paths, gp.stops, strict=True)]
-        out.append((region, boundary, PaperDescription(gp, profiles, branches(profiles, gp.directions),
-                                                       int(boundary.size))))
+        gp = gradient_paths(
+            points,
+            c,
+            adjacency,
+            crit,
+            n_paths=n_paths,
+            stop=epsilon,
+            allowed=allowed,
+            plane=plane,
+            launch=radius,
+        )
+        profiles = [
+            transversal_profile(
+                points, c, p, clusters, radius=radius, reached_boundary=s == "boundary"
+            )
+            for p, s in zip(gp.paths, gp.stops, strict=True)
+        ]
+        out.append(
+            (
+                region,
+                boundary,
+                PaperDescription(
+                    gp, profiles, branches(profiles, gp.directions), int(boundary.size)
+                ),
+            )
+        )
     return out, {"too_small": dropped}

@@ -43,7 +43,14 @@ from .threshold import (  # noqa: F401 - the two constants were defined here fir
     CurvatureHistogram,
 )
 
-__all__ = ["Analysis", "Deformation", "analyze", "reference_surface", "MIN_CLOUD_POINTS", "LEAF_SPACINGS"]
+__all__ = [
+    "Analysis",
+    "Deformation",
+    "analyze",
+    "reference_surface",
+    "MIN_CLOUD_POINTS",
+    "LEAF_SPACINGS",
+]
 
 #: Fewer valid points than this cannot describe a surface with a deformation on it.
 MIN_CLOUD_POINTS = 20
@@ -51,15 +58,35 @@ MIN_CLOUD_POINTS = 20
 
 @blas_single_threaded
 @records_compile_time
-def analyze(data, *, k: int | None = None, radius: float | None = None, window: int | str | None = None,
-            seed_threshold: float | None = None, boundary_threshold: float | None = None,
-            bins: int = HISTOGRAM_BINS, n_levels: int = N_LEVELS, n_paths: int = N_PATHS,
-            min_points: int = MIN_REGION_POINTS, min_depth: float | None = None,
-            footprint_fraction: float = FOOTPRINT_FRACTION, leaf: float | None = None,
-            reference=None, scale: ScaleChoice | None = None, octaves: int | None = None,
-            rng: int = 0, intrinsics=None, depth_scale: float | None = None, method: str = "default",
-            plan: SurveyPlan | None = None, surface="all", up=None, viewpoint=None,
-            units: str | None = None, gate: bool = True) -> Analysis:
+def analyze(
+    data,
+    *,
+    k: int | None = None,
+    radius: float | None = None,
+    window: int | str | None = None,
+    seed_threshold: float | None = None,
+    boundary_threshold: float | None = None,
+    bins: int = HISTOGRAM_BINS,
+    n_levels: int = N_LEVELS,
+    n_paths: int = N_PATHS,
+    min_points: int = MIN_REGION_POINTS,
+    min_depth: float | None = None,
+    footprint_fraction: float = FOOTPRINT_FRACTION,
+    leaf: float | None = None,
+    reference=None,
+    scale: ScaleChoice | None = None,
+    octaves: int | None = None,
+    rng: int = 0,
+    intrinsics=None,
+    depth_scale: float | None = None,
+    method: str = "default",
+    plan: SurveyPlan | None = None,
+    surface="all",
+    up=None,
+    viewpoint=None,
+    units: str | None = None,
+    gate: bool = True,
+) -> Analysis:
     """Find the deformations of a mostly flat surface and their curvature skeletons.
 
     Parameters
@@ -201,42 +228,83 @@ def analyze(data, *, k: int | None = None, radius: float | None = None, window: 
     >>> result.n_deformations, result.deformations[0].description.kind
     (1, 'dent')
     """
-    options = _Options(k=k, radius=radius, window=window, seed_threshold=seed_threshold,
-                       boundary_threshold=boundary_threshold, bins=bins, n_levels=n_levels, n_paths=n_paths,
-                       min_points=min_points, min_depth=min_depth, footprint_fraction=footprint_fraction,
-                       leaf=leaf, scale=scale, octaves=octaves, rng=rng, method=method, surface=surface, up=up,
-                       viewpoint=viewpoint)
-    return _analyze(data, options, reference=reference, plan=plan, intrinsics=intrinsics, depth_scale=depth_scale,
-                    units=units, gate=gate)
+    options = _Options(
+        k=k,
+        radius=radius,
+        window=window,
+        seed_threshold=seed_threshold,
+        boundary_threshold=boundary_threshold,
+        bins=bins,
+        n_levels=n_levels,
+        n_paths=n_paths,
+        min_points=min_points,
+        min_depth=min_depth,
+        footprint_fraction=footprint_fraction,
+        leaf=leaf,
+        scale=scale,
+        octaves=octaves,
+        rng=rng,
+        method=method,
+        surface=surface,
+        up=up,
+        viewpoint=viewpoint,
+    )
+    return _analyze(
+        data,
+        options,
+        reference=reference,
+        plan=plan,
+        intrinsics=intrinsics,
+        depth_scale=depth_scale,
+        units=units,
+        gate=gate,
+    )
 
 
-def _analyze(data, options: _Options, *, reference, plan, intrinsics, depth_scale, units, gate: bool) -> Analysis:
+def _analyze(
+    data, options: _Options, *, reference, plan, intrinsics, depth_scale, units, gate: bool
+) -> Analysis:
     """:func:`analyze` with its options in one record: the whole call, and each part the change
     gate analyses (a crop, the reference against itself)."""
     if plan is not None and not _anchored(plan):
         # Run again with every cell grid starting at the plan's anchor, so that the grids of a
         # part of a survey (a tile) are the whole survey's.
         with grid_origin(plan.anchor):
-            return _analyze(data, options, reference=reference, plan=plan, intrinsics=intrinsics,
-                            depth_scale=depth_scale, units=units, gate=gate)
+            return _analyze(
+                data,
+                options,
+                reference=reference,
+                plan=plan,
+                intrinsics=intrinsics,
+                depth_scale=depth_scale,
+                units=units,
+                gate=gate,
+            )
     t0 = method_clock()
     if units is not None and isinstance(data, PointCloud) and units != data.units:
-        raise ValueError(f"`units` {units!r}: this PointCloud's coordinates are in {data.units!r}; `units` "
-                         "names an array's unit (make the cloud with the unit it has instead)")
+        raise ValueError(
+            f"`units` {units!r}: this PointCloud's coordinates are in {data.units!r}; `units` "
+            "names an array's unit (make the cloud with the unit it has instead)"
+        )
     cloud = as_cloud(data, intrinsics=intrinsics, depth_scale=depth_scale, units=units or "m")
     _check_size(cloud)
     options = dataclasses.replace(options, method=check_method(options.method))
     method = options.method
     whole = "gate=False"  # why the frame is analysed whole, for parameters["change"]["gate"]
     if gate and isinstance(reference, PixelReference) and method != "paper" and plan is None:
-        whole = gated_analysis(_analyze_part, cloud, reference, options)  # a str when the gate does not apply
+        whole = gated_analysis(
+            _analyze_part, cloud, reference, options
+        )  # a str when the gate does not apply
         if not isinstance(whole, str):
             return whole
     if method == "paper":
-        options = dataclasses.replace(options, octaves=_check_paper_options(options.boundary_threshold,
-                                                                            options.octaves))
+        options = dataclasses.replace(
+            options, octaves=_check_paper_options(options.boundary_threshold, options.octaves)
+        )
         if plan is not None:
-            raise ValueError("the paper mode takes no survey `plan` (a tiled analysis runs the default method)")
+            raise ValueError(
+                "the paper mode takes no survey `plan` (a tiled analysis runs the default method)"
+            )
     if plan is not None:
         options = _planned(plan, cloud, options, reference)
     options = _check_options(options)
@@ -244,38 +312,70 @@ def _analyze(data, options: _Options, *, reference, plan, intrinsics, depth_scal
     # The orientation's warning waits for the result, so that a failing analysis gives only its error.
     orient = orientation(cloud, up=options.up, viewpoint=options.viewpoint, warn=False)
     cloud = orient.apply(cloud)
-    probe = functools.partial(_crease_probe, k=options.k, radius=options.radius, window=options.window,
-                              scale=options.scale, rng=options.rng)
+    probe = functools.partial(
+        _crease_probe,
+        k=options.k,
+        radius=options.radius,
+        window=options.window,
+        scale=options.scale,
+        rng=options.rng,
+    )
     change = seen = None
     if reference is not None:  # a frame of a fixed camera is compared pixel against pixel
         reference, change = match_reference(reference, cloud)
         if change is not None and method != "paper":
             # The pixels are compared within one surface of each image; the reference's
             # surfaces are found once, the frame's each time.
-            surfaces = functools.partial(scene_surfaces, probe=probe, min_points=options.min_points,
-                                         rng=options.rng)
+            surfaces = functools.partial(
+                scene_surfaces, probe=probe, min_points=options.min_points, rng=options.rng
+            )
             reference.segment(surfaces)
             change = dataclasses.replace(change, surfaces=surfaces(cloud))
         if change is not None:
             # Only the pixels seen in both images and not behind an occluder are analysed; the
             # frame's other points stand for the scene's other surfaces.
-            seen, cloud = Others(cloud.points[cloud.valid], cloud.viewpoint), dataclasses.replace(cloud, valid=change.kept)
+            seen, cloud = (
+                Others(cloud.points[cloud.valid], cloud.viewpoint),
+                dataclasses.replace(cloud, valid=change.kept),
+            )
             _check_size(cloud)
     vpts = cloud.points if cloud.n_valid == cloud.n_points else cloud.points[cloud.valid]
     n_dup = _check_duplicates(vpts)
     if method == "paper" or plan is not None or reference is not None or choice.kind == "whole":
-        result = _analyze_cloud(cloud, options, t0=t0, reference=reference, plan=plan, orient=orient, n_dup=n_dup,
-                                change=change, others=seen if method != "paper" else None)
-        if "change" in result.parameters:  # a fixed camera's frame, analysed whole: the gate says why
+        result = _analyze_cloud(
+            cloud,
+            options,
+            t0=t0,
+            reference=reference,
+            plan=plan,
+            orient=orient,
+            n_dup=n_dup,
+            change=change,
+            others=seen if method != "paper" else None,
+        )
+        if (
+            "change" in result.parameters
+        ):  # a fixed camera's frame, analysed whole: the gate says why
             result.parameters["change"]["gate"] = {"applied": False, "why": whole}
         warn_if_unsaid(orient)
         return result
 
     def run(part, stages=None, others=None):
-        return _analyze_cloud(part, options, t0=method_clock(), reference=None, plan=None, orient=orient,
-                              n_dup=n_dup, stages=stages, others=others)
+        return _analyze_cloud(
+            part,
+            options,
+            t0=method_clock(),
+            reference=None,
+            plan=None,
+            orient=orient,
+            n_dup=n_dup,
+            stages=stages,
+            others=others,
+        )
 
-    result = analyze_scene(cloud, choice, run, probe, min_points=options.min_points, rng=options.rng, t0=t0)
+    result = analyze_scene(
+        cloud, choice, run, probe, min_points=options.min_points, rng=options.rng, t0=t0
+    )
     warn_if_unsaid(orient)
     return result
 
@@ -283,8 +383,16 @@ def _analyze(data, options: _Options, *, reference, plan, intrinsics, depth_scal
 def _analyze_part(cloud: PointCloud, reference: PixelReference, options: _Options) -> Analysis:
     """A part of a fixed camera's frame (a crop, or the reference itself) against ``reference``
     with the call's ``options``, not gated again: what the change gate analyses."""
-    return _analyze(cloud, options, reference=reference, plan=None, intrinsics=None, depth_scale=None, units=None,
-                    gate=False)
+    return _analyze(
+        cloud,
+        options,
+        reference=reference,
+        plan=None,
+        intrinsics=None,
+        depth_scale=None,
+        units=None,
+        gate=False,
+    )
 
 
 # -- the checks of analyze, in its order ---------------------------------------------------
@@ -295,7 +403,9 @@ def _anchored(plan) -> bool:
     if not isinstance(plan, SurveyPlan):
         return True  # _planned says what is wrong with it
     origin = current_origin()
-    return origin is not None and bool(np.array_equal(origin, np.asarray(plan.anchor, dtype=np.float64)))
+    return origin is not None and bool(
+        np.array_equal(origin, np.asarray(plan.anchor, dtype=np.float64))
+    )
 
 
 def _check_size(cloud: PointCloud) -> None:
@@ -310,13 +420,28 @@ def _planned(plan, cloud: PointCloud, o: _Options, reference) -> _Options:
     """``o`` with the ``scale`` and ``leaf`` a :class:`~curvskel.core.plan.SurveyPlan` fixes (an
     error when an option it decides is given too, or the cloud is organized)."""
     if not isinstance(plan, SurveyPlan):
-        raise TypeError(f"`plan` must be a SurveyPlan (from curvskel.core.plan.survey_plan); got {type(plan).__name__}")
-    given = {"k": o.k, "radius": o.radius, "window": o.window, "scale": o.scale, "leaf": o.leaf, "octaves": o.octaves,
-             "seed_threshold": o.seed_threshold, "boundary_threshold": o.boundary_threshold, "reference": reference}
+        raise TypeError(
+            f"`plan` must be a SurveyPlan (from curvskel.core.plan.survey_plan); got {type(plan).__name__}"
+        )
+    given = {
+        "k": o.k,
+        "radius": o.radius,
+        "window": o.window,
+        "scale": o.scale,
+        "leaf": o.leaf,
+        "octaves": o.octaves,
+        "seed_threshold": o.seed_threshold,
+        "boundary_threshold": o.boundary_threshold,
+        "reference": reference,
+    }
     clash = [name for name, v in given.items() if v is not None]
     if clash:
-        raise ValueError(f"`plan` fixes the scale, leaf, thresholds and coarser scales; do not give "
-                         f"{', '.join('`' + n + '`' for n in clash)} with it")
+        raise ValueError(
+            f"`plan` fixes the scale, leaf, thresholds and coarser scales; do not give "
+            f"{', '.join('`' + n + '`' for n in clash)} with it"
+        )
     if cloud.organized:
-        raise ValueError("`plan` is for unstructured clouds (a survey's points); analyse an organized frame without it")
+        raise ValueError(
+            "`plan` is for unstructured clouds (a survey's points); analyse an organized frame without it"
+        )
     return dataclasses.replace(o, scale=plan.scale, leaf=plan.leaf)

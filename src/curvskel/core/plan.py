@@ -47,8 +47,11 @@ PLANE_SAMPLE = 20_000
 
 def plane_sample(vpts, rng):
     """At most ``PLANE_SAMPLE`` valid points, for the base plane and the search extent."""
-    return vpts if len(vpts) <= PLANE_SAMPLE else vpts[
-        np.random.default_rng(rng).choice(len(vpts), PLANE_SAMPLE, replace=False)]
+    return (
+        vpts
+        if len(vpts) <= PLANE_SAMPLE
+        else vpts[np.random.default_rng(rng).choice(len(vpts), PLANE_SAMPLE, replace=False)]
+    )
 
 
 def base_plane(cloud: PointCloud, sample) -> Plane:
@@ -120,19 +123,32 @@ class SurveyPlan:
 
     def region_numbers(self) -> RegionNumbers:
         """The ``survey`` numbers of :func:`~curvskel.core.regions.find_regions`."""
-        return RegionNumbers(median=self.median, sigma=self.sigma, edge=self.edge, n_valid=self.n_valid)
+        return RegionNumbers(
+            median=self.median, sigma=self.sigma, edge=self.edge, n_valid=self.n_valid
+        )
 
     def to_dict(self) -> dict:
         return {
             "scale": self.scale.to_dict(),
-            "plane": {"origin": self.plane.origin.tolist(), "normal": self.plane.normal.tolist(),
-                      "axes": self.plane.axes.tolist(), "residual": self.plane.residual,
-                      "n_inliers": self.plane.n_inliers},
-            "seed_threshold": self.seed_threshold, "boundary_threshold": self.boundary_threshold,
-            "median": self.median, "sigma": self.sigma, "leaf": self.leaf, "edge": self.edge,
-            "n_valid": self.n_valid, "anchor": list(self.anchor),
+            "plane": {
+                "origin": self.plane.origin.tolist(),
+                "normal": self.plane.normal.tolist(),
+                "axes": self.plane.axes.tolist(),
+                "residual": self.plane.residual,
+                "n_inliers": self.plane.n_inliers,
+            },
+            "seed_threshold": self.seed_threshold,
+            "boundary_threshold": self.boundary_threshold,
+            "median": self.median,
+            "sigma": self.sigma,
+            "leaf": self.leaf,
+            "edge": self.edge,
+            "n_valid": self.n_valid,
+            "anchor": list(self.anchor),
             "scales": [sc.to_dict() | {"spread": sc.spread} for sc in self.scales],
-            "extent": self.extent, "support": self.support, "sample": self.sample,
+            "extent": self.extent,
+            "support": self.support,
+            "sample": self.sample,
         }
 
     @classmethod
@@ -140,20 +156,57 @@ class SurveyPlan:
         """The plan :meth:`to_dict` wrote (a result's ``parameters["plan"]``), to run again."""
         s = d["scale"]
         p = d["plane"]
-        plane = Plane(np.asarray(p["origin"], dtype=np.float64), np.asarray(p["normal"], dtype=np.float64),
-                      np.asarray(p["axes"], dtype=np.float64), float(p["residual"]), int(p["n_inliers"]))
-        scales = tuple(CurvatureScale(float(sc["radius"]), np.empty(0), (np.empty(0, dtype=np.int32),),
-                                      float(sc["seed"]), float(sc["boundary"]),
-                                      float(sc["median"]), float(sc["sigma"]), float(sc["step"]),
-                                      int(sc["n_points"]), float(sc["spread"])) for sc in d["scales"])
-        return cls(ScaleChoice(float(s["radius"]), float(s["spacing"]), float(s["noise"]), s["limited_by"]),
-                   plane, float(d["seed_threshold"]), float(d["boundary_threshold"]), float(d["median"]),
-                   float(d["sigma"]), float(d["leaf"]), float(d["edge"]), int(d["n_valid"]),
-                   tuple(float(a) for a in d["anchor"]), scales, float(d["extent"]), dict(d.get("sample", {})))
+        plane = Plane(
+            np.asarray(p["origin"], dtype=np.float64),
+            np.asarray(p["normal"], dtype=np.float64),
+            np.asarray(p["axes"], dtype=np.float64),
+            float(p["residual"]),
+            int(p["n_inliers"]),
+        )
+        scales = tuple(
+            CurvatureScale(
+                float(sc["radius"]),
+                np.empty(0),
+                (np.empty(0, dtype=np.int32),),
+                float(sc["seed"]),
+                float(sc["boundary"]),
+                float(sc["median"]),
+                float(sc["sigma"]),
+                float(sc["step"]),
+                int(sc["n_points"]),
+                float(sc["spread"]),
+            )
+            for sc in d["scales"]
+        )
+        return cls(
+            ScaleChoice(
+                float(s["radius"]), float(s["spacing"]), float(s["noise"]), s["limited_by"]
+            ),
+            plane,
+            float(d["seed_threshold"]),
+            float(d["boundary_threshold"]),
+            float(d["median"]),
+            float(d["sigma"]),
+            float(d["leaf"]),
+            float(d["edge"]),
+            int(d["n_valid"]),
+            tuple(float(a) for a in d["anchor"]),
+            scales,
+            float(d["extent"]),
+            dict(d.get("sample", {})),
+        )
 
 
-def survey_plan(data, *, anchor=None, extent: float | None = None, bins: int = HISTOGRAM_BINS,
-                octaves: int = MAX_OCTAVES, rng: int = 0, sample: dict | None = None) -> SurveyPlan:
+def survey_plan(
+    data,
+    *,
+    anchor=None,
+    extent: float | None = None,
+    bins: int = HISTOGRAM_BINS,
+    octaves: int = MAX_OCTAVES,
+    rng: int = 0,
+    sample: dict | None = None,
+) -> SurveyPlan:
     """The decisions :func:`~curvskel.analyze` would make on ``data``, frozen for its parts.
 
     Parameters
@@ -193,8 +246,10 @@ def survey_plan(data, *, anchor=None, extent: float | None = None, bins: int = H
     """
     cloud = as_cloud(data)
     if cloud.organized:
-        raise ValueError("a survey plan is for unstructured clouds (a survey's points); "
-                         "an organized frame is analysed whole")
+        raise ValueError(
+            "a survey plan is for unstructured clouds (a survey's points); "
+            "an organized frame is analysed whole"
+        )
     vpts = cloud.points if cloud.n_valid == cloud.n_points else cloud.points[cloud.valid]
     anchor = vpts.min(axis=0) if anchor is None else np.asarray(anchor, dtype=np.float64).reshape(3)
     with grid_origin(anchor):
@@ -204,17 +259,58 @@ def survey_plan(data, *, anchor=None, extent: float | None = None, bins: int = H
         curv = compute_curvature(cloud.points, nb, direction=plane.normal)
         del nb
         rule = hysteresis_thresholds(curv.curvature, bins=bins)
-        connected = adjacency_connected(cloud.points, LEAF_SPACINGS * choice.spacing, valid=cloud.valid)
+        connected = adjacency_connected(
+            cloud.points, LEAF_SPACINGS * choice.spacing, valid=cloud.valid
+        )
         edge = edge_median(connected.graph, cloud.points)
         if extent is None:
             uv = plane.project(pts_sample)
             extent = float(min(np.ptp(uv[:, 0]), np.ptp(uv[:, 1])))
-        scales = curvature_scales(cloud, choice.radius, choice.spacing, extent=extent, direction=plane.normal,
-                                  octaves=octaves, bins=bins) if octaves else []
-    frozen = tuple(CurvatureScale(sc.radius, np.empty(0), (np.empty(0, dtype=np.int32),), sc.seed_threshold,
-                                  sc.boundary_threshold, sc.median, sc.sigma, sc.step, sc.n_points, sc.spread)
-                   for sc in scales)
-    record = {"rule": "the whole cloud", "n_points": int(cloud.n_valid)} if sample is None else dict(sample)
-    return SurveyPlan(choice, plane, float(rule.seed), float(rule.boundary), float(rule.median),
-                      float(rule.sigma), float(connected.leaf), float(edge), int(cloud.n_valid),
-                      tuple(float(a) for a in anchor), frozen, float(extent), record)
+        scales = (
+            curvature_scales(
+                cloud,
+                choice.radius,
+                choice.spacing,
+                extent=extent,
+                direction=plane.normal,
+                octaves=octaves,
+                bins=bins,
+            )
+            if octaves
+            else []
+        )
+    frozen = tuple(
+        CurvatureScale(
+            sc.radius,
+            np.empty(0),
+            (np.empty(0, dtype=np.int32),),
+            sc.seed_threshold,
+            sc.boundary_threshold,
+            sc.median,
+            sc.sigma,
+            sc.step,
+            sc.n_points,
+            sc.spread,
+        )
+        for sc in scales
+    )
+    record = (
+        {"rule": "the whole cloud", "n_points": int(cloud.n_valid)}
+        if sample is None
+        else dict(sample)
+    )
+    return SurveyPlan(
+        choice,
+        plane,
+        float(rule.seed),
+        float(rule.boundary),
+        float(rule.median),
+        float(rule.sigma),
+        float(connected.leaf),
+        float(edge),
+        int(cloud.n_valid),
+        tuple(float(a) for a in anchor),
+        frozen,
+        float(extent),
+        record,
+    )

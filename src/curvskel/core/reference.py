@@ -59,7 +59,10 @@ class Plane:
         pts = np.asarray(points, dtype=np.float64)
         h = (pts - self.origin) @ self.normal
         if self.quadric is not None:
-            h = h - _quadric_design(self.project(pts), _poly_terms(len(self.quadric))) @ self.quadric
+            h = (
+                h
+                - _quadric_design(self.project(pts), _poly_terms(len(self.quadric))) @ self.quadric
+            )
         return h
 
     def project(self, points) -> NDArray[np.float64]:
@@ -67,9 +70,13 @@ class Plane:
         return (np.asarray(points, dtype=np.float64) - self.origin) @ self.axes.T
 
     def to_dict(self) -> dict:
-        return {"origin": self.origin.tolist(), "normal": self.normal.tolist(),
-                "residual": self.residual, "n_inliers": self.n_inliers,
-                "quadric": None if self.quadric is None else self.quadric.tolist()}
+        return {
+            "origin": self.origin.tolist(),
+            "normal": self.normal.tolist(),
+            "residual": self.residual,
+            "n_inliers": self.n_inliers,
+            "quadric": None if self.quadric is None else self.quadric.tolist(),
+        }
 
 
 def _poly_terms(n_coef):
@@ -83,10 +90,12 @@ def _poly_terms(n_coef):
 def _quadric_design(uv, degree: int = 2):
     """Monomials of ``(u, v)`` by total degree: 1, u, v, u^2, uv, v^2, u^3, u^2 v, ..."""
     u, v = uv[:, 0], uv[:, 1]
-    return np.column_stack([u ** (d - j) * v ** j for d in range(degree + 1) for j in range(d + 1)])
+    return np.column_stack([u ** (d - j) * v**j for d in range(degree + 1) for j in range(d + 1)])
 
 
-def fit_quadric(points, plane: Plane, *, trim_sigmas: float = PLANE_TRIM_SIGMAS, degree: int = 2) -> Plane:
+def fit_quadric(
+    points, plane: Plane, *, trim_sigmas: float = PLANE_TRIM_SIGMAS, degree: int = 2
+) -> Plane:
     r"""The quadric height field over ``plane`` that best fits ``points``, refit without outliers.
 
     Parameters
@@ -149,8 +158,10 @@ def fit_quadric(points, plane: Plane, *, trim_sigmas: float = PLANE_TRIM_SIGMAS,
         keep = new_keep
     r = h - design @ coef
     residual = MAD_TO_SIGMA * median(np.abs(r[keep] - median(r[keep])))
-    scale = np.array([span ** d for d in range(degree + 1) for _ in range(d + 1)])
-    return Plane(plane.origin, plane.normal, plane.axes, float(residual), int(keep.sum()), coef / scale)
+    scale = np.array([span**d for d in range(degree + 1) for _ in range(d + 1)])
+    return Plane(
+        plane.origin, plane.normal, plane.axes, float(residual), int(keep.sum()), coef / scale
+    )
 
 
 #: A design whose Gram matrix's eigenvalues lie within this ratio (a condition number of at
@@ -229,7 +240,9 @@ def fit_plane(points, *, up=None, trim_sigmas: float = PLANE_TRIM_SIGMAS) -> Pla
     # collinear: the second spread is round-off of the first (~1e-16 of it)
     if spread[1] <= 1e-12 * max(spread[0], 1e-300):
         raise ValueError("the points are collinear (or coincide); no plane can be fitted")
-    up_vec = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, dtype=np.float64).reshape(3)
+    up_vec = (
+        np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, dtype=np.float64).reshape(3)
+    )
     if normal @ up_vec < 0:
         normal = -normal
     u = axes[0] - (axes[0] @ normal) * normal
@@ -267,7 +280,9 @@ class ReferenceSurface:
         pts = as_points(self.points, name="points")
         normals = as_points(self.normals, name="normals")
         if normals.shape != pts.shape:
-            raise ValueError(f"`normals` must have the shape of `points` {pts.shape}; got {normals.shape}")
+            raise ValueError(
+                f"`normals` must have the shape of `points` {pts.shape}; got {normals.shape}"
+            )
         if len(pts) == 0:
             raise ValueError("a reference surface needs at least one point")
         object.__setattr__(self, "points", pts)
@@ -285,8 +300,10 @@ class ReferenceSurface:
         """
         ok = finite_rows(normals)
         if ok.sum() < 3:
-            raise ValueError("the reference cloud has fewer than 3 points with a defined normal; "
-                             "is it the undeformed scan of the same surface?")
+            raise ValueError(
+                "the reference cloud has fewer than 3 points with a defined normal; "
+                "is it the undeformed scan of the same surface?"
+            )
         centroids = neighborhoods.means(points)
         return cls(centroids[ok], np.asarray(normals, dtype=np.float64)[ok], source)
 

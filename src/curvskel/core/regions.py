@@ -145,7 +145,9 @@ class RegionSearch:
     rejected: dict[str, int]
 
 
-def grow_regions(curvature, adjacency, *, seed_threshold: float, boundary_threshold: float) -> NDArray[np.int32]:
+def grow_regions(
+    curvature, adjacency, *, seed_threshold: float, boundary_threshold: float
+) -> NDArray[np.int32]:
     """Grow a region from every seed over points above the boundary level.
 
     Parameters
@@ -227,18 +229,35 @@ def boundary_points(mask, adjacency) -> NDArray[np.bool_]:
         raise ValueError(f"`adjacency` must have shape ({m.size}, {m.size}); got {a.shape}")
     rows = np.flatnonzero(m)
     hit = np.empty(rows.size, dtype=bool)
-    on_boundary(a.indptr, a.indices, a.data, rows, m, hit)  # reads only the mask's rows, not the whole graph
+    on_boundary(
+        a.indptr, a.indices, a.data, rows, m, hit
+    )  # reads only the mask's rows, not the whole graph
     out = np.zeros(m.size, dtype=bool)
     out[rows[hit]] = True
     return out
 
 
-def find_regions(points, curvature, adjacency, *, seed_threshold: float,
-                 boundary_threshold: float, radius: float, valid=None, up=None,
-                 footprint_fraction: float = FOOTPRINT_FRACTION, min_points: int = MIN_REGION_POINTS,
-                 min_depth: float | None = None, displacement=None, scales=(), noise: float = 0.0,
-                 footprint=measure_footprint, survey: RegionNumbers | None = None, heights=None,
-                 others=None) -> RegionSearch:
+def find_regions(
+    points,
+    curvature,
+    adjacency,
+    *,
+    seed_threshold: float,
+    boundary_threshold: float,
+    radius: float,
+    valid=None,
+    up=None,
+    footprint_fraction: float = FOOTPRINT_FRACTION,
+    min_points: int = MIN_REGION_POINTS,
+    min_depth: float | None = None,
+    displacement=None,
+    scales=(),
+    noise: float = 0.0,
+    footprint=measure_footprint,
+    survey: RegionNumbers | None = None,
+    heights=None,
+    others=None,
+) -> RegionSearch:
     """Deformations of the surface: curvature candidates turned into measured footprints.
 
     Parameters
@@ -353,34 +372,80 @@ def find_regions(points, curvature, adjacency, *, seed_threshold: float,
     radius = check_positive(radius, "radius")
     min_points = check_positive_int(min_points, "min_points", minimum=1)
     ok = finite_rows(pts) if valid is None else np.asarray(valid, dtype=bool)
-    candidates = grow_regions(c, adjacency, seed_threshold=seed_threshold,
-                              boundary_threshold=boundary_threshold)
-    rejected = {r.value: 0 for r in (Rejection.TOO_SMALL, Rejection.TOO_SHALLOW, Rejection.MERGED,
-                                     Rejection.NO_RIM)}
+    candidates = grow_regions(
+        c, adjacency, seed_threshold=seed_threshold, boundary_threshold=boundary_threshold
+    )
+    rejected = {
+        r.value: 0
+        for r in (Rejection.TOO_SMALL, Rejection.TOO_SHALLOW, Rejection.MERGED, Rejection.NO_RIM)
+    }
     survey = RegionNumbers() if survey is None else survey
-    surface, candidates, n_curv = _surface(pts, ok, adjacency, candidates, up=up, fraction=footprint_fraction,
-                                           min_depth=min_depth, displacement=displacement, noise=noise,
-                                           min_points=min_points, edge=survey.edge, heights=heights,
-                                           others=others)
+    surface, candidates, n_curv = _surface(
+        pts,
+        ok,
+        adjacency,
+        candidates,
+        up=up,
+        fraction=footprint_fraction,
+        min_depth=min_depth,
+        displacement=displacement,
+        noise=noise,
+        min_points=min_points,
+        edge=survey.edge,
+        heights=heights,
+        others=others,
+    )
     n_valid = int(np.count_nonzero(ok)) if survey.n_valid is None else survey.n_valid
-    queue = _queue(c, candidates, n_curv, radius, scales, surface.graph, min_points, n_valid, survey.median,
-                   survey.sigma)
-    claimed, accepted = _measure_all(queue, surface, footprint, rejected, min_points=min_points,
-                                     min_depth=min_depth, noise=noise)
-    accepted = _split_all(accepted, surface, c, claimed, rejected, min_points=min_points,
-                          fraction=footprint_fraction)
+    queue = _queue(
+        c,
+        candidates,
+        n_curv,
+        radius,
+        scales,
+        surface.graph,
+        min_points,
+        n_valid,
+        survey.median,
+        survey.sigma,
+    )
+    claimed, accepted = _measure_all(
+        queue, surface, footprint, rejected, min_points=min_points, min_depth=min_depth, noise=noise
+    )
+    accepted = _split_all(
+        accepted, surface, c, claimed, rejected, min_points=min_points, fraction=footprint_fraction
+    )
     return RegionSearch(_regions(accepted, c, surface.graph, rejected), candidates, rejected)
 
 
-def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displacement, noise, min_points,
-             edge=None, heights=None, others=None):
+def _surface(
+    pts,
+    ok,
+    adjacency,
+    candidates,
+    *,
+    up,
+    fraction,
+    min_depth,
+    displacement,
+    noise,
+    min_points,
+    edge=None,
+    heights=None,
+    others=None,
+):
     """The :class:`~curvskel.core.footprint.Surface` every candidate is measured on; with
     ``displacement``, its own candidates added after the curvature's (whose
     number is returned too)."""
     graph = sp.csr_matrix(adjacency)
     ring_mean = Smoother(graph, SMOOTHING_PASSES, points=pts)
-    h_ref = None if displacement is None else np.where(ok, np.nan_to_num(np.asarray(displacement, dtype=np.float64)), 0.0)
-    hs_ref = None  # the displacement is smoothed once, for its seeds and every candidate's footprint
+    h_ref = (
+        None
+        if displacement is None
+        else np.where(ok, np.nan_to_num(np.asarray(displacement, dtype=np.float64)), 0.0)
+    )
+    hs_ref = (
+        None  # the displacement is smoothed once, for its seeds and every candidate's footprint
+    )
     n_curv = int(candidates.max()) + 1 if candidates.size else 0
     if h_ref is not None:
         hs_ref = ring_mean(h_ref)
@@ -392,25 +457,51 @@ def _surface(pts, ok, adjacency, candidates, *, up, fraction, min_depth, displac
         candidates = _displacement_candidates(candidates, ring_mean(h), ok, graph, min_points)
     if edge is None:
         edge = edge_median(graph, pts) if graph.nnz else None
-    surface = Surface(pts, ok, graph, ring_mean, up=up, fraction=fraction, min_depth=min_depth,
-                      displacement=h_ref, smoothed=hs_ref, sensor_noise=float(noise), edge=edge, others=others)
+    surface = Surface(
+        pts,
+        ok,
+        graph,
+        ring_mean,
+        up=up,
+        fraction=fraction,
+        min_depth=min_depth,
+        displacement=h_ref,
+        smoothed=hs_ref,
+        sensor_noise=float(noise),
+        edge=edge,
+        others=others,
+    )
     return surface, candidates, n_curv
 
 
-def _queue(c, candidates, n_curv, radius, scales, graph, min_points, n_ok, median_c=None, sigma=None):
+def _queue(
+    c, candidates, n_curv, radius, scales, graph, min_points, n_ok, median_c=None, sigma=None
+):
     """Every scale's candidates, ``(significance, members, radius, member curvature, smallest)``,
     the most significant first; the displacement's candidates (NaN) after the curvature's."""
     queue = [q + (min_points,) for q in _candidates(c, candidates, n_curv, radius, median_c, sigma)]
     for level in scales:
         c_level = level.curvature  # built per point on access, so it is dropped after this scale
-        labels = grow_regions(c_level, graph, seed_threshold=level.seed_threshold,
-                              boundary_threshold=level.boundary_threshold)
+        labels = grow_regions(
+            c_level,
+            graph,
+            seed_threshold=level.seed_threshold,
+            boundary_threshold=level.boundary_threshold,
+        )
         # A coarser scale has one curvature value per thinned point, so a candidate needs
         # min_points of those values, not min_points of the points they stand for.
         level_min = min_points * max(1.0, n_ok / max(level.n_points, 1))
-        queue += [q + (level_min,) for q in _candidates(
-            c_level, labels, int(labels.max()) + 1 if labels.size else 0,
-            level.radius, level.median, level.sigma)]
+        queue += [
+            q + (level_min,)
+            for q in _candidates(
+                c_level,
+                labels,
+                int(labels.max()) + 1 if labels.size else 0,
+                level.radius,
+                level.median,
+                level.sigma,
+            )
+        ]
         del c_level, labels
     queue.sort(key=lambda q: (np.isnan(q[0]), -q[0] if not np.isnan(q[0]) else 0.0))
     return queue
@@ -429,7 +520,18 @@ def _regions(accepted, c, graph, rejected):
         mask[foot] = True
         boundary = np.flatnonzero(boundary_points(mask, graph))
         critical = int(foot[np.nanargmax(np.where(np.isfinite(c[foot]), c[foot], -np.inf))])
-        regions.append(Region(foot, boundary, critical, fp.plane, fp.sign, fp.depth,
-                              fp.noise, acc.seed, float(acc.scale), float(acc.significance)))
+        regions.append(
+            Region(
+                foot,
+                boundary,
+                critical,
+                fp.plane,
+                fp.sign,
+                fp.depth,
+                fp.noise,
+                acc.seed,
+                float(acc.scale),
+                float(acc.significance),
+            )
+        )
     return regions
-

@@ -84,10 +84,12 @@ class Deformation:
 
     def __repr__(self) -> str:
         from ._display import deformation_repr
+
         return deformation_repr(self)
 
     def _repr_html_(self) -> str:
         from ._display import deformation_html
+
         return deformation_html(self)
 
     @property
@@ -98,14 +100,20 @@ class Deformation:
         """This deformation with the critical point's coordinates and curvature read off the
         cloud's ``points`` (N, 3) and ``curvature`` (N,) its indices refer to, and their ``units``."""
         k = self.region.critical
-        return replace(self, critical_xyz=tuple(np.asarray(points)[k].tolist()),
-                       critical_curvature=float(np.asarray(curvature)[k]), units=units)
+        return replace(
+            self,
+            critical_xyz=tuple(np.asarray(points)[k].tolist()),
+            critical_curvature=float(np.asarray(curvature)[k]),
+            units=units,
+        )
 
     def to_dict(self) -> dict:
         """The deformation's entry of ``analysis.json`` (JSON-ready)."""
         if self.units is None:
-            raise ValueError(f"deformation {self.id} does not know its cloud: it was not made by analyze(); "
-                             "call `deformation.located(points, curvature, units)` first")
+            raise ValueError(
+                f"deformation {self.id} does not know its cloud: it was not made by analyze(); "
+                "call `deformation.located(points, curvature, units)` first"
+            )
         d = self.description
         r = self.region
         units = self.units
@@ -114,8 +122,11 @@ class Deformation:
             "surface": self.surface,
             "kind": d.kind,
             "n_points": int(r.indices.size),
-            "critical_point": {"index": int(r.critical), "xyz": list(self.critical_xyz),  # type: ignore[arg-type]  # located() sets it with units
-                               "curvature": self.critical_curvature},
+            "critical_point": {
+                "index": int(r.critical),
+                "xyz": list(self.critical_xyz),  # type: ignore[arg-type]  # located() sets it with units
+                "curvature": self.critical_curvature,
+            },
             "seed_index": int(r.seed_index),
             "scale": {"value": r.radius, "unit": units},
             "significance": r.significance,
@@ -125,8 +136,11 @@ class Deformation:
             "area": {"value": d.area, "unit": f"{units}^2"},
             "volume": {"value": d.volume, "unit": f"{units}^3"},
             "centroid": {"value": d.centroid.tolist(), "unit": units},
-            "ellipse": {"semi_axes": d.axes.tolist(), "unit": units,
-                        "directions": d.axis_directions.tolist()},
+            "ellipse": {
+                "semi_axes": d.axes.tolist(),
+                "unit": units,
+                "directions": d.axis_directions.tolist(),
+            },
             "reference_plane": r.plane.to_dict(),
             "noise": {"value": r.noise, "unit": units},
             "path_lengths": {"value": d.path_lengths.tolist(), "unit": units},
@@ -221,7 +235,9 @@ class Analysis:
     def __post_init__(self):
         # each deformation carries where its critical point is in this analysis's cloud
         pts, c, units = self.cloud.points, self.curvature.curvature, self.cloud.units
-        object.__setattr__(self, "deformations", [d.located(pts, c, units) for d in self.deformations])
+        object.__setattr__(
+            self, "deformations", [d.located(pts, c, units) for d in self.deformations]
+        )
 
     @property
     def n_deformations(self) -> int:
@@ -229,10 +245,12 @@ class Analysis:
 
     def __repr__(self) -> str:
         from ._display import analysis_repr
+
         return analysis_repr(self)
 
     def _repr_html_(self) -> str:
         from ._display import analysis_html
+
         return analysis_html(self)
 
     def save(self, out, *, report: bool = False, las: bool | None = None) -> list:
@@ -240,21 +258,26 @@ class Analysis:
         :func:`curvskel.io._save.save_analysis`); ``report=True`` adds ``report.html``
         (``curvskel[report]``). Returns the files written."""
         from ..io._save import save_analysis
+
         return save_analysis(self, out, report=report, las=las)
 
     def summary(self) -> str:
         """A few human-readable lines."""
         u = self.cloud.units
         p = self.parameters
-        lines = [f"{self.cloud.n_valid} valid points ({'organized ' + 'x'.join(map(str, self.cloud.shape)) if self.cloud.shape is not None else 'unstructured'}), "
-                 f"neighbourhood {p['neighborhood']['method']} {p['neighborhood']['value']:g}"
-                 f"{' ' + u if p['neighborhood']['method'] == 'radius' else ''}"
-                 f"{' (automatic)' if p['neighborhood']['automatic'] else ''}, "
-                 f"Otsu threshold {self.thresholds.otsu:.3g}, seed {self.thresholds.seed:.3g}"]
+        lines = [
+            f"{self.cloud.n_valid} valid points ({'organized ' + 'x'.join(map(str, self.cloud.shape)) if self.cloud.shape is not None else 'unstructured'}), "
+            f"neighbourhood {p['neighborhood']['method']} {p['neighborhood']['value']:g}"
+            f"{' ' + u if p['neighborhood']['method'] == 'radius' else ''}"
+            f"{' (automatic)' if p['neighborhood']['automatic'] else ''}, "
+            f"Otsu threshold {self.thresholds.otsu:.3g}, seed {self.thresholds.seed:.3g}"
+        ]
         analysed = [s for s in self.surfaces if s.excluded is None]
         if len(self.surfaces) > 1 or self.n_outliers:
-            lines.append(f"{len(analysed)} surface(s) analysed of {len(self.surfaces)} found"
-                         f"{f', {self.n_outliers} outlier points left out' if self.n_outliers else ''}")
+            lines.append(
+                f"{len(analysed)} surface(s) analysed of {len(self.surfaces)} found"
+                f"{f', {self.n_outliers} outlier points left out' if self.n_outliers else ''}"
+            )
         if not self.deformations:
             lines.append("no deformation: " + self.why_nothing())
         for d in self.deformations:
@@ -263,8 +286,9 @@ class Analysis:
                 f"deformation {d.id}: {s.kind}, depth {s.depth * 1000:.2f} m{u}, area {s.area * 1e4:.2f} c{u}^2, "
                 f"volume {s.volume * 1e6:.2f} c{u}^3, {d.region.indices.size} points, "
                 f"{len(s.paths)} paths, {'homogeneous' if s.homogeneous else 'heterogeneous'} "
-                f"(length CV {s.length_cv:.2f})" if u == "m" else
-                f"deformation {d.id}: {s.kind}, depth {s.depth:.4g} {u}, area {s.area:.4g} {u}^2, "
+                f"(length CV {s.length_cv:.2f})"
+                if u == "m"
+                else f"deformation {d.id}: {s.kind}, depth {s.depth:.4g} {u}, area {s.area:.4g} {u}^2, "
                 f"volume {s.volume:.4g} {u}^3, {d.region.indices.size} points, {len(s.paths)} paths, "
                 f"{'homogeneous' if s.homogeneous else 'heterogeneous'} (length CV {s.length_cv:.2f})"
             )
@@ -276,18 +300,33 @@ class Analysis:
         analysed = [s for s in self.surfaces if s.excluded is None and s.peak_curvature is not None]
         if len(analysed) > 1:
             peaks = [(s.peak_curvature, s.seed_threshold) for s in analysed]
-            reached = ", ".join(f"surface {s.id} {s.peak_curvature:.3g} / {s.seed_threshold:.3g}" for s in analysed[:5])
+            reached = ", ".join(
+                f"surface {s.id} {s.peak_curvature:.3g} / {s.seed_threshold:.3g}"
+                for s in analysed[:5]
+            )
             reached = f"largest curvature against the seed threshold: {reached}"
         else:
             c = self.curvature.curvature
-            peaks = [(float(np.nanmax(c)) if np.isfinite(c).any() else float("nan"), self.thresholds.seed)]
-            reached = f"largest curvature {peaks[0][0]:.3g} against a seed threshold of {peaks[0][1]:.3g}"
+            peaks = [
+                (
+                    float(np.nanmax(c)) if np.isfinite(c).any() else float("nan"),
+                    self.thresholds.seed,
+                )
+            ]
+            reached = (
+                f"largest curvature {peaks[0][0]:.3g} against a seed threshold of {peaks[0][1]:.3g}"
+            )
         rejected = {k: v for k, v in self.rejected.items() if v and k != "split"}
         seeded = any(p >= t for p, t in peaks) or bool(rejected)
-        text = ("candidates were found, none kept" if seeded else "nothing stands out of the surface noise") + \
-            f" ({reached}"
+        text = (
+            "candidates were found, none kept"
+            if seeded
+            else "nothing stands out of the surface noise"
+        ) + f" ({reached}"
         if rejected:
-            text += "; rejected: " + ", ".join(f"{v} {_REJECTED_WORDS.get(k, k)} ({k})" for k, v in sorted(rejected.items()))
+            text += "; rejected: " + ", ".join(
+                f"{v} {_REJECTED_WORDS.get(k, k)} ({k})" for k, v in sorted(rejected.items())
+            )
         return text + ")"
 
     def to_dict(self) -> dict:
@@ -297,8 +336,12 @@ class Analysis:
             "input": self.cloud.describe(),
             "parameters": self.parameters,
             "thresholds": self.thresholds.to_dict(),
-            "histogram": {"bins": self.histogram.bins, "edges": self.histogram.edges.tolist(),
-                          "density": self.histogram.density.tolist(), "n_points": self.histogram.n_points},
+            "histogram": {
+                "bins": self.histogram.bins,
+                "edges": self.histogram.edges.tolist(),
+                "density": self.histogram.density.tolist(),
+                "n_points": self.histogram.n_points,
+            },
             "reference_plane": self.plane.to_dict(),
             "n_degenerate": self.curvature.n_degenerate,
             "n_deformations": self.n_deformations,

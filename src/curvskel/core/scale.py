@@ -19,8 +19,17 @@ from ._spacing import (
 )
 from .neighbors import Neighborhoods, _knn_with_moments, neighbors_radius, neighbors_window
 
-__all__ = ["ScaleChoice", "estimate_noise", "choose_radius", "choose_window", "window_for_radius",
-           "NOISE_CURVATURE_TARGET", "MIN_RADIUS_SPACINGS", "MAX_RADIUS_SPACINGS", "NOISE_K"]
+__all__ = [
+    "ScaleChoice",
+    "estimate_noise",
+    "choose_radius",
+    "choose_window",
+    "window_for_radius",
+    "NOISE_CURVATURE_TARGET",
+    "MIN_RADIUS_SPACINGS",
+    "MAX_RADIUS_SPACINGS",
+    "NOISE_K",
+]
 
 #: The radius is chosen so that pure sensor noise alone would give a curvature
 #: of about this value (c ~ 2 sigma^2 / r^2 on a flat disc of radius r).
@@ -69,10 +78,15 @@ class ScaleChoice:
     window: int | None = None
 
     def to_dict(self) -> dict:
-        return {"radius": self.radius, "spacing": self.spacing, "noise": self.noise,
-                "limited_by": self.limited_by, "window": self.window,
-                "noise_curvature_target": NOISE_CURVATURE_TARGET,
-                "radius_bounds_spacings": [MIN_RADIUS_SPACINGS, MAX_RADIUS_SPACINGS]}
+        return {
+            "radius": self.radius,
+            "spacing": self.spacing,
+            "noise": self.noise,
+            "limited_by": self.limited_by,
+            "window": self.window,
+            "noise_curvature_target": NOISE_CURVATURE_TARGET,
+            "radius_bounds_spacings": [MIN_RADIUS_SPACINGS, MAX_RADIUS_SPACINGS],
+        }
 
 
 def estimate_noise(points, *, valid=None, rng=0, shape=None, neighborhoods=None) -> float:
@@ -120,7 +134,9 @@ def _noise(points, valid, rng, shape, neighborhoods, probed):
     at, rows = (None, None) if probed is None else probed
     if at is None:
         at = np.arange(len(idx))
-        if len(idx) > _SAMPLE:  # whole neighbourhoods are needed: sample the centres, search all points
+        if (
+            len(idx) > _SAMPLE
+        ):  # whole neighbourhoods are needed: sample the centres, search all points
             at = np.random.default_rng(rng).choice(len(idx), _SAMPLE, replace=False)
     centres = idx[at]
     if shape is not None and _knn_rows(neighborhoods, len(pts), centres, k) is None:
@@ -141,7 +157,9 @@ def _cloud_arrays(points, valid, shape):
     :func:`~curvskel.core.pipeline.analyze` passes them; arrays are returned as given."""
     if isinstance(points, PointCloud):
         if valid is not None or shape is not None:
-            raise ValueError("`valid` and `shape` come from the PointCloud; give them only with an array")
+            raise ValueError(
+                "`valid` and `shape` come from the PointCloud; give them only with an array"
+            )
         return points.points, points.valid, points.shape
     return points, valid, shape
 
@@ -260,19 +278,27 @@ def _neighborhoods(cloud: PointCloud, k, radius, window, rng, scale: ScaleChoice
     """The neighbourhoods :func:`~curvskel.analyze` uses: k nearest, a fixed radius, a pixel
     window, a :class:`ScaleChoice` made beforehand, or (none given) the automatic radius;
     and the choice made (None when the scale was given)."""
-    given = [(name, v) for name, v in (("k", k), ("radius", radius), ("window", window)) if v is not None]
+    given = [
+        (name, v) for name, v in (("k", k), ("radius", radius), ("window", window)) if v is not None
+    ]
     if len(given) > 1:
-        raise ValueError(f"give at most one of `k`, `radius` and `window`; got {', '.join(n for n, _ in given)}")
+        raise ValueError(
+            f"give at most one of `k`, `radius` and `window`; got {', '.join(n for n, _ in given)}"
+        )
     choice: ScaleChoice | None = None
     if scale is not None:
         if not isinstance(scale, ScaleChoice):
-            raise TypeError(f"`scale` must be a ScaleChoice (from choose_radius or choose_window); "
-                            f"got {type(scale).__name__}")
+            raise TypeError(
+                f"`scale` must be a ScaleChoice (from choose_radius or choose_window); "
+                f"got {type(scale).__name__}"
+            )
         if given:
             raise ValueError(f"give either `scale` or `{given[0][0]}`, not both")
         if scale.window is not None and not cloud.organized:
-            raise ValueError("`scale` holds a pixel window, which needs an organized cloud; "
-                             "choose it with choose_radius for unstructured clouds")
+            raise ValueError(
+                "`scale` holds a pixel window, which needs an organized cloud; "
+                "choose it with choose_radius for unstructured clouds"
+            )
         # the chosen window or radius, built below as if given
         choice = scale
         if scale.window is not None:
@@ -284,10 +310,14 @@ def _neighborhoods(cloud: PointCloud, k, radius, window, rng, scale: ScaleChoice
         nb = _knn_with_moments(cloud.points, k, valid=cloud.valid)
     elif window is not None:
         if cloud.shape is None:
-            raise ValueError("`window` needs an organized cloud (a depth-camera grid); use `k` or `radius`")
+            raise ValueError(
+                "`window` needs an organized cloud (a depth-camera grid); use `k` or `radius`"
+            )
         if isinstance(window, str):
             if window != "auto":
-                raise ValueError(f"`window` must be an odd number of pixels or 'auto'; got {window!r}")
+                raise ValueError(
+                    f"`window` must be an odd number of pixels or 'auto'; got {window!r}"
+                )
             choice = choose_window(cloud.points, valid=cloud.valid, rng=rng, shape=cloud.shape)
             window = choice.window
         nb = neighbors_window(cloud.valid, cloud.shape, window)
@@ -313,4 +343,3 @@ def _neighborhood_reach(points, nb: Neighborhoods, sizes, rng) -> float:
     # a square window spans the disc of its half-width (window="auto" is chosen so, from
     # the automatic radius); its farthest neighbours, the corners, are sqrt(2) farther
     return reach / np.sqrt(2.0) if nb.method == "window" else reach
-

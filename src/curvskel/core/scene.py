@@ -38,8 +38,9 @@ def restricted(cloud: PointCloud, mask) -> PointCloud:
     return dataclasses.replace(cloud, points=pts, valid=np.asarray(mask, dtype=bool).copy())
 
 
-def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_points: int, rng,
-                  t0: float) -> Analysis:
+def analyze_scene(
+    cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_points: int, rng, t0: float
+) -> Analysis:
     """Analyse the surfaces of ``cloud`` that ``choice`` picks, each with ``run`` (stages 2-9
     on one surface's cloud), and merge the results.
 
@@ -77,8 +78,10 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
         assert choice.mask is not None  # surface_choice() gives "points" its mask
         n = int(np.count_nonzero(choice.mask))
         if n < _MIN_SURFACE_POINTS:
-            raise ValueError(f"the chosen surface holds {n} valid points; at least {_MIN_SURFACE_POINTS} are "
-                             "needed: choose a larger box or mask")
+            raise ValueError(
+                f"the chosen surface holds {n} valid points; at least {_MIN_SURFACE_POINTS} are "
+                "needed: choose a larger box or mask"
+            )
         faces = [(choice.mask, run(restricted(cloud, choice.mask)), None)]
         spacing = faces[0][1].parameters["spacing"]
         return _merge(cloud, faces, 0, spacing, choice, min_size, method_clock() - t, t0)
@@ -90,28 +93,45 @@ def analyze_scene(cloud: PointCloud, choice: SurfaceChoice, run, probe, *, min_p
     analysed: list[tuple[np.ndarray, Analysis | None, str | None]] = []
     on_surfaces = pieces.labels >= 0  # every piece's points; outliers hide no ring
     shadows = shadow_points(cloud, _labels(cloud, units + faces))  # hidden by a nearer surface
-    for mask, part, stages in sorted(join_coplanar(cloud, units), key=lambda u: -int(np.count_nonzero(u[0]))):
-        others = Others(np.concatenate([cloud.points[on_surfaces & ~mask], shadows]), cloud.viewpoint)
-        a = _run(lambda p, st=stages, o=others: run(p, st, o), restricted(cloud, mask) if part is None else part,
-                 not analysed)
-        (analysed if a is not None else faces).append((mask, a, None if a is not None else "degenerate"))
+    for mask, part, stages in sorted(
+        join_coplanar(cloud, units), key=lambda u: -int(np.count_nonzero(u[0]))
+    ):
+        others = Others(
+            np.concatenate([cloud.points[on_surfaces & ~mask], shadows]), cloud.viewpoint
+        )
+        a = _run(
+            lambda p, st=stages, o=others: run(p, st, o),
+            restricted(cloud, mask) if part is None else part,
+            not analysed,
+        )
+        (analysed if a is not None else faces).append(
+            (mask, a, None if a is not None else "degenerate")
+        )
     if not analysed:
-        raise ValueError("no surface of the scene could be analysed: the one chosen is too small or "
-                         "degenerate; choose another `surface`, or `surface='whole'` to analyse the cloud as one")
+        raise ValueError(
+            "no surface of the scene could be analysed: the one chosen is too small or "
+            "degenerate; choose another `surface`, or `surface='whole'` to analyse the cloud as one"
+        )
     faces = analysed + faces  # surface 0 the largest analysed
     return _merge(cloud, faces, pieces.n_outliers, pieces.spacing, choice, min_size, t_pieces, t0)
 
 
-def _segment(cloud: PointCloud, pieces, choice: SurfaceChoice, probe, min_size: int, min_points: int):
+def _segment(
+    cloud: PointCloud, pieces, choice: SurfaceChoice, probe, min_size: int, min_points: int
+):
     """The scene's pieces cut at their creases: ``(faces, units)``, the surfaces excluded
     ``(points, None, why)`` and those to analyse ``(mask, cloud or None, stages or None)``."""
     target = _target(cloud, choice, pieces.labels)
     order = np.argsort(pieces.labels, kind="stable")
     starts = np.searchsorted(pieces.labels[order], np.arange(pieces.sizes.size + 1))
     faces: list[tuple[np.ndarray, None, str]] = []  # excluded: (points, None, why)
-    units: list[tuple[np.ndarray, PointCloud | None, object]] = []  # to analyse: (mask, cloud or None, stages or None)
+    units: list[
+        tuple[np.ndarray, PointCloud | None, object]
+    ] = []  # to analyse: (mask, cloud or None, stages or None)
     for pid, size in enumerate(pieces.sizes):
-        members = order[starts[pid]:starts[pid + 1]]  # the piece's points (no full-size mask for small ones)
+        members = order[
+            starts[pid] : starts[pid + 1]
+        ]  # the piece's points (no full-size mask for small ones)
         if size < min_size:
             faces.append((members, None, "too_small"))
             continue
@@ -127,8 +147,16 @@ def _segment(cloud: PointCloud, pieces, choice: SurfaceChoice, probe, min_size: 
             faces.append((mask, None, "degenerate"))
             continue
         curvature, noise_curvature, noise, stages = probed
-        parts = split_creases(cloud, mask, curvature, noise_curvature, pieces.graph, noise=noise,
-                              min_size=min_size, min_face=min_points)
+        parts = split_creases(
+            cloud,
+            mask,
+            curvature,
+            noise_curvature,
+            pieces.graph,
+            noise=noise,
+            min_size=min_size,
+            min_face=min_points,
+        )
         if len(parts) == 1 and parts[0] is mask:
             units.append((mask, part, stages))
             continue
@@ -166,7 +194,11 @@ def _labels(cloud: PointCloud, surfaces) -> np.ndarray:
 
 def _chosen(choice: SurfaceChoice, largest: bool, mask, target) -> bool:
     """Whether ``choice`` analyses the surface of ``mask`` (``largest``: the largest of its kind)."""
-    return choice.kind == "all" or (choice.kind == "largest" and largest) or (target is not None and mask[target])
+    return (
+        choice.kind == "all"
+        or (choice.kind == "largest" and largest)
+        or (target is not None and mask[target])
+    )
 
 
 def _target(cloud: PointCloud, choice: SurfaceChoice, labels):
@@ -181,8 +213,10 @@ def _target(cloud: PointCloud, choice: SurfaceChoice, labels):
     else:
         return None
     if labels[index] < 0:
-        raise ValueError(f"the chosen {'pixel' if choice.kind == 'pixel' else 'point'} is invalid or an outlier "
-                         "(on no surface): choose one on the surface to analyse")
+        raise ValueError(
+            f"the chosen {'pixel' if choice.kind == 'pixel' else 'point'} is invalid or an outlier "
+            "(on no surface): choose one on the surface to analyse"
+        )
     return index
 
 
@@ -198,16 +232,28 @@ def _run(run, part: PointCloud, first: bool):
         return None
 
 
-def _merge(cloud: PointCloud, faces, n_outliers: int, spacing: float, choice: SurfaceChoice, min_size: int,
-           t_pieces: float, t0: float) -> Analysis:
+def _merge(
+    cloud: PointCloud,
+    faces,
+    n_outliers: int,
+    spacing: float,
+    choice: SurfaceChoice,
+    min_size: int,
+    t_pieces: float,
+    t0: float,
+) -> Analysis:
     analysed = [(m, a) for m, a, _ in faces if a is not None]
     primary = max(analysed, key=lambda ma: int(np.count_nonzero(ma[0])))[1]
     if len(faces) == 1 and primary.cloud.n_valid == cloud.n_valid:  # one surface, the whole cloud
         timings = dict(primary.timings, surfaces=t_pieces, total=method_clock() - t0)
-        return dataclasses.replace(primary, parameters=_scene_parameters(primary, choice, min_size),
-                                   timings=timings, surface=np.where(cloud.valid, 0, -1).astype(np.int32),
-                                   surfaces=(surface_record(cloud, 0, cloud.valid, spacing, analysis=primary),),
-                                   n_outliers=n_outliers)
+        return dataclasses.replace(
+            primary,
+            parameters=_scene_parameters(primary, choice, min_size),
+            timings=timings,
+            surface=np.where(cloud.valid, 0, -1).astype(np.int32),
+            surfaces=(surface_record(cloud, 0, cloud.valid, spacing, analysis=primary),),
+            n_outliers=n_outliers,
+        )
     n = cloud.n_points
     curvature = np.full(n, np.nan)
     normals = np.full((n, 3), np.nan)
@@ -227,13 +273,19 @@ def _merge(cloud: PointCloud, faces, n_outliers: int, spacing: float, choice: Su
             surfaces.append(surface_record(cloud, sid, mask, spacing, excluded=excluded))
             continue
         f = a.curvature
-        curvature[mask], normals[mask], eigenvalues[mask] = f.curvature[mask], f.normals[mask], f.eigenvalues[mask]
+        curvature[mask], normals[mask], eigenvalues[mask] = (
+            f.curvature[mask],
+            f.normals[mask],
+            f.eigenvalues[mask],
+        )
         n_degenerate += f.n_degenerate
         levels[mask], height[mask] = a.levels[mask], a.height[mask]
         offset = len(deformations)
         region[mask] = np.where(a.region[mask] >= 0, a.region[mask] + offset, -1)
         boundary |= a.boundary & mask
-        deformations += [dataclasses.replace(d, id=d.id + offset, surface=sid) for d in a.deformations]
+        deformations += [
+            dataclasses.replace(d, id=d.id + offset, surface=sid) for d in a.deformations
+        ]
         for reason, count in a.rejected.items():
             rejected[reason] = rejected.get(reason, 0) + count
         for stage, seconds in a.timings.items():
@@ -241,16 +293,35 @@ def _merge(cloud: PointCloud, faces, n_outliers: int, spacing: float, choice: Su
         surfaces.append(surface_record(cloud, sid, mask, spacing, analysis=a))
     timings.update(surfaces=t_pieces, total=method_clock() - t0)
     field_ = CurvatureField(curvature, normals, eigenvalues, n_degenerate)
-    return Analysis(cloud=cloud, parameters=_scene_parameters(primary, choice, min_size), curvature=field_,
-                    histogram=primary.histogram, thresholds=primary.thresholds, levels=levels, region=region,
-                    boundary=boundary, height=height, plane=primary.plane, deformations=deformations,
-                    rejected=rejected, timings=timings, surface=surface, surfaces=tuple(surfaces),
-                    n_outliers=n_outliers)
+    return Analysis(
+        cloud=cloud,
+        parameters=_scene_parameters(primary, choice, min_size),
+        curvature=field_,
+        histogram=primary.histogram,
+        thresholds=primary.thresholds,
+        levels=levels,
+        region=region,
+        boundary=boundary,
+        height=height,
+        plane=primary.plane,
+        deformations=deformations,
+        rejected=rejected,
+        timings=timings,
+        surface=surface,
+        surfaces=tuple(surfaces),
+        n_outliers=n_outliers,
+    )
 
 
 def _scene_parameters(primary: Analysis, choice: SurfaceChoice, min_size: int) -> dict:
     """The largest analysed surface's parameters, with the scene rules that chose the surfaces."""
-    return dict(primary.parameters, scene={
-        "surface": choice.kind if choice.kind != "points" else "points",
-        "min_surface_points": min_size, "surface_min_factor": SURFACE_MIN_FACTOR,
-        "crease_turn_deg": CREASE_TURN_DEG, "jump_edge_ratio": JUMP_EDGE_RATIO})
+    return dict(
+        primary.parameters,
+        scene={
+            "surface": choice.kind if choice.kind != "points" else "points",
+            "min_surface_points": min_size,
+            "surface_min_factor": SURFACE_MIN_FACTOR,
+            "crease_turn_deg": CREASE_TURN_DEG,
+            "jump_edge_ratio": JUMP_EDGE_RATIO,
+        },
+    )

@@ -15,7 +15,6 @@ from .defaults import N_PATHS
 __all__ = ["Skeleton", "curvature_skeleton", "N_PATHS"]
 
 
-
 @dataclass(frozen=True, eq=False)
 class Skeleton:
     """Minimum paths through a region from its critical point.
@@ -59,7 +58,9 @@ class Skeleton:
         if pos >= self.region.size or self.region[pos] != target:
             raise ValueError(f"point {target} is not in this region")
         if not np.isfinite(self.distance[pos]):
-            raise ValueError(f"point {target} cannot be reached from the critical point inside the region")
+            raise ValueError(
+                f"point {target} cannot be reached from the critical point inside the region"
+            )
         out = [int(target)]
         while out[-1] != self.critical:
             p = np.searchsorted(self.region, out[-1])
@@ -97,8 +98,9 @@ def _spread_targets(uv_boundary, reach, n_paths):
     return chosen[np.argsort(angle[chosen], kind="stable")]
 
 
-def curvature_skeleton(points, adjacency, region, critical: int, boundary, *, n_paths: int = N_PATHS,
-                       plane=None) -> Skeleton:
+def curvature_skeleton(
+    points, adjacency, region, critical: int, boundary, *, n_paths: int = N_PATHS, plane=None
+) -> Skeleton:
     """Dijkstra minimum paths from the critical point to boundary points, inside the region.
 
     Parameters
@@ -163,6 +165,7 @@ def curvature_skeleton(points, adjacency, region, critical: int, boundary, *, n_
     if boundary.size:
         if plane is None:
             from .reference import fit_plane
+
             plane = fit_plane(pts[region], trim_sigmas=1e6)
         uv = plane.project(pts[boundary]) - plane.project(pts[[critical]])
         pick = _spread_targets(uv, dist[bpos], n_paths)

@@ -47,8 +47,20 @@ from .neighbors import point_spacing
 from .plan import LEAF_SPACINGS
 from .reference import Plane, fit_plane
 
-__all__ = ["Surface", "ScenePieces", "scene_pieces", "split_creases", "fold_curvature", "fine_grid", "probe_step", "crease_curvature",
-           "SURFACE_MIN_FACTOR", "CREASE_TURN_DEG", "join_coplanar", "face_plane"]
+__all__ = [
+    "Surface",
+    "ScenePieces",
+    "scene_pieces",
+    "split_creases",
+    "fold_curvature",
+    "fine_grid",
+    "probe_step",
+    "crease_curvature",
+    "SURFACE_MIN_FACTOR",
+    "CREASE_TURN_DEG",
+    "join_coplanar",
+    "face_plane",
+]
 
 #: A surface is analysed when it has at least this many times ``min_points`` points: room
 #: for the smallest deformation and the ring of surface around it that its depth is measured from.
@@ -113,13 +125,18 @@ class Surface:
     peak_curvature: float | None = None
 
     def to_dict(self, units: str) -> dict:
-        return {"id": self.id, "n_points": self.n_points, "area": {"value": self.area, "unit": f"{units}^2"},
-                "plane": None if self.plane is None else self.plane.to_dict(),
-                "noise": None if self.noise is None else {"value": self.noise, "unit": units},
-                "radius": None if self.radius is None else {"value": self.radius, "unit": units},
-                "seed_threshold": self.seed_threshold, "peak_curvature": self.peak_curvature,
-                "n_deformations": self.n_deformations,
-                "excluded": self.excluded}
+        return {
+            "id": self.id,
+            "n_points": self.n_points,
+            "area": {"value": self.area, "unit": f"{units}^2"},
+            "plane": None if self.plane is None else self.plane.to_dict(),
+            "noise": None if self.noise is None else {"value": self.noise, "unit": units},
+            "radius": None if self.radius is None else {"value": self.radius, "unit": units},
+            "seed_threshold": self.seed_threshold,
+            "peak_curvature": self.peak_curvature,
+            "n_deformations": self.n_deformations,
+            "excluded": self.excluded,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -198,8 +215,10 @@ def _join_sunken(cloud: PointCloud, raw, sizes, largest: int, min_points: int) -
     # next to the largest piece and to no other surface: a pothole's floor is enclosed by its
     # road, flying pixels at a table's edge touch the floor beyond it too
     other = (raw >= 0) & (raw != largest) & (sizes[np.maximum(raw, 0)] >= min_points)
-    small = small[np.isin(small, _pixel_neighbours_of(raw, cloud.shape, largest))
-                  & ~np.isin(small, _pixel_neighbours_of(raw, cloud.shape, other))]
+    small = small[
+        np.isin(small, _pixel_neighbours_of(raw, cloud.shape, largest))
+        & ~np.isin(small, _pixel_neighbours_of(raw, cloud.shape, other))
+    ]
     plane = face_plane(cloud, np.flatnonzero(raw == largest))
     if plane is None:
         return
@@ -221,7 +240,7 @@ def _pixel_neighbours_of(raw, shape, piece) -> NDArray[np.int64]:
     near = np.zeros(shape, dtype=bool)
     for dr in (-1, 0, 1):
         for dc in (-1, 0, 1):
-            near |= inside[1 + dr:1 + dr + shape[0], 1 + dc:1 + dc + shape[1]]
+            near |= inside[1 + dr : 1 + dr + shape[0], 1 + dc : 1 + dc + shape[1]]
     return np.unique(grid[near])
 
 
@@ -287,8 +306,17 @@ def fold_curvature(turn_deg: float) -> float:
     return float(ev[0] / ev.sum())
 
 
-def split_creases(cloud: PointCloud, piece_mask, curvature, noise_curvature: float, graph: sp.csr_matrix, *,
-                  min_size: int, min_face: int, noise: float = 0.0) -> list[NDArray[np.bool_]]:
+def split_creases(
+    cloud: PointCloud,
+    piece_mask,
+    curvature,
+    noise_curvature: float,
+    graph: sp.csr_matrix,
+    *,
+    min_size: int,
+    min_face: int,
+    noise: float = 0.0,
+) -> list[NDArray[np.bool_]]:
     """The faces of one piece separated by its creases, each a point mask, the largest first;
     ``[piece_mask]`` when its creases separate nothing but depressions.
 
@@ -321,8 +349,11 @@ def split_creases(cloud: PointCloud, piece_mask, curvature, noise_curvature: flo
     plane = face_plane(cloud, np.flatnonzero(main))
     owner = np.full(len(piece_mask), -1, dtype=np.int64)
     for f in faces:
-        below = sizes[f] < min_size and plane is not None and \
-            median(plane.height(cloud.points[raw == f])) < 0
+        below = (
+            sizes[f] < min_size
+            and plane is not None
+            and median(plane.height(cloud.points[raw == f])) < 0
+        )
         owner[raw == f] = faces[0] if below else f
     if noise > 0 and plane is not None:
         reclaim_band(cloud.points, piece_mask & (owner < 0), owner, faces[0], noise, graph, plane)
@@ -332,7 +363,9 @@ def split_creases(cloud: PointCloud, piece_mask, curvature, noise_curvature: flo
         # (a finger seen only along its crease, too thin for a face of its own)
         if noise <= 0 or plane is None:
             return [piece_mask]
-        front = in_front(cloud.points, piece_mask & (owner < 0), plane, graph, RECLAIM_SIGMAS * noise)
+        front = in_front(
+            cloud.points, piece_mask & (owner < 0), plane, graph, RECLAIM_SIGMAS * noise
+        )
         return [piece_mask & ~front] if front.any() else [piece_mask]
     return [owner == f for f in [faces[0]] + [f for f in faces[1:] if f in kept]]
 
@@ -392,8 +425,9 @@ def _coplanar(a: Plane | None, b: Plane | None, pa, pb) -> bool:
     return abs(median(a.height(pb))) <= tol and abs(median(b.height(pa))) <= tol
 
 
-def surface_record(cloud: PointCloud, sid: int, mask, spacing: float, *, analysis=None,
-                   excluded: str | None = None) -> Surface:
+def surface_record(
+    cloud: PointCloud, sid: int, mask, spacing: float, *, analysis=None, excluded: str | None = None
+) -> Surface:
     """The :class:`Surface` of the points ``mask`` (a boolean mask or their indices), with its
     analysis's numbers if it had one."""
     idx = np.flatnonzero(mask) if np.asarray(mask).dtype == bool else np.asarray(mask)
@@ -402,10 +436,18 @@ def surface_record(cloud: PointCloud, sid: int, mask, spacing: float, *, analysi
         p = analysis.parameters
         c = analysis.curvature.curvature[idx]
         peak = float(np.nanmax(c)) if np.isfinite(c).any() else None
-        return Surface(sid, n, n * p["spacing"] ** 2, analysis.plane, noise=float(p["noise"]),
-                       radius=float(p["neighborhood"]["reach"]), seed_threshold=float(analysis.thresholds.seed),
-                       n_deformations=analysis.n_deformations, peak_curvature=peak)
-    return Surface(sid, n, n * spacing ** 2, face_plane(cloud, idx), excluded=excluded)
+        return Surface(
+            sid,
+            n,
+            n * p["spacing"] ** 2,
+            analysis.plane,
+            noise=float(p["noise"]),
+            radius=float(p["neighborhood"]["reach"]),
+            seed_threshold=float(analysis.thresholds.seed),
+            n_deformations=analysis.n_deformations,
+            peak_curvature=peak,
+        )
+    return Surface(sid, n, n * spacing**2, face_plane(cloud, idx), excluded=excluded)
 
 
 @dataclass(frozen=True, eq=False)
@@ -429,8 +471,10 @@ class SurfaceChoice:
     mask: NDArray[np.bool_] | None = None
 
 
-_SURFACE_HELP = ("`surface` must be 'all', 'largest', 'whole', 'at:X,Y,Z', 'pixel:U,V', "
-                 "'box:X0,Y0,Z0,X1,Y1,Z1' or a boolean mask with one entry per point")
+_SURFACE_HELP = (
+    "`surface` must be 'all', 'largest', 'whole', 'at:X,Y,Z', 'pixel:U,V', "
+    "'box:X0,Y0,Z0,X1,Y1,Z1' or a boolean mask with one entry per point"
+)
 
 
 def _numbers(text: str, n: int, what: str) -> NDArray[np.float64]:
@@ -439,7 +483,9 @@ def _numbers(text: str, n: int, what: str) -> NDArray[np.float64]:
     except ValueError:
         v = np.empty(0)
     if v.size != n or not np.isfinite(v).all():
-        raise ValueError(f"`surface` '{what}:{text}' needs {n} comma-separated finite numbers; {_SURFACE_HELP}")
+        raise ValueError(
+            f"`surface` '{what}:{text}' needs {n} comma-separated finite numbers; {_SURFACE_HELP}"
+        )
     return v
 
 
@@ -454,13 +500,17 @@ def surface_choice(surface, cloud: PointCloud) -> SurfaceChoice:
             return SurfaceChoice("at", point=_numbers(rest, 3, kind))
         if kind == "pixel":
             if cloud.shape is None:
-                raise ValueError("`surface` 'pixel:U,V' needs an organized frame; this cloud is unstructured "
-                                 "(choose with 'at:X,Y,Z' instead)")
+                raise ValueError(
+                    "`surface` 'pixel:U,V' needs an organized frame; this cloud is unstructured "
+                    "(choose with 'at:X,Y,Z' instead)"
+                )
             u, v = _numbers(rest, 2, kind)
             h, w = cloud.shape
             if not (u == int(u) and v == int(v) and 0 <= u < w and 0 <= v < h):
-                raise ValueError(f"`surface` 'pixel:{rest}': U must be a column in 0..{w - 1} and V a row "
-                                 f"in 0..{h - 1}")
+                raise ValueError(
+                    f"`surface` 'pixel:{rest}': U must be a column in 0..{w - 1} and V a row "
+                    f"in 0..{h - 1}"
+                )
             return SurfaceChoice("pixel", index=int(v) * w + int(u))
         if kind == "box":
             b = _numbers(rest, 6, kind)
@@ -471,8 +521,10 @@ def surface_choice(surface, cloud: PointCloud) -> SurfaceChoice:
         raise ValueError(f"{_SURFACE_HELP}; got {surface!r}")
     mask = np.asarray(surface)
     if mask.dtype != bool or mask.shape != (cloud.n_points,):
-        raise ValueError(f"{_SURFACE_HELP}; got an array of dtype {mask.dtype} and shape {mask.shape} "
-                         f"for a cloud of {cloud.n_points} points")
+        raise ValueError(
+            f"{_SURFACE_HELP}; got an array of dtype {mask.dtype} and shape {mask.shape} "
+            f"for a cloud of {cloud.n_points} points"
+        )
     return SurfaceChoice("points", mask=mask & cloud.valid)
 
 

@@ -77,11 +77,15 @@ def _finite(curvature) -> NDArray[np.float64]:
     c = np.asarray(curvature, dtype=np.float64).reshape(-1)
     c = c[np.isfinite(c)]
     if c.size == 0:
-        raise ValueError("`curvature` has no finite values; every neighbourhood was degenerate or invalid")
+        raise ValueError(
+            "`curvature` has no finite values; every neighbourhood was degenerate or invalid"
+        )
     return c
 
 
-def curvature_histogram(curvature, *, bins: int = HISTOGRAM_BINS, upper: float | None = None) -> CurvatureHistogram:
+def curvature_histogram(
+    curvature, *, bins: int = HISTOGRAM_BINS, upper: float | None = None
+) -> CurvatureHistogram:
     """Histogram of the finite curvature values, normalised by their count.
 
     Parameters
@@ -236,21 +240,37 @@ class Thresholds:
 
     def to_dict(self) -> dict:
         """The ``thresholds`` entry of ``analysis.json`` (JSON-ready)."""
-        return {"otsu": self.otsu, "noise_floor": self.noise_floor, "seed_floor": self.seed_floor,
-                "seed": self.seed, "boundary": self.boundary, "levels": list(self.levels), "bins": self.bins}
+        return {
+            "otsu": self.otsu,
+            "noise_floor": self.noise_floor,
+            "seed_floor": self.seed_floor,
+            "seed": self.seed,
+            "boundary": self.boundary,
+            "levels": list(self.levels),
+            "bins": self.bins,
+        }
 
     def __getitem__(self, key: str):
         """``thresholds["seed"]``, as when this record was a dict (before 0.3): deprecated, read
         ``thresholds.seed`` (or ``to_dict()[key]``) instead."""
         if key not in {f.name for f in fields(self)}:
             raise KeyError(key)
-        warnings.warn(f"`thresholds[{key!r}]` is deprecated: Thresholds is a record now, read "
-                      f"`thresholds.{key}`", DeprecationWarning, stacklevel=2)
+        warnings.warn(
+            f"`thresholds[{key!r}]` is deprecated: Thresholds is a record now, read "
+            f"`thresholds.{key}`",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         return getattr(self, key)
 
 
-def hysteresis_thresholds(curvature, *, bins: int = HISTOGRAM_BINS, seed_threshold: float | None = None,
-                          boundary_threshold: float | None = None) -> Thresholds:
+def hysteresis_thresholds(
+    curvature,
+    *,
+    bins: int = HISTOGRAM_BINS,
+    seed_threshold: float | None = None,
+    boundary_threshold: float | None = None,
+) -> Thresholds:
     """The seed and boundary levels of the region growing, with what they came from.
 
     Parameters
@@ -280,13 +300,25 @@ def hysteresis_thresholds(curvature, *, bins: int = HISTOGRAM_BINS, seed_thresho
     med, mad = _median_mad(c)
     sigma = MAD_TO_SIGMA * mad
     floor, seed_floor = med + NOISE_FLOOR_MADS * sigma, med + SEED_MADS * sigma
-    seed = seed_threshold if seed_threshold is not None else max(otsu, seed_floor, ROUNDOFF_CURVATURE)
+    seed = (
+        seed_threshold if seed_threshold is not None else max(otsu, seed_floor, ROUNDOFF_CURVATURE)
+    )
     if boundary_threshold is not None:
         boundary = boundary_threshold
     else:
         boundary = min(max(floor, BOUNDARY_SEED_FRACTION * seed), seed)
     if boundary > seed:
-        raise ValueError(f"`boundary_threshold` ({boundary:g}) must not exceed the seed threshold ({seed:g})")
-    return Thresholds(seed=float(seed), boundary=float(max(boundary, np.finfo(float).tiny)), otsu=otsu,
-                      noise_floor=floor, seed_floor=seed_floor, median=med, sigma=sigma, bins=hist.bins,
-                      histogram=hist)
+        raise ValueError(
+            f"`boundary_threshold` ({boundary:g}) must not exceed the seed threshold ({seed:g})"
+        )
+    return Thresholds(
+        seed=float(seed),
+        boundary=float(max(boundary, np.finfo(float).tiny)),
+        otsu=otsu,
+        noise_floor=floor,
+        seed_floor=seed_floor,
+        median=med,
+        sigma=sigma,
+        bins=hist.bins,
+        histogram=hist,
+    )

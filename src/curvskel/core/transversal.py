@@ -101,17 +101,25 @@ class TransversalProfile:
     @property
     def tail_curvature(self) -> float:
         """Median curvature of the outer half of the path (what it "tends to", Fig. 3)."""
-        half = self.curvature[len(self.curvature) // 2:]
+        half = self.curvature[len(self.curvature) // 2 :]
         return float(np.nanmedian(half)) if np.isfinite(half).any() else float("nan")
 
     def to_dict(self) -> dict:
-        return {"indices": self.indices.tolist(), "length": self.length,
-                "distance": self.distance.tolist(), "euclidean": self.euclidean.tolist(),
-                "curvature": [None if not np.isfinite(v) else float(v) for v in self.curvature],
-                "clusters": self.clusters.tolist(), "levels": self.levels.tolist(),
-                "crossings": self.crossings.tolist(), "gaps": self.gaps.tolist(),
-                "slope": self.slope, "relative_slope": self.relative_slope,
-                "slope_class": self.slope_class, "reached_boundary": self.reached_boundary}
+        return {
+            "indices": self.indices.tolist(),
+            "length": self.length,
+            "distance": self.distance.tolist(),
+            "euclidean": self.euclidean.tolist(),
+            "curvature": [None if not np.isfinite(v) else float(v) for v in self.curvature],
+            "clusters": self.clusters.tolist(),
+            "levels": self.levels.tolist(),
+            "crossings": self.crossings.tolist(),
+            "gaps": self.gaps.tolist(),
+            "slope": self.slope,
+            "relative_slope": self.relative_slope,
+            "slope_class": self.slope_class,
+            "reached_boundary": self.reached_boundary,
+        }
 
 
 def _slope_class(relative_slope: float) -> str:
@@ -120,8 +128,9 @@ def _slope_class(relative_slope: float) -> str:
     return "steep" if relative_slope >= CURVATURE_SLOPE_STEEP else "smooth"
 
 
-def transversal_profile(points, curvature, path, clusters, *, radius: float,
-                        reached_boundary: bool = True) -> TransversalProfile:
+def transversal_profile(
+    points, curvature, path, clusters, *, radius: float, reached_boundary: bool = True
+) -> TransversalProfile:
     """The profile of one path: the level curves it crosses, the gaps, its curvature slope.
 
     Parameters
@@ -183,8 +192,21 @@ def transversal_profile(points, curvature, path, clusters, *, radius: float,
         slope = -float(np.polyfit(distance[fin], curv[fin], 1)[0])
     peak = float(np.nanmax(curv)) if fin.any() else float("nan")
     rel = slope * float(radius) / peak if peak > 0 else float("nan")
-    return TransversalProfile(path, distance, euclid, curv, cl, levels, entry.astype(np.int64), gaps, length,
-                              slope, rel, _slope_class(rel), bool(reached_boundary))
+    return TransversalProfile(
+        path,
+        distance,
+        euclid,
+        curv,
+        cl,
+        levels,
+        entry.astype(np.int64),
+        gaps,
+        length,
+        slope,
+        rel,
+        _slope_class(rel),
+        bool(reached_boundary),
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -215,9 +237,14 @@ class Branches:
     group_curvature: list[float]
 
     def to_dict(self) -> dict:
-        return {"group": self.group.tolist(), "n_groups": self.n_groups, "branch": self.branch.tolist(),
-                "n_branches": self.n_branches, "group_length": self.group_length,
-                "group_curvature": self.group_curvature}
+        return {
+            "group": self.group.tolist(),
+            "n_groups": self.n_groups,
+            "branch": self.branch.tolist(),
+            "n_branches": self.n_branches,
+            "group_length": self.group_length,
+            "group_curvature": self.group_curvature,
+        }
 
 
 def _split(values, ratio, log=False):
@@ -228,7 +255,9 @@ def _split(values, ratio, log=False):
     if fin.sum() < 2 or np.ptp(v[fin]) <= 0:
         return out
     x = np.log(v[fin]) if log else v[fin]
-    t = otsu_threshold_values(x) if fin.sum() > 2 else x.mean()  # skimage's threshold_otsu, bit for bit
+    t = (
+        otsu_threshold_values(x) if fin.sum() > 2 else x.mean()
+    )  # skimage's threshold_otsu, bit for bit
     hi = np.zeros(len(v), dtype=bool)
     hi[fin] = x > t
     lo = fin & ~hi
@@ -270,7 +299,9 @@ def branches(profiles, directions) -> Branches:
         return Branches(z, 0, z, 0, [], [])
     lengths = np.array([t.length for t in profiles])
     tails = np.array([t.tail_curvature for t in profiles])
-    key = 2 * (1 - _split(lengths, BRANCH_LENGTH_RATIO, log=True)) + (1 - _split(tails, BRANCH_CURVATURE_RATIO))
+    key = 2 * (1 - _split(lengths, BRANCH_LENGTH_RATIO, log=True)) + (
+        1 - _split(tails, BRANCH_CURVATURE_RATIO)
+    )
     uniq = np.unique(key)
     group = np.searchsorted(uniq, key).astype(np.int64)
     order = np.argsort(np.asarray(directions, dtype=float), kind="stable")
@@ -282,7 +313,16 @@ def branches(profiles, directions) -> Branches:
     branch = np.empty(p, dtype=np.int64)
     branch[order] = np.unique(run, return_inverse=True)[1]
     n_groups = int(uniq.size)
-    return Branches(group, n_groups, branch, int(branch.max()) + 1,
-                    [float(lengths[group == k].mean()) for k in range(n_groups)],
-                    [float(np.nanmean(tails[group == k])) if np.isfinite(tails[group == k]).any() else float("nan")
-                     for k in range(n_groups)])
+    return Branches(
+        group,
+        n_groups,
+        branch,
+        int(branch.max()) + 1,
+        [float(lengths[group == k].mean()) for k in range(n_groups)],
+        [
+            float(np.nanmean(tails[group == k]))
+            if np.isfinite(tails[group == k]).any()
+            else float("nan")
+            for k in range(n_groups)
+        ],
+    )

@@ -112,21 +112,43 @@ __all__ = [
 
 #: File extension (lower case) -> format name.
 EXTENSIONS = {
-    ".ply": "ply", ".pcd": "pcd",
-    ".xyz": "xyz", ".csv": "xyz", ".txt": "xyz", ".pts": "xyz",
-    ".npy": "npy", ".npz": "npy",
-    ".png": "depth", ".tif": "depth", ".tiff": "depth",
-    ".las": "las", ".laz": "las", ".e57": "e57",
+    ".ply": "ply",
+    ".pcd": "pcd",
+    ".xyz": "xyz",
+    ".csv": "xyz",
+    ".txt": "xyz",
+    ".pts": "xyz",
+    ".npy": "npy",
+    ".npz": "npy",
+    ".png": "depth",
+    ".tif": "depth",
+    ".tiff": "depth",
+    ".las": "las",
+    ".laz": "las",
+    ".e57": "e57",
 }
 FORMATS = ("ply", "pcd", "xyz", "npy", "depth", "las", "e57")
 
-_READERS = {"ply": read_ply, "pcd": read_pcd, "xyz": read_xyz, "npy": read_npy, "las": read_las,
-            "e57": read_e57}
+_READERS = {
+    "ply": read_ply,
+    "pcd": read_pcd,
+    "xyz": read_xyz,
+    "npy": read_npy,
+    "las": read_las,
+    "e57": read_e57,
+}
 
 
-def read_cloud(path, *, format: str | None = None, intrinsics=None,
-               units: str | None = None, depth_scale: float | None = None,
-               max_depth: float | None = None, max_points: int | None = None) -> PointCloud:
+def read_cloud(
+    path,
+    *,
+    format: str | None = None,
+    intrinsics=None,
+    units: str | None = None,
+    depth_scale: float | None = None,
+    max_depth: float | None = None,
+    max_points: int | None = None,
+) -> PointCloud:
     """Read a point cloud from any supported file.
 
     Parameters
@@ -195,8 +217,10 @@ def read_cloud(path, *, format: str | None = None, intrinsics=None,
     if format is None:
         fmt = EXTENSIONS.get(p.suffix.lower())
         if fmt is None and p.suffix.lower() in (".bag", ".mcap", ".db3"):
-            raise CloudFormatError(f"{str(path)!r} is a ROS recording: analyse its frames with `curvskel "
-                                   f"sequence {str(path)!r} --topic TOPIC` (open_frames in the API)")
+            raise CloudFormatError(
+                f"{str(path)!r} is a ROS recording: analyse its frames with `curvskel "
+                f"sequence {str(path)!r} --topic TOPIC` (open_frames in the API)"
+            )
         if fmt is None:
             raise CloudFormatError(
                 f"{str(path)!r}: unknown extension {p.suffix or '(none)'!r}; supported are "
@@ -217,12 +241,19 @@ def read_cloud(path, *, format: str | None = None, intrinsics=None,
                 f"points; pass `--intrinsics FILE` (JSON or PCL XML) or fx/fy/cx/cy "
                 f"(and depth_scale) via `intrinsics=`"
             )
-        return read_depth_image(path, _as_intrinsics(intrinsics), depth_scale=depth_scale,
-                                max_depth=max_depth, units=units, max_points=max_points)
+        return read_depth_image(
+            path,
+            _as_intrinsics(intrinsics),
+            depth_scale=depth_scale,
+            max_depth=max_depth,
+            units=units,
+            max_points=max_points,
+        )
     for name, value in (("intrinsics", intrinsics), ("depth_scale", depth_scale)):
         if value is not None:
-            warnings.warn(f"`{name}` only applies to depth images; ignored for {fmt} file "
-                          f"{str(path)!r}", CurvskelWarning, stacklevel=2)
+            warnings.warn(
+                f"`{name}` only applies to depth images; ignored for {fmt} file {str(path)!r}",
+                CurvskelWarning,
+                stacklevel=2,
+            )
     return clip_depth(_READERS[fmt](path, units=units, max_points=max_points), max_depth)
-
-

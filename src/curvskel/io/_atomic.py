@@ -12,9 +12,26 @@ from pathlib import Path
 
 from ._lock import FolderLock, host_tag
 
-__all__ = ["atomic_write", "StagedResult", "hold", "recover", "recovered", "stale_folders", "replaced_inputs",
-           "folder_bytes", "safe_name", "name_limit", "child", "RESULT_NAMES", "MANIFESTS", "TMP_PREFIX", "TRASH_PREFIX", "PART_PREFIX",
-           "COMMIT_FILE", "SPACE_ERRNOS"]
+__all__ = [
+    "atomic_write",
+    "StagedResult",
+    "hold",
+    "recover",
+    "recovered",
+    "stale_folders",
+    "replaced_inputs",
+    "folder_bytes",
+    "safe_name",
+    "name_limit",
+    "child",
+    "RESULT_NAMES",
+    "MANIFESTS",
+    "TMP_PREFIX",
+    "TRASH_PREFIX",
+    "PART_PREFIX",
+    "COMMIT_FILE",
+    "SPACE_ERRNOS",
+]
 
 
 def _umask() -> int:
@@ -35,9 +52,13 @@ def atomic_write(path, write, *, text: bool = False, sync: bool = False) -> Path
     ``sync``, the file reaches the disk before it replaces ``path``.
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=PART_PREFIX, suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(
+        dir=path.parent if str(path.parent) else ".", prefix=PART_PREFIX, suffix=".tmp"
+    )
     try:
-        with (os.fdopen(fd, "w", encoding="utf-8", newline="") if text else os.fdopen(fd, "wb")) as fh:
+        with (
+            os.fdopen(fd, "w", encoding="utf-8", newline="") if text else os.fdopen(fd, "wb")
+        ) as fh:
             write(fh)
             if sync:
                 fh.flush()
@@ -56,9 +77,24 @@ def atomic_write(path, write, *, text: bool = False, sync: bool = False) -> Path
 #: Every name a curvskel result may have in its folder. Writing a new result
 #: into a folder replaces all of these that are there (no stale report.html
 #: beside new results); anything else in the folder is left alone.
-RESULT_NAMES = ("analysis.json", "points.npz", "points.ply", "points.las", "points.laz", "report.html", "sequence.json", "sequence.csv",
-                "sequence_report.html", "frames", "evaluation.json", "sweep.json", "sweep.csv",
-                "deformations.geojson", "deformations.prj", "outlines.csv")
+RESULT_NAMES = (
+    "analysis.json",
+    "points.npz",
+    "points.ply",
+    "points.las",
+    "points.laz",
+    "report.html",
+    "sequence.json",
+    "sequence.csv",
+    "sequence_report.html",
+    "frames",
+    "evaluation.json",
+    "sweep.json",
+    "sweep.csv",
+    "deformations.geojson",
+    "deformations.prj",
+    "outlines.csv",
+)
 #: The files that say "a result is here". They move in last and out first, so
 #: whenever one is present, the rest of its result is too.
 MANIFESTS = ("analysis.json", "sequence.json", "sweep.json")
@@ -95,8 +131,11 @@ def stale_folders(out) -> list[Path]:
     out = Path(out)
     if not out.is_dir():
         return []
-    found = [p for p in out.iterdir() if p.name.startswith(TMP_PREFIX) and p.is_dir() and not p.is_symlink()
-             and not _in_use(p)]
+    found = [
+        p
+        for p in out.iterdir()
+        if p.name.startswith(TMP_PREFIX) and p.is_dir() and not p.is_symlink() and not _in_use(p)
+    ]
     return sorted(found, key=lambda p: p.stat().st_mtime)
 
 
@@ -112,14 +151,18 @@ def _roll_forward(out: Path, stage: Path) -> list[str]:
     trash = stage / OLD_DIR
     if old and not os.path.isdir(trash):
         os.mkdir(trash)
-    for name in sorted(old, key=_manifests_first):  # manifests first: the old result stops being one first
+    for name in sorted(
+        old, key=_manifests_first
+    ):  # manifests first: the old result stops being one first
         # out/name is the old one unless the new one (no longer in the stage) has moved in already
         if os.path.lexists(out / name) and (name not in new or os.path.lexists(stage / name)):
             os.replace(out / name, trash / name)
-    for name in sorted(new, key=_manifests_first, reverse=True):  # manifests last: whole once it is one
+    for name in sorted(
+        new, key=_manifests_first, reverse=True
+    ):  # manifests last: whole once it is one
         if os.path.lexists(stage / name):
             os.replace(stage / name, out / name)
-    done = out / (TRASH_PREFIX + stage.name[len(TMP_PREFIX):])
+    done = out / (TRASH_PREFIX + stage.name[len(TMP_PREFIX) :])
     os.replace(stage, done)
     shutil.rmtree(done, ignore_errors=True)
     return old
@@ -147,7 +190,7 @@ def recover(out) -> dict[str, list[Path]]:
         if (p / COMMIT_FILE).is_file():
             _roll_forward(out, p)
             done["completed"].append(p)
-        elif _LEGACY_OLD.fullmatch(p.name[len(TMP_PREFIX):]):
+        elif _LEGACY_OLD.fullmatch(p.name[len(TMP_PREFIX) :]):
             _roll_back_legacy(out, p)
             done["completed"].append(p)
     return done
@@ -167,7 +210,7 @@ def _roll_back_legacy(out: Path, trash: Path) -> None:
             if os.path.isdir(out / name) and not os.path.islink(out / name):
                 shutil.rmtree(out / name)  # a part of the new result that had moved in
             os.replace(trash / name, out / name)
-    done = out / (TRASH_PREFIX + trash.name[len(TMP_PREFIX):])
+    done = out / (TRASH_PREFIX + trash.name[len(TMP_PREFIX) :])
     os.replace(trash, done)
     shutil.rmtree(done, ignore_errors=True)
 
@@ -180,7 +223,9 @@ def hold(out) -> FolderLock:
 
 
 def _recover_noted(out: Path) -> None:
-    _RECOVERED[str(out.resolve())] = recover(out)["completed"]  # this holding's, not an earlier one's
+    _RECOVERED[str(out.resolve())] = recover(out)[
+        "completed"
+    ]  # this holding's, not an earlier one's
 
 
 #: Staging folders whose interrupted commit was finished when this process last took the folder's lock.
@@ -245,7 +290,9 @@ class StagedResult:
         self._lock = hold(self.out)
         try:
             self.completed = recovered(self.out)
-            self.path = Path(tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{host_tag()}-{os.getpid()}-", dir=self.out))
+            self.path = Path(
+                tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{host_tag()}-{os.getpid()}-", dir=self.out)
+            )
             if adopt is not None:  # a resumed run takes the folder over under its own name
                 os.rmdir(self.path)
                 os.replace(adopt, self.path)
@@ -286,8 +333,12 @@ class StagedResult:
         try:
             new = [p.name for p in self.path.iterdir() if p.name in RESULT_NAMES]
             old = [n for n in RESULT_NAMES if os.path.lexists(self.out / n)]
-            atomic_write(self.path / COMMIT_FILE, lambda fh: fh.write(json.dumps({"new": new, "old": old})),
-                         text=True, sync=True)
+            atomic_write(
+                self.path / COMMIT_FILE,
+                lambda fh: fh.write(json.dumps({"new": new, "old": old})),
+                text=True,
+                sync=True,
+            )
             self.replaced = _roll_forward(self.out, self.path)
             # unfinished runs' staging: what they would have given is superseded now
             for p in stale_folders(self.out):
@@ -321,7 +372,7 @@ def safe_name(name: str, *, limit: int = 255) -> str:
         import hashlib
 
         tag = "-" + hashlib.sha256(raw).hexdigest()[:16]
-        name = raw[:limit - len(tag)].decode("utf-8", "ignore") + tag
+        name = raw[: limit - len(tag)].decode("utf-8", "ignore") + tag
     return name
 
 

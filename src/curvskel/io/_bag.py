@@ -27,8 +27,12 @@ from ._ros import (
 __all__ = ["Recording", "is_recording", "ROS_EXTRA"]
 
 ROS_EXTRA = "pip install 'curvskel[ros]'"
-IMAGE, COMPRESSED, INFO, CLOUD = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage",
-                                   "sensor_msgs/msg/CameraInfo", "sensor_msgs/msg/PointCloud2")
+IMAGE, COMPRESSED, INFO, CLOUD = (
+    "sensor_msgs/msg/Image",
+    "sensor_msgs/msg/CompressedImage",
+    "sensor_msgs/msg/CameraInfo",
+    "sensor_msgs/msg/PointCloud2",
+)
 FLOAT32, STRING = "std_msgs/msg/Float32", "std_msgs/msg/String"
 #: A RealSense recording's depth stream (ROS 1: ``.../image/data``; the SDK's ROS 2 files:
 #: ``.../image/data/compressedDepth``): its sensor's prefix, for the "Depth Units" option.
@@ -69,7 +73,11 @@ class Recording:
     def __init__(self, path):
         any_reader, stores, get_typestore = _rosbags()
         p = Path(path)
-        if p.is_file() and p.suffix.lower() in (".db3", ".mcap") and (p.parent / "metadata.yaml").is_file():
+        if (
+            p.is_file()
+            and p.suffix.lower() in (".db3", ".mcap")
+            and (p.parent / "metadata.yaml").is_file()
+        ):
             p = p.parent  # the folder's metadata lists every file of a split bag
         self.path = p
         self.kind = "ROS 1 bag" if p.suffix.lower() == ".bag" else "ROS 2 bag"
@@ -80,9 +88,12 @@ class Recording:
             raise CloudFormatError(
                 f"{str(path)!r} is not a readable ROS bag ({one_line(exc)}); a recording is a ROS 1 .bag, a "
                 "ROS 2 .db3 (sqlite3) or .mcap file, or a ROS 2 bag folder: is the file complete, and was "
-                "the recorder stopped cleanly?") from exc
-        self.topics = {name: (info.msgtype, info.msgcount, info.connections)
-                       for name, info in self.reader.topics.items()}
+                "the recorder stopped cleanly?"
+            ) from exc
+        self.topics = {
+            name: (info.msgtype, info.msgcount, info.connections)
+            for name, info in self.reader.topics.items()
+        }
         if any(name.startswith("/device_0/") for name in self.topics):
             self.kind = "RealSense bag" if self.kind == "ROS 1 bag" else "RealSense ROS 2 bag"
 
@@ -90,7 +101,9 @@ class Recording:
         self.reader.close()
 
     def _messages(self, topic: str, start=None, stop=None):
-        for conn, t, raw in self.reader.messages(connections=self.topics[topic][2], start=start, stop=stop):
+        for conn, t, raw in self.reader.messages(
+            connections=self.topics[topic][2], start=start, stop=stop
+        ):
             yield t, self.reader.deserialize(raw, conn.msgtype)
 
     def usable_topics(self) -> list[str]:
@@ -113,8 +126,10 @@ class Recording:
         usable = self.usable_topics()
         if usable:
             return "usable topics: " + "; ".join(usable)
-        return ("it holds no depth image (16UC1, 32FC1, raw or compressedDepth) or PointCloud2 topic; its "
-                "topics: " + ", ".join(f"{n} ({t})" for n, (t, _, _) in sorted(self.topics.items())))
+        return (
+            "it holds no depth image (16UC1, 32FC1, raw or compressedDepth) or PointCloud2 topic; its "
+            "topics: " + ", ".join(f"{n} ({t})" for n, (t, _, _) in sorted(self.topics.items()))
+        )
 
     @staticmethod
     def info_candidates(topic: str) -> list[str]:
@@ -128,11 +143,21 @@ class Recording:
         ``.../Depth_0/image/camera_info``).
         """
         parts = topic.rstrip("/").split("/")
-        return [c for up in (1, 2) for prefix in ["/".join(parts[:-up])]
-                for c in (f"{prefix}/camera_info", f"{prefix}/info/camera_info")]
+        return [
+            c
+            for up in (1, 2)
+            for prefix in ["/".join(parts[:-up])]
+            for c in (f"{prefix}/camera_info", f"{prefix}/info/camera_info")
+        ]
 
-    def frames(self, topic: str | None, *, info_topic: str | None = None, depth_scale: float | None = None,
-               max_depth: float | None = None):
+    def frames(
+        self,
+        topic: str | None,
+        *,
+        info_topic: str | None = None,
+        depth_scale: float | None = None,
+        max_depth: float | None = None,
+    ):
         """Labels, bag times (s), a loader ``load(i) -> PointCloud`` and the parameters of a topic's frames.
 
         Raises
@@ -145,38 +170,61 @@ class Recording:
         """
         where = f"{str(self.path)!r} ({self.kind})"
         if topic is None:
-            raise ValueError(f"{where}: give the topic to analyse with --topic (topic= in the API); "
-                             f"{self._describe_topics()}")
+            raise ValueError(
+                f"{where}: give the topic to analyse with --topic (topic= in the API); "
+                f"{self._describe_topics()}"
+            )
         if topic not in self.topics:
             raise ValueError(f"{where} has no topic {topic!r}; {self._describe_topics()}")
         msgtype = self.topics[topic][0]
         if msgtype not in (IMAGE, COMPRESSED, CLOUD):
-            raise ValueError(f"{where}: topic {topic!r} holds {msgtype}, not depth images or point clouds; "
-                             f"{self._describe_topics()}")
-        index: list[tuple[int, int]] = []  # (bag time in ns, occurrence among messages of that time)
+            raise ValueError(
+                f"{where}: topic {topic!r} holds {msgtype}, not depth images or point clouds; "
+                f"{self._describe_topics()}"
+            )
+        index: list[
+            tuple[int, int]
+        ] = []  # (bag time in ns, occurrence among messages of that time)
         for _conn, t, _ in self.reader.messages(connections=self.topics[topic][2]):
             index.append((t, index[-1][1] + 1 if index and index[-1][0] == t else 0))
-        params = {"kind": self.kind, "recording": str(self.path), "topic": topic, "msgtype": msgtype,
-                  "n_messages": len(index)}
+        params = {
+            "kind": self.kind,
+            "recording": str(self.path),
+            "topic": topic,
+            "msgtype": msgtype,
+            "n_messages": len(index),
+        }
         cameras = []
         if msgtype in (IMAGE, COMPRESSED):
             first = next(self._messages(topic))[1] if index else None
             if msgtype == IMAGE and first is not None and first.encoding not in DEPTH_ENCODINGS:
-                raise ValueError(f"{where}: topic {topic!r} has image encoding {first.encoding!r}, not a depth "
-                                 f"image ({', '.join(DEPTH_ENCODINGS)}; is it the colour stream?); "
-                                 f"{self._describe_topics()}")
-            if msgtype == COMPRESSED and first is not None and compressed_format(first.format) is None:
-                raise ValueError(f"{where}: topic {topic!r} has CompressedImage format {first.format!r}, not a "
-                                 f"compressed depth image ({', '.join(COMPRESSED_FORMATS)}; is it the colour "
-                                 f"stream?); {self._describe_topics()}")
+                raise ValueError(
+                    f"{where}: topic {topic!r} has image encoding {first.encoding!r}, not a depth "
+                    f"image ({', '.join(DEPTH_ENCODINGS)}; is it the colour stream?); "
+                    f"{self._describe_topics()}"
+                )
+            if (
+                msgtype == COMPRESSED
+                and first is not None
+                and compressed_format(first.format) is None
+            ):
+                raise ValueError(
+                    f"{where}: topic {topic!r} has CompressedImage format {first.format!r}, not a "
+                    f"compressed depth image ({', '.join(COMPRESSED_FORMATS)}; is it the colour "
+                    f"stream?); {self._describe_topics()}"
+                )
             looked = [info_topic] if info_topic else self.info_candidates(topic)
             info_topic = next((c for c in looked if self.topics.get(c, (None,))[0] == INFO), None)
             if info_topic is None:
                 infos = [n for n, (t, _, _) in sorted(self.topics.items()) if t == INFO]
                 raise CloudFormatError(
                     f"{where}: no CameraInfo for {topic!r} on {', '.join(map(repr, looked))}; name its "
-                    f"camera_info topic with --info-topic (CameraInfo topics: {', '.join(infos) or 'none'})")
-            cameras = [(t, camera_info_intrinsics(m, f"{info_topic!r}")) for t, m in self._messages(info_topic)]
+                    f"camera_info topic with --info-topic (CameraInfo topics: {', '.join(infos) or 'none'})"
+                )
+            cameras = [
+                (t, camera_info_intrinsics(m, f"{info_topic!r}"))
+                for t, m in self._messages(info_topic)
+            ]
             if not cameras:
                 raise CloudFormatError(f"{where}: {info_topic!r} holds no CameraInfo message")
             params["info_topic"] = info_topic
@@ -193,18 +241,32 @@ class Recording:
         def load(i: int):
             t, nth = index[i]
             msg = next(m for j, (_, m) in enumerate(self._messages(topic, t, t + 1)) if j == nth)
-            record = {"recording": str(self.path), "topic": topic, "message": i, "bag_time": t * 1e-9,
-                      "stamp": stamp_seconds(msg.header) or t * 1e-9, "stamp_ns": stamp_nanoseconds(msg.header) or t}
+            record = {
+                "recording": str(self.path),
+                "topic": topic,
+                "message": i,
+                "bag_time": t * 1e-9,
+                "stamp": stamp_seconds(msg.header) or t * 1e-9,
+                "stamp_ns": stamp_nanoseconds(msg.header) or t,
+            }
             source = f"{self.path.name}:{topic}#{i}"
             if msgtype == CLOUD:
-                return pointcloud2_to_cloud(msg, max_depth=max_depth, source=source, acquisition=record)
+                return pointcloud2_to_cloud(
+                    msg, max_depth=max_depth, source=source, acquisition=record
+                )
             camera = next((c for ct, c in reversed(cameras) if ct <= t), cameras[0][1])
             record["info_topic"] = params["info_topic"]
             for key in ("depth_scale_from", "depth_units_topic"):
                 if key in params:
                     record[key] = params[key]
-            return image_to_cloud(msg, camera, depth_scale=depth_scale, max_depth=max_depth, source=source,
-                                  acquisition=record)
+            return image_to_cloud(
+                msg,
+                camera,
+                depth_scale=depth_scale,
+                max_depth=max_depth,
+                source=source,
+                acquisition=record,
+            )
 
         return labels, times, load, params
 
@@ -219,6 +281,8 @@ class Recording:
         try:
             value = None if text is None else float(text)
         except ValueError:
-            raise CloudFormatError(f"{str(self.path)!r}: the RealSense 'Depth Units' option on {name!r} is "
-                                   f"{text!r}, not a number of metres; give --depth-scale") from None
+            raise CloudFormatError(
+                f"{str(self.path)!r}: the RealSense 'Depth Units' option on {name!r} is "
+                f"{text!r}, not a number of metres; give --depth-scale"
+            ) from None
         return (value, name) if value is not None and value > 0 else (None, None)

@@ -29,22 +29,36 @@ PLAUSIBLE_DEPTH = (0.05, 20.0)
 INTEGER_DEPTH_SCALE = 1000.0
 #: ... and for floating-point depth (ROS 32FC1, Open3D's float images): metres.
 FLOAT_DEPTH_SCALE = 1.0
-COMMON_DEPTH_SCALES = ("1000 for millimetre depth (Kinect, RealSense, PCL, ROS 16UC1), "
-                       "5000 for the TUM RGB-D benchmark, 1 for depth in metres (ROS 32FC1)")
+COMMON_DEPTH_SCALES = (
+    "1000 for millimetre depth (Kinect, RealSense, PCL, ROS 16UC1), "
+    "5000 for the TUM RGB-D benchmark, 1 for depth in metres (ROS 32FC1)"
+)
 
 
 def check_depth_scale(value, name: str = "depth_scale") -> float:
     """A depth scale (raw units per metre) as a finite float > 0."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
-        raise IntrinsicsError(f"`{name}` must be a finite number > 0 (raw depth units per metre, as in "
-                              f"Open3D: {COMMON_DEPTH_SCALES}); got {value!r}")
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Real)
+        or not math.isfinite(value)
+        or value <= 0
+    ):
+        raise IntrinsicsError(
+            f"`{name}` must be a finite number > 0 (raw depth units per metre, as in "
+            f"Open3D: {COMMON_DEPTH_SCALES}); got {value!r}"
+        )
     return float(value)
 
 
 def check_max_depth(value) -> float | None:
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, numbers.Real)
+        or not math.isfinite(value)
+        or value <= 0
+    ):
         raise ValueError(f"`max_depth` must be a finite number > 0 (metres); got {value!r}")
     return float(value)
 
@@ -54,9 +68,17 @@ def default_depth_scale(raw: np.ndarray) -> float:
     return FLOAT_DEPTH_SCALE if raw.dtype.kind == "f" else INTEGER_DEPTH_SCALE
 
 
-def depth_to_cloud(raw: NDArray, intrinsics, *, depth_scale: float | None = None,
-                   max_depth: float | None = None, source: str = "depth", units: str = "m",
-                   acquisition: dict | None = None, colour: NDArray | None = None) -> PointCloud:
+def depth_to_cloud(
+    raw: NDArray,
+    intrinsics,
+    *,
+    depth_scale: float | None = None,
+    max_depth: float | None = None,
+    source: str = "depth",
+    units: str = "m",
+    acquisition: dict | None = None,
+    colour: NDArray | None = None,
+) -> PointCloud:
     """Back-project an ``(H, W)`` raw depth image to an organized cloud in the camera frame.
 
     ``depth_scale`` (raw units per metre) overrides the intrinsics' one; without
@@ -73,13 +95,18 @@ def depth_to_cloud(raw: NDArray, intrinsics, *, depth_scale: float | None = None
     """
     raw = np.asarray(raw)
     if raw.ndim != 2 or raw.dtype.kind not in "uif":
-        raise ValueError(f"a depth image must be an (H, W) array of numbers; got dtype {raw.dtype} and shape "
-                         f"{raw.shape}")
+        raise ValueError(
+            f"a depth image must be an (H, W) array of numbers; got dtype {raw.dtype} and shape "
+            f"{raw.shape}"
+        )
     h, w = raw.shape
     if (intrinsics.width is not None and intrinsics.width != w) or (
-            intrinsics.height is not None and intrinsics.height != h):
-        raise IntrinsicsError(f"{source!r} is {w}x{h} (width x height) but the intrinsics are for "
-                              f"{intrinsics.width}x{intrinsics.height}")
+        intrinsics.height is not None and intrinsics.height != h
+    ):
+        raise IntrinsicsError(
+            f"{source!r} is {w}x{h} (width x height) but the intrinsics are for "
+            f"{intrinsics.width}x{intrinsics.height}"
+        )
     if depth_scale is not None:
         scale, origin = check_depth_scale(depth_scale), "given"
     elif intrinsics.depth_scale is not None:
@@ -103,11 +130,22 @@ def depth_to_cloud(raw: NDArray, intrinsics, *, depth_scale: float | None = None
     grid[..., 0] = (u - intrinsics.cx) * z / intrinsics.fx
     grid[..., 1] = (v - intrinsics.cy) * z / intrinsics.fy
     grid[..., 2] = z
-    record = {"depth_scale": scale, "depth_scale_from": origin, "max_depth": max_depth,
-              "intrinsics": {"fx": intrinsics.fx, "fy": intrinsics.fy, "cx": intrinsics.cx, "cy": intrinsics.cy}}
+    record = {
+        "depth_scale": scale,
+        "depth_scale_from": origin,
+        "max_depth": max_depth,
+        "intrinsics": {
+            "fx": intrinsics.fx,
+            "fy": intrinsics.fy,
+            "cx": intrinsics.cx,
+            "cy": intrinsics.cy,
+        },
+    }
     record.update(acquisition or {})
     fields = {} if colour is None else _colour_fields(colour, (h, w))
-    cloud = PointCloud.from_grid(grid, units=units, source=source, fields=fields, viewpoint=(0.0, 0.0, 0.0))
+    cloud = PointCloud.from_grid(
+        grid, units=units, source=source, fields=fields, viewpoint=(0.0, 0.0, 0.0)
+    )
     return _with_acquisition(cloud, record)
 
 
@@ -120,14 +158,17 @@ def _check_plausible(z: NDArray, scale: float, origin: str, source: str) -> None
         raise IntrinsicsError(
             f"{source!r}: depth_scale {scale:g} ({origin}) puts the median depth at {median:.4g} m, outside "
             f"{lo:g}-{hi:g} m; depth_scale is raw units per metre, as in Open3D: {COMMON_DEPTH_SCALES}; "
-            f"pass the right one (--depth-scale, or depth_scale=)")
+            f"pass the right one (--depth-scale, or depth_scale=)"
+        )
 
 
 def _colour_fields(colour, shape) -> dict[str, np.ndarray]:
     arr = np.asarray(colour)
     n = shape[0] * shape[1]
     if arr.shape[:2] != tuple(shape):
-        raise ValueError(f"the colour image is {arr.shape[:2]} but the depth image is {tuple(shape)}")
+        raise ValueError(
+            f"the colour image is {arr.shape[:2]} but the depth image is {tuple(shape)}"
+        )
     if arr.dtype.kind == "f":  # Open3D's float colour in [0, 1]
         arr = np.clip(np.rint(arr * 255.0), 0, 255).astype(np.uint8)
     if arr.ndim == 2:
@@ -156,10 +197,17 @@ def clip_depth(cloud: PointCloud, max_depth: float | None) -> PointCloud:
     if cloud.organized:
         points = cloud.points.copy()
         points[far] = np.nan
-        return dataclasses.replace(cloud, points=points, valid=cloud.valid & ~far, acquisition=record)
+        return dataclasses.replace(
+            cloud, points=points, valid=cloud.valid & ~far, acquisition=record
+        )
     keep = ~far
-    return dataclasses.replace(cloud, points=cloud.points[keep], valid=cloud.valid[keep],
-                               fields={k: v[keep] for k, v in cloud.fields.items()}, acquisition=record)
+    return dataclasses.replace(
+        cloud,
+        points=cloud.points[keep],
+        valid=cloud.valid[keep],
+        fields={k: v[keep] for k, v in cloud.fields.items()},
+        acquisition=record,
+    )
 
 
 def _depth_array(obj) -> tuple[np.ndarray, np.ndarray | None]:
@@ -196,6 +244,11 @@ def open3d_points(obj) -> tuple[np.ndarray, dict] | None:
     else:
         return None
     fields = {}
-    if colours is not None and colours.ndim == 2 and colours.shape[0] == pts.shape[0] and pts.shape[0]:
+    if (
+        colours is not None
+        and colours.ndim == 2
+        and colours.shape[0] == pts.shape[0]
+        and pts.shape[0]
+    ):
         fields = _colour_fields(colours[:, None, :], (pts.shape[0], 1))
     return pts, fields

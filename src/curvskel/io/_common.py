@@ -101,8 +101,9 @@ def check_bytes_present(need: int, have: int, source: str, what: str) -> None:
 
 
 @contextlib.contextmanager
-def file_errors(source: str, kind: str, valid: str, *,
-                error: type[CurvskelError] = CloudFormatError) -> Iterator[None]:
+def file_errors(
+    source: str, kind: str, valid: str, *, error: type[CurvskelError] = CloudFormatError
+) -> Iterator[None]:
     """The one error boundary of every reader.
 
     Anything raised inside the block by a parser or a dependency (numpy,
@@ -167,7 +168,9 @@ def check_file(path) -> Path:
     except (FileNotFoundError, NotADirectoryError):
         raise CloudFormatError(f"{str(p)!r}: no such file") from None
     except OSError as exc:
-        raise CloudFormatError(f"{str(p)!r} cannot be read: {exc.strerror or one_line(exc)}") from None
+        raise CloudFormatError(
+            f"{str(p)!r} cannot be read: {exc.strerror or one_line(exc)}"
+        ) from None
     if stat.S_ISDIR(st.st_mode):
         raise CloudFormatError(f"{str(p)!r} is a directory; expected a point-cloud file")
     size = st.st_size
@@ -193,8 +196,9 @@ def check_units(units) -> str:
     return units
 
 
-def unstructured_cloud(points: NDArray, fields: dict[str, np.ndarray], *, source: str,
-                       units: str = "m", viewpoint=None) -> PointCloud:
+def unstructured_cloud(
+    points: NDArray, fields: dict[str, np.ndarray], *, source: str, units: str = "m", viewpoint=None
+) -> PointCloud:
     """Build an unstructured cloud, dropping points with non-finite coordinates.
 
     An unstructured cloud has no pixel grid to keep aligned, so a NaN or
@@ -213,18 +217,27 @@ def unstructured_cloud(points: NDArray, fields: dict[str, np.ndarray], *, source
         warnings.warn(
             f"{source!r}: dropped {n_bad} of {pts.shape[0]} points with NaN or infinite "
             f"coordinates (an unstructured cloud keeps only finite points)",
-            CurvskelWarning, stacklevel=3,
+            CurvskelWarning,
+            stacklevel=3,
         )
         pts = pts[finite]
         fields = {name: values[finite] for name, values in fields.items()}
     if pts.shape[0] == 0:
         raise CloudFormatError(f"{source!r} contains no points with finite coordinates")
-    return PointCloud.from_points(pts, units=units, source=source, fields=fields,
-                                  viewpoint=viewpoint)
+    return PointCloud.from_points(
+        pts, units=units, source=source, fields=fields, viewpoint=viewpoint
+    )
 
 
-def organized_cloud(points: NDArray, shape: tuple[int, int], fields: dict[str, np.ndarray], *,
-                    source: str, units: str = "m", viewpoint=(0.0, 0.0, 0.0)) -> PointCloud:
+def organized_cloud(
+    points: NDArray,
+    shape: tuple[int, int],
+    fields: dict[str, np.ndarray],
+    *,
+    source: str,
+    units: str = "m",
+    viewpoint=(0.0, 0.0, 0.0),
+) -> PointCloud:
     """Build an organized ``(H, W)`` cloud from ``(H*W, 3)`` points in row-major pixel order.
 
     Pixels with any non-finite coordinate become invalid (NaN); fields keep
@@ -237,8 +250,9 @@ def organized_cloud(points: NDArray, shape: tuple[int, int], fields: dict[str, n
     """
     h, w = shape
     grid = np.asarray(points, dtype=np.float64).reshape(h, w, 3)
-    cloud = PointCloud.from_grid(grid, units=units, source=source, fields=fields,
-                                 viewpoint=viewpoint)
+    cloud = PointCloud.from_grid(
+        grid, units=units, source=source, fields=fields, viewpoint=viewpoint
+    )
     if cloud.n_valid == 0:
         raise CloudFormatError(f"{source!r} is an organized {h}x{w} cloud with no valid point")
     return cloud

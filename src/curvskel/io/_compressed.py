@@ -36,13 +36,19 @@ CONFIG_HEADER = struct.Struct("<iff")
 #: The size an RVL image starts with: columns, rows.
 RVL_SIZE = struct.Struct("<II")
 #: The forms of a compressed depth image that are read, for messages.
-COMPRESSED_FORMATS = ("'16UC1; compressedDepth png'", "'16UC1; compressedDepth rvl'", "the same with 32FC1",
-                      "a 16-bit 'png' ('16UC1; png compressed')")
+COMPRESSED_FORMATS = (
+    "'16UC1; compressedDepth png'",
+    "'16UC1; compressedDepth rvl'",
+    "the same with 32FC1",
+    "a 16-bit 'png' ('16UC1; png compressed')",
+)
 _RAW_DEPTH = ("16UC1", "mono16")
 _VALID = "a 12-byte compressedDepth header and a 16-bit PNG or an RVL stream, or a 16-bit PNG"
 #: The fix a damaged message's error names.
-_DAMAGED = ("the message is damaged (a recording cut short?); `curvskel sequence` skips such a frame and "
-            "lists it in sequence.json")
+_DAMAGED = (
+    "the message is damaged (a recording cut short?); `curvskel sequence` skips such a frame and "
+    "lists it in sequence.json"
+)
 
 
 @dataclass(frozen=True)
@@ -70,7 +76,7 @@ def compressed_format(text: str) -> CompressedFormat | None:
         head, rest = "", head
     words = rest.split()
     if "compressedDepth" in words:
-        after = words[words.index("compressedDepth") + 1:]
+        after = words[words.index("compressedDepth") + 1 :]
         codec = {None: "png", "png": "png", "rvl": "rvl"}.get(after[0] if after else None)
         if codec is None or head not in _RAW_DEPTH + ("32FC1",):
             return None
@@ -80,8 +86,9 @@ def compressed_format(text: str) -> CompressedFormat | None:
     return None
 
 
-def compressed_depth(msg, source: str, max_pixels: int, *,
-                     size: tuple[int, int] | None = None) -> tuple[np.ndarray, CompressedFormat]:
+def compressed_depth(
+    msg, source: str, max_pixels: int, *, size: tuple[int, int] | None = None
+) -> tuple[np.ndarray, CompressedFormat]:
     """The ``(H, W)`` raw depth of a ``sensor_msgs/CompressedImage`` and its form.
 
     uint16 for 16UC1 / mono16, float32 metres (NaN where invalid) for 32FC1.
@@ -96,19 +103,32 @@ def compressed_depth(msg, source: str, max_pixels: int, *,
     """
     form = compressed_format(msg.format)
     if form is None:
-        raise CloudFormatError(f"{source}: CompressedImage format {msg.format!r} is not a compressed depth "
-                               f"image; expected {', '.join(COMPRESSED_FORMATS)} (is this the colour topic?)")
+        raise CloudFormatError(
+            f"{source}: CompressedImage format {msg.format!r} is not a compressed depth "
+            f"image; expected {', '.join(COMPRESSED_FORMATS)} (is this the colour topic?)"
+        )
     data = msg.data
-    data = bytes(data) if not isinstance(data, np.ndarray) else data.astype(np.uint8, copy=False).tobytes()
+    data = (
+        bytes(data)
+        if not isinstance(data, np.ndarray)
+        else data.astype(np.uint8, copy=False).tobytes()
+    )
     with file_errors(source, f"{form.codec} depth image", _VALID):
         if form.codec == "png":
             return _png(data, source, max_pixels, size, "the PNG"), form
-        check_bytes_present(CONFIG_HEADER.size + 1, len(data), source,
-                            f"the {CONFIG_HEADER.size}-byte compressedDepth header and its image")
+        check_bytes_present(
+            CONFIG_HEADER.size + 1,
+            len(data),
+            source,
+            f"the {CONFIG_HEADER.size}-byte compressedDepth header and its image",
+        )
         _, quant_a, quant_b = CONFIG_HEADER.unpack_from(data)
-        body = data[CONFIG_HEADER.size:]
-        raw = _png(body, source, max_pixels, size, "the image after the compressedDepth header") \
-            if form.codec == "compressedDepth png" else _rvl(body, source, max_pixels, size)
+        body = data[CONFIG_HEADER.size :]
+        raw = (
+            _png(body, source, max_pixels, size, "the image after the compressedDepth header")
+            if form.codec == "compressedDepth png"
+            else _rvl(body, source, max_pixels, size)
+        )
         if form.encoding == "32FC1":
             return _inverse_depth(raw, np.float32(quant_a), np.float32(quant_b)), form
         return raw, form
@@ -116,16 +136,20 @@ def compressed_depth(msg, source: str, max_pixels: int, *,
 
 def _check_size(cols: int, rows: int, size, source: str, what: str) -> None:
     if size is not None and (cols, rows) != tuple(size):
-        raise CloudFormatError(f"{source}: {what} is {cols} x {rows} but its CameraInfo is {size[0]} x {size[1]} "
-                               f"(width x height); the message is damaged, or give the right --info-topic")
+        raise CloudFormatError(
+            f"{source}: {what} is {cols} x {rows} but its CameraInfo is {size[0]} x {size[1]} "
+            f"(width x height); the message is damaged, or give the right --info-topic"
+        )
 
 
 def _png(data: bytes, source: str, max_pixels: int, size, what: str) -> np.ndarray:
     from ._depth import _PNG_SIGNATURE, _check_png_chunks, png_depth
 
     if data[:8] != _PNG_SIGNATURE:
-        raise CloudFormatError(f"{source}: {what} is not a PNG (it starts with {data[:8].hex()}, not the PNG "
-                               f"signature); the message is not the compressed depth its format says")
+        raise CloudFormatError(
+            f"{source}: {what} is not a PNG (it starts with {data[:8].hex()}, not the PNG "
+            f"signature); the message is not the compressed depth its format says"
+        )
     if data[12:16] == b"IHDR" and len(data) >= 24:
         cols, rows = struct.unpack_from(">II", data, 16)
         _check_size(cols, rows, size, source, what)
@@ -147,15 +171,20 @@ def _rvl(data: bytes, source: str, max_pixels: int, size) -> np.ndarray:
     _check_size(cols, rows, size, source, "the RVL image")
     n = check_point_budget(cols * rows, max_pixels, source, f"the RVL image size {cols} x {rows}")
     if n == 0:
-        raise CloudFormatError(f"{source}: the RVL image size is {cols} x {rows}; a depth image has pixels")
-    stream = data[RVL_SIZE.size:]
-    words = np.frombuffer(stream[:len(stream) // 4 * 4], dtype="<u4").astype(np.uint32)
+        raise CloudFormatError(
+            f"{source}: the RVL image size is {cols} x {rows}; a depth image has pixels"
+        )
+    stream = data[RVL_SIZE.size :]
+    words = np.frombuffer(stream[: len(stream) // 4 * 4], dtype="<u4").astype(np.uint32)
     pixels, status, reached = rvl_decode(words, n)
     if status != OK:
         why = {ENDS_EARLY: "the stream ends", RUN_TOO_LONG: "a run passes the last pixel"}.get(
-            int(status), "a value is longer than any pixel count")
-        raise CloudFormatError(f"{source}: the RVL stream of a {cols} x {rows} image is corrupt or truncated: "
-                               f"{why} at pixel {reached} of {n}; {_DAMAGED}")
+            int(status), "a value is longer than any pixel count"
+        )
+        raise CloudFormatError(
+            f"{source}: the RVL stream of a {cols} x {rows} image is corrupt or truncated: "
+            f"{why} at pixel {reached} of {n}; {_DAMAGED}"
+        )
     return pixels.reshape(rows, cols)
 
 

@@ -23,7 +23,9 @@ from ._depth import Intrinsics, read_intrinsics
 __all__ = ["as_cloud", "from_depth"]
 
 
-def as_cloud(data, *, units: str = "m", intrinsics=None, depth_scale: float | None = None) -> PointCloud:
+def as_cloud(
+    data, *, units: str = "m", intrinsics=None, depth_scale: float | None = None
+) -> PointCloud:
     """Turn what a user holds into a :class:`PointCloud` (the one place that does).
 
     Parameters
@@ -59,21 +61,31 @@ def as_cloud(data, *, units: str = "m", intrinsics=None, depth_scale: float | No
     if intrinsics is not None:
         return from_depth(data, intrinsics, depth_scale=depth_scale, units=units)
     if (hasattr(data, "depth") and hasattr(data, "color")) or type(data).__name__ == "Image":
-        raise TypeError(f"a {type(data).__name__} is a depth image: pass the camera as `intrinsics=` (an "
-                        "Open3D PinholeCameraIntrinsic, an Intrinsics or fx/fy/cx/cy), or turn it into "
-                        "points with curvskel.from_depth(depth, intrinsics, depth_scale=...)")
+        raise TypeError(
+            f"a {type(data).__name__} is a depth image: pass the camera as `intrinsics=` (an "
+            "Open3D PinholeCameraIntrinsic, an Intrinsics or fx/fy/cx/cy), or turn it into "
+            "points with curvskel.from_depth(depth, intrinsics, depth_scale=...)"
+        )
     found = open3d_points(data)
     if found is not None:
         points, fields = found
-        return PointCloud.from_points(points, units=units, source=type(data).__name__, fields=fields)
+        return PointCloud.from_points(
+            points, units=units, source=type(data).__name__, fields=fields
+        )
     arr = np.asarray(data, dtype=np.float64) if not isinstance(data, np.ndarray) else data
     if arr.ndim == 3:
         return PointCloud.from_grid(arr, units=units, source="array")
     return PointCloud.from_points(arr, units=units, source="array")
 
 
-def from_depth(depth, intrinsics, *, depth_scale: float | None = None, max_depth: float | None = None,
-               units: str = "m") -> PointCloud:
+def from_depth(
+    depth,
+    intrinsics,
+    *,
+    depth_scale: float | None = None,
+    max_depth: float | None = None,
+    units: str = "m",
+) -> PointCloud:
     """An organized cloud from a depth image in memory.
 
     Parameters
@@ -127,9 +139,15 @@ def from_depth(depth, intrinsics, *, depth_scale: float | None = None, max_depth
     ((4, 6), 1.5, 1000.0)
     """
     raw, colour = _depth_array(depth)
-    return depth_to_cloud(raw, _as_intrinsics(intrinsics), depth_scale=depth_scale, max_depth=max_depth,
-                          source=type(depth).__name__ if not isinstance(depth, np.ndarray) else "array",
-                          units=check_units(units), colour=colour)
+    return depth_to_cloud(
+        raw,
+        _as_intrinsics(intrinsics),
+        depth_scale=depth_scale,
+        max_depth=max_depth,
+        source=type(depth).__name__ if not isinstance(depth, np.ndarray) else "array",
+        units=check_units(units),
+        colour=colour,
+    )
 
 
 def _as_intrinsics(value) -> Intrinsics:
@@ -137,8 +155,11 @@ def _as_intrinsics(value) -> Intrinsics:
     if isinstance(value, Intrinsics):
         return value
     if hasattr(value, "intrinsic_matrix"):  # Open3D's PinholeCameraIntrinsic, never imported
-        size = {k: int(getattr(value, k)) for k in ("width", "height")
-                if int(getattr(value, k, 0) or 0) > 0}
+        size = {
+            k: int(getattr(value, k))
+            for k in ("width", "height")
+            if int(getattr(value, k, 0) or 0) > 0
+        }
         return _from_matrix(value.intrinsic_matrix, size)
     if not isinstance(value, (str, os.PathLike, Mapping)) and np.shape(value) == (3, 3):
         return _from_matrix(value, {})
@@ -165,6 +186,9 @@ def _as_intrinsics(value) -> Intrinsics:
 def _from_matrix(matrix, size: dict) -> Intrinsics:
     k = np.asarray(matrix.numpy() if hasattr(matrix, "numpy") else matrix, dtype=np.float64)
     if k.shape != (3, 3) or not np.allclose(k[2], [0, 0, 1]) or k[1, 0] != 0:
-        raise IntrinsicsError(f"a camera matrix must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]; got "
-                              f"{k.tolist()}")
-    return Intrinsics(fx=float(k[0, 0]), fy=float(k[1, 1]), cx=float(k[0, 2]), cy=float(k[1, 2]), **size)
+        raise IntrinsicsError(
+            f"a camera matrix must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]; got {k.tolist()}"
+        )
+    return Intrinsics(
+        fx=float(k[0, 0]), fy=float(k[1, 1]), cx=float(k[0, 2]), cy=float(k[1, 2]), **size
+    )

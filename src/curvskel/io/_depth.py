@@ -32,8 +32,10 @@ __all__ = ["Intrinsics", "read_depth_image", "read_intrinsics"]
 #: RealSense, PCL; Open3D's default).
 DEFAULT_DEPTH_SCALE = INTEGER_DEPTH_SCALE
 _VALID_IMAGE = "a single-channel 16-bit PNG or TIFF depth image"
-_VALID_INTRINSICS = ("a JSON object with fx, fy, cx, cy (or Open3D's 'intrinsic_matrix'), or PCL "
-                     "grabber XML with a <depth> block")
+_VALID_INTRINSICS = (
+    "a JSON object with fx, fy, cx, cy (or Open3D's 'intrinsic_matrix'), or PCL "
+    "grabber XML with a <depth> block"
+)
 #: Integers in an intrinsics JSON longer than this are read as floats (a 400-digit fx is then
 #: an infinite fx, reported as such, not an OverflowError).
 _MAX_INT_DIGITS = 20
@@ -84,7 +86,9 @@ class Intrinsics:
                 raise IntrinsicsError(f"intrinsics `{name}` must be a number; got {value!r}")
             value = float(value)
             if not math.isfinite(value) or (name in ("fx", "fy", "depth_scale") and value <= 0):
-                expected = "a finite number > 0" if name in ("fx", "fy", "depth_scale") else "finite"
+                expected = (
+                    "a finite number > 0" if name in ("fx", "fy", "depth_scale") else "finite"
+                )
                 raise IntrinsicsError(f"intrinsics `{name}` must be {expected}; got {value!r}")
             object.__setattr__(self, name, value)
         for name in ("width", "height"):
@@ -159,15 +163,20 @@ def _parse_json(text: str, source: str) -> dict:
     except json.JSONDecodeError as exc:
         raise IntrinsicsError(f"intrinsics file {source!r} is not valid JSON: {exc}") from exc
     except RecursionError:
-        raise IntrinsicsError(f"intrinsics file {source!r} is nested too deeply to be the flat "
-                              f"JSON object of fx, fy, cx, cy it should be") from None
+        raise IntrinsicsError(
+            f"intrinsics file {source!r} is nested too deeply to be the flat "
+            f"JSON object of fx, fy, cx, cy it should be"
+        ) from None
     if not isinstance(obj, dict):
         raise IntrinsicsError(f"intrinsics file {source!r} must hold a JSON object")
     out: dict = {}
     if "intrinsic_matrix" in obj:
         m = obj["intrinsic_matrix"]
-        if (not isinstance(m, list) or len(m) != 9
-                or not all(isinstance(v, numbers.Real) for v in m)):
+        if (
+            not isinstance(m, list)
+            or len(m) != 9
+            or not all(isinstance(v, numbers.Real) for v in m)
+        ):
             raise IntrinsicsError(
                 f"{source!r}: 'intrinsic_matrix' must be a list of 9 numbers (3x3, column-major); "
                 f"got {m!r}"
@@ -208,8 +217,13 @@ def _parse_pcl_xml(text: str, source: str) -> dict:
     block = root.find("depth")
     if block is None:
         raise IntrinsicsError(f"{source!r}: PCL intrinsics XML has no <depth> element")
-    tags = {"fx": "focal_length_x", "fy": "focal_length_y", "cx": "principal_point_x",
-            "cy": "principal_point_y", "depth_scale": "z_multiplication_factor"}
+    tags = {
+        "fx": "focal_length_x",
+        "fy": "focal_length_y",
+        "cx": "principal_point_x",
+        "cy": "principal_point_y",
+        "depth_scale": "z_multiplication_factor",
+    }
     out = {}
     for key, tag in tags.items():
         node = block.find(tag)
@@ -226,9 +240,15 @@ def _parse_pcl_xml(text: str, source: str) -> dict:
     return out
 
 
-def read_depth_image(path, intrinsics: Intrinsics, *, depth_scale: float | None = None,
-                     max_depth: float | None = None, units: str = "m",
-                     max_points: int | None = None) -> PointCloud:
+def read_depth_image(
+    path,
+    intrinsics: Intrinsics,
+    *,
+    depth_scale: float | None = None,
+    max_depth: float | None = None,
+    units: str = "m",
+    max_points: int | None = None,
+) -> PointCloud:
     """Back-project a 16-bit depth image (PNG or TIFF) to an organized cloud.
 
     Parameters
@@ -294,12 +314,19 @@ def read_depth_image(path, intrinsics: Intrinsics, *, depth_scale: float | None 
     source = str(path)
     with file_errors(source, "depth image", _VALID_IMAGE):
         raw = _load_depth(p, source, limit)
-    cloud = depth_to_cloud(raw, intrinsics, depth_scale=depth_scale, max_depth=max_depth,
-                           source=source, units=units)
+    cloud = depth_to_cloud(
+        raw, intrinsics, depth_scale=depth_scale, max_depth=max_depth, source=source, units=units
+    )
     if cloud.n_valid == 0:
-        cut = f" nearer than --max-depth {max_depth:g} m" if max_depth is not None and np.any(raw > 0) else ""
-        raise CloudFormatError(f"{source!r} holds no depth measurement{cut} (every pixel is 0 or "
-                               f"invalid); a depth image needs pixels with a nonzero depth")
+        cut = (
+            f" nearer than --max-depth {max_depth:g} m"
+            if max_depth is not None and np.any(raw > 0)
+            else ""
+        )
+        raise CloudFormatError(
+            f"{source!r} holds no depth measurement{cut} (every pixel is 0 or "
+            f"invalid); a depth image needs pixels with a nonzero depth"
+        )
     return cloud
 
 
@@ -338,8 +365,9 @@ def png_depth(fh, source: str, max_points: int, *, size: int) -> np.ndarray:
         with Image.open(fh) as im:
             mode = im.mode
             width, height = im.size
-            check_point_budget(width * height, max_points, source,
-                               f"the image size {width} x {height}")
+            check_point_budget(
+                width * height, max_points, source, f"the image size {width} x {height}"
+            )
             arr = np.asarray(im) if mode.startswith("I") else None
     except Image.DecompressionBombError as exc:
         raise CloudFormatError(
@@ -375,8 +403,12 @@ def _check_png_chunks(fh, size: int, source: str) -> None:
     at = 8
     while at + 8 <= size:
         length, kind = struct.unpack(">I4s", fh.read(8))
-        check_bytes_present(at + 12 + length, size, source,
-                            f"PNG chunk {kind.decode('latin-1')!r} at byte {at} ({length} bytes)")
+        check_bytes_present(
+            at + 12 + length,
+            size,
+            source,
+            f"PNG chunk {kind.decode('latin-1')!r} at byte {at} ({length} bytes)",
+        )
         if kind == b"IHDR" and length >= 10:
             width, height, depth, colour = struct.unpack(">IIBB", fh.read(10))
             channels = {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}.get(colour, 1)
@@ -388,9 +420,13 @@ def _check_png_chunks(fh, size: int, source: str) -> None:
         at += 12 + length
         fh.seek(base + at)
     # the image data is one zlib stream, which cannot expand more than 1032-fold
-    check_bytes_present(raw, _DEFLATE_MAX_RATIO * idat + 64, source,
-                        "the PNG image (IHDR size) from its IDAT data (deflate expands at most "
-                        f"{_DEFLATE_MAX_RATIO}-fold)")
+    check_bytes_present(
+        raw,
+        _DEFLATE_MAX_RATIO * idat + 64,
+        source,
+        "the PNG image (IHDR size) from its IDAT data (deflate expands at most "
+        f"{_DEFLATE_MAX_RATIO}-fold)",
+    )
 
 
 def _load_tiff(p: Path, source: str, max_points: int) -> np.ndarray:
@@ -425,16 +461,25 @@ def _load_tiff(p: Path, source: str, max_points: int) -> np.ndarray:
             )
         for offset, count in zip(offsets, counts, strict=True):
             if int(count) == 0:
-                raise CloudFormatError(f"{source!r}: TIFF has an empty strip or tile (byte count "
-                                       f"0); a valid TIFF stores every strip")
-            check_bytes_present(int(offset) + int(count), size, source,
-                                "a TIFF strip or tile (offset + byte count)")
+                raise CloudFormatError(
+                    f"{source!r}: TIFF has an empty strip or tile (byte count "
+                    f"0); a valid TIFF stores every strip"
+                )
+            check_bytes_present(
+                int(offset) + int(count), size, source, "a TIFF strip or tile (offset + byte count)"
+            )
         stored = sum(int(c) for c in counts)
         need = pixels * (page.dtype.itemsize if page.dtype is not None else 1)
         if page.compression == 1:  # uncompressed: the pixels' bytes are in the file
-            check_bytes_present(need, stored, source, f"the uncompressed TIFF image of {shape} pixels")
+            check_bytes_present(
+                need, stored, source, f"the uncompressed TIFF image of {shape} pixels"
+            )
         elif page.compression in (8, 32946):  # deflate
-            check_bytes_present(need, _DEFLATE_MAX_RATIO * stored, source,
-                                f"the deflated TIFF image of {shape} pixels (deflate expands at "
-                                f"most {_DEFLATE_MAX_RATIO}-fold)")
+            check_bytes_present(
+                need,
+                _DEFLATE_MAX_RATIO * stored,
+                source,
+                f"the deflated TIFF image of {shape} pixels (deflate expands at "
+                f"most {_DEFLATE_MAX_RATIO}-fold)",
+            )
         return np.asarray(page.asarray(maxworkers=1))

@@ -26,8 +26,17 @@ import numpy as np
 
 from ._atomic import atomic_write
 
-__all__ = ["LAS_RESULT_DIMENSIONS", "LAS_RESULT_TYPES", "LAS_MEASURED_TYPES", "las_result_name", "wants_las",
-           "write_las_result", "copy_las", "las_source", "READ_CHUNK_POINTS"]
+__all__ = [
+    "LAS_RESULT_DIMENSIONS",
+    "LAS_RESULT_TYPES",
+    "LAS_MEASURED_TYPES",
+    "las_result_name",
+    "wants_las",
+    "write_las_result",
+    "copy_las",
+    "las_source",
+    "READ_CHUNK_POINTS",
+]
 
 #: Extra-bytes dimensions of the result file: name -> what it holds.
 LAS_RESULT_DIMENSIONS = {
@@ -37,10 +46,19 @@ LAS_RESULT_DIMENSIONS = {
     "height": "signed height above the global reference plane (float64)",
 }
 #: Their LAS types.
-LAS_RESULT_TYPES = {"deformation": np.int32, "curvature": np.float64, "boundary": np.uint8, "height": np.float64}
+LAS_RESULT_TYPES = {
+    "deformation": np.int32,
+    "curvature": np.float64,
+    "boundary": np.uint8,
+    "height": np.float64,
+}
 #: What a comparison against a reference adds, when it was measured (as ``points.npz`` names them).
-LAS_MEASURED_TYPES = {"displacement": np.float64, "m3c2_distance": np.float64, "lod95": np.float64,
-                      "significant": np.uint8}
+LAS_MEASURED_TYPES = {
+    "displacement": np.float64,
+    "m3c2_distance": np.float64,
+    "lod95": np.float64,
+    "significant": np.uint8,
+}
 #: Points of the LAS/LAZ input read (and of the copy written) at a time.
 READ_CHUNK_POINTS = 1_000_000
 _INTEGER_LAS_FIELDS = ("intensity", "classification", "return_number", "number_of_returns")
@@ -65,7 +83,11 @@ class NotTheInput(ValueError):
 def las_source(cloud) -> Path | None:
     """The LAS/LAZ file ``cloud`` was read from, when it is still there with the cloud's point count
     (the points themselves are compared while copying), else None."""
-    if (cloud.acquisition or {}).get("format") not in ("las", "laz") or not cloud.source or cloud.organized:
+    if (
+        (cloud.acquisition or {}).get("format") not in ("las", "laz")
+        or not cloud.source
+        or cloud.organized
+    ):
         return None
     p = Path(cloud.source)
     if not p.is_file():
@@ -80,8 +102,15 @@ def las_source(cloud) -> Path | None:
     return p if n == len(cloud.points) else None
 
 
-def copy_las(source, path, dims: dict, chunks: Iterable[dict], *, points=None,
-             chunk_points: int | None = None) -> Path:
+def copy_las(
+    source,
+    path,
+    dims: dict,
+    chunks: Iterable[dict],
+    *,
+    points=None,
+    chunk_points: int | None = None,
+) -> Path:
     """Write ``path`` as a copy of the LAS/LAZ file ``source`` with the extra-bytes dimensions ``dims``
     (name -> numpy type) added, their values taken from ``chunks``.
 
@@ -110,8 +139,12 @@ def copy_las(source, path, dims: dict, chunks: Iterable[dict], *, points=None,
             again = [name for name in dims if name in have]
             if again:
                 header.remove_extra_dims(again)
-            header.add_extra_dims([laspy.ExtraBytesParams(name=name, type=dims[name],
-                                                          description=_describe(name)) for name in dims])
+            header.add_extra_dims(
+                [
+                    laspy.ExtraBytesParams(name=name, type=dims[name], description=_describe(name))
+                    for name in dims
+                ]
+            )
             evlrs = list(header.evlrs or [])
             header.evlrs = VLRList()
             names = [n for n in reader.header.point_format.dimension_names if n not in again]
@@ -119,13 +152,18 @@ def copy_las(source, path, dims: dict, chunks: Iterable[dict], *, points=None,
             offset = np.asarray(reader.header.offsets, dtype=np.float64)
             n = int(reader.header.point_count)
             values = _Stream(chunks)
-            with laspy.open(fh, mode="w", header=header, do_compress=bool(reader.header.are_points_compressed),
-                            closefd=False) as writer:
+            with laspy.open(
+                fh,
+                mode="w",
+                header=header,
+                do_compress=bool(reader.header.are_points_compressed),
+                closefd=False,
+            ) as writer:
                 at = 0
                 for part in reader.chunk_iterator(step):
                     m = len(part)
                     if points is not None:
-                        _check(part, points[at:at + m], scale, offset, source)
+                        _check(part, points[at : at + m], scale, offset, source)
                     got = values.take(m)
                     rec = laspy.ScaleAwarePointRecord.zeros(m, header=header)
                     for name in names:
@@ -135,7 +173,9 @@ def copy_las(source, path, dims: dict, chunks: Iterable[dict], *, points=None,
                     writer.write_points(rec)
                     at += m
                 if at != n or not values.done():
-                    raise NotTheInput(f"{os.fspath(source)!r} no longer holds the {n} points analysed")
+                    raise NotTheInput(
+                        f"{os.fspath(source)!r} no longer holds the {n} points analysed"
+                    )
                 if evlrs and header.version.minor >= 4:
                     writer.write_evlrs(VLRList(evlrs))
 
@@ -172,12 +212,16 @@ class _Stream:
         parts, have = [], 0
         while have < m:
             if self.pending is None and not self._next():
-                raise NotTheInput(f"the result holds fewer points than the LAS/LAZ file ({have} of a chunk of {m})")
+                raise NotTheInput(
+                    f"the result holds fewer points than the LAS/LAZ file ({have} of a chunk of {m})"
+                )
             assert self.pending is not None  # _next() found a part
             need = m - have
             n = len(next(iter(self.pending.values())))
             head = {k: np.asarray(v)[:need] for k, v in self.pending.items()}
-            self.pending = {k: np.asarray(v)[need:] for k, v in self.pending.items()} if n > need else None
+            self.pending = (
+                {k: np.asarray(v)[need:] for k, v in self.pending.items()} if n > need else None
+            )
             parts.append(head)
             have += min(n, need)
         if len(parts) == 1:
@@ -191,12 +235,18 @@ class _Stream:
 def result_values(analysis) -> dict:
     """The result's LAS dimensions of ``analysis`` (``LAS_RESULT_TYPES`` and the measured
     ``LAS_MEASURED_TYPES`` it has), name -> per-point array."""
-    values = {"deformation": analysis.region, "curvature": analysis.curvature.curvature,
-              "boundary": analysis.boundary, "height": analysis.height}
+    values = {
+        "deformation": analysis.region,
+        "curvature": analysis.curvature.curvature,
+        "boundary": analysis.boundary,
+        "height": analysis.height,
+    }
     if analysis.displacement is not None:
         values["displacement"] = analysis.displacement
     fields = analysis.cloud.fields
-    values.update({name: fields[name] for name in ("m3c2_distance", "lod95", "significant") if name in fields})
+    values.update(
+        {name: fields[name] for name in ("m3c2_distance", "lod95", "significant") if name in fields}
+    )
     return values
 
 
@@ -226,7 +276,9 @@ def write_las_result(analysis, out_dir) -> Path:
     source = las_source(cloud)
     if source is not None:
         try:
-            return copy_las(source, path, {name: types[name] for name in values}, [values], points=cloud.points)
+            return copy_las(
+                source, path, {name: types[name] for name in values}, [values], points=cloud.points
+            )
         except NotTheInput:
             pass  # the file changed since it was read: a new file of what the cloud holds
     scale, offset = las_scale_offset(cloud.points, cloud.acquisition)
@@ -236,7 +288,9 @@ def write_las_result(analysis, out_dir) -> Path:
         v = np.asarray(v)
         if v.ndim != 1 or name in values:
             continue
-        if name in ("red", "green", "blue") or (name in _INTEGER_LAS_FIELDS and v.dtype.kind in "ui"):
+        if name in ("red", "green", "blue") or (
+            name in _INTEGER_LAS_FIELDS and v.dtype.kind in "ui"
+        ):
             fields[name] = v
         elif name == "gps_time":
             fields[name] = v.astype(np.float64)

@@ -62,8 +62,10 @@ class FolderLock:
             entry = _held.get(self.key)
             if entry is not None:
                 if entry[2] != threading.get_ident():
-                    raise OutputError(f"--out {str(self.out)!r} is being written by another thread of this "
-                                      "process; give each writer its own output folder")
+                    raise OutputError(
+                        f"--out {str(self.out)!r} is being written by another thread of this "
+                        "process; give each writer its own output folder"
+                    )
                 entry[1] += 1
                 return
             fd = self._take()
@@ -83,8 +85,10 @@ class FolderLock:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 os.close(fd)
-                raise OutputError(f"--out {str(self.out)!r} is being written by {_holder(path)}; wait for it "
-                                  "to finish, or give another --out") from None
+                raise OutputError(
+                    f"--out {str(self.out)!r} is being written by {_holder(path)}; wait for it "
+                    "to finish, or give another --out"
+                ) from None
             except BaseException:
                 os.close(fd)
                 raise
@@ -95,8 +99,12 @@ class FolderLock:
             if same:
                 break
             os.close(fd)
-        doc = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time(),
-               "command": " ".join(["curvskel", *sys.argv[1:]])[:300]}
+        doc = {
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "started": time.time(),
+            "command": " ".join(["curvskel", *sys.argv[1:]])[:300],
+        }
         os.ftruncate(fd, 0)
         os.write(fd, json.dumps(doc).encode())
         return fd

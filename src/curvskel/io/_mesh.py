@@ -26,7 +26,9 @@ def import_trimesh():
     try:
         import trimesh
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("reading a mesh reference needs trimesh: pip install 'curvskel[nominal]'") from exc
+        raise ImportError(
+            "reading a mesh reference needs trimesh: pip install 'curvskel[nominal]'"
+        ) from exc
     return trimesh
 
 
@@ -83,13 +85,16 @@ def read_mesh(path):
     try:
         mesh = trimesh.load(str(p), force="mesh", process=True)
     except Exception as exc:  # whatever the parser raises, one line naming the file
-        raise CloudFormatError(f"{str(path)!r}: cannot read it as a triangle mesh ({type(exc).__name__}: "
-                               f"{exc})") from None
+        raise CloudFormatError(
+            f"{str(path)!r}: cannot read it as a triangle mesh ({type(exc).__name__}: {exc})"
+        ) from None
     faces = getattr(mesh, "faces", None)
     if faces is None or len(faces) == 0:
-        raise CloudFormatError(f"{str(path)!r} has no triangle faces (it is a point cloud, not a mesh); "
-                               "a cloud reference is read as points: save it as .ply without faces, "
-                               ".pcd or .xyz")
+        raise CloudFormatError(
+            f"{str(path)!r} has no triangle faces (it is a point cloud, not a mesh); "
+            "a cloud reference is read as points: save it as .ply without faces, "
+            ".pcd or .xyz"
+        )
     return clean_mesh(mesh, name=str(path))
 
 

@@ -48,8 +48,10 @@ _MAX_COUNT = 2**31 - 1
 #: decompresses to more than 88 times its size: a header claiming more is lying.
 _LZF_MAX_RATIO = 88
 #: What the error messages say a valid file holds.
-_VALID = ("a PCL PCD file: header lines FIELDS, SIZE, TYPE, COUNT, WIDTH, HEIGHT, POINTS, "
-          "DATA ascii|binary|binary_compressed, then the points")
+_VALID = (
+    "a PCL PCD file: header lines FIELDS, SIZE, TYPE, COUNT, WIDTH, HEIGHT, POINTS, "
+    "DATA ascii|binary|binary_compressed, then the points"
+)
 
 
 @dataclass(frozen=True)
@@ -155,7 +157,7 @@ def read_pcd(path, *, units: str = "m", max_points: int | None = None) -> PointC
 
 def _read_pcd(raw: bytes, source: str, units: str, max_points: int) -> PointCloud:
     header = _parse_header(raw, source, max_points)
-    body = memoryview(raw)[header.data_offset:]
+    body = memoryview(raw)[header.data_offset :]
     if header.data == "ascii":
         first_line = raw.count(b"\n", 0, header.data_offset) + 1
         columns = _read_ascii(bytes(body), header, source, first_line)
@@ -165,13 +167,22 @@ def _read_pcd(raw: bytes, source: str, units: str, max_points: int) -> PointClou
         columns = _read_compressed(body, header, source)
 
     points = np.column_stack([columns[c].astype(np.float64) for c in ("x", "y", "z")])
-    fields = {name: values for name, values in columns.items()
-              if name not in ("x", "y", "z") and name not in header.padding}
+    fields = {
+        name: values
+        for name, values in columns.items()
+        if name not in ("x", "y", "z") and name not in header.padding
+    }
     fields = unpack_rgb(fields)
     vp = header.viewpoint
     if header.height > 1:
-        return organized_cloud(points, (header.height, header.width), fields, source=source,
-                               units=units, viewpoint=(0.0, 0.0, 0.0) if vp is None else vp[:3])
+        return organized_cloud(
+            points,
+            (header.height, header.width),
+            fields,
+            source=source,
+            units=units,
+            viewpoint=(0.0, 0.0, 0.0) if vp is None else vp[:3],
+        )
     # every PCD writer puts the default VIEWPOINT 0 0 0 1 0 0 0 in the header: for an
     # unorganized cloud it says nothing about where the sensor was
     said = vp[:3] if vp is not None and tuple(vp) != _DEFAULT_VIEWPOINT else None
@@ -185,8 +196,18 @@ def _parse_header(raw: bytes, source: str, max_points: int) -> _Header:
     entries, data_offset = _header_entries(raw, source)
     fields, sizes, types, counts = _field_layout(entries, source)
     width, height, npoints = _point_counts(entries, source, max_points)
-    return _Header(tuple(fields), tuple(sizes), tuple(types), tuple(counts), width, height,
-                   npoints, _viewpoint(entries, source), _data_kind(entries, source), data_offset)
+    return _Header(
+        tuple(fields),
+        tuple(sizes),
+        tuple(types),
+        tuple(counts),
+        width,
+        height,
+        npoints,
+        _viewpoint(entries, source),
+        _data_kind(entries, source),
+        data_offset,
+    )
 
 
 def _header_entries(raw: bytes, source: str) -> tuple[dict[str, list[str]], int]:
@@ -379,10 +400,11 @@ def _read_compressed(body: memoryview, header: _Header, source: str) -> dict[str
         )
     dtype = header.dtype()
     try:
-        data = lzf.decompress(bytes(body[8:8 + compressed_size]), uncompressed_size)
+        data = lzf.decompress(bytes(body[8 : 8 + compressed_size]), uncompressed_size)
     except ValueError as exc:
-        raise CloudFormatError(f"{source!r} is truncated or corrupt: LZF decompression failed "
-                               f"({exc})") from exc
+        raise CloudFormatError(
+            f"{source!r} is truncated or corrupt: LZF decompression failed ({exc})"
+        ) from exc
     if data is None or len(data) != uncompressed_size:
         found = 0 if data is None else len(data)
         raise CloudFormatError(
@@ -400,11 +422,17 @@ def _read_compressed(body: memoryview, header: _Header, source: str) -> dict[str
     return out
 
 
-def _read_ascii(body: bytes, header: _Header, source: str, first_line: int) -> dict[str, np.ndarray]:
+def _read_ascii(
+    body: bytes, header: _Header, source: str, first_line: int
+) -> dict[str, np.ndarray]:
     ncols = sum(header.counts)
     # every value takes at least a digit and a separator
-    check_bytes_present(header.points * ncols * 2 - 1, len(body), source,
-                        f"DATA ascii with POINTS {header.points} of {ncols} values each")
+    check_bytes_present(
+        header.points * ncols * 2 - 1,
+        len(body),
+        source,
+        f"DATA ascii with POINTS {header.points} of {ncols} values each",
+    )
     text = body.decode("ascii", errors="replace")
     lines = [ln for ln in text.splitlines() if ln.strip()]
     if len(lines) < header.points:
@@ -415,9 +443,11 @@ def _read_ascii(body: bytes, header: _Header, source: str, first_line: int) -> d
     if len(lines) > header.points:
         warnings.warn(
             f"{source!r}: {len(lines) - header.points} lines after the {header.points} points "
-            f"the header announces were ignored", CurvskelWarning, stacklevel=3,
+            f"the header announces were ignored",
+            CurvskelWarning,
+            stacklevel=3,
         )
-        lines = lines[:header.points]
+        lines = lines[: header.points]
     tokens = " ".join(lines).split()
     values = None
     if len(tokens) == header.points * ncols:
@@ -428,9 +458,10 @@ def _read_ascii(body: bytes, header: _Header, source: str, first_line: int) -> d
     if values is None:
         _raise_bad_ascii(text, ncols, source, first_line)
     out, col = {}, 0
-    for name, size, kind, count in zip(header.names, header.sizes, header.types,
-                                       header.counts, strict=True):
-        block = values[:, col] if count == 1 else values[:, col:col + count]
+    for name, size, kind, count in zip(
+        header.names, header.sizes, header.types, header.counts, strict=True
+    ):
+        block = values[:, col] if count == 1 else values[:, col : col + count]
         col += count
         if name in ("rgb", "rgba") and kind == "F" and size == 4 and _integer_words(block):
             # PCL >= 1.8 writes a float-packed colour in ascii as its uint32 bit pattern,
@@ -443,9 +474,14 @@ def _read_ascii(body: bytes, header: _Header, source: str, first_line: int) -> d
 
 def _integer_words(values: np.ndarray) -> bool:
     """True when ``values`` look like uint32 bit patterns written as integers."""
-    return bool(values.ndim == 1 and np.isfinite(values).all() and values.max() >= 1
-                and values.min() >= 0 and values.max() < 2**32
-                and np.array_equal(values, np.floor(values)))
+    return bool(
+        values.ndim == 1
+        and np.isfinite(values).all()
+        and values.max() >= 1
+        and values.min() >= 0
+        and values.max() < 2**32
+        and np.array_equal(values, np.floor(values))
+    )
 
 
 def _raise_bad_ascii(text: str, ncols: int, source: str, first_line: int) -> NoReturn:

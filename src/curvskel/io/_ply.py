@@ -28,8 +28,10 @@ from ._common import (
 __all__ = ["read_ply", "write_ply"]
 
 _AXES = ("x", "y", "z")
-_VALID = ("a PLY file: 'ply', a 'format' line, 'element' and 'property' lines, 'end_header', "
-          "then the data of each element")
+_VALID = (
+    "a PLY file: 'ply', a 'format' line, 'element' and 'property' lines, 'end_header', "
+    "then the data of each element"
+)
 
 
 def read_ply(path, *, units: str = "m", max_points: int | None = None) -> PointCloud:
@@ -113,17 +115,29 @@ def _check_header(p: Path, source: str, max_points: int) -> None:
                 f"count >= 0 there"
             )
         if el.name in ("vertex", "range_grid"):
-            check_point_budget(el.count, max_points, source,
-                               f"the PLY header's 'element {el.name}' count")
+            check_point_budget(
+                el.count, max_points, source, f"the PLY header's 'element {el.name}' count"
+            )
         if header.text:
             row = max(1, 2 * len(el.properties))
         else:
-            row = sum(np.dtype(prop.list_dtype()[0] if isinstance(prop, plyfile.PlyListProperty)
-                               else prop.dtype()).itemsize for prop in el.properties)
+            row = sum(
+                np.dtype(
+                    prop.list_dtype()[0]
+                    if isinstance(prop, plyfile.PlyListProperty)
+                    else prop.dtype()
+                ).itemsize
+                for prop in el.properties
+            )
         need += el.count * row
-    check_bytes_present(need - (1 if header.text and need else 0), body, source,
-                        "the PLY header's element counts (" + ", ".join(
-                            f"{el.name} {el.count}" for el in header.elements) + ")")
+    check_bytes_present(
+        need - (1 if header.text and need else 0),
+        body,
+        source,
+        "the PLY header's element counts ("
+        + ", ".join(f"{el.name} {el.count}" for el in header.elements)
+        + ")",
+    )
 
 
 def _read_ply(p: Path, source: str, units: str, max_points: int) -> PointCloud:
@@ -166,8 +180,11 @@ def _read_ply(p: Path, source: str, units: str, max_points: int) -> PointCloud:
         values = np.asarray(data[name])
         fields[name] = np.array(values, dtype=values.dtype.newbyteorder("="), copy=True)
     if skipped:
-        warnings.warn(f"{source!r}: skipped vertex list properties {skipped} (not per-point "
-                      f"scalars)", CurvskelWarning, stacklevel=2)
+        warnings.warn(
+            f"{source!r}: skipped vertex list properties {skipped} (not per-point scalars)",
+            CurvskelWarning,
+            stacklevel=2,
+        )
 
     if "range_grid" in names:
         return _range_grid_cloud(ply, points, fields, source=source, units=units)
@@ -206,8 +223,12 @@ def _range_grid_cloud(ply, points, fields, *, source: str, units: str) -> PointC
     lengths = np.fromiter((len(c) for c in cells), dtype=np.int64, count=len(cells))
     filled = np.flatnonzero(lengths)
     if np.any(lengths > 1):
-        warnings.warn(f"{source!r}: {int(np.sum(lengths > 1))} range-grid cells list more than "
-                      f"one vertex; the first is used", CurvskelWarning, stacklevel=3)
+        warnings.warn(
+            f"{source!r}: {int(np.sum(lengths > 1))} range-grid cells list more than "
+            f"one vertex; the first is used",
+            CurvskelWarning,
+            stacklevel=3,
+        )
     index = np.fromiter((cells[i][0] for i in filled), dtype=np.int64, count=len(filled))
     n = len(points)
     if index.size and (index.min() < 0 or index.max() >= n):
@@ -216,9 +237,12 @@ def _range_grid_cloud(ply, points, fields, *, source: str, units: str) -> PointC
             f"but the file has {n} vertices"
         )
     if len(np.unique(index)) != n:
-        warnings.warn(f"{source!r}: the range grid places {len(np.unique(index))} of the {n} "
-                      f"vertices; the others are not in the organized cloud",
-                      CurvskelWarning, stacklevel=3)
+        warnings.warn(
+            f"{source!r}: the range grid places {len(np.unique(index))} of the {n} "
+            f"vertices; the others are not in the organized cloud",
+            CurvskelWarning,
+            stacklevel=3,
+        )
     grid_points = np.full((rows * cols, 3), np.nan)
     grid_points[filled] = points[index]
     grid_fields = {}
@@ -228,12 +252,19 @@ def _range_grid_cloud(ply, points, fields, *, source: str, units: str) -> PointC
         out[filled] = values[index]
         grid_fields[name] = out
     # The scanner's position is not recorded in the file in camera coordinates.
-    return organized_cloud(grid_points, (rows, cols), grid_fields, source=source, units=units,
-                           viewpoint=None)
+    return organized_cloud(
+        grid_points, (rows, cols), grid_fields, source=source, units=units, viewpoint=None
+    )
 
 
-def write_ply(path, points, fields: Mapping[str, np.ndarray] | None = None, *,
-              binary: bool = True, comments: Iterable[str] = ()) -> Path:
+def write_ply(
+    path,
+    points,
+    fields: Mapping[str, np.ndarray] | None = None,
+    *,
+    binary: bool = True,
+    comments: Iterable[str] = (),
+) -> Path:
     """Write points and per-point fields to a PLY file.
 
     Parameters
@@ -299,8 +330,10 @@ def write_ply(path, points, fields: Mapping[str, np.ndarray] | None = None, *,
         if not name or any(ch.isspace() for ch in name):
             raise ValueError(f"PLY property names must be non-empty single words; got {name!r}")
         if name in seen:
-            raise ValueError(f"`fields` would write the PLY property {name!r} twice (or clash "
-                             f"with x/y/z); rename the field")
+            raise ValueError(
+                f"`fields` would write the PLY property {name!r} twice (or clash "
+                f"with x/y/z); rename the field"
+            )
         seen.add(name)
     comments = [str(c) for c in comments] if not isinstance(comments, str) else [comments]
     for c in comments:
@@ -310,13 +343,19 @@ def write_ply(path, points, fields: Mapping[str, np.ndarray] | None = None, *,
     vertex = np.empty(len(pts), dtype=[(name, values.dtype.str) for name, values in columns])
     for name, values in columns:
         vertex[name] = values
-    ply = plyfile.PlyData([plyfile.PlyElement.describe(vertex, "vertex")], text=not binary,
-                          byte_order="<", comments=comments)
+    ply = plyfile.PlyData(
+        [plyfile.PlyElement.describe(vertex, "vertex")],
+        text=not binary,
+        byte_order="<",
+        comments=comments,
+    )
 
     target = Path(path)
     directory = target.parent if str(target.parent) else Path(".")
     if not directory.is_dir():
-        raise OutputError(f"cannot write {str(target)!r}: directory {str(directory)!r} does not exist")
+        raise OutputError(
+            f"cannot write {str(target)!r}: directory {str(directory)!r} does not exist"
+        )
     try:
         atomic_write(target, ply.write)
     except OSError as exc:
@@ -356,7 +395,11 @@ def _ply_dtype(name: str, arr: np.ndarray) -> np.ndarray:
             info = np.iinfo(target)
             if arr.size == 0 or (arr.min() >= info.min and arr.max() <= info.max):
                 return arr.astype(target)
-        warnings.warn(f"field {name!r} has 64-bit integers beyond the 32-bit range PLY can "
-                      f"store; written as double", CurvskelWarning, stacklevel=4)
+        warnings.warn(
+            f"field {name!r} has 64-bit integers beyond the 32-bit range PLY can "
+            f"store; written as double",
+            CurvskelWarning,
+            stacklevel=4,
+        )
         return arr.astype(np.float64)
     raise TypeError(f"field {name!r} must hold numbers or booleans; got dtype {arr.dtype}")

@@ -25,8 +25,12 @@ def save_analysis(analysis, out, *, report: bool = False, las: bool | None = Non
     out = Path(out)
     stage = staged(out)
     with output_errors(out), stage:
-        names = [p.name for p in write_result_files(analysis, stage.path, las=wants_las(analysis.cloud, las),
-                                                     outlines=True)]
+        names = [
+            p.name
+            for p in write_result_files(
+                analysis, stage.path, las=wants_las(analysis.cloud, las), outlines=True
+            )
+        ]
         if report:
             from ..viz.report import write_report  # needs curvskel[report]
 

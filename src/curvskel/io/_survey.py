@@ -47,10 +47,22 @@ _INT32_SPAN = 2_000_000_000
 _VALID_LAS = "a LAS 1.0-1.4 file (LASF signature, header, point records) or its LAZ compression"
 _VALID_E57 = "an ASTM E2807 E57 file with at least one scan holding cartesianX/Y/Z"
 #: LAS dimensions kept as fields (when the point format has them), and their field names.
-_LAS_FIELDS = {"intensity": "intensity", "classification": "classification",
-               "return_number": "return_number", "number_of_returns": "number_of_returns",
-               "gps_time": "gps_time", "red": "red", "green": "green", "blue": "blue"}
-_E57_FIELDS = {"intensity": "intensity", "colorRed": "red", "colorGreen": "green", "colorBlue": "blue"}
+_LAS_FIELDS = {
+    "intensity": "intensity",
+    "classification": "classification",
+    "return_number": "return_number",
+    "number_of_returns": "number_of_returns",
+    "gps_time": "gps_time",
+    "red": "red",
+    "green": "green",
+    "blue": "blue",
+}
+_E57_FIELDS = {
+    "intensity": "intensity",
+    "colorRed": "red",
+    "colorGreen": "green",
+    "colorBlue": "blue",
+}
 
 
 def _require(module: str, what: str):
@@ -60,8 +72,10 @@ def _require(module: str, what: str):
     try:
         return importlib.import_module(module)
     except ImportError as exc:
-        raise ImportError(f"reading and writing {what} needs {module.split('.')[0]}: "
-                          f"pip install 'curvskel[survey]'") from exc
+        raise ImportError(
+            f"reading and writing {what} needs {module.split('.')[0]}: "
+            f"pip install 'curvskel[survey]'"
+        ) from exc
 
 
 def read_las(path, *, units: str = "m", max_points: int | None = None) -> PointCloud:
@@ -113,8 +127,10 @@ def read_las(path, *, units: str = "m", max_points: int | None = None) -> PointC
         reader = laspy.open(p)
     with reader:
         if reader.header.are_points_compressed and not laspy.LazBackend.detect_available():
-            raise ImportError(f"{source!r} is LAZ (compressed LAS): reading it needs lazrs; "
-                              f"pip install 'curvskel[survey]'")
+            raise ImportError(
+                f"{source!r} is LAZ (compressed LAS): reading it needs lazrs; "
+                f"pip install 'curvskel[survey]'"
+            )
         with file_errors(source, "LAS/LAZ", _VALID_LAS):
             return _read_las(reader, p, source, units, limit)
 
@@ -140,31 +156,45 @@ def _check_las_layout(p: Path, source: str) -> None:
     size = p.stat().st_size
 
     def bad(what: str):
-        return CloudFormatError(f"{source!r} is not a readable LAS/LAZ file ({what}); a valid file is {_VALID_LAS}")
+        return CloudFormatError(
+            f"{source!r} is not a readable LAS/LAZ file ({what}); a valid file is {_VALID_LAS}"
+        )
 
     try:
         with open(p, "rb") as fh:
             head = fh.read(375)
             if len(head) < 227 or head[:4] != b"LASF":
-                raise bad(f"it has {'no LASF signature' if head[:4] != b'LASF' else 'a header shorter than 227 bytes'}")
+                raise bad(
+                    f"it has {'no LASF signature' if head[:4] != b'LASF' else 'a header shorter than 227 bytes'}"
+                )
             minor = head[25]
             header_size, data_offset, n_vlrs = struct.unpack_from("<HII", head, 94)
             if head[24] != 1 or minor > 4:
                 raise bad(f"its version is {head[24]}.{minor} (1.0-1.4 are read)")
             if not 227 <= header_size <= min(size, data_offset):
-                raise bad(f"its header size {header_size} is not between 227 bytes and the offset to the point "
-                          f"data ({data_offset}) within the file's {size} bytes")
+                raise bad(
+                    f"its header size {header_size} is not between 227 bytes and the offset to the point "
+                    f"data ({data_offset}) within the file's {size} bytes"
+                )
             if data_offset > size:
-                raise bad(f"its point data would start at byte {data_offset}, after the end of the file ({size} bytes)")
+                raise bad(
+                    f"its point data would start at byte {data_offset}, after the end of the file ({size} bytes)"
+                )
             if n_vlrs * _VLR_HEADER > data_offset - header_size:
-                raise bad(f"its header announces {n_vlrs} variable-length records, more than the "
-                          f"{data_offset - header_size} bytes before the point data can hold")
+                raise bad(
+                    f"its header announces {n_vlrs} variable-length records, more than the "
+                    f"{data_offset - header_size} bytes before the point data can hold"
+                )
             if minor >= 4 and len(head) >= 247:
                 evlr_start, n_evlrs = struct.unpack_from("<QI", head, 235)
                 if n_evlrs and (evlr_start > size or n_evlrs * _EVLR_HEADER > size - evlr_start):
-                    raise bad(f"its header announces {n_evlrs} extended variable-length records at byte "
-                              f"{evlr_start}, more than the file's {size} bytes hold")
-            if head[104] & 0xC0 and data_offset + 8 <= size:  # LAZ: the compression bits of the point format
+                    raise bad(
+                        f"its header announces {n_evlrs} extended variable-length records at byte "
+                        f"{evlr_start}, more than the file's {size} bytes hold"
+                    )
+            if (
+                head[104] & 0xC0 and data_offset + 8 <= size
+            ):  # LAZ: the compression bits of the point format
                 n_points = struct.unpack_from("<I", head, 107)[0]
                 if minor >= 4 and len(head) >= 255:
                     n_points = max(n_points, struct.unpack_from("<Q", head, 247)[0])
@@ -178,8 +208,10 @@ def _check_las_layout(p: Path, source: str) -> None:
                     fh.seek(table)
                     _version, n_chunks = struct.unpack("<II", fh.read(8))
                     if n_chunks * _LAZ_CHUNK_ENTRY > size:
-                        raise bad(f"its LAZ chunk table announces {n_chunks} chunks, more than the file's "
-                                  f"{size} bytes can hold")
+                        raise bad(
+                            f"its LAZ chunk table announces {n_chunks} chunks, more than the file's "
+                            f"{size} bytes can hold"
+                        )
     except OSError as exc:
         raise CloudFormatError(f"cannot read {source!r}: {exc.strerror or exc}") from None
 
@@ -196,7 +228,9 @@ def _check_laz_chunk_size(fh, header_size: int, data_offset: int, n_points: int,
     at = vlrs.find(b"laszip encoded")  # the VLR's user id, 2 bytes into its 54-byte header
     if at < 2 or at - 2 + _VLR_HEADER + 16 > len(vlrs):
         return  # no LasZip record: laspy says so
-    (chunk,) = struct.unpack_from("<I", vlrs, at - 2 + _VLR_HEADER + 12)  # after compressor ... options
+    (chunk,) = struct.unpack_from(
+        "<I", vlrs, at - 2 + _VLR_HEADER + 12
+    )  # after compressor ... options
     if chunk != _LAZ_VARIABLE_CHUNKS and chunk > max(n_points, LAS_CHUNK_POINTS):
         raise bad(f"its LAZ chunk size {chunk} is larger than its {n_points} points")
 
@@ -206,9 +240,12 @@ def _read_las(reader, p: Path, source: str, units: str, limit: int) -> PointClou
     compressed = bool(header.are_points_compressed)
     n = check_point_budget(int(header.point_count), limit, source, "the header's point count")
     if not compressed:
-        check_bytes_present(n * header.point_format.size, p.stat().st_size - header.offset_to_point_data,
-                            source, f"the header's point count ({n} records of "
-                                    f"{header.point_format.size} bytes)")
+        check_bytes_present(
+            n * header.point_format.size,
+            p.stat().st_size - header.offset_to_point_data,
+            source,
+            f"the header's point count ({n} records of {header.point_format.size} bytes)",
+        )
     scale = np.asarray(header.scales, dtype=np.float64)
     offset = np.asarray(header.offsets, dtype=np.float64)
     dims = set(header.point_format.dimension_names)
@@ -219,24 +256,31 @@ def _read_las(reader, p: Path, source: str, units: str, limit: int) -> PointClou
     for chunk in reader.chunk_iterator(LAS_CHUNK_POINTS):
         m = len(chunk)
         if start + m > n:
-            raise CloudFormatError(f"{source!r} holds more point records than its header's "
-                                   f"point count {n}")
+            raise CloudFormatError(
+                f"{source!r} holds more point records than its header's point count {n}"
+            )
         for axis, raw in enumerate((chunk.X, chunk.Y, chunk.Z)):
             # the LAS definition, in float64: every digit the integers and the scale hold
-            pts[start:start + m, axis] = np.asarray(raw, dtype=np.float64) * scale[axis] + offset[axis]
+            pts[start : start + m, axis] = (
+                np.asarray(raw, dtype=np.float64) * scale[axis] + offset[axis]
+            )
         for name, field in kept.items():
             values = np.asarray(chunk[name])
             if field not in fields:
                 fields[field] = np.empty(n, dtype=values.dtype)
-            fields[field][start:start + m] = values
+            fields[field][start : start + m] = values
         start += m
     if start != n:
-        raise CloudFormatError(f"{source!r} is truncated: its header announces {n} points but "
-                               f"{start} are present")
-    acquisition = {"format": "laz" if compressed else "las",
-                   "las_version": f"{header.version.major}.{header.version.minor}",
-                   "point_format": int(header.point_format.id),
-                   "scale": scale.tolist(), "offset": offset.tolist()}
+        raise CloudFormatError(
+            f"{source!r} is truncated: its header announces {n} points but {start} are present"
+        )
+    acquisition = {
+        "format": "laz" if compressed else "las",
+        "las_version": f"{header.version.major}.{header.version.minor}",
+        "point_format": int(header.point_format.id),
+        "scale": scale.tolist(),
+        "offset": offset.tolist(),
+    }
     cloud = unstructured_cloud(pts, fields, source=source, units=units)
     return dataclasses.replace(cloud, acquisition=acquisition)
 
@@ -296,23 +340,37 @@ def _read_e57(pye57, p: Path, source: str, units: str, limit: int) -> PointCloud
             if missing:
                 raise CloudFormatError(
                     f"{source!r}: scan {i} has no {', '.join(missing)} (spherical coordinates only?); "
-                    f"convert it to Cartesian coordinates (e.g. with CloudCompare) first")
-            data = e57.read_scan(i, ignore_missing_fields=True, intensity="intensity" in names,
-                                 colors="colorRed" in names, row_column=False, transform=True)
-            xyz = np.column_stack([np.asarray(data[a], dtype=np.float64)
-                                   for a in ("cartesianX", "cartesianY", "cartesianZ")])
+                    f"convert it to Cartesian coordinates (e.g. with CloudCompare) first"
+                )
+            data = e57.read_scan(
+                i,
+                ignore_missing_fields=True,
+                intensity="intensity" in names,
+                colors="colorRed" in names,
+                row_column=False,
+                transform=True,
+            )
+            xyz = np.column_stack(
+                [
+                    np.asarray(data[a], dtype=np.float64)
+                    for a in ("cartesianX", "cartesianY", "cartesianZ")
+                ]
+            )
             keep = np.ones(len(xyz), dtype=bool)
             if "cartesianInvalidState" in data:
                 keep = np.asarray(data["cartesianInvalidState"]) == 0
             parts.append(xyz[keep])
-            field_parts.append({f: np.asarray(data[k])[keep] for k, f in _E57_FIELDS.items() if k in data})
+            field_parts.append(
+                {f: np.asarray(data[k])[keep] for k, f in _E57_FIELDS.items() if k in data}
+            )
     finally:
         e57.close()
     common = set.intersection(*(set(fp) for fp in field_parts))
     fields = {f: np.concatenate([fp[f] for fp in field_parts]) for f in sorted(common)}
     cloud = unstructured_cloud(np.concatenate(parts), fields, source=source, units=units)
-    return dataclasses.replace(cloud, acquisition={"format": "e57", "n_scans": n_scans,
-                                                   "scan_points": counts})
+    return dataclasses.replace(
+        cloud, acquisition={"format": "e57", "n_scans": n_scans, "scan_points": counts}
+    )
 
 
 def las_scale_offset(points, acquisition: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -329,12 +387,15 @@ def las_scale_offset(points, acquisition: dict | None = None) -> tuple[np.ndarra
     finite = pts[np.isfinite(pts).all(axis=1)]
     lo = finite.min(axis=0) if len(finite) else np.zeros(3)
     span = np.ptp(finite, axis=0) if len(finite) else np.zeros(3)
-    scale = np.maximum(LAS_DEFAULT_SCALE, 10.0 ** np.ceil(np.log10(np.maximum(span, 1e-300) / _INT32_SPAN)))
+    scale = np.maximum(
+        LAS_DEFAULT_SCALE, 10.0 ** np.ceil(np.log10(np.maximum(span, 1e-300) / _INT32_SPAN))
+    )
     return scale, np.floor(lo)
 
 
-def write_las(path, points, fields: dict | None = None, *, scale=None, offset=None,
-              extra: dict | None = None) -> Path:
+def write_las(
+    path, points, fields: dict | None = None, *, scale=None, offset=None, extra: dict | None = None
+) -> Path:
     """Write points as LAS 1.4 (point format 7 with colour, else 6), or LAZ for a ``.laz`` path.
 
     Parameters
@@ -385,8 +446,10 @@ def write_las(path, points, fields: dict | None = None, *, scale=None, offset=No
     las = laspy.LasData(header)
     raw = np.round((pts[finite] - offset) / scale)
     if raw.size and (raw.min() < np.iinfo(np.int32).min or raw.max() > np.iinfo(np.int32).max):
-        raise OutputError(f"cannot write {str(path)!r}: coordinates do not fit LAS's 32-bit integers "
-                          f"at scale {scale.tolist()} and offset {offset.tolist()}")
+        raise OutputError(
+            f"cannot write {str(path)!r}: coordinates do not fit LAS's 32-bit integers "
+            f"at scale {scale.tolist()} and offset {offset.tolist()}"
+        )
     las.X, las.Y, las.Z = (raw[:, i].astype(np.int32) for i in range(3))
     for name, values in fields.items():
         if name in _LAS_FIELDS:
@@ -403,4 +466,8 @@ def write_las(path, points, fields: dict | None = None, *, scale=None, offset=No
 
 def is_survey_path(path) -> bool:
     """True for a ``.las``, ``.laz`` or ``.e57`` path (by extension)."""
-    return isinstance(path, (str, os.PathLike)) and Path(path).suffix.lower() in (".las", ".laz", ".e57")
+    return isinstance(path, (str, os.PathLike)) and Path(path).suffix.lower() in (
+        ".las",
+        ".laz",
+        ".e57",
+    )

@@ -28,14 +28,20 @@ from ._common import (
 
 __all__ = ["read_npy", "read_xyz"]
 
-_NUMBER = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^[+-]?(nan|inf|infinity)$",
-                     re.IGNORECASE)
+_NUMBER = re.compile(
+    r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^[+-]?(nan|inf|infinity)$", re.IGNORECASE
+)
 #: Column names of Leica-style ``.pts`` files without a header, by column count.
-_PTS_NAMES = {4: ["intensity"], 6: ["red", "green", "blue"],
-              7: ["intensity", "red", "green", "blue"]}
+_PTS_NAMES = {
+    4: ["intensity"],
+    6: ["red", "green", "blue"],
+    7: ["intensity", "red", "green", "blue"],
+}
 _VALID_TEXT = "one point per line, 3 or more numbers separated by spaces or commas"
-_VALID_NPY = ("an (N, 3) or (H, W, 3) numeric array written by numpy.save, or a numpy.savez "
-              "archive holding one as 'points'")
+_VALID_NPY = (
+    "an (N, 3) or (H, W, 3) numeric array written by numpy.save, or a numpy.savez "
+    "archive holding one as 'points'"
+)
 #: Longest .npy header accepted (numpy's own default for np.load; numpy writes < 200 bytes).
 _MAX_NPY_HEADER = 10_000
 #: Deflate never expands more than 1032-fold, so a member claiming more is lying.
@@ -114,16 +120,24 @@ def _read_xyz(p: Path, source: str, units: str, max_points: int) -> PointCloud:
     elif len(first) == 1 and len(rows) > 1 and len(split(rows[1][1])) >= 3:
         rows = rows[1:]  # a PTS-style point-count line
         if float(first[0]) != len(rows):
-            warnings.warn(f"{source!r}: first line announces {first[0]} points; found "
-                          f"{len(rows)}", CurvskelWarning, stacklevel=4)
+            warnings.warn(
+                f"{source!r}: first line announces {first[0]} points; found {len(rows)}",
+                CurvskelWarning,
+                stacklevel=4,
+            )
     if not rows:
         raise CloudFormatError(f"{source!r} has a header line but no data lines")
     check_point_budget(len(rows), max_points, source, "the number of data lines")
 
     ncols = len(split(rows[0][1]))
     try:
-        values = np.loadtxt([r for _, r in rows], dtype=np.float64, ndmin=2,
-                            delimiter="," if comma else None, comments=None)
+        values = np.loadtxt(
+            [r for _, r in rows],
+            dtype=np.float64,
+            ndmin=2,
+            delimiter="," if comma else None,
+            comments=None,
+        )
     except ValueError:
         values = None
     if values is None or values.shape[1] != ncols:
@@ -250,20 +264,26 @@ def _npy_header(fh, source: str, what: str, have: int) -> tuple[tuple[int, ...],
     try:
         shape, _, dtype = readers[version](fh, max_header_size=_MAX_NPY_HEADER)
     except (ValueError, SyntaxError) as exc:  # tokenize.TokenError is an Exception too
-        raise CloudFormatError(f"{source!r}: {what} has an invalid .npy header "
-                               f"({one_line(exc)})") from exc
+        raise CloudFormatError(
+            f"{source!r}: {what} has an invalid .npy header ({one_line(exc)})"
+        ) from exc
     if dtype.hasobject:
         raise CloudFormatError(
             f"{source!r}: {what} holds Python objects (dtype {dtype}), which would need "
             f"unpickling; save plain numeric arrays"
         )
-    check_bytes_present(math.prod(shape) * dtype.itemsize, have - fh.tell(), source,
-                        f"{what}'s header (shape {shape}, dtype {dtype})")
+    check_bytes_present(
+        math.prod(shape) * dtype.itemsize,
+        have - fh.tell(),
+        source,
+        f"{what}'s header (shape {shape}, dtype {dtype})",
+    )
     return tuple(shape), dtype
 
 
-def _point_shape(shape: tuple[int, ...], dtype: np.dtype, source: str, what: str,
-                 max_points: int) -> tuple[int, ...]:
+def _point_shape(
+    shape: tuple[int, ...], dtype: np.dtype, source: str, what: str, max_points: int
+) -> tuple[int, ...]:
     """The leading shape of a points array: ``(N,)`` or ``(H, W)``."""
     if dtype.kind not in "fiu":
         raise CloudFormatError(f"{source!r}: points must be a numeric array; got dtype {dtype}")
@@ -304,8 +324,9 @@ def _read_npz(p: Path, source: str, units: str, max_points: int) -> PointCloud:
             name = info.filename[:-4] if info.filename.endswith(".npy") else info.filename
             what = f"member {info.filename!r}"
             if info.flag_bits & 0x1:
-                raise CloudFormatError(f"{source!r}: .npz {what} is encrypted; numpy.savez writes "
-                                       f"plain members")
+                raise CloudFormatError(
+                    f"{source!r}: .npz {what} is encrypted; numpy.savez writes plain members"
+                )
             if info.file_size > budget:
                 raise CloudFormatError(
                     f"{source!r}: .npz {what} says it holds {info.file_size} bytes, more than the "
@@ -313,7 +334,8 @@ def _read_npz(p: Path, source: str, units: str, max_points: int) -> PointCloud:
                     f"(--max-points) for a larger file"
                 )
             ratio = {zipfile.ZIP_STORED: 1, zipfile.ZIP_DEFLATED: _DEFLATE_MAX_RATIO}.get(
-                info.compress_type)
+                info.compress_type
+            )
             if ratio is not None and info.file_size > ratio * info.compress_size + 64:
                 raise CloudFormatError(
                     f"{source!r}: .npz {what} says {info.compress_size} compressed bytes hold "
@@ -335,36 +357,48 @@ def _read_npz(p: Path, source: str, units: str, max_points: int) -> PointCloud:
         for name, info in members.items():
             with zf.open(info) as fh:
                 try:
-                    headers[name] = _npy_header(fh, source, f".npz member {info.filename!r}",
-                                                info.file_size)
+                    headers[name] = _npy_header(
+                        fh, source, f".npz member {info.filename!r}", info.file_size
+                    )
                 except CloudFormatError:
                     if name == key:
                         raise
                     headers[name] = None
         shape, dtype = headers[key]
-        lead = _point_shape(shape, dtype, source, f".npz member {members[key].filename!r}", max_points)
+        lead = _point_shape(
+            shape, dtype, source, f".npz member {members[key].filename!r}", max_points
+        )
         arrays = {}
         for name, info in members.items():
             header = headers[name]
-            if name != key and (header is None or header[0][:len(lead)] != lead
-                                or header[1].kind not in "biuf"):
+            if name != key and (
+                header is None or header[0][: len(lead)] != lead or header[1].kind not in "biuf"
+            ):
                 what = "which is not an array" if header is None else f"of shape {header[0]}"
-                warnings.warn(f"{source!r}: array {name!r} {what} does not match the points' "
-                              f"leading shape {lead} and was skipped", CurvskelWarning, stacklevel=4)
+                warnings.warn(
+                    f"{source!r}: array {name!r} {what} does not match the points' "
+                    f"leading shape {lead} and was skipped",
+                    CurvskelWarning,
+                    stacklevel=4,
+                )
                 continue
             with zf.open(info) as fh:
-                arrays[name] = np.lib.format.read_array(fh, allow_pickle=False,
-                                                        max_header_size=_MAX_NPY_HEADER)
+                arrays[name] = np.lib.format.read_array(
+                    fh, allow_pickle=False, max_header_size=_MAX_NPY_HEADER
+                )
     arr = arrays.pop(key)
     return _npy_cloud(arr, lead, arrays, source, units)
 
 
-def _npy_cloud(arr: np.ndarray, lead: tuple[int, ...], extra: dict[str, np.ndarray],
-               source: str, units: str) -> PointCloud:
+def _npy_cloud(
+    arr: np.ndarray, lead: tuple[int, ...], extra: dict[str, np.ndarray], source: str, units: str
+) -> PointCloud:
     shape = lead if len(lead) == 2 else None
     n = math.prod(lead)
-    fields = {name: np.array(values.reshape(n, *values.shape[len(lead):]), copy=True)
-              for name, values in extra.items()}
+    fields = {
+        name: np.array(values.reshape(n, *values.shape[len(lead) :]), copy=True)
+        for name, values in extra.items()
+    }
     points = arr.reshape(n, 3).astype(np.float64)
     if shape is not None:
         return organized_cloud(points, shape, fields, source=source, units=units)

@@ -20,8 +20,22 @@ from ._convert import as_cloud
 
 __all__ = ["FrameSource", "open_frames", "list_frames", "file_identity"]
 
-_FRAME_EXTENSIONS = (".ply", ".pcd", ".xyz", ".csv", ".txt", ".pts", ".npy", ".npz", ".png", ".tif", ".tiff",
-                     ".las", ".laz", ".e57")
+_FRAME_EXTENSIONS = (
+    ".ply",
+    ".pcd",
+    ".xyz",
+    ".csv",
+    ".txt",
+    ".pts",
+    ".npy",
+    ".npz",
+    ".png",
+    ".tif",
+    ".tiff",
+    ".las",
+    ".laz",
+    ".e57",
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -74,8 +88,15 @@ class FrameSource:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def select(self, *, start: int | None = None, end: int | None = None, every: int = 1,
-               start_time: float | None = None, end_time: float | None = None) -> FrameSource:
+    def select(
+        self,
+        *,
+        start: int | None = None,
+        end: int | None = None,
+        every: int = 1,
+        start_time: float | None = None,
+        end_time: float | None = None,
+    ) -> FrameSource:
         """The frames ``start <= i < end``, every ``every``-th, within ``[start_time, end_time)``.
 
         Times are seconds from the first frame's (sources with times only).
@@ -84,27 +105,44 @@ class FrameSource:
 
         every = check_positive_int(every, "every")
         for name, value in (("start", start), ("end", end)):
-            if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 0):
+            if value is not None and (
+                isinstance(value, bool) or not isinstance(value, int) or value < 0
+            ):
                 raise ValueError(f"`{name}` must be a frame index >= 0; got {value!r}")
         keep = list(range(len(self)))[start:end]
         if start_time is not None or end_time is not None:
             times = [t for t in self.times if t is not None]
             if len(times) < len(self.times):
-                raise ValueError("these frames have no time stamps: pick them by index (--start N --end N), "
-                                 "not by seconds")
+                raise ValueError(
+                    "these frames have no time stamps: pick them by index (--start N --end N), "
+                    "not by seconds"
+                )
             lo = -math.inf if start_time is None else float(start_time)
             hi = math.inf if end_time is None else float(end_time)
             keep = [i for i in keep if lo <= times[i] - times[0] < hi]
         keep = keep[::every]
         if not keep:
-            raise ValueError(f"no frame left of the {len(self)} with start={start}, end={end}, every={every}, "
-                             f"start_time={start_time}, end_time={end_time}")
-        picked = {"start": start, "end": end, "every": every, "start_time": start_time, "end_time": end_time,
-                  "indices": keep if len(keep) < len(self) else None}
+            raise ValueError(
+                f"no frame left of the {len(self)} with start={start}, end={end}, every={every}, "
+                f"start_time={start_time}, end_time={end_time}"
+            )
+        picked = {
+            "start": start,
+            "end": end,
+            "every": every,
+            "start_time": start_time,
+            "end_time": end_time,
+            "indices": keep if len(keep) < len(self) else None,
+        }
         identity = self._identity
-        return FrameSource(tuple(self.labels[i] for i in keep), tuple(self.times[i] for i in keep),
-                           {**self.parameters, "selection": picked}, lambda j: self._load(keep[j]), self._close,
-                           None if identity is None else lambda j: identity(keep[j]))
+        return FrameSource(
+            tuple(self.labels[i] for i in keep),
+            tuple(self.times[i] for i in keep),
+            {**self.parameters, "selection": picked},
+            lambda j: self._load(keep[j]),
+            self._close,
+            None if identity is None else lambda j: identity(keep[j]),
+        )
 
 
 #: Tables curvskel writes beside results (not in RESULT_NAMES: a batch's own files).
@@ -119,8 +157,11 @@ def file_identity(path) -> dict | None:
         stats = [q.stat() for q in files]
     except OSError:
         return None
-    return {"bytes": sum(s.st_size for s in stats), "mtime_ns": max((s.st_mtime_ns for s in stats), default=0),
-            "n_files": len(files)}
+    return {
+        "bytes": sum(s.st_size for s in stats),
+        "mtime_ns": max((s.st_mtime_ns for s in stats), default=0),
+        "n_files": len(files),
+    }
 
 
 def list_frames(source) -> list[Path]:
@@ -139,9 +180,14 @@ def list_frames(source) -> list[Path]:
             from ._atomic import RESULT_NAMES
 
             # a folder that is also its own --out holds sequence.csv: a result, not a frame
-            files = sorted(q for q in p.iterdir() if q.suffix.lower() in _FRAME_EXTENSIONS
-                           and q.name not in RESULT_NAMES and q.name not in _OTHER_RESULTS
-                           and not q.name.startswith("."))
+            files = sorted(
+                q
+                for q in p.iterdir()
+                if q.suffix.lower() in _FRAME_EXTENSIONS
+                and q.name not in RESULT_NAMES
+                and q.name not in _OTHER_RESULTS
+                and not q.name.startswith(".")
+            )
         else:
             files = sorted(Path(q) for q in _glob.glob(str(source)))
         where = f"{str(source)!r}"
@@ -157,11 +203,22 @@ def list_frames(source) -> list[Path]:
     return files
 
 
-def open_frames(source, *, topic: str | None = None, info_topic: str | None = None, intrinsics=None,
-                depth_scale: float | None = None, max_depth: float | None = None, units: str | None = None,
-                start: int | None = None, end: int | None = None, every: int = 1,
-                start_time: float | None = None, end_time: float | None = None,
-                format: str | None = None) -> FrameSource:
+def open_frames(
+    source,
+    *,
+    topic: str | None = None,
+    info_topic: str | None = None,
+    intrinsics=None,
+    depth_scale: float | None = None,
+    max_depth: float | None = None,
+    units: str | None = None,
+    start: int | None = None,
+    end: int | None = None,
+    every: int = 1,
+    start_time: float | None = None,
+    end_time: float | None = None,
+    format: str | None = None,
+) -> FrameSource:
     """The frames of a folder, a glob, a list of files or clouds, or a ROS / RealSense bag.
 
     Parameters
@@ -217,27 +274,43 @@ def open_frames(source, *, topic: str | None = None, info_topic: str | None = No
         If a bag is given and rosbags is not installed (``pip install 'curvskel[ros]'``).
     """
     if isinstance(source, FrameSource):
-        return source.select(start=start, end=end, every=every, start_time=start_time, end_time=end_time) \
-            if (start, end, every, start_time, end_time) != (None, None, 1, None, None) else source
+        return (
+            source.select(
+                start=start, end=end, every=every, start_time=start_time, end_time=end_time
+            )
+            if (start, end, every, start_time, end_time) != (None, None, 1, None, None)
+            else source
+        )
     from ._bag import Recording, is_recording
 
     if isinstance(source, (str, os.PathLike)) and is_recording(source):
         recording = Recording(source)
         try:
-            labels, times, load_message, params = recording.frames(topic, info_topic=info_topic,
-                                                                  depth_scale=depth_scale, max_depth=max_depth)
-            frames = FrameSource(tuple(labels), tuple(times), params, load_message, recording.close,
-                                 lambda i: file_identity(source))
+            labels, times, load_message, params = recording.frames(
+                topic, info_topic=info_topic, depth_scale=depth_scale, max_depth=max_depth
+            )
+            frames = FrameSource(
+                tuple(labels),
+                tuple(times),
+                params,
+                load_message,
+                recording.close,
+                lambda i: file_identity(source),
+            )
             if not len(frames):
                 raise ValueError(f"{str(source)!r}: topic {topic!r} holds no message")
-            return frames.select(start=start, end=end, every=every, start_time=start_time, end_time=end_time)
+            return frames.select(
+                start=start, end=end, every=every, start_time=start_time, end_time=end_time
+            )
         except BaseException:
             recording.close()
             raise
     for name, value in (("topic", topic), ("info_topic", info_topic)):
         if value is not None:
-            raise ValueError(f"`{name}` applies to ROS recordings; {str(source)!r} is not one (a .bag, .db3 or "
-                             ".mcap file, or a ROS 2 bag folder with metadata.yaml)")
+            raise ValueError(
+                f"`{name}` applies to ROS recordings; {str(source)!r} is not one (a .bag, .db3 or "
+                ".mcap file, or a ROS 2 bag folder with metadata.yaml)"
+            )
     if isinstance(source, (str, os.PathLike)):
         items: list = list_frames(source)
         where = str(source)
@@ -246,10 +319,17 @@ def open_frames(source, *, topic: str | None = None, info_topic: str | None = No
         where = "frames given"
         if not items:
             raise ValueError("`frames` is empty; give at least one frame")
-    labels = tuple(Path(x).name if isinstance(x, (str, os.PathLike)) else f"frame {i}"
-                   for i, x in enumerate(items))
-    read = {"intrinsics": intrinsics, "depth_scale": depth_scale, "max_depth": max_depth, "units": units,
-            "format": format}
+    labels = tuple(
+        Path(x).name if isinstance(x, (str, os.PathLike)) else f"frame {i}"
+        for i, x in enumerate(items)
+    )
+    read = {
+        "intrinsics": intrinsics,
+        "depth_scale": depth_scale,
+        "max_depth": max_depth,
+        "units": units,
+        "format": format,
+    }
 
     def load(i: int) -> PointCloud:
         x = items[i]
@@ -261,11 +341,19 @@ def open_frames(source, *, topic: str | None = None, info_topic: str | None = No
 
         return clip_depth(as_cloud(x, intrinsics=intrinsics, depth_scale=depth_scale), max_depth)
 
-    params = {"kind": "files" if all(isinstance(x, (str, os.PathLike)) for x in items) else "frames",
-              "source": where, "n_frames": len(items), "depth_scale": depth_scale, "max_depth": max_depth}
+    params = {
+        "kind": "files" if all(isinstance(x, (str, os.PathLike)) for x in items) else "frames",
+        "source": where,
+        "n_frames": len(items),
+        "depth_scale": depth_scale,
+        "max_depth": max_depth,
+    }
+
     def identity(i: int) -> dict | None:
         x = items[i]
         return file_identity(x) if isinstance(x, (str, os.PathLike)) else None
 
     frames = FrameSource(labels, (None,) * len(items), params, load, None, identity)
-    return frames.select(start=start, end=end, every=every, start_time=start_time, end_time=end_time)
+    return frames.select(
+        start=start, end=end, every=every, start_time=start_time, end_time=end_time
+    )

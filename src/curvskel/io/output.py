@@ -30,9 +30,29 @@ from ..errors import OutputError
 from ._atomic import RESULT_NAMES, SPACE_ERRNOS, StagedResult, atomic_write, folder_bytes, hold
 from ._tables import csv_text, unit_headers
 
-__all__ = ["write_results", "write_result_files", "write_sequence_results", "write_text_atomic", "write_into", "csv_text",
-           "point_fields", "ply_fields", "json_ready", "staged", "held", "output_errors", "space_message", "OUTPUT_FILES", "RESULT_NAMES", "PLY_PLAIN", "MEASURED_FIELDS",
-           "LEAN_LENGTH_TOLERANCE", "unit_headers", "SEQUENCE_CSV_UNITS", "SEQUENCE_CSV_DTYPES"]
+__all__ = [
+    "write_results",
+    "write_result_files",
+    "write_sequence_results",
+    "write_text_atomic",
+    "write_into",
+    "csv_text",
+    "point_fields",
+    "ply_fields",
+    "json_ready",
+    "staged",
+    "held",
+    "output_errors",
+    "space_message",
+    "OUTPUT_FILES",
+    "RESULT_NAMES",
+    "PLY_PLAIN",
+    "MEASURED_FIELDS",
+    "LEAN_LENGTH_TOLERANCE",
+    "unit_headers",
+    "SEQUENCE_CSV_UNITS",
+    "SEQUENCE_CSV_DTYPES",
+]
 
 OUTPUT_FILES = ("analysis.json", "points.npz", "points.ply")
 
@@ -53,8 +73,11 @@ def point_fields(analysis) -> dict[str, np.ndarray]:
         # the scene's surface per point (-1: outliers, borders between surfaces, invalid)
         **({} if getattr(analysis, "surface", None) is None else {"surface": analysis.surface}),
         # the paper mode's level-curve clusters (Analysis.level_clusters)
-        **({} if getattr(analysis, "level_clusters", None) is None
-           else {"level_cluster": analysis.level_clusters.labels}),
+        **(
+            {}
+            if getattr(analysis, "level_clusters", None) is None
+            else {"level_cluster": analysis.level_clusters.labels}
+        ),
         # what a step before the analysis measured per point (M3C2, curvskel.nominal)
         **{k: analysis.cloud.fields[k] for k in MEASURED_FIELDS if k in analysis.cloud.fields},
     }
@@ -86,7 +109,9 @@ _clean = json_ready
 
 def analysis_json(analysis) -> str:
     """The text of ``analysis.json``."""
-    return json.dumps(json_ready(analysis.to_dict()), default=_json_default, indent=1, allow_nan=False)
+    return json.dumps(
+        json_ready(analysis.to_dict()), default=_json_default, indent=1, allow_nan=False
+    )
 
 
 #: Colour properties keep their PLY names; every other per-point field is a
@@ -130,8 +155,11 @@ def ply_fields(analysis, fields: dict) -> dict[str, np.ndarray]:
     its own name, others as ``scalar_<name>`` (``scalar_input_<name>`` when
     the name is one of ours).
     """
-    out = {("normals" if k == "normals" else f"scalar_{k}"): v for k, v in fields.items()
-           if k not in ("eigenvalues", "valid")}
+    out = {
+        ("normals" if k == "normals" else f"scalar_{k}"): v
+        for k, v in fields.items()
+        if k not in ("eigenvalues", "valid")
+    }
     taken = set(out) | {"nx", "ny", "nz"}
     for name, values in analysis.cloud.fields.items():
         if name in MEASURED_FIELDS:
@@ -143,8 +171,16 @@ def ply_fields(analysis, fields: dict) -> dict[str, np.ndarray]:
     return out
 
 
-def write_result_files(analysis, folder, *, extra_fields: dict | None = None, ply: bool = True,
-                       lean: bool = False, las: bool = False, outlines: bool = False) -> list[Path]:
+def write_result_files(
+    analysis,
+    folder,
+    *,
+    extra_fields: dict | None = None,
+    ply: bool = True,
+    lean: bool = False,
+    las: bool = False,
+    outlines: bool = False,
+) -> list[Path]:
     """Write ``analysis.json``, ``points.npz``, (with ``ply``) ``points.ply`` and (with ``las``)
     ``points.las`` / ``points.laz`` and (with ``outlines``) ``deformations.geojson`` and
     ``outlines.csv`` (:mod:`curvskel.core.outline`) into an existing ``folder``.
@@ -176,10 +212,16 @@ def write_result_files(analysis, folder, *, extra_fields: dict | None = None, pl
         keep = cloud.valid & np.isfinite(cloud.points).all(axis=1)
         props = ply_fields(analysis, fields)
         if analysis.cloud.shape is not None or not keep.all():
-            props = {"scalar_index": np.flatnonzero(keep).astype(np.int32),
-                     **{k: np.asarray(v)[keep] for k, v in props.items()}}
-        write_ply(folder / "points.ply", cloud.points[keep], props,
-                  comments=(f"curvskel {analysis.parameters['curvskel_version']}",))
+            props = {
+                "scalar_index": np.flatnonzero(keep).astype(np.int32),
+                **{k: np.asarray(v)[keep] for k, v in props.items()},
+            }
+        write_ply(
+            folder / "points.ply",
+            cloud.points[keep],
+            props,
+            comments=(f"curvskel {analysis.parameters['curvskel_version']}",),
+        )
         written.append(folder / "points.ply")
     if las:
         from ._lasout import write_las_result
@@ -190,7 +232,9 @@ def write_result_files(analysis, folder, *, extra_fields: dict | None = None, pl
         from ._outlines import outlines_csv, outlines_geojson
 
         found = trace(analysis)
-        (folder / "deformations.geojson").write_text(outlines_geojson(analysis, found), encoding="utf-8")
+        (folder / "deformations.geojson").write_text(
+            outlines_geojson(analysis, found), encoding="utf-8"
+        )
         (folder / "outlines.csv").write_text(outlines_csv(analysis, found), encoding="utf-8")
         written += [folder / "deformations.geojson", folder / "outlines.csv"]
     return written
@@ -211,7 +255,9 @@ def staged(out, *, adopt=None) -> StagedResult:
     except OutputError:
         raise
     except OSError as exc:
-        raise OutputError(f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}") from exc
+        raise OutputError(
+            f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}"
+        ) from exc
 
 
 def held(out):
@@ -224,15 +270,20 @@ def held(out):
     except OutputError:
         raise
     except OSError as exc:
-        raise OutputError(f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}") from exc
+        raise OutputError(
+            f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}"
+        ) from exc
 
 
 def _mb(n: float) -> str:
     return f"{n / 1e9:.2f} GB" if n >= 1e9 else f"{n / 1e6:.1f} MB"
 
 
-_SPACE_CAUSES: dict[int | None, str] = {errno.ENOSPC: "its file system is full", errno.EDQUOT: "the disk quota is used up",
-                 errno.EFBIG: "a file reached the file-size limit (ulimit -f) or the file system's largest file"}
+_SPACE_CAUSES: dict[int | None, str] = {
+    errno.ENOSPC: "its file system is full",
+    errno.EDQUOT: "the disk quota is used up",
+    errno.EFBIG: "a file reached the file-size limit (ulimit -f) or the file system's largest file",
+}
 
 
 def space_message(exc: OSError, out, *, kept=None, needed: float | None = None) -> str:
@@ -246,8 +297,10 @@ def space_message(exc: OSError, out, *, kept=None, needed: float | None = None) 
     more = f", about {_mb(needed)} more needed to finish" if needed else ""
     head = f"cannot write results into {str(out)!r}: {exc.strerror or exc} ({cause}; {free}{more})"
     if kept is not None:
-        return (f"{head}; the work done ({_mb(folder_bytes(kept))}) is kept in {str(kept)!r}: free some space "
-                "and run the same command with --resume")
+        return (
+            f"{head}; the work done ({_mb(folder_bytes(kept))}) is kept in {str(kept)!r}: free some space "
+            "and run the same command with --resume"
+        )
     return f"{head}; nothing in it was changed: free some space and run again"
 
 
@@ -267,15 +320,22 @@ def output_errors(out, *, keep: StagedResult | None = None, needed=None):
         if exc.errno in SPACE_ERRNOS:
             if keep is not None:
                 keep.keep = True
-            err = OutputError(space_message(exc, out, kept=None if keep is None else keep.path,
-                                            needed=needed() if needed is not None else None))
+            err = OutputError(
+                space_message(
+                    exc,
+                    out,
+                    kept=None if keep is None else keep.path,
+                    needed=needed() if needed is not None else None,
+                )
+            )
             err.errno = exc.errno
             raise err from exc
         raise OutputError(f"cannot write results into {str(out)!r}: {exc.strerror or exc}") from exc
 
 
-def write_results(analysis, out_dir, *, extra_fields: dict | None = None, ply: bool = True,
-                  las: bool = False) -> list[Path]:
+def write_results(
+    analysis, out_dir, *, extra_fields: dict | None = None, ply: bool = True, las: bool = False
+) -> list[Path]:
     """Write ``analysis.json``, ``points.npz`` and ``points.ply`` into ``out_dir``, replacing any earlier result.
 
     Everything is first written to a staging folder ``out_dir/.curvskel-tmp-*``
@@ -312,8 +372,12 @@ def write_results(analysis, out_dir, *, extra_fields: dict | None = None, ply: b
     """
     stage = staged(out_dir)
     with output_errors(out_dir), stage:
-        names = [p.name for p in write_result_files(analysis, stage.path, extra_fields=extra_fields, ply=ply,
-                                                                las=las)]
+        names = [
+            p.name
+            for p in write_result_files(
+                analysis, stage.path, extra_fields=extra_fields, ply=ply, las=las
+            )
+        ]
     return [Path(out_dir) / n for n in names]
 
 
@@ -338,20 +402,48 @@ def write_into(out, name: str, text: str) -> Path:
 
 
 #: The length dimension of sequence.csv's columns (1 length, 2 area, 3 volume).
-SEQUENCE_CSV_UNITS = {"depth": 1, "area": 2, "volume": 3, "mean_path_length": 1, "centroid_x": 1,
-                      "centroid_y": 1, "centroid_z": 1, "displacement_min": 1, "displacement_max": 1,
-                      "displacement_rms": 1, "contact_area": 2, "contact_area_error": 2, "indentation": 1,
-                      "indentation_error": 1, "indenter_size": 1, "indenter_size_error": 1}
+SEQUENCE_CSV_UNITS = {
+    "depth": 1,
+    "area": 2,
+    "volume": 3,
+    "mean_path_length": 1,
+    "centroid_x": 1,
+    "centroid_y": 1,
+    "centroid_z": 1,
+    "displacement_min": 1,
+    "displacement_max": 1,
+    "displacement_rms": 1,
+    "contact_area": 2,
+    "contact_area_error": 2,
+    "indentation": 1,
+    "indentation_error": 1,
+    "indenter_size": 1,
+    "indenter_size_error": 1,
+}
 #: Integer columns of sequence.csv that are empty on rows of frames without a
 #: deformation: read them with ``pandas.read_csv(..., dtype=SEQUENCE_CSV_DTYPES)``
 #: (also in sequence.json as ``csv_dtypes``) to keep them integers.
-SEQUENCE_CSV_DTYPES = {"frame": "Int64", "n_deformations": "Int64", "n_boundary_frame": "Int64", "track": "Int64",
-                       "deformation": "Int64", "n_points": "Int64", "n_boundary": "Int64", "homogeneous": "boolean"}
+SEQUENCE_CSV_DTYPES = {
+    "frame": "Int64",
+    "n_deformations": "Int64",
+    "n_boundary_frame": "Int64",
+    "track": "Int64",
+    "deformation": "Int64",
+    "n_points": "Int64",
+    "n_boundary": "Int64",
+    "homogeneous": "boolean",
+}
 
 
 def sequence_csv_headers(units: str) -> dict[str, str]:
-    return {**unit_headers(SEQUENCE_CSV_UNITS, units), "stamp": "stamp_s", "force": "force_n",
-            "force_error": "force_error_n", "modulus": "modulus_pa", "modulus_error": "modulus_error_pa"}
+    return {
+        **unit_headers(SEQUENCE_CSV_UNITS, units),
+        "stamp": "stamp_s",
+        "force": "force_n",
+        "force_error": "force_error_n",
+        "modulus": "modulus_pa",
+        "modulus_error": "modulus_error_pa",
+    }
 
 
 def write_sequence_results(sequence, out_dir) -> list[Path]:
@@ -363,5 +455,9 @@ def write_sequence_results(sequence, out_dir) -> list[Path]:
     doc = sequence.to_dict()
     doc["csv_dtypes"] = {headers.get(k, k): v for k, v in SEQUENCE_CSV_DTYPES.items()}
     text = json.dumps(json_ready(doc), default=_json_default, indent=1, allow_nan=False)
-    return [write_text_atomic(out / "sequence.json", text),
-            write_text_atomic(out / "sequence.csv", csv_text(json_ready(sequence.rows()), headers=headers))]
+    return [
+        write_text_atomic(out / "sequence.json", text),
+        write_text_atomic(
+            out / "sequence.csv", csv_text(json_ready(sequence.rows()), headers=headers)
+        ),
+    ]

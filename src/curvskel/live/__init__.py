@@ -22,5 +22,13 @@ from ._rerun import RerunSink
 from ._rosout import RosBagSink
 from ._sources import bag_frames, folder_frames
 
-__all__ = ["Monitor", "MonitorUpdate", "ContactEvent", "folder_frames", "bag_frames", "Recorder", "RerunSink",
-           "RosBagSink"]
+__all__ = [
+    "Monitor",
+    "MonitorUpdate",
+    "ContactEvent",
+    "folder_frames",
+    "bag_frames",
+    "Recorder",
+    "RerunSink",
+    "RosBagSink",
+]

@@ -33,7 +33,9 @@ def frame_geometry(a, summary) -> list[DeformationGeometry]:
     out = []
     for d, o in zip(a.deformations, outlines(a), strict=True):
         paths = [pts[np.asarray(p, dtype=np.int64)] for p in d.skeleton.paths if len(p) >= 2]
-        out.append(DeformationGeometry(int(tracks.get(d.id, d.id)), int(d.id), list(o.rings), paths))
+        out.append(
+            DeformationGeometry(int(tracks.get(d.id, d.id)), int(d.id), list(o.rings), paths)
+        )
     return out
 
 
@@ -53,6 +55,6 @@ def sequential(values, top: float) -> NDArray[np.uint8]:
     """RGB per value from dark blue (0) through green to yellow (``top`` and above); NaN grey."""
     v = np.asarray(values, dtype=np.float64)
     t = np.clip(np.nan_to_num(v / max(top, 1e-12)), 0.0, 1.0)
-    rgb = np.stack([t ** 1.5, 0.15 + 0.75 * t, 0.5 * (1 - t) + 0.1 * t], axis=1)
+    rgb = np.stack([t**1.5, 0.15 + 0.75 * t, 0.5 * (1 - t) + 0.1 * t], axis=1)
     rgb[~np.isfinite(v)] = 0.5
     return (255 * np.clip(rgb, 0, 1)).astype(np.uint8)

@@ -122,16 +122,35 @@ class Monitor:
     deformations for the matching, and the reference; no per-point array of a past frame.
     """
 
-    def __init__(self, reference=None, *, per_frame_scale: bool = False, rng: int = 0, decimate: int = 1,
-                 intrinsics=None, depth_scale: float | None = None, max_depth: float | None = None,
-                 contact=None, **options):
-        self._reading = {k: v for k, v in (("intrinsics", intrinsics), ("depth_scale", depth_scale),
-                                           ("max_depth", max_depth)) if v is not None}
+    def __init__(
+        self,
+        reference=None,
+        *,
+        per_frame_scale: bool = False,
+        rng: int = 0,
+        decimate: int = 1,
+        intrinsics=None,
+        depth_scale: float | None = None,
+        max_depth: float | None = None,
+        contact=None,
+        **options,
+    ):
+        self._reading = {
+            k: v
+            for k, v in (
+                ("intrinsics", intrinsics),
+                ("depth_scale", depth_scale),
+                ("max_depth", max_depth),
+            )
+            if v is not None
+        }
         self._reference = parse_reference(reference)
         if isinstance(self._reference, int) and not isinstance(self._reference, bool):
-            raise ValueError(f"a Monitor takes 'first', 'first:N', a cloud, a file, frames or a surface as its "
-                             f"reference; a frame index ({reference!r}) names a frame of a recording given up "
-                             "front: use analyze_sequence, or 'first'")
+            raise ValueError(
+                f"a Monitor takes 'first', 'first:N', a cloud, a file, frames or a surface as its "
+                f"reference; a frame index ({reference!r}) names a frame of a recording given up "
+                "front: use analyze_sequence, or 'first'"
+            )
         self._options, self._per_frame_scale, self._rng = dict(options), per_frame_scale, rng
         self._pending = _Pending(check_positive_int(decimate, "decimate"))
         self._setup: FrameSetup | None = None
@@ -152,21 +171,35 @@ class Monitor:
 
     def _scale_given(self) -> bool:
         o = self._options
-        return o.get("scale") is not None or any(o.get(k) is not None for k in ("k", "radius")) \
-            or o.get("window") not in (None, "auto") or self._per_frame_scale
+        return (
+            o.get("scale") is not None
+            or any(o.get(k) is not None for k in ("k", "radius"))
+            or o.get("window") not in (None, "auto")
+            or self._per_frame_scale
+        )
 
     def _start(self) -> None:
         ref = self._reference
         given = ref if given_surface(ref) else None
-        ref_frames = None if given is not None else reference_frames(ref, self._pending, self._reading)
+        ref_frames = (
+            None if given is not None else reference_frames(ref, self._pending, self._reading)
+        )
 
         def first():
             if not self._pending.source:
-                raise ValueError("the scale is chosen on the first frame: give a frame first")  # pragma: no cover
+                raise ValueError(
+                    "the scale is chosen on the first frame: give a frame first"
+                )  # pragma: no cover
             return self._pending.source[0][2]
 
-        self._setup = frame_setup(self._options, ref_frames, first, per_frame_scale=self._per_frame_scale,
-                                  rng=self._rng, surface=given)
+        self._setup = frame_setup(
+            self._options,
+            ref_frames,
+            first,
+            per_frame_scale=self._per_frame_scale,
+            rng=self._rng,
+            surface=given,
+        )
 
     @property
     def parameters(self) -> dict:
@@ -174,12 +207,21 @@ class Monitor:
         s = self._setup
         if s is None:
             return {}
-        return {"curvskel_version": __version__, "options": dict(s.shared),
-                "per_frame_scale": self._per_frame_scale, "reference": reference_record(self._reference),
-                "scale_choice": s.chosen.to_dict() if s.chosen is not None else None,
-                "onset_persistence": ONSET_PERSISTENCE, "release_persistence": RELEASE_PERSISTENCE,
-                "track_gate_radii": TRACK_GATE_RADII, "rng": self._rng, "decimate": self._pending.decimate,
-                "units": self._units, "method": self._options.get("method", "default"), "live": True}
+        return {
+            "curvskel_version": __version__,
+            "options": dict(s.shared),
+            "per_frame_scale": self._per_frame_scale,
+            "reference": reference_record(self._reference),
+            "scale_choice": s.chosen.to_dict() if s.chosen is not None else None,
+            "onset_persistence": ONSET_PERSISTENCE,
+            "release_persistence": RELEASE_PERSISTENCE,
+            "track_gate_radii": TRACK_GATE_RADII,
+            "rng": self._rng,
+            "decimate": self._pending.decimate,
+            "units": self._units,
+            "method": self._options.get("method", "default"),
+            "live": True,
+        }
 
     def read(self, frame):
         """``frame`` as the monitor analyses it: read (a file, an array, a cloud) and decimated."""
@@ -202,7 +244,11 @@ class Monitor:
         t0 = time.perf_counter()
         index = self._n_seen
         if label is None:
-            label = os.path.basename(os.fspath(frame)) if isinstance(frame, (str, os.PathLike)) else f"frame {index}"
+            label = (
+                os.path.basename(os.fspath(frame))
+                if isinstance(frame, (str, os.PathLike))
+                else f"frame {index}"
+            )
         cloud = self.read(frame)
         self._n_seen += 1
         self._units = self._units or cloud.units
@@ -218,7 +264,9 @@ class Monitor:
             for i, lab, c in waiting[:-1]:  # the last is this frame
                 backlog.append(self._analyse(i, lab, c, events)[1])
         result, summary = self._analyse(index, label, cloud, events)
-        return MonitorUpdate(index, label, result, summary, events, 1e3 * (time.perf_counter() - t0), backlog)
+        return MonitorUpdate(
+            index, label, result, summary, events, 1e3 * (time.perf_counter() - t0), backlog
+        )
 
     def _analyse(self, index, label, cloud, events):
         result, summary = self._step.step(index, label, cloud, analyze(cloud, **self._setup.kwargs))
@@ -242,7 +290,12 @@ class Monitor:
         the causal events are in ``parameters["live_events"]``."""
         onset, peak, release = sequence_events(self.frames, self._options.get("method", "default"))
         parameters = self.parameters | {"live_events": [e.to_dict() for e in self.events]}
-        return SequenceAnalysis(list(self.frames), parameters, onset, peak, release,
-                                {k: list(v) for k, v in self.tracks.items()},
-                                contact=_contact_block(self.frames, self._contact))
-
+        return SequenceAnalysis(
+            list(self.frames),
+            parameters,
+            onset,
+            peak,
+            release,
+            {k: list(v) for k, v in self.tracks.items()},
+            contact=_contact_block(self.frames, self._contact),
+        )

@@ -35,7 +35,13 @@ from ..io.output import (
     write_sequence_results,
 )
 
-__all__ = ["Recorder", "JOURNAL_FILE", "CHECKPOINT_S", "DEFORMATION_POINTS", "write_deformation_points"]
+__all__ = [
+    "Recorder",
+    "JOURNAL_FILE",
+    "CHECKPOINT_S",
+    "DEFORMATION_POINTS",
+    "write_deformation_points",
+]
 
 JOURNAL_FILE = "frames.jsonl"
 #: Seconds between two checkpoints of sequence.json / sequence.csv.
@@ -55,10 +61,17 @@ def write_deformation_points(analysis, folder) -> None:
     (folder / "analysis.json").write_text(analysis_json(analysis), encoding="utf-8")
     keep = np.flatnonzero((analysis.region >= 0) | analysis.boundary)
     arrays = {"points": analysis.cloud.points, **point_fields(analysis)}
-    arrays = _lean({k: v[keep] for k, v in arrays.items()}, float(analysis.parameters["neighborhood"]["reach"]))
+    arrays = _lean(
+        {k: v[keep] for k, v in arrays.items()}, float(analysis.parameters["neighborhood"]["reach"])
+    )
     extra: dict = {} if analysis.cloud.shape is None else {"shape": np.array(analysis.cloud.shape)}
-    np.savez_compressed(folder / DEFORMATION_POINTS, index=keep.astype(np.int64), n_points=analysis.cloud.n_points,
-                        **arrays, **extra)
+    np.savez_compressed(
+        folder / DEFORMATION_POINTS,
+        index=keep.astype(np.int64),
+        n_points=analysis.cloud.n_points,
+        **arrays,
+        **extra,
+    )
 
 
 class Recorder:
@@ -116,12 +129,16 @@ class Recorder:
             recorder.close(monitor.summary())
     """
 
-    def __init__(self, out, *, full: bool = False, checkpoint_s: float = CHECKPOINT_S, clock=time.monotonic):
+    def __init__(
+        self, out, *, full: bool = False, checkpoint_s: float = CHECKPOINT_S, clock=time.monotonic
+    ):
         self.out, self.full, self.checkpoint_s, self.clock = Path(out), full, checkpoint_s, clock
         earlier = [n for n in RESULT_NAMES + (JOURNAL_FILE,) if (self.out / n).exists()]
         if earlier:
-            raise ValueError(f"--out {str(self.out)!r} already holds a recording ({earlier[0]}); give a new or "
-                             "empty folder (a watch appends to nothing it did not start)")
+            raise ValueError(
+                f"--out {str(self.out)!r} already holds a recording ({earlier[0]}); give a new or "
+                "empty folder (a watch appends to nothing it did not start)"
+            )
         self._lock = held(self.out)
         self._journal = open(self.out / JOURNAL_FILE, "a", encoding="utf-8")
         self._frames = self.out / "frames"
@@ -203,5 +220,9 @@ class Recorder:
 
     def wrote(self) -> str:
         """What the recording holds, in one line (as ``curvskel watch`` prints it at the end)."""
-        per = f", {self.bytes_written / max(self.n_written, 1) / 1e6:.2f} MB each" if self.n_written else ""
-        return (f"wrote {self.out}: {self.n_frames} frame summaries, {self.n_written} frame result folder(s){per}")
+        per = (
+            f", {self.bytes_written / max(self.n_written, 1) / 1e6:.2f} MB each"
+            if self.n_written
+            else ""
+        )
+        return f"wrote {self.out}: {self.n_frames} frame summaries, {self.n_written} frame result folder(s){per}"

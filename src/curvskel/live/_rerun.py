@@ -34,8 +34,9 @@ def rerun_module():
     try:
         import rerun
     except ImportError as exc:
-        raise ImportError("--rerun writes a Rerun recording, which needs rerun-sdk: pip install "
-                          "'curvskel[rerun]'") from exc
+        raise ImportError(
+            "--rerun writes a Rerun recording, which needs rerun-sdk: pip install 'curvskel[rerun]'"
+        ) from exc
     return rerun
 
 
@@ -114,15 +115,23 @@ class RerunSink:
         limit = max(self.deepest, 3.0 * noise, 1e-9)
         rec.log("cloud/displacement", rr.Points3D(pts, colors=diverging(u[ok], limit)))
         top = float(a.thresholds.seed or np.nanmax(a.curvature.curvature[ok], initial=1e-12))
-        rec.log("cloud/curvature", rr.Points3D(pts, colors=sequential(a.curvature.curvature[ok], top)))
+        rec.log(
+            "cloud/curvature", rr.Points3D(pts, colors=sequential(a.curvature.curvature[ok], top))
+        )
         geometry = frame_geometry(a, s)
         rings = [r for g in geometry for r in g.rings]
         ring_labels = [f"track {g.track}" for g in geometry for _ in g.rings]
-        rec.log("deformations/outlines", rr.LineStrips3D([np.vstack([r, r[:1]]) for r in rings],
-                                                         labels=ring_labels or None))
+        rec.log(
+            "deformations/outlines",
+            rr.LineStrips3D([np.vstack([r, r[:1]]) for r in rings], labels=ring_labels or None),
+        )
         paths = [p for g in geometry for p in g.paths]
-        rec.log("deformations/paths", rr.LineStrips3D(paths, labels=[f"track {g.track}" for g in geometry
-                                                                     for _ in g.paths] or None))
+        rec.log(
+            "deformations/paths",
+            rr.LineStrips3D(
+                paths, labels=[f"track {g.track}" for g in geometry for _ in g.paths] or None
+            ),
+        )
         rec.log("series/depth", rr.Scalars(float(s.max_depth)))
         rec.log("series/area", rr.Scalars(float(s.total_area)))
         rec.log("series/boundary_points", rr.Scalars(float(s.n_boundary)))

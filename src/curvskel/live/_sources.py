@@ -18,8 +18,15 @@ __all__ = ["folder_frames", "bag_frames", "POLL_S"]
 POLL_S = 0.05
 
 
-def folder_frames(folder, *, idle_exit: float | None = None, max_frames: int | None = None,
-                  poll: float = POLL_S, clock=time.monotonic, sleep=time.sleep):
+def folder_frames(
+    folder,
+    *,
+    idle_exit: float | None = None,
+    max_frames: int | None = None,
+    poll: float = POLL_S,
+    clock=time.monotonic,
+    sleep=time.sleep,
+):
     """The frame files of ``folder`` as they land, in name order, each once.
 
     Files already there come first. A file is taken when its size is the same on two looks
@@ -61,7 +68,9 @@ def folder_frames(folder, *, idle_exit: float | None = None, max_frames: int | N
     """
     folder = Path(folder)
     if not folder.is_dir():
-        raise ValueError(f"{str(folder)!r} is not a folder; watch a folder being filled with frames, or a bag")
+        raise ValueError(
+            f"{str(folder)!r} is not a folder; watch a folder being filled with frames, or a bag"
+        )
     seen: set[str] = set()
     sizes: dict[str, int] = {}
     n, last = 0, clock()
@@ -94,8 +103,14 @@ def folder_frames(folder, *, idle_exit: float | None = None, max_frames: int | N
             sleep(poll)
 
 
-def bag_frames(source, *, realtime: bool = False, max_frames: int | None = None, clock=time.monotonic,
-               sleep=time.sleep):
+def bag_frames(
+    source,
+    *,
+    realtime: bool = False,
+    max_frames: int | None = None,
+    clock=time.monotonic,
+    sleep=time.sleep,
+):
     """The frames of a ROS / RealSense bag topic, as fast as they are analysed or at their
     recorded pace.
 
@@ -137,4 +152,3 @@ def bag_frames(source, *, realtime: bool = False, max_frames: int | None = None,
             if wait > 0:
                 sleep(wait)
         yield source.labels[i], source.load(i)
-

@@ -30,8 +30,14 @@ from ..core.reference import ReferenceSurface, fit_plane
 from ..errors import CurvskelWarning
 from ..io import as_cloud
 
-__all__ = ["MeshReference", "mesh_reference", "read_reference", "read_transform", "analyze_against",
-           "transform_cloud"]
+__all__ = [
+    "MeshReference",
+    "mesh_reference",
+    "read_reference",
+    "read_transform",
+    "analyze_against",
+    "transform_cloud",
+]
 
 #: Scan points that must lie over the reference (not beyond its border).
 MIN_OVERLAP = 0.5
@@ -79,10 +85,15 @@ class MeshReference(ReferenceSurface):
         return out
 
     def to_dict(self) -> dict:
-        return {"kind": "mesh", "source": self.source, "n_faces": int(len(self.query.faces)),
-                "n_vertices": int(len(self.query.vertices)), "watertight": self.watertight,
-                "distance": "exact point-to-triangle",
-                "sign": "outward normals" if self.watertight else "face winding (open surface)"}
+        return {
+            "kind": "mesh",
+            "source": self.source,
+            "n_faces": int(len(self.query.faces)),
+            "n_vertices": int(len(self.query.vertices)),
+            "watertight": self.watertight,
+            "distance": "exact point-to-triangle",
+            "sign": "outward normals" if self.watertight else "face winding (open surface)",
+        }
 
 
 def mesh_reference(mesh, *, source: str | None = None) -> MeshReference:
@@ -104,7 +115,9 @@ def mesh_reference(mesh, *, source: str | None = None) -> MeshReference:
         if vertices.ndim != 2 or vertices.shape[1] != 3:
             raise ValueError(f"`vertices` must have shape (V, 3); got {vertices.shape}")
         if faces.min() < 0 or faces.max() >= len(vertices):
-            raise ValueError(f"`faces` index vertices 0..{len(vertices) - 1}; got {faces.min()}..{faces.max()}")
+            raise ValueError(
+                f"`faces` index vertices 0..{len(vertices) - 1}; got {faces.min()}..{faces.max()}"
+            )
         try:
             import trimesh
         except ImportError:  # the arrays as they are: no cleaning, winding as given
@@ -112,16 +125,21 @@ def mesh_reference(mesh, *, source: str | None = None) -> MeshReference:
             return MeshReference(q.centroids, q.face_normals, source, q, False)
         mesh = trimesh.Trimesh(vertices, faces, process=True)
     if not hasattr(mesh, "faces") or not hasattr(mesh, "vertices"):
-        raise TypeError(f"`mesh` must be a trimesh.Trimesh or a (vertices, faces) pair; got {type(mesh).__name__}")
+        raise TypeError(
+            f"`mesh` must be a trimesh.Trimesh or a (vertices, faces) pair; got {type(mesh).__name__}"
+        )
     if len(mesh.faces) == 0:
-        raise ValueError("the mesh has no faces; a point cloud is a cloud reference (pass it as points)")
+        raise ValueError(
+            "the mesh has no faces; a point cloud is a cloud reference (pass it as points)"
+        )
     mesh = clean_mesh(mesh, name=source or "the mesh")
     q = MeshQuery(mesh.vertices, mesh.faces)
     return MeshReference(q.centroids, q.face_normals, source, q, bool(mesh.is_watertight))
 
 
-def read_reference(path, *, units: str | None = None, max_points: int | None = None, decimate: int = 1,
-                   **camera):
+def read_reference(
+    path, *, units: str | None = None, max_points: int | None = None, decimate: int = 1, **camera
+):
     """A reference read from a file: a :class:`MeshReference` for a mesh (STL, OBJ, OFF, glTF, PLY
     with faces; needs ``curvskel[nominal]``), else the :class:`~curvskel.cloud.PointCloud` (any
     format :func:`curvskel.io.read_cloud` reads; a depth image with the scan's ``camera`` options,
@@ -133,7 +151,12 @@ def read_reference(path, *, units: str | None = None, max_points: int | None = N
     check_file(path)
     if is_mesh_file(path):
         return mesh_reference(read_mesh(path), source=str(path))
-    cloud = read_cloud(path, units=units, max_points=max_points, **{k: v for k, v in camera.items() if v is not None})
+    cloud = read_cloud(
+        path,
+        units=units,
+        max_points=max_points,
+        **{k: v for k, v in camera.items() if v is not None},
+    )
     return cloud.decimate(decimate) if cloud.organized else cloud
 
 
@@ -157,13 +180,22 @@ def read_transform(path) -> NDArray[np.float64]:
             m = np.load(p, allow_pickle=False)
         elif p.suffix.lower() == ".json":
             doc = json.loads(p.read_text(encoding="utf-8"))
-            m = np.asarray(doc.get("matrix", doc) if isinstance(doc, dict) else doc, dtype=np.float64)
+            m = np.asarray(
+                doc.get("matrix", doc) if isinstance(doc, dict) else doc, dtype=np.float64
+            )
         else:
             text = p.read_text(encoding="utf-8").replace(",", " ")
-            m = np.array([[float(v) for v in line.split()] for line in text.splitlines()
-                          if line.strip() and not line.lstrip().startswith("#")])
+            m = np.array(
+                [
+                    [float(v) for v in line.split()]
+                    for line in text.splitlines()
+                    if line.strip() and not line.lstrip().startswith("#")
+                ]
+            )
     except (ValueError, OSError, TypeError) as exc:
-        raise CloudFormatError(f"{str(path)!r}: cannot read a 4 x 4 matrix from it ({exc})") from None
+        raise CloudFormatError(
+            f"{str(path)!r}: cannot read a 4 x 4 matrix from it ({exc})"
+        ) from None
     return check_rigid(m, name=f"--init {p.name}")
 
 
@@ -174,10 +206,15 @@ def transform_cloud(cloud: PointCloud, matrix) -> PointCloud:
     m = np.asarray(matrix, dtype=np.float64)
     fields = dict(cloud.fields)
     if all(k in fields for k in ("nx", "ny", "nz")):
-        n = np.column_stack([fields["nx"], fields["ny"], fields["nz"]]).astype(np.float64) @ m[:3, :3].T
+        n = (
+            np.column_stack([fields["nx"], fields["ny"], fields["nz"]]).astype(np.float64)
+            @ m[:3, :3].T
+        )
         fields.update(nx=n[:, 0], ny=n[:, 1], nz=n[:, 2])
     vp = None if cloud.viewpoint is None else transform_points(cloud.viewpoint[None], m)[0]
-    return dataclasses.replace(cloud, points=transform_points(cloud.points, m), fields=fields, viewpoint=vp)
+    return dataclasses.replace(
+        cloud, points=transform_points(cloud.points, m), fields=fields, viewpoint=vp
+    )
 
 
 def _coverage(cloud: PointCloud, reference, up) -> tuple[float, float]:
@@ -209,14 +246,27 @@ def _check_facing(reference: MeshReference, points, viewpoint) -> None:
     _, q, normal, outside = reference.query.signed_distance(pts)
     facing = ((viewpoint - q) * normal).sum(axis=1)[~outside]
     if facing.size and np.median(facing) < 0:
-        warnings.warn("the mesh's faces point away from the sensor that took the scan (an open surface keeps "
-                      "its winding's sign), so dents would read as bulges; export the mesh with its faces "
-                      "wound towards the outside of the part", CurvskelWarning, stacklevel=3)
+        warnings.warn(
+            "the mesh's faces point away from the sensor that took the scan (an open surface keeps "
+            "its winding's sign), so dents would read as bulges; export the mesh with its faces "
+            "wound towards the outside of the part",
+            CurvskelWarning,
+            stacklevel=3,
+        )
 
 
-def analyze_against(data, reference, *, align: bool = False, init=None, distance: str = "nearest",
-                    registration_error: float = 0.0, reference_radius: float | None = None, rng: int = 0,
-                    **options):
+def analyze_against(
+    data,
+    reference,
+    *,
+    align: bool = False,
+    init=None,
+    distance: str = "nearest",
+    registration_error: float = 0.0,
+    reference_radius: float | None = None,
+    rng: int = 0,
+    **options,
+):
     """Analyse a scan against its nominal: a reference scan or the CAD mesh, aligned first if asked.
 
     Parameters
@@ -283,15 +333,22 @@ def analyze_against(data, reference, *, align: bool = False, init=None, distance
     elif not isinstance(reference, ReferenceSurface):
         reference = as_cloud(reference, units=cloud.units)
     if isinstance(reference, PointCloud) and reference.units != cloud.units:
-        raise ValueError(f"the reference is in {reference.units} and the scan in {cloud.units}; "
-                         "give both in the same units (--units)")
+        raise ValueError(
+            f"the reference is in {reference.units} and the scan in {cloud.units}; "
+            "give both in the same units (--units)"
+        )
     alignment = None
     if init is not None:
         init = check_rigid(init)
     if align:
         if isinstance(reference, PointCloud):
-            nb = ({"radius": reference_radius} if reference_radius is not None else
-                  {k: options[k] for k in ("k", "radius", "window") if options.get(k) is not None})
+            nb = (
+                {"radius": reference_radius}
+                if reference_radius is not None
+                else {
+                    k: options[k] for k in ("k", "radius", "window") if options.get(k) is not None
+                }
+            )
             target = reference_surface(reference, rng=rng, **nb)
         else:
             target = reference
@@ -300,9 +357,18 @@ def analyze_against(data, reference, *, align: bool = False, init=None, distance
         alignment = reg.to_dict()
     elif init is not None:
         cloud = transform_cloud(cloud, init)
-        alignment = {"matrix": init.tolist(), "init": "given", "method": "given transform, not refined"}
-    if (alignment is not None and isinstance(reference, PointCloud) and reference.organized
-            and reference_radius is None and distance == "nearest"):
+        alignment = {
+            "matrix": init.tolist(),
+            "init": "given",
+            "method": "given transform, not refined",
+        }
+    if (
+        alignment is not None
+        and isinstance(reference, PointCloud)
+        and reference.organized
+        and reference_radius is None
+        and distance == "nearest"
+    ):
         # a moved frame no longer sees along the reference's rays: measured to its nearest points,
         # the reference's surface as a fixed camera's (the pixel itself where curved or quantized)
         from ..core.change import pixel_reference
@@ -310,8 +376,11 @@ def analyze_against(data, reference, *, align: bool = False, init=None, distance
 
         nb = {k: options[k] for k in ("k", "radius", "window") if options.get(k) is not None}
         if not nb:
-            nb = {"radius": choose_radius(reference.points, valid=reference.valid, rng=rng,
-                                          shape=reference.shape).radius}
+            nb = {
+                "radius": choose_radius(
+                    reference.points, valid=reference.valid, rng=rng, shape=reference.shape
+                ).radius
+            }
         reference = pixel_reference(reference).nearest_surface(nb, rng)
     sample = cloud.points[cloud.valid]
     up = None if cloud.viewpoint is None else cloud.viewpoint - sample.mean(axis=0)
@@ -321,36 +390,61 @@ def analyze_against(data, reference, *, align: bool = False, init=None, distance
     else:
         covered, offset = _coverage(cloud, reference, normal)
     extent = float(np.ptp(sample, axis=0).max())
-    if isinstance(reference, MeshReference) and not reference.watertight and cloud.viewpoint is not None:
+    if (
+        isinstance(reference, MeshReference)
+        and not reference.watertight
+        and cloud.viewpoint is not None
+    ):
         _check_facing(reference, sample, cloud.viewpoint)
-    hint = ("align them with --align (align=True)" if not align else
-            "give a first guess that puts the scan roughly in place (--init FILE, init=)")
+    hint = (
+        "align them with --align (align=True)"
+        if not align
+        else "give a first guess that puts the scan roughly in place (--init FILE, init=)"
+    )
     if covered < MIN_OVERLAP:
-        raise ValueError(f"the reference does not overlap the scan: only {covered:.0%} of the scan's points lie "
-                         f"over it (at least {MIN_OVERLAP:.0%} must); are they the same part in the same frame? "
-                         f"{hint}")
+        raise ValueError(
+            f"the reference does not overlap the scan: only {covered:.0%} of the scan's points lie "
+            f"over it (at least {MIN_OVERLAP:.0%} must); are they the same part in the same frame? "
+            f"{hint}"
+        )
     if offset > MAX_OFFSET_FRACTION * extent:
-        raise ValueError(f"the scan lies a median {offset:.4g} {cloud.units} from the reference, "
-                         f"{offset / extent:.0%} of its extent: not the same frame or not the same units; {hint}")
+        raise ValueError(
+            f"the scan lies a median {offset:.4g} {cloud.units} from the reference, "
+            f"{offset / extent:.0%} of its extent: not the same frame or not the same units; {hint}"
+        )
     m3c2 = None
     if reference_radius is not None and distance == "nearest":
         if not isinstance(reference, PointCloud):
-            raise ValueError("`reference_radius` (--reference-radius) applies to a reference cloud; a mesh is "
-                             "queried exactly")
+            raise ValueError(
+                "`reference_radius` (--reference-radius) applies to a reference cloud; a mesh is "
+                "queried exactly"
+            )
         from .._validation import check_positive
 
-        reference = reference_surface(reference, radius=check_positive(reference_radius, "reference_radius"),
-                                      direction=normal, viewpoint=cloud.viewpoint, units=cloud.units)
+        reference = reference_surface(
+            reference,
+            radius=check_positive(reference_radius, "reference_radius"),
+            direction=normal,
+            viewpoint=cloud.viewpoint,
+            units=cloud.units,
+        )
     if distance == "m3c2":
-        cloud, reference, m3c2 = _m3c2_reference(cloud, reference, normal, extent, registration_error, rng,
-                                                 options)
+        cloud, reference, m3c2 = _m3c2_reference(
+            cloud, reference, normal, extent, registration_error, rng, options
+        )
     elif distance != "nearest":
         raise ValueError(f"`distance` must be 'nearest' or 'm3c2'; got {distance!r}")
     source = getattr(reference, "source", None)
     result = analyze(cloud, reference=reference, rng=rng, **options)
-    nominal = (reference.to_dict() if isinstance(reference, MeshReference) else
-               {"kind": "cloud", "source": source,
-                "distance": "point-to-plane to the nearest neighbourhood centroid of the reference"})
+    nominal = (
+        reference.to_dict()
+        if isinstance(reference, MeshReference)
+        else {
+            "kind": "cloud",
+            "source": source,
+            "distance": "point-to-plane to the nearest neighbourhood centroid of the reference",
+        }
+    )
     if m3c2 is not None:
         nominal.update(m3c2)
     nominal.update(covered_fraction=covered, median_distance=offset)
@@ -366,28 +460,50 @@ def _m3c2_reference(cloud, reference, normal, extent, registration_error, rng, o
     from ._m3c2 import FixedDisplacement, m3c2_distances
 
     if not isinstance(reference, PointCloud):
-        raise ValueError("--distance m3c2 compares two clouds, and the reference is a mesh; measure against a "
-                         "mesh with the default distance (exact to its triangles), or give a reference scan")
-    registration_error = check_positive(registration_error, "registration_error") if registration_error else 0.0
+        raise ValueError(
+            "--distance m3c2 compares two clouds, and the reference is a mesh; measure against a "
+            "mesh with the default distance (exact to its triangles), or give a reference scan"
+        )
+    registration_error = (
+        check_positive(registration_error, "registration_error") if registration_error else 0.0
+    )
     choice = choose_radius(cloud.points, valid=cloud.valid, rng=rng, shape=cloud.shape)
     radius = options.get("radius") or choice.radius
     # the cylinder holds about M3C2_POINTS points (Lague et al.: 30 for a stable mean and spread)
     cyl = float(min(radius, choice.spacing * np.sqrt(M3C2_POINTS / np.pi)))
     pts = cloud.points[cloud.valid]
-    d, lod = m3c2_distances(pts, reference.points[reference.valid], cyl_radius=cyl, normal_radius=radius,
-                            max_distance=0.25 * extent, orientation=normal, registration_error=registration_error)
+    d, lod = m3c2_distances(
+        pts,
+        reference.points[reference.valid],
+        cyl_radius=cyl,
+        normal_radius=radius,
+        max_distance=0.25 * extent,
+        orientation=normal,
+        registration_error=registration_error,
+    )
     full_d, full_lod = np.full(cloud.n_points, np.nan), np.full(cloud.n_points, np.nan)
     full_d[cloud.valid], full_lod[cloud.valid] = d, lod
     with np.errstate(invalid="ignore"):
         significant = np.abs(full_d) > full_lod
-    fields = {**cloud.fields, "m3c2_distance": full_d, "lod95": full_lod, "significant": significant}
+    fields = {
+        **cloud.fields,
+        "m3c2_distance": full_d,
+        "lod95": full_lod,
+        "significant": significant,
+    }
     cloud = dataclasses.replace(cloud, fields=fields)
     fixed = FixedDisplacement(pts[:1], normal[None], reference.source, full_d)
     ok = np.isfinite(lod)
-    record = {"distance": "M3C2 (py4dgeo)",
-              "m3c2": {"cyl_radius": cyl, "normal_radius": float(radius), "max_distance": 0.25 * extent,
-                       "registration_error": registration_error,
-                       "median_lod95": float(np.median(lod[ok])) if ok.any() else None,
-                       "significant_fraction": float(significant[cloud.valid].mean()),
-                       "undefined_fraction": float(1.0 - ok.mean())}}
+    record = {
+        "distance": "M3C2 (py4dgeo)",
+        "m3c2": {
+            "cyl_radius": cyl,
+            "normal_radius": float(radius),
+            "max_distance": 0.25 * extent,
+            "registration_error": registration_error,
+            "median_lod95": float(np.median(lod[ok])) if ok.any() else None,
+            "significant_fraction": float(significant[cloud.valid].mean()),
+            "undefined_fraction": float(1.0 - ok.mean()),
+        },
+    }
     return cloud, fixed, record

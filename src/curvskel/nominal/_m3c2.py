@@ -33,8 +33,16 @@ from ..core.reference import ReferenceSurface
 __all__ = ["m3c2_distances", "FixedDisplacement"]
 
 
-def m3c2_distances(points, reference_points, *, cyl_radius: float, normal_radius: float, max_distance: float,
-                   orientation, registration_error: float = 0.0):
+def m3c2_distances(
+    points,
+    reference_points,
+    *,
+    cyl_radius: float,
+    normal_radius: float,
+    max_distance: float,
+    orientation,
+    registration_error: float = 0.0,
+):
     """M3C2 distance from ``reference_points`` to ``points`` at every row of ``points``.
 
     Returns
@@ -52,12 +60,18 @@ def m3c2_distances(points, reference_points, *, cyl_radius: float, normal_radius
     level = log.level
     log.setLevel(logging.WARNING)  # its INFO lines would bypass curvskel's terminal
     try:
-        m = py4dgeo.M3C2(epochs=(py4dgeo.Epoch(np.ascontiguousarray(reference_points, dtype=np.float64)),
-                                 py4dgeo.Epoch(np.ascontiguousarray(points, dtype=np.float64))),
-                         corepoints=np.ascontiguousarray(points, dtype=np.float64),
-                         normal_radii=(float(normal_radius),), cyl_radius=float(cyl_radius),
-                         max_distance=float(max_distance), registration_error=float(registration_error),
-                         orientation_vector=np.asarray(orientation, dtype=np.float64))
+        m = py4dgeo.M3C2(
+            epochs=(
+                py4dgeo.Epoch(np.ascontiguousarray(reference_points, dtype=np.float64)),
+                py4dgeo.Epoch(np.ascontiguousarray(points, dtype=np.float64)),
+            ),
+            corepoints=np.ascontiguousarray(points, dtype=np.float64),
+            normal_radii=(float(normal_radius),),
+            cyl_radius=float(cyl_radius),
+            max_distance=float(max_distance),
+            registration_error=float(registration_error),
+            orientation_vector=np.asarray(orientation, dtype=np.float64),
+        )
         distance, unc = m.run()
     finally:
         log.setLevel(level)

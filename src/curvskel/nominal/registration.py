@@ -41,8 +41,15 @@ from .._validation import as_points, check_positive, check_positive_int
 from ..core.reference import PLANE_TRIM_SIGMAS, ReferenceSurface
 from ..errors import CurvskelWarning
 
-__all__ = ["Registration", "register", "check_rigid", "transform_points", "REGISTRATION_SAMPLE",
-           "UNCONSTRAINED_RATIO", "RIGID_TOLERANCE"]
+__all__ = [
+    "Registration",
+    "register",
+    "check_rigid",
+    "transform_points",
+    "REGISTRATION_SAMPLE",
+    "UNCONSTRAINED_RATIO",
+    "RIGID_TOLERANCE",
+]
 
 #: Scan points the final ICP runs on (a seeded sample of the valid points).
 REGISTRATION_SAMPLE = 50_000
@@ -121,12 +128,22 @@ class Registration:
         return transform_points(points, self.matrix)
 
     def to_dict(self) -> dict:
-        return {"matrix": self.matrix.tolist(), "rotation_deg": self.rotation_deg,
-                "translation": self.translation.tolist(), "residual": self.residual, "rms": self.rms,
-                "inlier_fraction": self.inlier_fraction, "n_points": self.n_points,
-                "iterations": self.iterations, "converged": self.converged, "init": self.init,
-                "unconstrained_directions": self.unconstrained, "method": "trimmed point-to-plane ICP",
-                "trim_sigmas": self.trim_sigmas, "smooth_neighbors": SMOOTH_NEIGHBORS}
+        return {
+            "matrix": self.matrix.tolist(),
+            "rotation_deg": self.rotation_deg,
+            "translation": self.translation.tolist(),
+            "residual": self.residual,
+            "rms": self.rms,
+            "inlier_fraction": self.inlier_fraction,
+            "n_points": self.n_points,
+            "iterations": self.iterations,
+            "converged": self.converged,
+            "init": self.init,
+            "unconstrained_directions": self.unconstrained,
+            "method": "trimmed point-to-plane ICP",
+            "trim_sigmas": self.trim_sigmas,
+            "smooth_neighbors": SMOOTH_NEIGHBORS,
+        }
 
 
 def transform_points(points, matrix) -> NDArray[np.float64]:
@@ -141,17 +158,23 @@ def check_rigid(matrix, name: str = "init") -> NDArray[np.float64]:
     if m.shape == (3, 4):
         m = np.vstack([m, [0.0, 0.0, 0.0, 1.0]])
     if m.shape != (4, 4):
-        raise ValueError(f"`{name}` must be a 4 x 4 (or 3 x 4) transform matrix; got shape {m.shape}")
+        raise ValueError(
+            f"`{name}` must be a 4 x 4 (or 3 x 4) transform matrix; got shape {m.shape}"
+        )
     if not np.isfinite(m).all():
         raise ValueError(f"`{name}` has non-finite entries")
     if not np.allclose(m[3], [0.0, 0.0, 0.0, 1.0], atol=RIGID_TOLERANCE):
-        raise ValueError(f"`{name}` must have the last row 0 0 0 1 (no projective part); got {m[3].tolist()}")
+        raise ValueError(
+            f"`{name}` must have the last row 0 0 0 1 (no projective part); got {m[3].tolist()}"
+        )
     r = m[:3, :3]
     err = float(np.abs(r.T @ r - np.eye(3)).max())
     if err > RIGID_TOLERANCE or np.linalg.det(r) < 0:
-        raise ValueError(f"`{name}` is not rigid: its 3 x 3 part must be a rotation (orthonormal, det +1); "
-                         f"got det {np.linalg.det(r):.6g}, max |R^T R - I| {err:.3g} (a scale, shear or "
-                         f"mirror); give the rotation and translation only")
+        raise ValueError(
+            f"`{name}` is not rigid: its 3 x 3 part must be a rotation (orthonormal, det +1); "
+            f"got det {np.linalg.det(r):.6g}, max |R^T R - I| {err:.3g} (a scale, shear or "
+            f"mirror); give the rotation and translation only"
+        )
     return m
 
 
@@ -172,8 +195,10 @@ class _Target:
         self.mesh = getattr(reference, "query", None)
         if self.mesh is None:
             if not isinstance(reference, ReferenceSurface):
-                raise TypeError(f"`reference` must be a ReferenceSurface or a MeshReference; got "
-                                f"{type(reference).__name__}")
+                raise TypeError(
+                    f"`reference` must be a ReferenceSurface or a MeshReference; got "
+                    f"{type(reference).__name__}"
+                )
             from ..core.neighbors import point_spacing
 
             self.points, self.normals = reference.points, reference.normals
@@ -300,9 +325,17 @@ def _score(scan, target, m):
     return float(np.median(np.where(outside, np.inf, np.abs(r))))
 
 
-def register(points, reference, *, init=None, trim_sigmas: float = PLANE_TRIM_SIGMAS,
-             max_iterations: int = 60, sample: int = REGISTRATION_SAMPLE, tolerance: float = 1e-6,
-             rng: int = 0) -> Registration:
+def register(
+    points,
+    reference,
+    *,
+    init=None,
+    trim_sigmas: float = PLANE_TRIM_SIGMAS,
+    max_iterations: int = 60,
+    sample: int = REGISTRATION_SAMPLE,
+    tolerance: float = 1e-6,
+    rng: int = 0,
+) -> Registration:
     """Register a scan to its reference surface with a rigid transform (trimmed point-to-plane ICP).
 
     Parameters
@@ -359,11 +392,21 @@ def register(points, reference, *, init=None, trim_sigmas: float = PLANE_TRIM_SI
     if init is not None:
         name, start = "given", check_rigid(init)
     else:
-        coarse = scan if len(scan) <= _COARSE_SAMPLE else scan[gen.choice(len(scan), _COARSE_SAMPLE, replace=False)]
+        coarse = (
+            scan
+            if len(scan) <= _COARSE_SAMPLE
+            else scan[gen.choice(len(scan), _COARSE_SAMPLE, replace=False)]
+        )
         best = None
         for name_i, guess in _first_guesses(coarse, target):
-            m, _, _, frac, *_ = _icp(coarse, target, guess, trim_sigmas=trim_sigmas,
-                                     iterations=_COARSE_ITERATIONS, tolerance=tolerance)
+            m, _, _, frac, *_ = _icp(
+                coarse,
+                target,
+                guess,
+                trim_sigmas=trim_sigmas,
+                iterations=_COARSE_ITERATIONS,
+                tolerance=tolerance,
+            )
             s = _score(coarse, target, m)
             if name_i == "identity":
                 s /= IDENTITY_PREFERENCE  # a symmetric part fits flipped too; the scan is likely in place
@@ -375,20 +418,48 @@ def register(points, reference, *, init=None, trim_sigmas: float = PLANE_TRIM_SI
         _, name, start = best
         if len(scan) > 4 * _COARSE_SAMPLE:  # most of the way on a quarter of the points
             part = scan[gen.choice(len(scan), len(scan) // 4, replace=False)]
-            start = _icp(part, target, start, trim_sigmas=trim_sigmas, iterations=max_iterations,
-                         tolerance=10 * tolerance)[0]
+            start = _icp(
+                part,
+                target,
+                start,
+                trim_sigmas=trim_sigmas,
+                iterations=max_iterations,
+                tolerance=10 * tolerance,
+            )[0]
     m, sigma, rms, frac, it, converged, unconstrained = _icp(
-        scan, target, start, trim_sigmas=trim_sigmas, iterations=max_iterations, tolerance=tolerance)
+        scan, target, start, trim_sigmas=trim_sigmas, iterations=max_iterations, tolerance=tolerance
+    )
     if not np.isfinite(sigma) or frac == 0.0:
-        raise ValueError("the scan does not overlap the reference after registration; give a first guess "
-                         "(--init a 4 x 4 matrix file) that puts it roughly in place")
+        raise ValueError(
+            "the scan does not overlap the reference after registration; give a first guess "
+            "(--init a 4 x 4 matrix file) that puts it roughly in place"
+        )
     if unconstrained:
-        warnings.warn(f"the reference's shape does not fix {unconstrained} of the 6 directions of the scan's "
-                      "motion (a plane or a surface of revolution slides along itself); those were left at "
-                      "the first guess", CurvskelWarning, stacklevel=2)
+        warnings.warn(
+            f"the reference's shape does not fix {unconstrained} of the 6 directions of the scan's "
+            "motion (a plane or a surface of revolution slides along itself); those were left at "
+            "the first guess",
+            CurvskelWarning,
+            stacklevel=2,
+        )
     if not converged:
-        warnings.warn(f"the registration did not converge in {it} iterations; the residual is {sigma:.3g}",
-                      CurvskelWarning, stacklevel=2)
+        warnings.warn(
+            f"the registration did not converge in {it} iterations; the residual is {sigma:.3g}",
+            CurvskelWarning,
+            stacklevel=2,
+        )
     angle = float(np.degrees(np.arccos(np.clip((np.trace(m[:3, :3]) - 1.0) / 2.0, -1.0, 1.0))))
-    return Registration(m, angle, m[:3, 3].copy(), sigma, rms, frac, len(scan), it, converged, name, unconstrained,
-                        trim_sigmas)
+    return Registration(
+        m,
+        angle,
+        m[:3, 3].copy(),
+        sigma,
+        rms,
+        frac,
+        len(scan),
+        it,
+        converged,
+        name,
+        unconstrained,
+        trim_sigmas,
+    )

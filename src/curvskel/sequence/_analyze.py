@@ -45,6 +45,7 @@ __all__ = [
     "TRACK_GATE_RADII",
 ]
 
+
 @dataclass(frozen=True, eq=False)
 class SequenceAnalysis:
     """The analysis of every frame and what happened over the sequence.
@@ -102,7 +103,9 @@ class SequenceAnalysis:
     def series(self, name: str) -> NDArray[np.float64]:
         """A per-frame series: ``n_deformations``, ``n_boundary``, ``max_depth`` or ``total_area``."""
         if name not in ("n_deformations", "n_boundary", "max_depth", "total_area"):
-            raise ValueError(f"unknown series {name!r}; use n_deformations, n_boundary, max_depth or total_area")
+            raise ValueError(
+                f"unknown series {name!r}; use n_deformations, n_boundary, max_depth or total_area"
+            )
         return np.array([float(getattr(f, name)) for f in self.frames])
 
     def to_dict(self) -> dict:
@@ -114,13 +117,25 @@ class SequenceAnalysis:
             "interrupted": self.interrupted,
             "n_skipped": len(self.skipped),
             "skipped": [f.to_record() for f in self.skipped],
-            "events": {"onset_frame": self.onset, "peak_frame": self.peak, "release_frame": self.release},
+            "events": {
+                "onset_frame": self.onset,
+                "peak_frame": self.peak,
+                "release_frame": self.release,
+            },
             "tracks": {str(k): v for k, v in self.tracks.items()},
             "compile_s": self.compile_s,
             "frames": [
-                {"index": f.index, "label": f.label, "stamp": f.stamp, "n_deformations": f.n_deformations,
-                 "n_boundary": f.n_boundary, "max_depth": f.max_depth, "total_area": f.total_area,
-                 "displacement": f.displacement, "deformations": f.deformations}
+                {
+                    "index": f.index,
+                    "label": f.label,
+                    "stamp": f.stamp,
+                    "n_deformations": f.n_deformations,
+                    "n_boundary": f.n_boundary,
+                    "max_depth": f.max_depth,
+                    "total_area": f.total_area,
+                    "displacement": f.displacement,
+                    "deformations": f.deformations,
+                }
                 for f in self.frames
             ],
         } | ({} if self.contact is None else {"contact": self.contact})
@@ -129,16 +144,30 @@ class SequenceAnalysis:
         """Tidy rows, one per frame and deformation (a frame without one gets one empty row)."""
         out = []
         for f in self.frames:
-            base = {"frame": f.index, "label": f.label, "stamp": f.stamp, "n_deformations": f.n_deformations,
-                    "n_boundary_frame": f.n_boundary}
+            base = {
+                "frame": f.index,
+                "label": f.label,
+                "stamp": f.stamp,
+                "n_deformations": f.n_deformations,
+                "n_boundary_frame": f.n_boundary,
+            }
             if f.displacement:
                 base.update({f"displacement_{k}": v for k, v in f.displacement.items()})
             if not f.deformations:
                 out.append(dict(base, track=None, deformation=None))
             for d in f.deformations:
                 row = dict(base, track=d["track"], deformation=d["id"])
-                for key in ("kind", "depth", "area", "volume", "n_points", "n_boundary",
-                            "mean_path_length", "length_cv", "homogeneous"):
+                for key in (
+                    "kind",
+                    "depth",
+                    "area",
+                    "volume",
+                    "n_points",
+                    "n_boundary",
+                    "mean_path_length",
+                    "length_cv",
+                    "homogeneous",
+                ):
                     row[key] = d[key]
                 row["centroid_x"], row["centroid_y"], row["centroid_z"] = d["centroid"]
                 row.update({k: v for k, v in (d.get("contact") or {}).items() if k != "fit"})
@@ -147,13 +176,26 @@ class SequenceAnalysis:
 
 
 @records_compile_time
-def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
-                     keep_analyses: bool = False, on_frame: Callable | None = None,
-                     skip_unreadable: bool = False, on_skip: Callable | None = None,
-                     completed: dict | None = None,
-                     rng: int = 0, decimate: int = 1, intrinsics=None, depth_scale: float | None = None,
-                     max_depth: float | None = None, client=None, budget_ms: float | None = None,
-                     contact=None, **options) -> SequenceAnalysis:
+def analyze_sequence(
+    frames,
+    *,
+    reference=None,
+    per_frame_scale: bool = False,
+    keep_analyses: bool = False,
+    on_frame: Callable | None = None,
+    skip_unreadable: bool = False,
+    on_skip: Callable | None = None,
+    completed: dict | None = None,
+    rng: int = 0,
+    decimate: int = 1,
+    intrinsics=None,
+    depth_scale: float | None = None,
+    max_depth: float | None = None,
+    client=None,
+    budget_ms: float | None = None,
+    contact=None,
+    **options,
+) -> SequenceAnalysis:
     """Analyse every frame of a sequence with the same parameters and follow the deformations.
 
     Parameters
@@ -248,21 +290,45 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
     instead: the frame where the boundary points start to grow quickly
     (:func:`~curvskel.sequence.tracking.onset_boundary_growth`).
     """
-    source = _frame_source(frames, intrinsics=intrinsics, depth_scale=depth_scale, max_depth=max_depth)
-    if contact is not None:  # curvskel.contact (scipy.optimize, scipy.stats) loads only when asked for
+    source = _frame_source(
+        frames, intrinsics=intrinsics, depth_scale=depth_scale, max_depth=max_depth
+    )
+    if (
+        contact is not None
+    ):  # curvskel.contact (scipy.optimize, scipy.stats) loads only when asked for
         from ..contact._sequence import check_forces
+
         check_forces(contact, source)
     budget = None
     if budget_ms is not None:
-        decimate, budget = _within_budget(source, budget_ms, decimate, reference, per_frame_scale, rng, options)
+        decimate, budget = _within_budget(
+            source, budget_ms, decimate, reference, per_frame_scale, rng, options
+        )
     loader = _Loader(source, check_positive_int(decimate, "decimate"))
-    given = reference if given_surface(reference) else None  # a surface built beforehand, used as it is
-    ref_frames = None if given is not None else reference_frames(
-        reference, loader, {"intrinsics": intrinsics, "depth_scale": depth_scale, "max_depth": max_depth})
-    setup = frame_setup(options, ref_frames, lambda: loader.load(0), per_frame_scale=per_frame_scale, rng=rng,
-                        surface=given)
+    given = (
+        reference if given_surface(reference) else None
+    )  # a surface built beforehand, used as it is
+    ref_frames = (
+        None
+        if given is not None
+        else reference_frames(
+            reference,
+            loader,
+            {"intrinsics": intrinsics, "depth_scale": depth_scale, "max_depth": max_depth},
+        )
+    )
+    setup = frame_setup(
+        options,
+        ref_frames,
+        lambda: loader.load(0),
+        per_frame_scale=per_frame_scale,
+        rng=rng,
+        surface=given,
+    )
     shared, chosen = setup.shared, setup.chosen
-    run = _Run(source, dict(completed or {}), skip_unreadable, on_frame, on_skip, keep_analyses, contact)
+    run = _Run(
+        source, dict(completed or {}), skip_unreadable, on_frame, on_skip, keep_analyses, contact
+    )
     results = run.results(loader, client, setup)
     try:
         for i in range(len(source)):
@@ -279,16 +345,33 @@ def analyze_sequence(frames, *, reference=None, per_frame_scale: bool = False,
             pass
     method = options.get("method", "default")
     onset, peak, release = sequence_events(run.summaries, method)
-    parameters = {"curvskel_version": __version__, "options": {k: v for k, v in shared.items()},
-                  "per_frame_scale": per_frame_scale, "reference": reference_record(reference),
-                  "scale_choice": chosen.to_dict() if chosen is not None else None,
-                  "onset_persistence": ONSET_PERSISTENCE, "track_gate_radii": TRACK_GATE_RADII,
-                  "rng": rng, "decimate": loader.decimate, "units": loader.units,
-                  "source": {**source.parameters, "acquisition": run.first_acquisition or None},
-                  "method": method}
+    parameters = {
+        "curvskel_version": __version__,
+        "options": {k: v for k, v in shared.items()},
+        "per_frame_scale": per_frame_scale,
+        "reference": reference_record(reference),
+        "scale_choice": chosen.to_dict() if chosen is not None else None,
+        "onset_persistence": ONSET_PERSISTENCE,
+        "track_gate_radii": TRACK_GATE_RADII,
+        "rng": rng,
+        "decimate": loader.decimate,
+        "units": loader.units,
+        "source": {**source.parameters, "acquisition": run.first_acquisition or None},
+        "method": method,
+    }
     parameters.update({} if budget is None else {"budget": budget})  # only when asked for
-    return SequenceAnalysis(run.summaries, parameters, onset, peak, release, run.step.tracks,
-                            run.interrupted, run.analyses, run.skipped, _contact_block(run.summaries, contact))
+    return SequenceAnalysis(
+        run.summaries,
+        parameters,
+        onset,
+        peak,
+        release,
+        run.step.tracks,
+        run.interrupted,
+        run.analyses,
+        run.skipped,
+        _contact_block(run.summaries, contact),
+    )
 
 
 # -- the steps of analyze_sequence --------------------------------------------------------
@@ -301,30 +384,44 @@ def _within_budget(source, budget_ms, decimate, reference, per_frame_scale, rng,
     loader = _Loader(source, 1)
     first = loader.load(0)
     if not first.organized:
-        raise ValueError("`budget_ms` chooses a decimation, which needs organized frames (depth images, "
-                         "organized PCD or PointCloud2); these frames are unstructured")
+        raise ValueError(
+            "`budget_ms` chooses a decimation, which needs organized frames (depth images, "
+            "organized PCD or PointCloud2); these frames are unstructured"
+        )
     frames = [first] + [loader.load(i) for i in range(1, min(len(source), BUDGET_TRIAL_FRAMES + 1))]
-    frames = (frames * (BUDGET_TRIAL_FRAMES + 1))[:BUDGET_TRIAL_FRAMES + 1]  # short sequences repeat
-    refs = reference_frames(reference, loader)  # the sequence's own rule: "first[:N]", an index or clouds
+    frames = (frames * (BUDGET_TRIAL_FRAMES + 1))[
+        : BUDGET_TRIAL_FRAMES + 1
+    ]  # short sequences repeat
+    refs = reference_frames(
+        reference, loader
+    )  # the sequence's own rule: "first[:N]", an index or clouds
     ref = None if refs is None else (refs[0] if len(refs) == 1 else refs)
 
     def run_trial(step: int) -> list[float]:
         stamps: list[float] = []
         t0 = method_clock()
-        analyze_sequence([f.decimate(step) for f in frames], rng=rng, per_frame_scale=per_frame_scale,
-                         reference=None if ref is None else
-                         [r.decimate(step) for r in ref] if isinstance(ref, list) else ref.decimate(step),
-                         on_frame=lambda *_: stamps.append(method_clock()), **options)
+        analyze_sequence(
+            [f.decimate(step) for f in frames],
+            rng=rng,
+            per_frame_scale=per_frame_scale,
+            reference=None
+            if ref is None
+            else [r.decimate(step) for r in ref]
+            if isinstance(ref, list)
+            else ref.decimate(step),
+            on_frame=lambda *_: stamps.append(method_clock()),
+            **options,
+        )
         return list(np.diff([t0] + stamps)[1:])  # the first frame carries the one-off choices
 
     return choose_decimation(budget_ms, run_trial)
-
 
 
 def _contact_block(summaries, contact) -> dict | None:
     if contact is None:
         return None
     from ..contact._sequence import sequence_stiffness
+
     return sequence_stiffness(summaries, contact)
 
 
@@ -332,7 +429,9 @@ def _frame_source(frames, **reading) -> FrameSource:
     if isinstance(frames, FrameSource):
         given = [k for k, v in reading.items() if v is not None]
         if given:
-            raise ValueError(f"`{given[0]}` is how frames are read: give it to open_frames, not with a FrameSource")
+            raise ValueError(
+                f"`{given[0]}` is how frames are read: give it to open_frames, not with a FrameSource"
+            )
         return frames
     return open_frames(frames, **reading)
 
@@ -353,7 +452,9 @@ class _Loader:
 class _Run:
     """The frames of one sequence run in order: summaries, tracks, skipped frames."""
 
-    def __init__(self, source, completed, skip_unreadable, on_frame, on_skip, keep_analyses, contact=None):
+    def __init__(
+        self, source, completed, skip_unreadable, on_frame, on_skip, keep_analyses, contact=None
+    ):
         self.labels, self.step = list(source.labels), FrameStep(contact)
         self.n_frames = len(source)
         self.completed, self.skip_unreadable = completed, skip_unreadable
@@ -385,10 +486,18 @@ class _Run:
         else:
             from ._distributed import ordered_map
 
-            shared = None if setup.surface is None else {"reference": setup.surface}  # sent once to every worker
-            for i, args, result in ordered_map(client, analyze, todo,
-                                               lambda i: None if (c := self.read(loader, i)) is None else (c,),
-                                               shared=shared, rng=setup.rng, **setup.per_frame):
+            shared = (
+                None if setup.surface is None else {"reference": setup.surface}
+            )  # sent once to every worker
+            for i, args, result in ordered_map(
+                client,
+                analyze,
+                todo,
+                lambda i: None if (c := self.read(loader, i)) is None else (c,),
+                shared=shared,
+                rng=setup.rng,
+                **setup.per_frame,
+            ):
                 yield i, None if args is None else args[0], result
 
     def frame(self, i: int, results) -> None:
@@ -409,8 +518,11 @@ class _Run:
             return
         result, summary = self.step.step(i, self.labels[i], cloud, result)
         if not self.first_acquisition:
-            self.first_acquisition = {k: v for k, v in (cloud.acquisition or {}).items()
-                                      if k not in ("stamp", "stamp_ns", "bag_time", "message")}
+            self.first_acquisition = {
+                k: v
+                for k, v in (cloud.acquisition or {}).items()
+                if k not in ("stamp", "stamp_ns", "bag_time", "message")
+            }
         if self.on_frame is not None:  # before counting the frame: it is done once its outputs are
             self.on_frame(i, self.labels[i], result, summary, result.displacement)
         self.summaries.append(summary)
@@ -459,8 +571,15 @@ def radius_sweep(cloud, radii: Sequence[float], **options) -> list[SweepPoint]:
             # small radii measure the noise: showing that is what a sweep is for
             warnings.filterwarnings("ignore", message="at this neighbourhood size")
             res = analyze(c, radius=r, **options)
-        out.append(SweepPoint(r, res.n_deformations, int(res.boundary.sum()),
-                              max((abs(d.description.depth) for d in res.deformations), default=0.0),
-                              float(sum(d.description.area for d in res.deformations)),
-                              res.thresholds.otsu, res.thresholds.seed))
+        out.append(
+            SweepPoint(
+                r,
+                res.n_deformations,
+                int(res.boundary.sum()),
+                max((abs(d.description.depth) for d in res.deformations), default=0.0),
+                float(sum(d.description.area for d in res.deformations)),
+                res.thresholds.otsu,
+                res.thresholds.seed,
+            )
+        )
     return out

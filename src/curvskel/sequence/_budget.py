@@ -53,7 +53,9 @@ def choose_decimation(budget_ms, run_trial: Callable[[int], list[float]]) -> tup
     except (TypeError, ValueError):
         raise ValueError(f"`budget_ms` must be a time in milliseconds; got {budget_ms!r}") from None
     if not (math.isfinite(budget) and budget > 0):
-        raise ValueError(f"`budget_ms` must be a positive number of milliseconds; got {budget_ms!r}")
+        raise ValueError(
+            f"`budget_ms` must be a positive number of milliseconds; got {budget_ms!r}"
+        )
     medians: dict[str, float] = {}
     step = BUDGET_STEPS[-1]
     for s in BUDGET_STEPS:
@@ -64,8 +66,16 @@ def choose_decimation(budget_ms, run_trial: Callable[[int], list[float]]) -> tup
             break
     met = medians[str(step)] <= budget
     if not met:
-        warnings.warn(f"the frame budget of {budget:g} ms is not met: frames decimated by {step} (the "
-                      f"coarsest step tried) took {medians[str(step)]:g} ms; they are analysed at that step",
-                      CurvskelWarning, stacklevel=3)
-    return step, {"budget_ms": budget, "trial_frames": BUDGET_TRIAL_FRAMES, "median_ms": medians,
-                  "decimate": step, "met": met}
+        warnings.warn(
+            f"the frame budget of {budget:g} ms is not met: frames decimated by {step} (the "
+            f"coarsest step tried) took {medians[str(step)]:g} ms; they are analysed at that step",
+            CurvskelWarning,
+            stacklevel=3,
+        )
+    return step, {
+        "budget_ms": budget,
+        "trial_frames": BUDGET_TRIAL_FRAMES,
+        "median_ms": medians,
+        "decimate": step,
+        "met": met,
+    }

@@ -30,7 +30,13 @@ class dask_client:
     closed on exit.
     """
 
-    def __init__(self, client=None, scheduler: str | None = None, workers: int | None = None, n_tasks: int = 1):
+    def __init__(
+        self,
+        client=None,
+        scheduler: str | None = None,
+        workers: int | None = None,
+        n_tasks: int = 1,
+    ):
         self.given = client
         self.scheduler = scheduler
         self.workers = workers
@@ -44,8 +50,10 @@ class dask_client:
         try:
             from distributed import Client, LocalCluster
         except ImportError as exc:
-            raise ImportError(f"running tasks in parallel needs dask.distributed: {DASK_EXTRA} "
-                              f"(or run them in this process with --workers 0)") from exc
+            raise ImportError(
+                f"running tasks in parallel needs dask.distributed: {DASK_EXTRA} "
+                f"(or run them in this process with --workers 0)"
+            ) from exc
         if self.scheduler is not None:
             c = Client(self.scheduler)
             self.own = [c]
@@ -54,8 +62,13 @@ class dask_client:
         n = self.workers or max(1, min(os.cpu_count() or 1, self.n_tasks))
         # one thread per worker process: the analysis holds the GIL in parts (Python, scipy graphs)
         # Dask's own log lines (workers starting, closing) only with --verbose
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.INFO if verbose() else logging.CRITICAL)
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.INFO if verbose() else logging.CRITICAL,
+        )
         c = Client(cluster)
         self.own = [c, cluster]
         warm_workers(c)
@@ -70,6 +83,8 @@ class dask_client:
 _warmed: set = set()
 #: Schedulers given the warm-up plugin (:class:`._warm_plugin.WarmupPlugin`).
 _plugged: set = set()
+
+
 def warm_workers(client) -> None:
     """:func:`curvskel.warmup` once on each worker of ``client`` not warmed yet: first on one
     worker per host, then on the others. A host's workers share its numba cache (the same
@@ -108,8 +123,15 @@ def n_workers(client) -> int:
         return 1
 
 
-def ordered_map(client, fn: Callable, indices, args: Callable[[int], tuple | None], *,
-                shared: dict | None = None, **kwargs) -> Iterator[tuple[int, tuple | None, object]]:
+def ordered_map(
+    client,
+    fn: Callable,
+    indices,
+    args: Callable[[int], tuple | None],
+    *,
+    shared: dict | None = None,
+    **kwargs,
+) -> Iterator[tuple[int, tuple | None, object]]:
     """``(i, args(i), fn(*args(i), **shared, **kwargs))`` for each ``i`` of ``indices``, in order, on ``client``.
 
     ``args(i)`` is called on the client (it may read a file or a bag) just
@@ -134,7 +156,9 @@ def ordered_map(client, fn: Callable, indices, args: Callable[[int], tuple | Non
         nonlocal submitted
         i = indices[submitted]
         a = args(i)
-        pending.append((i, a, None if a is None else client.submit(fn, *a, **scattered, **kwargs, pure=False)))
+        pending.append(
+            (i, a, None if a is None else client.submit(fn, *a, **scattered, **kwargs, pure=False))
+        )
         submitted += 1
 
     try:

@@ -38,8 +38,10 @@ def parse_reference(reference):
             return int(reference)
         except ValueError:
             pass
-        raise ValueError(f"`reference` must be 'first', 'first:N' (the per-pixel mean of the first N "
-                         f"frames), a frame index or a cloud; got {reference!r}")
+        raise ValueError(
+            f"`reference` must be 'first', 'first:N' (the per-pixel mean of the first N "
+            f"frames), a frame index or a cloud; got {reference!r}"
+        )
     return reference
 
 
@@ -55,15 +57,21 @@ def reference_frames(reference, loader, reading=None) -> list[PointCloud] | None
     if isinstance(reference, tuple):
         n = reference[1]
         if n > n_frames:
-            raise ValueError(f"`reference` 'first:{n}' asks for {n} frames; the sequence has {n_frames}")
+            raise ValueError(
+                f"`reference` 'first:{n}' asks for {n} frames; the sequence has {n_frames}"
+            )
         return [loader.load(i) for i in range(n)]
     if isinstance(reference, (int, np.integer)) and not isinstance(reference, bool):
         if not 0 <= reference < n_frames:
-            raise ValueError(f"`reference` frame {reference} is outside the sequence (0..{n_frames - 1})")
+            raise ValueError(
+                f"`reference` frame {reference} is outside the sequence (0..{n_frames - 1})"
+            )
         return [loader.load(int(reference))]
     if isinstance(reference, (list, tuple)):
         if not reference:
-            raise ValueError("`reference` is an empty list; give the undeformed frames (e.g. frames[:5])")
+            raise ValueError(
+                "`reference` is an empty list; give the undeformed frames (e.g. frames[:5])"
+            )
         return [_one(r, loader, reading) for r in reference]
     return [_one(reference, loader, reading)]
 
@@ -81,9 +89,11 @@ def sequence_surface(frames: list[PointCloud]):
     if all(f.organized for f in frames):
         return pixel_reference(frames)
     if len(frames) > 1:
-        raise ValueError(f"{len(frames)} reference frames are averaged pixel by pixel, which needs organized "
-                         "frames (depth images, organized PCD or PointCloud2); these are unstructured: give one "
-                         "reference frame ('first' or an index)")
+        raise ValueError(
+            f"{len(frames)} reference frames are averaged pixel by pixel, which needs organized "
+            "frames (depth images, organized PCD or PointCloud2); these are unstructured: give one "
+            "reference frame ('first' or an index)"
+        )
     return None
 
 

@@ -53,18 +53,26 @@ def _resumable(out: Path, record: dict, frames):
     runs = [p for p in stale_folders(out) if (p / RUN_FILE).is_file()]
     if not runs:
         if recovered(out):
-            raise ValueError(f"--resume: the interrupted run into {str(out)!r} had finished its frames; its "
-                             "result has now been moved in whole, so there is nothing left to resume")
-        raise ValueError(f"--resume: there is no interrupted sequence in {str(out)!r}; run without --resume")
+            raise ValueError(
+                f"--resume: the interrupted run into {str(out)!r} had finished its frames; its "
+                "result has now been moved in whole, so there is nothing left to resume"
+            )
+        raise ValueError(
+            f"--resume: there is no interrupted sequence in {str(out)!r}; run without --resume"
+        )
     folder = runs[-1]
     try:
         earlier = json.loads((folder / RUN_FILE).read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise ValueError(f"--resume: cannot read {str(folder / RUN_FILE)!r} ({exc}); run without --resume to start over") from exc
+        raise ValueError(
+            f"--resume: cannot read {str(folder / RUN_FILE)!r} ({exc}); run without --resume to start over"
+        ) from exc
     diff = _first_difference(earlier, json.loads(json.dumps(record, default=str)))
     if diff:
-        raise ValueError(f"--resume: the interrupted run in {str(out)!r} had {diff[0]} = {json.dumps(diff[1])}, this one "
-                         f"{json.dumps(diff[2])}; give the same options, or run without --resume to start over")
+        raise ValueError(
+            f"--resume: the interrupted run in {str(out)!r} had {diff[0]} = {json.dumps(diff[1])}, this one "
+            f"{json.dumps(diff[2])}; give the same options, or run without --resume to start over"
+        )
     records = {}
     journal = folder / JOURNAL_FILE
     for line in journal.read_text(encoding="utf-8").splitlines() if journal.is_file() else []:
@@ -81,8 +89,14 @@ def _resumable(out: Path, record: dict, frames):
     if changed & base:
         changed = set(records)
     kept = {i: rec for i, rec in records.items() if i not in changed}
-    completed = {i: (SkippedFrame(rec["index"], rec["label"], rec["error"]) if "error" in rec
-                     else FrameSummary.from_record(rec)) for i, rec in kept.items()}
+    completed = {
+        i: (
+            SkippedFrame(rec["index"], rec["label"], rec["error"])
+            if "error" in rec
+            else FrameSummary.from_record(rec)
+        )
+        for i, rec in kept.items()
+    }
     return folder, completed, [kept[i] for i in sorted(kept)], len(changed)
 
 
@@ -90,8 +104,20 @@ def _identity(frames, i: int):
     return json.loads(json.dumps(frames.identity(i))) if i < len(frames) else None
 
 
-def run_sequence(frames, out, *, reference, per_frame_scale=False, no_frames=False, options=None,
-                 ply=False, resume=False, record=None, stage_report=None, observer=None):
+def run_sequence(
+    frames,
+    out,
+    *,
+    reference,
+    per_frame_scale=False,
+    no_frames=False,
+    options=None,
+    ply=False,
+    resume=False,
+    record=None,
+    stage_report=None,
+    observer=None,
+):
     """Analyse ``frames`` into the result folder ``out`` as ``curvskel sequence`` does.
 
     The frames' folders, ``sequence.json`` and ``sequence.csv`` (and, with
@@ -119,29 +145,67 @@ def run_sequence(frames, out, *, reference, per_frame_scale=False, no_frames=Fal
         With status ``EXIT_INTERRUPTED`` after a Ctrl-C, the frames done kept
         for ``resume`` (the message says so on stderr).
     """
-    record = json.loads(json.dumps({"curvskel_version": __version__, "command": "sequence",
-                                    "frames": list(frames.labels), **(record or {})}, default=str))
+    record = json.loads(
+        json.dumps(
+            {
+                "curvskel_version": __version__,
+                "command": "sequence",
+                "frames": list(frames.labels),
+                **(record or {}),
+            },
+            default=str,
+        )
+    )
     lock = held(out)  # held from the choice of the run to resume to the commit
     try:
-        return _locked_run(frames, out, reference=reference, per_frame_scale=per_frame_scale, no_frames=no_frames,
-                           options=options, ply=ply, resume=resume, record=record, stage_report=stage_report,
-                           observer=observer)
+        return _locked_run(
+            frames,
+            out,
+            reference=reference,
+            per_frame_scale=per_frame_scale,
+            no_frames=no_frames,
+            options=options,
+            ply=ply,
+            resume=resume,
+            record=record,
+            stage_report=stage_report,
+            observer=observer,
+        )
     finally:
         lock.release()
 
 
-def _locked_run(frames, out, *, reference, per_frame_scale, no_frames, options, ply, resume, record, stage_report,
-                observer=None):
-    adopt, completed, lines, n_changed = _resumable(out, record, frames) if resume else (None, {}, [], 0)
+def _locked_run(
+    frames,
+    out,
+    *,
+    reference,
+    per_frame_scale,
+    no_frames,
+    options,
+    ply,
+    resume,
+    record,
+    stage_report,
+    observer=None,
+):
+    adopt, completed, lines, n_changed = (
+        _resumable(out, record, frames) if resume else (None, {}, [], 0)
+    )
     stage = staged(out, adopt=adopt)
     try:
         journal_path = stage.path / JOURNAL_FILE
         if adopt is not None:
-            note(f"resuming: {len(completed)} of {len(frames)} frames were done"
-                 + (f" ({n_changed} changed since: analysed again)" if n_changed else ""))
+            note(
+                f"resuming: {len(completed)} of {len(frames)} frames were done"
+                + (f" ({n_changed} changed since: analysed again)" if n_changed else "")
+            )
             # only the lines kept: a torn last line or a changed frame's would hide the lines after it
-            atomic_write(journal_path, lambda fh: fh.write("".join(json.dumps(r) + "\n" for r in lines)),
-                         text=True)
+            atomic_write(
+                journal_path,
+                lambda fh: fh.write("".join(json.dumps(r) + "\n" for r in lines)),
+                text=True,
+            )
         journal = open(journal_path, "a", encoding="utf-8")
     except BaseException:
         stage.discard() if adopt is None else stage.release()
@@ -175,21 +239,37 @@ def _locked_run(frames, out, *, reference, per_frame_scale, no_frames, options, 
         progress.set(done=skipped.index + 1)
 
     def needed() -> float | None:  # the rest of the frames, at the size of those written so far
-        return None if not n_done[0] else folder_bytes(stage.path) / n_done[0] * (len(frames) - n_done[0])
+        return (
+            None
+            if not n_done[0]
+            else folder_bytes(stage.path) / n_done[0] * (len(frames) - n_done[0])
+        )
 
     try:
         with output_errors(out, keep=stage, needed=needed), progress:
             (stage.path / RUN_FILE).write_text(json.dumps(record, indent=1), encoding="utf-8")
             progress.set("analysing frames", len(completed))
-            seq = analyze_sequence(frames, reference=reference, per_frame_scale=per_frame_scale, on_frame=on_frame,
-                                   on_skip=on_skip, skip_unreadable=True, completed=completed, **(options or {}))
+            seq = analyze_sequence(
+                frames,
+                reference=reference,
+                per_frame_scale=per_frame_scale,
+                on_frame=on_frame,
+                on_skip=on_skip,
+                skip_unreadable=True,
+                completed=completed,
+                **(options or {}),
+            )
             journal.close()
             if seq.interrupted:  # kept for --resume; the next run without it removes it
                 stage.keep = True
                 stage.release()
-                print(f"curvskel: interrupted after {len(seq.frames) + len(seq.skipped)} of {len(frames)} "
-                      f"frames; nothing was moved into {out}; run the same command with --resume to "
-                      "continue", file=sys.stderr, flush=True)
+                print(
+                    f"curvskel: interrupted after {len(seq.frames) + len(seq.skipped)} of {len(frames)} "
+                    f"frames; nothing was moved into {out}; run the same command with --resume to "
+                    "continue",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 sys.exit(EXIT_INTERRUPTED)
             write_sequence_results(seq, stage.path)
             report = None
@@ -199,10 +279,16 @@ def _locked_run(frames, out, *, reference, per_frame_scale, no_frames, options, 
             stage.commit()
     except BaseException as exc:
         journal.close()
-        if interrupted_by(exc) is not None:  # Ctrl-C or SIGTERM (maybe wrapped by a library): kept too
+        if (
+            interrupted_by(exc) is not None
+        ):  # Ctrl-C or SIGTERM (maybe wrapped by a library): kept too
             stage.keep = True
-            print(f"curvskel: interrupted; the frames done are kept in {stage.path}; run the same command "
-                  "with --resume to continue", file=sys.stderr, flush=True)
+            print(
+                f"curvskel: interrupted; the frames done are kept in {stage.path}; run the same command "
+                "with --resume to continue",
+                file=sys.stderr,
+                flush=True,
+            )
         if stage.keep:
             stage.release()
         else:

@@ -57,7 +57,9 @@ class FrameSetup:
         return {"rng": self.rng, "reference": self.surface, **self.per_frame}
 
 
-def frame_setup(options, ref_frames, first, *, per_frame_scale=False, rng=0, surface=None) -> FrameSetup:
+def frame_setup(
+    options, ref_frames, first, *, per_frame_scale=False, rng=0, surface=None
+) -> FrameSetup:
     """The set-up of a sequence: its options, the scale chosen once (on the first reference frame,
     else ``first()``, the sequence's first frame) and the reference surface (``surface`` when
     built beforehand; else of ``ref_frames``: pixel by pixel for organized frames of one camera,
@@ -68,8 +70,12 @@ def frame_setup(options, ref_frames, first, *, per_frame_scale=False, rng=0, sur
         surface = sequence_surface(ref_frames)  # a fixed camera's, pixel by pixel
         if surface is None:  # the reference frame analysed once, for its normals
             result = analyze(ref_cloud, rng=rng, **per_frame)
-            nb_opts = {key: shared[key] for key in ("k", "radius", "window") if shared.get(key) is not None}
-            surface = reference_surface(ref_cloud, direction=result.plane.normal, rng=rng, **nb_opts)
+            nb_opts = {
+                key: shared[key] for key in ("k", "radius", "window") if shared.get(key) is not None
+            }
+            surface = reference_surface(
+                ref_cloud, direction=result.plane.normal, rng=rng, **nb_opts
+            )
     return FrameSetup(shared, per_frame, chosen, surface, rng)
 
 
@@ -78,14 +84,19 @@ def _frame_options(options, ref_cloud, first, per_frame_scale, rng):
     scale chosen once for the sequence (on the reference, else the first frame) or given."""
     options = dict(options)
     auto_window = options.get("window") == "auto"
-    scale_given = any(options.get(k) is not None for k in ("k", "radius", "window", "scale")) and not auto_window
+    scale_given = (
+        any(options.get(k) is not None for k in ("k", "radius", "window", "scale"))
+        and not auto_window
+    )
     shared = dict(options)  # the options every frame is analysed with, as recorded
     per_frame = dict(options)  # ... as passed to analyze
     chosen = shared.pop("scale", None)  # given: recorded as the scale choice
     if chosen is not None:
         if not isinstance(chosen, ScaleChoice):
-            raise TypeError(f"`scale` must be a ScaleChoice (from choose_radius or choose_window); "
-                            f"got {type(chosen).__name__}")
+            raise TypeError(
+                f"`scale` must be a ScaleChoice (from choose_radius or choose_window); "
+                f"got {type(chosen).__name__}"
+            )
     elif not scale_given and not per_frame_scale:
         base = ref_cloud if ref_cloud is not None else first()
         if auto_window:  # the window spanning the radius, chosen once too
@@ -132,6 +143,7 @@ class FrameStep:
         reach = float(result.parameters["neighborhood"]["reach"])
         if self.contact is not None:
             from ..contact._sequence import frame_contact
+
             result = frame_contact(result, self.contact, i, (cloud.acquisition or {}).get("stamp"))
         defs = _summaries(result)
         self.track(i, reach, defs)
@@ -144,11 +156,19 @@ def frame_summary(i, label, result, cloud, defs, reach):
     u = result.displacement
     if u is not None:
         v = u[np.isfinite(u)]
-        disp = ({"min": float(v.min()), "max": float(v.max()), "rms": float(np.sqrt(np.mean(v * v)))} if v.size
-                else {"min": None, "max": None, "rms": None})
+        disp = (
+            {"min": float(v.min()), "max": float(v.max()), "rms": float(np.sqrt(np.mean(v * v)))}
+            if v.size
+            else {"min": None, "max": None, "rms": None}
+        )
         change = result.parameters.get("change")
         if change is not None:  # a fixed camera's: what was left out of the comparison
-            disp.update(occluded=change["n_occluded"], occluders=change["n_occluders"],
-                        unmatched=change["n_unmatched"])
+            disp.update(
+                occluded=change["n_occluded"],
+                occluders=change["n_occluders"],
+                unmatched=change["n_unmatched"],
+            )
     stamp = (cloud.acquisition or {}).get("stamp")
-    return FrameSummary(i, label, len(defs), int(sum(d["n_boundary"] for d in defs)), defs, disp, stamp, reach)
+    return FrameSummary(
+        i, label, len(defs), int(sum(d["n_boundary"] for d in defs)), defs, disp, stamp, reach
+    )

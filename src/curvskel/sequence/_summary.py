@@ -48,16 +48,29 @@ class FrameSummary:
 
     def to_record(self) -> dict:
         """The frame as plain JSON-able data, untracked (``track`` None); :meth:`from_record` inverts it."""
-        return {"index": self.index, "label": self.label, "n_deformations": self.n_deformations,
-                "n_boundary": self.n_boundary, "deformations": [dict(d, track=None) for d in self.deformations],
-                "displacement": self.displacement, "stamp": self.stamp, "reach": self.reach}
+        return {
+            "index": self.index,
+            "label": self.label,
+            "n_deformations": self.n_deformations,
+            "n_boundary": self.n_boundary,
+            "deformations": [dict(d, track=None) for d in self.deformations],
+            "displacement": self.displacement,
+            "stamp": self.stamp,
+            "reach": self.reach,
+        }
 
     @classmethod
     def from_record(cls, record: dict) -> FrameSummary:
-        return cls(record["index"], record["label"], record["n_deformations"], record["n_boundary"],
-                   [dict(d, track=None) for d in record["deformations"]], record.get("displacement"),
-                   record.get("stamp"), record.get("reach"))
-
+        return cls(
+            record["index"],
+            record["label"],
+            record["n_deformations"],
+            record["n_boundary"],
+            [dict(d, track=None) for d in record["deformations"]],
+            record.get("displacement"),
+            record.get("stamp"),
+            record.get("reach"),
+        )
 
     @property
     def max_depth(self) -> float:

@@ -106,9 +106,18 @@ def _parameters_key(parameters: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def analyze_files(paths: Sequence, out, *, client=None, workers: int | None = None,
-                  scheduler: str | None = None, resume: bool = False, las: bool | None = None,
-                  on_done: Callable[[int, int, dict], None] | None = None, **options) -> BatchResult:
+def analyze_files(
+    paths: Sequence,
+    out,
+    *,
+    client=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    las: bool | None = None,
+    on_done: Callable[[int, int, dict], None] | None = None,
+    **options,
+) -> BatchResult:
     """Analyse every input as its own task and write ``out/NAME/``, ``batch.csv`` and ``batch.json``.
 
     Parameters
@@ -174,7 +183,9 @@ def analyze_files(paths: Sequence, out, *, client=None, workers: int | None = No
         raise ValueError("`paths` is empty; give at least one input file or folder")
     if client is not None and scheduler is not None:
         raise ValueError("give either `client` or `scheduler`, not both")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 0):
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 0
+    ):
         raise ValueError(f"`workers` must be an integer >= 0; got {workers!r}")
     from ..io._atomic import child, name_limit, recover
     from ..io.output import held
@@ -182,20 +193,38 @@ def analyze_files(paths: Sequence, out, *, client=None, workers: int | None = No
     out = Path(out)
     lock = held(out)  # one batch at a time in a folder, from the first record read to batch.json
     try:
-        return _locked_batch(paths, out, client, workers, scheduler, resume, las, on_done, options,
-                             limit=name_limit(out), child=child, recover=recover)
+        return _locked_batch(
+            paths,
+            out,
+            client,
+            workers,
+            scheduler,
+            resume,
+            las,
+            on_done,
+            options,
+            limit=name_limit(out),
+            child=child,
+            recover=recover,
+        )
     finally:
         lock.release()
 
 
-def _locked_batch(paths, out, client, workers, scheduler, resume, las, on_done, options, *, limit, child,
-                  recover) -> BatchResult:
+def _locked_batch(
+    paths, out, client, workers, scheduler, resume, las, on_done, options, *, limit, child, recover
+) -> BatchResult:
     from ..errors import OutputError
 
     names = batch_names(paths, limit=limit)
-    parameters = {"curvskel_version": __version__, "las": las,
-                  "options": {k: (str(v) if isinstance(v, os.PathLike) else v) for k, v in sorted(options.items())},
-                  "units": options.get("units") or "m"}
+    parameters = {
+        "curvskel_version": __version__,
+        "las": las,
+        "options": {
+            k: (str(v) if isinstance(v, os.PathLike) else v) for k, v in sorted(options.items())
+        },
+        "units": options.get("units") or "m",
+    }
     parameters["key"] = _parameters_key({k: v for k, v in parameters.items() if k != "key"})
     try:
         tasks = child(out, TASKS_DIR)  # a symlink named tasks is replaced, not written through
@@ -204,7 +233,9 @@ def _locked_batch(paths, out, client, workers, scheduler, resume, las, on_done, 
         for name in names:
             child(out, name)
     except OSError as exc:
-        raise OutputError(f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}") from exc
+        raise OutputError(
+            f"cannot create the output folder {str(out)!r}: {exc.strerror or exc}"
+        ) from exc
 
     records: list[dict | None] = [None] * len(paths)
     todo = []
@@ -234,19 +265,35 @@ def _locked_batch(paths, out, client, workers, scheduler, resume, las, on_done, 
             with dask_client(client, scheduler, workers, len(todo)) as c:
                 from distributed import as_completed
 
-                futures = {c.submit(_task, str(paths[i]), str(out), names[i], parameters, options, las,
-                                    key=f"curvskel-{names[i]}-{parameters['key']}", pure=False): i for i in todo}
+                futures = {
+                    c.submit(
+                        _task,
+                        str(paths[i]),
+                        str(out),
+                        names[i],
+                        parameters,
+                        options,
+                        las,
+                        key=f"curvskel-{names[i]}-{parameters['key']}",
+                        pure=False,
+                    ): i
+                    for i in todo
+                }
                 for fut in as_completed(futures):
                     i = futures[fut]
                     if fut.status == "error":  # the task itself never raises: the worker died
                         failure = fut.exception()
-                        finish(i, _record(paths[i], names[i], "failed", error=_one_line_error(failure)))
+                        finish(
+                            i, _record(paths[i], names[i], "failed", error=_one_line_error(failure))
+                        )
                     else:
                         finish(i, fut.result())
     except KeyboardInterrupt:
         interrupted = True
-    done_records = [r if r is not None else _record(paths[i], names[i], "not run")
-                    for i, r in enumerate(records)]
+    done_records = [
+        r if r is not None else _record(paths[i], names[i], "not run")
+        for i, r in enumerate(records)
+    ]
     parameters = {**parameters, "seconds": method_clock() - t0}
     result = BatchResult(done_records, parameters, out, interrupted)
     files = _write_batch(result)
@@ -259,11 +306,33 @@ def _one_line_error(exc: BaseException) -> str:
     return one_line(f"{exc}") or type(exc).__name__
 
 
-def _record(path, name, status, *, kind=None, error=None, rows=None, seconds=None, worker=None,
-            key=None, identity=None) -> dict:
-    return {"curvskel_version": __version__, "input": str(path), "resolved": str(Path(path).resolve()),
-            "name": name, "kind": kind, "status": status, "error": error,
-            "seconds": seconds, "worker": worker, "key": key, "identity": identity, "rows": rows or []}
+def _record(
+    path,
+    name,
+    status,
+    *,
+    kind=None,
+    error=None,
+    rows=None,
+    seconds=None,
+    worker=None,
+    key=None,
+    identity=None,
+) -> dict:
+    return {
+        "curvskel_version": __version__,
+        "input": str(path),
+        "resolved": str(Path(path).resolve()),
+        "name": name,
+        "kind": kind,
+        "status": status,
+        "error": error,
+        "seconds": seconds,
+        "worker": worker,
+        "key": key,
+        "identity": identity,
+        "rows": rows or [],
+    }
 
 
 def _finished(out: Path, name: str, path: Path, key: str) -> dict | None:
@@ -273,7 +342,11 @@ def _finished(out: Path, name: str, path: Path, key: str) -> dict | None:
         record = json.loads(doc.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    if record.get("status") != "done" or record.get("key") != key or record.get("resolved") != str(path.resolve()):
+    if (
+        record.get("status") != "done"
+        or record.get("key") != key
+        or record.get("resolved") != str(path.resolve())
+    ):
         return None
     identity = file_identity(path)
     if identity is None or record.get("identity") != identity:
@@ -299,16 +372,37 @@ def _task(path: str, out: str, name: str, parameters: dict, options: dict, las) 
         kind = "sequence" if p.is_dir() or is_recording(p) else "cloud"
         with warnings.catch_warnings():  # the warnings of many inputs would be noise on a worker
             warnings.simplefilter("ignore")
-            rows = (_sequence_task if kind == "sequence" else _cloud_task)(p, Path(out) / name, options, las)
-        record = _record(p, name, "done", kind=kind, rows=rows, seconds=method_clock() - t, worker=worker,
-                         key=parameters["key"], identity=identity)
+            rows = (_sequence_task if kind == "sequence" else _cloud_task)(
+                p, Path(out) / name, options, las
+            )
+        record = _record(
+            p,
+            name,
+            "done",
+            kind=kind,
+            rows=rows,
+            seconds=method_clock() - t,
+            worker=worker,
+            key=parameters["key"],
+            identity=identity,
+        )
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # recorded: one input's failure does not stop the others
-        record = _record(p, name, "failed", kind=kind, error=_one_line_error(exc),
-                         seconds=method_clock() - t, worker=worker, key=parameters["key"])
+        record = _record(
+            p,
+            name,
+            "failed",
+            kind=kind,
+            error=_one_line_error(exc),
+            seconds=method_clock() - t,
+            worker=worker,
+            key=parameters["key"],
+        )
     try:
-        write_text_atomic(Path(out) / TASKS_DIR / f"{name}.json", json.dumps(record, indent=1, default=str))
+        write_text_atomic(
+            Path(out) / TASKS_DIR / f"{name}.json", json.dumps(record, indent=1, default=str)
+        )
     except Exception as exc:  # noqa: BLE001 - reported in the record, which still reaches the client
         record = {**record, "status": "failed", "error": _one_line_error(exc)}
     return record
@@ -343,11 +437,22 @@ def _cloud_rows(result) -> list[dict]:
     rows = []
     for d in result.deformations:
         s = d.description
-        rows.append({"deformation": d.id, "kind": s.kind, "depth": s.depth, "area": s.area, "volume": s.volume,
-                     "n_points": int(d.region.indices.size), "n_boundary": int(d.region.boundary_indices.size),
-                     "centroid": s.centroid.tolist(), "critical_xyz": pts[d.region.critical].tolist(),
-                     "mean_path_length": float(s.path_lengths.mean()) if s.path_lengths.size else 0.0,
-                     "length_cv": s.length_cv, "homogeneous": s.homogeneous})
+        rows.append(
+            {
+                "deformation": d.id,
+                "kind": s.kind,
+                "depth": s.depth,
+                "area": s.area,
+                "volume": s.volume,
+                "n_points": int(d.region.indices.size),
+                "n_boundary": int(d.region.boundary_indices.size),
+                "centroid": s.centroid.tolist(),
+                "critical_xyz": pts[d.region.critical].tolist(),
+                "mean_path_length": float(s.path_lengths.mean()) if s.path_lengths.size else 0.0,
+                "length_cv": s.length_cv,
+                "homogeneous": s.homogeneous,
+            }
+        )
     return rows
 
 
@@ -359,23 +464,55 @@ def _sequence_task(path: Path, out: Path, options: dict, las) -> list[dict]:
 
     read, seq, rest = _split(options)
     if read.get("format") is not None:
-        raise ValueError("`format` applies to single files; the frames of a sequence are read by extension")
-    frames = open_frames(path, topic=seq.get("topic"), info_topic=seq.get("info_topic"),
-                         intrinsics=read.get("intrinsics"), depth_scale=read.get("depth_scale"),
-                         max_depth=read.get("max_depth"), units=read.get("units"))
+        raise ValueError(
+            "`format` applies to single files; the frames of a sequence are read by extension"
+        )
+    frames = open_frames(
+        path,
+        topic=seq.get("topic"),
+        info_topic=seq.get("info_topic"),
+        intrinsics=read.get("intrinsics"),
+        depth_scale=read.get("depth_scale"),
+        max_depth=read.get("max_depth"),
+        units=read.get("units"),
+    )
 
     with frames, point_budget(read.get("max_points") or DEFAULT_MAX_POINTS):
         # the frames, sequence.json and sequence.csv exactly as `curvskel sequence` writes them
-        result, _ = run_sequence(frames, out, reference=seq.get("reference"),
-                                 per_frame_scale=bool(seq.get("per_frame_scale")),
-                                 options={**rest, "decimate": read.get("decimate", 1)})
+        result, _ = run_sequence(
+            frames,
+            out,
+            reference=seq.get("reference"),
+            per_frame_scale=bool(seq.get("per_frame_scale")),
+            options={**rest, "decimate": read.get("decimate", 1)},
+        )
     rows = []
     for f in result.frames:
         for d in f.deformations:
-            rows.append({"frame": f.index, "label": f.label, "track": d["track"], "deformation": d["id"],
-                         **{k: d[k] for k in ("kind", "depth", "area", "volume", "n_points", "n_boundary",
-                                              "centroid", "critical_xyz", "mean_path_length", "length_cv",
-                                              "homogeneous")}})
+            rows.append(
+                {
+                    "frame": f.index,
+                    "label": f.label,
+                    "track": d["track"],
+                    "deformation": d["id"],
+                    **{
+                        k: d[k]
+                        for k in (
+                            "kind",
+                            "depth",
+                            "area",
+                            "volume",
+                            "n_points",
+                            "n_boundary",
+                            "centroid",
+                            "critical_xyz",
+                            "mean_path_length",
+                            "length_cv",
+                            "homogeneous",
+                        )
+                    },
+                }
+            )
     return rows
 
 
@@ -393,8 +530,13 @@ def batch_rows(records: list[dict], units: str = "m") -> list[dict]:
     """
     out = []
     for r in records:
-        base = {"input": r["input"], "name": r["name"], "kind_of_input": r["kind"], "status": r["status"],
-                "error": r["error"]}
+        base = {
+            "input": r["input"],
+            "name": r["name"],
+            "kind_of_input": r["kind"],
+            "status": r["status"],
+            "error": r["error"],
+        }
         if not r["rows"]:
             out.append(dict(base, deformation=None))
         for d in r["rows"]:
@@ -418,9 +560,16 @@ def batch_rows(records: list[dict], units: str = "m") -> list[dict]:
 def _write_batch(result: BatchResult) -> list[Path]:
     from ..io.output import _json_default, csv_text, json_ready, write_text_atomic
 
-    doc = {"curvskel_version": __version__, "parameters": result.parameters, "interrupted": result.interrupted,
-           "n_inputs": len(result.records), "n_failed": result.n_failed,
-           "inputs": [{k: v for k, v in r.items()} for r in result.records]}
+    doc = {
+        "curvskel_version": __version__,
+        "parameters": result.parameters,
+        "interrupted": result.interrupted,
+        "n_inputs": len(result.records),
+        "n_failed": result.n_failed,
+        "inputs": [{k: v for k, v in r.items()} for r in result.records],
+    }
     text = json.dumps(json_ready(doc), default=_json_default, indent=1, allow_nan=False)
-    return [write_text_atomic(result.out / "batch.json", text),
-            write_text_atomic(result.out / "batch.csv", csv_text(json_ready(result.rows())))]
+    return [
+        write_text_atomic(result.out / "batch.json", text),
+        write_text_atomic(result.out / "batch.csv", csv_text(json_ready(result.rows()))),
+    ]

@@ -88,7 +88,9 @@ def _rel(a, b):
     return abs(abs(a) - abs(b)) / abs(b) if b else float("nan")
 
 
-def score_frame(index: int, region, detections: list[dict], labels, truths: list[dict]) -> FrameScore:
+def score_frame(
+    index: int, region, detections: list[dict], labels, truths: list[dict]
+) -> FrameScore:
     """Score one frame.
 
     Parameters
@@ -140,14 +142,17 @@ def score_frame(index: int, region, detections: list[dict], labels, truths: list
             depth.append(_rel(val(best["depth"]), float(t["depth"])))
             area.append(_rel(val(best["area"]), float(t["area"])))
             volume.append(_rel(val(best["volume"]), float(t["volume"])))
-    return FrameScore(index, len(truths), len(detections), tp, len(matched_det), ious, centre, depth, area,
-                      volume)
+    return FrameScore(
+        index, len(truths), len(detections), tp, len(matched_det), ious, centre, depth, area, volume
+    )
 
 
 def _load_truth(truth_dir: Path):
     doc_path = truth_dir / "truth.json"
     if not doc_path.is_file():
-        raise CurvskelError(f"{str(truth_dir)!r} has no truth.json; give the folder written by `curvskel simulate`")
+        raise CurvskelError(
+            f"{str(truth_dir)!r} has no truth.json; give the folder written by `curvskel simulate`"
+        )
     doc = json.loads(doc_path.read_text())
     return doc
 
@@ -160,7 +165,9 @@ def _truth_arrays(truth_dir: Path, index: int, name: str | None):
     for c in candidates:
         if c.is_file():
             return np.load(c)
-    raise CurvskelError(f"no ground truth for frame {index} in {str(truth_dir)!r} (looked for {candidates[-1].name})")
+    raise CurvskelError(
+        f"no ground truth for frame {index} in {str(truth_dir)!r} (looked for {candidates[-1].name})"
+    )
 
 
 def _at_kept_pixels(labels, truth: dict, step: int, index: int):
@@ -168,8 +175,10 @@ def _at_kept_pixels(labels, truth: dict, step: int, index: int):
     camera = (truth.get("parameters") or {}).get("camera") or {}
     h, w = camera.get("height"), camera.get("width")
     if not h or not w or labels.size != h * w:
-        raise CurvskelError(f"frame {index}: the result was decimated (1 pixel in {step} x {step}) but the truth is not a "
-                            "camera pixel grid; analyse the frames without --decimate to score them")
+        raise CurvskelError(
+            f"frame {index}: the result was decimated (1 pixel in {step} x {step}) but the truth is not a "
+            "camera pixel grid; analyse the frames without --decimate to score them"
+        )
     return np.ascontiguousarray(labels.reshape(h, w)[::step, ::step]).ravel()
 
 
@@ -204,7 +213,10 @@ def evaluate(result_dir, truth_dir) -> Evaluation:
     seq_path = result_dir / "sequence.json"
     if seq_path.is_file():
         seq = json.loads(seq_path.read_text())
-        frame_dirs = [(f["index"], f.get("label"), result_dir / "frames" / f"{f['index']:04d}") for f in seq["frames"]]
+        frame_dirs = [
+            (f["index"], f.get("label"), result_dir / "frames" / f"{f['index']:04d}")
+            for f in seq["frames"]
+        ]
         detected_onset = seq["events"]["onset_frame"]
     elif (result_dir / "analysis.json").is_file():
         frame_dirs = [(0, None, result_dir)]
@@ -215,9 +227,13 @@ def evaluate(result_dir, truth_dir) -> Evaluation:
     unobservable = 0
     for index, label, folder in frame_dirs:
         if not (folder / "points.npz").is_file():
-            raise CurvskelError(f"frame {index}: {str(folder / 'points.npz')!r} is missing (was --no-frames used?)")
+            raise CurvskelError(
+                f"frame {index}: {str(folder / 'points.npz')!r} is missing (was --no-frames used?)"
+            )
         if index >= len(true_frames):
-            raise CurvskelError(f"frame {index} of the result has no entry in {str(truth_dir / 'truth.json')!r}")
+            raise CurvskelError(
+                f"frame {index} of the result has no entry in {str(truth_dir / 'truth.json')!r}"
+            )
         analysis = json.loads((folder / "analysis.json").read_text())
         region = np.load(folder / "points.npz")["region"]
         arrays = _truth_arrays(truth_dir, index, label)
@@ -249,7 +265,8 @@ def evaluate(result_dir, truth_dir) -> Evaluation:
         "mean_volume_error": _mean([e for s in scores for e in s.volume_error]),
         "true_onset": true_onset,
         "detected_onset": detected_onset,
-        "onset_error": (detected_onset - true_onset) if detected_onset is not None and true_onset is not None
+        "onset_error": (detected_onset - true_onset)
+        if detected_onset is not None and true_onset is not None
         else None,
     }
     return Evaluation(scores, summary)

@@ -13,8 +13,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-__all__ = ["ONSET_PERSISTENCE", "RELEASE_PERSISTENCE", "TRACK_GATE_RADII", "ONSET_GROWTH_SIGMAS",
-           "ONSET_BASELINE_FRAMES", "ContactEvent", "ContactEvents", "onset_boundary_growth"]
+__all__ = [
+    "ONSET_PERSISTENCE",
+    "RELEASE_PERSISTENCE",
+    "TRACK_GATE_RADII",
+    "ONSET_GROWTH_SIGMAS",
+    "ONSET_BASELINE_FRAMES",
+    "ContactEvent",
+    "ContactEvents",
+    "onset_boundary_growth",
+]
 
 #: A contact starts at the first frame of a run of at least this many frames
 #: with a deformation (one noisy frame is not a contact).
@@ -35,20 +43,30 @@ ONSET_BASELINE_FRAMES = 3
 TRACK_GATE_RADII = 3.0
 
 
-
 def _summaries(result) -> list[dict]:
     pts = result.cloud.points
     out = []
     for d in result.deformations:
         s = d.description
-        out.append({
-            "id": d.id, "track": None, "kind": s.kind, "depth": s.depth, "area": s.area, "volume": s.volume,
-            "n_points": int(d.region.indices.size), "n_boundary": int(d.region.boundary_indices.size),
-            "centroid": s.centroid.tolist(), "critical_xyz": pts[d.region.critical].tolist(),
-            "semi_major": float(s.axes[0]),
-            "mean_path_length": float(s.path_lengths.mean()) if s.path_lengths.size else 0.0,
-            "length_cv": s.length_cv, "homogeneous": s.homogeneous,
-        } | ({} if d.contact is None else {"contact": d.contact.summary()}))
+        out.append(
+            {
+                "id": d.id,
+                "track": None,
+                "kind": s.kind,
+                "depth": s.depth,
+                "area": s.area,
+                "volume": s.volume,
+                "n_points": int(d.region.indices.size),
+                "n_boundary": int(d.region.boundary_indices.size),
+                "centroid": s.centroid.tolist(),
+                "critical_xyz": pts[d.region.critical].tolist(),
+                "semi_major": float(s.axes[0]),
+                "mean_path_length": float(s.path_lengths.mean()) if s.path_lengths.size else 0.0,
+                "length_cv": s.length_cv,
+                "homogeneous": s.homogeneous,
+            }
+            | ({} if d.contact is None else {"contact": d.contact.summary()})
+        )
     return out
 
 
@@ -66,7 +84,9 @@ class _Tracker:
             a = np.array([d["centroid"] for d in self.previous])
             b = np.array([d["centroid"] for d in current])
             cost = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
-            gate = np.maximum(self.gate, np.array([d["semi_major"] for d in self.previous]))[:, None]
+            gate = np.maximum(self.gate, np.array([d["semi_major"] for d in self.previous]))[
+                :, None
+            ]
             big = 1e6 * (cost.max() + 1.0)
             rows, cols = linear_sum_assignment(np.where(cost <= gate, cost, big))
             for r, c in zip(rows, cols, strict=True):
@@ -183,8 +203,14 @@ class ContactEvents:
 def _events(frames: list):
     present = [f.n_deformations > 0 for f in frames]
     causal = ContactEvents()
-    onset = next((e[0].frame for f, p in zip(frames, present, strict=True) if (e := causal.push(f.index, p))),
-                 None)
+    onset = next(
+        (
+            e[0].frame
+            for f, p in zip(frames, present, strict=True)
+            if (e := causal.push(f.index, p))
+        ),
+        None,
+    )
     if onset is None and present and present[-1] and ONSET_PERSISTENCE > 1:
         # a contact that starts in the last frames: accept the shorter run at the end
         i = len(present) - 1
@@ -200,7 +226,6 @@ def _events(frames: list):
     return onset, peak, release
 
 
-
 def sequence_events(frames: list, method: str = "default"):
     """(onset, peak, release) of a sequence's frame summaries, by the offline rules: the onset
     the first run of ``ONSET_PERSISTENCE`` frames with a deformation (a shorter run at the end
@@ -208,7 +233,9 @@ def sequence_events(frames: list, method: str = "default"):
     :func:`onset_boundary_growth`); the peak the deepest frame; the release the first frame
     after the peak without a deformation."""
     onset, peak, release = _events(frames)
-    if method == "paper" and frames:  # Fig. 5: contact starts where the boundary points grow quickly
+    if (
+        method == "paper" and frames
+    ):  # Fig. 5: contact starts where the boundary points grow quickly
         at = onset_boundary_growth([f.n_boundary for f in frames])
         onset = None if at is None else frames[at].index
     return onset, peak, release

@@ -89,7 +89,9 @@ class Camera:
         object.__setattr__(self, "width", check_positive_int(self.width, "width"))
         object.__setattr__(self, "height", check_positive_int(self.height, "height"))
         object.__setattr__(self, "fx", check_positive(self.fx, "fx"))
-        object.__setattr__(self, "fy", self.fx if self.fy is None else check_positive(self.fy, "fy"))
+        object.__setattr__(
+            self, "fy", self.fx if self.fy is None else check_positive(self.fy, "fy")
+        )
         for name, size in (("cx", self.width), ("cy", self.height)):
             value = getattr(self, name)
             if value is None:
@@ -101,13 +103,18 @@ class Camera:
         object.__setattr__(self, "tilt", check_angle(self.tilt, "tilt", 0.0, np.deg2rad(85.0)))
         object.__setattr__(self, "azimuth", check_angle(self.azimuth, "azimuth"))
         object.__setattr__(self, "depth_noise", check_nonnegative(self.depth_noise, "depth_noise"))
-        object.__setattr__(self, "quantization", check_nonnegative(self.quantization, "quantization"))
-        object.__setattr__(self, "max_incidence",
-                           check_angle(self.max_incidence, "max_incidence", 0.0, np.pi / 2))
+        object.__setattr__(
+            self, "quantization", check_nonnegative(self.quantization, "quantization")
+        )
+        object.__setattr__(
+            self, "max_incidence", check_angle(self.max_incidence, "max_incidence", 0.0, np.pi / 2)
+        )
         object.__setattr__(self, "min_range", check_nonnegative(self.min_range, "min_range"))
         object.__setattr__(self, "max_range", check_positive(self.max_range, "max_range"))
         if self.min_range >= self.max_range:
-            raise ValueError(f"`min_range` ({self.min_range}) must be < `max_range` ({self.max_range})")
+            raise ValueError(
+                f"`min_range` ({self.min_range}) must be < `max_range` ({self.max_range})"
+            )
 
     def pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(rotation, position)``: camera axes as rows in the sheet frame, and its centre.
@@ -124,9 +131,10 @@ class Camera:
 
     def rays(self) -> NDArray[np.float64]:
         """``(height * width, 3)`` ray directions in the camera frame, scaled to z = 1."""
-        v, u = np.mgrid[0:self.height, 0:self.width].astype(np.float64)
-        return np.column_stack([((u - self.cx) / self.fx).ravel(), ((v - self.cy) / self.fy).ravel(),
-                                np.ones(u.size)])
+        v, u = np.mgrid[0 : self.height, 0 : self.width].astype(np.float64)
+        return np.column_stack(
+            [((u - self.cx) / self.fx).ravel(), ((v - self.cy) / self.fy).ravel(), np.ones(u.size)]
+        )
 
     def sigma(self, depth) -> NDArray[np.float64]:
         """Standard deviation of the measured depth at ``depth`` (noise and quantisation)."""
@@ -137,8 +145,9 @@ class Camera:
         return {name: getattr(self, name) for name in self.__dataclass_fields__}
 
 
-def cast_rays(camera: Camera, displacement, grid, offset, size, curvature, *,
-              rays=None) -> tuple[NDArray, NDArray, NDArray]:
+def cast_rays(
+    camera: Camera, displacement, grid, offset, size, curvature, *, rays=None
+) -> tuple[NDArray, NDArray, NDArray]:
     """Intersect every pixel ray with the deformed sheet over its rectangle.
 
     Parameters
@@ -187,9 +196,25 @@ def cast_rays(camera: Camera, displacement, grid, offset, size, curvature, *,
     base_hi = 0.5 * (max(kx, 0.0) * half[0] ** 2 + max(ky, 0.0) * half[1] ** 2)
     base_lo = 0.5 * (min(kx, 0.0) * half[0] ** 2 + min(ky, 0.0) * half[1] ** 2)
     lo, hi = base_lo - float(w.max()) - 1e-9, base_hi - min(float(w.min()), 0.0) + 1e-9
-    s_hit, hx, hy = _cast(position, dirs, w, grid.origin[0], grid.origin[1], grid.spacing,
-                          float(offset[0]), float(offset[1]), kx, ky, half[0], half[1], lo, hi,
-                          RAY_SAMPLES, RAY_REFINE, RAY_TOL)
+    s_hit, hx, hy = _cast(
+        position,
+        dirs,
+        w,
+        grid.origin[0],
+        grid.origin[1],
+        grid.spacing,
+        float(offset[0]),
+        float(offset[1]),
+        kx,
+        ky,
+        half[0],
+        half[1],
+        lo,
+        hi,
+        RAY_SAMPLES,
+        RAY_REFINE,
+        RAY_TOL,
+    )
     p = position + s_hit[:, None] * dirs
     xy = p[:, :2]
     with np.errstate(invalid="ignore"):
@@ -199,7 +224,8 @@ def cast_rays(camera: Camera, displacement, grid, offset, size, curvature, *,
     idx = np.flatnonzero(valid)
     d = dirs[idx]
     cos_inc = (d[:, 0] * hx[idx] + d[:, 1] * hy[idx] - d[:, 2]) / np.sqrt(
-        (hx[idx] ** 2 + hy[idx] ** 2 + 1.0) * np.sum(d**2, axis=1))
+        (hx[idx] ** 2 + hy[idx] ** 2 + 1.0) * np.sum(d**2, axis=1)
+    )
     valid[idx] = cos_inc >= np.cos(camera.max_incidence)
     xy = np.where(valid[:, None], xy, np.nan)
     depth = np.where(valid, s_hit, np.nan)
@@ -250,5 +276,3 @@ def sample_poisson(size, spacing, gen) -> NDArray[np.float64]:
         if not exhausted:
             return pts[:count] - np.array([lx / 2, ly / 2])
         pool = np.concatenate([pool, gen.random(pool.size)])
-
-

@@ -268,8 +268,12 @@ def influence_coefficients(x, y, spacing) -> NDArray[np.float64]:
     h = check_positive(spacing, "spacing")
     x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
     x0, x1, y0, y1 = x - h / 2, x + h / 2, y - h / 2, y + h / 2
-    g = (_love_primitive(x1, y1) - _love_primitive(x0, y1)
-         - _love_primitive(x1, y0) + _love_primitive(x0, y0))
+    g = (
+        _love_primitive(x1, y1)
+        - _love_primitive(x0, y1)
+        - _love_primitive(x1, y0)
+        + _love_primitive(x0, y0)
+    )
     return g / np.pi
 
 
@@ -280,7 +284,10 @@ class _Convolver:
         ny, nx = shape
         self.shape = (ny, nx)
         # padding to >= 2n - 1 makes the circular FFT convolution equal the linear one
-        self.padded = (sfft.next_fast_len(2 * ny - 1, real=True), sfft.next_fast_len(2 * nx - 1, real=True))
+        self.padded = (
+            sfft.next_fast_len(2 * ny - 1, real=True),
+            sfft.next_fast_len(2 * nx - 1, real=True),
+        )
         py, px = self.padded
         iy = np.arange(py)
         ix = np.arange(px)
@@ -354,8 +361,15 @@ class _HalfSpace:
         """Displacement (m) for ``pressure`` given in units of E* (dimensionless)."""
         return self.convolver(self.shape)(pressure)
 
-    def solve(self, profile, depth: float, *, tol: float = CONTACT_TOL,
-              max_iter: int = CONTACT_MAX_ITER, initial=None):
+    def solve(
+        self,
+        profile,
+        depth: float,
+        *,
+        tol: float = CONTACT_TOL,
+        max_iter: int = CONTACT_MAX_ITER,
+        initial=None,
+    ):
         """Pressure (units of E*) with p >= 0, gap >= 0, p * gap = 0; and iterations, converged.
 
         Only cells where ``profile < depth`` can touch (the displacement of a
@@ -423,8 +437,16 @@ def _polonsky_keer(conv, p, target, cand, tol, max_iter):
     return p, it, converged
 
 
-def solve_contact(profile, depth, *, spacing, modulus=DEFAULT_MODULUS, tol=CONTACT_TOL,
-                  max_iter=CONTACT_MAX_ITER, initial=None) -> ContactSolution:
+def solve_contact(
+    profile,
+    depth,
+    *,
+    spacing,
+    modulus=DEFAULT_MODULUS,
+    tol=CONTACT_TOL,
+    max_iter=CONTACT_MAX_ITER,
+    initial=None,
+) -> ContactSolution:
     """Press a rigid indenter of any shape into an elastic half-space (boundary elements).
 
     Parameters
@@ -506,16 +528,29 @@ def solve_contact(profile, depth, *, spacing, modulus=DEFAULT_MODULUS, tol=CONTA
     if initial is not None:
         start = np.asarray(initial, dtype=np.float64)
         if start.shape != prof.shape:
-            raise ValueError(f"`initial` must have the shape of `profile` {prof.shape}; got {start.shape}")
+            raise ValueError(
+                f"`initial` must have the shape of `profile` {prof.shape}; got {start.shape}"
+            )
         start = start / modulus
     space = _HalfSpace(prof.shape, spacing)
     p, iterations, converged = space.solve(prof, depth, tol=tol, max_iter=max_iter, initial=start)
     if not converged:
-        warnings.warn(f"solve_contact did not converge in {max_iter} iterations (tol {tol:g}); "
-                      f"raise `max_iter` or `tol`", RuntimeWarning, stacklevel=2)
+        warnings.warn(
+            f"solve_contact did not converge in {max_iter} iterations (tol {tol:g}); "
+            f"raise `max_iter` or `tol`",
+            RuntimeWarning,
+            stacklevel=2,
+        )
     u = space.displacement(p)
     with np.errstate(invalid="ignore"):
         gap = prof - depth + u
-    return ContactSolution(displacement=u, pressure=p * modulus, contact=p > 0, gap=gap,
-                           load=float(p.sum() * spacing**2 * modulus), spacing=spacing,
-                           iterations=iterations, converged=converged)
+    return ContactSolution(
+        displacement=u,
+        pressure=p * modulus,
+        contact=p > 0,
+        gap=gap,
+        load=float(p.sum() * spacing**2 * modulus),
+        spacing=spacing,
+        iterations=iterations,
+        converged=converged,
+    )

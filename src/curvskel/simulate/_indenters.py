@@ -153,8 +153,9 @@ def _hull_distance(xy, vertices) -> NDArray[np.float64]:
         edge = b - a
         cross = edge[0] * (xy[..., 1] - a[1]) - edge[1] * (xy[..., 0] - a[0])
         inside &= cross >= -1e-12 * spread**2
-    area2 = sum(v[i, 0] * v[(i + 1) % len(v), 1] - v[(i + 1) % len(v), 0] * v[i, 1]
-                for i in range(len(v)))
+    area2 = sum(
+        v[i, 0] * v[(i + 1) % len(v), 1] - v[(i + 1) % len(v), 0] * v[i, 1] for i in range(len(v))
+    )
     if abs(area2) <= 1e-12 * spread**2:  # collinear: a segment
         inside[:] = False
     return np.where(inside, 0.0, d)
@@ -171,8 +172,11 @@ class _Indenter:
         out: dict = {"type": type(self).__name__}
         for name in self.__dataclass_fields__:  # type: ignore[attr-defined]  # the subclasses are dataclasses
             value = getattr(self, name)
-            out[name] = [list(r) if isinstance(r, tuple) else r for r in value] \
-                if isinstance(value, tuple) else value
+            out[name] = (
+                [list(r) if isinstance(r, tuple) else r for r in value]
+                if isinstance(value, tuple)
+                else value
+            )
         return out
 
     def _local(self, xy) -> NDArray[np.float64]:
@@ -218,8 +222,9 @@ class Sphere(_Round):
         """:math:`R - \\sqrt{R^2 - r^2}` for :math:`r \\le R`, ``inf`` outside."""
         r2 = np.sum(self._local(xy) ** 2, axis=-1)
         inside = r2 <= self.radius**2
-        return np.where(inside, self.radius - np.sqrt(np.where(inside, self.radius**2 - r2, 0.0)),
-                        np.inf)
+        return np.where(
+            inside, self.radius - np.sqrt(np.where(inside, self.radius**2 - r2, 0.0)), np.inf
+        )
 
     def core_distance(self, xy) -> NDArray[np.float64]:
         return np.linalg.norm(self._local(xy), axis=-1)
@@ -291,21 +296,33 @@ class Cube(_Indenter):
         object.__setattr__(self, "lift", check_nonnegative(self.lift, "lift"))
         if isinstance(self.orientation, str):
             if self.orientation not in _CUBE_PRESETS:
-                raise ValueError(f"`orientation` must be one of {', '.join(_CUBE_PRESETS)} or a "
-                                 f"(3, 3) rotation matrix; got {self.orientation!r}")
+                raise ValueError(
+                    f"`orientation` must be one of {', '.join(_CUBE_PRESETS)} or a "
+                    f"(3, 3) rotation matrix; got {self.orientation!r}"
+                )
         else:
             m = np.asarray(self.orientation, dtype=np.float64)
-            if m.shape != (3, 3) or not np.allclose(m @ m.T, np.eye(3), atol=1e-9) \
-                    or np.linalg.det(m) <= 0:
-                raise ValueError("`orientation` must be a (3, 3) rotation matrix (orthonormal, "
-                                 f"determinant +1); got {self.orientation!r}")
-            object.__setattr__(self, "orientation", tuple(tuple(float(v) for v in row) for row in m))
+            if (
+                m.shape != (3, 3)
+                or not np.allclose(m @ m.T, np.eye(3), atol=1e-9)
+                or np.linalg.det(m) <= 0
+            ):
+                raise ValueError(
+                    "`orientation` must be a (3, 3) rotation matrix (orthonormal, "
+                    f"determinant +1); got {self.orientation!r}"
+                )
+            object.__setattr__(
+                self, "orientation", tuple(tuple(float(v) for v in row) for row in m)
+            )
 
     @property
     def rotation(self) -> NDArray[np.float64]:
         """The cube's axes in the sheet frame (columns)."""
-        base = _CUBE_PRESETS[self.orientation] if isinstance(self.orientation, str) \
+        base = (
+            _CUBE_PRESETS[self.orientation]
+            if isinstance(self.orientation, str)
             else np.asarray(self.orientation)
+        )
         return _rotation((0.0, 0.0, 1.0), self.yaw) @ base
 
     @property
@@ -410,8 +427,9 @@ class Fingertip(_Indenter):
         for end in ends:
             d2 = np.sum((q - end[:2]) ** 2, axis=-1)
             hit = d2 <= rho**2
-            best = np.minimum(best, np.where(hit, end[2] - np.sqrt(np.where(hit, rho**2 - d2, 0.0)),
-                                             np.inf))
+            best = np.minimum(
+                best, np.where(hit, end[2] - np.sqrt(np.where(hit, rho**2 - d2, 0.0)), np.inf)
+            )
         a = 1.0 - e[2] ** 2
         if a > 1e-12:
             qe = q @ e[:2]
@@ -433,9 +451,18 @@ class Fingertip(_Indenter):
         return _segment_distance(q, np.zeros(2), self.length * self.axis[:2])
 
 
-def hand_grasp(n_fingers: int = 4, *, center=(0.0, 0.0), spacing: float = 0.02,
-               radius: float = 0.008, length: float = 0.04, angle: float = np.pi / 6,
-               yaw: float = 0.0, arc: float = 0.01, lifts=None) -> tuple[Fingertip, ...]:
+def hand_grasp(
+    n_fingers: int = 4,
+    *,
+    center=(0.0, 0.0),
+    spacing: float = 0.02,
+    radius: float = 0.008,
+    length: float = 0.04,
+    angle: float = np.pi / 6,
+    yaw: float = 0.0,
+    arc: float = 0.01,
+    lifts=None,
+) -> tuple[Fingertip, ...]:
     """Fingertips side by side, as when a hand presses a flat object.
 
     Parameters

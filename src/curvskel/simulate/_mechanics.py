@@ -71,10 +71,15 @@ class Grid:
     def sample(self, values, xy, *, order: int = 1) -> NDArray[np.float64]:
         """Bilinear (``order=1``) or nearest-cell (``order=0``) values at points ``(..., 2)``."""
         xy = np.asarray(xy, dtype=np.float64)
-        coords = np.stack([(xy[..., 1] - self.origin[1]) / self.spacing,
-                           (xy[..., 0] - self.origin[0]) / self.spacing]).reshape(2, -1)
-        out = ndimage.map_coordinates(np.asarray(values, dtype=np.float64), coords, order=order,
-                                      mode="nearest")
+        coords = np.stack(
+            [
+                (xy[..., 1] - self.origin[1]) / self.spacing,
+                (xy[..., 0] - self.origin[0]) / self.spacing,
+            ]
+        ).reshape(2, -1)
+        out = ndimage.map_coordinates(
+            np.asarray(values, dtype=np.float64), coords, order=order, mode="nearest"
+        )
         return out.reshape(xy.shape[:-1])
 
     def describe(self) -> dict:
@@ -115,7 +120,11 @@ class DepthField:
     def total(self, contributions) -> NDArray[np.float64]:
         """The sheet's displacement from the contributions (``axis 0`` = indenter)."""
         if self._mechanics.mode == "profile":
-            return contributions.max(axis=0) if len(contributions) else np.zeros(contributions.shape[1:])
+            return (
+                contributions.max(axis=0)
+                if len(contributions)
+                else np.zeros(contributions.shape[1:])
+            )
         return contributions.sum(axis=0)
 
     def at(self, xy) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -156,8 +165,16 @@ def footprint_labels(contributions, penetration, sigma, fraction, n_sigmas) -> N
 class Mechanics:
     """Builds (and caches) the :class:`DepthField` of each depth command."""
 
-    def __init__(self, indenters, grid: Grid, *, mode: str, modulus: float,
-                 falloff_kind: str = "smooth", falloff_radius=None):
+    def __init__(
+        self,
+        indenters,
+        grid: Grid,
+        *,
+        mode: str,
+        modulus: float,
+        falloff_kind: str = "smooth",
+        falloff_radius=None,
+    ):
         self.indenters = tuple(indenters)
         self.grid = grid
         self.mode = mode
@@ -200,17 +217,28 @@ class Mechanics:
         k = len(self.indenters)
         shape = self.grid.shape
         if not (pen > 0).any():
-            return DepthField(pen, np.zeros((k, *shape)), np.full(shape, -1), None if
-                              self.method == "profile" else np.zeros(shape),
-                              None if self.method == "profile" else np.zeros(k), self, depth)
+            return DepthField(
+                pen,
+                np.zeros((k, *shape)),
+                np.full(shape, -1),
+                None if self.method == "profile" else np.zeros(shape),
+                None if self.method == "profile" else np.zeros(k),
+                self,
+                depth,
+            )
         if self.method == "closed_form":
             contrib, owner = self._closed_form(self._xy, pen)
             ind = self.indenters[0]
-            load = hertz_load(ind.radius, pen[0], modulus=self.modulus) if isinstance(ind, Sphere) \
+            load = (
+                hertz_load(ind.radius, pen[0], modulus=self.modulus)
+                if isinstance(ind, Sphere)
                 else flat_punch_load(ind.radius, pen[0], modulus=self.modulus)
+            )
             return DepthField(pen, contrib[None], owner, None, np.array([load]), self, depth)
         if self.method == "profile":
-            contrib = np.stack([self._profile_contribution(i, self._core[i], pen[i]) for i in range(k)])
+            contrib = np.stack(
+                [self._profile_contribution(i, self._core[i], pen[i]) for i in range(k)]
+            )
             owner = self._profile_owner(self._profiles, contrib, pen)
             return DepthField(pen, contrib, owner, None, None, self, depth)
         return self._bem(depth, pen)
@@ -234,20 +262,28 @@ class Mechanics:
         if self._solved:
             nearest = min(self._solved, key=lambda d: abs(d - depth))
             initial = self._solved[nearest] * np.sqrt(depth / nearest)
-        p, _, converged = self._space.solve(self._union, depth, tol=CONTACT_TOL,
-                                            max_iter=CONTACT_MAX_ITER, initial=initial)
+        p, _, converged = self._space.solve(
+            self._union, depth, tol=CONTACT_TOL, max_iter=CONTACT_MAX_ITER, initial=initial
+        )
         if not converged:
-            warnings.warn(f"the contact solver did not converge at depth {depth:g} m in "
-                          f"{CONTACT_MAX_ITER} iterations; try another `grid_spacing`",
-                          RuntimeWarning, stacklevel=4)
+            warnings.warn(
+                f"the contact solver did not converge at depth {depth:g} m in "
+                f"{CONTACT_MAX_ITER} iterations; try another `grid_spacing`",
+                RuntimeWarning,
+                stacklevel=4,
+            )
         while len(self._solved) >= FIELD_CACHE:
             self._solved.pop(next(iter(self._solved)))
         self._solved[depth] = p
         owner = np.where(p > 0, self._union_owner, -1)
         k = len(self.indenters)
-        contrib = np.stack([self._space.displacement(np.where(owner == i, p, 0.0)) for i in range(k)])
+        contrib = np.stack(
+            [self._space.displacement(np.where(owner == i, p, 0.0)) for i in range(k)]
+        )
         contrib = np.maximum(contrib, 0.0)  # FFT round-off far from the contact
-        loads = np.array([p[owner == i].sum() for i in range(k)]) * self.grid.spacing**2 * self.modulus
+        loads = (
+            np.array([p[owner == i].sum() for i in range(k)]) * self.grid.spacing**2 * self.modulus
+        )
         return DepthField(pen, contrib, owner, p * self.modulus, loads, self, depth)
 
     # -- profile mode ----------------------------------------------------------------------
@@ -276,11 +312,17 @@ class Mechanics:
             u, owner = self._closed_form(xy, fld.penetration)
             return u[:, None], owner
         if self.method == "profile":
-            contrib = np.stack([self._profile_contribution(i, ind.core_distance(xy), fld.penetration[i])
-                                for i, ind in enumerate(self.indenters)])
+            contrib = np.stack(
+                [
+                    self._profile_contribution(i, ind.core_distance(xy), fld.penetration[i])
+                    for i, ind in enumerate(self.indenters)
+                ]
+            )
             profiles = np.stack([ind.profile(xy) for ind in self.indenters])
             owner = self._profile_owner(profiles, contrib, fld.penetration)
             return contrib.T, owner
         contrib = np.stack([self.grid.sample(fld.contributions[i], xy) for i in range(k)], axis=1)
-        owner = np.rint(self.grid.sample(fld.owner.astype(np.float64), xy, order=0)).astype(np.int64)
+        owner = np.rint(self.grid.sample(fld.owner.astype(np.float64), xy, order=0)).astype(
+            np.int64
+        )
         return contrib, owner

@@ -96,14 +96,25 @@ class _Scene:
             z = self.sheet.base(xy) - w + self.noise * self.gen.standard_normal(len(xy))
             points = self.to_output(np.column_stack([xy, z]))
             sigma = np.full(len(xy), self.noise)
-            cloud = PointCloud.from_points(points, source=f"simulate_sequence frame {k}", up=self.rotation[:, 2])
+            cloud = PointCloud.from_points(
+                points, source=f"simulate_sequence frame {k}", up=self.rotation[:, 2]
+            )
             valid = np.ones(len(xy), dtype=bool)
         else:
             cam = self.camera
             key = (fld.key, float(offset[0]), float(offset[1]))
             if key not in self._renders:  # frames with the same field and offset look the same
-                self._renders = {key: cast_rays(cam, total_grid, mech.grid, offset, self.sheet.size,
-                                                self.sheet.curvature, rays=self.rays)}
+                self._renders = {
+                    key: cast_rays(
+                        cam,
+                        total_grid,
+                        mech.grid,
+                        offset,
+                        self.sheet.size,
+                        self.sheet.curvature,
+                        rays=self.rays,
+                    )
+                }
             xy, zcam, valid = self._renders[key]
             seen_tool = np.zeros(len(xy), dtype=bool)
             if self.tool is not None:  # the tool hides the sheet where it is nearer the camera
@@ -123,21 +134,34 @@ class _Scene:
             points = self.rays * z[:, None]
             points[~(valid | seen_tool)] = np.nan
             sigma = cam.sigma(zcam)
-            cloud = PointCloud.from_grid(points.reshape(cam.height, cam.width, 3),
-                                         source=f"simulate_sequence frame {k}", viewpoint=(0, 0, 0))
+            cloud = PointCloud.from_grid(
+                points.reshape(cam.height, cam.width, 3),
+                source=f"simulate_sequence frame {k}",
+                viewpoint=(0, 0, 0),
+            )
         labels = footprint_labels(contrib, fld.penetration, sigma, fraction, n_sigmas)
         labels[~valid] = -1
         if self.camera is not None:
             labels[seen_tool] = TOOL_LABEL
         truth = {
-            "index": k, "file": f"frame_{k:04d}.{'pcd' if self.camera else 'ply'}",
-            "depth_command": float(depth), "offset": [float(offset[0]), float(offset[1])],
-            "n_points": int(cloud.n_points), "n_valid": int(cloud.n_valid),
+            "index": k,
+            "file": f"frame_{k:04d}.{'pcd' if self.camera else 'ply'}",
+            "depth_command": float(depth),
+            "offset": [float(offset[0]), float(offset[1])],
+            "n_points": int(cloud.n_points),
+            "n_valid": int(cloud.n_valid),
             "deformations": self._deformations(fld, total_grid, offset, fraction, n_sigmas),
         }
         truth["deformations"] = [dict(d) for d in truth["deformations"]]
-        return SimFrame(cloud=cloud, displacement=-w, labels=labels, contact=owner >= 0, truth=truth,
-                        contributions=-contrib, noise_sigma=sigma)
+        return SimFrame(
+            cloud=cloud,
+            displacement=-w,
+            labels=labels,
+            contact=owner >= 0,
+            truth=truth,
+            contributions=-contrib,
+            noise_sigma=sigma,
+        )
 
     def _deformations(self, fld, total_grid, offset, fraction, n_sigmas) -> list[dict]:
         key = (fld.key, float(offset[0]), float(offset[1]))
@@ -155,8 +179,13 @@ class _Scene:
             sigma = self.noise
         else:
             sigma = self.camera.sigma(self.to_output(surface)[..., 2])
-        labels = footprint_labels(np.moveaxis(fld.contributions, 0, -1), fld.penetration,
-                                  np.broadcast_to(sigma, total_grid.shape), fraction, n_sigmas)
+        labels = footprint_labels(
+            np.moveaxis(fld.contributions, 0, -1),
+            fld.penetration,
+            np.broadcast_to(sigma, total_grid.shape),
+            fraction,
+            n_sigmas,
+        )
         labels[~inside] = -1
         cell_area = grid.spacing**2
         out = []
@@ -170,15 +199,17 @@ class _Scene:
             contact_center = None
             if touch.any():
                 contact_center = [float(v) for v in self.to_output(surface[touch].mean(axis=0))]
-            out.append({
-                "id": i,
-                "center": [float(v) for v in self.to_output(centre3)],
-                "contact_center": contact_center,
-                "depth": -float(fld.penetration[i]),
-                "max_displacement": -float(total_grid[fp].max()) if fp.any() else 0.0,
-                "area": float(fp.sum() * cell_area),
-                "volume": -float(total_grid[fp].sum() * cell_area),
-                "contact_area": float(touch.sum() * cell_area),
-                "force": None if fld.loads is None else float(fld.loads[i]),
-            })
+            out.append(
+                {
+                    "id": i,
+                    "center": [float(v) for v in self.to_output(centre3)],
+                    "contact_center": contact_center,
+                    "depth": -float(fld.penetration[i]),
+                    "max_displacement": -float(total_grid[fp].max()) if fp.any() else 0.0,
+                    "area": float(fp.sum() * cell_area),
+                    "volume": -float(total_grid[fp].sum() * cell_area),
+                    "contact_area": float(touch.sum() * cell_area),
+                    "force": None if fld.loads is None else float(fld.loads[i]),
+                }
+            )
         return out

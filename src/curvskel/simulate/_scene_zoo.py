@@ -73,8 +73,20 @@ from ._scene_zoo_specs import scene_zoo_specs
 from ._zoo import footprint_labels
 from ._zoo_shapes import Cap, Compact, Gaussian, Punch
 
-__all__ = ["SCENE_AXES", "CLUTTER", "Box", "Can", "SceneSpec", "BuiltScene", "build", "camera_of", "isolate",
-           "scene_zoo_specs", "score", "score_labelled"]
+__all__ = [
+    "SCENE_AXES",
+    "CLUTTER",
+    "Box",
+    "Can",
+    "SceneSpec",
+    "BuiltScene",
+    "build",
+    "camera_of",
+    "isolate",
+    "scene_zoo_specs",
+    "score",
+    "score_labelled",
+]
 
 #: The indenter may not sink into the table deeper than this (m) anywhere.
 _PENETRATION_TOL = 1e-7
@@ -154,33 +166,52 @@ def isolate(scene: BuiltScene, surfaces=None) -> BuiltScene:
     source = f"{cloud.source} (surfaces {', '.join(scene.surfaces[i] for i in keep_ids)} only)"
     if cloud.shape is not None:
         pts = np.where(keep[:, None], cloud.points, np.nan)
-        new = PointCloud.from_grid(pts.reshape(*cloud.shape, 3), source=source,
-                                   viewpoint=cloud.viewpoint)
+        new = PointCloud.from_grid(
+            pts.reshape(*cloud.shape, 3), source=source, viewpoint=cloud.viewpoint
+        )
         idx = np.arange(cloud.n_points)
     else:
         idx = np.flatnonzero(keep)
         new = PointCloud.from_points(cloud.points[idx], source=source)
     labels = np.where(keep, scene.labels, -1)[idx]
     surface = np.where(keep, scene.surface, -1)[idx]
-    return dataclasses.replace(scene, cloud=new, surface=surface, labels=labels,
-                               own=np.where(keep, scene.own, 0.0)[:, idx],
-                               noise=np.where(keep, scene.noise, np.nan)[idx],
-                               depth=np.where(keep, scene.depth, np.nan)[idx],
-                               clutter=np.where(keep, scene.clutter, 0)[idx].astype(np.int8))
+    return dataclasses.replace(
+        scene,
+        cloud=new,
+        surface=surface,
+        labels=labels,
+        own=np.where(keep, scene.own, 0.0)[:, idx],
+        noise=np.where(keep, scene.noise, np.nan)[idx],
+        depth=np.where(keep, scene.depth, np.nan)[idx],
+        clutter=np.where(keep, scene.clutter, 0)[idx].astype(np.int8),
+    )
 
 
 def camera_of(spec: SceneSpec) -> Camera:
     """The :class:`Camera` of ``spec``."""
-    return Camera(width=spec.resolution[0], height=spec.resolution[1], fx=spec.focal,
-                  distance=spec.distance, tilt=math.radians(spec.tilt),
-                  azimuth=math.radians(spec.azimuth), depth_noise=spec.depth_noise,
-                  quantization=spec.quantization)
+    return Camera(
+        width=spec.resolution[0],
+        height=spec.resolution[1],
+        fx=spec.focal,
+        distance=spec.distance,
+        tilt=math.radians(spec.tilt),
+        azimuth=math.radians(spec.azimuth),
+        depth_noise=spec.depth_noise,
+        quantization=spec.quantization,
+    )
 
 
 def _vertical_face(surface, centre, outward, half_width, half_height, shapes=(), centres=()):
     m = np.asarray(outward, dtype=np.float64)
-    return Face(surface, np.asarray(centre, dtype=np.float64), np.cross(_Z, m), _Z.copy(),
-                (half_width, half_height), shapes, centres)
+    return Face(
+        surface,
+        np.asarray(centre, dtype=np.float64),
+        np.cross(_Z, m),
+        _Z.copy(),
+        (half_width, half_height),
+        shapes,
+        centres,
+    )
 
 
 class _Layout:
@@ -189,14 +220,22 @@ class _Layout:
     def __init__(self, spec: SceneSpec, camera_position):
         self.prims: list = []
         self.names: list[str] = []
-        self.defs: list[tuple[int, int, Gaussian | Compact | Cap | Punch, tuple]] = []  # surface, primitive, shape, centre
+        self.defs: list[
+            tuple[int, int, Gaussian | Compact | Cap | Punch, tuple]
+        ] = []  # surface, primitive, shape, centre
         self.indenter: dict | None = None
         self._table(spec)
         if spec.floor:
-            self._add(f"floor {spec.floor_drop:g} m below",
-                      lambda sid: Face(sid, np.array([0.0, 0.0, -spec.floor_drop]),
-                                       np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]),
-                                       (50.0, 50.0)))
+            self._add(
+                f"floor {spec.floor_drop:g} m below",
+                lambda sid: Face(
+                    sid,
+                    np.array([0.0, 0.0, -spec.floor_drop]),
+                    np.array([1.0, 0.0, 0.0]),
+                    np.array([0.0, 1.0, 0.0]),
+                    (50.0, 50.0),
+                ),
+            )
         for i, box in enumerate(spec.boxes):
             self._box(i, box)
         for i, can in enumerate(spec.cans):
@@ -213,16 +252,31 @@ class _Layout:
         (lx, ly), (cx, cy), t = spec.table_size, spec.table_center, spec.table_thickness
         shapes = spec.deformations
         centres = tuple((s.center[0] - cx, s.center[1] - cy) for s in shapes)
-        self._add("table top", lambda sid: Face(sid, np.array([cx, cy, 0.0]),
-                                                np.array([1.0, 0.0, 0.0]),
-                                                np.array([0.0, 1.0, 0.0]),
-                                                (lx / 2, ly / 2), shapes, centres),
-                  shapes, centres)
-        for label, m, half in (("+x", (1, 0, 0), ly / 2), ("-x", (-1, 0, 0), ly / 2),
-                               ("+y", (0, 1, 0), lx / 2), ("-y", (0, -1, 0), lx / 2)):
+        self._add(
+            "table top",
+            lambda sid: Face(
+                sid,
+                np.array([cx, cy, 0.0]),
+                np.array([1.0, 0.0, 0.0]),
+                np.array([0.0, 1.0, 0.0]),
+                (lx / 2, ly / 2),
+                shapes,
+                centres,
+            ),
+            shapes,
+            centres,
+        )
+        for label, m, half in (
+            ("+x", (1, 0, 0), ly / 2),
+            ("-x", (-1, 0, 0), ly / 2),
+            ("+y", (0, 1, 0), lx / 2),
+            ("-y", (0, -1, 0), lx / 2),
+        ):
             c = (cx + m[0] * lx / 2, cy + m[1] * ly / 2, -t / 2)
-            self._add(f"table side {label}",
-                      lambda sid, c=c, m=m, half=half: _vertical_face(sid, c, m, half, t / 2))
+            self._add(
+                f"table side {label}",
+                lambda sid, c=c, m=m, half=half: _vertical_face(sid, c, m, half, t / 2),
+            )
 
     def _box(self, i, box):
         a, b, h = box.size
@@ -232,24 +286,40 @@ class _Layout:
         base = np.array([box.center[0], box.center[1], 0.0])
         shapes = box.deformations
         centres = tuple(tuple(s.center) for s in shapes)
-        self._add(f"box {i} top", lambda sid: Face(sid, base + h * _Z, eu, ev, (a / 2, b / 2),
-                                                   shapes, centres), shapes, centres)
-        for label, m, reach, half in (("+u", eu, a / 2, b / 2), ("-u", -eu, a / 2, b / 2),
-                                      ("+v", ev, b / 2, a / 2), ("-v", -ev, b / 2, a / 2)):
+        self._add(
+            f"box {i} top",
+            lambda sid: Face(sid, base + h * _Z, eu, ev, (a / 2, b / 2), shapes, centres),
+            shapes,
+            centres,
+        )
+        for label, m, reach, half in (
+            ("+u", eu, a / 2, b / 2),
+            ("-u", -eu, a / 2, b / 2),
+            ("+v", ev, b / 2, a / 2),
+            ("-v", -ev, b / 2, a / 2),
+        ):
             c = base + reach * m + (h / 2) * _Z
-            self._add(f"box {i} side {label}",
-                      lambda sid, c=c, m=m, half=half: _vertical_face(sid, c, m, half, h / 2))
+            self._add(
+                f"box {i} side {label}",
+                lambda sid, c=c, m=m, half=half: _vertical_face(sid, c, m, half, h / 2),
+            )
 
     def _can(self, i, can, camera_position):
         toward = np.asarray(camera_position[:2]) - np.asarray(can.center)
         theta0 = math.atan2(toward[1], toward[0])
         shapes = can.deformations
         centres = tuple(tuple(s.center) for s in shapes)
-        self._add(f"can {i} side", lambda sid: Side(sid, tuple(can.center), 0.0, can.height,
-                                                    can.radius, theta0, shapes, centres),
-                  shapes, centres)
-        self._add(f"can {i} top", lambda sid: Disc(sid, np.array([*can.center, can.height]),
-                                                   can.radius))
+        self._add(
+            f"can {i} side",
+            lambda sid: Side(
+                sid, tuple(can.center), 0.0, can.height, can.radius, theta0, shapes, centres
+            ),
+            shapes,
+            centres,
+        )
+        self._add(
+            f"can {i} top", lambda sid: Disc(sid, np.array([*can.center, can.height]), can.radius)
+        )
 
     def add_indenter(self, spec: SceneSpec):
         ind = spec.indenter
@@ -268,8 +338,10 @@ class _Layout:
         xy = np.stack(np.meshgrid(g + c[0], g + c[1]), axis=-1)
         lower = lowest + ind.profile(xy)
         if np.any(lower < height(xy) - _PENETRATION_TOL):
-            raise ValueError(f"{spec.name}: the indenter sinks into the table; lift it or "
-                             f"make it narrower than the dent")
+            raise ValueError(
+                f"{spec.name}: the indenter sinks into the table; lift it or "
+                f"make it narrower than the dent"
+            )
         tip = np.array([c[0], c[1], lowest + ind.radius])
         if isinstance(ind, Fingertip):
             end = tip + ind.length * ind.axis
@@ -277,8 +349,11 @@ class _Layout:
         else:
             end = tip
             self._add("indenter", lambda sid: Ball(sid, tip, ind.radius))
-        self.indenter = {"tip_center": tip.tolist(), "end_center": end.tolist(),
-                         "radius": ind.radius}
+        self.indenter = {
+            "tip_center": tip.tolist(),
+            "end_center": end.tolist(),
+            "radius": ind.radius,
+        }
 
 
 def _edges(z, surface, shape):
@@ -331,8 +406,12 @@ def build(spec: SceneSpec, rng=None) -> BuiltScene:
     hits = cast(position, dirs, layout.prims)
     with np.errstate(invalid="ignore"):
         cos_inc = -np.einsum("ij,ij->i", dirs, hits.normal) / np.linalg.norm(dirs, axis=1)
-        valid = (np.isfinite(hits.depth) & (hits.depth >= camera.min_range)
-                 & (hits.depth <= camera.max_range) & (cos_inc >= math.cos(camera.max_incidence)))
+        valid = (
+            np.isfinite(hits.depth)
+            & (hits.depth >= camera.min_range)
+            & (hits.depth <= camera.max_range)
+            & (cos_inc >= math.cos(camera.max_incidence))
+        )
     n = len(dirs)
     surface = np.where(valid, hits.surface, -1).astype(np.int32)
     z = np.where(valid, hits.depth, np.nan)
@@ -385,28 +464,50 @@ def build(spec: SceneSpec, rng=None) -> BuiltScene:
     for g, d in enumerate(depths):
         seen = own[g][surface == hosts[g]]
         if seen.size == 0 or not np.any(labels == g):
-            raise ValueError(f"{spec.name}: deformation {g} on the {layout.names[hosts[g]]} "
-                             "is not in view")
+            raise ValueError(
+                f"{spec.name}: deformation {g} on the {layout.names[hosts[g]]} is not in view"
+            )
         visible.append(float(seen.min() if d < 0 else seen.max()))
 
     cam_points = rays * measured[:, None]
     source = f"curvskel scene zoo: {spec.name}"
     if spec.output == "frame":
-        cloud = PointCloud.from_grid(cam_points.reshape(camera.height, camera.width, 3),
-                                     source=source, viewpoint=(0.0, 0.0, 0.0))
+        cloud = PointCloud.from_grid(
+            cam_points.reshape(camera.height, camera.width, 3),
+            source=source,
+            viewpoint=(0.0, 0.0, 0.0),
+        )
         keep = np.arange(n)
     else:
         keep = np.flatnonzero(valid)[gen.permutation(int(valid.sum()))]
-        pts = cam_points[keep] if spec.output == "scan-camera" else position + \
-            measured[keep, None] * dirs[keep]
+        pts = (
+            cam_points[keep]
+            if spec.output == "scan-camera"
+            else position + measured[keep, None] * dirs[keep]
+        )
         cloud = PointCloud.from_points(pts, source=source)
-    params = {"spec": spec.to_dict(), "camera": camera.describe(),
-              "camera_position": position.tolist(), "n_points": int(cloud.n_points),
-              "n_valid": int(cloud.n_valid), "surfaces": list(layout.names),
-              "indenter": layout.indenter,
-              "lengths": "metres; world frame = the table's, origin at the target"}
-    return BuiltScene(spec=spec, cloud=cloud, surface=surface[keep], surfaces=tuple(layout.names),
-                      labels=labels[keep], own=own[:, keep], hosts=hosts, depths=depths,
-                      clutter=clutter[keep],
-                      visible_depths=tuple(visible), noise=sigma[keep], depth=z[keep],
-                      parameters=params)
+    params = {
+        "spec": spec.to_dict(),
+        "camera": camera.describe(),
+        "camera_position": position.tolist(),
+        "n_points": int(cloud.n_points),
+        "n_valid": int(cloud.n_valid),
+        "surfaces": list(layout.names),
+        "indenter": layout.indenter,
+        "lengths": "metres; world frame = the table's, origin at the target",
+    }
+    return BuiltScene(
+        spec=spec,
+        cloud=cloud,
+        surface=surface[keep],
+        surfaces=tuple(layout.names),
+        labels=labels[keep],
+        own=own[:, keep],
+        hosts=hosts,
+        depths=depths,
+        clutter=clutter[keep],
+        visible_depths=tuple(visible),
+        noise=sigma[keep],
+        depth=z[keep],
+        parameters=params,
+    )

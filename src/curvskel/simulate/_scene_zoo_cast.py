@@ -100,16 +100,22 @@ class Face:
             front = np.flatnonzero((dn < 0.0) & (w0 > hi))
             sa, sb = (hi - w0) / dn[front], (lo - w0) / dn[front]
             ss = sa[:, None] + (sb - sa)[:, None] * np.linspace(0.0, 1.0, MARCH_SAMPLES + 1)
-            moved = np.abs(self.displacement(u0 + ss * du[front, None],
-                                             v0 + ss * dv[front, None])).max(axis=1) > _NEGLIGIBLE
+            moved = (
+                np.abs(self.displacement(u0 + ss * du[front, None], v0 + ss * dv[front, None])).max(
+                    axis=1
+                )
+                > _NEGLIGIBLE
+            )
             rays = front[moved]
             dnr, dur, dvr = dn[rays], du[rays], dv[rays]
 
             def phi(sv, rows):
                 def col(a):
                     return a[rows][:, None] if sv.ndim == 2 else a[rows]
-                return (w0 + sv * col(dnr)
-                        - self.displacement(u0 + sv * col(dur), v0 + sv * col(dvr)))
+
+                return (
+                    w0 + sv * col(dnr) - self.displacement(u0 + sv * col(dur), v0 + sv * col(dvr))
+                )
 
             root = _first_root(phi, sa[moved], sb[moved])
             s[rays] = np.where(np.isfinite(root), root, np.inf)
@@ -199,8 +205,11 @@ class Disc:
             u = o[0] + s * d[:, 0] - self.center[0]
             v = o[1] + s * d[:, 1] - self.center[1]
             ok = (s > 0) & (u * u + v * v <= self.radius**2)
-        return (np.where(ok, s, np.inf), np.column_stack([u, v]),
-                np.broadcast_to(np.array([0.0, 0.0, 1.0]), d.shape))
+        return (
+            np.where(ok, s, np.inf),
+            np.column_stack([u, v]),
+            np.broadcast_to(np.array([0.0, 0.0, 1.0]), d.shape),
+        )
 
 
 def _sphere_entry(o, d, c, r):

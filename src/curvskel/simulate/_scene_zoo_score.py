@@ -14,8 +14,7 @@ import numpy as np
 from ._zoo import greedy_matches, score_matched
 from ._zoo_shapes import MATCH_IOU
 
-__all__ = ["score", "score_labelled", "TABLE_LABELS", "OBJECT_LABEL", "TABLE_IOU",
-           "OBJECT_PURITY"]
+__all__ = ["score", "score_labelled", "TABLE_LABELS", "OBJECT_LABEL", "TABLE_IOU", "OBJECT_PURITY"]
 
 #: mOSD labels: 1-9 are (parts of) the supporting table, 20 and up the objects
 #: (20-29 the first, 30-39 the second, ...), 0 the NaN points.
@@ -38,8 +37,7 @@ def _found_columns(analysis, n):
     for j, d in enumerate(defs):
         column[int(d.id) + 1] = j
     cloud = getattr(analysis, "cloud", None)
-    valid = (np.asarray(cloud.valid, dtype=bool) if cloud is not None
-             else np.ones(n, dtype=bool))
+    valid = np.asarray(cloud.valid, dtype=bool) if cloud is not None else np.ones(n, dtype=bool)
     return column[np.where(valid, found, -1) + 1], defs, valid
 
 
@@ -118,11 +116,17 @@ def score(analysis, scene) -> dict:
         why.append(f"{len(fps)} false positive(s) (on {', '.join(fp_surfaces)})")
     ious, errors, found_depths, kinds = score_matched(defs, iou, by_true, scene.visible_depths, why)
     return {
-        "n_true": n_true, "n_found": n_found,
+        "n_true": n_true,
+        "n_found": n_found,
         "matches": [[i, int(defs[j].id), float(iou[i, j])] for i, j in matches],
-        "iou": ious, "depth_error": errors, "found_depth": found_depths,
-        "true_depth": [float(d) for d in scene.visible_depths], "kind_ok": kinds,
-        "false_positives": fps, "fp_surfaces": fp_surfaces, "passed": not why,
+        "iou": ious,
+        "depth_error": errors,
+        "found_depth": found_depths,
+        "true_depth": [float(d) for d in scene.visible_depths],
+        "kind_ok": kinds,
+        "false_positives": fps,
+        "fp_surfaces": fp_surfaces,
+        "passed": not why,
         "why": "; ".join(why),
     }
 
@@ -153,8 +157,9 @@ def score_labelled(analysis, labels) -> dict:
     """
     labels = np.asarray(labels).astype(np.int64).ravel()
     f, defs, valid = _found_columns(analysis, len(labels))
-    group = np.where(labels >= OBJECT_LABEL, labels // 10, np.where(
-        np.isin(labels, list(TABLE_LABELS)), 1, 0))  # 1 table, 2.. objects, 0 none
+    group = np.where(
+        labels >= OBJECT_LABEL, labels // 10, np.where(np.isin(labels, list(TABLE_LABELS)), 1, 0)
+    )  # 1 table, 2.. objects, 0 none
     group = np.where(valid, group, 0)
     owners = [_majority(group, f == j, int(group.max()) + 1) for j in range(len(defs))]
     on_table = sum(o == 1 for o in owners)
@@ -186,6 +191,13 @@ def score_labelled(analysis, labels) -> dict:
         low = [f"{k}: {v:.2f}" for k, v in purity.items() if v < OBJECT_PURITY]
         if low:
             why.append(f"objects sharing surfaces ({', '.join(low)})")
-    return {"n_found": len(defs), "on_table": int(on_table), "on_objects": int(on_objects),
-            "elsewhere": int(len(defs) - on_table - on_objects), "table_iou": table_iou,
-            "object_purity": purity, "passed": not why, "why": "; ".join(why)}
+    return {
+        "n_found": len(defs),
+        "on_table": int(on_table),
+        "on_objects": int(on_objects),
+        "elsewhere": int(len(defs) - on_table - on_objects),
+        "table_iou": table_iou,
+        "object_purity": purity,
+        "passed": not why,
+        "why": "; ".join(why),
+    }

@@ -11,8 +11,18 @@ from ._zoo_shapes import _shape_dict
 
 __all__ = ["SCENE_AXES", "OUTPUTS", "Box", "Can", "SceneSpec"]
 
-SCENE_AXES = ("camera-angle", "floor", "objects", "on-object", "indenter", "outliers",
-              "weak-strong", "broad-shallow", "unorganized", "noise-only")
+SCENE_AXES = (
+    "camera-angle",
+    "floor",
+    "objects",
+    "on-object",
+    "indenter",
+    "outliers",
+    "weak-strong",
+    "broad-shallow",
+    "unorganized",
+    "noise-only",
+)
 #: ``"frame"``: the organized camera frame; ``"scan"``: its valid points as an
 #: ``(N, 3)`` cloud in the table's frame (+z up, towards the sensor), shuffled,
 #: without a viewpoint; ``"scan-camera"``: the same in camera coordinates.
@@ -184,18 +194,26 @@ class SceneSpec:
         if not 0.0 <= self.tilt < 85.0:
             raise ValueError(f"`tilt` must be in [0, 85) degrees; got {self.tilt!r}")
         if not (0.0 <= self.outliers <= 0.2 and 0.0 <= self.flying <= 1.0):
-            raise ValueError(f"`outliers` must be in [0, 0.2] and `flying` in [0, 1]; "
-                             f"got {self.outliers!r}, {self.flying!r}")
-        hosts = [self.deformations] + [b.deformations for b in self.boxes] \
+            raise ValueError(
+                f"`outliers` must be in [0, 0.2] and `flying` in [0, 1]; "
+                f"got {self.outliers!r}, {self.flying!r}"
+            )
+        hosts = (
+            [self.deformations]
+            + [b.deformations for b in self.boxes]
             + [c.deformations for c in self.cans]
+        )
         for shapes in hosts:
             if any(s.center is None for s in shapes):
                 raise ValueError(f"{self.name}: every deformation of a scene needs its `center`")
 
     @property
     def n_deformations(self) -> int:
-        return (len(self.deformations) + sum(len(b.deformations) for b in self.boxes)
-                + sum(len(c.deformations) for c in self.cans))
+        return (
+            len(self.deformations)
+            + sum(len(b.deformations) for b in self.boxes)
+            + sum(len(c.deformations) for c in self.cans)
+        )
 
     @property
     def focal(self) -> float:
@@ -203,11 +221,15 @@ class SceneSpec:
 
     def describe(self) -> str:
         """A short line: camera, clutter and deformations (in mm)."""
-        parts = [f"camera {self.tilt:g} deg at {self.distance:g} m, k {self.depth_noise:g}, "
-                 f"q {self.quantization:g}, {self.resolution[0]}x{self.resolution[1]}"]
+        parts = [
+            f"camera {self.tilt:g} deg at {self.distance:g} m, k {self.depth_noise:g}, "
+            f"q {self.quantization:g}, {self.resolution[0]}x{self.resolution[1]}"
+        ]
         if self.floor:
-            parts.append(f"floor {self.floor_drop:g} m below"
-                         + (f", flying {self.flying:g}" if self.flying else ""))
+            parts.append(
+                f"floor {self.floor_drop:g} m below"
+                + (f", flying {self.flying:g}" if self.flying else "")
+            )
         for b in self.boxes:
             parts.append("box " + "x".join(f"{v * 1e3:.0f}" for v in b.size) + " mm")
         for c in self.cans:
@@ -217,19 +239,26 @@ class SceneSpec:
             what = type(ind).__name__.lower()
             if isinstance(ind, Fingertip):
                 what += f" {math.degrees(ind.angle):.0f} deg"
-            parts.append(f"{what} R {ind.radius * 1e3:g} mm"
-                         + (f" lifted {ind.lift * 1e3:g} mm" if ind.lift else ""))
+            parts.append(
+                f"{what} R {ind.radius * 1e3:g} mm"
+                + (f" lifted {ind.lift * 1e3:g} mm" if ind.lift else "")
+            )
         if self.outliers:
             parts.append(f"outliers {100 * self.outliers:g} %")
         if self.clusters:
             parts.append(f"{self.clusters} stray clusters")
-        for where, shapes in ([("the table", self.deformations)]
-                              + [(f"box {i}", b.deformations) for i, b in enumerate(self.boxes)]
-                              + [(f"can {i}", c.deformations) for i, c in enumerate(self.cans)]):
+        for where, shapes in (
+            [("the table", self.deformations)]
+            + [(f"box {i}", b.deformations) for i, b in enumerate(self.boxes)]
+            + [(f"can {i}", c.deformations) for i, c in enumerate(self.cans)]
+        ):
             for s in shapes:
                 d = _shape_dict(s)
-                dims = ", ".join(f"{k} {v * 1e3:.3g}" for k, v in d.items()
-                                 if k in ("sigma", "sigma_minor", "radius") and v is not None)
+                dims = ", ".join(
+                    f"{k} {v * 1e3:.3g}"
+                    for k, v in d.items()
+                    if k in ("sigma", "sigma_minor", "radius") and v is not None
+                )
                 parts.append(f"{d['shape']} {s.depth * 1e3:+g} mm ({dims} mm) on {where}")
         if self.output != "frame":
             parts.append(f"as {self.output}")

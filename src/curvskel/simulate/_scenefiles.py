@@ -102,13 +102,21 @@ def write_sequence(sequence, out_dir) -> Path:
             if frame.cloud.organized:
                 _write_pcd(path, frame.cloud.grid)
             else:
-                write_ply(path, frame.cloud.points,
-                          comments=[f"curvskel.simulate frame {info['index']}"])
-            arrays = {"displacement": frame.displacement, "labels": frame.labels,
-                      "contact": frame.contact, "valid": frame.cloud.valid,
-                      "contributions": frame.contributions, "noise_sigma": frame.noise_sigma}
-            _atomic_write(out / f"frame_{info['index']:04d}_truth.npz",
-                          lambda fh, arrays=arrays: np.savez(fh, **arrays))
+                write_ply(
+                    path, frame.cloud.points, comments=[f"curvskel.simulate frame {info['index']}"]
+                )
+            arrays = {
+                "displacement": frame.displacement,
+                "labels": frame.labels,
+                "contact": frame.contact,
+                "valid": frame.cloud.valid,
+                "contributions": frame.contributions,
+                "noise_sigma": frame.noise_sigma,
+            }
+            _atomic_write(
+                out / f"frame_{info['index']:04d}_truth.npz",
+                lambda fh, arrays=arrays: np.savez(fh, **arrays),
+            )
         text = json.dumps(sequence.truth, indent=1, allow_nan=False)
         _atomic_write(out / "truth.json", lambda fh: fh.write(text.encode("utf-8")))
     except OSError as exc:
@@ -128,8 +136,9 @@ def read_truth(out_dir) -> SequenceTruth:
     folder = Path(out_dir)
     path = folder / "truth.json"
     if not path.is_file():
-        raise CloudFormatError(f"{str(path)!r}: no such file; is {str(folder)!r} a folder written "
-                               f"by write_sequence?")
+        raise CloudFormatError(
+            f"{str(path)!r}: no such file; is {str(folder)!r} a folder written by write_sequence?"
+        )
     try:
         truth = json.loads(path.read_text(encoding="utf-8"))
         entries = truth["frames"]

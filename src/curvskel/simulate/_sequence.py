@@ -84,9 +84,12 @@ class Sheet:
         curvature = check_vector(self.curvature, "curvature", 2)
         bend = max(abs(k) * s / 2 for k, s in zip(curvature, size, strict=True))
         if bend > 0.3:
-            warnings.warn(f"`curvature` {curvature} bends the sheet by {np.degrees(bend):.0f} degrees "
-                          f"at its edges; the displacements are only accurate on gently curved sheets",
-                          CurvskelWarning, stacklevel=3)
+            warnings.warn(
+                f"`curvature` {curvature} bends the sheet by {np.degrees(bend):.0f} degrees "
+                f"at its edges; the displacements are only accurate on gently curved sheets",
+                CurvskelWarning,
+                stacklevel=3,
+            )
         object.__setattr__(self, "size", size)
         object.__setattr__(self, "normal", tuple(float(v) for v in normal / np.linalg.norm(normal)))
         object.__setattr__(self, "offset", check_vector(self.offset, "offset", 3))
@@ -155,10 +158,14 @@ class Trajectory:
         object.__setattr__(self, "clearance", check_nonnegative(self.clearance, "clearance"))
         total = self.approach + self.press + self.hold + self.release
         if total > self.n_frames:
-            raise ValueError(f"`approach` + `press` + `hold` + `release` = {total} must be at most "
-                             f"`n_frames` = {self.n_frames}")
+            raise ValueError(
+                f"`approach` + `press` + `hold` + `release` = {total} must be at most "
+                f"`n_frames` = {self.n_frames}"
+            )
         if self.hold == 0 and any(self.slide):
-            raise ValueError(f"`slide` {self.slide} needs `hold` > 0: the indenters slide while holding")
+            raise ValueError(
+                f"`slide` {self.slide} needs `hold` > 0: the indenters slide while holding"
+            )
 
     @property
     def onset_frame(self) -> int:
@@ -179,11 +186,11 @@ class Trajectory:
         out = np.zeros(self.n_frames)
         if a:
             out[:a] = -self.clearance * (a - k[:a]) / a
-        out[a:a + p] = self.max_depth * (k[a:a + p] - a + 1) / p
-        out[a + p:a + p + h] = self.max_depth
+        out[a : a + p] = self.max_depth * (k[a : a + p] - a + 1) / p
+        out[a + p : a + p + h] = self.max_depth
         if r:
-            j = k[a + p + h:a + p + h + r] - (a + p + h)
-            out[a + p + h:a + p + h + r] = self.max_depth * (1.0 - (j + 1) / r)
+            j = k[a + p + h : a + p + h + r] - (a + p + h)
+            out[a + p + h : a + p + h + r] = self.max_depth * (1.0 - (j + 1) / r)
         return out
 
     def offsets(self) -> NDArray[np.float64]:
@@ -230,14 +237,18 @@ def _as_indenters(indenters) -> tuple:
     try:
         items = tuple(indenters)
     except TypeError:
-        raise TypeError(f"`indenters` must be an indenter (Sphere, Cube, FlatPunch, Fingertip) or a "
-                        f"sequence of them; got {type(indenters).__name__}") from None
+        raise TypeError(
+            f"`indenters` must be an indenter (Sphere, Cube, FlatPunch, Fingertip) or a "
+            f"sequence of them; got {type(indenters).__name__}"
+        ) from None
     if not items:
         raise ValueError("`indenters` is empty; give at least one indenter")
     for i, item in enumerate(items):
         if not isinstance(item, _Indenter):
-            raise TypeError(f"`indenters[{i}]` must be a Sphere, Cube, FlatPunch or Fingertip; "
-                            f"got {type(item).__name__}")
+            raise TypeError(
+                f"`indenters[{i}]` must be a Sphere, Cube, FlatPunch or Fingertip; "
+                f"got {type(item).__name__}"
+            )
     return items
 
 
@@ -252,23 +263,42 @@ def _choose_grid(indenters, sheet: Sheet, offsets, grid_spacing) -> Grid:
         hi = np.maximum(hi, c + ind.reach)
     extent = float((hi - lo).max())
     if grid_spacing is None:
-        h = min(min(sheet.size) / GRID_CELLS_PER_SHEET,
-                min(ind.size for ind in indenters) / GRID_CELLS_PER_RADIUS)
+        h = min(
+            min(sheet.size) / GRID_CELLS_PER_SHEET,
+            min(ind.size for ind in indenters) / GRID_CELLS_PER_RADIUS,
+        )
         h = max(h, extent / MAX_AUTO_GRID_CELLS)
     else:
         h = check_positive(grid_spacing, "grid_spacing")
         if extent / h > MAX_GRID_CELLS:
-            raise ValueError(f"`grid_spacing` {h:g} needs a grid of {extent / h:.0f} cells per side "
-                             f"(at most {MAX_GRID_CELLS}); choose a coarser spacing")
+            raise ValueError(
+                f"`grid_spacing` {h:g} needs a grid of {extent / h:.0f} cells per side "
+                f"(at most {MAX_GRID_CELLS}); choose a coarser spacing"
+            )
     rows, cols = (int(np.ceil((hi[i] - lo[i]) / h)) + 1 for i in (1, 0))
     return Grid((float(lo[0]), float(lo[1])), float(h), (rows, cols))
 
 
-def simulate_sequence(indenters, trajectory=None, *, sheet=None, sampling="poisson", spacing=0.002,
-                      camera=None, noise=None, mechanics="elastic", falloff="smooth",
-                      falloff_radius=None, modulus=DEFAULT_MODULUS, grid_spacing=None,
-                      footprint_fraction=0.1, noise_sigmas=2.0, resample=False,
-                      show_indenter=False, rng=0) -> SimSequence:
+def simulate_sequence(
+    indenters,
+    trajectory=None,
+    *,
+    sheet=None,
+    sampling="poisson",
+    spacing=0.002,
+    camera=None,
+    noise=None,
+    mechanics="elastic",
+    falloff="smooth",
+    falloff_radius=None,
+    modulus=DEFAULT_MODULUS,
+    grid_spacing=None,
+    footprint_fraction=0.1,
+    noise_sigmas=2.0,
+    resample=False,
+    show_indenter=False,
+    rng=0,
+) -> SimSequence:
     """Simulate a sheet pressed by rigid indenters: clouds and ground truth for every frame.
 
     Parameters
@@ -391,35 +421,73 @@ def simulate_sequence(indenters, trajectory=None, *, sheet=None, sampling="poiss
     camera, spacing, noise = _sampling(sampling, camera, spacing, noise, sheet)
     if show_indenter:
         if sampling != "camera":
-            raise ValueError("`show_indenter` draws the tool in a camera's frames: use sampling='camera'")
+            raise ValueError(
+                "`show_indenter` draws the tool in a camera's frames: use sampling='camera'"
+            )
         check_drawable(inds)
     gen = np.random.default_rng(rng)
 
     depths, offsets = traj.depths(), traj.offsets()
     _warn_too_deep(inds, traj)
     grid = _choose_grid(inds, sheet, offsets, grid_spacing)
-    mech = Mechanics(inds, grid, mode=mechanics, modulus=modulus, falloff_kind=falloff,
-                     falloff_radius=falloff_radius)
-    scene = _Scene(sheet, sampling, spacing, camera, noise, gen, rotation=_rotation_to(sheet.normal),
-                   tool=inds if show_indenter else None)
+    mech = Mechanics(
+        inds,
+        grid,
+        mode=mechanics,
+        modulus=modulus,
+        falloff_kind=falloff,
+        falloff_radius=falloff_radius,
+    )
+    scene = _Scene(
+        sheet,
+        sampling,
+        spacing,
+        camera,
+        noise,
+        gen,
+        rotation=_rotation_to(sheet.normal),
+        tool=inds if show_indenter else None,
+    )
     parameters = {
-        "indenters": [ind.describe() for ind in inds], "trajectory": traj.describe(),
-        "sheet": sheet.describe(), "sampling": sampling, "spacing": spacing,
-        "camera": None if camera is None else camera.describe(), "noise": noise,
-        "mechanics": mechanics, "method": mech.method, "falloff": falloff,
-        "falloff_radius": [float(r) for r in mech.falloff_radii] if mechanics == "profile" else None,
-        "modulus": modulus, "grid": grid.describe(), "footprint_fraction": fraction,
-        "noise_sigmas": n_sigmas, "resample": bool(resample), "show_indenter": bool(show_indenter),
+        "indenters": [ind.describe() for ind in inds],
+        "trajectory": traj.describe(),
+        "sheet": sheet.describe(),
+        "sampling": sampling,
+        "spacing": spacing,
+        "camera": None if camera is None else camera.describe(),
+        "noise": noise,
+        "mechanics": mechanics,
+        "method": mech.method,
+        "falloff": falloff,
+        "falloff_radius": [float(r) for r in mech.falloff_radii]
+        if mechanics == "profile"
+        else None,
+        "modulus": modulus,
+        "grid": grid.describe(),
+        "footprint_fraction": fraction,
+        "noise_sigmas": n_sigmas,
+        "resample": bool(resample),
+        "show_indenter": bool(show_indenter),
         "frame_format": "pcd" if sampling == "camera" else "ply",
         "coordinates": "camera" if sampling == "camera" else "world",
     }
-    frames = [scene.frame(k, mech.field(depths[k]), depths[k], offsets[k], fraction, n_sigmas, resample=resample)
-              for k in range(traj.n_frames)]
+    frames = [
+        scene.frame(
+            k, mech.field(depths[k]), depths[k], offsets[k], fraction, n_sigmas, resample=resample
+        )
+        for k in range(traj.n_frames)
+    ]
     truth = {
-        "generator": "curvskel.simulate.simulate_sequence", "version": __version__,
-        "seed": int(rng) if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool) else None,
-        "parameters": parameters, "onset_frame": traj.onset_frame, "peak_frame": traj.peak_frame,
-        "release_frame": traj.release_frame, "frames": [f.truth for f in frames],
+        "generator": "curvskel.simulate.simulate_sequence",
+        "version": __version__,
+        "seed": int(rng)
+        if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool)
+        else None,
+        "parameters": parameters,
+        "onset_frame": traj.onset_frame,
+        "peak_frame": traj.peak_frame,
+        "release_frame": traj.release_frame,
+        "frames": [f.truth for f in frames],
     }
     return SimSequence(frames, truth)
 
@@ -438,11 +506,16 @@ def _sampling(sampling, camera, spacing, noise, sheet):
         if not isinstance(camera, Camera):
             raise TypeError(f"`camera` must be a Camera; got {type(camera).__name__}")
         if noise is not None:
-            raise ValueError("`noise` applies to point sampling; for the camera set "
-                             "Camera(depth_noise=...)")
+            raise ValueError(
+                "`noise` applies to point sampling; for the camera set Camera(depth_noise=...)"
+            )
         if sheet.normal != (0.0, 0.0, 1.0) or sheet.offset != (0.0, 0.0, 0.0):
-            warnings.warn("`sheet.normal` and `sheet.offset` are ignored with sampling='camera': the "
-                          "camera's distance, tilt and azimuth place the sheet", CurvskelWarning, stacklevel=3)
+            warnings.warn(
+                "`sheet.normal` and `sheet.offset` are ignored with sampling='camera': the "
+                "camera's distance, tilt and azimuth place the sheet",
+                CurvskelWarning,
+                stacklevel=3,
+            )
         return camera, None, noise
     if camera is not None:
         raise ValueError(f"`camera` is only used with sampling='camera'; got sampling={sampling!r}")
@@ -454,6 +527,9 @@ def _sampling(sampling, camera, spacing, noise, sheet):
 def _warn_too_deep(inds, traj) -> None:
     for i, ind in enumerate(inds):
         if isinstance(ind, (Sphere, Fingertip)) and traj.max_depth - ind.lift > ind.radius:
-            warnings.warn(f"`indenters[{i}]` goes {traj.max_depth - ind.lift:g} m deep, more than its "
-                          f"radius {ind.radius:g} m: the contact reaches its side", CurvskelWarning,
-                          stacklevel=3)
+            warnings.warn(
+                f"`indenters[{i}]` goes {traj.max_depth - ind.lift:g} m deep, more than its "
+                f"radius {ind.radius:g} m: the contact reaches its side",
+                CurvskelWarning,
+                stacklevel=3,
+            )

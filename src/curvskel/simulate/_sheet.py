@@ -82,9 +82,18 @@ def _rotation_to(normal):
     return np.eye(3) + vx + vx @ vx * ((1 - c) / s**2)
 
 
-def dented_sheet(bumps=None, *, size=(0.3, 0.3), spacing=0.002, noise=0.0005, jitter=0.25,
-                 normal=(0.0, 0.0, 1.0), offset=(0.0, 0.0, 0.0), footprint_fraction=0.1,
-                 rng=0) -> SheetScene:
+def dented_sheet(
+    bumps=None,
+    *,
+    size=(0.3, 0.3),
+    spacing=0.002,
+    noise=0.0005,
+    jitter=0.25,
+    normal=(0.0, 0.0, 1.0),
+    offset=(0.0, 0.0, 0.0),
+    footprint_fraction=0.1,
+    rng=0,
+) -> SheetScene:
     """A flat sheet sampled on a jittered grid, with Gaussian dents or bulges and sensor noise.
 
     Parameters
@@ -119,7 +128,9 @@ def dented_sheet(bumps=None, *, size=(0.3, 0.3), spacing=0.002, noise=0.0005, ji
         bumps = [Bump((0.0, 0.0), -0.010, (0.015, 0.015))]
     nx = int(round(size[0] / spacing)) + 1
     ny = int(round(size[1] / spacing)) + 1
-    gx, gy = np.meshgrid(np.linspace(-size[0] / 2, size[0] / 2, nx), np.linspace(-size[1] / 2, size[1] / 2, ny))
+    gx, gy = np.meshgrid(
+        np.linspace(-size[0] / 2, size[0] / 2, nx), np.linspace(-size[1] / 2, size[1] / 2, ny)
+    )
     xy = np.column_stack([gx.ravel(), gy.ravel()])
     xy = xy + gen.uniform(-jitter, jitter, xy.shape) * spacing
     disp = np.zeros(len(xy))
@@ -133,10 +144,18 @@ def dented_sheet(bumps=None, *, size=(0.3, 0.3), spacing=0.002, noise=0.0005, ji
     rot = _rotation_to(normal)
     pts = local @ rot.T + np.asarray(offset, dtype=np.float64)
     cloud = PointCloud.from_points(pts, source="simulate.dented_sheet", up=rot[:, 2])
-    params = {"size": list(size), "spacing": spacing, "noise": noise, "jitter": jitter,
-              "normal": list(map(float, rot[:, 2])), "offset": list(map(float, offset)),
-              "footprint_fraction": footprint_fraction,
-              "bumps": [{"center": list(b.center), "depth": b.depth, "sigma": list(b.sigma), "angle": b.angle}
-                        for b in bumps],
-              "seed": rng if isinstance(rng, int) else None}
+    params = {
+        "size": list(size),
+        "spacing": spacing,
+        "noise": noise,
+        "jitter": jitter,
+        "normal": list(map(float, rot[:, 2])),
+        "offset": list(map(float, offset)),
+        "footprint_fraction": footprint_fraction,
+        "bumps": [
+            {"center": list(b.center), "depth": b.depth, "sigma": list(b.sigma), "angle": b.angle}
+            for b in bumps
+        ],
+        "seed": rng if isinstance(rng, int) else None,
+    }
     return SheetScene(cloud, disp, labels, list(bumps), rot[:, 2].copy(), params)

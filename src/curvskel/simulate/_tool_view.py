@@ -31,8 +31,10 @@ def check_drawable(indenters) -> None:
     """A ValueError naming the first indenter the camera cannot draw."""
     for i, ind in enumerate(indenters):
         if not isinstance(ind, (Sphere, Fingertip)):
-            raise ValueError(f"`show_indenter` draws Sphere and Fingertip indenters; `indenters[{i}]` is a "
-                             f"{type(ind).__name__}: leave show_indenter=False for it")
+            raise ValueError(
+                f"`show_indenter` draws Sphere and Fingertip indenters; `indenters[{i}]` is a "
+                f"{type(ind).__name__}: leave show_indenter=False for it"
+            )
 
 
 def _primitives(indenters, depth: float, offset, base) -> list:
@@ -45,7 +47,9 @@ def _primitives(indenters, depth: float, offset, base) -> list:
             out.append(Capsule(TOOL_LABEL, tip, tip + ind.length * ind.axis, ind.radius))
         else:
             out.append(Ball(TOOL_LABEL, tip, ind.radius))
-            out.append(Capsule(TOOL_LABEL, tip, tip + np.array([0.0, 0.0, SHAFT_LENGTH]), 0.5 * ind.radius))
+            out.append(
+                Capsule(TOOL_LABEL, tip, tip + np.array([0.0, 0.0, SHAFT_LENGTH]), 0.5 * ind.radius)
+            )
     return out
 
 

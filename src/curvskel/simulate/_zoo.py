@@ -65,10 +65,18 @@ from ._zoo_shapes import (
 from ._zoo_specs import zoo_specs
 
 __all__ = [
-    "AXES", "Gaussian", "Compact", "Cap", "Punch",
-    "ZooSpec", "ZooScene", "build", "zoo_specs", "score", "footprint_labels",
+    "AXES",
+    "Gaussian",
+    "Compact",
+    "Cap",
+    "Punch",
+    "ZooSpec",
+    "ZooScene",
+    "build",
+    "zoo_specs",
+    "score",
+    "footprint_labels",
 ]
-
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,8 +139,10 @@ def footprint_labels(own, depths, noise) -> NDArray[np.int32]:
         own = own[None, :]
     if own.shape[0] == 0:
         return np.full(own.shape[1], -1, dtype=np.int32)
-    tau = np.maximum(FOOTPRINT_FRACTION * np.abs(np.asarray(depths, dtype=np.float64))[:, None],
-                     FOOTPRINT_SIGMAS * np.asarray(noise, dtype=np.float64))
+    tau = np.maximum(
+        FOOTPRINT_FRACTION * np.abs(np.asarray(depths, dtype=np.float64))[:, None],
+        FOOTPRINT_SIGMAS * np.asarray(noise, dtype=np.float64),
+    )
     inside = own >= tau
     labels = np.argmax(np.where(inside, own, -1.0), axis=0).astype(np.int32)
     labels[~inside.any(axis=0)] = -1
@@ -170,8 +180,13 @@ def _surface(spec: ZooSpec, uv) -> tuple[NDArray, NDArray]:
         a, length = spec.wave
         w = 2.0 * np.pi / length
         h = a * np.sin(w * u) * np.sin(w * v)
-        nrm = np.column_stack([-a * w * np.cos(w * u) * np.sin(w * v),
-                               -a * w * np.sin(w * u) * np.cos(w * v), np.ones_like(u)])
+        nrm = np.column_stack(
+            [
+                -a * w * np.cos(w * u) * np.sin(w * v),
+                -a * w * np.sin(w * u) * np.cos(w * v),
+                np.ones_like(u),
+            ]
+        )
         nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
         pts = np.column_stack([u, v, h])
     if spec.tilt:
@@ -189,8 +204,9 @@ def _sample(spec: ZooSpec, gen) -> NDArray[np.float64]:
         return sample_uniform((lx, ly), s, gen)
     if spec.sampling in ("grid", "jittered"):
         nx, ny = max(1, round(lx / s)), max(1, round(ly / s))
-        gu, gv = np.meshgrid((np.arange(nx) + 0.5) * (lx / nx) - lx / 2,
-                             (np.arange(ny) + 0.5) * (ly / ny) - ly / 2)
+        gu, gv = np.meshgrid(
+            (np.arange(nx) + 0.5) * (lx / nx) - lx / 2, (np.arange(ny) + 0.5) * (ly / ny) - ly / 2
+        )
         uv = np.column_stack([gu.ravel(), gv.ravel()])
         if spec.sampling == "jittered":
             uv = uv + gen.uniform(-0.5, 0.5, uv.shape) * np.array([lx / nx, ly / ny])
@@ -256,8 +272,10 @@ def _layout(spec: ZooSpec, gen) -> NDArray[np.float64]:
             raise ValueError(f"{spec.name}: a deformation of reach {shape.reach:g} m does not fit")
         for _ in range(_MAX_TRIES):
             c = gen.uniform(-lim, lim)
-            if all(np.hypot(*(c - o)) >= shape.reach + other.reach
-                   for o, other in zip(centres, shapes, strict=False)):
+            if all(
+                np.hypot(*(c - o)) >= shape.reach + other.reach
+                for o, other in zip(centres, shapes, strict=False)
+            ):
                 centres.append(c)
                 break
         else:
@@ -272,9 +290,10 @@ def _place_holes(spec: ZooSpec, centres, gen) -> NDArray[np.float64]:
     for r in spec.holes:
         for _ in range(_MAX_TRIES):
             c = gen.uniform(-(half - r - margin), half - r - margin)
-            if (all(np.hypot(*(c - o)) >= s.reach + r + margin
-                    for o, s in zip(centres, spec.deformations, strict=True))
-                    and all(np.hypot(*(c - o)) >= r + ro + margin for o, ro in placed)):
+            if all(
+                np.hypot(*(c - o)) >= s.reach + r + margin
+                for o, s in zip(centres, spec.deformations, strict=True)
+            ) and all(np.hypot(*(c - o)) >= r + ro + margin for o, ro in placed):
                 placed.append((c, r))
                 break
         else:
@@ -308,8 +327,12 @@ def build(spec: ZooSpec, rng=None) -> ZooScene:
     for c, r in zip(hole_centres, spec.holes, strict=True):
         uv = uv[np.hypot(uv[:, 0] - c[0], uv[:, 1] - c[1]) >= r]
     n = len(uv)
-    own = np.array([s.own(uv[:, 0] - c[0], uv[:, 1] - c[1])
-                    for s, c in zip(spec.deformations, centres, strict=True)])
+    own = np.array(
+        [
+            s.own(uv[:, 0] - c[0], uv[:, 1] - c[1])
+            for s, c in zip(spec.deformations, centres, strict=True)
+        ]
+    )
     own = own.reshape(len(spec.deformations), n)
     depths = tuple(float(s.depth) for s in spec.deformations)
     disp = own.sum(axis=0)
@@ -322,10 +345,17 @@ def build(spec: ZooSpec, rng=None) -> ZooScene:
     pts, disp, labels = pts[order], disp[order], labels[order]
     if k != 1.0:
         pts, disp = pts * k, disp * k
-    cloud = PointCloud.from_points(pts, units=spec.units, source=f"curvskel zoo: {spec.name}", up=(0.0, 0.0, 1.0))
-    params = {"spec": spec.to_dict(), "centers": centres.tolist(),
-              "hole_centers": hole_centres.tolist(), "n_points": n, "unit_scale": k,
-              "lengths": "spec, centers and hole_centers in metres"}
+    cloud = PointCloud.from_points(
+        pts, units=spec.units, source=f"curvskel zoo: {spec.name}", up=(0.0, 0.0, 1.0)
+    )
+    params = {
+        "spec": spec.to_dict(),
+        "centers": centres.tolist(),
+        "hole_centers": hole_centres.tolist(),
+        "n_points": n,
+        "unit_scale": k,
+        "lengths": "spec, centers and hole_centers in metres",
+    }
     return ZooScene(spec, cloud, disp, labels, tuple(d * k for d in depths), spec.noise * k, params)
 
 
@@ -415,8 +445,11 @@ def score(analysis, scene: ZooScene) -> dict:
     truth = np.asarray(scene.labels)
     found = np.asarray(analysis.region)
     cloud = getattr(analysis, "cloud", None)
-    valid = (np.asarray(cloud.valid, dtype=bool) if cloud is not None
-             else np.ones(len(truth), dtype=bool))
+    valid = (
+        np.asarray(cloud.valid, dtype=bool)
+        if cloud is not None
+        else np.ones(len(truth), dtype=bool)
+    )
     defs = list(analysis.deformations)
     n_true, n_found = len(scene.depths), len(defs)
     t = np.where(valid, truth, -1)
@@ -445,10 +478,15 @@ def score(analysis, scene: ZooScene) -> dict:
         why.append(f"{len(fps)} false positive(s) (id {', '.join(map(str, fps))})")
     ious, errors, found_depths, kinds = score_matched(defs, iou, by_true, scene.depths, why)
     return {
-        "n_true": n_true, "n_found": n_found,
+        "n_true": n_true,
+        "n_found": n_found,
         "matches": [[i, int(defs[j].id), float(iou[i, j])] for i, j in matches],
-        "iou": ious, "depth_error": errors, "found_depth": found_depths,
-        "true_depth": [float(d) for d in scene.depths], "kind_ok": kinds,
-        "false_positives": fps, "passed": not why, "why": "; ".join(why),
+        "iou": ious,
+        "depth_error": errors,
+        "found_depth": found_depths,
+        "true_depth": [float(d) for d in scene.depths],
+        "kind_ok": kinds,
+        "false_positives": fps,
+        "passed": not why,
+        "why": "; ".join(why),
     }
-

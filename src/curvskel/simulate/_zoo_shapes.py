@@ -44,8 +44,8 @@ _LINE_ACROSS_JITTER = 0.1
 _LINE_WOBBLE = 0.05
 
 
-
 # -- deformation shapes ------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Gaussian:
@@ -133,8 +133,9 @@ class Cap:
 
     def __post_init__(self):
         if self.radius <= 2 * abs(self.depth):
-            raise ValueError(f"Cap `radius` must exceed 2 |depth| = {2 * abs(self.depth)}; "
-                             f"got {self.radius}")
+            raise ValueError(
+                f"Cap `radius` must exceed 2 |depth| = {2 * abs(self.depth)}; got {self.radius}"
+            )
 
     @property
     def sphere_radius(self) -> float:
@@ -194,6 +195,7 @@ def _shape_dict(shape) -> dict:
 
 
 # -- specs and scenes --------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class ZooSpec:
@@ -275,10 +277,13 @@ class ZooSpec:
     fast: bool = False
 
     def __post_init__(self):
-        for name, value, allowed in (("axis", self.axis, AXES), ("base", self.base, BASES),
-                                     ("sampling", self.sampling, SAMPLINGS),
-                                     ("layout", self.layout, LAYOUTS),
-                                     ("units", self.units, ("m", "mm"))):
+        for name, value, allowed in (
+            ("axis", self.axis, AXES),
+            ("base", self.base, BASES),
+            ("sampling", self.sampling, SAMPLINGS),
+            ("layout", self.layout, LAYOUTS),
+            ("units", self.units, ("m", "mm")),
+        ):
             if value not in allowed:
                 raise ValueError(f"`{name}` must be one of {allowed}; got {value!r}")
         if self.base in ("cylinder", "sphere") and not (self.radius and self.radius > 0):
@@ -319,17 +324,32 @@ class ZooSpec:
             samp += f" (density falling {self.gradient:g}x along u)"
         if self.holes:
             samp += f", {len(self.holes)} holes"
-        parts = [base, samp, f"{self.size[0]:g}x{self.size[1]:g} m",
-                 f"noise {self.noise * 1e3:g} mm"]
+        parts = [
+            base,
+            samp,
+            f"{self.size[0]:g}x{self.size[1]:g} m",
+            f"noise {self.noise * 1e3:g} mm",
+        ]
         for s in self.deformations:
             d = _shape_dict(s)
-            dims = ", ".join(f"{k} {v * 1e3:.3g}" for k, v in d.items()
-                             if k in ("sigma", "sigma_minor", "radius", "wall") and v is not None)
-            parts.append(f"{d['shape']} D {s.depth * 1e3:+g} mm ({dims} mm"
-                         + (f", {s.angle:g} deg)" if getattr(s, "angle", 0) else ")"))
+            dims = ", ".join(
+                f"{k} {v * 1e3:.3g}"
+                for k, v in d.items()
+                if k in ("sigma", "sigma_minor", "radius", "wall") and v is not None
+            )
+            parts.append(
+                f"{d['shape']} D {s.depth * 1e3:+g} mm ({dims} mm"
+                + (f", {s.angle:g} deg)" if getattr(s, "angle", 0) else ")")
+            )
         if self.layout != "random":
-            parts.append(self.layout + (f" {self.separation * 1e3:g} mm" if self.layout == "pair"
-                                        else f" inset {self.inset * 1e3:g} mm"))
+            parts.append(
+                self.layout
+                + (
+                    f" {self.separation * 1e3:g} mm"
+                    if self.layout == "pair"
+                    else f" inset {self.inset * 1e3:g} mm"
+                )
+            )
         if self.units == "mm":
             parts.append("in mm")
         return ", ".join(parts)

@@ -16,5 +16,13 @@ from ._cut import TileGrid
 from ._run import TiledAnalysis, analyze_tiled, plan_tiles
 from ._task import analyze_tile, tile_halo
 
-__all__ = ["analyze_tiled", "plan_tiles", "tile_halo", "analyze_tile", "TiledAnalysis", "TileGrid",
-           "SurveyPlan", "survey_plan"]
+__all__ = [
+    "analyze_tiled",
+    "plan_tiles",
+    "tile_halo",
+    "analyze_tile",
+    "TiledAnalysis",
+    "TileGrid",
+    "SurveyPlan",
+    "survey_plan",
+]

@@ -18,8 +18,16 @@ import numpy as np
 from .._validation import check_positive
 from ..io._atomic import atomic_write
 
-__all__ = ["TileGrid", "cut_survey", "survey_identity", "cut_cloud", "cut_las", "read_window", "MAX_TILES",
-           "CUT_CHUNK_POINTS"]
+__all__ = [
+    "TileGrid",
+    "cut_survey",
+    "survey_identity",
+    "cut_cloud",
+    "cut_las",
+    "read_window",
+    "MAX_TILES",
+    "CUT_CHUNK_POINTS",
+]
 
 #: More tiles than this is a tile size that does not fit the survey (each tile is a task).
 MAX_TILES = 1_000_000
@@ -55,11 +63,20 @@ class TileGrid:
         span = hi[:2] - lo[:2]
         nx, ny = (int(np.floor(s / size)) + 1 for s in span)
         if float(nx) * float(ny) > MAX_TILES:
-            raise ValueError(f"`tile` = {size:g} cuts the survey ({span[0]:.4g} x {span[1]:.4g}) into "
-                             f"{nx} x {ny} tiles, more than {MAX_TILES}; give a tile at least "
-                             f"{float(np.sqrt(span[0] * span[1] / MAX_TILES)):.3g} wide")
-        return cls(float(size), (float(lo[0]), float(lo[1])), nx, ny, tuple(map(float, lo)),
-                   tuple(map(float, hi)), int(n_points))
+            raise ValueError(
+                f"`tile` = {size:g} cuts the survey ({span[0]:.4g} x {span[1]:.4g}) into "
+                f"{nx} x {ny} tiles, more than {MAX_TILES}; give a tile at least "
+                f"{float(np.sqrt(span[0] * span[1] / MAX_TILES)):.3g} wide"
+            )
+        return cls(
+            float(size),
+            (float(lo[0]), float(lo[1])),
+            nx,
+            ny,
+            tuple(map(float, lo)),
+            tuple(map(float, hi)),
+            int(n_points),
+        )
 
     def cells(self, xy) -> tuple[np.ndarray, np.ndarray]:
         """The tile ``(i, j)`` of each ``(x, y)``."""
@@ -75,13 +92,27 @@ class TileGrid:
         return x0, y0, x0 + self.size, y0 + self.size
 
     def to_dict(self) -> dict:
-        return {"size": self.size, "origin": list(self.origin), "nx": self.nx, "ny": self.ny,
-                "lo": list(self.lo), "hi": list(self.hi), "n_points": self.n_points}
+        return {
+            "size": self.size,
+            "origin": list(self.origin),
+            "nx": self.nx,
+            "ny": self.ny,
+            "lo": list(self.lo),
+            "hi": list(self.hi),
+            "n_points": self.n_points,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> TileGrid:
-        return cls(float(d["size"]), tuple(d["origin"]), int(d["nx"]), int(d["ny"]), tuple(d["lo"]),
-                   tuple(d["hi"]), int(d["n_points"]))
+        return cls(
+            float(d["size"]),
+            tuple(d["origin"]),
+            int(d["nx"]),
+            int(d["ny"]),
+            tuple(d["lo"]),
+            tuple(d["hi"]),
+            int(d["n_points"]),
+        )
 
 
 def _cell_path(folder: Path, i: int, j: int) -> Path:
@@ -110,8 +141,13 @@ def _finish(folder: Path, grid: TileGrid, identity: dict) -> TileGrid:
     for p in folder.glob("cell_*.bin"):
         _, i, j = p.stem.split("_")
         counts[f"{i}_{j}"] = p.stat().st_size // CELL_DTYPE.itemsize
-    atomic_write(folder / "cut.json", lambda fh: fh.write(json.dumps(
-        {"grid": grid.to_dict(), "input": identity, "cells": counts}, indent=1)), text=True)
+    atomic_write(
+        folder / "cut.json",
+        lambda fh: fh.write(
+            json.dumps({"grid": grid.to_dict(), "input": identity, "cells": counts}, indent=1)
+        ),
+        text=True,
+    )
     return grid
 
 
@@ -134,16 +170,21 @@ def read_cut(folder, identity: dict) -> tuple[TileGrid, dict] | None:
     return TileGrid.from_dict(d["grid"]), d["cells"]
 
 
-def cut_cloud(points, folder, size: float, identity: dict, *, grid: TileGrid | None = None) -> TileGrid:
+def cut_cloud(
+    points, folder, size: float, identity: dict, *, grid: TileGrid | None = None
+) -> TileGrid:
     """Cut an in-memory ``(N, 3)`` cloud (finite points) into the cells of tiles of ``size``
     (or of ``grid``: another survey's tiles, a second epoch bucketed into the first's)."""
     pts = np.asarray(points, dtype=np.float64)
     folder = Path(folder)
     _fresh(folder)
-    grid = (TileGrid.over(pts.min(axis=0), pts.max(axis=0), size, len(pts)) if grid is None else
-            dataclasses.replace(grid, n_points=len(pts)))
+    grid = (
+        TileGrid.over(pts.min(axis=0), pts.max(axis=0), size, len(pts))
+        if grid is None
+        else dataclasses.replace(grid, n_points=len(pts))
+    )
     for s in range(0, len(pts), CUT_CHUNK_POINTS):
-        block = pts[s:s + CUT_CHUNK_POINTS]
+        block = pts[s : s + CUT_CHUNK_POINTS]
         _append(folder, grid, block, np.arange(s, s + len(block), dtype=np.int64))
     return _finish(folder, grid, identity)
 
@@ -203,8 +244,12 @@ def read_window(folder, grid: TileGrid, rect) -> tuple[np.ndarray, np.ndarray]:
     ``(points, gid)``; only the cells the rectangle touches are read."""
     folder = Path(folder)
     x0, y0, x1, y1 = rect
-    i0, j0 = (int(np.floor((v - o) / grid.size)) for v, o in ((x0, grid.origin[0]), (y0, grid.origin[1])))
-    i1, j1 = (int(np.floor((v - o) / grid.size)) for v, o in ((x1, grid.origin[0]), (y1, grid.origin[1])))
+    i0, j0 = (
+        int(np.floor((v - o) / grid.size)) for v, o in ((x0, grid.origin[0]), (y0, grid.origin[1]))
+    )
+    i1, j1 = (
+        int(np.floor((v - o) / grid.size)) for v, o in ((x1, grid.origin[0]), (y1, grid.origin[1]))
+    )
     parts = []
     for i in range(max(i0, 0), min(i1, grid.nx - 1) + 1):
         for j in range(max(j0, 0), min(j1, grid.ny - 1) + 1):
@@ -227,12 +272,25 @@ def survey_identity(data, tile: float) -> dict:
     if isinstance(data, (str, os.PathLike)):
         p = Path(data)
         st = p.stat()
-        return {"source": str(p.resolve()), "bytes": st.st_size, "mtime_ns": st.st_mtime_ns, "tile": tile}
-    pts = np.ascontiguousarray(data.points if hasattr(data, "points") else np.asarray(data, dtype=np.float64))
-    return {"source": "array", "sha256": hashlib.sha256(pts.tobytes()).hexdigest()[:16], "tile": tile}
+        return {
+            "source": str(p.resolve()),
+            "bytes": st.st_size,
+            "mtime_ns": st.st_mtime_ns,
+            "tile": tile,
+        }
+    pts = np.ascontiguousarray(
+        data.points if hasattr(data, "points") else np.asarray(data, dtype=np.float64)
+    )
+    return {
+        "source": "array",
+        "sha256": hashlib.sha256(pts.tobytes()).hexdigest()[:16],
+        "tile": tile,
+    }
 
 
-def cut_survey(data, cells: Path, tile: float, identity: dict, grid: TileGrid | None = None) -> TileGrid:
+def cut_survey(
+    data, cells: Path, tile: float, identity: dict, grid: TileGrid | None = None
+) -> TileGrid:
     """The survey cut into cells: a LAS/LAZ file streamed by chunks; anything else read whole
     (into ``grid``'s cells when given: a second epoch into the first's tiles)."""
     from ..io import as_cloud, read_cloud
@@ -244,5 +302,7 @@ def cut_survey(data, cells: Path, tile: float, identity: dict, grid: TileGrid | 
     else:
         cloud = as_cloud(data)
     if cloud.organized:
-        raise ValueError("tiles are for unstructured surveys; analyse an organized frame with analyze")
+        raise ValueError(
+            "tiles are for unstructured surveys; analyse an organized frame with analyze"
+        )
     return cut_cloud(cloud.points[cloud.valid], cells, tile, identity, grid=grid)

@@ -25,8 +25,14 @@ import numpy as np
 
 from ._cut import TileGrid, cut_survey, read_cut, read_window, survey_identity
 
-__all__ = ["cut_reference", "reference_margin", "epoch_settings", "tile_reference", "DISTANCES",
-           "REFERENCE_CELLS"]
+__all__ = [
+    "cut_reference",
+    "reference_margin",
+    "epoch_settings",
+    "tile_reference",
+    "DISTANCES",
+    "REFERENCE_CELLS",
+]
 
 #: The second epoch cut into the scan's cells, inside the work folder.
 REFERENCE_CELLS = "reference_cells"
@@ -40,7 +46,9 @@ def _cylinder(plan) -> float:
     return float(min(plan.scale.radius, plan.scale.spacing * np.sqrt(M3C2_POINTS / np.pi)))
 
 
-def epoch_settings(plan, grid: TileGrid, halo: float, distance: str, registration_error: float = 0.0) -> dict:
+def epoch_settings(
+    plan, grid: TileGrid, halo: float, distance: str, registration_error: float = 0.0
+) -> dict:
     """What every tile measures the reference with (recorded in the result).
 
     M3C2's cylinders reach ``max_distance`` along the normal: a quarter of the
@@ -53,8 +61,12 @@ def epoch_settings(plan, grid: TileGrid, halo: float, distance: str, registratio
     out = {"distance": distance, "radius": float(plan.scale.radius)}
     if distance == "m3c2":
         extent = float(np.max(np.subtract(grid.hi, grid.lo)))
-        out.update(cyl_radius=_cylinder(plan), normal_radius=float(plan.scale.radius),
-                   max_distance=float(min(0.25 * extent, halo)), registration_error=float(registration_error))
+        out.update(
+            cyl_radius=_cylinder(plan),
+            normal_radius=float(plan.scale.radius),
+            max_distance=float(min(0.25 * extent, halo)),
+            registration_error=float(registration_error),
+        )
     out["margin"] = reference_margin(plan, distance)
     return out
 
@@ -81,31 +93,57 @@ def tile_reference(cells, grid: TileGrid, rect, pts, plan, settings: dict, sourc
         return surface, {"displacement": surface.displacement(pts)}
     from ..nominal._m3c2 import FixedDisplacement, m3c2_distances
 
-    d, lod = m3c2_distances(pts, ref, cyl_radius=settings["cyl_radius"], normal_radius=settings["normal_radius"],
-                            max_distance=settings["max_distance"], orientation=normal,
-                            registration_error=settings["registration_error"])
+    d, lod = m3c2_distances(
+        pts,
+        ref,
+        cyl_radius=settings["cyl_radius"],
+        normal_radius=settings["normal_radius"],
+        max_distance=settings["max_distance"],
+        orientation=normal,
+        registration_error=settings["registration_error"],
+    )
     with np.errstate(invalid="ignore"):
         significant = np.abs(d) > lod
     fixed = FixedDisplacement(pts[:1], normal[None], source, d)
     return fixed, {"displacement": d, "m3c2_distance": d, "lod95": lod, "significant": significant}
 
 
-def cut_reference(reference, work: Path, grid: TileGrid, tile: float, identity: dict, plan, halo: float,
-                  distance: str, registration_error: float, resume: bool) -> dict:
+def cut_reference(
+    reference,
+    work: Path,
+    grid: TileGrid,
+    tile: float,
+    identity: dict,
+    plan,
+    halo: float,
+    distance: str,
+    registration_error: float,
+    resume: bool,
+) -> dict:
     """The reference cut into the scan's cells (kept from an interrupted run of the same two epochs)
     and what every tile measures it with."""
     settings = epoch_settings(plan, grid, halo, distance, registration_error)
     if isinstance(reference, (str, os.PathLike)):
         if not Path(reference).is_file():
-            raise ValueError(f"the reference {os.fspath(reference)!r} does not exist; give the other epoch's file")
+            raise ValueError(
+                f"the reference {os.fspath(reference)!r} does not exist; give the other epoch's file"
+            )
         if Path(reference).suffix.lower() in (".stl", ".obj", ".off", ".glb", ".gltf"):
-            raise ValueError("--tile compares two epochs of a survey (two clouds); measure against a mesh "
-                             "without --tile")
+            raise ValueError(
+                "--tile compares two epochs of a survey (two clouds); measure against a mesh "
+                "without --tile"
+            )
     cells = work / REFERENCE_CELLS
     ref_identity = {**survey_identity(reference, tile), "scan": identity, "grid": grid.to_dict()}
     done = read_cut(cells, ref_identity) if resume else None
-    ref_grid = cut_survey(reference, cells, tile, ref_identity, grid=grid) if done is None else done[0]
+    ref_grid = (
+        cut_survey(reference, cells, tile, ref_identity, grid=grid) if done is None else done[0]
+    )
     source = str(reference) if isinstance(reference, (str, os.PathLike)) else "array"
-    record = {"source": source, "n_points": ref_grid.n_points, **settings,
-              "identity": {k: v for k, v in ref_identity.items() if k not in ("scan", "grid")}}
+    record = {
+        "source": source,
+        "n_points": ref_grid.n_points,
+        **settings,
+        "identity": {k: v for k, v in ref_identity.items() if k not in ("scan", "grid")},
+    }
     return {"cells": str(cells), "settings": settings, "source": source, "record": record}

@@ -45,13 +45,29 @@ def _csv(features: list, units: str) -> str:
         ring = 0
         for poly, uv_poly in zip(polys, uv_polys, strict=True):
             for j, (r, q) in enumerate(zip(poly, uv_poly, strict=True)):
-                for k, (p, w) in enumerate(zip(r[:-1], q[:-1], strict=True)):  # closed rings: not the last twice
-                    rows.append({"deformation": f["id"], "ring": ring, "hole": j > 0, "vertex": k,
-                                 "x": p[0], "y": p[1], "z": p[2], "u": w[0], "v": w[1]})
+                for k, (p, w) in enumerate(
+                    zip(r[:-1], q[:-1], strict=True)
+                ):  # closed rings: not the last twice
+                    rows.append(
+                        {
+                            "deformation": f["id"],
+                            "ring": ring,
+                            "hole": j > 0,
+                            "vertex": k,
+                            "x": p[0],
+                            "y": p[1],
+                            "z": p[2],
+                            "u": w[0],
+                            "v": w[1],
+                        }
+                    )
                 ring += 1
     headers = unit_headers({c: 1 for c in ("x", "y", "z", "u", "v")}, units)
     if not rows:
-        return ",".join(["deformation", "ring", "hole", "vertex"] + [headers[c] for c in "xyzuv"]) + "\n"
+        return (
+            ",".join(["deformation", "ring", "hole", "vertex"] + [headers[c] for c in "xyzuv"])
+            + "\n"
+        )
     return csv_text(rows, headers=headers)
 
 
@@ -63,8 +79,9 @@ def write_outlines(stage, features: list, units: str, version: str, las_source=N
 
     stage = Path(stage)
     crs = las_crs(las_source) if las_source is not None else None
-    (stage / "deformations.geojson").write_text(feature_collection(features, units, version, geojson_crs(crs)),
-                                                encoding="utf-8")
+    (stage / "deformations.geojson").write_text(
+        feature_collection(features, units, version, geojson_crs(crs)), encoding="utf-8"
+    )
     (stage / "outlines.csv").write_text(_csv(features, units), encoding="utf-8")
     written = [stage / "deformations.geojson", stage / "outlines.csv"]
     prj = prj_text(crs)
@@ -76,13 +93,17 @@ def write_outlines(stage, features: list, units: str, version: str, las_source=N
 
 def _remap(d: dict, gid: np.ndarray) -> dict:
     """A deformation entry with its survey indices turned into rows of the sample ``gid`` (sorted)."""
+
     def rows(v):
         v = np.asarray(v, dtype=np.int64)
         return np.searchsorted(gid, v).tolist()
 
-    out = dict(d, boundary_indices=rows(d["boundary_indices"]),
-               critical_point=dict(d["critical_point"], index=rows([d["critical_point"]["index"]])[0]),
-               paths=[dict(p, indices=rows(p["indices"])) for p in d.get("paths", [])])
+    out = dict(
+        d,
+        boundary_indices=rows(d["boundary_indices"]),
+        critical_point=dict(d["critical_point"], index=rows([d["critical_point"]["index"]])[0]),
+        paths=[dict(p, indices=rows(p["indices"])) for p in d.get("paths", [])],
+    )
     out.pop("footprint", None)
     return out
 
@@ -100,19 +121,36 @@ def write_survey_report(path, tiled, assembled: dict, plan, n_levels: int) -> Pa
     params: dict = next((r["parameters"] for r in tiled.tiles if r.get("parameters")), {})
     n = tiled.grid.n_points
     step = max(1, -(-n // MAX_VIEW_POINTS))
-    doc = {"curvskel_version": tiled.parameters["curvskel_version"],
-           "input": {"source": tiled.parameters["input"].get("source"), "n_points": n, "n_valid": n,
-                     "units": "m", "organized": False},
-           "parameters": {**params, **{k: v for k, v in tiled.parameters.items() if k != "input"}},
-           "thresholds": {"otsu": None, "noise_floor": None, "seed_floor": None,
-                          "seed": plan.seed_threshold, "boundary": plan.boundary_threshold,
-                          "levels": level_edges(np.array([top]), plan.boundary_threshold, n_levels).tolist()},
-           "histogram": {"edges": edges.tolist(), "density": (counts / max(n_defined, 1)).tolist()},
-           "reference_plane": {"origin": plan.plane.origin.tolist(), "normal": plan.plane.normal.tolist()},
-           "timings_s": tiled.timings,
-           "deformations": [_remap(d, s["gid"]) for d in tiled.deformations]}
+    doc = {
+        "curvskel_version": tiled.parameters["curvskel_version"],
+        "input": {
+            "source": tiled.parameters["input"].get("source"),
+            "n_points": n,
+            "n_valid": n,
+            "units": "m",
+            "organized": False,
+        },
+        "parameters": {**params, **{k: v for k, v in tiled.parameters.items() if k != "input"}},
+        "thresholds": {
+            "otsu": None,
+            "noise_floor": None,
+            "seed_floor": None,
+            "seed": plan.seed_threshold,
+            "boundary": plan.boundary_threshold,
+            "levels": level_edges(np.array([top]), plan.boundary_threshold, n_levels).tolist(),
+        },
+        "histogram": {"edges": edges.tolist(), "density": (counts / max(n_defined, 1)).tolist()},
+        "reference_plane": {
+            "origin": plan.plane.origin.tolist(),
+            "normal": plan.plane.normal.tolist(),
+        },
+        "timings_s": tiled.timings,
+        "deformations": [_remap(d, s["gid"]) for d in tiled.deformations],
+    }
     doc = json.loads(json.dumps(doc, default=float))
     view = _build(doc, {k: v for k, v in s.items() if k != "gid"}, "tiled survey")
-    title = (f"curvskel survey report: {len(tiled.tiles)} tiles of {tiled.grid.size:g} m; the map shows one "
-             f"point in {step} and every point of a deformation")
+    title = (
+        f"curvskel survey report: {len(tiled.tiles)} tiles of {tiled.grid.size:g} m; the map shows one "
+        f"point in {step} and every point of a deformation"
+    )
     return write_report(view, path, title=title)

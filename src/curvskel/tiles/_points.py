@@ -31,8 +31,15 @@ import numpy as np
 
 from ..io._atomic import atomic_write
 
-__all__ = ["POINT_DTYPE", "ASSEMBLE_CHUNK_POINTS", "POINTS_DIR", "write_tile_points", "tile_points_path",
-           "assemble_points", "NPZ_MEMBERS"]
+__all__ = [
+    "POINT_DTYPE",
+    "ASSEMBLE_CHUNK_POINTS",
+    "POINTS_DIR",
+    "write_tile_points",
+    "tile_points_path",
+    "assemble_points",
+    "NPZ_MEMBERS",
+]
 
 #: The folder of the tiles' per-point files, inside the tiled run's work folder.
 POINTS_DIR = "points"
@@ -41,15 +48,31 @@ ASSEMBLE_CHUNK_POINTS = 1_000_000
 #: Points of the LAS/LAZ input read at a time while assembling (laspy's chunk iterator).
 READ_CHUNK_POINTS = 1_000_000
 #: One row of a tile's per-point file.
-POINT_DTYPE = np.dtype([("gid", "<i8"), ("xyz", "<f8", (3,)), ("curvature", "<f8"), ("normals", "<f8", (3,)),
-                        ("eigenvalues", "<f8", (3,)), ("height", "<f8")])
+POINT_DTYPE = np.dtype(
+    [
+        ("gid", "<i8"),
+        ("xyz", "<f8", (3,)),
+        ("curvature", "<f8"),
+        ("normals", "<f8", (3,)),
+        ("eigenvalues", "<f8", (3,)),
+        ("height", "<f8"),
+    ]
+)
 #: The measurements against a reference a tile's rows may carry (``curvskel.tiles._epochs``), as
 #: ``points.npz`` arrays (the untiled run's names and dtypes) and LAS extra-bytes dimensions.
 MEASURED = {"displacement": "<f8", "m3c2_distance": "<f8", "lod95": "<f8", "significant": "|b1"}
 #: The arrays of a tiled run's ``points.npz`` and their dtypes and widths (those of the untiled one).
-NPZ_MEMBERS = {"points": ("<f8", 3), "valid": ("|b1", 0), "curvature": ("<f8", 0), "normals": ("<f8", 3),
-               "eigenvalues": ("<f8", 3), "level": ("<i4", 0), "region": ("<i4", 0), "boundary": ("|b1", 0),
-               "height": ("<f8", 0)}
+NPZ_MEMBERS = {
+    "points": ("<f8", 3),
+    "valid": ("|b1", 0),
+    "curvature": ("<f8", 0),
+    "normals": ("<f8", 3),
+    "eigenvalues": ("<f8", 3),
+    "level": ("<i4", 0),
+    "region": ("<i4", 0),
+    "boundary": ("|b1", 0),
+    "height": ("<f8", 0),
+}
 #: Bytes copied at a time from a member's raw file into the zip archive.
 _COPY_BYTES = 1 << 24
 
@@ -63,7 +86,9 @@ def point_dtype(measured=()) -> np.dtype:
     return np.dtype(POINT_DTYPE.descr + [(name, MEASURED[name]) for name in measured])
 
 
-def write_tile_points(folder, i: int, j: int, pts, gid, core, analysis=None, plane=None, measured=None) -> float:
+def write_tile_points(
+    folder, i: int, j: int, pts, gid, core, analysis=None, plane=None, measured=None
+) -> float:
     """Write tile ``(i, j)``'s core points (``core``: a mask of the window's points) with their results
     from ``analysis`` (NaN curvature, normal and eigenvalues when the window could not be analysed,
     the height over ``plane`` then) and ``measured`` (the window's per-point measurements against a
@@ -73,8 +98,11 @@ def write_tile_points(folder, i: int, j: int, pts, gid, core, analysis=None, pla
     measured = dict(measured or {})
     rec = np.empty(len(idx), dtype=point_dtype(list(measured)))
     for name, values in measured.items():
-        rec[name] = (np.asarray(values)[idx] if values is not None else
-                     (False if MEASURED[name] == "|b1" else np.nan))
+        rec[name] = (
+            np.asarray(values)[idx]
+            if values is not None
+            else (False if MEASURED[name] == "|b1" else np.nan)
+        )
     rec["gid"] = gid[idx]
     rec["xyz"] = pts[idx]
     if analysis is not None:
@@ -112,7 +140,9 @@ def _deal(tile_files, folder: Path, n: int, chunk: int, fields=None, step=None, 
         gid = np.asarray(rec["gid"])
         k = gid // chunk
         if k.min() < 0 or k.max() * chunk >= n:
-            raise ValueError(f"{str(p)!r} holds a point outside the survey's {n} points; run again without --resume")
+            raise ValueError(
+                f"{str(p)!r} holds a point outside the survey's {n} points; run again without --resume"
+            )
         order = np.argsort(k, kind="stable")
         k = k[order]
         starts = np.flatnonzero(np.r_[True, k[1:] != k[:-1]])
@@ -146,9 +176,16 @@ class _Labels:
     def __init__(self, lists, ids):
         lists = [np.asarray(v, dtype=np.int64) for v in lists]
         self.gid = np.concatenate(lists) if lists else np.empty(0, dtype=np.int64)
-        self.id = (np.concatenate([np.full(len(v), i, dtype=np.int32) for v, i in zip(lists, ids, strict=True)])
-                   if lists else np.empty(0, dtype=np.int32))
-        order = np.argsort(self.gid, kind="stable")  # equal gids keep their list order: the last wins
+        self.id = (
+            np.concatenate(
+                [np.full(len(v), i, dtype=np.int32) for v, i in zip(lists, ids, strict=True)]
+            )
+            if lists
+            else np.empty(0, dtype=np.int32)
+        )
+        order = np.argsort(
+            self.gid, kind="stable"
+        )  # equal gids keep their list order: the last wins
         self.gid, self.id = self.gid[order], self.id[order]
 
     def fill(self, out: np.ndarray, s: int) -> None:
@@ -176,8 +213,10 @@ def _chunk(folder: Path, k: int, s: int, e: int, dtype) -> np.ndarray:
     seen[pos] = True
     if len(rec) != e - s or not seen.all():
         missing = int(np.count_nonzero(~seen))
-        raise ValueError(f"the tiles' per-point files hold {len(rec)} rows for the survey's points {s}..{e - 1} "
-                         f"({missing} missing); run again without --resume")
+        raise ValueError(
+            f"the tiles' per-point files hold {len(rec)} rows for the survey's points {s}..{e - 1} "
+            f"({missing} missing); run again without --resume"
+        )
     return out
 
 
@@ -190,10 +229,18 @@ def _levels(c: np.ndarray, edges: np.ndarray) -> np.ndarray:
 def _arrays(rec: np.ndarray, region: np.ndarray, boundary: np.ndarray, edges, measured) -> dict:
     """The ``points.npz`` arrays of the whole rows ``rec`` with their labels."""
     c = rec["curvature"]
-    return {"points": rec["xyz"], "valid": np.ones(len(rec), dtype=bool), "curvature": c,
-            "normals": rec["normals"], "eigenvalues": rec["eigenvalues"], "level": _levels(c, edges),
-            "region": region, "boundary": boundary.astype(bool), "height": rec["height"],
-            **{name: rec[name] for name in measured}}
+    return {
+        "points": rec["xyz"],
+        "valid": np.ones(len(rec), dtype=bool),
+        "curvature": c,
+        "normals": rec["normals"],
+        "eigenvalues": rec["eigenvalues"],
+        "level": _levels(c, edges),
+        "region": region,
+        "boundary": boundary.astype(bool),
+        "height": rec["height"],
+        **{name: rec[name] for name in measured},
+    }
 
 
 def las_copy_name(source) -> str:
@@ -204,9 +251,21 @@ def las_copy_name(source) -> str:
         return "points.laz" if reader.header.are_points_compressed else "points.las"
 
 
-def assemble_points(files, work, stage, records, deformations, *, n_points: int, boundary_threshold: float,
-                    n_levels: int, las_source=None, npz: bool = True, bins: int | None = None,
-                    view_points: int | None = None) -> dict:
+def assemble_points(
+    files,
+    work,
+    stage,
+    records,
+    deformations,
+    *,
+    n_points: int,
+    boundary_threshold: float,
+    n_levels: int,
+    las_source=None,
+    npz: bool = True,
+    bins: int | None = None,
+    view_points: int | None = None,
+) -> dict:
     """Assemble the tiles' per-point ``files`` into ``stage`` (the result being staged):
     ``points.npz`` (with ``npz``; stored, as ``numpy.savez`` writes it) and, for ``las_source``
     (the LAS/LAZ input), ``points.las`` or ``points.laz``: a copy of the input (every dimension and
@@ -273,15 +332,29 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
                 if hist is not None:
                     defined = c[np.isfinite(c)]
                     n_defined += len(defined)
-                    hist += np.histogram(defined, bins=len(hist), range=(0.0, top if top > 0 else 1e-12))[0]
+                    hist += np.histogram(
+                        defined, bins=len(hist), range=(0.0, top if top > 0 else 1e-12)
+                    )[0]
                 _bucket(buckets, k).unlink(missing_ok=True)
-                yield {"deformation": lab, "curvature": c, "boundary": bnd.astype(np.uint8), "height": rec["height"],
-                       **{name: rec[name] for name in measured}}
+                yield {
+                    "deformation": lab,
+                    "curvature": c,
+                    "boundary": bnd.astype(np.uint8),
+                    "height": rec["height"],
+                    **{name: rec[name] for name in measured},
+                }
 
         if las_source is not None:
             types = {**LAS_RESULT_TYPES, **{name: LAS_MEASURED_TYPES[name] for name in measured}}
-            written.append(copy_las(las_source, stage / las_copy_name(las_source), types, chunks(),
-                                    chunk_points=READ_CHUNK_POINTS))
+            written.append(
+                copy_las(
+                    las_source,
+                    stage / las_copy_name(las_source),
+                    types,
+                    chunks(),
+                    chunk_points=READ_CHUNK_POINTS,
+                )
+            )
         else:
             for _ in chunks():
                 pass
@@ -290,12 +363,18 @@ def assemble_points(files, work, stage, records, deformations, *, n_points: int,
         if npz:
             written.append(_zip_npz(stage / "points.npz", buckets, n_points, members))
         seconds["npz"] = time.perf_counter() - clock
-        sample = _sample(buckets, dtype, region, boundary, edges, measured) if step is not None else None
+        sample = (
+            _sample(buckets, dtype, region, boundary, edges, measured) if step is not None else None
+        )
     finally:
         shutil.rmtree(buckets, ignore_errors=True)
     out = {"written": written, "seconds": seconds}
     if hist is not None:
-        out["histogram"] = (hist, np.linspace(0.0, top if top > 0 else 1e-12, len(hist) + 1), n_defined)
+        out["histogram"] = (
+            hist,
+            np.linspace(0.0, top if top > 0 else 1e-12, len(hist) + 1),
+            n_defined,
+        )
     if sample is not None:
         out["sample"] = sample
     return out
@@ -317,9 +396,11 @@ def _named(deformations) -> np.ndarray:
     """Every point a deformation names (footprint, boundary, paths, critical point), sorted."""
     lists = [np.empty(0, dtype=np.int64)]
     for d in deformations:
-        lists += [np.asarray(d.get("footprint", []), dtype=np.int64),
-                  np.asarray(d.get("boundary_indices", []), dtype=np.int64),
-                  np.asarray([d["critical_point"]["index"]], dtype=np.int64)]
+        lists += [
+            np.asarray(d.get("footprint", []), dtype=np.int64),
+            np.asarray(d.get("boundary_indices", []), dtype=np.int64),
+            np.asarray([d["critical_point"]["index"]], dtype=np.int64),
+        ]
         lists += [np.asarray(p["indices"], dtype=np.int64) for p in d.get("paths", [])]
     return np.unique(np.concatenate(lists))
 
@@ -335,17 +416,23 @@ def _zip_npz(path: Path, folder: Path, n: int, members: dict) -> Path:
     """``points.npz`` (as ``numpy.savez`` writes it: stored, not deflated) from the members' raw files,
     copied ``_COPY_BYTES`` at a time. Deflate gains little on float64 results (about 29 % on the
     corridor) and costs most of the assembly (``benchmarks/speed/survey_tiles.md``)."""
+
     def write(fh):
         with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
             for name, (descr, width) in members.items():
                 shape = (n, width) if width else (n,)
-                with zf.open(f"{name}.npy", "w", force_zip64=True) as out, open(folder / f"{name}.raw", "rb") as src:
-                    np.lib.format.write_array_header_1_0(out, {"descr": descr, "fortran_order": False,
-                                                               "shape": shape})
+                with (
+                    zf.open(f"{name}.npy", "w", force_zip64=True) as out,
+                    open(folder / f"{name}.raw", "rb") as src,
+                ):
+                    np.lib.format.write_array_header_1_0(
+                        out, {"descr": descr, "fortran_order": False, "shape": shape}
+                    )
                     while True:
                         b = src.read(_COPY_BYTES)
                         if not b:
                             break
                         out.write(b)
                 os.unlink(folder / f"{name}.raw")
+
     return atomic_write(path, write)

@@ -42,7 +42,16 @@ PLAN_POINTS = 1_000_000
 #: A tile's window (its square and the halo) may hold at most this many times the square's area.
 MAX_WINDOW_RATIO = 25.0
 #: The analyze options a tiled run passes on (the plan fixes the rest).
-TILE_OPTIONS = ("bins", "n_levels", "n_paths", "min_points", "min_depth", "footprint_fraction", "rng", "up")
+TILE_OPTIONS = (
+    "bins",
+    "n_levels",
+    "n_paths",
+    "min_points",
+    "min_depth",
+    "footprint_fraction",
+    "rng",
+    "up",
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,15 +98,31 @@ class TiledAnalysis:
 
     def to_dict(self) -> dict:
         """The ``analysis.json`` document of the survey."""
-        return {"curvskel_version": __version__, "input": self.parameters["input"],
-                "parameters": self.parameters, "n_deformations": self.n_deformations,
-                "tiles": [{k: v for k, v in t.items() if k not in ("deformations", "parameters")} | {
-                    "n_deformations": len(t["deformations"])} for t in self.tiles],
-                "timings_s": self.timings, "deformations": self.deformations}
+        return {
+            "curvskel_version": __version__,
+            "input": self.parameters["input"],
+            "parameters": self.parameters,
+            "n_deformations": self.n_deformations,
+            "tiles": [
+                {k: v for k, v in t.items() if k not in ("deformations", "parameters")}
+                | {"n_deformations": len(t["deformations"])}
+                for t in self.tiles
+            ],
+            "timings_s": self.timings,
+            "deformations": self.deformations,
+        }
 
 
-def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES, rng: int = 0, up=None,
-               **kwargs) -> SurveyPlan:
+def plan_tiles(
+    cells,
+    grid: TileGrid,
+    counts: dict,
+    *,
+    n_tiles: int = PLAN_TILES,
+    rng: int = 0,
+    up=None,
+    **kwargs,
+) -> SurveyPlan:
     """The survey plan decided on ``n_tiles`` whole tiles spread over the survey.
 
     The sampling rule: among the tiles holding at least half the median
@@ -124,19 +149,37 @@ def plan_tiles(cells, grid: TileGrid, counts: dict, *, n_tiles: int = PLAN_TILES
     gid = np.concatenate([g for _, g in parts])
     pts = pts[np.argsort(gid, kind="stable")]
     extent = float(min(grid.hi[0] - grid.lo[0], grid.hi[1] - grid.lo[1]))
-    sample = {"rule": f"the central {2 * half:.6g} x {2 * half:.6g} square of {len(picks)} tiles spread evenly "
-                      "over the survey (of those with at least half the median tile's points)",
-              "tiles": [list(map(int, n.split("_"))) for n in picks], "n_points": int(len(pts))}
+    sample = {
+        "rule": f"the central {2 * half:.6g} x {2 * half:.6g} square of {len(picks)} tiles spread evenly "
+        "over the survey (of those with at least half the median tile's points)",
+        "tiles": [list(map(int, n.split("_"))) for n in picks],
+        "n_points": int(len(pts)),
+    }
     data = pts if up is None else PointCloud.from_points(pts, up=up)
     return survey_plan(data, anchor=grid.lo, extent=extent, rng=rng, sample=sample, **kwargs)
 
 
-def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | None = None,
-                  scheduler: str | None = None, plan: SurveyPlan | None = None, resume: bool = False,
-                  progress: Callable[[int, int], None] | None = None, keep_cells: bool = False,
-                  per_point: bool = True, las: bool = True, npz: bool | None = None, report: bool = False,
-                  reference=None,
-                  distance: str = "nearest", registration_error: float = 0.0, **options) -> TiledAnalysis:
+def analyze_tiled(
+    data,
+    tile: float,
+    *,
+    out=None,
+    client=None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    plan: SurveyPlan | None = None,
+    resume: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    keep_cells: bool = False,
+    per_point: bool = True,
+    las: bool = True,
+    npz: bool | None = None,
+    report: bool = False,
+    reference=None,
+    distance: str = "nearest",
+    registration_error: float = 0.0,
+    **options,
+) -> TiledAnalysis:
     """Analyse a survey tile by tile (each tile a task), with one plan for all of them.
 
     Parameters
@@ -229,19 +272,27 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
     """
     bad = sorted(set(options) - set(TILE_OPTIONS))
     if bad:
-        raise TypeError(f"analyze_tiled takes the analyze options {', '.join(TILE_OPTIONS)}; got {', '.join(bad)}")
+        raise TypeError(
+            f"analyze_tiled takes the analyze options {', '.join(TILE_OPTIONS)}; got {', '.join(bad)}"
+        )
     if options.get("up") is None:  # the side the input states (as analyze's rules read it)
         options.pop("up", None)
         if getattr(data, "up", None) is not None:
             options["up"] = data.up
     stated = options.get("up") is not None
     if not stated and _las_path(data) is not None:
-        options["up"] = (0.0, 0.0, 1.0)  # a LAS/LAZ survey: +z, the rule analyze applies to a cloud read from one
+        options["up"] = (
+            0.0,
+            0.0,
+            1.0,
+        )  # a LAS/LAZ survey: +z, the rule analyze applies to a cloud read from one
     if options.get("up") is not None:
         options["up"] = _unit(options["up"])
         if stated and plan is not None and float(np.dot(plan.plane.normal, options["up"])) <= 0:
-            raise ValueError("the given plan's base plane faces away from `up`; make the plan with that side "
-                             "up (survey_plan(PointCloud.from_points(points, up=up)))")
+            raise ValueError(
+                "the given plan's base plane faces away from `up`; make the plan with that side "
+                "up (survey_plan(PointCloud.from_points(points, up=up)))"
+            )
     tile = float(tile)
     if not np.isfinite(tile) or tile <= 0:
         raise ValueError(f"`tile` must be a positive tile side in the cloud's units; got {tile:g}")
@@ -277,10 +328,14 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             saved = work / "plan.json"
             if plan is None and resume and saved.exists():
                 doc = json.loads(saved.read_text(encoding="utf-8"))
-                same = doc.get("input") == identity and doc.get("up") == json_ready(options.get("up"))
+                same = doc.get("input") == identity and doc.get("up") == json_ready(
+                    options.get("up")
+                )
                 plan = SurveyPlan.from_dict(doc["plan"]) if same else None
             if plan is None:
-                plan = plan_tiles(cells, grid, counts, rng=options.get("rng", 0), up=options.get("up"))
+                plan = plan_tiles(
+                    cells, grid, counts, rng=options.get("rng", 0), up=options.get("up")
+                )
             write_json(saved, {"plan": plan.to_dict(), "input": identity, "up": options.get("up")})
             timings["plan"] = method_clock() - t
             t = method_clock()
@@ -288,40 +343,88 @@ def analyze_tiled(data, tile: float, *, out=None, client=None, workers: int | No
             _check_halo(grid, halo)
             against = None
             if reference is not None:  # the second epoch, bucketed into the scan's tiles
-                against = cut_reference(reference, work, grid, tile, identity, plan, halo, distance,
-                                        registration_error, resume)
+                against = cut_reference(
+                    reference,
+                    work,
+                    grid,
+                    tile,
+                    identity,
+                    plan,
+                    halo,
+                    distance,
+                    registration_error,
+                    resume,
+                )
                 timings["reference_cut"] = method_clock() - t
                 t = method_clock()
-            key = tiles_key(plan, grid, options if against is None else {**options, "reference": against["record"]},
-                            identity)
-            result = run_tiles(cells, grid, counts, plan, options, key, work, client=client, workers=workers,
-                               scheduler=scheduler, resume=resume, progress=progress, per_point=per_point,
-                               reference=None if against is None else {k: against[k] for k in ("cells", "settings",
-                                                                                               "source")})
+            key = tiles_key(
+                plan,
+                grid,
+                options if against is None else {**options, "reference": against["record"]},
+                identity,
+            )
+            result = run_tiles(
+                cells,
+                grid,
+                counts,
+                plan,
+                options,
+                key,
+                work,
+                client=client,
+                workers=workers,
+                scheduler=scheduler,
+                resume=resume,
+                progress=progress,
+                per_point=per_point,
+                reference=None
+                if against is None
+                else {k: against[k] for k in ("cells", "settings", "source")},
+            )
             records, n_computed, n_reused = result
             timings["tiles"] = method_clock() - t
             timings["total"] = method_clock() - t0
-            tiled = _assemble(records, plan, grid, halo, options, identity, key, n_computed, n_reused, timings)
+            tiled = _assemble(
+                records, plan, grid, halo, options, identity, key, n_computed, n_reused, timings
+            )
             if against is not None:
                 tiled.parameters["reference"] = against["record"]
             if tmp is None:
                 stage = staged(out)
                 with stage:
                     t = method_clock()
-                    written = write_outlines(stage.path, tiled.features, "m", __version__, _las_path(data))
+                    written = write_outlines(
+                        stage.path, tiled.features, "m", __version__, _las_path(data)
+                    )
                     timings["outlines"] = method_clock() - t
                     if per_point:
                         t = method_clock()
                         with_las = las and _las_path(data) is not None
-                        assembled = _per_point(data, work, stage.path, tiled, plan, options, with_las,
-                                               not with_las if npz is None else bool(npz), report)
+                        assembled = _per_point(
+                            data,
+                            work,
+                            stage.path,
+                            tiled,
+                            plan,
+                            options,
+                            with_las,
+                            not with_las if npz is None else bool(npz),
+                            report,
+                        )
                         written += assembled["written"]
                         timings["points"] = method_clock() - t
                         timings.update({f"points_{k}": v for k, v in assembled["seconds"].items()})
                         if report:
                             t = method_clock()
-                            written.append(write_survey_report(stage.path / "report.html", tiled, assembled, plan,
-                                                               int(options.get("n_levels", N_LEVELS))))
+                            written.append(
+                                write_survey_report(
+                                    stage.path / "report.html",
+                                    tiled,
+                                    assembled,
+                                    plan,
+                                    int(options.get("n_levels", N_LEVELS)),
+                                )
+                            )
                             timings["report"] = method_clock() - t
                     tiled.parameters["outputs"] = [p.name for p in written]
                     write_json(stage.path / "analysis.json", tiled.to_dict())
@@ -351,30 +454,51 @@ def _las_path(data):
     return None
 
 
-def _per_point(data, work: Path, stage: Path, tiled: TiledAnalysis, plan, options, with_las: bool, npz: bool,
-               report: bool) -> dict:
+def _per_point(
+    data,
+    work: Path,
+    stage: Path,
+    tiled: TiledAnalysis,
+    plan,
+    options,
+    with_las: bool,
+    npz: bool,
+    report: bool,
+) -> dict:
     """The tiles' per-point files assembled into ``stage``: the LAS/LAZ result and ``points.npz``."""
     from ..viz._report_view3d import MAX_VIEW_POINTS
 
     points = work / POINTS_DIR
     files = [tile_points_path(points, *rec["tile"]) for rec in tiled.tiles if rec.get("n_core")]
-    return assemble_points(files, work, stage, tiled.tiles, tiled.deformations, n_points=tiled.grid.n_points,
-                           boundary_threshold=plan.boundary_threshold,
-                           n_levels=int(options.get("n_levels", N_LEVELS)),
-                           las_source=_las_path(data) if with_las else None, npz=npz,
-                           bins=int(options.get("bins", HISTOGRAM_BINS)) if report else None,
-                           view_points=MAX_VIEW_POINTS if report else None)
+    return assemble_points(
+        files,
+        work,
+        stage,
+        tiled.tiles,
+        tiled.deformations,
+        n_points=tiled.grid.n_points,
+        boundary_threshold=plan.boundary_threshold,
+        n_levels=int(options.get("n_levels", N_LEVELS)),
+        las_source=_las_path(data) if with_las else None,
+        npz=npz,
+        bins=int(options.get("bins", HISTOGRAM_BINS)) if report else None,
+        view_points=MAX_VIEW_POINTS if report else None,
+    )
 
 
 def _check_halo(grid: TileGrid, halo: float) -> None:
     """An error when every tile would read far more of its neighbours' points than its own."""
-    if grid.nx * grid.ny > 1 and (grid.size + 2 * halo) ** 2 > MAX_WINDOW_RATIO * grid.size ** 2:
-        raise ValueError(f"`tile` = {grid.size:g} is small against the halo of {halo:.3g} the plan needs "
-                         f"(its curvature scales and footprints): each tile would read over {MAX_WINDOW_RATIO:g} "
-                         f"times its own points; give a tile of at least {2 * halo / (np.sqrt(MAX_WINDOW_RATIO) - 1):.3g}")
+    if grid.nx * grid.ny > 1 and (grid.size + 2 * halo) ** 2 > MAX_WINDOW_RATIO * grid.size**2:
+        raise ValueError(
+            f"`tile` = {grid.size:g} is small against the halo of {halo:.3g} the plan needs "
+            f"(its curvature scales and footprints): each tile would read over {MAX_WINDOW_RATIO:g} "
+            f"times its own points; give a tile of at least {2 * halo / (np.sqrt(MAX_WINDOW_RATIO) - 1):.3g}"
+        )
 
 
-def _assemble(records, plan, grid, halo, options, identity, key, n_computed, n_reused, timings) -> TiledAnalysis:
+def _assemble(
+    records, plan, grid, halo, options, identity, key, n_computed, n_reused, timings
+) -> TiledAnalysis:
     found = []
     for rec in records:
         for d in sorted(rec["deformations"], key=lambda d: d["critical_point"]["index"]):
@@ -382,8 +506,17 @@ def _assemble(records, plan, grid, halo, options, identity, key, n_computed, n_r
     for k, d in enumerate(found):
         d["id"] = k
     features = pop_features(found)
-    parameters = {"curvskel_version": __version__, "input": identity, "tile": grid.size, "halo": halo,
-                  "grid": grid.to_dict(), "plan": plan.to_dict(), "options": dict(options), "key": key,
-                  "n_tiles": len(records)}
-    return TiledAnalysis(found, plan, grid, halo, list(records), parameters, n_computed, n_reused, timings,
-                         features)
+    parameters = {
+        "curvskel_version": __version__,
+        "input": identity,
+        "tile": grid.size,
+        "halo": halo,
+        "grid": grid.to_dict(),
+        "plan": plan.to_dict(),
+        "options": dict(options),
+        "key": key,
+        "n_tiles": len(records),
+    }
+    return TiledAnalysis(
+        found, plan, grid, halo, list(records), parameters, n_computed, n_reused, timings, features
+    )

@@ -21,8 +21,19 @@ __all__ = ["run_tiles", "tiles_key", "write_json"]
 def tiles_key(plan: SurveyPlan, grid: TileGrid, options: dict, identity: dict) -> str:
     """What every tile's result depends on (the plan, the grid, the options, the input, the
     version), hashed: a finished tile is kept on resume only under the same key."""
-    text = json.dumps(json_ready({"plan": plan.to_dict(), "grid": grid.to_dict(), "options": options,
-                              "input": identity, "version": __version__}), default=_json_default, sort_keys=True)
+    text = json.dumps(
+        json_ready(
+            {
+                "plan": plan.to_dict(),
+                "grid": grid.to_dict(),
+                "options": options,
+                "input": identity,
+                "version": __version__,
+            }
+        ),
+        default=_json_default,
+        sort_keys=True,
+    )
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -42,8 +53,23 @@ def _finished(path: Path, key: str):
     return doc if doc.get("key") == key else None
 
 
-def run_tiles(cells, grid, counts, plan, options, key, work: Path, *, client, workers, scheduler, resume, progress,
-              reference=None, per_point=True):
+def run_tiles(
+    cells,
+    grid,
+    counts,
+    plan,
+    options,
+    key,
+    work: Path,
+    *,
+    client,
+    workers,
+    scheduler,
+    resume,
+    progress,
+    reference=None,
+    per_point=True,
+):
     """Every tile's record (taken from a finished run's files when resuming), in (i, j) order."""
     from ..sequence._distributed import dask_client, ordered_map
 
@@ -58,8 +84,12 @@ def run_tiles(cells, grid, counts, plan, options, key, work: Path, *, client, wo
     folder = None if points is None else str(points)
     for name in names:
         doc = _finished(work / f"tile_{name}.json", key) if resume else None
-        if doc is not None and points is not None and doc.get("n_core") and \
-                not tile_points_path(points, *ij(name)).exists():
+        if (
+            doc is not None
+            and points is not None
+            and doc.get("n_core")
+            and not tile_points_path(points, *ij(name)).exists()
+        ):
             doc = None  # its per-point file is gone: analysed again
         if doc is not None:
             records[name] = doc
@@ -77,13 +107,23 @@ def run_tiles(cells, grid, counts, plan, options, key, work: Path, *, client, wo
 
     if client is None and scheduler is None and not workers:
         for name in todo:
-            finish(name, analyze_tile(str(cells), grid, *ij(name), plan, options, points=folder,
-                                      reference=reference))
+            finish(
+                name,
+                analyze_tile(
+                    str(cells), grid, *ij(name), plan, options, points=folder, reference=reference
+                ),
+            )
     else:
         with dask_client(client, scheduler, workers, len(todo)) as c:
-            for k, _, rec in ordered_map(c, analyze_tile, range(len(todo)),
-                                         lambda k: (str(cells), grid, *ij(todo[k])),
-                                         shared={"plan": plan}, options=options, points=folder,
-                                         reference=reference):
+            for k, _, rec in ordered_map(
+                c,
+                analyze_tile,
+                range(len(todo)),
+                lambda k: (str(cells), grid, *ij(todo[k])),
+                shared={"plan": plan},
+                options=options,
+                points=folder,
+                reference=reference,
+            ):
                 finish(todo[k], rec)
     return [records[n] for n in names], len(todo), n_reused

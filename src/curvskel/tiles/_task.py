@@ -61,8 +61,18 @@ def _cut_sides(box, rect, grid: TileGrid) -> list[int]:
     past, but for the survey's own border."""
     x0, y0, x1, y1 = rect
     lo, hi = grid.lo, grid.hi
-    return [s for s, cut in enumerate((box[0] < x0 and x0 > lo[0], box[1] < y0 and y0 > lo[1],
-                                       box[2] >= x1 and x1 <= hi[0], box[3] >= y1 and y1 <= hi[1])) if cut]
+    return [
+        s
+        for s, cut in enumerate(
+            (
+                box[0] < x0 and x0 > lo[0],
+                box[1] < y0 and y0 > lo[1],
+                box[2] >= x1 and x1 <= hi[0],
+                box[3] >= y1 and y1 <= hi[1],
+            )
+        )
+        if cut
+    ]
 
 
 def _owned(analysis, gid, grid: TileGrid, i: int, j: int):
@@ -74,7 +84,9 @@ def _owned(analysis, gid, grid: TileGrid, i: int, j: int):
     return (ci == i) & (cj == j)
 
 
-def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, points=None, reference=None) -> dict:
+def analyze_tile(
+    cells, grid: TileGrid, i: int, j: int, plan, options: dict, points=None, reference=None
+) -> dict:
     """Analyse tile ``(i, j)``: its square and a halo of ``tile_halo(plan)``, read from the
     cut survey in ``cells``, with ``analyze(..., plan=plan, **options)``.
 
@@ -117,11 +129,22 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, poi
             top = _points(points, i, j, pts, gid, core_mask, None, plan, measured)
             return _record(i, j, rect, len(pts), n_core, grown, [], t0, top=top)
         try:
-            if reference is not None:  # measured per point; the deformations are the curvature's (see _epochs)
-                _, measured = tile_reference(reference["cells"], grid, rect, pts, plan, reference["settings"],
-                                             reference.get("source"))
+            if (
+                reference is not None
+            ):  # measured per point; the deformations are the curvature's (see _epochs)
+                _, measured = tile_reference(
+                    reference["cells"],
+                    grid,
+                    rect,
+                    pts,
+                    plan,
+                    reference["settings"],
+                    reference.get("source"),
+                )
             analysis = analyze(pts, plan=plan, **options)
-        except ValueError as exc:  # a window of stray points (no neighbourhood fits a plane): said, not fatal
+        except (
+            ValueError
+        ) as exc:  # a window of stray points (no neighbourhood fits a plane): said, not fatal
             top = _points(points, i, j, pts, gid, core_mask, None, plan, measured)
             return _record(i, j, rect, len(pts), n_core, grown, [], t0, error=str(exc), top=top)
         owned = _owned(analysis, gid, grid, i, j)
@@ -148,8 +171,18 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, poi
         d = analysis.deformations[k]
         entry = d.to_dict()
         # its outline, traced on the window's points (the footprint and 3 spacings around it: inside it)
-        entry["feature"] = outline_feature(d, deformation_outline(pts_all, d.region.indices, d.region.plane, spacing,
-                                                                  valid=analysis.cloud.valid, id=d.id), units)
+        entry["feature"] = outline_feature(
+            d,
+            deformation_outline(
+                pts_all,
+                d.region.indices,
+                d.region.plane,
+                spacing,
+                valid=analysis.cloud.valid,
+                id=d.id,
+            ),
+            units,
+        )
         entry["critical_point"]["index"] = int(gid[d.region.critical])
         entry["seed_index"] = int(gid[d.region.seed_index])
         entry["boundary_indices"] = gid[d.region.boundary_indices].tolist()
@@ -162,7 +195,9 @@ def analyze_tile(cells, grid: TileGrid, i: int, j: int, plan, options: dict, poi
         found.append(entry)
     top = _points(points, i, j, pts, gid, core_mask, analysis, plan, measured)
     rec = _record(i, j, rect, len(pts), n_core, grown, found, t0, top=top)
-    rec["parameters"] = analysis.parameters  # what the window was analysed with (the survey report's)
+    rec["parameters"] = (
+        analysis.parameters
+    )  # what the window was analysed with (the survey report's)
     return rec
 
 
@@ -170,12 +205,16 @@ def _change(measured: dict, members) -> dict:
     """What the comparison with the other epoch measured over a deformation's footprint."""
     d = np.asarray(measured["displacement"])[members]
     ok = np.isfinite(d)
-    out = {"displacement_median": float(np.median(d[ok])) if ok.any() else None,
-           "displacement_min": float(d[ok].min()) if ok.any() else None,
-           "displacement_max": float(d[ok].max()) if ok.any() else None,
-           "measured_fraction": float(ok.mean()) if len(d) else 0.0}
+    out = {
+        "displacement_median": float(np.median(d[ok])) if ok.any() else None,
+        "displacement_min": float(d[ok].min()) if ok.any() else None,
+        "displacement_max": float(d[ok].max()) if ok.any() else None,
+        "measured_fraction": float(ok.mean()) if len(d) else 0.0,
+    }
     if "significant" in measured:
-        out["significant_fraction"] = float(np.asarray(measured["significant"])[members].mean()) if len(d) else 0.0
+        out["significant_fraction"] = (
+            float(np.asarray(measured["significant"])[members].mean()) if len(d) else 0.0
+        )
     return out
 
 
@@ -196,8 +235,15 @@ def _points(folder, i, j, pts, gid, core_mask, analysis, plan, measured=None):
 
 
 def _record(i, j, rect, n_points, n_core, grown, found, t0, error=None, top=None) -> dict:
-    rec = {"tile": [i, j], "window": [float(v) for v in rect], "n_points": int(n_points), "n_core": int(n_core),
-           "grown": int(grown), "deformations": found, "seconds": method_clock() - t0}
+    rec = {
+        "tile": [i, j],
+        "window": [float(v) for v in rect],
+        "n_points": int(n_points),
+        "n_core": int(n_core),
+        "grown": int(grown),
+        "deformations": found,
+        "seconds": method_clock() - t0,
+    }
     if top is not None:
         rec["max_curvature"] = top
     if error is not None:

@@ -161,15 +161,21 @@ class ResultView:
         if abs(normal[k]) >= np.cos(np.radians(AXIS_VIEW_DEGREES)):
             a, b = [(1, 2), (2, 0), (0, 1)][k]
             names = "xyz"
-            return (self.points[:, [a, b]], (f"{names[a]} [{u}]", f"{names[b]} [{u}]"),
-                    bool(normal[k] < 0))
+            return (
+                self.points[:, [a, b]],
+                (f"{names[a]} [{u}]", f"{names[b]} [{u}]"),
+                bool(normal[k] < 0),
+            )
         helper = np.eye(3)[int(np.argmin(np.abs(normal)))]
         ax_u = np.cross(normal, helper)
         ax_u /= np.linalg.norm(ax_u)
         ax_v = np.cross(normal, ax_u)
         rel = self.points - origin
-        return (np.column_stack([rel @ ax_u, rel @ ax_v]),
-                (f"u [{u}] (in the reference plane)", f"v [{u}] (in the reference plane)"), False)
+        return (
+            np.column_stack([rel @ ax_u, rel @ ax_v]),
+            (f"u [{u}] (in the reference plane)", f"v [{u}] (in the reference plane)"),
+            False,
+        )
 
 
 def _floats(values) -> NDArray[np.float64]:
@@ -180,22 +186,40 @@ def _floats(values) -> NDArray[np.float64]:
 def _deformations(doc: dict, region: NDArray[np.int32]) -> list[DeformationView]:
     out = []
     for d in doc.get("deformations", []):
-        paths = [PathView(np.asarray(p["indices"], dtype=np.int64), _floats(p["distance"]),
-                          _floats(p["curvature"]), _floats(p["height"]), float(p["length"]),
-                          int(p.get("group", 0)), bool(p.get("dominant", False)),
-                          str(p.get("slope_class", "")))
-                 for p in d.get("paths", [])]
+        paths = [
+            PathView(
+                np.asarray(p["indices"], dtype=np.int64),
+                _floats(p["distance"]),
+                _floats(p["curvature"]),
+                _floats(p["height"]),
+                float(p["length"]),
+                int(p.get("group", 0)),
+                bool(p.get("dominant", False)),
+                str(p.get("slope_class", "")),
+            )
+            for p in d.get("paths", [])
+        ]
         did = int(d["id"])
-        out.append(DeformationView(
-            id=did, kind=str(d["kind"]), indices=np.flatnonzero(region == did).astype(np.int64),
-            boundary_indices=np.asarray(d["boundary_indices"], dtype=np.int64),
-            critical=int(d["critical_point"]["index"]),
-            depth=float(d["depth"]["value"]), area=float(d["area"]["value"]),
-            volume=float(d["volume"]["value"]), homogeneous=bool(d["homogeneous"]),
-            length_cv=float(d["length_cv"]) if d.get("length_cv") is not None else float("nan"),
-            dominant_paths=list(d.get("dominant_paths", [])),
-            group_curvature=[np.nan if g is None else float(g) for g in d.get("group_curvature", [])],
-            paths=paths, paper=d.get("paper")))
+        out.append(
+            DeformationView(
+                id=did,
+                kind=str(d["kind"]),
+                indices=np.flatnonzero(region == did).astype(np.int64),
+                boundary_indices=np.asarray(d["boundary_indices"], dtype=np.int64),
+                critical=int(d["critical_point"]["index"]),
+                depth=float(d["depth"]["value"]),
+                area=float(d["area"]["value"]),
+                volume=float(d["volume"]["value"]),
+                homogeneous=bool(d["homogeneous"]),
+                length_cv=float(d["length_cv"]) if d.get("length_cv") is not None else float("nan"),
+                dominant_paths=list(d.get("dominant_paths", [])),
+                group_curvature=[
+                    np.nan if g is None else float(g) for g in d.get("group_curvature", [])
+                ],
+                paths=paths,
+                paper=d.get("paper"),
+            )
+        )
     return out
 
 
@@ -211,18 +235,42 @@ def _build(doc: dict, arrays, origin: str) -> ResultView:
         shape = doc["input"]["shape"]
     shape = tuple(int(s) for s in shape) if shape is not None else None
     region = np.asarray(arrays["region"], dtype=np.int32)
-    fields = {"valid": bool, "curvature": np.float64, "level": np.int32, "boundary": bool,
-              "height": np.float64}
+    fields = {
+        "valid": bool,
+        "curvature": np.float64,
+        "level": np.int32,
+        "boundary": bool,
+        "height": np.float64,
+    }
     got = {k: np.asarray(arrays[k], dtype=t) for k, t in fields.items()}
     measured = {k: np.asarray(arrays[k], dtype=np.float64) for k in MEASURED_LAYERS if k in arrays}
-    extra = {"level_cluster": np.asarray(arrays["level_cluster"], dtype=np.int32)} if "level_cluster" in arrays else {}
+    extra = (
+        {"level_cluster": np.asarray(arrays["level_cluster"], dtype=np.int32)}
+        if "level_cluster" in arrays
+        else {}
+    )
     for k, v in dict(got, region=region, **measured, **extra).items():
         if v.shape != (n,):
-            raise CloudFormatError(f"{origin}: per-point array `{k}` has shape {v.shape}; "
-                                   f"expected ({n},) like `points`")
-    return ResultView(points, got["valid"], got["curvature"], got["level"], region, got["boundary"],
-                      got["height"], shape, str(doc["input"].get("units") or "m"), doc,
-                      _deformations(doc, region), origin, measured, extra.get("level_cluster"))
+            raise CloudFormatError(
+                f"{origin}: per-point array `{k}` has shape {v.shape}; "
+                f"expected ({n},) like `points`"
+            )
+    return ResultView(
+        points,
+        got["valid"],
+        got["curvature"],
+        got["level"],
+        region,
+        got["boundary"],
+        got["height"],
+        shape,
+        str(doc["input"].get("units") or "m"),
+        doc,
+        _deformations(doc, region),
+        origin,
+        measured,
+        extra.get("level_cluster"),
+    )
 
 
 def _from_analysis(analysis) -> ResultView:
@@ -237,12 +285,16 @@ def _from_analysis(analysis) -> ResultView:
 def _from_folder(path: Path) -> ResultView:
     folder = path.parent if path.is_file() and path.name in RESULT_FILES else path
     if not folder.is_dir():
-        raise FileNotFoundError(f"result folder {str(folder)!r} does not exist; give a folder written "
-                                "by curvskel.io.output.write_results (curvskel analyze --out)")
+        raise FileNotFoundError(
+            f"result folder {str(folder)!r} does not exist; give a folder written "
+            "by curvskel.io.output.write_results (curvskel analyze --out)"
+        )
     missing = [name for name in RESULT_FILES if not (folder / name).is_file()]
     if missing:
-        raise FileNotFoundError(f"result folder {str(folder)!r} has no {' or '.join(missing)}; "
-                                "it must hold what curvskel.io.output.write_results wrote")
+        raise FileNotFoundError(
+            f"result folder {str(folder)!r} has no {' or '.join(missing)}; "
+            "it must hold what curvskel.io.output.write_results wrote"
+        )
     try:
         doc = json.loads((folder / "analysis.json").read_text(encoding="utf-8"))
         with np.load(folder / "points.npz", allow_pickle=False) as npz:
@@ -252,11 +304,15 @@ def _from_folder(path: Path) -> ResultView:
     needed = ("points", "valid", "curvature", "level", "region", "boundary", "height")
     absent = [k for k in needed if k not in arrays]
     if absent:
-        raise CloudFormatError(f"{str(folder / 'points.npz')!r} lacks the array(s) {', '.join(absent)}")
+        raise CloudFormatError(
+            f"{str(folder / 'points.npz')!r} lacks the array(s) {', '.join(absent)}"
+        )
     for key in ("input", "parameters", "thresholds", "histogram", "reference_plane"):
         if key not in doc:
-            raise CloudFormatError(f"{str(folder / 'analysis.json')!r} has no {key!r} entry; "
-                                   "is it an analysis.json written by curvskel?")
+            raise CloudFormatError(
+                f"{str(folder / 'analysis.json')!r} has no {key!r} entry; "
+                "is it an analysis.json written by curvskel?"
+            )
     return _build(doc, arrays, str(folder))
 
 
@@ -282,5 +338,7 @@ def as_view(source) -> ResultView:
     # write a report without an import circle
     if all(hasattr(source, a) for a in ("cloud", "curvature", "deformations", "to_dict")):
         return _from_analysis(source)
-    raise TypeError("expected a curvskel Analysis or the path of a result folder written by "
-                    f"write_results; got {type(source).__name__}")
+    raise TypeError(
+        "expected a curvskel Analysis or the path of a result folder written by "
+        f"write_results; got {type(source).__name__}"
+    )

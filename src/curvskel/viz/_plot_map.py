@@ -29,10 +29,14 @@ def _matplotlib():
     try:
         import matplotlib
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("curvskel.viz.plot needs matplotlib; install it with "
-                          "pip install 'curvskel[plot]'") from exc
-    headless = (sys.platform.startswith("linux") and not os.environ.get("DISPLAY")
-                and not os.environ.get("WAYLAND_DISPLAY"))
+        raise ImportError(
+            "curvskel.viz.plot needs matplotlib; install it with pip install 'curvskel[plot]'"
+        ) from exc
+    headless = (
+        sys.platform.startswith("linux")
+        and not os.environ.get("DISPLAY")
+        and not os.environ.get("WAYLAND_DISPLAY")
+    )
     if headless and "MPLBACKEND" not in os.environ and "matplotlib.pyplot" not in sys.modules:
         matplotlib.use("Agg")
     return matplotlib
@@ -120,10 +124,16 @@ def _splat(xy, spacing, box):
     if spacing <= 0:
         spacing = float(np.sqrt(span[0] * span[1] / max(len(xy), 1)))
     tree = cKDTree(xy)
-    sample = xy if len(xy) <= 20_000 else xy[np.random.default_rng(0).choice(len(xy), 20_000, replace=False)]
+    sample = (
+        xy
+        if len(xy) <= 20_000
+        else xy[np.random.default_rng(0).choice(len(xy), 20_000, replace=False)]
+    )
     # the 4th neighbour of a grid point is one step along the coarser grid direction
     d4 = tree.query(sample, k=min(5, len(xy)))[0][:, -1] if len(xy) > 1 else np.array([spacing])
-    sampling = max(spacing, float(np.percentile(d4[np.isfinite(d4)], 90)) if np.isfinite(d4).any() else spacing)
+    sampling = max(
+        spacing, float(np.percentile(d4[np.isfinite(d4)], 90)) if np.isfinite(d4).any() else spacing
+    )
     cell = spacing
     n = np.ceil(span / cell).astype(int)
     if n.max() > MAX_MAP_PIXELS:
@@ -179,8 +189,16 @@ def _light(color: str, amount: float = 0.45) -> tuple:
     return tuple(amount + (1 - amount) * c for c in to_rgb(color))
 
 
-def plot_curvature(analysis, *, ax=None, view: str = "top", cmap: str = CURVATURE_CMAP,
-                   vmax: float | None = None, colorbar: bool = True, title: str | None = None):
+def plot_curvature(
+    analysis,
+    *,
+    ax=None,
+    view: str = "top",
+    cmap: str = CURVATURE_CMAP,
+    vmax: float | None = None,
+    colorbar: bool = True,
+    title: str | None = None,
+):
     """Points coloured by their curvature (the curvature map of Figs. 3-4).
 
     Parameters
@@ -214,8 +232,10 @@ def plot_curvature(analysis, *, ax=None, view: str = "top", cmap: str = CURVATUR
     top = _finite_max(c) if vmax is None else float(vmax)
     if view == "image":
         if v.shape is None:
-            raise ValueError("`view='image'` needs an organized cloud (a sensor's pixel grid); "
-                             "this cloud is unstructured: use view='top'")
+            raise ValueError(
+                "`view='image'` needs an organized cloud (a sensor's pixel grid); "
+                "this cloud is unstructured: use view='top'"
+            )
         ax = _axes(ax, (6.4, 5.0))
         img = np.where(v.valid & np.isfinite(c), c, np.nan).reshape(v.shape)
         mappable = ax.imshow(img, cmap=cmap, vmin=0.0, vmax=top, interpolation="nearest")
@@ -229,9 +249,22 @@ def plot_curvature(analysis, *, ax=None, view: str = "top", cmap: str = CURVATUR
         idx = idx[np.argsort(np.nan_to_num(c[idx], nan=-1.0), kind="stable")]
         p = v.points[idx]
         w, _ = ax.figure.get_size_inches()
-        size = float(np.clip((MARKER_SPACINGS * 0.5 * w * 72 / np.sqrt(max(idx.size, 1))) ** 2, 0.5, 30.0))
-        mappable = ax.scatter(p[:, 0], p[:, 1], p[:, 2], c=c[idx], cmap=cmap, vmin=0.0, vmax=top,
-                              s=size, linewidths=0, depthshade=False, rasterized=True)
+        size = float(
+            np.clip((MARKER_SPACINGS * 0.5 * w * 72 / np.sqrt(max(idx.size, 1))) ** 2, 0.5, 30.0)
+        )
+        mappable = ax.scatter(
+            p[:, 0],
+            p[:, 1],
+            p[:, 2],
+            c=c[idx],
+            cmap=cmap,
+            vmin=0.0,
+            vmax=top,
+            s=size,
+            linewidths=0,
+            depthshade=False,
+            rasterized=True,
+        )
         ext = np.ptp(p, axis=0)
         z_min = 0.15 * ext[:2].max()
         ax.set_box_aspect((ext[0], ext[1], max(ext[2], z_min)))
@@ -252,6 +285,8 @@ def plot_curvature(analysis, *, ax=None, view: str = "top", cmap: str = CURVATUR
         img = np.where(ok, c[np.maximum(near, 0)], np.nan)
         mappable = _show(ax, img, extent, flip, cmap=cmap, vmin=0.0, vmax=top)
     if colorbar:
-        ax.figure.colorbar(mappable, ax=ax, label=CURVATURE_LABEL, shrink=0.6 if view == "3d" else 0.9)
+        ax.figure.colorbar(
+            mappable, ax=ax, label=CURVATURE_LABEL, shrink=0.6 if view == "3d" else 0.9
+        )
     ax.set_title("Curvature map" if title is None else title)
     return ax

@@ -29,8 +29,10 @@ _GROUP_STYLES = ("-", "--", ":", "-.")
 def _paper_view(analysis) -> ResultView:
     v = as_view(analysis)
     if v.level_cluster is None:
-        raise ValueError("the result has no level-curve clusters: they are computed by the paper mode; "
-                         "analyse with method='paper' (--method paper)")
+        raise ValueError(
+            "the result has no level-curve clusters: they are computed by the paper mode; "
+            "analyse with method='paper' (--method paper)"
+        )
     return v
 
 
@@ -58,20 +60,35 @@ def plot_level_clusters(analysis, *, ax=None, title: str | None = None):
     level = np.asarray(lc["level"], dtype=np.int64)
     colors = level_colors(v.n_levels)
     # category per cluster: its level's colour, lighter for odd clusters; -1 (undefined) magenta
-    palette = [colors[int(lv)] if k % 2 == 0 else _light(colors[int(lv)], 0.35) for k, lv in enumerate(level)]
+    palette = [
+        colors[int(lv)] if k % 2 == 0 else _light(colors[int(lv)], 0.35)
+        for k, lv in enumerate(level)
+    ]
     _, _, near, extent, flip = _plan_map(ax, v)
     assert v.level_cluster is not None  # _paper_view() raised without it
     cats = np.where(v.level_cluster < 0, len(palette), v.level_cluster)
     _show(ax, _rgba_image(near, cats, [*palette, "#ff00ff"]), extent, flip)
     parent = np.asarray(lc["parent"], dtype=np.int64)
     nested = int((parent >= 0).sum())
-    handles = [Line2D([], [], marker="s", ls="none", color=colors[lv], ms=8, label=f"level {lv}")
-               for lv in range(v.n_levels)]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="small",
-              title="level curves", frameon=False, borderaxespad=0.0)
+    handles = [
+        Line2D([], [], marker="s", ls="none", color=colors[lv], ms=8, label=f"level {lv}")
+        for lv in range(v.n_levels)
+    ]
+    ax.legend(
+        handles=handles,
+        loc="upper left",
+        bbox_to_anchor=(1.02, 1.0),
+        fontsize="small",
+        title="level curves",
+        frameon=False,
+        borderaxespad=0.0,
+    )
     ax.set_anchor("W")
-    ax.set_title(f"{lc['n_clusters']} level-curve clusters, {nested} enclosed by another"
-                 if title is None else title)
+    ax.set_title(
+        f"{lc['n_clusters']} level-curve clusters, {nested} enclosed by another"
+        if title is None
+        else title
+    )
     return ax
 
 
@@ -99,7 +116,9 @@ def plot_gradient_paths(analysis, deformation: int = 0, *, fig=None, title: str 
     v = _paper_view(analysis)
     d = _deformation(v, deformation)
     if d.paper is None:
-        raise ValueError(f"deformation {d.id} has no paper-mode description; analyse with method='paper'")
+        raise ValueError(
+            f"deformation {d.id} has no paper-mode description; analyse with method='paper'"
+        )
     fig = _figure(fig, (12.0, 4.8))
     a1, a2 = fig.subplots(1, 2)
     xy, _, _ = v.plan()
@@ -111,12 +130,27 @@ def plot_gradient_paths(analysis, deformation: int = 0, *, fig=None, title: str 
 
     c = np.where(np.isfinite(v.curvature), v.curvature, 0.0)
     top = float(np.nanmax(c[d.indices])) if d.indices.size else 1.0
-    _show(a1, np.where(near >= 0, c[np.maximum(near, 0)], np.nan), extent, flip, cmap="viridis", vmin=0.0,
-          vmax=top)
+    _show(
+        a1,
+        np.where(near >= 0, c[np.maximum(near, 0)], np.nan),
+        extent,
+        flip,
+        cmap="viridis",
+        vmin=0.0,
+        vmax=top,
+    )
     s = _marker_size(a1, box[1] - box[0], v.spacing, idx.size)
     b = d.boundary_indices
-    a1.scatter(xy[b, 0], xy[b, 1], s=float(np.clip(0.5 * s, 2.0, 12.0)), color="#ff3030", linewidths=0,
-               zorder=3, gid="boundary", label="boundary (c = ε)")
+    a1.scatter(
+        xy[b, 0],
+        xy[b, 1],
+        s=float(np.clip(0.5 * s, 2.0, 12.0)),
+        color="#ff3030",
+        linewidths=0,
+        zorder=3,
+        gid="boundary",
+        label="boundary (c = ε)",
+    )
     paths = d.paper["transversal_paths"]
     group = d.paper["branches"]["group"]
     palette = mpl.colormaps["tab20"].colors  # type: ignore[attr-defined]  # tab20 is a ListedColormap
@@ -125,14 +159,34 @@ def plot_gradient_paths(analysis, deformation: int = 0, *, fig=None, title: str 
         ind = np.asarray(p["indices"], dtype=np.int64)
         color = palette[(2 * j) % 20]
         a1.plot(xy[ind, 0], xy[ind, 1], color=color, lw=1.4, gid=f"gradient-{j}")
-        a1.annotate(str(j), xy[ind[-1]], fontsize="x-small", color="white", ha="center", va="center")
+        a1.annotate(
+            str(j), xy[ind[-1]], fontsize="x-small", color="white", ha="center", va="center"
+        )
         curv = np.array([np.nan if x is None else x for x in p["curvature"]])
-        a2.plot(np.asarray(p["distance"]) * f, curv, color=color, ls=_GROUP_STYLES[group[j] % 4], lw=1.4,
-                label=f"path {j} · group {group[j]} · {p['slope_class']}")
+        a2.plot(
+            np.asarray(p["distance"]) * f,
+            curv,
+            color=color,
+            ls=_GROUP_STYLES[group[j] % 4],
+            lw=1.4,
+            label=f"path {j} · group {group[j]} · {p['slope_class']}",
+        )
     cx, cy = xy[d.critical]
-    a1.plot([cx], [cy], marker="*", ms=14, mfc="#ffd400", mec="#000000", ls="none", zorder=5, gid="critical")
-    a1.set_title(f"Deformation {d.id}: {len(paths)} gradient paths, {d.paper['n_branches']} branch(es)",
-                 fontsize="medium")
+    a1.plot(
+        [cx],
+        [cy],
+        marker="*",
+        ms=14,
+        mfc="#ffd400",
+        mec="#000000",
+        ls="none",
+        zorder=5,
+        gid="critical",
+    )
+    a1.set_title(
+        f"Deformation {d.id}: {len(paths)} gradient paths, {d.paper['n_branches']} branch(es)",
+        fontsize="medium",
+    )
     eps = v.thresholds["seed"]
     a2.axhline(eps, color="0.35", lw=0.9, ls=":", label=f"ε = {eps:.3g}")
     a2.set_xlabel(f"distance along the path [{unit}]")
@@ -140,5 +194,7 @@ def plot_gradient_paths(analysis, deformation: int = 0, *, fig=None, title: str 
     a2.set_xlim(left=0.0)
     a2.grid(True, color="0.9", lw=0.6)
     a2.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="x-small", frameon=False)
-    a2.set_title("Curvature along the transversal paths" if title is None else title, fontsize="medium")
+    a2.set_title(
+        "Curvature along the transversal paths" if title is None else title, fontsize="medium"
+    )
     return fig

@@ -27,8 +27,19 @@ def _series(name, values, n):
     return arr
 
 
-def plot_sequence(frames, *, boundary_points, depth, area, onset=None, peak=None, release=None,
-                  units: str = "m", fig=None, title: str | None = None):
+def plot_sequence(
+    frames,
+    *,
+    boundary_points,
+    depth,
+    area,
+    onset=None,
+    peak=None,
+    release=None,
+    units: str = "m",
+    fig=None,
+    title: str | None = None,
+):
     """Boundary points, depth and area of the deformations over a sequence (Fig. 5).
 
     Parameters
@@ -64,8 +75,11 @@ def plot_sequence(frames, *, boundary_points, depth, area, onset=None, peak=None
     ar = _series("area", area, n) * af
     fig = _figure(fig, (7.6, 7.2))
     axes = fig.subplots(3, 1, sharex=True)
-    panels = ((bp, "boundary points", "#1f77b4"), (dp, f"depth [{lu}]", "#d62728"),
-              (ar, f"area [{au}]", "#2ca02c"))
+    panels = (
+        (bp, "boundary points", "#1f77b4"),
+        (dp, f"depth [{lu}]", "#d62728"),
+        (ar, f"area [{au}]", "#2ca02c"),
+    )
     for ax, (y, label, color) in zip(axes, panels, strict=True):
         ax.plot(x, y, color=color, marker="o", ms=3, lw=1.5)
         ax.set_ylabel(label)
@@ -75,8 +89,14 @@ def plot_sequence(frames, *, boundary_points, depth, area, onset=None, peak=None
         if value is None:
             continue
         for i, ax in enumerate(axes):
-            ax.axvline(float(value), color=color, ls=ls, lw=1.4, gid=name,
-                       label=f"{name}: frame {value:g}" if i == 0 else None)
+            ax.axvline(
+                float(value),
+                color=color,
+                ls=ls,
+                lw=1.4,
+                gid=name,
+                label=f"{name}: frame {value:g}" if i == 0 else None,
+            )
     if any(e is not None for e in (onset, peak, release)):
         axes[0].legend(fontsize="small", loc="upper left", framealpha=0.9)
     axes[-1].set_xlabel("frame")
@@ -88,8 +108,15 @@ def plot_sequence(frames, *, boundary_points, depth, area, onset=None, peak=None
     return fig
 
 
-def plot_strip(analyses, frames, *, fig=None, ncols: int | None = None, vmax: float | None = None,
-               cmap: str = CURVATURE_CMAP):
+def plot_strip(
+    analyses,
+    frames,
+    *,
+    fig=None,
+    ncols: int | None = None,
+    vmax: float | None = None,
+    cmap: str = CURVATURE_CMAP,
+):
     """Curvature maps of selected frames side by side, on one colour scale (Fig. 4).
 
     Parameters
@@ -115,7 +142,9 @@ def plot_strip(analyses, frames, *, fig=None, ncols: int | None = None, vmax: fl
     views = [as_view(a) for a in analyses]
     labels = list(frames)
     if len(labels) != len(views):
-        raise ValueError(f"`frames` must have one label per analysis ({len(views)}); got {len(labels)}")
+        raise ValueError(
+            f"`frames` must have one label per analysis ({len(views)}); got {len(labels)}"
+        )
     if not views:
         raise ValueError("`analyses` is empty; give at least one frame")
     ncols = min(len(views), 6) if ncols is None else int(ncols)
@@ -127,13 +156,28 @@ def plot_strip(analyses, frames, *, fig=None, ncols: int | None = None, vmax: fl
     for i, (v, label) in enumerate(zip(views, labels, strict=True)):
         ax = axes[i]
         name = f"frame {label}" if isinstance(label, numbers.Number) else str(label)
-        plot_curvature(v, ax=ax, cmap=cmap, vmax=top, colorbar=False,
-                       title=f"{name} · {len(v.deformations)} def.")
+        plot_curvature(
+            v,
+            ax=ax,
+            cmap=cmap,
+            vmax=top,
+            colorbar=False,
+            title=f"{name} · {len(v.deformations)} def.",
+        )
         mappable = ax.images[-1]
         xy, _, _ = v.plan()
         for d in v.deformations:
-            ax.plot([xy[d.critical, 0]], [xy[d.critical, 1]], marker="*", ms=9, mfc="#ffd400",
-                    mec="k", mew=0.6, ls="none", gid=f"critical-{d.id}")
+            ax.plot(
+                [xy[d.critical, 0]],
+                [xy[d.critical, 1]],
+                marker="*",
+                ms=9,
+                mfc="#ffd400",
+                mec="k",
+                mew=0.6,
+                ls="none",
+                gid=f"critical-{d.id}",
+            )
         # few ticks: the panels are small and sit side by side
         ax.xaxis.set_major_locator(MaxNLocator(3))
         ax.yaxis.set_major_locator(MaxNLocator(4))
@@ -145,14 +189,22 @@ def plot_strip(analyses, frames, *, fig=None, ncols: int | None = None, vmax: fl
             ax.set_xlabel("")
             ax.tick_params(labelbottom=False)
         ax.title.set_fontsize("small")
-    for ax in axes[len(views):]:
+    for ax in axes[len(views) :]:
         ax.set_visible(False)
-    fig.colorbar(mappable, ax=list(axes[:len(views)]), label=CURVATURE_LABEL, shrink=0.9)
+    fig.colorbar(mappable, ax=list(axes[: len(views)]), label=CURVATURE_LABEL, shrink=0.9)
     return fig
 
 
-def plot_radius_sweep(radii, values, *, label: str, units: str = "m", chosen: float | None = None,
-                      ax=None, title: str | None = None):
+def plot_radius_sweep(
+    radii,
+    values,
+    *,
+    label: str,
+    units: str = "m",
+    chosen: float | None = None,
+    ax=None,
+    title: str | None = None,
+):
     """A result against the neighbourhood radius (the scale dependence of Fig. 5).
 
     Parameters
@@ -179,8 +231,14 @@ def plot_radius_sweep(radii, values, *, label: str, units: str = "m", chosen: fl
     order = np.argsort(r)
     ax.plot(r[order] * f, y[order], marker="o", color="#1f77b4", lw=1.6, label=label)
     if chosen is not None:
-        ax.axvline(float(chosen) * f, color="#d62728", ls="--", lw=1.2, gid="chosen",
-                   label=f"chosen radius {float(chosen) * f:.3g} {unit}")
+        ax.axvline(
+            float(chosen) * f,
+            color="#d62728",
+            ls="--",
+            lw=1.2,
+            gid="chosen",
+            label=f"chosen radius {float(chosen) * f:.3g} {unit}",
+        )
         ax.legend(fontsize="small")
     ax.set_xlabel(f"neighbourhood radius [{unit}]")
     ax.set_ylabel(label)

@@ -23,15 +23,38 @@ CURVATURE_CMAP = "viridis"
 FLAT_COLOR = "#cfcfcf"
 NONE_COLOR = "#dedede"
 #: Qualitative colours of deformations (matplotlib's tab10 without its grey).
-_REGION_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
-                  "#bcbd22", "#17becf")
+_REGION_COLORS = (
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#d62728",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#bcbd22",
+    "#17becf",
+)
 
 
 def _plasma(t):
     # A short stop list of matplotlib's "plasma", so the report's 3-D view
     # needs no matplotlib and both show the same level colours.
-    stops = np.array([[13, 8, 135], [84, 2, 163], [139, 10, 165], [185, 50, 137], [219, 92, 104],
-                      [244, 136, 73], [254, 188, 43], [240, 249, 33]], dtype=float) / 255.0
+    stops = (
+        np.array(
+            [
+                [13, 8, 135],
+                [84, 2, 163],
+                [139, 10, 165],
+                [185, 50, 137],
+                [219, 92, 104],
+                [244, 136, 73],
+                [254, 188, 43],
+                [240, 249, 33],
+            ],
+            dtype=float,
+        )
+        / 255.0
+    )
     x = np.linspace(0.0, 1.0, len(stops))
     return np.column_stack([np.interp(t, x, stops[:, i]) for i in range(3)])
 
@@ -39,8 +62,9 @@ def _plasma(t):
 def level_colors(n_levels: int) -> list[str]:
     """Hex colours of levels ``0 .. n_levels - 1``: grey for the flat level, then plasma, ordered."""
     rgb = _plasma(np.linspace(0.0, 0.85, max(n_levels - 1, 1)))
-    return [FLAT_COLOR] + ["#" + "".join(f"{int(round(255 * c)):02x}" for c in row)
-                           for row in rgb[: n_levels - 1]]
+    return [FLAT_COLOR] + [
+        "#" + "".join(f"{int(round(255 * c)):02x}" for c in row) for row in rgb[: n_levels - 1]
+    ]
 
 
 def region_color(i: int) -> str:

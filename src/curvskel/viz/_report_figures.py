@@ -42,44 +42,76 @@ def analysis_figures(v: ResultView, vmax=None) -> list[str]:
     a1, a2 = fig.subplots(1, 2, width_ratios=[1.0, 1.25])
     plot.plot_curvature(v, ax=a1, vmax=vmax)
     plot.plot_levels(v, ax=a2)
-    out.append(figure(_png(fig), "Left: the curvature c = λ0/(λ0+λ1+λ2) of every point (Eq. 5). Right: "
-                      "the curvature levels (level curves, Eq. 6, Figs. 1-2b): level 0 is the flat "
-                      "surface, the others bands of equal width in log-curvature.",
-                      "curvature map and curvature levels"))
+    out.append(
+        figure(
+            _png(fig),
+            "Left: the curvature c = λ0/(λ0+λ1+λ2) of every point (Eq. 5). Right: "
+            "the curvature levels (level curves, Eq. 6, Figs. 1-2b): level 0 is the flat "
+            "surface, the others bands of equal width in log-curvature.",
+            "curvature map and curvature levels",
+        )
+    )
     fig = _canvas(13.5, 4.4)
     a1, a2 = fig.subplots(1, 2)
     plot.plot_histogram(v, ax=a1, title="Curvature histogram")
     plot.plot_histogram(v, ax=a2, log=True, title="Curvature histogram (log scale)")
-    out.append(figure(_png(fig), "The normalised curvature histogram H_P (Eq. 7, Fig. 2c) with Otsu's "
-                      "threshold ε, the noise floor and the seed / boundary thresholds actually used; "
-                      "the shaded bands are the curvature levels.", "curvature histogram"))
+    out.append(
+        figure(
+            _png(fig),
+            "The normalised curvature histogram H_P (Eq. 7, Fig. 2c) with Otsu's "
+            "threshold ε, the noise floor and the seed / boundary thresholds actually used; "
+            "the shaded bands are the curvature levels.",
+            "curvature histogram",
+        )
+    )
     fig = _canvas(10.5, 6.4)
     plot.plot_deformations(v, ax=fig.add_subplot())
-    out.append(figure(_png(fig), "Deformation footprints, boundary points, critical (maximum-curvature) "
-                      "points and the curvature skeleton: minimum paths from the critical point to "
-                      "the boundary (Fig. 3, left).", "deformations and skeletons"))
+    out.append(
+        figure(
+            _png(fig),
+            "Deformation footprints, boundary points, critical (maximum-curvature) "
+            "points and the curvature skeleton: minimum paths from the critical point to "
+            "the boundary (Fig. 3, left).",
+            "deformations and skeletons",
+        )
+    )
     for d in v.deformations[:MAX_REPORT_DEFORMATIONS]:
         fig = _canvas(15.0, 4.9)
         a1, a2, a3 = fig.subplots(1, 3, width_ratios=[1.0, 1.0, 1.45])
         plot.plot_deformations(v, ax=a1, deformation=d.id, legend=False)
-        plot.plot_paths(v, d.id, ax=a2, legend=False, title=f"Curvature along the {len(d.paths)} paths")
+        plot.plot_paths(
+            v, d.id, ax=a2, legend=False, title=f"Curvature along the {len(d.paths)} paths"
+        )
         plot.plot_paths(v, d.id, ax=a3, quantity="height", title="Height along the paths")
-        out.append(figure(_png(fig), f"Deformation {d.id} ({d.kind}): its skeleton, and the curvature "
-                          "and height profiles along each path (Fig. 3 right, Fig. 6). Line style = "
-                          "group of paths, thick = dominant path.", f"deformation {d.id} profiles"))
+        out.append(
+            figure(
+                _png(fig),
+                f"Deformation {d.id} ({d.kind}): its skeleton, and the curvature "
+                "and height profiles along each path (Fig. 3 right, Fig. 6). Line style = "
+                "group of paths, thick = dominant path.",
+                f"deformation {d.id} profiles",
+            )
+        )
     contacts = [(i, d.get("contact")) for i, d in enumerate(v.document.get("deformations", []))]
     for i, c in contacts[:MAX_REPORT_DEFORMATIONS]:
         if c and (c.get("pressure") or {}).get("per_modulus"):
             fig = _canvas(6.8, 5.2)
             plot.plot_pressure(c, ax=fig.add_subplot())
-            out.append(figure(_png(fig), f"Deformation {i}: contact pressure on its reference plane "
-                              f"({c['indenter']['shape']}; closed form, or for another shape the "
-                              "non-negative deconvolution of the displacement with the half-space's "
-                              "influence coefficients; rigid frictionless indenter, small strain).",
-                              f"deformation {i} contact pressure"))
+            out.append(
+                figure(
+                    _png(fig),
+                    f"Deformation {i}: contact pressure on its reference plane "
+                    f"({c['indenter']['shape']}; closed form, or for another shape the "
+                    "non-negative deconvolution of the displacement with the half-space's "
+                    "influence coefficients; rigid frictionless indenter, small strain).",
+                    f"deformation {i} contact pressure",
+                )
+            )
     if len(v.deformations) > MAX_REPORT_DEFORMATIONS:
-        out.append(f'<p class="note">{len(v.deformations) - MAX_REPORT_DEFORMATIONS} more deformations '
-                   "are not drawn; their numbers are in the table above and in analysis.json.</p>")
+        out.append(
+            f'<p class="note">{len(v.deformations) - MAX_REPORT_DEFORMATIONS} more deformations '
+            "are not drawn; their numbers are in the table above and in analysis.json.</p>"
+        )
     if v.level_cluster is not None:  # the paper mode's figures
         out += _paper_figures(v)
     return out
@@ -90,15 +122,26 @@ def _paper_figures(v: ResultView) -> list[str]:
 
     fig = _canvas(10.5, 6.0)
     plot.plot_level_clusters(v, ax=fig.add_subplot())
-    out = [figure(_png(fig), "The paper mode's level curves as clusters (Eq. 6, Figs. 1, 2b): every "
-                  "connected piece of one curvature level, coloured by its level (pieces of one level "
-                  "told apart by shade).", "level-curve clusters")]
+    out = [
+        figure(
+            _png(fig),
+            "The paper mode's level curves as clusters (Eq. 6, Figs. 1, 2b): every "
+            "connected piece of one curvature level, coloured by its level (pieces of one level "
+            "told apart by shade).",
+            "level-curve clusters",
+        )
+    ]
     for d in v.deformations[:MAX_REPORT_DEFORMATIONS]:
         fig = plot.plot_gradient_paths(v, d.id, fig=_canvas(14.0, 5.0))
-        out.append(figure(_png(fig), f"Deformation {d.id}: the transversal paths that follow the curvature "
-                          "gradient from the critical point to the boundary where c = ε, on the curvature "
-                          "map, and the curvature along them (Fig. 3); line style = branch group.",
-                          f"deformation {d.id} gradient paths"))
+        out.append(
+            figure(
+                _png(fig),
+                f"Deformation {d.id}: the transversal paths that follow the curvature "
+                "gradient from the critical point to the boundary where c = ε, on the curvature "
+                "map, and the curvature along them (Fig. 3); line style = branch group.",
+                f"deformation {d.id} gradient paths",
+            )
+        )
     return out
 
 
@@ -114,9 +157,20 @@ def frame_figure(v: ResultView, vmax: float) -> str:
         plot.plot_paths(v, v.deformations[0].id, ax=a3)
     else:
         a3.set_axis_off()
-        a3.text(0.5, 0.5, "no deformation in this frame", ha="center", va="center", transform=a3.transAxes)
-    return figure(_png(fig, _FRAME_DPI), "Curvature map, deformations with their skeletons, and the "
-                  "curvature along the paths of the first deformation.", "frame overview")
+        a3.text(
+            0.5,
+            0.5,
+            "no deformation in this frame",
+            ha="center",
+            va="center",
+            transform=a3.transAxes,
+        )
+    return figure(
+        _png(fig, _FRAME_DPI),
+        "Curvature map, deformations with their skeletons, and the "
+        "curvature along the paths of the first deformation.",
+        "frame overview",
+    )
 
 
 def _strip_frames(n: int, s: dict, count: int) -> list[int]:
@@ -128,8 +182,15 @@ def _strip_frames(n: int, s: dict, count: int) -> list[int]:
     return sorted(pick)
 
 
-def sequence_charts(views: list[ResultView], labels: list[str], s: dict, *, vmax: float, units: str,
-                    strip_frames: int) -> list[str]:
+def sequence_charts(
+    views: list[ResultView],
+    labels: list[str],
+    s: dict,
+    *,
+    vmax: float,
+    units: str,
+    strip_frames: int,
+) -> list[str]:
     """The charts of a sequence report: boundary points, depth and area over the frames (Fig. 5),
     the force-indentation curve when ``s`` has a stiffness fit, and the strip of the curvature
     maps of ``strip_frames`` frames (Fig. 4); ``s`` is :func:`~._report_series.sequence_series`."""
@@ -138,22 +199,46 @@ def sequence_charts(views: list[ResultView], labels: list[str], s: dict, *, vmax
     n = len(views)
     charts = []
     fig = _canvas(9.0, 7.4)
-    plot.plot_sequence(s["frames"], boundary_points=s["boundary_points"], depth=s["depth"], area=s["area"],
-                       onset=s["onset"], peak=s["peak"], release=s["release"], units=units, fig=fig)
-    charts.append(figure(_png(fig), "Boundary points, depth and footprint area of the deformations in "
-                         "every frame, with the contact onset, peak and release (Fig. 5).",
-                         "sequence chart"))
+    plot.plot_sequence(
+        s["frames"],
+        boundary_points=s["boundary_points"],
+        depth=s["depth"],
+        area=s["area"],
+        onset=s["onset"],
+        peak=s["peak"],
+        release=s["release"],
+        units=units,
+        fig=fig,
+    )
+    charts.append(
+        figure(
+            _png(fig),
+            "Boundary points, depth and footprint area of the deformations in "
+            "every frame, with the contact onset, peak and release (Fig. 5).",
+            "sequence chart",
+        )
+    )
     stiffness = (s["contact"] or {}).get("stiffness")
     if stiffness:
         fig = _canvas(7.5, 5.0)
         plot.plot_force_indentation(stiffness, ax=fig.add_subplot())
-        charts.append(figure(_png(fig), "The measured force against the contact's indentation in every frame "
-                             "with a force, and the fitted law (F ∝ δ^1.5 for a sphere, ∝ δ for a flat "
-                             "punch) with the plane-strain modulus E* and its confidence interval.",
-                             "force-indentation curve"))
+        charts.append(
+            figure(
+                _png(fig),
+                "The measured force against the contact's indentation in every frame "
+                "with a force, and the fitted law (F ∝ δ^1.5 for a sphere, ∝ δ for a flat "
+                "punch) with the plane-strain modulus E* and its confidence interval.",
+                "force-indentation curve",
+            )
+        )
     picked = _strip_frames(n, s, strip_frames)
     fig = _canvas(min(2.6 * len(picked) + 1.6, 17.0), 3.4)
     plot.plot_strip([views[i] for i in picked], [labels[i] for i in picked], fig=fig, vmax=vmax)
-    charts.append(figure(_png(fig), "Curvature maps of selected frames on one colour scale (Fig. 4).",
-                         "curvature maps over the sequence"))
+    charts.append(
+        figure(
+            _png(fig),
+            "Curvature maps of selected frames on one colour scale (Fig. 4).",
+            "curvature maps over the sequence",
+        )
+    )
     return charts

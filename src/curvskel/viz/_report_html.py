@@ -9,8 +9,18 @@ from __future__ import annotations
 import html
 import json
 
-__all__ = ["CSS", "VIEWER_JS", "page", "table", "key_values", "figure", "json_script", "inline_script", "esc",
-           "plotly_text"]
+__all__ = [
+    "CSS",
+    "VIEWER_JS",
+    "page",
+    "table",
+    "key_values",
+    "figure",
+    "json_script",
+    "inline_script",
+    "esc",
+    "plotly_text",
+]
 
 CSS = """
 :root { --fg:#1d1d1f; --muted:#5f6368; --line:#d9d9de; --band:#f5f6f8; --accent:#1f5fa8; }
@@ -193,12 +203,15 @@ def plotly_text(text) -> str:
 
 def table(headers, rows, *, numeric=(), cls: str = "") -> str:
     """An HTML table; ``numeric`` lists the column positions to right-align."""
+
     def cell(tag, i, value):
         c = ' class="num"' if i in numeric else ""
         return f"<{tag}{c}>{esc(value)}</{tag}>"
 
     head = "".join(cell("th", i, h) for i, h in enumerate(headers))
-    body = "".join("<tr>" + "".join(cell("td", i, v) for i, v in enumerate(r)) + "</tr>" for r in rows)
+    body = "".join(
+        "<tr>" + "".join(cell("td", i, v) for i, v in enumerate(r)) + "</tr>" for r in rows
+    )
     c = f' class="{cls}"' if cls else ""
     return f"<table{c}><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
@@ -210,8 +223,10 @@ def key_values(rows) -> str:
 
 
 def figure(png_b64: str, caption: str, alt: str) -> str:
-    return (f'<figure><img src="data:image/png;base64,{png_b64}" alt="{esc(alt)}">'
-            f"<figcaption>{esc(caption)}</figcaption></figure>")
+    return (
+        f'<figure><img src="data:image/png;base64,{png_b64}" alt="{esc(alt)}">'
+        f"<figcaption>{esc(caption)}</figcaption></figure>"
+    )
 
 
 def json_script(element_id: str, payload) -> str:
@@ -227,7 +242,9 @@ def inline_script(code: str) -> str:
 
 
 def page(title: str, body: str, scripts: str) -> str:
-    return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-            "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n"
-            f"<title>{esc(title)}</title>\n<style>{CSS}</style>\n</head>\n<body>\n<main>\n{body}\n</main>\n"
-            f"{scripts}\n</body>\n</html>\n")
+    return (
+        '<!DOCTYPE html>\n<html lang="en">\n<head>\n<meta charset="utf-8">\n'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">\n'
+        f"<title>{esc(title)}</title>\n<style>{CSS}</style>\n</head>\n<body>\n<main>\n{body}\n</main>\n"
+        f"{scripts}\n</body>\n</html>\n"
+    )

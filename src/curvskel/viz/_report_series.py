@@ -27,36 +27,66 @@ def sequence_series(views: list[ResultView], series) -> dict:
     n = len(views)
     out: dict = {
         "frames": np.arange(n, dtype=float),
-        "boundary_points": np.array([float(sum(d.boundary_indices.size for d in v.deformations)) for v in views]),
-        "depth": np.array([max((abs(d.depth) for d in v.deformations), default=0.0) for v in views]),
+        "boundary_points": np.array(
+            [float(sum(d.boundary_indices.size for d in v.deformations)) for v in views]
+        ),
+        "depth": np.array(
+            [max((abs(d.depth) for d in v.deformations), default=0.0) for v in views]
+        ),
         "area": np.array([float(sum(d.area for d in v.deformations)) for v in views]),
     }
-    events = dict(zip(("onset", "peak", "release"),
-                      _events_from(views, out["boundary_points"], out["depth"]), strict=True))
+    events = dict(
+        zip(
+            ("onset", "peak", "release"),
+            _events_from(views, out["boundary_points"], out["depth"]),
+            strict=True,
+        )
+    )
     if series is not None and callable(getattr(series, "series", None)):
         # a curvskel.sequence.SequenceAnalysis (or anything shaped like one)
-        given = {"boundary_points": series.series("n_boundary"), "depth": series.series("max_depth"),
-                 "area": series.series("total_area"), "onset": series.onset, "peak": series.peak,
-                 "release": series.release, "contact": getattr(series, "contact", None)}
+        given = {
+            "boundary_points": series.series("n_boundary"),
+            "depth": series.series("max_depth"),
+            "area": series.series("total_area"),
+            "onset": series.onset,
+            "peak": series.peak,
+            "release": series.release,
+            "contact": getattr(series, "contact", None),
+        }
     elif isinstance(series, Mapping):
-        unknown = set(series) - {"frames", "boundary_points", "depth", "area", "onset", "peak", "release",
-                                 "contact"}
+        unknown = set(series) - {
+            "frames",
+            "boundary_points",
+            "depth",
+            "area",
+            "onset",
+            "peak",
+            "release",
+            "contact",
+        }
         if unknown:
-            raise ValueError(f"`series` has unknown key(s) {sorted(unknown)}; use frames, boundary_points, "
-                             "depth, area, onset, peak, release, contact")
+            raise ValueError(
+                f"`series` has unknown key(s) {sorted(unknown)}; use frames, boundary_points, "
+                "depth, area, onset, peak, release, contact"
+            )
         given = dict(series)
     elif series is None:
         given = {}
     else:
-        raise TypeError(f"`series` must be a mapping or a SequenceAnalysis; got {type(series).__name__}")
+        raise TypeError(
+            f"`series` must be a mapping or a SequenceAnalysis; got {type(series).__name__}"
+        )
     for key in ("frames", "boundary_points", "depth", "area"):
         if key in given:
             arr = np.asarray(given[key], dtype=float).reshape(-1)
             if arr.size != n:
-                raise ValueError(f"`series[{key!r}]` must have one value per frame ({n}); got {arr.size}")
+                raise ValueError(
+                    f"`series[{key!r}]` must have one value per frame ({n}); got {arr.size}"
+                )
             out[key] = arr
     for key in ("onset", "peak", "release"):
         out[key] = given[key] if key in given else events[key]
-    out["contact"] = given.get("contact")  # sequence.json's contact block: the force-indentation curve
+    out["contact"] = given.get(
+        "contact"
+    )  # sequence.json's contact block: the force-indentation curve
     return out
-

@@ -78,8 +78,12 @@ __all__ = [
 GROUP_STYLES = ("-", "--", ":", "-.")
 _STYLE_NAMES = {"-": "solid", "--": "dashed", ":": "dotted", "-.": "dash-dot"}
 #: Thresholds drawn on the histogram: key, legend name, colour, line style.
-_THRESHOLDS = (("otsu", "Otsu ε", "#d62728", "-"), ("noise_floor", "noise floor", "#1f77b4", "--"),
-               ("seed", "seed", "#ff7f0e", "-."), ("boundary", "boundary", "#2ca02c", ":"))
+_THRESHOLDS = (
+    ("otsu", "Otsu ε", "#d62728", "-"),
+    ("noise_floor", "noise floor", "#1f77b4", "--"),
+    ("seed", "seed", "#ff7f0e", "-."),
+    ("boundary", "boundary", "#2ca02c", ":"),
+)
 
 
 def plot_levels(analysis, *, ax=None, legend: bool = True, title: str | None = None):
@@ -107,21 +111,42 @@ def plot_levels(analysis, *, ax=None, legend: bool = True, title: str | None = N
     # category n = undefined curvature (level -1), drawn magenta
     cats = np.where(v.levels < 0, n, v.levels)
     _show(ax, _rgba_image(near, cats, [*colors, "#ff00ff"]), extent, flip)
-    handles = [Line2D([], [], marker="s", ls="none", color=colors[lev], ms=8,
-                      label=format_level(lev, edges)) for lev in range(n)]
+    handles = [
+        Line2D(
+            [], [], marker="s", ls="none", color=colors[lev], ms=8, label=format_level(lev, edges)
+        )
+        for lev in range(n)
+    ]
     if undefined:
-        handles.append(Line2D([], [], marker="s", ls="none", color="#ff00ff", ms=8,
-                              label=f"undefined curvature ({undefined})"))
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="s",
+                ls="none",
+                color="#ff00ff",
+                ms=8,
+                label=f"undefined curvature ({undefined})",
+            )
+        )
     if legend:
-        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="small",
-                  title="curvature levels", frameon=False, borderaxespad=0.0)
+        ax.legend(
+            handles=handles,
+            loc="upper left",
+            bbox_to_anchor=(1.02, 1.0),
+            fontsize="small",
+            title="curvature levels",
+            frameon=False,
+            borderaxespad=0.0,
+        )
         ax.set_anchor("W")
     ax.set_title("Curvature levels" if title is None else title)
     return ax
 
 
-def plot_histogram(analysis, *, ax=None, log: bool = False, levels: bool = True,
-                   title: str | None = None):
+def plot_histogram(
+    analysis, *, ax=None, log: bool = False, levels: bool = True, title: str | None = None
+):
     """The normalised curvature histogram :math:`H_P` with its thresholds (Fig. 2c).
 
     Parameters
@@ -154,7 +179,9 @@ def plot_histogram(analysis, *, ax=None, log: bool = False, levels: bool = True,
         for lev, color in enumerate(level_colors(v.n_levels)):
             if lev + 1 < len(bands) and bands[lev + 1] > bands[lev]:
                 ax.axvspan(bands[lev], bands[lev + 1], color=color, alpha=0.13, lw=0, zorder=0)
-    ax.stairs(density, edges, fill=True, color="#505050", label="$H_P$ (fraction of points)", zorder=2)
+    ax.stairs(
+        density, edges, fill=True, color="#505050", label="$H_P$ (fraction of points)", zorder=2
+    )
     groups: list[list[tuple]] = []
     for spec in _THRESHOLDS:
         value = th.get(spec[0])
@@ -169,8 +196,15 @@ def plot_histogram(analysis, *, ax=None, log: bool = False, levels: bool = True,
     for g in groups:
         (_, _, color, ls), value = g[0][0], g[0][1]
         label = " = ".join(spec[1] for spec, _ in g) + f" = {value:.3g}"
-        ax.axvline(value, color=color, ls=ls, lw=1.8, label=label, zorder=3,
-                   gid="+".join(spec[0] for spec, _ in g))
+        ax.axvline(
+            value,
+            color=color,
+            ls=ls,
+            lw=1.8,
+            label=label,
+            zorder=3,
+            gid="+".join(spec[0] for spec, _ in g),
+        )
     ax.set_xlim(0.0, float(edges[-1]))
     if log:
         ax.set_yscale("log")
@@ -184,8 +218,14 @@ def plot_histogram(analysis, *, ax=None, log: bool = False, levels: bool = True,
     return ax
 
 
-def plot_deformations(analysis, *, ax=None, deformation: int | None = None, legend: bool = True,
-                      title: str | None = None):
+def plot_deformations(
+    analysis,
+    *,
+    ax=None,
+    deformation: int | None = None,
+    legend: bool = True,
+    title: str | None = None,
+):
     """Deformation regions, boundary points, critical points and skeleton paths (Fig. 3, left).
 
     Parameters
@@ -227,21 +267,48 @@ def plot_deformations(analysis, *, ax=None, deformation: int | None = None, lege
     handles: list[Artist] = []
     for d in v.deformations:
         if d in defs:
-            handles.append(Patch(color=_light(region_color(d.id)), label=f"deformation {d.id} ({d.kind})"))
+            handles.append(
+                Patch(color=_light(region_color(d.id)), label=f"deformation {d.id} ({d.kind})")
+            )
     bmask = np.zeros(len(v.points), dtype=bool)
     for d in defs:
         bmask[d.boundary_indices] = True
     b = idx[bmask[idx]]
-    ax.scatter(xy[b, 0], xy[b, 1], s=float(np.clip(0.5 * s, 2.0, 12.0)), color="#202020", linewidths=0,
-               rasterized=True, zorder=3, gid="boundary")
+    ax.scatter(
+        xy[b, 0],
+        xy[b, 1],
+        s=float(np.clip(0.5 * s, 2.0, 12.0)),
+        color="#202020",
+        linewidths=0,
+        rasterized=True,
+        zorder=3,
+        gid="boundary",
+    )
     placed: list = []
     for d in defs:
         for j, p in enumerate(d.paths):
-            ax.plot(xy[p.indices, 0], xy[p.indices, 1], color="#111111", lw=1.1, alpha=0.9,
-                    gid=f"path-{d.id}-{j}", solid_capstyle="round")
+            ax.plot(
+                xy[p.indices, 0],
+                xy[p.indices, 1],
+                color="#111111",
+                lw=1.1,
+                alpha=0.9,
+                gid=f"path-{d.id}-{j}",
+                solid_capstyle="round",
+            )
         cx, cy = xy[d.critical]
-        ax.plot([cx], [cy], marker="*", ms=15, mfc="#ffd400", mec="#000000", mew=1.0, ls="none",
-                gid=f"critical-{d.id}", zorder=5)
+        ax.plot(
+            [cx],
+            [cy],
+            marker="*",
+            ms=15,
+            mfc="#ffd400",
+            mec="#000000",
+            mew=1.0,
+            ls="none",
+            gid=f"critical-{d.id}",
+            zorder=5,
+        )
         if deformation is None:
             top = xy[d.indices, 1].max() if not flip else xy[d.indices, 1].min()
             anchor = (float(xy[d.indices, 0].mean()), float(top))
@@ -249,17 +316,41 @@ def plot_deformations(analysis, *, ax=None, deformation: int | None = None, lege
             rel = (np.array(anchor) - bbox[0]) / np.maximum(bbox[1] - bbox[0], 1e-300)
             lift = sum(1 for q in placed if abs(q[0] - rel[0]) < 0.14 and abs(q[1] - rel[1]) < 0.06)
             placed.append(rel)
-            ax.annotate(f"{d.id}: {d.kind}", anchor, xytext=(0, 4 + 12 * lift),
-                        textcoords="offset points", ha="center", va="bottom", fontsize="small",
-                        fontweight="bold", color=region_color(d.id),
-                        bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
+            ax.annotate(
+                f"{d.id}: {d.kind}",
+                anchor,
+                xytext=(0, 4 + 12 * lift),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize="small",
+                fontweight="bold",
+                color=region_color(d.id),
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
+            )
     if legend:
-        handles += [Line2D([], [], marker="o", ls="none", color="#202020", ms=3, label="boundary points"),
-                    Line2D([], [], color="#111111", lw=1.1, label="skeleton paths"),
-                    Line2D([], [], marker="*", ls="none", ms=12, mfc="#ffd400", mec="#000000",
-                           label="critical point")]
-        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="small",
-                  frameon=False, borderaxespad=0.0)
+        handles += [
+            Line2D([], [], marker="o", ls="none", color="#202020", ms=3, label="boundary points"),
+            Line2D([], [], color="#111111", lw=1.1, label="skeleton paths"),
+            Line2D(
+                [],
+                [],
+                marker="*",
+                ls="none",
+                ms=12,
+                mfc="#ffd400",
+                mec="#000000",
+                label="critical point",
+            ),
+        ]
+        ax.legend(
+            handles=handles,
+            loc="upper left",
+            bbox_to_anchor=(1.02, 1.0),
+            fontsize="small",
+            frameon=False,
+            borderaxespad=0.0,
+        )
         ax.set_anchor("W")
     if title is None:
         if deformation is not None:
@@ -273,8 +364,15 @@ def plot_deformations(analysis, *, ax=None, deformation: int | None = None, lege
     return ax
 
 
-def plot_paths(analysis, deformation: int = 0, *, ax=None, quantity: str = "curvature",
-               legend: bool = True, title: str | None = None):
+def plot_paths(
+    analysis,
+    deformation: int = 0,
+    *,
+    ax=None,
+    quantity: str = "curvature",
+    legend: bool = True,
+    title: str | None = None,
+):
     """Curvature or height along every skeleton path of a deformation (Fig. 3 right, Fig. 6).
 
     Parameters
@@ -306,27 +404,51 @@ def plot_paths(analysis, deformation: int = 0, *, ax=None, quantity: str = "curv
     order = list(range(0, 20, 2)) + list(range(1, 20, 2))
     for j, p in enumerate(d.paths):
         y = p.curvature if quantity == "curvature" else p.height * f
-        label = f"path {j} · group {p.group} · {p.slope_class}" + (" · dominant" if p.dominant else "")
-        ax.plot(p.distance * f, y, color=palette[order[j % 20]], ls=GROUP_STYLES[p.group % len(GROUP_STYLES)],
-                lw=2.8 if p.dominant else 1.4, label=label, gid=f"path-{j}")
+        label = f"path {j} · group {p.group} · {p.slope_class}" + (
+            " · dominant" if p.dominant else ""
+        )
+        ax.plot(
+            p.distance * f,
+            y,
+            color=palette[order[j % 20]],
+            ls=GROUP_STYLES[p.group % len(GROUP_STYLES)],
+            lw=2.8 if p.dominant else 1.4,
+            label=label,
+            gid=f"path-{j}",
+        )
     if quantity == "curvature":
         b = v.thresholds["boundary"]
-        ax.axhline(b, color="0.35", lw=0.9, ls=":", label=f"boundary level {b:.3g}", gid="boundary-level")
+        ax.axhline(
+            b, color="0.35", lw=0.9, ls=":", label=f"boundary level {b:.3g}", gid="boundary-level"
+        )
         ax.set_ylabel(CURVATURE_LABEL)
     else:
-        ax.axhline(0.0, color="0.35", lw=0.9, ls=":", label="reference plane", gid="reference-plane")
+        ax.axhline(
+            0.0, color="0.35", lw=0.9, ls=":", label="reference plane", gid="reference-plane"
+        )
         ax.set_ylabel(f"height above the reference plane [{unit}]")
     ax.set_xlabel(f"distance from the critical point [{unit}]")
     ax.set_xlim(left=0.0)
     ax.grid(True, color="0.9", lw=0.6)
     if legend and d.paths:
         groups = sorted({p.group for p in d.paths})
-        note = ", ".join(f"{_STYLE_NAMES[GROUP_STYLES[g % len(GROUP_STYLES)]]}: group {g}" for g in groups)
-        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="x-small", frameon=False,
-                  borderaxespad=0.0, title=f"{note}\nthick: dominant path", title_fontsize="x-small")
+        note = ", ".join(
+            f"{_STYLE_NAMES[GROUP_STYLES[g % len(GROUP_STYLES)]]}: group {g}" for g in groups
+        )
+        ax.legend(
+            loc="upper left",
+            bbox_to_anchor=(1.02, 1.0),
+            fontsize="x-small",
+            frameon=False,
+            borderaxespad=0.0,
+            title=f"{note}\nthick: dominant path",
+            title_fontsize="x-small",
+        )
     if title is None:
         shape = "homogeneous" if d.homogeneous else "heterogeneous"
-        title = (f"Deformation {d.id} ({d.kind}): {quantity} along {len(d.paths)} paths\n"
-                 f"{shape} (path length CV {d.length_cv:.2f})")
+        title = (
+            f"Deformation {d.id} ({d.kind}): {quantity} along {len(d.paths)} paths\n"
+            f"{shape} (path length CV {d.length_cv:.2f})"
+        )
     ax.set_title(title, fontsize="medium")
     return ax

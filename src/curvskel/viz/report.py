@@ -46,8 +46,15 @@ from ._report_series import sequence_series
 from ._report_summary import deformation_table, lead, parameter_rows, summary_html, threshold_rows
 from ._report_view3d import MAX_VIEW_POINTS, scene_payload
 
-__all__ = ["write_report", "write_sequence_report", "REPORT_NAME", "MAX_VIEW_POINTS",
-           "SEQUENCE_VIEW_POINTS", "MIN_FRAME_VIEW_POINTS", "MAX_REPORT_DEFORMATIONS"]
+__all__ = [
+    "write_report",
+    "write_sequence_report",
+    "REPORT_NAME",
+    "MAX_VIEW_POINTS",
+    "SEQUENCE_VIEW_POINTS",
+    "MIN_FRAME_VIEW_POINTS",
+    "MAX_REPORT_DEFORMATIONS",
+]
 
 #: File name of a report written into a result folder.
 REPORT_NAME = "report.html"
@@ -66,8 +73,10 @@ def _libraries():
         import matplotlib  # noqa: F401
         import plotly.offline
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("curvskel.viz.report needs matplotlib and plotly; install them with "
-                          "pip install 'curvskel[report]'") from exc
+        raise ImportError(
+            "curvskel.viz.report needs matplotlib and plotly; install them with "
+            "pip install 'curvskel[report]'"
+        ) from exc
     return plotly.offline.get_plotlyjs()
 
 
@@ -82,8 +91,10 @@ def _write_atomic(path: Path, text: str) -> Path:
 def _target(path, default_dir: Path | None) -> Path:
     if path is None:
         if default_dir is None:
-            raise ValueError("`path` is required when `source` is an Analysis (e.g. 'report.html'); "
-                             "a result folder given as `source` gets its report.html by default")
+            raise ValueError(
+                "`path` is required when `source` is an Analysis (e.g. 'report.html'); "
+                "a result folder given as `source` gets its report.html by default"
+            )
         return default_dir / REPORT_NAME
     p = Path(path)
     if p.is_dir():
@@ -98,45 +109,69 @@ def _viewer(payload: dict, sequence: bool) -> str:
     ex = payload["exaggeration"]
     exag = ""
     if ex["axis"] is not None:
-        opts = "".join(f'<option value="{f}">{"true scale" if f == 1 else f"× {f}"}</option>'
-                       for f in ex["options"])
+        opts = "".join(
+            f'<option value="{f}">{"true scale" if f == 1 else f"× {f}"}</option>'
+            for f in ex["options"]
+        )
         exag = f'<label>height exaggeration <select id="cs-exag">{opts}</select></label>'
     frames = ""
     if sequence:
         n = len(payload["frames"])
         i = payload.get("initial_frame", 0)
-        frames = (f'<label>frame <button id="cs-prev" type="button" aria-label="previous frame">◀</button>'
-                  f'<input id="cs-frame" type="range" min="0" max="{n - 1}" step="1" value="{i}">'
-                  '<button id="cs-next" type="button" aria-label="next frame">▶</button></label>'
-                  '<button id="cs-play" type="button">play</button>'
-                  f'<span id="cs-frame-label">{esc(payload["frames"][i]["label"])}</span>')
+        frames = (
+            f'<label>frame <button id="cs-prev" type="button" aria-label="previous frame">◀</button>'
+            f'<input id="cs-frame" type="range" min="0" max="{n - 1}" step="1" value="{i}">'
+            '<button id="cs-next" type="button" aria-label="next frame">▶</button></label>'
+            '<button id="cs-play" type="button">play</button>'
+            f'<span id="cs-frame-label">{esc(payload["frames"][i]["label"])}</span>'
+        )
     shown = sum(f["n_shown"] for f in payload["frames"])
     total = sum(f["n_valid"] for f in payload["frames"])
-    note = ("All points shown" if shown >= total else
-            f"{shown:,} of {total:,} points shown (skeletons and boundaries kept, the rest sampled)")
-    return (f'<div class="controls"><label>colour by <select id="cs-mode">{modes}</select></label>'
-            f'{exag}{frames}</div><div id="cs-plot"></div>'
-            f'<p class="note">Drag to rotate, scroll to zoom, right-drag to pan; click legend entries '
-            f"to hide boundary points or skeletons. Red lines: skeleton paths; yellow diamonds: "
-            f"critical points. {esc(note)}.</p>")
+    note = (
+        "All points shown"
+        if shown >= total
+        else f"{shown:,} of {total:,} points shown (skeletons and boundaries kept, the rest sampled)"
+    )
+    return (
+        f'<div class="controls"><label>colour by <select id="cs-mode">{modes}</select></label>'
+        f'{exag}{frames}</div><div id="cs-plot"></div>'
+        f'<p class="note">Drag to rotate, scroll to zoom, right-drag to pan; click legend entries '
+        f"to hide boundary points or skeletons. Red lines: skeleton paths; yellow diamonds: "
+        f"critical points. {esc(note)}.</p>"
+    )
 
 
 def _header(title: str, subtitle: str) -> str:
     when = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    return (f"<header><h1>{esc(title)}</h1><p class=\"meta\">{esc(subtitle)} · curvskel {esc(__version__)}"
-            f" · generated {when}</p><nav><a href=\"#summary\">summary</a><a href=\"#view3d\">3-D view</a>"
-            f"<a href=\"#figures\">figures</a><a href=\"#parameters\">parameters</a></nav></header>")
+    return (
+        f'<header><h1>{esc(title)}</h1><p class="meta">{esc(subtitle)} · curvskel {esc(__version__)}'
+        f' · generated {when}</p><nav><a href="#summary">summary</a><a href="#view3d">3-D view</a>'
+        f'<a href="#figures">figures</a><a href="#parameters">parameters</a></nav></header>'
+    )
 
 
 def _parameters_block(doc: dict) -> str:
-    brief = {k: doc.get(k) for k in ("input", "parameters", "thresholds", "reference_plane",
-                                     "rejected_candidates", "timings_s")}
+    brief = {
+        k: doc.get(k)
+        for k in (
+            "input",
+            "parameters",
+            "thresholds",
+            "reference_plane",
+            "rejected_candidates",
+            "timings_s",
+        )
+    }
     text = json.dumps(brief, indent=1, default=str)
-    return (f'<details><summary>everything the run used (from analysis.json)</summary>'
-            f"<pre>{esc(text)}</pre></details>")
+    return (
+        f"<details><summary>everything the run used (from analysis.json)</summary>"
+        f"<pre>{esc(text)}</pre></details>"
+    )
 
 
-def write_report(source, path=None, *, max_points: int = MAX_VIEW_POINTS, title: str | None = None) -> Path:
+def write_report(
+    source, path=None, *, max_points: int = MAX_VIEW_POINTS, title: str | None = None
+) -> Path:
     """Write a self-contained HTML report of one analysis.
 
     Parameters
@@ -190,20 +225,39 @@ def write_report(source, path=None, *, max_points: int = MAX_VIEW_POINTS, title:
     v = as_view(source)
     title = title or "curvskel report"
     payload = scene_payload([v], [v.label], max_points=max_points)
-    body = "\n".join([
-        _header(title, v.label),
-        '<section id="summary"><h2>Summary</h2>', summary_html(v), "</section>",
-        '<section id="view3d"><h2>Interactive 3-D view</h2>', _viewer(payload, sequence=False), "</section>",
-        '<section id="figures"><h2>Figures</h2>', *analysis_figures(v), "</section>",
-        '<section id="parameters"><h2>Parameters</h2>', _parameters_block(v.document), "</section>",
-    ])
-    scripts = "\n".join([inline_script(plotly_js), json_script("cs-data", payload), inline_script(VIEWER_JS)])
+    body = "\n".join(
+        [
+            _header(title, v.label),
+            '<section id="summary"><h2>Summary</h2>',
+            summary_html(v),
+            "</section>",
+            '<section id="view3d"><h2>Interactive 3-D view</h2>',
+            _viewer(payload, sequence=False),
+            "</section>",
+            '<section id="figures"><h2>Figures</h2>',
+            *analysis_figures(v),
+            "</section>",
+            '<section id="parameters"><h2>Parameters</h2>',
+            _parameters_block(v.document),
+            "</section>",
+        ]
+    )
+    scripts = "\n".join(
+        [inline_script(plotly_js), json_script("cs-data", payload), inline_script(VIEWER_JS)]
+    )
     return _write_atomic(target, page(f"{title}: {v.label}", body, scripts))
 
 
-def write_sequence_report(frames, path, *, series=None, max_points: int | None = None,
-                          frame_figures: bool = True, strip_frames: int = 6,
-                          title: str | None = None) -> Path:
+def write_sequence_report(
+    frames,
+    path,
+    *,
+    series=None,
+    max_points: int | None = None,
+    frame_figures: bool = True,
+    strip_frames: int = 6,
+    title: str | None = None,
+) -> Path:
     """Write a self-contained HTML report of a sequence of frames.
 
     Parameters
@@ -249,16 +303,21 @@ def write_sequence_report(frames, path, *, series=None, max_points: int | None =
         raise ValueError("`frames` is empty; give at least one (label, analysis) pair")
     for i, item in enumerate(items):
         if not (isinstance(item, tuple) and len(item) == 2):
-            raise TypeError(f"`frames[{i}]` must be a (label, Analysis or result folder) pair; "
-                            f"got {type(item).__name__}")
+            raise TypeError(
+                f"`frames[{i}]` must be a (label, Analysis or result folder) pair; "
+                f"got {type(item).__name__}"
+            )
     target = _target(path, None)
     plotly_js = _libraries()
 
     labels = [str(label) for label, _ in items]
     views = [as_view(src) for _, src in items]
     n = len(views)
-    per_frame = max_points if max_points is not None else min(MAX_VIEW_POINTS,
-                                                              max(MIN_FRAME_VIEW_POINTS, SEQUENCE_VIEW_POINTS // n))
+    per_frame = (
+        max_points
+        if max_points is not None
+        else min(MAX_VIEW_POINTS, max(MIN_FRAME_VIEW_POINTS, SEQUENCE_VIEW_POINTS // n))
+    )
     s = sequence_series(views, series)
     # open on the frame of the largest |depth| (where something happens), not on frame 0
     initial = int(s["peak"]) if s["peak"] is not None and 0 <= int(s["peak"]) < n else 0
@@ -266,7 +325,10 @@ def write_sequence_report(frames, path, *, series=None, max_points: int | None =
     if max_points is None:
         budget[initial] = MAX_VIEW_POINTS
     units = views[0].units
-    vmax = max((float(np.nanmax(v.curvature)) for v in views if np.isfinite(v.curvature).any()), default=1.0)
+    vmax = max(
+        (float(np.nanmax(v.curvature)) for v in views if np.isfinite(v.curvature).any()),
+        default=1.0,
+    )
 
     charts = sequence_charts(views, labels, s, vmax=vmax, units=units, strip_frames=strip_frames)
 
@@ -275,39 +337,84 @@ def write_sequence_report(frames, path, *, series=None, max_points: int | None =
     for key in ("onset", "peak", "release"):
         if s[key] is not None:
             event_of.setdefault(int(s[key]), []).append(key)
-    rows = [[i, labels[i], len(v.deformations), f"{s['boundary_points'][i]:.0f}",
-             f"{s['depth'][i] * du['length'][1]:.2f}" if units == "m" else f"{s['depth'][i]:.4g}",
-             f"{s['area'][i] * du['area'][1]:.2f}" if units == "m" else f"{s['area'][i]:.4g}",
-             ", ".join(event_of.get(i, []))] for i, v in enumerate(views)]
-    frames_table = table(["frame", "label", "deformations", "boundary points",
-                          f"depth [{du['length'][0]}]", f"area [{du['area'][0]}]", "event"], rows,
-                         numeric=(0, 2, 3, 4, 5))
-    events = ", ".join(f"{k} at frame {s[k]}" for k in ("onset", "peak", "release") if s[k] is not None)
+    rows = [
+        [
+            i,
+            labels[i],
+            len(v.deformations),
+            f"{s['boundary_points'][i]:.0f}",
+            f"{s['depth'][i] * du['length'][1]:.2f}" if units == "m" else f"{s['depth'][i]:.4g}",
+            f"{s['area'][i] * du['area'][1]:.2f}" if units == "m" else f"{s['area'][i]:.4g}",
+            ", ".join(event_of.get(i, [])),
+        ]
+        for i, v in enumerate(views)
+    ]
+    frames_table = table(
+        [
+            "frame",
+            "label",
+            "deformations",
+            "boundary points",
+            f"depth [{du['length'][0]}]",
+            f"area [{du['area'][0]}]",
+            "event",
+        ],
+        rows,
+        numeric=(0, 2, 3, 4, 5),
+    )
+    events = ", ".join(
+        f"{k} at frame {s[k]}" for k in ("onset", "peak", "release") if s[k] is not None
+    )
     overview = f"{n} frames; " + (events if events else "no deformation in any frame") + "."
 
     panels = []
     for i, v in enumerate(views):
-        content = [f"<h3>Frame {i}: {esc(labels[i])}</h3>", f'<p class="lead">{esc(lead(v))}</p>',
-                   deformation_table(v) if v.deformations else ""]
+        content = [
+            f"<h3>Frame {i}: {esc(labels[i])}</h3>",
+            f'<p class="lead">{esc(lead(v))}</p>',
+            deformation_table(v) if v.deformations else "",
+        ]
         if frame_figures:
             content.append(frame_figure(v, vmax))
         hidden = "" if i == initial else " hidden"
-        panels.append(f'<div class="frame-panel" data-frame="{i}"{hidden}>' + "".join(content) + "</div>")
+        panels.append(
+            f'<div class="frame-panel" data-frame="{i}"{hidden}>' + "".join(content) + "</div>"
+        )
 
-    payload = scene_payload(views, [f"{i}: {lab}" for i, lab in enumerate(labels)], max_points=budget,
-                            initial_frame=initial, compact=True)
+    payload = scene_payload(
+        views,
+        [f"{i}: {lab}" for i, lab in enumerate(labels)],
+        max_points=budget,
+        initial_frame=initial,
+        compact=True,
+    )
     title = title or "curvskel sequence report"
-    body = "\n".join([
-        _header(title, f"{n} frames · {views[0].label}"),
-        f'<section id="summary"><h2>Summary</h2><p class="lead">{esc(overview)}</p>', frames_table, "</section>",
-        '<section id="figures"><h2>Sequence charts</h2>', *charts, "</section>",
-        '<section id="view3d"><h2>Interactive 3-D view, frame by frame</h2>', _viewer(payload, sequence=True),
-        '<p class="note">The slider also switches the frame summary below.</p>', *panels, "</section>",
-        '<section id="parameters"><h2>Parameters</h2><p class="note">Of the first frame (the frames of a '
-        "curvskel sequence share the scale and options; thresholds are each frame's own).</p>",
-        '<div class="grid"><div><h3>Scale and parameters</h3>', key_values(parameter_rows(views[0])),
-        "</div><div><h3>Thresholds (curvature)</h3>", key_values(threshold_rows(views[0])), "</div></div>",
-        _parameters_block(views[0].document), "</section>",
-    ])
-    scripts = "\n".join([inline_script(plotly_js), json_script("cs-data", payload), inline_script(VIEWER_JS)])
+    body = "\n".join(
+        [
+            _header(title, f"{n} frames · {views[0].label}"),
+            f'<section id="summary"><h2>Summary</h2><p class="lead">{esc(overview)}</p>',
+            frames_table,
+            "</section>",
+            '<section id="figures"><h2>Sequence charts</h2>',
+            *charts,
+            "</section>",
+            '<section id="view3d"><h2>Interactive 3-D view, frame by frame</h2>',
+            _viewer(payload, sequence=True),
+            '<p class="note">The slider also switches the frame summary below.</p>',
+            *panels,
+            "</section>",
+            '<section id="parameters"><h2>Parameters</h2><p class="note">Of the first frame (the frames of a '
+            "curvskel sequence share the scale and options; thresholds are each frame's own).</p>",
+            '<div class="grid"><div><h3>Scale and parameters</h3>',
+            key_values(parameter_rows(views[0])),
+            "</div><div><h3>Thresholds (curvature)</h3>",
+            key_values(threshold_rows(views[0])),
+            "</div></div>",
+            _parameters_block(views[0].document),
+            "</section>",
+        ]
+    )
+    scripts = "\n".join(
+        [inline_script(plotly_js), json_script("cs-data", payload), inline_script(VIEWER_JS)]
+    )
     return _write_atomic(target, page(f"{title}: {n} frames", body, scripts))
