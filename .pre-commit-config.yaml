@@ -1,4 +1,4 @@
-# pre-commit install   (then ruff and mypy check every commit; `pre-commit run --all-files` for the tree)
+# pre-commit install   (then ruff, ruff format and mypy check every commit; `pre-commit run --all-files` for the tree)
 # The ruff and mypy versions are pinned here and in the `test` extra of pyproject.toml: keep
 # them equal (tests/test_project.py checks). mypy checks the whole package on every commit that
 # touches src/, as `mypy` (configured in pyproject.toml) does in .ci/run; its environment holds
@@ -8,6 +8,7 @@ repos:
     rev: v0.17.8
     hooks:
       - id: ruff
+      - id: ruff-format
   - repo: https://github.com/pre-commit/mirrors-mypy
     rev: v2.4.1
     hooks:

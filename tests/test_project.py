@@ -50,3 +50,28 @@ def test_ruff_pinned_the_same_in_the_test_extra_and_pre_commit():
     rev = re.search(r"ruff-pre-commit\s*\n\s*rev:\s*v(\S+)", config)
     assert rev is not None, "no ruff-pre-commit repository in .pre-commit-config.yaml"
     assert rev.group(1) == pins[0].removeprefix("ruff==")
+
+
+def test_blame_ignores_only_commits_of_this_history_that_change_layout_alone():
+    """Each revision in .git-blame-ignore-revs is a full hash of a commit of this repository
+    whose subject says it reformats; skipped outside a git checkout."""
+    import shutil
+    import subprocess
+
+    revs = [
+        line.strip()
+        for line in (ROOT / ".git-blame-ignore-revs").read_text().splitlines()
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
+    assert revs and all(re.fullmatch(r"[0-9a-f]{40}", r) for r in revs), revs
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout: the revisions cannot be looked up")
+    for rev in revs:
+        shown = subprocess.run(
+            ["git", "-C", str(ROOT), "log", "-1", "--format=%s", rev],
+            capture_output=True,
+            text=True,
+        )
+        if shown.returncode != 0:
+            pytest.skip(f"{rev} is not in this clone's history (a shallow clone?)")
+        assert "format" in shown.stdout.lower(), (rev, shown.stdout)
