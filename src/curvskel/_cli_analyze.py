@@ -20,6 +20,7 @@ from ._cli_options import (
     _depth_intrinsics,
     _enough_memory,
     _fail,
+    _method_option,
     _nominal,
     _nominal_options,
     _quiet_option,
@@ -227,6 +228,7 @@ def analyze_command(
 @_quiet_option()
 @_verbose_option
 @_camera_options
+@_method_option
 def sweep_command(
     path,
     radii,
@@ -235,6 +237,7 @@ def sweep_command(
     fmt,
     as_json,
     quiet,
+    method,
     decimate,
     intrinsics,
     fx,
@@ -245,7 +248,8 @@ def sweep_command(
     max_depth,
     max_points,
 ):
-    """Analyse one cloud at several neighbourhood radii (how detection depends on the scale)."""
+    """Analyse one cloud at several neighbourhood radii (how detection depends on the scale;
+    with --method paper, Fig. 5's radius dependence in the paper's own mode)."""
     import dataclasses
 
     from ._terminal import Progress, note_replaced
@@ -269,14 +273,14 @@ def sweep_command(
     ).decimate(decimate)
     with Progress() as progress:
         progress.set(f"sweeping {len(values)} radii over {cloud.n_valid:,} points")
-        points = radius_sweep(cloud, values)
+        points = radius_sweep(cloud, values, method=method)
     rows = [dataclasses.asdict(p) for p in points]
     doc = json.dumps(
         {
             "curvskel_version": __version__,
             "input": cloud.describe(),
             "units": cloud.units,
-            "parameters": {"radii": values, "decimate": decimate},
+            "parameters": {"radii": values, "decimate": decimate, "method": method},
             "sweep": rows,
         },
         indent=1,

@@ -163,16 +163,19 @@ class _SurfaceType(click.ParamType):
         return mask.reshape(-1)
 
 
+_method_option = click.option(
+    "--method",
+    type=click.Choice(METHODS),
+    default="default",
+    show_default=True,
+    help="'default': ours; 'paper': the paper's algorithm as written (Otsu regions, boundary "
+    "where c = epsilon, gradient paths, curvature slope, boundary-growth onset).",
+)
+
+
 def _analysis_options(f):
     opts = [
-        click.option(
-            "--method",
-            type=click.Choice(METHODS),
-            default="default",
-            show_default=True,
-            help="'default': ours; 'paper': the paper's algorithm as written (Otsu regions, boundary "
-            "where c = epsilon, gradient paths, curvature slope, boundary-growth onset).",
-        ),
+        _method_option,
         click.option(
             "--k",
             "k",

@@ -9,6 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
+from curvskel import analyze
 from curvskel.cli import main
 from curvskel.io import write_ply
 from curvskel.sequence import analyze_sequence, list_frames, radius_sweep
@@ -197,6 +198,33 @@ def test_cli_sweep(tmp_path):
     # Fig. 5: too small a neighbourhood measures the noise and misses the dent
     assert [p["n_deformations"] for p in doc["sweep"]] == [0, 1]
     assert main(["sweep", str(path), "--radii", "a,b", "--out", str(out)]) == 2
+
+
+def test_cli_sweep_in_the_paper_mode_is_the_papers_analysis_at_each_radius(tmp_path):
+    """Fig. 5 in the paper's own mode: each row is `analyze(method="paper")` at that radius."""
+    from curvskel.io import read_cloud
+
+    scene = dented_sheet(size=(0.14, 0.14), noise=0.0005, rng=9)
+    path = tmp_path / "sheet.npy"
+    np.save(path, scene.cloud.points)
+    out = tmp_path / "sw"
+    radii = [0.006, 0.02]
+    args = ["sweep", str(path), "--radii", "0.006,0.02", "--out", str(out), "--quiet"]
+    assert main([*args, "--method", "paper"]) == 0
+    doc = json.loads((out / "sweep.json").read_text())
+    assert doc["parameters"]["method"] == "paper"
+    cloud = read_cloud(path)
+    for row, r in zip(doc["sweep"], radii, strict=True):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            direct = analyze(cloud, radius=r, method="paper")
+        assert row["radius"] == r
+        assert row["n_deformations"] == direct.n_deformations
+        assert row["n_boundary"] == int(direct.boundary.sum())
+        assert row["otsu"] == direct.thresholds.otsu
+    # the paper's epsilon is Otsu's alone; the default also floors the seed on the noise
+    assert all(row["seed"] == row["otsu"] for row in doc["sweep"])
+    assert main([*args, "--method", "nope"]) == 2
 
 
 def test_sequence_takes_a_given_scale(scenes):
