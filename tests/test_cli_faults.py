@@ -113,12 +113,26 @@ def test_sigterm_keeps_a_sequences_frames_for_resume(clouds, tmp_path):
         journals = list(out.glob(".curvskel-tmp-*/frames.jsonl")) if out.is_dir() else []
         if journals and journals[0].read_text().count("\n") >= 1:
             break
-        time.sleep(0.05)
+        time.sleep(0.005)
+    # Stopped first, so that a loaded machine cannot finish the run between the journal's first
+    # line and the signal: SIGTERM is pending when it goes on.
+    proc.send_signal(signal.SIGSTOP)
     proc.send_signal(signal.SIGTERM)
+    proc.send_signal(signal.SIGCONT)
     err = proc.communicate(timeout=120)[1].decode()
     assert proc.returncode == 130 and "run the same command with --resume" in err, err
     assert main([*args, "--resume", "--quiet"]) == 0
     assert json.loads((out / "sequence.json").read_text())["n_frames"] == 4
+
+
+def _holds_the_lock(folder, pid) -> bool:
+    """Whether process ``pid`` has written its name into ``folder``'s lock file."""
+    from curvskel.io._lock import LOCK_FILE
+
+    try:
+        return json.loads((folder / LOCK_FILE).read_text())["pid"] == pid
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
 
 
 def test_two_writers_started_together_never_mix(clouds, tmp_path):
@@ -126,22 +140,25 @@ def test_two_writers_started_together_never_mix(clouds, tmp_path):
     folder holds the first's whole result. Two analyses: never one's analysis.json beside the other's points."""
     out = tmp_path / "r"
     args = ["sequence", str(clouds / "frames"), "--out", str(out), "--radius", "0.01", "--quiet"]
-    procs = [
-        subprocess.Popen(
-            [sys.executable, "-m", "curvskel.cli", *args],
-            stderr=subprocess.PIPE,
-            stdout=subprocess.DEVNULL,
-            env=_env(),
-        )
-        for _ in range(2)
-    ]
-    errs = [p.communicate(timeout=600)[1].decode() for p in procs]
-    # they overlap: each holds the folder for its whole run (seconds), they start within milliseconds
-    assert sorted(p.returncode for p in procs) == [0, 2], errs
-    winner = [p for p in procs if p.returncode == 0][0]
-    loser_err = errs[[p.returncode for p in procs].index(2)]
+    command = [sys.executable, "-m", "curvskel.cli", *args]
+    first = subprocess.Popen(command, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, env=_env())
+    # At once: the second starts while the first holds the folder. The first is stopped
+    # (SIGSTOP) while it holds it, so that a loaded machine cannot run the two one after the other.
+    deadline = time.monotonic() + 300
+    while not _holds_the_lock(out, first.pid):
+        assert first.poll() is None, first.communicate()[1].decode()
+        assert time.monotonic() < deadline, "the first writer never took the folder"
+        time.sleep(0.005)
+    os.kill(first.pid, signal.SIGSTOP)
+    try:
+        second = subprocess.run(command, capture_output=True, env=_env(), timeout=600)
+    finally:
+        os.kill(first.pid, signal.SIGCONT)
+    first_err = first.communicate(timeout=600)[1].decode()
+    loser_err = second.stderr.decode()
+    assert (first.returncode, second.returncode) == (0, 2), (first_err, loser_err)
     assert (
-        f"is being written by process {winner.pid} on " in loser_err and "wait for it" in loser_err
+        f"is being written by process {first.pid} on " in loser_err and "wait for it" in loser_err
     )
     assert loser_err.count("\n") == 1
     assert json.loads((out / "sequence.json").read_text())["n_frames"] == 4
