@@ -57,9 +57,8 @@ def rvl_encode(pixels) -> bytes:
         put(nonzeros)
         for value in flat[i : i + nonzeros]:
             delta = value - previous
-            put(
-                2 * delta if delta >= 0 else -2 * delta - 1
-            )  # zigzag: 0, -1, 1, -2 ... -> 0, 1, 2, 3 ...
+            # Zigzag: 0, -1, 1, -2 ... -> 0, 1, 2, 3 ...
+            put(2 * delta if delta >= 0 else -2 * delta - 1)
             previous = value
         i += nonzeros
     nibbles += [0] * (-len(nibbles) % 8)

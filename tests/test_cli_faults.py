@@ -56,9 +56,8 @@ def test_a_malformed_tiff_gives_one_line_and_tifffiles_own_only_with_verbose(
         r for r in caplog.records if r.name == "tifffile"
     ] == []  # not even made (8 lines before)
     assert main(["analyze", str(path), *camera, "--verbose"]) == 2
-    assert any(
-        "TiffTag" in r.getMessage() for r in caplog.records if r.name == "tifffile"
-    )  # for who asks
+    # For who asks
+    assert any("TiffTag" in r.getMessage() for r in caplog.records if r.name == "tifffile")
 
 
 def test_a_name_over_the_limit_is_one_line(tmp_path, capsys):

@@ -523,9 +523,8 @@ def test_laz_decoder_panic_is_our_error(tmp_path):
     data = _laz_seed()
     at = bytes(data).index(b"laszip encoded")  # the VLR's user id, 2 bytes into its 54-byte header
     record = at - 2 + 54
-    struct.pack_into(
-        "<H", data, record + 32, 0
-    )  # num_items (LAZ spec: after the two 64-bit EVLR fields)
+    # Num_items (LAZ spec: after the two 64-bit EVLR fields)
+    struct.pack_into("<H", data, record + 32, 0)
     assert "the decoder failed" in _read_las_error(tmp_path, data)
 
 

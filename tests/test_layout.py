@@ -108,10 +108,11 @@ def test_no_import_circle():
 
 def test_nothing_imports_the_cli_or_the_facade():
     graph = imports(modules())
+    # The facade itself; `python -m curvskel` runs the CLI
     entry_points = {
         "curvskel",
         "curvskel.__main__",
-    }  # the facade itself; `python -m curvskel` runs the CLI
+    }
     bad = {
         m: sorted(e & {"curvskel", "curvskel.cli"})
         for m, e in graph.items()
@@ -202,9 +203,8 @@ def numba_compiled(path: Path) -> list[str]:
             and node.args
             and _is_compiler(node.func, modules, compilers)
         ):
-            found.append(
-                f"{ast.unparse(node.args[0])}:{node.lineno}"
-            )  # njit(f), njit(cache=True)(f)
+            # Njit(f), njit(cache=True)(f)
+            found.append(f"{ast.unparse(node.args[0])}:{node.lineno}")
     return sorted(set(found))
 
 

@@ -69,9 +69,8 @@ def test_every_result_records_how_its_kernels_ran():
     if "NUMBA_THREADING_LAYER" not in os.environ and os.environ.get(
         "NUMBA_THREADING_LAYER_PRIORITY"
     ) == " ".join(LAYER_PRIORITY):
-        pytest.importorskip(
-            "numba.np.ufunc.omppool"
-        )  # where OpenMP is available it is the layer used
+        # Where OpenMP is available it is the layer used
+        pytest.importorskip("numba.np.ufunc.omppool")
         assert threads["layer"] == "omp"
 
 

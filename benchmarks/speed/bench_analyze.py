@@ -548,9 +548,8 @@ def _ratio_rows(results) -> list[str]:
         o3_tot = [_total(r, names) for r in o3]
         c_med = statistics.median(t["seconds"] for t in cs_tot)
         o_med = statistics.median(t["seconds"] for t in o3_tot)
-        paired = [
-            c["seconds"] / o["seconds"] for c, o in zip(cs_tot, o3_tot, strict=False)
-        ]  # same round
+        # Same round
+        paired = [c["seconds"] / o["seconds"] for c, o in zip(cs_tot, o3_tot, strict=False)]
         cpu = statistics.median(t["cpu_seconds"] for t in cs_tot) / statistics.median(
             t["cpu_seconds"] for t in o3_tot
         )

@@ -256,9 +256,8 @@ def main(argv=None) -> int:
     work = Path(tempfile.mkdtemp(prefix="bench_compile_"))
     started = datetime.now(timezone.utc)
     load_before = _load()
-    os.environ["NUMBA_CACHE_DIR"] = str(
-        work / "prep-cache"
-    )  # the data's own simulation compiles here
+    # The data's own simulation compiles here
+    os.environ["NUMBA_CACHE_DIR"] = str(work / "prep-cache")
     files = make_data(work)
     trees = (
         [("", src, {})]

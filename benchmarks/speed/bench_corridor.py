@@ -82,9 +82,8 @@ def generate(path: Path, n_points: float, *, every: float = 4.0, seed: int = 0) 
     holes = potholes(float(length), every, rng)
     header = laspy.LasHeader(point_format=6, version="1.4")
     header.scales = np.array([1e-4, 1e-4, 1e-4])
-    header.offsets = np.array(
-        [500_000.0, 4_000_000.0, 100.0]
-    )  # survey coordinates, as a real corridor
+    # Survey coordinates, as a real corridor
+    header.offsets = np.array([500_000.0, 4_000_000.0, 100.0])
     t = time.perf_counter()
     n = 0
     with laspy.open(path, mode="w", header=header) as writer:

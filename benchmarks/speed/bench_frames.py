@@ -94,9 +94,8 @@ def curvature_stage(clouds, windows, repeat=3):
     rng = np.random.default_rng(0)
     for w in windows:
         running, gathered, errors = [], [], []
-        warm = neighbors_window(
-            clouds[0].valid, clouds[0].shape, w
-        )  # load or compile this window's kernel
+        # Load or compile this window's kernel
+        warm = neighbors_window(clouds[0].valid, clouds[0].shape, w)
         compute_curvature(np.ascontiguousarray(clouds[0].points), warm)
         for cloud in clouds:
             pts = np.ascontiguousarray(cloud.points)

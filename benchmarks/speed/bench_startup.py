@@ -232,9 +232,8 @@ def main() -> None:
                 peer_env,
                 [sys.executable, "-c", _CONSOLE, "analyze", str(cloud), "--quiet"],
             )
-            _wall(
-                peer_cmds[label][1] + ["--out", str(Path(tmp) / "p0")], peer_env
-            )  # fills its cache
+            # Fills its cache
+            _wall(peer_cmds[label][1] + ["--out", str(Path(tmp) / "p0")], peer_env)
         load_before = os.getloadavg()[0]
         kinds = {
             "analyze": [],

@@ -106,9 +106,8 @@ def _cluster(n):
         n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None
     )
     client = Client(cluster)
-    client.run(
-        lambda: __import__("curvskel.core.pipeline")
-    )  # imports done before timing, as in the serial run
+    # Imports done before timing, as in the serial run
+    client.run(lambda: __import__("curvskel.core.pipeline"))
     return client, cluster, time.perf_counter() - t
 
 

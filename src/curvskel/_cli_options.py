@@ -482,9 +482,8 @@ def _brief(result) -> dict:
     doc.pop("histogram", None)
     for d in doc["deformations"]:
         d.pop("boundary_indices", None)
-        ((d.get("contact") or {}).get("pressure") or {}).pop(
-            "per_modulus", None
-        )  # the pressure cells
+        # The pressure cells
+        ((d.get("contact") or {}).get("pressure") or {}).pop("per_modulus", None)
         for p in d["paths"]:
             for key in ("indices", "distance", "curvature", "height"):
                 p.pop(key, None)

@@ -140,10 +140,11 @@ def _compile_notice(seconds: float = float("nan"), stream=None) -> None:
     isatty = getattr(stream, "isatty", None)
     if _state["quiet"] or not (isatty and isatty()):
         return
+    # \r\x1b[K: over a progress line already drawn
     stream.write(
         f"\r\x1b[Kcurvskel: compiling the fast kernels once for this installation"
         f"{_about(seconds)}…\n"
-    )  # \r\x1b[K: over a progress line already drawn
+    )
     stream.flush()
 
 

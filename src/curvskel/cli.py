@@ -92,9 +92,8 @@ def console() -> None:  # pragma: no cover - the installed script
     from ._startup import freeze_imports
 
     freeze_imports(sys.argv[1:])
-    os.environ.setdefault(
-        "CURVSKEL_BACKGROUND_WARMUP", "1"
-    )  # a command may compile for the next (_first_run)
+    # A command may compile for the next (_first_run)
+    os.environ.setdefault("CURVSKEL_BACKGROUND_WARMUP", "1")
     sys.exit(main())
 
 

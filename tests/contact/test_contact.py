@@ -421,9 +421,8 @@ def test_weak_evidence_widens_the_errors_to_cover_both_closed_forms(monkeypatch)
     # the same data, as if the two closed forms fitted alike: the errors span both
     monkeypatch.setattr(_estimate, "SHAPE_EVIDENCE", np.inf)
     weak = with_contact(res).deformations[0].contact
-    assert weak.shape == "sphere" and weak.contact_area == pytest.approx(
-        clear.contact_area
-    )  # only errors widen
+    # Only errors widen
+    assert weak.shape == "sphere" and weak.contact_area == pytest.approx(clear.contact_area)
     assert weak.contact_area_error > 5 * clear.contact_area_error
     assert weak.load_spread > 0 and weak.compliance_load_error >= weak.load_spread
 

@@ -115,9 +115,8 @@ def test_the_tool_in_view_is_left_out_and_the_load_comes_from_the_fall_off(finge
     )
     assert c.hidden and c.shape == "other"
     assert c.force == pytest.approx(truth["force"], rel=0.15)  # truth.json's force at 8 mm
-    assert (
-        c.indentation < -truth["depth"] and c.indentation_error is None
-    )  # a lower bound: the bottom is hidden
+    # A lower bound: the bottom is hidden
+    assert c.indentation < -truth["depth"] and c.indentation_error is None
     assert c.contact_area_error >= c.contact_area
 
 

@@ -369,9 +369,8 @@ def _reference_clouds():
     ]
     spine = np.column_stack([np.arange(0.0, 0.26, 0.01), np.full(26, 0.3), np.zeros(26)])
     comb = np.concatenate(teeth + [spine])[rng.permutation(206)]
-    dup = np.concatenate([sheet[:120], sheet[:40], sheet[:40]])[
-        rng.permutation(200)
-    ]  # coincident points
+    # Coincident points
+    dup = np.concatenate([sheet[:120], sheet[:40], sheet[:40]])[rng.permutation(200)]
     holed = uniform.copy()
     valid = rng.random(300) > 0.3
     holed[~valid] = np.nan
@@ -413,9 +412,8 @@ def test_graph_and_pieces_equal_brute_force_and_scipy(case):
             ref, np.ones(len(pts), bool) if valid is None else valid
         )
         fractions.append(f)
-    assert (
-        fractions[0] < 1.0 and fractions[-1] == 1.0 or name == "clustered"
-    )  # the leaves span both
+    # The leaves span both
+    assert fractions[0] < 1.0 and fractions[-1] == 1.0 or name == "clustered"
     if name == "duplicates":
         assert adjacency_voxel(pts, s, lengths=False).data.dtype == np.float32
 

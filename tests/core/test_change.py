@@ -146,9 +146,8 @@ def test_pixel_reference_median_and_spread_over_frames_with_flicker():
     r = np.stack([np.linalg.norm(f.points, axis=1) for f in frames])
     r[3, flicker] = np.nan
     med = np.nanmedian(r, axis=0)
-    keep = np.abs(r - med) <= 4 * 1.4826 * np.nanmedian(
-        np.abs(r - med), axis=0
-    )  # float depth: no step
+    # Float depth: no step
+    keep = np.abs(r - med) <= 4 * 1.4826 * np.nanmedian(np.abs(r - med), axis=0)
     assert not keep[5, far].any()  # the other surface is left out
     r = np.where(keep, r, np.nan)
     np.testing.assert_allclose(np.linalg.norm(ref.points, axis=1), np.nanmean(r, axis=0), rtol=1e-9)

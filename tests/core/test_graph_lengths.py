@@ -38,9 +38,8 @@ def _bumpy_sheet(seed, n):
 @settings(max_examples=60, deadline=None)
 def test_edge_median_is_the_float64_median(seed, n, duplicates):
     pts, spacing = _bumpy_sheet(seed, n)
-    pts[:duplicates] = (
-        pts[n - duplicates :] if duplicates else pts[:0]
-    )  # coincident points: floor edges
+    # Coincident points: floor edges
+    pts[:duplicates] = pts[n - duplicates :] if duplicates else pts[:0]
     g = adjacency_voxel(pts, 1.25 * spacing)
     assert g.data.dtype == np.float32
     if g.nnz == 0:
@@ -113,9 +112,8 @@ def test_skeleton_lengths_equal_scipy_on_float64_lengths(seed, n):
     sub = _float64_graph(g, pts)[region][:, region]
     ref = dijkstra(sub, directed=False, indices=int(np.searchsorted(region, critical)))
     skel = curvature_skeleton(pts, g, region, critical, region[:3])
-    np.testing.assert_allclose(
-        skel.distance, ref, rtol=1e-12, atol=0
-    )  # well within the 1e-6 allowed
+    # Well within the 1e-6 allowed
+    np.testing.assert_allclose(skel.distance, ref, rtol=1e-12, atol=0)
 
 
 def test_coincident_points_get_the_float32_floor_exactly():

@@ -114,9 +114,8 @@ def test_the_eigen_solver_on_arrays_is_the_kernels():
         flat = x.copy()
         flat[:, :, 2] *= 1e-4
         mats += [flat @ flat.transpose(0, 2, 1)]  # planar
-        mats += [
-            np.einsum("ni,ij->nij", np.abs(rng.normal(size=(300, 3))) * scale, np.eye(3))
-        ]  # diagonal
+        # Diagonal
+        mats += [np.einsum("ni,ij->nij", np.abs(rng.normal(size=(300, 3))) * scale, np.eye(3))]
         near = (
             np.einsum("ni,ij->nij", np.ones((300, 3)) * scale, np.eye(3))
             + rng.normal(size=(300, 3, 3)) * 1e-9 * scale
@@ -145,18 +144,16 @@ def test_the_peer_stands_in_only_while_it_is_cheaper_than_compiling(monkeypatch)
     from curvskel._kernels import _compile_estimate
 
     name = "curvskel._kernels.knn._knn"
-    monkeypatch.setattr(
-        _first_run, "_state", {"started": True, "rows": {}}
-    )  # no background process
+    # No background process
+    monkeypatch.setattr(_first_run, "_state", {"started": True, "rows": {}})
     monkeypatch.setattr(_compile_estimate, "missing", lambda names, compiling=None: list(names))
     monkeypatch.setattr(_compile_estimate, "kernel_seconds", lambda n: 6.0)
     monkeypatch.delenv("CURVSKEL_PEERS", raising=False)
     per_row = _first_run.PEER_S_PER_ROW[name]
     fits = int(6.0 / per_row)
     assert _first_run.use_peer(_Fake(name), fits // 2)
-    assert not _first_run.use_peer(
-        _Fake(name), fits // 2 + 2
-    )  # the two calls would cost more than compiling
+    # The two calls would cost more than compiling
+    assert not _first_run.use_peer(_Fake(name), fits // 2 + 2)
     assert _first_run.use_peer(_Fake(name), 10)
     assert not _first_run.use_peer(_Fake(name, ["sig"]), 10)  # compiled or loaded here already
     assert not _first_run.use_peer(_Fake("curvskel._kernels.knn.farthest"), 10)  # no peer
@@ -165,9 +162,8 @@ def test_the_peer_stands_in_only_while_it_is_cheaper_than_compiling(monkeypatch)
     monkeypatch.setenv("CURVSKEL_PEERS", "0")
     assert not _first_run.use_peer(_Fake(name), 10)
     monkeypatch.delenv("CURVSKEL_PEERS")
-    monkeypatch.setattr(
-        _compile_estimate, "missing", lambda names, compiling=None: []
-    )  # numba's cache holds it
+    # Numba's cache holds it
+    monkeypatch.setattr(_compile_estimate, "missing", lambda names, compiling=None: [])
     assert not _first_run.use_peer(_Fake(name), 10)
 
 

@@ -354,9 +354,8 @@ def test_spacing_and_noise_from_the_cell_grid_equal_the_kdtree_computation():
     assert estimate_noise(pts, rng=0) == pytest.approx(
         np.sqrt(np.median(evals[:, 0]) * k / (k - 3)), rel=1e-12
     )
-    rows = nearest_rows(
-        pts, idx, NOISE_K, np.empty((50, NOISE_K), dtype=np.int64), np.arange(50)
-    )  # outliers
+    # Outliers
+    rows = nearest_rows(pts, idx, NOISE_K, np.empty((50, NOISE_K), dtype=np.int64), np.arange(50))
     np.testing.assert_array_equal(rows, cKDTree(pts).query(pts[:50], k=NOISE_K)[1])
 
 

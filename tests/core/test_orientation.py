@@ -137,9 +137,8 @@ def test_a_sequence_says_the_warning_once(tmp_path, capsys):
     from curvskel.simulate import Sheet, write_sequence
 
     traj = Trajectory(n_frames=4, approach=1, press=1, hold=1, release=1, max_depth=0.006)
-    seq = simulate_sequence(
-        Sphere(0.02), traj, sheet=Sheet(size=(0.1, 0.1)), rng=2
-    )  # PLY files: no up
+    # PLY files: no up
+    seq = simulate_sequence(Sphere(0.02), traj, sheet=Sheet(size=(0.1, 0.1)), rng=2)
     scene = write_sequence(seq, tmp_path / "scene")
     assert main(["sequence", str(scene), "--out", str(tmp_path / "r")]) == 0
     err = capsys.readouterr().err

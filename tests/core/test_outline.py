@@ -79,9 +79,8 @@ def test_polygon_area_agrees_with_shapely_and_the_point_area_sum(dented):
         assert poly.is_valid
         assert o.area == pytest.approx(poly.area, rel=1e-12)
         assert o.area == pytest.approx(d.description.area, rel=0.05)
-        assert o.area == pytest.approx(
-            d.region.indices.size * SPACING**2, rel=0.03
-        )  # a grid: h^2 a point
+        # A grid: h^2 a point
+        assert o.area == pytest.approx(d.region.indices.size * SPACING**2, rel=0.03)
 
 
 def test_outline_of_a_disc_on_a_grid_is_the_disc():

@@ -162,9 +162,8 @@ def test_gradient_paths_of_a_radial_field_run_along_radii():
 
 
 def test_gradient_path_on_a_chain_and_its_stops():
-    pts = np.column_stack(
-        [np.zeros(6), np.arange(6.0), np.zeros(6)]
-    )  # along y: launched at -90, +90 deg
+    # Along y: launched at -90, +90 deg
+    pts = np.column_stack([np.zeros(6), np.arange(6.0), np.zeros(6)])
     chain = sp.diags([1.0, 1.0], [-1, 1], shape=(6, 6), format="csr")
     f = [0.1, 0.3, 0.9, 0.5, 0.2, 0.4]
     gp = gradient_paths(pts, f, chain, 2, n_paths=2, plane=XY_PLANE)

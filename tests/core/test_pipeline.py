@@ -398,9 +398,8 @@ def test_count_duplicates_matches_numpy_unique():
     rng = np.random.default_rng(4)
     pts = rng.random((5000, 3))
     pts = np.vstack([pts, pts[rng.integers(0, 5000, 700)], [[0.0, 0.0, 0.0], [-0.0, 0.0, -0.0]]])
-    expected = len(pts) - len(
-        np.unique(pts + 0.0, axis=0)
-    )  # 700 repeats (some twice) + the signed zero
+    # 700 repeats (some twice) + the signed zero
+    expected = len(pts) - len(np.unique(pts + 0.0, axis=0))
     assert count_duplicates(pts) == expected
     assert count_duplicates(rng.random((1000, 3))) == 0
 

@@ -218,9 +218,8 @@ def test_bounded_distances_equal_scipy_dijkstra(seed, n, degree, n_src, limit):
     a = random_graph(rng, n, degree)
     a.data = rng.uniform(0.1, 2.0, a.nnz)
     a = sp.csr_matrix(a.maximum(a.T))  # symmetric weights, as the adjacency builders make them
-    sources = rng.integers(
-        0, n, n_src
-    )  # repeated ones, and (many of them) sources inside the source set
+    # Repeated ones, and (many of them) sources inside the source set
+    sources = rng.integers(0, n, n_src)
     expected = dijkstra(a, directed=False, indices=sources, limit=limit, min_only=True)
     got = Smoother(a, 1).distances(sources, limit)
     np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
@@ -439,9 +438,8 @@ def test_ring_straddling_table_and_box_is_rejected(scale):
     )
     ring = (d > scale) & (d <= reach)
     top = pts[:, 2] > 0.099
-    assert (
-        top[ring].mean() > 0.05
-    )  # more than the 5 % percentile on the box top: measured 0.073, 0.087
+    # More than the 5 % percentile on the box top: measured 0.073, 0.087
+    assert top[ring].mean() > 0.05
     assert table[ring].mean() > 0.5  # most of it on the table
     search = find_regions(
         pts,

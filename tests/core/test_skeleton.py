@@ -113,9 +113,8 @@ def test_manhattan_distances_on_4_grid():
     for t, p, length in zip(skel.targets, skel.paths, skel.lengths, strict=True):
         _validate_path(adj, skel, p, length, pts)
         assert p[-1] == t
-        assert (
-            len(p) == abs(t // w - 3) + abs(t % w - 4) + 1
-        )  # a shortest 4-path has |dr|+|dc| steps
+        # A shortest 4-path has |dr|+|dc| steps
+        assert len(p) == abs(t // w - 3) + abs(t % w - 4) + 1
 
 
 def test_paths_never_leave_the_region():

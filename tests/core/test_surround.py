@@ -70,15 +70,13 @@ def test_a_surface_seen_beyond_the_edge_takes_the_rings_place_along_the_cameras_
     beyond = _ring(np.arange(5, 176, 5), r=0.1)  # where the far half would be
     s = (-0.5 - camera[2]) / (beyond[:, 2] - camera[2])  # along each ray down to the floor
     floor = camera + s[:, None] * (beyond - camera)
-    assert (
-        np.allclose(floor[:, 2], -0.5) and floor[:, 1].min() > 0.15
-    )  # straight up: beyond the ring
+    # Straight up: beyond the ring
+    assert np.allclose(floor[:, 2], -0.5) and floor[:, 1].min() > 0.15
     assert blocked_gap_deg(_FLAT, ring, np.zeros(3), floor) == 0.0
     gap = blocked_gap_deg(_FLAT, ring, np.zeros(3), Others(floor, camera))
     assert gap == pytest.approx(190.0, abs=1.0)  # 175 to 365 degrees: the ring's gap, filled
-    assert (
-        blocked_gap_deg(_FLAT, ring, np.zeros(3), Others(floor, None)) == 0.0
-    )  # no camera: projected
+    # No camera: projected
+    assert blocked_gap_deg(_FLAT, ring, np.zeros(3), Others(floor, None)) == 0.0
 
 
 def test_a_ray_running_away_from_the_plane_places_nothing():

@@ -53,10 +53,11 @@ def _image(rng, shape=(6, 9), zeros=0.3):
         ("16UC1; compressedDepth png", CompressedFormat("16UC1", "compressedDepth png")),
         ("16UC1; compressedDepth rvl", CompressedFormat("16UC1", "compressedDepth rvl")),
         ("32FC1; compressedDepth png", CompressedFormat("32FC1", "compressedDepth png")),
+        # Before codecs were named
         (
             "mono16; compressedDepth",
             CompressedFormat("mono16", "compressedDepth png"),
-        ),  # before codecs were named
+        ),
         ("16UC1; png compressed ", CompressedFormat("16UC1", "png")),  # compressed_image_transport
         ("png", CompressedFormat("16UC1", "png")),
         ("bgr8; jpeg compressed bgr8", None),

@@ -244,9 +244,8 @@ def test_real_open3d_objects(sheet):
     theirs = np.asarray(
         o3d.geometry.PointCloud.create_from_depth_image(image, k, depth_scale=1000.0).points
     )
-    np.testing.assert_allclose(
-        mine.points[mine.valid], theirs, rtol=1e-6
-    )  # Open3D works in float32
+    # Open3D works in float32
+    np.testing.assert_allclose(mine.points[mine.valid], theirs, rtol=1e-6)
     rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
         o3d.geometry.Image(np.zeros((48, 64, 3), np.uint8)), image, convert_rgb_to_intensity=False
     )

@@ -243,9 +243,8 @@ def test_grabber_tiffs_with_their_xml(shared_data, tmp_path):
     assert doc["n_frames"] == 3 and [f["label"] for f in doc["frames"]] == sorted(
         p.name for p in folder.glob("*_depth.tiff")
     )
-    assert (
-        doc["parameters"]["source"]["acquisition"]["depth_scale"] == 1000
-    )  # 1 / z_multiplication_factor
+    # 1 / z_multiplication_factor
+    assert doc["parameters"]["source"]["acquisition"]["depth_scale"] == 1000
     # the API route, with --fx ... as a mapping, reads the same first frame
     src = open_frames(
         sorted(folder.glob("*_depth.tiff")),
@@ -743,9 +742,8 @@ def test_rvl_and_depth_units_in_tenths_of_millimetres(press, png_frames, tmp_pat
         cloud = frames.load(4)
     raw = _mm(press["grids"][4])
     z = cloud.points[:, 2].reshape(raw.shape)
-    np.testing.assert_array_equal(
-        np.nan_to_num(z), raw * (1 / 1000.0)
-    )  # to the unit, 0 = no measurement
+    # To the unit, 0 = no measurement
+    np.testing.assert_array_equal(np.nan_to_num(z), raw * (1 / 1000.0))
     # RealSense layout, 0.1 mm units: the Depth_Units option is the depth scale
     tenths = _realsense_ros2(
         tmp_path / "tenths", press, codec="rvl", units="0.000100", units_per_metre=10000
@@ -936,12 +934,10 @@ def test_a_recording_the_realsense_sdk_wrote(press, png_cli, tmp_path):
     for cloud, sdk, raw in zip(ours, played, raws, strict=True):
         np.testing.assert_array_equal(sdk, raw)  # the SDK gives back what was pushed ...
         z = np.nan_to_num(cloud.points[:, 2].reshape(raw.shape))
-        np.testing.assert_array_equal(
-            np.rint(z * 1000).astype(np.uint16), sdk
-        )  # ... and so does curvskel
-        np.testing.assert_allclose(
-            z, sdk * units, rtol=1e-7
-        )  # metres: the SDK's float32 unit, 5e-8 apart
+        # ... and so does curvskel
+        np.testing.assert_array_equal(np.rint(z * 1000).astype(np.uint16), sdk)
+        # Metres: the SDK's float32 unit, 5e-8 apart
+        np.testing.assert_allclose(z, sdk * units, rtol=1e-7)
     doc = _sequence(rec, tmp_path / "s", RS_DEPTH)
     assert doc["parameters"]["source"]["kind"] == "RealSense ROS 2 bag"
     assert doc["parameters"]["source"]["info_topic"] == RS_INFO

@@ -95,6 +95,7 @@ def pcd_bytes(
 
 
 def test_all_lists_public_api():
+    # The commit protocol every writer uses
     assert sorted(cio.__all__) == sorted(
         [
             "Intrinsics",
@@ -119,7 +120,7 @@ def test_all_lists_public_api():
             "wants_las",
             "is_recording",
         ]
-    )  # the commit protocol every writer uses
+    )
     for name in cio.__all__:
         assert getattr(cio, name).__doc__
 

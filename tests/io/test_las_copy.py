@@ -111,11 +111,12 @@ def survey(request, tmp_path_factory):
 
 
 def _vlrs(header):
+    # The extra-bytes record changes: the result is added to it
     return [
         (v.user_id, v.record_id, bytes(v.record_data_bytes()))
         for v in header.vlrs
         if v.user_id != "LASF_Spec"
-    ]  # the extra-bytes record changes: the result is added to it
+    ]
 
 
 def test_every_input_dimension_vlr_and_the_point_format_are_kept(survey):
@@ -135,9 +136,8 @@ def test_every_input_dimension_vlr_and_the_point_format_are_kept(survey):
         a, b = np.asarray(src[name]), np.asarray(got[name])
         assert a.dtype == b.dtype and np.array_equal(a, b), name
     assert {"range", "reflectance", "point_source_id", "user_data", "gps_time"} <= set(names)
-    assert _vlrs(got.header) == _vlrs(
-        src.header
-    )  # the WKT CRS and the opaque record, byte for byte
+    # The WKT CRS and the opaque record, byte for byte
+    assert _vlrs(got.header) == _vlrs(src.header)
     assert len(src.header.evlrs or []) == (1 if src.header.version.minor >= 4 else 0)
     assert [(v.user_id, v.record_id, bytes(v.record_data)) for v in got.header.evlrs or []] == [
         (v.user_id, v.record_id, bytes(v.record_data)) for v in src.header.evlrs or []
@@ -194,9 +194,8 @@ def test_a_changed_input_gets_a_new_file_of_what_was_analysed(survey, tmp_path):
     assert got.header.point_format.id == 7 and got.header.version.minor == 4  # colour: format 7
     assert np.abs(np.column_stack([got.x, got.y, got.z]) - cloud.points).max() <= 0.5e-4 + 1e-9
     assert np.array_equal(got["deformation"], result.region)
-    assert (
-        "range" not in got.point_format.dimension_names
-    )  # what the cloud did not hold is not invented
+    # What the cloud did not hold is not invented
+    assert "range" not in got.point_format.dimension_names
 
 
 def test_copy_takes_the_values_in_any_chunks(survey, tmp_path):

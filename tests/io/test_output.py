@@ -53,9 +53,8 @@ def _stages(out: Path) -> list[Path]:
 def test_dead_runs_staging_is_removed_once_superseded(tmp_path, xyz, capsys):
     out = tmp_path / "r"
     dead = out / f"{TMP_PREFIX}999999999-abc"  # an older version's name, no lock held
-    reused = (
-        out / f"{TMP_PREFIX}host-{os.getppid()}-def"
-    )  # its pid is alive now, but no lock is held
+    # Its pid is alive now, but no lock is held
+    reused = out / f"{TMP_PREFIX}host-{os.getppid()}-def"
     for p in (dead, reused):
         p.mkdir(parents=True)
         (p / "points.npz").write_bytes(b"half")
@@ -145,9 +144,8 @@ def test_killed_sequence_leaves_nothing_then_resumes_or_restarts(tmp_path, frame
     ]
     _killed_after_first_frame(args, out)
     (stage,) = _stages(out)
-    assert sorted(p.name for p in out.iterdir()) == sorted(
-        [".curvskel.lock", stage.name]
-    )  # nothing moved in
+    # Nothing moved in
+    assert sorted(p.name for p in out.iterdir()) == sorted([".curvskel.lock", stage.name])
     # --resume refuses other parameters, naming the one that differs
     assert main([*args[:-1], "0.008", "--resume", "--quiet"]) == 2
     assert "options.radius = 0.006, this one 0.008" in capsys.readouterr().err
@@ -173,9 +171,8 @@ def test_killed_sequence_leaves_nothing_then_resumes_or_restarts(tmp_path, frame
 
     # killed again, and run without --resume: the next run removes the leftovers and starts over
     _killed_after_first_frame(args, out)
-    assert (
-        len(_stages(out)) == 1 and (out / "sequence.json").is_file()
-    )  # the earlier result is whole
+    # The earlier result is whole
+    assert len(_stages(out)) == 1 and (out / "sequence.json").is_file()
     assert main([*args]) == 0
     assert "left by an interrupted run" in capsys.readouterr().err
     assert _stages(out) == []
@@ -231,10 +228,11 @@ def test_sequence_frames_are_lean_and_csv_has_units_and_integers(tmp_path, frame
     summary = json.loads(capsys.readouterr().out)
     assert summary["n_frames"] == len(DEPTHS) and "deformations" not in summary["frames"][0]
     frame = out / "frames" / "0003"
+    # No PLY without --ply
     assert sorted(p.name for p in frame.iterdir()) == [
         "analysis.json",
         "points.npz",
-    ]  # no PLY without --ply
+    ]
     arrays = np.load(frame / "points.npz")
     for name in ("points", "curvature", "normals", "eigenvalues", "height", "displacement"):
         assert arrays[name].dtype == np.float32, name

@@ -197,9 +197,8 @@ def test_cli_analyze_laz_writes_points_laz_with_the_result(files, tmp_path):
     assert main(["analyze", str(d / "sheet.laz"), "--out", str(out), "--quiet"]) == 0
     las = laspy.read(str(out / "points.laz"))
     npz = np.load(out / "points.npz")
-    assert np.array_equal(las.X, raw[:, 0]) and np.array_equal(
-        las.Y, raw[:, 1]
-    )  # written back as read
+    # Written back as read
+    assert np.array_equal(las.X, raw[:, 0]) and np.array_equal(las.Y, raw[:, 1])
     assert np.array_equal(las["deformation"], npz["region"])
     assert np.array_equal(las["curvature"], npz["curvature"], equal_nan=True)
     assert np.array_equal(las["boundary"].astype(bool), npz["boundary"])
@@ -224,9 +223,8 @@ def test_cli_analyze_laz_writes_points_laz_with_the_result(files, tmp_path):
         == 0
     )
     las = laspy.read(str(tmp_path / "npy" / "points.las"))
-    assert (
-        np.abs(np.column_stack([las.x, las.y, las.z]) - points).max() <= 0.5e-4 + 1e-9
-    )  # 0.1 mm steps
+    # 0.1 mm steps
+    assert np.abs(np.column_stack([las.x, las.y, las.z]) - points).max() <= 0.5e-4 + 1e-9
 
 
 def test_cli_las_without_out_is_refused(files, capsys):

@@ -114,9 +114,8 @@ def test_causal_onset_and_release(replayed, press):
     truth = press.truth["onset_frame"]
     onsets = [e for e in m.events if e.kind == "onset"]
     assert onsets and onsets[0].frame == offline.onset  # the frame the offline onset names ...
-    assert (
-        onsets[0].decided_at == onsets[0].frame + ONSET_PERSISTENCE - 1
-    )  # ... decided one frame later
+    # ... decided one frame later
+    assert onsets[0].decided_at == onsets[0].frame + ONSET_PERSISTENCE - 1
     assert truth <= onsets[0].frame <= truth + 3
     assert onsets[0].decided_at <= truth + 3 + ONSET_PERSISTENCE - 1
     # each event comes with the update of the frame that decided it

@@ -122,9 +122,8 @@ def test_watch_writes_one_too(scene, tmp_path):
     assert f"wrote {rrd}" in proc.stdout
     assert _rerun("rrd", "verify", rrd).returncode == 0
     rows = _rows(rrd)
-    assert (
-        ENTITIES <= set(rows) and rows["/series/depth"] == 7
-    )  # 8 frames; the first gathered the reference
+    # 8 frames; the first gathered the reference
+    assert ENTITIES <= set(rows) and rows["/series/depth"] == 7
 
 
 def test_not_an_rrd_name(scene, tmp_path):

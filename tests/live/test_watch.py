@@ -79,9 +79,8 @@ def _same_as_offline(out, press):
     written = (
         sorted(int(p.name) for p in (out / "frames").iterdir()) if (out / "frames").exists() else []
     )
-    assert written == [
-        f.index for f in offline.frames if f.n_deformations
-    ]  # lean: only where a deformation is
+    # Lean: only where a deformation is
+    assert written == [f.index for f in offline.frames if f.n_deformations]
     for i in (
         written
     ):  # the per-point arrays only at the deformations' points, with their rows in the frame
@@ -172,9 +171,8 @@ def test_a_bag_replayed_in_real_time(press, tmp_path):
     )
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr
-    assert (
-        time.monotonic() - t0 >= (len(press["grids"]) - 1) * PERIOD_NS / 1e9
-    )  # paced by the record times
+    # Paced by the record times
+    assert time.monotonic() - t0 >= (len(press["grids"]) - 1) * PERIOD_NS / 1e9
     offline = press["offline"]
     doc = _same_as_offline(out, press)
     stamps = [f["stamp"] for f in doc["frames"]]
@@ -218,9 +216,8 @@ def _results_bag_read_back(results, doc, offline):
             )
             xyz = np.array([[p.x, p.y, p.z] for p in m.points])
             assert np.allclose(xyz[0], xyz[-1])  # closed
-            assert np.all(
-                (xyz[:, 2] > 0.2) & (xyz[:, 2] < 0.4)
-            )  # on the sheet, 0.3 m from the camera
+            # On the sheet, 0.3 m from the camera
+            assert np.all((xyz[:, 2] > 0.2) & (xyz[:, 2] < 0.4))
         assert all(
             m.header.stamp.sec * 10**9 + m.header.stamp.nanosec == T0_NS + f["index"] * PERIOD_NS
             for m in arr.markers

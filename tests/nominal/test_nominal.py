@@ -154,9 +154,8 @@ def test_points_beyond_an_open_border_are_not_measured():
     )
     d = ref.displacement(np.array([[0.5, 0.5, 0.01], [1.2, 0.5, 0.01], [1.001, 0.5, 0.01]]))
     assert d[0] == pytest.approx(0.01) and np.isnan(d[1])
-    assert d[2] == pytest.approx(
-        np.hypot(0.001, 0.01)
-    )  # over the border by less than it is above it
+    # Over the border by less than it is above it
+    assert d[2] == pytest.approx(np.hypot(0.001, 0.01))
 
 
 def test_reading_meshes_and_the_errors_of_a_mesh_without_faces(tmp_path):
@@ -254,11 +253,12 @@ def test_a_reference_that_does_not_overlap_the_scan_is_refused(panel):
     square = mesh_reference(
         (np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]), np.array([[0, 1, 2], [1, 3, 2]]))
     )
+    # 20 % over it
     beside = np.random.default_rng(0).uniform(0, 1, (3000, 3)) * [1, 1, 0] + [
         0.8,
         0.0,
         0.0,
-    ]  # 20 % over it
+    ]
     with pytest.raises(ValueError, match="does not overlap the scan: only 2.% .*--align"):
         analyze_against(beside, square)
     high = panel["points"] + [0.0, 0.0, 0.1]
@@ -477,9 +477,8 @@ def test_registration_undoes_a_small_rigid_motion_of_an_exact_copy(rotation, see
     g = np.random.default_rng(seed)
     pts = g.uniform(-half, half, (3000, 3))
     axis = g.integers(0, 3, 3000)
-    pts[np.arange(3000), axis] = (
-        np.where(g.random(3000) < 0.5, -1, 1) * half[axis]
-    )  # onto the faces
+    # Onto the faces
+    pts[np.arange(3000), axis] = np.where(g.random(3000) < 0.5, -1, 1) * half[axis]
     from scipy.spatial.transform import Rotation
 
     small = Rotation.from_rotvec(

@@ -140,9 +140,8 @@ def test_batch_on_a_cluster_equals_analyze_on_each_alone(client, inputs, tmp_pat
         assert col in table.columns
     two = json.loads((tmp_path / "alone" / "two" / "analysis.json").read_text())["deformations"]
     rows = table[table["name"] == "two"].sort_values("deformation")
-    assert rows["depth_m"].tolist() == [
-        d["depth"]["value"] for d in two
-    ]  # the numbers, not rounded
+    # The numbers, not rounded
+    assert rows["depth_m"].tolist() == [d["depth"]["value"] for d in two]
     assert table.loc[table["name"] == "broken", "status"].tolist() == ["failed"]
     doc = json.loads((tmp_path / "batch" / "batch.json").read_text())
     assert doc["n_failed"] == 1 and doc["parameters"]["curvskel_version"] == sa["curvskel_version"]
@@ -153,16 +152,16 @@ def test_resume_skips_what_was_done_with_the_same_parameters(inputs, tmp_path):
     first = analyze_files(paths, tmp_path, workers=0)
     before = (tmp_path / "one" / "analysis.json").stat().st_mtime_ns
     again = analyze_files(paths, tmp_path, workers=0, resume=True)
+    # The failure is tried again
     assert [r["status"] for r in again.records] == [
         "skipped",
         "failed",
-    ]  # the failure is tried again
+    ]
     assert (tmp_path / "one" / "analysis.json").stat().st_mtime_ns == before
     assert again.records[0]["rows"] == first.records[0]["rows"]
     assert len(pd.read_csv(tmp_path / "batch.csv")) == 2
-    other = analyze_files(
-        paths, tmp_path, workers=0, resume=True, n_paths=6
-    )  # other parameters: redone
+    # Other parameters: redone
+    other = analyze_files(paths, tmp_path, workers=0, resume=True, n_paths=6)
     assert [r["status"] for r in other.records] == ["done", "failed"]
 
 

@@ -31,9 +31,8 @@ def test_the_finest_step_within_the_budget_is_chosen(budget, step):
     run_trial, asked = _model(150.0)
     chosen, record = choose_decimation(budget, run_trial)
     assert chosen == step
-    assert asked == [
-        s for s in BUDGET_STEPS if s <= step
-    ]  # finest first, stopping at the first that fits
+    # Finest first, stopping at the first that fits
+    assert asked == [s for s in BUDGET_STEPS if s <= step]
     assert record["met"] and record["decimate"] == step and record["budget_ms"] == budget
     assert record["median_ms"][str(step)] == pytest.approx(150.0 / step**2, abs=0.01)
 

@@ -228,9 +228,8 @@ def test_resume_analyses_again_a_frame_replaced_since(tmp_path, frames_dir, monk
     _interrupt_at(monkeypatch, 4)  # frames 0, 1, 2 done
     assert main(_args(folder, out)) == 130
     monkeypatch.undo()
-    shutil.copyfile(
-        frames_dir / "f1.ply", folder / "f2.ply"
-    )  # frame 2 replaced (size or mtime differs)
+    # Frame 2 replaced (size or mtime differs)
+    shutil.copyfile(frames_dir / "f1.ply", folder / "f2.ply")
     os.utime(folder / "f2.ply", ns=(1_000_000_000, 1_000_000_000))
     capsys.readouterr()
     assert main([*_args(folder, out)[:-1], "--resume"]) == 0
@@ -332,9 +331,8 @@ def test_resume_finds_a_staging_whose_pid_now_belongs_to_a_live_process(
     assert main(_args(frames_dir, out)) == 130
     monkeypatch.undo()
     (stage,) = [p for p in out.iterdir() if p.name.startswith(TMP_PREFIX)]
-    stage.rename(
-        out / f"{TMP_PREFIX}otherhost-{os.getppid()}-abcdefgh"
-    )  # the pid is alive, its lock is free
+    # The pid is alive, its lock is free
+    stage.rename(out / f"{TMP_PREFIX}otherhost-{os.getppid()}-abcdefgh")
     capsys.readouterr()
     assert main([*_args(frames_dir, out)[:-1], "--resume"]) == 0
     assert "resuming: 2 of 4 frames were done" in capsys.readouterr().err

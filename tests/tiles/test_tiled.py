@@ -29,12 +29,13 @@ TILE = 0.15
 
 @pytest.fixture(scope="module")
 def scene():
+    # Wider than a tile
     bumps = [
         Bump((-0.22, 0.07), -0.006, (0.01, 0.01)),  # inside tile (1, 1)
         Bump((0.0, -0.04), -0.007, (0.012, 0.012)),  # on the border x = 0 of tiles 2 and 3
         Bump((-0.075, 0.1), 0.005, (0.011, 0.009)),  # a bulge near a corner
         Bump((0.27, 0.0), -0.015, (0.04, 0.04)),
-    ]  # wider than a tile
+    ]
     return dented_sheet(bumps, size=(0.9, 0.36), spacing=0.003, rng=5)
 
 

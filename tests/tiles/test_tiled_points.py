@@ -161,9 +161,8 @@ def _same_outlines(folder, ref, to_tiled):
             [np.asarray(r, dtype=float).reshape(-1, 3) for r in _rings(g["geometry"])]
         )
         assert a.shape == b.shape and np.allclose(a, b, rtol=0, atol=1e-9)
-        assert (
-            a[:, 0].min() > 499_999 and a[:, 1].min() > 3_999_999
-        )  # survey coordinates, not reprojected
+        # Survey coordinates, not reprojected
+        assert a[:, 0].min() > 499_999 and a[:, 1].min() > 3_999_999
         for key in ("depth", "area", "outline_area", "volume", "n_points"):
             assert g["properties"][key] == pytest.approx(f["properties"][key], rel=1e-9, abs=0), key
     a, b = _csv(ref / "outlines.csv"), _csv(folder / "outlines.csv")
@@ -241,9 +240,8 @@ def test_per_point_of_an_array_survey(tmp_path):
         "outlines.csv",
         "points.npz",
     ]
-    assert "crs" not in json.loads(
-        (tmp_path / "t" / "deformations.geojson").read_text()
-    )  # no CRS known
+    # No CRS known
+    assert "crs" not in json.loads((tmp_path / "t" / "deformations.geojson").read_text())
     to_tiled = _ids(result, res)
     with np.load(tmp_path / "u" / "points.npz") as a, np.load(tmp_path / "t" / "points.npz") as b:
         assert sorted(a.files) == sorted(b.files)
@@ -318,9 +316,8 @@ def _every_deformation_in_survey_coordinates(folder, doc, labels, html):
     import re
 
     found = {d["id"]: d for d in doc["deformations"]}
-    assert len(found) == 4 and any(
-        d["tile"] != found[0]["tile"] for d in found.values()
-    )  # from several tiles
+    # From several tiles
+    assert len(found) == 4 and any(d["tile"] != found[0]["tile"] for d in found.values())
     geo = json.loads((folder / "deformations.geojson").read_text())
     assert geo["crs"]["properties"]["name"] == "urn:ogc:def:crs:EPSG::32633"
     assert sorted(f["id"] for f in geo["features"]) == sorted(found)
@@ -347,9 +344,8 @@ def _every_deformation_in_survey_coordinates(folder, doc, labels, html):
     for r in rows:
         d = found[int(r[0])]
         assert r[1] == d["kind"]
-        assert int(r[5]) == int(
-            np.count_nonzero(labels == d["id"])
-        )  # its points, every one of them shown
+        # Its points, every one of them shown
+        assert int(r[5]) == int(np.count_nonzero(labels == d["id"]))
 
 
 def test_crs_from_geotiff_keys(tmp_path):

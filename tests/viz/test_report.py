@@ -288,9 +288,8 @@ def test_report_escapes_user_strings(tmp_path):
         assert payload["units"] == '&lt;a href="https://evil.example/"&gt;x&lt;/a&gt;'
         assert all(evil not in m["title"] for f in payload["frames"] for m in f["modes"].values())
         assert all(evil not in d["text"] for f in payload["frames"] for d in f["deformations"])
-        assert (
-            "&lt;a href=&quot;https://evil.example/&quot;&gt;" in text
-        )  # shown as text in the tables
+        # Shown as text in the tables
+        assert "&lt;a href=&quot;https://evil.example/&quot;&gt;" in text
 
 
 def test_compact_view_keeps_skeleton_and_boundary_within_budget(frames):
@@ -496,9 +495,8 @@ def test_report_shows_the_displacement_and_the_lod_of_a_run_against_a_reference(
         )
         assert payload["modes"] == ["curvature", "level", "region", "height"] + layers
         frame = payload["frames"][0]
-        shown = (
-            np.isfinite(result.curvature.curvature) & result.cloud.valid
-        )  # nothing decimated here
+        # Nothing decimated here
+        shown = np.isfinite(result.curvature.curvature) & result.cloud.valid
         assert frame["n_shown"] == result.cloud.n_valid
         np.testing.assert_allclose(
             _decode(frame["values"]["displacement"]),
@@ -521,9 +519,10 @@ def test_report_shows_the_displacement_and_the_lod_of_a_run_against_a_reference(
     plain = _payload(
         write_report(analyze(after), tmp_path / "plain.html").read_text(encoding="utf-8")
     )
+    # Nothing measured, nothing added
     assert plain["modes"] == [
         "curvature",
         "level",
         "region",
         "height",
-    ]  # nothing measured, nothing added
+    ]

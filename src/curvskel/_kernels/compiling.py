@@ -98,9 +98,8 @@ class _Compiles(_event.Listener):
                 if fire and callback is not None:
                     callback(_expected(event))
                     now = time.perf_counter()
-                    _local.notice = (
-                        getattr(_local, "notice", 0.0) + now - _local.start
-                    )  # not compilation
+                    # Not compilation
+                    _local.notice = getattr(_local, "notice", 0.0) + now - _local.start
                     _local.start, _local.cpu = now, time.thread_time()
 
     def on_end(self, event):

@@ -92,9 +92,8 @@ def _jacobi(a00, a01, a02, a11, a12, a22):
         d[swap, x], d[swap, y] = d[swap, y], d[swap, x].copy()
         ids[swap, x], ids[swap, y] = ids[swap, y], ids[swap, x].copy()
     evals = np.maximum(d, 0.0)
-    cols = np.stack(
-        [np.stack([v[r][j] for r in range(3)], axis=1) for j in range(3)], axis=1
-    )  # (n, col, row)
+    # (n, col, row)
+    cols = np.stack([np.stack([v[r][j] for r in range(3)], axis=1) for j in range(3)], axis=1)
     vec = cols[np.arange(n), ids[:, 0]]
     nx, ny, nz = vec[:, 0], vec[:, 1], vec[:, 2]
     norm = np.sqrt(nx * nx + ny * ny + nz * nz)

@@ -131,9 +131,8 @@ class _Forward:
         p1 = np.zeros_like(rho2)
         p2 = np.zeros_like(rho2)
         p1[inside] = np.sqrt(1.0 - rho2[inside])
-        rho = np.sqrt(
-            np.maximum(rho2[inside], (0.5 * self.hf / b) ** 2)
-        )  # the cone's log tip, cell-averaged
+        # The cone's log tip, cell-averaged
+        rho = np.sqrt(np.maximum(rho2[inside], (0.5 * self.hf / b) ** 2))
         p2[inside] = np.arccosh(1.0 / np.minimum(rho, 1.0))
         return p1, p2
 

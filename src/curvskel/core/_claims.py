@@ -35,9 +35,8 @@ def _reject(rejected: dict, reason: Rejection) -> None:
 def _measure_all(queue, surface, footprint, rejected, *, min_points, min_depth, noise):
     """Each candidate in turn measured by the ``footprint`` stage and accepted, merged or
     rejected; returns the owner of every point (-1: none) and the accepted deformations."""
-    claimed = np.full(
-        len(surface.points), -1, dtype=np.int32
-    )  # per point its accepted deformation's number
+    # Per point its accepted deformation's number
+    claimed = np.full(len(surface.points), -1, dtype=np.int32)
     accepted: list[_Accepted] = []
     for significance, members, r, at, smallest in queue:
         if members.size < smallest:
@@ -94,9 +93,8 @@ def _claim(
         foot.size, np.asarray(accepted[owner].footprint.indices).size
     ):
         acc = accepted[owner]
-        mine = foot[
-            (overlap < 0) | (overlap == owner)
-        ]  # a merge never takes another deformation's points
+        # A merge never takes another deformation's points
+        mine = foot[(overlap < 0) | (overlap == owner)]
         if r == acc.scale:
             # One scale's partial views of one deformation (its bottom and its rim) add up.
             acc.footprint = replace(acc.footprint, indices=np.union1d(acc.footprint.indices, mine))

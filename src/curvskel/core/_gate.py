@@ -84,9 +84,8 @@ class _Model:
     valid: np.ndarray
     normals: np.ndarray
     offset: np.ndarray
-    floor: (
-        np.ndarray
-    )  # per tile: the noise floor the reference knows (spread of its frames, depth step)
+    # Per tile: the noise floor the reference knows (spread of its frames, depth step)
+    floor: np.ndarray
     scales: tuple
     threshold: float
     n_tests: int
@@ -346,9 +345,8 @@ def _template(analyze_part, reference: PixelReference, options: _Options):
     key = ("gate-template", repr(options))
     if key not in reference._normals:
         template = analyze_part(reference.cloud(), reference, options)
-        reference._normals[key] = dataclasses.replace(
-            template, displacement=None
-        )  # each frame has its own
+        # Each frame has its own
+        reference._normals[key] = dataclasses.replace(template, displacement=None)
     return reference._normals[key]
 
 

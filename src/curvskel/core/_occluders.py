@@ -20,9 +20,8 @@ def occluders(near, both, graph, shape, detached_share):
         return np.zeros(h * w, dtype=bool), 0
     labels = labels.reshape(-1)
     rows = np.repeat(np.arange(h * w, dtype=np.int64), np.diff(graph.indptr))
-    keys = rows * (h * w) + graph.indices.astype(
-        np.int64
-    )  # sorted: rows in order, indices sorted in each
+    # Sorted: rows in order, indices sorted in each
+    keys = rows * (h * w) + graph.indices.astype(np.int64)
     border = np.zeros(n + 1)
     attached = np.zeros(n + 1)
     idx = np.arange(h * w).reshape(h, w)

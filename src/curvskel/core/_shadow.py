@@ -38,9 +38,8 @@ def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
         return none
     h, w = cloud.shape
     o = np.zeros(3) if cloud.viewpoint is None else np.asarray(cloud.viewpoint, dtype=np.float64)
-    camera = fit_pinhole(
-        cloud.points - o, cloud.valid, cloud.shape
-    )  # an organized PCD has no intrinsics
+    # An organized PCD has no intrinsics
+    camera = fit_pinhole(cloud.points - o, cloud.valid, cloud.shape)
     if camera is None:
         return none
     fx, fy, cx, cy = camera

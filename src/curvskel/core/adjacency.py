@@ -211,9 +211,8 @@ def _voxel_graph(pts, leaf, leaves, lengths):
     edges = np.linspace(0, nv, _SLABS + 1).astype(np.int64)
     reach = (leaves.dims[1] + 1) * leaves.dims[2] + 1  # the largest key offset of the 26 around
     lo = starts[np.searchsorted(keys_u, keys_u[edges[:-1]] - reach)]
-    ends = np.searchsorted(
-        keys_u, keys_u[edges[1:] - 1] + reach, side="right"
-    )  # the first voxel past each run's reach
+    # The first voxel past each run's reach
+    ends = np.searchsorted(keys_u, keys_u[edges[1:] - 1] + reach, side="right")
     hi = np.where(ends < nv, starts[np.minimum(ends, nv - 1)], len(point_ids))
     buffer = np.empty((int(np.max(hi - lo)), 3))
     floored = np.zeros((nv + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK, dtype=np.bool_)

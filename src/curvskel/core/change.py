@@ -505,9 +505,8 @@ def pixel_reference(frames, *, source: str | None = None) -> PixelReference:
             tol = np.fmax(TRIM_SIGMAS * mad, 1.5 * np.nan_to_num(step))
             near = np.abs(ranges - centre) <= tol
             kept = np.where(near, ranges, np.nan)
-            r = np.nanmean(
-                kept, axis=0
-            )  # a mean, so that quantized readings are averaged, not rounded again
+            # A mean, so that quantized readings are averaged, not rounded again
+            r = np.nanmean(kept, axis=0)
             spread = np.nanstd(kept, axis=0, ddof=1)
         good = seen >= max(1, int(np.ceil(MIN_VALID_SHARE * len(frames))))
         u = _unit(dirs)

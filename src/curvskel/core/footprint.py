@@ -201,9 +201,8 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
             ),
         )
     ):
-        return (
-            Rejection.TOO_SHALLOW
-        )  # not against the ring's own uncertainty there (extrapolated past its edge)
+        # Not against the ring's own uncertainty there (extrapolated past its edge)
+        return Rejection.TOO_SHALLOW
     if heights is None and foot.size >= 2 * _MIN_RIM_POINTS:
         depth = _bottom_depth(pts[foot], h[foot], plane, sign, depth)
     if (

@@ -292,9 +292,8 @@ def _analyze(
     method = options.method
     whole = "gate=False"  # why the frame is analysed whole, for parameters["change"]["gate"]
     if gate and isinstance(reference, PixelReference) and method != "paper" and plan is None:
-        whole = gated_analysis(
-            _analyze_part, cloud, reference, options
-        )  # a str when the gate does not apply
+        # An Analysis, or a str saying why the gate does not apply and the frame goes whole.
+        whole = gated_analysis(_analyze_part, cloud, reference, options)
         if not isinstance(whole, str):
             return whole
     if method == "paper":

@@ -229,9 +229,8 @@ def boundary_points(mask, adjacency) -> NDArray[np.bool_]:
         raise ValueError(f"`adjacency` must have shape ({m.size}, {m.size}); got {a.shape}")
     rows = np.flatnonzero(m)
     hit = np.empty(rows.size, dtype=bool)
-    on_boundary(
-        a.indptr, a.indices, a.data, rows, m, hit
-    )  # reads only the mask's rows, not the whole graph
+    # Reads only the mask's rows, not the whole graph
+    on_boundary(a.indptr, a.indices, a.data, rows, m, hit)
     out = np.zeros(m.size, dtype=bool)
     out[rows[hit]] = True
     return out

@@ -129,9 +129,8 @@ def _segment(
         tuple[np.ndarray, PointCloud | None, object]
     ] = []  # to analyse: (mask, cloud or None, stages or None)
     for pid, size in enumerate(pieces.sizes):
-        members = order[
-            starts[pid] : starts[pid + 1]
-        ]  # the piece's points (no full-size mask for small ones)
+        # The piece's points (no full-size mask for small ones)
+        members = order[starts[pid] : starts[pid + 1]]
         if size < min_size:
             faces.append((members, None, "too_small"))
             continue

@@ -255,9 +255,8 @@ def _split(values, ratio, log=False):
     if fin.sum() < 2 or np.ptp(v[fin]) <= 0:
         return out
     x = np.log(v[fin]) if log else v[fin]
-    t = (
-        otsu_threshold_values(x) if fin.sum() > 2 else x.mean()
-    )  # skimage's threshold_otsu, bit for bit
+    # Skimage's threshold_otsu, bit for bit
+    t = otsu_threshold_values(x) if fin.sum() > 2 else x.mean()
     hi = np.zeros(len(v), dtype=bool)
     hi[fin] = x > t
     lo = fin & ~hi

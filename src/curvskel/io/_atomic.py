@@ -223,9 +223,8 @@ def hold(out) -> FolderLock:
 
 
 def _recover_noted(out: Path) -> None:
-    _RECOVERED[str(out.resolve())] = recover(out)[
-        "completed"
-    ]  # this holding's, not an earlier one's
+    # This holding's, not an earlier one's
+    _RECOVERED[str(out.resolve())] = recover(out)["completed"]
 
 
 #: Staging folders whose interrupted commit was finished when this process last took the folder's lock.

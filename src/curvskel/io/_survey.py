@@ -228,9 +228,8 @@ def _check_laz_chunk_size(fh, header_size: int, data_offset: int, n_points: int,
     at = vlrs.find(b"laszip encoded")  # the VLR's user id, 2 bytes into its 54-byte header
     if at < 2 or at - 2 + _VLR_HEADER + 16 > len(vlrs):
         return  # no LasZip record: laspy says so
-    (chunk,) = struct.unpack_from(
-        "<I", vlrs, at - 2 + _VLR_HEADER + 12
-    )  # after compressor ... options
+    # After compressor ... options
+    (chunk,) = struct.unpack_from("<I", vlrs, at - 2 + _VLR_HEADER + 12)
     if chunk != _LAZ_VARIABLE_CHUNKS and chunk > max(n_points, LAS_CHUNK_POINTS):
         raise bad(f"its LAZ chunk size {chunk} is larger than its {n_points} points")
 

@@ -305,9 +305,8 @@ def analyze_sequence(
             source, budget_ms, decimate, reference, per_frame_scale, rng, options
         )
     loader = _Loader(source, check_positive_int(decimate, "decimate"))
-    given = (
-        reference if given_surface(reference) else None
-    )  # a surface built beforehand, used as it is
+    # A surface built beforehand, used as it is
+    given = reference if given_surface(reference) else None
     ref_frames = (
         None
         if given is not None
@@ -389,12 +388,10 @@ def _within_budget(source, budget_ms, decimate, reference, per_frame_scale, rng,
             "organized PCD or PointCloud2); these frames are unstructured"
         )
     frames = [first] + [loader.load(i) for i in range(1, min(len(source), BUDGET_TRIAL_FRAMES + 1))]
-    frames = (frames * (BUDGET_TRIAL_FRAMES + 1))[
-        : BUDGET_TRIAL_FRAMES + 1
-    ]  # short sequences repeat
-    refs = reference_frames(
-        reference, loader
-    )  # the sequence's own rule: "first[:N]", an index or clouds
+    # Short sequences repeat
+    frames = (frames * (BUDGET_TRIAL_FRAMES + 1))[: BUDGET_TRIAL_FRAMES + 1]
+    # The sequence's own rule: "first[:N]", an index or clouds
+    refs = reference_frames(reference, loader)
     ref = None if refs is None else (refs[0] if len(refs) == 1 else refs)
 
     def run_trial(step: int) -> list[float]:
@@ -486,9 +483,8 @@ class _Run:
         else:
             from ._distributed import ordered_map
 
-            shared = (
-                None if setup.surface is None else {"reference": setup.surface}
-            )  # sent once to every worker
+            # Sent once to every worker
+            shared = None if setup.surface is None else {"reference": setup.surface}
             for i, args, result in ordered_map(
                 client,
                 analyze,

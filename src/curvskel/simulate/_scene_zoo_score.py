@@ -157,9 +157,10 @@ def score_labelled(analysis, labels) -> dict:
     """
     labels = np.asarray(labels).astype(np.int64).ravel()
     f, defs, valid = _found_columns(analysis, len(labels))
+    # 1 table, 2.. objects, 0 none
     group = np.where(
         labels >= OBJECT_LABEL, labels // 10, np.where(np.isin(labels, list(TABLE_LABELS)), 1, 0)
-    )  # 1 table, 2.. objects, 0 none
+    )
     group = np.where(valid, group, 0)
     owners = [_majority(group, f == j, int(group.max()) + 1) for j in range(len(defs))]
     on_table = sum(o == 1 for o in owners)

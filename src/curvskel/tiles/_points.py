@@ -183,9 +183,8 @@ class _Labels:
             if lists
             else np.empty(0, dtype=np.int32)
         )
-        order = np.argsort(
-            self.gid, kind="stable"
-        )  # equal gids keep their list order: the last wins
+        # Equal gids keep their list order: the last wins
+        order = np.argsort(self.gid, kind="stable")
         self.gid, self.id = self.gid[order], self.id[order]
 
     def fill(self, out: np.ndarray, s: int) -> None:

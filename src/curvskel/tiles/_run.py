@@ -281,11 +281,12 @@ def analyze_tiled(
             options["up"] = data.up
     stated = options.get("up") is not None
     if not stated and _las_path(data) is not None:
+        # A LAS/LAZ survey: +z, the rule analyze applies to a cloud read from one
         options["up"] = (
             0.0,
             0.0,
             1.0,
-        )  # a LAS/LAZ survey: +z, the rule analyze applies to a cloud read from one
+        )
     if options.get("up") is not None:
         options["up"] = _unit(options["up"])
         if stated and plan is not None and float(np.dot(plan.plane.normal, options["up"])) <= 0:

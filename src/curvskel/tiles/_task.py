@@ -195,9 +195,8 @@ def analyze_tile(
         found.append(entry)
     top = _points(points, i, j, pts, gid, core_mask, analysis, plan, measured)
     rec = _record(i, j, rect, len(pts), n_core, grown, found, t0, top=top)
-    rec["parameters"] = (
-        analysis.parameters
-    )  # what the window was analysed with (the survey report's)
+    # What the window was analysed with (the survey report's)
+    rec["parameters"] = analysis.parameters
     return rec
 
 

@@ -86,7 +86,6 @@ def sequence_series(views: list[ResultView], series) -> dict:
             out[key] = arr
     for key in ("onset", "peak", "release"):
         out[key] = given[key] if key in given else events[key]
-    out["contact"] = given.get(
-        "contact"
-    )  # sequence.json's contact block: the force-indentation curve
+    # Sequence.json's contact block: the force-indentation curve
+    out["contact"] = given.get("contact")
     return out

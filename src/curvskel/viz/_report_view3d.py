@@ -213,9 +213,8 @@ def _measured_values(v: ResultView, shown, hf: float, compact: bool) -> dict:
         if key == "significant":
             out[key] = _b64(np.nan_to_num(a[shown]) > 0, "<i1")
             continue
-        x = np.nan_to_num(
-            a[shown] * hf, nan=0.0
-        )  # lengths in the display unit; NaN as the height's
+        # Lengths in the display unit; NaN as the height's
+        x = np.nan_to_num(a[shown] * hf, nan=0.0)
         out[key] = _quantized(x) if compact else _b64(x, "<f4")
     return out
 
