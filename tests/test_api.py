@@ -213,7 +213,7 @@ def test_curvskel_warnings_are_one_class_a_user_can_filter():
 
 def test_every_warning_in_the_source_names_its_class():
     """A warnings.warn without a category would be a plain UserWarning that users cannot
-    filter as curvskel's: every call names CurvskelWarning (or RuntimeWarning, the contact
+    filter as curvskel's: every call names CurvskelWarning or its CurvskelDeprecationWarning (or RuntimeWarning, the contact
     solver's non-convergence)."""
     import ast
     from pathlib import Path
@@ -235,7 +235,9 @@ def test_every_warning_in_the_source_names_its_class():
                     else next((k.value for k in node.keywords if k.arg == "category"), None)
                 )
                 if not (
-                    isinstance(cat, ast.Name) and cat.id in ("CurvskelWarning", "RuntimeWarning")
+                    isinstance(cat, ast.Name)
+                    and cat.id
+                    in ("CurvskelWarning", "CurvskelDeprecationWarning", "RuntimeWarning")
                 ):
                     bad.append(f"{path.relative_to(src)}:{node.lineno}")
     assert bad == []

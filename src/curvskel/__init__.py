@@ -50,6 +50,7 @@ _LAZY = {
     "CloudFormatError": ".errors",
     "CurvskelError": ".errors",
     "CurvskelWarning": ".errors",
+    "CurvskelDeprecationWarning": ".errors",
     "IntrinsicsError": ".errors",
     "OutputError": ".errors",
     "FrameSource": ".io.frames",
@@ -152,6 +153,7 @@ __all__ = [
     "IntrinsicsError",
     "OutputError",
     "CurvskelWarning",
+    "CurvskelDeprecationWarning",
     "warmup",
     "Monitor",
 ]

@@ -18,6 +18,7 @@ __all__ = [
     "IntrinsicsError",
     "OutputError",
     "CurvskelWarning",
+    "CurvskelDeprecationWarning",
     "one_line",
 ]
 
@@ -43,6 +44,12 @@ class CurvskelWarning(UserWarning):
     points, a reference that does not fit the frame, ...); the command line prints each
     as one ``curvskel: warning:`` line. The contact solver's non-convergence stays a
     ``RuntimeWarning``."""
+
+
+class CurvskelDeprecationWarning(CurvskelWarning, DeprecationWarning):
+    """A name or a way of calling that still works and will go; the message says what to use
+    instead. Hidden by default outside ``__main__``, as every ``DeprecationWarning`` is, and
+    filtered with the rest of curvskel's as a :class:`CurvskelWarning`."""
 
 
 def one_line(text) -> str:

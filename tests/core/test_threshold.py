@@ -19,6 +19,7 @@ from curvskel.core.threshold import (
     threshold_noise_floor,
     threshold_otsu,
 )
+from curvskel.errors import CurvskelDeprecationWarning
 from strategies import seeds
 
 skfilters = pytest.importorskip("skimage.filters")
@@ -263,10 +264,10 @@ def test_otsu_of_values_equal_but_for_round_off_is_their_smallest():
 def test_thresholds_read_by_key_as_the_old_dict_warns_and_agrees():
     rng = np.random.default_rng(3)
     t = hysteresis_thresholds(np.abs(rng.normal(0.0, 0.01, 2000)))
-    with pytest.warns(DeprecationWarning, match=r"thresholds\.seed"):
+    with pytest.warns(CurvskelDeprecationWarning, match=r"thresholds\.seed"):
         seed = t["seed"]
     assert seed == t.seed and seed == t.to_dict()["seed"]
-    with pytest.warns(DeprecationWarning):
+    with pytest.warns(CurvskelDeprecationWarning):
         assert t["sigma"] == t.sigma
     with pytest.raises(KeyError):
         t["no such key"]

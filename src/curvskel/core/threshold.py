@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 
 from .._kernels.stats import MAD_TO_SIGMA, median, otsu_threshold
 from .._validation import MAX_BINS, check_positive, check_positive_int
+from ..errors import CurvskelDeprecationWarning
 from .defaults import HISTOGRAM_BINS
 
 __all__ = [
@@ -258,7 +259,7 @@ class Thresholds:
         warnings.warn(
             f"`thresholds[{key!r}]` is deprecated: Thresholds is a record now, read "
             f"`thresholds.{key}`",
-            DeprecationWarning,
+            CurvskelDeprecationWarning,
             stacklevel=2,
         )
         return getattr(self, key)
