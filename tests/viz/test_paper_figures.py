@@ -52,6 +52,30 @@ def test_gradient_paths_are_drawn_where_they_run(paper):
     plt.close("all")
 
 
+@pytest.mark.parametrize("source", ["result", "folder"])
+def test_minimum_paths_are_drawn_with_their_own_reading(paper, source):
+    result, folder = paper
+    fig = plot_gradient_paths(result if source == "result" else folder, 0, paths="minimum")
+    a1 = fig.axes[0]
+    xy, _, _ = as_view(result).plan()
+    d = result.deformations[0]
+    for j, p in enumerate(d.skeleton.paths):  # the minimum paths, not the gradient ones
+        (line,) = [ln for ln in a1.lines if ln.get_gid() == f"minimum-{j}"]
+        np.testing.assert_allclose(np.column_stack(line.get_data()), xy[p])
+    assert not [ln for ln in a1.lines if (ln.get_gid() or "").startswith("gradient-")]
+    curves = [ln for ln in fig.axes[1].lines if ln.get_label().startswith("path ")]
+    m = d.paper.minimum
+    assert [c.get_label().rsplit(" · ", 1)[1] for c in curves] == [
+        p.slope_class for p in m.profiles
+    ]
+    np.testing.assert_allclose(curves[0].get_ydata(), m.profiles[0].curvature)
+    assert "minimum (Dijkstra) paths" in a1.get_title()
+    assert f"{m.branches.n_branches} branch(es)" in a1.get_title()
+    with pytest.raises(ValueError, match="`paths` must be 'gradient' or 'minimum'; got 'dijkstra'"):
+        plot_gradient_paths(result, 0, paths="dijkstra")
+    plt.close("all")
+
+
 def test_default_results_have_no_paper_figures(analysis):
     with pytest.raises(ValueError, match="analyse with method='paper'"):
         plot_level_clusters(analysis)
@@ -66,3 +90,4 @@ def test_report_of_a_paper_result_shows_its_figures(paper):
     _, folder = paper
     html = write_report(folder).read_text()
     assert "level-curve clusters" in html and "deformation 0 gradient paths" in html
+    assert "deformation 0 minimum paths" in html and "The minimum paths: " in html

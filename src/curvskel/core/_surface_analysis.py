@@ -403,15 +403,12 @@ def _paper(
     )
     areas = local.areas
     if areas is None:
-        rows = np.concatenate([r.indices for r, _, _ in found] + [[]]).astype(np.int64)
+        rows = np.concatenate([r.indices for r, _, _, _ in found] + [[]]).astype(np.int64)
         areas = point_areas(pts, nb, rows=rows, normals=field_.normals)
     deformations = []
     region_labels = np.full(cloud.n_points, -1, dtype=np.int32)
     boundary_mask = np.zeros(cloud.n_points, dtype=bool)
-    for i, (reg, boundary, paper) in enumerate(found):
-        skel = curvature_skeleton(
-            pts, graph, reg.indices, reg.critical, boundary, n_paths=n_paths, plane=plane
-        )
+    for i, (reg, boundary, skel, paper) in enumerate(found):
         desc = describe_region(
             pts, c, reg, skel, areas, radius=local.reach, displacement=displacement
         )

@@ -13,7 +13,11 @@ splits, coarser scales), this runs what Mateo, Gil & Torres describe:
 - the transversal paths follow the curvature gradient across the level-curve
   clusters (Sect. 3.2, :mod:`~curvskel.core.gradient_paths`,
   :mod:`~curvskel.core.level_clusters`), with their gaps, curvature slope and
-  branches (Sect. 4.1, Figs. 3, 6; :mod:`~curvskel.core.transversal`).
+  branches (Sect. 4.1, Figs. 3, 6; :mod:`~curvskel.core.transversal`);
+- the same reading is taken along the minimum paths of line 28, as Sect. 4.1
+  reads it ("a set of branches which represents several minimum transversal
+  paths"): both are kept and named (:class:`PathReading`, ``"gradient"`` and
+  ``"minimum"``).
 
 Readings taken where the paper is ambiguous are in :func:`paper_regions` and
 :func:`paper_deformations`.
@@ -30,9 +34,26 @@ from .defaults import METHODS
 from .gradient_paths import GradientPaths, epsilon_boundary, gradient_paths
 from .level_clusters import LevelClusters
 from .regions import Region, grow_regions
+from .skeleton import curvature_skeleton
 from .transversal import Branches, TransversalProfile, branches, transversal_profile
 
-__all__ = ["PaperDescription", "paper_regions", "paper_deformations", "METHODS", "check_method"]
+__all__ = [
+    "PaperDescription",
+    "PathReading",
+    "read_paths",
+    "paper_regions",
+    "paper_deformations",
+    "METHODS",
+    "check_method",
+    "PATH_KINDS",
+]
+
+#: The two sets of paths the paper mode reads Sect. 4.1 off, and what each is.
+PATH_KINDS = {
+    "gradient": "gradient paths: steepest descent of the curvature (Sect. 3.2, 5)",
+    "minimum": "minimum paths: Dijkstra from the critical point to the boundary (line 28)",
+}
+SLOPE_CLASSES = ("flat", "smooth", "steep")
 
 
 def check_method(method) -> str:
@@ -45,6 +66,101 @@ def check_method(method) -> str:
 
 
 @dataclass(frozen=True, eq=False)
+class PathReading:
+    """Sect. 4.1's reading of one set of paths from a critical point to the boundary.
+
+    Attributes
+    ----------
+    kind : str
+        ``"gradient"`` or ``"minimum"`` (see ``PATH_KINDS``).
+    directions : (P,) ndarray of float64
+        Angle of each path around the critical point (radians, in the
+        plane's ``(u, v)`` axes): the launch angle of a gradient path, the
+        direction of a minimum path's boundary point.
+    profiles : list of TransversalProfile
+        Per path: the level-curve clusters crossed, the critical points where
+        it enters each, the gaps, the curvature slope and its class.
+    branches : Branches
+        The paths grouped, and the number of branches.
+    """
+
+    kind: str
+    directions: NDArray[np.float64]
+    profiles: list[TransversalProfile]
+    branches: Branches
+
+    @property
+    def slope_classes(self) -> dict[str, int]:
+        """How many paths fall in each curvature-slope class."""
+        found = [p.slope_class for p in self.profiles]
+        return {k: found.count(k) for k in SLOPE_CLASSES}
+
+    @property
+    def mean_relative_slope(self) -> float | None:
+        slopes = [p.relative_slope for p in self.profiles]
+        return float(np.nanmean(slopes)) if slopes else None
+
+    def to_dict(self) -> dict:
+        return {
+            "paths": PATH_KINDS[self.kind],
+            "n_paths": len(self.profiles),
+            "n_branches": self.branches.n_branches,
+            "n_groups": self.branches.n_groups,
+            "branches": self.branches.to_dict(),
+            "directions": self.directions.tolist(),
+            "mean_relative_slope": self.mean_relative_slope,
+            "slope_classes": self.slope_classes,
+            "transversal_paths": [p.to_dict() for p in self.profiles],
+        }
+
+
+def read_paths(
+    points, curvature, paths, clusters: LevelClusters, *, radius: float, directions, reached, kind
+) -> PathReading:
+    """Sect. 4.1's reading of any paths, each a sequence of point indices from the critical point.
+
+    Parameters
+    ----------
+    points : (N, 3) ndarray of float
+    curvature : (N,) ndarray of float
+    paths : list of (L,) array_like of int
+        From the critical point (gradient paths, minimum paths, any other).
+    clusters : LevelClusters
+        The level curves the paths cross.
+    radius : float
+        The curvature's neighbourhood radius (the unit of the relative slope).
+    directions : (P,) array_like of float
+        Angle of each path around the critical point (orders them into branches).
+    reached : (P,) array_like of bool
+        Whether each path ended on the boundary level.
+    kind : str
+        A key of ``PATH_KINDS``.
+
+    Returns
+    -------
+    PathReading
+    """
+    if kind not in PATH_KINDS:
+        raise ValueError(f"`kind` must be one of {', '.join(map(repr, PATH_KINDS))}; got {kind!r}")
+    profiles = [
+        transversal_profile(points, curvature, p, clusters, radius=radius, reached_boundary=bool(r))
+        for p, r in zip(paths, reached, strict=True)
+    ]
+    angles = np.asarray(directions, dtype=np.float64).reshape(-1)
+    return PathReading(kind, angles, profiles, branches(profiles, angles))
+
+
+def end_directions(points, paths, plane) -> NDArray[np.float64]:
+    """Angle (radians, in ``plane``'s ``(u, v)`` axes) of each path's last point seen from its first."""
+    if not paths:
+        return np.empty(0, dtype=np.float64)
+    pts = np.asarray(points, dtype=np.float64)
+    ends = np.array([[p[0], p[-1]] for p in paths], dtype=np.int64)
+    d = plane.project(pts[ends[:, 1]]) - plane.project(pts[ends[:, 0]])
+    return np.arctan2(d[:, 1], d[:, 0])
+
+
+@dataclass(frozen=True, eq=False)
 class PaperDescription:
     """What the paper reads off one deformation (Sects. 3.2, 4.1, 5).
 
@@ -54,30 +170,50 @@ class PaperDescription:
         The transversal paths: steepest descent of the curvature from the
         critical point to the boundary level.
     profiles : list of TransversalProfile
-        Per path: the level-curve clusters crossed, the gaps, the curvature slope.
+        Per gradient path: the level-curve clusters crossed, the gaps, the curvature slope.
     branches : Branches
-        The paths grouped, and the number of branches.
+        The gradient paths grouped, and the number of branches.
     n_boundary : int
         Boundary points, where the curvature falls to epsilon.
+    minimum : PathReading or None
+        The same reading along the deformation's minimum (Dijkstra) paths,
+        the skeleton's representative paths (``Deformation.skeleton``), as
+        Sect. 4.1 takes it; None in a description built without them.
+
+    Notes
+    -----
+    ``to_dict()`` keeps the gradient paths' reading at the top level (as
+    before the minimum paths were read) and adds ``"minimum_paths"``.
     """
 
     gradient: GradientPaths
     profiles: list[TransversalProfile]
     branches: Branches
     n_boundary: int
+    minimum: PathReading | None = None
+
+    @property
+    def gradient_reading(self) -> PathReading:
+        """The gradient paths' reading as a :class:`PathReading` (``kind="gradient"``)."""
+        return PathReading("gradient", self.gradient.directions, self.profiles, self.branches)
 
     def to_dict(self) -> dict:
-        slopes = [p.relative_slope for p in self.profiles]
-        return {
+        g = self.gradient_reading
+        out = {
             "n_boundary": self.n_boundary,
             "n_branches": self.branches.n_branches,
             "n_groups": self.branches.n_groups,
             "branches": self.branches.to_dict(),
             "directions": self.gradient.directions.tolist(),
             "stops": list(self.gradient.stops),
-            "mean_relative_slope": float(np.nanmean(slopes)) if slopes else None,
+            "mean_relative_slope": g.mean_relative_slope,
             "transversal_paths": [p.to_dict() for p in self.profiles],
+            "paths": PATH_KINDS["gradient"],
+            "slope_classes": g.slope_classes,
         }
+        if self.minimum is not None:
+            out["minimum_paths"] = self.minimum.to_dict()
+        return out
 
 
 def paper_regions(
@@ -180,9 +316,10 @@ def paper_deformations(
 
     Returns
     -------
-    list of (Region, list of int (its boundary), PaperDescription), dict
-        One triple per deformation, by decreasing peak curvature, and the
-        rejected counts (``too_small``).
+    list of (Region, (B,) ndarray of int64, Skeleton, PaperDescription), dict
+        Per deformation, by decreasing peak curvature: its region, its
+        boundary points, its minimum paths (FindMinPath, line 28) and what the
+        paper reads off it; and the rejected counts (``too_small``).
 
     Notes
     -----
@@ -193,7 +330,10 @@ def paper_deformations(
     (the paper's level curves are of curvature; its "topographic profiles in
     the local maximum gradient directions") inside the region and stop at
     the boundary level ε; each is launched over one neighbourhood radius in
-    its direction, since at the maximum the gradient vanishes.
+    its direction, since at the maximum the gradient vanishes. Sect. 4.1's
+    reading (clusters crossed, gaps, slopes, branches) is taken along both
+    the gradient paths and the minimum paths (``PaperDescription.minimum``);
+    a minimum path's direction is that of its boundary point.
     """
     c = np.asarray(curvature, dtype=np.float64)
     regions, dropped = paper_regions(c, adjacency, epsilon, min_points=min_points)
@@ -223,19 +363,29 @@ def paper_deformations(
             plane=plane,
             launch=radius,
         )
-        profiles = [
-            transversal_profile(
-                points, c, p, clusters, radius=radius, reached_boundary=s == "boundary"
-            )
-            for p, s in zip(gp.paths, gp.stops, strict=True)
-        ]
-        out.append(
-            (
-                region,
-                boundary,
-                PaperDescription(
-                    gp, profiles, branches(profiles, gp.directions), int(boundary.size)
-                ),
-            )
+        grad = read_paths(
+            points,
+            c,
+            gp.paths,
+            clusters,
+            radius=radius,
+            directions=gp.directions,
+            reached=gp.reached,
+            kind="gradient",
         )
+        skel = curvature_skeleton(
+            points, adjacency, idx, crit, boundary, n_paths=n_paths, plane=plane
+        )
+        minimum = read_paths(
+            points,
+            c,
+            skel.paths,
+            clusters,
+            radius=radius,
+            directions=end_directions(points, skel.paths, plane),
+            reached=np.ones(len(skel.paths), dtype=bool),
+            kind="minimum",
+        )
+        desc = PaperDescription(gp, grad.profiles, grad.branches, int(boundary.size), minimum)
+        out.append((region, boundary, skel, desc))
     return out, {"too_small": dropped}

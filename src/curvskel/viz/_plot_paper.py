@@ -1,5 +1,6 @@
 """Figures of the paper mode (``analyze(..., method="paper")``): the level-curve clusters
-(Figs. 1, 2b) and the gradient paths on the curvature map with their curvature profiles (Fig. 3).
+(Figs. 1, 2b) and the transversal paths (the gradient paths, or the minimum paths) on the
+curvature map with their curvature profiles (Fig. 3).
 The boundary-growth curve with its onset (Fig. 5) is :func:`~curvskel.viz.plot.plot_sequence`
 of a paper-mode sequence, whose onset is the boundary-growth one."""
 
@@ -92,9 +93,15 @@ def plot_level_clusters(analysis, *, ax=None, title: str | None = None):
     return ax
 
 
-def plot_gradient_paths(analysis, deformation: int = 0, *, fig=None, title: str | None = None):
-    """The transversal (gradient) paths on the curvature map, and curvature against distance along
-    them (Fig. 3).
+#: The paths :func:`plot_gradient_paths` draws: its ``paths`` argument, and their name.
+_PATH_NAMES = {"gradient": "gradient paths", "minimum": "minimum (Dijkstra) paths"}
+
+
+def plot_gradient_paths(
+    analysis, deformation: int = 0, *, fig=None, title: str | None = None, paths: str = "gradient"
+):
+    """The transversal paths on the curvature map, and curvature against distance along them
+    (Fig. 3): the gradient paths (default) or the minimum paths, with Sect. 4.1's reading.
 
     Parameters
     ----------
@@ -103,12 +110,16 @@ def plot_gradient_paths(analysis, deformation: int = 0, *, fig=None, title: str 
     deformation : int
         Deformation id.
     fig : matplotlib Figure, optional
+    paths : {"gradient", "minimum"}
+        The gradient paths (steepest descent of the curvature) or the minimum
+        (Dijkstra) paths from the critical point to the boundary, each read as
+        Sect. 4.1 reads them (``Deformation.paper`` and ``.paper.minimum``).
 
     Returns
     -------
     matplotlib Figure
         Left: the curvature map around the deformation, the paths (gid
-        ``"gradient-<j>"``), the boundary points where c = ε and the critical
+        ``"gradient-<j>"`` or ``"minimum-<j>"``), the boundary points where c = ε and the critical
         point. Right: curvature against distance along each path, line style
         per branch group, the level ε dotted.
     """
@@ -118,6 +129,14 @@ def plot_gradient_paths(analysis, deformation: int = 0, *, fig=None, title: str 
     if d.paper is None:
         raise ValueError(
             f"deformation {d.id} has no paper-mode description; analyse with method='paper'"
+        )
+    if paths not in _PATH_NAMES:
+        raise ValueError(f"`paths` must be 'gradient' or 'minimum'; got {paths!r}")
+    reading = d.paper if paths == "gradient" else d.paper.get("minimum_paths")
+    if reading is None:
+        raise ValueError(
+            f"deformation {d.id} has no minimum-path reading (a result of an older curvskel); "
+            "analyse it again with method='paper'"
         )
     fig = _figure(fig, (12.0, 4.8))
     a1, a2 = fig.subplots(1, 2)
@@ -151,14 +170,14 @@ def plot_gradient_paths(analysis, deformation: int = 0, *, fig=None, title: str 
         gid="boundary",
         label="boundary (c = ε)",
     )
-    paths = d.paper["transversal_paths"]
-    group = d.paper["branches"]["group"]
+    profiles = reading["transversal_paths"]
+    group = reading["branches"]["group"]
     palette = mpl.colormaps["tab20"].colors  # type: ignore[attr-defined]  # tab20 is a ListedColormap
     unit, f = display_units(v.units)["length"]
-    for j, p in enumerate(paths):
+    for j, p in enumerate(profiles):
         ind = np.asarray(p["indices"], dtype=np.int64)
         color = palette[(2 * j) % 20]
-        a1.plot(xy[ind, 0], xy[ind, 1], color=color, lw=1.4, gid=f"gradient-{j}")
+        a1.plot(xy[ind, 0], xy[ind, 1], color=color, lw=1.4, gid=f"{paths}-{j}")
         a1.annotate(
             str(j), xy[ind[-1]], fontsize="x-small", color="white", ha="center", va="center"
         )
@@ -184,7 +203,8 @@ def plot_gradient_paths(analysis, deformation: int = 0, *, fig=None, title: str 
         gid="critical",
     )
     a1.set_title(
-        f"Deformation {d.id}: {len(paths)} gradient paths, {d.paper['n_branches']} branch(es)",
+        f"Deformation {d.id}: {len(profiles)} {_PATH_NAMES[paths]}, "
+        f"{reading['n_branches']} branch(es)",
         fontsize="medium",
     )
     eps = v.thresholds["seed"]
@@ -195,6 +215,6 @@ def plot_gradient_paths(analysis, deformation: int = 0, *, fig=None, title: str 
     a2.grid(True, color="0.9", lw=0.6)
     a2.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="x-small", frameon=False)
     a2.set_title(
-        "Curvature along the transversal paths" if title is None else title, fontsize="medium"
+        f"Curvature along the {_PATH_NAMES[paths]}" if title is None else title, fontsize="medium"
     )
     return fig

@@ -88,7 +88,8 @@ def analysis_figures(v: ResultView, vmax=None) -> list[str]:
                 _png(fig),
                 f"Deformation {d.id} ({d.kind}): its skeleton, and the curvature "
                 "and height profiles along each path (Fig. 3 right, Fig. 6). Line style = "
-                "group of paths, thick = dominant path.",
+                "group of paths, thick = dominant path; flat / smooth / steep in the legend "
+                "is the steepest height slope along the path.",
                 f"deformation {d.id} profiles",
             )
         )
@@ -138,11 +139,42 @@ def _paper_figures(v: ResultView) -> list[str]:
                 _png(fig),
                 f"Deformation {d.id}: the transversal paths that follow the curvature "
                 "gradient from the critical point to the boundary where c = ε, on the curvature "
-                "map, and the curvature along them (Fig. 3); line style = branch group.",
+                "map, and the curvature along them (Fig. 3); line style = branch group. "
+                + _reading_text(d.paper or {}, "gradient paths"),
                 f"deformation {d.id} gradient paths",
             )
         )
+        minimum = (d.paper or {}).get("minimum_paths")
+        if minimum is None:  # a result folder of an older curvskel
+            continue
+        fig = plot.plot_gradient_paths(v, d.id, fig=_canvas(14.0, 5.0), paths="minimum")
+        out.append(
+            figure(
+                _png(fig),
+                f"Deformation {d.id}: the minimum (Dijkstra) paths from the critical point to "
+                "the boundary, read as Sect. 4.1 reads them: the level curves they cross and "
+                "the curvature along them; line style = branch group. "
+                + _reading_text(minimum, "minimum paths"),
+                f"deformation {d.id} minimum paths",
+            )
+        )
     return out
+
+
+def _reading_text(reading: dict, name: str) -> str:
+    """One sentence of Sect. 4.1's reading of a set of paths: branches and curvature-slope classes."""
+    classes = reading.get("slope_classes")
+    if classes is None:
+        classes = {"flat": 0, "smooth": 0, "steep": 0}
+        for p in reading.get("transversal_paths", []):
+            classes[p["slope_class"]] = classes.get(p["slope_class"], 0) + 1
+    counts = ", ".join(f"{n} {k}" for k, n in classes.items() if n)
+    return (
+        f"The {name}: {reading.get('n_branches', 0)} branch(es) in "
+        f"{reading.get('n_groups', 0)} group(s); curvature slope {counts or 'not read'} "
+        "(the curvature lost per neighbourhood radius, a different quantity from the height "
+        "slope of the profiles above)."
+    )
 
 
 def frame_figure(v: ResultView, vmax: float) -> str:
