@@ -33,9 +33,14 @@ for name, result in (("default", default), ("paper", paper)):
     )
 
 # %%
-# The paper's branches of the deepest region, read off its gradient paths (Sect. 4.1).
+# The paper's branches and curvature slopes of the deepest region (Sect. 4.1), read off its
+# gradient paths and off its minimum (Dijkstra) paths alike.
 d = max(paper.deformations, key=lambda d: abs(d.description.depth))
-print(f"branches: {d.paper.branches.n_branches}, groups: {d.paper.branches.n_groups}")
+for reading in (d.paper.gradient_reading, d.paper.minimum):
+    print(
+        f"{reading.kind} paths: branches {reading.branches.n_branches}, "
+        f"groups {reading.branches.n_groups}, curvature slope {reading.slope_classes}"
+    )
 
 # %%
 # Left to right: the default's footprints, the paper mode's regions, and the paper's level

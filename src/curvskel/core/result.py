@@ -54,7 +54,8 @@ class Deformation:
         Depth, area, volume, ellipse, path statistics.
     paper : PaperDescription or None
         With ``method="paper"``: the gradient paths across the level curves,
-        their profiles, curvature slopes and branches (else None).
+        their profiles, curvature slopes and branches, and the same reading
+        along the minimum paths (``paper.minimum``) (else None).
     surface : int
         The surface of the scene it lies on (``Analysis.surfaces``).
     contact : ContactEstimate or None
