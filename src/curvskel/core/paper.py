@@ -41,6 +41,7 @@ __all__ = [
     "PaperDescription",
     "PathReading",
     "read_paths",
+    "end_directions",
     "paper_regions",
     "paper_deformations",
     "METHODS",
