@@ -7,29 +7,8 @@ import itertools
 import json
 import warnings
 
-import pytest
-
 import curvskel.live as live
 from curvskel.live import Monitor, Recorder, folder_frames
-from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence, write_sequence
-
-N_FRAMES = 8
-
-
-@pytest.fixture(scope="module")
-def scene(tmp_path_factory):
-    traj = Trajectory(n_frames=N_FRAMES, approach=2, press=3, hold=2, release=1, max_depth=0.008)
-    sim = simulate_sequence(
-        [Sphere(0.02)],
-        traj,
-        sheet=Sheet(size=(0.2, 0.2)),
-        sampling="camera",
-        camera=Camera(width=160, height=120, fx=200.0, distance=0.3),
-        rng=3,
-    )
-    folder = tmp_path_factory.mktemp("scene")
-    write_sequence(sim, folder)
-    return folder
 
 
 def _ticks(step: float):
@@ -52,6 +31,7 @@ def test_the_sinks_and_sources_are_public():
 
 
 def test_a_loop_of_ones_own_records_what_watch_records(scene, tmp_path):
+    n_frames = len(list(scene.glob("frame_*.pcd")))  # the shared press of conftest.py: 8
     monitor = Monitor(reference="first:2", window="auto")
     # the clock moves 1 s a reading against checkpoints 2.5 s apart: due every third frame or so
     with_monitor = Recorder(tmp_path / "a", checkpoint_s=2.5, clock=_ticks(1.0))
@@ -75,20 +55,20 @@ def test_a_loop_of_ones_own_records_what_watch_records(scene, tmp_path):
             seq = monitor.summary()
             with_monitor.close(seq)
             without.close(seq)
-    assert len(seq.frames) == N_FRAMES
+    assert len(seq.frames) == n_frames
     # checkpointed during the loop, each with the frames so far, fewer than at the end
-    assert 0 < max(checkpoints) < N_FRAMES and checkpoints == sorted(checkpoints)
+    assert 0 < max(checkpoints) < n_frames and checkpoints == sorted(checkpoints)
     final = [json.loads((tmp_path / f / "sequence.json").read_text()) for f in ("a", "b")]
     assert final[0]["frames"] == final[1]["frames"]
-    assert [f["index"] for f in final[0]["frames"]] == list(range(N_FRAMES))
+    assert [f["index"] for f in final[0]["frames"]] == list(range(n_frames))
     assert [f["n_deformations"] for f in final[0]["frames"]] == [
         f.n_deformations for f in seq.frames
     ]
     lines = (tmp_path / "a" / "frames.jsonl").read_text().splitlines()
-    assert [json.loads(line)["index"] for line in lines] == list(range(N_FRAMES))
+    assert [json.loads(line)["index"] for line in lines] == list(range(n_frames))
     written = sorted(p.name for p in (tmp_path / "a" / "frames").iterdir())
     assert written == [f"{f.index:04d}" for f in seq.frames if f.n_deformations] and written
     assert with_monitor.wrote() == (
-        f"wrote {tmp_path / 'a'}: {N_FRAMES} frame summaries, {len(written)} frame "
+        f"wrote {tmp_path / 'a'}: {n_frames} frame summaries, {len(written)} frame "
         f"result folder(s), {with_monitor.bytes_written / len(written) / 1e6:.2f} MB each"
     )

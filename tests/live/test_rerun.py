@@ -12,7 +12,6 @@ from collections import Counter
 import pytest
 
 from curvskel.cli import main
-from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence, write_sequence
 
 pytest.importorskip("rerun")  # curvskel[rerun]: the one reason to skip
 
@@ -25,22 +24,6 @@ ENTITIES = {
     "/series/area",
     "/series/boundary_points",
 }
-
-
-@pytest.fixture(scope="module")
-def scene(tmp_path_factory):
-    traj = Trajectory(n_frames=8, approach=2, press=3, hold=2, release=1, max_depth=0.008)
-    sim = simulate_sequence(
-        [Sphere(0.02)],
-        traj,
-        sheet=Sheet(size=(0.2, 0.2)),
-        sampling="camera",
-        camera=Camera(width=160, height=120, fx=200.0, distance=0.3),
-        rng=3,
-    )
-    folder = tmp_path_factory.mktemp("scene")
-    write_sequence(sim, folder)
-    return folder
 
 
 def _rerun(*args) -> subprocess.CompletedProcess:
