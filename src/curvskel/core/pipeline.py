@@ -249,7 +249,8 @@ def analyze(
         up=up,
         viewpoint=viewpoint,
     )
-    return _analyze(
+    call = functools.partial(
+        _analyze,
         data,
         options,
         reference=reference,
@@ -259,6 +260,12 @@ def analyze(
         units=units,
         gate=gate,
     )
+    if plan is not None and not _anchored(plan):
+        # Every cell grid starts at the plan's anchor, so that the grids of a part of a survey
+        # (a tile) are the whole survey's.
+        with grid_origin(plan.anchor):
+            return call()
+    return call()
 
 
 def _analyze(
@@ -266,20 +273,6 @@ def _analyze(
 ) -> Analysis:
     """:func:`analyze` with its options in one record: the whole call, and each part the change
     gate analyses (a crop, the reference against itself)."""
-    if plan is not None and not _anchored(plan):
-        # Run again with every cell grid starting at the plan's anchor, so that the grids of a
-        # part of a survey (a tile) are the whole survey's.
-        with grid_origin(plan.anchor):
-            return _analyze(
-                data,
-                options,
-                reference=reference,
-                plan=plan,
-                intrinsics=intrinsics,
-                depth_scale=depth_scale,
-                units=units,
-                gate=gate,
-            )
     t0 = method_clock()
     if units is not None and isinstance(data, PointCloud) and units != data.units:
         raise ValueError(
