@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from .._kernels.organized import fit_pinhole
 from ..cloud import PointCloud
 
-__all__ = ["shadow_points"]
+__all__ = ["shadow_points", "shadows"]
 
 
 def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
@@ -31,21 +31,42 @@ def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
     range of the farthest of those surfaces' border pixels; ``(0, 3)`` for an unorganized
     cloud, a frame whose valid pixels no pinhole fits (:func:`~curvskel._kernels.organized.fit_pinhole`),
     or one without such holes."""
+    return shadows(cloud, labels)[0]
+
+
+def shadows(
+    cloud: PointCloud, labels, camera=None
+) -> tuple[NDArray[np.float64], NDArray[np.bool_] | None]:
+    """:func:`shadow_points`, and per point whether it is one of those invalid pixels (None
+    where there are none). ``camera``: the frame's ``(fx, fy, cx, cy)`` where already fitted."""
+    found = _shadows(cloud, labels, camera)
+    if found is None:
+        return np.empty((0, 3)), None
+    o, (fx, fy, cx, cy), shadow, r = found
+    assert cloud.shape is not None  # _shadows() found an organized frame's holes
+    v, u = np.divmod(shadow, cloud.shape[1])
+    rays = np.column_stack([(u - cx) / fx, (v - cy) / fy, np.ones(shadow.size)])
+    mask = np.zeros(cloud.n_points, dtype=bool)
+    mask[shadow] = True
+    return o + rays / np.linalg.norm(rays, axis=1, keepdims=True) * r[shadow, None], mask
+
+
+def _shadows(cloud: PointCloud, labels, camera=None):
+    """``(camera centre, (fx, fy, cx, cy), the shadow pixels, per pixel the range to place
+    them at)``, or None (see :func:`shadow_points`)."""
     from scipy import ndimage
 
-    none = np.empty((0, 3))
     if cloud.shape is None or cloud.n_valid == cloud.n_points:
-        return none
+        return None
     h, w = cloud.shape
     o = np.zeros(3) if cloud.viewpoint is None else np.asarray(cloud.viewpoint, dtype=np.float64)
-    # An organized PCD has no intrinsics
-    camera = fit_pinhole(cloud.points - o, cloud.valid, cloud.shape)
+    if camera is None:  # an organized PCD has no intrinsics
+        camera = fit_pinhole(cloud.points - o, cloud.valid, cloud.shape)
     if camera is None:
-        return none
-    fx, fy, cx, cy = camera
+        return None
     holes, n = ndimage.label(~cloud.valid.reshape(h, w), structure=np.ones((3, 3), dtype=bool))
     if n == 0:
-        return none
+        return None
     labels = np.asarray(labels).reshape(-1)
     rng = np.linalg.norm(cloud.points - o, axis=1)
     index = np.arange(h * w).reshape(h, w)
@@ -71,6 +92,6 @@ def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
         )
     r = depth[holes.reshape(-1)]
     shadow = np.flatnonzero(np.isfinite(r) & (holes.reshape(-1) > 0))
-    v, u = np.divmod(shadow, w)
-    rays = np.column_stack([(u - cx) / fx, (v - cy) / fy, np.ones(shadow.size)])
-    return o + rays / np.linalg.norm(rays, axis=1, keepdims=True) * r[shadow, None]
+    if shadow.size == 0:
+        return None
+    return o, camera, shadow, r

@@ -44,10 +44,13 @@ RING_SECTORS = 8
 @dataclass(frozen=True, eq=False)
 class Others:
     """The points of the scene's other surfaces, and the camera centre they were seen from
-    (None: unknown, as for a height map)."""
+    (None: unknown, as for a height map); ``band``: per point of the cloud, whether it lies
+    in the band beside an occluding edge where the camera misreads depth
+    (:mod:`curvskel.core._edge_band`; None: no band), where no depth is read."""
 
     points: NDArray[np.float64]
     viewpoint: NDArray[np.float64] | None = None
+    band: NDArray[np.bool_] | None = None
 
 
 def _in_plane(plane, others) -> NDArray[np.float64]:

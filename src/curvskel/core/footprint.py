@@ -145,6 +145,7 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
     inner_mask = np.zeros(n, dtype=bool)
     inner_mask[members] = True
     reach = radius + ring_width
+    band = getattr(surface.others, "band", None)
     for step in range(MAX_GROWTH + 1):
         area, enclosed, rim = _search_area(surface, grow_from, area, radius, reach, cell)
         if rim.size < _MIN_RIM_POINTS:
@@ -158,7 +159,12 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
         noise = plane.residual if heights is None else ring_noise(surface, h, rim)
         rim_hs = hs[rim]
         noise_s = MAD_TO_SIGMA * median(np.abs(rim_hs - median(rim_hs)))
-        deepest, sign, depth = _deepest(surface, plane, inner, h, hs)
+        # no depth read beside an occluding edge, where the camera misreads it (_edge_band),
+        # and no footprint there
+        readable = inner if band is None else inner[~band[inner]]
+        if readable.size == 0:
+            return Rejection.NOT_SURROUNDED
+        deepest, sign, depth = _deepest(surface, plane, readable, h, hs)
         reason = _insignificant(surface, plane, depth, h, rim, noise, noise_s, radius)
         if reason is not None:
             return reason
@@ -168,6 +174,8 @@ def measure_footprint(surface: Surface, members, radius: float) -> Footprint | R
         tau = max(footprint_fraction * abs(depth), floor)
         moved = np.zeros(n, dtype=bool)  # hs is read on `local` only (defined there)
         moved[local[sign * hs_edge[local] >= tau]] = True
+        if band is not None:
+            moved &= ~band
         foot = ring_mean.component(area & moved, deepest)
         if foot.size == 0:  # the deepest point is not displaced enough itself
             foot = largest_component(area & moved, graph)

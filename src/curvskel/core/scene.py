@@ -9,7 +9,8 @@ import numpy as np
 
 from .._kernels.compiling import method_clock
 from ..cloud import PointCloud
-from ._shadow import shadow_points
+from ._edge_band import edge_band, frame_camera
+from ._shadow import shadows
 from ._surround import Others
 from .adjacency import JUMP_EDGE_RATIO
 from .curvature import CurvatureField
@@ -92,12 +93,15 @@ def analyze_scene(
     faces, units = _segment(cloud, pieces, choice, probe, min_size, min_points)
     analysed: list[tuple[np.ndarray, Analysis | None, str | None]] = []
     on_surfaces = pieces.labels >= 0  # every piece's points; outliers hide no ring
-    shadows = shadow_points(cloud, _labels(cloud, units + faces))  # hidden by a nearer surface
+    labels = _labels(cloud, units + faces)
+    camera = frame_camera(cloud)
+    hidden, shadow = shadows(cloud, labels, camera)  # hidden by a nearer surface
+    band, band_px = edge_band(cloud, labels, hidden, shadow, camera)
     for mask, part, stages in sorted(
         join_coplanar(cloud, units), key=lambda u: -int(np.count_nonzero(u[0]))
     ):
         others = Others(
-            np.concatenate([cloud.points[on_surfaces & ~mask], shadows]), cloud.viewpoint
+            np.concatenate([cloud.points[on_surfaces & ~mask], hidden]), cloud.viewpoint, band
         )
         a = _run(
             lambda p, st=stages, o=others: run(p, st, o),
@@ -113,7 +117,9 @@ def analyze_scene(
             "degenerate; choose another `surface`, or `surface='whole'` to analyse the cloud as one"
         )
     faces = analysed + faces  # surface 0 the largest analysed
-    return _merge(cloud, faces, pieces.n_outliers, pieces.spacing, choice, min_size, t_pieces, t0)
+    return _merge(
+        cloud, faces, pieces.n_outliers, pieces.spacing, choice, min_size, t_pieces, t0, band_px
+    )
 
 
 def _segment(
@@ -240,6 +246,7 @@ def _merge(
     min_size: int,
     t_pieces: float,
     t0: float,
+    band_px: int = 0,
 ) -> Analysis:
     analysed = [(m, a) for m, a, _ in faces if a is not None]
     primary = max(analysed, key=lambda ma: int(np.count_nonzero(ma[0])))[1]
@@ -247,7 +254,7 @@ def _merge(
         timings = dict(primary.timings, surfaces=t_pieces, total=method_clock() - t0)
         return dataclasses.replace(
             primary,
-            parameters=_scene_parameters(primary, choice, min_size),
+            parameters=_scene_parameters(primary, choice, min_size, band_px),
             timings=timings,
             surface=np.where(cloud.valid, 0, -1).astype(np.int32),
             surfaces=(surface_record(cloud, 0, cloud.valid, spacing, analysis=primary),),
@@ -294,7 +301,7 @@ def _merge(
     field_ = CurvatureField(curvature, normals, eigenvalues, n_degenerate)
     return Analysis(
         cloud=cloud,
-        parameters=_scene_parameters(primary, choice, min_size),
+        parameters=_scene_parameters(primary, choice, min_size, band_px),
         curvature=field_,
         histogram=primary.histogram,
         thresholds=primary.thresholds,
@@ -312,7 +319,9 @@ def _merge(
     )
 
 
-def _scene_parameters(primary: Analysis, choice: SurfaceChoice, min_size: int) -> dict:
+def _scene_parameters(
+    primary: Analysis, choice: SurfaceChoice, min_size: int, band_px: int = 0
+) -> dict:
     """The largest analysed surface's parameters, with the scene rules that chose the surfaces."""
     return dict(
         primary.parameters,
@@ -322,5 +331,7 @@ def _scene_parameters(primary: Analysis, choice: SurfaceChoice, min_size: int) -
             "surface_min_factor": SURFACE_MIN_FACTOR,
             "crease_turn_deg": CREASE_TURN_DEG,
             "jump_edge_ratio": JUMP_EDGE_RATIO,
+            # beside an occluding edge, where no depth is read (pixels; 0: none measured)
+            "edge_band_px": band_px,
         },
     )
