@@ -70,7 +70,6 @@ def edge_band(
     fall on, and per point whether it is one (:func:`curvskel.core._shadow.shadows`);
     ``camera``: the frame's ``(fx, fy, cx, cy)`` where already fitted
     (:func:`~curvskel._kernels.organized.fit_pinhole`)."""
-    from scipy import ndimage
 
     if cloud.shape is None:
         return None, 0
@@ -85,9 +84,9 @@ def edge_band(
         rng = np.linalg.norm(cloud.points - o, axis=1).reshape(h, w)
     edge = _occluded_edge(lab, rng, JUMP_EDGE_RATIO / camera[0])
     if shadow is not None:  # beside a shadow, on the surface it falls on (not the nearer one)
-        placed = np.full(h * w, np.nan)
-        placed[shadow] = np.linalg.norm(np.asarray(hidden, dtype=np.float64) - o, axis=1)
-        placed = placed.reshape(h, w)
+        flat = np.full(h * w, np.nan)
+        flat[shadow] = np.linalg.norm(np.asarray(hidden, dtype=np.float64) - o, axis=1)
+        placed = flat.reshape(h, w)
         for here, there in _offsets(h, w):
             with np.errstate(invalid="ignore"):
                 farther = rng[here] >= placed[there] * (1.0 - JUMP_EDGE_RATIO / camera[0])
