@@ -501,3 +501,21 @@ def test_an_open_mesh_facing_away_from_the_sensor_is_flagged():
         warnings.simplefilter("error")
         with pytest.raises(UserWarning, match="point away from the sensor"):
             analyze_against(cloud, down)
+
+
+def test_a_vertices_faces_pair_is_a_mesh_reference():
+    """``analyze_against(scan, (vertices, faces))`` measures against the mesh, as
+    ``mesh_reference((vertices, faces))`` does; a float pair is still read as a cloud."""
+    verts, faces = panel_mesh()
+    pts, true_disp, _ = panel_scan(flanges=False)
+    pair = analyze_against(pts, (verts, faces))
+    meshed = analyze_against(pts, mesh_reference((verts, faces)))
+    assert pair.parameters["nominal"] == meshed.parameters["nominal"]
+    np.testing.assert_array_equal(pair.displacement, meshed.displacement)
+    ok = np.isfinite(pair.displacement)
+    assert ok.mean() > 0.99
+    # the noise is along the true normals, 0.3 mm: the distance is the truth within it
+    assert np.median(np.abs(pair.displacement[ok] - true_disp[ok])) < 0.0005
+    assert pair.n_deformations == 1
+    with pytest.raises(ValueError):  # two points, floats: a (too small) cloud, not a mesh
+        analyze_against(pts, (verts[0], verts[1]))

@@ -255,6 +255,15 @@ def _check_facing(reference: MeshReference, points, viewpoint) -> None:
         )
 
 
+def _is_mesh_pair(reference) -> bool:
+    """Whether ``reference`` is a ``(vertices, faces)`` pair: two arrays, the second of
+    integer vertex indices (a cloud of two points would hold floats, and is too small)."""
+    if not (isinstance(reference, tuple) and len(reference) == 2):
+        return False
+    faces = np.asarray(reference[1])
+    return faces.ndim == 2 and faces.dtype.kind in "iu"
+
+
 def analyze_against(
     data,
     reference,
@@ -273,7 +282,7 @@ def analyze_against(
     ----------
     data : PointCloud or array_like
         The scan (anything :func:`curvskel.analyze` takes).
-    reference : MeshReference, PointCloud, array_like, trimesh.Trimesh, str or os.PathLike
+    reference : MeshReference, PointCloud, array_like, trimesh.Trimesh, (vertices, faces), str or os.PathLike
         The nominal surface: a mesh (queried exactly, sign from its outward
         normals) or an undeformed cloud (its local surface: neighbourhood
         centroids and PCA normals, as ``sequence --reference``); a path is
@@ -328,7 +337,9 @@ def analyze_against(
     cloud = as_cloud(data)
     if isinstance(reference, (str, Path)):
         reference = read_reference(reference, units=cloud.units)
-    elif hasattr(reference, "faces") and hasattr(reference, "vertices"):
+    elif (hasattr(reference, "faces") and hasattr(reference, "vertices")) or _is_mesh_pair(
+        reference
+    ):
         reference = mesh_reference(reference)
     elif not isinstance(reference, ReferenceSurface):
         reference = as_cloud(reference, units=cloud.units)
