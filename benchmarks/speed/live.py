@@ -40,6 +40,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
 
+import curvskel  # noqa: E402
 from curvskel import __version__, analyze  # noqa: E402
 from curvskel.core.change import pixel_reference  # noqa: E402
 from curvskel.live import Monitor  # noqa: E402
@@ -158,6 +159,9 @@ def baseline(sim, pressing):
 
 
 def warm(sim):
+    # every kernel compiled (or loaded from numba's cache) first: else a first run's numpy peers
+    # stand in for the window passes (curvskel._kernels._first_run), several times slower
+    curvskel.warmup()
     m = Monitor(reference="first", window="auto")
     for f in sim.frames[:3]:
         m.update(f.cloud)
@@ -233,7 +237,7 @@ def write(path, results, started, load0, load1, frames) -> None:
         "other jobs running).",
         "",
         f'Each scene: {frames} simulated frames in memory through `Monitor(reference="first:{N_REF}", '
-        'window="auto")` after a warm-up (numba caches loaded), with the change gate (the default) and '
+        'window="auto")` after a warm-up (`curvskel.warmup()`: every kernel compiled, no numpy peer standing in), with the change gate (the default) and '
         "with `gate=False`, one after the other. `update()` latency in ms: the analysis, its summary, the "
         f"tracking and the events. The update completing the reference analyses the {N_REF} reference "
         "frames (and, gated, the reference against itself once: the idle frames' arrays). Gated idle: of "

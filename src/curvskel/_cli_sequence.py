@@ -26,7 +26,7 @@ from ._cli_options import (
 )
 from ._cli_reference import _events_line, _sequence_reference
 from ._cli_report import _stage_report
-from ._cli_watch import _rerun_option, rerun_observer
+from ._cli_watch import _gate_option, _rerun_option, rerun_observer
 
 __all__ = ["sequence_command", "_run_sequence"]
 
@@ -115,6 +115,7 @@ __all__ = ["sequence_command", "_run_sequence"]
     "on the first frames, is used (organized frames); recorded in sequence.json.",
 )
 @_rerun_option
+@_gate_option
 @_camera_options
 @_analysis_options
 @_contact_options

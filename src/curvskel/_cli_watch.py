@@ -32,6 +32,17 @@ def _rerun_option(f):
     )(f)
 
 
+def _gate_option(f):
+    return click.option(
+        "--no-gate",
+        "gate",
+        flag_value=False,
+        default=True,
+        help="With a reference: analyse every frame whole, not only where it changed beyond the "
+        "noise (the change gate; the same deformations, slower).",
+    )(f)
+
+
 @contextmanager
 def rerun_observer(path, resume=False):
     """``observer(index, label, analysis, summary)`` logging a sequence's frames to the Rerun
@@ -105,6 +116,7 @@ def rerun_observer(path, resume=False):
     help="With --out: seconds between rewrites of sequence.json and sequence.csv [default: 5].",
 )
 @_rerun_option
+@_gate_option
 @click.option(
     "--ros-out",
     type=click.Path(path_type=Path),

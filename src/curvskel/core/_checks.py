@@ -104,3 +104,28 @@ def _check_duplicates(vpts) -> int:
     if n_dup == len(vpts) - 1:  # every point repeats the first
         raise ValueError("all valid points coincide; there is no surface to analyse")
     return n_dup
+
+
+def options_key(value) -> object:
+    """A hashable key of ``value`` (an options record, a field of one) that tells two values
+    apart when their results would differ: arrays by their dtype, shape and a digest of their
+    bytes (``repr`` truncates a large array, so two masks could share one), dataclasses,
+    sequences and mappings item by item, anything else by its ``repr``. For the caches of a
+    reference that several calls share (:mod:`curvskel.core._gate`, ``PixelReference.segment``)."""
+    import hashlib
+
+    import numpy as np
+
+    if isinstance(value, np.ndarray):
+        data = np.ascontiguousarray(value)
+        digest = hashlib.blake2b(data.view(np.uint8).reshape(-1), digest_size=16).hexdigest()
+        return ("array", data.dtype.str, data.shape, digest)
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return (type(value).__name__,) + tuple(
+            (f.name, options_key(getattr(value, f.name))) for f in dataclasses.fields(value)
+        )
+    if isinstance(value, (list, tuple)):
+        return (type(value).__name__,) + tuple(options_key(v) for v in value)
+    if isinstance(value, dict):
+        return ("dict",) + tuple(sorted((repr(k), options_key(v)) for k, v in value.items()))
+    return repr(value)

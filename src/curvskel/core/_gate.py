@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._kernels.changetiles import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
-from ._checks import _Options
+from ._checks import _Options, options_key
 from ._pixel_noise import NOISE_BLOCK_FRACTION, depth_step
 from .change import OCCLUDER_SIGMAS, PixelReference
 from .footprint import SMOOTHING_PASSES
@@ -342,7 +342,7 @@ def gated_analysis(analyze_part, cloud, reference: PixelReference, options: _Opt
 def _template(analyze_part, reference: PixelReference, options: _Options):
     """The reference against itself at the analysis scale (no deformation): the idle frame's
     per-point arrays. Once per reference and options."""
-    key = ("gate-template", repr(options))
+    key = ("gate-template", options_key(options))
     if key not in reference._normals:
         template = analyze_part(reference.cloud(), reference, options)
         # Each frame has its own
@@ -417,6 +417,8 @@ def _sub_reference(reference: PixelReference, box) -> PixelReference:
             isinstance(a, np.ndarray) and a.shape[:1] == (h * w,) for a in v
         ):
             sub._normals[k] = tuple(a[idx] for a in v)
+    if "surfaces-key" in reference._normals:  # the options the sliced segmentation was made with
+        sub._normals["surfaces-key"] = reference._normals["surfaces-key"]
     # the noise of the crop's difference measured in the frame's blocks, not the crop's own
     b = max(8, int(round(NOISE_BLOCK_FRACTION * min(h, w))))
     sub._normals["grid"] = (b, r0 % b, c0 % b)

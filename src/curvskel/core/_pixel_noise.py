@@ -97,26 +97,18 @@ def _spread(vals) -> float:
 
 
 def _block_noise(dr, shape, grid=None) -> NDArray[np.float64]:
-    """Per pixel the robust standard deviation of ``dr`` in its block, from the differences of
-    horizontally and vertically neighbouring pixels (a smooth change barely enters them);
-    ``grid``: (block, first row, first column) of a crop's image's blocks (core._gate)."""
+    """Per pixel the robust standard deviation of ``dr`` in its block (:func:`_spread` of the
+    absolute differences of horizontally, then vertically, neighbouring pixels: a smooth change
+    barely enters them; a block with fewer than 64 pairs takes the whole image's value);
+    ``grid``: (block, first row, first column) of a crop's image's blocks (core._gate). One
+    compiled pass (:func:`curvskel._kernels.blocknoise.block_noise`, numpy's floats bit for bit)."""
+    from .._kernels.blocknoise import block_noise
+
     h, w = shape
-    d = dr.reshape(h, w)
     b, r0, c0 = grid or (max(8, int(round(NOISE_BLOCK_FRACTION * min(h, w)))), 0, 0)
     out = np.full((h, w), np.nan)
-    dx = np.abs(d[:, 1:] - d[:, :-1])
-    dy = np.abs(d[1:, :] - d[:-1, :])
-    whole = np.concatenate([dx[np.isfinite(dx)], dy[np.isfinite(dy)]])
-    fallback = _spread(whole) if whole.size else np.nan
-    for i0 in range(-r0, h, b):
-        for j0 in range(-c0, w, b):
-            i, j = max(i0, 0), max(j0, 0)
-            vals = np.concatenate(
-                [dx[i : i0 + b, j : j0 + b].ravel(), dy[i : i0 + b, j : j0 + b].ravel()]
-            )
-            vals = vals[np.isfinite(vals)]
-            # A block with too few pairs for a robust value takes the frame's.
-            out[i : i0 + b, j : j0 + b] = _spread(vals) if vals.size >= 64 else fallback
+    d = np.ascontiguousarray(np.asarray(dr, dtype=np.float64).reshape(h, w))
+    block_noise(d, int(b), int(r0), int(c0), _TRIMMED_MEAN_ABS, 64, out)
     return out.reshape(-1)
 
 

@@ -323,12 +323,15 @@ class PixelReference:
         ok = self.valid & np.isfinite(anchor).all(axis=1) & np.isfinite(n).all(axis=1)
         return ReferenceSurface(anchor[ok], n[ok], self.source)
 
-    def segment(self, surfaces) -> None:
-        """Find the reference's surfaces once: ``surfaces(cloud)`` gives per pixel the surface
-        of the reference's cloud it lies on (-1: none), as the scene's analysis finds them
-        (:func:`curvskel.core.scene.scene_surfaces`)."""
-        if "surfaces" not in self._normals:
+    def segment(self, surfaces, key=None) -> None:
+        """Find the reference's surfaces once per ``key`` (the options they depend on):
+        ``surfaces(cloud)`` gives per pixel the surface of the reference's cloud it lies on
+        (-1: none), as the scene's analysis finds them
+        (:func:`curvskel.core.scene.scene_surfaces`). Another ``key`` finds them again."""
+        if "surfaces" not in self._normals or self._normals.get("surfaces-key") != key:
             self._normals["surfaces"] = np.asarray(surfaces(self.cloud()), dtype=np.int32)
+            self._normals["surfaces-key"] = key
+            self._normals.pop("interior", None)  # of the surfaces found before
 
     def joint(self, graph, change: PixelChange):
         """``graph`` (the frame's pixel graph) with only the edges between pixels of one surface in

@@ -17,7 +17,13 @@ from .._kernels.compiling import method_clock, records_compile_time
 from .._threads import blas_single_threaded
 from ..cloud import PointCloud
 from ..io import as_cloud
-from ._checks import _check_duplicates, _check_options, _check_paper_options, _Options
+from ._checks import (
+    _check_duplicates,
+    _check_options,
+    _check_paper_options,
+    _Options,
+    options_key,
+)
 from ._gate import gated_analysis
 from ._stages import (  # noqa: F401 - the constant was defined here first
     NOISE_WARNING_CURVATURE,
@@ -321,7 +327,13 @@ def _analyze(
             surfaces = functools.partial(
                 scene_surfaces, probe=probe, min_points=options.min_points, rng=options.rng
             )
-            reference.segment(surfaces)
+            reference.segment(
+                surfaces,
+                key=options_key(
+                    tuple(getattr(options, f) for f in ("k", "radius", "window", "scale", "rng"))
+                    + (options.min_points,)
+                ),
+            )
             change = dataclasses.replace(change, surfaces=surfaces(cloud))
         if change is not None:
             # Only the pixels seen in both images and not behind an occluder are analysed; the
