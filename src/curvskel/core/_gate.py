@@ -409,7 +409,7 @@ def _sub_reference(reference: PixelReference, box) -> PixelReference:
         reference.units,
     )
     for k, v in reference._normals.items():
-        if isinstance(k, tuple) and k[:1] in (("gate",), ("gate-template",)):
+        if _gate_key(k):
             continue
         if isinstance(v, np.ndarray) and v.shape[:1] == (h * w,):
             sub._normals[k] = v[idx]
@@ -437,7 +437,25 @@ def _crop_analysis(analyze_part, cloud, reference, options, box):
         shape=(r1 - r0, c1 - c0),
         fields=fields,
     )
-    return analyze_part(sub, _sub_reference(reference, box), options), idx
+    return analyze_part(sub, _held_sub_reference(reference, box), options), idx
+
+
+def _held_sub_reference(reference: PixelReference, box) -> PixelReference:
+    """:func:`_sub_reference`, with the pixel pitch of its box (:meth:`PixelReference.pitch`, which `same_camera` reads:
+    a pass over every pixel of the crop's reference) kept on ``reference`` for the next frame's
+    crop of the same box (the last box's only: the memory held stays flat)."""
+    sub = _sub_reference(reference, box)
+    held = reference._normals.get(("gate-pitch",))
+    if held is None or held[0] != tuple(box):
+        reference._normals[("gate-pitch",)] = (tuple(box), sub.pitch())
+    else:
+        sub._normals["pitch"] = held[1]
+    return sub
+
+
+def _gate_key(k) -> bool:
+    """Whether ``k`` is a key of the gate's own entries in a reference's cache."""
+    return isinstance(k, tuple) and str(k[0]).startswith("gate")
 
 
 def _grown(part, box, margin, limits):

@@ -205,7 +205,13 @@ class PixelReference:
         idx = np.flatnonzero(both)[:: max(1, int(both.sum()) // 20_000)]
         a, b = _unit(cloud.points[idx] - o), _unit(self.points[idx] - o)
         angle = np.linalg.norm(np.cross(a, b), axis=1)
-        return bool(median(angle) <= SAME_RAY_PIXELS * _pixel_pitch(self.points, self.shape, o))
+        return bool(median(angle) <= SAME_RAY_PIXELS * self.pitch())
+
+    def pitch(self) -> float:
+        """The median angle between horizontally neighbouring pixels' rays (made once)."""
+        if "pitch" not in self._normals:
+            self._normals["pitch"] = _pixel_pitch(self.points, self.shape, self.viewpoint)
+        return self._normals["pitch"]
 
     def change(self, cloud: PointCloud) -> PixelChange:
         """Which pixels of ``cloud`` are compared (valid in both, not occluded), and the noise of
