@@ -282,3 +282,47 @@ def test_usage_errors_are_one_line(tmp_path):
     proc = _watch(tmp_path, "--realtime")
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 2 and "apply to bags" in stderr
+
+
+def _gate_records(out):
+    return [
+        json.loads(p.read_text())["parameters"]["change"]["gate"]
+        for p in sorted((out / "frames").glob("*/analysis.json"))
+    ]
+
+
+def test_no_gate_analyses_every_frame_whole(press, tmp_path):
+    """`--no-gate` on `sequence` and `watch`: the same deformations as with the gate, every frame
+    recorded as analysed whole (``gate=False``); the default gates (its idle frames applied)."""
+    folder = press["files"][0].parent
+    runs = {}
+    for name, extra in (("gated", []), ("whole", ["--no-gate"])):
+        out = tmp_path / name
+        proc = subprocess.run(
+            [sys.executable, "-m", "curvskel.cli", "sequence", str(folder / "frame_*.pcd")]
+            + OPTS
+            + ["--out", str(out), "--quiet", *extra],
+            capture_output=True,
+            text=True,
+            env=_env(),
+            timeout=300,
+        )
+        assert proc.returncode == 0, proc.stderr
+        runs[name] = out
+    docs = {k: json.loads((v / "sequence.json").read_text()) for k, v in runs.items()}
+    assert [f["deformations"] for f in docs["whole"]["frames"]] == [
+        f["deformations"] for f in docs["gated"]["frames"]
+    ]
+    assert docs["whole"]["parameters"]["options"]["gate"] is False
+    whole = _gate_records(runs["whole"])
+    assert whole and all(g == {"applied": False, "why": "gate=False"} for g in whole)
+    assert any(g["applied"] for g in _gate_records(runs["gated"]))
+    # watch: the monitor's options say it, and its frames are analysed whole too
+    incoming, out = tmp_path / "incoming", tmp_path / "watched"
+    incoming.mkdir()
+    proc = _watch(incoming, *OPTS, "--idle-exit", 4, "--out", out, "--full", "--no-gate")
+    _land(press["files"], incoming)
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr
+    watched = _gate_records(out)
+    assert watched and all(g == {"applied": False, "why": "gate=False"} for g in watched)
