@@ -118,7 +118,7 @@ def options_key(value) -> object:
 
     if isinstance(value, np.ndarray):
         data = np.ascontiguousarray(value)
-        digest = hashlib.blake2b(data.view(np.uint8).reshape(-1), digest_size=16).hexdigest()
+        digest = hashlib.blake2b(data.tobytes(), digest_size=16).hexdigest()
         return ("array", data.dtype.str, data.shape, digest)
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         return (type(value).__name__,) + tuple(
