@@ -7,10 +7,11 @@
    ``Monitor(reference="first:5", window="auto")``: the latency of every ``update()`` (reading
    the frame in memory, analysis, summary, tracking, events), split into pressing frames (the
    truth has a deformation), idle frames (after the reference, none in the truth) and the
-   update that completes the reference (it analyses the 5 reference frames); in the same
-   run, per pressing frame, ``analyze(frame, window="auto", reference=R)`` with ``R`` the
-   pixel reference of the first 5 frames built once (``pixel_reference``): the ratio of the
-   medians.
+   update that completes the reference (it analyses the 5 reference frames); per pressing
+   frame, right after its gated update (both then see the same load of the shared machine),
+   ``analyze(frame, window="auto", reference=R)`` with ``R`` the pixel reference of the first
+   5 frames built once (``pixel_reference``): the ratio of the medians. Every kernel is
+   compiled first (``curvskel.warmup()``): a first run's numpy peers are not timed.
 2. The full-resolution 640 x 480 press of bench_frames.md (sphere R 30 mm, 8 mm deep, fx 570 px)
    through the same monitor: pressing and idle latency, frames per second.
 3. Onset: the truth's first frame in contact, the causal onset (the frame it names and the
@@ -94,13 +95,25 @@ def stats(ms) -> tuple[float, float, float, int, float]:
     )
 
 
-def replay(sim, gate=True):
-    """Per update: (index, kind, latency ms); the monitor; its updates."""
+def replay(sim, gate=True, base=None):
+    """Per update: (index, kind, latency ms); the monitor; its updates. With ``base`` (a list),
+    each pressing frame's ``analyze(frame, window="auto", reference=R)`` is timed right after its
+    update and appended to it: the two see the same load of the shared machine."""
     truth = [bool(f.truth["deformations"]) for f in sim.frames]
     m = Monitor(reference=f"first:{N_REF}", window="auto", gate=gate)
     rows, kept = [], None
+    ref = None
+    if base is not None:
+        ref = pixel_reference([f.cloud for f in sim.frames[:N_REF]])
+        analyze(sim.frames[N_REF].cloud, window="auto", reference=ref)  # warm
     for i, f in enumerate(sim.frames):
+        t0 = time.perf_counter()
         u = m.update(f.cloud)
+        latency = 1e3 * (time.perf_counter() - t0)
+        if base is not None and i >= N_REF and truth[i]:
+            t1 = time.perf_counter()
+            analyze(f.cloud, window="auto", reference=ref)
+            base.append(1e3 * (time.perf_counter() - t1))
         kind = (
             "gathering"
             if i < N_REF - 1
@@ -115,7 +128,7 @@ def replay(sim, gate=True):
             if u.analysis is not None
             else {}
         )
-        rows.append((i, kind, u.latency_ms, gated.get("idle"), gated.get("crop_pixels")))
+        rows.append((i, kind, latency, gated.get("idle"), gated.get("crop_pixels")))
         if (
             u.summary is not None and u.summary.n_deformations
         ):  # what --out writes of a pressing frame
@@ -146,18 +159,6 @@ def recorded_bytes(update) -> tuple[int, int, int]:
     return sizes[0], sizes[1], line
 
 
-def baseline(sim, pressing):
-    """analyze(frame, window="auto", reference=R) per pressing frame, R built once (warmed on frame N_REF)."""
-    ref = pixel_reference([f.cloud for f in sim.frames[:N_REF]])
-    analyze(sim.frames[N_REF].cloud, window="auto", reference=ref)
-    out = []
-    for i in pressing:
-        t0 = time.perf_counter()
-        analyze(sim.frames[i].cloud, window="auto", reference=ref)
-        out.append(1e3 * (time.perf_counter() - t0))
-    return out
-
-
 def warm(sim):
     # every kernel compiled (or loaded from numba's cache) first: else a first run's numpy peers
     # stand in for the window passes (curvskel._kernels._first_run), several times slower
@@ -179,10 +180,10 @@ def main() -> None:
     for name, make in (("320 x 240", qvga), ("640 x 480", vga)):
         sim = make(args.frames)
         warm(sim)
-        rows, m, kept = replay(sim)
+        base: list[float] = []
+        rows, m, kept = replay(sim, base=base)
         rows_off, m_off, _ = replay(sim, gate=False)
         pressing = [i for i, k, *_ in rows if k == "pressing"]
-        base = baseline(sim, pressing)
         stamps = []
         t0 = time.perf_counter()
         offline = analyze_sequence(
@@ -266,7 +267,8 @@ def write(path, results, started, load0, load1, frames) -> None:
         "",
         'Against `analyze(frame, window="auto", reference=R)` on the same pressing frames, `R` the '
         f"pixel reference of the first {N_REF} frames built once (`pixel_reference`; with its own automatic "
-        "window per frame the gate does not apply), and against `analyze_sequence` on the same frames with "
+        "window per frame the gate does not apply; each timed right after the gated update of its frame: "
+        "the same load), and against `analyze_sequence` on the same frames with "
         "the same options (gated, as the monitor; per frame: from one frame's result to the next), in the "
         "same run; pressing frames:",
         "",
