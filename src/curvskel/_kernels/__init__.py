@@ -25,6 +25,7 @@ helpers, so a kernel can be read, tested and replaced on its own:
 - :mod:`.duplicates`: exact duplicate rows of a cloud;
 - :mod:`.rvl`: the RVL depth codec's decoder (compressed ROS depth messages);
 - :mod:`.changetiles`: the change gate's pass over a fixed camera's frame (its displacement, per-tile sums);
+- :mod:`.blocknoise`: the change map's robust noise per image block (numpy's quantile and sum, bit for bit);
 - :mod:`.raycast`, :mod:`.poissondisk`: the simulator's camera rays and Poisson-disk samples.
 
 :mod:`.compiling` times numba's compilations apart from the method's time;
