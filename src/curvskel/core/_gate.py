@@ -50,7 +50,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._kernels.changetiles import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
-from ._checks import _Options
+from ._checks import _Options, options_key
 from ._pixel_noise import NOISE_BLOCK_FRACTION, depth_step
 from .change import OCCLUDER_SIGMAS, PixelReference
 from .footprint import SMOOTHING_PASSES
@@ -342,7 +342,7 @@ def gated_analysis(analyze_part, cloud, reference: PixelReference, options: _Opt
 def _template(analyze_part, reference: PixelReference, options: _Options):
     """The reference against itself at the analysis scale (no deformation): the idle frame's
     per-point arrays. Once per reference and options."""
-    key = ("gate-template", repr(options))
+    key = ("gate-template", options_key(options))
     if key not in reference._normals:
         template = analyze_part(reference.cloud(), reference, options)
         # Each frame has its own
@@ -409,7 +409,7 @@ def _sub_reference(reference: PixelReference, box) -> PixelReference:
         reference.units,
     )
     for k, v in reference._normals.items():
-        if isinstance(k, tuple) and k[:1] in (("gate",), ("gate-template",)):
+        if _gate_key(k):
             continue
         if isinstance(v, np.ndarray) and v.shape[:1] == (h * w,):
             sub._normals[k] = v[idx]
@@ -417,6 +417,8 @@ def _sub_reference(reference: PixelReference, box) -> PixelReference:
             isinstance(a, np.ndarray) and a.shape[:1] == (h * w,) for a in v
         ):
             sub._normals[k] = tuple(a[idx] for a in v)
+    if "surfaces-key" in reference._normals:  # the options the sliced segmentation was made with
+        sub._normals["surfaces-key"] = reference._normals["surfaces-key"]
     # the noise of the crop's difference measured in the frame's blocks, not the crop's own
     b = max(8, int(round(NOISE_BLOCK_FRACTION * min(h, w))))
     sub._normals["grid"] = (b, r0 % b, c0 % b)
@@ -435,7 +437,25 @@ def _crop_analysis(analyze_part, cloud, reference, options, box):
         shape=(r1 - r0, c1 - c0),
         fields=fields,
     )
-    return analyze_part(sub, _sub_reference(reference, box), options), idx
+    return analyze_part(sub, _held_sub_reference(reference, box), options), idx
+
+
+def _held_sub_reference(reference: PixelReference, box) -> PixelReference:
+    """:func:`_sub_reference`, with the pixel pitch of its box (:meth:`PixelReference.pitch`, which `same_camera` reads:
+    a pass over every pixel of the crop's reference) kept on ``reference`` for the next frame's
+    crop of the same box (the last box's only: the memory held stays flat)."""
+    sub = _sub_reference(reference, box)
+    held = reference._normals.get(("gate-pitch",))
+    if held is None or held[0] != tuple(box):
+        reference._normals[("gate-pitch",)] = (tuple(box), sub.pitch())
+    else:
+        sub._normals["pitch"] = held[1]
+    return sub
+
+
+def _gate_key(k) -> bool:
+    """Whether ``k`` is a key of the gate's own entries in a reference's cache."""
+    return isinstance(k, tuple) and str(k[0]).startswith("gate")
 
 
 def _grown(part, box, margin, limits):

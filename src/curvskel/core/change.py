@@ -205,7 +205,13 @@ class PixelReference:
         idx = np.flatnonzero(both)[:: max(1, int(both.sum()) // 20_000)]
         a, b = _unit(cloud.points[idx] - o), _unit(self.points[idx] - o)
         angle = np.linalg.norm(np.cross(a, b), axis=1)
-        return bool(median(angle) <= SAME_RAY_PIXELS * _pixel_pitch(self.points, self.shape, o))
+        return bool(median(angle) <= SAME_RAY_PIXELS * self.pitch())
+
+    def pitch(self) -> float:
+        """The median angle between horizontally neighbouring pixels' rays (made once)."""
+        if "pitch" not in self._normals:
+            self._normals["pitch"] = _pixel_pitch(self.points, self.shape, self.viewpoint)
+        return self._normals["pitch"]
 
     def change(self, cloud: PointCloud) -> PixelChange:
         """Which pixels of ``cloud`` are compared (valid in both, not occluded), and the noise of
@@ -323,12 +329,15 @@ class PixelReference:
         ok = self.valid & np.isfinite(anchor).all(axis=1) & np.isfinite(n).all(axis=1)
         return ReferenceSurface(anchor[ok], n[ok], self.source)
 
-    def segment(self, surfaces) -> None:
-        """Find the reference's surfaces once: ``surfaces(cloud)`` gives per pixel the surface
-        of the reference's cloud it lies on (-1: none), as the scene's analysis finds them
-        (:func:`curvskel.core.scene.scene_surfaces`)."""
-        if "surfaces" not in self._normals:
+    def segment(self, surfaces, key=None) -> None:
+        """Find the reference's surfaces once per ``key`` (the options they depend on):
+        ``surfaces(cloud)`` gives per pixel the surface of the reference's cloud it lies on
+        (-1: none), as the scene's analysis finds them
+        (:func:`curvskel.core.scene.scene_surfaces`). Another ``key`` finds them again."""
+        if "surfaces" not in self._normals or self._normals.get("surfaces-key") != key:
             self._normals["surfaces"] = np.asarray(surfaces(self.cloud()), dtype=np.int32)
+            self._normals["surfaces-key"] = key
+            self._normals.pop("interior", None)  # of the surfaces found before
 
     def joint(self, graph, change: PixelChange):
         """``graph`` (the frame's pixel graph) with only the edges between pixels of one surface in
