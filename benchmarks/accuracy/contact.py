@@ -203,20 +203,21 @@ def _pct(v):
 
 def _table(rows):
     lines = [
-        "| indenter | truth | sampling | depth mm | a / spacing | δ/σ | shape | area % | force % (E* given) | "
+        "| indenter | truth | sampling | depth mm | a / spacing | δ/σ | shape | area % | area σ % | force % (E* given) | "
         "E* % (F given) | δ % | sphere R % | R err / σ | area % (simulator's grid) |",
-        "|" + "---|" * 14,
+        "|" + "---|" * 15,
     ]
     for r in rows:
         if not r.get("found"):
             lines.append(
                 f"| {r['indenter']} | {r['truth']} | {r['sampling']} | {r['depth_mm']} | "
-                f"{r['contact_radius_spacings']:.1f} | | not found | | | | | | | |"
+                f"{r['contact_radius_spacings']:.1f} | | not found | | | | | | | | |"
             )
             continue
         lines.append(
             f"| {r['indenter']} | {r['truth']} | {r['sampling']} | {r['depth_mm']} | "
             f"{r['contact_radius_spacings']:.1f} | {r['snr']:.0f} | {r['shape']} | {_pct(r['area_err'])} | "
+            f"{'-' if r['area_sigma'] is None else format(100 * r['area_sigma'], '.1f')} | "
             f"{_pct(r['force_err'])} | {_pct(r['modulus_err'])} | {_pct(r['indentation_err'])} | "
             f"{_pct(r['radius_err'])} | {'-' if r['size_z'] is None else format(r['size_z'], '.1f')} | "
             f"{_pct(r['grid_area_err'])} |"

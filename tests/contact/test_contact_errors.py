@@ -190,3 +190,45 @@ def test_the_stadium_is_read_at_the_points():
     assert s.load == pytest.approx(p.sum() * hf * hf, rel=0.03)
     assert np.linalg.norm(s.center - c0) < 0.0005
     assert s.area == pytest.approx(2 * b * length + np.pi * b * b, rel=0.1)
+
+
+def test_the_stadium_area_sigma_matches_the_scatter_of_noisy_fits():
+    """A narrow strip of wedge-like pressure (p = 0.1 arccosh(1/rho), b 1.5 mm, segment 16 mm:
+    a cube edge pressed a few mm, 1.5 point spacings wide), its displacement computed at 900
+    random points by Love's coefficients directly (0.1 mm cells), and 8 draws of 0.5 mm noise.
+    The area's reported one sigma (the Cramer-Rao bound of the model with both pressure shapes
+    free, the noise from the residual) is the spread of the areas the fits give: their rms error
+    about the truth within a factor 1.6 of the median reported sigma."""
+    from curvskel.contact._stadium import fit_stadium
+    from curvskel.simulate import influence_coefficients
+
+    b, length = 0.0015, 0.016
+    hf = 0.0001
+    g = np.arange(-0.011, 0.011 + 1e-12, hf)
+    gx, gy = np.meshgrid(g, g)
+    rho = np.hypot(np.clip(np.abs(gx) - length / 2, 0, None), gy) / b
+    on = rho < 1
+    p = np.zeros_like(rho)
+    p[on] = 0.1 * np.arccosh(1.0 / np.maximum(rho[on], 0.5 * hf / b))
+    rng = np.random.default_rng(5)
+    uv = rng.uniform(-0.03, 0.03, size=(900, 2))
+    w = np.concatenate(
+        [
+            influence_coefficients(
+                part[:, None, 0] - gx[on][None], part[:, None, 1] - gy[on][None], hf
+            )
+            @ p[on]
+            for part in np.array_split(uv, 8)
+        ]
+    )
+    truth = float(on.sum() * hf * hf)
+    errors, sigmas = [], []
+    for seed in range(8):
+        noisy = w + 0.0005 * np.random.default_rng(100 + seed).standard_normal(len(w))
+        s = fit_stadium(
+            uv, noisy, center=np.zeros(2), window=0.03, indentation=float(w.max()), spacing=0.002
+        )
+        errors.append(s.area / truth - 1)
+        sigmas.append(s.area_error / truth)
+    rms, sigma = float(np.sqrt(np.mean(np.square(errors)))), float(np.median(sigmas))
+    assert rms / 1.6 <= sigma <= 1.6 * rms, (rms, sigma, errors, sigmas)

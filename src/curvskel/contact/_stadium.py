@@ -137,6 +137,46 @@ class _Forward:
         return p1, p2
 
 
+def _area_sigma(fwd: _Forward, rc, plane, t, coef, s2: float, h: float) -> float:
+    """One sigma of the stadium's area :math:`2b\\ell + \\pi b^2`: :math:`\\sqrt{g^T (J^TJ)^{-1} g\\, s^2}`
+    with :math:`J` the model's derivatives at the points in all 10 parameters (the stadium's 5, both
+    pressure amplitudes and the plane, each free) and :math:`s^2` the residual variance.
+
+    Not the trust-region solver's Jacobian: there the non-negative least squares re-solves the
+    amplitudes at each step, and where one of them is held at 0 (a pure wedge, a pure round) the
+    covariance is that of a model whose pressure shape is known, about half the spread that fits
+    on noisy data show (measured on a cube edge's half-space displacement, 2 mm points, 0.5 mm
+    noise: 8-10 % against 16-20 % at 6-8 mm; ``docs/user/contact.md``).
+    """
+    k1, k2 = (fwd.at(q, rc) for q in fwd.bases(t))
+    c = np.concatenate([coef[:2], coef[2:5] - coef[5:8]])
+
+    def model(tt):
+        q1, q2 = fwd.bases(tt)
+        if not q1.any():
+            return None
+        return c[0] * fwd.at(q1, rc) + c[1] * fwd.at(q2, rc) + plane @ c[2:]
+
+    steps = np.array([0.05 * h, 0.05 * h, 5e-3, 0.03 * t[3], 0.05 * h])
+    cols = []
+    for i, step in enumerate(steps):
+        up, down = t.copy(), t.copy()
+        up[i] += step
+        down[i] = max(down[i] - step, 0.0) if i >= 3 else down[i] - step
+        mu, md = model(up), model(down)
+        if mu is None or md is None:
+            return float("inf")
+        cols.append((mu - md) / (up[i] - down[i]))
+    jac = np.column_stack(cols + [k1, k2, plane])
+    g = np.zeros(jac.shape[1])
+    g[3], g[4] = 2.0 * t[4] + 2.0 * np.pi * t[3], 2.0 * t[3]
+    try:
+        cov = np.linalg.pinv(jac.T @ jac) * s2
+    except np.linalg.LinAlgError:
+        return float("inf")
+    return float(np.sqrt(max(float(g @ cov @ g), 0.0)))
+
+
 def fit_stadium(
     uv, w, *, center, window: float, indentation: float, spacing: float
 ) -> StadiumFit | None:
@@ -209,14 +249,9 @@ def fit_stadium(
         return None
     b, length = float(t[3]), float(t[4])
     area = 2.0 * b * length + np.pi * b * b
-    # one sigma from the Jacobian, scaled by the residual (the points, 5 + 8 parameters)
-    s2 = float(np.sum(resid**2)) / max(len(y) - 13, 1)
-    try:
-        cov = np.linalg.pinv(best.jac.T @ best.jac) * s2
-        g = np.array([0.0, 0.0, 0.0, 2.0 * length + 2.0 * np.pi * b, 2.0 * b])
-        area_err = float(np.sqrt(max(g @ cov @ g, 0.0)))
-    except np.linalg.LinAlgError:
-        area_err = float("inf")
+    # one sigma: the Cramer-Rao bound of the whole model at the fit, the noise from the residual
+    s2 = float(np.sum(resid**2)) / max(len(y) - 10, 1)
+    area_err = _area_sigma(fwd, rc, plane, t, coef, s2, h)
     # the starts' solutions the data cannot tell from the best (2 ln LR = delta RSS / s^2 below
     # EQUIVALENT): their spread of area is the model's ambiguity (a narrow peaked strip or a wider round one)
     areas = [
