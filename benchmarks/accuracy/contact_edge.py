@@ -44,6 +44,8 @@ CELL = 0.0002  # truth cells (m)
 WINDOW = 0.03  # the fit's half side (m)
 DEPTHS_MM = (2, 4, 6, 8)
 TARGET = 0.15
+#: The points (m) the stadium the bound is taken at is fitted on.
+DENSE = 0.0007
 
 
 def _truth(depth):
@@ -127,25 +129,28 @@ def _crb(uv, w, fit, spacing, sigma, keep=None):
     return out
 
 
+def _points(spacing, seed):
+    gen = np.random.default_rng(seed)
+    uv = sample_poisson((2 * WINDOW + 0.004, 2 * WINDOW + 0.004), spacing, gen)
+    return uv[np.linalg.norm(uv, axis=1) <= WINDOW], gen
+
+
 def _depth_rows(depth_mm, spacing, sigma, sets):
     tr = _truth(depth_mm / 1000)
+    kw = {"center": np.zeros(2), "window": WINDOW, "indentation": depth_mm / 1000}
+    # the bound is taken at one stadium for every point set: the best stadium for the truth,
+    # fitted to its noise-free displacement at dense points
+    dense, _ = _points(DENSE, 999)
+    best = fit_stadium(dense, _read(tr["w"], dense), spacing=DENSE, **kw)
     rows = []
     for s in range(sets):
-        gen = np.random.default_rng(1000 + s)
-        uv = sample_poisson((2 * WINDOW + 0.004, 2 * WINDOW + 0.004), spacing, gen)
-        uv = uv[np.linalg.norm(uv, axis=1) <= WINDOW]
+        uv, gen = _points(spacing, 1000 + s)
         w0 = _read(tr["w"], uv)
-        kw = {
-            "center": np.zeros(2),
-            "window": WINDOW,
-            "indentation": depth_mm / 1000,
-            "spacing": spacing,
-        }
-        clean = fit_stadium(uv, w0, **kw)
+        clean = fit_stadium(uv, w0, spacing=spacing, **kw)
         near = _near_contact(tr["contact"], uv, spacing)
-        crb = _crb(uv, w0, clean, spacing, sigma)
-        crb_fall = _crb(uv, w0, clean, spacing, sigma, keep=~near)[0]
-        noisy = fit_stadium(uv, w0 + sigma * gen.standard_normal(len(uv)), **kw)
+        crb = _crb(uv, _model(uv, best, spacing), best, spacing, sigma)
+        crb_fall = _crb(uv, _model(uv, best, spacing), best, spacing, sigma, keep=~near)[0]
+        noisy = fit_stadium(uv, w0 + sigma * gen.standard_normal(len(uv)), spacing=spacing, **kw)
         rows.append(
             [
                 clean.area / tr["area"] - 1,
@@ -161,6 +166,7 @@ def _depth_rows(depth_mm, spacing, sigma, sets):
         "spacing": spacing,
         "sigma": sigma,
         "area_mm2": tr["area"] * 1e6,
+        "best_err": best.area / tr["area"] - 1,
         "width_spacings": tr["mid_width"] / spacing,
         "bias": r[:, 0],
         "crb": np.median(r[:, 1:4], axis=0),
@@ -168,6 +174,19 @@ def _depth_rows(depth_mm, spacing, sigma, sets):
         "err": r[:, 5],
         "sigma_rep": float(np.median(r[:, 6])),
     }
+
+
+def _model(uv, fit, spacing):
+    """The fitted stadium's own displacement at ``uv`` (its pressure map, by FFT)."""
+    pm = fit.pressure
+    n = pm.pressure.shape[0]
+    size = sfft.next_fast_len(2 * n)
+    k = np.arange(size)
+    k = np.where(k <= size // 2, k, k - size) * pm.spacing
+    ker = sfft.rfft2(influence_coefficients(k[None, :], k[:, None], pm.spacing))
+    w = sfft.irfft2(sfft.rfft2(pm.pressure, s=(size, size)) * ker, s=(size, size))[:n, :n]
+    rc = np.vstack([(uv[:, 1] - pm.origin[1]) / pm.spacing, (uv[:, 0] - pm.origin[0]) / pm.spacing])
+    return ndimage.map_coordinates(w, rc, order=1, mode="nearest")
 
 
 def _fmt(v):
@@ -194,24 +213,25 @@ def main(argv=None) -> int:
         "",
         "A 2 cm cube pressed edge first; truth: the half-space solution on 0.2 mm cells; Poisson-disk "
         f"points, {args.sets} point sets per depth (the 1 mm row: {max(2, args.sets // 2)}). "
-        "'width': the contact's width at the edge's middle, in point spacings. 'noise-free fit': the "
-        "stadium fit's area error without noise (min to max over the sets). 'CRB': the Cramer-Rao "
-        "bound, one sigma of any unbiased estimate of the area over the area (median over the sets), "
-        "for the stadium model with its pressure's shape free (the estimator's model), with the shape "
-        "known (a pure wedge; a pure round), and from the fall-off alone (the points more than one "
-        "spacing outside the true contact). 'noisy fit': the fit's error with the noise (rms; rows within "
-        "15 %) and its reported one sigma (median).",
+        "'width': the contact's width at the edge's middle, in point spacings. 'best stadium': the "
+        "area error of the stadium fitted to the noise-free displacement at 0.7 mm points (the "
+        "model's own error). 'noise-free fit': the same at the row's points (min to max over the "
+        "sets). 'CRB': the Cramer-Rao bound at the best stadium, one sigma of any unbiased estimate "
+        "of the area over the area (median over the sets), for the model with its pressure's shape "
+        "free (the estimator's), with the shape known (a pure wedge; a pure round), and from the "
+        "fall-off alone (the points more than one spacing outside the true contact). 'noisy fit': "
+        "the fit's error with the noise (rms; rows within 15 %) and its reported one sigma (median).",
         "",
-        "| depth mm | spacing mm / noise mm | area mm² | width (spacings) | noise-free fit % | "
-        "CRB % shape free | CRB % wedge | CRB % round | CRB % fall-off only | noisy fit rms % | "
-        "within 15 % | reported σ % |",
-        "|" + "---|" * 12,
+        "| depth mm | spacing mm / noise mm | area mm² | width (spacings) | best stadium % | "
+        "noise-free fit % | CRB % shape free | CRB % wedge | CRB % round | CRB % fall-off only | "
+        "noisy fit rms % | within 15 % | reported σ % |",
+        "|" + "---|" * 13,
     ]
     for r in runs + [scale]:
         ok = int(np.sum(np.abs(r["err"]) <= TARGET))
         lines.append(
             f"| {r['depth']} | {1000 * r['spacing']:.0f} / {1000 * r['sigma']:.2f} | "
-            f"{r['area_mm2']:.1f} | {r['width_spacings']:.1f} | "
+            f"{r['area_mm2']:.1f} | {r['width_spacings']:.1f} | {100 * r['best_err']:+.0f} | "
             f"{100 * r['bias'].min():+.0f} to {100 * r['bias'].max():+.0f} | "
             f"{_fmt(r['crb'][0])} | {_fmt(r['crb'][1])} | {_fmt(r['crb'][2])} | "
             f"{_fmt(r['crb_fall'])} | {100 * np.sqrt(np.mean(r['err'] ** 2)):.1f} | "
@@ -219,24 +239,30 @@ def main(argv=None) -> int:
         )
     # the Fisher information grows with the points' density over the noise's variance: the bound
     # scales as spacing x noise, so the sampling at which it meets the target follows
-    need = []
-    for r in runs:
-        for k, label in ((1.0, "1 σ"), (2.0, "2 σ")):
-            f = TARGET / (k * r["crb"][0])
-            need.append(
-                f"{r['depth']} mm ({label} ≤ 15 %): spacing × noise {f:.2f} of 2 mm × 0.5 mm, "
-                f"a width of {r['width_spacings'] / f:.1f} spacings at 0.5 mm noise"
-            )
     lines += [
         "",
         "The bound scales as spacing × noise (the Fisher information is the points' density over "
-        "the noise's variance): the 1 mm / 0.25 mm row's bound against the 2 mm / 0.5 mm row's at 4 mm "
-        f"is {scale['crb'][0] / runs[1]['crb'][0]:.2f} (1/4 expected). The shape-free bound meets the "
-        "target (one sigma, or two sigma: 95 % of the rows) at:",
+        "the noise's variance): the 1 mm / 0.25 mm row's bound over the 2 mm / 0.5 mm row's at 4 mm "
+        f"is {scale['crb'][0] / runs[1]['crb'][0]:.2f} (1/4 expected). So the bound meets the target, "
+        "at one sigma (a typical row within 15 %) or at two (95 % of the rows), where spacing × noise "
+        "is this fraction of 2 mm × 0.5 mm, that is, at 0.5 mm of noise, where the edge's contact is "
+        "this many spacings wide; with the pressure's shape free (the estimator's model) and, as the "
+        "floor no fit can pass, with it known (a pure wedge):",
         "",
-        *[f"- {x}" for x in need],
-        "",
+        "| depth mm | width now (spacings) | shape free, 1 σ: spacing × noise | width (spacings) | "
+        "2 σ: spacing × noise | width (spacings) | wedge known, 1 σ: width (spacings) | "
+        "2 σ: width (spacings) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
+    for r in runs:
+        f1, f2 = TARGET / r["crb"][0], TARGET / (2.0 * r["crb"][0])
+        g1, g2 = TARGET / r["crb"][1], TARGET / (2.0 * r["crb"][1])
+        ws = r["width_spacings"]
+        lines.append(
+            f"| {r['depth']} | {ws:.1f} | {f1:.2f} | {ws / f1:.1f} | {f2:.2f} | {ws / f2:.1f} | "
+            f"{ws / g1:.1f} | {ws / g2:.1f} |"
+        )
+    lines.append("")
     args.out.write_text("\n".join(lines), encoding="utf-8")
     print(f"wrote {args.out}")
     return 0

@@ -193,8 +193,8 @@ def test_the_stadium_is_read_at_the_points():
 
 
 def test_the_stadium_area_sigma_matches_the_scatter_of_noisy_fits():
-    """A narrow strip of wedge-like pressure (p = 0.1 arccosh(1/rho), b 1.5 mm, segment 16 mm:
-    a cube edge pressed a few mm, 1.5 point spacings wide), its displacement computed at 900
+    """A narrow strip of wedge-like pressure (p = 0.4 arccosh(1/rho), b 3 mm, segment 16 mm:
+    a cube edge pressed about 8 mm, 3 point spacings wide), its displacement computed at 900
     random points by Love's coefficients directly (0.1 mm cells), and 8 draws of 0.5 mm noise.
     The area's reported one sigma (the Cramer-Rao bound of the model with both pressure shapes
     free, the noise from the residual) is the spread of the areas the fits give: their rms error
@@ -202,14 +202,14 @@ def test_the_stadium_area_sigma_matches_the_scatter_of_noisy_fits():
     from curvskel.contact._stadium import fit_stadium
     from curvskel.simulate import influence_coefficients
 
-    b, length = 0.0015, 0.016
+    b, length = 0.003, 0.016
     hf = 0.0001
     g = np.arange(-0.011, 0.011 + 1e-12, hf)
     gx, gy = np.meshgrid(g, g)
     rho = np.hypot(np.clip(np.abs(gx) - length / 2, 0, None), gy) / b
     on = rho < 1
     p = np.zeros_like(rho)
-    p[on] = 0.1 * np.arccosh(1.0 / np.maximum(rho[on], 0.5 * hf / b))
+    p[on] = 0.4 * np.arccosh(1.0 / np.maximum(rho[on], 0.5 * hf / b))
     rng = np.random.default_rng(5)
     uv = rng.uniform(-0.03, 0.03, size=(900, 2))
     w = np.concatenate(
@@ -231,4 +231,5 @@ def test_the_stadium_area_sigma_matches_the_scatter_of_noisy_fits():
         errors.append(s.area / truth - 1)
         sigmas.append(s.area_error / truth)
     rms, sigma = float(np.sqrt(np.mean(np.square(errors)))), float(np.median(sigmas))
+    assert float(w.max()) == pytest.approx(0.008, rel=0.25)  # a cube edge pressed about 8 mm
     assert rms / 1.6 <= sigma <= 1.6 * rms, (rms, sigma, errors, sigmas)
