@@ -193,7 +193,7 @@ def test_the_stadium_is_read_at_the_points():
 
 
 def test_the_stadium_area_sigma_matches_the_scatter_of_noisy_fits():
-    """A narrow strip of wedge-like pressure (p = 0.4 arccosh(1/rho), b 3 mm, segment 16 mm:
+    """A strip of wedge-like pressure (p = 0.4 arccosh(1/rho), b 3 mm, segment 16 mm:
     a cube edge pressed about 8 mm, 3 point spacings wide), its displacement computed at 900
     random points by Love's coefficients directly (0.1 mm cells), and 8 draws of 0.5 mm noise.
     The area's reported one sigma (the Cramer-Rao bound of the model with both pressure shapes
