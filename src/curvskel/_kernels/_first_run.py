@@ -62,6 +62,15 @@ PEER_S_PER_ROW = {
     "curvskel._kernels.knn._knn": 3e-5,
     "curvskel._kernels.window._row_pass": 2.5e-6,
     "curvskel._kernels.window._column_pass": 2.5e-6,
+    "curvskel._kernels.radius._moments": 4e-5,
+    "curvskel._kernels.eigen._pca_visit": 2e-7,
+    "curvskel._kernels.voxelgraph._voxel_rows": 1e-6,
+    "curvskel._kernels.graph._tied_lengths": 1e-7,
+    "curvskel._kernels.graph._class_counts": 1e-8,
+    "curvskel._kernels.graph.bounded_dijkstra": 1e-6,
+    "curvskel._kernels.raster._closed_holes": 1e-6,
+    "curvskel._kernels.pixelgraph._grid_spacing": 1e-6,
+    "curvskel._kernels.pixelgraph._grid_edges": 1e-6,
 }
 
 #: The lock of the background warm-up and its record, in numba's cache folder for curvskel.

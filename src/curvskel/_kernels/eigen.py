@@ -11,11 +11,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-#: Jacobi sweeps for a 3x3 symmetric matrix; 4-5 reach float64 precision.
-JACOBI_SWEEPS = 12
-#: The closed form is used while both eigenvalue gaps are at least this fraction
-#: of the eigenvalue spread p (its error is ~ eps p^2 / gap).
-CLOSED_FORM_GAP = 1e-3
+from ._first_run import use_peer
+from .eig3_limits import CLOSED_FORM_GAP, JACOBI_SWEEPS
+from .moments_numpy import pca_visit_numpy
+
 #: A neighbourhood whose middle eigenvalue is at most this fraction of the
 #: largest is collinear (or has fewer than 3 distinct points): no plane and no
 #: curvature can be fitted to it, and it gets NaN.
@@ -252,7 +251,9 @@ def pca_rows(points, indptr, indices, evals, normals, visit=None):
     """
     if visit is None:
         visit = np.arange(indptr.shape[0] - 1, dtype=np.int64)
-    _pca_visit(points, indptr, indices, visit, evals, normals)
+    # a first run whose numba cache lacks the kernel may run its numpy peer (_first_run)
+    pca = pca_visit_numpy if use_peer(_pca_visit, int(indptr[-1])) else _pca_visit
+    pca(points, indptr, indices, visit, evals, normals)
 
 
 @numba.njit(cache=True)

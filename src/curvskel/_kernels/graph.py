@@ -25,8 +25,10 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from ._first_run import use_peer
 from .cellgrid import _index_dtype
 from .edgelength import FLOAT32, STORED, STRUCTURE, edge_length, length_points
+from .graph_numpy import class_counts_numpy, dijkstra_numpy, tied_lengths_numpy
 from .stats import median, order_statistic
 
 __all__ = [
@@ -106,8 +108,10 @@ def _exact_order_statistics(g, points, mode, ks):
     Both keep the order (``a < b`` gives ``f32(a) <= f32(b)``, and a class no higher), so each
     is among the edges whose weight is the ``k``-th smallest weight, at rank ``k`` minus those
     below them; those edges' lengths are taken once for all the ranks they hold."""
+    # a first run whose numba cache lacks a kernel may run its numpy peer (_first_run)
+    tied_lengths = tied_lengths_numpy if use_peer(_tied_lengths, g.nnz) else _tied_lengths
     if mode == STRUCTURE:  # 254 classes: their counts
-        counts = _class_counts(g.data)
+        counts = (class_counts_numpy if use_peer(_class_counts, g.nnz) else _class_counts)(g.data)
         upto = np.cumsum(counts)
         weights = [np.uint8(np.searchsorted(upto, k, side="right")) for k in ks]
         ranks = {v: (int(upto[v] - counts[v]), int(counts[v])) for v in weights}
@@ -121,9 +125,7 @@ def _exact_order_statistics(g, points, mode, ks):
     for v in dict.fromkeys(weights):
         below, tied = ranks[v]
         at = [k - below for k, w in zip(ks, weights, strict=True) if w == v]
-        lengths = np.partition(
-            _tied_lengths(g.indptr, g.indices, g.data, points, mode, v, tied), at
-        )
+        lengths = np.partition(tied_lengths(g.indptr, g.indices, g.data, points, mode, v, tied), at)
         out += [float(lengths[a]) for a in at]
     return out
 
@@ -443,7 +445,7 @@ class Smoother:
         """Distances along the graph from the nearest of ``sources``, +inf beyond ``limit``."""
         dist = np.full(self.graph.shape[0], np.inf)
         pts, mode = length_points(self.graph, self._points, need=True)
-        bounded_dijkstra(
+        args = (
             self.graph.indptr,
             self.graph.indices,
             self.graph.data,
@@ -453,6 +455,9 @@ class Smoother:
             float(limit),
             dist,
         )
+        # a first run may take scipy's Dijkstra on the same lengths (_first_run), unless it refuses
+        if not (use_peer(bounded_dijkstra, self.graph.nnz) and dijkstra_numpy(*args)):
+            bounded_dijkstra(*args)
         return dist
 
     def component(self, mask, start):

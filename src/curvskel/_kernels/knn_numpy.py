@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from .eigen import CLOSED_FORM_GAP, JACOBI_SWEEPS
+from .eig3_limits import CLOSED_FORM_GAP, JACOBI_SWEEPS
 
 __all__ = ["knn_numpy", "eig3_rows"]
 

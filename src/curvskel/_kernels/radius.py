@@ -14,6 +14,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ._first_run import use_peer
 from .cellgrid import (
     _around,
     _index_dtype,
@@ -24,6 +25,7 @@ from .cellgrid import (
     take_rows,
 )
 from .eigen import NO_MOMENTS, add_centred, eig3_moments
+from .moments_numpy import radius_moments_numpy
 
 __all__ = ["RadiusCells"]
 
@@ -231,9 +233,9 @@ class RadiusCells:
         # random places of a randomly ordered cloud: the grid's own copy when the coordinates
         # are those it was built from (the usual case: no second copy of the cloud)
         coords = sorted_pts if _same_rows(pts, gid, sorted_pts) else pts[gid]
-        _moments(
-            sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts
-        )
+        # a first run whose numba cache lacks the kernel may run its numpy peer (_first_run)
+        moments = radius_moments_numpy if use_peer(_moments, len(gid)) else _moments
+        moments(sorted_pts, keys_u, starts, stops, offsets, r2, gid, coords, evals, normals, counts)
         return evals, normals, counts
 
 

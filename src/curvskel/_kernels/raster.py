@@ -13,6 +13,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ._first_run import use_peer
+from .raster_numpy import closed_holes_numpy
 from .stats import bounds
 
 
@@ -36,8 +38,15 @@ def raster_cells(uv, cell):
     return lo, ij, tuple(int(m) for m in np.floor((hi - lo) / cell).astype(np.int64) + 5)
 
 
+def closed_holes(raster):
+    """The closed raster and its holes (:func:`_closed_holes`; on a first run whose numba cache
+    lacks it, its numpy peer: :mod:`._first_run`)."""
+    peer = use_peer(_closed_holes, int(np.size(raster)))
+    return (closed_holes_numpy if peer else _closed_holes)(raster)
+
+
 @numba.njit(cache=True)
-def closed_holes(raster):  # pragma: no cover - compiled
+def _closed_holes(raster):  # pragma: no cover - compiled
     """The closed raster and its holes.
 
     The closing is a dilation then an erosion by the 3 x 3 square with the

@@ -19,8 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from .._kernels._first_run import use_peer
 from .._kernels.cellgrid import _index_dtype, cell_offsets, sort_cells, take_rows
 from .._kernels.pixelgraph import _grid_edges, _grid_spacing
+from .._kernels.pixelgraph_numpy import grid_edges_numpy, grid_spacing_numpy
 from .._kernels.stats import median
 from .._kernels.voxelgraph import (
     _CLASSES,
@@ -29,6 +31,7 @@ from .._kernels.voxelgraph import (
     _largest_piece,
     _voxel_rows,
 )
+from .._kernels.voxelgraph_numpy import voxel_rows_numpy
 from .._validation import as_points, check_positive, check_shape, finite_rows
 
 __all__ = [
@@ -216,6 +219,8 @@ def _voxel_graph(pts, leaf, leaves, lengths):
     hi = np.where(ends < nv, starts[np.minimum(ends, nv - 1)], len(point_ids))
     buffer = np.empty((int(np.max(hi - lo)), 3))
     floored = np.zeros((nv + _VOXEL_CHUNK - 1) // _VOXEL_CHUNK, dtype=np.bool_)
+    # a first run whose numba cache lacks the kernel may run its numpy peer (_first_run)
+    voxel_rows = voxel_rows_numpy if use_peer(_voxel_rows, int(indptr[-1])) else _voxel_rows
     for stored in (lengths, True):
         data = np.empty(int(indptr[-1]), dtype=np.float32 if stored else np.uint8)
         for k in range(_SLABS):
@@ -223,7 +228,7 @@ def _voxel_graph(pts, leaf, leaves, lengths):
                 continue
             coords = buffer[: hi[k] - lo[k]]
             take_rows(pts, point_ids[lo[k] : hi[k]], out=coords)
-            _voxel_rows(
+            voxel_rows(
                 coords,
                 lo[k],
                 edges[k],
@@ -389,13 +394,16 @@ def adjacency_grid(
     # distance divided by the pixel step (1 or sqrt 2), so that a pixel whose
     # only valid neighbours are diagonal still has one.
     spacing = np.empty(h * w)
-    _grid_spacing(pts, ok, h, w, spacing)
+    # a first run whose numba cache lacks a kernel may run its numpy peer (_first_run)
+    grid_spacing = grid_spacing_numpy if use_peer(_grid_spacing, h * w) else _grid_spacing
+    grid_edges = grid_edges_numpy if use_peer(_grid_edges, 2 * h * w) else _grid_edges
+    grid_spacing(pts, ok, h, w, spacing)
     finite = spacing[np.isfinite(spacing)]
     floor = _floor(MIN_EDGE_FRACTION * (median(finite) if finite.size else 1.0))
     # one compiled pass counts each row's kept edges, a second writes them:
     # rows come out sorted and symmetric (the test is symmetric in i and j)
     indptr = np.zeros(h * w + 1, dtype=np.int64)
-    _grid_edges(
+    grid_edges(
         pts,
         ok,
         spacing,
@@ -411,7 +419,7 @@ def adjacency_grid(
     np.cumsum(indptr, out=indptr)
     indices = np.empty(int(indptr[-1]), dtype=_index_dtype(h * w))
     data = np.empty(int(indptr[-1]), dtype=np.float32)
-    _grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, indices, data, True)
+    grid_edges(pts, ok, spacing, h, w, jump_ratio, floor, indptr, indices, data, True)
     g = sp.csr_matrix((data, indices, indptr), shape=(h * w, h * w))
     g.has_sorted_indices = True
     return g
