@@ -13,6 +13,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._kernels import compiling  # noqa: F401 - numba's compilations timed from the first
+from ._kernels._first_run import use_peer
+from ._kernels.cells_numpy import duplicates_numpy
 from ._kernels.duplicates import _duplicates
 
 __all__ = [
@@ -170,4 +172,6 @@ def count_duplicates(points) -> int:
     pts = np.ascontiguousarray(points, dtype=np.float64)
     size = 1 << max(1, 2 * len(pts) - 1).bit_length()  # a power of two >= 2 M
     table = np.full(size, -1, dtype=np.int32 if size < 2**31 else np.int64)
-    return int(_duplicates(pts, table))
+    # a first run whose numba cache lacks the kernel may run its numpy peer (_first_run)
+    duplicates = duplicates_numpy if use_peer(_duplicates, len(pts)) else _duplicates
+    return int(duplicates(pts, table))

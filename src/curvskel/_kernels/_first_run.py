@@ -71,6 +71,10 @@ PEER_S_PER_ROW = {
     "curvskel._kernels.raster._closed_holes": 1e-6,
     "curvskel._kernels.pixelgraph._grid_spacing": 1e-6,
     "curvskel._kernels.pixelgraph._grid_edges": 1e-6,
+    "curvskel._kernels.cellgrid._radix_order": 1e-7,
+    "curvskel._kernels.voxelgraph._largest_piece": 1e-6,
+    "curvskel._kernels.duplicates._duplicates": 1e-6,
+    "curvskel._kernels.window.window_radii": 1e-8,
 }
 
 #: The lock of the background warm-up and its record, in numba's cache folder for curvskel.

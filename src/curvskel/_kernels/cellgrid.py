@@ -17,6 +17,9 @@ from contextvars import ContextVar
 import numba
 import numpy as np
 
+from ._first_run import use_peer
+from .cells_numpy import radix_order_numpy
+
 __all__ = [
     "around_start",
     "around_walk",
@@ -292,7 +295,9 @@ def sort_cells(points, idx, edge, *, anchored: bool = True):
     bits = int(keys.max()).bit_length() if len(keys) else 0
     radix = bits <= _RADIX_BITS  # keys of a few digits (a grid of up to 2**44 cells): a radix sort
     if radix:
-        order, keys_sorted = _radix_order(keys, bits)
+        # a first run whose numba cache lacks the kernel may run its numpy peer (_first_run)
+        radix_order = radix_order_numpy if use_peer(_radix_order, len(keys)) else _radix_order
+        order, keys_sorted = radix_order(keys, bits)
     else:  # numpy's (vectorised) quicksort, then each cell's points put back in index order
         order = np.argsort(keys, kind="quicksort")
         keys_sorted = keys[order]

@@ -110,3 +110,26 @@ def column_pass_numpy(rows, valid, h, w, half, centre, evals, normals, counts, m
     evals[ok], normals[ok] = eig3_rows(
         m[:, 4] / n, m[:, 5] / n, m[:, 6] / n, m[:, 7] / n, m[:, 8] / n, m[:, 9] / n
     )
+
+
+def window_radii_numpy(points, valid, h, w, half, rows, out):
+    """:func:`.window.window_radii` (the same arguments, ``out`` written): the largest squared
+    distance to a valid pixel of the window (itself included), its square root; 0 for an invalid
+    pixel. A maximum of the same squares, so the same number in any order."""
+    rows = np.asarray(rows, dtype=np.int64)
+    valid = np.asarray(valid, dtype=bool)
+    r, c = np.divmod(rows, w)
+    best = np.zeros(len(rows))
+    for dr in range(-half, half + 1):
+        for dc in range(-half, half + 1):
+            rr, cc = r + dr, c + dc
+            t = np.flatnonzero((rr >= 0) & (rr < h) & (cc >= 0) & (cc < w))
+            j = rr[t] * w + cc[t]
+            keep = valid[j]
+            t, j = t[keep], j[keep]
+            i = rows[t]
+            dx = points[j, 0] - points[i, 0]
+            dy = points[j, 1] - points[i, 1]
+            dz = points[j, 2] - points[i, 2]
+            best[t] = np.maximum(best[t], dx * dx + dy * dy + dz * dz)
+    out[rows] = np.where(valid[rows], np.sqrt(best), 0.0)

@@ -21,6 +21,7 @@ import scipy.sparse as sp
 
 from .._kernels._first_run import use_peer
 from .._kernels.cellgrid import _index_dtype, cell_offsets, sort_cells, take_rows
+from .._kernels.cells_numpy import largest_piece_numpy
 from .._kernels.pixelgraph import _grid_edges, _grid_spacing
 from .._kernels.pixelgraph_numpy import grid_edges_numpy, grid_spacing_numpy
 from .._kernels.stats import median
@@ -178,7 +179,9 @@ def _leaf_cells(pts, idx, leaf):
     columns = cell_offsets(dims)[::3]
     forward = columns[columns + 1 > 0]  # the 4 columns after the voxel's own
     around = np.empty(len(keys_u), dtype=dtype)
-    largest = int(_largest_piece(keys_u, counts, forward, around))
+    # a first run whose numba cache lacks the kernel may run its numpy peer (_first_run)
+    piece = largest_piece_numpy if use_peer(_largest_piece, len(keys_u)) else _largest_piece
+    largest = int(piece(keys_u, counts, forward, around))
     return _Leaves(idx[order].astype(dtype), keys_u, starts, counts, dims, around, largest)
 
 

@@ -237,10 +237,15 @@ class Neighborhoods:
             rows = np.asarray(rows, dtype=np.int64)
             out = np.full(self.n_points, np.nan)
         if self.grid is not None and self._indptr is None:
+            from .._kernels._first_run import use_peer
             from .._kernels.window import window_radii
+            from .._kernels.window_numpy import window_radii_numpy
 
             valid, (h, w) = self.grid
-            window_radii(pts, valid, h, w, self.parameters["window"] // 2, rows, out)
+            half = self.parameters["window"] // 2
+            # a first run whose numba cache lacks the kernel may run its numpy peer (_first_run)
+            peer = use_peer(window_radii, len(rows) * (2 * half + 1) ** 2)
+            (window_radii_numpy if peer else window_radii)(pts, valid, h, w, half, rows, out)
         else:
             last = self.by_distance if self.by_distance is not None else np.zeros(0, dtype=np.bool_)
             farthest(pts, self.indptr, self.indices, rows, last, out)
