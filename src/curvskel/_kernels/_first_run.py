@@ -5,7 +5,10 @@ numba compiles a kernel at its first call (``benchmarks/speed/bench_compile.md``
 the k-NN search with its eigen-solver alone takes 8-9 CPU seconds to type and
 optimise, five times a warm analysis of a 10 000-point cloud). A kernel with a
 numpy peer (the same algorithm, bit for bit the kernel's results, tested
-against it) is run as that peer when all of these hold (:func:`use_peer`):
+against it) is run as that peer when all of these hold (:func:`use_peer`, called where the
+kernel is; the peers and their kernels: :data:`PEER_S_PER_ROW`, in :mod:`.knn_numpy`,
+:mod:`.window_numpy`, :mod:`.moments_numpy`, :mod:`.voxelgraph_numpy`, :mod:`.graph_numpy`,
+:mod:`.raster_numpy`, :mod:`.pixelgraph_numpy` and :mod:`.cells_numpy`):
 
 - numba's cache holds no version of it numba would load (the index of this
   source and this numba: :func:`._compile_estimate.missing`), and this process
@@ -55,26 +58,28 @@ __all__ = [
     "RECORD",
 ]
 
-#: CPU seconds per row of each peer, rounded up from the reference machine's (``benchmarks/speed/
-#: bench_compile.md``: the k-NN search of a 10 201-point sheet at k = 10, 16 and 30, 1.6-2.7e-5; the
-#: window passes of a 320 x 240 frame at half-widths 3-12, 1.4-2.5e-6 each; medians of 3, load ~10).
+#: CPU seconds per row of each peer (what a row is: the count its call site passes), about twice the
+#: reference machine's (``benchmarks/speed/bench_compile.md``, "The peers' cost": each peer on the
+#: arguments of the 10 201-point sheet's ``analyze()`` and of a 320 x 240 frame's ``analyze(window=
+#: "auto")``, process CPU, median of 3): the k-NN search 1.6-2.7e-5 a point, the window passes
+#: 1.4-2.5e-6 a pixel (session 3, load ~10); the rest measured 2026-12-25, load 5-11.
 PEER_S_PER_ROW = {
-    "curvskel._kernels.knn._knn": 3e-5,
-    "curvskel._kernels.window._row_pass": 2.5e-6,
+    "curvskel._kernels.knn._knn": 3e-5,  # a point searched
+    "curvskel._kernels.window._row_pass": 2.5e-6,  # a pixel
     "curvskel._kernels.window._column_pass": 2.5e-6,
-    "curvskel._kernels.radius._moments": 4e-5,
-    "curvskel._kernels.eigen._pca_visit": 2e-7,
-    "curvskel._kernels.voxelgraph._voxel_rows": 1e-6,
-    "curvskel._kernels.graph._tied_lengths": 1e-7,
-    "curvskel._kernels.graph._class_counts": 1e-8,
-    "curvskel._kernels.graph.bounded_dijkstra": 1e-6,
-    "curvskel._kernels.raster._closed_holes": 1e-6,
-    "curvskel._kernels.pixelgraph._grid_spacing": 1e-6,
-    "curvskel._kernels.pixelgraph._grid_edges": 1e-6,
-    "curvskel._kernels.cellgrid._radix_order": 1e-7,
-    "curvskel._kernels.voxelgraph._largest_piece": 1e-6,
-    "curvskel._kernels.duplicates._duplicates": 1e-6,
-    "curvskel._kernels.window.window_radii": 1e-8,
+    "curvskel._kernels.radius._moments": 4e-5,  # a point (2.3e-5)
+    "curvskel._kernels.eigen._pca_visit": 1.5e-7,  # a listed neighbour (6.3-7.6e-8)
+    "curvskel._kernels.voxelgraph._voxel_rows": 3e-7,  # an edge (1.25e-7)
+    "curvskel._kernels.graph._tied_lengths": 1e-8,  # an edge of the graph (1.4e-9)
+    "curvskel._kernels.graph._class_counts": 1e-8,  # an edge (2e-9)
+    "curvskel._kernels.graph.bounded_dijkstra": 1e-7,  # an edge of the graph (4.7-4.9e-8)
+    "curvskel._kernels.raster._closed_holes": 2e-6,  # a cell (8e-7, most of it per call)
+    "curvskel._kernels.pixelgraph._grid_spacing": 6e-7,  # a pixel (3.1e-7)
+    "curvskel._kernels.pixelgraph._grid_edges": 6e-7,  # a pixel of each pass (3.1e-7)
+    "curvskel._kernels.cellgrid._radix_order": 1e-7,  # a key (1.9e-8 at 10 000)
+    "curvskel._kernels.voxelgraph._largest_piece": 4e-6,  # a voxel (1.7e-6)
+    "curvskel._kernels.duplicates._duplicates": 2e-6,  # a point (1.1e-6)
+    "curvskel._kernels.window.window_radii": 1e-7,  # a pixel of a window (4.6e-8)
 }
 
 #: The lock of the background warm-up and its record, in numba's cache folder for curvskel.
