@@ -336,3 +336,40 @@ def test_the_window_radii_peer_is_the_kernel(holes):
         window_radii(pts, ok, h, w, half, rows, o1)
         window_radii_numpy(pts, ok, h, w, half, rows, o2)
         _equal(o1, o2)
+
+
+@pytest.mark.parametrize(("name", "pts", "leaf", "lengths"), list(_graphs())[::2])
+def test_the_ring_mean_peer_is_the_kernel(name, pts, leaf, lengths):
+    from curvskel._kernels.graph_numpy import ring_mean_all_numpy
+
+    g = adjacency_voxel(pts, leaf, lengths=lengths)
+    rng = np.random.default_rng(8)
+    values = rng.normal(size=g.shape[0]) * 10.0 ** rng.uniform(-3, 3, g.shape[0]) + 1e4
+    o1, o2 = np.empty(g.shape[0]), np.empty(g.shape[0])
+    graph.ring_mean_all(g.indptr, g.indices, values, o1)
+    ring_mean_all_numpy(g.indptr, g.indices, values, o2)
+    _equal(o1, o2)
+
+
+@pytest.mark.parametrize("name", list(_clouds()))
+def test_the_curvature_peer_is_the_kernel(name):
+    from curvskel._kernels.curvature_numpy import finish_numpy
+
+    pts = _clouds()[name]
+    n = len(pts)
+    rc = radius.RadiusCells.build(pts, np.arange(n), _radius_of(pts)[0], n)
+    evals, normals, sizes = rc.pca(pts)  # NaN rows, collinear and flat rows among them
+    evals[: n // 50] = [0.0, 0.0, 1.0]  # collinear: a middle eigenvalue of 0
+    sizes[n // 50 : n // 25] = 0  # empty rows: degenerate, not counted
+    for target, towards in (
+        (np.array([0.0, 0.0, 1.0]), False),
+        (np.array([0.3, -0.2, 0.0]), False),
+        (pts.mean(axis=0) + [0.0, 0.0, 2.0], True),
+    ):
+        runs = [
+            _run(f, pts, sizes, evals, normals.copy(), target, towards, np.empty(n))
+            for f in (eigen._finish, finish_numpy)
+        ]
+        assert runs[0][0] == runs[1][0]
+        _equal(runs[0][1][3], runs[1][1][3])  # normals
+        _equal(runs[0][1][6], runs[1][1][6])  # curvature

@@ -80,6 +80,8 @@ PEER_S_PER_ROW = {
     "curvskel._kernels.voxelgraph._largest_piece": 4e-6,  # a voxel (1.7e-6)
     "curvskel._kernels.duplicates._duplicates": 2e-6,  # a point (1.1e-6)
     "curvskel._kernels.window.window_radii": 1e-7,  # a pixel of a window (4.6e-8)
+    "curvskel._kernels.eigen._finish": 2e-7,  # a point (7.7e-8)
+    "curvskel._kernels.graph.ring_mean_all": 3e-8,  # an edge or point of each pass (1.1-1.3e-8)
 }
 
 #: The lock of the background warm-up and its record, in numba's cache folder for curvskel.

@@ -28,7 +28,12 @@ from scipy.sparse.csgraph import connected_components
 from ._first_run import use_peer
 from .cellgrid import _index_dtype
 from .edgelength import FLOAT32, STORED, STRUCTURE, edge_length, length_points
-from .graph_numpy import class_counts_numpy, dijkstra_numpy, tied_lengths_numpy
+from .graph_numpy import (
+    class_counts_numpy,
+    dijkstra_numpy,
+    ring_mean_all_numpy,
+    tied_lengths_numpy,
+)
 from .stats import median, order_statistic
 
 __all__ = [
@@ -430,8 +435,11 @@ class Smoother:
         """Smoothed ``values`` (given on every point) on every point."""
         cur = np.array(values, dtype=np.float64)  # a copy: the passes write into it
         nxt = np.empty_like(cur)
+        # a first run whose numba cache lacks the kernel may run its numpy peer (_first_run)
+        peer = use_peer(ring_mean_all, self.passes * (self.graph.nnz + len(cur)))
+        ring_mean = ring_mean_all_numpy if peer else ring_mean_all
         for _ in range(self.passes):
-            ring_mean_all(self.graph.indptr, self.graph.indices, cur, nxt)
+            ring_mean(self.graph.indptr, self.graph.indices, cur, nxt)
             cur, nxt = nxt, cur
         return cur
 

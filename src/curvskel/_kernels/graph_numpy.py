@@ -10,6 +10,8 @@ The same results, bit for bit (``tests/core/test_graph_numpy.py``):
 - the tied lengths come in the kernel's order (rows in order, each row's edges
   in order);
 - the class counts are ``np.bincount``'s integer counts;
+- the ring means are the kernel's sums, each row's in its order (the point's value, then its
+  neighbours' one at a time: all rows in step, longest first, never numpy's pairwise ``sum``);
 - the distances are scipy's Dijkstra (``scipy.sparse.csgraph.dijkstra``,
   ``limit``, ``min_only``) on those lengths: the same sums ``d + w`` and the
   same inclusive limit, and in floating point a node's distance does not depend
@@ -26,7 +28,13 @@ from scipy.sparse.csgraph import dijkstra
 
 from .edgelength import FLOAT32, STORED, STRUCTURE
 
-__all__ = ["edge_lengths", "tied_lengths_numpy", "class_counts_numpy", "dijkstra_numpy"]
+__all__ = [
+    "edge_lengths",
+    "tied_lengths_numpy",
+    "class_counts_numpy",
+    "dijkstra_numpy",
+    "ring_mean_all_numpy",
+]
 
 
 def edge_lengths(points, mode, i, j, w):
@@ -73,3 +81,16 @@ def dijkstra_numpy(indptr, indices, weights, points, mode, sources, limit, dist)
     g = sp.csr_matrix((lengths, indices, indptr), shape=(n, n))
     dist[:] = dijkstra(g, directed=True, indices=sources, limit=limit, min_only=True)
     return True
+
+
+def ring_mean_all_numpy(indptr, indices, values, out):
+    """:func:`.graph.ring_mean_all` (the same arguments, ``out`` written)."""
+    indptr = np.asarray(indptr, dtype=np.int64)
+    deg = np.diff(indptr)
+    acc = np.array(values, dtype=np.float64)
+    rows = np.argsort(-deg, kind="stable")  # longest first: step j's rows a prefix
+    first, d = indptr[rows], deg[rows]
+    live = len(d) - np.searchsorted(d[::-1], np.arange(int(d[0]) if len(d) else 0), side="right")
+    for j, c in enumerate(live.tolist()):
+        acc[rows[:c]] += values[indices[first[:c] + j]]
+    out[:] = acc / (deg + 1)  # the point itself counts

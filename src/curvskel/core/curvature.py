@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .._kernels._first_run import use_peer
+from .._kernels.curvature_numpy import finish_numpy
 from .._kernels.eigen import COLLINEAR_RTOL, _finish, pca_rows
 from .._validation import as_points
 from .neighbors import Neighborhoods
@@ -151,5 +153,7 @@ def compute_curvature(
             else np.asarray(direction, float).reshape(3)
         )
         target, towards = d, False
-    n_degenerate = _finish(pts, sizes, evals, normals, target, towards, curvature)
+    # a first run whose numba cache lacks the kernel may run its numpy peer (_first_run)
+    finish = finish_numpy if use_peer(_finish, n) else _finish
+    n_degenerate = finish(pts, sizes, evals, normals, target, towards, curvature)
     return CurvatureField(curvature, normals, evals, n_degenerate)
