@@ -30,9 +30,11 @@ from curvskel.simulate import dented_sheet
 SRC = Path(__file__).resolve().parents[1] / "src"
 
 #: A new process: ``eigen._finish`` (the curvature stage's kernel) without its cache, its
-#: compilation made 2 s longer; then the given code.
+#: compilation made 2 s longer, and no numpy peer standing in for it (``CURVSKEL_PEERS=0``: with
+#: its cache set aside, ``_kernels._first_run`` would run the peer instead); then the given code.
 _FORCED = """\
-import sys, time
+import os, sys, time
+os.environ["CURVSKEL_PEERS"] = "0"
 import numba.core.event as ev
 from numba.core.caching import NullCache
 from curvskel._kernels import eigen

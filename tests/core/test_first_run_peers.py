@@ -373,3 +373,29 @@ def test_the_curvature_peer_is_the_kernel(name):
         assert runs[0][0] == runs[1][0]
         _equal(runs[0][1][3], runs[1][1][3])  # normals
         _equal(runs[0][1][6], runs[1][1][6])  # curvature
+
+
+def test_every_peer_is_asked_for_where_its_kernel_runs(monkeypatch):
+    # the wiring: an analysis of a cloud and of a frame with windows asks the rule about every
+    # kernel of the table (a call site that calls its kernel directly would never run the peer)
+    import sys
+
+    import curvskel
+
+    asked = set()
+    rule = _first_run.use_peer
+
+    def spy(dispatcher, rows):
+        asked.add(_first_run._name(dispatcher))
+        return rule(dispatcher, rows)
+
+    for mod in list(sys.modules.values()):
+        if getattr(mod, "__name__", "").startswith("curvskel") and (
+            getattr(mod, "use_peer", None) is rule
+        ):
+            monkeypatch.setattr(mod, "use_peer", spy)
+    monkeypatch.setenv("CURVSKEL_PEERS", "always")
+    curvskel.analyze(_clouds()["dented sheet"], up=(0, 0, 1))
+    pts, (h, w) = _frame()
+    curvskel.analyze(pts.reshape(h, w, 3), window="auto")
+    assert set(_first_run.PEER_S_PER_ROW) <= asked
