@@ -147,14 +147,22 @@ def test_road_potholes_against_their_masks(shared_data, name):
             assert not truth[d.region.indices].any()
 
 
-def test_no_depth_beyond_the_cloud_on_a_partly_occluded_kinect_frame(shared_data):
+def test_no_depth_beyond_the_cloud_on_a_partly_occluded_kinect_frame(shared_data, monkeypatch):
     """PCL's milk-carton table scene (Kinect, 640 x 480, 2.5 m across): with `window="auto"`
     two candidates got quadric references, fitted to their rings, that ran off over the
     candidates: "dents" of -21.4 m and -19.2 m (and capture0001 a 1.18 m bulge) before a
-    curved reference had to interpolate. No depth may exceed the cloud's own extent."""
+    curved reference had to interpolate. No depth may exceed the cloud's own extent.
+
+    The frame is undeformed, and with the edge band (no depth read where the camera misreads
+    an edge) nothing is found on it; the quadric rule is checked with the band turned off,
+    where candidates beside the carton are still measured."""
+    import curvskel.core.scene as scene
+
     cloud = read_cloud(shared_data / "pcl_test" / "milk_cartoon_all_small_clorox.pcd")
     vp = cloud.points[cloud.valid]
     extent = float(np.linalg.norm(vp.max(axis=0) - vp.min(axis=0)))
+    assert _analyze(cloud, window="auto").n_deformations == 0
+    monkeypatch.setattr(scene, "edge_band", lambda *args, **kwargs: (None, 0))
     result = _analyze(cloud, window="auto")
     assert result.n_deformations >= 1
     depths = [abs(d.description.depth) for d in result.deformations]
