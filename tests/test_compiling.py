@@ -432,3 +432,28 @@ def test_the_notice_says_the_estimate():
     assert _terminal._about(7.4) == " (about 7 s)"
     assert _terminal._about(33.0) == " (about 35 s)"
     assert _terminal._about(100.0) == " (about 1.5 min)"
+
+
+def test_a_run_without_a_fixed_cameras_reference_loads_no_eagerly_compiled_kernel(sheet_file):
+    """``changetiles`` and ``blocknoise`` declare their signatures, so importing them compiles
+    (or loads) their kernels: only a frame against a fixed camera's reference needs them. A new
+    process analysing a cloud and an organized frame imports neither."""
+    code = (
+        "import sys, numpy as np, curvskel\n"
+        "from curvskel.simulate import Camera, Sphere, Trajectory, simulate_sequence\n"
+        f"curvskel.analyze(np.load({str(sheet_file)!r}), up=(0, 0, 1))\n"
+        "t = Trajectory(n_frames=3, approach=1, press=1, hold=1, release=0, max_depth=0.006)\n"
+        "seq = simulate_sequence(Sphere(0.02), t, sampling='camera',\n"
+        "    camera=Camera(width=120, height=90, fx=110.0), rng=0)\n"
+        "frame = seq.frames[t.peak_frame].cloud\n"
+        "curvskel.analyze(frame, window='auto')\n"
+        "print(sorted(m for m in sys.modules if m.endswith(('changetiles', 'blocknoise'))))\n"
+        "curvskel.analyze(frame, reference=seq.frames[0].cloud, window=5)\n"
+        "print(sorted(m for m in sys.modules if m.endswith(('changetiles', 'blocknoise'))))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=_env(), capture_output=True, text=True, check=True
+    ).stdout.splitlines()
+    assert out[-2] == "[]"
+    # the check can fail: against a fixed camera's reference its noise model loads its kernel
+    assert "curvskel._kernels.blocknoise" in out[-1]

@@ -49,7 +49,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .._kernels.changetiles import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
 from ._checks import _Options, options_key
 from ._pixel_noise import NOISE_BLOCK_FRACTION, depth_step
 from .change import OCCLUDER_SIGMAS, PixelReference
@@ -159,6 +158,10 @@ def _model(reference: PixelReference, nb_parameters: dict, window: int) -> _Mode
 
 def gate_test(reference: PixelReference, cloud, nb_parameters: dict, window: int) -> GateTest:
     """The gate's test of ``cloud`` (an organized frame of the reference's camera)."""
+    # imported here: its kernel has an explicit signature, so importing it compiles it, and a
+    # run without a fixed camera's reference never needs it
+    from .._kernels.changetiles import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
+
     m = _model(reference, nb_parameters, window)
     h, w = reference.shape
     tile = m.tile
