@@ -29,8 +29,8 @@ medians over all of them. ``--base`` interleaves the same runs of another tree
 ``CURVSKEL_PEERS=0`` (no numpy peer stands in for a kernel numba has not cached:
 :mod:`curvskel._kernels._first_run`). After a cold run in which a peer stood in,
 the background warm-up it started is waited for (its lock) before the warm runs,
-and its own seconds are reported apart. ``--costs`` writes the per-kernel
-compile CPU seconds of each API path (medians over the cold runs) as
+and its own seconds are reported apart. ``--costs`` (with ``--kernels-only``) writes the per-kernel
+compile CPU seconds of each API path (medians over the kernels-only cold runs) as
 ``curvskel._kernels._costs.PATHS``: the reference table of the first-run
 notice's estimate (:mod:`curvskel._kernels._compile_estimate`).
 """
@@ -235,7 +235,8 @@ def main(argv=None) -> int:
         "--costs",
         type=Path,
         default=None,
-        help="Write the per-kernel table of the notice's estimate here.",
+        help="Write the per-kernel table of the notice's estimate here (from the runs of "
+        "--kernels-only, which it needs: with the peers on, a peered kernel never compiles).",
     )
     ap.add_argument("--out", type=Path, default=None, help="Write the Markdown here.")
     ap.add_argument("--only", default=",".join(PATHS), help="Comma-separated paths.")
@@ -248,6 +249,8 @@ def main(argv=None) -> int:
         help="Also time this tree with CURVSKEL_PEERS=0 (no numpy peers), interleaved.",
     )
     args = ap.parse_args(argv)
+    if args.costs is not None and not args.kernels_only:
+        ap.error("--costs needs --kernels-only: with the peers on, a peered kernel never compiles")
     paths = [p for p in args.only.split(",") if p]
     src = args.src.resolve()
     from bench_analyze import machine_info
@@ -318,7 +321,7 @@ def main(argv=None) -> int:
                     med(sum(x[3] for x in c["compiled"]) for c in cs),
                 )
                 kernels[label + path] = _by_kernel(cs[0]["compiled"])
-                if not label:
+                if label == "kernels-only ":  # with peers, a peered kernel never compiles
                     per = defaultdict(list)
                     for c in cs:
                         for name, cpu in _cpu_by_kernel(c["compiled"]).items():
