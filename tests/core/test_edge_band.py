@@ -89,7 +89,8 @@ def test_no_band_without_an_organized_grid():
     assert edge_band(dataclasses.replace(cloud, shape=None), labels, None, None) == (None, 0)
 
 
-def test_a_misreading_wider_than_the_noise_is_no_dent_a_dent_beside_it_is():
+@pytest.mark.parametrize("window", [None, "auto"])
+def test_a_misreading_wider_than_the_noise_is_no_dent_a_dent_beside_it_is(window):
     """Table pixels misread 6, 4 and 3 deviations too far over the first 3 pixels beside the
     box and its shadow: read as 3 dents without the band, none with it. A 6 mm dent 30
     pixels wide just beside the box is still found, on its own points, with its depth (the
@@ -97,11 +98,11 @@ def test_a_misreading_wider_than_the_noise_is_no_dent_a_dent_beside_it_is():
     import curvskel.core.scene as scene
 
     misread = (6.0, 4.0, 3.0)
-    a = curvskel.analyze(_frame(misread)[0])
+    a = curvskel.analyze(_frame(misread)[0], window=window)
     assert a.parameters["scene"]["edge_band_px"] == 3
     assert a.n_deformations == 0
     cloud, _ = _frame(misread, dent=(80, 110, 0.006, 15))
-    found = curvskel.analyze(cloud)
+    found = curvskel.analyze(cloud, window=window)
     assert found.n_deformations >= 1
     assert all(d.description.kind == "dent" for d in found.deformations)
     v, u = np.divmod(np.arange(H * W), W)
@@ -112,7 +113,7 @@ def test_a_misreading_wider_than_the_noise_is_no_dent_a_dent_beside_it_is():
     # the same frames without the band: the misreading is reported
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(scene, "edge_band", lambda *args, **kwargs: (None, 0))
-        assert curvskel.analyze(_frame(misread)[0]).n_deformations >= 1
+        assert curvskel.analyze(_frame(misread)[0], window=window).n_deformations >= 1
 
 
 @pytest.mark.skipif(not (DATA / "pcl_data_mosd").is_dir(), reason="../shared/data absent")
