@@ -76,6 +76,26 @@ def test_the_band_is_as_wide_as_the_misreading(misread):
     assert not band[(u == 99 - len(misread)) & (v >= 70) & (v < 150)].any()
 
 
+def test_a_noiseless_frame_has_no_band_a_misread_one_has():
+    """Without noise the interior fit's residuals are rounding (1e-13 of the range): no band;
+    a misreading of 0.1 mm over 2 pixels is one."""
+    import dataclasses
+
+    cloud, labels = _frame()
+    v, u = np.divmod(np.arange(H * W), W)
+    box = (labels == 1).reshape(H, W)
+    z = np.where(box, 0.8, 1.0).reshape(-1)
+    rays = np.column_stack([(u - W / 2 + 0.5) / F, (v - H / 2 + 0.5) / F, np.ones(H * W)])
+    clean = rays * z[:, None]
+    clean[~cloud.valid] = np.nan
+    noiseless = dataclasses.replace(cloud, points=clean)
+    assert _band(noiseless, labels) == (None, 0)
+    beside = (labels == 0) & (u >= 98) & (u < 100) & (v >= 60) & (v < 160)
+    misread = clean.copy()
+    misread[beside] *= 1 + 1e-4 / np.linalg.norm(clean[beside], axis=1, keepdims=True)
+    assert _band(dataclasses.replace(cloud, points=misread), labels)[1] == 2
+
+
 def test_a_misreading_within_the_noise_makes_no_band():
     band, width = _band(*_frame((0.5, 0.3)))
     assert band is None and width == 0

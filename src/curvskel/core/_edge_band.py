@@ -33,7 +33,14 @@ from .._kernels.organized import fit_pinhole
 from ..cloud import PointCloud
 from .adjacency import JUMP_EDGE_RATIO
 
-__all__ = ["BAND_MAX_PX", "BAND_NOISE", "BAND_SIGMAS", "edge_band", "frame_camera"]
+__all__ = [
+    "BAND_MAX_PX",
+    "BAND_NOISE",
+    "BAND_RESOLUTION",
+    "BAND_SIGMAS",
+    "edge_band",
+    "frame_camera",
+]
 
 #: The widest band looked for, in pixels: half the correlation window of a structured-light
 #: or stereo depth camera (7-11 pixels wide for Kinect-class cameras) with room to spare.
@@ -45,6 +52,10 @@ BAND_SIGMAS = 4.0
 #: ... and by more than this many deviations of the interior's noise: where a pixel's
 #: misreading is smaller than its noise, the noise model still describes it.
 BAND_NOISE = 1.0
+#: The smallest misreading looked for, as a fraction of the range: a micrometre at a metre, far
+#: below any depth camera's noise (0.1 mm at a metre and more) and far above the rounding of
+#: the interior fit (1e-13 of the range on a noiseless frame, which would otherwise make a band).
+BAND_RESOLUTION = 1e-6
 #: Fewer edge pixels than this at a distance say nothing of it (its percentiles' errors are
 #: then 10 % of the noise or more).
 BAND_MIN_PIXELS = 100
@@ -100,7 +111,7 @@ def edge_band(
         residual = _interior_residual(lab, 1.0 / depth, dist, near)
         # from inverse depth to range: along the ray, in the cloud's units
         residual = (depth - 1.0 / (1.0 / depth - residual)) * rng / depth
-    width = _band_width(dist[near], residual[near])
+    width = _band_width(dist[near], residual[near], BAND_RESOLUTION * float(np.median(rng[near])))
     if width == 0:
         return None, 0
     return (dist < width).reshape(-1), width
@@ -197,18 +208,18 @@ def _interior_residual(lab, q, dist, near) -> NDArray[np.float64]:
     return out
 
 
-def _band_width(dist, residual) -> int:
+def _band_width(dist, residual, resolution: float) -> int:
     """The band's width: one more than the largest distance (pixels, below ``BAND_MAX_PX``)
     whose residuals' percentiles differ from those ``BAND_MAX_PX`` to ``2 BAND_MAX_PX`` in,
-    beyond their sampling error and by more than ``BAND_NOISE`` noise deviations (0: none
-    differs)."""
+    beyond their sampling error and by more than ``BAND_NOISE`` noise deviations, the noise
+    taken as ``resolution`` at least (0: none differs)."""
     ok = np.isfinite(residual)
     dist, residual = dist[ok], residual[ok]
     inside = residual[dist >= BAND_MAX_PX]
     if inside.size < BAND_MIN_PIXELS:
         return 0
     q_in = np.quantile(inside, _PERCENTILES)
-    sigma = 1.4826 * float(np.median(np.abs(inside - q_in[1])))
+    sigma = max(1.4826 * float(np.median(np.abs(inside - q_in[1]))), resolution)
     if not sigma > 0:
         return 0
     p = np.asarray(_PERCENTILES)
