@@ -29,8 +29,8 @@ from statistics import NormalDist
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels.organized import fit_pinhole
 from ..cloud import PointCloud
+from ._frame import camera_centre, frame_camera, neighbour_slices
 from .adjacency import JUMP_EDGE_RATIO
 
 __all__ = [
@@ -39,7 +39,6 @@ __all__ = [
     "BAND_RESOLUTION",
     "BAND_SIGMAS",
     "edge_band",
-    "frame_camera",
 ]
 
 #: The widest band looked for, in pixels: half the correlation window of a structured-light
@@ -62,15 +61,6 @@ BAND_MIN_PIXELS = 100
 _PERCENTILES = (0.1, 0.5, 0.9)
 
 
-def frame_camera(cloud: PointCloud):
-    """The pinhole ``(fx, fy, cx, cy)`` of an organized frame, seen from its viewpoint (None for
-    an unorganized cloud or a frame no pinhole fits)."""
-    if cloud.shape is None:
-        return None
-    o = np.zeros(3) if cloud.viewpoint is None else np.asarray(cloud.viewpoint, dtype=np.float64)
-    return fit_pinhole(cloud.points - o, cloud.valid, cloud.shape)
-
-
 def edge_band(
     cloud: PointCloud, labels, hidden, shadow: NDArray[np.bool_] | None, camera=None
 ) -> tuple[NDArray[np.bool_] | None, int]:
@@ -80,14 +70,13 @@ def edge_band(
     no band. ``hidden, shadow``: the shadows' invalid pixels placed on the surface they
     fall on, and per point whether it is one (:func:`curvskel.core._shadow.shadows`);
     ``camera``: the frame's ``(fx, fy, cx, cy)`` where already fitted
-    (:func:`~curvskel._kernels.organized.fit_pinhole`)."""
-
+    (:func:`~curvskel.core._frame.frame_camera`)."""
     if cloud.shape is None:
         return None, 0
     h, w = cloud.shape
-    o = np.zeros(3) if cloud.viewpoint is None else np.asarray(cloud.viewpoint, dtype=np.float64)
+    o = camera_centre(cloud)
     if camera is None:
-        camera = fit_pinhole(cloud.points - o, cloud.valid, cloud.shape)
+        camera = frame_camera(cloud)
     if camera is None:
         return None, 0
     lab = np.where(cloud.valid, np.asarray(labels).reshape(-1), -1).reshape(h, w)
@@ -98,7 +87,7 @@ def edge_band(
         flat = np.full(h * w, np.nan)
         flat[shadow] = np.linalg.norm(np.asarray(hidden, dtype=np.float64) - o, axis=1)
         placed = flat.reshape(h, w)
-        for here, there in _offsets(h, w):
+        for here, there in neighbour_slices(h, w):
             with np.errstate(invalid="ignore"):
                 farther = rng[here] >= placed[there] * (1.0 - JUMP_EDGE_RATIO / camera[0])
             edge[here] |= (lab[here] >= 0) & farther
@@ -126,7 +115,7 @@ def _distance_within(lab, edge, limit: int) -> NDArray[np.int64]:
     front = edge.copy()
     for k in range(1, limit):
         grown = np.zeros((h, w), dtype=bool)
-        for here, there in _offsets(h, w):
+        for here, there in neighbour_slices(h, w):
             grown[here] |= front[there] & (lab[here] == lab[there])
         front = grown & (dist == limit) & (lab >= 0)
         if not front.any():
@@ -135,22 +124,11 @@ def _distance_within(lab, edge, limit: int) -> NDArray[np.int64]:
     return dist
 
 
-def _offsets(h: int, w: int):
-    """``(here, there)`` slice pairs of the 8 neighbours: ``there`` is ``here`` moved one pixel."""
-    for di in (-1, 0, 1):
-        for dj in (-1, 0, 1):
-            if di or dj:
-                yield (
-                    (slice(max(0, -di), h - max(0, di)), slice(max(0, -dj), w - max(0, dj))),
-                    (slice(max(0, di), h - max(0, -di)), slice(max(0, dj), w - max(0, -dj))),
-                )
-
-
 def _occluded_edge(lab, rng, jump_per_range) -> NDArray[np.bool_]:
     """Pixels of a surface beside (8-neighbours) a pixel of another surface nearer to the
     camera by more than a depth jump (``JUMP_EDGE_RATIO`` pixel spacings at its range)."""
     edge = np.zeros(lab.shape, dtype=bool)
-    for here, there in _offsets(*lab.shape):
+    for here, there in neighbour_slices(*lab.shape):
         a, b = lab[here], lab[there]
         with np.errstate(invalid="ignore"):
             nearer = rng[there] < rng[here] * (1.0 - jump_per_range)

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._frame import neighbour_slices
+
 __all__ = ["occluders"]
 
 
@@ -26,9 +28,9 @@ def occluders(near, both, graph, shape, detached_share):
     attached = np.zeros(n + 1)
     idx = np.arange(h * w).reshape(h, w)
     outside = both & ~near
-    for di, dj in ((0, 1), (1, 0), (1, 1), (1, -1), (0, -1), (-1, 0), (-1, -1), (-1, 1)):
-        a = idx[max(0, -di) : h - max(0, di), max(0, -dj) : w - max(0, dj)].ravel()
-        b = a + di * w + dj
+    # the counts are sums of ones: exact in any order of the neighbours
+    for here, there in neighbour_slices(h, w):
+        a, b = idx[here].ravel(), idx[there].ravel()
         sel = near[a] & outside[b]
         a, b = a[sel], b[sel]
         if a.size == 0:

@@ -19,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels.organized import fit_pinhole
 from ..cloud import PointCloud
+from ._frame import camera_centre, frame_camera, neighbour_slices
 
 __all__ = ["shadow_points", "shadows"]
 
@@ -59,9 +59,9 @@ def _shadows(cloud: PointCloud, labels, camera=None):
     if cloud.shape is None or cloud.n_valid == cloud.n_points:
         return None
     h, w = cloud.shape
-    o = np.zeros(3) if cloud.viewpoint is None else np.asarray(cloud.viewpoint, dtype=np.float64)
+    o = camera_centre(cloud)
     if camera is None:  # an organized PCD has no intrinsics
-        camera = fit_pinhole(cloud.points - o, cloud.valid, cloud.shape)
+        camera = frame_camera(cloud)
     if camera is None:
         return None
     holes, n = ndimage.label(~cloud.valid.reshape(h, w), structure=np.ones((3, 3), dtype=bool))
@@ -71,14 +71,10 @@ def _shadows(cloud: PointCloud, labels, camera=None):
     rng = np.linalg.norm(cloud.points - o, axis=1)
     index = np.arange(h * w).reshape(h, w)
     borders = []
-    for di in (-1, 0, 1):  # each valid pixel of a surface beside a hole, once per hole
-        for dj in (-1, 0, 1):
-            if di == 0 and dj == 0:
-                continue
-            a = holes[max(0, di) : h + min(0, di), max(0, dj) : w + min(0, dj)]
-            b = index[max(0, -di) : h + min(0, -di), max(0, -dj) : w + min(0, -dj)]
-            sel = (a > 0) & (labels[b] >= 0)
-            borders.append(np.column_stack([a[sel], b[sel]]))
+    for here, there in neighbour_slices(h, w):  # each surface pixel beside a hole, per hole
+        a, b = holes[there], index[here]
+        sel = (a > 0) & (labels[b] >= 0)
+        borders.append(np.column_stack([a[sel], b[sel]]))
     pairs = np.unique(np.concatenate(borders), axis=0)
     hole_ids, surf_ids, ranges = pairs[:, 0], labels[pairs[:, 1]], rng[pairs[:, 1]]
     depth = np.full(n + 1, np.nan)

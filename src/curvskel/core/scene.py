@@ -9,7 +9,8 @@ import numpy as np
 
 from .._kernels.compiling import method_clock
 from ..cloud import PointCloud
-from ._edge_band import edge_band, frame_camera
+from ._edge_band import edge_band
+from ._frame import frame_camera
 from ._shadow import shadows
 from ._surround import Others
 from .adjacency import JUMP_EDGE_RATIO
