@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import pytest
+from live_press import write_press
 
-from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence, write_sequence
+from curvskel.simulate import Trajectory
 
 #: Frames of the shared press: 2 before contact, 3 pressing, 2 held, 1 released.
 PRESS_FRAMES = 8
@@ -16,15 +17,7 @@ def scene(tmp_path_factory):
     traj = Trajectory(
         n_frames=PRESS_FRAMES, approach=2, press=3, hold=2, release=1, max_depth=0.008
     )
-    sim = simulate_sequence(
-        [Sphere(0.02)],
-        traj,
-        sheet=Sheet(size=(0.2, 0.2)),
-        sampling="camera",
-        camera=Camera(width=160, height=120, fx=200.0, distance=0.3),
-        rng=3,
-    )
     folder = tmp_path_factory.mktemp("scene")
-    write_sequence(sim, folder)
+    write_press(folder, traj)
     assert len(list(folder.glob("frame_*.pcd"))) == PRESS_FRAMES
     return folder

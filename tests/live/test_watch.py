@@ -13,9 +13,10 @@ import warnings
 
 import numpy as np
 import pytest
+from live_press import write_press
 
 from curvskel.sequence import analyze_sequence
-from curvskel.simulate import Camera, Sheet, Sphere, Trajectory, simulate_sequence, write_sequence
+from curvskel.simulate import Trajectory
 
 OPTS = ["--reference", "first:2", "--window", "auto"]
 #: Header stamp of frame i: T0 + i / 30 s.
@@ -45,16 +46,8 @@ def _watch(*args, **kw):
 @pytest.fixture(scope="module")
 def press(tmp_path_factory):
     traj = Trajectory(n_frames=10, approach=2, press=4, hold=2, release=2, max_depth=0.008)
-    sim = simulate_sequence(
-        [Sphere(0.02)],
-        traj,
-        sheet=Sheet(size=(0.2, 0.2)),
-        sampling="camera",
-        camera=Camera(width=160, height=120, fx=200.0, distance=0.3),
-        rng=3,
-    )
     scene = tmp_path_factory.mktemp("scene")
-    write_sequence(sim, scene)
+    sim = write_press(scene, traj)
     files = sorted(scene.glob("frame_*.pcd"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
