@@ -213,10 +213,10 @@ def _shadowed_frame():
 
 
 def test_a_shadow_between_two_surfaces_is_placed_on_the_farther_one_a_dropout_is_not():
-    from curvskel.core._shadow import shadow_points
+    from curvskel.core._shadow import shadows
 
     cloud, labels, (u, v, f) = _shadowed_frame()
-    pts = shadow_points(cloud, labels)
+    pts = shadows(cloud, labels)[0]
     band = (u >= 80) & (u < 88)
     assert len(pts) == int(band.sum())  # the shadow, not the dropout inside the table
     # each on its ray at the table's median range beside the hole (the farther surface)
@@ -233,11 +233,11 @@ def test_a_shadow_between_two_surfaces_is_placed_on_the_farther_one_a_dropout_is
 def test_no_shadow_without_a_pinhole_or_an_organized_grid():
     import dataclasses
 
-    from curvskel.core._shadow import shadow_points
+    from curvskel.core._shadow import shadows
 
     cloud, labels, _ = _shadowed_frame()
     scrambled = cloud.points.copy()
     ok = cloud.valid
     scrambled[ok] = scrambled[ok][np.random.default_rng(0).permutation(int(ok.sum()))]
-    assert len(shadow_points(dataclasses.replace(cloud, points=scrambled), labels)) == 0
-    assert len(shadow_points(dataclasses.replace(cloud, shape=None), labels)) == 0
+    assert len(shadows(dataclasses.replace(cloud, points=scrambled), labels)[0]) == 0
+    assert len(shadows(dataclasses.replace(cloud, shape=None), labels)[0]) == 0

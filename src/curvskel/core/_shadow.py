@@ -22,23 +22,18 @@ from numpy.typing import NDArray
 from ..cloud import PointCloud
 from ._frame import camera_centre, frame_camera, neighbour_slices
 
-__all__ = ["shadow_points", "shadows"]
-
-
-def shadow_points(cloud: PointCloud, labels) -> NDArray[np.float64]:
-    """The invalid pixels of ``cloud`` (an organized frame) in holes bordered by two surfaces
-    or more of ``labels`` (per point, -1 for none), each placed along its ray at the median
-    range of the farthest of those surfaces' border pixels; ``(0, 3)`` for an unorganized
-    cloud, a frame whose valid pixels no pinhole fits (:func:`~curvskel._kernels.organized.fit_pinhole`),
-    or one without such holes."""
-    return shadows(cloud, labels)[0]
+__all__ = ["shadows"]
 
 
 def shadows(
     cloud: PointCloud, labels, camera=None
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_] | None]:
-    """:func:`shadow_points`, and per point whether it is one of those invalid pixels (None
-    where there are none). ``camera``: the frame's ``(fx, fy, cx, cy)`` where already fitted."""
+    """The invalid pixels of ``cloud`` (an organized frame) in holes bordered by two surfaces
+    or more of ``labels`` (per point, -1 for none), each placed along its ray at the median
+    range of the farthest of those surfaces' border pixels (``(0, 3)`` for an unorganized
+    cloud, a frame whose valid pixels no pinhole fits, or one without such holes), and per
+    point whether it is one of those pixels (None where there are none). ``camera``: the
+    frame's ``(fx, fy, cx, cy)`` where already fitted (:func:`~curvskel.core._frame.frame_camera`)."""
     found = _shadows(cloud, labels, camera)
     if found is None:
         return np.empty((0, 3)), None
@@ -53,7 +48,7 @@ def shadows(
 
 def _shadows(cloud: PointCloud, labels, camera=None):
     """``(camera centre, (fx, fy, cx, cy), the shadow pixels, per pixel the range to place
-    them at)``, or None (see :func:`shadow_points`)."""
+    them at)``, or None (see :func:`shadows`)."""
     from scipy import ndimage
 
     if cloud.shape is None or cloud.n_valid == cloud.n_points:
