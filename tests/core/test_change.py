@@ -109,6 +109,43 @@ def test_an_occluder_is_left_out_and_counted_a_bulge_is_measured():
     assert result.n_deformations == 1 and result.deformations[0].description.kind == "bulge"
 
 
+def test_the_reference_surface_beside_another_surface_is_the_sheets_own():
+    """A rod 14 cm in front of the sheet, static: a frame with fresh noise against the reference
+    moves no sheet pixel beyond the noise of the difference. A pixel window beside the rod holds
+    the rod's pixels; their centroid lay off the sheet by their depth, which read as 7 mm of
+    displacement beside the rod (base fcc7f4d: 28-61 pixels past 6 sigma)."""
+    v, u = np.mgrid[0:H, 0:W]
+    sigma = KINECT * 0.5**2  # one pixel's range noise on the sheet
+    for half in (8, 20):
+        rod = ((np.abs(v - 60) <= half) & (np.abs(u - 80) <= half // 2)).ravel()
+        z = np.where(rod, 0.36, _sheet_depth())
+        result = _analyze(_noisy(_frame(z), 2), reference=_noisy(_frame(z), 1), window=9)
+        d = result.displacement[np.isfinite(result.displacement) & ~rod]
+        # the difference of two pixels' noise, sqrt(2) sigma, over ~19 000 pixels: within 6 sigma
+        assert np.abs(d).max() < 6.0 * sigma, half
+        assert result.n_deformations == 0
+
+
+def test_a_press_that_moves_most_of_the_view_is_found_against_the_measured_noise():
+    """A broad dent (a Gaussian 50 pixels wide on a 120 x 160 frame, its middle hidden by the
+    tool) moves most of the sheet: the spread of its own displacement is the press's, not the
+    noise's, and a candidate test against that spread found none (base fcc7f4d: 0 of 4 such
+    dents, 1.5-4 mm deep). Against the noise the camera's pixels measure, it is one dent as deep
+    as its deepest visible point, within the noise."""
+    v, u = np.mgrid[0:H, 0:W]
+    hidden = ((v - 60) ** 2 + (u - 80) ** 2 <= 15**2).ravel()
+    ref = _noisy(_frame(_sheet_depth()), 1)
+    dent = _noisy(_frame(_sheet_depth(0.003, sigma_px=50.0)), 2)
+    pts = np.where(hidden[:, None], np.nan, dent.points)
+    frame = dataclasses.replace(dent, points=pts, valid=dent.valid & ~hidden)
+    result = _analyze(frame, reference=ref)
+    assert result.n_deformations == 1
+    d = result.deformations[0].description
+    seen = 0.003 * np.exp(-(15.0**2) / (2 * 50.0**2))  # at the edge of the hidden disc
+    sigma = KINECT * 0.5**2
+    assert d.kind == "dent" and abs(-d.depth - seen) < 2.0 * sigma
+
+
 def test_depth_step_found_in_rounded_depth():
     z = 0.5 + 0.05 * np.random.default_rng(0).random(20_000)
     assert np.median(depth_step(np.round(z / 1e-3) * 1e-3)) == pytest.approx(1e-3, rel=1e-6)

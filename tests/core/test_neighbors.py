@@ -789,3 +789,31 @@ def test_take_rows_is_numpy_row_indexing():
     np.testing.assert_array_equal(
         take_rows(wide, np.arange(300)[::-1]), wide[::-1].astype(np.float64)
     )
+
+
+@pytest.mark.parametrize("kind", ["window", "radius", "knn"])
+def test_uniform_is_whether_every_neighbour_has_the_points_label(kind):
+    """`Neighborhoods.uniform` against the rows listed and compared label by label, with labels
+    large enough that their squares reach 1e12 and invalid points among them."""
+    rng = np.random.default_rng(5)
+    h, w = 24, 30
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    pts = np.column_stack([u.ravel(), v.ravel(), 0.05 * rng.standard_normal(h * w)])
+    valid = rng.random(h * w) > 0.1
+    # blocks of labels, some of them -1 and some near 1e6, so that most rows hold one label
+    labels = ((v // 8) * 4 + (u // 8)).ravel().astype(np.int64)
+    labels = np.where(labels % 3 == 0, 10**6 - labels, labels)
+    labels[labels == 5] = -1
+    if kind == "window":
+        nb = neighbors_window(valid, (h, w), 5)
+    elif kind == "radius":
+        nb = neighbors_radius(pts, 2.3, valid=valid)
+    else:
+        nb = neighbors_knn(pts, 9, valid=valid)
+    got = nb.uniform(labels)
+    want = np.zeros(h * w, dtype=bool)
+    for i in range(h * w):
+        row = nb[i]
+        want[i] = row.size > 0 and bool(np.all(labels[row] == labels[i]))
+    np.testing.assert_array_equal(got[valid], want[valid])
+    assert 0.2 < want[valid].mean() < 0.95  # both answers are tested

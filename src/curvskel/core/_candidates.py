@@ -43,19 +43,27 @@ def _candidates(curvature, labels, n_curvature, radius, median_c=None, sigma=Non
     return out
 
 
-def _displacement_candidates(candidates, hs, ok, graph, min_points):
+def _displacement_candidates(candidates, hs, ok, graph, min_points, noise=None):
     """Add, after the curvature candidates, the connected patches where the smoothed
-    displacement from a reference stands ``DISPLACEMENT_SEED_SIGMAS`` robust deviations
-    out of its own noise and that no curvature candidate touches.
+    displacement from a reference stands ``DISPLACEMENT_SEED_SIGMAS`` deviations of its noise
+    out of its median and that no curvature candidate touches.
 
     A shallow press moves the surface long before it bends it measurably: with
-    a reference scan, the displacement sees it first.
+    a reference scan, the displacement sees it first. The noise is ``noise``, per point the
+    smoothed displacement's as a fixed camera measures it on the difference (locally, from
+    neighbouring pixels: :mod:`curvskel.core.change`); else the robust spread of ``hs``
+    itself, which a press that moves much of the view (a half-space's fall-off, as 1/r)
+    widens past the noise, hiding the press it comes from. The median stays the zero: a
+    depth camera's frames drift by a common offset.
     """
     v = hs[ok]
     med = median(v)
-    sigma = MAD_TO_SIGMA * median(np.abs(v - med))
-    if sigma <= 0:
-        return candidates
+    if noise is not None and bool(np.all(noise[ok] > 0)):
+        sigma = noise
+    else:
+        sigma = MAD_TO_SIGMA * median(np.abs(v - med))
+        if sigma <= 0:
+            return candidates
     out = candidates.copy()
     next_label = int(candidates.max()) + 1 if candidates.size else 0
     pieces = np.empty(len(hs), dtype=np.int32)

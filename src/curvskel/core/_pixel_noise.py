@@ -2,9 +2,9 @@
 
 Quantized depth shows its step in the values present (:func:`depth_step`); the noise of a
 frame's difference from its reference is measured per block of the image, robustly, from the
-differences of neighbouring pixels (which a smooth deformation barely changes); and
-:class:`NoisyFootprint` attaches that measured noise to the surface the footprint test reads
-(:mod:`curvskel.core.change` measures it, :mod:`curvskel.core._refnoise` reads it on a ring).
+differences of neighbouring pixels (which a smooth deformation barely changes)
+(:mod:`curvskel.core.change` measures it; :mod:`curvskel.core._refnoise` attaches it to the
+surface the candidates and the footprint test read).
 """
 
 from __future__ import annotations
@@ -14,40 +14,13 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels.stats import MAD_TO_SIGMA, median
+from .._kernels.stats import median
 
-__all__ = ["NoisyFootprint", "depth_step"]
+__all__ = ["depth_step"]
 
 #: The local noise of the difference is measured in square blocks of this fraction of the
 #: image's shorter side (8 x 8 blocks over a frame).
 NOISE_BLOCK_FRACTION = 1.0 / 8.0
-
-
-class NoisyFootprint:
-    """The footprint stage of :func:`~curvskel.core.regions.find_regions` (its ``footprint=``)
-    with a fixed camera's measured noise attached to the surface: ``noise`` and ``frame_noise``
-    per point (as :meth:`PixelReference.displacement` returns them), and what the surface's
-    smoother leaves of unit white noise, measured once."""
-
-    def __init__(self, noise, frame_noise):
-        self.noise, self.frame_noise, self._attached = noise, frame_noise, None
-
-    def __call__(self, surface, members, radius):
-        import dataclasses as dc
-
-        from ._refnoise import RefNoise
-        from .footprint import measure_footprint
-
-        if self._attached is None:
-            ok = surface.valid
-            white = np.where(ok, np.random.default_rng(0).standard_normal(len(ok)), 0.0)
-            s = surface.smoother(white)[ok]
-            gain = float(MAD_TO_SIGMA * median(np.abs(s))) if s.size else 1.0
-            raw = np.where(ok, np.nan_to_num(self.noise), 0.0)
-            self._attached = RefNoise(raw, np.where(ok, np.nan_to_num(self.frame_noise), 0.0), gain)
-        return measure_footprint(
-            dc.replace(surface, displacement_noise=self._attached), members, radius
-        )
 
 
 def depth_step(z, valid=None) -> NDArray[np.float64]:

@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from .._kernels.stats import MAD_TO_SIGMA, median
 
-__all__ = ["RefNoise", "ring_noise", "own_noise", "smoothed_floor"]
+__all__ = ["RefNoise", "attach", "ring_noise", "own_noise", "smoothed_floor"]
 
 
 class RefNoise(NamedTuple):
@@ -26,6 +26,23 @@ class RefNoise(NamedTuple):
     raw: NDArray[np.float64]
     frame: NDArray[np.float64]
     gain: float
+
+    @property
+    def smoothed(self) -> NDArray[np.float64]:
+        """Per point the smoothed displacement's noise (0 where unknown)."""
+        return self.gain * self.raw
+
+
+def attach(smoother, valid, noise, frame_noise) -> RefNoise:
+    """The :class:`RefNoise` of ``noise`` and ``frame_noise`` (per point, as
+    :meth:`~curvskel.core.change.PixelReference.displacement` returns them) on a surface whose
+    smoother is ``smoother``: its gain on unit white noise, measured once."""
+    ok = np.asarray(valid, dtype=bool)
+    white = np.where(ok, np.random.default_rng(0).standard_normal(len(ok)), 0.0)
+    s = smoother(white)[ok]
+    gain = float(MAD_TO_SIGMA * median(np.abs(s))) if s.size else 1.0
+    raw = np.where(ok, np.nan_to_num(noise), 0.0)
+    return RefNoise(raw, np.where(ok, np.nan_to_num(frame_noise), 0.0), gain)
 
 
 def ring_noise(surface, h, rim) -> float:

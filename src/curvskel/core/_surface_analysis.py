@@ -19,7 +19,6 @@ from .._version import __version__
 from ..cloud import PointCloud
 from ..io import as_cloud
 from ._checks import _Options
-from ._pixel_noise import NoisyFootprint
 from ._stages import _first_stages, _noise_curvature, _Scale, _timed
 from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
 from .curvature import compute_curvature
@@ -195,9 +194,8 @@ def _analyze_cloud(
                 displacement=displacement,
                 scales=scales,
                 noise=local.noise,
-                footprint=measure_footprint
-                if displacement_noise is None
-                else NoisyFootprint(*displacement_noise),
+                footprint=measure_footprint,
+                displacement_noise=displacement_noise,
                 survey=(
                     plan.region_numbers()
                     if plan is not None

@@ -33,9 +33,8 @@ from numpy.typing import NDArray
 from .._kernels.stats import MAD_TO_SIGMA, median
 from ..cloud import PointCloud
 from ..errors import CurvskelWarning
-from ._pixel_noise import (  # noqa: F401 - NoisyFootprint, depth_step and the block size are this module's too
+from ._pixel_noise import (  # noqa: F401 - depth_step and the block size are this module's too
     NOISE_BLOCK_FRACTION,
-    NoisyFootprint,
     _block_median,
     _block_noise,
     depth_step,
@@ -44,7 +43,6 @@ from ._pixel_noise import (  # noqa: F401 - NoisyFootprint, depth_step and the b
 __all__ = [
     "PixelReference",
     "PixelChange",
-    "NoisyFootprint",
     "pixel_reference",
     "match_reference",
     "depth_step",
@@ -308,6 +306,10 @@ class PixelReference:
             if smooth.any():  # the centroids cost a pass over every neighbourhood: only when used
                 centroids = nb.means(cloud.points)
                 smooth &= np.isfinite(centroids).all(axis=1)
+                if "surfaces" in self._normals:
+                    # A pixel window is no ball: beside the tool it holds the tool's pixels, and
+                    # their centroid lies off the surface by their depth, however flat they are.
+                    smooth &= nb.uniform(self._normals["surfaces"])
                 anchor = np.where(smooth[:, None], centroids, self.points)
             offset = np.einsum("ij,ij->i", np.nan_to_num(anchor), n)
             self._normals[key] = (n, offset, smooth)
@@ -337,7 +339,10 @@ class PixelReference:
         if "surfaces" not in self._normals or self._normals.get("surfaces-key") != key:
             self._normals["surfaces"] = np.asarray(surfaces(self.cloud()), dtype=np.int32)
             self._normals["surfaces-key"] = key
-            self._normals.pop("interior", None)  # of the surfaces found before
+            # what was made of the surfaces found before (or of none): the interior, the
+            # tangent planes (:meth:`surface`) and the change gate's models of them
+            for made in [k for k in self._normals if k == "interior" or isinstance(k, tuple)]:
+                del self._normals[made]
 
     def joint(self, graph, change: PixelChange):
         """``graph`` (the frame's pixel graph) with only the edges between pixels of one surface in

@@ -218,6 +218,19 @@ class Neighborhoods:
         out[sizes == 0] = np.nan
         return out
 
+    def uniform(self, labels) -> NDArray[np.bool_]:
+        """Whether each point's neighbourhood holds one value of the integer ``labels`` only,
+        its own (False for empty rows): the mean of the labels and of their squares over the
+        neighbourhood are the point's own exactly when every label there is. A label's
+        square is an integer below 2**53 and any two labels differ by at least 1, so float
+        round-off (relative 1e-16) never reaches the 1/size a single other label makes."""
+        lab = np.asarray(labels, dtype=np.float64)
+        m = self.means(np.column_stack([lab, lab * lab, np.zeros_like(lab)]))
+        tol = 0.5 / np.maximum(self.sizes, 1)
+        with np.errstate(invalid="ignore"):
+            same = (np.abs(m[:, 0] - lab) < tol) & (m[:, 1] - m[:, 0] * m[:, 0] < tol)
+        return same & np.isfinite(m[:, 0])
+
     def radii(self, points, rows=None) -> NDArray[np.float64]:
         """Distance from each point to its farthest neighbour (0 for empty rows).
 

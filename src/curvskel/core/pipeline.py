@@ -310,31 +310,14 @@ def _analyze(
     # The orientation's warning waits for the result, so that a failing analysis gives only its error.
     orient = orientation(cloud, up=options.up, viewpoint=options.viewpoint, warn=False)
     cloud = orient.apply(cloud)
-    probe = functools.partial(
-        _crease_probe,
-        k=options.k,
-        radius=options.radius,
-        window=options.window,
-        scale=options.scale,
-        rng=options.rng,
-    )
+    probe = _probe(options)
     change = seen = None
     if reference is not None:  # a frame of a fixed camera is compared pixel against pixel
         reference, change = match_reference(reference, cloud)
         if change is not None and method != "paper":
             # The pixels are compared within one surface of each image; the reference's
             # surfaces are found once, the frame's each time.
-            surfaces = functools.partial(
-                scene_surfaces, probe=probe, min_points=options.min_points, rng=options.rng
-            )
-            reference.segment(
-                surfaces,
-                key=options_key(
-                    tuple(getattr(options, f) for f in ("k", "radius", "window", "scale", "rng"))
-                    + (options.min_points,)
-                ),
-            )
-            change = dataclasses.replace(change, surfaces=surfaces(cloud))
+            change = dataclasses.replace(change, surfaces=_segmented(reference, options)(cloud))
         if change is not None:
             # Only the pixels seen in both images and not behind an occluder are analysed; the
             # frame's other points stand for the scene's other surfaces.
@@ -382,6 +365,34 @@ def _analyze(
     )
     warn_if_unsaid(orient)
     return result
+
+
+def _probe(options: _Options):
+    """The crease probe of the scene's surfaces at the call's scale."""
+    return functools.partial(
+        _crease_probe,
+        k=options.k,
+        radius=options.radius,
+        window=options.window,
+        scale=options.scale,
+        rng=options.rng,
+    )
+
+
+def _segmented(reference: PixelReference, options: _Options):
+    """Find ``reference``'s surfaces once per scale and options (:meth:`PixelReference.segment`);
+    the function that finds a frame's."""
+    surfaces = functools.partial(
+        scene_surfaces, probe=_probe(options), min_points=options.min_points, rng=options.rng
+    )
+    reference.segment(
+        surfaces,
+        key=options_key(
+            tuple(getattr(options, f) for f in ("k", "radius", "window", "scale", "rng"))
+            + (options.min_points,)
+        ),
+    )
+    return surfaces
 
 
 def _analyze_part(cloud: PointCloud, reference: PixelReference, options: _Options) -> Analysis:

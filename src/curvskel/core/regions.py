@@ -16,6 +16,7 @@ from .._kernels.graph import Smoother, edge_median, mask_components, on_boundary
 from .._validation import check_positive, check_positive_int, finite_rows
 from ._candidates import _candidates, _displacement_candidates
 from ._claims import RING_INSIDE_FRACTION, _measure_all, _reject, _split_all  # noqa: F401 - the constant too
+from ._refnoise import attach
 from .footprint import (  # noqa: F401 - the constants are part of this module's interface
     CURVED_RIM_SIGMAS,
     DEPTH_SIGMAS,
@@ -256,6 +257,7 @@ def find_regions(
     survey: RegionNumbers | None = None,
     heights=None,
     others=None,
+    displacement_noise=None,
 ) -> RegionSearch:
     """Deformations of the surface: curvature candidates turned into measured footprints.
 
@@ -313,6 +315,11 @@ def find_regions(
     others : Others or (B, 3) array_like of float, optional
         The scene's other surfaces (and the camera that saw them): a candidate whose reference ring they take
         the place of over more than ``RING_GAP_DEG`` is rejected (:mod:`curvskel.core._surround`).
+    displacement_noise : tuple of two (N,) array_like of float, optional
+        With ``displacement``, a fixed camera's measured noise of it and the frame's own share
+        (as :meth:`~curvskel.core.change.PixelReference.displacement` returns them): the
+        displacement's candidates and every footprint are tested against it
+        (:mod:`curvskel.core._refnoise`). Default: the displacement's robust spread.
 
     Returns
     -------
@@ -393,6 +400,7 @@ def find_regions(
         edge=survey.edge,
         heights=heights,
         others=others,
+        displacement_noise=displacement_noise,
     )
     n_valid = int(np.count_nonzero(ok)) if survey.n_valid is None else survey.n_valid
     queue = _queue(
@@ -431,10 +439,11 @@ def _surface(
     edge=None,
     heights=None,
     others=None,
+    displacement_noise=None,
 ):
     """The :class:`~curvskel.core.footprint.Surface` every candidate is measured on; with
     ``displacement``, its own candidates added after the curvature's (whose
-    number is returned too)."""
+    number is returned too), and its measured noise attached."""
     graph = sp.csr_matrix(adjacency)
     ring_mean = Smoother(graph, SMOOTHING_PASSES, points=pts)
     h_ref = (
@@ -446,9 +455,19 @@ def _surface(
         None  # the displacement is smoothed once, for its seeds and every candidate's footprint
     )
     n_curv = int(candidates.max()) + 1 if candidates.size else 0
+    measured = None
     if h_ref is not None:
         hs_ref = ring_mean(h_ref)
-        candidates = _displacement_candidates(candidates, hs_ref, ok, graph, min_points)
+        if displacement_noise is not None:
+            measured = attach(ring_mean, ok, *displacement_noise)
+        candidates = _displacement_candidates(
+            candidates,
+            hs_ref,
+            ok,
+            graph,
+            min_points,
+            noise=None if measured is None else measured.smoothed,
+        )
     elif heights is not None:
         # Patches of smoothed height that stand many deviations of the smoothed misfit off the
         # base surface are candidates too: curvature alone misses a broad or shallow deformation.
@@ -469,6 +488,7 @@ def _surface(
         sensor_noise=float(noise),
         edge=edge,
         others=others,
+        displacement_noise=measured,
     )
     return surface, candidates, n_curv
 
