@@ -126,16 +126,64 @@ def test_the_reference_surface_beside_another_surface_is_the_sheets_own():
         assert result.n_deformations == 0
 
 
+def _captures(z, seeds, smooth=0.0, scale_px=10.0):
+    """Captures of the static depth ``z``: Kinect-class noise along the ray, plus a smooth part
+    (Gaussian-filtered, ``smooth`` times the white sigma), new in every capture."""
+    from scipy.ndimage import gaussian_filter
+
+    out = []
+    for seed in seeds:
+        c = _frame(z)
+        rng = np.random.default_rng(seed)
+        field = gaussian_filter(rng.standard_normal((H, W)), scale_px).ravel()
+        dr = (
+            KINECT
+            * c.points[:, 2] ** 2
+            * (rng.standard_normal(H * W) + smooth * field / field.std())
+        )
+        r = np.linalg.norm(c.points, axis=1)
+        out.append(dataclasses.replace(c, points=c.points * ((r + dr) / r)[:, None]))
+    return out
+
+
+def test_smoothing_excess_is_the_share_of_the_noise_smoothing_keeps():
+    """``PixelReference.excess`` against its plain value: white noise of unit variance keeps g**2
+    of it after the footprint's smoothing (g measured on white noise here), a smooth field of
+    variance a**2 nearly all, and neighbouring pixels' differences see the white part only; the
+    smoothed sigma over g times that one is then sqrt(g**2 + a**2) / g (the field's own
+    smoothing loss and neighbour differences, a few per cent, left out)."""
+    from scipy.ndimage import uniform_filter
+
+    from curvskel.core.footprint import SMOOTHING_PASSES
+
+    w = np.random.default_rng(3).standard_normal((H, W))
+    s = w
+    for _ in range(SMOOTHING_PASSES):
+        s = uniform_filter(s, size=3, mode="nearest")
+    g = s[8:-8, 8:-8].std() / w.std()
+    z = _sheet_depth()
+    white = pixel_reference(_captures(z, range(5)))
+    assert 1.0 <= white.excess < 1.1
+    for a in (0.5, 1.0):
+        smooth = pixel_reference(_captures(z, range(5), smooth=a))
+        want = np.sqrt(g * g + a * a) / g
+        assert smooth.excess == pytest.approx(want, rel=0.15), a
+    assert pixel_reference(_captures(z, [0])).excess is None
+
+
 def test_a_press_that_moves_most_of_the_view_is_found_against_the_measured_noise():
     """A broad dent (a Gaussian 50 pixels wide on a 120 x 160 frame, its middle hidden by the
     tool) moves most of the sheet: the spread of its own displacement is the press's, not the
-    noise's, and a candidate test against that spread found none (base fcc7f4d: 0 of 4 such
-    dents, 1.5-4 mm deep). Against the noise the camera's pixels measure, it is one dent as deep
-    as its deepest visible point, within the noise."""
+    noise's, and a candidate test against that spread finds none. Against the noise the
+    camera's pixels measure, with what five undeformed frames show of its correlated part, it
+    is one dent as deep as its deepest visible point, within two pixels' noise (base fcc7f4d: 0 of 4
+    such dents, 1.5-4 mm deep). Captures whose noise has a smooth part as large as the white
+    one show nothing against their reference, nor against one capture (whose own spread stands
+    for that part)."""
     v, u = np.mgrid[0:H, 0:W]
     hidden = ((v - 60) ** 2 + (u - 80) ** 2 <= 15**2).ravel()
-    ref = _noisy(_frame(_sheet_depth()), 1)
-    dent = _noisy(_frame(_sheet_depth(0.003, sigma_px=50.0)), 2)
+    ref = pixel_reference(_captures(_sheet_depth(), range(1, 6)))
+    (dent,) = _captures(_sheet_depth(0.003, sigma_px=50.0), [9])
     pts = np.where(hidden[:, None], np.nan, dent.points)
     frame = dataclasses.replace(dent, points=pts, valid=dent.valid & ~hidden)
     result = _analyze(frame, reference=ref)
@@ -144,6 +192,11 @@ def test_a_press_that_moves_most_of_the_view_is_found_against_the_measured_noise
     seen = 0.003 * np.exp(-(15.0**2) / (2 * 50.0**2))  # at the edge of the hidden disc
     sigma = KINECT * 0.5**2
     assert d.kind == "dent" and abs(-d.depth - seen) < 2.0 * sigma
+    captures = _captures(_sheet_depth(), range(20, 27), smooth=1.0)
+    smooth_ref = pixel_reference(captures[:5])
+    for frame in captures[5:]:
+        assert _analyze(frame, reference=smooth_ref).n_deformations == 0
+        assert _analyze(frame, reference=captures[0]).n_deformations == 0
 
 
 def test_depth_step_found_in_rounded_depth():

@@ -50,10 +50,12 @@ def _displacement_candidates(candidates, hs, ok, graph, min_points, noise=None):
 
     A shallow press moves the surface long before it bends it measurably: with
     a reference scan, the displacement sees it first. The noise is ``noise``, per point the
-    smoothed displacement's as a fixed camera measures it on the difference (locally, from
-    neighbouring pixels: :mod:`curvskel.core.change`); else the robust spread of ``hs``
-    itself, which a press that moves much of the view (a half-space's fall-off, as 1/r)
-    widens past the noise, hiding the press it comes from. The median stays the zero: a
+    smoothed displacement's as a fixed camera measures it (on the difference, locally, from
+    neighbouring pixels, with the correlated part its undeformed frames showed:
+    :mod:`curvskel.core.change`); else the robust spread of ``hs`` itself. That spread holds
+    the noise's correlated part, which smoothing keeps and one frame pair cannot tell from a
+    displacement, but a press that moves most of the view (a half-space falls off as 1/r)
+    widens it past the noise and hides the press it comes from. The median stays the zero: a
     depth camera's frames drift by a common offset.
     """
     v = hs[ok]

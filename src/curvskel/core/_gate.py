@@ -410,6 +410,7 @@ def _sub_reference(reference: PixelReference, box) -> PixelReference:
         reference.n_frames,
         reference.source,
         reference.units,
+        reference.excess,
     )
     for k, v in reference._normals.items():
         if _gate_key(k):

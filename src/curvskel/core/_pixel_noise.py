@@ -14,9 +14,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels.stats import median
+from .._kernels.stats import MAD_TO_SIGMA, median
 
-__all__ = ["depth_step"]
+__all__ = ["depth_step", "smoothing_excess"]
 
 #: The local noise of the difference is measured in square blocks of this fraction of the
 #: image's shorter side (8 x 8 blocks over a frame).
@@ -99,3 +99,55 @@ def _block_median(values, shape) -> NDArray[np.float64]:
             blk = blk[np.isfinite(blk)]
             out[i0 : i0 + b, j0 : j0 + b] = median(blk) if blk.size >= 64 else fallback
     return out.reshape(-1)
+
+
+def smoothing_excess(ranges, shape, passes: int) -> float | None:
+    """How much more of the frames' differences than of white noise a smoothing keeps: the
+    correlated part of a depth camera's noise, measured over undeformed frames (None with
+    fewer than two).
+
+    Consecutive frames' range differences (at most four pairs) and a white noise on the same
+    pixels are each smoothed by a 3 x 3 mean ``passes`` times (the footprint's ring mean over
+    the pixel graph, away from depth jumps). Each smoothed spread is taken relative to the
+    spread its neighbouring pixels' differences give, which is what the change's noise measures
+    (:func:`_block_noise`) and what a smooth part of the noise does not enter. The ratio is 1
+    for white noise and grows with the smooth part (a frame-to-frame wobble of the depth over
+    tens of pixels), which the smoothing keeps and the neighbours' differences do not see.
+    The median over the pairs, at least 1.
+    """
+    from scipy.ndimage import uniform_filter
+
+    ranges = np.asarray(ranges, dtype=np.float64)
+    if ranges.shape[0] < 2:
+        return None
+    h, w = shape
+
+    def smoothed(v, m):
+        out = np.where(m, v, 0.0)
+        weight = uniform_filter(m.astype(np.float64), size=3, mode="constant")
+        for _ in range(passes):
+            with np.errstate(invalid="ignore", divide="ignore"):
+                out = np.where(m, uniform_filter(out, size=3, mode="constant") / weight, 0.0)
+        return out[m]
+
+    def spread(v):
+        return MAD_TO_SIGMA * median(np.abs(v - median(v)))
+
+    def neighbours(v):  # the spread of one pixel's value, from its neighbours' differences
+        dd = np.concatenate([(v[:, 1:] - v[:, :-1]).ravel(), (v[1:, :] - v[:-1, :]).ravel()])
+        dd = dd[np.isfinite(dd)]
+        return spread(dd) / np.sqrt(2.0) if dd.size else 0.0
+
+    white_noise = np.random.default_rng(0).standard_normal((h, w))
+    ratios = []
+    for i in range(min(4, ranges.shape[0] - 1)):
+        d = (ranges[i + 1] - ranges[i]).reshape(h, w)
+        m = np.isfinite(d)
+        if np.count_nonzero(m) < 64:
+            continue
+        raw, white = neighbours(d), neighbours(np.where(m, white_noise, np.nan))
+        if raw <= 0:
+            continue
+        gain = spread(smoothed(white_noise, m)) / white
+        ratios.append(spread(smoothed(d, m)) / (raw * gain))
+    return max(1.0, float(np.median(ratios))) if ratios else None

@@ -26,15 +26,18 @@ class RefNoise(NamedTuple):
     raw: NDArray[np.float64]
     frame: NDArray[np.float64]
     gain: float
+    excess: float | None = None
 
     @property
-    def smoothed(self) -> NDArray[np.float64]:
-        """Per point the smoothed displacement's noise (0 where unknown)."""
-        return self.gain * self.raw
+    def smoothed(self) -> NDArray[np.float64] | None:
+        """Per point the smoothed displacement's noise: the white noise's share the smoother
+        leaves, times what the reference frames showed of the noise's correlated part (None
+        where they could not show it: one reference frame)."""
+        return None if self.excess is None else self.gain * self.excess * self.raw
 
 
-def attach(smoother, valid, noise, frame_noise) -> RefNoise:
-    """The :class:`RefNoise` of ``noise`` and ``frame_noise`` (per point, as
+def attach(smoother, valid, noise, frame_noise, excess=None) -> RefNoise:
+    """The :class:`RefNoise` of ``noise``, ``frame_noise`` and ``excess`` (as
     :meth:`~curvskel.core.change.PixelReference.displacement` returns them) on a surface whose
     smoother is ``smoother``: its gain on unit white noise, measured once."""
     ok = np.asarray(valid, dtype=bool)
@@ -42,7 +45,7 @@ def attach(smoother, valid, noise, frame_noise) -> RefNoise:
     s = smoother(white)[ok]
     gain = float(MAD_TO_SIGMA * median(np.abs(s))) if s.size else 1.0
     raw = np.where(ok, np.nan_to_num(noise), 0.0)
-    return RefNoise(raw, np.where(ok, np.nan_to_num(frame_noise), 0.0), gain)
+    return RefNoise(raw, np.where(ok, np.nan_to_num(frame_noise), 0.0), gain, excess)
 
 
 def ring_noise(surface, h, rim) -> float:
@@ -63,4 +66,4 @@ def own_noise(surface, rim, default: float) -> float:
 def smoothed_floor(surface, raw: float) -> float:
     """The smoothed displacement's noise that ``raw`` gives (0 without a measured noise)."""
     noise = surface.displacement_noise
-    return 0.0 if noise is None else noise.gain * raw
+    return 0.0 if noise is None else noise.gain * (noise.excess or 1.0) * raw

@@ -38,6 +38,7 @@ from ._pixel_noise import (  # noqa: F401 - depth_step and the block size are th
     _block_median,
     _block_noise,
     depth_step,
+    smoothing_excess,
 )
 
 __all__ = [
@@ -166,6 +167,10 @@ class PixelReference:
         The camera centre (the frames' viewpoint, else the origin).
     n_frames : int
     source : str or None
+    excess : float or None
+        How much more of the frames' differences than of white noise the footprint's smoothing
+        keeps (:func:`~curvskel.core._pixel_noise.smoothing_excess`: the correlated part of
+        the camera's noise; None from one frame, which cannot tell it).
     """
 
     points: NDArray[np.float64]
@@ -175,6 +180,7 @@ class PixelReference:
     n_frames: int = 1
     source: str | None = None
     units: str = "m"
+    excess: float | None = None
     _normals: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -373,9 +379,10 @@ class PixelReference:
 
     def displacement(self, cloud: PointCloud, change: PixelChange, nb_parameters: dict, rng=0):
         """Per pixel the displacement along the reference normal (NaN where not kept; positive
-        towards the camera) and ``(noise, frame noise)``: the difference's noise, measured
-        locally on it, not below the depth step's and the reference frames' spread; and the
-        part of it that is the frame's own sensor noise (not the reference's, not the rounding)."""
+        towards the camera) and ``(noise, frame noise, excess)``: the difference's noise,
+        measured locally on it, not below the depth step's and the reference frames' spread;
+        the part of it that is the frame's own sensor noise (not the reference's, not the
+        rounding); and what smoothing leaves of it beyond white noise (:attr:`excess`)."""
         n, offset, smooth = self.surface(nb_parameters, rng)
         kept = change.kept
         out = np.full(len(cloud.points), np.nan)
@@ -403,7 +410,7 @@ class PixelReference:
         # frame the two roundings of a static pixel are alike, and half the variance is the sensor's.
         rounding = np.where(smooth | (self.n_frames > 1), (change.step_map * cos) ** 2 / 12.0, 0.0)
         own = noise * noise / (1.0 + ref_share) - rounding
-        return out, (noise, np.sqrt(np.fmax(own, 0.0)))
+        return out, (noise, np.sqrt(np.fmax(own, 0.0)), self.excess)
 
     def _typical_spread(self) -> NDArray[np.float64]:
         """Per pixel the median spread of the reference readings in its image block (cached)."""
@@ -417,6 +424,7 @@ class PixelReference:
             "kind": "pixels",
             "source": self.source,
             "n_frames": self.n_frames,
+            "smoothed_noise_excess": self.excess,
             "shape": list(self.shape),
             "reference_surfaces": None if labels is None else int(labels.max()) + 1,
             "median_spread": (
@@ -495,6 +503,7 @@ def pixel_reference(frames, *, source: str | None = None) -> PixelReference:
             )
     o = np.zeros(3) if first.viewpoint is None else np.asarray(first.viewpoint, dtype=np.float64)
     units = first.units
+    excess = None
     if len(frames) == 1:
         pts = np.where(first.valid[:, None], first.points, np.nan)
         spread = np.full(len(pts), np.nan)
@@ -522,6 +531,9 @@ def pixel_reference(frames, *, source: str | None = None) -> PixelReference:
             # A mean, so that quantized readings are averaged, not rounded again
             r = np.nanmean(kept, axis=0)
             spread = np.nanstd(kept, axis=0, ddof=1)
+        from .footprint import SMOOTHING_PASSES
+
+        excess = smoothing_excess(ranges, first.shape, SMOOTHING_PASSES)
         good = seen >= max(1, int(np.ceil(MIN_VALID_SHARE * len(frames))))
         u = _unit(dirs)
         pts = np.where(good[:, None], o + u * r[:, None], np.nan)
@@ -535,6 +547,7 @@ def pixel_reference(frames, *, source: str | None = None) -> PixelReference:
         len(frames),
         src,
         units,
+        excess,
     )
 
 
