@@ -54,6 +54,18 @@ TOOL = "camera, tool in view"
 #: indenter alone: the simulator's grid (0.78 mm for a 20 cm sheet) counts a narrow contact's cells
 #: coarsely (the cube edge's strip at 2 mm: 17.7 mm^2 there, 29.1 mm^2 on 0.2 mm cells).
 TRUTH_GRID = 0.0002
+#: The indenter as its user would give it (``with_contact(indenter=...)``): its class, and its class
+#: with its size (None: the class takes no size). The cube's face is a square punch: its size is
+#: the round punch of the same area, whose compliance is within 1.2 % of the square's (Pharr,
+#: Oliver & Brotzen, J. Mater. Res. 7, 613, 1992, doi:10.1557/JMR.1992.0613).
+GIVEN = {
+    "sphere R20": ("sphere", "sphere:0.02"),
+    "flat punch a10": ("flat_punch", "flat_punch:0.01"),
+    "cube 20 face": ("flat_punch", f"flat_punch:{0.02 / np.sqrt(np.pi):.6f}"),
+    "cube 20 edge": ("edge", None),
+    "cylinder r8 x30 on its side": ("cylinder", None),
+    "sphere R6, deep (large strain)": ("sphere", "sphere:0.006"),
+}
 
 
 def _indenters():
@@ -183,8 +195,34 @@ def _rows(name, inds, truth_kind, in_model, sampling, quick):
             if c.shape == "sphere" and isinstance(inds[0], Sphere) and c.size_error
             else None,
         )
+        for kind, spec in zip(("class", "size"), GIVEN[name], strict=True):
+            if spec is not None:
+                row[kind] = dict(_given(analysis, spec, truth, inds[0]), indenter=spec)
         out.append(row)
     return out
+
+
+def _given(analysis, spec, truth, ind) -> dict:
+    """The errors with the indenter given (``spec``): the modulus given scores the force, the force
+    given (the same fit completed by it) scores E*."""
+    g = with_contact(analysis, modulus=E_STAR, indenter=spec)
+    found = [d.contact for d in g.deformations if d.contact is not None]
+    if not found:
+        return {"found": False}
+    c = max(found, key=lambda c: c.compliance_load)
+    cf = c.with_force_or_modulus(force=truth["force"])
+    sphere = c.shape == "sphere" and isinstance(ind, Sphere)
+    return {
+        "found": True,
+        "shape": c.shape,
+        "area_err": c.contact_area / truth["contact_area"] - 1,
+        "area_sigma": (c.contact_area_error / truth["contact_area"])
+        if c.contact_area_error
+        else None,
+        "force_err": c.force / truth["force"] - 1,
+        "modulus_err": (cf.modulus / E_STAR - 1) if cf.modulus else None,
+        "radius_err": (c.size / ind.radius - 1) if sphere and c.size_error else None,
+    }
 
 
 def _camera_spacing(analysis) -> float:
@@ -284,6 +322,84 @@ def _summary(rows):
     return lines
 
 
+def _given_cells(g) -> str:
+    if g is None:
+        return "| - | | | | | |"
+    if not g["found"]:
+        return f"| {g['indenter']} | not found | | | | |"
+    sigma = "-" if g["area_sigma"] is None else format(100 * g["area_sigma"], ".1f")
+    return (
+        f"| {g['indenter']} | {_pct(g['area_err'])} | {sigma} | {_pct(g['force_err'])} | "
+        f"{_pct(g['modulus_err'])} | {_pct(g['radius_err'])} |"
+    )
+
+
+def _given_table(rows):
+    lines = [
+        "| indenter | sampling | depth mm | a / spacing | shape inferred | area % inferred | "
+        "class given | area % | area σ % | force % (E* given) | E* % (F given) | sphere R % | "
+        "class and size given | area % | area σ % | force % (E* given) | E* % (F given) | sphere R % |",
+        "|" + "---|" * 18,
+    ]
+    for r in rows:
+        if not r.get("found"):
+            continue
+        lines.append(
+            f"| {r['indenter']} | {r['sampling']} | {r['depth_mm']} | "
+            f"{r['contact_radius_spacings']:.1f} | {r['shape']} | {_pct(r['area_err'])} "
+            f"{_given_cells(r.get('class'))} {_given_cells(r.get('size'))[1:]}"
+        )
+    return lines
+
+
+def _given_summary(rows):
+    """Rows within the target, inferred against given, over the same rows (those found)."""
+    lines = [
+        "| indenters | quantity | shape inferred | class given | class and size given | "
+        "area within 2 reported σ: inferred / class / class and size |",
+        "|---|---|---|---|---|---|",
+    ]
+    for group, names in _GROUPS:
+        view = "tool" if "tool in view" in group else "clear"
+        inside = [
+            r
+            for r in rows
+            if r["in_model"] and r["indenter"] in names and r["view"] == view and r.get("found")
+        ]
+        for key, label in (
+            ("area_err", "contact area"),
+            ("force_err", "force given E*"),
+            ("modulus_err", "E* given the force"),
+            ("radius_err", "sphere radius"),
+        ):
+            cells, cover = [], []
+            for kind in (None, "class", "size"):
+                got = [r if kind is None else r.get(kind) for r in inside]
+                given = [g for g in got if g is not None]
+                errs = [abs(g[key]) for g in given if g.get("found") and g.get(key) is not None]
+                lost = sum(1 for g in given if not g.get("found"))
+                cells.append(
+                    "-"
+                    if not errs
+                    else f"{sum(e <= TARGET for e in errs)}/{len(errs)}"
+                    + (f" ({lost} lost)" if lost else "")
+                    + f", median {100 * np.median(errs):.1f} %"
+                )
+                pairs = [
+                    abs(g["area_err"]) <= 2 * g["area_sigma"]
+                    for g in given
+                    if g.get("found") and g.get("area_sigma")
+                ]
+                cover.append(f"{sum(pairs)}/{len(pairs)}" if pairs else "-")
+            if all(c == "-" for c in cells):
+                continue
+            lines.append(
+                f"| {group} | {label} | {' | '.join(cells)} | "
+                f"{' / '.join(cover) if key == 'area_err' else ''} |"
+            )
+    return lines
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path(__file__).with_name("contact.md"))
@@ -346,6 +462,20 @@ def main(argv=None) -> int:
         "## Every row",
         "",
         *_table(rows),
+        "",
+        "## The indenter given (`with_contact(indenter=...)`)",
+        "",
+        "The same frames with the indenter's class given (only that model fitted), and its class and "
+        "size (a sphere's or a punch's radius: not fitted). The cube's face is given as the round punch "
+        "of its area (`GIVEN`); the edge as `edge` (the stadium with a wedge's pressure only), the "
+        "lying cylinder as `cylinder` (a round pressure only); these take no size. A sphere radius "
+        "given is not scored (it is the truth). 'lost': no estimate with the shape given (the closed "
+        "form given did not fit). The rows scored are those found (detection does not depend on "
+        "the option).",
+        "",
+        *_given_summary(rows),
+        "",
+        *_given_table(rows),
         "",
         "## Outside the model",
         "",

@@ -1,4 +1,4 @@
-"""``--modulus``, ``--youngs``/``--poisson``, ``--force`` and ``--force-topic``: contact mechanics from the command line
+"""``--modulus``, ``--youngs``/``--poisson``, ``--force``, ``--force-topic`` and ``--indenter``: contact mechanics from the command line
 (click only; :mod:`curvskel.contact` does the work, imported when asked for).
 
 The options are gathered by their callbacks into one value, ``contact``, passed on with the
@@ -14,28 +14,35 @@ import click
 
 __all__ = ["_contact_options"]
 
-_NAMES = ("modulus", "youngs", "poisson", "force", "force_topic")
+_NAMES = ("modulus", "youngs", "poisson", "force", "force_topic", "indenter")
 
 
 class _Completer:
     """``analyze``'s contact: the analysis completed by :func:`curvskel.contact.with_contact`."""
 
-    def __init__(self, modulus, force):
-        self.modulus, self.force = modulus, force
+    def __init__(self, modulus, force, indenter=None):
+        self.modulus, self.force, self.indenter = modulus, force, indenter
 
     def __call__(self, result):
         from .contact import with_contact
 
-        return with_contact(result, modulus=self.modulus, force=self.force)
+        return with_contact(result, modulus=self.modulus, force=self.force, indenter=self.indenter)
 
     def __repr__(self) -> str:
-        return f"contact(modulus={self.modulus!r}, force={self.force!r})"
+        return (
+            f"contact(modulus={self.modulus!r}, force={self.force!r}, "
+            f"indenter={None if self.indenter is None else str(self.indenter)!r})"
+        )
 
 
 def _build(ctx, raw: dict):
-    """The ``contact`` value from the four options (None without any)."""
-    from .contact import ContactModel, plane_strain_modulus, read_forces
+    """The ``contact`` value from the six options (None without any)."""
+    from .contact import ContactModel, parse_indenter, plane_strain_modulus, read_forces
 
+    try:
+        indenter = parse_indenter(raw["indenter"])
+    except ValueError as exc:
+        raise click.UsageError(str(exc).replace("`indenter`", "--indenter"), ctx) from None
     try:
         modulus = plane_strain_modulus(raw["modulus"], raw["youngs"], raw["poisson"])
     except ValueError as exc:
@@ -64,8 +71,10 @@ def _build(ctx, raw: dict):
             )
         if ctx.params.get("source") is None:  # click has not read SOURCE yet: name the fix
             raise click.UsageError("--force-topic reads the bag SOURCE; give SOURCE first", ctx)
-        return ContactModel(forces=read_forces(ctx.params["source"], topic=raw["force_topic"]))
-    if modulus is None and force is None:
+        return ContactModel(
+            forces=read_forces(ctx.params["source"], topic=raw["force_topic"]), indenter=indenter
+        )
+    if modulus is None and force is None and indenter is None:
         return None
     if modulus is not None and force is not None:
         raise click.UsageError(
@@ -87,14 +96,16 @@ def _build(ctx, raw: dict):
                 raise click.UsageError(
                     f"--force must be a finite number of newtons >= 0; got {force!r}", ctx
                 )
-        return _Completer(modulus, force)
-    return ContactModel(modulus=modulus, forces=None if force is None else read_forces(force))
+        return _Completer(modulus, force, indenter)
+    return ContactModel(
+        modulus=modulus, forces=None if force is None else read_forces(force), indenter=indenter
+    )
 
 
 def _gather(ctx, param, value):
     raw = ctx.meta.setdefault("curvskel_contact", {})
     raw[param.name] = value
-    if len(raw) == len(_NAMES):  # the last of the four: every value is known
+    if len(raw) == len(_NAMES):  # the last of them: every value is known
         ctx.params["contact"] = _build(ctx, raw)
     return value
 
@@ -143,6 +154,16 @@ def _contact_options(f):
             callback=_gather,
             help="Contact mechanics, a sequence from a bag: its geometry_msgs/WrenchStamped topic of "
             "the force (the magnitude, by header stamp), instead of --force FILE.",
+        ),
+        click.option(
+            "--indenter",
+            default=None,
+            expose_value=False,
+            callback=_gather,
+            help="Contact mechanics: the indenter's shape when it is known, instead of inferring it "
+            "from each dent: sphere, sphere:RADIUS, flat_punch, flat_punch:RADIUS, edge, cylinder "
+            "(lying on the surface) or other; RADIUS in metres, or with a unit (sphere:20mm). Only "
+            "that model is fitted.",
         ),
     ]
     for opt in reversed(opts):

@@ -96,7 +96,7 @@ def finger_in_view():
 
 
 def test_the_tool_in_view_is_left_out_and_the_load_comes_from_the_fall_off(finger_in_view):
-    from curvskel.contact._estimate import _pressed_surface
+    from curvskel.contact._window import pressed_surface
 
     seq, res = finger_in_view
     frame, analysis = seq.frames[-1], res.analyses[-1]
@@ -104,7 +104,7 @@ def test_the_tool_in_view_is_left_out_and_the_load_comes_from_the_fall_off(finge
     tool = frame.labels == -2
     assert tool.any()
     d = max(analysis.deformations, key=lambda d: d.description.area)
-    kept = _pressed_surface(analysis, d)[tool]
+    kept = pressed_surface(analysis, d)[tool]
     # the tool's pixels are left out, but for its rim where it meets the sheet (within the noise of it)
     assert kept.mean() < 0.1
     height = -d.region.sign * d.region.plane.height(frame.cloud.points[tool][kept])

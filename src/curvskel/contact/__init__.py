@@ -23,6 +23,8 @@ with_contact
     (the ``contact`` block of ``analysis.json``).
 plane_strain_modulus
     :math:`E^* = E/(1-\\nu^2)`, checked.
+parse_indenter, Indenter
+    The indenter's shape (and size) when the user knows it: only that model is fitted.
 read_forces, ForceRecord, fit_stiffness, StiffnessFit
     Forces per frame and the stiffness over a sequence.
 deconvolve_pressure, PressureMap, fit_profile, ProfileFit
@@ -36,6 +38,7 @@ from dataclasses import dataclass, replace
 
 from ..errors import CurvskelWarning
 from ._estimate import FIT_WINDOW, SHAPE_MISFIT, ContactEstimate, estimate_contact
+from ._indenter import Indenter, parse_indenter
 from ._pressure import PressureMap, deconvolve_pressure
 from ._profile import ProfileFit, fit_profile
 from ._stiffness import ForceFileError, ForceRecord, StiffnessFit, fit_stiffness, read_forces
@@ -47,6 +50,8 @@ __all__ = [
     "estimate_contact",
     "with_contact",
     "plane_strain_modulus",
+    "Indenter",
+    "parse_indenter",
     "metres_per_unit",
     "ForceRecord",
     "ForceFileError",
@@ -62,19 +67,25 @@ __all__ = [
 
 @dataclass(frozen=True)
 class ContactModel:
-    """What a run knows of the mechanics: the modulus, or the forces per frame (or neither).
+    """What a run knows of the mechanics: the modulus, or the forces per frame (or neither), and the
+    indenter's shape when it is known.
 
     Attributes
     ----------
     modulus : float or None
         Plane-strain :math:`E^*` (Pa).
     forces : ForceRecord or None
+    indenter : Indenter or None
+        The indenter's class and size (a string such as ``"sphere:0.02"`` is parsed by
+        :func:`parse_indenter`); None: inferred from each dent.
     """
 
     modulus: float | None = None
     forces: ForceRecord | None = None
+    indenter: Indenter | None = None
 
     def __post_init__(self):
+        object.__setattr__(self, "indenter", parse_indenter(self.indenter))
         if self.modulus is not None:
             object.__setattr__(self, "modulus", plane_strain_modulus(modulus=self.modulus))
         if self.modulus is not None and self.forces is not None:
@@ -86,12 +97,13 @@ class ContactModel:
         return {
             "modulus": self.modulus,
             "forces": None if self.forces is None else self.forces.describe(),
+            "indenter": None if self.indenter is None else self.indenter.describe(),
             "fit_window": FIT_WINDOW,
             "shape_misfit": SHAPE_MISFIT,
         }
 
 
-def with_contact(analysis, *, modulus=None, youngs=None, poisson=None, force=None):
+def with_contact(analysis, *, modulus=None, youngs=None, poisson=None, force=None, indenter=None):
     """The analysis with each deformation's contact estimated (``Deformation.contact``).
 
     Parameters
@@ -104,18 +116,25 @@ def with_contact(analysis, *, modulus=None, youngs=None, poisson=None, force=Non
     force : float, optional
         The force (N) pressing the surface: given to the deformation with
         the largest contact (a warning when there are several).
+    indenter : str or Indenter, optional
+        The indenter's shape when it is known, instead of inferring it from each dent:
+        ``"sphere"``, ``"sphere:RADIUS"``, ``"flat_punch"``, ``"flat_punch:RADIUS"``, ``"edge"``,
+        ``"cylinder"`` (lying on the surface) or ``"other"`` (:func:`parse_indenter`). RADIUS is in
+        metres, or with a unit (``"sphere:20mm"``), whatever the cloud's units. Only that model is
+        fitted; a known radius is not fitted, and the errors shrink by what its fit cost.
 
     Returns
     -------
     Analysis
         A new analysis (the input is not modified); ``parameters["contact"]``
-        records the model.
+        records the model (``indenter``: the shape given, or None when inferred).
 
     Raises
     ------
     ValueError
         For a modulus <= 0, a Poisson ratio outside (-1, 0.5], a force that is
-        not a finite number >= 0, or lengths in unknown units.
+        not a finite number >= 0, lengths in unknown units, or an ``indenter`` in none of the
+        accepted forms.
 
     Examples
     --------
@@ -130,6 +149,7 @@ def with_contact(analysis, *, modulus=None, youngs=None, poisson=None, force=Non
     ('sphere', 1.0, 1.0)
     """
     e_star = plane_strain_modulus(modulus, youngs, poisson)
+    spec = parse_indenter(indenter)
     if force is not None:
         if (
             isinstance(force, bool)
@@ -143,7 +163,9 @@ def with_contact(analysis, *, modulus=None, youngs=None, poisson=None, force=Non
             raise ValueError(
                 "give the modulus (the force follows) or the force (the modulus follows), not both"
             )
-    estimates = [estimate_contact(analysis, d, modulus=e_star) for d in analysis.deformations]
+    estimates = [
+        estimate_contact(analysis, d, modulus=e_star, indenter=spec) for d in analysis.deformations
+    ]
     if force is not None:
         found = [i for i, e in enumerate(estimates) if e is not None]
         if len(found) > 1:
@@ -160,6 +182,7 @@ def with_contact(analysis, *, modulus=None, youngs=None, poisson=None, force=Non
     params["contact"] = {
         "modulus": e_star,
         "force": force,
+        "indenter": None if spec is None else spec.describe(),
         "fit_window": FIT_WINDOW,
         "shape_misfit": SHAPE_MISFIT,
     }

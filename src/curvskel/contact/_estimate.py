@@ -7,12 +7,13 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.stats import norm
 
+from ._indenter import STADIUM_PRESSURE, parse_indenter
 from ._pressure import PressureMap, closed_form_pressure, deconvolve_pressure
 from ._profile import ProfileFit, fit_profile, jackknife_covariance
 from ._stadium import fit_stadium
 from ._units import METRES_PER_UNIT, metres_per_unit
+from ._window import window_points as _window_points
 
 __all__ = ["ContactEstimate", "estimate_contact", "FIT_WINDOW", "SHAPE_MISFIT", "MIN_FIT_POINTS"]
 
@@ -64,12 +65,14 @@ class ContactEstimate:
     ----------
     deformation : int
         The deformation's id.
-    shape : {"sphere", "flat_punch", "other"}
+    shape : {"sphere", "flat_punch", "other", "edge", "cylinder"}
         The indenter class whose closed form fits the dent best, or "other"
-        (an edge, a corner, a finger) when neither fits within ``SHAPE_MISFIT``.
+        (an edge, a corner, a finger) when neither fits within ``SHAPE_MISFIT``;
+        or the class the user gave (``shape_given``; "edge" and "cylinder" only then).
     size, size_error : float
         Sphere radius :math:`R = a^2/\\delta`, punch radius :math:`a`, or for
-        "other" the radius of the disc with the contact's area.
+        "other", "edge" and "cylinder" the radius of the disc with the contact's area. A radius
+        the user gave is reported with error 0.
     indentation, indentation_error : float
         Approach :math:`\\delta > 0` of the indenter into the surface.
     contact_radius, contact_radius_error : float
@@ -105,6 +108,9 @@ class ContactEstimate:
     load_spread : float
         Half the difference of the two closed forms' compliance loads (m²) when the evidence
         is weak, else 0: added to :attr:`compliance_load_error`.
+    shape_given : bool
+        The indenter's class (and size, when ``fit.size`` is set) was given
+        (``with_contact(indenter=...)``), not inferred: only that model was fitted.
     """
 
     deformation: int
@@ -131,6 +137,7 @@ class ContactEstimate:
     evidence: float | None = None
     load_spread: float = 0.0
     hidden: bool = False
+    shape_given: bool = False
 
     @property
     def compliance_load(self) -> float:
@@ -204,6 +211,8 @@ class ContactEstimate:
                 "size_is": {"sphere": "sphere radius", "flat_punch": "punch radius"}.get(
                     self.shape, "radius of the disc of the contact's area"
                 ),
+                "shape_is": "given" if self.shape_given else "inferred",
+                "size_given": self.fit is not None and self.fit.size is not None,
             },
             "center": {"value": self.center.tolist(), "unit": u},
             "misfit": self.misfit,
@@ -309,7 +318,9 @@ def _model_covariance(fit: ProfileFit, uv, w, misfit: float) -> NDArray[np.float
     :math:`m` (the residual in the dent beyond the noise, a fraction of the indentation):
     a profile off by :math:`m\delta` at the rim, where :math:`|\partial w/\partial a|
     \approx \delta/a` (Hertz: exactly, at :math:`r = a`), moves the rim by about
-    :math:`m a` and the indentation by :math:`m\delta`; both are added in quadrature.
+    :math:`m a` and the indentation by :math:`m\delta`; both are added in quadrature. With the
+    size given the rim is tied to the indentation (:math:`a = \sqrt{R\delta}`, or the punch's
+    radius), and the misfit moves it only through :math:`\delta`.
     """
     cov = np.array(fit.covariance, dtype=np.float64)
     jack = jackknife_covariance(uv, w, fit)
@@ -320,62 +331,21 @@ def _model_covariance(fit: ProfileFit, uv, w, misfit: float) -> NDArray[np.float
         sd = np.sqrt(np.maximum(np.diag(cov), np.diag(jack)))
         cov = corr * np.outer(sd, sd)
     m = misfit if np.isfinite(misfit) else 0.0
-    cov[2, 2] += (m * fit.contact_radius) ** 2
-    cov[3, 3] += (m * fit.indentation) ** 2
-    return cov
+    if fit.size is None:
+        cov[2, 2] += (m * fit.contact_radius) ** 2
+        cov[3, 3] += (m * fit.indentation) ** 2
+        return cov
+    # a known size: the rim follows the indentation (a = sqrt(R delta)), or is the punch's
+    da = 0.5 * fit.contact_radius / fit.indentation if fit.shape == "sphere" else 0.0
+    tie = np.array([0.0, 0.0, da, 1.0])
+    return cov + np.outer(tie, tie) * (m * fit.indentation) ** 2
 
 
-def _window_points(analysis, deformation):
-    """In-plane coordinates, displacement into the surface and the points' indices around one dent."""
-    cloud = analysis.cloud
-    pts = cloud.points
-    region = deformation.region
-    plane = region.plane
-    idx = region.indices
-    ok = cloud.valid.copy() if cloud.valid is not None else np.ones(len(pts), dtype=bool)
-    if analysis.surface is not None:
-        ok &= analysis.surface == deformation.surface
-    ok &= _pressed_surface(analysis, deformation)
-    other_body = np.flatnonzero(~ok & (cloud.valid if cloud.valid is not None else True))
-    # the other deformations are not this one's fall-off
-    ok &= (analysis.region == -1) | (analysis.region == deformation.id)
-    cand = np.flatnonzero(ok)
-    if analysis.displacement is not None:
-        w_all = region.sign * analysis.displacement[cand]
-    else:
-        w_all = region.sign * plane.height(pts[cand])
-    uv = plane.project(pts[cand])
-    idx = idx[ok[idx]]  # the tool's pixels in the region are not the dent
-    ruv = plane.project(pts[idx])
-    rw = w_all[np.searchsorted(cand, idx)]
-    return cand, uv, w_all, ruv, rw, plane.project(pts[other_body])
-
-
-def _pressed_surface(analysis, deformation) -> NDArray[np.bool_]:
-    """Per point: False where the point cannot be the pressed surface.
-
-    Under a non-negative pressure the surface of a half-space moves only into itself
-    (:math:`w = \\int K p \\ge 0`: it never rises toward the indenter). A point standing out of
-    the surface's plane on the indenter's side by more than the noise allows is another body:
-    the tool in view. The bound is :math:`z\\sigma` with :math:`\\sigma` the noise measured
-    around the dent and :math:`z` the one-sided normal quantile that the noise of N points passes
-    once in N (no point of a noisy flat surface is dropped, on average, by chance).
-    """
-    region = deformation.region
-    n = len(analysis.cloud.points)
-    keep = np.ones(n, dtype=bool)
-    noise = float(region.noise)
-    if not (np.isfinite(noise) and noise > 0) or n < 2:
-        return keep
-    bound = -float(norm.isf(1.0 / n)) * noise
-    out = region.sign * region.plane.height(analysis.cloud.points)
-    with np.errstate(invalid="ignore"):
-        keep &= ~(out < bound)
-    return keep
-
-
-def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> ContactEstimate | None:
-    """The contact of one deformation of an :class:`~curvskel.Analysis` (None: too few points).
+def estimate_contact(
+    analysis, deformation, *, modulus=None, force=None, indenter=None
+) -> ContactEstimate | None:
+    """The contact of one deformation of an :class:`~curvskel.Analysis` (None: too few points, or
+    the closed form given does not fit).
 
     Parameters
     ----------
@@ -386,10 +356,22 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
         Plane-strain modulus :math:`E^*` (Pa): the force follows.
     force : float, optional
         The force (N) pressing this contact: the modulus follows.
+    indenter : str or Indenter, optional
+        The indenter's shape when it is known (:func:`~curvskel.contact.parse_indenter`):
+        ``"sphere"``, ``"sphere:0.02"`` (radius in metres, or ``"sphere:20mm"``),
+        ``"flat_punch"``, ``"flat_punch:0.01"``, ``"edge"``, ``"cylinder"`` or ``"other"``. Only
+        that model is fitted, a known radius is not a parameter, and the estimate's
+        ``shape_given`` is True.
 
     Returns
     -------
     ContactEstimate or None
+
+    Raises
+    ------
+    ValueError
+        An ``indenter`` in none of the accepted forms, or a known radius for a cloud in unknown
+        units.
 
     Notes
     -----
@@ -408,6 +390,10 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
     pressure) and the force (:math:`E^*` times its load).
     """
     units = analysis.cloud.units
+    spec = parse_indenter(indenter)
+    size_known = None
+    if spec is not None and spec.size is not None:
+        size_known = spec.size_in(units)
     d = deformation.description
     cand, uv, w, ruv, rw, other_uv = _window_points(analysis, deformation)
     fin = np.isfinite(w)
@@ -430,23 +416,40 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
         return None
     fuv, fw = uv[near], w[near]
     noise = float(deformation.region.noise) if np.isfinite(deformation.region.noise) else 0.0
+    shapes = _SHAPES if spec is None else tuple(s for s in _SHAPES if s == spec.shape)
     fits = {
         s: fit_profile(
-            fuv, fw, s, center=centre0, indentation=depth0, half_depth_radius=half_radius
+            fuv,
+            fw,
+            s,
+            center=centre0,
+            indentation=depth0,
+            half_depth_radius=half_radius,
+            size=size_known,
         )
-        for s in _SHAPES
+        for s in shapes
     }
     misfit = {s: _misfit(f, fuv, fw, window) for s, f in fits.items()}
-    best = min(_SHAPES, key=lambda s: fits[s].rms)
-    fit = fits[best]
     # a tool in front of the contact: the dent's middle is not seen, only its fall-off
     hidden = (
         int(np.count_nonzero(np.linalg.norm(other_uv - centre0, axis=1) <= float(d.axes[0])))
         >= HIDDEN_POINTS
     )
-    good = fit.converged and fit.indentation > 0 and misfit[best] <= SHAPE_MISFIT and not hidden
-    runner = fits["flat_punch" if best == "sphere" else "sphere"]
-    evidence = float(fit.n_points * (runner.rms**2 - fit.rms**2) / max(fit.rms**2, 1e-300))
+    runner: ProfileFit | None = None
+    evidence: float | None = None
+    if spec is None:
+        best = min(_SHAPES, key=lambda s: fits[s].rms)
+        fit = fits[best]
+        good = fit.converged and fit.indentation > 0 and misfit[best] <= SHAPE_MISFIT and not hidden
+        runner = fits["flat_punch" if best == "sphere" else "sphere"]
+        evidence = float(fit.n_points * (runner.rms**2 - fit.rms**2) / max(fit.rms**2, 1e-300))
+    elif shapes:  # the closed form given: kept whatever its misfit (which widens its errors)
+        best, fit = shapes[0], fits[shapes[0]]
+        good = fit.converged and fit.indentation > 0
+        if not good:
+            return None
+    else:
+        good = False
     spacing = float(np.sqrt(area_per_point))
     at: dict[str, Any] = {
         "center": fit.center if good else centre0,
@@ -463,7 +466,9 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
         cov = fit.covariance
         a_err, d_err = fit.radius_error, fit.indentation_error
         area, area_err = np.pi * a * a, 2.0 * np.pi * a * a_err
-        if best == "sphere":
+        if size_known is not None:  # given, not measured
+            size, size_err = size_known, 0.0
+        elif best == "sphere":
             size = a * a / delta
             g = np.array([2.0 * a / delta, -a * a / delta**2])
             size_err = float(np.sqrt(max(g @ cov[2:, 2:] @ g, 0.0)))
@@ -471,7 +476,9 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
             size, size_err = a, a_err
         centre = plane.origin + fit.center @ plane.axes
         spread = 0.0
-        if evidence < SHAPE_EVIDENCE and runner.indentation > 0:  # a sphere or a punch: cover both
+        if (
+            evidence is not None and runner is not None and evidence < SHAPE_EVIDENCE
+        ) and runner.indentation > 0:  # a sphere or a punch: cover both
             area_err = float(np.hypot(area_err, abs(area - np.pi * runner.contact_radius**2) / 2.0))
             m2 = metres_per_unit(units) ** 2 if units.strip().lower() in _KNOWN else 1.0
             k = {"sphere": 4.0 / 3.0, "flat_punch": 2.0}
@@ -502,6 +509,8 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
             fit=fit,
             evidence=evidence,
             load_spread=spread,
+            hidden=hidden,
+            shape_given=spec is not None,
         )
     else:
         # a stadium of smooth-edged pressure through the half-space: area, load and indentation together
@@ -516,6 +525,7 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
                 window=window,
                 indentation=at["indentation"],
                 spacing=spacing,
+                pressure="free" if spec is None else STADIUM_PRESSURE[spec.shape],
             )
         )
         if stadium is not None:
@@ -560,7 +570,7 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
             a_err = area_err / (2.0 * np.pi * a) if a > 0 else None
         est = ContactEstimate(
             deformation.id,
-            "other",
+            "other" if spec is None else spec.shape,
             a,
             a_err,
             delta,
@@ -575,6 +585,7 @@ def estimate_contact(analysis, deformation, *, modulus=None, force=None) -> Cont
             units,
             pressure=pressure,
             hidden=hidden,
+            shape_given=spec is not None,
         )
     if modulus is not None or force is not None:
         metres_per_unit(units)  # forces need lengths in metres

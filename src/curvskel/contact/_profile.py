@@ -67,6 +67,10 @@ class ProfileFit:
         Root-mean-square residual.
     n_points : int
     converged : bool
+    size : float or None
+        The sphere's or the punch's radius when it was given (the fit's :math:`a` then follows
+        from :math:`\\delta`: :math:`a = \\sqrt{R\\delta}`, or is the punch's radius), in the
+        cloud's units; None when fitted.
     """
 
     shape: str
@@ -78,6 +82,7 @@ class ProfileFit:
     rms: float
     n_points: int
     converged: bool
+    size: float | None = None
 
     @property
     def radius_error(self) -> float:
@@ -100,7 +105,9 @@ class ProfileFit:
         )
 
 
-def fit_profile(uv, w, shape: str, *, center, indentation, half_depth_radius) -> ProfileFit:
+def fit_profile(
+    uv, w, shape: str, *, center, indentation, half_depth_radius, size=None
+) -> ProfileFit:
     """Least-squares fit of one closed-form profile to displacements ``w`` at ``uv``.
 
     Parameters
@@ -117,6 +124,9 @@ def fit_profile(uv, w, shape: str, *, center, indentation, half_depth_radius) ->
     half_depth_radius : float
         Radius of the area where ``w`` passes half the indentation: the
         start of :math:`a` (Hertz: :math:`a`; punch: :math:`\\sqrt2 a`).
+    size : float, optional
+        The sphere's radius :math:`R` or the punch's radius, when known (cloud units): :math:`a`
+        is then not a parameter (:math:`a = \\sqrt{R\\delta}` for Hertz, the radius for a punch).
 
     Returns
     -------
@@ -131,14 +141,30 @@ def fit_profile(uv, w, shape: str, *, center, indentation, half_depth_radius) ->
     depth_scale = float(indentation)
     y = w / depth_scale
 
+    if size is None:
+
+        def full(t):
+            return t
+
+    else:
+        known = float(size) / scale
+        sphere = shape == "sphere"
+
+        def full(t):  # (u0, v0, delta, plane) -> (u0, v0, log a, delta, plane)
+            a = np.sqrt(known * max(t[2], 1e-12) * depth_scale / scale) if sphere else known
+            return np.concatenate([t[:2], [np.log(a)], t[2:]])
+
     def residual(t):
+        t = full(t)
         r = np.hypot(x[:, 0] - t[0], x[:, 1] - t[1])
         return t[3] * f(r / np.exp(t[2])) + t[4] + t[5] * x[:, 0] + t[6] * x[:, 1] - y
 
     start = np.array([0.0, 0.0, np.log(1.0 / _HALF_DEPTH_RADIUS[shape]), 1.0, 0.0, 0.0, 0.0])
+    if size is not None:
+        start = np.delete(start, 2)
     sol = least_squares(residual, start, method="lm", x_scale="jac")  # MINPACK: QR, not an SVD of J
-    t = sol.x
-    n, p = len(y), len(t)
+    n, p = len(y), len(sol.x)
+    t = full(sol.x)
     rss = float(np.sum(sol.fun**2))
     s2 = rss / max(n - p, 1)
     jac = sol.jac
@@ -147,9 +173,15 @@ def fit_profile(uv, w, shape: str, *, center, indentation, half_depth_radius) ->
     except np.linalg.LinAlgError:
         cov_t = np.full((p, p), np.inf)
     a = float(np.exp(t[2])) * scale
-    # (u0, v0, a, delta) from (t0, t1, log a', delta'): a diagonal Jacobian
-    g = np.diag([scale, scale, a, depth_scale])
-    cov = g @ cov_t[:4, :4] @ g.T
+    if size is None:
+        # (u0, v0, a, delta) from (t0, t1, log a', delta'): a diagonal Jacobian
+        g = np.diag([scale, scale, a, depth_scale])
+        cov = g @ cov_t[:4, :4] @ g.T
+    else:
+        # (u0, v0, a, delta) from (t0, t1, delta'): a = sqrt(R delta) moves with delta, a punch's not
+        da = 0.5 * a / max(t[3], 1e-12) if shape == "sphere" else 0.0
+        g = np.array([[scale, 0, 0], [0, scale, 0], [0, 0, da], [0, 0, depth_scale]])
+        cov = g @ cov_t[:3, :3] @ g.T
     centre = np.asarray(center, dtype=np.float64) + scale * t[:2]
     # the plane in the original coordinates: b0' + b1' (u - c)/s + b2' (v - c)/s, times the depth scale
     b1, b2 = t[5] / scale, t[6] / scale
@@ -165,6 +197,7 @@ def fit_profile(uv, w, shape: str, *, center, indentation, half_depth_radius) ->
         rms=float(np.sqrt(rss / n)) * depth_scale,
         n_points=n,
         converged=bool(sol.success),
+        size=None if size is None else float(size),
     )
 
 
@@ -205,6 +238,7 @@ def jackknife_covariance(
             center=fit.center,
             indentation=fit.indentation,
             half_depth_radius=half,
+            size=fit.size,
         )
         if not (f.converged and f.indentation > 0):
             return None

@@ -39,7 +39,7 @@ def frame_contact(result, model, index: int, stamp):
     from . import with_contact
 
     force = None if model.forces is None else model.forces.force(index, stamp)
-    return with_contact(result, modulus=model.modulus, force=force)
+    return with_contact(result, modulus=model.modulus, force=force, indenter=model.indenter)
 
 
 def sequence_stiffness(summaries, model) -> dict | None:

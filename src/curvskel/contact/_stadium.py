@@ -137,7 +137,7 @@ class _Forward:
         return p1, p2
 
 
-def _area_sigma(fwd: _Forward, rc, plane, t, coef, s2: float, h: float) -> float:
+def _area_sigma(fwd: _Forward, rc, plane, t, coef, s2: float, h: float, terms) -> float:
     """One sigma of the stadium's area :math:`2b\\ell + \\pi b^2`: :math:`\\sqrt{g^T (J^TJ)^{-1} g\\, s^2}`
     with :math:`J` the model's derivatives at the points in all 10 parameters (the stadium's 5, both
     pressure amplitudes and the plane, each free) and :math:`s^2` the residual variance.
@@ -146,7 +146,8 @@ def _area_sigma(fwd: _Forward, rc, plane, t, coef, s2: float, h: float) -> float
     amplitudes at each step, and where one of them is held at 0 (a pure wedge, a pure round) the
     covariance is that of a model whose pressure shape is known, about half the spread that fits
     on noisy data show (measured on a cube edge's half-space displacement, 2 mm points, 0.5 mm
-    noise: 8-10 % against 16-20 % at 6-8 mm; ``docs/user/contact.md``).
+    noise: 8-10 % against 16-20 % at 6-8 mm; ``docs/user/contact.md``). With the pressure's
+    shape given (``terms``: the one amplitude left), the other amplitude is not a parameter.
     """
     k1, k2 = (fwd.at(q, rc) for q in fwd.bases(t))
     c = np.concatenate([coef[:2], coef[2:5] - coef[5:8]])
@@ -167,8 +168,8 @@ def _area_sigma(fwd: _Forward, rc, plane, t, coef, s2: float, h: float) -> float
         if mu is None or md is None:
             return float("inf")
         cols.append((mu - md) / (up[i] - down[i]))
-    jac = np.column_stack(cols + [k1, k2, plane])
-    g = np.zeros(jac.shape[1])
+    jac = np.column_stack(cols + [k for k, on in zip((k1, k2), terms, strict=True) if on] + [plane])
+    g = np.zeros(jac.shape[1])  # d area / d (u0, v0, angle, b, length, ...)
     g[3], g[4] = 2.0 * t[4] + 2.0 * np.pi * t[3], 2.0 * t[3]
     try:
         cov = np.linalg.pinv(jac.T @ jac) * s2
@@ -177,13 +178,21 @@ def _area_sigma(fwd: _Forward, rc, plane, t, coef, s2: float, h: float) -> float
     return float(np.sqrt(max(float(g @ cov @ g), 0.0)))
 
 
+#: The amplitudes each pressure keeps (Hertz-like, cone-like): an edge's is a wedge's, a lying
+#: cylinder's round across, and with the shape not known both are free.
+PRESSURES = {"free": (True, True), "round": (True, False), "wedge": (False, True)}
+
+
 def fit_stadium(
-    uv, w, *, center, window: float, indentation: float, spacing: float
+    uv, w, *, center, window: float, indentation: float, spacing: float, pressure: str = "free"
 ) -> StadiumFit | None:
     """Fit a stadium of smooth-edged pressure to displacements ``w`` (into the surface) at ``uv``.
 
-    Returns None when the dent has fewer than 3 cells at half its depth.
+    ``pressure`` is ``"free"`` (both terms), ``"round"`` (:math:`\\beta = 0`: a cylinder lying on
+    the surface) or ``"wedge"`` (:math:`\\alpha = 0`: an edge). Returns None when the dent has
+    fewer than 3 cells at half its depth.
     """
+    terms = PRESSURES[pressure]
     uv = np.asarray(uv, dtype=np.float64)
     w = np.asarray(w, dtype=np.float64)
     center = np.asarray(center, dtype=np.float64)
@@ -205,10 +214,13 @@ def fit_stadium(
         p1, p2 = fwd.bases(t)
         if not p1.any():
             return None, None, p1, p2
-        a = np.column_stack([fwd.at(p1, rc), fwd.at(p2, rc), plane, -plane])
+        ks = [fwd.at(q, rc) if on else None for q, on in zip((p1, p2), terms, strict=True)]
+        a = np.column_stack([k for k in ks if k is not None] + [plane, -plane])
         q, r = np.linalg.qr(a)
-        coef, _ = nnls(r, q.T @ y)
-        return coef, a @ coef - y, p1, p2
+        c, _ = nnls(r, q.T @ y)
+        coef = np.zeros(8)  # (alpha, beta, plane, -plane), the amplitude left out at 0
+        coef[[i for i, on in enumerate(terms) if on] + list(range(2, 8))] = c
+        return coef, a @ c - y, p1, p2
 
     def residual(t):
         r = linear(t)[1]
@@ -250,8 +262,8 @@ def fit_stadium(
     b, length = float(t[3]), float(t[4])
     area = 2.0 * b * length + np.pi * b * b
     # one sigma: the Cramer-Rao bound of the whole model at the fit, the noise from the residual
-    s2 = float(np.sum(resid**2)) / max(len(y) - 10, 1)
-    area_err = _area_sigma(fwd, rc, plane, t, coef, s2, h)
+    s2 = float(np.sum(resid**2)) / max(len(y) - 8 - sum(terms), 1)
+    area_err = _area_sigma(fwd, rc, plane, t, coef, s2, h, terms)
     # the starts' solutions the data cannot tell from the best (2 ln LR = delta RSS / s^2 below
     # EQUIVALENT): their spread of area is the model's ambiguity (a narrow peaked strip or a wider round one)
     areas = [

@@ -271,7 +271,7 @@ def fit_stiffness(points: list[dict]) -> StiffnessFit:
             f"sequence's"
         )
     shapes = [p["shape"] for p in pts]
-    shape = max(("sphere", "flat_punch", "other"), key=shapes.count)
+    shape = max(("sphere", "flat_punch", "other", *sorted(set(shapes))), key=shapes.count)
     delta = np.array([p["indentation_m"] for p in pts])
     force = np.array([p["force"] for p in pts])
     size = None
