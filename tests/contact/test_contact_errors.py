@@ -96,7 +96,7 @@ def finger_in_view():
 
 
 def test_the_tool_in_view_is_left_out_and_the_load_comes_from_the_fall_off(finger_in_view):
-    from curvskel.contact._window import pressed_surface
+    from curvskel.contact._fit_window import pressed_surface
 
     seq, res = finger_in_view
     frame, analysis = seq.frames[-1], res.analyses[-1]

@@ -8,12 +8,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._fit_window import window_points as _window_points
 from ._indenter import STADIUM_PRESSURE, parse_indenter
 from ._pressure import PressureMap, closed_form_pressure, deconvolve_pressure
 from ._profile import ProfileFit, fit_profile, jackknife_covariance
 from ._stadium import fit_stadium
 from ._units import METRES_PER_UNIT, metres_per_unit
-from ._window import window_points as _window_points
 
 __all__ = ["ContactEstimate", "estimate_contact", "FIT_WINDOW", "SHAPE_MISFIT", "MIN_FIT_POINTS"]
 
