@@ -14,7 +14,8 @@ analysed against its first (``analyze_sequence(reference="first")``), and
 scored) and once with the true force (E* is scored). Rows outside the model: a small sphere
 pressed as deep as half its radius with its exact (not paraboloid) profile (large strain;
 boundary-element truth). A thin sheet on a rigid table cannot be simulated (the simulator's
-sheet is a half-space): not measured.
+sheet is a half-space): not measured. The same frames are scored again with the indenter given
+(``with_contact(indenter=...)``, ``GIVEN``): its class, and its class with its radius.
 """
 
 from __future__ import annotations
