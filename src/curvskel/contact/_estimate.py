@@ -104,7 +104,8 @@ class ContactEstimate:
     hidden : bool
         Another body (the tool in view) hides the dent's middle: the fit used the visible
         fall-off (the load from it holds), the indentation is what is seen of it (a lower bound,
-        no error) and the area's error is the area itself.
+        no error) and the area's error is the area itself. With a sphere or a punch given, that
+        closed form is fitted to the visible points instead (its errors the fit's).
     load_spread : float
         Half the difference of the two closed forms' compliance loads (m²) when the evidence
         is weak, else 0: added to :attr:`compliance_load_error`.
