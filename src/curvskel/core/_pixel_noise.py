@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .._kernels.stats import MAD_TO_SIGMA, median
+from .._kernels.stats import median
 
 __all__ = ["depth_step", "smoothing_excess"]
 
@@ -58,6 +58,20 @@ def depth_step(z, valid=None) -> NDArray[np.float64]:
 #: 99 %: 2 (phi(0) - phi(a)) / 0.99.
 _TRIMMED_MEAN_ABS = (
     2.0 * (1.0 - math.exp(-0.5 * 2.5758293035489004**2)) / math.sqrt(2.0 * math.pi) / 0.99
+)
+
+
+#: The root mean square of a standard normal's x below its 99th percentile of |x| (a = 2.5758),
+#: over the 99 %: sqrt((0.99 - 2 a phi(a)) / 0.99).
+_TRIMMED_RMS = math.sqrt(
+    (
+        0.99
+        - 2.0
+        * 2.5758293035489004
+        * math.exp(-0.5 * 2.5758293035489004**2)
+        / math.sqrt(2.0 * math.pi)
+    )
+    / 0.99
 )
 
 
@@ -130,8 +144,13 @@ def smoothing_excess(ranges, shape, passes: int) -> float | None:
                 out = np.where(m, uniform_filter(out, size=3, mode="constant") / weight, 0.0)
         return out[m]
 
+    # a root mean square of the smallest 99 % (the largest are flicker and edges), over its
+    # value for Gaussian noise: a median, or a mean of |x|, of quantized differences (0 or a
+    # step, mostly) is not calibrated as it is for the smoothed, continuous values
     def spread(v):
-        return MAD_TO_SIGMA * median(np.abs(v - median(v)))
+        a = np.abs(v - median(v))
+        a = a[a <= np.quantile(a, 0.99)]
+        return float(np.sqrt(np.mean(a * a)) / _TRIMMED_RMS)
 
     def neighbours(v):  # the spread of one pixel's value, from its neighbours' differences
         dd = np.concatenate([(v[:, 1:] - v[:, :-1]).ravel(), (v[1:, :] - v[:-1, :]).ravel()])
