@@ -74,6 +74,11 @@ def _drop_scene_records(doc: dict) -> None:
     and arrays that stay."""
     doc["parameters"].pop("orientation", None)
     doc["parameters"].pop("scene", None)
+    # recorded later still (issue "The camera sees a scene", session 43): the surface the heights
+    # are over ("plane" or "quadric", whose heights are in the arrays) and a fixed camera's
+    # measured smooth part of its noise (whose use is in the deformations)
+    doc["parameters"].pop("base", None)
+    doc["parameters"].get("change", {}).pop("smoothed_noise_excess", None)
     doc.get("input", {}).pop("up", None)
     for key in ("surfaces", "n_outliers", "why_nothing"):
         doc.pop(key, None)

@@ -329,3 +329,65 @@ def test_the_pressing_finger_is_left_out_and_its_dent_measured_on_the_table(name
     assert abs(result.deformations[0].description.depth - scene.visible_depths[0]) < 0.05 * abs(
         scene.visible_depths[0]
     )
+
+
+def _can_side(dent=-0.007, noise=3e-4, seed=0):
+    """The visible half of a can (R 60 mm, axis along y, facing +z) with a Gaussian dent along
+    its normal at the front (sigma 14 mm), and noise along the normal."""
+    gen = np.random.default_rng(seed)
+    x, y = np.meshgrid(np.linspace(-0.05, 0.05, 120), np.linspace(-0.06, 0.06, 140))
+    x, y = x.ravel(), y.ravel()
+    theta = np.arcsin(x / 0.06)
+    d = dent * np.exp(-((0.06 * theta) ** 2 + y**2) / (2 * 0.014**2))
+    r = 0.06 + d + gen.normal(0.0, noise, x.size)
+    pts = np.column_stack([r * np.sin(theta), y, r * np.cos(theta)])
+    return pts, d
+
+
+def test_a_curved_surface_is_its_own_base():
+    """Heights over the can's own quadric against the analytic dent: the can's side is 30 mm off
+    its plane, the dent 7 mm; over the quadric the undeformed side is within the noise and the
+    dent is its own depth, within 4 of the noise's deviations. A flat sheet keeps its plane."""
+    from curvskel.core._base import curved_heights
+    from curvskel.core.reference import fit_plane
+
+    noise = 3e-4
+    pts, d = _can_side(noise=noise)
+    plane = fit_plane(pts, up=(0, 0, 1))
+    h = curved_heights(pts, np.ones(len(pts), bool), plane.height(pts), noise, plane.normal)
+    assert h is not None
+    away = np.abs(d) < 1e-5
+    assert np.sqrt(np.mean(h[away] ** 2)) < 1.5 * noise
+    # fitted robustly, the quadric is pulled by the dent's tail only (a fifth of the surface's
+    # points lie within its two sigmas): 0.5 mm at its middle, within the dent's 7
+    assert np.sqrt(np.mean((h - d) ** 2)) < 2 * noise
+    centre = np.argmin(d)
+    assert abs(h[centre] - d[centre]) < 4 * noise
+    flat = pts.copy()
+    flat[:, 2] = np.random.default_rng(1).normal(0.0, noise, len(pts))
+    plane = fit_plane(flat, up=(0, 0, 1))
+    assert (
+        curved_heights(flat, np.ones(len(pts), bool), plane.height(flat), noise, plane.normal)
+        is None
+    )
+
+
+@pytest.mark.parametrize("name", ["dent-on-can", "dent-on-can-beside-box"])
+def test_a_dent_on_a_can_is_found_over_the_cans_own_shape(name):
+    """The scene zoo's dents on a can: over the can's plane the dent drowned in the can's own
+    7 mm misfit and was never a candidate (0 found on both before); over its quadric it is one
+    dent on the can, as deep as the truth within 5 %."""
+    scene = zoo.build({s.name: s for s in zoo.scene_zoo_specs()}[name])
+    result = analyze(scene.cloud)
+    assert result.n_deformations == 1
+    found = result.deformations[0]
+    dent = scene.labels == 0
+    assert np.mean(dent[found.region.indices]) > 0.9
+    assert abs(found.description.depth - scene.depths[0]) < 0.05 * abs(scene.depths[0])
+    scored = zoo.score(result, scene)
+    assert scored["iou"][0] > 0.8
+    # the can's surface records its base; the table is flat
+    can = result.surfaces[found.surface]
+    assert can.base == "quadric" and can.to_dict("m")["base"] == "quadric"
+    table = max(result.surfaces, key=lambda s: s.n_points)
+    assert table.base == "plane"

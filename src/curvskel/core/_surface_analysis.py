@@ -18,6 +18,7 @@ from .._validation import check_positive
 from .._version import __version__
 from ..cloud import PointCloud
 from ..io import as_cloud
+from ._base import curved_heights
 from ._checks import _Options
 from ._stages import _first_stages, _noise_curvature, _Scale, _timed
 from .adjacency import adjacency_connected, adjacency_grid, adjacency_voxel
@@ -128,14 +129,24 @@ def _analyze_cloud(
             reference, displacement, displacement_noise = _displacement(
                 reference, cloud, plane, local.parameters, change, o.rng
             )
+    height = _heights(cloud, plane)
+    base = None  # heights over the surface's own quadric, where it is curved (a can, a pipe)
+    if _pooled_heights(choice, displacement, plan, local) and o.method != "paper":
+        with _timed(timings, "base"):
+            base = curved_heights(pts, valid, height, local.noise, plane.normal, o.rng)
+        if base is not None:  # measured from it as from a reference
+            height = base
     # Fig. 5: coarser curvature scales find the deformations wider than the first scale sees.
     with _timed(timings, "scales"):
         noise_curvature = _noise_curvature(local.noise, local.reach, choice, cloud.units)
         octaves = o.octaves
         if octaves is None:
-            # Against a reference scan the displacement's own candidates (patches of significant
-            # displacement, of any width) find what the coarser curvature scales would.
-            octaves = MAX_OCTAVES if choice is not None and displacement is None else 0
+            # Against a reference scan (or the curved surface's own shape) the displacement's
+            # own candidates (patches of significant displacement, of any width) find what the
+            # coarser curvature scales would.
+            octaves = (
+                MAX_OCTAVES if choice is not None and displacement is None and base is None else 0
+            )
         scales = (
             _coarser_scales(cloud, plane, sample, local, octaves, o.bins)
             if plan is None
@@ -157,7 +168,6 @@ def _analyze_cloud(
         ):  # a fixed camera's pixels are joined only within one surface of both images
             graph = reference.joint(graph, change)
     clusters = None
-    height = _heights(cloud, plane)
     if o.method == "paper":  # lines 14-30 and Sect. 3.2 as written (curvskel.core.paper)
         with _timed(timings, "paper"):
             deformations, region_labels, boundary_mask, rejected, clusters = _paper(
@@ -191,7 +201,7 @@ def _analyze_cloud(
                 footprint_fraction=o.footprint_fraction,
                 min_points=o.min_points,
                 min_depth=o.min_depth,
-                displacement=displacement,
+                displacement=displacement if base is None else base,
                 scales=scales,
                 noise=local.noise,
                 footprint=measure_footprint,
@@ -201,12 +211,24 @@ def _analyze_cloud(
                     if plan is not None
                     else RegionNumbers(median=rule.median, sigma=rule.sigma)
                 ),
-                heights=height if _pooled_heights(choice, displacement, plan, local) else None,
+                heights=(
+                    height
+                    if base is None and _pooled_heights(choice, displacement, plan, local)
+                    else None
+                ),
             )
         # Lines 26-30 and Section 4.1: the curvature skeleton of each region, and its description.
         with _timed(timings, "skeleton_and_describe"):
             deformations, region_labels, boundary_mask = _deformations(
-                cloud, c, graph, search, field_, nb, local, o.n_paths, displacement
+                cloud,
+                c,
+                graph,
+                search,
+                field_,
+                nb,
+                local,
+                o.n_paths,
+                displacement if base is None else base,
             )
         rejected = search.rejected
     timings["total"] = method_clock() - t0
@@ -215,6 +237,8 @@ def _analyze_cloud(
         cloud, local, choice, adjacency_info, scales, reference, n_dup, noise_curvature, o, octaves
     )
     parameters["orientation"] = orient.to_dict()
+    # the surface the heights are over: its plane, or its own quadric where it is curved (_base)
+    parameters["base"] = "plane" if base is None else "quadric"
     if (
         change is not None
     ):  # the per-pixel comparison: what was compared, what was left out, its noise

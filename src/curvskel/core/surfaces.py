@@ -111,6 +111,9 @@ class Surface:
         Its largest curvature (against ``seed_threshold``: how near a seed it came).
     excluded : str or None
         Why it was not analysed (``"too_small"``, ``"not_selected"``), None if it was.
+    base : str or None
+        What its heights are over: ``"plane"``, or ``"quadric"`` where it is curved (a can, a
+        pipe: :mod:`curvskel.core._base`); None where it was not analysed.
     """
 
     id: int
@@ -123,6 +126,7 @@ class Surface:
     n_deformations: int = 0
     excluded: str | None = None
     peak_curvature: float | None = None
+    base: str | None = None
 
     def to_dict(self, units: str) -> dict:
         return {
@@ -136,6 +140,7 @@ class Surface:
             "peak_curvature": self.peak_curvature,
             "n_deformations": self.n_deformations,
             "excluded": self.excluded,
+            "base": self.base,
         }
 
 
@@ -446,6 +451,7 @@ def surface_record(
             seed_threshold=float(analysis.thresholds.seed),
             n_deformations=analysis.n_deformations,
             peak_curvature=peak,
+            base=p.get("base"),
         )
     return Surface(sid, n, n * spacing**2, face_plane(cloud, idx), excluded=excluded)
 
