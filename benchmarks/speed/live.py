@@ -1,6 +1,6 @@
 """The online analysis, frame by frame: Monitor.update latency (run by hand; writes benchmarks/speed/live.md).
 
-    python benchmarks/speed/live.py [--frames 60] [--out benchmarks/speed/live.md]
+    python benchmarks/speed/live.py [--frames 60] [--out benchmarks/speed/live.md] [--baseline OTHER/src]
 
 1. The simulated 320 x 240 press (sphere R 20 mm, 8 mm deep, 20 x 20 cm sheet at 0.5 m, depth
    noise 1.5e-3 z^2; the fixed-camera benchmark's scene) replayed through
@@ -17,6 +17,9 @@
 3. Onset: the truth's first frame in contact, the causal onset (the frame it names and the
    frame at which it was decided) and the offline onset of ``analyze_sequence`` on the same
    frames with the same options.
+4. With ``--baseline OTHER/src``: before / after, the gated monitor's ``update()`` latencies
+   (idle and pressing frames) of each scene with that tree's curvskel and with this one's, each
+   in a fresh process, alternating for ``--rounds`` rounds (the order swapped every round).
 
 Each scene runs through the monitor twice, with the change gate (the default:
 :mod:`curvskel.core._gate`) and with ``gate=False``; ``analyze(frame, window="auto",
@@ -39,7 +42,12 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
+#: ``--src DIR``: time the curvskel package in DIR (another revision's ``src``) instead of this tree's;
+#: read before curvskel is imported (``--baseline`` runs this script so, in a subprocess).
+_SRC = next((b for a, b in zip(sys.argv, sys.argv[1:], strict=False) if a == "--src"), None)
+sys.path.insert(
+    0, str(Path(_SRC).resolve() if _SRC else Path(__file__).resolve().parents[2] / "src")
+)
 
 import curvskel  # noqa: E402
 from curvskel import __version__, analyze  # noqa: E402
@@ -168,16 +176,76 @@ def warm(sim):
         m.update(f.cloud)
 
 
+SCENES = {"320 x 240": qvga, "640 x 480": vga}
+
+
+def latency(name: str, frames: int) -> dict:
+    """The gated monitor's ``update()`` latencies (ms) on scene ``name``, by kind of frame."""
+    sim = SCENES[name](frames)
+    warm(sim)
+    rows, _, _ = replay(sim)
+    return {k: [ms for _, kk, ms, *_ in rows if kk == k] for k in ("pressing", "idle")}
+
+
+def before_after(baseline: str, frames: int, rounds: int) -> dict:
+    """``latency`` of each scene with ``baseline``'s curvskel and with this tree's, each in a
+    fresh process, alternating (the order swapped every round, so that both see the load's
+    drift alike); the latencies of every round pooled."""
+    import json
+    import subprocess
+
+    here = Path(__file__).resolve()
+    pooled: dict = {}
+    for r in range(rounds):
+        for name in SCENES:
+            trees = [("before", baseline), ("after", None)]
+            for label, src in trees if r % 2 == 0 else trees[::-1]:
+                cmd = [sys.executable, str(here), "--latency", name, "--frames", str(frames)]
+                out = subprocess.run(
+                    cmd + (["--src", src] if src else []),
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                ).stdout
+                got = json.loads(out.strip().splitlines()[-1])
+                for kind, ms in got.items():
+                    pooled.setdefault((name, kind, label), []).extend(ms)
+                print(
+                    name,
+                    label,
+                    {k: round(float(np.median(v)), 2) for k, v in got.items()},
+                    flush=True,
+                )
+    return pooled
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--out", default=str(Path(__file__).with_name("live.md")))
+    ap.add_argument("--src", default=None, help="Time the curvskel package in this directory.")
+    ap.add_argument(
+        "--baseline",
+        default=None,
+        help="Also time the gated monitor with the curvskel package in this directory (another "
+        "revision's `src`), alternating with this tree's: the before / after table.",
+    )
+    ap.add_argument("--rounds", type=int, default=3, help="Rounds of --baseline's alternation.")
+    ap.add_argument(
+        "--latency", default=None, help=argparse.SUPPRESS
+    )  # one scene, JSON (--baseline's)
     args = ap.parse_args()
     warnings.simplefilter("ignore")
+    if args.latency:
+        import json
+
+        print(json.dumps(latency(args.latency, args.frames)))
+        return
     load0 = os.getloadavg()
     started = datetime.now(timezone.utc)
     results = {}
-    for name, make in (("320 x 240", qvga), ("640 x 480", vga)):
+    compared = before_after(args.baseline, args.frames, args.rounds) if args.baseline else None
+    for name, make in SCENES.items():
         sim = make(args.frames)
         warm(sim)
         base: list[float] = []
@@ -224,10 +292,10 @@ def main() -> None:
             flush=True,
         )
     load1 = os.getloadavg()
-    write(args.out, results, started, load0, load1, args.frames)
+    write(args.out, results, started, load0, load1, args.frames, compared, args.rounds)
 
 
-def write(path, results, started, load0, load1, frames) -> None:
+def write(path, results, started, load0, load1, frames, compared=None, rounds=0) -> None:
     lines = [
         "# The online analysis: Monitor.update latency",
         "",
@@ -316,6 +384,25 @@ def write(path, results, started, load0, load1, frames) -> None:
             lines.append(
                 f"| {name} | {index} | {n_points} | {lean / 1e6:.3f} | {full / 1e6:.2f} | {line / 1e3:.1f} |"
             )
+    if compared:
+        lines += [
+            "",
+            f"Before / after (`--baseline`: the gated monitor's `update()` with the baseline's curvskel "
+            f"and with this tree's, each scene in a fresh process, {rounds} rounds alternating, the order "
+            "swapped every round; medians over the frames of every round, in ms):",
+            "",
+            "| scene | kind | frames | before median | after median | after / before | "
+            "before p95 | after p95 |",
+            "|---|---|---:|---:|---:|---:|---:|---:|",
+        ]
+        for name in SCENES:
+            for kind in ("idle", "pressing"):
+                b, a = compared[(name, kind, "before")], compared[(name, kind, "after")]
+                mb, ma = float(np.median(b)), float(np.median(a))
+                lines.append(
+                    f"| {name} | {kind} | {len(a)} | {mb:.2f} | {ma:.2f} | {ma / mb:.2f} | "
+                    f"{np.percentile(b, 95):.2f} | {np.percentile(a, 95):.2f} |"
+                )
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {path}")
 

@@ -9,6 +9,7 @@ import pytest
 
 from curvskel import Monitor, analyze
 from curvskel._kernels.changetiles import ABS_DIFF, COUNT, NEW, PAIRS, SUM, UNMATCHED, tile_sums
+from curvskel._kernels.changetiles_numpy import tile_sums_numpy
 from curvskel.core.change import pixel_reference
 from curvskel.core.scale import choose_radius, choose_window
 from curvskel.simulate import Camera, FlatPunch, Sheet, Sphere, Trajectory, simulate_sequence
@@ -80,6 +81,80 @@ def test_tile_sums_is_numpy():
             assert sums[i, j, PAIRS] == pairs[sl].sum()
             assert sums[i, j, UNMATCHED] == np.count_nonzero((fv != rv).reshape(h, w)[sl])
             assert sums[i, j, NEW] == np.count_nonzero((fv & ~rv).reshape(h, w)[sl])
+
+
+def _tile_inputs(kind, h, w, seed):
+    """Inputs of :func:`tile_sums`: a frame and a reference of ``h`` x ``w`` pixels."""
+    rng = np.random.default_rng(seed)
+    pts, n, off = rng.normal(size=(h * w, 3)), rng.normal(size=(h * w, 3)), rng.normal(size=h * w)
+    fv, rv = rng.random(h * w) > 0.1, rng.random(h * w) > 0.1
+    if kind == "sheet":  # a valid blob (the sheet in view), small depth changes and dropouts
+        ii, jj = np.divmod(np.arange(h * w), w)
+        inside = (ii - h / 2) ** 2 + (jj - w / 3) ** 2 < (min(h, w) / 2.5) ** 2
+        fv, rv = inside & (rng.random(h * w) > 0.02), inside & (rng.random(h * w) > 0.02)
+        pts = np.c_[jj * 1e-3, ii * 1e-3, 0.5 + rng.normal(0, 1e-3, h * w)]
+        n = np.tile([0.01, -0.02, 1.0], (h * w, 1)) / np.sqrt(1.0005)
+        off = pts @ n[0] + rng.normal(0, 1e-4, h * w)
+    elif kind == "quantized":  # ties: displacements on a coarse grid, exact zeros and -0.0
+        pts, n = np.round(pts * 4) / 4, np.round(n * 2) / 2
+        off = np.round(off * 2) / 2
+        off[::7] = -0.0
+    elif kind == "all":
+        fv[:], rv[:] = True, True
+    elif kind == "none":
+        fv[:] = False
+    return pts, fv, rv, n, off
+
+
+@pytest.mark.parametrize(
+    "kind,h,w,tile",
+    [
+        ("random", 23, 31, 4),
+        ("random", 40, 40, 8),
+        ("random", 7, 5, 9),  # one tile larger than the image
+        ("sheet", 60, 80, 7),
+        ("sheet", 97, 130, 17),
+        ("quantized", 33, 29, 5),
+        ("all", 24, 36, 6),
+        ("none", 16, 16, 4),
+    ],
+)
+def test_tile_sums_is_its_numpy_peer_exactly(kind, h, w, tile):
+    """The kernel and its numpy peer: the same floats, on several images."""
+    for seed in range(3):
+        args = _tile_inputs(kind, h, w, seed) + (h, w, tile)
+        shape = (-(-h // tile), -(-w // tile), 6)
+        disp, sums = np.empty(h * w), np.empty(shape)
+        disp_np, sums_np = np.full(h * w, 7.0), np.full(shape, 7.0)
+        tile_sums(*args, disp, sums)
+        tile_sums_numpy(*args, disp_np, sums_np)
+        assert np.array_equal(disp, disp_np, equal_nan=True)
+        assert np.array_equal(sums, sums_np)
+        assert np.array_equal(np.signbit(sums), np.signbit(sums_np))
+
+
+def test_tile_sums_is_its_numpy_peer_on_a_frame(press):
+    """The same on the simulated press: a reference's normals and offsets, a frame pressed."""
+    from curvskel.core._gate import _model
+
+    sim, ref, _ = press
+    h, w = ref.shape
+    for window in (7, 17):
+        m = _model(ref, {"window": window}, window)
+        shape = (-(-h // m.tile), -(-w // m.tile), 6)
+        for k in (2, 6):
+            cloud = sim.frames[k].cloud
+            args = (cloud.points, cloud.valid, m.valid, m.normals, m.offset, h, w, m.tile)
+            disp, sums, disp_np, sums_np = (
+                np.empty(h * w),
+                np.empty(shape),
+                np.empty(h * w),
+                np.empty(shape),
+            )
+            tile_sums(*args, disp, sums)
+            tile_sums_numpy(*args, disp_np, sums_np)
+            assert np.array_equal(disp, disp_np, equal_nan=True)
+            assert np.array_equal(sums, sums_np)
 
 
 @pytest.mark.parametrize("scale", ["radius", "window"])

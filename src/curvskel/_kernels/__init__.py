@@ -24,7 +24,7 @@ helpers, so a kernel can be read, tested and replaced on its own:
 - :mod:`.raster`: the holes a closed binary raster encloses, the points in them;
 - :mod:`.duplicates`: exact duplicate rows of a cloud;
 - :mod:`.rvl`: the RVL depth codec's decoder (compressed ROS depth messages);
-- :mod:`.changetiles`: the change gate's pass over a fixed camera's frame (its displacement, per-tile sums);
+- :mod:`.changetiles`: the change gate's pass over a fixed camera's frame (its displacement, per-tile sums; its numpy peer: :mod:`.changetiles_numpy`);
 - :mod:`.blocknoise`: the change map's robust noise per image block (numpy's quantile and sum, bit for bit);
 - :mod:`.raycast`, :mod:`.poissondisk`: the simulator's camera rays and Poisson-disk samples.
 

@@ -399,12 +399,10 @@ def _sub_reference(reference: PixelReference, box) -> PixelReference:
     """The reference's pixels in ``box``, its cached per-pixel arrays (surfaces at each scale,
     typical spread, segmentation) sliced, and the image's noise blocks: the full image's
     values, not the crop's own."""
-    r0, r1, c0, c1 = box
-    h, w = reference.shape
-    idx = (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)[None, :]).ravel()
+    (r0, r1, c0, c1), (h, w), shape = box, reference.shape, reference.shape
     sub = PixelReference(
-        reference.points[idx],
-        reference.spread[idx],
+        _crop(reference.points, shape, box),
+        _crop(reference.spread, shape, box),
         (r1 - r0, c1 - c0),
         reference.viewpoint,
         reference.n_frames,
@@ -415,11 +413,11 @@ def _sub_reference(reference: PixelReference, box) -> PixelReference:
         if _gate_key(k):
             continue
         if isinstance(v, np.ndarray) and v.shape[:1] == (h * w,):
-            sub._normals[k] = v[idx]
+            sub._normals[k] = _crop(v, shape, box)
         elif isinstance(v, tuple) and all(
             isinstance(a, np.ndarray) and a.shape[:1] == (h * w,) for a in v
         ):
-            sub._normals[k] = tuple(a[idx] for a in v)
+            sub._normals[k] = tuple(_crop(a, shape, box) for a in v)
     if "surfaces-key" in reference._normals:  # the options the sliced segmentation was made with
         sub._normals["surfaces-key"] = reference._normals["surfaces-key"]
     # the noise of the crop's difference measured in the frame's blocks, not the crop's own
@@ -429,18 +427,33 @@ def _sub_reference(reference: PixelReference, box) -> PixelReference:
 
 
 def _crop_analysis(analyze_part, cloud, reference, options, box):
-    r0, r1, c0, c1 = box
-    h, w = reference.shape
+    """The analysis of ``cloud``'s pixels in ``box`` against the reference's, and the frame's
+    indices of the crop's points (row-major)."""
+    (r0, r1, c0, c1), w, shape = box, reference.shape[1], reference.shape
     idx = (np.arange(r0, r1)[:, None] * w + np.arange(c0, c1)[None, :]).ravel()
-    fields = {k: v[idx] for k, v in (cloud.fields or {}).items()}
+    fields = {k: _crop(v, shape, box) for k, v in (cloud.fields or {}).items()}
     sub = dataclasses.replace(
         cloud,
-        points=cloud.points[idx],
-        valid=cloud.valid[idx],
+        points=_crop(cloud.points, shape, box),
+        valid=_crop(cloud.valid, shape, box),
         shape=(r1 - r0, c1 - c0),
         fields=fields,
     )
     return analyze_part(sub, _held_sub_reference(reference, box), options), idx
+
+
+def _crop(a, shape, box):
+    """``a[idx]`` (``a`` one row per pixel of an image of ``shape``; ``idx`` the row-major indices
+    of the pixel box ``(r0, r1, c0, c1)``) as a copy of a plain slice, not a gather by index."""
+    r0, r1, c0, c1 = box
+    return a.reshape(tuple(shape) + a.shape[1:])[r0:r1, c0:c1].copy().reshape((-1,) + a.shape[1:])
+
+
+def _put(out, shape, box, values):
+    """``out[idx] = values`` (see :func:`_crop`) through a slice of C-contiguous ``out``'s image."""
+    (r0, r1, c0, c1), rest = box, out.shape[1:]
+    assert out.flags.c_contiguous
+    out.reshape(tuple(shape) + rest)[r0:r1, c0:c1] = np.reshape(values, (r1 - r0, c1 - c0) + rest)
 
 
 def _held_sub_reference(reference: PixelReference, box) -> PixelReference:
@@ -496,17 +509,21 @@ def _embed(template, cloud, test: GateTest, parts, t0, margin):
     deformations: list[Deformation] = []
     rejected: dict[str, int] = {}
     timings: dict[str, float] = {}
-    for _, (a, idx) in parts:
-        valid[idx] = a.cloud.valid
-        c[idx], normals[idx], eig[idx] = (
-            a.curvature.curvature,
-            a.curvature.normals,
-            a.curvature.eigenvalues,
-        )
-        levels[idx], height[idx], boundary[idx] = a.levels, a.height, a.boundary
-        if a.displacement is not None:
-            disp[idx] = a.displacement
-        region[idx] = np.where(a.region >= 0, a.region + len(deformations), -1)
+    shape = tuple(cloud.shape)
+    for box, (a, idx) in parts:
+        for out, values in (
+            (valid, a.cloud.valid),
+            (c, a.curvature.curvature),
+            (normals, a.curvature.normals),
+            (eig, a.curvature.eigenvalues),
+            (levels, a.levels),
+            (height, a.height),
+            (boundary, a.boundary),
+            (disp, a.displacement),
+            (region, np.where(a.region >= 0, a.region + len(deformations), -1)),
+        ):
+            if values is not None:
+                _put(out, shape, box, values)
         for d in a.deformations:
             m = idx.astype(np.int64)
             g = d.region
