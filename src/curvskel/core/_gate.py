@@ -206,8 +206,10 @@ def gate_test(reference: PixelReference, cloud, nb_parameters: dict, window: int
         z_max = max(z_max, float(z.max()) if z.size else 0.0)
         hit = z > m.threshold
         if hit.any():  # every tile (seen in both) of a square that stood out
-            for i, j in zip(*np.nonzero(hit), strict=True):
-                changed[i : i + s, j : j + s] |= s_cnt[i : i + s, j : j + s] > 0
+            squares = np.zeros_like(changed)
+            for i, j in np.ndindex(min(s, th), min(s, tw)):
+                squares[i : i + hit.shape[0], j : j + hit.shape[1]] |= hit
+            changed |= squares & (s_cnt > 0)
     record = {
         "applied": True,
         "tested": "mean displacement over squares of tiles of the window",
@@ -443,8 +445,7 @@ def _crop_analysis(analyze_part, cloud, reference, options, box):
 
 
 def _crop(a, shape, box):
-    """``a[idx]`` (``a`` one row per pixel of an image of ``shape``; ``idx`` the row-major indices
-    of the pixel box ``(r0, r1, c0, c1)``) as a copy of a plain slice, not a gather by index."""
+    """``a[idx]``, ``idx`` the pixel box's row-major indices in an image of ``shape``: a slice's copy."""
     r0, r1, c0, c1 = box
     return a.reshape(tuple(shape) + a.shape[1:])[r0:r1, c0:c1].copy().reshape((-1,) + a.shape[1:])
 
