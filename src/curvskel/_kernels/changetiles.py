@@ -25,7 +25,7 @@ import numpy as np
 SUM, COUNT, ABS_DIFF, PAIRS, UNMATCHED, NEW = range(6)
 
 
-@numba.njit(inline="always", nogil=True)
+@numba.njit(cache=True, inline="always", nogil=True)
 def _along(points, normals, offset, p):  # pragma: no cover - compiled
     """Pixel ``p``'s displacement along the reference normal, ``n . x - offset``."""
     return (
