@@ -18,8 +18,8 @@
    frame at which it was decided) and the offline onset of ``analyze_sequence`` on the same
    frames with the same options.
 4. With ``--baseline OTHER/src``: before / after, the gated monitor's ``update()`` latencies
-   (idle and pressing frames) of each scene with that tree's curvskel and with this one's, each
-   in a fresh process, alternating for ``--rounds`` rounds (the order swapped every round).
+   (idle and pressing frames) of each scene with that tree's curvskel and with this one's, in
+   two processes fed the same frames in step (``--passes`` passes over the recording).
 
 Each scene runs through the monitor twice, with the change gate (the default:
 :mod:`curvskel.core._gate`) and with ``gate=False``; ``analyze(frame, window="auto",
@@ -179,44 +179,70 @@ def warm(sim):
 SCENES = {"320 x 240": qvga, "640 x 480": vga}
 
 
-def latency(name: str, frames: int) -> dict:
-    """The gated monitor's ``update()`` latencies (ms) on scene ``name``, by kind of frame."""
+def worker(name: str, frames: int) -> None:
+    """``--baseline``'s worker: scene ``name``'s gated monitor, one ``update()`` per frame index
+    read from stdin, its latency (ms) written back; first the kind of every frame."""
+    import json
+
     sim = SCENES[name](frames)
     warm(sim)
-    rows, _, _ = replay(sim)
-    return {k: [ms for _, kk, ms, *_ in rows if kk == k] for k in ("pressing", "idle")}
+    m = Monitor(reference=f"first:{N_REF}", window="auto")
+    print(json.dumps([bool(f.truth["deformations"]) for f in sim.frames]), flush=True)
+    for line in sys.stdin:
+        t0 = time.perf_counter()
+        m.update(sim.frames[int(line)].cloud)
+        print(1e3 * (time.perf_counter() - t0), flush=True)
 
 
-def before_after(baseline: str, frames: int, rounds: int) -> dict:
-    """``latency`` of each scene with ``baseline``'s curvskel and with this tree's, each in a
-    fresh process, alternating (the order swapped every round, so that both see the load's
-    drift alike); the latencies of every round pooled."""
+def before_after(baseline: str, frames: int, passes: int) -> dict:
+    """Each scene's gated monitor with ``baseline``'s curvskel and with this tree's, in two
+    processes fed the same frames in step: each frame to one then to the other (the order
+    swapped every frame), so that the two see the same moment of the shared machine's load.
+    ``passes`` passes over the recording (from the second, its first frames are idle frames
+    too). Per scene and kind of frame: the two latencies (ms) of every frame, paired."""
     import json
     import subprocess
 
     here = Path(__file__).resolve()
-    pooled: dict = {}
-    for r in range(rounds):
-        for name in SCENES:
-            trees = [("before", baseline), ("after", None)]
-            for label, src in trees if r % 2 == 0 else trees[::-1]:
-                cmd = [sys.executable, str(here), "--latency", name, "--frames", str(frames)]
-                out = subprocess.run(
-                    cmd + (["--src", src] if src else []),
-                    capture_output=True,
-                    text=True,
-                    check=True,
-                ).stdout
-                got = json.loads(out.strip().splitlines()[-1])
-                for kind, ms in got.items():
-                    pooled.setdefault((name, kind, label), []).extend(ms)
-                print(
-                    name,
-                    label,
-                    {k: round(float(np.median(v)), 2) for k, v in got.items()},
-                    flush=True,
-                )
-    return pooled
+    paired: dict = {}
+    for name in SCENES:
+        procs = [
+            subprocess.Popen(
+                [sys.executable, str(here), "--worker", name, "--frames", str(frames)]
+                + (["--src", src] if src else []),
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            for src in (baseline, None)
+        ]
+        truth = [json.loads(p.stdout.readline()) for p in procs][0]  # type: ignore[union-attr]
+        step = 0
+        for k in range(passes):
+            for i, pressed in enumerate(truth):
+                ms = [0.0, 0.0]
+                for w in (0, 1) if step % 2 == 0 else (1, 0):
+                    procs[w].stdin.write(f"{i}\n")  # type: ignore[union-attr]
+                    procs[w].stdin.flush()  # type: ignore[union-attr]
+                    ms[w] = float(procs[w].stdout.readline())  # type: ignore[union-attr]
+                step += 1
+                if k == 0 and i < N_REF:
+                    continue  # gathering the reference
+                kind = "pressing" if pressed else "idle"
+                paired.setdefault((name, kind), []).append(ms)
+        for p in procs:
+            p.stdin.close()  # type: ignore[union-attr]
+            p.wait()
+        print(
+            name,
+            {
+                k: np.median(v, axis=0).round(2).tolist()
+                for (n, k), v in paired.items()
+                if n == name
+            },
+            flush=True,
+        )
+    return paired
 
 
 def main() -> None:
@@ -230,21 +256,17 @@ def main() -> None:
         help="Also time the gated monitor with the curvskel package in this directory (another "
         "revision's `src`), alternating with this tree's: the before / after table.",
     )
-    ap.add_argument("--rounds", type=int, default=3, help="Rounds of --baseline's alternation.")
-    ap.add_argument(
-        "--latency", default=None, help=argparse.SUPPRESS
-    )  # one scene, JSON (--baseline's)
+    ap.add_argument("--passes", type=int, default=3, help="--baseline's passes over the recording.")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)  # one scene: --baseline's
     args = ap.parse_args()
     warnings.simplefilter("ignore")
-    if args.latency:
-        import json
-
-        print(json.dumps(latency(args.latency, args.frames)))
+    if args.worker:
+        worker(args.worker, args.frames)
         return
     load0 = os.getloadavg()
     started = datetime.now(timezone.utc)
     results = {}
-    compared = before_after(args.baseline, args.frames, args.rounds) if args.baseline else None
+    compared = before_after(args.baseline, args.frames, args.passes) if args.baseline else None
     for name, make in SCENES.items():
         sim = make(args.frames)
         warm(sim)
@@ -292,10 +314,10 @@ def main() -> None:
             flush=True,
         )
     load1 = os.getloadavg()
-    write(args.out, results, started, load0, load1, args.frames, compared, args.rounds)
+    write(args.out, results, started, load0, load1, args.frames, compared, args.passes)
 
 
-def write(path, results, started, load0, load1, frames, compared=None, rounds=0) -> None:
+def write(path, results, started, load0, load1, frames, compared=None, passes=0) -> None:
     lines = [
         "# The online analysis: Monitor.update latency",
         "",
@@ -387,20 +409,23 @@ def write(path, results, started, load0, load1, frames, compared=None, rounds=0)
     if compared:
         lines += [
             "",
-            f"Before / after (`--baseline`: the gated monitor's `update()` with the baseline's curvskel "
-            f"and with this tree's, each scene in a fresh process, {rounds} rounds alternating, the order "
-            "swapped every round; medians over the frames of every round, in ms):",
+            "Before / after (`--baseline`): the gated monitor's `update()` with the baseline's curvskel "
+            "and with this tree's, in two processes fed the same frames in step (each frame to one, "
+            "then to the other, the order swapped every frame: both see the same moment of the load), "
+            f"{passes} passes over the recording (from the second, its first {N_REF} frames are idle "
+            "frames too). Latency in ms; the ratio's median is over the frames' own after / before:",
             "",
-            "| scene | kind | frames | before median | after median | after / before | "
-            "before p95 | after p95 |",
-            "|---|---|---:|---:|---:|---:|---:|---:|",
+            "| scene | kind | frames | before median | after median | after / before (medians) | "
+            "median of per-frame after / before | before p95 | after p95 |",
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|",
         ]
         for name in SCENES:
             for kind in ("idle", "pressing"):
-                b, a = compared[(name, kind, "before")], compared[(name, kind, "after")]
-                mb, ma = float(np.median(b)), float(np.median(a))
+                ms = np.asarray(compared[(name, kind)])
+                b, a = ms[:, 0], ms[:, 1]
                 lines.append(
-                    f"| {name} | {kind} | {len(a)} | {mb:.2f} | {ma:.2f} | {ma / mb:.2f} | "
+                    f"| {name} | {kind} | {len(ms)} | {np.median(b):.2f} | {np.median(a):.2f} | "
+                    f"{np.median(a) / np.median(b):.2f} | {np.median(a / b):.2f} | "
                     f"{np.percentile(b, 95):.2f} | {np.percentile(a, 95):.2f} |"
                 )
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
