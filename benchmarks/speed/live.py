@@ -413,19 +413,24 @@ def write(path, results, started, load0, load1, frames, compared=None, passes=0)
             "and with this tree's, in two processes fed the same frames in step (each frame to one, "
             "then to the other, the order swapped every frame: both see the same moment of the load), "
             f"{passes} passes over the recording (from the second, its first {N_REF} frames are idle "
-            "frames too). Latency in ms; the ratio's median is over the frames' own after / before:",
+            "frames too). Latency in ms; the ratio's median is over the frames' own after / before, "
+            "with its 95 % interval (bootstrap over the frames, 2000 resamples):",
             "",
             "| scene | kind | frames | before median | after median | after / before (medians) | "
-            "median of per-frame after / before | before p95 | after p95 |",
-            "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+            "median of per-frame after / before | its 95 % interval | before p95 | after p95 |",
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
         ]
+        rng = np.random.default_rng(0)
         for name in SCENES:
             for kind in ("idle", "pressing"):
                 ms = np.asarray(compared[(name, kind)])
                 b, a = ms[:, 0], ms[:, 1]
+                r = a / b
+                boot = np.median(r[rng.integers(0, len(r), (2000, len(r)))], axis=1)
+                lo, hi = np.percentile(boot, [2.5, 97.5])
                 lines.append(
                     f"| {name} | {kind} | {len(ms)} | {np.median(b):.2f} | {np.median(a):.2f} | "
-                    f"{np.median(a) / np.median(b):.2f} | {np.median(a / b):.2f} | "
+                    f"{np.median(a) / np.median(b):.2f} | {np.median(r):.3f} | {lo:.3f}-{hi:.3f} | "
                     f"{np.percentile(b, 95):.2f} | {np.percentile(a, 95):.2f} |"
                 )
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
