@@ -1,6 +1,6 @@
 """The online analysis, frame by frame: Monitor.update latency (run by hand; writes benchmarks/speed/live.md).
 
-    python benchmarks/speed/live.py [--frames 60] [--out benchmarks/speed/live.md]
+    python benchmarks/speed/live.py [--frames 60] [--out benchmarks/speed/live.md] [--baseline OTHER/src]
 
 1. The simulated 320 x 240 press (sphere R 20 mm, 8 mm deep, 20 x 20 cm sheet at 0.5 m, depth
    noise 1.5e-3 z^2; the fixed-camera benchmark's scene) replayed through
@@ -17,6 +17,9 @@
 3. Onset: the truth's first frame in contact, the causal onset (the frame it names and the
    frame at which it was decided) and the offline onset of ``analyze_sequence`` on the same
    frames with the same options.
+4. With ``--baseline OTHER/src``: before / after, the gated monitor's ``update()`` latencies
+   (idle and pressing frames) of each scene with that tree's curvskel and with this one's, in
+   two processes fed the same frames in step (``--passes`` passes over the recording).
 
 Each scene runs through the monitor twice, with the change gate (the default:
 :mod:`curvskel.core._gate`) and with ``gate=False``; ``analyze(frame, window="auto",
@@ -39,7 +42,12 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
+#: ``--src DIR``: time the curvskel package in DIR (another revision's ``src``) instead of this tree's;
+#: read before curvskel is imported (``--baseline`` runs this script so, in a subprocess).
+_SRC = next((b for a, b in zip(sys.argv, sys.argv[1:], strict=False) if a == "--src"), None)
+sys.path.insert(
+    0, str(Path(_SRC).resolve() if _SRC else Path(__file__).resolve().parents[2] / "src")
+)
 
 import curvskel  # noqa: E402
 from curvskel import __version__, analyze  # noqa: E402
@@ -168,16 +176,98 @@ def warm(sim):
         m.update(f.cloud)
 
 
+SCENES = {"320 x 240": qvga, "640 x 480": vga}
+
+
+def worker(name: str, frames: int) -> None:
+    """``--baseline``'s worker: scene ``name``'s gated monitor, one ``update()`` per frame index
+    read from stdin, its latency (ms) written back; first the kind of every frame."""
+    import json
+
+    sim = SCENES[name](frames)
+    warm(sim)
+    m = Monitor(reference=f"first:{N_REF}", window="auto")
+    print(json.dumps([bool(f.truth["deformations"]) for f in sim.frames]), flush=True)
+    for line in sys.stdin:
+        t0 = time.perf_counter()
+        m.update(sim.frames[int(line)].cloud)
+        print(1e3 * (time.perf_counter() - t0), flush=True)
+
+
+def before_after(baseline: str, frames: int, passes: int) -> dict:
+    """Each scene's gated monitor with ``baseline``'s curvskel and with this tree's, in two
+    processes fed the same frames in step: each frame to one then to the other (the order
+    swapped every frame), so that the two see the same moment of the shared machine's load.
+    ``passes`` passes over the recording (from the second, its first frames are idle frames
+    too). Per scene and kind of frame: the two latencies (ms) of every frame, paired."""
+    import json
+    import subprocess
+
+    here = Path(__file__).resolve()
+    paired: dict = {}
+    for name in SCENES:
+        procs = [
+            subprocess.Popen(
+                [sys.executable, str(here), "--worker", name, "--frames", str(frames)]
+                + (["--src", src] if src else []),
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            for src in (baseline, None)
+        ]
+        truth = [json.loads(p.stdout.readline()) for p in procs][0]  # type: ignore[union-attr]
+        step = 0
+        for k in range(passes):
+            for i, pressed in enumerate(truth):
+                ms = [0.0, 0.0]
+                for w in (0, 1) if step % 2 == 0 else (1, 0):
+                    procs[w].stdin.write(f"{i}\n")  # type: ignore[union-attr]
+                    procs[w].stdin.flush()  # type: ignore[union-attr]
+                    ms[w] = float(procs[w].stdout.readline())  # type: ignore[union-attr]
+                step += 1
+                if k == 0 and i < N_REF:
+                    continue  # gathering the reference
+                kind = "pressing" if pressed else "idle"
+                paired.setdefault((name, kind), []).append(ms)
+        for p in procs:
+            p.stdin.close()  # type: ignore[union-attr]
+            p.wait()
+        print(
+            name,
+            {
+                k: np.median(v, axis=0).round(2).tolist()
+                for (n, k), v in paired.items()
+                if n == name
+            },
+            flush=True,
+        )
+    return paired
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--out", default=str(Path(__file__).with_name("live.md")))
+    ap.add_argument("--src", default=None, help="Time the curvskel package in this directory.")
+    ap.add_argument(
+        "--baseline",
+        default=None,
+        help="Also time the gated monitor with the curvskel package in this directory (another "
+        "revision's `src`), alternating with this tree's: the before / after table.",
+    )
+    ap.add_argument("--passes", type=int, default=3, help="--baseline's passes over the recording.")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)  # one scene: --baseline's
     args = ap.parse_args()
     warnings.simplefilter("ignore")
+    if args.worker:
+        worker(args.worker, args.frames)
+        return
     load0 = os.getloadavg()
     started = datetime.now(timezone.utc)
     results = {}
-    for name, make in (("320 x 240", qvga), ("640 x 480", vga)):
+    compared = before_after(args.baseline, args.frames, args.passes) if args.baseline else None
+    for name, make in SCENES.items():
         sim = make(args.frames)
         warm(sim)
         base: list[float] = []
@@ -224,10 +314,10 @@ def main() -> None:
             flush=True,
         )
     load1 = os.getloadavg()
-    write(args.out, results, started, load0, load1, args.frames)
+    write(args.out, results, started, load0, load1, args.frames, compared, args.passes)
 
 
-def write(path, results, started, load0, load1, frames) -> None:
+def write(path, results, started, load0, load1, frames, compared=None, passes=0) -> None:
     lines = [
         "# The online analysis: Monitor.update latency",
         "",
@@ -316,6 +406,33 @@ def write(path, results, started, load0, load1, frames) -> None:
             lines.append(
                 f"| {name} | {index} | {n_points} | {lean / 1e6:.3f} | {full / 1e6:.2f} | {line / 1e3:.1f} |"
             )
+    if compared:
+        lines += [
+            "",
+            "Before / after (`--baseline`): the gated monitor's `update()` with the baseline's curvskel "
+            "and with this tree's, in two processes fed the same frames in step (each frame to one, "
+            "then to the other, the order swapped every frame: both see the same moment of the load), "
+            f"{passes} passes over the recording (from the second, its first {N_REF} frames are idle "
+            "frames too). Latency in ms; the ratio's median is over the frames' own after / before, "
+            "with its 95 % interval (bootstrap over the frames, 2000 resamples):",
+            "",
+            "| scene | kind | frames | before median | after median | after / before (medians) | "
+            "median of per-frame after / before | its 95 % interval | before p95 | after p95 |",
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        ]
+        rng = np.random.default_rng(0)
+        for name in SCENES:
+            for kind in ("idle", "pressing"):
+                ms = np.asarray(compared[(name, kind)])
+                b, a = ms[:, 0], ms[:, 1]
+                r = a / b
+                boot = np.median(r[rng.integers(0, len(r), (2000, len(r)))], axis=1)
+                lo, hi = np.percentile(boot, [2.5, 97.5])
+                lines.append(
+                    f"| {name} | {kind} | {len(ms)} | {np.median(b):.2f} | {np.median(a):.2f} | "
+                    f"{np.median(a) / np.median(b):.2f} | {np.median(r):.3f} | {lo:.3f}-{hi:.3f} | "
+                    f"{np.percentile(b, 95):.2f} | {np.percentile(a, 95):.2f} |"
+                )
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {path}")
 
