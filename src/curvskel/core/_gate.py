@@ -402,15 +402,12 @@ def _sub_reference(reference: PixelReference, box) -> PixelReference:
     typical spread, segmentation) sliced, and the image's noise blocks: the full image's
     values, not the crop's own."""
     (r0, r1, c0, c1), (h, w), shape = box, reference.shape, reference.shape
-    sub = PixelReference(
-        _crop(reference.points, shape, box),
-        _crop(reference.spread, shape, box),
-        (r1 - r0, c1 - c0),
-        reference.viewpoint,
-        reference.n_frames,
-        reference.source,
-        reference.units,
-        reference.excess,
+    sub = dataclasses.replace(  # its other fields (frames, source, units, excess) the same
+        reference,
+        points=_crop(reference.points, shape, box),
+        spread=_crop(reference.spread, shape, box),
+        shape=(r1 - r0, c1 - c0),
+        _normals={},
     )
     for k, v in reference._normals.items():
         if _gate_key(k):
