@@ -78,7 +78,9 @@ def _drop_scene_records(doc: dict) -> None:
     # are over ("plane" or "quadric", whose heights are in the arrays) and a fixed camera's
     # measured smooth part of its noise (whose use is in the deformations)
     doc["parameters"].pop("base", None)
-    doc["parameters"].get("change", {}).pop("smoothed_noise_excess", None)
+    change = doc["parameters"].get("change") or {}
+    for record in [change] + list((change.get("gate") or {}).get("crop_change") or []):
+        record.pop("smoothed_noise_excess", None)
     doc.get("input", {}).pop("up", None)
     for key in ("surfaces", "n_outliers", "why_nothing"):
         doc.pop(key, None)
