@@ -8,7 +8,9 @@ centimetres, and a 7 mm dent drowns in that misfit: its heights are the can's bu
 Cylinders, cones, spheres, ellipsoids and saddles are quadrics, and so is a plane. Where the
 plane misses the surface by more than ``CURVED_BASE_SIGMAS`` of its sensor noise, no plane
 holds ``PLANE_SHARE`` of it within that (a flat sheet with a wide dent has its flat part),
-and a quadric fitted robustly fits it within that, the quadric is the base: heights over it (the signed
+and a quadric fitted robustly fits it within that and within a ``CURVED_BASE_SIGMAS``-th of
+the plane's misfit (a rough or warped flat surface, a road, misses both alike), the quadric
+is the base: heights over it (the signed
 distance, positive on the sensor's side) are what stands out of the surface's own shape, and
 the deformations are measured from it as from a reference. Taubin's fit (G. Taubin, *Estimation
 of planar curves, surfaces and nonplanar space curves defined by implicit equations*, IEEE PAMI
@@ -109,7 +111,8 @@ def curved_heights(points, valid, height, noise: float, up, rng=0) -> NDArray[np
     if noise <= 0 or np.count_nonzero(ok) < 50:
         return None
     limit = CURVED_BASE_SIGMAS * noise
-    if _spread(height[ok]) <= limit:
+    flat_misfit = _spread(height[ok])
+    if flat_misfit <= limit:
         return None
     p = np.asarray(points, dtype=np.float64)[ok]
     if _plane_share(p, height[ok], noise) >= PLANE_SHARE:
@@ -137,7 +140,10 @@ def curved_heights(points, valid, height, noise: float, up, rng=0) -> NDArray[np
     # the side of the plane's normal: the sign the gradient takes towards it, over the surface
     side = np.sign(median(g @ np.asarray(up, dtype=np.float64)))
     r = side * scale * r
-    if side == 0 or _spread(r) > limit:
+    # the quadric fits to the noise, and it is the surface's shape that the plane missed: a
+    # rough or warped flat surface (a road) misses both by much the same
+    misfit = _spread(r)
+    if side == 0 or misfit > limit or CURVED_BASE_SIGMAS * misfit > flat_misfit:
         return None
     out = np.full(len(ok), np.nan)
     out[ok] = r
