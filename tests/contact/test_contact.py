@@ -337,25 +337,9 @@ def test_cli_sequence_force_file_that_matches_no_frame(tmp_path, hertz_file, cap
     assert "cannot be read" in capsys.readouterr().err
 
 
-def test_cli_sequence_reports_the_stiffness(tmp_path, capsys):
+def test_cli_sequence_reports_the_stiffness(tmp_path, capsys, sphere_press_with_forces):
     # a 6-frame sphere press (R 2 cm, E* 1 MPa) with the simulator's forces as the force file
-    from curvskel.simulate import write_sequence
-
-    traj = Trajectory(n_frames=6, approach=1, press=3, hold=1, release=1, max_depth=0.006)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        seq = simulate_sequence(
-            Sphere(0.02), traj, sheet=Sheet(size=(0.12, 0.12)), spacing=0.002, rng=2
-        )
-    scene = write_sequence(seq, tmp_path / "scene")
-    forces = tmp_path / "forces.csv"
-    forces.write_text(
-        "frame,force\n"
-        + "".join(
-            f"{f['index']},{sum(d['force'] or 0.0 for d in f['deformations'])}\n"
-            for f in seq.truth["frames"]
-        )
-    )
+    scene, forces = sphere_press_with_forces
     out = tmp_path / "out"
     assert (
         main(

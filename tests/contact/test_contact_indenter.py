@@ -224,26 +224,10 @@ def test_an_edge_given_fits_the_wedge_alone():
     assert s.load == pytest.approx(float(p.sum() * hf * hf), rel=0.05)
 
 
-def test_cli_sequence_with_the_indenter_given(tmp_path):
+def test_cli_sequence_with_the_indenter_given(tmp_path, sphere_press_with_forces):
     """A 6-frame sphere press (R 2 cm, E* 1 MPa), the simulator's forces as the force file and the
     sphere's radius given: the stiffness fit uses that radius, and E* is within 15 %."""
-    from curvskel.simulate import write_sequence
-
-    traj = Trajectory(n_frames=6, approach=1, press=3, hold=1, release=1, max_depth=0.006)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        seq = simulate_sequence(
-            Sphere(0.02), traj, sheet=Sheet(size=(0.12, 0.12)), spacing=0.002, rng=2
-        )
-    scene = write_sequence(seq, tmp_path / "scene")
-    forces = tmp_path / "forces.csv"
-    forces.write_text(
-        "frame,force\n"
-        + "".join(
-            f"{f['index']},{sum(d['force'] or 0.0 for d in f['deformations'])}\n"
-            for f in seq.truth["frames"]
-        )
-    )
+    scene, forces = sphere_press_with_forces
     out = tmp_path / "out"
     args = ["sequence", str(scene), "--out", str(out), "--reference", "first", "--up", "0,0,1"]
     assert main(args + ["--force", str(forces), "--indenter", "sphere:0.02"]) == 0
