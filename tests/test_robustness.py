@@ -71,8 +71,12 @@ def test_default_analysis_passes_the_zoo_scene(spec):
     else:
         assert min(s["iou"]) >= 0.85 and max(s["depth_error"]) <= 0.05
         assert all(s["kind_ok"])
-    # the automatic scale searched the ladder; unstructured: the leaf that connects the sheet
-    assert result.parameters["octaves"] == MAX_OCTAVES
+    # the automatic scale searched the ladder, but over a curved surface's own quadric, whose
+    # heights' candidates stand for the coarser scales as a reference's do (core._base);
+    # unstructured: the leaf that connects the sheet
+    curved = result.parameters["base"] == "quadric"
+    assert curved == spec.name.startswith(("cylinder", "noise-only-cylinder"))
+    assert result.parameters["octaves"] == (0 if curved else MAX_OCTAVES)
     assert result.parameters["adjacency"]["largest_fraction"] >= 0.99
 
 

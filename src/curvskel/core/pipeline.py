@@ -162,9 +162,10 @@ def analyze(
         Coarser curvature scales searched above the first, each twice the
         radius of the one before (:mod:`curvskel.core.multiscale`). Default
         ``MAX_OCTAVES`` with the automatic scale (``scale`` included), 0 with
-        a given ``k``, ``radius`` or ``window`` (the paper's single scale) or
+        a given ``k``, ``radius`` or ``window`` (the paper's single scale),
         with a ``reference``, whose displacement patches are candidates of
-        any width already.
+        any width already, and on a curved surface measured over its own
+        quadric (:mod:`curvskel.core._base`), whose height patches are.
     rng : int, optional
         Seed of the subsampling used by the automatic choices.
     intrinsics : optional
