@@ -315,11 +315,13 @@ def find_regions(
     others : Others or (B, 3) array_like of float, optional
         The scene's other surfaces (and the camera that saw them): a candidate whose reference ring they take
         the place of over more than ``RING_GAP_DEG`` is rejected (:mod:`curvskel.core._surround`).
-    displacement_noise : tuple of two (N,) array_like of float, optional
-        With ``displacement``, a fixed camera's measured noise of it and the frame's own share
-        (as :meth:`~curvskel.core.change.PixelReference.displacement` returns them): the
-        displacement's candidates and every footprint are tested against it
-        (:mod:`curvskel.core._refnoise`). Default: the displacement's robust spread.
+    displacement_noise : tuple, optional
+        With ``displacement``, ``(noise, frame_noise, excess)`` as
+        :meth:`~curvskel.core.change.PixelReference.displacement` returns them: a fixed
+        camera's measured noise of it per point, the frame's own share, and what smoothing
+        keeps of it beyond white noise (None from one reference frame). Every footprint is
+        tested against it (:mod:`curvskel.core._refnoise`), and with ``excess`` the
+        displacement's candidates too; else they stand out of the displacement's robust spread.
 
     Returns
     -------
